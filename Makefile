@@ -1,0 +1,26 @@
+# The two set-up commands of the README. Both create .venv and install what they need.
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-$(shell cksum < pyproject.toml | cut -d' ' -f1)
+
+.PHONY: start test bench
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	rm -f $(VENV)/.installed-*
+	touch $@
+
+## start: run the dashboard on the built-in simulated sensors
+start: $(STAMP)
+	$(VENV)/bin/gaitdash demo --out demo-output
+
+## test: run the whole test suite
+test: $(STAMP)
+	$(PY) -m pytest
+
+## bench: print the speed figures the issues ask for
+bench: $(STAMP)
+	$(PY) bench/analyze.py

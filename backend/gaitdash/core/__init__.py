@@ -1,0 +1,1 @@
+"""The method as pure numpy/scipy functions: no I/O, no web, no database."""

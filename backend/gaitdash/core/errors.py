@@ -1,0 +1,21 @@
+"""Errors of the core, worded for the clinician who will read them."""
+
+
+class CoreError(Exception):
+    """Base of every error the core raises on bad input."""
+
+
+class RecordingError(CoreError):
+    """A recording is malformed: missing sensor, bad time axis, bad quaternion."""
+
+
+class CalibrationError(CoreError):
+    """The calibration window cannot be used (too short, gaps, subject moved, pelvis not upright)."""
+
+    def __init__(self, message: str, spread_deg: dict[str, float] | None = None):
+        super().__init__(message)
+        self.spread_deg = dict(spread_deg or {})
+
+
+class AnalysisError(CoreError):
+    """Angles, events or cycles cannot be computed from the data given."""

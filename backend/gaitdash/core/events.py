@@ -1,0 +1,144 @@
+"""Heel strike and toe off from the foot's sagittal angular velocity (paper Section 4.2).
+
+Steps (mirrored in :meth:`GaitEventDetector.detect`):
+
+1. Sagittal angular velocity of the foot body frame (Eq. 9, robust discrete form): the
+   component about the foot's mediolateral x axis, positive when the toes rotate up.
+2. Zero-phase Butterworth low-pass.
+3. Mid-swing peaks: prominence and minimum spacing.
+4. Toe off: the minimum before each peak; heel strike: the minimum just after it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import butter, find_peaks, sosfiltfilt
+from scipy.spatial.transform import Rotation
+
+from .errors import AnalysisError
+from .recording import GAP_S
+from .rotations import body_angular_velocity
+
+
+@dataclass(frozen=True)
+class GaitEvents:
+    """Detected events of one foot, times in seconds (sorted)."""
+
+    heel_strike_s: np.ndarray
+    toe_off_s: np.ndarray
+    mid_swing_s: np.ndarray
+    heel_strike_idx: np.ndarray
+    toe_off_idx: np.ndarray
+    mid_swing_idx: np.ndarray
+
+
+def foot_sagittal_velocity_dps(foot_body: Rotation, time_s: np.ndarray) -> np.ndarray:
+    """Angular velocity of the foot body frame about its x (mediolateral) axis, deg/s."""
+    return np.degrees(body_angular_velocity(foot_body, time_s)[:, 0])
+
+
+def _segments(time_s: np.ndarray, max_gap_s: float) -> list[slice]:
+    """Runs of samples without a pause longer than ``max_gap_s``."""
+    cut = np.flatnonzero(np.diff(time_s) > max_gap_s) + 1
+    bounds = np.concatenate([[0], cut, [time_s.size]])
+    return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
+class GaitEventDetector:
+    """Detect heel strikes and toe offs in a foot's sagittal angular velocity.
+
+    Settings: ``cutoff_hz`` low-pass cut-off; ``min_peak_dps`` the smallest mid-swing peak
+    (deg/s) and ``min_prominence_dps`` its prominence; ``min_stride_s`` the shortest time
+    between mid-swing peaks; ``hs_window`` / ``to_window`` the search windows after / before
+    a peak as fractions of the local stride time.
+    """
+
+    def __init__(
+        self,
+        cutoff_hz: float = 8.0,
+        min_peak_dps: float = 100.0,
+        min_prominence_dps: float = 120.0,
+        min_stride_s: float = 0.6,
+        hs_window: float = 0.3,
+        to_window: float = 0.4,
+        max_gap_s: float = GAP_S,
+    ):
+        self.cutoff_hz = cutoff_hz
+        self.min_peak_dps = min_peak_dps
+        self.min_prominence_dps = min_prominence_dps
+        self.min_stride_s = min_stride_s
+        self.hs_window = hs_window
+        self.to_window = to_window
+        self.max_gap_s = max_gap_s
+
+    def filtered(self, omega_dps: np.ndarray, sampling_rate_hz: float) -> np.ndarray:
+        """Zero-phase 4th-order Butterworth low-pass of a signal (step 2)."""
+        wn = self.cutoff_hz / (0.5 * sampling_rate_hz)
+        if wn >= 1 or omega_dps.size < 30:
+            return omega_dps.copy()
+        sos = butter(2, wn, output="sos")  # 2nd order, doubled by filtfilt
+        return sosfiltfilt(sos, omega_dps)
+
+    def detect(self, omega_dps: np.ndarray, time_s: np.ndarray) -> GaitEvents:
+        """Events from a sagittal angular velocity (deg/s, toes-up positive) sampled at ``time_s``."""
+        t = np.asarray(time_s, dtype=float)
+        w_all = np.asarray(omega_dps, dtype=float)
+        if t.shape != w_all.shape:
+            raise AnalysisError("angular velocity and time must have the same length")
+        hs_all, to_all, ms_all = [], [], []
+        for seg in _segments(t, self.max_gap_s):
+            ts = t[seg]
+            if ts.size < 10:
+                continue
+            rate = 1.0 / np.median(np.diff(ts))
+            # 2. low-pass
+            w = self.filtered(w_all[seg], rate)
+            # 3. mid-swing peaks
+            peaks, _ = find_peaks(
+                w,
+                height=self.min_peak_dps,
+                prominence=self.min_prominence_dps,
+                distance=max(1, int(self.min_stride_s * rate)),
+            )
+            if peaks.size == 0:
+                continue
+            # local stride time: spacing of neighbouring peaks (median where unknown)
+            spacing = np.diff(peaks)
+            typical = np.median(spacing) if spacing.size else rate * 1.1
+            before = np.concatenate([[typical], spacing])
+            after = np.concatenate([spacing, [typical]])
+            before = np.minimum(before, 1.5 * typical)
+            after = np.minimum(after, 1.5 * typical)
+            # 4. minima in the windows after (HS) and before (TO) each peak, vectorised
+            hs = _window_argmin(w, peaks, peaks + np.maximum(2, (self.hs_window * after).astype(int)))
+            to = _window_argmin(w, peaks - np.maximum(2, (self.to_window * before).astype(int)), peaks)
+            ok_hs = (hs > peaks) & (hs < ts.size - 1) & (w[np.clip(hs, 0, ts.size - 1)] < 0)
+            ok_to = (to < peaks) & (to > 0) & (w[np.clip(to, 0, ts.size - 1)] < 0)
+            off = seg.start
+            hs_all.append(hs[ok_hs] + off)
+            to_all.append(to[ok_to] + off)
+            ms_all.append(peaks + off)
+        cat = lambda xs: np.concatenate(xs).astype(int) if xs else np.empty(0, dtype=int)  # noqa: E731
+        hs_i, to_i, ms_i = cat(hs_all), cat(to_all), cat(ms_all)
+        return GaitEvents(t[hs_i], t[to_i], t[ms_i], hs_i, to_i, ms_i)
+
+
+def _window_argmin(w: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
+    """Index of the minimum of ``w[start_i:stop_i]`` for every window (clipped to the array).
+
+    Vectorised over windows by padding them to one length; returns -1 for empty windows.
+    """
+    n = w.size
+    start = np.clip(start, 0, n)
+    stop = np.clip(stop, 0, n)
+    length = int(np.max(stop - start, initial=0))
+    if length == 0:
+        return np.full(start.shape, -1)
+    idx = start[:, None] + np.arange(length)[None, :]
+    valid = idx < stop[:, None]
+    vals = np.where(valid, w[np.clip(idx, 0, n - 1)], np.inf)
+    best = np.argmin(vals, axis=1)
+    out = start + best
+    return np.where(np.isfinite(vals[np.arange(len(best)), best]), out, -1)
