@@ -89,7 +89,9 @@ def rig_angles(orient: dict[str, Rotation], postures_deg: np.ndarray,
     posture; by default they are taken from the 0° entry of ``orient``.
     """
     p = np.asarray(postures_deg, dtype=float)
-    rest = calibration or {k: v[int(np.flatnonzero(p == 0)[0])] for k, v in orient.items()}
+    if calibration is None:
+        calibration = {k: v[int(np.flatnonzero(p == 0)[0])] for k, v in orient.items()}
+    rest = {k: (v if v.single else v.mean()) for k, v in calibration.items()}
     qc, _ = pelvis_gravity_correction(rest["imu1"])
     pv0 = qc * rest["imu1"]
     bf0 = pv0 * ROT_THIGH  # S1 and S2 rest frames (TH0 = SH0)
