@@ -46,7 +46,7 @@ class Cycles:
 
     @property
     def accepted(self) -> np.ndarray:
-        return self.reason == ""
+        return np.asarray(self.reason == "", dtype=bool)
 
     @property
     def n_accepted(self) -> int:
@@ -66,7 +66,7 @@ class Cycles:
 
     def with_choice(self, keep: np.ndarray) -> "Cycles":
         """Override: cycles where ``keep`` is false are rejected 'by the clinician'."""
-        reason = self.reason.copy()
+        reason = self.reason.astype(object)
         reason[~np.asarray(keep, bool) & (reason == "")] = "excluded by the clinician"
         return Cycles(self.side, self.start_s, self.toe_off_s, self.end_s, self.start_idx,
                       self.toe_off_idx, self.end_idx, reason)
@@ -104,7 +104,6 @@ def segment_cycles(
         reason[i] = (f"stride time {dur[i]:.2f} s outside {cfg.min_duration_s:g}-"
                      f"{cfg.max_duration_s:g} s")
     reason[spans_gap] = "spans a pause in the recording"
-    reason = reason.astype(str)
 
     if cfg.trim_cycles > 0 and n:
         acc = reason == ""

@@ -6,7 +6,8 @@ Steps (mirrored in :meth:`GaitEventDetector.detect`):
    component about the foot's mediolateral x axis, positive when the toes rotate up.
 2. Zero-phase Butterworth low-pass.
 3. Mid-swing peaks: prominence and minimum spacing.
-4. Toe off: the minimum before each peak; heel strike: the minimum just after it.
+4. Heel strike: the minimum of the first negative lobe after each peak; toe off: the
+   minimum of the last negative lobe before it.
 """
 
 from __future__ import annotations
@@ -51,8 +52,8 @@ class GaitEventDetector:
 
     Settings: ``cutoff_hz`` low-pass cut-off; ``min_peak_dps`` the smallest mid-swing peak
     (deg/s) and ``min_prominence_dps`` its prominence; ``min_stride_s`` the shortest time
-    between mid-swing peaks; ``hs_window`` / ``to_window`` the search windows after / before
-    a peak as fractions of the local stride time.
+    between mid-swing peaks; ``hs_window`` / ``to_window`` the longest negative lobe searched
+    for the heel-strike / toe-off minimum, as fractions of the local stride time.
     """
 
     def __init__(
@@ -61,8 +62,8 @@ class GaitEventDetector:
         min_peak_dps: float = 100.0,
         min_prominence_dps: float = 120.0,
         min_stride_s: float = 0.6,
-        hs_window: float = 0.3,
-        to_window: float = 0.4,
+        hs_window: float = 0.25,
+        to_window: float = 0.35,
         max_gap_s: float = GAP_S,
     ):
         self.cutoff_hz = cutoff_hz
@@ -107,15 +108,23 @@ class GaitEventDetector:
             # local stride time: spacing of neighbouring peaks (median where unknown)
             spacing = np.diff(peaks)
             typical = np.median(spacing) if spacing.size else rate * 1.1
-            before = np.concatenate([[typical], spacing])
-            after = np.concatenate([spacing, [typical]])
-            before = np.minimum(before, 1.5 * typical)
-            after = np.minimum(after, 1.5 * typical)
-            # 4. minima in the windows after (HS) and before (TO) each peak, vectorised
-            hs = _window_argmin(w, peaks, peaks + np.maximum(2, (self.hs_window * after).astype(int)))
-            to = _window_argmin(w, peaks - np.maximum(2, (self.to_window * before).astype(int)), peaks)
-            ok_hs = (hs > peaks) & (hs < ts.size - 1) & (w[np.clip(hs, 0, ts.size - 1)] < 0)
-            ok_to = (to < peaks) & (to > 0) & (w[np.clip(to, 0, ts.size - 1)] < 0)
+            stride = np.minimum(np.concatenate([spacing, [typical]]), 1.5 * typical)
+            stride_before = np.minimum(np.concatenate([[typical], spacing]), 1.5 * typical)
+            # 4. heel strike: minimum of the first negative lobe after the peak; toe off:
+            # minimum of the last negative lobe before it (robust to swing with two bumps)
+            neg = np.flatnonzero((w[:-1] >= 0) & (w[1:] < 0)) + 1  # enters a negative lobe
+            pos = np.flatnonzero((w[:-1] < 0) & (w[1:] >= 0)) + 1  # leaves it
+            n = ts.size
+            z1 = _next(neg, peaks, n)
+            z2 = np.minimum(_next(pos, z1, n), z1 + (self.hs_window * stride).astype(int))
+            hs = _window_argmin(w, z1, z2)
+            u2 = _prev(pos, peaks)
+            u1 = np.maximum(_prev(neg, u2), u2 - (self.to_window * stride_before).astype(int))
+            to = _window_argmin(w, u1, u2)
+            ok_hs = (z1 < n) & (hs > peaks) & (z1 - peaks < 0.6 * stride) & (hs < n - 1)
+            ok_to = (u2 >= 0) & (to > 0) & (to < peaks) & (peaks - u2 < 0.5 * stride_before)
+            ok_hs &= w[np.clip(hs, 0, n - 1)] < 0
+            ok_to &= w[np.clip(to, 0, n - 1)] < 0
             off = seg.start
             hs_all.append(hs[ok_hs] + off)
             to_all.append(to[ok_to] + off)
@@ -123,6 +132,20 @@ class GaitEventDetector:
         cat = lambda xs: np.concatenate(xs).astype(int) if xs else np.empty(0, dtype=int)  # noqa: E731
         hs_i, to_i, ms_i = cat(hs_all), cat(to_all), cat(ms_all)
         return GaitEvents(t[hs_i], t[to_i], t[ms_i], hs_i, to_i, ms_i)
+
+
+def _next(crossings: np.ndarray, idx: np.ndarray, n: int) -> np.ndarray:
+    """First crossing at or after each index (``n`` where none)."""
+    j = np.searchsorted(crossings, idx, side="left")
+    return np.where(j < crossings.size, crossings[np.minimum(j, crossings.size - 1)], n) \
+        if crossings.size else np.full(idx.shape, n)
+
+
+def _prev(crossings: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Last crossing strictly before each index (-1 where none)."""
+    j = np.searchsorted(crossings, idx, side="left") - 1
+    return np.where(j >= 0, crossings[np.maximum(j, 0)], -1) if crossings.size \
+        else np.full(idx.shape, -1)
 
 
 def _window_argmin(w: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:

@@ -6,10 +6,11 @@ KFE1/KFE3 max knee flexion in stance/swing, KFE2 max knee extension (min) in sta
 AFE1 max plantarflexion (min) in stance, AFE2 max dorsiflexion in stance, AFE3 max
 plantarflexion (min) in swing. Degrees; times in seconds.
 
-One reading is ours: KFE1 is searched in the first half of stance (the loading-response
-peak), because the knee is flexing fast at toe off and the maximum over the whole stance
-would just be the knee angle at toe off; the paper's Table 10 values (10-16 deg) are
-loading-response peaks.
+One reading is ours: KFE1 and AFE1 are searched in the first half of stance (the
+loading-response knee flexion peak and plantarflexion), because knee flexion and
+plantarflexion grow fast up to toe off, so the extreme over the whole stance would just be
+the angle at (detected) toe off; the paper's Table 10 values (KFE1 10-16 deg, AFE1 -1 to
+-7 deg) are loading-response values.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ _DEFINITION = {
     "KFE1": ("knee_flexion", "early_stance", np.maximum),
     "KFE2": ("knee_flexion", "stance", np.minimum),
     "KFE3": ("knee_flexion", "swing", np.maximum),
-    "AFE1": ("ankle_dorsiflexion", "stance", np.minimum),
+    "AFE1": ("ankle_dorsiflexion", "early_stance", np.minimum),
     "AFE2": ("ankle_dorsiflexion", "stance", np.maximum),
     "AFE3": ("ankle_dorsiflexion", "swing", np.minimum),
 }

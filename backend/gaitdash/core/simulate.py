@@ -115,6 +115,16 @@ class GaitPattern:
     stride_time_s: float
     description: str = ""
 
+    def curve_phase(self, side: str, phase: np.ndarray) -> np.ndarray:
+        """Phase at which to read the (normal-timed) curves so toe off falls where it should.
+
+        A smooth periodic warp ``p + a sin(2 pi p)`` moves the curves' own toe off
+        (:data:`NORMAL_TOE_OFF`) to ``toe_off_fraction[side]``.
+        """
+        f = self.toe_off_fraction[side]
+        a = (NORMAL_TOE_OFF - f) / np.sin(2 * np.pi * f)
+        return phase + a * np.sin(2 * np.pi * phase)
+
     def coefficients(self) -> dict[str, np.ndarray]:
         """Fourier coefficients of every curve, keyed ``{side}_{angle}`` and ``pelvis_*``."""
         out = {f"{side}_{k}": _fourier(v) for side, c in self.curves.items() for k, v in c.items()}
@@ -332,8 +342,8 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
     angles: dict[str, np.ndarray] = {}
     for side in cfg.sides:
         for col in angle_columns(side):
-            angles[col] = env * _eval_fourier(coef[col], phases[side])
-    tilt, obl, rot = (env * _eval_fourier(coef[k], phase_r) for k in
+            angles[col] = env * _eval_fourier(coef[col], pattern.curve_phase(side, phases[side]))
+    tilt, obl, rot = (env * _eval_fourier(coef[k], pattern.curve_phase("right", phase_r)) for k in
                       ("pelvis_tilt", "pelvis_obliquity", "pelvis_rotation"))
     heading = axis_angle([0, 0, 1], np.full(n, np.radians(cfg.heading_deg)))
     # Pelvis in the world: anterior tilt about -E, right side up about -N, right forward about U.
