@@ -369,8 +369,9 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
             rate = rng.uniform(-1, 1) * np.radians(cfg.heading_drift_deg_per_min) / 60.0
             imu = axis_angle([0, 0, 1], rate * t) * imu
         q = to_wxyz(imu)
+        flip = rng.random(n) < 0.2  # drawn either way: the same seed gives the same walk
         if cfg.sign_flips:
-            q = q * np.where(rng.random(n) < 0.2, -1.0, 1.0)[:, None]
+            q = q * np.where(flip, -1.0, 1.0)[:, None]
         quats[sensor] = q
 
     # 4. Truth events where walking is fully established.
