@@ -122,22 +122,7 @@ def test_missing_samples_of_one_sensor_are_rejected_by_name():
     q = walk.quaternions["left_shank"].copy()
     q[100:120] = np.nan
     imus = _imus(walk)
-
-    class _Gappy:  # what a dropped-out sensor looks like after alignment: NaN samples
-        def __init__(self, q):
-            self.q = q
-
-        def __getitem__(self, idx):
-            return _GappyWindow(self.q[idx])
-
-    class _GappyWindow:
-        def __init__(self, q):
-            self.q = q
-
-        def as_quat(self):
-            return self.q
-
-    imus["left_shank"] = _Gappy(q)
+    imus["left_shank"] = q  # a dropped-out sensor after alignment: NaN samples
     with pytest.raises(CalibrationError, match="left_shank has missing samples"):
         calibrate(walk.time_s, imus, (0, 5))
 

@@ -206,3 +206,16 @@ def test_symmetry_index():
     sym = analyze(walk.recording()).summary()["symmetry_index_percent"]
     assert abs(sym["stride_time_s"]) < 1.0  # one body, one stride time
     assert sym["stance_percent"] > 2.0  # the stiff right leg stays longer on the ground
+
+
+@pytest.mark.parametrize("rate", [50.0, 100.0, 400.0])
+def test_zero_phase_filter_agrees_with_scipy_filtfilt(rate):
+    from scipy.signal import butter, sosfiltfilt
+
+    rng = np.random.default_rng(1)
+    t = np.arange(0, 20, 1 / rate)
+    x = 300 * np.sin(2 * np.pi * 0.9 * t) + 80 * np.sin(2 * np.pi * 3.1 * t) + 40 * rng.normal(size=t.size)
+    ours = GaitEventDetector(cutoff_hz=8).filtered(x, rate)
+    ref = sosfiltfilt(butter(2, 8 / (rate / 2), output="sos"), x)
+    mid = slice(int(rate), -int(rate))  # edges are padded differently
+    assert np.sqrt(np.mean((ours[mid] - ref[mid]) ** 2)) < 0.02 * np.std(ref)

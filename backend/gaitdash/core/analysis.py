@@ -26,7 +26,6 @@ from .parameters import (
 )
 from .parameters import mean_sd as param_mean_sd
 from .recording import Recording
-from .rotations import from_wxyz
 from .segments import analysable_sides, angle_columns
 
 
@@ -125,7 +124,7 @@ def _rejections(c: Cycles) -> list[dict]:
 def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> GaitAnalysis:
     """Run the method on a recording: calibrate, angles, events, cycles, parameters."""
     cfg = settings or AnalysisSettings()
-    recording.validate()
+    recording = recording.validated()  # no-op for what the file reader already checked
     sides = analysable_sides(recording.sensors)
     if not sides:
         raise AnalysisError(
@@ -136,7 +135,7 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
 
     # 1. calibration over the window counted from the first sample
     tic = time.perf_counter()
-    imus = {s: from_wxyz(recording.quaternions[s]) for s in recording.sensors}
+    imus = {s: recording.quaternions[s] for s in recording.sensors}  # arrays: the fast path
     a, b = cfg.calibration_window_s
     cal = calibrate(t, imus, (t[0] + a, t[0] + b), cfg.calibration)
     timings["calibration"] = time.perf_counter() - tic

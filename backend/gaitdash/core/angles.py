@@ -1,7 +1,8 @@
 """Joint angles of hip, knee and ankle (paper Tables 2-4, Grood & Suntay / ISB JCS).
 
-All functions take body-frame orientations (after calibration) as Rotations of equal
-length and return degrees. The Table 3 formulas use ``asin`` and are limited to ±90°;
+All functions take body-frame orientations (after calibration) as Rotations, or as (n, 4)
+unit scalar-first quaternion arrays (the fast path for long recordings), of equal length,
+and return degrees. The Table 3 formulas use ``asin`` and are limited to ±90°;
 here α and γ use the full-range ``atan2`` form against the JCS reference axes of Table 2,
 which equals Table 3 inside ±90°. β is ``acos(·) − π/2`` written as ``−asin(·)``
 (identical, better conditioned). Right-leg signs as the formulas give; the left leg uses
@@ -14,21 +15,40 @@ the foot's z axis, ``γ = atan2(e2 · x_FT, e2 · y_FT)``, positive when the toe
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .errors import AnalysisError
-from .rotations import axes
+from .rotations import as_wxyz_array
 from .segments import PELVIS, angle_columns, leg_sensors
 
+# Vectors are kept as (x, y, z) tuples of 1-D arrays: on long recordings the
+# component-wise arithmetic is several times faster than (n, 3) arrays with np.cross.
 
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("...i,...i->...", a, b)
+
+def _frame_axes(r):
+    """Body x, y, z axes (columns of M(q), Eq. 1), each an (x, y, z) tuple of arrays."""
+    q = np.ascontiguousarray(np.moveaxis(as_wxyz_array(r), -1, 0))  # contiguous components
+    w, x, y, z = q
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    ex = (1 - 2 * (yy + zz), 2 * (xy + wz), 2 * (xz - wy))
+    ey = (2 * (xy - wz), 1 - 2 * (xx + zz), 2 * (yz + wx))
+    ez = (2 * (xz + wy), 2 * (yz - wx), 1 - 2 * (xx + yy))
+    return ex, ey, ez
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _neg(a):
+    return (-a[0], -a[1], -a[2])
+
+
+def _unit_cross(a, b):
+    c = (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    n = np.sqrt(_dot(c, c))
     with np.errstate(invalid="ignore", divide="ignore"):
-        return v / n
+        return (c[0] / n, c[1] / n, c[2] / n)
 
 
 def _jcs(e1, e3, e2, up_prox, fwd_prox, side_dist, fwd_dist, alpha_sign=1.0):
@@ -44,45 +64,70 @@ def _jcs(e1, e3, e2, up_prox, fwd_prox, side_dist, fwd_dist, alpha_sign=1.0):
     return np.degrees(alpha), np.degrees(beta), np.degrees(gamma)
 
 
-def hip_angles(pelvis: Rotation, thigh: Rotation):
+def _hip(pv, th):
+    (x_pv, y_pv, z_pv), (x_th, y_th, z_th) = pv, th
+    e2 = _unit_cross(x_th, _neg(y_pv))  # Eq. 8
+    return _jcs(_neg(y_pv), x_th, e2, x_pv, _neg(z_pv), z_th, _neg(y_th))
+
+
+def _knee(th, sh):
+    (x_th, y_th, z_th), (x_sh, y_sh, z_sh) = th, sh
+    e2 = _unit_cross(x_sh, z_th)  # Eq. 8 (Table 2: x_SH × z_TH)
+    return _jcs(z_th, x_sh, e2, x_th, _neg(y_th), z_sh, _neg(y_sh), alpha_sign=-1.0)
+
+
+def _ankle(sh, ft):
+    (x_sh, y_sh, z_sh), (x_ft, y_ft, z_ft) = sh, ft
+    e2 = _unit_cross(z_ft, z_sh)  # Eq. 8
+    return _jcs(z_sh, z_ft, e2, x_sh, _neg(y_sh), x_ft, y_ft)
+
+
+def hip_angles(pelvis, thigh):
     """Hip flexion, abduction, internal rotation (deg), right-leg signs."""
-    x_pv, y_pv, z_pv = axes(pelvis)
-    x_th, y_th, z_th = axes(thigh)
-    e2 = _unit(np.cross(x_th, -y_pv))  # Eq. 8
-    return _jcs(-y_pv, x_th, e2, x_pv, -z_pv, z_th, -y_th)
+    return _hip(_frame_axes(pelvis), _frame_axes(thigh))
 
 
-def knee_angles(thigh: Rotation, shank: Rotation):
+def knee_angles(thigh, shank):
     """Knee flexion, abduction, internal rotation (deg), right-leg signs."""
-    x_th, y_th, z_th = axes(thigh)
-    x_sh, y_sh, z_sh = axes(shank)
-    e2 = _unit(np.cross(x_sh, z_th))  # Eq. 8 (Table 2: x_SH × z_TH)
-    return _jcs(z_th, x_sh, e2, x_th, -y_th, z_sh, -y_sh, alpha_sign=-1.0)
+    return _knee(_frame_axes(thigh), _frame_axes(shank))
 
 
-def ankle_angles(shank: Rotation, foot: Rotation):
+def ankle_angles(shank, foot):
     """Ankle dorsiflexion, eversion, internal rotation (deg), right-leg signs."""
-    x_sh, y_sh, z_sh = axes(shank)
-    x_ft, y_ft, z_ft = axes(foot)
-    e2 = _unit(np.cross(z_ft, z_sh))  # Eq. 8
-    return _jcs(z_sh, z_ft, e2, x_sh, -y_sh, x_ft, y_ft)
+    return _ankle(_frame_axes(shank), _frame_axes(foot))
 
 
-def leg_angles(side: str, pelvis: Rotation, thigh: Rotation, shank: Rotation, foot: Rotation):
+def leg_angles(side: str, pelvis, thigh, shank, foot) -> dict[str, np.ndarray]:
     """All nine angles of one leg as a dict ``{column name: (n,) deg}``, side signs applied."""
     if side not in ("right", "left"):
         raise AnalysisError(f"unknown side '{side}'")
     mirror = -1.0 if side == "left" else 1.0
+    pv, th, sh, ft = (_frame_axes(r) for r in (pelvis, thigh, shank, foot))
     values = []
-    for a, b, g in (hip_angles(pelvis, thigh), knee_angles(thigh, shank), ankle_angles(shank, foot)):
+    for a, b, g in (_hip(pv, th), _knee(th, sh), _ankle(sh, ft)):
         values += [a, mirror * b, mirror * g]
     return dict(zip(angle_columns(side), values))
 
 
-def joint_angles(body: dict[str, Rotation], sides) -> dict[str, np.ndarray]:
+#: samples per block: the ~60 temporaries of a block stay in the CPU cache, which makes
+#: long recordings ~2x faster than whole-array arithmetic (the loop is over blocks).
+BLOCK = 8192
+
+
+def joint_angles(body: dict, sides) -> dict[str, np.ndarray]:
     """Angles of every requested side from body-frame orientations (deg)."""
+    quats = {k: as_wxyz_array(v) for k, v in body.items()}
+    n = quats[PELVIS].shape[0] if quats[PELVIS].ndim == 2 else 1
     out: dict[str, np.ndarray] = {}
     for side in sides:
-        th, sh, ft = (body[s] for s in leg_sensors(side))
-        out.update(leg_angles(side, body[PELVIS], th, sh, ft))
+        names = (PELVIS, *leg_sensors(side))
+        if quats[PELVIS].ndim == 1:
+            out.update(leg_angles(side, *(quats[s] for s in names)))
+            continue
+        cols = {c: np.empty(n) for c in angle_columns(side)}
+        for a in range(0, n, BLOCK):
+            block = leg_angles(side, *(quats[s][a : a + BLOCK] for s in names))
+            for c, v in block.items():
+                cols[c][a : a + BLOCK] = v
+        out.update(cols)
     return out

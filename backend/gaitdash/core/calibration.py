@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from .errors import CalibrationError
 from .recording import GAP_S
-from .rotations import axis_angle
+from .rotations import as_wxyz_array, axis_angle, from_wxyz, quat_multiply
 from .segments import PELVIS, SENSORS
 
 Z_GLOBAL = np.array([0.0, 0.0, 1.0])
@@ -61,11 +61,16 @@ class Calibration:
     def sensors(self) -> list[str]:
         return [s for s in SENSORS if s in self.offsets]
 
-    def body_orientation(self, sensor: str, q_imu: Rotation) -> Rotation:
-        """Body-frame orientation of one segment over time, ``q_IMU(t) ⊗ (q_IMU^BF)*``."""
-        return q_imu * self.offsets[sensor].inv()
+    def body_orientation(self, sensor: str, q_imu):
+        """Body-frame orientation of one segment over time, ``q_IMU(t) ⊗ (q_IMU^BF)*``.
 
-    def body_orientations(self, imus: dict[str, Rotation]) -> dict[str, Rotation]:
+        Takes and returns a Rotation, or (n, 4) scalar-first arrays (the fast path).
+        """
+        off = self.offsets[sensor].inv().as_quat(scalar_first=True)
+        q = quat_multiply(as_wxyz_array(q_imu), off)
+        return from_wxyz(q) if isinstance(q_imu, Rotation) else q
+
+    def body_orientations(self, imus: dict) -> dict:
         """Body-frame orientations of every calibrated sensor found in ``imus``."""
         return {s: self.body_orientation(s, r) for s, r in imus.items() if s in self.offsets}
 
@@ -119,7 +124,8 @@ def calibrate(
 ) -> Calibration:
     """Calibrate every sensor in ``imus`` from the samples with ``window_s[0] <= t <= window_s[1]``.
 
-    ``time_s`` is (n,) s; ``imus`` maps sensor name -> Rotation of length n (sensor to global).
+    ``time_s`` is (n,) s; ``imus`` maps sensor name -> Rotation of length n (sensor to global)
+    or an (n, 4) scalar-first quaternion array.
     Raises :class:`CalibrationError` naming the sensor and the figure that failed.
     """
     cfg = settings or CalibrationSettings()
@@ -152,10 +158,10 @@ def calibrate(
     means: dict[str, Rotation] = {}
     spread: dict[str, float] = {}
     for name, r in imus.items():
-        rw = r[sel]
-        q = rw.as_quat()
+        q = as_wxyz_array(r[sel])
         if not np.isfinite(q).all():
             raise CalibrationError(f"sensor {name} has missing samples in the calibration window")
+        rw = from_wxyz(q)
         means[name] = rw.mean()
         spread[name] = orientation_spread_deg(rw, means[name])
     moving = {s: v for s, v in spread.items() if v > cfg.max_spread_deg}

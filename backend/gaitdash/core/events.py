@@ -5,7 +5,7 @@ Steps (mirrored in :meth:`GaitEventDetector.detect`):
 1. Sagittal angular velocity of the foot body frame (Eq. 9, robust discrete form): the
    component about the foot's mediolateral x axis, positive when the toes rotate up.
 2. Zero-phase Butterworth low-pass.
-3. Mid-swing peaks: prominence and minimum spacing.
+3. Mid-swing peaks: the maximum of each positive lobe, above a height, at a minimum spacing.
 4. Heel strike: the minimum of the first negative lobe after each peak; toe off: the
    minimum of the last negative lobe before it.
 """
@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, find_peaks, sosfiltfilt
 from scipy.spatial.transform import Rotation
 
 from .errors import AnalysisError
@@ -51,7 +50,7 @@ class GaitEventDetector:
     """Detect heel strikes and toe offs in a foot's sagittal angular velocity.
 
     Settings: ``cutoff_hz`` low-pass cut-off; ``min_peak_dps`` the smallest mid-swing peak
-    (deg/s) and ``min_prominence_dps`` its prominence; ``min_stride_s`` the shortest time
+    (deg/s); ``min_stride_s`` the shortest time
     between mid-swing peaks; ``hs_window`` / ``to_window`` the longest negative lobe searched
     for the heel-strike / toe-off minimum, as fractions of the local stride time.
     """
@@ -60,7 +59,6 @@ class GaitEventDetector:
         self,
         cutoff_hz: float = 8.0,
         min_peak_dps: float = 100.0,
-        min_prominence_dps: float = 120.0,
         min_stride_s: float = 0.6,
         hs_window: float = 0.25,
         to_window: float = 0.35,
@@ -68,19 +66,27 @@ class GaitEventDetector:
     ):
         self.cutoff_hz = cutoff_hz
         self.min_peak_dps = min_peak_dps
-        self.min_prominence_dps = min_prominence_dps
         self.min_stride_s = min_stride_s
         self.hs_window = hs_window
         self.to_window = to_window
         self.max_gap_s = max_gap_s
 
     def filtered(self, omega_dps: np.ndarray, sampling_rate_hz: float) -> np.ndarray:
-        """Zero-phase 4th-order Butterworth low-pass of a signal (step 2)."""
-        wn = self.cutoff_hz / (0.5 * sampling_rate_hz)
-        if wn >= 1 or omega_dps.size < 30:
-            return omega_dps.copy()
-        sos = butter(2, wn, output="sos")  # 2nd order, doubled by filtfilt
-        return sosfiltfilt(sos, omega_dps)
+        """Zero-phase Butterworth low-pass (step 2).
+
+        Applies ``|H(f)|^2 = 1 / (1 + (f/fc)^4)``, the magnitude of a 2nd-order Butterworth
+        filter run forwards and backwards (what ``filtfilt`` does), in the frequency domain
+        after odd-reflection padding of one cut-off period at each end.
+        """
+        x = np.asarray(omega_dps, dtype=float)
+        if self.cutoff_hz >= 0.5 * sampling_rate_hz or x.size < 8:
+            return x.copy()
+        pad = min(x.size - 1, int(np.ceil(3 * sampling_rate_hz / self.cutoff_hz)))
+        ext = np.concatenate([2 * x[0] - x[pad:0:-1], x, 2 * x[-1] - x[-2:-pad - 2:-1]])
+        n_fft = 1 << int(np.ceil(np.log2(ext.size)))
+        f = np.fft.rfftfreq(n_fft, d=1.0 / sampling_rate_hz)
+        spectrum = np.fft.rfft(ext, n_fft) / (1.0 + (f / self.cutoff_hz) ** 4)
+        return np.fft.irfft(spectrum, n_fft)[pad : pad + x.size]
 
     def detect(self, omega_dps: np.ndarray, time_s: np.ndarray) -> GaitEvents:
         """Events from a sagittal angular velocity (deg/s, toes-up positive) sampled at ``time_s``."""
@@ -97,12 +103,7 @@ class GaitEventDetector:
             # 2. low-pass
             w = self.filtered(w_all[seg], rate)
             # 3. mid-swing peaks
-            peaks, _ = find_peaks(
-                w,
-                height=self.min_peak_dps,
-                prominence=self.min_prominence_dps,
-                distance=max(1, int(self.min_stride_s * rate)),
-            )
+            peaks = _lobe_peaks(w, self.min_peak_dps, max(1, int(self.min_stride_s * rate)))
             if peaks.size == 0:
                 continue
             # local stride time: spacing of neighbouring peaks (median where unknown)
@@ -132,6 +133,35 @@ class GaitEventDetector:
         cat = lambda xs: np.concatenate(xs).astype(int) if xs else np.empty(0, dtype=int)  # noqa: E731
         hs_i, to_i, ms_i = cat(hs_all), cat(to_all), cat(ms_all)
         return GaitEvents(t[hs_i], t[to_i], t[ms_i], hs_i, to_i, ms_i)
+
+
+def _lobe_peaks(w: np.ndarray, min_height: float, min_distance: int) -> np.ndarray:
+    """Index of the maximum of every positive lobe of ``w`` higher than ``min_height``.
+
+    Of two peaks closer than ``min_distance`` samples the lower is dropped.
+    """
+    positive = w > 0
+    if not positive.any():
+        return np.empty(0, dtype=int)
+    starts = np.flatnonzero(positive & ~np.concatenate([[False], positive[:-1]]))
+    lobe = np.cumsum(np.concatenate([[False], positive[1:] & ~positive[:-1]]))
+    if positive[0]:
+        lobe = lobe + 1  # the first lobe starts at sample 0
+    lobe_max = np.maximum.reduceat(np.where(positive, w, -np.inf), starts)
+    # first index of each lobe's maximum
+    cand = np.flatnonzero(positive & (w == lobe_max[np.clip(lobe - 1, 0, starts.size - 1)]))
+    _, first = np.unique(lobe[cand], return_index=True)
+    peaks = cand[first]
+    peaks = peaks[w[peaks] > min_height]
+    # enforce the spacing: a loop over the few close pairs, not over samples
+    while peaks.size > 1:
+        gaps = np.diff(peaks)
+        k = int(np.argmin(gaps))
+        if gaps[k] >= min_distance:
+            break
+        drop = k if w[peaks[k]] < w[peaks[k + 1]] else k + 1
+        peaks = np.delete(peaks, drop)
+    return peaks
 
 
 def _next(crossings: np.ndarray, idx: np.ndarray, n: int) -> np.ndarray:

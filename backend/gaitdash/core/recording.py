@@ -27,6 +27,8 @@ class Recording:
     quaternions: dict[str, np.ndarray]
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     metadata: dict[str, str] = field(default_factory=dict)
+    #: set by :meth:`validated`: checked and unit-normalised, so analysis need not redo it
+    checked: bool = field(default=False, repr=False, compare=False)
 
     @property
     def n_samples(self) -> int:
@@ -90,5 +92,14 @@ class Recording:
 
     def normalised(self) -> "Recording":
         """A copy with every quaternion scaled to unit norm (small deviations only)."""
-        qs = {k: v / np.linalg.norm(v, axis=1, keepdims=True) for k, v in self.quaternions.items()}
-        return Recording(self.time_s, qs, self.extra, self.metadata)
+        qs = {k: v / np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
+              for k, v in self.quaternions.items()}
+        return Recording(self.time_s, qs, self.extra, self.metadata, checked=self.checked)
+
+    def validated(self, row_offset: int = 1) -> "Recording":
+        """:meth:`validate`, then a unit-normalised copy marked as checked."""
+        if self.checked:
+            return self
+        self.validate(row_offset)
+        rec = self.normalised()
+        return Recording(rec.time_s, rec.quaternions, rec.extra, rec.metadata, checked=True)

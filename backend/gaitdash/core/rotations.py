@@ -27,10 +27,29 @@ def to_wxyz(r: Rotation) -> np.ndarray:
 def bad_quaternion_rows(q: np.ndarray) -> np.ndarray:
     """Indices of rows of an (n, 4) array that are non-finite, zero, or far from unit norm."""
     q = np.asarray(q, dtype=float)
-    finite = np.isfinite(q).all(axis=1)
-    norm = np.linalg.norm(np.where(finite[:, None], q, 0.0), axis=1)
-    bad = ~finite | (np.abs(norm - 1.0) > NORM_TOLERANCE)
-    return np.flatnonzero(bad)
+    n2 = np.einsum("ij,ij->i", q, q)
+    lo, hi = (1.0 - NORM_TOLERANCE) ** 2, (1.0 + NORM_TOLERANCE) ** 2
+    return np.flatnonzero(~((n2 >= lo) & (n2 <= hi)))  # NaN and inf fail the comparison
+
+
+def quat_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton product ``p ⊗ q`` of scalar-first quaternion arrays (broadcasting)."""
+    p = np.asarray(p, float)
+    q = np.asarray(q, float)
+    if q.ndim == 1 and p.ndim == 2:
+        # many times one: p ⊗ q is linear in p, one small matrix product
+        w, x, y, z = q
+        right = np.array([[w, -x, -y, -z], [x, w, z, -y], [y, -z, w, x], [z, y, -x, w]])
+        return p @ right.T
+    # contiguous components: strided column access is ~3x slower on long arrays
+    pw, px, py, pz = np.ascontiguousarray(np.moveaxis(p, -1, 0))
+    qw, qx, qy, qz = np.ascontiguousarray(np.moveaxis(q, -1, 0))
+    out = np.empty(np.broadcast_shapes(p.shape, q.shape))
+    out[..., 0] = pw * qw - px * qx - py * qy - pz * qz
+    out[..., 1] = pw * qx + px * qw + py * qz - pz * qy
+    out[..., 2] = pw * qy - px * qz + py * qw + pz * qx
+    out[..., 3] = pw * qz + px * qy - py * qx + pz * qw
+    return out
 
 
 def axis_angle(axis, angle_rad) -> Rotation:
@@ -40,10 +59,31 @@ def axis_angle(axis, angle_rad) -> Rotation:
     return Rotation.from_rotvec(np.asarray(angle_rad, dtype=float)[..., None] * axis)
 
 
-def axes(r: Rotation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The body x, y, z axes in the global frame: the columns of M(q), each (n, 3) or (3,)."""
-    m = r.as_matrix()
-    return m[..., :, 0], m[..., :, 1], m[..., :, 2]
+def as_wxyz_array(r) -> np.ndarray:
+    """Scalar-first quaternion array of a Rotation, or the array itself (no copy)."""
+    return r.as_quat(scalar_first=True) if isinstance(r, Rotation) else np.asarray(r, float)
+
+
+def quat_axes(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Columns of M(q) (Eq. 1) for unit scalar-first quaternions, each (..., 3)."""
+    w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    ex = np.stack([1 - 2 * (yy + zz), 2 * (xy + wz), 2 * (xz - wy)], axis=-1)
+    ey = np.stack([2 * (xy - wz), 1 - 2 * (xx + zz), 2 * (yz + wx)], axis=-1)
+    ez = np.stack([2 * (xz + wy), 2 * (yz - wx), 1 - 2 * (xx + yy)], axis=-1)
+    return ex, ey, ez
+
+
+def axes(r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The body x, y, z axes in the global frame: the columns of M(q), each (n, 3) or (3,).
+
+    ``r`` is a Rotation or an array of unit scalar-first quaternions.
+    """
+    if isinstance(r, Rotation):
+        m = r.as_matrix()
+        return m[..., :, 0], m[..., :, 1], m[..., :, 2]
+    return quat_axes(r)
 
 
 def angular_distance_deg(a: Rotation, b: Rotation) -> np.ndarray:
@@ -51,16 +91,33 @@ def angular_distance_deg(a: Rotation, b: Rotation) -> np.ndarray:
     return np.degrees((a.inv() * b).magnitude())
 
 
-def body_angular_velocity(r: Rotation, time_s: np.ndarray) -> np.ndarray:
+def body_angular_velocity(r, time_s: np.ndarray) -> np.ndarray:
     """Angular velocity in the body frame, rad/s, shape (n, 3) (Eq. 9, robust discrete form).
 
     ``omega_k = log(q_k* ⊗ q_{k+1}) / dt``, assigned to the midpoint and resampled onto the
     sample times; the rotation-vector form is immune to quaternion sign flips.
     """
     t = np.asarray(time_s, dtype=float)
-    if len(r) < 2:
-        return np.zeros((len(r), 3))
+    if t.size < 2:
+        return np.zeros((t.size, 3))
     dt = np.diff(t)
-    w = (r[:-1].inv() * r[1:]).as_rotvec() / dt[:, None]
-    mid = 0.5 * (t[:-1] + t[1:])
-    return np.column_stack([np.interp(t, mid, w[:, i]) for i in range(3)])
+    w0, x0, y0, z0 = np.ascontiguousarray(as_wxyz_array(r).T)
+    a = (w0[:-1], x0[:-1], y0[:-1], z0[:-1])
+    b = (w0[1:], x0[1:], y0[1:], z0[1:])
+    # d = a* ⊗ b, component-wise (contiguous rows are several times faster than columns)
+    dw = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
+    dx = a[0] * b[1] - a[1] * b[0] - a[2] * b[3] + a[3] * b[2]
+    dy = a[0] * b[2] + a[1] * b[3] - a[2] * b[0] - a[3] * b[1]
+    dz = a[0] * b[3] - a[1] * b[2] + a[2] * b[1] - a[3] * b[0]
+    s = np.sqrt(dx * dx + dy * dy + dz * dz)
+    # log: angle 2 atan2(|v|, |w|) about v/|v|, shortest path whatever the sign of d
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(s > 1e-12, 2.0 * np.arctan2(s, np.abs(dw)) / s, 2.0)
+    scale = np.where(dw < 0, -scale, scale) / dt
+    w = np.column_stack([dx * scale, dy * scale, dz * scale])
+    # from interval midpoints back onto the sample times (linear; ends held)
+    out = np.empty((t.size, 3))
+    out[0], out[-1] = w[0], w[-1]
+    frac = (dt[:-1] / (dt[:-1] + dt[1:]))[:, None]
+    out[1:-1] = w[:-1] + frac * (w[1:] - w[:-1])
+    return out
