@@ -19,7 +19,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import lfilter
 from scipy.spatial.transform import Rotation
 
 from .calibration import ROT_FOOT, ROT_THIGH
@@ -64,12 +63,14 @@ def _eval_fourier(coef: np.ndarray, phase: np.ndarray) -> np.ndarray:
 
 
 def _smooth_keypoints(points: list[tuple[float, float]]) -> np.ndarray:
-    """50 samples over a cycle through (fraction, degrees) key points, periodic cubic."""
-    from scipy.interpolate import CubicSpline
+    """50 samples over a cycle through (fraction, degrees) key points, periodic and smooth.
 
+    Linear through the points, then kept to the first 4 harmonics.
+    """
     x = np.array([p for p, _ in points] + [points[0][0] + 1.0])
     y = np.array([v for _, v in points] + [points[0][1]])
-    return CubicSpline(x, y, bc_type="periodic")(np.arange(50) / 50.0)
+    grid = np.arange(50) / 50.0
+    return _eval_fourier(_fourier(np.interp(grid, x, y), 4), grid)
 
 
 def _base_curves() -> dict[str, np.ndarray]:
@@ -301,13 +302,14 @@ def _envelope(t: np.ndarray, bouts, ramp_s: float) -> np.ndarray:
 
 
 def _coloured_noise(rng, n: int, sigma: float, rate_hz: float, cutoff_hz: float = 20.0) -> np.ndarray:
-    """(n, 3) first-order low-pass Gaussian noise with RMS ``sigma`` per axis."""
+    """(n, 3) Gaussian noise with RMS ``sigma`` per axis, first-order low-passed at ``cutoff_hz``."""
     if sigma <= 0:
         return np.zeros((n, 3))
-    a = np.exp(-2 * np.pi * min(cutoff_hz, 0.45 * rate_hz) / rate_hz)
-    w = rng.normal(size=(n, 3))
-    x = lfilter([np.sqrt(1 - a * a)], [1, -a], w, axis=0)
-    return sigma * x
+    white = rng.normal(size=(n, 3))
+    f = np.fft.rfftfreq(n, d=1.0 / rate_hz)
+    gain = 1.0 / np.sqrt(1.0 + (f / min(cutoff_hz, 0.45 * rate_hz)) ** 2)
+    x = np.fft.irfft(np.fft.rfft(white, axis=0) * gain[:, None], n, axis=0)
+    return sigma * x / x.std(axis=0, keepdims=True)
 
 
 def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> SimulatedWalk:
