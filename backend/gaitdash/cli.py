@@ -83,7 +83,7 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
             c_pct.append(pct)
             c_mean.append(m)
             c_sd.append(s)
-    cat = lambda xs: np.concatenate(xs) if xs else np.empty(0)  # noqa: E731
+    cat = lambda xs: np.concatenate(xs) if xs else np.empty(0)
     files["cycles"] = out_dir / "cycles.csv"
     write_table(files["cycles"], {"side": np.array(c_side, dtype=object),
                                   "angle": np.array(c_angle, dtype=object),
@@ -274,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # noqa: BLE001 - the contract: one line, never a traceback
+    except Exception as exc:
         if os.environ.get("GAITDASH_DEBUG"):
             raise
         print(f"error: internal error ({type(exc).__name__}: {exc}); "

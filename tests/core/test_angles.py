@@ -3,10 +3,6 @@ an independent scipy Cardan cross-check, and Table 3's asin form."""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from scipy.spatial.transform import Rotation
-
 from gaitdash.core.analysis import analyze
 from gaitdash.core.angles import ankle_angles, hip_angles, joint_angles, knee_angles
 from gaitdash.core.calibration import calibrate
@@ -14,6 +10,9 @@ from gaitdash.core.recording import Recording
 from gaitdash.core.rotations import axes, from_wxyz, to_wxyz
 from gaitdash.core.segments import SIDES, angle_columns, leg_sensors
 from gaitdash.core.simulate import body_orientations_from_angles, random_mountings
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 E, N, U = np.eye(3)  # world: x right of the subject, y anterior, z up
 
@@ -108,7 +107,7 @@ def test_full_range_form_equals_table3_asin_form_inside_90_degrees():
     x_th, y_th, z_th = axes(th)
     e2 = np.cross(x_th, -y_pv)
     e2 /= np.linalg.norm(e2, axis=1, keepdims=True)
-    dot = lambda a, b: np.einsum("ij,ij->i", a, b)  # noqa: E731
+    dot = lambda a, b: np.einsum("ij,ij->i", a, b)
     alpha = np.degrees(np.arcsin(dot(e2, x_pv)))  # Table 3
     beta = np.degrees(np.arccos(dot(-y_pv, x_th)) - np.pi / 2)
     gamma = np.degrees(np.arcsin(dot(e2, z_th)))

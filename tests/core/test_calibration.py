@@ -2,8 +2,6 @@
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
-
 from gaitdash.core.calibration import (
     CalibrationSettings,
     body_frames_at_rest,
@@ -13,6 +11,7 @@ from gaitdash.core.calibration import (
 from gaitdash.core.errors import CalibrationError
 from gaitdash.core.rotations import from_wxyz
 from gaitdash.core.simulate import simulate_walk
+from scipy.spatial.transform import Rotation
 
 
 def _imus(walk):

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from gaitdash.core.analysis import AnalysisSettings, analyze, reanalyse_with_choice
 from gaitdash.core.cycles import CycleSettings, mean_sd, normalise, segment_cycles
 from gaitdash.core.events import GaitEventDetector
@@ -105,7 +104,7 @@ def test_table6_parameters_agree_with_truth(preset):
     # the preset a clinician should recognise: the right knee hardly flexes in swing
     kfe3 = {s: summary["sides"][s]["parameters"]["KFE3"]["mean"] for s in ("right", "left")}
     if preset == "stiff_knee":
-        assert kfe3["right"] < 40 < 55 < kfe3["left"]
+        assert kfe3["right"] < 40 and kfe3["left"] > 55
     else:
         assert kfe3["right"] == pytest.approx(kfe3["left"], abs=2)
 

@@ -2,8 +2,13 @@
 
 import numpy as np
 import pytest
-
-from gaitdash.core.rig import POSTURES_DEG, REPRESENTATIONS, random_setup, rig_angles, rig_orientations
+from gaitdash.core.rig import (
+    POSTURES_DEG,
+    REPRESENTATIONS,
+    random_setup,
+    rig_angles,
+    rig_orientations,
+)
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-from scipy.spatial.transform import Rotation
-
 from gaitdash.core.errors import AnalysisError
 from gaitdash.core.segments import SENSORS
 from gaitdash.core.simulate import PRESETS, gait_pattern, paper_mountings, simulate_walk
+from scipy.spatial.transform import Rotation
 
 
 @pytest.mark.parametrize("rate", [50, 100, 400])

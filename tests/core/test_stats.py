@@ -6,10 +6,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
-from hypothesis import strategies as st
-from hypothesis.extra import numpy as hnp
-
 from gaitdash.core.stats import (
     CCCResult,
     ICCResult,
@@ -20,6 +16,9 @@ from gaitdash.core.stats import (
     lins_ccc_ci,
     rmse,
 )
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 #: Shrout & Fleiss (1979), Table 2: 6 targets (rows) rated by 4 judges (columns).
 SHROUT_FLEISS = np.array(

@@ -56,15 +56,15 @@ class Cycles:
     def n_rejected(self) -> int:
         return int((~self.accepted).sum())
 
-    def select(self, mask: np.ndarray) -> "Cycles":
+    def select(self, mask: np.ndarray) -> Cycles:
         """The subset of cycles where ``mask`` is true."""
         return Cycles(self.side, *(getattr(self, f)[mask] for f in
                       ("start_s", "toe_off_s", "end_s", "start_idx", "toe_off_idx", "end_idx", "reason")))
 
-    def only_accepted(self) -> "Cycles":
+    def only_accepted(self) -> Cycles:
         return self.select(self.accepted)
 
-    def with_choice(self, keep: np.ndarray) -> "Cycles":
+    def with_choice(self, keep: np.ndarray) -> Cycles:
         """Override: cycles where ``keep`` is false are rejected 'by the clinician'."""
         reason = self.reason.astype(object)
         reason[~np.asarray(keep, bool) & (reason == "")] = "excluded by the clinician"

@@ -130,7 +130,7 @@ class GaitEventDetector:
             hs_all.append(hs[ok_hs] + off)
             to_all.append(to[ok_to] + off)
             ms_all.append(peaks + off)
-        cat = lambda xs: np.concatenate(xs).astype(int) if xs else np.empty(0, dtype=int)  # noqa: E731
+        cat = lambda xs: np.concatenate(xs).astype(int) if xs else np.empty(0, dtype=int)
         hs_i, to_i, ms_i = cat(hs_all), cat(to_all), cat(ms_all)
         return GaitEvents(t[hs_i], t[to_i], t[ms_i], hs_i, to_i, ms_i)
 

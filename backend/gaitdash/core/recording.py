@@ -55,11 +55,11 @@ class Recording:
         i = np.flatnonzero(np.diff(t) > GAP_S)
         return np.column_stack([t[i], t[i + 1]]) if i.size else np.empty((0, 2))
 
-    def validate(self, row_offset: int = 1) -> None:
+    def validate(self, row_offset: int = 1, row_label: str = "row") -> None:
         """Raise :class:`RecordingError` naming the first bad row or sensor.
 
-        ``row_offset`` converts a sample index to the row number the user sees
-        (e.g. the line number in the file).
+        ``row_offset`` converts a sample index to the row number the user sees, and
+        ``row_label`` names it (e.g. ``"line"`` with the line number in a file).
         """
         t = np.asarray(self.time_s, dtype=float)
         if t.ndim != 1 or t.size == 0:
@@ -70,13 +70,13 @@ class Recording:
             )
         bad_t = np.flatnonzero(~np.isfinite(t))
         if bad_t.size:
-            raise RecordingError(f"row {bad_t[0] + row_offset}: time is not a number")
+            raise RecordingError(f"{row_label} {bad_t[0] + row_offset}: time is not a number")
         back = np.flatnonzero(np.diff(t) <= 0)
         if back.size:
             k = back[0] + 1
             raise RecordingError(
-                f"row {k + row_offset}: time {t[k]:.6f} s does not increase "
-                f"(previous row has {t[k - 1]:.6f} s)"
+                f"{row_label} {k + row_offset}: time {t[k]:.6f} s does not increase "
+                f"(the {row_label} before has {t[k - 1]:.6f} s)"
             )
         for name, q in self.quaternions.items():
             if name not in SENSORS:
@@ -88,18 +88,18 @@ class Recording:
                 k = bad[0]
                 what = "is not a number" if not np.isfinite(q[k]).all() else (
                     "is zero" if not np.any(q[k]) else f"has norm {np.linalg.norm(q[k]):.3f}, not 1")
-                raise RecordingError(f"row {k + row_offset}: the {name} quaternion {what}")
+                raise RecordingError(f"{row_label} {k + row_offset}: the {name} quaternion {what}")
 
-    def normalised(self) -> "Recording":
+    def normalised(self) -> Recording:
         """A copy with every quaternion scaled to unit norm (small deviations only)."""
         qs = {k: v / np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
               for k, v in self.quaternions.items()}
         return Recording(self.time_s, qs, self.extra, self.metadata, checked=self.checked)
 
-    def validated(self, row_offset: int = 1) -> "Recording":
+    def validated(self, row_offset: int = 1, row_label: str = "row") -> Recording:
         """:meth:`validate`, then a unit-normalised copy marked as checked."""
         if self.checked:
             return self
-        self.validate(row_offset)
+        self.validate(row_offset, row_label)
         rec = self.normalised()
         return Recording(rec.time_s, rec.quaternions, rec.extra, rec.metadata, checked=True)

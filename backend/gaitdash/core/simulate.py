@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .calibration import ROT_FOOT, ROT_THIGH
 from .errors import AnalysisError
 from .recording import Recording
 from .rotations import axis_angle, to_wxyz
