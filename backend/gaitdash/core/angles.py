@@ -17,23 +17,10 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import AnalysisError
-from .rotations import as_wxyz_array
+from .rotations import as_wxyz_array, frame_axes
 from .segments import PELVIS, angle_columns, leg_sensors
 
-# Vectors are kept as (x, y, z) tuples of 1-D arrays: on long recordings the
-# component-wise arithmetic is several times faster than (n, 3) arrays with np.cross.
-
-
-def _frame_axes(r):
-    """Body x, y, z axes (columns of M(q), Eq. 1), each an (x, y, z) tuple of arrays."""
-    q = np.ascontiguousarray(np.moveaxis(as_wxyz_array(r), -1, 0))  # contiguous components
-    w, x, y, z = q
-    xx, yy, zz = x * x, y * y, z * z
-    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
-    ex = (1 - 2 * (yy + zz), 2 * (xy + wz), 2 * (xz - wy))
-    ey = (2 * (xy - wz), 1 - 2 * (xx + zz), 2 * (yz + wx))
-    ez = (2 * (xz + wy), 2 * (yz - wx), 1 - 2 * (xx + yy))
-    return ex, ey, ez
+# Vectors are (x, y, z) tuples of 1-D arrays (see rotations.frame_axes).
 
 
 def _dot(a, b):
@@ -84,17 +71,17 @@ def _ankle(sh, ft):
 
 def hip_angles(pelvis, thigh):
     """Hip flexion, abduction, internal rotation (deg), right-leg signs."""
-    return _hip(_frame_axes(pelvis), _frame_axes(thigh))
+    return _hip(frame_axes(pelvis), frame_axes(thigh))
 
 
 def knee_angles(thigh, shank):
     """Knee flexion, abduction, internal rotation (deg), right-leg signs."""
-    return _knee(_frame_axes(thigh), _frame_axes(shank))
+    return _knee(frame_axes(thigh), frame_axes(shank))
 
 
 def ankle_angles(shank, foot):
     """Ankle dorsiflexion, eversion, internal rotation (deg), right-leg signs."""
-    return _ankle(_frame_axes(shank), _frame_axes(foot))
+    return _ankle(frame_axes(shank), frame_axes(foot))
 
 
 def leg_angles(side: str, pelvis, thigh, shank, foot) -> dict[str, np.ndarray]:
@@ -102,7 +89,7 @@ def leg_angles(side: str, pelvis, thigh, shank, foot) -> dict[str, np.ndarray]:
     if side not in ("right", "left"):
         raise AnalysisError(f"unknown side '{side}'")
     mirror = -1.0 if side == "left" else 1.0
-    pv, th, sh, ft = (_frame_axes(r) for r in (pelvis, thigh, shank, foot))
+    pv, th, sh, ft = (frame_axes(r) for r in (pelvis, thigh, shank, foot))
     values = []
     for a, b, g in (_hip(pv, th), _knee(th, sh), _ankle(sh, ft)):
         values += [a, mirror * b, mirror * g]

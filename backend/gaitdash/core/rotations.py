@@ -64,14 +64,18 @@ def as_wxyz_array(r) -> np.ndarray:
     return r.as_quat(scalar_first=True) if isinstance(r, Rotation) else np.asarray(r, float)
 
 
-def quat_axes(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Columns of M(q) (Eq. 1) for unit scalar-first quaternions, each (..., 3)."""
-    w, x, y, z = np.moveaxis(np.asarray(q, float), -1, 0)
+def frame_axes(r) -> tuple[tuple[np.ndarray, ...], ...]:
+    """Columns of M(q) (Eq. 1), ``(x, y, z)``, each an ``(x, y, z)`` tuple of arrays.
+
+    ``r`` is a Rotation or unit scalar-first quaternions. Component tuples of contiguous
+    1-D arrays make long-recording arithmetic several times faster than (n, 3) arrays.
+    """
+    w, x, y, z = np.ascontiguousarray(np.moveaxis(as_wxyz_array(r), -1, 0))
     xx, yy, zz = x * x, y * y, z * z
     xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
-    ex = np.stack([1 - 2 * (yy + zz), 2 * (xy + wz), 2 * (xz - wy)], axis=-1)
-    ey = np.stack([2 * (xy - wz), 1 - 2 * (xx + zz), 2 * (yz + wx)], axis=-1)
-    ez = np.stack([2 * (xz + wy), 2 * (yz - wx), 1 - 2 * (xx + yy)], axis=-1)
+    ex = (1 - 2 * (yy + zz), 2 * (xy + wz), 2 * (xz - wy))
+    ey = (2 * (xy - wz), 1 - 2 * (xx + zz), 2 * (yz + wx))
+    ez = (2 * (xz + wy), 2 * (yz - wx), 1 - 2 * (xx + yy))
     return ex, ey, ez
 
 
@@ -80,10 +84,7 @@ def axes(r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     ``r`` is a Rotation or an array of unit scalar-first quaternions.
     """
-    if isinstance(r, Rotation):
-        m = r.as_matrix()
-        return m[..., :, 0], m[..., :, 1], m[..., :, 2]
-    return quat_axes(r)
+    return tuple(np.stack(v, axis=-1) for v in frame_axes(r))  # type: ignore[return-value]
 
 
 def angular_distance_deg(a: Rotation, b: Rotation) -> np.ndarray:
