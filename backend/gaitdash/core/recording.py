@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -20,13 +20,18 @@ class Recording:
 
     ``time_s`` is (n,) seconds, strictly increasing. ``quaternions`` maps a sensor name of
     :data:`~gaitdash.core.segments.SENSORS` to an (n, 4) scalar-first sensor-to-global array.
-    ``extra`` keeps any other numeric columns, ``metadata`` the ``# key: value`` comments.
+    ``extra`` keeps any other numeric columns, ``metadata`` the ``# key: value`` comments;
+    ``gyro`` (rad/s) and ``acc`` (m/s²) the optional ``{sensor}_gx..gz`` / ``_ax..az`` columns.
+    A sensor may have raw signals without orientation (e.g. a feet-only gyro recording).
     """
 
     time_s: np.ndarray
     quaternions: dict[str, np.ndarray]
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     metadata: dict[str, str] = field(default_factory=dict)
+    #: optional raw signals per sensor, (n, 3) in the sensor frame: rad/s and m/s²
+    gyro: dict[str, np.ndarray] = field(default_factory=dict)
+    acc: dict[str, np.ndarray] = field(default_factory=dict)
     #: set by :meth:`validated`: checked and unit-normalised, so analysis need not redo it
     checked: bool = field(default=False, repr=False, compare=False)
 
@@ -36,7 +41,13 @@ class Recording:
 
     @property
     def sensors(self) -> list[str]:
+        """Sensors with orientation, in the canonical order."""
         return [s for s in SENSORS if s in self.quaternions]
+
+    @property
+    def all_sensors(self) -> list[str]:
+        """Sensors with orientation or raw signals, in the canonical order."""
+        return [s for s in SENSORS if s in self.quaternions or s in self.gyro or s in self.acc]
 
     @property
     def sample_rate_hz(self) -> float:
@@ -55,7 +66,7 @@ class Recording:
         i = np.flatnonzero(np.diff(t) > GAP_S)
         return np.column_stack([t[i], t[i + 1]]) if i.size else np.empty((0, 2))
 
-    def validate(self, row_offset: int = 1, row_label: str = "row") -> None:
+    def validate(self, row_offset: int = 1, row_label: str = "row", require_pelvis: bool = True) -> None:
         """Raise :class:`RecordingError` naming the first bad row or sensor.
 
         ``row_offset`` converts a sample index to the row number the user sees, and
@@ -64,7 +75,7 @@ class Recording:
         t = np.asarray(self.time_s, dtype=float)
         if t.ndim != 1 or t.size == 0:
             raise RecordingError("the recording holds no samples")
-        if PELVIS not in self.quaternions:
+        if require_pelvis and PELVIS not in self.quaternions:
             raise RecordingError(
                 "the pelvis sensor is missing (columns pelvis_qw, pelvis_qx, pelvis_qy, pelvis_qz)"
             )
@@ -89,12 +100,22 @@ class Recording:
                 what = "is not a number" if not np.isfinite(q[k]).all() else (
                     "is zero" if not np.any(q[k]) else f"has norm {np.linalg.norm(q[k]):.3f}, not 1")
                 raise RecordingError(f"{row_label} {k + row_offset}: the {name} quaternion {what}")
+        for kind, signals, unit in (("gyroscope", self.gyro, "rad/s"), ("accelerometer", self.acc, "m/s²")):
+            for name, v in signals.items():
+                if name not in SENSORS:
+                    raise RecordingError(f"unknown sensor '{name}' in the {kind} columns")
+                if v.shape != (t.size, 3):
+                    raise RecordingError(f"sensor {name}: expected {t.size} x 3 {kind} values ({unit})")
+                bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+                if bad.size:
+                    raise RecordingError(
+                        f"{row_label} {bad[0] + row_offset}: the {name} {kind} value is not a number")
 
     def normalised(self) -> Recording:
         """A copy with every quaternion scaled to unit norm (small deviations only)."""
         qs = {k: v / np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
               for k, v in self.quaternions.items()}
-        return Recording(self.time_s, qs, self.extra, self.metadata, checked=self.checked)
+        return replace(self, quaternions=qs)
 
     def validated(self, row_offset: int = 1, row_label: str = "row") -> Recording:
         """:meth:`validate`, then a unit-normalised copy marked as checked."""

@@ -7,6 +7,7 @@ non-zero exit status, never a traceback (set ``GAITDASH_DEBUG=1`` to see one).
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import sys
@@ -15,10 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .core.errors import CoreError
+from .. import __version__
+from ..core.errors import CoreError
 
 EXIT_BAD_INPUT = 2
+#: modules of this package that add commands: each has ``register(subparsers)`` and keeps
+#: heavy imports inside its command functions, so ``gaitdash --help`` stays fast.
+_COMMAND_MODULES: tuple[str, ...] = ()
 
 
 class UsageError(Exception):
@@ -48,79 +52,10 @@ def _window(text: str) -> tuple[float, float]:
 
 
 # --- analyze --------------------------------------------------------------------------------
-def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
-    """Write angles, events, cycles, parameters and summary files of an analysis into a folder."""
-    from .core.cycles import mean_sd
-    from .core.parameters import TABLE6
-    from .formats.recording_csv import write_table
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    files = {}
-    files["angles"] = out_dir / "angles.csv"
-    write_table(files["angles"], {"time": analysis.time_s, **analysis.angles},
-                decimals={"time": 6, **{k: 4 for k in analysis.angles}})
-
-    sides, names, times = [], [], []
-    for side, r in analysis.sides.items():
-        for name, t in (("heel_strike", r.events.heel_strike_s), ("toe_off", r.events.toe_off_s)):
-            sides += [side] * t.size
-            names += [name] * t.size
-            times.append(t)
-    t_all = np.concatenate(times) if times else np.empty(0)
-    order = np.argsort(t_all, kind="stable")
-    files["events"] = out_dir / "events.csv"
-    write_table(files["events"], {"side": np.array(sides, dtype=object)[order],
-                                  "event": np.array(names, dtype=object)[order],
-                                  "time": t_all[order]}, decimals=6)
-
-    c_side, c_angle, c_pct, c_mean, c_sd = [], [], [], [], []
-    pct = np.arange(101, dtype=float)
-    for side, r in analysis.sides.items():
-        for col, curves in r.curves.items():
-            m, s = mean_sd(curves)
-            c_side += [side] * 101
-            c_angle += [col[len(side) + 1:]] * 101
-            c_pct.append(pct)
-            c_mean.append(m)
-            c_sd.append(s)
-    cat = lambda xs: np.concatenate(xs) if xs else np.empty(0)
-    files["cycles"] = out_dir / "cycles.csv"
-    write_table(files["cycles"], {"side": np.array(c_side, dtype=object),
-                                  "angle": np.array(c_angle, dtype=object),
-                                  "percent": cat(c_pct), "mean": cat(c_mean), "sd": cat(c_sd)},
-                decimals={"percent": 0, "mean": 4, "sd": 4})
-
-    cols: dict[str, list] = {k: [] for k in ("side", "cycle", "start", "end", "stride_time",
-                                            "stance_percent", *TABLE6, "toe_off", "swing_percent",
-                                            "step_time")}
-    for side, r in analysis.sides.items():
-        acc = r.cycles.accepted
-        n = int(acc.sum())
-        cols["side"] += [side] * n
-        cols["cycle"].append(np.flatnonzero(acc) + 1)
-        cols["start"].append(r.cycles.start_s[acc])
-        cols["end"].append(r.cycles.end_s[acc])
-        cols["toe_off"].append(r.cycles.toe_off_s[acc])
-        for k in ("stride_time", "stance_percent", "swing_percent"):
-            cols[k].append(r.spatiotemporal[k])
-        for k in TABLE6:
-            cols[k].append(r.table6.get(k, np.full(n, np.nan)))
-        cols["step_time"].append(r.step_time_s if r.step_time_s.size else np.full(n, np.nan))
-    table = {k: (np.array(v, dtype=object) if k == "side" else cat(v)) for k, v in cols.items()}
-    files["parameters"] = out_dir / "parameters.csv"
-    write_table(files["parameters"], table,
-                decimals={"cycle": 0, "start": 6, "end": 6, "toe_off": 6, "stride_time": 4,
-                          "step_time": 4, **{k: 3 for k in ("stance_percent", "swing_percent", *TABLE6)}})
-
-    files["summary"] = out_dir / "summary.json"
-    files["summary"].write_text(json.dumps(analysis.summary(), indent=2) + "\n")
-    return files
-
-
 def cmd_analyze(args) -> int:
-    from .core.analysis import AnalysisSettings, analyze
-    from .core.cycles import CycleSettings
-    from .formats.recording_csv import read_recording
+    from ..core.analysis import AnalysisSettings, analyze
+    from ..core.cycles import CycleSettings
+    from ..formats.recording_csv import read_recording
 
     progress = Progress(args.progress or sys.stderr.isatty())
     window = _window(args.calibration)
@@ -135,6 +70,8 @@ def cmd_analyze(args) -> int:
     progress("calibrated, angles, events and cycles computed")
     tic = time.perf_counter()
     out = Path(args.out)
+    from ..formats.results import write_analysis
+
     write_analysis(result, out)
     t_write = time.perf_counter() - tic
     progress(f"wrote results to {out}")
@@ -153,7 +90,7 @@ def cmd_analyze(args) -> int:
 
 # --- simulate -------------------------------------------------------------------------------
 def _simulation_settings(args):
-    from .core.simulate import SimulationSettings
+    from ..core.simulate import SimulationSettings
 
     sides = {"both": ("right", "left"), "right": ("right",), "left": ("left",)}[args.sides]
     if args.duration_s <= args.standing_s:
@@ -167,23 +104,9 @@ def _simulation_settings(args):
     )
 
 
-def write_truth(walk, out_dir: Path) -> None:
-    """Ground truth of a simulation: true angles and events in the analyze output format."""
-    from .formats.recording_csv import write_table
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_table(out_dir / "angles.csv", {"time": walk.time_s, **walk.angles}, decimals=6)
-    rows = sorted((t, side, name) for side, ev in walk.events.items() for name, ts in ev.items()
-                  for t in ts)
-    write_table(out_dir / "events.csv", {
-        "side": np.array([r[1] for r in rows], dtype=object),
-        "event": np.array([r[2] for r in rows], dtype=object),
-        "time": np.array([r[0] for r in rows], dtype=float)}, decimals=6)
-
-
 def cmd_simulate(args) -> int:
-    from .core.simulate import simulate_walk
-    from .formats.recording_csv import write_recording
+    from ..core.simulate import simulate_walk
+    from ..formats.recording_csv import write_recording
 
     cfg = _simulation_settings(args)
     walk = simulate_walk(cfg)
@@ -191,6 +114,8 @@ def cmd_simulate(args) -> int:
                 "calibration_window_s": f"0:{cfg.standing_s:g}"}
     write_recording(args.out, walk.recording(), comments=comments)
     if args.truth:
+        from ..formats.results import write_truth
+
         write_truth(walk, Path(args.truth))
     print(f"wrote {walk.time_s.size} samples of {len(walk.quaternions)} sensors "
           f"({cfg.duration_s:g} s at {cfg.sample_rate_hz:g} Hz, preset {cfg.preset}) to {args.out}")
@@ -215,7 +140,7 @@ def cmd_demo(args) -> int:
 
 # --- parser ---------------------------------------------------------------------------------
 def _add_simulation_options(p: argparse.ArgumentParser, duration: float) -> None:
-    from .core.simulate import PRESETS
+    from ..core.simulate import PRESETS
 
     p.add_argument("--duration-s", type=float, default=duration, help="length of the recording")
     p.add_argument("--sample-rate-hz", type=float, default=100.0)
@@ -256,6 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="demo-output")
     _add_simulation_options(p, 60.0)
     p.set_defaults(func=cmd_demo)
+
+    for module in _COMMAND_MODULES:
+        importlib.import_module(f"{__name__}.{module}").register(sub)
     return parser
 
 
@@ -280,7 +208,3 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: internal error ({type(exc).__name__}: {exc}); "
               "set GAITDASH_DEBUG=1 for details", file=sys.stderr)
         return 1
-
-
-if __name__ == "__main__":
-    sys.exit(main())
