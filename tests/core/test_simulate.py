@@ -126,3 +126,28 @@ def test_bad_settings_are_refused():
         simulate_walk(sample_rate_hz=5)
     with pytest.raises(AnalysisError, match="mountings"):
         simulate_walk(duration_s=6, mountings="glued")
+
+
+def test_live_stream_is_continuous_and_true_to_its_angles():
+    from gaitdash.core.angles import joint_angles
+    from gaitdash.core.calibration import calibrate
+    from gaitdash.core.simulate import GaitStream
+
+    g = GaitStream(sample_rate_hz=100, noise_deg=0.0, seed=4)
+    chunks = []
+    for i in range(120):
+        g.walking = 40 <= i < 100  # stand 4 s, walk 6 s, stand 2 s
+        chunks.append(g.next(10))
+    t = np.concatenate([c[0] for c in chunks])
+    q = {k: np.concatenate([c[1][k] for c in chunks]) for k in chunks[0][1]}
+    truth = {k: np.concatenate([c[2][k] for c in chunks]) for k in chunks[0][2]}
+    np.testing.assert_allclose(np.diff(t), 0.01)
+    cal = calibrate(t, q, (0, 3.9))
+    got = joint_angles(cal.body_orientations(q), ("right", "left"))
+    for k in truth:
+        np.testing.assert_allclose(got[k], truth[k], atol=1e-6, err_msg=k)
+    knee = truth["right_knee_flexion"]
+    assert np.abs(knee[t < 4]).max() == 0 and knee[(t > 6) & (t < 10)].max() > 50
+    assert np.abs(knee[t > 11.6]).max() < 1e-9  # ramped back to standing
+    # no jumps between chunks: the largest sample-to-sample change is a walking one
+    assert np.abs(np.diff(knee)).max() < 5.0

@@ -311,6 +311,32 @@ def _coloured_noise(rng, n: int, sigma: float, rate_hz: float, cutoff_hz: float 
     return sigma * x / x.std(axis=0, keepdims=True)
 
 
+def _pose(pattern: GaitPattern, coef: dict, phase_r: np.ndarray, env: np.ndarray,
+          heading_rad: float, sides) -> tuple[dict[str, np.ndarray], dict[str, Rotation]]:
+    """True joint angles (deg) and segment body frames for right-leg phases and amplitudes."""
+    phases = {"right": phase_r, "left": phase_r + 0.5}
+    angles: dict[str, np.ndarray] = {}
+    for side in sides:
+        for col in angle_columns(side):
+            angles[col] = env * _eval_fourier(coef[col], pattern.curve_phase(side, phases[side]))
+    tilt, obl, rot = (env * _eval_fourier(coef[k], pattern.curve_phase("right", phase_r)) for k in
+                      ("pelvis_tilt", "pelvis_obliquity", "pelvis_rotation"))
+    heading = axis_angle([0, 0, 1], np.full(phase_r.size, heading_rad))
+    # Pelvis in the world: anterior tilt about -E, right side up about -N, right forward about U.
+    pelvis_anat = heading * Rotation.from_euler("XYZ", np.column_stack([-tilt, -obl, rot]), degrees=True)
+    return angles, body_orientations_from_angles(pelvis_anat, angles, sides)
+
+
+def _mountings(kind: str, rng: np.random.Generator) -> dict[str, Rotation]:
+    if kind == "random":
+        return random_mountings(rng)
+    if kind == "paper":
+        return paper_mountings()
+    if kind == "identity":
+        return {s: Rotation.identity() for s in (PELVIS, *leg_sensors("right"), *leg_sensors("left"))}
+    raise AnalysisError(f"unknown mountings '{kind}'; choose random, paper or identity")
+
+
 def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> SimulatedWalk:
     """Simulate a standing calibration followed by walking; see :class:`SimulationSettings`."""
     cfg = settings or SimulationSettings()
@@ -338,28 +364,12 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
     k = np.clip(np.searchsorted(hs, t, side="right") - 1, 0, n_strides - 1)
     phase_r = np.where(t >= t0, k + (t - hs[k]) / durations[k], (t - t0) / stride)
     phases = {"right": phase_r, "left": phase_r + 0.5}
+    if not 0 <= cfg.stride_time_cv < 0.25:
+        raise AnalysisError("stride-time variability must be between 0 and 0.25")
 
-    # 2. Joint angles = walking amplitude x typical curves (0 in the standing pose).
-    angles: dict[str, np.ndarray] = {}
-    for side in cfg.sides:
-        for col in angle_columns(side):
-            angles[col] = env * _eval_fourier(coef[col], pattern.curve_phase(side, phases[side]))
-    tilt, obl, rot = (env * _eval_fourier(coef[k], pattern.curve_phase("right", phase_r)) for k in
-                      ("pelvis_tilt", "pelvis_obliquity", "pelvis_rotation"))
-    heading = axis_angle([0, 0, 1], np.full(n, np.radians(cfg.heading_deg)))
-    # Pelvis in the world: anterior tilt about -E, right side up about -N, right forward about U.
-    pelvis_anat = heading * Rotation.from_euler("XYZ", np.column_stack([-tilt, -obl, rot]), degrees=True)
-
-    # 3. Segment body frames, then sensors through their mountings.
-    body = body_orientations_from_angles(pelvis_anat, angles, cfg.sides)
-    if cfg.mountings == "random":
-        mountings = random_mountings(rng)
-    elif cfg.mountings == "paper":
-        mountings = paper_mountings()
-    elif cfg.mountings == "identity":
-        mountings = {s: Rotation.identity() for s in body}
-    else:
-        raise AnalysisError(f"unknown mountings '{cfg.mountings}'")
+    # 2.-3. Joint angles (walking amplitude x typical curves), segment body frames, mountings.
+    angles, body = _pose(pattern, coef, phase_r, env, np.radians(cfg.heading_deg), cfg.sides)
+    mountings = _mountings(cfg.mountings, rng)
     quats = {}
     for sensor, r in body.items():
         imu = r * mountings[sensor]
@@ -390,3 +400,85 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
             ev[name] = tc[full[idx] & full[idx + 1]]
         events[side] = ev
     return SimulatedWalk(t, quats, angles, events, mountings, env, cfg, pattern)
+
+
+class GaitStream:
+    """The simulator in real time: standing or walking, produced chunk by chunk.
+
+    The engine of the live ``simulator`` device. Set :attr:`walking` to start or stop
+    walking (the amplitude ramps over ``ramp_s``); :meth:`next` returns the following
+    ``n`` samples. Times in seconds from the stream's start; angles in degrees.
+    """
+
+    def __init__(self, sample_rate_hz: float = 100.0, preset: str = "normal",
+                 stride_time_s: float | None = None, stride_time_cv: float = 0.02,
+                 noise_deg: float = 0.2, heading_drift_deg_per_min: float = 0.0,
+                 mountings: str = "random", seed: int | None = None, sides=SIDES,
+                 ramp_s: float = 1.5):
+        if not 10 <= sample_rate_hz <= 2000:
+            raise AnalysisError("sample rate must be between 10 and 2000 Hz")
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.pattern = gait_pattern(preset)
+        self._coef = self.pattern.coefficients()
+        self.stride_time_s = stride_time_s or self.pattern.stride_time_s
+        self.stride_time_cv = stride_time_cv
+        self.noise_deg = noise_deg
+        self.sides = tuple(sides)
+        self.ramp_s = ramp_s
+        self._rng = np.random.default_rng(seed)
+        self.mountings = _mountings(mountings, self._rng)
+        sensors = [PELVIS] + [s for side in self.sides for s in leg_sensors(side)]
+        self._drift = {s: self._rng.uniform(-1, 1) * np.radians(heading_drift_deg_per_min) / 60.0
+                       for s in sensors}
+        self.walking = False
+        self._k = 0  # next sample index
+        self._phase = 0.0  # right-leg phase (cycles)
+        self._stride = self._draw_stride()
+        self._amp_lin = 0.0  # linear ramp state, 0..1
+
+    def _draw_stride(self) -> float:
+        d = self.stride_time_s * (1 + self.stride_time_cv * self._rng.standard_normal())
+        return float(np.clip(d, 0.5 * self.stride_time_s, 1.5 * self.stride_time_s))
+
+    @property
+    def time_s(self) -> float:
+        """Time of the next sample."""
+        return self._k / self.sample_rate_hz
+
+    def next(self, n: int) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """The next ``n`` samples: ``(time_s, quaternions, true_angles)``."""
+        dt = 1.0 / self.sample_rate_hz
+        t = (self._k + np.arange(n)) * dt
+        # amplitude: linear ramp towards the target, smoothstep-shaped
+        target = 1.0 if self.walking else 0.0
+        step = dt / self.ramp_s * (1 if target > self._amp_lin else -1)
+        lin = np.clip(self._amp_lin + step * np.arange(1, n + 1), 0, 1)
+        lin = np.minimum(lin, target) if target > self._amp_lin else np.maximum(lin, target)
+        self._amp_lin = float(lin[-1]) if n else self._amp_lin
+        env = lin * lin * (3 - 2 * lin)
+        # phase advances while walking at the current stride's rate; new stride at each HS
+        phase = np.empty(n)
+        i = 0
+        while i < n:  # a loop over strides within the chunk, not over samples
+            rate = dt / self._stride
+            rest = n - i
+            ph = self._phase + rate * np.arange(1, rest + 1)
+            cross = np.flatnonzero(np.floor(ph) > np.floor(self._phase))
+            j = rest if cross.size == 0 else int(cross[0]) + 1
+            phase[i : i + j] = ph[:j]
+            self._phase = float(ph[j - 1])
+            i += j
+            if cross.size:
+                self._stride = self._draw_stride()
+        angles, body = _pose(self.pattern, self._coef, phase, env, 0.0, self.sides)
+        quats = {}
+        for sensor, r in body.items():
+            imu = r * self.mountings[sensor]
+            if self.noise_deg > 0:
+                imu = imu * Rotation.from_rotvec(
+                    self._rng.normal(0, np.radians(self.noise_deg), (n, 3)))
+            if self._drift[sensor]:
+                imu = axis_angle([0, 0, 1], self._drift[sensor] * t) * imu
+            quats[sensor] = to_wxyz(imu)
+        self._k += n
+        return t, quats, angles
