@@ -573,3 +573,102 @@ def test_write_table_gz(tmp_path):
     p = tmp_path / "t.csv.gz"
     write_table(p, {"a": np.array([1.5, 2.25])}, 2)
     assert gzip.decompress(p.read_bytes()).decode() == "a\n1.50\n2.25\n"
+
+
+# --------------------------------------------------------------------------- gyro and acc columns
+
+
+RAW_HEADER = (f"{PELVIS_HEADER},pelvis_gx,pelvis_gy,pelvis_gz,"
+              "left_foot_az,left_foot_ax,left_foot_ay,left_foot_gz,left_foot_gx,left_foot_gy")
+
+
+def test_gyro_and_acc_columns_read_in_any_order(tmp_path):
+    text = (f"{RAW_HEADER},battery\n"
+            "0.00,1,0,0,0,0.1,0.2,0.3,9.8,0.5,0.6,3,1,2,97\n"
+            "0.01,1,0,0,0,0.4,0.5,0.6,9.7,0.1,0.2,6,4,5,96\n")
+    rec = read_recording(write(tmp_path, text))
+    assert rec.sensors == ["pelvis"] and rec.all_sensors == ["pelvis", "left_foot"]
+    np.testing.assert_array_equal(rec.gyro["pelvis"], [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]])
+    np.testing.assert_array_equal(rec.gyro["left_foot"], [[1, 2, 3], [4, 5, 6]])
+    np.testing.assert_array_equal(rec.acc["left_foot"], [[0.5, 0.6, 9.8], [0.1, 0.2, 9.7]])
+    assert "pelvis" not in rec.acc
+    assert set(rec.extra) == {"battery"}
+    assert rec.checked
+
+
+def test_feet_only_gyro_file_needs_require_pelvis_false(tmp_path):
+    text = ("time,right_foot_gx,right_foot_gy,right_foot_gz\n"
+            "0,0.1,0.2,0.3\n0.01,0.4,0.5,0.6\n")
+    p = write(tmp_path, text)
+    with pytest.raises(RecordingError, match="the pelvis sensor is missing"):
+        read_recording(p)
+    rec = read_recording(p, require_pelvis=False)
+    assert rec.quaternions == {} and rec.sensors == [] and rec.all_sensors == ["right_foot"]
+    np.testing.assert_array_equal(rec.gyro["right_foot"], [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]])
+    # feet-only orientation files too
+    text = "time,left_foot_qw,left_foot_qx,left_foot_qy,left_foot_qz\n0,1,0,0,0\n0.01,1,0,0,0\n"
+    assert read_recording(write(tmp_path, text), require_pelvis=False).sensors == ["left_foot"]
+
+
+def test_require_pelvis_false_still_needs_a_sensor(tmp_path):
+    msg = read_error_kw(tmp_path, "time,battery\n0,1\n0.01,2\n", require_pelvis=False)
+    assert msg == ("the header (line 1) names no sensor columns: expected e.g. pelvis_qw, "
+                   "pelvis_qx, pelvis_qy, pelvis_qz or right_foot_gx, right_foot_gy, right_foot_gz")
+
+
+def read_error_kw(tmp_path, text, **kwargs) -> str:
+    with pytest.raises(RecordingError) as info:
+        read_recording(write(tmp_path, text), **kwargs)
+    return str(info.value)
+
+
+@pytest.mark.parametrize("text, expected", [
+    (f"{PELVIS_HEADER},pelvis_gx,pelvis_gy\n0,1,0,0,0,1,2\n",
+     ("the pelvis gyroscope columns are incomplete in the header (line 1): column pelvis_gz is "
+      "missing")),
+    (f"{PELVIS_HEADER},right_shank_ax\n0,1,0,0,0,1\n",
+     ("the right_shank accelerometer columns are incomplete in the header (line 1): columns "
+      "right_shank_ay, right_shank_az are missing")),
+    (f"{PELVIS_HEADER},pelvis_gx,pelvis_gy,pelvis_gz\n0,1,0,0,0,1,2,3\n0.01,1,0,0,0,1,,3\n",
+     "line 3: the pelvis_gy value is empty"),
+    (f"{PELVIS_HEADER},pelvis_gx,pelvis_gy,pelvis_gz\n0,1,0,0,0,1,2,3\n0.01,1,0,0,0,1,2,fast\n",
+     "line 3: the pelvis_gz value 'fast' is not a number"),
+    (f"{PELVIS_HEADER},pelvis_ax,pelvis_ay,pelvis_az\n0,1,0,0,0,1,2,3\n0.01,1,0,0,0,1,inf,3\n",
+     "line 3: the pelvis accelerometer value is not a number"),
+])
+def test_bad_gyro_and_acc_columns(tmp_path, text, expected):
+    assert read_error(tmp_path, text) == expected
+
+
+def test_write_recording_with_gyro_and_acc_round_trip(tmp_path):
+    n = 200
+    rng = np.random.default_rng(11)
+    rec = random_recording(n=n, sensors=("pelvis", "left_shank"), seed=4)
+    gyro = {"pelvis": rng.normal(size=(n, 3)) * 5, "right_foot": rng.normal(size=(n, 3)) * 5}
+    acc = {"left_shank": rng.normal(size=(n, 3)) * 20}
+    rec = Recording(rec.time_s, rec.quaternions, gyro=gyro, acc=acc)
+    p = tmp_path / "raw.csv"
+    write_recording(p, rec)
+    lines = p.read_text().splitlines()
+    header = lines[1].split(",")  # per sensor in SENSORS order: quaternion, gyro, acc
+    assert header == ["time", *quaternion_columns("pelvis"), "pelvis_gx", "pelvis_gy", "pelvis_gz",
+                      "right_foot_gx", "right_foot_gy", "right_foot_gz",
+                      *quaternion_columns("left_shank"), "left_shank_ax", "left_shank_ay",
+                      "left_shank_az"]
+    first = lines[2].split(",")
+    assert len(first[5].split(".")[1]) == 6 and len(first[15].split(".")[1]) == 5
+    back = read_recording(p)
+    np.testing.assert_allclose(back.gyro["pelvis"], gyro["pelvis"], atol=5e-7)
+    np.testing.assert_allclose(back.gyro["right_foot"], gyro["right_foot"], atol=5e-7)
+    np.testing.assert_allclose(back.acc["left_shank"], acc["left_shank"], atol=5e-6)
+    assert back.all_sensors == ["pelvis", "right_foot", "left_shank"]
+    assert [q.name for q in tmp_path.iterdir()] == ["raw.csv"]  # no temporary file left
+
+
+def test_write_recording_replaces_an_existing_file_whole(tmp_path):
+    p = tmp_path / "r.csv"
+    p.write_text("x" * 100_000)
+    write_recording(p, random_recording(n=3, sensors=("pelvis",)))
+    assert p.read_text().startswith("# sample_rate_hz: 100\ntime,pelvis_qw")
+    assert len(p.read_text().splitlines()) == 5
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["r.csv"]

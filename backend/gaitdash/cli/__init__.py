@@ -22,7 +22,7 @@ from ..core.errors import CoreError
 EXIT_BAD_INPUT = 2
 #: modules of this package that add commands: each has ``register(subparsers)`` and keeps
 #: heavy imports inside its command functions, so ``gaitdash --help`` stays fast.
-_COMMAND_MODULES: tuple[str, ...] = ("convert", "events", "validate")
+_COMMAND_MODULES: tuple[str, ...] = ("convert", "events", "validate", "server")
 
 
 class UsageError(Exception):
@@ -187,6 +187,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: error bases of the other layers, checked only when their module is loaded (importing them
+#: up front would add ~0.6 s to every command's start-up)
+_USER_ERRORS = (("gaitdash.devices.base", "DeviceError"), ("gaitdash.services.errors", "ServiceError"),
+                ("gaitdash.storage.errors", "StorageError"))
+
+
+def _is_user_error(exc: Exception) -> bool:
+    for module, name in _USER_ERRORS:
+        mod = sys.modules.get(module)
+        if mod is not None and isinstance(exc, getattr(mod, name)):
+            return True
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -202,7 +216,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:
+    except Exception as exc:  # the contract: one line, never a traceback
+        if _is_user_error(exc):
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
         if os.environ.get("GAITDASH_DEBUG"):
             raise
         print(f"error: internal error ({type(exc).__name__}: {exc}); "

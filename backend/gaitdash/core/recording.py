@@ -117,10 +117,10 @@ class Recording:
               for k, v in self.quaternions.items()}
         return replace(self, quaternions=qs)
 
-    def validated(self, row_offset: int = 1, row_label: str = "row") -> Recording:
-        """:meth:`validate`, then a unit-normalised copy marked as checked."""
+    def validated(self, row_offset: int = 1, row_label: str = "row",
+                  require_pelvis: bool = True) -> Recording:
+        """:meth:`validate`, then a unit-normalised copy marked as checked (gyro/acc kept)."""
         if self.checked:
             return self
-        self.validate(row_offset, row_label)
-        rec = self.normalised()
-        return Recording(rec.time_s, rec.quaternions, rec.extra, rec.metadata, checked=True)
+        self.validate(row_offset, row_label, require_pelvis)
+        return replace(self.normalised(), checked=True)

@@ -8,6 +8,11 @@ angle: S2 turns about the hinge (S1's z axis, the knee's flexion axis) by the po
 which appears as α; β and γ stay 0. Postures: 0, ±20, ..., ±80°, positive in the flexion
 sense. Representations (Table 5): J1 = IMU 3 in POS-1, J2 = IMU 3 in POS-2, J3 = IMU 4 in
 POS-1, J4 = IMU 4 in POS-2, each against IMU 2.
+
+In the experiment (Section 3.3) IMUs 3 and 4 swap holders from trial to trial, so a trial
+measures two of the four representations: :func:`holder_arrangement` gives which, and
+:func:`rig_angles` can be limited to them. The simulated experiment with sensor errors and
+its statistics (Tables 7-9) are in :mod:`gaitdash.core.validation`.
 """
 
 from __future__ import annotations
@@ -24,6 +29,20 @@ from .rotations import axis_angle
 POSTURES_DEG = np.array([80, 60, 40, 20, 0, -20, -40, -60, -80], dtype=float)
 REPRESENTATIONS = {"J1": ("imu3", "pos1"), "J2": ("imu3", "pos2"),
                    "J3": ("imu4", "pos1"), "J4": ("imu4", "pos2")}
+#: the four physical sensors: IMU 1 on the goniometer, IMU 2 on S1, IMUs 3 and 4 on S2.
+DEVICES = ("imu1", "imu2", "imu3", "imu4")
+
+
+def holder_arrangement(trial: int) -> dict[str, str]:
+    """Holder of IMUs 3 and 4 in a trial (0-based): even trials IMU 3 in POS-1 and IMU 4 in
+    POS-2 (J1, J4), odd trials swapped (J2, J3), as the sensors "were exchanged" trial to trial."""
+    return {"imu3": "pos1", "imu4": "pos2"} if trial % 2 == 0 else {"imu3": "pos2", "imu4": "pos1"}
+
+
+def measured_representations(arrangement: dict[str, str]) -> tuple[str, ...]:
+    """The representations (J1-J4) a holder arrangement measures, in Table 5 order."""
+    pairs = set(arrangement.items())
+    return tuple(j for j, pair in REPRESENTATIONS.items() if pair in pairs)
 
 
 @dataclass(frozen=True)
@@ -82,21 +101,29 @@ class RigAngles:
 
 
 def rig_angles(orient: dict[str, Rotation], postures_deg: np.ndarray,
-               calibration: dict[str, Rotation] | None = None) -> RigAngles:
+               calibration: dict[str, Rotation] | None = None,
+               representations=None) -> RigAngles:
     """Knee-equation angles of J1-J4, calibrated at posture 0 (or with given rest samples).
 
     ``calibration`` maps the same keys as ``orient`` to the orientations at the 0° rest
-    posture; by default they are taken from the 0° entry of ``orient``.
+    posture (one Rotation, or several that are Markley-averaged); by default they are taken
+    from the 0° entry of ``orient``. ``representations`` limits the result to some of
+    J1-J4 (default all four); ``orient`` then needs only the keys those use.
     """
     p = np.asarray(postures_deg, dtype=float)
     if calibration is None:
         calibration = {k: v[int(np.flatnonzero(p == 0)[0])] for k, v in orient.items()}
+    names = tuple(REPRESENTATIONS) if representations is None else tuple(representations)
+    unknown = sorted(set(names) - set(REPRESENTATIONS))
+    if unknown:
+        raise ValueError(f"unknown representation(s) {unknown}; expected some of J1-J4")
     rest = {k: (v if v.single else v.mean()) for k, v in calibration.items()}
     qc, _ = pelvis_gravity_correction(rest["imu1"])
     pv0 = qc * rest["imu1"]
     bf0 = pv0 * ROT_THIGH  # S1 and S2 rest frames (TH0 = SH0)
     cal, raw = {}, {}
-    for j, (imu, pos) in REPRESENTATIONS.items():
+    for j in names:
+        imu, pos = REPRESENTATIONS[j]
         s2_key = f"{imu}_{pos}"
         off1 = bf0.inv() * rest["imu2"]  # Eq. 7
         off2 = bf0.inv() * rest[s2_key]

@@ -39,13 +39,24 @@ from ..core.errors import RecordingError
 from ..core.recording import Recording
 from ..core.segments import PELVIS, SENSORS
 
-__all__ = ["quaternion_columns", "read_recording", "write_recording", "write_table"]
+__all__ = [
+    "acc_columns",
+    "gyro_columns",
+    "quaternion_columns",
+    "read_recording",
+    "write_recording",
+    "write_table",
+]
 
-#: decimals the contract writes: time in seconds, quaternion components.
+#: decimals the contract writes: time in seconds, quaternion components, gyro (rad/s), acc (m/s²).
 TIME_DECIMALS = 6
 QUATERNION_DECIMALS = 7
+GYRO_DECIMALS = 6
+ACC_DECIMALS = 5
 
 _COMPONENTS = ("qw", "qx", "qy", "qz")
+_GYRO = ("gx", "gy", "gz")
+_ACC = ("ax", "ay", "az")
 _GZIP_MAGIC = b"\x1f\x8b"
 _WHITESPACE = b" \t\r\n\x0b\x0c"
 #: control characters that never occur in a text file (tab, LF, FF and CR excepted)
@@ -57,23 +68,38 @@ def quaternion_columns(sensor: str) -> list[str]:
     return [f"{sensor}_{c}" for c in _COMPONENTS]
 
 
+def gyro_columns(sensor: str) -> list[str]:
+    """The three optional gyroscope columns of a sensor (rad/s, sensor frame): ``pelvis_gx, ...``."""
+    return [f"{sensor}_{c}" for c in _GYRO]
+
+
+def acc_columns(sensor: str) -> list[str]:
+    """The three optional accelerometer columns of a sensor (m/s², sensor frame): ``pelvis_ax, ...``."""
+    return [f"{sensor}_{c}" for c in _ACC]
+
+
 # ---------------------------------------------------------------------------------------------
 # reading
 # ---------------------------------------------------------------------------------------------
 
 
-def read_recording(path: str | os.PathLike) -> Recording:
+def read_recording(path: str | os.PathLike, require_pelvis: bool = True) -> Recording:
     """Read a recording CSV (or ``.csv.gz``) into a validated, normalised :class:`Recording`.
 
     1. Read the bytes; reject a missing, unreadable, binary or empty file.
     2. Skip the leading ``#`` comment lines (``# key: value`` goes into ``metadata``) and
-       parse the header: ``time`` and, for each sensor present, its four quaternion columns.
+       parse the header: ``time`` and, for each sensor present, its four quaternion columns
+       and, optionally, its three gyroscope (``_gx.._gz``, rad/s) and three accelerometer
+       (``_ax.._az``, m/s²) columns. A sensor may have raw signals without quaternions.
     3. Parse the data rows with pandas' C reader (float64 for the known columns).
     4. If pandas fails, a row is blank, or a known column holds a missing value, find the
        offending line with a line-by-line scan and name it.
-    5. ``Recording.validate`` (time increasing, quaternions finite and non-zero) with the
-       line number of the first data row as offset; normalise small norm deviations.
+    5. ``Recording.validate`` (time increasing, quaternions finite and non-zero, raw signals
+       finite) with the line number of the first data row as offset; normalise small norm
+       deviations.
 
+    ``require_pelvis=False`` accepts a file without pelvis quaternions (e.g. feet-only gyro
+    recordings for ``gaitdash events``); it must still name at least one sensor.
     Raises :class:`RecordingError` with a one-line message for every bad input.
     """
     path = Path(path)
@@ -87,7 +113,7 @@ def read_recording(path: str | os.PathLike) -> Recording:
         data = data.replace(b"\r", b"\n")
         in_memory = True
 
-    head = _parse_head(data)
+    head = _parse_head(data, require_pelvis)
     names, known = head.names, head.known
     first_line = head.header_line + 1  # line number of the first data row
     end = _content_end(data)
@@ -133,15 +159,15 @@ def read_recording(path: str | os.PathLike) -> Recording:
         )
 
     time_s = frame["time"].to_numpy(dtype=np.float64, copy=True)
-    quaternions = {
-        s: np.column_stack([frame[c].to_numpy(dtype=np.float64) for c in quaternion_columns(s)])
-        for s in head.sensors
-    }
+    quaternions = _stack(frame, head.sensors, quaternion_columns)
+    gyro = _stack(frame, head.gyro_sensors, gyro_columns)
+    acc = _stack(frame, head.acc_sensors, acc_columns)
+    signals = [*quaternions.values(), *gyro.values(), *acc.values()]
     # a sum is NaN when any value is (or when +inf meets -inf: harmless, checked again below)
-    if np.isnan(time_s.sum() + sum(q.sum() for q in quaternions.values())):
+    if np.isnan(time_s.sum() + sum(v.sum() for v in signals)):
         missing = np.isnan(time_s)
-        for q in quaternions.values():
-            missing |= np.isnan(q).any(axis=1)
+        for v in signals:
+            missing |= np.isnan(v).any(axis=1)
     else:
         missing = np.zeros(0, dtype=bool)
     if missing.any():  # an empty cell, a short row or a 'NA': say which (a literal 'nan' passes)
@@ -157,22 +183,35 @@ def read_recording(path: str | os.PathLike) -> Recording:
         if pd.api.types.is_numeric_dtype(col.dtype) and not pd.api.types.is_bool_dtype(col.dtype):
             extra[name] = col.to_numpy(dtype=np.float64, na_value=np.nan)
 
-    rec = Recording(time_s, quaternions, extra, head.metadata)
+    rec = Recording(time_s, quaternions, extra, head.metadata, gyro=gyro, acc=acc)
     # in a file the row number is the line number
-    return rec.validated(row_offset=first_line, row_label="line")
+    return rec.validated(row_offset=first_line, row_label="line", require_pelvis=require_pelvis)
+
+
+def _stack(frame: pd.DataFrame, sensors: list[str], columns) -> dict[str, np.ndarray]:
+    """Per sensor an (n, k) float64 array of its columns (``columns(sensor)`` names them)."""
+    return {
+        s: np.column_stack([frame[c].to_numpy(dtype=np.float64) for c in columns(s)])
+        for s in sensors
+    }
 
 
 class _Head:
     """What the comment lines and the header row say."""
 
-    def __init__(self, header_line, data_start, names, metadata, sensors, extra):
+    def __init__(self, header_line, data_start, names, metadata, sensors, extra,
+                 gyro_sensors=(), acc_sensors=()):
         self.header_line: int = header_line  # 1-based line number of the header row
         self.data_start: int = data_start  # byte offset of the first data row
         self.names: list[str] = names  # column names as pandas gets them (unique)
         self.metadata: dict[str, str] = metadata
-        self.sensors: list[str] = sensors  # in SENSORS order
+        self.sensors: list[str] = sensors  # with quaternions, in SENSORS order
+        self.gyro_sensors: list[str] = list(gyro_sensors)  # with gyroscope columns
+        self.acc_sensors: list[str] = list(acc_sensors)  # with accelerometer columns
         self.extra: list[str] = extra  # named non-contract columns
-        self.known = ["time"] + [c for s in sensors for c in quaternion_columns(s)]
+        self.known = (["time"] + [c for s in sensors for c in quaternion_columns(s)]
+                      + [c for s in self.gyro_sensors for c in gyro_columns(s)]
+                      + [c for s in self.acc_sensors for c in acc_columns(s)])
         self.index = {c: i for i, c in enumerate(names)}
 
 
@@ -212,7 +251,7 @@ def _check_text(data: bytes, path: Path) -> None:
         )
 
 
-def _parse_head(data: bytes) -> _Head:
+def _parse_head(data: bytes, require_pelvis: bool = True) -> _Head:
     """Comment lines, then the header row: names, sensors, extras (steps 1-2)."""
     pos = 3 if data.startswith(b"\xef\xbb\xbf") else 0
     line_no = 0
@@ -267,29 +306,43 @@ def _parse_head(data: bytes) -> _Head:
         if hint:
             detail = f" (found '{hint}'; column names are case-sensitive)"
         raise RecordingError(f"{where} has no 'time' column{detail}")
-    sensors = []
-    for sensor in SENSORS:
-        cols = quaternion_columns(sensor)
-        present = [c for c in cols if c in seen]
-        if present and len(present) < 4:
-            missing = [c for c in cols if c not in seen]
-            raise RecordingError(
-                f"the {sensor} sensor is incomplete in {where}: "
-                f"{'column' if len(missing) == 1 else 'columns'} {', '.join(missing)} "
-                f"{'is' if len(missing) == 1 else 'are'} missing"
-            )
-        if present:
-            sensors.append(sensor)
-    if PELVIS not in sensors:
+    groups = {}
+    for kind, columns in (("", quaternion_columns), (" gyroscope", gyro_columns),
+                          (" accelerometer", acc_columns)):
+        found = []
+        for sensor in SENSORS:
+            cols = columns(sensor)
+            present = [c for c in cols if c in seen]
+            if present and len(present) < len(cols):
+                missing = [c for c in cols if c not in seen]
+                what = f"the {sensor} sensor is" if not kind else f"the {sensor}{kind} columns are"
+                raise RecordingError(
+                    f"{what} incomplete in {where}: "
+                    f"{'column' if len(missing) == 1 else 'columns'} {', '.join(missing)} "
+                    f"{'is' if len(missing) == 1 else 'are'} missing"
+                )
+            if present:
+                found.append(sensor)
+        groups[kind] = found
+    sensors, gyro_sensors, acc_sensors = groups[""], groups[" gyroscope"], groups[" accelerometer"]
+    if require_pelvis and PELVIS not in sensors:
         raise RecordingError(
             f"the pelvis sensor is missing: {where} needs the columns "
             f"{', '.join(quaternion_columns(PELVIS))}"
         )
-    known = {"time", *(c for s in sensors for c in quaternion_columns(s))}
+    if not (sensors or gyro_sensors or acc_sensors):
+        raise RecordingError(
+            f"{where} names no sensor columns: expected e.g. "
+            f"{', '.join(quaternion_columns(PELVIS))} or {', '.join(gyro_columns('right_foot'))}"
+        )
+    known = {"time", *(c for s in sensors for c in quaternion_columns(s)),
+             *(c for s in gyro_sensors for c in gyro_columns(s)),
+             *(c for s in acc_sensors for c in acc_columns(s))}
     # unnamed columns (e.g. a trailing comma) are read but not kept
     names = [f if f else f"\x00unnamed{i}" for i, f in enumerate(fields)]
     extra = [f for f in fields if f and f not in known]
-    return _Head(line_no, min(nxt, len(data)), names, metadata, sensors, extra)
+    return _Head(line_no, min(nxt, len(data)), names, metadata, sensors, extra,
+                 gyro_sensors, acc_sensors)
 
 
 def _line_end(data: bytes, start: int) -> int:
@@ -394,8 +447,11 @@ def write_recording(
 
     Comment lines: ``# sample_rate_hz: ...`` (from the times), then ``rec.metadata``, then
     ``comments`` (which win over metadata of the same key). Columns: ``time`` (6 decimals),
-    the quaternions of the sensors present in :data:`SENSORS` order (7 decimals), then the
-    extra columns (shortest exact representation). No sign canonicalisation.
+    then per sensor in :data:`SENSORS` order its quaternion (7 decimals), gyroscope
+    ``_gx.._gz`` (rad/s, 6 decimals) and accelerometer ``_ax.._az`` (m/s², 5 decimals)
+    columns, each when present; then the extra columns (shortest exact representation).
+    No sign canonicalisation. The file is written under a temporary name in the same
+    folder and renamed when complete, so a failure never leaves a partial recording.
     """
     meta: dict[str, str] = {}
     rate = rec.sample_rate_hz
@@ -413,18 +469,21 @@ def write_recording(
     columns: dict[str, np.ndarray] = {"time": np.asarray(rec.time_s, dtype=np.float64)}
     decimals: dict[str, int | None] = {"time": TIME_DECIMALS}
     for sensor in SENSORS:
-        if sensor in rec.quaternions:
-            q = np.asarray(rec.quaternions[sensor], dtype=np.float64)
-            for i, name in enumerate(quaternion_columns(sensor)):
-                columns[name] = q[:, i]
-                decimals[name] = QUATERNION_DECIMALS
+        for signals, names, d in ((rec.quaternions, quaternion_columns, QUATERNION_DECIMALS),
+                                  (rec.gyro, gyro_columns, GYRO_DECIMALS),
+                                  (rec.acc, acc_columns, ACC_DECIMALS)):
+            if sensor in signals:
+                v = np.asarray(signals[sensor], dtype=np.float64)
+                for i, name in enumerate(names(sensor)):
+                    columns[name] = v[:, i]
+                    decimals[name] = d
     for name, values in rec.extra.items():
         if name in columns:
             raise ValueError(f"extra column {name!r} clashes with a contract column")
         columns[name] = np.asarray(values)
         decimals[name] = None
     preamble = "".join(f"# {k}: {v}\n" for k, v in meta.items())
-    _write(path, columns, decimals, 4, preamble)
+    _write(path, columns, decimals, 4, preamble, atomic=True)
 
 
 def write_table(
@@ -458,7 +517,15 @@ _MAX_INT_PART = 10**8
 _MAX_FAST_DECIMALS = 12
 
 
-def _write(path, columns, decimals: Mapping, default: int | None, preamble: str) -> None:
+def _write(path, columns, decimals: Mapping, default: int | None, preamble: str,
+           separators: Mapping[str, bytes] | None = None, header: str | None = None,
+           atomic: bool = False) -> None:
+    """Write the rows of ``columns`` after ``preamble`` and a header row.
+
+    ``separators`` gives the byte that follows a column's cells (default ``,``; the last
+    column always ends the line); ``header`` replaces the comma-joined column names;
+    ``atomic`` writes a temporary file next to ``path`` and renames it when complete.
+    """
     if not columns:
         raise ValueError("write_table needs at least one column")
     names = [str(n) for n in columns]
@@ -468,25 +535,36 @@ def _write(path, columns, decimals: Mapping, default: int | None, preamble: str)
         if a.shape != (n,):
             raise ValueError(f"column {name!r} has shape {a.shape}, expected ({n},)")
     plans = []
+    separators = separators or {}
     for j, (name, a) in enumerate(zip(names, arrays)):
-        sep = b"\n" if j == len(arrays) - 1 else b","
+        sep = b"\n" if j == len(arrays) - 1 else separators.get(name, b",")
         d = decimals.get(name, default)
         if d is not None and (not isinstance(d, (int, np.integer)) or d < 0):
             raise ValueError(f"decimals for column {name!r} must be a non-negative int or None")
         plans.append(_plan(a, None if d is None else int(d), sep))
-    header = ",".join(_quote(n) for n in names) + "\n"
+    if header is None:
+        header = ",".join(_quote(n) for n in names) + "\n"
 
+    target = Path(path)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp") if atomic else target
     opener = gzip.open if str(path).endswith(".gz") else open
-    with opener(path, "wb") as f:
-        f.write((preamble + header).encode("utf-8"))
-        for lo in range(0, n, _BLOCK_ROWS):
-            hi = min(n, lo + _BLOCK_ROWS)
-            words = [w for p in plans for w in p.words(lo, hi)]
-            block = np.empty((hi - lo, len(words)), dtype=np.uint64)
-            for k, w in enumerate(words):
-                block[:, k] = w
-            # every cell is its bytes padded with NULs to whole words: drop the padding
-            f.write(block.tobytes().translate(None, b"\x00"))
+    try:
+        with opener(tmp, "wb") as f:
+            f.write((preamble + header).encode("utf-8"))
+            for lo in range(0, n, _BLOCK_ROWS):
+                hi = min(n, lo + _BLOCK_ROWS)
+                words = [w for p in plans for w in p.words(lo, hi)]
+                block = np.empty((hi - lo, len(words)), dtype=np.uint64)
+                for k, w in enumerate(words):
+                    block[:, k] = w
+                # every cell is its bytes padded with NULs to whole words: drop the padding
+                f.write(block.tobytes().translate(None, b"\x00"))
+        if atomic:
+            os.replace(tmp, target)
+    except BaseException:
+        if atomic:
+            tmp.unlink(missing_ok=True)
+        raise
 
 
 def _quote(text: str) -> str:

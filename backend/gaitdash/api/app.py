@@ -1,0 +1,107 @@
+"""``create_app(settings)``: the FastAPI application with a lifespan that opens the database
+(migrations applied), marks interrupted trials, and closes every live device on shutdown."""
+
+from __future__ import annotations
+
+import logging
+from contextlib import asynccontextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from .. import __version__
+from ..config import Settings
+from ..services.security import LoginLimiter, TokenSigner
+from ..storage import migrate
+from ..storage.db import make_engine, session_factory, unit_of_work
+from ..storage.repositories import TrialRepo
+from . import errors
+
+log = logging.getLogger(__name__)
+FRONTEND = Path(__file__).resolve().parents[3] / "frontend"
+
+
+@dataclass
+class AppState:
+    settings: Settings
+    engine: object
+    factory: object
+    read_factory: object
+    signer: TokenSigner
+    limiter: LoginLimiter
+    sessions: dict = field(default_factory=dict)  #: session id -> SessionEngine
+
+
+def prepare_database(settings: Settings) -> list[int]:
+    """Apply migrations and mark trials left 'recording' by a crash as interrupted."""
+    settings.ensure_data_dir()
+    url = settings.resolved_database_url
+    migrate.upgrade(url)
+    engine = make_engine(url)
+    try:
+        with unit_of_work(session_factory(engine)) as s:
+            return TrialRepo(s).mark_interrupted_on_startup()
+    finally:
+        engine.dispose()
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    settings = settings or Settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        interrupted = prepare_database(settings)
+        if interrupted:
+            log.warning("trials interrupted by a previous shutdown: %s", interrupted)
+        engine = make_engine(settings.resolved_database_url)
+        app.state.gaitdash = AppState(
+            settings=settings, engine=engine, factory=session_factory(engine),
+            read_factory=session_factory(engine, read_only=True),
+            signer=TokenSigner(settings.resolved_secret_key(), settings.token_ttl_s),
+            limiter=LoginLimiter(settings.login_attempts_per_minute))
+        try:
+            yield
+        finally:
+            for eng in list(app.state.gaitdash.sessions.values()):
+                try:
+                    await eng.close()
+                except Exception:  # noqa: BLE001 - shutting down: close the others too
+                    log.exception("closing session %s", eng.session_id)
+            engine.dispose()
+
+    app = FastAPI(title="gaitdash", version=__version__, lifespan=lifespan,
+                  description="Clinical gait analysis from IMUs: sessions, live angles, trials.")
+    errors.install(app)
+
+    @app.middleware("http")
+    async def limit_body(request: Request, call_next):
+        length = request.headers.get("content-length")
+        if length is not None and length.isdigit() and int(length) > settings.max_body_bytes:
+            return errors.error_response(413, "too_large",
+                                         f"the request is larger than {settings.max_body_bytes} bytes")
+        response = await call_next(request)
+        response.headers.setdefault("X-Content-Type-Options", "nosniff")
+        response.headers.setdefault("Referrer-Policy", "no-referrer")
+        response.headers.setdefault("Cache-Control", "no-store")
+        return response
+
+    from .routes import auth, health, patients, sessions, users
+
+    for module in (health, auth, users, patients, sessions):
+        app.include_router(module.router)
+
+    if FRONTEND.is_dir() and (FRONTEND / "index.html").exists():
+        app.mount("/static", StaticFiles(directory=FRONTEND), name="static")
+
+        @app.get("/", include_in_schema=False)
+        async def index():
+            return FileResponse(FRONTEND / "index.html")
+    else:
+        @app.get("/", include_in_schema=False)
+        async def index_missing():
+            return JSONResponse({"name": "gaitdash", "version": __version__, "api": "/docs"})
+
+    return app

@@ -1,0 +1,72 @@
+"""Shared dependencies: the app state, the current user, roles, CSRF and audit."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fastapi import Depends, Request
+
+from ..services.errors import Forbidden, Unauthorized
+from ..storage.db import unit_of_work
+from ..storage.repositories import AuditRepo, UserRepo
+
+COOKIE = "gaitdash_session"
+CSRF_HEADER = "x-csrf-token"
+SAFE_METHODS = ("GET", "HEAD", "OPTIONS")
+
+
+@dataclass(frozen=True)
+class CurrentUser:
+    id: int
+    username: str
+    role: str
+
+
+def state(request: Request):
+    return request.app.state.gaitdash
+
+
+def _token_from(request: Request) -> tuple[str | None, bool]:
+    auth = request.headers.get("authorization", "")
+    if auth.lower().startswith("bearer "):
+        return auth[7:].strip(), False
+    token = request.cookies.get(COOKIE) or request.query_params.get("token")
+    return token, token is not None and COOKIE in request.cookies
+
+
+def authenticate(request: Request, token: str | None, via_cookie: bool, method: str) -> CurrentUser:
+    """The user a token belongs to; checks expiry, the account, and CSRF for cookie writes."""
+    st = request.app.state.gaitdash
+    if not token:
+        raise Unauthorized("please log in")
+    payload = st.signer.verify(token)
+    if via_cookie and method not in SAFE_METHODS:
+        if request.headers.get(CSRF_HEADER) != st.signer.csrf_for(token):
+            raise Forbidden("missing or wrong CSRF token: reload the page and try again")
+    with unit_of_work(st.read_factory) as s:
+        user = UserRepo(s).get(int(payload["uid"]))
+        if user is None or not user.active:
+            raise Unauthorized("this account no longer exists or is disabled")
+        return CurrentUser(user.id, user.username, user.role)
+
+
+def current_user(request: Request) -> CurrentUser:
+    token, via_cookie = _token_from(request)
+    return authenticate(request, token, via_cookie, request.method)
+
+
+def require_admin(user: CurrentUser = Depends(current_user)) -> CurrentUser:
+    if user.role != "admin":
+        raise Forbidden("only an administrator may do that")
+    return user
+
+
+def audit(request: Request, user: CurrentUser | None, action: str, entity: str | None = None,
+          entity_id=None, detail: dict | None = None) -> None:
+    """Append one audit entry in its own short unit of work."""
+    st = request.app.state.gaitdash
+    client = request.client.host if request.client else None
+    with unit_of_work(st.factory) as s:
+        AuditRepo(s).append(action, user_id=user.id if user else None,
+                            username=user.username if user else None, entity=entity,
+                            entity_id=entity_id, detail=detail or {}, client_addr=client)

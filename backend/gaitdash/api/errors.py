@@ -1,0 +1,89 @@
+"""One error shape for every failure: ``{"error": <kind>, "detail": <sentence>}``."""
+
+from __future__ import annotations
+
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from ..core.errors import CoreError
+from ..devices.base import DeviceError
+from ..services import errors as se
+from ..storage import errors as storage_errors
+
+log = logging.getLogger(__name__)
+
+_STATUS = {
+    se.InvalidInput: (400, "invalid_input"),
+    se.Unauthorized: (401, "unauthorized"),
+    se.Forbidden: (403, "forbidden"),
+    se.NotFound: (404, "not_found"),
+    se.Conflict: (409, "conflict"),
+    se.TooManyRequests: (429, "too_many_requests"),
+}
+
+
+def error_response(status: int, kind: str, detail: str, headers: dict | None = None) -> JSONResponse:
+    return JSONResponse({"error": kind, "detail": detail}, status_code=status, headers=headers)
+
+
+def _validation_detail(exc: RequestValidationError) -> str:
+    parts = []
+    for e in exc.errors()[:5]:
+        where = ".".join(str(x) for x in e.get("loc", ()) if x not in ("body", "query", "path"))
+        msg = e.get("msg", "invalid")
+        if e.get("type") == "extra_forbidden":
+            msg = "unknown field"
+        elif e.get("type") == "json_invalid":
+            msg = "the request body is not valid JSON"
+        parts.append(f"{where}: {msg}" if where else msg)
+    return "; ".join(parts) or "invalid request"
+
+
+def install(app: FastAPI) -> None:
+    """Register the handlers that turn every exception into the one error shape."""
+
+    @app.exception_handler(se.ServiceError)
+    async def service_error(request: Request, exc: se.ServiceError):
+        status, kind = next((v for k, v in _STATUS.items() if isinstance(exc, k)), (400, "error"))
+        headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
+        return error_response(status, kind, str(exc), headers)
+
+    @app.exception_handler(storage_errors.StorageError)
+    async def storage_error(request: Request, exc: storage_errors.StorageError):
+        if isinstance(exc, storage_errors.NotFound):
+            return error_response(404, "not_found", str(exc))
+        if isinstance(exc, storage_errors.Conflict):
+            return error_response(409, "conflict", str(exc))
+        if isinstance(exc, storage_errors.InvalidValue):
+            return error_response(400, "invalid_input", str(exc))
+        log.exception("storage error on %s %s", request.method, request.url.path)
+        return error_response(500, "storage_error", "the database could not do that; it has been logged")
+
+    @app.exception_handler(CoreError)
+    async def core_error(request: Request, exc: CoreError):
+        return error_response(422, "unprocessable", str(exc))
+
+    @app.exception_handler(DeviceError)
+    async def device_error(request: Request, exc: DeviceError):
+        return error_response(400, "device_error", str(exc))
+
+    @app.exception_handler(RequestValidationError)
+    async def validation_error(request: Request, exc: RequestValidationError):
+        return error_response(422, "validation_error", _validation_detail(exc))
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(request: Request, exc: StarletteHTTPException):
+        kind = {404: "not_found", 405: "method_not_allowed", 413: "too_large"}.get(
+            exc.status_code, "error")
+        detail = exc.detail if isinstance(exc.detail, str) else "request failed"
+        return error_response(exc.status_code, kind, detail)
+
+    @app.exception_handler(Exception)
+    async def unexpected(request: Request, exc: Exception):
+        log.exception("unexpected error on %s %s", request.method, request.url.path)
+        return error_response(500, "internal_error",
+                              "something went wrong on the server; the error has been logged")

@@ -1,0 +1,86 @@
+"""Login: OAuth2 password form for scripts, JSON + HttpOnly cookie (with CSRF) for the UI."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, Request, Response
+from fastapi.security import OAuth2PasswordRequestForm
+
+from ...services.errors import Conflict, Unauthorized
+from ...services.security import hash_password, verify_password
+from ...storage.db import unit_of_work
+from ...storage.repositories import UserRepo
+from ..deps import COOKIE, CurrentUser, audit, current_user, state
+from ..schemas import LoginIn, Token, UserIn, UserOut
+
+router = APIRouter(prefix="/api/auth", tags=["auth"])
+
+
+def _login(request: Request, username: str, password: str) -> tuple[str, CurrentUser]:
+    st = state(request)
+    client = request.client.host if request.client else "?"
+    keys = (f"user:{username.lower()}", f"addr:{client}")
+    st.limiter.check(*keys)
+    with unit_of_work(st.factory) as s:
+        repo = UserRepo(s)
+        user = repo.get_by_username(username)
+        if user is None or not user.active or not verify_password(user.password_hash, password):
+            st.limiter.failed(*keys)
+            ok = None
+        else:
+            repo.record_login(user.id)
+            ok = CurrentUser(user.id, user.username, user.role)
+    if ok is None:
+        audit(request, None, "auth.login_failed", detail={"username": username[:64]})
+        raise Unauthorized("wrong username or password")
+    st.limiter.succeeded(*keys)
+    audit(request, ok, "auth.login")
+    return st.signer.issue(ok.id, ok.role), ok
+
+
+@router.post("/token", response_model=Token)
+def token(request: Request, form: OAuth2PasswordRequestForm = Depends()) -> Token:
+    """OAuth2 password flow: form fields ``username`` and ``password``."""
+    tok, _ = _login(request, form.username, form.password)
+    return Token(access_token=tok)
+
+
+@router.post("/login", response_model=Token)
+def login(request: Request, response: Response, body: LoginIn) -> Token:
+    """Browser login: sets an HttpOnly session cookie; send ``csrf_token`` as X-CSRF-Token."""
+    st = state(request)
+    tok, _ = _login(request, body.username, body.password)
+    response.set_cookie(COOKIE, tok, httponly=True, samesite="strict",
+                        secure=st.settings.cookie_secure, max_age=st.settings.token_ttl_s)
+    return Token(access_token=tok, csrf_token=st.signer.csrf_for(tok))
+
+
+@router.post("/logout")
+def logout(request: Request, response: Response, user: CurrentUser = Depends(current_user)) -> dict:
+    response.delete_cookie(COOKIE)
+    audit(request, user, "auth.logout")
+    return {"status": "logged out"}
+
+
+@router.get("/me", response_model=UserOut)
+def me(user: CurrentUser = Depends(current_user)) -> UserOut:
+    return UserOut(id=user.id, username=user.username, role=user.role)
+
+
+@router.get("/setup")
+def setup_needed(request: Request) -> dict:
+    """Whether the first administrator still has to be created (no user exists)."""
+    with unit_of_work(state(request).read_factory) as s:
+        return {"needs_setup": UserRepo(s).count() == 0}
+
+
+@router.post("/setup", response_model=UserOut, status_code=201)
+def first_admin(request: Request, body: UserIn) -> UserOut:
+    """Create the first administrator; refused once any user exists."""
+    with unit_of_work(state(request).factory) as s:
+        repo = UserRepo(s)
+        if repo.count() > 0:
+            raise Conflict("gaitdash is already set up: ask an administrator for an account")
+        user = repo.create(body.username, hash_password(body.password), role="admin")
+        out = UserOut(id=user.id, username=user.username, role=user.role)
+    audit(request, CurrentUser(out.id, out.username, out.role), "user.setup_admin")
+    return out

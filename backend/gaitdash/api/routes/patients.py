@@ -1,0 +1,86 @@
+"""Patients: create, search, read, update (archive rather than delete), their sessions."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Depends, Request
+
+from ...storage.db import unit_of_work
+from ...storage.repositories import PatientRepo, SessionRepo, TrialRepo
+from ..deps import CurrentUser, audit, current_user, state
+from ..schemas import PatientIn, PatientOut, PatientPatch
+
+router = APIRouter(prefix="/api/patients", tags=["patients"])
+
+
+def patient_out(p) -> PatientOut:
+    return PatientOut(id=p.id, name=p.name, identifier=p.identifier, birth_date=p.birth_date,
+                      sex=p.sex, height_cm=p.height_cm, mass_kg=p.mass_kg,
+                      affected_side=p.affected_side, diagnosis=p.diagnosis, notes=p.notes,
+                      archived=p.archived_at is not None, created_at=p.created_at)
+
+
+@router.post("", response_model=PatientOut, status_code=201)
+def create_patient(request: Request, body: PatientIn,
+                   user: CurrentUser = Depends(current_user)) -> PatientOut:
+    with unit_of_work(state(request).factory) as s:
+        out = patient_out(PatientRepo(s).create(**body.model_dump()))
+    audit(request, user, "patient.create", "patient", out.id)
+    return out
+
+
+@router.get("", response_model=list[PatientOut])
+def list_patients(request: Request, q: str | None = None, archived: bool = False,
+                  limit: int = 100, offset: int = 0,
+                  user: CurrentUser = Depends(current_user)) -> list[PatientOut]:
+    limit = max(1, min(limit, 500))
+    with unit_of_work(state(request).read_factory) as s:
+        rows = [patient_out(p) for p in PatientRepo(s).list(
+            q, include_archived=archived, limit=limit, offset=max(0, offset))]
+    audit(request, user, "patient.list", "patient", None, {"q": q, "count": len(rows)})
+    return rows
+
+
+@router.get("/{patient_id}", response_model=PatientOut)
+def get_patient(request: Request, patient_id: int,
+                user: CurrentUser = Depends(current_user)) -> PatientOut:
+    with unit_of_work(state(request).read_factory) as s:
+        out = patient_out(PatientRepo(s).require(patient_id))
+    audit(request, user, "patient.read", "patient", patient_id)
+    return out
+
+
+@router.patch("/{patient_id}", response_model=PatientOut)
+def update_patient(request: Request, patient_id: int, body: PatientPatch,
+                   user: CurrentUser = Depends(current_user)) -> PatientOut:
+    changes = body.model_dump(exclude_unset=True)
+    archived = changes.pop("archived", None)
+    with unit_of_work(state(request).factory) as s:
+        repo = PatientRepo(s)
+        if changes:
+            repo.update(patient_id, **changes)
+        if archived is True:
+            repo.archive(patient_id)
+        elif archived is False:
+            repo.unarchive(patient_id)
+        out = patient_out(repo.require(patient_id))
+    audit(request, user, "patient.update", "patient", patient_id,
+          {"fields": sorted(changes) + (["archived"] if archived is not None else [])})
+    return out
+
+
+@router.get("/{patient_id}/sessions")
+def patient_sessions(request: Request, patient_id: int,
+                     user: CurrentUser = Depends(current_user)) -> list[dict]:
+    """The patient's sessions, newest first, with their trials."""
+    with unit_of_work(state(request).read_factory) as s:
+        PatientRepo(s).require(patient_id)
+        out = []
+        for sess in SessionRepo(s).list_for_patient(patient_id):
+            trials = TrialRepo(s).list_for_session(sess.id)
+            out.append({"id": sess.id, "started_at": sess.started_at, "state": sess.state,
+                        "device": sess.device_driver, "clinician_id": sess.clinician_id,
+                        "notes": sess.notes,
+                        "trials": [{"id": t.id, "state": t.state, "started_at": t.started_at,
+                                    "n_samples": t.n_samples} for t in trials]})
+    audit(request, user, "patient.sessions.read", "patient", patient_id)
+    return out

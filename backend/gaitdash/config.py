@@ -1,0 +1,57 @@
+"""The one Settings object (environment prefix ``GAITDASH_``); only api/ and the CLI read it."""
+
+from __future__ import annotations
+
+import os
+import secrets
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def default_data_dir() -> Path:
+    """``$XDG_DATA_HOME/gaitdash`` (or ``~/.local/share/gaitdash``)."""
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "gaitdash"
+
+
+class Settings(BaseSettings):
+    """Server settings. Safe by default: localhost only, secrets generated per install."""
+
+    model_config = SettingsConfigDict(env_prefix="GAITDASH_", extra="ignore")
+
+    data_dir: Path = Field(default_factory=default_data_dir)
+    database_url: str | None = None  #: default: SQLite in the data dir
+    host: str = "127.0.0.1"
+    port: int = 8000
+    device: str = "simulator"  #: default device driver for new sessions
+    token_ttl_s: int = 8 * 3600
+    max_body_bytes: int = 64 * 1024 * 1024  #: largest request (recording uploads)
+    login_attempts_per_minute: int = 10
+    live_rate_hz: float = 30.0  #: WebSocket messages per second per viewer
+    cookie_secure: bool = False  #: set True behind HTTPS
+    secret_key: str | None = None  #: default: generated once into the data dir
+
+    @property
+    def resolved_database_url(self) -> str:
+        return self.database_url or f"sqlite:///{self.data_dir / 'gaitdash.db'}"
+
+    def ensure_data_dir(self) -> Path:
+        self.data_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            os.chmod(self.data_dir, 0o700)
+        except OSError:
+            pass
+        return self.data_dir
+
+    def resolved_secret_key(self) -> str:
+        """The signing key: from the environment, else a file in the data dir made on first use."""
+        if self.secret_key:
+            return self.secret_key
+        path = self.ensure_data_dir() / "secret.key"
+        if not path.exists():
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+            with os.fdopen(fd, "w") as f:
+                f.write(secrets.token_urlsafe(48))
+        return path.read_text().strip()

@@ -1,0 +1,1 @@
+"""Acquisition, live fan-out, analysis and reports: no FastAPI here."""

@@ -1,0 +1,308 @@
+"""The session engine: device -> aligned frames -> calibration, live angles, stored trials.
+
+States (``SessionEngine.state``)::
+
+    connected -> calibrating -> calibrated | calibration_failed
+    calibrated | stopped -> recording -> stopped
+    (calibrating is always possible again; any state -> closed)
+
+The device delivers samples on its own thread; they are handed to the event loop with
+``loop.call_soon_threadsafe``. Numpy work is cheap per batch and runs on the loop; database
+writes and the trial analysis run in a worker thread so a slow disk never stalls the live
+stream. Recorded samples are flushed to the database at least once per second.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.angles import joint_angles
+from ..core.calibration import Calibration, calibrate
+from ..core.errors import CalibrationError
+from ..core.segments import analysable_sides
+from ..devices.timeline import Aligner
+from . import live
+from .errors import Conflict
+from .hub import Hub
+
+log = logging.getLogger(__name__)
+
+CALIBRATION_S = 5.0
+FLUSH_S = 1.0
+STATUS_S = 0.5
+
+
+@dataclass
+class Frames:
+    """Aligned samples: (n,) times in seconds and {sensor: (n, 4)} quaternions."""
+
+    time_s: np.ndarray
+    quats: dict[str, np.ndarray]
+
+    @property
+    def n(self) -> int:
+        return int(self.time_s.size)
+
+    @staticmethod
+    def concat(parts: list["Frames"], sensors) -> "Frames":
+        if not parts:
+            return Frames(np.empty(0), {s: np.empty((0, 4)) for s in sensors})
+        return Frames(np.concatenate([p.time_s for p in parts]),
+                      {s: np.concatenate([p.quats[s] for p in parts]) for s in sensors})
+
+
+#: a sensor may miss at most this fraction of the calibration window (dropped packets)
+MAX_MISSING_FRACTION = 0.05
+
+
+def nominal_rate_hz(device) -> float:
+    """The device's configured sample rate (Hz), 100 when it does not say."""
+    options = getattr(device, "options", None) or {}
+    return float(options.get("sample_rate_hz") or options.get("rate_hz") or 100.0)
+
+
+def _complete_rows(frames: Frames, sensors) -> Frames:
+    """Frames where every sensor is present; CalibrationError if one missed too many."""
+    present = {s: np.isfinite(frames.quats[s]).all(axis=1) for s in sensors}
+    for s, ok in present.items():
+        missing = 1.0 - ok.mean() if ok.size else 1.0
+        if missing > MAX_MISSING_FRACTION:
+            raise CalibrationError(
+                f"sensor {s} missed {100 * missing:.0f}% of its samples during calibration: "
+                "check that it is switched on and in range, then repeat")
+    keep = np.all(list(present.values()), axis=0)
+    return Frames(frames.time_s[keep], {s: q[keep] for s, q in frames.quats.items()})
+
+
+class SessionEngine:
+    """Runs one session's device. Call every method from the event loop.
+
+    ``store`` persists calibrations, trial chunks and analyses (see
+    :class:`~gaitdash.services.store.SessionStore`); ``on_event`` is called with a dict
+    for state changes worth auditing.
+    """
+
+    def __init__(self, session_id: int, device, store, loop: asyncio.AbstractEventLoop,
+                 live_rate_hz: float = 30.0, on_event: Callable[[dict], None] | None = None):
+        self.session_id = session_id
+        self.device = device
+        self.store = store
+        self.loop = loop
+        self.hub = Hub()
+        self.live_rate_hz = live_rate_hz
+        self.on_event = on_event or (lambda e: None)
+        self.sensors: list[str] = list(device.sensors)
+        self.sides = analysable_sides(self.sensors)
+        self.rate_hz = nominal_rate_hz(device)
+        self.aligner = Aligner(self.sensors, self.rate_hz)
+        self.state = "connected"
+        self.detail = ""
+        self.calibration: Calibration | None = None
+        self.calibration_id: int | None = None
+        self.calibration_summary: dict | None = None
+        self.trial_id: int | None = None
+        self._cal_parts: list[Frames] = []
+        self._trial_parts: list[Frames] = []
+        self._trial_seq = 0
+        self._pending_t: list[np.ndarray] = []
+        self._pending_angles: list[dict] = []
+        self._last_flush = time.monotonic()
+        self._tasks: list[asyncio.Task] = []
+        self._writes: asyncio.Future | None = None
+        self.frames_seen = 0
+
+    # --- lifecycle -------------------------------------------------------------------------
+    async def start(self) -> None:
+        await asyncio.to_thread(self.device.open, self._samples_from_thread, None)
+        self._tasks = [asyncio.create_task(self._ticker()), asyncio.create_task(self._status())]
+        self._publish_state()
+
+    async def close(self) -> None:
+        if self.state == "recording":
+            await self.stop_trial()
+        for t in self._tasks:
+            t.cancel()
+        await asyncio.to_thread(self.device.close)
+        self.state = "closed"
+        self._publish_state()
+
+    # --- samples ---------------------------------------------------------------------------
+    def _samples_from_thread(self, batch) -> None:
+        try:
+            self.loop.call_soon_threadsafe(self._ingest, batch)
+        except RuntimeError:  # loop closed during shutdown
+            pass
+
+    def _ingest(self, batch) -> None:
+        self.aligner.add(batch)
+        self._take_aligned()
+
+    def _take_aligned(self, now_s: float | None = None) -> None:
+        out = self.aligner.pull(now_s)
+        if out is None or len(out) == 0:
+            return
+        t = out.time_s
+        frames = Frames(t, {s: out.quaternions[s] for s in self.sensors})
+        self.frames_seen += frames.n
+        if self.state == "calibrating":
+            self._cal_parts.append(frames)
+            if t[-1] - self._cal_parts[0].time_s[0] >= CALIBRATION_S:
+                asyncio.ensure_future(self._finish_calibration())
+        if self.calibration is not None:
+            ok = np.all([np.isfinite(frames.quats[s]).all(axis=1) for s in self.sensors], axis=0)
+            body = self.calibration.body_orientations(
+                {s: np.where(ok[:, None], frames.quats[s], [1.0, 0, 0, 0]) for s in self.sensors})
+            angles = joint_angles(body, self.sides)
+            for v in angles.values():
+                v[~ok] = np.nan
+            self._pending_t.append(t)
+            self._pending_angles.append(angles)
+        if self.state == "recording":
+            self._trial_parts.append(frames)
+            if time.monotonic() - self._last_flush >= FLUSH_S:
+                self._flush()
+
+    # --- calibration -----------------------------------------------------------------------
+    def begin_calibration(self) -> None:
+        if self.state in ("recording", "calibrating", "closed"):
+            raise Conflict(f"cannot calibrate while {self.state}")
+        self._set_walking(False)
+        self._cal_parts = []
+        self.state = "calibrating"
+        self.detail = "stand upright and still for 5 seconds"
+        self._publish_state()
+
+    async def _finish_calibration(self) -> None:
+        if self.state != "calibrating":
+            return
+        frames = Frames.concat(self._cal_parts, self.sensors)
+        self._cal_parts = []
+        self.state = "calibration_check"
+        window = (float(frames.time_s[0]), float(frames.time_s[-1]))
+        try:
+            frames = _complete_rows(frames, self.sensors)
+            cal = await asyncio.to_thread(calibrate, frames.time_s, dict(frames.quats), window)
+        except CalibrationError as exc:
+            self.state = "calibration_failed"
+            self.detail = str(exc)
+            self.calibration_summary = {"accepted": False, "reason": str(exc),
+                                        "spread_deg": exc.spread_deg}
+            self.calibration_id = await asyncio.to_thread(
+                self.store.save_calibration, self.session_id, frames, None, str(exc), exc.spread_deg)
+            self.on_event({"action": "calibration.rejected", "reason": str(exc)})
+            self._publish_state()
+            return
+        self.calibration = cal
+        self.calibration_summary = {"accepted": True, "spread_deg": cal.spread_deg,
+                                    "pelvis_tilt_deg": cal.pelvis_tilt_deg,
+                                    "warnings": cal.warnings, "window_s": list(window)}
+        self.calibration_id = await asyncio.to_thread(
+            self.store.save_calibration, self.session_id, frames, cal, None, cal.spread_deg)
+        self.state = "calibrated"
+        self.detail = "calibration accepted"
+        self.on_event({"action": "calibration.accepted"})
+        self._publish_state()
+
+    # --- trials ----------------------------------------------------------------------------
+    async def start_trial(self) -> int:
+        if self.state not in ("calibrated", "stopped"):
+            raise Conflict("calibrate first: a trial needs an accepted calibration"
+                           if self.calibration is None else f"cannot start a trial while {self.state}")
+        self.trial_id = await asyncio.to_thread(
+            self.store.create_trial, self.session_id, self.calibration_id, self.sensors,
+            self.rate_hz)
+        self._trial_parts = []
+        self._trial_seq = 0
+        self._last_flush = time.monotonic()
+        self.state = "recording"
+        self.detail = "recording"
+        self._set_walking(True)
+        self._publish_state()
+        return self.trial_id
+
+    async def stop_trial(self) -> int:
+        if self.state != "recording" or self.trial_id is None:
+            raise Conflict("no trial is recording")
+        self._set_walking(False)
+        self._flush()
+        if self._writes is not None:
+            await self._writes
+        trial_id = self.trial_id
+        self.state = "stopped"
+        self.detail = "analysing the trial"
+        self._publish_state()
+        try:
+            await asyncio.to_thread(self.store.finish_trial, trial_id)
+            self.detail = "trial analysed"
+        except Exception as exc:  # noqa: BLE001 - shown to the clinician, samples are kept
+            log.exception("analysis of trial %s failed", trial_id)
+            self.detail = f"the trial was saved but could not be analysed: {exc}"
+        self._publish_state()
+        return trial_id
+
+    def _flush(self) -> None:
+        if not self._trial_parts or self.trial_id is None:
+            return
+        frames = Frames.concat(self._trial_parts, self.sensors)
+        self._trial_parts = []
+        seq = self._trial_seq
+        self._trial_seq += 1
+        self._last_flush = time.monotonic()
+        prev = self._writes
+        trial_id = self.trial_id
+
+        async def write() -> None:
+            if prev is not None:
+                await prev  # chunks are written in order
+            await asyncio.to_thread(self.store.append_trial_chunk, trial_id, seq, frames)
+
+        self._writes = asyncio.ensure_future(write())
+
+    # --- live ------------------------------------------------------------------------------
+    def _set_walking(self, walking: bool) -> None:
+        setter = getattr(self.device, "set_walking", None)
+        if setter is not None:
+            setter(walking)
+
+    async def _ticker(self) -> None:
+        period = 1.0 / self.live_rate_hz
+        while True:
+            await asyncio.sleep(period)
+            self._take_aligned(time.monotonic())  # frames a silent sensor holds back
+            if self.state == "recording" and time.monotonic() - self._last_flush >= FLUSH_S:
+                self._flush()
+            if not self._pending_t:
+                continue
+            t = np.concatenate(self._pending_t)
+            angles = {k: np.concatenate([a[k] for a in self._pending_angles])
+                      for k in self._pending_angles[0]}
+            self._pending_t, self._pending_angles = [], []
+            self.hub.publish(live.angles_message(t, angles))
+
+    async def _status(self) -> None:
+        while True:
+            await asyncio.sleep(STATUS_S)
+            self.hub.publish(live.status_message(self.sensor_status()))
+
+    def sensor_status(self) -> list[dict]:
+        out = []
+        for s in self.device.status():
+            d = s.__dict__.copy() if hasattr(s, "__dict__") else dict(s)
+            out.append({k: (round(v, 3) if isinstance(v, float) else v) for k, v in d.items()})
+        return out
+
+    def _publish_state(self) -> None:
+        self.hub.publish(live.state_message(self.state, self.detail, self.trial_id,
+                                            self.calibration_summary))
+
+    def snapshot(self) -> dict:
+        """What ``GET /api/sessions/{id}`` shows of the live engine."""
+        return {"state": self.state, "detail": self.detail, "trial_id": self.trial_id,
+                "calibration": self.calibration_summary, "sensors": self.sensor_status(),
+                "viewers": self.hub.n_viewers}

@@ -1,0 +1,90 @@
+"""Trial analysis and export: the stored samples -> a Recording -> the core's analysis.
+
+A trial is always analysed together with the calibration it was recorded under: the
+calibration window's samples come first, then the trial's, with times in seconds from the
+start of that window (the ``recording.csv`` export has exactly this shape, so
+``gaitdash analyze`` on it reproduces the stored analysis).
+"""
+
+from __future__ import annotations
+
+
+import numpy as np
+
+from .. import __version__
+from ..core.analysis import AnalysisSettings, GaitAnalysis, analyze
+from ..core.cycles import mean_sd
+from ..core.recording import Recording
+from ..core.segments import SENSORS
+from .errors import Conflict
+
+
+def combined_recording(cal_samples, trial_samples, sensors) -> tuple[Recording, tuple[float, float]]:
+    """Calibration + trial samples as one Recording, t = 0 at the calibration start.
+
+    Rows where any sensor is missing (NaN: a sensor dropped out) are left out, which the
+    analysis sees as a pause. Returns the recording and the calibration window (s).
+    """
+    (tc, qc), (tt, qt) = cal_samples, trial_samples
+    if tc.size == 0:
+        raise Conflict("the trial has no calibration samples to analyse it with")
+    t0 = float(tc[0])
+    t = np.concatenate([tc, tt]) - t0
+    quats = {s: np.concatenate([qc[s], qt[s]]) for s in sensors}
+    ok = np.all([np.isfinite(q).all(axis=1) for q in quats.values()], axis=0)
+    ok &= np.concatenate([[True], np.diff(t) > 0])
+    order = [s for s in SENSORS if s in quats]
+    rec = Recording(t[ok], {s: quats[s][ok] for s in order},
+                    metadata={"source": f"gaitdash {__version__}"})
+    return rec, (0.0, float(tc[-1] - t0))
+
+
+def analyse(rec: Recording, window: tuple[float, float]) -> GaitAnalysis:
+    return analyze(rec, AnalysisSettings(calibration_window_s=window))
+
+
+def curves_payload(result: GaitAnalysis) -> dict:
+    """Mean and SD curves (101 points) per side and angle, JSON-ready."""
+    out: dict = {}
+    for side, r in result.sides.items():
+        out[side] = {}
+        for col, curves in r.curves.items():
+            m, s = mean_sd(curves)
+            out[side][col[len(side) + 1:]] = {
+                "mean": [None if not np.isfinite(v) else round(float(v), 4) for v in m],
+                "sd": [None if not np.isfinite(v) else round(float(v), 4) for v in s],
+                "cycles": int(curves.shape[0]),
+            }
+        out[side]["_toe_off_percent"] = (
+            None if not r.spatiotemporal["stance_percent"].size
+            else round(float(np.mean(r.spatiotemporal["stance_percent"])), 3))
+    return out
+
+
+def recording_csv_bytes(rec: Recording, comments: dict) -> bytes:
+    """The recording in the contract format (what ``gaitdash analyze`` reads)."""
+    import tempfile
+    from pathlib import Path
+
+    from ..formats.recording_csv import write_recording
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "recording.csv"
+        write_recording(path, rec, comments=comments)
+        return path.read_bytes()
+
+
+def read_uploaded_recording(data: bytes) -> Recording:
+    """Parse an uploaded recording CSV (bytes) with the file reader's checks."""
+    import tempfile
+    from pathlib import Path
+
+    from ..formats.recording_csv import read_recording
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "upload.csv"
+        path.write_bytes(data)
+        return read_recording(path)
+
+
+

@@ -1,0 +1,52 @@
+"""Shapes of the live WebSocket messages: the one module that defines them.
+
+Server -> viewer messages are JSON objects with a ``type``:
+
+``angles``  ``{"type": "angles", "t": [s...], "angles": {column: [deg...]}}``
+            rows since the previous message (about 30 messages per second)
+``status``  ``{"type": "status", "sensors": [{sensor, connected, rate_hz, samples, dropped,
+            last_sample_age_s, message}], "dropped_messages": n}``
+``state``   ``{"type": "state", "state": ..., "detail": ..., "trial_id": ...,
+            "calibration": {...} | null}``
+``error``   ``{"type": "error", "detail": ...}``
+
+Viewer -> server: ``{"type": "ping"}`` (answered with ``{"type": "pong"}``); any other type
+is refused with an ``error`` message.
+"""
+
+from __future__ import annotations
+
+import math
+
+MESSAGE_TYPES = ("angles", "status", "state", "error", "pong")
+CLIENT_TYPES = ("ping",)
+
+
+def _clean(v: float) -> float | None:
+    return None if not math.isfinite(v) else round(float(v), 3)
+
+
+def angles_message(t, angles: dict) -> dict:
+    return {"type": "angles", "t": [round(float(x), 4) for x in t],
+            "angles": {k: [_clean(x) for x in v] for k, v in angles.items()}}
+
+
+def status_message(sensors: list[dict], dropped_messages: int = 0) -> dict:
+    return {"type": "status", "sensors": sensors, "dropped_messages": dropped_messages}
+
+
+def state_message(state: str, detail: str = "", trial_id: int | None = None,
+                  calibration: dict | None = None) -> dict:
+    return {"type": "state", "state": state, "detail": detail, "trial_id": trial_id,
+            "calibration": calibration}
+
+
+def error_message(detail: str) -> dict:
+    return {"type": "error", "detail": detail}
+
+
+def parse_client_message(data: object) -> dict:
+    """Validate a message from a viewer; raises ValueError in plain words."""
+    if not isinstance(data, dict) or data.get("type") not in CLIENT_TYPES:
+        raise ValueError(f"unknown message; expected one of: {', '.join(CLIENT_TYPES)}")
+    return data

@@ -1,0 +1,111 @@
+"""Passwords (argon2), signed bearer tokens, CSRF tokens and the login rate limiter."""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import hmac
+import json
+import secrets
+import threading
+import time
+from collections import defaultdict, deque
+
+from argon2 import PasswordHasher
+from argon2.exceptions import InvalidHashError, VerificationError
+
+from .errors import TooManyRequests, Unauthorized
+
+_hasher = PasswordHasher()
+ROLES = ("admin", "clinician")
+
+
+def hash_password(password: str) -> str:
+    """Argon2id hash of a password."""
+    if len(password) < 8:
+        from .errors import InvalidInput
+
+        raise InvalidInput("a password needs at least 8 characters")
+    return _hasher.hash(password)
+
+
+def verify_password(stored_hash: str, password: str) -> bool:
+    """True when ``password`` matches; constant-time via argon2."""
+    try:
+        return _hasher.verify(stored_hash, password)
+    except (VerificationError, InvalidHashError):
+        return False
+
+
+def _b64(data: bytes) -> str:
+    return base64.urlsafe_b64encode(data).rstrip(b"=").decode()
+
+
+def _unb64(text: str) -> bytes:
+    return base64.urlsafe_b64decode(text + "=" * (-len(text) % 4))
+
+
+class TokenSigner:
+    """HMAC-SHA256 signed tokens ``payload.signature`` carrying user id, role and expiry."""
+
+    def __init__(self, secret: str, ttl_s: int):
+        self._key = hashlib.sha256(secret.encode()).digest()
+        self.ttl_s = ttl_s
+
+    def issue(self, user_id: int, role: str, generation: int = 0) -> str:
+        payload = {"uid": user_id, "role": role, "exp": int(time.time()) + self.ttl_s,
+                   "gen": generation, "n": secrets.token_urlsafe(6)}
+        body = _b64(json.dumps(payload, separators=(",", ":")).encode())
+        sig = _b64(hmac.new(self._key, body.encode(), hashlib.sha256).digest())
+        return f"{body}.{sig}"
+
+    def verify(self, token: str) -> dict:
+        """The payload of a valid, unexpired token; :class:`Unauthorized` otherwise."""
+        try:
+            body, sig = token.split(".", 1)
+            good = _b64(hmac.new(self._key, body.encode(), hashlib.sha256).digest())
+            if not hmac.compare_digest(sig, good):
+                raise ValueError
+            payload = json.loads(_unb64(body))
+        except (ValueError, json.JSONDecodeError, UnicodeDecodeError):
+            raise Unauthorized("invalid credentials: please log in again") from None
+        if payload.get("exp", 0) < time.time():
+            raise Unauthorized("your session has expired: please log in again")
+        return payload
+
+    def csrf_for(self, token: str) -> str:
+        """The CSRF token bound to a session token (double-submit check for cookie logins)."""
+        return _b64(hmac.new(self._key, b"csrf:" + token.encode(), hashlib.sha256).digest())
+
+
+class LoginLimiter:
+    """At most ``per_minute`` failed attempts per username and per client address."""
+
+    def __init__(self, per_minute: int):
+        self.per_minute = per_minute
+        self._fails: dict[str, deque] = defaultdict(deque)
+        self._lock = threading.Lock()
+
+    def _prune(self, key: str, now: float) -> deque:
+        q = self._fails[key]
+        while q and now - q[0] > 60:
+            q.popleft()
+        return q
+
+    def check(self, *keys: str) -> None:
+        now = time.monotonic()
+        with self._lock:
+            for key in keys:
+                if len(self._prune(key, now)) >= self.per_minute:
+                    raise TooManyRequests("too many failed logins: wait a minute and try again")
+
+    def failed(self, *keys: str) -> None:
+        now = time.monotonic()
+        with self._lock:
+            for key in keys:
+                self._fails[key].append(now)
+
+    def succeeded(self, *keys: str) -> None:
+        with self._lock:
+            for key in keys:
+                self._fails.pop(key, None)

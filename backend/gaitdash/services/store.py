@@ -1,0 +1,80 @@
+"""Persistence for the session engine: each call is one short unit of work (own thread)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import __version__
+from ..storage.db import unit_of_work
+from ..storage.repositories import AnalysisRepo, AuditRepo, CalibrationRepo, TrialRepo
+from .analysis import analyse, combined_recording, curves_payload
+
+
+class SessionStore:
+    """What :class:`~gaitdash.services.acquisition.SessionEngine` needs from the database."""
+
+    def __init__(self, factory, user_id: int | None = None, username: str | None = None):
+        self.factory = factory
+        self.user_id = user_id
+        self.username = username
+
+    def save_calibration(self, session_id: int, frames, cal, reason: str | None,
+                         spread_deg: dict) -> int:
+        t = frames.time_s
+        start, end = (float(t[0]), float(t[-1])) if t.size > 1 else (0.0, 1e-3)
+        with unit_of_work(self.factory) as s:
+            repo = CalibrationRepo(s)
+            row = repo.create(
+                session_id, window_start_s=start, window_end_s=end,
+                offsets={} if cal is None else {
+                    k: [float(x) for x in v.as_quat(scalar_first=True)] for k, v in cal.offsets.items()},
+                spread_deg={k: float(v) for k, v in (spread_deg or {}).items()},
+                verdict="rejected" if cal is None else "accepted", reason=reason,
+                pelvis_tilt_deg=None if cal is None else float(cal.pelvis_tilt_deg))
+            if t.size:
+                repo.append_chunk(row.id, 0, t, frames.quats)
+            AuditRepo(s).append("calibration." + ("rejected" if cal is None else "accepted"),
+                                user_id=self.user_id, username=self.username,
+                                entity="session", entity_id=session_id,
+                                detail={"calibration_id": row.id})
+            return row.id
+
+    def create_trial(self, session_id: int, calibration_id: int | None, sensors, rate_hz) -> int:
+        with unit_of_work(self.factory) as s:
+            row = TrialRepo(s).create(session_id, sensors=sensors, sample_rate_hz=rate_hz or 100.0,
+                                      calibration_id=calibration_id)
+            AuditRepo(s).append("trial.start", user_id=self.user_id, username=self.username,
+                                entity="trial", entity_id=row.id)
+            return row.id
+
+    def append_trial_chunk(self, trial_id: int, seq: int, frames) -> None:
+        with unit_of_work(self.factory) as s:
+            TrialRepo(s).append_chunk(trial_id, seq, frames.time_s, frames.quats)
+
+    def finish_trial(self, trial_id: int) -> None:
+        """Stop the trial, then analyse it and store the analysis."""
+        with unit_of_work(self.factory) as s:
+            trial = TrialRepo(s).require(trial_id)
+            if trial.state == "recording":
+                TrialRepo(s).stop(trial_id)
+            AuditRepo(s).append("trial.stop", user_id=self.user_id, username=self.username,
+                                entity="trial", entity_id=trial_id)
+        self.analyse_trial(trial_id)
+
+    def analyse_trial(self, trial_id: int) -> dict:
+        """(Re)compute a trial's analysis from its stored samples and store it."""
+        with unit_of_work(self.factory) as s:
+            trial = TrialRepo(s).require(trial_id)
+            sensors = list(trial.sensors)
+            cal_id = trial.calibration_id
+            trial_samples = TrialRepo(s).load_samples(trial_id)
+            cal_samples = (CalibrationRepo(s).load_samples(cal_id) if cal_id is not None
+                           else (np.empty(0), {}))
+        rec, window = combined_recording(cal_samples, trial_samples, sensors)
+        result = analyse(rec, window)
+        summary = result.summary()
+        with unit_of_work(self.factory) as s:
+            AnalysisRepo(s).create(trial_id, settings={"calibration_window_s": list(window)},
+                                   summary=summary, curves=curves_payload(result),
+                                   software_version=__version__)
+        return summary

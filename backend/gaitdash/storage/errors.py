@@ -1,0 +1,56 @@
+"""Errors of the storage layer. The API maps ``NotFound`` to 404 and ``Conflict`` to 409."""
+
+from __future__ import annotations
+
+
+class StorageError(Exception):
+    """Base of every error the storage layer raises on purpose."""
+
+
+class NotFound(StorageError, LookupError):
+    """The row asked for does not exist (``entity`` and ``entity_id`` say which)."""
+
+    def __init__(self, entity: str, entity_id: object):
+        super().__init__(f"{entity} {entity_id} not found")
+        self.entity = entity
+        self.entity_id = entity_id
+
+
+class Conflict(StorageError):
+    """The change would break a rule of the stored data (uniqueness, state)."""
+
+
+class DuplicateUsername(Conflict):
+    """Another user already has this username."""
+
+
+class DuplicateIdentifier(Conflict):
+    """Another patient (archived or not) already has this identifier (MRN)."""
+
+
+class InvalidState(Conflict):
+    """The row is not in a state that allows the change (e.g. samples for a stopped trial)."""
+
+
+class InvalidValue(StorageError, ValueError):
+    """A value a repository was given cannot be stored (unknown choice, empty name, naive time)."""
+
+
+class InvalidSamples(InvalidValue):
+    """A sample chunk is malformed: shapes, sensors, sequence number or time order."""
+
+
+class ReadOnlySession(StorageError):
+    """A write was flushed through a session made with ``session_factory(..., read_only=True)``."""
+
+
+class MigrationError(StorageError):
+    """The migrations cannot be found or run, or the database does not match the models."""
+
+
+class SchemaDrift(MigrationError):
+    """``check()`` found differences between the models and the migrated schema."""
+
+    def __init__(self, diffs: list):
+        super().__init__("the models and the migrations differ: " + "; ".join(map(repr, diffs)))
+        self.diffs = list(diffs)
