@@ -1,0 +1,148 @@
+"""The HTTP API in-process (FastAPI TestClient, real SQLite built by the migrations):
+auth, roles, patients, the one error shape, the audit trail."""
+
+import pytest
+from fastapi.testclient import TestClient
+
+from gaitdash.api.app import create_app
+from gaitdash.config import Settings
+from gaitdash.storage.db import make_engine, session_factory, unit_of_work
+from gaitdash.storage.repositories import AuditRepo
+
+
+@pytest.fixture()
+def client(tmp_path):
+    settings = Settings(data_dir=tmp_path, login_attempts_per_minute=5, max_body_bytes=200_000)
+    with TestClient(create_app(settings)) as c:
+        c.settings = settings
+        yield c
+
+
+def _admin(c, name="admin", password="correct horse"):
+    assert c.post("/api/auth/setup", json={"username": name, "password": password}).status_code == 201
+    tok = c.post("/api/auth/token", data={"username": name, "password": password}).json()
+    return {"Authorization": f"Bearer {tok['access_token']}"}
+
+
+def _error(r, status, *words):
+    assert r.status_code == status, r.text
+    body = r.json()
+    assert set(body) == {"error", "detail"}
+    for w in words:
+        assert w in body["detail"].lower(), body
+    assert "traceback" not in r.text.lower()
+
+
+def test_health_needs_no_login(client):
+    assert client.get("/api/health").json() == {"status": "ok"}
+
+
+def test_everything_else_needs_login(client):
+    _error(client.get("/api/patients"), 401, "log in")
+    _error(client.get("/api/patients", headers={"Authorization": "Bearer nonsense"}), 401)
+    _error(client.post("/api/patients", json={"name": "x"}), 401)
+
+
+def test_first_admin_then_setup_is_closed(client):
+    assert client.get("/api/auth/setup").json() == {"needs_setup": True}
+    _admin(client)
+    assert client.get("/api/auth/setup").json() == {"needs_setup": False}
+    _error(client.post("/api/auth/setup", json={"username": "eve", "password": "12345678"}), 409)
+
+
+def test_wrong_password_and_rate_limit(client):
+    _admin(client)
+    for _ in range(5):
+        _error(client.post("/api/auth/token", data={"username": "admin", "password": "nope"}), 401,
+               "wrong username or password")
+    _error(client.post("/api/auth/token", data={"username": "admin", "password": "correct horse"}),
+           429, "too many")
+
+
+def test_roles(client):
+    h = _admin(client)
+    r = client.post("/api/users", json={"username": "physio", "password": "physio-pass",
+                                        "role": "clinician"}, headers=h)
+    assert r.status_code == 201
+    tok = client.post("/api/auth/token", data={"username": "physio", "password": "physio-pass"}).json()
+    hc = {"Authorization": f"Bearer {tok['access_token']}"}
+    _error(client.get("/api/users", headers=hc), 403, "administrator")
+    assert client.get("/api/patients", headers=hc).status_code == 200
+    assert client.get("/api/auth/me", headers=hc).json()["role"] == "clinician"
+
+
+def test_patients_crud_search_archive(client):
+    h = _admin(client)
+    r = client.post("/api/patients", json={"name": "Ada Ødegaard", "identifier": "MRN-7",
+                                           "birth_date": "1950-02-03", "sex": "female",
+                                           "height_cm": 165, "mass_kg": 60,
+                                           "affected_side": "left", "diagnosis": "stroke"}, headers=h)
+    assert r.status_code == 201
+    pid = r.json()["id"]
+    client.post("/api/patients", json={"name": "Bob"}, headers=h)
+    names = [p["name"] for p in client.get("/api/patients?q=ødeg", headers=h).json()]
+    assert names == ["Ada Ødegaard"]
+    r = client.patch(f"/api/patients/{pid}", json={"notes": "walks with a cane"}, headers=h)
+    assert r.json()["notes"] == "walks with a cane"
+    client.patch(f"/api/patients/{pid}", json={"archived": True}, headers=h)
+    assert [p["name"] for p in client.get("/api/patients", headers=h).json()] == ["Bob"]
+    assert client.get(f"/api/patients/{pid}", headers=h).json()["archived"] is True
+    _error(client.post("/api/patients", json={"name": "Eve", "identifier": "MRN-7"}, headers=h), 409)
+    _error(client.get("/api/patients/9999", headers=h), 404)
+
+
+@pytest.mark.parametrize("body,status,word", [
+    ({"name": "x", "colour": "red"}, 422, "unknown field"),
+    ({"name": "x", "height_cm": "tall"}, 422, "height_cm"),
+    ({"name": "x", "birth_date": "2999-01-01"}, 422, "future"),
+    ({}, 422, "name"),
+])
+def test_bad_patient_bodies(client, body, status, word):
+    h = _admin(client)
+    _error(client.post("/api/patients", json=body, headers=h), status, word)
+
+
+def test_bad_json_and_huge_bodies(client):
+    h = {**_admin(client), "Content-Type": "application/json"}
+    _error(client.post("/api/patients", content=b"{not json", headers=h), 422, "json")
+    big = b'{"name": "' + b"x" * 300_000 + b'"}'
+    _error(client.post("/api/patients", content=big, headers=h), 413, "larger")
+
+
+def test_cookie_login_requires_csrf_for_changes(client):
+    _admin(client)
+    r = client.post("/api/auth/login", json={"username": "admin", "password": "correct horse"})
+    csrf = r.json()["csrf_token"]
+    assert client.cookies.get("gaitdash_session")
+    assert client.get("/api/patients").status_code == 200  # reads with the cookie
+    _error(client.post("/api/patients", json={"name": "x"}), 403, "csrf")
+    assert client.post("/api/patients", json={"name": "x"},
+                       headers={"X-CSRF-Token": csrf}).status_code == 201
+
+
+def test_unknown_device_and_option_are_refused(client):
+    h = _admin(client)
+    pid = client.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
+    _error(client.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "teleporter"}},
+                       headers=h), 400)
+    _error(client.post(f"/api/patients/{pid}/sessions",
+                       json={"device": {"driver": "simulator", "warp": 9}}, headers=h), 400, "warp")
+
+
+def test_reads_and_changes_are_audited(client):
+    h = _admin(client)
+    pid = client.post("/api/patients", json={"name": "Audited"}, headers=h).json()["id"]
+    client.get(f"/api/patients/{pid}", headers=h)
+    client.patch(f"/api/patients/{pid}", json={"notes": "n"}, headers=h)
+    engine = make_engine(client.settings.resolved_database_url)
+    with unit_of_work(session_factory(engine, read_only=True)) as s:
+        actions = [(e.action, e.username) for e in AuditRepo(s).list(entity="patient", newest_first=False)]
+    engine.dispose()
+    assert ("patient.create", "admin") in actions
+    assert ("patient.read", "admin") in actions
+    assert ("patient.update", "admin") in actions
+
+
+def test_no_secret_in_the_repo_and_a_private_key_file(client):
+    key = client.settings.data_dir / "secret.key"
+    assert key.exists() and (key.stat().st_mode & 0o077) == 0

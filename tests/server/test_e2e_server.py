@@ -1,0 +1,188 @@
+"""End to end against a real uvicorn (``gaitdash serve``) on a free port: a full simulated
+session through the API and the live WebSocket; kill -9 the server during a trial, restart,
+find the samples."""
+
+import asyncio
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import httpx
+import pytest
+import websockets
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    def __init__(self, data_dir):
+        self.data_dir = data_dir
+        self.port = _free_port()
+        self.proc = None
+
+    @property
+    def url(self):
+        return f"http://127.0.0.1:{self.port}"
+
+    def start(self):
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "gaitdash.cli", "serve", "--port", str(self.port),
+             "--data-dir", str(self.data_dir), "--log-level", "warning"],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        deadline = time.time() + 30
+        while time.time() < deadline:
+            try:
+                if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                time.sleep(0.2)
+        self.proc.kill()
+        raise RuntimeError("server did not start: " + self.proc.stdout.read().decode()[-2000:])
+
+    def kill9(self):
+        os.kill(self.proc.pid, signal.SIGKILL)
+        self.proc.wait(10)
+
+    def stop(self):
+        if self.proc and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+
+
+@pytest.fixture()
+def server(tmp_path):
+    s = Server(tmp_path / "data").start()
+    yield s
+    s.stop()
+
+
+def _login(c: httpx.Client, first=True) -> dict:
+    if first:
+        assert c.post("/api/auth/setup", json={"username": "admin",
+                                               "password": "long password"}).status_code == 201
+    tok = c.post("/api/auth/token", data={"username": "admin", "password": "long password"}).json()
+    return {"Authorization": f"Bearer {tok['access_token']}"}, tok["access_token"]
+
+
+def _wait_state(c, h, sid, states, timeout=15):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        st = c.get(f"/api/sessions/{sid}", headers=h).json()
+        if st["state"] in states:
+            return st
+        time.sleep(0.2)
+    raise AssertionError(f"session never reached {states}: {st}")
+
+
+async def _collect(url: str, seconds: float) -> dict:
+    out = {"angles": [], "status": [], "state": []}
+    async with websockets.connect(url) as ws:
+        await ws.send(json.dumps({"type": "ping"}))
+        await ws.send(json.dumps({"type": "teleport"}))
+        t0 = time.time()
+        while time.time() - t0 < seconds:
+            try:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=1))
+            except asyncio.TimeoutError:
+                continue
+            out.setdefault(msg["type"], []).append(msg)
+    return out
+
+
+def test_full_simulated_session(server):
+    c = httpx.Client(base_url=server.url, timeout=30)
+    h, tok = _login(c)
+    pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
+    r = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator", "seed": 3}},
+               headers=h)
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    assert r.json()["sensors"][0] == "pelvis" and len(r.json()["sensors"]) == 7
+    # a trial before calibration is refused
+    assert c.post(f"/api/sessions/{sid}/trials", headers=h).status_code == 409
+
+    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
+    st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
+    assert st["state"] == "calibrated", st
+    spread = st["calibration"]["spread_deg"]
+    assert set(spread) == set(r.json()["sensors"]) and max(spread.values()) < 2.0
+
+    r = c.post(f"/api/sessions/{sid}/trials", headers=h)
+    assert r.status_code == 201
+    tid = r.json()["id"]
+    live = asyncio.run(_collect(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 14))
+    assert live["pong"] and live["error"]  # ping answered, unknown type refused
+    rows = sum(len(m["t"]) for m in live["angles"])
+    assert rows > 0.8 * 100 * 14, rows  # ~100 Hz of angle rows
+    assert 15 < len(live["angles"]) / 14 < 40  # batched at display rate
+    knee = [v for m in live["angles"] for v in m["angles"]["right_knee_flexion"] if v is not None]
+    assert max(knee) > 40  # the simulator walks while recording
+    assert live["status"] and all(s["connected"] for s in live["status"][-1]["sensors"])
+
+    r = c.post(f"/api/trials/{tid}/stop", headers=h)
+    assert r.status_code == 200 and r.json()["state"] == "stopped"
+    a = c.get(f"/api/trials/{tid}/analysis", headers=h).json()
+    for side in ("right", "left"):
+        assert a["sides"][side]["cycles"] >= 6
+        assert 90 < a["sides"][side]["cadence_steps_per_min"] < 130
+        assert len(a["curves"][side]["knee_flexion"]["mean"]) == 101
+
+    # the export reproduces the stored analysis with `gaitdash analyze`
+    csv_text = c.get(f"/api/trials/{tid}/recording.csv", headers=h).text
+    return_dir = server.data_dir.parent
+    (return_dir / "t.csv").write_text(csv_text)
+    window = next(l.split(": ")[1] for l in csv_text.splitlines() if "calibration_window_s" in l)
+    proc = subprocess.run([sys.executable, "-m", "gaitdash.cli", "analyze", str(return_dir / "t.csv"),
+                           "--out", str(return_dir / "o"), "--calibration", window],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((return_dir / "o" / "summary.json").read_text())
+    for side in ("right", "left"):
+        assert summary["sides"][side]["cycles"] == a["sides"][side]["cycles"]
+        assert summary["sides"][side]["parameters"]["KFE3"]["mean"] == pytest.approx(
+            a["sides"][side]["parameters"]["KFE3"]["mean"], abs=1e-6)
+
+    sessions = c.get(f"/api/patients/{pid}/sessions", headers=h).json()
+    assert sessions[0]["id"] == sid and sessions[0]["trials"][0]["id"] == tid
+
+
+def test_kill_9_during_a_trial_keeps_the_samples(tmp_path):
+    srv = Server(tmp_path / "data").start()
+    try:
+        c = httpx.Client(base_url=srv.url, timeout=30)
+        h, _ = _login(c)
+        pid = c.post("/api/patients", json={"name": "Crash"}, headers=h).json()["id"]
+        sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}},
+                     headers=h).json()["id"]
+        c.post(f"/api/sessions/{sid}/calibration", headers=h)
+        assert _wait_state(c, h, sid, ("calibrated", "calibration_failed"))["state"] == "calibrated"
+        tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
+        time.sleep(12)
+        recorded_s = 12
+    finally:
+        srv.kill9()
+    srv2 = Server(srv.data_dir).start()
+    try:
+        c = httpx.Client(base_url=srv2.url, timeout=60)
+        h, _ = _login(c, first=False)
+        st = c.get(f"/api/sessions/{sid}", headers=h).json()
+        trial = next(t for t in st["trials"] if t["id"] == tid)
+        assert trial["state"] == "interrupted"
+        # at most the last second (plus the flush in flight) is lost
+        assert trial["n_samples"] >= (recorded_s - 2) * 100, trial
+        a = c.get(f"/api/trials/{tid}/analysis", headers=h)
+        assert a.status_code == 200, a.text
+        assert a.json()["sides"]["right"]["cycles"] >= 4
+    finally:
+        srv2.stop()
