@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell cksum < pyproject.toml | cut -d' ' -f1)
 
-.PHONY: start test bench
+.PHONY: start demo test bench
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -13,8 +13,12 @@ $(STAMP): pyproject.toml
 	rm -f $(VENV)/.installed-*
 	touch $@
 
-## start: run the dashboard on the built-in simulated sensors
+## start: run the dashboard (http://127.0.0.1:8000) on the built-in simulated sensors
 start: $(STAMP)
+	$(VENV)/bin/gaitdash serve
+
+## demo: simulate a walk and analyse it offline; prints where the results are
+demo: $(STAMP)
 	$(VENV)/bin/gaitdash demo --out demo-output
 
 ## test: run the whole test suite
@@ -24,3 +28,5 @@ test: $(STAMP)
 ## bench: print the speed figures the issues ask for
 bench: $(STAMP)
 	$(PY) bench/analyze.py
+	$(PY) bench/validate_events.py
+	$(PY) bench/validate_joint.py

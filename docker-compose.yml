@@ -1,18 +1,33 @@
-# gaitdash in a container. Until the server exists (issue 4) the service runs the
-# built-in simulator and analysis once and leaves the results in the data volume.
+# gaitdash in a container: migrations, then the server on the built-in simulator.
+# The published port is bound to the host's localhost only (patient data: safe by default).
+# First account:  docker compose run --rm gaitdash sh -c \
+#   'echo "a long password" | /opt/venv/bin/gaitdash users add admin --role admin --password-stdin'
 services:
   gaitdash:
     image: python:3.11-slim
     working_dir: /app
     volumes:
-      - ./:/app:ro
+      - ./:/src:ro
       - gaitdash-data:/data
     environment:
       GAITDASH_DATA_DIR: /data
+      GAITDASH_DEVICE: simulator
       PIP_DISABLE_PIP_VERSION_CHECK: "1"
+    ports:
+      - "127.0.0.1:8000:8000"
+    # Example serial device (an Xsens or WitMotion receiver, or a microcontroller bridge):
+    # devices:
+    #   - "/dev/ttyUSB0:/dev/ttyUSB0"
     command: >
-      sh -c "cp -r /app /tmp/src && rm -rf /tmp/src/.venv && python -m venv /opt/venv &&
-             /opt/venv/bin/pip install --quiet /tmp/src &&
-             /opt/venv/bin/gaitdash demo --out /data/demo-output"
+      sh -c "rm -rf /app/* && cp -r /src/. /app && rm -rf /app/.venv &&
+             python -m venv /opt/venv && /opt/venv/bin/pip install --quiet -e /app &&
+             /opt/venv/bin/gaitdash db upgrade &&
+             exec /opt/venv/bin/gaitdash serve --host 0.0.0.0 --port 8000"
+    healthcheck:
+      test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/health')"]
+      interval: 30s
+      timeout: 5s
+      retries: 3
+    restart: unless-stopped
 volumes:
   gaitdash-data:
