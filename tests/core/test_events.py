@@ -34,13 +34,14 @@ def test_events_match_truth_at_every_rate_and_preset(rate, preset):
     result = analyze(walk.recording())
     for side in ("right", "left"):
         ev = result.sides[side].events
-        for name, det, bias_ms in (("heel_strike", ev.heel_strike_s, (0, 45)),
-                                   ("toe_off", ev.toe_off_s, (-50, 0))):
+        for name, det, bias_ms in (("heel_strike", ev.heel_strike_s, (-35, -10)),
+                                   ("toe_off", ev.toe_off_s, (0, 40))):
             truth = walk.events[side][name]
             truth = truth[truth < walk.time_s[-1] - 0.6]  # needs the swing peak after it
             err, missed, false = _match(det, truth, tol_s=0.08)
             assert missed == 0 and false == 0, (side, name, missed, false)
-            # The method's minima sit just after heel strike and just before toe off.
+            # The edges sit just before the simulator's heel strike and just after its toe off
+            # (its 8-harmonic curves start the foot's toes-down rotation before heel strike).
             med = 1000 * np.median(err)
             assert bias_ms[0] <= med <= bias_ms[1], (side, name, med)
             assert 1000 * np.abs(err - np.median(err)).max() < 25, (side, name)
@@ -59,7 +60,7 @@ def test_stride_times_and_stance_follow_the_truth():
         assert np.mean(stride) == pytest.approx(np.mean(true_stride), abs=0.005)
         assert np.std(stride) == pytest.approx(np.std(true_stride), rel=0.35)
         true_stance = 100 * walk.pattern.toe_off_fraction[side]
-        # HS detected ~30 ms late, TO ~20 ms early: stance is ~5 % short, by construction
+        # HS detected ~20 ms early, TO ~25 ms late on the simulator: stance reads ~4 % long
         assert np.mean(r.spatiotemporal["stance_percent"]) == pytest.approx(true_stance, abs=6)
         cadence = result.summary()["sides"][side]["cadence_steps_per_min"]
         assert cadence == pytest.approx(120 / np.mean(true_stride), rel=0.01)
@@ -117,7 +118,7 @@ def test_mean_curves_follow_the_true_curves():
     truth = normalise(walk.time_s, walk.angles["right_knee_flexion"], hs[:-1], hs[1:])
     m_true, _ = mean_sd(truth)
     m, sd = r.curve_mean_sd("right_knee_flexion")
-    # a ~30 ms heel-strike delay shifts the curve by ~3 % of the cycle
+    # a ~20 ms heel-strike offset shifts the curve by ~2 % of the cycle
     assert np.sqrt(np.mean((m - m_true) ** 2)) < 6.0
     shift = np.argmax(np.correlate(np.tile(m, 2), m_true, "valid")[:101])
     assert min(shift, 101 - shift) <= 5
