@@ -1,0 +1,460 @@
+"""Device emulators: the simulator's walk as real bytes on pseudo-terminals.
+
+* Encoders (pure): :func:`encode_text_quaternion`, :func:`encode_text_gyro`,
+  :func:`encode_xbus`, :func:`encode_mtdata2`, :func:`encode_mti_sample`,
+  :func:`encode_wit_frame`, :func:`encode_wit_quaternion`, :func:`encode_wit_gyro`.
+* :class:`PtyPair`: a pseudo-terminal in raw mode. The driver opens :attr:`PtyPair.path`
+  (the slave, or a stable symlink to it), the emulator writes to the master. Closing it is
+  an unplug: the driver's next read fails as with a real USB receiver, and the link goes.
+  A new PtyPair with the same ``link`` is a replug.
+* :class:`DeviceEmulator`: a thread that runs a :class:`~gaitdash.core.simulate.GaitStream`
+  in real time and writes each sample's frames, per protocol (``serial-text``,
+  ``xsens-mti``, ``witmotion``), with per-port device clocks (random offset, optional
+  drift), and faults on demand: mute a sensor, unplug/replug a port, inject garbage.
+
+Run ``python -m gaitdash.devices.emulators xsens-mti --link-dir /tmp`` to get ports a
+dashboard (or a benchmark) can open; it prints the driver options to use and, as JSON, the
+stream's start (``time.monotonic()``) and each port's device-clock offset.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fcntl
+import json
+import math
+import os
+import struct
+import threading
+import time
+import tty
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ..core.segments import SENSORS
+from ..core.simulate import GaitStream
+from .decoders import (
+    MID_MTDATA2,
+    WIT_GYRO,
+    WIT_GYRO_FULL_SCALE_DEG_S,
+    WIT_QUATERNION,
+    XDI_PACKET_COUNTER,
+    XDI_QUATERNION,
+    XDI_RATE_OF_TURN,
+    XDI_SAMPLE_TIME_FINE,
+    nmea_checksum,
+    witmotion_checksum,
+    xbus_checksum,
+)
+
+PROTOCOLS = ("serial-text", "xsens-mti", "witmotion")
+
+
+# --- encoders -------------------------------------------------------------------------------
+def encode_text_quaternion(sensor: str, t_ms: float, q, decimals: int = 6) -> bytes:
+    """``$Q,<sensor>,<t_ms>,<w>,<x>,<y>,<z>*HH\\r\\n``."""
+    t = f"{t_ms:.0f}" if float(t_ms).is_integer() else f"{t_ms:.3f}"
+    body = f"Q,{sensor},{t}," + ",".join(f"{v:.{decimals}f}" for v in q)
+    return _nmea(body)
+
+
+def encode_text_gyro(sensor: str, t_ms: float, g, decimals: int = 5) -> bytes:
+    """``$G,<sensor>,<t_ms>,<gx>,<gy>,<gz>*HH\\r\\n`` (rad/s)."""
+    t = f"{t_ms:.0f}" if float(t_ms).is_integer() else f"{t_ms:.3f}"
+    body = f"G,{sensor},{t}," + ",".join(f"{v:.{decimals}f}" for v in g)
+    return _nmea(body)
+
+
+def _nmea(body: str) -> bytes:
+    b = body.encode("ascii")
+    return b"$" + b + b"*%02X\r\n" % nmea_checksum(b)
+
+
+def encode_xbus(mid: int, data: bytes = b"") -> bytes:
+    """One Xbus message ``FA FF MID LEN [EXT] DATA CS`` (extended length above 254 bytes)."""
+    if len(data) < 255:
+        body = bytes([0xFF, mid, len(data)]) + data
+    else:
+        body = bytes([0xFF, mid, 0xFF, len(data) >> 8, len(data) & 0xFF]) + data
+    return b"\xfa" + body + bytes([xbus_checksum(body)])
+
+
+def encode_mtdata2(quaternion=None, packet_counter: int | None = None,
+                   sample_time_fine: int | None = None, rate_of_turn=None) -> bytes:
+    """An MTData2 payload with the fields given (float32, ENU), in the MTi's usual order."""
+    out = b""
+    if packet_counter is not None:
+        out += struct.pack(">HBH", XDI_PACKET_COUNTER, 2, packet_counter & 0xFFFF)
+    if sample_time_fine is not None:
+        out += struct.pack(">HBI", XDI_SAMPLE_TIME_FINE, 4, sample_time_fine & 0xFFFFFFFF)
+    if quaternion is not None:
+        out += struct.pack(">HB4f", XDI_QUATERNION, 16, *quaternion)
+    if rate_of_turn is not None:
+        out += struct.pack(">HB3f", XDI_RATE_OF_TURN, 12, *rate_of_turn)
+    return out
+
+
+def encode_mti_sample(quaternion, packet_counter=None, sample_time_fine=None,
+                      rate_of_turn=None) -> bytes:
+    """A complete MTData2 Xbus message."""
+    return encode_xbus(MID_MTDATA2, encode_mtdata2(quaternion, packet_counter,
+                                                   sample_time_fine, rate_of_turn))
+
+
+def encode_wit_frame(kind: int, data: bytes) -> bytes:
+    """``0x55 kind D0..D7 SUM``."""
+    if len(data) != 8:
+        raise ValueError("a WitMotion frame carries 8 data bytes")
+    head = bytes([0x55, kind]) + data
+    return head + bytes([witmotion_checksum(head)])
+
+
+def _int16(values, scale: float) -> list[int]:
+    return [max(-32768, min(32767, round(v * scale))) for v in values]
+
+
+def encode_wit_quaternion(q) -> bytes:
+    """Quaternion frame 0x59: q0..q3 as int16 LE of q * 32768 (clipped to 32767)."""
+    return encode_wit_frame(WIT_QUATERNION, struct.pack("<4h", *_int16(q, 32768.0)))
+
+
+def encode_wit_gyro(g_rad_s, voltage_cv: int = 370) -> bytes:
+    """Angular velocity frame 0x52 (rad/s in, +-2000 deg/s full scale) plus voltage."""
+    scale = 32768.0 / math.radians(WIT_GYRO_FULL_SCALE_DEG_S)
+    return encode_wit_frame(WIT_GYRO, struct.pack("<3hH", *_int16(g_rad_s, scale), voltage_cv))
+
+
+def encode_wit_acc(a_g=(0.0, 0.0, 1.0)) -> bytes:
+    """Acceleration frame 0x51 (+-16 g full scale) plus temperature (the driver ignores it)."""
+    return encode_wit_frame(0x51, struct.pack("<3hh", *_int16(a_g, 32768.0 / 16.0), 2500))
+
+
+# --- pseudo-terminals -----------------------------------------------------------------------
+class PtyPair:
+    """A raw-mode pseudo-terminal: the driver opens :attr:`path`, we write to the master.
+
+    ``link``: a stable symlink (e.g. ``tmp/ttyGAIT0``) pointed at this pty's slave, replaced
+    atomically, so a new PtyPair with the same link is a replug at the same path. Writes
+    never block: bytes that do not fit the pty buffer (nobody reading) are dropped, as a
+    real sensor's bytes are when no one listens.
+    """
+
+    def __init__(self, link: str | os.PathLike | None = None):
+        self.master_fd, self._slave_fd = os.openpty()
+        tty.setraw(self.master_fd)
+        tty.setraw(self._slave_fd)
+        flags = fcntl.fcntl(self.master_fd, fcntl.F_GETFL)
+        fcntl.fcntl(self.master_fd, fcntl.F_SETFL, flags | os.O_NONBLOCK)
+        self.slave_name = os.ttyname(self._slave_fd)
+        self.link = None if link is None else Path(link)
+        if self.link is not None:
+            tmp = self.link.with_name(self.link.name + f".tmp{os.getpid()}")
+            if tmp.is_symlink() or tmp.exists():
+                tmp.unlink()
+            os.symlink(self.slave_name, tmp)
+            os.replace(tmp, self.link)
+        self.closed = False
+        self.bytes_written = 0
+        self.bytes_dropped = 0
+
+    @property
+    def path(self) -> str:
+        """What a driver opens: the link if there is one, else the slave device."""
+        return str(self.link) if self.link is not None else self.slave_name
+
+    def write(self, data: bytes) -> int:
+        """Write without blocking; returns the bytes accepted (the rest is dropped)."""
+        if self.closed or not data:
+            return 0
+        try:
+            n = os.write(self.master_fd, data)
+        except BlockingIOError:
+            n = 0
+        except OSError:
+            n = 0
+        self.bytes_written += n
+        self.bytes_dropped += len(data) - n
+        return n
+
+    def read(self, size: int = 4096) -> bytes:
+        """Bytes the driver wrote to the port (non-blocking; b'' if none)."""
+        if self.closed:
+            return b""
+        try:
+            return os.read(self.master_fd, size)
+        except (BlockingIOError, OSError):
+            return b""
+
+    def close(self) -> None:
+        """Unplug: close both ends (the driver's reads fail) and remove the link if it is
+        still ours, as udev removes ``/dev/serial/by-id`` links (the pty number may be
+        reused by another pty at once, which must not look like our device coming back)."""
+        if self.closed:
+            return
+        self.closed = True
+        if self.link is not None:
+            try:
+                if os.readlink(self.link) == self.slave_name:
+                    self.link.unlink()
+            except OSError:
+                pass
+        for fd in (self.master_fd, self._slave_fd):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"<PtyPair {self.path} -> {self.slave_name}{' closed' if self.closed else ''}>"
+
+
+# --- the emulator ---------------------------------------------------------------------------
+class DeviceEmulator:
+    """A GaitStream written as protocol bytes to ptys in real time, on a thread.
+
+    ``ports``: for ``serial-text`` one entry (any key) carrying every sensor's lines; for
+    ``xsens-mti`` and ``witmotion`` one entry per sensor, keyed by the sensor name.
+    ``sensors`` defaults to the ports' keys (per-sensor protocols) or all seven.
+    Sample ``k`` (stream time ``t_k = k / rate``) is written at host time
+    ``start_monotonic + t_k``; its device time on port ``p`` is
+    ``clock_offset_s[p] + t_k * (1 + drift_ppm[p] * 1e-6)``.
+    """
+
+    def __init__(self, protocol: str, ports: dict[str, PtyPair], *, sensors=None,
+                 sample_rate_hz: float = 100.0, seed: int | None = 0, noise_deg: float = 0.05,
+                 walking: bool = True, gyro: bool = True, ids: dict[str, str] | None = None,
+                 drift_ppm: float | dict[str, float] = 0.0, tick_s: float = 0.01):
+        if protocol not in PROTOCOLS:
+            raise ValueError(f"unknown protocol {protocol!r}; one of {', '.join(PROTOCOLS)}")
+        self.protocol = protocol
+        self._ports = dict(ports)
+        if protocol == "serial-text":
+            if len(self._ports) != 1:
+                raise ValueError("serial-text writes every sensor to one port")
+            self.sensors = list(sensors or SENSORS)
+        else:
+            self.sensors = list(sensors or [s for s in SENSORS if s in self._ports])
+            missing = [s for s in self.sensors if s not in self._ports]
+            if missing:
+                raise ValueError(f"no port for {', '.join(missing)}")
+        self.sample_rate_hz = float(sample_rate_hz)
+        self.gyro = gyro
+        self.ids = {s: (ids or {}).get(s, s) for s in self.sensors}
+        self.tick_s = tick_s
+        self._rng = np.random.default_rng(seed)
+        self._stream = GaitStream(self.sample_rate_hz, seed=seed, noise_deg=noise_deg)
+        self._stream.walking = walking
+        self._drift = {k: (drift_ppm.get(k, 0.0) if isinstance(drift_ppm, dict) else drift_ppm)
+                       for k in self._ports}
+        self.clock_offset_s = {k: self._new_offset() for k in self._ports}
+        self._counter = {k: int(self._rng.integers(0, 65536)) for k in self._ports}
+        self._muted: set[str] = set()
+        self._garbage: dict[str, bytes] = {}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._last_q: dict[str, np.ndarray] = {}
+        self.start_monotonic: float | None = None
+        self.samples_written = 0
+        #: (stream time of the first and last sample written, host time after the writes)
+        self.write_log: deque[tuple[float, float, float]] = deque(maxlen=1_000_000)
+
+    def _new_offset(self) -> float:
+        return float(self._rng.uniform(1.0, 1000.0))
+
+    # -- control --
+    def start(self) -> DeviceEmulator:
+        self._stop.clear()
+        self.start_monotonic = time.monotonic()
+        self._thread = threading.Thread(target=self._run, daemon=True, name="gaitdash-emulator")
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+
+    def close(self) -> None:
+        """Stop and close every pty."""
+        self.stop()
+        with self._lock:
+            for p in self._ports.values():
+                if p is not None:
+                    p.close()
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def set_walking(self, walking: bool) -> None:
+        with self._lock:
+            self._stream.walking = bool(walking)
+
+    def mute(self, sensor: str, muted: bool = True) -> None:
+        """Stop (or resume) sending one sensor's frames: a sensor out of range."""
+        with self._lock:
+            (self._muted.add if muted else self._muted.discard)(sensor)
+
+    def inject(self, key: str, data: bytes) -> None:
+        """Write ``data`` on port ``key`` before the next sample (garbage, a cut frame)."""
+        with self._lock:
+            self._garbage[key] = self._garbage.get(key, b"") + data
+
+    def unplug(self, key: str) -> None:
+        """Close port ``key`` (its pty vanishes); other ports keep streaming."""
+        with self._lock:
+            p = self._ports.get(key)
+            self._ports[key] = None
+        if p is not None:
+            p.close()
+
+    def plug(self, key: str, pty: PtyPair, restart_clock: bool = True) -> None:
+        """Attach a new pty to ``key`` (a replug); the device clock restarts by default."""
+        with self._lock:
+            self._ports[key] = pty
+            if restart_clock:
+                self.clock_offset_s[key] = self._new_offset()
+                self._counter[key] = 0
+
+    def port(self, key: str) -> PtyPair | None:
+        return self._ports.get(key)
+
+    def device_time_s(self, key: str, stream_t):
+        return self.clock_offset_s[key] + np.asarray(stream_t) * (1 + self._drift[key] * 1e-6)
+
+    # -- the thread --
+    def _run(self) -> None:
+        start = self.start_monotonic
+        k, tick = 0, 0
+        while True:
+            tick += 1
+            if self._stop.wait(max(0.0, start + tick * self.tick_s - time.monotonic())):
+                return
+            now = time.monotonic()
+            tick = max(tick, int((now - start) / self.tick_s))
+            due = int((now - start) * self.sample_rate_hz) + 1 - k
+            if due <= 0:
+                continue
+            with self._lock:
+                t, quats, _ = self._stream.next(due)
+                k += due
+                gyros = self._gyros(t, quats) if self.gyro else {}
+                chunks = self._encode(t, quats, gyros)
+                ports = dict(self._ports)
+                garbage, self._garbage = self._garbage, {}
+            for key in set(chunks) | set(garbage):
+                p = ports.get(key)
+                if p is not None:
+                    p.write(garbage.get(key, b"") + chunks.get(key, b""))
+            self.write_log.append((float(t[0]), float(t[-1]), time.monotonic()))
+            self.samples_written += due
+
+    def _gyros(self, t: np.ndarray, quats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Body-frame angular velocity from consecutive orientations (rad/s)."""
+        dt = 1.0 / self.sample_rate_hz
+        out = {}
+        for s in self.sensors:
+            q = quats[s]
+            prev = self._last_q.get(s, q[0])
+            r = Rotation.from_quat(np.vstack([prev, q]), scalar_first=True)
+            out[s] = (r[:-1].inv() * r[1:]).as_rotvec() / dt
+            self._last_q[s] = q[-1]
+        return out
+
+    def _encode(self, t, quats, gyros) -> dict[str, bytes]:
+        chunks: dict[str, bytearray] = {k: bytearray() for k in self._ports}
+        n = t.shape[0]
+        if self.protocol == "serial-text":
+            (key,) = self._ports
+            dev_ms = self.device_time_s(key, t) * 1000.0
+            for j in range(n):
+                ms = float(np.floor(dev_ms[j]))
+                for s in self.sensors:
+                    if s in self._muted:
+                        continue
+                    if s in gyros:
+                        chunks[key] += encode_text_gyro(self.ids[s], ms, gyros[s][j])
+                    chunks[key] += encode_text_quaternion(self.ids[s], ms, quats[s][j])
+        elif self.protocol == "xsens-mti":
+            for s in self.sensors:
+                if s in self._muted:
+                    continue
+                ticks = np.floor(self.device_time_s(s, t) * 10000.0).astype(np.int64)
+                for j in range(n):
+                    self._counter[s] = (self._counter[s] + 1) & 0xFFFF
+                    chunks[s] += encode_mti_sample(quats[s][j], self._counter[s], int(ticks[j]),
+                                                   gyros[s][j] if s in gyros else None)
+        else:
+            for s in self.sensors:
+                if s in self._muted:
+                    continue
+                for j in range(n):
+                    chunks[s] += encode_wit_acc()
+                    if s in gyros:
+                        chunks[s] += encode_wit_gyro(gyros[s][j])
+                    chunks[s] += encode_wit_quaternion(quats[s][j])
+        return {k: bytes(v) for k, v in chunks.items() if v}
+
+
+def driver_options(protocol: str, ports: dict[str, PtyPair]) -> dict:
+    """The ``create_device`` options that read an emulator's ports."""
+    if protocol == "serial-text":
+        (p,) = ports.values()
+        return {"port": p.path}
+    return {"ports": {s: p.path for s, p in ports.items()}}
+
+
+def make_ports(protocol: str, sensors=SENSORS, link_dir: str | os.PathLike | None = None,
+               link_prefix: str = "ttyGAIT") -> dict[str, PtyPair]:
+    """PtyPairs for a protocol: one for serial-text, else one per sensor (optional links)."""
+    def link(i):
+        return None if link_dir is None else Path(link_dir) / f"{link_prefix}{i}"
+
+    if protocol == "serial-text":
+        return {"bridge": PtyPair(link(0))}
+    return {s: PtyPair(link(i)) for i, s in enumerate(sensors)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m gaitdash.devices.emulators",
+                                 description="Emulate IMUs on pseudo-terminals.")
+    ap.add_argument("protocol", choices=PROTOCOLS)
+    ap.add_argument("--rate", type=float, default=100.0, help="samples per second")
+    ap.add_argument("--link-dir", default=None, help="make stable symlinks ttyGAIT<N> here")
+    ap.add_argument("--standing", action="store_true", help="stand still instead of walking")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    ports = make_ports(args.protocol, link_dir=args.link_dir)
+    emu = DeviceEmulator(args.protocol, ports, sample_rate_hz=args.rate, seed=args.seed,
+                         walking=not args.standing)
+    print(f"driver: {args.protocol}\noptions: {json.dumps(driver_options(args.protocol, ports))}",
+          flush=True)
+    emu.start()
+    # CLOCK_MONOTONIC is shared by all processes: a benchmark can compute latencies from this
+    clocks = {"start_monotonic": emu.start_monotonic, "clock_offset_s": emu.clock_offset_s}
+    print(f"clocks: {json.dumps(clocks)}", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emu.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,261 @@
+"""Software sample sources: the live simulator (the default device) and recording replay.
+
+Both run one background thread that wakes every :data:`BATCH_INTERVAL_S` on the wall clock
+(``start + k * interval``, so no drift accumulates) and delivers, per sensor, every sample
+whose time has come: sample ``i`` is due at ``start + t_i`` (``t_i / speed`` for replay).
+Latency in the status is measured exactly: delivery time minus the due time.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+
+from ..core.errors import CoreError
+from ..core.segments import SENSORS
+from ..core.simulate import PRESETS, GaitStream
+from .base import Device, DeviceConfigError, Option, SampleBatch, SensorStatus, join, log
+from .tracking import SensorTracker
+
+#: how often the thread wakes and delivers the samples that have come due
+BATCH_INTERVAL_S = 0.01
+#: how often on_status is called while nothing changes
+STATUS_INTERVAL_S = 1.0
+
+
+class _TimedSource(Device):
+    """A device whose samples come from a computation paced by the wall clock."""
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        self._thread: threading.Thread | None = None
+        self._stop_event = threading.Event()
+        self._trackers: dict[str, SensorTracker] = {}
+
+    def status(self) -> list[SensorStatus]:
+        now = time.monotonic()
+        return [self._tracker(s).snapshot(now) for s in self.sensors]
+
+    def _tracker(self, sensor: str) -> SensorTracker:
+        tr = self._trackers.get(sensor)
+        if tr is None:
+            tr = self._trackers[sensor] = SensorTracker(sensor, device_clock=False)
+            tr.port_lost("not open")
+        return tr
+
+    def _start(self) -> None:
+        self._trackers = {}
+        self._stop_event.clear()
+        self._prepare()
+        start = time.monotonic()
+        for s in self.sensors:
+            self._tracker(s).port_opened(start)
+        self._thread = threading.Thread(target=self._run, args=(start,), daemon=True,
+                                        name=f"gaitdash-{self.NAME}")
+        self._thread.start()
+
+    def _stop(self) -> None:
+        self._stop_event.set()
+        join(self._thread)
+        self._thread = None
+        for tr in self._trackers.values():
+            tr.port_lost("closed")
+
+    def _run(self, start: float) -> None:
+        tick = 0
+        last_status = start
+        while True:
+            tick += 1
+            if self._stop_event.wait(max(0.0, start + tick * BATCH_INTERVAL_S - time.monotonic())):
+                return
+            now = time.monotonic()
+            tick = max(tick, int((now - start) / BATCH_INTERVAL_S))  # after a stall: no spin
+            try:
+                more = self._produce(start, now)
+            except Exception as exc:  # noqa: BLE001 -- report it, do not die silently
+                log.exception("%s device failed", self.NAME)
+                for tr in self._trackers.values():
+                    tr.finished(f"the {self.NAME} stopped with an error: {exc}")
+                more = False
+            for s in self.sensors:
+                st = self._tracker(s).changed(now)
+                if st is not None:
+                    self._emit_status(st)
+            if not more:
+                return
+            if now - last_status >= STATUS_INTERVAL_S:
+                last_status = now
+                for st in self.status():
+                    self._emit_status(st)
+
+    def _deliver(self, sensor: str, t: np.ndarray, q: np.ndarray, now: float, due: np.ndarray,
+                 gyro: np.ndarray | None = None) -> None:
+        batch = SampleBatch(sensor, np.array(t, dtype=float), np.array(q, dtype=float),
+                            np.full(t.shape[0], now), None if gyro is None else np.array(gyro, float))
+        self._tracker(sensor).record(batch, sample_host_s=due)
+        self._emit_samples(batch)
+
+    def _prepare(self) -> None:
+        """Set up the data source before the thread starts."""
+
+    def _produce(self, start: float, now: float) -> bool:
+        """Deliver the samples due by ``now``; return False when the source has ended."""
+        raise NotImplementedError
+
+
+class SimulatorDevice(_TimedSource):
+    """Seven simulated sensors (pelvis, both legs) in real time, standing until told to walk."""
+
+    NAME = "simulator"
+    supports_walking = True
+    OPTIONS: ClassVar[dict[str, Option]] = {
+        "sample_rate_hz": Option(float, 100.0, "samples per second per sensor, 10 to 2000"),
+        "preset": Option(str, "normal", f"gait pattern: {', '.join(PRESETS)}"),
+        "stride_time_s": Option(float, None, "stride time in seconds (default: the preset's)"),
+        "noise_deg": Option(float, 0.2, "orientation noise per sample, degrees RMS"),
+        "seed": Option(int, None, "random seed (same seed, same mountings and noise)"),
+    }
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        o = self.options
+        if not 10 <= o["sample_rate_hz"] <= 2000:
+            raise DeviceConfigError(
+                f"sample_rate_hz must be between 10 and 2000, got {o['sample_rate_hz']:g}")
+        if o["preset"] not in PRESETS:
+            raise DeviceConfigError(
+                f"unknown gait preset '{o['preset']}'; choose one of {', '.join(PRESETS)}")
+        if o["stride_time_s"] is not None and not 0.5 <= o["stride_time_s"] <= 3.0:
+            raise DeviceConfigError(
+                f"stride_time_s must be between 0.5 and 3 s, got {o['stride_time_s']:g}")
+        if not 0 <= o["noise_deg"] <= 10:
+            raise DeviceConfigError(f"noise_deg must be between 0 and 10, got {o['noise_deg']:g}")
+        self._walking = False
+        self._stream: GaitStream | None = None
+        self._k = 0
+
+    @property
+    def sensors(self) -> list[str]:
+        return list(SENSORS)
+
+    @property
+    def walking(self) -> bool:
+        return self._walking
+
+    def set_walking(self, walking: bool) -> None:
+        self._walking = bool(walking)
+
+    def _prepare(self) -> None:
+        o = self.options
+        try:
+            self._stream = GaitStream(o["sample_rate_hz"], preset=o["preset"],
+                                      stride_time_s=o["stride_time_s"],
+                                      noise_deg=o["noise_deg"], seed=o["seed"])
+        except CoreError as exc:
+            raise DeviceConfigError(str(exc)) from None
+        self._k = 0
+
+    def _produce(self, start: float, now: float) -> bool:
+        stream = self._stream
+        rate = stream.sample_rate_hz
+        due = int((now - start) * rate) + 1 - self._k  # sample i is due at start + i / rate
+        if due <= 0:
+            return True
+        stream.walking = self._walking
+        t, quats, _ = stream.next(due)
+        self._k += due
+        host = start + t
+        for sensor in SENSORS:
+            self._deliver(sensor, t, quats[sensor], now, host)
+        return True
+
+
+class ReplayDevice(_TimedSource):
+    """A recording CSV played back in real time (or faster), optionally in a loop.
+
+    Delivered ``time_s`` is the recording's time (from its first sample), plus the length
+    of the recording per completed loop, so it keeps increasing; at ``speed`` 2 it advances
+    twice as fast as the wall clock and the measured rate is twice the recording's.
+    """
+
+    NAME = "replay"
+    OPTIONS: ClassVar[dict[str, Option]] = {
+        "path": Option(str, None, "recording CSV (or .csv.gz) to play", required=True),
+        "speed": Option(float, 1.0, "playback speed factor (2 = twice as fast), 0.1 to 50"),
+        "loop": Option(bool, False, "start again at the end instead of stopping"),
+    }
+
+    def __init__(self, **options):
+        super().__init__(**options)
+        from ..formats.recording_csv import read_recording
+
+        o = self.options
+        if not 0.1 <= o["speed"] <= 50:
+            raise DeviceConfigError(f"speed must be between 0.1 and 50, got {o['speed']:g}")
+        path = Path(o["path"]).expanduser()
+        if not path.is_file():
+            raise DeviceConfigError(f"recording {path} not found: check the file name")
+        try:
+            rec = read_recording(path)
+        except (CoreError, OSError) as exc:
+            raise DeviceConfigError(f"cannot replay {path}: {exc}") from None
+        if rec.n_samples < 2:
+            raise DeviceConfigError(f"cannot replay {path}: it has fewer than 2 samples")
+        self._rec = rec
+        self._t = rec.time_s - rec.time_s[0]
+        # a loop lasts the recording plus one median interval, so the next loop's first
+        # sample does not land on the last one
+        self._period = float(self._t[-1] + np.median(np.diff(self._t)))
+        self._i = 0
+        self._loops = 0
+
+    @property
+    def sensors(self) -> list[str]:
+        return list(self._rec.sensors)
+
+    @property
+    def duration_s(self) -> float:
+        return self._period
+
+    def describe(self) -> dict:
+        d = super().describe()
+        d["recording"] = {"samples": self._rec.n_samples, "duration_s": self._rec.duration_s,
+                          "sample_rate_hz": self._rec.sample_rate_hz}
+        return d
+
+    def _prepare(self) -> None:
+        self._i = 0
+        self._loops = 0
+
+    def _produce(self, start: float, now: float) -> bool:
+        speed = self.options["speed"]
+        position = (now - start) * speed  # recording seconds played so far (all loops)
+        n = self._t.size
+        while True:
+            offset = self._loops * self._period
+            j = int(np.searchsorted(self._t, position - offset, side="right"))
+            if j > self._i:
+                sl = slice(self._i, j)
+                t = self._t[sl] + offset
+                due = start + t / speed
+                for sensor in self.sensors:
+                    gyro = self._rec.gyro.get(sensor)
+                    self._deliver(sensor, t, self._rec.quaternions[sensor][sl], now, due,
+                                  None if gyro is None else gyro[sl])
+                self._i = j
+            if self._i < n:
+                return True
+            if not self.options["loop"]:
+                for s in self.sensors:
+                    self._tracker(s).finished(
+                        f"end of the recording ({self._rec.duration_s:.1f} s replayed)")
+                return False
+            self._loops += 1
+            self._i = 0
+            if position - self._loops * self._period < 0:
+                return True
+

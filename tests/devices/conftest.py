@@ -1,0 +1,20 @@
+"""Fixtures for device tests (helpers in devtest.py)."""
+
+import pytest
+from devtest import Sink
+from gaitdash.core.simulate import simulate_walk
+from gaitdash.formats.recording_csv import write_recording
+
+
+@pytest.fixture
+def sink():
+    return Sink()
+
+
+@pytest.fixture(scope="session")
+def recording_csv(tmp_path_factory):
+    """A 3 s, 100 Hz, seven-sensor recording CSV."""
+    walk = simulate_walk(duration_s=3.0, sample_rate_hz=100.0, seed=3)
+    path = tmp_path_factory.mktemp("replay") / "walk.csv"
+    write_recording(path, walk.recording())
+    return path

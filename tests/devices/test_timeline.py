@@ -1,0 +1,189 @@
+"""The Aligner on synthetic batches: different clocks, drift, delays, drops, late sensors."""
+
+import numpy as np
+import pytest
+from gaitdash.devices.base import SampleBatch
+from gaitdash.devices.timeline import Aligner, slerp
+from scipy.spatial.transform import Rotation
+
+RATE = 100.0
+
+
+def truth_angle(tau):
+    """Heading of every sensor at true time tau (rad): a smooth gait-like swing."""
+    return 0.6 * np.sin(2 * np.pi * 1.1 * tau) + 0.2 * np.sin(2 * np.pi * 3.3 * tau)
+
+
+def quat(angle):
+    return Rotation.from_rotvec(np.outer(angle, [0, 0, 1])).as_quat(scalar_first=True)
+
+
+def make_stream(seed, duration_s=3.0, offset_s=0.0, drift_ppm=0.0, phase_s=0.0,
+                latency_s=0.003, jitter_s=0.002, batch_every=(1, 4), drop=()):
+    """Batches of one sensor: true sample times, device times, receipt times."""
+    rng = np.random.default_rng(seed)
+    tau = phase_s + np.arange(int(duration_s * RATE)) / RATE
+    keep = np.ones(tau.size, bool)
+    keep[list(drop)] = False
+    tau = tau[keep]
+    t_dev = offset_s + tau * (1 + drift_ppm * 1e-6)
+    arrive = tau + latency_s + rng.exponential(jitter_s, tau.size)
+    arrive = np.maximum.accumulate(arrive)
+    q = quat(truth_angle(tau))
+    batches, i = [], 0
+    while i < tau.size:
+        n = int(rng.integers(batch_every[0], batch_every[1] + 1))
+        sl = slice(i, min(i + n, tau.size))
+        rec = np.full(sl.stop - sl.start, arrive[sl.stop - 1])  # the batch comes with its last byte
+        batches.append((float(rec[0]), t_dev[sl], q[sl], rec))
+        i = sl.stop
+    return batches
+
+
+def run(aligner, streams, hold=None):
+    """Feed batches of all sensors in receipt order, pulling after each; hold: sensor -> (from, to)."""
+    events = []
+    for sensor, batches in streams.items():
+        for when, t, q, rec in batches:
+            if hold and sensor in hold and hold[sensor][0] <= when < hold[sensor][1]:
+                rec = np.full_like(rec, hold[sensor][1])
+                when = hold[sensor][1]
+            events.append((when, sensor, SampleBatch(sensor, t, q, rec)))
+    events.sort(key=lambda e: e[0])
+    out = []
+    for when, _, batch in events:
+        aligner.add(batch)
+        f = aligner.pull(now_s=when)
+        if f is not None:
+            out.append(f)
+    times = np.concatenate([f.time_s for f in out])
+    quats = {s: np.concatenate([f.quaternions[s] for f in out]) for s in aligner.sensors}
+    present = {s: np.concatenate([f.present[s] for f in out]) for s in aligner.sensors}
+    return times, quats, present
+
+
+def heading_error_deg(q, expected_angle):
+    ok = ~np.isnan(q[:, 0])
+    got = Rotation.from_quat(q[ok], scalar_first=True)
+    want = Rotation.from_rotvec(np.outer(expected_angle[ok], [0, 0, 1]))
+    return np.degrees((got.inv() * want).magnitude())
+
+
+CLOCKS = {"pelvis": {"offset_s": 5.0, "drift_ppm": 0.0, "phase_s": 0.0},
+          "right_thigh": {"offset_s": 1234.5, "drift_ppm": 50.0, "phase_s": 0.003},
+          "right_shank": {"offset_s": -77.0, "drift_ppm": -30.0, "phase_s": 0.0071}}
+
+
+def test_three_clocks_align_onto_one_grid():
+    streams = {s: make_stream(i, **c) for i, (s, c) in enumerate(CLOCKS.items())}
+    al = Aligner(list(CLOCKS), rate_hz=RATE, delay_s=0.05)
+    times, quats, present = run(al, streams)
+    # grid: exact 10 ms steps on the host clock
+    assert np.allclose(np.diff(times), 1 / RATE)
+    assert np.allclose(times * RATE, np.round(times * RATE))
+    # after the first 0.1 s every sensor is present everywhere but at the very end
+    steady = (times > times[0] + 0.1) & (times < times[-1] - 0.1)
+    for s in CLOCKS:
+        assert present[s][steady].all(), s
+    # mapped time = true time + the fastest path (latency 3 ms + min jitter) for every sensor
+    for s in CLOCKS:
+        err = heading_error_deg(quats[s][steady], truth_angle(times[steady] - 0.003))
+        assert err.max() < 0.5, (s, err.max())
+    rep = al.report()
+    for s in CLOCKS:
+        assert rep[s].rate_hz == pytest.approx(RATE, rel=1e-3)
+        assert rep[s].dropped == 0
+        assert 5 < rep[s].latency_ms < 20  # batching of up to 4 samples + jitter
+    # the offset is host minus device time
+    assert rep["right_thigh"].offset_s == pytest.approx(-1234.5 + 0.003, abs=0.01)
+
+
+def test_drops_are_counted_and_short_gaps_interpolated():
+    streams = {"pelvis": make_stream(1, drop=(100, 101, 102)),
+               "right_thigh": make_stream(2, phase_s=0.004)}
+    al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, max_gap_s=0.1)
+    times, quats, present = run(al, streams)
+    assert al.report()["pelvis"].dropped == 3
+    assert al.report()["right_thigh"].dropped == 0
+    gap = (times > 1.0) & (times < 1.03)
+    assert present["pelvis"][gap].all()  # 40 ms gap < max_gap_s: SLERP across it
+    err = heading_error_deg(quats["pelvis"][gap], truth_angle(times[gap] - 0.003))
+    assert err.max() < 1.5
+
+
+def test_long_gap_is_missing():
+    streams = {"pelvis": make_stream(1, drop=range(100, 130)),
+               "right_thigh": make_stream(2)}
+    al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, max_gap_s=0.1)
+    times, quats, present = run(al, streams)
+    hole = (times > 1.02) & (times < 1.27)
+    assert not present["pelvis"][hole].any()
+    assert np.isnan(quats["pelvis"][hole]).all()
+    assert present["right_thigh"][hole].all()
+    assert al.report()["pelvis"].missing >= hole.sum()
+
+
+def test_late_sensor_is_waited_for_up_to_the_delay():
+    streams = {"pelvis": make_stream(1), "right_thigh": make_stream(2)}
+    # right_thigh's batches between 1.0 and 1.3 s arrive only at 1.3 s
+    al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, delay_s=0.05)
+    times, _quats, present = run(al, streams, hold={"right_thigh": (1.0, 1.3)})
+    late = (times > 1.02) & (times < 1.22)
+    assert not present["right_thigh"][late].any()  # gave up waiting after 50 ms
+    assert present["pelvis"][late].all()
+    after = times > 1.4
+    assert present["right_thigh"][after][:-10].all()  # and picks up again
+
+
+def test_output_waits_no_longer_than_needed():
+    al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, delay_s=0.5)
+    q = quat(np.zeros(3))
+    t = np.array([0.0, 0.01, 0.02])
+    al.add(SampleBatch("pelvis", t, q, t + 0.001))
+    assert al.pull(now_s=0.021) is None  # right_thigh not there yet, delay not over
+    al.add(SampleBatch("right_thigh", t + 100.0, q, t + 0.002))
+    f = al.pull(now_s=0.022)  # both have data up to 0.02: emitted at once
+    assert f is not None and f.time_s[-1] == pytest.approx(0.02)
+    assert all(f.present[s].all() for s in ("pelvis", "right_thigh"))
+
+
+def test_dead_sensor_does_not_block_the_others():
+    al = Aligner(["pelvis", "left_foot"], rate_hz=RATE, delay_s=0.05)
+    times, _quats, present = run(al, {"pelvis": make_stream(1, duration_s=1.0)})
+    assert times.size > 80
+    assert present["pelvis"][5:-5].all()
+    assert not present["left_foot"].any()
+    assert al.report()["left_foot"].samples == 0
+
+
+def test_device_clock_restart_resets_the_offset():
+    a = make_stream(1, duration_s=1.0, offset_s=500.0)
+    b = [(w + 1.0, t - 500.0 + 3.0, q, r + 1.0)  # replugged: clock starts again near 3 s
+         for w, t, q, r in make_stream(1, duration_s=1.0, offset_s=500.0)]
+    al = Aligner(["pelvis"], rate_hz=RATE)
+    times, _quats, present = run(al, {"pelvis": a + b})
+    assert al._tracks["pelvis"].resets == 1
+    assert present["pelvis"][(times > 1.1) & (times < 1.9)].all()
+    assert al.report()["pelvis"].offset_s == pytest.approx(1.0 - 3.0 + 0.003, abs=0.005)
+
+
+def test_nearest_method_and_unknown_sensor():
+    al = Aligner(["pelvis"], rate_hz=RATE, method="nearest")
+    q = quat(np.array([0.0, 0.1]))
+    al.add(SampleBatch("pelvis", np.array([0.0, 0.01]), q, np.array([0.0, 0.01])))
+    al.add(SampleBatch("left_foot", np.array([0.0]), q[:1], np.array([0.0])))
+    f = al.pull(now_s=0.06)
+    assert np.allclose(f.quaternions["pelvis"], q)
+    assert al.ignored == 1
+    with pytest.raises(ValueError):
+        Aligner(["pelvis"], method="cubic")
+
+
+def test_slerp_midpoint_and_sign():
+    q0 = np.array([[1.0, 0, 0, 0]])
+    q90 = quat(np.array([np.pi / 2]))
+    mid = slerp(q0, q90, np.array([0.5]))
+    assert np.allclose(mid, quat(np.array([np.pi / 4])))
+    # the same rotation with the other sign: still the short way
+    assert np.allclose(np.abs(slerp(q0, -q90, np.array([0.5]))), np.abs(mid))
+    assert np.allclose(slerp(q0, q0, np.array([0.3])), q0)
