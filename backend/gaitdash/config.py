@@ -29,7 +29,9 @@ class Settings(BaseSettings):
     token_ttl_s: int = 8 * 3600
     max_body_bytes: int = 64 * 1024 * 1024  #: largest request (recording uploads)
     login_attempts_per_minute: int = 10
-    live_rate_hz: float = 30.0  #: WebSocket messages per second per viewer
+    #: WebSocket messages per second per viewer: 50 keeps the batching wait (uniform up to
+    #: one period) under 20 ms, so the p99 delay stays under 25 ms
+    live_rate_hz: float = 50.0
     cookie_secure: bool = False  #: set True behind HTTPS
     secret_key: str | None = None  #: default: generated once into the data dir
 

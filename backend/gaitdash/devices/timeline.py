@@ -139,7 +139,12 @@ class Aligner:
         # drops: gaps of more than 1.5 nominal intervals
         dts = np.diff(t, prepend=tr.last_t) if tr.last_t is not None else np.diff(t)
         if dts.size:
-            nominal = float(np.median(tr.dts)) if len(tr.dts) >= 8 else 1.0 / self.rate_hz
+            # the median interval, refreshed every 64 batches (a median per batch dominated
+            # the live path's CPU at 7 x 100 Hz)
+            tr.n_batches = getattr(tr, "n_batches", 0) + 1
+            if len(tr.dts) >= 8 and (tr.n_batches % 64 == 1 or getattr(tr, "nominal", None) is None):
+                tr.nominal = float(np.median(tr.dts))
+            nominal = getattr(tr, "nominal", None) or 1.0 / self.rate_hz
             big = dts[dts > 1.5 * nominal]
             tr.dropped += int(np.sum(np.rint(big / nominal) - 1))
             tr.dts.extend(dts.tolist())

@@ -89,7 +89,7 @@ class SessionEngine:
     """
 
     def __init__(self, session_id: int, device, store, loop: asyncio.AbstractEventLoop,
-                 live_rate_hz: float = 30.0, on_event: Callable[[dict], None] | None = None):
+                 live_rate_hz: float = 50.0, on_event: Callable[[dict], None] | None = None):
         self.session_id = session_id
         self.device = device
         self.store = store
@@ -140,8 +140,9 @@ class SessionEngine:
             pass
 
     def _ingest(self, batch) -> None:
+        # only buffer here: aligning and computing angles once per display tick, on a few
+        # rows at a time, costs far less CPU than doing it for every one-sample batch
         self.aligner.add(batch)
-        self._take_aligned()
 
     def _take_aligned(self, now_s: float | None = None) -> None:
         out = self.aligner.pull(now_s)
@@ -274,7 +275,9 @@ class SessionEngine:
         period = 1.0 / self.live_rate_hz
         while True:
             await asyncio.sleep(period)
-            self._take_aligned(time.monotonic())  # frames a silent sensor holds back
+            # the aligner's own clock (newest receipt) rather than the wall clock: a loaded
+            # machine delaying the device thread must not turn late samples into gaps
+            self._take_aligned()
             if self.state == "recording" and time.monotonic() - self._last_flush >= FLUSH_S:
                 self._flush()
             if not self._pending_t:

@@ -3,7 +3,7 @@
 Server -> viewer messages are JSON objects with a ``type``:
 
 ``angles``  ``{"type": "angles", "t": [s...], "angles": {column: [deg...]}}``
-            rows since the previous message (about 30 messages per second)
+            rows since the previous message (about 50 messages per second)
 ``status``  ``{"type": "status", "sensors": [{sensor, connected, rate_hz, samples, dropped,
             last_sample_age_s, message}], "dropped_messages": n}``
 ``state``   ``{"type": "state", "state": ..., "detail": ..., "trial_id": ...,
