@@ -93,6 +93,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (health, auth, users, patients, sessions):
         app.include_router(module.router)
 
+    @app.get("/vendor/plotly.min.js", include_in_schema=False)
+    async def plotly_js():
+        """plotly.js from the installed ``plotly`` package: no CDN, works offline."""
+        try:
+            import plotly
+        except ImportError:
+            return errors.error_response(404, "not_found", "the plotly package is not installed")
+        path = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
+        return FileResponse(path, media_type="text/javascript",
+                            headers={"Cache-Control": "public, max-age=86400"})
+
     if FRONTEND.is_dir() and (FRONTEND / "index.html").exists():
         app.mount("/static", StaticFiles(directory=FRONTEND), name="static")
 
