@@ -22,7 +22,7 @@ from ..core.errors import CoreError
 EXIT_BAD_INPUT = 2
 #: modules of this package that add commands: each has ``register(subparsers)`` and keeps
 #: heavy imports inside its command functions, so ``gaitdash --help`` stays fast.
-_COMMAND_MODULES: tuple[str, ...] = ("convert", "events", "validate", "server")
+_COMMAND_MODULES: tuple[str, ...] = ("convert", "events", "validate", "server", "report")
 
 
 class UsageError(Exception):
