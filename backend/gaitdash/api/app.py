@@ -68,7 +68,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             for eng in list(app.state.gaitdash.sessions.values()):
                 try:
                     await eng.close()
-                except Exception:  # noqa: BLE001 - shutting down: close the others too
+                except Exception:
                     log.exception("closing session %s", eng.session_id)
             engine.dispose()
 

@@ -103,7 +103,7 @@ def read_recording(path: str | os.PathLike, require_pelvis: bool = True) -> Reco
     Raises :class:`RecordingError` with a one-line message for every bad input.
     """
     path = Path(path)
-    data = _read_bytes(path)
+    data = read_bytes(path)
     in_memory = False  # pandas reads a local file in parallel; decoded bytes from memory
     if data[:2] == _GZIP_MAGIC:
         data = _gunzip(data, path)
@@ -215,13 +215,14 @@ class _Head:
         self.index = {c: i for i, c in enumerate(names)}
 
 
-def _read_bytes(path: Path) -> bytes:
+def read_bytes(path: Path, what: str = "a recording file") -> bytes:
+    """The file's bytes, or a :class:`RecordingError` in words (``what`` names the file kind)."""
     try:
         return path.read_bytes()
     except FileNotFoundError:
         raise RecordingError(f"file not found: {path}") from None
     except IsADirectoryError:
-        raise RecordingError(f"{path} is a folder, not a recording file") from None
+        raise RecordingError(f"{path} is a folder, not {what}") from None
     except PermissionError:
         raise RecordingError(f"cannot read {path}: permission denied") from None
     except OSError as exc:

@@ -48,6 +48,7 @@ from ..core.errors import RecordingError
 from ..core.recording import Recording
 from ..core.rotations import bad_quaternion_rows
 from ..core.segments import SENSORS
+from .recording_csv import read_bytes
 
 __all__ = [
     "MATRIX_TOLERANCE",
@@ -174,7 +175,7 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
     """
     path = Path(path)
     name = path.name
-    data = _read_bytes(path)
+    data = read_bytes(path, "an Xsens export file")
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
     if data[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in data[:65536]:
@@ -320,19 +321,6 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
 
 _KIND_TEXT = {"quaternion": "quaternion", "matrix": "rotation matrix", "gyro": "gyroscope",
               "acc": "accelerometer"}
-
-
-def _read_bytes(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise RecordingError(f"file not found: {path}") from None
-    except IsADirectoryError:
-        raise RecordingError(f"{path} is a folder, not an Xsens export file") from None
-    except PermissionError:
-        raise RecordingError(f"cannot read {path}: permission denied") from None
-    except OSError as exc:
-        raise RecordingError(f"cannot read {path}: {exc.strerror or exc}") from None
 
 
 def _same_rate(a: float, b: float) -> bool:

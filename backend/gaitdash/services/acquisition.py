@@ -50,7 +50,7 @@ class Frames:
         return int(self.time_s.size)
 
     @staticmethod
-    def concat(parts: list["Frames"], sensors) -> "Frames":
+    def concat(parts: list[Frames], sensors) -> Frames:
         if not parts:
             return Frames(np.empty(0), {s: np.empty((0, 4)) for s in sensors})
         return Frames(np.concatenate([p.time_s for p in parts]),
@@ -241,7 +241,7 @@ class SessionEngine:
         try:
             await asyncio.to_thread(self.store.finish_trial, trial_id)
             self.detail = "trial analysed"
-        except Exception as exc:  # noqa: BLE001 - shown to the clinician, samples are kept
+        except Exception as exc:
             log.exception("analysis of trial %s failed", trial_id)
             self.detail = f"the trial was saved but could not be analysed: {exc}"
         self._publish_state()

@@ -8,7 +8,6 @@ start of that window (the ``recording.csv`` export has exactly this shape, so
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from .. import __version__

@@ -169,7 +169,7 @@ def trial_analysis(request: Request, trial_id: int,
         state_ = trial.state
     if a is None:
         if state_ in ("stopped", "interrupted"):
-            summary = SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id)
+            SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id)
             with unit_of_work(st.read_factory) as s:
                 a = AnalysisRepo(s).latest_for_trial(trial_id)
         else:
