@@ -1,5 +1,63 @@
-"""``gaitdash report``: placeholder until it is written (issue 6)."""
+"""``gaitdash report SESSION_ID --out F.pdf``: the session's clinical report, offline."""
+
+from __future__ import annotations
+
+import sys
+
+
+def cmd_report(args) -> int:
+    from pathlib import Path
+
+    from ..api.app import prepare_database
+    from ..services import normative, reports
+    from ..services.errors import ServiceError
+    from ..storage.db import make_engine, session_factory, unit_of_work
+    from ..storage.errors import NotFound
+    from ..storage.repositories import AuditRepo
+    from . import UsageError
+    from .server import _settings
+
+    if args.alignment not in normative.ALIGNMENTS:
+        raise UsageError(f"--alignment must be one of {', '.join(normative.ALIGNMENTS)}")
+    settings = _settings(args)
+    prepare_database(settings)
+    engine = make_engine(settings.resolved_database_url)
+    try:
+        factory = session_factory(engine)
+        try:
+            data = reports.load_session_report(
+                session_factory(engine, read_only=True), args.session_id, trial_id=args.trial,
+                reference=args.reference, alignment=args.alignment, factory=factory)
+        except (NotFound, ServiceError, ValueError) as exc:
+            raise UsageError(str(exc)) from None
+        pdf = reports.session_pdf(data)
+        out = Path(args.out)
+        if out.is_dir():
+            out = out / reports.report_filename(data)
+        tmp = out.with_name(f".{out.name}.partial")
+        tmp.write_bytes(pdf)
+        tmp.replace(out)
+        with unit_of_work(factory) as s:
+            AuditRepo(s).append("session.report", entity="session", entity_id=args.session_id,
+                                detail={"format": "pdf", "via": "command line",
+                                        "trial_id": data.trial.id})
+    finally:
+        engine.dispose()
+    print(f"wrote {out} (trial #{data.trial.id}, {len(pdf) // 1024} KiB)", file=sys.stderr)
+    return 0
 
 
 def register(sub) -> None:
     """Add this module's commands to the ``gaitdash`` parser."""
+    p = sub.add_parser("report", help="write a session's clinical report (PDF)")
+    p.add_argument("session_id", type=int)
+    p.add_argument("--out", required=True, help="PDF file (or a folder: a safe name is chosen)")
+    p.add_argument("--trial", type=int, default=None,
+                   help="trial to report (default: the one with the most accepted cycles)")
+    p.add_argument("--reference", default=None,
+                   help="pinzone2014 | schwartz2008[:very_slow|slow|free|fast|very_fast] "
+                        "(default: by age)")
+    p.add_argument("--alignment", default="published", help="published | offset")
+    p.add_argument("--data-dir", default=None, help="folder of the database (GAITDASH_DATA_DIR)")
+    p.add_argument("--database-url", default=None, help="default: SQLite in the data dir")
+    p.set_defaults(func=cmd_report)

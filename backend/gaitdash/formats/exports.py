@@ -1,0 +1,169 @@
+"""Export files of a trial: CSV tables with a metadata header, an OpenSim ``.mot`` of the
+joint angles, and the zip that holds them (with the quaternion ``.sto`` of ``opensim.py``).
+
+CSV files here start with ``# key: value`` lines (the metadata), then one header row whose
+names carry their unit (``time_s``, ``right_knee_flexion_deg``, ``stance_percent``), then
+the rows. Cells that hold user text (patient identifier, notes, ...) are neutralised against
+CSV/formula injection: text starting with ``=``, ``+``, ``-``, ``@``, a tab or a carriage
+return gets a leading ``'`` so that a spreadsheet shows it as text instead of evaluating it.
+Numbers are never neutralised (``-12.5`` stays a number).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+import unicodedata
+import zipfile
+from collections.abc import Iterable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = [
+    "csv_bytes",
+    "metadata_header",
+    "mot_bytes",
+    "neutralise",
+    "read_mot",
+    "safe_filename",
+    "slug",
+    "zip_bytes",
+]
+
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def neutralise(value) -> str:
+    """User text as a harmless CSV cell: a leading ``'`` when it could start a formula."""
+    text = "" if value is None else str(value)
+    return "'" + text if text.startswith(_FORMULA_START) else text
+
+
+def _one_line(value) -> str:
+    return " ".join(("" if value is None else str(value)).split())
+
+
+def metadata_header(meta: Mapping[str, object]) -> str:
+    """``# key: value`` lines; values on one line and neutralised (they may be user text)."""
+    out = []
+    for key, value in meta.items():
+        k = re.sub(r"[^a-z0-9_]", "_", str(key).lower())
+        out.append(f"# {k}: {neutralise(_one_line(value))}\n")
+    return "".join(out)
+
+
+def _fmt_column(values, decimals: int | None) -> list[str]:
+    a = np.asarray(values)
+    if a.dtype.kind in "fc":
+        d = 4 if decimals is None else decimals
+        return ["" if not np.isfinite(v) else f"{v:.{d}f}" for v in a.astype(float)]
+    if a.dtype.kind in "iub":
+        return [str(int(v)) for v in a]
+    return ["" if v is None else str(v) for v in a]
+
+
+def csv_bytes(meta: Mapping[str, object], columns: Mapping[str, Sequence],
+              decimals: Mapping[str, int] | None = None,
+              user_text: Iterable[str] = ()) -> bytes:
+    """A CSV table: metadata header, header row, rows. ``user_text`` names the columns that
+    hold user-entered text (neutralised); other text columns are written as they are."""
+    decimals = decimals or {}
+    user = set(user_text)
+    if not user:  # the fast formatter of the recording CSV writer (same digits as f"{v:.Nf}")
+        return _fast_csv(metadata_header(meta), columns, decimals)
+    names = list(columns)
+    cols = [_fmt_column(columns[n], decimals.get(n)) for n in names]
+    cols = [[neutralise(v) for v in c] if n in user else c for n, c in zip(names, cols)]
+    n_rows = len(cols[0]) if cols else 0
+    if any(len(c) != n_rows for c in cols):
+        raise ValueError("columns of different lengths")
+    buf = io.StringIO()
+    buf.write(metadata_header(meta))
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(names)
+    w.writerows(zip(*cols))
+    return buf.getvalue().encode("utf-8")
+
+
+def _fast_csv(preamble: str, columns: Mapping[str, Sequence], decimals: Mapping[str, int]) -> bytes:
+    import os
+    import tempfile
+
+    from .recording_csv import _write
+
+    cols = {k: (np.asarray(v, dtype=object) if not isinstance(v, np.ndarray) and len(v)
+                and isinstance(v[0], str) else np.asarray(v)) for k, v in columns.items()}
+    fd, name = tempfile.mkstemp(suffix=".csv")
+    os.close(fd)
+    try:
+        _write(name, cols, decimals, 4, preamble)
+        with open(name, "rb") as f:
+            return f.read()
+    finally:
+        os.unlink(name)
+
+
+def mot_bytes(name: str, time_s: np.ndarray, columns: Mapping[str, np.ndarray],
+              decimals: int = 6) -> bytes:
+    """An OpenSim motion file (``.mot``, Storage version 1) of angles in degrees.
+
+    Header: the name, ``version=1``, ``nRows``, ``nColumns`` (time included),
+    ``inDegrees=yes``, ``endheader``; then a tab-separated row of column labels starting
+    with ``time`` and one row per sample. NaN is written ``NaN`` (OpenSim reads it).
+    """
+    t = np.asarray(time_s, float)
+    labels = list(columns)
+    for lab in labels:
+        if not lab or any(ch in lab for ch in "\t\r\n "):
+            raise ValueError(f"bad .mot column label {lab!r}")
+    data = np.column_stack([t] + [np.asarray(columns[k], float) for k in labels])
+    title = re.sub(r"[\r\n]", " ", name) or "angles"
+    head = (f"{title}\nversion=1\nnRows={data.shape[0]}\nnColumns={data.shape[1]}\n"
+            "inDegrees=yes\nendheader\n" + "\t".join(["time", *labels]) + "\n")
+    buf = io.BytesIO()
+    np.savetxt(buf, data, fmt=f"%.{decimals}f", delimiter="\t")
+    body = buf.getvalue().replace(b"nan", b"NaN")
+    return head.encode("utf-8") + body
+
+
+def read_mot(data: bytes) -> tuple[dict[str, str], np.ndarray, dict[str, np.ndarray]]:
+    """Parse a ``.mot`` (as written by :func:`mot_bytes`): header, time, columns."""
+    text = data.decode("utf-8")
+    head, _, rest = text.partition("endheader\n")
+    header = {}
+    for i, line in enumerate(head.splitlines()):
+        k, sep, v = line.partition("=")
+        header[k.strip() if sep else ("name" if i == 0 else line)] = v.strip() if sep else line
+    lines = rest.splitlines()
+    labels = lines[0].split("\t")
+    arr = np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter="\t", ndmin=2)
+    return header, arr[:, 0], {lab: arr[:, j] for j, lab in enumerate(labels) if j > 0}
+
+
+def slug(text: str | None, max_len: int = 40) -> str:
+    """ASCII letters, digits and single hyphens only (never a path character)."""
+    t = unicodedata.normalize("NFKD", text or "").encode("ascii", "ignore").decode("ascii")
+    t = re.sub(r"[^A-Za-z0-9]+", "-", t).strip("-").lower()
+    return t[:max_len].strip("-")
+
+
+def safe_filename(*parts: str | int | None, ext: str) -> str:
+    """``gaitdash-<slug>-<ids>.<ext>``: the parts slugged, empty ones dropped."""
+    words = ["gaitdash"] + [s for s in (slug(str(p)) for p in parts if p is not None) if s]
+    ext = slug(ext) or "bin"
+    return "-".join(words)[:120] + "." + ext
+
+
+def zip_bytes(files: Mapping[str, bytes]) -> bytes:
+    """A deflated zip of ``name -> content`` (names are ours: no user text in them)."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+        for name, content in files.items():
+            if "/" in name or "\\" in name or name.startswith("."):
+                raise ValueError(f"bad member name {name!r}")
+            info = zipfile.ZipInfo(name, date_time=(2000, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            z.writestr(info, content, compresslevel=1)  # fast; the size is mostly digits
+    return buf.getvalue()
