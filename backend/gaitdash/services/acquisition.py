@@ -17,6 +17,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -26,6 +27,7 @@ from ..core.angles import joint_angles
 from ..core.calibration import Calibration, calibrate
 from ..core.errors import CalibrationError
 from ..core.segments import analysable_sides
+from ..devices.base import SampleBatch
 from ..devices.timeline import Aligner
 from . import live
 from .errors import Conflict
@@ -116,6 +118,8 @@ class SessionEngine:
         self._tasks: list[asyncio.Task] = []
         self._writes: asyncio.Future | None = None
         self.frames_seen = 0
+        self._inbox: deque = deque(maxlen=50_000)
+        self.inbox_dropped = 0
 
     # --- lifecycle -------------------------------------------------------------------------
     async def start(self) -> None:
@@ -134,15 +138,34 @@ class SessionEngine:
 
     # --- samples ---------------------------------------------------------------------------
     def _samples_from_thread(self, batch) -> None:
-        try:
-            self.loop.call_soon_threadsafe(self._ingest, batch)
-        except RuntimeError:  # loop closed during shutdown
-            pass
+        # No event-loop callback per batch (hundreds per second): the device thread only
+        # appends to a bounded deque (thread-safe), which the display tick drains. If the
+        # loop ever falls behind, the oldest batches are dropped and counted instead of
+        # piling up without limit.
+        if len(self._inbox) == self._inbox.maxlen:
+            self.inbox_dropped += 1
+        self._inbox.append(batch)
 
     def _ingest(self, batch) -> None:
-        # only buffer here: aligning and computing angles once per display tick, on a few
-        # rows at a time, costs far less CPU than doing it for every one-sample batch
+        """Buffer one batch in the aligner (tests call this directly)."""
         self.aligner.add(batch)
+
+    def _drain(self) -> None:
+        """Move the device's batches into the aligner, merged per sensor."""
+        by_sensor: dict[str, list] = {}
+        while self._inbox:
+            b = self._inbox.popleft()
+            by_sensor.setdefault(b.sensor, []).append(b)
+        for sensor, batches in by_sensor.items():
+            if len(batches) == 1:
+                self.aligner.add(batches[0])
+                continue
+            gyros = [b.gyro_rad_s for b in batches]
+            self.aligner.add(SampleBatch(
+                sensor, np.concatenate([b.time_s for b in batches]),
+                np.concatenate([b.quaternions for b in batches]),
+                np.concatenate([b.received_s for b in batches]),
+                None if any(g is None for g in gyros) else np.concatenate(gyros)))
 
     def _take_aligned(self, now_s: float | None = None) -> None:
         out = self.aligner.pull(now_s)
@@ -231,6 +254,8 @@ class SessionEngine:
         if self.state != "recording" or self.trial_id is None:
             raise Conflict("no trial is recording")
         self._set_walking(False)
+        self._drain()
+        self._take_aligned()
         self._flush()
         if self._writes is not None:
             await self._writes
@@ -275,6 +300,7 @@ class SessionEngine:
         period = 1.0 / self.live_rate_hz
         while True:
             await asyncio.sleep(period)
+            self._drain()
             # the aligner's own clock (newest receipt) rather than the wall clock: a loaded
             # machine delaying the device thread must not turn late samples into gaps
             self._take_aligned()
