@@ -1,0 +1,351 @@
+// Charts: the live 3 x 3 grid of joint angles (hip, knee, ankle x sagittal, frontal,
+// transverse; both legs) and the gait-cycle curves of a trial (mean ± SD over 0-100 %).
+//
+// Live drawing is batched: samples from the WebSocket are queued per plot, and a plot's
+// redraw is one Plotly.extendTraces call with everything queued since its last draw, with
+// maxPoints = the 10 s window (see LiveChart for how redraws share the frames).
+
+import { h } from "./dom.js";
+
+export const PLOTLY_URL = "/vendor/plotly.min.js";
+
+export const SIDE_COLORS = { right: "#0a5fb0", left: "#b93e00" };
+export const SIDE_BANDS = { right: "rgba(10,95,176,0.18)", left: "rgba(185,62,0,0.18)" };
+export const SIDE_LABELS = { right: "Right", left: "Left" };
+/** Line widths: the left leg's line is wider and drawn first, so where both legs move
+ * alike the right leg's line shows inside the left's instead of hiding it. */
+export const SIDE_WIDTHS = { right: 2, left: 3.4 };
+const DRAW_ORDER = ["left", "right"];
+
+export const JOINTS = ["hip", "knee", "ankle"];
+export const PLANES = ["sagittal", "frontal", "transverse"];
+export const PLANE_LABELS = { sagittal: "Sagittal", frontal: "Frontal", transverse: "Transverse" };
+export const JOINT_LABELS = { hip: "Hip", knee: "Knee", ankle: "Ankle" };
+
+/** joint -> [sagittal, frontal, transverse] angle names (columns are {side}_{name}). */
+export const ANGLES = {
+  hip: ["hip_flexion", "hip_abduction", "hip_internal_rotation"],
+  knee: ["knee_flexion", "knee_abduction", "knee_internal_rotation"],
+  ankle: ["ankle_dorsiflexion", "ankle_eversion", "ankle_internal_rotation"],
+};
+
+/** What positive means, per angle (shown under each chart). */
+export const ANGLE_SIGNS = {
+  hip_flexion: "flexion +, extension −",
+  hip_abduction: "abduction +, adduction −",
+  hip_internal_rotation: "internal +, external −",
+  knee_flexion: "flexion +, extension −",
+  knee_abduction: "abduction +, adduction −",
+  knee_internal_rotation: "internal +, external −",
+  ankle_dorsiflexion: "dorsiflexion +, plantarflexion −",
+  ankle_eversion: "eversion +, inversion −",
+  ankle_internal_rotation: "internal +, external −",
+};
+
+/** Fixed y ranges of the live charts (degrees); widened when the data goes outside. */
+const LIVE_RANGES = {
+  hip_flexion: [-30, 60], knee_flexion: [-10, 80], ankle_dorsiflexion: [-40, 30],
+};
+const DEFAULT_RANGE = [-20, 20];
+
+let plotlyPromise = null;
+
+/** window.Plotly, loading /vendor/plotly.min.js on first use (4.8 MB: only when needed). */
+export function loadPlotly() {
+  if (window.Plotly) return Promise.resolve(window.Plotly);
+  if (!plotlyPromise) {
+    plotlyPromise = new Promise((resolve, reject) => {
+      const script = document.createElement("script");
+      script.src = PLOTLY_URL;
+      script.async = true;
+      script.onload = () => (window.Plotly ? resolve(window.Plotly)
+        : reject(new Error("the chart library loaded but did not start")));
+      script.onerror = () => {
+        plotlyPromise = null;
+        script.remove();
+        reject(new Error("the chart library (plotly.min.js) could not be loaded from the "
+          + "server, so charts cannot be shown; the numbers below are still correct"));
+      };
+      document.head.append(script);
+    });
+  }
+  return plotlyPromise;
+}
+
+const FONT = { family: "system-ui, -apple-system, 'Segoe UI', Roboto, sans-serif", size: 13, color: "#1f2328" };
+
+/** The grid of 9 chart cells with row and column headers as real text (for screen readers). */
+function chartGrid(container, { caption, cellClass }) {
+  const cells = {};
+  const grid = h("div", { class: "chart-grid", role: "group", "aria-label": caption });
+  grid.append(h("div", { class: "chart-corner", "aria-hidden": "true" }));
+  for (const plane of PLANES) grid.append(h("div", { class: "chart-colhead" }, PLANE_LABELS[plane]));
+  for (const joint of JOINTS) {
+    grid.append(h("div", { class: "chart-rowhead" }, JOINT_LABELS[joint]));
+    ANGLES[joint].forEach((angle) => {
+      const plot = h("div", { class: "chart-plot" });
+      const cell = h("figure", { class: `chart-cell ${cellClass}` }, plot,
+        h("figcaption", { class: "chart-caption" }, `${JOINT_LABELS[joint]} ${ANGLE_SIGNS[angle]}`));
+      cells[angle] = plot;
+      grid.append(cell);
+    });
+  }
+  container.replaceChildren(grid);
+  return cells;
+}
+
+function baseLayout(extra = {}) {
+  return {
+    margin: { l: 44, r: 10, t: 6, b: 26 },
+    font: FONT,
+    showlegend: false,
+    paper_bgcolor: "#ffffff",
+    plot_bgcolor: "#ffffff",
+    xaxis: { showgrid: true, gridcolor: "#e4e7eb", zeroline: false, fixedrange: true,
+      tickfont: { size: 12 }, automargin: false },
+    yaxis: { showgrid: true, gridcolor: "#e4e7eb", zeroline: true, zerolinecolor: "#8c959f",
+      fixedrange: true, tickfont: { size: 12 }, ticksuffix: "°", automargin: false },
+    ...extra,
+  };
+}
+
+/**
+ * Live joint angles: LiveChart(container, {sides: ["right", "left"], windowS: 10}).
+ * await chart.init(); chart.push(anglesMessage) for every message; chart.destroy().
+ *
+ * Each of the 9 plots has its own queue. On every animation frame the plots that waited
+ * longest get one Plotly.extendTraces call each (all their queued points, maxPoints = the
+ * window), until the frame's time budget is spent (at least one plot per frame). A fast
+ * machine redraws all nine every frame or two; a slow one redraws fewer per frame and the
+ * page stays responsive. chart.stats holds the numbers bench/browser_live.py reads.
+ */
+export class LiveChart {
+  constructor(container, { sides = ["right", "left"], windowS = 10, rateHz = 100, displayHz = 50,
+    budgetMs = 12 } = {}) {
+    this.container = container;
+    this.sides = DRAW_ORDER.filter((side) => sides.includes(side));
+    this.windowS = windowS;
+    // every keepEvery-th sample is drawn: 50 points per second still show every gait
+    // event, and half the points make each redraw cheaper
+    this.keepEvery = Math.max(1, Math.round(rateHz / displayHz));
+    this.sampleIndex = 0;
+    this.maxPoints = Math.round(windowS * rateHz / this.keepEvery);
+    this.budgetMs = budgetMs;
+    this.plots = {};
+    this.queues = {};
+    this.lastDrawn = {};
+    this.t0 = null;
+    this.lastT = -Infinity;
+    this.ranges = {};
+    this.running = false;
+    this.stats = {
+      redraws: 0, // extendTraces calls (one plot each)
+      frames: 0, // animation frames seen while running
+      messages: 0,
+      costMs: [], // cost of each plot redraw (last 900)
+      // [newest sample time on the server clock (s), epoch ms right after that plot's redraw,
+      //  time of the first queued message's newest sample: about the oldest one drawn]
+      drawn: [],
+      // [newest sample time of a message on the server clock (s), epoch ms when it arrived]
+      arrived: [],
+      startedAt: null,
+    };
+  }
+
+  get angles() {
+    return JOINTS.flatMap((j) => ANGLES[j]);
+  }
+
+  async init() {
+    this.Plotly = await loadPlotly();
+    const cells = chartGrid(this.container, { caption: "Live joint angles, last 10 seconds", cellClass: "live" });
+    const jobs = [];
+    for (const angle of this.angles) {
+      const range = LIVE_RANGES[angle] || DEFAULT_RANGE;
+      this.ranges[angle] = [...range];
+      const traces = this.sides.map((side) => ({
+        x: [], y: [], type: "scatter", mode: "lines", name: SIDE_LABELS[side],
+        line: { color: SIDE_COLORS[side], width: SIDE_WIDTHS[side] * 0.85 }, hoverinfo: "skip",
+      }));
+      const layout = baseLayout();
+      layout.yaxis.range = range;
+      layout.yaxis.autorange = false;
+      layout.xaxis.ticksuffix = " s";
+      this.plots[angle] = cells[angle];
+      this.queues[angle] = this._emptyQueue();
+      this.lastDrawn[angle] = 0;
+      jobs.push(this.Plotly.newPlot(cells[angle], traces, layout,
+        { staticPlot: true, displayModeBar: false, responsive: true }));
+    }
+    await Promise.all(jobs);
+    this.running = true;
+    this.stats.startedAt = performance.now();
+    const loop = () => {
+      if (!this.running) return;
+      this.stats.frames += 1;
+      this._frame();
+      this.raf = requestAnimationFrame(loop);
+    };
+    this.raf = requestAnimationFrame(loop);
+  }
+
+  _emptyQueue() {
+    return { x: [], t: [], y: this.sides.map(() => []) };
+  }
+
+  /** Queue one ``angles`` message (drawn on the coming frames). */
+  push(msg) {
+    if (!msg || !Array.isArray(msg.t) || !msg.t.length) return;
+    const st = this.stats;
+    st.messages += 1;
+    st.arrived.push([msg.t[msg.t.length - 1], performance.timeOrigin + performance.now()]);
+    if (st.arrived.length > 3000) st.arrived.shift();
+    if (msg.t[0] < this.lastT - 1) this.reset(); // a new time base: start the window again
+    if (this.t0 === null) this.t0 = msg.t[0];
+    this.lastT = msg.t[msg.t.length - 1];
+    const keep = [];
+    for (let i = 0; i < msg.t.length; i += 1) {
+      if (this.sampleIndex % this.keepEvery === 0) keep.push(i);
+      this.sampleIndex += 1;
+    }
+    if (!keep.length) return;
+    const xs = keep.map((i) => Math.round((msg.t[i] - this.t0) * 1000) / 1000);
+    for (const angle of Object.keys(this.queues)) {
+      const q = this.queues[angle];
+      for (const x of xs) q.x.push(x);
+      q.t.push(this.lastT);
+      this.sides.forEach((side, k) => {
+        const values = msg.angles ? msg.angles[`${side}_${angle}`] : null;
+        for (const i of keep) q.y[k].push(values ? values[i] : null);
+      });
+      if (q.x.length > this.maxPoints) { // a hidden tab draws nothing: keep one window only
+        const cut = q.x.length - this.maxPoints;
+        q.x.splice(0, cut);
+        q.y.forEach((arr) => arr.splice(0, cut));
+      }
+    }
+  }
+
+  reset() {
+    this.t0 = null;
+    this.sampleIndex = 0;
+    this.lastT = -Infinity;
+    for (const angle of Object.keys(this.queues)) this.queues[angle] = this._emptyQueue();
+    if (!this.Plotly) return;
+    for (const plot of Object.values(this.plots)) {
+      this.Plotly.restyle(plot, { x: this.sides.map(() => []), y: this.sides.map(() => []) });
+    }
+  }
+
+  _frame() {
+    const start = performance.now();
+    const due = Object.keys(this.queues).filter((a) => this.queues[a].x.length)
+      .sort((a, b) => this.lastDrawn[a] - this.lastDrawn[b]);
+    for (const angle of due) {
+      this.drawPlot(angle);
+      if (performance.now() - start >= this.budgetMs) break;
+    }
+  }
+
+  /** Draw one plot's queue with one extendTraces call. */
+  drawPlot(angle) {
+    const q = this.queues[angle];
+    this.queues[angle] = this._emptyQueue();
+    const start = performance.now();
+    this._widen(angle, q.y);
+    this.Plotly.extendTraces(this.plots[angle], { x: this.sides.map(() => q.x.slice()), y: q.y },
+      this.sides.map((_, i) => i), this.maxPoints);
+    const end = performance.now();
+    this.lastDrawn[angle] = end;
+    const st = this.stats;
+    st.redraws += 1;
+    st.costMs.push(end - start);
+    if (st.costMs.length > 900) st.costMs.shift();
+    st.drawn.push([q.t[q.t.length - 1], performance.timeOrigin + end, q.t[0]]);
+    if (st.drawn.length > 5000) st.drawn.shift();
+  }
+
+  /** Draw every queued point now (all plots). */
+  flush() {
+    for (const angle of Object.keys(this.queues)) if (this.queues[angle].x.length) this.drawPlot(angle);
+  }
+
+  /** Widen a live y range (never narrow it) when the angles leave it. */
+  _widen(angle, ys) {
+    let lo = Infinity;
+    let hi = -Infinity;
+    for (const arr of ys) for (const v of arr) if (v !== null) { if (v < lo) lo = v; if (v > hi) hi = v; }
+    const r = this.ranges[angle];
+    if (lo < r[0] || hi > r[1]) {
+      r[0] = Math.min(r[0], Math.floor((lo - 5) / 10) * 10);
+      r[1] = Math.max(r[1], Math.ceil((hi + 5) / 10) * 10);
+      this.Plotly.relayout(this.plots[angle], { "yaxis.range": [...r] });
+    }
+  }
+
+  /** How many points the hip flexion plot holds now (its first trace), for tests. */
+  pointCount() {
+    const plot = this.plots.hip_flexion;
+    return plot && plot.data ? plot.data[0].x.length : 0;
+  }
+
+  destroy() {
+    this.running = false;
+    cancelAnimationFrame(this.raf);
+    if (this.Plotly) for (const plot of Object.values(this.plots)) this.Plotly.purge(plot);
+    this.plots = {};
+    this.queues = {};
+  }
+}
+
+/**
+ * Gait-cycle curves of a trial: mean ± 1 SD per angle and side over 0-100 % of the cycle,
+ * with each side's toe off (the stance/swing boundary) as a dashed vertical line.
+ * curves: analysis.curves = {side: {angle: {mean: [101], sd: [101], cycles}, _toe_off_percent}}.
+ */
+export async function drawCycleCurves(container, curves) {
+  const Plotly = await loadPlotly();
+  const cells = chartGrid(container, { caption: "Gait-cycle joint angles, mean ± SD", cellClass: "cycle" });
+  const sides = DRAW_ORDER.filter((s) => curves && curves[s]);
+  const pct = Array.from({ length: 101 }, (_, i) => i);
+  const jobs = [];
+  JOINTS.forEach((joint, row) => {
+    ANGLES[joint].forEach((angle) => {
+      const bands = [];
+      const means = [];
+      const shapes = [];
+      for (const side of sides) {
+        const c = curves[side][angle];
+        if (!c || !Array.isArray(c.mean)) continue;
+        const upper = c.mean.map((m, i) => (m === null || c.sd[i] === null ? null : m + c.sd[i]));
+        const lower = c.mean.map((m, i) => (m === null || c.sd[i] === null ? null : m - c.sd[i]));
+        bands.push({
+          x: [...pct, ...pct.slice().reverse()], y: [...upper, ...lower.slice().reverse()],
+          type: "scatter", mode: "lines", fill: "toself", fillcolor: SIDE_BANDS[side],
+          line: { width: 0, color: SIDE_BANDS[side] }, hoverinfo: "skip", name: `${SIDE_LABELS[side]} ± SD`,
+        });
+        means.push({
+          x: pct, y: c.mean, type: "scatter", mode: "lines", name: SIDE_LABELS[side],
+          line: { color: SIDE_COLORS[side], width: SIDE_WIDTHS[side] },
+          hovertemplate: `${SIDE_LABELS[side]} %{x}%: %{y:.1f}°<extra></extra>`,
+        });
+        const to = curves[side]._toe_off_percent;
+        if (typeof to === "number" && Number.isFinite(to)) {
+          shapes.push({ type: "line", xref: "x", yref: "paper", x0: to, x1: to, y0: 0, y1: 1,
+            line: { color: SIDE_COLORS[side], width: 1.5, dash: "dash" } });
+        }
+      }
+      const traces = [...bands, ...means]; // bands under both means
+      const layout = baseLayout({ shapes });
+      layout.xaxis.range = [0, 100];
+      layout.xaxis.dtick = 20;
+      layout.xaxis.ticksuffix = "%";
+      layout.yaxis.autorange = true;
+      layout.margin.b = row === JOINTS.length - 1 ? 30 : 26;
+      jobs.push(Plotly.newPlot(cells[angle], traces, layout,
+        { displayModeBar: false, responsive: true }));
+    });
+  });
+  await Promise.all(jobs);
+  return () => Object.values(cells).forEach((c) => Plotly.purge(c));
+}

@@ -1,0 +1,214 @@
+// Start-up and the router: hash routes (#/patients/3) so the server needs to serve only
+// index.html; who is logged in; the one notice area for errors in words.
+//
+// Routes
+//   #/setup                          first administrator (only while no user exists)
+//   #/login                          log in
+//   #/patients[?q=text]              patients, with search
+//   #/patients/new                   new patient
+//   #/patients/:id                   patient: details, sessions and trials (newest first)
+//   #/patients/:id/edit              edit patient
+//   #/patients/:id/sessions/new      new session: device
+//   #/sessions/:id                   session: placement, calibration, live view and trials
+//   #/sessions/:id/trials/:trialId   results of a trial
+
+import { api, describeError, maybeLoggedIn, onUnauthorized } from "./api.js";
+import { h, text } from "./dom.js";
+import * as views from "./views.js";
+
+const ROUTES = [
+  [/^#\/setup$/, "setup", views.viewSetup, { open: true }],
+  [/^#\/login$/, "login", views.viewLogin, { open: true }],
+  [/^#\/patients\/?(?:\?q=(.*))?$/, "patients", (root, ctx, m) => views.viewPatients(root, ctx, { query: decodeURIComponent(m[1] || "") })],
+  [/^#\/patients\/new$/, "patient-new", (root, ctx) => views.viewPatientForm(root, ctx, {})],
+  [/^#\/patients\/(\d+)$/, "patient", (root, ctx, m) => views.viewPatient(root, ctx, { id: m[1] })],
+  [/^#\/patients\/(\d+)\/edit$/, "patient-edit", (root, ctx, m) => views.viewPatientForm(root, ctx, { id: m[1] })],
+  [/^#\/patients\/(\d+)\/sessions\/new$/, "session-new", (root, ctx, m) => views.viewNewSession(root, ctx, { patientId: m[1] })],
+  [/^#\/sessions\/(\d+)$/, "session", (root, ctx, m) => views.viewSession(root, ctx, { id: Number(m[1]) })],
+  [/^#\/sessions\/(\d+)\/trials\/(\d+)$/, "results", (root, ctx, m) => views.viewResults(root, ctx, { sessionId: Number(m[1]), trialId: Number(m[2]) })],
+];
+
+const app = {
+  user: null,
+  needsSetup: false,
+  leaveFns: [],
+  generation: 0,
+  returnTo: null,
+  loginMessage: null,
+};
+
+const main = document.getElementById("main");
+const noticeBox = document.getElementById("notice");
+const noticeText = document.getElementById("notice-text");
+
+function notify(message) {
+  text(noticeText, message);
+  noticeBox.hidden = false;
+}
+
+function clearNotice() {
+  noticeBox.hidden = true;
+  text(noticeText, "");
+}
+
+function showUser() {
+  const who = document.getElementById("whoami");
+  const nav = document.getElementById("topnav");
+  if (app.user) {
+    text(document.getElementById("whoami-text"), `Logged in as ${app.user.username} (${app.user.role})`);
+    who.hidden = false;
+    nav.hidden = false;
+  } else {
+    who.hidden = true;
+    nav.hidden = true;
+  }
+}
+
+function navigate(hash) {
+  if (location.hash === hash) render();
+  else location.hash = hash;
+}
+
+function leave() {
+  for (const fn of app.leaveFns.splice(0)) {
+    try {
+      fn();
+    } catch (err) {
+      console.warn("clean-up failed", err); // eslint-disable-line no-console
+    }
+  }
+}
+
+async function render() {
+  leave();
+  const gen = ++app.generation;
+  let hash = location.hash || "#/patients";
+  if (app.needsSetup && hash !== "#/setup") {
+    history.replaceState(null, "", "#/setup");
+    hash = "#/setup";
+  }
+  if (!app.needsSetup && hash === "#/setup") hash = "#/login";
+  let match = null;
+  let route = ROUTES.find(([re]) => (match = re.exec(hash)));
+  if (!route) {
+    route = ROUTES[2];
+    match = ["#/patients"];
+    history.replaceState(null, "", "#/patients");
+  }
+  const [, name, view, opts = {}] = route;
+  if (!opts.open && !app.user) {
+    app.returnTo = hash;
+    history.replaceState(null, "", "#/login");
+    return renderLogin(gen);
+  }
+  if (name === "login" && app.user) {
+    history.replaceState(null, "", "#/patients");
+    return render();
+  }
+  const root = h("section", { class: `view view-${name}`, dataset: { view: name } });
+  main.replaceChildren(root);
+  document.body.dataset.view = name;
+  for (const a of document.querySelectorAll(".topnav a")) {
+    if (name.startsWith("patient") || name.startsWith("session") || name === "results") a.setAttribute("aria-current", "page");
+    else a.removeAttribute("aria-current");
+  }
+  const ctx = makeCtx(gen);
+  try {
+    await view(root, ctx, match);
+  } catch (err) {
+    if (gen === app.generation) {
+      root.append(h("div", { class: "inline-error", role: "alert" }, h("p", {}, describeError(err, "This page could not be shown"))));
+    }
+  }
+  if (gen === app.generation) focusHeading(root);
+}
+
+function makeCtx(gen) {
+  return {
+    get user() {
+      return app.user;
+    },
+    get returnTo() {
+      return app.returnTo;
+    },
+    navigate: (hash) => {
+      clearNotice();
+      navigate(hash);
+    },
+    notify,
+    clearNotice,
+    setTitle: (t) => {
+      document.title = `${t} · gaitdash`;
+    },
+    loggedIn: (user) => {
+      app.user = user;
+      app.needsSetup = false;
+      app.loginMessage = null;
+      showUser();
+    },
+    onLeave: (fn) => {
+      if (gen === app.generation) app.leaveFns.push(fn);
+      else fn();
+    },
+    current: () => gen === app.generation,
+  };
+}
+
+async function renderLogin(gen) {
+  const root = h("section", { class: "view view-login", dataset: { view: "login" } });
+  main.replaceChildren(root);
+  document.body.dataset.view = "login";
+  await views.viewLogin(root, makeCtx(gen), { message: app.loginMessage });
+}
+
+/** Put keyboard focus on the page's heading after a route change (unless a field has it). */
+function focusHeading(root) {
+  const active = document.activeElement;
+  if (active && root.contains(active) && active.matches("input, select, textarea, button")) return;
+  const h1 = root.querySelector("h1");
+  if (h1) h1.focus({ preventScroll: false });
+}
+
+async function boot() {
+  document.getElementById("notice-close").addEventListener("click", clearNotice);
+  document.getElementById("logout").addEventListener("click", async () => {
+    try {
+      await api.logout();
+    } catch {
+      /* the cookie may be gone already */
+    }
+    app.user = null;
+    app.loginMessage = "You are logged out.";
+    showUser();
+    navigate("#/login");
+  });
+  onUnauthorized(() => {
+    if (!app.user) return;
+    app.user = null;
+    api.forget();
+    app.loginMessage = "Your login has expired: please log in again.";
+    showUser();
+    app.returnTo = location.hash;
+    navigate("#/login");
+  });
+  window.addEventListener("hashchange", () => render());
+  try {
+    app.needsSetup = (await api.setupNeeded()).needs_setup;
+    if (!app.needsSetup && maybeLoggedIn()) {
+      try {
+        app.user = await api.me();
+      } catch {
+        api.forget();
+        app.user = null;
+      }
+    }
+  } catch (err) {
+    main.replaceChildren(h("section", { class: "view" }, h("h1", { tabindex: "-1" }, "gaitdash"),
+      h("div", { class: "inline-error", role: "alert" }, h("p", {}, describeError(err, "gaitdash could not start")))));
+    return;
+  }
+  showUser();
+  await render();
+}
+
+boot();
