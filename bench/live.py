@@ -48,7 +48,8 @@ def cpu_seconds(pid: int) -> float:
 def start_emulator(rate: float, link_dir: Path) -> tuple[subprocess.Popen, dict]:
     proc = subprocess.Popen([sys.executable, "-m", "gaitdash.devices.emulators", "serial-text",
                              "--rate", str(rate), "--link-dir", str(link_dir), "--standing",
-                             "--no-gyro"], stdout=subprocess.PIPE, text=True)
+                             "--no-gyro", "--tick-s", str(1.0 / rate)],
+                            stdout=subprocess.PIPE, text=True)
     options = None
     while options is None:
         line = proc.stdout.readline()

@@ -437,12 +437,14 @@ def main(argv=None) -> int:
     ap.add_argument("--standing", action="store_true", help="stand still instead of walking")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-gyro", action="store_true", help="quaternions only (no gyro frames)")
+    ap.add_argument("--tick-s", type=float, default=0.01,
+                    help="how often the emulator writes what is due (a real IMU writes each sample)")
     args = ap.parse_args(argv)
     if args.link_dir:
         os.makedirs(args.link_dir, exist_ok=True)
     ports = make_ports(args.protocol, link_dir=args.link_dir)
     emu = DeviceEmulator(args.protocol, ports, sample_rate_hz=args.rate, seed=args.seed,
-                         walking=not args.standing, gyro=not args.no_gyro)
+                         walking=not args.standing, gyro=not args.no_gyro, tick_s=args.tick_s)
     print(f"driver: {args.protocol}\noptions: {json.dumps(driver_options(args.protocol, ports))}",
           flush=True)
     emu.start()

@@ -7,6 +7,7 @@ Each viewer has a small bounded queue; when it is full the oldest message is dro
 from __future__ import annotations
 
 import asyncio
+import json
 from dataclasses import dataclass, field
 
 
@@ -17,7 +18,7 @@ class Viewer:
     queue: asyncio.Queue = field(default_factory=lambda: asyncio.Queue(maxsize=64))
     dropped: int = 0
 
-    def offer(self, message: dict) -> None:
+    def offer(self, message: str) -> None:
         while True:
             try:
                 self.queue.put_nowait(message)
@@ -31,7 +32,8 @@ class Viewer:
 
 
 class Hub:
-    """Fan-out of messages (dicts with a ``type``) to viewers; call from the event loop."""
+    """Fan-out of messages (dicts with a ``type``, queued as JSON text) to viewers; call from
+    the event loop."""
 
     def __init__(self, queue_size: int = 64):
         self.queue_size = queue_size
@@ -50,5 +52,9 @@ class Hub:
         return len(self._viewers)
 
     def publish(self, message: dict) -> None:
+        """Serialise once, then offer the same JSON text to every viewer."""
+        if not self._viewers:
+            return
+        text = json.dumps(message, separators=(",", ":"))
         for v in list(self._viewers):
-            v.offer(message)
+            v.offer(text)

@@ -273,8 +273,7 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
 
     async def pump():
         while True:
-            msg = await viewer.queue.get()
-            await ws.send_json(msg)
+            await ws.send_text(await viewer.queue.get())  # JSON text, serialised once
 
     sender = asyncio.create_task(pump())
     try:
