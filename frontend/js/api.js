@@ -169,6 +169,7 @@ export const api = {
   stopTrial: (trialId) => post(`/api/trials/${q(trialId)}/stop`),
   closeSession: (id) => post(`/api/sessions/${q(id)}/close`),
   analysis: (trialId) => get(`/api/trials/${q(trialId)}/analysis`),
+  normative: (trialId) => get(`/api/trials/${q(trialId)}/normative`),
   recordingCsvUrl: (trialId) => `/api/trials/${q(trialId)}/recording.csv`,
   exportZipUrl: (trialId) => `/api/trials/${q(trialId)}/export.zip`,
   reportPdfUrl: (sessionId, trialId) => `/api/sessions/${q(sessionId)}/report.pdf?trial=${q(trialId)}`,

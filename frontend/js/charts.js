@@ -303,7 +303,7 @@ export class LiveChart {
  * with each side's toe off (the stance/swing boundary) as a dashed vertical line.
  * curves: analysis.curves = {side: {angle: {mean: [101], sd: [101], cycles}, _toe_off_percent}}.
  */
-export async function drawCycleCurves(container, curves) {
+export async function drawCycleCurves(container, curves, normative = null) {
   const Plotly = await loadPlotly();
   const cells = chartGrid(container, { caption: "Gait-cycle joint angles, mean ± SD", cellClass: "cycle" });
   const sides = DRAW_ORDER.filter((s) => curves && curves[s]);
@@ -335,7 +335,16 @@ export async function drawCycleCurves(container, curves) {
             line: { color: SIDE_COLORS[side], width: 1.5, dash: "dash" } });
         }
       }
-      const traces = [...bands, ...means]; // bands under both means
+      const normal = [];
+      const nb = normative && normative.bands ? normative.bands[angle] : null;
+      if (nb && Array.isArray(nb.lower) && nb.lower.length === 101) {
+        normal.push({
+          x: [...pct, ...pct.slice().reverse()], y: [...nb.upper, ...nb.lower.slice().reverse()],
+          type: "scatter", mode: "lines", fill: "toself", fillcolor: "rgba(120,120,120,0.22)",
+          line: { width: 0 }, hoverinfo: "skip", name: "normal range",
+        });
+      }
+      const traces = [...normal, ...bands, ...means]; // normal band, then SD bands, then means
       const layout = baseLayout({ shapes });
       layout.xaxis.range = [0, 100];
       layout.xaxis.dtick = 20;

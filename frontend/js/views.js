@@ -1106,8 +1106,22 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
         rejectionsTable(analysis, sides)),
       h("section", { class: "card", "aria-labelledby": "calr-h" }, h("h2", { id: "calr-h" }, "Calibration"),
         calibrationSummary(analysis.calibration))));
+  // normal bands are optional: without them (e.g. no normative data) the curves still show
+  let normative = null;
   try {
-    const purge = await drawCycleCurves(curvesBox, analysis.curves || {});
+    normative = await api.normative(trialId);
+    const ref = normative.reference;
+    const note = `Grey band: normal range (mean ± SD), ${ref.label} — ${ref.population}; ` +
+      `${ref.measurement}. IMU frames can differ from marker-based frames by a constant offset: ` +
+      "compare shapes and ranges.";
+    add(legend, h("span", { class: "legend-item" },
+      h("span", { class: "swatch", style: "background:rgba(120,120,120,0.35)" }), "normal range"));
+    curvesBox.before(h("p", { class: "muted", id: "normative-note" }, note));
+  } catch (err) {
+    normative = null;
+  }
+  try {
+    const purge = await drawCycleCurves(curvesBox, analysis.curves || {}, normative);
     ctx.onLeave(purge);
   } catch (err) {
     replace(curvesBox, errorBox(describeError(err, "Curves unavailable")));

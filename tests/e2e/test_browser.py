@@ -228,8 +228,9 @@ def test_clinician_flow(page, server, artifacts):
     expect(page.locator("#spatio-table")).to_contain_text("Stance")
     expect(page.get_by_role("heading", name="Rejected cycles")).to_be_visible()
     expect(page.locator("#cycle-charts .js-plotly-plot")).to_have_count(9, timeout=30_000)
-    # each chart: 2 bands + 2 means, and a dashed toe-off line per side
-    assert page.locator("#cycle-charts .chart-plot").first.locator(".scatterlayer .trace").count() == 4
+    # each chart: the grey normal band, 2 SD bands + 2 means, and a dashed toe-off line per side
+    assert page.locator("#cycle-charts .chart-plot").first.locator(".scatterlayer .trace").count() == 5
+    expect(page.locator("#normative-note")).to_contain_text("normal range")
     assert page.locator("#cycle-charts .chart-plot").first.locator(".shapelayer path").count() == 2
     csv = page.locator("#export-csv")
     href = csv.get_attribute("href")

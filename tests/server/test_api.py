@@ -146,3 +146,38 @@ def test_reads_and_changes_are_audited(client):
 def test_no_secret_in_the_repo_and_a_private_key_file(client):
     key = client.settings.data_dir / "secret.key"
     assert key.exists() and (key.stat().st_mode & 0o077) == 0
+
+
+def test_normative_bands_for_a_trial(tmp_path):
+    """Bands chosen by the patient's age, 101 points, lower < upper; offset variant labelled."""
+    import numpy as np
+
+    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.formats.recording_csv import write_recording
+
+    with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as client:
+        _normative_checks(client, tmp_path, np, simulate_walk, write_recording)
+
+
+def _normative_checks(client, tmp_path, np, simulate_walk, write_recording):
+    h = _admin(client)
+    pid = client.post("/api/patients", json={"name": "Child", "birth_date": "2018-05-01"},
+                      headers=h).json()["id"]
+    sid = client.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}},
+                      headers=h).json()["id"]
+    walk = simulate_walk(duration_s=30, seed=2, sides=("right",), sample_rate_hz=50)
+    write_recording(tmp_path / "w.csv", walk.recording())  # small: the test client caps bodies
+    with open(tmp_path / "w.csv", "rb") as f:
+        r = client.post(f"/api/sessions/{sid}/trials/import", files={"file": ("w.csv", f)}, headers=h)
+    assert r.status_code == 201, r.text
+    tid = r.json()["id"]
+    n = client.get(f"/api/trials/{tid}/normative", headers=h).json()
+    assert n["reference"]["id"] == "schwartz2008"  # a child
+    knee = n["bands"]["knee_flexion"]
+    assert len(knee["lower"]) == len(knee["upper"]) == 101
+    assert np.all(np.array(knee["upper"]) > np.array(knee["lower"]))
+    assert 50 < max(knee["upper"]) < 80  # swing knee flexion of typical gait
+    off = client.get(f"/api/trials/{tid}/normative?alignment=offset", headers=h).json()
+    assert np.isfinite(off["bands"]["knee_flexion"]["offset"])
+    assert off["alignment"] == "offset" and off["bands"]["knee_flexion"]["offset"] != 0
+    _error(client.get(f"/api/trials/{tid}/normative?reference=moon", headers=h), 400)

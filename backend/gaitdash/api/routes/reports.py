@@ -96,3 +96,50 @@ async def trial_export(request: Request, trial_id: int,
     await asyncio.to_thread(audit, request, user, "trial.export", "trial", trial_id,
                             {"format": "zip", "files": exp.files})
     return _attachment(exp.data, "application/zip", exp.filename)
+
+
+@router.get("/trials/{trial_id}/normative")
+def trial_normative(request: Request, trial_id: int, reference: str | None = None,
+                    alignment: str = "published",
+                    user: CurrentUser = Depends(current_user)) -> dict:
+    """Normal bands (mean ± SD, 101 points) for a trial's patient: chosen by age, or
+    ``reference``; ``alignment=offset`` shifts each band by the patient-minus-normal mean."""
+    import datetime as dt
+
+    import numpy as np
+
+    from ...storage.db import unit_of_work
+    from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
+
+    _choice(alignment, reference)
+    norm = reports.normative
+    with unit_of_work(state(request).read_factory) as s:
+        trial = TrialRepo(s).require(trial_id)
+        sess = SessionRepo(s).require(trial.session_id)
+        patient = PatientRepo(s).require(sess.patient_id)
+        birth = patient.birth_date
+        on = (sess.started_at or dt.datetime.now(dt.UTC)).date()
+        a = AnalysisRepo(s).latest_for_trial(trial_id)
+        curves = a.curves if a is not None else {}
+    ref = norm.choose_reference(norm.age_years(birth, on), reference)
+    bands = dict(ref.bands)
+    if alignment == "offset":
+        means = {}
+        for angle in bands:
+            vals = [np.asarray([np.nan if v is None else v for v in curves[side][angle]["mean"]], float)
+                    for side in ("right", "left") if side in curves and angle in curves[side]]
+            if vals:
+                means[angle] = np.nanmean(np.vstack(vals), axis=0)
+        bands = {**bands, **norm.aligned(ref, means)}
+    audit(request, user, "trial.normative.read", "trial", trial_id, {"reference": ref.id})
+    return {
+        "reference": {"id": ref.id, "condition": ref.condition, "label": ref.label,
+                      "title": ref.title, "citation": ref.citation, "licence": ref.licence,
+                      "population": ref.population, "measurement": ref.measurement,
+                      "toe_off_percent": ref.toe_off_percent, "reason": ref.reason,
+                      "warnings": list(ref.warnings)},
+        "alignment": alignment,
+        "bands": {k: {"lower": [round(float(x), 3) for x in b.lower],
+                      "upper": [round(float(x), 3) for x in b.upper],
+                      "offset": b.offset} for k, b in bands.items()},
+    }
