@@ -3,6 +3,8 @@ bytes on a pty -> driver -> session engine -> SQLite. The session shows it withi
 trial keeps every sample received, and the trial can still be analysed."""
 
 import asyncio
+
+from asynchelp import run_async
 import time
 
 import numpy as np
@@ -66,7 +68,7 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path):
             await eng.close()
 
     try:
-        trial, shown, shown_after, back, detail = asyncio.run(scenario())
+        trial, shown, shown_after, back, detail = run_async(scenario())
     finally:
         emu.close()
     assert shown and shown_after < 1.0, shown_after

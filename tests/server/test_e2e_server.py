@@ -3,6 +3,8 @@ session through the API and the live WebSocket; kill -9 the server during a tria
 find the samples."""
 
 import asyncio
+
+from asynchelp import run_async
 import json
 import os
 import signal
@@ -121,7 +123,7 @@ def test_full_simulated_session(server):
     r = c.post(f"/api/sessions/{sid}/trials", headers=h)
     assert r.status_code == 201
     tid = r.json()["id"]
-    live = asyncio.run(_collect(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 14))
+    live = run_async(_collect(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 14))
     assert live["pong"] and live["error"]  # ping answered, unknown type refused
     rows = sum(len(m["t"]) for m in live["angles"])
     assert rows > 0.8 * 100 * 14, rows  # ~100 Hz of angle rows

@@ -1,0 +1,23 @@
+"""Run a coroutine safely from a test."""
+
+import asyncio
+import threading
+
+
+def run_async(coro):
+    """``asyncio.run`` on a thread of its own: safe even when another test (Playwright's sync
+    API) has left an event loop running in the main thread."""
+    out = {}
+
+    def target():
+        try:
+            out["value"] = asyncio.run(coro)
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller
+            out["error"] = exc
+
+    t = threading.Thread(target=target)
+    t.start()
+    t.join()
+    if "error" in out:
+        raise out["error"]
+    return out.get("value")
