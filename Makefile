@@ -21,8 +21,9 @@ start: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/gaitdash demo --out demo-output
 
-## test: run the whole test suite
+## test: run the whole test suite (installs chromium and poppler-utils when missing, as root)
 test: $(STAMP)
+	bash .ci/system-deps
 	$(PY) -m pytest
 
 ## bench: print the speed figures the issues ask for
