@@ -181,3 +181,11 @@ def _normative_checks(client, tmp_path, np, simulate_walk, write_recording):
     assert np.isfinite(off["bands"]["knee_flexion"]["offset"])
     assert off["alignment"] == "offset" and off["bands"]["knee_flexion"]["offset"] != 0
     _error(client.get(f"/api/trials/{tid}/normative?reference=moon", headers=h), 400)
+
+
+def test_patch_checks_like_create(client):
+    h = _admin(client)
+    pid = client.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
+    _error(client.patch(f"/api/patients/{pid}", json={"birth_date": "2999-01-01"}, headers=h),
+           422, "future")
+    _error(client.patch(f"/api/patients/{pid}", json={"colour": "red"}, headers=h), 422, "unknown field")

@@ -42,8 +42,9 @@ Side = Literal["left", "right", "both", "none"]
 Sex = Literal["female", "male", "other", "unknown"]
 
 
-class PatientIn(Strict):
-    name: str = Field(min_length=1, max_length=200)
+class _PatientFields(Strict):
+    """The patient fields shared by create and update, with their checks."""
+
     identifier: str | None = Field(default=None, max_length=64)
     birth_date: dt.date | None = None
     sex: Sex | None = None
@@ -61,16 +62,12 @@ class PatientIn(Strict):
         return v
 
 
-class PatientPatch(Strict):
+class PatientIn(_PatientFields):
+    name: str = Field(min_length=1, max_length=200)
+
+
+class PatientPatch(_PatientFields):
     name: str | None = Field(default=None, min_length=1, max_length=200)
-    identifier: str | None = Field(default=None, max_length=64)
-    birth_date: dt.date | None = None
-    sex: Sex | None = None
-    height_cm: float | None = Field(default=None, gt=30, lt=260)
-    mass_kg: float | None = Field(default=None, gt=1, lt=400)
-    affected_side: Side | None = None
-    diagnosis: str | None = Field(default=None, max_length=500)
-    notes: str | None = Field(default=None, max_length=5000)
     archived: bool | None = None
 
 
