@@ -189,3 +189,34 @@ def test_patch_checks_like_create(client):
     _error(client.patch(f"/api/patients/{pid}", json={"birth_date": "2999-01-01"}, headers=h),
            422, "future")
     _error(client.patch(f"/api/patients/{pid}", json={"colour": "red"}, headers=h), 422, "unknown field")
+
+
+def test_clinician_chooses_the_cycles(tmp_path):
+    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.formats.recording_csv import write_recording
+
+    with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
+        h = _admin(c)
+        pid = c.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
+        sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}},
+                     headers=h).json()["id"]
+        write_recording(tmp_path / "w.csv", simulate_walk(duration_s=30, seed=4).recording())
+        with open(tmp_path / "w.csv", "rb") as f:
+            tid = c.post(f"/api/sessions/{sid}/trials/import", files={"file": ("w.csv", f)},
+                         headers=h).json()["id"]
+        before = c.get(f"/api/trials/{tid}/analysis", headers=h).json()
+        cycles = before["sides"]["right"]["cycle_list"]
+        assert len(cycles) >= 15 and all(cl["accepted"] for cl in cycles)
+        keep = [i % 3 != 0 for i in range(len(cycles))]  # drop every third cycle
+        after = c.post(f"/api/trials/{tid}/cycles", json={"keep": {"right": keep}}, headers=h)
+        assert after.status_code == 200, after.text
+        right = after.json()["sides"]["right"]
+        assert right["cycles"] == sum(keep)
+        assert {r["reason"] for r in right["rejections"]} == {"excluded by the clinician"}
+        assert after.json()["curves"]["right"]["knee_flexion"]["cycles"] == sum(keep)
+        assert after.json()["sides"]["left"]["cycles"] == before["sides"]["left"]["cycles"]
+        # the choice is what GET returns from now on
+        assert c.get(f"/api/trials/{tid}/analysis", headers=h).json()["sides"]["right"]["cycles"] == sum(keep)
+        _error(c.post(f"/api/trials/{tid}/cycles", json={"keep": {"right": [True]}}, headers=h),
+               400, "expected")
+        _error(c.post(f"/api/trials/{tid}/cycles", json={"keep": {"middle": [True]}}, headers=h), 422)

@@ -82,6 +82,7 @@ class GaitAnalysis:
                 "heel_strikes": int(r.events.heel_strike_s.size),
                 "toe_offs": int(r.events.toe_off_s.size),
                 "rejections": _rejections(r.cycles),
+                "cycle_list": _cycle_list(r.cycles),
             }
             if r.step_time_s.size:
                 d["step_time_s"] = _msd(r.step_time_s)
@@ -113,6 +114,12 @@ def _num(x) -> float | None:
 def _msd(values) -> dict:
     m, s = param_mean_sd(np.asarray(values))
     return {"mean": _num(m), "sd": _num(s)}
+
+
+def _cycle_list(c: Cycles) -> list[dict]:
+    """Every candidate cycle in order (the index a clinician's choice refers to)."""
+    return [{"start": _num(a), "end": _num(b), "accepted": not r, "reason": str(r)}
+            for a, b, r in zip(c.start_s, c.end_s, c.reason)]
 
 
 def _rejections(c: Cycles) -> list[dict]:

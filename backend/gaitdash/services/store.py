@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from .. import __version__
+from ..core.analysis import reanalyse_with_choice
 from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, AuditRepo, CalibrationRepo, TrialRepo
 from .analysis import analyse, combined_recording, curves_payload
+from .errors import InvalidInput
 
 
 class SessionStore:
@@ -61,8 +63,12 @@ class SessionStore:
                                 entity="trial", entity_id=trial_id)
         self.analyse_trial(trial_id)
 
-    def analyse_trial(self, trial_id: int) -> dict:
-        """(Re)compute a trial's analysis from its stored samples and store it."""
+    def analyse_trial(self, trial_id: int, keep: dict[str, list[bool]] | None = None) -> dict:
+        """(Re)compute a trial's analysis from its stored samples and store it.
+
+        ``keep`` is the clinician's choice of cycles per side: one flag per candidate cycle
+        (the order of ``cycle_list`` in the summary); cycles set False are excluded.
+        """
         with unit_of_work(self.factory) as s:
             trial = TrialRepo(s).require(trial_id)
             sensors = list(trial.sensors)
@@ -72,9 +78,18 @@ class SessionStore:
                            else (np.empty(0), {}))
         rec, window = combined_recording(cal_samples, trial_samples, sensors)
         result = analyse(rec, window)
+        for side, flags in (keep or {}).items():
+            if side not in result.sides:
+                raise InvalidInput(f"this trial has no {side} leg")
+            n = result.sides[side].cycles.reason.size
+            if len(flags) != n:
+                raise InvalidInput(f"{side}: expected {n} choices (one per cycle), got {len(flags)}")
+            result = reanalyse_with_choice(result, side, np.asarray(flags, bool))
         summary = result.summary()
+        settings = {"calibration_window_s": list(window)}
+        if keep:
+            settings["clinician_choice"] = {k: [bool(x) for x in v] for k, v in keep.items()}
         with unit_of_work(self.factory) as s:
-            AnalysisRepo(s).create(trial_id, settings={"calibration_window_s": list(window)},
-                                   summary=summary, curves=curves_payload(result),
-                                   software_version=__version__)
+            AnalysisRepo(s).create(trial_id, settings=settings, summary=summary,
+                                   curves=curves_payload(result), software_version=__version__)
         return summary

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import asyncio
 import json
+from typing import Literal
 
 from fastapi import APIRouter, Depends, Request, UploadFile, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
+from pydantic import BaseModel, ConfigDict
 
 from ... import __version__
 from ...devices.registry import available_drivers, create_device, list_serial_ports
@@ -180,6 +182,28 @@ def trial_analysis(request: Request, trial_id: int,
     out["trial_id"] = trial_id
     out["software_version"] = a.software_version
     return out
+
+
+class CycleChoice(BaseModel):
+    """One flag per candidate cycle and side (the order of ``cycle_list``); False excludes."""
+
+    model_config = ConfigDict(extra="forbid")
+    keep: dict[Literal["right", "left"], list[bool]]
+
+
+@router.post("/trials/{trial_id}/cycles")
+def choose_cycles(request: Request, trial_id: int, body: CycleChoice,
+                  user: CurrentUser = Depends(current_user)) -> dict:
+    """Re-analyse a stopped trial with the clinician's choice of cycles; stored as the latest
+    analysis (earlier analyses are kept)."""
+    st = state(request)
+    with unit_of_work(st.read_factory) as s:
+        if TrialRepo(s).require(trial_id).state == "recording":
+            raise Conflict("the trial is still recording; stop it first")
+    SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id, body.keep)
+    audit(request, user, "trial.cycles.choose", "trial", trial_id,
+          {side: sum(not k for k in flags) for side, flags in body.keep.items()})
+    return trial_analysis(request, trial_id, user)
 
 
 @router.get("/trials/{trial_id}/recording.csv")
