@@ -44,7 +44,7 @@ from ..core.errors import RecordingError
 from ..core.recording import Recording
 from ..core.rotations import quat_multiply
 from ..core.segments import SENSORS
-from .recording_csv import _write
+from .recording_csv import _write, read_bytes
 
 __all__ = [
     "GROUNDS",
@@ -102,14 +102,7 @@ def read_opensim_sto(
     ground = _ground(ground)
     path = Path(path)
     name = path.name
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise RecordingError(f"file not found: {path}") from None
-    except IsADirectoryError:
-        raise RecordingError(f"{path} is a folder, not an OpenSim table") from None
-    except OSError as exc:
-        raise RecordingError(f"cannot read {path}: {exc.strerror or exc}") from None
+    data = read_bytes(path, "an OpenSim table")
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
     if b"\x00" in data[:65536]:
