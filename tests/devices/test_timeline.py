@@ -78,9 +78,13 @@ def test_three_clocks_align_onto_one_grid():
     streams = {s: make_stream(i, **c) for i, (s, c) in enumerate(CLOCKS.items())}
     al = Aligner(list(CLOCKS), rate_hz=RATE, delay_s=0.05)
     times, quats, present = run(al, streams)
-    # grid: exact 10 ms steps on the host clock
-    assert np.allclose(np.diff(times), 1 / RATE)
-    assert np.allclose(times * RATE, np.round(times * RATE))
+    # grid: 10 ms steps on the host clock, in phase with the reference sensor (pelvis, the
+    # first listed): its samples' fastest-path times, true time + 3 ms
+    steps = np.diff(times)
+    assert np.allclose(steps, 1 / RATE) or al.rephased > 0
+    assert np.all(np.abs(steps - 1 / RATE) < 0.5 / RATE)
+    phase = (times - 0.003) * RATE
+    assert np.abs(phase[50:] - np.round(phase[50:])).max() < 0.1
     # after the first 0.1 s every sensor is present everywhere but at the very end
     steady = (times > times[0] + 0.1) & (times < times[-1] - 0.1)
     for s in CLOCKS:
@@ -141,9 +145,9 @@ def test_output_waits_no_longer_than_needed():
     t = np.array([0.0, 0.01, 0.02])
     al.add(SampleBatch("pelvis", t, q, t + 0.001))
     assert al.pull(now_s=0.021) is None  # right_thigh not there yet, delay not over
-    al.add(SampleBatch("right_thigh", t + 100.0, q, t + 0.002))
+    al.add(SampleBatch("right_thigh", t + 100.0, q, t + 0.0012))
     f = al.pull(now_s=0.022)  # both have data up to 0.02: emitted at once
-    assert f is not None and f.time_s[-1] == pytest.approx(0.02)
+    assert f is not None and f.time_s[-1] == pytest.approx(0.021)  # pelvis: 1 ms transport
     assert all(f.present[s].all() for s in ("pelvis", "right_thigh"))
 
 
@@ -187,3 +191,53 @@ def test_slerp_midpoint_and_sign():
     # the same rotation with the other sign: still the short way
     assert np.allclose(np.abs(slerp(q0, -q90, np.array([0.5]))), np.abs(mid))
     assert np.allclose(slerp(q0, q0, np.array([0.3])), q0)
+
+
+def test_sensors_on_one_clock_are_taken_as_they_are_and_not_waited_for():
+    """One bridge, one port: every sensor stamped by the same clock and read together. Each
+    grid time is emitted the moment its samples arrive, and the samples are not resampled."""
+    names = ["pelvis", "right_thigh", "left_foot"]
+    al = Aligner(names, rate_hz=RATE, delay_s=0.05)
+    rng = np.random.default_rng(3)
+    t_dev = 40.0 + np.arange(300) / RATE
+    arrive = t_dev - 40.0 + 0.002 + rng.exponential(0.001, t_dev.size)
+    qs = {s: quat(truth_angle(t_dev + i)) for i, s in enumerate(names)}
+    emitted, waited = [], []
+    for k in range(t_dev.size):
+        for s in names:
+            al.add(SampleBatch(s, t_dev[k:k + 1], qs[s][k:k + 1], arrive[k:k + 1]))
+        f = al.pull(now_s=arrive[k])
+        waited.append(f is None)
+        if f is not None:
+            emitted.append(f)
+    assert not any(waited[20:])  # from the first fast sample on, every sample goes out at once
+    q_out = {s: np.concatenate([f.quaternions[s] for f in emitted]) for s in names}
+    n = q_out["pelvis"].shape[0]
+    for s in names:
+        assert np.array_equal(q_out[s][-250:], qs[s][t_dev.size - 250:]), s  # bit for bit
+    assert n >= t_dev.size - 5
+
+
+def test_grid_follows_a_drifting_reference_clock():
+    """A reference clock 300 ppm fast: the grid is moved onto it in small steps, so it stays
+    within the snap tolerance and its samples are never interpolated."""
+    al = Aligner(["pelvis"], rate_hz=RATE, delay_s=0.05)
+    t_dev = np.arange(6000) / RATE  # 60 s
+    host = t_dev * (1 + 300e-6) + 0.002
+    q = quat(truth_angle(t_dev) + 1e-3 * t_dev)  # never the same orientation twice
+    out = []
+    for k in range(0, t_dev.size, 2):
+        al.add(SampleBatch("pelvis", t_dev[k:k + 2], q[k:k + 2], host[k:k + 2]))
+        f = al.pull(now_s=host[k + 1])
+        if f is not None:
+            out.append(f)
+    times = np.concatenate([f.time_s for f in out])
+    steps = np.diff(times)
+    assert al.rephased >= 10  # 18 ms of drift in 60 s, moved in steps of about 0.25 ms
+    assert np.abs(steps - 1 / RATE).max() <= al.snap_s
+    # every output row is one of the samples, bit for bit, in order: none was interpolated
+    index = {row.tobytes(): i for i, row in enumerate(q)}
+    q_out = np.concatenate([f.quaternions["pelvis"] for f in out])
+    picked = np.array([index.get(row.tobytes(), -1) for row in q_out])
+    assert (picked >= 0).all()
+    assert np.all(np.diff(picked) >= 1) and np.mean(np.diff(picked) == 1) > 0.99

@@ -35,7 +35,10 @@ def cmd_serve(args) -> int:
           flush=True)
     # no access log: WebSocket URLs may carry a token, and the audit log records the rest
     uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level,
-                ws="websockets", access_log=False)
+                ws="websockets", access_log=False,
+                # live messages are small and sent 50 times a second to every viewer:
+                # compressing each one per connection cost more CPU than it saved
+                ws_per_message_deflate=False)
     return 0
 
 

@@ -88,8 +88,11 @@ def leg_angles(side: str, pelvis, thigh, shank, foot) -> dict[str, np.ndarray]:
     """All nine angles of one leg as a dict ``{column name: (n,) deg}``, side signs applied."""
     if side not in ("right", "left"):
         raise AnalysisError(f"unknown side '{side}'")
+    return _leg_from_axes(side, *(frame_axes(r) for r in (pelvis, thigh, shank, foot)))
+
+
+def _leg_from_axes(side: str, pv, th, sh, ft) -> dict[str, np.ndarray]:
     mirror = -1.0 if side == "left" else 1.0
-    pv, th, sh, ft = (frame_axes(r) for r in (pelvis, thigh, shank, foot))
     values = []
     for a, b, g in (_hip(pv, th), _knee(th, sh), _ankle(sh, ft)):
         values += [a, mirror * b, mirror * g]
@@ -102,19 +105,42 @@ BLOCK = 8192
 
 
 def joint_angles(body: dict, sides) -> dict[str, np.ndarray]:
-    """Angles of every requested side from body-frame orientations (deg)."""
+    """Angles of every requested side from body-frame orientations (deg).
+
+    Both legs go through one pass (the right leg's rows, then the left's, with the left's
+    mirror signs applied after): half the numpy calls, which is what short live batches
+    pay for.
+    """
     quats = {k: as_wxyz_array(v) for k, v in body.items()}
-    n = quats[PELVIS].shape[0] if quats[PELVIS].ndim == 2 else 1
-    out: dict[str, np.ndarray] = {}
-    for side in sides:
-        names = (PELVIS, *leg_sensors(side))
-        if quats[PELVIS].ndim == 1:
-            out.update(leg_angles(side, *(quats[s] for s in names)))
-            continue
-        cols = {c: np.empty(n) for c in angle_columns(side)}
-        for a in range(0, n, BLOCK):
-            block = leg_angles(side, *(quats[s][a : a + BLOCK] for s in names))
-            for c, v in block.items():
-                cols[c][a : a + BLOCK] = v
-        out.update(cols)
+    sides = list(sides)
+    segments = {side: (PELVIS, *leg_sensors(side)) for side in sides}
+    if quats[PELVIS].ndim == 1:
+        out: dict[str, np.ndarray] = {}
+        for side in sides:
+            out.update(leg_angles(side, *(quats[s] for s in segments[side])))
+        return out
+    n = quats[PELVIS].shape[0]
+    out = {c: np.empty(n) for side in sides for c in angle_columns(side)}
+    right_columns = angle_columns("right")
+    step = BLOCK // max(1, len(sides))
+    for a in range(0, n, step):
+        b = min(n, a + step)
+        m = b - a
+        # rows: pelvis, thigh, shank, foot, each with one part per side; one frame_axes call
+        stacked = np.concatenate([quats[segments[side][i]][a:b]
+                                  for i in range(4) for side in sides])
+        rows = len(sides) * m
+        all_axes = frame_axes(stacked)
+        axes = [tuple(tuple(c[i * rows:(i + 1) * rows] for c in v) for v in all_axes)
+                for i in range(4)]
+        block = _leg_from_axes("right", *axes)
+        for j, side in enumerate(sides):
+            for k, (c_right, c) in enumerate(zip(right_columns, angle_columns(side))):
+                v = block[c_right][j * m:(j + 1) * m]
+                # abduction and rotation (2nd and 3rd of each joint) change sign on the left
+                v = -v if side == "left" and k % 3 else v
+                if m == n:
+                    out[c] = v  # one block: no copy
+                else:
+                    out[c][a:b] = v
     return out

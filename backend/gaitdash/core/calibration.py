@@ -66,13 +66,32 @@ class Calibration:
 
         Takes and returns a Rotation, or (n, 4) scalar-first arrays (the fast path).
         """
-        off = self.offsets[sensor].inv().as_quat(scalar_first=True)
+        off = self._offset_conjugates()[sensor]
         q = quat_multiply(as_wxyz_array(q_imu), off)
         return from_wxyz(q) if isinstance(q_imu, Rotation) else q
 
     def body_orientations(self, imus: dict) -> dict:
         """Body-frame orientations of every calibrated sensor found in ``imus``."""
         return {s: self.body_orientation(s, r) for s, r in imus.items() if s in self.offsets}
+
+    def body_quaternion_stack(self, sensors: list[str], q_imu: np.ndarray) -> np.ndarray:
+        """``body_orientation`` of several sensors at once: ``q_imu`` is (len(sensors), n, 4)
+        scalar-first, so is the result (one product for all, for short live batches)."""
+        cache = self.__dict__.setdefault("_right", {})  # frozen dataclass: cache by hand
+        key = tuple(sensors)
+        right = cache.get(key)
+        if right is None:
+            # p ⊗ c is linear in p: p @ R(c), one batched product for every sensor
+            conj = self._offset_conjugates()
+            right = cache[key] = np.stack([quat_multiply(np.eye(4), conj[s]) for s in key])
+        return np.matmul(np.asarray(q_imu, float), right)
+
+    def _offset_conjugates(self) -> dict[str, np.ndarray]:
+        cache = self.__dict__.get("_conj")
+        if cache is None:  # frozen dataclass: cache by hand, offsets never change
+            cache = {s: r.inv().as_quat(scalar_first=True) for s, r in self.offsets.items()}
+            object.__setattr__(self, "_conj", cache)
+        return cache
 
 
 def pelvis_gravity_correction(q_pelvis: Rotation) -> tuple[Rotation, float]:

@@ -16,16 +16,24 @@ Method
        Mapped times are therefore "when this sample would have arrived on the fastest
        path"; sensors are aligned to within the difference of their ports' minimum
        transport delays (about 1 ms between USB serial ports), not better.
-    2. **Output grid.** Times ``k / rate_hz`` on the host clock, from the first sample of
-       the first sensor seen.
+    2. **Output grid.** Times ``t0 + k / rate_hz`` on the host clock, ``t0`` the first
+       sample seen. The grid's phase follows the *reference sensor* (the first of
+       ``sensors`` with data): when its newest sample lies more than ``snap_s / 2`` off the
+       grid (the offset estimate settling at start-up, clock drift of tens of ppm), the grid
+       is moved onto it, once, by less than half an interval (counted in ``rephased``).
+       Sensors sharing the reference's clock (one bridge on one port) therefore sit on the
+       grid and are neither interpolated nor waited for.
     3. **Waiting for late sensors.** A grid time ``T`` is emitted as soon as every sensor
-       has a sample at or after ``T`` (mapped), or, at the latest, when the host clock
-       (``now_s``, by default the newest receipt time seen) passes ``T + delay_s``: the
-       fixed output delay (default 50 ms) up to which a late sensor is waited for.
-    4. **Resampling.** SLERP between the two samples that bracket ``T`` (``method=
-       "nearest"``: the closer one), if they are at most ``max_gap_s`` apart; otherwise
-       the sensor is missing at ``T``: a NaN row and ``present`` False. Samples that
-       arrive after their grid times were emitted are used for later grid times only.
+       has a sample at or after ``T - snap_s`` (mapped), or, at the latest, when the host
+       clock (``now_s``, by default the newest receipt time seen) passes ``T + delay_s``:
+       the fixed output delay (default 50 ms) up to which a late sensor is waited for.
+    4. **Resampling.** A sample within ``snap_s`` (default 0.5 ms, at most 5 % of the
+       interval) of ``T`` is taken as it is; otherwise SLERP between the two samples that
+       bracket ``T`` (``method="nearest"``: the closer one), if they are at most
+       ``max_gap_s`` apart; otherwise the sensor is missing at ``T``: a NaN row and
+       ``present`` False. Samples that arrive after their grid times were emitted are used
+       for later grid times only. Sensors on other clocks (one per port) are interpolated
+       and may be waited for up to one sample interval.
 
 Reports (:meth:`Aligner.report`): per sensor the rate (from device time), drops (gaps of
 more than 1.5 intervals), latency (receipt minus mapped time: the delay above the fastest
@@ -34,6 +42,7 @@ path), the offset, and how many grid points it was missing from.
 
 from __future__ import annotations
 
+import statistics
 from collections import deque
 from dataclasses import dataclass
 
@@ -82,6 +91,8 @@ class _Track:
         self.missing = 0
         self.samples = 0
         self.resets = 0
+        self.n_batches = 0
+        self.nominal: float | None = None  #: median sample interval, device seconds
 
 
 class Aligner:
@@ -89,7 +100,7 @@ class Aligner:
 
     def __init__(self, sensors, rate_hz: float = 100.0, delay_s: float = 0.05,
                  max_gap_s: float = 0.1, method: str = "slerp", offset_window_s: float = 10.0,
-                 max_jump_s: float = 1.0):
+                 max_jump_s: float = 1.0, snap_s: float | None = None):
         if method not in ("slerp", "nearest"):
             raise ValueError("method must be 'slerp' or 'nearest'")
         if rate_hz <= 0 or delay_s < 0 or max_gap_s <= 0:
@@ -102,13 +113,22 @@ class Aligner:
         self.offset_window_s = float(offset_window_s)
         self.max_jump_s = float(max_jump_s)
         self._tracks = {s: _Track() for s in self.sensors}
-        self._k_next: int | None = None  # index of the next grid time (k / rate_hz)
+        #: a sample this close to a grid time is taken as is (default 0.5 ms, at most 5 %
+        #: of the interval): sensors sharing one clock are never interpolated or waited for
+        self.snap_s = min(5e-4, 0.05 / self.rate_hz) if snap_s is None else float(snap_s)
+        self._t0: float | None = None  # host time of grid point 0
+        self._k_next = 0  # index of the next grid time, t0 + k / rate_hz
+        self.rephased = 0
         self._latest_receipt = -np.inf
         self.ignored = 0
 
     # -- input --
     def add(self, batch: SampleBatch) -> None:
-        """Buffer a batch; batches of sensors not in :attr:`sensors` are counted and ignored."""
+        """Buffer a batch; batches of sensors not in :attr:`sensors` are counted and ignored.
+
+        Live batches hold a handful of samples, so the bookkeeping is plain Python on lists:
+        a numpy call on a 2-element array costs more than the arithmetic it saves.
+        """
         tr = self._tracks.get(batch.sensor)
         if tr is None:
             self.ignored += len(batch)
@@ -118,10 +138,11 @@ class Aligner:
         t = np.asarray(batch.time_s, dtype=float)
         q = np.asarray(batch.quaternions, dtype=float)
         rec = np.asarray(batch.received_s, dtype=float)
-        self._latest_receipt = max(self._latest_receipt, float(rec.max()))
+        tl = t.tolist()
+        dl = (rec - t).tolist()
+        self._latest_receipt = max(self._latest_receipt, max(rec.tolist()))
         # 1. offset: sliding minimum of received - t; a jump means the device clock restarted
-        d = rec - t
-        d_min = float(d.min())
+        d_min = min(dl)
         if tr.offset is not None and abs(d_min - tr.offset) > self.max_jump_s:
             tr.t, tr.q = np.empty(0), np.empty((0, 4))
             tr.floor.clear()
@@ -129,84 +150,123 @@ class Aligner:
             tr.resets += 1
         tr.offset = sliding_min(tr.floor, float(rec[-1]), d_min, self.offset_window_s)
         # keep device time increasing within the track
-        if tr.last_t is not None:
-            keep = t > tr.last_t
-            t, q, d = t[keep], q[keep], d[keep]
-        if t.size == 0:
-            return
-        keep = np.concatenate([[True], np.diff(t) > 0])
-        t, q, d = t[keep], q[keep], d[keep]
-        # drops: gaps of more than 1.5 nominal intervals
-        dts = np.diff(t, prepend=tr.last_t) if tr.last_t is not None else np.diff(t)
-        if dts.size:
-            # the median interval, refreshed every 64 batches (a median per batch dominated
-            # the live path's CPU at 7 x 100 Hz)
-            tr.n_batches = getattr(tr, "n_batches", 0) + 1
-            if len(tr.dts) >= 8 and (tr.n_batches % 64 == 1 or getattr(tr, "nominal", None) is None):
-                tr.nominal = float(np.median(tr.dts))
-            nominal = getattr(tr, "nominal", None) or 1.0 / self.rate_hz
-            big = dts[dts > 1.5 * nominal]
-            tr.dropped += int(np.sum(np.rint(big / nominal) - 1))
-            tr.dts.extend(dts.tolist())
-        tr.latency.extend((d - tr.offset).tolist())
-        tr.last_t = float(t[-1])
-        tr.samples += t.size
-        tr.t = np.concatenate([tr.t, t])
-        tr.q = np.concatenate([tr.q, q])
-        if tr.t[-1] - tr.t[0] > self.offset_window_s:  # pull() not called: bound the buffer
-            cut = int(np.searchsorted(tr.t, tr.t[-1] - self.offset_window_s))
+        prev = tr.last_t
+        if not ((prev is None or tl[0] > prev) and all(b > a for a, b in zip(tl, tl[1:]))):
+            keep, last = [], -np.inf if prev is None else prev
+            for i, x in enumerate(tl):
+                if x > last:
+                    keep.append(i)
+                    last = x
+            if not keep:
+                return
+            t, q = t[keep], q[keep]
+            tl, dl = [tl[i] for i in keep], [dl[i] for i in keep]
+        # drops: gaps of more than 1.5 nominal intervals; the nominal interval is the median
+        # of the recent ones, refreshed every 64 batches
+        tr.n_batches += 1
+        if len(tr.dts) >= 8 and (tr.nominal is None or tr.n_batches % 64 == 1):
+            tr.nominal = statistics.median(tr.dts)
+        nominal = tr.nominal or 1.0 / self.rate_hz
+        for x in tl:
+            if prev is not None:
+                dt = x - prev
+                if dt > 1.5 * nominal:
+                    tr.dropped += round(dt / nominal) - 1
+                tr.dts.append(dt)
+            prev = x
+        off = tr.offset
+        tr.latency.extend(x - off for x in dl)
+        tr.last_t = tl[-1]
+        tr.samples += len(tl)
+        tr.t = np.concatenate((tr.t, t))
+        tr.q = np.concatenate((tr.q, q))
+        if tl[-1] - float(tr.t[0]) > self.offset_window_s:  # pull() not called: bound it
+            cut = int(np.searchsorted(tr.t, tl[-1] - self.offset_window_s))
             tr.t, tr.q = tr.t[cut:], tr.q[cut:]
-        if self._k_next is None:
-            self._k_next = int(np.ceil((t[0] + tr.offset) * self.rate_hz - 1e-9))
+        if self._t0 is None:
+            self._t0 = tl[0] + off
 
     # -- output --
     def pull(self, now_s: float | None = None) -> AlignedFrames | None:
         """Frames for every grid time that is ready (step 3); None when there is none yet."""
-        if self._k_next is None:
+        if self._t0 is None:
             return None
         now = self._latest_receipt if now_s is None else float(now_s)
+        period = 1.0 / self.rate_hz
+        tracks = [self._tracks[s] for s in self.sensors]
+        self._follow_reference(tracks, period)
         # every sensor has data up to here: no need to wait for anyone
-        heads = [tr.t[-1] + tr.offset if tr.t.size else -np.inf for tr in self._tracks.values()]
-        limit = max(now - self.delay_s, min(heads))
-        k_last = int(np.floor(limit * self.rate_hz + 1e-9))
+        heads = [tr.t[-1] + tr.offset if tr.t.size else -np.inf for tr in tracks]
+        limit = max(now - self.delay_s, min(heads) + self.snap_s)
+        k_last = int(np.floor((limit - self._t0) * self.rate_hz + 1e-9))
         if k_last < self._k_next:
             return None
-        grid = np.arange(self._k_next, k_last + 1) / self.rate_hz
+        grid = self._t0 + np.arange(self._k_next, k_last + 1) * period
         self._k_next = k_last + 1
-        quats, present = {}, {}
-        for s, tr in self._tracks.items():
-            quats[s], present[s] = self._resample(tr, grid)
-            tr.missing += int((~present[s]).sum())
+        quats, present = self._resample(tracks, grid)
+        for tr, ok in zip(tracks, present.values()):
+            tr.missing += int(ok.size - np.count_nonzero(ok))
         return AlignedFrames(grid, quats, present)
 
-    def _resample(self, tr: _Track, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        m = grid.size
-        out = np.full((m, 4), np.nan)
-        ok = np.zeros(m, dtype=bool)
-        n = tr.t.size
-        if n == 0:
-            return out, ok
-        td = grid - tr.offset
-        hi = np.searchsorted(tr.t, td, side="left")  # first sample at or after td
-        exact = (hi < n) & (tr.t[np.minimum(hi, n - 1)] == td)
-        lo = hi - 1
-        inside = (lo >= 0) & (hi < n)
-        lo_c, hi_c = np.clip(lo, 0, n - 1), np.clip(hi, 0, n - 1)
-        gap = tr.t[hi_c] - tr.t[lo_c]
-        ok = exact | (inside & (gap <= self.max_gap_s))
-        if ok.any():
-            i0, i1 = lo_c[ok], hi_c[ok]
-            span = np.where(gap[ok] > 0, gap[ok], 1.0)
-            u = np.where(exact[ok], 1.0, (td[ok] - tr.t[i0]) / span)
-            if self.method == "nearest":
-                out[ok] = np.where((u < 0.5)[:, None], tr.q[i0], tr.q[i1])
-            else:
-                out[ok] = slerp(tr.q[i0], tr.q[i1], u)
-        # forget samples no later grid time can need (keep one before the last grid time)
-        cut = max(0, int(np.searchsorted(tr.t, td[-1], side="right")) - 1)
-        if cut:
-            tr.t, tr.q = tr.t[cut:], tr.q[cut:]
-        return out, ok
+    def _follow_reference(self, tracks: list[_Track], period: float) -> None:
+        """Step 2: move the grid's phase onto the reference sensor's newest sample when they
+        are more than half the snap tolerance apart (start-up, clock drift)."""
+        ref = next((tr for tr in tracks if tr.t.size), None)
+        if ref is None:
+            return
+        t_next = self._t0 + self._k_next * period
+        cycles = (ref.t[-1] + ref.offset - t_next) / period
+        shift = (cycles - round(cycles)) * period  # in [-period/2, period/2]
+        if abs(shift) > 0.5 * self.snap_s:
+            self._t0, self._k_next = t_next + shift, 0
+            self.rephased += 1
+
+    def _resample(self, tracks: list[_Track], grid: np.ndarray):
+        """Step 4 for every sensor at once: the sensors' mapped times are laid end to end on
+        one axis (sensor i shifted by i x span) so that one ``searchsorted`` and one SLERP
+        serve all of them; per-call numpy overhead, not arithmetic, is the live path's cost."""
+        n_s, m = len(tracks), grid.size
+        sizes = np.array([tr.t.size for tr in tracks])
+        out = np.full((n_s * m, 4), np.nan)
+        ok = np.zeros(n_s * m, dtype=bool)
+        if sizes.sum():
+            base = grid[0]
+            rel = [tr.t + (tr.offset - base) for tr in tracks if tr.t.size]
+            lo_all = min(0.0, min(float(r[0]) for r in rel))
+            span = max(float(grid[-1] - base), max(float(r[-1]) for r in rel)) - lo_all + 1.0
+            keys = np.concatenate([tr.t + (tr.offset - base - lo_all + i * span)
+                                   for i, tr in enumerate(tracks) if tr.t.size])
+            q_all = np.concatenate([tr.q for tr in tracks if tr.t.size])
+            ends = np.cumsum(sizes)
+            starts = np.repeat(ends - sizes, m)
+            ends = np.repeat(ends, m)
+            shift = np.arange(n_s) * span - lo_all - base
+            query = (grid[None, :] + shift[:, None]).ravel()
+            c = np.searchsorted(keys, query - self.snap_s)  # first sample >= T - snap
+            has_c = c < ends
+            c_c = np.minimum(c, keys.size - 1)
+            snapped = has_c & (keys[c_c] <= query + self.snap_s)
+            lo = np.maximum(c - 1, 0)
+            gap = keys[c_c] - keys[lo]
+            interp = has_c & (c - 1 >= starts) & ~snapped & (gap <= self.max_gap_s)
+            out[snapped] = q_all[c_c[snapped]]
+            ok = snapped | interp
+            if interp.any():
+                i0, i1 = lo[interp], c_c[interp]
+                u = (query[interp] - keys[i0]) / gap[interp]
+                if self.method == "nearest":
+                    out[interp] = np.where((u < 0.5)[:, None], q_all[i0], q_all[i1])
+                else:
+                    out[interp] = slerp(q_all[i0], q_all[i1], u)
+            # forget samples no later grid time can need (keep one before the last grid time)
+            last = np.flatnonzero(sizes) * span - lo_all - base + grid[-1] - self.snap_s
+            cuts = np.searchsorted(keys, last) - 1 - (ends[::m][sizes > 0] - sizes[sizes > 0])
+            for tr, cut in zip((tr for tr in tracks if tr.t.size), cuts.tolist()):
+                if cut > 0:
+                    tr.t, tr.q = tr.t[cut:], tr.q[cut:]
+        quats = {s: out[i * m:(i + 1) * m] for i, s in enumerate(self.sensors)}
+        present = {s: ok[i * m:(i + 1) * m] for i, s in enumerate(self.sensors)}
+        return quats, present
 
     # -- reports --
     def report(self) -> dict[str, AlignmentReport]:

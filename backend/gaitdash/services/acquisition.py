@@ -6,10 +6,14 @@ States (``SessionEngine.state``)::
     calibrated | stopped -> recording -> stopped
     (calibrating is always possible again; any state -> closed)
 
-The device delivers samples on its own thread; they are handed to the event loop with
-``loop.call_soon_threadsafe``. Numpy work is cheap per batch and runs on the loop; database
-writes and the trial analysis run in a worker thread so a slow disk never stalls the live
-stream. Recorded samples are flushed to the database at least once per second.
+The device delivers samples on its own thread into a bounded inbox. The loop is woken
+(``loop.call_soon_threadsafe``, coalesced) when samples arrive and the previous live message
+is at least 0.9 / ``live_rate_hz`` old: it then aligns what is there, computes the angles
+and publishes them at once, so a sample waits for the next message slot, not for a timer
+(at 100 Hz and 50 messages/s: 0 or 10 ms). A slow ticker covers a device that goes quiet.
+Numpy work is cheap per batch and runs on the loop; database writes and the trial analysis
+run in a worker thread so a slow disk never stalls the live stream. Recorded samples are
+flushed to the database at least once per second.
 """
 
 from __future__ import annotations
@@ -120,6 +124,12 @@ class SessionEngine:
         self.frames_seen = 0
         self._inbox: deque = deque(maxlen=50_000)
         self.inbox_dropped = 0
+        self._min_interval_s = 0.9 / live_rate_hz
+        self._last_publish = 0.0
+        self._last_wake = 0.0
+        self._last_process = 0.0
+        self._wake_pending = False
+        self._closed = False
 
     # --- lifecycle -------------------------------------------------------------------------
     async def start(self) -> None:
@@ -130,6 +140,7 @@ class SessionEngine:
     async def close(self) -> None:
         if self.state == "recording":
             await self.stop_trial()
+        self._closed = True
         for t in self._tasks:
             t.cancel()
         await asyncio.to_thread(self.device.close)
@@ -145,6 +156,17 @@ class SessionEngine:
         if len(self._inbox) == self._inbox.maxlen:
             self.inbox_dropped += 1
         self._inbox.append(batch)
+        now = time.monotonic()
+        # paced by arrivals, not by when the last message went out: the loop's own delay
+        # must not push every other message one sample later
+        if (not self._wake_pending and not self._closed
+                and now - self._last_wake >= self._min_interval_s):
+            self._wake_pending = True
+            self._last_wake = now
+            try:
+                self.loop.call_soon_threadsafe(self._process)
+            except RuntimeError:  # the loop is closing
+                self._wake_pending = False
 
     def _ingest(self, batch) -> None:
         """Buffer one batch in the aligner (tests call this directly)."""
@@ -179,12 +201,16 @@ class SessionEngine:
             if t[-1] - self._cal_parts[0].time_s[0] >= CALIBRATION_S:
                 asyncio.ensure_future(self._finish_calibration())
         if self.calibration is not None:
-            ok = np.all([np.isfinite(frames.quats[s]).all(axis=1) for s in self.sensors], axis=0)
-            body = self.calibration.body_orientations(
-                {s: np.where(ok[:, None], frames.quats[s], [1.0, 0, 0, 0]) for s in self.sensors})
-            angles = joint_angles(body, self.sides)
-            for v in angles.values():
-                v[~ok] = np.nan
+            names = [s for s in self.sensors if s in self.calibration.offsets]
+            stack = np.stack([frames.quats[s] for s in names])  # (sensors, n, 4)
+            ok = np.isfinite(stack).all(axis=(0, 2))
+            if not ok.all():
+                stack[:, ~ok] = (1.0, 0.0, 0.0, 0.0)
+            body = self.calibration.body_quaternion_stack(names, stack)
+            angles = joint_angles(dict(zip(names, body)), self.sides)
+            if not ok.all():
+                for v in angles.values():
+                    v[~ok] = np.nan
             self._pending_t.append(t)
             self._pending_angles.append(angles)
         if self.state == "recording":
@@ -296,23 +322,35 @@ class SessionEngine:
         if setter is not None:
             setter(walking)
 
+    def _process(self) -> None:
+        """Align what has arrived, compute its angles and publish them (on the loop)."""
+        self._wake_pending = False
+        self._last_process = time.monotonic()
+        self._drain()
+        # the aligner's own clock (newest receipt) rather than the wall clock: a loaded
+        # machine delaying the device thread must not turn late samples into gaps
+        self._take_aligned()
+        if self.state == "recording" and time.monotonic() - self._last_flush >= FLUSH_S:
+            self._flush()
+        if not self._pending_t:
+            return
+        t = self._pending_t[0] if len(self._pending_t) == 1 else np.concatenate(self._pending_t)
+        angles = (self._pending_angles[0] if len(self._pending_angles) == 1 else
+                  {k: np.concatenate([a[k] for a in self._pending_angles])
+                   for k in self._pending_angles[0]})
+        self._pending_t, self._pending_angles = [], []
+        self._last_publish = time.monotonic()
+        self.hub.publish(live.angles_message(t, angles))
+
     async def _ticker(self) -> None:
+        """The fallback: processes when no arrival has woken the loop for two periods (a
+        device gone quiet still gets its late frames emitted and its flushes done). Any
+        shorter and this timer, not the arrivals, would set the pace."""
         period = 1.0 / self.live_rate_hz
         while True:
             await asyncio.sleep(period)
-            self._drain()
-            # the aligner's own clock (newest receipt) rather than the wall clock: a loaded
-            # machine delaying the device thread must not turn late samples into gaps
-            self._take_aligned()
-            if self.state == "recording" and time.monotonic() - self._last_flush >= FLUSH_S:
-                self._flush()
-            if not self._pending_t:
-                continue
-            t = np.concatenate(self._pending_t)
-            angles = {k: np.concatenate([a[k] for a in self._pending_angles])
-                      for k in self._pending_angles[0]}
-            self._pending_t, self._pending_angles = [], []
-            self.hub.publish(live.angles_message(t, angles))
+            if time.monotonic() - self._last_process >= 2 * period:
+                self._process()
 
     async def _status(self) -> None:
         while True:

@@ -18,17 +18,21 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 MESSAGE_TYPES = ("angles", "status", "state", "error", "pong")
 CLIENT_TYPES = ("ping",)
 
 
-def _clean(v: float) -> float | None:
-    return None if not math.isfinite(v) else round(float(v), 3)
+def _finite_list(v, decimals: int) -> list:
+    """Rounded values as a JSON-ready list, NaN and infinities as None (null)."""
+    values = v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]
+    return [round(x, decimals) if math.isfinite(x) else None for x in values]
 
 
 def angles_message(t, angles: dict) -> dict:
-    return {"type": "angles", "t": [round(float(x), 4) for x in t],
-            "angles": {k: [_clean(x) for x in v] for k, v in angles.items()}}
+    return {"type": "angles", "t": _finite_list(t, 4),
+            "angles": {k: _finite_list(v, 3) for k, v in angles.items()}}
 
 
 def status_message(sensors: list[dict], dropped_messages: int = 0) -> dict:
