@@ -45,6 +45,7 @@ from __future__ import annotations
 import statistics
 from collections import deque
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -151,7 +152,7 @@ class Aligner:
         tr.offset = sliding_min(tr.floor, float(rec[-1]), d_min, self.offset_window_s)
         # keep device time increasing within the track
         prev = tr.last_t
-        if not ((prev is None or tl[0] > prev) and all(b > a for a, b in zip(tl, tl[1:]))):
+        if not ((prev is None or tl[0] > prev) and all(b > a for a, b in pairwise(tl))):
             keep, last = [], -np.inf if prev is None else prev
             for i, x in enumerate(tl):
                 if x > last:
