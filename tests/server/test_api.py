@@ -220,3 +220,50 @@ def test_clinician_chooses_the_cycles(tmp_path):
         _error(c.post(f"/api/trials/{tid}/cycles", json={"keep": {"right": [True]}}, headers=h),
                400, "expected")
         _error(c.post(f"/api/trials/{tid}/cycles", json={"keep": {"middle": [True]}}, headers=h), 422)
+
+
+def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
+    """Two sessions: a normal walk, then a stiff-knee walk (two trials, one short). The trend
+    lists every analysed trial oldest first with the analysis's own values; each session
+    names the trial with the most accepted cycles."""
+    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.formats.recording_csv import write_recording
+
+    with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
+        h = _admin(c)
+        pid = c.post("/api/patients", json={"name": "T"}, headers=h).json()["id"]
+
+        def session_with(*walks):
+            sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}},
+                         headers=h).json()["id"]
+            ids = []
+            for i, (preset, seconds) in enumerate(walks):
+                f = tmp_path / f"{sid}-{i}.csv"
+                write_recording(f, simulate_walk(duration_s=seconds, seed=i + sid,
+                                                 preset=preset).recording())
+                with open(f, "rb") as fh:
+                    ids.append(c.post(f"/api/sessions/{sid}/trials/import",
+                                      files={"file": (f.name, fh)}, headers=h).json()["id"])
+            return sid, ids
+
+        s1, (t1,) = session_with(("normal", 30))
+        s2, (t2, t3) = session_with(("stiff_knee", 30), ("stiff_knee", 16))
+        r = c.get(f"/api/patients/{pid}/trend", headers=h)
+        assert r.status_code == 200, r.text
+        body = r.json()
+        assert [t["trial_id"] for t in body["trials"]] == [t1, t2, t3]
+        for row in body["trials"]:
+            a = c.get(f"/api/trials/{row['trial_id']}/analysis", headers=h).json()
+            for side in ("right", "left"):
+                d = a["sides"][side]
+                assert row["sides"][side]["cycles"] == d["cycles"]
+                assert row["sides"][side]["KFE3"] == d["parameters"]["KFE3"]["mean"]
+                assert row["sides"][side]["cadence_steps_per_min"] == d["cadence_steps_per_min"]
+        # the stiff knee shows in the trend: less right-knee swing flexion than the normal walk
+        first, second = body["trials"][0]["sides"], body["trials"][1]["sides"]
+        assert second["right"]["KFE3"] < first["right"]["KFE3"] - 15
+        report = {s["id"]: s["report_trial_id"] for s in body["sessions"]}
+        assert report == {s1: t1, s2: t2}  # the 30 s trial has more cycles than the 16 s one
+        assert {p["key"] for p in body["parameters"]} >= {"cadence_steps_per_min", "KFE3"}
+        _error(c.get("/api/patients/999/trend", headers=h), 404)
+        assert c.get(f"/api/patients/{pid}/trend").status_code == 401

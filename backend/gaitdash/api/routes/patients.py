@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends, Request
 
 from ...storage.db import unit_of_work
-from ...storage.repositories import PatientRepo, SessionRepo, TrialRepo
+from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
 from ..deps import CurrentUser, audit, current_user, state
 from ..schemas import PatientIn, PatientOut, PatientPatch
 
@@ -84,3 +84,57 @@ def patient_sessions(request: Request, patient_id: int,
                                     "n_samples": t.n_samples} for t in trials]})
     audit(request, user, "patient.sessions.read", "patient", patient_id)
     return out
+
+
+#: the trend's parameters: (key, label, unit); Table 6 codes are read from ``parameters``
+TREND_PARAMETERS = [
+    ("cadence_steps_per_min", "Cadence", "steps/min"),
+    ("stride_time_s", "Stride time", "s"),
+    ("stance_percent", "Stance", "% of cycle"),
+    ("KFE3", "Peak knee flexion in swing (KFE3)", "deg"),
+    ("HFE3", "Peak hip flexion in swing (HFE3)", "deg"),
+    ("AFE2", "Peak dorsiflexion in stance (AFE2)", "deg"),
+]
+
+
+def _mean(value):
+    return value.get("mean") if isinstance(value, dict) else value
+
+
+def _trend_side(d: dict) -> dict:
+    params = d.get("parameters") or {}
+    out = {"cycles": d.get("cycles")}
+    for key, _label, _unit in TREND_PARAMETERS:
+        out[key] = _mean(params[key]) if key in params else _mean(d.get(key))
+    return out
+
+
+@router.get("/{patient_id}/trend")
+def patient_trend(request: Request, patient_id: int,
+                  user: CurrentUser = Depends(current_user)) -> dict:
+    """Key parameters of every analysed trial, oldest first (the trend across sessions), and
+    per session the trial its report and comparison use (most accepted cycles, latest on a
+    tie). Trials not analysed yet are left out; opening their results analyses them."""
+    trials, sessions = [], []
+    with unit_of_work(state(request).read_factory) as s:
+        PatientRepo(s).require(patient_id)
+        analyses = AnalysisRepo(s)
+        for sess in SessionRepo(s).list_for_patient(patient_id):
+            best = None
+            for t in TrialRepo(s).list_for_session(sess.id):
+                a = analyses.latest_for_trial(t.id)
+                if a is None or not a.summary:
+                    continue
+                sides = {side: _trend_side(d) for side, d in (a.summary.get("sides") or {}).items()}
+                accepted = sum(v["cycles"] or 0 for v in sides.values())
+                trials.append({"session_id": sess.id, "trial_id": t.id,
+                               "date": t.started_at or sess.started_at, "sides": sides,
+                               "accepted_cycles": accepted})
+                if best is None or (accepted, t.id) > best:
+                    best = (accepted, t.id)
+            sessions.append({"id": sess.id, "started_at": sess.started_at,
+                             "report_trial_id": best[1] if best else None})
+    trials.sort(key=lambda r: (str(r["date"] or ""), r["trial_id"]))
+    audit(request, user, "patient.trend.read", "patient", patient_id)
+    return {"parameters": [{"key": k, "label": lab, "unit": u} for k, lab, u in TREND_PARAMETERS],
+            "trials": trials, "sessions": sessions}
