@@ -160,6 +160,8 @@ export const api = {
   createPatient: (body) => post("/api/patients", body),
   updatePatient: (id, body) => patch(`/api/patients/${q(id)}`, body),
   patientSessions: (id) => get(`/api/patients/${q(id)}/sessions`),
+  patientTrend: (id) => get(`/api/patients/${q(id)}/trend`),
+  comparePdfUrl: (patientId, a, b) => `/api/patients/${q(patientId)}/compare.pdf?a=${q(a)}&b=${q(b)}`,
 
   devices: () => get("/api/devices"),
   createSession: (patientId, body) => post(`/api/patients/${q(patientId)}/sessions`, body),
@@ -169,6 +171,8 @@ export const api = {
   stopTrial: (trialId) => post(`/api/trials/${q(trialId)}/stop`),
   closeSession: (id) => post(`/api/sessions/${q(id)}/close`),
   analysis: (trialId) => get(`/api/trials/${q(trialId)}/analysis`),
+  /** keep: {side: [bool per candidate cycle, in cycle_list order]} -> the new analysis */
+  chooseCycles: (trialId, keep) => post(`/api/trials/${q(trialId)}/cycles`, { keep }),
   normative: (trialId) => get(`/api/trials/${q(trialId)}/normative`),
   recordingCsvUrl: (trialId) => `/api/trials/${q(trialId)}/recording.csv`,
   exportZipUrl: (trialId) => `/api/trials/${q(trialId)}/export.zip`,

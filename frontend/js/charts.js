@@ -358,3 +358,110 @@ export async function drawCycleCurves(container, curves, normative = null) {
   await Promise.all(jobs);
   return () => Object.values(cells).forEach((c) => Plotly.purge(c));
 }
+
+/**
+ * Two sessions overlaid: per angle, session A as mean ± SD (solid line, filled band) and
+ * session B as a dashed mean with its ± SD bounds dotted, each side in its own colour.
+ * runs: [{label, curves}, {label, curves}] (curves as in drawCycleCurves).
+ */
+export async function drawCompareCurves(container, runs, normative = null) {
+  const Plotly = await loadPlotly();
+  const cells = chartGrid(container, { caption: "Gait-cycle joint angles of two sessions", cellClass: "cycle" });
+  const pct = Array.from({ length: 101 }, (_, i) => i);
+  const jobs = [];
+  const [a, b] = runs;
+  JOINTS.forEach((joint, row) => {
+    ANGLES[joint].forEach((angle) => {
+      const traces = [];
+      const nb = normative && normative.bands ? normative.bands[angle] : null;
+      if (nb && Array.isArray(nb.lower) && nb.lower.length === 101) {
+        traces.push({
+          x: [...pct, ...pct.slice().reverse()], y: [...nb.upper, ...nb.lower.slice().reverse()],
+          type: "scatter", mode: "lines", fill: "toself", fillcolor: "rgba(120,120,120,0.22)",
+          line: { width: 0 }, hoverinfo: "skip", name: "normal range",
+        });
+      }
+      for (const side of DRAW_ORDER) {
+        const ca = a.curves && a.curves[side] && a.curves[side][angle];
+        const cb = b.curves && b.curves[side] && b.curves[side][angle];
+        const bound = (c, sign) => c.mean.map((m, i) => (m === null || c.sd[i] === null ? null : m + sign * c.sd[i]));
+        if (ca && Array.isArray(ca.mean)) {
+          traces.push({
+            x: [...pct, ...pct.slice().reverse()], y: [...bound(ca, 1), ...bound(ca, -1).reverse()],
+            type: "scatter", mode: "lines", fill: "toself", fillcolor: SIDE_BANDS[side],
+            line: { width: 0 }, hoverinfo: "skip", name: `${a.label} ${SIDE_LABELS[side]} ± SD`,
+          });
+          traces.push({ x: pct, y: ca.mean, type: "scatter", mode: "lines", name: `${a.label} ${SIDE_LABELS[side]}`,
+            line: { color: SIDE_COLORS[side], width: 2.4 },
+            hovertemplate: `${a.label} ${SIDE_LABELS[side]} %{x}%: %{y:.1f}°<extra></extra>` });
+        }
+        if (cb && Array.isArray(cb.mean)) {
+          for (const sign of [1, -1]) {
+            traces.push({ x: pct, y: bound(cb, sign), type: "scatter", mode: "lines", hoverinfo: "skip",
+              name: `${b.label} ${SIDE_LABELS[side]} ${sign > 0 ? "+" : "−"}SD`,
+              line: { color: SIDE_COLORS[side], width: 1, dash: "dot" } });
+          }
+          traces.push({ x: pct, y: cb.mean, type: "scatter", mode: "lines", name: `${b.label} ${SIDE_LABELS[side]}`,
+            line: { color: SIDE_COLORS[side], width: 2.4, dash: "dash" },
+            hovertemplate: `${b.label} ${SIDE_LABELS[side]} %{x}%: %{y:.1f}°<extra></extra>` });
+        }
+      }
+      const layout = baseLayout();
+      layout.xaxis.range = [0, 100];
+      layout.xaxis.dtick = 20;
+      layout.xaxis.ticksuffix = "%";
+      layout.yaxis.autorange = true;
+      layout.margin.b = row === JOINTS.length - 1 ? 30 : 26;
+      jobs.push(Plotly.newPlot(cells[angle], traces, layout, { displayModeBar: false, responsive: true }));
+    });
+  });
+  await Promise.all(jobs);
+  return () => Object.values(cells).forEach((c) => Plotly.purge(c));
+}
+
+/** Smallest y span of a trend chart, per unit: differences below it are within the
+ * trial-to-trial variability of healthy walking. */
+const TREND_MIN_SPAN = { deg: 10, "steps/min": 10, s: 0.2, "% of cycle": 5 };
+
+/**
+ * The trend of key parameters across a patient's trials: one small chart per parameter,
+ * trials oldest first along x, one line per side.
+ * trend: GET /api/patients/{id}/trend; labels: one x label per trend.trials entry.
+ */
+export async function drawTrend(container, trend, labels) {
+  const Plotly = await loadPlotly();
+  const grid = h("div", { class: "trend-grid", role: "group", "aria-label": "Trend of key parameters across trials" });
+  const plots = [];
+  const jobs = [];
+  for (const p of trend.parameters) {
+    const plot = h("div", { class: "trend-plot" });
+    grid.append(h("figure", { class: "trend-cell" }, h("figcaption", { class: "chart-caption" }, `${p.label} (${p.unit})`), plot));
+    plots.push(plot);
+    const traces = DRAW_ORDER.filter((side) => trend.trials.some((t) => t.sides[side])).map((side) => ({
+      x: labels, y: trend.trials.map((t) => (t.sides[side] ? t.sides[side][p.key] : null)),
+      type: "scatter", mode: "lines+markers", name: SIDE_LABELS[side], connectgaps: true,
+      line: { color: SIDE_COLORS[side], width: SIDE_WIDTHS[side] }, marker: { size: side === "left" ? 11 : 7 },
+      hovertemplate: `${SIDE_LABELS[side]} %{x}: %{y:.1f} ${p.unit}<extra></extra>`,
+    }));
+    const layout = baseLayout();
+    layout.xaxis.type = "category";
+    layout.xaxis.tickfont = { size: 11 };
+    layout.xaxis.range = [-0.4, labels.length - 0.6];
+    layout.yaxis.ticksuffix = "";
+    layout.yaxis.zeroline = false;
+    // a minimum span, so that a change of a tenth of a degree does not fill the chart
+    const values = traces.flatMap((t) => t.y).filter((v) => typeof v === "number");
+    const span = TREND_MIN_SPAN[p.unit] || 0;
+    if (values.length) {
+      const lo = Math.min(...values);
+      const hi = Math.max(...values);
+      const pad = Math.max(span - (hi - lo), 0) / 2 + (hi - lo) * 0.08;
+      layout.yaxis.range = [lo - pad, hi + pad];
+    } else layout.yaxis.autorange = true;
+    layout.margin = { l: 48, r: 10, t: 6, b: 44 };
+    jobs.push({ plot, traces, layout });
+  }
+  container.replaceChildren(grid);
+  await Promise.all(jobs.map((j) => Plotly.newPlot(j.plot, j.traces, j.layout, { displayModeBar: false, responsive: true })));
+  return () => plots.forEach((pl) => Plotly.purge(pl));
+}

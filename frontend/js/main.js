@@ -9,6 +9,7 @@
 //   #/patients/:id                   patient: details, sessions and trials (newest first)
 //   #/patients/:id/edit              edit patient
 //   #/patients/:id/sessions/new      new session: device
+//   #/patients/:id/compare?a=S&b=T   two sessions of the patient overlaid
 //   #/sessions/:id                   session: placement, calibration, live view and trials
 //   #/sessions/:id/trials/:trialId   results of a trial
 
@@ -23,6 +24,7 @@ const ROUTES = [
   [/^#\/patients\/new$/, "patient-new", (root, ctx) => views.viewPatientForm(root, ctx, {})],
   [/^#\/patients\/(\d+)$/, "patient", (root, ctx, m) => views.viewPatient(root, ctx, { id: m[1] })],
   [/^#\/patients\/(\d+)\/edit$/, "patient-edit", (root, ctx, m) => views.viewPatientForm(root, ctx, { id: m[1] })],
+  [/^#\/patients\/(\d+)\/compare\?a=(\d+)&b=(\d+)$/, "patient-compare", (root, ctx, m) => views.viewCompare(root, ctx, { patientId: Number(m[1]), a: Number(m[2]), b: Number(m[3]) })],
   [/^#\/patients\/(\d+)\/sessions\/new$/, "session-new", (root, ctx, m) => views.viewNewSession(root, ctx, { patientId: m[1] })],
   [/^#\/sessions\/(\d+)$/, "session", (root, ctx, m) => views.viewSession(root, ctx, { id: Number(m[1]) })],
   [/^#\/sessions\/(\d+)\/trials\/(\d+)$/, "results", (root, ctx, m) => views.viewResults(root, ctx, { sessionId: Number(m[1]), trialId: Number(m[2]) })],

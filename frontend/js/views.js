@@ -4,7 +4,7 @@
 //       current() -> true while this view is still the one on screen}.
 
 import { api, describeError, fieldErrors } from "./api.js";
-import { LiveChart, SIDE_COLORS, SIDE_LABELS, drawCycleCurves } from "./charts.js";
+import { LiveChart, SIDE_COLORS, SIDE_LABELS, drawCompareCurves, drawCycleCurves, drawTrend } from "./charts.js";
 import { append, h, nextId, replace, s, text } from "./dom.js";
 
 const add = (el, ...children) => append(el, children);
@@ -22,6 +22,11 @@ function fmtDateTime(iso) {
   if (Number.isNaN(d.getTime())) return String(iso);
   return d.toLocaleString(undefined, { year: "numeric", month: "short", day: "numeric",
     hour: "2-digit", minute: "2-digit" });
+}
+
+function fmtShortDate(iso) {
+  const d = new Date(iso);
+  return Number.isNaN(d.getTime()) ? "—" : d.toLocaleDateString(undefined, { day: "numeric", month: "short", year: "2-digit" });
 }
 
 function fmtDate(value) {
@@ -432,6 +437,142 @@ export async function viewPatient(root, ctx, { id }) {
     h("h2", {}, "Sessions"),
     sessions.length ? h("ul", { class: "sessions" }, sessionItems)
       : h("p", { class: "empty" }, "No sessions yet. Start one with “New session”."));
+  if (!sessions.length) return;
+  const trendBox = h("section", { class: "card", id: "trend", "aria-labelledby": "trend-h" },
+    h("h2", { id: "trend-h" }, "Trend across sessions"), loading("the trend"));
+  root.querySelector(".details").after(trendBox);
+  let trend;
+  try {
+    trend = await api.patientTrend(id);
+  } catch (err) {
+    replace(trendBox, h("h2", { id: "trend-h" }, "Trend across sessions"), errorBox(describeError(err, "Could not load the trend")));
+    return;
+  }
+  const comparable = trend.sessions.filter((x) => x.report_trial_id !== null)
+    .sort((x, y) => String(x.started_at || "").localeCompare(String(y.started_at || "")) || x.id - y.id);
+  const plotBox = h("div", { id: "trend-charts" });
+  replace(trendBox, h("h2", { id: "trend-h" }, "Trend across sessions"),
+    trend.trials.length ? h("p", { class: "legend" }, `Every analysed trial, oldest first (${trend.trials.length}); means over its accepted cycles. `,
+      ["right", "left"].map((sd) => h("span", { class: "legend-item" }, h("span", { class: "swatch", style: `background:${SIDE_COLORS[sd]}` }), SIDE_LABELS[sd])))
+      : h("p", { class: "empty" }, "No analysed trial yet: open a trial's results to analyse it."),
+    trend.trials.length ? plotBox : null,
+    comparable.length >= 2 ? compareForm(id, comparable, ctx) : null);
+  if (trend.trials.length) {
+    const labels = trend.trials.map((t) => `S${t.session_id} T${t.trial_id} · ${fmtShortDate(t.date)}`);
+    try {
+      ctx.onLeave(await drawTrend(plotBox, trend, labels));
+    } catch (err) {
+      replace(plotBox, errorBox(describeError(err, "Trend chart unavailable")));
+    }
+  }
+}
+
+function sessionOption(x, selected) {
+  return h("option", { value: String(x.id), selected }, `Session ${x.id} · ${fmtDateTime(x.started_at)}`);
+}
+
+/** Pick two sessions (each shown by its report trial) and open them overlaid. */
+function compareForm(patientId, sessions, ctx) {
+  const idA = nextId("compare-a");
+  const idB = nextId("compare-b");
+  const selA = h("select", { id: idA, name: "a" }, sessions.map((x, i) => sessionOption(x, i === 0)));
+  const selB = h("select", { id: idB, name: "b" }, sessions.map((x, i) => sessionOption(x, i === sessions.length - 1)));
+  const err = h("p", { class: "field-error", role: "alert", hidden: true });
+  const form = h("form", { class: "compare-form", id: "compare-form", novalidate: true },
+    h("label", { for: idA }, "First session (solid)", selA),
+    h("label", { for: idB }, "Second session (dashed)", selB),
+    h("button", { type: "submit", class: "btn btn-primary" }, "Compare"), err);
+  form.addEventListener("submit", (ev) => {
+    ev.preventDefault();
+    if (selA.value === selB.value) {
+      err.hidden = false;
+      text(err, "Choose two different sessions.");
+      return;
+    }
+    ctx.navigate(`#/patients/${patientId}/compare?a=${selA.value}&b=${selB.value}`);
+  });
+  return h("div", {}, h("h3", {}, "Compare two sessions"), form);
+}
+
+/** "+1.2", "−0.4" as num() writes it, "0.0" without a sign. */
+function signed(x, digits) {
+  const v = num(x, digits);
+  return v === "—" || v.startsWith("-") || Number(v) === 0 ? v : `+${v}`;
+}
+
+const SPATIO = [
+  ["Cadence (steps/min)", (d) => d.cadence_steps_per_min, 1],
+  ["Stride time (s)", (d) => d.stride_time_s && d.stride_time_s.mean, 2],
+  ["Stance (% of cycle)", (d) => d.stance_percent && d.stance_percent.mean, 1],
+];
+
+/** Two sessions of one patient overlaid: curves, and every parameter with its change. */
+export async function viewCompare(root, ctx, { patientId, a, b }) {
+  ctx.setTitle("Compare sessions");
+  add(root, loading("both sessions"));
+  let patient;
+  let runs;
+  try {
+    const [pat, trend] = await Promise.all([api.patient(patientId), api.patientTrend(patientId)]);
+    patient = pat;
+    const pick = (sid) => {
+      const x = trend.sessions.find((y) => y.id === sid);
+      if (!x) throw new Error(`session ${sid} is not one of ${pat.name}'s sessions`);
+      if (x.report_trial_id === null) throw new Error(`session ${sid} has no analysed trial yet`);
+      return x;
+    };
+    const [sa, sb] = [pick(a), pick(b)];
+    const [aa, ab] = await Promise.all([api.analysis(sa.report_trial_id), api.analysis(sb.report_trial_id)]);
+    runs = [{ label: `Session ${a}`, session: sa, analysis: aa, curves: aa.curves || {} },
+      { label: `Session ${b}`, session: sb, analysis: ab, curves: ab.curves || {} }];
+  } catch (err) {
+    replace(root, heading("Compare sessions"), errorBox(describeError(err, "Could not compare the sessions")),
+      patient ? linkButton(`Back to ${patient.name}`, `#/patients/${patientId}`) : null);
+    return;
+  }
+  ctx.setTitle(`Compare sessions ${a} and ${b}: ${patient.name}`);
+  const pdf = h("a", { class: "btn", href: api.comparePdfUrl(patientId, a, b), download: `compare-${a}-${b}.pdf`,
+    id: "export-compare-pdf" }, "Comparison (PDF)");
+  const sides = ["right", "left"].filter((sd) => runs.some((r) => r.analysis.sides && r.analysis.sides[sd]));
+  const curvesBox = h("div", { class: "cycle-charts", id: "compare-charts" }, loading("the curves"));
+  const legend = h("p", { class: "legend" },
+    runs.map((r, i) => h("span", { class: "legend-item" }, h("span", { class: `line-swatch${i ? " dashed" : ""}`, "aria-hidden": "true" }),
+      `${r.label} (${fmtDateTime(r.session.started_at)}, trial ${r.session.report_trial_id}): ${i ? "dashed" : "solid"}`)),
+    sides.map((side) => h("span", { class: "legend-item" }, h("span", { class: "swatch", style: `background:${SIDE_COLORS[side]}` }), SIDE_LABELS[side])));
+  const val = (r, side, f) => (r.analysis.sides && r.analysis.sides[side] ? f(r.analysis.sides[side]) : undefined);
+  const rows = [
+    ...TABLE6.map(([code, label]) => [`${code} ${label} (°)`, (d) => d.parameters && d.parameters[code] && d.parameters[code].mean, 1]),
+    ...SPATIO];
+  const table = h("table", { class: "data", id: "compare-table" },
+    h("caption", {}, "Means over the accepted cycles; change = second minus first"),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
+      sides.flatMap((sd) => [runs[0].label, runs[1].label, "Change"].map((c) => h("th", { scope: "col", class: "num" }, `${SIDE_LABELS[sd]}: ${c}`))))),
+    h("tbody", {}, rows.map(([label, f, digits]) => h("tr", {}, h("th", { scope: "row" }, label),
+      sides.flatMap((sd) => {
+        const x = val(runs[0], sd, f);
+        const y = val(runs[1], sd, f);
+        const change = typeof x === "number" && typeof y === "number" ? y - x : undefined;
+        return [h("td", { class: "num" }, num(x, digits)), h("td", { class: "num" }, num(y, digits)),
+          h("td", { class: "num" }, signed(change, digits))];
+      })))));
+  replace(root,
+    breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patientId}`], [`Sessions ${a} and ${b}`, null]]),
+    heading(`Sessions ${a} and ${b}: ${patient.name}`, h("div", { class: "head-actions" }, pdf)),
+    h("section", { "aria-labelledby": "cmp-h" }, h("h2", { id: "cmp-h" }, "Joint angles over the gait cycle"),
+      h("p", { class: "muted" }, "Each session shows its trial with the most accepted cycles (as in its report)."),
+      legend, curvesBox),
+    h("section", { class: "card", "aria-labelledby": "cmpt-h" }, h("h2", { id: "cmpt-h" }, "Parameters"), table));
+  let normative = null;
+  try {
+    normative = await api.normative(runs[0].session.report_trial_id);
+  } catch (err) {
+    normative = null;
+  }
+  try {
+    ctx.onLeave(await drawCompareCurves(curvesBox, runs, normative));
+  } catch (err) {
+    replace(curvesBox, errorBox(describeError(err, "Curves unavailable")));
+  }
 }
 
 // --- new session wizard ----------------------------------------------------------------------
@@ -1104,6 +1245,8 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
         spatioTable(analysis, sides)),
       h("section", { class: "card", "aria-labelledby": "rej-h" }, h("h2", { id: "rej-h" }, "Rejected cycles"),
         rejectionsTable(analysis, sides)),
+      h("section", { class: "card wide", "aria-labelledby": "cyc-h" }, h("h2", { id: "cyc-h" }, "Cycles that count"),
+        cycleChoice(analysis, sides, trialId, ctx)),
       h("section", { class: "card", "aria-labelledby": "calr-h" }, h("h2", { id: "calr-h" }, "Calibration"),
         calibrationSummary(analysis.calibration))));
   // normal bands are optional: without them (e.g. no normative data) the curves still show
@@ -1172,6 +1315,51 @@ function rejectionsTable(a, sides) {
     h("thead", {}, h("tr", {}, ["Side", "From (s)", "To (s)", "Reason"].map((c) => h("th", { scope: "col" }, c)))),
     h("tbody", {}, rows.map(([sd, r]) => h("tr", {}, h("td", {}, SIDE_LABELS[sd]), h("td", { class: "num" }, num(r.start, 2)),
       h("td", { class: "num" }, num(r.end, 2)), h("td", {}, r.reason || "—"))))));
+}
+
+const CLINICIAN_REASON = "excluded by the clinician";
+
+/** One checkbox per candidate cycle (cycle_list order). Cycles the analysis rejected stay
+ * out, with their reason; the clinician can leave out accepted ones, or take them back. */
+function cycleChoice(a, sides, trialId, ctx) {
+  const boxes = {};
+  const form = h("form", { class: "cycle-choice", id: "cycle-choice", novalidate: true });
+  for (const side of sides) {
+    const list = a.sides[side].cycle_list || [];
+    boxes[side] = [];
+    const items = list.map((c, i) => {
+      const auto = !c.accepted && c.reason !== CLINICIAN_REASON;
+      const id = nextId(`cycle-${side}`);
+      const box = h("input", { type: "checkbox", id, checked: Boolean(c.accepted), disabled: auto,
+        dataset: { side, index: String(i) } });
+      boxes[side].push(box);
+      return h("div", { class: "cycle-item" }, box,
+        h("label", { for: id }, `Cycle ${i + 1}: ${num(c.start, 2)}–${num(c.end, 2)} s`),
+        auto ? h("span", { class: "reason" }, `rejected: ${c.reason}`) : null);
+    });
+    form.append(h("fieldset", {}, h("legend", {}, `${SIDE_LABELS[side]} leg: ${list.length} cycles found`),
+      list.length ? h("div", { class: "cycle-list" }, items) : h("p", { class: "muted" }, "No cycle was found.")));
+  }
+  const status = h("p", { class: "field-error", role: "alert", id: "cycle-choice-error", hidden: true });
+  const apply = h("button", { type: "submit", class: "btn btn-primary", id: "apply-cycles" }, "Recompute with the ticked cycles");
+  form.append(h("p", { class: "muted" }, "Untick a cycle to leave it out (a stumble, a turn, the patient stopping). "
+    + "Curves and parameters are recomputed from the ticked cycles; the recording itself is not changed."),
+  status, h("div", { class: "form-actions" }, apply));
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const empty = sides.filter((side) => boxes[side].length && !boxes[side].some((b) => b.checked));
+    if (empty.length) {
+      status.hidden = false;
+      text(status, `Keep at least one cycle of the ${empty.map((sd) => SIDE_LABELS[sd].toLowerCase()).join(" and the ")} leg.`);
+      return;
+    }
+    status.hidden = true;
+    const keep = {};
+    for (const side of sides) keep[side] = boxes[side].map((b) => b.disabled || b.checked);
+    const done = await busy(apply, "Recomputing…", () => api.chooseCycles(trialId, keep), ctx, "Could not recompute the results");
+    if (done) ctx.navigate(location.hash);
+  });
+  return form;
 }
 
 function calibrationSummary(cal) {

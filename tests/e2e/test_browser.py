@@ -325,3 +325,97 @@ def test_keyboard_only_login_and_navigation(page, server):
     expect(page.locator(".form-errors")).to_contain_text("wrong username or password")
     assert watch.dialogs == [] and watch.page_errors == []
     assert all("401" in e for e in watch.console_errors), watch.console_errors
+
+
+def _api_admin(server):
+    """A bearer header for the administrator (created through the API when this test runs
+    first)."""
+    import httpx
+
+    c = httpx.Client(base_url=server.url, timeout=60)
+    if c.get("/api/auth/setup").json()["needs_setup"]:
+        c.post("/api/auth/setup", json={"username": ADMIN[0], "password": ADMIN[1]}).raise_for_status()
+    tok = c.post("/api/auth/token", data={"username": ADMIN[0], "password": ADMIN[1]}).json()
+    c.headers["Authorization"] = f"Bearer {tok['access_token']}"
+    return c
+
+
+def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
+    """A patient seen twice (a normal walk, then a stiff right knee): the patient page shows
+    the trend; two sessions overlaid show the knee's loss of swing flexion as a negative
+    change; on a trial's results the clinician leaves out two cycles and the curves and
+    counts are recomputed from the rest."""
+    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.formats.recording_csv import write_recording
+
+    c = _api_admin(server)
+    pid = c.post("/api/patients", json={"name": "Grace Hopper"}).json()["id"]
+    sessions, trials = [], []
+    for i, preset in enumerate(("normal", "stiff_knee")):
+        sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}).json()["id"]
+        f = tmp_path / f"walk-{i}.csv"
+        write_recording(f, simulate_walk(duration_s=30, seed=10 + i, preset=preset).recording())
+        with open(f, "rb") as fh:
+            r = c.post(f"/api/sessions/{sid}/trials/import", files={"file": (f.name, fh)})
+        assert r.status_code == 201, r.text
+        trials.append(r.json()["id"])
+        c.post(f"/api/sessions/{sid}/close")
+        sessions.append(sid)
+    truth = [c.get(f"/api/trials/{t}/analysis").json() for t in trials]
+
+    watch = page.watch
+    page.goto(server.url + "/#/login")
+    page.get_by_label("User name").fill(ADMIN[0])
+    page.get_by_label("Password").fill(ADMIN[1])
+    page.get_by_label("Password").press("Enter")
+    expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
+    page.goto(f"{server.url}/#/patients/{pid}")
+    # --- the trend: six parameters, one line per side, a point per trial ---------------------
+    expect(page.locator("#trend-charts .js-plotly-plot")).to_have_count(6, timeout=30_000)
+    first = page.locator("#trend-charts .js-plotly-plot").first
+    assert first.locator(".scatterlayer .trace").count() == 2
+    assert first.locator(".scatterlayer .trace").first.locator(".point").count() == 2
+    shot(page, artifacts, "20-patient-trend", full_page=True)
+
+    # --- compare the two sessions ---------------------------------------------------------------
+    form = page.locator("#compare-form")
+    expect(form.get_by_label("First session (solid)")).to_have_value(str(sessions[0]))
+    expect(form.get_by_label("Second session (dashed)")).to_have_value(str(sessions[1]))
+    form.get_by_label("Second session (dashed)").select_option(str(sessions[0]))
+    form.get_by_role("button", name="Compare").click()
+    expect(form.locator(".field-error")).to_have_text("Choose two different sessions.")
+    form.get_by_label("Second session (dashed)").select_option(str(sessions[1]))
+    form.get_by_role("button", name="Compare").click()
+    expect(page.locator("#compare-charts .js-plotly-plot")).to_have_count(9, timeout=30_000)
+    # per chart: normal band, then per side A's band and mean, B's two SD bounds and mean
+    assert page.locator("#compare-charts .chart-plot").first.locator(".scatterlayer .trace").count() == 11
+    row = page.locator("#compare-table tbody tr", has_text="KFE3")
+    cells = row.locator("td").all_inner_texts()
+    kfe3 = [truth[k]["sides"]["right"]["parameters"]["KFE3"]["mean"] for k in (0, 1)]
+    assert cells[0] == f"{kfe3[0]:.1f}" and cells[1] == f"{kfe3[1]:.1f}", (cells, kfe3)
+    change = float(cells[2].replace("−", "-"))
+    assert change == pytest.approx(kfe3[1] - kfe3[0], abs=0.051) and change < -15
+    pdf = page.request.get(server.url + page.locator("#export-compare-pdf").get_attribute("href"))
+    assert pdf.ok and pdf.body()[:5] == b"%PDF-"
+    shot(page, artifacts, "21-compare", full_page=True)
+
+    # --- choose the cycles that count -------------------------------------------------------------
+    page.goto(f"{server.url}/#/sessions/{sessions[0]}/trials/{trials[0]}")
+    boxes = page.locator("#cycle-choice input[data-side=right]")
+    n = len(truth[0]["sides"]["right"]["cycle_list"])
+    expect(boxes).to_have_count(n)
+    n_ok = truth[0]["sides"]["right"]["cycles"]
+    assert n_ok >= 10
+    expect(page.locator(".legend")).to_contain_text(f"Right: mean ± SD of {n_ok} cycles")
+    for i in (0, 1):
+        page.get_by_label(re.compile(rf"^Cycle {i + 1}:")).first.uncheck()
+    page.get_by_role("button", name="Recompute with the ticked cycles").click()
+    expect(page.locator(".legend")).to_contain_text(f"Right: mean ± SD of {n_ok - 2} cycles", timeout=30_000)
+    expect(page.locator("#rejections-table")).to_contain_text("excluded by the clinician")
+    expect(page.locator("#cycle-choice input[data-side=right]").nth(0)).not_to_be_checked()
+    expect(page.locator("#cycle-choice input[data-side=right]").nth(2)).to_be_checked()
+    after = c.get(f"/api/trials/{trials[0]}/analysis").json()["sides"]["right"]
+    assert after["cycles"] == n_ok - 2 and after["cycle_list"][0]["reason"] == "excluded by the clinician"
+    shot(page, artifacts, "22-cycle-choice", full_page=True)
+    assert watch.dialogs == [] and watch.page_errors == [], (watch.dialogs, watch.page_errors)
+    assert watch.console_errors == [], watch.console_errors
