@@ -385,7 +385,7 @@ function sortNewestFirst(items, key = "started_at") {
 function trialDuration(t, rateHz = 100) {
   if (t.started_at && t.stopped_at) {
     const s = (Date.parse(t.stopped_at) - Date.parse(t.started_at)) / 1000;
-    if (Number.isFinite(s)) return `${s.toFixed(0)} s`;
+    if (Number.isFinite(s) && s >= 1) return `${s.toFixed(0)} s`; // imports: both stamps are the upload
   }
   return t.n_samples ? `${(t.n_samples / rateHz).toFixed(0)} s` : "—";
 }
