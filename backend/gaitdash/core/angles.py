@@ -120,9 +120,10 @@ def joint_angles(body: dict, sides) -> dict[str, np.ndarray]:
             out.update(leg_angles(side, *(quats[s] for s in segments[side])))
         return out
     n = quats[PELVIS].shape[0]
-    out = {c: np.empty(n) for side in sides for c in angle_columns(side)}
-    right_columns = angle_columns("right")
     step = BLOCK // max(1, len(sides))
+    # one block (every live batch): the block's own arrays are the result, no copy
+    out = {} if n <= step else {c: np.empty(n) for side in sides for c in angle_columns(side)}
+    right_columns = angle_columns("right")
     for a in range(0, n, step):
         b = min(n, a + step)
         m = b - a
@@ -139,8 +140,8 @@ def joint_angles(body: dict, sides) -> dict[str, np.ndarray]:
                 v = block[c_right][j * m:(j + 1) * m]
                 # abduction and rotation (2nd and 3rd of each joint) change sign on the left
                 v = -v if side == "left" and k % 3 else v
-                if m == n:
-                    out[c] = v  # one block: no copy
+                if n <= step:
+                    out[c] = v
                 else:
                     out[c][a:b] = v
     return out

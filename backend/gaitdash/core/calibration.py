@@ -89,8 +89,8 @@ class Calibration:
     def _offset_conjugates(self) -> dict[str, np.ndarray]:
         cache = self.__dict__.get("_conj")
         if cache is None:  # frozen dataclass: cache by hand, offsets never change
-            cache = {s: r.inv().as_quat(scalar_first=True) for s, r in self.offsets.items()}
-            object.__setattr__(self, "_conj", cache)
+            cache = self.__dict__["_conj"] = {
+                s: r.inv().as_quat(scalar_first=True) for s, r in self.offsets.items()}
         return cache
 
 

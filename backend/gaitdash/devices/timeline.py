@@ -42,7 +42,6 @@ path), the offset, and how many grid points it was missing from.
 
 from __future__ import annotations
 
-import statistics
 from collections import deque
 from dataclasses import dataclass
 from itertools import pairwise
@@ -50,7 +49,7 @@ from itertools import pairwise
 import numpy as np
 
 from .base import SampleBatch
-from .tracking import sliding_min
+from .tracking import GapCounter, sliding_min
 
 
 @dataclass(frozen=True)
@@ -80,20 +79,17 @@ class AlignmentReport:
 class _Track:
     """One sensor's buffered samples (device time), offset estimate and counters."""
 
-    def __init__(self):
+    def __init__(self, interval_s: float):
         self.t = np.empty(0)
         self.q = np.empty((0, 4))
         self.floor: deque[tuple[float, float]] = deque()  # (receipt, min received - t)
         self.offset: float | None = None
         self.latency: deque[float] = deque(maxlen=200)
-        self.dts: deque[float] = deque(maxlen=64)
-        self.last_t: float | None = None
+        self.gaps = GapCounter(interval_s, min_intervals=8, refresh=64)  # drops, rate
         self.dropped = 0
         self.missing = 0
         self.samples = 0
         self.resets = 0
-        self.n_batches = 0
-        self.nominal: float | None = None  #: median sample interval, device seconds
 
 
 class Aligner:
@@ -113,7 +109,7 @@ class Aligner:
         self.method = method
         self.offset_window_s = float(offset_window_s)
         self.max_jump_s = float(max_jump_s)
-        self._tracks = {s: _Track() for s in self.sensors}
+        self._tracks = {s: _Track(1.0 / self.rate_hz) for s in self.sensors}
         #: a sample this close to a grid time is taken as is (default 0.5 ms, at most 5 %
         #: of the interval): sensors sharing one clock are never interpolated or waited for
         self.snap_s = min(5e-4, 0.05 / self.rate_hz) if snap_s is None else float(snap_s)
@@ -147,11 +143,11 @@ class Aligner:
         if tr.offset is not None and abs(d_min - tr.offset) > self.max_jump_s:
             tr.t, tr.q = np.empty(0), np.empty((0, 4))
             tr.floor.clear()
-            tr.last_t = None
+            tr.gaps.last_t = None
             tr.resets += 1
         tr.offset = sliding_min(tr.floor, float(rec[-1]), d_min, self.offset_window_s)
         # keep device time increasing within the track
-        prev = tr.last_t
+        prev = tr.gaps.last_t
         if not ((prev is None or tl[0] > prev) and all(b > a for a, b in pairwise(tl))):
             keep, last = [], -np.inf if prev is None else prev
             for i, x in enumerate(tl):
@@ -162,22 +158,9 @@ class Aligner:
                 return
             t, q = t[keep], q[keep]
             tl, dl = [tl[i] for i in keep], [dl[i] for i in keep]
-        # drops: gaps of more than 1.5 nominal intervals; the nominal interval is the median
-        # of the recent ones, refreshed every 64 batches
-        tr.n_batches += 1
-        if len(tr.dts) >= 8 and (tr.nominal is None or tr.n_batches % 64 == 1):
-            tr.nominal = statistics.median(tr.dts)
-        nominal = tr.nominal or 1.0 / self.rate_hz
-        for x in tl:
-            if prev is not None:
-                dt = x - prev
-                if dt > 1.5 * nominal:
-                    tr.dropped += round(dt / nominal) - 1
-                tr.dts.append(dt)
-            prev = x
+        tr.dropped += tr.gaps.feed(tl)
         off = tr.offset
         tr.latency.extend(x - off for x in dl)
-        tr.last_t = tl[-1]
         tr.samples += len(tl)
         tr.t = np.concatenate((tr.t, t))
         tr.q = np.concatenate((tr.q, q))
@@ -232,15 +215,15 @@ class Aligner:
         ok = np.zeros(n_s * m, dtype=bool)
         if sizes.sum():
             base = grid[0]
-            rel = [tr.t + (tr.offset - base) for tr in tracks if tr.t.size]
+            filled = np.flatnonzero(sizes)  # sensors with buffered samples
+            rel = [tracks[i].t + (tracks[i].offset - base) for i in filled]  # mapped - base
             lo_all = min(0.0, min(float(r[0]) for r in rel))
             span = max(float(grid[-1] - base), max(float(r[-1]) for r in rel)) - lo_all + 1.0
-            keys = np.concatenate([tr.t + (tr.offset - base - lo_all + i * span)
-                                   for i, tr in enumerate(tracks) if tr.t.size])
-            q_all = np.concatenate([tr.q for tr in tracks if tr.t.size])
-            ends = np.cumsum(sizes)
-            starts = np.repeat(ends - sizes, m)
-            ends = np.repeat(ends, m)
+            keys = np.concatenate([r + (i * span - lo_all) for i, r in zip(filled, rel)])
+            q_all = np.concatenate([tracks[i].q for i in filled])
+            first = np.cumsum(sizes) - sizes  # each sensor's first index in keys
+            starts = np.repeat(first, m)
+            ends = starts + np.repeat(sizes, m)
             shift = np.arange(n_s) * span - lo_all - base
             query = (grid[None, :] + shift[:, None]).ravel()
             c = np.searchsorted(keys, query - self.snap_s)  # first sample >= T - snap
@@ -260,11 +243,10 @@ class Aligner:
                 else:
                     out[interp] = slerp(q_all[i0], q_all[i1], u)
             # forget samples no later grid time can need (keep one before the last grid time)
-            last = np.flatnonzero(sizes) * span - lo_all - base + grid[-1] - self.snap_s
-            cuts = np.searchsorted(keys, last) - 1 - (ends[::m][sizes > 0] - sizes[sizes > 0])
-            for tr, cut in zip((tr for tr in tracks if tr.t.size), cuts.tolist()):
+            cuts = np.searchsorted(keys, shift[filled] + grid[-1] - self.snap_s) - 1 - first[filled]
+            for i, cut in zip(filled.tolist(), cuts.tolist()):
                 if cut > 0:
-                    tr.t, tr.q = tr.t[cut:], tr.q[cut:]
+                    tracks[i].t, tracks[i].q = tracks[i].t[cut:], tracks[i].q[cut:]
         quats = {s: out[i * m:(i + 1) * m] for i, s in enumerate(self.sensors)}
         present = {s: ok[i * m:(i + 1) * m] for i, s in enumerate(self.sensors)}
         return quats, present
@@ -273,7 +255,8 @@ class Aligner:
     def report(self) -> dict[str, AlignmentReport]:
         out = {}
         for s, tr in self._tracks.items():
-            rate = 1.0 / float(np.median(tr.dts)) if len(tr.dts) else float("nan")
+            ivs = tr.gaps.intervals
+            rate = 1.0 / float(np.median(ivs)) if ivs else float("nan")
             lat = 1000.0 * float(np.mean(tr.latency)) if tr.latency else None
             out[s] = AlignmentReport(s, rate, tr.dropped, lat, tr.offset, tr.missing, tr.samples)
         return out

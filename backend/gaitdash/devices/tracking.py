@@ -40,9 +40,6 @@ class SensorTracker:
     STALE_AFTER_S = 0.5
     RATE_WINDOW_S = 2.0
     FLOOR_WINDOW_S = 10.0
-    #: gaps (in nominal intervals) beyond this are counted as drops
-    GAP_FACTOR = 1.5
-
     def __init__(self, sensor: str, *, port: str | None = None, nominal_rate_hz: float | None = None,
                  device_clock: bool = True):
         self.sensor = sensor
@@ -56,10 +53,7 @@ class SensorTracker:
         self._rate: deque[tuple[float, int]] = deque()
         self._window_start: float | None = None  # first receipt since the port (re)opened
         self._last_receipt: float | None = None
-        self._last_t: float | None = None
-        self._dts: deque[float] = deque(maxlen=64)
-        self._new_dts = 0
-        self._nominal: float | None = None
+        self._gaps = GapCounter(1.0 / nominal_rate_hz if nominal_rate_hz else None)
         self._floor: deque[tuple[float, float]] = deque()
         self._latency: deque[tuple[float, float]] = deque()
         self._bad: deque[float] = deque()
@@ -91,18 +85,7 @@ class SensorTracker:
             # drops
             if dropped is not None:
                 self.dropped += int(dropped)
-            nominal = self._nominal_interval() if dropped is None and self.device_clock else None
-            prev = self._last_t
-            for x in t:
-                if prev is not None:
-                    dt = x - prev
-                    if dt > 0:
-                        self._dts.append(dt)
-                        self._new_dts += 1
-                        if nominal and dt > self.GAP_FACTOR * nominal:
-                            self.dropped += round(dt / nominal) - 1
-                prev = x
-            self._last_t = prev
+            self.dropped += self._gaps.feed(t, count=dropped is None and self.device_clock)
             # latency
             if sample_host_s is not None:
                 host = sample_host_s.tolist()
@@ -143,20 +126,10 @@ class SensorTracker:
     def restart_clock(self) -> None:
         """The device clock restarted (replug, reset): do not count the jump as drops."""
         with self._lock:
-            self._last_t = None
+            self._gaps.last_t = None
             self._floor.clear()
 
     # -- reading --
-    def _nominal_interval(self) -> float | None:
-        if len(self._dts) >= 16:
-            if self._nominal is None or self._new_dts >= 16:  # refresh every 16 intervals
-                self._nominal = statistics.median(self._dts)
-                self._new_dts = 0
-            return self._nominal
-        if self.nominal_rate_hz:
-            return 1.0 / self.nominal_rate_hz
-        return None
-
     def _connected(self, now: float) -> bool:
         return (self._port_ok and self._finished is None and self._last_receipt is not None
                 and self._last_receipt >= self._opened_at
@@ -221,6 +194,53 @@ class SensorTracker:
         if self.note:
             text += f"; {self.note}"
         return text
+
+
+class GapCounter:
+    """Lost samples from gaps in one sensor's device time.
+
+    The nominal interval is the median of the last 64 intervals, once ``min_intervals`` are
+    known and then refreshed every ``refresh`` new ones (``fallback_s`` before that); a gap
+    of ``k`` nominal intervals (more than :attr:`FACTOR`) counts ``k - 1`` lost samples.
+    Plain floats: batches hold a few samples, and numpy calls on tiny arrays cost more.
+    """
+
+    FACTOR = 1.5
+
+    def __init__(self, fallback_s: float | None = None, min_intervals: int = 16,
+                 refresh: int = 16):
+        self.fallback_s = fallback_s
+        self.min_intervals = min_intervals
+        self.refresh = refresh
+        self.intervals: deque[float] = deque(maxlen=64)
+        self.last_t: float | None = None  #: set to None when the device clock restarts
+        self._new = 0
+        self._nominal: float | None = None
+
+    def nominal_s(self) -> float | None:
+        if len(self.intervals) >= self.min_intervals:
+            if self._nominal is None or self._new >= self.refresh:
+                self._nominal = statistics.median(self.intervals)
+                self._new = 0
+            return self._nominal
+        return self.fallback_s
+
+    def feed(self, times: list[float], count: bool = True) -> int:
+        """Take a batch's device times (s); the samples lost before and inside it."""
+        nominal = self.nominal_s() if count else None
+        lost = 0
+        prev = self.last_t
+        for x in times:
+            if prev is not None:
+                dt = x - prev
+                if dt > 0:
+                    self.intervals.append(dt)
+                    self._new += 1
+                    if nominal and dt > self.FACTOR * nominal:
+                        lost += round(dt / nominal) - 1
+            prev = x
+        self.last_t = prev
+        return lost
 
 
 def sliding_min(window: deque, t: float, value: float, span: float) -> float:

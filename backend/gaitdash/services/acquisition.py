@@ -8,7 +8,7 @@ States (``SessionEngine.state``)::
 
 The device delivers samples on its own thread into a bounded inbox. The loop is woken
 (``loop.call_soon_threadsafe``, coalesced) when samples arrive and the previous live message
-is at least 0.9 / ``live_rate_hz`` old: it then aligns what is there, computes the angles
+wake-up is at least 0.9 / ``live_rate_hz`` old: it then aligns what is there, computes the angles
 and publishes them at once, so a sample waits for the next message slot, not for a timer
 (at 100 Hz and 50 messages/s: 0 or 10 ms). A slow ticker covers a device that goes quiet.
 Numpy work is cheap per batch and runs on the loop; database writes and the trial analysis
@@ -125,7 +125,6 @@ class SessionEngine:
         self._inbox: deque = deque(maxlen=50_000)
         self.inbox_dropped = 0
         self._min_interval_s = 0.9 / live_rate_hz
-        self._last_publish = 0.0
         self._last_wake = 0.0
         self._last_process = 0.0
         self._wake_pending = False
@@ -339,7 +338,6 @@ class SessionEngine:
                   {k: np.concatenate([a[k] for a in self._pending_angles])
                    for k in self._pending_angles[0]})
         self._pending_t, self._pending_angles = [], []
-        self._last_publish = time.monotonic()
         self.hub.publish(live.angles_message(t, angles))
 
     async def _ticker(self) -> None:
