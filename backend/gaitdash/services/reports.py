@@ -132,6 +132,12 @@ def _patient_dict(p) -> dict:
             "affected_side": p.affected_side, "diagnosis": p.diagnosis, "notes": p.notes}
 
 
+def report_trial_id(accepted_cycles: dict[int, int]) -> int | None:
+    """The trial a session's report and comparison show, from {trial id: accepted cycles}
+    of its analysed trials: the most accepted cycles, the latest trial on a tie."""
+    return max(accepted_cycles, key=lambda t: (accepted_cycles[t], t), default=None)
+
+
 def load_session_report(read_factory, session_id: int, *, trial_id: int | None = None,
                         reference: str | None = None, alignment: str = "published",
                         factory=None) -> SessionData:
@@ -185,7 +191,8 @@ def load_session_report(read_factory, session_id: int, *, trial_id: int | None =
         if not chosen.summary:
             raise Conflict(f"trial {trial_id} has no analysis yet")
     elif analysed:
-        chosen = max(analysed, key=lambda t: (t.accepted, t.id))
+        best = report_trial_id({t.id: t.accepted for t in analysed})
+        chosen = next(t for t in analysed if t.id == best)
     else:
         raise Conflict("this session has no analysed trial to report")
     on = (session["started_at"] or datetime.now(UTC)).date()

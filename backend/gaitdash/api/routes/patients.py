@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, Request
 
+from ...services.reports import report_trial_id
 from ...storage.db import unit_of_work
 from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
 from ..deps import CurrentUser, audit, current_user, state
@@ -120,20 +121,18 @@ def patient_trend(request: Request, patient_id: int,
         PatientRepo(s).require(patient_id)
         analyses = AnalysisRepo(s)
         for sess in SessionRepo(s).list_for_patient(patient_id):
-            best = None
+            accepted = {}
             for t in TrialRepo(s).list_for_session(sess.id):
                 a = analyses.latest_for_trial(t.id)
                 if a is None or not a.summary:
                     continue
                 sides = {side: _trend_side(d) for side, d in (a.summary.get("sides") or {}).items()}
-                accepted = sum(v["cycles"] or 0 for v in sides.values())
+                accepted[t.id] = sum(v["cycles"] or 0 for v in sides.values())
                 trials.append({"session_id": sess.id, "trial_id": t.id,
                                "date": t.started_at or sess.started_at, "sides": sides,
-                               "accepted_cycles": accepted})
-                if best is None or (accepted, t.id) > best:
-                    best = (accepted, t.id)
+                               "accepted_cycles": accepted[t.id]})
             sessions.append({"id": sess.id, "started_at": sess.started_at,
-                             "report_trial_id": best[1] if best else None})
+                             "report_trial_id": report_trial_id(accepted)})
     trials.sort(key=lambda r: (str(r["date"] or ""), r["trial_id"]))
     audit(request, user, "patient.trend.read", "patient", patient_id)
     return {"parameters": [{"key": k, "label": lab, "unit": u} for k, lab, u in TREND_PARAMETERS],
