@@ -298,6 +298,41 @@ export class LiveChart {
   }
 }
 
+/** 0, 1, ..., 100: the percent-of-cycle axis of every cycle curve. */
+const PCT = Array.from({ length: 101 }, (_, i) => i);
+
+/** mean + sign * SD per point (null where either is missing). */
+function sdBound(c, sign) {
+  return c.mean.map((m, i) => (m === null || c.sd[i] === null ? null : m + sign * c.sd[i]));
+}
+
+/** A filled band between two 101-point curves. */
+function bandTrace(upper, lower, fillcolor, name) {
+  return {
+    x: [...PCT, ...PCT.slice().reverse()], y: [...upper, ...lower.slice().reverse()],
+    type: "scatter", mode: "lines", fill: "toself", fillcolor,
+    line: { width: 0, color: fillcolor }, hoverinfo: "skip", name,
+  };
+}
+
+/** The grey normal band of one angle, or null when the normative data has none. */
+function normalBandTrace(normative, angle) {
+  const nb = normative && normative.bands ? normative.bands[angle] : null;
+  if (!nb || !Array.isArray(nb.lower) || nb.lower.length !== 101) return null;
+  return bandTrace(nb.upper, nb.lower, "rgba(120,120,120,0.22)", "normal range");
+}
+
+/** Layout of one cycle chart (0-100 %), in grid row ``row``. */
+function cycleLayout(row, extra = {}) {
+  const layout = baseLayout(extra);
+  layout.xaxis.range = [0, 100];
+  layout.xaxis.dtick = 20;
+  layout.xaxis.ticksuffix = "%";
+  layout.yaxis.autorange = true;
+  layout.margin.b = row === JOINTS.length - 1 ? 30 : 26;
+  return layout;
+}
+
 /**
  * Gait-cycle curves of a trial: mean ± 1 SD per angle and side over 0-100 % of the cycle,
  * with each side's toe off (the stance/swing boundary) as a dashed vertical line.
@@ -307,7 +342,6 @@ export async function drawCycleCurves(container, curves, normative = null) {
   const Plotly = await loadPlotly();
   const cells = chartGrid(container, { caption: "Gait-cycle joint angles, mean ± SD", cellClass: "cycle" });
   const sides = DRAW_ORDER.filter((s) => curves && curves[s]);
-  const pct = Array.from({ length: 101 }, (_, i) => i);
   const jobs = [];
   JOINTS.forEach((joint, row) => {
     ANGLES[joint].forEach((angle) => {
@@ -317,15 +351,9 @@ export async function drawCycleCurves(container, curves, normative = null) {
       for (const side of sides) {
         const c = curves[side][angle];
         if (!c || !Array.isArray(c.mean)) continue;
-        const upper = c.mean.map((m, i) => (m === null || c.sd[i] === null ? null : m + c.sd[i]));
-        const lower = c.mean.map((m, i) => (m === null || c.sd[i] === null ? null : m - c.sd[i]));
-        bands.push({
-          x: [...pct, ...pct.slice().reverse()], y: [...upper, ...lower.slice().reverse()],
-          type: "scatter", mode: "lines", fill: "toself", fillcolor: SIDE_BANDS[side],
-          line: { width: 0, color: SIDE_BANDS[side] }, hoverinfo: "skip", name: `${SIDE_LABELS[side]} ± SD`,
-        });
+        bands.push(bandTrace(sdBound(c, 1), sdBound(c, -1), SIDE_BANDS[side], `${SIDE_LABELS[side]} ± SD`));
         means.push({
-          x: pct, y: c.mean, type: "scatter", mode: "lines", name: SIDE_LABELS[side],
+          x: PCT, y: c.mean, type: "scatter", mode: "lines", name: SIDE_LABELS[side],
           line: { color: SIDE_COLORS[side], width: SIDE_WIDTHS[side] },
           hovertemplate: `${SIDE_LABELS[side]} %{x}%: %{y:.1f}°<extra></extra>`,
         });
@@ -335,23 +363,10 @@ export async function drawCycleCurves(container, curves, normative = null) {
             line: { color: SIDE_COLORS[side], width: 1.5, dash: "dash" } });
         }
       }
-      const normal = [];
-      const nb = normative && normative.bands ? normative.bands[angle] : null;
-      if (nb && Array.isArray(nb.lower) && nb.lower.length === 101) {
-        normal.push({
-          x: [...pct, ...pct.slice().reverse()], y: [...nb.upper, ...nb.lower.slice().reverse()],
-          type: "scatter", mode: "lines", fill: "toself", fillcolor: "rgba(120,120,120,0.22)",
-          line: { width: 0 }, hoverinfo: "skip", name: "normal range",
-        });
-      }
-      const traces = [...normal, ...bands, ...means]; // normal band, then SD bands, then means
-      const layout = baseLayout({ shapes });
-      layout.xaxis.range = [0, 100];
-      layout.xaxis.dtick = 20;
-      layout.xaxis.ticksuffix = "%";
-      layout.yaxis.autorange = true;
-      layout.margin.b = row === JOINTS.length - 1 ? 30 : 26;
-      jobs.push(Plotly.newPlot(cells[angle], traces, layout,
+      const normal = normalBandTrace(normative, angle);
+      // normal band, then SD bands, then means
+      const traces = [...(normal ? [normal] : []), ...bands, ...means];
+      jobs.push(Plotly.newPlot(cells[angle], traces, cycleLayout(row, { shapes }),
         { displayModeBar: false, responsive: true }));
     });
   });
@@ -367,52 +382,33 @@ export async function drawCycleCurves(container, curves, normative = null) {
 export async function drawCompareCurves(container, runs, normative = null) {
   const Plotly = await loadPlotly();
   const cells = chartGrid(container, { caption: "Gait-cycle joint angles of two sessions", cellClass: "cycle" });
-  const pct = Array.from({ length: 101 }, (_, i) => i);
   const jobs = [];
   const [a, b] = runs;
   JOINTS.forEach((joint, row) => {
     ANGLES[joint].forEach((angle) => {
-      const traces = [];
-      const nb = normative && normative.bands ? normative.bands[angle] : null;
-      if (nb && Array.isArray(nb.lower) && nb.lower.length === 101) {
-        traces.push({
-          x: [...pct, ...pct.slice().reverse()], y: [...nb.upper, ...nb.lower.slice().reverse()],
-          type: "scatter", mode: "lines", fill: "toself", fillcolor: "rgba(120,120,120,0.22)",
-          line: { width: 0 }, hoverinfo: "skip", name: "normal range",
-        });
-      }
+      const normal = normalBandTrace(normative, angle);
+      const traces = normal ? [normal] : [];
       for (const side of DRAW_ORDER) {
         const ca = a.curves && a.curves[side] && a.curves[side][angle];
         const cb = b.curves && b.curves[side] && b.curves[side][angle];
-        const bound = (c, sign) => c.mean.map((m, i) => (m === null || c.sd[i] === null ? null : m + sign * c.sd[i]));
         if (ca && Array.isArray(ca.mean)) {
-          traces.push({
-            x: [...pct, ...pct.slice().reverse()], y: [...bound(ca, 1), ...bound(ca, -1).reverse()],
-            type: "scatter", mode: "lines", fill: "toself", fillcolor: SIDE_BANDS[side],
-            line: { width: 0 }, hoverinfo: "skip", name: `${a.label} ${SIDE_LABELS[side]} ± SD`,
-          });
-          traces.push({ x: pct, y: ca.mean, type: "scatter", mode: "lines", name: `${a.label} ${SIDE_LABELS[side]}`,
+          traces.push(bandTrace(sdBound(ca, 1), sdBound(ca, -1), SIDE_BANDS[side], `${a.label} ${SIDE_LABELS[side]} ± SD`));
+          traces.push({ x: PCT, y: ca.mean, type: "scatter", mode: "lines", name: `${a.label} ${SIDE_LABELS[side]}`,
             line: { color: SIDE_COLORS[side], width: 2.4 },
             hovertemplate: `${a.label} ${SIDE_LABELS[side]} %{x}%: %{y:.1f}°<extra></extra>` });
         }
         if (cb && Array.isArray(cb.mean)) {
           for (const sign of [1, -1]) {
-            traces.push({ x: pct, y: bound(cb, sign), type: "scatter", mode: "lines", hoverinfo: "skip",
+            traces.push({ x: PCT, y: sdBound(cb, sign), type: "scatter", mode: "lines", hoverinfo: "skip",
               name: `${b.label} ${SIDE_LABELS[side]} ${sign > 0 ? "+" : "−"}SD`,
               line: { color: SIDE_COLORS[side], width: 1, dash: "dot" } });
           }
-          traces.push({ x: pct, y: cb.mean, type: "scatter", mode: "lines", name: `${b.label} ${SIDE_LABELS[side]}`,
+          traces.push({ x: PCT, y: cb.mean, type: "scatter", mode: "lines", name: `${b.label} ${SIDE_LABELS[side]}`,
             line: { color: SIDE_COLORS[side], width: 2.4, dash: "dash" },
             hovertemplate: `${b.label} ${SIDE_LABELS[side]} %{x}%: %{y:.1f}°<extra></extra>` });
         }
       }
-      const layout = baseLayout();
-      layout.xaxis.range = [0, 100];
-      layout.xaxis.dtick = 20;
-      layout.xaxis.ticksuffix = "%";
-      layout.yaxis.autorange = true;
-      layout.margin.b = row === JOINTS.length - 1 ? 30 : 26;
-      jobs.push(Plotly.newPlot(cells[angle], traces, layout, { displayModeBar: false, responsive: true }));
+      jobs.push(Plotly.newPlot(cells[angle], traces, cycleLayout(row), { displayModeBar: false, responsive: true }));
     });
   });
   await Promise.all(jobs);
