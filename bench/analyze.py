@@ -35,12 +35,18 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         rec = Path(tmp) / "long.csv"
         tic = time.perf_counter()
-        walk = simulate_walk(duration_s=60 * args.minutes, sample_rate_hz=args.rate_hz, seed=1,
-                             heading_drift_deg_per_min=0.5)
+        walk = simulate_walk(
+            duration_s=60 * args.minutes,
+            sample_rate_hz=args.rate_hz,
+            seed=1,
+            heading_drift_deg_per_min=0.5,
+        )
         write_recording(rec, walk.recording())
         size_mb = rec.stat().st_size / 1e6
-        print(f"recording: {walk.time_s.size} samples x {len(walk.quaternions)} sensors, "
-              f"{size_mb:.1f} MB (made in {time.perf_counter() - tic:.1f} s)")
+        print(
+            f"recording: {walk.time_s.size} samples x {len(walk.quaternions)} sensors, "
+            f"{size_mb:.1f} MB (made in {time.perf_counter() - tic:.1f} s)"
+        )
         exe = [sys.executable, "-m", "gaitdash.cli"]
         env = {**os.environ, "PYTHONPATH": str(ROOT / "backend")}
         runs = []
@@ -48,8 +54,12 @@ def main() -> int:
             out = Path(tmp) / f"out{i}"
             tic = time.perf_counter()
             # /usr/bin/time is not everywhere; measure the child's peak RSS with wait4
-            proc = subprocess.Popen([*exe, "analyze", str(rec), "--out", str(out), "--timings"],
-                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+            proc = subprocess.Popen(
+                [*exe, "analyze", str(rec), "--out", str(out), "--timings"],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                env=env,
+            )
             _, status, usage = os.wait4(proc.pid, 0)
             wall = time.perf_counter() - tic
             stdout = proc.stdout.read().decode()
@@ -61,9 +71,14 @@ def main() -> int:
         wall, rss, stages = min(runs, key=lambda r: r[0])
         core = sum(v for k, v in stages.items() if k not in ("parse", "write"))
         startup = wall - sum(stages.values())
-        print(f"gaitdash analyze, best of {args.repeat}: wall {wall:.2f} s, peak memory {rss:.0f} MB")
-        print("  " + ", ".join(f"{k} {v:.3f} s" for k, v in stages.items())
-              + f", interpreter start-up and imports {startup:.2f} s")
+        print(
+            f"gaitdash analyze, best of {args.repeat}: wall {wall:.2f} s, peak memory {rss:.0f} MB"
+        )
+        print(
+            "  "
+            + ", ".join(f"{k} {v:.3f} s" for k, v in stages.items())
+            + f", interpreter start-up and imports {startup:.2f} s"
+        )
         print(f"  core (calibration + angles + events + cycles): {core:.3f} s")
         ok = wall < 2.0 and rss < 500 and core < 0.3
         print(f"targets (< 2 s, < 500 MB, core < 0.3 s): {'met' if ok else 'NOT met'}")

@@ -78,7 +78,10 @@ def main() -> int:
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        print("error: Playwright for Python is not installed (pip install playwright)", file=sys.stderr)
+        print(
+            "error: Playwright for Python is not installed (pip install playwright)",
+            file=sys.stderr,
+        )
         return 2
     if not CHROMIUM.exists() or plotly_js() is None:
         print("error: needs /usr/bin/chromium and the plotly package", file=sys.stderr)
@@ -92,18 +95,26 @@ def main() -> int:
             ctx = browser.new_context(viewport={"width": width, "height": height})
             if not server.serves_plotly():
                 path = str(plotly_js())
-                ctx.route(f"**{PLOTLY_PATH}", lambda r: r.fulfill(path=path, content_type="text/javascript"))
+                ctx.route(
+                    f"**{PLOTLY_PATH}",
+                    lambda r: r.fulfill(path=path, content_type="text/javascript"),
+                )
             req = ctx.request  # shares the login cookie with the page
             base = server.url
-            req.post(f"{base}/api/auth/setup", data={"username": "bench", "password": "bench-password"})
-            csrf = req.post(f"{base}/api/auth/login",
-                            data={"username": "bench", "password": "bench-password"}).json()["csrf_token"]
+            req.post(
+                f"{base}/api/auth/setup", data={"username": "bench", "password": "bench-password"}
+            )
+            csrf = req.post(
+                f"{base}/api/auth/login", data={"username": "bench", "password": "bench-password"}
+            ).json()["csrf_token"]
             hdr = {"X-CSRF-Token": csrf}
             ctx.add_init_script(f"localStorage.setItem('gaitdash.csrf', {csrf!r});")
             patient = req.post(f"{base}/api/patients", data={"name": "Bench"}, headers=hdr).json()
-            sess = req.post(f"{base}/api/patients/{patient['id']}/sessions",
-                            data={"device": {"driver": "simulator", "sample_rate_hz": 100}},
-                            headers=hdr).json()
+            sess = req.post(
+                f"{base}/api/patients/{patient['id']}/sessions",
+                data={"device": {"driver": "simulator", "sample_rate_hz": 100}},
+                headers=hdr,
+            ).json()
             sid = sess["id"]
             time.sleep(1.0)
             req.post(f"{base}/api/sessions/{sid}/calibration", headers=hdr)
@@ -118,8 +129,9 @@ def main() -> int:
             page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
             page.goto(f"{base}/#/sessions/{sid}")
             page.get_by_role("button", name="Accept calibration").click()
-            page.wait_for_function("() => window.gaitdashLive && window.gaitdashLive.pointCount() > 0",
-                                   timeout=30_000)
+            page.wait_for_function(
+                "() => window.gaitdashLive && window.gaitdashLive.pointCount() > 0", timeout=30_000
+            )
             page.get_by_role("button", name="Start trial").click()
             page.wait_for_selector("#stop-trial:not([hidden])")
             page.wait_for_timeout(args.warmup * 1000)
@@ -132,7 +144,9 @@ def main() -> int:
             page.wait_for_timeout(args.seconds * 1000)
             b = page.evaluate(snap)
             cpu1, wall1 = cpu_seconds(server.proc.pid), time.monotonic()
-            data = page.evaluate("() => { const s = window.gaitdashLive.stats; return {drawn: s.drawn, arrived: s.arrived, cost: s.costMs}; }")
+            data = page.evaluate(
+                "() => { const s = window.gaitdashLive.stats; return {drawn: s.drawn, arrived: s.arrived, cost: s.costMs}; }"
+            )
             status = req.get(f"{base}/api/sessions/{sid}").json()["live"]["sensors"]
             trial = req.get(f"{base}/api/sessions/{sid}").json()["live"]["trial_id"]
             req.post(f"{base}/api/trials/{trial}/stop", headers=hdr)
@@ -151,24 +165,40 @@ def main() -> int:
     fps = (b["frames"] - a["frames"]) / elapsed_s
     redraws = (b["redraws"] - a["redraws"]) / elapsed_s
     messages = (b["messages"] - a["messages"]) / elapsed_s
-    cost = data["cost"][-max(1, b["redraws"] - a["redraws"]):]
+    cost = data["cost"][-max(1, b["redraws"] - a["redraws"]) :]
     rates = ", ".join(f"{s['sensor']} {s['rate_hz']:.0f}" for s in status)
     load = os.getloadavg()
 
-    print(f"browser live view: simulator, {len(status)} sensors at 100 Hz, walking; "
-          f"{args.viewport}, headless Chromium, {args.seconds:g} s measured")
+    print(
+        f"browser live view: simulator, {len(status)} sensors at 100 Hz, walking; "
+        f"{args.viewport}, headless Chromium, {args.seconds:g} s measured"
+    )
     print(f"  sensor rates (Hz)            {rates}")
     print(f"  angle messages in the page   {messages:.1f} /s")
     print(f"  animation frames             {fps:.1f} /s (requestAnimationFrame)")
-    print(f"  Plotly redraws               {redraws:.1f} /s in all = {redraws / 9:.1f} /s per plot (9 plots, 2 legs each)")
-    print(f"  one redraw (extendTraces)    median {statistics.median(cost):.1f} ms, p95 {pct(cost, 95):.1f} ms")
-    print(f"  sample -> message in page    median {statistics.median(to_page):.0f} ms, p95 {pct(to_page, 95):.0f} ms")
-    print(f"  sample -> drawn on screen    newest sample of each redraw: median {statistics.median(to_screen):.0f} ms, "
-          f"p95 {pct(to_screen, 95):.0f} ms, max {max(to_screen):.0f} ms (n = {len(to_screen)} redraws)")
-    print(f"                               oldest sample of each redraw: median {statistics.median(oldest_to_screen):.0f} ms, "
-          f"p95 {pct(oldest_to_screen, 95):.0f} ms, max {max(oldest_to_screen):.0f} ms")
-    print(f"  server CPU                   {100 * (cpu1 - cpu0) / (wall1 - wall0):.0f} % of one core")
-    print(f"  machine                      {os.cpu_count()} CPUs, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
+    print(
+        f"  Plotly redraws               {redraws:.1f} /s in all = {redraws / 9:.1f} /s per plot (9 plots, 2 legs each)"
+    )
+    print(
+        f"  one redraw (extendTraces)    median {statistics.median(cost):.1f} ms, p95 {pct(cost, 95):.1f} ms"
+    )
+    print(
+        f"  sample -> message in page    median {statistics.median(to_page):.0f} ms, p95 {pct(to_page, 95):.0f} ms"
+    )
+    print(
+        f"  sample -> drawn on screen    newest sample of each redraw: median {statistics.median(to_screen):.0f} ms, "
+        f"p95 {pct(to_screen, 95):.0f} ms, max {max(to_screen):.0f} ms (n = {len(to_screen)} redraws)"
+    )
+    print(
+        f"                               oldest sample of each redraw: median {statistics.median(oldest_to_screen):.0f} ms, "
+        f"p95 {pct(oldest_to_screen, 95):.0f} ms, max {max(oldest_to_screen):.0f} ms"
+    )
+    print(
+        f"  server CPU                   {100 * (cpu1 - cpu0) / (wall1 - wall0):.0f} % of one core"
+    )
+    print(
+        f"  machine                      {os.cpu_count()} CPUs, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+    )
     if errors:
         print(f"  console errors               {len(errors)}: {errors[:3]}")
     return 0

@@ -46,24 +46,51 @@ def cpu_seconds(pid: int) -> float:
 
 
 def start_emulator(rate: float, link_dir: Path) -> tuple[subprocess.Popen, dict]:
-    proc = subprocess.Popen([sys.executable, "-m", "gaitdash.devices.emulators", "serial-text",
-                             "--rate", str(rate), "--link-dir", str(link_dir), "--standing",
-                             "--no-gyro", "--tick-s", str(1.0 / rate)],
-                            stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gaitdash.devices.emulators",
+            "serial-text",
+            "--rate",
+            str(rate),
+            "--link-dir",
+            str(link_dir),
+            "--standing",
+            "--no-gyro",
+            "--tick-s",
+            str(1.0 / rate),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     options = None
     while options is None:
         line = proc.stdout.readline()
         if not line:
             raise RuntimeError("emulator did not start")
         if line.startswith("options: "):
-            options = json.loads(line[len("options: "):])
+            options = json.loads(line[len("options: ") :])
     return proc, options
 
 
 def start_server(data_dir: Path, port: int) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, "-m", "gaitdash.cli", "serve", "--port", str(port),
-                             "--data-dir", str(data_dir), "--log-level", "warning"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "gaitdash.cli",
+            "serve",
+            "--port",
+            str(port),
+            "--data-dir",
+            str(data_dir),
+            "--log-level",
+            "warning",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     for _ in range(150):
         try:
             if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=1).status_code == 200:
@@ -100,13 +127,16 @@ def run_case(rate: float, n_viewers: int, seconds: float) -> dict:
         try:
             c = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30)
             c.post("/api/auth/setup", json={"username": "bench", "password": "bench password"})
-            tok = c.post("/api/auth/token", data={"username": "bench",
-                                                  "password": "bench password"}).json()["access_token"]
+            tok = c.post(
+                "/api/auth/token", data={"username": "bench", "password": "bench password"}
+            ).json()["access_token"]
             h = {"Authorization": f"Bearer {tok}"}
             pid = c.post("/api/patients", json={"name": "Bench"}, headers=h).json()["id"]
-            r = c.post(f"/api/patients/{pid}/sessions",
-                       json={"device": {"driver": "serial-text", "sample_rate_hz": rate, **options}},
-                       headers=h)
+            r = c.post(
+                f"/api/patients/{pid}/sessions",
+                json={"device": {"driver": "serial-text", "sample_rate_hz": rate, **options}},
+                headers=h,
+            )
             r.raise_for_status()
             sid = r.json()["id"]
             c.post(f"/api/sessions/{sid}/calibration", headers=h)
@@ -129,8 +159,11 @@ def run_case(rate: float, n_viewers: int, seconds: float) -> dict:
             cpu = 100 * (cpu_seconds(server.pid) - cpu0) / (time.monotonic() - wall0)
             status = c.get(f"/api/sessions/{sid}", headers=h).json()["live"]["sensors"]
             c.post(f"/api/trials/{tid}/stop", headers=h)
-            trial = next(t for t in c.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
-                         if t["id"] == tid)
+            trial = next(
+                t
+                for t in c.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
+                if t["id"] == tid
+            )
         finally:
             server.terminate()
             emu.terminate()
@@ -140,9 +173,13 @@ def run_case(rate: float, n_viewers: int, seconds: float) -> dict:
     rows = [r[1] for r in results]
     expected = rate * seconds
     return {
-        "rate_hz": rate, "viewers": n_viewers, "p50_ms": float(np.percentile(lat, 50)),
-        "p99_ms": float(np.percentile(lat, 99)), "cpu_percent": cpu,
-        "rows_per_viewer_min": min(rows), "rows_expected": expected,
+        "rate_hz": rate,
+        "viewers": n_viewers,
+        "p50_ms": float(np.percentile(lat, 50)),
+        "p99_ms": float(np.percentile(lat, 99)),
+        "cpu_percent": cpu,
+        "rows_per_viewer_min": min(rows),
+        "rows_expected": expected,
         "device_dropped": sum(s["dropped"] for s in status),
         "bad_frames": sum(s["bad_frames"] for s in status),
         "stored_samples": trial["n_samples"],
@@ -155,15 +192,19 @@ def main() -> int:
     ap.add_argument("--rates", default="100,400")
     ap.add_argument("--viewers", default="1,10")
     args = ap.parse_args()
-    print("rate  viewers   p50 ms   p99 ms   server CPU %   rows/viewer (expected)   "
-          "device drops  bad frames  stored samples")
+    print(
+        "rate  viewers   p50 ms   p99 ms   server CPU %   rows/viewer (expected)   "
+        "device drops  bad frames  stored samples"
+    )
     for rate in (float(x) for x in args.rates.split(",")):
         for n in (int(x) for x in args.viewers.split(",")):
             r = run_case(rate, n, args.seconds)
-            print(f"{r['rate_hz']:4.0f}  {r['viewers']:7d}  {r['p50_ms']:7.1f}  {r['p99_ms']:7.1f}"
-                  f"  {r['cpu_percent']:13.1f}  {r['rows_per_viewer_min']:10d} ({r['rows_expected']:.0f})"
-                  f"  {r['device_dropped']:12d}  {r['bad_frames']:10d}  {r['stored_samples']:14d}",
-                  flush=True)
+            print(
+                f"{r['rate_hz']:4.0f}  {r['viewers']:7d}  {r['p50_ms']:7.1f}  {r['p99_ms']:7.1f}"
+                f"  {r['cpu_percent']:13.1f}  {r['rows_per_viewer_min']:10d} ({r['rows_expected']:.0f})"
+                f"  {r['device_dropped']:12d}  {r['bad_frames']:10d}  {r['stored_samples']:14d}",
+                flush=True,
+            )
     return 0
 
 

@@ -47,26 +47,36 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as d:
         tic = time.perf_counter()
         b = build(Path(d), n_trials=args.trials, trial_s=args.trial_s)
-        print(f"setup: {args.trials} trials of {args.trial_s:g} s stored and analysed in "
-              f"{time.perf_counter() - tic:.1f} s")
+        print(
+            f"setup: {args.trials} trials of {args.trial_s:g} s stored and analysed in "
+            f"{time.perf_counter() - tic:.1f} s"
+        )
         sid = b.session_ids[0]
-        reports.session_pdf(reports.load_session_report(b.read_factory, sid))  # warm (imports, fonts)
+        reports.session_pdf(
+            reports.load_session_report(b.read_factory, sid)
+        )  # warm (imports, fonts)
         times, peaks, size = [], [], 0
         for _ in range(args.repeat):
-            pdf, dt, peak = measure(lambda: reports.session_pdf(
-                reports.load_session_report(b.read_factory, sid)))
+            pdf, dt, peak = measure(
+                lambda: reports.session_pdf(reports.load_session_report(b.read_factory, sid))
+            )
             times.append(dt)
             peaks.append(peak)
             size = len(pdf)
-        print(f"session report: best {min(times):.3f} s, worst {max(times):.3f} s, "
-              f"peak {max(peaks):.1f} MiB, {size / 1024:.0f} KiB PDF "
-              f"({'OK' if max(times) < 2.0 else 'OVER'} target 2 s)")
+        print(
+            f"session report: best {min(times):.3f} s, worst {max(times):.3f} s, "
+            f"peak {max(peaks):.1f} MiB, {size / 1024:.0f} KiB PDF "
+            f"({'OK' if max(times) < 2.0 else 'OVER'} target 2 s)"
+        )
         exp, dt, peak = measure(lambda: reports.trial_export_zip(b.read_factory, b.trial_ids[0][0]))
-        print(f"trial export zip ({args.trial_s:g} s trial, recomputed): {dt:.3f} s, "
-              f"peak {peak:.1f} MiB, {len(exp.data) / 2**20:.1f} MiB zip")
+        print(
+            f"trial export zip ({args.trial_s:g} s trial, recomputed): {dt:.3f} s, "
+            f"peak {peak:.1f} MiB, {len(exp.data) / 2**20:.1f} MiB zip"
+        )
         b2 = reports.load_session_report(b.read_factory, sid, trial_id=b.trial_ids[0][1])
-        _, dt, peak = measure(lambda: reports.compare_pdf(
-            reports.load_session_report(b.read_factory, sid), b2))
+        _, dt, peak = measure(
+            lambda: reports.compare_pdf(reports.load_session_report(b.read_factory, sid), b2)
+        )
         print(f"comparison report: {dt:.3f} s, peak {peak:.1f} MiB")
     return 0
 

@@ -53,9 +53,12 @@ def load_imu(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     import pandas as pd
 
     frame = pd.read_csv(path, header=[0, 1], index_col=0)
-    gyro = {side: np.radians(np.column_stack(
-        [frame[(f"{side}_sensor", f"gyr_{a}")].to_numpy(float) for a in "xyz"]))
-        for side in ("left", "right")}
+    gyro = {
+        side: np.radians(
+            np.column_stack([frame[(f"{side}_sensor", f"gyr_{a}")].to_numpy(float) for a in "xyz"])
+        )
+        for side in ("left", "right")
+    }
     return np.arange(len(frame)) / RATE_HZ, gyro
 
 
@@ -162,17 +165,24 @@ def score_foot(events, ref: Reference, tol_s: float = TOLERANCE_S) -> tuple[Scor
     irregular = irregular_strides(ref)
     scores = []
     errs = {}
-    for kind, det, refv in (("hs", events.heel_strike_s, ref.heel_strike),
-                            ("to", events.toe_off_s, ref.toe_off)):
+    for kind, det, refv in (
+        ("hs", events.heel_strike_s, ref.heel_strike),
+        ("to", events.toe_off_s, ref.toe_off),
+    ):
         err, unmatched = match(det, refv, tol_s)
         errs[kind] = dict(zip(np.round(refv, 6), err))
-        inside = ((unmatched[:, None] > irregular[None, :, 0] + tol_s)
-                  & (unmatched[:, None] < irregular[None, :, 1] - tol_s)).any(axis=1)
+        inside = (
+            (unmatched[:, None] > irregular[None, :, 0] + tol_s)
+            & (unmatched[:, None] < irregular[None, :, 1] - tol_s)
+        ).any(axis=1)
         ok = np.isfinite(err)
-        scores.append(Score(refv.size, int(ok.sum()), unmatched, int(inside.sum()),
-                            1000 * err[ok]))
-    found = sum(np.isfinite(errs["hs"][round(a, 6)]) and np.isfinite(errs["to"][round(b, 6)])
-                and np.isfinite(errs["hs"][round(c, 6)]) for a, b, c in ref.strides)
+        scores.append(Score(refv.size, int(ok.sum()), unmatched, int(inside.sum()), 1000 * err[ok]))
+    found = sum(
+        np.isfinite(errs["hs"][round(a, 6)])
+        and np.isfinite(errs["to"][round(b, 6)])
+        and np.isfinite(errs["hs"][round(c, 6)])
+        for a, b, c in ref.strides
+    )
     return scores[0], scores[1], int(found)
 
 
@@ -187,8 +197,9 @@ def validate(data: Path = DATA, detector=None) -> dict[tuple[str, str], FootScor
         for side in ("left", "right"):
             fe = detect_foot_events(t, gyro_rad_s=gyro[side], detector=detector)
             hs, to, found = score_foot(fe.events, refs[side])
-            out[(name, side)] = FootScore(hs, to, len(refs[side].strides), found, fe.axis,
-                                          fe.dominance, fe.skewness)
+            out[(name, side)] = FootScore(
+                hs, to, len(refs[side].strides), found, fe.axis, fe.dominance, fe.skewness
+            )
     return out
 
 
@@ -200,21 +211,31 @@ def main() -> int:
         print(f"no data at {args.data}", file=sys.stderr)
         return 1
     results = validate(args.data)
-    print(f"tolerance {1000 * TOLERANCE_S:.0f} ms; errors = detection - motion capture; "
-          "axis estimated from the gyroscope (no calibration)")
-    head = (f"{'file':28s} {'foot':5s} {'event':5s} {'ref':>4s} {'match':>5s} {'false':>5s} "
-            f"{'irr.':>4s} {'med|e|':>7s} {'p95|e|':>7s} {'bias':>7s}")
+    print(
+        f"tolerance {1000 * TOLERANCE_S:.0f} ms; errors = detection - motion capture; "
+        "axis estimated from the gyroscope (no calibration)"
+    )
+    head = (
+        f"{'file':28s} {'foot':5s} {'event':5s} {'ref':>4s} {'match':>5s} {'false':>5s} "
+        f"{'irr.':>4s} {'med|e|':>7s} {'p95|e|':>7s} {'bias':>7s}"
+    )
     print(head)
     for (name, side), r in results.items():
         for kind, s in (("HS", r.heel_strike), ("TO", r.toe_off)):
-            print(f"{name:28s} {side:5s} {kind:5s} {s.n_reference:4d} {s.n_matched:5d} "
-                  f"{s.n_false:5d} {s.n_irregular:4d} {s.median_abs_ms:7.1f} "
-                  f"{s.p95_abs_ms:7.1f} {s.bias_ms:7.1f}")
-        print(f"{'':28s} {side:5s} strides found {r.n_strides_found}/{r.n_strides} "
-              f"({100 * r.n_strides_found / r.n_strides:.0f} %); axis {np.round(r.axis, 3)} "
-              f"(dominance {r.dominance:.2f}, pitch skewness {r.skewness:.2f})")
-    print(f"ms; 'irr.' = detections inside reference strides longer than {IRREGULAR:g} x the "
-          "median (not counted as false). Motion-capture evidence for those strides:")
+            print(
+                f"{name:28s} {side:5s} {kind:5s} {s.n_reference:4d} {s.n_matched:5d} "
+                f"{s.n_false:5d} {s.n_irregular:4d} {s.median_abs_ms:7.1f} "
+                f"{s.p95_abs_ms:7.1f} {s.bias_ms:7.1f}"
+            )
+        print(
+            f"{'':28s} {side:5s} strides found {r.n_strides_found}/{r.n_strides} "
+            f"({100 * r.n_strides_found / r.n_strides:.0f} %); axis {np.round(r.axis, 3)} "
+            f"(dominance {r.dominance:.2f}, pitch skewness {r.skewness:.2f})"
+        )
+    print(
+        f"ms; 'irr.' = detections inside reference strides longer than {IRREGULAR:g} x the "
+        "median (not counted as false). Motion-capture evidence for those strides:"
+    )
     refs = load_reference(args.data)
     rest = load_rest(args.data)
     for side in ("left", "right"):
@@ -222,9 +243,11 @@ def main() -> int:
             heel = rest[side]["FCC"]
             inner = heel[(heel[:, 0] > a + TOLERANCE_S) & (heel[:, 1] < b - TOLERANCE_S)]
             spans = ", ".join(f"{x:.2f}-{y:.2f} s" for x, y in inner) or "none"
-            print(f"  {side} stride {a:.2f}-{b:.2f} s ({b - a:.2f} s): heel marker at rest "
-                  f"(< {REST_SPEED_M_S:g} m/s for >= {REST_MIN_S:g} s): {spans} (one stance "
-                  "expected; more are contacts missing from the reference)")
+            print(
+                f"  {side} stride {a:.2f}-{b:.2f} s ({b - a:.2f} s): heel marker at rest "
+                f"(< {REST_SPEED_M_S:g} m/s for >= {REST_MIN_S:g} s): {spans} (one stance "
+                "expected; more are contacts missing from the reference)"
+            )
     return 0
 
 

@@ -21,8 +21,10 @@ DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "dfjimu_
 def main() -> None:
     tic = time.perf_counter()
     validate_joint()
-    print(f"validate_joint (2 sessions x 20 trials, 10 s windows at 50 Hz): "
-          f"{time.perf_counter() - tic:.2f} s")
+    print(
+        f"validate_joint (2 sessions x 20 trials, 10 s windows at 50 Hz): "
+        f"{time.perf_counter() - tic:.2f} s"
+    )
     try:
         import ahrs  # noqa: F401
     except ImportError:
@@ -33,8 +35,10 @@ def main() -> None:
         return
     from gaitdash.cli.validate import load_dfjimu_mat
 
-    print(f"{'file':8} {'bias':>7} {'angle':6} {'ref SD':>7} {'RMSE':>6} {'CCC':>7} "
-          f"{'ICC(A,1)':>9} {'95% CI':>15} {'glitches':>9} {'s':>5}")
+    print(
+        f"{'file':8} {'bias':>7} {'angle':6} {'ref SD':>7} {'RMSE':>6} {'CCC':>7} "
+        f"{'ICC(A,1)':>9} {'95% CI':>15} {'glitches':>9} {'s':>5}"
+    )
     for name in ("1D", "2D", "3D"):
         rec = load_dfjimu_mat(DATA / f"data_{name}_01.mat")
         for remove in (True, False):
@@ -44,9 +48,11 @@ def main() -> None:
             a = v.agreement
             for k, angle in enumerate(a.angles):
                 bias = "removed" if remove else "kept"
-                print(f"{name:8} {bias:>7} {angle:6} {a.reference_sd[k]:7.1f} "
-                      f"{a.rmse[k]:6.2f} {a.ccc[k]:7.3f} {a.icc[k]:9.3f} "
-                      f"{a.icc_ci_low[k]:7.3f}-{a.icc_ci_high[k]:.3f} {v.n_glitches:9d} {dt:5.2f}")
+                print(
+                    f"{name:8} {bias:>7} {angle:6} {a.reference_sd[k]:7.1f} "
+                    f"{a.rmse[k]:6.2f} {a.ccc[k]:7.3f} {a.icc[k]:9.3f} "
+                    f"{a.icc_ci_low[k]:7.3f}-{a.icc_ci_high[k]:.3f} {v.n_glitches:9d} {dt:5.2f}"
+                )
 
 
 if __name__ == "__main__":

@@ -31,13 +31,16 @@ if config.config_file_name is not None:  # the alembic command line with migrati
 
 
 def _url() -> str:
-    url = (config.attributes.get("url")
-           or context.get_x_argument(as_dictionary=True).get("url")
-           or config.get_main_option("sqlalchemy.url"))
+    url = (
+        config.attributes.get("url")
+        or context.get_x_argument(as_dictionary=True).get("url")
+        or config.get_main_option("sqlalchemy.url")
+    )
     if not url:
         raise RuntimeError(
             "no database URL: pass -x url=sqlite:////path/to/gaitdash.db "
-            "(or use gaitdash.storage.migrate)")
+            "(or use gaitdash.storage.migrate)"
+        )
     return url
 
 

@@ -15,8 +15,12 @@ TABLE6 = ["HFE1", "HFE2", "HFE3", "KFE1", "KFE2", "KFE3", "AFE1", "AFE2", "AFE3"
 
 
 def run(*args, check=True):
-    proc = subprocess.run([sys.executable, "-m", "gaitdash.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "gaitdash.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     if check and proc.returncode != 0:
         raise AssertionError(f"exit {proc.returncode}: {proc.stderr}")
     return proc
@@ -92,8 +96,19 @@ def test_calibration_option_and_trim(tmp_path, walk):
 
 
 def test_simulate_presets_and_one_leg(tmp_path):
-    run("simulate", "--out", tmp_path / "a.csv", "--duration-s", 30, "--preset", "stiff_knee",
-        "--sides", "left", "--sample-rate-hz", 200)
+    run(
+        "simulate",
+        "--out",
+        tmp_path / "a.csv",
+        "--duration-s",
+        30,
+        "--preset",
+        "stiff_knee",
+        "--sides",
+        "left",
+        "--sample-rate-hz",
+        200,
+    )
     header = [l for l in (tmp_path / "a.csv").read_text().splitlines() if not l.startswith("#")][0]
     assert "left_foot_qw" in header and "right_foot_qw" not in header
     run("analyze", tmp_path / "a.csv", "--out", tmp_path / "o")
@@ -127,8 +142,9 @@ def _header_index(lines):
 
 
 def test_missing_file(tmp_path):
-    _expect_error(run("analyze", tmp_path / "nope.csv", "--out", tmp_path / "o", check=False),
-                  "nope.csv")
+    _expect_error(
+        run("analyze", tmp_path / "nope.csv", "--out", tmp_path / "o", check=False), "nope.csv"
+    )
 
 
 def test_empty_file(tmp_path):
@@ -143,7 +159,9 @@ def test_missing_pelvis(tmp_path, walk):
     keep = [i for i, c in enumerate(cols) if not c.startswith("pelvis_")]
     new = lines[:h] + [",".join(l.split(",")[i] for i in keep) for l in lines[h:]]
     (tmp_path / "r.csv").write_text("\n".join(new) + "\n")
-    _expect_error(run("analyze", tmp_path / "r.csv", "--out", tmp_path / "o", check=False), "pelvis")
+    _expect_error(
+        run("analyze", tmp_path / "r.csv", "--out", tmp_path / "o", check=False), "pelvis"
+    )
 
 
 def test_non_increasing_time_names_the_row(tmp_path, walk):
@@ -173,18 +191,33 @@ def test_bad_quaternion_names_the_row_and_sensor(tmp_path, walk, value, word):
         parts[j : j + 4] = ["0", "0", "0", "0"]
     lines[k] = ",".join(parts)
     (tmp_path / "r.csv").write_text("\n".join(lines) + "\n")
-    _expect_error(run("analyze", tmp_path / "r.csv", "--out", tmp_path / "o", check=False),
-                  str(k + 1), "right_shank", word)
+    _expect_error(
+        run("analyze", tmp_path / "r.csv", "--out", tmp_path / "o", check=False),
+        str(k + 1),
+        "right_shank",
+        word,
+    )
 
 
 def test_short_calibration_window(tmp_path, walk):
-    _expect_error(run("analyze", walk / "rec.csv", "--out", tmp_path / "o", "--calibration", "0:0.5",
-                      check=False), "too short")
+    _expect_error(
+        run(
+            "analyze",
+            walk / "rec.csv",
+            "--out",
+            tmp_path / "o",
+            "--calibration",
+            "0:0.5",
+            check=False,
+        ),
+        "too short",
+    )
 
 
 def test_calibration_while_walking_names_the_sensor_and_amount(tmp_path, walk):
-    proc = run("analyze", walk / "rec.csv", "--out", tmp_path / "o", "--calibration", "10:15",
-               check=False)
+    proc = run(
+        "analyze", walk / "rec.csv", "--out", tmp_path / "o", "--calibration", "10:15", check=False
+    )
     _expect_error(proc, "moved", "°")
 
 
@@ -197,8 +230,18 @@ def test_calibration_window_with_gap(tmp_path, walk):
 
 
 def test_bad_calibration_option(tmp_path, walk):
-    _expect_error(run("analyze", walk / "rec.csv", "--out", tmp_path / "o", "--calibration", "five",
-                      check=False), "START:END")
+    _expect_error(
+        run(
+            "analyze",
+            walk / "rec.csv",
+            "--out",
+            tmp_path / "o",
+            "--calibration",
+            "five",
+            check=False,
+        ),
+        "START:END",
+    )
 
 
 def test_binary_garbage(tmp_path):

@@ -157,8 +157,9 @@ def test_synthetic_recording_round_trip_and_exact_pipeline(tmp_path):
     assert a.reference_sd[0] > 30
     assert np.all(a.rmse < 0.05) and a.ccc[0] > 0.99999
     assert v.n_glitches == 0
-    np.testing.assert_allclose(v.gyro_bias, [[0.004, -0.006, 0.005], [-0.005, 0.003, 0.006]],
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        v.gyro_bias, [[0.004, -0.006, 0.005], [-0.005, 0.003, 0.006]], atol=1e-9
+    )
     # with Madgwick's gain the accelerometer step (a fixed 2β = 3.8°/s, taken at the a-priori
     # orientation) makes the estimate lead fast motion by up to a degree or two
     a = dfjimu_validation(rec).agreement
@@ -183,15 +184,18 @@ def _bad(tmp_path, **change):
     return _save(tmp_path / "bad.mat", data)
 
 
-@pytest.mark.parametrize("change, words", [
-    ({"ref": None}, ("no field 'ref'",)),
-    ({"sensorData": np.zeros((200, 6))}, ("sensorData", "n x 12")),
-    ({"ref": np.ones((200, 8))}, ("q_GS1", "unit quaternions", "row 1")),
-    ({"ref": np.zeros((150, 8)) + [1, 0, 0, 0, 1, 0, 0, 0]}, ("200 rows", "150")),
-    ({"rate": np.array([[0.0]])}, ("rate", "positive")),
-    ({"rate": np.array(["fast"])}, ("rate",)),
-    ({"sensorData": np.full((200, 12), np.nan)}, ("sensorData", "missing", "row 1")),
-])
+@pytest.mark.parametrize(
+    "change, words",
+    [
+        ({"ref": None}, ("no field 'ref'",)),
+        ({"sensorData": np.zeros((200, 6))}, ("sensorData", "n x 12")),
+        ({"ref": np.ones((200, 8))}, ("q_GS1", "unit quaternions", "row 1")),
+        ({"ref": np.zeros((150, 8)) + [1, 0, 0, 0, 1, 0, 0, 0]}, ("200 rows", "150")),
+        ({"rate": np.array([[0.0]])}, ("rate", "positive")),
+        ({"rate": np.array(["fast"])}, ("rate",)),
+        ({"sensorData": np.full((200, 12), np.nan)}, ("sensorData", "missing", "row 1")),
+    ],
+)
 def test_malformed_struct(tmp_path, change, words):
     with pytest.raises(DataFileError) as exc:
         load_dfjimu_mat(_bad(tmp_path, **change))

@@ -19,8 +19,13 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run(*args, check=True):
-    proc = subprocess.run([sys.executable, "-m", "gaitdash.cli", *map(str, args)],
-                          check=False, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "gaitdash.cli", *map(str, args)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     if check and proc.returncode != 0:
         raise AssertionError(f"exit {proc.returncode}: {proc.stderr}")
     return proc
@@ -72,9 +77,13 @@ def test_events_of_a_simulated_recording_match_the_truth(walk_dir):
 def test_feet_only_gyro_recording(walk_dir, tmp_path):
     """Feet-only file with gyroscope columns and no orientation: the same events."""
     walk = simulate_walk(duration_s=30, sample_rate_hz=100, seed=7, noise_deg=0.1)
-    rec = Recording(walk.time_s, {}, gyro={f"{s}_foot": foot_gyro(walk, s) for s in ("right", "left")})
+    rec = Recording(
+        walk.time_s, {}, gyro={f"{s}_foot": foot_gyro(walk, s) for s in ("right", "left")}
+    )
     write_recording(tmp_path / "feet.csv", rec)
-    quat = Recording(walk.time_s, {f"{s}_foot": walk.quaternions[f"{s}_foot"] for s in ("right", "left")})
+    quat = Recording(
+        walk.time_s, {f"{s}_foot": walk.quaternions[f"{s}_foot"] for s in ("right", "left")}
+    )
     write_recording(tmp_path / "feet_q.csv", quat)
     proc = run("events", tmp_path / "feet.csv", "--out", tmp_path / "g")
     assert "gyro, axis estimated" in proc.stdout and "orientation" not in proc.stdout
@@ -92,13 +101,16 @@ def test_gaitmap_through_the_command(tmp_path):
         pytest.skip("../shared/data/gaitmap_example is not present on this machine")
     bench = sys.modules.get("validate_events")
     if bench is None:  # bench/validate_events.py: the one implementation of the scoring
-        spec = importlib.util.spec_from_file_location("validate_events",
-                                                      ROOT / "bench" / "validate_events.py")
+        spec = importlib.util.spec_from_file_location(
+            "validate_events", ROOT / "bench" / "validate_events.py"
+        )
         bench = sys.modules["validate_events"] = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(bench)
     t, gyro = bench.load_imu(data / "imu_sample_not_rotated.csv")
-    write_recording(tmp_path / "gaitmap.csv",
-                    Recording(t, {}, gyro={f"{s}_foot": gyro[s] for s in ("left", "right")}))
+    write_recording(
+        tmp_path / "gaitmap.csv",
+        Recording(t, {}, gyro={f"{s}_foot": gyro[s] for s in ("left", "right")}),
+    )
     run("events", tmp_path / "gaitmap.csv", "--out", tmp_path / "out")
     got = events(tmp_path / "out" / "events.csv")
     refs = bench.load_reference(data)
@@ -121,8 +133,10 @@ def test_bad_input_gives_one_error_line(walk_dir, tmp_path):
     write_recording(only_pelvis, Recording(walk.time_s, {"pelvis": walk.quaternions["pelvis"]}))
     cases = [
         (("events", only_pelvis, "--out", tmp_path / "a"), "no foot sensor"),
-        (("events", walk_dir / "rec.csv", "--out", tmp_path / "b", "--source", "gyro"),
-         "no gyroscope"),
+        (
+            ("events", walk_dir / "rec.csv", "--out", tmp_path / "b", "--source", "gyro"),
+            "no gyroscope",
+        ),
         (("events", tmp_path / "missing.csv", "--out", tmp_path / "c"), "not found"),
     ]
     for args, message in cases:

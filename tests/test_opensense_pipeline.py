@@ -11,13 +11,19 @@ import sys
 import numpy as np
 import pytest
 
-MAP = ("00B42279=pelvis,00B4227C=right_thigh,00B4227D=right_shank,00B421EF=right_foot,"
-       "00B421EE=left_thigh,00B421ED=left_shank,00B421E6=left_foot")
+MAP = (
+    "00B42279=pelvis,00B4227C=right_thigh,00B4227D=right_shank,00B421EF=right_foot,"
+    "00B421EE=left_thigh,00B421ED=left_shank,00B421E6=left_foot"
+)
 
 
 def run(*args):
-    proc = subprocess.run([sys.executable, "-m", "gaitdash.cli", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "gaitdash.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     return proc
 
@@ -26,7 +32,9 @@ def run(*args):
 def analysed(shared_data, tmp_path_factory):
     d = tmp_path_factory.mktemp("opensense")
     files = sorted((shared_data / "opensense_example" / "IMUData").glob("*.txt"))
-    files = [f for f in files if not f.stem.endswith("00B42268")]  # the torso: not a gaitdash segment
+    files = [
+        f for f in files if not f.stem.endswith("00B42268")
+    ]  # the torso: not a gaitdash segment
     # this subject's pelvis sensor faces forward (OpenSense: base_heading_axis = z)
     run("convert", "xsens", *files, "--map", MAP, "--out", d / "walk.csv", "--pelvis-forward", "z")
     run("analyze", d / "walk.csv", "--out", d / "out", "--calibration", "0:4.5")

@@ -22,8 +22,12 @@ def _frame(x, y, z) -> Rotation:
 
 
 # Neutral body frames straight from Table 1's description, independent of the code.
-NEUTRAL = {"pelvis": _frame(U, -E, -N), "thigh": _frame(U, -N, E),
-           "shank": _frame(U, -N, E), "foot": _frame(E, N, U)}
+NEUTRAL = {
+    "pelvis": _frame(U, -E, -N),
+    "thigh": _frame(U, -N, E),
+    "shank": _frame(U, -N, E),
+    "foot": _frame(E, N, U),
+}
 
 
 def _rot(axis, deg):
@@ -32,7 +36,9 @@ def _rot(axis, deg):
 
 def _posed(side: str, joint: str, world_rotation: Rotation) -> dict[str, Rotation]:
     """Body frames with every segment distal to ``joint`` turned by ``world_rotation``."""
-    distal = {"hip": ("thigh", "shank", "foot"), "knee": ("shank", "foot"), "ankle": ("foot",)}[joint]
+    distal = {"hip": ("thigh", "shank", "foot"), "knee": ("shank", "foot"), "ankle": ("foot",)}[
+        joint
+    ]
     frames = {"pelvis": NEUTRAL["pelvis"]}
     for seg in ("thigh", "shank", "foot"):
         r = NEUTRAL[seg]
@@ -124,11 +130,17 @@ knee = st.floats(0, 100)
 
 
 @settings(max_examples=40, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1),
-       hip=st.tuples(st.floats(-30, 80), pose, pose), kn=st.tuples(knee, st.floats(-20, 20), pose),
-       ank=st.tuples(st.floats(-40, 40), st.floats(-30, 30), pose),
-       heading=st.floats(-180, 180), tilt=st.tuples(st.floats(-20, 20), st.floats(-20, 20)))
-def test_random_mountings_and_poses_of_both_legs_give_the_true_angles(seed, hip, kn, ank, heading, tilt):
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    hip=st.tuples(st.floats(-30, 80), pose, pose),
+    kn=st.tuples(knee, st.floats(-20, 20), pose),
+    ank=st.tuples(st.floats(-40, 40), st.floats(-30, 30), pose),
+    heading=st.floats(-180, 180),
+    tilt=st.tuples(st.floats(-20, 20), st.floats(-20, 20)),
+)
+def test_random_mountings_and_poses_of_both_legs_give_the_true_angles(
+    seed, hip, kn, ank, heading, tilt
+):
     rng = np.random.default_rng(seed)
     mount = random_mountings(rng, max_pelvis_tilt_deg=40)
     # sample 0: standing still (calibration); sample 1: the pose; pelvis moved too
@@ -136,8 +148,9 @@ def test_random_mountings_and_poses_of_both_legs_give_the_true_angles(seed, hip,
     for side in SIDES:
         for col, v in zip(angle_columns(side), (*hip, *kn, *ank)):
             truth[col] = np.array([0.0, v])
-    pelvis = _rot(U, heading) * Rotation.from_euler("XYZ", [[0, 0, 0], [tilt[0], tilt[1], 10]],
-                                                    degrees=True)
+    pelvis = _rot(U, heading) * Rotation.from_euler(
+        "XYZ", [[0, 0, 0], [tilt[0], tilt[1], 10]], degrees=True
+    )
     body = body_orientations_from_angles(pelvis, truth)
     imus = {s: r * mount[s] for s, r in body.items()}
     # sign flips on the way in and out must not matter
@@ -166,5 +179,6 @@ def test_recording_with_one_leg_is_analysed_for_that_leg_only():
     assert set(rec.sensors) == {"pelvis", *leg_sensors("left")}
     result = analyze(Recording(rec.time_s, rec.quaternions))
     assert set(result.sides) == {"left"}
-    np.testing.assert_allclose(result.angles["left_knee_flexion"], walk.angles["left_knee_flexion"],
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        result.angles["left_knee_flexion"], walk.angles["left_knee_flexion"], atol=1e-6
+    )

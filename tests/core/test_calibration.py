@@ -53,7 +53,9 @@ def test_table1_frames_point_where_method_md_says():
     upright = Rotation.from_matrix(np.array([[0, 0, 1], [-1, 0, 0], [0, -1, 0]]).T)
     f = body_frames_at_rest(upright, ["pelvis", "right_thigh", "left_shank", "right_foot"])
     E, N, U = np.eye(3)
-    np.testing.assert_allclose(f["right_thigh"].as_matrix(), np.column_stack([U, -N, E]), atol=1e-12)
+    np.testing.assert_allclose(
+        f["right_thigh"].as_matrix(), np.column_stack([U, -N, E]), atol=1e-12
+    )
     np.testing.assert_allclose(f["left_shank"].as_matrix(), np.column_stack([U, -N, E]), atol=1e-12)
     np.testing.assert_allclose(f["right_foot"].as_matrix(), np.column_stack([E, N, U]), atol=1e-12)
 

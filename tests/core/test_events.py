@@ -15,8 +15,9 @@ def _match(detected: np.ndarray, truth: np.ndarray, tol_s: float):
     if detected.size == 0:
         return np.empty(0), truth.size, 0
     j = np.clip(np.searchsorted(detected, truth), 1, detected.size - 1)
-    near = np.where(np.abs(detected[j] - truth) < np.abs(detected[j - 1] - truth), detected[j],
-                    detected[j - 1])
+    near = np.where(
+        np.abs(detected[j] - truth) < np.abs(detected[j - 1] - truth), detected[j], detected[j - 1]
+    )
     err = near - truth
     found = np.abs(err) <= tol_s
     # false detections: inside the truth's time span but further than tol from any truth
@@ -29,13 +30,21 @@ def _match(detected: np.ndarray, truth: np.ndarray, tol_s: float):
 @pytest.mark.parametrize("rate", [50, 100, 200, 400])
 @pytest.mark.parametrize("preset", ["normal", "stiff_knee", "crouch"])
 def test_events_match_truth_at_every_rate_and_preset(rate, preset):
-    walk = simulate_walk(duration_s=45, sample_rate_hz=rate, preset=preset, seed=rate,
-                         noise_deg=0.3, heading_drift_deg_per_min=1.0)
+    walk = simulate_walk(
+        duration_s=45,
+        sample_rate_hz=rate,
+        preset=preset,
+        seed=rate,
+        noise_deg=0.3,
+        heading_drift_deg_per_min=1.0,
+    )
     result = analyze(walk.recording())
     for side in ("right", "left"):
         ev = result.sides[side].events
-        for name, det, bias_ms in (("heel_strike", ev.heel_strike_s, (-35, -10)),
-                                   ("toe_off", ev.toe_off_s, (0, 40))):
+        for name, det, bias_ms in (
+            ("heel_strike", ev.heel_strike_s, (-35, -10)),
+            ("toe_off", ev.toe_off_s, (0, 40)),
+        ):
             truth = walk.events[side][name]
             truth = truth[truth < walk.time_s[-1] - 0.6]  # needs the swing peak after it
             err, missed, false = _match(det, truth, tol_s=0.08)
@@ -48,8 +57,9 @@ def test_events_match_truth_at_every_rate_and_preset(rate, preset):
 
 
 def test_stride_times_and_stance_follow_the_truth():
-    walk = simulate_walk(duration_s=90, seed=9, noise_deg=0.3, stride_time_s=1.05,
-                         stride_time_cv=0.03)
+    walk = simulate_walk(
+        duration_s=90, seed=9, noise_deg=0.3, stride_time_s=1.05, stride_time_cv=0.03
+    )
     result = analyze(walk.recording())
     for side in ("right", "left"):
         r = result.sides[side]
@@ -76,8 +86,9 @@ def _table6_reference(t, angles, side, hs, to):
         st = (t >= a) & (t <= c)
         sw = (t >= c) & (t <= b)
         early = (t >= a) & (t <= a + (c - a) / 2)
-        hip, knee, ank = (angles[f"{side}_{j}"] for j in
-                          ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"))
+        hip, knee, ank = (
+            angles[f"{side}_{j}"] for j in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion")
+        )
         out["HFE1"].append(hip[st].max())
         out["HFE2"].append(hip[st].min())
         out["HFE3"].append(hip[sw].max())
@@ -96,8 +107,13 @@ def test_table6_parameters_agree_with_truth(preset):
     result = analyze(walk.recording())
     summary = result.summary()
     for side in ("right", "left"):
-        ref = _table6_reference(walk.time_s, walk.angles, side, walk.events[side]["heel_strike"],
-                                walk.events[side]["toe_off"])
+        ref = _table6_reference(
+            walk.time_s,
+            walk.angles,
+            side,
+            walk.events[side]["heel_strike"],
+            walk.events[side]["toe_off"],
+        )
         got = summary["sides"][side]["parameters"]
         for k, v in ref.items():
             # the event bias moves phase boundaries by a few samples: a couple of degrees
@@ -174,7 +190,10 @@ def test_clinician_can_choose_the_cycles():
     keep[:3] = False
     chosen = reanalyse_with_choice(result, "left", keep)
     assert chosen.sides["left"].cycles.n_accepted == result.sides["left"].cycles.n_accepted - 3
-    assert chosen.sides["left"].curves["left_hip_flexion"].shape[0] == chosen.sides["left"].cycles.n_accepted
+    assert (
+        chosen.sides["left"].curves["left_hip_flexion"].shape[0]
+        == chosen.sides["left"].cycles.n_accepted
+    )
     assert "excluded by the clinician" in set(chosen.sides["left"].cycles.reason)
 
 
@@ -214,7 +233,11 @@ def test_zero_phase_filter_agrees_with_scipy_filtfilt(rate):
 
     rng = np.random.default_rng(1)
     t = np.arange(0, 20, 1 / rate)
-    x = 300 * np.sin(2 * np.pi * 0.9 * t) + 80 * np.sin(2 * np.pi * 3.1 * t) + 40 * rng.normal(size=t.size)
+    x = (
+        300 * np.sin(2 * np.pi * 0.9 * t)
+        + 80 * np.sin(2 * np.pi * 3.1 * t)
+        + 40 * rng.normal(size=t.size)
+    )
     ours = GaitEventDetector(cutoff_hz=8).filtered(x, rate)
     ref = sosfiltfilt(butter(2, 8 / (rate / 2), output="sos"), x)
     mid = slice(int(rate), -int(rate))  # edges are padded differently

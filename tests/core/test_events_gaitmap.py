@@ -35,8 +35,9 @@ def _bench():
     """bench/validate_events.py: the one implementation of the gaitmap scoring."""
     module = sys.modules.get("validate_events")
     if module is None:
-        spec = importlib.util.spec_from_file_location("validate_events",
-                                                      ROOT / "bench" / "validate_events.py")
+        spec = importlib.util.spec_from_file_location(
+            "validate_events", ROOT / "bench" / "validate_events.py"
+        )
         module = sys.modules["validate_events"] = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
     return module
@@ -129,8 +130,10 @@ def test_uncalibrated_foot_events_equal_the_calibrated_ones(preset):
     for side, fe in feet.items():
         assert fe.source == "orientation" and fe.estimated
         ref = calibrated.sides[side].events
-        for ours, theirs in ((fe.events.heel_strike_s, ref.heel_strike_s),
-                             (fe.events.toe_off_s, ref.toe_off_s)):
+        for ours, theirs in (
+            (fe.events.heel_strike_s, ref.heel_strike_s),
+            (fe.events.toe_off_s, ref.toe_off_s),
+        ):
             assert ours.size == theirs.size
             assert np.max(np.abs(ours - theirs)) <= 0.021  # a couple of samples at most
 
@@ -169,8 +172,11 @@ def test_gyro_and_orientation_paths_agree():
 def test_feet_only_recording_and_bad_input():
     walk = simulate_walk(duration_s=20, sample_rate_hz=100, seed=1, noise_deg=0.1)
     t = walk.time_s
-    rec = Recording(t, {"left_foot": walk.quaternions["left_foot"]},
-                    gyro={"right_foot": _foot_gyro(walk, "right")})
+    rec = Recording(
+        t,
+        {"left_foot": walk.quaternions["left_foot"]},
+        gyro={"right_foot": _foot_gyro(walk, "right")},
+    )
     feet = recording_foot_events(rec)
     assert feet["right"].source == "gyro" and feet["left"].source == "orientation"
     assert feet["right"].events.heel_strike_s.size >= 10

@@ -36,8 +36,11 @@ def test_sensor_errors_show_up_as_secondary_plane_errors():
 
     setup = random_setup(np.random.default_rng(1))
     err = {"imu4": Rotation.from_euler("z", 5, degrees=True)}  # heading error of one device
-    result = rig_angles(rig_orientations(setup, POSTURES_DEG, err), POSTURES_DEG,
-                        calibration=rig_orientations(setup, np.array([0.0])))
+    result = rig_angles(
+        rig_orientations(setup, POSTURES_DEG, err),
+        POSTURES_DEG,
+        calibration=rig_orientations(setup, np.array([0.0])),
+    )
     assert np.abs(result.calibrated["J1"][:, 1:]).max() < 1e-6  # IMU 3 is perfect
     assert np.abs(result.calibrated["J3"][:, 1:]).max() > 1.0  # IMU 4 is not
 

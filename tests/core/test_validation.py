@@ -165,8 +165,9 @@ def test_error_model_checks_and_helpers():
 def test_measurement_model_without_error_returns_the_truth():
     truth = Rotation.random(20, rng=2)
     dev = V._draw_device(np.random.default_rng(0), V.SensorErrorModel.ideal())
-    got = V._measure(dev, truth, np.zeros(20), 5, V.SensorErrorModel.ideal(),
-                     np.random.default_rng(1))
+    got = V._measure(
+        dev, truth, np.zeros(20), 5, V.SensorErrorModel.ideal(), np.random.default_rng(1)
+    )
     assert np.degrees((got.inv() * truth).magnitude()).max() < 1e-9
 
 
@@ -194,9 +195,17 @@ def test_white_noise_is_averaged_out_over_the_window():
 def _hand_experiment(angles: dict[str, np.ndarray]) -> V.JointExperiment:
     n_s, n_t = angles["J1"].shape[:2]
     ref = np.column_stack([POSTURES_DEG, np.zeros(9), np.zeros(9)])
-    return V.JointExperiment(POSTURES_DEG, ref, angles, {j: tuple(range(n_t)) for j in REPS},
-                             n_s, 2 * n_t, 0, V.SensorErrorModel(),
-                             random_setup(np.random.default_rng(0)))
+    return V.JointExperiment(
+        POSTURES_DEG,
+        ref,
+        angles,
+        {j: tuple(range(n_t)) for j in REPS},
+        n_s,
+        2 * n_t,
+        0,
+        V.SensorErrorModel(),
+        random_setup(np.random.default_rng(0)),
+    )
 
 
 def test_tables_are_the_core_statistics_of_the_right_samples():
@@ -208,7 +217,8 @@ def test_tables_are_the_core_statistics_of_the_right_samples():
     for p in range(9):
         for k in range(3):
             assert v.rmse.values[2, k, p] == pytest.approx(
-                np.sqrt(np.mean((a[0, :, p, k] - ref[p, k]) ** 2)), rel=1e-12)
+                np.sqrt(np.mean((a[0, :, p, k] - ref[p, k]) ** 2)), rel=1e-12
+            )
     # CCC at -40 deg: the three trials at 0 and the three at -40
     p = int(np.flatnonzero(POSTURES_DEG == -40)[0])
     x = np.r_[a[0, :, I0, 0], a[0, :, p, 0]]
@@ -218,7 +228,8 @@ def test_tables_are_the_core_statistics_of_the_right_samples():
     assert v.ccc.ci_low[2, 0, p] == pytest.approx(want.ci_low, rel=1e-12)
     assert v.ccc.ci_high[2, 0, p] == pytest.approx(want.ci_high, rel=1e-12)
     assert v.ccc.overall[2, 0] == pytest.approx(
-        lins_ccc(a[0, :, :, 0].ravel(), np.tile(POSTURES_DEG, 3)), rel=1e-12)
+        lins_ccc(a[0, :, :, 0].ravel(), np.tile(POSTURES_DEG, 3)), rel=1e-12
+    )
     assert v.ccc.minimum[2, 0] == pytest.approx(np.nanmin(v.ccc.values[2, 0]), rel=1e-12)
     # beta against its zero reference: Lin's CCC is exactly 0
     assert v.ccc.values[2, 1, p] == 0.0 == lins_ccc(a[0, :, [I0, p], 1].ravel(), np.zeros(6))
@@ -238,12 +249,18 @@ def test_icc_table_against_pingouin():
     pd = pytest.importorskip("pandas")
     rng = np.random.default_rng(5)
     ref = np.column_stack([POSTURES_DEG, np.zeros(9), np.zeros(9)])
-    angles = {j: ref + rng.normal(0, 1.0, (2, 2, 9, 3)) + rng.normal(0, 1, (1, 1, 9, 3))
-              for j in REPS}
+    angles = {
+        j: ref + rng.normal(0, 1.0, (2, 2, 9, 3)) + rng.normal(0, 1, (1, 1, 9, 3)) for j in REPS
+    }
     v = V.joint_validation(_hand_experiment(angles))
     a = angles["J2"][:, :, :, 2]
-    long = pd.DataFrame({"subject": np.tile(np.arange(18), 2), "session": np.repeat([1, 2], 18),
-                         "value": np.r_[a[0].ravel(), a[1].ravel()]})
+    long = pd.DataFrame(
+        {
+            "subject": np.tile(np.arange(18), 2),
+            "session": np.repeat([1, 2], 18),
+            "value": np.r_[a[0].ravel(), a[1].ravel()],
+        }
+    )
     res = pg.intraclass_corr(long, targets="subject", raters="session", ratings="value")
     row = res[res["Type"].isin(["ICC2", "ICC(A,1)"])].iloc[0]
     assert v.icc.icc[1, 2] == pytest.approx(row["ICC"], abs=1e-9)
@@ -292,8 +309,9 @@ def test_agreement_table():
 def test_two_segment_angles_are_the_jcs_of_the_relative_orientation():
     rng = np.random.default_rng(8)
     q1 = Rotation.random(300, rng=9)
-    cardan = np.column_stack([rng.uniform(-170, 170, 300), rng.uniform(-80, 80, 300),
-                              rng.uniform(-170, 170, 300)])
+    cardan = np.column_stack(
+        [rng.uniform(-170, 170, 300), rng.uniform(-80, 80, 300), rng.uniform(-170, 170, 300)]
+    )
     q2 = q1 * Rotation.from_euler("YXZ", cardan, degrees=True)  # intrinsic y, x', z''
     got = V.two_segment_angles(q1, q2)
     np.testing.assert_allclose(got[:, 0], -cardan[:, 0], atol=1e-9)  # knee flexion sign
@@ -305,8 +323,13 @@ def test_two_segment_angles_are_the_jcs_of_the_relative_orientation():
 
 # --- the command line ------------------------------------------------------------------------
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "gaitdash.cli", "validate-joint", *map(str, args)],
-                          check=False, capture_output=True, text=True, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "gaitdash.cli", "validate-joint", *map(str, args)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
 
 
 def test_cli_prints_and_writes_the_three_tables(tmp_path):
@@ -341,14 +364,17 @@ def test_cli_ideal_single_session():
     assert "ideal" in proc.stdout and "needs --sessions 2" in proc.stdout
 
 
-@pytest.mark.parametrize("args, words", [
-    (("--sessions", 0), ("--sessions", "between 1")),
-    (("--trials", "abc"), ("--trials", "whole number")),
-    (("--trials", 1), ("--trials",)),
-    (("--seed", -3), ("--seed",)),
-    (("--bogus",), ("unrecognized", "--bogus")),
-    (("--trials",), ("--trials", "expected one argument")),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (("--sessions", 0), ("--sessions", "between 1")),
+        (("--trials", "abc"), ("--trials", "whole number")),
+        (("--trials", 1), ("--trials",)),
+        (("--seed", -3), ("--seed",)),
+        (("--bogus",), ("unrecognized", "--bogus")),
+        (("--trials",), ("--trials", "expected one argument")),
+    ],
+)
 def test_cli_bad_options_give_one_error_line(args, words, capsys):
     from gaitdash.cli import main
 

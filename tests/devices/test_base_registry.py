@@ -60,8 +60,7 @@ def test_unknown_driver_lists_the_available_ones():
 def test_option_coercion_from_form_text():
     dev = create_device("simulator", sample_rate_hz="200", seed="7", noise_deg=0)
     assert dev.options["sample_rate_hz"] == 200.0 and dev.options["seed"] == 7
-    dev = create_device("serial-text", port="/dev/ttyX",
-                        sensors="pelvis, left_foot")
+    dev = create_device("serial-text", port="/dev/ttyX", sensors="pelvis, left_foot")
     assert dev.sensors == ["pelvis", "left_foot"]
     with pytest.raises(DeviceConfigError, match="sample_rate_hz.*a number.*'fast'"):
         create_device("simulator", sample_rate_hz="fast")
@@ -124,7 +123,9 @@ def test_register_a_driver_from_outside():
         assert dev.is_open and not dev.supports_walking
         dev.set_walking(True)  # the default is a no-op
         dev.close()
-        with pytest.raises(DeviceConfigError, match="unknown option 'colour'.*valid options: sensor"):
+        with pytest.raises(
+            DeviceConfigError, match="unknown option 'colour'.*valid options: sensor"
+        ):
             create_device("constant", colour="red")
     finally:
         DRIVERS.pop("constant")
@@ -150,8 +151,10 @@ def test_callback_errors_do_not_kill_the_device(caplog):
 
 
 def test_importing_devices_does_not_import_serial_or_drivers():
-    code = ("import sys, gaitdash.devices as d; d.available_drivers(); "
-            "print('serial' in sys.modules, 'gaitdash.devices.serial_drivers' in sys.modules)")
+    code = (
+        "import sys, gaitdash.devices as d; d.available_drivers(); "
+        "print('serial' in sys.modules, 'gaitdash.devices.serial_drivers' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
 

@@ -135,8 +135,13 @@ class DeviceContract:
 
 class TestSimulator(DeviceContract):
     driver = "simulator"
-    bad_values: ClassVar[list[dict]] = [{"sample_rate_hz": 5}, {"preset": "hopping"}, {"noise_deg": -1},
-                  {"sample_rate_hz": "fast"}, {"seed": 1.5}]
+    bad_values: ClassVar[list[dict]] = [
+        {"sample_rate_hz": 5},
+        {"preset": "hopping"},
+        {"noise_deg": -1},
+        {"sample_rate_hz": "fast"},
+        {"seed": 1.5},
+    ]
 
     @pytest.fixture
     def options(self):
@@ -154,12 +159,19 @@ class TestSimulator250Hz(TestSimulator):
         pass  # covered by TestSimulator
 
     test_bad_values_raise_config_errors = test_unknown_option_names_itself_and_the_valid_ones
-    test_describe_open_twice_and_close_unopened = test_unknown_option_names_itself_and_the_valid_ones
+    test_describe_open_twice_and_close_unopened = (
+        test_unknown_option_names_itself_and_the_valid_ones
+    )
 
 
 class TestReplay(DeviceContract):
     driver = "replay"
-    bad_values: ClassVar[list[dict]] = [{"speed": 0}, {"speed": 1000}, {"path": "/nonexistent/walk.csv"}, {"loop": "maybe"}]
+    bad_values: ClassVar[list[dict]] = [
+        {"speed": 0},
+        {"speed": 1000},
+        {"path": "/nonexistent/walk.csv"},
+        {"loop": "maybe"},
+    ]
 
     @pytest.fixture
     def options(self, recording_csv):
@@ -172,8 +184,9 @@ class _SerialContract(DeviceContract):
     @pytest.fixture
     def options(self, tmp_path):
         ports = make_ports(self.protocol, self.sensors, link_dir=tmp_path)
-        emu = DeviceEmulator(self.protocol, ports, sensors=self.sensors, seed=2,
-                             sample_rate_hz=self.rate_hz)
+        emu = DeviceEmulator(
+            self.protocol, ports, sensors=self.sensors, seed=2, sample_rate_hz=self.rate_hz
+        )
         emu.start()
         yield driver_options(self.protocol, ports)
         emu.close()
@@ -181,18 +194,31 @@ class _SerialContract(DeviceContract):
 
 class TestSerialText(_SerialContract):
     driver = protocol = "serial-text"
-    bad_values: ClassVar[list[dict]] = [{"baudrate": 0}, {"map": {"0": "knee"}}, {"sensors": ["pelvis", "elbow"]},
-                  {"map": "pelvis"}, {"port": ""}]
+    bad_values: ClassVar[list[dict]] = [
+        {"baudrate": 0},
+        {"map": {"0": "knee"}},
+        {"sensors": ["pelvis", "elbow"]},
+        {"map": "pelvis"},
+        {"port": ""},
+    ]
 
 
 class TestXsensMti(_SerialContract):
     driver = protocol = "xsens-mti"
-    bad_values: ClassVar[list[dict]] = [{"ports": {}}, {"ports": {"knee": "/dev/ttyUSB0"}},
-                  {"ports": {"pelvis": "/dev/ttyUSB0", "right_thigh": "/dev/ttyUSB0"}},
-                  {"sample_rate_hz": 0}, {"ports": "/dev/ttyUSB0"}]
+    bad_values: ClassVar[list[dict]] = [
+        {"ports": {}},
+        {"ports": {"knee": "/dev/ttyUSB0"}},
+        {"ports": {"pelvis": "/dev/ttyUSB0", "right_thigh": "/dev/ttyUSB0"}},
+        {"sample_rate_hz": 0},
+        {"ports": "/dev/ttyUSB0"},
+    ]
 
 
 class TestWitmotion(_SerialContract):
     driver = protocol = "witmotion"
     has_latency = False  # no device clock in WitMotion frames
-    bad_values: ClassVar[list[dict]] = [{"ports": None}, {"baudrate": -9600}, {"ports": {"pelvis": 3}}]
+    bad_values: ClassVar[list[dict]] = [
+        {"ports": None},
+        {"baudrate": -9600},
+        {"ports": {"pelvis": 3}},
+    ]

@@ -40,8 +40,13 @@ def test_text_decodes_whole_lines():
         TextFrame("G", "0", 1000.0, (0.01, -0.02, 1.5)),
         TextFrame("Q", "right_thigh", 20.0, (0.5, 0.5, -0.5, 0.5)),
     ]
-    assert d.counters() == {"frames": 4, "bad_checksums": 0, "malformed": 0,
-                            "garbage_bytes": 0, "ignored": 0}
+    assert d.counters() == {
+        "frames": 4,
+        "bad_checksums": 0,
+        "malformed": 0,
+        "garbage_bytes": 0,
+        "ignored": 0,
+    }
     assert d.pending == 0
 
 
@@ -100,14 +105,17 @@ def test_text_truncated_at_stream_start_is_garbage():
     assert d.bad_frames == 0
 
 
-@pytest.mark.parametrize("line", [
-    b"$Q,0,1000,1,0,0*7D\r\n",  # three values for Q: wrong field count (checksum right)
-    b"$Q,0,10x0,1,0,0,0*29\r\n",  # 'x' in the time
-    b"$Q,0,1000,1,0,0,0*6\r\n",  # one hex digit
-    b"$Q,0,1000,1,0,0,0*G1\r\n",  # not hex
-    b"$Q,0,1000,1,0,0,0\r\n",  # no checksum
-    b"$Q,0,1000,nan,0,0,0*31\r\n",  # not a number
-])
+@pytest.mark.parametrize(
+    "line",
+    [
+        b"$Q,0,1000,1,0,0*7D\r\n",  # three values for Q: wrong field count (checksum right)
+        b"$Q,0,10x0,1,0,0,0*29\r\n",  # 'x' in the time
+        b"$Q,0,1000,1,0,0,0*6\r\n",  # one hex digit
+        b"$Q,0,1000,1,0,0,0*G1\r\n",  # not hex
+        b"$Q,0,1000,1,0,0,0\r\n",  # no checksum
+        b"$Q,0,1000,nan,0,0,0*31\r\n",  # not a number
+    ],
+)
 def test_text_malformed_lines(line):
     d = TextDecoder()
     frames = d.feed(line + Q_ID0)
@@ -141,7 +149,9 @@ def test_text_reset_forgets_partial_line():
 GOTO_CONFIG = b"\xfa\xff\x30\x00\xd1"  # the well-known GoToConfig message
 GOTO_MEASUREMENT = b"\xfa\xff\x10\x00\xf1"
 # MTData2, quaternion (1, 0, 0, 0) only: FF+36+13+20+10+10+3F+80 = 0x247, checksum 0xB9
-MT_IDENTITY = bytes.fromhex("fa ff 36 13 20 10 10 3f 80 00 00 00 00 00 00 00 00 00 00 00 00 00 00 b9")
+MT_IDENTITY = bytes.fromhex(
+    "fa ff 36 13 20 10 10 3f 80 00 00 00 00 00 00 00 00 00 00 00 00 00 00 b9"
+)
 # MTData2: packet counter 7, sample time fine 10000 (1 s), quaternion (.5, .5, -.5, .5),
 # rate of turn (0.25, -1, 0) rad/s
 MT_FULL = bytes.fromhex(
@@ -150,12 +160,16 @@ MT_FULL = bytes.fromhex(
     " 10 60 04 00 00 27 10"
     " 20 10 10 3f 00 00 00 3f 00 00 00 bf 00 00 00 3f 00 00 00"
     " 80 20 0c 3e 80 00 00 bf 80 00 00 00 00 00 00"
-    " 54")
+    " 54"
+)
 
 
 def test_xbus_framer_reads_short_messages():
     d = XbusDecoder()
-    assert d.feed(GOTO_CONFIG + GOTO_MEASUREMENT) == [XbusMessage(0x30, b""), XbusMessage(0x10, b"")]
+    assert d.feed(GOTO_CONFIG + GOTO_MEASUREMENT) == [
+        XbusMessage(0x30, b""),
+        XbusMessage(0x10, b""),
+    ]
     assert d.bad_frames == 0 and d.garbage_bytes == 0
 
 
@@ -229,8 +243,12 @@ def test_xbus_impossible_extended_length_is_malformed():
 
 def test_mtdata2_unknown_ids_skipped_by_size():
     # temperature 0x0810 (4 bytes) and status word 0xE020 (4 bytes) around the quaternion
-    payload = (b"\x08\x10\x04\x41\xc8\x00\x00" + b"\x20\x10\x10\x3f\x80" + bytes(14)
-               + b"\xe0\x20\x04\x00\x00\x00\x03")
+    payload = (
+        b"\x08\x10\x04\x41\xc8\x00\x00"
+        + b"\x20\x10\x10\x3f\x80"
+        + bytes(14)
+        + b"\xe0\x20\x04\x00\x00\x00\x03"
+    )
     s = parse_mtdata2(payload)
     assert s.quaternion == (1.0, 0.0, 0.0, 0.0)
     assert s.skipped_ids == (0x0810, 0xE020)
@@ -276,8 +294,9 @@ def test_wit_quaternion_and_gyro():
     assert q1.kind == "quaternion" and q1.values == (32767 / 32768, 0.0, 0.0, 0.0)
     assert q2.values == (0.5, 0.5, -0.5, 0.5)
     assert g.kind == "gyro"
-    assert g.values == pytest.approx([math.radians(1000 / 32768 * 2000),
-                                      math.radians(-2000 / 32768 * 2000), math.radians(1000)])
+    assert g.values == pytest.approx(
+        [math.radians(1000 / 32768 * 2000), math.radians(-2000 / 32768 * 2000), math.radians(1000)]
+    )
     assert d.bad_frames == 0 and d.garbage_bytes == 0
 
 

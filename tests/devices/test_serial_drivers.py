@@ -97,11 +97,14 @@ def test_a_silent_sensor_shows_disconnected_and_comes_back(tmp_path, sink):
         emu.close()
 
 
-@pytest.mark.parametrize("protocol,junk", [
-    ("serial-text", b"\x00\xffnoise$Q,0,1000,1,0,0,0*00\r\n$Q,pelvis,12"),
-    ("xsens-mti", b"\x01\xfa\xff\x36\x05\x20\x10\x10\x00\x00\x00\x00"),
-    ("witmotion", b"\x55\x59\x00\x40\x00\x40\x00\xc0\x00\x40\x00\x33"),
-])
+@pytest.mark.parametrize(
+    "protocol,junk",
+    [
+        ("serial-text", b"\x00\xffnoise$Q,0,1000,1,0,0,0*00\r\n$Q,pelvis,12"),
+        ("xsens-mti", b"\x01\xfa\xff\x36\x05\x20\x10\x10\x00\x00\x00\x00"),
+        ("witmotion", b"\x55\x59\x00\x40\x00\x40\x00\xc0\x00\x40\x00\x33"),
+    ],
+)
 def test_damaged_bytes_are_counted_and_the_stream_goes_on(protocol, junk, tmp_path, sink):
     _, emu, opts = _setup(protocol, tmp_path, sensors=["pelvis"])
     key = "bridge" if protocol == "serial-text" else "pelvis"
@@ -123,10 +126,15 @@ def test_damaged_bytes_are_counted_and_the_stream_goes_on(protocol, junk, tmp_pa
 def test_serial_text_integer_ids_and_map(tmp_path, sink):
     # ids 0..6 in SENSORS order are the default map; a custom map renames them
     ports = make_ports("serial-text", link_dir=tmp_path)
-    emu = DeviceEmulator("serial-text", ports, sensors=["pelvis", "left_foot"],
-                         ids={"pelvis": "7", "left_foot": "12"}).start()
-    dev = create_device("serial-text", port=ports["bridge"].path,
-                        map={7: "pelvis", "12": "left_foot"})
+    emu = DeviceEmulator(
+        "serial-text",
+        ports,
+        sensors=["pelvis", "left_foot"],
+        ids={"pelvis": "7", "left_foot": "12"},
+    ).start()
+    dev = create_device(
+        "serial-text", port=ports["bridge"].path, map={7: "pelvis", "12": "left_foot"}
+    )
     assert dev.sensors == ["pelvis", "left_foot"]
     dev.open(sink.on_samples, sink.on_status)
     try:
@@ -140,8 +148,9 @@ def test_serial_text_integer_ids_and_map(tmp_path, sink):
 
 def test_serial_text_unknown_id_is_reported(tmp_path, sink):
     ports = make_ports("serial-text", link_dir=tmp_path)
-    emu = DeviceEmulator("serial-text", ports, sensors=["pelvis", "left_foot"],
-                         ids={"pelvis": "0", "left_foot": "9"}).start()
+    emu = DeviceEmulator(
+        "serial-text", ports, sensors=["pelvis", "left_foot"], ids={"pelvis": "0", "left_foot": "9"}
+    ).start()
     dev = create_device("serial-text", port=ports["bridge"].path, sensors=["pelvis"])
     dev.open(sink.on_samples, sink.on_status)
     try:
@@ -214,8 +223,10 @@ def test_quaternions_far_from_unit_are_bad_frames(tmp_path, sink):
         dev = create_device("serial-text", port=p.path, sensors=["pelvis"])
         dev.open(sink.on_samples)
         try:
-            p.write(encode_text_quaternion("pelvis", 10, (2, 0, 0, 0))
-                    + encode_text_quaternion("pelvis", 20, (0.999, 0, 0, 0.01)))
+            p.write(
+                encode_text_quaternion("pelvis", 10, (2, 0, 0, 0))
+                + encode_text_quaternion("pelvis", 20, (0.999, 0, 0, 0.01))
+            )
             assert wait_for(lambda: sink.count("pelvis") == 1, 1.0)
             assert dev.status()[0].bad_frames == 1
             assert np.allclose(np.linalg.norm(sink.of("pelvis")[0].quaternions), 1.0)
@@ -256,5 +267,7 @@ def test_encoders_round_trip_through_decoders():
     assert wf[1].values == pytest.approx(q, abs=1 / 32768)
     long = encode_xbus(0x99, bytes(300))
     assert long[3] == 0xFF and long[4:6] == b"\x01\x2c"
-    assert XbusDecoder().feed(long + encode_xbus(0x99)) == [XbusMessage(0x99, bytes(300)),
-                                                           XbusMessage(0x99, b"")]
+    assert XbusDecoder().feed(long + encode_xbus(0x99)) == [
+        XbusMessage(0x99, bytes(300)),
+        XbusMessage(0x99, b""),
+    ]

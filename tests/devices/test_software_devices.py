@@ -66,8 +66,7 @@ def test_replay_delivers_the_recording(recording_csv, sink):
         q = np.concatenate([b.quaternions for b in sink.of(s)])
         assert np.allclose(t, rec.time_s - rec.time_s[0])
         assert np.allclose(q, rec.quaternions[s])
-    assert any(not st.connected and "end of the recording" in st.message
-               for _, st in sink.statuses)
+    assert any(not st.connected and "end of the recording" in st.message for _, st in sink.statuses)
 
 
 def test_replay_loops_with_increasing_time(recording_csv, sink):

@@ -18,8 +18,17 @@ def quat(angle):
     return Rotation.from_rotvec(np.outer(angle, [0, 0, 1])).as_quat(scalar_first=True)
 
 
-def make_stream(seed, duration_s=3.0, offset_s=0.0, drift_ppm=0.0, phase_s=0.0,
-                latency_s=0.003, jitter_s=0.002, batch_every=(1, 4), drop=()):
+def make_stream(
+    seed,
+    duration_s=3.0,
+    offset_s=0.0,
+    drift_ppm=0.0,
+    phase_s=0.0,
+    latency_s=0.003,
+    jitter_s=0.002,
+    batch_every=(1, 4),
+    drop=(),
+):
     """Batches of one sensor: true sample times, device times, receipt times."""
     rng = np.random.default_rng(seed)
     tau = phase_s + np.arange(int(duration_s * RATE)) / RATE
@@ -69,9 +78,11 @@ def heading_error_deg(q, expected_angle):
     return np.degrees((got.inv() * want).magnitude())
 
 
-CLOCKS = {"pelvis": {"offset_s": 5.0, "drift_ppm": 0.0, "phase_s": 0.0},
-          "right_thigh": {"offset_s": 1234.5, "drift_ppm": 50.0, "phase_s": 0.003},
-          "right_shank": {"offset_s": -77.0, "drift_ppm": -30.0, "phase_s": 0.0071}}
+CLOCKS = {
+    "pelvis": {"offset_s": 5.0, "drift_ppm": 0.0, "phase_s": 0.0},
+    "right_thigh": {"offset_s": 1234.5, "drift_ppm": 50.0, "phase_s": 0.003},
+    "right_shank": {"offset_s": -77.0, "drift_ppm": -30.0, "phase_s": 0.0071},
+}
 
 
 def test_three_clocks_align_onto_one_grid():
@@ -103,8 +114,10 @@ def test_three_clocks_align_onto_one_grid():
 
 
 def test_drops_are_counted_and_short_gaps_interpolated():
-    streams = {"pelvis": make_stream(1, drop=(100, 101, 102)),
-               "right_thigh": make_stream(2, phase_s=0.004)}
+    streams = {
+        "pelvis": make_stream(1, drop=(100, 101, 102)),
+        "right_thigh": make_stream(2, phase_s=0.004),
+    }
     al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, max_gap_s=0.1)
     times, quats, present = run(al, streams)
     assert al.report()["pelvis"].dropped == 3
@@ -116,8 +129,7 @@ def test_drops_are_counted_and_short_gaps_interpolated():
 
 
 def test_long_gap_is_missing():
-    streams = {"pelvis": make_stream(1, drop=range(100, 130)),
-               "right_thigh": make_stream(2)}
+    streams = {"pelvis": make_stream(1, drop=range(100, 130)), "right_thigh": make_stream(2)}
     al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, max_gap_s=0.1)
     times, quats, present = run(al, streams)
     hole = (times > 1.02) & (times < 1.27)
@@ -162,8 +174,10 @@ def test_dead_sensor_does_not_block_the_others():
 
 def test_device_clock_restart_resets_the_offset():
     a = make_stream(1, duration_s=1.0, offset_s=500.0)
-    b = [(w + 1.0, t - 500.0 + 3.0, q, r + 1.0)  # replugged: clock starts again near 3 s
-         for w, t, q, r in make_stream(1, duration_s=1.0, offset_s=500.0)]
+    b = [
+        (w + 1.0, t - 500.0 + 3.0, q, r + 1.0)  # replugged: clock starts again near 3 s
+        for w, t, q, r in make_stream(1, duration_s=1.0, offset_s=500.0)
+    ]
     al = Aligner(["pelvis"], rate_hz=RATE)
     times, _quats, present = run(al, {"pelvis": a + b})
     assert al._tracks["pelvis"].resets == 1
@@ -205,7 +219,7 @@ def test_sensors_on_one_clock_are_taken_as_they_are_and_not_waited_for():
     emitted, waited = [], []
     for k in range(t_dev.size):
         for s in names:
-            al.add(SampleBatch(s, t_dev[k:k + 1], qs[s][k:k + 1], arrive[k:k + 1]))
+            al.add(SampleBatch(s, t_dev[k : k + 1], qs[s][k : k + 1], arrive[k : k + 1]))
         f = al.pull(now_s=arrive[k])
         waited.append(f is None)
         if f is not None:
@@ -214,7 +228,7 @@ def test_sensors_on_one_clock_are_taken_as_they_are_and_not_waited_for():
     q_out = {s: np.concatenate([f.quaternions[s] for f in emitted]) for s in names}
     n = q_out["pelvis"].shape[0]
     for s in names:
-        assert np.array_equal(q_out[s][-250:], qs[s][t_dev.size - 250:]), s  # bit for bit
+        assert np.array_equal(q_out[s][-250:], qs[s][t_dev.size - 250 :]), s  # bit for bit
     assert n >= t_dev.size - 5
 
 
@@ -227,7 +241,7 @@ def test_grid_follows_a_drifting_reference_clock():
     q = quat(truth_angle(t_dev) + 1e-3 * t_dev)  # never the same orientation twice
     out = []
     for k in range(0, t_dev.size, 2):
-        al.add(SampleBatch("pelvis", t_dev[k:k + 2], q[k:k + 2], host[k:k + 2]))
+        al.add(SampleBatch("pelvis", t_dev[k : k + 2], q[k : k + 2], host[k : k + 2]))
         f = al.pull(now_s=host[k + 1])
         if f is not None:
             out.append(f)

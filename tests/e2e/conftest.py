@@ -24,8 +24,15 @@ from pathlib import Path
 import pytest
 
 CHROMIUM = Path(os.environ.get("GAITDASH_CHROMIUM", "/usr/bin/chromium"))
-CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 PLOTLY_PATH = "/vendor/plotly.min.js"
 
 
@@ -62,13 +69,28 @@ class Server:
         env = {**os.environ, "GAITDASH_LOGIN_ATTEMPTS_PER_MINUTE": "100"}
         self._log = open(self.log_path, "w")  # noqa: SIM115 - closed in stop()
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "gaitdash.cli", "serve", "--port", str(self.port),
-             "--data-dir", str(self.data_dir), "--log-level", "warning"],
-            stdout=self._log, stderr=subprocess.STDOUT, env=env)
+            [
+                sys.executable,
+                "-m",
+                "gaitdash.cli",
+                "serve",
+                "--port",
+                str(self.port),
+                "--data-dir",
+                str(self.data_dir),
+                "--log-level",
+                "warning",
+            ],
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env=env,
+        )
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
-                raise RuntimeError(f"gaitdash serve exited with {self.proc.returncode}:\n{self.log()}")
+                raise RuntimeError(
+                    f"gaitdash serve exited with {self.proc.returncode}:\n{self.log()}"
+                )
             try:
                 if _get(f"{self.url}/api/health", timeout=1.0) == 200:
                     return self
@@ -76,7 +98,9 @@ class Server:
                 pass
             time.sleep(0.2)
         self.stop()
-        raise RuntimeError(f"gaitdash serve did not answer /api/health within {timeout_s:g} s:\n{self.log()}")
+        raise RuntimeError(
+            f"gaitdash serve did not answer /api/health within {timeout_s:g} s:\n{self.log()}"
+        )
 
     def log(self) -> str:
         try:
@@ -165,8 +189,10 @@ def context(browser, server):
     ctx = browser.new_context(viewport={"width": 1280, "height": 800}, locale="en-GB")
     if not server.serves_plotly():
         path = str(plotly_js())
-        ctx.route(f"**{PLOTLY_PATH}", lambda route: route.fulfill(
-            path=path, content_type="text/javascript; charset=utf-8"))
+        ctx.route(
+            f"**{PLOTLY_PATH}",
+            lambda route: route.fulfill(path=path, content_type="text/javascript; charset=utf-8"),
+        )
     yield ctx
     ctx.close()
 

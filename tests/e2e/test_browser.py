@@ -21,7 +21,15 @@ from playwright.sync_api import expect
 pytestmark = pytest.mark.e2e
 
 XSS_NAME = "<img src=x onerror=alert(1)>"
-SENSORS = ("pelvis", "right_thigh", "right_shank", "right_foot", "left_thigh", "left_shank", "left_foot")
+SENSORS = (
+    "pelvis",
+    "right_thigh",
+    "right_shank",
+    "right_foot",
+    "left_thigh",
+    "left_shank",
+    "left_foot",
+)
 ADMIN = ("admin", "correct horse 1")
 TRIAL_S = 20
 
@@ -156,8 +164,15 @@ def test_clinician_flow(page, server, artifacts):
     spread = {s: 0.3 for s in SENSORS}
     spread["right_foot"] = 3.4
     reason = "sensor right_foot moved 3.4° RMS during calibration (limit 2°): ask the patient to stand still and repeat"
-    tap.inject({"type": "state", "state": "calibration_failed", "detail": reason, "trial_id": None,
-                "calibration": {"accepted": False, "reason": reason, "spread_deg": spread}})
+    tap.inject(
+        {
+            "type": "state",
+            "state": "calibration_failed",
+            "detail": reason,
+            "trial_id": None,
+            "calibration": {"accepted": False, "reason": reason, "spread_deg": spread},
+        }
+    )
     expect(page.locator(".verdict.bad")).to_contain_text("right_foot moved 3.4°")
     expect(page.locator("#spread-table tr.bad")).to_contain_text("Right foot")
     expect(page.locator("#spread-table tr.bad")).to_contain_text("Moved too much")
@@ -212,7 +227,9 @@ def test_clinician_flow(page, server, artifacts):
     minutes, seconds = elapsed.split(":")
     page.wait_for_timeout(max(0, (TRIAL_S - (int(minutes) * 60 + float(seconds)))) * 1000)
     shot(page, artifacts, "08-live-recording")
-    stats = page.evaluate("() => ({redraws: window.gaitdashLive.stats.redraws, messages: window.gaitdashLive.stats.messages})")
+    stats = page.evaluate(
+        "() => ({redraws: window.gaitdashLive.stats.redraws, messages: window.gaitdashLive.stats.messages})"
+    )
     assert stats["redraws"] > 50 and stats["messages"] > 100, stats
     page.get_by_role("button", name="Stop trial").click()
 
@@ -229,7 +246,9 @@ def test_clinician_flow(page, server, artifacts):
     expect(page.get_by_role("heading", name="Rejected cycles")).to_be_visible()
     expect(page.locator("#cycle-charts .js-plotly-plot")).to_have_count(9, timeout=30_000)
     # each chart: the grey normal band, 2 SD bands + 2 means, and a dashed toe-off line per side
-    assert page.locator("#cycle-charts .chart-plot").first.locator(".scatterlayer .trace").count() == 5
+    assert (
+        page.locator("#cycle-charts .chart-plot").first.locator(".scatterlayer .trace").count() == 5
+    )
     expect(page.locator("#normative-note")).to_contain_text("normal range")
     assert page.locator("#cycle-charts .chart-plot").first.locator(".shapelayer path").count() == 2
     csv = page.locator("#export-csv")
@@ -237,7 +256,9 @@ def test_clinician_flow(page, server, artifacts):
     response = page.request.get(server.url + href)
     assert response.ok and response.text().splitlines()[0].startswith("#"), response.status
     pdf = page.request.get(server.url + page.locator("#export-pdf").get_attribute("href"))
-    assert pdf.ok and pdf.headers["content-type"] == "application/pdf" and pdf.body()[:5] == b"%PDF-", pdf.status
+    assert (
+        pdf.ok and pdf.headers["content-type"] == "application/pdf" and pdf.body()[:5] == b"%PDF-"
+    ), pdf.status
     zipped = page.request.get(server.url + page.locator("#export-zip").get_attribute("href"))
     assert zipped.ok and zipped.body()[:2] == b"PK", zipped.status
     shot(page, artifacts, "09-results", full_page=True)
@@ -254,12 +275,15 @@ def test_clinician_flow(page, server, artifacts):
     shot(page, artifacts, "11-patient-sessions")
     sessions.first.get_by_role("link", name=re.compile("Open session")).click()
     expect(page.get_by_role("button", name="Start trial")).to_be_visible()
+
     # rejected cycles are listed with their reasons (added to the real analysis here: the
     # simulator's walks have none)
     def with_rejection(route):
         response = route.fetch()
         body = response.json()
-        body["sides"]["left"]["rejections"] = [{"start": 12.34, "end": 13.1, "reason": "no toe off detected"}]
+        body["sides"]["left"]["rejections"] = [
+            {"start": 12.34, "end": 13.1, "reason": "no toe off detected"}
+        ]
         body["sides"]["left"]["rejected_cycles"] = 1
         route.fulfill(response=response, json=body)
 
@@ -334,7 +358,9 @@ def _api_admin(server):
 
     c = httpx.Client(base_url=server.url, timeout=60)
     if c.get("/api/auth/setup").json()["needs_setup"]:
-        c.post("/api/auth/setup", json={"username": ADMIN[0], "password": ADMIN[1]}).raise_for_status()
+        c.post(
+            "/api/auth/setup", json={"username": ADMIN[0], "password": ADMIN[1]}
+        ).raise_for_status()
     tok = c.post("/api/auth/token", data={"username": ADMIN[0], "password": ADMIN[1]}).json()
     c.headers["Authorization"] = f"Bearer {tok['access_token']}"
     return c
@@ -352,7 +378,9 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     pid = c.post("/api/patients", json={"name": "Grace Hopper"}).json()["id"]
     sessions, trials = [], []
     for i, preset in enumerate(("normal", "stiff_knee")):
-        sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}).json()["id"]
+        sid = c.post(
+            f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}
+        ).json()["id"]
         f = tmp_path / f"walk-{i}.csv"
         write_recording(f, simulate_walk(duration_s=30, seed=10 + i, preset=preset).recording())
         with open(f, "rb") as fh:
@@ -388,7 +416,10 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     form.get_by_role("button", name="Compare").click()
     expect(page.locator("#compare-charts .js-plotly-plot")).to_have_count(9, timeout=30_000)
     # per chart: normal band, then per side A's band and mean, B's two SD bounds and mean
-    assert page.locator("#compare-charts .chart-plot").first.locator(".scatterlayer .trace").count() == 11
+    assert (
+        page.locator("#compare-charts .chart-plot").first.locator(".scatterlayer .trace").count()
+        == 11
+    )
     row = page.locator("#compare-table tbody tr", has_text="KFE3")
     cells = row.locator("td").all_inner_texts()
     kfe3 = [truth[k]["sides"]["right"]["parameters"]["KFE3"]["mean"] for k in (0, 1)]
@@ -410,12 +441,17 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     for i in (0, 1):
         page.get_by_label(re.compile(rf"^Cycle {i + 1}:")).first.uncheck()
     page.get_by_role("button", name="Recompute with the ticked cycles").click()
-    expect(page.locator(".legend")).to_contain_text(f"Right: mean ± SD of {n_ok - 2} cycles", timeout=30_000)
+    expect(page.locator(".legend")).to_contain_text(
+        f"Right: mean ± SD of {n_ok - 2} cycles", timeout=30_000
+    )
     expect(page.locator("#rejections-table")).to_contain_text("excluded by the clinician")
     expect(page.locator("#cycle-choice input[data-side=right]").nth(0)).not_to_be_checked()
     expect(page.locator("#cycle-choice input[data-side=right]").nth(2)).to_be_checked()
     after = c.get(f"/api/trials/{trials[0]}/analysis").json()["sides"]["right"]
-    assert after["cycles"] == n_ok - 2 and after["cycle_list"][0]["reason"] == "excluded by the clinician"
+    assert (
+        after["cycles"] == n_ok - 2
+        and after["cycle_list"][0]["reason"] == "excluded by the clinician"
+    )
     shot(page, artifacts, "22-cycle-choice", full_page=True)
     assert watch.dialogs == [] and watch.page_errors == [], (watch.dialogs, watch.page_errors)
     assert watch.console_errors == [], watch.console_errors

@@ -21,8 +21,13 @@ X90 = Rotation.from_euler("x", 90, degrees=True)
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "gaitdash.cli", *map(str, args)],
-                          check=False, capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "gaitdash.cli", *map(str, args)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def table(path, columns: dict[str, Rotation], t=None, head=HEAD):
@@ -58,15 +63,22 @@ def error_of(fn, *args, **kwargs) -> str:
 
 
 def test_opensense_names_mapped_others_ignored_and_y_up_rotated(tmp_path):
-    cols = {"torso_imu": rots(4, 1), "pelvis_imu": rots(4, 2), "tibia_r_imu": rots(4, 3),
-            "calcn_l_imu": rots(4, 4)}
+    cols = {
+        "torso_imu": rots(4, 1),
+        "pelvis_imu": rots(4, 2),
+        "tibia_r_imu": rots(4, 3),
+        "calcn_l_imu": rots(4, 4),
+    }
     p = table(tmp_path / "t.sto", cols)
     conv = read_opensim_sto(p)
     rec = conv.recording
     assert rec.sensors == ["pelvis", "right_shank", "left_foot"]
     assert conv.ignored == ["torso_imu"]
-    assert conv.columns == {"pelvis_imu": "pelvis", "tibia_r_imu": "right_shank",
-                            "calcn_l_imu": "left_foot"}
+    assert conv.columns == {
+        "pelvis_imu": "pelvis",
+        "tibia_r_imu": "right_shank",
+        "calcn_l_imu": "left_foot",
+    }
     assert conv.header["DataRate"] == "100.000000"
     np.testing.assert_allclose(rec.time_s, 417 + np.arange(4) / 100)
     # y-up ground -> z-up global: q_z = R_x(90°) ⊗ q_y
@@ -98,38 +110,65 @@ def test_explicit_map_replaces_the_default(tmp_path):
 
 def test_header_variants(tmp_path):
     # no name line, no DataRate, CRLF line endings, trailing tab
-    text = ("DataType=Quaternion\r\nendheader\r\ntime\tpelvis_imu\t\r\n"
-            "0\t1,0,0,0\t\r\n0.01\t0,1,0,0\t\r\n")
+    text = (
+        "DataType=Quaternion\r\nendheader\r\ntime\tpelvis_imu\t\r\n"
+        "0\t1,0,0,0\t\r\n0.01\t0,1,0,0\t\r\n"
+    )
     p = tmp_path / "t.sto"
     p.write_text(text, newline="")
     rec = read_opensim_sto(p, ground="z-up").recording
     np.testing.assert_allclose(rec.quaternions["pelvis"], [[1, 0, 0, 0], [0, 1, 0, 0]])
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("DataType=Quaternion\ntime\tpelvis_imu\n0\t1,0,0,0\n", "is not an OpenSim table: no 'endheader'"),
-    ("DataType=Vec3\nendheader\ntime\tpelvis_imu\n0\t1,0,0\n",
-     "holds DataType=Vec3, not an orientation table"),
-    ("endheader\nframe\tpelvis_imu\n0\t1,0,0,0\n", "line 2: the first column must be 'time'"),
-    ("endheader\n", "has no column names after 'endheader'"),
-    ("endheader\ntime\tpelvis_imu\n", "has column names (line 2) but no data rows"),
-    ("endheader\ntime\tpelvis_imu\tpelvis_imu\n0\t1,0,0,0\t1,0,0,0\n",
-     "line 2: column 'pelvis_imu' appears twice"),
-    ("endheader\ntime\ttorso_imu\tchest\n0\t1,0,0,0\t1,0,0,0\n",
-     "has no OpenSense IMU column (pelvis_imu, femur_r_imu"),
-    ("endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\t1,0,0\n",
-     "line 4: the pelvis_imu cell '1,0,0' is not a quaternion w,x,y,z"),
-    ("endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\n", "line 4 has 1 cells but the column names name 2"),
-    ("endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n\n0.02\t1,0,0,0\n", "line 4 is empty"),
-    ("endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\t1,x,0,0\n",
-     "line 4: the pelvis_imu value '1,x,0,0' is not a number"),
-    ("endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0\t1,0,0,0\n",
-     "t.sto line 4: time 0.000000 s does not increase"),
-    ("endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\t0,0,0,0\n",
-     "t.sto line 4: the pelvis_imu quaternion (pelvis) is zero"),
-    ("endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\tnan,nan,nan,nan\n",
-     "t.sto line 4: the pelvis_imu value is missing or not a number"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        (
+            "DataType=Quaternion\ntime\tpelvis_imu\n0\t1,0,0,0\n",
+            "is not an OpenSim table: no 'endheader'",
+        ),
+        (
+            "DataType=Vec3\nendheader\ntime\tpelvis_imu\n0\t1,0,0\n",
+            "holds DataType=Vec3, not an orientation table",
+        ),
+        ("endheader\nframe\tpelvis_imu\n0\t1,0,0,0\n", "line 2: the first column must be 'time'"),
+        ("endheader\n", "has no column names after 'endheader'"),
+        ("endheader\ntime\tpelvis_imu\n", "has column names (line 2) but no data rows"),
+        (
+            "endheader\ntime\tpelvis_imu\tpelvis_imu\n0\t1,0,0,0\t1,0,0,0\n",
+            "line 2: column 'pelvis_imu' appears twice",
+        ),
+        (
+            "endheader\ntime\ttorso_imu\tchest\n0\t1,0,0,0\t1,0,0,0\n",
+            "has no OpenSense IMU column (pelvis_imu, femur_r_imu",
+        ),
+        (
+            "endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\t1,0,0\n",
+            "line 4: the pelvis_imu cell '1,0,0' is not a quaternion w,x,y,z",
+        ),
+        (
+            "endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\n",
+            "line 4 has 1 cells but the column names name 2",
+        ),
+        ("endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n\n0.02\t1,0,0,0\n", "line 4 is empty"),
+        (
+            "endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\t1,x,0,0\n",
+            "line 4: the pelvis_imu value '1,x,0,0' is not a number",
+        ),
+        (
+            "endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0\t1,0,0,0\n",
+            "t.sto line 4: time 0.000000 s does not increase",
+        ),
+        (
+            "endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\t0,0,0,0\n",
+            "t.sto line 4: the pelvis_imu quaternion (pelvis) is zero",
+        ),
+        (
+            "endheader\ntime\tpelvis_imu\n0\t1,0,0,0\n0.01\tnan,nan,nan,nan\n",
+            "t.sto line 4: the pelvis_imu value is missing or not a number",
+        ),
+    ],
+)
 def test_bad_tables_give_one_clear_line(tmp_path, text, expected):
     p = tmp_path / "t.sto"
     p.write_text(text)
@@ -145,7 +184,8 @@ def test_map_naming_a_missing_column(tmp_path):
 
 def test_bad_ground_and_missing_file(tmp_path):
     assert "ground must be one of y-up, z-up" in error_of(
-        read_opensim_sto, tmp_path / "x.sto", ground="x-up")
+        read_opensim_sto, tmp_path / "x.sto", ground="x-up"
+    )
     assert "file not found" in error_of(read_opensim_sto, tmp_path / "x.sto")
 
 
@@ -161,8 +201,13 @@ def test_writer_round_trip_z_up_to_y_up_and_back(tmp_path):
     p = tmp_path / "out.sto"
     write_opensim_sto(p, rec)
     lines = p.read_text().splitlines()
-    assert lines[:5] == ["DataRate=100.000000", "DataType=Quaternion", "version=3",
-                         "OpenSimVersion=4.1", "endheader"]
+    assert lines[:5] == [
+        "DataRate=100.000000",
+        "DataType=Quaternion",
+        "version=3",
+        "OpenSimVersion=4.1",
+        "endheader",
+    ]
     assert lines[5].split("\t") == ["time", *OPENSENSE_NAMES]
     assert lines[6].split("\t")[0] == "5.000000" and lines[6].count(",") == 3 * 7
     back = read_opensim_sto(p).recording
@@ -172,8 +217,11 @@ def test_writer_round_trip_z_up_to_y_up_and_back(tmp_path):
         np.testing.assert_allclose(back.quaternions[s], qs[s], atol=2e-10)
     # the file itself is y-up: the pelvis as written is R_x(90°)* of the z-up one
     asis = read_opensim_sto(p, ground="z-up").recording
-    same(asis.quaternions["pelvis"], X90.inv() * Rotation.from_quat(qs["pelvis"], scalar_first=True),
-         atol=1e-9)
+    same(
+        asis.quaternions["pelvis"],
+        X90.inv() * Rotation.from_quat(qs["pelvis"], scalar_first=True),
+        atol=1e-9,
+    )
     assert [q.name for q in tmp_path.iterdir()] == ["out.sto"]  # no temporary file left
 
 
@@ -183,9 +231,11 @@ def test_writer_names_and_z_up(tmp_path):
     write_opensim_sto(p, rec, names={"left_thigh": "femur_l"}, ground="z-up")
     text = p.read_text()
     assert "DataRate=2.000000\n" in text
-    assert text.endswith("time\tfemur_l\n0.000000\t1.0000000000,0.0000000000,0.0000000000,"
-                         "0.0000000000\n0.500000\t0.0000000000,0.0000000000,1.0000000000,"
-                         "0.0000000000\n")
+    assert text.endswith(
+        "time\tfemur_l\n0.000000\t1.0000000000,0.0000000000,0.0000000000,"
+        "0.0000000000\n0.500000\t0.0000000000,0.0000000000,1.0000000000,"
+        "0.0000000000\n"
+    )
     back = read_opensim_sto(p, {"femur_l": "left_thigh"}, ground="z-up").recording
     np.testing.assert_allclose(back.quaternions["left_thigh"], rec.quaternions["left_thigh"])
     with pytest.raises(RecordingError, match="no orientations"):
@@ -196,8 +246,10 @@ def test_writer_names_and_z_up(tmp_path):
 
 
 def test_cli_convert_opensim(tmp_path):
-    p = table(tmp_path / "t.sto", {"torso_imu": rots(5, 1), "pelvis_imu": rots(5, 2),
-                                   "femur_l_imu": rots(5, 3)})
+    p = table(
+        tmp_path / "t.sto",
+        {"torso_imu": rots(5, 1), "pelvis_imu": rots(5, 2), "femur_l_imu": rots(5, 3)},
+    )
     out = tmp_path / "rec.csv"
     proc = run("convert", "opensim-sto", p, "--out", out, "--ground", "z-up")
     assert proc.returncode == 0, proc.stderr
@@ -249,12 +301,15 @@ def test_real_opensense_tables_are_in_the_xsens_z_up_frame(shared_data, tmp_path
     assert proc.returncode == 0 and "use --ground z-up" in proc.stderr
 
 
-@pytest.mark.parametrize("name, rows", [
-    ("MT_012005D6_009-quaternions_RHJCSwinger.sto", 1401),
-    ("MT_012005D6_009-quaternions_calibration_trial_Facing_negX.sto", 401),
-    ("imuOrientations.sto", 2),
-    ("myComplexTasksTrial_orientations.sto", 6),
-])
+@pytest.mark.parametrize(
+    "name, rows",
+    [
+        ("MT_012005D6_009-quaternions_RHJCSwinger.sto", 1401),
+        ("MT_012005D6_009-quaternions_calibration_trial_Facing_negX.sto", 401),
+        ("imuOrientations.sto", 2),
+        ("myComplexTasksTrial_orientations.sto", 6),
+    ],
+)
 def test_real_opensense_tables_read(shared_data, name, rows):
     rec = read_opensim_sto(resources(shared_data) / name, ground="z-up").recording
     assert rec.n_samples == rows and rec.sensors == list(SENSORS)

@@ -123,11 +123,7 @@ def test_small_norm_deviation_normalised(tmp_path):
 def test_sign_flipped_quaternions_read_unchanged(tmp_path):
     # q and -q are the same rotation: reading must not canonicalise the sign (w >= 0)
     text = (
-        f"{PELVIS_HEADER}\n"
-        "0.00,0.6,0.8,0,0\n"
-        "0.01,-0.6,-0.8,0,0\n"
-        "0.02,-0.6,0,0.8,0\n"
-        "0.03,0,0,0,-1\n"
+        f"{PELVIS_HEADER}\n0.00,0.6,0.8,0,0\n0.01,-0.6,-0.8,0,0\n0.02,-0.6,0,0.8,0\n0.03,0,0,0,-1\n"
     )
     rec = read_recording(write(tmp_path, text))
     np.testing.assert_allclose(
@@ -176,8 +172,9 @@ def test_large_file_uses_the_fast_reader_and_still_names_lines(tmp_path):
     assert p.stat().st_size > 6_000_000
     back = read_recording(p)
     assert back.n_samples == 25_000 and back.metadata["subject"] == "S09"
-    np.testing.assert_allclose(back.quaternions["left_foot"], rec.quaternions["left_foot"],
-                               atol=2e-7)
+    np.testing.assert_allclose(
+        back.quaternions["left_foot"], rec.quaternions["left_foot"], atol=2e-7
+    )
     lines = p.read_bytes().split(b"\n")  # 2 comment lines, header on line 3
     for index, change, expected in [
         (20_000, lambda ln: ln + b",1", "line 20001 has 30 values"),
@@ -339,7 +336,7 @@ PRE = f"# sample_rate_hz: 100\n# subject: S01\n{PELVIS_HEADER}\n"
         ("0,1,0,0,0\n\n0.01,1,0,0,0\n", "line 5 is empty"),
         ("0,1,0,0,0\n   \n0.01,1,0,0,0\n", "line 5 is empty"),
         ("0,1,0,0,0\n# pause\n0.01,1,0,0,0\n", "line 5: comment lines ('#') are only allowed"),
-        ('0,1,0,0,0\n0.01,"1,0,0,0\n', 'line 5 has an unmatched quote'),
+        ('0,1,0,0,0\n0.01,"1,0,0,0\n', "line 5 has an unmatched quote"),
         # time: not increasing, repeated, not a number
         ("0,1,0,0,0\n0.02,1,0,0,0\n0.01,1,0,0,0\n", "line 6: time 0.010000 s does not increase"),
         ("0,1,0,0,0\n0.01,1,0,0,0\n0.01,1,0,0,0\n", "line 6: time 0.010000 s does not increase"),
@@ -365,7 +362,7 @@ def test_bad_quaternion_names_the_sensor(tmp_path):
 
 
 def test_bad_value_in_ignored_extra_column_is_no_error(tmp_path):
-    text = f"{PELVIS_HEADER},note\n0,1,0,0,0,ok\n0.01,1,0,0,0,\"a, b\"\n0.02,1,0,0,0,\n"
+    text = f'{PELVIS_HEADER},note\n0,1,0,0,0,ok\n0.01,1,0,0,0,"a, b"\n0.02,1,0,0,0,\n'
     rec = read_recording(write(tmp_path, text))
     assert rec.n_samples == 3 and rec.extra == {}
 
@@ -435,8 +432,9 @@ def test_round_trip_gz(tmp_path):
     p = tmp_path / "rt.csv.gz"
     write_recording(p, rec)
     assert p.read_bytes()[:2] == b"\x1f\x8b"
-    np.testing.assert_allclose(read_recording(p).quaternions["pelvis"], rec.quaternions["pelvis"],
-                               atol=2e-7)
+    np.testing.assert_allclose(
+        read_recording(p).quaternions["pelvis"], rec.quaternions["pelvis"], atol=2e-7
+    )
 
 
 def test_write_recording_rejects_bad_comment_key(tmp_path):
@@ -514,8 +512,14 @@ def test_write_table_large_values_and_many_decimals(tmp_path):
     text = table_text(tmp_path, {"x": x, "i": np.array([10**12, -1, 5, 99999999, 10**8, 0])}, 4)
     lines = text.splitlines()[1:]
     assert [ln.split(",")[0] for ln in lines] == [f"{v:.4f}" for v in x]
-    assert [ln.split(",")[1] for ln in lines] == ["1000000000000", "-1", "5", "99999999",
-                                                 "100000000", "0"]
+    assert [ln.split(",")[1] for ln in lines] == [
+        "1000000000000",
+        "-1",
+        "5",
+        "99999999",
+        "100000000",
+        "0",
+    ]
     many = np.array([0.123456789012, -3.000000000001, 7.5])
     lines = table_text(tmp_path, {"m": many}, 12).splitlines()[1:]
     assert lines == [f"{v:.12f}" for v in many]
@@ -525,8 +529,22 @@ def test_write_table_large_values_and_many_decimals(tmp_path):
 
 @pytest.mark.parametrize("d", [0, 1, 4, 7])
 def test_write_table_ties_and_carries_like_printf(tmp_path, d):
-    x = np.array([9999.99995, -9999.99995, 9999.5, 99999998.6, 0.00005, 1.00005, 0.125, 2.5,
-                  -2.5, 3.5, 0.05, 1e-300])
+    x = np.array(
+        [
+            9999.99995,
+            -9999.99995,
+            9999.5,
+            99999998.6,
+            0.00005,
+            1.00005,
+            0.125,
+            2.5,
+            -2.5,
+            3.5,
+            0.05,
+            1e-300,
+        ]
+    )
     lines = table_text(tmp_path, {"x": x}, d).splitlines()[1:]
     expected = [f"{v:.{d}f}" for v in x]
     assert lines == [e[1:] if e.startswith("-") and not e.strip("-0.") else e for e in expected]
@@ -541,7 +559,7 @@ def test_write_table_ties_and_carries_like_printf(tmp_path, d):
             st.floats(-1e7, 1e7),
             st.sampled_from([math.nan, math.inf, -math.inf, -0.0, 0.5, 2.5, 1.0005]),
             st.floats(-2, 2),
-            st.integers(-10**6, 10**6).map(lambda i: i / 1000),
+            st.integers(-(10**6), 10**6).map(lambda i: i / 1000),
         ),
     ),
     d=st.integers(0, 9),
@@ -578,14 +596,18 @@ def test_write_table_gz(tmp_path):
 # --------------------------------------------------------------------------- gyro and acc columns
 
 
-RAW_HEADER = (f"{PELVIS_HEADER},pelvis_gx,pelvis_gy,pelvis_gz,"
-              "left_foot_az,left_foot_ax,left_foot_ay,left_foot_gz,left_foot_gx,left_foot_gy")
+RAW_HEADER = (
+    f"{PELVIS_HEADER},pelvis_gx,pelvis_gy,pelvis_gz,"
+    "left_foot_az,left_foot_ax,left_foot_ay,left_foot_gz,left_foot_gx,left_foot_gy"
+)
 
 
 def test_gyro_and_acc_columns_read_in_any_order(tmp_path):
-    text = (f"{RAW_HEADER},battery\n"
-            "0.00,1,0,0,0,0.1,0.2,0.3,9.8,0.5,0.6,3,1,2,97\n"
-            "0.01,1,0,0,0,0.4,0.5,0.6,9.7,0.1,0.2,6,4,5,96\n")
+    text = (
+        f"{RAW_HEADER},battery\n"
+        "0.00,1,0,0,0,0.1,0.2,0.3,9.8,0.5,0.6,3,1,2,97\n"
+        "0.01,1,0,0,0,0.4,0.5,0.6,9.7,0.1,0.2,6,4,5,96\n"
+    )
     rec = read_recording(write(tmp_path, text))
     assert rec.sensors == ["pelvis"] and rec.all_sensors == ["pelvis", "left_foot"]
     np.testing.assert_array_equal(rec.gyro["pelvis"], [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]])
@@ -597,8 +619,7 @@ def test_gyro_and_acc_columns_read_in_any_order(tmp_path):
 
 
 def test_feet_only_gyro_file_needs_require_pelvis_false(tmp_path):
-    text = ("time,right_foot_gx,right_foot_gy,right_foot_gz\n"
-            "0,0.1,0.2,0.3\n0.01,0.4,0.5,0.6\n")
+    text = "time,right_foot_gx,right_foot_gy,right_foot_gz\n0,0.1,0.2,0.3\n0.01,0.4,0.5,0.6\n"
     p = write(tmp_path, text)
     with pytest.raises(RecordingError, match="the pelvis sensor is missing"):
         read_recording(p)
@@ -612,8 +633,10 @@ def test_feet_only_gyro_file_needs_require_pelvis_false(tmp_path):
 
 def test_require_pelvis_false_still_needs_a_sensor(tmp_path):
     msg = read_error_kw(tmp_path, "time,battery\n0,1\n0.01,2\n", require_pelvis=False)
-    assert msg == ("the header (line 1) names no sensor columns: expected e.g. pelvis_qw, "
-                   "pelvis_qx, pelvis_qy, pelvis_qz or right_foot_gx, right_foot_gy, right_foot_gz")
+    assert msg == (
+        "the header (line 1) names no sensor columns: expected e.g. pelvis_qw, "
+        "pelvis_qx, pelvis_qy, pelvis_qz or right_foot_gx, right_foot_gy, right_foot_gz"
+    )
 
 
 def read_error_kw(tmp_path, text, **kwargs) -> str:
@@ -622,20 +645,37 @@ def read_error_kw(tmp_path, text, **kwargs) -> str:
     return str(info.value)
 
 
-@pytest.mark.parametrize("text, expected", [
-    (f"{PELVIS_HEADER},pelvis_gx,pelvis_gy\n0,1,0,0,0,1,2\n",
-     ("the pelvis gyroscope columns are incomplete in the header (line 1): column pelvis_gz is "
-      "missing")),
-    (f"{PELVIS_HEADER},right_shank_ax\n0,1,0,0,0,1\n",
-     ("the right_shank accelerometer columns are incomplete in the header (line 1): columns "
-      "right_shank_ay, right_shank_az are missing")),
-    (f"{PELVIS_HEADER},pelvis_gx,pelvis_gy,pelvis_gz\n0,1,0,0,0,1,2,3\n0.01,1,0,0,0,1,,3\n",
-     "line 3: the pelvis_gy value is empty"),
-    (f"{PELVIS_HEADER},pelvis_gx,pelvis_gy,pelvis_gz\n0,1,0,0,0,1,2,3\n0.01,1,0,0,0,1,2,fast\n",
-     "line 3: the pelvis_gz value 'fast' is not a number"),
-    (f"{PELVIS_HEADER},pelvis_ax,pelvis_ay,pelvis_az\n0,1,0,0,0,1,2,3\n0.01,1,0,0,0,1,inf,3\n",
-     "line 3: the pelvis accelerometer value is not a number"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        (
+            f"{PELVIS_HEADER},pelvis_gx,pelvis_gy\n0,1,0,0,0,1,2\n",
+            (
+                "the pelvis gyroscope columns are incomplete in the header (line 1): column pelvis_gz is "
+                "missing"
+            ),
+        ),
+        (
+            f"{PELVIS_HEADER},right_shank_ax\n0,1,0,0,0,1\n",
+            (
+                "the right_shank accelerometer columns are incomplete in the header (line 1): columns "
+                "right_shank_ay, right_shank_az are missing"
+            ),
+        ),
+        (
+            f"{PELVIS_HEADER},pelvis_gx,pelvis_gy,pelvis_gz\n0,1,0,0,0,1,2,3\n0.01,1,0,0,0,1,,3\n",
+            "line 3: the pelvis_gy value is empty",
+        ),
+        (
+            f"{PELVIS_HEADER},pelvis_gx,pelvis_gy,pelvis_gz\n0,1,0,0,0,1,2,3\n0.01,1,0,0,0,1,2,fast\n",
+            "line 3: the pelvis_gz value 'fast' is not a number",
+        ),
+        (
+            f"{PELVIS_HEADER},pelvis_ax,pelvis_ay,pelvis_az\n0,1,0,0,0,1,2,3\n0.01,1,0,0,0,1,inf,3\n",
+            "line 3: the pelvis accelerometer value is not a number",
+        ),
+    ],
+)
 def test_bad_gyro_and_acc_columns(tmp_path, text, expected):
     assert read_error(tmp_path, text) == expected
 
@@ -651,10 +691,20 @@ def test_write_recording_with_gyro_and_acc_round_trip(tmp_path):
     write_recording(p, rec)
     lines = p.read_text().splitlines()
     header = lines[1].split(",")  # per sensor in SENSORS order: quaternion, gyro, acc
-    assert header == ["time", *quaternion_columns("pelvis"), "pelvis_gx", "pelvis_gy", "pelvis_gz",
-                      "right_foot_gx", "right_foot_gy", "right_foot_gz",
-                      *quaternion_columns("left_shank"), "left_shank_ax", "left_shank_ay",
-                      "left_shank_az"]
+    assert header == [
+        "time",
+        *quaternion_columns("pelvis"),
+        "pelvis_gx",
+        "pelvis_gy",
+        "pelvis_gz",
+        "right_foot_gx",
+        "right_foot_gy",
+        "right_foot_gz",
+        *quaternion_columns("left_shank"),
+        "left_shank_ax",
+        "left_shank_ay",
+        "left_shank_az",
+    ]
     first = lines[2].split(",")
     assert len(first[5].split(".")[1]) == 6 and len(first[15].split(".")[1]) == 5
     back = read_recording(p)

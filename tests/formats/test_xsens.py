@@ -21,16 +21,25 @@ HEADER = "// Start Time: Unknown\n// Update Rate: 100.0Hz\n// Filter Profile: hu
 MAT_COLS = [f"Mat[{i}][{j}]" for j in (1, 2, 3) for i in (1, 2, 3)]  # column-major, as MT Manager
 
 OPENSENSE = {
-    "00B42279": "pelvis", "00B4227C": "right_thigh", "00B4227D": "right_shank",
-    "00B421EF": "right_foot", "00B421EE": "left_thigh", "00B421ED": "left_shank",
+    "00B42279": "pelvis",
+    "00B4227C": "right_thigh",
+    "00B4227D": "right_shank",
+    "00B421EF": "right_foot",
+    "00B421EE": "left_thigh",
+    "00B421ED": "left_shank",
     "00B421E6": "left_foot",
 }
 OPENSENSE_MAP = ",".join(f"{k}={v}" for k, v in OPENSENSE.items())
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "gaitdash.cli", *map(str, args)],
-                          check=False, capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "gaitdash.cli", *map(str, args)],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
 
 
 def rotations(n, seed=0):
@@ -55,8 +64,17 @@ def mat_file(path, counters, rots, acc=None, sep="\t", header=HEADER, utc=True):
     return path
 
 
-def quat_file(path, counters, rots, gyro=None, acc=None, sep=",", names=("Quat_q0", "Quat_q1",
-              "Quat_q2", "Quat_q3"), header=HEADER, counter="PacketCounter"):
+def quat_file(
+    path,
+    counters,
+    rots,
+    gyro=None,
+    acc=None,
+    sep=",",
+    names=("Quat_q0", "Quat_q1", "Quat_q2", "Quat_q3"),
+    header=HEADER,
+    counter="PacketCounter",
+):
     cols = [counter] + list(names)
     if gyro is not None:
         cols += ["Gyr_X", "Gyr_Y", "Gyr_Z"]
@@ -99,7 +117,10 @@ def test_device_id_is_the_hex_suffix_else_the_stem():
 
 def test_parse_sensor_map():
     assert parse_sensor_map(["00B42279=pelvis, _00B4227C=right_thigh", "x=left_foot"]) == {
-        "00B42279": "pelvis", "_00B4227C": "right_thigh", "x": "left_foot"}
+        "00B42279": "pelvis",
+        "_00B4227C": "right_thigh",
+        "x": "left_foot",
+    }
     assert "must look like" in error_of(parse_sensor_map, "00B42279:pelvis")
     msg = error_of(parse_sensor_map, "00B42279=hip")
     assert "'hip' is not a sensor name" in msg and "right_thigh" in msg
@@ -125,7 +146,8 @@ def test_matrix_layout_tab_separated_aligned_on_counters(tmp_path):
     np.testing.assert_allclose(rec.acc["pelvis"], acc[2:], atol=1e-6)
     assert "left_foot" not in rec.acc and rec.gyro == {}
     assert conv.comments["xsens_dropped_samples"] == (
-        "pelvis 2 at start, 0 inside, 0 at end; left_foot 0 at start, 0 inside, 2 at end")
+        "pelvis 2 at start, 0 inside, 0 at end; left_foot 0 at start, 0 inside, 2 at end"
+    )
     assert conv.comments["xsens_first_packet_counter"] == "12"
     assert conv.comments["xsens_update_rate_hz"] == "100"
     assert conv.files["pelvis"].orientation == "matrix"
@@ -135,8 +157,11 @@ def test_matrix_is_sensor_to_global_listed_column_major(tmp_path):
     # a sensor turned +90° about global z: its x axis points along global y
     r = Rotation.from_euler("z", [[90.0]], degrees=True)
     f = read_xsens_file(mat_file(tmp_path / "a_00000001.txt", [5], r))
-    np.testing.assert_allclose(Rotation.from_quat(f.quaternions, scalar_first=True).apply([1, 0, 0]),
-                               [[0, 1, 0]], atol=1e-6)
+    np.testing.assert_allclose(
+        Rotation.from_quat(f.quaternions, scalar_first=True).apply([1, 0, 0]),
+        [[0, 1, 0]],
+        atol=1e-6,
+    )
     text = (tmp_path / "a_00000001.txt").read_text().splitlines()[-1].split("\t")
     # Mat[1][1] Mat[2][1] Mat[3][1] (first column = x axis in global) = 0 1 0
     assert [float(v) for v in text[4:7]] == [0.0, 1.0, 0.0]
@@ -155,10 +180,12 @@ def test_quaternion_layout_comma_separated_with_gyro_and_acc(tmp_path):
 
 
 def test_older_layout_counter_quat_wxyz_trailing_tabs_and_sample_rate(tmp_path):
-    text = ("// Start Time: 0\n// Sample rate: 50.0Hz\n// Scenario: 4.9\n"
-            "Counter\tAcc_X\tAcc_Y\tAcc_Z\tQuat_w\tQuat_x\tQuat_y\tQuat_z\n"
-            " 2552\t0.1\t0.2\t9.8\t1.0\t0.0\t0.0\t0.0\t\n"
-            " 2553\t0.1\t0.2\t9.8\t0.0\t1.0\t0.0\t0.0\t\n")
+    text = (
+        "// Start Time: 0\n// Sample rate: 50.0Hz\n// Scenario: 4.9\n"
+        "Counter\tAcc_X\tAcc_Y\tAcc_Z\tQuat_w\tQuat_x\tQuat_y\tQuat_z\n"
+        " 2552\t0.1\t0.2\t9.8\t1.0\t0.0\t0.0\t0.0\t\n"
+        " 2553\t0.1\t0.2\t9.8\t0.0\t1.0\t0.0\t0.0\t\n"
+    )
     p = tmp_path / "data_xsens.txt"
     p.write_text(text)
     f = read_xsens_file(p)
@@ -189,15 +216,19 @@ def test_missing_packets_leave_gaps_in_time(tmp_path):
     b = quat_file(tmp_path / "b_00000002.txt", [1, 2, 4, 5, 6], r)
     conv = convert_xsens([a, b], "00000001=pelvis,00000002=left_thigh")
     np.testing.assert_allclose(conv.recording.time_s, [0, 0.01, 0.03, 0.04])
-    assert "pelvis 0 at start, 1 inside, 0 at end; left_thigh 0 at start, 0 inside, 1 at end" \
+    assert (
+        "pelvis 0 at start, 1 inside, 0 at end; left_thigh 0 at start, 0 inside, 1 at end"
         == conv.comments["xsens_dropped_samples"]
+    )
     assert "1 gap" in conv.notes[0]
 
 
 def test_raw_signal_file_without_orientation(tmp_path):
-    text = ("// Sample rate: 120.0Hz\nCounter\tAcc_X\tAcc_Y\tAcc_Z\tGyr_X\tGyr_Y\tGyr_Z\tMag_X\t\n"
-            "37328\t-9.4\t-1.3\t-1.9\t-0.01\t0.008\t-0.01\t0.8\t\n"
-            "37329\t-9.5\t-1.0\t-1.7\t-0.02\t-0.000\t0.013\t0.8\t\n")
+    text = (
+        "// Sample rate: 120.0Hz\nCounter\tAcc_X\tAcc_Y\tAcc_Z\tGyr_X\tGyr_Y\tGyr_Z\tMag_X\t\n"
+        "37328\t-9.4\t-1.3\t-1.9\t-0.01\t0.008\t-0.01\t0.8\t\n"
+        "37329\t-9.5\t-1.0\t-1.7\t-0.02\t-0.000\t0.013\t0.8\t\n"
+    )
     p = tmp_path / "walking_xsens_lowerLeg.txt"
     p.write_text(text)
     conv = convert_xsens([p], "walking_xsens_lowerLeg=right_shank")
@@ -215,7 +246,8 @@ def test_rate_hz_fills_a_missing_header_rate_and_must_agree(tmp_path):
     np.testing.assert_allclose(rec.time_s, [0, 1 / 60, 2 / 60])
     q = quat_file(tmp_path / "b_00000002.txt", [1, 2, 3], r)
     assert "says Update Rate 100 Hz but --rate-hz is 60" in error_of(
-        convert_xsens, [q], "00000002=pelvis", rate_hz=60.0)
+        convert_xsens, [q], "00000002=pelvis", rate_hz=60.0
+    )
 
 
 # --------------------------------------------------------------------------- errors
@@ -236,11 +268,11 @@ def test_every_file_must_be_mapped_and_every_mapped_id_needs_a_file(tmp_path):
 def test_mismatched_rates(tmp_path):
     r = rotations(3)
     a = quat_file(tmp_path / "a_00000001.txt", [1, 2, 3], r)
-    b = quat_file(tmp_path / "b_00000002.txt", [1, 2, 3], r,
-                  header="// Update Rate: 60.0Hz\n")
+    b = quat_file(tmp_path / "b_00000002.txt", [1, 2, 3], r, header="// Update Rate: 60.0Hz\n")
     msg = error_of(convert_xsens, [a, b], "00000001=pelvis,00000002=right_foot")
-    assert msg == ("the files have different update rates: a_00000001.txt 100 Hz, "
-                   "b_00000002.txt 60 Hz")
+    assert msg == (
+        "the files have different update rates: a_00000001.txt 100 Hz, b_00000002.txt 60 Hz"
+    )
 
 
 def test_bad_matrix_names_file_and_line(tmp_path):
@@ -252,50 +284,84 @@ def test_bad_matrix_names_file_and_line(tmp_path):
     lines[6] = "\t".join(cells)
     p.write_text("\n".join(lines) + "\n")
     msg = error_of(read_xsens_file, p)
-    assert msg.startswith("a_00000001.txt line 7: the matrix Mat[1][1]..Mat[3][3] is not a "
-                          "rotation: its columns are not orthonormal"), msg
+    assert msg.startswith(
+        "a_00000001.txt line 7: the matrix Mat[1][1]..Mat[3][3] is not a "
+        "rotation: its columns are not orthonormal"
+    ), msg
 
 
 def test_reflection_matrix_is_rejected(tmp_path):
     p = mat_file(tmp_path / "a_00000001.txt", [1], Rotation.identity(1))
-    text = p.read_text().replace("1.000000\t0.000000\t0.000000\t0.000000\t1.000000\t0.000000\t"
-                                 "0.000000\t0.000000\t1.000000",
-                                 "-1.000000\t0.000000\t0.000000\t0.000000\t1.000000\t0.000000\t"
-                                 "0.000000\t0.000000\t1.000000")
+    text = p.read_text().replace(
+        "1.000000\t0.000000\t0.000000\t0.000000\t1.000000\t0.000000\t0.000000\t0.000000\t1.000000",
+        "-1.000000\t0.000000\t0.000000\t0.000000\t1.000000\t0.000000\t0.000000\t0.000000\t1.000000",
+    )
     p.write_text(text)
     assert "determinant is -1.000 (a reflection)" in error_of(read_xsens_file, p)
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("PacketCounter\tSampleTimeFine\n1\t2\n",
-     "a_00000001.txt has no orientation, gyroscope or accelerometer columns"),
-    ("PacketCounter\tRoll\tPitch\tYaw\n1\t0\t0\t0\n", "Euler angles Roll/Pitch/Yaw are not supported"),
-    ("SampleTimeFine\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n",
-     "the column header (line 2) has no PacketCounter column (found: SampleTimeFine, Quat_q0, "),
-    ("PacketCounter\tMat[1][1]\tMat[2][1]\n1\t1\t0\n",
-     "a_00000001.txt line 2: incomplete rotation matrix columns: Mat[3][1], "),
-    ("PacketCounter\tGyr_X\tGyr_Y\n1\t1\t0\n",
-     "a_00000001.txt line 2: incomplete gyroscope columns: Gyr_Z missing"),
-    ("// only a header\n", "a_00000001.txt has no column header row"),
-    ("PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n",
-     "a_00000001.txt has a column header (line 2) but no data rows"),
-    ("PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n2\t1\tx\t0\t0\n",
-     "a_00000001.txt line 4: the Quat_q1 value 'x' is not a number"),
-    ("PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n2\t1\t\t0\t0\n",
-     "a_00000001.txt line 4: the Quat_q1 value is missing"),
-    ("PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n2\t1\t0\t0\n",
-     "a_00000001.txt line 4 has 4 values but the column header (line 2) names 5 columns"),
-    ("PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n\n2\t1\t0\t0\t0\n",
-     "a_00000001.txt line 4 is empty"),
-    ("PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n1\t1\t0\t0\t0\n",
-     "a_00000001.txt line 4: PacketCounter 1 repeats the line before"),
-    ("PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n9\t1\t0\t0\t0\n5\t1\t0\t0\t0\n",
-     "a_00000001.txt line 4: PacketCounter goes back from 9 to 5"),
-    ("PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1.5\t1\t0\t0\t0\n",
-     "a_00000001.txt line 3: PacketCounter 1.5 is not a whole number from 0 to 65535"),
-    ("PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n2\t0\t0\t0\t0\n",
-     "a_00000001.txt line 4: the quaternion (Quat_q0, Quat_q1, Quat_q2, Quat_q3) has norm 0.000"),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        (
+            "PacketCounter\tSampleTimeFine\n1\t2\n",
+            "a_00000001.txt has no orientation, gyroscope or accelerometer columns",
+        ),
+        (
+            "PacketCounter\tRoll\tPitch\tYaw\n1\t0\t0\t0\n",
+            "Euler angles Roll/Pitch/Yaw are not supported",
+        ),
+        (
+            "SampleTimeFine\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n",
+            "the column header (line 2) has no PacketCounter column (found: SampleTimeFine, Quat_q0, ",
+        ),
+        (
+            "PacketCounter\tMat[1][1]\tMat[2][1]\n1\t1\t0\n",
+            "a_00000001.txt line 2: incomplete rotation matrix columns: Mat[3][1], ",
+        ),
+        (
+            "PacketCounter\tGyr_X\tGyr_Y\n1\t1\t0\n",
+            "a_00000001.txt line 2: incomplete gyroscope columns: Gyr_Z missing",
+        ),
+        ("// only a header\n", "a_00000001.txt has no column header row"),
+        (
+            "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n",
+            "a_00000001.txt has a column header (line 2) but no data rows",
+        ),
+        (
+            "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n2\t1\tx\t0\t0\n",
+            "a_00000001.txt line 4: the Quat_q1 value 'x' is not a number",
+        ),
+        (
+            "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n2\t1\t\t0\t0\n",
+            "a_00000001.txt line 4: the Quat_q1 value is missing",
+        ),
+        (
+            "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n2\t1\t0\t0\n",
+            "a_00000001.txt line 4 has 4 values but the column header (line 2) names 5 columns",
+        ),
+        (
+            "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n\n2\t1\t0\t0\t0\n",
+            "a_00000001.txt line 4 is empty",
+        ),
+        (
+            "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n1\t1\t0\t0\t0\n",
+            "a_00000001.txt line 4: PacketCounter 1 repeats the line before",
+        ),
+        (
+            "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n9\t1\t0\t0\t0\n5\t1\t0\t0\t0\n",
+            "a_00000001.txt line 4: PacketCounter goes back from 9 to 5",
+        ),
+        (
+            "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1.5\t1\t0\t0\t0\n",
+            "a_00000001.txt line 3: PacketCounter 1.5 is not a whole number from 0 to 65535",
+        ),
+        (
+            "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n2\t0\t0\t0\t0\n",
+            "a_00000001.txt line 4: the quaternion (Quat_q0, Quat_q1, Quat_q2, Quat_q3) has norm 0.000",
+        ),
+    ],
+)
 def test_bad_files_give_one_clear_line(tmp_path, text, expected):
     p = tmp_path / "a_00000001.txt"
     p.write_text("// Update Rate: 100.0Hz\n" + text)
@@ -327,12 +393,24 @@ def test_cli_converts_and_the_recording_reads_back(tmp_path):
     a = mat_file(tmp_path / "MT_00B42279.txt", range(20), r, acc=acc)
     b = mat_file(tmp_path / "MT_00B421E6.txt", range(3, 23), r, acc=acc)
     out = tmp_path / "rec.csv"
-    proc = run("convert", "xsens", a, b, "--map", "00B42279=pelvis", "--map", "00B421E6=left_foot",
-               "--out", out)
+    proc = run(
+        "convert",
+        "xsens",
+        a,
+        b,
+        "--map",
+        "00B42279=pelvis",
+        "--map",
+        "00B421E6=left_foot",
+        "--out",
+        out,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "wrote 17 samples of 2 sensors, with accelerometer" in proc.stdout
-    assert "pelvis 3 at start, 0 inside, 0 at end; left_foot 0 at start, 0 inside, 3 at end" \
+    assert (
+        "pelvis 3 at start, 0 inside, 0 at end; left_foot 0 at start, 0 inside, 3 at end"
         in proc.stderr
+    )
     rec = read_recording(out)
     assert rec.sensors == ["pelvis", "left_foot"] and set(rec.acc) == {"pelvis", "left_foot"}
     assert rec.metadata["xsens_devices"] == "pelvis=00B42279, left_foot=00B421E6"
@@ -347,17 +425,25 @@ def test_cli_error_is_one_line_and_nothing_is_written(tmp_path):
     b = quat_file(tmp_path / "MT_00B42268.txt", [1, 2, 3], r)
     out = tmp_path / "rec.csv"
     out.write_text("old content\n")
-    for args in (["--map", "00B42279=pelvis"], ["--map", "00B42279=pelvis,00B42268=torso"],
-                 ["--map", "00B42279=pelvis,00B42268=left_foot", "--rate-hz", "50"]):
+    for args in (
+        ["--map", "00B42279=pelvis"],
+        ["--map", "00B42279=pelvis,00B42268=torso"],
+        ["--map", "00B42279=pelvis,00B42268=left_foot", "--rate-hz", "50"],
+    ):
         proc = run("convert", "xsens", a, b, *args, "--out", out)
         assert proc.returncode == 2, proc.stderr
         lines = proc.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
         assert "Traceback" not in proc.stderr
     assert out.read_text() == "old content\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["MT_00B42268.txt", "MT_00B42279.txt",
-                                                          "rec.csv"]
-    proc = run("convert", "xsens", a, "--map", "00B42279=pelvis", "--out", tmp_path / "no" / "r.csv")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "MT_00B42268.txt",
+        "MT_00B42279.txt",
+        "rec.csv",
+    ]
+    proc = run(
+        "convert", "xsens", a, "--map", "00B42279=pelvis", "--out", tmp_path / "no" / "r.csv"
+    )
     assert proc.returncode == 2 and "does not exist" in proc.stderr
 
 
@@ -366,8 +452,9 @@ def test_cli_pelvis_forward_turns_the_pelvis_frame(tmp_path):
     gyro = np.random.default_rng(1).normal(size=(4, 3))
     a = quat_file(tmp_path / "MT_00B42279.txt", [1, 2, 3, 4], r, gyro=gyro)
     out = tmp_path / "rec.csv"
-    proc = run("convert", "xsens", a, "--map", "00B42279=pelvis", "--out", out,
-               "--pelvis-forward", "z")
+    proc = run(
+        "convert", "xsens", a, "--map", "00B42279=pelvis", "--out", out, "--pelvis-forward", "z"
+    )
     assert proc.returncode == 0, proc.stderr
     rec = read_recording(out)
     turned = r * Rotation.from_euler("x", [180.0], degrees=True)
@@ -388,8 +475,17 @@ def opensense_files(shared_data) -> list[Path]:
 def opensense(shared_data, tmp_path_factory):
     d = tmp_path_factory.mktemp("opensense")
     out = d / "rec.csv"
-    proc = run("convert", "xsens", *opensense_files(shared_data), "--map", OPENSENSE_MAP,
-               "--out", out, "--pelvis-forward", "z")
+    proc = run(
+        "convert",
+        "xsens",
+        *opensense_files(shared_data),
+        "--map",
+        OPENSENSE_MAP,
+        "--out",
+        out,
+        "--pelvis-forward",
+        "z",
+    )
     assert proc.returncode == 0, proc.stderr
     return d, out, proc
 
@@ -417,9 +513,13 @@ def test_real_opensense_matches_opensims_own_quaternion_table(shared_data):
     from gaitdash.formats.opensim import read_opensim_sto
 
     rec = convert_xsens(opensense_files(shared_data), OPENSENSE_MAP).recording
-    sto = read_opensim_sto(shared_data / "opensense_example" / "tests_resources"
-                           / "MT_012005D6_009-quaternions_calibration_trial_Facing_negX.sto",
-                           ground="z-up").recording
+    sto = read_opensim_sto(
+        shared_data
+        / "opensense_example"
+        / "tests_resources"
+        / "MT_012005D6_009-quaternions_calibration_trial_Facing_negX.sto",
+        ground="z-up",
+    ).recording
     assert sto.n_samples == 401
     for s in OPENSENSE.values():
         dots = np.abs(np.einsum("ij,ij->i", sto.quaternions[s], rec.quaternions[s][6:407]))
@@ -440,16 +540,31 @@ def test_real_opensense_analyze_finds_cycles_on_both_sides(opensense):
 
 def test_real_opensense_pelvis_facing_forward_is_noticed(shared_data, tmp_path):
     """This subject's pelvis sensor has z forward (OpenSense's own setup: base_heading_axis z)."""
-    proc = run("convert", "xsens", *opensense_files(shared_data), "--map", OPENSENSE_MAP,
-               "--out", tmp_path / "rec.csv")
+    proc = run(
+        "convert",
+        "xsens",
+        *opensense_files(shared_data),
+        "--map",
+        OPENSENSE_MAP,
+        "--out",
+        tmp_path / "rec.csv",
+    )
     assert proc.returncode == 0, proc.stderr
     assert "--pelvis-forward z" in proc.stderr
 
 
 def test_real_torso_file_must_be_left_out(shared_data, tmp_path):
     torso = next((shared_data / "opensense_example" / "IMUData").glob("*_00B42268.txt"))
-    proc = run("convert", "xsens", *opensense_files(shared_data), torso, "--map", OPENSENSE_MAP,
-               "--out", tmp_path / "rec.csv")
+    proc = run(
+        "convert",
+        "xsens",
+        *opensense_files(shared_data),
+        torso,
+        "--map",
+        OPENSENSE_MAP,
+        "--out",
+        tmp_path / "rec.csv",
+    )
     assert proc.returncode == 2
     assert "(device 00B42268) is not in --map" in proc.stderr
     assert not (tmp_path / "rec.csv").exists()
@@ -458,10 +573,16 @@ def test_real_torso_file_must_be_left_out(shared_data, tmp_path):
 def test_real_skinematics_gyro_only_thigh_and_shank(shared_data, tmp_path):
     folder = shared_data / "skinematics_xsens_walking_thigh_shank"
     out = tmp_path / "rec.csv"
-    proc = run("convert", "xsens", folder / "walking_xsens_upperLeg.txt",
-               folder / "walking_xsens_lowerLeg.txt", "--map",
-               "walking_xsens_upperLeg=right_thigh,walking_xsens_lowerLeg=right_shank",
-               "--out", out)
+    proc = run(
+        "convert",
+        "xsens",
+        folder / "walking_xsens_upperLeg.txt",
+        folder / "walking_xsens_lowerLeg.txt",
+        "--map",
+        "walking_xsens_upperLeg=right_thigh,walking_xsens_lowerLeg=right_shank",
+        "--out",
+        out,
+    )
     assert proc.returncode == 0, proc.stderr
     with pytest.raises(RecordingError, match="pelvis sensor is missing"):
         read_recording(out)

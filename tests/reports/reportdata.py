@@ -31,8 +31,18 @@ class Built:
     trial_ids: list  #: per session, a list of trial ids
 
 
-def add_session(factory, patient_id, user_id, *, n_trials=1, trial_s=30.0, seed=0,
-                preset="normal", notes="Walks without aid.", started_at=None):
+def add_session(
+    factory,
+    patient_id,
+    user_id,
+    *,
+    n_trials=1,
+    trial_s=30.0,
+    seed=0,
+    preset="normal",
+    notes="Walks without aid.",
+    started_at=None,
+):
     """A session with one calibration (5 s standing) and ``n_trials`` walking trials cut from
     one simulated walk, stored in 1 s chunks and analysed."""
     walk = simulate_walk(duration_s=5.0 + n_trials * trial_s + 1, seed=seed, preset=preset)
@@ -40,23 +50,35 @@ def add_session(factory, patient_id, user_id, *, n_trials=1, trial_s=30.0, seed=
     t, q = rec.time_s, rec.quaternions
     sensors = list(rec.sensors)
     with unit_of_work(factory) as s:
-        sess = SessionRepo(s).create(patient_id, user_id, "simulator", notes=notes,
-                                     sensor_placement={"pelvis": "sacrum, belt",
-                                                       "right_thigh": "lateral thigh, strap"},
-                                     started_at=started_at)
+        sess = SessionRepo(s).create(
+            patient_id,
+            user_id,
+            "simulator",
+            notes=notes,
+            sensor_placement={"pelvis": "sacrum, belt", "right_thigh": "lateral thigh, strap"},
+            started_at=started_at,
+        )
         cal_mask = t <= 5.0
-        cal = CalibrationRepo(s).create(sess.id, window_start_s=float(t[0]),
-                                        window_end_s=float(t[cal_mask][-1]), offsets={},
-                                        spread_deg={k: 0.2 for k in sensors}, verdict="accepted",
-                                        pelvis_tilt_deg=3.0)
-        CalibrationRepo(s).append_chunk(cal.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in q.items()})
+        cal = CalibrationRepo(s).create(
+            sess.id,
+            window_start_s=float(t[0]),
+            window_end_s=float(t[cal_mask][-1]),
+            offsets={},
+            spread_deg={k: 0.2 for k in sensors},
+            verdict="accepted",
+            pelvis_tilt_deg=3.0,
+        )
+        CalibrationRepo(s).append_chunk(
+            cal.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in q.items()}
+        )
         session_id, cal_id = sess.id, cal.id
     trial_ids = []
     for k in range(n_trials):
         a, b = 5.0 + k * trial_s, 5.0 + (k + 1) * trial_s
         with unit_of_work(factory) as s:
-            tr = TrialRepo(s).create(session_id, sensors=sensors, sample_rate_hz=100.0,
-                                     calibration_id=cal_id)
+            tr = TrialRepo(s).create(
+                session_id, sensors=sensors, sample_rate_hz=100.0, calibration_id=cal_id
+            )
             for seq, c in enumerate(np.arange(a, b, 1.0)):
                 m = (t > c) & (t <= min(c + 1.0, b))
                 if m.any():
@@ -67,8 +89,16 @@ def add_session(factory, patient_id, user_id, *, n_trials=1, trial_s=30.0, seed=
     return session_id, trial_ids
 
 
-def build(tmp_path, *, name="Ada <b>Lovelace</b> & Co", identifier="MRN/../42",
-          sessions=1, n_trials=1, trial_s=30.0, birth=dt.date(1980, 5, 1)):
+def build(
+    tmp_path,
+    *,
+    name="Ada <b>Lovelace</b> & Co",
+    identifier="MRN/../42",
+    sessions=1,
+    n_trials=1,
+    trial_s=30.0,
+    birth=dt.date(1980, 5, 1),
+):
     tmp_path.mkdir(parents=True, exist_ok=True)
     url = sqlite_url(tmp_path / "gaitdash.db")
     migrate.upgrade(url)
@@ -76,17 +106,29 @@ def build(tmp_path, *, name="Ada <b>Lovelace</b> & Co", identifier="MRN/../42",
     factory = session_factory(engine)
     with unit_of_work(factory) as s:
         u = UserRepo(s).create("dr_who", "x" * 20, role="clinician")
-        p = PatientRepo(s).create(name, identifier=identifier, birth_date=birth, sex="female",
-                                  height_cm=168, mass_kg=61.5, affected_side="right",
-                                  diagnosis="Stroke <img src=x> =1+1")
+        p = PatientRepo(s).create(
+            name,
+            identifier=identifier,
+            birth_date=birth,
+            sex="female",
+            height_cm=168,
+            mass_kg=61.5,
+            affected_side="right",
+            diagnosis="Stroke <img src=x> =1+1",
+        )
         uid, pid = u.id, p.id
     sids, tids = [], []
     for k in range(sessions):
-        sid, ts = add_session(factory, pid, uid, n_trials=n_trials, trial_s=trial_s, seed=k,
-                              preset="normal" if k == 0 else "stiff_knee",
-                              started_at=dt.datetime(2026, 1 + k, 10, 9, 30, tzinfo=dt.UTC))
+        sid, ts = add_session(
+            factory,
+            pid,
+            uid,
+            n_trials=n_trials,
+            trial_s=trial_s,
+            seed=k,
+            preset="normal" if k == 0 else "stiff_knee",
+            started_at=dt.datetime(2026, 1 + k, 10, 9, 30, tzinfo=dt.UTC),
+        )
         sids.append(sid)
         tids.append(ts)
     return Built(factory, session_factory(engine, read_only=True), url, pid, uid, sids, tids)
-
-

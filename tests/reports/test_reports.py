@@ -71,10 +71,22 @@ def test_pdf_opens_with_the_patient_and_every_section(session_pdf, tmp_path):
     text = pdftotext(pdf, tmp_path)
     # markup in patient data is text, not markup
     assert NAME in text and "Stroke <img src=x> =1+1" in text and "MRN/../42" in text
-    for title in ("Gait analysis report", "Calibration", "Trials", "Spatio-temporal parameters",
-                  "Normal reference", "Kinematics", "Discrete kinematic parameters",
-                  "Clinician's notes", "Walks without aid.", "less reliable with IMUs",
-                  "page 1 of 3", "page 3 of 3", "gaitdash 0.1.0", "generated"):
+    for title in (
+        "Gait analysis report",
+        "Calibration",
+        "Trials",
+        "Spatio-temporal parameters",
+        "Normal reference",
+        "Kinematics",
+        "Discrete kinematic parameters",
+        "Clinician's notes",
+        "Walks without aid.",
+        "less reliable with IMUs",
+        "page 1 of 3",
+        "page 3 of 3",
+        "gaitdash 0.1.0",
+        "generated",
+    ):
         assert title in text, title
     assert "No adult normative curves" in text  # an adult compared with children: said
     assert pdf_pages(pdf, tmp_path) == 3
@@ -84,8 +96,11 @@ def test_pdf_opens_with_the_patient_and_every_section(session_pdf, tmp_path):
 def test_every_page_renders(session_pdf, tmp_path):
     _, pdf = session_pdf
     (tmp_path / "r.pdf").write_bytes(pdf)
-    subprocess.run(["pdftoppm", "-r", "40", "-png", str(tmp_path / "r.pdf"), str(tmp_path / "p")],
-                   check=True, capture_output=True)
+    subprocess.run(
+        ["pdftoppm", "-r", "40", "-png", str(tmp_path / "r.pdf"), str(tmp_path / "p")],
+        check=True,
+        capture_output=True,
+    )
     pngs = sorted(tmp_path.glob("p-*.png"))
     assert len(pngs) == 3 and all(p.stat().st_size > 3000 for p in pngs)
 
@@ -121,16 +136,25 @@ def api(tmp_path_factory):
     d = tmp_path_factory.mktemp("api")
     settings = Settings(data_dir=d)
     with TestClient(create_app(settings)) as c:
-        assert c.post("/api/auth/setup", json={"username": "admin", "password": "long password"}).status_code == 201
-        tok = c.post("/api/auth/token", data={"username": "admin", "password": "long password"}).json()
+        assert (
+            c.post(
+                "/api/auth/setup", json={"username": "admin", "password": "long password"}
+            ).status_code
+            == 201
+        )
+        tok = c.post(
+            "/api/auth/token", data={"username": "admin", "password": "long password"}
+        ).json()
         c.headers.update({"Authorization": f"Bearer {tok['access_token']}"})
-        c.built = build(d, sessions=2, name=NAME, identifier="=HYPERLINK(\"http://x\")/..")
+        c.built = build(d, sessions=2, name=NAME, identifier='=HYPERLINK("http://x")/..')
         yield c
 
 
 def _audit(c, action):
     with unit_of_work(c.built.read_factory) as s:
-        return [(e.entity, e.entity_id, e.username, e.detail) for e in AuditRepo(s).list(action=action)]
+        return [
+            (e.entity, e.entity_id, e.username, e.detail) for e in AuditRepo(s).list(action=action)
+        ]
 
 
 def test_golden_numbers_agree_in_api_pdf_and_csv(api, tmp_path):
@@ -146,11 +170,17 @@ def test_golden_numbers_agree_in_api_pdf_and_csv(api, tmp_path):
     assert float(row["mean"]) == pytest.approx(kfe3["mean"], abs=1e-6)
     assert float(row["sd"]) == pytest.approx(kfe3["sd"], abs=1e-6)
     _, cycles = read_csv(z.read("cycles.csv"))
-    per_cycle = [float(x["KFE3_deg"]) for x in cycles if x["side"] == "right" and x["accepted"] == "yes"]
+    per_cycle = [
+        float(x["KFE3_deg"]) for x in cycles if x["side"] == "right" and x["accepted"] == "yes"
+    ]
     assert len(per_cycle) == analysis["sides"]["right"]["cycles"]
     assert np.mean(per_cycle) == pytest.approx(kfe3["mean"], abs=1e-3)
     _, curves = read_csv(z.read("curves.csv"))
-    knee = [float(x["mean_deg"]) for x in curves if x["side"] == "right" and x["angle"] == "knee_flexion"]
+    knee = [
+        float(x["mean_deg"])
+        for x in curves
+        if x["side"] == "right" and x["angle"] == "knee_flexion"
+    ]
     assert knee == pytest.approx(analysis["curves"]["right"]["knee_flexion"]["mean"], abs=1e-9)
     if POPPLER:
         text = pdftotext(r.content, tmp_path, layout=True)
@@ -162,24 +192,39 @@ def test_golden_numbers_agree_in_api_pdf_and_csv(api, tmp_path):
 
 def test_session_report_file_name_and_audit(api):
     b = api.built
-    r = api.get(f"/api/sessions/{b.session_ids[0]}/report.pdf?reference=schwartz2008:slow&alignment=offset")
+    r = api.get(
+        f"/api/sessions/{b.session_ids[0]}/report.pdf?reference=schwartz2008:slow&alignment=offset"
+    )
     assert r.status_code == 200
     cd = r.headers["content-disposition"]
     name = cd.split('filename="')[1].rstrip('"')
-    assert name == safe_filename("=HYPERLINK(\"http://x\")/..", f"session-{b.session_ids[0]}", "report", ext="pdf")
+    assert name == safe_filename(
+        '=HYPERLINK("http://x")/..', f"session-{b.session_ids[0]}", "report", ext="pdf"
+    )
     assert "/" not in name and ".." not in name and '"' not in name and name.endswith(".pdf")
     entries = _audit(api, "session.report")
-    assert any(e[1] == str(b.session_ids[0]) and e[2] == "admin" and e[3]["alignment"] == "offset"
-               and e[3]["reference"] == "schwartz2008:slow" for e in entries)
-    assert api.get(f"/api/sessions/{b.session_ids[0]}/report.pdf?alignment=sideways").status_code == 400
+    assert any(
+        e[1] == str(b.session_ids[0])
+        and e[2] == "admin"
+        and e[3]["alignment"] == "offset"
+        and e[3]["reference"] == "schwartz2008:slow"
+        for e in entries
+    )
+    assert (
+        api.get(f"/api/sessions/{b.session_ids[0]}/report.pdf?alignment=sideways").status_code
+        == 400
+    )
     assert api.get(f"/api/sessions/{b.session_ids[0]}/report.pdf?reference=x").status_code == 400
     assert api.get("/api/sessions/999/report.pdf").status_code == 404
 
 
 def test_reports_need_login(api):
     b = api.built
-    for url in (f"/api/sessions/{b.session_ids[0]}/report.pdf", f"/api/trials/{b.trial_ids[0][0]}/export.zip",
-                f"/api/patients/{b.patient_id}/compare.pdf?a=1&b=2"):
+    for url in (
+        f"/api/sessions/{b.session_ids[0]}/report.pdf",
+        f"/api/trials/{b.trial_ids[0][0]}/export.zip",
+        f"/api/patients/{b.patient_id}/compare.pdf?a=1&b=2",
+    ):
         assert api.get(url, headers={"Authorization": "Bearer nope"}).status_code == 401
 
 
@@ -194,14 +239,23 @@ def test_comparison_report(api, tmp_path):
         assert "Gait comparison report" in text and "Parameter changes" in text
         assert "Kinematics, right side" in text and "Kinematics, left side" in text
         assert pdf_pages(r.content, tmp_path) == 3
-        sa = api.get(f"/api/trials/{b.trial_ids[0][0]}/analysis").json()["sides"]["right"]["parameters"]["KFE3"]
-        sb = api.get(f"/api/trials/{b.trial_ids[1][0]}/analysis").json()["sides"]["right"]["parameters"]["KFE3"]
-        line = next(x for x in pdftotext(r.content, tmp_path, layout=True).splitlines()
-                    if x.strip().startswith("KFE3 (deg)") and "right" in x)
+        sa = api.get(f"/api/trials/{b.trial_ids[0][0]}/analysis").json()["sides"]["right"][
+            "parameters"
+        ]["KFE3"]
+        sb = api.get(f"/api/trials/{b.trial_ids[1][0]}/analysis").json()["sides"]["right"][
+            "parameters"
+        ]["KFE3"]
+        line = next(
+            x
+            for x in pdftotext(r.content, tmp_path, layout=True).splitlines()
+            if x.strip().startswith("KFE3 (deg)") and "right" in x
+        )
         assert f"{sb['mean'] - sa['mean']:+.1f}" in line  # stiff knee: less swing flexion
         assert sb["mean"] < sa["mean"] - 5
     assert any(e[1] == str(b.patient_id) for e in _audit(api, "patient.compare"))
-    assert api.get(f"/api/patients/{b.patient_id + 99}/compare.pdf?a={a_}&b={b_}").status_code == 409
+    assert (
+        api.get(f"/api/patients/{b.patient_id + 99}/compare.pdf?a={a_}&b={b_}").status_code == 409
+    )
 
 
 # --------------------------------------------------------------------------- exports
@@ -215,8 +269,17 @@ def test_export_zip_contents_units_metadata_and_injection(api):
     name = r.headers["content-disposition"].split('filename="')[1].rstrip('"')
     assert name == f"gaitdash-hyperlink-http-x-session-{b.session_ids[0]}-trial-{tid}.zip"
     z = zipfile.ZipFile(io.BytesIO(r.content))
-    assert sorted(z.namelist()) == ["README.txt", "angles.csv", "angles.mot", "curves.csv", "cycles.csv",
-                                    "events.csv", "orientations.sto", "parameters_summary.csv", "trial.csv"]
+    assert sorted(z.namelist()) == [
+        "README.txt",
+        "angles.csv",
+        "angles.mot",
+        "curves.csv",
+        "cycles.csv",
+        "events.csv",
+        "orientations.sto",
+        "parameters_summary.csv",
+        "trial.csv",
+    ]
     meta, rows = read_csv(z.read("angles.csv"))
     assert meta["patient_identifier"].startswith("'=HYPERLINK")  # neutralised in the header too
     assert meta["trial_id"] == str(tid) and meta["software"].startswith("gaitdash")
@@ -224,7 +287,7 @@ def test_export_zip_contents_units_metadata_and_injection(api):
     assert any(float(x["right_hip_flexion_deg"]) < 0 for x in rows)  # numbers keep their sign
     _, info = read_csv(z.read("trial.csv"))
     ident = next(x["value"] for x in info if x["field"] == "patient_identifier")
-    assert ident == "'=HYPERLINK(\"http://x\")/.."
+    assert ident == '\'=HYPERLINK("http://x")/..'
     _, ev = read_csv(z.read("events.csv"))
     assert {x["event"] for x in ev} == {"heel_strike", "toe_off"} and "time_s" in ev[0]
     _, cyc = read_csv(z.read("cycles.csv"))
@@ -242,14 +305,20 @@ def test_opensim_files_round_trip(api, tmp_path):
     assert int(header["nColumns"]) == len(cols) + 1 and int(header["nRows"]) == t.size
     _, rows = read_csv(z.read("angles.csv"))
     assert t.size == len(rows)
-    np.testing.assert_allclose(cols["right_knee_flexion"][:200],
-                               [float(x["right_knee_flexion_deg"]) for x in rows[:200]], atol=1e-4)
+    np.testing.assert_allclose(
+        cols["right_knee_flexion"][:200],
+        [float(x["right_knee_flexion_deg"]) for x in rows[:200]],
+        atol=1e-4,
+    )
     (tmp_path / "o.sto").write_bytes(z.read("orientations.sto"))
     back = read_opensim_sto(tmp_path / "o.sto").recording
     with unit_of_work(b.read_factory) as s:
         trial = TrialRepo(s).require(tid)
-        rec, _ = combined_recording(CalibrationRepo(s).load_samples(trial.calibration_id),
-                                    TrialRepo(s).load_samples(tid), list(trial.sensors))
+        rec, _ = combined_recording(
+            CalibrationRepo(s).load_samples(trial.calibration_id),
+            TrialRepo(s).load_samples(tid),
+            list(trial.sensors),
+        )
     assert back.n_samples == rec.n_samples
     np.testing.assert_allclose(back.time_s, rec.time_s, atol=1e-6)
     for sensor in rec.sensors:
@@ -262,7 +331,7 @@ def test_neutralise_and_safe_names():
     for bad in ("=1+1", "+1", "-2+3", "@SUM(A1)", "\tx", "\rx"):
         assert neutralise(bad) == "'" + bad
     assert neutralise("Ødegaard") == "Ødegaard" and neutralise(None) == ""
-    for ident in ("../../etc/passwd", "C:\\x\\y", "a\x00b", "\"; rm -rf /", "Ödön /x", ""):
+    for ident in ("../../etc/passwd", "C:\\x\\y", "a\x00b", '"; rm -rf /', "Ödön /x", ""):
         n = safe_filename(ident, "session-3", ext="pdf")
         assert all(ch.isalnum() or ch in "-." for ch in n) and ".." not in n and n.endswith(".pdf")
     assert safe_filename("Ödön /x", "session-3", ext="pdf") == "gaitdash-odon-x-session-3.pdf"
@@ -277,7 +346,12 @@ def test_cli_report(tmp_path, capsys):
 
     b = build(tmp_path / "d", name="Cli Patient", identifier="MRN-9")
     out = tmp_path / "r.pdf"
-    assert main(["report", str(b.session_ids[0]), "--out", str(out), "--data-dir", str(tmp_path / "d")]) == 0
+    assert (
+        main(
+            ["report", str(b.session_ids[0]), "--out", str(out), "--data-dir", str(tmp_path / "d")]
+        )
+        == 0
+    )
     assert "Cli Patient" in pdftotext(out.read_bytes(), tmp_path)
     with unit_of_work(b.read_factory) as s:
         assert AuditRepo(s).list(action="session.report")[0].detail["via"] == "command line"

@@ -19,7 +19,9 @@ def client(tmp_path):
 
 
 def _admin(c, name="admin", password="correct horse"):
-    assert c.post("/api/auth/setup", json={"username": name, "password": password}).status_code == 201
+    assert (
+        c.post("/api/auth/setup", json={"username": name, "password": password}).status_code == 201
+    )
     tok = c.post("/api/auth/token", data={"username": name, "password": password}).json()
     return {"Authorization": f"Bearer {tok['access_token']}"}
 
@@ -53,18 +55,29 @@ def test_first_admin_then_setup_is_closed(client):
 def test_wrong_password_and_rate_limit(client):
     _admin(client)
     for _ in range(5):
-        _error(client.post("/api/auth/token", data={"username": "admin", "password": "nope"}), 401,
-               "wrong username or password")
-    _error(client.post("/api/auth/token", data={"username": "admin", "password": "correct horse"}),
-           429, "too many")
+        _error(
+            client.post("/api/auth/token", data={"username": "admin", "password": "nope"}),
+            401,
+            "wrong username or password",
+        )
+    _error(
+        client.post("/api/auth/token", data={"username": "admin", "password": "correct horse"}),
+        429,
+        "too many",
+    )
 
 
 def test_roles(client):
     h = _admin(client)
-    r = client.post("/api/users", json={"username": "physio", "password": "physio-pass",
-                                        "role": "clinician"}, headers=h)
+    r = client.post(
+        "/api/users",
+        json={"username": "physio", "password": "physio-pass", "role": "clinician"},
+        headers=h,
+    )
     assert r.status_code == 201
-    tok = client.post("/api/auth/token", data={"username": "physio", "password": "physio-pass"}).json()
+    tok = client.post(
+        "/api/auth/token", data={"username": "physio", "password": "physio-pass"}
+    ).json()
     hc = {"Authorization": f"Bearer {tok['access_token']}"}
     _error(client.get("/api/users", headers=hc), 403, "administrator")
     assert client.get("/api/patients", headers=hc).status_code == 200
@@ -73,10 +86,20 @@ def test_roles(client):
 
 def test_patients_crud_search_archive(client):
     h = _admin(client)
-    r = client.post("/api/patients", json={"name": "Ada Ødegaard", "identifier": "MRN-7",
-                                           "birth_date": "1950-02-03", "sex": "female",
-                                           "height_cm": 165, "mass_kg": 60,
-                                           "affected_side": "left", "diagnosis": "stroke"}, headers=h)
+    r = client.post(
+        "/api/patients",
+        json={
+            "name": "Ada Ødegaard",
+            "identifier": "MRN-7",
+            "birth_date": "1950-02-03",
+            "sex": "female",
+            "height_cm": 165,
+            "mass_kg": 60,
+            "affected_side": "left",
+            "diagnosis": "stroke",
+        },
+        headers=h,
+    )
     assert r.status_code == 201
     pid = r.json()["id"]
     client.post("/api/patients", json={"name": "Bob"}, headers=h)
@@ -87,16 +110,21 @@ def test_patients_crud_search_archive(client):
     client.patch(f"/api/patients/{pid}", json={"archived": True}, headers=h)
     assert [p["name"] for p in client.get("/api/patients", headers=h).json()] == ["Bob"]
     assert client.get(f"/api/patients/{pid}", headers=h).json()["archived"] is True
-    _error(client.post("/api/patients", json={"name": "Eve", "identifier": "MRN-7"}, headers=h), 409)
+    _error(
+        client.post("/api/patients", json={"name": "Eve", "identifier": "MRN-7"}, headers=h), 409
+    )
     _error(client.get("/api/patients/9999", headers=h), 404)
 
 
-@pytest.mark.parametrize("body,status,word", [
-    ({"name": "x", "colour": "red"}, 422, "unknown field"),
-    ({"name": "x", "height_cm": "tall"}, 422, "height_cm"),
-    ({"name": "x", "birth_date": "2999-01-01"}, 422, "future"),
-    ({}, 422, "name"),
-])
+@pytest.mark.parametrize(
+    "body,status,word",
+    [
+        ({"name": "x", "colour": "red"}, 422, "unknown field"),
+        ({"name": "x", "height_cm": "tall"}, 422, "height_cm"),
+        ({"name": "x", "birth_date": "2999-01-01"}, 422, "future"),
+        ({}, 422, "name"),
+    ],
+)
 def test_bad_patient_bodies(client, body, status, word):
     h = _admin(client)
     _error(client.post("/api/patients", json=body, headers=h), status, word)
@@ -116,17 +144,30 @@ def test_cookie_login_requires_csrf_for_changes(client):
     assert client.cookies.get("gaitdash_session")
     assert client.get("/api/patients").status_code == 200  # reads with the cookie
     _error(client.post("/api/patients", json={"name": "x"}), 403, "csrf")
-    assert client.post("/api/patients", json={"name": "x"},
-                       headers={"X-CSRF-Token": csrf}).status_code == 201
+    assert (
+        client.post("/api/patients", json={"name": "x"}, headers={"X-CSRF-Token": csrf}).status_code
+        == 201
+    )
 
 
 def test_unknown_device_and_option_are_refused(client):
     h = _admin(client)
     pid = client.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
-    _error(client.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "teleporter"}},
-                       headers=h), 400)
-    _error(client.post(f"/api/patients/{pid}/sessions",
-                       json={"device": {"driver": "simulator", "warp": 9}}, headers=h), 400, "warp")
+    _error(
+        client.post(
+            f"/api/patients/{pid}/sessions", json={"device": {"driver": "teleporter"}}, headers=h
+        ),
+        400,
+    )
+    _error(
+        client.post(
+            f"/api/patients/{pid}/sessions",
+            json={"device": {"driver": "simulator", "warp": 9}},
+            headers=h,
+        ),
+        400,
+        "warp",
+    )
 
 
 def test_reads_and_changes_are_audited(client):
@@ -136,7 +177,9 @@ def test_reads_and_changes_are_audited(client):
     client.patch(f"/api/patients/{pid}", json={"notes": "n"}, headers=h)
     engine = make_engine(client.settings.resolved_database_url)
     with unit_of_work(session_factory(engine, read_only=True)) as s:
-        actions = [(e.action, e.username) for e in AuditRepo(s).list(entity="patient", newest_first=False)]
+        actions = [
+            (e.action, e.username) for e in AuditRepo(s).list(entity="patient", newest_first=False)
+        ]
     engine.dispose()
     assert ("patient.create", "admin") in actions
     assert ("patient.read", "admin") in actions
@@ -161,14 +204,18 @@ def test_normative_bands_for_a_trial(tmp_path):
 
 def _normative_checks(client, tmp_path, np, simulate_walk, write_recording):
     h = _admin(client)
-    pid = client.post("/api/patients", json={"name": "Child", "birth_date": "2018-05-01"},
-                      headers=h).json()["id"]
-    sid = client.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}},
-                      headers=h).json()["id"]
+    pid = client.post(
+        "/api/patients", json={"name": "Child", "birth_date": "2018-05-01"}, headers=h
+    ).json()["id"]
+    sid = client.post(
+        f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
+    ).json()["id"]
     walk = simulate_walk(duration_s=30, seed=2, sides=("right",), sample_rate_hz=50)
     write_recording(tmp_path / "w.csv", walk.recording())  # small: the test client caps bodies
     with open(tmp_path / "w.csv", "rb") as f:
-        r = client.post(f"/api/sessions/{sid}/trials/import", files={"file": ("w.csv", f)}, headers=h)
+        r = client.post(
+            f"/api/sessions/{sid}/trials/import", files={"file": ("w.csv", f)}, headers=h
+        )
     assert r.status_code == 201, r.text
     tid = r.json()["id"]
     n = client.get(f"/api/trials/{tid}/normative", headers=h).json()
@@ -186,9 +233,16 @@ def _normative_checks(client, tmp_path, np, simulate_walk, write_recording):
 def test_patch_checks_like_create(client):
     h = _admin(client)
     pid = client.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
-    _error(client.patch(f"/api/patients/{pid}", json={"birth_date": "2999-01-01"}, headers=h),
-           422, "future")
-    _error(client.patch(f"/api/patients/{pid}", json={"colour": "red"}, headers=h), 422, "unknown field")
+    _error(
+        client.patch(f"/api/patients/{pid}", json={"birth_date": "2999-01-01"}, headers=h),
+        422,
+        "future",
+    )
+    _error(
+        client.patch(f"/api/patients/{pid}", json={"colour": "red"}, headers=h),
+        422,
+        "unknown field",
+    )
 
 
 def test_clinician_chooses_the_cycles(tmp_path):
@@ -198,12 +252,14 @@ def test_clinician_chooses_the_cycles(tmp_path):
     with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
         h = _admin(c)
         pid = c.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
-        sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}},
-                     headers=h).json()["id"]
+        sid = c.post(
+            f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
+        ).json()["id"]
         write_recording(tmp_path / "w.csv", simulate_walk(duration_s=30, seed=4).recording())
         with open(tmp_path / "w.csv", "rb") as f:
-            tid = c.post(f"/api/sessions/{sid}/trials/import", files={"file": ("w.csv", f)},
-                         headers=h).json()["id"]
+            tid = c.post(
+                f"/api/sessions/{sid}/trials/import", files={"file": ("w.csv", f)}, headers=h
+            ).json()["id"]
         before = c.get(f"/api/trials/{tid}/analysis", headers=h).json()
         cycles = before["sides"]["right"]["cycle_list"]
         assert len(cycles) >= 15 and all(cl["accepted"] for cl in cycles)
@@ -216,10 +272,17 @@ def test_clinician_chooses_the_cycles(tmp_path):
         assert after.json()["curves"]["right"]["knee_flexion"]["cycles"] == sum(keep)
         assert after.json()["sides"]["left"]["cycles"] == before["sides"]["left"]["cycles"]
         # the choice is what GET returns from now on
-        assert c.get(f"/api/trials/{tid}/analysis", headers=h).json()["sides"]["right"]["cycles"] == sum(keep)
-        _error(c.post(f"/api/trials/{tid}/cycles", json={"keep": {"right": [True]}}, headers=h),
-               400, "expected")
-        _error(c.post(f"/api/trials/{tid}/cycles", json={"keep": {"middle": [True]}}, headers=h), 422)
+        assert c.get(f"/api/trials/{tid}/analysis", headers=h).json()["sides"]["right"][
+            "cycles"
+        ] == sum(keep)
+        _error(
+            c.post(f"/api/trials/{tid}/cycles", json={"keep": {"right": [True]}}, headers=h),
+            400,
+            "expected",
+        )
+        _error(
+            c.post(f"/api/trials/{tid}/cycles", json={"keep": {"middle": [True]}}, headers=h), 422
+        )
 
 
 def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
@@ -234,16 +297,23 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
         pid = c.post("/api/patients", json={"name": "T"}, headers=h).json()["id"]
 
         def session_with(*walks):
-            sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}},
-                         headers=h).json()["id"]
+            sid = c.post(
+                f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
+            ).json()["id"]
             ids = []
             for i, (preset, seconds) in enumerate(walks):
                 f = tmp_path / f"{sid}-{i}.csv"
-                write_recording(f, simulate_walk(duration_s=seconds, seed=i + sid,
-                                                 preset=preset).recording())
+                write_recording(
+                    f, simulate_walk(duration_s=seconds, seed=i + sid, preset=preset).recording()
+                )
                 with open(f, "rb") as fh:
-                    ids.append(c.post(f"/api/sessions/{sid}/trials/import",
-                                      files={"file": (f.name, fh)}, headers=h).json()["id"])
+                    ids.append(
+                        c.post(
+                            f"/api/sessions/{sid}/trials/import",
+                            files={"file": (f.name, fh)},
+                            headers=h,
+                        ).json()["id"]
+                    )
             return sid, ids
 
         s1, (t1,) = session_with(("normal", 30))

@@ -38,13 +38,17 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path):
 
     (tmp_path / "links").mkdir()
     ports = make_ports("serial-text", link_dir=tmp_path / "links")
-    emu = DeviceEmulator("serial-text", ports, sample_rate_hz=100, walking=False, gyro=False).start()
+    emu = DeviceEmulator(
+        "serial-text", ports, sample_rate_hz=100, walking=False, gyro=False
+    ).start()
 
     async def scenario():
-        device = create_device("serial-text", sample_rate_hz=100,
-                               **driver_options("serial-text", ports))
-        eng = SessionEngine(sid, device, SessionStore(factory, uid, "physio"),
-                            asyncio.get_running_loop())
+        device = create_device(
+            "serial-text", sample_rate_hz=100, **driver_options("serial-text", ports)
+        )
+        eng = SessionEngine(
+            sid, device, SessionStore(factory, uid, "physio"), asyncio.get_running_loop()
+        )
         await eng.start()
         try:
             eng.begin_calibration()
@@ -55,8 +59,12 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path):
             await asyncio.sleep(4)
             emu.mute("left_shank")
             t_mute = time.monotonic()
-            shown = await _wait(lambda: any(
-                s["sensor"] == "left_shank" and not s["connected"] for s in eng.sensor_status()), 3)
+            shown = await _wait(
+                lambda: any(
+                    s["sensor"] == "left_shank" and not s["connected"] for s in eng.sensor_status()
+                ),
+                3,
+            )
             shown_after = time.monotonic() - t_mute
             await asyncio.sleep(3)
             emu.mute("left_shank", False)

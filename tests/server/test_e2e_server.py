@@ -36,9 +36,21 @@ class Server:
 
     def start(self):
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "gaitdash.cli", "serve", "--port", str(self.port),
-             "--data-dir", str(self.data_dir), "--log-level", "warning"],
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+            [
+                sys.executable,
+                "-m",
+                "gaitdash.cli",
+                "serve",
+                "--port",
+                str(self.port),
+                "--data-dir",
+                str(self.data_dir),
+                "--log-level",
+                "warning",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
         deadline = time.time() + 30
         while time.time() < deadline:
             try:
@@ -71,8 +83,12 @@ def server(tmp_path):
 
 def _login(c: httpx.Client, first=True) -> dict:
     if first:
-        assert c.post("/api/auth/setup", json={"username": "admin",
-                                               "password": "long password"}).status_code == 201
+        assert (
+            c.post(
+                "/api/auth/setup", json={"username": "admin", "password": "long password"}
+            ).status_code
+            == 201
+        )
     tok = c.post("/api/auth/token", data={"username": "admin", "password": "long password"}).json()
     return {"Authorization": f"Bearer {tok['access_token']}"}, tok["access_token"]
 
@@ -106,8 +122,11 @@ def test_full_simulated_session(server):
     c = httpx.Client(base_url=server.url, timeout=30)
     h, tok = _login(c)
     pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
-    r = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator", "seed": 3}},
-               headers=h)
+    r = c.post(
+        f"/api/patients/{pid}/sessions",
+        json={"device": {"driver": "simulator", "seed": 3}},
+        headers=h,
+    )
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
     assert r.json()["sensors"][0] == "pelvis" and len(r.json()["sensors"]) == 7
@@ -123,7 +142,9 @@ def test_full_simulated_session(server):
     r = c.post(f"/api/sessions/{sid}/trials", headers=h)
     assert r.status_code == 201
     tid = r.json()["id"]
-    live = run_async(_collect(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 14))
+    live = run_async(
+        _collect(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 14)
+    )
     assert live["pong"] and live["error"]  # ping answered, unknown type refused
     rows = sum(len(m["t"]) for m in live["angles"])
     assert rows > 0.8 * 100 * 14, rows  # ~100 Hz of angle rows
@@ -145,16 +166,30 @@ def test_full_simulated_session(server):
     return_dir = server.data_dir.parent
     (return_dir / "t.csv").write_text(csv_text)
     window = next(l.split(": ")[1] for l in csv_text.splitlines() if "calibration_window_s" in l)
-    proc = subprocess.run([sys.executable, "-m", "gaitdash.cli", "analyze", str(return_dir / "t.csv"),
-                           "--out", str(return_dir / "o"), "--calibration", window],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gaitdash.cli",
+            "analyze",
+            str(return_dir / "t.csv"),
+            "--out",
+            str(return_dir / "o"),
+            "--calibration",
+            window,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((return_dir / "o" / "summary.json").read_text())
     for side in ("right", "left"):
         assert summary["sides"][side]["cycles"] == a["sides"][side]["cycles"]
         # the export rounds quaternions to 7 decimals: angles agree to ~1e-5 deg
         assert summary["sides"][side]["parameters"]["KFE3"]["mean"] == pytest.approx(
-            a["sides"][side]["parameters"]["KFE3"]["mean"], abs=1e-3)
+            a["sides"][side]["parameters"]["KFE3"]["mean"], abs=1e-3
+        )
 
     sessions = c.get(f"/api/patients/{pid}/sessions", headers=h).json()
     assert sessions[0]["id"] == sid and sessions[0]["trials"][0]["id"] == tid
@@ -166,8 +201,9 @@ def test_kill_9_during_a_trial_keeps_the_samples(tmp_path):
         c = httpx.Client(base_url=srv.url, timeout=30)
         h, _ = _login(c)
         pid = c.post("/api/patients", json={"name": "Crash"}, headers=h).json()["id"]
-        sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}},
-                     headers=h).json()["id"]
+        sid = c.post(
+            f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
+        ).json()["id"]
         c.post(f"/api/sessions/{sid}/calibration", headers=h)
         st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
         assert st["state"] == "calibrated", st["live"]["detail"]

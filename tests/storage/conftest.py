@@ -60,7 +60,11 @@ def seeded(uow) -> dict[str, int]:
     with uow() as s:
         user = UserRepo(s).create("dr.gait", "argon2-hash", role="clinician")
         patient = PatientRepo(s).create("Ada Example", identifier="MRN-1", affected_side="right")
-        session = SessionRepo(s).create(patient.id, user.id, "simulator",
-                                        device_options={"seed": 1},
-                                        started_at=datetime(2026, 12, 13, 9, 0, tzinfo=UTC))
+        session = SessionRepo(s).create(
+            patient.id,
+            user.id,
+            "simulator",
+            device_options={"seed": 1},
+            started_at=datetime(2026, 12, 13, 9, 0, tzinfo=UTC),
+        )
         return {"user_id": user.id, "patient_id": patient.id, "session_id": session.id}

@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-SENSORS = ["pelvis", "right_thigh", "right_shank", "right_foot",
-           "left_thigh", "left_shank", "left_foot"]
+SENSORS = [
+    "pelvis",
+    "right_thigh",
+    "right_shank",
+    "right_foot",
+    "left_thigh",
+    "left_shank",
+    "left_foot",
+]
 
 
 def make_chunk(seq: int, sensors=SENSORS, n: int = 100, rate_hz: float = 100.0):

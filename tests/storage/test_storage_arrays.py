@@ -13,20 +13,24 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 
-@pytest.mark.parametrize("array", [
-    np.arange(10, dtype=np.float64) / 3,
-    np.random.default_rng(0).standard_normal((50, 7, 4)),
-    np.random.default_rng(1).standard_normal((5, 4)).astype(np.float32),
-    np.array([-3, 0, 7], dtype=np.int16),
-    np.array([0, 255], dtype=np.uint8),
-    np.array([True, False]),
-    np.array([1 + 2j]),
-    np.float64(np.pi),                      # 0-d
-    np.empty(0),                            # empty
-    np.empty((0, 7, 4)),                    # empty with a shape
-    np.empty((3, 0), dtype=np.int32),
-    np.array([np.nan, np.inf, -np.inf, -0.0, 5e-324]),
-], ids=lambda a: f"{np.asarray(a).dtype}{np.asarray(a).shape}")
+@pytest.mark.parametrize(
+    "array",
+    [
+        np.arange(10, dtype=np.float64) / 3,
+        np.random.default_rng(0).standard_normal((50, 7, 4)),
+        np.random.default_rng(1).standard_normal((5, 4)).astype(np.float32),
+        np.array([-3, 0, 7], dtype=np.int16),
+        np.array([0, 255], dtype=np.uint8),
+        np.array([True, False]),
+        np.array([1 + 2j]),
+        np.float64(np.pi),  # 0-d
+        np.empty(0),  # empty
+        np.empty((0, 7, 4)),  # empty with a shape
+        np.empty((3, 0), dtype=np.int32),
+        np.array([np.nan, np.inf, -np.inf, -0.0, 5e-324]),
+    ],
+    ids=lambda a: f"{np.asarray(a).dtype}{np.asarray(a).shape}",
+)
 def test_round_trip_is_exact(array):
     back = from_blob(to_blob(array))
     array = np.asarray(array)
@@ -37,8 +41,12 @@ def test_round_trip_is_exact(array):
 
 
 @settings(max_examples=60, deadline=None)
-@given(hnp.arrays(dtype=st.sampled_from([np.float64, np.float32, np.int64, np.uint16]),
-                  shape=hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=6)))
+@given(
+    hnp.arrays(
+        dtype=st.sampled_from([np.float64, np.float32, np.int64, np.uint16]),
+        shape=hnp.array_shapes(min_dims=0, max_dims=3, min_side=0, max_side=6),
+    )
+)
 def test_round_trip_property(array):
     back = from_blob(to_blob(array))
     assert back.shape == array.shape and back.dtype == array.dtype
@@ -74,12 +82,15 @@ def test_a_pickled_blob_is_never_unpickled():
         from_blob(buf.getvalue())
 
 
-@pytest.mark.parametrize("mangle", [
-    lambda b: b[:-5],                 # truncated data
-    lambda b: b + b"\x00\x00",        # trailing bytes
-    lambda b: b"not an array at all",
-    lambda b: b"",
-])
+@pytest.mark.parametrize(
+    "mangle",
+    [
+        lambda b: b[:-5],  # truncated data
+        lambda b: b + b"\x00\x00",  # trailing bytes
+        lambda b: b"not an array at all",
+        lambda b: b"",
+    ],
+)
 def test_damaged_blobs_raise_storage_error(mangle):
     with pytest.raises(StorageError):
         from_blob(mangle(to_blob(np.arange(8.0))))

@@ -43,8 +43,10 @@ def _check_backup(path: Path, trial_id: int) -> int:
     expected = [make_chunk(k) for k in range(n_chunks)]
     if n_chunks:
         assert time_s.tobytes() == np.concatenate([t for t, _ in expected]).tobytes()
-        assert quats["pelvis"].tobytes() == np.concatenate(
-            [q["pelvis"] for _, q in expected]).tobytes()
+        assert (
+            quats["pelvis"].tobytes()
+            == np.concatenate([q["pelvis"] for _, q in expected]).tobytes()
+        )
     return n_chunks
 
 

@@ -75,8 +75,8 @@ def test_bad_chunks_are_refused(uow, trial_id):
         repo.append_chunk(trial_id, 0, t, q)
         t1, q1 = make_chunk(1)
         cases = [
-            (0, t1, q1, "seq must increase"),                                 # duplicate seq
-            (2, t, q1, "not after the previous chunk"),                       # overlaps chunk 0
+            (0, t1, q1, "seq must increase"),  # duplicate seq
+            (2, t, q1, "not after the previous chunk"),  # overlaps chunk 0
             (1, t1[::-1], q1, "strictly increasing"),
             (1, t1, {k: v for k, v in q1.items() if k != "left_foot"}, "missing left_foot"),
             (1, t1, {**q1, "head": q1["pelvis"]}, "unexpected head"),
@@ -103,8 +103,8 @@ def test_samples_cannot_be_added_once_stopped(uow, trial_id):
 
 def test_quaternions_are_stored_as_received(uow, factory, trial_id):
     t, q = make_chunk(0)
-    q["pelvis"][3] = [2.0, 0.0, 0.0, 0.0]   # not unit
-    q["pelvis"][4] = [np.nan] * 4            # a device glitch: the core rejects it on analysis
+    q["pelvis"][3] = [2.0, 0.0, 0.0, 0.0]  # not unit
+    q["pelvis"][4] = [np.nan] * 4  # a device glitch: the core rejects it on analysis
     q["right_foot"] = q["right_foot"].astype(np.float32)  # widened to float64 exactly
     with uow() as s:
         TrialRepo(s).append_chunk(trial_id, 0, t, q)
@@ -116,8 +116,14 @@ def test_quaternions_are_stored_as_received(uow, factory, trial_id):
 
 def test_calibration_samples_use_the_same_chunk_api(uow, factory, seeded):
     with uow() as s:
-        cal = CalibrationRepo(s).create(seeded["session_id"], window_start_s=0, window_end_s=5,
-                                        offsets={}, spread_deg={}, verdict="accepted")
+        cal = CalibrationRepo(s).create(
+            seeded["session_id"],
+            window_start_s=0,
+            window_end_s=5,
+            offsets={},
+            spread_deg={},
+            verdict="accepted",
+        )
         for seq in range(5):
             t, q = make_chunk(seq, sensors=SENSORS[:4])
             CalibrationRepo(s).append_chunk(cal.id, seq, t, q)
@@ -127,24 +133,41 @@ def test_calibration_samples_use_the_same_chunk_api(uow, factory, seeded):
         time_s, quats = CalibrationRepo(s).load_samples(cal.id)
         assert CalibrationRepo(s).chunk_count(cal.id) == 5
     assert time_s.shape == (500,) and list(quats) == SENSORS[:4]
-    expected = np.concatenate([make_chunk(k, sensors=SENSORS[:4])[1]["right_foot"] for k in range(5)])
+    expected = np.concatenate(
+        [make_chunk(k, sensors=SENSORS[:4])[1]["right_foot"] for k in range(5)]
+    )
     assert quats["right_foot"].tobytes() == expected.tobytes()
 
 
 def _insert_chunk(conn, trial_id, calibration_id, seq=0):
-    conn.execute(text(
-        "INSERT INTO sample_chunks (trial_id, calibration_id, seq, t_start_s, t_end_s, n,"
-        " sensors, time_s, quats) VALUES (:t, :c, :seq, 0, 1, 1, '[]', x'00', x'00')"),
-        {"t": trial_id, "c": calibration_id, "seq": seq})
+    conn.execute(
+        text(
+            "INSERT INTO sample_chunks (trial_id, calibration_id, seq, t_start_s, t_end_s, n,"
+            " sensors, time_s, quats) VALUES (:t, :c, :seq, 0, 1, 1, '[]', x'00', x'00')"
+        ),
+        {"t": trial_id, "c": calibration_id, "seq": seq},
+    )
 
 
 def test_a_chunk_belongs_to_exactly_one_trial_or_calibration(engine, uow, seeded, trial_id):
     with uow() as s:
-        cal_id = CalibrationRepo(s).create(seeded["session_id"], window_start_s=0, window_end_s=5,
-                                           offsets={}, spread_deg={}, verdict="accepted").id
+        cal_id = (
+            CalibrationRepo(s)
+            .create(
+                seeded["session_id"],
+                window_start_s=0,
+                window_end_s=5,
+                offsets={},
+                spread_deg={},
+                verdict="accepted",
+            )
+            .id
+        )
     for owners in ((trial_id, cal_id), (None, None)):
-        with pytest.raises(IntegrityError, match="ck_sample_chunks_one_owner"), \
-                engine.begin() as conn:
+        with (
+            pytest.raises(IntegrityError, match="ck_sample_chunks_one_owner"),
+            engine.begin() as conn,
+        ):
             _insert_chunk(conn, *owners)
     with engine.begin() as conn:  # either owner alone is fine, seq unique per owner
         _insert_chunk(conn, trial_id, None)
@@ -182,9 +205,15 @@ CHILD = textwrap.dedent("""
 
 
 def test_committed_chunks_survive_a_killed_process_and_the_trial_becomes_interrupted(
-        db_path, db_url, uow, factory, trial_id):
-    out = subprocess.run([sys.executable, "-c", CHILD, db_url, str(trial_id), "6", str(HERE)],
-                         capture_output=True, text=True, timeout=60, check=False)
+    db_path, db_url, uow, factory, trial_id
+):
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, db_url, str(trial_id), "6", str(HERE)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert out.returncode == -9, out.stderr
     assert out.stdout.strip() == "flushed"
     assert Path(str(db_path) + "-wal").exists()  # the data is in the WAL, not yet checkpointed
@@ -201,8 +230,10 @@ def test_committed_chunks_survive_a_killed_process_and_the_trial_becomes_interru
             time_s, quats = repo.load_samples(trial_id)
         expected = [make_chunk(k) for k in range(6)]
         assert time_s.tobytes() == np.concatenate([t for t, _ in expected]).tobytes()
-        assert quats["left_foot"].tobytes() == np.concatenate(
-            [q["left_foot"] for _, q in expected]).tobytes()
+        assert (
+            quats["left_foot"].tobytes()
+            == np.concatenate([q["left_foot"] for _, q in expected]).tobytes()
+        )
 
         with fresh.begin() as s:
             assert TrialRepo(s).mark_interrupted_on_startup() == [trial_id]

@@ -20,16 +20,22 @@ from sqlalchemy.exc import IntegrityError
 
 
 def _pragmas(conn) -> dict:
-    return {p: conn.exec_driver_sql(f"PRAGMA {p}").scalar()
-            for p in ("journal_mode", "foreign_keys", "busy_timeout", "synchronous")}
+    return {
+        p: conn.exec_driver_sql(f"PRAGMA {p}").scalar()
+        for p in ("journal_mode", "foreign_keys", "busy_timeout", "synchronous")
+    }
 
 
 def test_every_connection_has_wal_foreign_keys_busy_timeout_and_synchronous_normal(engine):
     conns = [engine.connect() for _ in range(3)]  # three distinct pooled connections
     try:
         for conn in conns:
-            assert _pragmas(conn) == {"journal_mode": "wal", "foreign_keys": 1,
-                                      "busy_timeout": 5000, "synchronous": 1}
+            assert _pragmas(conn) == {
+                "journal_mode": "wal",
+                "foreign_keys": 1,
+                "busy_timeout": 5000,
+                "synchronous": 1,
+            }
     finally:
         for conn in conns:
             conn.close()
@@ -45,10 +51,13 @@ def test_the_database_file_is_in_wal_mode(db_path, engine):
 
 def test_foreign_keys_are_enforced(engine):
     with pytest.raises(IntegrityError, match="FOREIGN KEY"), engine.begin() as conn:
-        conn.execute(text(
-            "INSERT INTO sessions (patient_id, clinician_id, started_at, device_driver,"
-            " device_options, sensor_placement, state)"
-            " VALUES (999, 999, '2026-01-01 00:00:00', 'sim', '{}', '{}', 'open')"))
+        conn.execute(
+            text(
+                "INSERT INTO sessions (patient_id, clinician_id, started_at, device_driver,"
+                " device_options, sensor_placement, state)"
+                " VALUES (999, 999, '2026-01-01 00:00:00', 'sim', '{}', '{}', 'open')"
+            )
+        )
 
 
 def test_in_memory_database_works(tmp_path):
@@ -105,7 +114,9 @@ def test_timestamps_are_timezone_aware_utc(uow, factory):
         assert p.archived_at.tzinfo is UTC
         assert p.archived_at.hour == 12
         assert p.created_at.tzinfo is UTC and p.updated_at.tzinfo is UTC
-        stored = s.execute(text("SELECT archived_at FROM patients WHERE id = :i"), {"i": pid}).scalar()
+        stored = s.execute(
+            text("SELECT archived_at FROM patients WHERE id = :i"), {"i": pid}
+        ).scalar()
         assert stored == "2026-12-13 12:30:00.123456"  # naive UTC text, fixed width
 
 
@@ -126,7 +137,7 @@ def test_concurrent_read_then_write_units_of_work_do_not_fail_with_locked(engine
             for i in range(25):
                 with unit_of_work(factory) as s:
                     repo = AuditRepo(s)
-                    n = len(repo.list(limit=None))          # read ...
+                    n = len(repo.list(limit=None))  # read ...
                     repo.append("test.tick", detail={"worker": k, "i": i, "seen": n})  # ... write
         except BaseException as exc:  # noqa: BLE001 - reported below
             errors.append(exc)

@@ -71,9 +71,15 @@ def test_postgresql_migrations_repositories_and_chunks(pg_url):
             assert TrialRepo(s).require(tid).state == "interrupted"
         expected = [make_chunk(k) for k in range(3)]
         assert time_s.tobytes() == np.concatenate([t for t, _ in expected]).tobytes()
-        assert quats["pelvis"].tobytes() == np.concatenate([q["pelvis"] for _, q in expected]).tobytes()
-        for sql in ("UPDATE audit_log SET action = 'x'", "DELETE FROM audit_log",
-                    "TRUNCATE audit_log"):
+        assert (
+            quats["pelvis"].tobytes()
+            == np.concatenate([q["pelvis"] for _, q in expected]).tobytes()
+        )
+        for sql in (
+            "UPDATE audit_log SET action = 'x'",
+            "DELETE FROM audit_log",
+            "TRUNCATE audit_log",
+        ):
             with pytest.raises(DBAPIError, match="append-only"), engine.begin() as conn:
                 conn.execute(text(sql))
     finally:

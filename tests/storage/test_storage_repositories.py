@@ -31,6 +31,7 @@ T0 = datetime(2026, 12, 13, 8, 0, tzinfo=UTC)
 
 # ------------------------------------------------------------------ users
 
+
 def test_users_create_lookup_and_unique_username(uow, factory):
     with uow() as s:
         repo = UserRepo(s)
@@ -73,16 +74,27 @@ def test_users_role_active_password_and_login(uow):
 
 def test_role_check_constraint_holds_in_the_database(engine):
     with pytest.raises(IntegrityError, match="CHECK"), engine.begin() as conn:
-        conn.execute(text("INSERT INTO users (username, password_hash, role, active, created_at)"
-                          " VALUES ('x', 'h', 'root', 1, '2026-01-01 00:00:00')"))
+        conn.execute(
+            text(
+                "INSERT INTO users (username, password_hash, role, active, created_at)"
+                " VALUES ('x', 'h', 'root', 1, '2026-01-01 00:00:00')"
+            )
+        )
 
 
 # ------------------------------------------------------------------ patients
 
+
 @pytest.fixture
 def patients(uow):
-    names = [("Ada Lovelace", "MRN-001"), ("Grace Hopper", "mrn-002"), ("Émile Zola", None),
-             ("Øystein Ødegaard", "X_9"), ("Ådne Ørsted", None), ("100% Cotton", "P%1")]
+    names = [
+        ("Ada Lovelace", "MRN-001"),
+        ("Grace Hopper", "mrn-002"),
+        ("Émile Zola", None),
+        ("Øystein Ødegaard", "X_9"),
+        ("Ådne Ørsted", None),
+        ("100% Cotton", "P%1"),
+    ]
     ids = {}
     with uow() as s:
         repo = PatientRepo(s)
@@ -139,7 +151,8 @@ def test_archived_patients_are_listed_only_when_asked(uow, factory, patients):
 
 
 def test_duplicate_identifier_is_a_repository_error_and_the_unit_of_work_goes_on(
-        uow, factory, patients):
+    uow, factory, patients
+):
     with uow() as s:
         repo = PatientRepo(s)
         kept = repo.create("Kept In Same Transaction")
@@ -173,13 +186,25 @@ def test_identifiers_are_distinct_by_case_and_blank_means_none(uow, factory, pat
 def test_patient_fields_update_and_validation(uow, factory):
     with uow() as s:
         repo = PatientRepo(s)
-        p = repo.create(" Test Person ", identifier=" T-1 ", birth_date=datetime(1980, 5, 17).date(),
-                        sex="female", height_cm=172.5, mass_kg=np.float64(68.2),
-                        affected_side="left", diagnosis="stroke", notes="first visit")
+        p = repo.create(
+            " Test Person ",
+            identifier=" T-1 ",
+            birth_date=datetime(1980, 5, 17).date(),
+            sex="female",
+            height_cm=172.5,
+            mass_kg=np.float64(68.2),
+            affected_side="left",
+            diagnosis="stroke",
+            notes="first visit",
+        )
         created, pid = p.created_at, p.id
         assert (p.name, p.identifier) == ("Test Person", "T-1")
-        for bad in ({"affected_side": "middle"}, {"height_cm": -1}, {"mass_kg": float("nan")},
-                    {"name": "  "}):
+        for bad in (
+            {"affected_side": "middle"},
+            {"height_cm": -1},
+            {"mass_kg": float("nan")},
+            {"name": "  "},
+        ):
             with pytest.raises(InvalidValue):
                 repo.update(pid, **bad)
         with pytest.raises(TypeError, match="unknown patient field"):
@@ -190,7 +215,13 @@ def test_patient_fields_update_and_validation(uow, factory):
     with factory() as s:
         p = PatientRepo(s).require(pid)
         assert (p.name, p.affected_side, p.notes, p.sex, p.height_cm, p.mass_kg) == (
-            "Renamed Person", None, None, "female", 172.5, 68.2)
+            "Renamed Person",
+            None,
+            None,
+            "female",
+            172.5,
+            68.2,
+        )
         assert p.birth_date.isoformat() == "1980-05-17"
         assert PatientRepo(s).list("renamed")[0].id == pid
         with pytest.raises(NotFound, match="patient 999"):
@@ -199,12 +230,18 @@ def test_patient_fields_update_and_validation(uow, factory):
 
 # ------------------------------------------------------------------ sessions
 
+
 def test_sessions(uow, factory, seeded):
     with uow() as s:
         repo = SessionRepo(s)
-        later = repo.create(seeded["patient_id"], seeded["user_id"], "xsens_dot",
-                            sensor_placement={"pelvis": "sacrum"}, notes="second",
-                            started_at=T0 + timedelta(days=1))
+        later = repo.create(
+            seeded["patient_id"],
+            seeded["user_id"],
+            "xsens_dot",
+            sensor_placement={"pelvis": "sacrum"},
+            notes="second",
+            started_at=T0 + timedelta(days=1),
+        )
         with pytest.raises(NotFound, match="patient"):
             repo.create(999, seeded["user_id"], "simulator")
         with pytest.raises(NotFound, match="user"):
@@ -222,26 +259,48 @@ def test_sessions(uow, factory, seeded):
 
 # ------------------------------------------------------------------ calibrations
 
+
 def test_calibrations_latest_accepted_and_json(uow, factory, seeded):
     sid = seeded["session_id"]
     with uow() as s:
         repo = CalibrationRepo(s)
-        good = repo.create(sid, window_start_s=0.0, window_end_s=5.0,
-                           offsets={"pelvis": np.array([1.0, 0, 0, 0])},
-                           spread_deg={"pelvis": np.float32(0.25), "left_foot": float("nan")},
-                           pelvis_tilt_deg=3.5, verdict="accepted", created_at=T0)
-        repo.create(sid, window_start_s=10.0, window_end_s=15.0, offsets={},
-                    spread_deg={"right_shank": 4.2}, verdict="rejected",
-                    reason="right_shank moved 4.2 deg RMS", created_at=T0 + timedelta(minutes=1))
+        good = repo.create(
+            sid,
+            window_start_s=0.0,
+            window_end_s=5.0,
+            offsets={"pelvis": np.array([1.0, 0, 0, 0])},
+            spread_deg={"pelvis": np.float32(0.25), "left_foot": float("nan")},
+            pelvis_tilt_deg=3.5,
+            verdict="accepted",
+            created_at=T0,
+        )
+        repo.create(
+            sid,
+            window_start_s=10.0,
+            window_end_s=15.0,
+            offsets={},
+            spread_deg={"right_shank": 4.2},
+            verdict="rejected",
+            reason="right_shank moved 4.2 deg RMS",
+            created_at=T0 + timedelta(minutes=1),
+        )
         with pytest.raises(InvalidValue, match="verdict"):
-            repo.create(sid, window_start_s=0, window_end_s=5, offsets={}, spread_deg={},
-                        verdict="maybe")
+            repo.create(
+                sid, window_start_s=0, window_end_s=5, offsets={}, spread_deg={}, verdict="maybe"
+            )
         with pytest.raises(InvalidValue, match="window"):
-            repo.create(sid, window_start_s=5, window_end_s=5, offsets={}, spread_deg={},
-                        verdict="accepted")
+            repo.create(
+                sid, window_start_s=5, window_end_s=5, offsets={}, spread_deg={}, verdict="accepted"
+            )
         with pytest.raises(InvalidValue, match="4 numbers"):
-            repo.create(sid, window_start_s=0, window_end_s=5, offsets={"pelvis": [1, 0, 0]},
-                        spread_deg={}, verdict="accepted")
+            repo.create(
+                sid,
+                window_start_s=0,
+                window_end_s=5,
+                offsets={"pelvis": [1, 0, 0]},
+                spread_deg={},
+                verdict="accepted",
+            )
     with factory() as s:
         repo = CalibrationRepo(s)
         assert repo.latest_for_session(sid).id == good.id
@@ -255,14 +314,21 @@ def test_calibrations_latest_accepted_and_json(uow, factory, seeded):
 
 # ------------------------------------------------------------------ trials
 
+
 def test_trials_create_stop_and_states(uow, factory, seeded):
     sid = seeded["session_id"]
     with uow() as s:
-        cal = CalibrationRepo(s).create(sid, window_start_s=0, window_end_s=5, offsets={},
-                                        spread_deg={}, verdict="accepted")
+        cal = CalibrationRepo(s).create(
+            sid, window_start_s=0, window_end_s=5, offsets={}, spread_deg={}, verdict="accepted"
+        )
         repo = TrialRepo(s)
-        t = repo.create(sid, sensors=["pelvis", "right_thigh"], sample_rate_hz=100,
-                        calibration_id=cal.id, started_at=T0)
+        t = repo.create(
+            sid,
+            sensors=["pelvis", "right_thigh"],
+            sample_rate_hz=100,
+            calibration_id=cal.id,
+            started_at=T0,
+        )
         assert (t.state, t.n_samples, t.stopped_at) == ("recording", 0, None)
         repo.stop(t.id, at=T0 + timedelta(seconds=30))
         with pytest.raises(InvalidState):
@@ -274,8 +340,9 @@ def test_trials_create_stop_and_states(uow, factory, seeded):
                 repo.create(sid, **kwargs)
         other_session = SessionRepo(s).create(seeded["patient_id"], seeded["user_id"], "sim")
         with pytest.raises(InvalidValue, match="another session"):
-            repo.create(other_session.id, sensors=["pelvis"], sample_rate_hz=100,
-                        calibration_id=cal.id)
+            repo.create(
+                other_session.id, sensors=["pelvis"], sample_rate_hz=100, calibration_id=cal.id
+            )
     with factory() as s:
         t = TrialRepo(s).require(t.id)
         assert t.state == "stopped" and t.stopped_at == T0 + timedelta(seconds=30)
@@ -285,20 +352,38 @@ def test_trials_create_stop_and_states(uow, factory, seeded):
 
 # ------------------------------------------------------------------ analyses
 
+
 def test_analyses_latest_for_a_trial(uow, factory, seeded):
-    summary = {"sides": {"right": {"cycles": 12, "rejected_cycles": 1,
-                                   "cadence_steps_per_min": 104.2,
-                                   "parameters": {"KFE3": {"mean": 58.1, "sd": 2.3}}}},
-               "calibration": {"window": [0, 5], "spread_deg": {"pelvis": 0.2}}}
+    summary = {
+        "sides": {
+            "right": {
+                "cycles": 12,
+                "rejected_cycles": 1,
+                "cadence_steps_per_min": 104.2,
+                "parameters": {"KFE3": {"mean": 58.1, "sd": 2.3}},
+            }
+        },
+        "calibration": {"window": [0, 5], "spread_deg": {"pelvis": 0.2}},
+    }
     with uow() as s:
         trial = TrialRepo(s).create(seeded["session_id"], sensors=["pelvis"], sample_rate_hz=100)
         repo = AnalysisRepo(s)
-        first = repo.create(trial.id, settings={"trim_cycles": 0}, summary=summary,
-                            curves={"right": {"knee_flexion": {"mean": np.zeros(101).tolist()}}},
-                            software_version="0.1.0", created_at=T0)
-        second = repo.create(trial.id, settings={"trim_cycles": 1}, summary=summary,
-                             curves={"right": {"knee_flexion": {"mean": np.ones(101)}}},
-                             software_version="0.1.0", created_at=T0 + timedelta(hours=1))
+        first = repo.create(
+            trial.id,
+            settings={"trim_cycles": 0},
+            summary=summary,
+            curves={"right": {"knee_flexion": {"mean": np.zeros(101).tolist()}}},
+            software_version="0.1.0",
+            created_at=T0,
+        )
+        second = repo.create(
+            trial.id,
+            settings={"trim_cycles": 1},
+            summary=summary,
+            curves={"right": {"knee_flexion": {"mean": np.ones(101)}}},
+            software_version="0.1.0",
+            created_at=T0 + timedelta(hours=1),
+        )
         with pytest.raises(NotFound):
             repo.create(999, settings={}, summary={}, curves={}, software_version="0.1.0")
     with factory() as s:
@@ -313,18 +398,36 @@ def test_analyses_latest_for_a_trial(uow, factory, seeded):
 
 # ------------------------------------------------------------------ audit log
 
+
 def test_audit_log_append_and_list_order_and_filters(uow, factory, seeded):
     uid = seeded["user_id"]
     with uow() as s:
         repo = AuditRepo(s)
-        e1 = repo.append("patient.read", user_id=uid, entity="patient",
-                         entity_id=seeded["patient_id"], client_addr="192.168.1.20", at=T0)
-        e2 = repo.append("patient.update", user_id=uid, entity="patient",
-                         entity_id=seeded["patient_id"], detail={"fields": ["notes"]},
-                         at=T0 + timedelta(seconds=1))
+        e1 = repo.append(
+            "patient.read",
+            user_id=uid,
+            entity="patient",
+            entity_id=seeded["patient_id"],
+            client_addr="192.168.1.20",
+            at=T0,
+        )
+        e2 = repo.append(
+            "patient.update",
+            user_id=uid,
+            entity="patient",
+            entity_id=seeded["patient_id"],
+            detail={"fields": ["notes"]},
+            at=T0 + timedelta(seconds=1),
+        )
         e3 = repo.append("user.login_failed", username="mallory", at=T0 + timedelta(seconds=2))
-        e4 = repo.append("trial.export", user_id=uid, entity="trial", entity_id=7,
-                         detail={"format": "csv"}, at=T0 + timedelta(seconds=2))  # same time as e3
+        e4 = repo.append(
+            "trial.export",
+            user_id=uid,
+            entity="trial",
+            entity_id=7,
+            detail={"format": "csv"},
+            at=T0 + timedelta(seconds=2),
+        )  # same time as e3
         assert e1.username == "dr.gait"  # copied from the user
         with pytest.raises(InvalidValue):
             repo.append("  ")
@@ -333,14 +436,22 @@ def test_audit_log_append_and_list_order_and_filters(uow, factory, seeded):
         assert [e.id for e in repo.list()] == [e4.id, e3.id, e2.id, e1.id]  # newest first
         assert [e.id for e in repo.list(newest_first=False)] == [e1.id, e2.id, e3.id, e4.id]
         assert [e.id for e in repo.list(entity="patient", entity_id=seeded["patient_id"])] == [
-            e2.id, e1.id]
+            e2.id,
+            e1.id,
+        ]
         assert [e.id for e in repo.list(action="patient.*")] == [e2.id, e1.id]
         assert [e.id for e in repo.list(action="trial.export")] == [e4.id]
         assert [e.id for e in repo.list(user_id=uid, limit=2)] == [e4.id, e2.id]
-        assert [e.id for e in repo.list(since=T0 + timedelta(seconds=1),
-                                        until=T0 + timedelta(seconds=2))] == [e2.id]
+        assert [
+            e.id
+            for e in repo.list(since=T0 + timedelta(seconds=1), until=T0 + timedelta(seconds=2))
+        ] == [e2.id]
         got = repo.list(action="trial.export")[0]
-        assert (got.entity_id, got.detail, got.at) == ("7", {"format": "csv"}, T0 + timedelta(seconds=2))
+        assert (got.entity_id, got.detail, got.at) == (
+            "7",
+            {"format": "csv"},
+            T0 + timedelta(seconds=2),
+        )
         assert repo.list(action="user.login_failed")[0].user_id is None
 
 

@@ -58,10 +58,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             log.warning("trials interrupted by a previous shutdown: %s", interrupted)
         engine = make_engine(settings.resolved_database_url)
         app.state.gaitdash = AppState(
-            settings=settings, engine=engine, factory=session_factory(engine),
+            settings=settings,
+            engine=engine,
+            factory=session_factory(engine),
             read_factory=session_factory(engine, read_only=True),
             signer=TokenSigner(settings.resolved_secret_key(), settings.token_ttl_s),
-            limiter=LoginLimiter(settings.login_attempts_per_minute))
+            limiter=LoginLimiter(settings.login_attempts_per_minute),
+        )
         try:
             yield
         finally:
@@ -72,16 +75,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                     log.exception("closing session %s", eng.session_id)
             engine.dispose()
 
-    app = FastAPI(title="gaitdash", version=__version__, lifespan=lifespan,
-                  description="Clinical gait analysis from IMUs: sessions, live angles, trials.")
+    app = FastAPI(
+        title="gaitdash",
+        version=__version__,
+        lifespan=lifespan,
+        description="Clinical gait analysis from IMUs: sessions, live angles, trials.",
+    )
     errors.install(app)
 
     @app.middleware("http")
     async def limit_body(request: Request, call_next):
         length = request.headers.get("content-length")
         if length is not None and length.isdigit() and int(length) > settings.max_body_bytes:
-            return errors.error_response(413, "too_large",
-                                         f"the request is larger than {settings.max_body_bytes} bytes")
+            return errors.error_response(
+                413, "too_large", f"the request is larger than {settings.max_body_bytes} bytes"
+            )
         response = await call_next(request)
         response.headers.setdefault("X-Content-Type-Options", "nosniff")
         response.headers.setdefault("Referrer-Policy", "no-referrer")
@@ -101,8 +109,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         except ImportError:
             return errors.error_response(404, "not_found", "the plotly package is not installed")
         path = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
-        return FileResponse(path, media_type="text/javascript",
-                            headers={"Cache-Control": "public, max-age=86400"})
+        return FileResponse(
+            path, media_type="text/javascript", headers={"Cache-Control": "public, max-age=86400"}
+        )
 
     if FRONTEND.is_dir() and (FRONTEND / "index.html").exists():
         app.mount("/static", StaticFiles(directory=FRONTEND), name="static")
@@ -111,6 +120,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         async def index():
             return FileResponse(FRONTEND / "index.html")
     else:
+
         @app.get("/", include_in_schema=False)
         async def index_missing():
             return JSONResponse({"name": "gaitdash", "version": __version__, "api": "/docs"})

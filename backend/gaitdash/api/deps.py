@@ -61,12 +61,24 @@ def require_admin(user: CurrentUser = Depends(current_user)) -> CurrentUser:
     return user
 
 
-def audit(request: Request, user: CurrentUser | None, action: str, entity: str | None = None,
-          entity_id=None, detail: dict | None = None) -> None:
+def audit(
+    request: Request,
+    user: CurrentUser | None,
+    action: str,
+    entity: str | None = None,
+    entity_id=None,
+    detail: dict | None = None,
+) -> None:
     """Append one audit entry in its own short unit of work."""
     st = request.app.state.gaitdash
     client = request.client.host if request.client else None
     with unit_of_work(st.factory) as s:
-        AuditRepo(s).append(action, user_id=user.id if user else None,
-                            username=user.username if user else None, entity=entity,
-                            entity_id=entity_id, detail=detail or {}, client_addr=client)
+        AuditRepo(s).append(
+            action,
+            user_id=user.id if user else None,
+            username=user.username if user else None,
+            entity=entity,
+            entity_id=entity_id,
+            detail=detail or {},
+            client_addr=client,
+        )

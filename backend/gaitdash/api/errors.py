@@ -26,7 +26,9 @@ _STATUS = {
 }
 
 
-def error_response(status: int, kind: str, detail: str, headers: dict | None = None) -> JSONResponse:
+def error_response(
+    status: int, kind: str, detail: str, headers: dict | None = None
+) -> JSONResponse:
     return JSONResponse({"error": kind, "detail": detail}, status_code=status, headers=headers)
 
 
@@ -61,7 +63,9 @@ def install(app: FastAPI) -> None:
         if isinstance(exc, storage_errors.InvalidValue):
             return error_response(400, "invalid_input", str(exc))
         log.exception("storage error on %s %s", request.method, request.url.path)
-        return error_response(500, "storage_error", "the database could not do that; it has been logged")
+        return error_response(
+            500, "storage_error", "the database could not do that; it has been logged"
+        )
 
     @app.exception_handler(CoreError)
     async def core_error(request: Request, exc: CoreError):
@@ -78,12 +82,14 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def http_error(request: Request, exc: StarletteHTTPException):
         kind = {404: "not_found", 405: "method_not_allowed", 413: "too_large"}.get(
-            exc.status_code, "error")
+            exc.status_code, "error"
+        )
         detail = exc.detail if isinstance(exc.detail, str) else "request failed"
         return error_response(exc.status_code, kind, detail)
 
     @app.exception_handler(Exception)
     async def unexpected(request: Request, exc: Exception):
         log.exception("unexpected error on %s %s", request.method, request.url.path)
-        return error_response(500, "internal_error",
-                              "something went wrong on the server; the error has been logged")
+        return error_response(
+            500, "internal_error", "something went wrong on the server; the error has been logged"
+        )

@@ -38,14 +38,18 @@ class Progress:
 
     def __call__(self, message: str) -> None:
         if self.enabled:
-            print(f"[{time.perf_counter() - self.t0:6.2f} s] {message}", file=sys.stderr, flush=True)
+            print(
+                f"[{time.perf_counter() - self.t0:6.2f} s] {message}", file=sys.stderr, flush=True
+            )
 
 
 def _window(text: str) -> tuple[float, float]:
     try:
         a, b = (float(x) for x in text.split(":"))
     except ValueError:
-        raise UsageError(f"--calibration must look like START:END in seconds, got '{text}'") from None
+        raise UsageError(
+            f"--calibration must look like START:END in seconds, got '{text}'"
+        ) from None
     if not (np.isfinite(a) and np.isfinite(b)) or b <= a or a < 0:
         raise UsageError(f"--calibration END must be after START (both >= 0 s), got '{text}'")
     return a, b
@@ -62,10 +66,13 @@ def cmd_analyze(args) -> int:
     tic = time.perf_counter()
     rec = read_recording(args.recording)
     t_parse = time.perf_counter() - tic
-    progress(f"read {rec.n_samples} samples of {len(rec.sensors)} sensors "
-             f"({rec.duration_s:.1f} s at {rec.sample_rate_hz:.0f} Hz)")
-    settings = AnalysisSettings(calibration_window_s=window,
-                                cycles=CycleSettings(trim_cycles=args.trim_cycles))
+    progress(
+        f"read {rec.n_samples} samples of {len(rec.sensors)} sensors "
+        f"({rec.duration_s:.1f} s at {rec.sample_rate_hz:.0f} Hz)"
+    )
+    settings = AnalysisSettings(
+        calibration_window_s=window, cycles=CycleSettings(trim_cycles=args.trim_cycles)
+    )
     result = analyze(rec, settings)
     progress("calibrated, angles, events and cycles computed")
     tic = time.perf_counter()
@@ -80,9 +87,11 @@ def cmd_analyze(args) -> int:
         print(json.dumps({k: round(v, 4) for k, v in timings.items()}))
     else:
         summary = result.summary()
-        parts = [f"{s}: {d['cycles']} cycles ({d['rejected_cycles']} rejected), "
-                 f"cadence {d['cadence_steps_per_min'] or float('nan'):.1f} steps/min"
-                 for s, d in summary["sides"].items()]
+        parts = [
+            f"{s}: {d['cycles']} cycles ({d['rejected_cycles']} rejected), "
+            f"cadence {d['cadence_steps_per_min'] or float('nan'):.1f} steps/min"
+            for s, d in summary["sides"].items()
+        ]
         print(f"analysed {args.recording}: " + "; ".join(parts))
         print(f"results in {out.resolve()}")
     return 0
@@ -96,10 +105,17 @@ def _simulation_settings(args):
     if args.duration_s <= args.standing_s:
         raise UsageError("--duration-s must be longer than the standing calibration (--standing-s)")
     return SimulationSettings(
-        duration_s=args.duration_s, sample_rate_hz=args.sample_rate_hz, standing_s=args.standing_s,
-        preset=args.preset, stride_time_s=args.stride_time_s, stride_time_cv=args.stride_time_cv,
-        sides=sides, mountings=args.mountings, noise_deg=args.noise_deg,
-        heading_drift_deg_per_min=args.drift_deg_per_min, sign_flips=not args.no_sign_flips,
+        duration_s=args.duration_s,
+        sample_rate_hz=args.sample_rate_hz,
+        standing_s=args.standing_s,
+        preset=args.preset,
+        stride_time_s=args.stride_time_s,
+        stride_time_cv=args.stride_time_cv,
+        sides=sides,
+        mountings=args.mountings,
+        noise_deg=args.noise_deg,
+        heading_drift_deg_per_min=args.drift_deg_per_min,
+        sign_flips=not args.no_sign_flips,
         seed=args.seed,
     )
 
@@ -110,15 +126,21 @@ def cmd_simulate(args) -> int:
 
     cfg = _simulation_settings(args)
     walk = simulate_walk(cfg)
-    comments = {"source": "gaitdash simulate", "preset": cfg.preset, "seed": str(cfg.seed),
-                "calibration_window_s": f"0:{cfg.standing_s:g}"}
+    comments = {
+        "source": "gaitdash simulate",
+        "preset": cfg.preset,
+        "seed": str(cfg.seed),
+        "calibration_window_s": f"0:{cfg.standing_s:g}",
+    }
     write_recording(args.out, walk.recording(), comments=comments)
     if args.truth:
         from ..formats.results import write_truth
 
         write_truth(walk, Path(args.truth))
-    print(f"wrote {walk.time_s.size} samples of {len(walk.quaternions)} sensors "
-          f"({cfg.duration_s:g} s at {cfg.sample_rate_hz:g} Hz, preset {cfg.preset}) to {args.out}")
+    print(
+        f"wrote {walk.time_s.size} samples of {len(walk.quaternions)} sensors "
+        f"({cfg.duration_s:g} s at {cfg.sample_rate_hz:g} Hz, preset {cfg.preset}) to {args.out}"
+    )
     return 0
 
 
@@ -129,12 +151,19 @@ def cmd_demo(args) -> int:
     rec = out / "recording.csv"
     sim_args = argparse.Namespace(**{**vars(args), "out": str(rec), "truth": str(out / "truth")})
     cmd_simulate(sim_args)
-    ana_args = argparse.Namespace(recording=str(rec), out=str(out / "analysis"),
-                                  calibration=f"0:{args.standing_s:g}", trim_cycles=0,
-                                  progress=False, timings=False)
+    ana_args = argparse.Namespace(
+        recording=str(rec),
+        out=str(out / "analysis"),
+        calibration=f"0:{args.standing_s:g}",
+        trim_cycles=0,
+        progress=False,
+        timings=False,
+    )
     cmd_analyze(ana_args)
-    print(f"open {out.resolve() / 'analysis' / 'summary.json'} for the parameters, "
-          f"cycles.csv for the mean ± SD curves; the simulator's truth is in {out.resolve() / 'truth'}")
+    print(
+        f"open {out.resolve() / 'analysis' / 'summary.json'} for the parameters, "
+        f"cycles.csv for the mean ± SD curves; the simulator's truth is in {out.resolve() / 'truth'}"
+    )
     return 0
 
 
@@ -144,7 +173,9 @@ def _add_simulation_options(p: argparse.ArgumentParser, duration: float) -> None
 
     p.add_argument("--duration-s", type=float, default=duration, help="length of the recording")
     p.add_argument("--sample-rate-hz", type=float, default=100.0)
-    p.add_argument("--standing-s", type=float, default=5.0, help="standing calibration at the start")
+    p.add_argument(
+        "--standing-s", type=float, default=5.0, help="standing calibration at the start"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--preset", choices=PRESETS, default="normal")
     p.add_argument("--stride-time-s", type=float, default=None, help="default: the preset's")
@@ -165,8 +196,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("recording")
     p.add_argument("--out", required=True, help="folder for the result files")
     p.add_argument("--calibration", default="0:5", help="START:END s from the first sample")
-    p.add_argument("--trim-cycles", type=int, default=0,
-                   help="leave out N cycles at the start and end of each walk")
+    p.add_argument(
+        "--trim-cycles",
+        type=int,
+        default=0,
+        help="leave out N cycles at the start and end of each walk",
+    )
     p.add_argument("--progress", action="store_true", help="print stage messages on stderr")
     p.add_argument("--timings", action="store_true", help="print stage timings as JSON")
     p.set_defaults(func=cmd_analyze)
@@ -189,8 +224,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: error bases of the other layers, checked only when their module is loaded (importing them
 #: up front would add ~0.6 s to every command's start-up)
-_USER_ERRORS = (("gaitdash.devices.base", "DeviceError"), ("gaitdash.services.errors", "ServiceError"),
-                ("gaitdash.storage.errors", "StorageError"))
+_USER_ERRORS = (
+    ("gaitdash.devices.base", "DeviceError"),
+    ("gaitdash.services.errors", "ServiceError"),
+    ("gaitdash.storage.errors", "StorageError"),
+)
 
 
 def _is_user_error(exc: Exception) -> bool:
@@ -222,6 +260,9 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_BAD_INPUT
         if os.environ.get("GAITDASH_DEBUG"):
             raise
-        print(f"error: internal error ({type(exc).__name__}: {exc}); "
-              "set GAITDASH_DEBUG=1 for details", file=sys.stderr)
+        print(
+            f"error: internal error ({type(exc).__name__}: {exc}); "
+            "set GAITDASH_DEBUG=1 for details",
+            file=sys.stderr,
+        )
         return 1

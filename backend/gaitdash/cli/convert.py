@@ -132,9 +132,11 @@ def _pelvis_notes(rec, forward_axis: str) -> None:
         return  # reported separately
     score = pelvis_faces_forward(rec)
     if score is not None and score > 0.5:
-        _note(f"in walking the pelvis sensor's z axis seems to point forward (score {score:+.2f}; "
-              "gaitdash needs it pointing backward): if so, convert again with "
-              f"--pelvis-forward {'z' if forward_axis == '-z' else '-z'}")
+        _note(
+            f"in walking the pelvis sensor's z axis seems to point forward (score {score:+.2f}; "
+            "gaitdash needs it pointing backward): if so, convert again with "
+            f"--pelvis-forward {'z' if forward_axis == '-z' else '-z'}"
+        )
     if "pelvis" not in rec.quaternions:
         _note("no pelvis orientation: gaitdash analyze needs one (gaitdash events does not)")
 
@@ -149,8 +151,10 @@ def _summary(rec, out: Path) -> str:
     extra = f", with {' and '.join(kinds)}" if kinds else ""
     only = f" ({', '.join(raw)} without orientation)" if raw else ""
     n = len(rec.all_sensors)
-    return (f"wrote {rec.n_samples} samples of {n} sensor{'s' if n != 1 else ''}{only}{extra} "
-            f"({rec.duration_s:.2f} s at {rec.sample_rate_hz:.4g} Hz) to {out}")
+    return (
+        f"wrote {rec.n_samples} samples of {n} sensor{'s' if n != 1 else ''}{only}{extra} "
+        f"({rec.duration_s:.2f} s at {rec.sample_rate_hz:.4g} Hz) to {out}"
+    )
 
 
 def cmd_convert_xsens(args) -> int:
@@ -168,8 +172,10 @@ def cmd_convert_xsens(args) -> int:
         _note(n)
     tilt = pelvis_tilt_deg(rec)
     if tilt is not None and tilt > _UPRIGHT_LIMIT_DEG:
-        _note(f"the pelvis sensor's x axis is {tilt:.0f}° from vertical in the first "
-              f"{_UPRIGHT_CHECK_S:g} s (it should be near vertical when standing): check --map")
+        _note(
+            f"the pelvis sensor's x axis is {tilt:.0f}° from vertical in the first "
+            f"{_UPRIGHT_CHECK_S:g} s (it should be near vertical when standing): check --map"
+        )
     _pelvis_notes(rec, args.pelvis_forward)
     write_recording(out, rec, comments=comments)
     print(_summary(rec, out))
@@ -187,22 +193,30 @@ def cmd_convert_opensim(args) -> int:
     result = read_opensim_sto(args.file, mapping, ground=args.ground)
     rec = turn_pelvis_frame(result.recording, args.pelvis_forward)
     if result.ignored:
-        _note(f"ignored column{'s' if len(result.ignored) > 1 else ''} "
-              f"{', '.join(result.ignored)} (not mapped to a gaitdash sensor)")
+        _note(
+            f"ignored column{'s' if len(result.ignored) > 1 else ''} "
+            f"{', '.join(result.ignored)} (not mapped to a gaitdash sensor)"
+        )
     tilt = pelvis_tilt_deg(rec)
     if tilt is not None and tilt > _UPRIGHT_LIMIT_DEG:
         other = "z-up" if args.ground == "y-up" else "y-up"
-        _note(f"with --ground {args.ground} the pelvis sensor's x axis is {tilt:.0f}° from "
-              f"vertical in the first {_UPRIGHT_CHECK_S:g} s; if the table is in a {other} frame "
-              f"(OpenSense tables before their sensor-to-OpenSim rotation are z-up), "
-              f"use --ground {other}")
+        _note(
+            f"with --ground {args.ground} the pelvis sensor's x axis is {tilt:.0f}° from "
+            f"vertical in the first {_UPRIGHT_CHECK_S:g} s; if the table is in a {other} frame "
+            f"(OpenSense tables before their sensor-to-OpenSim rotation are z-up), "
+            f"use --ground {other}"
+        )
     _pelvis_notes(rec, args.pelvis_forward)
     comments = {
         "source": f"OpenSim quaternion table {Path(args.file).name}",
         "opensim_ground": args.ground
         + (" (rotated +90 deg about x to z up)" if args.ground == "y-up" else " (as is)"),
-        "opensim_columns": ", ".join(f"{s}={c}" for s, c in sorted(
-            ((s, c) for c, s in result.columns.items()), key=lambda sc: SENSORS.index(sc[0]))),
+        "opensim_columns": ", ".join(
+            f"{s}={c}"
+            for s, c in sorted(
+                ((s, c) for c, s in result.columns.items()), key=lambda sc: SENSORS.index(sc[0])
+            )
+        ),
     }
     if "DataRate" in result.header:
         comments["opensim_data_rate"] = result.header["DataRate"]
@@ -214,51 +228,79 @@ def cmd_convert_opensim(args) -> int:
 
 
 def _turn_comment(axis: str) -> str:
-    return (f"{PELVIS_FORWARD_TURN_DEG[axis]:g} deg about its x axis (--pelvis-forward {axis}: "
-            "the sensor's z now points backward)")
+    return (
+        f"{PELVIS_FORWARD_TURN_DEG[axis]:g} deg about its x axis (--pelvis-forward {axis}: "
+        "the sensor's z now points backward)"
+    )
 
 
 def _add_pelvis_forward(p) -> None:
-    p.add_argument("--pelvis-forward", choices=tuple(PELVIS_FORWARD_TURN_DEG), default="-z",
-                   metavar="AXIS",
-                   help="the pelvis sensor axis that points forward on the subject: -z (the "
-                        "method's mounting, default), z, y or -y (write --pelvis-forward=-y for "
-                        "a negative axis); the recording's pelvis frame is turned about x so "
-                        "that z points backward")
+    p.add_argument(
+        "--pelvis-forward",
+        choices=tuple(PELVIS_FORWARD_TURN_DEG),
+        default="-z",
+        metavar="AXIS",
+        help="the pelvis sensor axis that points forward on the subject: -z (the "
+        "method's mounting, default), z, y or -y (write --pelvis-forward=-y for "
+        "a negative axis); the recording's pelvis frame is turned about x so "
+        "that z points backward",
+    )
 
 
 def register(sub) -> None:
     """Add ``gaitdash convert xsens`` and ``gaitdash convert opensim-sto``."""
-    p = sub.add_parser("convert", help="convert device exports to a recording CSV",
-                       description="Convert device or OpenSim files to the recording CSV.")
+    p = sub.add_parser(
+        "convert",
+        help="convert device exports to a recording CSV",
+        description="Convert device or OpenSim files to the recording CSV.",
+    )
     kinds = p.add_subparsers(dest="format", required=True, metavar="FORMAT")
 
     x = kinds.add_parser(
-        "xsens", help="Xsens MT Manager text exports, one file per sensor",
+        "xsens",
+        help="Xsens MT Manager text exports, one file per sensor",
         description="Xsens MT Manager text exports (one file per sensor, the device ID is the "
-                    "8-hex-digit suffix of the file name) to one recording CSV. Only samples "
-                    "present in every file are kept.")
+        "8-hex-digit suffix of the file name) to one recording CSV. Only samples "
+        "present in every file are kept.",
+    )
     x.add_argument("files", nargs="+", metavar="FILE", help="the exports (.txt), one per sensor")
-    x.add_argument("--map", action="append", required=True, metavar="ID=SEGMENT[,...]",
-                   help="device ID to sensor name, e.g. 00B42279=pelvis,00B4227C=right_thigh "
-                        "(every FILE must be mapped; may be repeated)")
+    x.add_argument(
+        "--map",
+        action="append",
+        required=True,
+        metavar="ID=SEGMENT[,...]",
+        help="device ID to sensor name, e.g. 00B42279=pelvis,00B4227C=right_thigh "
+        "(every FILE must be mapped; may be repeated)",
+    )
     x.add_argument("--out", required=True, help="recording CSV to write")
-    x.add_argument("--rate-hz", type=float, default=None,
-                   help="update rate for files whose header gives none")
+    x.add_argument(
+        "--rate-hz", type=float, default=None, help="update rate for files whose header gives none"
+    )
     _add_pelvis_forward(x)
     x.set_defaults(func=cmd_convert_xsens)
 
     o = kinds.add_parser(
-        "opensim-sto", help="an OpenSim quaternion table (.sto)",
+        "opensim-sto",
+        help="an OpenSim quaternion table (.sto)",
         description="An OpenSim quaternion table (DataType=Quaternion) to a recording CSV. "
-                    "OpenSense names (pelvis_imu, femur_r_imu, tibia_r_imu, calcn_r_imu and "
-                    "_l_) are mapped by default; other columns are ignored.")
+        "OpenSense names (pelvis_imu, femur_r_imu, tibia_r_imu, calcn_r_imu and "
+        "_l_) are mapped by default; other columns are ignored.",
+    )
     o.add_argument("file", metavar="FILE")
     o.add_argument("--out", required=True, help="recording CSV to write")
-    o.add_argument("--map", action="append", default=None, metavar="NAME=SEGMENT[,...]",
-                   help="column name to sensor name (replaces the OpenSense default)")
-    o.add_argument("--ground", choices=("y-up", "z-up"), default="y-up",
-                   help="the table's ground frame: y-up (OpenSim, rotated to z up; default) "
-                        "or z-up (taken as is, e.g. OpenSense tables in the Xsens frame)")
+    o.add_argument(
+        "--map",
+        action="append",
+        default=None,
+        metavar="NAME=SEGMENT[,...]",
+        help="column name to sensor name (replaces the OpenSense default)",
+    )
+    o.add_argument(
+        "--ground",
+        choices=("y-up", "z-up"),
+        default="y-up",
+        help="the table's ground frame: y-up (OpenSim, rotated to z up; default) "
+        "or z-up (taken as is, e.g. OpenSense tables in the Xsens frame)",
+    )
     _add_pelvis_forward(o)
     o.set_defaults(func=cmd_convert_opensim)

@@ -28,8 +28,10 @@ def cmd_events(args) -> int:
 
     progress = Progress(args.progress or sys.stderr.isatty())
     rec = read_recording(args.recording, require_pelvis=False)
-    progress(f"read {rec.n_samples} samples of {len(rec.all_sensors)} sensors "
-             f"({rec.duration_s:.1f} s at {rec.sample_rate_hz:.0f} Hz)")
+    progress(
+        f"read {rec.n_samples} samples of {len(rec.all_sensors)} sensors "
+        f"({rec.duration_s:.1f} s at {rec.sample_rate_hz:.0f} Hz)"
+    )
     feet = recording_foot_events(rec, source=args.source)
     progress("events detected")
 
@@ -44,22 +46,33 @@ def cmd_events(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "events.csv"
-    write_table(path, {"side": np.array(sides, dtype=object)[order],
-                       "event": np.array(names, dtype=object)[order],
-                       "time": t_all[order]}, decimals=6)
+    write_table(
+        path,
+        {
+            "side": np.array(sides, dtype=object)[order],
+            "event": np.array(names, dtype=object)[order],
+            "time": t_all[order],
+        },
+        decimals=6,
+    )
     progress(f"wrote {path}")
 
     parts = []
     for side, fe in feet.items():
         ev = fe.events
         how = f"{fe.source}, axis {'estimated' if fe.estimated else 'given'}"
-        parts.append(f"{side}: {ev.heel_strike_s.size} heel strikes, {ev.toe_off_s.size} toe offs ({how})")
+        parts.append(
+            f"{side}: {ev.heel_strike_s.size} heel strikes, {ev.toe_off_s.size} toe offs ({how})"
+        )
         if ev.heel_strike_s.size == 0:
             print(f"warning: {side} foot: no walking found", file=sys.stderr)
         elif fe.estimated and (fe.dominance < _MIN_DOMINANCE or -fe.skewness < _MIN_SKEWNESS):
-            print(f"warning: {side} foot: the sagittal axis is unclear (dominant rotation "
-                  f"{100 * fe.dominance:.0f} % of the total, pitch skewness {fe.skewness:.2f}); "
-                  "check the events", file=sys.stderr)
+            print(
+                f"warning: {side} foot: the sagittal axis is unclear (dominant rotation "
+                f"{100 * fe.dominance:.0f} % of the total, pitch skewness {fe.skewness:.2f}); "
+                "check the events",
+                file=sys.stderr,
+            )
     print(f"events of {args.recording}: " + "; ".join(parts))
     print(f"events in {path.resolve()}")
     return 0
@@ -67,12 +80,17 @@ def cmd_events(args) -> int:
 
 def register(sub) -> None:
     """Add this module's commands to the ``gaitdash`` parser."""
-    p = sub.add_parser("events", help="heel strikes and toe offs of the foot sensors "
-                                      "(no calibration needed)")
+    p = sub.add_parser(
+        "events", help="heel strikes and toe offs of the foot sensors (no calibration needed)"
+    )
     p.add_argument("recording", help="recording CSV; pelvis and other leg sensors optional")
     p.add_argument("--out", required=True, help="folder for events.csv")
-    p.add_argument("--source", choices=("auto", "gyro", "orientation"), default="auto",
-                   help="angular velocity from the gyroscope columns or the orientation "
-                        "(auto: the gyroscope when present)")
+    p.add_argument(
+        "--source",
+        choices=("auto", "gyro", "orientation"),
+        default="auto",
+        help="angular velocity from the gyroscope columns or the orientation "
+        "(auto: the gyroscope when present)",
+    )
     p.add_argument("--progress", action="store_true", help="print stage messages on stderr")
     p.set_defaults(func=cmd_events)

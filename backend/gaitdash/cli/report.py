@@ -26,8 +26,13 @@ def cmd_report(args) -> int:
         factory = session_factory(engine)
         try:
             data = reports.load_session_report(
-                session_factory(engine, read_only=True), args.session_id, trial_id=args.trial,
-                reference=args.reference, alignment=args.alignment, factory=factory)
+                session_factory(engine, read_only=True),
+                args.session_id,
+                trial_id=args.trial,
+                reference=args.reference,
+                alignment=args.alignment,
+                factory=factory,
+            )
         except (NotFound, ServiceError, ValueError) as exc:
             raise UsageError(str(exc)) from None
         pdf = reports.session_pdf(data)
@@ -38,9 +43,12 @@ def cmd_report(args) -> int:
         tmp.write_bytes(pdf)
         tmp.replace(out)
         with unit_of_work(factory) as s:
-            AuditRepo(s).append("session.report", entity="session", entity_id=args.session_id,
-                                detail={"format": "pdf", "via": "command line",
-                                        "trial_id": data.trial.id})
+            AuditRepo(s).append(
+                "session.report",
+                entity="session",
+                entity_id=args.session_id,
+                detail={"format": "pdf", "via": "command line", "trial_id": data.trial.id},
+            )
     finally:
         engine.dispose()
     print(f"wrote {out} (trial #{data.trial.id}, {len(pdf) // 1024} KiB)", file=sys.stderr)
@@ -52,11 +60,17 @@ def register(sub) -> None:
     p = sub.add_parser("report", help="write a session's clinical report (PDF)")
     p.add_argument("session_id", type=int)
     p.add_argument("--out", required=True, help="PDF file (or a folder: a safe name is chosen)")
-    p.add_argument("--trial", type=int, default=None,
-                   help="trial to report (default: the one with the most accepted cycles)")
-    p.add_argument("--reference", default=None,
-                   help="pinzone2014 | schwartz2008[:very_slow|slow|free|fast|very_fast] "
-                        "(default: by age)")
+    p.add_argument(
+        "--trial",
+        type=int,
+        default=None,
+        help="trial to report (default: the one with the most accepted cycles)",
+    )
+    p.add_argument(
+        "--reference",
+        default=None,
+        help="pinzone2014 | schwartz2008[:very_slow|slow|free|fast|very_fast] (default: by age)",
+    )
     p.add_argument("--alignment", default="published", help="published | offset")
     p.add_argument("--data-dir", default=None, help="folder of the database (GAITDASH_DATA_DIR)")
     p.add_argument("--database-url", default=None, help="default: SQLite in the data dir")

@@ -28,17 +28,28 @@ def cmd_serve(args) -> int:
 
     settings = _settings(args)
     if settings.host not in ("127.0.0.1", "localhost", "::1"):
-        print(f"warning: listening on {settings.host}: reachable from other machines; "
-              "use HTTPS in front of it", file=sys.stderr)
+        print(
+            f"warning: listening on {settings.host}: reachable from other machines; "
+            "use HTTPS in front of it",
+            file=sys.stderr,
+        )
     app = create_app(settings)
-    print(f"gaitdash on http://{settings.host}:{settings.port}/  (data in {settings.data_dir})",
-          flush=True)
+    print(
+        f"gaitdash on http://{settings.host}:{settings.port}/  (data in {settings.data_dir})",
+        flush=True,
+    )
     # no access log: WebSocket URLs may carry a token, and the audit log records the rest
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level=args.log_level,
-                ws="websockets", access_log=False,
-                # live messages are small and sent 50 times a second to every viewer:
-                # compressing each one per connection cost more CPU than it saved
-                ws_per_message_deflate=False)
+    uvicorn.run(
+        app,
+        host=settings.host,
+        port=settings.port,
+        log_level=args.log_level,
+        ws="websockets",
+        access_log=False,
+        # live messages are small and sent 50 times a second to every viewer:
+        # compressing each one per connection cost more CPU than it saved
+        ws_per_message_deflate=False,
+    )
     return 0
 
 
@@ -58,8 +69,12 @@ def cmd_users_add(args) -> int:
     try:
         with unit_of_work(session_factory(engine)) as s:
             user = UserRepo(s).create(args.name, hash_password(password), role=args.role)
-            AuditRepo(s).append("user.create", entity="user", entity_id=user.id,
-                                detail={"role": args.role, "via": "command line"})
+            AuditRepo(s).append(
+                "user.create",
+                entity="user",
+                entity_id=user.id,
+                detail={"role": args.role, "via": "command line"},
+            )
             print(f"added {args.role} '{user.username}'")
     finally:
         engine.dispose()
@@ -72,8 +87,10 @@ def cmd_db_upgrade(args) -> int:
 
     settings = _settings(args)
     interrupted = prepare_database(settings)
-    print(f"database at revision {migrate.current(settings.resolved_database_url)}"
-          + (f"; trials marked interrupted: {interrupted}" if interrupted else ""))
+    print(
+        f"database at revision {migrate.current(settings.resolved_database_url)}"
+        + (f"; trials marked interrupted: {interrupted}" if interrupted else "")
+    )
     return 0
 
 
@@ -99,8 +116,9 @@ def register(sub) -> None:
     p.add_argument("--log-level", default="info")
     p.set_defaults(func=cmd_serve)
 
-    users = sub.add_parser("users", help="manage accounts").add_subparsers(dest="users_cmd",
-                                                                          required=True)
+    users = sub.add_parser("users", help="manage accounts").add_subparsers(
+        dest="users_cmd", required=True
+    )
     p = users.add_parser("add", help="add an account")
     p.add_argument("name")
     p.add_argument("--role", choices=("admin", "clinician"), default="clinician")
@@ -108,8 +126,9 @@ def register(sub) -> None:
     _add_db_options(p)
     p.set_defaults(func=cmd_users_add)
 
-    db = sub.add_parser("db", help="database maintenance").add_subparsers(dest="db_cmd",
-                                                                         required=True)
+    db = sub.add_parser("db", help="database maintenance").add_subparsers(
+        dest="db_cmd", required=True
+    )
     p = db.add_parser("upgrade", help="apply the migrations")
     _add_db_options(p)
     p.set_defaults(func=cmd_db_upgrade)

@@ -97,7 +97,10 @@ class GaitAnalysis:
             out["symmetry_index_percent"] = sym
         cal = self.calibration
         out["calibration"] = {
-            "window": [_num(cal.window_s[0] - self.time_s[0]), _num(cal.window_s[1] - self.time_s[0])],
+            "window": [
+                _num(cal.window_s[0] - self.time_s[0]),
+                _num(cal.window_s[1] - self.time_s[0]),
+            ],
             "spread_deg": {k: _num(v) for k, v in cal.spread_deg.items()},
             "pelvis_tilt_deg": _num(cal.pelvis_tilt_deg),
             "samples": cal.n_samples,
@@ -118,14 +121,18 @@ def _msd(values) -> dict:
 
 def _cycle_list(c: Cycles) -> list[dict]:
     """Every candidate cycle in order (the index a clinician's choice refers to)."""
-    return [{"start": _num(a), "end": _num(b), "accepted": not r, "reason": str(r)}
-            for a, b, r in zip(c.start_s, c.end_s, c.reason)]
+    return [
+        {"start": _num(a), "end": _num(b), "accepted": not r, "reason": str(r)}
+        for a, b, r in zip(c.start_s, c.end_s, c.reason)
+    ]
 
 
 def _rejections(c: Cycles) -> list[dict]:
     rej = ~c.accepted
-    return [{"start": _num(a), "end": _num(b), "reason": str(r)}
-            for a, b, r in zip(c.start_s[rej], c.end_s[rej], c.reason[rej])]
+    return [
+        {"start": _num(a), "end": _num(b), "reason": str(r)}
+        for a, b, r in zip(c.start_s[rej], c.end_s[rej], c.reason[rej])
+    ]
 
 
 def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> GaitAnalysis:
@@ -173,8 +180,11 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
 
 def _side_result(side, t, angles, ev, cyc, events) -> SideResult:
     acc = cyc.only_accepted()
-    curves = {col: normalise(t, angles[col], acc.start_s, acc.end_s, N_POINTS)
-              for col in angle_columns(side) if col in angles}
+    curves = {
+        col: normalise(t, angles[col], acc.start_s, acc.end_s, N_POINTS)
+        for col in angle_columns(side)
+        if col in angles
+    }
     other = "left" if side == "right" else "right"
     steps = step_times(cyc, events[other].heel_strike_s) if other in events else np.empty(0)
     return SideResult(side, ev, cyc, curves, table6(cyc, angles), spatiotemporal(cyc), steps)
@@ -187,5 +197,6 @@ def reanalyse_with_choice(analysis: GaitAnalysis, side: str, keep: np.ndarray) -
     events = {s: v.events for s, v in analysis.sides.items()}
     sides = dict(analysis.sides)
     sides[side] = _side_result(side, analysis.time_s, analysis.angles, r.events, cyc, events)
-    return GaitAnalysis(analysis.time_s, analysis.calibration, analysis.angles, sides,
-                        analysis.timings_s)
+    return GaitAnalysis(
+        analysis.time_s, analysis.calibration, analysis.angles, sides, analysis.timings_s
+    )

@@ -128,16 +128,19 @@ def joint_angles(body: dict, sides) -> dict[str, np.ndarray]:
         b = min(n, a + step)
         m = b - a
         # rows: pelvis, thigh, shank, foot, each with one part per side; one frame_axes call
-        stacked = np.concatenate([quats[segments[side][i]][a:b]
-                                  for i in range(4) for side in sides])
+        stacked = np.concatenate(
+            [quats[segments[side][i]][a:b] for i in range(4) for side in sides]
+        )
         rows = len(sides) * m
         all_axes = frame_axes(stacked)
-        axes = [tuple(tuple(c[i * rows:(i + 1) * rows] for c in v) for v in all_axes)
-                for i in range(4)]
+        axes = [
+            tuple(tuple(c[i * rows : (i + 1) * rows] for c in v) for v in all_axes)
+            for i in range(4)
+        ]
         block = _leg_from_axes("right", *axes)
         for j, side in enumerate(sides):
             for k, (c_right, c) in enumerate(zip(right_columns, angle_columns(side))):
-                v = block[c_right][j * m:(j + 1) * m]
+                v = block[c_right][j * m : (j + 1) * m]
                 # abduction and rotation (2nd and 3rd of each joint) change sign on the left
                 v = -v if side == "left" and k % 3 else v
                 if n <= step:

@@ -90,7 +90,8 @@ class Calibration:
         cache = self.__dict__.get("_conj")
         if cache is None:  # frozen dataclass: cache by hand, offsets never change
             cache = self.__dict__["_conj"] = {
-                s: r.inv().as_quat(scalar_first=True) for s, r in self.offsets.items()}
+                s: r.inv().as_quat(scalar_first=True) for s, r in self.offsets.items()
+            }
         return cache
 
 
@@ -160,7 +161,11 @@ def calibrate(
         )
     tw = t[sel]
     covered = tw[-1] - tw[0]
-    if covered < cfg.min_duration_s or tw[0] - start > cfg.max_gap_s or end - tw[-1] > cfg.max_gap_s:
+    if (
+        covered < cfg.min_duration_s
+        or tw[0] - start > cfg.max_gap_s
+        or end - tw[-1] > cfg.max_gap_s
+    ):
         raise CalibrationError(
             f"calibration window {start:g}-{end:g} s holds samples only from "
             f"{tw[0]:g} to {tw[-1]:g} s"

@@ -58,8 +58,21 @@ class Cycles:
 
     def select(self, mask: np.ndarray) -> Cycles:
         """The subset of cycles where ``mask`` is true."""
-        return Cycles(self.side, *(getattr(self, f)[mask] for f in
-                      ("start_s", "toe_off_s", "end_s", "start_idx", "toe_off_idx", "end_idx", "reason")))
+        return Cycles(
+            self.side,
+            *(
+                getattr(self, f)[mask]
+                for f in (
+                    "start_s",
+                    "toe_off_s",
+                    "end_s",
+                    "start_idx",
+                    "toe_off_idx",
+                    "end_idx",
+                    "reason",
+                )
+            ),
+        )
 
     def only_accepted(self) -> Cycles:
         return self.select(self.accepted)
@@ -68,8 +81,16 @@ class Cycles:
         """Override: cycles where ``keep`` is false are rejected 'by the clinician'."""
         reason = self.reason.astype(object)
         reason[~np.asarray(keep, bool) & (reason == "")] = "excluded by the clinician"
-        return Cycles(self.side, self.start_s, self.toe_off_s, self.end_s, self.start_idx,
-                      self.toe_off_idx, self.end_idx, reason)
+        return Cycles(
+            self.side,
+            self.start_s,
+            self.toe_off_s,
+            self.end_s,
+            self.start_idx,
+            self.toe_off_idx,
+            self.end_idx,
+            reason,
+        )
 
 
 def segment_cycles(
@@ -101,8 +122,9 @@ def segment_cycles(
     reason[count == 0] = "toe off missing"
     too = (dur < cfg.min_duration_s) | (dur > cfg.max_duration_s)
     for i in np.flatnonzero(too):
-        reason[i] = (f"stride time {dur[i]:.2f} s outside {cfg.min_duration_s:g}-"
-                     f"{cfg.max_duration_s:g} s")
+        reason[i] = (
+            f"stride time {dur[i]:.2f} s outside {cfg.min_duration_s:g}-{cfg.max_duration_s:g} s"
+        )
     reason[spans_gap] = "spans a pause in the recording"
 
     if cfg.trim_cycles > 0 and n:
@@ -121,8 +143,13 @@ def segment_cycles(
     return Cycles(side, t[a], to_s, t[b], a, to_in, b, reason)
 
 
-def normalise(time_s: np.ndarray, values: np.ndarray, start_s: np.ndarray, end_s: np.ndarray,
-              n_points: int = N_POINTS) -> np.ndarray:
+def normalise(
+    time_s: np.ndarray,
+    values: np.ndarray,
+    start_s: np.ndarray,
+    end_s: np.ndarray,
+    n_points: int = N_POINTS,
+) -> np.ndarray:
     """Values resampled onto ``n_points`` from each start to end time: (n_cycles, n_points)."""
     frac = np.linspace(0.0, 1.0, n_points)
     q = start_s[:, None] + (end_s - start_s)[:, None] * frac[None, :]

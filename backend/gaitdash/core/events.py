@@ -71,7 +71,6 @@ def continuous_runs(time_s: np.ndarray, max_gap_s: float = GAP_S) -> list[slice]
     return [slice(a, b) for a, b in pairwise(bounds.tolist()) if b > a]
 
 
-
 def lowpass(x: np.ndarray, sampling_rate_hz: float, cutoff_hz: float) -> np.ndarray:
     """Zero-phase 2nd-order Butterworth low-pass of a 1-D signal (what ``filtfilt`` does).
 
@@ -82,7 +81,7 @@ def lowpass(x: np.ndarray, sampling_rate_hz: float, cutoff_hz: float) -> np.ndar
     if cutoff_hz >= 0.5 * sampling_rate_hz or x.size < 8:
         return x.copy()
     pad = min(x.size - 1, int(np.ceil(3 * sampling_rate_hz / cutoff_hz)))
-    ext = np.concatenate([2 * x[0] - x[pad:0:-1], x, 2 * x[-1] - x[-2:-pad - 2:-1]])
+    ext = np.concatenate([2 * x[0] - x[pad:0:-1], x, 2 * x[-1] - x[-2 : -pad - 2 : -1]])
     n_fft = 1 << int(np.ceil(np.log2(ext.size)))
     f = np.fft.rfftfreq(n_fft, d=1.0 / sampling_rate_hz)
     spectrum = np.fft.rfft(ext, n_fft) / (1.0 + (f / cutoff_hz) ** 4)
@@ -214,8 +213,11 @@ def _lobe_peaks(w: np.ndarray, min_height: float, min_distance: int) -> np.ndarr
 def _prev(crossings: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """Last crossing strictly before each index (-1 where none)."""
     j = np.searchsorted(crossings, idx, side="left") - 1
-    return np.where(j >= 0, crossings[np.maximum(j, 0)], -1) if crossings.size \
+    return (
+        np.where(j >= 0, crossings[np.maximum(j, 0)], -1)
+        if crossings.size
         else np.full(idx.shape, -1)
+    )
 
 
 def _windows(w: np.ndarray, start: np.ndarray, stop: np.ndarray):
@@ -252,8 +254,9 @@ def _nearest(w: np.ndarray, i: np.ndarray, level: np.ndarray) -> np.ndarray:
     return np.where(np.abs(w[i] - level) <= np.abs(w[i + 1] - level), i, i + 1)
 
 
-def _last_at_least(w: np.ndarray, start: np.ndarray, stop: np.ndarray,
-                   level: np.ndarray) -> np.ndarray:
+def _last_at_least(
+    w: np.ndarray, start: np.ndarray, stop: np.ndarray, level: np.ndarray
+) -> np.ndarray:
     """Last index of ``w[start_i:stop_i]`` at or above ``level_i`` (-1 where none)."""
     start, vals = _windows(w, start, stop)
     if vals is None:
@@ -263,8 +266,9 @@ def _last_at_least(w: np.ndarray, start: np.ndarray, stop: np.ndarray,
     return np.where(hit[np.arange(last.size), last], start + last, -1)
 
 
-def _first_at_least(w: np.ndarray, start: np.ndarray, stop: np.ndarray,
-                    level: np.ndarray) -> np.ndarray:
+def _first_at_least(
+    w: np.ndarray, start: np.ndarray, stop: np.ndarray, level: np.ndarray
+) -> np.ndarray:
     """First index of ``w[start_i:stop_i]`` at or above ``level_i`` (-1 where none)."""
     start, vals = _windows(w, start, stop)
     if vals is None:

@@ -51,8 +51,9 @@ class SagittalAxis:
     skewness: float
 
 
-def estimate_sagittal_axis(gyro_rad_s: np.ndarray, time_s: np.ndarray,
-                           max_gap_s: float = GAP_S) -> SagittalAxis:
+def estimate_sagittal_axis(
+    gyro_rad_s: np.ndarray, time_s: np.ndarray, max_gap_s: float = GAP_S
+) -> SagittalAxis:
     """The foot's sagittal axis from its angular velocity (n, 3) in the sensor frame.
 
     Steps 2 and 3 of the module docstring. Any unit of angular velocity works.
@@ -85,8 +86,9 @@ def estimate_sagittal_axis(gyro_rad_s: np.ndarray, time_s: np.ndarray,
     return SagittalAxis(axis, dominance, skew)
 
 
-def sagittal_angular_velocity_dps(gyro_rad_s: np.ndarray, time_s: np.ndarray,
-                                  axis: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def sagittal_angular_velocity_dps(
+    gyro_rad_s: np.ndarray, time_s: np.ndarray, axis: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Sagittal angular velocity (deg/s, toes-up positive) and the sensor-frame axis used.
 
     ``gyro_rad_s`` is (n, 3) rad/s in the sensor frame. ``axis`` (3,) in that frame, pointing
@@ -124,9 +126,13 @@ class FootEvents:
     omega_dps: np.ndarray
 
 
-def detect_foot_events(time_s: np.ndarray, gyro_rad_s: np.ndarray | None = None,
-                       orientation=None, axis: np.ndarray | None = None,
-                       detector: GaitEventDetector | None = None) -> FootEvents:
+def detect_foot_events(
+    time_s: np.ndarray,
+    gyro_rad_s: np.ndarray | None = None,
+    orientation=None,
+    axis: np.ndarray | None = None,
+    detector: GaitEventDetector | None = None,
+) -> FootEvents:
     """Heel strikes and toe offs of one foot sensor mounted in any orientation.
 
     Give the measured ``gyro_rad_s`` ((n, 3), rad/s, sensor frame) or the sensor's
@@ -153,8 +159,9 @@ def detect_foot_events(time_s: np.ndarray, gyro_rad_s: np.ndarray | None = None,
     return FootEvents(events, source, ax, axis is None, dominance, skew, omega)
 
 
-def recording_foot_events(recording: Recording, detector: GaitEventDetector | None = None,
-                          source: str = "auto") -> dict[str, FootEvents]:
+def recording_foot_events(
+    recording: Recording, detector: GaitEventDetector | None = None, source: str = "auto"
+) -> dict[str, FootEvents]:
     """:func:`detect_foot_events` for every foot sensor of a recording, keyed by side.
 
     ``source``: ``"auto"`` (the gyroscope when the recording has one, else the orientation),
@@ -181,5 +188,6 @@ def recording_foot_events(recording: Recording, detector: GaitEventDetector | No
     if not out:
         raise AnalysisError(
             "the recording has no foot sensor: columns right_foot_* or left_foot_* "
-            "(quaternion _qw.._qz or gyroscope _gx.._gz)")
+            "(quaternion _qw.._qz or gyroscope _gx.._gz)"
+        )
     return out

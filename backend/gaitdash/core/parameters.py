@@ -72,7 +72,9 @@ def spatiotemporal(cycles: Cycles) -> dict[str, np.ndarray]:
     return {"stride_time": stride, "stance_percent": stance, "swing_percent": 100.0 - stance}
 
 
-def step_times(cycles: Cycles, other_heel_strikes_s: np.ndarray, max_step_s: float = 1.5) -> np.ndarray:
+def step_times(
+    cycles: Cycles, other_heel_strikes_s: np.ndarray, max_step_s: float = 1.5
+) -> np.ndarray:
     """Time from the other foot's last heel strike to each accepted cycle's heel strike, s.
 
     NaN where the other foot has no heel strike in the preceding ``max_step_s``.
@@ -80,7 +82,9 @@ def step_times(cycles: Cycles, other_heel_strikes_s: np.ndarray, max_step_s: flo
     c = cycles.only_accepted()
     other = np.sort(np.asarray(other_heel_strikes_s, float))
     j = np.searchsorted(other, c.start_s, side="left") - 1
-    prev = np.where(j >= 0, other[np.clip(j, 0, max(other.size - 1, 0))] if other.size else np.nan, np.nan)
+    prev = np.where(
+        j >= 0, other[np.clip(j, 0, max(other.size - 1, 0))] if other.size else np.nan, np.nan
+    )
     step = c.start_s - prev
     return np.where((step > 0) & (step <= max_step_s), step, np.nan)
 

@@ -66,7 +66,9 @@ class Recording:
         i = np.flatnonzero(np.diff(t) > GAP_S)
         return np.column_stack([t[i], t[i + 1]]) if i.size else np.empty((0, 2))
 
-    def validate(self, row_offset: int = 1, row_label: str = "row", require_pelvis: bool = True) -> None:
+    def validate(
+        self, row_offset: int = 1, row_label: str = "row", require_pelvis: bool = True
+    ) -> None:
         """Raise :class:`RecordingError` naming the first bad row or sensor.
 
         ``row_offset`` converts a sample index to the row number the user sees, and
@@ -91,34 +93,52 @@ class Recording:
             )
         for name, q in self.quaternions.items():
             if name not in SENSORS:
-                raise RecordingError(f"unknown sensor '{name}'; expected one of {', '.join(SENSORS)}")
+                raise RecordingError(
+                    f"unknown sensor '{name}'; expected one of {', '.join(SENSORS)}"
+                )
             if q.shape != (t.size, 4):
                 raise RecordingError(f"sensor {name}: expected {t.size} x 4 values, got {q.shape}")
             bad = bad_quaternion_rows(q)
             if bad.size:
                 k = bad[0]
-                what = "is not a number" if not np.isfinite(q[k]).all() else (
-                    "is zero" if not np.any(q[k]) else f"has norm {np.linalg.norm(q[k]):.3f}, not 1")
+                what = (
+                    "is not a number"
+                    if not np.isfinite(q[k]).all()
+                    else (
+                        "is zero"
+                        if not np.any(q[k])
+                        else f"has norm {np.linalg.norm(q[k]):.3f}, not 1"
+                    )
+                )
                 raise RecordingError(f"{row_label} {k + row_offset}: the {name} quaternion {what}")
-        for kind, signals, unit in (("gyroscope", self.gyro, "rad/s"), ("accelerometer", self.acc, "m/s²")):
+        for kind, signals, unit in (
+            ("gyroscope", self.gyro, "rad/s"),
+            ("accelerometer", self.acc, "m/s²"),
+        ):
             for name, v in signals.items():
                 if name not in SENSORS:
                     raise RecordingError(f"unknown sensor '{name}' in the {kind} columns")
                 if v.shape != (t.size, 3):
-                    raise RecordingError(f"sensor {name}: expected {t.size} x 3 {kind} values ({unit})")
+                    raise RecordingError(
+                        f"sensor {name}: expected {t.size} x 3 {kind} values ({unit})"
+                    )
                 bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
                 if bad.size:
                     raise RecordingError(
-                        f"{row_label} {bad[0] + row_offset}: the {name} {kind} value is not a number")
+                        f"{row_label} {bad[0] + row_offset}: the {name} {kind} value is not a number"
+                    )
 
     def normalised(self) -> Recording:
         """A copy with every quaternion scaled to unit norm (small deviations only)."""
-        qs = {k: v / np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
-              for k, v in self.quaternions.items()}
+        qs = {
+            k: v / np.sqrt(np.einsum("ij,ij->i", v, v))[:, None]
+            for k, v in self.quaternions.items()
+        }
         return replace(self, quaternions=qs)
 
-    def validated(self, row_offset: int = 1, row_label: str = "row",
-                  require_pelvis: bool = True) -> Recording:
+    def validated(
+        self, row_offset: int = 1, row_label: str = "row", require_pelvis: bool = True
+    ) -> Recording:
         """:meth:`validate`, then a unit-normalised copy marked as checked (gyro/acc kept)."""
         if self.checked:
             return self

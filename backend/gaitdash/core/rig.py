@@ -27,8 +27,12 @@ from .calibration import ROT_THIGH, pelvis_gravity_correction
 from .rotations import axis_angle
 
 POSTURES_DEG = np.array([80, 60, 40, 20, 0, -20, -40, -60, -80], dtype=float)
-REPRESENTATIONS = {"J1": ("imu3", "pos1"), "J2": ("imu3", "pos2"),
-                   "J3": ("imu4", "pos1"), "J4": ("imu4", "pos2")}
+REPRESENTATIONS = {
+    "J1": ("imu3", "pos1"),
+    "J2": ("imu3", "pos2"),
+    "J3": ("imu4", "pos1"),
+    "J4": ("imu4", "pos2"),
+}
 #: the four physical sensors: IMU 1 on the goniometer, IMU 2 on S1, IMUs 3 and 4 on S2.
 DEVICES = ("imu1", "imu2", "imu3", "imu4")
 
@@ -59,13 +63,17 @@ def random_setup(rng: np.random.Generator) -> RigSetup:
     """Arbitrary mountings, like the sensors glued on the semi-spheres."""
     phi = rng.uniform(0, 2 * np.pi)
     tilt = axis_angle([0.0, np.cos(phi), np.sin(phi)], np.radians(rng.uniform(5, 35)))
-    return RigSetup(tilt, Rotation.random(rng=rng),
-                    {"pos1": Rotation.random(rng=rng), "pos2": Rotation.random(rng=rng)},
-                    float(rng.uniform(0, 360)))
+    return RigSetup(
+        tilt,
+        Rotation.random(rng=rng),
+        {"pos1": Rotation.random(rng=rng), "pos2": Rotation.random(rng=rng)},
+        float(rng.uniform(0, 360)),
+    )
 
 
-def rig_orientations(setup: RigSetup, postures_deg: np.ndarray,
-                     sensor_error: dict[str, Rotation] | None = None) -> dict[str, Rotation]:
+def rig_orientations(
+    setup: RigSetup, postures_deg: np.ndarray, sensor_error: dict[str, Rotation] | None = None
+) -> dict[str, Rotation]:
     """Sensor-to-global orientations at each posture: keys imu1, imu2, and '{imu}_{pos}'.
 
     ``sensor_error`` optionally maps a sensor name (imu1..imu4) to a Rotation (one, or one per
@@ -100,9 +108,12 @@ class RigAngles:
     uncalibrated: dict[str, np.ndarray]
 
 
-def rig_angles(orient: dict[str, Rotation], postures_deg: np.ndarray,
-               calibration: dict[str, Rotation] | None = None,
-               representations=None) -> RigAngles:
+def rig_angles(
+    orient: dict[str, Rotation],
+    postures_deg: np.ndarray,
+    calibration: dict[str, Rotation] | None = None,
+    representations=None,
+) -> RigAngles:
     """Knee-equation angles of J1-J4, calibrated at posture 0 (or with given rest samples).
 
     ``calibration`` maps the same keys as ``orient`` to the orientations at the 0° rest

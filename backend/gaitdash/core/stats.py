@@ -166,9 +166,7 @@ def lins_ccc(x, y) -> float:
     mx, my, sxx, syy, sxy = _ccc_moments(a, b)
     denom = sxx + syy + (mx - my) ** 2
     if denom == 0.0:
-        raise ValueError(
-            "x and y are the same constant value: Lin's CCC is undefined (0/0)."
-        )
+        raise ValueError("x and y are the same constant value: Lin's CCC is undefined (0/0).")
     return float(2.0 * sxy / denom)
 
 
@@ -356,9 +354,7 @@ def icc_a1(data, confidence: float = 0.95) -> ICCResult:
     c = k * msc + (k * n - k - n) * mse
     low = n * (msr - f_star * mse) / (f_star * c + n * msr)
     high = n * (f_2star * msr - mse) / (c + n * f_2star * msr)
-    return ICCResult(
-        float(icc), float(low), float(high), float(f_value), df1, df2, p_value, n, k
-    )
+    return ICCResult(float(icc), float(low), float(high), float(f_value), df1, df2, p_value, n, k)
 
 
 def icc_c1(data, confidence: float = 0.95) -> ICCResult:

@@ -213,7 +213,8 @@ class SensorErrorModel:
             v = getattr(self, f.name)
             if not np.isfinite(v) or (v < 0 and f.name != "mag_inclination_deg"):
                 raise ValueError(
-                    f"sensor error model: {f.name} must be a finite number >= 0, got {v}")
+                    f"sensor error model: {f.name} must be a finite number >= 0, got {v}"
+                )
         if not abs(self.mag_inclination_deg) < 85:
             raise ValueError("sensor error model: mag_inclination_deg must be within ±85°")
         if self.samples(self.window_s) < 1 or self.samples(self.calibration_s) < 1:
@@ -234,8 +235,14 @@ class SensorErrorModel:
 
     def scaled(self, factor: float) -> SensorErrorModel:
         """Every error SD multiplied by ``factor`` (sampling unchanged)."""
-        return replace(self, **{f.name: getattr(self, f.name) * factor for f in fields(self)
-                                if f.name not in self._SAMPLING})
+        return replace(
+            self,
+            **{
+                f.name: getattr(self, f.name) * factor
+                for f in fields(self)
+                if f.name not in self._SAMPLING
+            },
+        )
 
 
 @dataclass(frozen=True)
@@ -280,8 +287,14 @@ def _markley_mean(q: np.ndarray) -> np.ndarray:
     return vec[..., :, -1]
 
 
-def _measure(dev: _Device, truth: Rotation, heading_deg: np.ndarray, n: int,
-             m: SensorErrorModel, rng: np.random.Generator) -> Rotation:
+def _measure(
+    dev: _Device,
+    truth: Rotation,
+    heading_deg: np.ndarray,
+    n: int,
+    m: SensorErrorModel,
+    rng: np.random.Generator,
+) -> Rotation:
     """Window-averaged measured orientations of one device, one per true orientation."""
     w = len(truth)
     g_s = truth.inv().apply(_Z)  # (w, 3)
@@ -318,9 +331,13 @@ class JointExperiment:
     setup: RigSetup
 
 
-def simulate_joint_experiment(sessions: int = 2, trials: int = 20, seed: int = 0,
-                              model: SensorErrorModel | None = None,
-                              setup: RigSetup | None = None) -> JointExperiment:
+def simulate_joint_experiment(
+    sessions: int = 2,
+    trials: int = 20,
+    seed: int = 0,
+    model: SensorErrorModel | None = None,
+    setup: RigSetup | None = None,
+) -> JointExperiment:
     """Simulate the paper's rigid-joint experiment (Section 3.3) with sensor errors.
 
     ``sessions`` days of ``trials`` trials; per trial a calibration rest window, then the
@@ -334,8 +351,9 @@ def simulate_joint_experiment(sessions: int = 2, trials: int = 20, seed: int = 0
     if int(sessions) != sessions or sessions < 1:
         raise ValueError(f"sessions must be a whole number >= 1, got {sessions}")
     if int(trials) != trials or trials < 2:
-        raise ValueError("trials must be a whole number >= 2 (each holder arrangement once), "
-                         f"got {trials}")
+        raise ValueError(
+            f"trials must be a whole number >= 2 (each holder arrangement once), got {trials}"
+        )
     sessions, trials = int(sessions), int(trials)
     root = np.random.SeedSequence(int(seed))
     s_setup, s_devices, s_sessions = root.spawn(3)
@@ -360,8 +378,11 @@ def simulate_joint_experiment(sessions: int = 2, trials: int = 20, seed: int = 0
         for t, t_seq in enumerate(s_trials.spawn(trials)):
             rng = np.random.default_rng(t_seq)
             arrangement = holder_arrangement(t)
-            keys = {"imu1": "imu1", "imu2": "imu2",
-                    **{d: f"{d}_{pos}" for d, pos in arrangement.items()}}
+            keys = {
+                "imu1": "imu1",
+                "imu2": "imu2",
+                **{d: f"{d}_{pos}" for d, pos in arrangement.items()},
+            }
             calib, postures = {}, {}
             for i, (dev, key) in enumerate(keys.items()):
                 walk = np.cumsum(rng.normal(0.0, model.heading_walk_deg, seq.size + 1))
@@ -377,9 +398,17 @@ def simulate_joint_experiment(sessions: int = 2, trials: int = 20, seed: int = 0
                     trial_ids[j].append(t)
     angles = {j: _frozen(np.array(v)) for j, v in out.items()}
     reference = np.column_stack([POSTURES_DEG, np.zeros(9), np.zeros(9)])
-    return JointExperiment(_frozen(POSTURES_DEG), _frozen(reference), angles,
-                           {j: tuple(v) for j, v in trial_ids.items()}, sessions, trials,
-                           int(seed), model, setup)
+    return JointExperiment(
+        _frozen(POSTURES_DEG),
+        _frozen(reference),
+        angles,
+        {j: tuple(v) for j, v in trial_ids.items()},
+        sessions,
+        trials,
+        int(seed),
+        model,
+        setup,
+    )
 
 
 # ============================================================================ statistics
@@ -507,30 +536,55 @@ def joint_validation(exp: JointExperiment, session: int = 0) -> JointValidation:
                 table = exp.angles[name][:, :, :, k].reshape(exp.n_sessions, -1).T
                 ic[j, k], ic_lo[j, k], ic_hi[j, k] = _icc(table)
     n_trials = {j: int(exp.angles[j].shape[1]) for j in reps}
-    rmse_t = RMSETable(reps, exp.postures_deg, _frozen(rm), _frozen(rm.max(axis=2)), n_trials,
-                       session)
-    ccc_t = CCCTable(reps, exp.postures_deg, _frozen(cc), _frozen(lo), _frozen(hi), _frozen(ov),
-                     _frozen(ov_lo), _frozen(ov_hi), _frozen(_nan_extreme(cc, np.min)), session)
+    rmse_t = RMSETable(
+        reps, exp.postures_deg, _frozen(rm), _frozen(rm.max(axis=2)), n_trials, session
+    )
+    ccc_t = CCCTable(
+        reps,
+        exp.postures_deg,
+        _frozen(cc),
+        _frozen(lo),
+        _frozen(hi),
+        _frozen(ov),
+        _frozen(ov_lo),
+        _frozen(ov_hi),
+        _frozen(_nan_extreme(cc, np.min)),
+        session,
+    )
     icc_t = None
     notes = [
-        ("CCC at posture p pairs the trials at 0° with those at p (the movement from rest); "
-         "the 0° column is undefined; 'all' pools the nine postures."),
-        ("beta and gamma: the goniometer reads 0 at every posture, so Lin's CCC is 0 whenever "
-         "there is any error and undefined (nan) when there is none; RMSE grades them."),
+        (
+            "CCC at posture p pairs the trials at 0° with those at p (the movement from rest); "
+            "the 0° column is undefined; 'all' pools the nine postures."
+        ),
+        (
+            "beta and gamma: the goniometer reads 0 at every posture, so Lin's CCC is 0 whenever "
+            "there is any error and undefined (nan) when there is none; RMSE grades them."
+        ),
     ]
     if exp.n_sessions >= 2:
-        icc_t = ICCTable(reps, _frozen(ic), _frozen(ic_lo), _frozen(ic_hi),
-                         {j: n_p * n_trials[j] for j in reps}, exp.n_sessions)
-        notes.append("ICC(A,1): subjects = (posture, trial) pairs, raters = sessions; "
-                     "nan where the angle does not vary at all.")
+        icc_t = ICCTable(
+            reps,
+            _frozen(ic),
+            _frozen(ic_lo),
+            _frozen(ic_hi),
+            {j: n_p * n_trials[j] for j in reps},
+            exp.n_sessions,
+        )
+        notes.append(
+            "ICC(A,1): subjects = (posture, trial) pairs, raters = sessions; "
+            "nan where the angle does not vary at all."
+        )
     else:
         notes.append("ICC(A,1) test-retest needs at least two sessions.")
-    return JointValidation(rmse_t, ccc_t, icc_t, exp.n_sessions, exp.n_trials, exp.seed,
-                           exp.model, tuple(notes))
+    return JointValidation(
+        rmse_t, ccc_t, icc_t, exp.n_sessions, exp.n_trials, exp.seed, exp.model, tuple(notes)
+    )
 
 
-def validate_joint(sessions: int = 2, trials: int = 20, seed: int = 0,
-                   model: SensorErrorModel | None = None) -> JointValidation:
+def validate_joint(
+    sessions: int = 2, trials: int = 20, seed: int = 0, model: SensorErrorModel | None = None
+) -> JointValidation:
     """:func:`simulate_joint_experiment` then :func:`joint_validation`."""
     return joint_validation(simulate_joint_experiment(sessions, trials, seed, model))
 
@@ -560,8 +614,10 @@ class TwoImuRecording:
 def _field_of(data, name: str, where: str):
     names = list(data) if isinstance(data, Mapping) else getattr(data.dtype, "names", None)
     if not names or name not in names:
-        raise DataFileError(f"{where}: struct 'data' has no field '{name}' "
-                            f"(fields: {', '.join(map(str, names)) if names else 'none'})")
+        raise DataFileError(
+            f"{where}: struct 'data' has no field '{name}' "
+            f"(fields: {', '.join(map(str, names)) if names else 'none'})"
+        )
     return np.asarray(data[name])
 
 
@@ -593,7 +649,8 @@ def two_imu_recording(mat: Mapping, source: str = "") -> TwoImuRecording:
         if v.ndim != 2 or v.shape[1] < min_cols or (max_cols and v.shape[1] > max_cols):
             want = f"{min_cols}" if max_cols == min_cols else f"at least {min_cols}"
             raise DataFileError(
-                f"{where}: '{name}' must be an n x {want} matrix, got shape {v.shape}")
+                f"{where}: '{name}' must be an n x {want} matrix, got shape {v.shape}"
+            )
         return v
 
     rate = _field_of(data, "rate", where)
@@ -613,16 +670,19 @@ def two_imu_recording(mat: Mapping, source: str = "") -> TwoImuRecording:
     for name, v in (("sensorData", sensors), ("ref", ref[:, :8])):
         bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
         if bad.size:
-            raise DataFileError(f"{where}: '{name}' has missing or infinite values "
-                                f"(first at row {bad[0] + 1})")
+            raise DataFileError(
+                f"{where}: '{name}' has missing or infinite values (first at row {bad[0] + 1})"
+            )
     quats = []
     for i in range(2):
-        q = ref[:, 4 * i:4 * i + 4]
+        q = ref[:, 4 * i : 4 * i + 4]
         norm = np.linalg.norm(q, axis=1)
         bad = np.flatnonzero(np.abs(norm - 1.0) > 0.1)
         if bad.size:
-            raise DataFileError(f"{where}: 'ref' columns {4 * i + 1}-{4 * i + 4} (q_GS{i + 1}) are "
-                                f"not unit quaternions (row {bad[0] + 1}: norm {norm[bad[0]]:.3f})")
+            raise DataFileError(
+                f"{where}: 'ref' columns {4 * i + 1}-{4 * i + 4} (q_GS{i + 1}) are "
+                f"not unit quaternions (row {bad[0] + 1}: norm {norm[bad[0]]:.3f})"
+            )
         quats.append(Rotation.from_quat(q, scalar_first=True))
     acc = np.stack([sensors[:, 0:3], sensors[:, 6:9]])
     gyr = np.stack([sensors[:, 3:6], sensors[:, 9:12]])
@@ -649,12 +709,13 @@ def reference_glitches(rec: TwoImuRecording, threshold_deg: float = GLITCH_DEG) 
         gap = max(1, round(0.5 * rec.rate_hz))
         bursts = np.split(idx, np.flatnonzero(np.diff(idx) > gap) + 1)
         for b in bursts:
-            mask[b[0] + 1:b[-1] + 1] = True
+            mask[b[0] + 1 : b[-1] + 1] = True
     return mask
 
 
-def still_start(gyr: np.ndarray, rate_hz: float, threshold_rad_s: float = 0.1,
-                margin_s: float = 0.2) -> int:
+def still_start(
+    gyr: np.ndarray, rate_hz: float, threshold_rad_s: float = 0.1, margin_s: float = 0.2
+) -> int:
     """Number of leading samples during which the gyroscope(s) read below ``threshold``.
 
     ``gyr`` is (n, 3) or (k, n, 3); the last ``margin_s`` before motion are left out.
@@ -667,8 +728,14 @@ def still_start(gyr: np.ndarray, rate_hz: float, threshold_rad_s: float = 0.1,
     return max(0, first - round(margin_s * rate_hz))
 
 
-def fuse_imu(acc: np.ndarray, gyr: np.ndarray, rate_hz: float, q0: Rotation,
-             gain: float = 0.033, gyro_bias: np.ndarray | None = None) -> Rotation:
+def fuse_imu(
+    acc: np.ndarray,
+    gyr: np.ndarray,
+    rate_hz: float,
+    q0: Rotation,
+    gain: float = 0.033,
+    gyro_bias: np.ndarray | None = None,
+) -> Rotation:
     """Orientation of one IMU (sensor -> global, z up) by ``ahrs``' 6-axis Madgwick filter.
 
     ``q0`` is the starting orientation; ``gyro_bias`` (rad/s, sensor frame) is removed from
@@ -679,16 +746,21 @@ def fuse_imu(acc: np.ndarray, gyr: np.ndarray, rate_hz: float, q0: Rotation,
     except ImportError:
         raise CoreError("fusing raw IMU data needs the 'ahrs' package (pip install ahrs)") from None
     g = np.asarray(gyr, float) - (0.0 if gyro_bias is None else np.asarray(gyro_bias, float))
-    filt = Madgwick(gyr=g, acc=np.asarray(acc, float), frequency=float(rate_hz), gain=gain,
-                    q0=q0.as_quat(scalar_first=True))
+    filt = Madgwick(
+        gyr=g,
+        acc=np.asarray(acc, float),
+        frequency=float(rate_hz),
+        gain=gain,
+        q0=q0.as_quat(scalar_first=True),
+    )
     return Rotation.from_quat(filt.Q, scalar_first=True)
 
 
 #: constant relabelling of the dfjimu sensor axes into knee-equation body axes:
 #: columns = body x, y, z in sensor coordinates (body x := sensor z, body z := sensor y).
-_KNEE_FROM_SENSOR = Rotation.from_matrix(np.array([[0.0, 1.0, 0.0],
-                                                   [0.0, 0.0, 1.0],
-                                                   [1.0, 0.0, 0.0]]))
+_KNEE_FROM_SENSOR = Rotation.from_matrix(
+    np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+)
 
 
 def two_segment_angles(q1: Rotation, q2: Rotation) -> np.ndarray:
@@ -716,14 +788,16 @@ class AgreementTable:
     n_samples: int
 
 
-def agreement(measured: np.ndarray, reference: np.ndarray,
-              angles: Sequence[str] = ANGLES) -> AgreementTable:
+def agreement(
+    measured: np.ndarray, reference: np.ndarray, angles: Sequence[str] = ANGLES
+) -> AgreementTable:
     """Per-column RMSE, CCC and ICC(A,1) of (n, k) measured against (n, k) reference angles."""
     x = np.asarray(measured, float)
     y = np.asarray(reference, float)
     if x.shape != y.shape or x.ndim != 2 or x.shape[1] != len(angles):
-        raise ValueError(f"measured and reference must both be (n, {len(angles)}), "
-                         f"got {x.shape} and {y.shape}")
+        raise ValueError(
+            f"measured and reference must both be (n, {len(angles)}), got {x.shape} and {y.shape}"
+        )
     cols = []
     for k in range(x.shape[1]):
         c = _ccc(x[:, k], y[:, k])
@@ -755,16 +829,19 @@ def _wrap(d: np.ndarray) -> np.ndarray:
     return (d + 180.0) % 360.0 - 180.0
 
 
-def dfjimu_validation(rec: TwoImuRecording, gain: float = 0.033,
-                      remove_gyro_bias: bool = True) -> DfjimuValidation:
+def dfjimu_validation(
+    rec: TwoImuRecording, gain: float = 0.033, remove_gyro_bias: bool = True
+) -> DfjimuValidation:
     """Fuse both IMUs (:func:`fuse_imu`), compute :func:`two_segment_angles` from IMUs and
     from optics, leave out optical glitches, and compare (:func:`agreement`)."""
     still = still_start(rec.gyr, rec.rate_hz)
     bias = np.zeros((2, 3))
     if remove_gyro_bias and still >= max(2, int(0.25 * rec.rate_hz)):
         bias = rec.gyr[:, :still].mean(axis=1)
-    fused = [fuse_imu(rec.acc[i], rec.gyr[i], rec.rate_hz, rec.reference[i][0], gain, bias[i])
-             for i in range(2)]
+    fused = [
+        fuse_imu(rec.acc[i], rec.gyr[i], rec.rate_hz, rec.reference[i][0], gain, bias[i])
+        for i in range(2)
+    ]
     imu = two_segment_angles(*fused)
     ref = two_segment_angles(*rec.reference)
     imu = ref + _wrap(imu - ref)  # same branch of the ±180° angles
@@ -772,5 +849,13 @@ def dfjimu_validation(rec: TwoImuRecording, gain: float = 0.033,
     used.setflags(write=False)
     dist = [np.degrees((fused[i].inv() * rec.reference[i]).magnitude()[used]) for i in range(2)]
     err = np.sqrt(np.mean(np.square(dist), axis=1))
-    return DfjimuValidation(rec.source, _frozen(imu), _frozen(ref), used,
-                            agreement(imu[used], ref[used]), still, _frozen(bias), _frozen(err))
+    return DfjimuValidation(
+        rec.source,
+        _frozen(imu),
+        _frozen(ref),
+        used,
+        agreement(imu[used], ref[used]),
+        still,
+        _frozen(bias),
+        _frozen(err),
+    )

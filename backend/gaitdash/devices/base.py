@@ -71,13 +71,18 @@ class SampleBatch:
 
     def __post_init__(self):
         n = self.time_s.shape[0] if self.time_s.ndim == 1 else -1
-        ok = (n >= 0 and self.quaternions.shape == (n, 4) and self.received_s.shape == (n,)
-              and (self.gyro_rad_s is None or self.gyro_rad_s.shape == (n, 3)))
+        ok = (
+            n >= 0
+            and self.quaternions.shape == (n, 4)
+            and self.received_s.shape == (n,)
+            and (self.gyro_rad_s is None or self.gyro_rad_s.shape == (n, 3))
+        )
         if not ok:
             raise ValueError(
                 f"inconsistent batch shapes for {self.sensor}: time {self.time_s.shape}, "
                 f"quaternions {self.quaternions.shape}, received {self.received_s.shape}, "
-                f"gyro {None if self.gyro_rad_s is None else self.gyro_rad_s.shape}")
+                f"gyro {None if self.gyro_rad_s is None else self.gyro_rad_s.shape}"
+            )
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -123,8 +128,9 @@ def _coerce(driver: str, name: str, opt: Option, value: Any) -> Any:
             raise DeviceConfigError(f"the {driver} driver needs the option '{name}' ({opt.help})")
         return None
     kind = opt.kind
-    bad = DeviceConfigError(f"option '{name}' of the {driver} driver must be "
-                            f"{_KIND_WORDS[kind]}, got {value!r}")
+    bad = DeviceConfigError(
+        f"option '{name}' of the {driver} driver must be {_KIND_WORDS[kind]}, got {value!r}"
+    )
     if kind is bool:
         if isinstance(value, bool):
             return value
@@ -173,9 +179,14 @@ def _coerce(driver: str, name: str, opt: Option, value: Any) -> Any:
     return value
 
 
-_KIND_WORDS = {float: "a number", int: "a whole number", str: "text", bool: "true or false",
-               dict: "a mapping (e.g. {\"pelvis\": \"/dev/ttyUSB0\"})",
-               list: "a list (e.g. [\"pelvis\", \"right_thigh\"])"}
+_KIND_WORDS = {
+    float: "a number",
+    int: "a whole number",
+    str: "text",
+    bool: "true or false",
+    dict: 'a mapping (e.g. {"pelvis": "/dev/ttyUSB0"})',
+    list: 'a list (e.g. ["pelvis", "right_thigh"])',
+}
 
 
 def check_sensor_names(names, where: str) -> list[str]:
@@ -183,7 +194,8 @@ def check_sensor_names(names, where: str) -> list[str]:
     for n in names:
         if n not in SENSORS:
             raise DeviceConfigError(
-                f"unknown sensor '{n}' in {where}; expected one of {', '.join(SENSORS)}")
+                f"unknown sensor '{n}' in {where}; expected one of {', '.join(SENSORS)}"
+            )
     return [s for s in SENSORS if s in set(names)]
 
 
@@ -206,7 +218,8 @@ class Device(ABC):
         if unknown:
             valid = ", ".join(self.OPTIONS) or "none"
             raise DeviceConfigError(
-                f"unknown option '{unknown[0]}' for the {self.NAME} driver; valid options: {valid}")
+                f"unknown option '{unknown[0]}' for the {self.NAME} driver; valid options: {valid}"
+            )
         self.options: dict[str, Any] = {
             name: _coerce(self.NAME, name, opt, options.get(name, opt.default))
             for name, opt in self.OPTIONS.items()
@@ -230,9 +243,14 @@ class Device(ABC):
 
     def describe(self) -> dict:
         """Driver name, options and ports, for the UI and the session record."""
-        return {"driver": self.NAME, "options": dict(self.options), "sensors": self.sensors,
-                "ports": self.ports(), "supports_walking": self.supports_walking,
-                "open": self.is_open}
+        return {
+            "driver": self.NAME,
+            "options": dict(self.options),
+            "sensors": self.sensors,
+            "ports": self.ports(),
+            "supports_walking": self.supports_walking,
+            "open": self.is_open,
+        }
 
     def ports(self) -> dict[str, str]:
         """sensor -> serial port path (empty for devices without ports)."""

@@ -59,9 +59,13 @@ class Decoder:
         return len(self._buf)
 
     def counters(self) -> dict[str, int]:
-        return {"frames": self.frames, "bad_checksums": self.bad_checksums,
-                "malformed": self.malformed, "garbage_bytes": self.garbage_bytes,
-                "ignored": self.ignored}
+        return {
+            "frames": self.frames,
+            "bad_checksums": self.bad_checksums,
+            "malformed": self.malformed,
+            "garbage_bytes": self.garbage_bytes,
+            "ignored": self.ignored,
+        }
 
     def reset(self) -> None:
         """Forget a partial frame (after a reconnect); the counters are kept."""
@@ -288,8 +292,12 @@ def parse_mtdata2(payload: bytes) -> MtiSample:
             counter = int.from_bytes(data, "big")
         elif did == XDI_SAMPLE_TIME_FINE and size == 4:
             stf = int.from_bytes(data, "big")
-        elif (kind == XDI_QUATERNION and fmt and size == 4 * fmt[1]
-              and did & XDI_COORDINATES_MASK == 0):
+        elif (
+            kind == XDI_QUATERNION
+            and fmt
+            and size == 4 * fmt[1]
+            and did & XDI_COORDINATES_MASK == 0
+        ):
             quat = struct.unpack(fmt[0].format(4), data)
         elif kind == XDI_RATE_OF_TURN and fmt and size == 3 * fmt[1]:
             gyro = struct.unpack(fmt[0].format(3), data)
@@ -377,11 +385,15 @@ class WitmotionDecoder(Decoder):
             i = s + 11
             if kind == WIT_QUATERNION:
                 self.frames += 1
-                out.append(WitFrame("quaternion", tuple(v / 32768.0 for v in struct.unpack("<4h", data))))
+                out.append(
+                    WitFrame("quaternion", tuple(v / 32768.0 for v in struct.unpack("<4h", data)))
+                )
             elif kind == WIT_GYRO:
                 self.frames += 1
                 scale = math.radians(WIT_GYRO_FULL_SCALE_DEG_S) / 32768.0
-                out.append(WitFrame("gyro", tuple(v * scale for v in struct.unpack("<3h", data[:6]))))
+                out.append(
+                    WitFrame("gyro", tuple(v * scale for v in struct.unpack("<3h", data[:6])))
+                )
             else:
                 self.ignored += 1
 

@@ -82,8 +82,12 @@ def encode_xbus(mid: int, data: bytes = b"") -> bytes:
     return b"\xfa" + body + bytes([xbus_checksum(body)])
 
 
-def encode_mtdata2(quaternion=None, packet_counter: int | None = None,
-                   sample_time_fine: int | None = None, rate_of_turn=None) -> bytes:
+def encode_mtdata2(
+    quaternion=None,
+    packet_counter: int | None = None,
+    sample_time_fine: int | None = None,
+    rate_of_turn=None,
+) -> bytes:
     """An MTData2 payload with the fields given (float32, ENU), in the MTi's usual order."""
     out = b""
     if packet_counter is not None:
@@ -97,11 +101,13 @@ def encode_mtdata2(quaternion=None, packet_counter: int | None = None,
     return out
 
 
-def encode_mti_sample(quaternion, packet_counter=None, sample_time_fine=None,
-                      rate_of_turn=None) -> bytes:
+def encode_mti_sample(
+    quaternion, packet_counter=None, sample_time_fine=None, rate_of_turn=None
+) -> bytes:
     """A complete MTData2 Xbus message."""
-    return encode_xbus(MID_MTDATA2, encode_mtdata2(quaternion, packet_counter,
-                                                   sample_time_fine, rate_of_turn))
+    return encode_xbus(
+        MID_MTDATA2, encode_mtdata2(quaternion, packet_counter, sample_time_fine, rate_of_turn)
+    )
 
 
 def encode_wit_frame(kind: int, data: bytes) -> bytes:
@@ -229,10 +235,21 @@ class DeviceEmulator:
     ``clock_offset_s[p] + t_k * (1 + drift_ppm[p] * 1e-6)``.
     """
 
-    def __init__(self, protocol: str, ports: dict[str, PtyPair], *, sensors=None,
-                 sample_rate_hz: float = 100.0, seed: int | None = 0, noise_deg: float = 0.05,
-                 walking: bool = True, gyro: bool = True, ids: dict[str, str] | None = None,
-                 drift_ppm: float | dict[str, float] = 0.0, tick_s: float = 0.01):
+    def __init__(
+        self,
+        protocol: str,
+        ports: dict[str, PtyPair],
+        *,
+        sensors=None,
+        sample_rate_hz: float = 100.0,
+        seed: int | None = 0,
+        noise_deg: float = 0.05,
+        walking: bool = True,
+        gyro: bool = True,
+        ids: dict[str, str] | None = None,
+        drift_ppm: float | dict[str, float] = 0.0,
+        tick_s: float = 0.01,
+    ):
         if protocol not in PROTOCOLS:
             raise ValueError(f"unknown protocol {protocol!r}; one of {', '.join(PROTOCOLS)}")
         self.protocol = protocol
@@ -253,8 +270,10 @@ class DeviceEmulator:
         self._rng = np.random.default_rng(seed)
         self._stream = GaitStream(self.sample_rate_hz, seed=seed, noise_deg=noise_deg)
         self._stream.walking = walking
-        self._drift = {k: (drift_ppm.get(k, 0.0) if isinstance(drift_ppm, dict) else drift_ppm)
-                       for k in self._ports}
+        self._drift = {
+            k: (drift_ppm.get(k, 0.0) if isinstance(drift_ppm, dict) else drift_ppm)
+            for k in self._ports
+        }
         self.clock_offset_s = {k: self._new_offset() for k in self._ports}
         self._counter = {k: int(self._rng.integers(0, 65536)) for k in self._ports}
         self._muted: set[str] = set()
@@ -395,8 +414,12 @@ class DeviceEmulator:
                 ticks = np.floor(self.device_time_s(s, t) * 10000.0).astype(np.int64)
                 for j in range(n):
                     self._counter[s] = (self._counter[s] + 1) & 0xFFFF
-                    chunks[s] += encode_mti_sample(quats[s][j], self._counter[s], int(ticks[j]),
-                                                   gyros[s][j] if s in gyros else None)
+                    chunks[s] += encode_mti_sample(
+                        quats[s][j],
+                        self._counter[s],
+                        int(ticks[j]),
+                        gyros[s][j] if s in gyros else None,
+                    )
         else:
             for s in self.sensors:
                 if s in self._muted:
@@ -417,9 +440,14 @@ def driver_options(protocol: str, ports: dict[str, PtyPair]) -> dict:
     return {"ports": {s: p.path for s, p in ports.items()}}
 
 
-def make_ports(protocol: str, sensors=SENSORS, link_dir: str | os.PathLike | None = None,
-               link_prefix: str = "ttyGAIT") -> dict[str, PtyPair]:
+def make_ports(
+    protocol: str,
+    sensors=SENSORS,
+    link_dir: str | os.PathLike | None = None,
+    link_prefix: str = "ttyGAIT",
+) -> dict[str, PtyPair]:
     """PtyPairs for a protocol: one for serial-text, else one per sensor (optional links)."""
+
     def link(i):
         return None if link_dir is None else Path(link_dir) / f"{link_prefix}{i}"
 
@@ -429,24 +457,38 @@ def make_ports(protocol: str, sensors=SENSORS, link_dir: str | os.PathLike | Non
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m gaitdash.devices.emulators",
-                                 description="Emulate IMUs on pseudo-terminals.")
+    ap = argparse.ArgumentParser(
+        prog="python -m gaitdash.devices.emulators", description="Emulate IMUs on pseudo-terminals."
+    )
     ap.add_argument("protocol", choices=PROTOCOLS)
     ap.add_argument("--rate", type=float, default=100.0, help="samples per second")
     ap.add_argument("--link-dir", default=None, help="make stable symlinks ttyGAIT<N> here")
     ap.add_argument("--standing", action="store_true", help="stand still instead of walking")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-gyro", action="store_true", help="quaternions only (no gyro frames)")
-    ap.add_argument("--tick-s", type=float, default=0.01,
-                    help="how often the emulator writes what is due (a real IMU writes each sample)")
+    ap.add_argument(
+        "--tick-s",
+        type=float,
+        default=0.01,
+        help="how often the emulator writes what is due (a real IMU writes each sample)",
+    )
     args = ap.parse_args(argv)
     if args.link_dir:
         os.makedirs(args.link_dir, exist_ok=True)
     ports = make_ports(args.protocol, link_dir=args.link_dir)
-    emu = DeviceEmulator(args.protocol, ports, sample_rate_hz=args.rate, seed=args.seed,
-                         walking=not args.standing, gyro=not args.no_gyro, tick_s=args.tick_s)
-    print(f"driver: {args.protocol}\noptions: {json.dumps(driver_options(args.protocol, ports))}",
-          flush=True)
+    emu = DeviceEmulator(
+        args.protocol,
+        ports,
+        sample_rate_hz=args.rate,
+        seed=args.seed,
+        walking=not args.standing,
+        gyro=not args.no_gyro,
+        tick_s=args.tick_s,
+    )
+    print(
+        f"driver: {args.protocol}\noptions: {json.dumps(driver_options(args.protocol, ports))}",
+        flush=True,
+    )
     emu.start()
     # CLOCK_MONOTONIC is shared by all processes: a benchmark can compute latencies from this
     clocks = {"start_monotonic": emu.start_monotonic, "clock_offset_s": emu.clock_offset_s}

@@ -51,7 +51,8 @@ def driver_class(name: str) -> type[Device]:
         cls = getattr(importlib.import_module(module), attr)
     except ImportError as exc:
         raise DeviceConfigError(
-            f"the {name} driver cannot be loaded: {exc} (is the package installed?)") from None
+            f"the {name} driver cannot be loaded: {exc} (is the package installed?)"
+        ) from None
     if not (isinstance(cls, type) and issubclass(cls, Device)):
         raise DeviceConfigError(f"driver '{name}' ({target}) is not a Device class")
     return cls
@@ -60,8 +61,10 @@ def driver_class(name: str) -> type[Device]:
 def driver_options(name: str) -> dict[str, dict]:
     """option name -> {type, default, required, help} of a driver (for forms and docs)."""
     cls = driver_class(name)
-    return {k: {"type": o.kind.__name__, "default": o.default, "required": o.required,
-                "help": o.help} for k, o in cls.OPTIONS.items()}
+    return {
+        k: {"type": o.kind.__name__, "default": o.default, "required": o.required, "help": o.help}
+        for k, o in cls.OPTIONS.items()
+    }
 
 
 def create_device(name: str = DEFAULT_DRIVER, **options) -> Device:
@@ -77,6 +80,13 @@ def list_serial_ports() -> list[dict[str, str]]:
     """Serial ports the system sees: ``device`` (path), ``name``, ``description``, ``hwid``."""
     from serial.tools import list_ports
 
-    ports = [{"device": p.device, "name": p.name or p.device, "description": p.description or "",
-              "hwid": p.hwid or ""} for p in list_ports.comports()]
+    ports = [
+        {
+            "device": p.device,
+            "name": p.name or p.device,
+            "description": p.description or "",
+            "hwid": p.hwid or "",
+        }
+        for p in list_ports.comports()
+    ]
     return sorted(ports, key=lambda p: p["device"])

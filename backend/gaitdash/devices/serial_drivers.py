@@ -70,8 +70,10 @@ def open_serial(port: str, baudrate: int):
         if code in (errno.ENOENT, errno.ENODEV, errno.ENXIO):
             msg = f"port {port} not found: is the receiver plugged in?"
         elif code in (errno.EACCES, errno.EPERM):
-            msg = (f"no permission to open port {port}: add this user to the 'dialout' group "
-                   "and log in again")
+            msg = (
+                f"no permission to open port {port}: add this user to the 'dialout' group "
+                "and log in again"
+            )
         elif code in (errno.EBUSY, errno.EAGAIN, errno.EWOULDBLOCK):
             msg = f"port {port} is busy: is another program using it?"
         else:
@@ -170,8 +172,11 @@ class _SerialDevice(Device):
         self._configure()
         rate = self.options.get("sample_rate_hz")
         self._trackers = {
-            s: SensorTracker(s, port=self._port_of[s], nominal_rate_hz=rate,
-                             device_clock=self.DEVICE_CLOCK) for s in self.sensors}
+            s: SensorTracker(
+                s, port=self._port_of[s], nominal_rate_hz=rate, device_clock=self.DEVICE_CLOCK
+            )
+            for s in self.sensors
+        }
         for tr in self._trackers.values():
             tr.port_lost("not open")
 
@@ -205,14 +210,19 @@ class _SerialDevice(Device):
         now = time.monotonic()
         self._ports = {}
         for path, ser in opened:
-            p = _Port(path, [s for s in self.sensors if self._port_of[s] == path],
-                      self._new_decoder())
+            p = _Port(
+                path, [s for s in self.sensors if self._port_of[s] == path], self._new_decoder()
+            )
             p.serial = ser
             self._ports[path] = p
             self._connected(p, now, first=True)
         for p in self._ports.values():
-            p.thread = threading.Thread(target=self._read_loop, args=(p,), daemon=True,
-                                        name=f"gaitdash-{self.NAME}-{p.path}")
+            p.thread = threading.Thread(
+                target=self._read_loop,
+                args=(p,),
+                daemon=True,
+                name=f"gaitdash-{self.NAME}-{p.path}",
+            )
             p.thread.start()
 
     def _stop(self) -> None:
@@ -269,8 +279,10 @@ class _SerialDevice(Device):
             return data
         except (serial.SerialException, OSError) as exc:
             names = ", ".join(p.sensors)
-            lost = DeviceLost(f"port {p.path} ({names}) was disconnected: waiting for it to come "
-                              "back (check the cable or plug the receiver back in)")
+            lost = DeviceLost(
+                f"port {p.path} ({names}) was disconnected: waiting for it to come "
+                "back (check the cable or plug the receiver back in)"
+            )
             log.warning("%s (%s)", lost, exc)
             self.last_error = lost
             _close_quietly(p.serial)
@@ -302,8 +314,15 @@ class _SerialDevice(Device):
                 self._trackers[s].restart_clock()
 
     # -- helpers for subclasses --
-    def _deliver(self, sensor: str, times: list[float], quats: list, now: float,
-                 gyro: list | None = None, dropped: int | None = None) -> None:
+    def _deliver(
+        self,
+        sensor: str,
+        times: list[float],
+        quats: list,
+        now: float,
+        gyro: list | None = None,
+        dropped: int | None = None,
+    ) -> None:
         """Check and normalise quaternions, then one batch to the tracker and on_samples.
 
         Plain Python on purpose: a batch is a handful of samples, and numpy calls on tiny
@@ -327,8 +346,13 @@ class _SerialDevice(Device):
             self._trackers[sensor].record_bad(bad, now)
         if not ts:
             return
-        batch = SampleBatch(sensor, np.array(ts, dtype=float), np.array(qs, dtype=float),
-                            np.full(len(ts), now), np.array(gs, dtype=float) if with_gyro else None)
+        batch = SampleBatch(
+            sensor,
+            np.array(ts, dtype=float),
+            np.array(qs, dtype=float),
+            np.full(len(ts), now),
+            np.array(gs, dtype=float) if with_gyro else None,
+        )
         self._trackers[sensor].record(batch, dropped=dropped)
         self._emit_samples(batch)
 
@@ -354,19 +378,23 @@ def _ports_option(driver: str, ports: dict | None) -> dict[str, str]:
     if not ports:
         raise DeviceConfigError(
             f"the {driver} driver needs the option 'ports': one serial port per sensor, "
-            "e.g. ports={'pelvis': '/dev/ttyUSB0', 'right_thigh': '/dev/ttyUSB1'}")
+            "e.g. ports={'pelvis': '/dev/ttyUSB0', 'right_thigh': '/dev/ttyUSB1'}"
+        )
     check_sensor_names(list(ports), "ports")
     out = {}
     for sensor, path in ports.items():
         if not isinstance(path, str) or not path.strip():
-            raise DeviceConfigError(f"the port of {sensor} must be a device path such as "
-                                    f"/dev/ttyUSB0, got {path!r}")
+            raise DeviceConfigError(
+                f"the port of {sensor} must be a device path such as /dev/ttyUSB0, got {path!r}"
+            )
         out[sensor] = path.strip()
     paths = list(out.values())
     dup = next((x for x in paths if paths.count(x) > 1), None)
     if dup:
-        raise DeviceConfigError(f"port {dup} is given for more than one sensor; the {driver} "
-                                "driver reads one sensor per port")
+        raise DeviceConfigError(
+            f"port {dup} is given for more than one sensor; the {driver} "
+            "driver reads one sensor per port"
+        )
     return out
 
 
@@ -376,11 +404,15 @@ class SerialTextDevice(_SerialDevice):
 
     NAME = "serial-text"
     OPTIONS: ClassVar[dict[str, Option]] = {
-        "port": Option(str, None, "serial port of the bridge, e.g. /dev/ttyUSB0 or /dev/ttyACM0",
-                       required=True),
+        "port": Option(
+            str, None, "serial port of the bridge, e.g. /dev/ttyUSB0 or /dev/ttyACM0", required=True
+        ),
         "baudrate": Option(int, 115200, "baud rate (ignored by USB CDC bridges)"),
-        "map": Option(dict, None, "sensor id -> segment name, e.g. {'0': 'pelvis'}; default "
-                                  "0..6 = " + ", ".join(SENSORS)),
+        "map": Option(
+            dict,
+            None,
+            "sensor id -> segment name, e.g. {'0': 'pelvis'}; default 0..6 = " + ", ".join(SENSORS),
+        ),
         "sensors": Option(list, None, "segments to expect (default: the map's, else all seven)"),
         "sample_rate_hz": Option(float, 100.0, "nominal rate per sensor (drop counting)"),
     }
@@ -475,11 +507,13 @@ class XsensMtiDevice(_SerialDevice):
 
     NAME = "xsens-mti"
     OPTIONS: ClassVar[dict[str, Option]] = {
-        "ports": Option(dict, None, "sensor -> serial port, e.g. {'pelvis': '/dev/ttyUSB0'}",
-                        required=True),
+        "ports": Option(
+            dict, None, "sensor -> serial port, e.g. {'pelvis': '/dev/ttyUSB0'}", required=True
+        ),
         "baudrate": Option(int, 115200, "baud rate set in the MTi (115200 by default)"),
-        "sample_rate_hz": Option(float, 100.0, "output rate set in the MTi (time base when "
-                                              "SampleTimeFine is not sent)"),
+        "sample_rate_hz": Option(
+            float, 100.0, "output rate set in the MTi (time base when SampleTimeFine is not sent)"
+        ),
     }
 
     def _configure(self) -> None:
@@ -508,8 +542,10 @@ class XsensMtiDevice(_SerialDevice):
         dropped = 0
         for m in frames:
             if m.quaternion is None:
-                tr.note = ("the MTi sends no quaternion: set its output to orientation as a "
-                           "quaternion (float32, ENU) in MT Manager")
+                tr.note = (
+                    "the MTi sends no quaternion: set its output to orientation as a "
+                    "quaternion (float32, ENU) in MT Manager"
+                )
                 continue
             if m.packet_counter is not None:
                 if st["counter"] is not None:
@@ -529,7 +565,9 @@ class XsensMtiDevice(_SerialDevice):
             ts.append(t)
             qs.append(m.quaternion)
             gs.append(m.rate_of_turn)
-        self._deliver(sensor, ts, qs, now, gs, dropped=dropped if st["counter"] is not None else None)
+        self._deliver(
+            sensor, ts, qs, now, gs, dropped=dropped if st["counter"] is not None else None
+        )
 
 
 # --- WitMotion ------------------------------------------------------------------------------
@@ -555,8 +593,9 @@ class WitmotionDevice(_SerialDevice):
     NAME = "witmotion"
     DEVICE_CLOCK = False
     OPTIONS: ClassVar[dict[str, Option]] = {
-        "ports": Option(dict, None, "sensor -> serial port, e.g. {'pelvis': '/dev/ttyUSB0'}",
-                        required=True),
+        "ports": Option(
+            dict, None, "sensor -> serial port, e.g. {'pelvis': '/dev/ttyUSB0'}", required=True
+        ),
         "baudrate": Option(int, 115200, "baud rate set in the sensor (factory default 9600)"),
         "sample_rate_hz": Option(float, 100.0, "output rate set in the sensor"),
     }

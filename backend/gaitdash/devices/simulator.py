@@ -54,8 +54,9 @@ class _TimedSource(Device):
         start = time.monotonic()
         for s in self.sensors:
             self._tracker(s).port_opened(start)
-        self._thread = threading.Thread(target=self._run, args=(start,), daemon=True,
-                                        name=f"gaitdash-{self.NAME}")
+        self._thread = threading.Thread(
+            target=self._run, args=(start,), daemon=True, name=f"gaitdash-{self.NAME}"
+        )
         self._thread.start()
 
     def _stop(self) -> None:
@@ -92,10 +93,22 @@ class _TimedSource(Device):
                 for st in self.status():
                     self._emit_status(st)
 
-    def _deliver(self, sensor: str, t: np.ndarray, q: np.ndarray, now: float, due: np.ndarray,
-                 gyro: np.ndarray | None = None) -> None:
-        batch = SampleBatch(sensor, np.array(t, dtype=float), np.array(q, dtype=float),
-                            np.full(t.shape[0], now), None if gyro is None else np.array(gyro, float))
+    def _deliver(
+        self,
+        sensor: str,
+        t: np.ndarray,
+        q: np.ndarray,
+        now: float,
+        due: np.ndarray,
+        gyro: np.ndarray | None = None,
+    ) -> None:
+        batch = SampleBatch(
+            sensor,
+            np.array(t, dtype=float),
+            np.array(q, dtype=float),
+            np.full(t.shape[0], now),
+            None if gyro is None else np.array(gyro, float),
+        )
         self._tracker(sensor).record(batch, sample_host_s=due)
         self._emit_samples(batch)
 
@@ -125,13 +138,16 @@ class SimulatorDevice(_TimedSource):
         o = self.options
         if not 10 <= o["sample_rate_hz"] <= 2000:
             raise DeviceConfigError(
-                f"sample_rate_hz must be between 10 and 2000, got {o['sample_rate_hz']:g}")
+                f"sample_rate_hz must be between 10 and 2000, got {o['sample_rate_hz']:g}"
+            )
         if o["preset"] not in PRESETS:
             raise DeviceConfigError(
-                f"unknown gait preset '{o['preset']}'; choose one of {', '.join(PRESETS)}")
+                f"unknown gait preset '{o['preset']}'; choose one of {', '.join(PRESETS)}"
+            )
         if o["stride_time_s"] is not None and not 0.5 <= o["stride_time_s"] <= 3.0:
             raise DeviceConfigError(
-                f"stride_time_s must be between 0.5 and 3 s, got {o['stride_time_s']:g}")
+                f"stride_time_s must be between 0.5 and 3 s, got {o['stride_time_s']:g}"
+            )
         if not 0 <= o["noise_deg"] <= 10:
             raise DeviceConfigError(f"noise_deg must be between 0 and 10, got {o['noise_deg']:g}")
         self._walking = False
@@ -152,9 +168,13 @@ class SimulatorDevice(_TimedSource):
     def _prepare(self) -> None:
         o = self.options
         try:
-            self._stream = GaitStream(o["sample_rate_hz"], preset=o["preset"],
-                                      stride_time_s=o["stride_time_s"],
-                                      noise_deg=o["noise_deg"], seed=o["seed"])
+            self._stream = GaitStream(
+                o["sample_rate_hz"],
+                preset=o["preset"],
+                stride_time_s=o["stride_time_s"],
+                noise_deg=o["noise_deg"],
+                seed=o["seed"],
+            )
         except CoreError as exc:
             raise DeviceConfigError(str(exc)) from None
         self._k = 0
@@ -223,8 +243,11 @@ class ReplayDevice(_TimedSource):
 
     def describe(self) -> dict:
         d = super().describe()
-        d["recording"] = {"samples": self._rec.n_samples, "duration_s": self._rec.duration_s,
-                          "sample_rate_hz": self._rec.sample_rate_hz}
+        d["recording"] = {
+            "samples": self._rec.n_samples,
+            "duration_s": self._rec.duration_s,
+            "sample_rate_hz": self._rec.sample_rate_hz,
+        }
         return d
 
     def _prepare(self) -> None:
@@ -244,18 +267,24 @@ class ReplayDevice(_TimedSource):
                 due = start + t / speed
                 for sensor in self.sensors:
                     gyro = self._rec.gyro.get(sensor)
-                    self._deliver(sensor, t, self._rec.quaternions[sensor][sl], now, due,
-                                  None if gyro is None else gyro[sl])
+                    self._deliver(
+                        sensor,
+                        t,
+                        self._rec.quaternions[sensor][sl],
+                        now,
+                        due,
+                        None if gyro is None else gyro[sl],
+                    )
                 self._i = j
             if self._i < n:
                 return True
             if not self.options["loop"]:
                 for s in self.sensors:
                     self._tracker(s).finished(
-                        f"end of the recording ({self._rec.duration_s:.1f} s replayed)")
+                        f"end of the recording ({self._rec.duration_s:.1f} s replayed)"
+                    )
                 return False
             self._loops += 1
             self._i = 0
             if position - self._loops * self._period < 0:
                 return True
-

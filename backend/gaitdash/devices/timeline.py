@@ -95,9 +95,17 @@ class _Track:
 class Aligner:
     """Align per-sensor batches onto one grid at ``rate_hz`` (see the module docstring)."""
 
-    def __init__(self, sensors, rate_hz: float = 100.0, delay_s: float = 0.05,
-                 max_gap_s: float = 0.1, method: str = "slerp", offset_window_s: float = 10.0,
-                 max_jump_s: float = 1.0, snap_s: float | None = None):
+    def __init__(
+        self,
+        sensors,
+        rate_hz: float = 100.0,
+        delay_s: float = 0.05,
+        max_gap_s: float = 0.1,
+        method: str = "slerp",
+        offset_window_s: float = 10.0,
+        max_jump_s: float = 1.0,
+        snap_s: float | None = None,
+    ):
         if method not in ("slerp", "nearest"):
             raise ValueError("method must be 'slerp' or 'nearest'")
         if rate_hz <= 0 or delay_s < 0 or max_gap_s <= 0:
@@ -247,8 +255,8 @@ class Aligner:
             for i, cut in zip(filled.tolist(), cuts.tolist()):
                 if cut > 0:
                     tracks[i].t, tracks[i].q = tracks[i].t[cut:], tracks[i].q[cut:]
-        quats = {s: out[i * m:(i + 1) * m] for i, s in enumerate(self.sensors)}
-        present = {s: ok[i * m:(i + 1) * m] for i, s in enumerate(self.sensors)}
+        quats = {s: out[i * m : (i + 1) * m] for i, s in enumerate(self.sensors)}
+        present = {s: ok[i * m : (i + 1) * m] for i, s in enumerate(self.sensors)}
         return quats, present
 
     # -- reports --

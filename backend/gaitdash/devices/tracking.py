@@ -40,8 +40,15 @@ class SensorTracker:
     STALE_AFTER_S = 0.5
     RATE_WINDOW_S = 2.0
     FLOOR_WINDOW_S = 10.0
-    def __init__(self, sensor: str, *, port: str | None = None, nominal_rate_hz: float | None = None,
-                 device_clock: bool = True):
+
+    def __init__(
+        self,
+        sensor: str,
+        *,
+        port: str | None = None,
+        nominal_rate_hz: float | None = None,
+        device_clock: bool = True,
+    ):
         self.sensor = sensor
         self.port = port
         self.nominal_rate_hz = nominal_rate_hz
@@ -65,8 +72,12 @@ class SensorTracker:
         self._reported_connected: bool | None = None
 
     # -- feeding --
-    def record(self, batch: SampleBatch, dropped: int | None = None,
-               sample_host_s: np.ndarray | None = None) -> None:
+    def record(
+        self,
+        batch: SampleBatch,
+        dropped: int | None = None,
+        sample_host_s: np.ndarray | None = None,
+    ) -> None:
         """Account for a delivered batch; ``dropped`` from packet counters if the driver has them."""
         n = len(batch)
         if n == 0:
@@ -131,9 +142,13 @@ class SensorTracker:
 
     # -- reading --
     def _connected(self, now: float) -> bool:
-        return (self._port_ok and self._finished is None and self._last_receipt is not None
-                and self._last_receipt >= self._opened_at
-                and now - self._last_receipt <= self.STALE_AFTER_S)
+        return (
+            self._port_ok
+            and self._finished is None
+            and self._last_receipt is not None
+            and self._last_receipt >= self._opened_at
+            and now - self._last_receipt <= self.STALE_AFTER_S
+        )
 
     def changed(self, now: float) -> SensorStatus | None:
         """The status if ``connected`` differs from the last one reported this way, else None."""
@@ -168,8 +183,17 @@ class SensorTracker:
                 latency = 1000.0 * float(np.mean([v for _, v in self._latency]))
             age = None if self._last_receipt is None else max(0.0, now - self._last_receipt)
             message = self._message(connected, rate, age, len(self._bad))
-            return SensorStatus(self.sensor, connected, rate, self.samples, self.dropped,
-                                self.bad_frames, age, latency, message)
+            return SensorStatus(
+                self.sensor,
+                connected,
+                rate,
+                self.samples,
+                self.dropped,
+                self.bad_frames,
+                age,
+                latency,
+                message,
+            )
 
     def _message(self, connected: bool, rate: float, age: float | None, recent_bad: int) -> str:
         where = f" on {self.port}" if self.port else ""
@@ -186,11 +210,15 @@ class SensorTracker:
             if self.port:
                 text += ": is the sensor switched on and sending?"
         else:
-            text = (f"no data from {self.sensor}{where} for {age:.1f} s: "
-                    "is the sensor switched on, charged and in range?")
+            text = (
+                f"no data from {self.sensor}{where} for {age:.1f} s: "
+                "is the sensor switched on, charged and in range?"
+            )
         if recent_bad:
-            text += (f"; {recent_bad} damaged frames in the last {self.RATE_WINDOW_S:.0f} s "
-                     "(check the cable and the baud rate)")
+            text += (
+                f"; {recent_bad} damaged frames in the last {self.RATE_WINDOW_S:.0f} s "
+                "(check the cable and the baud rate)"
+            )
         if self.note:
             text += f"; {self.note}"
         return text
@@ -207,8 +235,7 @@ class GapCounter:
 
     FACTOR = 1.5
 
-    def __init__(self, fallback_s: float | None = None, min_intervals: int = 16,
-                 refresh: int = 16):
+    def __init__(self, fallback_s: float | None = None, min_intervals: int = 16, refresh: int = 16):
         self.fallback_s = fallback_s
         self.min_intervals = min_intervals
         self.refresh = refresh

@@ -63,9 +63,12 @@ def _fmt_column(values, decimals: int | None) -> list[str]:
     return ["" if v is None else str(v) for v in a]
 
 
-def csv_bytes(meta: Mapping[str, object], columns: Mapping[str, Sequence],
-              decimals: Mapping[str, int] | None = None,
-              user_text: Iterable[str] = ()) -> bytes:
+def csv_bytes(
+    meta: Mapping[str, object],
+    columns: Mapping[str, Sequence],
+    decimals: Mapping[str, int] | None = None,
+    user_text: Iterable[str] = (),
+) -> bytes:
     """A CSV table: metadata header, header row, rows. ``user_text`` names the columns that
     hold user-entered text (neutralised); other text columns are written as they are."""
     decimals = decimals or {}
@@ -92,8 +95,14 @@ def _fast_csv(preamble: str, columns: Mapping[str, Sequence], decimals: Mapping[
 
     from .recording_csv import _write
 
-    cols = {k: (np.asarray(v, dtype=object) if not isinstance(v, np.ndarray) and len(v)
-                and isinstance(v[0], str) else np.asarray(v)) for k, v in columns.items()}
+    cols = {
+        k: (
+            np.asarray(v, dtype=object)
+            if not isinstance(v, np.ndarray) and len(v) and isinstance(v[0], str)
+            else np.asarray(v)
+        )
+        for k, v in columns.items()
+    }
     fd, name = tempfile.mkstemp(suffix=".csv")
     os.close(fd)
     try:
@@ -104,8 +113,9 @@ def _fast_csv(preamble: str, columns: Mapping[str, Sequence], decimals: Mapping[
         os.unlink(name)
 
 
-def mot_bytes(name: str, time_s: np.ndarray, columns: Mapping[str, np.ndarray],
-              decimals: int = 6) -> bytes:
+def mot_bytes(
+    name: str, time_s: np.ndarray, columns: Mapping[str, np.ndarray], decimals: int = 6
+) -> bytes:
     """An OpenSim motion file (``.mot``, Storage version 1) of angles in degrees.
 
     Header: the name, ``version=1``, ``nRows``, ``nColumns`` (time included),
@@ -119,8 +129,10 @@ def mot_bytes(name: str, time_s: np.ndarray, columns: Mapping[str, np.ndarray],
             raise ValueError(f"bad .mot column label {lab!r}")
     data = np.column_stack([t] + [np.asarray(columns[k], float) for k in labels])
     title = re.sub(r"[\r\n]", " ", name) or "angles"
-    head = (f"{title}\nversion=1\nnRows={data.shape[0]}\nnColumns={data.shape[1]}\n"
-            "inDegrees=yes\nendheader\n" + "\t".join(["time", *labels]) + "\n")
+    head = (
+        f"{title}\nversion=1\nnRows={data.shape[0]}\nnColumns={data.shape[1]}\n"
+        "inDegrees=yes\nendheader\n" + "\t".join(["time", *labels]) + "\n"
+    )
     buf = io.BytesIO()
     np.savetxt(buf, data, fmt=f"%.{decimals}f", delimiter="\t")
     body = buf.getvalue().replace(b"nan", b"NaN")

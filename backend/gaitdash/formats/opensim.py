@@ -114,8 +114,7 @@ def read_opensim_sto(
     lines_seen, pos, header = 0, 0, {}
     while True:
         if pos >= len(data):
-            raise RecordingError(
-                f"{name} is not an OpenSim table: no 'endheader' line")
+            raise RecordingError(f"{name} is not an OpenSim table: no 'endheader' line")
         end = data.find(b"\n", pos)
         end = len(data) if end < 0 else end
         lines_seen += 1
@@ -129,12 +128,15 @@ def read_opensim_sto(
     data_type = header.get("DataType")
     if data_type is not None and data_type.lower() != "quaternion":
         raise RecordingError(
-            f"{name} holds DataType={data_type}, not an orientation table (DataType=Quaternion)")
+            f"{name} holds DataType={data_type}, not an orientation table (DataType=Quaternion)"
+        )
 
     # column names
     while True:
         if pos >= len(data):
-            raise RecordingError(f"{name} has no column names after 'endheader' (line {lines_seen})")
+            raise RecordingError(
+                f"{name} has no column names after 'endheader' (line {lines_seen})"
+            )
         end = data.find(b"\n", pos)
         end = len(data) if end < 0 else end
         lines_seen += 1
@@ -149,7 +151,8 @@ def read_opensim_sto(
     if not names or names[0].lower() != "time":
         raise RecordingError(
             f"{name} line {header_line}: the first column must be 'time' (tab-separated), "
-            f"found '{names[0] if names else ''}'")
+            f"found '{names[0] if names else ''}'"
+        )
     columns = names[1:]
     seen: set[str] = set()
     for c in columns:
@@ -165,10 +168,13 @@ def read_opensim_sto(
         if unknown:
             raise RecordingError(
                 f"--map names {', '.join(unknown)} but {name} has no such column "
-                f"(its columns: {', '.join(columns)})")
+                f"(its columns: {', '.join(columns)})"
+            )
         bad = [v for v in sensor_map.values() if v not in SENSORS]
         if bad:
-            raise RecordingError(f"'{bad[0]}' is not a sensor name; expected one of {', '.join(SENSORS)}")
+            raise RecordingError(
+                f"'{bad[0]}' is not a sensor name; expected one of {', '.join(SENSORS)}"
+            )
         used = {c: sensor_map[c] for c in columns if c in sensor_map}
     else:
         default = {**OPENSENSE_NAMES, **{s: s for s in SENSORS}}
@@ -176,7 +182,8 @@ def read_opensim_sto(
         if not used:
             raise RecordingError(
                 f"{name} has no OpenSense IMU column ({', '.join(OPENSENSE_NAMES)}); found "
-                f"{', '.join(columns) or 'none'}: map them with --map NAME=SEGMENT")
+                f"{', '.join(columns) or 'none'}: map them with --map NAME=SEGMENT"
+            )
     taken: dict[str, str] = {}
     for c, s in used.items():
         if s in taken:
@@ -196,22 +203,32 @@ def read_opensim_sto(
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            frame = pd.read_csv(io.BytesIO(body.replace(b"\t", b",")), header=None,
-                                names=range(n_fields), usecols=want,
-                                dtype={i: np.float64 for i in want}, engine="c",
-                                index_col=False, skip_blank_lines=False, encoding="utf-8",
-                                encoding_errors="replace")
+            frame = pd.read_csv(
+                io.BytesIO(body.replace(b"\t", b",")),
+                header=None,
+                names=range(n_fields),
+                usecols=want,
+                dtype={i: np.float64 for i in want},
+                engine="c",
+                index_col=False,
+                skip_blank_lines=False,
+                encoding="utf-8",
+                encoding_errors="replace",
+            )
     except (ValueError, UnicodeError, OverflowError):
-        raise RecordingError(_scan(body, name, first_line, columns, used)
-                             or f"{name}: the data rows (from line {first_line}) could not be read"
-                             ) from None
+        raise RecordingError(
+            _scan(body, name, first_line, columns, used)
+            or f"{name}: the data rows (from line {first_line}) could not be read"
+        ) from None
     arr = {i: frame[i].to_numpy(dtype=np.float64) for i in want}
     for i in want:
         bad = np.flatnonzero(np.isnan(arr[i]))
         if bad.size:
             k = int(bad[0])
             what = "time" if i == 0 else columns[(i - 1) // 4]
-            raise RecordingError(f"{name} line {first_line + k}: the {what} value is missing or not a number")
+            raise RecordingError(
+                f"{name} line {first_line + k}: the {what} value is missing or not a number"
+            )
     time_s = arr[0].copy()
     quaternions = {}
     for c, s in used.items():
@@ -245,23 +262,30 @@ def _check_rows(body: bytes, n_columns: int, name: str, first_line: int, columns
     last = np.where((last > 0) & (b[np.maximum(last, 0)] == 13), last - 1, last)
     trailing = (last >= 0) & (b[np.maximum(last, 0)] == 9)
     ok = ((per_tabs == n_columns) | ((per_tabs == n_columns + 1) & trailing)) & (
-        per_commas == 3 * n_columns)
+        per_commas == 3 * n_columns
+    )
     bad = np.flatnonzero(~ok)
     if bad.size:
         k = int(bad[0])
         raw = body.split(b"\n")[k].decode("utf-8", "replace").rstrip("\r")
         if not raw.strip():
-            raise RecordingError(f"{name} line {first_line + k} is empty; blank lines are only "
-                                 "allowed at the end of the file")
+            raise RecordingError(
+                f"{name} line {first_line + k} is empty; blank lines are only "
+                "allowed at the end of the file"
+            )
         cells = raw.rstrip("\t").split("\t")
         if len(cells) != n_columns + 1:
-            raise RecordingError(f"{name} line {first_line + k} has {len(cells)} cells but the "
-                                 f"column names name {n_columns + 1}")
+            raise RecordingError(
+                f"{name} line {first_line + k} has {len(cells)} cells but the "
+                f"column names name {n_columns + 1}"
+            )
         for c, cell in zip(columns, cells[1:]):
             if cell.count(",") != 3:
                 shown = cell if len(cell) <= 40 else cell[:37] + "..."
-                raise RecordingError(f"{name} line {first_line + k}: the {c} cell '{shown}' is "
-                                     "not a quaternion w,x,y,z")
+                raise RecordingError(
+                    f"{name} line {first_line + k}: the {c} cell '{shown}' is "
+                    "not a quaternion w,x,y,z"
+                )
         raise RecordingError(f"{name} line {first_line + k}: the time cell holds a comma")
 
 
@@ -270,14 +294,17 @@ def _scan(body: bytes, name: str, first_line: int, columns, used) -> str | None:
     for k, raw in enumerate(body.split(b"\n")):
         cells = raw.decode("utf-8", "replace").rstrip("\r").split("\t")
         checks = [("time", cells[0])] + [
-            (c, cells[1 + columns.index(c)]) for c in used if 1 + columns.index(c) < len(cells)]
+            (c, cells[1 + columns.index(c)]) for c in used if 1 + columns.index(c) < len(cells)
+        ]
         for what, cell in checks:
             for v in cell.split(","):
                 try:
                     float(v)
                 except ValueError:
                     shown = cell if len(cell) <= 40 else cell[:37] + "..."
-                    return f"{name} line {first_line + k}: the {what} value '{shown}' is not a number"
+                    return (
+                        f"{name} line {first_line + k}: the {what} value '{shown}' is not a number"
+                    )
     return None
 
 
@@ -320,8 +347,22 @@ def write_opensim_sto(
             separators[key] = b"," if comp != "z" else b"\t"
     rate = rec.sample_rate_hz
     preamble = "".join(
-        [f"DataRate={rate:.6f}\n" if np.isfinite(rate) else "",
-         "DataType=Quaternion\n", "version=3\n", "OpenSimVersion=4.1\n", "endheader\n"])
+        [
+            f"DataRate={rate:.6f}\n" if np.isfinite(rate) else "",
+            "DataType=Quaternion\n",
+            "version=3\n",
+            "OpenSimVersion=4.1\n",
+            "endheader\n",
+        ]
+    )
     header = "\t".join(["time", *labels]) + "\n"
-    _write(path, columns, decimals, QUATERNION_DECIMALS, preamble, separators=separators,
-           header=header, atomic=True)
+    _write(
+        path,
+        columns,
+        decimals,
+        QUATERNION_DECIMALS,
+        preamble,
+        separators=separators,
+        header=header,
+        atomic=True,
+    )

@@ -199,8 +199,17 @@ def _stack(frame: pd.DataFrame, sensors: list[str], columns) -> dict[str, np.nda
 class _Head:
     """What the comment lines and the header row say."""
 
-    def __init__(self, header_line, data_start, names, metadata, sensors, extra,
-                 gyro_sensors=(), acc_sensors=()):
+    def __init__(
+        self,
+        header_line,
+        data_start,
+        names,
+        metadata,
+        sensors,
+        extra,
+        gyro_sensors=(),
+        acc_sensors=(),
+    ):
         self.header_line: int = header_line  # 1-based line number of the header row
         self.data_start: int = data_start  # byte offset of the first data row
         self.names: list[str] = names  # column names as pandas gets them (unique)
@@ -209,9 +218,12 @@ class _Head:
         self.gyro_sensors: list[str] = list(gyro_sensors)  # with gyroscope columns
         self.acc_sensors: list[str] = list(acc_sensors)  # with accelerometer columns
         self.extra: list[str] = extra  # named non-contract columns
-        self.known = (["time"] + [c for s in sensors for c in quaternion_columns(s)]
-                      + [c for s in self.gyro_sensors for c in gyro_columns(s)]
-                      + [c for s in self.acc_sensors for c in acc_columns(s)])
+        self.known = (
+            ["time"]
+            + [c for s in sensors for c in quaternion_columns(s)]
+            + [c for s in self.gyro_sensors for c in gyro_columns(s)]
+            + [c for s in self.acc_sensors for c in acc_columns(s)]
+        )
         self.index = {c: i for i, c in enumerate(names)}
 
 
@@ -308,8 +320,11 @@ def _parse_head(data: bytes, require_pelvis: bool = True) -> _Head:
             detail = f" (found '{hint}'; column names are case-sensitive)"
         raise RecordingError(f"{where} has no 'time' column{detail}")
     groups = {}
-    for kind, columns in (("", quaternion_columns), (" gyroscope", gyro_columns),
-                          (" accelerometer", acc_columns)):
+    for kind, columns in (
+        ("", quaternion_columns),
+        (" gyroscope", gyro_columns),
+        (" accelerometer", acc_columns),
+    ):
         found = []
         for sensor in SENSORS:
             cols = columns(sensor)
@@ -336,14 +351,18 @@ def _parse_head(data: bytes, require_pelvis: bool = True) -> _Head:
             f"{where} names no sensor columns: expected e.g. "
             f"{', '.join(quaternion_columns(PELVIS))} or {', '.join(gyro_columns('right_foot'))}"
         )
-    known = {"time", *(c for s in sensors for c in quaternion_columns(s)),
-             *(c for s in gyro_sensors for c in gyro_columns(s)),
-             *(c for s in acc_sensors for c in acc_columns(s))}
+    known = {
+        "time",
+        *(c for s in sensors for c in quaternion_columns(s)),
+        *(c for s in gyro_sensors for c in gyro_columns(s)),
+        *(c for s in acc_sensors for c in acc_columns(s)),
+    }
     # unnamed columns (e.g. a trailing comma) are read but not kept
     names = [f if f else f"\x00unnamed{i}" for i, f in enumerate(fields)]
     extra = [f for f in fields if f and f not in known]
-    return _Head(line_no, min(nxt, len(data)), names, metadata, sensors, extra,
-                 gyro_sensors, acc_sensors)
+    return _Head(
+        line_no, min(nxt, len(data)), names, metadata, sensors, extra, gyro_sensors, acc_sensors
+    )
 
 
 def _line_end(data: bytes, start: int) -> int:
@@ -406,7 +425,7 @@ def _line_problem(raw: bytes, line_no: int, head: _Head) -> str | None:
         try:
             fields = next(csv.reader([text], strict=True))
         except csv.Error:
-            return f"line {line_no} has an unmatched quote (\")"
+            return f'line {line_no} has an unmatched quote (")'
     else:
         fields = text.split(",")
     n = len(head.names)
@@ -470,9 +489,11 @@ def write_recording(
     columns: dict[str, np.ndarray] = {"time": np.asarray(rec.time_s, dtype=np.float64)}
     decimals: dict[str, int | None] = {"time": TIME_DECIMALS}
     for sensor in SENSORS:
-        for signals, names, d in ((rec.quaternions, quaternion_columns, QUATERNION_DECIMALS),
-                                  (rec.gyro, gyro_columns, GYRO_DECIMALS),
-                                  (rec.acc, acc_columns, ACC_DECIMALS)):
+        for signals, names, d in (
+            (rec.quaternions, quaternion_columns, QUATERNION_DECIMALS),
+            (rec.gyro, gyro_columns, GYRO_DECIMALS),
+            (rec.acc, acc_columns, ACC_DECIMALS),
+        ):
             if sensor in signals:
                 v = np.asarray(signals[sensor], dtype=np.float64)
                 for i, name in enumerate(names(sensor)):
@@ -518,9 +539,16 @@ _MAX_INT_PART = 10**8
 _MAX_FAST_DECIMALS = 12
 
 
-def _write(path, columns, decimals: Mapping, default: int | None, preamble: str,
-           separators: Mapping[str, bytes] | None = None, header: str | None = None,
-           atomic: bool = False) -> None:
+def _write(
+    path,
+    columns,
+    decimals: Mapping,
+    default: int | None,
+    preamble: str,
+    separators: Mapping[str, bytes] | None = None,
+    header: str | None = None,
+    atomic: bool = False,
+) -> None:
     """Write the rows of ``columns`` after ``preamble`` and a header row.
 
     ``separators`` gives the byte that follows a column's cells (default ``,``; the last
@@ -629,8 +657,15 @@ class _TextPlan:
 class _NumberPlan:
     """A float column with fixed decimals, or an integer column (``decimals`` 0, ``ints``)."""
 
-    def __init__(self, decimals: int, int_groups: int, sep: bytes, values: np.ndarray, ints: bool,
-                 top: float = 0.0):
+    def __init__(
+        self,
+        decimals: int,
+        int_groups: int,
+        sep: bytes,
+        values: np.ndarray,
+        ints: bool,
+        top: float = 0.0,
+    ):
         self.d = decimals
         # |x * 10**d - nearest integer| above this may be a tie that the product's rounding
         # (<= half an ulp of the largest scaled value) decided: see words()
@@ -656,8 +691,10 @@ class _NumberPlan:
             for i, g in enumerate(groups)
         ]
         self.sep_word = _word(sep)
-        self.inf_words = (_word(b"inf" + (sep if self.n_words == 1 else b"")),
-                          _word(b"-inf" + (sep if self.n_words == 1 else b"")))
+        self.inf_words = (
+            _word(b"inf" + (sep if self.n_words == 1 else b"")),
+            _word(b"-inf" + (sep if self.n_words == 1 else b"")),
+        )
 
     def words(self, lo: int, hi: int):
         x = self.values[lo:hi]

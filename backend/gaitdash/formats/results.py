@@ -17,8 +17,11 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     files = {}
     files["angles"] = out_dir / "angles.csv"
-    write_table(files["angles"], {"time": analysis.time_s, **analysis.angles},
-                decimals={"time": 6, **{k: 4 for k in analysis.angles}})
+    write_table(
+        files["angles"],
+        {"time": analysis.time_s, **analysis.angles},
+        decimals={"time": 6, **{k: 4 for k in analysis.angles}},
+    )
 
     sides, names, times = [], [], []
     for side, r in analysis.sides.items():
@@ -29,9 +32,15 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
     t_all = np.concatenate(times) if times else np.empty(0)
     order = np.argsort(t_all, kind="stable")
     files["events"] = out_dir / "events.csv"
-    write_table(files["events"], {"side": np.array(sides, dtype=object)[order],
-                                  "event": np.array(names, dtype=object)[order],
-                                  "time": t_all[order]}, decimals=6)
+    write_table(
+        files["events"],
+        {
+            "side": np.array(sides, dtype=object)[order],
+            "event": np.array(names, dtype=object)[order],
+            "time": t_all[order],
+        },
+        decimals=6,
+    )
 
     c_side, c_angle, c_pct, c_mean, c_sd = [], [], [], [], []
     pct = np.arange(101, dtype=float)
@@ -39,20 +48,39 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
         for col, curves in r.curves.items():
             m, s = mean_sd(curves)
             c_side += [side] * 101
-            c_angle += [col[len(side) + 1:]] * 101
+            c_angle += [col[len(side) + 1 :]] * 101
             c_pct.append(pct)
             c_mean.append(m)
             c_sd.append(s)
     cat = lambda xs: np.concatenate(xs) if xs else np.empty(0)
     files["cycles"] = out_dir / "cycles.csv"
-    write_table(files["cycles"], {"side": np.array(c_side, dtype=object),
-                                  "angle": np.array(c_angle, dtype=object),
-                                  "percent": cat(c_pct), "mean": cat(c_mean), "sd": cat(c_sd)},
-                decimals={"percent": 0, "mean": 4, "sd": 4})
+    write_table(
+        files["cycles"],
+        {
+            "side": np.array(c_side, dtype=object),
+            "angle": np.array(c_angle, dtype=object),
+            "percent": cat(c_pct),
+            "mean": cat(c_mean),
+            "sd": cat(c_sd),
+        },
+        decimals={"percent": 0, "mean": 4, "sd": 4},
+    )
 
-    cols: dict[str, list] = {k: [] for k in ("side", "cycle", "start", "end", "stride_time",
-                                            "stance_percent", *TABLE6, "toe_off", "swing_percent",
-                                            "step_time")}
+    cols: dict[str, list] = {
+        k: []
+        for k in (
+            "side",
+            "cycle",
+            "start",
+            "end",
+            "stride_time",
+            "stance_percent",
+            *TABLE6,
+            "toe_off",
+            "swing_percent",
+            "step_time",
+        )
+    }
     for side, r in analysis.sides.items():
         acc = r.cycles.accepted
         n = int(acc.sum())
@@ -68,9 +96,19 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
         cols["step_time"].append(r.step_time_s if r.step_time_s.size else np.full(n, np.nan))
     table = {k: (np.array(v, dtype=object) if k == "side" else cat(v)) for k, v in cols.items()}
     files["parameters"] = out_dir / "parameters.csv"
-    write_table(files["parameters"], table,
-                decimals={"cycle": 0, "start": 6, "end": 6, "toe_off": 6, "stride_time": 4,
-                          "step_time": 4, **{k: 3 for k in ("stance_percent", "swing_percent", *TABLE6)}})
+    write_table(
+        files["parameters"],
+        table,
+        decimals={
+            "cycle": 0,
+            "start": 6,
+            "end": 6,
+            "toe_off": 6,
+            "stride_time": 4,
+            "step_time": 4,
+            **{k: 3 for k in ("stance_percent", "swing_percent", *TABLE6)},
+        },
+    )
 
     files["summary"] = out_dir / "summary.json"
     files["summary"].write_text(json.dumps(analysis.summary(), indent=2) + "\n")
@@ -81,9 +119,15 @@ def write_truth(walk, out_dir: Path) -> None:
     """Ground truth of a simulation: true angles and events in the analyze output format."""
     out_dir.mkdir(parents=True, exist_ok=True)
     write_table(out_dir / "angles.csv", {"time": walk.time_s, **walk.angles}, decimals=6)
-    rows = sorted((t, side, name) for side, ev in walk.events.items() for name, ts in ev.items()
-                  for t in ts)
-    write_table(out_dir / "events.csv", {
-        "side": np.array([r[1] for r in rows], dtype=object),
-        "event": np.array([r[2] for r in rows], dtype=object),
-        "time": np.array([r[0] for r in rows], dtype=float)}, decimals=6)
+    rows = sorted(
+        (t, side, name) for side, ev in walk.events.items() for name, ts in ev.items() for t in ts
+    )
+    write_table(
+        out_dir / "events.csv",
+        {
+            "side": np.array([r[1] for r in rows], dtype=object),
+            "event": np.array([r[2] for r in rows], dtype=object),
+            "time": np.array([r[0] for r in rows], dtype=float),
+        },
+        decimals=6,
+    )

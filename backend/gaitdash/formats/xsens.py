@@ -66,13 +66,17 @@ MATRIX_TOLERANCE = 1e-3
 COUNTER_MODULUS = 65536
 
 _COUNTER_NAMES = ("PacketCounter", "Counter")
-_QUAT_NAMES = (("Quat_q0", "Quat_q1", "Quat_q2", "Quat_q3"), ("Quat_w", "Quat_x", "Quat_y", "Quat_z"))
+_QUAT_NAMES = (
+    ("Quat_q0", "Quat_q1", "Quat_q2", "Quat_q3"),
+    ("Quat_w", "Quat_x", "Quat_y", "Quat_z"),
+)
 _MAT_NAMES = tuple(f"Mat[{i}][{j}]" for j in (1, 2, 3) for i in (1, 2, 3))  # as MT Manager lists
 _GYRO_NAMES = ("Gyr_X", "Gyr_Y", "Gyr_Z")
 _ACC_NAMES = ("Acc_X", "Acc_Y", "Acc_Z")
 _EULER_NAMES = ("Roll", "Pitch", "Yaw")
-_RATE = re.compile(rb"(?:update|sample|sampling|output)\s*rate\s*[:=]\s*([0-9]*\.?[0-9]+)\s*hz",
-                   re.IGNORECASE)
+_RATE = re.compile(
+    rb"(?:update|sample|sampling|output)\s*rate\s*[:=]\s*([0-9]*\.?[0-9]+)\s*hz", re.IGNORECASE
+)
 _ID = re.compile(r"_([0-9A-Fa-f]{8})$")
 
 
@@ -145,16 +149,17 @@ def parse_sensor_map(specs: str | Iterable[str], what: str = "device ID") -> dic
             if not sep or not key or not segment:
                 raise RecordingError(
                     f"--map entry '{item}' must look like {what.upper().replace(' ', '_')}=SEGMENT, "
-                    f"e.g. 00B42279=pelvis")
+                    f"e.g. 00B42279=pelvis"
+                )
             if segment not in SENSORS:
                 raise RecordingError(
                     f"--map entry '{item}': '{segment}' is not a sensor name; "
-                    f"expected one of {', '.join(SENSORS)}")
+                    f"expected one of {', '.join(SENSORS)}"
+                )
             if any(_key(k) == _key(key) for k in mapping):
                 raise RecordingError(f"--map names {what} {key} twice")
             if segment in used:
-                raise RecordingError(
-                    f"--map gives {segment} to both {used[segment]} and {key}")
+                raise RecordingError(f"--map gives {segment} to both {used[segment]} and {key}")
             mapping[key] = segment
             used[segment] = key
     if not mapping:
@@ -217,7 +222,8 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
         shown = ", ".join(n for n in names[:6] if n) + (", ..." if len(names) > 6 else "")
         raise RecordingError(
             f"{name} is not an Xsens MT Manager export this reader knows: the column header "
-            f"(line {header_line}) has no PacketCounter column (found: {shown or 'nothing'})")
+            f"(line {header_line}) has no PacketCounter column (found: {shown or 'nothing'})"
+        )
     groups: dict[str, tuple[str, ...]] = {}
     quat = next((q for q in _QUAT_NAMES if any(c in index for c in q)), None)
     if quat is not None:
@@ -231,19 +237,29 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
         missing = [c for c in cols if c not in index]
         if missing:
             raise RecordingError(
-                f"{where}: incomplete {_KIND_TEXT[kind]} columns: {', '.join(missing)} missing")
+                f"{where}: incomplete {_KIND_TEXT[kind]} columns: {', '.join(missing)} missing"
+            )
     if not groups:
         euler = all(c in index for c in _EULER_NAMES)
         raise RecordingError(
             f"{name} has no orientation, gyroscope or accelerometer columns"
-            + (" (Euler angles Roll/Pitch/Yaw are not supported; export the orientation as "
-               "Quaternion or Rotation Matrix)" if euler else
-               " (expected Quat_q0..Quat_q3 or Mat[1][1]..Mat[3][3], Gyr_X..Z, Acc_X..Z)"))
+            + (
+                " (Euler angles Roll/Pitch/Yaw are not supported; export the orientation as "
+                "Quaternion or Rotation Matrix)"
+                if euler
+                else " (expected Quat_q0..Quat_q3 or Mat[1][1]..Mat[3][3], Gyr_X..Z, Acc_X..Z)"
+            )
+        )
 
     # rate: the header's, or the one given
-    if rate_from_header is not None and rate_hz is not None and not _same_rate(rate_from_header, rate_hz):
+    if (
+        rate_from_header is not None
+        and rate_hz is not None
+        and not _same_rate(rate_from_header, rate_hz)
+    ):
         raise RecordingError(
-            f"{name} says Update Rate {rate_from_header:g} Hz but --rate-hz is {rate_hz:g}")
+            f"{name} says Update Rate {rate_from_header:g} Hz but --rate-hz is {rate_hz:g}"
+        )
     rate = rate_from_header if rate_from_header is not None else rate_hz
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise RecordingError(f"{name}: the update rate {rate:g} Hz is not a positive number")
@@ -260,14 +276,24 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            frame = pd.read_csv(io.BytesIO(body), sep=sep, header=None, usecols=cols,
-                                dtype={i: np.float64 for i in cols}, engine="c", index_col=False,
-                                skip_blank_lines=False, skipinitialspace=True,
-                                encoding="utf-8", encoding_errors="replace")
+            frame = pd.read_csv(
+                io.BytesIO(body),
+                sep=sep,
+                header=None,
+                usecols=cols,
+                dtype={i: np.float64 for i in cols},
+                engine="c",
+                index_col=False,
+                skip_blank_lines=False,
+                skipinitialspace=True,
+                encoding="utf-8",
+                encoding_errors="replace",
+            )
     except (ValueError, UnicodeError, OverflowError):
-        raise RecordingError(_scan(body, sep, wanted, index, name, first_line)
-                             or f"{name}: the data rows (from line {first_line}) could not be read"
-                             ) from None
+        raise RecordingError(
+            _scan(body, sep, wanted, index, name, first_line)
+            or f"{name}: the data rows (from line {first_line}) could not be read"
+        ) from None
     values = {c: frame[index[c]].to_numpy(dtype=np.float64) for c in wanted}
 
     # an optional group that is empty throughout is absent
@@ -275,15 +301,21 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
         if kind in groups and all(np.isnan(values[c]).all() for c in groups[kind]):
             del groups[kind]
     for kind in ("quaternion", "matrix"):
-        if kind in groups and all(np.isnan(values[c]).all() for c in groups[kind]) and len(groups) > 1:
+        if (
+            kind in groups
+            and all(np.isnan(values[c]).all() for c in groups[kind])
+            and len(groups) > 1
+        ):
             del groups[kind]
     used = [counter_name] + [c for g in groups.values() for c in g]
     for c in used:
         bad = np.flatnonzero(np.isnan(values[c]))
         if bad.size:
             k = int(bad[0])
-            raise RecordingError(f"{name} line {first_line + k}: the {c} value is missing"
-                                 + (" (the line is empty)" if _line(body, k).strip() == b"" else ""))
+            raise RecordingError(
+                f"{name} line {first_line + k}: the {c} value is missing"
+                + (" (the line is empty)" if _line(body, k).strip() == b"" else "")
+            )
 
     counter = _unwrap(values[counter_name], name, counter_name, first_line)
     quaternions = None
@@ -296,7 +328,8 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
             norm = float(np.linalg.norm(quaternions[k]))
             raise RecordingError(
                 f"{name} line {first_line + k}: the quaternion ({', '.join(groups['quaternion'])}) "
-                f"has norm {norm:.3f}, not 1")
+                f"has norm {norm:.3f}, not 1"
+            )
         quaternions = quaternions / np.linalg.norm(quaternions, axis=1, keepdims=True)
         orientation = "quaternion"
     elif "matrix" in groups:
@@ -314,13 +347,28 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
             bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
             if bad.size:
                 raise RecordingError(
-                    f"{name} line {first_line + int(bad[0])}: a {'/'.join(cols)} value is not finite")
-    return XsensFile(path, device_id(path), rate, counter, quaternions, gyro, acc, orientation,
-                     header, first_line)
+                    f"{name} line {first_line + int(bad[0])}: a {'/'.join(cols)} value is not finite"
+                )
+    return XsensFile(
+        path,
+        device_id(path),
+        rate,
+        counter,
+        quaternions,
+        gyro,
+        acc,
+        orientation,
+        header,
+        first_line,
+    )
 
 
-_KIND_TEXT = {"quaternion": "quaternion", "matrix": "rotation matrix", "gyro": "gyroscope",
-              "acc": "accelerometer"}
+_KIND_TEXT = {
+    "quaternion": "quaternion",
+    "matrix": "rotation matrix",
+    "gyro": "gyroscope",
+    "acc": "accelerometer",
+}
 
 
 def _same_rate(a: float, b: float) -> bool:
@@ -333,8 +381,9 @@ def _line(body: bytes, k: int) -> bytes:
     return lines[k] if k < len(lines) else b""
 
 
-def _check_field_counts(body: bytes, sep: str, n_names: int, name: str, first_line: int,
-                        header_line: int) -> None:
+def _check_field_counts(
+    body: bytes, sep: str, n_names: int, name: str, first_line: int, header_line: int
+) -> None:
     """Every data line has as many fields as the header (one trailing separator allowed)."""
     b = np.frombuffer(body, dtype=np.uint8)
     ends = np.append(np.flatnonzero(b == 10), b.size)  # exclusive end of each line
@@ -349,16 +398,25 @@ def _check_field_counts(body: bytes, sep: str, n_names: int, name: str, first_li
         k = int(bad[0])
         line = _line(body, k).rstrip(b"\r")
         if not line.strip():
-            raise RecordingError(f"{name} line {first_line + k} is empty; blank lines are only "
-                                 "allowed at the end of the file")
+            raise RecordingError(
+                f"{name} line {first_line + k} is empty; blank lines are only "
+                "allowed at the end of the file"
+            )
         fields = per_line[k] + 1 - (1 if line.endswith(sep.encode()) else 0)
         raise RecordingError(
             f"{name} line {first_line + k} has {fields} values but the column header "
-            f"(line {header_line}) names {n_names} columns")
+            f"(line {header_line}) names {n_names} columns"
+        )
 
 
-def _scan(body: bytes, sep: str, wanted: Sequence[str], index: Mapping[str, int], name: str,
-          first_line: int) -> str | None:
+def _scan(
+    body: bytes,
+    sep: str,
+    wanted: Sequence[str],
+    index: Mapping[str, int],
+    name: str,
+    first_line: int,
+) -> str | None:
     """The first non-numeric value of a used column, as a message (error path only)."""
     for k, raw in enumerate(body.split(b"\n")):
         fields = raw.decode("utf-8", "replace").split(sep)
@@ -380,19 +438,24 @@ def _unwrap(raw: np.ndarray, name: str, column: str, first_line: int) -> np.ndar
     bad = np.flatnonzero((raw != np.floor(raw)) | (raw < 0) | (raw >= COUNTER_MODULUS))
     if bad.size:
         k = int(bad[0])
-        raise RecordingError(f"{name} line {first_line + k}: {column} {raw[k]:g} is not a "
-                             f"whole number from 0 to {COUNTER_MODULUS - 1}")
+        raise RecordingError(
+            f"{name} line {first_line + k}: {column} {raw[k]:g} is not a "
+            f"whole number from 0 to {COUNTER_MODULUS - 1}"
+        )
     c = raw.astype(np.int64)
     step = np.diff(c) % COUNTER_MODULUS
     repeat = np.flatnonzero(step == 0)
     if repeat.size:
         k = int(repeat[0]) + 1
-        raise RecordingError(f"{name} line {first_line + k}: {column} {c[k]} repeats the line before")
+        raise RecordingError(
+            f"{name} line {first_line + k}: {column} {c[k]} repeats the line before"
+        )
     back = np.flatnonzero(step > COUNTER_MODULUS // 2)
     if back.size:
         k = int(back[0]) + 1
-        raise RecordingError(f"{name} line {first_line + k}: {column} goes back from {c[k - 1]} "
-                             f"to {c[k]}")
+        raise RecordingError(
+            f"{name} line {first_line + k}: {column} goes back from {c[k - 1]} to {c[k]}"
+        )
     return c[0] + np.concatenate([[0], np.cumsum(step)])
 
 
@@ -410,8 +473,10 @@ def _check_rotations(m: np.ndarray, name: str, first_line: int) -> None:
         if not finite[k]:
             why = "holds a value that is not finite"
         elif err[k] > MATRIX_TOLERANCE:
-            why = (f"is not a rotation: its columns are not orthonormal "
-                   f"(largest |RᵀR − I| element {err[k]:.3g}, tolerance {MATRIX_TOLERANCE:g})")
+            why = (
+                f"is not a rotation: its columns are not orthonormal "
+                f"(largest |RᵀR − I| element {err[k]:.3g}, tolerance {MATRIX_TOLERANCE:g})"
+            )
         else:
             why = f"is not a rotation: its determinant is {det[k]:.3f} (a reflection)"
         raise RecordingError(f"{name} line {first_line + k}: the matrix Mat[1][1]..Mat[3][3] {why}")
@@ -447,7 +512,8 @@ def convert_xsens(
         if key not in wanted:
             hint = f"{dev}=SEGMENT" if _ID.search(p.stem) else f"{dev}=SEGMENT (the file name)"
             raise RecordingError(
-                f"{p.name} (device {dev}) is not in --map: add {hint} or leave the file out")
+                f"{p.name} (device {dev}) is not in --map: add {hint} or leave the file out"
+            )
         if key in by_key:
             raise RecordingError(f"{by_key[key].name} and {p.name} are both device {dev}")
         by_key[key] = p
@@ -455,7 +521,8 @@ def convert_xsens(
     if missing:
         raise RecordingError(
             f"--map names {'device' if len(missing) == 1 else 'devices'} {', '.join(missing)} "
-            f"but no file given has {'that ID' if len(missing) == 1 else 'those IDs'}")
+            f"but no file given has {'that ID' if len(missing) == 1 else 'those IDs'}"
+        )
 
     files: dict[str, XsensFile] = {}
     for key, p in by_key.items():
@@ -468,13 +535,15 @@ def convert_xsens(
     if no_rate:
         raise RecordingError(
             f"{no_rate[0]} gives no update rate in its header ('// Update Rate: 100.0Hz'); "
-            "give it with --rate-hz")
+            "give it with --rate-hz"
+        )
     first = order[0]
     for s in order[1:]:
         if not _same_rate(rates[s], rates[first]):
             raise RecordingError(
                 f"the files have different update rates: {files[first].path.name} "
-                f"{rates[first]:g} Hz, {files[s].path.name} {rates[s]:g} Hz")
+                f"{rates[first]:g} Hz, {files[s].path.name} {rates[s]:g} Hz"
+            )
     rate = float(rates[first])
 
     # align the counters: each file's start moves by whole wraps to the nearest of the first's
@@ -487,11 +556,15 @@ def convert_xsens(
     for s in order[1:]:
         common = np.intersect1d(common, counters[s], assume_unique=True)
     if common.size < 2:
-        spans = ", ".join(f"{files[s].path.name} {files[s].counter[0] % COUNTER_MODULUS}-"
-                          f"{files[s].counter[-1] % COUNTER_MODULUS}" for s in order)
+        spans = ", ".join(
+            f"{files[s].path.name} {files[s].counter[0] % COUNTER_MODULUS}-"
+            f"{files[s].counter[-1] % COUNTER_MODULUS}"
+            for s in order
+        )
         raise RecordingError(
             f"the files share {'no' if common.size == 0 else 'only one'} packet counter value "
-            f"(were they recorded together?): {spans}")
+            f"(were they recorded together?): {spans}"
+        )
 
     quaternions, gyro, acc = {}, {}, {}
     dropped = {}
@@ -519,21 +592,31 @@ def convert_xsens(
         "xsens_first_packet_counter": str(int(common[0] % COUNTER_MODULUS)),
         "xsens_common_samples": str(int(common.size)),
         "xsens_dropped_samples": "; ".join(
-            f"{s} {a} at start, {b} inside, {c} at end" for s, (a, b, c) in dropped.items()),
+            f"{s} {a} at start, {b} inside, {c} at end" for s, (a, b, c) in dropped.items()
+        ),
     }
     gaps = int(np.count_nonzero(np.diff(common) > 1))
     total = {s: sum(d) for s, d in dropped.items()}
     every = f"all {len(files)} files" if len(files) > 1 else "the file"
-    notes = [f"kept {common.size} samples present in {every} "
-             f"({time_s[-1]:.2f} s at {rate:g} Hz)"
-             + (f", with {gaps} gap{'s' if gaps != 1 else ''} where a packet is missing" if gaps else "")]
+    notes = [
+        f"kept {common.size} samples present in {every} "
+        f"({time_s[-1]:.2f} s at {rate:g} Hz)"
+        + (f", with {gaps} gap{'s' if gaps != 1 else ''} where a packet is missing" if gaps else "")
+    ]
     if any(total.values()):
-        notes.append("dropped samples not in every file: " + "; ".join(
-            f"{s} {a} at start, {b} inside, {c} at end"
-            for s, (a, b, c) in dropped.items() if a or b or c))
+        notes.append(
+            "dropped samples not in every file: "
+            + "; ".join(
+                f"{s} {a} at start, {b} inside, {c} at end"
+                for s, (a, b, c) in dropped.items()
+                if a or b or c
+            )
+        )
     raw_only = [s for s in order if s not in quaternions]
     if raw_only:
-        notes.append(f"no orientation in the file{'s' if len(raw_only) > 1 else ''} of "
-                     f"{', '.join(raw_only)}: gyroscope/accelerometer only (enough for "
-                     "gaitdash events, not for gaitdash analyze)")
+        notes.append(
+            f"no orientation in the file{'s' if len(raw_only) > 1 else ''} of "
+            f"{', '.join(raw_only)}: gyroscope/accelerometer only (enough for "
+            "gaitdash events, not for gaitdash analyze)"
+        )
     return XsensConversion(rec, comments, notes, files)

@@ -59,8 +59,10 @@ class Frames:
     def concat(parts: list[Frames], sensors) -> Frames:
         if not parts:
             return Frames(np.empty(0), {s: np.empty((0, 4)) for s in sensors})
-        return Frames(np.concatenate([p.time_s for p in parts]),
-                      {s: np.concatenate([p.quats[s] for p in parts]) for s in sensors})
+        return Frames(
+            np.concatenate([p.time_s for p in parts]),
+            {s: np.concatenate([p.quats[s] for p in parts]) for s in sensors},
+        )
 
 
 #: a sensor may miss at most this fraction of the calibration window (dropped packets)
@@ -81,7 +83,8 @@ def _complete_rows(frames: Frames, sensors) -> Frames:
         if missing > MAX_MISSING_FRACTION:
             raise CalibrationError(
                 f"sensor {s} missed {100 * missing:.0f}% of its samples during calibration: "
-                "check that it is switched on and in range, then repeat")
+                "check that it is switched on and in range, then repeat"
+            )
     keep = np.all(list(present.values()), axis=0)
     return Frames(frames.time_s[keep], {s: q[keep] for s, q in frames.quats.items()})
 
@@ -94,8 +97,15 @@ class SessionEngine:
     for state changes worth auditing.
     """
 
-    def __init__(self, session_id: int, device, store, loop: asyncio.AbstractEventLoop,
-                 live_rate_hz: float = 50.0, on_event: Callable[[dict], None] | None = None):
+    def __init__(
+        self,
+        session_id: int,
+        device,
+        store,
+        loop: asyncio.AbstractEventLoop,
+        live_rate_hz: float = 50.0,
+        on_event: Callable[[dict], None] | None = None,
+    ):
         self.session_id = session_id
         self.device = device
         self.store = store
@@ -158,8 +168,11 @@ class SessionEngine:
         now = time.monotonic()
         # paced by arrivals, not by when the last message went out: the loop's own delay
         # must not push every other message one sample later
-        if (not self._wake_pending and not self._closed
-                and now - self._last_wake >= self._min_interval_s):
+        if (
+            not self._wake_pending
+            and not self._closed
+            and now - self._last_wake >= self._min_interval_s
+        ):
             self._wake_pending = True
             self._last_wake = now
             try:
@@ -182,11 +195,15 @@ class SessionEngine:
                 self.aligner.add(batches[0])
                 continue
             gyros = [b.gyro_rad_s for b in batches]
-            self.aligner.add(SampleBatch(
-                sensor, np.concatenate([b.time_s for b in batches]),
-                np.concatenate([b.quaternions for b in batches]),
-                np.concatenate([b.received_s for b in batches]),
-                None if any(g is None for g in gyros) else np.concatenate(gyros)))
+            self.aligner.add(
+                SampleBatch(
+                    sensor,
+                    np.concatenate([b.time_s for b in batches]),
+                    np.concatenate([b.quaternions for b in batches]),
+                    np.concatenate([b.received_s for b in batches]),
+                    None if any(g is None for g in gyros) else np.concatenate(gyros),
+                )
+            )
 
     def _take_aligned(self, now_s: float | None = None) -> None:
         out = self.aligner.pull(now_s)
@@ -240,19 +257,28 @@ class SessionEngine:
         except CalibrationError as exc:
             self.state = "calibration_failed"
             self.detail = str(exc)
-            self.calibration_summary = {"accepted": False, "reason": str(exc),
-                                        "spread_deg": exc.spread_deg}
+            self.calibration_summary = {
+                "accepted": False,
+                "reason": str(exc),
+                "spread_deg": exc.spread_deg,
+            }
             self.calibration_id = await asyncio.to_thread(
-                self.store.save_calibration, self.session_id, frames, None, str(exc), exc.spread_deg)
+                self.store.save_calibration, self.session_id, frames, None, str(exc), exc.spread_deg
+            )
             self.on_event({"action": "calibration.rejected", "reason": str(exc)})
             self._publish_state()
             return
         self.calibration = cal
-        self.calibration_summary = {"accepted": True, "spread_deg": cal.spread_deg,
-                                    "pelvis_tilt_deg": cal.pelvis_tilt_deg,
-                                    "warnings": cal.warnings, "window_s": list(window)}
+        self.calibration_summary = {
+            "accepted": True,
+            "spread_deg": cal.spread_deg,
+            "pelvis_tilt_deg": cal.pelvis_tilt_deg,
+            "warnings": cal.warnings,
+            "window_s": list(window),
+        }
         self.calibration_id = await asyncio.to_thread(
-            self.store.save_calibration, self.session_id, frames, cal, None, cal.spread_deg)
+            self.store.save_calibration, self.session_id, frames, cal, None, cal.spread_deg
+        )
         self.state = "calibrated"
         self.detail = "calibration accepted"
         self.on_event({"action": "calibration.accepted"})
@@ -261,11 +287,18 @@ class SessionEngine:
     # --- trials ----------------------------------------------------------------------------
     async def start_trial(self) -> int:
         if self.state not in ("calibrated", "stopped"):
-            raise Conflict("calibrate first: a trial needs an accepted calibration"
-                           if self.calibration is None else f"cannot start a trial while {self.state}")
+            raise Conflict(
+                "calibrate first: a trial needs an accepted calibration"
+                if self.calibration is None
+                else f"cannot start a trial while {self.state}"
+            )
         self.trial_id = await asyncio.to_thread(
-            self.store.create_trial, self.session_id, self.calibration_id, self.sensors,
-            self.rate_hz)
+            self.store.create_trial,
+            self.session_id,
+            self.calibration_id,
+            self.sensors,
+            self.rate_hz,
+        )
         self._trial_parts = []
         self._trial_seq = 0
         self._last_flush = time.monotonic()
@@ -334,9 +367,14 @@ class SessionEngine:
         if not self._pending_t:
             return
         t = self._pending_t[0] if len(self._pending_t) == 1 else np.concatenate(self._pending_t)
-        angles = (self._pending_angles[0] if len(self._pending_angles) == 1 else
-                  {k: np.concatenate([a[k] for a in self._pending_angles])
-                   for k in self._pending_angles[0]})
+        angles = (
+            self._pending_angles[0]
+            if len(self._pending_angles) == 1
+            else {
+                k: np.concatenate([a[k] for a in self._pending_angles])
+                for k in self._pending_angles[0]
+            }
+        )
         self._pending_t, self._pending_angles = [], []
         self.hub.publish(live.angles_message(t, angles))
 
@@ -363,11 +401,17 @@ class SessionEngine:
         return out
 
     def _publish_state(self) -> None:
-        self.hub.publish(live.state_message(self.state, self.detail, self.trial_id,
-                                            self.calibration_summary))
+        self.hub.publish(
+            live.state_message(self.state, self.detail, self.trial_id, self.calibration_summary)
+        )
 
     def snapshot(self) -> dict:
         """What ``GET /api/sessions/{id}`` shows of the live engine."""
-        return {"state": self.state, "detail": self.detail, "trial_id": self.trial_id,
-                "calibration": self.calibration_summary, "sensors": self.sensor_status(),
-                "viewers": self.hub.n_viewers}
+        return {
+            "state": self.state,
+            "detail": self.detail,
+            "trial_id": self.trial_id,
+            "calibration": self.calibration_summary,
+            "sensors": self.sensor_status(),
+            "viewers": self.hub.n_viewers,
+        }

@@ -18,7 +18,9 @@ from ..core.segments import SENSORS
 from .errors import Conflict
 
 
-def combined_recording(cal_samples, trial_samples, sensors) -> tuple[Recording, tuple[float, float]]:
+def combined_recording(
+    cal_samples, trial_samples, sensors
+) -> tuple[Recording, tuple[float, float]]:
     """Calibration + trial samples as one Recording, t = 0 at the calibration start.
 
     Rows where any sensor is missing (NaN: a sensor dropped out) are left out, which the
@@ -33,8 +35,9 @@ def combined_recording(cal_samples, trial_samples, sensors) -> tuple[Recording, 
     ok = np.all([np.isfinite(q).all(axis=1) for q in quats.values()], axis=0)
     ok &= np.concatenate([[True], np.diff(t) > 0])
     order = [s for s in SENSORS if s in quats]
-    rec = Recording(t[ok], {s: quats[s][ok] for s in order},
-                    metadata={"source": f"gaitdash {__version__}"})
+    rec = Recording(
+        t[ok], {s: quats[s][ok] for s in order}, metadata={"source": f"gaitdash {__version__}"}
+    )
     return rec, (0.0, float(tc[-1] - t0))
 
 
@@ -49,14 +52,16 @@ def curves_payload(result: GaitAnalysis) -> dict:
         out[side] = {}
         for col, curves in r.curves.items():
             m, s = mean_sd(curves)
-            out[side][col[len(side) + 1:]] = {
+            out[side][col[len(side) + 1 :]] = {
                 "mean": [None if not np.isfinite(v) else round(float(v), 4) for v in m],
                 "sd": [None if not np.isfinite(v) else round(float(v), 4) for v in s],
                 "cycles": int(curves.shape[0]),
             }
         out[side]["_toe_off_percent"] = (
-            None if not r.spatiotemporal["stance_percent"].size
-            else round(float(np.mean(r.spatiotemporal["stance_percent"])), 3))
+            None
+            if not r.spatiotemporal["stance_percent"].size
+            else round(float(np.mean(r.spatiotemporal["stance_percent"])), 3)
+        )
     return out
 
 
@@ -84,6 +89,3 @@ def read_uploaded_recording(data: bytes) -> Recording:
         path = Path(d) / "upload.csv"
         path.write_bytes(data)
         return read_recording(path)
-
-
-

@@ -31,18 +31,27 @@ def _finite_list(v, decimals: int) -> list:
 
 
 def angles_message(t, angles: dict) -> dict:
-    return {"type": "angles", "t": _finite_list(t, 4),
-            "angles": {k: _finite_list(v, 3) for k, v in angles.items()}}
+    return {
+        "type": "angles",
+        "t": _finite_list(t, 4),
+        "angles": {k: _finite_list(v, 3) for k, v in angles.items()},
+    }
 
 
 def status_message(sensors: list[dict], dropped_messages: int = 0) -> dict:
     return {"type": "status", "sensors": sensors, "dropped_messages": dropped_messages}
 
 
-def state_message(state: str, detail: str = "", trial_id: int | None = None,
-                  calibration: dict | None = None) -> dict:
-    return {"type": "state", "state": state, "detail": detail, "trial_id": trial_id,
-            "calibration": calibration}
+def state_message(
+    state: str, detail: str = "", trial_id: int | None = None, calibration: dict | None = None
+) -> dict:
+    return {
+        "type": "state",
+        "state": state,
+        "detail": detail,
+        "trial_id": trial_id,
+        "calibration": calibration,
+    }
 
 
 def error_message(detail: str) -> dict:

@@ -53,8 +53,13 @@ class TokenSigner:
         self.ttl_s = ttl_s
 
     def issue(self, user_id: int, role: str, generation: int = 0) -> str:
-        payload = {"uid": user_id, "role": role, "exp": int(time.time()) + self.ttl_s,
-                   "gen": generation, "n": secrets.token_urlsafe(6)}
+        payload = {
+            "uid": user_id,
+            "role": role,
+            "exp": int(time.time()) + self.ttl_s,
+            "gen": generation,
+            "n": secrets.token_urlsafe(6),
+        }
         body = _b64(json.dumps(payload, separators=(",", ":")).encode())
         sig = _b64(hmac.new(self._key, body.encode(), hashlib.sha256).digest())
         return f"{body}.{sig}"

@@ -20,33 +20,55 @@ class SessionStore:
         self.user_id = user_id
         self.username = username
 
-    def save_calibration(self, session_id: int, frames, cal, reason: str | None,
-                         spread_deg: dict) -> int:
+    def save_calibration(
+        self, session_id: int, frames, cal, reason: str | None, spread_deg: dict
+    ) -> int:
         t = frames.time_s
         start, end = (float(t[0]), float(t[-1])) if t.size > 1 else (0.0, 1e-3)
         with unit_of_work(self.factory) as s:
             repo = CalibrationRepo(s)
             row = repo.create(
-                session_id, window_start_s=start, window_end_s=end,
-                offsets={} if cal is None else {
-                    k: [float(x) for x in v.as_quat(scalar_first=True)] for k, v in cal.offsets.items()},
+                session_id,
+                window_start_s=start,
+                window_end_s=end,
+                offsets={}
+                if cal is None
+                else {
+                    k: [float(x) for x in v.as_quat(scalar_first=True)]
+                    for k, v in cal.offsets.items()
+                },
                 spread_deg={k: float(v) for k, v in (spread_deg or {}).items()},
-                verdict="rejected" if cal is None else "accepted", reason=reason,
-                pelvis_tilt_deg=None if cal is None else float(cal.pelvis_tilt_deg))
+                verdict="rejected" if cal is None else "accepted",
+                reason=reason,
+                pelvis_tilt_deg=None if cal is None else float(cal.pelvis_tilt_deg),
+            )
             if t.size:
                 repo.append_chunk(row.id, 0, t, frames.quats)
-            AuditRepo(s).append("calibration." + ("rejected" if cal is None else "accepted"),
-                                user_id=self.user_id, username=self.username,
-                                entity="session", entity_id=session_id,
-                                detail={"calibration_id": row.id})
+            AuditRepo(s).append(
+                "calibration." + ("rejected" if cal is None else "accepted"),
+                user_id=self.user_id,
+                username=self.username,
+                entity="session",
+                entity_id=session_id,
+                detail={"calibration_id": row.id},
+            )
             return row.id
 
     def create_trial(self, session_id: int, calibration_id: int | None, sensors, rate_hz) -> int:
         with unit_of_work(self.factory) as s:
-            row = TrialRepo(s).create(session_id, sensors=sensors, sample_rate_hz=rate_hz or 100.0,
-                                      calibration_id=calibration_id)
-            AuditRepo(s).append("trial.start", user_id=self.user_id, username=self.username,
-                                entity="trial", entity_id=row.id)
+            row = TrialRepo(s).create(
+                session_id,
+                sensors=sensors,
+                sample_rate_hz=rate_hz or 100.0,
+                calibration_id=calibration_id,
+            )
+            AuditRepo(s).append(
+                "trial.start",
+                user_id=self.user_id,
+                username=self.username,
+                entity="trial",
+                entity_id=row.id,
+            )
             return row.id
 
     def append_trial_chunk(self, trial_id: int, seq: int, frames) -> None:
@@ -59,8 +81,13 @@ class SessionStore:
             trial = TrialRepo(s).require(trial_id)
             if trial.state == "recording":
                 TrialRepo(s).stop(trial_id)
-            AuditRepo(s).append("trial.stop", user_id=self.user_id, username=self.username,
-                                entity="trial", entity_id=trial_id)
+            AuditRepo(s).append(
+                "trial.stop",
+                user_id=self.user_id,
+                username=self.username,
+                entity="trial",
+                entity_id=trial_id,
+            )
         self.analyse_trial(trial_id)
 
     def analyse_trial(self, trial_id: int, keep: dict[str, list[bool]] | None = None) -> dict:
@@ -74,8 +101,9 @@ class SessionStore:
             sensors = list(trial.sensors)
             cal_id = trial.calibration_id
             trial_samples = TrialRepo(s).load_samples(trial_id)
-            cal_samples = (CalibrationRepo(s).load_samples(cal_id) if cal_id is not None
-                           else (np.empty(0), {}))
+            cal_samples = (
+                CalibrationRepo(s).load_samples(cal_id) if cal_id is not None else (np.empty(0), {})
+            )
         rec, window = combined_recording(cal_samples, trial_samples, sensors)
         result = analyse(rec, window)
         for side, flags in (keep or {}).items():
@@ -83,13 +111,20 @@ class SessionStore:
                 raise InvalidInput(f"this trial has no {side} leg")
             n = result.sides[side].cycles.reason.size
             if len(flags) != n:
-                raise InvalidInput(f"{side}: expected {n} choices (one per cycle), got {len(flags)}")
+                raise InvalidInput(
+                    f"{side}: expected {n} choices (one per cycle), got {len(flags)}"
+                )
             result = reanalyse_with_choice(result, side, np.asarray(flags, bool))
         summary = result.summary()
         settings = {"calibration_window_s": list(window)}
         if keep:
             settings["clinician_choice"] = {k: [bool(x) for x in v] for k, v in keep.items()}
         with unit_of_work(self.factory) as s:
-            AnalysisRepo(s).create(trial_id, settings=settings, summary=summary,
-                                   curves=curves_payload(result), software_version=__version__)
+            AnalysisRepo(s).create(
+                trial_id,
+                settings=settings,
+                summary=summary,
+                curves=curves_payload(result),
+                software_version=__version__,
+            )
         return summary

@@ -50,15 +50,17 @@ def from_blob(blob: bytes | bytearray | memoryview) -> np.ndarray:
     if major not in (1, 2):
         raise StorageError(f"stored array is damaged: unknown .npy version {major}")
     len_size = 2 if major == 1 else 4  # the header length field: uint16 (1.0) or uint32 (2.0)
-    start = 8 + len_size + int.from_bytes(data[8:8 + len_size], "little")
+    start = 8 + len_size + int.from_bytes(data[8 : 8 + len_size], "little")
     if len(data) < 8 + len_size or start > len(data):
         raise StorageError("stored array is damaged: truncated header")
     shape, fortran_order, dtype = _header(bytes(data[6:start]))
     count = math.prod(shape)
     body = data[start:]
     if len(body) != count * dtype.itemsize:
-        raise StorageError(f"stored array is damaged: {len(body)} data bytes for shape {shape} "
-                           f"of {dtype} ({count * dtype.itemsize} expected)")
+        raise StorageError(
+            f"stored array is damaged: {len(body)} data bytes for shape {shape} "
+            f"of {dtype} ({count * dtype.itemsize} expected)"
+        )
     flat = np.frombuffer(body, dtype=dtype, count=count) if count else np.empty(0, dtype)
     return flat.reshape(shape, order="F" if fortran_order else "C").copy(order="K")
 

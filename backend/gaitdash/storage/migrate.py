@@ -35,7 +35,8 @@ def migrations_dir() -> Path:
     if not (MIGRATIONS_DIR / "env.py").is_file():
         raise MigrationError(
             f"the database migrations are not at {MIGRATIONS_DIR} (expected env.py and versions/ "
-            "there); gaitdash must run from its source tree (pip install -e .)")
+            "there); gaitdash must run from its source tree (pip install -e .)"
+        )
     return MIGRATIONS_DIR
 
 
@@ -79,8 +80,11 @@ def current(url: str) -> str | None:
     """The revision the database at ``url`` is at (None: never migrated, or no such file;
     asking never creates the file)."""
     u = make_url(url)
-    if (u.get_backend_name() == "sqlite" and u.database not in (None, "", ":memory:")
-            and not Path(u.database).exists()):
+    if (
+        u.get_backend_name() == "sqlite"
+        and u.database not in (None, "", ":memory:")
+        and not Path(u.database).exists()
+    ):
         return None
     engine = make_engine(url)
     try:
@@ -106,8 +110,12 @@ def check(url: str) -> None:
         raise MigrationError(str(exc)) from exc
 
 
-def backup(db_path: str | os.PathLike[str], out_path: str | os.PathLike[str], *,
-           busy_timeout_ms: int = DEFAULT_BUSY_TIMEOUT_MS) -> Path:
+def backup(
+    db_path: str | os.PathLike[str],
+    out_path: str | os.PathLike[str],
+    *,
+    busy_timeout_ms: int = DEFAULT_BUSY_TIMEOUT_MS,
+) -> Path:
     """A consistent copy of the SQLite database ``db_path`` at ``out_path``, safe while the
     server writes.
 
@@ -127,8 +135,7 @@ def backup(db_path: str | os.PathLike[str], out_path: str | os.PathLike[str], *,
     tmp = out.with_name(out.name + ".partial")
     tmp.unlink(missing_ok=True)
     # read-only URI: the backup can never write to the live database
-    src = sqlite3.connect(f"{src_path.as_uri()}?mode=ro", uri=True,
-                          timeout=busy_timeout_ms / 1000)
+    src = sqlite3.connect(f"{src_path.as_uri()}?mode=ro", uri=True, timeout=busy_timeout_ms / 1000)
     try:
         dst = sqlite3.connect(tmp)
         try:

@@ -52,7 +52,10 @@ def _one_of(column: str, values: tuple[str, ...]) -> str:
 class Base(DeclarativeBase):
     metadata = make_metadata()
     type_annotation_map: ClassVar[dict[Any, Any]] = {
-        datetime: UTCDateTime(), dict[str, Any]: JSON, list[Any]: JSON}
+        datetime: UTCDateTime(),
+        dict[str, Any]: JSON,
+        list[Any]: JSON,
+    }
 
 
 class User(Base):
@@ -166,7 +169,9 @@ class Calibration(Base):
     session: Mapped[Session] = relationship()
 
     def __repr__(self) -> str:
-        return f"Calibration(id={self.id!r}, session_id={self.session_id!r}, verdict={self.verdict!r})"
+        return (
+            f"Calibration(id={self.id!r}, session_id={self.session_id!r}, verdict={self.verdict!r})"
+        )
 
 
 class Trial(Base):
@@ -238,7 +243,11 @@ class SampleChunk(Base):
     quats: Mapped[bytes] = mapped_column(LargeBinary)
 
     def __repr__(self) -> str:
-        owner = f"trial_id={self.trial_id!r}" if self.trial_id else f"calibration_id={self.calibration_id!r}"
+        owner = (
+            f"trial_id={self.trial_id!r}"
+            if self.trial_id
+            else f"calibration_id={self.calibration_id!r}"
+        )
         return f"SampleChunk({owner}, seq={self.seq!r}, n={self.n!r})"
 
 

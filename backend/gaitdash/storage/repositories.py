@@ -156,7 +156,12 @@ class UserRepo(_Repo):
         return name.lower()
 
     def create(
-        self, username: str, password_hash: str, *, role: str = "clinician", active: bool = True,
+        self,
+        username: str,
+        password_hash: str,
+        *,
+        role: str = "clinician",
+        active: bool = True,
         created_at: datetime | None = None,
     ) -> User:
         name = self.normalise_username(username)
@@ -167,9 +172,11 @@ class UserRepo(_Repo):
             active=bool(active),
             created_at=_aware(created_at, "created_at") or utcnow(),
         )
-        self._unique_write(lambda: self.session.add(user),
-                           lambda: self.get_by_username(name) is not None,
-                           DuplicateUsername(f"username {name!r} is taken"))
+        self._unique_write(
+            lambda: self.session.add(user),
+            lambda: self.get_by_username(name) is not None,
+            DuplicateUsername(f"username {name!r} is taken"),
+        )
         return user
 
     def get(self, user_id: int) -> User | None:
@@ -227,8 +234,17 @@ class UserRepo(_Repo):
 # --------------------------------------------------------------------------- patients
 
 _PATIENT_FIELDS = frozenset(
-    {"name", "identifier", "birth_date", "sex", "height_cm", "mass_kg", "affected_side",
-     "diagnosis", "notes"}
+    {
+        "name",
+        "identifier",
+        "birth_date",
+        "sex",
+        "height_cm",
+        "mass_kg",
+        "affected_side",
+        "diagnosis",
+        "notes",
+    }
 )
 
 
@@ -270,9 +286,11 @@ class PatientRepo(_Repo):
         values = self._clean({"name": name, **fields})
         patient = Patient(**values)
         ident = values.get("identifier")
-        self._unique_write(lambda: self.session.add(patient),
-                           lambda: self._identifier_taken(ident, None),
-                           DuplicateIdentifier(f"identifier {ident!r} belongs to another patient"))
+        self._unique_write(
+            lambda: self.session.add(patient),
+            lambda: self._identifier_taken(ident, None),
+            DuplicateIdentifier(f"identifier {ident!r} belongs to another patient"),
+        )
         return patient
 
     def get(self, patient_id: int) -> Patient | None:
@@ -285,7 +303,9 @@ class PatientRepo(_Repo):
         ident = _text(identifier, "identifier", max_len=64)
         if ident is None:
             return None
-        return self.session.scalars(select(Patient).where(Patient.identifier == ident)).one_or_none()
+        return self.session.scalars(
+            select(Patient).where(Patient.identifier == ident)
+        ).one_or_none()
 
     def _filtered(self, stmt, q: str | None, include_archived: bool, archived_only: bool):
         if archived_only:
@@ -294,15 +314,22 @@ class PatientRepo(_Repo):
             stmt = stmt.where(Patient.archived_at.is_(None))
         for term in (q or "").split():
             # every word must appear in the name (case-folded) or the identifier (any case)
-            stmt = stmt.where(or_(
-                Patient.name_folded.contains(term.casefold(), autoescape=True),
-                Patient.identifier.icontains(term, autoescape=True),
-            ))
+            stmt = stmt.where(
+                or_(
+                    Patient.name_folded.contains(term.casefold(), autoescape=True),
+                    Patient.identifier.icontains(term, autoescape=True),
+                )
+            )
         return stmt
 
     def list(
-        self, q: str | None = None, *, include_archived: bool = False, archived_only: bool = False,
-        limit: int | None = None, offset: int = 0,
+        self,
+        q: str | None = None,
+        *,
+        include_archived: bool = False,
+        archived_only: bool = False,
+        limit: int | None = None,
+        offset: int = 0,
     ) -> list[Patient]:
         """Patients ordered by name. ``q``: words that must each appear in the name or the
         identifier, case-insensitively (``%`` and ``_`` are literal). Archived patients are
@@ -315,10 +342,12 @@ class PatientRepo(_Repo):
 
     search = list
 
-    def count(self, q: str | None = None, *, include_archived: bool = False,
-              archived_only: bool = False) -> int:
-        stmt = self._filtered(select(func.count()).select_from(Patient), q, include_archived,
-                              archived_only)
+    def count(
+        self, q: str | None = None, *, include_archived: bool = False, archived_only: bool = False
+    ) -> int:
+        stmt = self._filtered(
+            select(func.count()).select_from(Patient), q, include_archived, archived_only
+        )
         return int(self.session.scalar(stmt) or 0)
 
     def update(self, patient_id: int, **changes: Any) -> Patient:
@@ -333,8 +362,11 @@ class PatientRepo(_Repo):
                 setattr(patient, key, value)
 
         ident = values.get("identifier")
-        self._unique_write(apply, lambda: self._identifier_taken(ident, patient_id),
-                           DuplicateIdentifier(f"identifier {ident!r} belongs to another patient"))
+        self._unique_write(
+            apply,
+            lambda: self._identifier_taken(ident, patient_id),
+            DuplicateIdentifier(f"identifier {ident!r} belongs to another patient"),
+        )
         return patient
 
     def archive(self, patient_id: int, at: datetime | None = None) -> Patient:
@@ -362,10 +394,16 @@ class SessionRepo(_Repo):
     """Clinic sessions (visits)."""
 
     def create(
-        self, patient_id: int, clinician_id: int, device_driver: str, *,
+        self,
+        patient_id: int,
+        clinician_id: int,
+        device_driver: str,
+        *,
         device_options: Mapping[str, Any] | None = None,
         sensor_placement: Mapping[str, Any] | None = None,
-        notes: str | None = None, state: str = "open", started_at: datetime | None = None,
+        notes: str | None = None,
+        state: str = "open",
+        started_at: datetime | None = None,
     ) -> Session:
         self._require(Patient, "patient", patient_id)
         self._require(User, "user", clinician_id)
@@ -389,11 +427,16 @@ class SessionRepo(_Repo):
     def require(self, session_id: int) -> Session:
         return self._require(Session, "session", session_id)
 
-    def list_for_patient(self, patient_id: int, *, limit: int | None = None,
-                         offset: int = 0) -> list[Session]:
+    def list_for_patient(
+        self, patient_id: int, *, limit: int | None = None, offset: int = 0
+    ) -> list[Session]:
         """The patient's sessions, newest first."""
-        stmt = (select(Session).where(Session.patient_id == patient_id)
-                .order_by(Session.started_at.desc(), Session.id.desc()).offset(offset))
+        stmt = (
+            select(Session)
+            .where(Session.patient_id == patient_id)
+            .order_by(Session.started_at.desc(), Session.id.desc())
+            .offset(offset)
+        )
         if limit is not None:
             stmt = stmt.limit(limit)
         return list(self.session.scalars(stmt))
@@ -441,7 +484,8 @@ def _check_chunk(seq: int, time_s: Any, quats: Mapping[str, Any]) -> tuple[np.nd
         if a.shape != (t.size, 4):
             raise InvalidSamples(
                 f"quaternions of {sensor} in chunk {seq} have shape {a.shape}, "
-                f"expected ({t.size}, 4)")
+                f"expected ({t.size}, 4)"
+            )
         q[sensor] = a
     return t, q
 
@@ -457,12 +501,20 @@ class _ChunkStore:
     def last(self, owner_id: int) -> tuple[int, float, list[str]] | None:
         row = self.session.execute(
             select(SampleChunk.seq, SampleChunk.t_end_s, SampleChunk.sensors)
-            .where(self.owner == owner_id).order_by(SampleChunk.seq.desc()).limit(1)
+            .where(self.owner == owner_id)
+            .order_by(SampleChunk.seq.desc())
+            .limit(1)
         ).first()
         return None if row is None else (row[0], row[1], list(row[2]))
 
-    def append(self, owner_id: int, seq: int, time_s: Any, quats: Mapping[str, Any],
-               sensors: Sequence[str] | None) -> SampleChunk:
+    def append(
+        self,
+        owner_id: int,
+        seq: int,
+        time_s: Any,
+        quats: Mapping[str, Any],
+        sensors: Sequence[str] | None,
+    ) -> SampleChunk:
         t, q = _check_chunk(seq, time_s, quats)
         last = self.last(owner_id)
         if sensors is None:  # calibrations: the first chunk fixes the sensors and their order
@@ -472,18 +524,25 @@ class _ChunkStore:
             raise InvalidSamples(
                 f"chunk {seq} sensors differ from the recording's"
                 + (f"; missing {', '.join(missing)}" if missing else "")
-                + (f"; unexpected {', '.join(extra)}" if extra else ""))
+                + (f"; unexpected {', '.join(extra)}" if extra else "")
+            )
         if last is not None:
             if seq <= last[0]:
                 raise InvalidSamples(f"chunk {seq} comes after chunk {last[0]}: seq must increase")
             if t[0] <= last[1]:
                 raise InvalidSamples(
                     f"chunk {seq} starts at {t[0]:.6f} s, not after the previous chunk's end "
-                    f"({last[1]:.6f} s)")
+                    f"({last[1]:.6f} s)"
+                )
         stacked = np.stack([q[s] for s in sensors], axis=1)  # (n, n_sensors, 4)
         chunk = SampleChunk(
-            seq=int(seq), t_start_s=float(t[0]), t_end_s=float(t[-1]), n=int(t.size),
-            sensors=list(sensors), time_s=to_blob(t), quats=to_blob(stacked),
+            seq=int(seq),
+            t_start_s=float(t[0]),
+            t_end_s=float(t[-1]),
+            n=int(t.size),
+            sensors=list(sensors),
+            time_s=to_blob(t),
+            quats=to_blob(stacked),
             **{self.owner_column: owner_id},
         )
         self.session.add(chunk)
@@ -492,16 +551,23 @@ class _ChunkStore:
 
     def iter(self, owner_id: int) -> Iterator[tuple[int, np.ndarray, dict[str, np.ndarray]]]:
         rows = self.session.execute(
-            select(SampleChunk.seq, SampleChunk.n, SampleChunk.sensors, SampleChunk.time_s,
-                   SampleChunk.quats)
-            .where(self.owner == owner_id).order_by(SampleChunk.seq)
+            select(
+                SampleChunk.seq,
+                SampleChunk.n,
+                SampleChunk.sensors,
+                SampleChunk.time_s,
+                SampleChunk.quats,
+            )
+            .where(self.owner == owner_id)
+            .order_by(SampleChunk.seq)
         )
         for seq, n, sensors, time_blob, quat_blob in rows:
             t, qs = from_blob(time_blob), from_blob(quat_blob)
             if t.shape != (n,) or qs.shape != (n, len(sensors), 4):
                 raise StorageError(
                     f"sample chunk {seq} of {self.owner_column} {owner_id} is damaged: "
-                    f"shapes {t.shape} and {qs.shape} for n={n} and {len(sensors)} sensors")
+                    f"shapes {t.shape} and {qs.shape} for n={n} and {len(sensors)} sensors"
+                )
             yield seq, t, {s: qs[:, i, :] for i, s in enumerate(sensors)}
 
     def load(self, owner_id: int, sensors: Sequence[str] | None) -> Samples:
@@ -511,8 +577,10 @@ class _ChunkStore:
             if not parts:
                 parts = {s: [] for s in q}
             if set(q) != set(parts):
-                raise StorageError(f"sample chunk {seq} of {self.owner_column} {owner_id} "
-                                   "has different sensors from the first chunk")
+                raise StorageError(
+                    f"sample chunk {seq} of {self.owner_column} {owner_id} "
+                    "has different sensors from the first chunk"
+                )
             times.append(t)
             for s, a in q.items():
                 parts[s].append(a)
@@ -521,8 +589,12 @@ class _ChunkStore:
         return np.concatenate(times), {s: np.concatenate(v, axis=0) for s, v in parts.items()}
 
     def count(self, owner_id: int) -> int:
-        return int(self.session.scalar(
-            select(func.count()).select_from(SampleChunk).where(self.owner == owner_id)) or 0)
+        return int(
+            self.session.scalar(
+                select(func.count()).select_from(SampleChunk).where(self.owner == owner_id)
+            )
+            or 0
+        )
 
 
 # --------------------------------------------------------------------------- calibrations
@@ -536,9 +608,16 @@ class CalibrationRepo(_Repo):
         self._chunks = _ChunkStore(session, "calibration_id")
 
     def create(
-        self, session_id: int, *, window_start_s: float, window_end_s: float,
-        offsets: Mapping[str, Any], spread_deg: Mapping[str, Any], verdict: str,
-        reason: str | None = None, pelvis_tilt_deg: float | None = None,
+        self,
+        session_id: int,
+        *,
+        window_start_s: float,
+        window_end_s: float,
+        offsets: Mapping[str, Any],
+        spread_deg: Mapping[str, Any],
+        verdict: str,
+        reason: str | None = None,
+        pelvis_tilt_deg: float | None = None,
         created_at: datetime | None = None,
     ) -> Calibration:
         """``offsets``: sensor -> scalar-first quaternion [w, x, y, z] (empty when rejected);
@@ -549,11 +628,19 @@ class CalibrationRepo(_Repo):
             raise InvalidValue(f"calibration window [{start}, {end}] s is not a valid interval")
         offs = _json(dict(offsets), "offsets")
         for sensor, quat in offs.items():
-            if not (isinstance(quat, list) and len(quat) == 4
-                    and all(isinstance(x, (int, float)) for x in quat)):
-                raise InvalidValue(f"offset of {sensor} must be 4 numbers [w, x, y, z], got {quat!r}")
+            if not (
+                isinstance(quat, list)
+                and len(quat) == 4
+                and all(isinstance(x, (int, float)) for x in quat)
+            ):
+                raise InvalidValue(
+                    f"offset of {sensor} must be 4 numbers [w, x, y, z], got {quat!r}"
+                )
         row = Calibration(
-            session_id=session_id, window_start_s=start, window_end_s=end, offsets=offs,
+            session_id=session_id,
+            window_start_s=start,
+            window_end_s=end,
+            offsets=offs,
             spread_deg=_json(dict(spread_deg), "spread_deg"),
             pelvis_tilt_deg=None if pelvis_tilt_deg is None else float(pelvis_tilt_deg),
             verdict=_choice(verdict, CALIBRATION_VERDICTS, "verdict", nullable=False),
@@ -572,11 +659,17 @@ class CalibrationRepo(_Repo):
 
     def list_for_session(self, session_id: int) -> list[Calibration]:
         """The session's calibrations, oldest first."""
-        return list(self.session.scalars(
-            select(Calibration).where(Calibration.session_id == session_id)
-            .order_by(Calibration.created_at, Calibration.id)))
+        return list(
+            self.session.scalars(
+                select(Calibration)
+                .where(Calibration.session_id == session_id)
+                .order_by(Calibration.created_at, Calibration.id)
+            )
+        )
 
-    def latest_for_session(self, session_id: int, *, accepted_only: bool = True) -> Calibration | None:
+    def latest_for_session(
+        self, session_id: int, *, accepted_only: bool = True
+    ) -> Calibration | None:
         stmt = select(Calibration).where(Calibration.session_id == session_id)
         if accepted_only:
             stmt = stmt.where(Calibration.verdict == "accepted")
@@ -584,8 +677,9 @@ class CalibrationRepo(_Repo):
             stmt.order_by(Calibration.created_at.desc(), Calibration.id.desc()).limit(1)
         ).first()
 
-    def append_chunk(self, calibration_id: int, seq: int, time_s: Any,
-                     quats: Mapping[str, Any]) -> SampleChunk:
+    def append_chunk(
+        self, calibration_id: int, seq: int, time_s: Any, quats: Mapping[str, Any]
+    ) -> SampleChunk:
         """Store samples of the calibration window; the first chunk fixes the sensor set."""
         self.require(calibration_id)
         return self._chunks.append(calibration_id, seq, time_s, quats, None)
@@ -594,7 +688,9 @@ class CalibrationRepo(_Repo):
         self.require(calibration_id)
         return self._chunks.load(calibration_id, None)
 
-    def iter_chunks(self, calibration_id: int) -> Iterator[tuple[int, np.ndarray, dict[str, np.ndarray]]]:
+    def iter_chunks(
+        self, calibration_id: int
+    ) -> Iterator[tuple[int, np.ndarray, dict[str, np.ndarray]]]:
         return self._chunks.iter(calibration_id)
 
     def chunk_count(self, calibration_id: int) -> int:
@@ -612,25 +708,37 @@ class TrialRepo(_Repo):
         self._chunks = _ChunkStore(session, "trial_id")
 
     def create(
-        self, session_id: int, *, sensors: Iterable[str], sample_rate_hz: float,
-        calibration_id: int | None = None, notes: str | None = None,
+        self,
+        session_id: int,
+        *,
+        sensors: Iterable[str],
+        sample_rate_hz: float,
+        calibration_id: int | None = None,
+        notes: str | None = None,
         started_at: datetime | None = None,
     ) -> Trial:
         """A trial in state 'recording'. ``sensors`` fixes the set (and stored order) of every
         chunk; ``calibration_id`` (same session) is the calibration it is recorded under."""
         self._require(Session, "session", session_id)
         names = list(sensors)
-        if not names or len(set(names)) != len(names) or not all(
-                isinstance(s, str) and s for s in names):
+        if (
+            not names
+            or len(set(names)) != len(names)
+            or not all(isinstance(s, str) and s for s in names)
+        ):
             raise InvalidValue(f"sensors must be distinct non-empty names, got {names!r}")
         if calibration_id is not None:
             cal = self._require(Calibration, "calibration", calibration_id)
             if cal.session_id != session_id:
                 raise InvalidValue(f"calibration {calibration_id} belongs to another session")
         row = Trial(
-            session_id=session_id, calibration_id=calibration_id, sensors=names,
-            sample_rate_hz=_positive(sample_rate_hz, "sample_rate_hz"), state="recording",
-            n_samples=0, notes=_text(notes, "notes", max_len=100_000),
+            session_id=session_id,
+            calibration_id=calibration_id,
+            sensors=names,
+            sample_rate_hz=_positive(sample_rate_hz, "sample_rate_hz"),
+            state="recording",
+            n_samples=0,
+            notes=_text(notes, "notes", max_len=100_000),
             started_at=_aware(started_at, "started_at") or utcnow(),
         )
         self.session.add(row)
@@ -645,13 +753,18 @@ class TrialRepo(_Repo):
 
     def list_for_session(self, session_id: int) -> list[Trial]:
         """The session's trials, oldest first."""
-        return list(self.session.scalars(
-            select(Trial).where(Trial.session_id == session_id)
-            .order_by(Trial.started_at, Trial.id)))
+        return list(
+            self.session.scalars(
+                select(Trial)
+                .where(Trial.session_id == session_id)
+                .order_by(Trial.started_at, Trial.id)
+            )
+        )
 
     def list_recording(self) -> list[Trial]:
-        return list(self.session.scalars(
-            select(Trial).where(Trial.state == "recording").order_by(Trial.id)))
+        return list(
+            self.session.scalars(select(Trial).where(Trial.state == "recording").order_by(Trial.id))
+        )
 
     def stop(self, trial_id: int, at: datetime | None = None) -> Trial:
         trial = self.require(trial_id)
@@ -668,8 +781,9 @@ class TrialRepo(_Repo):
         self.session.flush()
         return trial
 
-    def append_chunk(self, trial_id: int, seq: int, time_s: Any,
-                     quats: Mapping[str, Any]) -> SampleChunk:
+    def append_chunk(
+        self, trial_id: int, seq: int, time_s: Any, quats: Mapping[str, Any]
+    ) -> SampleChunk:
         """Store one chunk of a recording trial: ``time_s`` (n,) seconds, strictly increasing
         and after the previous chunk; ``quats`` {sensor: (n, 4) scalar-first quaternions} with
         exactly the trial's sensors; ``seq`` greater than the previous chunk's. Values are
@@ -679,9 +793,11 @@ class TrialRepo(_Repo):
             raise InvalidState(f"trial {trial_id} is {trial.state}; samples can no longer be added")
         chunk = self._chunks.append(trial_id, seq, time_s, quats, list(trial.sensors))
         self.session.execute(
-            update(Trial).where(Trial.id == trial_id)
+            update(Trial)
+            .where(Trial.id == trial_id)
             .values(n_samples=Trial.n_samples + chunk.n)
-            .execution_options(synchronize_session=False))
+            .execution_options(synchronize_session=False)
+        )
         self.session.expire(trial, ["n_samples"])
         return chunk
 
@@ -706,8 +822,10 @@ class TrialRepo(_Repo):
         ids = list(self.session.scalars(select(Trial.id).where(Trial.state == "recording")))
         if ids:
             self.session.execute(
-                update(Trial).where(and_(Trial.id.in_(ids), Trial.state == "recording"))
-                .values(state="interrupted"))
+                update(Trial)
+                .where(and_(Trial.id.in_(ids), Trial.state == "recording"))
+                .values(state="interrupted")
+            )
         return ids
 
 
@@ -718,13 +836,21 @@ class AnalysisRepo(_Repo):
     """Stored analyses of trials (recomputable from the samples)."""
 
     def create(
-        self, trial_id: int, *, settings: Mapping[str, Any], summary: Mapping[str, Any],
-        curves: Mapping[str, Any], software_version: str, created_at: datetime | None = None,
+        self,
+        trial_id: int,
+        *,
+        settings: Mapping[str, Any],
+        summary: Mapping[str, Any],
+        curves: Mapping[str, Any],
+        software_version: str,
+        created_at: datetime | None = None,
     ) -> Analysis:
         self._require(Trial, "trial", trial_id)
         row = Analysis(
-            trial_id=trial_id, settings=_json(dict(settings), "settings"),
-            summary=_json(dict(summary), "summary"), curves=_json(dict(curves), "curves"),
+            trial_id=trial_id,
+            settings=_json(dict(settings), "settings"),
+            summary=_json(dict(summary), "summary"),
+            curves=_json(dict(curves), "curves"),
             software_version=_text(software_version, "software_version", max_len=32, required=True),
             created_at=_aware(created_at, "created_at") or utcnow(),
         )
@@ -740,14 +866,21 @@ class AnalysisRepo(_Repo):
 
     def latest_for_trial(self, trial_id: int) -> Analysis | None:
         return self.session.scalars(
-            select(Analysis).where(Analysis.trial_id == trial_id)
-            .order_by(Analysis.created_at.desc(), Analysis.id.desc()).limit(1)).first()
+            select(Analysis)
+            .where(Analysis.trial_id == trial_id)
+            .order_by(Analysis.created_at.desc(), Analysis.id.desc())
+            .limit(1)
+        ).first()
 
     def list_for_trial(self, trial_id: int) -> list[Analysis]:
         """The trial's analyses, newest first."""
-        return list(self.session.scalars(
-            select(Analysis).where(Analysis.trial_id == trial_id)
-            .order_by(Analysis.created_at.desc(), Analysis.id.desc())))
+        return list(
+            self.session.scalars(
+                select(Analysis)
+                .where(Analysis.trial_id == trial_id)
+                .order_by(Analysis.created_at.desc(), Analysis.id.desc())
+            )
+        )
 
 
 # --------------------------------------------------------------------------- audit log
@@ -757,9 +890,15 @@ class AuditRepo(_Repo):
     """The append-only audit log: ``append`` and ``list``, nothing else."""
 
     def append(
-        self, action: str, *, user_id: int | None = None, username: str | None = None,
-        entity: str | None = None, entity_id: int | str | None = None,
-        detail: Mapping[str, Any] | None = None, client_addr: str | None = None,
+        self,
+        action: str,
+        *,
+        user_id: int | None = None,
+        username: str | None = None,
+        entity: str | None = None,
+        entity_id: int | str | None = None,
+        detail: Mapping[str, Any] | None = None,
+        client_addr: str | None = None,
         at: datetime | None = None,
     ) -> AuditLog:
         """Record ``action`` ('patient.read', 'patient.update', 'trial.export', ...).
@@ -782,10 +921,17 @@ class AuditRepo(_Repo):
         return row
 
     def list(
-        self, *, entity: str | None = None, entity_id: int | str | None = None,
-        user_id: int | None = None, action: str | None = None,
-        since: datetime | None = None, until: datetime | None = None,
-        limit: int | None = 100, offset: int = 0, newest_first: bool = True,
+        self,
+        *,
+        entity: str | None = None,
+        entity_id: int | str | None = None,
+        user_id: int | None = None,
+        action: str | None = None,
+        since: datetime | None = None,
+        until: datetime | None = None,
+        limit: int | None = 100,
+        offset: int = 0,
+        newest_first: bool = True,
     ) -> list[AuditLog]:
         """Entries matching every filter given, ordered by time (then insertion order),
         newest first unless ``newest_first=False``. ``action`` ending in '.*' matches a prefix

@@ -49,8 +49,14 @@ def login(request: Request, response: Response, body: LoginIn) -> Token:
     """Browser login: sets an HttpOnly session cookie; send ``csrf_token`` as X-CSRF-Token."""
     st = state(request)
     tok, _ = _login(request, body.username, body.password)
-    response.set_cookie(COOKIE, tok, httponly=True, samesite="strict",
-                        secure=st.settings.cookie_secure, max_age=st.settings.token_ttl_s)
+    response.set_cookie(
+        COOKIE,
+        tok,
+        httponly=True,
+        samesite="strict",
+        secure=st.settings.cookie_secure,
+        max_age=st.settings.token_ttl_s,
+    )
     return Token(access_token=tok, csrf_token=st.signer.csrf_for(tok))
 
 

@@ -14,15 +14,26 @@ router = APIRouter(prefix="/api/patients", tags=["patients"])
 
 
 def patient_out(p) -> PatientOut:
-    return PatientOut(id=p.id, name=p.name, identifier=p.identifier, birth_date=p.birth_date,
-                      sex=p.sex, height_cm=p.height_cm, mass_kg=p.mass_kg,
-                      affected_side=p.affected_side, diagnosis=p.diagnosis, notes=p.notes,
-                      archived=p.archived_at is not None, created_at=p.created_at)
+    return PatientOut(
+        id=p.id,
+        name=p.name,
+        identifier=p.identifier,
+        birth_date=p.birth_date,
+        sex=p.sex,
+        height_cm=p.height_cm,
+        mass_kg=p.mass_kg,
+        affected_side=p.affected_side,
+        diagnosis=p.diagnosis,
+        notes=p.notes,
+        archived=p.archived_at is not None,
+        created_at=p.created_at,
+    )
 
 
 @router.post("", response_model=PatientOut, status_code=201)
-def create_patient(request: Request, body: PatientIn,
-                   user: CurrentUser = Depends(current_user)) -> PatientOut:
+def create_patient(
+    request: Request, body: PatientIn, user: CurrentUser = Depends(current_user)
+) -> PatientOut:
     with unit_of_work(state(request).factory) as s:
         out = patient_out(PatientRepo(s).create(**body.model_dump()))
     audit(request, user, "patient.create", "patient", out.id)
@@ -30,20 +41,30 @@ def create_patient(request: Request, body: PatientIn,
 
 
 @router.get("", response_model=list[PatientOut])
-def list_patients(request: Request, q: str | None = None, archived: bool = False,
-                  limit: int = 100, offset: int = 0,
-                  user: CurrentUser = Depends(current_user)) -> list[PatientOut]:
+def list_patients(
+    request: Request,
+    q: str | None = None,
+    archived: bool = False,
+    limit: int = 100,
+    offset: int = 0,
+    user: CurrentUser = Depends(current_user),
+) -> list[PatientOut]:
     limit = max(1, min(limit, 500))
     with unit_of_work(state(request).read_factory) as s:
-        rows = [patient_out(p) for p in PatientRepo(s).list(
-            q, include_archived=archived, limit=limit, offset=max(0, offset))]
+        rows = [
+            patient_out(p)
+            for p in PatientRepo(s).list(
+                q, include_archived=archived, limit=limit, offset=max(0, offset)
+            )
+        ]
     audit(request, user, "patient.list", "patient", None, {"q": q, "count": len(rows)})
     return rows
 
 
 @router.get("/{patient_id}", response_model=PatientOut)
-def get_patient(request: Request, patient_id: int,
-                user: CurrentUser = Depends(current_user)) -> PatientOut:
+def get_patient(
+    request: Request, patient_id: int, user: CurrentUser = Depends(current_user)
+) -> PatientOut:
     with unit_of_work(state(request).read_factory) as s:
         out = patient_out(PatientRepo(s).require(patient_id))
     audit(request, user, "patient.read", "patient", patient_id)
@@ -51,8 +72,9 @@ def get_patient(request: Request, patient_id: int,
 
 
 @router.patch("/{patient_id}", response_model=PatientOut)
-def update_patient(request: Request, patient_id: int, body: PatientPatch,
-                   user: CurrentUser = Depends(current_user)) -> PatientOut:
+def update_patient(
+    request: Request, patient_id: int, body: PatientPatch, user: CurrentUser = Depends(current_user)
+) -> PatientOut:
     changes = body.model_dump(exclude_unset=True)
     archived = changes.pop("archived", None)
     with unit_of_work(state(request).factory) as s:
@@ -64,25 +86,46 @@ def update_patient(request: Request, patient_id: int, body: PatientPatch,
         elif archived is False:
             repo.unarchive(patient_id)
         out = patient_out(repo.require(patient_id))
-    audit(request, user, "patient.update", "patient", patient_id,
-          {"fields": sorted(changes) + (["archived"] if archived is not None else [])})
+    audit(
+        request,
+        user,
+        "patient.update",
+        "patient",
+        patient_id,
+        {"fields": sorted(changes) + (["archived"] if archived is not None else [])},
+    )
     return out
 
 
 @router.get("/{patient_id}/sessions")
-def patient_sessions(request: Request, patient_id: int,
-                     user: CurrentUser = Depends(current_user)) -> list[dict]:
+def patient_sessions(
+    request: Request, patient_id: int, user: CurrentUser = Depends(current_user)
+) -> list[dict]:
     """The patient's sessions, newest first, with their trials."""
     with unit_of_work(state(request).read_factory) as s:
         PatientRepo(s).require(patient_id)
         out = []
         for sess in SessionRepo(s).list_for_patient(patient_id):
             trials = TrialRepo(s).list_for_session(sess.id)
-            out.append({"id": sess.id, "started_at": sess.started_at, "state": sess.state,
-                        "device": sess.device_driver, "clinician_id": sess.clinician_id,
-                        "notes": sess.notes,
-                        "trials": [{"id": t.id, "state": t.state, "started_at": t.started_at,
-                                    "n_samples": t.n_samples} for t in trials]})
+            out.append(
+                {
+                    "id": sess.id,
+                    "started_at": sess.started_at,
+                    "state": sess.state,
+                    "device": sess.device_driver,
+                    "clinician_id": sess.clinician_id,
+                    "notes": sess.notes,
+                    "trials": [
+                        {
+                            "id": t.id,
+                            "state": t.state,
+                            "started_at": t.started_at,
+                            "n_samples": t.n_samples,
+                        }
+                        for t in trials
+                    ],
+                }
+            )
     audit(request, user, "patient.sessions.read", "patient", patient_id)
     return out
 
@@ -111,8 +154,9 @@ def _trend_side(d: dict) -> dict:
 
 
 @router.get("/{patient_id}/trend")
-def patient_trend(request: Request, patient_id: int,
-                  user: CurrentUser = Depends(current_user)) -> dict:
+def patient_trend(
+    request: Request, patient_id: int, user: CurrentUser = Depends(current_user)
+) -> dict:
     """Key parameters of every analysed trial, oldest first (the trend across sessions), and
     per session the trial its report and comparison use (most accepted cycles, latest on a
     tie). Trials not analysed yet are left out; opening their results analyses them."""
@@ -128,12 +172,26 @@ def patient_trend(request: Request, patient_id: int,
                     continue
                 sides = {side: _trend_side(d) for side, d in (a.summary.get("sides") or {}).items()}
                 accepted[t.id] = sum(v["cycles"] or 0 for v in sides.values())
-                trials.append({"session_id": sess.id, "trial_id": t.id,
-                               "date": t.started_at or sess.started_at, "sides": sides,
-                               "accepted_cycles": accepted[t.id]})
-            sessions.append({"id": sess.id, "started_at": sess.started_at,
-                             "report_trial_id": report_trial_id(accepted)})
+                trials.append(
+                    {
+                        "session_id": sess.id,
+                        "trial_id": t.id,
+                        "date": t.started_at or sess.started_at,
+                        "sides": sides,
+                        "accepted_cycles": accepted[t.id],
+                    }
+                )
+            sessions.append(
+                {
+                    "id": sess.id,
+                    "started_at": sess.started_at,
+                    "report_trial_id": report_trial_id(accepted),
+                }
+            )
     trials.sort(key=lambda r: (str(r["date"] or ""), r["trial_id"]))
     audit(request, user, "patient.trend.read", "patient", patient_id)
-    return {"parameters": [{"key": k, "label": lab, "unit": u} for k, lab, u in TREND_PARAMETERS],
-            "trials": trials, "sessions": sessions}
+    return {
+        "parameters": [{"key": k, "label": lab, "unit": u} for k, lab, u in TREND_PARAMETERS],
+        "trials": trials,
+        "sessions": sessions,
+    }

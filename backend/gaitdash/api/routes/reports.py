@@ -20,9 +20,15 @@ router = APIRouter(prefix="/api", tags=["reports"])
 
 def _attachment(data: bytes, media: str, filename: str) -> Response:
     # filename: slug + ids only (formats.exports.safe_filename): no quoting issues, no path
-    return Response(data, media_type=media, headers={
-        "Content-Disposition": f'attachment; filename="{filename}"',
-        "Cache-Control": "no-store", "X-Content-Type-Options": "nosniff"})
+    return Response(
+        data,
+        media_type=media,
+        headers={
+            "Content-Disposition": f'attachment; filename="{filename}"',
+            "Cache-Control": "no-store",
+            "X-Content-Type-Options": "nosniff",
+        },
+    )
 
 
 def _choice(alignment: str, reference: str | None) -> None:
@@ -31,16 +37,24 @@ def _choice(alignment: str, reference: str | None) -> None:
     if reference is not None:
         ref_id, _, cond = reference.partition(":")
         if ref_id not in reports.normative.REFERENCES or (
-                cond and (ref_id != "schwartz2008" or cond not in reports.normative.SCHWARTZ_SPEEDS)):
-            raise InvalidInput("reference must be pinzone2014 or schwartz2008[:"
-                               + "|".join(reports.normative.SCHWARTZ_SPEEDS) + "]")
+            cond and (ref_id != "schwartz2008" or cond not in reports.normative.SCHWARTZ_SPEEDS)
+        ):
+            raise InvalidInput(
+                "reference must be pinzone2014 or schwartz2008[:"
+                + "|".join(reports.normative.SCHWARTZ_SPEEDS)
+                + "]"
+            )
 
 
 @router.get("/sessions/{session_id}/report.pdf")
-async def session_report(request: Request, session_id: int, trial: int | None = None,
-                         reference: str | None = None,
-                         alignment: str = Query("published", description="published | offset"),
-                         user: CurrentUser = Depends(current_user)) -> Response:
+async def session_report(
+    request: Request,
+    session_id: int,
+    trial: int | None = None,
+    reference: str | None = None,
+    alignment: str = Query("published", description="published | offset"),
+    user: CurrentUser = Depends(current_user),
+) -> Response:
     """The session's clinical report (PDF). ``trial``: the trial reported (default: the one
     with the most accepted cycles); ``reference``: pinzone2014 | schwartz2008[:speed]
     (default by age); ``alignment``: normal bands as published or mean-offset-aligned."""
@@ -48,60 +62,104 @@ async def session_report(request: Request, session_id: int, trial: int | None = 
     _choice(alignment, reference)
 
     def build():
-        data = reports.load_session_report(st.read_factory, session_id, trial_id=trial,
-                                           reference=reference, alignment=alignment,
-                                           factory=st.factory)
+        data = reports.load_session_report(
+            st.read_factory,
+            session_id,
+            trial_id=trial,
+            reference=reference,
+            alignment=alignment,
+            factory=st.factory,
+        )
         return data, reports.session_pdf(data)
 
     data, pdf = await asyncio.to_thread(build)
-    await asyncio.to_thread(audit, request, user, "session.report", "session", session_id,
-                            {"format": "pdf", "trial_id": data.trial.id,
-                             "reference": f"{data.reference.id}:{data.reference.condition}",
-                             "alignment": alignment})
+    await asyncio.to_thread(
+        audit,
+        request,
+        user,
+        "session.report",
+        "session",
+        session_id,
+        {
+            "format": "pdf",
+            "trial_id": data.trial.id,
+            "reference": f"{data.reference.id}:{data.reference.condition}",
+            "alignment": alignment,
+        },
+    )
     return _attachment(pdf, "application/pdf", reports.report_filename(data))
 
 
 @router.get("/patients/{patient_id}/compare.pdf")
-async def compare_report(request: Request, patient_id: int, a: int, b: int,
-                         reference: str | None = None,
-                         user: CurrentUser = Depends(current_user)) -> Response:
+async def compare_report(
+    request: Request,
+    patient_id: int,
+    a: int,
+    b: int,
+    reference: str | None = None,
+    user: CurrentUser = Depends(current_user),
+) -> Response:
     """Two sessions of one patient compared (PDF): overlaid curves, parameter changes."""
     st = state(request)
     _choice("published", reference)
 
     def build():
-        da = reports.load_session_report(st.read_factory, a, reference=reference, factory=st.factory)
-        db = reports.load_session_report(st.read_factory, b, reference=reference, factory=st.factory)
+        da = reports.load_session_report(
+            st.read_factory, a, reference=reference, factory=st.factory
+        )
+        db = reports.load_session_report(
+            st.read_factory, b, reference=reference, factory=st.factory
+        )
         for d in (da, db):
             if d.patient["id"] != patient_id:
                 raise Conflict(f"session {d.session['id']} does not belong to patient {patient_id}")
         return da, reports.compare_pdf(da, db)
 
     da, pdf = await asyncio.to_thread(build)
-    await asyncio.to_thread(audit, request, user, "patient.compare", "patient", patient_id,
-                            {"format": "pdf", "sessions": [a, b]})
+    await asyncio.to_thread(
+        audit,
+        request,
+        user,
+        "patient.compare",
+        "patient",
+        patient_id,
+        {"format": "pdf", "sessions": [a, b]},
+    )
     from ...formats.exports import safe_filename
 
-    name = safe_filename(da.patient["identifier"] or f"patient-{patient_id}",
-                         f"compare-{a}-{b}", ext="pdf")
+    name = safe_filename(
+        da.patient["identifier"] or f"patient-{patient_id}", f"compare-{a}-{b}", ext="pdf"
+    )
     return _attachment(pdf, "application/pdf", name)
 
 
 @router.get("/trials/{trial_id}/export.zip")
-async def trial_export(request: Request, trial_id: int,
-                       user: CurrentUser = Depends(current_user)) -> Response:
+async def trial_export(
+    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
+) -> Response:
     """The trial's data: angles, events, cycles, curves, parameters (CSV), OpenSim .mot/.sto."""
     st = state(request)
     exp = await asyncio.to_thread(reports.trial_export_zip, st.read_factory, trial_id)
-    await asyncio.to_thread(audit, request, user, "trial.export", "trial", trial_id,
-                            {"format": "zip", "files": exp.files})
+    await asyncio.to_thread(
+        audit,
+        request,
+        user,
+        "trial.export",
+        "trial",
+        trial_id,
+        {"format": "zip", "files": exp.files},
+    )
     return _attachment(exp.data, "application/zip", exp.filename)
 
 
 @router.get("/trials/{trial_id}/normative")
-def trial_normative(request: Request, trial_id: int, reference: str | None = None,
-                    alignment: str = "published",
-                    user: CurrentUser = Depends(current_user)) -> dict:
+def trial_normative(
+    request: Request,
+    trial_id: int,
+    reference: str | None = None,
+    alignment: str = "published",
+    user: CurrentUser = Depends(current_user),
+) -> dict:
     """Normal bands (mean ± SD, 101 points) for a trial's patient: chosen by age, or
     ``reference``; ``alignment=offset`` shifts each band by the patient-minus-normal mean."""
     import datetime as dt
@@ -126,20 +184,36 @@ def trial_normative(request: Request, trial_id: int, reference: str | None = Non
     if alignment == "offset":
         means = {}
         for angle in bands:
-            vals = [np.asarray([np.nan if v is None else v for v in curves[side][angle]["mean"]], float)
-                    for side in ("right", "left") if side in curves and angle in curves[side]]
+            vals = [
+                np.asarray([np.nan if v is None else v for v in curves[side][angle]["mean"]], float)
+                for side in ("right", "left")
+                if side in curves and angle in curves[side]
+            ]
             if vals:
                 means[angle] = np.nanmean(np.vstack(vals), axis=0)
         bands = {**bands, **norm.aligned(ref, means)}
     audit(request, user, "trial.normative.read", "trial", trial_id, {"reference": ref.id})
     return {
-        "reference": {"id": ref.id, "condition": ref.condition, "label": ref.label,
-                      "title": ref.title, "citation": ref.citation, "licence": ref.licence,
-                      "population": ref.population, "measurement": ref.measurement,
-                      "toe_off_percent": ref.toe_off_percent, "reason": ref.reason,
-                      "warnings": list(ref.warnings)},
+        "reference": {
+            "id": ref.id,
+            "condition": ref.condition,
+            "label": ref.label,
+            "title": ref.title,
+            "citation": ref.citation,
+            "licence": ref.licence,
+            "population": ref.population,
+            "measurement": ref.measurement,
+            "toe_off_percent": ref.toe_off_percent,
+            "reason": ref.reason,
+            "warnings": list(ref.warnings),
+        },
         "alignment": alignment,
-        "bands": {k: {"lower": [round(float(x), 3) for x in b.lower],
-                      "upper": [round(float(x), 3) for x in b.upper],
-                      "offset": b.offset} for k, b in bands.items()},
+        "bands": {
+            k: {
+                "lower": [round(float(x), 3) for x in b.lower],
+                "upper": [round(float(x), 3) for x in b.upper],
+                "offset": b.offset,
+            }
+            for k, b in bands.items()
+        },
     }

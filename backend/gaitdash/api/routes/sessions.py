@@ -34,8 +34,10 @@ router = APIRouter(prefix="/api", tags=["sessions"])
 def _engine(request_or_ws, session_id: int) -> SessionEngine:
     eng = request_or_ws.app.state.gaitdash.sessions.get(session_id)
     if eng is None:
-        raise Conflict("this session's device is not connected (sessions are live only while "
-                       "the server runs): start a new session")
+        raise Conflict(
+            "this session's device is not connected (sessions are live only while "
+            "the server runs): start a new session"
+        )
     return eng
 
 
@@ -46,8 +48,9 @@ def devices(user: CurrentUser = Depends(current_user)) -> dict:
 
 
 @router.post("/patients/{patient_id}/sessions", status_code=201)
-async def create_session(request: Request, patient_id: int, body: SessionIn,
-                         user: CurrentUser = Depends(current_user)) -> dict:
+async def create_session(
+    request: Request, patient_id: int, body: SessionIn, user: CurrentUser = Depends(current_user)
+) -> dict:
     st = state(request)
     options = body.device.model_dump()
     driver = options.pop("driver")
@@ -56,18 +59,36 @@ async def create_session(request: Request, patient_id: int, body: SessionIn,
     def make_row() -> int:
         with unit_of_work(st.factory) as s:
             PatientRepo(s).require(patient_id)
-            row = SessionRepo(s).create(patient_id, user.id, driver, device_options=options,
-                                        sensor_placement=body.sensor_placement or {},
-                                        notes=body.notes, state="connected")
+            row = SessionRepo(s).create(
+                patient_id,
+                user.id,
+                driver,
+                device_options=options,
+                sensor_placement=body.sensor_placement or {},
+                notes=body.notes,
+                state="connected",
+            )
             return row.id
 
     session_id = await asyncio.to_thread(make_row)
-    engine = SessionEngine(session_id, device, SessionStore(st.factory, user.id, user.username),
-                           asyncio.get_running_loop(), live_rate_hz=st.settings.live_rate_hz)
+    engine = SessionEngine(
+        session_id,
+        device,
+        SessionStore(st.factory, user.id, user.username),
+        asyncio.get_running_loop(),
+        live_rate_hz=st.settings.live_rate_hz,
+    )
     await engine.start()
     st.sessions[session_id] = engine
-    await asyncio.to_thread(audit, request, user, "session.create", "session", session_id,
-                            {"patient_id": patient_id, "driver": driver})
+    await asyncio.to_thread(
+        audit,
+        request,
+        user,
+        "session.create",
+        "session",
+        session_id,
+        {"patient_id": patient_id, "driver": driver},
+    )
     return {"id": session_id, "state": engine.state, "sensors": engine.sensors}
 
 
@@ -76,23 +97,40 @@ def _session_dict(s, session_id: int) -> dict:
     trials = TrialRepo(s).list_for_session(session_id)
     cals = CalibrationRepo(s).list_for_session(session_id)
     return {
-        "id": sess.id, "patient_id": sess.patient_id, "state": sess.state,
+        "id": sess.id,
+        "patient_id": sess.patient_id,
+        "state": sess.state,
         "started_at": sess.started_at.isoformat() if sess.started_at else None,
         "device": {"driver": sess.device_driver, **(sess.device_options or {})},
-        "sensor_placement": sess.sensor_placement, "notes": sess.notes,
-        "trials": [{"id": t.id, "state": t.state, "n_samples": t.n_samples,
-                    "started_at": t.started_at.isoformat() if t.started_at else None,
-                    "stopped_at": t.stopped_at.isoformat() if t.stopped_at else None}
-                   for t in trials],
-        "calibrations": [{"id": c.id, "verdict": c.verdict, "reason": c.reason,
-                          "spread_deg": c.spread_deg, "pelvis_tilt_deg": c.pelvis_tilt_deg}
-                         for c in cals],
+        "sensor_placement": sess.sensor_placement,
+        "notes": sess.notes,
+        "trials": [
+            {
+                "id": t.id,
+                "state": t.state,
+                "n_samples": t.n_samples,
+                "started_at": t.started_at.isoformat() if t.started_at else None,
+                "stopped_at": t.stopped_at.isoformat() if t.stopped_at else None,
+            }
+            for t in trials
+        ],
+        "calibrations": [
+            {
+                "id": c.id,
+                "verdict": c.verdict,
+                "reason": c.reason,
+                "spread_deg": c.spread_deg,
+                "pelvis_tilt_deg": c.pelvis_tilt_deg,
+            }
+            for c in cals
+        ],
     }
 
 
 @router.get("/sessions/{session_id}")
-async def get_session(request: Request, session_id: int,
-                      user: CurrentUser = Depends(current_user)) -> dict:
+async def get_session(
+    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
+) -> dict:
     st = state(request)
 
     def read() -> dict:
@@ -112,24 +150,27 @@ async def get_session(request: Request, session_id: int,
 
 
 @router.post("/sessions/{session_id}/calibration", status_code=202)
-async def calibrate(request: Request, session_id: int,
-                    user: CurrentUser = Depends(current_user)) -> dict:
+async def calibrate(
+    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
+) -> dict:
     eng = _engine(request, session_id)
     eng.begin_calibration()
     return {"state": eng.state, "detail": eng.detail, "duration_s": 5.0}
 
 
 @router.post("/sessions/{session_id}/trials", status_code=201)
-async def start_trial(request: Request, session_id: int,
-                      user: CurrentUser = Depends(current_user)) -> dict:
+async def start_trial(
+    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
+) -> dict:
     eng = _engine(request, session_id)
     trial_id = await eng.start_trial()
     return {"id": trial_id, "state": "recording"}
 
 
 @router.post("/sessions/{session_id}/close")
-async def close_session(request: Request, session_id: int,
-                        user: CurrentUser = Depends(current_user)) -> dict:
+async def close_session(
+    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
+) -> dict:
     st = state(request)
     eng = _engine(request, session_id)
     await eng.close()
@@ -150,8 +191,9 @@ def _trial_session(request: Request, trial_id: int) -> int:
 
 
 @router.post("/trials/{trial_id}/stop")
-async def stop_trial(request: Request, trial_id: int,
-                     user: CurrentUser = Depends(current_user)) -> dict:
+async def stop_trial(
+    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
+) -> dict:
     session_id = await asyncio.to_thread(_trial_session, request, trial_id)
     eng = _engine(request, session_id)
     if eng.trial_id != trial_id or eng.state != "recording":
@@ -161,8 +203,9 @@ async def stop_trial(request: Request, trial_id: int,
 
 
 @router.get("/trials/{trial_id}/analysis")
-def trial_analysis(request: Request, trial_id: int,
-                   user: CurrentUser = Depends(current_user)) -> dict:
+def trial_analysis(
+    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
+) -> dict:
     """The trial's analysis: ``summary.json`` of ``gaitdash analyze`` plus the cycle curves."""
     st = state(request)
     with unit_of_work(st.read_factory) as s:
@@ -192,8 +235,9 @@ class CycleChoice(BaseModel):
 
 
 @router.post("/trials/{trial_id}/cycles")
-def choose_cycles(request: Request, trial_id: int, body: CycleChoice,
-                  user: CurrentUser = Depends(current_user)) -> dict:
+def choose_cycles(
+    request: Request, trial_id: int, body: CycleChoice, user: CurrentUser = Depends(current_user)
+) -> dict:
     """Re-analyse a stopped trial with the clinician's choice of cycles; stored as the latest
     analysis (earlier analyses are kept)."""
     st = state(request)
@@ -201,14 +245,21 @@ def choose_cycles(request: Request, trial_id: int, body: CycleChoice,
         if TrialRepo(s).require(trial_id).state == "recording":
             raise Conflict("the trial is still recording; stop it first")
     SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id, body.keep)
-    audit(request, user, "trial.cycles.choose", "trial", trial_id,
-          {side: sum(not k for k in flags) for side, flags in body.keep.items()})
+    audit(
+        request,
+        user,
+        "trial.cycles.choose",
+        "trial",
+        trial_id,
+        {side: sum(not k for k in flags) for side, flags in body.keep.items()},
+    )
     return trial_analysis(request, trial_id, user)
 
 
 @router.get("/trials/{trial_id}/recording.csv")
-def trial_recording(request: Request, trial_id: int,
-                    user: CurrentUser = Depends(current_user)) -> Response:
+def trial_recording(
+    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
+) -> Response:
     """Calibration window then the trial's samples, t = 0 at the window's start (contract CSV)."""
     st = state(request)
     with unit_of_work(st.read_factory) as s:
@@ -219,18 +270,30 @@ def trial_recording(request: Request, trial_id: int,
         cal = CalibrationRepo(s).load_samples(trial.calibration_id)
         samples = TrialRepo(s).load_samples(trial_id)
     rec, window = combined_recording(cal, samples, sensors)
-    data = recording_csv_bytes(rec, {"trial_id": trial_id,
-                                     "calibration_window_s": f"{window[0]:g}:{window[1]:.3f}",
-                                     "exported_by": f"gaitdash {__version__}"})
+    data = recording_csv_bytes(
+        rec,
+        {
+            "trial_id": trial_id,
+            "calibration_window_s": f"{window[0]:g}:{window[1]:.3f}",
+            "exported_by": f"gaitdash {__version__}",
+        },
+    )
     audit(request, user, "trial.export", "trial", trial_id, {"format": "recording.csv"})
-    return Response(data, media_type="text/csv", headers={
-        "Content-Disposition": f'attachment; filename="trial-{trial_id}.csv"'})
+    return Response(
+        data,
+        media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.csv"'},
+    )
 
 
 @router.post("/sessions/{session_id}/trials/import", status_code=201)
-async def import_trial(request: Request, session_id: int, file: UploadFile,
-                       calibration: str = "0:5",
-                       user: CurrentUser = Depends(current_user)) -> dict:
+async def import_trial(
+    request: Request,
+    session_id: int,
+    file: UploadFile,
+    calibration: str = "0:5",
+    user: CurrentUser = Depends(current_user),
+) -> dict:
     """Upload a recording CSV as a trial: its calibration window is stored as a calibration."""
     st = state(request)
     data = await file.read()
@@ -253,30 +316,53 @@ async def import_trial(request: Request, session_id: int, file: UploadFile,
             SessionRepo(s).require(session_id)
             cal = result.calibration
             c = CalibrationRepo(s).create(
-                session_id, window_start_s=float(t[cal_mask][0]), window_end_s=float(t[cal_mask][-1]),
-                offsets={k: [float(x) for x in v.as_quat(scalar_first=True)]
-                         for k, v in cal.offsets.items()},
-                spread_deg=cal.spread_deg, verdict="accepted", pelvis_tilt_deg=cal.pelvis_tilt_deg)
-            CalibrationRepo(s).append_chunk(c.id, 0, t[cal_mask],
-                                            {k: v[cal_mask] for k, v in rec.quaternions.items()})
-            trial = TrialRepo(s).create(session_id, sensors=rec.sensors,
-                                        sample_rate_hz=rec.sample_rate_hz, calibration_id=c.id)
+                session_id,
+                window_start_s=float(t[cal_mask][0]),
+                window_end_s=float(t[cal_mask][-1]),
+                offsets={
+                    k: [float(x) for x in v.as_quat(scalar_first=True)]
+                    for k, v in cal.offsets.items()
+                },
+                spread_deg=cal.spread_deg,
+                verdict="accepted",
+                pelvis_tilt_deg=cal.pelvis_tilt_deg,
+            )
+            CalibrationRepo(s).append_chunk(
+                c.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in rec.quaternions.items()}
+            )
+            trial = TrialRepo(s).create(
+                session_id,
+                sensors=rec.sensors,
+                sample_rate_hz=rec.sample_rate_hz,
+                calibration_id=c.id,
+            )
             rest = t > t[cal_mask][-1]
             n = int(rest.sum())
             for seq, start in enumerate(range(0, n, 10_000)):
-                idx = np.flatnonzero(rest)[start:start + 10_000]
-                TrialRepo(s).append_chunk(trial.id, seq, t[idx],
-                                          {k: v[idx] for k, v in rec.quaternions.items()})
+                idx = np.flatnonzero(rest)[start : start + 10_000]
+                TrialRepo(s).append_chunk(
+                    trial.id, seq, t[idx], {k: v[idx] for k, v in rec.quaternions.items()}
+                )
             TrialRepo(s).stop(trial.id)
-            AnalysisRepo(s).create(trial.id, settings={"calibration_window_s": [a, b]},
-                                   summary=result.summary(), curves=curves_payload(result),
-                                   software_version=__version__)
-            return {"id": trial.id, "state": "stopped", "n_samples": n,
-                    "calibration_id": c.id}
+            AnalysisRepo(s).create(
+                trial.id,
+                settings={"calibration_window_s": [a, b]},
+                summary=result.summary(),
+                curves=curves_payload(result),
+                software_version=__version__,
+            )
+            return {"id": trial.id, "state": "stopped", "n_samples": n, "calibration_id": c.id}
 
     out = await asyncio.to_thread(store)
-    await asyncio.to_thread(audit, request, user, "trial.import", "trial", out["id"],
-                            {"session_id": session_id, "filename": (file.filename or "")[:100]})
+    await asyncio.to_thread(
+        audit,
+        request,
+        user,
+        "trial.import",
+        "trial",
+        out["id"],
+        {"session_id": session_id, "filename": (file.filename or "")[:100]},
+    )
     return out
 
 
@@ -288,12 +374,16 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
         await asyncio.to_thread(authenticate, ws, tok, False, "GET")
         eng = _engine(ws, session_id)
     except Exception as exc:  # noqa: BLE001 - refuse the socket with the reason
-        await ws.close(code=4401 if "log in" in str(exc) or "credentials" in str(exc) else 4404,
-                       reason=str(exc)[:120])
+        await ws.close(
+            code=4401 if "log in" in str(exc) or "credentials" in str(exc) else 4404,
+            reason=str(exc)[:120],
+        )
         return
     await ws.accept()
     viewer = eng.hub.subscribe()
-    await ws.send_json(live.state_message(eng.state, eng.detail, eng.trial_id, eng.calibration_summary))
+    await ws.send_json(
+        live.state_message(eng.state, eng.detail, eng.trial_id, eng.calibration_summary)
+    )
 
     async def pump():
         while True:

@@ -16,12 +16,16 @@ router = APIRouter(prefix="/api/users", tags=["users"])
 @router.get("", response_model=list[UserOut])
 def list_users(request: Request, admin: CurrentUser = Depends(require_admin)) -> list[UserOut]:
     with unit_of_work(state(request).read_factory) as s:
-        return [UserOut(id=u.id, username=u.username, role=u.role, active=u.active)
-                for u in UserRepo(s).list()]
+        return [
+            UserOut(id=u.id, username=u.username, role=u.role, active=u.active)
+            for u in UserRepo(s).list()
+        ]
 
 
 @router.post("", response_model=UserOut, status_code=201)
-def add_user(request: Request, body: UserIn, admin: CurrentUser = Depends(require_admin)) -> UserOut:
+def add_user(
+    request: Request, body: UserIn, admin: CurrentUser = Depends(require_admin)
+) -> UserOut:
     with unit_of_work(state(request).factory) as s:
         u = UserRepo(s).create(body.username, hash_password(body.password), role=body.role)
         out = UserOut(id=u.id, username=u.username, role=u.role, active=u.active)
