@@ -178,6 +178,23 @@ class Aligner:
         if self._t0 is None:
             self._t0 = tl[0] + off
 
+    @property
+    def clock_s(self) -> float:
+        """The host clock as the aligner sees it: the newest receipt time (-inf before any)."""
+        return self._latest_receipt
+
+    @property
+    def newest_sample_s(self) -> float:
+        """The newest buffered sample of any sensor, on the host clock (-inf before any):
+        a clock that advances with the data, not with when the process got to run."""
+        heads = [tr.t[-1] + tr.offset for tr in self._tracks.values() if tr.t.size]
+        return max(heads) if heads else -np.inf
+
+    @property
+    def next_time_s(self) -> float | None:
+        """The next grid time :meth:`pull` will emit (None before the first sample)."""
+        return None if self._t0 is None else self._t0 + self._k_next / self.rate_hz
+
     # -- output --
     def pull(self, now_s: float | None = None) -> AlignedFrames | None:
         """Frames for every grid time that is ready (step 3); None when there is none yet."""
@@ -196,7 +213,7 @@ class Aligner:
         grid = self._t0 + np.arange(self._k_next, k_last + 1) * period
         self._k_next = k_last + 1
         quats, present = self._resample(tracks, grid)
-        for tr, ok in zip(tracks, present.values()):
+        for tr, ok in zip(tracks, present.values(), strict=True):
             tr.missing += int(ok.size - np.count_nonzero(ok))
         return AlignedFrames(grid, quats, present)
 
@@ -227,7 +244,9 @@ class Aligner:
             rel = [tracks[i].t + (tracks[i].offset - base) for i in filled]  # mapped - base
             lo_all = min(0.0, min(float(r[0]) for r in rel))
             span = max(float(grid[-1] - base), max(float(r[-1]) for r in rel)) - lo_all + 1.0
-            keys = np.concatenate([r + (i * span - lo_all) for i, r in zip(filled, rel)])
+            keys = np.concatenate(
+                [r + (i * span - lo_all) for i, r in zip(filled, rel, strict=True)]
+            )
             q_all = np.concatenate([tracks[i].q for i in filled])
             first = np.cumsum(sizes) - sizes  # each sensor's first index in keys
             starts = np.repeat(first, m)
@@ -252,7 +271,7 @@ class Aligner:
                     out[interp] = slerp(q_all[i0], q_all[i1], u)
             # forget samples no later grid time can need (keep one before the last grid time)
             cuts = np.searchsorted(keys, shift[filled] + grid[-1] - self.snap_s) - 1 - first[filled]
-            for i, cut in zip(filled.tolist(), cuts.tolist()):
+            for i, cut in zip(filled.tolist(), cuts.tolist(), strict=True):
                 if cut > 0:
                     tracks[i].t, tracks[i].q = tracks[i].t[cut:], tracks[i].q[cut:]
         quats = {s: out[i * m : (i + 1) * m] for i, s in enumerate(self.sensors)}

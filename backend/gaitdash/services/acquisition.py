@@ -12,8 +12,16 @@ wake-up is at least 0.9 / ``live_rate_hz`` old: it then aligns what is there, co
 and publishes them at once, so a sample waits for the next message slot, not for a timer
 (at 100 Hz and 50 messages/s: 0 or 10 ms). A slow ticker covers a device that goes quiet.
 Numpy work is cheap per batch and runs on the loop; database writes and the trial analysis
-run in a worker thread so a slow disk never stalls the live stream. Recorded samples are
-flushed to the database at least once per second.
+run in a worker thread so a slow disk never stalls the live stream.
+
+Two aligners see every sample. The *live* one emits after at most 50 ms, so the screen never
+waits for a late sensor. The *recording* one, which feeds the calibration and the stored
+trial, runs on the data's own clock (the newest sample of any sensor, not the wall clock)
+and waits up to ``RECORD_WAIT_S`` (1 s of data) for a late sensor: a loaded machine that
+delays the device threads or the loop therefore never turns samples that did arrive into
+gaps, while a sensor that really dropped out becomes NaN rows after 1 s. Recorded chunks go
+to a :class:`~gaitdash.services.trial_writer.TrialWriter` at least once per second, which
+stores them in order and keeps them (in memory, spilled to disk) while the database refuses.
 """
 
 from __future__ import annotations
@@ -34,14 +42,19 @@ from ..core.segments import analysable_sides
 from ..devices.base import SampleBatch
 from ..devices.timeline import Aligner
 from . import live
-from .errors import Conflict
+from .errors import Conflict, StorageUnavailable
 from .hub import Hub
+from .trial_writer import TrialWriter, describe_storage_error
 
 log = logging.getLogger(__name__)
 
 CALIBRATION_S = 5.0
 FLUSH_S = 1.0
 STATUS_S = 0.5
+#: how long (seconds of data) the recording path waits for a late sensor
+RECORD_WAIT_S = 1.0
+#: how long Stop waits for the last chunks to be stored before answering anyway
+STOP_STORE_WAIT_S = 3.0
 
 
 @dataclass
@@ -116,7 +129,10 @@ class SessionEngine:
         self.sensors: list[str] = list(device.sensors)
         self.sides = analysable_sides(self.sensors)
         self.rate_hz = nominal_rate_hz(device)
-        self.aligner = Aligner(self.sensors, self.rate_hz)
+        self.aligner = Aligner(self.sensors, self.rate_hz)  # live display
+        self.recorder = Aligner(self.sensors, self.rate_hz, delay_s=RECORD_WAIT_S)
+        self._record_from_s = np.inf  # host-clock start of the calibration or trial
+        self._record_until_s = np.inf  # host-clock end of the trial being stopped
         self.state = "connected"
         self.detail = ""
         self.calibration: Calibration | None = None
@@ -125,12 +141,12 @@ class SessionEngine:
         self.trial_id: int | None = None
         self._cal_parts: list[Frames] = []
         self._trial_parts: list[Frames] = []
-        self._trial_seq = 0
+        self.writer: TrialWriter | None = None
         self._pending_t: list[np.ndarray] = []
         self._pending_angles: list[dict] = []
         self._last_flush = time.monotonic()
         self._tasks: list[asyncio.Task] = []
-        self._writes: asyncio.Future | None = None
+        self._background: set[asyncio.Future] = set()
         self.frames_seen = 0
         self._inbox: deque = deque(maxlen=50_000)
         self.inbox_dropped = 0
@@ -181,8 +197,9 @@ class SessionEngine:
                 self._wake_pending = False
 
     def _ingest(self, batch) -> None:
-        """Buffer one batch in the aligner (tests call this directly)."""
+        """Buffer one batch in both aligners (tests call this directly)."""
         self.aligner.add(batch)
+        self.recorder.add(batch)
 
     def _drain(self) -> None:
         """Move the device's batches into the aligner, merged per sensor."""
@@ -192,10 +209,10 @@ class SessionEngine:
             by_sensor.setdefault(b.sensor, []).append(b)
         for sensor, batches in by_sensor.items():
             if len(batches) == 1:
-                self.aligner.add(batches[0])
+                self._ingest(batches[0])
                 continue
             gyros = [b.gyro_rad_s for b in batches]
-            self.aligner.add(
+            self._ingest(
                 SampleBatch(
                     sensor,
                     np.concatenate([b.time_s for b in batches]),
@@ -205,31 +222,53 @@ class SessionEngine:
                 )
             )
 
-    def _take_aligned(self, now_s: float | None = None) -> None:
-        out = self.aligner.pull(now_s)
-        if out is None or len(out) == 0:
-            return
-        t = out.time_s
-        frames = Frames(t, {s: out.quaternions[s] for s in self.sensors})
-        self.frames_seen += frames.n
-        if self.state == "calibrating":
-            self._cal_parts.append(frames)
-            if t[-1] - self._cal_parts[0].time_s[0] >= CALIBRATION_S:
-                asyncio.ensure_future(self._finish_calibration())
-        if self.calibration is not None:
+    def _take_aligned(self) -> None:
+        """Live frames into angles for the viewers; recorded frames into the calibration or
+        the trial."""
+        out = self.aligner.pull()
+        if out is not None and len(out) and self.calibration is not None:
+            self.frames_seen += len(out)
             names = [s for s in self.sensors if s in self.calibration.offsets]
-            stack = np.stack([frames.quats[s] for s in names])  # (sensors, n, 4)
+            stack = np.stack([out.quaternions[s] for s in names])  # (sensors, n, 4)
             ok = np.isfinite(stack).all(axis=(0, 2))
             if not ok.all():
                 stack[:, ~ok] = (1.0, 0.0, 0.0, 0.0)
             body = self.calibration.body_quaternion_stack(names, stack)
-            angles = joint_angles(dict(zip(names, body)), self.sides)
+            angles = joint_angles(dict(zip(names, body, strict=True)), self.sides)
             if not ok.all():
                 for v in angles.values():
                     v[~ok] = np.nan
-            self._pending_t.append(t)
+            self._pending_t.append(out.time_s)
             self._pending_angles.append(angles)
-        if self.state == "recording":
+        elif out is not None:
+            self.frames_seen += len(out)
+        self._take_recorded()
+
+    def _take_recorded(self, until_s: float | None = None) -> None:
+        """Pull the recording aligner on the data's clock (``until_s``: also emit every grid
+        time up to it, waiting no longer) and keep what falls in the calibration or trial."""
+        now = self.recorder.newest_sample_s
+        if until_s is not None:
+            now = max(now, until_s + self.recorder.delay_s)
+        if not np.isfinite(now):
+            return
+        rec = self.recorder.pull(now)
+        if rec is None or len(rec) == 0 or self.state not in ("calibrating", "recording"):
+            return
+        t = rec.time_s
+        keep = (t >= self._record_from_s) & (t <= self._record_until_s)
+        if not keep.any():
+            return
+        if not keep.all():
+            t = t[keep]
+        frames = Frames(t, {s: rec.quaternions[s][keep] for s in self.sensors})
+        if self.state == "calibrating":
+            self._cal_parts.append(frames)
+            if t[-1] - self._cal_parts[0].time_s[0] >= CALIBRATION_S:
+                task = asyncio.ensure_future(self._finish_calibration())
+                self._background.add(task)
+                task.add_done_callback(self._background.discard)
+        else:
             self._trial_parts.append(frames)
             if time.monotonic() - self._last_flush >= FLUSH_S:
                 self._flush()
@@ -240,6 +279,7 @@ class SessionEngine:
             raise Conflict(f"cannot calibrate while {self.state}")
         self._set_walking(False)
         self._cal_parts = []
+        self._record_from_s, self._record_until_s = self.recorder.clock_s, np.inf
         self.state = "calibrating"
         self.detail = "stand upright and still for 5 seconds"
         self._publish_state()
@@ -262,9 +302,18 @@ class SessionEngine:
                 "reason": str(exc),
                 "spread_deg": exc.spread_deg,
             }
-            self.calibration_id = await asyncio.to_thread(
-                self.store.save_calibration, self.session_id, frames, None, str(exc), exc.spread_deg
-            )
+            try:
+                self.calibration_id = await asyncio.to_thread(
+                    self.store.save_calibration,
+                    self.session_id,
+                    frames,
+                    None,
+                    str(exc),
+                    exc.spread_deg,
+                )
+            except Exception as store_exc:
+                self.calibration_id = None
+                log.error("storing a rejected calibration failed: %s", store_exc)
             self.on_event({"action": "calibration.rejected", "reason": str(exc)})
             self._publish_state()
             return
@@ -276,9 +325,21 @@ class SessionEngine:
             "warnings": cal.warnings,
             "window_s": list(window),
         }
-        self.calibration_id = await asyncio.to_thread(
-            self.store.save_calibration, self.session_id, frames, cal, None, cal.spread_deg
-        )
+        try:
+            self.calibration_id = await asyncio.to_thread(
+                self.store.save_calibration, self.session_id, frames, cal, None, cal.spread_deg
+            )
+        except Exception as exc:
+            log.error("storing the calibration failed: %s", exc)
+            self.calibration, self.calibration_id = None, None
+            self.state = "calibration_failed"
+            self.detail = (
+                f"the calibration could not be stored: {describe_storage_error(exc)}. "
+                "Repeat it when the storage problem is solved."
+            )
+            self.calibration_summary = {"accepted": False, "reason": self.detail}
+            self._publish_state()
+            return
         self.state = "calibrated"
         self.detail = "calibration accepted"
         self.on_event({"action": "calibration.accepted"})
@@ -292,61 +353,95 @@ class SessionEngine:
                 if self.calibration is None
                 else f"cannot start a trial while {self.state}"
             )
-        self.trial_id = await asyncio.to_thread(
-            self.store.create_trial,
-            self.session_id,
-            self.calibration_id,
+        try:
+            trial_id = await asyncio.to_thread(
+                self.store.create_trial,
+                self.session_id,
+                self.calibration_id,
+                self.sensors,
+                self.rate_hz,
+            )
+        except Exception as exc:
+            raise StorageUnavailable(
+                f"the trial was not started: {describe_storage_error(exc)}. "
+                "Try again in a moment; if it persists, ask your administrator."
+            ) from exc
+        self.trial_id = trial_id
+        self.writer = TrialWriter(
+            self.store,
+            trial_id,
             self.sensors,
-            self.rate_hz,
+            spill_dir=getattr(self.store, "spill_dir", None),
+            on_change=self._storage_changed,
         )
         self._trial_parts = []
-        self._trial_seq = 0
         self._last_flush = time.monotonic()
+        self._record_from_s, self._record_until_s = self.recorder.clock_s, np.inf
         self.state = "recording"
         self.detail = "recording"
         self._set_walking(True)
         self._publish_state()
-        return self.trial_id
-
-    async def stop_trial(self) -> int:
-        if self.state != "recording" or self.trial_id is None:
-            raise Conflict("no trial is recording")
-        self._set_walking(False)
-        self._drain()
-        self._take_aligned()
-        self._flush()
-        if self._writes is not None:
-            await self._writes
-        trial_id = self.trial_id
-        self.state = "stopped"
-        self.detail = "analysing the trial"
-        self._publish_state()
-        try:
-            await asyncio.to_thread(self.store.finish_trial, trial_id)
-            self.detail = "trial analysed"
-        except Exception as exc:
-            log.exception("analysis of trial %s failed", trial_id)
-            self.detail = f"the trial was saved but could not be analysed: {exc}"
-        self._publish_state()
         return trial_id
 
+    async def stop_trial(self) -> int:
+        """Stop recording: wait (at most ``RECORD_WAIT_S``) for late sensors up to now, hand
+        the rest to the writer, and wait for it to store the trial and analyse it. When the
+        database refuses, answer after ``STOP_STORE_WAIT_S`` anyway: the writer keeps the
+        samples and stores and analyses the trial once it can."""
+        if self.state != "recording" or self.trial_id is None or self.writer is None:
+            raise Conflict("no trial is recording")
+        self._drain()
+        until = self.recorder.clock_s
+        self._record_until_s = until
+        deadline = time.monotonic() + RECORD_WAIT_S
+        while time.monotonic() < deadline:
+            nxt = self.recorder.next_time_s
+            if nxt is None or nxt > until:
+                break
+            await asyncio.sleep(0.02)  # arrivals keep being processed meanwhile
+            self._drain()
+            self._take_recorded()
+        self._set_walking(False)
+        self._take_recorded(until_s=until)
+        self._flush()
+        trial_id, writer = self.trial_id, self.writer
+        self.state = "stopped"
+        self.detail = "analysing the trial"
+        self._record_from_s = self._record_until_s = np.inf
+        writer.finish()
+        self._publish_state()
+        if await writer.wait_stored(STOP_STORE_WAIT_S):
+            await writer.finished.wait()
+        self._storage_changed()
+        return trial_id
+
+    def _storage_changed(self) -> None:
+        """The writer's state changed: say so (called from the loop)."""
+        w = self.writer
+        if w is None:
+            return
+        problem = w.status()
+        if self.state == "stopped" and self.trial_id == w.trial_id:
+            if problem is not None:
+                self.detail = problem["message"]
+            elif not w.finished.is_set():
+                self.detail = "storing and analysing the trial"
+            elif w.analysis_error is not None:
+                self.detail = f"the trial was saved but could not be analysed: {w.analysis_error}"
+            else:
+                self.detail = "trial analysed"
+        if not self._closed:
+            self._publish_state()
+            self.hub.publish(self._status_message())
+
     def _flush(self) -> None:
-        if not self._trial_parts or self.trial_id is None:
+        """Hand the recorded frames to the writer (one chunk)."""
+        self._last_flush = time.monotonic()
+        if not self._trial_parts or self.writer is None:
             return
         frames = Frames.concat(self._trial_parts, self.sensors)
         self._trial_parts = []
-        seq = self._trial_seq
-        self._trial_seq += 1
-        self._last_flush = time.monotonic()
-        prev = self._writes
-        trial_id = self.trial_id
-
-        async def write() -> None:
-            if prev is not None:
-                await prev  # chunks are written in order
-            await asyncio.to_thread(self.store.append_trial_chunk, trial_id, seq, frames)
-
-        self._writes = asyncio.ensure_future(write())
+        self.writer.add(frames.time_s, frames.quats)
 
     # --- live ------------------------------------------------------------------------------
     def _set_walking(self, walking: bool) -> None:
@@ -363,7 +458,7 @@ class SessionEngine:
         # machine delaying the device thread must not turn late samples into gaps
         self._take_aligned()
         if self.state == "recording" and time.monotonic() - self._last_flush >= FLUSH_S:
-            self._flush()
+            self._flush()  # a quiet device still gets its frames stored
         if not self._pending_t:
             return
         t = self._pending_t[0] if len(self._pending_t) == 1 else np.concatenate(self._pending_t)
@@ -391,7 +486,14 @@ class SessionEngine:
     async def _status(self) -> None:
         while True:
             await asyncio.sleep(STATUS_S)
-            self.hub.publish(live.status_message(self.sensor_status()))
+            self.hub.publish(self._status_message())
+
+    def _status_message(self) -> dict:
+        return live.status_message(self.sensor_status(), storage=self.storage_status())
+
+    def storage_status(self) -> dict | None:
+        """The current trial writer's storage problem in words, None when all is stored."""
+        return None if self.writer is None else self.writer.status()
 
     def sensor_status(self) -> list[dict]:
         out = []
@@ -414,4 +516,5 @@ class SessionEngine:
             "calibration": self.calibration_summary,
             "sensors": self.sensor_status(),
             "viewers": self.hub.n_viewers,
+            "storage": self.storage_status(),
         }

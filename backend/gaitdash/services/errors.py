@@ -27,3 +27,7 @@ class Forbidden(ServiceError):
 
 class TooManyRequests(ServiceError):
     """Rate limit reached (login attempts)."""
+
+
+class StorageUnavailable(ServiceError):
+    """The database cannot be written just now (full disk, locked); nothing was changed."""

@@ -5,7 +5,8 @@ Server -> viewer messages are JSON objects with a ``type``:
 ``angles``  ``{"type": "angles", "t": [s...], "angles": {column: [deg...]}}``
             rows since the previous message (about 50 messages per second)
 ``status``  ``{"type": "status", "sensors": [{sensor, connected, rate_hz, samples, dropped,
-            last_sample_age_s, message}], "dropped_messages": n}``
+            last_sample_age_s, message}], "dropped_messages": n,
+            "storage": null | {problem, kept, buffered_s, since_s, message}}``
 ``state``   ``{"type": "state", "state": ..., "detail": ..., "trial_id": ...,
             "calibration": {...} | null}``
 ``error``   ``{"type": "error", "detail": ...}``
@@ -38,8 +39,16 @@ def angles_message(t, angles: dict) -> dict:
     }
 
 
-def status_message(sensors: list[dict], dropped_messages: int = 0) -> dict:
-    return {"type": "status", "sensors": sensors, "dropped_messages": dropped_messages}
+def status_message(
+    sensors: list[dict], dropped_messages: int = 0, storage: dict | None = None
+) -> dict:
+    """``storage`` is None while samples are stored normally, else the problem in words."""
+    return {
+        "type": "status",
+        "sensors": sensors,
+        "dropped_messages": dropped_messages,
+        "storage": storage,
+    }
 
 
 def state_message(

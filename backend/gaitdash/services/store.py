@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from .. import __version__
@@ -15,10 +17,18 @@ from .errors import InvalidInput
 class SessionStore:
     """What :class:`~gaitdash.services.acquisition.SessionEngine` needs from the database."""
 
-    def __init__(self, factory, user_id: int | None = None, username: str | None = None):
+    def __init__(
+        self,
+        factory,
+        user_id: int | None = None,
+        username: str | None = None,
+        spill_dir: Path | None = None,
+    ):
         self.factory = factory
         self.user_id = user_id
         self.username = username
+        #: where a trial's chunks go while the database refuses them (beside the database)
+        self.spill_dir = spill_dir
 
     def save_calibration(
         self, session_id: int, frames, cal, reason: str | None, spread_deg: dict
@@ -71,23 +81,34 @@ class SessionStore:
             )
             return row.id
 
-    def append_trial_chunk(self, trial_id: int, seq: int, frames) -> None:
+    def append_trial_chunk(self, trial_id: int, seq: int, frames) -> int:
+        """Store one chunk (``frames.time_s``, ``frames.quats``); 0 when a chunk with this
+        ``seq`` is already stored (a retry after a commit that did succeed), else 1."""
         with unit_of_work(self.factory) as s:
-            TrialRepo(s).append_chunk(trial_id, seq, frames.time_s, frames.quats)
+            repo = TrialRepo(s)
+            last = repo.last_chunk_seq(trial_id)
+            if last is not None and seq <= last:
+                return 0
+            repo.append_chunk(trial_id, seq, frames.time_s, frames.quats)
+            return 1
 
-    def finish_trial(self, trial_id: int) -> None:
-        """Stop the trial, then analyse it and store the analysis."""
+    def stop_trial(self, trial_id: int) -> None:
+        """Mark the trial stopped (idempotent) and audit it."""
         with unit_of_work(self.factory) as s:
             trial = TrialRepo(s).require(trial_id)
             if trial.state == "recording":
                 TrialRepo(s).stop(trial_id)
-            AuditRepo(s).append(
-                "trial.stop",
-                user_id=self.user_id,
-                username=self.username,
-                entity="trial",
-                entity_id=trial_id,
-            )
+                AuditRepo(s).append(
+                    "trial.stop",
+                    user_id=self.user_id,
+                    username=self.username,
+                    entity="trial",
+                    entity_id=trial_id,
+                )
+
+    def finish_trial(self, trial_id: int) -> None:
+        """Stop the trial, then analyse it and store the analysis."""
+        self.stop_trial(trial_id)
         self.analyse_trial(trial_id)
 
     def analyse_trial(self, trial_id: int, keep: dict[str, list[bool]] | None = None) -> dict:

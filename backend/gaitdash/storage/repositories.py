@@ -781,6 +781,11 @@ class TrialRepo(_Repo):
         self.session.flush()
         return trial
 
+    def last_chunk_seq(self, trial_id: int) -> int | None:
+        """The sequence number of the trial's newest stored chunk; None before the first."""
+        last = self._chunks.last(trial_id)
+        return None if last is None else last[0]
+
     def append_chunk(
         self, trial_id: int, seq: int, time_s: Any, quats: Mapping[str, Any]
     ) -> SampleChunk:

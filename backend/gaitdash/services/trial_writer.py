@@ -1,0 +1,325 @@
+"""A trial's samples reach the database, whatever the database does: :class:`TrialWriter`.
+
+The session engine hands the writer one chunk of aligned frames about once a second. The
+writer stores them in order, one short unit of work each, on a worker thread. A write that
+fails (disk full, "database is locked", the file gone read-only) is never the end of the
+trial: the chunk and every later one stay queued in memory and are retried with a growing
+pause (0.25 s to 2 s). While the database refuses them, queued chunks are also appended to a
+spill file beside the database (``<data_dir>/spill/trial-<id>.chunks``), so that a server
+killed during the problem loses nothing either; :func:`recover_spilled` merges such files at
+the next start. When the disk itself is full the spill fails too and the chunks are kept in
+memory only; :meth:`TrialWriter.status` says which, in words for the clinician.
+
+Retries are idempotent: a chunk whose sequence number is already stored is skipped, so a
+commit that succeeded but reported an error is not stored twice.
+
+Spill file: a sequence of records ``b"GDCK" | uint32 header length | JSON header | float64
+time (n,) | float64 quaternions (sensors, n, 4)``, the header holding ``trial_id``, ``seq``,
+``n`` and ``sensors``. A record cut short (killed mid-write) ends the file.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import os
+import struct
+import time
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+MAGIC = b"GDCK"
+RETRY_MIN_S = 0.25
+RETRY_MAX_S = 2.0
+#: a write still waiting after this long (seconds) counts as a storage problem
+STALL_S = 2.0
+
+#: writers still storing a stopped trial (a closed session's writer must outlive it)
+_BACKGROUND: set[asyncio.Task] = set()
+
+
+@dataclass
+class Chunk:
+    """One chunk of a trial: (n,) times in seconds and {sensor: (n, 4)} quaternions."""
+
+    seq: int
+    time_s: np.ndarray
+    quats: dict[str, np.ndarray]
+    spilled: bool = False
+
+    @property
+    def duration_s(self) -> float:
+        """Seconds covered: n sample intervals (the chunk's mean interval times n)."""
+        n = self.time_s.size
+        return float(self.time_s[-1] - self.time_s[0]) * n / (n - 1) if n > 1 else 0.0
+
+
+def describe_storage_error(exc: BaseException) -> str:
+    """A storage failure in a clinician's words."""
+    text = str(exc).lower()
+    if ("disk" in text and "full" in text) or "no space" in text or "file too large" in text:
+        return "the disk is full"
+    if "locked" in text or "busy" in text:
+        return "the database is busy (locked by another program)"
+    if "readonly" in text or "read-only" in text or "permission" in text:
+        return "the database cannot be written (read-only or no permission)"
+    return f"the database could not be written ({type(exc).__name__})"
+
+
+# ------------------------------------------------------------------------------ spill file
+
+
+def spill_path(spill_dir: Path, trial_id: int) -> Path:
+    return Path(spill_dir) / f"trial-{int(trial_id)}.chunks"
+
+
+def append_spill(path: Path, trial_id: int, sensors: list[str], chunk: Chunk) -> None:
+    """Append one chunk as a record to the spill file (flushed and fsynced)."""
+    t = np.ascontiguousarray(chunk.time_s, dtype="<f8")
+    q = np.ascontiguousarray(np.stack([chunk.quats[s] for s in sensors]), dtype="<f8")
+    header = json.dumps(
+        {"trial_id": trial_id, "seq": chunk.seq, "n": int(t.size), "sensors": sensors}
+    ).encode()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "ab") as f:
+        f.write(MAGIC + struct.pack("<I", len(header)) + header + t.tobytes() + q.tobytes())
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def read_spill(path: Path) -> Iterator[tuple[int, list[str], Chunk]]:
+    """The complete records of a spill file: (trial_id, sensors, chunk); a truncated or
+    damaged tail is ignored (the server was killed while writing it)."""
+    data = Path(path).read_bytes()
+    pos = 0
+    while pos + 8 <= len(data) and data[pos : pos + 4] == MAGIC:
+        (hlen,) = struct.unpack_from("<I", data, pos + 4)
+        try:
+            head = json.loads(data[pos + 8 : pos + 8 + hlen])
+            n, sensors = int(head["n"]), list(head["sensors"])
+        except (ValueError, KeyError, TypeError):
+            return
+        start = pos + 8 + hlen
+        end = start + 8 * n * (1 + 4 * len(sensors))
+        if end > len(data):
+            return
+        t = np.frombuffer(data, "<f8", n, start).copy()
+        q = np.frombuffer(data, "<f8", 4 * n * len(sensors), start + 8 * n)
+        q = q.reshape(len(sensors), n, 4).copy()
+        yield (
+            int(head["trial_id"]),
+            sensors,
+            Chunk(int(head["seq"]), t, dict(zip(sensors, q, strict=True))),
+        )
+        pos = end
+
+
+def recover_spilled(store, spill_dir: Path) -> dict[int, int]:
+    """Merge every spill file in ``spill_dir`` into the database (chunks not yet stored),
+    then remove the file. Returns {trial_id: chunks merged}. A file that cannot be merged
+    (database still unwritable) is left for the next start."""
+    merged: dict[int, int] = {}
+    for path in sorted(Path(spill_dir).glob("trial-*.chunks")):
+        try:
+            n = 0
+            for trial_id, _sensors, chunk in read_spill(path):
+                n += store.append_trial_chunk(trial_id, chunk.seq, chunk)
+                merged[trial_id] = n
+            path.unlink()
+        except Exception:
+            log.exception("could not merge the spilled samples in %s; kept for later", path)
+    return merged
+
+
+# ------------------------------------------------------------------------------ the writer
+
+
+class TrialWriter:
+    """Stores one trial's chunks in order, retrying forever, never dropping one.
+
+    ``store`` needs ``append_trial_chunk(trial_id, seq, frames)`` (idempotent per seq) and
+    ``finish_trial(trial_id)``. Call every method from the event loop.
+    """
+
+    def __init__(
+        self,
+        store,
+        trial_id: int,
+        sensors: list[str],
+        spill_dir: Path | None = None,
+        on_change: Callable[[], None] | None = None,
+    ):
+        self.store = store
+        self.trial_id = trial_id
+        self.sensors = list(sensors)
+        self.spill_file = None if spill_dir is None else spill_path(spill_dir, trial_id)
+        self.on_change = on_change or (lambda: None)
+        self._queue: deque[Chunk] = deque()
+        self._seq = 0
+        self._task: asyncio.Task | None = None
+        self._finish = False
+        self.stored = asyncio.Event()  #: every chunk stored and the trial marked stopped
+        self.finished = asyncio.Event()  #: ... and the analysis attempted
+        self.error: str | None = None  #: the last write's failure, in words; None when fine
+        self._write_started: float | None = None  #: monotonic start of the write in progress
+        self.since: float | None = None  #: monotonic time the current problem began
+        self.spill_error: str | None = None
+        self.chunks_written = 0
+        self.retries = 0
+        self.analysis_error: str | None = None
+
+    # -- input --
+    def add(self, time_s: np.ndarray, quats: dict[str, np.ndarray]) -> None:
+        """Queue one chunk (times strictly after the previous chunk's)."""
+        if time_s.size == 0:
+            return
+        chunk = Chunk(self._seq, time_s, {s: quats[s] for s in self.sensors})
+        self._seq += 1
+        self._queue.append(chunk)
+        if self.problem is not None:
+            self._spill_pending()
+        self._kick()
+
+    def finish(self) -> None:
+        """No more chunks: once all are stored, stop the trial and analyse it."""
+        self._finish = True
+        self._kick()
+
+    # -- state --
+    @property
+    def pending(self) -> int:
+        return len(self._queue)
+
+    @property
+    def buffered_s(self) -> float:
+        """Seconds of recording waiting to be stored."""
+        return float(sum(c.duration_s for c in self._queue))
+
+    @property
+    def kept_on_disk(self) -> bool:
+        return bool(self._queue) and all(c.spilled for c in self._queue)
+
+    @property
+    def problem(self) -> str | None:
+        """The storage problem in words: the last failure, or a write that hangs."""
+        if self.error is not None:
+            return self.error
+        started = self._write_started
+        if started is not None and time.monotonic() - started > STALL_S:
+            return "the database is not answering (busy or slow)"
+        return None
+
+    def status(self) -> dict | None:
+        """None when storage is fine; otherwise what the clinician is told."""
+        problem = self.problem
+        if problem is None:
+            return None
+        since = self.since if self.since is not None else self._write_started
+        where = "on disk" if self.kept_on_disk else "in memory"
+        return {
+            "problem": problem,
+            "kept": where,
+            "buffered_s": round(self.buffered_s, 1),
+            "since_s": round(time.monotonic() - (since or time.monotonic()), 1),
+            "message": (
+                f"storage problem: {problem}. The recording is kept {where}, "
+                f"{self.buffered_s:.0f} s buffered; it is stored as soon as the database "
+                "can be written again. Do not close the server."
+            ),
+        }
+
+    async def wait_stored(self, timeout_s: float) -> bool:
+        """After :meth:`finish`: wait until every chunk is stored and the trial marked
+        stopped; False on timeout (the writer carries on in the background)."""
+        try:
+            await asyncio.wait_for(self.stored.wait(), timeout_s)
+        except TimeoutError:
+            return False
+        return True
+
+    # -- the loop --
+    def _kick(self) -> None:
+        if self._task is None or self._task.done():
+            self._task = asyncio.ensure_future(self._run())
+            _BACKGROUND.add(self._task)
+            self._task.add_done_callback(_BACKGROUND.discard)
+
+    async def _run(self) -> None:
+        pause = RETRY_MIN_S
+        while self._queue or (self._finish and not self.finished.is_set()):
+            try:
+                self._write_started = time.monotonic()
+                if self._queue:
+                    chunk = self._queue[0]
+                    await asyncio.to_thread(
+                        self.store.append_trial_chunk, self.trial_id, chunk.seq, chunk
+                    )
+                    self._write_started = None
+                    self._queue.popleft()
+                    self.chunks_written += 1
+                else:
+                    await asyncio.to_thread(self.store.stop_trial, self.trial_id)
+                    self._write_started = None
+                    self._recovered()
+                    self.stored.set()
+                    try:
+                        await asyncio.to_thread(self.store.analyse_trial, self.trial_id)
+                    except Exception as exc:  # the samples are safe; the analysis is not
+                        log.exception("analysis of trial %s failed", self.trial_id)
+                        self.analysis_error = str(exc)
+                    self.finished.set()
+                    self.on_change()
+                    return
+            except Exception as exc:
+                self._write_started = None
+                if self.error is None:
+                    log.error("trial %s: storing samples failed: %s", self.trial_id, exc)
+                    self.since = time.monotonic()
+                    self.error = describe_storage_error(exc)
+                    self._spill_pending()
+                    self.on_change()
+                self.retries += 1
+                await asyncio.sleep(pause)
+                pause = min(RETRY_MAX_S, 2 * pause)
+                continue
+            pause = RETRY_MIN_S
+            if not self._queue:
+                self._recovered()
+
+    def _recovered(self) -> None:
+        """A write went through: clear the problem; once nothing is queued, the spill file
+        (all of it now in the database) goes."""
+        had_error = self.error is not None
+        self.error = None
+        self.since = None
+        if self.spill_file is not None and not self._queue:
+            try:
+                self.spill_file.unlink(missing_ok=True)
+            except OSError:
+                pass
+        if had_error:
+            log.warning(
+                "trial %s: storage works again after %d retries", self.trial_id, self.retries
+            )
+            self.on_change()
+
+    def _spill_pending(self) -> None:
+        if self.spill_file is None:
+            return
+        for chunk in self._queue:
+            if chunk.spilled:
+                continue
+            try:
+                append_spill(self.spill_file, self.trial_id, self.sensors, chunk)
+                chunk.spilled = True
+                self.spill_error = None
+            except OSError as exc:  # the disk itself is full: memory it is
+                self.spill_error = str(exc)
+                return
