@@ -39,6 +39,12 @@ class Settings(BaseSettings):
     def resolved_database_url(self) -> str:
         return self.database_url or f"sqlite:///{self.data_dir / 'gaitdash.db'}"
 
+    @property
+    def spill_dir(self) -> Path:
+        """Where a trial's samples wait while the database refuses writes (see
+        :mod:`gaitdash.services.trial_writer`)."""
+        return self.data_dir / "spill"
+
     def ensure_data_dir(self) -> Path:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         try:

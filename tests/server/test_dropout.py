@@ -3,12 +3,13 @@ bytes on a pty -> driver -> session engine -> SQLite. The session shows it withi
 trial keeps every sample received, and the trial can still be analysed."""
 
 import asyncio
-
-from asynchelp import run_async
+import contextlib
 import time
 
 import numpy as np
-
+import pytest
+from asynchelp import run_async
+from cpuload import busy_cpu
 from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_ports
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
@@ -27,7 +28,8 @@ async def _wait(pred, timeout):
     return False
 
 
-def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path):
+@pytest.mark.parametrize("busy", [False, True], ids=["idle", "busy-machine"])
+def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path, busy):
     url = f"sqlite:///{tmp_path / 'db.sqlite'}"
     migrate.upgrade(url)
     factory = session_factory(make_engine(url))
@@ -76,7 +78,8 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path):
             await eng.close()
 
     try:
-        trial, shown, shown_after, back, detail = run_async(scenario())
+        with busy_cpu() if busy else contextlib.nullcontext():
+            trial, shown, shown_after, back, detail = run_async(scenario())
     finally:
         emu.close()
     assert shown and shown_after < 1.0, shown_after
@@ -88,5 +91,58 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path):
     assert t.size > 0.85 * 100 * 10  # ~10 s recorded, nothing lost around the dropout
     missing = ~np.isfinite(q["left_shank"]).all(axis=1)
     assert 0.15 * t.size < missing.sum() < 0.45 * t.size  # the ~3 s without that sensor
-    assert np.isfinite(q["right_shank"]).all()  # the others kept streaming
+    for sensor, values in q.items():  # the others kept streaming, every sample stored
+        if sensor != "left_shank":
+            assert np.isfinite(values).all(), f"{sensor}: {(~np.isfinite(values)).any(1).sum()}"
+    assert np.diff(t).max() < 1.5 / 100
     assert "analysed" in detail or "could not be analysed" in detail
+
+
+@pytest.mark.parametrize("protocol", ["serial-text", "xsens-mti"])
+def test_a_busy_machine_loses_no_sample_of_healthy_sensors(tmp_path, protocol):
+    """Real bytes over ptys while twice as many CPU-bound processes as cores run: the stored
+    trial has no NaN row and no gap on any (healthy) sensor."""
+    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
+    migrate.upgrade(url)
+    factory = session_factory(make_engine(url))
+    with unit_of_work(factory) as s:
+        uid = UserRepo(s).create("physio", "x" * 20).id
+        pid = PatientRepo(s).create("Busy").id
+        sid = SessionRepo(s).create(pid, uid, protocol).id
+    (tmp_path / "links").mkdir()
+    ports = make_ports(protocol, link_dir=tmp_path / "links")
+    emu = DeviceEmulator(protocol, ports, sample_rate_hz=100, walking=True, gyro=False).start()
+
+    async def scenario():
+        device = create_device(protocol, sample_rate_hz=100, **driver_options(protocol, ports))
+        eng = SessionEngine(
+            sid, device, SessionStore(factory, uid, "physio"), asyncio.get_running_loop()
+        )
+        await eng.start()
+        try:
+            emu._stream.walking = False
+            eng.begin_calibration()
+            assert await _wait(lambda: eng.state in ("calibrated", "calibration_failed"), 20)
+            assert eng.state == "calibrated", eng.detail
+            emu._stream.walking = True
+            trial = await eng.start_trial()
+            t0 = time.monotonic()
+            await asyncio.sleep(8)
+            wall = time.monotonic() - t0
+            await eng.stop_trial()
+            return trial, wall
+        finally:
+            await eng.close()
+
+    try:
+        with busy_cpu():
+            trial, wall = run_async(scenario())
+    finally:
+        emu.close()
+    with unit_of_work(factory) as s:
+        t, q = TrialRepo(s).load_samples(trial)
+    assert t[-1] - t[0] > wall - 0.5
+    assert np.diff(t).max() < 1.5 / 100, f"gap of {np.diff(t).max():.3f} s"
+    for sensor, values in q.items():
+        bad = int((~np.isfinite(values)).any(axis=1).sum())
+        assert bad == 0, f"{sensor}: {bad} of {t.size} rows missing"

@@ -15,6 +15,8 @@ from fastapi.staticfiles import StaticFiles
 from .. import __version__
 from ..config import Settings
 from ..services.security import LoginLimiter, TokenSigner
+from ..services.store import SessionStore
+from ..services.trial_writer import drain_writers, recover_spilled
 from ..storage import migrate
 from ..storage.db import make_engine, session_factory, unit_of_work
 from ..storage.repositories import TrialRepo
@@ -42,7 +44,11 @@ def prepare_database(settings: Settings) -> list[int]:
     migrate.upgrade(url)
     engine = make_engine(url)
     try:
-        with unit_of_work(session_factory(engine)) as s:
+        factory = session_factory(engine)
+        merged = recover_spilled(SessionStore(factory), settings.spill_dir)
+        if merged:
+            log.warning("samples kept on disk during a storage problem merged: %s", merged)
+        with unit_of_work(factory) as s:
             return TrialRepo(s).mark_interrupted_on_startup()
     finally:
         engine.dispose()
@@ -73,6 +79,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                     await eng.close()
                 except Exception:
                     log.exception("closing session %s", eng.session_id)
+            if not await drain_writers(timeout_s=10.0):
+                log.error(
+                    "some trials could not be stored before shutdown; their samples are "
+                    "in %s and are merged at the next start (if the disk allowed it)",
+                    settings.spill_dir,
+                )
             engine.dispose()
 
     app = FastAPI(

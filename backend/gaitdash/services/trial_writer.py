@@ -41,8 +41,8 @@ RETRY_MAX_S = 2.0
 #: a write still waiting after this long (seconds) counts as a storage problem
 STALL_S = 2.0
 
-#: writers still storing a stopped trial (a closed session's writer must outlive it)
-_BACKGROUND: set[asyncio.Task] = set()
+#: writers with work in progress (a closed session's writer must outlive it), by their task
+_ACTIVE: dict[asyncio.Task, TrialWriter] = {}
 
 
 @dataclass
@@ -136,6 +136,16 @@ def recover_spilled(store, spill_dir: Path) -> dict[int, int]:
         except Exception:
             log.exception("could not merge the spilled samples in %s; kept for later", path)
     return merged
+
+
+async def drain_writers(timeout_s: float) -> bool:
+    """Wait for every writer still storing a trial (at shutdown); False on timeout."""
+    if not _ACTIVE:
+        return True
+    _done, pending = await asyncio.wait(set(_ACTIVE), timeout=timeout_s)
+    for task in pending:  # last chance: what is still queued goes to the spill file
+        _ACTIVE[task]._spill_pending()
+    return not pending
 
 
 # ------------------------------------------------------------------------------ the writer
@@ -247,9 +257,9 @@ class TrialWriter:
     # -- the loop --
     def _kick(self) -> None:
         if self._task is None or self._task.done():
-            self._task = asyncio.ensure_future(self._run())
-            _BACKGROUND.add(self._task)
-            self._task.add_done_callback(_BACKGROUND.discard)
+            task = self._task = asyncio.ensure_future(self._run())
+            _ACTIVE[task] = self
+            task.add_done_callback(lambda t: _ACTIVE.pop(t, None))
 
     async def _run(self) -> None:
         pause = RETRY_MIN_S

@@ -74,7 +74,7 @@ async def create_session(
     engine = SessionEngine(
         session_id,
         device,
-        SessionStore(st.factory, user.id, user.username),
+        SessionStore(st.factory, user.id, user.username, spill_dir=st.settings.spill_dir),
         asyncio.get_running_loop(),
         live_rate_hz=st.settings.live_rate_hz,
     )

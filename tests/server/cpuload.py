@@ -1,0 +1,20 @@
+"""A busy machine for timing-sensitive tests: more CPU-bound processes than cores."""
+
+import contextlib
+import os
+import subprocess
+import sys
+
+
+@contextlib.contextmanager
+def busy_cpu(per_core: int = 2):
+    """Run ``per_core`` x cores spinning Python processes (at normal priority) meanwhile."""
+    n = per_core * (os.cpu_count() or 1)
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield n
+    finally:
+        for p in procs:
+            p.kill()
+        for p in procs:
+            p.wait()
