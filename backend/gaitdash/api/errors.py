@@ -7,11 +7,13 @@ import logging
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..core.errors import CoreError
 from ..devices.base import DeviceError
 from ..services import errors as se
+from ..services.trial_writer import describe_storage_error
 from ..storage import errors as storage_errors
 
 log = logging.getLogger(__name__)
@@ -54,6 +56,17 @@ def install(app: FastAPI) -> None:
         status, kind = next((v for k, v in _STATUS.items() if isinstance(exc, k)), (400, "error"))
         headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
         return error_response(status, kind, str(exc), headers)
+
+    @app.exception_handler(OperationalError)
+    async def database_unavailable(request: Request, exc: OperationalError):
+        log.error("database refused %s %s: %s", request.method, request.url.path, exc.orig)
+        return error_response(
+            503,
+            "storage_unavailable",
+            f"{describe_storage_error(exc)}; nothing was changed. Try again in a moment; "
+            "recordings in progress are kept.",
+            {"Retry-After": "2"},
+        )
 
     @app.exception_handler(storage_errors.StorageError)
     async def storage_error(request: Request, exc: storage_errors.StorageError):
