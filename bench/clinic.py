@@ -1,0 +1,180 @@
+"""A clinic with several rooms on one server (issue 12 §3): N simulator sessions at 7 x R Hz,
+V viewers each, all recording at once, while a client polls ``/api/health``. Prints:
+
+- ``/api/health`` latency p50/p99 (target p99 < 200 ms);
+- live latency p50/p99 over every viewer (target p99 < 50 ms at 5 x 7 x 100 Hz, 3 viewers);
+- how long each Stop took to answer (target < 2 s) and whether samples were stored after it;
+- stored samples against the recorded time (target: none missing: no gap, no NaN row);
+- server CPU %.
+
+    .venv/bin/python bench/clinic.py [--sessions 5] [--viewers 3] [--rate 100] [--seconds 20]
+
+Latency of a live row = the viewer's receipt time minus the row's time on the server's
+aligned timeline (host CLOCK_MONOTONIC, shared by the processes), as in ``bench/live.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import websockets
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from live import cpu_seconds, free_port, start_server  # noqa: E402
+
+
+async def viewer(url: str, stop: asyncio.Event, out: list) -> None:
+    lat = []
+    async with websockets.connect(url, max_queue=None) as ws:
+        while not stop.is_set():
+            try:
+                raw = await asyncio.wait_for(ws.recv(), timeout=0.5)
+            except TimeoutError:
+                continue
+            now = time.monotonic()
+            msg = json.loads(raw)
+            if msg["type"] == "angles" and msg["t"]:
+                lat.append(now - np.asarray(msg["t"], float))
+    out.append(np.concatenate(lat) if lat else np.empty(0))
+
+
+def poll_health(base: str, stop: threading.Event, out: list) -> None:
+    with httpx.Client(base_url=base, timeout=30) as c:
+        while not stop.is_set():
+            t0 = time.monotonic()
+            c.get("/api/health")
+            out.append(time.monotonic() - t0)
+            time.sleep(0.05)
+
+
+def stored(c: httpx.Client, h: dict, tid: int) -> tuple[np.ndarray, np.ndarray]:
+    text = c.get(f"/api/trials/{tid}/recording.csv", headers=h, timeout=120).text
+    rows = [line for line in text.splitlines() if line and not line.startswith("#")]
+    data = np.genfromtxt(rows[1:], delimiter=",")
+    return data[:, 0], np.isfinite(data[:, 1:]).all(axis=1)
+
+
+def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        port = free_port()
+        server = start_server(Path(tmp) / "data", port)
+        base = f"http://127.0.0.1:{port}"
+        try:
+            c = httpx.Client(base_url=base, timeout=60)
+            c.post("/api/auth/setup", json={"username": "bench", "password": "bench password"})
+            tok = c.post(
+                "/api/auth/token", data={"username": "bench", "password": "bench password"}
+            ).json()["access_token"]
+            h = {"Authorization": f"Bearer {tok}"}
+            sids = []
+            for i in range(n_sessions):
+                pid = c.post("/api/patients", json={"name": f"Room {i}"}, headers=h).json()["id"]
+                r = c.post(
+                    f"/api/patients/{pid}/sessions",
+                    json={"device": {"driver": "simulator", "sample_rate_hz": rate, "seed": i}},
+                    headers=h,
+                )
+                r.raise_for_status()
+                sids.append(r.json()["id"])
+            for sid in sids:
+                c.post(f"/api/sessions/{sid}/calibration", headers=h)
+            for sid in sids:
+                for _ in range(300):
+                    st = c.get(f"/api/sessions/{sid}", headers=h).json()
+                    if st["state"] in ("calibrated", "calibration_failed"):
+                        break
+                    time.sleep(0.2)
+                if st["state"] != "calibrated":
+                    raise RuntimeError(f"session {sid}: {st['live']['detail']}")
+            tids = [c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"] for sid in sids]
+            t_start = time.monotonic()
+            health: list = []
+            stop_health = threading.Event()
+            poller = threading.Thread(target=poll_health, args=(base, stop_health, health))
+            poller.start()
+            cpu0, wall0 = cpu_seconds(server.pid), time.monotonic()
+            lat: list = []
+
+            async def viewers():
+                stop = asyncio.Event()
+                tasks = [
+                    asyncio.create_task(
+                        viewer(f"ws://127.0.0.1:{port}/api/sessions/{sid}/live?token={tok}", stop, lat)
+                    )
+                    for sid in sids
+                    for _ in range(n_viewers)
+                ]
+                await asyncio.sleep(seconds)
+                stop.set()
+                await asyncio.gather(*tasks)
+
+            asyncio.run(viewers())
+            cpu = 100 * (cpu_seconds(server.pid) - cpu0) / (time.monotonic() - wall0)
+            stop_s, walls = [], []
+            for tid in tids:
+                t0 = time.monotonic()
+                r = c.post(f"/api/trials/{tid}/stop", headers=h, timeout=120)
+                stop_s.append(time.monotonic() - t0)
+                walls.append(t0 - t_start)
+                r.raise_for_status()
+            stop_health.set()
+            poller.join()
+            gaps, bad, short = [], 0, []
+            for tid, wall in zip(tids, walls, strict=True):
+                t, ok = stored(c, h, tid)
+                trial_t = t[t > t[0] + 5.5]  # after the calibration window
+                gaps.append(float(np.diff(trial_t).max()))
+                bad += int((~ok).sum())
+                short.append(wall - float(trial_t[-1] - trial_t[0]))
+        finally:
+            server.terminate()
+            server.wait(20)
+    live = np.concatenate(lat) * 1000
+    hl = np.asarray(health) * 1000
+    return {
+        "health_p50_ms": float(np.percentile(hl, 50)),
+        "health_p99_ms": float(np.percentile(hl, 99)),
+        "live_p50_ms": float(np.percentile(live, 50)),
+        "live_p99_ms": float(np.percentile(live, 99)),
+        "stop_max_s": max(stop_s),
+        "cpu_percent": cpu,
+        "largest_gap_ms": 1000 * max(gaps),
+        "nan_rows": bad,
+        "stored_short_of_wall_s": max(short),
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sessions", type=int, default=5)
+    ap.add_argument("--viewers", type=int, default=3)
+    ap.add_argument("--rate", type=float, default=100.0)
+    ap.add_argument("--seconds", type=float, default=20.0)
+    args = ap.parse_args()
+    r = run(args.sessions, args.viewers, args.rate, args.seconds)
+    print(
+        f"{args.sessions} sessions x 7 x {args.rate:g} Hz, {args.viewers} viewers each, "
+        f"{args.seconds:g} s"
+    )
+    print(f"  /api/health   p50 {r['health_p50_ms']:7.1f} ms   p99 {r['health_p99_ms']:7.1f} ms")
+    print(f"  live          p50 {r['live_p50_ms']:7.1f} ms   p99 {r['live_p99_ms']:7.1f} ms")
+    print(f"  stop answered within {r['stop_max_s']:.2f} s (slowest)")
+    print(
+        f"  stored: largest gap {r['largest_gap_ms']:.0f} ms, {r['nan_rows']} NaN rows, "
+        f"at most {r['stored_short_of_wall_s']:.2f} s shorter than start->stop"
+    )
+    print(f"  server CPU {r['cpu_percent']:.0f} % of one core")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
