@@ -15,19 +15,26 @@
 
 import { api, describeError, maybeLoggedIn, onUnauthorized } from "./api.js";
 import { h, text } from "./dom.js";
-import * as views from "./views.js";
+import { viewCompare } from "./screens/compare.js";
+import { viewLogin, viewSetup } from "./screens/login.js";
+import { viewNewSession } from "./screens/new-session.js";
+import { viewPatient } from "./screens/patient.js";
+import { viewPatientForm } from "./screens/patient-form.js";
+import { viewPatients } from "./screens/patients.js";
+import { viewResults } from "./screens/results.js";
+import { viewSession } from "./screens/session.js";
 
 const ROUTES = [
-  [/^#\/setup$/, "setup", views.viewSetup, { open: true }],
-  [/^#\/login$/, "login", views.viewLogin, { open: true }],
-  [/^#\/patients\/?(?:\?q=(.*))?$/, "patients", (root, ctx, m) => views.viewPatients(root, ctx, { query: decodeURIComponent(m[1] || "") })],
-  [/^#\/patients\/new$/, "patient-new", (root, ctx) => views.viewPatientForm(root, ctx, {})],
-  [/^#\/patients\/(\d+)$/, "patient", (root, ctx, m) => views.viewPatient(root, ctx, { id: m[1] })],
-  [/^#\/patients\/(\d+)\/edit$/, "patient-edit", (root, ctx, m) => views.viewPatientForm(root, ctx, { id: m[1] })],
-  [/^#\/patients\/(\d+)\/compare\?a=(\d+)&b=(\d+)$/, "patient-compare", (root, ctx, m) => views.viewCompare(root, ctx, { patientId: Number(m[1]), a: Number(m[2]), b: Number(m[3]) })],
-  [/^#\/patients\/(\d+)\/sessions\/new$/, "session-new", (root, ctx, m) => views.viewNewSession(root, ctx, { patientId: m[1] })],
-  [/^#\/sessions\/(\d+)$/, "session", (root, ctx, m) => views.viewSession(root, ctx, { id: Number(m[1]) })],
-  [/^#\/sessions\/(\d+)\/trials\/(\d+)$/, "results", (root, ctx, m) => views.viewResults(root, ctx, { sessionId: Number(m[1]), trialId: Number(m[2]) })],
+  [/^#\/setup$/, "setup", viewSetup, { open: true }],
+  [/^#\/login$/, "login", viewLogin, { open: true }],
+  [/^#\/patients\/?(?:\?q=(.*))?$/, "patients", (root, ctx, m) => viewPatients(root, ctx, { query: decodeURIComponent(m[1] || "") })],
+  [/^#\/patients\/new$/, "patient-new", (root, ctx) => viewPatientForm(root, ctx, {})],
+  [/^#\/patients\/(\d+)$/, "patient", (root, ctx, m) => viewPatient(root, ctx, { id: m[1] })],
+  [/^#\/patients\/(\d+)\/edit$/, "patient-edit", (root, ctx, m) => viewPatientForm(root, ctx, { id: m[1] })],
+  [/^#\/patients\/(\d+)\/compare\?a=(\d+)&b=(\d+)$/, "patient-compare", (root, ctx, m) => viewCompare(root, ctx, { patientId: Number(m[1]), a: Number(m[2]), b: Number(m[3]) })],
+  [/^#\/patients\/(\d+)\/sessions\/new$/, "session-new", (root, ctx, m) => viewNewSession(root, ctx, { patientId: m[1] })],
+  [/^#\/sessions\/(\d+)$/, "session", (root, ctx, m) => viewSession(root, ctx, { id: Number(m[1]) })],
+  [/^#\/sessions\/(\d+)\/trials\/(\d+)$/, "results", (root, ctx, m) => viewResults(root, ctx, { sessionId: Number(m[1]), trialId: Number(m[2]) })],
 ];
 
 const app = {
@@ -160,7 +167,7 @@ async function renderLogin(gen) {
   const root = h("section", { class: "view view-login", dataset: { view: "login" } });
   main.replaceChildren(root);
   document.body.dataset.view = "login";
-  await views.viewLogin(root, makeCtx(gen), { message: app.loginMessage });
+  await viewLogin(root, makeCtx(gen), { message: app.loginMessage });
 }
 
 /** Put keyboard focus on the page's heading after a route change (unless a field has it). */

@@ -1,0 +1,71 @@
+// Values as the screens write them: numbers, dates, durations, and the words for the coded
+// values the server sends (sex, affected side, trial state, Table 6 parameter codes).
+
+export function fmtDateTime(iso) {
+  if (!iso) return "—";
+  const d = new Date(iso);
+  if (Number.isNaN(d.getTime())) return String(iso);
+  return d.toLocaleString(undefined, { year: "numeric", month: "short", day: "numeric",
+    hour: "2-digit", minute: "2-digit" });
+}
+
+export function fmtShortDate(iso) {
+  const d = new Date(iso);
+  return Number.isNaN(d.getTime()) ? "—" : d.toLocaleDateString(undefined, { day: "numeric", month: "short", year: "2-digit" });
+}
+
+export function fmtDate(value) {
+  if (!value) return "—";
+  const d = new Date(`${value}T00:00:00`);
+  if (Number.isNaN(d.getTime())) return String(value);
+  return d.toLocaleDateString(undefined, { year: "numeric", month: "short", day: "numeric" });
+}
+
+export function num(x, digits = 1) {
+  if (typeof x !== "number" || !Number.isFinite(x)) return "—";
+  const v = Number(x.toFixed(digits));
+  return (v === 0 ? 0 : v).toFixed(digits); // no "-0.0"
+}
+
+/** "+1.2", "−0.4" as num() writes it, "0.0" without a sign. */
+export function signed(x, digits) {
+  const v = num(x, digits);
+  return v === "—" || v.startsWith("-") || Number(v) === 0 ? v : `+${v}`;
+}
+
+export function meanSd(v, digits = 1) {
+  if (!v || typeof v.mean !== "number") return "—";
+  return typeof v.sd === "number" ? `${num(v.mean, digits)} (${num(v.sd, digits)})` : num(v.mean, digits);
+}
+
+/** 83.25 -> "01:23.3" (the trial timer). */
+export function fmtClock(seconds) {
+  const s = Math.max(0, seconds);
+  const m = Math.floor(s / 60);
+  return `${String(m).padStart(2, "0")}:${(s - m * 60).toFixed(1).padStart(4, "0")}`;
+}
+
+/** A trial's length in words: from its time stamps, else from its sample count. */
+export function trialDuration(t, rateHz = 100) {
+  if (t.started_at && t.stopped_at) {
+    const s = (Date.parse(t.stopped_at) - Date.parse(t.started_at)) / 1000;
+    if (Number.isFinite(s) && s >= 1) return `${s.toFixed(0)} s`; // imports: both stamps are the upload
+  }
+  return t.n_samples ? `${(t.n_samples / rateHz).toFixed(0)} s` : "—";
+}
+
+export const SEX = { female: "Female", male: "Male", other: "Other", unknown: "Unknown" };
+export const SIDE = { left: "Left", right: "Right", both: "Both", none: "None" };
+export const TRIAL_STATES = { recording: "Recording", stopped: "Recorded", interrupted: "Interrupted" };
+
+/** The discrete parameters of the paper's Table 6, in its order. */
+export const TABLE6 = [
+  ["HFE1", "Maximum hip flexion in stance"], ["HFE2", "Maximum hip extension in stance"],
+  ["HFE3", "Maximum hip flexion in swing"], ["KFE1", "Maximum knee flexion in loading response"],
+  ["KFE2", "Maximum knee extension in stance"], ["KFE3", "Maximum knee flexion in swing"],
+  ["AFE1", "Maximum plantarflexion in loading response"], ["AFE2", "Maximum dorsiflexion in stance"],
+  ["AFE3", "Maximum plantarflexion in swing"],
+];
+
+/** A calibration is accepted when no sensor moved more than this (° RMS) in its window. */
+export const STILLNESS_LIMIT_DEG = 2.0;

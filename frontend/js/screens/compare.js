@@ -1,0 +1,83 @@
+// #/patients/:id/compare?a=S&b=T: two sessions of one patient overlaid (each by the trial its
+// report uses): the nine curves, and every parameter with its change (second − first).
+
+import { api, describeError } from "../api.js";
+import { drawCompareCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
+import { h, replace } from "../dom.js";
+import { fmtDateTime, num, signed, TABLE6 } from "../format.js";
+import { add, breadcrumbs, errorBox, failPage, heading, legendSwatch, linkButton, loading } from "../widgets.js";
+
+const SPATIO = [
+  ["Cadence (steps/min)", (d) => d.cadence_steps_per_min, 1],
+  ["Stride time (s)", (d) => d.stride_time_s && d.stride_time_s.mean, 2],
+  ["Stance (% of cycle)", (d) => d.stance_percent && d.stance_percent.mean, 1],
+];
+
+/** Two sessions of one patient overlaid: curves, and every parameter with its change. */
+export async function viewCompare(root, ctx, { patientId, a, b }) {
+  ctx.setTitle("Compare sessions");
+  add(root, loading("both sessions"));
+  let patient;
+  let runs;
+  try {
+    const [pat, trend] = await Promise.all([api.patient(patientId), api.patientTrend(patientId)]);
+    patient = pat;
+    const pick = (sid) => {
+      const x = trend.sessions.find((y) => y.id === sid);
+      if (!x) throw new Error(`session ${sid} is not one of ${pat.name}'s sessions`);
+      if (x.report_trial_id === null) throw new Error(`session ${sid} has no analysed trial yet`);
+      return x;
+    };
+    const [sa, sb] = [pick(a), pick(b)];
+    const [aa, ab] = await Promise.all([api.analysis(sa.report_trial_id), api.analysis(sb.report_trial_id)]);
+    runs = [{ label: `Session ${a}`, session: sa, analysis: aa, curves: aa.curves || {} },
+      { label: `Session ${b}`, session: sb, analysis: ab, curves: ab.curves || {} }];
+  } catch (err) {
+    failPage(root, "Compare sessions", err, "Could not compare the sessions",
+      patient ? linkButton(`Back to ${patient.name}`, `#/patients/${patientId}`) : null);
+    return;
+  }
+  ctx.setTitle(`Compare sessions ${a} and ${b}: ${patient.name}`);
+  const pdf = linkButton("Comparison (PDF)", api.comparePdfUrl(patientId, a, b), "btn",
+    { download: `compare-${a}-${b}.pdf`, id: "export-compare-pdf" });
+  const sides = ["right", "left"].filter((sd) => runs.some((r) => r.analysis.sides && r.analysis.sides[sd]));
+  const curvesBox = h("div", { class: "cycle-charts", id: "compare-charts" }, loading("the curves"));
+  const legend = h("p", { class: "legend" },
+    runs.map((r, i) => h("span", { class: "legend-item" }, h("span", { class: `line-swatch${i ? " dashed" : ""}`, "aria-hidden": "true" }),
+      `${r.label} (${fmtDateTime(r.session.started_at)}, trial ${r.session.report_trial_id}): ${i ? "dashed" : "solid"}`)),
+    sides.map((side) => legendSwatch(SIDE_COLORS[side], SIDE_LABELS[side])));
+  const val = (r, side, f) => (r.analysis.sides && r.analysis.sides[side] ? f(r.analysis.sides[side]) : undefined);
+  const rows = [
+    ...TABLE6.map(([code, label]) => [`${code} ${label} (°)`, (d) => d.parameters && d.parameters[code] && d.parameters[code].mean, 1]),
+    ...SPATIO];
+  const table = h("table", { class: "data", id: "compare-table" },
+    h("caption", {}, "Means over the accepted cycles; change = second minus first"),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
+      sides.flatMap((sd) => [runs[0].label, runs[1].label, "Change"].map((c) => h("th", { scope: "col", class: "num" }, `${SIDE_LABELS[sd]}: ${c}`))))),
+    h("tbody", {}, rows.map(([label, f, digits]) => h("tr", {}, h("th", { scope: "row" }, label),
+      sides.flatMap((sd) => {
+        const x = val(runs[0], sd, f);
+        const y = val(runs[1], sd, f);
+        const change = typeof x === "number" && typeof y === "number" ? y - x : undefined;
+        return [h("td", { class: "num" }, num(x, digits)), h("td", { class: "num" }, num(y, digits)),
+          h("td", { class: "num" }, signed(change, digits))];
+      })))));
+  replace(root,
+    breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patientId}`], [`Sessions ${a} and ${b}`, null]]),
+    heading(`Sessions ${a} and ${b}: ${patient.name}`, h("div", { class: "head-actions" }, pdf)),
+    h("section", { "aria-labelledby": "cmp-h" }, h("h2", { id: "cmp-h" }, "Joint angles over the gait cycle"),
+      h("p", { class: "muted" }, "Each session shows its trial with the most accepted cycles (as in its report)."),
+      legend, curvesBox),
+    h("section", { class: "card", "aria-labelledby": "cmpt-h" }, h("h2", { id: "cmpt-h" }, "Parameters"), table));
+  let normative = null;
+  try {
+    normative = await api.normative(runs[0].session.report_trial_id);
+  } catch (err) {
+    normative = null;
+  }
+  try {
+    ctx.onLeave(await drawCompareCurves(curvesBox, runs, normative));
+  } catch (err) {
+    replace(curvesBox, errorBox(describeError(err, "Curves unavailable")));
+  }
+}

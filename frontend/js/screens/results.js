@@ -1,0 +1,191 @@
+// #/sessions/:id/trials/:trialId: a trial's results. Gait-cycle curves over the normal band,
+// Table 6 and spatio-temporal parameters, rejected cycles, the cycles that count (untick and
+// recompute), the calibration, and the exports (CSV, ZIP, PDF).
+
+import { api, describeError } from "../api.js";
+import { drawCycleCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
+import { h, nextId, replace, text } from "../dom.js";
+import { fmtDateTime, meanSd, num, STILLNESS_LIMIT_DEG, TABLE6, trialDuration } from "../format.js";
+import {
+  add, breadcrumbs, busy, errorBox, failPage, heading, legendSwatch, linkButton, loading,
+} from "../widgets.js";
+
+export async function viewResults(root, ctx, { sessionId, trialId }) {
+  ctx.setTitle(`Trial ${trialId} results`);
+  add(root, loading("the results (the first time, the trial is analysed now)"));
+  let sess;
+  let patient;
+  let analysis;
+  let analysisError = null;
+  try {
+    sess = await api.session(sessionId);
+    patient = await api.patient(sess.patient_id);
+  } catch (err) {
+    failPage(root, `Trial ${trialId}`, err, "Could not load the trial");
+    return;
+  }
+  try {
+    analysis = await api.analysis(trialId);
+  } catch (err) {
+    analysisError = err;
+  }
+  const trial = sess.trials.find((t) => String(t.id) === String(trialId)) || {};
+  ctx.setTitle(`Trial ${trialId}: ${patient.name}`);
+  const csv = linkButton("Download recording (CSV)", api.recordingCsvUrl(trialId), "btn",
+    { download: `trial-${trialId}.csv`, id: "export-csv" });
+  const zip = linkButton("Trial data (ZIP)", api.exportZipUrl(trialId), "btn", { download: `trial-${trialId}.zip`, id: "export-zip",
+    title: "Angles, events, cycles, curves and parameters as CSV, and OpenSim .mot/.sto files" });
+  const pdf = linkButton("PDF report", api.reportPdfUrl(sessionId, trialId), "btn",
+    { download: `report-trial-${trialId}.pdf`, id: "export-pdf" });
+  const exports = h("div", { class: "head-actions" }, csv, zip, pdf,
+    sess.live ? linkButton("Back to the live session", `#/sessions/${sessionId}`, "btn btn-primary", { id: "back-to-session" }) : null);
+  replace(root,
+    breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${sessionId}`, `#/sessions/${sessionId}`], [`Trial ${trialId}`, null]]),
+    heading(`Trial ${trialId}: ${patient.name}`, exports),
+    h("p", { class: "lead" }, `Recorded ${fmtDateTime(trial.started_at)} · ${trialDuration(trial)} · ${trial.n_samples || 0} samples`));
+  if (analysisError) {
+    add(root, errorBox(describeError(analysisError, "This trial could not be analysed")),
+      h("p", {}, "The recording is kept: you can still download it above."));
+    return;
+  }
+  const sides = ["right", "left"].filter((sd) => analysis.sides && analysis.sides[sd]);
+  const curvesBox = h("div", { class: "cycle-charts", id: "cycle-charts" }, loading("the curves"));
+  const legend = h("p", { class: "legend" }, sides.map((side) => legendSwatch(SIDE_COLORS[side],
+    `${SIDE_LABELS[side]}: mean ± SD of ${analysis.sides[side].cycles} cycles`)),
+  h("span", { class: "legend-item" }, h("span", { class: "dash-swatch", "aria-hidden": "true" }), "toe off: stance | swing"));
+  add(root,
+    h("section", { "aria-labelledby": "curves-h" }, h("h2", { id: "curves-h" }, "Joint angles over the gait cycle"),
+      h("p", { class: "muted" }, "0 % and 100 % are heel strikes of the same foot; the dashed line is toe off (stance before it, swing after)."),
+      legend, curvesBox),
+    h("div", { class: "results-tables" },
+      h("section", { class: "card", "aria-labelledby": "t6-h" }, h("h2", { id: "t6-h" }, "Discrete parameters (Table 6)"),
+        parameterTable(analysis, sides)),
+      h("section", { class: "card", "aria-labelledby": "st-h" }, h("h2", { id: "st-h" }, "Spatio-temporal parameters"),
+        spatioTable(analysis, sides)),
+      h("section", { class: "card", "aria-labelledby": "rej-h" }, h("h2", { id: "rej-h" }, "Rejected cycles"),
+        rejectionsTable(analysis, sides)),
+      h("section", { class: "card wide", "aria-labelledby": "cyc-h" }, h("h2", { id: "cyc-h" }, "Cycles that count"),
+        cycleChoice(analysis, sides, trialId, ctx)),
+      h("section", { class: "card", "aria-labelledby": "calr-h" }, h("h2", { id: "calr-h" }, "Calibration"),
+        calibrationSummary(analysis.calibration))));
+  // normal bands are optional: without them (e.g. no normative data) the curves still show
+  let normative = null;
+  try {
+    normative = await api.normative(trialId);
+    const ref = normative.reference;
+    const note = `Grey band: normal range (mean ± SD), ${ref.label} — ${ref.population}; ` +
+      `${ref.measurement}. IMU frames can differ from marker-based frames by a constant offset: ` +
+      "compare shapes and ranges.";
+    add(legend, legendSwatch("rgba(120,120,120,0.35)", "normal range"));
+    curvesBox.before(h("p", { class: "muted", id: "normative-note" }, note));
+  } catch (err) {
+    normative = null;
+  }
+  try {
+    const purge = await drawCycleCurves(curvesBox, analysis.curves || {}, normative);
+    ctx.onLeave(purge);
+  } catch (err) {
+    replace(curvesBox, errorBox(describeError(err, "Curves unavailable")));
+  }
+}
+
+function sideHeaders(sides, first) {
+  return h("thead", {}, h("tr", {}, h("th", { scope: "col" }, first),
+    sides.map((sd) => h("th", { scope: "col", class: `num side-${sd}` }, SIDE_LABELS[sd]))));
+}
+
+function parameterTable(a, sides) {
+  return h("table", { class: "data params", id: "param-table" },
+    h("caption", {}, "Degrees, mean (SD) over the accepted cycles"),
+    sideHeaders(sides, "Parameter"),
+    h("tbody", {}, TABLE6.map(([code, label]) => h("tr", {},
+      h("th", { scope: "row" }, h("abbr", { title: label }, code), h("span", { class: "param-label" }, ` ${label}`)),
+      sides.map((sd) => h("td", { class: "num" }, meanSd((a.sides[sd].parameters || {})[code])))))));
+}
+
+function spatioTable(a, sides) {
+  const si = a.symmetry_index_percent || {};
+  const rows = [
+    ["Accepted cycles", (sd) => String(a.sides[sd].cycles ?? "—")],
+    ["Cadence (steps/min)", (sd) => num(a.sides[sd].cadence_steps_per_min, 1)],
+    ["Stride time (s)", (sd) => meanSd(a.sides[sd].stride_time_s, 2), "stride_time_s"],
+    ["Step time (s)", (sd) => meanSd(a.sides[sd].step_time_s, 2), "step_time_s"],
+    ["Stance (% of cycle)", (sd) => meanSd(a.sides[sd].stance_percent, 1), "stance_percent"],
+    ["Swing (% of cycle)", (sd) => meanSd(a.sides[sd].swing_percent, 1), "swing_percent"],
+  ];
+  const showSi = sides.length === 2;
+  return h("table", { class: "data spatio", id: "spatio-table" },
+    h("caption", {}, "Mean (SD); symmetry index: 0 % is perfectly symmetric"),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
+      sides.map((sd) => h("th", { scope: "col", class: "num" }, SIDE_LABELS[sd])),
+      showSi ? h("th", { scope: "col", class: "num" }, "Symmetry index") : null)),
+    h("tbody", {}, rows.map(([label, f, key]) => h("tr", {}, h("th", { scope: "row" }, label),
+      sides.map((sd) => h("td", { class: "num" }, f(sd))),
+      showSi ? h("td", { class: "num" }, key && typeof si[key] === "number" ? `${num(si[key], 1)} %` : "—") : null))));
+}
+
+function rejectionsTable(a, sides) {
+  const rows = [];
+  for (const sd of sides) for (const r of a.sides[sd].rejections || []) rows.push([sd, r]);
+  const counts = sides.map((sd) => `${SIDE_LABELS[sd]}: ${a.sides[sd].rejected_cycles || 0} rejected, ${a.sides[sd].cycles || 0} accepted`).join(" · ");
+  if (!rows.length) return h("div", {}, h("p", {}, counts), h("p", { class: "muted" }, "No cycle was rejected."));
+  return h("div", {}, h("p", {}, counts), h("table", { class: "data", id: "rejections-table" },
+    h("thead", {}, h("tr", {}, ["Side", "From (s)", "To (s)", "Reason"].map((c) => h("th", { scope: "col" }, c)))),
+    h("tbody", {}, rows.map(([sd, r]) => h("tr", {}, h("td", {}, SIDE_LABELS[sd]), h("td", { class: "num" }, num(r.start, 2)),
+      h("td", { class: "num" }, num(r.end, 2)), h("td", {}, r.reason || "—"))))));
+}
+
+const CLINICIAN_REASON = "excluded by the clinician";
+
+/** One checkbox per candidate cycle (cycle_list order). Cycles the analysis rejected stay
+ * out, with their reason; the clinician can leave out accepted ones, or take them back. */
+function cycleChoice(a, sides, trialId, ctx) {
+  const boxes = {};
+  const form = h("form", { class: "cycle-choice", id: "cycle-choice", novalidate: true });
+  for (const side of sides) {
+    const list = a.sides[side].cycle_list || [];
+    boxes[side] = [];
+    const items = list.map((c, i) => {
+      const auto = !c.accepted && c.reason !== CLINICIAN_REASON;
+      const id = nextId(`cycle-${side}`);
+      const box = h("input", { type: "checkbox", id, checked: Boolean(c.accepted), disabled: auto,
+        dataset: { side, index: String(i) } });
+      boxes[side].push(box);
+      return h("div", { class: "cycle-item" }, box,
+        h("label", { for: id }, `Cycle ${i + 1}: ${num(c.start, 2)}–${num(c.end, 2)} s`),
+        auto ? h("span", { class: "reason" }, `rejected: ${c.reason}`) : null);
+    });
+    form.append(h("fieldset", {}, h("legend", {}, `${SIDE_LABELS[side]} leg: ${list.length} cycles found`),
+      list.length ? h("div", { class: "cycle-list" }, items) : h("p", { class: "muted" }, "No cycle was found.")));
+  }
+  const status = h("p", { class: "field-error", role: "alert", id: "cycle-choice-error", hidden: true });
+  const apply = h("button", { type: "submit", class: "btn btn-primary", id: "apply-cycles" }, "Recompute with the ticked cycles");
+  form.append(h("p", { class: "muted" }, "Untick a cycle to leave it out (a stumble, a turn, the patient stopping). "
+    + "Curves and parameters are recomputed from the ticked cycles; the recording itself is not changed."),
+  status, h("div", { class: "form-actions" }, apply));
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const empty = sides.filter((side) => boxes[side].length && !boxes[side].some((b) => b.checked));
+    if (empty.length) {
+      status.hidden = false;
+      text(status, `Keep at least one cycle of the ${empty.map((sd) => SIDE_LABELS[sd].toLowerCase()).join(" and the ")} leg.`);
+      return;
+    }
+    status.hidden = true;
+    const keep = {};
+    for (const side of sides) keep[side] = boxes[side].map((b) => b.disabled || b.checked);
+    const done = await busy(apply, "Recomputing…", () => api.chooseCycles(trialId, keep), ctx, "Could not recompute the results");
+    if (done) ctx.navigate(location.hash);
+  });
+  return form;
+}
+
+function calibrationSummary(cal) {
+  if (!cal) return h("p", { class: "muted" }, "No calibration information.");
+  const spread = Object.values(cal.spread_deg || {}).filter((v) => typeof v === "number");
+  return h("ul", { class: "plain" },
+    cal.window ? h("li", {}, `Window: ${num(cal.window[0], 1)} to ${num(cal.window[1], 1)} s of the export`) : null,
+    spread.length ? h("li", {}, `Largest sensor movement: ${Math.max(...spread).toFixed(2)}° RMS (limit ${STILLNESS_LIMIT_DEG.toFixed(1)}°)`) : null,
+    typeof cal.pelvis_tilt_deg === "number" ? h("li", {}, `Pelvis sensor tilt: ${cal.pelvis_tilt_deg.toFixed(0)}°`) : null,
+    (cal.warnings || []).map((w) => h("li", {}, `Note: ${w}`)));
+}

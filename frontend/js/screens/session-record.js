@@ -1,0 +1,104 @@
+// The record step of the session workspace `ws` (see session.js): the live 3 x 3 grid,
+// Start/Stop trial with the trial timer, Recalibrate, and the session's trials.
+
+import { api, describeError } from "../api.js";
+import { LiveChart, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
+import { h, replace, text } from "../dom.js";
+import { fmtClock } from "../format.js";
+import { busy, button, errorBox, legendSwatch, loading, trialList } from "../widgets.js";
+
+/** Every 100 ms while a trial records: its running time. */
+export function showTrialTime(ws) {
+  if (ws.timerEl && ws.trialStartedAt) text(ws.timerEl, fmtClock((Date.now() - ws.trialStartedAt) / 1000));
+}
+
+export function renderRecord(ws) {
+  ws.countdownEl = null;
+  const st = ws.engine.state;
+  const recording = st === "recording";
+  if (!ws.recordPanel) {
+    ws.startBtn = button("Start trial", (ev) => startTrial(ws, ev.currentTarget), "btn btn-primary btn-big", { id: "start-trial" });
+    ws.stopBtn = button("Stop trial", (ev) => stopTrial(ws, ev.currentTarget), "btn btn-danger btn-big", { id: "stop-trial" });
+    ws.timerEl = h("span", { class: "trial-timer", id: "trial-timer", role: "timer", "aria-label": "Trial time" }, "00:00.0");
+    ws.trialLabel = h("span", { class: "trial-label" });
+    ws.recordNote = h("p", { class: "record-note", role: "status" });
+    ws.chartBox = h("div", { class: "live-charts", id: "live-charts" }, loading("the live charts"));
+    ws.trialsBox = h("div", { class: "session-trials" });
+    const legend = h("p", { class: "legend" }, ["right", "left"].map((side) => legendSwatch(SIDE_COLORS[side], `${SIDE_LABELS[side]} leg`)),
+      h("span", { class: "muted" }, "Last 10 seconds, degrees"));
+    ws.recordPanel = h("section", { class: "record", "aria-labelledby": "rec-h" },
+      h("h2", { id: "rec-h", class: "visually-hidden" }, "Live angles and recording"),
+      h("div", { class: "record-controls card" }, ws.startBtn, ws.stopBtn,
+        h("div", { class: "timer-box" }, ws.trialLabel, ws.timerEl), ws.recordNote, legend,
+        button("Recalibrate", () => { ws.step = 1; ws.accepted = false; ws.render(); }, "btn", { id: "recalibrate" })),
+      ws.chartBox, h("h2", {}, "Trials in this session"), ws.trialsBox);
+    replace(ws.panel, ws.recordPanel);
+    ws.chart = new LiveChart(ws.chartBox, { sides: ["right", "left"], windowS: 10 });
+    window.gaitdashLive = ws.chart; // read-only numbers for tests and bench/browser_live.py
+    const panel = ws.recordPanel;
+    ws.chart.init().then(() => {
+      // the sticky sensor bar stays on top; the controls and the 3 x 3 charts fill the screen
+      if (ws.recordPanel !== panel) return;
+      const bar = document.getElementById("status-bar");
+      const top = panel.getBoundingClientRect().top + window.scrollY - (bar ? bar.offsetHeight : 0) - 6;
+      window.scrollTo({ top: Math.max(0, top), behavior: "instant" });
+    }).catch((err) => replace(ws.chartBox, errorBox(describeError(err, "Live charts unavailable"))));
+    refreshTrials(ws);
+  }
+  ws.startBtn.hidden = recording;
+  ws.stopBtn.hidden = !recording;
+  ws.startBtn.disabled = ws.busyTrial || !["calibrated", "stopped"].includes(st);
+  ws.stopBtn.disabled = Boolean(ws.busyTrial);
+  if (recording) {
+    text(ws.trialLabel, `Trial ${ws.engine.trial_id} recording `);
+    if (!ws.trialStartedAt) trialStartFromServer(ws);
+  } else {
+    text(ws.trialLabel, "No trial recording ");
+    text(ws.timerEl, "00:00.0");
+  }
+  text(ws.recordNote, recording ? "The patient walks. Stop at the end of the walk."
+    : st === "stopped" && ws.engine.detail ? `Last trial: ${ws.engine.detail}.` : "Start when the patient is ready to walk.");
+}
+
+async function trialStartFromServer(ws) {
+  try {
+    const sess = await api.session(ws.id);
+    const t = sess.trials.find((x) => x.id === ws.engine.trial_id);
+    if (t && t.started_at && !ws.trialStartedAt) ws.trialStartedAt = Date.parse(t.started_at);
+  } catch { /* the timer starts from now */ }
+  if (!ws.trialStartedAt) ws.trialStartedAt = Date.now();
+}
+
+async function refreshTrials(ws) {
+  try {
+    const sess = await api.session(ws.id);
+    if (ws.trialsBox) replace(ws.trialsBox, trialList(ws.id, sess.trials));
+  } catch (err) {
+    if (ws.trialsBox) replace(ws.trialsBox, errorBox(describeError(err, "Could not list the trials")));
+  }
+}
+
+async function startTrial(ws, btn) {
+  ws.busyTrial = true;
+  await busy(btn, "Starting…", async () => {
+    const out = await api.startTrial(ws.id);
+    ws.trialStartedAt = Date.now();
+    ws.engine = { ...ws.engine, state: "recording", trial_id: out.id };
+  }, ws.ctx, "Could not start the trial");
+  ws.busyTrial = false;
+  ws.render();
+  if (ws.engine.state === "recording") ws.stopBtn.focus();
+}
+
+async function stopTrial(ws, btn) {
+  const trialId = ws.engine.trial_id;
+  ws.busyTrial = true;
+  text(ws.recordNote, "Stopping and analysing the trial…");
+  const ok = await busy(btn, "Analysing…", async () => {
+    await api.stopTrial(trialId);
+    return true;
+  }, ws.ctx, "Could not stop the trial");
+  ws.busyTrial = false;
+  if (ok) ws.ctx.navigate(`#/sessions/${ws.id}/trials/${trialId}`);
+  else ws.render();
+}
