@@ -13,7 +13,7 @@
 //   #/sessions/:id                   session: placement, calibration, live view and trials
 //   #/sessions/:id/trials/:trialId   results of a trial
 
-import { api, describeError, maybeLoggedIn, onUnauthorized } from "./api.js";
+import { api, maybeLoggedIn, onUnauthorized } from "./api.js";
 import { h, text } from "./dom.js";
 import { viewCompare } from "./screens/compare.js";
 import { viewLogin, viewSetup } from "./screens/login.js";
@@ -23,6 +23,7 @@ import { viewPatientForm } from "./screens/patient-form.js";
 import { viewPatients } from "./screens/patients.js";
 import { viewResults } from "./screens/results.js";
 import { viewSession } from "./screens/session.js";
+import { errorBox } from "./widgets.js";
 
 const ROUTES = [
   [/^#\/setup$/, "setup", viewSetup, { open: true }],
@@ -126,7 +127,7 @@ async function render() {
     await view(root, ctx, match);
   } catch (err) {
     if (gen === app.generation) {
-      root.append(h("div", { class: "inline-error", role: "alert" }, h("p", {}, describeError(err, "This page could not be shown"))));
+      root.append(errorBox(err, "This page could not be shown"));
     }
   }
   if (gen === app.generation) focusHeading(root);
@@ -213,7 +214,7 @@ async function boot() {
     }
   } catch (err) {
     main.replaceChildren(h("section", { class: "view" }, h("h1", { tabindex: "-1" }, "gaitdash"),
-      h("div", { class: "inline-error", role: "alert" }, h("p", {}, describeError(err, "gaitdash could not start")))));
+      errorBox(err, "gaitdash could not start")));
     return;
   }
   showUser();

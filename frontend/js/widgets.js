@@ -16,13 +16,14 @@ export function loading(what) {
   return h("p", { class: "loading", role: "status" }, `Loading ${what}…`);
 }
 
-export function errorBox(message) {
-  return h("div", { class: "inline-error", role: "alert" }, h("p", {}, message));
+/** What went wrong, in words: describeError(err, action) in an alert box. */
+export function errorBox(err, action) {
+  return h("div", { class: "inline-error", role: "alert" }, h("p", {}, describeError(err, action)));
 }
 
 /** The page could not be shown: its heading, the reason in words, then `after`. */
 export function failPage(root, title, err, action, ...after) {
-  replace(root, heading(title), errorBox(describeError(err, action)), ...after);
+  replace(root, heading(title), errorBox(err, action), ...after);
 }
 
 export function button(label, onclick, cls = "btn", extra = {}) {
@@ -88,6 +89,12 @@ function setFieldError(f, message) {
 /** The (hidden until needed) summary of a form's errors, at its top. */
 export function formSummary() {
   return h("div", { class: "form-errors", role: "alert", hidden: true });
+}
+
+/** The form was refused as a whole (not field by field): why, in its summary. */
+export function showFormFailure(summary, err, action) {
+  replace(summary, h("p", {}, describeError(err, action)));
+  summary.hidden = false;
 }
 
 /** Show per-field messages and a summary; focus the first bad field. */

@@ -1,7 +1,7 @@
 // #/patients/:id/compare?a=S&b=T: two sessions of one patient overlaid (each by the trial its
 // report uses): the nine curves, and every parameter with its change (second − first).
 
-import { api, describeError } from "../api.js";
+import { api } from "../api.js";
 import { drawCompareCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace } from "../dom.js";
 import { fmtDateTime, num, signed, TABLE6 } from "../format.js";
@@ -78,6 +78,6 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
   try {
     ctx.onLeave(await drawCompareCurves(curvesBox, runs, normative));
   } catch (err) {
-    replace(curvesBox, errorBox(describeError(err, "Curves unavailable")));
+    replace(curvesBox, errorBox(err, "Curves unavailable"));
   }
 }

@@ -1,8 +1,8 @@
 // First start (#/setup: the first administrator, only while no account exists) and log in.
 
-import { api, describeError } from "../api.js";
-import { h, replace, text } from "../dom.js";
-import { add, busy, field, formSummary, heading, showFormErrors } from "../widgets.js";
+import { api } from "../api.js";
+import { h, text } from "../dom.js";
+import { add, busy, field, formSummary, heading, showFormErrors, showFormFailure } from "../widgets.js";
 
 function accountForm(summary, fields, submit) {
   return h("form", { class: "card form narrow", novalidate: true }, summary,
@@ -68,8 +68,7 @@ export async function viewLogin(root, ctx, { message } = {}) {
       ctx.loggedIn(await api.me());
       ctx.navigate(ctx.returnTo || "#/patients");
     } catch (err) {
-      replace(summary, h("p", {}, describeError(err, "Could not log in")));
-      summary.hidden = false;
+      showFormFailure(summary, err, "Could not log in");
       fields.password.input.value = "";
       fields.password.input.focus();
     } finally {

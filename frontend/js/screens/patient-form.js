@@ -1,10 +1,10 @@
 // #/patients/new and #/patients/:id/edit: the patient's details, checked before sending
 // (the server's own messages are shown the same way); editing sends only changed fields.
 
-import { api, describeError, fieldErrors } from "../api.js";
-import { h, replace } from "../dom.js";
+import { api, fieldErrors } from "../api.js";
+import { h } from "../dom.js";
 import {
-  add, breadcrumbs, failPage, field, formSummary, heading, linkButton, loading, showFormErrors,
+  add, breadcrumbs, failPage, field, formSummary, heading, linkButton, loading, showFormErrors, showFormFailure,
 } from "../widgets.js";
 
 const PATIENT_FIELDS = [
@@ -88,10 +88,7 @@ export async function viewPatientForm(root, ctx, { id } = {}) {
     } catch (err) {
       const perField = fieldErrors(err);
       if (Object.keys(perField).length) showFormErrors(summary, fields, perField);
-      else {
-        replace(summary, h("p", {}, describeError(err, "Could not save the patient")));
-        summary.hidden = false;
-      }
+      else showFormFailure(summary, err, "Could not save the patient");
     } finally {
       submit.disabled = false;
     }

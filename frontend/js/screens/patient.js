@@ -1,7 +1,7 @@
 // #/patients/:id: the patient's details, the trend across sessions with the form that opens
 // two sessions compared, and the sessions newest first, each with its trials.
 
-import { api, describeError } from "../api.js";
+import { api } from "../api.js";
 import { drawTrend, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { fmtDate, fmtDateTime, fmtShortDate, num, SEX, SIDE } from "../format.js";
@@ -50,7 +50,7 @@ export async function viewPatient(root, ctx, { id }) {
   try {
     trend = await api.patientTrend(id);
   } catch (err) {
-    replace(trendBox, h("h2", { id: "trend-h" }, "Trend across sessions"), errorBox(describeError(err, "Could not load the trend")));
+    replace(trendBox, h("h2", { id: "trend-h" }, "Trend across sessions"), errorBox(err, "Could not load the trend"));
     return;
   }
   const comparable = trend.sessions.filter((x) => x.report_trial_id !== null)
@@ -67,7 +67,7 @@ export async function viewPatient(root, ctx, { id }) {
     try {
       ctx.onLeave(await drawTrend(plotBox, trend, labels));
     } catch (err) {
-      replace(plotBox, errorBox(describeError(err, "Trend chart unavailable")));
+      replace(plotBox, errorBox(err, "Trend chart unavailable"));
     }
   }
 }

@@ -1,7 +1,7 @@
 // #/patients[?q=text]: the patients, with a search box (name or identifier, as you type; the
 // search is kept in the address so Back returns to it).
 
-import { api, describeError } from "../api.js";
+import { api } from "../api.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { fmtDate, SEX, SIDE } from "../format.js";
 import { add, errorBox, heading, linkButton } from "../widgets.js";
@@ -25,7 +25,7 @@ export async function viewPatients(root, ctx, { query = "" } = {}) {
     try {
       rows = await api.patients(q);
     } catch (err) {
-      if (mine === seq) replace(tableWrap, errorBox(describeError(err, "Could not load the patients")));
+      if (mine === seq) replace(tableWrap, errorBox(err, "Could not load the patients"));
       return;
     }
     if (mine !== seq || !ctx.current()) return;

@@ -2,7 +2,7 @@
 // Table 6 and spatio-temporal parameters, rejected cycles, the cycles that count (untick and
 // recompute), the calibration, and the exports (CSV, ZIP, PDF).
 
-import { api, describeError } from "../api.js";
+import { api } from "../api.js";
 import { drawCycleCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { fmtDateTime, meanSd, num, STILLNESS_LIMIT_DEG, TABLE6, trialDuration } from "../format.js";
@@ -44,7 +44,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     heading(`Trial ${trialId}: ${patient.name}`, exports),
     h("p", { class: "lead" }, `Recorded ${fmtDateTime(trial.started_at)} · ${trialDuration(trial)} · ${trial.n_samples || 0} samples`));
   if (analysisError) {
-    add(root, errorBox(describeError(analysisError, "This trial could not be analysed")),
+    add(root, errorBox(analysisError, "This trial could not be analysed"),
       h("p", {}, "The recording is kept: you can still download it above."));
     return;
   }
@@ -85,7 +85,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     const purge = await drawCycleCurves(curvesBox, analysis.curves || {}, normative);
     ctx.onLeave(purge);
   } catch (err) {
-    replace(curvesBox, errorBox(describeError(err, "Curves unavailable")));
+    replace(curvesBox, errorBox(err, "Curves unavailable"));
   }
 }
 

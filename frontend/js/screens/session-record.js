@@ -1,7 +1,7 @@
 // The record step of the session workspace `ws` (see session.js): the live 3 x 3 grid,
 // Start/Stop trial with the trial timer, Recalibrate, and the session's trials.
 
-import { api, describeError } from "../api.js";
+import { api } from "../api.js";
 import { LiveChart, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace, text } from "../dom.js";
 import { fmtClock } from "../format.js";
@@ -42,7 +42,7 @@ export function renderRecord(ws) {
       const bar = document.getElementById("status-bar");
       const top = panel.getBoundingClientRect().top + window.scrollY - (bar ? bar.offsetHeight : 0) - 6;
       window.scrollTo({ top: Math.max(0, top), behavior: "instant" });
-    }).catch((err) => replace(ws.chartBox, errorBox(describeError(err, "Live charts unavailable"))));
+    }).catch((err) => replace(ws.chartBox, errorBox(err, "Live charts unavailable")));
     refreshTrials(ws);
   }
   ws.startBtn.hidden = recording;
@@ -74,7 +74,7 @@ async function refreshTrials(ws) {
     const sess = await api.session(ws.id);
     if (ws.trialsBox) replace(ws.trialsBox, trialList(ws.id, sess.trials));
   } catch (err) {
-    if (ws.trialsBox) replace(ws.trialsBox, errorBox(describeError(err, "Could not list the trials")));
+    if (ws.trialsBox) replace(ws.trialsBox, errorBox(err, "Could not list the trials"));
   }
 }
 
