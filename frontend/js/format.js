@@ -69,3 +69,9 @@ export const TABLE6 = [
 
 /** A calibration is accepted when no sensor moved more than this (° RMS) in its window. */
 export const STILLNESS_LIMIT_DEG = 2.0;
+
+/** The largest movement (° RMS) of a calibration's {sensor: spread}, undefined if none. */
+export function largestSpread(spreadDeg) {
+  const values = Object.values(spreadDeg || {}).filter((v) => typeof v === "number");
+  return values.length ? Math.max(...values) : undefined;
+}

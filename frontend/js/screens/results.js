@@ -5,7 +5,7 @@
 import { api } from "../api.js";
 import { drawCycleCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
-import { fmtDateTime, meanSd, num, STILLNESS_LIMIT_DEG, TABLE6, trialDuration } from "../format.js";
+import { fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, TABLE6, trialDuration } from "../format.js";
 import {
   add, breadcrumbs, busy, errorBox, failPage, heading, legendSwatch, linkButton, loading,
 } from "../widgets.js";
@@ -182,10 +182,10 @@ function cycleChoice(a, sides, trialId, ctx) {
 
 function calibrationSummary(cal) {
   if (!cal) return h("p", { class: "muted" }, "No calibration information.");
-  const spread = Object.values(cal.spread_deg || {}).filter((v) => typeof v === "number");
+  const largest = largestSpread(cal.spread_deg);
   return h("ul", { class: "plain" },
     cal.window ? h("li", {}, `Window: ${num(cal.window[0], 1)} to ${num(cal.window[1], 1)} s of the export`) : null,
-    spread.length ? h("li", {}, `Largest sensor movement: ${Math.max(...spread).toFixed(2)}° RMS (limit ${STILLNESS_LIMIT_DEG.toFixed(1)}°)`) : null,
+    largest !== undefined ? h("li", {}, `Largest sensor movement: ${largest.toFixed(2)}° RMS (limit ${STILLNESS_LIMIT_DEG.toFixed(1)}°)`) : null,
     typeof cal.pelvis_tilt_deg === "number" ? h("li", {}, `Pelvis sensor tilt: ${cal.pelvis_tilt_deg.toFixed(0)}°`) : null,
     (cal.warnings || []).map((w) => h("li", {}, `Note: ${w}`)));
 }

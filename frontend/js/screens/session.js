@@ -8,7 +8,7 @@
 
 import { api } from "../api.js";
 import { h, replace, text } from "../dom.js";
-import { fmtDateTime, num } from "../format.js";
+import { fmtDateTime, largestSpread, num } from "../format.js";
 import { LiveSocket, sensorLabel, sensorProblem } from "../live.js";
 import {
   add, breadcrumbs, busy, button, failPage, heading, linkButton, loading, SESSION_STEPS, stepper, trialList,
@@ -51,7 +51,7 @@ function calibrationHistory(cals) {
   if (!cals || !cals.length) return h("p", { class: "muted" }, "No calibration in this session.");
   return h("ul", { class: "plain" }, cals.map((c, i) => h("li", {},
     `Calibration ${i + 1}: ${c.verdict === "accepted" ? "accepted" : `rejected (${c.reason || "no reason given"})`}`
-    + (c.spread_deg ? `, largest movement ${num(Math.max(...Object.values(c.spread_deg).filter((v) => typeof v === "number")), 2)}° RMS` : ""))));
+    + (c.spread_deg ? `, largest movement ${num(largestSpread(c.spread_deg), 2)}° RMS` : ""))));
 }
 
 class Workspace {
