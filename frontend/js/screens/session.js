@@ -76,6 +76,9 @@ class Workspace {
     this.linkEl = h("span", { class: "link-state", role: "status" }, "Connecting to the live data…");
     this.strip = h("ul", { class: "sensor-strip", "aria-label": "Sensor status" });
     this.banner = h("div", { class: "dropout-banner", role: "alert", hidden: true, id: "dropout-banner" });
+    // the server's trial writer: samples kept in memory / on disk while the database refuses
+    this.storageBanner = h("div", { class: "dropout-banner", role: "alert", hidden: true, id: "storage-banner" });
+    this.storage = sess.live.storage || null;
     this.stateEl = h("span", { class: "engine-state" });
     this.endBox = h("span", { class: "end-box" });
     this.stepperBox = h("div");
@@ -83,7 +86,7 @@ class Workspace {
     add(root, crumbs, heading(`Session ${this.id}: ${patient.name}`, this.endBox),
       h("div", { class: "status-bar", id: "status-bar" },
         h("div", { class: "status-line" }, h("span", { class: "muted" }, "Device: "), this.stateEl, this.linkEl),
-        this.strip, this.banner),
+        this.strip, this.banner, this.storageBanner),
       this.stepperBox, this.panel);
     this.renderEnd();
     this.renderStrip();
@@ -128,6 +131,7 @@ class Workspace {
       if (this.chart) this.chart.push(m);
     } else if (m.type === "status") {
       this.sensors = m.sensors || [];
+      this.storage = m.storage || null;
       this.statusAt = performance.now();
       this.renderStrip();
     } else if (m.type === "state") {
@@ -179,6 +183,16 @@ class Workspace {
     } else {
       this.banner.hidden = true;
       this.banner.replaceChildren();
+    }
+    if (this.storage) {
+      replace(this.storageBanner, h("strong", {}, "Storage problem. "),
+        `${this.storage.problem}. The recording is kept ${this.storage.kept}, `
+        + `${Math.round(this.storage.buffered_s)} s buffered; it is stored as soon as the database `
+        + "can be written again. Do not close the server.");
+      this.storageBanner.hidden = false;
+    } else {
+      this.storageBanner.hidden = true;
+      this.storageBanner.replaceChildren();
     }
   }
 
