@@ -32,6 +32,9 @@ class Settings(BaseSettings):
     #: WebSocket messages per second per viewer: 50 keeps the batching wait (uniform up to
     #: one period) under 20 ms, so the p99 delay stays under 25 ms
     live_rate_hz: float = 50.0
+    #: run each live session (device, alignment, angles, storage) in a process of its own,
+    #: so that several rooms recording at once never starve the API (issue 12 §3)
+    session_processes: bool = True
     cookie_secure: bool = False  #: set True behind HTTPS
     secret_key: str | None = None  #: default: generated once into the data dir
 

@@ -274,6 +274,10 @@ class SessionEngine:
                 self._flush()
 
     # --- calibration -----------------------------------------------------------------------
+    async def calibrate(self) -> None:
+        """Begin the 5 s standing calibration (the same call as on a session process)."""
+        self.begin_calibration()
+
     def begin_calibration(self) -> None:
         if self.state in ("recording", "calibrating", "closed"):
             raise Conflict(f"cannot calibrate while {self.state}")

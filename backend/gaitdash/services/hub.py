@@ -53,8 +53,10 @@ class Hub:
 
     def publish(self, message: dict) -> None:
         """Serialise once, then offer the same JSON text to every viewer."""
-        if not self._viewers:
-            return
-        text = json.dumps(message, separators=(",", ":"))
+        if self._viewers:
+            self.publish_text(json.dumps(message, separators=(",", ":")))
+
+    def publish_text(self, text: str) -> None:
+        """Offer an already serialised message to every viewer."""
         for v in list(self._viewers):
             v.offer(text)

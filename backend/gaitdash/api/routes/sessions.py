@@ -16,6 +16,7 @@ from ...services import live
 from ...services.acquisition import SessionEngine
 from ...services.analysis import combined_recording, read_uploaded_recording, recording_csv_bytes
 from ...services.errors import Conflict, InvalidInput, NotFound
+from ...services.session_process import open_session
 from ...services.store import SessionStore
 from ...storage.db import unit_of_work
 from ...storage.repositories import (
@@ -71,13 +72,7 @@ async def create_session(
             return row.id
 
     session_id = await asyncio.to_thread(make_row)
-    engine = SessionEngine(
-        session_id,
-        device,
-        SessionStore(st.factory, user.id, user.username, spill_dir=st.settings.spill_dir),
-        asyncio.get_running_loop(),
-        live_rate_hz=st.settings.live_rate_hz,
-    )
+    engine = open_session(st.settings, st.factory, session_id, driver, options, device, user)
     await engine.start()
     st.sessions[session_id] = engine
     await asyncio.to_thread(
@@ -154,7 +149,7 @@ async def calibrate(
     request: Request, session_id: int, user: CurrentUser = Depends(current_user)
 ) -> dict:
     eng = _engine(request, session_id)
-    eng.begin_calibration()
+    await eng.calibrate()
     return {"state": eng.state, "detail": eng.detail, "duration_s": 5.0}
 
 
@@ -373,7 +368,7 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
         tok = token or ws.cookies.get("gaitdash_session")
         await asyncio.to_thread(authenticate, ws, tok, False, "GET")
         eng = _engine(ws, session_id)
-    except Exception as exc:  # noqa: BLE001 - refuse the socket with the reason
+    except Exception as exc:
         await ws.close(
             code=4401 if "log in" in str(exc) or "credentials" in str(exc) else 4404,
             reason=str(exc)[:120],

@@ -1,0 +1,399 @@
+"""Each live session in a process of its own: :class:`SessionProcess`.
+
+A session's device (decoding, or the simulator), both aligners, the calibration, the live
+angles and the trial writer are all Python that holds the GIL. With five rooms recording
+on one server, running them in the API's process starved the event loop: health checks
+took seconds and Stop took minutes (issue 12 §3). Here every session's
+:class:`~gaitdash.services.acquisition.SessionEngine` runs unchanged in a child process
+with its own event loop and its own database connection (SQLite in WAL mode takes writers
+from several processes); the API's process keeps only a proxy with the same interface the
+routes use, and forwards the live messages, already serialised once in the child, to the
+viewers as they are.
+
+Protocol (one ``multiprocessing`` pipe, pickled tuples):
+
+- child -> parent: ``("hello", snapshot)`` once the device is open, or ``("failed", kind,
+  message)``; ``("pub", type, json_text)`` for every live message; ``("ret", call_id, ok,
+  value_or_(kind, message), snapshot)`` for every command.
+- parent -> child: ``("call", call_id, method)`` with method one of :data:`COMMANDS`.
+
+The child dies with the parent (Linux ``PR_SET_PDEATHSIG``, and end-of-pipe elsewhere): a
+server killed with ``kill -9`` takes its acquisition with it, exactly as when both ran in
+one process, and the next start marks the trial interrupted with its stored samples.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import ctypes
+import json
+import logging
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..core.errors import CoreError
+from ..devices.base import DeviceError
+from . import errors as se
+from . import live
+from .hub import Hub
+
+log = logging.getLogger(__name__)
+
+COMMANDS = ("calibrate", "start_trial", "stop_trial", "close")
+START_TIMEOUT_S = 60.0
+_ERRORS: dict[str, type[Exception]] = {
+    "Conflict": se.Conflict,
+    "InvalidInput": se.InvalidInput,
+    "NotFound": se.NotFound,
+    "StorageUnavailable": se.StorageUnavailable,
+    "DeviceError": DeviceError,
+    "CoreError": CoreError,
+}
+
+
+@dataclass(frozen=True)
+class SessionConfig:
+    """What the child needs to run a session (picklable)."""
+
+    session_id: int
+    driver: str
+    options: dict
+    database_url: str
+    user_id: int | None
+    username: str | None
+    spill_dir: str | None
+    live_rate_hz: float
+
+
+def _error_kind(exc: BaseException) -> str:
+    for kind, cls in _ERRORS.items():
+        if isinstance(exc, cls):
+            return kind
+    return "ServiceError"
+
+
+# ------------------------------------------------------------------------------ the child
+
+
+class _PipeHub:
+    """The child's stand-in for :class:`Hub`: every message goes to the parent as JSON."""
+
+    def __init__(self, send):
+        self._send = send
+
+    n_viewers = 0
+
+    def publish(self, message: dict) -> None:
+        self._send(("pub", message["type"], json.dumps(message, separators=(",", ":"))))
+
+
+def _die_with_parent() -> None:
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+
+def child_main(conn, config: SessionConfig, parent_pid: int) -> None:
+    """Entry point of the session process: run the engine until told to close or the
+    parent goes away."""
+    _die_with_parent()
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect
+        return
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl+C is for the server to handle
+    asyncio.run(_child(conn, config))
+
+
+async def _child(conn, config: SessionConfig) -> None:
+    from ..devices.registry import create_device
+    from ..storage.db import make_engine, session_factory
+    from .acquisition import SessionEngine
+    from .store import SessionStore
+
+    loop = asyncio.get_running_loop()
+    lock = threading.Lock()
+
+    def send(msg) -> None:
+        with lock:
+            conn.send(msg)
+
+    db = make_engine(config.database_url)
+    store = SessionStore(
+        session_factory(db),
+        config.user_id,
+        config.username,
+        spill_dir=None if config.spill_dir is None else Path(config.spill_dir),
+    )
+    try:
+        device = create_device(config.driver, **config.options)
+        engine = SessionEngine(
+            config.session_id, device, store, loop, live_rate_hz=config.live_rate_hz
+        )
+        engine.hub = _PipeHub(send)  # type: ignore[assignment]
+        await engine.start()
+    except Exception as exc:
+        send(("failed", _error_kind(exc), str(exc)))
+        db.dispose()
+        return
+    send(("hello", engine.snapshot(), list(engine.sensors)))
+    commands: asyncio.Queue = asyncio.Queue()
+
+    def read() -> None:  # blocking reads on a thread; EOF: the parent went away
+        while True:
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):
+                loop.call_soon_threadsafe(commands.put_nowait, None)
+                return
+            loop.call_soon_threadsafe(commands.put_nowait, msg)
+
+    threading.Thread(target=read, daemon=True, name="gaitdash-session-commands").start()
+    try:
+        while True:
+            msg = await commands.get()
+            if msg is None:
+                await engine.close()
+                return
+            _, call_id, method = msg
+            try:
+                value = await _run(engine, method)
+                reply = ("ret", call_id, True, value, engine.snapshot())
+            except Exception as exc:
+                if not isinstance(exc, (se.ServiceError, CoreError, DeviceError)):
+                    log.exception("session %s: %s failed", config.session_id, method)
+                reply = ("ret", call_id, False, (_error_kind(exc), str(exc)), engine.snapshot())
+            with contextlib.suppress(OSError, EOFError):
+                send(reply)
+            if method == "close":
+                return
+    finally:
+        from .trial_writer import drain_writers
+
+        await drain_writers(timeout_s=10.0)
+        db.dispose()
+
+
+async def _run(engine, method: str):
+    if method == "calibrate":
+        engine.begin_calibration()
+        return None
+    if method == "start_trial":
+        return await engine.start_trial()
+    if method == "stop_trial":
+        return await engine.stop_trial()
+    if method == "close":
+        await engine.close()
+        return None
+    raise se.InvalidInput(f"unknown session command {method!r}")
+
+
+# ------------------------------------------------------------------------------ the parent
+
+
+class SessionProcess:
+    """The API's handle on a session running in its own process; the same interface as
+    :class:`~gaitdash.services.acquisition.SessionEngine` offers the routes. Call every
+    method from the event loop."""
+
+    def __init__(self, config: SessionConfig, loop: asyncio.AbstractEventLoop):
+        self.config = config
+        self.session_id = config.session_id
+        self.loop = loop
+        self.hub = Hub()
+        self.sensors: list[str] = []
+        self._snap: dict = {
+            "state": "connecting",
+            "detail": "",
+            "trial_id": None,
+            "calibration": None,
+            "sensors": [],
+            "storage": None,
+        }
+        self._calls: dict[int, asyncio.Future] = {}
+        self._next_call = 0
+        self._hello: asyncio.Future = loop.create_future()
+        self._conn = None
+        self._proc = None
+        self._send_lock = threading.Lock()
+
+    # the engine's attributes the routes read
+    state = property(lambda self: self._snap["state"])
+    detail = property(lambda self: self._snap["detail"])
+    trial_id = property(lambda self: self._snap["trial_id"])
+    calibration_summary = property(lambda self: self._snap["calibration"])
+
+    def snapshot(self) -> dict:
+        return {**self._snap, "viewers": self.hub.n_viewers}
+
+    async def start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        parent_conn, child_conn = ctx.Pipe()
+        self._conn = parent_conn
+        # started from the loop's thread: PR_SET_PDEATHSIG follows the thread that forked
+        self._proc = ctx.Process(
+            target=child_main,
+            args=(child_conn, self.config, os.getpid()),
+            name=f"gaitdash-session-{self.session_id}",
+            daemon=True,
+        )
+        self._proc.start()
+        child_conn.close()
+        threading.Thread(
+            target=self._read, daemon=True, name=f"gaitdash-session-{self.session_id}-reader"
+        ).start()
+        try:
+            kind, payload = await asyncio.wait_for(self._hello, START_TIMEOUT_S)
+        except TimeoutError:
+            self._kill()
+            raise se.ServiceError("the session's acquisition process did not start") from None
+        if kind == "failed":
+            self._proc.join(5)
+            err_kind, message = payload
+            raise _ERRORS.get(err_kind, se.ServiceError)(message)
+        snap, self.sensors = payload
+        self._update(snap)
+
+    async def calibrate(self) -> None:
+        await self._call("calibrate")
+
+    def begin_calibration(self) -> None:
+        raise TypeError("use 'await calibrate()' on a session process")
+
+    async def start_trial(self) -> int:
+        return await self._call("start_trial")
+
+    async def stop_trial(self) -> int:
+        return await self._call("stop_trial")
+
+    async def close(self) -> None:
+        if self._proc is None or not self._proc.is_alive():
+            self._snap["state"] = "closed"
+            return
+        try:
+            await asyncio.wait_for(self._call("close"), 30.0)
+        except (TimeoutError, se.ServiceError):
+            log.error("session %s did not close in time; stopping its process", self.session_id)
+        await asyncio.to_thread(self._proc.join, 15)
+        self._kill()
+        self._snap["state"] = "closed"
+
+    # -- plumbing --
+    async def _call(self, method: str):
+        if self._proc is None or not self._proc.is_alive():
+            raise se.Conflict("this session's acquisition process has stopped: start a new session")
+        self._next_call += 1
+        call_id = self._next_call
+        fut = self.loop.create_future()
+        self._calls[call_id] = fut
+        with self._send_lock:
+            self._conn.send(("call", call_id, method))
+        ok, value, snap = await fut
+        self._update(snap)
+        if not ok:
+            kind, message = value
+            raise _ERRORS.get(kind, se.ServiceError)(message)
+        return value
+
+    def _update(self, snap: dict) -> None:
+        self._snap.update({k: v for k, v in snap.items() if k != "viewers"})
+
+    def _read(self) -> None:
+        """Reader thread: child messages -> the loop (live text straight to the viewers)."""
+        while True:
+            try:
+                msg = self._conn.recv()
+            except (EOFError, OSError):
+                self.loop.call_soon_threadsafe(self._gone)
+                return
+            try:
+                self.loop.call_soon_threadsafe(self._dispatch, msg)
+            except RuntimeError:  # the loop has closed
+                return
+
+    def _dispatch(self, msg) -> None:
+        kind = msg[0]
+        if kind == "pub":
+            _, mtype, text = msg
+            if mtype in ("state", "status"):
+                m = json.loads(text)
+                if mtype == "state":
+                    self._snap.update(
+                        state=m["state"],
+                        detail=m["detail"],
+                        trial_id=m["trial_id"],
+                        calibration=m["calibration"],
+                    )
+                else:
+                    self._snap.update(sensors=m["sensors"], storage=m.get("storage"))
+            self.hub.publish_text(text)
+        elif kind == "ret":
+            _, call_id, ok, value, snap = msg
+            fut = self._calls.pop(call_id, None)
+            if fut is not None and not fut.done():
+                fut.set_result((ok, value, snap))
+        elif kind in ("hello", "failed") and not self._hello.done():
+            self._hello.set_result((kind, msg[1:]))
+
+    def _gone(self) -> None:
+        """The child ended (closed, or crashed)."""
+        if not self._hello.done():
+            self._hello.set_result(("failed", ("ServiceError", "the session process ended")))
+        for fut in self._calls.values():
+            if not fut.done():
+                fut.set_result(
+                    (
+                        False,
+                        (
+                            "Conflict",
+                            "the session's acquisition process "
+                            "stopped; the samples stored so far are kept",
+                        ),
+                        {},
+                    )
+                )
+        self._calls.clear()
+        if self._snap["state"] != "closed":
+            self._snap.update(state="closed", detail="the acquisition process stopped")
+            self.hub.publish(
+                live.state_message("closed", self._snap["detail"], self._snap["trial_id"], None)
+            )
+
+    def _kill(self) -> None:
+        if self._proc is not None and self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join(5)
+
+
+def open_session(settings, factory, session_id: int, driver: str, options: dict, device, user):
+    """A live session for the API: in its own process (``settings.session_processes``, the
+    default) or, in the API's process, on the already created ``device``. Not started."""
+    from .acquisition import SessionEngine
+    from .store import SessionStore
+
+    if settings.session_processes:
+        return SessionProcess(
+            SessionConfig(
+                session_id=session_id,
+                driver=driver,
+                options=options,
+                database_url=settings.resolved_database_url,
+                user_id=user.id,
+                username=user.username,
+                spill_dir=str(settings.spill_dir),
+                live_rate_hz=settings.live_rate_hz,
+            ),
+            asyncio.get_running_loop(),
+        )
+    return SessionEngine(
+        session_id,
+        device,
+        SessionStore(factory, user.id, user.username, spill_dir=settings.spill_dir),
+        asyncio.get_running_loop(),
+        live_rate_hz=settings.live_rate_hz,
+    )
