@@ -20,6 +20,7 @@ from gaitdash.formats.exports import neutralise, read_mot, safe_filename
 from gaitdash.formats.opensim import read_opensim_sto
 from gaitdash.services import reports
 from gaitdash.services.analysis import combined_recording
+from gaitdash.services.reports import layout
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
 from reportdata import build
@@ -115,8 +116,8 @@ def test_pdf_with_a_pure_python_reader(session_pdf):
 
 
 def test_markup_in_user_text_is_escaped():
-    st = reports._styles()
-    p = reports.P("<b>x</b> <img src='/etc/passwd'/> & <font size=90>", st["base"])
+    st = layout.styles()
+    p = layout.P("<b>x</b> <img src='/etc/passwd'/> & <font size=90>", st["base"])
     assert "<b>" not in p.text and "&lt;b&gt;" in p.text  # text, not a tag
     assert not p.frags or all("img" not in str(getattr(f, "cbDefn", "")) for f in p.frags)
 

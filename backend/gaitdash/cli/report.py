@@ -9,8 +9,10 @@ def cmd_report(args) -> int:
     from pathlib import Path
 
     from ..api.app import prepare_database
-    from ..services import normative, reports
+    from ..services import normative
     from ..services.errors import ServiceError
+    from ..services.reports.data import load_session_report, report_filename
+    from ..services.reports.session_report import session_pdf
     from ..storage.db import make_engine, session_factory, unit_of_work
     from ..storage.errors import NotFound
     from ..storage.repositories import AuditRepo
@@ -25,7 +27,7 @@ def cmd_report(args) -> int:
     try:
         factory = session_factory(engine)
         try:
-            data = reports.load_session_report(
+            data = load_session_report(
                 session_factory(engine, read_only=True),
                 args.session_id,
                 trial_id=args.trial,
@@ -35,10 +37,10 @@ def cmd_report(args) -> int:
             )
         except (NotFound, ServiceError, ValueError) as exc:
             raise UsageError(str(exc)) from None
-        pdf = reports.session_pdf(data)
+        pdf = session_pdf(data)
         out = Path(args.out)
         if out.is_dir():
-            out = out / reports.report_filename(data)
+            out = out / report_filename(data)
         tmp = out.with_name(f".{out.name}.partial")
         tmp.write_bytes(pdf)
         tmp.replace(out)

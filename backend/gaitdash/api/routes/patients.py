@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, Request
 
-from ...services.reports import report_trial_id
+from ...services.reports.data import report_trial_id
 from ...storage.db import unit_of_work
 from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
 from ..deps import CurrentUser, audit, current_user, state

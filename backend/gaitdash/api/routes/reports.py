@@ -11,8 +11,12 @@ import asyncio
 from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import Response
 
-from ...services import reports
+from ...services import normative
 from ...services.errors import Conflict, InvalidInput
+from ...services.reports.compare_report import compare_pdf
+from ...services.reports.data import load_session_report, report_filename
+from ...services.reports.exports import trial_export_zip
+from ...services.reports.session_report import session_pdf
 from ..deps import CurrentUser, audit, current_user, state
 
 router = APIRouter(prefix="/api", tags=["reports"])
@@ -32,16 +36,16 @@ def _attachment(data: bytes, media: str, filename: str) -> Response:
 
 
 def _choice(alignment: str, reference: str | None) -> None:
-    if alignment not in reports.normative.ALIGNMENTS:
-        raise InvalidInput(f"alignment must be one of {', '.join(reports.normative.ALIGNMENTS)}")
+    if alignment not in normative.ALIGNMENTS:
+        raise InvalidInput(f"alignment must be one of {', '.join(normative.ALIGNMENTS)}")
     if reference is not None:
         ref_id, _, cond = reference.partition(":")
-        if ref_id not in reports.normative.REFERENCES or (
-            cond and (ref_id != "schwartz2008" or cond not in reports.normative.SCHWARTZ_SPEEDS)
+        if ref_id not in normative.REFERENCES or (
+            cond and (ref_id != "schwartz2008" or cond not in normative.SCHWARTZ_SPEEDS)
         ):
             raise InvalidInput(
                 "reference must be pinzone2014 or schwartz2008[:"
-                + "|".join(reports.normative.SCHWARTZ_SPEEDS)
+                + "|".join(normative.SCHWARTZ_SPEEDS)
                 + "]"
             )
 
@@ -62,7 +66,7 @@ async def session_report(
     _choice(alignment, reference)
 
     def build():
-        data = reports.load_session_report(
+        data = load_session_report(
             st.read_factory,
             session_id,
             trial_id=trial,
@@ -70,7 +74,7 @@ async def session_report(
             alignment=alignment,
             factory=st.factory,
         )
-        return data, reports.session_pdf(data)
+        return data, session_pdf(data)
 
     data, pdf = await asyncio.to_thread(build)
     await asyncio.to_thread(
@@ -87,7 +91,7 @@ async def session_report(
             "alignment": alignment,
         },
     )
-    return _attachment(pdf, "application/pdf", reports.report_filename(data))
+    return _attachment(pdf, "application/pdf", report_filename(data))
 
 
 @router.get("/patients/{patient_id}/compare.pdf")
@@ -104,16 +108,12 @@ async def compare_report(
     _choice("published", reference)
 
     def build():
-        da = reports.load_session_report(
-            st.read_factory, a, reference=reference, factory=st.factory
-        )
-        db = reports.load_session_report(
-            st.read_factory, b, reference=reference, factory=st.factory
-        )
+        da = load_session_report(st.read_factory, a, reference=reference, factory=st.factory)
+        db = load_session_report(st.read_factory, b, reference=reference, factory=st.factory)
         for d in (da, db):
             if d.patient["id"] != patient_id:
                 raise Conflict(f"session {d.session['id']} does not belong to patient {patient_id}")
-        return da, reports.compare_pdf(da, db)
+        return da, compare_pdf(da, db)
 
     da, pdf = await asyncio.to_thread(build)
     await asyncio.to_thread(
@@ -139,7 +139,7 @@ async def trial_export(
 ) -> Response:
     """The trial's data: angles, events, cycles, curves, parameters (CSV), OpenSim .mot/.sto."""
     st = state(request)
-    exp = await asyncio.to_thread(reports.trial_export_zip, st.read_factory, trial_id)
+    exp = await asyncio.to_thread(trial_export_zip, st.read_factory, trial_id)
     await asyncio.to_thread(
         audit,
         request,
@@ -170,7 +170,7 @@ def trial_normative(
     from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
 
     _choice(alignment, reference)
-    norm = reports.normative
+    norm = normative
     with unit_of_work(state(request).read_factory) as s:
         trial = TrialRepo(s).require(trial_id)
         sess = SessionRepo(s).require(trial.session_id)

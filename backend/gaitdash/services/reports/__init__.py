@@ -1,0 +1,38 @@
+"""Clinical reports (PDF) and trial exports (zip), built from the stored analyses.
+
+- :mod:`.data`: :func:`load_session_report` reads everything a session report needs in one
+  read-only unit of work (patient, session, clinician, calibration, trials and their stored
+  analyses) into a :class:`SessionData`.
+- :mod:`.layout`: number formatting, fonts, styles, tables and the page template.
+- :mod:`.charts`: the vector charts of the joint angles over the gait cycle.
+- :mod:`.session_report` / :mod:`.compare_report`: :func:`session_pdf` / :func:`compare_pdf`
+  draw the PDF with reportlab: vector charts, text drawn as text (every user-entered string
+  is escaped before it reaches reportlab's paragraph markup), fonts embedded (DejaVu Sans
+  when the system has it, else reportlab's bundled Bitstream Vera), no network.
+- :mod:`.exports`: :func:`trial_export_zip` recomputes the trial's analysis from its stored
+  samples (``services.analysis``) and writes the CSV tables, an OpenSim ``.mot`` of the
+  angles and an OpenSim quaternion ``.sto`` of the orientations.
+
+Numbers in the PDF are the stored analysis' (what ``GET /api/trials/{id}/analysis``
+returns), formatted with :func:`fmt` (1 decimal for degrees and percentages, 3 for seconds);
+the CSV ``parameters_summary.csv`` holds the same stored values unrounded.
+"""
+
+from .compare_report import compare_pdf
+from .data import SessionData, TrialData, load_session_report, report_filename, report_trial_id
+from .exports import Export, trial_export_zip
+from .layout import fmt
+from .session_report import session_pdf
+
+__all__ = [
+    "Export",
+    "SessionData",
+    "TrialData",
+    "compare_pdf",
+    "fmt",
+    "load_session_report",
+    "report_filename",
+    "report_trial_id",
+    "session_pdf",
+    "trial_export_zip",
+]

@@ -1,0 +1,255 @@
+"""The trial export (zip): the analysis recomputed from the stored samples
+(``services.analysis``) as CSV tables (seconds, degrees, % of the cycle), an OpenSim
+``.mot`` of the angles, an OpenSim quaternion ``.sto`` of the orientations and a README.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+from ... import __version__
+from ...storage.db import unit_of_work
+from ...storage.repositories import (
+    AnalysisRepo,
+    CalibrationRepo,
+    PatientRepo,
+    SessionRepo,
+    TrialRepo,
+)
+from .. import normative
+from ..errors import NotFound
+from .layout import utc_text
+
+__all__ = ["Export", "trial_export_zip"]
+
+
+@dataclass
+class Export:
+    filename: str
+    data: bytes
+    files: list[str]
+
+
+def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -> Export:
+    """The trial's export zip: angles, events, cycles, curves, parameter summary (CSV),
+    ``angles.mot``, ``orientations.sto`` and a README. Recomputed from the stored samples."""
+    from ...formats.exports import csv_bytes, mot_bytes, safe_filename, zip_bytes
+    from ...formats.opensim import write_opensim_sto
+    from ..analysis import analyse, combined_recording, curves_payload
+
+    now = (now or datetime.now(UTC)).astimezone(UTC)
+    with unit_of_work(read_factory) as s:
+        trial = TrialRepo(s).require(trial_id)
+        sess = SessionRepo(s).require(trial.session_id)
+        pat = PatientRepo(s).require(sess.patient_id)
+        if trial.calibration_id is None:
+            raise NotFound("this trial has no calibration to export with it")
+        sensors = list(trial.sensors)
+        cal = CalibrationRepo(s).load_samples(trial.calibration_id)
+        samples = TrialRepo(s).load_samples(trial_id)
+        stored = AnalysisRepo(s).latest_for_trial(trial_id)
+        stored_summary = dict(stored.summary) if stored else None
+        info = {
+            "patient_identifier": pat.identifier or "",
+            "patient_id": pat.id,
+            "session_id": sess.id,
+            "session_date": utc_text(sess.started_at),
+            "trial_id": trial.id,
+            "calibration_id": trial.calibration_id,
+            "trial_state": trial.state,
+            "trial_notes": trial.notes or "",
+            "session_notes": sess.notes or "",
+        }
+        ident, pid, sid = pat.identifier, pat.id, sess.id
+    rec, window = combined_recording(cal, samples, sensors)
+    result = analyse(rec, window)
+    summary = stored_summary or result.summary()
+    meta = {
+        "patient_identifier": info["patient_identifier"],
+        "patient_id": pid,
+        "session_id": sid,
+        "trial_id": trial_id,
+        "session_date": info["session_date"],
+        "calibration_window_s": f"{window[0]:g}:{window[1]:.3f}",
+        "time_origin": "start of the calibration window",
+        "angle_convention": "flexion, dorsiflexion, abduction, eversion, internal rotation "
+        "positive; left frontal/transverse negated to match the right",
+        "exported_at": now.strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "software": f"gaitdash {__version__}",
+    }
+    files: dict[str, bytes] = {}
+    files["trial.csv"] = csv_bytes(
+        meta, {"field": list(info), "value": [str(v) for v in info.values()]}, user_text=("value",)
+    )
+    ang = {"time_s": result.time_s, **{f"{k}_deg": v for k, v in result.angles.items()}}
+    files["angles.csv"] = csv_bytes(
+        meta, ang, {"time_s": 6, **{k: 4 for k in ang if k != "time_s"}}
+    )
+    ev_side, ev_name, ev_t = [], [], []
+    for side, r in result.sides.items():
+        for name, t in (("heel_strike", r.events.heel_strike_s), ("toe_off", r.events.toe_off_s)):
+            ev_side += [side] * t.size
+            ev_name += [name] * t.size
+            ev_t += list(t)
+    order = np.argsort(np.asarray(ev_t, float), kind="stable")
+    files["events.csv"] = csv_bytes(
+        meta,
+        {
+            "side": [ev_side[i] for i in order],
+            "event": [ev_name[i] for i in order],
+            "time_s": np.asarray(ev_t, float)[order],
+        },
+        {"time_s": 6},
+    )
+    cyc: dict[str, list] = {
+        k: []
+        for k in (
+            "side",
+            "cycle",
+            "accepted",
+            "reason",
+            "start_s",
+            "end_s",
+            "toe_off_s",
+            "stride_time_s",
+            "stance_percent",
+            "swing_percent",
+            "step_time_s",
+            *(f"{k}_deg" for k in normative.TABLE6_DEF),
+        )
+    }
+    for side, r in result.sides.items():
+        c = r.cycles
+        acc_idx = {int(i): j for j, i in enumerate(np.flatnonzero(c.accepted))}
+        for i in range(c.start_s.size):
+            j = acc_idx.get(i)
+            cyc["side"].append(side)
+            cyc["cycle"].append(i + 1)
+            cyc["accepted"].append("yes" if j is not None else "no")
+            cyc["reason"].append("" if j is not None else str(c.reason[i]))
+            cyc["start_s"].append(float(c.start_s[i]))
+            cyc["end_s"].append(float(c.end_s[i]))
+            cyc["toe_off_s"].append(float(c.toe_off_s[i]) if c.toe_off_s.size > i else np.nan)
+            for k, arr in (
+                ("stride_time_s", r.spatiotemporal["stride_time"]),
+                ("stance_percent", r.spatiotemporal["stance_percent"]),
+                ("swing_percent", r.spatiotemporal["swing_percent"]),
+                ("step_time_s", r.step_time_s),
+            ):
+                cyc[k].append(float(arr[j]) if j is not None and arr.size > j else np.nan)
+            for k in normative.TABLE6_DEF:
+                arr = r.table6.get(k, np.empty(0))
+                cyc[f"{k}_deg"].append(float(arr[j]) if j is not None and arr.size > j else np.nan)
+    dec = {
+        "cycle": 0,
+        "start_s": 6,
+        "end_s": 6,
+        "toe_off_s": 6,
+        "stride_time_s": 4,
+        "step_time_s": 4,
+        **{k: 3 for k in cyc if k.endswith(("_percent", "_deg"))},
+    }
+    files["cycles.csv"] = csv_bytes(
+        meta,
+        {
+            k: (
+                np.asarray(v, float)
+                if k not in ("side", "accepted", "reason", "cycle")
+                else np.asarray(v)
+                if k == "cycle"
+                else v
+            )
+            for k, v in cyc.items()
+        },
+        dec,
+    )
+    cp = curves_payload(result)
+    cs, ca, cpct, cm, csd, cn = [], [], [], [], [], []
+    for side, angles in cp.items():
+        for angle, c in angles.items():
+            if angle.startswith("_"):
+                continue
+            cs += [side] * 101
+            ca += [angle] * 101
+            cpct += list(range(101))
+            cm += [np.nan if v is None else v for v in c["mean"]]
+            csd += [np.nan if v is None else v for v in c["sd"]]
+            cn += [c["cycles"]] * 101
+    files["curves.csv"] = csv_bytes(
+        meta,
+        {
+            "side": cs,
+            "angle": ca,
+            "percent": np.asarray(cpct),
+            "mean_deg": np.asarray(cm, float),
+            "sd_deg": np.asarray(csd, float),
+            "cycles": np.asarray(cn, int),
+        },
+        {"mean_deg": 4, "sd_deg": 4},
+    )
+    ps, pn, pm, psd, pu = [], [], [], [], []
+    for side, d in summary.get("sides", {}).items():
+        items = [
+            ("cadence", {"mean": d.get("cadence_steps_per_min"), "sd": None}, "steps/min"),
+            ("stride_time", d.get("stride_time_s"), "s"),
+            ("stance", d.get("stance_percent"), "%"),
+            ("swing", d.get("swing_percent"), "%"),
+            ("step_time", d.get("step_time_s"), "s"),
+        ]
+        items += [(k, v, "deg") for k, v in d.get("parameters", {}).items()]
+        for name, v, unit in items:
+            if not v:
+                continue
+            ps.append(side)
+            pn.append(name)
+            pm.append(np.nan if v.get("mean") is None else v["mean"])
+            psd.append(np.nan if v.get("sd") is None else v["sd"])
+            pu.append(unit)
+    files["parameters_summary.csv"] = csv_bytes(
+        meta,
+        {
+            "side": ps,
+            "parameter": pn,
+            "mean": np.asarray(pm, float),
+            "sd": np.asarray(psd, float),
+            "unit": pu,
+        },
+        {"mean": 6, "sd": 6},
+    )
+    files["angles.mot"] = mot_bytes(
+        f"gaitdash trial {trial_id} joint angles", result.time_s, dict(result.angles)
+    )
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "orientations.sto"
+        write_opensim_sto(path, rec, ground="y-up")
+        files["orientations.sto"] = path.read_bytes()
+    files["README.txt"] = _README.format(version=__version__, trial=trial_id).encode("utf-8")
+    name = safe_filename(
+        ident or f"patient-{pid}", f"session-{sid}", f"trial-{trial_id}", ext="zip"
+    )
+    return Export(name, zip_bytes(files), sorted(files))
+
+
+_README = """gaitdash {version} export of trial {trial}
+
+Every CSV starts with '# key: value' metadata lines; column names carry their units
+(_s seconds, _deg degrees, _percent % of the gait cycle). Time 0 is the start of the
+calibration window (as recording.csv). User text cells starting with = + - @ are prefixed
+with ' so that spreadsheets do not evaluate them.
+
+trial.csv               patient identifier, ids, notes (key/value)
+angles.csv              joint angles per sample (recomputed from the stored samples)
+events.csv              heel strikes and toe offs
+cycles.csv              every detected cycle: accepted or the rejection reason, stride/stance/
+                        swing/step, Table 6 parameters of the accepted cycles
+curves.csv              mean and SD over the accepted cycles, 101 points (0..100 % cycle)
+parameters_summary.csv  mean (SD) per side: the stored analysis (what the API and the PDF show)
+angles.mot              the joint angles as an OpenSim motion file (degrees); columns keep
+                        gaitdash names, they are not OpenSim model coordinates
+orientations.sto        sensor orientations, OpenSim quaternion table, y-up ground (OpenSense)
+"""
