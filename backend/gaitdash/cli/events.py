@@ -23,7 +23,8 @@ def cmd_events(args) -> int:
     import numpy as np
 
     from ..core.foot import recording_foot_events
-    from ..formats.recording_csv import read_recording, write_table
+    from ..formats.recording_csv import read_recording
+    from ..formats.table import write_table
     from . import Progress
 
     progress = Progress(args.progress or sys.stderr.isatty())

@@ -93,7 +93,7 @@ def _fast_csv(preamble: str, columns: Mapping[str, Sequence], decimals: Mapping[
     import os
     import tempfile
 
-    from .recording_csv import _write
+    from .table import write_rows
 
     cols = {
         k: (
@@ -106,7 +106,7 @@ def _fast_csv(preamble: str, columns: Mapping[str, Sequence], decimals: Mapping[
     fd, name = tempfile.mkstemp(suffix=".csv")
     os.close(fd)
     try:
-        _write(name, cols, decimals, 4, preamble)
+        write_rows(name, cols, decimals, 4, preamble)
         with open(name, "rb") as f:
             return f.read()
     finally:

@@ -44,7 +44,8 @@ from ..core.errors import RecordingError
 from ..core.recording import Recording
 from ..core.rotations import quat_multiply
 from ..core.segments import SENSORS
-from .recording_csv import _write, read_bytes
+from .recording_csv import read_bytes
+from .table import write_rows
 
 __all__ = [
     "GROUNDS",
@@ -356,7 +357,7 @@ def write_opensim_sto(
         ]
     )
     header = "\t".join(["time", *labels]) + "\n"
-    _write(
+    write_rows(
         path,
         columns,
         decimals,
