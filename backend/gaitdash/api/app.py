@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 from fastapi import FastAPI, Request
@@ -21,7 +22,20 @@ from ..storage.repositories import TrialRepo
 from . import errors
 
 log = logging.getLogger(__name__)
-FRONTEND = Path(__file__).resolve().parents[3] / "frontend"
+
+
+def frontend_dir() -> Path | None:
+    """The UI folder (``index.html``, ``css/``, ``js/``): the package data ``gaitdash.frontend``
+    (the repository's ``frontend/``, in an editable install and in a wheel alike), or None
+    when it is not installed."""
+    try:
+        root = Path(str(resources.files("gaitdash.frontend")))
+    except ModuleNotFoundError:
+        return None
+    return root if (root / "index.html").is_file() else None
+
+
+FRONTEND = frontend_dir()
 
 
 @dataclass
@@ -113,12 +127,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             path, media_type="text/javascript", headers={"Cache-Control": "public, max-age=86400"}
         )
 
-    if FRONTEND.is_dir() and (FRONTEND / "index.html").exists():
+    if FRONTEND is not None:
         app.mount("/static", StaticFiles(directory=FRONTEND), name="static")
+        index_html = FRONTEND / "index.html"
 
         @app.get("/", include_in_schema=False)
         async def index():
-            return FileResponse(FRONTEND / "index.html")
+            return FileResponse(index_html)
     else:
 
         @app.get("/", include_in_schema=False)

@@ -1,8 +1,9 @@
 """Run the Alembic migrations from code, and back up a live SQLite database.
 
 The Alembic ``Config`` is built here (no alembic.ini needed); ``script_location`` is the
-repository's ``migrations/`` folder, found relative to this package
-(``backend/gaitdash/storage`` -> ``../../../migrations``). The URL reaches ``migrations/env.py``
+repository's ``migrations/`` folder, shipped as the package data ``gaitdash.migrations`` and
+found with :mod:`importlib.resources` (editable install and wheel alike). The URL reaches
+``migrations/env.py``
 through ``config.attributes["url"]``. From a shell the same migrations run with
 ``alembic -c migrations/alembic.ini -x url=sqlite:////path/to/gaitdash.db upgrade head``.
 """
@@ -12,6 +13,7 @@ from __future__ import annotations
 import io
 import os
 import sqlite3
+from importlib import resources
 from pathlib import Path
 
 from alembic import command
@@ -24,8 +26,18 @@ from sqlalchemy.engine import make_url
 from .db import DEFAULT_BUSY_TIMEOUT_MS, make_engine
 from .errors import MigrationError, SchemaDrift
 
-#: backend/gaitdash/storage/migrate.py -> the repository root -> migrations/
-MIGRATIONS_DIR = Path(__file__).resolve().parents[3] / "migrations"
+
+def _installed_migrations() -> Path:
+    """The folder of the package data ``gaitdash.migrations`` (where a wheel puts it when the
+    package is missing, so that the error below names a place)."""
+    try:
+        return Path(str(resources.files("gaitdash.migrations")))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[1] / "migrations"
+
+
+#: the repository's migrations/ folder, installed as gaitdash.migrations
+MIGRATIONS_DIR = _installed_migrations()
 
 
 FILE_TEMPLATE = "%%(year)d_%%(month).2d_%%(day).2d_%%(hour).2d%%(minute).2d_%%(slug)s"
@@ -35,7 +47,7 @@ def migrations_dir() -> Path:
     if not (MIGRATIONS_DIR / "env.py").is_file():
         raise MigrationError(
             f"the database migrations are not at {MIGRATIONS_DIR} (expected env.py and versions/ "
-            "there); gaitdash must run from its source tree (pip install -e .)"
+            "there); the gaitdash installation is incomplete"
         )
     return MIGRATIONS_DIR
 
