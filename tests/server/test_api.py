@@ -3,7 +3,6 @@ auth, roles, patients, the one error shape, the audit trail."""
 
 import pytest
 from fastapi.testclient import TestClient
-
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
@@ -194,7 +193,6 @@ def test_no_secret_in_the_repo_and_a_private_key_file(client):
 def test_normative_bands_for_a_trial(tmp_path):
     """Bands chosen by the patient's age, 101 points, lower < upper; offset variant labelled."""
     import numpy as np
-
     from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
 
@@ -228,6 +226,23 @@ def _normative_checks(client, tmp_path, np, simulate_walk, write_recording):
     assert np.isfinite(off["bands"]["knee_flexion"]["offset"])
     assert off["alignment"] == "offset" and off["bands"]["knee_flexion"]["offset"] != 0
     _error(client.get(f"/api/trials/{tid}/normative?reference=moon", headers=h), 400)
+
+
+def test_an_unreadable_upload_is_named_upload_csv(client):
+    """The upload is parsed from memory; messages still call it upload.csv."""
+    h = _admin(client)
+    pid = client.post("/api/patients", json={"name": "U"}, headers=h).json()["id"]
+    sid = client.post(
+        f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
+    ).json()["id"]
+    for content, words in (
+        (b"", ("upload.csv is empty",)),
+        (b"PK\x03\x04\x00", ("upload.csv is not a text csv file", "spreadsheet")),
+    ):
+        r = client.post(
+            f"/api/sessions/{sid}/trials/import", files={"file": ("x.csv", content)}, headers=h
+        )
+        _error(r, 422, *words)
 
 
 def test_patch_checks_like_create(client):

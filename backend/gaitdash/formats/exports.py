@@ -65,7 +65,7 @@ def _fmt_column(values, decimals: int | None) -> list[str]:
 
 def csv_bytes(
     meta: Mapping[str, object],
-    columns: Mapping[str, Sequence],
+    columns: Mapping[str, Sequence | np.ndarray],
     decimals: Mapping[str, int] | None = None,
     user_text: Iterable[str] = (),
 ) -> bytes:
@@ -77,7 +77,9 @@ def csv_bytes(
         return _fast_csv(metadata_header(meta), columns, decimals)
     names = list(columns)
     cols = [_fmt_column(columns[n], decimals.get(n)) for n in names]
-    cols = [[neutralise(v) for v in c] if n in user else c for n, c in zip(names, cols)]
+    cols = [
+        [neutralise(v) for v in c] if n in user else c for n, c in zip(names, cols, strict=True)
+    ]
     n_rows = len(cols[0]) if cols else 0
     if any(len(c) != n_rows for c in cols):
         raise ValueError("columns of different lengths")
@@ -85,14 +87,13 @@ def csv_bytes(
     buf.write(metadata_header(meta))
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(names)
-    w.writerows(zip(*cols))
+    w.writerows(zip(*cols, strict=True))
     return buf.getvalue().encode("utf-8")
 
 
-def _fast_csv(preamble: str, columns: Mapping[str, Sequence], decimals: Mapping[str, int]) -> bytes:
-    import os
-    import tempfile
-
+def _fast_csv(
+    preamble: str, columns: Mapping[str, Sequence | np.ndarray], decimals: Mapping[str, int]
+) -> bytes:
     from .table import write_rows
 
     cols = {
@@ -103,14 +104,9 @@ def _fast_csv(preamble: str, columns: Mapping[str, Sequence], decimals: Mapping[
         )
         for k, v in columns.items()
     }
-    fd, name = tempfile.mkstemp(suffix=".csv")
-    os.close(fd)
-    try:
-        write_rows(name, cols, decimals, 4, preamble)
-        with open(name, "rb") as f:
-            return f.read()
-    finally:
-        os.unlink(name)
+    buf = io.BytesIO()
+    write_rows(buf, cols, decimals, 4, preamble)
+    return buf.getvalue()
 
 
 def mot_bytes(

@@ -31,11 +31,9 @@ in the Xsens world frame, as OpenSense writes them before its ``sensor_to_opensi
 from __future__ import annotations
 
 import io
-import os
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -44,7 +42,7 @@ from ..core.errors import RecordingError
 from ..core.recording import Recording
 from ..core.rotations import quat_multiply
 from ..core.segments import SENSORS
-from .recording_csv import read_bytes
+from .files import Source, Target, read_bytes, source_name
 from .table import write_rows
 
 __all__ = [
@@ -89,20 +87,23 @@ def _ground(ground: str) -> str:
 
 
 def read_opensim_sto(
-    path: str | os.PathLike,
+    path: Source,
     sensor_map: Mapping[str, str] | None = None,
     ground: str = "y-up",
+    *,
+    name: str | None = None,
 ) -> StoConversion:
     """Read an OpenSim quaternion table into a validated :class:`Recording` (pelvis optional).
 
     ``sensor_map`` maps column names to sensor names (default: :data:`OPENSENSE_NAMES` and
     the gaitdash names themselves; with an explicit map every name in it must be a column).
     ``ground``: ``"y-up"`` (OpenSim's convention, rotated to z up) or ``"z-up"`` (as is).
+    ``path``: a path or a file object opened for reading (binary or text); messages name a
+    file object by ``name`` (default: the last part of its own ``name``, else "the file").
     Raises :class:`RecordingError` naming the file, line and column.
     """
     ground = _ground(ground)
-    path = Path(path)
-    name = path.name
+    name = source_name(path, name)
     data = read_bytes(path, "an OpenSim table")
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
@@ -280,7 +281,7 @@ def _check_rows(body: bytes, n_columns: int, name: str, first_line: int, columns
                 f"{name} line {first_line + k} has {len(cells)} cells but the "
                 f"column names name {n_columns + 1}"
             )
-        for c, cell in zip(columns, cells[1:]):
+        for c, cell in zip(columns, cells[1:], strict=True):
             if cell.count(",") != 3:
                 shown = cell if len(cell) <= 40 else cell[:37] + "..."
                 raise RecordingError(
@@ -310,7 +311,7 @@ def _scan(body: bytes, name: str, first_line: int, columns, used) -> str | None:
 
 
 def write_opensim_sto(
-    path: str | os.PathLike,
+    path: Target,
     rec: Recording,
     names: Mapping[str, str] | None = None,
     ground: str = "y-up",
@@ -321,7 +322,8 @@ def write_opensim_sto(
     :data:`OPENSENSE_NAMES`); only sensors with quaternions are written, in
     :data:`SENSORS` order. ``ground="y-up"`` (default) turns the z-up global frame into
     OpenSim's y-up ground (``q_y-up = q_x90* ⊗ q_z-up``); ``"z-up"`` writes it as is.
-    Written under a temporary name and renamed when complete.
+    A path is written under a temporary name and renamed when complete; a file object
+    (binary or text) is written directly.
     """
     ground = _ground(ground)
     default = {s: c for c, s in OPENSENSE_NAMES.items()}

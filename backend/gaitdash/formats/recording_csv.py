@@ -33,6 +33,7 @@ import pandas as pd
 from ..core.errors import RecordingError
 from ..core.recording import Recording
 from ..core.segments import PELVIS, SENSORS
+from .files import Source, Target, read_bytes, source_name
 from .table import write_rows, write_table
 
 __all__ = [
@@ -81,8 +82,13 @@ def acc_columns(sensor: str) -> list[str]:
 # ---------------------------------------------------------------------------------------------
 
 
-def read_recording(path: str | os.PathLike, require_pelvis: bool = True) -> Recording:
+def read_recording(
+    path: Source, require_pelvis: bool = True, *, name: str | None = None
+) -> Recording:
     """Read a recording CSV (or ``.csv.gz``) into a validated, normalised :class:`Recording`.
+
+    ``path``: a path or a file object opened for reading (binary or text); messages name a
+    file object by ``name`` (default: the last part of its own ``name``, else "the file").
 
     1. Read the bytes; reject a missing, unreadable, binary or empty file.
     2. Skip the leading ``#`` comment lines (``# key: value`` goes into ``metadata``) and
@@ -100,13 +106,15 @@ def read_recording(path: str | os.PathLike, require_pelvis: bool = True) -> Reco
     recordings for ``gaitdash events``); it must still name at least one sensor.
     Raises :class:`RecordingError` with a one-line message for every bad input.
     """
-    path = Path(path)
+    label = source_name(path, name)
     data = read_bytes(path)
-    in_memory = False  # pandas reads a local file in parallel; decoded bytes from memory
+    # pandas reads a local file in parallel; decoded bytes and file objects from memory
+    local = Path(path) if isinstance(path, (str, os.PathLike)) else None
+    in_memory = local is None
     if data[:2] == _GZIP_MAGIC:
-        data = _gunzip(data, path)
+        data = _gunzip(data, label)
         in_memory = True
-    _check_text(data, path)
+    _check_text(data, label)
     if b"\n" not in data and b"\r" in data:  # old Mac line endings: CR only
         data = data.replace(b"\r", b"\n")
         in_memory = True
@@ -130,7 +138,7 @@ def read_recording(path: str | os.PathLike, require_pelvis: bool = True) -> Reco
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             frame = pd.read_csv(
-                io.BytesIO(data) if in_memory else path,
+                local if local is not None and not in_memory else io.BytesIO(data),
                 skiprows=head.header_line,
                 header=None,
                 names=names,
@@ -148,7 +156,7 @@ def read_recording(path: str | os.PathLike, require_pelvis: bool = True) -> Reco
             or f"the data rows (from line {first_line}) could not be read: {detail}"
         ) from None
     except MemoryError:
-        raise RecordingError(f"{path.name} is too large to read into memory") from None
+        raise RecordingError(f"{label} is too large to read into memory") from None
 
     if len(frame) != n_lines:  # pandas skipped blank lines, or a quoted field spans lines
         raise RecordingError(
@@ -225,41 +233,23 @@ class _Head:
         self.index = {c: i for i, c in enumerate(names)}
 
 
-def read_bytes(path: Path, what: str = "a recording file") -> bytes:
-    """The file's bytes, or a :class:`RecordingError` in words (``what`` names the file kind)."""
-    try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise RecordingError(f"file not found: {path}") from None
-    except IsADirectoryError:
-        raise RecordingError(f"{path} is a folder, not {what}") from None
-    except PermissionError:
-        raise RecordingError(f"cannot read {path}: permission denied") from None
-    except OSError as exc:
-        raise RecordingError(f"cannot read {path}: {exc.strerror or exc}") from None
-
-
-def _gunzip(data: bytes, path: Path) -> bytes:
+def _gunzip(data: bytes, name: str) -> bytes:
     try:
         return gzip.decompress(data)
     except (OSError, EOFError, zlib.error):
-        raise RecordingError(
-            f"{path.name} is a damaged or incomplete compressed (.gz) file"
-        ) from None
+        raise RecordingError(f"{name} is a damaged or incomplete compressed (.gz) file") from None
 
 
-def _check_text(data: bytes, path: Path) -> None:
+def _check_text(data: bytes, name: str) -> None:
     if _content_end(data) <= (3 if data.startswith(b"\xef\xbb\xbf") else 0):
-        raise RecordingError(f"{path.name} is empty")
+        raise RecordingError(f"{name} is empty")
     if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
         raise RecordingError(
-            f"{path.name} is saved as UTF-16 text; save the recording as a UTF-8 (plain) CSV file"
+            f"{name} is saved as UTF-16 text; save the recording as a UTF-8 (plain) CSV file"
         )
     if b"\x00" in data or data[:65536].translate(None, _BINARY_BYTES) != data[:65536]:
         kind = " (it looks like a spreadsheet or zip archive)" if data[:4] == b"PK\x03\x04" else ""
-        raise RecordingError(
-            f"{path.name} is not a text CSV file{kind}; export the recording as CSV"
-        )
+        raise RecordingError(f"{name} is not a text CSV file{kind}; export the recording as CSV")
 
 
 def _parse_head(data: bytes, require_pelvis: bool = True) -> _Head:
@@ -459,17 +449,18 @@ def _is_number(text: str) -> bool:
 
 
 def write_recording(
-    path: str | os.PathLike, rec: Recording, comments: Mapping[str, object] | None = None
+    path: Target, rec: Recording, comments: Mapping[str, object] | None = None
 ) -> None:
-    """Write ``rec`` in the recording CSV contract (gzip-compressed when ``path`` ends in .gz).
+    """Write ``rec`` in the recording CSV contract (gzip-compressed when ``path`` ends in .gz;
+    a file object, binary or text, gets the plain CSV).
 
     Comment lines: ``# sample_rate_hz: ...`` (from the times), then ``rec.metadata``, then
     ``comments`` (which win over metadata of the same key). Columns: ``time`` (6 decimals),
     then per sensor in :data:`SENSORS` order its quaternion (7 decimals), gyroscope
     ``_gx.._gz`` (rad/s, 6 decimals) and accelerometer ``_ax.._az`` (m/s², 5 decimals)
     columns, each when present; then the extra columns (shortest exact representation).
-    No sign canonicalisation. The file is written under a temporary name in the same
-    folder and renamed when complete, so a failure never leaves a partial recording.
+    No sign canonicalisation. A path is written under a temporary name in the same folder
+    and renamed when complete, so a failure never leaves a partial recording.
     """
     meta: dict[str, str] = {}
     rate = rec.sample_rate_hz

@@ -22,11 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import Target, write_to
+
 __all__ = ["write_rows", "write_table"]
 
 
 def write_table(
-    path: str | os.PathLike,
+    path: Target,
     columns: Mapping[str, np.ndarray | Sequence],
     decimals: Mapping[str, int | None] | int = 4,
 ) -> None:
@@ -39,7 +41,8 @@ def write_table(
     integers; anything else as text (quoted when it holds a comma, quote or newline). NaN,
     None and empty strings are written as empty cells; infinities as ``inf``/``-inf``;
     ``-0`` as ``0``. The digits are those of Python's ``f"{value:.{decimals}f}"`` (correctly
-    rounded, ties to even). A path ending in ``.gz`` is gzip-compressed.
+    rounded, ties to even). A path ending in ``.gz`` is gzip-compressed; a file object
+    (binary or text) gets the table as it is, from its current position.
     """
     if isinstance(decimals, Mapping):
         write_rows(path, columns, decimals, 4, "")
@@ -57,7 +60,7 @@ _MAX_FAST_DECIMALS = 12
 
 
 def write_rows(
-    path: str | os.PathLike,
+    path: Target,
     columns: Mapping[str, np.ndarray | Sequence],
     decimals: Mapping[str, int | None],
     default: int | None,
@@ -72,7 +75,7 @@ def write_rows(
     not name (``None``: the shortest exact text). ``separators`` gives the byte that follows
     a column's cells (default ``,``; the last column always ends the line); ``header``
     replaces the comma-joined column names; ``atomic`` writes a temporary file next to
-    ``path`` and renames it when complete.
+    ``path`` and renames it when complete (a file object is written directly).
     """
     if not columns:
         raise ValueError("write_table needs at least one column")
@@ -93,20 +96,26 @@ def write_rows(
     if header is None:
         header = ",".join(_quote(n) for n in names) + "\n"
 
+    def emit(f) -> None:
+        f.write((preamble + header).encode("utf-8"))
+        for lo in range(0, n, _BLOCK_ROWS):
+            hi = min(n, lo + _BLOCK_ROWS)
+            words = [w for p in plans for w in p.words(lo, hi)]
+            block = np.empty((hi - lo, len(words)), dtype=np.uint64)
+            for k, w in enumerate(words):
+                block[:, k] = w
+            # every cell is its bytes padded with NULs to whole words: drop the padding
+            f.write(block.tobytes().translate(None, b"\x00"))
+
+    if not isinstance(path, (str, os.PathLike)):
+        emit(write_to(path))
+        return
     target = Path(path)
     tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp") if atomic else target
     opener = gzip.open if str(path).endswith(".gz") else open
     try:
         with opener(tmp, "wb") as f:
-            f.write((preamble + header).encode("utf-8"))
-            for lo in range(0, n, _BLOCK_ROWS):
-                hi = min(n, lo + _BLOCK_ROWS)
-                words = [w for p in plans for w in p.words(lo, hi)]
-                block = np.empty((hi - lo, len(words)), dtype=np.uint64)
-                for k, w in enumerate(words):
-                    block[:, k] = w
-                # every cell is its bytes padded with NULs to whole words: drop the padding
-                f.write(block.tobytes().translate(None, b"\x00"))
+            emit(f)
         if atomic:
             os.replace(tmp, target)
     except BaseException:

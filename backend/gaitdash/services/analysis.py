@@ -8,6 +8,8 @@ start of that window (the ``recording.csv`` export has exactly this shape, so
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 
 from .. import __version__
@@ -67,25 +69,16 @@ def curves_payload(result: GaitAnalysis) -> dict:
 
 def recording_csv_bytes(rec: Recording, comments: dict) -> bytes:
     """The recording in the contract format (what ``gaitdash analyze`` reads)."""
-    import tempfile
-    from pathlib import Path
-
     from ..formats.recording_csv import write_recording
 
-    with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "recording.csv"
-        write_recording(path, rec, comments=comments)
-        return path.read_bytes()
+    buf = io.BytesIO()
+    write_recording(buf, rec, comments=comments)
+    return buf.getvalue()
 
 
 def read_uploaded_recording(data: bytes) -> Recording:
-    """Parse an uploaded recording CSV (bytes) with the file reader's checks."""
-    import tempfile
-    from pathlib import Path
-
+    """Parse an uploaded recording CSV (bytes) with the file reader's checks; messages call
+    it ``upload.csv``."""
     from ..formats.recording_csv import read_recording
 
-    with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "upload.csv"
-        path.write_bytes(data)
-        return read_recording(path)
+    return read_recording(io.BytesIO(data), name="upload.csv")

@@ -5,10 +5,9 @@
 
 from __future__ import annotations
 
-import tempfile
+import io
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from pathlib import Path
 
 import numpy as np
 
@@ -224,10 +223,9 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     files["angles.mot"] = mot_bytes(
         f"gaitdash trial {trial_id} joint angles", result.time_s, dict(result.angles)
     )
-    with tempfile.TemporaryDirectory() as d:
-        path = Path(d) / "orientations.sto"
-        write_opensim_sto(path, rec, ground="y-up")
-        files["orientations.sto"] = path.read_bytes()
+    sto = io.BytesIO()
+    write_opensim_sto(sto, rec, ground="y-up")
+    files["orientations.sto"] = sto.getvalue()
     files["README.txt"] = _README.format(version=__version__, trial=trial_id).encode("utf-8")
     name = safe_filename(
         ident or f"patient-{pid}", f"session-{sid}", f"trial-{trial_id}", ext="zip"
