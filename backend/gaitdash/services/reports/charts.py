@@ -5,6 +5,8 @@ sagittal, frontal and transverse planes that both reports show.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from .layout import P, fonts
@@ -72,7 +74,7 @@ def curve_chart(
     series: list[dict],
     band=None,
     band_label: str | None = None,
-    toe_off: list[tuple[float, object]] = (),
+    toe_off: Sequence[tuple[float | None, object]] = (),
     note: str | None = None,
 ):
     """One chart (a reportlab Drawing): the grey normal band, then for each series its mean

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from typing import Any
 
 from ...storage.db import unit_of_work
 from ...storage.repositories import (
@@ -164,7 +165,7 @@ def load_session_report(
                     a.software_version if a else None,
                 )
             )
-        session = {
+        session: dict[str, Any] = {
             "id": sess.id,
             "started_at": sess.started_at,
             "device_driver": sess.device_driver,

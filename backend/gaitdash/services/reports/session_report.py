@@ -8,6 +8,7 @@ from __future__ import annotations
 import io
 from collections import Counter
 from datetime import UTC, datetime
+from typing import cast
 
 import numpy as np
 
@@ -27,7 +28,11 @@ def _sides(summary: dict) -> list[str]:
     return [s for s in ("right", "left") if s in summary.get("sides", {})]
 
 
-def _band_for(data: SessionData, angle: str, curves: dict) -> tuple[object, str | None]:
+def _band_for(
+    data: SessionData, angle: str, curves: dict
+) -> tuple[normative.Band | None, str | None]:
+    """The normal band of ``angle`` as the report shows it (offset-aligned when asked) and
+    the note that says so."""
     band = data.reference.bands.get(angle)
     if band is None:
         return None, None
@@ -272,7 +277,7 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     story.append(P("Discrete kinematic parameters (paper Table 6), degrees", st["h2"]))
     bands = ref.bands
     if data.alignment == "offset":
-        bands = {a: _band_for(data, a, curves)[0] for a in ref.bands}
+        bands = {a: cast(normative.Band, _band_for(data, a, curves)[0]) for a in ref.bands}
     t6 = normative.table6_ranges(ref, bands)
     rows = [["Parameter", "Definition", "Right mean (SD)", "Left mean (SD)", "Normal range", ""]]
     for name, text in TABLE6_TEXT.items():
