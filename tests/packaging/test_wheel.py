@@ -100,6 +100,17 @@ def test_gaitdash_serve_from_a_wheel_serves_the_ui(wheel_venv, tmp_path):
         cwd=tmp_path,
     ).stdout.strip()
     assert Path(where).is_relative_to(wheel_venv.parent), where  # the wheel's, not the tree's
+    # every file of the UI is in the package (a new kind of file needs a package-data pattern)
+    installed = Path(where).parent / "frontend"
+
+    def files(root: Path) -> set[str]:
+        return {
+            p.relative_to(root).as_posix()
+            for p in root.rglob("*")
+            if p.is_file() and "__pycache__" not in p.parts
+        }
+
+    assert files(installed) == files(ROOT / "frontend")
 
     port = _free_port()
     url = f"http://127.0.0.1:{port}"
