@@ -19,19 +19,23 @@ import numpy as np
 
 from .cycles import Cycles
 
-TABLE6 = ("HFE1", "HFE2", "HFE3", "KFE1", "KFE2", "KFE3", "AFE1", "AFE2", "AFE3")
-#: parameter -> (sagittal angle, phase, reduction)
-_DEFINITION = {
-    "HFE1": ("hip_flexion", "stance", np.maximum),
-    "HFE2": ("hip_flexion", "stance", np.minimum),
-    "HFE3": ("hip_flexion", "swing", np.maximum),
-    "KFE1": ("knee_flexion", "early_stance", np.maximum),
-    "KFE2": ("knee_flexion", "stance", np.minimum),
-    "KFE3": ("knee_flexion", "swing", np.maximum),
-    "AFE1": ("ankle_dorsiflexion", "early_stance", np.minimum),
-    "AFE2": ("ankle_dorsiflexion", "stance", np.maximum),
-    "AFE3": ("ankle_dorsiflexion", "swing", np.minimum),
+#: The one definition of Table 6: parameter -> (sagittal angle, phase, "max" | "min").
+#: Phases: ``stance`` heel strike -> toe off, ``early_stance`` its first half, ``swing`` toe
+#: off -> next heel strike. Labels, units and decimals are in :mod:`.catalogue`; the normal
+#: ranges of ``services/normative.py`` search the same phases of the normative curves.
+TABLE6_DEFINITION: dict[str, tuple[str, str, str]] = {
+    "HFE1": ("hip_flexion", "stance", "max"),
+    "HFE2": ("hip_flexion", "stance", "min"),
+    "HFE3": ("hip_flexion", "swing", "max"),
+    "KFE1": ("knee_flexion", "early_stance", "max"),
+    "KFE2": ("knee_flexion", "stance", "min"),
+    "KFE3": ("knee_flexion", "swing", "max"),
+    "AFE1": ("ankle_dorsiflexion", "early_stance", "min"),
+    "AFE2": ("ankle_dorsiflexion", "stance", "max"),
+    "AFE3": ("ankle_dorsiflexion", "swing", "min"),
 }
+TABLE6 = tuple(TABLE6_DEFINITION)
+_REDUCE = {"max": np.maximum, "min": np.minimum}
 
 
 def _phase_extreme(values: np.ndarray, lo: np.ndarray, hi: np.ndarray, ufunc) -> np.ndarray:
@@ -50,7 +54,7 @@ def table6(cycles: Cycles, angles: dict[str, np.ndarray]) -> dict[str, np.ndarra
     """Table 6 parameters of accepted cycles of one side, each (n_accepted,) degrees."""
     c = cycles.only_accepted()
     out = {}
-    for name, (angle, phase, ufunc) in _DEFINITION.items():
+    for name, (angle, phase, kind) in TABLE6_DEFINITION.items():
         key = f"{c.side}_{angle}"
         if key not in angles:
             continue
@@ -60,7 +64,7 @@ def table6(cycles: Cycles, angles: dict[str, np.ndarray]) -> dict[str, np.ndarra
             lo, hi = c.start_idx, c.start_idx + (c.toe_off_idx - c.start_idx) // 2
         else:
             lo, hi = c.toe_off_idx, c.end_idx
-        out[name] = _phase_extreme(np.asarray(angles[key], float), lo, hi, ufunc)
+        out[name] = _phase_extreme(np.asarray(angles[key], float), lo, hi, _REDUCE[kind])
     return out
 
 

@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.parameters import TABLE6_DEFINITION
+
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 PERCENT_51 = np.arange(0, 101, 2, dtype=float)
 PERCENT_101 = np.arange(101, dtype=float)
@@ -404,18 +406,8 @@ def aligned(ref: Reference, patient_means: dict[str, np.ndarray]) -> dict[str, B
 
 # --------------------------------------------------------------------------- discrete ranges
 
-#: Table 6 parameter -> (angle, phase, 'max'|'min'); phases as in core/parameters.py
-TABLE6_DEF = {
-    "HFE1": ("hip_flexion", "stance", "max"),
-    "HFE2": ("hip_flexion", "stance", "min"),
-    "HFE3": ("hip_flexion", "swing", "max"),
-    "KFE1": ("knee_flexion", "early_stance", "max"),
-    "KFE2": ("knee_flexion", "stance", "min"),
-    "KFE3": ("knee_flexion", "swing", "max"),
-    "AFE1": ("ankle_dorsiflexion", "early_stance", "min"),
-    "AFE2": ("ankle_dorsiflexion", "stance", "max"),
-    "AFE3": ("ankle_dorsiflexion", "swing", "min"),
-}
+#: Table 6 parameter -> (angle, phase, 'max'|'min'): the core's one definition
+TABLE6_DEF = TABLE6_DEFINITION
 
 
 def table6_ranges(ref: Reference, bands: dict[str, Band] | None = None) -> dict[str, dict]:
