@@ -72,8 +72,8 @@ def test_stride_times_and_stance_follow_the_truth():
         true_stance = 100 * walk.pattern.toe_off_fraction[side]
         # HS detected ~20 ms early, TO ~25 ms late on the simulator: stance reads ~4 % long
         assert np.mean(r.spatiotemporal["stance_percent"]) == pytest.approx(true_stance, abs=6)
-        cadence = result.summary()["sides"][side]["cadence_steps_per_min"]
-        assert cadence == pytest.approx(120 / np.mean(true_stride), rel=0.01)
+        cadence = result.summary().sides[side].cadence
+        assert cadence.mean == pytest.approx(120 / np.mean(true_stride), rel=0.01)
         steps = r.step_time_s[np.isfinite(r.step_time_s)]
         assert np.median(steps) == pytest.approx(np.mean(true_stride) / 2, abs=0.02)
 
@@ -105,7 +105,7 @@ def _table6_reference(t, angles, side, hs, to):
 def test_table6_parameters_agree_with_truth(preset):
     walk = simulate_walk(duration_s=60, seed=3, noise_deg=0.2, preset=preset)
     result = analyze(walk.recording())
-    summary = result.summary()
+    summary = result.summary().to_dict()
     for side in ("right", "left"):
         ref = _table6_reference(
             walk.time_s,
@@ -202,7 +202,7 @@ def test_standing_only_gives_no_events():
     result = analyze(walk.recording())
     for r in result.sides.values():
         assert r.events.heel_strike_s.size == 0 and r.cycles.n_accepted == 0
-    assert result.summary()["sides"]["right"]["cadence_steps_per_min"] is None
+    assert result.summary().sides["right"].cadence.mean is None
 
 
 def test_detector_settings_are_in_init_and_input_is_not_mutated():
@@ -222,7 +222,7 @@ def test_symmetry_index():
     assert symmetry_index_percent(1.0, 1.0) == 0.0
     assert np.isnan(symmetry_index_percent(0.0, 0.0))
     walk = simulate_walk(duration_s=60, seed=2, preset="stiff_knee")
-    sym = analyze(walk.recording()).summary()["symmetry_index_percent"]
+    sym = analyze(walk.recording()).summary().symmetry_index_percent
     assert abs(sym["stride_time_s"]) < 1.0  # one body, one stride time
     assert sym["stance_percent"] > 2.0  # the stiff right leg stays longer on the ground
 

@@ -88,9 +88,10 @@ def cmd_analyze(args) -> int:
     else:
         summary = result.summary()
         parts = [
-            f"{s}: {d['cycles']} cycles ({d['rejected_cycles']} rejected), "
-            f"cadence {d['cadence_steps_per_min'] or float('nan'):.1f} steps/min"
-            for s, d in summary["sides"].items()
+            f"{s}: {d.cycles} cycles ({d.rejected_cycles} rejected), "
+            f"cadence {d.cadence.mean if d.cadence.mean is not None else float('nan'):.1f} "
+            "steps/min"
+            for s, d in summary.sides.items()
         ]
         print(f"analysed {args.recording}: " + "; ".join(parts))
         print(f"results in {out.resolve()}")
@@ -162,7 +163,8 @@ def cmd_demo(args) -> int:
     cmd_analyze(ana_args)
     print(
         f"open {out.resolve() / 'analysis' / 'summary.json'} for the parameters, "
-        f"cycles.csv for the mean ± SD curves; the simulator's truth is in {out.resolve() / 'truth'}"
+        "cycles.csv for the mean ± SD curves; the simulator's truth is in "
+        f"{out.resolve() / 'truth'}"
     )
     return 0
 

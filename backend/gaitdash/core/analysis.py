@@ -13,6 +13,7 @@ import numpy as np
 
 from .angles import joint_angles
 from .calibration import Calibration, CalibrationSettings, calibrate
+from .catalogue import SPATIOTEMPORAL_PARAMETERS, SYMMETRY_PARAMETERS
 from .cycles import N_POINTS, Cycles, CycleSettings, mean_sd, normalise, segment_cycles
 from .errors import AnalysisError
 from .events import GaitEventDetector, GaitEvents, foot_sagittal_velocity_dps
@@ -27,6 +28,14 @@ from .parameters import (
 from .parameters import mean_sd as param_mean_sd
 from .recording import Recording
 from .segments import analysable_sides, angle_columns
+from .summary import (
+    AnalysisSummary,
+    CalibrationSummary,
+    CycleEntry,
+    MeanSD,
+    Rejection,
+    SideSummary,
+)
 
 
 @dataclass(frozen=True)
@@ -54,6 +63,25 @@ class SideResult:
     def curve_mean_sd(self, column: str) -> tuple[np.ndarray, np.ndarray]:
         return mean_sd(self.curves[column])
 
+    def per_cycle(self, pid: str) -> np.ndarray:
+        """A Table 6 or spatio-temporal parameter (catalogue id) per accepted cycle.
+
+        NaN-filled when this leg cannot have it (a Table 6 angle or the other leg missing).
+        """
+        n = self.cycles.n_accepted
+        stride = self.spatiotemporal["stride_time"]
+        if pid in TABLE6:
+            return self.table6.get(pid, np.full(n, np.nan))
+        if pid == "step_time_s":
+            return self.step_time_s if self.step_time_s.size else np.full(n, np.nan)
+        if pid == "cadence_steps_per_min":
+            return 120.0 / stride
+        if pid == "stride_time_s":
+            return stride
+        if pid in ("stance_percent", "swing_percent"):
+            return self.spatiotemporal[pid]
+        raise KeyError(f"no per-cycle parameter {pid!r}")
+
 
 @dataclass(frozen=True)
 class GaitAnalysis:
@@ -65,48 +93,56 @@ class GaitAnalysis:
     sides: dict[str, SideResult]
     timings_s: dict[str, float]
 
-    def summary(self) -> dict:
-        """The ``summary.json`` of the recording-format contract, with extras."""
-        out: dict = {"sides": {}}
-        for side, r in self.sides.items():
-            st = r.spatiotemporal
-            stride_m, stride_sd = param_mean_sd(st["stride_time"])
-            d = {
-                "cycles": r.cycles.n_accepted,
-                "rejected_cycles": r.cycles.n_rejected,
-                "cadence_steps_per_min": _num(cadence_steps_per_min(st["stride_time"])),
-                "parameters": {k: _msd(r.table6[k]) for k in TABLE6 if k in r.table6},
-                "stride_time_s": {"mean": _num(stride_m), "sd": _num(stride_sd)},
-                "stance_percent": _msd(st["stance_percent"]),
-                "swing_percent": _msd(st["swing_percent"]),
-                "heel_strikes": int(r.events.heel_strike_s.size),
-                "toe_offs": int(r.events.toe_off_s.size),
-                "rejections": _rejections(r.cycles),
-                "cycle_list": _cycle_list(r.cycles),
-            }
-            if r.step_time_s.size:
-                d["step_time_s"] = _msd(r.step_time_s)
-            out["sides"][side] = d
-        if {"right", "left"} <= set(self.sides):
+    def summary(self) -> AnalysisSummary:
+        """The summary (``summary.json`` of the recording-format contract, with extras).
+
+        ``.to_dict()`` is its JSON; every parameter of :mod:`.catalogue` that this analysis
+        has is in it, each a :class:`~.summary.MeanSD`.
+        """
+        sides = {side: _side_summary(r) for side, r in self.sides.items()}
+        sym = None
+        if {"right", "left"} <= set(sides):
             sym = {}
-            for key in ("stride_time_s", "stance_percent", "swing_percent", "step_time_s"):
-                rv = out["sides"]["right"].get(key, {}).get("mean")
-                lv = out["sides"]["left"].get(key, {}).get("mean")
+            for p in SYMMETRY_PARAMETERS:
+                rv = sides["right"].spatiotemporal.get(p.key, MeanSD(None)).mean
+                lv = sides["left"].spatiotemporal.get(p.key, MeanSD(None)).mean
                 if rv is not None and lv is not None:
-                    sym[key] = _num(symmetry_index_percent(rv, lv))
-            out["symmetry_index_percent"] = sym
+                    sym[p.key] = _num(symmetry_index_percent(rv, lv))
         cal = self.calibration
-        out["calibration"] = {
-            "window": [
+        calibration = CalibrationSummary(
+            window=(
                 _num(cal.window_s[0] - self.time_s[0]),
                 _num(cal.window_s[1] - self.time_s[0]),
-            ],
-            "spread_deg": {k: _num(v) for k, v in cal.spread_deg.items()},
-            "pelvis_tilt_deg": _num(cal.pelvis_tilt_deg),
-            "samples": cal.n_samples,
-            "warnings": list(cal.warnings),
-        }
-        return out
+            ),
+            spread_deg={k: _num(v) for k, v in cal.spread_deg.items()},
+            pelvis_tilt_deg=_num(cal.pelvis_tilt_deg),
+            samples=cal.n_samples,
+            warnings=tuple(cal.warnings),
+        )
+        return AnalysisSummary(sides, sym, calibration)
+
+
+def _side_summary(r: SideResult) -> SideSummary:
+    st = {}
+    for p in SPATIOTEMPORAL_PARAMETERS:
+        if p.id == "step_time_s" and not r.step_time_s.size:
+            continue  # the other leg is absent
+        st[p.id] = _msd(r.per_cycle(p.id))
+    # cadence: the overall value (120 / mean stride time) as the mean, per-cycle SD
+    st["cadence_steps_per_min"] = MeanSD(
+        _num(cadence_steps_per_min(r.spatiotemporal["stride_time"])),
+        st["cadence_steps_per_min"].sd,
+    )
+    return SideSummary(
+        cycles=r.cycles.n_accepted,
+        rejected_cycles=r.cycles.n_rejected,
+        table6={k: _msd(r.table6[k]) for k in TABLE6 if k in r.table6},
+        spatiotemporal=st,
+        heel_strikes=int(r.events.heel_strike_s.size),
+        toe_offs=int(r.events.toe_off_s.size),
+        rejections=_rejections(r.cycles),
+        cycle_list=_cycle_list(r.cycles),
+    )
 
 
 def _num(x) -> float | None:
@@ -114,25 +150,25 @@ def _num(x) -> float | None:
     return round(x, 6) if np.isfinite(x) else None
 
 
-def _msd(values) -> dict:
+def _msd(values) -> MeanSD:
     m, s = param_mean_sd(np.asarray(values))
-    return {"mean": _num(m), "sd": _num(s)}
+    return MeanSD(_num(m), _num(s))
 
 
-def _cycle_list(c: Cycles) -> list[dict]:
+def _cycle_list(c: Cycles) -> tuple[CycleEntry, ...]:
     """Every candidate cycle in order (the index a clinician's choice refers to)."""
-    return [
-        {"start": _num(a), "end": _num(b), "accepted": not r, "reason": str(r)}
-        for a, b, r in zip(c.start_s, c.end_s, c.reason)
-    ]
+    return tuple(
+        CycleEntry(_num(a), _num(b), not r, str(r))
+        for a, b, r in zip(c.start_s, c.end_s, c.reason, strict=True)
+    )
 
 
-def _rejections(c: Cycles) -> list[dict]:
+def _rejections(c: Cycles) -> tuple[Rejection, ...]:
     rej = ~c.accepted
-    return [
-        {"start": _num(a), "end": _num(b), "reason": str(r)}
-        for a, b, r in zip(c.start_s[rej], c.end_s[rej], c.reason[rej])
-    ]
+    return tuple(
+        Rejection(_num(a), _num(b), str(r))
+        for a, b, r in zip(c.start_s[rej], c.end_s[rej], c.reason[rej], strict=True)
+    )
 
 
 def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> GaitAnalysis:

@@ -115,7 +115,7 @@ class SessionStore:
                     f"{side}: expected {n} choices (one per cycle), got {len(flags)}"
                 )
             result = reanalyse_with_choice(result, side, np.asarray(flags, bool))
-        summary = result.summary()
+        summary = result.summary().to_dict()
         settings = {"calibration_window_s": list(window)}
         if keep:
             settings["clinician_choice"] = {k: [bool(x) for x in v] for k, v in keep.items()}
