@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.catalogue import SPATIOTEMPORAL_PARAMETERS, TABLE6_PARAMETERS
 from ..core.cycles import mean_sd
-from ..core.parameters import TABLE6
 from .recording_csv import write_table
 
 
@@ -52,7 +52,10 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
             c_pct.append(pct)
             c_mean.append(m)
             c_sd.append(s)
-    cat = lambda xs: np.concatenate(xs) if xs else np.empty(0)
+
+    def cat(xs):
+        return np.concatenate(xs) if xs else np.empty(0)
+
     files["cycles"] = out_dir / "cycles.csv"
     write_table(
         files["cycles"],
@@ -66,34 +69,25 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
         decimals={"percent": 0, "mean": 4, "sd": 4},
     )
 
-    cols: dict[str, list] = {
-        k: []
-        for k in (
-            "side",
-            "cycle",
-            "start",
-            "end",
-            "stride_time",
-            "stance_percent",
-            *TABLE6,
-            "toe_off",
-            "swing_percent",
-            "step_time",
-        )
-    }
+    # parameters.csv: one row per accepted cycle; the contract's columns first, then extras.
+    # Names and decimals of the parameters are the catalogue's (csv_column, csv_decimals).
+    st = {p.id: p for p in SPATIOTEMPORAL_PARAMETERS}
+    lead = [st["stride_time_s"], st["stance_percent"], *TABLE6_PARAMETERS]
+    tail = [st["swing_percent"], st["step_time_s"]]
+    per_cycle = lead + tail
+    times = ("start", "end", "toe_off")
+    names = ["side", "cycle", "start", "end", *(str(p.csv_column) for p in lead), "toe_off"]
+    names += [str(p.csv_column) for p in tail]
+    cols: dict[str, list] = {k: [] for k in names}
     for side, r in analysis.sides.items():
         acc = r.cycles.accepted
-        n = int(acc.sum())
-        cols["side"] += [side] * n
+        cols["side"] += [side] * int(acc.sum())
         cols["cycle"].append(np.flatnonzero(acc) + 1)
         cols["start"].append(r.cycles.start_s[acc])
         cols["end"].append(r.cycles.end_s[acc])
         cols["toe_off"].append(r.cycles.toe_off_s[acc])
-        for k in ("stride_time", "stance_percent", "swing_percent"):
-            cols[k].append(r.spatiotemporal[k])
-        for k in TABLE6:
-            cols[k].append(r.table6.get(k, np.full(n, np.nan)))
-        cols["step_time"].append(r.step_time_s if r.step_time_s.size else np.full(n, np.nan))
+        for p in per_cycle:
+            cols[str(p.csv_column)].append(r.per_cycle(p.id))
     table = {k: (np.array(v, dtype=object) if k == "side" else cat(v)) for k, v in cols.items()}
     files["parameters"] = out_dir / "parameters.csv"
     write_table(
@@ -101,17 +95,13 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
         table,
         decimals={
             "cycle": 0,
-            "start": 6,
-            "end": 6,
-            "toe_off": 6,
-            "stride_time": 4,
-            "step_time": 4,
-            **{k: 3 for k in ("stance_percent", "swing_percent", *TABLE6)},
+            **dict.fromkeys(times, 6),
+            **{str(p.csv_column): p.csv_decimals for p in per_cycle},
         },
     )
 
     files["summary"] = out_dir / "summary.json"
-    files["summary"].write_text(json.dumps(analysis.summary(), indent=2) + "\n")
+    files["summary"].write_text(json.dumps(analysis.summary().to_dict(), indent=2) + "\n")
     return files
 
 
