@@ -96,9 +96,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         response.headers.setdefault("Cache-Control", "no-store")
         return response
 
-    from .routes import auth, health, patients, reports, sessions, users
+    from .routes import auth, health, parameters, patients, reports, sessions, users
 
-    for module in (health, auth, users, patients, sessions, reports):
+    for module in (health, parameters, auth, users, patients, sessions, reports):
         app.include_router(module.router)
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)

@@ -116,3 +116,32 @@ class TrialOut(BaseModel):
     started_at: dt.datetime | None = None
     stopped_at: dt.datetime | None = None
     n_samples: int = 0
+
+
+class ParameterOut(BaseModel):
+    """One parameter of the analysis summary (``core/catalogue.py``)."""
+
+    id: str = Field(description="unique id, e.g. 'KFE3', 'cadence_steps_per_min'")
+    group: Literal["table6", "spatiotemporal", "symmetry"] = Field(
+        description="table6: sides.<side>.parameters.<key>; spatiotemporal: "
+        "sides.<side>.spatiotemporal.<key> (both {mean, sd}); symmetry: "
+        "symmetry_index_percent.<key> (a number)"
+    )
+    key: str = Field(description="the key in the summary map of its group")
+    label: str
+    unit: str
+    heading: str = Field(description="label (unit), a table heading")
+    decimals: int = Field(description="decimals to show")
+    csv_decimals: int = Field(description="decimals written in CSV exports")
+    description: str
+    csv_column: str | None = Field(
+        default=None, description="per-cycle column of gaitdash analyze's parameters.csv"
+    )
+    export_column: str | None = Field(
+        default=None, description="per-cycle column of a trial export's cycles.csv"
+    )
+
+
+class ParameterCatalogueOut(BaseModel):
+    groups: list[Literal["table6", "spatiotemporal", "symmetry"]]
+    parameters: list[ParameterOut]
