@@ -3,7 +3,6 @@ auth, roles, patients, the one error shape, the audit trail."""
 
 import pytest
 from fastapi.testclient import TestClient
-
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
@@ -194,7 +193,6 @@ def test_no_secret_in_the_repo_and_a_private_key_file(client):
 def test_normative_bands_for_a_trial(tmp_path):
     """Bands chosen by the patient's age, 101 points, lower < upper; offset variant labelled."""
     import numpy as np
-
     from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
 
@@ -337,3 +335,66 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
         assert {p["key"] for p in body["parameters"]} >= {"cadence_steps_per_min", "KFE3"}
         _error(c.get("/api/patients/999/trend", headers=h), 404)
         assert c.get(f"/api/patients/{pid}/trend").status_code == 401
+
+
+def test_parameter_catalogue_is_public_and_documented(client):
+    from gaitdash.core.catalogue import CATALOGUE
+
+    r = client.get("/api/parameters")  # no login: it holds no patient data
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["groups"] == ["table6", "spatiotemporal", "symmetry"]
+    assert [p["id"] for p in body["parameters"]] == [p.id for p in CATALOGUE]
+    got = {p["id"]: p for p in body["parameters"]}
+    assert got["KFE1"]["unit"] == "deg" and got["KFE1"]["group"] == "table6"
+    assert got["cadence_steps_per_min"]["heading"] == "Cadence (steps/min)"
+    assert got["cadence_steps_per_min"]["decimals"] == 1
+    assert got["stride_time_s"]["csv_column"] == "stride_time"
+    assert got["symmetry_stance_percent"]["key"] == "stance_percent"
+    spec = client.get("/openapi.json").json()
+    op = spec["paths"]["/api/parameters"]["get"]
+    assert op["responses"]["200"]["content"]["application/json"]["schema"]["$ref"].endswith(
+        "ParameterCatalogueOut"
+    )
+    assert "ParameterOut" in spec["components"]["schemas"]
+
+
+def test_an_analysis_stored_before_the_typed_summary_still_loads(tmp_path):
+    """An analysis row written with the old summary (cadence a bare number, no
+    spatiotemporal map) is served in today's shape, and the trend reads it."""
+    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.storage.repositories import AnalysisRepo
+
+    with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
+        h = _admin(c)
+        pid = c.post("/api/patients", json={"name": "Old"}, headers=h).json()["id"]
+        sid = c.post(
+            f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
+        ).json()["id"]
+        f = tmp_path / "rec.csv"
+        write_recording(f, simulate_walk(duration_s=20, seed=1).recording())
+        with open(f, "rb") as fh:
+            r = c.post(
+                f"/api/sessions/{sid}/trials/import", files={"file": (f.name, fh)}, headers=h
+            )
+        tid = r.json()["id"]
+        new = c.get(f"/api/trials/{tid}/analysis", headers=h).json()
+        old = {"sides": {}, "calibration": new["calibration"]}
+        for side, d in new["sides"].items():
+            old["sides"][side] = {k: v for k, v in d.items() if k != "spatiotemporal"}
+            assert isinstance(d["cadence_steps_per_min"], float)  # the contract's number
+        with unit_of_work(c.app.state.gaitdash.factory) as s:
+            AnalysisRepo(s).create(
+                tid, settings={}, summary=old, curves=new["curves"], software_version="0.0.1"
+            )
+        got = c.get(f"/api/trials/{tid}/analysis", headers=h).json()
+        assert got["software_version"] == "0.0.1"
+        for side, d in got["sides"].items():
+            cad = d["spatiotemporal"]["cadence_steps_per_min"]
+            assert cad == {"mean": new["sides"][side]["cadence_steps_per_min"], "sd": None}
+            assert d["spatiotemporal"]["stride_time_s"] == new["sides"][side]["stride_time_s"]
+        trend = c.get(f"/api/patients/{pid}/trend", headers=h).json()
+        row = trend["trials"][0]["sides"]["right"]
+        assert row["cadence_steps_per_min"] == new["sides"]["right"]["cadence_steps_per_min"]
+        assert row["KFE3"] == new["sides"]["right"]["parameters"]["KFE3"]["mean"]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Depends, Request
 
+from ...core.catalogue import Parameter, parameter
+from ...core.summary import AnalysisSummary, SideSummary
 from ...services.reports import report_trial_id
 from ...storage.db import unit_of_work
 from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
@@ -130,26 +132,26 @@ def patient_sessions(
     return out
 
 
-#: the trend's parameters: (key, label, unit); Table 6 codes are read from ``parameters``
-TREND_PARAMETERS = [
-    ("cadence_steps_per_min", "Cadence", "steps/min"),
-    ("stride_time_s", "Stride time", "s"),
-    ("stance_percent", "Stance", "% of cycle"),
-    ("KFE3", "Peak knee flexion in swing (KFE3)", "deg"),
-    ("HFE3", "Peak hip flexion in swing (HFE3)", "deg"),
-    ("AFE2", "Peak dorsiflexion in stance (AFE2)", "deg"),
-]
+#: the trend's parameters (catalogue ids); labels and units are the catalogue's
+TREND_PARAMETERS = (
+    "cadence_steps_per_min",
+    "stride_time_s",
+    "stance_percent",
+    "KFE3",
+    "HFE3",
+    "AFE2",
+)
 
 
-def _mean(value):
-    return value.get("mean") if isinstance(value, dict) else value
+def _trend_label(p: Parameter) -> str:
+    return f"{p.label} ({p.id})" if p.group == "table6" else p.label
 
 
-def _trend_side(d: dict) -> dict:
-    params = d.get("parameters") or {}
-    out = {"cycles": d.get("cycles")}
-    for key, _label, _unit in TREND_PARAMETERS:
-        out[key] = _mean(params[key]) if key in params else _mean(d.get(key))
+def _trend_side(d: SideSummary) -> dict:
+    out: dict = {"cycles": d.cycles}
+    for key in TREND_PARAMETERS:
+        v = d.value(key)
+        out[key] = v.mean if v is not None else None
     return out
 
 
@@ -170,7 +172,8 @@ def patient_trend(
                 a = analyses.latest_for_trial(t.id)
                 if a is None or not a.summary:
                     continue
-                sides = {side: _trend_side(d) for side, d in (a.summary.get("sides") or {}).items()}
+                summary = AnalysisSummary.from_dict(a.summary)
+                sides = {side: _trend_side(d) for side, d in summary.sides.items()}
                 accepted[t.id] = sum(v["cycles"] or 0 for v in sides.values())
                 trials.append(
                     {
@@ -191,7 +194,10 @@ def patient_trend(
     trials.sort(key=lambda r: (str(r["date"] or ""), r["trial_id"]))
     audit(request, user, "patient.trend.read", "patient", patient_id)
     return {
-        "parameters": [{"key": k, "label": lab, "unit": u} for k, lab, u in TREND_PARAMETERS],
+        "parameters": [
+            {"key": p.id, "label": _trend_label(p), "unit": p.unit}
+            for p in map(parameter, TREND_PARAMETERS)
+        ],
         "trials": trials,
         "sessions": sessions,
     }

@@ -11,6 +11,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict
 
 from ... import __version__
+from ...core.summary import AnalysisSummary
 from ...devices.registry import available_drivers, create_device, list_serial_ports
 from ...services import live
 from ...services.acquisition import SessionEngine
@@ -220,7 +221,8 @@ def trial_analysis(
         else:
             raise Conflict("the trial is still recording; stop it to analyse it")
     audit(request, user, "trial.analysis.read", "trial", trial_id)
-    out = dict(a.summary)
+    # the stored summary in today's shape (an old one gains the spatiotemporal map)
+    out = {**a.summary, **AnalysisSummary.from_dict(a.summary).to_dict()}
     out["curves"] = a.curves
     out["trial_id"] = trial_id
     out["software_version"] = a.software_version
