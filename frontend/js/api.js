@@ -138,6 +138,8 @@ const q = encodeURIComponent;
 
 export const api = {
   health: () => get("/api/health"),
+  /** the parameter catalogue (labels, units, decimals); public, see parameters.js */
+  parameters: () => get("/api/parameters"),
   setupNeeded: () => get("/api/auth/setup"),
   setup: (username, password) => post("/api/auth/setup", { username, password }),
   async login(username, password) {

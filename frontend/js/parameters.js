@@ -1,0 +1,42 @@
+/**
+ * The parameter catalogue (GET /api/parameters, backend core/catalogue.py) and reading a
+ * parameter's value out of an analysis summary by it, so that screens need neither their own
+ * labels and decimals nor a check of the value's type.
+ *
+ *   const cat = await catalogue();
+ *   for (const p of cat.group("spatiotemporal")) row(p.heading, value(analysis, "right", p), p.decimals);
+ */
+import { api } from "./api.js";
+
+let pending = null;
+
+/** The catalogue, fetched once: {groups, parameters, byId, group(name)}. */
+export function catalogue() {
+  if (!pending) {
+    pending = api.parameters().then((c) => ({
+      ...c,
+      byId: Object.fromEntries(c.parameters.map((p) => [p.id, p])),
+      group: (name) => c.parameters.filter((p) => p.group === name),
+    }));
+    pending.catch(() => { pending = null; }); // try again next time
+  }
+  return pending;
+}
+
+/**
+ * A parameter's value in a summary (GET /api/trials/{id}/analysis): {mean, sd} for the
+ * table6 and spatiotemporal groups (per side), a number for symmetry (side ignored);
+ * null when absent.
+ */
+export function value(summary, side, p) {
+  if (!summary) return null;
+  if (p.group === "symmetry") {
+    const v = (summary.symmetry_index_percent || {})[p.key];
+    return typeof v === "number" ? v : null;
+  }
+  const d = (summary.sides || {})[side];
+  if (!d) return null;
+  const map = p.group === "table6" ? d.parameters : d.spatiotemporal;
+  const v = (map || {})[p.key];
+  return v && typeof v === "object" ? v : null;
+}
