@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.catalogue import in_group
 from ..core.parameters import TABLE6_DEFINITION
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -464,13 +465,7 @@ def spatiotemporal_ranges(age: float | None, sex: str | None) -> dict[str, dict]
         ]
         if not rows and a > 89:
             rows = [r for r in doc["rows"] if r["pace"] == "normal" and r["age_max"] == 89]
-        for key in (
-            "cadence_steps_per_min",
-            "stride_time_s",
-            "stance_percent",
-            "swing_percent",
-            "step_time_s",
-        ):
+        for key in (p.id for p in in_group("spatiotemporal")):
             vals = [r[key] for r in rows if r.get(key)]
             if vals:
                 sexes = "/".join(sorted({r["sex"] for r in rows if r.get(key)}))
