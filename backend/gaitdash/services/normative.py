@@ -35,6 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core.catalogue import in_group
+from ..core.parameters import TABLE6_DEFINITION
+
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 PERCENT_51 = np.arange(0, 101, 2, dtype=float)
 PERCENT_101 = np.arange(101, dtype=float)
@@ -404,18 +407,8 @@ def aligned(ref: Reference, patient_means: dict[str, np.ndarray]) -> dict[str, B
 
 # --------------------------------------------------------------------------- discrete ranges
 
-#: Table 6 parameter -> (angle, phase, 'max'|'min'); phases as in core/parameters.py
-TABLE6_DEF = {
-    "HFE1": ("hip_flexion", "stance", "max"),
-    "HFE2": ("hip_flexion", "stance", "min"),
-    "HFE3": ("hip_flexion", "swing", "max"),
-    "KFE1": ("knee_flexion", "early_stance", "max"),
-    "KFE2": ("knee_flexion", "stance", "min"),
-    "KFE3": ("knee_flexion", "swing", "max"),
-    "AFE1": ("ankle_dorsiflexion", "early_stance", "min"),
-    "AFE2": ("ankle_dorsiflexion", "stance", "max"),
-    "AFE3": ("ankle_dorsiflexion", "swing", "min"),
-}
+#: Table 6 parameter -> (angle, phase, 'max'|'min'): the core's one definition
+TABLE6_DEF = TABLE6_DEFINITION
 
 
 def table6_ranges(ref: Reference, bands: dict[str, Band] | None = None) -> dict[str, dict]:
@@ -472,13 +465,7 @@ def spatiotemporal_ranges(age: float | None, sex: str | None) -> dict[str, dict]
         ]
         if not rows and a > 89:
             rows = [r for r in doc["rows"] if r["pace"] == "normal" and r["age_max"] == 89]
-        for key in (
-            "cadence_steps_per_min",
-            "stride_time_s",
-            "stance_percent",
-            "swing_percent",
-            "step_time_s",
-        ):
+        for key in (p.id for p in in_group("spatiotemporal")):
             vals = [r[key] for r in rows if r.get(key)]
             if vals:
                 sexes = "/".join(sorted({r["sex"] for r in rows if r.get(key)}))
