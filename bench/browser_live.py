@@ -12,9 +12,10 @@ patient, session and calibration over the API, opens the session page in Debian'
 * delay from a sample to the screen: the sample's time on the server's aligned timeline
   (host CLOCK_MONOTONIC at which that instant's data arrived on the fastest path) to the end
   of the redraw that drew it: for the newest and (about) the oldest sample of each redraw,
-  and sample -> WebSocket message in the page. Clocks: CLOCK_MONOTONIC is shared by all processes on a machine; it is
-  mapped to the page's epoch clock (performance.timeOrigin + now) by the smallest round
-  trip of 15 probes (error < 1 ms). The redraw shows on the next paint (<= 1 frame more).
+  and sample -> WebSocket message in the page. Clocks: CLOCK_MONOTONIC is shared by all
+  processes on a machine; it is mapped to the page's epoch clock (performance.timeOrigin +
+  now) by the smallest round trip of 15 probes (error < 1 ms). The redraw shows on the next
+  paint (<= 1 frame more).
 * server CPU (% of one core) during the measurement, and the load of the machine.
 
     .venv/bin/python bench/browser_live.py [--seconds 20] [--viewport 1280x800]
@@ -137,7 +138,10 @@ def main() -> int:
             page.wait_for_timeout(args.warmup * 1000)
 
             offset = clock_map(page)  # page epoch seconds = monotonic + offset
-            snap = "() => { const s = window.gaitdashLive.stats; return {frames: s.frames, redraws: s.redraws, messages: s.messages, now: performance.now()}; }"
+            snap = (
+                "() => { const s = window.gaitdashLive.stats; return {frames: s.frames,"
+                " redraws: s.redraws, messages: s.messages, now: performance.now()}; }"
+            )
             a = page.evaluate(snap)
             cpu0, wall0 = cpu_seconds(server.proc.pid), time.monotonic()
             mark_ms = page.evaluate("() => performance.timeOrigin + performance.now()")
@@ -145,7 +149,8 @@ def main() -> int:
             b = page.evaluate(snap)
             cpu1, wall1 = cpu_seconds(server.proc.pid), time.monotonic()
             data = page.evaluate(
-                "() => { const s = window.gaitdashLive.stats; return {drawn: s.drawn, arrived: s.arrived, cost: s.costMs}; }"
+                "() => { const s = window.gaitdashLive.stats;"
+                " return {drawn: s.drawn, arrived: s.arrived, cost: s.costMs}; }"
             )
             status = req.get(f"{base}/api/sessions/{sid}").json()["live"]["sensors"]
             trial = req.get(f"{base}/api/sessions/{sid}").json()["live"]["trial_id"]
@@ -177,27 +182,33 @@ def main() -> int:
     print(f"  angle messages in the page   {messages:.1f} /s")
     print(f"  animation frames             {fps:.1f} /s (requestAnimationFrame)")
     print(
-        f"  Plotly redraws               {redraws:.1f} /s in all = {redraws / 9:.1f} /s per plot (9 plots, 2 legs each)"
+        f"  Plotly redraws               {redraws:.1f} /s in all = {redraws / 9:.1f} /s per plot"
+        " (9 plots, 2 legs each)"
     )
     print(
-        f"  one redraw (extendTraces)    median {statistics.median(cost):.1f} ms, p95 {pct(cost, 95):.1f} ms"
+        f"  one redraw (extendTraces)    median {statistics.median(cost):.1f} ms,"
+        f" p95 {pct(cost, 95):.1f} ms"
     )
     print(
-        f"  sample -> message in page    median {statistics.median(to_page):.0f} ms, p95 {pct(to_page, 95):.0f} ms"
+        f"  sample -> message in page    median {statistics.median(to_page):.0f} ms,"
+        f" p95 {pct(to_page, 95):.0f} ms"
     )
     print(
-        f"  sample -> drawn on screen    newest sample of each redraw: median {statistics.median(to_screen):.0f} ms, "
-        f"p95 {pct(to_screen, 95):.0f} ms, max {max(to_screen):.0f} ms (n = {len(to_screen)} redraws)"
+        "  sample -> drawn on screen    newest sample of each redraw:"
+        f" median {statistics.median(to_screen):.0f} ms, p95 {pct(to_screen, 95):.0f} ms,"
+        f" max {max(to_screen):.0f} ms (n = {len(to_screen)} redraws)"
     )
     print(
-        f"                               oldest sample of each redraw: median {statistics.median(oldest_to_screen):.0f} ms, "
-        f"p95 {pct(oldest_to_screen, 95):.0f} ms, max {max(oldest_to_screen):.0f} ms"
+        "                               oldest sample of each redraw:"
+        f" median {statistics.median(oldest_to_screen):.0f} ms,"
+        f" p95 {pct(oldest_to_screen, 95):.0f} ms, max {max(oldest_to_screen):.0f} ms"
     )
     print(
         f"  server CPU                   {100 * (cpu1 - cpu0) / (wall1 - wall0):.0f} % of one core"
     )
     print(
-        f"  machine                      {os.cpu_count()} CPUs, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
+        f"  machine                      {os.cpu_count()} CPUs,"
+        f" load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}"
     )
     if errors:
         print(f"  console errors               {len(errors)}: {errors[:3]}")

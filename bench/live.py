@@ -107,7 +107,7 @@ async def viewer(url: str, seconds: float, out: list) -> None:
         while time.monotonic() < t_end:
             try:
                 raw = await asyncio.wait_for(ws.recv(), timeout=1)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 continue
             now = time.monotonic()
             msg = json.loads(raw)
@@ -201,7 +201,8 @@ def main() -> int:
             r = run_case(rate, n, args.seconds)
             print(
                 f"{r['rate_hz']:4.0f}  {r['viewers']:7d}  {r['p50_ms']:7.1f}  {r['p99_ms']:7.1f}"
-                f"  {r['cpu_percent']:13.1f}  {r['rows_per_viewer_min']:10d} ({r['rows_expected']:.0f})"
+                f"  {r['cpu_percent']:13.1f}"
+                f"  {r['rows_per_viewer_min']:10d} ({r['rows_expected']:.0f})"
                 f"  {r['device_dropped']:12d}  {r['bad_frames']:10d}  {r['stored_samples']:14d}",
                 flush=True,
             )

@@ -170,7 +170,7 @@ def score_foot(events, ref: Reference, tol_s: float = TOLERANCE_S) -> tuple[Scor
         ("to", events.toe_off_s, ref.toe_off),
     ):
         err, unmatched = match(det, refv, tol_s)
-        errs[kind] = dict(zip(np.round(refv, 6), err))
+        errs[kind] = dict(zip(np.round(refv, 6), err, strict=True))
         inside = (
             (unmatched[:, None] > irregular[None, :, 0] + tol_s)
             & (unmatched[:, None] < irregular[None, :, 1] - tol_s)

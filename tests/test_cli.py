@@ -42,9 +42,9 @@ def walk(tmp_path_factory):
 def test_analyze_writes_the_contract_files(walk):
     out = walk / "out"
     angles = rows(out / "angles.csv")
-    rec_lines = [l for l in (walk / "rec.csv").read_text().splitlines() if not l.startswith("#")]
+    rec_lines = [ln for ln in (walk / "rec.csv").read_text().splitlines() if not ln.startswith("#")]
     assert len(angles) == len(rec_lines) - 1  # one row per input sample
-    expected = ["time"] + angle_columns("right") + angle_columns("left")
+    expected = ["time", *angle_columns("right"), *angle_columns("left")]
     assert list(angles[0]) == expected
 
     events = rows(out / "events.csv")
@@ -109,7 +109,8 @@ def test_simulate_presets_and_one_leg(tmp_path):
         "--sample-rate-hz",
         200,
     )
-    header = [l for l in (tmp_path / "a.csv").read_text().splitlines() if not l.startswith("#")][0]
+    text = (tmp_path / "a.csv").read_text()
+    header = next(ln for ln in text.splitlines() if not ln.startswith("#"))
     assert "left_foot_qw" in header and "right_foot_qw" not in header
     run("analyze", tmp_path / "a.csv", "--out", tmp_path / "o")
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
@@ -138,7 +139,7 @@ def _expect_error(proc, *words):
 
 
 def _header_index(lines):
-    return next(i for i, l in enumerate(lines) if not l.startswith("#"))
+    return next(i for i, ln in enumerate(lines) if not ln.startswith("#"))
 
 
 def test_missing_file(tmp_path):
@@ -157,7 +158,7 @@ def test_missing_pelvis(tmp_path, walk):
     h = _header_index(lines)
     cols = lines[h].split(",")
     keep = [i for i, c in enumerate(cols) if not c.startswith("pelvis_")]
-    new = lines[:h] + [",".join(l.split(",")[i] for i in keep) for l in lines[h:]]
+    new = lines[:h] + [",".join(ln.split(",")[i] for i in keep) for ln in lines[h:]]
     (tmp_path / "r.csv").write_text("\n".join(new) + "\n")
     _expect_error(
         run("analyze", tmp_path / "r.csv", "--out", tmp_path / "o", check=False), "pelvis"
@@ -224,7 +225,7 @@ def test_calibration_while_walking_names_the_sensor_and_amount(tmp_path, walk):
 def test_calibration_window_with_gap(tmp_path, walk):
     lines = _recording_text(walk)
     h = _header_index(lines)
-    kept = lines[: h + 1] + [l for l in lines[h + 1 :] if not 2.0 < float(l.split(",")[0]) < 3.0]
+    kept = lines[: h + 1] + [ln for ln in lines[h + 1 :] if not 2.0 < float(ln.split(",")[0]) < 3.0]
     (tmp_path / "r.csv").write_text("\n".join(kept) + "\n")
     _expect_error(run("analyze", tmp_path / "r.csv", "--out", tmp_path / "o", check=False), "gap")
 

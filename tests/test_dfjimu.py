@@ -134,7 +134,7 @@ def _synthetic(n=1500, rate=50.0, glitch=None):
         acc = q.inv().apply([0.0, 0.0, 9.81])
         sensors += [acc, gyr]
         ref.append(q.as_quat(scalar_first=True))
-    ref = np.hstack(ref + [np.zeros((n, 9))])
+    ref = np.hstack([*ref, np.zeros((n, 9))])
     if glitch is not None:
         ref[glitch, 0:4] = Rotation.from_euler("x", 178, degrees=True).as_quat(scalar_first=True)
     data = {"rate": np.array([[rate]]), "sensorData": np.hstack(sensors), "ref": ref}
@@ -190,7 +190,7 @@ def _bad(tmp_path, **change):
         ({"ref": None}, ("no field 'ref'",)),
         ({"sensorData": np.zeros((200, 6))}, ("sensorData", "n x 12")),
         ({"ref": np.ones((200, 8))}, ("q_GS1", "unit quaternions", "row 1")),
-        ({"ref": np.zeros((150, 8)) + [1, 0, 0, 0, 1, 0, 0, 0]}, ("200 rows", "150")),
+        ({"ref": np.tile([1.0, 0, 0, 0, 1, 0, 0, 0], (150, 1))}, ("200 rows", "150")),
         ({"rate": np.array([[0.0]])}, ("rate", "positive")),
         ({"rate": np.array(["fast"])}, ("rate",)),
         ({"sensorData": np.full((200, 12), np.nan)}, ("sensorData", "missing", "row 1")),
@@ -208,7 +208,7 @@ def test_malformed_struct(tmp_path, change, words):
 
 def test_no_data_variable(tmp_path):
     scipy.io.savemat(tmp_path / "x.mat", {"other": np.zeros(3)})
-    with pytest.raises(DataFileError, match="no variable 'data'.*other"):
+    with pytest.raises(DataFileError, match=r"no variable 'data'.*other"):
         load_dfjimu_mat(tmp_path / "x.mat")
 
 
@@ -223,7 +223,7 @@ def test_not_a_mat_file(tmp_path):
     with pytest.raises(DataFileError, match="not a readable MATLAB"):
         load_dfjimu_mat(tmp_path / "g.mat")
     (tmp_path / "h.mat").write_bytes(b"\x89HDF\r\n\x1a\n" + bytes(100))
-    with pytest.raises(DataFileError, match="v7.3"):
+    with pytest.raises(DataFileError, match=r"v7\.3"):
         load_dfjimu_mat(tmp_path / "h.mat")
 
 

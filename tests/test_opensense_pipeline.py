@@ -79,9 +79,9 @@ def test_sagittal_angles_are_physiological(analysed):
 def test_left_and_right_are_mirror_consistent(analysed):
     _, cycles = analysed
     for angle in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion"):
-        r, l = curve(cycles, "right", angle), curve(cycles, "left", angle)
-        assert np.corrcoef(r, l)[0, 1] > 0.85, angle
-        assert abs(np.ptp(r) - np.ptp(l)) < 12, angle
+        right, left = curve(cycles, "right", angle), curve(cycles, "left", angle)
+        assert np.corrcoef(right, left)[0, 1] > 0.85, angle
+        assert abs(np.ptp(right) - np.ptp(left)) < 12, angle
     # frontal plane: same sign convention on both sides (abduction positive on each)
-    r, l = curve(cycles, "right", "hip_abduction"), curve(cycles, "left", "hip_abduction")
-    assert np.corrcoef(r, l)[0, 1] > 0.3
+    right, left = curve(cycles, "right", "hip_abduction"), curve(cycles, "left", "hip_abduction")
+    assert np.corrcoef(right, left)[0, 1] > 0.3

@@ -248,7 +248,8 @@ def upgrade() -> None:
         sa.Column("time_s", sa.LargeBinary(), nullable=False),
         sa.Column("quats", sa.LargeBinary(), nullable=False),
         sa.CheckConstraint(
-            "(trial_id IS NOT NULL AND calibration_id IS NULL) OR (trial_id IS NULL AND calibration_id IS NOT NULL)",
+            "(trial_id IS NOT NULL AND calibration_id IS NULL)"
+            " OR (trial_id IS NULL AND calibration_id IS NOT NULL)",
             name=op.f("ck_sample_chunks_one_owner"),
         ),
         sa.CheckConstraint("n > 0", name=op.f("ck_sample_chunks_n_positive")),

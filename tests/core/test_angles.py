@@ -109,11 +109,14 @@ def test_full_range_form_equals_table3_asin_form_inside_90_degrees():
     rng = np.random.default_rng(3)
     pv = Rotation.random(3000, rng=rng)
     th = Rotation.random(3000, rng=rng)
-    x_pv, y_pv, z_pv = axes(pv)
-    x_th, y_th, z_th = axes(th)
+    x_pv, y_pv, _ = axes(pv)
+    x_th, _, z_th = axes(th)
     e2 = np.cross(x_th, -y_pv)
     e2 /= np.linalg.norm(e2, axis=1, keepdims=True)
-    dot = lambda a, b: np.einsum("ij,ij->i", a, b)
+
+    def dot(a, b):
+        return np.einsum("ij,ij->i", a, b)
+
     alpha = np.degrees(np.arcsin(dot(e2, x_pv)))  # Table 3
     beta = np.degrees(np.arccos(dot(-y_pv, x_th)) - np.pi / 2)
     gamma = np.degrees(np.arcsin(dot(e2, z_th)))
@@ -146,7 +149,7 @@ def test_random_mountings_and_poses_of_both_legs_give_the_true_angles(
     # sample 0: standing still (calibration); sample 1: the pose; pelvis moved too
     truth = {}
     for side in SIDES:
-        for col, v in zip(angle_columns(side), (*hip, *kn, *ank)):
+        for col, v in zip(angle_columns(side), (*hip, *kn, *ank), strict=True):
             truth[col] = np.array([0.0, v])
     pelvis = _rot(U, heading) * Rotation.from_euler(
         "XYZ", [[0, 0, 0], [tilt[0], tilt[1], 10]], degrees=True

@@ -114,7 +114,7 @@ def test_gap_in_the_window_is_rejected():
     walk = simulate_walk(duration_s=8, noise_deg=0.0, seed=1)
     keep = (walk.time_s < 2.0) | (walk.time_s > 3.0)
     imus = {s: r[keep] for s, r in _imus(walk).items()}
-    with pytest.raises(CalibrationError, match="gap of 1.0"):
+    with pytest.raises(CalibrationError, match=r"gap of 1\.0"):
         calibrate(walk.time_s[keep], imus, (0, 5))
 
 

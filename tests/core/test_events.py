@@ -1,5 +1,7 @@
 """Events, cycles and parameters on simulated walks with noise, against the simulator's truth."""
 
+import itertools
+
 import numpy as np
 import pytest
 from gaitdash.core.analysis import AnalysisSettings, analyze, reanalyse_with_choice
@@ -81,7 +83,7 @@ def test_stride_times_and_stance_follow_the_truth():
 def _table6_reference(t, angles, side, hs, to):
     """Plain-loop Table 6 from true events: an independent implementation for the test."""
     out = {k: [] for k in ("HFE1", "HFE2", "HFE3", "KFE1", "KFE2", "KFE3", "AFE1", "AFE2", "AFE3")}
-    for a, b in zip(hs[:-1], hs[1:]):
+    for a, b in itertools.pairwise(hs):
         c = to[(to > a) & (to < b)][0]
         st = (t >= a) & (t <= c)
         sw = (t >= c) & (t <= b)

@@ -383,7 +383,7 @@ def test_ccc_ci_coverage_rate():
     # (binomial SD 1.1%); a wrong variance (e.g. off by 2x) would give ~83% or ~99.6%.
     rng = np.random.default_rng(14)
     x, y = _bivariate(rng, (400, 1000))
-    results = [lins_ccc_ci(xi, yi) for xi, yi in zip(x, y)]
+    results = [lins_ccc_ci(xi, yi) for xi, yi in zip(x, y, strict=True)]
     hits = [r.ci_low < TRUE_CCC < r.ci_high for r in results]
     assert 0.92 <= np.mean(hits) <= 0.98
 

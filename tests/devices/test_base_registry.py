@@ -53,7 +53,7 @@ def test_available_drivers_default_first():
 
 
 def test_unknown_driver_lists_the_available_ones():
-    with pytest.raises(DeviceConfigError, match="unknown device driver 'xsens'.*simulator"):
+    with pytest.raises(DeviceConfigError, match=r"unknown device driver 'xsens'.*simulator"):
         create_device("xsens")
 
 
@@ -62,7 +62,7 @@ def test_option_coercion_from_form_text():
     assert dev.options["sample_rate_hz"] == 200.0 and dev.options["seed"] == 7
     dev = create_device("serial-text", port="/dev/ttyX", sensors="pelvis, left_foot")
     assert dev.sensors == ["pelvis", "left_foot"]
-    with pytest.raises(DeviceConfigError, match="sample_rate_hz.*a number.*'fast'"):
+    with pytest.raises(DeviceConfigError, match=r"sample_rate_hz.*a number.*'fast'"):
         create_device("simulator", sample_rate_hz="fast")
     dev = create_device("xsens-mti", ports='{"pelvis": "/dev/ttyUSB0"}')  # JSON text
     assert dev.ports() == {"pelvis": "/dev/ttyUSB0"}
@@ -124,7 +124,7 @@ def test_register_a_driver_from_outside():
         dev.set_walking(True)  # the default is a no-op
         dev.close()
         with pytest.raises(
-            DeviceConfigError, match="unknown option 'colour'.*valid options: sensor"
+            DeviceConfigError, match=r"unknown option 'colour'.*valid options: sensor"
         ):
             create_device("constant", colour="red")
     finally:

@@ -196,7 +196,7 @@ def test_permission_denied_is_explained(tmp_path, sink):
         os.chmod(p.slave_name, 0o000)
         try:
             dev = create_device("serial-text", port=p.slave_name)
-            with pytest.raises(DeviceOpenError, match="permission.*dialout"):
+            with pytest.raises(DeviceOpenError, match=r"permission.*dialout"):
                 dev.open(sink.on_samples)
         finally:
             os.chmod(p.slave_name, 0o620)

@@ -50,7 +50,9 @@ def make_stream(
 
 
 def run(aligner, streams, hold=None):
-    """Feed batches of all sensors in receipt order, pulling after each; hold: sensor -> (from, to)."""
+    """Feed batches of all sensors in receipt order, pulling after each.
+
+    hold: sensor -> (from, to)."""
     events = []
     for sensor, batches in streams.items():
         for when, t, q, rec in batches:

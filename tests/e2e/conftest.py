@@ -2,8 +2,9 @@
 dir) and Debian's Chromium driven by Playwright.
 
 Skips (with the reason) when Playwright, Chromium (``/usr/bin/chromium``, or
-``$GAITDASH_CHROMIUM``) or the ``plotly`` package (the source of plotly.min.js) is missing. Screenshots go to ``$GAITDASH_ARTIFACTS`` or, when that
-is not set, to a pytest temporary folder; the path is printed.
+``$GAITDASH_CHROMIUM``) or the ``plotly`` package (the source of plotly.min.js) is missing.
+Screenshots go to ``$GAITDASH_ARTIFACTS`` or, when that is not set, to a pytest temporary
+folder; the path is printed.
 
 plotly.min.js: the page loads it from ``/vendor/plotly.min.js``. When the server does not
 serve that path (see docs/ui.md for the route), the browser context answers it from the
@@ -67,7 +68,7 @@ class Server:
     def start(self, timeout_s: float = 40.0) -> Server:
         self.data_dir.mkdir(parents=True, exist_ok=True)
         env = {**os.environ, "GAITDASH_LOGIN_ATTEMPTS_PER_MINUTE": "100"}
-        self._log = open(self.log_path, "w")  # noqa: SIM115 - closed in stop()
+        self._log = open(self.log_path, "w")  # closed in stop()
         self.proc = subprocess.Popen(
             [
                 sys.executable,

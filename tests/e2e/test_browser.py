@@ -163,7 +163,10 @@ def test_clinician_flow(page, server, artifacts):
     # fail): the reason, the sensor that moved, and "try again"
     spread = {s: 0.3 for s in SENSORS}
     spread["right_foot"] = 3.4
-    reason = "sensor right_foot moved 3.4° RMS during calibration (limit 2°): ask the patient to stand still and repeat"
+    reason = (
+        "sensor right_foot moved 3.4° RMS during calibration (limit 2°): "
+        "ask the patient to stand still and repeat"
+    )
     tap.inject(
         {
             "type": "state",
@@ -228,7 +231,8 @@ def test_clinician_flow(page, server, artifacts):
     page.wait_for_timeout(max(0, (TRIAL_S - (int(minutes) * 60 + float(seconds)))) * 1000)
     shot(page, artifacts, "08-live-recording")
     stats = page.evaluate(
-        "() => ({redraws: window.gaitdashLive.stats.redraws, messages: window.gaitdashLive.stats.messages})"
+        "() => ({redraws: window.gaitdashLive.stats.redraws,"
+        " messages: window.gaitdashLive.stats.messages})"
     )
     assert stats["redraws"] > 50 and stats["messages"] > 100, stats
     page.get_by_role("button", name="Stop trial").click()

@@ -569,7 +569,7 @@ def test_write_table_matches_printf(tmp_path_factory, x, d):
     write_table(p, {"x": x, "i": np.arange(x.size)}, {"x": d})
     lines = p.read_text().splitlines()
     assert lines[0] == "x,i" and len(lines) == x.size + 1
-    for v, line in zip(x.tolist(), lines[1:]):
+    for v, line in zip(x.tolist(), lines[1:], strict=True):
         cell, index = line.split(",")
         assert index.isdigit()
         if math.isnan(v):
@@ -651,15 +651,15 @@ def read_error_kw(tmp_path, text, **kwargs) -> str:
         (
             f"{PELVIS_HEADER},pelvis_gx,pelvis_gy\n0,1,0,0,0,1,2\n",
             (
-                "the pelvis gyroscope columns are incomplete in the header (line 1): column pelvis_gz is "
-                "missing"
+                "the pelvis gyroscope columns are incomplete in the header (line 1): "
+                "column pelvis_gz is missing"
             ),
         ),
         (
             f"{PELVIS_HEADER},right_shank_ax\n0,1,0,0,0,1\n",
             (
-                "the right_shank accelerometer columns are incomplete in the header (line 1): columns "
-                "right_shank_ay, right_shank_az are missing"
+                "the right_shank accelerometer columns are incomplete in the header (line 1): "
+                "columns right_shank_ay, right_shank_az are missing"
             ),
         ),
         (

@@ -75,7 +75,7 @@ def quat_file(
     header=HEADER,
     counter="PacketCounter",
 ):
-    cols = [counter] + list(names)
+    cols = [counter, *names]
     if gyro is not None:
         cols += ["Gyr_X", "Gyr_Y", "Gyr_Z"]
     if acc is not None:
@@ -313,7 +313,8 @@ def test_reflection_matrix_is_rejected(tmp_path):
         ),
         (
             "SampleTimeFine\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n",
-            "the column header (line 2) has no PacketCounter column (found: SampleTimeFine, Quat_q0, ",
+            "the column header (line 2) has no PacketCounter column "
+            "(found: SampleTimeFine, Quat_q0, ",
         ),
         (
             "PacketCounter\tMat[1][1]\tMat[2][1]\n1\t1\t0\n",
@@ -358,7 +359,8 @@ def test_reflection_matrix_is_rejected(tmp_path):
         ),
         (
             "PacketCounter\tQuat_q0\tQuat_q1\tQuat_q2\tQuat_q3\n1\t1\t0\t0\t0\n2\t0\t0\t0\t0\n",
-            "a_00000001.txt line 4: the quaternion (Quat_q0, Quat_q1, Quat_q2, Quat_q3) has norm 0.000",
+            "a_00000001.txt line 4: "
+            "the quaternion (Quat_q0, Quat_q1, Quat_q2, Quat_q3) has norm 0.000",
         ),
     ],
 )

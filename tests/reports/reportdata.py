@@ -1,5 +1,6 @@
-"""Test data for the report tests (and bench/report.py): a database built by the migrations, with a patient, a
-session, a calibration and trials made from the simulator, analysed by SessionStore."""
+"""Test data for the report tests (and bench/report.py): a database built by the migrations,
+with a patient, a session, a calibration and trials made from the simulator, analysed by
+SessionStore."""
 
 from __future__ import annotations
 

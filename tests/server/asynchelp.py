@@ -12,7 +12,7 @@ def run_async(coro):
     def target():
         try:
             out["value"] = asyncio.run(coro)
-        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller
+        except BaseException as exc:  # re-raised in the caller
             out["error"] = exc
 
     t = threading.Thread(target=target)

@@ -3,7 +3,6 @@ auth, roles, patients, the one error shape, the audit trail."""
 
 import pytest
 from fastapi.testclient import TestClient
-
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
@@ -194,7 +193,6 @@ def test_no_secret_in_the_repo_and_a_private_key_file(client):
 def test_normative_bands_for_a_trial(tmp_path):
     """Bands chosen by the patient's age, 101 points, lower < upper; offset variant labelled."""
     import numpy as np
-
     from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
 

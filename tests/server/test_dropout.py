@@ -3,12 +3,10 @@ bytes on a pty -> driver -> session engine -> SQLite. The session shows it withi
 trial keeps every sample received, and the trial can still be analysed."""
 
 import asyncio
-
-from asynchelp import run_async
 import time
 
 import numpy as np
-
+from asynchelp import run_async
 from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_ports
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine

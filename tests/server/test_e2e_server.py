@@ -3,8 +3,6 @@ session through the API and the live WebSocket; kill -9 the server during a tria
 find the samples."""
 
 import asyncio
-
-from asynchelp import run_async
 import json
 import os
 import signal
@@ -16,6 +14,7 @@ import time
 import httpx
 import pytest
 import websockets
+from asynchelp import run_async
 
 
 def _free_port() -> int:
@@ -112,7 +111,7 @@ async def _collect(url: str, seconds: float) -> dict:
         while time.time() - t0 < seconds:
             try:
                 msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=1))
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 continue
             out.setdefault(msg["type"], []).append(msg)
     return out
@@ -165,7 +164,7 @@ def test_full_simulated_session(server):
     csv_text = c.get(f"/api/trials/{tid}/recording.csv", headers=h).text
     return_dir = server.data_dir.parent
     (return_dir / "t.csv").write_text(csv_text)
-    window = next(l.split(": ")[1] for l in csv_text.splitlines() if "calibration_window_s" in l)
+    window = next(ln.split(": ")[1] for ln in csv_text.splitlines() if "calibration_window_s" in ln)
     proc = subprocess.run(
         [
             sys.executable,

@@ -65,7 +65,7 @@ def test_backup_while_another_thread_writes(tmp_path, db_path, db_url, uow, seed
                 with unit_of_work(factory) as s:
                     TrialRepo(s).append_chunk(trial_id, seq, *make_chunk(seq))
                 progress["seq"] = seq
-        except BaseException as exc:  # noqa: BLE001 - reported below
+        except BaseException as exc:  # reported below
             errors.append(exc)
         finally:
             engine.dispose()

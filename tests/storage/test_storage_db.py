@@ -139,7 +139,7 @@ def test_concurrent_read_then_write_units_of_work_do_not_fail_with_locked(engine
                     repo = AuditRepo(s)
                     n = len(repo.list(limit=None))  # read ...
                     repo.append("test.tick", detail={"worker": k, "i": i, "seen": n})  # ... write
-        except BaseException as exc:  # noqa: BLE001 - reported below
+        except BaseException as exc:  # reported below
             errors.append(exc)
 
     threads = [threading.Thread(target=worker, args=(k,)) for k in range(4)]

@@ -97,7 +97,7 @@ def test_migration_files_are_named_by_date_and_form_one_line(tmp_path):
 
 def test_missing_migrations_folder_is_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setattr(migrate, "MIGRATIONS_DIR", tmp_path / "nowhere")
-    with pytest.raises(MigrationError, match="migrations are not at .*nowhere"):
+    with pytest.raises(MigrationError, match=r"migrations are not at .*nowhere"):
         migrate.upgrade(sqlite_url(tmp_path / "x.db"))
 
 

@@ -162,7 +162,8 @@ def cmd_demo(args) -> int:
     cmd_analyze(ana_args)
     print(
         f"open {out.resolve() / 'analysis' / 'summary.json'} for the parameters, "
-        f"cycles.csv for the mean ± SD curves; the simulator's truth is in {out.resolve() / 'truth'}"
+        "cycles.csv for the mean ± SD curves; "
+        f"the simulator's truth is in {out.resolve() / 'truth'}"
     )
     return 0
 

@@ -43,7 +43,7 @@ def load_dfjimu_mat(path):
         )
     try:
         mat = scipy.io.loadmat(path)
-    except Exception as exc:  # noqa: BLE001 - loadmat raises many types on garbage
+    except Exception as exc:  # loadmat raises many types on garbage
         raise DataFileError(
             f"{path}: not a readable MATLAB .mat file ({type(exc).__name__}: "
             f"{str(exc).splitlines()[0] if str(exc) else 'no detail'})"
@@ -96,9 +96,11 @@ def _posture_header(postures) -> list[str]:
 
 def _text_table(title: str, header: list[str], rows: list[list[str]], notes=()) -> str:
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
-    line = lambda r: "  ".join(
-        c.rjust(w) if i > 1 else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))
-    )
+
+    def line(r: list[str]) -> str:
+        cells = enumerate(zip(r, widths, strict=True))
+        return "  ".join(c.rjust(w) if i > 1 else c.ljust(w) for i, (c, w) in cells)
+
     out = [title, line(header), "-" * len(line(header))]
     out += [line(r) for r in rows]
     out += [f"  {n}" for n in notes]

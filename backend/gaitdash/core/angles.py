@@ -96,7 +96,7 @@ def _leg_from_axes(side: str, pv, th, sh, ft) -> dict[str, np.ndarray]:
     values = []
     for a, b, g in (_hip(pv, th), _knee(th, sh), _ankle(sh, ft)):
         values += [a, mirror * b, mirror * g]
-    return dict(zip(angle_columns(side), values))
+    return dict(zip(angle_columns(side), values, strict=True))
 
 
 #: samples per block: the ~60 temporaries of a block stay in the CPU cache, which makes
@@ -139,7 +139,7 @@ def joint_angles(body: dict, sides) -> dict[str, np.ndarray]:
         ]
         block = _leg_from_axes("right", *axes)
         for j, side in enumerate(sides):
-            for k, (c_right, c) in enumerate(zip(right_columns, angle_columns(side))):
+            for k, (c_right, c) in enumerate(zip(right_columns, angle_columns(side), strict=True)):
                 v = block[c_right][j * m : (j + 1) * m]
                 # abduction and rotation (2nd and 3rd of each joint) change sign on the left
                 v = -v if side == "left" and k % 3 else v

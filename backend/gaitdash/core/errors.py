@@ -10,7 +10,9 @@ class RecordingError(CoreError):
 
 
 class CalibrationError(CoreError):
-    """The calibration window cannot be used (too short, gaps, subject moved, pelvis not upright)."""
+    """The calibration window cannot be used.
+
+    Too short, gaps, the subject moved, or the pelvis was not upright."""
 
     def __init__(self, message: str, spread_deg: dict[str, float] | None = None):
         super().__init__(message)

@@ -128,7 +128,9 @@ class GaitEventDetector:
         return lowpass(omega_dps, sampling_rate_hz, self.cutoff_hz)
 
     def detect(self, omega_dps: np.ndarray, time_s: np.ndarray) -> GaitEvents:
-        """Events from a sagittal angular velocity (deg/s, toes-up positive) sampled at ``time_s``."""
+        """Events from a sagittal angular velocity sampled at ``time_s``.
+
+        ``omega_dps`` is in deg/s, toes-up positive."""
         t = np.asarray(time_s, dtype=float)
         w_all = np.asarray(omega_dps, dtype=float)
         if t.ndim != 1 or t.shape != w_all.shape:
@@ -176,7 +178,10 @@ class GaitEventDetector:
             hs_all.append(hs[ok_hs] + off)
             to_all.append(to[ok_to] + off)
             ms_all.append(peaks + off)
-        cat = lambda xs: np.concatenate(xs).astype(int) if xs else np.empty(0, dtype=int)
+
+        def cat(xs: list[np.ndarray]) -> np.ndarray:
+            return np.concatenate(xs).astype(int) if xs else np.empty(0, dtype=int)
+
         hs_i, to_i, ms_i = cat(hs_all), cat(to_all), cat(ms_all)
         return GaitEvents(t[hs_i], t[to_i], t[ms_i], hs_i, to_i, ms_i)
 

@@ -5,7 +5,8 @@ toes-up positive. With a standing calibration the foot body frame gives its axis
 feet-only recording has none, so the axis is estimated from the walking itself:
 
 1. Angular velocity in the sensor frame: the measured gyroscope (rad/s) when the recording
-   has one, else derived from the orientation (Eq. 9, :func:`~gaitdash.core.rotations.body_angular_velocity`).
+   has one, else derived from the orientation
+   (Eq. 9, :func:`~gaitdash.core.rotations.body_angular_velocity`).
 2. Axis: the principal direction of the angular-velocity vectors. Walking rotates the foot
    mostly about its mediolateral axis, and the second-moment matrix ``sum w w^T`` weights
    every sample by its squared speed, so standing and small movements hardly count.

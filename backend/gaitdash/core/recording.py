@@ -125,7 +125,8 @@ class Recording:
                 bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
                 if bad.size:
                     raise RecordingError(
-                        f"{row_label} {bad[0] + row_offset}: the {name} {kind} value is not a number"
+                        f"{row_label} {bad[0] + row_offset}: "
+                        f"the {name} {kind} value is not a number"
                     )
 
     def normalised(self) -> Recording:

@@ -3,7 +3,7 @@
 SIDES = ("right", "left")
 LEG_SEGMENTS = ("thigh", "shank", "foot")
 PELVIS = "pelvis"
-SENSORS = (PELVIS,) + tuple(f"{side}_{seg}" for side in SIDES for seg in LEG_SEGMENTS)
+SENSORS = (PELVIS, *(f"{side}_{seg}" for side in SIDES for seg in LEG_SEGMENTS))
 
 #: (joint, plane-angle) pairs in output order; ankle internal rotation is our documented extension.
 JOINT_ANGLES = (

@@ -720,11 +720,10 @@ def body_orientations_from_angles(
     """Body-frame orientations (Table 1 frames) of every segment from pelvis pose and angles."""
     out = {PELVIS: pelvis_anatomical * BODY_FROM_ANATOMICAL["pelvis"]}
     for side in sides:
-        col = dict(
-            zip(("hip", "knee", "ankle"), (angle_columns(side)[i : i + 3] for i in (0, 3, 6)))
-        )
+        columns = angle_columns(side)
+        col = {"hip": columns[0:3], "knee": columns[3:6], "ankle": columns[6:9]}
         prox = pelvis_anatomical
-        for joint, sensor in zip(("hip", "knee", "ankle"), leg_sensors(side)):
+        for joint, sensor in zip(("hip", "knee", "ankle"), leg_sensors(side), strict=True):
             prox = prox * joint_rotation(joint, side, *(angles[c] for c in col[joint]))
             out[sensor] = prox * BODY_FROM_ANATOMICAL[_segment(sensor)]
     return out
@@ -799,7 +798,9 @@ class SimulatedWalk:
         """The samples as a :class:`Recording` (what the CSV contract holds)."""
         meta = {
             "sample_rate_hz": f"{self.settings.sample_rate_hz:g}",
-            "source": f"gaitdash simulator, preset {self.settings.preset}, seed {self.settings.seed}",
+            "source": (
+                f"gaitdash simulator, preset {self.settings.preset}, seed {self.settings.seed}"
+            ),
         }
         return Recording(self.time_s, dict(self.quaternions), {}, meta)
 
@@ -817,7 +818,7 @@ def _envelope(t: np.ndarray, bouts, ramp_s: float) -> np.ndarray:
 def _coloured_noise(
     rng, n: int, sigma: float, rate_hz: float, cutoff_hz: float = 20.0
 ) -> np.ndarray:
-    """(n, 3) Gaussian noise with RMS ``sigma`` per axis, first-order low-passed at ``cutoff_hz``."""
+    """(n, 3) Gaussian noise, RMS ``sigma`` per axis, first-order low-passed at ``cutoff_hz``."""
     if sigma <= 0:
         return np.zeros((n, 3))
     white = rng.normal(size=(n, 3))
@@ -878,7 +879,7 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
     pattern = gait_pattern(cfg.preset)
     coef = pattern.coefficients()
     stride = cfg.stride_time_s or pattern.stride_time_s
-    n = int(round(cfg.duration_s * cfg.sample_rate_hz))
+    n = round(cfg.duration_s * cfg.sample_rate_hz)
     t = np.arange(n) / cfg.sample_rate_hz
     bouts = cfg.walking_bouts_s or ((cfg.standing_s, cfg.duration_s + 10 * cfg.ramp_s),)
     env = _envelope(t, bouts, cfg.ramp_s)

@@ -280,7 +280,7 @@ class Device(ABC):
                 self._on_samples = self._on_status = None
             self._is_open = False
 
-    def set_walking(self, walking: bool) -> None:
+    def set_walking(self, walking: bool) -> None:  # noqa: B027 - optional hook, no-op by default
         """Make the simulated subject walk or stand (a no-op for real sensors)."""
 
     def __enter__(self):

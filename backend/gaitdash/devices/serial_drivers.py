@@ -248,7 +248,7 @@ class _SerialDevice(Device):
                         p.last_data = now
                         try:
                             self._handle(p, p.decoder.feed(data), now)
-                        except Exception:  # noqa: BLE001 -- a driver bug must not end the thread
+                        except Exception:  # a driver bug must not end the thread
                             log.exception("decoding data from %s failed", p.path)
                         bad = p.decoder.bad_frames
                         if bad > p.bad_seen:

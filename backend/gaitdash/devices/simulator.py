@@ -77,7 +77,7 @@ class _TimedSource(Device):
             tick = max(tick, int((now - start) / BATCH_INTERVAL_S))  # after a stall: no spin
             try:
                 more = self._produce(start, now)
-            except Exception as exc:  # noqa: BLE001 -- report it, do not die silently
+            except Exception as exc:  # report it, do not die silently
                 log.exception("%s device failed", self.NAME)
                 for tr in self._trackers.values():
                     tr.finished(f"the {self.NAME} stopped with an error: {exc}")

@@ -78,7 +78,7 @@ class SensorTracker:
         dropped: int | None = None,
         sample_host_s: np.ndarray | None = None,
     ) -> None:
-        """Account for a delivered batch; ``dropped`` from packet counters if the driver has them."""
+        """Account for a delivered batch; ``dropped`` from the driver's packet counters if any."""
         n = len(batch)
         if n == 0:
             return
@@ -100,9 +100,9 @@ class SensorTracker:
             # latency
             if sample_host_s is not None:
                 host = sample_host_s.tolist()
-                self._latency.append((now, sum(r - h for r, h in zip(rec, host)) / n))
+                self._latency.append((now, sum(r - h for r, h in zip(rec, host, strict=True)) / n))
             elif self.device_clock:
-                d = [r - x for r, x in zip(rec, t)]
+                d = [r - x for r, x in zip(rec, t, strict=True)]
                 floor = sliding_min(self._floor, now, min(d), self.FLOOR_WINDOW_S)
                 self._latency.append((now, sum(d) / n - floor))
 

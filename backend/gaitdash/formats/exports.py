@@ -77,7 +77,9 @@ def csv_bytes(
         return _fast_csv(metadata_header(meta), columns, decimals)
     names = list(columns)
     cols = [_fmt_column(columns[n], decimals.get(n)) for n in names]
-    cols = [[neutralise(v) for v in c] if n in user else c for n, c in zip(names, cols)]
+    cols = [
+        [neutralise(v) for v in c] if n in user else c for n, c in zip(names, cols, strict=True)
+    ]
     n_rows = len(cols[0]) if cols else 0
     if any(len(c) != n_rows for c in cols):
         raise ValueError("columns of different lengths")
@@ -85,7 +87,7 @@ def csv_bytes(
     buf.write(metadata_header(meta))
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(names)
-    w.writerows(zip(*cols))
+    w.writerows(zip(*cols, strict=True))  # lengths checked above
     return buf.getvalue().encode("utf-8")
 
 

@@ -279,7 +279,7 @@ def _check_rows(body: bytes, n_columns: int, name: str, first_line: int, columns
                 f"{name} line {first_line + k} has {len(cells)} cells but the "
                 f"column names name {n_columns + 1}"
             )
-        for c, cell in zip(columns, cells[1:]):
+        for c, cell in zip(columns, cells[1:], strict=True):
             if cell.count(",") != 3:
                 shown = cell if len(cell) <= 40 else cell[:37] + "..."
                 raise RecordingError(

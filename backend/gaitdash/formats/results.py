@@ -52,7 +52,10 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
             c_pct.append(pct)
             c_mean.append(m)
             c_sd.append(s)
-    cat = lambda xs: np.concatenate(xs) if xs else np.empty(0)
+
+    def cat(xs: list[np.ndarray]) -> np.ndarray:
+        return np.concatenate(xs) if xs else np.empty(0)
+
     files["cycles"] = out_dir / "cycles.csv"
     write_table(
         files["cycles"],

@@ -148,8 +148,8 @@ def parse_sensor_map(specs: str | Iterable[str], what: str = "device ID") -> dic
             key, segment = key.strip(), segment.strip()
             if not sep or not key or not segment:
                 raise RecordingError(
-                    f"--map entry '{item}' must look like {what.upper().replace(' ', '_')}=SEGMENT, "
-                    f"e.g. 00B42279=pelvis"
+                    f"--map entry '{item}' must look like "
+                    f"{what.upper().replace(' ', '_')}=SEGMENT, e.g. 00B42279=pelvis"
                 )
             if segment not in SENSORS:
                 raise RecordingError(
@@ -347,7 +347,8 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
             bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
             if bad.size:
                 raise RecordingError(
-                    f"{name} line {first_line + int(bad[0])}: a {'/'.join(cols)} value is not finite"
+                    f"{name} line {first_line + int(bad[0])}: "
+                    f"a {'/'.join(cols)} value is not finite"
                 )
     return XsensFile(
         path,

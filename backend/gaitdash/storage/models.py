@@ -286,7 +286,8 @@ class AuditLog(Base):
     at: Mapped[datetime] = mapped_column(default=utcnow)
     #: null for actions without a logged-in user (a failed login, the system itself).
     user_id: Mapped[int | None] = mapped_column(ForeignKey("users.id"), index=True)
-    #: copied, so the entry reads the same after a rename; also the attempted name of a failed login.
+    #: copied, so the entry reads the same after a rename;
+    #: also the attempted name of a failed login.
     username: Mapped[str | None] = mapped_column(String(64))
     #: ``entity.verb``: 'patient.read', 'patient.update', 'trial.export', 'user.login', ...
     action: Mapped[str] = mapped_column(String(64))

@@ -373,7 +373,7 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
         tok = token or ws.cookies.get("gaitdash_session")
         await asyncio.to_thread(authenticate, ws, tok, False, "GET")
         eng = _engine(ws, session_id)
-    except Exception as exc:  # noqa: BLE001 - refuse the socket with the reason
+    except Exception as exc:  # refuse the socket with the reason
         await ws.close(
             code=4401 if "log in" in str(exc) or "credentials" in str(exc) else 4404,
             reason=str(exc)[:120],
