@@ -35,10 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests" / "e2e"))
-
-from conftest import CHROMIUM, CHROMIUM_ARGS, PLOTLY_PATH, Server, plotly_js
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repo root, for tests.helpers
+from tests.helpers.browser import CHROMIUM, CHROMIUM_ARGS, PLOTLY_PATH, Server, plotly_js
 
 
 def cpu_seconds(pid: int) -> float:

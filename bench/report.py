@@ -18,11 +18,10 @@ import time
 import tracemalloc
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests" / "reports"))
-
 from gaitdash.services import reports
-from reportdata import build
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repo root, for tests.helpers
+from tests.helpers.reportdata import build
 
 
 def measure(fn):

@@ -1,9 +1,10 @@
-"""Fixtures for device tests (helpers in devtest.py)."""
+"""Fixtures for device tests (helpers in tests/helpers/devtest.py)."""
 
 import pytest
-from devtest import Sink
 from gaitdash.core.simulate import simulate_walk
 from gaitdash.formats.recording_csv import write_recording
+
+from tests.helpers.devtest import Sink
 
 
 @pytest.fixture

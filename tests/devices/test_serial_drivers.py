@@ -5,7 +5,6 @@ import time
 
 import numpy as np
 import pytest
-from devtest import wait_for
 from gaitdash.devices import DeviceOpenError, create_device
 from gaitdash.devices.decoders import (
     MtiDecoder,
@@ -27,6 +26,8 @@ from gaitdash.devices.emulators import (
     make_ports,
 )
 from gaitdash.devices.serial_drivers import DeviceClock
+
+from tests.helpers.devtest import wait_for
 
 TWO = ["pelvis", "right_thigh"]
 

@@ -4,10 +4,11 @@ import time
 
 import numpy as np
 import pytest
-from devtest import wait_for
 from gaitdash.devices import create_device
 from gaitdash.formats.recording_csv import read_recording
 from scipy.spatial.transform import Rotation
+
+from tests.helpers.devtest import wait_for
 
 
 def _spread_deg(q):

@@ -14,123 +14,15 @@ installed ``plotly`` package, so nothing is copied into the repository.
 from __future__ import annotations
 
 import os
-import socket
-import subprocess
-import sys
-import time
-import urllib.error
-import urllib.request
 from pathlib import Path
 
 import pytest
 
-CHROMIUM = Path(os.environ.get("GAITDASH_CHROMIUM", "/usr/bin/chromium"))
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
-PLOTLY_PATH = "/vendor/plotly.min.js"
+from tests.helpers.browser import CHROMIUM, CHROMIUM_ARGS, PLOTLY_PATH, PageWatch, Server, plotly_js
 
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "e2e: drives a real server with a real browser (slow)")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _get(url: str, timeout: float = 2.0) -> int:
-    try:
-        with urllib.request.urlopen(url, timeout=timeout) as r:
-            return r.status
-    except urllib.error.HTTPError as exc:
-        return exc.code
-
-
-class Server:
-    """``gaitdash serve`` in a subprocess; ``url`` once /api/health answers."""
-
-    def __init__(self, data_dir: Path, port: int | None = None):
-        self.data_dir = Path(data_dir)
-        self.port = port or _free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.log_path = self.data_dir / "server.log"
-        self.proc: subprocess.Popen | None = None
-
-    def start(self, timeout_s: float = 40.0) -> Server:
-        self.data_dir.mkdir(parents=True, exist_ok=True)
-        env = {**os.environ, "GAITDASH_LOGIN_ATTEMPTS_PER_MINUTE": "100"}
-        self._log = open(self.log_path, "w")  # closed in stop()
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "gaitdash.cli",
-                "serve",
-                "--port",
-                str(self.port),
-                "--data-dir",
-                str(self.data_dir),
-                "--log-level",
-                "warning",
-            ],
-            stdout=self._log,
-            stderr=subprocess.STDOUT,
-            env=env,
-        )
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(
-                    f"gaitdash serve exited with {self.proc.returncode}:\n{self.log()}"
-                )
-            try:
-                if _get(f"{self.url}/api/health", timeout=1.0) == 200:
-                    return self
-            except (OSError, urllib.error.URLError):
-                pass
-            time.sleep(0.2)
-        self.stop()
-        raise RuntimeError(
-            f"gaitdash serve did not answer /api/health within {timeout_s:g} s:\n{self.log()}"
-        )
-
-    def log(self) -> str:
-        try:
-            return self.log_path.read_text()[-4000:]
-        except OSError:
-            return ""
-
-    def serves_plotly(self) -> bool:
-        return _get(f"{self.url}{PLOTLY_PATH}") == 200
-
-    def stop(self) -> None:
-        if self.proc and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
-        if getattr(self, "_log", None):
-            self._log.close()
-
-
-def plotly_js() -> Path | None:
-    try:
-        import plotly
-    except ImportError:
-        return None
-    path = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
-    return path if path.is_file() else None
 
 
 @pytest.fixture(scope="session")
@@ -163,26 +55,6 @@ def browser():
         b = p.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         yield b
         b.close()
-
-
-class PageWatch:
-    """Console errors, uncaught exceptions and dialogs of a page, collected as they happen."""
-
-    def __init__(self, page):
-        self.console_errors: list[str] = []
-        self.page_errors: list[str] = []
-        self.dialogs: list[str] = []
-        page.on("console", self._console)
-        page.on("pageerror", lambda exc: self.page_errors.append(str(exc)))
-        page.on("dialog", self._dialog)
-
-    def _console(self, msg):
-        if msg.type == "error":
-            self.console_errors.append(f"{msg.text} @ {msg.location.get('url', '')}")
-
-    def _dialog(self, dialog):
-        self.dialogs.append(f"{dialog.type}: {dialog.message}")
-        dialog.dismiss()
 
 
 @pytest.fixture

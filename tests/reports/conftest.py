@@ -1,7 +1,8 @@
 """Fixtures for the report tests."""
 
 import pytest
-from reportdata import build
+
+from tests.helpers.reportdata import build
 
 
 @pytest.fixture(scope="module")

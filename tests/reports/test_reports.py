@@ -22,7 +22,8 @@ from gaitdash.services import reports
 from gaitdash.services.analysis import combined_recording
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
-from reportdata import build
+
+from tests.helpers.reportdata import build
 
 POPPLER = all(shutil.which(t) for t in ("pdftotext", "pdfinfo", "pdftoppm"))
 needs_poppler = pytest.mark.skipif(not POPPLER, reason="poppler-utils not installed")

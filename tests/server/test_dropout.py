@@ -6,7 +6,6 @@ import asyncio
 import time
 
 import numpy as np
-from asynchelp import run_async
 from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_ports
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
@@ -14,6 +13,8 @@ from gaitdash.services.store import SessionStore
 from gaitdash.storage import migrate
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import PatientRepo, SessionRepo, TrialRepo, UserRepo
+
+from tests.helpers.asynchelp import run_async
 
 
 async def _wait(pred, timeout):

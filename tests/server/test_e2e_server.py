@@ -14,7 +14,8 @@ import time
 import httpx
 import pytest
 import websockets
-from asynchelp import run_async
+
+from tests.helpers.asynchelp import run_async
 
 
 def _free_port() -> int:

@@ -18,7 +18,8 @@ from gaitdash.storage import (
     unit_of_work,
 )
 from gaitdash.storage.repositories import TrialRepo
-from storage_samples import SENSORS, make_chunk
+
+from tests.helpers.storage_samples import SENSORS, make_chunk
 
 
 def _check_backup(path: Path, trial_id: int) -> int:

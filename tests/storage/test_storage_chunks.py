@@ -13,9 +13,10 @@ from gaitdash.storage import InvalidSamples, InvalidState, NotFound, make_engine
 from gaitdash.storage.repositories import CalibrationRepo, TrialRepo
 from sqlalchemy import text
 from sqlalchemy.exc import IntegrityError
-from storage_samples import SENSORS, make_chunk
 
-HERE = Path(__file__).resolve().parent
+from tests.helpers.storage_samples import SENSORS, make_chunk
+
+REPO_ROOT = Path(__file__).resolve().parents[2]  # the child imports tests.helpers
 
 
 @pytest.fixture
@@ -189,7 +190,7 @@ CHILD = textwrap.dedent("""
     sys.path.insert(0, sys.argv[4])
     from gaitdash.storage import make_engine, session_factory, unit_of_work
     from gaitdash.storage.repositories import TrialRepo
-    from storage_samples import make_chunk
+    from tests.helpers.storage_samples import make_chunk
 
     url, trial_id, n_committed = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
     factory = session_factory(make_engine(url))
@@ -208,7 +209,7 @@ def test_committed_chunks_survive_a_killed_process_and_the_trial_becomes_interru
     db_path, db_url, uow, factory, trial_id
 ):
     out = subprocess.run(
-        [sys.executable, "-c", CHILD, db_url, str(trial_id), "6", str(HERE)],
+        [sys.executable, "-c", CHILD, db_url, str(trial_id), "6", str(REPO_ROOT)],
         capture_output=True,
         text=True,
         timeout=60,

@@ -28,7 +28,8 @@ from gaitdash.storage.repositories import (
 )
 from sqlalchemy import text
 from sqlalchemy.exc import DBAPIError
-from storage_samples import SENSORS, make_chunk
+
+from tests.helpers.storage_samples import SENSORS, make_chunk
 
 URL = os.environ.get("GAITDASH_TEST_POSTGRES_URL")
 pytestmark = pytest.mark.skipif(not URL, reason="GAITDASH_TEST_POSTGRES_URL is not set")
