@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from fastapi import Depends, Request
+from fastapi.requests import HTTPConnection
 
 from ..services.errors import Forbidden, Unauthorized
 from ..storage.db import unit_of_work
@@ -34,8 +35,12 @@ def _token_from(request: Request) -> tuple[str | None, bool]:
     return token, token is not None and COOKIE in request.cookies
 
 
-def authenticate(request: Request, token: str | None, via_cookie: bool, method: str) -> CurrentUser:
-    """The user a token belongs to; checks expiry, the account, and CSRF for cookie writes."""
+def authenticate(
+    request: HTTPConnection, token: str | None, via_cookie: bool, method: str
+) -> CurrentUser:
+    """The user a token belongs to; checks expiry, the account, and CSRF for cookie writes.
+
+    ``request`` is an HTTP request or a WebSocket (the live view authenticates its socket)."""
     st = request.app.state.gaitdash
     if not token:
         raise Unauthorized("please log in")

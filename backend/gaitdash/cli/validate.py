@@ -80,8 +80,9 @@ def _one_line_errors(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
             error(f"unrecognized arguments: {' '.join(extras)}")
         return ns, extras
 
-    p.error = error
-    p.parse_known_args = strict
+    # this one sub-parser's instance only (argparse builds it, so no subclass can be chosen)
+    p.error = error  # type: ignore[method-assign]
+    p.parse_known_args = strict  # type: ignore[method-assign]
     return p
 
 

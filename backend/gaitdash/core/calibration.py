@@ -190,7 +190,7 @@ def calibrate(
         spread[name] = orientation_spread_deg(rw, means[name])
     moving = {s: v for s, v in spread.items() if v > cfg.max_spread_deg}
     if moving:
-        worst = max(moving, key=moving.get)
+        worst = max(moving, key=lambda s: moving[s])
         raise CalibrationError(
             f"the subject moved during calibration: sensor {worst} moved {moving[worst]:.1f}° RMS "
             f"(limit {cfg.max_spread_deg:g}°); ask the patient to stand still and repeat",

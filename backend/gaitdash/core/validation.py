@@ -803,8 +803,19 @@ def agreement(
         c = _ccc(x[:, k], y[:, k])
         i = _icc(np.column_stack([x[:, k], y[:, k]]))
         cols.append((rmse(x[:, k], y[:, k]), *c, *i, float(np.std(y[:, k]))))
-    v = np.array(cols).T
-    return AgreementTable(tuple(angles), *(_frozen(r) for r in v), n_samples=int(x.shape[0]))
+    err, ccc, ccc_low, ccc_high, icc, icc_low, icc_high, ref_sd = map(_frozen, np.array(cols).T)
+    return AgreementTable(
+        tuple(angles),
+        err,
+        ccc,
+        ccc_low,
+        ccc_high,
+        icc,
+        icc_low,
+        icc_high,
+        ref_sd,
+        n_samples=int(x.shape[0]),
+    )
 
 
 @dataclass(frozen=True)

@@ -253,7 +253,7 @@ class DeviceEmulator:
         if protocol not in PROTOCOLS:
             raise ValueError(f"unknown protocol {protocol!r}; one of {', '.join(PROTOCOLS)}")
         self.protocol = protocol
-        self._ports = dict(ports)
+        self._ports: dict[str, PtyPair | None] = dict(ports)  # None: unplugged
         if protocol == "serial-text":
             if len(self._ports) != 1:
                 raise ValueError("serial-text writes every sensor to one port")
@@ -293,8 +293,10 @@ class DeviceEmulator:
     # -- control --
     def start(self) -> DeviceEmulator:
         self._stop.clear()
-        self.start_monotonic = time.monotonic()
-        self._thread = threading.Thread(target=self._run, daemon=True, name="gaitdash-emulator")
+        self.start_monotonic = start = time.monotonic()
+        self._thread = threading.Thread(
+            target=self._run, args=(start,), daemon=True, name="gaitdash-emulator"
+        )
         self._thread.start()
         return self
 
@@ -355,8 +357,7 @@ class DeviceEmulator:
         return self.clock_offset_s[key] + np.asarray(stream_t) * (1 + self._drift[key] * 1e-6)
 
     # -- the thread --
-    def _run(self) -> None:
-        start = self.start_monotonic
+    def _run(self, start: float) -> None:
         k, tick = 0, 0
         while True:
             tick += 1

@@ -59,7 +59,7 @@ CLOCK_RESTART_S = 1.0
 _NAN3 = (math.nan, math.nan, math.nan)
 
 
-def open_serial(port: str, baudrate: int):
+def open_serial(port: str, baudrate: int) -> serial.Serial:
     """``serial.Serial(port, baudrate, timeout=0.05, exclusive=True)``; failures as
     DeviceOpenError in words. ``exclusive`` (an advisory lock) makes a second reader of the
     same port, which would steal half of its bytes, fail with "busy" instead."""
@@ -117,8 +117,10 @@ class DeviceClock:
         if self._raw is None:
             self._raw, self._s = raw, raw * self.tick_s
             return self._s
+        s = self._s
+        assert s is not None  # set together with _raw
         if self._resume_gap is not None:
-            self._s += max(self._resume_gap, self.nominal_dt_s)
+            self._s = s + max(self._resume_gap, self.nominal_dt_s)
             self._raw, self._resume_gap = raw, None
             return self._s
         d = raw - self._raw
@@ -134,7 +136,7 @@ class DeviceClock:
             self.restarts += 1
             step = self.nominal_dt_s
         self._raw = raw
-        self._s += step
+        self._s = s + step
         return self._s
 
 
@@ -145,7 +147,7 @@ class _Port:
         self.path = path
         self.sensors = sensors
         self.decoder = decoder
-        self.serial = None
+        self.serial: serial.Serial | None = None
         self.thread: threading.Thread | None = None
         self.bad_seen = 0
         self.state: dict = {}
@@ -242,7 +244,7 @@ class _SerialDevice(Device):
                 if p.serial is None:
                     self._reconnect(p)
                 else:
-                    data = self._read(p)
+                    data = self._read(p, p.serial)
                     now = time.monotonic()
                     if data:
                         p.last_data = now
@@ -268,14 +270,15 @@ class _SerialDevice(Device):
                 _close_quietly(p.serial)
                 p.serial = None
 
-    def _read(self, p: _Port) -> bytes:
+    def _read(self, p: _Port, ser: serial.Serial) -> bytes:
+        """What port ``p`` (open as ``ser``) has; on a lost port: b"" and ``p.serial`` None."""
         try:
-            waiting = p.serial.in_waiting
-            data = p.serial.read(waiting if waiting > 0 else 1)
+            waiting = ser.in_waiting
+            data = ser.read(waiting if waiting > 0 else 1)
             if data:
-                more = p.serial.in_waiting
+                more = ser.in_waiting
                 if more:
-                    data += p.serial.read(more)
+                    data += ser.read(more)
             return data
         except (serial.SerialException, OSError) as exc:
             names = ", ".join(p.sensors)
@@ -285,7 +288,7 @@ class _SerialDevice(Device):
             )
             log.warning("%s (%s)", lost, exc)
             self.last_error = lost
-            _close_quietly(p.serial)
+            _close_quietly(ser)
             p.serial = None
             for s in p.sensors:
                 self._trackers[s].port_lost(str(lost))
@@ -330,7 +333,7 @@ class _SerialDevice(Device):
         """
         if not times:
             return
-        with_gyro = gyro is not None and any(g is not None for g in gyro)
+        rates = gyro if gyro is not None and any(g is not None for g in gyro) else None
         ts, qs, gs = [], [], []
         bad = 0
         for i, (w, x, y, z) in enumerate(quats):
@@ -340,8 +343,8 @@ class _SerialDevice(Device):
                 continue
             ts.append(times[i])
             qs.append((w / norm, x / norm, y / norm, z / norm))
-            if with_gyro:
-                gs.append(gyro[i] if gyro[i] is not None else _NAN3)
+            if rates is not None:
+                gs.append(rates[i] if rates[i] is not None else _NAN3)
         if bad:
             self._trackers[sensor].record_bad(bad, now)
         if not ts:
@@ -351,7 +354,7 @@ class _SerialDevice(Device):
             np.array(ts, dtype=float),
             np.array(qs, dtype=float),
             np.full(len(ts), now),
-            np.array(gs, dtype=float) if with_gyro else None,
+            np.array(gs, dtype=float) if rates is not None else None,
         )
         self._trackers[sensor].record(batch, dropped=dropped)
         self._emit_samples(batch)

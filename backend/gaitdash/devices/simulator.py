@@ -181,6 +181,7 @@ class SimulatorDevice(_TimedSource):
 
     def _produce(self, start: float, now: float) -> bool:
         stream = self._stream
+        assert stream is not None, "_prepare() runs before the first _produce()"
         rate = stream.sample_rate_hz
         due = int((now - start) * rate) + 1 - self._k  # sample i is due at start + i / rate
         if due <= 0:

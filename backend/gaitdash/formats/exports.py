@@ -17,6 +17,7 @@ import re
 import unicodedata
 import zipfile
 from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +31,9 @@ __all__ = [
     "slug",
     "zip_bytes",
 ]
+
+#: one column of a table: a numpy array or a list (numbers, text, None for empty cells)
+Column = np.ndarray | Sequence[Any]
 
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 
@@ -65,7 +69,7 @@ def _fmt_column(values, decimals: int | None) -> list[str]:
 
 def csv_bytes(
     meta: Mapping[str, object],
-    columns: Mapping[str, Sequence],
+    columns: Mapping[str, Column],
     decimals: Mapping[str, int] | None = None,
     user_text: Iterable[str] = (),
 ) -> bytes:
@@ -91,7 +95,7 @@ def csv_bytes(
     return buf.getvalue().encode("utf-8")
 
 
-def _fast_csv(preamble: str, columns: Mapping[str, Sequence], decimals: Mapping[str, int]) -> bytes:
+def _fast_csv(preamble: str, columns: Mapping[str, Column], decimals: Mapping[str, int]) -> bytes:
     import os
     import tempfile
 

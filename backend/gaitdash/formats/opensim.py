@@ -170,10 +170,10 @@ def read_opensim_sto(
                 f"--map names {', '.join(unknown)} but {name} has no such column "
                 f"(its columns: {', '.join(columns)})"
             )
-        bad = [v for v in sensor_map.values() if v not in SENSORS]
-        if bad:
+        unknown_sensors = [v for v in sensor_map.values() if v not in SENSORS]
+        if unknown_sensors:
             raise RecordingError(
-                f"'{bad[0]}' is not a sensor name; expected one of {', '.join(SENSORS)}"
+                f"'{unknown_sensors[0]}' is not a sensor name; expected one of {', '.join(SENSORS)}"
             )
         used = {c: sensor_map[c] for c in columns if c in sensor_map}
     else:

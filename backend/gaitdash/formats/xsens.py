@@ -201,12 +201,12 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
             continue
         if raw.startswith(b"//"):
             text = raw[2:].decode("utf-8", "replace").strip()
-            k, sep, v = text.partition(":")
-            if sep and k.strip():
-                header[k.strip()] = v.strip()
-            m = _RATE.search(raw)
-            if m:
-                rate_from_header = float(m.group(1))
+            key, colon, value = text.partition(":")
+            if colon and key.strip():
+                header[key.strip()] = value.strip()
+            rate_match = _RATE.search(raw)
+            if rate_match:
+                rate_from_header = float(rate_match.group(1))
             continue
         break
     header_line, column_row, data_start = line_no, raw.decode("utf-8", "replace"), pos
@@ -233,8 +233,8 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
     for kind, cols in (("gyro", _GYRO_NAMES), ("acc", _ACC_NAMES)):
         if any(c in index for c in cols):
             groups[kind] = cols
-    for kind, cols in groups.items():
-        missing = [c for c in cols if c not in index]
+    for kind, group in groups.items():
+        missing = [c for c in group if c not in index]
         if missing:
             raise RecordingError(
                 f"{where}: incomplete {_KIND_TEXT[kind]} columns: {', '.join(missing)} missing"
@@ -272,7 +272,7 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
     first_line = header_line + 1
     _check_field_counts(body, sep, len(names), name, first_line, header_line)
     wanted = [counter_name] + [c for cols in groups.values() for c in cols]
-    cols = [index[c] for c in wanted]
+    usecols = [index[c] for c in wanted]
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -280,8 +280,8 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
                 io.BytesIO(body),
                 sep=sep,
                 header=None,
-                usecols=cols,
-                dtype={i: np.float64 for i in cols},
+                usecols=usecols,
+                dtype={i: np.float64 for i in usecols},
                 engine="c",
                 index_col=False,
                 skip_blank_lines=False,
@@ -531,8 +531,8 @@ def convert_xsens(
     order = [s for s in SENSORS if s in files]
     files = {s: files[s] for s in order}
 
-    rates = {s: f.rate_hz for s, f in files.items()}
-    no_rate = [files[s].path.name for s, r in rates.items() if r is None]
+    rates = {s: f.rate_hz for s, f in files.items() if f.rate_hz is not None}
+    no_rate = [f.path.name for s, f in files.items() if s not in rates]
     if no_rate:
         raise RecordingError(
             f"{no_rate[0]} gives no update rate in its header ('// Update Rate: 100.0Hz'); "

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from datetime import datetime
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar, overload
 
 import numpy as np
 from sqlalchemy import and_, func, or_, select, update
@@ -70,6 +70,14 @@ def _aware(value: datetime | None, what: str) -> datetime | None:
     return value
 
 
+@overload
+def _choice(
+    value: str | None, allowed: Sequence[str], what: str, *, nullable: Literal[False]
+) -> str: ...
+@overload
+def _choice(
+    value: str | None, allowed: Sequence[str], what: str, *, nullable: bool
+) -> str | None: ...
 def _choice(value: str | None, allowed: Sequence[str], what: str, *, nullable: bool) -> str | None:
     if value is None and nullable:
         return None
@@ -78,6 +86,10 @@ def _choice(value: str | None, allowed: Sequence[str], what: str, *, nullable: b
     return value
 
 
+@overload
+def _text(value: str | None, what: str, *, max_len: int, required: Literal[True]) -> str: ...
+@overload
+def _text(value: str | None, what: str, *, max_len: int, required: bool = ...) -> str | None: ...
 def _text(value: str | None, what: str, *, max_len: int, required: bool = False) -> str | None:
     """``value`` stripped; empty becomes None (or an error when required)."""
     if value is None:

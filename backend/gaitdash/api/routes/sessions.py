@@ -219,6 +219,8 @@ def trial_analysis(
                 a = AnalysisRepo(s).latest_for_trial(trial_id)
         else:
             raise Conflict("the trial is still recording; stop it to analyse it")
+    if a is None:  # analyse_trial stores one or raises; a concurrent delete could remove it
+        raise NotFound(f"trial {trial_id} has no analysis")
     audit(request, user, "trial.analysis.read", "trial", trial_id)
     out = dict(a.summary)
     out["curves"] = a.curves
@@ -244,7 +246,8 @@ def choose_cycles(
     with unit_of_work(st.read_factory) as s:
         if TrialRepo(s).require(trial_id).state == "recording":
             raise Conflict("the trial is still recording; stop it first")
-    SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id, body.keep)
+    keep: dict[str, list[bool]] = dict(body.keep.items())
+    SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id, keep)
     audit(
         request,
         user,
