@@ -25,12 +25,13 @@ from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_port
 STREAM_S = 1.2
 
 
-class DeviceContract:
+class StreamingContract:
+    """What a device does once created with ``options``: streaming at its rate, describe,
+    open twice, reopen. Run for every configuration worth streaming (e.g. each rate)."""
+
     driver: str
     rate_hz = 100.0
     sensors: ClassVar[list[str]] = list(SENSORS)
-    #: options that are valid in name but not in value
-    bad_values: ClassVar[list[dict]] = []
     has_latency = True
 
     @pytest.fixture
@@ -96,18 +97,6 @@ class DeviceContract:
         after = dev.status()
         assert all(not st.connected for st in after)
 
-    def test_unknown_option_names_itself_and_the_valid_ones(self, options):
-        with pytest.raises(DeviceConfigError) as err:
-            create_device(self.driver, **options, sampel_rate=100)
-        msg = str(err.value)
-        assert "sampel_rate" in msg and self.driver in msg
-        assert all(name in msg for name in driver_class(self.driver).OPTIONS)
-
-    def test_bad_values_raise_config_errors(self, options):
-        for bad in self.bad_values:
-            with pytest.raises(DeviceConfigError):
-                create_device(self.driver, **{**options, **bad})
-
     def test_describe_open_twice_and_close_unopened(self, options, sink):
         dev = create_device(self.driver, **options)
         dev.close()  # never opened: nothing to do
@@ -133,6 +122,27 @@ class DeviceContract:
             dev.close()
 
 
+class DeviceContract(StreamingContract):
+    """The whole contract of a driver: streaming plus the checks of its options (once per
+    driver: they do not depend on the configuration streamed)."""
+
+    #: options that are valid in name but not in value
+    bad_values: ClassVar[list[dict]] = []
+
+    def test_unknown_option_names_itself_and_the_valid_ones(self, options):
+        with pytest.raises(DeviceConfigError) as err:
+            create_device(self.driver, **options, sampel_rate=100)
+        msg = str(err.value)
+        assert "sampel_rate" in msg and self.driver in msg
+        assert all(name in msg for name in driver_class(self.driver).OPTIONS)
+
+    def test_bad_values_raise_config_errors(self, options):
+        assert self.bad_values, "a driver must list some bad option values"
+        for bad in self.bad_values:
+            with pytest.raises(DeviceConfigError):
+                create_device(self.driver, **{**options, **bad})
+
+
 class TestSimulator(DeviceContract):
     driver = "simulator"
     bad_values: ClassVar[list[dict]] = [
@@ -148,20 +158,19 @@ class TestSimulator(DeviceContract):
         return {"seed": 1}
 
 
-class TestSimulator250Hz(TestSimulator):
+class TestSimulator250Hz(StreamingContract):
+    """The simulator streamed at 250 Hz; its options are checked once, by TestSimulator."""
+
+    driver = "simulator"
     rate_hz = 250.0
 
     @pytest.fixture
     def options(self):
         return {"seed": 1, "sample_rate_hz": 250}
 
-    def test_unknown_option_names_itself_and_the_valid_ones(self):
-        pass  # covered by TestSimulator
-
-    test_bad_values_raise_config_errors = test_unknown_option_names_itself_and_the_valid_ones
-    test_describe_open_twice_and_close_unopened = (
-        test_unknown_option_names_itself_and_the_valid_ones
-    )
+    def test_describe_reports_the_rate(self, options):
+        dev = create_device(self.driver, **options)
+        assert dev.describe()["options"]["sample_rate_hz"] == 250
 
 
 class TestReplay(DeviceContract):
