@@ -15,6 +15,8 @@ import time
 
 import pytest
 
+from tests.helpers.browser import Server
+
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
@@ -324,12 +326,23 @@ def test_clinician_flow(page, server, artifacts):
     print(f"\nflow took {time.monotonic() - t_start:.0f} s; screenshots in {artifacts}")
 
 
-def test_keyboard_only_login_and_navigation(page, server):
+@pytest.fixture
+def server_with_admin(tmp_path):
+    """A server of the test's own whose administrator exists (set up through the API), so
+    the test sees the login page whatever ran before it, and leaves the shared server's
+    first run to the flow test."""
+    srv = Server(tmp_path / "data").start()
+    try:
+        _api_admin(srv).close()
+        yield srv
+    finally:
+        srv.stop()
+
+
+def test_keyboard_only_login_and_navigation(page, server_with_admin):
     """Tab order reaches the fields and buttons; Enter submits; focus lands on the heading."""
     watch = page.watch
-    page.goto(server.url + "/")
-    if page.get_by_role("heading", name="Welcome to gaitdash").is_visible():
-        pytest.skip("runs after the flow test has created the administrator")
+    page.goto(server_with_admin.url + "/")
     expect(page.get_by_role("heading", name="Log in")).to_be_visible()
     expect(page.get_by_label("User name")).to_be_focused()
     page.keyboard.type(ADMIN[0])
