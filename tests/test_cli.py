@@ -66,7 +66,10 @@ def test_analyze_writes_the_contract_files(walk):
     for side in ("right", "left"):
         s = summary["sides"][side]
         assert s["cycles"] == sum(p["side"] == side for p in params)
-        assert s["rejected_cycles"] >= 0
+        # a clean simulated walk (no pause, no trimming asked): every cycle between two heel
+        # strikes is a candidate, and every candidate is accepted
+        assert s["cycles"] + s["rejected_cycles"] == len(s["cycle_list"]) == s["heel_strikes"] - 1
+        assert s["rejected_cycles"] == 0, s["rejections"]
         assert 95 < s["cadence_steps_per_min"] < 125
         assert set(s["parameters"]) == set(TABLE6)
         # summary means agree with the per-cycle table
