@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell cksum < pyproject.toml | cut -d' ' -f1)
 
-.PHONY: start demo test bench
+.PHONY: start demo test bench lint
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,16 @@ demo: $(STAMP)
 test: $(STAMP)
 	bash .ci/system-deps
 	$(PY) -m pytest
+
+## lint: ruff check, ruff format --check and mypy (versions pinned in pyproject's lint extra);
+## runs all three and fails if any of them found something
+LINT_PATHS := backend tests bench migrations
+lint: $(STAMP)
+	@status=0; \
+	for tool in "ruff check $(LINT_PATHS)" "ruff format --check $(LINT_PATHS)" mypy; do \
+		echo "$(VENV)/bin/$$tool"; $(VENV)/bin/$$tool || status=1; \
+	done; \
+	exit $$status
 
 ## bench: print the speed figures the issues ask for
 bench: $(STAMP)
