@@ -29,7 +29,7 @@ import numpy as np
 import websockets
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from live import cpu_seconds, free_port, start_server  # noqa: E402
+from live import cpu_seconds, free_port, start_server
 
 
 async def viewer(url: str, stop: asyncio.Event, out: list) -> None:
@@ -108,7 +108,9 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
                 stop = asyncio.Event()
                 tasks = [
                     asyncio.create_task(
-                        viewer(f"ws://127.0.0.1:{port}/api/sessions/{sid}/live?token={tok}", stop, lat)
+                        viewer(
+                            f"ws://127.0.0.1:{port}/api/sessions/{sid}/live?token={tok}", stop, lat
+                        )
                     )
                     for sid in sids
                     for _ in range(n_viewers)

@@ -5,7 +5,6 @@ import time
 
 import numpy as np
 import pytest
-from devtest import wait_for
 from gaitdash.devices import DeviceOpenError, create_device
 from gaitdash.devices.decoders import (
     MtiDecoder,
@@ -27,6 +26,8 @@ from gaitdash.devices.emulators import (
     make_ports,
 )
 from gaitdash.devices.serial_drivers import DeviceClock
+
+from tests.helpers.devtest import wait_for
 
 TWO = ["pelvis", "right_thigh"]
 
@@ -196,7 +197,7 @@ def test_permission_denied_is_explained(tmp_path, sink):
         os.chmod(p.slave_name, 0o000)
         try:
             dev = create_device("serial-text", port=p.slave_name)
-            with pytest.raises(DeviceOpenError, match="permission.*dialout"):
+            with pytest.raises(DeviceOpenError, match=r"permission.*dialout"):
                 dev.open(sink.on_samples)
         finally:
             os.chmod(p.slave_name, 0o620)

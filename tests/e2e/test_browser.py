@@ -15,6 +15,8 @@ import time
 
 import pytest
 
+from tests.helpers.browser import Server
+
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
@@ -163,7 +165,10 @@ def test_clinician_flow(page, server, artifacts):
     # fail): the reason, the sensor that moved, and "try again"
     spread = {s: 0.3 for s in SENSORS}
     spread["right_foot"] = 3.4
-    reason = "sensor right_foot moved 3.4° RMS during calibration (limit 2°): ask the patient to stand still and repeat"
+    reason = (
+        "sensor right_foot moved 3.4° RMS during calibration (limit 2°): "
+        "ask the patient to stand still and repeat"
+    )
     tap.inject(
         {
             "type": "state",
@@ -228,7 +233,8 @@ def test_clinician_flow(page, server, artifacts):
     page.wait_for_timeout(max(0, (TRIAL_S - (int(minutes) * 60 + float(seconds)))) * 1000)
     shot(page, artifacts, "08-live-recording")
     stats = page.evaluate(
-        "() => ({redraws: window.gaitdashLive.stats.redraws, messages: window.gaitdashLive.stats.messages})"
+        "() => ({redraws: window.gaitdashLive.stats.redraws,"
+        " messages: window.gaitdashLive.stats.messages})"
     )
     assert stats["redraws"] > 50 and stats["messages"] > 100, stats
     page.get_by_role("button", name="Stop trial").click()
@@ -320,12 +326,23 @@ def test_clinician_flow(page, server, artifacts):
     print(f"\nflow took {time.monotonic() - t_start:.0f} s; screenshots in {artifacts}")
 
 
-def test_keyboard_only_login_and_navigation(page, server):
+@pytest.fixture
+def server_with_admin(tmp_path):
+    """A server of the test's own whose administrator exists (set up through the API), so
+    the test sees the login page whatever ran before it, and leaves the shared server's
+    first run to the flow test."""
+    srv = Server(tmp_path / "data").start()
+    try:
+        _api_admin(srv).close()
+        yield srv
+    finally:
+        srv.stop()
+
+
+def test_keyboard_only_login_and_navigation(page, server_with_admin):
     """Tab order reaches the fields and buttons; Enter submits; focus lands on the heading."""
     watch = page.watch
-    page.goto(server.url + "/")
-    if page.get_by_role("heading", name="Welcome to gaitdash").is_visible():
-        pytest.skip("runs after the flow test has created the administrator")
+    page.goto(server_with_admin.url + "/")
     expect(page.get_by_role("heading", name="Log in")).to_be_visible()
     expect(page.get_by_label("User name")).to_be_focused()
     page.keyboard.type(ADMIN[0])

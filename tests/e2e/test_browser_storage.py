@@ -22,7 +22,7 @@ def _client(server) -> httpx.Client:
         c.post("/api/auth/setup", json={"username": USER[0], "password": USER[1]})
         user = USER
     else:  # another test made the administrator: add ours through it
-        from test_browser import ADMIN
+        from tests.e2e.test_browser import ADMIN
 
         tok = c.post("/api/auth/token", data={"username": ADMIN[0], "password": ADMIN[1]})
         c.headers["Authorization"] = f"Bearer {tok.json()['access_token']}"

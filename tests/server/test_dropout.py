@@ -8,8 +8,6 @@ import time
 
 import numpy as np
 import pytest
-from asynchelp import run_async
-from cpuload import busy_cpu
 from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_ports
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
@@ -17,6 +15,9 @@ from gaitdash.services.store import SessionStore
 from gaitdash.storage import migrate
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import PatientRepo, SessionRepo, TrialRepo, UserRepo
+
+from tests.helpers.asynchelp import run_async
+from tests.helpers.cpuload import busy_cpu
 
 
 async def _wait(pred, timeout):

@@ -12,7 +12,8 @@ import time
 import httpx
 import numpy as np
 import websockets
-from test_e2e_server import Server, _login, _wait_state
+
+from tests.server.test_e2e_server import Server, _login, _wait_state
 
 
 class StatusListener(threading.Thread):

@@ -18,7 +18,6 @@ import uuid
 
 import numpy as np
 import pytest
-from asynchelp import run_async
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
 from gaitdash.services.store import SessionStore
@@ -32,6 +31,8 @@ from gaitdash.services.trial_writer import (
 from gaitdash.storage import migrate
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import PatientRepo, SessionRepo, TrialRepo, UserRepo
+
+from tests.helpers.asynchelp import run_async
 
 RATE = 100.0
 

@@ -18,7 +18,8 @@ from gaitdash.storage import (
     unit_of_work,
 )
 from gaitdash.storage.repositories import TrialRepo
-from storage_samples import SENSORS, make_chunk
+
+from tests.helpers.storage_samples import SENSORS, make_chunk
 
 
 def _check_backup(path: Path, trial_id: int) -> int:
@@ -65,7 +66,7 @@ def test_backup_while_another_thread_writes(tmp_path, db_path, db_url, uow, seed
                 with unit_of_work(factory) as s:
                     TrialRepo(s).append_chunk(trial_id, seq, *make_chunk(seq))
                 progress["seq"] = seq
-        except BaseException as exc:  # noqa: BLE001 - reported below
+        except BaseException as exc:  # reported below
             errors.append(exc)
         finally:
             engine.dispose()

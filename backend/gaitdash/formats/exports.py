@@ -17,6 +17,7 @@ import re
 import unicodedata
 import zipfile
 from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +31,9 @@ __all__ = [
     "slug",
     "zip_bytes",
 ]
+
+#: one column of a table: a numpy array or a list (numbers, text, None for empty cells)
+Column = np.ndarray | Sequence[Any]
 
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 
@@ -65,7 +69,7 @@ def _fmt_column(values, decimals: int | None) -> list[str]:
 
 def csv_bytes(
     meta: Mapping[str, object],
-    columns: Mapping[str, Sequence | np.ndarray],
+    columns: Mapping[str, Column],
     decimals: Mapping[str, int] | None = None,
     user_text: Iterable[str] = (),
 ) -> bytes:
@@ -87,13 +91,11 @@ def csv_bytes(
     buf.write(metadata_header(meta))
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(names)
-    w.writerows(zip(*cols, strict=True))
+    w.writerows(zip(*cols, strict=True))  # lengths checked above
     return buf.getvalue().encode("utf-8")
 
 
-def _fast_csv(
-    preamble: str, columns: Mapping[str, Sequence | np.ndarray], decimals: Mapping[str, int]
-) -> bytes:
+def _fast_csv(preamble: str, columns: Mapping[str, Column], decimals: Mapping[str, int]) -> bytes:
     from .table import write_rows
 
     cols = {

@@ -53,7 +53,7 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
             c_mean.append(m)
             c_sd.append(s)
 
-    def cat(xs):
+    def cat(xs: list[np.ndarray]) -> np.ndarray:
         return np.concatenate(xs) if xs else np.empty(0)
 
     files["cycles"] = out_dir / "cycles.csv"

@@ -215,6 +215,8 @@ def trial_analysis(
                 a = AnalysisRepo(s).latest_for_trial(trial_id)
         else:
             raise Conflict("the trial is still recording; stop it to analyse it")
+    if a is None:  # analyse_trial stores one or raises; a concurrent delete could remove it
+        raise NotFound(f"trial {trial_id} has no analysis")
     audit(request, user, "trial.analysis.read", "trial", trial_id)
     # the stored summary in today's shape (an old one gains the spatiotemporal map)
     out = {**a.summary, **AnalysisSummary.from_dict(a.summary).to_dict()}
@@ -241,7 +243,8 @@ def choose_cycles(
     with unit_of_work(st.read_factory) as s:
         if TrialRepo(s).require(trial_id).state == "recording":
             raise Conflict("the trial is still recording; stop it first")
-    SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id, body.keep)
+    keep: dict[str, list[bool]] = dict(body.keep.items())
+    SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id, keep)
     audit(
         request,
         user,
@@ -370,7 +373,7 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
         tok = token or ws.cookies.get("gaitdash_session")
         await asyncio.to_thread(authenticate, ws, tok, False, "GET")
         eng = _engine(ws, session_id)
-    except Exception as exc:
+    except Exception as exc:  # refuse the socket with the reason
         await ws.close(
             code=4401 if "log in" in str(exc) or "credentials" in str(exc) else 4404,
             reason=str(exc)[:120],
