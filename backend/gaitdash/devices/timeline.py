@@ -221,7 +221,7 @@ class Aligner:
         """Step 2: move the grid's phase onto the reference sensor's newest sample when they
         are more than half the snap tolerance apart (start-up, clock drift)."""
         ref = next((tr for tr in tracks if tr.t.size), None)
-        if ref is None:
+        if ref is None or ref.offset is None or self._t0 is None:
             return
         t_next = self._t0 + self._k_next * period
         cycles = (ref.t[-1] + ref.offset - t_next) / period

@@ -307,13 +307,13 @@ def _parse_head(data: bytes, require_pelvis: bool = True) -> _Head:
         if hint:
             detail = f" (found '{hint}'; column names are case-sensitive)"
         raise RecordingError(f"{where} has no 'time' column{detail}")
-    groups = {}
+    groups: dict[str, list[str]] = {}
     for kind, columns in (
         ("", quaternion_columns),
         (" gyroscope", gyro_columns),
         (" accelerometer", acc_columns),
     ):
-        found = []
+        sensors_found: list[str] = []
         for sensor in SENSORS:
             cols = columns(sensor)
             present = [c for c in cols if c in seen]
@@ -326,8 +326,8 @@ def _parse_head(data: bytes, require_pelvis: bool = True) -> _Head:
                     f"{'is' if len(missing) == 1 else 'are'} missing"
                 )
             if present:
-                found.append(sensor)
-        groups[kind] = found
+                sensors_found.append(sensor)
+        groups[kind] = sensors_found
     sensors, gyro_sensors, acc_sensors = groups[""], groups[" gyroscope"], groups[" accelerometer"]
     if require_pelvis and PELVIS not in sensors:
         raise RecordingError(

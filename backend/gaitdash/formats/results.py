@@ -75,7 +75,7 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
     lead = [st["stride_time_s"], st["stance_percent"], *TABLE6_PARAMETERS]
     tail = [st["swing_percent"], st["step_time_s"]]
     per_cycle = lead + tail
-    times = ("start", "end", "toe_off")
+    time_cols = ("start", "end", "toe_off")
     names = ["side", "cycle", "start", "end", *(str(p.csv_column) for p in lead), "toe_off"]
     names += [str(p.csv_column) for p in tail]
     cols: dict[str, list] = {k: [] for k in names}
@@ -95,7 +95,7 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
         table,
         decimals={
             "cycle": 0,
-            **dict.fromkeys(times, 6),
+            **dict.fromkeys(time_cols, 6),
             **{str(p.csv_column): p.csv_decimals for p in per_cycle},
         },
     )

@@ -35,6 +35,8 @@ import signal
 import sys
 import threading
 from dataclasses import dataclass
+from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
 from pathlib import Path
 
 from ..core.errors import CoreError
@@ -218,8 +220,8 @@ class SessionProcess:
         self._calls: dict[int, asyncio.Future] = {}
         self._next_call = 0
         self._hello: asyncio.Future = loop.create_future()
-        self._conn = None
-        self._proc = None
+        self._conn: Connection | None = None
+        self._proc: BaseProcess | None = None
         self._send_lock = threading.Lock()
 
     # the engine's attributes the routes read
@@ -285,14 +287,15 @@ class SessionProcess:
 
     # -- plumbing --
     async def _call(self, method: str):
-        if self._proc is None or not self._proc.is_alive():
+        conn = self._conn
+        if self._proc is None or conn is None or not self._proc.is_alive():
             raise se.Conflict("this session's acquisition process has stopped: start a new session")
         self._next_call += 1
         call_id = self._next_call
         fut = self.loop.create_future()
         self._calls[call_id] = fut
         with self._send_lock:
-            self._conn.send(("call", call_id, method))
+            conn.send(("call", call_id, method))
         ok, value, snap = await fut
         self._update(snap)
         if not ok:
@@ -305,9 +308,11 @@ class SessionProcess:
 
     def _read(self) -> None:
         """Reader thread: child messages -> the loop (live text straight to the viewers)."""
+        conn = self._conn
+        assert conn is not None
         while True:
             try:
-                msg = self._conn.recv()
+                msg = conn.recv()
             except (EOFError, OSError):
                 self.loop.call_soon_threadsafe(self._gone)
                 return

@@ -137,7 +137,7 @@ class SessionStore:
                 )
             result = reanalyse_with_choice(result, side, np.asarray(flags, bool))
         summary = result.summary().to_dict()
-        settings = {"calibration_window_s": list(window)}
+        settings: dict[str, object] = {"calibration_window_s": list(window)}
         if keep:
             settings["clinician_choice"] = {k: [bool(x) for x in v] for k, v in keep.items()}
         with unit_of_work(self.factory) as s:
