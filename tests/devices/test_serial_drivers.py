@@ -63,8 +63,9 @@ def test_unplug_shows_disconnected_within_1s_and_replug_reconnects(protocol, tmp
             assert dev.status()[1].connected
         kept = sink.count("pelvis")
         assert kept >= before  # what was delivered stays delivered
-        time.sleep(0.4)  # the link now dangles: reopen attempts fail with "not found"
-        assert "not found" in dev.status()[0].message
+        # the link now dangles: reopen attempts fail with "not found" (the first one within
+        # the reconnect loop's period; a busy machine may delay it, so wait rather than sleep)
+        assert wait_for(lambda: "not found" in dev.status()[0].message, 3.0), dev.status()[0]
         t_plug = time.monotonic()
         emu.plug(key, PtyPair(link))  # a new pty behind the same path: replug
         t_back = sink.wait_status("pelvis", True, 2.0, since=t_plug)
