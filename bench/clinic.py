@@ -139,7 +139,7 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
                 short.append(wall - float(trial_t[-1] - trial_t[0]))
         finally:
             server.terminate()
-            server.wait(20)
+            server.wait(60)
     live = np.concatenate(lat) * 1000
     hl = np.asarray(health) * 1000
     return {

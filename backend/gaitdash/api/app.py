@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from contextlib import asynccontextmanager
 from dataclasses import dataclass, field
@@ -88,11 +89,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
-            for eng in list(app.state.gaitdash.sessions.values()):
-                try:
-                    await eng.close()
-                except Exception:
-                    log.exception("closing session %s", eng.session_id)
+            live_sessions = list(app.state.gaitdash.sessions.values())
+            closed = await asyncio.gather(
+                *(eng.close() for eng in live_sessions), return_exceptions=True
+            )  # all at once: each stores its trial in its own process
+            for eng, result in zip(live_sessions, closed, strict=True):
+                if isinstance(result, BaseException):
+                    log.error("closing session %s: %s", eng.session_id, result)
             if not await drain_writers(timeout_s=10.0):
                 log.error(
                     "some trials could not be stored before shutdown; their samples are "

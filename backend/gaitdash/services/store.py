@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import functools
+import time
 from pathlib import Path
 
 import numpy as np
+from sqlalchemy.exc import OperationalError
 
 from .. import __version__
 from ..core.analysis import reanalyse_with_choice
@@ -12,6 +15,30 @@ from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, AuditRepo, CalibrationRepo, TrialRepo
 from .analysis import analyse, combined_recording, curves_payload
 from .errors import InvalidInput
+
+#: how long a short write (a calibration, a new trial) keeps retrying a busy database
+BUSY_RETRY_S = 15.0
+
+
+def retry_when_busy(fn):
+    """Retry a short unit of work while SQLite says "database is locked" (several session
+    processes and the API write to one file; a loaded machine can hold the lock past the
+    busy timeout), for at most :data:`BUSY_RETRY_S`; other errors go through at once."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        deadline = time.monotonic() + BUSY_RETRY_S
+        pause = 0.1
+        while True:
+            try:
+                return fn(*args, **kwargs)
+            except OperationalError as exc:
+                if "locked" not in str(exc).lower() or time.monotonic() + pause > deadline:
+                    raise
+            time.sleep(pause)
+            pause = min(1.0, 2 * pause)
+
+    return wrapper
 
 
 class SessionStore:
@@ -30,6 +57,7 @@ class SessionStore:
         #: where a trial's chunks go while the database refuses them (beside the database)
         self.spill_dir = spill_dir
 
+    @retry_when_busy
     def save_calibration(
         self, session_id: int, frames, cal, reason: str | None, spread_deg: dict
     ) -> int:
@@ -64,6 +92,7 @@ class SessionStore:
             )
             return row.id
 
+    @retry_when_busy
     def create_trial(self, session_id: int, calibration_id: int | None, sensors, rate_hz) -> int:
         with unit_of_work(self.factory) as s:
             row = TrialRepo(s).create(
