@@ -93,8 +93,15 @@ def test_every_file_carries_attribution_and_licence():
 
 
 def test_choice_by_age_and_manual():
-    adult = normative.choose_reference(40.0)
-    assert adult.id == "pinzone2014" and adult.warnings  # says the curves are of children
+    adult = normative.choose_reference(40.0)  # adults: Schreiber 2019, referenced to standing
+    assert (adult.id, adult.condition, adult.referencing) == (
+        "schreiber2019",
+        "comfortable",
+        "standing",
+    )
+    assert not adult.warnings and "as the sensors are" in adult.label
+    kids = normative.choose_reference(40.0, "pinzone2014")
+    assert kids.warnings and "children" in kids.warnings[0]  # an adult against children: said
     child = normative.choose_reference(9.0)
     assert (child.id, child.condition) == ("schwartz2008", "free") and not child.warnings
     assert normative.choose_reference(None).id == "schwartz2008"
