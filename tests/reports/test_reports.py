@@ -88,7 +88,9 @@ def test_pdf_opens_with_the_patient_and_every_section(session_pdf, tmp_path):
         "generated",
     ):
         assert title in text, title
-    assert "No adult normative curves" in text  # an adult compared with children: said
+    # an adult: the adult band, referenced to standing like the IMU angles, and said so
+    flat = " ".join(text.split())
+    assert "Schreiber 2019" in flat and "referenced to standing, as the sensors are" in flat
     assert pdf_pages(pdf, tmp_path) == 3
 
 

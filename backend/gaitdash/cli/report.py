@@ -19,6 +19,11 @@ def cmd_report(args) -> int:
 
     if args.alignment not in normative.ALIGNMENTS:
         raise UsageError(f"--alignment must be one of {', '.join(normative.ALIGNMENTS)}")
+    if args.reference is not None:
+        try:
+            normative.parse_choice(args.reference)
+        except ValueError as exc:
+            raise UsageError(f"--{exc}") from None
     settings = _settings(args)
     prepare_database(settings)
     engine = make_engine(settings.resolved_database_url)
@@ -47,11 +52,17 @@ def cmd_report(args) -> int:
                 "session.report",
                 entity="session",
                 entity_id=args.session_id,
-                detail={"format": "pdf", "via": "command line", "trial_id": data.trial.id},
+                detail={
+                    "format": "pdf",
+                    "via": "command line",
+                    "trial_id": data.trial.id,
+                    "reference": f"{data.reference.id}:{data.reference.condition}",
+                },
             )
     finally:
         engine.dispose()
     print(f"wrote {out} (trial #{data.trial.id}, {len(pdf) // 1024} KiB)", file=sys.stderr)
+    print(f"normal band: {normative.band_caption(data.reference)}", file=sys.stderr)
     return 0
 
 
@@ -69,7 +80,13 @@ def register(sub) -> None:
     p.add_argument(
         "--reference",
         default=None,
-        help="pinzone2014 | schwartz2008[:very_slow|slow|free|fast|very_fast] (default: by age)",
+        help=(
+            "normal band, REF[:CONDITION]: schreiber2019[:comfortable|fast|comfortable_absolute|"
+            "fast_absolute] (adults, referenced to standing unless *_absolute), "
+            "fukuchi2018[:young|older] (adults, absolute), "
+            "schwartz2008[:very_slow|slow|free|fast|very_fast], pinzone2014 (children). "
+            "Default by age: adults schreiber2019:comfortable, children schwartz2008:free"
+        ),
     )
     p.add_argument("--alignment", default="published", help="published | offset")
     p.add_argument("--data-dir", default=None, help="folder of the database (GAITDASH_DATA_DIR)")

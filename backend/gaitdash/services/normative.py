@@ -456,7 +456,7 @@ def reference(
         tuple(warnings),
         n=c.get("n", doc.get("n")),
         age_years=(float(ages[0]), float(ages[1])) if ages else None,
-        speed=c.get("speed", c["label"] if ref_id == "schwartz2008" else ""),
+        speed=c.get("speed", c["label"]),
         referencing=referencing,
         table6=dict(c.get("table6", {})),
     )

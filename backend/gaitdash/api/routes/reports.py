@@ -35,15 +35,10 @@ def _choice(alignment: str, reference: str | None) -> None:
     if alignment not in reports.normative.ALIGNMENTS:
         raise InvalidInput(f"alignment must be one of {', '.join(reports.normative.ALIGNMENTS)}")
     if reference is not None:
-        ref_id, _, cond = reference.partition(":")
-        if ref_id not in reports.normative.REFERENCES or (
-            cond and (ref_id != "schwartz2008" or cond not in reports.normative.SCHWARTZ_SPEEDS)
-        ):
-            raise InvalidInput(
-                "reference must be pinzone2014 or schwartz2008[:"
-                + "|".join(reports.normative.SCHWARTZ_SPEEDS)
-                + "]"
-            )
+        try:
+            reports.normative.parse_choice(reference)
+        except ValueError as exc:
+            raise InvalidInput(str(exc)) from None
 
 
 @router.get("/sessions/{session_id}/report.pdf")
@@ -56,8 +51,10 @@ async def session_report(
     user: CurrentUser = Depends(current_user),
 ) -> Response:
     """The session's clinical report (PDF). ``trial``: the trial reported (default: the one
-    with the most accepted cycles); ``reference``: pinzone2014 | schwartz2008[:speed]
-    (default by age); ``alignment``: normal bands as published or mean-offset-aligned."""
+    with the most accepted cycles); ``reference``: ``ref[:condition]``, e.g.
+    schreiber2019:fast, fukuchi2018:older, schwartz2008:slow (default by age: adults
+    schreiber2019:comfortable, referenced to standing; children schwartz2008:free);
+    ``alignment``: normal bands as published or mean-offset-aligned."""
     st = state(request)
     _choice(alignment, reference)
 
@@ -161,7 +158,14 @@ def trial_normative(
     user: CurrentUser = Depends(current_user),
 ) -> dict:
     """Normal bands (mean ± SD, 101 points) for a trial's patient: chosen by age, or
-    ``reference``; ``alignment=offset`` shifts each band by the patient-minus-normal mean."""
+    ``reference`` (``ref[:condition]``, see ``normative.choice_help``); ``alignment=offset``
+    shifts each band by the patient-minus-normal mean.
+
+    ``reference`` describes the band: besides the fields of old, ``n``, ``age_years``,
+    ``speed``, ``band_alignment`` (``standing``: referenced to standing as the sensors are;
+    ``absolute``), ``band_alignment_text`` and ``caption`` (the line to print next to the
+    band); ``table6`` gives the Table 6 normal ranges (low, high) of the bands shown, and
+    ``choices`` every valid ``reference`` value."""
     import datetime as dt
 
     import numpy as np
@@ -192,7 +196,15 @@ def trial_normative(
             if vals:
                 means[angle] = np.nanmean(np.vstack(vals), axis=0)
         bands = {**bands, **norm.aligned(ref, means)}
-    audit(request, user, "trial.normative.read", "trial", trial_id, {"reference": ref.id})
+    audit(
+        request,
+        user,
+        "trial.normative.read",
+        "trial",
+        trial_id,
+        {"reference": f"{ref.id}:{ref.condition}"},
+    )
+    meta = ref.metadata()
     return {
         "reference": {
             "id": ref.id,
@@ -206,8 +218,16 @@ def trial_normative(
             "toe_off_percent": ref.toe_off_percent,
             "reason": ref.reason,
             "warnings": list(ref.warnings),
+            "n": meta["n"],
+            "age_years": meta["age_years"],
+            "speed": meta["speed"],
+            "band_alignment": meta["alignment"],
+            "band_alignment_text": meta["alignment_text"],
+            "caption": meta["caption"],
         },
         "alignment": alignment,
+        "choices": norm.choice_help(),
+        "table6": norm.table6_ranges(ref, bands),
         "bands": {
             k: {
                 "lower": [round(float(x), 3) for x in b.lower],
