@@ -45,7 +45,7 @@ def test_rebuilt_files_equal_the_committed_ones(rebuilt, shared_data, tmp_path):
     for path in written:
         assert path.read_bytes() == (normative.DATA_DIR / path.name).read_bytes()
     for name in ("normative_schreiber2019.json", "normative_fukuchi2018.json"):
-        assert (normative.DATA_DIR / name).stat().st_size < 100_000
+        assert (normative.DATA_DIR / name).stat().st_size < 150_000
 
 
 def test_docs_table_is_the_generated_one(rebuilt):
@@ -88,6 +88,18 @@ def test_referenced_bands_are_zero_at_standing_and_differ_from_absolute_by_the_o
     assert 50 < knee.max() < 70 and abs(knee[0]) < 8  # swing peak; heel strike near straight
     hip_ab = ref.bands["hip_abduction"].mean
     assert hip_ab[5:25].min() < -2  # adduction in loading (abduction positive)
+
+
+def test_the_emulated_imu_view_agrees_in_the_sagittal_plane():
+    doc = normative.load_document("schreiber2019")
+    assert set(doc["conditions"]) == set(normative.SCHREIBER_CONDITIONS)
+    imu = normative.reference("schreiber2019", "comfortable_imu")
+    sub = normative.reference("schreiber2019", "comfortable")
+    assert imu.referencing == "standing" and "emulated" in imu.label
+    for angle in ("hip_flexion", "knee_flexion"):
+        assert np.max(np.abs(imu.bands[angle].mean - sub.bands[angle].mean)) < 1.0
+        assert doc["referenced_vs_imu"][angle]["rms_mean"] < 1.0
+    assert doc["referenced_vs_imu"]["knee_flexion"]["cycles"] == 64  # 16 x 2 speeds x 2 sides
 
 
 def normative_build_angles():

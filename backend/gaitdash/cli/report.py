@@ -81,8 +81,9 @@ def register(sub) -> None:
         "--reference",
         default=None,
         help=(
-            "normal band, REF[:CONDITION]: schreiber2019[:comfortable|fast|comfortable_absolute|"
-            "fast_absolute] (adults, referenced to standing unless *_absolute), "
+            "normal band, REF[:CONDITION]: schreiber2019[:comfortable|fast|*_absolute|*_imu] "
+            "(adults, referenced to standing unless *_absolute; *_imu: seen through emulated "
+            "IMUs), "
             "fukuchi2018[:young|older] (adults, absolute), "
             "schwartz2008[:very_slow|slow|free|fast|very_fast], pinzone2014 (children). "
             "Default by age: adults schreiber2019:comfortable, children schwartz2008:free"

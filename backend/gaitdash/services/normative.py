@@ -14,7 +14,8 @@ Data (``gaitdash/data/``, each file with its attribution and licence inside, see
   (21-64 years), built by gaitdash from ISB anatomical markers with its own joint-coordinate
   code (:mod:`gaitdash.services.normative_build`): conditions ``comfortable`` and ``fast``
   are **referenced to standing** (each subject's walk minus the same subject's standing
-  angles: the zero an IMU calibrated while standing has), ``*_absolute`` as measured.
+  angles: the zero an IMU calibrated while standing has), ``*_absolute`` as measured,
+  ``*_imu`` the walks seen through emulated IMUs calibrated in the standing frame.
   101 points; Table 6 ranges from per-subject values. **The default for adults.**
 - ``normative_fukuchi2018.json``: Fukuchi, Fukuchi & Duarte (2018), healthy adults by age
   group (``young`` 21-37 y, ``older`` 50-84 y), absolute optical, 51 points (sagittal hip,
@@ -67,7 +68,14 @@ _SHORT = {
     "pinzone2014": "Pinzone 2014",
 }
 SCHWARTZ_SPEEDS = ("very_slow", "slow", "free", "fast", "very_fast")
-SCHREIBER_CONDITIONS = ("comfortable", "fast", "comfortable_absolute", "fast_absolute")
+SCHREIBER_CONDITIONS = (
+    "comfortable",
+    "fast",
+    "comfortable_absolute",
+    "fast_absolute",
+    "comfortable_imu",
+    "fast_imu",
+)
 FUKUCHI_GROUPS = ("young", "older")
 #: how a band is displayed: as in its file, or shifted by the patient-minus-normal mean
 ALIGNMENTS = ("published", "offset")

@@ -32,8 +32,10 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from ..core.angles import leg_angles
+from ..core.calibration import calibrate
 from ..core.cycles import N_POINTS, normalise, segment_cycles
 from ..core.markers import HJC_CITATION, ISB_LABELS, segment_frames
 from ..core.parameters import table6
@@ -109,12 +111,26 @@ def _nearest(t: np.ndarray, times) -> np.ndarray:
     return np.array([int(np.argmin(np.abs(t - x))) for x in times], dtype=int)
 
 
-def _angles_of(markers: dict) -> dict[str, np.ndarray]:
-    frames = segment_frames(markers)
+def _angles_of(frames: dict) -> dict[str, np.ndarray]:
     out: dict[str, np.ndarray] = {}
     for side in SIDES:
         out.update(leg_angles(side, frames["pelvis"], *(frames[s] for s in leg_sensors(side))))
     return out
+
+
+def imu_view_angles(standing: dict, walk: dict) -> dict[str, np.ndarray]:
+    """The walk as gaitdash would report it from IMUs calibrated in the standing frame.
+
+    Each marker segment frame plays one rigidly mounted sensor (the lab's z is up); a 5 s
+    still window of the standing frame goes through :func:`gaitdash.core.calibration.
+    calibrate` (pelvis gravity correction, Table 1 frames, Eq. 7 offsets), then the walk's
+    frames through the same offsets and :func:`gaitdash.core.angles.leg_angles`. The exact
+    counterpart of an IMU session, against which 'walk minus standing' is checked.
+    """
+    t = np.arange(501) / 100.0
+    still = {k: Rotation.concatenate([r] * t.size) for k, r in standing.items()}
+    cal = calibrate(t, still, (0.0, 5.0))
+    return _angles_of(cal.body_orientations(walk))
 
 
 def schreiber_subject(folder: Path) -> dict:
@@ -124,7 +140,8 @@ def schreiber_subject(folder: Path) -> dict:
     if len(static) != 1:
         raise ValueError(f"{folder}: expected one standing trial")
     _, stand, _ = read_c3d(static[0])
-    standing = {k: float(np.mean(v)) for k, v in _angles_of(stand).items()}
+    stand_frames = segment_frames(stand)
+    standing = {k: float(np.mean(v)) for k, v in _angles_of(stand_frames).items()}
     out: dict = {"id": folder.name, "standing": standing, "speeds": {}, "excluded": []}
     for speed, code in SCHREIBER_SPEEDS.items():
         walks = sorted((folder / "dynamic").glob(f"*_{code}_*.c3d"))
@@ -140,8 +157,10 @@ def schreiber_subject(folder: Path) -> dict:
         if missing:
             out["excluded"].append(f"{walks[0].name} lacks {', '.join(sorted(missing))}")
             continue
-        ang = _angles_of(m)
+        frames = segment_frames(m)
+        ang = _angles_of(frames)
         ref = {k: v - standing[k] for k, v in ang.items()}
+        imu = imu_view_angles(stand_frames, frames)
         res: dict = {"file": walks[0].name, "sides": {}}
         origin = 0.5 * (m["R_IAS"] + m["L_IAS"])
         for side in SIDES:
@@ -164,8 +183,15 @@ def schreiber_subject(folder: Path) -> dict:
                 "referenced": {
                     a: normalise(t, ref[f"{side}_{a}"], c.start_s, c.end_s)[0] for a in ANGLES
                 },
+                "imu": {a: normalise(t, imu[f"{side}_{a}"], c.start_s, c.end_s)[0] for a in ANGLES},
                 "table6_absolute": {k: float(v[0]) for k, v in table6(c, ang).items()},
                 "table6_referenced": {k: float(v[0]) for k, v in table6(c, ref).items()},
+                "table6_imu": {k: float(v[0]) for k, v in table6(c, imu).items()},
+                # RMS over the cycle of (walk - standing) - IMU view, per angle
+                "rms_referenced_vs_imu": {
+                    a: float(np.sqrt(np.mean((ref[f"{side}_{a}"] - imu[f"{side}_{a}"])[span] ** 2)))
+                    for a in ANGLES
+                },
                 "toe_off_percent": 100.0 * float(c.toe_off_s[0] - c.start_s[0]) / dur,
                 "speed_m_per_s": float(np.linalg.norm(disp)) / 1000.0 / dur,
             }
@@ -211,8 +237,33 @@ def standing_offsets(subjects: list[dict]) -> dict[str, dict]:
     return out
 
 
+def referenced_vs_imu(subjects: list[dict], conditions: dict) -> dict[str, dict]:
+    """Per angle: how far 'walk minus standing' is from the emulated IMU view: RMS over each
+    cycle (mean and max over all cycles, both speeds and sides) and the largest difference
+    of the two comfortable-speed band means over the cycle."""
+    out = {}
+    for a in ANGLES:
+        rms = [
+            side["rms_referenced_vs_imu"][a]
+            for s in subjects
+            for res in s["speeds"].values()
+            for side in res["sides"].values()
+        ]
+        d = np.subtract(
+            conditions["comfortable"]["curves"][a]["mean"],
+            conditions["comfortable_imu"]["curves"][a]["mean"],
+        )
+        out[a] = {
+            "rms_mean": round(float(np.mean(rms)), 2) + 0.0,
+            "rms_max": round(float(np.max(rms)), 2) + 0.0,
+            "cycles": len(rms),
+            "band_mean_max_diff": round(float(np.max(np.abs(d))), 2) + 0.0,
+        }
+    return out
+
+
 def build_schreiber(folder: Path) -> dict:
-    """The Schreiber 2019 JSON document (four conditions) from the copied c3d files."""
+    """The Schreiber 2019 JSON document (six conditions) from the copied c3d files."""
     subjects = [schreiber_subject(d) for d in sorted(folder.iterdir()) if d.is_dir()]
     anthro = _anthropometrics(folder)
     ages = [float(anthro[s["id"]]["age"]) for s in subjects]
@@ -230,17 +281,18 @@ def build_schreiber(folder: Path) -> dict:
         speeds = [_subject_mean(s, speed, "speed_m_per_s") for s in walkers]
         toe = [_subject_mean(s, speed, "toe_off_percent") for s in walkers]
         sp = _msd(speeds)
-        for kind in ("referenced", "absolute"):
-            name = speed if kind == "referenced" else f"{speed}_absolute"
-            zero = "standing" if kind == "referenced" else "absolute"
-            conditions[name] = _band_condition(
+        for kind in ("referenced", "absolute", "imu"):
+            name = {"referenced": speed, "absolute": f"{speed}_absolute", "imu": f"{speed}_imu"}
+            zero = "absolute" if kind == "absolute" else "standing"
+            label = {
+                "referenced": f"{speed} speed, referenced to standing, as the sensors are",
+                "absolute": f"{speed} speed, absolute (optical)",
+                "imu": f"{speed} speed, as standing-calibrated IMUs would report it (emulated)",
+            }
+            conditions[name[kind]] = _band_condition(
                 [_subject_mean(s, speed, kind) for s in walkers],
                 [_subject_mean(s, speed, f"table6_{kind}") for s in walkers],
-                (
-                    f"{speed} speed, referenced to standing, as the sensors are"
-                    if kind == "referenced"
-                    else f"{speed} speed, absolute (optical)"
-                ),
+                label[kind],
                 referencing=zero,
                 population=(
                     f"injury-free adults, {min(w_ages):.0f}-{max(w_ages):.0f} years (n = "
@@ -286,6 +338,7 @@ def build_schreiber(folder: Path) -> dict:
         "percent": _r(np.arange(N_POINTS), 0),
         "default_condition": "comfortable",
         "standing_offsets": standing_offsets(subjects),
+        "referenced_vs_imu": referenced_vs_imu(subjects, conditions),
         "subjects": [s["id"] for s in subjects],
         "excluded_walks": [f"{s['id']}: {x}" for s in subjects for x in s["excluded"]],
         "conditions": conditions,
@@ -417,6 +470,22 @@ def offsets_table(doc: dict) -> str:
     for a, v in doc["standing_offsets"].items():
         cells = [f"{v[k]['mean']:+.1f} ± {v[k]['sd']:.1f}" for k in ("right", "left", "both")]
         lines.append(f"| {_ANGLE_TEXT[a]} | " + " | ".join(cells) + " |")
+    cmp = doc["referenced_vs_imu"]
+    n = next(iter(cmp.values()))["cycles"]
+    lines += [
+        "",
+        f"'Walk minus standing' against the emulated IMU view (`*_imu`), over the {n} cycles "
+        "(degrees):",
+        "",
+        "| angle | RMS difference, mean | RMS difference, max | comfortable band means, max "
+        "difference |",
+        "|---|---|---|---|",
+    ]
+    for a, v in cmp.items():
+        lines.append(
+            f"| {_ANGLE_TEXT[a]} | {v['rms_mean']:.1f} | {v['rms_max']:.1f} | "
+            f"{v['band_mean_max_diff']:.1f} |"
+        )
     return "\n".join(lines)
 
 
