@@ -449,10 +449,12 @@ def reference(
         else f"{short} ({c['label']}), optical, as published"
     )
     ages = c.get("age_years", doc.get("age_years"))
+    # the adult files' titles name the condition (speed or group, and the band's zero)
+    title = f"{doc['title']}: {c['label']}" if "referencing" in c else doc["title"]
     return Reference(
         ref_id,
         cond,
-        doc["title"],
+        title,
         label,
         doc["citation"],
         doc["licence"],

@@ -306,7 +306,7 @@ def build_schreiber(folder: Path) -> dict:
             )
     return {
         "id": "schreiber2019",
-        "title": "Schreiber 2019, injury-free adults, standing-referenced and absolute",
+        "title": "Schreiber 2019, injury-free adults",
         "citation": SCHREIBER_CITATION,
         "hjc_citation": HJC_CITATION,
         "source": (
@@ -319,8 +319,8 @@ def build_schreiber(folder: Path) -> dict:
         "n": n,
         "age_years": [min(ages), max(ages)],
         "measurement": (
-            "optical motion capture, ISB anatomical markers; angles computed by gaitdash "
-            "(core/markers.py frames, core/angles.py joint coordinate system)"
+            "optical motion capture, ISB anatomical markers; joint angles computed by gaitdash "
+            "with the joint coordinate system of its IMU angles"
         ),
         "sign_convention": SIGN_NOTE,
         "derivation": (
@@ -416,7 +416,7 @@ def build_fukuchi(folder: Path) -> dict:
     all_ages = [s["age"] for s in info]
     return {
         "id": "fukuchi2018",
-        "title": "Fukuchi 2018, healthy adults by age group (young, older), absolute",
+        "title": "Fukuchi 2018, healthy adults by age group",
         "citation": FUKUCHI_CITATION,
         "source": (
             "github.com/demotu/gait_score at commit 1a7dd6f15118b8423aa69db7f712996b72ead4f6, "
