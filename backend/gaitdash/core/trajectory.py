@@ -9,8 +9,8 @@ quaternions, z up, as the recording CSV holds them). Steps of :func:`foot_trajec
    sigma_g^2``; samples with ``T < 1`` in runs of at least ``min_stance_s`` are stance.
    Every term is a moving average, so the detector is vectorised.
 2. **Orientation**: the gyroscope integrated as a product of per-sample rotations
-   ``exp(omega dt)``; the cumulative product is a parallel prefix (Hillis-Steele) scan of
-   ``log2(n)`` vectorised quaternion products, not a per-sample loop. (Or the recording's
+   ``exp(omega dt)``; the cumulative product is a blocked parallel prefix scan (about two
+   full-length vectorised quaternion products), not a per-sample loop. (Or the recording's
    orientation, ``orientation_source="quaternion"``.) Tilt is then reset at every stance:
    the mean specific force of a stance, turned into the integrated frame, must point
    straight up, and the minimal rotation that makes it do so is interpolated (slerp)
@@ -212,7 +212,7 @@ def integrate_gyro(gyro_rad_s: np.ndarray, time_s: np.ndarray) -> np.ndarray:
     """Orientation (n, 4) scalar-first, sensor -> start frame, from the angular velocity.
 
     ``q_k = q_{k-1} ⊗ exp((omega_{k-1} + omega_k) dt_k / 2)``, ``q_0`` identity; the
-    cumulative product is a Hillis-Steele prefix scan (``ceil(log2 n)`` array products).
+    cumulative product is a blocked parallel prefix scan (:func:`prefix_product`).
     """
     g = np.asarray(gyro_rad_s, float)
     t = np.asarray(time_s, float)
@@ -222,11 +222,39 @@ def integrate_gyro(gyro_rad_s: np.ndarray, time_s: np.ndarray) -> np.ndarray:
     if n > 1:
         rotvec = 0.5 * (g[1:] + g[:-1]) * np.diff(t)[:, None]
         q[1:] = Rotation.from_rotvec(rotvec).as_quat(scalar_first=True)
-    d = 1
-    while d < n:
-        q[d:] = quat_multiply(q[:-d], q[d:])
-        d *= 2
+    q = prefix_product(q)
     return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def prefix_product(q: np.ndarray, block: int = 64) -> np.ndarray:
+    """Cumulative Hamilton products ``q_0 ⊗ q_1 ⊗ ... ⊗ q_k`` of (n, 4) quaternions.
+
+    Vectorised without a per-sample loop: the samples are cut into blocks of ``block``;
+    the products inside every block are built column by column for all blocks at once
+    (``block`` array products), the block totals by a Hillis-Steele scan (``log2`` of the
+    number of blocks), and each block is finally multiplied by the product of the blocks
+    before it: about two full-length array products in all.
+    """
+    q = np.asarray(q, float)
+    n = q.shape[0]
+    if n == 0:
+        return q.copy()
+    m = -(-n // block)
+    qq = np.empty((m * block, 4))
+    qq[:n] = q
+    qq[n:] = (1.0, 0.0, 0.0, 0.0)
+    qq = qq.reshape(m, block, 4)
+    for k in range(1, block):
+        qq[:, k] = quat_multiply(qq[:, k - 1], qq[:, k])
+    total = qq[:, -1].copy()
+    d = 1
+    while d < m:
+        total[d:] = quat_multiply(total[:-d], total[d:])
+        d *= 2
+    before = np.empty((m, 1, 4))
+    before[0, 0] = (1.0, 0.0, 0.0, 0.0)
+    before[1:, 0] = total[:-1]
+    return quat_multiply(before, qq).reshape(-1, 4)[:n]
 
 
 def _tilt_reset(q_rel: np.ndarray, acc: np.ndarray, t: np.ndarray, runs: np.ndarray) -> np.ndarray:

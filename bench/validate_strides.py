@@ -1,0 +1,268 @@
+"""Stride length, speed, clearance and foot angles of foot-worn IMUs against known truths.
+
+1. **gaitmap example** (``../shared/data/gaitmap_example``; real NilsPod foot IMUs, 204.8 Hz,
+   acc m/s², gyro deg/s): the true stride length of each of the 57 motion-capture strides
+   is the horizontal displacement of the calcaneus marker between the two stances
+   (``position_sample.csv``: per stride, from its ``min_vel`` sample to the next, in m;
+   checked to 1 mm against the ``L_FCC``/``R_FCC`` trajectories of ``mocap_sample.csv``).
+   That displacement is the one between the stance after ``pre_ic`` and the stance after
+   ``ic``, i.e. the heel-strike-to-heel-strike stride of :func:`stride_parameters`. Scored
+   twice: with the reference events (``pre_ic``, ``tc``, ``ic``) as stride borders, and
+   end to end with our own events (``detect_foot_events`` + ``segment_cycles``), each
+   detected cycle matched to the reference stride whose two heel strikes are both within
+   80 ms. The frame of ``imu_sample.csv`` does not matter (gravity and the sagittal axis
+   are found from the data); ``imu_sample_not_rotated.csv`` gives the same figures.
+2. **OpenShoe closed loop** (``../shared/data/openshoe_loop/square2.mat``): the IMU traces
+   a ~0.3 m square twice and stops at its start. The rate is 100 Hz (the repository's
+   ``Ts = 1/100``; at 250 Hz the same data closes at 18 % instead of ~1 %). Not walking:
+   |gyro| stays below 2.1 rad/s and |acc| below 12 m/s², so the foot-walking stance
+   thresholds call nearly everything stance; it is run with OpenShoe-like strict ones
+   (``OPENSHOE_SETTINGS``). Distance = sum of the horizontal displacements between
+   consecutive stances; end-point error = horizontal distance first to last stance.
+3. **Synthetic foot** (:mod:`gaitdash.core.footpath`): 60 s, 100 Hz, stride length
+   1.3 ± 0.1 m, a random mounting, heading 30°; noiseless and with gyro 0.5 °/s and acc
+   0.02 m/s² white noise plus constant biases (0.3, -0.2, 0.4 °/s; 0.03, -0.02, 0.04
+   m/s²).
+4. **Speed**: 30 minutes of two synthetic feet at 100 Hz, trajectory and stride parameters.
+
+Each block is printed for the chosen drift model (variance clock, ``drift_acc_ref_m_s2 =
+10``) and for plain linear-in-time de-drifting (``None``).
+
+    .venv/bin/python bench/validate_strides.py [--data DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "backend"))
+
+from gaitdash.core.cycles import segment_cycles  # noqa: E402
+from gaitdash.core.foot import detect_foot_events  # noqa: E402
+from gaitdash.core.footpath import synthetic_foot, synthetic_walk_events  # noqa: E402
+from gaitdash.core.trajectory import (  # noqa: E402
+    TrajectorySettings,
+    foot_trajectory,
+    stride_parameters,
+)
+
+DATA = ROOT.parent / "shared" / "data"
+RATE_HZ = 204.8
+MATCH_S = 0.08
+OPENSHOE_RATE_HZ = 100.0
+OPENSHOE_SETTINGS = TrajectorySettings(
+    zupt_gyro_rad_s=0.02, zupt_acc_m_s2=0.1, zupt_window_s=0.1, min_stance_s=0.05
+)
+MODELS = {"variance clock": 10.0, "linear in time": None}
+
+
+@dataclass
+class Errors:
+    """Signed errors (estimate - truth) of one quantity, m."""
+
+    err: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(np.isfinite(self.err).sum())
+
+    @property
+    def median_abs(self) -> float:
+        return float(np.nanmedian(np.abs(self.err)))
+
+    @property
+    def bias(self) -> float:
+        return float(np.nanmean(self.err))
+
+    @property
+    def p95_abs(self) -> float:
+        return float(np.nanpercentile(np.abs(self.err), 95))
+
+    def line(self, unit: float = 100.0, name: str = "cm") -> str:
+        return (
+            f"n {self.n:3d}  median |err| {unit * self.median_abs:5.2f} {name}  "
+            f"bias {unit * self.bias:+5.2f} {name}  p95 {unit * self.p95_abs:5.2f} {name}"
+        )
+
+
+# --- gaitmap --------------------------------------------------------------------------------
+def load_gaitmap(data: Path, name: str = "imu_sample.csv"):
+    """Time, per side (gyro rad/s, acc m/s²), the reference events and true stride lengths."""
+    import pandas as pd
+
+    frame = pd.read_csv(data / name, header=[0, 1], index_col=0)
+    t = np.arange(len(frame)) / RATE_HZ
+    signals = {}
+
+    def col(side: str, kind: str) -> np.ndarray:
+        return np.column_stack(
+            [frame[(f"{side}_sensor", f"{kind}_{a}")].to_numpy(float) for a in "xyz"]
+        )
+
+    for side in ("left", "right"):
+        signals[side] = (np.radians(col(side, "gyr")), col(side, "acc"))
+    events = pd.read_csv(data / "stride_events_sample.csv")
+    pos = pd.read_csv(data / "position_sample.csv")
+    ref = {}
+    for side in ("left", "right"):
+        e = events[events["foot"] == side].sort_values("s_id")
+        p = pos[pos.iloc[:, 0] == f"{side}_sensor"].groupby("s_id").tail(1).sort_values("s_id")
+        length = np.hypot(p["pos_x"].to_numpy(), p["pos_y"].to_numpy())
+        ref[side] = {
+            "pre_ic": e["pre_ic"].to_numpy(int),
+            "tc": e["tc"].to_numpy(int),
+            "ic": e["ic"].to_numpy(int),
+            "length_m": length,
+        }
+    return t, signals, ref
+
+
+def validate_gaitmap(data: Path, drift_acc_ref_m_s2: float | None = 10.0, name="imu_sample.csv"):
+    """Errors of the stride length with reference and with detected borders, and the strides."""
+    t, signals, ref = load_gaitmap(data, name)
+    cfg = TrajectorySettings(drift_acc_ref_m_s2=drift_acc_ref_m_s2)
+    with_ref, detected, strides = [], [], {}
+    for side, (gyr, acc) in signals.items():
+        r = ref[side]
+        tr = foot_trajectory(t, gyr, acc, settings=cfg)
+        sp = stride_parameters(tr, r["pre_ic"], r["ic"], r["tc"])
+        with_ref.append(sp.stride_length_m - r["length_m"])
+        strides[side] = sp
+        fe = detect_foot_events(t, gyro_rad_s=gyr)
+        cyc = segment_cycles(side, t, fe.events.heel_strike_idx, fe.events.toe_off_idx)
+        acc_c = cyc.only_accepted()
+        sp_d = stride_parameters(tr, acc_c.start_idx, acc_c.end_idx, fe.events.toe_off_idx)
+        # match each detected stride to the reference stride with both heel strikes near
+        tol = round(MATCH_S * RATE_HZ)
+        da = np.abs(acc_c.start_idx[:, None] - r["pre_ic"][None, :])
+        db = np.abs(acc_c.end_idx[:, None] - r["ic"][None, :])
+        hit = (da <= tol) & (db <= tol)
+        k = np.argmax(hit, axis=1)
+        ok = hit[np.arange(k.size), k]
+        detected.append(sp_d.stride_length_m[ok] - r["length_m"][k[ok]])
+    return Errors(np.concatenate(with_ref)), Errors(np.concatenate(detected)), strides
+
+
+# --- OpenShoe -------------------------------------------------------------------------------
+def validate_openshoe(data: Path, drift_acc_ref_m_s2: float | None = 10.0):
+    """(end-point error m, distance m) of the closed loop."""
+    import scipy.io
+
+    u = scipy.io.loadmat(data / "square2.mat")["u"]
+    acc, gyr = u[:3].T, u[3:].T
+    t = np.arange(acc.shape[0]) / OPENSHOE_RATE_HZ
+    cfg = replace(OPENSHOE_SETTINGS, drift_acc_ref_m_s2=drift_acc_ref_m_s2)
+    tr = foot_trajectory(t, gyr, acc, settings=cfg)
+    st = tr.stance.astype(np.int8)
+    starts = np.flatnonzero(np.diff(np.concatenate([[0], st])) == 1)
+    p = tr.position_m[starts, :2]
+    distance = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+    return float(np.linalg.norm(p[-1] - p[0])), distance
+
+
+# --- synthetic ------------------------------------------------------------------------------
+def synthetic(noisy: bool, drift_acc_ref_m_s2: float | None = 10.0, seed: int = 3):
+    """Errors of stride length, clearance (m) and foot angles (deg) on the synthetic foot."""
+    from scipy.spatial.transform import Rotation
+
+    t, hs, to = synthetic_walk_events(60.0, 100.0)
+    rng = np.random.default_rng(seed)
+    length = 1.3 + 0.1 * rng.standard_normal(to.size)
+    k = 1.0 if noisy else 0.0
+    foot = synthetic_foot(
+        t,
+        hs,
+        to,
+        stride_length_m=length,
+        heading_deg=30.0,
+        mounting=Rotation.from_euler("xyz", [100, 20, -30], degrees=True),
+        gyro_noise_rad_s=k * np.radians(0.5),
+        acc_noise_m_s2=k * 0.02,
+        gyro_bias_rad_s=k * np.radians([0.3, -0.2, 0.4]),
+        acc_bias_m_s2=k * np.array([0.03, -0.02, 0.04]),
+        seed=seed,
+    )
+    tr = foot_trajectory(
+        t,
+        foot.gyro_rad_s,
+        foot.acc_m_s2,
+        settings=TrajectorySettings(drift_acc_ref_m_s2=drift_acc_ref_m_s2),
+    )
+    truth = foot.stride_truth()
+    sp = stride_parameters(tr, truth["start_idx"], truth["end_idx"], foot.toe_off_idx)
+    # true pitch at the samples the events fall on (the first heel strike is from rest)
+    to_in = foot.toe_off_idx[np.searchsorted(foot.toe_off_idx, truth["start_idx"])]
+    return {
+        "stride_length": Errors(sp.stride_length_m - truth["stride_length_m"]),
+        "clearance": Errors(sp.clearance_m - truth["clearance_m"]),
+        "foot_angle_hs": Errors((sp.foot_angle_hs_deg - foot.pitch_deg[truth["start_idx"]])[1:]),
+        "foot_angle_to": Errors(sp.foot_angle_to_deg - foot.pitch_deg[to_in]),
+    }
+
+
+def speed(duration_s: float = 1800.0, rate_hz: float = 100.0) -> tuple[float, float]:
+    """Wall-clock and CPU seconds (best of three) for trajectory + stride parameters of two feet."""
+    feet = []
+    for phase in (0.0, 0.5):
+        t, hs, to = synthetic_walk_events(duration_s, rate_hz, phase=phase)
+        feet.append(synthetic_foot(t, hs, to, gyro_noise_rad_s=0.01, acc_noise_m_s2=0.02))
+    wall = cpu = np.inf
+    for _ in range(3):  # best of three: the machine is shared
+        tic, cpu0 = time.perf_counter(), time.process_time()
+        for f in feet:
+            tr = foot_trajectory(f.time_s, f.gyro_rad_s, f.acc_m_s2)
+            stride_parameters(tr, f.heel_strike_idx[:-1], f.heel_strike_idx[1:], f.toe_off_idx)
+        wall = min(wall, time.perf_counter() - tic)
+        cpu = min(cpu, time.process_time() - cpu0)
+    return wall, cpu
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=DATA)
+    args = ap.parse_args()
+    gm = args.data / "gaitmap_example"
+    os_ = args.data / "openshoe_loop"
+    for model, ref in MODELS.items():
+        print(f"== drift model: {model} (drift_acc_ref_m_s2={ref})")
+        if (gm / "position_sample.csv").is_file():
+            with_ref, det, strides = validate_gaitmap(gm, ref)
+            print(f"gaitmap, reference borders : stride length {with_ref.line()}")
+            print(f"gaitmap, detected events   : stride length {det.line()}")
+            if ref == 10.0:
+                for side, sp in strides.items():
+                    print(
+                        f"  {side}: speed {np.nanmedian(sp.speed_m_s):.2f} m/s, clearance "
+                        f"{100 * np.nanmedian(sp.clearance_m):.1f} cm, foot angle at HS "
+                        f"{np.nanmedian(sp.foot_angle_hs_deg):+.1f} deg, at TO "
+                        f"{np.nanmedian(sp.foot_angle_to_deg):+.1f} deg (medians)"
+                    )
+        if (os_ / "square2.mat").is_file():
+            end, dist = validate_openshoe(os_, ref)
+            print(
+                f"openshoe loop              : end point {100 * end:.1f} cm after "
+                f"{dist:.2f} m = {100 * end / dist:.2f} % of the distance"
+            )
+        for noisy in (False, True):
+            r = synthetic(noisy, ref)
+            label = "noisy    " if noisy else "noiseless"
+            print(f"synthetic {label}        : stride length {r['stride_length'].line()}")
+            print(f"                             clearance     {r['clearance'].line()}")
+            print(f"                             foot angle HS {r['foot_angle_hs'].line(1, 'deg')}")
+            print(f"                             foot angle TO {r['foot_angle_to'].line(1, 'deg')}")
+    wall, cpu = speed()
+    print(
+        f"speed: 30 min of two feet at 100 Hz in {wall:.2f} s wall-clock, "
+        f"{cpu:.2f} s CPU (best of 3)"
+    )
+
+
+if __name__ == "__main__":
+    main()
