@@ -82,8 +82,19 @@ def cmd_analyze(args) -> int:
     write_analysis(result, out)
     t_write = time.perf_counter() - tic
     progress(f"wrote results to {out}")
+    from .strides import write_stride_file
+
+    tic = time.perf_counter()
+    stride_line = write_stride_file(
+        rec,
+        {s: r.cycles for s, r in result.sides.items()},
+        {s: r.events.toe_off_idx for s, r in result.sides.items()},
+        out,
+    )
+    t_strides = time.perf_counter() - tic
     if args.timings:
-        timings = {"parse": t_parse, **result.timings_s, "write": t_write}
+        print(stride_line)
+        timings = {"parse": t_parse, **result.timings_s, "strides": t_strides, "write": t_write}
         print(json.dumps({k: round(v, 4) for k, v in timings.items()}))
     else:
         summary = result.summary()
@@ -94,6 +105,7 @@ def cmd_analyze(args) -> int:
         ]
         print(f"analysed {args.recording}: " + "; ".join(parts))
         print(f"results in {out.resolve()}")
+        print(stride_line)
     return 0
 
 
@@ -162,7 +174,8 @@ def cmd_demo(args) -> int:
     cmd_analyze(ana_args)
     print(
         f"open {out.resolve() / 'analysis' / 'summary.json'} for the parameters, "
-        f"cycles.csv for the mean ± SD curves; the simulator's truth is in {out.resolve() / 'truth'}"
+        "cycles.csv for the mean ± SD curves; the simulator's truth is in "
+        f"{out.resolve() / 'truth'}"
     )
     return 0
 

@@ -3,7 +3,10 @@
     gaitdash events REC --out DIR [--source auto|gyro|orientation] [--progress]
 
 Reads a recording CSV in which the pelvis and the leg sensors other than the feet are
-optional, and writes ``DIR/events.csv`` (``side,event,time``, the format of ``analyze``).
+optional, and writes ``DIR/events.csv`` (``side,event,time``, the format of ``analyze``)
+and, for feet with gyroscope and accelerometer columns, ``DIR/strides.csv`` (stride
+length, speed, clearance and foot angles of the accepted heel-strike-to-heel-strike
+cycles; see :mod:`gaitdash.core.trajectory`).
 Each foot uses its gyroscope columns (``{side}_foot_gx.._gz``, rad/s) when present, else
 its orientation; the sagittal axis is estimated from the walking itself, so the sensor may
 sit in any orientation (see :mod:`gaitdash.core.foot`).
@@ -75,6 +78,16 @@ def cmd_events(args) -> int:
             )
     print(f"events of {args.recording}: " + "; ".join(parts))
     print(f"events in {path.resolve()}")
+
+    from ..core.cycles import segment_cycles
+    from .strides import write_stride_file
+
+    cycles = {
+        side: segment_cycles(side, rec.time_s, fe.events.heel_strike_idx, fe.events.toe_off_idx)
+        for side, fe in feet.items()
+    }
+    toe_offs = {side: fe.events.toe_off_idx for side, fe in feet.items()}
+    print(write_stride_file(rec, cycles, toe_offs, out))
     return 0
 
 
@@ -84,7 +97,7 @@ def register(sub) -> None:
         "events", help="heel strikes and toe offs of the foot sensors (no calibration needed)"
     )
     p.add_argument("recording", help="recording CSV; pelvis and other leg sensors optional")
-    p.add_argument("--out", required=True, help="folder for events.csv")
+    p.add_argument("--out", required=True, help="folder for events.csv (and strides.csv)")
     p.add_argument(
         "--source",
         choices=("auto", "gyro", "orientation"),

@@ -496,6 +496,40 @@ def stride_parameters_of_cycles(trajectory: FootTrajectory, cycles, events) -> S
     return stride_parameters(trajectory, cycles.start_idx, cycles.end_idx, events.toe_off_idx)
 
 
+def recording_strides(
+    recording,
+    cycles: dict,
+    toe_off_idx: dict[str, np.ndarray],
+    settings: TrajectorySettings | None = None,
+) -> tuple[dict[str, StrideParameters], dict[str, str]]:
+    """Stride parameters of every foot of a recording that has gyroscope and accelerometer.
+
+    ``recording`` a :class:`~gaitdash.core.recording.Recording`; ``cycles`` side ->
+    :class:`~gaitdash.core.cycles.Cycles` (all candidates; the result has one entry per
+    candidate, select ``cycles[side].accepted`` for the accepted ones); ``toe_off_idx``
+    side -> every toe off of that foot. Returns the parameters per side and, per side
+    left out, the reason in words.
+    """
+    out: dict[str, StrideParameters] = {}
+    why: dict[str, str] = {}
+    for side, cyc in cycles.items():
+        name = f"{side}_foot"
+        gyro, acc = recording.gyro.get(name), recording.acc.get(name)
+        missing = [w for w, x in (("gyroscope", gyro), ("accelerometer", acc)) if x is None]
+        if missing:
+            why[side] = f"sensor {name} has no {' or '.join(missing)} columns"
+            continue
+        try:
+            tr = foot_trajectory(
+                recording.time_s, gyro, acc, recording.quaternions.get(name), settings
+            )
+        except AnalysisError as exc:
+            why[side] = f"{name}: {exc}"
+            continue
+        out[side] = stride_parameters(tr, cyc.start_idx, cyc.end_idx, toe_off_idx[side])
+    return out, why
+
+
 __all__ = [
     "FootTrajectory",
     "StrideParameters",
@@ -503,6 +537,8 @@ __all__ = [
     "detect_stance",
     "foot_trajectory",
     "integrate_gyro",
+    "prefix_product",
+    "recording_strides",
     "stance_statistic",
     "stride_parameters",
     "stride_parameters_of_cycles",
