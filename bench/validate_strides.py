@@ -14,7 +14,7 @@
    are found from the data); ``imu_sample_not_rotated.csv`` gives the same figures.
 2. **OpenShoe closed loop** (``../shared/data/openshoe_loop/square2.mat``): the IMU traces
    a ~0.3 m square twice and stops at its start. The rate is 100 Hz (the repository's
-   ``Ts = 1/100``; at 250 Hz the same data closes at 18 % instead of ~1 %). Not walking:
+   ``Ts = 1/100``; read at 250 Hz the loop is 0.39 m long and closes at 5 %). Not walking:
    |gyro| stays below 2.1 rad/s and |acc| below 12 m/s², so the foot-walking stance
    thresholds call nearly everything stance; it is run with OpenShoe-like strict ones
    (``OPENSHOE_SETTINGS``). Distance = sum of the horizontal displacements between
@@ -26,9 +26,12 @@
 4. **Speed**: 30 minutes of two synthetic feet at 100 Hz, trajectory and stride parameters.
 
 Each block is printed for the chosen drift model (variance clock, ``drift_acc_ref_m_s2 =
-10``) and for plain linear-in-time de-drifting (``None``).
+2``) and for plain linear-in-time de-drifting (``None``); then the sensitivity of the two
+real data sets to ``drift_acc_ref_m_s2``, and, for comparison, a forward error-state Kalman
+filter with ZUPT (9 states, OpenShoe's noise settings; written here, a per-sample loop) on
+the same stances: its accuracy and its time per sample.
 
-    .venv/bin/python bench/validate_strides.py [--data DIR]
+    .venv/bin/python bench/validate_strides.py [--data DIR] [--no-kalman]
 """
 
 from __future__ import annotations
@@ -60,7 +63,7 @@ OPENSHOE_RATE_HZ = 100.0
 OPENSHOE_SETTINGS = TrajectorySettings(
     zupt_gyro_rad_s=0.02, zupt_acc_m_s2=0.1, zupt_window_s=0.1, min_stance_s=0.05
 )
-MODELS = {"variance clock": 10.0, "linear in time": None}
+MODELS = {"variance clock": 2.0, "linear in time": None}
 
 
 @dataclass
@@ -124,7 +127,7 @@ def load_gaitmap(data: Path, name: str = "imu_sample.csv"):
     return t, signals, ref
 
 
-def validate_gaitmap(data: Path, drift_acc_ref_m_s2: float | None = 10.0, name="imu_sample.csv"):
+def validate_gaitmap(data: Path, drift_acc_ref_m_s2: float | None = 2.0, name="imu_sample.csv"):
     """Errors of the stride length with reference and with detected borders, and the strides."""
     t, signals, ref = load_gaitmap(data, name)
     cfg = TrajectorySettings(drift_acc_ref_m_s2=drift_acc_ref_m_s2)
@@ -151,7 +154,7 @@ def validate_gaitmap(data: Path, drift_acc_ref_m_s2: float | None = 10.0, name="
 
 
 # --- OpenShoe -------------------------------------------------------------------------------
-def validate_openshoe(data: Path, drift_acc_ref_m_s2: float | None = 10.0):
+def validate_openshoe(data: Path, drift_acc_ref_m_s2: float | None = 2.0):
     """(end-point error m, distance m) of the closed loop."""
     import scipy.io
 
@@ -168,7 +171,7 @@ def validate_openshoe(data: Path, drift_acc_ref_m_s2: float | None = 10.0):
 
 
 # --- synthetic ------------------------------------------------------------------------------
-def synthetic(noisy: bool, drift_acc_ref_m_s2: float | None = 10.0, seed: int = 3):
+def synthetic(noisy: bool, drift_acc_ref_m_s2: float | None = 2.0, seed: int = 3):
     """Errors of stride length, clearance (m) and foot angles (deg) on the synthetic foot."""
     from scipy.spatial.transform import Rotation
 
@@ -207,6 +210,103 @@ def synthetic(noisy: bool, drift_acc_ref_m_s2: float | None = 10.0, seed: int = 
     }
 
 
+# --- comparison: a forward error-state Kalman filter with ZUPT -------------------------------
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def eskf_positions(
+    t: np.ndarray,
+    gyr: np.ndarray,
+    acc: np.ndarray,
+    stance: np.ndarray,
+    sigma_acc_m_s2: float = 0.5,
+    sigma_gyro_rad_s: float = np.radians(0.5),
+    sigma_zupt_m_s: float = 0.01,
+) -> np.ndarray:
+    """Positions (n, 3) of a forward ESKF (position, velocity, attitude errors; feedback at
+    every ZUPT sample), the structure of OpenShoe's ``ZUPTaidedINS`` with its noise settings."""
+    from scipy.spatial.transform import Rotation
+
+    n = t.size
+    g = float(np.median(np.linalg.norm(acc[stance], axis=1)))
+    up = acc[:20].mean(axis=0)
+    up /= np.linalg.norm(up)
+    axis = np.cross(up, [0.0, 0.0, 1.0])
+    s = np.linalg.norm(axis)
+    rot = np.eye(3)
+    if s > 1e-9:
+        rot = Rotation.from_rotvec(axis / s * np.arctan2(s, up[2])).as_matrix()
+    p, v = np.zeros(3), np.zeros(3)
+    cov = np.diag([1e-10] * 6 + [np.radians(0.1) ** 2] * 3)
+    h = np.zeros((3, 9))
+    h[:, 3:6] = np.eye(3)
+    r_zupt = np.eye(3) * sigma_zupt_m_s**2
+    f_mat, q = np.eye(9), np.zeros((9, 9))
+    pos = np.zeros((n, 3))
+    for k in range(1, n):
+        dt = t[k] - t[k - 1]
+        rot = rot @ Rotation.from_rotvec(0.5 * (gyr[k] + gyr[k - 1]) * dt).as_matrix()
+        f = rot @ acc[k]
+        a = f - np.array([0.0, 0.0, g])
+        p = p + v * dt + 0.5 * a * dt * dt
+        v = v + a * dt
+        f_mat[0:3, 3:6] = np.eye(3) * dt
+        f_mat[3:6, 6:9] = -_skew(f) * dt
+        q[3:6, 3:6] = np.eye(3) * (sigma_acc_m_s2 * dt) ** 2
+        q[6:9, 6:9] = np.eye(3) * (sigma_gyro_rad_s * dt) ** 2
+        cov = f_mat @ cov @ f_mat.T + q
+        if stance[k]:
+            gain = cov @ h.T @ np.linalg.inv(h @ cov @ h.T + r_zupt)
+            dx = gain @ v
+            p, v = p - dx[0:3], v - dx[3:6]
+            rot = Rotation.from_rotvec(-dx[6:9]).as_matrix() @ rot
+            cov = (np.eye(9) - gain @ h) @ cov
+            cov = 0.5 * (cov + cov.T)
+        pos[k] = p
+    return pos
+
+
+def kalman_comparison(data: Path) -> None:
+    """Print the forward ESKF's figures on gaitmap and OpenShoe (same stances as ours)."""
+    import scipy.io
+
+    gm = data / "gaitmap_example"
+    if (gm / "position_sample.csv").is_file():
+        t, signals, ref = load_gaitmap(gm)
+        errs, took, n = [], 0.0, 0
+        for side, (gyr, acc) in signals.items():
+            tr = foot_trajectory(t, gyr, acc)
+            tic = time.perf_counter()
+            pos = eskf_positions(t, gyr, acc, tr.stance)
+            took, n = took + time.perf_counter() - tic, n + t.size
+            tr_k = replace(tr, position_m=pos, valid=np.ones(t.size, bool))
+            r = ref[side]
+            sp = stride_parameters(tr_k, r["pre_ic"], r["ic"], r["tc"])
+            errs.append(sp.stride_length_m - r["length_m"])
+        us = 1e6 * took / n
+        print(f"gaitmap, reference borders : stride length {Errors(np.concatenate(errs)).line()}")
+        print(
+            f"  {us:.0f} us a sample: 30 min of two feet at 100 Hz would take "
+            f"{us * 2 * 180000 / 1e6:.0f} s (forward pass only; an RTS pass adds a second loop)"
+        )
+    os_ = data / "openshoe_loop" / "square2.mat"
+    if os_.is_file():
+        u = scipy.io.loadmat(os_)["u"]
+        acc, gyr = u[:3].T, u[3:].T
+        t = np.arange(acc.shape[0]) / OPENSHOE_RATE_HZ
+        tr = foot_trajectory(t, gyr, acc, settings=OPENSHOE_SETTINGS)
+        pos = eskf_positions(t, gyr, acc, tr.stance)
+        starts = np.flatnonzero(np.diff(np.concatenate([[0], tr.stance.astype(np.int8)])) == 1)
+        p = pos[starts, :2]
+        dist = float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+        end = float(np.linalg.norm(p[-1] - p[0]))
+        print(
+            f"openshoe loop              : end point {100 * end:.1f} cm after {dist:.2f} m "
+            f"= {100 * end / dist:.2f} % of the distance"
+        )
+
+
 def speed(duration_s: float = 1800.0, rate_hz: float = 100.0) -> tuple[float, float]:
     """Wall-clock and CPU seconds (best of three) for trajectory + stride parameters of two feet."""
     feet = []
@@ -227,6 +327,7 @@ def speed(duration_s: float = 1800.0, rate_hz: float = 100.0) -> tuple[float, fl
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DATA)
+    ap.add_argument("--no-kalman", action="store_true", help="skip the Kalman comparison")
     args = ap.parse_args()
     gm = args.data / "gaitmap_example"
     os_ = args.data / "openshoe_loop"
@@ -236,7 +337,7 @@ def main() -> None:
             with_ref, det, strides = validate_gaitmap(gm, ref)
             print(f"gaitmap, reference borders : stride length {with_ref.line()}")
             print(f"gaitmap, detected events   : stride length {det.line()}")
-            if ref == 10.0:
+            if ref == 2.0:
                 for side, sp in strides.items():
                     print(
                         f"  {side}: speed {np.nanmedian(sp.speed_m_s):.2f} m/s, clearance "
@@ -257,6 +358,22 @@ def main() -> None:
             print(f"                             clearance     {r['clearance'].line()}")
             print(f"                             foot angle HS {r['foot_angle_hs'].line(1, 'deg')}")
             print(f"                             foot angle TO {r['foot_angle_to'].line(1, 'deg')}")
+    print("== sensitivity to drift_acc_ref_m_s2 (real data)")
+    for ref in (0.5, 1.0, 2.0, 4.0, 10.0, 20.0):
+        parts = [f"{ref:5.1f} m/s²:"]
+        if (gm / "position_sample.csv").is_file():
+            with_ref, _, _ = validate_gaitmap(gm, ref)
+            parts.append(
+                f"gaitmap median |err| {100 * with_ref.median_abs:.2f} cm, "
+                f"bias {100 * with_ref.bias:+.2f} cm"
+            )
+        if (os_ / "square2.mat").is_file():
+            end, dist = validate_openshoe(os_, ref)
+            parts.append(f"openshoe end point {100 * end / dist:.2f} %")
+        print("  ".join(parts))
+    if not args.no_kalman:
+        print("== for comparison: forward error-state Kalman filter with ZUPT (9 states)")
+        kalman_comparison(args.data)
     wall, cpu = speed()
     print(
         f"speed: 30 min of two feet at 100 Hz in {wall:.2f} s wall-clock, "

@@ -229,4 +229,4 @@ def test_openshoe_loop_closes(shared_data):
         pytest.skip("openshoe_loop is not in ../shared/data")
     end, distance = _bench().validate_openshoe(data)
     assert distance > 2.0
-    assert end / distance <= 0.015, (end, distance)
+    assert end / distance <= 0.01, (end, distance)

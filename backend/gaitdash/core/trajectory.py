@@ -7,7 +7,12 @@ quaternions, z up, as the recording CSV holds them). Steps of :func:`foot_trajec
 1. **Stance** (zero velocity): a SHOE/GLRT-type statistic (Skog et al. 2010) over a short
    moving window, ``T = (var(acc) + (|mean acc| - g)^2) / sigma_a^2 + mean |gyro|^2 /
    sigma_g^2``; samples with ``T < 1`` in runs of at least ``min_stance_s`` are stance.
-   Every term is a moving average, so the detector is vectorised.
+   Every term is a moving average, so the detector is vectorised. Defaults: a 50 ms
+   window and 0.6 rad/s (gaitmap's ZUPT threshold is 34 °/s), 0.6 m/s²; on the gaitmap
+   example the stride-length median |error| stays within 0.96-1.17 cm for windows of
+   20-100 ms, 0.3-1.0 rad/s and 0.3-1.5 m/s² (at 0.3 m/s², 6 strides lose a stance).
+   Slow, non-walking motion needs far stricter ones (the OpenShoe loop: 0.02 rad/s,
+   0.1 m/s², 100 ms).
 2. **Orientation**: the gyroscope integrated as a product of per-sample rotations
    ``exp(omega dt)``; the cumulative product is a blocked parallel prefix scan (about two
    full-length vectorised quaternion products), not a per-sample loop. (Or the recording's
@@ -19,30 +24,44 @@ quaternions, z up, as the recording CSV holds them). Steps of :func:`foot_trajec
    stance by stance; heading is left as integrated (stride length is a horizontal norm).
 3. **Acceleration** in the global frame minus gravity (``g`` = median ``|acc|`` in stance,
    which absorbs an accelerometer scale error), integrated once to a raw velocity.
-4. **Drift**: the raw velocity at the stance samples is the drift; it is linearly
-   interpolated between the last sample of one stance and the first of the next and
-   subtracted ("linear velocity de-drifting per stride", as gaitmap's
-   ``ForwardBackwardIntegration`` does for position, here for velocity): the velocity is
-   exactly zero in every stance, and a constant acceleration error during the swing is
-   removed exactly. Integrated once more to the position, which therefore stays constant
-   during each stance.
+4. **Drift**: the raw velocity at the stance samples is the drift. Between the last sample
+   of one stance and the first of the next it is interpolated linearly in a *drift clock*
+   ``c(t) = int 1 + (|a(t)| / a_ref)^4 dt`` (``a`` the gravity-free acceleration,
+   ``a_ref = drift_acc_ref_m_s2``) and subtracted, so the velocity is exactly zero in
+   every stance. Integrated once more to the position, which is therefore constant
+   during each stance. With ``a_ref = None`` the clock is time itself: plain linear
+   velocity de-drifting per stride (gaitmap's ``ForwardBackwardIntegration`` idea).
 
-Why linear de-drifting and not an RTS Kalman smoother with ZUPT (gaitmap ``RtsKalman``).
-Measured with ``bench/validate_strides.py``:
+The drift clock is the cumulative variance of a velocity error that grows as a random
+walk whose rate is ``1 + (|a| / a_ref)^4``: white accelerometer noise plus an error that
+grows with the square of the acceleration (scale factor, cross-axis and nonlinearity
+errors, ±16 g saturation and the aliasing of heel-strike impacts sampled at 100-200 Hz).
+For such a walk pinned to zero at both stances (a Brownian bridge) the smoothed estimate
+of the error, which is what an RTS smoother with ZUPT computes, is exactly the linear
+interpolation in that clock. So this is the smoother's answer for this error model,
+without the per-sample loop.
 
-- Accuracy is not the limit: on the gaitmap example (real foot IMUs, 204.8 Hz, stride
-  length of the optical heel marker, 49 strides) the linear de-drift gives a median
-  |error| of 1.6 cm and a bias of -0.5 cm; on the OpenShoe closed loop the end point is
-  0.38 % of the distance walked; on the synthetic foot with 0.5 °/s gyroscope noise,
-  0.02 m/s² accelerometer noise and biases the median |error| is 0.4 cm. A smoother
-  spreads a stance's correction over both neighbouring swings with the error covariance
-  as weight; over a 0.4-0.5 s swing that covariance grows almost linearly, so the
-  correction it makes is nearly the same straight line.
-- Speed is: a Kalman filter and its RTS pass are a sequential loop over samples (9-15
-  states, a matrix product and an inverse per sample), ~20-40 µs a sample in numpy,
-  i.e. 7-15 s for 30 minutes of two feet at 100 Hz, against the 1.5 s budget. The chain
-  above is vectorised: 0.2 s for the same recording (bench).
-- Simplicity: no noise covariances to tune; the only settings are the stance detector's.
+Why this and not an RTS Kalman smoother with ZUPT (gaitmap ``RtsKalman``), in numbers from
+``bench/validate_strides.py`` (same stances for every method):
+
+- gaitmap example (real foot IMUs, 204.8 Hz, 57 strides against the motion-capture heel
+  marker): median |error| 1.11 cm, bias -0.55 cm (with our own detected events and cycles:
+  1.10 cm, -0.26 cm over 56 matched strides). Plain linear de-drifting in time: 4.26 cm,
+  -1.78 cm: on these sensors the velocity error is made at the heel-strike impacts (up to
+  16 g; the accelerometer saturates at 13 of them), not uniformly in time. A forward
+  error-state Kalman filter with ZUPT (9 states, OpenShoe's noise settings, the same
+  stances): 3.61 cm, -1.57 cm.
+- OpenShoe closed loop (not walking: a 0.3 m square traced twice, |acc| < 12 m/s²): end
+  point 0.40 % of the 2.43 m travelled (linear in time 1.22 %, forward Kalman 1.77 %).
+- Synthetic foot (``core/footpath.py``), with 0.5 °/s gyroscope and 0.02 m/s²
+  accelerometer noise and constant biases: median |error| 0.33 cm (noiseless: 0.19 cm).
+- ``a_ref``: gaitmap is insensitive to it up to 10 m/s² (1.11-1.13 cm) and worsens
+  slowly above (1.38 cm at 20); the OpenShoe loop closes at 0.4-1.0 % for 0.5-4 m/s²
+  and at 1.2 % from 10 m/s²; the default 2 m/s² (0.2 g) is in the middle of both ranges.
+- Speed: the chain above is vectorised: 0.5 s for 30 minutes of two feet at 100 Hz. A
+  Kalman filter is a sequential per-sample loop (a 9 x 9 covariance update each sample):
+  56 µs a sample in numpy for the forward pass alone, i.e. 20 s for the same recording,
+  and the RTS pass is a second loop of the same kind, against a 1.5 s budget.
 
 Limits: the position is that of the sensor (not heel or toe); a stance must be detected at
 both ends of a stride (otherwise its values are NaN); on stairs or slopes the stride
@@ -78,6 +97,7 @@ class TrajectorySettings:
     is below 1, e.g. a still foot turning at less than ``zupt_gyro_rad_s``);
     ``min_stance_s``: shorter runs are not stance; ``orientation_source``: ``"gyro"``
     (integrate the gyroscope) or ``"quaternion"`` (the orientation given);
+    ``drift_acc_ref_m_s2``: ``a_ref`` of the drift clock (None: linear in time);
     ``max_gap_s``: longer pauses split the recording into runs integrated apart.
     """
 
@@ -86,7 +106,7 @@ class TrajectorySettings:
     zupt_gyro_rad_s: float = 0.6
     min_stance_s: float = 0.04
     orientation_source: str = "gyro"
-    drift_acc_ref_m_s2: float | None = 10.0
+    drift_acc_ref_m_s2: float | None = 2.0
     max_gap_s: float = GAP_S
 
 
