@@ -230,3 +230,17 @@ def test_openshoe_loop_closes(shared_data):
     end, distance = _bench().validate_openshoe(data)
     assert distance > 2.0
     assert end / distance <= 0.01, (end, distance)
+
+
+def test_long_stride_clearance_and_length():
+    """A 'stride' over several strides (a long cycle) takes the one-by-one path."""
+    foot = _walk()
+    tr = foot_trajectory(foot.time_s, foot.gyro_rad_s, foot.acc_m_s2)
+    truth = foot.stride_truth()
+    a = truth["start_idx"][[0, 2]]
+    b = truth["end_idx"][[1, 9]]  # the second spans 8 strides (~9 s)
+    sp = stride_parameters(tr, a, b, foot.toe_off_idx)
+    np.testing.assert_allclose(sp.clearance_m[1], truth["clearance_m"][2:10].max(), atol=0.005)
+    np.testing.assert_allclose(
+        sp.stride_length_m[1], truth["stride_length_m"][2:10].sum(), atol=0.02
+    )

@@ -450,6 +450,16 @@ def _stance_after(
     return np.where(ok, first, -1)
 
 
+def _clearance(tr: FootTrajectory, ka: np.ndarray, kb: np.ndarray) -> np.ndarray:
+    """Largest height of the sensor above the line joining its positions at ka and kb."""
+    t, z = tr.time_s, tr.position_m[:, 2]
+    width = int(np.max(kb - ka)) + 1
+    idx = np.minimum(ka[:, None] + np.arange(width)[None, :], kb[:, None])
+    frac = (t[idx] - t[ka][:, None]) / (t[kb] - t[ka])[:, None]
+    line = z[ka][:, None] + frac * (z[kb] - z[ka])[:, None]
+    return np.max(z[idx] - line, axis=1)  # padding repeats kb, where the height is 0
+
+
 def stride_parameters(
     trajectory: FootTrajectory,
     start_idx: np.ndarray,
@@ -486,17 +496,12 @@ def stride_parameters(
     length = np.where(ok, np.hypot(d[:, 0], d[:, 1]), np.nan)
     speed = length / (t[b] - t[a]) if a.size else np.empty(0)
     clearance = np.full(a.size, np.nan)
-    if ok.any():
-        ka = sa[ok]
-        kb = sb[ok]
-        width = int(np.max(kb - ka)) + 1
-        idx = ka[:, None] + np.arange(width)[None, :]
-        inside = idx <= kb[:, None]
-        idx = np.minimum(idx, kb[:, None])
-        frac = (t[idx] - t[ka][:, None]) / (t[kb] - t[ka])[:, None]
-        line = pa[ok, 2][:, None] + frac * d[ok, 2][:, None]
-        height = np.where(inside, tr.position_m[idx, 2] - line, -np.inf)
-        clearance[ok] = np.max(height, axis=1)
+    # windows padded to one length; the few long ones (a pause without a gap) one by one
+    short = ok & (sb - sa <= 2 * max_stance)
+    if short.any():
+        clearance[short] = _clearance(tr, sa[short], sb[short])
+    for i in np.flatnonzero(ok & ~short):
+        clearance[i] = _clearance(tr, sa[i : i + 1], sb[i : i + 1])[0]
     # toe off inside each stride
     j = np.searchsorted(to, a, side="right")
     to_in = to[np.minimum(j, max(to.size - 1, 0))] if to.size else np.full(a.size, -1)
