@@ -16,7 +16,10 @@ quaternions, z up, as the recording CSV holds them). Steps of :func:`foot_trajec
 2. **Orientation**: the gyroscope integrated as a product of per-sample rotations
    ``exp(omega dt)``; the cumulative product is a blocked parallel prefix scan (about two
    full-length vectorised quaternion products), not a per-sample loop. (Or the recording's
-   orientation, ``orientation_source="quaternion"``.) Tilt is then reset at every stance:
+   orientation, ``orientation_source="quaternion"``; the gyroscope is the default: same
+   chip and clock as the accelerometer, no fusion filter behind it, and with the tilt reset
+   it loses little: on the noisy synthetic foot 0.35 cm median |error| against 0.30 cm
+   with the *true* orientation.) Tilt is then reset at every stance:
    the mean specific force of a stance, turned into the integrated frame, must point
    straight up, and the minimal rotation that makes it do so is interpolated (slerp)
    between the stance mid-times and applied to the whole orientation. This removes the
