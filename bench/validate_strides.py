@@ -171,7 +171,12 @@ def validate_openshoe(data: Path, drift_acc_ref_m_s2: float | None = 2.0):
 
 
 # --- synthetic ------------------------------------------------------------------------------
-def synthetic(noisy: bool, drift_acc_ref_m_s2: float | None = 2.0, seed: int = 3):
+def synthetic(
+    noisy: bool,
+    drift_acc_ref_m_s2: float | None = 2.0,
+    seed: int = 3,
+    orientation_source: str = "gyro",
+):
     """Errors of stride length, clearance (m) and foot angles (deg) on the synthetic foot."""
     from scipy.spatial.transform import Rotation
 
@@ -196,7 +201,10 @@ def synthetic(noisy: bool, drift_acc_ref_m_s2: float | None = 2.0, seed: int = 3
         t,
         foot.gyro_rad_s,
         foot.acc_m_s2,
-        settings=TrajectorySettings(drift_acc_ref_m_s2=drift_acc_ref_m_s2),
+        foot.quaternions,
+        settings=TrajectorySettings(
+            drift_acc_ref_m_s2=drift_acc_ref_m_s2, orientation_source=orientation_source
+        ),
     )
     truth = foot.stride_truth()
     sp = stride_parameters(tr, truth["start_idx"], truth["end_idx"], foot.toe_off_idx)
@@ -358,6 +366,8 @@ def main() -> None:
             print(f"                             clearance     {r['clearance'].line()}")
             print(f"                             foot angle HS {r['foot_angle_hs'].line(1, 'deg')}")
             print(f"                             foot angle TO {r['foot_angle_to'].line(1, 'deg')}")
+    r = synthetic(True, orientation_source="quaternion")["stride_length"]
+    print(f"synthetic noisy, the true orientation instead of the gyroscope: {r.line()}")
     print("== sensitivity to drift_acc_ref_m_s2 (real data)")
     for ref in (0.5, 1.0, 2.0, 4.0, 10.0, 20.0):
         parts = [f"{ref:5.1f} m/s²:"]

@@ -18,7 +18,7 @@ quaternions, z up, as the recording CSV holds them). Steps of :func:`foot_trajec
    full-length vectorised quaternion products), not a per-sample loop. (Or the recording's
    orientation, ``orientation_source="quaternion"``; the gyroscope is the default: same
    chip and clock as the accelerometer, no fusion filter behind it, and with the tilt reset
-   it loses little: on the noisy synthetic foot 0.35 cm median |error| against 0.30 cm
+   it loses little: on the noisy synthetic foot 0.33 cm median |error| against 0.29 cm
    with the *true* orientation.) Tilt is then reset at every stance:
    the mean specific force of a stance, turned into the integrated frame, must point
    straight up, and the minimal rotation that makes it do so is interpolated (slerp)
