@@ -82,8 +82,19 @@ def cmd_analyze(args) -> int:
     write_analysis(result, out)
     t_write = time.perf_counter() - tic
     progress(f"wrote results to {out}")
+    from .strides import write_stride_file
+
+    tic = time.perf_counter()
+    stride_line = write_stride_file(
+        rec,
+        {s: r.cycles for s, r in result.sides.items()},
+        {s: r.events.toe_off_idx for s, r in result.sides.items()},
+        out,
+    )
+    t_strides = time.perf_counter() - tic
     if args.timings:
-        timings = {"parse": t_parse, **result.timings_s, "write": t_write}
+        print(stride_line)
+        timings = {"parse": t_parse, **result.timings_s, "strides": t_strides, "write": t_write}
         print(json.dumps({k: round(v, 4) for k, v in timings.items()}))
     else:
         summary = result.summary()
@@ -95,6 +106,7 @@ def cmd_analyze(args) -> int:
         ]
         print(f"analysed {args.recording}: " + "; ".join(parts))
         print(f"results in {out.resolve()}")
+        print(stride_line)
     return 0
 
 
