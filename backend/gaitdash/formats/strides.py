@@ -28,7 +28,8 @@ def write_strides(path: str | os.PathLike, strides: dict) -> int:
     One row per stride, sorted by start time (heel strike, s; ties by side in the order
     given); missing values are empty cells. Returns the number of rows.
     """
-    sides, cols = [], {k: [] for k in ("start", "end", *_FIELDS)}
+    sides: list[str] = []
+    cols: dict[str, list] = {k: [] for k in ("start", "end", *_FIELDS)}
     for side, sp in strides.items():
         sides += [side] * len(sp)
         cols["start"].append(sp.start_s)
