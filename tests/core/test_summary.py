@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 from gaitdash.core import catalogue
-from gaitdash.core.analysis import analyze
+from gaitdash.core.analysis import AnalysisSettings, analyze
+from gaitdash.core.cycles import CycleSettings
 from gaitdash.core.parameters import TABLE6
 from gaitdash.core.recording import Recording
 from gaitdash.core.simulate import simulate_walk
@@ -127,12 +128,45 @@ def _walk_keys(d: dict) -> set[tuple[str, str]]:
 
 
 def test_catalogue_covers_the_summary_and_the_summary_the_catalogue(summary):
+    """Orientations only: every parameter that needs nothing more is there, and only those."""
     found = _walk_keys(summary.to_dict())
     for group, key in found:
         assert catalogue.lookup(group, key) is not None, (group, key)
-    assert found == {(p.group, p.key) for p in catalogue.CATALOGUE}
+    assert found == {(p.group, p.key) for p in catalogue.CATALOGUE if p.requires is None}
     # and every value of the typed object has its entry
     assert all(p is not None for _side, p, _k, _v in summary.values())
+
+
+def test_with_foot_imus_the_summary_has_the_whole_catalogue():
+    """Foot gyroscope and accelerometer (the synthetic foot path on the simulator's true
+    events, 1.3 m strides): the stride parameters join the summary, with the right values."""
+    from dataclasses import replace
+
+    from gaitdash.core.footpath import synthetic_foot
+
+    walk = simulate_walk(duration_s=40, seed=3)
+    gyro, acc = {}, {}
+    for side in ("right", "left"):
+        ev = walk.events[side]
+        foot = synthetic_foot(
+            walk.time_s, ev["heel_strike"], ev["toe_off"], stride_length_m=1.3, clearance_m=0.12
+        )
+        gyro[f"{side}_foot"], acc[f"{side}_foot"] = foot.gyro_rad_s, foot.acc_m_s2
+    result = analyze(
+        replace(walk.recording(), gyro=gyro, acc=acc),
+        AnalysisSettings(cycles=CycleSettings(trim_cycles=2)),
+    )
+    s = result.summary()
+    found = _walk_keys(s.to_dict())
+    assert found == {(p.group, p.key) for p in catalogue.CATALOGUE}
+    for side in ("right", "left"):
+        length = s.sides[side].value("stride_length_m")
+        assert abs(length.mean - 1.3) < 0.02 and length.sd < 0.05, length
+        speed = s.sides[side].value("speed_m_s").mean
+        stride = s.sides[side].value("stride_time_s").mean
+        assert abs(speed - 1.3 / stride) < 0.03
+        assert abs(s.sides[side].value("clearance_m").mean - 0.12) < 0.01
+    assert abs(s.symmetry_index_percent["stride_length_m"]) < 2.0
 
 
 def test_catalogue_entries():

@@ -84,17 +84,15 @@ def cmd_analyze(args) -> int:
     progress(f"wrote results to {out}")
     from .strides import write_stride_file
 
-    tic = time.perf_counter()
-    stride_line = write_stride_file(
-        rec,
+    stride_line = write_stride_file(  # computed by the analysis (its "strides" stage)
+        {s: r.strides for s, r in result.sides.items() if r.strides is not None},
+        {s: r.strides_note for s, r in result.sides.items() if r.strides_note},
         {s: r.cycles for s, r in result.sides.items()},
-        {s: r.events.toe_off_idx for s, r in result.sides.items()},
         out,
     )
-    t_strides = time.perf_counter() - tic
     if args.timings:
         print(stride_line)
-        timings = {"parse": t_parse, **result.timings_s, "strides": t_strides, "write": t_write}
+        timings = {"parse": t_parse, **result.timings_s, "write": t_write}
         print(json.dumps({k: round(v, 4) for k, v in timings.items()}))
     else:
         summary = result.summary()

@@ -81,6 +81,7 @@ def cmd_events(args) -> int:
     print(f"events in {path.resolve()}")
 
     from ..core.cycles import segment_cycles
+    from ..core.trajectory import recording_strides
     from .strides import write_stride_file
 
     cycles = {
@@ -88,7 +89,8 @@ def cmd_events(args) -> int:
         for side, fe in feet.items()
     }
     toe_offs = {side: fe.events.toe_off_idx for side, fe in feet.items()}
-    print(write_stride_file(rec, cycles, toe_offs, out))
+    strides, why = recording_strides(rec, cycles, toe_offs)
+    print(write_stride_file(strides, why, cycles, out))
     return 0
 
 

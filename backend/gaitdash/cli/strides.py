@@ -10,16 +10,14 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def write_stride_file(recording, cycles: dict, toe_off_idx: dict, out_dir: Path) -> str:
-    """Compute the accepted strides' parameters, write ``out_dir/strides.csv``; the line to print.
+def write_stride_file(strides: dict, why: dict, cycles: dict, out_dir: Path) -> str:
+    """Write the accepted strides' parameters to ``out_dir/strides.csv``; the line to print.
 
-    ``cycles`` side -> ``Cycles`` (only the accepted ones are written); ``toe_off_idx``
-    side -> every toe off of that foot (sample indices).
+    ``strides`` side -> ``StrideParameters`` of every candidate cycle; ``why`` side -> the
+    reason a side has none; ``cycles`` side -> ``Cycles`` (only the accepted are written).
     """
-    from ..core.trajectory import recording_strides
     from ..formats.strides import write_strides
 
-    strides, why = recording_strides(recording, cycles, toe_off_idx)
     if not strides:
         reasons = "; ".join(why.values()) or "no foot sensor was analysed"
         return f"no strides.csv: stride length needs foot gyroscope and accelerometer ({reasons})"

@@ -36,6 +36,16 @@ from .summary import (
     Rejection,
     SideSummary,
 )
+from .trajectory import StrideParameters, recording_strides
+
+#: spatio-temporal parameters from the foot trajectory (``StrideParameters`` fields)
+STRIDE_IDS = (
+    "stride_length_m",
+    "speed_m_s",
+    "clearance_m",
+    "foot_angle_hs_deg",
+    "foot_angle_to_deg",
+)
 
 
 @dataclass(frozen=True)
@@ -59,6 +69,9 @@ class SideResult:
     table6: dict[str, np.ndarray]  #: HFE1.. -> (n_accepted,) deg
     spatiotemporal: dict[str, np.ndarray]  #: stride_time (s), stance_percent, swing_percent
     step_time_s: np.ndarray  #: (n_accepted,) or empty when the other leg is absent
+    #: the foot trajectory's parameters of every candidate cycle (None: no foot gyro/acc)
+    strides: StrideParameters | None = None
+    strides_note: str | None = None  #: why there are none, in words
 
     def curve_mean_sd(self, column: str) -> tuple[np.ndarray, np.ndarray]:
         return mean_sd(self.curves[column])
@@ -80,6 +93,10 @@ class SideResult:
             return stride
         if pid in ("stance_percent", "swing_percent"):
             return self.spatiotemporal[pid]
+        if pid in STRIDE_IDS:
+            if self.strides is None:
+                return np.full(n, np.nan)
+            return getattr(self.strides.select(self.cycles.accepted), pid)
         raise KeyError(f"no per-cycle parameter {pid!r}")
 
 
@@ -127,6 +144,8 @@ def _side_summary(r: SideResult) -> SideSummary:
     for p in SPATIOTEMPORAL_PARAMETERS:
         if p.id == "step_time_s" and not r.step_time_s.size:
             continue  # the other leg is absent
+        if p.id in STRIDE_IDS and r.strides is None:
+            continue  # no foot gyroscope and accelerometer
         st[p.id] = _msd(r.per_cycle(p.id))
     # cadence: the overall value (120 / mean stride time) as the mean, per-cycle SD
     st["cadence_steps_per_min"] = MeanSD(
@@ -205,16 +224,27 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
     timings["events"] = time.perf_counter() - tic
 
     tic = time.perf_counter()
-    results = {}
+    cycles = {}
     for side in sides:
         ev = events[side]
-        cyc = segment_cycles(side, t, ev.heel_strike_idx, ev.toe_off_idx, cfg.cycles)
-        results[side] = _side_result(side, t, angles, ev, cyc, events)
+        cycles[side] = segment_cycles(side, t, ev.heel_strike_idx, ev.toe_off_idx, cfg.cycles)
     timings["cycles"] = time.perf_counter() - tic
+
+    # 5. the feet's trajectories (feet with gyroscope and accelerometer)
+    tic = time.perf_counter()
+    strides, why = recording_strides(recording, cycles, {s: events[s].toe_off_idx for s in sides})
+    timings["strides"] = time.perf_counter() - tic
+
+    results = {
+        side: _side_result(
+            side, t, angles, events[side], cycles[side], events, strides.get(side), why.get(side)
+        )
+        for side in sides
+    }
     return GaitAnalysis(t, cal, angles, results, timings)
 
 
-def _side_result(side, t, angles, ev, cyc, events) -> SideResult:
+def _side_result(side, t, angles, ev, cyc, events, strides=None, strides_note=None) -> SideResult:
     acc = cyc.only_accepted()
     curves = {
         col: normalise(t, angles[col], acc.start_s, acc.end_s, N_POINTS)
@@ -223,7 +253,17 @@ def _side_result(side, t, angles, ev, cyc, events) -> SideResult:
     }
     other = "left" if side == "right" else "right"
     steps = step_times(cyc, events[other].heel_strike_s) if other in events else np.empty(0)
-    return SideResult(side, ev, cyc, curves, table6(cyc, angles), spatiotemporal(cyc), steps)
+    return SideResult(
+        side,
+        ev,
+        cyc,
+        curves,
+        table6(cyc, angles),
+        spatiotemporal(cyc),
+        steps,
+        strides,
+        strides_note,
+    )
 
 
 def reanalyse_with_choice(analysis: GaitAnalysis, side: str, keep: np.ndarray) -> GaitAnalysis:
@@ -232,7 +272,9 @@ def reanalyse_with_choice(analysis: GaitAnalysis, side: str, keep: np.ndarray) -
     cyc = r.cycles.with_choice(keep)
     events = {s: v.events for s, v in analysis.sides.items()}
     sides = dict(analysis.sides)
-    sides[side] = _side_result(side, analysis.time_s, analysis.angles, r.events, cyc, events)
+    sides[side] = _side_result(
+        side, analysis.time_s, analysis.angles, r.events, cyc, events, r.strides, r.strides_note
+    )
     return GaitAnalysis(
         analysis.time_s, analysis.calibration, analysis.angles, sides, analysis.timings_s
     )

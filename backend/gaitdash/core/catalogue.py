@@ -28,6 +28,8 @@ from typing import Literal
 from .parameters import TABLE6, TABLE6_DEFINITION
 
 Group = Literal["table6", "spatiotemporal", "symmetry"]
+#: the ``requires`` of the parameters from the foot trajectory
+FOOT_IMU = "foot gyroscope and accelerometer"
 GROUPS: tuple[Group, ...] = ("table6", "spatiotemporal", "symmetry")
 
 
@@ -45,6 +47,8 @@ class Parameter:
     description: str
     csv_column: str | None = None  #: per-cycle column of ``parameters.csv``; None: none
     export_column: str | None = None  #: per-cycle column of a trial export's ``cycles.csv``
+    #: what the recording needs for this parameter beyond orientations (None: nothing)
+    requires: str | None = None
 
     @property
     def heading(self) -> str:
@@ -165,14 +169,72 @@ SPATIOTEMPORAL_PARAMETERS: tuple[Parameter, ...] = (
         csv_column="swing_percent",
         export_column="swing_percent",
     ),
+    *(
+        Parameter(
+            id=pid,
+            group="spatiotemporal",
+            key=pid,
+            label=label,
+            unit=unit,
+            decimals=dec,
+            csv_decimals=csv_dec,
+            description=desc + " From the foot sensor's zero-velocity-aided trajectory.",
+            export_column=pid,
+            requires=FOOT_IMU,
+        )
+        for pid, label, unit, dec, csv_dec, desc in (
+            (
+                "stride_length_m",
+                "Stride length",
+                "m",
+                2,
+                4,
+                "Horizontal displacement of the foot between the stance after a heel strike "
+                "and the stance after the next heel strike of the same foot.",
+            ),
+            ("speed_m_s", "Walking speed", "m/s", 2, 4, "Stride length / stride time."),
+            (
+                "clearance_m",
+                "Foot clearance",
+                "m",
+                3,
+                4,
+                "The foot sensor's largest height in the stride, above the line joining its "
+                "two stance positions (the sensor, not the toe).",
+            ),
+            (
+                "foot_angle_hs_deg",
+                "Foot angle at heel strike",
+                "deg",
+                1,
+                2,
+                "Foot pitch at heel strike, toes up positive.",
+            ),
+            (
+                "foot_angle_to_deg",
+                "Foot angle at toe off",
+                "deg",
+                1,
+                2,
+                "Foot pitch at toe off, toes up positive (negative: toes down).",
+            ),
+        )
+    ),
 )
 
 #: the spatio-temporal parameters that get a left/right symmetry index
-SYMMETRY_OF = ("stride_time_s", "step_time_s", "stance_percent", "swing_percent")
+SYMMETRY_OF = (
+    "stride_time_s",
+    "step_time_s",
+    "stance_percent",
+    "swing_percent",
+    "stride_length_m",
+)
 
 
 def _symmetry(of: Parameter) -> Parameter:
     return Parameter(
+        requires=of.requires,
         id=f"symmetry_{of.id}",
         group="symmetry",
         key=of.id,
