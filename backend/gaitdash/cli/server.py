@@ -63,12 +63,13 @@ def cmd_users_add(args) -> int:
     if not args.password_stdin:
         raise UsageError("give the password on standard input with --password-stdin")
     password = sys.stdin.readline().rstrip("\r\n")
+    password_hash = hash_password(password)  # before the write transaction, not in it
     settings = _settings(args)
     prepare_database(settings)
     engine = make_engine(settings.resolved_database_url)
     try:
         with unit_of_work(session_factory(engine)) as s:
-            user = UserRepo(s).create(args.name, hash_password(password), role=args.role)
+            user = UserRepo(s).create(args.name, password_hash, role=args.role)
             AuditRepo(s).append(
                 "user.create",
                 entity="user",

@@ -6,6 +6,7 @@ import base64
 import hashlib
 import hmac
 import json
+import os
 import secrets
 import threading
 import time
@@ -17,6 +18,9 @@ from argon2.exceptions import InvalidHashError, VerificationError
 from .errors import TooManyRequests, Unauthorized
 
 _hasher = PasswordHasher()
+#: argon2 runs at most this many at once (each takes ~64 MiB and a core for tens of ms): a
+#: storm of logins queues here instead of taking the memory and the CPU from acquisition
+_hash_slots = threading.BoundedSemaphore(max(1, os.cpu_count() or 1))
 ROLES = ("admin", "clinician")
 
 
@@ -26,15 +30,40 @@ def hash_password(password: str) -> str:
         from .errors import InvalidInput
 
         raise InvalidInput("a password needs at least 8 characters")
-    return _hasher.hash(password)
+    with _hash_slots:
+        return _hasher.hash(password)
 
 
 def verify_password(stored_hash: str, password: str) -> bool:
     """True when ``password`` matches; constant-time via argon2."""
     try:
-        return _hasher.verify(stored_hash, password)
+        with _hash_slots:
+            return _hasher.verify(stored_hash, password)
     except (VerificationError, InvalidHashError):
         return False
+
+
+_dummy_lock = threading.Lock()
+_dummy_hash: str | None = None
+
+
+def dummy_password_hash() -> str:
+    """A hash of a random password, made once per process with the same parameters as real
+    hashes: verifying against it costs what verifying a real user's password costs."""
+    global _dummy_hash
+    with _dummy_lock:
+        if _dummy_hash is None:
+            _dummy_hash = hash_password(secrets.token_urlsafe(24))
+        return _dummy_hash
+
+
+def check_login_password(stored_hash: str | None, password: str) -> bool:
+    """``verify_password``, or the same work against the dummy hash when there is no user
+    (``stored_hash`` None): unknown user names take as long as known ones."""
+    if stored_hash is None:
+        verify_password(dummy_password_hash(), password)
+        return False
+    return verify_password(stored_hash, password)
 
 
 def _b64(data: bytes) -> str:

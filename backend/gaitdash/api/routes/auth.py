@@ -6,7 +6,7 @@ from fastapi import APIRouter, Depends, Request, Response
 from fastapi.security import OAuth2PasswordRequestForm
 
 from ...services.errors import Conflict, Unauthorized
-from ...services.security import hash_password, verify_password
+from ...services.security import check_login_password, hash_password
 from ...storage.db import unit_of_work
 from ...storage.repositories import UserRepo
 from ..deps import COOKIE, CurrentUser, audit, current_user, state
@@ -16,22 +16,26 @@ router = APIRouter(prefix="/api/auth", tags=["auth"])
 
 
 def _login(request: Request, username: str, password: str) -> tuple[str, CurrentUser]:
+    """Check a password with no transaction open (argon2 takes tens of milliseconds; under a
+    write transaction it would hold SQLite's write lock and starve the trial chunk writer):
+    read the user in a read-only session, verify, then record the login in short writes."""
     st = state(request)
     client = request.client.host if request.client else "?"
     keys = (f"user:{username.lower()}", f"addr:{client}")
     st.limiter.check(*keys)
-    with unit_of_work(st.factory) as s:
-        repo = UserRepo(s)
-        user = repo.get_by_username(username)
-        if user is None or not user.active or not verify_password(user.password_hash, password):
-            st.limiter.failed(*keys)
-            ok = None
-        else:
-            repo.record_login(user.id)
-            ok = CurrentUser(user.id, user.username, user.role)
-    if ok is None:
+    with unit_of_work(st.read_factory) as s:
+        user = UserRepo(s).get_by_username(username)
+        found = (user.id, user.username, user.role, user.active) if user else None
+        stored_hash = user.password_hash if user else None
+    # unknown names are checked against a dummy hash: they take as long as known ones
+    good = check_login_password(stored_hash, password)
+    if found is None or not found[3] or not good:
+        st.limiter.failed(*keys)
         audit(request, None, "auth.login_failed", detail={"username": username[:64]})
         raise Unauthorized("wrong username or password")
+    ok = CurrentUser(found[0], found[1], found[2])
+    with unit_of_work(st.factory) as s:
+        UserRepo(s).record_login(ok.id)
     st.limiter.succeeded(*keys)
     audit(request, ok, "auth.login")
     return st.signer.issue(ok.id, ok.role), ok
@@ -82,11 +86,17 @@ def setup_needed(request: Request) -> dict:
 @router.post("/setup", response_model=UserOut, status_code=201)
 def first_admin(request: Request, body: UserIn) -> UserOut:
     """Create the first administrator; refused once any user exists."""
-    with unit_of_work(state(request).factory) as s:
+    st = state(request)
+    with unit_of_work(st.read_factory) as s:
+        taken = UserRepo(s).count() > 0
+    if taken:
+        raise Conflict("gaitdash is already set up: ask an administrator for an account")
+    password_hash = hash_password(body.password)  # before the write transaction, not in it
+    with unit_of_work(st.factory) as s:
         repo = UserRepo(s)
         if repo.count() > 0:
             raise Conflict("gaitdash is already set up: ask an administrator for an account")
-        user = repo.create(body.username, hash_password(body.password), role="admin")
+        user = repo.create(body.username, password_hash, role="admin")
         out = UserOut(id=user.id, username=user.username, role=user.role)
     audit(request, CurrentUser(out.id, out.username, out.role), "user.setup_admin")
     return out

@@ -26,8 +26,9 @@ def list_users(request: Request, admin: CurrentUser = Depends(require_admin)) ->
 def add_user(
     request: Request, body: UserIn, admin: CurrentUser = Depends(require_admin)
 ) -> UserOut:
+    password_hash = hash_password(body.password)  # before the write transaction, not in it
     with unit_of_work(state(request).factory) as s:
-        u = UserRepo(s).create(body.username, hash_password(body.password), role=body.role)
+        u = UserRepo(s).create(body.username, password_hash, role=body.role)
         out = UserOut(id=u.id, username=u.username, role=u.role, active=u.active)
     audit(request, admin, "user.create", "user", out.id, {"role": out.role})
     return out
