@@ -18,6 +18,7 @@ from ..services.security import LoginLimiter, TokenSigner, dummy_password_hash
 from ..storage import migrate
 from ..storage.db import make_engine, session_factory, unit_of_work
 from ..storage.repositories import TrialRepo
+from ..storage.startup import check_database_file, damage_reported
 from . import errors
 
 log = logging.getLogger(__name__)
@@ -35,25 +36,30 @@ class AppState:
     sessions: dict = field(default_factory=dict)  #: session id -> SessionEngine
 
 
-def prepare_database(settings: Settings) -> list[int]:
-    """Apply migrations and mark trials left 'recording' by a crash as interrupted."""
+def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
+    """Check the database file (``storage.startup.check_database_file``), apply migrations
+    and mark trials left 'recording' by a crash as interrupted. Call it with the data
+    directory locked (``storage.startup.lock_data_dir``): never while a server runs."""
     settings.ensure_data_dir()
     url = settings.resolved_database_url
-    migrate.upgrade(url)
-    engine = make_engine(url)
-    try:
-        with unit_of_work(session_factory(engine)) as s:
-            return TrialRepo(s).mark_interrupted_on_startup()
-    finally:
-        engine.dispose()
+    check_database_file(url, init=init)
+    with damage_reported(url):
+        migrate.upgrade(url)
+        engine = make_engine(url)
+        try:
+            with unit_of_work(session_factory(engine)) as s:
+                return TrialRepo(s).mark_interrupted_on_startup()
+        finally:
+            engine.dispose()
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None, *, prepared: bool = False) -> FastAPI:
+    """The app; ``prepared=True`` when the caller already ran ``prepare_database``."""
     settings = settings or Settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        interrupted = prepare_database(settings)
+        interrupted = [] if prepared else prepare_database(settings)
         if interrupted:
             log.warning("trials interrupted by a previous shutdown: %s", interrupted)
         dummy_password_hash()  # computed once now, so that no login pays for it

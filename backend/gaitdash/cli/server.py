@@ -16,15 +16,30 @@ def _settings(args):
     return Settings(**overrides)
 
 
-def _add_db_options(p) -> None:
+def _add_db_options(p, *, init: bool = False) -> None:
     p.add_argument("--data-dir", default=None, help="folder of the database (GAITDASH_DATA_DIR)")
     p.add_argument("--database-url", default=None, help="default: SQLite in the data dir")
+    if init:
+        p.add_argument(
+            "--init",
+            action="store_true",
+            help="build the database in an existing empty file (a missing file needs no --init)",
+        )
+
+
+def _lock(settings) -> list:
+    """Lock the data dir (and a SQLite file outside it) for this process, before anything
+    touches the database: a second server would mark the first one's live trial interrupted."""
+    from ..storage.startup import lock_data_dir
+
+    settings.ensure_data_dir()
+    return lock_data_dir(settings.data_dir, settings.resolved_database_url)
 
 
 def cmd_serve(args) -> int:
     import uvicorn
 
-    from ..api.app import create_app
+    from ..api.app import create_app, prepare_database
 
     settings = _settings(args)
     if settings.host not in ("127.0.0.1", "localhost", "::1"):
@@ -33,7 +48,14 @@ def cmd_serve(args) -> int:
             "use HTTPS in front of it",
             file=sys.stderr,
         )
-    app = create_app(settings)
+    locks = _lock(settings)  # held until this process ends
+    interrupted = prepare_database(settings, init=args.init)
+    if interrupted:
+        print(
+            f"trials interrupted by a previous shutdown (their samples are kept): {interrupted}",
+            file=sys.stderr,
+        )
+    app = create_app(settings, prepared=True)
     print(
         f"gaitdash on http://{settings.host}:{settings.port}/  (data in {settings.data_dir})",
         flush=True,
@@ -50,14 +72,19 @@ def cmd_serve(args) -> int:
         # compressing each one per connection cost more CPU than it saved
         ws_per_message_deflate=False,
     )
+    for lock in locks:
+        lock.release()
     return 0
 
 
 def cmd_users_add(args) -> int:
     from ..api.app import prepare_database
     from ..services.security import hash_password
+    from ..storage import migrate
     from ..storage.db import make_engine, session_factory, unit_of_work
+    from ..storage.errors import DataDirInUse, MigrationError
     from ..storage.repositories import AuditRepo, UserRepo
+    from ..storage.startup import damage_reported
     from . import UsageError
 
     if not args.password_stdin:
@@ -65,31 +92,57 @@ def cmd_users_add(args) -> int:
     password = sys.stdin.readline().rstrip("\r\n")
     password_hash = hash_password(password)  # before the write transaction, not in it
     settings = _settings(args)
-    prepare_database(settings)
-    engine = make_engine(settings.resolved_database_url)
+    url = settings.resolved_database_url
     try:
-        with unit_of_work(session_factory(engine)) as s:
-            user = UserRepo(s).create(args.name, password_hash, role=args.role)
-            AuditRepo(s).append(
-                "user.create",
-                entity="user",
-                entity_id=user.id,
-                detail={"role": args.role, "via": "command line"},
-            )
-            print(f"added {args.role} '{user.username}'")
+        locks = _lock(settings)
+    except DataDirInUse:
+        # the server runs: it has checked and migrated the database; leave its trials alone
+        locks = []
+        with damage_reported(url):
+            up_to_date = migrate.is_up_to_date(url)
+        if not up_to_date:
+            raise MigrationError(
+                "the running server's database is not up to date: stop the server, "
+                "run 'gaitdash db upgrade', start it again"
+            ) from None
+    try:
+        if locks:
+            prepare_database(settings, init=args.init)
+        engine = make_engine(url)
+        try:
+            with damage_reported(url), unit_of_work(session_factory(engine)) as s:
+                user = UserRepo(s).create(args.name, password_hash, role=args.role)
+                AuditRepo(s).append(
+                    "user.create",
+                    entity="user",
+                    entity_id=user.id,
+                    detail={"role": args.role, "via": "command line"},
+                )
+                print(f"added {args.role} '{user.username}'")
+        finally:
+            engine.dispose()
     finally:
-        engine.dispose()
+        for lock in locks:
+            lock.release()
     return 0
 
 
 def cmd_db_upgrade(args) -> int:
     from ..api.app import prepare_database
     from ..storage import migrate
+    from ..storage.startup import damage_reported
 
     settings = _settings(args)
-    interrupted = prepare_database(settings)
+    locks = _lock(settings)  # never while a server uses the database
+    try:
+        interrupted = prepare_database(settings, init=args.init)
+        with damage_reported(settings.resolved_database_url):
+            revision = migrate.current(settings.resolved_database_url)
+    finally:
+        for lock in locks:
+            lock.release()
     print(
-        f"database at revision {migrate.current(settings.resolved_database_url)}"
+        f"database at revision {revision}"
         + (f"; trials marked interrupted: {interrupted}" if interrupted else "")
     )
     return 0
@@ -97,20 +150,27 @@ def cmd_db_upgrade(args) -> int:
 
 def cmd_backup(args) -> int:
     from ..storage import migrate
+    from ..storage.errors import DatabaseEmpty
+    from ..storage.startup import check_database_file, damage_reported
     from . import UsageError
 
     settings = _settings(args)
     url = settings.resolved_database_url
     if not url.startswith("sqlite:///"):
         raise UsageError("backup copies SQLite databases; use pg_dump for PostgreSQL")
-    migrate.backup(url.removeprefix("sqlite:///"), args.out)
+    try:
+        check_database_file(url)  # reads only: safe while the server runs
+    except DatabaseEmpty as exc:
+        raise DatabaseEmpty(f"nothing to back up: {exc}") from None
+    with damage_reported(url):
+        migrate.backup(url.removeprefix("sqlite:///"), args.out)
     print(f"backup written to {args.out}")
     return 0
 
 
 def register(sub) -> None:
     p = sub.add_parser("serve", help="run the clinic server (localhost by default)")
-    _add_db_options(p)
+    _add_db_options(p, init=True)
     p.add_argument("--host", default=None, help="default 127.0.0.1 (this machine only)")
     p.add_argument("--port", type=int, default=None, help="default 8000")
     p.add_argument("--device", default=None, help="default device driver (simulator)")
@@ -124,14 +184,14 @@ def register(sub) -> None:
     p.add_argument("name")
     p.add_argument("--role", choices=("admin", "clinician"), default="clinician")
     p.add_argument("--password-stdin", action="store_true", help="read the password from stdin")
-    _add_db_options(p)
+    _add_db_options(p, init=True)
     p.set_defaults(func=cmd_users_add)
 
     db = sub.add_parser("db", help="database maintenance").add_subparsers(
         dest="db_cmd", required=True
     )
     p = db.add_parser("upgrade", help="apply the migrations")
-    _add_db_options(p)
+    _add_db_options(p, init=True)
     p.set_defaults(func=cmd_db_upgrade)
 
     p = sub.add_parser("backup", help="consistent copy of the database, also while serving")

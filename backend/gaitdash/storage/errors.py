@@ -54,3 +54,23 @@ class SchemaDrift(MigrationError):
     def __init__(self, diffs: list):
         super().__init__("the models and the migrations differ: " + "; ".join(map(repr, diffs)))
         self.diffs = list(diffs)
+
+
+class DataDirInUse(StorageError):
+    """Another gaitdash process holds the lock of the data directory (``pid`` when known)."""
+
+    def __init__(self, message: str, pid: int | None = None):
+        super().__init__(message)
+        self.pid = pid
+
+
+class DatabaseUnusable(StorageError):
+    """The database file cannot be used as it is: see ``DatabaseEmpty``, ``DatabaseDamaged``."""
+
+
+class DatabaseEmpty(DatabaseUnusable):
+    """The file exists but holds no gaitdash database (empty, or other tables only)."""
+
+
+class DatabaseDamaged(DatabaseUnusable):
+    """The file is not a readable SQLite database (damaged, truncated, unreadable)."""
