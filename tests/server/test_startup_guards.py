@@ -73,6 +73,10 @@ def test_a_second_server_on_the_same_data_dir_leaves_the_live_trial_alone(tmp_pa
         )
         assert r.returncode == 0, r
         assert _trial_state(db, trial) == "recording"
+        # an offline report beside the server: whatever it says, the live trial stays live
+        r = gaitdash("report", "1", "--out", tmp_path / "r.pdf", "--data-dir", data)
+        assert "Traceback" not in r.stderr, r
+        assert _trial_state(db, trial) == "recording"
         tok = httpx.post(
             first.url + "/api/auth/token", data={"username": "nurse", "password": "long password"}
         )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
 
 
 def _settings(args):
@@ -77,26 +78,25 @@ def cmd_serve(args) -> int:
     return 0
 
 
-def cmd_users_add(args) -> int:
-    from ..api.app import prepare_database
-    from ..services.security import hash_password
-    from ..storage import migrate
-    from ..storage.db import make_engine, session_factory, unit_of_work
-    from ..storage.errors import DataDirInUse, MigrationError
-    from ..storage.repositories import AuditRepo, UserRepo
-    from ..storage.startup import damage_reported
-    from . import UsageError
+@contextmanager
+def prepared_database(settings, *, init: bool = False):
+    """The database, ready for a one-shot command (``users add``, ``report``).
 
-    if not args.password_stdin:
-        raise UsageError("give the password on standard input with --password-stdin")
-    password = sys.stdin.readline().rstrip("\r\n")
-    password_hash = hash_password(password)  # before the write transaction, not in it
-    settings = _settings(args)
+    With no server running, the database is prepared as ``serve`` does it (checked,
+    migrated, crashed trials marked interrupted) under the data-dir lock, released once that
+    is done (a server may start while the command runs). Beside a running server (the lock
+    is taken) it is used as the server left it: the server has prepared it, and its live
+    trial must not be marked interrupted.
+    """
+    from ..api.app import prepare_database
+    from ..storage import migrate
+    from ..storage.errors import DataDirInUse, MigrationError
+    from ..storage.startup import damage_reported
+
     url = settings.resolved_database_url
     try:
         locks = _lock(settings)
     except DataDirInUse:
-        # the server runs: it has checked and migrated the database; leave its trials alone
         locks = []
         with damage_reported(url):
             up_to_date = migrate.is_up_to_date(url)
@@ -107,10 +107,29 @@ def cmd_users_add(args) -> int:
             ) from None
     try:
         if locks:
-            prepare_database(settings, init=args.init)
-        engine = make_engine(url)
+            prepare_database(settings, init=init)
+    finally:
+        for lock in locks:
+            lock.release()
+    with damage_reported(url):
+        yield
+
+
+def cmd_users_add(args) -> int:
+    from ..services.security import hash_password
+    from ..storage.db import make_engine, session_factory, unit_of_work
+    from ..storage.repositories import AuditRepo, UserRepo
+    from . import UsageError
+
+    if not args.password_stdin:
+        raise UsageError("give the password on standard input with --password-stdin")
+    password = sys.stdin.readline().rstrip("\r\n")
+    password_hash = hash_password(password)  # before the write transaction, not in it
+    settings = _settings(args)
+    with prepared_database(settings, init=args.init):
+        engine = make_engine(settings.resolved_database_url)
         try:
-            with damage_reported(url), unit_of_work(session_factory(engine)) as s:
+            with unit_of_work(session_factory(engine)) as s:
                 user = UserRepo(s).create(args.name, password_hash, role=args.role)
                 AuditRepo(s).append(
                     "user.create",
@@ -121,9 +140,6 @@ def cmd_users_add(args) -> int:
                 print(f"added {args.role} '{user.username}'")
         finally:
             engine.dispose()
-    finally:
-        for lock in locks:
-            lock.release()
     return 0
 
 
