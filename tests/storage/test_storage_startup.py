@@ -39,6 +39,8 @@ def test_a_database_outside_the_data_dir_is_locked_too(tmp_path):
         lock.release()
     for lock in lock_data_dir(tmp_path / "b", url):  # the data dir b was not left locked
         lock.release()
+    with pytest.raises(DatabaseUnusable, match="does not exist"):
+        lock_data_dir(tmp_path / "b", sqlite_url(tmp_path / "nowhere" / "clinic.db"))
     same = lock_data_dir(tmp_path / "elsewhere", url)  # the db in its own data dir: one lock
     assert len(same) == 1
     same[0].release()

@@ -95,6 +95,9 @@ def lock_data_dir(data_dir: str | os.PathLike[str], database_url: str | None = N
     locks = [_lock_file(root / LOCK_NAME, f"the data directory {root}")]
     db = sqlite_path(database_url) if database_url else None
     if db is not None and db.parent != root:
+        if not db.parent.is_dir():
+            locks[0].release()
+            raise DatabaseUnusable(f"the folder of the database file {db} does not exist")
         try:
             locks.append(_lock_file(db.with_name(db.name + ".lock"), f"the database {db}"))
         except BaseException:
