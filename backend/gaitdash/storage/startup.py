@@ -15,6 +15,8 @@ import fcntl
 import os
 import sqlite3
 import struct
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from sqlalchemy.engine import make_url
@@ -204,25 +206,19 @@ def _read_tables(path: Path) -> set[str]:
     return names
 
 
-class damage_reported:
+@contextmanager
+def damage_reported(url: str) -> Iterator[None]:
     """Turn SQLite's "not a database" / "malformed" errors inside the block into one
     ``DatabaseDamaged`` naming the file (errors such as "locked" pass through)."""
-
-    def __init__(self, url: str):
-        self.url = url
-
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, exc_type, exc, _tb) -> bool:
-        if exc is None:
-            return False
+    try:
+        yield
+    except Exception as exc:
         orig = getattr(exc, "orig", exc)
         if isinstance(orig, sqlite3.DatabaseError) and not isinstance(
             orig, sqlite3.OperationalError
         ):
-            path = sqlite_path(self.url) or self.url
+            path = sqlite_path(url) or url
             raise DatabaseDamaged(
                 f"the database file {path} is damaged ({orig}): {_RESTORE}"
             ) from exc
-        return False
+        raise
