@@ -18,7 +18,7 @@ from ..services.security import LoginLimiter, TokenSigner, dummy_password_hash
 from ..storage import migrate
 from ..storage.db import make_engine, session_factory, unit_of_work
 from ..storage.repositories import TrialRepo
-from ..storage.startup import check_database_file, damage_reported
+from ..storage.startup import check_database_file
 from . import errors
 
 log = logging.getLogger(__name__)
@@ -43,14 +43,13 @@ def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
     settings.ensure_data_dir()
     url = settings.resolved_database_url
     check_database_file(url, init=init)
-    with damage_reported(url):
-        migrate.upgrade(url)
-        engine = make_engine(url)
-        try:
-            with unit_of_work(session_factory(engine)) as s:
-                return TrialRepo(s).mark_interrupted_on_startup()
-        finally:
-            engine.dispose()
+    migrate.upgrade(url)
+    engine = make_engine(url)
+    try:
+        with unit_of_work(session_factory(engine)) as s:
+            return TrialRepo(s).mark_interrupted_on_startup()
+    finally:
+        engine.dispose()
 
 
 def create_app(settings: Settings | None = None, *, prepared: bool = False) -> FastAPI:

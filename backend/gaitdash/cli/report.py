@@ -6,30 +6,20 @@ import sys
 
 
 def cmd_report(args) -> int:
-    from ..services import normative
-    from . import UsageError
-    from .server import _settings, prepared_database
-
-    if args.alignment not in normative.ALIGNMENTS:
-        raise UsageError(f"--alignment must be one of {', '.join(normative.ALIGNMENTS)}")
-    settings = _settings(args)
-    with prepared_database(settings):  # beside a running server: leaves its trials alone
-        pdf, out, data = _write_report(args, settings)
-    print(f"wrote {out} (trial #{data.trial.id}, {len(pdf) // 1024} KiB)", file=sys.stderr)
-    return 0
-
-
-def _write_report(args, settings):
-    """Build the PDF, write it atomically, audit it; (pdf bytes, path, report data)."""
     from pathlib import Path
 
-    from ..services import reports
+    from ..services import normative, reports
     from ..services.errors import ServiceError
     from ..storage.db import make_engine, session_factory, unit_of_work
     from ..storage.errors import NotFound
     from ..storage.repositories import AuditRepo
     from . import UsageError
+    from .server import _settings, prepare_for_command
 
+    if args.alignment not in normative.ALIGNMENTS:
+        raise UsageError(f"--alignment must be one of {', '.join(normative.ALIGNMENTS)}")
+    settings = _settings(args)
+    prepare_for_command(settings)  # beside a running server: leaves its trials alone
     engine = make_engine(settings.resolved_database_url)
     try:
         factory = session_factory(engine)
@@ -60,7 +50,8 @@ def _write_report(args, settings):
             )
     finally:
         engine.dispose()
-    return pdf, out, data
+    print(f"wrote {out} (trial #{data.trial.id}, {len(pdf) // 1024} KiB)", file=sys.stderr)
+    return 0
 
 
 def register(sub) -> None:

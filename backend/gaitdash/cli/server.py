@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-from contextlib import contextmanager
 
 
 def _settings(args):
@@ -41,6 +40,7 @@ def cmd_serve(args) -> int:
     import uvicorn
 
     from ..api.app import create_app, prepare_database
+    from ..storage.startup import damage_reported
 
     settings = _settings(args)
     if settings.host not in ("127.0.0.1", "localhost", "::1"):
@@ -50,7 +50,8 @@ def cmd_serve(args) -> int:
             file=sys.stderr,
         )
     locks = _lock(settings)  # held until this process ends
-    interrupted = prepare_database(settings, init=args.init)
+    with damage_reported(settings.resolved_database_url):
+        interrupted = prepare_database(settings, init=args.init)
     if interrupted:
         print(
             f"trials interrupted by a previous shutdown (their samples are kept): {interrupted}",
@@ -78,15 +79,14 @@ def cmd_serve(args) -> int:
     return 0
 
 
-@contextmanager
-def prepared_database(settings, *, init: bool = False):
-    """The database, ready for a one-shot command (``users add``, ``report``).
+def prepare_for_command(settings, *, init: bool = False) -> None:
+    """Make the database ready for a one-shot command (``users add``, ``report``).
 
-    With no server running, the database is prepared as ``serve`` does it (checked,
-    migrated, crashed trials marked interrupted) under the data-dir lock, released once that
-    is done (a server may start while the command runs). Beside a running server (the lock
-    is taken) it is used as the server left it: the server has prepared it, and its live
-    trial must not be marked interrupted.
+    With no server running, it is prepared as ``serve`` does it (checked, migrated, crashed
+    trials marked interrupted) under the data-dir lock, released once that is done (a
+    server may start while the command runs). Beside a running server (the lock is taken)
+    it is used as the server left it: the server has prepared it, and its live trial must
+    not be marked interrupted.
     """
     from ..api.app import prepare_database
     from ..storage import migrate
@@ -97,7 +97,6 @@ def prepared_database(settings, *, init: bool = False):
     try:
         locks = _lock(settings)
     except DataDirInUse:
-        locks = []
         with damage_reported(url):
             up_to_date = migrate.is_up_to_date(url)
         if not up_to_date:
@@ -105,20 +104,20 @@ def prepared_database(settings, *, init: bool = False):
                 "the running server's database is not up to date: stop the server, "
                 "run 'gaitdash db upgrade', start it again"
             ) from None
+        return
     try:
-        if locks:
+        with damage_reported(url):
             prepare_database(settings, init=init)
     finally:
         for lock in locks:
             lock.release()
-    with damage_reported(url):
-        yield
 
 
 def cmd_users_add(args) -> int:
     from ..services.security import hash_password
     from ..storage.db import make_engine, session_factory, unit_of_work
     from ..storage.repositories import AuditRepo, UserRepo
+    from ..storage.startup import damage_reported
     from . import UsageError
 
     if not args.password_stdin:
@@ -126,20 +125,21 @@ def cmd_users_add(args) -> int:
     password = sys.stdin.readline().rstrip("\r\n")
     password_hash = hash_password(password)  # before the write transaction, not in it
     settings = _settings(args)
-    with prepared_database(settings, init=args.init):
-        engine = make_engine(settings.resolved_database_url)
-        try:
-            with unit_of_work(session_factory(engine)) as s:
-                user = UserRepo(s).create(args.name, password_hash, role=args.role)
-                AuditRepo(s).append(
-                    "user.create",
-                    entity="user",
-                    entity_id=user.id,
-                    detail={"role": args.role, "via": "command line"},
-                )
-                print(f"added {args.role} '{user.username}'")
-        finally:
-            engine.dispose()
+    url = settings.resolved_database_url
+    prepare_for_command(settings, init=args.init)
+    engine = make_engine(url)
+    try:
+        with damage_reported(url), unit_of_work(session_factory(engine)) as s:
+            user = UserRepo(s).create(args.name, password_hash, role=args.role)
+            AuditRepo(s).append(
+                "user.create",
+                entity="user",
+                entity_id=user.id,
+                detail={"role": args.role, "via": "command line"},
+            )
+            print(f"added {args.role} '{user.username}'")
+    finally:
+        engine.dispose()
     return 0
 
 
@@ -151,8 +151,8 @@ def cmd_db_upgrade(args) -> int:
     settings = _settings(args)
     locks = _lock(settings)  # never while a server uses the database
     try:
-        interrupted = prepare_database(settings, init=args.init)
         with damage_reported(settings.resolved_database_url):
+            interrupted = prepare_database(settings, init=args.init)
             revision = migrate.current(settings.resolved_database_url)
     finally:
         for lock in locks:
