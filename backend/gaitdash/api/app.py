@@ -14,7 +14,7 @@ from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
 from ..config import Settings
-from ..services.security import LoginLimiter, TokenSigner, dummy_password_hash
+from ..services.security import LoginLimiter, TokenSigner
 from ..storage import migrate
 from ..storage.db import make_engine, session_factory, unit_of_work
 from ..storage.repositories import TrialRepo
@@ -61,6 +61,8 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
         interrupted = [] if prepared else prepare_database(settings)
         if interrupted:
             log.warning("trials interrupted by a previous shutdown: %s", interrupted)
+        from ..services.security import dummy_password_hash
+
         dummy_password_hash()  # computed once now, so that no login pays for it
         engine = make_engine(settings.resolved_database_url)
         app.state.gaitdash = AppState(
