@@ -22,6 +22,7 @@ from ..services.trial_writer import drain_writers, recover_spilled
 from ..storage import migrate
 from ..storage.db import make_engine, session_factory, unit_of_work
 from ..storage.repositories import TrialRepo
+from ..storage.startup import check_database_file
 from . import errors
 
 log = logging.getLogger(__name__)
@@ -52,10 +53,13 @@ class AppState:
     sessions: dict = field(default_factory=dict)  #: session id -> SessionEngine
 
 
-def prepare_database(settings: Settings) -> list[int]:
-    """Apply migrations and mark trials left 'recording' by a crash as interrupted."""
+def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
+    """Check the database file (``storage.startup.check_database_file``), apply migrations
+    and mark trials left 'recording' by a crash as interrupted. Call it with the data
+    directory locked (``storage.startup.lock_data_dir``): never while a server runs."""
     settings.ensure_data_dir()
     url = settings.resolved_database_url
+    check_database_file(url, init=init)
     migrate.upgrade(url)
     engine = make_engine(url)
     try:
@@ -69,14 +73,18 @@ def prepare_database(settings: Settings) -> list[int]:
         engine.dispose()
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
+def create_app(settings: Settings | None = None, *, prepared: bool = False) -> FastAPI:
+    """The app; ``prepared=True`` when the caller already ran ``prepare_database``."""
     settings = settings or Settings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
-        interrupted = prepare_database(settings)
+        interrupted = [] if prepared else prepare_database(settings)
         if interrupted:
             log.warning("trials interrupted by a previous shutdown: %s", interrupted)
+        from ..services.security import dummy_password_hash
+
+        dummy_password_hash()  # computed once now, so that no login pays for it
         engine = make_engine(settings.resolved_database_url)
         app.state.gaitdash = AppState(
             settings=settings,

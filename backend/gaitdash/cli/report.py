@@ -8,7 +8,6 @@ import sys
 def cmd_report(args) -> int:
     from pathlib import Path
 
-    from ..api.app import prepare_database
     from ..services import normative
     from ..services.errors import ServiceError
     from ..services.reports.data import load_session_report, report_filename
@@ -17,7 +16,7 @@ def cmd_report(args) -> int:
     from ..storage.errors import NotFound
     from ..storage.repositories import AuditRepo
     from . import UsageError
-    from .server import _settings
+    from .server import _settings, prepare_for_command
 
     if args.alignment not in normative.ALIGNMENTS:
         raise UsageError(f"--alignment must be one of {', '.join(normative.ALIGNMENTS)}")
@@ -27,7 +26,7 @@ def cmd_report(args) -> int:
         except ValueError as exc:
             raise UsageError(f"--{exc}") from None
     settings = _settings(args)
-    prepare_database(settings)
+    prepare_for_command(settings)  # beside a running server: leaves its trials alone
     engine = make_engine(settings.resolved_database_url)
     try:
         factory = session_factory(engine)
