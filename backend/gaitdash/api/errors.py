@@ -10,23 +10,10 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from ..core.errors import CoreError
-from ..devices.base import DeviceError
-from ..services import errors as se
+from ..errors import GaitdashError
 from ..services.trial_writer import describe_storage_error
-from ..storage import errors as storage_errors
 
 log = logging.getLogger(__name__)
-
-_STATUS = {
-    se.InvalidInput: (400, "invalid_input"),
-    se.Unauthorized: (401, "unauthorized"),
-    se.Forbidden: (403, "forbidden"),
-    se.NotFound: (404, "not_found"),
-    se.Conflict: (409, "conflict"),
-    se.TooManyRequests: (429, "too_many_requests"),
-    se.StorageUnavailable: (503, "storage_unavailable"),
-}
 
 
 def error_response(
@@ -51,11 +38,17 @@ def _validation_detail(exc: RequestValidationError) -> str:
 def install(app: FastAPI) -> None:
     """Register the handlers that turn every exception into the one error shape."""
 
-    @app.exception_handler(se.ServiceError)
-    async def service_error(request: Request, exc: se.ServiceError):
-        status, kind = next((v for k, v in _STATUS.items() if isinstance(exc, k)), (400, "error"))
-        headers = {"WWW-Authenticate": "Bearer"} if status == 401 else None
-        return error_response(status, kind, str(exc), headers)
+    @app.exception_handler(GaitdashError)
+    async def gaitdash_error(request: Request, exc: GaitdashError):
+        """Every error of every layer: its class says the status, the kind and whether the
+        message is for the user (see :mod:`gaitdash.errors`)."""
+        if not exc.public:
+            log.error("%s on %s %s: %s", type(exc).__name__, request.method, request.url.path, exc)
+            return error_response(
+                exc.status, exc.kind, "the database could not do that; it has been logged"
+            )
+        headers = {"WWW-Authenticate": "Bearer"} if exc.status == 401 else None
+        return error_response(exc.status, exc.kind, str(exc), headers)
 
     @app.exception_handler(OperationalError)
     async def database_unavailable(request: Request, exc: OperationalError):
@@ -67,27 +60,6 @@ def install(app: FastAPI) -> None:
             "recordings in progress are kept.",
             {"Retry-After": "2"},
         )
-
-    @app.exception_handler(storage_errors.StorageError)
-    async def storage_error(request: Request, exc: storage_errors.StorageError):
-        if isinstance(exc, storage_errors.NotFound):
-            return error_response(404, "not_found", str(exc))
-        if isinstance(exc, storage_errors.Conflict):
-            return error_response(409, "conflict", str(exc))
-        if isinstance(exc, storage_errors.InvalidValue):
-            return error_response(400, "invalid_input", str(exc))
-        log.exception("storage error on %s %s", request.method, request.url.path)
-        return error_response(
-            500, "storage_error", "the database could not do that; it has been logged"
-        )
-
-    @app.exception_handler(CoreError)
-    async def core_error(request: Request, exc: CoreError):
-        return error_response(422, "unprocessable", str(exc))
-
-    @app.exception_handler(DeviceError)
-    async def device_error(request: Request, exc: DeviceError):
-        return error_response(400, "device_error", str(exc))
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(request: Request, exc: RequestValidationError):

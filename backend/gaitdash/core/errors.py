@@ -1,8 +1,12 @@
 """Errors of the core, worded for the clinician who will read them."""
 
+from ..errors import GaitdashError
 
-class CoreError(Exception):
-    """Base of every error the core raises on bad input."""
+
+class CoreError(GaitdashError):
+    """Base of every error the core raises on bad input (the API: 422)."""
+
+    status, kind = 422, "unprocessable"
 
 
 class RecordingError(CoreError):

@@ -30,13 +30,16 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..core.segments import SENSORS
+from ..errors import GaitdashError
 
 log = logging.getLogger("gaitdash.devices")
 
 
 # --- errors ---------------------------------------------------------------------------------
-class DeviceError(Exception):
-    """Base of every error of the devices layer."""
+class DeviceError(GaitdashError):
+    """Base of every error of the devices layer (the API: 400)."""
+
+    status, kind = 400, "device_error"
 
 
 class DeviceConfigError(DeviceError):

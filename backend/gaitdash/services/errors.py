@@ -1,33 +1,49 @@
-"""Errors of the service layer, by kind; the API maps each to one HTTP status."""
+"""Errors of the service layer, by kind; each says its HTTP status (see gaitdash.errors)."""
+
+from ..errors import GaitdashError
 
 
-class ServiceError(Exception):
+class ServiceError(GaitdashError):
     """Base of service errors; ``str(exc)`` is shown to the user."""
 
 
 class NotFound(ServiceError):
     """The thing asked for does not exist (or is not visible to this user)."""
 
+    status, kind = 404, "not_found"
+
 
 class Conflict(ServiceError):
     """The request does not fit the current state (e.g. recording before calibrating)."""
+
+    status, kind = 409, "conflict"
 
 
 class InvalidInput(ServiceError):
     """The request is well-formed but its content cannot be used."""
 
+    status, kind = 400, "invalid_input"
+
 
 class Unauthorized(ServiceError):
     """No or bad credentials."""
+
+    status, kind = 401, "unauthorized"
 
 
 class Forbidden(ServiceError):
     """Authenticated, but this role may not do that."""
 
+    status, kind = 403, "forbidden"
+
 
 class TooManyRequests(ServiceError):
     """Rate limit reached (login attempts)."""
 
+    status, kind = 429, "too_many_requests"
+
 
 class StorageUnavailable(ServiceError):
     """The database cannot be written just now (full disk, locked); nothing was changed."""
+
+    status, kind = 503, "storage_unavailable"

@@ -1,14 +1,21 @@
-"""Errors of the storage layer. The API maps ``NotFound`` to 404 and ``Conflict`` to 409."""
+"""Errors of the storage layer. The API maps ``NotFound`` to 404, ``Conflict`` to 409,
+``InvalidValue`` to 400; any other is logged and answered 500 in general words."""
 
 from __future__ import annotations
 
+from ..errors import GaitdashError
 
-class StorageError(Exception):
+
+class StorageError(GaitdashError):
     """Base of every error the storage layer raises on purpose."""
+
+    status, kind, public = 500, "storage_error", False
 
 
 class NotFound(StorageError, LookupError):
     """The row asked for does not exist (``entity`` and ``entity_id`` say which)."""
+
+    status, kind, public = 404, "not_found", True
 
     def __init__(self, entity: str, entity_id: object):
         super().__init__(f"{entity} {entity_id} not found")
@@ -18,6 +25,8 @@ class NotFound(StorageError, LookupError):
 
 class Conflict(StorageError):
     """The change would break a rule of the stored data (uniqueness, state)."""
+
+    status, kind, public = 409, "conflict", True
 
 
 class DuplicateUsername(Conflict):
@@ -34,6 +43,8 @@ class InvalidState(Conflict):
 
 class InvalidValue(StorageError, ValueError):
     """A value a repository was given cannot be stored (unknown choice, empty name, naive time)."""
+
+    status, kind, public = 400, "invalid_input", True
 
 
 class InvalidSamples(InvalidValue):
