@@ -12,7 +12,7 @@ import pytest
 from gaitdash.storage import make_engine, session_factory, sqlite_url, unit_of_work
 from gaitdash.storage.repositories import AuditRepo
 
-from tests.server.procs import Server
+from tests.helpers.procs import Server
 
 PASSWORD = "long password"
 MAX_WRITER_WAIT_S = 1.0
