@@ -102,8 +102,8 @@ class Patient(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow, onupdate=utcnow)
 
-    sessions: Mapped[list[Session]] = relationship(
-        back_populates="patient", order_by="Session.started_at", viewonly=True
+    sessions: Mapped[list[ClinicSession]] = relationship(
+        back_populates="patient", order_by="ClinicSession.started_at", viewonly=True
     )
 
     @validates("name")
@@ -119,7 +119,7 @@ class Patient(Base):
         return f"Patient(id={self.id!r}, name={self.name!r}, identifier={self.identifier!r})"
 
 
-class Session(Base):
+class ClinicSession(Base):
     """A clinic visit: one patient, one clinician, one device set-up, calibrations and trials."""
 
     __tablename__ = "sessions"
@@ -141,7 +141,9 @@ class Session(Base):
     clinician: Mapped[User] = relationship()
 
     def __repr__(self) -> str:
-        return f"Session(id={self.id!r}, patient_id={self.patient_id!r}, state={self.state!r})"
+        return (
+            f"ClinicSession(id={self.id!r}, patient_id={self.patient_id!r}, state={self.state!r})"
+        )
 
 
 class Calibration(Base):
@@ -166,7 +168,7 @@ class Calibration(Base):
     reason: Mapped[str | None] = mapped_column(Text)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
-    session: Mapped[Session] = relationship()
+    session: Mapped[ClinicSession] = relationship()
 
     def __repr__(self) -> str:
         return (
@@ -198,7 +200,7 @@ class Trial(Base):
     n_samples: Mapped[int] = mapped_column(Integer, default=0)
     notes: Mapped[str | None] = mapped_column(Text)
 
-    session: Mapped[Session] = relationship()
+    session: Mapped[ClinicSession] = relationship()
     calibration: Mapped[Calibration | None] = relationship()
 
     def __repr__(self) -> str:

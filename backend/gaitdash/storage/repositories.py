@@ -45,9 +45,9 @@ from .models import (
     AuditLog,
     Base,
     Calibration,
+    ClinicSession,
     Patient,
     SampleChunk,
-    Session,
     Trial,
     User,
 )
@@ -416,10 +416,10 @@ class SessionRepo(_Repo):
         notes: str | None = None,
         state: str = "open",
         started_at: datetime | None = None,
-    ) -> Session:
+    ) -> ClinicSession:
         self._require(Patient, "patient", patient_id)
         self._require(User, "user", clinician_id)
-        row = Session(
+        row = ClinicSession(
             patient_id=patient_id,
             clinician_id=clinician_id,
             device_driver=_text(device_driver, "device_driver", max_len=64, required=True),
@@ -433,27 +433,27 @@ class SessionRepo(_Repo):
         self.session.flush()
         return row
 
-    def get(self, session_id: int) -> Session | None:
-        return self.session.get(Session, session_id)
+    def get(self, session_id: int) -> ClinicSession | None:
+        return self.session.get(ClinicSession, session_id)
 
-    def require(self, session_id: int) -> Session:
-        return self._require(Session, "session", session_id)
+    def require(self, session_id: int) -> ClinicSession:
+        return self._require(ClinicSession, "session", session_id)
 
     def list_for_patient(
         self, patient_id: int, *, limit: int | None = None, offset: int = 0
-    ) -> list[Session]:
+    ) -> list[ClinicSession]:
         """The patient's sessions, newest first."""
         stmt = (
-            select(Session)
-            .where(Session.patient_id == patient_id)
-            .order_by(Session.started_at.desc(), Session.id.desc())
+            select(ClinicSession)
+            .where(ClinicSession.patient_id == patient_id)
+            .order_by(ClinicSession.started_at.desc(), ClinicSession.id.desc())
             .offset(offset)
         )
         if limit is not None:
             stmt = stmt.limit(limit)
         return list(self.session.scalars(stmt))
 
-    def update(self, session_id: int, **changes: Any) -> Session:
+    def update(self, session_id: int, **changes: Any) -> ClinicSession:
         """Change state, ended_at, notes, device_options or sensor_placement."""
         unknown = set(changes) - _SESSION_FIELDS
         if unknown:
@@ -634,7 +634,7 @@ class CalibrationRepo(_Repo):
     ) -> Calibration:
         """``offsets``: sensor -> scalar-first quaternion [w, x, y, z] (empty when rejected);
         ``spread_deg``: sensor -> degrees; ``verdict``: 'accepted' or 'rejected'."""
-        self._require(Session, "session", session_id)
+        self._require(ClinicSession, "session", session_id)
         start, end = float(window_start_s), float(window_end_s)
         if not (np.isfinite(start) and np.isfinite(end) and end > start):
             raise InvalidValue(f"calibration window [{start}, {end}] s is not a valid interval")
@@ -731,7 +731,7 @@ class TrialRepo(_Repo):
     ) -> Trial:
         """A trial in state 'recording'. ``sensors`` fixes the set (and stored order) of every
         chunk; ``calibration_id`` (same session) is the calibration it is recorded under."""
-        self._require(Session, "session", session_id)
+        self._require(ClinicSession, "session", session_id)
         names = list(sensors)
         if (
             not names
