@@ -13,6 +13,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..core.rotations import to_wxyz
+
 #: the pelvis sensor's x axis should be near vertical at the start (sensors worn x up)
 _UPRIGHT_CHECK_S = 1.0
 _UPRIGHT_LIMIT_DEG = 45.0
@@ -75,7 +77,7 @@ def turn_pelvis_frame(rec, forward_axis: str):
     if not theta:
         return rec
     turn = axis_angle([1.0, 0.0, 0.0], np.radians(theta))
-    q_turn = turn.as_quat(scalar_first=True)
+    q_turn = to_wxyz(turn, canonical=False)
     m_t = turn.as_matrix().T
     quaternions, gyro, acc = dict(rec.quaternions), dict(rec.gyro), dict(rec.acc)
     if "pelvis" in quaternions:

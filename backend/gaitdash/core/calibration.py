@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from .errors import CalibrationError
 from .recording import GAP_S
-from .rotations import as_wxyz_array, axis_angle, from_wxyz, quat_multiply
+from .rotations import as_wxyz_array, axis_angle, from_wxyz, quat_multiply, to_wxyz
 from .segments import PELVIS, SENSORS
 
 Z_GLOBAL = np.array([0.0, 0.0, 1.0])
@@ -90,7 +90,7 @@ class Calibration:
         cache = self.__dict__.get("_conj")
         if cache is None:  # frozen dataclass: cache by hand, offsets never change
             cache = self.__dict__["_conj"] = {
-                s: r.inv().as_quat(scalar_first=True) for s, r in self.offsets.items()
+                s: to_wxyz(r.inv(), canonical=False) for s, r in self.offsets.items()
             }
         return cache
 
@@ -100,7 +100,7 @@ def pelvis_gravity_correction(q_pelvis: Rotation) -> tuple[Rotation, float]:
 
     Returns ``(qc, theta_deg)``; ``qc`` is the identity when x is already vertical.
     """
-    q0, q1, q2, q3 = q_pelvis.as_quat(scalar_first=True)
+    q0, q1, q2, q3 = to_wxyz(q_pelvis, canonical=False)
     # Eq. 2: x axis of the pelvis sensor in the global frame (first column of M(q)).
     x = q_pelvis.apply([1.0, 0.0, 0.0])
     # Eq. 3, corrected: z component of x is 2(q1 q3 - q0 q2) (the paper prints + q0 q2).

@@ -19,9 +19,10 @@ def from_wxyz(q: np.ndarray) -> Rotation:
     return Rotation.from_quat(np.asarray(q, dtype=float), scalar_first=True)
 
 
-def to_wxyz(r: Rotation) -> np.ndarray:
-    """Scalar-first quaternion(s) of a Rotation, shape (4,) or (n, 4), canonical sign (w >= 0)."""
-    return r.as_quat(canonical=True, scalar_first=True)
+def to_wxyz(r: Rotation, canonical: bool = True) -> np.ndarray:
+    """Scalar-first quaternion(s) of a Rotation, shape (4,) or (n, 4); with ``canonical``
+    the sign with w >= 0, else scipy's own (sign continuity of a stream is kept)."""
+    return r.as_quat(canonical=canonical, scalar_first=True)
 
 
 def bad_quaternion_rows(q: np.ndarray) -> np.ndarray:

@@ -84,7 +84,7 @@ from .errors import AnalysisError
 from .events import continuous_runs
 from .foot import estimate_sagittal_axis
 from .recording import GAP_S
-from .rotations import from_wxyz, quat_multiply
+from .rotations import from_wxyz, quat_multiply, to_wxyz
 
 #: nominal gravity (m/s²); the value used is the median specific force in stance
 GRAVITY_M_S2 = 9.81
@@ -244,7 +244,7 @@ def integrate_gyro(gyro_rad_s: np.ndarray, time_s: np.ndarray) -> np.ndarray:
     q[0] = (1.0, 0.0, 0.0, 0.0)
     if n > 1:
         rotvec = 0.5 * (g[1:] + g[:-1]) * np.diff(t)[:, None]
-        q[1:] = Rotation.from_rotvec(rotvec).as_quat(scalar_first=True)
+        q[1:] = to_wxyz(Rotation.from_rotvec(rotvec), canonical=False)
     q = prefix_product(q)
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
@@ -294,7 +294,7 @@ def _tilt_reset(q_rel: np.ndarray, acc: np.ndarray, t: np.ndarray, runs: np.ndar
     # to +z: minimal rotations from near -z would turn about ill-defined axes
     level = _minimal_rotation(mean_up[:1])
     corr = _minimal_rotation(level.apply(mean_up)) * level[0]
-    c = corr.as_quat(scalar_first=True)
+    c = to_wxyz(corr, canonical=False)
     t_mid = 0.5 * (t[runs[:, 0]] + t[runs[:, 1] - 1])
     if runs.shape[0] == 1:
         return quat_multiply(np.broadcast_to(c[0], q_rel.shape), q_rel)
@@ -303,7 +303,7 @@ def _tilt_reset(q_rel: np.ndarray, acc: np.ndarray, t: np.ndarray, runs: np.ndar
     j = np.clip(np.searchsorted(t_mid, t, side="right") - 1, 0, runs.shape[0] - 2)
     with np.errstate(invalid="ignore", divide="ignore"):
         frac = np.clip(np.where(span[j] > 0, (t - t_mid[j]) / span[j], 0.0), 0.0, 1.0)
-    part = Rotation.from_rotvec(step[j] * frac[:, None]).as_quat(scalar_first=True)
+    part = to_wxyz(Rotation.from_rotvec(step[j] * frac[:, None]), canonical=False)
     return quat_multiply(quat_multiply(c[j], part), q_rel)
 
 

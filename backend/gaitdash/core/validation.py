@@ -132,6 +132,7 @@ from .rig import (
     rig_angles,
     rig_orientations,
 )
+from .rotations import from_wxyz, to_wxyz
 from .stats import icc_a1, lins_ccc, lins_ccc_ci, rmse
 
 __all__ = [
@@ -276,7 +277,7 @@ def _triad(f: np.ndarray, mag: np.ndarray) -> np.ndarray:
     x = np.cross(y, z)
     rows = np.stack([x, y, z], axis=-2)  # rows = global axes in sensor coordinates
     shape = rows.shape[:-2]
-    q = Rotation.from_matrix(rows.reshape(-1, 3, 3)).as_quat(scalar_first=True)
+    q = to_wxyz(Rotation.from_matrix(rows.reshape(-1, 3, 3)), canonical=False)
     return q.reshape(*shape, 4)
 
 
@@ -303,7 +304,7 @@ def _measure(
     mag = b_s @ dev.mag_matrix.T + dev.mag_offset
     f = f[:, None, :] + rng.normal(0.0, m.acc_noise_g, (w, n, 3))
     mag = mag[:, None, :] + rng.normal(0.0, m.mag_noise, (w, n, 3))
-    mean = Rotation.from_quat(_markley_mean(_triad(f, mag)), scalar_first=True)
+    mean = from_wxyz(_markley_mean(_triad(f, mag)))
     # left-multiplying every sample by Rz commutes with Markley's mean
     return Rotation.from_rotvec(np.radians(heading_deg)[:, None] * _Z) * mean
 
@@ -683,7 +684,7 @@ def two_imu_recording(mat: Mapping, source: str = "") -> TwoImuRecording:
                 f"{where}: 'ref' columns {4 * i + 1}-{4 * i + 4} (q_GS{i + 1}) are "
                 f"not unit quaternions (row {bad[0] + 1}: norm {norm[bad[0]]:.3f})"
             )
-        quats.append(Rotation.from_quat(q, scalar_first=True))
+        quats.append(from_wxyz(q))
     acc = np.stack([sensors[:, 0:3], sensors[:, 6:9]])
     gyr = np.stack([sensors[:, 3:6], sensors[:, 9:12]])
     return TwoImuRecording(rate, _frozen(acc), _frozen(gyr), (quats[0], quats[1]), source)
@@ -751,9 +752,9 @@ def fuse_imu(
         acc=np.asarray(acc, float),
         frequency=float(rate_hz),
         gain=gain,
-        q0=q0.as_quat(scalar_first=True),
+        q0=to_wxyz(q0, canonical=False),
     )
-    return Rotation.from_quat(filt.Q, scalar_first=True)
+    return from_wxyz(filt.Q)
 
 
 #: constant relabelling of the dfjimu sensor axes into knee-equation body axes:

@@ -32,8 +32,8 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from ..core.rotations import from_wxyz
 from ..core.segments import SENSORS
 from ..core.simulate import GaitStream
 from .decoders import (
@@ -389,7 +389,7 @@ class DeviceEmulator:
         for s in self.sensors:
             q = quats[s]
             prev = self._last_q.get(s, q[0])
-            r = Rotation.from_quat(np.vstack([prev, q]), scalar_first=True)
+            r = from_wxyz(np.vstack([prev, q]))
             out[s] = (r[:-1].inv() * r[1:]).as_rotvec() / dt
             self._last_q[s] = q[-1]
         return out

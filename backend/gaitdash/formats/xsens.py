@@ -46,7 +46,7 @@ from scipy.spatial.transform import Rotation
 
 from ..core.errors import RecordingError
 from ..core.recording import Recording
-from ..core.rotations import bad_quaternion_rows
+from ..core.rotations import bad_quaternion_rows, to_wxyz
 from ..core.segments import SENSORS
 from .files import read_bytes
 
@@ -338,7 +338,7 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
             for j in range(3):
                 m[:, i, j] = values[f"Mat[{i + 1}][{j + 1}]"]
         _check_rotations(m, name, first_line)
-        quaternions = Rotation.from_matrix(m).as_quat(scalar_first=True)
+        quaternions = to_wxyz(Rotation.from_matrix(m), canonical=False)
         orientation = "matrix"
     gyro = np.column_stack([values[c] for c in _GYRO_NAMES]) if "gyro" in groups else None
     acc = np.column_stack([values[c] for c in _ACC_NAMES]) if "acc" in groups else None

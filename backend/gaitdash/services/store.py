@@ -11,6 +11,7 @@ from sqlalchemy.exc import OperationalError
 
 from .. import __version__
 from ..core.analysis import reanalyse_with_choice
+from ..core.rotations import to_wxyz
 from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, AuditRepo, CalibrationRepo, TrialRepo
 from .analysis import analyse, combined_recording, curves_payload
@@ -72,7 +73,7 @@ class SessionStore:
                 offsets={}
                 if cal is None
                 else {
-                    k: [float(x) for x in v.as_quat(scalar_first=True)]
+                    k: [float(x) for x in to_wxyz(v, canonical=False)]
                     for k, v in cal.offsets.items()
                 },
                 spread_deg={k: float(v) for k, v in (spread_deg or {}).items()},

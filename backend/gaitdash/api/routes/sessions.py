@@ -11,6 +11,7 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict
 
 from ... import __version__
+from ...core.rotations import to_wxyz
 from ...core.summary import AnalysisSummary
 from ...devices.registry import available_drivers, create_device, list_serial_ports
 from ...services import live
@@ -320,7 +321,7 @@ async def import_trial(
                 window_start_s=float(t[cal_mask][0]),
                 window_end_s=float(t[cal_mask][-1]),
                 offsets={
-                    k: [float(x) for x in v.as_quat(scalar_first=True)]
+                    k: [float(x) for x in to_wxyz(v, canonical=False)]
                     for k, v in cal.offsets.items()
                 },
                 spread_deg=cal.spread_deg,
