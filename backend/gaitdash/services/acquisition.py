@@ -395,7 +395,7 @@ class SessionEngine:
         if self.state != "recording" or self.trial_id is None or self.writer is None:
             raise Conflict("no trial is recording")
         self._drain()
-        until = self.recorder.clock_s
+        until = time.monotonic()  # the host clock the aligners map every sensor onto
         self._record_until_s = until
         deadline = time.monotonic() + RECORD_WAIT_S
         while time.monotonic() < deadline:
@@ -406,7 +406,8 @@ class SessionEngine:
             self._drain()
             self._take_recorded()
         self._set_walking(False)
-        self._take_recorded(until_s=until)
+        # grid times past the newest sample of every sensor would be empty rows: none
+        self._take_recorded(until_s=min(until, self.recorder.newest_sample_s))
         self._flush()
         trial_id, writer = self.trial_id, self.writer
         self.state = "stopped"

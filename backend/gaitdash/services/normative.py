@@ -550,6 +550,36 @@ def aligned(ref: Reference, patient_means: dict[str, np.ndarray]) -> dict[str, B
     return out
 
 
+def patient_mean_curves(curves: dict) -> dict[str, np.ndarray]:
+    """The patient's mean curve per angle, averaged over the analysed sides (the stored
+    analysis's ``curves``: side -> angle -> {"mean": [101 values or None]})."""
+    out: dict[str, np.ndarray] = {}
+    per_side = {
+        s: {a: c["mean"] for a, c in curves[s].items() if isinstance(c, dict) and "mean" in c}
+        for s in ("right", "left")
+        if isinstance(curves.get(s), dict)
+    }
+    for angle in {a for side in per_side.values() for a in side}:
+        means = [
+            np.asarray([np.nan if v is None else v for v in side[angle]], float)
+            for side in per_side.values()
+            if angle in side
+        ]
+        with np.errstate(all="ignore"):
+            out[angle] = np.nanmean(np.vstack(means), axis=0)
+    return out
+
+
+def bands_for(ref: Reference, alignment: str, curves: dict) -> dict[str, Band]:
+    """The bands to show for a trial: as published, or (``alignment="offset"``) each shifted
+    by the patient-minus-normal mean of the patient's curves (:func:`aligned`). The one
+    place this rule lives (screen, API and PDF)."""
+    bands = dict(ref.bands)
+    if alignment == "offset":
+        bands.update(aligned(ref, patient_mean_curves(curves)))
+    return bands
+
+
 # --------------------------------------------------------------------------- discrete ranges
 
 #: Table 6 parameter -> (angle, phase, 'max'|'min'): the core's one definition

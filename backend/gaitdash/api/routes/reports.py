@@ -168,8 +168,6 @@ def trial_normative(
     ``choices`` every valid ``reference`` value."""
     import datetime as dt
 
-    import numpy as np
-
     from ...storage.db import unit_of_work
     from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
 
@@ -184,18 +182,7 @@ def trial_normative(
         a = AnalysisRepo(s).latest_for_trial(trial_id)
         curves = a.curves if a is not None else {}
     ref = norm.choose_reference(norm.age_years(birth, on), reference)
-    bands = dict(ref.bands)
-    if alignment == "offset":
-        means = {}
-        for angle in bands:
-            vals = [
-                np.asarray([np.nan if v is None else v for v in curves[side][angle]["mean"]], float)
-                for side in ("right", "left")
-                if side in curves and angle in curves[side]
-            ]
-            if vals:
-                means[angle] = np.nanmean(np.vstack(vals), axis=0)
-        bands = {**bands, **norm.aligned(ref, means)}
+    bands = norm.bands_for(ref, alignment, curves)
     audit(
         request,
         user,

@@ -10,8 +10,6 @@ from collections import Counter
 from datetime import UTC, datetime
 from typing import cast
 
-import numpy as np
-
 from ... import __version__
 from .. import normative
 from .charts import LINE_STYLES, kinematics_grid
@@ -33,22 +31,11 @@ def _band_for(
 ) -> tuple[normative.Band | None, str | None]:
     """The normal band of ``angle`` as the report shows it (offset-aligned when asked) and
     the note that says so."""
-    band = data.reference.bands.get(angle)
+    band = normative.bands_for(data.reference, data.alignment, curves).get(angle)
     if band is None:
         return None, None
-    if data.alignment == "offset":
-        means = [
-            curves[s][angle]["mean"]
-            for s in ("right", "left")
-            if s in curves and angle in curves[s]
-        ]
-        if means:
-            m = np.nanmean(
-                np.array([[np.nan if v is None else v for v in mm] for mm in means], float), axis=0
-            )
-            b = normative.aligned(data.reference, {angle: m}).get(angle)
-            if b is not None:
-                return b, f"band offset-aligned ({b.offset:+.1f} deg)"
+    if band is not data.reference.bands.get(angle):  # shifted by bands_for
+        return band, f"band offset-aligned ({band.offset:+.1f} deg)"
     return band, None
 
 
