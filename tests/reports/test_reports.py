@@ -16,11 +16,13 @@ import pytest
 from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
+from gaitdash.core import catalogue
 from gaitdash.formats.exports import neutralise, read_mot, safe_filename
 from gaitdash.formats.opensim import read_opensim_sto
 from gaitdash.services import reports
 from gaitdash.services.analysis import combined_recording
 from gaitdash.services.reports import layout
+from gaitdash.services.reports.compare_report import COMPARED
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
 
@@ -105,6 +107,23 @@ def test_every_page_renders(session_pdf, tmp_path):
     )
     pngs = sorted(tmp_path.glob("p-*.png"))
     assert len(pngs) == 3 and all(p.stat().st_size > 3000 for p in pngs)
+
+
+@needs_poppler
+def test_pdf_labels_are_the_catalogues(session_pdf, built, tmp_path):
+    """Every parameter the PDFs show is named as the catalogue names it (one line each)."""
+    _, pdf = session_pdf
+    lines = [x.strip() for x in pdftotext(pdf, tmp_path, layout=True).splitlines()]
+    for p in catalogue.in_group("table6"):
+        assert any(x.startswith(f"{p.id} ") and p.label in x for x in lines), p.label
+    for p in catalogue.in_group("spatiotemporal"):
+        assert any(x.startswith(p.heading) for x in lines), p.heading
+    a, b = (reports.load_session_report(built.read_factory, sid) for sid in built.session_ids)
+    lines = [x.strip() for x in pdftotext(reports.compare_pdf(a, b), tmp_path, True).splitlines()]
+    shown = [catalogue.parameter(pid).heading for pid in COMPARED]
+    shown += [f"{p.id} {p.heading}" for p in catalogue.in_group("table6")]
+    for label in shown:
+        assert sum(x.startswith(label) for x in lines) == 2, label  # right and left
 
 
 def test_pdf_with_a_pure_python_reader(session_pdf):
@@ -250,7 +269,7 @@ def test_comparison_report(api, tmp_path):
         line = next(
             x
             for x in pdftotext(r.content, tmp_path, layout=True).splitlines()
-            if x.strip().startswith("KFE3 (deg)") and "right" in x
+            if x.strip().startswith(f"KFE3 {catalogue.parameter('KFE3').heading}") and "right" in x
         )
         assert f"{sb['mean'] - sa['mean']:+.1f}" in line  # stiff knee: less swing flexion
         assert sb["mean"] < sa["mean"] - 5

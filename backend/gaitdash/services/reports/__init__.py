@@ -14,8 +14,9 @@
   angles and an OpenSim quaternion ``.sto`` of the orientations.
 
 Numbers in the PDF are the stored analysis' (what ``GET /api/trials/{id}/analysis``
-returns), formatted with :func:`fmt` (1 decimal for degrees and percentages, 3 for seconds);
-the CSV ``parameters_summary.csv`` holds the same stored values unrounded.
+returns), named and rounded as the parameter catalogue says (:mod:`gaitdash.core.catalogue`:
+``label``, ``heading``, ``decimals``); the CSV ``parameters_summary.csv`` holds the same
+stored values unrounded.
 """
 
 from .compare_report import compare_pdf

@@ -7,12 +7,17 @@ from __future__ import annotations
 import io
 from datetime import UTC, datetime
 
+from ...core import catalogue
+from ...core.summary import AnalysisSummary
 from ..errors import Conflict
 from .charts import kinematics_grid
 from .data import SessionData
-from .layout import TABLE6_TEXT, P, document, fmt, fmt_msd, side_text, styles, table, utc_text
+from .layout import P, document, fmt_msd, side_text, styles, table, utc_text
 
-__all__ = ["compare_pdf"]
+__all__ = ["COMPARED", "compare_pdf"]
+
+#: the spatio-temporal parameters (catalogue ids) compared, before the Table 6 ones
+COMPARED = ("cadence_steps_per_min", "stride_time_s", "stance_percent", "swing_percent")
 
 
 def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = None) -> bytes:
@@ -35,7 +40,8 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
     )
     W = doc.width
     ref = a.reference
-    sa, sb = a.trial.summary or {}, b.trial.summary or {}
+    sa = AnalysisSummary.from_dict(a.trial.summary or {})
+    sb = AnalysisSummary.from_dict(b.trial.summary or {})
     story: list = [P("Gait comparison report", st["h1"])]
     story.append(
         table(
@@ -64,42 +70,26 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
 
     story.append(P("Parameter changes (B − A)", st["h2"]))
     rows = [["Parameter", "Side", "A mean (SD)", "B mean (SD)", "Change B − A"]]
-    keys = [
-        ("cadence_steps_per_min", "Cadence (steps/min)", 1),
-        ("stride_time_s", "Stride time (s)", 3),
-        ("stance_percent", "Stance (%)", 1),
-        ("swing_percent", "Swing (%)", 1),
-    ]
+    shown = [(par, par.heading) for par in map(catalogue.parameter, COMPARED)]
+    shown += [(par, f"{par.id} {par.heading}") for par in catalogue.in_group("table6")]
     for side in ("right", "left"):
-        da, db = sa.get("sides", {}).get(side), sb.get("sides", {}).get(side)
+        da, db = sa.sides.get(side), sb.sides.get(side)
         if not da or not db:
             continue
-        for key, label, nd in keys:
-            va, vb = da.get(key), db.get(key)
-            ma = va.get("mean") if isinstance(va, dict) else va
-            mb = vb.get("mean") if isinstance(vb, dict) else vb
+        for par, label in shown:
+            va, vb = da.value(par.id), db.value(par.id)
+            ma, mb = (va.mean if va else None), (vb.mean if vb else None)
+            nd = par.decimals
             rows.append(
                 [
                     label,
                     side,
-                    fmt_msd(va, nd) if isinstance(va, dict) else fmt(va, nd),
-                    fmt_msd(vb, nd) if isinstance(vb, dict) else fmt(vb, nd),
+                    fmt_msd(va, nd),
+                    fmt_msd(vb, nd),
                     "–" if ma is None or mb is None else f"{mb - ma:+.{nd}f}",
                 ]
             )
-        for name in TABLE6_TEXT:
-            va, vb = da.get("parameters", {}).get(name), db.get("parameters", {}).get(name)
-            ma, mb = (va or {}).get("mean"), (vb or {}).get("mean")
-            rows.append(
-                [
-                    f"{name} (deg)",
-                    side,
-                    fmt_msd(va),
-                    fmt_msd(vb),
-                    "–" if ma is None or mb is None else f"{mb - ma:+.1f}",
-                ]
-            )
-    story.append(table(rows, [36 * mm, 16 * mm, 34 * mm, 34 * mm, W - 120 * mm], st, zebra=True))
+    story.append(table(rows, [W - 94 * mm, 12 * mm, 28 * mm, 28 * mm, 26 * mm], st, zebra=True))
 
     for side in ("right", "left"):
         ca, cb = (a.trial.curves or {}).get(side), (b.trial.curves or {}).get(side)

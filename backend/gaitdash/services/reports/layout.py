@@ -15,9 +15,9 @@ from xml.sax.saxutils import escape
 import numpy as np
 
 from ... import __version__
+from ...core.summary import MeanSD
 
 __all__ = [
-    "TABLE6_TEXT",
     "P",
     "document",
     "flag",
@@ -29,20 +29,6 @@ __all__ = [
     "table",
     "utc_text",
 ]
-
-#: the paper's Table 6 parameters (degrees) and how the reports describe them
-TABLE6_TEXT = {
-    "HFE1": "max hip flexion, stance",
-    "HFE2": "max hip extension, stance",
-    "HFE3": "max hip flexion, swing",
-    "KFE1": "max knee flexion, loading",
-    "KFE2": "max knee extension, stance",
-    "KFE3": "max knee flexion, swing",
-    "AFE1": "max plantarflexion, loading",
-    "AFE2": "max dorsiflexion, stance",
-    "AFE3": "max plantarflexion, swing",
-}
-
 
 # --------------------------------------------------------------------------- formatting
 
@@ -57,10 +43,9 @@ def fmt(value, nd: int = 1) -> str:
     return f"{v:.{nd}f}"
 
 
-def fmt_msd(d: dict | None, nd: int = 1) -> str:
-    if not d or d.get("mean") is None:
-        return "–"
-    return f"{fmt(d['mean'], nd)} ({fmt(d.get('sd'), nd)})"
+def fmt_msd(v: MeanSD | None, nd: int) -> str:
+    """``mean (sd)`` with the parameter's decimals (``mean`` without SD, '–' without mean)."""
+    return "–" if v is None else v.format(nd)
 
 
 def utc_text(value: datetime | None) -> str:

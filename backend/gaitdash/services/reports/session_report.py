@@ -13,10 +13,12 @@ from typing import cast
 import numpy as np
 
 from ... import __version__
+from ...core import catalogue
+from ...core.summary import AnalysisSummary
 from .. import normative
 from .charts import LINE_STYLES, kinematics_grid
 from .data import SessionData
-from .layout import TABLE6_TEXT, P, document, flag, fmt, fmt_msd, side_text, styles, table, utc_text
+from .layout import P, document, flag, fmt, fmt_msd, side_text, styles, table, utc_text
 
 __all__ = ["SPREAD_LIMIT_DEG", "session_pdf"]
 
@@ -24,8 +26,8 @@ __all__ = ["SPREAD_LIMIT_DEG", "session_pdf"]
 SPREAD_LIMIT_DEG = 2.0
 
 
-def _sides(summary: dict) -> list[str]:
-    return [s for s in ("right", "left") if s in summary.get("sides", {})]
+def _sides(summary: AnalysisSummary) -> list[str]:
+    return [s for s in ("right", "left") if s in summary.sides]
 
 
 def _band_for(
@@ -52,10 +54,10 @@ def _band_for(
     return band, None
 
 
-def _reasons(summary: dict) -> list[str]:
+def _reasons(summary: AnalysisSummary) -> list[str]:
     out = []
     for side in _sides(summary):
-        c = Counter(r["reason"] for r in summary["sides"][side].get("rejections", []))
+        c = Counter(r.reason for r in summary.sides[side].rejections)
         if c:
             out.append(f"{side}: " + "; ".join(f"{n} x {reason}" for reason, n in c.most_common()))
     return out
@@ -69,7 +71,7 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     generated = (generated or datetime.now(UTC)).astimezone(UTC)
     st = styles()
     p, s, tr = data.patient, data.session, data.trial
-    summary, curves = tr.summary or {}, tr.curves or {}
+    summary, curves = AnalysisSummary.from_dict(tr.summary or {}), tr.curves or {}
     sides = _sides(summary)
     ref = data.reference
     buf = io.BytesIO()
@@ -180,32 +182,19 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     # spatio-temporal
     stp = normative.spatiotemporal_ranges(data.age_years, p["sex"])
     story.append(P("Spatio-temporal parameters", st["h2"]))
-    sym = summary.get("symmetry_index_percent", {})
+    sym = summary.symmetry_index_percent or {}
     rows = [["Parameter", "Right", "Left", "Normal range", "Symmetry index (R-L) %"]]
-
-    def side_val(side, key):
-        d = summary["sides"].get(side, {})
-        v = d.get(key)
-        return v
-
-    defs = [
-        ("Cadence (steps/min)", "cadence_steps_per_min", 1, None),
-        ("Stride time (s)", "stride_time_s", 3, "stride_time_s"),
-        ("Stance (% cycle)", "stance_percent", 1, "stance_percent"),
-        ("Swing (% cycle)", "swing_percent", 1, "swing_percent"),
-        ("Step time (s)", "step_time_s", 3, "step_time_s"),
-    ]
-    for label, key, nd, sym_key in defs:
-        cells = [label]
-        rng = stp.get(key)
+    for par in catalogue.in_group("spatiotemporal"):
+        nd = par.decimals
+        cells = [par.heading]
+        rng = stp.get(par.id)
         for side in ("right", "left"):
-            v = side_val(side, key) if side in sides else None
-            mean = v.get("mean") if isinstance(v, dict) else v
-            txt = fmt_msd(v, nd) if isinstance(v, dict) else fmt(v, nd)
-            fl = flag(mean, rng["low"], rng["high"]) if rng else ""
-            cells.append(txt + (f" {fl}" if fl else ""))
+            v = summary.sides[side].value(par.id) if side in summary.sides else None
+            fl = flag(v.mean if v else None, rng["low"], rng["high"]) if rng else ""
+            cells.append(fmt_msd(v, nd) + (f" {fl}" if fl else ""))
         cells.append(f"{fmt(rng['low'], nd)} – {fmt(rng['high'], nd)}" if rng else "–")
-        cells.append(fmt(sym.get(sym_key), 1) if sym_key else "–")
+        si = catalogue.lookup("symmetry", par.key)
+        cells.append(fmt(sym.get(si.key), si.decimals) if si else "–")
         rows.append(cells)
     story.append(table(rows, [40 * mm, 32 * mm, 32 * mm, 32 * mm, W - 136 * mm], st))
     src = sorted({v["source"] for v in stp.values()})
@@ -254,8 +243,7 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
 
     toe_offs = [(curves.get(sd, {}).get("_toe_off_percent"), LINE_STYLES[sd]) for sd in sides]
     legend = [
-        (f"{sd} (n = {summary['sides'][sd]['cycles']} cycles)", LINE_STYLES[sd], "line")
-        for sd in sides
+        (f"{sd} (n = {summary.sides[sd].cycles} cycles)", LINE_STYLES[sd], "line") for sd in sides
     ]
     legend += [("normal ± 1 SD", None, "band"), ("toe off", None, "toeoff")]
     story += kinematics_grid(
@@ -279,26 +267,23 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     if data.alignment == "offset":
         bands = {a: cast(normative.Band, _band_for(data, a, curves)[0]) for a in ref.bands}
     t6 = normative.table6_ranges(ref, bands)
-    rows = [["Parameter", "Definition", "Right mean (SD)", "Left mean (SD)", "Normal range", ""]]
-    for name, text in TABLE6_TEXT.items():
-        rng = t6.get(name)
-        cells = [name, text]
+    rows = [["Code", "Parameter", "Right mean (SD)", "Left mean (SD)", "Normal range", ""]]
+    for par in catalogue.in_group("table6"):
+        nd = par.decimals
+        rng = t6.get(par.id)
+        cells = [par.id, par.label]
         flags = []
         for side in ("right", "left"):
-            v = (
-                summary["sides"].get(side, {}).get("parameters", {}).get(name)
-                if side in sides
-                else None
-            )
-            fl = flag(v.get("mean") if v else None, rng and rng["low"], rng and rng["high"])
-            cells.append(fmt_msd(v) + (f" {fl}" if fl else ""))
+            v = summary.sides[side].table6.get(par.id) if side in summary.sides else None
+            fl = flag(v.mean if v else None, rng and rng["low"], rng and rng["high"])
+            cells.append(fmt_msd(v, nd) + (f" {fl}" if fl else ""))
             if fl:
                 flags.append(f"{side} {fl.lower()}")
-        cells.append(f"{fmt(rng['low'])} – {fmt(rng['high'])}" if rng else "–")
+        cells.append(f"{fmt(rng['low'], nd)} – {fmt(rng['high'], nd)}" if rng else "–")
         cells.append(", ".join(flags))
         rows.append(cells)
     story.append(
-        table(rows, [21 * mm, 47 * mm, 30 * mm, 30 * mm, 26 * mm, W - 154 * mm], st, zebra=True)
+        table(rows, [12 * mm, 66 * mm, 29 * mm, 29 * mm, 24 * mm, W - 160 * mm], st, zebra=True)
     )
     story.append(
         P(
