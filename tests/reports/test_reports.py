@@ -313,6 +313,29 @@ def test_export_zip_contents_units_metadata_and_injection(api):
     assert {x["event"] for x in ev} == {"heel_strike", "toe_off"} and "time_s" in ev[0]
     _, cyc = read_csv(z.read("cycles.csv"))
     assert {"stride_time_s", "stance_percent", "KFE3_deg", "accepted", "reason"} <= set(cyc[0])
+    assert list(cyc[0]) == [  # the file's column order, names from the catalogue
+        "side",
+        "cycle",
+        "accepted",
+        "reason",
+        "start_s",
+        "end_s",
+        "toe_off_s",
+        "stride_time_s",
+        "stance_percent",
+        "swing_percent",
+        "step_time_s",
+        *(f"{p.id}_deg" for p in catalogue.in_group("table6")),
+    ]
+    stride = next(x["stride_time_s"] for x in cyc if x["accepted"] == "yes")
+    assert len(stride.split(".")[1]) == catalogue.parameter("stride_time_s").csv_decimals
+    _, summary_rows = read_csv(z.read("parameters_summary.csv"))
+    shown = [*catalogue.in_group("spatiotemporal"), *catalogue.in_group("table6")]
+    for side in ("right", "left"):
+        rows = [x for x in summary_rows if x["side"] == side]
+        assert [x["parameter"] for x in rows] == [p.id for p in shown]  # both legs: all
+        assert [x["unit"] for x in rows] == [p.unit for p in shown]
+        assert all(x["mean"] and x["sd"] for x in rows)  # cadence has its SD too
     entries = _audit(api, "trial.export")
     assert any(e[1] == str(tid) and e[3]["format"] == "zip" for e in entries)
 

@@ -226,11 +226,6 @@ class AnalysisSummary:
             calibration=CalibrationSummary.from_dict(cal) if isinstance(cal, Mapping) else None,
         )
 
-    def get(self, key: str, default: Any = None) -> Any:
-        """Transitional: ``self.to_dict().get(key, default)`` for callers not yet ported
-        (``services/reports.py``'s trial export); new code reads the attributes."""
-        return self.to_dict().get(key, default)
-
     def values(self) -> Iterator[tuple[str | None, Parameter | None, str, MeanSD | float | None]]:
         """Every parameter value: (side or None, its catalogue entry or None, key, value).
 

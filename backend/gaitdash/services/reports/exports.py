@@ -12,6 +12,8 @@ from datetime import UTC, datetime
 import numpy as np
 
 from ... import __version__
+from ...core.catalogue import Parameter, in_group, parameter
+from ...core.summary import AnalysisSummary
 from ...storage.db import unit_of_work
 from ...storage.repositories import (
     AnalysisRepo,
@@ -20,11 +22,19 @@ from ...storage.repositories import (
     SessionRepo,
     TrialRepo,
 )
-from .. import normative
 from ..errors import NotFound
 from .layout import utc_text
 
-__all__ = ["Export", "trial_export_zip"]
+__all__ = ["CYCLE_COLUMNS", "SUMMARY_ROWS", "Export", "trial_export_zip"]
+
+#: the per-cycle columns of ``cycles.csv`` after its cycle columns (``export_column``,
+#: ``csv_decimals``): stride time, stance, swing, step time, then Table 6 (the file's order)
+CYCLE_COLUMNS: tuple[Parameter, ...] = (
+    *map(parameter, ("stride_time_s", "stance_percent", "swing_percent", "step_time_s")),
+    *in_group("table6"),
+)
+#: the rows of ``parameters_summary.csv`` per side (named by id, catalogue order)
+SUMMARY_ROWS: tuple[Parameter, ...] = (*in_group("spatiotemporal"), *in_group("table6"))
 
 
 @dataclass
@@ -67,7 +77,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         ident, pid, sid = pat.identifier, pat.id, sess.id
     rec, window = combined_recording(cal, samples, sensors)
     result = analyse(rec, window)
-    summary = stored_summary or result.summary()
+    summary = AnalysisSummary.from_dict(stored_summary) if stored_summary else result.summary()
     meta = {
         "patient_identifier": info["patient_identifier"],
         "patient_id": pid,
@@ -106,25 +116,14 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         {"time_s": 6},
     )
     cyc: dict[str, list] = {
-        k: []
-        for k in (
-            "side",
-            "cycle",
-            "accepted",
-            "reason",
-            "start_s",
-            "end_s",
-            "toe_off_s",
-            "stride_time_s",
-            "stance_percent",
-            "swing_percent",
-            "step_time_s",
-            *(f"{k}_deg" for k in normative.TABLE6_DEF),
-        )
+        k: [] for k in ("side", "cycle", "accepted", "reason", "start_s", "end_s", "toe_off_s")
     }
+    columns = {p.export_column: p for p in CYCLE_COLUMNS if p.export_column is not None}
+    cyc.update({col: [] for col in columns})
     for side, r in result.sides.items():
         c = r.cycles
         acc_idx = {int(i): j for j, i in enumerate(np.flatnonzero(c.accepted))}
+        per_cycle = {col: r.per_cycle(p.id) for col, p in columns.items()}
         for i in range(c.start_s.size):
             j = acc_idx.get(i)
             cyc["side"].append(side)
@@ -134,24 +133,14 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
             cyc["start_s"].append(float(c.start_s[i]))
             cyc["end_s"].append(float(c.end_s[i]))
             cyc["toe_off_s"].append(float(c.toe_off_s[i]) if c.toe_off_s.size > i else np.nan)
-            for k, arr in (
-                ("stride_time_s", r.spatiotemporal["stride_time"]),
-                ("stance_percent", r.spatiotemporal["stance_percent"]),
-                ("swing_percent", r.spatiotemporal["swing_percent"]),
-                ("step_time_s", r.step_time_s),
-            ):
-                cyc[k].append(float(arr[j]) if j is not None and arr.size > j else np.nan)
-            for k in normative.TABLE6_DEF:
-                arr = r.table6.get(k, np.empty(0))
-                cyc[f"{k}_deg"].append(float(arr[j]) if j is not None and arr.size > j else np.nan)
+            for col, arr in per_cycle.items():
+                cyc[col].append(float(arr[j]) if j is not None and arr.size > j else np.nan)
     dec = {
         "cycle": 0,
         "start_s": 6,
         "end_s": 6,
         "toe_off_s": 6,
-        "stride_time_s": 4,
-        "step_time_s": 4,
-        **{k: 3 for k in cyc if k.endswith(("_percent", "_deg"))},
+        **{col: p.csv_decimals for col, p in columns.items()},
     }
     files["cycles.csv"] = csv_bytes(
         meta,
@@ -192,23 +181,16 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         {"mean_deg": 4, "sd_deg": 4},
     )
     ps, pn, pm, psd, pu = [], [], [], [], []
-    for side, d in summary.get("sides", {}).items():
-        items = [
-            ("cadence", {"mean": d.get("cadence_steps_per_min"), "sd": None}, "steps/min"),
-            ("stride_time", d.get("stride_time_s"), "s"),
-            ("stance", d.get("stance_percent"), "%"),
-            ("swing", d.get("swing_percent"), "%"),
-            ("step_time", d.get("step_time_s"), "s"),
-        ]
-        items += [(k, v, "deg") for k, v in d.get("parameters", {}).items()]
-        for name, v, unit in items:
-            if not v:
+    for side, d in summary.sides.items():
+        for p in SUMMARY_ROWS:
+            v = d.value(p.id)
+            if v is None:
                 continue
             ps.append(side)
-            pn.append(name)
-            pm.append(np.nan if v.get("mean") is None else v["mean"])
-            psd.append(np.nan if v.get("sd") is None else v["sd"])
-            pu.append(unit)
+            pn.append(p.id)
+            pm.append(np.nan if v.mean is None else v.mean)
+            psd.append(np.nan if v.sd is None else v.sd)
+            pu.append(p.unit)
     files["parameters_summary.csv"] = csv_bytes(
         meta,
         {
