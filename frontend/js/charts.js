@@ -437,7 +437,7 @@ export async function drawTrend(container, trend, labels) {
       x: labels, y: trend.trials.map((t) => (t.sides[side] ? t.sides[side][p.key] : null)),
       type: "scatter", mode: "lines+markers", name: SIDE_LABELS[side], connectgaps: true,
       line: { color: SIDE_COLORS[side], width: SIDE_WIDTHS[side] }, marker: { size: side === "left" ? 11 : 7 },
-      hovertemplate: `${SIDE_LABELS[side]} %{x}: %{y:.1f} ${p.unit}<extra></extra>`,
+      hovertemplate: `${SIDE_LABELS[side]} %{x}: %{y:.${p.decimals}f} ${p.unit}<extra></extra>`,
     }));
     const layout = baseLayout();
     layout.xaxis.type = "category";

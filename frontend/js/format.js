@@ -1,5 +1,6 @@
 // Values as the screens write them: numbers, dates, durations, and the words for the coded
-// values the server sends (sex, affected side, trial state, Table 6 parameter codes).
+// values the server sends (sex, affected side, trial state). Parameter labels, units and
+// decimals are the catalogue's (parameters.js), not declared here.
 
 export function fmtDateTime(iso) {
   if (!iso) return "—";
@@ -57,15 +58,6 @@ export function trialDuration(t, rateHz = 100) {
 export const SEX = { female: "Female", male: "Male", other: "Other", unknown: "Unknown" };
 export const SIDE = { left: "Left", right: "Right", both: "Both", none: "None" };
 export const TRIAL_STATES = { recording: "Recording", stopped: "Recorded", interrupted: "Interrupted" };
-
-/** The discrete parameters of the paper's Table 6, in its order. */
-export const TABLE6 = [
-  ["HFE1", "Maximum hip flexion in stance"], ["HFE2", "Maximum hip extension in stance"],
-  ["HFE3", "Maximum hip flexion in swing"], ["KFE1", "Maximum knee flexion in loading response"],
-  ["KFE2", "Maximum knee extension in stance"], ["KFE3", "Maximum knee flexion in swing"],
-  ["AFE1", "Maximum plantarflexion in loading response"], ["AFE2", "Maximum dorsiflexion in stance"],
-  ["AFE3", "Maximum plantarflexion in swing"],
-];
 
 /** A calibration is accepted when no sensor moved more than this (° RMS) in its window. */
 export const STILLNESS_LIMIT_DEG = 2.0;

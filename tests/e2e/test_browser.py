@@ -443,12 +443,30 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     assert cells[0] == f"{kfe3[0]:.1f}" and cells[1] == f"{kfe3[1]:.1f}", (cells, kfe3)
     change = float(cells[2].replace("−", "-"))
     assert change == pytest.approx(kfe3[1] - kfe3[0], abs=0.051) and change < -15
+    # every Table 6 and spatio-temporal parameter, named and rounded as the catalogue says
+    cat = c.get("/api/parameters").json()["parameters"]
+    table6 = [p for p in cat if p["group"] == "table6"]
+    spatio = [p for p in cat if p["group"] == "spatiotemporal"]
+    heads = page.locator("#compare-table tbody th").all_inner_texts()
+    assert heads == [f"{p['id']} {p['heading']}" for p in table6] + [p["heading"] for p in spatio]
+    stride = page.locator("#compare-table tbody tr", has_text="Stride time").locator("td").first
+    assert re.fullmatch(r"\d+\.\d{3}", stride.inner_text()), stride.inner_text()  # decimals: 3
     pdf = page.request.get(server.url + page.locator("#export-compare-pdf").get_attribute("href"))
     assert pdf.ok and pdf.body()[:5] == b"%PDF-"
     shot(page, artifacts, "21-compare", full_page=True)
 
     # --- choose the cycles that count -------------------------------------------------------------
     page.goto(f"{server.url}/#/sessions/{sessions[0]}/trials/{trials[0]}")
+    # the results name every parameter as /api/parameters does; cadence is mean (SD) too
+    expect(page.locator("#param-table tbody tr")).to_have_count(len(table6))
+    for p, row in zip(table6, page.locator("#param-table tbody th").all_inner_texts(), strict=True):
+        assert row.strip() == f"{p['id']} {p['label']}", row
+    rows = page.locator("#spatio-table tbody th").all_inner_texts()
+    assert rows == ["Accepted cycles"] + [p["heading"] for p in spatio], rows
+    for p in spatio:
+        nd = p["decimals"]
+        cells = page.locator("#spatio-table tbody tr", has_text=p["heading"]).locator("td")
+        assert re.fullmatch(rf"\d+\.\d{{{nd}}} \(\d+\.\d{{{nd}}}\)", cells.first.inner_text())
     boxes = page.locator("#cycle-choice input[data-side=right]")
     n = len(truth[0]["sides"]["right"]["cycle_list"])
     expect(boxes).to_have_count(n)

@@ -5,6 +5,7 @@ import pytest
 from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
+from gaitdash.core import catalogue
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import AuditRepo
 
@@ -350,6 +351,11 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
         report = {s["id"]: s["report_trial_id"] for s in body["sessions"]}
         assert report == {s1: t1, s2: t2}  # the 30 s trial has more cycles than the 16 s one
         assert {p["key"] for p in body["parameters"]} >= {"cadence_steps_per_min", "KFE3"}
+        for p in body["parameters"]:  # units and decimals are the catalogue's
+            assert (p["unit"], p["decimals"]) == (
+                catalogue.parameter(p["key"]).unit,
+                catalogue.parameter(p["key"]).decimals,
+            )
         _error(c.get("/api/patients/999/trend", headers=h), 404)
         assert c.get(f"/api/patients/{pid}/trend").status_code == 401
 

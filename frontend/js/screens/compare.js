@@ -4,14 +4,9 @@
 import { api } from "../api.js";
 import { drawCompareCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace } from "../dom.js";
-import { fmtDateTime, num, signed, TABLE6 } from "../format.js";
+import { fmtDateTime, num, signed } from "../format.js";
+import { catalogue, value } from "../parameters.js";
 import { add, breadcrumbs, errorBox, failPage, heading, legendSwatch, linkButton, loading } from "../widgets.js";
-
-const SPATIO = [
-  ["Cadence (steps/min)", (d) => d.cadence_steps_per_min, 1],
-  ["Stride time (s)", (d) => d.stride_time_s && d.stride_time_s.mean, 2],
-  ["Stance (% of cycle)", (d) => d.stance_percent && d.stance_percent.mean, 1],
-];
 
 /** Two sessions of one patient overlaid: curves, and every parameter with its change. */
 export async function viewCompare(root, ctx, { patientId, a, b }) {
@@ -19,8 +14,10 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
   add(root, loading("both sessions"));
   let patient;
   let runs;
+  let cat;
   try {
-    const [pat, trend] = await Promise.all([api.patient(patientId), api.patientTrend(patientId)]);
+    const [pat, trend, c] = await Promise.all([api.patient(patientId), api.patientTrend(patientId), catalogue()]);
+    cat = c;
     patient = pat;
     const pick = (sid) => {
       const x = trend.sessions.find((y) => y.id === sid);
@@ -46,21 +43,24 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
     runs.map((r, i) => h("span", { class: "legend-item" }, h("span", { class: `line-swatch${i ? " dashed" : ""}`, "aria-hidden": "true" }),
       `${r.label} (${fmtDateTime(r.session.started_at)}, trial ${r.session.report_trial_id}): ${i ? "dashed" : "solid"}`)),
     sides.map((side) => legendSwatch(SIDE_COLORS[side], SIDE_LABELS[side])));
-  const val = (r, side, f) => (r.analysis.sides && r.analysis.sides[side] ? f(r.analysis.sides[side]) : undefined);
-  const rows = [
-    ...TABLE6.map(([code, label]) => [`${code} ${label} (°)`, (d) => d.parameters && d.parameters[code] && d.parameters[code].mean, 1]),
-    ...SPATIO];
+  const mean = (r, side, p) => {
+    const v = value(r.analysis, side, p);
+    return v ? v.mean : undefined;
+  };
+  // every Table 6 and spatio-temporal parameter of the catalogue, its heading and decimals
+  const rows = [...cat.group("table6").map((p) => [`${p.id} ${p.heading}`, p]),
+    ...cat.group("spatiotemporal").map((p) => [p.heading, p])];
   const table = h("table", { class: "data", id: "compare-table" },
     h("caption", {}, "Means over the accepted cycles; change = second minus first"),
     h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
       sides.flatMap((sd) => [runs[0].label, runs[1].label, "Change"].map((c) => h("th", { scope: "col", class: "num" }, `${SIDE_LABELS[sd]}: ${c}`))))),
-    h("tbody", {}, rows.map(([label, f, digits]) => h("tr", {}, h("th", { scope: "row" }, label),
+    h("tbody", {}, rows.map(([label, p]) => h("tr", {}, h("th", { scope: "row" }, label),
       sides.flatMap((sd) => {
-        const x = val(runs[0], sd, f);
-        const y = val(runs[1], sd, f);
+        const x = mean(runs[0], sd, p);
+        const y = mean(runs[1], sd, p);
         const change = typeof x === "number" && typeof y === "number" ? y - x : undefined;
-        return [h("td", { class: "num" }, num(x, digits)), h("td", { class: "num" }, num(y, digits)),
-          h("td", { class: "num" }, signed(change, digits))];
+        return [h("td", { class: "num" }, num(x, p.decimals)), h("td", { class: "num" }, num(y, p.decimals)),
+          h("td", { class: "num" }, signed(change, p.decimals))];
       })))));
   replace(root,
     breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patientId}`], [`Sessions ${a} and ${b}`, null]]),

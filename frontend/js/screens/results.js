@@ -5,7 +5,8 @@
 import { api } from "../api.js";
 import { drawCycleCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
-import { fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, TABLE6, trialDuration } from "../format.js";
+import { fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, trialDuration } from "../format.js";
+import { catalogue, value } from "../parameters.js";
 import {
   add, breadcrumbs, busy, errorBox, failPage, heading, legendSwatch, linkButton, loading,
 } from "../widgets.js";
@@ -17,8 +18,9 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
   let patient;
   let analysis;
   let analysisError = null;
+  let cat;
   try {
-    sess = await api.session(sessionId);
+    [sess, cat] = await Promise.all([api.session(sessionId), catalogue()]);
     patient = await api.patient(sess.patient_id);
   } catch (err) {
     failPage(root, `Trial ${trialId}`, err, "Could not load the trial");
@@ -59,9 +61,9 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
       legend, curvesBox),
     h("div", { class: "results-tables" },
       h("section", { class: "card", "aria-labelledby": "t6-h" }, h("h2", { id: "t6-h" }, "Discrete parameters (Table 6)"),
-        parameterTable(analysis, sides)),
+        parameterTable(analysis, sides, cat)),
       h("section", { class: "card", "aria-labelledby": "st-h" }, h("h2", { id: "st-h" }, "Spatio-temporal parameters"),
-        spatioTable(analysis, sides)),
+        spatioTable(analysis, sides, cat)),
       h("section", { class: "card", "aria-labelledby": "rej-h" }, h("h2", { id: "rej-h" }, "Rejected cycles"),
         rejectionsTable(analysis, sides)),
       h("section", { class: "card wide", "aria-labelledby": "cyc-h" }, h("h2", { id: "cyc-h" }, "Cycles that count"),
@@ -94,34 +96,38 @@ function sideHeaders(sides, first) {
     sides.map((sd) => h("th", { scope: "col", class: `num side-${sd}` }, SIDE_LABELS[sd]))));
 }
 
-function parameterTable(a, sides) {
+/** Table 6: the catalogue's parameters, codes, labels and decimals. */
+function parameterTable(a, sides, cat) {
   return h("table", { class: "data params", id: "param-table" },
     h("caption", {}, "Degrees, mean (SD) over the accepted cycles"),
     sideHeaders(sides, "Parameter"),
-    h("tbody", {}, TABLE6.map(([code, label]) => h("tr", {},
-      h("th", { scope: "row" }, h("abbr", { title: label }, code), h("span", { class: "param-label" }, ` ${label}`)),
-      sides.map((sd) => h("td", { class: "num" }, meanSd((a.sides[sd].parameters || {})[code])))))));
+    h("tbody", {}, cat.group("table6").map((p) => h("tr", {},
+      h("th", { scope: "row" }, h("abbr", { title: p.label }, p.id), h("span", { class: "param-label" }, ` ${p.label}`)),
+      sides.map((sd) => h("td", { class: "num" }, meanSd(value(a, sd, p), p.decimals)))))));
 }
 
-function spatioTable(a, sides) {
-  const si = a.symmetry_index_percent || {};
-  const rows = [
-    ["Accepted cycles", (sd) => String(a.sides[sd].cycles ?? "—")],
-    ["Cadence (steps/min)", (sd) => num(a.sides[sd].cadence_steps_per_min, 1)],
-    ["Stride time (s)", (sd) => meanSd(a.sides[sd].stride_time_s, 2), "stride_time_s"],
-    ["Step time (s)", (sd) => meanSd(a.sides[sd].step_time_s, 2), "step_time_s"],
-    ["Stance (% of cycle)", (sd) => meanSd(a.sides[sd].stance_percent, 1), "stance_percent"],
-    ["Swing (% of cycle)", (sd) => meanSd(a.sides[sd].swing_percent, 1), "swing_percent"],
-  ];
+/** The spatio-temporal parameters of the catalogue (cadence too: mean (SD)) and, with both
+ * legs, the symmetry index the catalogue gives for each. */
+function spatioTable(a, sides, cat) {
+  const symmetryOf = (p) => cat.group("symmetry").find((s) => s.key === p.key);
   const showSi = sides.length === 2;
+  const si = (p) => {
+    const s = symmetryOf(p);
+    const v = s ? value(a, null, s) : null;
+    return v === null ? "—" : `${num(v, s.decimals)} ${s.unit}`;
+  };
+  const rows = [
+    ["Accepted cycles", (sd) => String(a.sides[sd].cycles ?? "—"), () => "—"],
+    ...cat.group("spatiotemporal").map((p) => [p.heading, (sd) => meanSd(value(a, sd, p), p.decimals), () => si(p)]),
+  ];
   return h("table", { class: "data spatio", id: "spatio-table" },
     h("caption", {}, "Mean (SD); symmetry index: 0 % is perfectly symmetric"),
     h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
       sides.map((sd) => h("th", { scope: "col", class: "num" }, SIDE_LABELS[sd])),
       showSi ? h("th", { scope: "col", class: "num" }, "Symmetry index") : null)),
-    h("tbody", {}, rows.map(([label, f, key]) => h("tr", {}, h("th", { scope: "row" }, label),
+    h("tbody", {}, rows.map(([label, f, sym]) => h("tr", {}, h("th", { scope: "row" }, label),
       sides.map((sd) => h("td", { class: "num" }, f(sd))),
-      showSi ? h("td", { class: "num" }, key && typeof si[key] === "number" ? `${num(si[key], 1)} %` : "—") : null))));
+      showSi ? h("td", { class: "num" }, sym()) : null))));
 }
 
 function rejectionsTable(a, sides) {

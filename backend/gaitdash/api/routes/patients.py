@@ -195,7 +195,7 @@ def patient_trend(
     audit(request, user, "patient.trend.read", "patient", patient_id)
     return {
         "parameters": [
-            {"key": p.id, "label": _trend_label(p), "unit": p.unit}
+            {"key": p.id, "label": _trend_label(p), "unit": p.unit, "decimals": p.decimals}
             for p in map(parameter, TREND_PARAMETERS)
         ],
         "trials": trials,
