@@ -86,11 +86,15 @@ def cmd_analyze(args) -> int:
         timings = {"parse": t_parse, **result.timings_s, "write": t_write}
         print(json.dumps({k: round(v, 4) for k, v in timings.items()}))
     else:
+        from ..core.catalogue import parameter
+
         summary = result.summary()
+        cad = parameter("cadence_steps_per_min")  # named and rounded as the catalogue says
         parts = [
             f"{s}: {d.cycles} cycles ({d.rejected_cycles} rejected), "
-            f"cadence {d.cadence.mean if d.cadence.mean is not None else float('nan'):.1f} "
-            "steps/min"
+            f"{cad.label.lower()} "
+            f"{d.cadence.mean if d.cadence.mean is not None else float('nan'):.{cad.decimals}f} "
+            f"{cad.unit}"
             for s, d in summary.sides.items()
         ]
         print(f"analysed {args.recording}: " + "; ".join(parts))
