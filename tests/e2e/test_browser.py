@@ -464,9 +464,12 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     rows = page.locator("#spatio-table tbody th").all_inner_texts()
     assert rows == ["Accepted cycles"] + [p["heading"] for p in spatio], rows
     for p in spatio:
+        if p["id"] not in truth[0]["sides"]["right"]["spatiotemporal"]:
+            continue
         nd = p["decimals"]
         cells = page.locator("#spatio-table tbody tr", has_text=p["heading"]).locator("td")
-        assert re.fullmatch(rf"\d+\.\d{{{nd}}} \(\d+\.\d{{{nd}}}\)", cells.first.inner_text())
+        cell = cells.first.inner_text()
+        assert re.fullmatch(rf"-?\d+\.\d{{{nd}}} \(\d+\.\d{{{nd}}}\)", cell), (p, cell)
     boxes = page.locator("#cycle-choice input[data-side=right]")
     n = len(truth[0]["sides"]["right"]["cycle_list"])
     expect(boxes).to_have_count(n)

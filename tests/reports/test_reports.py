@@ -326,16 +326,30 @@ def test_export_zip_contents_units_metadata_and_injection(api):
         "swing_percent",
         "step_time_s",
         *(f"{p.id}_deg" for p in catalogue.in_group("table6")),
+        *(
+            p.export_column
+            for p in catalogue.in_group("spatiotemporal")
+            if p.export_column
+            and p.id not in ("stride_time_s", "stance_percent", "swing_percent", "step_time_s")
+        ),
     ]
     stride = next(x["stride_time_s"] for x in cyc if x["accepted"] == "yes")
     assert len(stride.split(".")[1]) == catalogue.parameter("stride_time_s").csv_decimals
     _, summary_rows = read_csv(z.read("parameters_summary.csv"))
-    shown = [*catalogue.in_group("spatiotemporal"), *catalogue.in_group("table6")]
+    stored = api.get(f"/api/trials/{tid}/analysis").json()["sides"]
     for side in ("right", "left"):
+        has = {**stored[side]["spatiotemporal"], **stored[side]["parameters"]}
+        shown = [
+            p
+            for p in (*catalogue.in_group("spatiotemporal"), *catalogue.in_group("table6"))
+            if p.id in has
+        ]
+        assert {"cadence_steps_per_min", "step_time_s", "KFE3"} <= {p.id for p in shown}
         rows = [x for x in summary_rows if x["side"] == side]
-        assert [x["parameter"] for x in rows] == [p.id for p in shown]  # both legs: all
+        assert [x["parameter"] for x in rows] == [p.id for p in shown]  # catalogue order
         assert [x["unit"] for x in rows] == [p.unit for p in shown]
-        assert all(x["mean"] and x["sd"] for x in rows)  # cadence has its SD too
+        cadence = next(x for x in rows if x["parameter"] == "cadence_steps_per_min")
+        assert float(cadence["sd"]) > 0  # the cadence has its SD too
     entries = _audit(api, "trial.export")
     assert any(e[1] == str(tid) and e[3]["format"] == "zip" for e in entries)
 

@@ -27,11 +27,14 @@ from .layout import utc_text
 
 __all__ = ["CYCLE_COLUMNS", "SUMMARY_ROWS", "Export", "trial_export_zip"]
 
+_CYCLE_LEAD = ("stride_time_s", "stance_percent", "swing_percent", "step_time_s")
 #: the per-cycle columns of ``cycles.csv`` after its cycle columns (``export_column``,
-#: ``csv_decimals``): stride time, stance, swing, step time, then Table 6 (the file's order)
+#: ``csv_decimals``): stride time, stance, swing, step time, Table 6 (the file's order),
+#: then any other spatio-temporal parameter of the catalogue that has an export column
 CYCLE_COLUMNS: tuple[Parameter, ...] = (
-    *map(parameter, ("stride_time_s", "stance_percent", "swing_percent", "step_time_s")),
+    *map(parameter, _CYCLE_LEAD),
     *in_group("table6"),
+    *(p for p in in_group("spatiotemporal") if p.export_column and p.id not in _CYCLE_LEAD),
 )
 #: the rows of ``parameters_summary.csv`` per side (named by id, catalogue order)
 SUMMARY_ROWS: tuple[Parameter, ...] = (*in_group("spatiotemporal"), *in_group("table6"))

@@ -196,7 +196,7 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
         si = catalogue.lookup("symmetry", par.key)
         cells.append(fmt(sym.get(si.key), si.decimals) if si else "–")
         rows.append(cells)
-    story.append(table(rows, [40 * mm, 32 * mm, 32 * mm, 32 * mm, W - 136 * mm], st))
+    story.append(table(rows, [46 * mm, 32 * mm, 32 * mm, 28 * mm, W - 138 * mm], st))
     src = sorted({v["source"] for v in stp.values()})
     story.append(
         P(
