@@ -183,8 +183,3 @@ def test_catalogue_entries():
     assert catalogue.parameter("symmetry_stance_percent").key == "stance_percent"
     with pytest.raises(KeyError, match="nope"):
         catalogue.parameter("nope")
-
-
-def test_dict_style_get_for_callers_not_yet_ported(summary):
-    assert summary.get("sides") == summary.to_dict()["sides"]
-    assert summary.get("nothing", {}) == {}

@@ -226,13 +226,6 @@ class AnalysisSummary:
             calibration=CalibrationSummary.from_dict(cal) if isinstance(cal, Mapping) else None,
         )
 
-    def get(self, key: str, default: Any = None) -> Any:
-        """Transitional: ``self.to_dict().get(key, default)`` for callers not yet ported (the
-        reports and the trial export read the attributes now; main's
-        ``normative.table6_flags`` still reads a summary this way); new code reads the
-        attributes."""
-        return self.to_dict().get(key, default)
-
     def values(self) -> Iterator[tuple[str | None, Parameter | None, str, MeanSD | float | None]]:
         """Every parameter value: (side or None, its catalogue entry or None, key, value).
 

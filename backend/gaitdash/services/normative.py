@@ -50,6 +50,7 @@ import numpy as np
 
 from ..core.catalogue import in_group
 from ..core.parameters import TABLE6_DEFINITION
+from ..core.summary import AnalysisSummary
 
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 PERCENT_51 = np.arange(0, 101, 2, dtype=float)
@@ -651,7 +652,7 @@ def flag(value, low, high) -> str:
 
 
 def table6_flags(
-    ref: Reference, summary: dict, bands: dict[str, Band] | None = None
+    ref: Reference, summary: AnalysisSummary | dict, bands: dict[str, Band] | None = None
 ) -> dict[str, dict[str, dict]]:
     """The Table 6 comparison of an analysis summary with a reference, per side:
     ``{side: {parameter: {value, low, high, flag}}}`` (``flag`` 'LOW' / 'HIGH' / '').
@@ -659,13 +660,15 @@ def table6_flags(
     ``summary`` is :meth:`gaitdash.core.analysis.GaitAnalysis.summary` (or the stored one);
     ``bands`` the bands shown (e.g. offset-aligned), default the reference's own.
     """
+    if not isinstance(summary, AnalysisSummary):
+        summary = AnalysisSummary.from_dict(summary)
     ranges = table6_ranges(ref, bands)
     out: dict[str, dict[str, dict]] = {}
-    for side, d in (summary.get("sides") or {}).items():
-        params = d.get("parameters") or {}
+    for side, d in summary.sides.items():
         out[side] = {}
         for name, rng in ranges.items():
-            v = (params.get(name) or {}).get("mean")
+            msd = d.table6.get(name)
+            v = None if msd is None else msd.mean
             out[side][name] = {
                 "value": v,
                 "low": rng["low"],
