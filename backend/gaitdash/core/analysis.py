@@ -35,7 +35,9 @@ from .summary import (
     MeanSD,
     Rejection,
     SideSummary,
+    TurnEntry,
 )
+from .turns import Turn, TurnSettings, recording_turns
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,9 @@ class AnalysisSettings:
     calibration: CalibrationSettings = field(default_factory=CalibrationSettings)
     cycles: CycleSettings = field(default_factory=CycleSettings)
     detector: GaitEventDetector = field(default_factory=GaitEventDetector)
+    turns: TurnSettings = field(default_factory=TurnSettings)
+    #: reject the cycles that overlap a turn (reason "turn"; the clinician may keep them)
+    reject_turns: bool = True
 
 
 @dataclass(frozen=True)
@@ -92,6 +97,7 @@ class GaitAnalysis:
     angles: dict[str, np.ndarray]  #: column -> (n,) deg, one per input sample
     sides: dict[str, SideResult]
     timings_s: dict[str, float]
+    turns: tuple[Turn, ...] = ()  #: turns of the walk (times on the recording's clock)
 
     def summary(self) -> AnalysisSummary:
         """The summary (``summary.json`` of the recording-format contract, with extras).
@@ -119,7 +125,10 @@ class GaitAnalysis:
             samples=cal.n_samples,
             warnings=tuple(cal.warnings),
         )
-        return AnalysisSummary(sides, sym, calibration)
+        turns = tuple(
+            TurnEntry(_num(x.start_s), _num(x.end_s), _num(x.angle_deg)) for x in self.turns
+        )
+        return AnalysisSummary(sides, sym, calibration, turns)
 
 
 def _side_summary(r: SideResult) -> SideSummary:
@@ -196,22 +205,43 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
     angles = joint_angles(body, sides)
     timings["angles"] = time.perf_counter() - tic
 
-    # 3. events; 4. cycles, curves and parameters
+    # 3. events (the measured foot gyro when the recording has one); turns
     tic = time.perf_counter()
     events = {}
     for side in sides:
-        omega = foot_sagittal_velocity_dps(body[f"{side}_foot"], t)
+        foot = f"{side}_foot"
+        omega = foot_omega_dps(cal, foot, body[foot], t, recording.gyro.get(foot))
         events[side] = cfg.detector.detect(omega, t)
     timings["events"] = time.perf_counter() - tic
-
     tic = time.perf_counter()
+    turns = tuple(recording_turns(recording, cfg.turns))
+    timings["turns"] = time.perf_counter() - tic
+
+    # 4. cycles, curves and parameters
+    tic = time.perf_counter()
+    turns_s = np.array([[x.start_s, x.end_s] for x in turns]) if cfg.reject_turns else None
     results = {}
     for side in sides:
         ev = events[side]
-        cyc = segment_cycles(side, t, ev.heel_strike_idx, ev.toe_off_idx, cfg.cycles)
+        cyc = segment_cycles(side, t, ev.heel_strike_idx, ev.toe_off_idx, cfg.cycles, turns_s)
         results[side] = _side_result(side, t, angles, ev, cyc, events)
     timings["cycles"] = time.perf_counter() - tic
-    return GaitAnalysis(t, cal, angles, results, timings)
+    return GaitAnalysis(t, cal, angles, results, timings, turns)
+
+
+def foot_omega_dps(
+    cal: Calibration, foot: str, body, time_s: np.ndarray, gyro_rad_s: np.ndarray | None
+) -> np.ndarray:
+    """Sagittal angular velocity of a calibrated foot, deg/s, toes-up positive.
+
+    The measured gyroscope (sensor frame, rad/s) rotated into the foot's body frame
+    (``q_body = q_IMU ⊗ (q_IMU^BF)*``, so ``w_body = q_IMU^BF w_IMU``) when there is one;
+    else the body orientation differentiated (Eq. 9).
+    """
+    if gyro_rad_s is not None:
+        w_body = cal.offsets[foot].apply(np.asarray(gyro_rad_s, dtype=float))
+        return np.degrees(w_body[:, 0])
+    return foot_sagittal_velocity_dps(body, time_s)
 
 
 def _side_result(side, t, angles, ev, cyc, events) -> SideResult:
@@ -234,5 +264,10 @@ def reanalyse_with_choice(analysis: GaitAnalysis, side: str, keep: np.ndarray) -
     sides = dict(analysis.sides)
     sides[side] = _side_result(side, analysis.time_s, analysis.angles, r.events, cyc, events)
     return GaitAnalysis(
-        analysis.time_s, analysis.calibration, analysis.angles, sides, analysis.timings_s
+        analysis.time_s,
+        analysis.calibration,
+        analysis.angles,
+        sides,
+        analysis.timings_s,
+        analysis.turns,
     )

@@ -1,7 +1,9 @@
 """Gait cycles (heel strike to next heel strike), their rejection, time normalisation.
 
-A cycle is accepted when it lasts 0.6-2.5 s, holds exactly one toe off and spans no pause
-in the recording. Optionally the first and last cycles of each walk (acceleration and
+A cycle is accepted when it lasts 0.6-2.5 s, holds exactly one toe off, spans no pause
+in the recording and overlaps no turn (:mod:`.turns`; reason :data:`TURN_REASON`). Unlike
+the others, a turn is a choice: the clinician can take such a cycle back in
+(:meth:`Cycles.with_choice`). Optionally the first and last cycles of each walk (acceleration and
 deceleration, as the paper keeps only the middle cycles of a 10 m trial) are left out.
 """
 
@@ -14,6 +16,10 @@ import numpy as np
 from .recording import GAP_S
 
 N_POINTS = 101  #: samples over 0..100 % of a cycle
+#: the rejection reason of a cycle that overlaps a turn (the one a clinician may overrule)
+TURN_REASON = "turn"
+#: the reason of a cycle the clinician left out
+CLINICIAN_REASON = "excluded by the clinician"
 
 
 @dataclass(frozen=True)
@@ -77,10 +83,20 @@ class Cycles:
     def only_accepted(self) -> Cycles:
         return self.select(self.accepted)
 
+    @property
+    def choosable(self) -> np.ndarray:
+        """Cycles whose acceptance is the clinician's choice: accepted ones and turns."""
+        return np.asarray((self.reason == "") | (self.reason == TURN_REASON), dtype=bool)
+
     def with_choice(self, keep: np.ndarray) -> Cycles:
-        """Override: cycles where ``keep`` is false are rejected 'by the clinician'."""
+        """Override: cycles where ``keep`` is false are rejected 'by the clinician'; turn
+        cycles where it is true are accepted. Other rejections (physiological: stride time,
+        toe offs, pauses, trimming) stay whatever ``keep`` says."""
+        keep = np.asarray(keep, bool)
         reason = self.reason.astype(object)
-        reason[~np.asarray(keep, bool) & (reason == "")] = "excluded by the clinician"
+        taken_in = keep & (reason == TURN_REASON)
+        reason[~keep & (reason == "")] = CLINICIAN_REASON
+        reason[taken_in] = ""
         return Cycles(
             self.side,
             self.start_s,
@@ -99,8 +115,13 @@ def segment_cycles(
     heel_strike_idx: np.ndarray,
     toe_off_idx: np.ndarray,
     settings: CycleSettings | None = None,
+    turns_s: np.ndarray | None = None,
 ) -> Cycles:
-    """Cycles between consecutive heel strikes of one foot, each accepted or with a reason."""
+    """Cycles between consecutive heel strikes of one foot, each accepted or with a reason.
+
+    ``turns_s`` (k, 2) start and end times of turns: an otherwise accepted cycle that
+    overlaps one is rejected with :data:`TURN_REASON`.
+    """
     cfg = settings or CycleSettings()
     t = np.asarray(time_s, dtype=float)
     hs = np.sort(np.asarray(heel_strike_idx, dtype=int))
@@ -126,6 +147,13 @@ def segment_cycles(
             f"stride time {dur[i]:.2f} s outside {cfg.min_duration_s:g}-{cfg.max_duration_s:g} s"
         )
     reason[spans_gap] = "spans a pause in the recording"
+    if turns_s is not None and n:
+        spans = np.asarray(turns_s, dtype=float).reshape(-1, 2)
+        a_s, b_s = t[a], t[b]
+        in_turn = ((a_s[:, None] < spans[None, :, 1]) & (b_s[:, None] > spans[None, :, 0])).any(
+            axis=1
+        )
+        reason[in_turn & (reason == "")] = TURN_REASON
 
     if cfg.trim_cycles > 0 and n:
         acc = reason == ""

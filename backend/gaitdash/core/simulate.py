@@ -778,6 +778,9 @@ class SimulationSettings:
     heading_drift_deg_per_min: float = 0.0  #: max |drift rate| per sensor, drawn at random
     sign_flips: bool = True  #: flip the quaternion sign of random samples
     heading_deg: float = 0.0  #: walking direction in the global frame
+    #: turns of the whole body about the vertical: (start_s, angle_deg, duration_s) each,
+    #: angle left (counter-clockwise seen from above) positive, smoothstep heading profile
+    turns: tuple[tuple[float, float, float], ...] = ()
     seed: int | None = 0
 
 
@@ -803,6 +806,18 @@ class SimulatedWalk:
             ),
         }
         return Recording(self.time_s, dict(self.quaternions), {}, meta)
+
+
+def heading_profile_deg(t: np.ndarray, heading_deg: float, turns) -> np.ndarray:
+    """Walking direction over time, deg: ``heading_deg`` plus each turn's smoothstep change
+    of ``angle_deg`` from ``start_s`` over ``duration_s`` (``turns`` of the settings)."""
+    h = np.full(np.shape(t), float(heading_deg))
+    for start_s, angle_deg, duration_s in turns:
+        if duration_s <= 0:
+            raise AnalysisError("a turn's duration must be positive")
+        x = np.clip((t - start_s) / duration_s, 0, 1)
+        h += angle_deg * x * x * (3 - 2 * x)
+    return h
 
 
 def _envelope(t: np.ndarray, bouts, ramp_s: float) -> np.ndarray:
@@ -833,7 +848,7 @@ def _pose(
     coef: dict,
     phase_r: np.ndarray,
     env: np.ndarray,
-    heading_rad: float,
+    heading_rad: float | np.ndarray,
     sides,
 ) -> tuple[dict[str, np.ndarray], dict[str, Rotation]]:
     """True joint angles (deg) and segment body frames for right-leg phases and amplitudes."""
@@ -846,7 +861,7 @@ def _pose(
         env * _eval_fourier(coef[k], pattern.curve_phase("right", phase_r))
         for k in ("pelvis_tilt", "pelvis_obliquity", "pelvis_rotation")
     )
-    heading = axis_angle([0, 0, 1], np.full(phase_r.size, heading_rad))
+    heading = axis_angle([0, 0, 1], np.broadcast_to(heading_rad, phase_r.shape))
     # Pelvis in the world: anterior tilt about -E, right side up about -N, right forward about U.
     pelvis_anat = heading * Rotation.from_euler(
         "XYZ", np.column_stack([-tilt, -obl, rot]), degrees=True
@@ -897,7 +912,8 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
         raise AnalysisError("stride-time variability must be between 0 and 0.25")
 
     # 2.-3. Joint angles (walking amplitude x typical curves), segment body frames, mountings.
-    angles, body = _pose(pattern, coef, phase_r, env, np.radians(cfg.heading_deg), cfg.sides)
+    heading = np.radians(heading_profile_deg(t, cfg.heading_deg, cfg.turns))
+    angles, body = _pose(pattern, coef, phase_r, env, heading, cfg.sides)
     mountings = _mountings(cfg.mountings, rng)
     quats = {}
     for sensor, r in body.items():

@@ -109,6 +109,24 @@ class Rejection:
 
 
 @dataclass(frozen=True)
+class TurnEntry:
+    """A turn: start and end (s, the recording's clock), angle (deg, left positive)."""
+
+    start_s: float | None
+    end_s: float | None
+    angle_deg: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"start_s": self.start_s, "end_s": self.end_s, "angle_deg": self.angle_deg}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> TurnEntry:
+        return cls(
+            _opt_float(d.get("start_s")), _opt_float(d.get("end_s")), _opt_float(d.get("angle_deg"))
+        )
+
+
+@dataclass(frozen=True)
 class SideSummary:
     """One leg: cycle counts, the Table 6 and spatio-temporal parameters, events, cycles."""
 
@@ -204,6 +222,8 @@ class AnalysisSummary:
     #: spatio-temporal key -> Robinson index %; None when the two legs were not both analysed
     symmetry_index_percent: Mapping[str, float | None] | None = None
     calibration: CalibrationSummary | None = None
+    #: turns of the walk (summaries stored before turns were detected have none)
+    turns: tuple[TurnEntry, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"sides": {s: v.to_dict() for s, v in self.sides.items()}}
@@ -211,6 +231,7 @@ class AnalysisSummary:
             out["symmetry_index_percent"] = dict(self.symmetry_index_percent)
         if self.calibration is not None:
             out["calibration"] = self.calibration.to_dict()
+        out["turns"] = [x.to_dict() for x in self.turns]
         return out
 
     @classmethod
@@ -224,6 +245,9 @@ class AnalysisSummary:
                 None if sym is None else {str(k): _opt_float(v) for k, v in sym.items()}
             ),
             calibration=CalibrationSummary.from_dict(cal) if isinstance(cal, Mapping) else None,
+            turns=tuple(
+                TurnEntry.from_dict(x) for x in d.get("turns") or () if isinstance(x, Mapping)
+            ),
         )
 
     def get(self, key: str, default: Any = None) -> Any:

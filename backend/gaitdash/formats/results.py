@@ -100,9 +100,25 @@ def write_analysis(analysis, out_dir: Path) -> dict[str, Path]:
         },
     )
 
+    files["turns"] = write_turns(analysis.turns, out_dir / "turns.csv")
+
     files["summary"] = out_dir / "summary.json"
     files["summary"].write_text(json.dumps(analysis.summary().to_dict(), indent=2) + "\n")
     return files
+
+
+def write_turns(turns, path: Path) -> Path:
+    """``turns.csv``: one row per turn, ``start_s``, ``end_s``, ``angle_deg`` (left positive)."""
+    write_table(
+        path,
+        {
+            "start_s": np.array([x.start_s for x in turns], dtype=float),
+            "end_s": np.array([x.end_s for x in turns], dtype=float),
+            "angle_deg": np.array([x.angle_deg for x in turns], dtype=float),
+        },
+        decimals={"start_s": 6, "end_s": 6, "angle_deg": 2},
+    )
+    return path
 
 
 def write_truth(walk, out_dir: Path) -> None:
