@@ -37,7 +37,9 @@ def analysed(shared_data, tmp_path_factory):
     ]  # the torso: not a gaitdash segment
     # this subject's pelvis sensor faces forward (OpenSense: base_heading_axis = z)
     run("convert", "xsens", *files, "--map", MAP, "--out", d / "walk.csv", "--pelvis-forward", "z")
-    run("analyze", d / "walk.csv", "--out", d / "out", "--calibration", "0:4.5")
+    # the subject turns round every few steps (turns.csv; every segment's heading agrees):
+    # with the turn cycles rejected none would be left, so they are kept here
+    run("analyze", d / "walk.csv", "--out", d / "out", "--calibration", "0:4.5", "--keep-turns")
     summary = json.loads((d / "out" / "summary.json").read_text())
     with open(d / "out" / "cycles.csv", newline="") as f:
         cycles = list(csv.DictReader(f))
@@ -85,3 +87,29 @@ def test_left_and_right_are_mirror_consistent(analysed):
     # frontal plane: same sign convention on both sides (abduction positive on each)
     right, left = curve(cycles, "right", "hip_abduction"), curve(cycles, "left", "hip_abduction")
     assert np.corrcoef(right, left)[0, 1] > 0.3
+
+
+def test_the_turns_are_listed_and_their_cycles_rejected_by_default(shared_data, tmp_path):
+    files = sorted((shared_data / "opensense_example" / "IMUData").glob("*.txt"))
+    files = [f for f in files if not f.stem.endswith("00B42268")]
+    run(
+        "convert",
+        "xsens",
+        *files,
+        "--map",
+        MAP,
+        "--out",
+        tmp_path / "w.csv",
+        "--pelvis-forward",
+        "z",
+    )
+    run("analyze", tmp_path / "w.csv", "--out", tmp_path / "out", "--calibration", "0:4.5")
+    with open(tmp_path / "out" / "turns.csv", newline="") as f:
+        turns = list(csv.DictReader(f))
+    assert len(turns) >= 4
+    assert sum(abs(float(x["angle_deg"])) >= 150 for x in turns) >= 3
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert len(summary["turns"]) == len(turns)
+    for side in ("right", "left"):
+        reasons = {r["reason"] for r in summary["sides"][side]["rejections"]}
+        assert "turn" in reasons

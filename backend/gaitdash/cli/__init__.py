@@ -71,7 +71,9 @@ def cmd_analyze(args) -> int:
         f"({rec.duration_s:.1f} s at {rec.sample_rate_hz:.0f} Hz)"
     )
     settings = AnalysisSettings(
-        calibration_window_s=window, cycles=CycleSettings(trim_cycles=args.trim_cycles)
+        calibration_window_s=window,
+        cycles=CycleSettings(trim_cycles=args.trim_cycles),
+        reject_turns=not getattr(args, "keep_turns", False),
     )
     result = analyze(rec, settings)
     progress("calibrated, angles, events and cycles computed")
@@ -93,7 +95,7 @@ def cmd_analyze(args) -> int:
             "steps/min"
             for s, d in summary.sides.items()
         ]
-        print(f"analysed {args.recording}: " + "; ".join(parts))
+        print(f"analysed {args.recording}: " + "; ".join(parts) + f"; {len(summary.turns)} turns")
         print(f"results in {out.resolve()}")
     return 0
 
@@ -203,6 +205,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=0,
         help="leave out N cycles at the start and end of each walk",
+    )
+    p.add_argument(
+        "--keep-turns",
+        action="store_true",
+        help="count the cycles that overlap a turn (by default rejected, reason 'turn')",
     )
     p.add_argument("--progress", action="store_true", help="print stage messages on stderr")
     p.add_argument("--timings", action="store_true", help="print stage timings as JSON")
