@@ -8,6 +8,11 @@ Steps (mirrored in :meth:`GaitEventDetector.detect`):
    axis estimated from the signal itself (:mod:`gaitdash.core.foot`).
 2. Zero-phase Butterworth low-pass.
 3. Mid-swing peaks: the maximum of each positive lobe, above a height, at a minimum spacing.
+   At the ends of a walk (gait initiation and termination) the first and last swings are
+   often slower: a lobe within ``edge_stride_factor`` strides before the first peak or after
+   the last is a swing too when it reaches ``edge_peak_fraction`` of the walk's median peak
+   (and ``min_edge_peak_dps``), so the first toe off after standing and the last heel strike
+   before it are not lost (:func:`_edge_peaks`).
 4. The minima on either side: the deepest point of the negative lobe after the peak
    (loading response) and before it (push-off). The events are timed on the steep edges of
    these lobes, near the corner where each rotation starts or stops: heel strike where the
@@ -111,6 +116,9 @@ class GaitEventDetector:
         hs_fall: float = 0.3,
         to_rise: float = 0.3,
         max_gap_s: float = GAP_S,
+        edge_peak_fraction: float = 0.15,
+        min_edge_peak_dps: float = 30.0,
+        edge_stride_factor: float = 1.6,
     ):
         if not (0.0 <= hs_fall < 1.0 and 0.0 <= to_rise < 1.0):
             raise ValueError("hs_fall and to_rise must be in [0, 1)")
@@ -122,6 +130,9 @@ class GaitEventDetector:
         self.hs_fall = hs_fall
         self.to_rise = to_rise
         self.max_gap_s = max_gap_s
+        self.edge_peak_fraction = edge_peak_fraction
+        self.min_edge_peak_dps = min_edge_peak_dps
+        self.edge_stride_factor = edge_stride_factor
 
     def filtered(self, omega_dps: np.ndarray, sampling_rate_hz: float) -> np.ndarray:
         """Zero-phase Butterworth low-pass at ``cutoff_hz`` (step 2; see :func:`lowpass`)."""
@@ -144,9 +155,11 @@ class GaitEventDetector:
             # 2. low-pass
             w = self.filtered(w_all[seg], rate)
             # 3. mid-swing peaks
-            peaks = _lobe_peaks(w, self.min_peak_dps, max(1, int(self.min_stride_s * rate)))
+            min_dist = max(1, int(self.min_stride_s * rate))
+            peaks = _lobe_peaks(w, self.min_peak_dps, min_dist)
             if peaks.size == 0:
                 continue
+            peaks = self._edge_peaks(w, peaks, min_dist)
             # local stride time: spacing of neighbouring peaks (median where unknown)
             spacing = np.diff(peaks)
             typical = np.median(spacing) if spacing.size else rate * 1.1
@@ -184,6 +197,34 @@ class GaitEventDetector:
 
         hs_i, to_i, ms_i = cat(hs_all), cat(to_all), cat(ms_all)
         return GaitEvents(t[hs_i], t[to_i], t[ms_i], hs_i, to_i, ms_i)
+
+    def _edge_peaks(self, w: np.ndarray, peaks: np.ndarray, min_dist: int) -> np.ndarray:
+        """``peaks`` with the slower first and last swings of each walk added (step 3).
+
+        A walk is a run of peaks no further apart than ``edge_stride_factor`` typical
+        strides; before its first and after its last peak, the highest lobe peak at least
+        ``min_stride_s`` and at most ``edge_stride_factor`` strides away joins it when it
+        reaches ``edge_peak_fraction`` of the median peak and ``min_edge_peak_dps``.
+        """
+        if self.edge_peak_fraction >= 1.0 or peaks.size == 0:
+            return peaks
+        typical = float(np.median(np.diff(peaks))) if peaks.size > 1 else min_dist / 0.6 * 1.1
+        height = max(self.edge_peak_fraction * float(np.median(w[peaks])), self.min_edge_peak_dps)
+        low = _lobe_peaks(w, height, min_dist)
+        low = low[w[low] < self.min_peak_dps]
+        if low.size == 0:
+            return peaks
+        reach = self.edge_stride_factor * typical
+        gaps = np.diff(peaks) > reach
+        firsts = peaks[np.concatenate([[True], gaps])]
+        lasts = peaks[np.concatenate([gaps, [True]])]
+        add = []
+        for anchor, sign in [(f, -1) for f in firsts] + [(x, 1) for x in lasts]:
+            dist = sign * (low - anchor)
+            cand = low[(dist >= min_dist) & (dist <= reach)]
+            if cand.size:
+                add.append(int(cand[np.argmax(w[cand])]))
+        return np.unique(np.concatenate([peaks, np.asarray(add, dtype=int)]))
 
 
 def _lobe_peaks(w: np.ndarray, min_height: float, min_distance: int) -> np.ndarray:

@@ -781,6 +781,9 @@ class SimulationSettings:
     #: turns of the whole body about the vertical: (start_s, angle_deg, duration_s) each,
     #: angle left (counter-clockwise seen from above) positive, smoothstep heading profile
     turns: tuple[tuple[float, float, float], ...] = ()
+    #: the truth holds the events where the walking amplitude is at least this (1: where
+    #: walking is fully established; lower to count the steps of initiation and termination)
+    truth_min_amplitude: float = 1.0
     seed: int | None = 0
 
 
@@ -930,11 +933,11 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
             q = q * np.where(flip, -1.0, 1.0)[:, None]
         quats[sensor] = q
 
-    # 4. Truth events where walking is fully established.
+    # 4. Truth events where walking is fully established (or as established as asked).
     events = {}
     for side in cfg.sides:
         ph = phases[side]
-        full = env >= 1.0 - 1e-12
+        full = env >= min(cfg.truth_min_amplitude, 1.0) - 1e-12
         ev = {}
         for name, frac in (("heel_strike", 0.0), ("toe_off", pattern.toe_off_fraction[side])):
             x = ph - frac
