@@ -151,6 +151,8 @@ def _side_summary(r: SideResult) -> SideSummary:
         toe_offs=int(r.events.toe_off_s.size),
         rejections=_rejections(r.cycles),
         cycle_list=_cycle_list(r.cycles),
+        heel_strike_times_s=tuple(round(float(x), 4) for x in r.events.heel_strike_s),
+        toe_off_times_s=tuple(round(float(x), 4) for x in r.events.toe_off_s),
     )
 
 

@@ -40,6 +40,12 @@ def _opt_float(x: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def _times(xs: Any) -> tuple[float, ...]:
+    """A JSON list of times; entries that are not finite numbers are dropped."""
+    out = (_opt_float(x) for x in (xs if isinstance(xs, list | tuple) else ()))
+    return tuple(x for x in out if x is not None)
+
+
 @dataclass(frozen=True)
 class MeanSD:
     """Mean and sample SD over cycles; None where undefined (no cycle, one cycle for the SD)."""
@@ -138,6 +144,10 @@ class SideSummary:
     toe_offs: int | None = None
     rejections: tuple[Rejection, ...] = ()
     cycle_list: tuple[CycleEntry, ...] = ()
+    #: event times (s, the recording's clock) for the trial's time line; empty in summaries
+    #: stored before they were kept
+    heel_strike_times_s: tuple[float, ...] = ()
+    toe_off_times_s: tuple[float, ...] = ()
 
     @property
     def cadence(self) -> MeanSD:
@@ -163,6 +173,8 @@ class SideSummary:
             d["toe_offs"] = self.toe_offs
         d["rejections"] = [r.to_dict() for r in self.rejections]
         d["cycle_list"] = [c.to_dict() for c in self.cycle_list]
+        d["heel_strike_times_s"] = list(self.heel_strike_times_s)
+        d["toe_off_times_s"] = list(self.toe_off_times_s)
         return d
 
     @classmethod
@@ -181,6 +193,8 @@ class SideSummary:
             toe_offs=None if d.get("toe_offs") is None else int(d["toe_offs"]),
             rejections=tuple(Rejection.from_dict(r) for r in d.get("rejections") or ()),
             cycle_list=tuple(CycleEntry.from_dict(c) for c in d.get("cycle_list") or ()),
+            heel_strike_times_s=_times(d.get("heel_strike_times_s")),
+            toe_off_times_s=_times(d.get("toe_off_times_s")),
         )
 
 

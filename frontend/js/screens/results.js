@@ -5,6 +5,7 @@
 import { api } from "../api.js";
 import { drawCycleCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
+import { timeline, TURN_REASON } from "../timeline.js";
 import { fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, TABLE6, trialDuration } from "../format.js";
 import {
   add, breadcrumbs, busy, errorBox, failPage, heading, legendSwatch, linkButton, loading,
@@ -57,6 +58,9 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     h("section", { "aria-labelledby": "curves-h" }, h("h2", { id: "curves-h" }, "Joint angles over the gait cycle"),
       h("p", { class: "muted" }, "0 % and 100 % are heel strikes of the same foot; the dashed line is toe off (stance before it, swing after)."),
       legend, curvesBox),
+    // --- time line (js/timeline.js): events, cycles, turns; click a cycle to toggle it ---
+    h("section", { "aria-labelledby": "timeline-h" }, h("h2", { id: "timeline-h" }, "Time line"),
+      timeline(analysis, sides, trialId, ctx, () => ctx.navigate(location.hash))),
     h("div", { class: "results-tables" },
       h("section", { class: "card", "aria-labelledby": "t6-h" }, h("h2", { id: "t6-h" }, "Discrete parameters (Table 6)"),
         parameterTable(analysis, sides)),
@@ -146,7 +150,7 @@ function cycleChoice(a, sides, trialId, ctx) {
     const list = a.sides[side].cycle_list || [];
     boxes[side] = [];
     const items = list.map((c, i) => {
-      const auto = !c.accepted && c.reason !== CLINICIAN_REASON;
+      const auto = !c.accepted && c.reason !== CLINICIAN_REASON && c.reason !== TURN_REASON;
       const id = nextId(`cycle-${side}`);
       const box = h("input", { type: "checkbox", id, checked: Boolean(c.accepted), disabled: auto,
         dataset: { side, index: String(i) } });

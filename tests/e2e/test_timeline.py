@@ -1,0 +1,98 @@
+"""The results page's time line (issue 11 §2): an imported recording with a turn shows the
+turn as a shaded span, and clicking a cycle rejected for the turn takes it back in."""
+
+from __future__ import annotations
+
+import os
+import re
+
+import httpx
+import pytest
+
+pytest.importorskip("playwright.sync_api")
+from playwright.sync_api import expect
+
+pytestmark = pytest.mark.e2e
+
+USER = ("timeline-admin", "correct horse 3")
+
+
+def _client(server) -> httpx.Client:
+    c = httpx.Client(base_url=server.url, timeout=120)
+    if c.get("/api/auth/setup").json()["needs_setup"]:
+        c.post("/api/auth/setup", json={"username": USER[0], "password": USER[1]})
+    else:  # another test made the administrator: add ours through it
+        from tests.e2e.test_browser import ADMIN
+
+        tok = c.post("/api/auth/token", data={"username": ADMIN[0], "password": ADMIN[1]})
+        if tok.status_code != 200:
+            from tests.e2e.test_browser_storage import USER as OTHER
+
+            tok = c.post("/api/auth/token", data={"username": OTHER[0], "password": OTHER[1]})
+        c.headers["Authorization"] = f"Bearer {tok.json()['access_token']}"
+        c.post("/api/users", json={"username": USER[0], "password": USER[1], "role": "admin"})
+    tok = c.post("/api/auth/token", data={"username": USER[0], "password": USER[1]}).json()
+    c.headers["Authorization"] = f"Bearer {tok['access_token']}"
+    return c
+
+
+def test_the_time_line_shows_a_turn_and_a_click_takes_a_turn_cycle_back_in(
+    page, server, tmp_path, artifacts
+):
+    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.formats.recording_csv import write_recording
+
+    c = _client(server)
+    pid = c.post("/api/patients", json={"name": "Timeline Test"}).json()["id"]
+    sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}).json()[
+        "id"
+    ]
+    walk = simulate_walk(duration_s=30, seed=6, turns=((16.0, 180.0, 2.5),))
+    write_recording(tmp_path / "turn.csv", walk.recording())
+    with open(tmp_path / "turn.csv", "rb") as f:
+        r = c.post(f"/api/sessions/{sid}/trials/import", files={"file": ("turn.csv", f)})
+    assert r.status_code in (200, 201), r.text
+    tid = r.json()["id"]
+    before = c.get(f"/api/trials/{tid}/analysis").json()
+    assert len(before["turns"]) == 1
+    right = before["sides"]["right"]["cycle_list"]
+    turn_idx = [i for i, cl in enumerate(right) if cl["reason"] == "turn"]
+    assert turn_idx, right
+
+    page.goto(server.url + "/#/login")
+    page.get_by_label("User name").fill(USER[0])
+    page.get_by_label("Password").fill(USER[1])
+    page.get_by_label("Password").press("Enter")
+    expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
+    page.goto(f"{server.url}/#/sessions/{sid}/trials/{tid}")
+    line = page.locator("#timeline")
+    expect(line.locator("rect.turn-span")).to_have_count(1)
+    expect(line).to_contain_text("1 turn.")
+    expect(line.locator(".turn-label")).to_contain_text(re.compile(r"↶ 1[789]\d°"))  # left
+    n_hs = len(before["sides"]["right"]["heel_strike_times_s"])
+    expect(line.locator("path.ev-hs")).to_have_count(
+        n_hs + len(before["sides"]["left"]["heel_strike_times_s"])
+    )
+    turn_cycles = line.locator("rect.cycle-turn[data-side=right]")
+    expect(turn_cycles).to_have_count(len(turn_idx))
+    shots = os.environ.get("GAITDASH_TIMELINE_SHOT")
+    if shots:
+        line.screenshot(path=shots)
+    line.screenshot(path=str(artifacts / "30-timeline-turn.png"))
+
+    n_ok = before["sides"]["right"]["cycles"]
+    first = turn_cycles.first
+    index = int(first.get_attribute("data-index"))
+    first.click()
+    expect(page.locator(".legend").first).to_contain_text(
+        f"Right: mean ± SD of {n_ok + 1} cycles", timeout=30_000
+    )
+    after = c.get(f"/api/trials/{tid}/analysis").json()["sides"]["right"]
+    assert after["cycles"] == n_ok + 1
+    assert after["cycle_list"][index]["accepted"] is True
+    expect(
+        page.locator(f"#timeline rect.cycle[data-side=right][data-index='{index}']")
+    ).to_have_attribute("data-kind", "accepted")
+    # the form agrees, and a physiological rejection stays out (none here: all others count)
+    expect(page.locator("#cycle-choice input[data-side=right]").nth(index)).to_be_checked()
+    assert page.watch.page_errors == [] and page.watch.console_errors == []
