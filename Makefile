@@ -40,4 +40,5 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/analyze.py
 	$(PY) bench/validate_events.py
+	$(PY) bench/validate_turns.py
 	$(PY) bench/validate_joint.py
