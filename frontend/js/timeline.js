@@ -145,7 +145,7 @@ export function timeline(analysis, sides, trialId, ctx, onChosen) {
 
   const key = (color, label, extra = {}) => h("span", { class: "legend-item" },
     h("span", { class: "swatch", style: `background:${color}`, ...extra }), label);
-  const legend = h("p", { class: "legend timeline-legend" },
+  const legend = h("p", { class: "timeline-legend" },
     sides.map((sd) => key(SIDE_COLORS[sd], `${SIDE_LABELS[sd]}: counts`)),
     key(TIMELINE_COLORS.turn, "rejected: turn"),
     key(TIMELINE_COLORS.clinician, "left out by the clinician"),
