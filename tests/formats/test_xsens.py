@@ -530,7 +530,9 @@ def test_real_opensense_matches_opensims_own_quaternion_table(shared_data):
 
 def test_real_opensense_analyze_finds_cycles_on_both_sides(opensense):
     d, out, _ = opensense
-    proc = run("analyze", out, "--out", d / "results")
+    # the subject turns round every few steps: the turn cycles are kept here (by default they
+    # are rejected with the reason "turn"; tests/test_opensense_pipeline.py checks that)
+    proc = run("analyze", out, "--out", d / "results", "--keep-turns")
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((d / "results" / "summary.json").read_text())
     for side in ("right", "left"):
