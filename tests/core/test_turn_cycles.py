@@ -126,6 +126,23 @@ def test_analyze_uses_the_measured_foot_gyro():
         a, b = base.sides[side].events, same.sides[side].events
         assert a.heel_strike_s.size == b.heel_strike_s.size
         np.testing.assert_allclose(a.heel_strike_s, b.heel_strike_s, atol=0.015)
-    # a still gyro: the events come from it, not from the orientation
+    # a gyro 40 ms late: the events come from it, not from the orientation
+    lag = 4  # samples at 100 Hz
+    late = {s: np.concatenate([np.repeat(g[:1], lag, axis=0), g[:-lag]]) for s, g in gyro.items()}
+    shifted = analyze(Recording(t, rec.quaternions, gyro=late))
+    for side in ("right", "left"):
+        a, b = base.sides[side].events, shifted.sides[side].events
+        assert a.heel_strike_s.size == b.heel_strike_s.size
+        assert np.median(b.heel_strike_s - a.heel_strike_s) == pytest.approx(0.04, abs=0.006)
+    # a gyro of some other frame or sensor (here: constant) is not used
     still = analyze(Recording(t, rec.quaternions, gyro={s: np.zeros((t.size, 3)) for s in feet}))
-    assert all(r.events.heel_strike_s.size == 0 for r in still.sides.values())
+    for side in ("right", "left"):
+        np.testing.assert_array_equal(
+            still.sides[side].events.heel_strike_s, base.sides[side].events.heel_strike_s
+        )
+    noise = np.random.default_rng(0).normal(size=(t.size, 3))
+    other = analyze(Recording(t, rec.quaternions, gyro={s: noise for s in feet}))
+    for side in ("right", "left"):
+        np.testing.assert_array_equal(
+            other.sides[side].events.heel_strike_s, base.sides[side].events.heel_strike_s
+        )

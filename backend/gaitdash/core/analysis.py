@@ -231,19 +231,30 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
     return GaitAnalysis(t, cal, angles, results, timings, turns)
 
 
+#: the measured foot gyro is used when its sagittal component correlates at least this well
+#: with the orientation's (the same sensor); else the gyro columns belong to another frame
+#: or sensor and the orientation is differentiated
+GYRO_AGREEMENT = 0.7
+
+
 def foot_omega_dps(
     cal: Calibration, foot: str, body, time_s: np.ndarray, gyro_rad_s: np.ndarray | None
 ) -> np.ndarray:
     """Sagittal angular velocity of a calibrated foot, deg/s, toes-up positive.
 
     The measured gyroscope (sensor frame, rad/s) rotated into the foot's body frame
-    (``q_body = q_IMU ⊗ (q_IMU^BF)*``, so ``w_body = q_IMU^BF w_IMU``) when there is one;
-    else the body orientation differentiated (Eq. 9).
+    (``q_body = q_IMU ⊗ (q_IMU^BF)*``, so ``w_body = q_IMU^BF w_IMU``) when there is one
+    and it agrees with the orientation (correlation of the two sagittal components at least
+    :data:`GYRO_AGREEMENT`); else the body orientation differentiated (Eq. 9).
     """
-    if gyro_rad_s is not None:
-        w_body = cal.offsets[foot].apply(np.asarray(gyro_rad_s, dtype=float))
-        return np.degrees(w_body[:, 0])
-    return foot_sagittal_velocity_dps(body, time_s)
+    derived = foot_sagittal_velocity_dps(body, time_s)
+    if gyro_rad_s is None:
+        return derived
+    measured = np.degrees(cal.offsets[foot].apply(np.asarray(gyro_rad_s, dtype=float))[:, 0])
+    if np.std(measured) > 0 and np.std(derived) > 0:
+        if float(np.corrcoef(measured, derived)[0, 1]) >= GYRO_AGREEMENT:
+            return measured
+    return derived
 
 
 def _side_result(side, t, angles, ev, cyc, events) -> SideResult:
