@@ -75,6 +75,10 @@ def test_the_time_line_shows_a_turn_and_a_click_takes_a_turn_cycle_back_in(
     )
     turn_cycles = line.locator("rect.cycle-turn[data-side=right]")
     expect(turn_cycles).to_have_count(len(turn_idx))
+    # the curves above draw asynchronously and move the page: screenshot once they are there
+    expect(page.locator("#cycle-charts .chart-plot .main-svg").first).to_be_visible(timeout=30_000)
+    line.scroll_into_view_if_needed()
+    page.wait_for_timeout(500)
     shots = os.environ.get("GAITDASH_TIMELINE_SHOT")
     if shots:
         line.screenshot(path=shots)
