@@ -35,8 +35,10 @@ from .summary import (
     MeanSD,
     Rejection,
     SideSummary,
+    TurnEntry,
 )
 from .trajectory import StrideParameters, recording_strides
+from .turns import Turn, TurnSettings, recording_turns
 
 #: spatio-temporal parameters from the foot trajectory (``StrideParameters`` fields)
 STRIDE_IDS = (
@@ -56,6 +58,9 @@ class AnalysisSettings:
     calibration: CalibrationSettings = field(default_factory=CalibrationSettings)
     cycles: CycleSettings = field(default_factory=CycleSettings)
     detector: GaitEventDetector = field(default_factory=GaitEventDetector)
+    turns: TurnSettings = field(default_factory=TurnSettings)
+    #: reject the cycles that overlap a turn (reason "turn"; the clinician may keep them)
+    reject_turns: bool = True
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,7 @@ class GaitAnalysis:
     angles: dict[str, np.ndarray]  #: column -> (n,) deg, one per input sample
     sides: dict[str, SideResult]
     timings_s: dict[str, float]
+    turns: tuple[Turn, ...] = ()  #: turns of the walk (times on the recording's clock)
 
     def summary(self) -> AnalysisSummary:
         """The summary (``summary.json`` of the recording-format contract, with extras).
@@ -136,7 +142,10 @@ class GaitAnalysis:
             samples=cal.n_samples,
             warnings=tuple(cal.warnings),
         )
-        return AnalysisSummary(sides, sym, calibration)
+        turns = tuple(
+            TurnEntry(_num(x.start_s), _num(x.end_s), _num(x.angle_deg)) for x in self.turns
+        )
+        return AnalysisSummary(sides, sym, calibration, turns)
 
 
 def _side_summary(r: SideResult) -> SideSummary:
@@ -161,6 +170,8 @@ def _side_summary(r: SideResult) -> SideSummary:
         toe_offs=int(r.events.toe_off_s.size),
         rejections=_rejections(r.cycles),
         cycle_list=_cycle_list(r.cycles),
+        heel_strike_times_s=tuple(round(float(x), 4) for x in r.events.heel_strike_s),
+        toe_off_times_s=tuple(round(float(x), 4) for x in r.events.toe_off_s),
     )
 
 
@@ -215,19 +226,27 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
     angles = joint_angles(body, sides)
     timings["angles"] = time.perf_counter() - tic
 
-    # 3. events; 4. cycles, curves and parameters
+    # 3. events (the measured foot gyro when the recording has one); turns
     tic = time.perf_counter()
     events = {}
     for side in sides:
-        omega = foot_sagittal_velocity_dps(body[f"{side}_foot"], t)
+        foot = f"{side}_foot"
+        omega = foot_omega_dps(cal, foot, body[foot], t, recording.gyro.get(foot))
         events[side] = cfg.detector.detect(omega, t)
     timings["events"] = time.perf_counter() - tic
-
     tic = time.perf_counter()
+    turns = tuple(recording_turns(recording, cfg.turns))
+    timings["turns"] = time.perf_counter() - tic
+
+    # 4. cycles (a cycle overlapping a turn is rejected as 'turn')
+    tic = time.perf_counter()
+    turns_s = np.array([[x.start_s, x.end_s] for x in turns]) if cfg.reject_turns else None
     cycles = {}
     for side in sides:
         ev = events[side]
-        cycles[side] = segment_cycles(side, t, ev.heel_strike_idx, ev.toe_off_idx, cfg.cycles)
+        cycles[side] = segment_cycles(
+            side, t, ev.heel_strike_idx, ev.toe_off_idx, cfg.cycles, turns_s
+        )
     timings["cycles"] = time.perf_counter() - tic
 
     # 5. the feet's trajectories (feet with gyroscope and accelerometer)
@@ -241,7 +260,33 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
         )
         for side in sides
     }
-    return GaitAnalysis(t, cal, angles, results, timings)
+    return GaitAnalysis(t, cal, angles, results, timings, turns)
+
+
+#: the measured foot gyro is used when its sagittal component correlates at least this well
+#: with the orientation's (the same sensor); else the gyro columns belong to another frame
+#: or sensor and the orientation is differentiated
+GYRO_AGREEMENT = 0.7
+
+
+def foot_omega_dps(
+    cal: Calibration, foot: str, body, time_s: np.ndarray, gyro_rad_s: np.ndarray | None
+) -> np.ndarray:
+    """Sagittal angular velocity of a calibrated foot, deg/s, toes-up positive.
+
+    The measured gyroscope (sensor frame, rad/s) rotated into the foot's body frame
+    (``q_body = q_IMU ⊗ (q_IMU^BF)*``, so ``w_body = q_IMU^BF w_IMU``) when there is one
+    and it agrees with the orientation (correlation of the two sagittal components at least
+    :data:`GYRO_AGREEMENT`); else the body orientation differentiated (Eq. 9).
+    """
+    derived = foot_sagittal_velocity_dps(body, time_s)
+    if gyro_rad_s is None:
+        return derived
+    measured = np.degrees(cal.offsets[foot].apply(np.asarray(gyro_rad_s, dtype=float))[:, 0])
+    if np.std(measured) > 0 and np.std(derived) > 0:
+        if float(np.corrcoef(measured, derived)[0, 1]) >= GYRO_AGREEMENT:
+            return measured
+    return derived
 
 
 def _side_result(side, t, angles, ev, cyc, events, strides=None, strides_note=None) -> SideResult:
@@ -276,5 +321,10 @@ def reanalyse_with_choice(analysis: GaitAnalysis, side: str, keep: np.ndarray) -
         side, analysis.time_s, analysis.angles, r.events, cyc, events, r.strides, r.strides_note
     )
     return GaitAnalysis(
-        analysis.time_s, analysis.calibration, analysis.angles, sides, analysis.timings_s
+        analysis.time_s,
+        analysis.calibration,
+        analysis.angles,
+        sides,
+        analysis.timings_s,
+        analysis.turns,
     )

@@ -40,6 +40,12 @@ def _opt_float(x: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def _times(xs: Any) -> tuple[float, ...]:
+    """A JSON list of times; entries that are not finite numbers are dropped."""
+    out = (_opt_float(x) for x in (xs if isinstance(xs, list | tuple) else ()))
+    return tuple(x for x in out if x is not None)
+
+
 @dataclass(frozen=True)
 class MeanSD:
     """Mean and sample SD over cycles; None where undefined (no cycle, one cycle for the SD)."""
@@ -109,6 +115,24 @@ class Rejection:
 
 
 @dataclass(frozen=True)
+class TurnEntry:
+    """A turn: start and end (s, the recording's clock), angle (deg, left positive)."""
+
+    start_s: float | None
+    end_s: float | None
+    angle_deg: float | None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"start_s": self.start_s, "end_s": self.end_s, "angle_deg": self.angle_deg}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> TurnEntry:
+        return cls(
+            _opt_float(d.get("start_s")), _opt_float(d.get("end_s")), _opt_float(d.get("angle_deg"))
+        )
+
+
+@dataclass(frozen=True)
 class SideSummary:
     """One leg: cycle counts, the Table 6 and spatio-temporal parameters, events, cycles."""
 
@@ -120,6 +144,10 @@ class SideSummary:
     toe_offs: int | None = None
     rejections: tuple[Rejection, ...] = ()
     cycle_list: tuple[CycleEntry, ...] = ()
+    #: event times (s, the recording's clock) for the trial's time line; empty in summaries
+    #: stored before they were kept
+    heel_strike_times_s: tuple[float, ...] = ()
+    toe_off_times_s: tuple[float, ...] = ()
 
     @property
     def cadence(self) -> MeanSD:
@@ -145,6 +173,8 @@ class SideSummary:
             d["toe_offs"] = self.toe_offs
         d["rejections"] = [r.to_dict() for r in self.rejections]
         d["cycle_list"] = [c.to_dict() for c in self.cycle_list]
+        d["heel_strike_times_s"] = list(self.heel_strike_times_s)
+        d["toe_off_times_s"] = list(self.toe_off_times_s)
         return d
 
     @classmethod
@@ -163,6 +193,8 @@ class SideSummary:
             toe_offs=None if d.get("toe_offs") is None else int(d["toe_offs"]),
             rejections=tuple(Rejection.from_dict(r) for r in d.get("rejections") or ()),
             cycle_list=tuple(CycleEntry.from_dict(c) for c in d.get("cycle_list") or ()),
+            heel_strike_times_s=_times(d.get("heel_strike_times_s")),
+            toe_off_times_s=_times(d.get("toe_off_times_s")),
         )
 
 
@@ -204,6 +236,8 @@ class AnalysisSummary:
     #: spatio-temporal key -> Robinson index %; None when the two legs were not both analysed
     symmetry_index_percent: Mapping[str, float | None] | None = None
     calibration: CalibrationSummary | None = None
+    #: turns of the walk (summaries stored before turns were detected have none)
+    turns: tuple[TurnEntry, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"sides": {s: v.to_dict() for s, v in self.sides.items()}}
@@ -211,6 +245,7 @@ class AnalysisSummary:
             out["symmetry_index_percent"] = dict(self.symmetry_index_percent)
         if self.calibration is not None:
             out["calibration"] = self.calibration.to_dict()
+        out["turns"] = [x.to_dict() for x in self.turns]
         return out
 
     @classmethod
@@ -224,6 +259,9 @@ class AnalysisSummary:
                 None if sym is None else {str(k): _opt_float(v) for k, v in sym.items()}
             ),
             calibration=CalibrationSummary.from_dict(cal) if isinstance(cal, Mapping) else None,
+            turns=tuple(
+                TurnEntry.from_dict(x) for x in d.get("turns") or () if isinstance(x, Mapping)
+            ),
         )
 
     def values(self) -> Iterator[tuple[str | None, Parameter | None, str, MeanSD | float | None]]:
