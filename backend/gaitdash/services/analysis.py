@@ -43,7 +43,9 @@ def combined_recording(
     return rec, (0.0, float(tc[-1] - t0))
 
 
-def analyse(rec: Recording, window: tuple[float, float]) -> GaitAnalysis:
+def analyze_stored(rec: Recording, window: tuple[float, float]) -> GaitAnalysis:
+    """:func:`gaitdash.core.analysis.analyze` of a stored trial (calibration window in s from
+    the start of ``rec``); one spelling, ``analyze``, throughout."""
     return analyze(rec, AnalysisSettings(calibration_window_s=window))
 
 

@@ -14,7 +14,7 @@ from ..core.analysis import reanalyse_with_choice
 from ..core.rotations import to_wxyz
 from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, AuditRepo, CalibrationRepo, TrialRepo
-from .analysis import analyse, combined_recording, curves_payload
+from .analysis import analyze_stored, combined_recording, curves_payload
 from .errors import InvalidInput
 
 #: how long a short write (a calibration, a new trial) keeps retrying a busy database
@@ -156,7 +156,7 @@ class SessionStore:
                 CalibrationRepo(s).load_samples(cal_id) if cal_id is not None else (np.empty(0), {})
             )
         rec, window = combined_recording(cal_samples, trial_samples, sensors)
-        result = analyse(rec, window)
+        result = analyze_stored(rec, window)
         for side, flags in (keep or {}).items():
             if side not in result.sides:
                 raise InvalidInput(f"this trial has no {side} leg")

@@ -52,7 +52,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     ``angles.mot``, ``orientations.sto`` and a README. Recomputed from the stored samples."""
     from ...formats.exports import csv_bytes, mot_bytes, safe_filename, zip_bytes
     from ...formats.opensim import write_opensim_sto
-    from ..analysis import analyse, combined_recording, curves_payload
+    from ..analysis import analyze_stored, combined_recording, curves_payload
 
     now = (now or datetime.now(UTC)).astimezone(UTC)
     with unit_of_work(read_factory) as s:
@@ -79,7 +79,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         }
         ident, pid, sid = pat.identifier, pat.id, sess.id
     rec, window = combined_recording(cal, samples, sensors)
-    result = analyse(rec, window)
+    result = analyze_stored(rec, window)
     summary = AnalysisSummary.from_dict(stored_summary) if stored_summary else result.summary()
     meta = {
         "patient_identifier": info["patient_identifier"],
