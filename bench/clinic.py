@@ -31,6 +31,8 @@ import websockets
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from live import cpu_seconds, free_port, start_server
 
+from tests.helpers.sessions import accept_calibration
+
 
 async def viewer(url: str, stop: asyncio.Event, out: list) -> None:
     lat = []
@@ -95,6 +97,8 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
                     time.sleep(0.2)
                 if st["state"] != "calibrated":
                     raise RuntimeError(f"session {sid}: {st['live']['detail']}")
+            for sid in sids:
+                accept_calibration(c, sid, h)
             tids = [c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"] for sid in sids]
             t_start = time.monotonic()
             health: list = []

@@ -31,6 +31,9 @@ import numpy as np
 import websockets
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # the repo root, for tests.helpers
+from tests.helpers.sessions import accept_calibration  # noqa: E402
+
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
@@ -147,6 +150,7 @@ def run_case(rate: float, n_viewers: int, seconds: float) -> dict:
                 time.sleep(0.2)
             if st["state"] != "calibrated":
                 raise RuntimeError(f"calibration failed: {st['live']['detail']}")
+            accept_calibration(c, sid, h)
             tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
             url = f"ws://127.0.0.1:{port}/api/sessions/{sid}/live?token={tok}"
             cpu0, wall0 = cpu_seconds(server.pid), time.monotonic()

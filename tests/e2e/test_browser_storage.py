@@ -11,6 +11,8 @@ import pytest
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
+from tests.helpers.sessions import accept_calibration
+
 pytestmark = pytest.mark.e2e
 
 USER = ("storage-admin", "correct horse 2")
@@ -44,6 +46,7 @@ def test_a_locked_database_during_a_trial_shows_a_storage_banner(page, server):
         if c.get(f"/api/sessions/{sid}").json()["state"] in ("calibrated", "calibration_failed"):
             break
         page.wait_for_timeout(200)
+    accept_calibration(c, sid)
     tid = c.post(f"/api/sessions/{sid}/trials").json()["id"]
 
     page.goto(server.url + "/#/login")

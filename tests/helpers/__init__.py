@@ -8,5 +8,6 @@ themselves.
 * ``browser``: a ``gaitdash serve`` subprocess and the Chromium set-up of the browser tests;
 * ``devtest``: a thread-safe sink for device callbacks, waiting with a deadline;
 * ``reportdata``: a migrated database with a patient, sessions and analysed trials;
+* ``sessions``: accept a live session's calibration as the clinician does;
 * ``storage_samples``: deterministic sample chunks for the storage tests.
 """

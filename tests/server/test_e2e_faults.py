@@ -13,6 +13,7 @@ import httpx
 import numpy as np
 import websockets
 
+from tests.helpers.sessions import accept_calibration
 from tests.server.test_e2e_server import Server, _login, _wait_state
 
 
@@ -47,6 +48,7 @@ def _recording_session(c, h):
     c.post(f"/api/sessions/{sid}/calibration", headers=h)
     st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
     assert st["state"] == "calibrated", st["live"]["detail"]
+    accept_calibration(c, sid, h)
     tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
     return sid, tid
 

@@ -16,6 +16,7 @@ import pytest
 import websockets
 
 from tests.helpers.asynchelp import run_async
+from tests.helpers.sessions import accept_calibration
 
 
 def _free_port() -> int:
@@ -138,6 +139,9 @@ def test_full_simulated_session(server):
     assert st["state"] == "calibrated", st["live"]["detail"]
     spread = st["calibration"]["spread_deg"]
     assert set(spread) == set(r.json()["sensors"]) and max(spread.values()) < 2.0
+    # checked, not yet accepted by the clinician: no trial
+    assert c.post(f"/api/sessions/{sid}/trials", headers=h).status_code == 409
+    accept_calibration(c, sid, h)
 
     r = c.post(f"/api/sessions/{sid}/trials", headers=h)
     assert r.status_code == 201
@@ -207,6 +211,7 @@ def test_kill_9_during_a_trial_keeps_the_samples(tmp_path):
         c.post(f"/api/sessions/{sid}/calibration", headers=h)
         st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
         assert st["state"] == "calibrated", st["live"]["detail"]
+        accept_calibration(c, sid, h)
         tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
         time.sleep(12)
         recorded_s = 12

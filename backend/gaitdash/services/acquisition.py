@@ -32,6 +32,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from datetime import UTC, datetime
 
 import numpy as np
 
@@ -139,6 +140,8 @@ class SessionEngine:
         self.calibration_id: int | None = None
         self.calibration_summary: dict | None = None
         self.trial_id: int | None = None
+        #: when the current trial started (UTC), for every viewer's trial timer
+        self.trial_started_at: datetime | None = None
         self._cal_parts: list[Frames] = []
         self._trial_parts: list[Frames] = []
         self.writer: TrialWriter | None = None
@@ -318,6 +321,7 @@ class SessionEngine:
             except Exception as store_exc:
                 self.calibration_id = None
                 log.error("storing a rejected calibration failed: %s", store_exc)
+            self.calibration_summary["id"] = self.calibration_id
             self.on_event({"action": "calibration.rejected", "reason": str(exc)})
             self._publish_state()
             return
@@ -344,18 +348,26 @@ class SessionEngine:
             self.calibration_summary = {"accepted": False, "reason": self.detail}
             self._publish_state()
             return
+        self.calibration_summary["id"] = self.calibration_id
         self.state = "calibrated"
-        self.detail = "calibration accepted"
+        # the core's check passed; the clinician decides (POST .../calibrations/{id}/decision)
+        self.detail = "calibration checked"
         self.on_event({"action": "calibration.accepted"})
         self._publish_state()
 
     # --- trials ----------------------------------------------------------------------------
-    async def start_trial(self) -> int:
+    async def start_trial(self, calibration_id: int | None = None) -> int:
+        """Start recording. ``calibration_id``: the calibration the clinician accepted (the
+        API checks the stored decision); refused when this engine's calibration is another."""
         if self.state not in ("calibrated", "stopped"):
             raise Conflict(
                 "calibrate first: a trial needs an accepted calibration"
                 if self.calibration is None
                 else f"cannot start a trial while {self.state}"
+            )
+        if calibration_id is not None and calibration_id != self.calibration_id:
+            raise Conflict(
+                "the calibration changed since it was accepted: accept the new one first"
             )
         try:
             trial_id = await asyncio.to_thread(
@@ -371,6 +383,7 @@ class SessionEngine:
                 "Try again in a moment; if it persists, ask your administrator."
             ) from exc
         self.trial_id = trial_id
+        self.trial_started_at = datetime.now(UTC)
         self.writer = TrialWriter(
             self.store,
             trial_id,
@@ -506,9 +519,20 @@ class SessionEngine:
             out.append({k: (round(v, 3) if isinstance(v, float) else v) for k, v in d.items()})
         return out
 
+    def _started_at(self) -> str | None:
+        if self.state != "recording" or self.trial_started_at is None:
+            return None
+        return self.trial_started_at.isoformat()
+
     def _publish_state(self) -> None:
         self.hub.publish(
-            live.state_message(self.state, self.detail, self.trial_id, self.calibration_summary)
+            live.state_message(
+                self.state,
+                self.detail,
+                self.trial_id,
+                self.calibration_summary,
+                trial_started_at=self._started_at(),
+            )
         )
 
     def snapshot(self) -> dict:
@@ -517,6 +541,7 @@ class SessionEngine:
             "state": self.state,
             "detail": self.detail,
             "trial_id": self.trial_id,
+            "trial_started_at": self._started_at(),
             "calibration": self.calibration_summary,
             "sensors": self.sensor_status(),
             "viewers": self.hub.n_viewers,

@@ -8,7 +8,10 @@ Server -> viewer messages are JSON objects with a ``type``:
             last_sample_age_s, message}], "dropped_messages": n,
             "storage": null | {problem, kept, buffered_s, since_s, message}}``
 ``state``   ``{"type": "state", "state": ..., "detail": ..., "trial_id": ...,
-            "calibration": {...} | null}``
+            "calibration": {id, accepted, ...} | null, "trial_started_at": iso | null,
+            "server_time": iso}``
+``decision`` ``{"type": "decision", "calibration_id": n, "decision": {decision, reason,
+            decided_by, decided_at, number}}``: the clinician accepted or rejected it
 ``error``   ``{"type": "error", "detail": ...}``
 
 Viewer -> server: ``{"type": "ping"}`` (answered with ``{"type": "pong"}``); any other type
@@ -18,10 +21,11 @@ is refused with an ``error`` message.
 from __future__ import annotations
 
 import math
+from datetime import UTC, datetime
 
 import numpy as np
 
-MESSAGE_TYPES = ("angles", "status", "state", "error", "pong")
+MESSAGE_TYPES = ("angles", "status", "state", "decision", "error", "pong")
 CLIENT_TYPES = ("ping",)
 
 
@@ -52,15 +56,28 @@ def status_message(
 
 
 def state_message(
-    state: str, detail: str = "", trial_id: int | None = None, calibration: dict | None = None
+    state: str,
+    detail: str = "",
+    trial_id: int | None = None,
+    calibration: dict | None = None,
+    trial_started_at: str | None = None,
 ) -> dict:
+    """``trial_started_at``: ISO time the recording trial started (None when not recording);
+    ``server_time``: now on the server, so a viewer's timer is right whatever its clock says."""
     return {
         "type": "state",
         "state": state,
         "detail": detail,
         "trial_id": trial_id,
         "calibration": calibration,
+        "trial_started_at": trial_started_at,
+        "server_time": datetime.now(UTC).isoformat(),
     }
+
+
+def decision_message(calibration_id: int, decision: dict) -> dict:
+    """The clinician decided on a calibration (every viewer's page follows)."""
+    return {"type": "decision", "calibration_id": calibration_id, "decision": decision}
 
 
 def error_message(detail: str) -> dict:

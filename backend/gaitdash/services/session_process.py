@@ -15,7 +15,9 @@ Protocol (one ``multiprocessing`` pipe, pickled tuples):
 - child -> parent: ``("hello", snapshot)`` once the device is open, or ``("failed", kind,
   message)``; ``("pub", type, json_text)`` for every live message; ``("ret", call_id, ok,
   value_or_(kind, message), snapshot)`` for every command.
-- parent -> child: ``("call", call_id, method)`` with method one of :data:`COMMANDS`.
+- parent -> child: ``("call", call_id, method, kwargs)`` with method one of :data:`COMMANDS`
+  (``start_trial`` takes ``calibration_id``: the calibration whose accepted decision the API
+  read from the database; the engine refuses it when its calibration is another).
 
 The child dies with the parent (Linux ``PR_SET_PDEATHSIG``, and end-of-pipe elsewhere): a
 server killed with ``kill -9`` takes its acquisition with it, exactly as when both ran in
@@ -162,9 +164,9 @@ async def _child(conn, config: SessionConfig) -> None:
             if msg is None:
                 await engine.close()
                 return
-            _, call_id, method = msg
+            _, call_id, method, kwargs = msg
             try:
-                value = await _run(engine, method)
+                value = await _run(engine, method, kwargs)
                 reply = ("ret", call_id, True, value, engine.snapshot())
             except Exception as exc:
                 if not isinstance(exc, (se.ServiceError, CoreError, DeviceError)):
@@ -181,12 +183,12 @@ async def _child(conn, config: SessionConfig) -> None:
         db.dispose()
 
 
-async def _run(engine, method: str):
+async def _run(engine, method: str, kwargs: dict):
     if method == "calibrate":
         engine.begin_calibration()
         return None
     if method == "start_trial":
-        return await engine.start_trial()
+        return await engine.start_trial(calibration_id=kwargs.get("calibration_id"))
     if method == "stop_trial":
         return await engine.stop_trial()
     if method == "close":
@@ -213,6 +215,7 @@ class SessionProcess:
             "state": "connecting",
             "detail": "",
             "trial_id": None,
+            "trial_started_at": None,
             "calibration": None,
             "sensors": [],
             "storage": None,
@@ -228,6 +231,7 @@ class SessionProcess:
     state = property(lambda self: self._snap["state"])
     detail = property(lambda self: self._snap["detail"])
     trial_id = property(lambda self: self._snap["trial_id"])
+    trial_started_at = property(lambda self: self._snap["trial_started_at"])
     calibration_summary = property(lambda self: self._snap["calibration"])
 
     def snapshot(self) -> dict:
@@ -267,8 +271,8 @@ class SessionProcess:
     def begin_calibration(self) -> None:
         raise TypeError("use 'await calibrate()' on a session process")
 
-    async def start_trial(self) -> int:
-        return await self._call("start_trial")
+    async def start_trial(self, calibration_id: int | None = None) -> int:
+        return await self._call("start_trial", calibration_id=calibration_id)
 
     async def stop_trial(self) -> int:
         return await self._call("stop_trial")
@@ -286,7 +290,7 @@ class SessionProcess:
         self._snap["state"] = "closed"
 
     # -- plumbing --
-    async def _call(self, method: str):
+    async def _call(self, method: str, **kwargs):
         conn = self._conn
         if self._proc is None or conn is None or not self._proc.is_alive():
             raise se.Conflict("this session's acquisition process has stopped: start a new session")
@@ -295,7 +299,7 @@ class SessionProcess:
         fut = self.loop.create_future()
         self._calls[call_id] = fut
         with self._send_lock:
-            conn.send(("call", call_id, method))
+            conn.send(("call", call_id, method, kwargs))
         ok, value, snap = await fut
         self._update(snap)
         if not ok:
@@ -332,6 +336,7 @@ class SessionProcess:
                         state=m["state"],
                         detail=m["detail"],
                         trial_id=m["trial_id"],
+                        trial_started_at=m.get("trial_started_at"),
                         calibration=m["calibration"],
                     )
                 else:

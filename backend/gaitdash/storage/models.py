@@ -42,6 +42,8 @@ from .types import UTCDateTime, utcnow
 USER_ROLES = ("admin", "clinician")
 AFFECTED_SIDES = ("left", "right", "both", "none")
 CALIBRATION_VERDICTS = ("accepted", "rejected")
+#: the clinician's decision on a calibration (None: not decided yet)
+CALIBRATION_DECISIONS = ("accepted", "rejected")
 TRIAL_STATES = ("recording", "stopped", "interrupted")
 
 
@@ -151,6 +153,9 @@ class Calibration(Base):
     __table_args__ = (
         CheckConstraint(_one_of("verdict", CALIBRATION_VERDICTS), name="verdict"),
         CheckConstraint("window_end_s > window_start_s", name="window_order"),
+        CheckConstraint(
+            "decision IS NULL OR " + _one_of("decision", CALIBRATION_DECISIONS), name="decision"
+        ),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
@@ -165,6 +170,14 @@ class Calibration(Base):
     verdict: Mapped[str] = mapped_column(String(16))
     reason: Mapped[str | None] = mapped_column(Text)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    #: the clinician's decision: ``verdict`` is the core's check, ``decision`` the person's
+    #: (a trial may start only on an accepted decision; the core's rejection is final)
+    decision: Mapped[str | None] = mapped_column(String(16))
+    decision_reason: Mapped[str | None] = mapped_column(Text)
+    decided_by_id: Mapped[int | None] = mapped_column(ForeignKey("users.id"))
+    #: the user name at the time (kept when the account is renamed or deactivated)
+    decided_by: Mapped[str | None] = mapped_column(String(64))
+    decided_at: Mapped[datetime | None] = mapped_column()
 
     session: Mapped[Session] = relationship()
 

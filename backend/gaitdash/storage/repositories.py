@@ -39,6 +39,7 @@ from .errors import (
 )
 from .models import (
     AFFECTED_SIDES,
+    CALIBRATION_DECISIONS,
     CALIBRATION_VERDICTS,
     USER_ROLES,
     Analysis,
@@ -660,6 +661,39 @@ class CalibrationRepo(_Repo):
             created_at=_aware(created_at, "created_at") or utcnow(),
         )
         self.session.add(row)
+        self.session.flush()
+        return row
+
+    def decide(
+        self,
+        calibration_id: int,
+        decision: str,
+        *,
+        reason: str | None,
+        user_id: int | None,
+        username: str | None,
+        at: datetime | None = None,
+    ) -> Calibration:
+        """Record the clinician's decision ('accepted' or 'rejected'), once. The core's
+        rejection is final: accepting a calibration it rejected raises ``InvalidState``."""
+        row = self.require(calibration_id)
+        decision = _choice(decision, CALIBRATION_DECISIONS, "decision", nullable=False)
+        if row.decision is not None:
+            raise InvalidState(
+                f"this calibration was already {row.decision}"
+                + (f" by {row.decided_by}" if row.decided_by else "")
+            )
+        if decision == "accepted" and row.verdict != "accepted":
+            raise InvalidState(
+                "the check refused this calibration"
+                + (f" ({row.reason})" if row.reason else "")
+                + ": it cannot be accepted; calibrate again"
+            )
+        row.decision = decision
+        row.decision_reason = _text(reason, "reason", max_len=2000)
+        row.decided_by_id = user_id
+        row.decided_by = username
+        row.decided_at = _aware(at, "decided_at") or utcnow()
         self.session.flush()
         return row
 

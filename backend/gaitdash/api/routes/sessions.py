@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import asyncio
+import datetime as dt
 import json
 from typing import Literal
 
 from fastapi import APIRouter, Depends, Request, UploadFile, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Field
 
 from ... import __version__
 from ...core.summary import AnalysisSummary
@@ -22,6 +23,7 @@ from ...services.store import SessionStore
 from ...storage.db import unit_of_work
 from ...storage.repositories import (
     AnalysisRepo,
+    AuditRepo,
     CalibrationRepo,
     PatientRepo,
     SessionRepo,
@@ -88,10 +90,41 @@ async def create_session(
     return {"id": session_id, "state": engine.state, "sensors": engine.sensors}
 
 
+def _iso(t) -> str | None:
+    return t.isoformat() if t else None
+
+
+def calibration_dict(c, number: int) -> dict:
+    """A stored calibration: the core's verdict and the clinician's decision. ``number``:
+    its place in the session, oldest first ("calibration 2 of this session"), the one
+    numbering of the session page, the results page and the PDF."""
+    return {
+        "id": c.id,
+        "number": number,
+        "verdict": c.verdict,
+        "reason": c.reason,
+        "spread_deg": c.spread_deg,
+        "pelvis_tilt_deg": c.pelvis_tilt_deg,
+        "created_at": _iso(c.created_at),
+        "decision": c.decision,
+        "decision_reason": c.decision_reason,
+        "decided_by": c.decided_by,
+        "decided_at": _iso(c.decided_at),
+    }
+
+
+def session_calibrations(s, session_id: int) -> list[dict]:
+    return [
+        calibration_dict(c, i + 1)
+        for i, c in enumerate(CalibrationRepo(s).list_for_session(session_id))
+    ]
+
+
 def _session_dict(s, session_id: int) -> dict:
     sess = SessionRepo(s).require(session_id)
     trials = TrialRepo(s).list_for_session(session_id)
-    cals = CalibrationRepo(s).list_for_session(session_id)
+    cals = session_calibrations(s, session_id)
+    numbers = {c["id"]: c["number"] for c in cals}
     return {
         "id": sess.id,
         "patient_id": sess.patient_id,
@@ -107,20 +140,24 @@ def _session_dict(s, session_id: int) -> dict:
                 "n_samples": t.n_samples,
                 "started_at": t.started_at.isoformat() if t.started_at else None,
                 "stopped_at": t.stopped_at.isoformat() if t.stopped_at else None,
+                "calibration_id": t.calibration_id,
+                "calibration_number": numbers.get(t.calibration_id),
             }
             for t in trials
         ],
-        "calibrations": [
-            {
-                "id": c.id,
-                "verdict": c.verdict,
-                "reason": c.reason,
-                "spread_deg": c.spread_deg,
-                "pelvis_tilt_deg": c.pelvis_tilt_deg,
-            }
-            for c in cals
-        ],
+        "calibrations": cals,
     }
+
+
+def _with_decision(summary: dict | None, cals: list[dict]) -> dict | None:
+    """The live calibration summary with the stored decision of that calibration."""
+    if not summary or summary.get("id") is None:
+        return summary
+    c = next((c for c in cals if c["id"] == summary["id"]), None)
+    if c is None:
+        return summary
+    keys = ("number", "decision", "decision_reason", "decided_by", "decided_at")
+    return {**summary, **{k: c[k] for k in keys}}
 
 
 @router.get("/sessions/{session_id}")
@@ -137,10 +174,13 @@ async def get_session(
     eng = st.sessions.get(session_id)
     if eng is not None:
         snap = eng.snapshot()
+        snap["calibration"] = _with_decision(snap["calibration"], out["calibrations"])
         out["state"] = snap["state"]
         out["live"] = snap
         out["sensors"] = eng.sensors
         out["calibration"] = snap["calibration"]
+        # the page's trial timer runs on the server's clock (live.trial_started_at)
+        out["server_time"] = dt.datetime.now(dt.UTC).isoformat()
     await asyncio.to_thread(audit, request, user, "session.read", "session", session_id)
     return out
 
@@ -154,13 +194,102 @@ async def calibrate(
     return {"state": eng.state, "detail": eng.detail, "duration_s": 5.0}
 
 
+class DecisionIn(BaseModel):
+    """The clinician's decision on a calibration: accept it, or reject it with a reason."""
+
+    model_config = ConfigDict(extra="forbid", str_strip_whitespace=True)
+    accept: bool
+    reason: str | None = Field(default=None, max_length=2000)
+
+
+@router.post("/sessions/{session_id}/calibrations/{calibration_id}/decision")
+async def decide_calibration(
+    request: Request,
+    session_id: int,
+    calibration_id: int,
+    body: DecisionIn,
+    user: CurrentUser = Depends(current_user),
+) -> dict:
+    """Accept or reject a calibration (once; audited). The core's rejection is final: only a
+    calibration the check passed can be accepted. A trial starts only on an accepted one."""
+    st = state(request)
+    if not body.accept and not body.reason:
+        raise InvalidInput("say why the calibration is rejected (reason)")
+    decision = "accepted" if body.accept else "rejected"
+
+    def store() -> dict:
+        with unit_of_work(st.factory) as s:
+            cal = CalibrationRepo(s).require(calibration_id)
+            if cal.session_id != session_id:
+                raise NotFound(f"session {session_id} has no calibration {calibration_id}")
+            CalibrationRepo(s).decide(
+                calibration_id,
+                decision,
+                reason=body.reason,
+                user_id=user.id,
+                username=user.username,
+            )
+            AuditRepo(s).append(
+                f"calibration.decision.{decision}",
+                user_id=user.id,
+                username=user.username,
+                entity="calibration",
+                entity_id=calibration_id,
+                detail={"session_id": session_id, "reason": body.reason},
+                client_addr=request.client.host if request.client else None,
+            )
+            return next(c for c in session_calibrations(s, session_id) if c["id"] == cal.id)
+
+    out = await asyncio.to_thread(store)
+    eng = st.sessions.get(session_id)
+    if eng is not None:  # every viewer of the live session follows
+        keys = ("number", "decision", "decision_reason", "decided_by", "decided_at")
+        eng.hub.publish(live.decision_message(calibration_id, {k: out[k] for k in keys}))
+    return out
+
+
+def _accepted_calibration(st, session_id: int, summary: dict | None) -> int:
+    """The live calibration's id when the clinician accepted it; Conflict in words if not."""
+    cal_id = (summary or {}).get("id")
+    if cal_id is None:
+        raise Conflict("calibrate first: a trial needs a calibration you accepted")
+    with unit_of_work(st.read_factory) as s:
+        cals = session_calibrations(s, session_id)
+    c = next((c for c in cals if c["id"] == cal_id), None)
+    if c is None:
+        raise Conflict("calibrate first: a trial needs a calibration you accepted")
+    name = f"calibration {c['number']} of this session"
+    if c["verdict"] != "accepted":
+        raise Conflict(f"{name} was refused by the check: calibrate again")
+    if c["decision"] is None:
+        raise Conflict(f"{name} is awaiting your decision: accept it before starting a trial")
+    if c["decision"] != "accepted":
+        raise Conflict(
+            f"{name} was rejected"
+            + (f" by {c['decided_by']}" if c["decided_by"] else "")
+            + (f" ({c['decision_reason']})" if c["decision_reason"] else "")
+            + ": calibrate again"
+        )
+    return cal_id
+
+
 @router.post("/sessions/{session_id}/trials", status_code=201)
 async def start_trial(
     request: Request, session_id: int, user: CurrentUser = Depends(current_user)
 ) -> dict:
     eng = _engine(request, session_id)
-    trial_id = await eng.start_trial()
-    return {"id": trial_id, "state": "recording"}
+    if eng.state not in ("calibrated", "stopped"):
+        raise Conflict(
+            f"cannot start a trial while {eng.state}"
+            if eng.state in ("recording", "closed")
+            else "calibrate first: a trial needs a calibration you accepted"
+        )
+    cal_id = await asyncio.to_thread(
+        _accepted_calibration, state(request), session_id, eng.calibration_summary
+    )
+    trial_id = await eng.start_trial(calibration_id=cal_id)
+    snap = eng.snapshot()
+    return {"id": trial_id, "state": "recording", "started_at": snap.get("trial_started_at")}
 
 
 @router.post("/sessions/{session_id}/close")
@@ -208,6 +337,14 @@ def trial_analysis(
         trial = TrialRepo(s).require(trial_id)
         a = AnalysisRepo(s).latest_for_trial(trial_id)
         state_ = trial.state
+        cal_record = next(
+            (
+                c
+                for c in session_calibrations(s, trial.session_id)
+                if c["id"] == trial.calibration_id
+            ),
+            None,
+        )
     if a is None:
         if state_ in ("stopped", "interrupted"):
             SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id)
@@ -222,6 +359,8 @@ def trial_analysis(
     out = {**a.summary, **AnalysisSummary.from_dict(a.summary).to_dict()}
     out["curves"] = a.curves
     out["trial_id"] = trial_id
+    #: the stored calibration the trial used, with its number in the session and decision
+    out["calibration_record"] = cal_record
     out["software_version"] = a.software_version
     return out
 
@@ -309,9 +448,19 @@ async def import_trial(
         from ...core.analysis import AnalysisSettings, analyze
         from ...services.analysis import curves_payload
 
-        result = analyze(rec, AnalysisSettings(calibration_window_s=(a, b)))  # checks first
         t = rec.time_s
         cal_mask = (t >= t[0] + a) & (t <= t[0] + b)
+        if not cal_mask.any():
+            raise InvalidInput(
+                f"the file has no samples in the calibration window {a:g} to {b:g} s "
+                f"(it holds {t[-1] - t[0]:.1f} s): check the window"
+            )
+        if not (t > t[cal_mask][-1]).any():
+            raise InvalidInput(
+                f"the file holds only the calibration window ({a:g} to {b:g} s) and no trial "
+                "samples after it: nothing was stored. Export the recording with its walk."
+            )
+        result = analyze(rec, AnalysisSettings(calibration_window_s=(a, b)))  # checks first
         with unit_of_work(st.factory) as s:
             SessionRepo(s).require(session_id)
             cal = result.calibration
@@ -329,6 +478,14 @@ async def import_trial(
             )
             CalibrationRepo(s).append_chunk(
                 c.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in rec.quaternions.items()}
+            )
+            # the importing clinician chose this recording, calibration included
+            CalibrationRepo(s).decide(
+                c.id,
+                "accepted",
+                reason="imported with the recording",
+                user_id=user.id,
+                username=user.username,
             )
             trial = TrialRepo(s).create(
                 session_id,
@@ -381,8 +538,20 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
         return
     await ws.accept()
     viewer = eng.hub.subscribe()
+    snap = eng.snapshot()
+
+    def cals() -> list[dict]:
+        with unit_of_work(ws.app.state.gaitdash.read_factory) as s:
+            return session_calibrations(s, session_id)
+
     await ws.send_json(
-        live.state_message(eng.state, eng.detail, eng.trial_id, eng.calibration_summary)
+        live.state_message(
+            snap["state"],
+            snap["detail"],
+            snap["trial_id"],
+            _with_decision(snap["calibration"], await asyncio.to_thread(cals)),
+            trial_started_at=snap.get("trial_started_at"),
+        )
     )
 
     async def pump():

@@ -140,13 +140,19 @@ def load_session_report(
         cals = {
             c.id: {
                 "id": c.id,
+                # the place in the session, oldest first: the numbering of the page too
+                "number": i + 1,
                 "verdict": c.verdict,
                 "reason": c.reason,
                 "spread_deg": dict(c.spread_deg or {}),
                 "pelvis_tilt_deg": c.pelvis_tilt_deg,
                 "created_at": c.created_at,
+                "decision": c.decision,
+                "decision_reason": c.decision_reason,
+                "decided_by": c.decided_by,
+                "decided_at": c.decided_at,
             }
-            for c in CalibrationRepo(s).list_for_session(session_id)
+            for i, c in enumerate(CalibrationRepo(s).list_for_session(session_id))
         }
         trials = []
         for t in TrialRepo(s).list_for_session(session_id):

@@ -112,9 +112,10 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
         story.append(P("No calibration recorded for this trial.", st["base"]))
     else:
         verdict = cal["verdict"] + (f": {cal['reason']}" if cal.get("reason") else "")
+        story.append(P(calibration_line(cal), st["base"]))
         story.append(
             P(
-                f"Calibration #{cal['id']} {verdict}; pelvis tilt "
+                f"Check: {verdict}; pelvis tilt "
                 f"{fmt(cal['pelvis_tilt_deg'])} deg. Per-sensor orientation spread during "
                 f"the standing window (RMS, deg; limit {SPREAD_LIMIT_DEG:g}):",
                 st["base"],
@@ -333,3 +334,17 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     )
     doc.build(story, canvasmaker=canvas_cls)
     return buf.getvalue()
+
+
+def calibration_line(cal: dict) -> str:
+    """The line "Calibration 2 of this session, accepted by ann at 2026-12-17 12:40 UTC": the
+    numbering of the session and results pages, and the clinician's decision."""
+    head = f"Calibration {cal.get('number') or '?'} of this session"
+    decision = cal.get("decision")
+    if decision is None:
+        return f"{head}: no decision by a clinician recorded."
+    who = f" by {cal['decided_by']}" if cal.get("decided_by") else ""
+    at = cal.get("decided_at")
+    when = f" at {at:%Y-%m-%d %H:%M} UTC" if at else ""
+    why = f" ({cal['decision_reason']})" if cal.get("decision_reason") else ""
+    return f"{head}, {decision}{who}{when}{why}."

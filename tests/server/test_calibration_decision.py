@@ -1,0 +1,232 @@
+"""The clinician's decision on a calibration lives on the server, not in a browser tab
+(issue 12 §4): stored with who and when, audited, shown after a reload, and a trial starts
+only on an accepted one. The core's rejection stays a rejection. A recording that holds
+only the calibration window is refused in words."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+from gaitdash.api.app import create_app
+from gaitdash.config import Settings
+from gaitdash.storage.db import make_engine, session_factory, unit_of_work
+from gaitdash.storage.repositories import AuditRepo, CalibrationRepo
+
+
+@pytest.fixture()
+def client(tmp_path):
+    settings = Settings(data_dir=tmp_path, max_body_bytes=2_000_000)
+    with TestClient(create_app(settings)) as c:
+        c.settings = settings
+        yield c
+
+
+def _admin(c) -> dict:
+    c.post("/api/auth/setup", json={"username": "ann", "password": "correct horse"})
+    tok = c.post("/api/auth/token", data={"username": "ann", "password": "correct horse"})
+    return {"Authorization": f"Bearer {tok.json()['access_token']}"}
+
+
+def _session(c, h) -> int:
+    pid = c.post("/api/patients", json={"name": "Decided"}, headers=h).json()["id"]
+    r = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h)
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
+
+
+def _calibrate(c, h, sid: int) -> dict:
+    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        st = c.get(f"/api/sessions/{sid}", headers=h).json()
+        if st["state"] in ("calibrated", "calibration_failed"):
+            assert st["state"] == "calibrated", st["live"]["detail"]
+            return st
+        time.sleep(0.2)
+    raise AssertionError("the calibration did not finish")
+
+
+def _refused(r, status: int, *words: str) -> None:
+    assert r.status_code == status, r.text
+    assert set(r.json()) == {"error", "detail"}
+    for w in words:
+        assert w in r.json()["detail"], r.json()
+
+
+def _audit(c, action: str) -> list:
+    engine = make_engine(c.settings.resolved_database_url)
+    try:
+        with unit_of_work(session_factory(engine, read_only=True)) as s:
+            return [
+                (e.username, e.entity, e.entity_id, e.detail)
+                for e in AuditRepo(s).list(entity="calibration", newest_first=False)
+                if e.action == action
+            ]
+    finally:
+        engine.dispose()
+
+
+def test_decision_is_stored_audited_and_gates_trials(client):
+    c = client
+    h = _admin(c)
+    sid = _session(c, h)
+    st = _calibrate(c, h, sid)
+    cal = st["live"]["calibration"]
+    cid = cal["id"]
+    assert cal["accepted"] is True  # the core's check passed ...
+    assert cal["decision"] is None and cal["number"] == 1  # ... nobody decided yet
+    assert st["calibrations"][0]["decision"] is None
+
+    # checked but not decided: no trial
+    _refused(c.post(f"/api/sessions/{sid}/trials", headers=h), 409, "awaiting your decision")
+    # a rejection needs its reason
+    _refused(
+        c.post(
+            f"/api/sessions/{sid}/calibrations/{cid}/decision", json={"accept": False}, headers=h
+        ),
+        400,
+        "why",
+    )
+    # another session's calibration is not this one's
+    other = _session(c, h)
+    _refused(
+        c.post(
+            f"/api/sessions/{other}/calibrations/{cid}/decision", json={"accept": True}, headers=h
+        ),
+        404,
+    )
+    r = c.post(
+        f"/api/sessions/{sid}/calibrations/{cid}/decision",
+        json={"accept": False, "reason": "A sensor was loose or slipped"},
+        headers=h,
+    )
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["decision"] == "rejected" and out["decided_by"] == "ann" and out["decided_at"]
+    assert out["decision_reason"] == "A sensor was loose or slipped" and out["number"] == 1
+
+    # a reload (another tab, the next day) shows the stored decision
+    again = c.get(f"/api/sessions/{sid}", headers=h).json()
+    stored = again["calibrations"][0]
+    assert (stored["decision"], stored["decided_by"], stored["decision_reason"]) == (
+        "rejected",
+        "ann",
+        "A sensor was loose or slipped",
+    )
+    assert again["live"]["calibration"]["decision"] == "rejected"
+    # rejected: no trial; decided once: no second decision
+    _refused(c.post(f"/api/sessions/{sid}/trials", headers=h), 409, "rejected by ann")
+    _refused(
+        c.post(
+            f"/api/sessions/{sid}/calibrations/{cid}/decision", json={"accept": True}, headers=h
+        ),
+        409,
+        "already rejected",
+    )
+    assert _audit(c, "calibration.decision.rejected") == [
+        (
+            "ann",
+            "calibration",
+            str(cid),
+            {"session_id": sid, "reason": "A sensor was loose or slipped"},
+        )
+    ]
+
+    # calibration 2, accepted: the trial records it, the results and the PDF name it
+    st = _calibrate(c, h, sid)
+    cid2 = st["live"]["calibration"]["id"]
+    assert cid2 != cid and st["live"]["calibration"]["number"] == 2
+    r = c.post(
+        f"/api/sessions/{sid}/calibrations/{cid2}/decision", json={"accept": True}, headers=h
+    )
+    assert r.status_code == 200 and r.json()["decision"] == "accepted", r.text
+    assert [a[2] for a in _audit(c, "calibration.decision.accepted")] == [str(cid2)]
+    r = c.post(f"/api/sessions/{sid}/trials", headers=h)
+    assert r.status_code == 201, r.text
+    tid = r.json()["id"]
+    assert r.json()["started_at"]  # the server's start, for every tab's timer
+    time.sleep(3)
+    assert c.post(f"/api/trials/{tid}/stop", headers=h).status_code == 200
+    trial = c.get(f"/api/sessions/{sid}", headers=h).json()["trials"][0]
+    assert (trial["calibration_id"], trial["calibration_number"]) == (cid2, 2)
+    record = c.get(f"/api/trials/{tid}/analysis", headers=h).json()["calibration_record"]
+    assert (record["id"], record["number"], record["decision"], record["decided_by"]) == (
+        cid2,
+        2,
+        "accepted",
+        "ann",
+    )
+    from gaitdash.services.reports.session_report import calibration_line
+
+    line = calibration_line(record | {"decided_at": None})
+    assert line == "Calibration 2 of this session, accepted by ann."
+    pdf = c.get(f"/api/sessions/{sid}/report.pdf?trial={tid}", headers=h)
+    assert pdf.status_code == 200, pdf.text
+    if shutil.which("pdftotext"):
+        words = subprocess.run(
+            ["pdftotext", "-", "-"], input=pdf.content, capture_output=True, check=True
+        ).stdout.decode()
+        assert "Calibration 2 of this session, accepted by ann at" in " ".join(words.split())
+
+
+def test_the_cores_rejection_cannot_be_accepted(client):
+    c = client
+    h = _admin(c)
+    sid = _session(c, h)
+    with unit_of_work(c.app.state.gaitdash.factory) as s:
+        cid = (
+            CalibrationRepo(s)
+            .create(
+                sid,
+                window_start_s=0.0,
+                window_end_s=5.0,
+                offsets={},
+                spread_deg={"pelvis": 3.1},
+                verdict="rejected",
+                reason="sensor pelvis moved 3.1° RMS during calibration",
+            )
+            .id
+        )
+    _refused(
+        c.post(
+            f"/api/sessions/{sid}/calibrations/{cid}/decision", json={"accept": True}, headers=h
+        ),
+        409,
+        "refused this calibration",
+        "cannot be accepted",
+    )
+    stored = c.get(f"/api/sessions/{sid}", headers=h).json()["calibrations"][0]
+    assert stored["verdict"] == "rejected" and stored["decision"] is None
+
+
+def test_a_file_with_only_the_calibration_window_is_refused(client, tmp_path):
+    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.formats.recording_csv import write_recording
+
+    c = client
+    h = _admin(c)
+    sid = _session(c, h)
+    path = tmp_path / "walk.csv"
+    write_recording(path, simulate_walk(duration_s=12, seed=4, sample_rate_hz=50).recording())
+    lines = path.read_text().splitlines()
+    head = [ln for ln in lines if ln.startswith("#")]
+    rows = [ln for ln in lines if not ln.startswith("#")]
+    window = [rows[0]] + [r for r in rows[1:] if float(r.split(",")[0]) <= 5.0]
+    content = "\n".join(head + window) + "\n"
+    r = c.post(
+        f"/api/sessions/{sid}/trials/import",
+        files={"file": ("standing.csv", content.encode())},
+        headers=h,
+    )
+    _refused(r, 400, "only the calibration window", "no trial samples")
+    assert c.get(f"/api/sessions/{sid}", headers=h).json()["trials"] == []
+    # the whole file is a trial, its calibration accepted by the one who imported it
+    with open(path, "rb") as f:
+        r = c.post(f"/api/sessions/{sid}/trials/import", files={"file": ("w.csv", f)}, headers=h)
+    assert r.status_code == 201, r.text
+    cal = c.get(f"/api/sessions/{sid}", headers=h).json()["calibrations"][0]
+    assert cal["decision"] == "accepted" and cal["decided_by"] == "ann"
