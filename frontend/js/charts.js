@@ -47,6 +47,8 @@ const LIVE_RANGES = {
   hip_flexion: [-30, 60], knee_flexion: [-10, 80], ankle_dorsiflexion: [-40, 30],
 };
 const DEFAULT_RANGE = [-20, 20];
+/** Rows further apart than this many sample intervals are not joined by a line. */
+const GAP_INTERVALS = 3;
 
 let plotlyPromise = null;
 
@@ -128,7 +130,12 @@ export class LiveChart {
     // every keepEvery-th sample is drawn: 50 points per second still show every gait
     // event, and half the points make each redraw cheaper
     this.keepEvery = Math.max(1, Math.round(rateHz / displayHz));
+    this.rateHz = rateHz;
     this.sampleIndex = 0;
+    // a break in the lines (a null point) goes where rows are more than GAP_INTERVALS sample
+    // intervals apart (a stalled link, a server that stopped sending), or after markGap()
+    this.rowDt = null; // the smallest row interval seen: the sample interval
+    this.gapPending = false;
     this.maxPoints = Math.round(windowS * rateHz / this.keepEvery);
     this.budgetMs = budgetMs;
     this.plots = {};
@@ -140,6 +147,7 @@ export class LiveChart {
     this.running = false;
     this.stats = {
       redraws: 0, // extendTraces calls (one plot each)
+      gaps: 0, // breaks put into the lines (missed rows, a stalled link)
       frames: 0, // animation frames seen while running
       messages: 0,
       costMs: [], // cost of each plot redraw (last 900)
@@ -202,21 +210,37 @@ export class LiveChart {
     if (st.arrived.length > 3000) st.arrived.shift();
     if (msg.t[0] < this.lastT - 1) this.reset(); // a new time base: start the window again
     if (this.t0 === null) this.t0 = msg.t[0];
+    let prevT = this.lastT;
     this.lastT = msg.t[msg.t.length - 1];
+    const gapS = GAP_INTERVALS * (this.rowDt || 1 / this.rateHz);
+    // keep: row indices drawn, -1 before one of them = a break in the lines
     const keep = [];
     for (let i = 0; i < msg.t.length; i += 1) {
-      if (this.sampleIndex % this.keepEvery === 0) keep.push(i);
+      const dt = msg.t[i] - prevT;
+      prevT = msg.t[i];
+      if (dt > gapS) this.gapPending = true;
+      else if (dt > 1e-4 && (this.rowDt === null || dt < this.rowDt)) this.rowDt = dt;
+      if (this.sampleIndex % this.keepEvery === 0) {
+        if (this.gapPending && this.sampleIndex > 0) {
+          keep.push(-1);
+          st.gaps = (st.gaps || 0) + 1;
+        }
+        this.gapPending = false;
+        keep.push(i);
+      }
       this.sampleIndex += 1;
     }
     if (!keep.length) return;
-    const xs = keep.map((i) => Math.round((msg.t[i] - this.t0) * 1000) / 1000);
+    const xAt = (i) => Math.round((msg.t[i] - this.t0) * 1000) / 1000;
+    // a break sits just before the point after it
+    const xs = keep.map((i, j) => (i >= 0 ? xAt(i) : xAt(keep[j + 1]) - 0.001));
     for (const angle of Object.keys(this.queues)) {
       const q = this.queues[angle];
       for (const x of xs) q.x.push(x);
       q.t.push(this.lastT);
       this.sides.forEach((side, k) => {
         const values = msg.angles ? msg.angles[`${side}_${angle}`] : null;
-        for (const i of keep) q.y[k].push(values ? values[i] : null);
+        for (const i of keep) q.y[k].push(values && i >= 0 ? values[i] : null);
       });
       if (q.x.length > this.maxPoints) { // a hidden tab draws nothing: keep one window only
         const cut = q.x.length - this.maxPoints;
@@ -226,9 +250,15 @@ export class LiveChart {
     }
   }
 
+  /** The next point starts a new line: nothing is drawn across what was missed. */
+  markGap() {
+    this.gapPending = true;
+  }
+
   reset() {
     this.t0 = null;
     this.sampleIndex = 0;
+    this.gapPending = false;
     this.lastT = -Infinity;
     for (const angle of Object.keys(this.queues)) this.queues[angle] = this._emptyQueue();
     if (!this.Plotly) return;
@@ -281,6 +311,22 @@ export class LiveChart {
       r[1] = Math.max(r[1], Math.ceil((hi + 5) / 10) * 10);
       this.Plotly.relayout(this.plots[angle], { "yaxis.range": [...r] });
     }
+  }
+
+  /** How many breaks the hip flexion plot shows now (null points between drawn ones in its
+   * first trace): the gaps the page admits to, for tests. */
+  gapCount() {
+    const plot = this.plots.hip_flexion;
+    if (!plot || !plot.data) return 0;
+    const y = plot.data[0].y;
+    let n = 0;
+    let seen = false;
+    for (let i = 0; i < y.length; i += 1) {
+      if (y[i] === null || y[i] === undefined) {
+        if (seen && i + 1 < y.length && y[i + 1] !== null && y[i + 1] !== undefined) n += 1;
+      } else seen = true;
+    }
+    return n;
   }
 
   /** How many points the hip flexion plot holds now (its first trace), for tests. */

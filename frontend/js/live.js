@@ -9,8 +9,12 @@
 //   {type: "error", detail} and {type: "pong"}
 
 const PING_MS = 10_000;
-/** The server sends a status every 0.5 s: this long without any message means a dead link. */
-const SILENCE_MS = 4_000;
+/** The server sends a status every 0.5 s: this long without any message means a dead link.
+ * The socket is then abandoned, not closed politely: on a hung server or a lost network the
+ * close handshake never completes, and waiting for it would never reconnect. */
+const SILENCE_MS = 3_000;
+/** A socket that has not opened after this long is abandoned the same way. */
+const OPEN_TIMEOUT_MS = 5_000;
 const MAX_DELAY_MS = 5_000;
 
 export class LiveSocket {
@@ -31,6 +35,7 @@ export class LiveSocket {
     this.lastMessageAt = 0;
     this.timers = { ping: null, retry: null, watchdog: null };
     this.messages = 0;
+    this.abandoned = 0;
   }
 
   get url() {
@@ -49,16 +54,19 @@ export class LiveSocket {
       return;
     }
     this.ws = ws;
+    const openedBy = performance.now();
+    this.timers.watchdog = setInterval(() => {
+      if (ws.readyState !== WebSocket.OPEN) {
+        if (performance.now() - openedBy > OPEN_TIMEOUT_MS) this._abandon(ws, "the server did not answer");
+      } else if (performance.now() - this.lastMessageAt > SILENCE_MS) {
+        this._abandon(ws, `no message from the server for ${SILENCE_MS / 1000} s`);
+      }
+    }, 250);
     ws.onopen = () => {
       this.attempt = 0;
       this.lastMessageAt = performance.now();
       this._status({ state: "open" });
       this.timers.ping = setInterval(() => this.send({ type: "ping" }), PING_MS);
-      this.timers.watchdog = setInterval(() => {
-        if (performance.now() - this.lastMessageAt > SILENCE_MS) {
-          ws.close(4000, "no message from the server for 4 s");
-        }
-      }, 1000);
     };
     ws.onmessage = (ev) => {
       this.lastMessageAt = performance.now();
@@ -79,6 +87,23 @@ export class LiveSocket {
     };
     // onerror is always followed by onclose: nothing to do here
     ws.onerror = () => {};
+  }
+
+  /** Drop a hung socket without waiting for its close to complete, and connect anew. */
+  _abandon(ws, reason) {
+    ws.onopen = null;
+    ws.onmessage = null;
+    ws.onclose = null;
+    ws.onerror = null;
+    try {
+      ws.close(4000, reason);
+    } catch {
+      /* closing already */
+    }
+    this._clearTimers();
+    if (this.ws === ws) this.ws = null;
+    this.abandoned += 1;
+    if (!this.stopped) this._scheduleRetry(reason);
   }
 
   async _scheduleRetry(reason) {
