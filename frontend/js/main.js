@@ -45,6 +45,9 @@ const app = {
   generation: 0,
   returnTo: null,
   loginMessage: null,
+  // the current page's guards (a trial recording): asked before the page is left
+  guards: [],
+  currentHash: null,
 };
 
 const main = document.getElementById("main");
@@ -79,7 +82,17 @@ function navigate(hash) {
   else location.hash = hash;
 }
 
+/** Whether the page may be left for `action` ("log out", "leave this page"): each guard of
+ * the current page may ask the clinician first (a dialog of the page's own) and say no. */
+async function mayLeave(action) {
+  for (const guard of [...app.guards]) {
+    if (!(await guard(action))) return false;
+  }
+  return true;
+}
+
 function leave() {
+  app.guards = [];
   for (const fn of app.leaveFns.splice(0)) {
     try {
       fn();
@@ -98,6 +111,7 @@ async function render() {
     hash = "#/setup";
   }
   if (!app.needsSetup && hash === "#/setup") hash = "#/login";
+  app.currentHash = location.hash;
   let match = null;
   let route = ROUTES.find(([re]) => (match = re.exec(hash)));
   if (!route) {
@@ -160,6 +174,11 @@ function makeCtx(gen) {
       if (gen === app.generation) app.leaveFns.push(fn);
       else fn();
     },
+    /** guard(action) -> Promise<boolean>: asked before this page is left (Back, a link, log
+     * out); false keeps the page. */
+    guardLeave: (guard) => {
+      if (gen === app.generation) app.guards.push(guard);
+    },
     current: () => gen === app.generation,
   };
 }
@@ -182,6 +201,7 @@ function focusHeading(root) {
 async function boot() {
   document.getElementById("notice-close").addEventListener("click", clearNotice);
   document.getElementById("logout").addEventListener("click", async () => {
+    if (!(await mayLeave("log out"))) return;
     try {
       await api.logout();
     } catch {
@@ -201,7 +221,18 @@ async function boot() {
     app.returnTo = location.hash;
     navigate("#/login");
   });
-  window.addEventListener("hashchange", () => render());
+  window.addEventListener("hashchange", async () => {
+    const target = location.hash;
+    if (app.guards.length && app.currentHash !== null && target !== app.currentHash) {
+      // Back, Forward or a link while the page has something to lose: stay until decided
+      history.replaceState(null, "", app.currentHash);
+      if (!(await mayLeave("leave this page"))) return;
+      app.guards = [];
+      location.hash = target; // a hashchange of its own renders the target
+      return;
+    }
+    render();
+  });
   try {
     app.needsSetup = (await api.setupNeeded()).needs_setup;
     if (!app.needsSetup && maybeLoggedIn()) {

@@ -161,3 +161,53 @@ export function trialList(sessionId, trials) {
 export function legendSwatch(color, label) {
   return h("span", { class: "legend-item" }, h("span", { class: "swatch", style: `background:${color}` }), label);
 }
+
+/**
+ * The page's own confirmation, a modal <dialog> (never window.confirm): resolves true once
+ * the clinician confirms and `onConfirm` (async, e.g. stopping the trial) has succeeded,
+ * false on the cancel button or Escape. A failed `onConfirm` shows its reason and stays open.
+ */
+export function confirmDialog({ title, message, confirmLabel, cancelLabel, busyLabel = "Working…", onConfirm }) {
+  return new Promise((resolve) => {
+    const titleId = nextId("dialog-title");
+    const problem = h("p", { class: "inline-error", role: "alert", hidden: true });
+    let no;
+    const yes = button(confirmLabel, async () => {
+      if (onConfirm) {
+        yes.disabled = true;
+        no.disabled = true;
+        text(yes, busyLabel);
+        try {
+          await onConfirm();
+        } catch (err) {
+          text(problem, describeError(err, "It did not work"));
+          problem.hidden = false;
+          yes.disabled = false;
+          no.disabled = false;
+          text(yes, confirmLabel);
+          return;
+        }
+      }
+      close(true);
+    }, "btn btn-danger", { id: "guard-confirm" });
+    no = button(cancelLabel, () => close(false), "btn btn-primary", { id: "guard-cancel" });
+    const dlg = h("dialog", { class: "guard-dialog", id: "guard-dialog", "aria-labelledby": titleId },
+      h("h2", { id: titleId }, title), h("p", { class: "guard-message" }, message), problem,
+      h("div", { class: "actions" }, no, yes));
+    let done = false;
+    function close(value) {
+      if (done) return;
+      done = true;
+      dlg.close();
+      dlg.remove();
+      resolve(value);
+    }
+    dlg.addEventListener("cancel", (ev) => {
+      ev.preventDefault();
+      if (!no.disabled) close(false);
+    });
+    document.body.append(dlg);
+    dlg.showModal();
+    no.focus();
+  });
+}
