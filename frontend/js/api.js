@@ -91,7 +91,9 @@ export function onUnauthorized(fn) {
 export async function request(method, path, body) {
   const headers = { Accept: "application/json" };
   const init = { method, headers, credentials: "same-origin", cache: "no-store" };
-  if (body !== undefined) {
+  if (body instanceof FormData) {
+    init.body = body; // a file upload: the browser sets the multipart Content-Type
+  } else if (body !== undefined) {
     headers["Content-Type"] = "application/json";
     init.body = JSON.stringify(body);
   }
@@ -170,6 +172,15 @@ export const api = {
   session: (id) => get(`/api/sessions/${q(id)}`),
   calibrate: (id) => post(`/api/sessions/${q(id)}/calibration`),
   startTrial: (id) => post(`/api/sessions/${q(id)}/trials`),
+  /** accept: true, or false with a reason; stored and audited on the server */
+  decideCalibration: (id, calibrationId, accept, reason) => post(
+    `/api/sessions/${q(id)}/calibrations/${q(calibrationId)}/decision`, reason ? { accept, reason } : { accept }),
+  /** a recording CSV (File) as a trial of the session */
+  importTrial(id, file) {
+    const form = new FormData();
+    form.append("file", file, file.name);
+    return request("POST", `/api/sessions/${q(id)}/trials/import`, form);
+  },
   stopTrial: (trialId) => post(`/api/trials/${q(trialId)}/stop`),
   closeSession: (id) => post(`/api/sessions/${q(id)}/close`),
   analysis: (trialId) => get(`/api/trials/${q(trialId)}/analysis`),
