@@ -67,7 +67,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
       h("section", { class: "card wide", "aria-labelledby": "cyc-h" }, h("h2", { id: "cyc-h" }, "Cycles that count"),
         cycleChoice(analysis, sides, trialId, ctx)),
       h("section", { class: "card", "aria-labelledby": "calr-h" }, h("h2", { id: "calr-h" }, "Calibration"),
-        calibrationSummary(analysis.calibration))));
+        calibrationSummary(analysis.calibration, analysis.calibration_record))));
   // normal bands are optional: without them (e.g. no normative data) the curves still show
   let normative = null;
   try {
@@ -180,10 +180,14 @@ function cycleChoice(a, sides, trialId, ctx) {
   return form;
 }
 
-function calibrationSummary(cal) {
+function calibrationSummary(cal, record) {
   if (!cal) return h("p", { class: "muted" }, "No calibration information.");
   const largest = largestSpread(cal.spread_deg);
+  // record: the stored calibration, numbered as on the session page and in the PDF
   return h("ul", { class: "plain" },
+    record ? h("li", { id: "calibration-record" }, `Calibration ${record.number} of this session, `
+      + (record.decision ? `${record.decision}${record.decided_by ? ` by ${record.decided_by}` : ""}`
+        + `${record.decided_at ? ` (${fmtDateTime(record.decided_at)})` : ""}` : "no decision recorded")) : null,
     cal.window ? h("li", {}, `Window: ${num(cal.window[0], 1)} to ${num(cal.window[1], 1)} s of the export`) : null,
     largest !== undefined ? h("li", {}, `Largest sensor movement: ${largest.toFixed(2)}° RMS (limit ${STILLNESS_LIMIT_DEG.toFixed(1)}°)`) : null,
     typeof cal.pelvis_tilt_deg === "number" ? h("li", {}, `Pelvis sensor tilt: ${cal.pelvis_tilt_deg.toFixed(0)}°`) : null,

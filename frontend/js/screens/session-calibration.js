@@ -1,10 +1,12 @@
 // The calibration step of the session workspace `ws` (see session.js): the sensor checklist,
-// the 5 s countdown, the stillness of each sensor, accept or reject with a reason (the
-// reasons are kept in the tab's sessionStorage), a refused calibration and Try again.
+// the 5 s countdown, the stillness of each sensor, then the clinician's decision: accept, or
+// reject with a reason. The decision (who, when, why) is stored on the server
+// (POST /api/sessions/{id}/calibrations/{cid}/decision); a trial starts only on an accepted
+// one. A calibration the core's check refused stays refused: its reason and Try again.
 
 import { api } from "../api.js";
 import { h, nextId, replace, text } from "../dom.js";
-import { STILLNESS_LIMIT_DEG } from "../format.js";
+import { fmtDateTime, STILLNESS_LIMIT_DEG } from "../format.js";
 import { sensorLabel, sensorProblem } from "../live.js";
 import { add, busy, button } from "../widgets.js";
 
@@ -12,17 +14,22 @@ const CALIBRATION_S = 5;
 const REJECT_REASONS = ["The patient moved", "A sensor was loose or slipped", "The posture was not upright",
   "Wrong sensor on a segment"];
 
-function rejectionsKey(id) {
-  return `gaitdash.rejections.${id}`;
+/** "Calibration 2: accepted by ann (17/12/2026, 12:40)", from a stored calibration. */
+export function calibrationWords(c) {
+  const name = `Calibration ${c.number || c.id}`;
+  if (c.verdict === "rejected") return `${name}: refused by the check (${c.reason || "no reason given"})`;
+  if (!c.decision) return `${name}: passed the check, no decision recorded`;
+  const who = c.decided_by ? ` by ${c.decided_by}` : "";
+  const when = c.decided_at ? ` (${fmtDateTime(c.decided_at)})` : "";
+  const why = c.decision === "rejected" && c.decision_reason ? `: ${c.decision_reason}` : "";
+  return `${name}: ${c.decision}${who}${when}${why}`;
 }
 
-/** The rejections given earlier in this session (in this browser tab). */
-export function loadRejections(sessionId) {
-  try {
-    return JSON.parse(sessionStorage.getItem(rejectionsKey(sessionId)) || "[]");
-  } catch {
-    return [];
-  }
+/** Record the decision on the server; the workspace follows the stored answer. */
+async function decide(ws, cal, accept, reason) {
+  const out = await api.decideCalibration(ws.id, cal.id, accept, reason);
+  ws.storeCalibration(out);
+  return out;
 }
 
 /** Every 100 ms while the countdown is on screen: the seconds left and the progress bar. */
@@ -41,8 +48,9 @@ export function renderCalibration(ws) {
   const st = ws.engine.state;
   const cal = ws.engine.calibration;
   const box = h("section", { class: "card calibration", "aria-labelledby": "cal-h" }, h("h2", { id: "cal-h" }, "Standing calibration"));
-  const history = ws.rejections.length ? h("div", { class: "rejections" }, h("h3", {}, "Rejected earlier in this session"),
-    h("ul", { class: "plain" }, ws.rejections.map((r) => h("li", {}, `${r.at}: ${r.reason}`)))) : null;
+  const rejected = ws.cals.filter((c) => c.decision === "rejected" || c.verdict === "rejected");
+  const history = rejected.length ? h("div", { class: "rejections" }, h("h3", {}, "Rejected earlier in this session"),
+    h("ul", { class: "plain" }, rejected.map((c) => h("li", {}, calibrationWords(c))))) : null;
   if (st === "calibrating" || st === "calibration_check") {
     if (ws.countdown === null) ws.countdown = performance.now();
     ws.countdownEl = h("div", { class: "countdown", "aria-hidden": "true" }, "5");
@@ -57,7 +65,8 @@ export function renderCalibration(ws) {
   }
   ws.countdown = null;
   const startBtn = (label) => button(label, (ev) => calibrate(ws, ev.currentTarget), "btn btn-primary", { id: "start-calibration" });
-  if (st === "calibrated" && cal && cal.accepted && !ws.accepted) {
+  const stored = ws.currentCal();
+  if (st === "calibrated" && cal && cal.accepted && cal.id !== undefined && !(stored && stored.decision)) {
     const reasonName = nextId("reason");
     const other = h("input", { type: "text", id: `${reasonName}-other`, maxlength: 200, "aria-label": "Other reason" });
     const reasons = h("fieldset", { class: "reasons" }, h("legend", {}, "Reject: why?"),
@@ -66,24 +75,28 @@ export function renderCalibration(ws) {
         return h("div", { class: "radio-line" }, h("input", { type: "radio", name: reasonName, id: rid, value: r, checked: i === 0 }),
           h("label", { for: rid }, r), r === "Other" ? other : null);
       }));
-    add(box, h("p", { class: "verdict ok" }, "The sensors were still enough. Accept this calibration, or reject it and try again."),
-      spreadTable(cal.spread_deg), calNotes(cal),
-      h("div", { class: "actions" },
-        button("Accept calibration", () => {
-          ws.accepted = true;
-          ws.step = 2;
-          ws.render();
-        }, "btn btn-primary", { id: "accept-calibration" })),
+    const name = stored && stored.number ? `Calibration ${stored.number}` : "The calibration";
+    add(box, h("p", { class: "verdict pending", id: "calibration-status", role: "status" },
+      `Calibrated, awaiting your decision. ${name} passed the check: the sensors were still enough. `
+      + "Accept it, or reject it and try again. No trial can start before you accept it."),
+    spreadTable(cal.spread_deg), calNotes(cal),
+    h("div", { class: "actions" },
+      button("Accept calibration", async (ev) => {
+        const out = await busy(ev.currentTarget, "Saving…", () => decide(ws, cal, true), ws.ctx,
+          "Could not record the decision");
+        if (!out) return;
+        ws.step = 2;
+        ws.render();
+      }, "btn btn-primary", { id: "accept-calibration" })),
       h("details", { class: "reject-box" }, h("summary", {}, "Reject and try again"), reasons,
-        button("Reject and calibrate again", (ev) => {
+        button("Reject and calibrate again", async (ev) => {
+          const btn = ev.currentTarget;
           const picked = reasons.querySelector("input[type=radio]:checked");
           let reason = picked ? picked.value : "Other";
           if (reason === "Other") reason = other.value.trim() || "Other (no reason given)";
-          ws.rejections.push({ at: new Date().toLocaleTimeString(), reason });
-          try {
-            sessionStorage.setItem(rejectionsKey(ws.id), JSON.stringify(ws.rejections));
-          } catch { /* kept in this page only */ }
-          calibrate(ws, ev.currentTarget);
+          const out = await busy(btn, "Saving…", () => decide(ws, cal, false, reason), ws.ctx,
+            "Could not record the decision");
+          if (out) calibrate(ws, btn);
         }, "btn", { id: "reject-calibration" })), history);
   } else if (st === "calibration_failed" && cal) {
     add(box, h("p", { class: "verdict bad", role: "alert" }, `The calibration was refused: ${cal.reason || ws.engine.detail}`),
@@ -97,9 +110,11 @@ export function renderCalibration(ws) {
         h("li", {}, "Ask the patient to stand upright and still, feet hip-width apart, arms by the sides, looking ahead."),
         h("li", {}, "Start the calibration and keep still for the 5 seconds of the countdown.")),
       sensorChecklist(ws.sensors),
+      stored && stored.decision ? h("p", { class: `verdict ${stored.decision === "accepted" ? "ok" : "bad"}`,
+        id: "calibration-status", role: "status" }, `${calibrationWords(stored)}.`) : null,
       h("div", { class: "actions" }, startBtn(cal && cal.accepted ? "Calibrate again (5 s)" : "Start calibration (5 s)"),
-        cal && cal.accepted && ["calibrated", "stopped"].includes(st)
-          ? button("Keep the current calibration", () => { ws.accepted = true; ws.step = 2; ws.render(); }, "btn") : null),
+        cal && cal.accepted && ws.decision() === "accepted" && ["calibrated", "stopped"].includes(st)
+          ? button("Keep the current calibration", () => { ws.step = 2; ws.render(); }, "btn") : null),
       history);
   }
   replace(ws.panel, box);
@@ -140,7 +155,6 @@ async function calibrate(ws, btn) {
   await busy(btn, "Starting…", async () => {
     await api.calibrate(ws.id);
     ws.countdown = performance.now();
-    ws.accepted = false;
     if (ws.engine.state !== "calibrating") {
       ws.engine = { ...ws.engine, state: "calibrating" };
       ws.render();

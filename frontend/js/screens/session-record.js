@@ -6,10 +6,13 @@ import { LiveChart, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace, text } from "../dom.js";
 import { fmtClock } from "../format.js";
 import { busy, button, errorBox, legendSwatch, loading, trialList } from "../widgets.js";
+import { importZone } from "./session-import.js";
 
-/** Every 100 ms while a trial records: its running time. */
+/** Every 100 ms while a trial records: its running time, from its start on the server's
+ * clock (not from when this tab happened to see it recording). */
 export function showTrialTime(ws) {
-  if (ws.timerEl && ws.trialStartedAt) text(ws.timerEl, fmtClock((Date.now() - ws.trialStartedAt) / 1000));
+  const ms = ws.trialElapsedMs();
+  if (ws.timerEl && ms !== null && ws.engine.state === "recording") text(ws.timerEl, fmtClock(ms / 1000));
 }
 
 export function renderRecord(ws) {
@@ -30,8 +33,9 @@ export function renderRecord(ws) {
       h("h2", { id: "rec-h", class: "visually-hidden" }, "Live angles and recording"),
       h("div", { class: "record-controls card" }, ws.startBtn, ws.stopBtn,
         h("div", { class: "timer-box" }, ws.trialLabel, ws.timerEl), ws.recordNote, legend,
-        button("Recalibrate", () => { ws.step = 1; ws.accepted = false; ws.render(); }, "btn", { id: "recalibrate" })),
-      ws.chartBox, h("h2", {}, "Trials in this session"), ws.trialsBox);
+        button("Recalibrate", () => { ws.step = 1; ws.render(); }, "btn", { id: "recalibrate" })),
+      ws.chartBox, h("h2", {}, "Trials in this session"), ws.trialsBox,
+      importZone(ws.id, () => ws.resync(false)));
     replace(ws.panel, ws.recordPanel);
     ws.chart = new LiveChart(ws.chartBox, { sides: ["right", "left"], windowS: 10 });
     window.gaitdashLive = ws.chart; // read-only numbers for tests and bench/browser_live.py
@@ -43,7 +47,7 @@ export function renderRecord(ws) {
       const top = panel.getBoundingClientRect().top + window.scrollY - (bar ? bar.offsetHeight : 0) - 6;
       window.scrollTo({ top: Math.max(0, top), behavior: "instant" });
     }).catch((err) => replace(ws.chartBox, errorBox(err, "Live charts unavailable")));
-    refreshTrials(ws);
+    refreshTrials(ws, ws.trials);
   }
   ws.startBtn.hidden = recording;
   ws.stopBtn.hidden = !recording;
@@ -51,7 +55,7 @@ export function renderRecord(ws) {
   ws.stopBtn.disabled = Boolean(ws.busyTrial);
   if (recording) {
     text(ws.trialLabel, `Trial ${ws.engine.trial_id} recording `);
-    if (!ws.trialStartedAt) trialStartFromServer(ws);
+    if (ws.trialStartedAt === null) trialStartFromServer(ws);
   } else {
     text(ws.trialLabel, "No trial recording ");
     text(ws.timerEl, "00:00.0");
@@ -60,19 +64,26 @@ export function renderRecord(ws) {
     : st === "stopped" && ws.engine.detail ? `Last trial: ${ws.engine.detail}.` : "Start when the patient is ready to walk.");
 }
 
+/** The recording trial's start as the server stored it (when no state message said). */
 async function trialStartFromServer(ws) {
+  if (ws.askingStart) return;
+  ws.askingStart = true;
   try {
     const sess = await api.session(ws.id);
     const t = sess.trials.find((x) => x.id === ws.engine.trial_id);
-    if (t && t.started_at && !ws.trialStartedAt) ws.trialStartedAt = Date.parse(t.started_at);
-  } catch { /* the timer starts from now */ }
-  if (!ws.trialStartedAt) ws.trialStartedAt = Date.now();
+    if (ws.trialStartedAt === null) {
+      const start = (sess.live && sess.live.trial_started_at) || (t && t.started_at);
+      if (start) ws.setTrialStart(start, sess.server_time);
+    }
+  } catch { /* the timer shows 00:00.0 until the next state message */ }
+  ws.askingStart = false;
 }
 
-async function refreshTrials(ws) {
+/** The session's trials (`trials` as the server listed them, or asked for now). */
+export async function refreshTrials(ws, trials = null) {
   try {
-    const sess = await api.session(ws.id);
-    if (ws.trialsBox) replace(ws.trialsBox, trialList(ws.id, sess.trials));
+    const list = trials || (await api.session(ws.id)).trials;
+    if (ws.trialsBox) replace(ws.trialsBox, trialList(ws.id, list));
   } catch (err) {
     if (ws.trialsBox) replace(ws.trialsBox, errorBox(err, "Could not list the trials"));
   }
@@ -82,7 +93,7 @@ async function startTrial(ws, btn) {
   ws.busyTrial = true;
   await busy(btn, "Starting…", async () => {
     const out = await api.startTrial(ws.id);
-    ws.trialStartedAt = Date.now();
+    if (ws.engine.state !== "recording" || ws.trialStartedAt === null) ws.setTrialStart(out.started_at || null);
     ws.engine = { ...ws.engine, state: "recording", trial_id: out.id };
   }, ws.ctx, "Could not start the trial");
   ws.busyTrial = false;
@@ -96,6 +107,7 @@ async function stopTrial(ws, btn) {
   text(ws.recordNote, "Stopping and analysing the trial…");
   const ok = await busy(btn, "Analysing…", async () => {
     await api.stopTrial(trialId);
+    ws.engine = { ...ws.engine, state: "stopped" }; // leaving for the results needs no question
     return true;
   }, ws.ctx, "Could not stop the trial");
   ws.busyTrial = false;

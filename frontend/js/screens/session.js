@@ -6,16 +6,22 @@
 // draws into ws.panel from its own module (session-placement.js, session-calibration.js,
 // session-record.js).
 
-import { api } from "../api.js";
+import { api, ApiError } from "../api.js";
 import { h, replace, text } from "../dom.js";
 import { fmtDateTime, largestSpread, num } from "../format.js";
 import { LiveSocket, sensorLabel, sensorProblem } from "../live.js";
 import {
-  add, breadcrumbs, busy, button, failPage, heading, linkButton, loading, SESSION_STEPS, stepper, trialList,
+  add, breadcrumbs, busy, button, confirmDialog, failPage, heading, linkButton, loading, SESSION_STEPS, stepper,
+  trialList,
 } from "../widgets.js";
-import { loadRejections, renderCalibration, showCountdown } from "./session-calibration.js";
+import { calibrationWords, renderCalibration, showCountdown } from "./session-calibration.js";
+import { importZone } from "./session-import.js";
 import { renderPlacement } from "./session-placement.js";
-import { renderRecord, showTrialTime } from "./session-record.js";
+import { refreshTrials, renderRecord, showTrialTime } from "./session-record.js";
+
+/** This long without any live message and the page says so (and greys the pills): the
+ * server sends a status every 0.5 s, so 1.5 s is three missed ones. */
+const STALE_MS = 1500;
 
 export async function viewSession(root, ctx, { id }) {
   ctx.setTitle(`Session ${id}`);
@@ -33,12 +39,17 @@ export async function viewSession(root, ctx, { id }) {
   root.replaceChildren();
   const crumbs = breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${id}`, null]]);
   if (!sess.live) {
+    const trialsBox = h("div", { class: "session-trials" }, trialList(id, sess.trials));
     add(root, crumbs, heading(`Session ${id}: ${patient.name}`),
       h("p", { class: "lead" }, `Started ${fmtDateTime(sess.started_at)} with the ${sess.device.driver} device. `
         + "This session is not live any more (it was ended, or the server restarted): its recorded trials are below."),
       h("div", { class: "head-actions" },
         linkButton("Start a new session", `#/patients/${patient.id}/sessions/new`, "btn btn-primary")),
-      h("h2", {}, "Trials"), trialList(id, sess.trials),
+      h("h2", {}, "Trials"), trialsBox,
+      importZone(id, async () => {
+        const again = await api.session(id);
+        replace(trialsBox, trialList(id, again.trials));
+      }),
       h("h2", {}, "Calibrations"), calibrationHistory(sess.calibrations));
     return;
   }
@@ -49,9 +60,9 @@ export async function viewSession(root, ctx, { id }) {
 
 function calibrationHistory(cals) {
   if (!cals || !cals.length) return h("p", { class: "muted" }, "No calibration in this session.");
-  return h("ul", { class: "plain" }, cals.map((c, i) => h("li", {},
-    `Calibration ${i + 1}: ${c.verdict === "accepted" ? "accepted" : `rejected (${c.reason || "no reason given"})`}`
-    + (c.spread_deg ? `, largest movement ${num(largestSpread(c.spread_deg), 2)}° RMS` : ""))));
+  return h("ul", { class: "plain" }, cals.map((c) => h("li", {},
+    `${calibrationWords(c)}`
+    + (c.spread_deg && Object.keys(c.spread_deg).length ? `, largest movement ${num(largestSpread(c.spread_deg), 2)}° RMS` : ""))));
 }
 
 class Workspace {
@@ -64,14 +75,21 @@ class Workspace {
     this.engine = { state: sess.live.state, detail: sess.live.detail, trial_id: sess.live.trial_id,
       calibration: sess.live.calibration };
     this.sensors = sess.live.sensors || [];
-    this.accepted = false;
+    // the session's calibrations as stored (number, core verdict, the clinician's decision)
+    this.cals = sess.calibrations || [];
+    this.trials = sess.trials || [];
+    this.serverOffsetMs = sess.server_time ? Date.parse(sess.server_time) - Date.now() : 0;
+    this.trialStartedAt = null; // on the server's clock (ms since the epoch)
+    this.setTrialStart(sess.live.trial_started_at, sess.server_time);
     this.step = { connected: 0, calibrating: 1, calibration_check: 1, calibration_failed: 1, calibrated: 1,
       recording: 2, stopped: 2 }[this.engine.state] ?? 0;
+    if (this.engine.state === "calibrated" && this.decision() === "accepted") this.step = 2;
     this.countdown = null;
     this.chart = null;
-    this.trialStartedAt = null;
     this.timers = [];
-    this.rejections = loadRejections(this.id);
+    this.lastDataAt = performance.now();
+    this.stale = false;
+    this.link = { state: "connecting" };
     // always visible: link state, sensor strip, drop-out banner
     this.linkEl = h("span", { class: "link-state", role: "status" }, "Connecting to the live data…");
     this.strip = h("ul", { class: "sensor-strip", "aria-label": "Sensor status" });
@@ -100,7 +118,91 @@ class Workspace {
       checkAlive: async () => Boolean((await api.session(this.id)).live),
     });
     this.socket.connect();
+    this.lastDataAt = performance.now();
     this.timers.push(setInterval(() => this.tick(), 100));
+    this.ctx.guardLeave((action) => this.confirmStop(action));
+  }
+
+  // --- the calibration and its decision --------------------------------------------------
+  /** The live calibration with what is stored about it (number, decision), or null. */
+  currentCal() {
+    const cal = this.engine.calibration;
+    if (!cal) return null;
+    const stored = cal.id !== undefined && cal.id !== null ? this.cals.find((c) => c.id === cal.id) : null;
+    return stored ? { ...cal, number: stored.number, decision: stored.decision, decision_reason: stored.decision_reason,
+      decided_by: stored.decided_by, decided_at: stored.decided_at } : cal;
+  }
+
+  /** The clinician's decision on the live calibration: "accepted", "rejected" or null. */
+  decision() {
+    const cal = this.currentCal();
+    return cal ? cal.decision || null : null;
+  }
+
+  /** A stored calibration (its decision included) as the server answered it. */
+  storeCalibration(c) {
+    const i = this.cals.findIndex((x) => x.id === c.id);
+    if (i >= 0) this.cals[i] = { ...this.cals[i], ...c };
+    else this.cals.push(c);
+  }
+
+  /** What the server knows now: calibrations, trials (and with `engine`, the live state). */
+  async resync(engine = false) {
+    let sess;
+    try {
+      sess = await api.session(this.id);
+    } catch {
+      return; // the next state change or reconnect tries again
+    }
+    if (!this.socket || this.socket.stopped) return;
+    this.cals = sess.calibrations || this.cals;
+    this.trials = sess.trials || this.trials;
+    if (sess.server_time) this.serverOffsetMs = Date.parse(sess.server_time) - Date.now();
+    if (engine && sess.live) {
+      const prev = this.engine.state;
+      this.engine = { state: sess.live.state, detail: sess.live.detail, trial_id: sess.live.trial_id,
+        calibration: sess.live.calibration };
+      this.setTrialStart(sess.live.trial_started_at, sess.server_time);
+      if (sess.live.state === "recording" && prev !== "recording") this.step = 2;
+    }
+    if (this.trialsBox) refreshTrials(this, this.trials);
+    this.render();
+  }
+
+  /** The trial timer runs from the trial's start on the server's clock. */
+  setTrialStart(startedAt, serverTime) {
+    if (serverTime) this.serverOffsetMs = Date.parse(serverTime) - Date.now();
+    this.trialStartedAt = startedAt ? Date.parse(startedAt) : null;
+  }
+
+  /** Milliseconds the recording trial has run (server clock), or null. */
+  trialElapsedMs() {
+    if (this.trialStartedAt === null || Number.isNaN(this.trialStartedAt)) return null;
+    return Math.max(0, Date.now() + this.serverOffsetMs - this.trialStartedAt);
+  }
+
+  // --- leaving while a trial records ------------------------------------------------------
+  /** Asked before the page is left, the session ended or the user logged out: a trial that
+   * records is named, and stopped only when the clinician says so. */
+  async confirmStop(action) {
+    if (this.engine.state !== "recording") return true;
+    const id = this.engine.trial_id;
+    return confirmDialog({
+      title: `Trial ${id} is recording`,
+      message: `Trial ${id} is recording. Stop it and ${action}?`,
+      confirmLabel: `Stop trial ${id} and ${action}`,
+      cancelLabel: "Keep recording",
+      busyLabel: "Stopping the trial…",
+      onConfirm: async () => {
+        try {
+          await api.stopTrial(id);
+        } catch (err) {
+          if (!(err instanceof ApiError && err.status === 409)) throw err; // 409: stopped already
+        }
+        this.engine = { ...this.engine, state: "stopped" };
+        this.trialStartedAt = null;
+      },
+    });
   }
 
   destroy() {
@@ -113,21 +215,46 @@ class Workspace {
 
   // --- messages -------------------------------------------------------------------------
   onConnection(c) {
-    if (c.state === "open") text(this.linkEl, "Live data: connected");
-    else if (c.state === "connecting") text(this.linkEl, "Connecting to the live data…");
-    else if (c.state === "reconnecting") {
-      text(this.linkEl, c.delayMs ? `Live data lost: reconnecting in ${(c.delayMs / 1000).toFixed(1)} s (attempt ${c.attempt})`
-        : "Live data lost: reconnecting…");
-    } else if (c.state === "closed") {
-      text(this.linkEl, `Live data ended: ${c.reason}`);
+    this.link = c;
+    this.renderLink();
+    if (c.state === "closed") {
       this.engine.state = "closed";
       this.render();
     }
-    this.linkEl.classList.toggle("bad", c.state !== "open");
+  }
+
+  /** The live-data line: connected, reconnecting, or how long nothing has come. */
+  renderLink() {
+    const c = this.link;
+    let words;
+    if (c.state === "open") words = "Live data: connected";
+    else if (c.state === "connecting") words = "Connecting to the live data…";
+    else if (c.state === "reconnecting") {
+      words = c.delayMs ? `Live data lost: reconnecting in ${(c.delayMs / 1000).toFixed(1)} s (attempt ${c.attempt})`
+        : "Live data lost: reconnecting…";
+    } else if (c.state === "closed") words = this.engine.state === "closed" && !c.reason ? "Session ended" : `Live data ended: ${c.reason}`;
+    if (this.stale && c.state !== "closed") {
+      const n = Math.floor((performance.now() - this.lastDataAt) / 1000);
+      words = `No live data for ${n} s, the recording may be affected`
+        + (c.state === "open" ? "" : `. ${words}`);
+    }
+    text(this.linkEl, words || "");
+    this.linkEl.classList.toggle("bad", this.stale || c.state !== "open");
+    this.linkEl.classList.toggle("stale", this.stale);
   }
 
   onMessage(m) {
-    if (m.type === "angles") {
+    this.lastDataAt = performance.now();
+    if (this.stale) { // data again after a stall: what changed meanwhile is asked for
+      this.stale = false;
+      this.renderLink();
+      this.renderStrip();
+      this.resync(true);
+    }
+    if (m.type === "decision") {
+      this.storeCalibration({ id: m.calibration_id, ...m.decision });
+      this.render();
+    } else if (m.type === "angles") {
       if (this.chart) this.chart.push(m);
     } else if (m.type === "status") {
       this.sensors = m.sensors || [];
@@ -135,45 +262,58 @@ class Workspace {
       this.statusAt = performance.now();
       this.renderStrip();
     } else if (m.type === "state") {
-      const prev = this.engine.state;
+      const prev = this.engine;
       this.engine = { state: m.state, detail: m.detail, trial_id: m.trial_id, calibration: m.calibration };
-      if (m.state === "calibrating" && prev !== "calibrating") {
+      if (m.calibration && m.calibration.decision !== undefined && m.calibration.id !== undefined) {
+        this.storeCalibration({ id: m.calibration.id, number: m.calibration.number, decision: m.calibration.decision,
+          decision_reason: m.calibration.decision_reason, decided_by: m.calibration.decided_by,
+          decided_at: m.calibration.decided_at });
+      }
+      if (m.state === "calibrating" && prev.state !== "calibrating") {
         this.countdown = performance.now();
-        this.accepted = false;
         this.step = 1;
       }
-      if (m.state === "recording" && prev !== "recording") {
-        this.trialStartedAt = this.trialStartedAt || Date.now();
-        this.step = 2;
+      if (m.state === "recording" && prev.state !== "recording") this.step = 2;
+      this.setTrialStart(m.state === "recording" ? m.trial_started_at : null, m.server_time);
+      if (m.state === "closed") {
+        this.link = { state: "closed" };
+        this.renderLink();
       }
-      if (m.state !== "recording") this.trialStartedAt = null;
-      if (m.state === "closed") text(this.linkEl, "Session ended");
       this.render();
+      // another tab started or stopped a trial, a calibration was stored: the lists follow
+      const calId = (c) => (c ? c.id : null);
+      if (m.state !== prev.state || m.trial_id !== prev.trial_id || calId(m.calibration) !== calId(prev.calibration)) {
+        this.resync(false);
+      }
     }
   }
 
   tick() {
     showCountdown(this);
     showTrialTime(this);
-    if (this.statusAt && performance.now() - this.statusAt > 2000 && !this.staleShown) {
-      this.staleShown = true;
+    const silentMs = performance.now() - this.lastDataAt;
+    if (silentMs > STALE_MS && !this.stale && this.engine.state !== "closed" && !this.socket.stopped) {
+      this.stale = true;
+      if (this.chart) this.chart.markGap(); // nothing is drawn across the silence
       this.renderStrip();
     }
+    if (this.stale) this.renderLink(); // the seconds count up
   }
 
   // --- always-visible parts ----------------------------------------------------------------
   renderStrip() {
-    const stale = this.statusAt && performance.now() - this.statusAt > 2000;
-    this.staleShown = Boolean(stale);
+    const stale = this.stale;
     const problems = [];
     replace(this.strip, this.sensors.map((st) => {
       const problem = sensorProblem(st);
       if (problem) problems.push(problem);
       const rate = st.rate_hz ? `${Math.round(st.rate_hz)} Hz` : "waiting";
-      return h("li", { class: `sensor-pill ${problem ? "bad" : "ok"}`, dataset: { sensor: st.sensor } },
+      // stale: the last news is too old to say anything about the sensor now (grey)
+      const cls = stale ? "stale" : problem ? "bad" : "ok";
+      return h("li", { class: `sensor-pill ${cls}`, dataset: { sensor: st.sensor } },
         h("span", { class: "dot", "aria-hidden": "true" }), h("span", { class: "sensor-name" }, sensorLabel(st.sensor)),
-        h("span", { class: "sensor-rate" }, problem ? "no data" : rate),
-        h("span", { class: "visually-hidden" }, problem ? `: ${problem}` : ": receiving"));
+        h("span", { class: "sensor-rate" }, stale ? "no news" : problem ? "no data" : rate),
+        h("span", { class: "visually-hidden" }, stale ? ": no live data" : problem ? `: ${problem}` : ": receiving"));
     }));
     if (problems.length) {
       replace(this.banner, h("strong", {}, problems.length === 1 ? "A sensor dropped out. " : `${problems.length} sensors dropped out. `),
@@ -197,7 +337,16 @@ class Workspace {
   }
 
   renderEnd() {
-    const endBtn = button("End session", () => {
+    const endBtn = button("End session", async () => {
+      if (this.engine.state === "recording") { // the trial is named and stopped first
+        if (!(await this.confirmStop("end the session"))) return;
+        await busy(endBtn, "Ending…", async () => {
+          await api.closeSession(this.id);
+          this.engine = { ...this.engine, state: "closed" };
+          this.ctx.navigate(`#/patients/${this.patient.id}`);
+        }, this.ctx, "Could not end the session");
+        return;
+      }
       replace(this.endBox, h("span", {}, "Disconnect the sensors and end this session? "),
         button("Yes, end session", async (ev) => {
           await busy(ev.currentTarget, "Ending…", async () => {
@@ -218,11 +367,17 @@ class Workspace {
       calibrated: "calibrated", calibration_failed: "calibration failed", recording: "recording",
       stopped: "ready", closed: "session ended",
     };
-    const detail = this.engine.detail && this.engine.detail.length <= 40 && this.engine.detail !== this.engine.state
-      ? ` (${this.engine.detail})` : ""; // long details (a refusal) are in the panel below
+    const cal = this.currentCal();
+    const decision = this.decision();
+    if (this.engine.state === "calibrated" && cal && cal.accepted) {
+      // the core's check passed; the clinician decides
+      stateWords.calibrated = decision === "accepted" ? `calibrated, calibration ${cal.number || ""} accepted`.replace("  ", " ")
+        : decision === "rejected" ? "calibration rejected: calibrate again" : "calibrated, awaiting your decision";
+    }
+    const detail = this.engine.state !== "calibrated" && this.engine.detail && this.engine.detail.length <= 40
+      && this.engine.detail !== this.engine.state ? ` (${this.engine.detail})` : ""; // long ones: in the panel
     text(this.stateEl, `${stateWords[this.engine.state] || this.engine.state}${detail} · `);
-    const canRecord = this.engine.calibration && this.engine.calibration.accepted
-      && (this.accepted || ["recording", "stopped"].includes(this.engine.state));
+    const canRecord = cal && cal.accepted && (decision === "accepted" || this.engine.state === "recording");
     replace(this.stepperBox, stepper(SESSION_STEPS, this.step + 1, (i, ask) => {
       const ok = i === 1 || i === 2 || (i === 3 && canRecord);
       if (ask) return ok && i !== this.step + 1 && this.engine.state !== "recording" && this.engine.state !== "closed";
