@@ -48,6 +48,7 @@ const app = {
   // the current page's guards (a trial recording): asked before the page is left
   guards: [],
   currentHash: null,
+  asking: false, // a guard's question is on screen
 };
 
 const main = document.getElementById("main");
@@ -201,7 +202,7 @@ function focusHeading(root) {
 async function boot() {
   document.getElementById("notice-close").addEventListener("click", clearNotice);
   document.getElementById("logout").addEventListener("click", async () => {
-    if (!(await mayLeave("log out"))) return;
+    if (app.asking || !(await mayLeave("log out"))) return;
     try {
       await api.logout();
     } catch {
@@ -226,7 +227,15 @@ async function boot() {
     if (app.guards.length && app.currentHash !== null && target !== app.currentHash) {
       // Back, Forward or a link while the page has something to lose: stay until decided
       history.replaceState(null, "", app.currentHash);
-      if (!(await mayLeave("leave this page"))) return;
+      if (app.asking) return; // Back pressed again while the question is on screen
+      app.asking = true;
+      let ok;
+      try {
+        ok = await mayLeave("leave this page");
+      } finally {
+        app.asking = false;
+      }
+      if (!ok) return;
       app.guards = [];
       location.hash = target; // a hashchange of its own renders the target
       return;
