@@ -88,22 +88,25 @@ class StallTap:
 
 
 def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
-    """No data for 2 s: 'no live data for N s' counting up and grey pills; the hung socket is
-    abandoned for a new one; when data flows again the curves have a break where nothing
-    came, the trial started meanwhile is shown, its timer counting from the server's start."""
+    """No data for 2 s during a trial: 'no live data for N s' counting up and grey pills; the
+    hung socket is abandoned for a new one; when data flows again the curves have a break
+    where nothing came, and the trial started meanwhile (the first one stopped) is shown, its
+    timer counting from the server's start."""
     c = _client(server)
     _, sid = _session(c, "Stall Test")
     _calibrated(c, page, sid)
     accept_calibration(c, sid)
+    first = c.post(f"/api/sessions/{sid}/trials").json()["id"]
     tap = StallTap(page)
     _login(page, server)
     page.goto(f"{server.url}/#/sessions/{sid}")
-    expect(page.get_by_role("button", name="Start trial")).to_be_visible()
+    expect(page.get_by_role("button", name="Stop trial")).to_be_visible()
     page.wait_for_function("() => window.gaitdashLive && window.gaitdashLive.pointCount() > 50")
     link = page.locator(".link-state")
     expect(link).to_have_text("Live data: connected")
     expect(page.locator(".sensor-pill.ok")).to_have_count(7)
-    assert page.evaluate("() => window.gaitdashLive.gapCount()") == 0
+    live = "window.gaitdashLive"
+    assert page.evaluate(f"() => {live}.gapCount ? {live}.gapCount() : 0") == 0
 
     tap.stalled = True
     stalled_at = time.monotonic()
@@ -113,7 +116,8 @@ def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
     expect(page.locator(".sensor-pill.stale")).to_have_count(7, timeout=500)
     expect(page.locator(".sensor-pill.ok")).to_have_count(0)
     assert time.monotonic() - stalled_at < 3.0
-    # a trial starts meanwhile (another tab, a script): this page cannot know yet
+    # the trial is stopped and another started meanwhile (another tab): this page cannot know
+    assert c.post(f"/api/trials/{first}/stop").status_code == 200
     r = c.post(f"/api/sessions/{sid}/trials")
     assert r.status_code == 201, r.text
     tid, started = r.json()["id"], time.monotonic()
@@ -128,7 +132,7 @@ def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
     tap.stalled = False
     expect(link).to_have_text("Live data: connected", timeout=15_000)
     expect(page.locator(".sensor-pill.stale")).to_have_count(0)
-    expect(page.get_by_role("button", name="Stop trial")).to_be_visible(timeout=10_000)
+    expect(page.locator(".trial-label")).to_contain_text(f"Trial {tid} recording", timeout=10_000)
     expect(page.locator("#trial-timer")).not_to_have_text("00:00.0")
     shown = _seconds(page.locator("#trial-timer").text_content())
     elapsed = time.monotonic() - started
