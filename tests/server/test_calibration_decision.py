@@ -230,3 +230,44 @@ def test_a_file_with_only_the_calibration_window_is_refused(client, tmp_path):
     assert r.status_code == 201, r.text
     cal = c.get(f"/api/sessions/{sid}", headers=h).json()["calibrations"][0]
     assert cal["decision"] == "accepted" and cal["decided_by"] == "ann"
+
+
+def test_the_engine_starts_only_on_the_calibration_the_api_checked(tmp_path):
+    """The API passes the calibration whose accepted decision it read; the engine (in the
+    session process too) refuses when its calibration is another one by then, and every
+    state message of the trial carries its start on the server's clock."""
+    import asyncio
+    import json
+
+    from gaitdash.services.errors import Conflict
+
+    from tests.helpers.asynchelp import run_async
+    from tests.server.test_storage_faults import _calibrated_engine, _db
+
+    factory, uid, sid = _db(tmp_path / "db.sqlite")
+    messages: list[dict] = []
+
+    async def scenario():
+        eng = await _calibrated_engine(factory, uid, sid, tmp_path / "spill")
+        eng.hub.publish = lambda m: messages.append(json.loads(json.dumps(m)))
+        try:
+            assert eng.calibration_summary["id"] == eng.calibration_id
+            with pytest.raises(Conflict, match="calibration changed"):
+                await eng.start_trial(calibration_id=eng.calibration_id + 1)
+            assert eng.state == "calibrated"
+            trial = await eng.start_trial(calibration_id=eng.calibration_id)
+            started = eng.snapshot()["trial_started_at"]
+            assert started is not None
+            await asyncio.sleep(0.5)
+            await eng.stop_trial()
+            return trial, started
+        finally:
+            await eng.close()
+
+    trial, started = run_async(scenario())
+    states = [m for m in messages if m["type"] == "state"]
+    recording = [m for m in states if m["state"] == "recording"]
+    assert recording and all(m["trial_started_at"] == started for m in recording)
+    assert all(m["server_time"] for m in states)
+    assert all(m["trial_started_at"] is None for m in states if m["state"] != "recording")
+    assert trial
