@@ -51,7 +51,8 @@ export function renderRecord(ws) {
   }
   ws.startBtn.hidden = recording;
   ws.stopBtn.hidden = !recording;
-  ws.startBtn.disabled = ws.busyTrial || !["calibrated", "stopped"].includes(st);
+  // a trial needs the clinician's acceptance of the calibration (the server checks it too)
+  ws.startBtn.disabled = ws.busyTrial || !["calibrated", "stopped"].includes(st) || ws.decision() !== "accepted";
   ws.stopBtn.disabled = Boolean(ws.busyTrial);
   if (recording) {
     text(ws.trialLabel, `Trial ${ws.engine.trial_id} recording `);
