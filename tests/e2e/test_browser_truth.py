@@ -65,6 +65,25 @@ def _calibrated(c, page, sid: int) -> None:
     raise AssertionError("the calibration did not finish")
 
 
+# The hip flexion curve as plotted (right leg): the longest line segment drawn between two
+# points ("joined", s) and the longest distance between two points with a break between
+# them ("spanned", s).
+LINES = """() => {
+  const d = window.gaitdashLive.plots.hip_flexion.data[0];
+  let joined = 0, spanned = 0, lastX = null, broken = false;
+  for (let i = 0; i < d.x.length; i += 1) {
+    if (d.y[i] === null || d.y[i] === undefined) { broken = true; continue; }
+    if (lastX !== null) {
+      if (broken) spanned = Math.max(spanned, d.x[i] - lastX);
+      else joined = Math.max(joined, d.x[i] - lastX);
+    }
+    lastX = d.x[i];
+    broken = false;
+  }
+  return { joined, spanned };
+}"""
+
+
 def _seconds(clock: str) -> float:
     minutes, seconds = clock.split(":")
     return int(minutes) * 60 + float(seconds)
@@ -105,8 +124,6 @@ def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
     link = page.locator(".link-state")
     expect(link).to_have_text("Live data: connected")
     expect(page.locator(".sensor-pill.ok")).to_have_count(7)
-    live = "window.gaitdashLive"
-    assert page.evaluate(f"() => {live}.gapCount ? {live}.gapCount() : 0") == 0
 
     tap.stalled = True
     stalled_at = time.monotonic()
@@ -139,7 +156,10 @@ def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
     assert elapsed - 1.5 <= shown <= elapsed + 1.5, (shown, elapsed)
     page.wait_for_function("() => window.gaitdashLive.gapCount() >= 1", timeout=10_000)
     page.wait_for_timeout(1500)  # drawing goes on after the break
-    assert page.evaluate("() => window.gaitdashLive.gapCount()") >= 1
+    lines = page.evaluate(LINES)
+    # the stall (4 s and more) is a hole in the plotted curve, no line drawn across it
+    assert lines["spanned"] >= 2.5, lines
+    assert lines["joined"] < 0.5, lines
     assert c.post(f"/api/trials/{tid}/stop").status_code == 200
     c.post(f"/api/sessions/{sid}/close")
     assert page.watch.dialogs == [] and page.watch.page_errors == [], page.watch.page_errors
