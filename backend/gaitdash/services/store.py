@@ -13,10 +13,18 @@ from .. import __version__
 from ..core.analysis import reanalyse_with_choice
 from ..core.rotations import to_wxyz
 from ..storage.db import unit_of_work
-from ..storage.repositories import AnalysisRepo, AuditRepo, CalibrationRepo, TrialRepo
+from ..storage.repositories import (
+    AnalysisRepo,
+    AuditRepo,
+    CalibrationRepo,
+    SessionRepo,
+    TrialRepo,
+)
 from .analysis import analyze_stored, combined_recording, curves_payload
 from .errors import InvalidInput
 
+#: samples per stored chunk of an imported recording
+IMPORT_CHUNK = 10_000
 #: how long a short write (a calibration, a new trial) keeps retrying a busy database
 BUSY_RETRY_S = 15.0
 
@@ -92,6 +100,82 @@ class SessionStore:
                 detail={"calibration_id": row.id},
             )
             return row.id
+
+    def import_recording(self, session_id: int, rec, window: tuple[float, float]) -> dict:
+        """Store an uploaded recording as a stopped, analysed trial of the session: its
+        calibration window (``window``, s from its start) becomes a calibration accepted by
+        the importing user, the rest the trial's samples. The analysis runs first, so a
+        recording it refuses stores nothing. Returns the trial's id, state, samples and
+        calibration id."""
+        a, b = window
+        t = rec.time_s
+        cal_mask = (t >= t[0] + a) & (t <= t[0] + b)
+        if not cal_mask.any():
+            raise InvalidInput(
+                f"the file has no samples in the calibration window {a:g} to {b:g} s "
+                f"(it holds {t[-1] - t[0]:.1f} s): check the window"
+            )
+        rest = t > t[cal_mask][-1]
+        if not rest.any():
+            raise InvalidInput(
+                f"the file holds only the calibration window ({a:g} to {b:g} s) and no trial "
+                "samples after it: nothing was stored. Export the recording with its walk."
+            )
+        result = analyze_stored(rec, window)  # checks first
+        cal = result.calibration
+        with unit_of_work(self.factory) as s:
+            SessionRepo(s).require(session_id)
+            cals = CalibrationRepo(s)
+            c = cals.create(
+                session_id,
+                window_start_s=float(t[cal_mask][0]),
+                window_end_s=float(t[cal_mask][-1]),
+                offsets={
+                    k: [float(x) for x in to_wxyz(v, canonical=False)]
+                    for k, v in cal.offsets.items()
+                },
+                spread_deg=cal.spread_deg,
+                verdict="accepted",
+                pelvis_tilt_deg=cal.pelvis_tilt_deg,
+            )
+            cals.append_chunk(
+                c.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in rec.quaternions.items()}
+            )
+            # the importing clinician chose this recording, calibration included
+            cals.decide(
+                c.id,
+                "accepted",
+                reason="imported with the recording",
+                user_id=self.user_id,
+                username=self.username,
+            )
+            trials = TrialRepo(s)
+            trial = trials.create(
+                session_id,
+                sensors=rec.sensors,
+                sample_rate_hz=rec.sample_rate_hz,
+                calibration_id=c.id,
+            )
+            idx_all = np.flatnonzero(rest)
+            for seq, start in enumerate(range(0, idx_all.size, IMPORT_CHUNK)):
+                idx = idx_all[start : start + IMPORT_CHUNK]
+                trials.append_chunk(
+                    trial.id, seq, t[idx], {k: v[idx] for k, v in rec.quaternions.items()}
+                )
+            trials.stop(trial.id)
+            AnalysisRepo(s).create(
+                trial.id,
+                settings={"calibration_window_s": [a, b]},
+                summary=result.summary().to_dict(),
+                curves=curves_payload(result),
+                software_version=__version__,
+            )
+            return {
+                "id": trial.id,
+                "state": "stopped",
+                "n_samples": int(idx_all.size),
+                "calibration_id": c.id,
+            }
 
     @retry_when_busy
     def create_trial(self, session_id: int, calibration_id: int | None, sensors, rate_hz) -> int:

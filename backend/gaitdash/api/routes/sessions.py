@@ -12,7 +12,6 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from ... import __version__
-from ...core.rotations import to_wxyz
 from ...core.summary import AnalysisSummary
 from ...devices.registry import available_drivers, create_device, list_serial_ports
 from ...services import live
@@ -443,75 +442,9 @@ async def import_trial(
     except ValueError:
         raise InvalidInput("calibration must look like START:END in seconds") from None
 
-    def store() -> dict:
-        import numpy as np
-
-        from ...core.analysis import AnalysisSettings, analyze
-        from ...services.analysis import curves_payload
-
-        t = rec.time_s
-        cal_mask = (t >= t[0] + a) & (t <= t[0] + b)
-        if not cal_mask.any():
-            raise InvalidInput(
-                f"the file has no samples in the calibration window {a:g} to {b:g} s "
-                f"(it holds {t[-1] - t[0]:.1f} s): check the window"
-            )
-        if not (t > t[cal_mask][-1]).any():
-            raise InvalidInput(
-                f"the file holds only the calibration window ({a:g} to {b:g} s) and no trial "
-                "samples after it: nothing was stored. Export the recording with its walk."
-            )
-        result = analyze(rec, AnalysisSettings(calibration_window_s=(a, b)))  # checks first
-        with unit_of_work(st.factory) as s:
-            SessionRepo(s).require(session_id)
-            cal = result.calibration
-            c = CalibrationRepo(s).create(
-                session_id,
-                window_start_s=float(t[cal_mask][0]),
-                window_end_s=float(t[cal_mask][-1]),
-                offsets={
-                    k: [float(x) for x in to_wxyz(v, canonical=False)]
-                    for k, v in cal.offsets.items()
-                },
-                spread_deg=cal.spread_deg,
-                verdict="accepted",
-                pelvis_tilt_deg=cal.pelvis_tilt_deg,
-            )
-            CalibrationRepo(s).append_chunk(
-                c.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in rec.quaternions.items()}
-            )
-            # the importing clinician chose this recording, calibration included
-            CalibrationRepo(s).decide(
-                c.id,
-                "accepted",
-                reason="imported with the recording",
-                user_id=user.id,
-                username=user.username,
-            )
-            trial = TrialRepo(s).create(
-                session_id,
-                sensors=rec.sensors,
-                sample_rate_hz=rec.sample_rate_hz,
-                calibration_id=c.id,
-            )
-            rest = t > t[cal_mask][-1]
-            n = int(rest.sum())
-            for seq, start in enumerate(range(0, n, 10_000)):
-                idx = np.flatnonzero(rest)[start : start + 10_000]
-                TrialRepo(s).append_chunk(
-                    trial.id, seq, t[idx], {k: v[idx] for k, v in rec.quaternions.items()}
-                )
-            TrialRepo(s).stop(trial.id)
-            AnalysisRepo(s).create(
-                trial.id,
-                settings={"calibration_window_s": [a, b]},
-                summary=result.summary().to_dict(),
-                curves=curves_payload(result),
-                software_version=__version__,
-            )
-            return {"id": trial.id, "state": "stopped", "n_samples": n, "calibration_id": c.id}
-
-    out = await asyncio.to_thread(store)
+    out = await asyncio.to_thread(
+        SessionStore(st.factory, user.id, user.username).import_recording, session_id, rec, (a, b)
+    )
     await asyncio.to_thread(
         audit,
         request,
