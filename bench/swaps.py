@@ -17,8 +17,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from gaitdash.core.swaps import detect_swaps  # noqa: E402
-from tests.helpers.swaps import PRESETS, SWAPS, same_pairs, swapped, walk  # noqa: E402
+from gaitdash.core.swaps import detect_swaps
+
+from tests.helpers.swaps import PRESETS, SWAPS, same_pairs, swapped, walk
 
 
 def main() -> None:
@@ -52,7 +53,8 @@ def main() -> None:
                 if c.findings and same_pairs(c.findings[0].pairs, pairs):
                     detected[name] += 1
                 else:
-                    print(f"  missed: {preset} seed {seed} {name}: {[f.to_dict() for f in c.findings]}")
+                    found = [f.to_dict() for f in c.findings]
+                    print(f"  missed: {preset} seed {seed} {name}: {found}")
         print(
             f"{preset}: false alarms {false_alarms}/{args.seeds} "
             f"(largest gain of a swap hypothesis on a correct walk {worst_gain:.2f}); detected "

@@ -34,8 +34,10 @@ from .summary import (
     CycleEntry,
     MeanSD,
     Rejection,
+    SensorSwapsSummary,
     SideSummary,
 )
+from .swaps import SwapCheck, SwapSettings, detect_swaps_calibrated, remap_recording
 
 
 @dataclass(frozen=True)
@@ -46,6 +48,10 @@ class AnalysisSettings:
     calibration: CalibrationSettings = field(default_factory=CalibrationSettings)
     cycles: CycleSettings = field(default_factory=CycleSettings)
     detector: GaitEventDetector = field(default_factory=GaitEventDetector)
+    #: swapped-sensor check (None: skip it); ``sensor_map`` {label: recorded sensor} is a
+    #: correction applied to the samples (calibration and walk) before anything else
+    swaps: SwapSettings | None = field(default_factory=SwapSettings)
+    sensor_map: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -92,6 +98,8 @@ class GaitAnalysis:
     angles: dict[str, np.ndarray]  #: column -> (n,) deg, one per input sample
     sides: dict[str, SideResult]
     timings_s: dict[str, float]
+    swaps: SwapCheck | None = None  #: the swapped-sensor check (core/swaps.py)
+    sensor_map: dict[str, str] = field(default_factory=dict)  #: the correction applied
 
     def summary(self) -> AnalysisSummary:
         """The summary (``summary.json`` of the recording-format contract, with extras).
@@ -119,7 +127,8 @@ class GaitAnalysis:
             samples=cal.n_samples,
             warnings=tuple(cal.warnings),
         )
-        return AnalysisSummary(sides, sym, calibration)
+        swaps = SensorSwapsSummary.from_check(self.swaps, self.sensor_map)
+        return AnalysisSummary(sides, sym, calibration, swaps, swaps.warnings())
 
 
 def _side_summary(r: SideResult) -> SideSummary:
@@ -175,6 +184,8 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
     """Run the method on a recording: calibrate, angles, events, cycles, parameters."""
     cfg = settings or AnalysisSettings()
     recording = recording.validated()  # no-op for what the file reader already checked
+    if cfg.sensor_map:  # a clinician's swap correction, on every sample (core/swaps.py)
+        recording = remap_recording(recording, cfg.sensor_map)
     sides = analysable_sides(recording.sensors)
     if not sides:
         raise AnalysisError(
@@ -189,6 +200,13 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
     a, b = cfg.calibration_window_s
     cal = calibrate(t, imus, (t[0] + a, t[0] + b), cfg.calibration)
     timings["calibration"] = time.perf_counter() - tic
+
+    # 1b. swapped sensors (core/swaps.py): a finding in the summary, nothing is blocked
+    swaps = None
+    if cfg.swaps is not None:
+        tic = time.perf_counter()
+        swaps = detect_swaps_calibrated(t, imus, cal, cfg.swaps)
+        timings["swaps"] = time.perf_counter() - tic
 
     # 2. joint angles
     tic = time.perf_counter()
@@ -211,7 +229,7 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
         cyc = segment_cycles(side, t, ev.heel_strike_idx, ev.toe_off_idx, cfg.cycles)
         results[side] = _side_result(side, t, angles, ev, cyc, events)
     timings["cycles"] = time.perf_counter() - tic
-    return GaitAnalysis(t, cal, angles, results, timings)
+    return GaitAnalysis(t, cal, angles, results, timings, swaps, dict(cfg.sensor_map))
 
 
 def _side_result(side, t, angles, ev, cyc, events) -> SideResult:
@@ -234,5 +252,11 @@ def reanalyse_with_choice(analysis: GaitAnalysis, side: str, keep: np.ndarray) -
     sides = dict(analysis.sides)
     sides[side] = _side_result(side, analysis.time_s, analysis.angles, r.events, cyc, events)
     return GaitAnalysis(
-        analysis.time_s, analysis.calibration, analysis.angles, sides, analysis.timings_s
+        analysis.time_s,
+        analysis.calibration,
+        analysis.angles,
+        sides,
+        analysis.timings_s,
+        analysis.swaps,
+        analysis.sensor_map,
     )

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .catalogue import SPATIOTEMPORAL_PARAMETERS, Parameter, lookup
+from .swaps import SwapFinding
 
 _ST_KEYS = tuple(p.key for p in SPATIOTEMPORAL_PARAMETERS)
 #: spatio-temporal keys also written flat in a side's dict, as {"mean", "sd"}
@@ -197,6 +198,54 @@ class CalibrationSummary:
 
 
 @dataclass(frozen=True)
+class SensorSwapsSummary:
+    """The swapped-sensor check (``core/swaps.py``): likely swaps, and the correction applied.
+
+    ``applied`` is the sensor map the analysis used, ``{label: recorded sensor}`` (empty: the
+    recording as labelled); ``checked`` False when the walk was too short to tell.
+    """
+
+    checked: bool
+    findings: tuple[SwapFinding, ...] = ()
+    applied: Mapping[str, str] = field(default_factory=dict)
+    note: str = ""
+
+    @classmethod
+    def from_check(cls, check: Any, applied: Mapping[str, str] | None = None) -> SensorSwapsSummary:
+        if check is None:
+            return cls(False, (), dict(applied or {}), "not checked")
+        return cls(bool(check.checked), tuple(check.findings), dict(applied or {}), check.note)
+
+    def warnings(self) -> tuple[str, ...]:
+        """One sentence per finding, for the summary's ``warnings``."""
+        return tuple(
+            f"Sensors probably swapped: {f.label} (confidence {100 * f.confidence:.0f} %). "
+            f"{f.evidence}"
+            for f in self.findings
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "checked": self.checked,
+            "findings": [f.to_dict() for f in self.findings],
+            "applied": dict(self.applied),
+            "note": self.note,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> SensorSwapsSummary:
+        applied = d.get("applied")
+        return cls(
+            bool(d.get("checked", False)),
+            tuple(
+                SwapFinding.from_dict(f) for f in d.get("findings") or () if isinstance(f, Mapping)
+            ),
+            {str(k): str(v) for k, v in applied.items()} if isinstance(applied, Mapping) else {},
+            str(d.get("note") or ""),
+        )
+
+
+@dataclass(frozen=True)
 class AnalysisSummary:
     """The summary of an analysis (``summary.json``)."""
 
@@ -204,6 +253,10 @@ class AnalysisSummary:
     #: spatio-temporal key -> Robinson index %; None when the two legs were not both analysed
     symmetry_index_percent: Mapping[str, float | None] | None = None
     calibration: CalibrationSummary | None = None
+    #: swapped-sensor check; None in summaries stored before it
+    sensor_swaps: SensorSwapsSummary | None = None
+    #: what the clinician must see before trusting the figures (one sentence each)
+    warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"sides": {s: v.to_dict() for s, v in self.sides.items()}}
@@ -211,6 +264,9 @@ class AnalysisSummary:
             out["symmetry_index_percent"] = dict(self.symmetry_index_percent)
         if self.calibration is not None:
             out["calibration"] = self.calibration.to_dict()
+        if self.sensor_swaps is not None:
+            out["sensor_swaps"] = self.sensor_swaps.to_dict()
+        out["warnings"] = list(self.warnings)
         return out
 
     @classmethod
@@ -224,6 +280,12 @@ class AnalysisSummary:
                 None if sym is None else {str(k): _opt_float(v) for k, v in sym.items()}
             ),
             calibration=CalibrationSummary.from_dict(cal) if isinstance(cal, Mapping) else None,
+            sensor_swaps=(
+                SensorSwapsSummary.from_dict(sw)
+                if isinstance(sw := d.get("sensor_swaps"), Mapping)
+                else None
+            ),
+            warnings=tuple(str(w) for w in d.get("warnings") or ()),
         )
 
     def get(self, key: str, default: Any = None) -> Any:

@@ -73,6 +73,7 @@ class SwapSettings:
 
     max_rate_hz: float = 100.0  #: faster recordings are decimated to about this rate
     lowpass_hz: float = 6.0  #: for the amplitude and stillness figures
+    max_angle_samples: int = 1200  #: walking samples the angle ranges are read from
     walking_dps: float = 40.0  #: mean sagittal speed of the leg sensors while walking
     min_strides: float = 4.0  #: walking needed before anything is said
     band: tuple[float, float] = (0.5, 1.5)  #: stride-frequency band, multiples of it
@@ -199,6 +200,45 @@ def apply_swaps(recording: Recording, pairs: Iterable[Sequence[str]]) -> Recordi
     )
 
 
+def compose_map(current: Mapping[str, str], pairs: Iterable[Sequence[str]]) -> dict[str, str]:
+    """The sensor map after exchanging ``pairs`` of *labels* on top of ``current``.
+
+    A map is ``{label: recorded sensor whose samples it gets}``; identity entries are left
+    out, so the empty map is the recording as labelled.
+    """
+    swap = swap_mapping(pairs)
+    labels = set(current) | set(swap)
+    out = {k: current.get(swap.get(k, k), swap.get(k, k)) for k in labels}
+    return {k: v for k, v in sorted(out.items()) if k != v}
+
+
+def check_map(mapping: Mapping[str, str], sensors: Iterable[str]) -> dict[str, str]:
+    """A validated sensor map: a permutation of ``sensors``; ValueError else."""
+    known = set(sensors)
+    m = {str(k): str(v) for k, v in mapping.items() if k != v}
+    if not set(m) <= known or not set(m.values()) <= known:
+        raise ValueError(f"the sensor map names sensors not in the recording: {m}")
+    if sorted(m) != sorted(m.values()):
+        raise ValueError(f"the sensor map is not a permutation: {m}")
+    return m
+
+
+def remap_recording(recording: Recording, mapping: Mapping[str, str]) -> Recording:
+    """The recording with every label's columns taken from ``mapping[label]`` (the mapping
+    applied on read: the stored samples are never rewritten)."""
+
+    def remap(cols: Mapping[str, Any]) -> dict[str, Any]:
+        return {k: cols[mapping.get(k, k)] for k in cols} if cols else {}
+
+    check_map(mapping, recording.all_sensors)
+    return replace(
+        recording,
+        quaternions=remap(recording.quaternions),
+        gyro=remap(recording.gyro),
+        acc=remap(recording.acc),
+    )
+
+
 # --- signals ------------------------------------------------------------------------------
 #: expected phase (deg) of (mirror-signed component of a segment) relative to a sagittal
 #: reference, see the module docstring: (component stream, component, reference, phase)
@@ -264,7 +304,7 @@ def _signals(
 ) -> _Signals | str:
     legs = [s for side in SIDES for s in leg_sensors(side) if s in quats and s in cal.offsets]
     rate = 1.0 / float(np.median(np.diff(t)))
-    step = max(1, int(round(rate / cfg.max_rate_hz)))
+    step = max(1, round(rate / cfg.max_rate_hz))
     t = t[::step]
     fs = rate / step
     names = [PELVIS, *legs]
@@ -299,8 +339,9 @@ def _signals(
     amp = np.percentile(sag[walk], 98, axis=0) - np.percentile(sag[walk], 2, axis=0)
     p10, p95 = np.percentile(speed, [10, 95], axis=0)
     still = p10 / np.maximum(p95, 1e-6)
-    # body orientations of every stream as either frame class, on walking samples (<= 50 Hz)
-    sel = np.flatnonzero(walk)[:: max(1, int(round(fs / 50.0)))]
+    # body orientations of every stream as either frame class, on some walking samples
+    sel = np.flatnonzero(walk)
+    sel = sel[:: max(1, int(np.ceil(sel.size / cfg.max_angle_samples)))]
     pv0 = cal.body_frames_0[PELVIS]
     frames = body_frames_at_rest(pv0, ["right_thigh", "right_foot"])
     cls = {"thigh": frames["right_thigh"], "foot": frames["right_foot"]}
@@ -309,8 +350,7 @@ def _signals(
         q = np.asarray(quats[s])[::step][sel]
         mean = cal.body_frames_0[s] * cal.offsets[s]  # the sensor's calibration mean
         body[s] = {
-            c: quat_multiply(q, (mean.inv() * f).as_quat(scalar_first=True))
-            for c, f in cls.items()
+            c: quat_multiply(q, (mean.inv() * f).as_quat(scalar_first=True)) for c, f in cls.items()
         }
     pelvis_body = cal.body_orientation(PELVIS, np.asarray(quats[PELVIS])[::step][sel])
     return _Signals(legs, fs, period, walk_s, amp, still, coh, body, pelvis_body)
@@ -323,9 +363,7 @@ def _hypotheses(legs: list[str]) -> dict[str, tuple[Pair, ...]]:
     for a, b in combinations(legs, 2):
         out[f"{a}<->{b}"] = ((a, b),)
     if all(s in legs for side in SIDES for s in leg_sensors(side)):
-        out["legs"] = tuple(
-            (f"right_{seg}", f"left_{seg}") for seg in LEG_SEGMENTS
-        )
+        out["legs"] = tuple((f"right_{seg}", f"left_{seg}") for seg in LEG_SEGMENTS)
     return out
 
 
@@ -379,13 +417,19 @@ def _score(
     angles = joint_angles(body, sides)
     figures: dict[str, float] = {}
     for side in sides:
-        knee = np.percentile(angles[f"{side}_knee_flexion"], [1, 99])
-        hip = np.percentile(angles[f"{side}_hip_flexion"], [1, 99])
-        ankle = np.percentile(angles[f"{side}_ankle_dorsiflexion"], [1, 99])
-        frontal = max(
-            float(np.percentile(np.abs(angles[f"{side}_{j}_abduction"]), 99))
-            for j in ("hip", "knee")
+        # one percentile call per side: (knee, hip, ankle, |hip abd.|, |knee abd.|) x (1, 99)
+        rows = np.vstack(
+            [
+                angles[f"{side}_knee_flexion"],
+                angles[f"{side}_hip_flexion"],
+                angles[f"{side}_ankle_dorsiflexion"],
+                np.abs(angles[f"{side}_hip_abduction"]),
+                np.abs(angles[f"{side}_knee_abduction"]),
+            ]
         )
+        p = np.nanpercentile(rows, [1, 99], axis=1)
+        knee, hip, ankle = p[:, 0], p[:, 1], p[:, 2]
+        frontal = float(max(p[1, 3], p[1, 4]))
         figures.update(
             {
                 f"{side}_knee_min": float(knee[0]),
