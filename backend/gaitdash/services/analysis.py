@@ -43,8 +43,26 @@ def combined_recording(
     return rec, (0.0, float(tc[-1] - t0))
 
 
-def analyse(rec: Recording, window: tuple[float, float]) -> GaitAnalysis:
-    return analyze(rec, AnalysisSettings(calibration_window_s=window))
+def analyse(
+    rec: Recording, window: tuple[float, float], sensor_map: dict[str, str] | None = None
+) -> GaitAnalysis:
+    """The core's analysis; ``sensor_map`` is a swap correction ({label: recorded sensor})
+    applied on read to the calibration and trial samples alike (see ``stored_sensor_map``)."""
+    return analyze(
+        rec, AnalysisSettings(calibration_window_s=window, sensor_map=dict(sensor_map or {}))
+    )
+
+
+def stored_sensor_map(analysis_row) -> dict[str, str]:
+    """The swap correction an analysis row was computed with (``settings["sensor_map"]``);
+    empty for none, or for an analysis stored before swaps could be corrected.
+
+    The stored samples are never rewritten: a swap is this mapping, applied whenever the
+    trial is analysed or exported, and "swap and recompute" stores a new analysis with a new
+    mapping (earlier analyses are kept, so every state stays recoverable and audited)."""
+    settings = getattr(analysis_row, "settings", None) or {}
+    m = settings.get("sensor_map") if isinstance(settings, dict) else None
+    return {str(k): str(v) for k, v in m.items()} if isinstance(m, dict) else {}
 
 
 def curves_payload(result: GaitAnalysis) -> dict:

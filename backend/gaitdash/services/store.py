@@ -8,9 +8,10 @@ import numpy as np
 
 from .. import __version__
 from ..core.analysis import reanalyse_with_choice
+from ..core.swaps import check_map, compose_map, normalise_pairs
 from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, AuditRepo, CalibrationRepo, TrialRepo
-from .analysis import analyse, combined_recording, curves_payload
+from .analysis import analyse, combined_recording, curves_payload, stored_sensor_map
 from .errors import InvalidInput
 
 
@@ -111,11 +112,20 @@ class SessionStore:
         self.stop_trial(trial_id)
         self.analyse_trial(trial_id)
 
-    def analyse_trial(self, trial_id: int, keep: dict[str, list[bool]] | None = None) -> dict:
+    def analyse_trial(
+        self,
+        trial_id: int,
+        keep: dict[str, list[bool]] | None = None,
+        swap: list[list[str]] | None = None,
+        reset_swaps: bool = False,
+    ) -> dict:
         """(Re)compute a trial's analysis from its stored samples and store it.
 
         ``keep`` is the clinician's choice of cycles per side: one flag per candidate cycle
         (the order of ``cycle_list`` in the summary); cycles set False are excluded.
+        The latest analysis's swap correction (``settings["sensor_map"]``) is kept; ``swap``
+        exchanges pairs of sensor labels on top of it, ``reset_swaps`` returns to the
+        samples as recorded. A new swap starts the choice of cycles afresh.
         """
         with unit_of_work(self.factory) as s:
             trial = TrialRepo(s).require(trial_id)
@@ -125,8 +135,17 @@ class SessionStore:
             cal_samples = (
                 CalibrationRepo(s).load_samples(cal_id) if cal_id is not None else (np.empty(0), {})
             )
+            sensor_map = (
+                {} if reset_swaps else stored_sensor_map(AnalysisRepo(s).latest_for_trial(trial_id))
+            )
+        try:
+            if swap:
+                sensor_map = compose_map(sensor_map, normalise_pairs(swap, sensors))
+            sensor_map = check_map(sensor_map, sensors)
+        except ValueError as exc:
+            raise InvalidInput(str(exc)) from exc
         rec, window = combined_recording(cal_samples, trial_samples, sensors)
-        result = analyse(rec, window)
+        result = analyse(rec, window, sensor_map)
         for side, flags in (keep or {}).items():
             if side not in result.sides:
                 raise InvalidInput(f"this trial has no {side} leg")
@@ -138,6 +157,8 @@ class SessionStore:
             result = reanalyse_with_choice(result, side, np.asarray(flags, bool))
         summary = result.summary().to_dict()
         settings: dict[str, object] = {"calibration_window_s": list(window)}
+        if sensor_map:
+            settings["sensor_map"] = dict(sensor_map)
         if keep:
             settings["clinician_choice"] = {k: [bool(x) for x in v] for k, v in keep.items()}
         with unit_of_work(self.factory) as s:

@@ -12,10 +12,16 @@ from pydantic import BaseModel, ConfigDict
 
 from ... import __version__
 from ...core.summary import AnalysisSummary
+from ...core.swaps import remap_recording
 from ...devices.registry import available_drivers, create_device, list_serial_ports
 from ...services import live
 from ...services.acquisition import SessionEngine
-from ...services.analysis import combined_recording, read_uploaded_recording, recording_csv_bytes
+from ...services.analysis import (
+    combined_recording,
+    read_uploaded_recording,
+    recording_csv_bytes,
+    stored_sensor_map,
+)
 from ...services.errors import Conflict, InvalidInput, NotFound
 from ...services.session_process import open_session
 from ...services.store import SessionStore
@@ -256,6 +262,52 @@ def choose_cycles(
     return trial_analysis(request, trial_id, user)
 
 
+class SwapRequest(BaseModel):
+    """Pairs of sensor labels whose samples to exchange, on top of the trial's current
+    correction; ``reset`` first returns to the samples as recorded."""
+
+    model_config = ConfigDict(extra="forbid")
+    pairs: list[list[str]] = []
+    reset: bool = False
+
+
+@router.post("/trials/{trial_id}/swap")
+def swap_sensors(
+    request: Request, trial_id: int, body: SwapRequest, user: CurrentUser = Depends(current_user)
+) -> dict:
+    """ "Swap and recompute": re-analyse a stopped trial with pairs of sensors exchanged.
+
+    The stored samples are untouched: the swap is kept as the analysis's ``sensor_map``
+    ({label: recorded sensor}), applied to the calibration's and the trial's samples alike
+    on every read, so the offsets are recomputed for each sensor's real segment. The new
+    analysis is the latest; the earlier ones are kept; the change is audited.
+    """
+    st = state(request)
+    with unit_of_work(st.read_factory) as s:
+        if TrialRepo(s).require(trial_id).state == "recording":
+            raise Conflict("the trial is still recording; stop it first")
+        before = stored_sensor_map(AnalysisRepo(s).latest_for_trial(trial_id))
+    if not body.pairs and not body.reset:
+        raise InvalidInput("name at least one pair of sensors to swap, or reset")
+    summary = SessionStore(st.factory, user.id, user.username).analyse_trial(
+        trial_id, swap=body.pairs, reset_swaps=body.reset
+    )
+    audit(
+        request,
+        user,
+        "trial.sensors.swap",
+        "trial",
+        trial_id,
+        {
+            "pairs": body.pairs,
+            "reset": body.reset,
+            "sensor_map_before": before,
+            "sensor_map": summary.get("sensor_swaps", {}).get("applied", {}),
+        },
+    )
+    return trial_analysis(request, trial_id, user)
+
+
 @router.get("/trials/{trial_id}/recording.csv")
 def trial_recording(
     request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
@@ -269,15 +321,17 @@ def trial_recording(
         sensors = list(trial.sensors)
         cal = CalibrationRepo(s).load_samples(trial.calibration_id)
         samples = TrialRepo(s).load_samples(trial_id)
+        sensor_map = stored_sensor_map(AnalysisRepo(s).latest_for_trial(trial_id))
     rec, window = combined_recording(cal, samples, sensors)
-    data = recording_csv_bytes(
-        rec,
-        {
-            "trial_id": trial_id,
-            "calibration_window_s": f"{window[0]:g}:{window[1]:.3f}",
-            "exported_by": f"gaitdash {__version__}",
-        },
-    )
+    comments = {
+        "trial_id": trial_id,
+        "calibration_window_s": f"{window[0]:g}:{window[1]:.3f}",
+        "exported_by": f"gaitdash {__version__}",
+    }
+    if sensor_map:  # the clinician's swap correction, applied as in the stored analysis
+        rec = remap_recording(rec, sensor_map)
+        comments["sensor_swap_applied"] = ",".join(f"{k}<-{v}" for k, v in sensor_map.items())
+    data = recording_csv_bytes(rec, comments)
     audit(request, user, "trial.export", "trial", trial_id, {"format": "recording.csv"})
     return Response(
         data,

@@ -39,7 +39,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     ``angles.mot``, ``orientations.sto`` and a README. Recomputed from the stored samples."""
     from ...formats.exports import csv_bytes, mot_bytes, safe_filename, zip_bytes
     from ...formats.opensim import write_opensim_sto
-    from ..analysis import analyse, combined_recording, curves_payload
+    from ..analysis import analyse, combined_recording, curves_payload, stored_sensor_map
 
     now = (now or datetime.now(UTC)).astimezone(UTC)
     with unit_of_work(read_factory) as s:
@@ -53,6 +53,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         samples = TrialRepo(s).load_samples(trial_id)
         stored = AnalysisRepo(s).latest_for_trial(trial_id)
         stored_summary = dict(stored.summary) if stored else None
+        sensor_map = stored_sensor_map(stored)  # a clinician's swap correction, if any
         info = {
             "patient_identifier": pat.identifier or "",
             "patient_id": pat.id,
@@ -66,7 +67,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         }
         ident, pid, sid = pat.identifier, pat.id, sess.id
     rec, window = combined_recording(cal, samples, sensors)
-    result = analyse(rec, window)
+    result = analyse(rec, window, sensor_map)
     summary = stored_summary or result.summary()
     meta = {
         "patient_identifier": info["patient_identifier"],
