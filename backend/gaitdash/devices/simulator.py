@@ -131,11 +131,26 @@ class SimulatorDevice(_TimedSource):
         "stride_time_s": Option(float, None, "stride time in seconds (default: the preset's)"),
         "noise_deg": Option(float, 0.2, "orientation noise per sample, degrees RMS"),
         "seed": Option(int, None, "random seed (same seed, same mountings and noise)"),
+        "swap": Option(
+            str,
+            None,
+            "sensors put on the wrong segment, e.g. right_thigh:left_thigh (pairs, comma "
+            "separated): a demonstration of the swapped-sensor warning",
+        ),
     }
 
     def __init__(self, **options):
         super().__init__(**options)
         o = self.options
+        self._swap: dict[str, str] = {}
+        if o["swap"]:
+            from ..core.swaps import normalise_pairs, swap_mapping
+
+            try:
+                pairs = [p.split(":") for p in str(o["swap"]).split(",") if p.strip()]
+                self._swap = swap_mapping(normalise_pairs(pairs, SENSORS))
+            except ValueError as exc:
+                raise DeviceConfigError(f"swap: {exc}") from None
         if not 10 <= o["sample_rate_hz"] <= 2000:
             raise DeviceConfigError(
                 f"sample_rate_hz must be between 10 and 2000, got {o['sample_rate_hz']:g}"
@@ -191,7 +206,7 @@ class SimulatorDevice(_TimedSource):
         self._k += due
         host = start + t
         for sensor in SENSORS:
-            self._deliver(sensor, t, quats[sensor], now, host)
+            self._deliver(sensor, t, quats[self._swap.get(sensor, sensor)], now, host)
         return True
 
 

@@ -39,6 +39,7 @@ from ..core.angles import joint_angles
 from ..core.calibration import Calibration, calibrate
 from ..core.errors import CalibrationError
 from ..core.segments import analysable_sides
+from ..core.swaps import detect_swaps_calibrated
 from ..devices.base import SampleBatch
 from ..devices.timeline import Aligner
 from . import live
@@ -55,6 +56,12 @@ STATUS_S = 0.5
 RECORD_WAIT_S = 1.0
 #: how long Stop waits for the last chunks to be stored before answering anyway
 STOP_STORE_WAIT_S = 3.0
+#: the swapped-sensor check runs on the trial's first samples: first after this much (about
+#: 4 strides of walking once the gait has started), again every ``SWAP_RETRY_S`` while the
+#: walk is too short to tell, giving up after ``SWAP_GIVE_UP_S`` (seconds of trial data)
+SWAP_CHECK_S = 9.0
+SWAP_RETRY_S = 4.0
+SWAP_GIVE_UP_S = 40.0
 
 
 @dataclass
@@ -139,6 +146,11 @@ class SessionEngine:
         self.calibration_id: int | None = None
         self.calibration_summary: dict | None = None
         self.trial_id: int | None = None
+        #: the live swap check of the current trial: None, or {trial_id, findings, message}
+        self.sensor_swaps: dict | None = None
+        self._swap_parts: list[Frames] = []
+        self._swap_due_s: float | None = None  # trial seconds of the next check; None: done
+        self._swap_busy = False
         self._cal_parts: list[Frames] = []
         self._trial_parts: list[Frames] = []
         self.writer: TrialWriter | None = None
@@ -270,6 +282,7 @@ class SessionEngine:
                 task.add_done_callback(self._background.discard)
         else:
             self._trial_parts.append(frames)
+            self._swap_watch(frames)
             if time.monotonic() - self._last_flush >= FLUSH_S:
                 self._flush()
 
@@ -379,6 +392,7 @@ class SessionEngine:
             on_change=self._storage_changed,
         )
         self._trial_parts = []
+        self.sensor_swaps, self._swap_parts, self._swap_due_s = None, [], SWAP_CHECK_S
         self._last_flush = time.monotonic()
         self._record_from_s, self._record_until_s = self.recorder.clock_s, np.inf
         self.state = "recording"
@@ -447,6 +461,56 @@ class SessionEngine:
         self._trial_parts = []
         self.writer.add(frames.time_s, frames.quats)
 
+    # --- swapped sensors over the first strides ---------------------------------------------
+    def _swap_watch(self, frames: Frames) -> None:
+        """Keep the trial's first frames and start the swap check when enough are there."""
+        if self._swap_due_s is None or self.calibration is None:
+            return
+        self._swap_parts.append(frames)
+        span = float(frames.time_s[-1] - self._swap_parts[0].time_s[0])
+        if span >= self._swap_due_s and not self._swap_busy:
+            self._swap_busy = True
+            task = asyncio.ensure_future(self._check_swaps(self.trial_id, span))
+            self._background.add(task)
+            task.add_done_callback(self._background.discard)
+
+    async def _check_swaps(self, trial_id: int | None, span: float) -> None:
+        """:func:`~gaitdash.core.swaps.detect_swaps_calibrated` on a worker thread; a finding
+        becomes ``sensor_swaps`` in the state message (a warning: nothing is blocked)."""
+        frames = Frames.concat(self._swap_parts, self.sensors)
+        cal = self.calibration
+        if cal is None:
+            self._swap_busy = False
+            return
+        try:
+            check = await asyncio.to_thread(
+                detect_swaps_calibrated, frames.time_s, frames.quats, cal
+            )
+        except Exception as exc:  # a failed check must never disturb the recording
+            log.warning("the live swap check failed: %s", exc)
+            check = None
+        finally:
+            self._swap_busy = False
+        if self.trial_id != trial_id or self.state != "recording":
+            return
+        if check is not None and not check.checked and span + SWAP_RETRY_S <= SWAP_GIVE_UP_S:
+            self._swap_due_s = span + SWAP_RETRY_S  # not enough walking yet: look again
+            return
+        self._swap_due_s, self._swap_parts = None, []
+        if check is None or not check.findings:
+            return
+        f = check.findings[0]
+        self.sensor_swaps = {
+            "trial_id": trial_id,
+            "findings": [x.to_dict() for x in check.findings],
+            "message": (
+                f"Sensors probably swapped: {f.label} ({100 * f.confidence:.0f} % confidence). "
+                "Check the sensors after this trial; the results page can swap and recompute."
+            ),
+        }
+        self.on_event({"action": "trial.swap_suspected", "trial_id": trial_id, **f.to_dict()})
+        self._publish_state()
+
     # --- live ------------------------------------------------------------------------------
     def _set_walking(self, walking: bool) -> None:
         setter = getattr(self.device, "set_walking", None)
@@ -508,7 +572,9 @@ class SessionEngine:
 
     def _publish_state(self) -> None:
         self.hub.publish(
-            live.state_message(self.state, self.detail, self.trial_id, self.calibration_summary)
+            live.state_message(
+                self.state, self.detail, self.trial_id, self.calibration_summary, self.sensor_swaps
+            )
         )
 
     def snapshot(self) -> dict:
@@ -521,4 +587,5 @@ class SessionEngine:
             "sensors": self.sensor_status(),
             "viewers": self.hub.n_viewers,
             "storage": self.storage_status(),
+            "sensor_swaps": self.sensor_swaps,
         }

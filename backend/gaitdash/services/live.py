@@ -8,7 +8,9 @@ Server -> viewer messages are JSON objects with a ``type``:
             last_sample_age_s, message}], "dropped_messages": n,
             "storage": null | {problem, kept, buffered_s, since_s, message}}``
 ``state``   ``{"type": "state", "state": ..., "detail": ..., "trial_id": ...,
-            "calibration": {...} | null}``
+            "calibration": {...} | null, "sensor_swaps": null | {trial_id, findings,
+            message}}`` (``sensor_swaps``: the swap check over the trial's first strides,
+            a warning that blocks nothing)
 ``error``   ``{"type": "error", "detail": ...}``
 
 Viewer -> server: ``{"type": "ping"}`` (answered with ``{"type": "pong"}``); any other type
@@ -52,7 +54,11 @@ def status_message(
 
 
 def state_message(
-    state: str, detail: str = "", trial_id: int | None = None, calibration: dict | None = None
+    state: str,
+    detail: str = "",
+    trial_id: int | None = None,
+    calibration: dict | None = None,
+    sensor_swaps: dict | None = None,
 ) -> dict:
     return {
         "type": "state",
@@ -60,6 +66,7 @@ def state_message(
         "detail": detail,
         "trial_id": trial_id,
         "calibration": calibration,
+        "sensor_swaps": sensor_swaps,
     }
 
 

@@ -216,6 +216,7 @@ class SessionProcess:
             "calibration": None,
             "sensors": [],
             "storage": None,
+            "sensor_swaps": None,
         }
         self._calls: dict[int, asyncio.Future] = {}
         self._next_call = 0
@@ -229,6 +230,7 @@ class SessionProcess:
     detail = property(lambda self: self._snap["detail"])
     trial_id = property(lambda self: self._snap["trial_id"])
     calibration_summary = property(lambda self: self._snap["calibration"])
+    sensor_swaps = property(lambda self: self._snap.get("sensor_swaps"))
 
     def snapshot(self) -> dict:
         return {**self._snap, "viewers": self.hub.n_viewers}
@@ -333,6 +335,7 @@ class SessionProcess:
                         detail=m["detail"],
                         trial_id=m["trial_id"],
                         calibration=m["calibration"],
+                        sensor_swaps=m.get("sensor_swaps"),
                     )
                 else:
                     self._snap.update(sensors=m["sensors"], storage=m.get("storage"))

@@ -436,7 +436,13 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
     await ws.accept()
     viewer = eng.hub.subscribe()
     await ws.send_json(
-        live.state_message(eng.state, eng.detail, eng.trial_id, eng.calibration_summary)
+        live.state_message(
+            eng.state,
+            eng.detail,
+            eng.trial_id,
+            eng.calibration_summary,
+            getattr(eng, "sensor_swaps", None),
+        )
     )
 
     async def pump():
