@@ -175,6 +175,7 @@ export const api = {
   analysis: (trialId) => get(`/api/trials/${q(trialId)}/analysis`),
   /** keep: {side: [bool per candidate cycle, in cycle_list order]} -> the new analysis */
   chooseCycles: (trialId, keep) => post(`/api/trials/${q(trialId)}/cycles`, { keep }),
+  swapSensors: (trialId, pairs, reset = false) => post(`/api/trials/${q(trialId)}/swap`, { pairs, reset }),
   normative: (trialId) => get(`/api/trials/${q(trialId)}/normative`),
   recordingCsvUrl: (trialId) => `/api/trials/${q(trialId)}/recording.csv`,
   exportZipUrl: (trialId) => `/api/trials/${q(trialId)}/export.zip`,

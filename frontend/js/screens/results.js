@@ -48,6 +48,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
       h("p", {}, "The recording is kept: you can still download it above."));
     return;
   }
+  add(root, swapWarning(analysis, trialId, ctx));
   const sides = ["right", "left"].filter((sd) => analysis.sides && analysis.sides[sd]);
   const curvesBox = h("div", { class: "cycle-charts", id: "cycle-charts" }, loading("the curves"));
   const legend = h("p", { class: "legend" }, sides.map((side) => legendSwatch(SIDE_COLORS[side],
@@ -178,6 +179,44 @@ function cycleChoice(a, sides, trialId, ctx) {
     if (done) ctx.navigate(location.hash);
   });
   return form;
+}
+
+/** Swapped sensors (issue 12 §5): the likely swap named, "Swap and recompute", and the
+ * correction in force (with the way back to the samples as recorded). */
+function swapWarning(a, trialId, ctx) {
+  const sw = a.sensor_swaps;
+  if (!sw) return null;
+  const applied = Object.entries(sw.applied || {});
+  const parts = [];
+  for (const f of sw.findings || []) {
+    const btn = h("button", { type: "button", class: "btn btn-primary", id: "swap-recompute" }, "Swap and recompute");
+    btn.addEventListener("click", async () => {
+      const done = await busy(btn, "Recomputing…", () => api.swapSensors(trialId, f.pairs), ctx, "Could not swap and recompute");
+      if (done) ctx.navigate(location.hash);
+    });
+    parts.push(h("div", { class: "swap-finding" },
+      h("p", {}, h("strong", {}, "Sensors probably swapped: "), `${f.label} `,
+        h("span", { class: "muted" }, `(confidence ${Math.round(100 * f.confidence)} %)`)),
+      h("p", { class: "swap-evidence" }, f.evidence),
+      h("p", {}, "Until this is resolved, the angles of the segments named are not the patient's. "
+        + "Swapping recomputes the calibration and the analysis with these sensors exchanged; the samples as "
+        + "recorded are kept."),
+      h("div", { class: "form-actions" }, btn)));
+  }
+  if (applied.length) {
+    const undo = h("button", { type: "button", class: "btn", id: "swap-reset" }, "Back to the sensors as recorded");
+    undo.addEventListener("click", async () => {
+      const done = await busy(undo, "Recomputing…", () => api.swapSensors(trialId, [], true), ctx, "Could not recompute");
+      if (done) ctx.navigate(location.hash);
+    });
+    parts.push(h("div", { class: "swap-applied", id: "swap-applied" },
+      h("p", {}, h("strong", {}, "Sensors swapped for this analysis: "),
+        applied.map(([label, src]) => `${label.replace("_", " ")} uses the ${src.replace("_", " ")} sensor's samples`).join("; "), "."),
+      h("div", { class: "form-actions" }, undo)));
+  }
+  if (!parts.length) return null;
+  return h("section", { class: (sw.findings || []).length ? "card alert-card" : "card", id: "swap-warning",
+    role: (sw.findings || []).length ? "alert" : null, "aria-label": "Swapped sensors" }, parts);
 }
 
 function calibrationSummary(cal) {

@@ -79,6 +79,9 @@ class Workspace {
     // the server's trial writer: samples kept in memory / on disk while the database refuses
     this.storageBanner = h("div", { class: "dropout-banner", role: "alert", hidden: true, id: "storage-banner" });
     this.storage = sess.live.storage || null;
+    // the swap check over the trial's first strides (a warning; the trial keeps recording)
+    this.swapBanner = h("div", { class: "dropout-banner swap-banner", role: "alert", hidden: true, id: "swap-banner" });
+    this.swaps = sess.live.sensor_swaps || null;
     this.stateEl = h("span", { class: "engine-state" });
     this.endBox = h("span", { class: "end-box" });
     this.stepperBox = h("div");
@@ -86,10 +89,11 @@ class Workspace {
     add(root, crumbs, heading(`Session ${this.id}: ${patient.name}`, this.endBox),
       h("div", { class: "status-bar", id: "status-bar" },
         h("div", { class: "status-line" }, h("span", { class: "muted" }, "Device: "), this.stateEl, this.linkEl),
-        this.strip, this.banner, this.storageBanner),
+        this.strip, this.banner, this.storageBanner, this.swapBanner),
       this.stepperBox, this.panel);
     this.renderEnd();
     this.renderStrip();
+    this.renderSwaps();
     this.render();
   }
 
@@ -137,6 +141,8 @@ class Workspace {
     } else if (m.type === "state") {
       const prev = this.engine.state;
       this.engine = { state: m.state, detail: m.detail, trial_id: m.trial_id, calibration: m.calibration };
+      this.swaps = m.sensor_swaps || null;
+      this.renderSwaps();
       if (m.state === "calibrating" && prev !== "calibrating") {
         this.countdown = performance.now();
         this.accepted = false;
@@ -194,6 +200,24 @@ class Workspace {
       this.storageBanner.hidden = true;
       this.storageBanner.replaceChildren();
     }
+  }
+
+  /** The live swapped-sensor warning of the current trial, with a link to its results. */
+  renderSwaps() {
+    const sw = this.swaps;
+    if (!sw || !sw.findings || !sw.findings.length) {
+      this.swapBanner.hidden = true;
+      this.swapBanner.replaceChildren();
+      return;
+    }
+    const f = sw.findings[0];
+    replace(this.swapBanner, h("strong", {}, "Sensors probably swapped: "), `${f.label}. `,
+      h("span", { class: "swap-evidence" }, f.evidence), " ",
+      this.engine.state === "recording"
+        ? "The trial keeps recording: check the sensors after it; the results page can swap and recompute."
+        : h("a", { href: `#/sessions/${this.id}/trials/${sw.trial_id}`, id: "swap-results-link" },
+          "Open the results to swap and recompute"));
+    this.swapBanner.hidden = false;
   }
 
   renderEnd() {
