@@ -95,6 +95,8 @@ def cmd_analyze(args) -> int:
         ]
         print(f"analysed {args.recording}: " + "; ".join(parts))
         print(f"results in {out.resolve()}")
+        for w in summary.warnings:  # e.g. swapped sensors (core/swaps.py)
+            print(f"warning: {w}", file=sys.stderr)
     return 0
 
 

@@ -522,10 +522,12 @@ def detect_swaps_calibrated(
         if angle_words:
             words.append("as recorded: " + ", ".join(angle_words))
         pairs = hyps[best]
+        text = "; ".join(words)
         evidence = (
-            "; ".join(words)
-            + f". Exchanging them explains the walk (implausibility {scores['as labelled']:.1f}"
-            + f" -> {scores[best]:.1f})."
+            text[:1].upper()
+            + text[1:]
+            + ". Exchanging them explains the walk (implausibility score"
+            + f" {scores['as labelled']:.1f} as recorded, {scores[best]:.1f} exchanged)."
         )
         findings.append(SwapFinding(_kind(pairs), pairs, round(confidence, 3), evidence))
     return SwapCheck(True, tuple(findings), note, scores, terms)
