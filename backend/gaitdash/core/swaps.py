@@ -15,7 +15,8 @@ implausible the gait it implies is (``J``, lower is better); a swap is reported 
 hypothesis explains the walk clearly better than the labels (``J(labels) - J(best)`` at
 least :attr:`SwapSettings.min_gain`). The terms of ``J``, each built from signals that do
 not depend on how a sensor is mounted (calibrated segment angular velocity in the segment's
-anatomical axes, ``right`` = sagittal, ``anterior`` = frontal, ``up`` = transverse):
+anatomical axes, ``right`` = sagittal, ``anterior`` = frontal, ``up`` = transverse; at
+most ``max_check_s`` of walk after the calibration, decimated to ``max_rate_hz``):
 
 ``leg``  Segments of one leg swing together. In the stride-frequency band (the fundamental
     of the sagittal angular velocity, 0.5-1.5x the stride frequency) the thigh, shank and
@@ -71,7 +72,10 @@ Pair = tuple[str, str]
 class SwapSettings:
     """Thresholds of :func:`detect_swaps` (angular velocities in deg/s, angles in deg)."""
 
-    max_rate_hz: float = 100.0  #: faster recordings are decimated to about this rate
+    max_rate_hz: float = 50.0  #: faster recordings are decimated to about this rate
+    #: seconds of recording checked, from the end of the calibration window: a swap lasts the
+    #: whole trial, and a bounded check keeps a 30-minute analysis within its time budget
+    max_check_s: float = 60.0
     lowpass_hz: float = 6.0  #: for the amplitude and stillness figures
     max_angle_samples: int = 1200  #: walking samples the angle ranges are read from
     walking_dps: float = 40.0  #: mean sagittal speed of the leg sensors while walking
@@ -492,6 +496,13 @@ def detect_swaps_calibrated(
     sides = analysable_sides([s for s in quaternions if s in calibration.offsets])
     if PELVIS not in quaternions or not sides or t.size < 20:
         return SwapCheck(False, note="the check needs the pelvis and a complete leg")
+    # the walk after the calibration (the live check's samples start after it anyway)
+    end_cal = calibration.window_s[1]
+    start = max(t[0], end_cal) if end_cal < t[-1] - 10.0 else t[0]
+    keep = np.flatnonzero((t >= start) & (t <= start + cfg.max_check_s))
+    if keep.size < t.size:
+        t = t[keep]
+        quaternions = {s: np.asarray(q)[keep] for s, q in quaternions.items()}
     sig = _signals(t, quaternions, calibration, cfg)
     if isinstance(sig, str):
         return SwapCheck(False, note=sig)
