@@ -1,6 +1,6 @@
 """Swapped-sensor detection (issue 12 §5): detection rates and false alarms.
 
-    .venv/bin/python bench/swaps.py [--seeds 50] [--duration 20]
+    .venv/bin/python bench/swaps.py [--seeds 50] [--duration 20] [--presets normal,crouch]
 
 For every simulator preset and seed: the walk as recorded (a finding is a false alarm) and
 every swap of ``tests/helpers/swaps.py`` (detected = the finding names exactly that swap).
@@ -26,9 +26,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--presets", default=",".join(PRESETS), help="comma separated")
     args = ap.parse_args()
     checks, spent = 0, 0.0
-    for preset in PRESETS:
+    for preset in args.presets.split(","):
         false_alarms, detected = 0, dict.fromkeys(SWAPS, 0)
         worst_gain = -1e9
         for seed in range(args.seeds):
