@@ -111,6 +111,8 @@ def cmd_analyze(args) -> int:
         print(f"analysed {args.recording}: " + "; ".join(parts) + f"; {len(summary.turns)} turns")
         print(f"results in {out.resolve()}")
         print(stride_line)
+        for w in summary.warnings:  # e.g. swapped sensors (core/swaps.py)
+            print(f"warning: {w}", file=sys.stderr)
     return 0
 
 

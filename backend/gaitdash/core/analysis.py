@@ -34,9 +34,11 @@ from .summary import (
     CycleEntry,
     MeanSD,
     Rejection,
+    SensorSwapsSummary,
     SideSummary,
     TurnEntry,
 )
+from .swaps import SwapCheck, SwapSettings, detect_swaps_calibrated, remap_recording
 from .trajectory import StrideParameters, recording_strides
 from .turns import Turn, TurnSettings, recording_turns
 
@@ -61,6 +63,10 @@ class AnalysisSettings:
     turns: TurnSettings = field(default_factory=TurnSettings)
     #: reject the cycles that overlap a turn (reason "turn"; the clinician may keep them)
     reject_turns: bool = True
+    #: swapped-sensor check (None: skip it); ``sensor_map`` {label: recorded sensor} is a
+    #: correction applied to the samples (calibration and walk) before anything else
+    swaps: SwapSettings | None = field(default_factory=SwapSettings)
+    sensor_map: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -115,6 +121,8 @@ class GaitAnalysis:
     sides: dict[str, SideResult]
     timings_s: dict[str, float]
     turns: tuple[Turn, ...] = ()  #: turns of the walk (times on the recording's clock)
+    swaps: SwapCheck | None = None  #: the swapped-sensor check (core/swaps.py)
+    sensor_map: dict[str, str] = field(default_factory=dict)  #: the correction applied
 
     def summary(self) -> AnalysisSummary:
         """The summary (``summary.json`` of the recording-format contract, with extras).
@@ -145,7 +153,15 @@ class GaitAnalysis:
         turns = tuple(
             TurnEntry(_num(x.start_s), _num(x.end_s), _num(x.angle_deg)) for x in self.turns
         )
-        return AnalysisSummary(sides, sym, calibration, turns)
+        swaps = SensorSwapsSummary.from_check(self.swaps, self.sensor_map)
+        return AnalysisSummary(
+            sides,
+            sym,
+            calibration,
+            turns=turns,
+            sensor_swaps=swaps,
+            warnings=swaps.warnings(),
+        )
 
 
 def _side_summary(r: SideResult) -> SideSummary:
@@ -205,6 +221,8 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
     """Run the method on a recording: calibrate, angles, events, cycles, parameters."""
     cfg = settings or AnalysisSettings()
     recording = recording.validated()  # no-op for what the file reader already checked
+    if cfg.sensor_map:  # a clinician's swap correction, on every sample (core/swaps.py)
+        recording = remap_recording(recording, cfg.sensor_map)
     sides = analysable_sides(recording.sensors)
     if not sides:
         raise AnalysisError(
@@ -219,6 +237,13 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
     a, b = cfg.calibration_window_s
     cal = calibrate(t, imus, (t[0] + a, t[0] + b), cfg.calibration)
     timings["calibration"] = time.perf_counter() - tic
+
+    # 1b. swapped sensors (core/swaps.py): a finding in the summary, nothing is blocked
+    swaps = None
+    if cfg.swaps is not None:
+        tic = time.perf_counter()
+        swaps = detect_swaps_calibrated(t, imus, cal, cfg.swaps)
+        timings["swaps"] = time.perf_counter() - tic
 
     # 2. joint angles
     tic = time.perf_counter()
@@ -260,7 +285,7 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
         )
         for side in sides
     }
-    return GaitAnalysis(t, cal, angles, results, timings, turns)
+    return GaitAnalysis(t, cal, angles, results, timings, turns, swaps, dict(cfg.sensor_map))
 
 
 #: the measured foot gyro is used when its sagittal component correlates at least this well
@@ -327,4 +352,6 @@ def reanalyse_with_choice(analysis: GaitAnalysis, side: str, keep: np.ndarray) -
         sides,
         analysis.timings_s,
         analysis.turns,
+        analysis.swaps,
+        analysis.sensor_map,
     )

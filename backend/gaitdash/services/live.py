@@ -9,7 +9,9 @@ Server -> viewer messages are JSON objects with a ``type``:
             "storage": null | {problem, kept, buffered_s, since_s, message}}``
 ``state``   ``{"type": "state", "state": ..., "detail": ..., "trial_id": ...,
             "calibration": {id, accepted, ...} | null, "trial_started_at": iso | null,
-            "server_time": iso}``
+            "server_time": iso,
+            "sensor_swaps": null | {trial_id, findings, message}}`` (``sensor_swaps``: the swap
+            check over the trial's first strides, a warning that blocks nothing)
 ``decision`` ``{"type": "decision", "calibration_id": n, "decision": {decision, reason,
             decided_by, decided_at, number}}``: the clinician accepted or rejected it
 ``error``   ``{"type": "error", "detail": ...}``
@@ -61,6 +63,7 @@ def state_message(
     trial_id: int | None = None,
     calibration: dict | None = None,
     trial_started_at: str | None = None,
+    sensor_swaps: dict | None = None,
 ) -> dict:
     """``trial_started_at``: ISO time the recording trial started (None when not recording);
     ``server_time``: now on the server, so a viewer's timer is right whatever its clock says."""
@@ -72,6 +75,7 @@ def state_message(
         "calibration": calibration,
         "trial_started_at": trial_started_at,
         "server_time": datetime.now(UTC).isoformat(),
+        "sensor_swaps": sensor_swaps,
     }
 
 

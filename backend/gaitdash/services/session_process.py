@@ -219,6 +219,7 @@ class SessionProcess:
             "calibration": None,
             "sensors": [],
             "storage": None,
+            "sensor_swaps": None,
         }
         self._calls: dict[int, asyncio.Future] = {}
         self._next_call = 0
@@ -233,6 +234,7 @@ class SessionProcess:
     trial_id = property(lambda self: self._snap["trial_id"])
     trial_started_at = property(lambda self: self._snap["trial_started_at"])
     calibration_summary = property(lambda self: self._snap["calibration"])
+    sensor_swaps = property(lambda self: self._snap.get("sensor_swaps"))
 
     def snapshot(self) -> dict:
         return {**self._snap, "viewers": self.hub.n_viewers}
@@ -338,6 +340,7 @@ class SessionProcess:
                         trial_id=m["trial_id"],
                         trial_started_at=m.get("trial_started_at"),
                         calibration=m["calibration"],
+                        sensor_swaps=m.get("sensor_swaps"),
                     )
                 else:
                     self._snap.update(sensors=m["sensors"], storage=m.get("storage"))

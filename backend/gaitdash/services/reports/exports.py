@@ -52,7 +52,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     ``angles.mot``, ``orientations.sto`` and a README. Recomputed from the stored samples."""
     from ...formats.exports import csv_bytes, mot_bytes, safe_filename, zip_bytes
     from ...formats.opensim import write_opensim_sto
-    from ..analysis import analyze_stored, combined_recording, curves_payload
+    from ..analysis import analyze_stored, combined_recording, curves_payload, stored_sensor_map
 
     now = (now or datetime.now(UTC)).astimezone(UTC)
     with unit_of_work(read_factory) as s:
@@ -66,6 +66,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         samples = TrialRepo(s).load_samples(trial_id)
         stored = AnalysisRepo(s).latest_for_trial(trial_id)
         stored_summary = dict(stored.summary) if stored else None
+        sensor_map = stored_sensor_map(stored)  # a clinician's swap correction, if any
         info = {
             "patient_identifier": pat.identifier or "",
             "patient_id": pat.id,
@@ -79,7 +80,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         }
         ident, pid, sid = pat.identifier, pat.id, sess.id
     rec, window = combined_recording(cal, samples, sensors)
-    result = analyze_stored(rec, window)
+    result = analyze_stored(rec, window, sensor_map)
     summary = AnalysisSummary.from_dict(stored_summary) if stored_summary else result.summary()
     meta = {
         "patient_identifier": info["patient_identifier"],
