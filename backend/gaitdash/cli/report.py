@@ -42,7 +42,7 @@ def cmd_report(args) -> int:
         except (NotFound, ServiceError, ValueError) as exc:
             raise UsageError(str(exc)) from None
         pdf = session_pdf(data)
-        out = Path(args.out)
+        out = Path(args.out) if args.out else Path(report_filename(data))
         if out.is_dir():
             out = out / report_filename(data)
         tmp = out.with_name(f".{out.name}.partial")
@@ -71,7 +71,14 @@ def register(sub) -> None:
     """Add this module's commands to the ``gaitdash`` parser."""
     p = sub.add_parser("report", help="write a session's clinical report (PDF)")
     p.add_argument("session_id", type=int)
-    p.add_argument("--out", required=True, help="PDF file (or a folder: a safe name is chosen)")
+    p.add_argument(
+        "--out",
+        default=None,
+        help=(
+            "PDF file, or a folder (default: the current one) to write "
+            "gaitdash_<identifier>_session-<id>_<date>.pdf in"
+        ),
+    )
     p.add_argument(
         "--trial",
         type=int,

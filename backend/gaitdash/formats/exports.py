@@ -17,6 +17,7 @@ import re
 import unicodedata
 import zipfile
 from collections.abc import Iterable, Mapping, Sequence
+from datetime import date
 from typing import Any
 
 import numpy as np
@@ -163,6 +164,24 @@ def safe_filename(*parts: str | int | None, ext: str) -> str:
     words = ["gaitdash"] + [s for s in (slug(str(p)) for p in parts if p is not None) if s]
     ext = slug(ext) or "bin"
     return "-".join(words)[:120] + "." + ext
+
+
+def file_word(text: str | None, max_len: int = 40) -> str:
+    """One word of a file name: ASCII letters (case kept), digits and single hyphens."""
+    t = unicodedata.normalize("NFKD", text or "").encode("ascii", "ignore").decode("ascii")
+    t = re.sub(r"[^A-Za-z0-9]+", "-", t).strip("-")
+    return t[:max_len].strip("-")
+
+
+def dated_filename(identifier: str | None, what: str, day: date | None, ext: str) -> str:
+    """``gaitdash_<identifier>_<what>_<YYYY-MM-DD>.<ext>``, e.g.
+    ``gaitdash_MRN-123_session-4_2026-12-17.pdf``: the identifier's case is kept, every
+    character unsafe in a file name (path separators, quotes, dots, control characters,
+    spaces) becomes a hyphen; an empty word is left out."""
+    words = ["gaitdash", file_word(identifier), file_word(what)]
+    if day is not None:
+        words.append(day.isoformat())
+    return "_".join(w for w in words if w) + "." + (slug(ext) or "bin")
 
 
 def zip_bytes(files: Mapping[str, bytes]) -> bytes:

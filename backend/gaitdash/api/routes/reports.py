@@ -23,7 +23,8 @@ router = APIRouter(prefix="/api", tags=["reports"])
 
 
 def _attachment(data: bytes, media: str, filename: str) -> Response:
-    # filename: slug + ids only (formats.exports.safe_filename): no quoting issues, no path
+    # filename: sanitised words + ids + date only (formats.exports.dated_filename/safe_filename):
+    # no quoting issues, no path
     return Response(
         data,
         media_type=media,
@@ -110,9 +111,9 @@ async def compare_report(
         for d in (da, db):
             if d.patient["id"] != patient_id:
                 raise Conflict(f"session {d.session['id']} does not belong to patient {patient_id}")
-        return da, compare_pdf(da, db)
+        return da, db, compare_pdf(da, db)
 
-    da, pdf = await asyncio.to_thread(build)
+    da, db, pdf = await asyncio.to_thread(build)
     await asyncio.to_thread(
         audit,
         request,
@@ -122,10 +123,14 @@ async def compare_report(
         patient_id,
         {"format": "pdf", "sessions": [a, b]},
     )
-    from ...formats.exports import safe_filename
+    from ...formats.exports import dated_filename
 
-    name = safe_filename(
-        da.patient["identifier"] or f"patient-{patient_id}", f"compare-{a}-{b}", ext="pdf"
+    started = db.session["started_at"]  # the later visit's date, as the session report's
+    name = dated_filename(
+        da.patient["identifier"] or f"patient-{patient_id}",
+        f"compare-{a}-{b}",
+        started.date() if started is not None else None,
+        "pdf",
     )
     return _attachment(pdf, "application/pdf", name)
 

@@ -193,11 +193,16 @@ def load_session_report(
     return SessionData(patient, session, clinician, cals, trials, chosen, age, ref, alignment)
 
 
-def report_filename(data: SessionData, kind: str = "report") -> str:
-    """The PDF's download name: ``gaitdash-<identifier>-session-<id>-<kind>.pdf``."""
-    from ...formats.exports import safe_filename
+def report_filename(data: SessionData, kind: str = "session") -> str:
+    """The PDF's download name: ``gaitdash_<identifier>_session-<id>_<YYYY-MM-DD>.pdf``
+    (the session's date, UTC; ``formats.exports.dated_filename`` sanitises the identifier).
+    *kind* other than ``session`` is put in front of the session word."""
+    from ...formats.exports import dated_filename
 
-    p = data.patient
-    return safe_filename(
-        p["identifier"] or f"patient-{p['id']}", f"session-{data.session['id']}", kind, ext="pdf"
-    )
+    p, s = data.patient, data.session
+    what = f"session-{s['id']}" if kind == "session" else f"{kind}-session-{s['id']}"
+    started = s["started_at"]
+    if started is not None and started.tzinfo is None:
+        started = started.replace(tzinfo=UTC)  # stored as UTC
+    day = started.astimezone(UTC).date() if started is not None else None
+    return dated_filename(p["identifier"] or f"patient-{p['id']}", what, day, "pdf")

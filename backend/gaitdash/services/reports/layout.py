@@ -20,6 +20,7 @@ __all__ = [
     "TABLE6_TEXT",
     "P",
     "document",
+    "fit_text",
     "flag",
     "fmt",
     "fmt_msd",
@@ -182,6 +183,27 @@ def table(rows, widths, st, header=True, zebra=False):
     return t
 
 
+def fit_text(text: str, font: str, size: float, max_width: float) -> str:
+    """*text* as drawn in at most *max_width* points: whole, or cut with an ellipsis."""
+    from reportlab.pdfbase.pdfmetrics import stringWidth
+
+    text = " ".join(str(text).split())  # no newlines or tabs in a one-line header
+    if stringWidth(text, font, size) <= max_width:
+        return text
+    lo, hi = 0, len(text)
+    while lo < hi:  # the longest prefix that fits with its ellipsis
+        mid = (lo + hi + 1) // 2
+        if stringWidth(text[:mid].rstrip() + "…", font, size) <= max_width:
+            lo = mid
+        else:
+            hi = mid - 1
+    return text[:lo].rstrip() + "…"
+
+
+#: the room kept between the header's left text and its right-hand title (points)
+HEADER_GAP = 12.0
+
+
 def document(buf, title: str, header_text: str, generated: datetime):
     from reportlab.lib.pagesizes import A4
     from reportlab.lib.units import mm
@@ -189,6 +211,12 @@ def document(buf, title: str, header_text: str, generated: datetime):
     from reportlab.platypus import SimpleDocTemplate
 
     reg, _ = fonts()
+    from reportlab.pdfbase.pdfmetrics import stringWidth
+
+    # a long patient name is cut with an ellipsis so it never runs into the title (the
+    # body's patient table has it whole)
+    room = A4[0] - 30 * mm - stringWidth(title, reg, 7) - HEADER_GAP
+    header_text = fit_text(header_text, reg, 7, room)
     footer_left = f"gaitdash {__version__} · generated {generated.strftime('%Y-%m-%d %H:%M UTC')}"
 
     class NumberedCanvas(rl_canvas.Canvas):
