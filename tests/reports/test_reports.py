@@ -235,7 +235,7 @@ def test_comparison_report(api, tmp_path):
     a_, b_ = b.session_ids
     r = api.get(f"/api/patients/{b.patient_id}/compare.pdf?a={a_}&b={b_}")
     assert r.status_code == 200, r.text
-    assert r.headers["content-disposition"].endswith(f'-compare-{a_}-{b_}.pdf"')
+    assert r.headers["content-disposition"].endswith(f'_compare-{a_}-{b_}_2026-02-10.pdf"')
     if POPPLER:
         text = pdftotext(r.content, tmp_path)
         assert "Gait comparison report" in text and "Parameter changes" in text
