@@ -280,6 +280,7 @@ def test_export_zip_contents_units_metadata_and_injection(api):
         "events.csv",
         "orientations.sto",
         "parameters_summary.csv",
+        "trial.c3d",
         "trial.csv",
     ]
     meta, rows = read_csv(z.read("angles.csv"))

@@ -15,7 +15,7 @@ from ...services import normative
 from ...services.errors import Conflict, InvalidInput
 from ...services.reports.compare_report import compare_pdf
 from ...services.reports.data import load_session_report, report_filename
-from ...services.reports.exports import trial_export_zip
+from ...services.reports.exports import trial_export_c3d, trial_export_zip
 from ...services.reports.session_report import session_pdf
 from ..deps import CurrentUser, audit, current_user, state
 
@@ -152,6 +152,20 @@ async def trial_export(
         {"format": "zip", "files": exp.files},
     )
     return _attachment(exp.data, "application/zip", exp.filename)
+
+
+@router.get("/trials/{trial_id}/export.c3d")
+async def trial_export_c3d_file(
+    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
+) -> Response:
+    """The trial's joint angles (Plug-in Gait point names and signs, degrees) and gait
+    events (Foot Strike / Foot Off, Left / Right) as a C3D file; see docs/reports.md."""
+    st = state(request)
+    exp = await asyncio.to_thread(trial_export_c3d, st.read_factory, trial_id)
+    await asyncio.to_thread(
+        audit, request, user, "trial.export", "trial", trial_id, {"format": "c3d"}
+    )
+    return _attachment(exp.data, "application/octet-stream", exp.filename)
 
 
 @router.get("/trials/{trial_id}/normative")

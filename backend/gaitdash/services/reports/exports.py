@@ -24,7 +24,7 @@ from .. import normative
 from ..errors import NotFound
 from .layout import utc_text
 
-__all__ = ["Export", "trial_export_zip"]
+__all__ = ["Export", "trial_export_c3d", "trial_export_zip"]
 
 
 @dataclass
@@ -226,11 +226,38 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     sto = io.BytesIO()
     write_opensim_sto(sto, rec, ground="y-up")
     files["orientations.sto"] = sto.getvalue()
+    from ...formats.c3dfile import trial_c3d
+
+    files["trial.c3d"] = trial_c3d(result.time_s, result.angles, result.sides)
     files["README.txt"] = _README.format(version=__version__, trial=trial_id).encode("utf-8")
     name = safe_filename(
         ident or f"patient-{pid}", f"session-{sid}", f"trial-{trial_id}", ext="zip"
     )
     return Export(name, zip_bytes(files), sorted(files))
+
+
+def trial_export_c3d(read_factory, trial_id: int) -> Export:
+    """The trial's joint angles and events as one C3D file (``formats.c3dfile``): the same
+    recomputed analysis as ``trial.c3d`` in the zip."""
+    from ...formats.c3dfile import trial_c3d
+    from ...formats.exports import dated_filename
+    from ..analysis import analyse, combined_recording
+
+    with unit_of_work(read_factory) as s:
+        trial = TrialRepo(s).require(trial_id)
+        sess = SessionRepo(s).require(trial.session_id)
+        pat = PatientRepo(s).require(sess.patient_id)
+        if trial.calibration_id is None:
+            raise NotFound("this trial has no calibration to export with it")
+        sensors = list(trial.sensors)
+        cal = CalibrationRepo(s).load_samples(trial.calibration_id)
+        samples = TrialRepo(s).load_samples(trial_id)
+        ident, pid, sid, started = pat.identifier, pat.id, sess.id, sess.started_at
+    rec, window = combined_recording(cal, samples, sensors)
+    result = analyse(rec, window)
+    day = started.date() if started is not None else None
+    name = dated_filename(ident or f"patient-{pid}", f"session-{sid}-trial-{trial_id}", day, "c3d")
+    return Export(name, trial_c3d(result.time_s, result.angles, result.sides), ["trial.c3d"])
 
 
 _README = """gaitdash {version} export of trial {trial}
@@ -250,4 +277,8 @@ parameters_summary.csv  mean (SD) per side: the stored analysis (what the API an
 angles.mot              the joint angles as an OpenSim motion file (degrees); columns keep
                         gaitdash names, they are not OpenSim model coordinates
 orientations.sto        sensor orientations, OpenSim quaternion table, y-up ground (OpenSense)
+trial.c3d               the angles as Plug-in Gait points (LHipAngles ... RAnkleAngles: X
+                        sagittal, Y frontal, Z transverse, degrees, Plug-in Gait signs:
+                        adduction/varus/inversion positive) and the events (Foot Strike /
+                        Foot Off, Left / Right); time 0 is the first sample
 """

@@ -1,0 +1,207 @@
+"""A trial's joint angles and gait events as a C3D file, named as Vicon Plug-in Gait does.
+
+Written and read with the pure-Python ``c3d`` package. Points: ``LHipAngles``,
+``LKneeAngles``, ``LAnkleAngles``, ``RHipAngles``, ``RKneeAngles``, ``RAnkleAngles`` (the
+sides analysed), each frame's X, Y, Z = sagittal, frontal, transverse angle in degrees,
+listed in ``POINT:ANGLES`` with ``POINT:ANGLE_UNITS = deg`` as Plug-in Gait files have them.
+A sample whose three angles are not all finite is written as invalid (residual -1).
+
+**Signs: Plug-in Gait's**, so that tools which read Plug-in Gait C3D files plot the curves
+the way they expect. gaitdash reports abduction (knee: valgus) and ankle eversion positive;
+Plug-in Gait reports adduction (knee: varus) and ankle inversion positive, so the frontal
+(Y) component is negated for all three joints. X (flexion, knee flexion, dorsiflexion) and
+Z (internal rotation) keep their sign. Both sides read alike (the left's frontal and
+transverse angles are already mirrored by gaitdash, as in Plug-in Gait). Angles stay
+referenced to the standing calibration, as the sensors give them; marker-based Plug-in
+Gait angles are absolute, so a constant offset between the two is expected.
+
+Events: ``EVENT:LABELS`` ``Foot Strike`` / ``Foot Off``, ``EVENT:CONTEXTS`` ``Left`` /
+``Right``, ``EVENT:TIMES`` as (minutes, seconds) pairs with minutes 0: seconds from the
+first frame (frame 1 is time 0, the first sample of the angles).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "POINT_NAMES",
+    "C3DEvent",
+    "read_c3d_angles",
+    "trial_c3d",
+    "write_c3d_angles",
+]
+
+#: (side, joint) -> Plug-in Gait point label
+POINT_NAMES = {
+    (side, joint): f"{side[0].upper()}{joint.capitalize()}Angles"
+    for side in ("left", "right")
+    for joint in ("hip", "knee", "ankle")
+}
+#: joint -> gaitdash angle names for X (sagittal), Y (frontal), Z (transverse)
+PLANES = {
+    "hip": ("hip_flexion", "hip_abduction", "hip_internal_rotation"),
+    "knee": ("knee_flexion", "knee_abduction", "knee_internal_rotation"),
+    "ankle": ("ankle_dorsiflexion", "ankle_eversion", "ankle_internal_rotation"),
+}
+#: gaitdash sign -> Plug-in Gait sign, per component (X, Y, Z)
+PIG_SIGN = (1.0, -1.0, 1.0)
+EVENT_LABELS = {"heel_strike": "Foot Strike", "toe_off": "Foot Off"}
+
+
+@dataclass(frozen=True)
+class C3DEvent:
+    context: str  # "Left" | "Right"
+    label: str  # "Foot Strike" | "Foot Off"
+    time_s: float
+
+
+def _strings(values: Sequence[str]) -> tuple[bytes, list[int]]:
+    width = max([1, *(len(v) for v in values)])
+    data = "".join(v.ljust(width) for v in values).encode("ascii")
+    return data, [width, len(values)]
+
+
+def write_c3d_angles(
+    angles: Mapping[str, np.ndarray],
+    rate_hz: float,
+    events: Sequence[C3DEvent] = (),
+    description: str = "gaitdash joint angles",
+) -> bytes:
+    """A C3D file (bytes) of ``angles`` (gaitdash names, e.g. ``right_knee_flexion``, one
+    value per frame at ``rate_hz``, degrees) and ``events`` (times from the first frame)."""
+    import c3d
+
+    points: list[tuple[str, np.ndarray]] = []
+    for (side, joint), label in POINT_NAMES.items():
+        names = [f"{side}_{a}" for a in PLANES[joint]]
+        if not all(n in angles for n in names):
+            continue
+        xyz = np.column_stack(
+            [np.asarray(angles[n], float) * s for n, s in zip(names, PIG_SIGN, strict=True)]
+        )
+        points.append((label, xyz))
+    if not points:
+        raise ValueError("no complete joint (three angles of one side) to write")
+    n = points[0][1].shape[0]
+    if n == 0 or any(p.shape[0] != n for _, p in points):
+        raise ValueError("the angles must have one and the same number of frames")
+    w = c3d.Writer(point_rate=float(rate_hz), point_units="mm  ")
+    w.set_point_labels([label for label, _ in points])
+    pg = w.point_group
+    desc, dims = _strings(
+        [f"{label} (deg; X sagittal, Y frontal, Z transverse)" for label, _ in points]
+    )
+    pg.add_param(
+        "DESCRIPTIONS", desc="Point descriptions", bytes_per_element=-1, bytes=desc, dimensions=dims
+    )
+    lab, dims = _strings([label for label, _ in points])
+    pg.add_param(
+        "ANGLES", desc="Angle point labels", bytes_per_element=-1, bytes=lab, dimensions=dims
+    )
+    pg.add_str("ANGLE_UNITS", "Units of the angle points", "deg", 3)
+    if events:
+        eg = w.get_create("EVENT")
+        eg.add("USED", "Number of events", 2, "<h", len(events))
+        ctx, dims = _strings([e.context for e in events])
+        eg.add_param(
+            "CONTEXTS", desc="Event contexts", bytes_per_element=-1, bytes=ctx, dimensions=dims
+        )
+        lab, dims = _strings([e.label for e in events])
+        eg.add_param(
+            "LABELS", desc="Event labels", bytes_per_element=-1, bytes=lab, dimensions=dims
+        )
+        times = np.zeros((len(events), 2), np.float32)  # (minutes, seconds) per event
+        times[:, 1] = [e.time_s for e in events]
+        eg.add_param(
+            "TIMES",
+            desc="Event times (minutes, seconds)",
+            bytes_per_element=4,
+            bytes=times.astype("<f4").tobytes(),
+            dimensions=[2, len(events)],
+        )
+        dsc, dims = _strings([description[:32]] * len(events))
+        eg.add_param(
+            "DESCRIPTIONS",
+            desc="Event descriptions",
+            bytes_per_element=-1,
+            bytes=dsc,
+            dimensions=dims,
+        )
+        eg.add_array("ICON_IDS", "Event icons", np.zeros(len(events), "<i2"))
+        eg.add_array("GENERIC_FLAGS", "Generic event flags", np.zeros(len(events), "<i2"))
+    frames = np.zeros((n, len(points), 5), np.float32)
+    for j, (_, xyz) in enumerate(points):
+        ok = np.asarray(np.isfinite(xyz).all(axis=1), bool)
+        frames[:, j, :3] = np.where(ok[:, None], xyz, 0.0)
+        frames[:, j, 3] = np.where(ok, 0.0, -1.0)  # residual: -1 marks an invalid sample
+    empty = np.zeros((0, 0), np.float32)
+    w.add_frames([(frames[i], empty) for i in range(n)])
+    buf = io.BytesIO()
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "No analog data found": none meant
+        w.write(buf)
+    return buf.getvalue()
+
+
+def read_c3d_angles(
+    data: bytes,
+) -> tuple[float, dict[str, np.ndarray], list[C3DEvent]]:
+    """Read a file written by :func:`write_c3d_angles`: rate (Hz), ``{label: (n, 3)}``
+    (invalid samples NaN, Plug-in Gait signs as written), events."""
+    import warnings
+
+    import c3d
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # "No analog data found": none written
+        return _read(c3d.Reader(io.BytesIO(data)))
+
+
+def _read(r) -> tuple[float, dict[str, np.ndarray], list[C3DEvent]]:
+    labels = [s.strip() for s in r.point_labels]
+    frames = np.array([p for _, p, _ in r.read_frames(copy=True)], np.float64)
+    out = {}
+    for j, label in enumerate(labels):
+        xyz = frames[:, j, :3].copy()
+        xyz[frames[:, j, 3] < 0] = np.nan
+        out[label] = xyz
+    events: list[C3DEvent] = []
+    used = r.get("EVENT:USED")
+    if used is not None and used.int16_value > 0:
+        ctx = [s.strip() for s in r.get("EVENT:CONTEXTS").string_array]
+        lab = [s.strip() for s in r.get("EVENT:LABELS").string_array]
+        t = np.asarray(r.get("EVENT:TIMES").float_array, float).reshape(-1, 2)
+        events = [
+            C3DEvent(c, label, float(m * 60.0 + s))
+            for c, label, (m, s) in zip(ctx, lab, t, strict=True)
+        ]
+    return float(r.point_rate), out, events
+
+
+def trial_c3d(time_s: np.ndarray, angles: Mapping[str, np.ndarray], sides: Mapping) -> bytes:
+    """The C3D of an analysed trial: ``time_s`` and ``angles`` as ``AnalysisResult`` has
+    them, ``sides``: ``{side: result}`` with ``.events.heel_strike_s`` / ``.toe_off_s``.
+    The rate is that of the samples; event times are re-based to the first sample."""
+    t = np.asarray(time_s, float)
+    if t.size < 2:
+        raise ValueError("too few samples for a C3D file")
+    rate = float(1.0 / np.median(np.diff(t)))
+    events = []
+    for side, r in sides.items():
+        for name, times in (
+            ("heel_strike", r.events.heel_strike_s),
+            ("toe_off", r.events.toe_off_s),
+        ):
+            events += [
+                C3DEvent(side.capitalize(), EVENT_LABELS[name], float(x - t[0]))
+                for x in np.asarray(times, float)
+            ]
+    events.sort(key=lambda e: e.time_s)
+    return write_c3d_angles(angles, round(rate, 6), events)

@@ -1,0 +1,167 @@
+"""Issue 10 §4: a trial as C3D (formats/c3dfile.py): the angles as Plug-in Gait points, the
+events as C3D events, round-tripped through the ``c3d`` reader; in the zip, from the API."""
+
+from __future__ import annotations
+
+import io
+import zipfile
+
+import numpy as np
+import pytest
+from fastapi.testclient import TestClient
+from gaitdash.api.app import create_app
+from gaitdash.config import Settings
+from gaitdash.core.segments import JOINT_ANGLES
+from gaitdash.formats.c3dfile import (
+    PIG_SIGN,
+    PLANES,
+    POINT_NAMES,
+    C3DEvent,
+    read_c3d_angles,
+    write_c3d_angles,
+)
+from gaitdash.formats.exports import read_mot
+from gaitdash.storage.db import unit_of_work
+from gaitdash.storage.repositories import AuditRepo
+
+from tests.helpers.reportdata import build
+
+pytest.importorskip("c3d")
+
+
+def _angles(n: int, sides=("right", "left")) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(7)
+    return {f"{side}_{j}_{a}": rng.normal(0, 25, n) for side in sides for j, a in JOINT_ANGLES}
+
+
+def _expected(angles, side, joint):
+    return np.column_stack(
+        [angles[f"{side}_{a}"] * s for a, s in zip(PLANES[joint], PIG_SIGN, strict=True)]
+    )
+
+
+def test_round_trip_points_labels_rate_and_events():
+    ang = _angles(523)
+    ang["left_knee_flexion"][10] = np.nan  # an invalid sample
+    events = [
+        C3DEvent("Right", "Foot Strike", 0.41),
+        C3DEvent("Left", "Foot Off", 0.873),
+        C3DEvent("Left", "Foot Strike", 1.5),
+        C3DEvent("Right", "Foot Off", 61.25),  # past a minute: seconds, not (min, s) folded
+    ]
+    data = write_c3d_angles(ang, 102.4, events)
+    rate, points, back = read_c3d_angles(data)
+    assert rate == pytest.approx(102.4, rel=1e-7)
+    assert list(points) == [
+        "LHipAngles",
+        "LKneeAngles",
+        "LAnkleAngles",
+        "RHipAngles",
+        "RKneeAngles",
+        "RAnkleAngles",
+    ]
+    for (side, joint), label in POINT_NAMES.items():
+        want = _expected(ang, side, joint)
+        got = points[label]
+        assert got.shape == (523, 3)
+        if label == "LKneeAngles":
+            assert np.isnan(got[10]).all()  # written invalid (residual -1)
+            want, got = np.delete(want, 10, 0), np.delete(got, 10, 0)
+        # float32 storage: equal to float32 precision
+        np.testing.assert_array_equal(got, want.astype(np.float32).astype(np.float64))
+    # Plug-in Gait signs: frontal negated, sagittal and transverse kept
+    np.testing.assert_allclose(points["RHipAngles"][:, 1], -ang["right_hip_abduction"], rtol=1e-6)
+    np.testing.assert_allclose(points["RHipAngles"][:, 0], ang["right_hip_flexion"], rtol=1e-6)
+    np.testing.assert_allclose(
+        points["RAnkleAngles"][:, 2], ang["right_ankle_internal_rotation"], rtol=1e-6
+    )
+    assert [(e.context, e.label) for e in back] == [(e.context, e.label) for e in events]
+    np.testing.assert_allclose(
+        [e.time_s for e in back], [e.time_s for e in events], rtol=1e-7, atol=1e-5
+    )
+
+
+def test_parameters_as_plug_in_gait_files_have_them():
+    import c3d
+
+    data = write_c3d_angles(
+        _angles(50, sides=("right",)), 100.0, [C3DEvent("Right", "Foot Strike", 0.1)]
+    )
+    with pytest.warns(UserWarning, match="analog"):  # none written: c3d says so
+        r = c3d.Reader(io.BytesIO(data))
+    assert r.analog_used == 0
+    assert [s.strip() for s in r.point_labels] == ["RHipAngles", "RKneeAngles", "RAnkleAngles"]
+    assert [s.strip() for s in r.get("POINT:ANGLES").string_array] == [
+        "RHipAngles",
+        "RKneeAngles",
+        "RAnkleAngles",
+    ]
+    assert r.get("POINT:ANGLE_UNITS").string_value.strip() == "deg"
+    assert r.get("EVENT:USED").int16_value == 1
+    assert r.frame_count == 50 and r.first_frame == 1
+
+
+def test_incomplete_or_empty_input_is_refused():
+    with pytest.raises(ValueError):
+        write_c3d_angles({"right_knee_flexion": np.zeros(5)}, 100.0)
+    ang = _angles(5)
+    ang["left_hip_flexion"] = np.zeros(4)
+    with pytest.raises(ValueError):
+        write_c3d_angles(ang, 100.0)
+
+
+@pytest.fixture(scope="module")
+def api(tmp_path_factory):
+    d = tmp_path_factory.mktemp("c3dapi")
+    with TestClient(create_app(Settings(data_dir=d))) as c:
+        assert (
+            c.post(
+                "/api/auth/setup", json={"username": "admin", "password": "long password"}
+            ).status_code
+            == 201
+        )
+        tok = c.post(
+            "/api/auth/token", data={"username": "admin", "password": "long password"}
+        ).json()
+        c.headers.update({"Authorization": f"Bearer {tok['access_token']}"})
+        c.built = build(d, sessions=1, name="C3D Patient", identifier="MRN 55/x")
+        yield c
+
+
+def test_trial_c3d_agrees_with_the_zip_and_the_api(api):
+    b = api.built
+    tid, sid = b.trial_ids[0][0], b.session_ids[0]
+    z = zipfile.ZipFile(io.BytesIO(api.get(f"/api/trials/{tid}/export.zip").content))
+    _, t, cols = read_mot(z.read("angles.mot"))
+    rate, points, events = read_c3d_angles(z.read("trial.c3d"))
+    # the same angles as the .mot (which has 8 decimals): sample for sample, Plug-in Gait signs
+    assert rate == pytest.approx(1.0 / np.median(np.diff(t)), rel=1e-6)
+    for side in ("right", "left"):
+        for joint in ("hip", "knee", "ankle"):
+            want = np.column_stack(
+                [cols[f"{side}_{a}"] * s for a, s in zip(PLANES[joint], PIG_SIGN, strict=True)]
+            )
+            got = points[POINT_NAMES[(side, joint)]]
+            ok = np.isfinite(want).all(axis=1)
+            assert ok.mean() > 0.9
+            np.testing.assert_allclose(got[ok], want[ok], atol=1e-4)
+    # the events as events.csv has them, re-based to the first sample
+    lines = [x for x in z.read("events.csv").decode().splitlines() if not x.startswith("#")]
+    rows = [x.split(",") for x in lines[1:]]
+    names = {"heel_strike": "Foot Strike", "toe_off": "Foot Off"}
+    want_ev = [(side.capitalize(), names[ev], float(ts) - t[0]) for side, ev, ts in rows]
+    assert len(events) == len(want_ev) > 10
+    assert {e.label for e in events} == {"Foot Strike", "Foot Off"}
+    assert {e.context for e in events} == {"Left", "Right"}
+    got_ev = sorted((e.context, e.label, round(e.time_s, 4)) for e in events)
+    assert got_ev == sorted((c, lab, round(x, 4)) for c, lab, x in want_ev)
+    # the C3D alone, from the API: same bytes as in the zip, a dated safe file name, audited
+    r = api.get(f"/api/trials/{tid}/export.c3d")
+    assert r.status_code == 200 and r.content == z.read("trial.c3d")
+    name = r.headers["content-disposition"].split('filename="')[1].rstrip('"')
+    assert name == f"gaitdash_MRN-55-x_session-{sid}-trial-{tid}_2026-01-10.c3d"
+    with unit_of_work(b.read_factory) as s:
+        assert any(
+            e.detail.get("format") == "c3d" for e in AuditRepo(s).list(action="trial.export")
+        )
+    assert api.get("/api/trials/99999/export.c3d").status_code == 404
