@@ -72,6 +72,47 @@ export function loadPlotly() {
   return plotlyPromise;
 }
 
+/**
+ * Printing (Ctrl+P): plotly draws its SVG at the width the screen gave it, which a printed
+ * page cuts off. The print stylesheet gives each gait-cycle chart a fixed size in mm
+ * (PRINT_PLOT_MM, the same numbers as app.css's @media print); just before printing (and
+ * when the page switches to print media, as headless Chromium's print-to-PDF does) every
+ * such plot is redrawn at that size, and back at the screen's size afterwards.
+ */
+export const PRINT_PLOT_MM = { width: 55, height: 45 };
+const MM_PX = 96 / 25.4;
+let printHooked = false;
+
+function hookPrint(Plotly) {
+  if (printHooked) return;
+  printHooked = true;
+  const plots = () => [...document.querySelectorAll(".chart-cell.cycle .js-plotly-plot")];
+  // on paper: smaller text, and room on the right for the "100%" tick label (plotly hides a
+  // label that would overflow the plot's div)
+  const toPrint = () => plots().forEach((el) => {
+    if (!el.dataset.screenLayout) {
+      el.dataset.screenLayout = JSON.stringify({ l: el.layout.margin.l, r: el.layout.margin.r, size: el.layout.font.size });
+    }
+    Plotly.relayout(el, {
+      width: Math.floor(PRINT_PLOT_MM.width * MM_PX), height: Math.floor(PRINT_PLOT_MM.height * MM_PX),
+      "margin.l": 36, "margin.r": 14, "font.size": 9, "xaxis.tickangle": 0, "xaxis.ticklabeloverflow": "allow",
+    });
+  });
+  const toScreen = () => plots().forEach((el) => {
+    const screen = JSON.parse(el.dataset.screenLayout || "null");
+    delete el.dataset.screenLayout;
+    Plotly.relayout(el, {
+      width: null, height: null, autosize: true,
+      "xaxis.ticklabeloverflow": null, "xaxis.tickangle": null,
+      ...(screen ? { "margin.l": screen.l, "margin.r": screen.r, "font.size": screen.size } : {}),
+    }).then(() => Plotly.Plots.resize(el));
+  });
+  window.addEventListener("beforeprint", toPrint);
+  window.addEventListener("afterprint", toScreen);
+  const media = window.matchMedia("print");
+  media.addEventListener("change", (e) => (e.matches ? toPrint() : toScreen()));
+}
+
 const FONT = { family: "system-ui, -apple-system, 'Segoe UI', Roboto, sans-serif", size: 13, color: "#1f2328" };
 
 /** The grid of 9 chart cells with row and column headers as real text (for screen readers). */
@@ -340,6 +381,7 @@ function cycleLayout(row, extra = {}) {
  */
 export async function drawCycleCurves(container, curves, normative = null) {
   const Plotly = await loadPlotly();
+  hookPrint(Plotly);
   const cells = chartGrid(container, { caption: "Gait-cycle joint angles, mean ± SD", cellClass: "cycle" });
   const sides = DRAW_ORDER.filter((s) => curves && curves[s]);
   const jobs = [];
@@ -381,6 +423,7 @@ export async function drawCycleCurves(container, curves, normative = null) {
  */
 export async function drawCompareCurves(container, runs, normative = null) {
   const Plotly = await loadPlotly();
+  hookPrint(Plotly);
   const cells = chartGrid(container, { caption: "Gait-cycle joint angles of two sessions", cellClass: "cycle" });
   const jobs = [];
   const [a, b] = runs;
