@@ -14,7 +14,7 @@ import pytest
 from tests.helpers.browser import Server
 
 pytest.importorskip("playwright.sync_api")
-from playwright.sync_api import expect  # noqa: E402
+from playwright.sync_api import expect
 
 pytestmark = pytest.mark.e2e
 ADMIN = ("admin", "correct horse 1")
