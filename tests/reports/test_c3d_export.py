@@ -165,3 +165,22 @@ def test_trial_c3d_agrees_with_the_zip_and_the_api(api):
             e.detail.get("format") == "c3d" for e in AuditRepo(s).list(action="trial.export")
         )
     assert api.get("/api/trials/99999/export.c3d").status_code == 404
+
+
+def test_cli_export_c3d(tmp_path, monkeypatch, capsys):
+    from gaitdash.cli import main
+
+    b = build(tmp_path / "d", name="Cli Patient", identifier="MRN-9")
+    tid, sid = b.trial_ids[0][0], b.session_ids[0]
+    monkeypatch.chdir(tmp_path)
+    assert main(["export-c3d", str(tid), "--data-dir", str(tmp_path / "d")]) == 0
+    f = tmp_path / f"gaitdash_MRN-9_session-{sid}-trial-{tid}_2026-01-10.c3d"
+    rate, points, events = read_c3d_angles(f.read_bytes())
+    assert rate > 0 and "RKneeAngles" in points and events
+    with unit_of_work(b.read_factory) as s:
+        assert AuditRepo(s).list(action="trial.export")[0].detail == {
+            "format": "c3d",
+            "via": "command line",
+        }
+    assert main(["export-c3d", "999", "--data-dir", str(tmp_path / "d")]) == 2
+    assert "error:" in capsys.readouterr().err

@@ -1,4 +1,5 @@
-"""``gaitdash report SESSION_ID --out F.pdf``: the session's clinical report, offline."""
+"""``gaitdash report SESSION_ID [--out F.pdf]``: the session's clinical report, offline;
+``gaitdash export-c3d TRIAL_ID [--out F.c3d]``: a trial's angles and events as C3D."""
 
 from __future__ import annotations
 
@@ -67,6 +68,44 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_export_c3d(args) -> int:
+    from pathlib import Path
+
+    from ..services.errors import ServiceError
+    from ..services.reports.exports import trial_export_c3d
+    from ..storage.db import make_engine, session_factory, unit_of_work
+    from ..storage.errors import NotFound
+    from ..storage.repositories import AuditRepo
+    from . import UsageError
+    from .server import _settings, prepare_for_command
+
+    settings = _settings(args)
+    prepare_for_command(settings)
+    engine = make_engine(settings.resolved_database_url)
+    try:
+        try:
+            exp = trial_export_c3d(session_factory(engine, read_only=True), args.trial_id)
+        except (NotFound, ServiceError, ValueError) as exc:
+            raise UsageError(str(exc)) from None
+        out = Path(args.out) if args.out else Path(exp.filename)
+        if out.is_dir():
+            out = out / exp.filename
+        tmp = out.with_name(f".{out.name}.partial")
+        tmp.write_bytes(exp.data)
+        tmp.replace(out)
+        with unit_of_work(session_factory(engine)) as s:
+            AuditRepo(s).append(
+                "trial.export",
+                entity="trial",
+                entity_id=args.trial_id,
+                detail={"format": "c3d", "via": "command line"},
+            )
+    finally:
+        engine.dispose()
+    print(f"wrote {out} ({len(exp.data) // 1024} KiB)", file=sys.stderr)
+    return 0
+
+
 def register(sub) -> None:
     """Add this module's commands to the ``gaitdash`` parser."""
     p = sub.add_parser("report", help="write a session's clinical report (PDF)")
@@ -101,3 +140,16 @@ def register(sub) -> None:
     p.add_argument("--data-dir", default=None, help="folder of the database (GAITDASH_DATA_DIR)")
     p.add_argument("--database-url", default=None, help="default: SQLite in the data dir")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser(
+        "export-c3d", help="write a trial's joint angles and gait events as a C3D file"
+    )
+    p.add_argument("trial_id", type=int)
+    p.add_argument(
+        "--out",
+        default=None,
+        help="C3D file, or a folder (default: the current one) for the dated name",
+    )
+    p.add_argument("--data-dir", default=None, help="folder of the database (GAITDASH_DATA_DIR)")
+    p.add_argument("--database-url", default=None, help="default: SQLite in the data dir")
+    p.set_defaults(func=cmd_export_c3d)
