@@ -178,6 +178,7 @@ export const api = {
   normative: (trialId) => get(`/api/trials/${q(trialId)}/normative`),
   recordingCsvUrl: (trialId) => `/api/trials/${q(trialId)}/recording.csv`,
   exportZipUrl: (trialId) => `/api/trials/${q(trialId)}/export.zip`,
+  exportC3dUrl: (trialId) => `/api/trials/${q(trialId)}/export.c3d`,
   reportPdfUrl: (sessionId, trialId) => `/api/sessions/${q(sessionId)}/report.pdf?trial=${q(trialId)}`,
 };
 

@@ -73,6 +73,11 @@ def test_results_print_fits_the_page(page, own_server, tmp_path, artifacts):
     expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
     page.goto(f"{own_server.url}/#/sessions/{sid}/trials/{tid}")
     expect(page.locator("#cycle-charts .js-plotly-plot")).to_have_count(9, timeout=30_000)
+    # the C3D download next to the zip: the server's file, Plug-in Gait points
+    from gaitdash.formats.c3dfile import read_c3d_angles
+
+    c3d = page.request.get(own_server.url + page.locator("#export-c3d").get_attribute("href"))
+    assert c3d.ok and "RKneeAngles" in read_c3d_angles(c3d.body())[1]
     screen = _boxes(page)
     assert min(b["svgWidth"] for b in screen) > 300  # drawn for the 1280 px screen
 
@@ -83,7 +88,7 @@ def test_results_print_fits_the_page(page, own_server, tmp_path, artifacts):
             .every((s) => Math.abs(s.getBoundingClientRect().width - 207) < 2)"""
     )
     assert page.locator(".topbar").is_hidden() and page.locator(".head-actions").is_hidden()
-    assert page.locator("#export-pdf").is_hidden()
+    assert page.locator("#export-pdf").is_hidden() and page.locator("#export-c3d").is_hidden()
     page_px = (A4_W_MM - 2 * MARGIN_MM) * 96 / 25.4
     pdf = page.pdf(format="A4", prefer_css_page_size=True, print_background=True)
     boxes = _boxes(page)

@@ -35,9 +35,11 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     { download: `trial-${trialId}.csv`, id: "export-csv" });
   const zip = linkButton("Trial data (ZIP)", api.exportZipUrl(trialId), "btn", { download: `trial-${trialId}.zip`, id: "export-zip",
     title: "Angles, events, cycles, curves and parameters as CSV, and OpenSim .mot/.sto files" });
+  const c3d = linkButton("Angles and events (C3D)", api.exportC3dUrl(trialId), "btn", { download: `trial-${trialId}.c3d`, id: "export-c3d",
+    title: "Plug-in Gait angle points (LHipAngles ... RAnkleAngles) and Foot Strike / Foot Off events" });
   const pdf = linkButton("PDF report", api.reportPdfUrl(sessionId, trialId), "btn",
     { download: `report-trial-${trialId}.pdf`, id: "export-pdf" });
-  const exports = h("div", { class: "head-actions" }, csv, zip, pdf,
+  const exports = h("div", { class: "head-actions" }, csv, zip, c3d, pdf,
     sess.live ? linkButton("Back to the live session", `#/sessions/${sessionId}`, "btn btn-primary", { id: "back-to-session" }) : null);
   replace(root,
     breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${sessionId}`, `#/sessions/${sessionId}`], [`Trial ${trialId}`, null]]),
