@@ -221,9 +221,7 @@ def test_session_report_file_name_and_audit(api):
     assert r.status_code == 200
     cd = r.headers["content-disposition"]
     name = cd.split('filename="')[1].rstrip('"')
-    assert name == safe_filename(
-        '=HYPERLINK("http://x")/..', f"session-{b.session_ids[0]}", "report", ext="pdf"
-    )
+    assert name == f"gaitdash_HYPERLINK-http-x_session-{b.session_ids[0]}_2026-01-10.pdf"
     assert "/" not in name and ".." not in name and '"' not in name and name.endswith(".pdf")
     entries = _audit(api, "session.report")
     assert any(
@@ -256,7 +254,7 @@ def test_comparison_report(api, tmp_path):
     a_, b_ = b.session_ids
     r = api.get(f"/api/patients/{b.patient_id}/compare.pdf?a={a_}&b={b_}")
     assert r.status_code == 200, r.text
-    assert r.headers["content-disposition"].endswith(f'-compare-{a_}-{b_}.pdf"')
+    assert r.headers["content-disposition"].endswith(f'_compare-{a_}-{b_}_2026-02-10.pdf"')
     if POPPLER:
         text = pdftotext(r.content, tmp_path)
         assert "Gait comparison report" in text and "Parameter changes" in text
@@ -301,6 +299,7 @@ def test_export_zip_contents_units_metadata_and_injection(api):
         "events.csv",
         "orientations.sto",
         "parameters_summary.csv",
+        "trial.c3d",
         "trial.csv",
     ]
     meta, rows = read_csv(z.read("angles.csv"))

@@ -15,7 +15,7 @@ from ...services import normative
 from ...services.errors import Conflict, InvalidInput
 from ...services.reports.compare_report import compare_pdf
 from ...services.reports.data import load_session_report, report_filename
-from ...services.reports.exports import trial_export_zip
+from ...services.reports.exports import trial_export_c3d, trial_export_zip
 from ...services.reports.session_report import session_pdf
 from ..deps import CurrentUser, audit, current_user, state
 
@@ -23,7 +23,8 @@ router = APIRouter(prefix="/api", tags=["reports"])
 
 
 def _attachment(data: bytes, media: str, filename: str) -> Response:
-    # filename: slug + ids only (formats.exports.safe_filename): no quoting issues, no path
+    # filename: sanitised words + ids + date only (formats.exports.dated_filename/safe_filename):
+    # no quoting issues, no path
     return Response(
         data,
         media_type=media,
@@ -110,9 +111,9 @@ async def compare_report(
         for d in (da, db):
             if d.patient["id"] != patient_id:
                 raise Conflict(f"session {d.session['id']} does not belong to patient {patient_id}")
-        return da, compare_pdf(da, db)
+        return da, db, compare_pdf(da, db)
 
-    da, pdf = await asyncio.to_thread(build)
+    da, db, pdf = await asyncio.to_thread(build)
     await asyncio.to_thread(
         audit,
         request,
@@ -122,10 +123,14 @@ async def compare_report(
         patient_id,
         {"format": "pdf", "sessions": [a, b]},
     )
-    from ...formats.exports import safe_filename
+    from ...formats.exports import dated_filename
 
-    name = safe_filename(
-        da.patient["identifier"] or f"patient-{patient_id}", f"compare-{a}-{b}", ext="pdf"
+    started = db.session["started_at"]  # the later visit's date, as the session report's
+    name = dated_filename(
+        da.patient["identifier"] or f"patient-{patient_id}",
+        f"compare-{a}-{b}",
+        started.date() if started is not None else None,
+        "pdf",
     )
     return _attachment(pdf, "application/pdf", name)
 
@@ -147,6 +152,20 @@ async def trial_export(
         {"format": "zip", "files": exp.files},
     )
     return _attachment(exp.data, "application/zip", exp.filename)
+
+
+@router.get("/trials/{trial_id}/export.c3d")
+async def trial_export_c3d_file(
+    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
+) -> Response:
+    """The trial's joint angles (Plug-in Gait point names and signs, degrees) and gait
+    events (Foot Strike / Foot Off, Left / Right) as a C3D file; see docs/reports.md."""
+    st = state(request)
+    exp = await asyncio.to_thread(trial_export_c3d, st.read_factory, trial_id)
+    await asyncio.to_thread(
+        audit, request, user, "trial.export", "trial", trial_id, {"format": "c3d"}
+    )
+    return _attachment(exp.data, "application/octet-stream", exp.filename)
 
 
 @router.get("/trials/{trial_id}/normative")
