@@ -380,6 +380,8 @@ class Reference:
     referencing: str = "absolute"  #: the band's zero: 'standing' or 'absolute' (REFERENCING_TEXT)
     #: Table 6 parameter -> {mean, sd, n} of per-subject values (empty: from the mean curve)
     table6: dict[str, dict] = field(default_factory=dict)
+    #: the reference subjects' own leave-one-out GVS / GPS (empty: curve-only source)
+    gps_reference: dict = field(default_factory=dict)
 
     @property
     def referencing_text(self) -> str:
@@ -472,6 +474,7 @@ def reference(
         speed=c.get("speed", c["label"]),
         referencing=referencing,
         table6=dict(c.get("table6", {})),
+        gps_reference=dict(c.get("gps_reference", {})),
     )
 
 
@@ -643,6 +646,69 @@ def table6_flags(
                 "flag": flag(v, rng["low"], rng["high"]),
             }
     return out
+
+
+# --------------------------------------------------------------------------- GPS, MAP
+
+
+def _curve(values) -> np.ndarray:
+    return np.asarray([np.nan if v is None else v for v in values], float)
+
+
+def gait_profile(ref: Reference, curves: dict) -> dict:
+    """Gait Profile Score and Movement Analysis Profile of a trial against ``ref``.
+
+    ``curves``: the stored per-side mean curves (``{side: {angle: {"mean": [101]}}}``,
+    :func:`gaitdash.services.analysis.curves_payload`). Scored against the reference's
+    published mean (never an offset-aligned band); the band's zero is the reference's
+    (``referencing``: standing for the adult default, absolute for ``*_absolute``).
+
+    Returns ``{variables, not_available, gvs: {side: {var: deg}}, gps: {side: deg},
+    overall, reference: {id, condition, referencing, caption, loo: {...} | None, loo_note}}``
+    with degrees rounded to 0.01. ``loo`` is the reference subjects' own leave-one-out
+    GVS per variable and GPS (mean, SD, median, quartiles); None for curve-only sources.
+    """
+    patient = {
+        side: {a: _curve(v["mean"]) for a, v in d.items() if isinstance(v, dict) and "mean" in v}
+        for side, d in (curves or {}).items()
+        if side in ("right", "left")
+    }
+    res = gait_profile_scores(patient, {a: b.mean for a, b in ref.bands.items()})
+    loo = ref.gps_reference or None
+    return {
+        **res,
+        "reference": {
+            "id": ref.id,
+            "condition": ref.condition,
+            "referencing": ref.referencing,
+            "caption": band_caption(ref),
+            "loo": loo,
+            "loo_note": (
+                loo["method"]
+                if loo
+                else "This source publishes only mean and SD curves: the reference subjects' "
+                "own (leave-one-out) GVS and GPS are not available."
+            ),
+        },
+    }
+
+
+def gait_profile_scores(patient: dict, reference_means: dict) -> dict:
+    """:func:`gaitdash.core.gps.profile`, rounded and NaN-free (JSON-ready)."""
+    from ..core.gps import GPS_MISSING, profile
+
+    res = profile(patient, reference_means)
+
+    def rnd(x):
+        return round(float(x), 2) if math.isfinite(x) else None
+
+    return {
+        "variables": res["variables"],
+        "not_available": list(GPS_MISSING),
+        "gvs": {s: {v: rnd(x) for v, x in d.items()} for s, d in res["gvs"].items()},
+        "gps": {s: rnd(x) for s, x in res["gps"].items()},
+        "overall": rnd(res["overall"]),
+    }
 
 
 def spatiotemporal_ranges(age: float | None, sex: str | None) -> dict[str, dict]:

@@ -37,6 +37,7 @@ from scipy.spatial.transform import Rotation
 from ..core.angles import leg_angles
 from ..core.calibration import calibrate
 from ..core.cycles import N_POINTS, normalise, segment_cycles
+from ..core.gps import GPS_MISSING, GPS_VARIABLES, gps, gvs, summary_stats
 from ..core.markers import HJC_CITATION, ISB_LABELS, segment_frames
 from ..core.parameters import table6
 from ..core.segments import JOINT_ANGLES, SIDES, leg_sensors
@@ -221,6 +222,53 @@ def _band_condition(curves: list[dict], t6: list[dict], label: str, **meta) -> d
     return out
 
 
+def _stats(values) -> dict:
+    return {k: (v if k == "n" else round(v, 3) + 0.0) for k, v in summary_stats(values).items()}
+
+
+def reference_gps(per_side: dict[str, dict[str, np.ndarray]], note: str) -> dict:
+    """The reference subjects' own GVS and GPS, leave-one-out (Baker et al. 2009, MAP).
+
+    ``per_side``: ``{side: {variable: (n_subjects, 101)}}`` (one entry, e.g. ``"mean"``, for
+    sources whose curves are already averaged over the sides). Each subject's curve of each
+    side is scored against the mean over the *other* subjects of their side-averaged curves
+    (the band's mean without that subject). Per variable: the distribution of those GVS over
+    subjects and sides; GPS per subject and side (RMS over the variables) and per subject
+    overall (RMS over both sides' GVS, like a patient's overall GPS).
+    """
+    sides = list(per_side)
+    used = [v for v in GPS_VARIABLES if all(v in per_side[s] for s in sides)]
+    n = per_side[sides[0]][used[0]].shape[0]
+    scores = {s: np.empty((n, len(used))) for s in sides}  # (subject, variable)
+    for j, v in enumerate(used):
+        avg = np.mean([per_side[s][v] for s in sides], axis=0)
+        others = (avg.sum(axis=0, keepdims=True) - avg) / (n - 1)
+        for s in sides:
+            scores[s][:, j] = [gvs(per_side[s][v][i], others[i]) for i in range(n)]
+    return {
+        "variables": used,
+        "not_available": list(GPS_MISSING),
+        "method": note,
+        "gvs": {
+            v: _stats(np.concatenate([scores[s][:, j] for s in sides])) for j, v in enumerate(used)
+        },
+        "gps_side": _stats([gps(scores[s][i]) for s in sides for i in range(n)]),
+        "gps": _stats([gps(np.concatenate([scores[s][i] for s in sides])) for i in range(n)]),
+    }
+
+
+_LOO_SIDES = (
+    "leave-one-out: each subject's right and left curves against the mean of the other "
+    "subjects' (side-averaged) curves; GVS over subjects and sides, GPS per subject over "
+    "both sides"
+)
+_LOO_MEAN = (
+    "leave-one-out: each subject's curve (left and right averaged in the source) against the "
+    "mean of the other subjects' curves; side-averaged curves are smoother than one side's, "
+    "so these GVS are a little lower than a per-side patient GVS"
+)
+
+
 def _anthropometrics(folder: Path) -> dict[str, dict]:
     with open(folder / "anthropometrics.csv", newline="", encoding="utf-8") as f:
         return {r["subjectID"]: r for r in csv.DictReader(f)}
@@ -303,6 +351,16 @@ def build_schreiber(folder: Path) -> dict:
                 speed=f"self-selected {speed} ({sp['mean']:.2f} ± {sp['sd']:.2f} m/s)",
                 speed_m_per_s=sp,
                 toe_off_percent=round(float(np.mean(toe)), 1),
+            )
+            conditions[name[kind]]["gps_reference"] = reference_gps(
+                {
+                    side: {
+                        v: np.array([w["speeds"][speed]["sides"][side][kind][v] for w in walkers])
+                        for v in GPS_VARIABLES
+                    }
+                    for side in SIDES
+                },
+                _LOO_SIDES,
             )
     return {
         "id": "schreiber2019",
@@ -412,6 +470,20 @@ def build_fukuchi(folder: Path) -> dict:
             "toe_off_percent": _FUKUCHI_TOE_OFF,
             "toe_off_note": "not in the source; 60 % assumed",
             "curves": curves,
+            "gps_reference": reference_gps(
+                {
+                    "mean": {
+                        angle: np.array(
+                            [
+                                np.interp(np.arange(N_POINTS), np.arange(0, 101, 2), x)
+                                for x in sign * arr[:, v, sel].T
+                            ]
+                        )
+                        for v, (angle, sign) in _FUKUCHI_VARS.items()
+                    }
+                },
+                _LOO_MEAN,
+            ),
         }
     all_ages = [s["age"] for s in info]
     return {
