@@ -149,6 +149,15 @@ async def trial_export(
     return _attachment(exp.data, "application/zip", exp.filename)
 
 
+def _gps_absolute(ref, curves: dict) -> dict | None:
+    """The GPS against the absolute counterpart of a standing-referenced Schreiber band
+    (``comfortable`` -> ``comfortable_absolute``); None for bands already absolute."""
+    if ref.id != "schreiber2019" or ref.referencing != "standing":
+        return None
+    speed = ref.condition.split("_")[0]
+    return normative.gait_profile(normative.reference(ref.id, f"{speed}_absolute"), curves)
+
+
 @router.get("/trials/{trial_id}/normative")
 def trial_normative(
     request: Request,
@@ -165,7 +174,13 @@ def trial_normative(
     ``speed``, ``band_alignment`` (``standing``: referenced to standing as the sensors are;
     ``absolute``), ``band_alignment_text`` and ``caption`` (the line to print next to the
     band); ``table6`` gives the Table 6 normal ranges (low, high) of the bands shown, and
-    ``choices`` every valid ``reference`` value."""
+    ``choices`` every valid ``reference`` value.
+
+    ``gps``: Gait Profile Score against the reference's published mean
+    (``normative.gait_profile``: GVS per side and variable, GPS per side and overall, the
+    reference subjects' leave-one-out GVS/GPS where the source has per-subject curves);
+    ``gps_absolute`` the same against the absolute counterpart of a standing-referenced
+    Schreiber band (else null)."""
     import datetime as dt
 
     import numpy as np
@@ -228,6 +243,8 @@ def trial_normative(
         "alignment": alignment,
         "choices": norm.choice_help(),
         "table6": norm.table6_ranges(ref, bands),
+        "gps": norm.gait_profile(ref, curves),
+        "gps_absolute": _gps_absolute(ref, curves),
         "bands": {
             k: {
                 "lower": [round(float(x), 3) for x in b.lower],

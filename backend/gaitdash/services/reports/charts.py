@@ -264,3 +264,108 @@ def kinematics_grid(
         t,
         P(IMU_PLANE_NOTE, st["small"]),
     ]
+
+
+#: short labels of the GPS variables for the MAP chart
+MAP_LABEL = {
+    "hip_flexion": "Hip flex",
+    "hip_abduction": "Hip abd",
+    "hip_internal_rotation": "Hip rot",
+    "knee_flexion": "Knee flex",
+    "ankle_dorsiflexion": "Ank dors",
+}
+
+
+def map_chart(width: float, height: float, profile: dict):
+    """Movement Analysis Profile (Baker et al. 2009): one group of bars per variable, then the
+    GPS: right (black) and left (grey) GVS in degrees; behind each group, the reference
+    subjects' own leave-one-out mean ± 1 SD (light box, line at the mean) where known.
+
+    ``profile``: :func:`gaitdash.services.normative.gait_profile`.
+    """
+    from reportlab.graphics.shapes import Drawing, Line, Rect, String
+    from reportlab.lib import colors
+
+    reg, _ = fonts()
+    d = Drawing(width, height)
+    sides = [s for s in ("right", "left") if s in profile["gvs"]]
+    loo = profile["reference"].get("loo") or {}
+    groups = [(v, MAP_LABEL.get(v, v)) for v in profile["variables"]] + [("_gps", "GPS")]
+
+    def value(side, key):
+        return profile["gps"].get(side) if key == "_gps" else profile["gvs"][side].get(key)
+
+    def ref_stats(key):
+        return loo.get("gps_side") if key == "_gps" else (loo.get("gvs") or {}).get(key)
+
+    vals = [value(s, k) or 0.0 for s in sides for k, _ in groups]
+    vals += [(r["mean"] + r["sd"]) for k, _ in groups if (r := ref_stats(k))]
+    top_v = max([5.0, *vals])
+    step = next(s for s in (1, 2, 5, 10, 20, 50) if top_v / s <= 6)
+    y1 = float(np.ceil(top_v / step) * step)
+    left, right, bottom, top = 20.0, 4.0, 14.0, 6.0
+    pw, ph = width - left - right, height - bottom - top
+
+    def Y(v):
+        return bottom + ph * min(v, y1) / y1
+
+    v = 0.0
+    while v <= y1 + 1e-9:
+        d.add(
+            Line(
+                left,
+                Y(v),
+                left + pw,
+                Y(v),
+                strokeColor=colors.Color(0.85, 0.85, 0.85),
+                strokeWidth=0.3,
+            )
+        )
+        d.add(String(left - 2, Y(v) - 2, f"{v:g}", fontName=reg, fontSize=5.5, textAnchor="end"))
+        v += step
+    gw = pw / len(groups)
+    bw = gw * 0.7 / max(1, len(sides))
+    for g, (key, label) in enumerate(groups):
+        x0 = left + g * gw
+        r = ref_stats(key)
+        if r:
+            lo, hi = max(0.0, r["mean"] - r["sd"]), r["mean"] + r["sd"]
+            d.add(
+                Rect(
+                    x0 + gw * 0.1,
+                    Y(lo),
+                    gw * 0.8,
+                    Y(hi) - Y(lo),
+                    strokeColor=None,
+                    fillColor=colors.Color(0.88, 0.88, 0.88),
+                )
+            )
+            d.add(
+                Line(
+                    x0 + gw * 0.1,
+                    Y(r["mean"]),
+                    x0 + gw * 0.9,
+                    Y(r["mean"]),
+                    strokeColor=colors.Color(0.5, 0.5, 0.5),
+                    strokeWidth=0.6,
+                )
+            )
+        for k, side in enumerate(sides):
+            x = value(side, key)
+            if x is None:
+                continue
+            fill = colors.black if side == "right" else colors.Color(0.55, 0.55, 0.55)
+            d.add(
+                Rect(
+                    x0 + gw * 0.15 + k * bw,
+                    bottom,
+                    bw * 0.9,
+                    Y(x) - bottom,
+                    fillColor=fill,
+                    strokeColor=colors.black,
+                    strokeWidth=0.3,
+                )
+            )
+        d.add(String(x0 + gw / 2, bottom - 8, label, fontName=reg, fontSize=6, textAnchor="middle"))
+    d.add(Rect(left, bottom, pw, ph, fillColor=None, strokeColor=colors.black, strokeWidth=0.5))
+    return d
