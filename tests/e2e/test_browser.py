@@ -415,8 +415,8 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     page.get_by_label("Password").press("Enter")
     expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
     page.goto(f"{server.url}/#/patients/{pid}")
-    # --- the trend: six parameters, one line per side, a point per trial ---------------------
-    expect(page.locator("#trend-charts .js-plotly-plot")).to_have_count(6, timeout=30_000)
+    # --- the trend: six parameters and the GPS, one line per side, a point per trial --------
+    expect(page.locator("#trend-charts .js-plotly-plot")).to_have_count(7, timeout=30_000)
     first = page.locator("#trend-charts .js-plotly-plot").first
     assert first.locator(".scatterlayer .trace").count() == 2
     assert first.locator(".scatterlayer .trace").first.locator(".point").count() == 2

@@ -347,6 +347,10 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
         # the stiff knee shows in the trend: less right-knee swing flexion than the normal walk
         first, second = body["trials"][0]["sides"], body["trials"][1]["sides"]
         assert second["right"]["KFE3"] < first["right"]["KFE3"] - 15
+        # and in the Gait Profile Score of the right side, against the default band by age
+        assert second["right"]["gps"] > first["right"]["gps"] + 1
+        assert body["trials"][0]["gps"]["reference"] == "schwartz2008:free"  # no birth date
+        assert "gps" in {p["key"] for p in body["parameters"]}
         report = {s["id"]: s["report_trial_id"] for s in body["sessions"]}
         assert report == {s1: t1, s2: t2}  # the 30 s trial has more cycles than the 16 s one
         assert {p["key"] for p in body["parameters"]} >= {"cadence_steps_per_min", "KFE3"}

@@ -57,7 +57,7 @@ export async function viewPatient(root, ctx, { id }) {
     .sort((x, y) => String(x.started_at || "").localeCompare(String(y.started_at || "")) || x.id - y.id);
   const plotBox = h("div", { id: "trend-charts" });
   replace(trendBox, h("h2", { id: "trend-h" }, "Trend across sessions"),
-    trend.trials.length ? h("p", { class: "legend" }, `Every analysed trial, oldest first (${trend.trials.length}); means over its accepted cycles. `,
+    trend.trials.length ? h("p", { class: "legend" }, `Every analysed trial, oldest first (${trend.trials.length}); means over its accepted cycles. Gait Profile Score (GPS, Baker 2009): RMS of the hip, knee and ankle Gait Variable Scores against the default normal band for the patient's age${trend.trials[0].gps ? ` (${trend.trials[0].gps.reference})` : ""}; lower is closer to normal. `,
       ["right", "left"].map((sd) => legendSwatch(SIDE_COLORS[sd], SIDE_LABELS[sd])))
       : h("p", { class: "empty" }, "No analysed trial yet: open a trial's results to analyse it."),
     trend.trials.length ? plotBox : null,

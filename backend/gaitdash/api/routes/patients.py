@@ -6,6 +6,7 @@ from fastapi import APIRouter, Depends, Request
 
 from ...core.catalogue import Parameter, parameter
 from ...core.summary import AnalysisSummary, SideSummary
+from ...services import normative
 from ...services.reports.data import report_trial_id
 from ...storage.db import unit_of_work
 from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
@@ -161,12 +162,20 @@ def patient_trend(
 ) -> dict:
     """Key parameters of every analysed trial, oldest first (the trend across sessions), and
     per session the trial its report and comparison use (most accepted cycles, latest on a
-    tie). Trials not analysed yet are left out; opening their results analyses them."""
+    tie). Trials not analysed yet are left out; opening their results analyses them.
+
+    Each side also has ``gps`` (Gait Profile Score, deg) and each trial ``gps`` {overall,
+    reference}: against the default band for the patient's age on the session's date
+    (:func:`normative.choose_reference`; adults: referenced to standing)."""
+    import datetime as dt
+
     trials, sessions = [], []
     with unit_of_work(state(request).read_factory) as s:
-        PatientRepo(s).require(patient_id)
+        birth = PatientRepo(s).require(patient_id).birth_date
         analyses = AnalysisRepo(s)
         for sess in SessionRepo(s).list_for_patient(patient_id):
+            on = (sess.started_at or dt.datetime.now(dt.UTC)).date()
+            ref = normative.choose_reference(normative.age_years(birth, on))
             accepted = {}
             for t in TrialRepo(s).list_for_session(sess.id):
                 a = analyses.latest_for_trial(t.id)
@@ -174,6 +183,9 @@ def patient_trend(
                     continue
                 summary = AnalysisSummary.from_dict(a.summary)
                 sides = {side: _trend_side(d) for side, d in summary.sides.items()}
+                gp = normative.gait_profile(ref, a.curves or {})
+                for side, v in sides.items():
+                    v["gps"] = gp["gps"].get(side)
                 accepted[t.id] = sum(v["cycles"] or 0 for v in sides.values())
                 trials.append(
                     {
@@ -182,6 +194,10 @@ def patient_trend(
                         "date": t.started_at or sess.started_at,
                         "sides": sides,
                         "accepted_cycles": accepted[t.id],
+                        "gps": {
+                            "overall": gp["overall"],
+                            "reference": f"{ref.id}:{ref.condition}",
+                        },
                     }
                 )
             sessions.append(
@@ -197,7 +213,8 @@ def patient_trend(
         "parameters": [
             {"key": p.id, "label": _trend_label(p), "unit": p.unit}
             for p in map(parameter, TREND_PARAMETERS)
-        ],
+        ]
+        + [{"key": "gps", "label": "Gait Profile Score", "unit": "deg"}],
         "trials": trials,
         "sessions": sessions,
     }
