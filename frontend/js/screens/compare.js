@@ -32,6 +32,13 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
     const [aa, ab] = await Promise.all([api.analysis(sa.report_trial_id), api.analysis(sb.report_trial_id)]);
     runs = [{ label: `Session ${a}`, session: sa, analysis: aa, curves: aa.curves || {} },
       { label: `Session ${b}`, session: sb, analysis: ab, curves: ab.curves || {} }];
+    // the Gait Profile Score of each side, as the trend computes it (default band by age)
+    for (const r of runs) {
+      const row = trend.trials.find((t) => t.trial_id === r.session.report_trial_id);
+      for (const sd of Object.keys((row && row.sides) || {})) {
+        if (r.analysis.sides && r.analysis.sides[sd]) r.analysis.sides[sd].gps = row.sides[sd].gps;
+      }
+    }
   } catch (err) {
     failPage(root, "Compare sessions", err, "Could not compare the sessions",
       patient ? linkButton(`Back to ${patient.name}`, `#/patients/${patientId}`) : null);
@@ -49,7 +56,8 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
   const val = (r, side, f) => (r.analysis.sides && r.analysis.sides[side] ? f(r.analysis.sides[side]) : undefined);
   const rows = [
     ...TABLE6.map(([code, label]) => [`${code} ${label} (°)`, (d) => d.parameters && d.parameters[code] && d.parameters[code].mean, 1]),
-    ...SPATIO];
+    ...SPATIO,
+    ["Gait Profile Score (°)", (d) => d.gps, 1]];
   const table = h("table", { class: "data", id: "compare-table" },
     h("caption", {}, "Means over the accepted cycles; change = second minus first"),
     h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
