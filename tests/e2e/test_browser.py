@@ -437,15 +437,15 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
         page.locator("#compare-charts .chart-plot").first.locator(".scatterlayer .trace").count()
         == 11
     )
+    # the Gait Profile Score of the right side rises with the stiff knee
+    gps = page.locator("#compare-gps tbody tr", has_text="Right").locator("td")
+    assert float(gps.all_inner_texts()[2].replace("−", "-")) > 1, gps.all_inner_texts()
     row = page.locator("#compare-table tbody tr", has_text="KFE3")
     cells = row.locator("td").all_inner_texts()
     kfe3 = [truth[k]["sides"]["right"]["parameters"]["KFE3"]["mean"] for k in (0, 1)]
     assert cells[0] == f"{kfe3[0]:.1f}" and cells[1] == f"{kfe3[1]:.1f}", (cells, kfe3)
     change = float(cells[2].replace("−", "-"))
     assert change == pytest.approx(kfe3[1] - kfe3[0], abs=0.051) and change < -15
-    # the Gait Profile Score of the right side rises with the stiff knee
-    gps = page.locator("#compare-table tbody tr", has_text="Gait Profile Score")
-    assert float(gps.locator("td").all_inner_texts()[2].replace("−", "-")) > 1
     pdf = page.request.get(server.url + page.locator("#export-compare-pdf").get_attribute("href"))
     assert pdf.ok and pdf.body()[:5] == b"%PDF-"
     shot(page, artifacts, "21-compare", full_page=True)

@@ -9,7 +9,7 @@ from gaitdash.core.gps import GPS_VARIABLES
 from gaitdash.core.simulate import simulate_walk
 from gaitdash.services import normative, reports
 from gaitdash.services.analysis import curves_payload
-from gaitdash.services.reports.compare_report import gps_change
+from gaitdash.services.reports.gps_blocks import gps_change
 
 
 def _profile(preset, ref):

@@ -32,13 +32,8 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
     const [aa, ab] = await Promise.all([api.analysis(sa.report_trial_id), api.analysis(sb.report_trial_id)]);
     runs = [{ label: `Session ${a}`, session: sa, analysis: aa, curves: aa.curves || {} },
       { label: `Session ${b}`, session: sb, analysis: ab, curves: ab.curves || {} }];
-    // the Gait Profile Score of each side, as the trend computes it (default band by age)
-    for (const r of runs) {
-      const row = trend.trials.find((t) => t.trial_id === r.session.report_trial_id);
-      for (const sd of Object.keys((row && row.sides) || {})) {
-        if (r.analysis.sides && r.analysis.sides[sd]) r.analysis.sides[sd].gps = row.sides[sd].gps;
-      }
-    }
+    // the Gait Profile Score of each trial, as the trend computes it (default band by age)
+    for (const r of runs) r.gps = trend.trials.find((t) => t.trial_id === r.session.report_trial_id) || null;
   } catch (err) {
     failPage(root, "Compare sessions", err, "Could not compare the sessions",
       patient ? linkButton(`Back to ${patient.name}`, `#/patients/${patientId}`) : null);
@@ -56,8 +51,7 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
   const val = (r, side, f) => (r.analysis.sides && r.analysis.sides[side] ? f(r.analysis.sides[side]) : undefined);
   const rows = [
     ...TABLE6.map(([code, label]) => [`${code} ${label} (°)`, (d) => d.parameters && d.parameters[code] && d.parameters[code].mean, 1]),
-    ...SPATIO,
-    ["Gait Profile Score (°)", (d) => d.gps, 1]];
+    ...SPATIO];
   const table = h("table", { class: "data", id: "compare-table" },
     h("caption", {}, "Means over the accepted cycles; change = second minus first"),
     h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
@@ -77,6 +71,7 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
       h("p", { class: "muted" }, "Each session shows its trial with the most accepted cycles (as in its report)."),
       legend, curvesBox),
     h("section", { class: "card", "aria-labelledby": "cmpt-h" }, h("h2", { id: "cmpt-h" }, "Parameters"), table));
+  root.querySelector("#compare-table").after(gpsTable(runs));
   let normative = null;
   try {
     normative = await api.normative(runs[0].session.report_trial_id);
@@ -88,4 +83,26 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
   } catch (err) {
     replace(curvesBox, errorBox(err, "Curves unavailable"));
   }
+}
+
+/** The Gait Profile Score (Baker 2009) of both sessions per side and overall, and its change. */
+function gpsTable(runs) {
+  const gps = (r, key) => {
+    if (!r.gps) return undefined;
+    if (key === "overall") return r.gps.gps ? r.gps.gps.overall : undefined;
+    return r.gps.sides && r.gps.sides[key] ? r.gps.sides[key].gps : undefined;
+  };
+  const keys = ["right", "left", "overall"].filter((k) => runs.some((r) => typeof gps(r, k) === "number"));
+  const ref = runs[0].gps && runs[0].gps.gps ? runs[0].gps.gps.reference : "";
+  return h("table", { class: "data", id: "compare-gps" },
+    h("caption", {}, `Gait Profile Score (°, RMS of the hip, knee and ankle Gait Variable Scores against ${ref || "the default band"}); lower is closer to normal; change = second minus first`),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "GPS"),
+      [runs[0].label, runs[1].label, "Change"].map((c) => h("th", { scope: "col", class: "num" }, c)))),
+    h("tbody", {}, keys.map((k) => {
+      const x = gps(runs[0], k);
+      const y = gps(runs[1], k);
+      const change = typeof x === "number" && typeof y === "number" ? y - x : undefined;
+      return h("tr", {}, h("th", { scope: "row" }, k === "overall" ? "overall" : SIDE_LABELS[k]),
+        h("td", { class: "num" }, num(x, 1)), h("td", { class: "num" }, num(y, 1)), h("td", { class: "num" }, signed(change, 1)));
+    })));
 }

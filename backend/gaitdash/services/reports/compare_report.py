@@ -7,60 +7,12 @@ from __future__ import annotations
 import io
 from datetime import UTC, datetime
 
-from .. import normative
 from ..errors import Conflict
 from .charts import kinematics_grid
 from .data import SessionData
 from .layout import TABLE6_TEXT, P, document, fmt, fmt_msd, side_text, styles, table, utc_text
 
 __all__ = ["compare_pdf"]
-
-
-def gps_change(a: SessionData, b: SessionData) -> dict:
-    """GPS of both sessions against A's reference and the change B - A (per side, overall)."""
-    ga = normative.gait_profile(a.reference, a.trial.curves or {})
-    gb = normative.gait_profile(a.reference, b.trial.curves or {})
-    out = {}
-    for key in ("right", "left", "overall"):
-        va = ga["overall"] if key == "overall" else ga["gps"].get(key)
-        vb = gb["overall"] if key == "overall" else gb["gps"].get(key)
-        out[key] = {
-            "a": va,
-            "b": vb,
-            "change": None if va is None or vb is None else round(vb - va, 2),
-        }
-    return {"gps": out, "variables": ga["variables"], "reference": ga["reference"]}
-
-
-def gps_change_block(st, width: float, a: SessionData, b: SessionData) -> list:
-    """The Gait Profile Score of A and B and its change (a small table and its note)."""
-    from reportlab.lib.units import mm
-
-    ch = gps_change(a, b)
-    rows = [["Gait Profile Score (deg)", "A", "B", "Change B − A"]]
-    for key, d in ch["gps"].items():
-        if d["a"] is None and d["b"] is None:
-            continue
-        change = "–" if d["change"] is None else f"{d['change']:+.1f}"
-        rows.append([key, fmt(d["a"]), fmt(d["b"]), change])
-    if len(rows) == 1:
-        return []
-    loo = ch["reference"]["loo"]
-    note = (
-        "GPS: RMS of the Gait Variable Scores (RMS over the cycle of the mean curve minus the "
-        f"reference mean; Baker et al. 2009) of {', '.join(ch['variables'])}, both sessions "
-        f"against {ch['reference']['caption']}. A decrease is closer to the reference."
-    )
-    if loo:
-        note += (
-            f" The reference subjects' own (leave-one-out) GPS: {loo['gps']['mean']:.1f} ± "
-            f"{loo['gps']['sd']:.1f}."
-        )
-    return [
-        P("Gait Profile Score (B − A)", st["h2"]),
-        table(rows, [52 * mm, 30 * mm, 30 * mm, width - 112 * mm], st, zebra=True),
-        P(note, st["small"]),
-    ]
 
 
 def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = None) -> bytes:
@@ -148,7 +100,6 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
                 ]
             )
     story.append(table(rows, [36 * mm, 16 * mm, 34 * mm, 34 * mm, W - 120 * mm], st, zebra=True))
-    story += gps_change_block(st, W, a, b)
 
     for side in ("right", "left"):
         ca, cb = (a.trial.curves or {}).get(side), (b.trial.curves or {}).get(side)
@@ -180,5 +131,8 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
             toe,
             legend,
         )
+    from .gps_blocks import gps_change_block
+
+    story += gps_change_block(st, W, a, b)
     doc.build(story, canvasmaker=canvas_cls)
     return buf.getvalue()

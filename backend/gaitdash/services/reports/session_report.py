@@ -14,7 +14,7 @@ import numpy as np
 
 from ... import __version__
 from .. import normative
-from .charts import LINE_STYLES, MAP_LABEL, kinematics_grid, map_chart
+from .charts import LINE_STYLES, kinematics_grid
 from .data import SessionData
 from .layout import TABLE6_TEXT, P, document, flag, fmt, fmt_msd, side_text, styles, table, utc_text
 
@@ -59,70 +59,6 @@ def _reasons(summary: dict) -> list[str]:
         if c:
             out.append(f"{side}: " + "; ".join(f"{n} x {reason}" for reason, n in c.most_common()))
     return out
-
-
-def gps_block(st, width: float, ref: normative.Reference, curves: dict) -> list:
-    """The Gait Profile Score table and the Movement Analysis Profile chart (Baker 2009)."""
-    from reportlab.lib.units import mm
-    from reportlab.platypus import KeepTogether
-
-    gp = normative.gait_profile(ref, curves)
-    sides = [sd for sd in ("right", "left") if sd in gp["gvs"]]
-    if not sides or gp["overall"] is None:
-        return []
-    loo = gp["reference"]["loo"]
-
-    def ref_cell(stats):
-        return f"{stats['mean']:.1f} ± {stats['sd']:.1f}" if stats else "–"
-
-    rows = [["", *[MAP_LABEL.get(v, v) for v in gp["variables"]], "GPS"]]
-    for sd in sides:
-        rows.append(
-            [
-                side_text(sd),
-                *[fmt(gp["gvs"][sd].get(v)) for v in gp["variables"]],
-                fmt(gp["gps"][sd]),
-            ]
-        )
-    if loo:
-        rows.append(
-            [
-                "Reference (LOO)",
-                *[ref_cell(loo["gvs"].get(v)) for v in gp["variables"]],
-                ref_cell(loo["gps_side"]),
-            ]
-        )
-    n = len(gp["variables"]) + 1
-    first = 28 * mm
-    table_ = table(rows, [first] + [(width - first) / n] * n, st, zebra=True)
-    note = (
-        f"Gait Variable Scores (GVS: RMS over the cycle of patient mean minus reference mean) "
-        f"and Gait Profile Score (GPS: RMS of the GVS), degrees (Baker et al. 2009, Gait "
-        f"Posture 30:265-269); overall GPS (both sides) {fmt(gp['overall'])}. Against "
-        f"{gp['reference']['caption']}. Variables: the {len(gp['variables'])} of Baker's nine "
-        "that gaitdash measures (no pelvic angles, no foot progression), so not comparable "
-        "with a nine-variable laboratory GPS. "
-    )
-    if loo:
-        g = loo["gps"]
-        note += (
-            f"Reference row: the reference subjects' own GVS and per-side GPS, mean ± SD, "
-            f"{loo['method']}; their overall GPS {g['mean']:.1f} ± {g['sd']:.1f} "
-            f"(n = {g['n']}). Chart: bars right (black) and left (grey), grey box the "
-            "reference mean ± 1 SD."
-        )
-    else:
-        note += gp["reference"]["loo_note"]
-    return [
-        KeepTogether(
-            [
-                P("Gait Profile Score and Movement Analysis Profile", st["h2"]),
-                table_,
-                map_chart(width * 0.75, 120, gp),
-                P(note, st["small"]),
-            ]
-        )
-    ]
 
 
 def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
@@ -380,6 +316,8 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
             st["small"],
         )
     )
+
+    from .gps_blocks import gps_block
 
     story += gps_block(st, W, ref, curves)
 
