@@ -350,7 +350,7 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
         # and in the Gait Profile Score of the right side, against the default band by age
         assert second["right"]["gps"] > first["right"]["gps"] + 1
         assert body["trials"][0]["gps"]["reference"] == "schwartz2008:free"  # no birth date
-        assert "gps" in {p["key"] for p in body["parameters"]}
+        assert body["gps_parameter"]["key"] == "gps"
         report = {s["id"]: s["report_trial_id"] for s in body["sessions"]}
         assert report == {s1: t1, s2: t2}  # the 30 s trial has more cycles than the 16 s one
         assert {p["key"] for p in body["parameters"]} >= {"cadence_steps_per_min", "KFE3"}

@@ -65,7 +65,8 @@ export async function viewPatient(root, ctx, { id }) {
   if (trend.trials.length) {
     const labels = trend.trials.map((t) => `S${t.session_id} T${t.trial_id} · ${fmtShortDate(t.date)}`);
     try {
-      ctx.onLeave(await drawTrend(plotBox, trend, labels));
+      const withGps = trend.gps_parameter ? { ...trend, parameters: [...trend.parameters, trend.gps_parameter] } : trend;
+      ctx.onLeave(await drawTrend(plotBox, withGps, labels));
     } catch (err) {
       replace(plotBox, errorBox(err, "Trend chart unavailable"));
     }

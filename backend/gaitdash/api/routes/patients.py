@@ -213,8 +213,14 @@ def patient_trend(
         "parameters": [
             {"key": p.id, "label": _trend_label(p), "unit": p.unit}
             for p in map(parameter, TREND_PARAMETERS)
-        ]
-        + [{"key": "gps", "label": "Gait Profile Score", "unit": "deg"}],
+        ],
         "trials": trials,
         "sessions": sessions,
+        # not a catalogue parameter: the GPS of every side, drawn after the parameters
+        "gps_parameter": {
+            "key": "gps",
+            "label": "Gait Profile Score",
+            "unit": "deg",
+            "decimals": 1,
+        },
     }
