@@ -415,8 +415,8 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     page.get_by_label("Password").press("Enter")
     expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
     page.goto(f"{server.url}/#/patients/{pid}")
-    # --- the trend: six parameters, one line per side, a point per trial ---------------------
-    expect(page.locator("#trend-charts .js-plotly-plot")).to_have_count(6, timeout=30_000)
+    # --- the trend: six parameters and the GPS, one line per side, a point per trial --------
+    expect(page.locator("#trend-charts .js-plotly-plot")).to_have_count(7, timeout=30_000)
     first = page.locator("#trend-charts .js-plotly-plot").first
     assert first.locator(".scatterlayer .trace").count() == 2
     assert first.locator(".scatterlayer .trace").first.locator(".point").count() == 2
@@ -437,6 +437,9 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
         page.locator("#compare-charts .chart-plot").first.locator(".scatterlayer .trace").count()
         == 11
     )
+    # the Gait Profile Score of the right side rises with the stiff knee
+    gps = page.locator("#compare-gps tbody tr", has_text="Right").locator("td")
+    assert float(gps.all_inner_texts()[2].replace("−", "-")) > 1, gps.all_inner_texts()
     row = page.locator("#compare-table tbody tr", has_text="KFE3")
     cells = row.locator("td").all_inner_texts()
     kfe3 = [truth[k]["sides"]["right"]["parameters"]["KFE3"]["mean"] for k in (0, 1)]

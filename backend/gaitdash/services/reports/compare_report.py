@@ -121,5 +121,8 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
             toe,
             legend,
         )
+    from .gps_blocks import gps_change_block
+
+    story += gps_change_block(st, W, a, b)
     doc.build(story, canvasmaker=canvas_cls)
     return buf.getvalue()

@@ -227,7 +227,7 @@ def trial_export_c3d(read_factory, trial_id: int) -> Export:
     recomputed analysis as ``trial.c3d`` in the zip."""
     from ...formats.c3dfile import trial_c3d
     from ...formats.exports import dated_filename
-    from ..analysis import analyse, combined_recording
+    from ..analysis import analyze_stored, combined_recording, stored_sensor_map
 
     with unit_of_work(read_factory) as s:
         trial = TrialRepo(s).require(trial_id)
@@ -238,9 +238,11 @@ def trial_export_c3d(read_factory, trial_id: int) -> Export:
         sensors = list(trial.sensors)
         cal = CalibrationRepo(s).load_samples(trial.calibration_id)
         samples = TrialRepo(s).load_samples(trial_id)
+        # a clinician's swap correction, as in the zip
+        sensor_map = stored_sensor_map(AnalysisRepo(s).latest_for_trial(trial_id))
         ident, pid, sid, started = pat.identifier, pat.id, sess.id, sess.started_at
     rec, window = combined_recording(cal, samples, sensors)
-    result = analyse(rec, window)
+    result = analyze_stored(rec, window, sensor_map)
     day = started.date() if started is not None else None
     name = dated_filename(ident or f"patient-{pid}", f"session-{sid}-trial-{trial_id}", day, "c3d")
     return Export(name, trial_c3d(result.time_s, result.angles, result.sides), ["trial.c3d"])

@@ -290,6 +290,10 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
         )
     )
 
+    from .gps_blocks import gps_block
+
+    story += gps_block(st, W, ref, curves)
+
     # notes
     story.append(P("Clinician's notes", st["h2"]))
     story.append(P(s["notes"] or "No notes.", st["base"]))
