@@ -160,7 +160,8 @@ def test_importing_devices_does_not_import_serial_or_drivers():
 
 
 def test_devices_layer_imports_only_core_and_formats():
-    allowed_ours = ("gaitdash.core", "gaitdash.formats", "gaitdash.devices")
+    # gaitdash.errors: the one error hierarchy, which imports nothing
+    allowed_ours = ("gaitdash.core", "gaitdash.formats", "gaitdash.devices", "gaitdash.errors")
     forbidden = {"fastapi", "starlette", "sqlalchemy", "asyncio", "pydantic", "uvicorn"}
     for path in PACKAGE.glob("*.py"):
         tree = ast.parse(path.read_text())
