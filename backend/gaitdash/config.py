@@ -27,7 +27,16 @@ class Settings(BaseSettings):
     port: int = 8000
     device: str = "simulator"  #: default device driver for new sessions
     token_ttl_s: int = 8 * 3600
-    max_body_bytes: int = 64 * 1024 * 1024  #: largest request (recording uploads)
+    max_body_bytes: int = 64 * 1024 * 1024  #: largest upload (a recording CSV import)
+    #: largest body of every other request (JSON, login forms): counted as it arrives
+    max_json_body_bytes: int = 1024 * 1024
+    #: largest size a compressed (.gz) upload may inflate to
+    max_inflated_bytes: int = 128 * 1024 * 1024
+    #: addresses (or networks) of reverse proxies whose X-Forwarded-For/-Proto are believed;
+    #: default none: the TCP peer is the client (JSON list in GAITDASH_TRUSTED_PROXIES)
+    trusted_proxies: list[str] = Field(default_factory=list)
+    #: browser origins besides the server's own allowed to open the live WebSocket
+    allowed_origins: list[str] = Field(default_factory=list)
     login_attempts_per_minute: int = 10
     #: WebSocket messages per second per viewer: 50 keeps the batching wait (uniform up to
     #: one period) under 20 ms, so the p99 delay stays under 25 ms
@@ -35,7 +44,9 @@ class Settings(BaseSettings):
     #: run each live session (device, alignment, angles, storage) in a process of its own,
     #: so that several rooms recording at once never starve the API (issue 12 §3)
     session_processes: bool = True
-    cookie_secure: bool = False  #: set True behind HTTPS
+    #: the session cookie is always Secure (``serve --https``); it is also Secure on any
+    #: request that arrived over HTTPS (TLS here, or X-Forwarded-Proto from a trusted proxy)
+    cookie_secure: bool = False
     secret_key: str | None = None  #: default: generated once into the data dir
 
     @property
@@ -47,6 +58,11 @@ class Settings(BaseSettings):
         """Where a trial's samples wait while the database refuses writes (see
         :mod:`gaitdash.services.trial_writer`)."""
         return self.data_dir / "spill"
+
+    @property
+    def recordings_dir(self) -> Path:
+        """The only folder the replay device plays recordings from (by file name)."""
+        return self.data_dir / "recordings"
 
     def ensure_data_dir(self) -> Path:
         self.data_dir.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,12 @@ from gaitdash.storage.repositories import AuditRepo
 
 @pytest.fixture()
 def client(tmp_path):
-    settings = Settings(data_dir=tmp_path, login_attempts_per_minute=5, max_body_bytes=200_000)
+    settings = Settings(
+        data_dir=tmp_path,
+        login_attempts_per_minute=5,
+        max_body_bytes=200_000,
+        max_json_body_bytes=200_000,
+    )
     with TestClient(create_app(settings)) as c:
         c.settings = settings
         yield c

@@ -161,9 +161,10 @@ def test_new_revisions_made_from_code_are_date_named_and_empty(tmp_path, db_url,
     shutil.copytree(ROOT / "migrations", copy, ignore=shutil.ignore_patterns("__pycache__"))
     monkeypatch.setattr(migrate, "MIGRATIONS_DIR", copy)
     cfg = migrate.alembic_config(db_url)
-    script = command.revision(cfg, message="nothing changed", autogenerate=True, rev_id="0002")
+    head = migrate.head()
+    script = command.revision(cfg, message="nothing changed", autogenerate=True, rev_id="9999")
     path = Path(script.path)
     assert re.fullmatch(r"\d{4}_\d{2}_\d{2}_\d{4}_nothing_changed\.py", path.name)
     body = path.read_text()
-    assert "down_revision: str | None = '0001'" in body
+    assert f"down_revision: str | None = '{head}'" in body
     assert "op." not in body.split("def upgrade")[1]  # no operations, up or down

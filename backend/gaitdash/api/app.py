@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from fastapi import FastAPI, Request
+from fastapi import FastAPI
 from fastapi.responses import FileResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 
@@ -120,18 +120,19 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
     )
     errors.install(app)
 
-    @app.middleware("http")
-    async def limit_body(request: Request, call_next):
-        length = request.headers.get("content-length")
-        if length is not None and length.isdigit() and int(length) > settings.max_body_bytes:
-            return errors.error_response(
-                413, "too_large", f"the request is larger than {settings.max_body_bytes} bytes"
-            )
-        response = await call_next(request)
-        response.headers.setdefault("X-Content-Type-Options", "nosniff")
-        response.headers.setdefault("Referrer-Policy", "no-referrer")
-        response.headers.setdefault("Cache-Control", "no-store")
-        return response
+    # pure ASGI, outermost first: proxy headers, security headers, login, body size. Both
+    # checks run before any route reads (or spools) a body.
+    from .middleware import UPLOAD_PATH, BodyLimit, ProxyHeaders, RequireLogin, SecurityHeaders
+
+    def body_limit(path: str) -> int:
+        if UPLOAD_PATH.match(path):
+            return settings.max_body_bytes
+        return settings.max_json_body_bytes
+
+    app.add_middleware(BodyLimit, limit_for=body_limit)
+    app.add_middleware(RequireLogin)
+    app.add_middleware(SecurityHeaders)
+    app.add_middleware(ProxyHeaders, trusted=settings.trusted_proxies)
 
     from .routes import auth, health, parameters, patients, reports, sessions, users
 

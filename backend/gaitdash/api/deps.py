@@ -27,7 +27,8 @@ def state(request: Request):
     return request.app.state.gaitdash
 
 
-def _token_from(request: Request) -> tuple[str | None, bool]:
+def token_from(request: HTTPConnection) -> tuple[str | None, bool]:
+    """The session token (bearer header, cookie or ``?token=``) and whether it is the cookie."""
     auth = request.headers.get("authorization", "")
     if auth.lower().startswith("bearer "):
         return auth[7:].strip(), False
@@ -48,16 +49,44 @@ def authenticate(
     if via_cookie and method not in SAFE_METHODS:
         if request.headers.get(CSRF_HEADER) != st.signer.csrf_for(token):
             raise Forbidden("missing or wrong CSRF token: reload the page and try again")
+    try:
+        uid = int(payload["uid"])
+        generation = int(payload.get("gen", 0))
+    except (KeyError, TypeError, ValueError):
+        raise Unauthorized("invalid credentials: please log in again") from None
     with unit_of_work(st.read_factory) as s:
-        user = UserRepo(s).get(int(payload["uid"]))
+        user = UserRepo(s).get(uid) if 0 < uid < 2**62 else None
         if user is None or not user.active:
             raise Unauthorized("this account no longer exists or is disabled")
+        if generation != (user.token_version or 0):
+            # logout (or a password change) moved the account's token version on
+            raise Unauthorized("this session has ended (logged out): please log in again")
         return CurrentUser(user.id, user.username, user.role)
 
 
 def current_user(request: Request) -> CurrentUser:
-    token, via_cookie = _token_from(request)
+    """The user ``RequireLogin`` already authenticated, else authenticate now."""
+    from .middleware import USER_SCOPE_KEY
+
+    known = request.scope.get(USER_SCOPE_KEY)
+    if isinstance(known, CurrentUser):
+        return known
+    token, via_cookie = token_from(request)
     return authenticate(request, token, via_cookie, request.method)
+
+
+def websocket_origin_ok(ws: HTTPConnection, via_cookie: bool) -> bool:
+    """Whether a WebSocket's ``Origin`` may use the session: a browser page must come from
+    this server (same host:port as the ``Host`` it connected to) or a configured allowed
+    origin. With the cookie an Origin is required (a browser always sends one); a script
+    with ``?token=`` may leave it out."""
+    origin = ws.headers.get("origin")
+    if origin is None:
+        return not via_cookie
+    allowed = set(ws.app.state.gaitdash.settings.allowed_origins)
+    host = ws.headers.get("host", "")
+    own = {f"http://{host}", f"https://{host}"}
+    return origin.rstrip("/") in own | {o.rstrip("/") for o in allowed}
 
 
 def require_admin(user: CurrentUser = Depends(current_user)) -> CurrentUser:

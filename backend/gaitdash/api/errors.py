@@ -25,6 +25,7 @@ _STATUS = {
     se.NotFound: (404, "not_found"),
     se.Conflict: (409, "conflict"),
     se.TooManyRequests: (429, "too_many_requests"),
+    se.PayloadTooLarge: (413, "too_large"),
     se.StorageUnavailable: (503, "storage_unavailable"),
 }
 

@@ -13,6 +13,10 @@ def _settings(args):
         value = getattr(args, key, None)
         if value is not None:
             overrides[key] = value
+    if getattr(args, "https", False) or getattr(args, "ssl_certfile", None):
+        overrides["cookie_secure"] = True
+    if getattr(args, "trusted_proxy", None):
+        overrides["trusted_proxies"] = list(args.trusted_proxy)
     return Settings(**overrides)
 
 
@@ -58,8 +62,9 @@ def cmd_serve(args) -> int:
             file=sys.stderr,
         )
     app = create_app(settings, prepared=True)
+    scheme = "https" if args.ssl_certfile else "http"
     print(
-        f"gaitdash on http://{settings.host}:{settings.port}/  (data in {settings.data_dir})",
+        f"gaitdash on {scheme}://{settings.host}:{settings.port}/  (data in {settings.data_dir})",
         flush=True,
     )
     # no access log: WebSocket URLs may carry a token, and the audit log records the rest
@@ -73,6 +78,11 @@ def cmd_serve(args) -> int:
         # live messages are small and sent 50 times a second to every viewer:
         # compressing each one per connection cost more CPU than it saved
         ws_per_message_deflate=False,
+        # X-Forwarded-* are believed only from Settings.trusted_proxies (our ProxyHeaders);
+        # uvicorn's own handling would believe any local client
+        proxy_headers=False,
+        ssl_certfile=args.ssl_certfile,
+        ssl_keyfile=args.ssl_keyfile,
     )
     for lock in locks:
         lock.release()
@@ -191,6 +201,20 @@ def register(sub) -> None:
     p.add_argument("--port", type=int, default=None, help="default 8000")
     p.add_argument("--device", default=None, help="default device driver (simulator)")
     p.add_argument("--log-level", default="info")
+    p.add_argument(
+        "--https",
+        action="store_true",
+        help="the server is reached over HTTPS (e.g. behind a proxy): Secure session cookie",
+    )
+    p.add_argument(
+        "--trusted-proxy",
+        action="append",
+        metavar="ADDR",
+        help="address or network of a reverse proxy whose X-Forwarded-For/-Proto are believed "
+        "(repeatable; default none)",
+    )
+    p.add_argument("--ssl-certfile", default=None, help="serve HTTPS with this certificate")
+    p.add_argument("--ssl-keyfile", default=None, help="the certificate's private key")
     p.set_defaults(func=cmd_serve)
 
     users = sub.add_parser("users", help="manage accounts").add_subparsers(

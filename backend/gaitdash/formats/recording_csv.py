@@ -18,7 +18,6 @@ one-line message for the clinician.
 from __future__ import annotations
 
 import csv
-import gzip
 import io
 import os
 import warnings
@@ -83,7 +82,11 @@ def acc_columns(sensor: str) -> list[str]:
 
 
 def read_recording(
-    path: Source, require_pelvis: bool = True, *, name: str | None = None
+    path: Source,
+    require_pelvis: bool = True,
+    *,
+    name: str | None = None,
+    max_inflated_bytes: int | None = None,
 ) -> Recording:
     """Read a recording CSV (or ``.csv.gz``) into a validated, normalised :class:`Recording`.
 
@@ -104,7 +107,8 @@ def read_recording(
 
     ``require_pelvis=False`` accepts a file without pelvis quaternions (e.g. feet-only gyro
     recordings for ``gaitdash events``); it must still name at least one sensor.
-    Raises :class:`RecordingError` with a one-line message for every bad input.
+    Raises :class:`RecordingError` with a one-line message for every bad input;
+    :class:`RecordingTooLarge` when a ``.gz`` inflates to more than ``max_inflated_bytes``.
     """
     label = source_name(path, name)
     data = read_bytes(path)
@@ -112,7 +116,7 @@ def read_recording(
     local = Path(path) if isinstance(path, (str, os.PathLike)) else None
     in_memory = local is None
     if data[:2] == _GZIP_MAGIC:
-        data = _gunzip(data, label)
+        data = _gunzip(data, label, max_inflated_bytes)
         in_memory = True
     _check_text(data, label)
     if b"\n" not in data and b"\r" in data:  # old Mac line endings: CR only
@@ -233,11 +237,39 @@ class _Head:
         self.index = {c: i for i, c in enumerate(names)}
 
 
-def _gunzip(data: bytes, name: str) -> bytes:
+class RecordingTooLarge(RecordingError):
+    """A compressed recording inflates to more than the allowed size."""
+
+
+def _gunzip(data: bytes, name: str, max_bytes: int | None = None) -> bytes:
+    """Inflate gzip ``data`` (several members allowed, like ``gzip.decompress``) a megabyte at
+    a time, stopping with :class:`RecordingTooLarge` as soon as the output passes
+    ``max_bytes``: a small "gzip bomb" never inflates whole in memory."""
+    out: list[bytes] = []
+    total = 0
+    d = zlib.decompressobj(wbits=31)
+    pending = data
     try:
-        return gzip.decompress(data)
+        while True:
+            chunk = d.decompress(pending, 1 << 20)
+            total += len(chunk)
+            if max_bytes is not None and total > max_bytes:
+                raise RecordingTooLarge(
+                    f"{name} inflates to more than {max_bytes} bytes, the largest allowed"
+                )
+            out.append(chunk)
+            pending = d.unconsumed_tail
+            if d.eof:
+                rest = d.unused_data
+                if not rest.strip(b"\x00"):  # the end (or zero padding, as gzip allows)
+                    break
+                d = zlib.decompressobj(wbits=31)
+                pending = rest
+            elif not pending and not chunk:
+                raise EOFError
     except (OSError, EOFError, zlib.error):
         raise RecordingError(f"{name} is a damaged or incomplete compressed (.gz) file") from None
+    return b"".join(out)
 
 
 def _check_text(data: bytes, name: str) -> None:

@@ -76,9 +76,16 @@ def recording_csv_bytes(rec: Recording, comments: dict) -> bytes:
     return buf.getvalue()
 
 
-def read_uploaded_recording(data: bytes) -> Recording:
+def read_uploaded_recording(data: bytes, max_inflated_bytes: int | None = None) -> Recording:
     """Parse an uploaded recording CSV (bytes) with the file reader's checks; messages call
-    it ``upload.csv``."""
-    from ..formats.recording_csv import read_recording
+    it ``upload.csv``. A ``.gz`` upload is inflated a megabyte at a time and refused
+    (:class:`PayloadTooLarge`, 413) once it passes ``max_inflated_bytes``."""
+    from ..formats.recording_csv import RecordingTooLarge, read_recording
+    from .errors import PayloadTooLarge
 
-    return read_recording(io.BytesIO(data), name="upload.csv")
+    try:
+        return read_recording(
+            io.BytesIO(data), name="upload.csv", max_inflated_bytes=max_inflated_bytes
+        )
+    except RecordingTooLarge as exc:
+        raise PayloadTooLarge(str(exc)) from None

@@ -31,3 +31,7 @@ class TooManyRequests(ServiceError):
 
 class StorageUnavailable(ServiceError):
     """The database cannot be written just now (full disk, locked); nothing was changed."""
+
+
+class PayloadTooLarge(ServiceError):
+    """A request body, or what it inflates to, is over the server's limit."""

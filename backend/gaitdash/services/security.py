@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import contextlib
 import hashlib
 import hmac
 import json
@@ -98,12 +99,14 @@ class TokenSigner:
         try:
             body, sig = token.split(".", 1)
             good = _b64(hmac.new(self._key, body.encode(), hashlib.sha256).digest())
-            if not hmac.compare_digest(sig, good):
+            if not hmac.compare_digest(sig.encode("utf-8"), good.encode()):
                 raise ValueError
             payload = json.loads(_unb64(body))
-        except (ValueError, json.JSONDecodeError, UnicodeDecodeError):
+        except (ValueError, TypeError, json.JSONDecodeError, UnicodeError):
             raise Unauthorized("invalid credentials: please log in again") from None
-        if payload.get("exp", 0) < time.time():
+        if not isinstance(payload, dict) or not isinstance(payload.get("exp"), int | float):
+            raise Unauthorized("invalid credentials: please log in again")
+        if payload["exp"] < time.time():
             raise Unauthorized("your session has expired: please log in again")
         return payload
 
@@ -112,34 +115,51 @@ class TokenSigner:
         return _b64(hmac.new(self._key, b"csrf:" + token.encode(), hashlib.sha256).digest())
 
 
+def login_key_name(username: str) -> str:
+    """The user name as the limiter counts it and the lookup finds it: stripped, casefolded
+    (``" Admin "`` and ``admin`` are one account and share one counter)."""
+    return username.strip().casefold()
+
+
 class LoginLimiter:
-    """At most ``per_minute`` failed attempts per username and per client address."""
+    """At most ``per_minute`` login attempts per username and per client address.
+
+    An attempt is counted *before* its password is checked (:meth:`begin`, under a lock), so
+    concurrent attempts cannot all pass a nearly full counter; a successful login takes only
+    its own attempt back (:meth:`succeeded`): the failures before it still count."""
 
     def __init__(self, per_minute: int):
         self.per_minute = per_minute
-        self._fails: dict[str, deque] = defaultdict(deque)
+        self._attempts: dict[str, deque] = defaultdict(deque)
         self._lock = threading.Lock()
 
     def _prune(self, key: str, now: float) -> deque:
-        q = self._fails[key]
-        while q and now - q[0] > 60:
+        q = self._attempts[key]
+        while q and now - q[0][0] > 60:
             q.popleft()
+        if not q:
+            del self._attempts[key]
+            q = self._attempts[key]
         return q
 
-    def check(self, *keys: str) -> None:
+    def begin(self, *keys: str) -> tuple[float, int]:
+        """Count one attempt for every key, or raise :class:`TooManyRequests` (not counted)
+        when any key has had ``per_minute`` attempts in the last minute."""
         now = time.monotonic()
+        attempt = (now, secrets.randbits(64))
         with self._lock:
-            for key in keys:
-                if len(self._prune(key, now)) >= self.per_minute:
-                    raise TooManyRequests("too many failed logins: wait a minute and try again")
+            queues = [self._prune(key, now) for key in keys]
+            if any(len(q) >= self.per_minute for q in queues):
+                raise TooManyRequests("too many failed logins: wait a minute and try again")
+            for q in queues:
+                q.append(attempt)
+        return attempt
 
-    def failed(self, *keys: str) -> None:
-        now = time.monotonic()
+    def succeeded(self, attempt: tuple[float, int], *keys: str) -> None:
+        """The attempt was a good login: it no longer counts (earlier failures still do)."""
         with self._lock:
             for key in keys:
-                self._fails[key].append(now)
-
-    def succeeded(self, *keys: str) -> None:
-        with self._lock:
-            for key in keys:
-                self._fails.pop(key, None)
+                q = self._attempts.get(key)
+                if q is not None:
+                    with contextlib.suppress(ValueError):
+                        q.remove(attempt)

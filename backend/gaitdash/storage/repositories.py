@@ -231,8 +231,17 @@ class UserRepo(_Repo):
         return user
 
     def set_password_hash(self, user_id: int, password_hash: str) -> User:
+        """A new password; tokens issued with the old one stop working."""
         user = self.require(user_id)
         user.password_hash = _text(password_hash, "password_hash", max_len=255, required=True)
+        user.token_version = (user.token_version or 0) + 1
+        self.session.flush()
+        return user
+
+    def revoke_tokens(self, user_id: int) -> User:
+        """Refuse every token issued to the user so far (logout)."""
+        user = self.require(user_id)
+        user.token_version = (user.token_version or 0) + 1
         self.session.flush()
         return user
 

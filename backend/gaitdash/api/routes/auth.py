@@ -6,7 +6,7 @@ from fastapi import APIRouter, Depends, Request, Response
 from fastapi.security import OAuth2PasswordRequestForm
 
 from ...services.errors import Conflict, Unauthorized
-from ...services.security import check_login_password, hash_password
+from ...services.security import check_login_password, hash_password, login_key_name
 from ...storage.db import unit_of_work
 from ...storage.repositories import UserRepo
 from ..deps import COOKIE, CurrentUser, audit, current_user, state
@@ -18,27 +18,31 @@ router = APIRouter(prefix="/api/auth", tags=["auth"])
 def _login(request: Request, username: str, password: str) -> tuple[str, CurrentUser]:
     """Check a password with no transaction open (argon2 takes tens of milliseconds; under a
     write transaction it would hold SQLite's write lock and starve the trial chunk writer):
-    read the user in a read-only session, verify, then record the login in short writes."""
+    read the user in a read-only session, verify, then record the login in short writes.
+
+    The attempt is counted (per normalised user name and per client address) before the
+    password is checked; a good login takes back only its own attempt."""
     st = state(request)
     client = request.client.host if request.client else "?"
-    keys = (f"user:{username.lower()}", f"addr:{client}")
-    st.limiter.check(*keys)
+    name = login_key_name(username)
+    keys = (f"user:{name}", f"addr:{client}")
+    attempt = st.limiter.begin(*keys)
     with unit_of_work(st.read_factory) as s:
-        user = UserRepo(s).get_by_username(username)
+        user = UserRepo(s).get_by_username(name)
         found = (user.id, user.username, user.role, user.active) if user else None
         stored_hash = user.password_hash if user else None
+        generation = (user.token_version or 0) if user else 0
     # unknown names are checked against a dummy hash: they take as long as known ones
     good = check_login_password(stored_hash, password)
     if found is None or not found[3] or not good:
-        st.limiter.failed(*keys)
-        audit(request, None, "auth.login_failed", detail={"username": username[:64]})
+        audit(request, None, "auth.login_failed", detail={"username": name[:64]})
         raise Unauthorized("wrong username or password")
     ok = CurrentUser(found[0], found[1], found[2])
     with unit_of_work(st.factory) as s:
         UserRepo(s).record_login(ok.id)
-    st.limiter.succeeded(*keys)
+    st.limiter.succeeded(attempt, *keys)
     audit(request, ok, "auth.login")
-    return st.signer.issue(ok.id, ok.role), ok
+    return st.signer.issue(ok.id, ok.role, generation), ok
 
 
 @router.post("/token", response_model=Token)
@@ -58,7 +62,8 @@ def login(request: Request, response: Response, body: LoginIn) -> Token:
         tok,
         httponly=True,
         samesite="strict",
-        secure=st.settings.cookie_secure,
+        # Secure when configured (serve --https) or when this request came over HTTPS
+        secure=st.settings.cookie_secure or request.url.scheme == "https",
         max_age=st.settings.token_ttl_s,
     )
     return Token(access_token=tok, csrf_token=st.signer.csrf_for(tok))
@@ -66,6 +71,10 @@ def login(request: Request, response: Response, body: LoginIn) -> Token:
 
 @router.post("/logout")
 def logout(request: Request, response: Response, user: CurrentUser = Depends(current_user)) -> dict:
+    """End the session: the account's token version moves on, so every token issued to it
+    before (this browser's and any script's) is refused from now on."""
+    with unit_of_work(state(request).factory) as s:
+        UserRepo(s).revoke_tokens(user.id)
     response.delete_cookie(COOKIE)
     audit(request, user, "auth.logout")
     return {"status": "logged out"}

@@ -297,7 +297,7 @@ async def import_trial(
     """Upload a recording CSV as a trial: its calibration window is stored as a calibration."""
     st = state(request)
     data = await file.read()
-    rec = await asyncio.to_thread(read_uploaded_recording, data)
+    rec = await asyncio.to_thread(read_uploaded_recording, data, st.settings.max_inflated_bytes)
     try:
         a, b = (float(x) for x in calibration.split(":"))
     except ValueError:
