@@ -16,7 +16,7 @@ from ...devices.registry import available_drivers, create_device, list_serial_po
 from ...services import live
 from ...services.acquisition import SessionEngine
 from ...services.analysis import combined_recording, read_uploaded_recording, recording_csv_bytes
-from ...services.errors import Conflict, InvalidInput, NotFound
+from ...services.errors import Conflict, Forbidden, InvalidInput, NotFound
 from ...services.session_process import open_session
 from ...services.store import SessionStore
 from ...storage.db import unit_of_work
@@ -27,7 +27,8 @@ from ...storage.repositories import (
     SessionRepo,
     TrialRepo,
 )
-from ..deps import CurrentUser, audit, authenticate, current_user, state
+from ..deps import CurrentUser, audit, authenticate, current_user, state, websocket_origin_ok
+from ..device_options import server_device_options
 from ..schemas import SessionIn
 
 router = APIRouter(prefix="/api", tags=["sessions"])
@@ -56,6 +57,7 @@ async def create_session(
     st = state(request)
     options = body.device.model_dump()
     driver = options.pop("driver")
+    options = server_device_options(st.settings, driver, options)  # replay: by name only
     device = create_device(driver, **options)  # bad options -> DeviceConfigError (400)
 
     def make_row() -> int:
@@ -371,11 +373,17 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
     """Live angles, sensor status and state changes; token as ``?token=`` or the cookie."""
     try:
         tok = token or ws.cookies.get("gaitdash_session")
+        if not websocket_origin_ok(ws, via_cookie=token is None):
+            raise Forbidden("this page's origin may not open the live view")
         await asyncio.to_thread(authenticate, ws, tok, False, "GET")
         eng = _engine(ws, session_id)
     except Exception as exc:  # refuse the socket with the reason
         await ws.close(
-            code=4401 if "log in" in str(exc) or "credentials" in str(exc) else 4404,
+            code=4403
+            if isinstance(exc, Forbidden)
+            else 4401
+            if "log in" in str(exc) or "credentials" in str(exc)
+            else 4404,
             reason=str(exc)[:120],
         )
         return
