@@ -8,6 +8,7 @@ Latency in the status is measured exactly: delivery time minus the due time.
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 from pathlib import Path
@@ -218,14 +219,22 @@ class ReplayDevice(_TimedSource):
         if not 0.1 <= o["speed"] <= 50:
             raise DeviceConfigError(f"speed must be between 0.1 and 50, got {o['speed']:g}")
         path = Path(o["path"]).expanduser()
+        shown = path.name  # messages never quote the file's contents, nor its folder
         if not path.is_file():
-            raise DeviceConfigError(f"recording {path} not found: check the file name")
+            raise DeviceConfigError(f"recording {shown} not found: check the file name")
         try:
             rec = read_recording(path)
-        except (CoreError, OSError) as exc:
-            raise DeviceConfigError(f"cannot replay {path}: {exc}") from None
+        except CoreError:
+            raise DeviceConfigError(
+                f"cannot replay {shown}: it is not a valid recording CSV "
+                "(check it with 'gaitdash analyze' on the server)"
+            ) from None
+        except OSError as exc:
+            raise DeviceConfigError(
+                f"cannot replay {shown}: it cannot be read ({exc.strerror or 'error'})"
+            ) from None
         if rec.n_samples < 2:
-            raise DeviceConfigError(f"cannot replay {path}: it has fewer than 2 samples")
+            raise DeviceConfigError(f"cannot replay {shown}: it has fewer than 2 samples")
         self._rec = rec
         self._t = rec.time_s - rec.time_s[0]
         # a loop lasts the recording plus one median interval, so the next loop's first
@@ -289,3 +298,33 @@ class ReplayDevice(_TimedSource):
             self._i = 0
             if position - self._loops * self._period < 0:
                 return True
+
+
+#: a recording's name in the server's recordings folder: a plain file name, no folders
+_RECORDING_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._ -]{0,127}")
+
+
+def resolve_recording(folder: Path, name: object) -> Path:
+    """The file of recording ``name`` in ``folder`` (the server's ``<data dir>/recordings``).
+
+    Only a plain file name ending in ``.csv`` or ``.csv.gz`` is accepted: no folder, no
+    ``..``, no absolute path, and a symbolic link must not lead out of the folder."""
+    if not isinstance(name, str) or not name.strip():
+        raise DeviceConfigError(
+            'give "recording": the file name of a recording in the server\'s recordings '
+            "folder (<data dir>/recordings)"
+        )
+    if (
+        not _RECORDING_NAME.fullmatch(name)
+        or ".." in name
+        or not name.lower().endswith((".csv", ".csv.gz"))
+    ):
+        raise DeviceConfigError(
+            "recording must be a file name ending in .csv or .csv.gz (letters, digits, "
+            "'.', '_', '-', spaces; no folders) in the server's recordings folder"
+        )
+    root = folder.resolve()
+    path = (root / name).resolve()
+    if path.parent != root or not path.is_file():
+        raise DeviceConfigError(f"there is no recording {name} in the server's recordings folder")
+    return path

@@ -41,7 +41,7 @@ export async function viewNewSession(root, ctx, { patientId }) {
   });
   const portOptions = [["", "Choose a port"], ...ports.map((p) => [p.device, `${p.device} ${p.description && p.description !== "n/a" ? `(${p.description})` : ""}`.trim()])];
   const presetField = field({ name: "preset", label: "Simulated gait", options: [["normal", "Normal"], ["stiff_knee", "Stiff right knee"], ["crouch", "Crouch gait"]] });
-  const replayField = field({ name: "path", label: "Recording file on the server", hint: "Full path of a recording CSV." });
+  const replayField = field({ name: "recording", label: "Recording on the server", hint: "File name of a recording CSV in the server's recordings folder (<data dir>/recordings)." });
   const portField = field({ name: "port", label: "Serial port of the bridge", options: portOptions });
   const perSensor = SENSORS.map((sensor) => [sensor, field({ name: `port-${sensor}`, label: sensorLabel(sensor), options: [["", "Not used"], ...portOptions.slice(1)] })]);
   const optionBoxes = {
@@ -78,9 +78,9 @@ export async function viewNewSession(root, ctx, { patientId }) {
     const shown = {};
     if (d === "simulator") device.preset = presetField.input.value;
     if (d === "replay") {
-      shown.path = replayField;
-      if (!replayField.input.value.trim()) errors.path = "enter the path of the recording";
-      device.path = replayField.input.value.trim();
+      shown.recording = replayField;
+      if (!replayField.input.value.trim()) errors.recording = "enter the name of the recording";
+      device.recording = replayField.input.value.trim();
     }
     if (d === "serial-text") {
       shown.port = portField;
