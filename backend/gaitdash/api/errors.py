@@ -102,6 +102,13 @@ def install(app: FastAPI) -> None:
         detail = exc.detail if isinstance(exc.detail, str) else "request failed"
         return error_response(exc.status_code, kind, detail)
 
+    @app.exception_handler(OverflowError)
+    async def number_too_large(request: Request, exc: OverflowError):
+        # e.g. an id or offset beyond SQLite's 64-bit integers
+        return error_response(
+            422, "validation_error", "a number in the request is too large (ids and offsets)"
+        )
+
     @app.exception_handler(Exception)
     async def unexpected(request: Request, exc: Exception):
         log.exception("unexpected error on %s %s", request.method, request.url.path)

@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 import datetime as dt
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+
+from ..storage import limits
 
 
 class Strict(BaseModel):
-    """Unknown fields and wrong types are refused."""
+    """Unknown fields and wrong types are refused: strict types, no coercion
+    (``"archived": "yes"`` or ``"birth_date": 0`` are 422; dates only as ISO strings)."""
 
-    model_config = ConfigDict(extra="forbid", str_strip_whitespace=True)
+    model_config = ConfigDict(extra="forbid", str_strip_whitespace=True, strict=True)
 
 
 class Token(BaseModel):
@@ -21,7 +24,7 @@ class Token(BaseModel):
 
 
 class LoginIn(Strict):
-    username: str = Field(min_length=1, max_length=64)
+    username: str = Field(min_length=1, max_length=limits.USERNAME)
     password: str = Field(min_length=1, max_length=256)
 
 
@@ -33,9 +36,21 @@ class UserOut(BaseModel):
 
 
 class UserIn(Strict):
-    username: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.@-]+$")
+    username: str = Field(min_length=1, max_length=limits.USERNAME, pattern=r"^[A-Za-z0-9_.@-]+$")
     password: str = Field(min_length=8, max_length=256)
     role: Literal["admin", "clinician"] = "clinician"
+
+
+def _iso_date(value: object) -> object:
+    """Dates only as ISO text (``"2001-02-03"``): a number (``0``) is not a date."""
+    if value is None or isinstance(value, dt.date):
+        return value
+    if not isinstance(value, str):
+        raise ValueError("a date is text like 2001-02-03")
+    try:
+        return dt.date.fromisoformat(value.strip())
+    except ValueError:
+        raise ValueError("a date is text like 2001-02-03") from None
 
 
 Side = Literal["left", "right", "both", "none"]
@@ -45,14 +60,18 @@ Sex = Literal["female", "male", "other", "unknown"]
 class _PatientFields(Strict):
     """The patient fields shared by create and update, with their checks."""
 
-    identifier: str | None = Field(default=None, max_length=64)
-    birth_date: dt.date | None = None
+    #: letters, digits, space, '.', '_', '/', '-', starting with a letter or digit: nothing a
+    #: spreadsheet could read as a separator or a formula in an export's header line
+    identifier: str | None = Field(
+        default=None, max_length=limits.IDENTIFIER, pattern=r"^[^\W_][\w ./-]*$"
+    )
+    birth_date: Annotated[dt.date | None, BeforeValidator(_iso_date)] = None
     sex: Sex | None = None
     height_cm: float | None = Field(default=None, gt=30, lt=260)
     mass_kg: float | None = Field(default=None, gt=1, lt=400)
     affected_side: Side | None = None
-    diagnosis: str | None = Field(default=None, max_length=500)
-    notes: str | None = Field(default=None, max_length=5000)
+    diagnosis: str | None = Field(default=None, max_length=limits.DIAGNOSIS)
+    notes: str | None = Field(default=None, max_length=limits.NOTES)
 
     @field_validator("birth_date")
     @classmethod
@@ -63,11 +82,11 @@ class _PatientFields(Strict):
 
 
 class PatientIn(_PatientFields):
-    name: str = Field(min_length=1, max_length=200)
+    name: str = Field(min_length=1, max_length=limits.PATIENT_NAME)
 
 
 class PatientPatch(_PatientFields):
-    name: str | None = Field(default=None, min_length=1, max_length=200)
+    name: str | None = Field(default=None, min_length=1, max_length=limits.PATIENT_NAME)
     archived: bool | None = None
 
 
@@ -75,7 +94,7 @@ class PatientOut(BaseModel):
     id: int
     name: str
     identifier: str | None = None
-    birth_date: dt.date | None = None
+    birth_date: Annotated[dt.date | None, BeforeValidator(_iso_date)] = None
     sex: str | None = None
     height_cm: float | None = None
     mass_kg: float | None = None
@@ -90,11 +109,29 @@ class DeviceSpec(Strict):
     model_config = ConfigDict(extra="allow")  # driver options are checked by the driver
     driver: str = Field(default="simulator", min_length=1, max_length=40)
 
+    @model_validator(mode="after")
+    def _bounded(self) -> DeviceSpec:
+        extra = self.model_extra or {}
+        if len(extra) > limits.DEVICE_OPTIONS:
+            raise ValueError(f"at most {limits.DEVICE_OPTIONS} device options")
+        for k, v in extra.items():
+            if len(k) > 40 or (isinstance(v, str) and len(v) > limits.DEVICE_OPTION_TEXT):
+                raise ValueError(f"device option {k[:40]!r} is too long")
+            if isinstance(v, dict | list):
+                raise ValueError(f"device option {k[:40]!r} must be a number, text or true/false")
+        return self
+
 
 class SessionIn(Strict):
     device: DeviceSpec = Field(default_factory=DeviceSpec)
-    sensor_placement: dict[str, str] | None = None
-    notes: str | None = Field(default=None, max_length=5000)
+    sensor_placement: (
+        dict[
+            Annotated[str, Field(min_length=1, max_length=limits.PLACEMENT_KEY)],
+            Annotated[str, Field(max_length=limits.PLACEMENT_VALUE)],
+        ]
+        | None
+    ) = Field(default=None, max_length=limits.PLACEMENT_ENTRIES)
+    notes: str | None = Field(default=None, max_length=limits.NOTES)
 
 
 class SessionOut(BaseModel):

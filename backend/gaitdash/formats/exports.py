@@ -48,12 +48,28 @@ def _one_line(value) -> str:
     return " ".join(("" if value is None else str(value)).split())
 
 
+def _header_value(value) -> str:
+    """A header value on one line in which no spreadsheet cell can start a formula: a
+    spreadsheet splits the line at ``,`` and ``;``, so every piece that starts (after spaces)
+    with a formula character or a quote gets the leading ``'``."""
+    text = neutralise(_one_line(value))
+    pieces = re.split(r"([,;])", text)
+    for i in range(0, len(pieces), 2):
+        piece = pieces[i]
+        body = piece.lstrip()
+        if i and body.startswith((*_FORMULA_START, '"')):
+            pieces[i] = piece[: len(piece) - len(body)] + "'" + body
+    return "".join(pieces)
+
+
 def metadata_header(meta: Mapping[str, object]) -> str:
-    """``# key: value`` lines; values on one line and neutralised (they may be user text)."""
+    """``# key: value`` lines; values on one line and neutralised (they may be user text),
+    every comma- or semicolon-separated piece included (``A,=HYPERLINK(..)`` would start a
+    cell with ``=``)."""
     out = []
     for key, value in meta.items():
         k = re.sub(r"[^a-z0-9_]", "_", str(key).lower())
-        out.append(f"# {k}: {neutralise(_one_line(value))}\n")
+        out.append(f"# {k}: {_header_value(value)}\n")
     return "".join(out)
 
 

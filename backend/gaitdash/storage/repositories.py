@@ -27,6 +27,7 @@ from sqlalchemy import and_, func, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session as OrmSession
 
+from . import limits
 from .arrays import from_blob, to_blob
 from .errors import (
     DuplicateIdentifier,
@@ -117,6 +118,22 @@ def _positive(value: float | None, what: str) -> float | None:
     return v
 
 
+def _placement(value: Mapping[str, Any] | None) -> dict[str, str]:
+    """A sensor placement ({sensor: where}), within the limits of :mod:`.limits`."""
+    out = dict(value or {})
+    if len(out) > limits.PLACEMENT_ENTRIES:
+        raise InvalidValue(f"sensor_placement has more than {limits.PLACEMENT_ENTRIES} entries")
+    for k, v in out.items():
+        if not isinstance(k, str) or not isinstance(v, str):
+            raise InvalidValue("sensor_placement maps sensor names to text")
+        if len(k) > limits.PLACEMENT_KEY or len(v) > limits.PLACEMENT_VALUE:
+            raise InvalidValue(
+                f"sensor_placement: names up to {limits.PLACEMENT_KEY} characters, "
+                f"places up to {limits.PLACEMENT_VALUE}"
+            )
+    return out
+
+
 def _json(value: Any, what: str) -> Any:
     try:
         return jsonable(value)
@@ -163,7 +180,7 @@ class UserRepo(_Repo):
 
     @staticmethod
     def normalise_username(username: str) -> str:
-        name = _text(username, "username", max_len=64, required=True)
+        name = _text(username, "username", max_len=limits.USERNAME, required=True)
         assert name is not None
         return name.lower()
 
@@ -279,17 +296,19 @@ class PatientRepo(_Repo):
         out: dict[str, Any] = {}
         for key, value in fields.items():
             if key == "name":
-                value = _text(value, "name", max_len=200, required=True)
+                value = _text(value, "name", max_len=limits.PATIENT_NAME, required=True)
             elif key == "identifier":
-                value = _text(value, "identifier", max_len=64)
+                value = _text(value, "identifier", max_len=limits.IDENTIFIER)
             elif key == "sex":
-                value = _text(value, "sex", max_len=16)
+                value = _text(value, "sex", max_len=limits.SEX)
             elif key in ("height_cm", "mass_kg"):
                 value = _positive(value, key)
             elif key == "affected_side":
                 value = _choice(value, AFFECTED_SIDES, "affected_side", nullable=True)
-            elif key in ("diagnosis", "notes"):
-                value = _text(value, key, max_len=100_000)
+            elif key == "diagnosis":
+                value = _text(value, key, max_len=limits.DIAGNOSIS)
+            elif key == "notes":
+                value = _text(value, key, max_len=limits.NOTES)
             out[key] = value
         return out
 
@@ -433,8 +452,8 @@ class SessionRepo(_Repo):
             clinician_id=clinician_id,
             device_driver=_text(device_driver, "device_driver", max_len=64, required=True),
             device_options=_json(dict(device_options or {}), "device_options"),
-            sensor_placement=_json(dict(sensor_placement or {}), "sensor_placement"),
-            notes=_text(notes, "notes", max_len=100_000),
+            sensor_placement=_placement(sensor_placement),
+            notes=_text(notes, "notes", max_len=limits.NOTES),
             state=_text(state, "state", max_len=32, required=True),
             started_at=_aware(started_at, "started_at") or utcnow(),
         )
@@ -474,7 +493,9 @@ class SessionRepo(_Repo):
             elif key == "ended_at":
                 value = _aware(value, "ended_at")
             elif key == "notes":
-                value = _text(value, "notes", max_len=100_000)
+                value = _text(value, "notes", max_len=limits.NOTES)
+            elif key == "sensor_placement":
+                value = _placement(value)
             else:
                 value = _json(dict(value or {}), key)
             setattr(row, key, value)
@@ -665,7 +686,7 @@ class CalibrationRepo(_Repo):
             spread_deg=_json(dict(spread_deg), "spread_deg"),
             pelvis_tilt_deg=None if pelvis_tilt_deg is None else float(pelvis_tilt_deg),
             verdict=_choice(verdict, CALIBRATION_VERDICTS, "verdict", nullable=False),
-            reason=_text(reason, "reason", max_len=100_000),
+            reason=_text(reason, "reason", max_len=limits.REASON),
             created_at=_aware(created_at, "created_at") or utcnow(),
         )
         self.session.add(row)
@@ -759,7 +780,7 @@ class TrialRepo(_Repo):
             sample_rate_hz=_positive(sample_rate_hz, "sample_rate_hz"),
             state="recording",
             n_samples=0,
-            notes=_text(notes, "notes", max_len=100_000),
+            notes=_text(notes, "notes", max_len=limits.NOTES),
             started_at=_aware(started_at, "started_at") or utcnow(),
         )
         self.session.add(row)
@@ -798,7 +819,7 @@ class TrialRepo(_Repo):
 
     def set_notes(self, trial_id: int, notes: str | None) -> Trial:
         trial = self.require(trial_id)
-        trial.notes = _text(notes, "notes", max_len=100_000)
+        trial.notes = _text(notes, "notes", max_len=limits.NOTES)
         self.session.flush()
         return trial
 

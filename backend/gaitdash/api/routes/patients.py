@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, Depends, Request
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, Query, Request
 
 from ...core.catalogue import Parameter, parameter
 from ...core.summary import AnalysisSummary, SideSummary
+from ...services.errors import InvalidInput
 from ...services.reports.data import report_trial_id
+from ...storage import limits
 from ...storage.db import unit_of_work
 from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
 from ..deps import CurrentUser, audit, current_user, state
@@ -45,13 +49,14 @@ def create_patient(
 @router.get("", response_model=list[PatientOut])
 def list_patients(
     request: Request,
-    q: str | None = None,
+    q: Annotated[str | None, Query(max_length=limits.SEARCH_TEXT)] = None,
     archived: bool = False,
-    limit: int = 100,
-    offset: int = 0,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+    offset: Annotated[int, Query(ge=0, le=limits.MAX_ID)] = 0,
     user: CurrentUser = Depends(current_user),
 ) -> list[PatientOut]:
-    limit = max(1, min(limit, 500))
+    if q is not None and len(q.split()) > limits.SEARCH_WORDS:
+        raise InvalidInput(f"search with at most {limits.SEARCH_WORDS} words")
     with unit_of_work(state(request).read_factory) as s:
         rows = [
             patient_out(p)

@@ -1,0 +1,22 @@
+"""Length limits of every stored text field: the API's schemas and the repositories use
+these same numbers (a 2 MB sensor placement once made a PDF take 46 s)."""
+
+USERNAME = 64
+PATIENT_NAME = 200
+IDENTIFIER = 64
+SEX = 16
+DIAGNOSIS = 500
+NOTES = 5000  #: patient, session and trial notes
+REASON = 2000  #: a calibration's reason
+#: sensor placement: at most this many entries, each key and value this long
+PLACEMENT_ENTRIES = 16
+PLACEMENT_KEY = 40
+PLACEMENT_VALUE = 200
+#: device options from a client: at most this many, text values this long
+DEVICE_OPTIONS = 32
+DEVICE_OPTION_TEXT = 500
+#: a patient search: characters and words
+SEARCH_TEXT = 200
+SEARCH_WORDS = 10
+#: the largest id or offset a request may name (SQLite integers are 64-bit)
+MAX_ID = 2**53
