@@ -11,7 +11,8 @@ import httpx
 import pytest
 from gaitdash.storage import make_engine, session_factory, sqlite_url, unit_of_work
 from gaitdash.storage.repositories import AuditRepo
-from procs import Server
+
+from tests.server.procs import Server
 
 PASSWORD = "long password"
 MAX_WRITER_WAIT_S = 1.0
