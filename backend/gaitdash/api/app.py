@@ -58,6 +58,7 @@ def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
     and mark trials left 'recording' by a crash as interrupted. Call it with the data
     directory locked (``storage.startup.lock_data_dir``): never while a server runs."""
     settings.ensure_data_dir()
+    settings.recordings_dir.mkdir(exist_ok=True)  # the replay device's only folder
     url = settings.resolved_database_url
     check_database_file(url, init=init)
     migrate.upgrade(url)
