@@ -88,10 +88,14 @@ def test_unauthenticated_big_post_gets_401_before_the_body_is_read(srv, chunked,
         srv.port,
         path,
         zeros(50 * MB),
-        headers={"Content-Type": "application/json"},
+        headers={
+            "Content-Type": "multipart/form-data; boundary=b"
+            if path.endswith("/import")
+            else "application/json"
+        },
         content_length=None if chunked else 50 * MB,
     )
-    took = time.monotonic() - t0
+    took = time.monotonic() - t0  # (the body is zeros: a multipart parser would spool it)
     assert status == 401
     assert "log in" in _error(body, "unauthorized")["detail"]
     assert sent < 16 * MB  # answered while most of the body was still unsent

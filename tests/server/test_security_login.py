@@ -99,29 +99,22 @@ def test_secure_cookie_over_https_and_with_cookie_secure(tmp_path):
         assert "secure" in r.headers["set-cookie"].lower()
 
 
-def _spread(c, peer_addresses=True):
-    """Headers giving each attempt its own address (through a trusted proxy)."""
-    n = 0
-
-    def headers():
-        nonlocal n
-        n += 1
-        return {"X-Forwarded-For": f"198.51.100.{n}"} if peer_addresses else {}
-
-    return headers
+def _from(c, address: str) -> None:
+    """Send the next requests from TCP peer ``address`` (the test client's transport)."""
+    c._transport.client = (address, 50000)
 
 
 def test_padded_and_cased_user_names_share_one_counter(tmp_path):
-    """Was: ' admin', 'admin ', 'ADMIN' each had a counter of their own."""
-    with _client(
-        tmp_path, peer="127.0.0.1", trusted_proxies=["127.0.0.1"], login_attempts_per_minute=5
-    ) as c:
+    """Was: ' admin', 'admin ', 'ADMIN' each had a counter of their own. Every attempt comes
+    from another address, so only the per-user counter can stop them."""
+    with _client(tmp_path, login_attempts_per_minute=5) as c:
         _setup(c)
-        new_address = _spread(c)
         names = [" admin", "admin ", "ADMIN", "\tAdmin", " aDmIn "]
-        for name in names:
-            assert _token(c, name, "wrong password", new_address()).status_code == 401
-        r = _token(c, "admin ", PASSWORD, new_address())
+        for i, name in enumerate(names):
+            _from(c, f"198.51.100.{i + 1}")
+            assert _token(c, name, "wrong password").status_code == 401
+        _from(c, "198.51.100.99")
+        r = _token(c, "admin ", PASSWORD)
         assert r.status_code == 429, r.text
 
 
