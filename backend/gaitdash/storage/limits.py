@@ -11,7 +11,7 @@ REASON = 2000  #: a calibration's reason
 #: sensor placement: at most this many entries, each key and value this long
 PLACEMENT_ENTRIES = 16
 PLACEMENT_KEY = 40
-PLACEMENT_VALUE = 200
+PLACEMENT_VALUE = 1000  #: the UI stores a sentence or three per segment
 #: device options from a client: at most this many, text values this long
 DEVICE_OPTIONS = 32
 DEVICE_OPTION_TEXT = 500
