@@ -59,7 +59,7 @@ def test_names_outside_the_folder_are_refused(c, name):
 
 def test_a_symlink_out_of_the_folder_is_refused(c):
     rec = c.data_dir / "recordings"
-    rec.mkdir()
+    rec.mkdir(exist_ok=True)
     (c.data_dir / "key.csv").write_text(SECRET + "\n")
     os.symlink(c.data_dir / "key.csv", rec / "key.csv")
     _refused(c.new_session({"recording": "key.csv"}), "no recording")
@@ -67,7 +67,7 @@ def test_a_symlink_out_of_the_folder_is_refused(c):
 
 def test_errors_never_quote_the_file(c):
     rec = c.data_dir / "recordings"
-    rec.mkdir()
+    rec.mkdir(exist_ok=True)
     (rec / "bad.csv").write_text(f"{SECRET},x,y\n1,2,3\n")
     detail = _refused(c.new_session({"recording": "bad.csv"}), "not a valid recording")
     assert str(c.data_dir) not in detail
@@ -75,7 +75,7 @@ def test_errors_never_quote_the_file(c):
 
 def test_a_recording_in_the_folder_plays(c):
     rec = c.data_dir / "recordings"
-    rec.mkdir()
+    rec.mkdir(exist_ok=True)
     write_recording(rec / "walk.csv", simulate_walk(duration_s=2.0, seed=1).recording())
     r = c.new_session({"recording": "walk.csv", "speed": 5.0})
     assert r.status_code == 201, r.text
