@@ -303,6 +303,9 @@ def test_clinician_chooses_the_cycles(tmp_path):
         _error(
             c.post(f"/api/trials/{tid}/cycles", json={"keep": {"middle": [True]}}, headers=h), 422
         )
+        _error(  # strict flags: "yes" or 0 is not coerced
+            c.post(f"/api/trials/{tid}/cycles", json={"keep": {"right": ["yes"]}}, headers=h), 422
+        )
 
 
 def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):

@@ -231,7 +231,7 @@ def trial_analysis(
 class CycleChoice(BaseModel):
     """One flag per candidate cycle and side (the order of ``cycle_list``); False excludes."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)  # "yes" or 1 is not a flag
     keep: dict[Literal["right", "left"], list[bool]]
 
 
