@@ -12,7 +12,12 @@ from gaitdash.storage.repositories import AuditRepo
 
 @pytest.fixture()
 def client(tmp_path):
-    settings = Settings(data_dir=tmp_path, login_attempts_per_minute=5, max_body_bytes=200_000)
+    settings = Settings(
+        data_dir=tmp_path,
+        login_attempts_per_minute=5,
+        max_body_bytes=200_000,
+        max_json_body_bytes=200_000,
+    )
     with TestClient(create_app(settings)) as c:
         c.settings = settings
         yield c
@@ -298,6 +303,9 @@ def test_clinician_chooses_the_cycles(tmp_path):
         )
         _error(
             c.post(f"/api/trials/{tid}/cycles", json={"keep": {"middle": [True]}}, headers=h), 422
+        )
+        _error(  # strict flags: "yes" or 0 is not coerced
+            c.post(f"/api/trials/{tid}/cycles", json={"keep": {"right": ["yes"]}}, headers=h), 422
         )
 
 

@@ -47,3 +47,9 @@ class StorageUnavailable(ServiceError):
     """The database cannot be written just now (full disk, locked); nothing was changed."""
 
     status, kind = 503, "storage_unavailable"
+
+
+class PayloadTooLarge(ServiceError):
+    """A request body, or what it inflates to, is over the server's limit."""
+
+    status, kind = 413, "too_large"

@@ -23,7 +23,7 @@ from ...services.analysis import (
     recording_csv_bytes,
     stored_sensor_map,
 )
-from ...services.errors import Conflict, InvalidInput, NotFound
+from ...services.errors import Conflict, Forbidden, InvalidInput, NotFound
 from ...services.session_process import open_session
 from ...services.store import SessionStore
 from ...storage.db import unit_of_work
@@ -35,7 +35,8 @@ from ...storage.repositories import (
     SessionRepo,
     TrialRepo,
 )
-from ..deps import CurrentUser, audit, authenticate, current_user, state
+from ..deps import CurrentUser, audit, authenticate, current_user, state, websocket_origin_ok
+from ..device_options import server_device_options
 from ..schemas import SessionIn
 
 router = APIRouter(prefix="/api", tags=["sessions"])
@@ -64,6 +65,7 @@ async def create_session(
     st = state(request)
     options = body.device.model_dump()
     driver = options.pop("driver")
+    options = server_device_options(st.settings, driver, options)  # replay: by name only
     device = create_device(driver, **options)  # bad options -> DeviceConfigError (400)
 
     def make_row() -> int:
@@ -374,7 +376,7 @@ def trial_analysis(
 class CycleChoice(BaseModel):
     """One flag per candidate cycle and side (the order of ``cycle_list``); False excludes."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)  # "yes" or 1 is not a flag
     keep: dict[Literal["right", "left"], list[bool]]
 
 
@@ -490,7 +492,7 @@ async def import_trial(
     """Upload a recording CSV as a trial: its calibration window is stored as a calibration."""
     st = state(request)
     data = await file.read()
-    rec = await asyncio.to_thread(read_uploaded_recording, data)
+    rec = await asyncio.to_thread(read_uploaded_recording, data, st.settings.max_inflated_bytes)
     try:
         a, b = (float(x) for x in calibration.split(":"))
     except ValueError:
@@ -516,11 +518,17 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
     """Live angles, sensor status and state changes; token as ``?token=`` or the cookie."""
     try:
         tok = token or ws.cookies.get("gaitdash_session")
+        if not websocket_origin_ok(ws, via_cookie=token is None):
+            raise Forbidden("this page's origin may not open the live view")
         await asyncio.to_thread(authenticate, ws, tok, False, "GET")
         eng = _engine(ws, session_id)
     except Exception as exc:  # refuse the socket with the reason
         await ws.close(
-            code=4401 if "log in" in str(exc) or "credentials" in str(exc) else 4404,
+            code=4403
+            if isinstance(exc, Forbidden)
+            else 4401
+            if "log in" in str(exc) or "credentials" in str(exc)
+            else 4404,
             reason=str(exc)[:120],
         )
         return
