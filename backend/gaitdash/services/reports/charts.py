@@ -128,20 +128,7 @@ def curve_chart(
             Polygon(pts, fillColor=colors.Color(0.82, 0.82, 0.82), strokeColor=None, strokeWidth=0)
         )
     # grid and axes
-    v = y0
-    while v <= y1 + 1e-9:
-        d.add(
-            Line(
-                left,
-                Y(v),
-                left + pw,
-                Y(v),
-                strokeColor=colors.Color(0.85, 0.85, 0.85),
-                strokeWidth=0.3,
-            )
-        )
-        d.add(String(left - 2, Y(v) - 2, f"{v:g}", fontName=reg, fontSize=5.5, textAnchor="end"))
-        v += step
+    _grid(d, left, pw, Y, y0, y1, step, reg)
     if y0 < 0 < y1:
         d.add(Line(left, Y(0), left + pw, Y(0), strokeColor=colors.grey, strokeWidth=0.5))
     for p in range(0, 101, 20):
@@ -309,20 +296,7 @@ def map_chart(width: float, height: float, profile: dict):
     def Y(v):
         return bottom + ph * min(v, y1) / y1
 
-    v = 0.0
-    while v <= y1 + 1e-9:
-        d.add(
-            Line(
-                left,
-                Y(v),
-                left + pw,
-                Y(v),
-                strokeColor=colors.Color(0.85, 0.85, 0.85),
-                strokeWidth=0.3,
-            )
-        )
-        d.add(String(left - 2, Y(v) - 2, f"{v:g}", fontName=reg, fontSize=5.5, textAnchor="end"))
-        v += step
+    _grid(d, left, pw, Y, 0.0, y1, step, reg)
     gw = pw / len(groups)
     bw = gw * 0.7 / max(1, len(sides))
     for g, (key, label) in enumerate(groups):
@@ -369,3 +343,25 @@ def map_chart(width: float, height: float, profile: dict):
         d.add(String(x0 + gw / 2, bottom - 8, label, fontName=reg, fontSize=6, textAnchor="middle"))
     d.add(Rect(left, bottom, pw, ph, fillColor=None, strokeColor=colors.black, strokeWidth=0.5))
     return d
+
+
+def _grid(d, left: float, pw: float, Y, y0: float, y1: float, step: float, font: str) -> None:
+    """Horizontal grid lines with their labels every ``step`` from ``y0`` to ``y1`` (data
+    units; ``Y`` maps them to the drawing), left of the plot at ``left``, ``pw`` wide."""
+    from reportlab.graphics.shapes import Line, String
+    from reportlab.lib import colors
+
+    v = y0
+    while v <= y1 + 1e-9:
+        d.add(
+            Line(
+                left,
+                Y(v),
+                left + pw,
+                Y(v),
+                strokeColor=colors.Color(0.85, 0.85, 0.85),
+                strokeWidth=0.3,
+            )
+        )
+        d.add(String(left - 2, Y(v) - 2, f"{v:g}", fontName=font, fontSize=5.5, textAnchor="end"))
+        v += step
