@@ -11,6 +11,8 @@ from tests.helpers.browser import Server
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
+from tests.helpers.sessions import accept_calibration
+
 pytestmark = pytest.mark.e2e
 
 
@@ -49,6 +51,7 @@ def test_swap_warning_and_swap_and_recompute(page, own_server, artifacts):
     _login(page, server)
     page.goto(f"{server.url}/#/sessions/{sid}")
     expect(page.locator("#status-bar")).to_be_visible()
+    accept_calibration(c, sid)  # the clinician's decision comes before any trial
     tid = c.post(f"/api/sessions/{sid}/trials").json()["id"]
     banner = page.locator("#swap-banner")
     expect(banner).to_be_visible(timeout=45_000)

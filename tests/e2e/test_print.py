@@ -109,13 +109,14 @@ def test_results_print_fits_the_page(page, own_server, tmp_path, artifacts):
         assert text.count("100%") >= 9, text
         assert "Joint angles over the gait cycle" in text
         assert "PDF report" not in text and "Log out" not in text
-        tables = subprocess.run(
-            ["pdftotext", "-f", "2", "-l", "2", str(f), "-"],
+        rest = subprocess.run(
+            ["pdftotext", "-f", "2", str(f), "-"],
             check=True,
             capture_output=True,
             text=True,
         ).stdout
-        assert "Discrete parameters (Table 6)" in tables  # the tables on a page of their own
+        # the time line and the tables follow on pages of their own, none on the charts' page
+        assert "Discrete parameters (Table 6)" in rest and "Discrete parameters" not in text
     if shutil.which("pdftoppm"):
         subprocess.run(
             [
