@@ -14,7 +14,11 @@ from fastapi.responses import Response
 from ...services import normative
 from ...services.errors import Conflict, InvalidInput
 from ...services.reports.compare_report import compare_pdf
-from ...services.reports.data import load_session_report, report_filename
+from ...services.reports.data import (
+    load_session_report,
+    report_filename,
+    trial_normative_payload,
+)
 from ...services.reports.exports import trial_export_c3d, trial_export_zip
 from ...services.reports.session_report import session_pdf
 from ..deps import CurrentUser, audit, current_user, state
@@ -168,15 +172,6 @@ async def trial_export_c3d_file(
     return _attachment(exp.data, "application/octet-stream", exp.filename)
 
 
-def _gps_absolute(ref, curves: dict) -> dict | None:
-    """The GPS against the absolute counterpart of a standing-referenced Schreiber band
-    (``comfortable`` -> ``comfortable_absolute``); None for bands already absolute."""
-    if ref.id != "schreiber2019" or ref.referencing != "standing":
-        return None
-    speed = ref.condition.split("_")[0]
-    return normative.gait_profile(normative.reference(ref.id, f"{speed}_absolute"), curves)
-
-
 @router.get("/trials/{trial_id}/normative")
 def trial_normative(
     request: Request,
@@ -200,63 +195,15 @@ def trial_normative(
     reference subjects' leave-one-out GVS/GPS where the source has per-subject curves);
     ``gps_absolute`` the same against the absolute counterpart of a standing-referenced
     Schreiber band (else null)."""
-    import datetime as dt
-
-    from ...storage.db import unit_of_work
-    from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
-
     _choice(alignment, reference)
-    norm = normative
-    with unit_of_work(state(request).read_factory) as s:
-        trial = TrialRepo(s).require(trial_id)
-        sess = SessionRepo(s).require(trial.session_id)
-        patient = PatientRepo(s).require(sess.patient_id)
-        birth = patient.birth_date
-        on = (sess.started_at or dt.datetime.now(dt.UTC)).date()
-        a = AnalysisRepo(s).latest_for_trial(trial_id)
-        curves = a.curves if a is not None else {}
-    ref = norm.choose_reference(norm.age_years(birth, on), reference)
-    bands = norm.bands_for(ref, alignment, curves)
+    out = trial_normative_payload(state(request).read_factory, trial_id, reference, alignment)
+    ref = out["reference"]
     audit(
         request,
         user,
         "trial.normative.read",
         "trial",
         trial_id,
-        {"reference": f"{ref.id}:{ref.condition}"},
+        {"reference": f"{ref['id']}:{ref['condition']}"},
     )
-    meta = ref.metadata()
-    return {
-        "reference": {
-            "id": ref.id,
-            "condition": ref.condition,
-            "label": ref.label,
-            "title": ref.title,
-            "citation": ref.citation,
-            "licence": ref.licence,
-            "population": ref.population,
-            "measurement": ref.measurement,
-            "toe_off_percent": ref.toe_off_percent,
-            "reason": ref.reason,
-            "warnings": list(ref.warnings),
-            "n": meta["n"],
-            "age_years": meta["age_years"],
-            "speed": meta["speed"],
-            "band_alignment": meta["alignment"],
-            "band_alignment_text": meta["alignment_text"],
-            "caption": meta["caption"],
-        },
-        "alignment": alignment,
-        "choices": norm.choice_help(),
-        "table6": norm.table6_ranges(ref, bands),
-        "gps": norm.gait_profile(ref, curves),
-        "gps_absolute": _gps_absolute(ref, curves),
-        "bands": {
-            k: {
-                "lower": [round(float(x), 3) for x in b.lower],
-                "upper": [round(float(x), 3) for x in b.upper],
-                "offset": b.offset,
-            }
-            for k, b in bands.items()
-        },
-    }
+    return out
