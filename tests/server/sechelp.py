@@ -3,12 +3,8 @@ HTTP requests whose bodies stream from a generator, and the server's memory."""
 
 from __future__ import annotations
 
-import os
 import select
 import socket
-import subprocess
-import sys
-import time
 
 import httpx
 
@@ -16,41 +12,10 @@ from tests.server.test_e2e_server import Server as _Server
 
 
 class Server(_Server):
-    """``gaitdash serve`` on a free localhost port, with ``env`` added to its environment."""
+    """The end-to-end tests' server (``env``, ``args``; 60 s to start) and its memory."""
 
     def __init__(self, data_dir, env: dict | None = None, args: tuple = ()):
-        super().__init__(data_dir)
-        self.env = env or {}
-        self.args = tuple(args)
-
-    def start(self):
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "gaitdash.cli",
-                "serve",
-                "--port",
-                str(self.port),
-                "--data-dir",
-                str(self.data_dir),
-                "--log-level",
-                "warning",
-                *self.args,
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            env={**os.environ, **self.env},
-        )
-        deadline = time.time() + 60
-        while time.time() < deadline:
-            try:
-                if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
-                    return self
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        self.proc.kill()
-        raise RuntimeError("server did not start: " + self.proc.stdout.read().decode()[-2000:])
+        super().__init__(data_dir, env, args, start_timeout_s=60.0)
 
     def reset_peak(self) -> None:
         """Start VmHWM afresh at the current RSS (``clear_refs`` 5, Linux 4.0+)."""

@@ -26,10 +26,16 @@ def _free_port() -> int:
 
 
 class Server:
-    def __init__(self, data_dir):
+    """``gaitdash serve`` on a free localhost port; ``env`` added to its environment and
+    ``args`` to its command line; ``start`` waits ``start_timeout_s`` for /api/health."""
+
+    def __init__(self, data_dir, env: dict | None = None, args: tuple = (), start_timeout_s=30.0):
         self.data_dir = data_dir
         self.port = _free_port()
         self.proc = None
+        self.env = env or {}
+        self.args = tuple(args)
+        self.start_timeout_s = start_timeout_s
 
     @property
     def url(self):
@@ -48,11 +54,13 @@ class Server:
                 str(self.data_dir),
                 "--log-level",
                 "warning",
+                *self.args,
             ],
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
+            env={**os.environ, **self.env},
         )
-        deadline = time.time() + 30
+        deadline = time.time() + self.start_timeout_s
         while time.time() < deadline:
             try:
                 if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
