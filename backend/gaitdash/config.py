@@ -38,8 +38,9 @@ class Settings(BaseSettings):
     #: browser origins besides the server's own allowed to open the live WebSocket
     allowed_origins: list[str] = Field(default_factory=list)
     login_attempts_per_minute: int = 10
-    #: WebSocket messages per second per viewer: 50 keeps the batching wait (uniform up to
-    #: one period) under 20 ms, so the p99 delay stays under 25 ms
+    #: WebSocket messages per second per viewer, at least: 50 keeps the batching wait (uniform
+    #: up to one period) under 20 ms, so the p99 delay stays under 25 ms; devices faster than
+    #: 250 Hz get one message per 5 samples, up to 100/s (``acquisition.live_message_rate_hz``)
     live_rate_hz: float = 50.0
     #: run each live session (device, alignment, angles, storage) in a process of its own,
     #: so that several rooms recording at once never starve the API (issue 12 §3)

@@ -21,3 +21,16 @@ def run_async(coro):
     if "error" in out:
         raise out["error"]
     return out.get("value")
+
+
+async def wait_until(predicate, timeout_s: float, poll_s: float = 0.05) -> bool:
+    """Poll ``predicate()`` on the running loop until it is true (True) or ``timeout_s``
+    passes (False)."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        await asyncio.sleep(poll_s)
+    return False

@@ -96,6 +96,23 @@ def nominal_rate_hz(device) -> float:
     return float(options.get("sample_rate_hz") or options.get("rate_hz") or 100.0)
 
 
+#: the live message rate never exceeds this (messages per second per viewer)
+MAX_LIVE_RATE_HZ = 100.0
+
+
+def live_message_rate_hz(configured_hz: float, sample_rate_hz: float) -> float:
+    """Live messages per second: at least ``configured_hz``, and one per 5 samples up to
+    :data:`MAX_LIVE_RATE_HZ` for fast devices.
+
+    A sample waits up to one message period for its slot, so the period bounds the live
+    delay: 20 ms at 50/s. At 400 Hz the pipe and the fan-out to 10 viewers add a few ms on
+    top, which put the p99 just over 25 ms (issue 12 §3); 80/s (12.5 ms) keeps it under while
+    each message still carries 5 rows, so the per-message cost stays amortised.
+    """
+    fast = min(MAX_LIVE_RATE_HZ, sample_rate_hz / 5.0)
+    return float(max(configured_hz, fast))
+
+
 def _complete_rows(frames: Frames, sensors) -> Frames:
     """Frames where every sensor is present; CalibrationError if one missed too many."""
     present = {s: np.isfinite(frames.quats[s]).all(axis=1) for s in sensors}
@@ -132,11 +149,11 @@ class SessionEngine:
         self.store = store
         self.loop = loop
         self.hub = Hub()
-        self.live_rate_hz = live_rate_hz
         self.on_event = on_event or (lambda e: None)
         self.sensors: list[str] = list(device.sensors)
         self.sides = analysable_sides(self.sensors)
         self.rate_hz = nominal_rate_hz(device)
+        self.live_rate_hz = live_message_rate_hz(live_rate_hz, self.rate_hz)
         self.aligner = Aligner(self.sensors, self.rate_hz)  # live display
         self.recorder = Aligner(self.sensors, self.rate_hz, delay_s=RECORD_WAIT_S)
         self._record_from_s = np.inf  # host-clock start of the calibration or trial
@@ -165,7 +182,7 @@ class SessionEngine:
         self.frames_seen = 0
         self._inbox: deque = deque(maxlen=50_000)
         self.inbox_dropped = 0
-        self._min_interval_s = 0.9 / live_rate_hz
+        self._min_interval_s = 0.9 / self.live_rate_hz
         self._last_wake = 0.0
         self._last_process = 0.0
         self._wake_pending = False

@@ -1,0 +1,85 @@
+"""The live message rate follows the device's sample rate: a sample waits at most one
+message period for its slot, so a 400 Hz device gets shorter periods than a 100 Hz one."""
+
+import asyncio
+
+import numpy as np
+import pytest
+from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_ports
+from gaitdash.devices.registry import create_device
+from gaitdash.services.acquisition import MAX_LIVE_RATE_HZ, SessionEngine, live_message_rate_hz
+from gaitdash.services.store import SessionStore
+from gaitdash.storage import migrate
+from gaitdash.storage.db import make_engine, session_factory, unit_of_work
+from gaitdash.storage.repositories import PatientRepo, SessionRepo, UserRepo
+
+from tests.helpers.asynchelp import run_async, wait_until
+
+
+@pytest.mark.parametrize(
+    ("configured", "rate", "expected"),
+    [(50, 100, 50), (50, 400, 80), (50, 2000, MAX_LIVE_RATE_HZ), (120, 400, 120), (50, 60, 50)],
+)
+def test_message_rate(configured, rate, expected):
+    assert live_message_rate_hz(configured, rate) == pytest.approx(expected)
+
+
+def _rows_per_message(tmp_path, rate_hz: float, seconds: float) -> tuple[float, float]:
+    """Median rows per live angles message and messages per second: serial-text sensors on
+    ptys (one line per sample, as the bench and a clinic's sensors), after a calibration
+    (angles are shown only then). The simulator device is not used: it delivers 10 ms
+    batches, which would set the pace."""
+    url = f"sqlite:///{tmp_path / f'db{rate_hz:g}.sqlite'}"
+    migrate.upgrade(url)
+    factory = session_factory(make_engine(url))
+    with unit_of_work(factory) as s:
+        uid = UserRepo(s).create("physio", "x" * 20).id
+        pid = PatientRepo(s).create("Rate").id
+        sid = SessionRepo(s).create(pid, uid, "simulator").id
+
+    links = tmp_path / f"links{rate_hz:g}"
+    links.mkdir()
+    ports = make_ports("serial-text", link_dir=links)
+    emu = DeviceEmulator(
+        "serial-text", ports, sample_rate_hz=rate_hz, walking=False, tick_s=1.0 / rate_hz
+    ).start()
+
+    async def scenario():
+        device = create_device(
+            "serial-text", sample_rate_hz=rate_hz, **driver_options("serial-text", ports)
+        )
+        store = SessionStore(factory, uid, "physio")
+        eng = SessionEngine(sid, device, store, asyncio.get_running_loop())
+        rows: list[int] = []
+        publish = eng.hub.publish
+
+        def spy(message):
+            if message.get("type") == "angles":
+                rows.append(len(message["t"]))
+            publish(message)
+
+        eng.hub.publish = spy  # type: ignore[method-assign]
+        await eng.start()
+        try:
+            eng.begin_calibration()
+            assert await wait_until(lambda: eng.state == "calibrated", 20), eng.detail
+            rows.clear()
+            await asyncio.sleep(seconds)
+            return list(rows)
+        finally:
+            await eng.close()
+
+    try:
+        rows = run_async(scenario())
+    finally:
+        emu.stop()
+    return float(np.median(rows)), len(rows) / seconds
+
+
+def test_a_400_hz_device_gets_short_message_periods(tmp_path):
+    """At 400 Hz each message holds about 5 rows (12.5 ms), not 8 (20 ms); at 100 Hz 2."""
+    rows_400, per_s_400 = _rows_per_message(tmp_path, 400, 3.0)
+    rows_100, _ = _rows_per_message(tmp_path, 100, 3.0)
+    assert rows_400 <= 6, (rows_400, per_s_400)
+    assert per_s_400 >= 55, per_s_400
+    assert rows_100 <= 3, rows_100
