@@ -224,6 +224,13 @@ def test_decision_guards_and_a_second_tab(page, context, server):
     assert page.url.endswith(f"#/sessions/{sid}"), page.url
     expect(page.get_by_role("button", name="Stop trial")).to_be_visible()
     assert c.get(f"/api/sessions/{sid}").json()["state"] == "recording"
+    # closing the tab (or reloading): the browser's own question, dismissed here: kept
+    with page.expect_event("dialog") as asked:
+        page.close(run_before_unload=True)
+    assert asked.value.type == "beforeunload"
+    expect(page.get_by_role("button", name="Stop trial")).to_be_visible()
+    assert [d.split(":")[0] for d in page.watch.dialogs] == ["beforeunload"], page.watch.dialogs
+    page.watch.dialogs.clear()
     # End session: asked, then the trial is stopped and the session ended
     page.get_by_role("button", name="End session").click()
     expect(dialog).to_contain_text(f"Trial {tid} is recording. Stop it and end the session?")

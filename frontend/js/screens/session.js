@@ -125,6 +125,15 @@ class Workspace {
     this.lastDataAt = performance.now();
     this.timers.push(setInterval(() => this.tick(), 100));
     this.ctx.guardLeave((action) => this.confirmStop(action));
+    // closing the tab or reloading cannot wait for our dialog: the browser asks instead (the
+    // trial goes on recording on the server either way; this only stops an accidental close)
+    const onUnload = (e) => {
+      if (this.engine.state !== "recording") return;
+      e.preventDefault();
+      e.returnValue = "";
+    };
+    window.addEventListener("beforeunload", onUnload);
+    this.ctx.onLeave(() => window.removeEventListener("beforeunload", onUnload));
   }
 
   // --- the calibration and its decision --------------------------------------------------
