@@ -133,3 +133,70 @@ def build(
         sids.append(sid)
         tids.append(ts)
     return Built(factory, session_factory(engine, read_only=True), url, pid, uid, sids, tids)
+
+
+def add_walk(
+    factory, session_id, *, preset="normal", seconds=30.0, stride_time_s=None, seed=0, analyse=True
+):
+    """One walk of a visit recorded after its own 5 s standing calibration (as a clinician
+    recalibrating between walks): a simulated walk of ``seconds`` after standing, stored in
+    1 s chunks, stopped and (``analyse``) analysed. Returns the trial id."""
+    walk = simulate_walk(
+        duration_s=5.0 + seconds, seed=seed, preset=preset, stride_time_s=stride_time_s
+    )
+    rec = walk.recording()
+    t, q = rec.time_s, rec.quaternions
+    sensors = list(rec.sensors)
+    cal_mask = t <= 5.0
+    with unit_of_work(factory) as s:
+        cal = CalibrationRepo(s).create(
+            session_id,
+            window_start_s=float(t[0]),
+            window_end_s=float(t[cal_mask][-1]),
+            offsets={},
+            spread_deg={k: 0.2 for k in sensors},
+            verdict="accepted",
+            pelvis_tilt_deg=3.0,
+        )
+        CalibrationRepo(s).append_chunk(
+            cal.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in q.items()}
+        )
+        tr = TrialRepo(s).create(
+            session_id, sensors=sensors, sample_rate_hz=100.0, calibration_id=cal.id
+        )
+        for seq, c in enumerate(np.arange(5.0, 5.0 + seconds, 1.0)):
+            m = (t > c) & (t <= c + 1.0)
+            if m.any():
+                TrialRepo(s).append_chunk(tr.id, seq, t[m], {n: v[m] for n, v in q.items()})
+        TrialRepo(s).stop(tr.id)
+        trial_id = tr.id
+    if analyse:
+        SessionStore(factory).analyse_trial(trial_id)
+    return trial_id
+
+
+def visit(tmp_path, walks, *, birth=dt.date(1980, 5, 1), password=None):
+    """A database with one patient and one session of ``walks`` (``add_walk`` keyword dicts);
+    with ``password`` the user can log in (name ``dr_who``). Returns (Built, trial ids)."""
+    b = build(tmp_path, sessions=0, birth=birth)
+    if password is not None:
+        from gaitdash.services.security import hash_password
+
+        with unit_of_work(b.factory) as s:
+            UserRepo(s).set_password_hash(b.user_id, hash_password(password))
+    with unit_of_work(b.factory) as s:
+        sid = (
+            SessionRepo(s)
+            .create(
+                b.patient_id,
+                b.user_id,
+                "simulator",
+                notes="Visit notes: walks with a stick outdoors.",
+                started_at=dt.datetime(2026, 3, 10, 9, 30, tzinfo=dt.UTC),
+            )
+            .id
+        )
+    ids = [add_walk(b.factory, sid, seed=k, **w) for k, w in enumerate(walks)]
+    b.session_ids.append(sid)
+    b.trial_ids.append(ids)
+    return b, ids

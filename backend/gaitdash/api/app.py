@@ -135,9 +135,9 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
     app.add_middleware(SecurityHeaders)
     app.add_middleware(ProxyHeaders, trusted=settings.trusted_proxies)
 
-    from .routes import auth, health, parameters, patients, reports, sessions, users
+    from .routes import auth, health, parameters, patients, reports, sessions, users, visit
 
-    for module in (health, parameters, auth, users, patients, sessions, reports):
+    for module in (health, parameters, auth, users, patients, sessions, visit, reports):
         app.include_router(module.router)
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)

@@ -182,3 +182,127 @@ class ParameterOut(BaseModel):
 class ParameterCatalogueOut(BaseModel):
     groups: list[Literal["table6", "spatiotemporal", "symmetry"]]
     parameters: list[ParameterOut]
+
+
+# --------------------------------------------------------------------------- the visit, pooled
+
+LegSide = Literal["right", "left"]
+
+
+class ReportTrialsIn(Strict):
+    """The walks that count for the session's pooled analysis and reports, by trial id;
+    ``null`` returns to the default selection (every finished walk with accepted cycles
+    that is not left out of reports)."""
+
+    trials: list[Annotated[int, Field(gt=0, le=limits.MAX_ID)]] | None = Field(
+        max_length=500, description="trial ids of this session, or null for the default"
+    )
+
+
+class ReportTrialsOut(BaseModel):
+    session_id: int
+    trials: list[int] | None = Field(description="the stored selection; null: the default")
+    selection_is_default: bool
+    included: list[int] = Field(description="the trial ids the pooled analysis now holds")
+    caption: str = Field(description='e.g. "walks 1, 3, 4; 23 left and 24 right cycles"')
+
+
+class TrialPatch(Strict):
+    """A walk's label and notes, and "leave this walk out of reports" (soft: nothing is
+    deleted; a reason is kept). Fields left out are not changed; null clears a text."""
+
+    label: str | None = Field(default=None, max_length=limits.TRIAL_LABEL)
+    notes: str | None = Field(default=None, max_length=limits.NOTES)
+    excluded_from_reports: bool | None = None
+    excluded_reason: str | None = Field(default=None, max_length=limits.REASON)
+
+
+class TrialPatchOut(BaseModel):
+    id: int
+    session_id: int
+    label: str | None
+    notes: str | None
+    excluded_from_reports: bool
+    excluded_reason: str | None
+    state: str
+
+
+class SessionPatch(Strict):
+    """The visit notes (null clears them)."""
+
+    notes: str | None = Field(default=None, max_length=limits.NOTES)
+
+
+class SessionPatchOut(BaseModel):
+    id: int
+    notes: str | None
+
+
+class CycleCountOut(BaseModel):
+    used: int = Field(description="accepted cycles (the ones a pooled analysis takes)")
+    rejected: int = Field(description="rejected cycles (the reasons are in rejection_reasons)")
+
+
+class VisitWalkOut(BaseModel):
+    """One walk of the session and what it gives the pooled analysis."""
+
+    trial_id: int
+    number: int = Field(description="the walk's place in the session, oldest first (walk 1, 2…)")
+    label: str | None
+    notes: str | None
+    state: str = Field(description="recording | stopped | interrupted")
+    started_at: dt.datetime | None
+    duration_s: float
+    analysed: bool
+    included: bool = Field(description="its accepted cycles are in the pooled analysis")
+    excluded_from_reports: bool
+    excluded_reason: str | None
+    cycles: dict[LegSide, CycleCountOut]
+    rejection_reasons: dict[LegSide, dict[str, int]] = Field(
+        description="side -> reason -> how many cycles were rejected for it"
+    )
+    problem: str | None = Field(description="why the walk could not be analysed, in words")
+
+
+class PooledCurveOut(BaseModel):
+    mean: list[float | None] = Field(description="101 points, 0..100 % of the cycle, degrees")
+    sd: list[float | None] = Field(description="sample SD over the pooled cycles (ddof 1)")
+    n: int = Field(description="pooled cycles")
+    cycles: int = Field(description="the same as n (the name a trial's curves use)")
+
+
+class PooledValueOut(BaseModel):
+    mean: float | None
+    sd: float | None
+    n: int = Field(description="pooled cycles that have this value")
+
+
+class VisitAnalysisOut(BaseModel):
+    """The session's pooled analysis (``GET /api/sessions/{id}/analysis``)."""
+
+    session_id: int
+    trials: list[VisitWalkOut] = Field(description="every walk of the session, in order")
+    report_trials: list[int] = Field(description="trial ids whose cycles are pooled")
+    selection_is_default: bool
+    caption: str = Field(
+        description='which walks it holds: "walks 1, 3, 4; 23 left and 24 right cycles"'
+    )
+    n_cycles: dict[LegSide, int]
+    curves: dict[LegSide, dict[str, PooledCurveOut | float | None]] = Field(
+        description="side -> angle -> mean/sd/n over the pooled cycles, and side -> "
+        "_toe_off_percent (mean stance %): the shape of a trial analysis's curves"
+    )
+    parameters: dict[LegSide, dict[str, PooledValueOut]] = Field(
+        description="side -> catalogue id (Table 6 and spatio-temporal) -> mean, sd, n"
+    )
+    sides: dict[LegSide, dict[str, Any]] = Field(
+        description="the typed summary's sides, as in GET /api/trials/{id}/analysis "
+        "(parameters, spatiotemporal, cycles, rejected_cycles, rejections)"
+    )
+    symmetry_index_percent: dict[str, float | None] | None
+    normative: dict[str, Any] = Field(
+        description="as GET /api/trials/{id}/normative (reference, bands, table6 ranges, "
+        "gps) for the pooled mean, plus flags: side -> Table 6 id -> {value, low, high, flag}"
+    )
+    gps: dict[str, Any] = Field(description="Gait Profile Score of the pooled mean curves")
+    software_versions: list[str] = Field(description="gaitdash versions of the walks' analyses")

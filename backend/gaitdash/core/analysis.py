@@ -131,14 +131,7 @@ class GaitAnalysis:
         has is in it, each a :class:`~.summary.MeanSD`.
         """
         sides = {side: _side_summary(r) for side, r in self.sides.items()}
-        sym = None
-        if {"right", "left"} <= set(sides):
-            sym = {}
-            for p in SYMMETRY_PARAMETERS:
-                rv = sides["right"].spatiotemporal.get(p.key, MeanSD(None)).mean
-                lv = sides["left"].spatiotemporal.get(p.key, MeanSD(None)).mean
-                if rv is not None and lv is not None:
-                    sym[p.key] = _num(symmetry_index_percent(rv, lv))
+        sym = symmetry_of(sides)
         cal = self.calibration
         calibration = CalibrationSummary(
             window=(
@@ -164,14 +157,34 @@ class GaitAnalysis:
         )
 
 
-def _side_summary(r: SideResult) -> SideSummary:
-    st = {}
+def symmetry_of(sides: dict[str, SideSummary]) -> dict[str, float | None] | None:
+    """Robinson symmetry index (%) of every :data:`SYMMETRY_PARAMETERS` mean both legs have;
+    None unless both legs were analysed."""
+    if not {"right", "left"} <= set(sides):
+        return None
+    sym: dict[str, float | None] = {}
+    for p in SYMMETRY_PARAMETERS:
+        rv = sides["right"].spatiotemporal.get(p.key, MeanSD(None)).mean
+        lv = sides["left"].spatiotemporal.get(p.key, MeanSD(None)).mean
+        if rv is not None and lv is not None:
+            sym[p.key] = _num(symmetry_index_percent(rv, lv))
+    return sym
+
+
+def side_parameter_ids(r: SideResult) -> list[str]:
+    """The catalogue ids (Table 6, then spatio-temporal) one leg's analysis has."""
+    ids = [k for k in TABLE6 if k in r.table6]
     for p in SPATIOTEMPORAL_PARAMETERS:
         if p.id == "step_time_s" and not r.step_time_s.size:
             continue  # the other leg is absent
         if p.id in STRIDE_IDS and r.strides is None:
             continue  # no foot gyroscope and accelerometer
-        st[p.id] = _msd(r.per_cycle(p.id))
+        ids.append(p.id)
+    return ids
+
+
+def _side_summary(r: SideResult) -> SideSummary:
+    st = {pid: _msd(r.per_cycle(pid)) for pid in side_parameter_ids(r) if pid not in TABLE6}
     # cadence: the overall value (120 / mean stride time) as the mean, per-cycle SD
     st["cadence_steps_per_min"] = MeanSD(
         _num(cadence_steps_per_min(r.spatiotemporal["stride_time"])),

@@ -53,3 +53,9 @@ class PayloadTooLarge(ServiceError):
     """A request body, or what it inflates to, is over the server's limit."""
 
     status, kind = 413, "too_large"
+
+
+class Unprocessable(ServiceError):
+    """The request names things that cannot be used for it (e.g. walks of another session)."""
+
+    status, kind = 422, "validation_error"

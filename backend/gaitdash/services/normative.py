@@ -744,6 +744,58 @@ def gait_profile_scores(patient: dict, reference_means: dict) -> dict:
     }
 
 
+def normative_payload(ref: Reference, alignment: str, curves: dict) -> dict:
+    """The normal bands, Table 6 ranges and Gait Profile Score of ``ref`` for a patient's
+    mean curves (``{side: {angle: {"mean": [101]}}}``): the body of
+    ``GET /api/trials/{id}/normative``, and the ``normative`` of a session's pooled analysis.
+    ``alignment``: bands as published or offset-aligned to ``curves``."""
+    bands = bands_for(ref, alignment, curves)
+    meta = ref.metadata()
+    return {
+        "reference": {
+            "id": ref.id,
+            "condition": ref.condition,
+            "label": ref.label,
+            "title": ref.title,
+            "citation": ref.citation,
+            "licence": ref.licence,
+            "population": ref.population,
+            "measurement": ref.measurement,
+            "toe_off_percent": ref.toe_off_percent,
+            "reason": ref.reason,
+            "warnings": list(ref.warnings),
+            "n": meta["n"],
+            "age_years": meta["age_years"],
+            "speed": meta["speed"],
+            "band_alignment": meta["alignment"],
+            "band_alignment_text": meta["alignment_text"],
+            "caption": meta["caption"],
+        },
+        "alignment": alignment,
+        "choices": choice_help(),
+        "table6": table6_ranges(ref, bands),
+        "gps": gait_profile(ref, curves),
+        "gps_absolute": _gps_absolute(ref, curves),
+        "bands": {
+            k: {
+                "lower": [round(float(x), 3) for x in b.lower],
+                "upper": [round(float(x), 3) for x in b.upper],
+                "offset": b.offset,
+            }
+            for k, b in bands.items()
+        },
+    }
+
+
+def _gps_absolute(ref, curves: dict) -> dict | None:
+    """The GPS against the absolute counterpart of a standing-referenced Schreiber band
+    (``comfortable`` -> ``comfortable_absolute``); None for bands already absolute."""
+    if ref.id != "schreiber2019" or ref.referencing != "standing":
+        return None
+    speed = ref.condition.split("_")[0]
+    return gait_profile(reference(ref.id, f"{speed}_absolute"), curves)
+
+
 def spatiotemporal_ranges(age: float | None, sex: str | None) -> dict[str, dict]:
     """Cadence, stride time, stance and swing % ranges for a patient.
 

@@ -10,7 +10,8 @@ import numpy as np
 from sqlalchemy.exc import OperationalError
 
 from .. import __version__
-from ..core.analysis import reanalyse_with_choice
+from ..core.analysis import GaitAnalysis, reanalyse_with_choice
+from ..core.pooling import cycle_records
 from ..core.rotations import to_wxyz
 from ..core.swaps import check_map, compose_map, normalise_pairs
 from ..storage.db import unit_of_work
@@ -164,13 +165,7 @@ class SessionStore:
                     trial.id, seq, t[idx], {k: v[idx] for k, v in rec.quaternions.items()}
                 )
             trials.stop(trial.id)
-            AnalysisRepo(s).create(
-                trial.id,
-                settings={"calibration_window_s": [a, b]},
-                summary=result.summary().to_dict(),
-                curves=curves_payload(result),
-                software_version=__version__,
-            )
+            _store_analysis(s, trial.id, {"calibration_window_s": [a, b]}, result)
             return {
                 "id": trial.id,
                 "state": "stopped",
@@ -242,13 +237,7 @@ class SessionStore:
         samples as recorded. A new swap starts the choice of cycles afresh.
         """
         with unit_of_work(self.factory) as s:
-            trial = TrialRepo(s).require(trial_id)
-            sensors = list(trial.sensors)
-            cal_id = trial.calibration_id
-            trial_samples = TrialRepo(s).load_samples(trial_id)
-            cal_samples = (
-                CalibrationRepo(s).load_samples(cal_id) if cal_id is not None else (np.empty(0), {})
-            )
+            sensors = list(TrialRepo(s).require(trial_id).sensors)
             sensor_map = (
                 {} if reset_swaps else stored_sensor_map(AnalysisRepo(s).latest_for_trial(trial_id))
             )
@@ -258,6 +247,29 @@ class SessionStore:
             sensor_map = check_map(sensor_map, sensors)
         except ValueError as exc:
             raise InvalidInput(str(exc)) from exc
+        result, window = self._compute(trial_id, sensor_map, keep)
+        settings: dict[str, object] = {"calibration_window_s": list(window)}
+        if sensor_map:
+            settings["sensor_map"] = dict(sensor_map)
+        if keep:
+            settings["clinician_choice"] = {k: [bool(x) for x in v] for k, v in keep.items()}
+        with unit_of_work(self.factory) as s:
+            row = _store_analysis(s, trial_id, settings, result)
+            return dict(row.summary)
+
+    def _compute(
+        self, trial_id: int, sensor_map: dict[str, str], keep: dict[str, list[bool]] | None
+    ) -> tuple[GaitAnalysis, tuple[float, float]]:
+        """The trial's analysis from its stored samples, with a swap correction and the
+        clinician's choice of cycles (one flag per candidate cycle and side)."""
+        with unit_of_work(self.factory) as s:
+            trial = TrialRepo(s).require(trial_id)
+            sensors = list(trial.sensors)
+            cal_id = trial.calibration_id
+            trial_samples = TrialRepo(s).load_samples(trial_id)
+            cal_samples = (
+                CalibrationRepo(s).load_samples(cal_id) if cal_id is not None else (np.empty(0), {})
+            )
         rec, window = combined_recording(cal_samples, trial_samples, sensors)
         result = analyze_stored(rec, window, sensor_map)
         for side, flags in (keep or {}).items():
@@ -269,18 +281,36 @@ class SessionStore:
                     f"{side}: expected {n} choices (one per cycle), got {len(flags)}"
                 )
             result = reanalyse_with_choice(result, side, np.asarray(flags, bool))
-        summary = result.summary().to_dict()
-        settings: dict[str, object] = {"calibration_window_s": list(window)}
-        if sensor_map:
-            settings["sensor_map"] = dict(sensor_map)
-        if keep:
-            settings["clinician_choice"] = {k: [bool(x) for x in v] for k, v in keep.items()}
+        return result, window
+
+    def ensure_cycles(self, analysis_id: int) -> bool:
+        """Store the per-cycle records of an analysis stored without them (before the
+        pooled visit), recomputed from the trial's samples with the analysis's own swap
+        correction and choice of cycles. False when it already had them."""
         with unit_of_work(self.factory) as s:
-            AnalysisRepo(s).create(
-                trial_id,
-                settings=settings,
-                summary=summary,
-                curves=curves_payload(result),
-                software_version=__version__,
-            )
-        return summary
+            repo = AnalysisRepo(s)
+            row = repo.require(analysis_id)
+            if repo.has_cycles(analysis_id):
+                return False
+            trial_id = row.trial_id
+            sensor_map = stored_sensor_map(row)
+            choice = (row.settings or {}).get("clinician_choice") or None
+        result, _ = self._compute(trial_id, sensor_map, choice)
+        with unit_of_work(self.factory) as s:
+            if AnalysisRepo(s).has_cycles(analysis_id):  # another request was quicker
+                return False
+            AnalysisRepo(s).add_cycles(analysis_id, cycle_records(result))
+        return True
+
+
+def _store_analysis(s, trial_id: int, settings: dict, result: GaitAnalysis):
+    """Store an analysis of a trial with its per-cycle records (one unit of work ``s``)."""
+    row = AnalysisRepo(s).create(
+        trial_id,
+        settings=settings,
+        summary=result.summary().to_dict(),
+        curves=curves_payload(result),
+        software_version=__version__,
+    )
+    AnalysisRepo(s).add_cycles(row.id, cycle_records(result))
+    return row

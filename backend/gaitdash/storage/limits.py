@@ -7,7 +7,8 @@ IDENTIFIER = 64
 SEX = 16
 DIAGNOSIS = 500
 NOTES = 5000  #: patient, session and trial notes
-REASON = 2000  #: a calibration's reason
+REASON = 2000  #: a calibration's reason, why a walk is left out of reports
+TRIAL_LABEL = 80  #: a walk's short label ("barefoot", "with orthosis")
 #: sensor placement: at most this many entries, each key and value this long
 PLACEMENT_ENTRIES = 16
 PLACEMENT_KEY = 40

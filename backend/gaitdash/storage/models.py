@@ -32,9 +32,11 @@ from sqlalchemy import (
     Text,
     UniqueConstraint,
     event,
+    false,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship, validates
 
+from . import limits
 from .db import make_metadata
 from .errors import StorageError
 from .types import UTCDateTime, utcnow
@@ -138,9 +140,12 @@ class ClinicSession(Base):
     device_options: Mapped[dict[str, Any]] = mapped_column(default=dict)
     #: sensor name -> where and how it is worn, as the acquisition service describes it.
     sensor_placement: Mapped[dict[str, Any]] = mapped_column(default=dict)
-    notes: Mapped[str | None] = mapped_column(Text)
+    notes: Mapped[str | None] = mapped_column(Text)  #: the visit notes
     #: free text owned by the acquisition service's state machine (no CHECK constraint here).
     state: Mapped[str] = mapped_column(String(32), default="open")
+    #: the trial ids the clinician ticked for the session's pooled analysis and reports;
+    #: None: the default selection (every finished trial with accepted cycles, not excluded)
+    report_trials: Mapped[list[Any] | None] = mapped_column(JSON)
 
     patient: Mapped[Patient] = relationship(back_populates="sessions")
     clinician: Mapped[User] = relationship()
@@ -215,6 +220,13 @@ class Trial(Base):
     #: total samples over the trial's chunks, updated in the same transaction as each chunk.
     n_samples: Mapped[int] = mapped_column(Integer, default=0)
     notes: Mapped[str | None] = mapped_column(Text)
+    #: a short label: "barefoot", "with orthosis"
+    label: Mapped[str | None] = mapped_column(String(limits.TRIAL_LABEL))
+    #: "leave this walk out of reports": soft, nothing is deleted
+    excluded_from_reports: Mapped[bool] = mapped_column(
+        Boolean, default=False, server_default=false()
+    )
+    excluded_reason: Mapped[str | None] = mapped_column(Text)
 
     session: Mapped[ClinicSession] = relationship()
     calibration: Mapped[Calibration | None] = relationship()
@@ -289,6 +301,42 @@ class Analysis(Base):
 
     def __repr__(self) -> str:
         return f"Analysis(id={self.id!r}, trial_id={self.trial_id!r})"
+
+
+class AnalysisCycle(Base):
+    """One candidate gait cycle of an analysis: its times, verdict, time-normalised curves and
+    parameters, so that the cycles of several walks can be pooled without re-analysing.
+
+    ``curves`` is an ``arrays.to_blob`` float64 (len(angles), 101) array, degrees, one row per
+    name of ``angles`` (``hip_flexion``.., without the side); ``parameters`` the cycle's Table 6
+    and spatio-temporal values by catalogue id (empty for a rejected cycle).
+    """
+
+    __tablename__ = "analysis_cycles"
+    __table_args__ = (
+        CheckConstraint("side IN ('right', 'left')", name="side"),
+        CheckConstraint("cycle_index >= 0", name="index_not_negative"),
+        UniqueConstraint("analysis_id", "side", "cycle_index"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    analysis_id: Mapped[int] = mapped_column(ForeignKey("analyses.id", ondelete="CASCADE"))
+    side: Mapped[str] = mapped_column(String(8))
+    #: the place among the side's candidate cycles (the order of the summary's cycle_list)
+    cycle_index: Mapped[int] = mapped_column(Integer)
+    start_s: Mapped[float] = mapped_column(Float)
+    end_s: Mapped[float] = mapped_column(Float)
+    accepted: Mapped[bool] = mapped_column(Boolean)
+    reason: Mapped[str | None] = mapped_column(Text)
+    angles: Mapped[list[Any]] = mapped_column()
+    curves: Mapped[bytes] = mapped_column(LargeBinary)
+    parameters: Mapped[dict[str, Any]] = mapped_column(default=dict)
+
+    def __repr__(self) -> str:
+        return (
+            f"AnalysisCycle(analysis_id={self.analysis_id!r}, side={self.side!r}, "
+            f"cycle_index={self.cycle_index!r})"
+        )
 
 
 class AuditLog(Base):

@@ -44,6 +44,7 @@ from .models import (
     CALIBRATION_VERDICTS,
     USER_ROLES,
     Analysis,
+    AnalysisCycle,
     AuditLog,
     Base,
     Calibration,
@@ -133,6 +134,17 @@ def _placement(value: Mapping[str, Any] | None) -> dict[str, str]:
                 f"places up to {limits.PLACEMENT_VALUE}"
             )
     return out
+
+
+def _id_list(value: Any, what: str) -> list[int] | None:
+    """A list of distinct positive ids (order kept), or None."""
+    if value is None:
+        return None
+    if not isinstance(value, (list, tuple)) or not all(
+        isinstance(x, int) and not isinstance(x, bool) and 0 < x <= limits.MAX_ID for x in value
+    ):
+        raise InvalidValue(f"{what} must be a list of ids, got {value!r}")
+    return list(dict.fromkeys(int(x) for x in value))
 
 
 def _json(value: Any, what: str) -> Any:
@@ -428,7 +440,9 @@ class PatientRepo(_Repo):
 
 # --------------------------------------------------------------------------- sessions
 
-_SESSION_FIELDS = frozenset({"state", "ended_at", "notes", "device_options", "sensor_placement"})
+_SESSION_FIELDS = frozenset(
+    {"state", "ended_at", "notes", "device_options", "sensor_placement", "report_trials"}
+)
 
 
 class SessionRepo(_Repo):
@@ -483,7 +497,9 @@ class SessionRepo(_Repo):
         return list(self.session.scalars(stmt))
 
     def update(self, session_id: int, **changes: Any) -> ClinicSession:
-        """Change state, ended_at, notes, device_options or sensor_placement."""
+        """Change state, ended_at, notes, device_options, sensor_placement or report_trials
+        (a list of trial ids, or None for the default selection; the caller checks that they
+        are the session's)."""
         unknown = set(changes) - _SESSION_FIELDS
         if unknown:
             raise TypeError(f"unknown session field(s): {', '.join(sorted(unknown))}")
@@ -497,6 +513,8 @@ class SessionRepo(_Repo):
                 value = _text(value, "notes", max_len=limits.NOTES)
             elif key == "sensor_placement":
                 value = _placement(value)
+            elif key == "report_trials":
+                value = _id_list(value, "report_trials")
             else:
                 value = _json(dict(value or {}), key)
             setattr(row, key, value)
@@ -857,6 +875,29 @@ class TrialRepo(_Repo):
         self.session.flush()
         return trial
 
+    def update(self, trial_id: int, **changes: Any) -> Trial:
+        """Change ``label``, ``notes``, ``excluded_from_reports`` (bool) or
+        ``excluded_reason`` (None clears a text). Taking a walk back into reports clears its
+        reason."""
+        unknown = set(changes) - {"label", "notes", "excluded_from_reports", "excluded_reason"}
+        if unknown:
+            raise TypeError(f"unknown trial field(s): {', '.join(sorted(unknown))}")
+        trial = self.require(trial_id)
+        for key, value in changes.items():
+            if key == "label":
+                value = _text(value, "label", max_len=limits.TRIAL_LABEL)
+            elif key == "notes":
+                value = _text(value, "notes", max_len=limits.NOTES)
+            elif key == "excluded_reason":
+                value = _text(value, "the reason", max_len=limits.REASON)
+            elif not isinstance(value, bool):
+                raise InvalidValue(f"excluded_from_reports must be true or false, got {value!r}")
+            setattr(trial, key, value)
+        if not trial.excluded_from_reports:
+            trial.excluded_reason = None
+        self.session.flush()
+        return trial
+
     def last_chunk_seq(self, trial_id: int) -> int | None:
         """The sequence number of the trial's newest stored chunk; None before the first."""
         last = self._chunks.last(trial_id)
@@ -952,6 +993,69 @@ class AnalysisRepo(_Repo):
             .order_by(Analysis.created_at.desc(), Analysis.id.desc())
             .limit(1)
         ).first()
+
+    def add_cycles(self, analysis_id: int, cycles: Iterable[Mapping[str, Any]]) -> int:
+        """Store an analysis's candidate cycles: each ``{side, cycle_index, start_s, end_s,
+        accepted, reason, angles: [names], curves: (len(angles), 101) array, parameters:
+        {id: value}}``. Returns how many were stored."""
+        self.require(analysis_id)
+        rows = []
+        for c in cycles:
+            curves = np.asarray(c["curves"], dtype=np.float64)
+            angles = [str(a) for a in c["angles"]]
+            if curves.ndim != 2 or curves.shape[0] != len(angles):
+                raise InvalidValue(
+                    f"cycle curves must be (len(angles), n_points), got {curves.shape} for "
+                    f"{len(angles)} angles"
+                )
+            rows.append(
+                AnalysisCycle(
+                    analysis_id=analysis_id,
+                    side=_choice(c["side"], ("right", "left"), "side", nullable=False),
+                    cycle_index=int(c["cycle_index"]),
+                    start_s=float(c["start_s"]),
+                    end_s=float(c["end_s"]),
+                    accepted=bool(c["accepted"]),
+                    reason=_text(c.get("reason"), "reason", max_len=limits.REASON),
+                    angles=angles,
+                    curves=to_blob(curves),
+                    parameters=_json(dict(c.get("parameters") or {}), "parameters"),
+                )
+            )
+        self.session.add_all(rows)
+        self.session.flush()
+        return len(rows)
+
+    def has_cycles(self, analysis_id: int) -> bool:
+        return (
+            self.session.scalar(
+                select(AnalysisCycle.id).where(AnalysisCycle.analysis_id == analysis_id).limit(1)
+            )
+            is not None
+        )
+
+    def cycles(self, analysis_id: int) -> list[dict[str, Any]]:
+        """The analysis's stored cycles, by side then index, as :meth:`add_cycles` takes
+        them (``curves`` a numpy array)."""
+        rows = self.session.scalars(
+            select(AnalysisCycle)
+            .where(AnalysisCycle.analysis_id == analysis_id)
+            .order_by(AnalysisCycle.side, AnalysisCycle.cycle_index)
+        )
+        return [
+            {
+                "side": r.side,
+                "cycle_index": r.cycle_index,
+                "start_s": r.start_s,
+                "end_s": r.end_s,
+                "accepted": r.accepted,
+                "reason": r.reason or "",
+                "angles": list(r.angles),
+                "curves": from_blob(r.curves),
+                "parameters": dict(r.parameters or {}),
+            }
+            for r in rows
+        ]
 
     def list_for_trial(self, trial_id: int) -> list[Analysis]:
         """The trial's analyses, newest first."""

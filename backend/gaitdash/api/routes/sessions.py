@@ -141,9 +141,16 @@ def _session_dict(s, session_id: int) -> dict:
         "device": {"driver": sess.device_driver, **(sess.device_options or {})},
         "sensor_placement": sess.sensor_placement,
         "notes": sess.notes,
+        "report_trials": sess.report_trials,
         "trials": [
             {
                 "id": t.id,
+                # the walk's place in the session, oldest first (the pooled analysis's numbering)
+                "number": i + 1,
+                "label": t.label,
+                "notes": t.notes,
+                "excluded_from_reports": bool(t.excluded_from_reports),
+                "excluded_reason": t.excluded_reason,
                 "state": t.state,
                 "n_samples": t.n_samples,
                 "started_at": t.started_at.isoformat() if t.started_at else None,
@@ -151,7 +158,7 @@ def _session_dict(s, session_id: int) -> dict:
                 "calibration_id": t.calibration_id,
                 "calibration_number": numbers.get(t.calibration_id),
             }
-            for t in trials
+            for i, t in enumerate(trials)
         ],
         "calibrations": cals,
     }

@@ -232,48 +232,4 @@ def trial_normative_payload(
         a = AnalysisRepo(s).latest_for_trial(trial_id)
         curves = a.curves if a is not None else {}
     ref = norm.choose_reference(norm.age_years(birth, on), reference)
-    bands = norm.bands_for(ref, alignment, curves)
-    meta = ref.metadata()
-    return {
-        "reference": {
-            "id": ref.id,
-            "condition": ref.condition,
-            "label": ref.label,
-            "title": ref.title,
-            "citation": ref.citation,
-            "licence": ref.licence,
-            "population": ref.population,
-            "measurement": ref.measurement,
-            "toe_off_percent": ref.toe_off_percent,
-            "reason": ref.reason,
-            "warnings": list(ref.warnings),
-            "n": meta["n"],
-            "age_years": meta["age_years"],
-            "speed": meta["speed"],
-            "band_alignment": meta["alignment"],
-            "band_alignment_text": meta["alignment_text"],
-            "caption": meta["caption"],
-        },
-        "alignment": alignment,
-        "choices": norm.choice_help(),
-        "table6": norm.table6_ranges(ref, bands),
-        "gps": norm.gait_profile(ref, curves),
-        "gps_absolute": _gps_absolute(ref, curves),
-        "bands": {
-            k: {
-                "lower": [round(float(x), 3) for x in b.lower],
-                "upper": [round(float(x), 3) for x in b.upper],
-                "offset": b.offset,
-            }
-            for k, b in bands.items()
-        },
-    }
-
-
-def _gps_absolute(ref, curves: dict) -> dict | None:
-    """The GPS against the absolute counterpart of a standing-referenced Schreiber band
-    (``comfortable`` -> ``comfortable_absolute``); None for bands already absolute."""
-    if ref.id != "schreiber2019" or ref.referencing != "standing":
-        return None
-    speed = ref.condition.split("_")[0]
-    return normative.gait_profile(normative.reference(ref.id, f"{speed}_absolute"), curves)
+    return norm.normative_payload(ref, alignment, curves)

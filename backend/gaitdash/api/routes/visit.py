@@ -1,0 +1,176 @@
+"""The visit, pooled (issue 10 §1): the session's pooled analysis, the walks that count,
+walk labels and notes, "leave this walk out of reports", the visit notes.
+
+Permissions as the other session routes: any logged-in user (clinician or admin). Every
+change is audited in the same unit of work as the change (``services.visit``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+from fastapi import APIRouter, Depends, Query, Request
+
+from ...services import visit
+from ..deps import CurrentUser, audit, current_user, state
+from ..schemas import (
+    ReportTrialsIn,
+    ReportTrialsOut,
+    SessionPatch,
+    SessionPatchOut,
+    TrialPatch,
+    TrialPatchOut,
+    VisitAnalysisOut,
+)
+from .reports import _choice
+
+router = APIRouter(prefix="/api", tags=["visit"])
+
+
+def _client(request: Request) -> str | None:
+    return request.client.host if request.client else None
+
+
+@router.get(
+    "/sessions/{session_id}/analysis",
+    response_model=VisitAnalysisOut,
+    summary="The session's pooled analysis",
+)
+async def session_analysis(
+    request: Request,
+    session_id: int,
+    reference: str | None = Query(
+        None, description="ref[:condition], e.g. schreiber2019:fast (default: by age)"
+    ),
+    alignment: str = Query("published", description="published | offset"),
+    user: CurrentUser = Depends(current_user),
+) -> dict:
+    """The accepted cycles of the walks that count, pooled per side: mean ± SD over the
+    pooled cycles (curves and Table 6 / spatio-temporal parameters, with the cycles behind
+    each), every walk of the session with its cycles used and rejected and why, and a
+    caption naming the walks ("walks 1, 3, 4; 23 left and 24 right cycles").
+
+    The walks that count are the stored selection (``PUT …/report-trials``) or, by
+    default, every finished walk with accepted cycles not left out of reports. Finished
+    walks not yet analysed are analysed first; analyses stored before cycles were kept get
+    them recomputed from the stored samples.
+
+    ``normative`` is what ``GET /api/trials/{id}/normative`` gives for the pooled mean (the
+    same ``reference`` and ``alignment`` choices) plus ``flags`` (LOW / HIGH per side and
+    Table 6 parameter); ``gps`` the Gait Profile Score of the pooled mean curves."""
+    st = state(request)
+    _choice(alignment, reference)
+    out = await asyncio.to_thread(
+        visit.visit_payload,
+        st.read_factory,
+        session_id,
+        reference=reference,
+        alignment=alignment,
+        factory=st.factory,
+    )
+    ref = out["normative"]["reference"]
+    await asyncio.to_thread(
+        audit,
+        request,
+        user,
+        "session.analysis.read",
+        "session",
+        session_id,
+        {"trials": out["report_trials"], "reference": f"{ref['id']}:{ref['condition']}"},
+    )
+    return out
+
+
+def _selection(st, session_id: int, stored) -> ReportTrialsOut:
+    v = visit.pooled_visit(st.read_factory, session_id)
+    return ReportTrialsOut(
+        session_id=session_id,
+        trials=stored,
+        selection_is_default=stored is None,
+        included=[w.trial_id for w in v.included],
+        caption=v.caption,
+    )
+
+
+@router.put(
+    "/sessions/{session_id}/report-trials",
+    response_model=ReportTrialsOut,
+    summary="Choose the walks that count",
+)
+async def put_report_trials(
+    request: Request,
+    session_id: int,
+    body: ReportTrialsIn,
+    user: CurrentUser = Depends(current_user),
+) -> ReportTrialsOut:
+    """Store the walks (trial ids) the session's pooled analysis and reports take; ``null``
+    returns to the default. Refused (422, in words) for trials of another session, still
+    recording, or left out of reports. Audited as ``session.report_trials`` with the old
+    and new lists."""
+    st = state(request)
+
+    def run() -> ReportTrialsOut:
+        stored = visit.set_report_trials(
+            st.factory, session_id, body.trials, user=user, client=_client(request)
+        )
+        return _selection(st, session_id, stored)
+
+    return await asyncio.to_thread(run)
+
+
+@router.delete(
+    "/sessions/{session_id}/report-trials",
+    response_model=ReportTrialsOut,
+    summary="Back to the default walks",
+)
+async def delete_report_trials(
+    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
+) -> ReportTrialsOut:
+    """Forget the stored choice of walks: the default selection again (audited)."""
+    st = state(request)
+
+    def run() -> ReportTrialsOut:
+        visit.set_report_trials(st.factory, session_id, None, user=user, client=_client(request))
+        return _selection(st, session_id, None)
+
+    return await asyncio.to_thread(run)
+
+
+@router.patch("/trials/{trial_id}", response_model=TrialPatchOut, summary="Label, notes, leave out")
+async def patch_trial(
+    request: Request, trial_id: int, body: TrialPatch, user: CurrentUser = Depends(current_user)
+) -> dict:
+    """A walk's ``label`` ("barefoot", "with orthosis"), ``notes``, and
+    ``excluded_from_reports`` with ``excluded_reason``: soft (nothing is deleted; the walk
+    stays in the session and can be taken back in), and an excluded walk leaves the
+    default and the stored selection. Audited (``trial.update``)."""
+    st = state(request)
+    changes = body.model_dump(exclude_unset=True)
+    return await asyncio.to_thread(
+        visit.update_trial, st.factory, trial_id, changes, user=user, client=_client(request)
+    )
+
+
+@router.patch("/sessions/{session_id}", response_model=SessionPatchOut, summary="Visit notes")
+async def patch_session(
+    request: Request,
+    session_id: int,
+    body: SessionPatch,
+    user: CurrentUser = Depends(current_user),
+) -> SessionPatchOut:
+    """The visit notes (printed in the session report). Audited (``session.update``)."""
+    st = state(request)
+    changes = body.model_dump(exclude_unset=True)
+    if "notes" not in changes:
+        from ...services.errors import InvalidInput
+
+        raise InvalidInput("nothing to change: give notes (or null to clear them)")
+    notes = await asyncio.to_thread(
+        visit.update_session_notes,
+        st.factory,
+        session_id,
+        changes["notes"],
+        user=user,
+        client=_client(request),
+    )
+    return SessionPatchOut(id=session_id, notes=notes)

@@ -1,0 +1,453 @@
+"""The visit, pooled: one analysis of a session from the accepted cycles of the walks that count.
+
+A session (a visit) holds several walks (trials). The clinician ticks the walks that count;
+by default every finished walk (stopped, or interrupted with its samples kept) with accepted
+cycles that is not left out of reports. The session's analysis pools the accepted cycles of
+the ticked walks per side (:mod:`gaitdash.core.pooling`): mean ± SD over the pooled cycles,
+with a per-walk breakdown (cycles used and rejected per side, and why).
+
+Walks are numbered by their place in the session, oldest first (walk 1, 2, ...: the rule of
+the session's calibration numbering); the trial id stays beside it.
+
+Every analysis stores its cycles (``analysis_cycles``); an analysis stored before them gets
+them recomputed from the trial's stored samples the first time they are needed
+(:meth:`SessionStore.ensure_cycles`). A finished walk never analysed is analysed first.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+from dataclasses import dataclass, field
+from datetime import datetime
+from typing import Any
+
+import numpy as np
+
+from ..core.pooling import pool_curves, pooled_summary, stance_percent
+from ..core.summary import AnalysisSummary
+from ..storage.db import unit_of_work
+from ..storage.repositories import AnalysisRepo, AuditRepo, SessionRepo, TrialRepo
+from . import normative
+from .errors import Unprocessable
+
+__all__ = [
+    "FINISHED",
+    "PooledVisit",
+    "Walk",
+    "caption",
+    "parse_walk_numbers",
+    "pooled_visit",
+    "set_report_trials",
+    "update_session_notes",
+    "update_trial",
+]
+
+log = logging.getLogger(__name__)
+
+#: trial states whose samples are complete enough to analyse and report
+FINISHED = ("stopped", "interrupted")
+SIDES = ("right", "left")
+
+
+@dataclass
+class Walk:
+    """One walk of the visit and what it gives the pooled analysis."""
+
+    trial_id: int
+    number: int  #: place in the session, oldest first (walk 1, 2, ...)
+    label: str | None
+    notes: str | None
+    state: str
+    started_at: datetime | None
+    duration_s: float
+    excluded_from_reports: bool
+    excluded_reason: str | None
+    analysed: bool
+    included: bool = False  #: in the pooled analysis
+    #: side -> {"used": accepted cycles, "rejected": rejected cycles}
+    cycles: dict[str, dict[str, int]] = field(default_factory=dict)
+    #: side -> {reason: count} of the rejected cycles
+    rejection_reasons: dict[str, dict[str, int]] = field(default_factory=dict)
+    problem: str | None = None  #: why the walk could not be analysed, in words
+    software_version: str | None = None
+    analysis_id: int | None = None
+
+    @property
+    def accepted(self) -> int:
+        return sum(c["used"] for c in self.cycles.values())
+
+    @property
+    def name(self) -> str:
+        """``walk 2 (barefoot)``."""
+        return f"walk {self.number}" + (f" ({self.label})" if self.label else "")
+
+
+@dataclass
+class PooledVisit:
+    """The pooled analysis of a session (see the module docstring)."""
+
+    session_id: int
+    walks: list[Walk]
+    selection_is_default: bool
+    summary: AnalysisSummary  #: typed summary over the pooled cycles
+    #: side -> angle -> {"mean": [101], "sd": [101], "n", "cycles"}, plus side ->
+    #: ``_toe_off_percent``: the shape of a trial's stored curves
+    curves: dict[str, dict[str, Any]]
+    parameter_n: dict[str, dict[str, int]]  #: side -> catalogue id -> cycles behind it
+    caption: str = ""  #: which walks it holds: "walks 1, 3, 4; 23 left and 24 right cycles"
+
+    @property
+    def included(self) -> list[Walk]:
+        return [w for w in self.walks if w.included]
+
+    @property
+    def n_cycles(self) -> dict[str, int]:
+        return {
+            side: sum(w.cycles.get(side, {}).get("used", 0) for w in self.included)
+            for side in SIDES
+        }
+
+    @property
+    def empty(self) -> bool:
+        return not any(self.n_cycles.values())
+
+    @property
+    def software_versions(self) -> list[str]:
+        return sorted({w.software_version for w in self.included if w.software_version})
+
+
+def caption(walks: list[Walk], n_cycles: dict[str, int]) -> str:
+    """ "walks 1, 3, 4; 23 left and 24 right cycles" (the walks pooled and their cycles)."""
+    if not walks:
+        return "no walk selected"
+    nums = [str(w.number) for w in walks]
+    head = ("walk " if len(nums) == 1 else "walks ") + ", ".join(nums)
+    counts = " and ".join(f"{n_cycles[s]} {s}" for s in ("left", "right") if s in n_cycles)
+    return f"{head}; {counts} cycles"
+
+
+def _walks(s, session_id: int) -> tuple[list[Walk], list[int] | None]:
+    sess = SessionRepo(s).require(session_id)
+    analyses = AnalysisRepo(s)
+    walks = []
+    for i, t in enumerate(TrialRepo(s).list_for_session(session_id)):
+        a = analyses.latest_for_trial(t.id)
+        w = Walk(
+            t.id,
+            i + 1,
+            t.label,
+            t.notes,
+            t.state,
+            t.started_at,
+            t.n_samples / t.sample_rate_hz if t.sample_rate_hz else 0.0,
+            bool(t.excluded_from_reports),
+            t.excluded_reason,
+            a is not None and bool(a.summary),
+            software_version=a.software_version if a else None,
+            analysis_id=a.id if a else None,
+        )
+        if a is not None and a.summary:
+            summ = AnalysisSummary.from_dict(a.summary)
+            for side, d in summ.sides.items():
+                w.cycles[side] = {"used": d.cycles, "rejected": d.rejected_cycles}
+                w.rejection_reasons[side] = dict(Counter(r.reason for r in d.rejections))
+        walks.append(w)
+    stored = sess.report_trials
+    return walks, None if stored is None else [int(x) for x in stored]
+
+
+def eligible(w: Walk) -> bool:
+    """Whether a walk may be reported: finished, not left out of reports."""
+    return w.state in FINISHED and not w.excluded_from_reports
+
+
+def check_selection(walks: list[Walk], trial_ids: list[int]) -> list[int]:
+    """The trial ids of a selection, checked: every id one of the session's finished walks,
+    not left out of reports (:class:`Unprocessable` in words otherwise)."""
+    by_id = {w.trial_id: w for w in walks}
+    problems = []
+    for tid in trial_ids:
+        w = by_id.get(tid)
+        if w is None:
+            problems.append(f"trial {tid} is not a walk of this session")
+        elif w.state not in FINISHED:
+            problems.append(f"{w.name} (trial {tid}) is still recording: stop it first")
+        elif w.excluded_from_reports:
+            why = f" ({w.excluded_reason})" if w.excluded_reason else ""
+            problems.append(
+                f"{w.name} (trial {tid}) is left out of reports{why}: take it back in first"
+            )
+    if problems:
+        raise Unprocessable("; ".join(problems))
+    return list(dict.fromkeys(trial_ids))
+
+
+def parse_walk_numbers(walks: list[Walk], text: str) -> list[int]:
+    """``"1,3,4"`` (walk numbers of the session) -> their trial ids, checked as a selection."""
+    by_number = {w.number: w.trial_id for w in walks}
+    ids, bad = [], []
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        if not part.isdigit() or int(part) not in by_number:
+            bad.append(part)
+        else:
+            ids.append(by_number[int(part)])
+    if bad or not ids:
+        have = ", ".join(str(n) for n in by_number) or "none"
+        raise Unprocessable(
+            f"walks are given by their numbers in the session, e.g. 1,3,4 (this session has "
+            f"walks {have})" + (f"; not walks here: {', '.join(bad)}" if bad else "")
+        )
+    return check_selection(walks, ids)
+
+
+def _prepare(factory, session_id: int) -> None:
+    """Analyse finished walks without an analysis and give old analyses their cycles."""
+    from .store import SessionStore
+
+    with unit_of_work(factory) as s:
+        walks, _ = _walks(s, session_id)
+    store = SessionStore(factory)
+    for w in walks:
+        if w.state not in FINISHED:
+            continue
+        try:
+            if w.analysis_id is None:
+                if w.duration_s > 0:
+                    store.analyse_trial(w.trial_id)
+            else:
+                store.ensure_cycles(w.analysis_id)
+        except Exception:  # the walk is reported as not analysable, the others still pool
+            log.warning("trial %s could not be analysed for the visit", w.trial_id, exc_info=True)
+
+
+def pooled_visit(
+    read_factory, session_id: int, *, factory=None, trial_ids: list[int] | None = None
+) -> PooledVisit:
+    """The session's pooled analysis. ``trial_ids``: a selection overriding the stored one
+    (checked as ``PUT report-trials`` checks it). With ``factory`` (a write factory),
+    finished walks without an analysis are analysed first and analyses stored without
+    cycles get them (:func:`_prepare`)."""
+    if factory is not None:
+        _prepare(factory, session_id)
+    with unit_of_work(read_factory) as s:
+        walks, stored = _walks(s, session_id)
+        if trial_ids is not None:
+            chosen = check_selection(walks, trial_ids)
+        elif stored is not None:
+            chosen = [t for t in stored if any(w.trial_id == t and eligible(w) for w in walks)]
+        else:
+            chosen = [w.trial_id for w in walks if eligible(w) and w.accepted > 0]
+        for w in walks:
+            if w.state in FINISHED and w.analysis_id is None:
+                w.problem = "no samples" if w.duration_s == 0 else "could not be analysed"
+        accepted: dict[str, list[dict]] = {side: [] for side in SIDES}
+        rejected: dict[str, list[dict]] = {side: [] for side in SIDES}
+        repo = AnalysisRepo(s)
+        for w in walks:
+            if w.trial_id not in chosen or w.analysis_id is None:
+                continue
+            cycles = repo.cycles(w.analysis_id)
+            if not cycles and w.accepted:
+                w.problem = "its cycles are not stored yet (open the session's analysis again)"
+                continue
+            w.included = True
+            for c in cycles:
+                (accepted if c["accepted"] else rejected)[c["side"]].append(c)
+    summary, counts = pooled_summary(accepted, rejected)
+    curves: dict[str, dict[str, Any]] = {}
+    for side in summary.sides:
+        pooled = pool_curves(accepted[side])
+        curves[side] = {
+            angle: {
+                "mean": _list(c["mean"]),
+                "sd": _list(c["sd"]),
+                "n": c["n"],
+                "cycles": c["n"],
+            }
+            for angle, c in pooled.items()
+        }
+        curves[side]["_toe_off_percent"] = stance_percent(accepted[side])
+    out = PooledVisit(
+        session_id,
+        walks,
+        trial_ids is None and stored is None,
+        summary,
+        curves,
+        counts,
+    )
+    sides_present = [s for s in SIDES if s in summary.sides] or list(SIDES)
+    out.caption = caption(out.included, {s: out.n_cycles[s] for s in sides_present})
+    return out
+
+
+def _list(a) -> list[float | None]:
+    return [None if not np.isfinite(v) else round(float(v), 4) for v in np.asarray(a, float)]
+
+
+def visit_reference(read_factory, session_id: int, reference: str | None):
+    """The normal reference of a session's patient: chosen by age on the session's date, or
+    ``reference`` (``ref[:condition]``): the choice the per-trial normative endpoint makes."""
+    import datetime as dt
+
+    from ..storage.repositories import PatientRepo
+
+    with unit_of_work(read_factory) as s:
+        sess = SessionRepo(s).require(session_id)
+        birth = PatientRepo(s).require(sess.patient_id).birth_date
+        on = (sess.started_at or dt.datetime.now(dt.UTC)).date()
+    return normative.choose_reference(normative.age_years(birth, on), reference)
+
+
+def visit_payload(
+    read_factory,
+    session_id: int,
+    *,
+    reference: str | None = None,
+    alignment: str = "published",
+    factory=None,
+) -> dict:
+    """The body of ``GET /api/sessions/{id}/analysis``: the pooled analysis with its walks,
+    the normal reference (as ``GET /api/trials/{id}/normative`` gives it, plus the Table 6
+    flags of the pooled means) and the Gait Profile Score of the pooled mean curves."""
+    v = pooled_visit(read_factory, session_id, factory=factory)
+    ref = visit_reference(read_factory, session_id, reference)
+    norm = normative.normative_payload(ref, alignment, v.curves)
+    bands = normative.bands_for(ref, alignment, v.curves)
+    norm["flags"] = normative.table6_flags(ref, v.summary, bands)
+    summary = v.summary.to_dict()
+    return {
+        "session_id": session_id,
+        "trials": [
+            {
+                "trial_id": w.trial_id,
+                "number": w.number,
+                "label": w.label,
+                "notes": w.notes,
+                "state": w.state,
+                "started_at": w.started_at,
+                "duration_s": round(w.duration_s, 2),
+                "analysed": w.analysed,
+                "included": w.included,
+                "excluded_from_reports": w.excluded_from_reports,
+                "excluded_reason": w.excluded_reason,
+                "cycles": w.cycles,
+                "rejection_reasons": w.rejection_reasons,
+                "problem": w.problem,
+            }
+            for w in v.walks
+        ],
+        "report_trials": [w.trial_id for w in v.included],
+        "selection_is_default": v.selection_is_default,
+        "caption": v.caption,
+        "n_cycles": v.n_cycles,
+        "curves": v.curves,
+        "parameters": {
+            side: {
+                pid: {**msd.to_dict(), "n": v.parameter_n.get(side, {}).get(pid, 0)}
+                for pid, msd in (*d.table6.items(), *d.spatiotemporal.items())
+            }
+            for side, d in v.summary.sides.items()
+        },
+        "sides": summary["sides"],
+        "symmetry_index_percent": summary.get("symmetry_index_percent"),
+        "normative": norm,
+        "gps": norm["gps"],
+        "software_versions": v.software_versions,
+    }
+
+
+# --------------------------------------------------------------------------- writes
+
+
+def _audit(s, action: str, user, entity: str, entity_id: int, detail: dict, client) -> None:
+    AuditRepo(s).append(
+        action,
+        user_id=getattr(user, "id", None),
+        username=getattr(user, "username", None),
+        entity=entity,
+        entity_id=entity_id,
+        detail=detail,
+        client_addr=client,
+    )
+
+
+def set_report_trials(
+    factory, session_id: int, trial_ids: list[int] | None, *, user=None, client=None
+) -> list[int] | None:
+    """Store the session's choice of walks (``None``: back to the default selection),
+    checked (:func:`check_selection`) and audited (``session.report_trials``, the old and
+    new lists). Returns the stored list."""
+    with unit_of_work(factory) as s:
+        walks, old = _walks(s, session_id)
+        new = None if trial_ids is None else check_selection(walks, trial_ids)
+        SessionRepo(s).update(session_id, report_trials=new)
+        _audit(
+            s,
+            "session.report_trials",
+            user,
+            "session",
+            session_id,
+            {"old": old, "new": new},
+            client,
+        )
+        return new
+
+
+def update_session_notes(factory, session_id: int, notes: str | None, *, user=None, client=None):
+    """The visit notes; audited (``session.update``, the fields changed)."""
+    with unit_of_work(factory) as s:
+        old = SessionRepo(s).require(session_id).notes
+        row = SessionRepo(s).update(session_id, notes=notes)
+        _audit(
+            s,
+            "session.update",
+            user,
+            "session",
+            session_id,
+            {"fields": ["notes"], "changed": (old or None) != row.notes},
+            client,
+        )
+        return row.notes
+
+
+def update_trial(factory, trial_id: int, changes: dict, *, user=None, client=None) -> dict:
+    """Change a walk's label, notes, or whether it is left out of reports (soft: nothing is
+    deleted; the walk also leaves the session's stored selection). Audited
+    (``trial.update`` with the fields and the exclusion; ``session.report_trials`` when the
+    stored selection changed). Returns the walk's fields after the change."""
+    with unit_of_work(factory) as s:
+        trials = TrialRepo(s)
+        before = trials.require(trial_id)
+        was_excluded = bool(before.excluded_from_reports)
+        t = trials.update(trial_id, **changes)
+        detail: dict[str, Any] = {"fields": sorted(changes)}
+        if "excluded_from_reports" in changes:
+            detail["excluded_from_reports"] = {"old": was_excluded, "new": t.excluded_from_reports}
+            detail["excluded_reason"] = t.excluded_reason
+        _audit(s, "trial.update", user, "trial", trial_id, detail, client)
+        sess = SessionRepo(s).require(t.session_id)
+        stored = sess.report_trials
+        if t.excluded_from_reports and stored is not None and trial_id in stored:
+            new = [x for x in stored if x != trial_id]
+            SessionRepo(s).update(t.session_id, report_trials=new)
+            _audit(
+                s,
+                "session.report_trials",
+                user,
+                "session",
+                t.session_id,
+                {"old": list(stored), "new": new, "because": f"trial {trial_id} left out"},
+                client,
+            )
+        return {
+            "id": t.id,
+            "session_id": t.session_id,
+            "label": t.label,
+            "notes": t.notes,
+            "excluded_from_reports": bool(t.excluded_from_reports),
+            "excluded_reason": t.excluded_reason,
+            "state": t.state,
+        }
