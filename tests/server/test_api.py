@@ -312,7 +312,7 @@ def test_clinician_chooses_the_cycles(tmp_path):
 def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
     """Two sessions: a normal walk, then a stiff-knee walk (two trials, one short). The trend
     lists every analysed trial oldest first with the analysis's own values; each session
-    names the trial with the most accepted cycles."""
+    is one point, its pooled analysis, with its walks as dots."""
     from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
 
@@ -360,8 +360,24 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
         assert second["right"]["gps"] > first["right"]["gps"] + 1
         assert body["trials"][0]["gps"]["reference"] == "schwartz2008:free"  # no birth date
         assert body["gps_parameter"]["key"] == "gps"
-        report = {s["id"]: s["report_trial_id"] for s in body["sessions"]}
-        assert report == {s1: t1, s2: t2}  # the 30 s trial has more cycles than the 16 s one
+        # one point per session: the pooled walks (both walks of session 2), with walk dots
+        by_id = {s["id"]: s for s in body["sessions"]}
+        assert by_id[s1]["report_trials"] == [t1] and by_id[s2]["report_trials"] == [t2, t3]
+        assert [w["trial_id"] for w in by_id[s2]["walks"]] == [t2, t3]
+        assert [w["number"] for w in by_id[s2]["walks"]] == [1, 2]
+        pooled = c.get(f"/api/sessions/{s2}/analysis", headers=h).json()
+        point = by_id[s2]["point"]
+        assert point["caption"] == pooled["caption"] and point["caption"].startswith("walks 1, 2")
+        for side in ("right", "left"):
+            assert point["sides"][side]["KFE3"] == pooled["parameters"][side]["KFE3"]["mean"]
+            assert point["sides"][side]["cycles"] == pooled["n_cycles"][side]
+            dots = [w["sides"][side]["KFE3"] for w in by_id[s2]["walks"]]
+            assert min(dots) <= point["sides"][side]["KFE3"] <= max(dots)
+        assert (
+            by_id[s1]["point"]["sides"]["right"]["KFE3"]
+            == body["trials"][0]["sides"]["right"]["KFE3"]
+        )
+        assert by_id[s2]["report_trial_id"] == t2  # older clients: the pooled walk with most cycles
         assert {p["key"] for p in body["parameters"]} >= {"cadence_steps_per_min", "KFE3"}
         for p in body["parameters"]:  # units and decimals are the catalogue's
             assert (p["unit"], p["decimals"]) == (

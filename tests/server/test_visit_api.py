@@ -200,3 +200,19 @@ def test_the_endpoints_are_documented_with_their_models(app_visit):
     assert "patch" in spec["paths"]["/api/trials/{trial_id}"]
     c2 = TestClient(c.app)
     assert c2.get("/api/sessions/1/analysis").status_code == 401
+
+
+def test_session_pdf_takes_walk_numbers(app_visit):
+    c, b, (w1, w2, _, _) = app_visit
+    sid = b.session_ids[0]
+    c.delete(f"/api/sessions/{sid}/report-trials")
+    r = c.get(f"/api/sessions/{sid}/report.pdf?trials=1")
+    assert r.status_code == 200 and r.content.startswith(b"%PDF")
+    r = c.get(f"/api/sessions/{sid}/report.pdf")
+    assert r.status_code == 200
+    with unit_of_work(b.read_factory) as s:
+        entries = AuditRepo(s).list(action="session.report", limit=2)
+    assert entries[1].detail["walks"] == [1] and entries[1].detail["trials"] == [w1]
+    assert entries[0].detail["walks"] == [1, 2] and entries[0].detail["trials"] == [w1, w2]
+    _error(c.get(f"/api/sessions/{sid}/report.pdf?trials=9"), 422, "walks 1, 2, 3, 4")
+    _error(c.get(f"/api/sessions/{sid}/report.pdf?trials=1,x"), 422, "not walks here: x")

@@ -1,4 +1,5 @@
-"""``gaitdash report SESSION_ID [--out F.pdf]``: the session's clinical report, offline;
+"""``gaitdash report SESSION_ID [--trials 1,3,4] [--out F.pdf]``: the session's clinical report
+(its pooled analysis), offline;
 ``gaitdash export-c3d TRIAL_ID [--out F.c3d]``: a trial's angles and events as C3D."""
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ def cmd_report(args) -> int:
             data = load_session_report(
                 session_factory(engine, read_only=True),
                 args.session_id,
+                walks=args.trials,
                 trial_id=args.trial,
                 reference=args.reference,
                 alignment=args.alignment,
@@ -57,13 +59,14 @@ def cmd_report(args) -> int:
                 detail={
                     "format": "pdf",
                     "via": "command line",
-                    "trial_id": data.trial.id,
+                    "trials": [w.trial_id for w in data.visit.included],
+                    "walks": [w.number for w in data.visit.included],
                     "reference": f"{data.reference.id}:{data.reference.condition}",
                 },
             )
     finally:
         engine.dispose()
-    print(f"wrote {out} (trial #{data.trial.id}, {len(pdf) // 1024} KiB)", file=sys.stderr)
+    print(f"wrote {out} ({data.caption}, {len(pdf) // 1024} KiB)", file=sys.stderr)
     print(f"normal band: {normative.band_caption(data.reference)}", file=sys.stderr)
     return 0
 
@@ -119,10 +122,16 @@ def register(sub) -> None:
         ),
     )
     p.add_argument(
-        "--trial",
-        type=int,
+        "--trials",
         default=None,
-        help="trial to report (default: the one with the most accepted cycles)",
+        help=(
+            "walks to pool, by their numbers in the session, e.g. 1,3,4 (default: the "
+            "session's stored selection, else every finished walk with accepted cycles not "
+            "left out of reports)"
+        ),
+    )
+    p.add_argument(
+        "--trial", type=int, default=None, help="one walk only, by trial id (instead of --trials)"
     )
     p.add_argument(
         "--reference",

@@ -38,6 +38,7 @@ __all__ = [
     "caption",
     "parse_walk_numbers",
     "pooled_visit",
+    "session_walks",
     "set_report_trials",
     "update_session_notes",
     "update_trial",
@@ -72,6 +73,7 @@ class Walk:
     problem: str | None = None  #: why the walk could not be analysed, in words
     software_version: str | None = None
     analysis_id: int | None = None
+    calibration_id: int | None = None
 
     @property
     def accepted(self) -> int:
@@ -127,6 +129,11 @@ def caption(walks: list[Walk], n_cycles: dict[str, int]) -> str:
     return f"{head}; {counts} cycles"
 
 
+def session_walks(s, session_id: int) -> list[Walk]:
+    """The session's walks in order, as stored (unit of work ``s``)."""
+    return _walks(s, session_id)[0]
+
+
 def _walks(s, session_id: int) -> tuple[list[Walk], list[int] | None]:
     sess = SessionRepo(s).require(session_id)
     analyses = AnalysisRepo(s)
@@ -146,6 +153,7 @@ def _walks(s, session_id: int) -> tuple[list[Walk], list[int] | None]:
             a is not None and bool(a.summary),
             software_version=a.software_version if a else None,
             analysis_id=a.id if a else None,
+            calibration_id=t.calibration_id,
         )
         if a is not None and a.summary:
             summ = AnalysisSummary.from_dict(a.summary)

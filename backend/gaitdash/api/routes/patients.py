@@ -8,9 +8,8 @@ from fastapi import APIRouter, Depends, Query, Request
 
 from ...core.catalogue import Parameter, parameter
 from ...core.summary import AnalysisSummary, SideSummary
-from ...services import normative
+from ...services import normative, visit
 from ...services.errors import InvalidInput
-from ...services.reports.data import report_trial_id
 from ...storage import limits
 from ...storage.db import unit_of_work
 from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
@@ -161,57 +160,93 @@ def _trend_side(d: SideSummary) -> dict:
     return out
 
 
+def _trend_values(summary: AnalysisSummary, curves: dict, ref, reference: str) -> dict:
+    """``sides`` (the trend's parameters and GPS per side) and ``gps`` {overall, reference}
+    of one walk's or one pooled session's summary and mean curves."""
+    sides = {side: _trend_side(d) for side, d in summary.sides.items()}
+    gp = normative.gait_profile(ref, curves)
+    for side, v in sides.items():
+        v["gps"] = gp["gps"].get(side)
+    return {"sides": sides, "gps": {"overall": gp["overall"], "reference": reference}}
+
+
 @router.get("/{patient_id}/trend")
 def patient_trend(
     request: Request, patient_id: int, user: CurrentUser = Depends(current_user)
 ) -> dict:
-    """Key parameters of every analysed trial, oldest first (the trend across sessions), and
-    per session the trial its report and comparison use (most accepted cycles, latest on a
-    tie). Trials not analysed yet are left out; opening their results analyses them.
+    """Key parameters across the patient's sessions: one point per session (``sessions``,
+    newest first as ever; ``trials`` oldest first),
+    its pooled analysis (the walks that count, :mod:`gaitdash.services.visit`), with the
+    walks it pools as faint dots.
 
-    Each side also has ``gps`` (Gait Profile Score, deg) and each trial ``gps`` {overall,
-    reference}: against the default band for the patient's age on the session's date
-    (:func:`normative.choose_reference`; adults: referenced to standing)."""
+    ``sessions[]``: ``point`` the pooled values (``sides.<side>.<parameter>``, ``cycles``,
+    ``gps``; ``gps.overall``; ``caption`` naming the walks; null when no walk of the session
+    has an accepted cycle: no point) and ``walks[]`` the pooled walks' own values
+    (``trial_id``, ``number``, ``label``, ``sides``, ``gps``). ``report_trials`` lists the
+    pooled trial ids; ``report_trial_id`` (older clients) the pooled walk with the most
+    accepted cycles. ``trials[]`` keeps every analysed walk's values as before (with
+    ``number`` and ``included``).
+
+    GPS (Gait Profile Score, deg) against the default band for the patient's age on the
+    session's date (:func:`normative.choose_reference`; adults: referenced to standing)."""
     import datetime as dt
 
-    trials, sessions = [], []
-    with unit_of_work(state(request).read_factory) as s:
+    st = state(request)
+    with unit_of_work(st.read_factory) as s:
         birth = PatientRepo(s).require(patient_id).birth_date
-        analyses = AnalysisRepo(s)
-        for sess in SessionRepo(s).list_for_patient(patient_id):
-            on = (sess.started_at or dt.datetime.now(dt.UTC)).date()
-            ref = normative.choose_reference(normative.age_years(birth, on))
-            accepted = {}
-            for t in TrialRepo(s).list_for_session(sess.id):
-                a = analyses.latest_for_trial(t.id)
-                if a is None or not a.summary:
-                    continue
-                summary = AnalysisSummary.from_dict(a.summary)
-                sides = {side: _trend_side(d) for side, d in summary.sides.items()}
-                gp = normative.gait_profile(ref, a.curves or {})
-                for side, v in sides.items():
-                    v["gps"] = gp["gps"].get(side)
-                accepted[t.id] = sum(v["cycles"] or 0 for v in sides.values())
-                trials.append(
-                    {
-                        "session_id": sess.id,
-                        "trial_id": t.id,
-                        "date": t.started_at or sess.started_at,
-                        "sides": sides,
-                        "accepted_cycles": accepted[t.id],
-                        "gps": {
-                            "overall": gp["overall"],
-                            "reference": f"{ref.id}:{ref.condition}",
-                        },
-                    }
-                )
-            sessions.append(
-                {
-                    "id": sess.id,
-                    "started_at": sess.started_at,
-                    "report_trial_id": report_trial_id(accepted),
-                }
-            )
+        visits = [(v.id, v.started_at) for v in SessionRepo(s).list_for_patient(patient_id)]
+    trials, sessions = [], []
+    for sid, started in visits:
+        on = (started or dt.datetime.now(dt.UTC)).date()
+        ref = normative.choose_reference(normative.age_years(birth, on))
+        reference = f"{ref.id}:{ref.condition}"
+        v = visit.pooled_visit(st.read_factory, sid, factory=st.factory)
+        with unit_of_work(st.read_factory) as s:
+            analyses = {
+                w.trial_id: AnalysisRepo(s).require(w.analysis_id)
+                for w in v.walks
+                if w.analysis_id is not None
+            }
+            rows = {
+                tid: (dict(a.summary or {}), dict(a.curves or {})) for tid, a in analyses.items()
+            }
+        walks = []
+        for w in v.walks:
+            if w.trial_id not in rows or not rows[w.trial_id][0]:
+                continue
+            summary, curves = rows[w.trial_id]
+            row = {
+                "session_id": sid,
+                "trial_id": w.trial_id,
+                "number": w.number,
+                "label": w.label,
+                "included": w.included,
+                "date": w.started_at or started,
+                "accepted_cycles": w.accepted,
+                **_trend_values(AnalysisSummary.from_dict(summary), curves, ref, reference),
+            }
+            trials.append(row)
+            if w.included:
+                walks.append({k: row[k] for k in ("trial_id", "number", "label", "sides", "gps")})
+        point = None
+        if not v.empty:
+            point = {
+                "caption": v.caption,
+                "n_cycles": v.n_cycles,
+                **_trend_values(v.summary, v.curves, ref, reference),
+            }
+        best = max(v.included, key=lambda w: (w.accepted, w.trial_id), default=None)
+        sessions.append(
+            {
+                "id": sid,
+                "started_at": started,
+                "report_trials": [w.trial_id for w in v.included],
+                "report_trial_id": best.trial_id if best is not None and point else None,
+                "selection_is_default": v.selection_is_default,
+                "point": point,
+                "walks": walks if point else [],
+            }
+        )
     trials.sort(key=lambda r: (str(r["date"] or ""), r["trial_id"]))
     audit(request, user, "patient.trend.read", "patient", patient_id)
     return {

@@ -50,20 +50,28 @@ def _choice(alignment: str, reference: str | None) -> None:
             raise InvalidInput(str(exc)) from None
 
 
-@router.get("/sessions/{session_id}/report.pdf")
+@router.get("/sessions/{session_id}/report.pdf", summary="The session's clinical report (PDF)")
 async def session_report(
     request: Request,
     session_id: int,
-    trial: int | None = None,
+    trials: str | None = Query(
+        None,
+        max_length=200,
+        description="walk numbers of the session to pool, e.g. 1,3,4 (default: the stored "
+        "selection, PUT /api/sessions/{id}/report-trials)",
+    ),
+    trial: int | None = Query(None, description="one walk only, by trial id (older clients)"),
     reference: str | None = None,
     alignment: str = Query("published", description="published | offset"),
     user: CurrentUser = Depends(current_user),
 ) -> Response:
-    """The session's clinical report (PDF). ``trial``: the trial reported (default: the one
-    with the most accepted cycles); ``reference``: ``ref[:condition]``, e.g.
-    schreiber2019:fast, fukuchi2018:older, schwartz2008:slow (default by age: adults
-    schreiber2019:comfortable, referenced to standing; children schwartz2008:free);
-    ``alignment``: normal bands as published or mean-offset-aligned."""
+    """The session's clinical report (PDF) of its pooled analysis: the accepted cycles of
+    the walks that count, which it names, with each walk's label, notes and cycles used and
+    rejected, and the visit notes. ``trials``: walk numbers overriding the stored selection;
+    ``reference``: ``ref[:condition]``, e.g. schreiber2019:fast, fukuchi2018:older,
+    schwartz2008:slow (default by age: adults schreiber2019:comfortable, referenced to
+    standing; children schwartz2008:free); ``alignment``: normal bands as published or
+    mean-offset-aligned."""
     st = state(request)
     _choice(alignment, reference)
 
@@ -71,6 +79,7 @@ async def session_report(
         data = load_session_report(
             st.read_factory,
             session_id,
+            walks=trials,
             trial_id=trial,
             reference=reference,
             alignment=alignment,
@@ -88,7 +97,8 @@ async def session_report(
         session_id,
         {
             "format": "pdf",
-            "trial_id": data.trial.id,
+            "trials": [w.trial_id for w in data.visit.included],
+            "walks": [w.number for w in data.visit.included],
             "reference": f"{data.reference.id}:{data.reference.condition}",
             "alignment": alignment,
         },
@@ -105,7 +115,8 @@ async def compare_report(
     reference: str | None = None,
     user: CurrentUser = Depends(current_user),
 ) -> Response:
-    """Two sessions of one patient compared (PDF): overlaid curves, parameter changes."""
+    """Two sessions of one patient compared (PDF): overlaid curves, parameter changes, each
+    session its pooled analysis (its stored selection of walks, named in the header)."""
     st = state(request)
     _choice("published", reference)
 
@@ -125,7 +136,13 @@ async def compare_report(
         "patient.compare",
         "patient",
         patient_id,
-        {"format": "pdf", "sessions": [a, b]},
+        {
+            "format": "pdf",
+            "sessions": [a, b],
+            "trials": {
+                str(d.session["id"]): [w.trial_id for w in d.visit.included] for d in (da, db)
+            },
+        },
     )
     from ...formats.exports import dated_filename
 

@@ -20,7 +20,7 @@ stored values unrounded.
 """
 
 from .compare_report import compare_pdf
-from .data import SessionData, TrialData, load_session_report, report_filename, report_trial_id
+from .data import SessionData, load_session_report, report_filename
 from .exports import Export, trial_export_zip
 from .layout import fmt
 from .session_report import session_pdf
@@ -28,12 +28,10 @@ from .session_report import session_pdf
 __all__ = [
     "Export",
     "SessionData",
-    "TrialData",
     "compare_pdf",
     "fmt",
     "load_session_report",
     "report_filename",
-    "report_trial_id",
     "session_pdf",
     "trial_export_zip",
 ]

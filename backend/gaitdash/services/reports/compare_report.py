@@ -1,5 +1,6 @@
 """The comparison report (PDF) of two sessions of one patient: the parameter changes
 (B - A; degrees, seconds, %) and the curves of both overlaid per side (A solid, B dashed).
+Each session is its pooled analysis (the walks that count, named in the header).
 """
 
 from __future__ import annotations
@@ -8,7 +9,6 @@ import io
 from datetime import UTC, datetime
 
 from ...core import catalogue
-from ...core.summary import AnalysisSummary
 from ..errors import Conflict
 from .charts import kinematics_grid
 from .data import SessionData
@@ -40,8 +40,7 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
     )
     W = doc.width
     ref = a.reference
-    sa = AnalysisSummary.from_dict(a.trial.summary or {})
-    sb = AnalysisSummary.from_dict(b.trial.summary or {})
+    sa, sb = a.visit.summary, b.visit.summary
     story: list = [P("Gait comparison report", st["h1"])]
     story.append(
         table(
@@ -55,11 +54,9 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
                 ],
                 [
                     "A (solid)",
-                    f"session #{a.session['id']}, {utc_text(a.session['started_at'])}, "
-                    f"trial #{a.trial.id}",
+                    f"session #{a.session['id']}, {utc_text(a.session['started_at'])}: {a.caption}",
                     "B (dashed)",
-                    f"session #{b.session['id']}, {utc_text(b.session['started_at'])}, "
-                    f"trial #{b.trial.id}",
+                    f"session #{b.session['id']}, {utc_text(b.session['started_at'])}: {b.caption}",
                 ],
             ],
             [24 * mm, 66 * mm, 22 * mm, W - 112 * mm],
@@ -68,6 +65,13 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
         )
     )
 
+    story.append(
+        P(
+            f"Each session is its pooled analysis: A pools {a.caption}; B pools {b.caption} "
+            "(mean ± SD over the pooled accepted cycles).",
+            st["small"],
+        )
+    )
     story.append(P("Parameter changes (B − A)", st["h2"]))
     rows = [["Parameter", "Side", "A mean (SD)", "B mean (SD)", "Change B − A"]]
     shown = [(par, par.heading) for par in map(catalogue.parameter, COMPARED)]
@@ -92,7 +96,7 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
     story.append(table(rows, [W - 94 * mm, 12 * mm, 28 * mm, 28 * mm, 26 * mm], st, zebra=True))
 
     for side in ("right", "left"):
-        ca, cb = (a.trial.curves or {}).get(side), (b.trial.curves or {}).get(side)
+        ca, cb = a.curves.get(side), b.curves.get(side)
         if not ca or not cb:
             continue
         story.append(PageBreak())

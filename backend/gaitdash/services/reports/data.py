@@ -1,13 +1,12 @@
-"""What a session report shows, read from the database: :class:`SessionData` and its trials.
+"""What a session report shows, read from the database: :class:`SessionData`.
 
-:func:`load_session_report` reads everything in one read-only unit of work (patient,
-session, clinician, calibrations, trials and their stored analyses); the numbers are the
-stored analysis' (what ``GET /api/trials/{id}/analysis`` returns: degrees, seconds, %).
+:func:`load_session_report` reads the session's pooled analysis (the accepted cycles of the
+walks that count, :mod:`gaitdash.services.visit`; what ``GET /api/sessions/{id}/analysis``
+returns: degrees, seconds, %) and the patient, session, clinician and calibrations.
 """
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
@@ -22,37 +21,10 @@ from ...storage.repositories import (
     UserRepo,
 )
 from .. import normative
-from ..errors import Conflict, NotFound
+from ..errors import Conflict
+from ..visit import PooledVisit, Walk, parse_walk_numbers, pooled_visit, session_walks
 
-__all__ = ["SessionData", "TrialData", "load_session_report", "report_filename", "report_trial_id"]
-
-log = logging.getLogger(__name__)
-
-
-@dataclass
-class TrialData:
-    id: int
-    state: str
-    started_at: datetime | None
-    stopped_at: datetime | None
-    n_samples: int
-    sample_rate_hz: float
-    calibration_id: int | None
-    summary: dict | None
-    curves: dict | None
-    software_version: str | None
-
-    @property
-    def duration_s(self) -> float:
-        return self.n_samples / self.sample_rate_hz if self.sample_rate_hz else 0.0
-
-    def cycles(self, side: str) -> tuple[int, int]:
-        d = (self.summary or {}).get("sides", {}).get(side)
-        return (d["cycles"], d["rejected_cycles"]) if d else (0, 0)
-
-    @property
-    def accepted(self) -> int:
-        return sum(self.cycles(s)[0] for s in ("right", "left"))
+__all__ = ["SessionData", "load_session_report", "report_filename"]
 
 
 @dataclass
@@ -61,18 +33,45 @@ class SessionData:
     session: dict
     clinician: str | None
     calibrations: dict[int, dict]
-    trials: list[TrialData]
-    trial: TrialData  #: the trial the kinematics and parameters come from
+    #: the session's pooled analysis: its walks, the pooled summary and curves
+    visit: PooledVisit
     age_years: float | None
     reference: normative.Reference
     alignment: str = "published"
     extra: dict = field(default_factory=dict)
 
     @property
+    def trials(self) -> list[Walk]:
+        """Every walk of the session, in order (walk 1, 2, ...)."""
+        return self.visit.walks
+
+    @property
+    def summary(self) -> dict:
+        """The pooled summary (the typed summary's dict: ``sides``, symmetry)."""
+        return self.visit.summary.to_dict()
+
+    @property
+    def curves(self) -> dict:
+        """The pooled curves: side -> angle -> {mean, sd, n}, side -> _toe_off_percent."""
+        return self.visit.curves
+
+    @property
+    def caption(self) -> str:
+        """Which walks the report holds: "walks 1, 3, 4; 23 left and 24 right cycles"."""
+        return self.visit.caption
+
+    @property
+    def used_calibrations(self) -> list[dict]:
+        """The calibrations the pooled walks were recorded under, in session order."""
+        ids = {w.calibration_id for w in self.visit.included}
+        return [c for cid, c in self.calibrations.items() if cid in ids]
+
+    @property
     def calibration(self) -> dict | None:
-        cid = self.trial.calibration_id
-        if cid in self.calibrations:
-            return self.calibrations[cid]
+        """The (first) calibration of the pooled walks; else the latest accepted one."""
+        used = self.used_calibrations
+        if used:
+            return used[0]
         acc = [c for c in self.calibrations.values() if c["verdict"] == "accepted"]
         return acc[-1] if acc else None
 
@@ -92,47 +91,40 @@ def _patient_dict(p) -> dict:
     }
 
 
-def report_trial_id(accepted_cycles: dict[int, int]) -> int | None:
-    """The trial a session's report and comparison show, from {trial id: accepted cycles}
-    of its analysed trials: the most accepted cycles, the latest trial on a tie."""
-    return max(accepted_cycles, key=lambda t: (accepted_cycles[t], t), default=None)
-
-
 def load_session_report(
     read_factory,
     session_id: int,
     *,
+    trial_ids: list[int] | None = None,
+    walks: str | None = None,
     trial_id: int | None = None,
     reference: str | None = None,
     alignment: str = "published",
     factory=None,
 ) -> SessionData:
-    """Everything the session report shows, read in one read-only unit of work.
+    """Everything the session report shows: the session's pooled analysis
+    (:func:`gaitdash.services.visit.pooled_visit`) and its patient, clinician, calibrations.
 
-    ``trial_id``: the trial whose kinematics and parameters are reported (default: the
-    analysed trial with the most accepted cycles, the latest on a tie). Stopped trials
-    without a stored analysis are analysed first when ``factory`` (a write factory) is given.
-    ``reference``: a manual normative choice (see :func:`normative.choose_reference`).
+    The walks pooled are the session's stored selection (default: every finished walk with
+    accepted cycles not left out of reports), or ``walks`` ("1,3,4": walk numbers of the
+    session), ``trial_ids``, or the one walk ``trial_id``, overriding it. With ``factory``
+    (a write factory) walks not analysed yet are analysed first. ``reference``: a manual
+    normative choice (see :func:`normative.choose_reference`). Conflict when no walk gives
+    an accepted cycle.
     """
     if alignment not in normative.ALIGNMENTS:
         raise ValueError(f"alignment must be one of {', '.join(normative.ALIGNMENTS)}")
-    if factory is not None:
+    if walks is not None:
         with unit_of_work(read_factory) as s:
-            SessionRepo(s).require(session_id)
-            todo = [
-                t.id
-                for t in TrialRepo(s).list_for_session(session_id)
-                if t.state in ("stopped", "interrupted")
-                and AnalysisRepo(s).latest_for_trial(t.id) is None
-                and t.n_samples > 0
-            ]
-        from ..store import SessionStore
-
-        for tid in todo:
-            try:
-                SessionStore(factory).analyse_trial(tid)
-            except Exception:
-                log.warning("trial %s could not be analysed for the report", tid, exc_info=True)
+            trial_ids = parse_walk_numbers(session_walks(s, session_id), walks)
+    elif trial_id is not None:
+        trial_ids = [trial_id]
+    pooled = pooled_visit(read_factory, session_id, factory=factory, trial_ids=trial_ids)
+    if pooled.empty:
+        raise Conflict(
+            "this session has no walk with accepted cycles to report"
+            + ("" if pooled.included else " (no walk is selected)")
+        )
     with unit_of_work(read_factory) as s:
         sess = SessionRepo(s).require(session_id)
         patient = _patient_dict(PatientRepo(s).require(sess.patient_id))
@@ -154,23 +146,6 @@ def load_session_report(
             }
             for i, c in enumerate(CalibrationRepo(s).list_for_session(session_id))
         }
-        trials = []
-        for t in TrialRepo(s).list_for_session(session_id):
-            a = AnalysisRepo(s).latest_for_trial(t.id)
-            trials.append(
-                TrialData(
-                    t.id,
-                    t.state,
-                    t.started_at,
-                    t.stopped_at,
-                    t.n_samples,
-                    t.sample_rate_hz,
-                    t.calibration_id,
-                    dict(a.summary) if a else None,
-                    dict(a.curves) if a else None,
-                    a.software_version if a else None,
-                )
-            )
         session: dict[str, Any] = {
             "id": sess.id,
             "started_at": sess.started_at,
@@ -181,22 +156,10 @@ def load_session_report(
             "state": sess.state,
         }
         clinician = user.username if user else None
-    analysed = [t for t in trials if t.summary]
-    if trial_id is not None:
-        chosen = next((t for t in trials if t.id == trial_id), None)
-        if chosen is None:
-            raise NotFound(f"trial {trial_id} is not in session {session_id}")
-        if not chosen.summary:
-            raise Conflict(f"trial {trial_id} has no analysis yet")
-    elif analysed:
-        best = report_trial_id({t.id: t.accepted for t in analysed})
-        chosen = next(t for t in analysed if t.id == best)
-    else:
-        raise Conflict("this session has no analysed trial to report")
     on = (session["started_at"] or datetime.now(UTC)).date()
     age = normative.age_years(patient["birth_date"], on)
     ref = normative.choose_reference(age, reference)
-    return SessionData(patient, session, clinician, cals, trials, chosen, age, ref, alignment)
+    return SessionData(patient, session, clinician, cals, pooled, age, ref, alignment)
 
 
 def report_filename(data: SessionData, kind: str = "session") -> str:

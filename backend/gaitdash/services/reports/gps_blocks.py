@@ -79,8 +79,8 @@ def gps_block(st, width: float, ref: normative.Reference, curves: dict) -> list:
 
 def gps_change(a: SessionData, b: SessionData) -> dict:
     """GPS of both sessions against A's reference and the change B - A (per side, overall)."""
-    ga = normative.gait_profile(a.reference, a.trial.curves or {})
-    gb = normative.gait_profile(a.reference, b.trial.curves or {})
+    ga = normative.gait_profile(a.reference, a.curves)
+    gb = normative.gait_profile(a.reference, b.curves)
     out = {}
     for key in ("right", "left", "overall"):
         va = ga["overall"] if key == "overall" else ga["gps"].get(key)
