@@ -42,3 +42,4 @@ bench: $(STAMP)
 	$(PY) bench/validate_events.py
 	$(PY) bench/validate_turns.py
 	$(PY) bench/validate_joint.py
+	$(PY) bench/report.py

@@ -1,12 +1,20 @@
-"""Time and peak memory to produce the PDF report of a session with 3 trials of 60 s.
+"""Time and peak memory of a pooled visit report: a session of 6 walks of 60 s each.
 
-    .venv/bin/python bench/report.py [--trials 3] [--trial-s 60] [--repeat 3]
+    .venv/bin/python bench/report.py [--walks 6] [--walk-s 60] [--repeat 3]
 
-The session is built first (simulated walk, stored in 1 s chunks, analysed by SessionStore:
-not timed); then the report is produced as the API does it (read the stored analyses, build
-the PDF), and the trial export zip (which recomputes the analysis from the samples) is
-timed too. Peak memory: tracemalloc's peak of Python allocations during the step.
-Target: report < 2 s.
+The session is built first through the real storage layer (simulated walks, each after its
+own 5 s calibration, stored in 1 s chunks, analysed by SessionStore with their cycles: not
+timed). Then, as the API does it:
+
+- the pooled analysis (``GET /api/sessions/{id}/analysis``: read the walks' stored cycles,
+  pool them, normal bands, flags, GPS);
+- the pooled report (read and pool, then build the PDF: ``/api/sessions/{id}/report.pdf``);
+- the first use after the upgrade: the same report when every analysis was stored before
+  cycles were kept, so their cycles are recomputed from the stored samples first;
+- the trial export zip (recomputes one walk's analysis) and the comparison report.
+
+Peak memory: tracemalloc's peak of Python allocations during the step. Target: pooled
+report (analysis + PDF) < 2 s.
 """
 
 from __future__ import annotations
@@ -18,10 +26,15 @@ import time
 import tracemalloc
 from pathlib import Path
 
-from gaitdash.services import reports
+from gaitdash.services import reports, visit
+from gaitdash.storage.db import unit_of_work
+from gaitdash.storage.models import AnalysisCycle
+from sqlalchemy import delete
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repo root, for tests.helpers
-from tests.helpers.reportdata import build
+from tests.helpers.reportdata import visit as build_visit
+
+PRESETS = ("normal", "normal", "stiff_knee", "normal", "crouch", "normal")
 
 
 def measure(fn):
@@ -39,44 +52,72 @@ def measure(fn):
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--trials", type=int, default=3)
-    ap.add_argument("--trial-s", type=float, default=60.0)
+    ap.add_argument("--walks", type=int, default=6)
+    ap.add_argument("--walk-s", type=float, default=60.0)
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
+    walks = [
+        {"preset": PRESETS[k % len(PRESETS)], "seconds": args.walk_s} for k in range(args.walks)
+    ]
     with tempfile.TemporaryDirectory() as d:
         tic = time.perf_counter()
-        b = build(Path(d), n_trials=args.trials, trial_s=args.trial_s)
+        b, ids = build_visit(Path(d), walks)
         print(
-            f"setup: {args.trials} trials of {args.trial_s:g} s stored and analysed in "
+            f"setup: {args.walks} walks of {args.walk_s:g} s stored and analysed in "
             f"{time.perf_counter() - tic:.1f} s"
         )
         sid = b.session_ids[0]
-        reports.session_pdf(
-            reports.load_session_report(b.read_factory, sid)
-        )  # warm (imports, fonts)
-        times, peaks, size = [], [], 0
-        for _ in range(args.repeat):
-            pdf, dt, peak = measure(
-                lambda: reports.session_pdf(reports.load_session_report(b.read_factory, sid))
+
+        def report():
+            data = reports.load_session_report(b.read_factory, sid, factory=b.factory)
+            return data, reports.session_pdf(data)
+
+        report()  # warm (imports, fonts)
+        (data, pdf), _, _ = measure(report)
+        print(f"pooled: {data.caption}")
+        for what, fn in (
+            (
+                "pooled analysis (JSON)",
+                lambda: visit.visit_payload(b.read_factory, sid, factory=b.factory),
+            ),
+            ("pooled report (analysis + PDF)", report),
+        ):
+            times, peaks = [], []
+            for _ in range(args.repeat):
+                _, dt, peak = measure(fn)
+                times.append(dt)
+                peaks.append(peak)
+            verdict = (
+                f" ({'OK' if max(times) < 2.0 else 'OVER'} target 2 s)" if "PDF" in what else ""
             )
-            times.append(dt)
-            peaks.append(peak)
-            size = len(pdf)
+            print(
+                f"{what}: best {min(times):.3f} s, worst {max(times):.3f} s, "
+                f"peak {max(peaks):.1f} MiB{verdict}"
+            )
+        print(f"PDF: {len(pdf) / 1024:.0f} KiB")
+
+        def forget_cycles():
+            with unit_of_work(b.factory) as s:
+                s.execute(delete(AnalysisCycle))
+
+        forget_cycles()
+        tic = time.perf_counter()
+        report()
         print(
-            f"session report: best {min(times):.3f} s, worst {max(times):.3f} s, "
-            f"peak {max(peaks):.1f} MiB, {size / 1024:.0f} KiB PDF "
-            f"({'OK' if max(times) < 2.0 else 'OVER'} target 2 s)"
+            f"first report after the upgrade (cycles of {args.walks} analyses recomputed "
+            f"from the stored samples): {time.perf_counter() - tic:.3f} s"
         )
-        exp, dt, peak = measure(lambda: reports.trial_export_zip(b.read_factory, b.trial_ids[0][0]))
+
+        exp, dt, peak = measure(lambda: reports.trial_export_zip(b.read_factory, ids[0]))
         print(
-            f"trial export zip ({args.trial_s:g} s trial, recomputed): {dt:.3f} s, "
+            f"trial export zip ({args.walk_s:g} s walk, recomputed): {dt:.3f} s, "
             f"peak {peak:.1f} MiB, {len(exp.data) / 2**20:.1f} MiB zip"
         )
-        b2 = reports.load_session_report(b.read_factory, sid, trial_id=b.trial_ids[0][1])
+        one = reports.load_session_report(b.read_factory, sid, walks="1")
         _, dt, peak = measure(
-            lambda: reports.compare_pdf(reports.load_session_report(b.read_factory, sid), b2)
+            lambda: reports.compare_pdf(reports.load_session_report(b.read_factory, sid), one)
         )
-        print(f"comparison report: {dt:.3f} s, peak {peak:.1f} MiB")
+        print(f"comparison report (pooled visit against walk 1): {dt:.3f} s, peak {peak:.1f} MiB")
     return 0
 
 
