@@ -1,8 +1,8 @@
 """Clinical reports (PDF) and trial exports (zip), built from the stored analyses.
 
-- :mod:`.data`: :func:`load_session_report` reads everything a session report needs in one
-  read-only unit of work (patient, session, clinician, calibration, trials and their stored
-  analyses) into a :class:`SessionData`.
+- :mod:`.data`: :func:`load_session_report` reads everything a session report needs
+  (patient, session, clinician, calibrations, the pooled analysis of the walks that count)
+  into a :class:`SessionData`.
 - :mod:`.layout`: number formatting, fonts, styles, tables and the page template.
 - :mod:`.charts`: the vector charts of the joint angles over the gait cycle.
 - :mod:`.session_report` / :mod:`.compare_report`: :func:`session_pdf` / :func:`compare_pdf`
@@ -13,8 +13,8 @@
   samples (``services.analysis``) and writes the CSV tables, an OpenSim ``.mot`` of the
   angles and an OpenSim quaternion ``.sto`` of the orientations.
 
-Numbers in the PDF are the stored analysis' (what ``GET /api/trials/{id}/analysis``
-returns), named and rounded as the parameter catalogue says (:mod:`gaitdash.core.catalogue`:
+Numbers in the session and comparison PDFs are the session's pooled analysis'
+(:mod:`gaitdash.services.visit`, what ``GET /api/sessions/{id}/analysis`` returns), named and rounded as the parameter catalogue says (:mod:`gaitdash.core.catalogue`:
 ``label``, ``heading``, ``decimals``); the CSV ``parameters_summary.csv`` holds the same
 stored values unrounded.
 """
