@@ -32,6 +32,44 @@ class Built:
     trial_ids: list  #: per session, a list of trial ids
 
 
+def _calibration(s, session_id, t, q) -> int:
+    """The first 5 s of a simulated recording stored as the session's accepted calibration."""
+    cal_mask = t <= 5.0
+    cal = CalibrationRepo(s).create(
+        session_id,
+        window_start_s=float(t[0]),
+        window_end_s=float(t[cal_mask][-1]),
+        offsets={},
+        spread_deg={k: 0.2 for k in q},
+        verdict="accepted",
+        pelvis_tilt_deg=3.0,
+    )
+    CalibrationRepo(s).append_chunk(cal.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in q.items()})
+    return cal.id
+
+
+def stored_recording(read_factory, trial_id):
+    """A stored trial as the analysis reads it: (Recording, calibration window)."""
+    from gaitdash.services.analysis import combined_recording
+
+    with unit_of_work(read_factory) as s:
+        trial = TrialRepo(s).require(trial_id)
+        return combined_recording(
+            CalibrationRepo(s).load_samples(trial.calibration_id),
+            TrialRepo(s).load_samples(trial_id),
+            list(trial.sensors),
+        )
+
+
+def new_session(b, *, started_at, notes=None) -> int:
+    """A new session of the built patient and user (no walk yet)."""
+    with unit_of_work(b.factory) as s:
+        row = SessionRepo(s).create(
+            b.patient_id, b.user_id, "simulator", notes=notes, started_at=started_at
+        )
+        return row.id
+
+
 def add_session(
     factory,
     patient_id,
@@ -59,20 +97,7 @@ def add_session(
             sensor_placement={"pelvis": "sacrum, belt", "right_thigh": "lateral thigh, strap"},
             started_at=started_at,
         )
-        cal_mask = t <= 5.0
-        cal = CalibrationRepo(s).create(
-            sess.id,
-            window_start_s=float(t[0]),
-            window_end_s=float(t[cal_mask][-1]),
-            offsets={},
-            spread_deg={k: 0.2 for k in sensors},
-            verdict="accepted",
-            pelvis_tilt_deg=3.0,
-        )
-        CalibrationRepo(s).append_chunk(
-            cal.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in q.items()}
-        )
-        session_id, cal_id = sess.id, cal.id
+        session_id, cal_id = sess.id, _calibration(s, sess.id, t, q)
     trial_ids = []
     for k in range(n_trials):
         a, b = 5.0 + k * trial_s, 5.0 + (k + 1) * trial_s
@@ -147,22 +172,10 @@ def add_walk(
     rec = walk.recording()
     t, q = rec.time_s, rec.quaternions
     sensors = list(rec.sensors)
-    cal_mask = t <= 5.0
     with unit_of_work(factory) as s:
-        cal = CalibrationRepo(s).create(
-            session_id,
-            window_start_s=float(t[0]),
-            window_end_s=float(t[cal_mask][-1]),
-            offsets={},
-            spread_deg={k: 0.2 for k in sensors},
-            verdict="accepted",
-            pelvis_tilt_deg=3.0,
-        )
-        CalibrationRepo(s).append_chunk(
-            cal.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in q.items()}
-        )
+        cal_id = _calibration(s, session_id, t, q)
         tr = TrialRepo(s).create(
-            session_id, sensors=sensors, sample_rate_hz=100.0, calibration_id=cal.id
+            session_id, sensors=sensors, sample_rate_hz=100.0, calibration_id=cal_id
         )
         for seq, c in enumerate(np.arange(5.0, 5.0 + seconds, 1.0)):
             m = (t > c) & (t <= c + 1.0)
@@ -184,18 +197,11 @@ def visit(tmp_path, walks, *, birth=dt.date(1980, 5, 1), password=None):
 
         with unit_of_work(b.factory) as s:
             UserRepo(s).set_password_hash(b.user_id, hash_password(password))
-    with unit_of_work(b.factory) as s:
-        sid = (
-            SessionRepo(s)
-            .create(
-                b.patient_id,
-                b.user_id,
-                "simulator",
-                notes="Visit notes: walks with a stick outdoors.",
-                started_at=dt.datetime(2026, 3, 10, 9, 30, tzinfo=dt.UTC),
-            )
-            .id
-        )
+    sid = new_session(
+        b,
+        notes="Visit notes: walks with a stick outdoors.",
+        started_at=dt.datetime(2026, 3, 10, 9, 30, tzinfo=dt.UTC),
+    )
     ids = [add_walk(b.factory, sid, seed=k, **w) for k, w in enumerate(walks)]
     b.session_ids.append(sid)
     b.trial_ids.append(ids)

@@ -20,13 +20,12 @@ from gaitdash.core import catalogue
 from gaitdash.formats.exports import neutralise, read_mot, safe_filename
 from gaitdash.formats.opensim import read_opensim_sto
 from gaitdash.services import reports
-from gaitdash.services.analysis import combined_recording
 from gaitdash.services.reports import layout
 from gaitdash.services.reports.compare_report import COMPARED
 from gaitdash.storage.db import unit_of_work
-from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
+from gaitdash.storage.repositories import AuditRepo
 
-from tests.helpers.reportdata import build
+from tests.helpers.reportdata import build, stored_recording
 
 POPPLER = all(shutil.which(t) for t in ("pdftotext", "pdfinfo", "pdftoppm"))
 needs_poppler = pytest.mark.skipif(not POPPLER, reason="poppler-utils not installed")
@@ -371,13 +370,7 @@ def test_opensim_files_round_trip(api, tmp_path):
     )
     (tmp_path / "o.sto").write_bytes(z.read("orientations.sto"))
     back = read_opensim_sto(tmp_path / "o.sto").recording
-    with unit_of_work(b.read_factory) as s:
-        trial = TrialRepo(s).require(tid)
-        rec, _ = combined_recording(
-            CalibrationRepo(s).load_samples(trial.calibration_id),
-            TrialRepo(s).load_samples(tid),
-            list(trial.sensors),
-        )
+    rec, _ = stored_recording(b.read_factory, tid)
     assert back.n_samples == rec.n_samples
     np.testing.assert_allclose(back.time_s, rec.time_s, atol=1e-6)
     for sensor in rec.sensors:

@@ -35,19 +35,7 @@ def two_visits(tmp_path_factory):
     visit.update_trial(
         b.factory, ids[3], {"excluded_from_reports": True, "excluded_reason": "phone call"}
     )
-    from gaitdash.storage.repositories import SessionRepo
-
-    with unit_of_work(b.factory) as s:
-        sid2 = (
-            SessionRepo(s)
-            .create(
-                b.patient_id,
-                b.user_id,
-                "simulator",
-                started_at=dt.datetime(2026, 4, 10, 9, 30, tzinfo=dt.UTC),
-            )
-            .id
-        )
+    sid2 = reportdata.new_session(b, started_at=dt.datetime(2026, 4, 10, 9, 30, tzinfo=dt.UTC))
     ids2 = [
         reportdata.add_walk(b.factory, sid2, preset="stiff_knee", seconds=20, seed=10 + k)
         for k in range(2)

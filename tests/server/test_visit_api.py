@@ -9,11 +9,13 @@ import pytest
 from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
-from gaitdash.services.analysis import analyze_stored, combined_recording
+from gaitdash.services.analysis import analyze_stored
 from gaitdash.storage.db import unit_of_work
-from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
+from gaitdash.storage.repositories import AuditRepo, TrialRepo
 
-from tests.helpers.reportdata import visit
+from tests.helpers.reportdata import stored_recording, visit
+
+from .test_api import _error
 
 PASSWORD = "correct horse battery"
 
@@ -41,22 +43,7 @@ def app_visit(tmp_path_factory):
 
 def truth(b, trial_id):
     """The walk analysed again, independently of the stored cycles."""
-    with unit_of_work(b.read_factory) as s:
-        trial = TrialRepo(s).require(trial_id)
-        rec, window = combined_recording(
-            CalibrationRepo(s).load_samples(trial.calibration_id),
-            TrialRepo(s).load_samples(trial_id),
-            list(trial.sensors),
-        )
-    return analyze_stored(rec, window)
-
-
-def _error(r, status, *words):
-    assert r.status_code == status, r.text
-    body = r.json()
-    assert set(body) == {"error", "detail"}
-    for w in words:
-        assert w in body["detail"].lower(), body
+    return analyze_stored(*stored_recording(b.read_factory, trial_id))
 
 
 def test_default_pool_is_numpy_over_the_union_and_ticking_changes_it(app_visit):

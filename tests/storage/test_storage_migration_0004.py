@@ -52,27 +52,26 @@ def _old_visit(path):
             "spread_deg, verdict, created_at) VALUES (1, 1, ?, ?, '{}', '{}', 'accepted', ?)",
             (float(t[0]), float(t[cal][-1]), NOW),
         )
-        chunk = (
-            "INSERT INTO sample_chunks (trial_id, calibration_id, seq, t_start_s, t_end_s, n, "
-            "sensors, time_s, quats) VALUES (?, ?, 0, ?, ?, ?, ?, ?, ?)"
-        )
 
-        def blob(mask):
-            return to_blob(np.stack([q[s][mask] for s in sensors], axis=1))
+        def chunk(trial_id, cal_id, mask):
+            """One chunk of the masked samples, owned by a trial or a calibration."""
+            quats = np.stack([q[name][mask] for name in sensors], axis=1)
+            c.execute(
+                "INSERT INTO sample_chunks (trial_id, calibration_id, seq, t_start_s, t_end_s, "
+                "n, sensors, time_s, quats) VALUES (?, ?, 0, ?, ?, ?, ?, ?, ?)",
+                (
+                    trial_id,
+                    cal_id,
+                    float(t[mask][0]),
+                    float(t[mask][-1]),
+                    int(mask.sum()),
+                    json.dumps(sensors),
+                    to_blob(t[mask]),
+                    to_blob(quats),
+                ),
+            )
 
-        c.execute(
-            chunk,
-            (
-                None,
-                1,
-                float(t[cal][0]),
-                float(t[cal][-1]),
-                int(cal.sum()),
-                json.dumps(sensors),
-                to_blob(t[cal]),
-                blob(cal),
-            ),
-        )
+        chunk(None, 1, cal)
         walk = ~cal
         c.execute(
             "INSERT INTO trials (id, session_id, calibration_id, started_at, stopped_at, state, "
@@ -80,19 +79,7 @@ def _old_visit(path):
             "?, ?, 'first walk')",
             (NOW, NOW, json.dumps(sensors), int(walk.sum())),
         )
-        c.execute(
-            chunk,
-            (
-                1,
-                None,
-                float(t[walk][0]),
-                float(t[walk][-1]),
-                int(walk.sum()),
-                json.dumps(sensors),
-                to_blob(t[walk]),
-                blob(walk),
-            ),
-        )
+        chunk(1, None, walk)
         c.execute(
             "INSERT INTO analyses (id, trial_id, created_at, settings, summary, curves, "
             "software_version) VALUES (1, 1, ?, '{}', ?, ?, '0.9')",
