@@ -467,3 +467,112 @@ def test_audit_log_is_append_only(uow, engine, seeded):
             conn.execute(text(sql))
     with uow() as s:
         assert [(e.id, e.action) for e in AuditRepo(s).list()] == [(eid, "patient.read")]
+
+
+def test_analysis_cycles_round_trip_and_go_with_their_analysis(uow, factory, seeded):
+    rng = np.random.default_rng(0)
+    curves = rng.normal(0, 10, (2, 101))
+    with uow() as s:
+        trial = TrialRepo(s).create(seeded["session_id"], sensors=["pelvis"], sample_rate_hz=100)
+        a = AnalysisRepo(s).create(
+            trial.id, settings={}, summary={}, curves={}, software_version="0.1.0"
+        )
+        assert not AnalysisRepo(s).has_cycles(a.id)
+        n = AnalysisRepo(s).add_cycles(
+            a.id,
+            [
+                {
+                    "side": "left",
+                    "cycle_index": 1,
+                    "start_s": 1.1,
+                    "end_s": 2.2,
+                    "accepted": False,
+                    "reason": "toe off missing",
+                    "angles": ["knee_flexion", "hip_flexion"],
+                    "curves": curves[::-1],
+                    "parameters": {},
+                },
+                {
+                    "side": "left",
+                    "cycle_index": 0,
+                    "start_s": 0.0,
+                    "end_s": 1.1,
+                    "accepted": True,
+                    "reason": "",
+                    "angles": ["knee_flexion", "hip_flexion"],
+                    "curves": curves,
+                    "parameters": {"KFE3": 61.5, "step_time_s": np.nan},
+                },
+            ],
+        )
+        assert n == 2
+        with pytest.raises(InvalidValue, match="len\\(angles\\)"):
+            AnalysisRepo(s).add_cycles(
+                a.id,
+                [
+                    {
+                        "side": "left",
+                        "cycle_index": 2,
+                        "start_s": 0,
+                        "end_s": 1,
+                        "accepted": True,
+                        "angles": ["knee_flexion"],
+                        "curves": curves,
+                    }
+                ],
+            )
+        with pytest.raises(InvalidValue, match="side"):
+            AnalysisRepo(s).add_cycles(
+                a.id,
+                [
+                    {
+                        "side": "middle",
+                        "cycle_index": 2,
+                        "start_s": 0,
+                        "end_s": 1,
+                        "accepted": True,
+                        "angles": ["knee_flexion"],
+                        "curves": curves[:1],
+                    }
+                ],
+            )
+        aid = a.id
+    with factory() as s:
+        got = AnalysisRepo(s).cycles(aid)
+    assert [c["cycle_index"] for c in got] == [0, 1]  # in order, whatever the insert order
+    np.testing.assert_array_equal(got[0]["curves"], curves)  # float64, exactly
+    np.testing.assert_array_equal(got[1]["curves"], curves[::-1])
+    assert got[0]["parameters"] == {"KFE3": 61.5, "step_time_s": None}  # NaN stored as null
+    assert (got[1]["accepted"], got[1]["reason"]) == (False, "toe off missing")
+    with uow() as s:  # removed with their analysis (ON DELETE CASCADE)
+        s.execute(text("DELETE FROM analyses WHERE id = :id"), {"id": aid})
+    with factory() as s:
+        assert AnalysisRepo(s).cycles(aid) == []
+        assert s.scalar(text("SELECT count(*) FROM analysis_cycles")) == 0
+
+
+def test_trial_label_exclusion_and_session_selection(uow, seeded):
+    with uow() as s:
+        t = TrialRepo(s).create(seeded["session_id"], sensors=["pelvis"], sample_rate_hz=100)
+        assert (t.label, t.excluded_from_reports, t.excluded_reason) == (None, False, None)
+        TrialRepo(s).update(
+            t.id, label="  barefoot ", excluded_from_reports=True, excluded_reason="shoe off"
+        )
+        assert (t.label, t.excluded_from_reports, t.excluded_reason) == (
+            "barefoot",
+            True,
+            "shoe off",
+        )
+        TrialRepo(s).update(t.id, excluded_from_reports=False)  # back in: the reason goes
+        assert (t.excluded_from_reports, t.excluded_reason) == (False, None)
+        with pytest.raises(InvalidValue, match="80"):
+            TrialRepo(s).update(t.id, label="x" * 81)
+        with pytest.raises(InvalidValue, match="true or false"):
+            TrialRepo(s).update(t.id, excluded_from_reports="yes")
+        with pytest.raises(TypeError):
+            TrialRepo(s).update(t.id, n_samples=3)
+        sess = SessionRepo(s).update(seeded["session_id"], report_trials=[t.id, t.id])
+        assert sess.report_trials == [t.id]
+        with pytest.raises(InvalidValue, match="list of ids"):
+            SessionRepo(s).update(seeded["session_id"], report_trials=[True])
+        assert SessionRepo(s).update(seeded["session_id"], report_trials=None).report_trials is None

@@ -40,7 +40,8 @@ def _attachment(data: bytes, media: str, filename: str) -> Response:
     )
 
 
-def _choice(alignment: str, reference: str | None) -> None:
+def normative_choice(alignment: str, reference: str | None) -> None:
+    """Refuse (400, in words) an unknown band alignment or normal reference."""
     if alignment not in normative.ALIGNMENTS:
         raise InvalidInput(f"alignment must be one of {', '.join(normative.ALIGNMENTS)}")
     if reference is not None:
@@ -73,7 +74,7 @@ async def session_report(
     standing; children schwartz2008:free); ``alignment``: normal bands as published or
     mean-offset-aligned."""
     st = state(request)
-    _choice(alignment, reference)
+    normative_choice(alignment, reference)
 
     def build():
         data = load_session_report(
@@ -118,7 +119,7 @@ async def compare_report(
     """Two sessions of one patient compared (PDF): overlaid curves, parameter changes, each
     session its pooled analysis (its stored selection of walks, named in the header)."""
     st = state(request)
-    _choice("published", reference)
+    normative_choice("published", reference)
 
     def build():
         da = load_session_report(st.read_factory, a, reference=reference, factory=st.factory)
@@ -212,7 +213,7 @@ def trial_normative(
     reference subjects' leave-one-out GVS/GPS where the source has per-subject curves);
     ``gps_absolute`` the same against the absolute counterpart of a standing-referenced
     Schreiber band (else null)."""
-    _choice(alignment, reference)
+    normative_choice(alignment, reference)
     out = trial_normative_payload(state(request).read_factory, trial_id, reference, alignment)
     ref = out["reference"]
     audit(

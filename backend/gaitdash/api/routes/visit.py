@@ -12,6 +12,7 @@ import asyncio
 from fastapi import APIRouter, Depends, Query, Request
 
 from ...services import visit
+from ...services.errors import InvalidInput
 from ..deps import CurrentUser, audit, current_user, state
 from ..schemas import (
     ReportTrialsIn,
@@ -22,7 +23,7 @@ from ..schemas import (
     TrialPatchOut,
     VisitAnalysisOut,
 )
-from .reports import _choice
+from .reports import normative_choice
 
 router = APIRouter(prefix="/api", tags=["visit"])
 
@@ -59,7 +60,7 @@ async def session_analysis(
     same ``reference`` and ``alignment`` choices) plus ``flags`` (LOW / HIGH per side and
     Table 6 parameter); ``gps`` the Gait Profile Score of the pooled mean curves."""
     st = state(request)
-    _choice(alignment, reference)
+    normative_choice(alignment, reference)
     out = await asyncio.to_thread(
         visit.visit_payload,
         st.read_factory,
@@ -162,8 +163,6 @@ async def patch_session(
     st = state(request)
     changes = body.model_dump(exclude_unset=True)
     if "notes" not in changes:
-        from ...services.errors import InvalidInput
-
         raise InvalidInput("nothing to change: give notes (or null to clear them)")
     notes = await asyncio.to_thread(
         visit.update_session_notes,
