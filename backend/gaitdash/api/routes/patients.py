@@ -108,7 +108,8 @@ def update_patient(
 def patient_sessions(
     request: Request, patient_id: int, user: CurrentUser = Depends(current_user)
 ) -> list[dict]:
-    """The patient's sessions, newest first, with their trials."""
+    """The patient's sessions, newest first, with their trials (walk ``number``, ``label``,
+    ``excluded_from_reports``) and the stored choice of walks (``report_trials``)."""
     with unit_of_work(state(request).read_factory) as s:
         PatientRepo(s).require(patient_id)
         out = []
@@ -122,14 +123,18 @@ def patient_sessions(
                     "device": sess.device_driver,
                     "clinician_id": sess.clinician_id,
                     "notes": sess.notes,
+                    "report_trials": sess.report_trials,
                     "trials": [
                         {
                             "id": t.id,
+                            "number": i + 1,  # the walk's place in the session
+                            "label": t.label,
+                            "excluded_from_reports": bool(t.excluded_from_reports),
                             "state": t.state,
                             "started_at": t.started_at,
                             "n_samples": t.n_samples,
                         }
-                        for t in trials
+                        for i, t in enumerate(trials)
                     ],
                 }
             )
