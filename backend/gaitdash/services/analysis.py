@@ -67,6 +67,11 @@ def stored_sensor_map(analysis_row) -> dict[str, str]:
     return {str(k): str(v) for k, v in m.items()} if isinstance(m, dict) else {}
 
 
+def curve_json(values) -> list[float | None]:
+    """A curve as stored and served: degrees to 4 decimals, None where not finite."""
+    return [None if not np.isfinite(v) else round(float(v), 4) for v in np.asarray(values, float)]
+
+
 def curves_payload(result: GaitAnalysis) -> dict:
     """Mean and SD curves (101 points) per side and angle, JSON-ready."""
     out: dict = {}
@@ -75,8 +80,8 @@ def curves_payload(result: GaitAnalysis) -> dict:
         for col, curves in r.curves.items():
             m, s = mean_sd(curves)
             out[side][col[len(side) + 1 :]] = {
-                "mean": [None if not np.isfinite(v) else round(float(v), 4) for v in m],
-                "sd": [None if not np.isfinite(v) else round(float(v), 4) for v in s],
+                "mean": curve_json(m),
+                "sd": curve_json(s),
                 "cycles": int(curves.shape[0]),
             }
         out[side]["_toe_off_percent"] = (

@@ -22,13 +22,12 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
 
-import numpy as np
-
 from ..core.pooling import pool_curves, pooled_summary, stance_percent
 from ..core.summary import AnalysisSummary
 from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, AuditRepo, SessionRepo, TrialRepo
 from . import normative
+from .analysis import curve_json
 from .errors import Unprocessable
 
 __all__ = [
@@ -270,8 +269,8 @@ def pooled_visit(
         pooled = pool_curves(accepted[side])
         curves[side] = {
             angle: {
-                "mean": _list(c["mean"]),
-                "sd": _list(c["sd"]),
+                "mean": curve_json(c["mean"]),
+                "sd": curve_json(c["sd"]),
                 "n": c["n"],
                 "cycles": c["n"],
             }
@@ -289,10 +288,6 @@ def pooled_visit(
     sides_present = [s for s in SIDES if s in summary.sides] or list(SIDES)
     out.caption = caption(out.included, {s: out.n_cycles[s] for s in sides_present})
     return out
-
-
-def _list(a) -> list[float | None]:
-    return [None if not np.isfinite(v) else round(float(v), 4) for v in np.asarray(a, float)]
 
 
 def visit_reference(read_factory, session_id: int, reference: str | None):
