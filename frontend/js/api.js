@@ -1,6 +1,8 @@
 // The one way the page talks HTTP to the server: JSON in and out, the login cookie, the
 // CSRF header on every write, and errors turned into sentences a clinician can act on.
 
+import { bandQuery } from "./bands.js";
+
 const CSRF_KEY = "gaitdash.csrf";
 
 /** A failed request: status (0 = no answer), kind (the server's "error"), detail (words). */
@@ -187,11 +189,26 @@ export const api = {
   /** keep: {side: [bool per candidate cycle, in cycle_list order]} -> the new analysis */
   chooseCycles: (trialId, keep) => post(`/api/trials/${q(trialId)}/cycles`, { keep }),
   swapSensors: (trialId, pairs, reset = false) => post(`/api/trials/${q(trialId)}/swap`, { pairs, reset }),
-  normative: (trialId) => get(`/api/trials/${q(trialId)}/normative`),
+  /** choice: {reference, alignment} (bands.js); null = the default for the patient's age */
+  normative: (trialId, choice) => get(`/api/trials/${q(trialId)}/normative${bandQuery(choice)}`),
+  /** the session's pooled analysis of the walks that count (choice as for normative) */
+  sessionAnalysis: (id, choice) => get(`/api/sessions/${q(id)}/analysis${bandQuery(choice)}`),
+  /** trialIds: the walks that count in the session's report; null = back to the default */
+  setReportTrials: (id, trialIds) => request("PUT", `/api/sessions/${q(id)}/report-trials`, { trials: trialIds }),
+  /** body: {label?, notes?, excluded_from_reports?, excluded_reason?} */
+  updateTrial: (trialId, body) => patch(`/api/trials/${q(trialId)}`, body),
+  updateSession: (id, body) => patch(`/api/sessions/${q(id)}`, body),
   recordingCsvUrl: (trialId) => `/api/trials/${q(trialId)}/recording.csv`,
   exportZipUrl: (trialId) => `/api/trials/${q(trialId)}/export.zip`,
   exportC3dUrl: (trialId) => `/api/trials/${q(trialId)}/export.c3d`,
-  reportPdfUrl: (sessionId, trialId) => `/api/sessions/${q(sessionId)}/report.pdf?trial=${q(trialId)}`,
+  reportPdfUrl: (sessionId, trialId, choice) => `/api/sessions/${q(sessionId)}/report.pdf?trial=${q(trialId)}${bandQuery(choice).replace("?", "&")}`,
+  /** the pooled report of the walks given (trial ids; empty = the session's choice) */
+  sessionReportPdfUrl: (sessionId, trialIds, choice) => {
+    const params = new URLSearchParams(bandQuery(choice).slice(1));
+    if (trialIds && trialIds.length) params.set("trials", trialIds.join(","));
+    const qs = params.toString();
+    return `/api/sessions/${q(sessionId)}/report.pdf${qs ? `?${qs}` : ""}`;
+  },
 };
 
 /** "Could not save the patient: the server did not answer ..." */

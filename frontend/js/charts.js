@@ -550,3 +550,50 @@ export async function drawTrend(container, trend, labels) {
   await Promise.all(jobs.map((j) => Plotly.newPlot(j.plot, j.traces, j.layout, { displayModeBar: false, responsive: true })));
   return () => plots.forEach((pl) => Plotly.purge(pl));
 }
+
+/** Short names of the Gait Variable Scores (the MAP's bars). */
+export const GVS_LABELS = {
+  hip_flexion: "Hip flex/ext", hip_abduction: "Hip ab/add", hip_internal_rotation: "Hip rotation",
+  knee_flexion: "Knee flex/ext", knee_abduction: "Knee ab/add", knee_internal_rotation: "Knee rotation",
+  ankle_dorsiflexion: "Ankle dorsi/plantar", ankle_eversion: "Ankle ev/inv", ankle_internal_rotation: "Ankle rotation",
+};
+
+/**
+ * The Movement Analysis Profile (Baker 2009): per variable, the Gait Variable Score of each
+ * side as a bar, the reference subjects' own leave-one-out GVS as a grey box (mean ± 1 SD),
+ * and the GPS (per side) as the last group. gps: the server's gait_profile answer.
+ */
+export async function drawMap(container, gps) {
+  const Plotly = await loadPlotly();
+  const vars = gps.variables || [];
+  const x = [...vars.map((v) => GVS_LABELS[v] || v), "GPS"];
+  const sides = DRAW_ORDER.filter((sd) => gps.gvs && gps.gvs[sd]).reverse(); // right first
+  const traces = sides.map((sd) => ({
+    x, y: [...vars.map((v) => gps.gvs[sd][v] ?? null), gps.gps ? gps.gps[sd] ?? null : null],
+    type: "bar", name: SIDE_LABELS[sd], marker: { color: SIDE_COLORS[sd] },
+    hovertemplate: `${SIDE_LABELS[sd]} %{x}: %{y:.1f}°<extra></extra>`,
+  }));
+  const loo = gps.reference && gps.reference.loo;
+  const shapes = [];
+  if (loo) {
+    const stats = [...vars.map((v) => loo.gvs[v]), loo.gps_side];
+    stats.forEach((st, i) => {
+      if (!st) return;
+      shapes.push({ type: "rect", xref: "x", yref: "y", x0: i - 0.45, x1: i + 0.45,
+        y0: Math.max(0, st.mean - st.sd), y1: st.mean + st.sd, layer: "below",
+        fillcolor: "rgba(120,120,120,0.25)", line: { width: 0 } });
+      shapes.push({ type: "line", xref: "x", yref: "y", x0: i - 0.45, x1: i + 0.45, y0: st.mean, y1: st.mean,
+        line: { color: "#57606a", width: 1.5 } });
+    });
+  }
+  const layout = baseLayout({ barmode: "group", shapes, showlegend: true,
+    legend: { orientation: "h", y: 1.12, x: 0 } });
+  layout.margin = { l: 48, r: 10, t: 30, b: 60 };
+  layout.xaxis.type = "category";
+  layout.yaxis.rangemode = "tozero";
+  layout.yaxis.title = { text: "GVS (°)" };
+  const plot = h("div", { class: "map-plot" });
+  container.replaceChildren(plot);
+  await Plotly.newPlot(plot, traces, layout, { displayModeBar: false, responsive: true });
+  return () => Plotly.purge(plot);
+}

@@ -11,7 +11,8 @@
 //   #/patients/:id/sessions/new      new session: device
 //   #/patients/:id/compare?a=S&b=T   two sessions of the patient overlaid
 //   #/sessions/:id                   session: placement, calibration, live view and trials
-//   #/sessions/:id/trials/:trialId   results of a trial
+//   #/sessions/:id/results[?reference=R&alignment=A]  the session's walks pooled (band chosen)
+//   #/sessions/:id/trials/:trialId[?reference=R&alignment=A]  results of a trial (band chosen)
 
 import { api, maybeLoggedIn, onUnauthorized } from "./api.js";
 import { h, text } from "./dom.js";
@@ -23,6 +24,7 @@ import { viewPatientForm } from "./screens/patient-form.js";
 import { viewPatients } from "./screens/patients.js";
 import { viewResults } from "./screens/results.js";
 import { viewSession } from "./screens/session.js";
+import { viewSessionResults } from "./screens/session-results.js";
 import { errorBox } from "./widgets.js";
 
 const ROUTES = [
@@ -35,7 +37,8 @@ const ROUTES = [
   [/^#\/patients\/(\d+)\/compare\?a=(\d+)&b=(\d+)$/, "patient-compare", (root, ctx, m) => viewCompare(root, ctx, { patientId: Number(m[1]), a: Number(m[2]), b: Number(m[3]) })],
   [/^#\/patients\/(\d+)\/sessions\/new$/, "session-new", (root, ctx, m) => viewNewSession(root, ctx, { patientId: m[1] })],
   [/^#\/sessions\/(\d+)$/, "session", (root, ctx, m) => viewSession(root, ctx, { id: Number(m[1]) })],
-  [/^#\/sessions\/(\d+)\/trials\/(\d+)$/, "results", (root, ctx, m) => viewResults(root, ctx, { sessionId: Number(m[1]), trialId: Number(m[2]) })],
+  [/^#\/sessions\/(\d+)\/results(?:\?.*)?$/, "results", (root, ctx, m) => viewSessionResults(root, ctx, { sessionId: Number(m[1]) })],
+  [/^#\/sessions\/(\d+)\/trials\/(\d+)(?:\?.*)?$/, "results", (root, ctx, m) => viewResults(root, ctx, { sessionId: Number(m[1]), trialId: Number(m[2]) })],
 ];
 
 const app = {

@@ -1,12 +1,35 @@
-// #/patients/:id/compare?a=S&b=T: two sessions of one patient overlaid (each by the trial its
-// report uses): the nine curves, and every parameter with its change (second − first).
+// #/patients/:id/compare?a=S&b=T: two sessions of one patient overlaid, each the pool of the
+// walks that count in its report (which walks, said on the page): the nine curves, and every
+// parameter with its change (second − first) and its LOW / HIGH flag against the band.
 
-import { api } from "../api.js";
+import { api, ApiError } from "../api.js";
+import { bandCaption, flagBadge, rangeText } from "../bands.js";
 import { drawCompareCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace } from "../dom.js";
 import { fmtDateTime, num, signed } from "../format.js";
 import { catalogue, value } from "../parameters.js";
 import { add, breadcrumbs, errorBox, failPage, heading, legendSwatch, linkButton, loading } from "../widgets.js";
+import { poolWords } from "./session-results.js";
+
+/** One side of the comparison: the session's pooled analysis (the walks that count in its
+ * report), or, where the server has no pooled analysis, the trial its report used to show. */
+async function sessionRun(x) {
+  try {
+    const pooled = await api.sessionAnalysis(x.id);
+    if (!(pooled.parameters && pooled.parameters.sides && Object.keys(pooled.parameters.sides).length)) {
+      throw new Error(`session ${x.id} has no walk with accepted cycles in its report`);
+    }
+    return { label: `Session ${x.id}`, session: x, analysis: pooled.parameters, curves: pooled.curves || {},
+      holds: poolWords(pooled), gps: pooled.gps || (pooled.normative && pooled.normative.gps) || null,
+      normative: pooled.normative && pooled.normative.reference ? pooled.normative : await api.normative(
+        (pooled.trials.find((t) => t.included) || pooled.trials[0]).trial_id).catch(() => null) };
+  } catch (err) {
+    if (!(err instanceof ApiError && err.status === 404 && x.report_trial_id !== null && x.report_trial_id !== undefined)) throw err;
+  }
+  const [analysis, normative] = await Promise.all([api.analysis(x.report_trial_id), api.normative(x.report_trial_id).catch(() => null)]);
+  return { label: `Session ${x.id}`, session: x, analysis, curves: analysis.curves || {}, holds: `trial ${x.report_trial_id}`,
+    gps: normative ? normative.gps : null, normative };
+}
 
 /** Two sessions of one patient overlaid: curves, and every parameter with its change. */
 export async function viewCompare(root, ctx, { patientId, a, b }) {
@@ -15,6 +38,7 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
   let patient;
   let runs;
   let cat;
+  let normative = null;
   try {
     const [pat, trend, c] = await Promise.all([api.patient(patientId), api.patientTrend(patientId), catalogue()]);
     cat = c;
@@ -22,15 +46,11 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
     const pick = (sid) => {
       const x = trend.sessions.find((y) => y.id === sid);
       if (!x) throw new Error(`session ${sid} is not one of ${pat.name}'s sessions`);
-      if (x.report_trial_id === null) throw new Error(`session ${sid} has no analysed trial yet`);
       return x;
     };
     const [sa, sb] = [pick(a), pick(b)];
-    const [aa, ab] = await Promise.all([api.analysis(sa.report_trial_id), api.analysis(sb.report_trial_id)]);
-    runs = [{ label: `Session ${a}`, session: sa, analysis: aa, curves: aa.curves || {} },
-      { label: `Session ${b}`, session: sb, analysis: ab, curves: ab.curves || {} }];
-    // the Gait Profile Score of each trial, as the trend computes it (default band by age)
-    for (const r of runs) r.gps = trend.trials.find((t) => t.trial_id === r.session.report_trial_id) || null;
+    runs = await Promise.all([sa, sb].map((x) => sessionRun(x)));
+    normative = runs[0].normative;
   } catch (err) {
     failPage(root, "Compare sessions", err, "Could not compare the sessions",
       patient ? linkButton(`Back to ${patient.name}`, `#/patients/${patientId}`) : null);
@@ -43,7 +63,7 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
   const curvesBox = h("div", { class: "cycle-charts", id: "compare-charts" }, loading("the curves"));
   const legend = h("p", { class: "legend" },
     runs.map((r, i) => h("span", { class: "legend-item" }, h("span", { class: `line-swatch${i ? " dashed" : ""}`, "aria-hidden": "true" }),
-      `${r.label} (${fmtDateTime(r.session.started_at)}, trial ${r.session.report_trial_id}): ${i ? "dashed" : "solid"}`)),
+      `${r.label} (${fmtDateTime(r.session.started_at)}, ${r.holds}): ${i ? "dashed" : "solid"}`)),
     sides.map((side) => legendSwatch(SIDE_COLORS[side], SIDE_LABELS[side])));
   const mean = (r, side, p) => {
     const v = value(r.analysis, side, p);
@@ -52,32 +72,35 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
   // every Table 6 and spatio-temporal parameter of the catalogue, its heading and decimals
   const rows = [...cat.group("table6").map((p) => [`${p.id} ${p.heading}`, p]),
     ...cat.group("spatiotemporal").map((p) => [p.heading, p])];
+  const ranges = (normative && normative.table6) || {};
+  const caption = normative ? normative.reference.caption : "";
+  const flagged = (p, v) => (p.group === "table6" ? flagBadge(v, ranges[p.id], caption, p.decimals) : null);
   const table = h("table", { class: "data", id: "compare-table" },
-    h("caption", {}, "Means over the accepted cycles; change = second minus first"),
+    h("caption", {}, "Means over the accepted cycles; change = second minus first",
+      Object.keys(ranges).length ? `; Table 6 normal range: mean ± 1 SD of ${caption}; LOW / HIGH: the session's mean is outside it` : ""),
     h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
+      Object.keys(ranges).length ? h("th", { scope: "col", class: "num" }, "Normal range") : null,
       sides.flatMap((sd) => [runs[0].label, runs[1].label, "Change"].map((c) => h("th", { scope: "col", class: "num" }, `${SIDE_LABELS[sd]}: ${c}`))))),
-    h("tbody", {}, rows.map(([label, p]) => h("tr", {}, h("th", { scope: "row" }, label),
+    h("tbody", {}, rows.map(([label, p]) => h("tr", { dataset: { param: p.id } }, h("th", { scope: "row" }, label),
+      Object.keys(ranges).length ? h("td", { class: "num range" }, p.group === "table6" ? rangeText(ranges[p.id], p.decimals) : "") : null,
       sides.flatMap((sd) => {
         const x = mean(runs[0], sd, p);
         const y = mean(runs[1], sd, p);
         const change = typeof x === "number" && typeof y === "number" ? y - x : undefined;
-        return [h("td", { class: "num" }, num(x, p.decimals)), h("td", { class: "num" }, num(y, p.decimals)),
+        return [h("td", { class: "num", dataset: { run: "a", side: sd } }, num(x, p.decimals), " ", flagged(p, x)),
+          h("td", { class: "num", dataset: { run: "b", side: sd } }, num(y, p.decimals), " ", flagged(p, y)),
           h("td", { class: "num" }, signed(change, p.decimals))];
       })))));
   replace(root,
     breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patientId}`], [`Sessions ${a} and ${b}`, null]]),
     heading(`Sessions ${a} and ${b}: ${patient.name}`, h("div", { class: "head-actions" }, pdf)),
     h("section", { "aria-labelledby": "cmp-h" }, h("h2", { id: "cmp-h" }, "Joint angles over the gait cycle"),
-      h("p", { class: "muted" }, "Each session shows its trial with the most accepted cycles (as in its report)."),
+      h("p", { class: "muted", id: "compare-walks" }, runs.map((r) => `${r.label}: ${r.holds}. `),
+        "Each session is the pool of the walks that count in its report (ticked on its session page)."),
+      normative ? h("p", { class: "muted", id: "band-caption" }, bandCaption(normative)) : null,
       legend, curvesBox),
     h("section", { class: "card", "aria-labelledby": "cmpt-h" }, h("h2", { id: "cmpt-h" }, "Parameters"), table));
   root.querySelector("#compare-table").after(gpsTable(runs));
-  let normative = null;
-  try {
-    normative = await api.normative(runs[0].session.report_trial_id);
-  } catch (err) {
-    normative = null;
-  }
   try {
     ctx.onLeave(await drawCompareCurves(curvesBox, runs, normative));
   } catch (err) {
@@ -87,13 +110,13 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
 
 /** The Gait Profile Score (Baker 2009) of both sessions per side and overall, and its change. */
 function gpsTable(runs) {
+  // r.gps: normative.gait_profile's answer {gps: {side: deg}, overall, reference: {caption}}
   const gps = (r, key) => {
     if (!r.gps) return undefined;
-    if (key === "overall") return r.gps.gps ? r.gps.gps.overall : undefined;
-    return r.gps.sides && r.gps.sides[key] ? r.gps.sides[key].gps : undefined;
+    return key === "overall" ? r.gps.overall : (r.gps.gps || {})[key];
   };
   const keys = ["right", "left", "overall"].filter((k) => runs.some((r) => typeof gps(r, k) === "number"));
-  const ref = runs[0].gps && runs[0].gps.gps ? runs[0].gps.gps.reference : "";
+  const ref = runs[0].gps && runs[0].gps.reference ? runs[0].gps.reference.caption : "";
   return h("table", { class: "data", id: "compare-gps" },
     h("caption", {}, `Gait Profile Score (°, RMS of the hip, knee and ankle Gait Variable Scores against ${ref || "the default band"}); lower is closer to normal; change = second minus first`),
     h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "GPS"),

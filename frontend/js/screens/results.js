@@ -3,7 +3,8 @@
 // recompute), the calibration, and the exports (CSV, ZIP, PDF).
 
 import { api } from "../api.js";
-import { drawCycleCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
+import { bandChoice, bandChooser, bandQuery, flagBadge, rangeText } from "../bands.js";
+import { drawCycleCurves, drawMap, GVS_LABELS, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { timeline, TURN_REASON } from "../timeline.js";
 import { fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, trialDuration } from "../format.js";
@@ -27,8 +28,12 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     failPage(root, `Trial ${trialId}`, err, "Could not load the trial");
     return;
   }
+  const choice = bandChoice();
+  // normal bands are optional: without them (e.g. no normative data) the curves still show
+  let normative = null;
   try {
     analysis = await api.analysis(trialId);
+    normative = await api.normative(trialId, choice).catch(() => null); // after: it scores the stored curves
   } catch (err) {
     analysisError = err;
   }
@@ -40,9 +45,10 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     title: "Angles, events, cycles, curves and parameters as CSV, and OpenSim .mot/.sto files" });
   const c3d = linkButton("Angles and events (C3D)", api.exportC3dUrl(trialId), "btn", { download: `trial-${trialId}.c3d`, id: "export-c3d",
     title: "Plug-in Gait angle points (LHipAngles ... RAnkleAngles) and Foot Strike / Foot Off events" });
-  const pdf = linkButton("PDF report", api.reportPdfUrl(sessionId, trialId), "btn",
+  const pdf = linkButton("PDF report", api.reportPdfUrl(sessionId, trialId, choice), "btn",
     { download: `report-trial-${trialId}.pdf`, id: "export-pdf" });
   const exports = h("div", { class: "head-actions" }, csv, zip, c3d, pdf,
+    linkButton("Session view (walks pooled)", `#/sessions/${sessionId}/results${bandQuery(choice)}`, "btn", { id: "to-session-view" }),
     sess.live ? linkButton("Back to the live session", `#/sessions/${sessionId}`, "btn btn-primary", { id: "back-to-session" }) : null);
   replace(root,
     breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${sessionId}`, `#/sessions/${sessionId}`], [`Trial ${trialId}`, null]]),
@@ -55,20 +61,15 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
   }
   add(root, swapWarning(analysis, trialId, ctx));
   const sides = ["right", "left"].filter((sd) => analysis.sides && analysis.sides[sd]);
-  const curvesBox = h("div", { class: "cycle-charts", id: "cycle-charts" }, loading("the curves"));
-  const legend = h("p", { class: "legend" }, sides.map((side) => legendSwatch(SIDE_COLORS[side],
-    `${SIDE_LABELS[side]}: mean ± SD of ${analysis.sides[side].cycles} cycles`)),
-  h("span", { class: "legend-item" }, h("span", { class: "dash-swatch", "aria-hidden": "true" }), "toe off: stance | swing"));
-  add(root,
-    h("section", { "aria-labelledby": "curves-h" }, h("h2", { id: "curves-h" }, "Joint angles over the gait cycle"),
-      h("p", { class: "muted" }, "0 % and 100 % are heel strikes of the same foot; the dashed line is toe off (stance before it, swing after)."),
-      legend, curvesBox),
+  const curves = curvesSection(analysis, sides, normative, choice, ctx,
+    (sd) => `${SIDE_LABELS[sd]}: mean ± SD of ${analysis.sides[sd].cycles} cycles`);
+  add(root, curves.section,
     // --- time line (js/timeline.js): events, cycles, turns; click a cycle to toggle it ---
     h("section", { "aria-labelledby": "timeline-h" }, h("h2", { id: "timeline-h" }, "Time line"),
       timeline(analysis, sides, trialId, ctx, () => ctx.navigate(location.hash))),
     h("div", { class: "results-tables" },
       h("section", { class: "card", "aria-labelledby": "t6-h" }, h("h2", { id: "t6-h" }, "Discrete parameters (Table 6)"),
-        parameterTable(analysis, sides, cat)),
+        parameterTable(analysis, sides, cat, normative)),
       h("section", { class: "card", "aria-labelledby": "st-h" }, h("h2", { id: "st-h" }, "Spatio-temporal parameters"),
         spatioTable(analysis, sides, cat)),
       h("section", { class: "card", "aria-labelledby": "rej-h" }, h("h2", { id: "rej-h" }, "Rejected cycles"),
@@ -76,46 +77,95 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
       h("section", { class: "card wide", "aria-labelledby": "cyc-h" }, h("h2", { id: "cyc-h" }, "Cycles that count"),
         cycleChoice(analysis, sides, trialId, ctx)),
       h("section", { class: "card", "aria-labelledby": "calr-h" }, h("h2", { id: "calr-h" }, "Calibration"),
-        calibrationSummary(analysis.calibration, analysis.calibration_record))));
-  // normal bands are optional: without them (e.g. no normative data) the curves still show
-  let normative = null;
-  try {
-    normative = await api.normative(trialId);
-    const ref = normative.reference;
-    const note = `Grey band: normal range (mean ± SD), ${ref.label} — ${ref.population}; ` +
-      `${ref.measurement}. IMU frames can differ from marker-based frames by a constant offset: ` +
-      "compare shapes and ranges.";
-    add(legend, legendSwatch("rgba(120,120,120,0.35)", "normal range"));
-    curvesBox.before(h("p", { class: "muted", id: "normative-note" }, note));
-  } catch (err) {
-    normative = null;
-  }
-  try {
-    const purge = await drawCycleCurves(curvesBox, analysis.curves || {}, normative);
-    ctx.onLeave(purge);
-  } catch (err) {
-    replace(curvesBox, errorBox(err, "Curves unavailable"));
-  }
+        calibrationSummary(analysis.calibration, analysis.calibration_record))),
+    gpsSection(normative && normative.gps, ctx));
+  await curves.draw(analysis.curves || {});
 }
 
-function sideHeaders(sides, first) {
-  return h("thead", {}, h("tr", {}, h("th", { scope: "col" }, first),
-    sides.map((sd) => h("th", { scope: "col", class: `num side-${sd}` }, SIDE_LABELS[sd]))));
+/**
+ * The band chooser and the nine gait-cycle charts against the chosen band: {section,
+ * draw(curves)}. legendText(side) words each side's legend entry.
+ */
+export function curvesSection(analysis, sides, normative, choice, ctx, legendText) {
+  const curvesBox = h("div", { class: "cycle-charts", id: "cycle-charts" }, loading("the curves"));
+  const legend = h("p", { class: "legend" }, sides.map((side) => legendSwatch(SIDE_COLORS[side], legendText(side))),
+    h("span", { class: "legend-item" }, h("span", { class: "dash-swatch", "aria-hidden": "true" }), "toe off: stance | swing"),
+    normative ? legendSwatch("rgba(120,120,120,0.35)", "normal range") : null);
+  const chooser = normative
+    ? bandChooser(normative, choice, (next) => ctx.navigate(`${location.hash.split("?")[0]}${bandQuery(next)}`))
+    : h("p", { class: "muted", id: "band-caption" }, "No normal band is available for this patient: the curves are shown alone.");
+  const section = h("section", { "aria-labelledby": "curves-h" }, h("h2", { id: "curves-h" }, "Joint angles over the gait cycle"),
+    h("p", { class: "muted" }, "0 % and 100 % are heel strikes of the same foot; the dashed line is toe off (stance before it, swing after)."),
+    chooser, legend, curvesBox);
+  const draw = async (curves) => {
+    try {
+      ctx.onLeave(await drawCycleCurves(curvesBox, curves, normative));
+    } catch (err) {
+      replace(curvesBox, errorBox(err, "Curves unavailable"));
+    }
+  };
+  return { section, draw };
 }
 
-/** Table 6: the catalogue's parameters, codes, labels and decimals. */
-function parameterTable(a, sides, cat) {
+/** The Gait Profile Score table and the Movement Analysis Profile chart (or null). */
+export function gpsSection(gps, ctx) {
+  if (!gps || typeof gps.overall !== "number") return null;
+  const sides = ["right", "left"].filter((sd) => gps.gvs && gps.gvs[sd]);
+  const loo = gps.reference && gps.reference.loo;
+  const stat = (st) => (st ? `${num(st.mean, 1)} ± ${num(st.sd, 1)}` : "—");
+  const table = h("table", { class: "data", id: "gps-table" },
+    h("caption", {}, `Degrees. Against ${gps.reference ? gps.reference.caption : "the band shown"}; lower is closer to normal.`),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, ""),
+      gps.variables.map((v) => h("th", { scope: "col", class: "num" }, GVS_LABELS[v] || v)), h("th", { scope: "col", class: "num" }, "GPS"))),
+    h("tbody", {}, sides.map((sd) => h("tr", {}, h("th", { scope: "row" }, SIDE_LABELS[sd]),
+      gps.variables.map((v) => h("td", { class: "num" }, num(gps.gvs[sd][v], 1))), h("td", { class: "num" }, num(gps.gps[sd], 1)))),
+    loo ? h("tr", { class: "reference-row" }, h("th", { scope: "row" }, "Reference subjects (leave-one-out), mean ± SD"),
+      gps.variables.map((v) => h("td", { class: "num" }, stat(loo.gvs[v]))), h("td", { class: "num" }, stat(loo.gps_side))) : null));
+  const mapBox = h("div", { class: "map-chart", id: "map-chart", role: "img",
+    "aria-label": "Movement Analysis Profile: Gait Variable Scores per variable and side, the reference subjects' range as grey boxes" },
+  loading("the Movement Analysis Profile"));
+  const section = h("section", { class: "card", id: "gps-section", "aria-labelledby": "gps-h" },
+    h("h2", { id: "gps-h" }, "Gait Profile Score and Movement Analysis Profile"),
+    h("p", { id: "gps-overall" }, h("strong", {}, `GPS overall ${num(gps.overall, 1)}°`),
+      loo ? ` (reference subjects' own: ${stat(loo.gps)}°, n = ${loo.gps.n})` : ""),
+    table, mapBox,
+    h("p", { class: "muted" }, "Gait Variable Score (GVS): RMS over the cycle of the patient's mean curve minus the reference mean; "
+      + "Gait Profile Score (GPS): RMS of the GVS (Baker et al. 2009). Only the variables the sensors measure (no pelvis, no foot "
+      + "progression), so not comparable with a nine-variable laboratory GPS. "
+      + (loo ? `Grey boxes: the reference subjects' own GVS, mean ± 1 SD (${loo.method}).` : gps.reference.loo_note)));
+  drawMap(mapBox, gps).then((purge) => ctx.onLeave(purge), (err) => replace(mapBox, errorBox(err, "Chart unavailable")));
+  return section;
+}
+
+/** Table 6: the catalogue's parameters, codes, labels and decimals; with a band, its normal
+ * range and each side's LOW / HIGH flag (the flag's title says what it was compared with). */
+export function parameterTable(a, sides, cat, normative) {
+  const ranges = (normative && normative.table6) || {};
+  const caption = normative ? normative.reference.caption : "";
+  const withRanges = Object.keys(ranges).length > 0;
   return h("table", { class: "data params", id: "param-table" },
-    h("caption", {}, "Degrees, mean (SD) over the accepted cycles"),
-    sideHeaders(sides, "Parameter"),
-    h("tbody", {}, cat.group("table6").map((p) => h("tr", {},
-      h("th", { scope: "row" }, h("abbr", { title: p.label }, p.id), h("span", { class: "param-label" }, ` ${p.label}`)),
-      sides.map((sd) => h("td", { class: "num" }, meanSd(value(a, sd, p), p.decimals)))))));
+    h("caption", {}, "Degrees, mean (SD) over the accepted cycles",
+      withRanges ? `; normal range: mean ± 1 SD of ${caption}${normative.alignment === "offset" ? " (offset-aligned)" : ""}; `
+        + "LOW / HIGH: the patient's mean is outside it" : "; no normal band for this patient"),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
+      withRanges ? h("th", { scope: "col", class: "num" }, "Normal range") : null,
+      sides.map((sd) => h("th", { scope: "col", class: `num side-${sd}` }, SIDE_LABELS[sd])))),
+    h("tbody", {}, cat.group("table6").map((p) => {
+      const range = ranges[p.id];
+      return h("tr", { dataset: { param: p.id } },
+        h("th", { scope: "row" }, h("abbr", { title: p.label }, p.id), h("span", { class: "param-label" }, ` ${p.label}`)),
+        withRanges ? h("td", { class: "num range" }, rangeText(range, p.decimals)) : null,
+        sides.map((sd) => {
+          const v = value(a, sd, p);
+          return h("td", { class: "num", dataset: { side: sd } }, meanSd(v, p.decimals), " ",
+            flagBadge(v ? v.mean : null, range, caption, p.decimals));
+        }));
+    })));
 }
 
 /** The spatio-temporal parameters of the catalogue (cadence too: mean (SD)) and, with both
  * legs, the symmetry index the catalogue gives for each. */
-function spatioTable(a, sides, cat) {
+export function spatioTable(a, sides, cat) {
   const symmetryOf = (p) => cat.group("symmetry").find((s) => s.key === p.key);
   const showSi = sides.length === 2;
   const si = (p) => {

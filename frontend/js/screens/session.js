@@ -12,10 +12,10 @@ import { fmtDateTime, largestSpread, num } from "../format.js";
 import { LiveSocket, sensorLabel, sensorProblem } from "../live.js";
 import {
   add, breadcrumbs, busy, button, confirmDialog, failPage, heading, linkButton, loading, SESSION_STEPS, stepper,
-  trialList,
 } from "../widgets.js";
 import { calibrationWords, renderCalibration, showCountdown } from "./session-calibration.js";
 import { importZone } from "./session-import.js";
+import { visitPanel } from "./session-visit.js";
 import { renderPlacement } from "./session-placement.js";
 import { refreshTrials, renderRecord, showTrialTime } from "./session-record.js";
 
@@ -39,16 +39,16 @@ export async function viewSession(root, ctx, { id }) {
   root.replaceChildren();
   const crumbs = breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${id}`, null]]);
   if (!sess.live) {
-    const trialsBox = h("div", { class: "session-trials" }, trialList(id, sess.trials));
+    const visit = visitPanel(sess, ctx);
     add(root, crumbs, heading(`Session ${id}: ${patient.name}`),
       h("p", { class: "lead" }, `Started ${fmtDateTime(sess.started_at)} with the ${sess.device.driver} device. `
         + "This session is not live any more (it was ended, or the server restarted): its recorded trials are below."),
       h("div", { class: "head-actions" },
         linkButton("Start a new session", `#/patients/${patient.id}/sessions/new`, "btn btn-primary")),
-      h("h2", {}, "Trials"), trialsBox,
+      visit,
       importZone(id, async () => {
         const again = await api.session(id);
-        replace(trialsBox, trialList(id, again.trials));
+        await visit.refresh(again.trials);
       }),
       h("h2", {}, "Calibrations"), calibrationHistory(sess.calibrations));
     return;

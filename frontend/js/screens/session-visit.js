@@ -1,0 +1,164 @@
+// The visit on the session page: the walks (trials) of the session and which of them count in
+// its report (a tick box each; by default every recorded walk with accepted cycles that was not
+// left out), each walk's label ("barefoot", "with orthosis") and notes, leaving a walk out of
+// reports (soft, with a reason, confirmed; nothing is deleted), and the visit's notes. Every
+// choice is saved on the server at once (PUT /api/sessions/{id}/report-trials, PATCH
+// /api/trials/{id}, PATCH /api/sessions/{id}), so a second tab sees it on reload; the line
+// above the walks says what the report pools now (walks, cycles per side).
+
+import { api, describeError } from "../api.js";
+import { SIDE_LABELS } from "../charts.js";
+import { h, nextId, replace, text } from "../dom.js";
+import { fmtDateTime, TRIAL_STATES, trialDuration } from "../format.js";
+import { busy, errorBox, linkButton, loading, trialList } from "../widgets.js";
+import { poolWords } from "./session-results.js";
+
+/** The visit panel of session `sess` (GET /api/sessions/{id}); `.refresh()` reloads it. */
+export function visitPanel(sess, ctx) {
+  const id = sess.id;
+  const poolLine = h("p", { class: "pool-line", id: "pool-line", role: "status" });
+  const walksBox = h("div", { class: "walks", id: "walks" }, loading("the walks"));
+  const panel = h("section", { class: "visit", id: "visit", "aria-labelledby": "walks-h" },
+    h("h2", { id: "walks-h" }, "Walks of this visit"),
+    h("p", { class: "muted" }, "Tick the walks that count in the report: the session's results, its PDF, the comparison "
+      + "and the trend pool their accepted cycles. A false start or an empty import can be left out of reports; nothing is deleted."),
+    poolLine, walksBox,
+    h("div", { class: "form-actions" },
+      linkButton("Session results (walks pooled)", `#/sessions/${id}/results`, "btn btn-primary", { id: "session-results" })),
+    visitNotes(sess, ctx));
+  let trials = sess.trials || [];
+  const refresh = async (fresh = null) => {
+    if (fresh) trials = fresh;
+    let pooled;
+    try {
+      pooled = await api.sessionAnalysis(id);
+    } catch (err) {
+      text(poolLine, "");
+      replace(walksBox, errorBox(err, "Could not show which walks count"), trialList(id, trials));
+      return;
+    }
+    text(poolLine, `The report pools ${poolWords(pooled)}`
+      + (pooled.selection_is_default ? " (the default choice)." : " (chosen here)."));
+    const byId = new Map((pooled.trials || []).map((t) => [t.trial_id, t]));
+    const rows = [...trials].sort((x, y) => x.id - y.id).map((t) => walkRow(id, t, byId.get(t.id), ctx, refresh));
+    replace(walksBox, h("ul", { class: "walk-list" }, rows),
+      pooled.selection_is_default ? null : h("p", {}, h("button", { type: "button", class: "btn btn-small", id: "walks-default",
+        onclick: async (ev) => {
+          const ok = await busy(ev.currentTarget, "Saving…", () => api.setReportTrials(id, null), ctx, "Could not go back to the default walks");
+          if (ok !== undefined) await refresh();
+        } }, "Back to the default choice of walks")));
+  };
+  panel.refresh = refresh;
+  refresh();
+  return panel;
+}
+
+/** One walk: counts or not, what it holds, its label and notes, leaving it out. */
+function walkRow(sessionId, t, p, ctx, refresh) {
+  const number = p ? p.number : t.id;
+  const name = `Walk ${number}`;
+  const boxId = nextId("walk-count");
+  const excluded = Boolean(p && p.excluded_from_reports);
+  const analysable = Boolean(p) && t.state !== "recording";
+  const box = h("input", { type: "checkbox", id: boxId, class: "walk-count", checked: Boolean(p && p.included),
+    disabled: !analysable || excluded, dataset: { trial: String(t.id) } });
+  box.addEventListener("change", async () => {
+    const list = [...document.querySelectorAll("#walks input.walk-count")];
+    const ticked = list.filter((b) => b.checked).map((b) => Number(b.dataset.trial));
+    list.forEach((b) => { b.disabled = true; });
+    try {
+      await api.setReportTrials(sessionId, ticked);
+    } catch (err) {
+      ctx.notify(describeError(err, "Could not save which walks count"));
+    }
+    await refresh();
+  });
+  const cycles = p && p.cycles ? ["right", "left"].filter((sd) => p.cycles[sd])
+    .map((sd) => `${SIDE_LABELS[sd]} ${p.cycles[sd].used ?? 0} cycles used, ${p.cycles[sd].rejected ?? 0} rejected`).join(" · ") : "";
+  const label = h("input", { type: "text", value: (p && p.label) || "", maxlength: "200", "aria-label": `Label of ${name.toLowerCase()}`,
+    placeholder: "e.g. barefoot, with orthosis", class: "walk-label" });
+  const notes = h("input", { type: "text", value: (p && p.notes) || "", maxlength: "2000", "aria-label": `Notes on ${name.toLowerCase()}`,
+    class: "walk-notes" });
+  const saved = h("span", { class: "muted saved", role: "status" });
+  const save = h("button", { type: "submit", class: "btn btn-small", "aria-label": `Save the label and notes of ${name.toLowerCase()}` }, "Save");
+  const form = h("form", { class: "walk-edit", novalidate: true }, label, notes, save, saved);
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const ok = await busy(save, "Saving…", () => api.updateTrial(t.id, { label: label.value.trim() || null, notes: notes.value.trim() || null }),
+      ctx, `Could not save ${name.toLowerCase()}`);
+    if (ok !== undefined) text(saved, "Saved");
+  });
+  return h("li", { class: `walk-item${excluded ? " excluded" : ""}`, dataset: { trial: String(t.id) } },
+    h("div", { class: "walk-head" }, box,
+      h("label", { for: boxId }, `${name} counts in the report`),
+      h("span", { class: "muted" }, `${fmtDateTime(t.started_at)} · ${trialDuration(t)}`),
+      h("span", { class: `badge badge-${t.state}` }, TRIAL_STATES[t.state] || t.state),
+      t.state === "recording" ? null : linkButton("Results", `#/sessions/${sessionId}/trials/${t.id}`, "btn btn-small",
+        { "aria-label": `Results of ${name.toLowerCase()}` })),
+    cycles ? h("p", { class: "walk-cycles" }, cycles) : null,
+    p && !p.included && !excluded && analysable && !cycles ? h("p", { class: "muted" }, "No accepted cycle.") : null,
+    p ? form : null,
+    p ? leaveOut(name, t.id, p, ctx, refresh) : null);
+}
+
+/** "Leave this walk out of reports" (asks for a reason and a confirmation), or, for a walk
+ * left out, its reason and the way back. */
+function leaveOut(name, trialId, p, ctx, refresh) {
+  const lower = name.toLowerCase();
+  if (p.excluded_from_reports) {
+    const back = h("button", { type: "button", class: "btn btn-small" }, `Take ${lower} back into reports`);
+    back.addEventListener("click", async () => {
+      const ok = await busy(back, "Saving…", () => api.updateTrial(trialId, { excluded_from_reports: false }), ctx, `Could not take ${lower} back`);
+      if (ok !== undefined) await refresh();
+    });
+    return h("p", { class: "walk-excluded" }, h("strong", {}, "Left out of reports"),
+      p.excluded_reason ? `: ${p.excluded_reason}. ` : ". ", back);
+  }
+  const reasonId = nextId("leave-reason");
+  const reason = h("input", { type: "text", id: reasonId, maxlength: "500", placeholder: "e.g. false start, patient stopped" });
+  const err = h("span", { class: "field-error", role: "alert", hidden: true });
+  const confirm = h("button", { type: "submit", class: "btn btn-small btn-danger" }, `Leave ${lower} out`);
+  const cancel = h("button", { type: "button", class: "btn btn-small" }, "Cancel");
+  const ask = h("form", { class: "leave-out", hidden: true, novalidate: true },
+    h("label", { for: reasonId }, `Why is ${lower} left out of reports?`), reason, confirm, cancel, err);
+  const open = h("button", { type: "button", class: "btn btn-small" }, "Leave this walk out of reports…");
+  open.addEventListener("click", () => {
+    ask.hidden = false;
+    open.hidden = true;
+    reason.focus();
+  });
+  cancel.addEventListener("click", () => {
+    ask.hidden = true;
+    open.hidden = false;
+  });
+  ask.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    if (!reason.value.trim()) {
+      err.hidden = false;
+      text(err, "Give a reason: it is kept with the walk and in the audit log.");
+      return;
+    }
+    const ok = await busy(confirm, "Saving…", () => api.updateTrial(trialId,
+      { excluded_from_reports: true, excluded_reason: reason.value.trim() }), ctx, `Could not leave ${lower} out`);
+    if (ok !== undefined) await refresh();
+  });
+  return h("div", { class: "walk-leave" }, open, ask);
+}
+
+/** The visit's notes (the session's), saved on the server. */
+function visitNotes(sess, ctx) {
+  const areaId = nextId("visit-notes");
+  const area = h("textarea", { id: areaId, rows: "3", maxlength: "4000" });
+  area.value = sess.notes || "";
+  const saved = h("span", { class: "muted saved", role: "status" });
+  const save = h("button", { type: "submit", class: "btn" }, "Save visit notes");
+  const form = h("form", { class: "visit-notes", id: "visit-notes-form", novalidate: true },
+    h("label", { for: areaId }, "Visit notes"), area, h("div", { class: "form-actions" }, save, saved));
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const ok = await busy(save, "Saving…", () => api.updateSession(sess.id, { notes: area.value.trim() || null }),
+      ctx, "Could not save the visit notes");
+    if (ok !== undefined) text(saved, "Saved");
+  });
+  return form;
+}
