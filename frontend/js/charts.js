@@ -586,9 +586,9 @@ export async function drawMap(container, gps) {
         line: { color: "#57606a", width: 1.5 } });
     });
   }
-  const layout = baseLayout({ barmode: "group", shapes, showlegend: true,
-    legend: { orientation: "h", y: 1.12, x: 0 } });
-  layout.margin = { l: 48, r: 10, t: 30, b: 60 };
+  // the legend is the page's (text beside the chart), not plotly's
+  const layout = baseLayout({ barmode: "group", shapes });
+  layout.margin = { l: 48, r: 10, t: 10, b: 60 };
   layout.xaxis.type = "category";
   layout.yaxis.rangemode = "tozero";
   layout.yaxis.title = { text: "GVS (°)" };

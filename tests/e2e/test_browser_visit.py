@@ -191,3 +191,140 @@ def test_band_chooser_and_flags(page, server, visits, artifacts):
         page.watch.page_errors,
         page.watch.console_errors,
     )
+
+
+def _pooled(c, sid: int) -> dict:
+    r = c.get(f"/api/sessions/{sid}/analysis")
+    assert r.status_code == 200, r.text
+    return r.json()
+
+
+def _walk(page, tid: int):
+    return page.locator(f"#walks .walk-item[data-trial='{tid}']")
+
+
+def test_visit_walks_pooled(page, context, server, visits, artifacts):
+    c = visits["client"]
+    sid, (t1, t2, t3) = visits["normal_sid"], visits["normal"]
+    _login(page, server)
+    page.goto(f"{server.url}/#/sessions/{sid}")
+    expect(page.locator("#walks .walk-item")).to_have_count(3, timeout=60_000)
+    before = _pooled(c, sid)
+    assert before["selection_is_default"] and before["report_trials"] == [t1, t2, t3]
+    expect(page.locator("#pool-line")).to_contain_text(before["caption"])
+    # every walk ticked by default, each with its cycles used and rejected
+    for w in before["trials"]:
+        expect(_walk(page, w["trial_id"]).locator("input.walk-count")).to_be_checked()
+        used = w["cycles"]["right"]["used"]
+        expect(_walk(page, w["trial_id"]).locator(".walk-cycles")).to_contain_text(
+            f"Right {used} cycles used"
+        )
+
+    # --- untick walk 2: the pooled cycles are walks 1 and 3's ----------------------------------
+    _walk(page, t2).get_by_label("Walk 2 counts in the report").uncheck()
+    per_walk = {w["trial_id"]: w["cycles"] for w in before["trials"]}
+    want_right = per_walk[t1]["right"]["used"] + per_walk[t3]["right"]["used"]
+    expect(page.locator("#pool-line")).to_contain_text(f"{want_right} right", timeout=30_000)
+    after = _pooled(c, sid)
+    assert after["report_trials"] == [t1, t3] and not after["selection_is_default"]
+    assert after["n_cycles"]["right"] == want_right < before["n_cycles"]["right"]
+    expect(page.locator("#pool-line")).to_contain_text(after["caption"])
+    # a label, walk notes and visit notes, saved on the server
+    _walk(page, t1).get_by_label("Label of walk 1").fill("barefoot <b>")
+    _walk(page, t1).get_by_label("Notes on walk 1").fill("steady pace")
+    _walk(page, t1).get_by_role("button", name="Save the label and notes of walk 1").click()
+    expect(_walk(page, t1).locator(".saved")).to_have_text("Saved")
+    page.get_by_label("Visit notes").fill("Second visit after the orthosis fitting.")
+    page.get_by_role("button", name="Save visit notes").click()
+    expect(page.locator("#visit-notes-form .saved")).to_have_text("Saved")
+    assert c.get(f"/api/sessions/{sid}").json()["notes"] == "Second visit after the orthosis fitting."
+
+    # --- a reload, and a second tab, see the same --------------------------------------------
+    page.reload()
+    expect(page.locator("#walks .walk-item")).to_have_count(3, timeout=60_000)
+    expect(_walk(page, t2).locator("input.walk-count")).not_to_be_checked()
+    expect(_walk(page, t1).get_by_label("Label of walk 1")).to_have_value("barefoot <b>")
+    expect(page.get_by_label("Visit notes")).to_have_value("Second visit after the orthosis fitting.")
+    tab2 = context.new_page()
+    tab2.goto(f"{server.url}/#/sessions/{sid}")
+    expect(tab2.locator("#pool-line")).to_contain_text(after["caption"], timeout=60_000)
+    expect(tab2.locator(f"#walks .walk-item[data-trial='{t2}'] input.walk-count")).not_to_be_checked()
+    tab2.close()
+
+    # --- leave walk 3 out of reports: asked for a reason, and gone from the pool ---------------
+    w3 = _walk(page, t3)
+    w3.get_by_role("button", name="Leave this walk out of reports…").click()
+    w3.get_by_role("button", name="Leave walk 3 out").click()
+    expect(w3.locator(".field-error")).to_contain_text("Give a reason")
+    w3.get_by_label("Why is walk 3 left out of reports?").fill("patient stopped to talk")
+    w3.get_by_role("button", name="Leave walk 3 out").click()
+    expect(_walk(page, t3)).to_contain_text("Left out of reports: patient stopped to talk", timeout=30_000)
+    expect(_walk(page, t3).locator("input.walk-count")).to_be_disabled()
+    only1 = _pooled(c, sid)
+    assert only1["report_trials"] == [t1]
+    assert only1["n_cycles"]["right"] == per_walk[t1]["right"]["used"]
+    expect(page.locator("#pool-line")).to_contain_text(only1["caption"])
+
+    # --- the session view of the results ---------------------------------------------------------
+    page.get_by_role("link", name="Session results (walks pooled)").click()
+    expect(page.locator("#cycle-charts .js-plotly-plot")).to_have_count(9, timeout=60_000)
+    expect(page.locator("#pool-summary")).to_contain_text(only1["caption"])
+    rows = page.locator("#walk-breakdown tbody tr")
+    expect(rows).to_have_count(3)
+    expect(rows.nth(0)).to_contain_text("barefoot <b>")  # text, never markup
+    expect(rows.nth(1)).to_contain_text("not ticked")
+    expect(rows.nth(2)).to_contain_text("left out of reports: patient stopped to talk")
+    expect(page.locator("p.legend")).to_contain_text(
+        f"Right: mean ± SD of {only1['n_cycles']['right']} pooled cycles"
+    )
+    # the curve drawn is the pooled mean, over the band of the pooled normative answer
+    drawn = page.evaluate(
+        """() => {
+            const el = document.querySelectorAll('#cycle-charts .js-plotly-plot')[3];
+            return el.data.filter((d) => d.name === 'Right').map((d) => d.y)[0];
+        }"""
+    )
+    assert drawn == pytest.approx(only1["curves"]["right"]["knee_flexion"]["mean"], abs=1e-6)
+    assert _band_trace(page)[:101] == pytest.approx(
+        only1["normative"]["bands"]["knee_flexion"]["upper"], abs=1e-6
+    )
+    # flags: the server's for the pooled means (a normal walk: none)
+    server_flags = [
+        (sd, p, f["flag"])
+        for sd, d in only1["normative"]["flags"].items()
+        for p, f in d.items()
+        if f["flag"]
+    ]
+    page_flags = page.evaluate(
+        """() => [...document.querySelectorAll('#param-table .flag')].map((f) => [
+            f.closest('td').dataset.side, f.closest('tr').dataset.param, f.textContent])"""
+    )
+    assert sorted(map(tuple, page_flags)) == sorted(server_flags)
+    expect(page.locator("#gps-overall")).to_contain_text(f"{only1['gps']['overall']:.1f}")
+    expect(page.locator("#map-chart .js-plotly-plot")).to_have_count(1)
+    page.wait_for_timeout(400)
+    page.screenshot(path=str(artifacts / "visit-session-results.png"), full_page=True)
+    page.locator("#gps-section").screenshot(path=str(artifacts / "visit-map.png"))
+
+    # --- the comparison: the pools, and which walks each holds ---------------------------------
+    stiff = _pooled(c, visits["stiff_sid"])
+    page.goto(f"{server.url}/#/patients/{visits['pid']}/compare?a={sid}&b={visits['stiff_sid']}")
+    expect(page.locator("#compare-charts .js-plotly-plot")).to_have_count(9, timeout=60_000)
+    expect(page.locator("#compare-walks")).to_contain_text(f"Session {sid}: {only1['caption']}")
+    expect(page.locator("#compare-walks")).to_contain_text(stiff["caption"])
+    kfe3 = page.locator("#compare-table tr[data-param=KFE3] td[data-run=b][data-side=right]")
+    assert stiff["normative"]["flags"]["right"]["KFE3"]["flag"] == "LOW"
+    expect(kfe3.locator(".flag")).to_have_text("LOW")
+    a_mean = only1["sides"]["right"]["parameters"]["KFE3"]["mean"]
+    expect(
+        page.locator("#compare-table tr[data-param=KFE3] td[data-run=a][data-side=right]")
+    ).to_have_text(f"{a_mean:.1f} ")
+
+    # take walk 3 back: the default again for the other tests
+    r = c.patch(f"/api/trials/{t3}", json={"excluded_from_reports": False})
+    assert r.status_code == 200, r.text
+    assert c.put(f"/api/sessions/{sid}/report-trials", json={"trials": None}).status_code == 200
+    assert page.watch.page_errors == [] and page.watch.console_errors == [], (
+        page.watch.page_errors,
+        page.watch.console_errors,
+    )

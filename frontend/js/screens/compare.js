@@ -16,13 +16,11 @@ import { poolWords } from "./session-results.js";
 async function sessionRun(x) {
   try {
     const pooled = await api.sessionAnalysis(x.id);
-    if (!(pooled.parameters && pooled.parameters.sides && Object.keys(pooled.parameters.sides).length)) {
-      throw new Error(`session ${x.id} has no walk with accepted cycles in its report`);
+    if (!pooled.sides || !Object.keys(pooled.sides).length) {
+      throw new Error(`session ${x.id} has no walk with accepted cycles in its report (tick one on its session page)`);
     }
-    return { label: `Session ${x.id}`, session: x, analysis: pooled.parameters, curves: pooled.curves || {},
-      holds: poolWords(pooled), gps: pooled.gps || (pooled.normative && pooled.normative.gps) || null,
-      normative: pooled.normative && pooled.normative.reference ? pooled.normative : await api.normative(
-        (pooled.trials.find((t) => t.included) || pooled.trials[0]).trial_id).catch(() => null) };
+    return { label: `Session ${x.id}`, session: x, analysis: { sides: pooled.sides }, curves: pooled.curves || {},
+      holds: poolWords(pooled), gps: pooled.gps || null, normative: pooled.normative || null };
   } catch (err) {
     if (!(err instanceof ApiError && err.status === 404 && x.report_trial_id !== null && x.report_trial_id !== undefined)) throw err;
   }

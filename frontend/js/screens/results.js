@@ -61,7 +61,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
   }
   add(root, swapWarning(analysis, trialId, ctx));
   const sides = ["right", "left"].filter((sd) => analysis.sides && analysis.sides[sd]);
-  const curves = curvesSection(analysis, sides, normative, choice, ctx,
+  const curves = curvesSection(sides, normative, choice, ctx,
     (sd) => `${SIDE_LABELS[sd]}: mean ± SD of ${analysis.sides[sd].cycles} cycles`);
   add(root, curves.section,
     // --- time line (js/timeline.js): events, cycles, turns; click a cycle to toggle it ---
@@ -86,7 +86,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
  * The band chooser and the nine gait-cycle charts against the chosen band: {section,
  * draw(curves)}. legendText(side) words each side's legend entry.
  */
-export function curvesSection(analysis, sides, normative, choice, ctx, legendText) {
+export function curvesSection(sides, normative, choice, ctx, legendText) {
   const curvesBox = h("div", { class: "cycle-charts", id: "cycle-charts" }, loading("the curves"));
   const legend = h("p", { class: "legend" }, sides.map((side) => legendSwatch(SIDE_COLORS[side], legendText(side))),
     h("span", { class: "legend-item" }, h("span", { class: "dash-swatch", "aria-hidden": "true" }), "toe off: stance | swing"),
@@ -128,7 +128,10 @@ export function gpsSection(gps, ctx) {
     h("h2", { id: "gps-h" }, "Gait Profile Score and Movement Analysis Profile"),
     h("p", { id: "gps-overall" }, h("strong", {}, `GPS overall ${num(gps.overall, 1)}°`),
       loo ? ` (reference subjects' own: ${stat(loo.gps)}°, n = ${loo.gps.n})` : ""),
-    table, mapBox,
+    table,
+    h("p", { class: "map-legend" }, sides.map((sd) => legendSwatch(SIDE_COLORS[sd], `${SIDE_LABELS[sd]} GVS`)),
+      loo ? legendSwatch("rgba(120,120,120,0.4)", "reference subjects' GVS, mean ± 1 SD") : null),
+    mapBox,
     h("p", { class: "muted" }, "Gait Variable Score (GVS): RMS over the cycle of the patient's mean curve minus the reference mean; "
       + "Gait Profile Score (GPS): RMS of the GVS (Baker et al. 2009). Only the variables the sensors measure (no pelvis, no foot "
       + "progression), so not comparable with a nine-variable laboratory GPS. "

@@ -12,30 +12,10 @@ import { catalogue } from "../parameters.js";
 import { add, breadcrumbs, failPage, heading, linkButton, loading } from "../widgets.js";
 import { curvesSection, gpsSection, parameterTable, spatioTable } from "./results.js";
 
-/** "walk 1" / "walks 1, 3 and 4" */
-export function walkWords(numbers) {
-  if (!numbers.length) return "no walk";
-  if (numbers.length === 1) return `walk ${numbers[0]}`;
-  return `walks ${numbers.slice(0, -1).join(", ")} and ${numbers[numbers.length - 1]}`;
-}
-
-/** The walks a pooled analysis holds and its cycles, in one line:
- * "walks 1, 3 and 4; 18 cycles right, 17 left". */
+/** The walks a pooled analysis holds and its cycles, in one line (the server's caption:
+ * "walks 1, 3, 4; 23 left and 24 right cycles"). */
 export function poolWords(pooled) {
-  const walks = (pooled.trials || []).filter((t) => t.included).map((t) => t.number);
-  const n = pooled.n_cycles || {};
-  const cycles = ["right", "left"].filter((sd) => typeof n[sd] === "number")
-    .map((sd, i) => `${n[sd]} ${i ? "" : "cycles "}${SIDE_LABELS[sd].toLowerCase()}`).join(", ");
-  return `${walkWords(walks)}${cycles ? `; ${cycles}` : ""}`;
-}
-
-/** The pooled analysis' normal band in the shape of GET /api/trials/{id}/normative (what the
- * chooser, the charts and the tables read). */
-function normativeOf(pooled, fallback) {
-  const n = pooled.normative;
-  if (!n) return fallback;
-  return { ...(fallback || {}), ...n, reference: { ...((fallback || {}).reference || {}), ...(n.reference || {}),
-    caption: (n.reference && n.reference.caption) || n.caption || ((fallback || {}).reference || {}).caption } };
+  return pooled.caption || "no walk";
 }
 
 export async function viewSessionResults(root, ctx, { sessionId }) {
@@ -62,13 +42,11 @@ export async function viewSessionResults(root, ctx, { sessionId }) {
       linkButton("Choose the walks on the session page", `#/sessions/${sessionId}`, "btn btn-primary"));
     return;
   }
-  // the chooser's list of bands is the per-trial endpoint's (the same references)
   const included = (pooled.trials || []).filter((t) => t.included);
-  const first = included[0] || (pooled.trials || [])[0];
-  const trialNorm = first ? await api.normative(first.trial_id, choice).catch(() => null) : null;
-  const normative = normativeOf(pooled, trialNorm);
+  const normative = pooled.normative && pooled.normative.reference ? pooled.normative : null;
   ctx.setTitle(`Session ${sessionId}: ${patient.name}`);
-  const summary = pooled.parameters || {};
+  // the typed summary's shape, as a trial's analysis has it (parameters.js reads it)
+  const summary = { sides: pooled.sides || {}, symmetry_index_percent: pooled.symmetry_index_percent };
   const sides = ["right", "left"].filter((sd) => summary.sides && summary.sides[sd]);
   const pdf = linkButton("PDF report (these walks)", api.sessionReportPdfUrl(sessionId, included.map((t) => t.trial_id), choice),
     "btn", { download: `report-session-${sessionId}.pdf`, id: "export-session-pdf" });
@@ -86,7 +64,7 @@ export async function viewSessionResults(root, ctx, { sessionId }) {
       "No walk with accepted cycles counts in this session's report: tick at least one on the session page."));
     return;
   }
-  const curves = curvesSection(pooled, sides, normative, choice, ctx,
+  const curves = curvesSection(sides, normative, choice, ctx,
     (sd) => `${SIDE_LABELS[sd]}: mean ± SD of ${(pooled.n_cycles || {})[sd] ?? "?"} pooled cycles`);
   add(root, curves.section,
     h("div", { class: "results-tables" },
@@ -117,6 +95,7 @@ function breakdownTable(trials) {
     if (t.excluded_from_reports) return `left out of reports${t.excluded_reason ? `: ${t.excluded_reason}` : ""}`;
     if (t.included) return "counts";
     if (t.state === "recording") return "still recording";
+    if (t.problem) return `not analysed: ${t.problem}`;
     return "not ticked";
   };
   return h("section", { class: "card", "aria-labelledby": "walks-h" }, h("h2", { id: "walks-h" }, "Walks of this session"),
@@ -132,10 +111,9 @@ function breakdownTable(trials) {
         h("td", {}, reasonsText(t.rejection_reasons)))))));
 }
 
-/** {reason: count} or [reason...] -> "too short (2), turn (1)" */
+/** {side: {reason: count}} -> "Right: turn (2); Left: no toe off detected (1)" */
 function reasonsText(reasons) {
-  if (!reasons) return "—";
-  if (Array.isArray(reasons)) return reasons.length ? reasons.join("; ") : "—";
-  const parts = Object.entries(reasons).map(([r, n]) => (typeof n === "number" ? `${r} (${n})` : r));
+  const parts = ["right", "left"].filter((sd) => reasons && reasons[sd] && Object.keys(reasons[sd]).length)
+    .map((sd) => `${SIDE_LABELS[sd]}: ${Object.entries(reasons[sd]).map(([r, n]) => `${r} (${n})`).join(", ")}`);
   return parts.length ? parts.join("; ") : "—";
 }
