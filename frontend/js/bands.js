@@ -81,7 +81,8 @@ export function bandChooser(normative, choice, onChoose) {
   const alId = nextId("band-align");
   const current = `${ref.id}:${ref.condition}`;
   const refSel = h("select", { id: refId, name: "reference" },
-    h("option", { value: "", selected: !choice.reference }, `Default for this patient (${ref.reason || "by age"})`),
+    h("option", { value: "", selected: !choice.reference },
+      choice.reference ? "Default for the patient's age" : `Default for the patient's age: ${ref.label}`),
     referenceOptions(normative.choices).map(([group, opts]) => h("optgroup", { label: group },
       opts.map(([value, words]) => h("option", { value, selected: Boolean(choice.reference) && value === current }, words)))));
   const alSel = h("select", { id: alId, name: "alignment" },

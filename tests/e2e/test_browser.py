@@ -244,9 +244,11 @@ def test_clinician_flow(page, server, artifacts):
     expect(page.locator("#param-table tbody tr")).to_have_count(9)
     for code in ("HFE1", "KFE3", "AFE2"):
         row = page.locator("#param-table tbody tr", has_text=code)
-        expect(row.locator("td")).to_have_count(2)
-        for cell in row.locator("td").all_text_contents():
-            assert re.fullmatch(r"-?\d+\.\d \(\d+\.\d\)", cell), cell
+        # the normal range of the band shown, then each side's mean (SD) and LOW / HIGH flag
+        expect(row.locator("td.range")).to_have_count(1)
+        expect(row.locator("td[data-side]")).to_have_count(2)
+        for cell in row.locator("td[data-side]").all_text_contents():
+            assert re.fullmatch(r"-?\d+\.\d \(\d+\.\d\)( LOW| HIGH)?", cell.strip()), cell
     expect(page.locator("#spatio-table")).to_contain_text("Cadence")
     expect(page.locator("#spatio-table")).to_contain_text("Stance")
     expect(page.get_by_role("heading", name="Rejected cycles")).to_be_visible()
@@ -255,7 +257,7 @@ def test_clinician_flow(page, server, artifacts):
     assert (
         page.locator("#cycle-charts .chart-plot").first.locator(".scatterlayer .trace").count() == 5
     )
-    expect(page.locator("#normative-note")).to_contain_text("normal range")
+    expect(page.locator("#band-caption")).to_contain_text("Grey band: mean ± 1 SD of")
     assert page.locator("#cycle-charts .chart-plot").first.locator(".shapelayer path").count() == 2
     csv = page.locator("#export-csv")
     href = csv.get_attribute("href")
@@ -307,7 +309,7 @@ def test_clinician_flow(page, server, artifacts):
     expect(page.get_by_role("heading", name="Ada Lovelace")).to_be_visible()
     page.get_by_role("link", name=re.compile("Open session")).click()
     expect(page.locator(".lead")).to_contain_text("not live any more")
-    page.get_by_role("link", name=re.compile("Results of trial")).click()
+    page.get_by_role("link", name=re.compile("Results of walk 1")).click()
     expect(page.locator("#param-table")).to_be_visible()
 
     # --- log out, log in again -------------------------------------------------------------
@@ -441,10 +443,14 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     gps = page.locator("#compare-gps tbody tr", has_text="Right").locator("td")
     assert float(gps.all_inner_texts()[2].replace("−", "-")) > 1, gps.all_inner_texts()
     row = page.locator("#compare-table tbody tr", has_text="KFE3")
+    # normal range, then per side: first, second (each with its LOW / HIGH flag), change
     cells = row.locator("td").all_inner_texts()
     kfe3 = [truth[k]["sides"]["right"]["parameters"]["KFE3"]["mean"] for k in (0, 1)]
-    assert cells[0] == f"{kfe3[0]:.1f}" and cells[1] == f"{kfe3[1]:.1f}", (cells, kfe3)
-    change = float(cells[2].replace("−", "-"))
+    assert cells[1].split()[0] == f"{kfe3[0]:.1f}" and cells[2].split()[0] == f"{kfe3[1]:.1f}", (
+        cells,
+        kfe3,
+    )
+    change = float(cells[3].replace("−", "-"))
     assert change == pytest.approx(kfe3[1] - kfe3[0], abs=0.051) and change < -15
     # every Table 6 and spatio-temporal parameter, named and rounded as the catalogue says
     cat = c.get("/api/parameters").json()["parameters"]
@@ -452,7 +458,7 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     spatio = [p for p in cat if p["group"] == "spatiotemporal"]
     heads = page.locator("#compare-table tbody th").all_inner_texts()
     assert heads == [f"{p['id']} {p['heading']}" for p in table6] + [p["heading"] for p in spatio]
-    stride = page.locator("#compare-table tbody tr", has_text="Stride time").locator("td").first
+    stride = page.locator("#compare-table tbody tr", has_text="Stride time").locator("td").nth(1)
     assert re.fullmatch(r"\d+\.\d{3}", stride.inner_text()), stride.inner_text()  # decimals: 3
     pdf = page.request.get(server.url + page.locator("#export-compare-pdf").get_attribute("href"))
     assert pdf.ok and pdf.body()[:5] == b"%PDF-"
