@@ -202,10 +202,11 @@ export const api = {
   exportZipUrl: (trialId) => `/api/trials/${q(trialId)}/export.zip`,
   exportC3dUrl: (trialId) => `/api/trials/${q(trialId)}/export.c3d`,
   reportPdfUrl: (sessionId, trialId, choice) => `/api/sessions/${q(sessionId)}/report.pdf?trial=${q(trialId)}${bandQuery(choice).replace("?", "&")}`,
-  /** the pooled report of the walks given (trial ids; empty = the session's choice) */
-  sessionReportPdfUrl: (sessionId, trialIds, choice) => {
+  /** the pooled report of the walks given (walk numbers, 1 = the session's first; empty =
+   * the session's stored choice) */
+  sessionReportPdfUrl: (sessionId, walkNumbers, choice) => {
     const params = new URLSearchParams(bandQuery(choice).slice(1));
-    if (trialIds && trialIds.length) params.set("trials", trialIds.join(","));
+    if (walkNumbers && walkNumbers.length) params.set("trials", walkNumbers.join(","));
     const qs = params.toString();
     return `/api/sessions/${q(sessionId)}/report.pdf${qs ? `?${qs}` : ""}`;
   },

@@ -509,25 +509,41 @@ export async function drawCompareCurves(container, runs, normative = null) {
 const TREND_MIN_SPAN = { deg: 10, "steps/min": 10, s: 0.2, "% of cycle": 5 };
 
 /**
- * The trend of key parameters across a patient's trials: one small chart per parameter,
- * trials oldest first along x, one line per side.
- * trend: GET /api/patients/{id}/trend; labels: one x label per trend.trials entry.
+ * The trend of key parameters across a patient's sessions: one small chart per parameter,
+ * one point per session along x (oldest first), one line per side, and each session's walks
+ * as faint dots at its x.
+ * parameters: [{key, label, unit, decimals}]; points: [{label, sides: {side: {key: value}},
+ * walks: [{number, sides}]}] (GET /api/patients/{id}/trend, sessions[].point and .walks).
  */
-export async function drawTrend(container, trend, labels) {
+export async function drawTrend(container, parameters, points) {
   const Plotly = await loadPlotly();
-  const grid = h("div", { class: "trend-grid", role: "group", "aria-label": "Trend of key parameters across trials" });
+  const grid = h("div", { class: "trend-grid", role: "group", "aria-label": "Trend of key parameters across sessions" });
   const plots = [];
   const jobs = [];
-  for (const p of trend.parameters) {
+  const labels = points.map((pt) => pt.label);
+  const at = (sides, side, key) => (sides && sides[side] && typeof sides[side][key] === "number" ? sides[side][key] : null);
+  for (const p of parameters) {
     const plot = h("div", { class: "trend-plot" });
     grid.append(h("figure", { class: "trend-cell" }, h("figcaption", { class: "chart-caption" }, `${p.label} (${p.unit})`), plot));
     plots.push(plot);
-    const traces = DRAW_ORDER.filter((side) => trend.trials.some((t) => t.sides[side])).map((side) => ({
-      x: labels, y: trend.trials.map((t) => (t.sides[side] ? t.sides[side][p.key] : null)),
+    const sides = DRAW_ORDER.filter((side) => points.some((pt) => pt.sides && pt.sides[side]));
+    const walkDots = sides.map((side) => {
+      const dots = points.flatMap((pt) => (pt.walks || []).map((w) => [pt.label, at(w.sides, side, p.key), w.number]))
+        .filter((d) => d[1] !== null);
+      return {
+        x: dots.map((d) => d[0]), y: dots.map((d) => d[1]), text: dots.map((d) => `walk ${d[2]}`),
+        type: "scatter", mode: "markers", name: `${SIDE_LABELS[side]} walks`,
+        marker: { color: SIDE_COLORS[side], size: 6, opacity: 0.3 },
+        hovertemplate: `${SIDE_LABELS[side]} %{x}, %{text}: %{y:.${p.decimals}f} ${p.unit}<extra></extra>`,
+      };
+    });
+    const lines = sides.map((side) => ({
+      x: labels, y: points.map((pt) => at(pt.sides, side, p.key)),
       type: "scatter", mode: "lines+markers", name: SIDE_LABELS[side], connectgaps: true,
       line: { color: SIDE_COLORS[side], width: SIDE_WIDTHS[side] }, marker: { size: side === "left" ? 11 : 7 },
-      hovertemplate: `${SIDE_LABELS[side]} %{x}: %{y:.${p.decimals}f} ${p.unit}<extra></extra>`,
+      hovertemplate: `${SIDE_LABELS[side]} %{x} (session): %{y:.${p.decimals}f} ${p.unit}<extra></extra>`,
     }));
+    const traces = [...walkDots, ...lines];
     const layout = baseLayout();
     layout.xaxis.type = "category";
     layout.xaxis.tickfont = { size: 11 };

@@ -419,9 +419,11 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     page.goto(f"{server.url}/#/patients/{pid}")
     # --- the trend: six parameters and the GPS, one line per side, a point per trial --------
     expect(page.locator("#trend-charts .js-plotly-plot")).to_have_count(7, timeout=30_000)
+    # per side: the session points joined by a line, and the sessions' walks as faint dots
     first = page.locator("#trend-charts .js-plotly-plot").first
-    assert first.locator(".scatterlayer .trace").count() == 2
-    assert first.locator(".scatterlayer .trace").first.locator(".point").count() == 2
+    assert first.locator(".scatterlayer .trace").count() == 4
+    for k in range(4):  # one walk per session here: two dots, two points
+        assert first.locator(".scatterlayer .trace").nth(k).locator(".point").count() == 2
     shot(page, artifacts, "20-patient-trend", full_page=True)
 
     # --- compare the two sessions ---------------------------------------------------------------

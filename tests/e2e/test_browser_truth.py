@@ -264,7 +264,7 @@ def test_import_a_recording_in_the_browser(page, server, tmp_path):
     page.goto(f"{server.url}/#/sessions/{sid}")
     zone = page.locator("#import-zone")
     expect(zone).to_be_visible()
-    expect(page.locator(".session-trials")).to_contain_text("No trials recorded")
+    expect(page.locator("#walks")).to_contain_text("No trials recorded")
     # the calibration window only, dropped on the zone: refused, in words
     page.evaluate(
         """([name, text]) => {
@@ -285,7 +285,7 @@ def test_import_a_recording_in_the_browser(page, server, tmp_path):
     # the whole recording, chosen with the file input: stored as a trial, listed
     zone.locator("input[type=file]").set_input_files(str(walk))
     expect(result).to_contain_text("walk.csv was stored as trial", timeout=60_000)
-    expect(page.locator(".session-trials .trial-item")).to_have_count(1)
+    expect(page.locator("#walks .walk-item")).to_have_count(1)
     trials = c.get(f"/api/sessions/{sid}").json()["trials"]
     assert len(trials) == 1 and trials[0]["n_samples"] > 0
     result.get_by_role("link", name=re.compile("Results of trial")).click()

@@ -328,3 +328,31 @@ def test_visit_walks_pooled(page, context, server, visits, artifacts):
         page.watch.page_errors,
         page.watch.console_errors,
     )
+
+
+def test_trend_one_point_per_session(page, server, visits):
+    """The trend: one point per session (its pooled walks), its walks as faint dots."""
+    c = visits["client"]
+    trend = c.get(f"/api/patients/{visits['pid']}/trend").json()
+    _login(page, server)
+    page.goto(f"{server.url}/#/patients/{visits['pid']}")
+    n_charts = len(trend["parameters"]) + (1 if trend.get("gps_parameter") else 0)
+    expect(page.locator("#trend-charts .js-plotly-plot")).to_have_count(n_charts, timeout=60_000)
+    sessions = sorted(
+        (x for x in trend["sessions"] if x["point"]), key=lambda x: (x["started_at"], x["id"])
+    )
+    assert [x["id"] for x in sessions] == [visits["normal_sid"], visits["stiff_sid"]]
+    for x in sessions:
+        expect(page.locator("#trend-sessions")).to_contain_text(x["point"]["caption"])
+    key = trend["parameters"][0]["key"]
+    traces = page.evaluate(
+        """() => document.querySelector('#trend-charts .js-plotly-plot').data
+            .map((t) => ({name: t.name, x: t.x, y: t.y}))"""
+    )
+    by_name = {t["name"]: t for t in traces}
+    line = by_name["Right"]
+    assert line["y"] == pytest.approx([x["point"]["sides"]["right"][key] for x in sessions])
+    dots = by_name["Right walks"]
+    walks = [w["sides"]["right"][key] for x in sessions for w in x["walks"]]
+    assert len(dots["y"]) == 4 and dots["y"] == pytest.approx(walks)  # 3 + 1 walks
+    assert page.watch.page_errors == [] and page.watch.console_errors == []

@@ -2,7 +2,7 @@
 // walks that count in its report (which walks, said on the page): the nine curves, and every
 // parameter with its change (second − first) and its LOW / HIGH flag against the band.
 
-import { api, ApiError } from "../api.js";
+import { api } from "../api.js";
 import { bandCaption, flagBadge, rangeText } from "../bands.js";
 import { drawCompareCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace } from "../dom.js";
@@ -12,21 +12,14 @@ import { add, breadcrumbs, errorBox, failPage, heading, legendSwatch, linkButton
 import { poolWords } from "./session-results.js";
 
 /** One side of the comparison: the session's pooled analysis (the walks that count in its
- * report), or, where the server has no pooled analysis, the trial its report used to show. */
+ * report; GET /api/sessions/{id}/analysis). */
 async function sessionRun(x) {
-  try {
-    const pooled = await api.sessionAnalysis(x.id);
-    if (!pooled.sides || !Object.keys(pooled.sides).length) {
-      throw new Error(`session ${x.id} has no walk with accepted cycles in its report (tick one on its session page)`);
-    }
-    return { label: `Session ${x.id}`, session: x, analysis: { sides: pooled.sides }, curves: pooled.curves || {},
-      holds: poolWords(pooled), gps: pooled.gps || null, normative: pooled.normative || null };
-  } catch (err) {
-    if (!(err instanceof ApiError && err.status === 404 && x.report_trial_id !== null && x.report_trial_id !== undefined)) throw err;
+  const pooled = await api.sessionAnalysis(x.id);
+  if (!pooled.sides || !Object.keys(pooled.sides).length) {
+    throw new Error(`session ${x.id} has no walk with accepted cycles in its report (tick one on its session page)`);
   }
-  const [analysis, normative] = await Promise.all([api.analysis(x.report_trial_id), api.normative(x.report_trial_id).catch(() => null)]);
-  return { label: `Session ${x.id}`, session: x, analysis, curves: analysis.curves || {}, holds: `trial ${x.report_trial_id}`,
-    gps: normative ? normative.gps : null, normative };
+  return { label: `Session ${x.id}`, session: x, analysis: { sides: pooled.sides }, curves: pooled.curves || {},
+    holds: poolWords(pooled), gps: pooled.gps || null, normative: pooled.normative || null };
 }
 
 /** Two sessions of one patient overlaid: curves, and every parameter with its change. */

@@ -53,20 +53,28 @@ export async function viewPatient(root, ctx, { id }) {
     replace(trendBox, h("h2", { id: "trend-h" }, "Trend across sessions"), errorBox(err, "Could not load the trend"));
     return;
   }
-  const comparable = trend.sessions.filter((x) => x.report_trial_id !== null)
+  // one point per session (its pooled walks), oldest first; its walks as faint dots
+  const comparable = trend.sessions.filter((x) => x.point)
     .sort((x, y) => String(x.started_at || "").localeCompare(String(y.started_at || "")) || x.id - y.id);
   const plotBox = h("div", { id: "trend-charts" });
+  const ref = comparable.length && comparable[0].point.gps ? comparable[0].point.gps.reference : "";
   replace(trendBox, h("h2", { id: "trend-h" }, "Trend across sessions"),
-    trend.trials.length ? h("p", { class: "legend" }, `Every analysed trial, oldest first (${trend.trials.length}); means over its accepted cycles. Gait Profile Score (GPS, Baker 2009): RMS of the hip, knee and ankle Gait Variable Scores against the default normal band for the patient's age${trend.trials[0].gps ? ` (${trend.trials[0].gps.reference})` : ""}; lower is closer to normal. `,
-      ["right", "left"].map((sd) => legendSwatch(SIDE_COLORS[sd], SIDE_LABELS[sd])))
-      : h("p", { class: "empty" }, "No analysed trial yet: open a trial's results to analyse it."),
-    trend.trials.length ? plotBox : null,
+    comparable.length ? h("p", { class: "legend" }, `One point per session (${comparable.length}), oldest first: the mean over the `
+      + "accepted cycles of the walks that count in its report; the faint dots are those walks one by one. Gait Profile Score "
+      + "(GPS, Baker 2009): RMS of the hip, knee and ankle Gait Variable Scores against the default normal band for the "
+      + `patient's age${ref ? ` (${ref})` : ""}; lower is closer to normal. `,
+    ["right", "left"].map((sd) => legendSwatch(SIDE_COLORS[sd], SIDE_LABELS[sd])))
+      : h("p", { class: "empty" }, "No session has a walk with accepted cycles yet: open a session to choose its walks."),
+    comparable.length ? h("ul", { class: "plain", id: "trend-sessions" }, comparable.map((x) => h("li", {},
+      `Session ${x.id} (${fmtShortDate(x.started_at)}): ${x.point.caption}`))) : null,
+    comparable.length ? plotBox : null,
     comparable.length >= 2 ? compareForm(id, comparable, ctx) : null);
-  if (trend.trials.length) {
-    const labels = trend.trials.map((t) => `S${t.session_id} T${t.trial_id} · ${fmtShortDate(t.date)}`);
+  if (comparable.length) {
+    const points = comparable.map((x) => ({ label: `S${x.id} · ${fmtShortDate(x.started_at)}`, sides: x.point.sides,
+      walks: x.walks || [] }));
     try {
-      const withGps = trend.gps_parameter ? { ...trend, parameters: [...trend.parameters, trend.gps_parameter] } : trend;
-      ctx.onLeave(await drawTrend(plotBox, withGps, labels));
+      const parameters = trend.gps_parameter ? [...trend.parameters, trend.gps_parameter] : trend.parameters;
+      ctx.onLeave(await drawTrend(plotBox, parameters, points));
     } catch (err) {
       replace(plotBox, errorBox(err, "Trend chart unavailable"));
     }
@@ -77,7 +85,7 @@ function sessionOption(x, selected) {
   return h("option", { value: String(x.id), selected }, `Session ${x.id} · ${fmtDateTime(x.started_at)}`);
 }
 
-/** Pick two sessions (each shown by its report trial) and open them overlaid. */
+/** Pick two sessions (each its pooled walks) and open them overlaid. */
 function compareForm(patientId, sessions, ctx) {
   const idA = nextId("compare-a");
   const idB = nextId("compare-b");

@@ -48,7 +48,7 @@ export async function viewSessionResults(root, ctx, { sessionId }) {
   // the typed summary's shape, as a trial's analysis has it (parameters.js reads it)
   const summary = { sides: pooled.sides || {}, symmetry_index_percent: pooled.symmetry_index_percent };
   const sides = ["right", "left"].filter((sd) => summary.sides && summary.sides[sd]);
-  const pdf = linkButton("PDF report (these walks)", api.sessionReportPdfUrl(sessionId, included.map((t) => t.trial_id), choice),
+  const pdf = linkButton("PDF report (these walks)", api.sessionReportPdfUrl(sessionId, included.map((t) => t.number), choice),
     "btn", { download: `report-session-${sessionId}.pdf`, id: "export-session-pdf" });
   root.replaceChildren();
   add(root, crumbs,

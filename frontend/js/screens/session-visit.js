@@ -29,6 +29,11 @@ export function visitPanel(sess, ctx) {
   let trials = sess.trials || [];
   const refresh = async (fresh = null) => {
     if (fresh) trials = fresh;
+    if (!trials.length) {
+      text(poolLine, "");
+      replace(walksBox, trialList(id, trials));
+      return;
+    }
     let pooled;
     try {
       pooled = await api.sessionAnalysis(id);
