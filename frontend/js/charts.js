@@ -606,7 +606,9 @@ export async function drawMap(container, gps) {
   const layout = baseLayout({ barmode: "group", shapes });
   layout.margin = { l: 48, r: 10, t: 10, b: 60 };
   layout.xaxis.type = "category";
-  layout.yaxis.rangemode = "tozero";
+  // plotly's autorange ignores shapes: the range holds the bars and the reference boxes
+  const tops = [...traces.flatMap((t) => t.y), ...shapes.map((sh) => sh.y1)].filter((v) => typeof v === "number");
+  layout.yaxis.range = [0, Math.max(1, ...tops) * 1.08];
   layout.yaxis.title = { text: "GVS (°)" };
   const plot = h("div", { class: "map-plot" });
   container.replaceChildren(plot);

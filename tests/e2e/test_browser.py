@@ -302,6 +302,12 @@ def test_clinician_flow(page, server, artifacts):
     expect(page.locator("#rejections-table")).to_contain_text("12.34")
     page.unroute(re.compile(r".*/api/trials/\d+/analysis$"))
     page.get_by_role("link", name="Back to the live session").click()
+    # the live page folds the visit away; opened, it names what the report pools
+    page.locator("#visit-details > summary").click()
+    live_sid = re.search(r"#/sessions/(\d+)$", page.url).group(1)
+    pooled = page.request.get(f"{server.url}/api/sessions/{live_sid}/analysis").json()
+    expect(page.locator("#pool-line")).to_contain_text(pooled["caption"], timeout=30_000)
+    expect(page.locator("#walks input.walk-count")).to_be_checked()
 
     # end the session: the device is released, the page says so
     page.get_by_role("button", name="End session").click()

@@ -66,7 +66,10 @@ def visits(server, tmp_path_factory):
     c = _client(server)
     pid = c.post("/api/patients", json={"name": "Ruth Visit", "birth_date": BIRTH}).json()["id"]
     out = {"pid": pid, "normal": [], "stiff": []}
-    for key, preset, lengths in (("normal", "normal", (20, 30, 25)), ("stiff", "stiff_knee", (30,))):
+    for key, preset, lengths in (
+        ("normal", "normal", (20, 30, 25)),
+        ("stiff", "stiff_knee", (30,)),
+    ):
         sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}})
         sid = sid.json()["id"]
         for k, dur in enumerate(lengths):
@@ -149,7 +152,9 @@ def test_band_chooser_and_flags(page, server, visits, artifacts):
     chooser = page.locator("#band-chooser")
     shot = artifacts / "visit-band-chooser.png"
     chooser.get_by_label("Normal band (reference population)").select_option("fukuchi2018:older")
-    expect(page).to_have_url(re.compile(r"reference=fukuchi2018%3Aolder|reference=fukuchi2018:older"))
+    expect(page).to_have_url(
+        re.compile(r"reference=fukuchi2018%3Aolder|reference=fukuchi2018:older")
+    )
     older = c.get(f"/api/trials/{tid}/normative", params={"reference": "fukuchi2018:older"}).json()
     expect(caption).to_contain_text(older["reference"]["caption"], timeout=30_000)
     expect(caption).to_contain_text("n = 18")
@@ -237,18 +242,24 @@ def test_visit_walks_pooled(page, context, server, visits, artifacts):
     page.get_by_label("Visit notes").fill("Second visit after the orthosis fitting.")
     page.get_by_role("button", name="Save visit notes").click()
     expect(page.locator("#visit-notes-form .saved")).to_have_text("Saved")
-    assert c.get(f"/api/sessions/{sid}").json()["notes"] == "Second visit after the orthosis fitting."
+    assert (
+        c.get(f"/api/sessions/{sid}").json()["notes"] == "Second visit after the orthosis fitting."
+    )
 
     # --- a reload, and a second tab, see the same --------------------------------------------
     page.reload()
     expect(page.locator("#walks .walk-item")).to_have_count(3, timeout=60_000)
     expect(_walk(page, t2).locator("input.walk-count")).not_to_be_checked()
     expect(_walk(page, t1).get_by_label("Label of walk 1")).to_have_value("barefoot <b>")
-    expect(page.get_by_label("Visit notes")).to_have_value("Second visit after the orthosis fitting.")
+    expect(page.get_by_label("Visit notes")).to_have_value(
+        "Second visit after the orthosis fitting."
+    )
     tab2 = context.new_page()
     tab2.goto(f"{server.url}/#/sessions/{sid}")
     expect(tab2.locator("#pool-line")).to_contain_text(after["caption"], timeout=60_000)
-    expect(tab2.locator(f"#walks .walk-item[data-trial='{t2}'] input.walk-count")).not_to_be_checked()
+    expect(
+        tab2.locator(f"#walks .walk-item[data-trial='{t2}'] input.walk-count")
+    ).not_to_be_checked()
     tab2.close()
 
     # --- leave walk 3 out of reports: asked for a reason, and gone from the pool ---------------
@@ -258,12 +269,15 @@ def test_visit_walks_pooled(page, context, server, visits, artifacts):
     expect(w3.locator(".field-error")).to_contain_text("Give a reason")
     w3.get_by_label("Why is walk 3 left out of reports?").fill("patient stopped to talk")
     w3.get_by_role("button", name="Leave walk 3 out").click()
-    expect(_walk(page, t3)).to_contain_text("Left out of reports: patient stopped to talk", timeout=30_000)
+    expect(_walk(page, t3)).to_contain_text(
+        "Left out of reports: patient stopped to talk", timeout=30_000
+    )
     expect(_walk(page, t3).locator("input.walk-count")).to_be_disabled()
     only1 = _pooled(c, sid)
     assert only1["report_trials"] == [t1]
     assert only1["n_cycles"]["right"] == per_walk[t1]["right"]["used"]
     expect(page.locator("#pool-line")).to_contain_text(only1["caption"])
+    page.locator("#visit").screenshot(path=str(artifacts / "visit-session-walks.png"))
 
     # --- the session view of the results ---------------------------------------------------------
     page.get_by_role("link", name="Session results (walks pooled)").click()

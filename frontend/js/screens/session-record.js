@@ -7,6 +7,7 @@ import { h, replace, text } from "../dom.js";
 import { fmtClock } from "../format.js";
 import { busy, button, errorBox, legendSwatch, loading, trialList } from "../widgets.js";
 import { importZone } from "./session-import.js";
+import { visitPanel } from "./session-visit.js";
 
 /** Every 100 ms while a trial records: its running time, from its start on the server's
  * clock (not from when this tab happened to see it recording). */
@@ -35,6 +36,7 @@ export function renderRecord(ws) {
         h("div", { class: "timer-box" }, ws.trialLabel, ws.timerEl), ws.recordNote, legend,
         button("Recalibrate", () => { ws.step = 1; ws.render(); }, "btn", { id: "recalibrate" })),
       ws.chartBox, h("h2", {}, "Trials in this session"), ws.trialsBox,
+      visitDetails(ws),
       importZone(ws.id, () => ws.resync(false)));
     replace(ws.panel, ws.recordPanel);
     ws.chart = new LiveChart(ws.chartBox, { sides: ["right", "left"], windowS: 10 });
@@ -85,9 +87,25 @@ export async function refreshTrials(ws, trials = null) {
   try {
     const list = trials || (await api.session(ws.id)).trials;
     if (ws.trialsBox) replace(ws.trialsBox, trialList(ws.id, list));
+    if (ws.visit && ws.visitBox && ws.visitBox.open) ws.visit.refresh(list);
   } catch (err) {
     if (ws.trialsBox) replace(ws.trialsBox, errorBox(err, "Could not list the trials"));
   }
+}
+
+/** The visit (walks that count, labels, notes; session-visit.js), folded away while the
+ * patient walks: opened, it is loaded (and kept up to date as trials stop). */
+function visitDetails(ws) {
+  ws.visitBox = h("details", { class: "visit-details", id: "visit-details" },
+    h("summary", {}, "Walks that count in the report, labels and notes"));
+  ws.visitBox.addEventListener("toggle", () => {
+    if (!ws.visitBox.open) return;
+    if (!ws.visit) {
+      ws.visit = visitPanel({ ...ws.sess, trials: ws.trials }, ws.ctx);
+      ws.visitBox.append(ws.visit);
+    } else ws.visit.refresh(ws.trials);
+  });
+  return ws.visitBox;
 }
 
 async function startTrial(ws, btn) {
