@@ -21,6 +21,8 @@ import re
 import httpx
 import pytest
 
+from tests.helpers.browser import login, own_admin
+
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
@@ -31,20 +33,10 @@ BIRTH = "1958-03-14"
 
 
 def _client(server) -> httpx.Client:
-    """An administrator of our own (the first-run set-up may belong to another test file)."""
-    c = httpx.Client(base_url=server.url, timeout=120)
-    if c.get("/api/auth/setup").json()["needs_setup"]:
-        c.post("/api/auth/setup", json={"username": USER[0], "password": USER[1]})
-    else:
-        from tests.e2e.test_browser import ADMIN
+    """An administrator of our own (the first-run set-up may belong to test_browser.py)."""
+    from tests.e2e.test_browser import ADMIN
 
-        tok = c.post("/api/auth/token", data={"username": ADMIN[0], "password": ADMIN[1]})
-        if tok.status_code == 200:
-            c.headers["Authorization"] = f"Bearer {tok.json()['access_token']}"
-            c.post("/api/users", json={"username": USER[0], "password": USER[1], "role": "admin"})
-    tok = c.post("/api/auth/token", data={"username": USER[0], "password": USER[1]}).json()
-    c.headers["Authorization"] = f"Bearer {tok['access_token']}"
-    return c
+    return own_admin(server, USER, (ADMIN,))
 
 
 def _import(c, sid: int, path, recording) -> int:
@@ -85,11 +77,7 @@ def visits(server, tmp_path_factory):
 
 
 def _login(page, server) -> None:
-    page.goto(server.url + "/#/login")
-    page.get_by_label("User name").fill(USER[0])
-    page.get_by_label("Password").fill(USER[1])
-    page.get_by_label("Password").press("Enter")
-    expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
+    login(page, server, USER)
 
 
 def _band_trace(page, angle_index: int = 3):

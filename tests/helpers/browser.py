@@ -139,3 +139,42 @@ class PageWatch:
     def _dialog(self, dialog):
         self.dialogs.append(f"{dialog.type}: {dialog.message}")
         dialog.dismiss()
+
+
+#: administrators own_admin made in this test run (any of them can make the next one)
+_ADMINS: list[tuple[str, str]] = []
+
+
+def own_admin(server: Server, user: tuple[str, str], first_admins=()):
+    """An ``httpx.Client`` logged in (bearer token) as an administrator ``user`` of a test
+    file's own: the first-run set-up makes it when no account exists yet, else one of
+    ``first_admins`` (accounts other test files set up first) or of the administrators made
+    here before creates it, so the test files may run in any order."""
+    import httpx
+
+    c = httpx.Client(base_url=server.url, timeout=120)
+    if c.get("/api/auth/setup").json()["needs_setup"]:
+        c.post("/api/auth/setup", json={"username": user[0], "password": user[1]})
+    for name, password in [*first_admins, *_ADMINS]:
+        tok = c.post("/api/auth/token", data={"username": name, "password": password})
+        if tok.status_code == 200:
+            c.headers["Authorization"] = f"Bearer {tok.json()['access_token']}"
+            c.post("/api/users", json={"username": user[0], "password": user[1], "role": "admin"})
+            break
+    tok = c.post("/api/auth/token", data={"username": user[0], "password": user[1]})
+    tok.raise_for_status()
+    c.headers["Authorization"] = f"Bearer {tok.json()['access_token']}"
+    if user not in _ADMINS:
+        _ADMINS.append(user)
+    return c
+
+
+def login(page, server: Server, user: tuple[str, str]) -> None:
+    """Log ``user`` in through the page's form and wait for the top bar to say so."""
+    from playwright.sync_api import expect
+
+    page.goto(server.url + "/#/login")
+    page.get_by_label("User name").fill(user[0])
+    page.get_by_label("Password").fill(user[1])
+    page.get_by_label("Password").press("Enter")
+    expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
