@@ -304,6 +304,11 @@ def test_visit_walks_pooled(page, context, server, visits, artifacts):
     assert sorted(map(tuple, page_flags)) == sorted(server_flags)
     expect(page.locator("#gps-overall")).to_contain_text(f"{only1['gps']['overall']:.1f}")
     expect(page.locator("#map-chart .js-plotly-plot")).to_have_count(1)
+    # the PDF of these walks: asked by walk number, the server's pooled report
+    href = page.locator("#export-session-pdf").get_attribute("href")
+    assert href.endswith(f"/api/sessions/{sid}/report.pdf?trials=1"), href
+    pdf = page.request.get(server.url + href)
+    assert pdf.ok and pdf.body()[:5] == b"%PDF-", pdf.status
     page.wait_for_timeout(400)
     page.screenshot(path=str(artifacts / "visit-session-results.png"), full_page=True)
     page.locator("#gps-section").screenshot(path=str(artifacts / "visit-map.png"))
