@@ -11,6 +11,7 @@ import pytest
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
+from tests.helpers.browser import login, own_admin
 from tests.helpers.sessions import accept_calibration
 
 pytestmark = pytest.mark.e2e
@@ -19,20 +20,10 @@ USER = ("storage-admin", "correct horse 2")
 
 
 def _client(server) -> httpx.Client:
-    c = httpx.Client(base_url=server.url, timeout=60)
-    if c.get("/api/auth/setup").json()["needs_setup"]:
-        c.post("/api/auth/setup", json={"username": USER[0], "password": USER[1]})
-        user = USER
-    else:  # another test made the administrator: add ours through it
-        from tests.e2e.test_browser import ADMIN
+    """An administrator of our own (the first-run set-up may belong to another test file)."""
+    from tests.e2e.test_browser import ADMIN
 
-        tok = c.post("/api/auth/token", data={"username": ADMIN[0], "password": ADMIN[1]})
-        c.headers["Authorization"] = f"Bearer {tok.json()['access_token']}"
-        c.post("/api/users", json={"username": USER[0], "password": USER[1], "role": "admin"})
-        user = USER
-    tok = c.post("/api/auth/token", data={"username": user[0], "password": user[1]}).json()
-    c.headers["Authorization"] = f"Bearer {tok['access_token']}"
-    return c
+    return own_admin(server, USER, (ADMIN,))
 
 
 def test_a_locked_database_during_a_trial_shows_a_storage_banner(page, server):
@@ -49,11 +40,7 @@ def test_a_locked_database_during_a_trial_shows_a_storage_banner(page, server):
     accept_calibration(c, sid)
     tid = c.post(f"/api/sessions/{sid}/trials").json()["id"]
 
-    page.goto(server.url + "/#/login")
-    page.get_by_label("User name").fill(USER[0])
-    page.get_by_label("Password").fill(USER[1])
-    page.get_by_label("Password").press("Enter")
-    expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
+    login(page, server, USER)
     page.goto(f"{server.url}/#/sessions/{sid}")
     expect(page.locator("#status-bar")).to_be_visible()
     banner = page.locator("#storage-banner")

@@ -12,28 +12,18 @@ import pytest
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
+from tests.helpers.browser import login, own_admin
+
 pytestmark = pytest.mark.e2e
 
 USER = ("timeline-admin", "correct horse 3")
 
 
 def _client(server) -> httpx.Client:
-    c = httpx.Client(base_url=server.url, timeout=120)
-    if c.get("/api/auth/setup").json()["needs_setup"]:
-        c.post("/api/auth/setup", json={"username": USER[0], "password": USER[1]})
-    else:  # another test made the administrator: add ours through it
-        from tests.e2e.test_browser import ADMIN
+    """An administrator of our own (the first-run set-up may belong to another test file)."""
+    from tests.e2e.test_browser import ADMIN
 
-        tok = c.post("/api/auth/token", data={"username": ADMIN[0], "password": ADMIN[1]})
-        if tok.status_code != 200:
-            from tests.e2e.test_browser_storage import USER as OTHER
-
-            tok = c.post("/api/auth/token", data={"username": OTHER[0], "password": OTHER[1]})
-        c.headers["Authorization"] = f"Bearer {tok.json()['access_token']}"
-        c.post("/api/users", json={"username": USER[0], "password": USER[1], "role": "admin"})
-    tok = c.post("/api/auth/token", data={"username": USER[0], "password": USER[1]}).json()
-    c.headers["Authorization"] = f"Bearer {tok['access_token']}"
-    return c
+    return own_admin(server, USER, (ADMIN,))
 
 
 def test_the_time_line_shows_a_turn_and_a_click_takes_a_turn_cycle_back_in(
@@ -59,11 +49,7 @@ def test_the_time_line_shows_a_turn_and_a_click_takes_a_turn_cycle_back_in(
     turn_idx = [i for i, cl in enumerate(right) if cl["reason"] == "turn"]
     assert turn_idx, right
 
-    page.goto(server.url + "/#/login")
-    page.get_by_label("User name").fill(USER[0])
-    page.get_by_label("Password").fill(USER[1])
-    page.get_by_label("Password").press("Enter")
-    expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
+    login(page, server, USER)
     page.goto(f"{server.url}/#/sessions/{sid}/trials/{tid}")
     line = page.locator("#timeline")
     expect(line.locator("rect.turn-span")).to_have_count(1)
