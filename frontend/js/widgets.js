@@ -147,8 +147,11 @@ export function sortNewestFirst(items, key = "started_at") {
 /** The trials of a session, newest first, each with a link to its results. */
 export function trialList(sessionId, trials) {
   if (!trials.length) return h("p", { class: "muted" }, "No trials recorded in this session.");
+  // with its place in the session (GET /api/patients/{id}/sessions): "Walk 2 · barefoot"
+  const name = (t) => (t.number ? `Walk ${t.number}${t.label ? ` · ${t.label}` : ""}` : `Trial ${t.id}`);
   return h("ul", { class: "trial-list" }, sortNewestFirst(trials).map((t) => h("li", { class: "trial-item" },
-    h("span", { class: "trial-name" }, `Trial ${t.id}`),
+    h("span", { class: "trial-name" }, name(t),
+      t.excluded_from_reports ? h("span", { class: "muted" }, " (left out of reports)") : null),
     h("span", {}, fmtDateTime(t.started_at)),
     h("span", {}, trialDuration(t)),
     h("span", { class: `badge badge-${t.state}` }, TRIAL_STATES[t.state] || t.state),

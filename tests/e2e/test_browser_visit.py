@@ -340,9 +340,15 @@ def test_visit_walks_pooled(page, context, server, visits, artifacts):
 def test_trend_one_point_per_session(page, server, visits):
     """The trend: one point per session (its pooled walks), its walks as faint dots."""
     c = visits["client"]
+    t2 = visits["normal"][1]
+    assert c.patch(f"/api/trials/{t2}", json={"label": "with orthosis"}).status_code == 200
     trend = c.get(f"/api/patients/{visits['pid']}/trend").json()
     _login(page, server)
     page.goto(f"{server.url}/#/patients/{visits['pid']}")
+    # the sessions list names the walks by their place in the session and their label
+    card = page.locator(".session-card", has_text=f"Session {visits['normal_sid']}")
+    expect(card.locator(".trial-item")).to_have_count(3)
+    expect(card).to_contain_text("Walk 2 · with orthosis")
     n_charts = len(trend["parameters"]) + (1 if trend.get("gps_parameter") else 0)
     expect(page.locator("#trend-charts .js-plotly-plot")).to_have_count(n_charts, timeout=60_000)
     sessions = sorted(
