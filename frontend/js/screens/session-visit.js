@@ -96,7 +96,8 @@ function walkRow(sessionId, t, p, ctx, refresh) {
   return h("li", { class: `walk-item${excluded ? " excluded" : ""}`, dataset: { trial: String(t.id) } },
     h("div", { class: "walk-head" }, box,
       h("label", { for: boxId }, `${name} counts in the report`),
-      h("span", { class: "muted" }, `${fmtDateTime(t.started_at)} · ${trialDuration(t)}`),
+      h("span", { class: "muted" }, `${fmtDateTime(t.started_at)} · `
+        + `${p && typeof p.duration_s === "number" ? `${p.duration_s.toFixed(0)} s` : trialDuration(t)}`),
       h("span", { class: `badge badge-${t.state}` }, TRIAL_STATES[t.state] || t.state),
       t.state === "recording" ? null : linkButton("Results", `#/sessions/${sessionId}/trials/${t.id}`, "btn btn-small",
         { "aria-label": `Results of ${name.toLowerCase()}` })),
