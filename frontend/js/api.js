@@ -167,7 +167,9 @@ export const api = {
   updatePatient: (id, body) => patch(`/api/patients/${q(id)}`, body),
   patientSessions: (id) => get(`/api/patients/${q(id)}/sessions`),
   patientTrend: (id) => get(`/api/patients/${q(id)}/trend`),
-  comparePdfUrl: (patientId, a, b) => `/api/patients/${q(patientId)}/compare.pdf?a=${q(a)}&b=${q(b)}`,
+  /** choice: the band (bands.js); the comparison PDF takes its reference (bands as published) */
+  comparePdfUrl: (patientId, a, b, choice) => `/api/patients/${q(patientId)}/compare.pdf?a=${q(a)}&b=${q(b)}`
+    + `${choice && choice.reference ? `&reference=${q(choice.reference)}` : ""}`,
 
   devices: () => get("/api/devices"),
   createSession: (patientId, body) => post(`/api/patients/${q(patientId)}/sessions`, body),

@@ -9,7 +9,7 @@
 //   #/patients/:id                   patient: details, sessions and trials (newest first)
 //   #/patients/:id/edit              edit patient
 //   #/patients/:id/sessions/new      new session: device
-//   #/patients/:id/compare?a=S&b=T   two sessions of the patient overlaid
+//   #/patients/:id/compare?a=S&b=T[&reference=R&alignment=A]   two sessions overlaid (band chosen)
 //   #/sessions/:id                   session: placement, calibration, live view and trials
 //   #/sessions/:id/results[?reference=R&alignment=A]  the session's walks pooled (band chosen)
 //   #/sessions/:id/trials/:trialId[?reference=R&alignment=A]  results of a trial (band chosen)
@@ -34,7 +34,7 @@ const ROUTES = [
   [/^#\/patients\/new$/, "patient-new", (root, ctx) => viewPatientForm(root, ctx, {})],
   [/^#\/patients\/(\d+)$/, "patient", (root, ctx, m) => viewPatient(root, ctx, { id: m[1] })],
   [/^#\/patients\/(\d+)\/edit$/, "patient-edit", (root, ctx, m) => viewPatientForm(root, ctx, { id: m[1] })],
-  [/^#\/patients\/(\d+)\/compare\?a=(\d+)&b=(\d+)$/, "patient-compare", (root, ctx, m) => viewCompare(root, ctx, { patientId: Number(m[1]), a: Number(m[2]), b: Number(m[3]) })],
+  [/^#\/patients\/(\d+)\/compare\?a=(\d+)&b=(\d+)(?:&.*)?$/, "patient-compare", (root, ctx, m) => viewCompare(root, ctx, { patientId: Number(m[1]), a: Number(m[2]), b: Number(m[3]) })],
   [/^#\/patients\/(\d+)\/sessions\/new$/, "session-new", (root, ctx, m) => viewNewSession(root, ctx, { patientId: m[1] })],
   [/^#\/sessions\/(\d+)$/, "session", (root, ctx, m) => viewSession(root, ctx, { id: Number(m[1]) })],
   [/^#\/sessions\/(\d+)\/results(?:\?.*)?$/, "results", (root, ctx, m) => viewSessionResults(root, ctx, { sessionId: Number(m[1]) })],

@@ -327,6 +327,20 @@ def test_visit_walks_pooled(page, context, server, visits, artifacts):
         page.locator("#compare-table tr[data-param=KFE3] td[data-run=a][data-side=right]")
     ).to_have_text(f"{a_mean:.1f} ")
 
+    # the band chooser there too: both pools against Schreiber's fast walking
+    page.get_by_label("Normal band (reference population)").select_option("schreiber2019:fast")
+    expect(page).to_have_url(re.compile(r"&reference=schreiber2019(%3A|:)fast"))
+    fast = c.get(
+        f"/api/sessions/{visits['stiff_sid']}/analysis", params={"reference": "schreiber2019:fast"}
+    ).json()["normative"]
+    expect(page.locator("#band-caption")).to_contain_text(
+        fast["reference"]["caption"], timeout=60_000
+    )
+    expect(page.locator("#compare-table tr[data-param=KFE3] td.range")).to_have_text(
+        f"{fast['table6']['KFE3']['low']:.1f} to {fast['table6']['KFE3']['high']:.1f}°"
+    )
+    assert "reference=schreiber2019" in page.locator("#export-compare-pdf").get_attribute("href")
+
     # take walk 3 back: the default again for the other tests
     r = c.patch(f"/api/trials/{t3}", json={"excluded_from_reports": False})
     assert r.status_code == 200, r.text

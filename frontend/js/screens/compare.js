@@ -3,7 +3,7 @@
 // parameter with its change (second − first) and its LOW / HIGH flag against the band.
 
 import { api } from "../api.js";
-import { bandCaption, flagBadge, rangeText } from "../bands.js";
+import { bandChoice, bandChooser, bandQuery, flagBadge, rangeText } from "../bands.js";
 import { drawCompareCurves, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace } from "../dom.js";
 import { fmtDateTime, num, signed } from "../format.js";
@@ -13,8 +13,8 @@ import { poolWords } from "./session-results.js";
 
 /** One side of the comparison: the session's pooled analysis (the walks that count in its
  * report; GET /api/sessions/{id}/analysis). */
-async function sessionRun(x) {
-  const pooled = await api.sessionAnalysis(x.id);
+async function sessionRun(x, choice) {
+  const pooled = await api.sessionAnalysis(x.id, choice);
   if (!pooled.sides || !Object.keys(pooled.sides).length) {
     throw new Error(`session ${x.id} has no walk with accepted cycles in its report (tick one on its session page)`);
   }
@@ -30,6 +30,7 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
   let runs;
   let cat;
   let normative = null;
+  const choice = bandChoice();
   try {
     const [pat, trend, c] = await Promise.all([api.patient(patientId), api.patientTrend(patientId), catalogue()]);
     cat = c;
@@ -40,7 +41,7 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
       return x;
     };
     const [sa, sb] = [pick(a), pick(b)];
-    runs = await Promise.all([sa, sb].map((x) => sessionRun(x)));
+    runs = await Promise.all([sa, sb].map((x) => sessionRun(x, choice)));
     normative = runs[0].normative;
   } catch (err) {
     failPage(root, "Compare sessions", err, "Could not compare the sessions",
@@ -48,7 +49,7 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
     return;
   }
   ctx.setTitle(`Compare sessions ${a} and ${b}: ${patient.name}`);
-  const pdf = linkButton("Comparison (PDF)", api.comparePdfUrl(patientId, a, b), "btn",
+  const pdf = linkButton("Comparison (PDF)", api.comparePdfUrl(patientId, a, b, choice), "btn",
     { download: `compare-${a}-${b}.pdf`, id: "export-compare-pdf" });
   const sides = ["right", "left"].filter((sd) => runs.some((r) => r.analysis.sides && r.analysis.sides[sd]));
   const curvesBox = h("div", { class: "cycle-charts", id: "compare-charts" }, loading("the curves"));
@@ -88,7 +89,8 @@ export async function viewCompare(root, ctx, { patientId, a, b }) {
     h("section", { "aria-labelledby": "cmp-h" }, h("h2", { id: "cmp-h" }, "Joint angles over the gait cycle"),
       h("p", { class: "muted", id: "compare-walks" }, runs.map((r) => `${r.label}: ${r.holds}. `),
         "Each session is the pool of the walks that count in its report (ticked on its session page)."),
-      normative ? h("p", { class: "muted", id: "band-caption" }, bandCaption(normative)) : null,
+      normative ? bandChooser(normative, choice, (next) => ctx.navigate(
+        `#/patients/${patientId}/compare?a=${a}&b=${b}${bandQuery(next).replace("?", "&")}`)) : null,
       legend, curvesBox),
     h("section", { class: "card", "aria-labelledby": "cmpt-h" }, h("h2", { id: "cmpt-h" }, "Parameters"), table));
   root.querySelector("#compare-table").after(gpsTable(runs));
