@@ -132,6 +132,7 @@ def test_band_chooser_and_flags(page, server, visits, artifacts):
             want = "" if v is None else "LOW" if v < r["low"] else "HIGH" if v > r["high"] else ""
             got = page.locator(f"#param-table tr[data-param={p}] td[data-side={side}] .flag")
             assert (got.inner_text() if got.count() else "") == want, (side, p, v, r)
+    page.locator("#param-table").screenshot(path=str(artifacts / "visit-flags.png"))
     # GPS and MAP
     expect(page.locator("#map-chart .js-plotly-plot")).to_have_count(1)
     expect(page.locator("#gps-overall")).to_contain_text(f"{default['gps']['overall']:.1f}")
