@@ -147,8 +147,9 @@ export function sortNewestFirst(items, key = "started_at") {
 /** The trials of a session, newest first, each with a link to its results. */
 export function trialList(sessionId, trials) {
   if (!trials.length) return h("p", { class: "muted" }, "No trials recorded in this session.");
-  // with its place in the session (GET /api/patients/{id}/sessions): "Walk 2 · barefoot"
-  const name = (t) => (t.number ? `Walk ${t.number}${t.label ? ` · ${t.label}` : ""}` : `Trial ${t.id}`);
+  // with its place in the session where the server gives it: "Walk 2 (Trial 7) · barefoot"
+  // (the results page is titled by the trial)
+  const name = (t) => `${t.number ? `Walk ${t.number} (Trial ${t.id})` : `Trial ${t.id}`}${t.label ? ` · ${t.label}` : ""}`;
   return h("ul", { class: "trial-list" }, sortNewestFirst(trials).map((t) => h("li", { class: "trial-item" },
     h("span", { class: "trial-name" }, name(t),
       t.excluded_from_reports ? h("span", { class: "muted" }, " (left out of reports)") : null),
