@@ -119,10 +119,12 @@ export function rangeText(range, digits = 1, unit = "°") {
   return range ? `${num(range.low, digits)} to ${num(range.high, digits)}${unit}` : "—";
 }
 
-/** The flag of one value as a badge that says what it was compared with (or null). */
+/** The flag of one value as a badge that says what it was compared with (its tooltip, and
+ * for screen readers the same words beside it), or null inside the range. */
 export function flagBadge(value, range, caption, digits = 1) {
   const f = flagOf(value, range);
   if (!f) return null;
   const words = `${f === "LOW" ? "below" : "above"} the normal range ${rangeText(range, digits)} (${caption})`;
-  return h("span", { class: `flag flag-${f.toLowerCase()}`, title: words, "aria-label": `${f}: ${words}` }, f);
+  return [h("span", { class: `flag flag-${f.toLowerCase()}`, title: words, "aria-hidden": "true" }, f),
+    h("span", { class: "visually-hidden" }, `${f}: ${words}`)];
 }

@@ -248,7 +248,8 @@ def test_clinician_flow(page, server, artifacts):
         expect(row.locator("td.range")).to_have_count(1)
         expect(row.locator("td[data-side]")).to_have_count(2)
         for cell in row.locator("td[data-side]").all_text_contents():
-            assert re.fullmatch(r"-?\d+\.\d \(\d+\.\d\)( LOW| HIGH)?", cell.strip()), cell
+            # a flag: the badge, then its words for screen readers ("LOW: below the normal …")
+            assert re.fullmatch(r"-?\d+\.\d \(\d+\.\d\)( (LOW|HIGH)\2: .*)?", cell.strip()), cell
     expect(page.locator("#spatio-table")).to_contain_text("Cadence")
     expect(page.locator("#spatio-table")).to_contain_text("Stance")
     expect(page.get_by_role("heading", name="Rejected cycles")).to_be_visible()
