@@ -509,25 +509,41 @@ export async function drawCompareCurves(container, runs, normative = null) {
 const TREND_MIN_SPAN = { deg: 10, "steps/min": 10, s: 0.2, "% of cycle": 5 };
 
 /**
- * The trend of key parameters across a patient's trials: one small chart per parameter,
- * trials oldest first along x, one line per side.
- * trend: GET /api/patients/{id}/trend; labels: one x label per trend.trials entry.
+ * The trend of key parameters across a patient's sessions: one small chart per parameter,
+ * one point per session along x (oldest first), one line per side, and each session's walks
+ * as faint dots at its x.
+ * parameters: [{key, label, unit, decimals}]; points: [{label, sides: {side: {key: value}},
+ * walks: [{number, sides}]}] (GET /api/patients/{id}/trend, sessions[].point and .walks).
  */
-export async function drawTrend(container, trend, labels) {
+export async function drawTrend(container, parameters, points) {
   const Plotly = await loadPlotly();
-  const grid = h("div", { class: "trend-grid", role: "group", "aria-label": "Trend of key parameters across trials" });
+  const grid = h("div", { class: "trend-grid", role: "group", "aria-label": "Trend of key parameters across sessions" });
   const plots = [];
   const jobs = [];
-  for (const p of trend.parameters) {
+  const labels = points.map((pt) => pt.label);
+  const at = (sides, side, key) => (sides && sides[side] && typeof sides[side][key] === "number" ? sides[side][key] : null);
+  for (const p of parameters) {
     const plot = h("div", { class: "trend-plot" });
     grid.append(h("figure", { class: "trend-cell" }, h("figcaption", { class: "chart-caption" }, `${p.label} (${p.unit})`), plot));
     plots.push(plot);
-    const traces = DRAW_ORDER.filter((side) => trend.trials.some((t) => t.sides[side])).map((side) => ({
-      x: labels, y: trend.trials.map((t) => (t.sides[side] ? t.sides[side][p.key] : null)),
+    const sides = DRAW_ORDER.filter((side) => points.some((pt) => pt.sides && pt.sides[side]));
+    const walkDots = sides.map((side) => {
+      const dots = points.flatMap((pt) => (pt.walks || []).map((w) => [pt.label, at(w.sides, side, p.key), w.number]))
+        .filter((d) => d[1] !== null);
+      return {
+        x: dots.map((d) => d[0]), y: dots.map((d) => d[1]), text: dots.map((d) => `walk ${d[2]}`),
+        type: "scatter", mode: "markers", name: `${SIDE_LABELS[side]} walks`,
+        marker: { color: SIDE_COLORS[side], size: 6, opacity: 0.3 },
+        hovertemplate: `${SIDE_LABELS[side]} %{x}, %{text}: %{y:.${p.decimals}f} ${p.unit}<extra></extra>`,
+      };
+    });
+    const lines = sides.map((side) => ({
+      x: labels, y: points.map((pt) => at(pt.sides, side, p.key)),
       type: "scatter", mode: "lines+markers", name: SIDE_LABELS[side], connectgaps: true,
       line: { color: SIDE_COLORS[side], width: SIDE_WIDTHS[side] }, marker: { size: side === "left" ? 11 : 7 },
-      hovertemplate: `${SIDE_LABELS[side]} %{x}: %{y:.${p.decimals}f} ${p.unit}<extra></extra>`,
+      hovertemplate: `${SIDE_LABELS[side]} %{x} (session): %{y:.${p.decimals}f} ${p.unit}<extra></extra>`,
     }));
+    const traces = [...walkDots, ...lines];
     const layout = baseLayout();
     layout.xaxis.type = "category";
     layout.xaxis.tickfont = { size: 11 };
@@ -549,4 +565,53 @@ export async function drawTrend(container, trend, labels) {
   container.replaceChildren(grid);
   await Promise.all(jobs.map((j) => Plotly.newPlot(j.plot, j.traces, j.layout, { displayModeBar: false, responsive: true })));
   return () => plots.forEach((pl) => Plotly.purge(pl));
+}
+
+/** Short names of the Gait Variable Scores (the MAP's bars). */
+export const GVS_LABELS = {
+  hip_flexion: "Hip flex/ext", hip_abduction: "Hip ab/add", hip_internal_rotation: "Hip rotation",
+  knee_flexion: "Knee flex/ext", knee_abduction: "Knee ab/add", knee_internal_rotation: "Knee rotation",
+  ankle_dorsiflexion: "Ankle dorsi/plantar", ankle_eversion: "Ankle ev/inv", ankle_internal_rotation: "Ankle rotation",
+};
+
+/**
+ * The Movement Analysis Profile (Baker 2009): per variable, the Gait Variable Score of each
+ * side as a bar, the reference subjects' own leave-one-out GVS as a grey box (mean ± 1 SD),
+ * and the GPS (per side) as the last group. gps: the server's gait_profile answer.
+ */
+export async function drawMap(container, gps) {
+  const Plotly = await loadPlotly();
+  const vars = gps.variables || [];
+  const x = [...vars.map((v) => GVS_LABELS[v] || v), "GPS"];
+  const sides = DRAW_ORDER.filter((sd) => gps.gvs && gps.gvs[sd]).reverse(); // right first
+  const traces = sides.map((sd) => ({
+    x, y: [...vars.map((v) => gps.gvs[sd][v] ?? null), gps.gps ? gps.gps[sd] ?? null : null],
+    type: "bar", name: SIDE_LABELS[sd], marker: { color: SIDE_COLORS[sd] },
+    hovertemplate: `${SIDE_LABELS[sd]} %{x}: %{y:.1f}°<extra></extra>`,
+  }));
+  const loo = gps.reference && gps.reference.loo;
+  const shapes = [];
+  if (loo) {
+    const stats = [...vars.map((v) => loo.gvs[v]), loo.gps_side];
+    stats.forEach((st, i) => {
+      if (!st) return;
+      shapes.push({ type: "rect", xref: "x", yref: "y", x0: i - 0.45, x1: i + 0.45,
+        y0: Math.max(0, st.mean - st.sd), y1: st.mean + st.sd, layer: "below",
+        fillcolor: "rgba(120,120,120,0.25)", line: { width: 0 } });
+      shapes.push({ type: "line", xref: "x", yref: "y", x0: i - 0.45, x1: i + 0.45, y0: st.mean, y1: st.mean,
+        line: { color: "#57606a", width: 1.5 } });
+    });
+  }
+  // the legend is the page's (text beside the chart), not plotly's
+  const layout = baseLayout({ barmode: "group", shapes });
+  layout.margin = { l: 48, r: 10, t: 10, b: 60 };
+  layout.xaxis.type = "category";
+  // plotly's autorange ignores shapes: the range holds the bars and the reference boxes
+  const tops = [...traces.flatMap((t) => t.y), ...shapes.map((sh) => sh.y1)].filter((v) => typeof v === "number");
+  layout.yaxis.range = [0, Math.max(1, ...tops) * 1.08];
+  layout.yaxis.title = { text: "GVS (°)" };
+  const plot = h("div", { class: "map-plot" });
+  container.replaceChildren(plot);
+  await Plotly.newPlot(plot, traces, layout, { displayModeBar: false, responsive: true });
+  return () => Plotly.purge(plot);
 }

@@ -14,6 +14,7 @@ import pytest
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
+from tests.helpers.browser import login, own_admin
 from tests.helpers.sessions import accept_calibration
 
 pytestmark = pytest.mark.e2e
@@ -23,28 +24,14 @@ LIVE = re.compile(r".*/api/sessions/\d+/live$")
 
 
 def _client(server) -> httpx.Client:
-    """An administrator of our own (the first-run set-up belongs to test_browser.py)."""
-    c = httpx.Client(base_url=server.url, timeout=60)
-    if c.get("/api/auth/setup").json()["needs_setup"]:
-        c.post("/api/auth/setup", json={"username": USER[0], "password": USER[1]})
-    else:
-        from tests.e2e.test_browser import ADMIN
+    """An administrator of our own (the first-run set-up may belong to test_browser.py)."""
+    from tests.e2e.test_browser import ADMIN
 
-        tok = c.post("/api/auth/token", data={"username": ADMIN[0], "password": ADMIN[1]})
-        if tok.status_code == 200:
-            c.headers["Authorization"] = f"Bearer {tok.json()['access_token']}"
-            c.post("/api/users", json={"username": USER[0], "password": USER[1], "role": "admin"})
-    tok = c.post("/api/auth/token", data={"username": USER[0], "password": USER[1]}).json()
-    c.headers["Authorization"] = f"Bearer {tok['access_token']}"
-    return c
+    return own_admin(server, USER, (ADMIN,))
 
 
 def _login(page, server) -> None:
-    page.goto(server.url + "/#/login")
-    page.get_by_label("User name").fill(USER[0])
-    page.get_by_label("Password").fill(USER[1])
-    page.get_by_label("Password").press("Enter")
-    expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
+    login(page, server, USER)
 
 
 def _session(c, name: str) -> tuple[int, int]:
@@ -271,7 +258,7 @@ def test_import_a_recording_in_the_browser(page, server, tmp_path):
     page.goto(f"{server.url}/#/sessions/{sid}")
     zone = page.locator("#import-zone")
     expect(zone).to_be_visible()
-    expect(page.locator(".session-trials")).to_contain_text("No trials recorded")
+    expect(page.locator("#walks")).to_contain_text("No trials recorded")
     # the calibration window only, dropped on the zone: refused, in words
     page.evaluate(
         """([name, text]) => {
@@ -292,7 +279,7 @@ def test_import_a_recording_in_the_browser(page, server, tmp_path):
     # the whole recording, chosen with the file input: stored as a trial, listed
     zone.locator("input[type=file]").set_input_files(str(walk))
     expect(result).to_contain_text("walk.csv was stored as trial", timeout=60_000)
-    expect(page.locator(".session-trials .trial-item")).to_have_count(1)
+    expect(page.locator("#walks .walk-item")).to_have_count(1)
     trials = c.get(f"/api/sessions/{sid}").json()["trials"]
     assert len(trials) == 1 and trials[0]["n_samples"] > 0
     result.get_by_role("link", name=re.compile("Results of trial")).click()
