@@ -138,9 +138,18 @@ def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
     expect(page.locator(".sensor-pill.stale")).to_have_count(0)
     expect(page.locator(".trial-label")).to_contain_text(f"Trial {tid} recording", timeout=10_000)
     expect(page.locator("#trial-timer")).not_to_have_text("00:00.0")
-    shown = _seconds(page.locator("#trial-timer").text_content())
-    elapsed = time.monotonic() - started
-    assert elapsed - 1.5 <= shown <= elapsed + 1.5, (shown, elapsed)
+    # the timer follows the server's start of the new trial once the page has asked the
+    # server what changed during the stall (an asynchronous fetch: allowed 3 s)
+    readings = []
+    deadline = time.monotonic() + 3.0
+    while True:
+        shown = _seconds(page.locator("#trial-timer").text_content())
+        elapsed = time.monotonic() - started
+        readings.append((shown, round(elapsed, 2)))
+        if elapsed - 1.5 <= shown <= elapsed + 1.5 or time.monotonic() > deadline:
+            break
+        page.wait_for_timeout(200)
+    assert elapsed - 1.5 <= shown <= elapsed + 1.5, readings
     page.wait_for_function("() => window.gaitdashLive.gapCount() >= 1", timeout=10_000)
     page.wait_for_timeout(1500)  # drawing goes on after the break
     lines = page.evaluate(LINES)
