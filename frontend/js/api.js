@@ -212,6 +212,11 @@ export const api = {
     const qs = params.toString();
     return `/api/sessions/${q(sessionId)}/report.pdf${qs ? `?${qs}` : ""}`;
   },
+  /** the pooled mean cycle of the walks given (walk numbers) as C3D */
+  sessionC3dUrl: (sessionId, walkNumbers) => {
+    const qs = walkNumbers && walkNumbers.length ? `?trials=${walkNumbers.join(",")}` : "";
+    return `/api/sessions/${q(sessionId)}/export.c3d${qs}`;
+  },
 };
 
 /** "Could not save the patient: the server did not answer ..." */

@@ -19,6 +19,7 @@ from __future__ import annotations
 import re
 
 import httpx
+import numpy as np
 import pytest
 
 from tests.helpers.browser import login, own_admin
@@ -310,6 +311,16 @@ def test_visit_walks_pooled(page, context, server, visits, artifacts):
     assert href.endswith(f"/api/sessions/{sid}/report.pdf?trials=1"), href
     pdf = page.request.get(server.url + href)
     assert pdf.ok and pdf.body()[:5] == b"%PDF-", pdf.status
+    # the mean cycle of these walks as C3D: the server's pooled curves
+    href = page.locator("#export-session-c3d").get_attribute("href")
+    assert href.endswith(f"/api/sessions/{sid}/export.c3d?trials=1"), href
+    c3d_file = page.request.get(server.url + href)
+    assert c3d_file.ok, c3d_file.status
+    from gaitdash.formats.c3dfile import read_c3d_angles
+
+    _, points, _ = read_c3d_angles(c3d_file.body())
+    knee = np.array(only1["curves"]["right"]["knee_flexion"]["mean"], dtype=float)
+    np.testing.assert_allclose(points["RKneeAngles"][:, 0], knee, atol=1e-3)
     page.wait_for_timeout(400)
     page.screenshot(path=str(artifacts / "visit-session-results.png"), full_page=True)
     page.locator("#gps-section").screenshot(path=str(artifacts / "visit-map.png"))

@@ -124,7 +124,7 @@ def api(tmp_path_factory):
             "/api/auth/token", data={"username": "admin", "password": "long password"}
         ).json()
         c.headers.update({"Authorization": f"Bearer {tok['access_token']}"})
-        c.built = build(d, sessions=1, name="C3D Patient", identifier="MRN 55/x")
+        c.built = build(d, sessions=1, n_trials=2, name="C3D Patient", identifier="MRN 55/x")
         yield c
 
 
@@ -184,3 +184,49 @@ def test_cli_export_c3d(tmp_path, monkeypatch, capsys):
         }
     assert main(["export-c3d", "999", "--data-dir", str(tmp_path / "d")]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def test_session_c3d_is_the_pooled_mean_cycle(api):
+    """The pooled session as C3D: each point is the pooled mean curve that
+    ``GET /api/sessions/{id}/analysis`` gives (Plug-in Gait signs), 101 frames at 100 Hz,
+    Foot Strike at 0 and 100 %, Foot Off at the pooled stance %; walks chosen by number."""
+    sid = api.built.session_ids[0]
+    pooled = api.get(f"/api/sessions/{sid}/analysis").json()
+    r = api.get(f"/api/sessions/{sid}/export.c3d")
+    assert r.status_code == 200, r.text
+    name = r.headers["content-disposition"].split('filename="')[1].rstrip('"')
+    assert name == f"gaitdash_MRN-55-x_session-{sid}-pooled_2026-01-10.c3d"
+    rate, points, events = read_c3d_angles(r.content)
+    assert rate == 100.0
+    curves = pooled["curves"]
+    for side in ("right", "left"):
+        for joint in ("hip", "knee", "ankle"):
+            want = np.column_stack(
+                [
+                    np.array(curves[side][a]["mean"], dtype=float) * s
+                    for a, s in zip(PLANES[joint], PIG_SIGN, strict=True)
+                ]
+            )
+            got = points[POINT_NAMES[(side, joint)]]
+            assert got.shape == (101, 3)
+            np.testing.assert_allclose(got, want, atol=1e-3)
+        ev = sorted((e.label, round(e.time_s, 4)) for e in events if e.context == side.title())
+        stance = curves[side]["_toe_off_percent"]
+        assert 55 < stance < 68, stance
+        assert ev == [
+            ("Foot Off", round(stance / 100, 4)),
+            ("Foot Strike", 0.0),
+            ("Foot Strike", 1.0),
+        ]
+    # one walk by number: its own mean, not the pool's
+    walks = [t for t in pooled["trials"] if t["included"]]
+    assert len(walks) == 2, pooled["trials"]
+    one = api.get(f"/api/sessions/{sid}/export.c3d?trials={walks[0]['number']}")
+    assert one.status_code == 200
+    assert one.content != r.content
+    assert api.get(f"/api/sessions/{sid}/export.c3d?trials=99").status_code == 422
+    assert api.get("/api/sessions/99999/export.c3d").status_code == 404
+    with unit_of_work(api.built.read_factory) as s:
+        assert any(
+            e.detail.get("format") == "c3d" for e in AuditRepo(s).list(action="session.export")
+        )

@@ -15,6 +15,9 @@ transverse angles are already mirrored by gaitdash, as in Plug-in Gait). Angles 
 referenced to the standing calibration, as the sensors give them; marker-based Plug-in
 Gait angles are absolute, so a constant offset between the two is expected.
 
+A pooled session (:func:`mean_cycle_c3d`) is its mean gait cycle per side: 101 frames at
+100 Hz, so frame k is k % of the cycle and an event's time in seconds is its % / 100.
+
 Events: ``EVENT:LABELS`` ``Foot Strike`` / ``Foot Off``, ``EVENT:CONTEXTS`` ``Left`` /
 ``Right``, ``EVENT:TIMES`` as (minutes, seconds) pairs with minutes 0: seconds from the
 first frame (frame 1 is time 0, the first sample of the angles).
@@ -31,6 +34,7 @@ import numpy as np
 __all__ = [
     "POINT_NAMES",
     "C3DEvent",
+    "mean_cycle_c3d",
     "read_c3d_angles",
     "trial_c3d",
     "write_c3d_angles",
@@ -205,3 +209,36 @@ def trial_c3d(time_s: np.ndarray, angles: Mapping[str, np.ndarray], sides: Mappi
             ]
     events.sort(key=lambda e: e.time_s)
     return write_c3d_angles(angles, round(rate, 6), events)
+
+
+#: frames of a mean cycle (0..100 % of the gait cycle) and the rate that makes 1 frame 1 %
+CYCLE_FRAMES = 101
+CYCLE_RATE_HZ = 100.0
+
+
+def mean_cycle_c3d(
+    curves: Mapping[str, Mapping[str, Sequence[float | None]]],
+    toe_off_percent: Mapping[str, float | None],
+    description: str = "gaitdash pooled mean cycle",
+) -> bytes:
+    """A pooled session's mean gait cycle as C3D: ``curves`` ``{side: {angle: 101 means}}``
+    (gaitdash angle names without the side, degrees; None for a point without data),
+    ``toe_off_percent`` ``{side: mean stance %}``. Frame k is k % of the cycle (100 Hz);
+    events: Foot Strike at 0 % and 100 %, Foot Off at the mean toe off, per side."""
+    angles: dict[str, np.ndarray] = {}
+    events: list[C3DEvent] = []
+    for side, by_angle in curves.items():
+        for angle, values in by_angle.items():
+            if angle.startswith("_"):
+                continue
+            row = np.array([np.nan if v is None else v for v in values], float)
+            if row.shape != (CYCLE_FRAMES,):
+                raise ValueError(f"{side} {angle}: expected {CYCLE_FRAMES} points")
+            angles[f"{side}_{angle}"] = row
+        ctx = side.capitalize()
+        events += [C3DEvent(ctx, "Foot Strike", 0.0), C3DEvent(ctx, "Foot Strike", 1.0)]
+        stance = toe_off_percent.get(side)
+        if stance is not None and np.isfinite(stance):
+            events.append(C3DEvent(ctx, "Foot Off", float(stance) / 100.0))
+    events.sort(key=lambda e: (e.time_s, e.context))
+    return write_c3d_angles(angles, CYCLE_RATE_HZ, events, description)

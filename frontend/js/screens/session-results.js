@@ -50,9 +50,12 @@ export async function viewSessionResults(root, ctx, { sessionId }) {
   const sides = ["right", "left"].filter((sd) => summary.sides && summary.sides[sd]);
   const pdf = linkButton("PDF report (these walks)", api.sessionReportPdfUrl(sessionId, included.map((t) => t.number), choice),
     "btn", { download: `report-session-${sessionId}.pdf`, id: "export-session-pdf" });
+  const c3d = linkButton("Mean cycle (C3D)", api.sessionC3dUrl(sessionId, included.map((t) => t.number)),
+    "btn", { download: `session-${sessionId}-pooled.c3d`, id: "export-session-c3d",
+      title: "The pooled mean cycle per side: Plug-in Gait names, frame k = k % of the cycle" });
   root.replaceChildren();
   add(root, crumbs,
-    heading(`Session ${sessionId}: ${patient.name}`, h("div", { class: "head-actions" }, pdf,
+    heading(`Session ${sessionId}: ${patient.name}`, h("div", { class: "head-actions" }, pdf, c3d,
       linkButton("Choose the walks", `#/sessions/${sessionId}`, "btn", { id: "choose-walks" }))),
     h("p", { class: "lead", id: "pool-summary" }, `Pooled: ${poolWords(pooled)}.`,
       pooled.selection_is_default ? " (The default: every recorded walk with accepted cycles that was not left out.)"

@@ -19,7 +19,7 @@ from ...services.reports.data import (
     report_filename,
     trial_normative_payload,
 )
-from ...services.reports.exports import trial_export_c3d, trial_export_zip
+from ...services.reports.exports import session_export_c3d, trial_export_c3d, trial_export_zip
 from ...services.reports.session_report import session_pdf
 from ..deps import CurrentUser, audit, current_user, state
 
@@ -186,6 +186,37 @@ async def trial_export_c3d_file(
     exp = await asyncio.to_thread(trial_export_c3d, st.read_factory, trial_id)
     await asyncio.to_thread(
         audit, request, user, "trial.export", "trial", trial_id, {"format": "c3d"}
+    )
+    return _attachment(exp.data, "application/octet-stream", exp.filename)
+
+
+@router.get("/sessions/{session_id}/export.c3d", summary="The session's pooled mean cycle (C3D)")
+async def session_export_c3d_file(
+    request: Request,
+    session_id: int,
+    trials: str | None = Query(
+        None,
+        max_length=200,
+        description="walk numbers to pool, e.g. 1,3,4 (default: the walks that count)",
+    ),
+    user: CurrentUser = Depends(current_user),
+) -> Response:
+    """The pooled mean gait cycle of the session's walks that count, per side, as a C3D
+    file: Plug-in Gait point names and signs (degrees), 101 frames at 100 Hz (frame k = k %
+    of the cycle), Foot Strike at 0 and 100 %, Foot Off at the mean toe off; see
+    docs/reports.md."""
+    st = state(request)
+    exp = await asyncio.to_thread(
+        lambda: session_export_c3d(st.read_factory, session_id, walks=trials, factory=st.factory)
+    )
+    await asyncio.to_thread(
+        audit,
+        request,
+        user,
+        "session.export",
+        "session",
+        session_id,
+        {"format": "c3d", "walks": trials},
     )
     return _attachment(exp.data, "application/octet-stream", exp.filename)
 

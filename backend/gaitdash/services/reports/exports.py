@@ -22,10 +22,17 @@ from ...storage.repositories import (
     SessionRepo,
     TrialRepo,
 )
-from ..errors import NotFound
+from ..errors import Conflict, NotFound
 from .layout import utc_text
 
-__all__ = ["CYCLE_COLUMNS", "SUMMARY_ROWS", "Export", "trial_export_c3d", "trial_export_zip"]
+__all__ = [
+    "CYCLE_COLUMNS",
+    "SUMMARY_ROWS",
+    "Export",
+    "session_export_c3d",
+    "trial_export_c3d",
+    "trial_export_zip",
+]
 
 _CYCLE_LEAD = ("stride_time_s", "stance_percent", "swing_percent", "step_time_s")
 #: the per-cycle columns of ``cycles.csv`` after its cycle columns (``export_column``,
@@ -246,6 +253,37 @@ def trial_export_c3d(read_factory, trial_id: int) -> Export:
     day = started.date() if started is not None else None
     name = dated_filename(ident or f"patient-{pid}", f"session-{sid}-trial-{trial_id}", day, "c3d")
     return Export(name, trial_c3d(result.time_s, result.angles, result.sides), ["trial.c3d"])
+
+
+def session_export_c3d(
+    read_factory, session_id: int, *, walks: str | None = None, factory=None
+) -> Export:
+    """The session's pooled mean cycle (the walks that count, or ``walks`` "1,3,4" by walk
+    number) as one C3D file (``formats.c3dfile.mean_cycle_c3d``); Conflict without an
+    accepted cycle."""
+    from ...formats.c3dfile import mean_cycle_c3d
+    from ...formats.exports import dated_filename
+    from ..visit import parse_walk_numbers, pooled_visit, session_walks
+
+    trial_ids = None
+    with unit_of_work(read_factory) as s:
+        sess = SessionRepo(s).require(session_id)
+        pat = PatientRepo(s).require(sess.patient_id)
+        ident, pid, started = pat.identifier, pat.id, sess.started_at
+        if walks is not None:
+            trial_ids = parse_walk_numbers(session_walks(s, session_id), walks)
+    pooled = pooled_visit(read_factory, session_id, factory=factory, trial_ids=trial_ids)
+    if pooled.empty:
+        raise Conflict("no walk of this session has an accepted gait cycle to export")
+    means = {
+        side: {a: c["mean"] for a, c in by.items() if not a.startswith("_")}
+        for side, by in pooled.curves.items()
+    }
+    stance = {side: by.get("_toe_off_percent") for side, by in pooled.curves.items()}
+    data = mean_cycle_c3d(means, stance, f"gaitdash session {session_id} pooled"[:32])
+    day = started.date() if started is not None else None
+    name = dated_filename(ident or f"patient-{pid}", f"session-{session_id}-pooled", day, "c3d")
+    return Export(name, data, ["session.c3d"])
 
 
 _README = """gaitdash {version} export of trial {trial}
