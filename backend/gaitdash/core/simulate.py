@@ -950,6 +950,23 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
     return SimulatedWalk(t, quats, angles, events, mountings, env, cfg, pattern)
 
 
+@dataclass(frozen=True)
+class ImuChunk:
+    """One chunk of :meth:`GaitStream.next_imu`: every sensor's samples, dicts by sensor.
+
+    ``time_s`` (n,) s from the stream's start; ``quaternions`` (n, 4) scalar-first sensor
+    -> global; ``angles`` true joint angles, deg; ``gyro`` (n, 3) rad/s, angular velocity in
+    the sensor frame; ``acc`` (n, 3) m/s², specific force in the sensor frame (+9.81 along
+    the sensor's global-up direction at rest).
+    """
+
+    time_s: np.ndarray
+    quaternions: dict[str, np.ndarray]
+    angles: dict[str, np.ndarray]
+    gyro: dict[str, np.ndarray]
+    acc: dict[str, np.ndarray]
+
+
 class GaitStream:
     """The simulator in real time: standing or walking, produced chunk by chunk.
 
@@ -1003,8 +1020,25 @@ class GaitStream:
         """Time of the next sample."""
         return self._k / self.sample_rate_hz
 
+    def next_imu(self, n: int) -> ImuChunk:
+        """The next ``n`` samples with gyroscope and accelerometer (:class:`ImuChunk`)."""
+        t, quats, angles = self._next_orientation(n)
+        gyro, acc = {}, {}
+        for sensor, q in quats.items():
+            r = Rotation.from_quat(q, scalar_first=True)
+            acc[sensor] = r.inv().apply([0.0, 0.0, 9.81])
+            w = np.zeros((n, 3))
+            if n > 1:
+                w[1:] = (r[:-1].inv() * r[1:]).as_rotvec() * self.sample_rate_hz
+                w[0] = w[1]
+            gyro[sensor] = w
+        return ImuChunk(t, quats, angles, gyro, acc)
+
     def next(self, n: int) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The next ``n`` samples: ``(time_s, quaternions, true_angles)``."""
+        return self._next_orientation(n)
+
+    def _next_orientation(self, n: int):
         dt = 1.0 / self.sample_rate_hz
         t = (self._k + np.arange(n)) * dt
         # amplitude: linear ramp towards the target, smoothstep-shaped
