@@ -714,19 +714,27 @@ def joint_rotation(joint: str, side: str, flexion, abduction, rotation) -> Rotat
     return Rotation.from_euler("XYZ", np.column_stack(np.broadcast_arrays(a, b, g)), degrees=True)
 
 
-def body_orientations_from_angles(
+def anatomical_frames_from_angles(
     pelvis_anatomical: Rotation, angles: dict[str, np.ndarray], sides=SIDES
 ) -> dict[str, Rotation]:
-    """Body-frame orientations (Table 1 frames) of every segment from pelvis pose and angles."""
-    out = {PELVIS: pelvis_anatomical * BODY_FROM_ANATOMICAL["pelvis"]}
+    """Anatomical frames (E, N, U at the calibration pose) of every segment, keyed by sensor."""
+    out = {PELVIS: pelvis_anatomical}
     for side in sides:
         columns = angle_columns(side)
         col = {"hip": columns[0:3], "knee": columns[3:6], "ankle": columns[6:9]}
         prox = pelvis_anatomical
         for joint, sensor in zip(("hip", "knee", "ankle"), leg_sensors(side), strict=True):
             prox = prox * joint_rotation(joint, side, *(angles[c] for c in col[joint]))
-            out[sensor] = prox * BODY_FROM_ANATOMICAL[_segment(sensor)]
+            out[sensor] = prox
     return out
+
+
+def body_orientations_from_angles(
+    pelvis_anatomical: Rotation, angles: dict[str, np.ndarray], sides=SIDES
+) -> dict[str, Rotation]:
+    """Body-frame orientations (Table 1 frames) of every segment from pelvis pose and angles."""
+    anat = anatomical_frames_from_angles(pelvis_anatomical, angles, sides)
+    return {s: r * BODY_FROM_ANATOMICAL[_segment(s)] for s, r in anat.items()}
 
 
 # --- mountings ------------------------------------------------------------------------------
@@ -759,7 +767,145 @@ def random_mountings(
     return m
 
 
+# --- body dimensions and the leg chain ------------------------------------------------------
+#: segment lengths as fractions of standing height: Winter (2009), Biomechanics and Motor
+#: Control of Human Movement, 4th ed., Fig. 4.1 (after Drillis & Contini 1966)
+WINTER_LENGTH_FRACTIONS = {
+    "thigh": 0.245,  # hip joint to knee joint
+    "shank": 0.246,  # knee joint to ankle joint
+    "ankle_height": 0.039,  # ankle joint to the floor
+    "foot_length": 0.152,
+}
+
+
+@dataclass(frozen=True)
+class BodyDimensions:
+    """A walker's segment lengths and where landmarks and sensors sit, m.
+
+    Lengths from :data:`WINTER_LENGTH_FRACTIONS` of ``height_m``. Our own assumptions, all
+    proportional to height (values for 1.75 m): hip joint centres 0.1 H apart (17.5 cm,
+    about half Winter's 0.191 H hip width); heel 0.25 foot length behind the ankle, toes
+    0.75 in front. The foot rolls without slipping on a sole that is, seen from the side,
+    half an ellipse from heel to toe (semi-axes ``sole_half_length_m`` = half the foot
+    length, ``sole_half_height_m``) touching the floor under the midfoot (0.25 foot length
+    in front of the ankle) when flat, with a radius of curvature there of 0.3 leg length
+    (the roll-over shapes of the ankle-foot, Hansen, Childress & Knox 2004, J Biomech
+    37:1467-74) and much tighter ones at the heel and the toes. Sensors: pelvis on the sacrum (9.6 cm behind and 7.9 cm above the hip-centre
+    midpoint), thigh lateral at mid-thigh (7.9 cm out), shank lateral at 40 % of the shank
+    (5.3 cm out), foot on the dorsum above the midfoot, 5.3 cm above the sole.
+    """
+
+    height_m: float
+    thigh_m: float
+    shank_m: float
+    ankle_height_m: float
+    foot_length_m: float
+    hip_width_m: float
+    sole_half_length_m: float
+    sole_half_height_m: float
+    pelvis_sensor_m: tuple[float, float, float]  #: pelvis anatomical frame, from hip centres
+    thigh_sensor_m: tuple[float, float, float]  #: thigh frame from the hip, right side
+    shank_sensor_m: tuple[float, float, float]  #: shank frame from the knee, right side
+    foot_sensor_m: tuple[float, float, float]  #: foot frame from the ankle
+
+    @property
+    def leg_length_m(self) -> float:
+        """Hip joint to the floor, standing."""
+        return self.thigh_m + self.shank_m + self.ankle_height_m
+
+    @property
+    def sole_centre_m(self) -> np.ndarray:
+        """Centre of the sole ellipse in the foot frame from the ankle."""
+        return np.array(
+            [0.0, 0.25 * self.foot_length_m, self.sole_half_height_m - self.ankle_height_m]
+        )
+
+    def foot_points_m(self) -> dict[str, np.ndarray]:
+        """Heel and toe in the foot frame from the ankle: the points of the sole 0.8 of the
+        half length behind and in front of its centre (0.4 half height above the floor
+        with the foot flat)."""
+        a, b = self.sole_half_length_m, self.sole_half_height_m
+        return {
+            "heel": self.sole_centre_m + [0.0, -0.8 * a, -0.6 * b],
+            "toe": self.sole_centre_m + [0.0, 0.8 * a, -0.6 * b],
+        }
+
+    def sole_contact_m(self, foot: Rotation) -> np.ndarray:
+        """(n, 3) the point of the sole (foot frame, from the ankle) lowest in the world, for
+        foot anatomical frames ``foot``: where the ellipse's outward normal is the world's
+        down direction projected on the foot's sagittal plane."""
+        down = foot.inv().apply([0.0, 0.0, -1.0])
+        a2, b2 = self.sole_half_length_m**2, self.sole_half_height_m**2
+        ny, nz = down[:, 1], down[:, 2]
+        den = np.sqrt(a2 * ny * ny + b2 * nz * nz)
+        c = np.zeros_like(down)
+        c[:, 1], c[:, 2] = a2 * ny / den, b2 * nz / den
+        return self.sole_centre_m + c
+
+
+def body_dimensions(height_m: float = 1.75) -> BodyDimensions:
+    """:class:`BodyDimensions` of a walker ``height_m`` tall (1.0 to 2.3 m)."""
+    if not 1.0 <= height_m <= 2.3:
+        raise AnalysisError(f"height must be between 1.0 and 2.3 m, got {height_m:g} m")
+    h = float(height_m)
+    f = {k: v * h for k, v in WINTER_LENGTH_FRACTIONS.items()}
+    leg = f["thigh"] + f["shank"] + f["ankle_height"]
+    half_length = 0.5 * f["foot_length"]
+    return BodyDimensions(
+        h,
+        f["thigh"],
+        f["shank"],
+        f["ankle_height"],
+        f["foot_length"],
+        0.1 * h,
+        half_length,
+        half_length**2 / (0.3 * leg),  # curvature radius a²/b under the midfoot
+        (0.0, -0.055 * h, 0.045 * h),
+        (0.045 * h, 0.0, -0.5 * f["thigh"]),
+        (0.03 * h, 0.0, -0.4 * f["shank"]),
+        (0.0, 0.25 * f["foot_length"], -f["ankle_height"] + 0.03 * h),
+    )
+
+
+def chain_points(anatomical: dict[str, Rotation], dims: BodyDimensions) -> dict[str, np.ndarray]:
+    """World vectors (n, 3), m, from the hip-centre midpoint to every joint, landmark and
+    sensor, for anatomical frames of both legs (:func:`anatomical_frames_from_angles`).
+
+    Keys: the sensor names, ``{side}_hip`` / ``_knee`` / ``_ankle`` / ``_heel`` / ``_toe``
+    and ``{side}_contact`` (the sole's lowest point, :meth:`BodyDimensions.sole_contact_m`)."""
+    pv = anatomical[PELVIS]
+    out = {PELVIS: pv.apply(dims.pelvis_sensor_m)}
+    feet = dims.foot_points_m()
+    for side in SIDES:
+        mirror = np.array([1.0 if side == "right" else -1.0, 1.0, 1.0])
+        th, sh, ft = (anatomical[s] for s in leg_sensors(side))
+        hip = pv.apply(mirror * [0.5 * dims.hip_width_m, 0.0, 0.0])
+        knee = hip + th.apply([0.0, 0.0, -dims.thigh_m])
+        ankle = knee + sh.apply([0.0, 0.0, -dims.shank_m])
+        out[f"{side}_hip"], out[f"{side}_knee"], out[f"{side}_ankle"] = hip, knee, ankle
+        out[f"{side}_thigh"] = hip + th.apply(mirror * dims.thigh_sensor_m)
+        out[f"{side}_shank"] = knee + sh.apply(mirror * dims.shank_sensor_m)
+        out[f"{side}_foot"] = ankle + ft.apply(dims.foot_sensor_m)
+        for name, v in feet.items():
+            out[f"{side}_{name}"] = ankle + ft.apply(v)
+        out[f"{side}_contact"] = ankle + ft.apply(dims.sole_contact_m(ft))
+    return out
+
+
 # --- the walk -------------------------------------------------------------------------------
+#: gyroscope and accelerometer noise of the "realistic" validation (per axis, per sensor):
+#: white noise RMS per sample and a constant bias drawn once per sensor with this SD.
+#: Uncalibrated consumer MEMS at 100 Hz: gyro 0.5 deg/s noise and bias, acc 0.02 m/s²
+#: noise and 0.1 m/s² (10 mg) bias.
+REALISTIC_IMU_NOISE = {
+    "gyro_noise_rad_s": float(np.radians(0.5)),
+    "gyro_bias_rad_s": float(np.radians(0.5)),
+    "acc_noise_m_s2": 0.02,
+    "acc_bias_m_s2": 0.1,
+}
+GRAVITY_M_S2 = 9.81
+
+
 @dataclass(frozen=True)
 class SimulationSettings:
     """What to simulate. Times in seconds, rates in Hz, angles in degrees."""
@@ -768,7 +914,7 @@ class SimulationSettings:
     sample_rate_hz: float = 100.0
     standing_s: float = 5.0  #: still calibration posture at the start
     preset: str = "normal"
-    stride_time_s: float | None = None  #: None: the preset's
+    stride_time_s: float | None = None  #: None: the preset's (or from walking_speed_m_s)
     stride_time_cv: float = 0.02  #: stride-to-stride coefficient of variation
     ramp_s: float = 1.5  #: gait initiation: amplitude grows from standing to full walking
     walking_bouts_s: tuple[tuple[float, float], ...] | None = None  #: None: standing_s..end
@@ -785,11 +931,27 @@ class SimulationSettings:
     #: walking is fully established; lower to count the steps of initiation and termination)
     truth_min_amplitude: float = 1.0
     seed: int | None = 0
+    height_m: float = 1.75  #: the walker's standing height: segment lengths
+    #: None: the stride time sets the speed; else the stride time is the stride length the
+    #: legs make (:func:`kinematic_stride_length_m`) over this speed
+    walking_speed_m_s: float | None = None
+    gyro_noise_rad_s: float = 0.0  #: white gyroscope noise, RMS per axis and sample
+    gyro_bias_rad_s: float = 0.0  #: SD of a constant gyroscope bias per axis and sensor
+    acc_noise_m_s2: float = 0.0  #: white accelerometer noise, RMS per axis and sample
+    acc_bias_m_s2: float = 0.0  #: SD of a constant accelerometer bias per axis and sensor
 
 
 @dataclass(frozen=True)
 class SimulatedWalk:
-    """Simulated samples and their ground truth."""
+    """Simulated samples and their ground truth.
+
+    ``gyro`` / ``acc``: sensor -> (n, 3) angular velocity (rad/s) and specific force
+    (m/s², ``R^T (a - g)``, g = (0, 0, -9.81)) in the sensor frame, from the true motion
+    (plus the IMU noise asked for; the orientation noise of ``quaternions`` is not in
+    them). ``positions``: true (n, 3) positions, m, global frame (z up, the floor at
+    z = 0) of every sensor and of the landmarks of :func:`chain_points`, plus
+    ``hip_centre``. ``strides``: side -> true per-stride values (:func:`stride_truth`).
+    """
 
     time_s: np.ndarray
     quaternions: dict[str, np.ndarray]  #: sensor -> (n, 4) scalar-first, sensor to global
@@ -799,38 +961,77 @@ class SimulatedWalk:
     walking: np.ndarray  #: (n,) 0..1 walking amplitude (0 standing)
     settings: SimulationSettings
     pattern: GaitPattern = field(repr=False)
+    gyro: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    acc: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    positions: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    strides: dict[str, dict[str, np.ndarray]] = field(default_factory=dict, repr=False)
+    dimensions: BodyDimensions | None = field(default=None, repr=False)
 
     def recording(self) -> Recording:
-        """The samples as a :class:`Recording` (what the CSV contract holds)."""
+        """The samples as a :class:`Recording` (what the CSV contract holds), with gyro/acc."""
         meta = {
             "sample_rate_hz": f"{self.settings.sample_rate_hz:g}",
             "source": (
                 f"gaitdash simulator, preset {self.settings.preset}, seed {self.settings.seed}"
             ),
         }
-        return Recording(self.time_s, dict(self.quaternions), {}, meta)
+        return Recording(
+            self.time_s, dict(self.quaternions), {}, meta, dict(self.gyro), dict(self.acc)
+        )
+
+
+def _smoothstep(x: np.ndarray, order: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A 0..1 step of ``x`` clipped to [0, 1] and its first two derivatives in ``x``.
+
+    ``order`` 3: ``3x² - 2x³``; 5: ``6x⁵ - 15x⁴ + 10x³`` (zero second derivative at the ends).
+    """
+    x = np.clip(x, 0.0, 1.0)
+    if order == 3:
+        return x * x * (3 - 2 * x), 6 * x * (1 - x), 6 - 12 * x
+    return (
+        x**3 * (10 - 15 * x + 6 * x * x),
+        30 * x * x * (1 - x) ** 2,
+        60 * x * (1 - x) * (1 - 2 * x),
+    )
+
+
+def _heading(t: np.ndarray, heading_deg: float, turns) -> np.ndarray:
+    """(3, n) heading (rad) and its first two time derivatives (``turns`` of the settings)."""
+    out = np.zeros((3,) + np.shape(t))
+    out[0] = np.radians(heading_deg)
+    for start_s, angle_deg, duration_s in turns:
+        if duration_s <= 0:
+            raise AnalysisError("a turn's duration must be positive")
+        u = (t - start_s) / duration_s
+        s, ds, dds = _smoothstep(u)
+        inside = (u > 0) & (u < 1)
+        a = np.radians(angle_deg)
+        out[0] += a * s
+        out[1] += np.where(inside, a * ds / duration_s, 0.0)
+        out[2] += np.where(inside, a * dds / duration_s**2, 0.0)
+    return out
 
 
 def heading_profile_deg(t: np.ndarray, heading_deg: float, turns) -> np.ndarray:
     """Walking direction over time, deg: ``heading_deg`` plus each turn's smoothstep change
     of ``angle_deg`` from ``start_s`` over ``duration_s`` (``turns`` of the settings)."""
-    h = np.full(np.shape(t), float(heading_deg))
-    for start_s, angle_deg, duration_s in turns:
-        if duration_s <= 0:
-            raise AnalysisError("a turn's duration must be positive")
-        x = np.clip((t - start_s) / duration_s, 0, 1)
-        h += angle_deg * x * x * (3 - 2 * x)
-    return h
+    return np.degrees(_heading(np.asarray(t, float), heading_deg, turns)[0])
 
 
 def _envelope(t: np.ndarray, bouts, ramp_s: float) -> np.ndarray:
-    env = np.zeros_like(t)
+    """(3, n) walking amplitude 0..1 (smoothstep ramps at each bout's ends) and its first two
+    time derivatives."""
+    out = np.zeros((3,) + t.shape)
     for start, end in bouts:
-        up = np.clip((t - start) / ramp_s, 0, 1)
-        down = np.clip((end - t) / ramp_s, 0, 1)
-        x = np.minimum(up, down)
-        env = np.maximum(env, x * x * (3 - 2 * x))  # smoothstep
-    return env
+        up = (t - start) / ramp_s
+        down = (end - t) / ramp_s
+        x = np.clip(np.minimum(up, down), 0, 1)
+        rate = np.where(up < down, 1.0, -1.0) / ramp_s
+        rate = np.where((x > 0) & (x < 1), rate, 0.0)
+        s, ds, dds = _smoothstep(x)
+        better = s > out[0]
+        out[:, better] = np.stack([s, ds * rate, dds * rate * rate])[:, better]
+    return out
 
 
 def _coloured_noise(
@@ -846,22 +1047,25 @@ def _coloured_noise(
     return sigma * x / x.std(axis=0, keepdims=True)
 
 
-def _pose(
-    pattern: GaitPattern,
-    coef: dict,
-    phase_r: np.ndarray,
-    env: np.ndarray,
-    heading_rad: float | np.ndarray,
-    sides,
+def _trig(phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    arg = 2.0 * np.pi * np.multiply.outer(phase, np.arange(_N_HARMONICS + 1))
+    return np.cos(arg), np.sin(arg)
+
+
+def _frames(
+    pattern: GaitPattern, coef: dict, phase_r: np.ndarray, env: np.ndarray, heading_rad
 ) -> tuple[dict[str, np.ndarray], dict[str, Rotation]]:
-    """True joint angles (deg) and segment body frames for right-leg phases and amplitudes."""
+    """True joint angles (deg) and world anatomical frames of both legs and the pelvis for
+    right-leg phases, walking amplitudes and headings (rad)."""
     phases = {"right": phase_r, "left": phase_r + 0.5}
     angles: dict[str, np.ndarray] = {}
-    for side in sides:
+    for side in SIDES:
+        c, s = _trig(pattern.curve_phase(side, phases[side]))
         for col in angle_columns(side):
-            angles[col] = env * _eval_fourier(coef[col], pattern.curve_phase(side, phases[side]))
+            angles[col] = env * (c @ coef[col][0] + s @ coef[col][1])
+    c, s = _trig(pattern.curve_phase("right", phase_r))
     tilt, obl, rot = (
-        env * _eval_fourier(coef[k], pattern.curve_phase("right", phase_r))
+        env * (c @ coef[k][0] + s @ coef[k][1])
         for k in ("pelvis_tilt", "pelvis_obliquity", "pelvis_rotation")
     )
     heading = axis_angle([0, 0, 1], np.broadcast_to(heading_rad, phase_r.shape))
@@ -869,7 +1073,306 @@ def _pose(
     pelvis_anat = heading * Rotation.from_euler(
         "XYZ", np.column_stack([-tilt, -obl, rot]), degrees=True
     )
-    return angles, body_orientations_from_angles(pelvis_anat, angles, sides)
+    frames = anatomical_frames_from_angles(pelvis_anat, angles, SIDES)
+    for side in SIDES:
+        _flat_foot(side, phases[side], frames, angles)
+    return angles, frames
+
+
+#: foot flat (own phase): the stance foot is laid flat from FLAT[0]..FLAT[1] on and lifted
+#: again over FLAT[2]..FLAT[3] (quintic smoothsteps)
+FOOT_FLAT_PHASES = (0.04, 0.12, 0.36, 0.46)
+
+
+def _flat_foot(side: str, phase: np.ndarray, frames: dict, angles: dict) -> None:
+    """Lay the stance foot flat on the floor in mid-stance, in place.
+
+    The typical curves, put together, tilt the stance foot by a few degrees (pitch and roll
+    rates up to 0.2 rad/s) in mid-stance, where a real foot lies still on the floor. Its
+    tilt (the rotation beyond its heading) is scaled by ``1 - s`` with ``s`` 1 from
+    :data:`FOOT_FLAT_PHASES` [1] to [2]; the heading is kept (the foot turns about the
+    vertical through its contact point). The ankle angles are recomputed from the shank and
+    the new foot frame, so the truth stays that of the orientations.
+    """
+    a0, a1, b0, b1 = FOOT_FLAT_PHASES
+    q = phase % 1.0
+    s = _smoothstep((q - a0) / (a1 - a0), 5)[0] * (1.0 - _smoothstep((q - b0) / (b1 - b0), 5)[0])
+    k = np.flatnonzero(s > 0)
+    if k.size == 0:
+        return
+    name = f"{side}_foot"
+    foot = frames[name]
+    fwd = foot[k].apply([0.0, 1.0, 0.0])
+    yaw = axis_angle([0, 0, 1], np.arctan2(-fwd[:, 0], fwd[:, 1]))
+    tilt = (yaw.inv() * foot[k]).as_rotvec()
+    new = yaw * Rotation.from_rotvec((1.0 - s[k])[:, None] * tilt)
+    q_all = foot.as_quat()
+    q_all[k] = new.as_quat()
+    frames[name] = Rotation.from_quat(q_all)
+    rel = frames[f"{side}_shank"][k].inv() * new
+    e = rel.as_euler("XYZ", degrees=True)  # joint_rotation("ankle", ...) inverted
+    cols = angle_columns(side)[6:9]
+    for col, v in zip(
+        cols,
+        (
+            e[:, 0],
+            -e[:, 1] if side == "right" else e[:, 1],
+            e[:, 2] if side == "right" else -e[:, 2],
+        ),
+        strict=True,
+    ):
+        angles[col] = angles[col].copy()
+        angles[col][k] = v
+
+
+#: time step of the central differences that give velocities and accelerations, s
+_STENCIL_S = 5e-4
+
+
+@dataclass(frozen=True)
+class _Motion:
+    """The pose of every sample and its time derivatives (world frame)."""
+
+    angles: dict[str, np.ndarray]
+    frames: dict[str, Rotation]  #: sensor -> anatomical frame
+    omega: dict[str, np.ndarray]  #: sensor -> (n, 3) angular velocity, rad/s
+    alpha: dict[str, np.ndarray]  #: foot sensors -> (n, 3) angular acceleration, rad/s²
+    points: dict[str, np.ndarray]  #: chain_points
+    velocity: dict[str, np.ndarray]  #: their time derivatives
+    acceleration: dict[str, np.ndarray]
+
+
+def _motion(pattern: GaitPattern, coef: dict, dims: BodyDimensions, drive: np.ndarray) -> _Motion:
+    """Pose and derivatives from ``drive`` (3, 3, n): phase, amplitude and heading (rad), each
+    with its first two time derivatives.
+
+    Every quantity is a smooth function of the three; it is evaluated at ``t + d`` for
+    ``d`` in ``(-2, -1, 0, 1, 2) x`` :data:`_STENCIL_S` with the inputs continued by their
+    Taylor polynomials, and differentiated by central differences (errors ~1e-7 relative).
+    So velocities and accelerations are those of the continuous motion at each sample: no
+    dependence on the sampling or on where a chunk starts.
+    """
+    h = _STENCIL_S
+    evals = []
+    for k in (-2, -1, 0, 1, 2):
+        d = k * h
+        x = drive[:, 0] + d * drive[:, 1] + 0.5 * d * d * drive[:, 2]
+        angles, frames = _frames(pattern, coef, x[0], x[1], x[2])
+        evals.append((angles, frames, chain_points(frames, dims)))
+    angles, frames, points = evals[2]
+
+    def omega(a: Rotation, b: Rotation, span: float) -> np.ndarray:
+        return (b * a.inv()).as_rotvec() / span
+
+    om = {s: omega(evals[1][1][s], evals[3][1][s], 2 * h) for s in frames}
+    alpha = {}
+    for side in SIDES:
+        s = f"{side}_foot"
+        ahead = omega(evals[2][1][s], evals[4][1][s], 2 * h)
+        behind = omega(evals[0][1][s], evals[2][1][s], 2 * h)
+        alpha[s] = (ahead - behind) / (2 * h)
+    vel = {p: (evals[3][2][p] - evals[1][2][p]) / (2 * h) for p in points}
+    acc = {p: (evals[3][2][p] - 2 * points[p] + evals[1][2][p]) / (h * h) for p in points}
+    return _Motion(angles, frames, om, alpha, points, vel, acc)
+
+
+def _support_weight(pattern: GaitPattern, drive_phase: np.ndarray) -> np.ndarray:
+    """(3, n) share (0..1) of the body the right foot carries, and its time derivatives.
+
+    1 in right single support, 0 in right swing, a quintic smoothstep across each double
+    support (left heel strike .. right toe off and right heel strike .. left toe off), so
+    that the pelvis acceleration stays continuous. ``drive_phase`` (3, n): the right phase
+    and its derivatives.
+    """
+    p, dp, ddp = drive_phase
+    q = p % 1.0
+    a = pattern.toe_off_fraction["left"] - 0.5  # left toe off, in right phase
+    b = pattern.toe_off_fraction["right"] - 0.5  # right toe off after left heel strike
+    s_up, d_up, dd_up = _smoothstep(q / a, 5)
+    s_dn, d_dn, dd_dn = _smoothstep((q - 0.5) / b, 5)
+    up, down = q < a, (q >= 0.5) & (q < 0.5 + b)
+    w = np.where(up, s_up, np.where(q < 0.5, 1.0, np.where(down, 1.0 - s_dn, 0.0)))
+    dw = np.where(up, d_up / a, np.where(down, -d_dn / b, 0.0))  # per phase
+    ddw = np.where(up, dd_up / a**2, np.where(down, -dd_dn / b**2, 0.0))
+    return np.stack([w, dw * dp, ddw * dp * dp + dw * ddp])
+
+
+@dataclass
+class _Support:
+    """The pelvis drive's state: where each foot's sole touches the floor."""
+
+    anchor: dict[str, np.ndarray] = field(default_factory=dict)  #: side -> (3,) m, G - rolled
+    rolled: dict[str, np.ndarray] = field(default_factory=dict)  #: side -> (3,) m so far
+    roll_velocity: dict[str, np.ndarray] = field(default_factory=dict)  #: last sample's
+    #: sensor -> (velocity (3,), orientation) half a sample after the last sample
+    half: dict[str, tuple[np.ndarray, Rotation]] = field(default_factory=dict)
+    phase: float | None = None  #: right phase of the last sample
+
+
+def _drive_pelvis(
+    state: _Support,
+    pattern: GaitPattern,
+    motion: _Motion,
+    drive_phase: np.ndarray,
+    dt: float,
+) -> np.ndarray:
+    """(3, n, 3) position, velocity and acceleration of the hip-centre midpoint, m.
+
+    Each foot rolls without slipping on its sole (:meth:`BodyDimensions.sole_contact_m`):
+    the contact point ``G`` on the floor moves with ``u' - omega x u`` (``u`` the contact
+    point from the ankle in the world, ``omega`` the foot's angular velocity), which is zero
+    when the foot pivots about a fixed point of its sole. A foot is planted at its heel
+    strike where the leg chain puts it (height set to the floor); the pelvis is then
+    ``G - r_G`` (``r_G`` the chain from the pelvis to the contact point) of the foot in
+    stance, blended across double support with :func:`_support_weight`. Updates ``state``,
+    so the walk carries on across calls.
+    """
+    n = drive_phase.shape[1]
+    phase = drive_phase[0]
+    weight = _support_weight(pattern, drive_phase)
+    w = {"right": weight, "left": np.stack([1.0 - weight[0], -weight[1], -weight[2]])}
+    first = state.phase is None
+    pos, vel, acc, roll_v, rolled = {}, {}, {}, {}, {}
+    for s in SIDES:
+        ankle, contact = f"{s}_ankle", f"{s}_contact"
+        om, al = motion.omega[f"{s}_foot"], motion.alpha[f"{s}_foot"]
+        u = motion.points[contact] - motion.points[ankle]
+        du = motion.velocity[contact] - motion.velocity[ankle]
+        roll_v[s] = du - np.cross(om, u)
+        pos[s] = motion.points[contact]
+        vel[s] = -(motion.velocity[ankle] + np.cross(om, u))
+        acc[s] = -(motion.acceleration[ankle] + np.cross(al, u) + np.cross(om, du))
+        inc = np.empty((n, 3))
+        inc[0] = 0.0 if first else 0.5 * (state.roll_velocity[s] + roll_v[s][0]) * dt
+        inc[1:] = 0.5 * (roll_v[s][1:] + roll_v[s][:-1]) * dt
+        rolled[s] = (np.zeros(3) if first else state.rolled[s]) + np.cumsum(inc, axis=0)
+    if first:  # standing: both feet on the floor, the hip centres above the origin
+        p0 = np.array([0.0, 0.0, -pos["right"][0, 2]])
+        for s in SIDES:
+            g = p0 + pos[s][0]
+            g[2] = 0.0
+            state.anchor[s] = g - rolled[s][0]
+    anchor = {s: np.broadcast_to(state.anchor[s], (n, 3)).copy() for s in SIDES}
+    before = np.concatenate([[phase[0] if first else state.phase], phase[:-1]])
+    plants = []
+    for s, off in (("right", 0.0), ("left", 0.5)):
+        idx = np.flatnonzero(np.floor(phase + off) > np.floor(before + off))
+        plants += [(int(i), s) for i in idx]
+    for i, s in sorted(plants):
+        o = "left" if s == "right" else "right"
+        pelvis = anchor[o][i] + rolled[o][i] - pos[o][i]
+        new = pelvis + pos[s][i]
+        new[2] = 0.0
+        anchor[s][i:] = new - rolled[s][i]
+    out = np.zeros((3, n, 3))
+    for s in SIDES:
+        ws, dws, ddws = (x[:, None] for x in w[s])
+        from_foot = anchor[s] + rolled[s] - pos[s]
+        out[0] += ws * from_foot
+        out[1] += dws * from_foot + ws * vel[s]
+        out[2] += ddws * from_foot + 2 * dws * vel[s] + ws * acc[s]
+        state.anchor[s] = anchor[s][-1].copy()
+        state.rolled[s] = rolled[s][-1].copy()
+        state.roll_velocity[s] = roll_v[s][-1].copy()
+    state.phase = float(phase[-1])
+    return out
+
+
+@dataclass(frozen=True)
+class _Imu:
+    """True sensor signals and positions of a stretch of samples."""
+
+    angles: dict[str, np.ndarray]
+    orientation: dict[str, Rotation]  #: sensor -> sensor frame to global
+    gyro: dict[str, np.ndarray]
+    acc: dict[str, np.ndarray]
+    positions: dict[str, np.ndarray]
+
+
+def _imu(
+    state: _Support,
+    pattern: GaitPattern,
+    coef: dict,
+    dims: BodyDimensions,
+    drive: np.ndarray,
+    dt: float,
+    mountings: dict[str, Rotation],
+    sides,
+) -> _Imu:
+    """Orientation, gyroscope, accelerometer and positions of the sensors of ``sides``.
+
+    ``drive`` (3, 3, 2n) on a grid of half sample steps ``dt / 2``: each sample followed by
+    the instant half a step after it. Like the integrating output of a real IMU, the
+    gyroscope of sample k is the sensor's rotation from ``t_k - dt/2`` to ``t_k + dt/2``
+    over ``dt`` (sensor frame), the accelerometer the change of velocity over the same
+    interval over ``dt``, gravity added and turned into the sensor frame at ``t_k``: so
+    integrating the samples gives back the motion even where it changes within a sample
+    (heel strike). The half-step before the first sample comes from the state.
+    """
+    m = _motion(pattern, coef, dims, drive)
+    pelvis = _drive_pelvis(state, pattern, m, drive[0], 0.5 * dt)
+    g = np.array([0.0, 0.0, GRAVITY_M_S2])
+    sensors = [PELVIS] + [s for side in sides for s in leg_sensors(side)]
+    orient, gyro, acc = {}, {}, {}
+    for s in sensors:
+        r = m.frames[s] * BODY_FROM_ANATOMICAL[_segment(s)] * mountings[s]
+        v = pelvis[1] + m.velocity[s]
+        if s in state.half:
+            v_prev, r_prev = state.half[s]
+        else:  # the very first sample: continue its own motion backwards
+            v_prev = v[0] - 0.5 * dt * (pelvis[2][0] + m.acceleration[s][0])
+            r_prev = Rotation.from_rotvec(-0.5 * dt * m.omega[s][0]) * r[0]
+        r_half = r[1::2]
+        r_before = Rotation.concatenate([r_prev, r_half[:-1]]) if len(r_half) > 1 else r_prev
+        v_half = v[1::2]
+        v_before = np.concatenate([v_prev[None, :], v_half[:-1]])
+        orient[s] = r[::2]
+        gyro[s] = (r_before.inv() * r_half).as_rotvec() / dt
+        acc[s] = orient[s].inv().apply((v_half - v_before) / dt + g)
+        state.half[s] = (v_half[-1].copy(), r_half[-1])
+    positions = {k: (pelvis[0] + v)[::2] for k, v in m.points.items()}
+    positions["hip_centre"] = pelvis[0][::2]
+    cols = [c for side in sides for c in angle_columns(side)]
+    return _Imu({c: m.angles[c][::2] for c in cols}, orient, gyro, acc, positions)
+
+
+def _half_steps(t: np.ndarray, dt: float) -> np.ndarray:
+    """Every sample time followed by the one half a step later, (2n,)."""
+    return np.column_stack([t, t + 0.5 * dt]).ravel()
+
+
+def _add_imu_noise(rng, signals: dict[str, np.ndarray], noise: float, bias: dict | None):
+    """White noise of RMS ``noise`` and a constant per-sensor bias (``bias`` sensor -> (3,))."""
+    out = {}
+    for s, x in signals.items():
+        y = x + (bias[s] if bias else 0.0)
+        if noise > 0:
+            y = y + rng.normal(0.0, noise, x.shape)
+        out[s] = y
+    return out
+
+
+def _draw_biases(rng, sensors, sd: float) -> dict[str, np.ndarray] | None:
+    return {s: rng.normal(0.0, sd, 3) for s in sensors} if sd > 0 else None
+
+
+def kinematic_stride_length_m(preset: str = "normal", height_m: float = 1.75) -> float:
+    """Stride length (m) the legs of a walker ``height_m`` tall make with a preset's angles.
+
+    The foot-driven pelvis (:func:`_drive_pelvis`) over steady cycles: it depends on the
+    angles and segment lengths only, not on the stride time.
+    """
+    pattern = gait_pattern(preset)
+    coef = pattern.coefficients()
+    dims = body_dimensions(height_m)
+    per_cycle = 200
+    phase = np.arange(3 * per_cycle + 1) / per_cycle
+    drive = np.zeros((3, 3, phase.size))
+    drive[0, 0], drive[0, 1], drive[1, 0] = phase, 1.0, 1.0
+    m = _motion(pattern, coef, dims, drive)
+    p = _drive_pelvis(_Support(), pattern, m, drive[0], 1.0 / per_cycle)
+    a, b = p[0, 2 * per_cycle, :2], p[0, 3 * per_cycle, :2]
+    return float(np.hypot(*(b - a)))
 
 
 def _mountings(kind: str, rng: np.random.Generator) -> dict[str, Rotation]:
@@ -884,8 +1387,96 @@ def _mountings(kind: str, rng: np.random.Generator) -> dict[str, Rotation]:
     raise AnalysisError(f"unknown mountings '{kind}'; choose random, paper or identity")
 
 
+def _hermite_phase(tau: np.ndarray, m0, m1) -> np.ndarray:
+    """(3, n) phase within a stride (0 at its start, 1 at its end) for ``tau`` in [0, 1] of
+    it, and its first two derivatives in ``tau``: a cubic with slopes ``m0``, ``m1``."""
+    t2, t3 = tau * tau, tau**3
+    p = (t3 - 2 * t2 + tau) * m0 + (-2 * t3 + 3 * t2) + (t3 - t2) * m1
+    dp = (3 * t2 - 4 * tau + 1) * m0 + (-6 * t2 + 6 * tau) + (3 * t2 - 2 * tau) * m1
+    ddp = (6 * tau - 4) * m0 + (-12 * tau + 6) + (6 * tau - 2) * m1
+    return np.stack([p, dp, ddp])
+
+
+def _stride_phase(t: np.ndarray, hs: np.ndarray, durations: np.ndarray, lead_s: float):
+    """(3, n) right-leg phase over time and its derivatives: integer at each heel strike
+    ``hs`` (strides ``durations``), its rate continuous (cubic Hermite between heel strikes,
+    the slope at each the harmonic mean of the two strides' rates), linear before ``hs[0]``
+    at the rate of a ``lead_s`` stride next to the first."""
+    d = durations
+    slope = np.empty(hs.size)
+    slope[0] = 2.0 / (lead_s + d[0])
+    slope[1:-1] = 2.0 / (d[:-1] + d[1:])
+    slope[-1] = 1.0 / d[-1]
+    k = np.clip(np.searchsorted(hs, t, side="right") - 1, 0, d.size - 1)
+    tau = (t - hs[k]) / d[k]
+    p = _hermite_phase(tau, slope[k] * d[k], slope[k + 1] * d[k])
+    out = np.stack([k + p[0], p[1] / d[k], p[2] / d[k] ** 2])
+    early = t < hs[0]
+    out[0, early] = (t[early] - hs[0]) * slope[0]
+    out[1, early], out[2, early] = slope[0], 0.0
+    return out
+
+
+def stride_truth(
+    time_s: np.ndarray,
+    positions: dict[str, np.ndarray],
+    heel_strike_s: np.ndarray,
+    phase: np.ndarray,
+    side: str,
+    reference_phase: float,
+) -> dict[str, np.ndarray]:
+    """True values of each stride (heel strike to the next heel strike of ``side``).
+
+    The foot is planted at the sample nearest ``reference_phase`` of each stride (mid single
+    support); ``stride_length_m`` is the horizontal displacement of the foot sensor between
+    the planted samples after the two heel strikes (any point of the foot gives the same),
+    ``speed_m_s`` that over the stride time, ``clearance_m`` the sensor's largest height
+    above the line joining its two planted positions (the definition of
+    :func:`~gaitdash.core.trajectory.stride_parameters`). ``start_idx`` / ``end_idx``: the
+    first samples at or after the heel strikes.
+    """
+    t = time_s
+    hs = np.asarray(heel_strike_s, float)
+    pos = positions[f"{side}_foot"]
+    a, b = hs[:-1], hs[1:]
+    k_hs = np.round(np.interp(hs, t, phase)).astype(int)
+    ref = np.searchsorted(phase, k_hs + reference_phase)
+    ok = ref < t.size
+    ref = np.minimum(ref, t.size - 1)
+    ia, ib = ref[:-1], ref[1:]
+    okk = ok[:-1] & ok[1:]
+    d = pos[ib, :2] - pos[ia, :2]
+    length = np.where(okk, np.hypot(d[:, 0], d[:, 1]), np.nan)
+    clear = np.full(a.size, np.nan)
+    for j in np.flatnonzero(okk):
+        seg = pos[ia[j] : ib[j] + 1, 2]
+        line = np.linspace(seg[0], seg[-1], seg.size)
+        clear[j] = float(np.max(seg - line))
+    return {
+        "start_s": a,
+        "end_s": b,
+        "start_idx": np.searchsorted(t, a),
+        "end_idx": np.searchsorted(t, b),
+        "stride_length_m": length,
+        "speed_m_s": length / (b - a),
+        "clearance_m": clear,
+    }
+
+
+def _reference_phase(pattern: GaitPattern, side: str) -> float:
+    """Mid single support of ``side``, in its own phase."""
+    other = "left" if side == "right" else "right"
+    return 0.5 * pattern.toe_off_fraction[other]
+
+
 def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> SimulatedWalk:
-    """Simulate a standing calibration followed by walking; see :class:`SimulationSettings`."""
+    """Simulate a standing calibration followed by walking; see :class:`SimulationSettings`.
+
+    Forward kinematics: segment lengths from ``height_m`` (:func:`body_dimensions`), the
+    joint angles and segment orientations through the leg chain, the pelvis carried by the
+    foot in stance (:func:`_drive_pelvis`), so that the walking speed is stride length over
+    stride time; gyroscope and accelerometer of every sensor from that motion.
+    """
     cfg = settings or SimulationSettings()
     if overrides:
         cfg = SimulationSettings(**{**cfg.__dict__, **overrides})
@@ -893,10 +1484,17 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
         raise AnalysisError("sample rate must be between 10 and 2000 Hz")
     if cfg.duration_s <= 0:
         raise AnalysisError("duration must be positive")
+    if not 0 <= cfg.stride_time_cv < 0.25:
+        raise AnalysisError("stride-time variability must be between 0 and 0.25")
     rng = np.random.default_rng(cfg.seed)
     pattern = gait_pattern(cfg.preset)
     coef = pattern.coefficients()
+    dims = body_dimensions(cfg.height_m)
     stride = cfg.stride_time_s or pattern.stride_time_s
+    if cfg.walking_speed_m_s is not None:
+        if not 0.1 <= cfg.walking_speed_m_s <= 3.0:
+            raise AnalysisError("walking speed must be between 0.1 and 3 m/s")
+        stride = kinematic_stride_length_m(cfg.preset, cfg.height_m) / cfg.walking_speed_m_s
     n = round(cfg.duration_s * cfg.sample_rate_hz)
     t = np.arange(n) / cfg.sample_rate_hz
     bouts = cfg.walking_bouts_s or ((cfg.standing_s, cfg.duration_s + 10 * cfg.ramp_s),)
@@ -908,36 +1506,42 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
     durations = stride * (1 + cfg.stride_time_cv * rng.standard_normal(n_strides))
     durations = np.clip(durations, 0.5 * stride, 1.5 * stride)
     hs = t0 + np.concatenate([[0.0], np.cumsum(durations)])
-    k = np.clip(np.searchsorted(hs, t, side="right") - 1, 0, n_strides - 1)
-    phase_r = np.where(t >= t0, k + (t - hs[k]) / durations[k], (t - t0) / stride)
-    phases = {"right": phase_r, "left": phase_r + 0.5}
-    if not 0 <= cfg.stride_time_cv < 0.25:
-        raise AnalysisError("stride-time variability must be between 0 and 0.25")
+    dt = 1.0 / cfg.sample_rate_hz
+    fine = _half_steps(t, dt)
+    phase = _stride_phase(fine, hs, durations, stride)
+    phases = {"right": phase[0, ::2], "left": phase[0, ::2] + 0.5}
 
-    # 2.-3. Joint angles (walking amplitude x typical curves), segment body frames, mountings.
-    heading = np.radians(heading_profile_deg(t, cfg.heading_deg, cfg.turns))
-    angles, body = _pose(pattern, coef, phase_r, env, heading, cfg.sides)
+    # 2.-3. Forward kinematics: angles, segment frames, the walk, sensor signals.
+    drive = np.stack(
+        [phase, _envelope(fine, bouts, cfg.ramp_s), _heading(fine, cfg.heading_deg, cfg.turns)]
+    )
     mountings = _mountings(cfg.mountings, rng)
+    imu = _imu(_Support(), pattern, coef, dims, drive, dt, mountings, cfg.sides)
     quats = {}
-    for sensor, r in body.items():
-        imu = r * mountings[sensor]
+    for sensor, r in imu.orientation.items():
         noise = _coloured_noise(rng, n, np.radians(cfg.noise_deg), cfg.sample_rate_hz)
         if cfg.noise_deg > 0:
-            imu = imu * Rotation.from_rotvec(noise)
+            r = r * Rotation.from_rotvec(noise)
         if cfg.heading_drift_deg_per_min:
             rate = rng.uniform(-1, 1) * np.radians(cfg.heading_drift_deg_per_min) / 60.0
-            imu = axis_angle([0, 0, 1], rate * t) * imu
-        q = to_wxyz(imu)
+            r = axis_angle([0, 0, 1], rate * t) * r
+        q = to_wxyz(r)
         flip = rng.random(n) < 0.2  # drawn either way: the same seed gives the same walk
         if cfg.sign_flips:
             q = q * np.where(flip, -1.0, 1.0)[:, None]
         quats[sensor] = q
+    gyro = _add_imu_noise(
+        rng, imu.gyro, cfg.gyro_noise_rad_s, _draw_biases(rng, imu.gyro, cfg.gyro_bias_rad_s)
+    )
+    acc = _add_imu_noise(
+        rng, imu.acc, cfg.acc_noise_m_s2, _draw_biases(rng, imu.acc, cfg.acc_bias_m_s2)
+    )
 
     # 4. Truth events where walking is fully established (or as established as asked).
-    events = {}
+    events, strides = {}, {}
     for side in cfg.sides:
         ph = phases[side]
-        full = env >= min(cfg.truth_min_amplitude, 1.0) - 1e-12
+        full = env[0] >= min(cfg.truth_min_amplitude, 1.0) - 1e-12
         ev = {}
         for name, frac in (("heel_strike", 0.0), ("toe_off", pattern.toe_off_fraction[side])):
             x = ph - frac
@@ -947,7 +1551,24 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
             tc = t[idx] + (target - x[idx]) / (x[idx + 1] - x[idx]) * (t[idx + 1] - t[idx])
             ev[name] = tc[full[idx] & full[idx + 1]]
         events[side] = ev
-    return SimulatedWalk(t, quats, angles, events, mountings, env, cfg, pattern)
+        strides[side] = stride_truth(
+            t, imu.positions, ev["heel_strike"], ph, side, _reference_phase(pattern, side)
+        )
+    return SimulatedWalk(
+        t,
+        quats,
+        imu.angles,
+        events,
+        mountings,
+        env[0],
+        cfg,
+        pattern,
+        gyro,
+        acc,
+        imu.positions,
+        strides,
+        dims,
+    )
 
 
 @dataclass(frozen=True)
@@ -971,8 +1592,11 @@ class GaitStream:
     """The simulator in real time: standing or walking, produced chunk by chunk.
 
     The engine of the live ``simulator`` device. Set :attr:`walking` to start or stop
-    walking (the amplitude ramps over ``ramp_s``); :meth:`next` returns the following
-    ``n`` samples. Times in seconds from the stream's start; angles in degrees.
+    walking (the amplitude ramps over ``ramp_s``); :meth:`next_imu` returns the following
+    ``n`` samples with gyroscope and accelerometer, :meth:`next` without. Times in seconds
+    from the stream's start; angles in degrees. The same forward kinematics as
+    :func:`simulate_walk`; its state (stride timing, where the feet are planted) carries
+    over from chunk to chunk, so the output does not depend on how it is cut into chunks.
     """
 
     def __init__(
@@ -987,13 +1611,24 @@ class GaitStream:
         seed: int | None = None,
         sides=SIDES,
         ramp_s: float = 1.5,
+        height_m: float = 1.75,
+        walking_speed_m_s: float | None = None,
+        gyro_noise_rad_s: float = 0.0,
+        gyro_bias_rad_s: float = 0.0,
+        acc_noise_m_s2: float = 0.0,
+        acc_bias_m_s2: float = 0.0,
     ):
         if not 10 <= sample_rate_hz <= 2000:
             raise AnalysisError("sample rate must be between 10 and 2000 Hz")
         self.sample_rate_hz = float(sample_rate_hz)
         self.pattern = gait_pattern(preset)
         self._coef = self.pattern.coefficients()
+        self.dimensions = body_dimensions(height_m)
         self.stride_time_s = stride_time_s or self.pattern.stride_time_s
+        if walking_speed_m_s is not None:
+            if not 0.1 <= walking_speed_m_s <= 3.0:
+                raise AnalysisError("walking speed must be between 0.1 and 3 m/s")
+            self.stride_time_s = kinematic_stride_length_m(preset, height_m) / walking_speed_m_s
         self.stride_time_cv = stride_time_cv
         self.noise_deg = noise_deg
         self.sides = tuple(sides)
@@ -1005,11 +1640,19 @@ class GaitStream:
             s: self._rng.uniform(-1, 1) * np.radians(heading_drift_deg_per_min) / 60.0
             for s in sensors
         }
+        self._imu_noise = (gyro_noise_rad_s, acc_noise_m_s2)
+        self._gyro_bias = _draw_biases(self._rng, sensors, gyro_bias_rad_s)
+        self._acc_bias = _draw_biases(self._rng, sensors, acc_bias_m_s2)
         self.walking = False
         self._k = 0  # next sample index
-        self._phase = 0.0  # right-leg phase (cycles)
-        self._stride = self._draw_stride()
+        # stride timing: the current stride starts at _t0 (phase _index), lasts _d; _d_next
+        # is drawn ahead so that the phase rate is continuous at the heel strike between
+        self._t0, self._index = 0.0, 0
+        self._d = self._draw_stride()
+        self._d_next = self._draw_stride()
+        self._slope0 = 1.0 / self._d
         self._amp_lin = 0.0  # linear ramp state, 0..1
+        self._support = _Support()
 
     def _draw_stride(self) -> float:
         d = self.stride_time_s * (1 + self.stride_time_cv * self._rng.standard_normal())
@@ -1020,58 +1663,77 @@ class GaitStream:
         """Time of the next sample."""
         return self._k / self.sample_rate_hz
 
+    def _phase(self, t: np.ndarray) -> np.ndarray:
+        """(3, n) right phase and its derivatives at times ``t``; strides drawn as they come."""
+        out = np.empty((3, t.size))
+        i = 0
+        while i < t.size:  # a loop over strides within the chunk, not over samples
+            end = self._t0 + self._d
+            j = i + int(np.searchsorted(t[i:], end, side="left"))
+            if j > i:
+                slope1 = 2.0 / (self._d + self._d_next)
+                tau = (t[i:j] - self._t0) / self._d
+                p = _hermite_phase(tau, self._slope0 * self._d, slope1 * self._d)
+                out[:, i:j] = np.stack([self._index + p[0], p[1] / self._d, p[2] / self._d**2])
+            if j < t.size:  # the next heel strike is inside the chunk
+                self._slope0 = 2.0 / (self._d + self._d_next)
+                self._t0, self._index = end, self._index + 1
+                self._d, self._d_next = self._d_next, self._draw_stride()
+            i = j
+        return out
+
+    def _envelope(self, n: int, dt: float) -> np.ndarray:
+        """(3, 2n) walking amplitude and its time derivatives at the samples and half a step
+        after each: a linear ramp towards the target (smoothstep-shaped), continued from
+        the last chunk."""
+        target = 1.0 if self.walking else 0.0
+        step = dt / self.ramp_s * (1 if target > self._amp_lin else -1)
+        lin = np.clip(self._amp_lin + step * (1 + 0.5 * np.arange(2 * n)), 0, 1)
+        lin = np.minimum(lin, target) if target > self._amp_lin else np.maximum(lin, target)
+        self._amp_lin = float(lin[-2]) if n else self._amp_lin
+        rate = np.where((lin > 0) & (lin < 1), step / dt, 0.0)
+        s, ds, dds = _smoothstep(lin)
+        return np.stack([s, ds * rate, dds * rate * rate])
+
+    def _step(self, n: int) -> tuple[np.ndarray, _Imu]:
+        dt = 1.0 / self.sample_rate_hz
+        t = (self._k + np.arange(n)) * dt
+        env = self._envelope(n, dt)
+        drive = np.stack([self._phase(_half_steps(t, dt)), env, np.zeros((3, 2 * n))])
+        imu = _imu(
+            self._support,
+            self.pattern,
+            self._coef,
+            self.dimensions,
+            drive,
+            dt,
+            self.mountings,
+            self.sides,
+        )
+        self._k += n
+        return t, imu
+
+    def _orientations(self, t: np.ndarray, imu: _Imu) -> dict[str, np.ndarray]:
+        quats = {}
+        for sensor, r in imu.orientation.items():
+            if self.noise_deg > 0:
+                r = r * Rotation.from_rotvec(
+                    self._rng.normal(0, np.radians(self.noise_deg), (t.size, 3))
+                )
+            if self._drift[sensor]:
+                r = axis_angle([0, 0, 1], self._drift[sensor] * t) * r
+            quats[sensor] = to_wxyz(r)
+        return quats
+
     def next_imu(self, n: int) -> ImuChunk:
         """The next ``n`` samples with gyroscope and accelerometer (:class:`ImuChunk`)."""
-        t, quats, angles = self._next_orientation(n)
-        gyro, acc = {}, {}
-        for sensor, q in quats.items():
-            r = Rotation.from_quat(q, scalar_first=True)
-            acc[sensor] = r.inv().apply([0.0, 0.0, 9.81])
-            w = np.zeros((n, 3))
-            if n > 1:
-                w[1:] = (r[:-1].inv() * r[1:]).as_rotvec() * self.sample_rate_hz
-                w[0] = w[1]
-            gyro[sensor] = w
-        return ImuChunk(t, quats, angles, gyro, acc)
+        t, imu = self._step(n)
+        quats = self._orientations(t, imu)
+        gyro = _add_imu_noise(self._rng, imu.gyro, self._imu_noise[0], self._gyro_bias)
+        acc = _add_imu_noise(self._rng, imu.acc, self._imu_noise[1], self._acc_bias)
+        return ImuChunk(t, quats, imu.angles, gyro, acc)
 
     def next(self, n: int) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The next ``n`` samples: ``(time_s, quaternions, true_angles)``."""
-        return self._next_orientation(n)
-
-    def _next_orientation(self, n: int):
-        dt = 1.0 / self.sample_rate_hz
-        t = (self._k + np.arange(n)) * dt
-        # amplitude: linear ramp towards the target, smoothstep-shaped
-        target = 1.0 if self.walking else 0.0
-        step = dt / self.ramp_s * (1 if target > self._amp_lin else -1)
-        lin = np.clip(self._amp_lin + step * np.arange(1, n + 1), 0, 1)
-        lin = np.minimum(lin, target) if target > self._amp_lin else np.maximum(lin, target)
-        self._amp_lin = float(lin[-1]) if n else self._amp_lin
-        env = lin * lin * (3 - 2 * lin)
-        # phase advances while walking at the current stride's rate; new stride at each HS
-        phase = np.empty(n)
-        i = 0
-        while i < n:  # a loop over strides within the chunk, not over samples
-            rate = dt / self._stride
-            rest = n - i
-            ph = self._phase + rate * np.arange(1, rest + 1)
-            cross = np.flatnonzero(np.floor(ph) > np.floor(self._phase))
-            j = rest if cross.size == 0 else int(cross[0]) + 1
-            phase[i : i + j] = ph[:j]
-            self._phase = float(ph[j - 1])
-            i += j
-            if cross.size:
-                self._stride = self._draw_stride()
-        angles, body = _pose(self.pattern, self._coef, phase, env, 0.0, self.sides)
-        quats = {}
-        for sensor, r in body.items():
-            imu = r * self.mountings[sensor]
-            if self.noise_deg > 0:
-                imu = imu * Rotation.from_rotvec(
-                    self._rng.normal(0, np.radians(self.noise_deg), (n, 3))
-                )
-            if self._drift[sensor]:
-                imu = axis_angle([0, 0, 1], self._drift[sensor] * t) * imu
-            quats[sensor] = to_wxyz(imu)
-        self._k += n
-        return t, quats, angles
+        c = self.next_imu(n)
+        return c.time_s, c.quaternions, c.angles
