@@ -1081,7 +1081,7 @@ def _frames(
 
 #: foot flat (own phase): the stance foot is laid flat from FLAT[0]..FLAT[1] on and lifted
 #: again over FLAT[2]..FLAT[3] (quintic smoothsteps)
-FOOT_FLAT_PHASES = (0.04, 0.12, 0.36, 0.46)
+FOOT_FLAT_PHASES = (0.03, 0.12, 0.36, 0.52)
 
 
 def _flat_foot(side: str, phase: np.ndarray, frames: dict, angles: dict) -> None:
