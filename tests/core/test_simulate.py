@@ -151,3 +151,179 @@ def test_live_stream_is_continuous_and_true_to_its_angles():
     assert np.abs(knee[t > 11.6]).max() < 1e-9  # ramped back to standing
     # no jumps between chunks: the largest sample-to-sample change is a walking one
     assert np.abs(np.diff(knee)).max() < 5.0
+
+
+# --- forward-kinematic walk: gyroscope, accelerometer, positions, stride truth ----------------
+from gaitdash.core.simulate import (  # noqa: E402
+    REALISTIC_IMU_NOISE,
+    GaitStream,
+    body_dimensions,
+    kinematic_stride_length_m,
+)
+from gaitdash.core.trajectory import foot_trajectory, stride_parameters  # noqa: E402
+
+_EXACT = {"noise_deg": 0.0, "sign_flips": False}
+
+
+@pytest.fixture(scope="module")
+def exact_walk():
+    return simulate_walk(duration_s=30, seed=3, turns=((18.0, 90.0, 2.5),), **_EXACT)
+
+
+def _rot(q):
+    return Rotation.from_quat(q, scalar_first=True)
+
+
+def test_segment_lengths_follow_winter_ratios():
+    d = body_dimensions(1.80)
+    assert d.thigh_m == pytest.approx(0.245 * 1.80)
+    assert d.shank_m == pytest.approx(0.246 * 1.80)
+    assert d.leg_length_m == pytest.approx(0.530 * 1.80)  # Winter's hip (trochanter) height
+    w = simulate_walk(duration_s=6, height_m=1.80, **_EXACT)
+    p = w.positions
+    still = w.time_s < 4
+    np.testing.assert_allclose(
+        np.linalg.norm(p["right_knee"][still] - p["right_hip"][still], axis=1), d.thigh_m
+    )
+    # standing: the sole touches the floor, the hip joints at leg length
+    assert p["right_hip"][still, 2] == pytest.approx(d.leg_length_m, abs=1e-9)
+
+
+def test_gyro_is_the_angular_velocity_of_the_orientations(exact_walk):
+    w = exact_walk
+    dt = 1 / w.settings.sample_rate_hz
+    for s, g in w.gyro.items():
+        r = _rot(w.quaternions[s])
+        from_q = (r[:-1].inv() * r[1:]).as_rotvec() / dt  # sensor frame, mean over a step
+        mean_g = 0.5 * (g[1:] + g[:-1])
+        err = np.linalg.norm(from_q - mean_g, axis=1)
+        assert np.median(err) < 2e-3 and err.max() < 0.1, s  # rad/s; |gyro| up to ~7
+
+
+def test_acc_at_rest_is_gravity_in_the_sensor_frame():
+    w = simulate_walk(duration_s=6, standing_s=5, **_EXACT)
+    still = w.time_s < 4.5
+    for s, a in w.acc.items():
+        up = _rot(w.quaternions[s][still]).inv().apply([0, 0, 9.81])
+        np.testing.assert_allclose(a[still], up, atol=1e-9)
+        assert np.abs(w.gyro[s][still]).max() < 1e-12
+
+
+def test_acc_integrated_twice_gives_the_true_positions(exact_walk):
+    w = exact_walk
+    t, dt = w.time_s, 1 / w.settings.sample_rate_hz
+    i0, i1 = 500, 2500  # from standing through 15 s of walking
+    for s in ("pelvis", "right_thigh", "left_shank", "right_foot"):
+        a = _rot(w.quaternions[s]).apply(w.acc[s]) - [0, 0, 9.81]
+        v = np.cumsum(a[i0:i1], axis=0) * dt  # the rate-integrating samples: rectangle sums
+        x = w.positions[s][i0] + np.cumsum(v, axis=0) * dt
+        err = np.linalg.norm(x[:-1] - w.positions[s][i0 + 1 : i1], axis=1)
+        assert err.max() < 0.02, s  # m after 20 s, walked ~20 m
+    assert t[i1] - t[i0] == pytest.approx(20.0)
+
+
+def test_stance_foot_is_still_and_on_the_floor(exact_walk):
+    w = exact_walk
+    t = w.time_s
+    for side in ("right", "left"):
+        p = w.positions[f"{side}_foot"]
+        v = np.linalg.norm(np.gradient(p, t, axis=0), axis=1)
+        hs = w.events[side]["heel_strike"]
+        stride = np.diff(hs)
+        # mid-stance: 15-33 % of each stride (foot flat, the other foot swinging)
+        mid = np.zeros(t.size, bool)
+        for a, d in zip(hs[:-1], stride, strict=True):
+            mid |= (t >= a + 0.15 * d) & (t <= a + 0.33 * d)
+        assert np.percentile(v[mid], 95) < 0.005  # m/s
+        assert v[~mid].max() > 3.0  # swing
+        contact = w.positions[f"{side}_contact"][mid, 2]
+        assert np.abs(contact).max() < 1e-3
+
+
+def test_walking_speed_and_stride_length_truth():
+    d = kinematic_stride_length_m("normal", 1.75)
+    assert 1.2 < d < 1.6  # m: a 1.75 m adult at a comfortable speed
+    w = simulate_walk(duration_s=40, walking_speed_m_s=1.1, stride_time_cv=0.0, **_EXACT)
+    for side in ("right", "left"):
+        st = w.strides[side]
+        ok = np.isfinite(st["stride_length_m"])
+        assert ok.sum() > 20
+        assert np.median(st["speed_m_s"][ok]) == pytest.approx(1.1, rel=0.01)
+        assert np.median(st["stride_length_m"][ok]) == pytest.approx(d, rel=0.01)
+    # the hip centre moves on at the same speed
+    p = w.positions["hip_centre"]
+    k = (w.time_s > 15) & (w.time_s < 35)
+    dist = np.linalg.norm(p[k][-1, :2] - p[k][0, :2])
+    assert dist / 20.0 == pytest.approx(1.1, rel=0.02)
+
+
+def test_turns_turn_the_path(exact_walk):
+    p = exact_walk.positions["hip_centre"]
+    t = exact_walk.time_s
+    before = p[np.searchsorted(t, 17.0)] - p[np.searchsorted(t, 14.0)]
+    after = p[np.searchsorted(t, 26.0)] - p[np.searchsorted(t, 23.0)]
+    # heading 0 walks along +y (anterior); a 90 deg left turn then walks along -x
+    assert np.degrees(np.arctan2(-before[0], before[1])) == pytest.approx(0, abs=5)
+    assert np.degrees(np.arctan2(-after[0], after[1])) == pytest.approx(90, abs=5)
+
+
+def _stride_errors(walk):
+    errs = []
+    t = walk.time_s
+    for side in ("right", "left"):
+        s = f"{side}_foot"
+        tr = foot_trajectory(t, walk.gyro[s], walk.acc[s], walk.quaternions[s])
+        st = walk.strides[side]
+        to = np.searchsorted(t, walk.events[side]["toe_off"])
+        sp = stride_parameters(tr, st["start_idx"], st["end_idx"], to)
+        errs.append(sp.stride_length_m - st["stride_length_m"])
+    return np.concatenate(errs)
+
+
+def test_stride_length_method_on_the_noiseless_walk_is_within_1_cm(exact_walk):
+    e = _stride_errors(exact_walk)
+    assert np.isfinite(e).sum() > 30
+    assert np.nanmax(np.abs(e)) < 0.01
+
+
+def test_stride_length_method_with_realistic_imu_noise_median_within_2_cm():
+    w = simulate_walk(duration_s=60, seed=3, **REALISTIC_IMU_NOISE)
+    e = _stride_errors(w)
+    assert np.isfinite(e).sum() > 80
+    assert np.nanmedian(np.abs(e)) < 0.02
+    # the noise is there: not the noiseless figure
+    assert np.nanmedian(np.abs(e)) > 0.002
+
+
+def _stream(seed=4):
+    return GaitStream(seed=seed, noise_deg=0.0, stride_time_cv=0.03)
+
+
+def test_stream_chunks_give_the_one_shot_output_across_boundaries():
+    one = _stream()
+    one.walking = True
+    whole = one.next_imu(900)
+    cut = _stream()
+    cut.walking = True
+    parts = [cut.next_imu(n) for n in (1, 137, 250, 61, 451)]
+    np.testing.assert_allclose(np.concatenate([c.time_s for c in parts]), whole.time_s)
+    for s in whole.acc:
+        for kind in ("quaternions", "gyro", "acc"):
+            joined = np.concatenate([getattr(c, kind)[s] for c in parts])
+            np.testing.assert_allclose(joined, getattr(whole, kind)[s], atol=1e-6, err_msg=s)
+
+
+def test_stream_walks_forward_and_next_matches_next_imu():
+    a, b = _stream(5), _stream(5)
+    a.walking = b.walking = True
+    ca = a.next_imu(1500)
+    t, q, ang = b.next(1500)
+    np.testing.assert_array_equal(t, ca.time_s)
+    np.testing.assert_allclose(q["left_foot"], ca.quaternions["left_foot"])
+    np.testing.assert_allclose(ang["right_knee_flexion"], ca.angles["right_knee_flexion"])
+    # the pelvis accelerometer integrated: the forward position keeps accumulating
+    r = _rot(ca.quaternions["pelvis"])
+    acc = r.apply(ca.acc["pelvis"]) - [0, 0, 9.81]
+    v = np.cumsum(acc, axis=0) / a.sample_rate_hz
+    forward = np.linalg.norm(np.sum(v[-500:], axis=0)) / a.sample_rate_hz  # last 5 s
+    assert 4.0 < forward < 8.0  # m: ~1.2 m/s

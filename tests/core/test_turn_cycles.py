@@ -116,7 +116,7 @@ def test_turns_from_the_feet_without_a_pelvis_gyro_and_with_one(turning):
 
 def test_analyze_uses_the_measured_foot_gyro():
     walk = simulate_walk(duration_s=30, seed=5, noise_deg=0.2)
-    rec = walk.recording()
+    rec = Recording(walk.time_s, walk.quaternions)  # orientation only (no gyro columns)
     t = rec.time_s
     base = analyze(rec)
     feet = ("right_foot", "left_foot")

@@ -1075,28 +1075,38 @@ def _frames(
     )
     frames = anatomical_frames_from_angles(pelvis_anat, angles, SIDES)
     for side in SIDES:
-        _flat_foot(side, phases[side], frames, angles)
+        _flat_foot(side, phases[side], env, frames, angles)
     return angles, frames
 
 
 #: foot flat (own phase): the stance foot is laid flat from FLAT[0]..FLAT[1] on and lifted
 #: again over FLAT[2]..FLAT[3] (quintic smoothsteps)
-FOOT_FLAT_PHASES = (0.03, 0.12, 0.36, 0.52)
+FOOT_FLAT_PHASES = (0.03, 0.12, 0.34, 0.46)
+#: ... and only where the walking amplitude is above FLAT_FOOT_AMPLITUDE[0], fully from [1]
+FLAT_FOOT_AMPLITUDE = (0.85, 0.99)
 
 
-def _flat_foot(side: str, phase: np.ndarray, frames: dict, angles: dict) -> None:
+def _flat_foot(side: str, phase: np.ndarray, env, frames: dict, angles: dict) -> None:
     """Lay the stance foot flat on the floor in mid-stance, in place.
 
     The typical curves, put together, tilt the stance foot by a few degrees (pitch and roll
     rates up to 0.2 rad/s) in mid-stance, where a real foot lies still on the floor. Its
     tilt (the rotation beyond its heading) is scaled by ``1 - s`` with ``s`` 1 from
     :data:`FOOT_FLAT_PHASES` [1] to [2]; the heading is kept (the foot turns about the
-    vertical through its contact point). The ankle angles are recomputed from the shank and
+    vertical through its contact point); fully only where the walking amplitude is at least
+    :data:`FLAT_FOOT_AMPLITUDE` [1], not at all below [0]. The ankle angles are recomputed from the shank and
     the new foot frame, so the truth stays that of the orientations.
     """
     a0, a1, b0, b1 = FOOT_FLAT_PHASES
     q = phase % 1.0
     s = _smoothstep((q - a0) / (a1 - a0), 5)[0] * (1.0 - _smoothstep((q - b0) / (b1 - b0), 5)[0])
+    # only in established walking: the slow first and last steps keep the curves' own foot
+    s = (
+        s
+        * _smoothstep((np.asarray(env) - FLAT_FOOT_AMPLITUDE[0]) / np.ptp(FLAT_FOOT_AMPLITUDE), 5)[
+            0
+        ]
+    )
     k = np.flatnonzero(s > 0)
     if k.size == 0:
         return
