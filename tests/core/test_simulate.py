@@ -194,10 +194,11 @@ def test_gyro_is_the_angular_velocity_of_the_orientations(exact_walk):
     dt = 1 / w.settings.sample_rate_hz
     for s, g in w.gyro.items():
         r = _rot(w.quaternions[s])
-        from_q = (r[:-1].inv() * r[1:]).as_rotvec() / dt  # sensor frame, mean over a step
-        mean_g = 0.5 * (g[1:] + g[:-1])
-        err = np.linalg.norm(from_q - mean_g, axis=1)
-        assert np.median(err) < 2e-3 and err.max() < 0.1, s  # rad/s; |gyro| up to ~7
+        # world frame, the rotation from sample k-1 to k+1: centred on sample k
+        from_q = (r[2:] * r[:-2].inv()).as_rotvec() / (2 * dt)
+        err = np.linalg.norm(from_q - r[1:-1].apply(g[1:-1]), axis=1)
+        # the difference is the O(dt²) one of a 2-step against a 1-step mean
+        assert np.median(err) < 0.01 and err.max() < 0.1, s  # rad/s; |gyro| up to ~7
 
 
 def test_acc_at_rest_is_gravity_in_the_sensor_frame():
