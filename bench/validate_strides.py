@@ -23,7 +23,14 @@
    1.3 ± 0.1 m, a random mounting, heading 30°; noiseless and with gyro 0.5 °/s and acc
    0.02 m/s² white noise plus constant biases (0.3, -0.2, 0.4 °/s; 0.03, -0.02, 0.04
    m/s²).
-4. **Speed**: 30 minutes of two synthetic feet at 100 Hz, trajectory and stride parameters.
+4. **Simulation** (:func:`gaitdash.core.simulate.simulate_walk`, the forward-kinematic
+   walk: whole body, both feet, random mountings, a 90° turn; 60 s at 100 Hz, presets
+   normal / stiff-knee / crouch, seeds 0-2): the true stride length of each stride is the
+   horizontal displacement of the foot sensor between mid-stance of the two stances.
+   Noiseless, and with ``REALISTIC_IMU_NOISE`` (gyro 0.5 °/s white noise and 0.5 °/s SD
+   bias per axis, acc 0.02 m/s² noise and 0.1 m/s² SD bias; orientation noise 0.2°).
+   Strides bordered by the true heel strikes, and end to end with our own events.
+5. **Speed**: 30 minutes of two synthetic feet at 100 Hz, trajectory and stride parameters.
 
 Each block is printed for the chosen drift model (variance clock, ``drift_acc_ref_m_s2 =
 2``) and for plain linear-in-time de-drifting (``None``); then the sensitivity of the two
@@ -50,6 +57,7 @@ sys.path.insert(0, str(ROOT / "backend"))
 from gaitdash.core.cycles import segment_cycles  # noqa: E402
 from gaitdash.core.foot import detect_foot_events  # noqa: E402
 from gaitdash.core.footpath import synthetic_foot, synthetic_walk_events  # noqa: E402
+from gaitdash.core.simulate import REALISTIC_IMU_NOISE, simulate_walk  # noqa: E402
 from gaitdash.core.trajectory import (  # noqa: E402
     TrajectorySettings,
     foot_trajectory,
@@ -218,6 +226,60 @@ def synthetic(
     }
 
 
+# --- simulation: the forward-kinematic walk ----------------------------------------------------
+SIM_PRESETS = ("normal", "stiff_knee", "crouch")
+
+
+def simulation(noisy: bool, preset: str = "normal", seed: int = 0):
+    """Errors of stride length, speed and clearance on one simulated walk: with the true
+    heel strikes as borders, and with detected events and cycles (matched within 80 ms)."""
+    walk = simulate_walk(
+        duration_s=60.0,
+        seed=seed,
+        preset=preset,
+        turns=((35.0, 90.0, 2.5),),
+        **(REALISTIC_IMU_NOISE if noisy else {"noise_deg": 0.0}),
+    )
+    t = walk.time_s
+    out: dict[str, list] = {"stride_length": [], "speed": [], "clearance": [], "detected": []}
+    tol = round(MATCH_S * walk.settings.sample_rate_hz)
+    for side in ("right", "left"):
+        s = f"{side}_foot"
+        tr = foot_trajectory(t, walk.gyro[s], walk.acc[s], walk.quaternions[s])
+        truth = walk.strides[side]
+        to = np.searchsorted(t, walk.events[side]["toe_off"])
+        sp = stride_parameters(tr, truth["start_idx"], truth["end_idx"], to)
+        out["stride_length"].append(sp.stride_length_m - truth["stride_length_m"])
+        out["speed"].append(sp.speed_m_s - truth["speed_m_s"])
+        out["clearance"].append(sp.clearance_m - truth["clearance_m"])
+        fe = detect_foot_events(t, gyro_rad_s=walk.gyro[s])
+        cyc = segment_cycles(side, t, fe.events.heel_strike_idx, fe.events.toe_off_idx)
+        cyc = cyc.only_accepted()
+        sp_d = stride_parameters(tr, cyc.start_idx, cyc.end_idx, fe.events.toe_off_idx)
+        da = np.abs(cyc.start_idx[:, None] - truth["start_idx"][None, :])
+        db = np.abs(cyc.end_idx[:, None] - truth["end_idx"][None, :])
+        hit = (da <= tol) & (db <= tol)
+        k = np.argmax(hit, axis=1)
+        ok = hit[np.arange(k.size), k]
+        out["detected"].append(sp_d.stride_length_m[ok] - truth["stride_length_m"][k[ok]])
+    return {key: Errors(np.concatenate(v)) for key, v in out.items()}
+
+
+def simulation_report() -> None:
+    """Print the simulation block: per preset, seeds 0-2 pooled, noiseless and noisy."""
+    for noisy in (False, True):
+        label = "realistic noise" if noisy else "noiseless"
+        for preset in SIM_PRESETS:
+            runs = [simulation(noisy, preset, seed) for seed in range(3)]
+            pooled = {k: Errors(np.concatenate([r[k].err for r in runs])) for k in runs[0]}
+            print(
+                f"simulation {label:15s} {preset:10s}: stride length {pooled['stride_length'].line()}"
+            )
+            print(f"{'':39s}speed         {pooled['speed'].line(100, 'cm/s')}")
+            print(f"{'':39s}clearance     {pooled['clearance'].line()}")
+            print(f"{'':39s}own events    {pooled['detected'].line()}")
+
+
 # --- comparison: a forward error-state Kalman filter with ZUPT -------------------------------
 def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
@@ -366,6 +428,8 @@ def main() -> None:
             print(f"                             clearance     {r['clearance'].line()}")
             print(f"                             foot angle HS {r['foot_angle_hs'].line(1, 'deg')}")
             print(f"                             foot angle TO {r['foot_angle_to'].line(1, 'deg')}")
+    print("== simulation (forward-kinematic walk, variance clock)")
+    simulation_report()
     r = synthetic(True, orientation_source="quaternion")["stride_length"]
     print(f"synthetic noisy, the true orientation instead of the gyroscope: {r.line()}")
     print("== sensitivity to drift_acc_ref_m_s2 (real data)")

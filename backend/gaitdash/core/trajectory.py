@@ -203,9 +203,13 @@ def detect_stance(
     """Zero-velocity samples (n,) bool: statistic below 1 for at least ``min_stance_s``."""
     cfg = settings or TrajectorySettings()
     acc = np.asarray(acc_m_s2, float)
-    # gravity from the stillest samples: the accelerometer's own scale
+    # gravity from the stillest samples: the accelerometer's own scale. First guess: the
+    # median |acc| of the quarter of samples turning slowest (not of all samples, which a
+    # foot that spends little time flat pulls well away from g)
     norm = np.linalg.norm(acc, axis=1)
-    rough = stance_statistic(gyro_rad_s, acc, sampling_rate_hz, cfg, float(np.median(norm)))
+    turn = np.linalg.norm(np.asarray(gyro_rad_s, float), axis=1)
+    slow = turn <= np.percentile(turn, 25)
+    rough = stance_statistic(gyro_rad_s, acc, sampling_rate_hz, cfg, float(np.median(norm[slow])))
     still = rough < 1.0
     g = float(np.median(norm[still])) if still.sum() > 10 else GRAVITY_M_S2
     stat = stance_statistic(gyro_rad_s, acc, sampling_rate_hz, cfg, g)
