@@ -273,7 +273,8 @@ def simulation_report() -> None:
             runs = [simulation(noisy, preset, seed) for seed in range(3)]
             pooled = {k: Errors(np.concatenate([r[k].err for r in runs])) for k in runs[0]}
             print(
-                f"simulation {label:15s} {preset:10s}: stride length {pooled['stride_length'].line()}"
+                f"simulation {label:15s} {preset:10s}: "
+                f"stride length {pooled['stride_length'].line()}"
             )
             print(f"{'':39s}speed         {pooled['speed'].line(100, 'cm/s')}")
             print(f"{'':39s}clearance     {pooled['clearance'].line()}")

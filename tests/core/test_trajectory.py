@@ -17,6 +17,7 @@ from gaitdash.core.errors import AnalysisError
 from gaitdash.core.footpath import synthetic_foot, synthetic_walk_events
 from gaitdash.core.rotations import quat_multiply
 from gaitdash.core.trajectory import (
+    GRAVITY_M_S2,
     TrajectorySettings,
     detect_stance,
     foot_trajectory,
@@ -244,3 +245,23 @@ def test_long_stride_clearance_and_length():
     np.testing.assert_allclose(
         sp.stride_length_m[1], truth["stride_length_m"][2:10].sum(), atol=0.02
     )
+
+
+def test_stance_is_found_on_a_foot_flat_for_little_of_the_time():
+    """The simulated stiff-knee walk's left foot is flat for little of each stride and
+    accelerates hard, so the median |acc| of all samples is ~1.2 m/s² above g; the first
+    gravity guess comes from the slowest-turning samples and the stances are still found
+    (the all-sample median found none). Truth: the simulator's positions."""
+    from gaitdash.core.simulate import simulate_walk
+
+    w = simulate_walk(duration_s=60, seed=0, preset="stiff_knee", noise_deg=0.0)
+    s = "left_foot"
+    acc, gyro, t = w.acc[s], w.gyro[s], w.time_s
+    assert np.median(np.linalg.norm(acc, axis=1)) > GRAVITY_M_S2 + 0.6
+    tr = foot_trajectory(t, gyro, acc, w.quaternions[s])
+    st = w.strides["left"]
+    to = np.searchsorted(t, w.events["left"]["toe_off"])
+    sp = stride_parameters(tr, st["start_idx"], st["end_idx"], to)
+    ok = np.isfinite(st["stride_length_m"])
+    assert np.isfinite(sp.stride_length_m[ok]).all() and ok.sum() > 30
+    assert np.max(np.abs(sp.stride_length_m - st["stride_length_m"])[ok]) < 0.01

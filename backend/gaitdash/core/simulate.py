@@ -784,15 +784,16 @@ class BodyDimensions:
 
     Lengths from :data:`WINTER_LENGTH_FRACTIONS` of ``height_m``. Our own assumptions, all
     proportional to height (values for 1.75 m): hip joint centres 0.1 H apart (17.5 cm,
-    about half Winter's 0.191 H hip width); heel 0.25 foot length behind the ankle, toes
-    0.75 in front. The foot rolls without slipping on a sole that is, seen from the side,
-    half an ellipse from heel to toe (semi-axes ``sole_half_length_m`` = half the foot
-    length, ``sole_half_height_m``) touching the floor under the midfoot (0.25 foot length
-    in front of the ankle) when flat, with a radius of curvature there of 0.3 leg length
-    (the roll-over shapes of the ankle-foot, Hansen, Childress & Knox 2004, J Biomech
-    37:1467-74) and much tighter ones at the heel and the toes. Sensors: pelvis on the sacrum (9.6 cm behind and 7.9 cm above the hip-centre
-    midpoint), thigh lateral at mid-thigh (7.9 cm out), shank lateral at 40 % of the shank
-    (5.3 cm out), foot on the dorsum above the midfoot, 5.3 cm above the sole.
+    about half Winter's 0.191 H hip width). The foot rolls without slipping on a sole that
+    is, seen from the side, half an ellipse from 0.25 foot length behind the ankle to 0.75
+    in front (semi-axes ``sole_half_length_m`` = half the foot length and
+    ``sole_half_height_m``), touching the floor under the midfoot (0.25 foot length in front
+    of the ankle) when flat, with a radius of curvature there of 0.3 leg length (the
+    roll-over shapes of the ankle-foot, Hansen, Childress & Knox 2004, J Biomech 37:1467-74)
+    and much tighter ones at the heel and the toes. Sensors: pelvis on the sacrum (9.6 cm
+    behind and 7.9 cm above the hip-centre midpoint), thigh lateral at mid-thigh (7.9 cm
+    out), shank lateral at 40 % of the shank (5.3 cm out), foot on the dorsum right above
+    the midfoot contact, 5.3 cm above the sole.
     """
 
     height_m: float
@@ -826,8 +827,8 @@ class BodyDimensions:
         with the foot flat)."""
         a, b = self.sole_half_length_m, self.sole_half_height_m
         return {
-            "heel": self.sole_centre_m + [0.0, -0.8 * a, -0.6 * b],
-            "toe": self.sole_centre_m + [0.0, 0.8 * a, -0.6 * b],
+            "heel": self.sole_centre_m + np.array([0.0, -0.8 * a, -0.6 * b]),
+            "toe": self.sole_centre_m + np.array([0.0, 0.8 * a, -0.6 * b]),
         }
 
     def sole_contact_m(self, foot: Rotation) -> np.ndarray:
@@ -997,7 +998,7 @@ def _smoothstep(x: np.ndarray, order: int = 3) -> tuple[np.ndarray, np.ndarray, 
 
 def _heading(t: np.ndarray, heading_deg: float, turns) -> np.ndarray:
     """(3, n) heading (rad) and its first two time derivatives (``turns`` of the settings)."""
-    out = np.zeros((3,) + np.shape(t))
+    out = np.zeros((3, *np.shape(t)))
     out[0] = np.radians(heading_deg)
     for start_s, angle_deg, duration_s in turns:
         if duration_s <= 0:
@@ -1021,7 +1022,7 @@ def heading_profile_deg(t: np.ndarray, heading_deg: float, turns) -> np.ndarray:
 def _envelope(t: np.ndarray, bouts, ramp_s: float) -> np.ndarray:
     """(3, n) walking amplitude 0..1 (smoothstep ramps at each bout's ends) and its first two
     time derivatives."""
-    out = np.zeros((3,) + t.shape)
+    out = np.zeros((3, *t.shape))
     for start, end in bouts:
         up = (t - start) / ramp_s
         down = (end - t) / ramp_s
@@ -1094,8 +1095,8 @@ def _flat_foot(side: str, phase: np.ndarray, env, frames: dict, angles: dict) ->
     tilt (the rotation beyond its heading) is scaled by ``1 - s`` with ``s`` 1 from
     :data:`FOOT_FLAT_PHASES` [1] to [2]; the heading is kept (the foot turns about the
     vertical through its contact point); fully only where the walking amplitude is at least
-    :data:`FLAT_FOOT_AMPLITUDE` [1], not at all below [0]. The ankle angles are recomputed from the shank and
-    the new foot frame, so the truth stays that of the orientations.
+    :data:`FLAT_FOOT_AMPLITUDE` [1], not at all below [0]. The ankle angles are recomputed
+    from the shank and the new foot frame, so the truth stays that of the orientations.
     """
     a0, a1, b0, b1 = FOOT_FLAT_PHASES
     q = phase % 1.0
