@@ -57,7 +57,11 @@ sys.path.insert(0, str(ROOT / "backend"))
 from gaitdash.core.cycles import segment_cycles  # noqa: E402
 from gaitdash.core.foot import detect_foot_events  # noqa: E402
 from gaitdash.core.footpath import synthetic_foot, synthetic_walk_events  # noqa: E402
-from gaitdash.core.simulate import REALISTIC_IMU_NOISE, simulate_walk  # noqa: E402
+from gaitdash.core.simulate import (  # noqa: E402
+    REALISTIC_IMU_NOISE,
+    simulate_walk,
+    simulated_strides,
+)
 from gaitdash.core.trajectory import (  # noqa: E402
     TrajectorySettings,
     foot_trajectory,
@@ -245,10 +249,8 @@ def simulation(noisy: bool, preset: str = "normal", seed: int = 0):
     tol = round(MATCH_S * walk.settings.sample_rate_hz)
     for side in ("right", "left"):
         s = f"{side}_foot"
-        tr = foot_trajectory(t, walk.gyro[s], walk.acc[s], walk.quaternions[s])
         truth = walk.strides[side]
-        to = np.searchsorted(t, walk.events[side]["toe_off"])
-        sp = stride_parameters(tr, truth["start_idx"], truth["end_idx"], to)
+        tr, sp = simulated_strides(walk, side)
         out["stride_length"].append(sp.stride_length_m - truth["stride_length_m"])
         out["speed"].append(sp.speed_m_s - truth["speed_m_s"])
         out["clearance"].append(sp.clearance_m - truth["clearance_m"])

@@ -55,7 +55,7 @@ def read_strides(path: Path) -> dict[str, dict[str, np.ndarray]]:
 def sim(tmp_path_factory):
     d = tmp_path_factory.mktemp("strides")
     walk = simulate_walk(duration_s=40.0, seed=3)
-    rec = walk.recording()
+    rec = walk.recording(imu=False)  # orientations only; the feet's signals added below
     write_recording(d / "plain.csv", rec)
     gyro, acc = {}, {}
     for side in ("right", "left"):

@@ -124,8 +124,8 @@ def _foot_gyro(walk, side):
 def test_uncalibrated_foot_events_equal_the_calibrated_ones(preset):
     """Random mountings, no calibration: the estimated axis finds the calibrated events."""
     walk = simulate_walk(duration_s=40, sample_rate_hz=100, preset=preset, seed=5, noise_deg=0.3)
-    calibrated = analyze(walk.recording())
-    feet = recording_foot_events(walk.recording())
+    calibrated = analyze(walk.recording(imu=False))
+    feet = recording_foot_events(walk.recording(imu=False))
     assert set(feet) == {"right", "left"}
     for side, fe in feet.items():
         assert fe.source == "orientation" and fe.estimated

@@ -159,8 +159,8 @@ from gaitdash.core.simulate import (  # noqa: E402
     GaitStream,
     body_dimensions,
     kinematic_stride_length_m,
+    simulated_strides,
 )
-from gaitdash.core.trajectory import foot_trajectory, stride_parameters  # noqa: E402
 
 _EXACT = {"noise_deg": 0.0, "sign_flips": False}
 
@@ -270,14 +270,9 @@ def test_turns_turn_the_path(exact_walk):
 
 def _stride_errors(walk):
     errs = []
-    t = walk.time_s
     for side in ("right", "left"):
-        s = f"{side}_foot"
-        tr = foot_trajectory(t, walk.gyro[s], walk.acc[s], walk.quaternions[s])
-        st = walk.strides[side]
-        to = np.searchsorted(t, walk.events[side]["toe_off"])
-        sp = stride_parameters(tr, st["start_idx"], st["end_idx"], to)
-        errs.append(sp.stride_length_m - st["stride_length_m"])
+        sp = simulated_strides(walk, side)[1]
+        errs.append(sp.stride_length_m - walk.strides[side]["stride_length_m"])
     return np.concatenate(errs)
 
 

@@ -41,7 +41,7 @@ OLD_STORED = {
 @pytest.fixture(scope="module")
 def two_legs():
     walk = simulate_walk(duration_s=40, seed=5, noise_deg=0.3, stride_time_cv=0.03)
-    return analyze(walk.recording())
+    return analyze(walk.recording(imu=False))  # orientations only
 
 
 @pytest.fixture(scope="module")

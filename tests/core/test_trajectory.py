@@ -252,16 +252,12 @@ def test_stance_is_found_on_a_foot_flat_for_little_of_the_time():
     accelerates hard, so the median |acc| of all samples is ~1.2 m/s² above g; the first
     gravity guess comes from the slowest-turning samples and the stances are still found
     (the all-sample median found none). Truth: the simulator's positions."""
-    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.core.simulate import simulate_walk, simulated_strides
 
     w = simulate_walk(duration_s=60, seed=0, preset="stiff_knee", noise_deg=0.0)
-    s = "left_foot"
-    acc, gyro, t = w.acc[s], w.gyro[s], w.time_s
-    assert np.median(np.linalg.norm(acc, axis=1)) > GRAVITY_M_S2 + 0.6
-    tr = foot_trajectory(t, gyro, acc, w.quaternions[s])
+    assert np.median(np.linalg.norm(w.acc["left_foot"], axis=1)) > GRAVITY_M_S2 + 0.6
+    sp = simulated_strides(w, "left")[1]
     st = w.strides["left"]
-    to = np.searchsorted(t, w.events["left"]["toe_off"])
-    sp = stride_parameters(tr, st["start_idx"], st["end_idx"], to)
     ok = np.isfinite(st["stride_length_m"])
     assert np.isfinite(sp.stride_length_m[ok]).all() and ok.sum() > 30
     assert np.max(np.abs(sp.stride_length_m - st["stride_length_m"])[ok]) < 0.01

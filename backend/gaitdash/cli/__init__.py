@@ -151,7 +151,7 @@ def cmd_simulate(args) -> int:
         "seed": str(cfg.seed),
         "calibration_window_s": f"0:{cfg.standing_s:g}",
     }
-    write_recording(args.out, walk.recording(), comments=comments)
+    write_recording(args.out, walk.recording(imu=getattr(args, "imu", False)), comments=comments)
     if args.truth:
         from ..formats.results import write_truth
 
@@ -234,6 +234,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="write a simulated recording (with ground truth)")
     p.add_argument("--out", required=True, help="recording CSV to write")
     p.add_argument("--truth", default=None, help="folder for the true angles and events")
+    p.add_argument(
+        "--imu",
+        action="store_true",
+        help="also write every sensor's gyroscope (rad/s) and accelerometer (m/s²) columns",
+    )
     _add_simulation_options(p, 60.0)
     p.set_defaults(func=cmd_simulate)
 

@@ -968,14 +968,17 @@ class SimulatedWalk:
     strides: dict[str, dict[str, np.ndarray]] = field(default_factory=dict, repr=False)
     dimensions: BodyDimensions | None = field(default=None, repr=False)
 
-    def recording(self) -> Recording:
-        """The samples as a :class:`Recording` (what the CSV contract holds), with gyro/acc."""
+    def recording(self, imu: bool = True) -> Recording:
+        """The samples as a :class:`Recording` (what the CSV contract holds): orientations,
+        and with ``imu`` every sensor's gyroscope and accelerometer."""
         meta = {
             "sample_rate_hz": f"{self.settings.sample_rate_hz:g}",
             "source": (
                 f"gaitdash simulator, preset {self.settings.preset}, seed {self.settings.seed}"
             ),
         }
+        if not imu:
+            return Recording(self.time_s, dict(self.quaternions), {}, meta)
         return Recording(
             self.time_s, dict(self.quaternions), {}, meta, dict(self.gyro), dict(self.acc)
         )
@@ -1580,6 +1583,20 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
         strides,
         dims,
     )
+
+
+def simulated_strides(walk: SimulatedWalk, side: str, settings=None):
+    """The foot-trajectory method's stride parameters of one simulated foot, over the
+    strides of the truth (``walk.strides[side]``, true heel strikes and toe offs):
+    :func:`~gaitdash.core.trajectory.foot_trajectory` on the foot's gyro and acc, then
+    :func:`~gaitdash.core.trajectory.stride_parameters`. Compare with ``walk.strides``."""
+    from .trajectory import foot_trajectory, stride_parameters
+
+    s, t = f"{side}_foot", walk.time_s
+    tr = foot_trajectory(t, walk.gyro[s], walk.acc[s], walk.quaternions[s], settings)
+    truth = walk.strides[side]
+    to = np.searchsorted(t, walk.events[side]["toe_off"])
+    return tr, stride_parameters(tr, truth["start_idx"], truth["end_idx"], to)
 
 
 @dataclass(frozen=True)
