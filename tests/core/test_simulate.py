@@ -301,7 +301,7 @@ def test_stream_chunks_give_the_one_shot_output_across_boundaries():
     whole = one.next_imu(900)
     cut = _stream()
     cut.walking = True
-    parts = [cut.next_imu(n) for n in (1, 137, 250, 61, 451)]
+    parts = [cut.next_imu(n) for n in (1, 0, 137, 250, 61, 451)]
     np.testing.assert_allclose(np.concatenate([c.time_s for c in parts]), whole.time_s)
     for s in whole.acc:
         for kind in ("quaternions", "gyro", "acc"):

@@ -19,7 +19,9 @@ def test_turn_cycles_are_a_choice(tmp_path):
             f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
         ).json()["id"]
         walk = simulate_walk(duration_s=30, seed=6, turns=((16.0, -120.0, 2.0),))
-        write_recording(tmp_path / "w.csv", walk.recording())
+        # orientations only: the stored trial keeps no gyro, and the re-analysis after the
+        # cycle choice must find the same turn as the import
+        write_recording(tmp_path / "w.csv", walk.recording(imu=False))
         with open(tmp_path / "w.csv", "rb") as f:
             tid = c.post(
                 f"/api/sessions/{sid}/trials/import", files={"file": ("w.csv", f)}, headers=h

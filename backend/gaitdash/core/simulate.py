@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from .errors import AnalysisError
 from .recording import Recording
-from .rotations import axis_angle, to_wxyz
+from .rotations import axis_angle, from_wxyz, quat_multiply, to_wxyz
 from .segments import PELVIS, SIDES, angle_columns, leg_sensors
 
 # --- typical curves (degrees at 0, 2, ..., 98 % of the gait cycle, heel strike at 0 %) ---
@@ -1139,7 +1139,7 @@ def _flat_foot(side: str, phase: np.ndarray, env, frames: dict, angles: dict) ->
         angles[col][k] = v
 
 
-#: time step of the central differences that give velocities and accelerations, s
+#: time step of the central differences that give velocities, s
 _STENCIL_S = 5e-4
 
 
@@ -1150,44 +1150,37 @@ class _Motion:
     angles: dict[str, np.ndarray]
     frames: dict[str, Rotation]  #: sensor -> anatomical frame
     omega: dict[str, np.ndarray]  #: sensor -> (n, 3) angular velocity, rad/s
-    alpha: dict[str, np.ndarray]  #: foot sensors -> (n, 3) angular acceleration, rad/s²
     points: dict[str, np.ndarray]  #: chain_points
     velocity: dict[str, np.ndarray]  #: their time derivatives
-    acceleration: dict[str, np.ndarray]
 
 
 def _motion(pattern: GaitPattern, coef: dict, dims: BodyDimensions, drive: np.ndarray) -> _Motion:
-    """Pose and derivatives from ``drive`` (3, 3, n): phase, amplitude and heading (rad), each
+    """Pose and velocities from ``drive`` (3, 3, n): phase, amplitude and heading (rad), each
     with its first two time derivatives.
 
-    Every quantity is a smooth function of the three; it is evaluated at ``t + d`` for
-    ``d`` in ``(-2, -1, 0, 1, 2) x`` :data:`_STENCIL_S` with the inputs continued by their
-    Taylor polynomials, and differentiated by central differences (errors ~1e-7 relative).
-    So velocities and accelerations are those of the continuous motion at each sample: no
-    dependence on the sampling or on where a chunk starts.
+    Every quantity is a smooth function of the three; it is evaluated at ``t`` and
+    ``t -/+`` :data:`_STENCIL_S` with the inputs continued by their Taylor polynomials, and
+    differentiated by central differences (errors ~1e-7 relative). So velocities are those
+    of the continuous motion at each sample: no dependence on the sampling or on where a
+    chunk starts.
     """
     h = _STENCIL_S
-    evals = []
-    for k in (-2, -1, 0, 1, 2):
-        d = k * h
-        x = drive[:, 0] + d * drive[:, 1] + 0.5 * d * d * drive[:, 2]
-        angles, frames = _frames(pattern, coef, x[0], x[1], x[2])
-        evals.append((angles, frames, chain_points(frames, dims)))
-    angles, frames, points = evals[2]
-
-    def omega(a: Rotation, b: Rotation, span: float) -> np.ndarray:
-        return (b * a.inv()).as_rotvec() / span
-
-    om = {s: omega(evals[1][1][s], evals[3][1][s], 2 * h) for s in frames}
-    alpha = {}
-    for side in SIDES:
-        s = f"{side}_foot"
-        ahead = omega(evals[2][1][s], evals[4][1][s], 2 * h)
-        behind = omega(evals[0][1][s], evals[2][1][s], 2 * h)
-        alpha[s] = (ahead - behind) / (2 * h)
-    vel = {p: (evals[3][2][p] - evals[1][2][p]) / (2 * h) for p in points}
-    acc = {p: (evals[3][2][p] - 2 * points[p] + evals[1][2][p]) / (h * h) for p in points}
-    return _Motion(angles, frames, om, alpha, points, vel, acc)
+    n = drive.shape[2]
+    d = np.repeat([-h, 0.0, h], n)  # the three instants, one evaluation (fewer small calls)
+    x = (
+        np.tile(drive[:, 0], 3)
+        + d * np.tile(drive[:, 1], 3)
+        + 0.5 * d * d * np.tile(drive[:, 2], 3)
+    )
+    all_angles, all_frames = _frames(pattern, coef, x[0], x[1], x[2])
+    all_points = chain_points(all_frames, dims)
+    before, now, after = slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n)
+    angles = {c: v[now] for c, v in all_angles.items()}
+    frames = {s: r[now] for s, r in all_frames.items()}
+    om = {s: (r[after] * r[before].inv()).as_rotvec() / (2 * h) for s, r in all_frames.items()}
+    points = {p: v[now] for p, v in all_points.items()}
+    vel = {p: (v[after] - v[before]) / (2 * h) for p, v in all_points.items()}
+    return _Motion(angles, frames, om, points, vel)
 
 
 def _support_weight(pattern: GaitPattern, drive_phase: np.ndarray) -> np.ndarray:
@@ -1218,8 +1211,8 @@ class _Support:
     anchor: dict[str, np.ndarray] = field(default_factory=dict)  #: side -> (3,) m, G - rolled
     rolled: dict[str, np.ndarray] = field(default_factory=dict)  #: side -> (3,) m so far
     roll_velocity: dict[str, np.ndarray] = field(default_factory=dict)  #: last sample's
-    #: sensor -> (velocity (3,), orientation) half a sample after the last sample
-    half: dict[str, tuple[np.ndarray, Rotation]] = field(default_factory=dict)
+    #: sensor -> (velocity (3,), scalar-first orientation (4,)) half a sample after the last
+    half: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     phase: float | None = None  #: right phase of the last sample
 
 
@@ -1230,7 +1223,7 @@ def _drive_pelvis(
     drive_phase: np.ndarray,
     dt: float,
 ) -> np.ndarray:
-    """(3, n, 3) position, velocity and acceleration of the hip-centre midpoint, m.
+    """(2, n, 3) position and velocity of the hip-centre midpoint, m and m/s.
 
     Each foot rolls without slipping on its sole (:meth:`BodyDimensions.sole_contact_m`):
     the contact point ``G`` on the floor moves with ``u' - omega x u`` (``u`` the contact
@@ -1246,16 +1239,15 @@ def _drive_pelvis(
     weight = _support_weight(pattern, drive_phase)
     w = {"right": weight, "left": np.stack([1.0 - weight[0], -weight[1], -weight[2]])}
     first = state.phase is None
-    pos, vel, acc, roll_v, rolled = {}, {}, {}, {}, {}
+    pos, vel, roll_v, rolled = {}, {}, {}, {}
     for s in SIDES:
         ankle, contact = f"{s}_ankle", f"{s}_contact"
-        om, al = motion.omega[f"{s}_foot"], motion.alpha[f"{s}_foot"]
+        om = motion.omega[f"{s}_foot"]
         u = motion.points[contact] - motion.points[ankle]
         du = motion.velocity[contact] - motion.velocity[ankle]
         roll_v[s] = du - np.cross(om, u)
         pos[s] = motion.points[contact]
         vel[s] = -(motion.velocity[ankle] + np.cross(om, u))
-        acc[s] = -(motion.acceleration[ankle] + np.cross(al, u) + np.cross(om, du))
         inc = np.empty((n, 3))
         inc[0] = 0.0 if first else 0.5 * (state.roll_velocity[s] + roll_v[s][0]) * dt
         inc[1:] = 0.5 * (roll_v[s][1:] + roll_v[s][:-1]) * dt
@@ -1278,13 +1270,12 @@ def _drive_pelvis(
         new = pelvis + pos[s][i]
         new[2] = 0.0
         anchor[s][i:] = new - rolled[s][i]
-    out = np.zeros((3, n, 3))
+    out = np.zeros((2, n, 3))
     for s in SIDES:
-        ws, dws, ddws = (x[:, None] for x in w[s])
+        ws, dws = (x[:, None] for x in w[s][:2])
         from_foot = anchor[s] + rolled[s] - pos[s]
         out[0] += ws * from_foot
         out[1] += dws * from_foot + ws * vel[s]
-        out[2] += ddws * from_foot + 2 * dws * vel[s] + ws * acc[s]
         state.anchor[s] = anchor[s][-1].copy()
         state.rolled[s] = rolled[s][-1].copy()
         state.roll_velocity[s] = roll_v[s][-1].copy()
@@ -1328,26 +1319,48 @@ def _imu(
     g = np.array([0.0, 0.0, GRAVITY_M_S2])
     sensors = [PELVIS] + [s for side in sides for s in leg_sensors(side)]
     orient, gyro, acc = {}, {}, {}
-    for s in sensors:
-        r = m.frames[s] * BODY_FROM_ANATOMICAL[_segment(s)] * mountings[s]
+    for s in sensors:  # in quaternion arrays: scipy's per-call cost dominates small chunks
+        mount = to_wxyz(BODY_FROM_ANATOMICAL[_segment(s)] * mountings[s], canonical=False)
+        q = quat_multiply(to_wxyz(m.frames[s], canonical=False), mount)
         v = pelvis[1] + m.velocity[s]
         if s in state.half:
-            v_prev, r_prev = state.half[s]
-        else:  # the very first sample: continue its own motion backwards
-            v_prev = v[0] - 0.5 * dt * (pelvis[2][0] + m.acceleration[s][0])
-            r_prev = Rotation.from_rotvec(-0.5 * dt * m.omega[s][0]) * r[0]
-        r_half = r[1::2]
-        r_before = Rotation.concatenate([r_prev, r_half[:-1]]) if len(r_half) > 1 else r_prev
+            v_prev, q_prev = state.half[s]
+        else:  # the very first sample (standing still): continue its own motion backwards
+            v_prev = v[0]
+            back = to_wxyz(Rotation.from_rotvec(-0.5 * dt * m.omega[s][0]), canonical=False)
+            q_prev = quat_multiply(back, q[0])
+        q_half, q_now = q[1::2], q[::2]
+        q_before = np.concatenate([q_prev[None, :], q_half[:-1]])
         v_half = v[1::2]
         v_before = np.concatenate([v_prev[None, :], v_half[:-1]])
-        orient[s] = r[::2]
-        gyro[s] = (r_before.inv() * r_half).as_rotvec() / dt
-        acc[s] = orient[s].inv().apply((v_half - v_before) / dt + g)
-        state.half[s] = (v_half[-1].copy(), r_half[-1])
+        orient[s] = from_wxyz(q_now)
+        gyro[s] = _quat_rotvec(quat_multiply(q_before * _CONJ, q_half)) / dt
+        acc[s] = _quat_rotate(q_now * _CONJ, (v_half - v_before) / dt + g)
+        state.half[s] = (v_half[-1].copy(), q_half[-1].copy())
     positions = {k: (pelvis[0] + v)[::2] for k, v in m.points.items()}
     positions["hip_centre"] = pelvis[0][::2]
     cols = [c for side in sides for c in angle_columns(side)]
     return _Imu({c: m.angles[c][::2] for c in cols}, orient, gyro, acc, positions)
+
+
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _quat_rotvec(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (n, 3) of scalar-first quaternions (n, 4), the shorter way round."""
+    q = np.where(q[:, :1] < 0, -q, q)
+    sin_half = np.linalg.norm(q[:, 1:], axis=1)
+    angle = 2.0 * np.arctan2(sin_half, q[:, 0])
+    small = sin_half < 1e-12
+    scale = np.where(small, 2.0, angle / np.where(small, 1.0, sin_half))
+    return q[:, 1:] * scale[:, None]
+
+
+def _quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Vectors (n, 3) turned by unit scalar-first quaternions (n, 4)."""
+    u = q[:, 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + q[:, :1] * t + np.cross(u, t)
 
 
 def _half_steps(t: np.ndarray, dt: float) -> np.ndarray:
@@ -1599,6 +1612,32 @@ def simulated_strides(walk: SimulatedWalk, side: str, settings=None):
     return tr, stride_parameters(tr, truth["start_idx"], truth["end_idx"], to)
 
 
+def _chunk_slice(c: ImuChunk, a: int, b: int) -> ImuChunk:
+    return ImuChunk(
+        c.time_s[a:b],
+        *({k: v[a:b] for k, v in d.items()} for d in (c.quaternions, c.angles, c.gyro, c.acc)),
+    )
+
+
+def _join_chunks(parts: list[ImuChunk]) -> ImuChunk:
+    if len(parts) == 1:
+        return parts[0]
+    first = parts[0]
+
+    def join(name: str) -> dict[str, np.ndarray]:
+        return {
+            k: np.concatenate([getattr(p, name)[k] for p in parts]) for k in getattr(first, name)
+        }
+
+    return ImuChunk(
+        np.concatenate([p.time_s for p in parts]),
+        join("quaternions"),
+        join("angles"),
+        join("gyro"),
+        join("acc"),
+    )
+
+
 @dataclass(frozen=True)
 class ImuChunk:
     """One chunk of :meth:`GaitStream.next_imu`: every sensor's samples, dicts by sensor.
@@ -1672,7 +1711,13 @@ class GaitStream:
         self._gyro_bias = _draw_biases(self._rng, sensors, gyro_bias_rad_s)
         self._acc_bias = _draw_biases(self._rng, sensors, acc_bias_m_s2)
         self.walking = False
-        self._k = 0  # next sample index
+        self._k = 0  # next sample index to compute
+        self._delivered = 0  # samples handed out
+        #: computed ahead in blocks of this length, s
+        self.block_s = 0.1
+        self._block_n = max(1, round(self.block_s * self.sample_rate_hz))
+        self._buffer: list[ImuChunk] = []
+        self._buffered = 0
         # stride timing: the current stride starts at _t0 (phase _index), lasts _d; _d_next
         # is drawn ahead so that the phase rate is continuous at the heel strike between
         self._t0, self._index = 0.0, 0
@@ -1689,7 +1734,7 @@ class GaitStream:
     @property
     def time_s(self) -> float:
         """Time of the next sample."""
-        return self._k / self.sample_rate_hz
+        return self._delivered / self.sample_rate_hz
 
     def _phase(self, t: np.ndarray) -> np.ndarray:
         """(3, n) right phase and its derivatives at times ``t``; strides drawn as they come."""
@@ -1753,13 +1798,45 @@ class GaitStream:
             quats[sensor] = to_wxyz(r)
         return quats
 
-    def next_imu(self, n: int) -> ImuChunk:
-        """The next ``n`` samples with gyroscope and accelerometer (:class:`ImuChunk`)."""
-        t, imu = self._step(n)
+    def _block(self) -> ImuChunk:
+        t, imu = self._step(self._block_n)
         quats = self._orientations(t, imu)
         gyro = _add_imu_noise(self._rng, imu.gyro, self._imu_noise[0], self._gyro_bias)
         acc = _add_imu_noise(self._rng, imu.acc, self._imu_noise[1], self._acc_bias)
         return ImuChunk(t, quats, imu.angles, gyro, acc)
+
+    def next_imu(self, n: int) -> ImuChunk:
+        """The next ``n`` samples with gyroscope and accelerometer (:class:`ImuChunk`).
+
+        Computed in blocks of :attr:`block_s` and served from them (a call costs about
+        the same for 1 sample as for 10), so a change of :attr:`walking` takes effect
+        within one block; the samples do not depend on how they are asked for.
+        """
+        n = max(int(n), 0)
+        while self._buffered < n:
+            self._buffer.append(self._block())
+            self._buffered += self._block_n
+        parts, taken = [], 0
+        while taken < n:
+            head = self._buffer[0]
+            k = min(n - taken, head.time_s.size)
+            parts.append(_chunk_slice(head, 0, k))
+            if k == head.time_s.size:
+                self._buffer.pop(0)
+            else:
+                self._buffer[0] = _chunk_slice(head, k, head.time_s.size)
+            taken += k
+        self._buffered -= n
+        self._delivered += n
+        if not parts:
+            return _chunk_slice(self._block_template(), 0, 0)
+        return _join_chunks(parts)
+
+    def _block_template(self) -> ImuChunk:
+        sensors = [PELVIS] + [s for side in self.sides for s in leg_sensors(side)]
+        cols = [c for side in self.sides for c in angle_columns(side)]
+        e3, e4 = ({s: np.empty((0, k)) for s in sensors} for k in (3, 4))
+        return ImuChunk(np.empty(0), e4, {c: np.empty(0) for c in cols}, e3, dict(e3))
 
     def next(self, n: int) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
         """The next ``n`` samples: ``(time_s, quaternions, true_angles)``."""
