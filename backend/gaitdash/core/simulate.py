@@ -1085,7 +1085,7 @@ def _frames(
 
 #: foot flat (own phase): the stance foot is laid flat from FLAT[0]..FLAT[1] on and lifted
 #: again over FLAT[2]..FLAT[3] (quintic smoothsteps)
-FOOT_FLAT_PHASES = (0.03, 0.12, 0.34, 0.46)
+FOOT_FLAT_PHASES = (0.03, 0.12, 0.3, 0.36)
 #: ... and only where the walking amplitude is above FLAT_FOOT_AMPLITUDE[0], fully from [1]
 FLAT_FOOT_AMPLITUDE = (0.85, 0.99)
 
