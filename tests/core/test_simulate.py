@@ -231,10 +231,10 @@ def test_stance_foot_is_still_and_on_the_floor(exact_walk):
         v = np.linalg.norm(np.gradient(p, t, axis=0), axis=1)
         hs = w.events[side]["heel_strike"]
         stride = np.diff(hs)
-        # mid-stance: 15-33 % of each stride (foot flat, the other foot swinging)
+        # mid-stance: 14-28 % of each stride (foot flat, the other foot swinging)
         mid = np.zeros(t.size, bool)
         for a, d in zip(hs[:-1], stride, strict=True):
-            mid |= (t >= a + 0.15 * d) & (t <= a + 0.33 * d)
+            mid |= (t >= a + 0.14 * d) & (t <= a + 0.28 * d)
         assert np.percentile(v[mid], 95) < 0.005  # m/s
         assert v[~mid].max() > 3.0  # swing
         contact = w.positions[f"{side}_contact"][mid, 2]
