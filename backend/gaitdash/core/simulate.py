@@ -1714,7 +1714,7 @@ class GaitStream:
         self._k = 0  # next sample index to compute
         self._delivered = 0  # samples handed out
         #: computed ahead in blocks of this length, s
-        self.block_s = 0.1
+        self.block_s = 0.05
         self._block_n = max(1, round(self.block_s * self.sample_rate_hz))
         self._buffer: list[ImuChunk] = []
         self._buffered = 0
