@@ -323,3 +323,13 @@ def test_stream_walks_forward_and_next_matches_next_imu():
     v = np.cumsum(acc, axis=0) / a.sample_rate_hz
     forward = np.linalg.norm(np.sum(v[-500:], axis=0)) / a.sample_rate_hz  # last 5 s
     assert 4.0 < forward < 8.0  # m: ~1.2 m/s
+
+
+def test_stream_starts_walking_within_one_block():
+    g = _stream(6)
+    g.next_imu(7)  # standing; part of a block is computed ahead
+    g.walking = True
+    c = g.next_imu(200)
+    moving = np.flatnonzero(np.abs(c.angles["right_knee_flexion"]) > 0)
+    assert moving.size and c.time_s[moving[0]] - c.time_s[0] <= g.block_s + 1e-9
+    assert g.time_s == pytest.approx(207 / g.sample_rate_hz)
