@@ -125,9 +125,25 @@ def test_text_malformed_lines(line):
 
 def test_text_unknown_line_type_is_ignored_not_bad():
     d = TextDecoder()
-    frames = d.feed(b"$A,0,1000,0,0,9.81*42\r\n" + Q_ID0)
+    frames = d.feed(b"$M,0,1000,0,0,9.81*4E\r\n" + Q_ID0)
     assert len(frames) == 1
     assert d.ignored == 1 and d.bad_frames == 0
+
+
+# specific force (0.5, -0.25, 9.81) m/s²: XOR of "A,0,1000,0.5,-0.25,9.81" is 0x5D
+A_ID0 = b"$A,0,1000,0.5,-0.25,9.81*5D\r\n"
+
+
+def test_text_acceleration_line():
+    d = TextDecoder()
+    a, g, q = d.feed(A_ID0 + G_ID0 + Q_ID0)
+    assert (a.kind, a.sensor, a.t_ms, a.values) == ("A", "0", 1000.0, (0.5, -0.25, 9.81))
+    assert (g.kind, g.values) == ("G", (0.01, -0.02, 1.5))
+    assert q.kind == "Q" and d.ignored == 0 and d.bad_frames == 0
+    # a damaged acceleration line costs that line only
+    d = TextDecoder()
+    assert [f.kind for f in d.feed(A_ID0.replace(b"9.81", b"9.82") + Q_ID0)] == ["Q"]
+    assert d.bad_checksums == 1
 
 
 def test_text_overlong_line_without_newline_is_dropped():
@@ -185,6 +201,27 @@ def test_mtdata2_fields():
     (s,) = d.feed(MT_IDENTITY)
     assert s.quaternion == (1.0, 0.0, 0.0, 0.0)
     assert s.packet_counter is None and s.sample_time_fine is None and s.rate_of_turn is None
+
+
+# MTData2: quaternion (.5, .5, -.5, .5), acceleration 0x4020 (0.5, -2, 9.75) m/s², rate of
+# turn (0.25, -1, 0) rad/s, float32 big-endian
+MT_ACC = bytes.fromhex(
+    "fa ff 36 31"
+    " 20 10 10 3f 00 00 00 3f 00 00 00 bf 00 00 00 3f 00 00 00"
+    " 40 20 0c 3f 00 00 00 c0 00 00 00 41 1c 00 00"
+    " 80 20 0c 3e 80 00 00 bf 80 00 00 00 00 00 00"
+    " 6d"
+)
+
+
+def test_mtdata2_acceleration():
+    d = MtiDecoder()
+    (s,) = d.feed(MT_ACC)
+    assert s.acceleration == (0.5, -2.0, 9.75)
+    assert s.rate_of_turn == (0.25, -1.0, 0.0) and s.skipped_ids == ()
+    assert d.bad_frames == 0
+    (s,) = d.feed(MT_FULL)
+    assert s.acceleration is None
 
 
 @pytest.mark.parametrize("cut", [1, 2, 3, 4, 5, 20, len(MT_FULL) - 1])
@@ -286,6 +323,16 @@ WIT_Q_HALF = bytes.fromhex("55 59 00 40 00 40 00 c0 00 40 2e")  # (.5, .5, -.5, 
 # angular velocity 1000, -2000, 16384 raw (61.04, -122.07, 1000 deg/s), voltage 0x0C1C
 WIT_GYRO = bytes.fromhex("55 52 e8 03 30 f8 00 40 1c 0c 22")
 WIT_ANGLE = bytes.fromhex("55 53 00 00 00 00 00 00 00 00 a8")  # Euler angles: ignored
+# acceleration 2048, -1024, 2048 raw (1, -0.5, 1 g at 16 g full scale), temperature 0x09C4
+WIT_ACC = bytes.fromhex("55 51 00 08 00 fc 00 08 c4 09 7f")
+
+
+def test_wit_acceleration():
+    d = WitmotionDecoder()
+    (a, q) = d.feed(WIT_ACC + WIT_Q_HALF)
+    assert a.kind == "acc" and q.kind == "quaternion"
+    assert a.values == pytest.approx([9.80665, -0.5 * 9.80665, 9.80665])
+    assert d.ignored == 0 and d.bad_frames == 0
 
 
 def test_wit_quaternion_and_gyro():

@@ -258,3 +258,65 @@ def test_mark_interrupted_leaves_stopped_trials_alone(uow, seeded, trial_id):
         assert TrialRepo(s).mark_interrupted_on_startup() == [trial_id]
         assert TrialRepo(s).require(done.id).state == "stopped"
         assert TrialRepo(s).require(trial_id).state == "interrupted"
+
+
+def _raw(seq: int, sensors, scale: float, n: int = 100) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(1000 + seq)
+    return {s: scale * rng.standard_normal((n, 3)) for s in sensors}
+
+
+def test_gyro_and_acc_round_trip_as_float32_with_nan_where_missing(uow, factory, trial_id):
+    feet = ["right_foot", "left_foot"]
+    sent_g, sent_a = [], []
+    with uow() as s:
+        repo = TrialRepo(s)
+        for seq in range(3):
+            t, q = make_chunk(seq)
+            # chunk 1 has no raw signals at all (stored NULL); the others only the feet's
+            g = None if seq == 1 else _raw(seq, feet, 3.0)
+            a = None if seq == 1 else _raw(seq + 50, feet, 9.81)
+            chunk = repo.append_chunk(trial_id, seq, t, q, gyro=g, acc=a)
+            assert (chunk.gyro is None) == (seq == 1) and (chunk.acc is None) == (seq == 1)
+            sent_g.append(g)
+            sent_a.append(a)
+    with factory() as s:
+        samples = TrialRepo(s).load_samples(trial_id)
+    time_s, quats = samples  # still unpacks as the pair
+    assert time_s.shape == (300,) and list(quats) == SENSORS
+    assert sorted(samples.gyro) == sorted(feet) and sorted(samples.acc) == sorted(feet)
+    for name in feet:
+        for got, sent in ((samples.gyro[name], sent_g), (samples.acc[name], sent_a)):
+            assert got.shape == (300, 3) and got.dtype == np.float64
+            assert np.isnan(got[100:200]).all()  # the chunk without raw signals
+            want = np.concatenate([sent[0][name], sent[2][name]]).astype(np.float32)
+            assert np.array_equal(np.concatenate([got[:100], got[200:]]), want)
+
+
+def test_raw_signals_of_the_wrong_shape_or_sensor_are_refused(uow, trial_id):
+    t, q = make_chunk(0)
+    with uow() as s:
+        repo = TrialRepo(s)
+        with pytest.raises(InvalidSamples, match=r"gyro \(rad/s\) of right_foot.*\(100, 3\)"):
+            repo.append_chunk(trial_id, 0, t, q, gyro={"right_foot": np.zeros((100, 4))})
+        with pytest.raises(InvalidSamples, match="unknown sensors: nose"):
+            repo.append_chunk(trial_id, 0, t, q, acc={"nose": np.zeros((100, 3))})
+
+
+def test_calibration_chunks_keep_raw_signals(uow, factory, seeded):
+    t, q = make_chunk(0)
+    acc = _raw(0, ["pelvis"], 9.81)
+    with uow() as s:
+        cal = CalibrationRepo(s).create(
+            seeded["session_id"],
+            window_start_s=0,
+            window_end_s=1,
+            offsets={},
+            spread_deg={},
+            verdict="accepted",
+        )
+        CalibrationRepo(s).append_chunk(cal.id, 0, t, q, acc=acc)
+        cal_id = cal.id
+    with factory() as s:
+        back = CalibrationRepo(s).load_samples(cal_id)
+    assert back.gyro == {} and list(back.acc) == ["pelvis"]
+    assert np.array_equal(back.acc["pelvis"], acc["pelvis"].astype(np.float32))

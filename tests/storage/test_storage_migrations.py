@@ -168,3 +168,46 @@ def test_new_revisions_made_from_code_are_date_named_and_empty(tmp_path, db_url,
     body = path.read_text()
     assert f"down_revision: str | None = '{head}'" in body
     assert "op." not in body.split("def upgrade")[1]  # no operations, up or down
+
+
+def test_upgrade_to_raw_signals_keeps_old_chunks_loadable(tmp_path):
+    """Chunks stored before revision 0005 (no gyro/acc columns) load after the upgrade with
+    empty raw signals, and new chunks next to them keep theirs."""
+    import numpy as np
+    from gaitdash.storage import make_engine, session_factory, unit_of_work
+    from gaitdash.storage.repositories import PatientRepo, SessionRepo, TrialRepo, UserRepo
+
+    from tests.helpers.storage_samples import SENSORS, make_chunk
+
+    path = tmp_path / "old.db"
+    url = sqlite_url(path)
+    migrate.upgrade(url)
+    eng = make_engine(url)
+    with unit_of_work(session_factory(eng)) as s:
+        user = UserRepo(s).create("old", "argon2-hash", role="clinician")
+        pat = PatientRepo(s).create("Old Example", identifier="P-old")
+        sess = SessionRepo(s).create(pat.id, user.id, "simulator")
+        trial = TrialRepo(s).create(sess.id, sensors=SENSORS, sample_rate_hz=100)
+        TrialRepo(s).append_chunk(trial.id, 0, *make_chunk(0))
+        trial_id = trial.id
+    eng.dispose()
+    migrate.downgrade(url, "0003")  # the schema (and chunk) as an older server stored it
+    with sqlite3.connect(path) as c:
+        cols = {r[1] for r in c.execute("PRAGMA table_info(sample_chunks)")}
+    assert "gyro" not in cols and "acc" not in cols
+    migrate.upgrade(url)
+    eng = make_engine(url)
+    try:
+        with unit_of_work(session_factory(eng)) as s:
+            old = TrialRepo(s).load_samples(trial_id)
+            assert old.time_s.shape == (100,) and old.gyro == {} and old.acc == {}
+            t, q = make_chunk(1)
+            g = {"left_foot": np.ones((100, 3))}
+            TrialRepo(s).append_chunk(trial_id, 1, t, q, gyro=g)
+        with unit_of_work(session_factory(eng)) as s:
+            both = TrialRepo(s).load_samples(trial_id)
+    finally:
+        eng.dispose()
+    assert both.time_s.shape == (200,) and list(both.gyro) == ["left_foot"]
+    assert np.isnan(both.gyro["left_foot"][:100]).all()
+    assert (both.gyro["left_foot"][100:] == 1.0).all()

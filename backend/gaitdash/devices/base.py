@@ -62,7 +62,9 @@ class SampleBatch:
     ``time_s`` (n,) is the device's own clock in seconds (increasing; its zero is arbitrary
     and differs between ports), ``quaternions`` (n, 4) scalar-first unit quaternions mapping
     sensor-frame vectors to the global frame (z up), ``gyro_rad_s`` (n, 3) the optional rate
-    of turn in the sensor frame (NaN rows where a sample had none), ``received_s`` (n,) the
+    of turn in the sensor frame (NaN rows where a sample had none), ``acc_m_s2`` (n, 3) the
+    optional specific force (accelerometer, gravity included: about +9.81 m/s² up when
+    still) in the sensor frame (NaN rows where a sample had none), ``received_s`` (n,) the
     host's ``time.monotonic()`` when the bytes arrived.
     """
 
@@ -71,6 +73,7 @@ class SampleBatch:
     quaternions: np.ndarray
     received_s: np.ndarray
     gyro_rad_s: np.ndarray | None = None
+    acc_m_s2: np.ndarray | None = None
 
     def __post_init__(self):
         n = self.time_s.shape[0] if self.time_s.ndim == 1 else -1
@@ -79,12 +82,14 @@ class SampleBatch:
             and self.quaternions.shape == (n, 4)
             and self.received_s.shape == (n,)
             and (self.gyro_rad_s is None or self.gyro_rad_s.shape == (n, 3))
+            and (self.acc_m_s2 is None or self.acc_m_s2.shape == (n, 3))
         )
         if not ok:
             raise ValueError(
                 f"inconsistent batch shapes for {self.sensor}: time {self.time_s.shape}, "
                 f"quaternions {self.quaternions.shape}, received {self.received_s.shape}, "
-                f"gyro {None if self.gyro_rad_s is None else self.gyro_rad_s.shape}"
+                f"gyro {None if self.gyro_rad_s is None else self.gyro_rad_s.shape}, "
+                f"acc {None if self.acc_m_s2 is None else self.acc_m_s2.shape}"
             )
 
     def __len__(self) -> int:

@@ -22,7 +22,8 @@ damaged frame's own bytes, so a good frame that starts inside it is not lost.
 
 The three wire formats are specified in ``docs/devices.md``:
 
-* :class:`TextDecoder` -- ``$Q,<sensor>,<t_ms>,<w>,<x>,<y>,<z>*HH\\r\\n`` (serial-text)
+* :class:`TextDecoder` -- ``$Q,<sensor>,<t_ms>,<w>,<x>,<y>,<z>*HH\\r\\n`` (serial-text), with
+  optional ``$G`` (rate of turn, rad/s) and ``$A`` (specific force, m/s²) lines
 * :class:`MtiDecoder` -- Xsens Xbus (``0xFA 0xFF MID LEN DATA CS``) with MTData2 payloads
 * :class:`WitmotionDecoder` -- WitMotion WT901 family (``0x55 TYPE D0..D7 SUM``)
 """
@@ -87,7 +88,8 @@ class Decoder:
 # --- serial-text ----------------------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
 class TextFrame:
-    """One line of the serial-text protocol: ``kind`` 'Q' (w, x, y, z) or 'G' (gx, gy, gz)."""
+    """One line of the serial-text protocol: ``kind`` 'Q' (w, x, y, z), 'G' (gx, gy, gz in
+    rad/s) or 'A' (ax, ay, az in m/s², specific force), all in the sensor frame."""
 
     kind: str
     sensor: str  #: as sent: a segment name or an integer id (text)
@@ -98,7 +100,7 @@ class TextFrame:
 _NUMBER = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _SENSOR = re.compile(rb"[A-Za-z0-9_]{1,32}")
 #: values per line kind
-_TEXT_KINDS = {b"Q": 4, b"G": 3}
+_TEXT_KINDS = {b"Q": 4, b"G": 3, b"A": 3}
 
 
 def nmea_checksum(body: bytes) -> int:
@@ -189,6 +191,9 @@ XDI_PACKET_COUNTER = 0x1020
 XDI_SAMPLE_TIME_FINE = 0x1060
 XDI_QUATERNION = 0x2010
 XDI_RATE_OF_TURN = 0x8020
+#: Acceleration (specific force, gravity included, sensor frame, m/s²); 0x4030 FreeAcceleration
+#: (gravity removed, global frame) is not what the trajectory needs and is skipped
+XDI_ACCELERATION = 0x4020
 #: low bits of a data id: precision (float32, fp12.20, fp16.32, float64) and coordinate system
 XDI_PRECISION_MASK = 0x0003
 XDI_COORDINATES_MASK = 0x000C
@@ -260,6 +265,7 @@ class MtiSample:
     rate_of_turn: tuple[float, float, float] | None  #: rad/s, sensor frame
     #: data ids present but not used (or in a format not supported), e.g. 0x2014 (NED)
     skipped_ids: tuple[int, ...] = ()
+    acceleration: tuple[float, float, float] | None = None  #: m/s², specific force, sensor frame
 
 
 _FLOAT_FORMATS = {0: (">{}f", 4), 3: (">{}d", 8)}  # precision bits -> struct format, size
@@ -268,12 +274,13 @@ _FLOAT_FORMATS = {0: (">{}f", 4), 3: (">{}d", 8)}  # precision bits -> struct fo
 def parse_mtdata2(payload: bytes) -> MtiSample:
     """The fields of an MTData2 payload: ``(data id uint16 BE, size uint8, data)*``.
 
-    Quaternion (0x201y) and rate of turn (0x802y) are read in float32 or float64 precision;
+    Quaternion (0x201y), rate of turn (0x802y) and acceleration (0x402y) are read in float32
+    or float64 precision;
     a quaternion in another coordinate system than ENU (0x2014 NED, 0x2018 NWU) or a
     fixed-point precision is skipped and listed in ``skipped_ids``. Raises ValueError when
     a field runs past the end of the payload.
     """
-    counter = stf = quat = gyro = None
+    counter = stf = quat = gyro = acc = None
     skipped = []
     pos, n = 0, len(payload)
     while pos < n:
@@ -301,9 +308,11 @@ def parse_mtdata2(payload: bytes) -> MtiSample:
             quat = struct.unpack(fmt[0].format(4), data)
         elif kind == XDI_RATE_OF_TURN and fmt and size == 3 * fmt[1]:
             gyro = struct.unpack(fmt[0].format(3), data)
+        elif kind == XDI_ACCELERATION and fmt and size == 3 * fmt[1]:
+            acc = struct.unpack(fmt[0].format(3), data)
         else:
             skipped.append(did)
-    return MtiSample(counter, stf, quat, gyro, tuple(skipped))
+    return MtiSample(counter, stf, quat, gyro, tuple(skipped), acc)
 
 
 class MtiDecoder(XbusDecoder):
@@ -337,15 +346,20 @@ class MtiDecoder(XbusDecoder):
 
 # --- WitMotion ------------------------------------------------------------------------------
 WIT_HEADER = 0x55
+WIT_ACC = 0x51
 WIT_GYRO = 0x52
 WIT_QUATERNION = 0x59
 #: full scale of the WitMotion gyro output, deg/s
 WIT_GYRO_FULL_SCALE_DEG_S = 2000.0
+#: full scale of the WitMotion accelerometer output, g (standard gravity 9.80665 m/s²)
+WIT_ACC_FULL_SCALE_G = 16.0
+STANDARD_GRAVITY_M_S2 = 9.80665
 
 
 @dataclass(frozen=True, slots=True)
 class WitFrame:
-    """A decoded WitMotion frame: ``kind`` 'quaternion' (q0..q3) or 'gyro' (rad/s)."""
+    """A decoded WitMotion frame: ``kind`` 'quaternion' (q0..q3), 'gyro' (rad/s) or 'acc'
+    (m/s², specific force)."""
 
     kind: str
     values: tuple[float, ...]
@@ -355,8 +369,9 @@ class WitmotionDecoder(Decoder):
     """WT901-family frames: ``0x55 TYPE D0..D7 SUM`` (SUM = first 10 bytes & 0xFF).
 
     0x59 quaternion: 4 x int16 LE / 32768 (q0 scalar first); 0x52 angular velocity:
-    3 x int16 LE / 32768 * 2000 deg/s, returned in rad/s. Other types (0x50..0x5F) with a
-    good checksum count as ``ignored``.
+    3 x int16 LE / 32768 * 2000 deg/s, returned in rad/s; 0x51 acceleration: 3 x int16 LE /
+    32768 * 16 g, returned in m/s². Other types (0x50..0x5F) with a good checksum count as
+    ``ignored``.
     """
 
     def _scan(self, buf: bytearray, out: list) -> int:
@@ -393,6 +408,12 @@ class WitmotionDecoder(Decoder):
                 scale = math.radians(WIT_GYRO_FULL_SCALE_DEG_S) / 32768.0
                 out.append(
                     WitFrame("gyro", tuple(v * scale for v in struct.unpack("<3h", data[:6])))
+                )
+            elif kind == WIT_ACC:
+                self.frames += 1
+                scale = WIT_ACC_FULL_SCALE_G * STANDARD_GRAVITY_M_S2 / 32768.0
+                out.append(
+                    WitFrame("acc", tuple(v * scale for v in struct.unpack("<3h", data[:6])))
                 )
             else:
                 self.ignored += 1

@@ -1,8 +1,9 @@
 """Device emulators: the simulator's walk as real bytes on pseudo-terminals.
 
 * Encoders (pure): :func:`encode_text_quaternion`, :func:`encode_text_gyro`,
-  :func:`encode_xbus`, :func:`encode_mtdata2`, :func:`encode_mti_sample`,
-  :func:`encode_wit_frame`, :func:`encode_wit_quaternion`, :func:`encode_wit_gyro`.
+  :func:`encode_text_acc`, :func:`encode_xbus`, :func:`encode_mtdata2`,
+  :func:`encode_mti_sample`, :func:`encode_wit_frame`, :func:`encode_wit_quaternion`,
+  :func:`encode_wit_gyro`, :func:`encode_wit_acc`.
 * :class:`PtyPair`: a pseudo-terminal in raw mode. The driver opens :attr:`PtyPair.path`
   (the slave, or a stable symlink to it), the emulator writes to the master. Closing it is
   an unplug: the driver's next read fails as with a real USB receiver, and the link goes.
@@ -38,9 +39,13 @@ from ..core.segments import SENSORS
 from ..core.simulate import GaitStream
 from .decoders import (
     MID_MTDATA2,
+    STANDARD_GRAVITY_M_S2,
+    WIT_ACC,
+    WIT_ACC_FULL_SCALE_G,
     WIT_GYRO,
     WIT_GYRO_FULL_SCALE_DEG_S,
     WIT_QUATERNION,
+    XDI_ACCELERATION,
     XDI_PACKET_COUNTER,
     XDI_QUATERNION,
     XDI_RATE_OF_TURN,
@@ -68,6 +73,13 @@ def encode_text_gyro(sensor: str, t_ms: float, g, decimals: int = 5) -> bytes:
     return _nmea(body)
 
 
+def encode_text_acc(sensor: str, t_ms: float, a, decimals: int = 4) -> bytes:
+    """``$A,<sensor>,<t_ms>,<ax>,<ay>,<az>*HH\\r\\n`` (specific force, m/s², sensor frame)."""
+    t = f"{t_ms:.0f}" if float(t_ms).is_integer() else f"{t_ms:.3f}"
+    body = f"A,{sensor},{t}," + ",".join(f"{v:.{decimals}f}" for v in a)
+    return _nmea(body)
+
+
 def _nmea(body: str) -> bytes:
     b = body.encode("ascii")
     return b"$" + b + b"*%02X\r\n" % nmea_checksum(b)
@@ -87,8 +99,10 @@ def encode_mtdata2(
     packet_counter: int | None = None,
     sample_time_fine: int | None = None,
     rate_of_turn=None,
+    acceleration=None,
 ) -> bytes:
-    """An MTData2 payload with the fields given (float32, ENU), in the MTi's usual order."""
+    """An MTData2 payload with the fields given (float32, ENU), in the MTi's usual order;
+    ``acceleration`` is the specific force in m/s² (data id 0x4020)."""
     out = b""
     if packet_counter is not None:
         out += struct.pack(">HBH", XDI_PACKET_COUNTER, 2, packet_counter & 0xFFFF)
@@ -96,17 +110,20 @@ def encode_mtdata2(
         out += struct.pack(">HBI", XDI_SAMPLE_TIME_FINE, 4, sample_time_fine & 0xFFFFFFFF)
     if quaternion is not None:
         out += struct.pack(">HB4f", XDI_QUATERNION, 16, *quaternion)
+    if acceleration is not None:
+        out += struct.pack(">HB3f", XDI_ACCELERATION, 12, *acceleration)
     if rate_of_turn is not None:
         out += struct.pack(">HB3f", XDI_RATE_OF_TURN, 12, *rate_of_turn)
     return out
 
 
 def encode_mti_sample(
-    quaternion, packet_counter=None, sample_time_fine=None, rate_of_turn=None
+    quaternion, packet_counter=None, sample_time_fine=None, rate_of_turn=None, acceleration=None
 ) -> bytes:
     """A complete MTData2 Xbus message."""
     return encode_xbus(
-        MID_MTDATA2, encode_mtdata2(quaternion, packet_counter, sample_time_fine, rate_of_turn)
+        MID_MTDATA2,
+        encode_mtdata2(quaternion, packet_counter, sample_time_fine, rate_of_turn, acceleration),
     )
 
 
@@ -133,9 +150,10 @@ def encode_wit_gyro(g_rad_s, voltage_cv: int = 370) -> bytes:
     return encode_wit_frame(WIT_GYRO, struct.pack("<3hH", *_int16(g_rad_s, scale), voltage_cv))
 
 
-def encode_wit_acc(a_g=(0.0, 0.0, 1.0)) -> bytes:
-    """Acceleration frame 0x51 (+-16 g full scale) plus temperature (the driver ignores it)."""
-    return encode_wit_frame(0x51, struct.pack("<3hh", *_int16(a_g, 32768.0 / 16.0), 2500))
+def encode_wit_acc(a_m_s2=(0.0, 0.0, STANDARD_GRAVITY_M_S2)) -> bytes:
+    """Acceleration frame 0x51 (m/s² in, +-16 g full scale) plus temperature (ignored)."""
+    scale = 32768.0 / (WIT_ACC_FULL_SCALE_G * STANDARD_GRAVITY_M_S2)
+    return encode_wit_frame(WIT_ACC, struct.pack("<3hh", *_int16(a_m_s2, scale), 2500))
 
 
 # --- pseudo-terminals -----------------------------------------------------------------------
@@ -394,7 +412,8 @@ class DeviceEmulator:
             self._last_q[s] = q[-1]
         return out
 
-    def _encode(self, t, quats, gyros) -> dict[str, bytes]:
+    def _encode(self, t, quats, gyros, accs=None) -> dict[str, bytes]:
+        accs = accs or {}
         chunks: dict[str, bytearray] = {k: bytearray() for k in self._ports}
         n = t.shape[0]
         if self.protocol == "serial-text":
@@ -407,6 +426,8 @@ class DeviceEmulator:
                         continue
                     if s in gyros:
                         chunks[key] += encode_text_gyro(self.ids[s], ms, gyros[s][j])
+                    if s in accs:
+                        chunks[key] += encode_text_acc(self.ids[s], ms, accs[s][j])
                     chunks[key] += encode_text_quaternion(self.ids[s], ms, quats[s][j])
         elif self.protocol == "xsens-mti":
             for s in self.sensors:
@@ -420,13 +441,15 @@ class DeviceEmulator:
                         self._counter[s],
                         int(ticks[j]),
                         gyros[s][j] if s in gyros else None,
+                        accs[s][j] if s in accs else None,
                     )
         else:
             for s in self.sensors:
                 if s in self._muted:
                     continue
                 for j in range(n):
-                    chunks[s] += encode_wit_acc()
+                    if s in accs:
+                        chunks[s] += encode_wit_acc(accs[s][j])
                     if s in gyros:
                         chunks[s] += encode_wit_gyro(gyros[s][j])
                     chunks[s] += encode_wit_quaternion(quats[s][j])

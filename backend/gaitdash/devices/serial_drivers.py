@@ -325,16 +325,20 @@ class _SerialDevice(Device):
         now: float,
         gyro: list | None = None,
         dropped: int | None = None,
+        acc: list | None = None,
     ) -> None:
         """Check and normalise quaternions, then one batch to the tracker and on_samples.
 
+        ``gyro`` (rad/s) and ``acc`` (m/s²): one 3-tuple or None per sample (None: that
+        sample had none, a NaN row); a batch without any becomes ``None``.
         Plain Python on purpose: a batch is a handful of samples, and numpy calls on tiny
         arrays cost more than this loop (it runs for every read of every port).
         """
         if not times:
             return
         rates = gyro if gyro is not None and any(g is not None for g in gyro) else None
-        ts, qs, gs = [], [], []
+        forces = acc if acc is not None and any(a is not None for a in acc) else None
+        ts, qs, gs, fs = [], [], [], []
         bad = 0
         for i, (w, x, y, z) in enumerate(quats):
             norm = math.sqrt(w * w + x * x + y * y + z * z)
@@ -345,6 +349,8 @@ class _SerialDevice(Device):
             qs.append((w / norm, x / norm, y / norm, z / norm))
             if rates is not None:
                 gs.append(rates[i] if rates[i] is not None else _NAN3)
+            if forces is not None:
+                fs.append(forces[i] if forces[i] is not None else _NAN3)
         if bad:
             self._trackers[sensor].record_bad(bad, now)
         if not ts:
@@ -355,6 +361,7 @@ class _SerialDevice(Device):
             np.array(qs, dtype=float),
             np.full(len(ts), now),
             np.array(gs, dtype=float) if rates is not None else None,
+            np.array(fs, dtype=float) if forces is not None else None,
         )
         self._trackers[sensor].record(batch, dropped=dropped)
         self._emit_samples(batch)
@@ -403,7 +410,8 @@ def _ports_option(driver: str, ports: dict | None) -> dict[str, str]:
 
 # --- serial-text ----------------------------------------------------------------------------
 class SerialTextDevice(_SerialDevice):
-    """A microcontroller bridge sending ``$Q,<sensor>,<t_ms>,w,x,y,z*HH`` lines (one port)."""
+    """A microcontroller bridge sending ``$Q,<sensor>,<t_ms>,w,x,y,z*HH`` lines (one port),
+    each optionally preceded by a ``$G`` (rad/s) and a ``$A`` (m/s²) line of the same time."""
 
     NAME = "serial-text"
     OPTIONS: ClassVar[dict[str, Option]] = {
@@ -454,6 +462,7 @@ class SerialTextDevice(_SerialDevice):
             elif gap_s is not None:
                 clocks[s].resume(gap_s)
         p.state["gyro"] = {}
+        p.state["acc"] = {}
         p.state.setdefault("unknown", set())
 
     def _resolve(self, sensor_id: str) -> str | None:
@@ -462,8 +471,8 @@ class SerialTextDevice(_SerialDevice):
         return self._id_map.get(sensor_id.lstrip("0") or "0", self._id_map.get(sensor_id))
 
     def _handle(self, p: _Port, frames: list, now: float) -> None:
-        clocks, pending = p.state["clocks"], p.state["gyro"]
-        out: dict[str, tuple[list, list, list]] = {}
+        clocks, pending, pending_acc = p.state["clocks"], p.state["gyro"], p.state["acc"]
+        out: dict[str, tuple[list, list, list, list]] = {}
         for f in frames:
             sensor = self._resolve(f.sensor)
             if sensor is None or sensor not in clocks:
@@ -472,17 +481,22 @@ class SerialTextDevice(_SerialDevice):
             if f.kind == "G":
                 pending[sensor] = (f.t_ms, f.values)
                 continue
+            if f.kind == "A":
+                pending_acc[sensor] = (f.t_ms, f.values)
+                continue
             t = clocks[sensor].seconds(f.t_ms)
             if t is None:
                 self._trackers[sensor].record_bad(1, now)  # duplicate or out-of-order time
                 continue
             g = pending.pop(sensor, None)
-            ts, qs, gs = out.setdefault(sensor, ([], [], []))
+            a = pending_acc.pop(sensor, None)
+            ts, qs, gs, fs = out.setdefault(sensor, ([], [], [], []))
             ts.append(t)
             qs.append(f.values)
             gs.append(g[1] if g is not None and g[0] == f.t_ms else None)
-        for sensor, (ts, qs, gs) in out.items():
-            self._deliver(sensor, ts, qs, now, gs)
+            fs.append(a[1] if a is not None and a[0] == f.t_ms else None)
+        for sensor, (ts, qs, gs, fs) in out.items():
+            self._deliver(sensor, ts, qs, now, gs, acc=fs)
 
     def _unknown(self, p: _Port, raw: str, sensor: str | None) -> None:
         seen = p.state["unknown"]
@@ -503,8 +517,8 @@ class XsensMtiDevice(_SerialDevice):
     """Xsens MTi sensors in measurement mode sending MTData2, one sensor per port.
 
     The driver only listens: configure the MTi (MT Manager) to output the quaternion
-    (0x2010, float32, ENU), and preferably the packet counter, sample time fine and rate
-    of turn. Time comes from SampleTimeFine (10 kHz), else the packet counter at
+    (0x2010, float32, ENU), and preferably the packet counter, sample time fine, rate of
+    turn (0x8020) and acceleration (0x4020: specific force, for stride length and speed). Time comes from SampleTimeFine (10 kHz), else the packet counter at
     ``sample_rate_hz``, else host receipt time.
     """
 
@@ -541,7 +555,7 @@ class XsensMtiDevice(_SerialDevice):
         sensor = p.sensors[0]
         st = p.state
         tr = self._trackers[sensor]
-        ts, qs, gs = [], [], []
+        ts, qs, gs, fs = [], [], [], []
         dropped = 0
         for m in frames:
             if m.quaternion is None:
@@ -568,19 +582,27 @@ class XsensMtiDevice(_SerialDevice):
             ts.append(t)
             qs.append(m.quaternion)
             gs.append(m.rate_of_turn)
+            fs.append(m.acceleration)
         self._deliver(
-            sensor, ts, qs, now, gs, dropped=dropped if st["counter"] is not None else None
+            sensor,
+            ts,
+            qs,
+            now,
+            gs,
+            dropped=dropped if st["counter"] is not None else None,
+            acc=fs,
         )
 
 
 # --- WitMotion ------------------------------------------------------------------------------
 class WitmotionDecoderState:
-    """The gyro frame waiting for the next quaternion frame of the same sample."""
+    """The gyro and acceleration frames waiting for the next quaternion frame."""
 
-    __slots__ = ("gyro",)
+    __slots__ = ("acc", "gyro")
 
     def __init__(self):
         self.gyro = None
+        self.acc = None
 
 
 class WitmotionDevice(_SerialDevice):
@@ -590,7 +612,8 @@ class WitmotionDevice(_SerialDevice):
     spread back by the nominal interval when several arrive in one read (so a burst after
     a USB delay keeps its spacing). Latency cannot be estimated (status shows None) and
     drops are estimated from arrival gaps only. Set the sensor (WitMotion's tool) to output
-    quaternion (and angular velocity) at ``sample_rate_hz``; 100 Hz needs 115200 baud.
+    quaternion (and angular velocity and acceleration) at ``sample_rate_hz``; 100 Hz needs
+    115200 baud.
     """
 
     NAME = "witmotion"
@@ -617,14 +640,17 @@ class WitmotionDevice(_SerialDevice):
     def _handle(self, p: _Port, frames: list, now: float) -> None:
         sensor = p.sensors[0]
         st: WitmotionDecoderState = p.state["wit"]
-        qs, gs = [], []
+        qs, gs, fs = [], [], []
         for f in frames:
             if f.kind == "gyro":
                 st.gyro = f.values
+            elif f.kind == "acc":
+                st.acc = f.values
             else:
                 qs.append(f.values)
                 gs.append(st.gyro)
-                st.gyro = None
+                fs.append(st.acc)
+                st.gyro = st.acc = None
         if not qs:
             return
         dt = 1.0 / self.options["sample_rate_hz"]
@@ -637,4 +663,4 @@ class WitmotionDevice(_SerialDevice):
                 ts[i] = max(last + 0.25 * dt, ts[i])
                 last = ts[i]
         p.state["last_t"] = ts[-1]
-        self._deliver(sensor, ts, qs, now, gs)
+        self._deliver(sensor, ts, qs, now, gs, acc=fs)

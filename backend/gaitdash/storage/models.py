@@ -231,6 +231,12 @@ class SampleChunk(Base):
     the core hand over, so a stored recording exports byte-for-byte what was received; float32
     would cost time resolution (about 0.25 ms at t = 1 h) to halve ~90 MB per hour (7 sensors
     at 100 Hz).
+
+    ``gyro`` (rad/s) and ``acc`` (specific force, m/s²), both sensor frame, are optional
+    float32 (n, len(sensors), 3) BLOBs, NaN rows where a sensor delivered none; NULL when no
+    sensor of the chunk had any (chunks stored before migration 0005 too). float32: its 1e-7
+    relative precision is far below any MEMS gyroscope's or accelerometer's noise, and it
+    stores 30 MB per signal per hour (7 sensors at 100 Hz) instead of 60 MB.
     """
 
     __tablename__ = "sample_chunks"
@@ -259,6 +265,8 @@ class SampleChunk(Base):
     sensors: Mapped[list[Any]] = mapped_column()
     time_s: Mapped[bytes] = mapped_column(LargeBinary)
     quats: Mapped[bytes] = mapped_column(LargeBinary)
+    gyro: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
+    acc: Mapped[bytes | None] = mapped_column(LargeBinary, nullable=True)
 
     def __repr__(self) -> str:
         owner = (

@@ -57,8 +57,32 @@ from .types import jsonable, utcnow
 
 M = TypeVar("M", bound=Base)
 
-#: time array and {sensor: (n, 4) quaternions} of a stretch of samples.
-Samples = tuple[np.ndarray, dict[str, np.ndarray]]
+class Samples(tuple[np.ndarray, dict[str, np.ndarray]]):
+    """A stretch of stored samples: unpacks as ``(time_s (n,), {sensor: (n, 4) quaternions})``
+    and carries the optional raw signals as ``gyro`` (rad/s) and ``acc`` (m/s²), {sensor:
+    (n, 3)} in the sensor frame, for the sensors that have any (NaN rows where a sample had
+    none; empty for samples stored without them)."""
+
+    gyro: dict[str, np.ndarray]
+    acc: dict[str, np.ndarray]
+
+    def __new__(cls, time_s, quats, gyro=None, acc=None):
+        self = super().__new__(cls, (time_s, quats))
+        self.gyro = dict(gyro or {})
+        self.acc = dict(acc or {})
+        return self
+
+    @property
+    def time_s(self) -> np.ndarray:
+        return self[0]
+
+    @property
+    def quats(self) -> dict[str, np.ndarray]:
+        return self[1]
+
+
+#: the raw signals a chunk may carry, with their unit (for messages)
+RAW_SIGNALS = {"gyro": "rad/s", "acc": "m/s²"}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -533,6 +557,31 @@ def _check_chunk(seq: int, time_s: Any, quats: Mapping[str, Any]) -> tuple[np.nd
     return t, q
 
 
+def _raw_blob(
+    seq: int, kind: str, values: Mapping[str, Any] | None, sensors: Sequence[str], n: int
+) -> bytes | None:
+    """One raw signal of a chunk as a float32 (n, len(sensors), 3) BLOB, NaN for sensors
+    without it; None when no sensor has any."""
+    if not values:
+        return None
+    unknown = sorted(set(values) - set(sensors))
+    if unknown:
+        raise InvalidSamples(f"{kind} of chunk {seq} names unknown sensors: {', '.join(unknown)}")
+    out = np.full((n, len(sensors), 3), np.nan, dtype=np.float32)
+    for i, sensor in enumerate(sensors):
+        v = values.get(sensor)
+        if v is None:
+            continue
+        a = np.asarray(v, dtype=np.float64)
+        if a.shape != (n, 3):
+            raise InvalidSamples(
+                f"{kind} ({RAW_SIGNALS[kind]}) of {sensor} in chunk {seq} has shape {a.shape}, "
+                f"expected ({n}, 3)"
+            )
+        out[:, i, :] = a
+    return None if np.isnan(out).all() else to_blob(out)
+
+
 class _ChunkStore:
     """Sample chunks of one kind of owner (trials or calibrations)."""
 
@@ -557,6 +606,8 @@ class _ChunkStore:
         time_s: Any,
         quats: Mapping[str, Any],
         sensors: Sequence[str] | None,
+        gyro: Mapping[str, Any] | None = None,
+        acc: Mapping[str, Any] | None = None,
     ) -> SampleChunk:
         t, q = _check_chunk(seq, time_s, quats)
         last = self.last(owner_id)
@@ -578,6 +629,7 @@ class _ChunkStore:
                     f"({last[1]:.6f} s)"
                 )
         stacked = np.stack([q[s] for s in sensors], axis=1)  # (n, n_sensors, 4)
+        raw = {k: _raw_blob(seq, k, v, sensors, t.size) for k, v in (("gyro", gyro), ("acc", acc))}
         chunk = SampleChunk(
             seq=int(seq),
             t_start_s=float(t[0]),
@@ -586,6 +638,7 @@ class _ChunkStore:
             sensors=list(sensors),
             time_s=to_blob(t),
             quats=to_blob(stacked),
+            **raw,
             **{self.owner_column: owner_id},
         )
         self.session.add(chunk)
@@ -593,6 +646,13 @@ class _ChunkStore:
         return chunk
 
     def iter(self, owner_id: int) -> Iterator[tuple[int, np.ndarray, dict[str, np.ndarray]]]:
+        for seq, t, q, _raw in self.iter_raw(owner_id):
+            yield seq, t, q
+
+    def iter_raw(
+        self, owner_id: int
+    ) -> Iterator[tuple[int, np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray | None]]]:
+        """``(seq, time_s, quats, {"gyro": (n, sensors, 3) float64 | None, "acc": ...})``."""
         rows = self.session.execute(
             select(
                 SampleChunk.seq,
@@ -600,23 +660,32 @@ class _ChunkStore:
                 SampleChunk.sensors,
                 SampleChunk.time_s,
                 SampleChunk.quats,
+                SampleChunk.gyro,
+                SampleChunk.acc,
             )
             .where(self.owner == owner_id)
             .order_by(SampleChunk.seq)
         )
-        for seq, n, sensors, time_blob, quat_blob in rows:
+        for seq, n, sensors, time_blob, quat_blob, gyro_blob, acc_blob in rows:
             t, qs = from_blob(time_blob), from_blob(quat_blob)
-            if t.shape != (n,) or qs.shape != (n, len(sensors), 4):
+            raw = {
+                k: None if b is None else from_blob(b).astype(np.float64)
+                for k, b in (("gyro", gyro_blob), ("acc", acc_blob))
+            }
+            shapes_ok = t.shape == (n,) and qs.shape == (n, len(sensors), 4)
+            shapes_ok &= all(v is None or v.shape == (n, len(sensors), 3) for v in raw.values())
+            if not shapes_ok:
                 raise StorageError(
                     f"sample chunk {seq} of {self.owner_column} {owner_id} is damaged: "
                     f"shapes {t.shape} and {qs.shape} for n={n} and {len(sensors)} sensors"
                 )
-            yield seq, t, {s: qs[:, i, :] for i, s in enumerate(sensors)}
+            yield seq, t, {s: qs[:, i, :] for i, s in enumerate(sensors)}, raw
 
     def load(self, owner_id: int, sensors: Sequence[str] | None) -> Samples:
         times: list[np.ndarray] = []
         parts: dict[str, list[np.ndarray]] = {s: [] for s in sensors or ()}
-        for seq, t, q in self.iter(owner_id):
+        raw_parts: dict[str, list[np.ndarray | None]] = {k: [] for k in RAW_SIGNALS}
+        for seq, t, q, raw in self.iter_raw(owner_id):
             if not parts:
                 parts = {s: [] for s in q}
             if set(q) != set(parts):
@@ -627,9 +696,32 @@ class _ChunkStore:
             times.append(t)
             for s, a in q.items():
                 parts[s].append(a)
+            for k, v in raw.items():  # reordered to the first chunk's sensor order
+                order = [list(q).index(s) for s in parts]
+                raw_parts[k].append(None if v is None else v[:, order, :])
         if not times:
-            return np.empty(0), {s: np.empty((0, 4)) for s in parts}
-        return np.concatenate(times), {s: np.concatenate(v, axis=0) for s, v in parts.items()}
+            return Samples(np.empty(0), {s: np.empty((0, 4)) for s in parts})
+        names = list(parts)
+        signals: dict[str, dict[str, np.ndarray]] = {}
+        for k, chunks in raw_parts.items():
+            signals[k] = {}
+            if all(c is None for c in chunks):
+                continue
+            full = np.concatenate(
+                [
+                    np.full((t.size, len(names), 3), np.nan) if c is None else c
+                    for t, c in zip(times, chunks, strict=True)
+                ]
+            )
+            for i, s in enumerate(names):
+                if not np.isnan(full[:, i, :]).all():
+                    signals[k][s] = full[:, i, :]
+        return Samples(
+            np.concatenate(times),
+            {s: np.concatenate(v, axis=0) for s, v in parts.items()},
+            signals["gyro"],
+            signals["acc"],
+        )
 
     def count(self, owner_id: int) -> int:
         return int(
@@ -754,11 +846,18 @@ class CalibrationRepo(_Repo):
         ).first()
 
     def append_chunk(
-        self, calibration_id: int, seq: int, time_s: Any, quats: Mapping[str, Any]
+        self,
+        calibration_id: int,
+        seq: int,
+        time_s: Any,
+        quats: Mapping[str, Any],
+        gyro: Mapping[str, Any] | None = None,
+        acc: Mapping[str, Any] | None = None,
     ) -> SampleChunk:
-        """Store samples of the calibration window; the first chunk fixes the sensor set."""
+        """Store samples of the calibration window; the first chunk fixes the sensor set.
+        ``gyro`` / ``acc``: optional raw signals as for :meth:`TrialRepo.append_chunk`."""
         self.require(calibration_id)
-        return self._chunks.append(calibration_id, seq, time_s, quats, None)
+        return self._chunks.append(calibration_id, seq, time_s, quats, None, gyro, acc)
 
     def load_samples(self, calibration_id: int) -> Samples:
         self.require(calibration_id)
@@ -863,16 +962,24 @@ class TrialRepo(_Repo):
         return None if last is None else last[0]
 
     def append_chunk(
-        self, trial_id: int, seq: int, time_s: Any, quats: Mapping[str, Any]
+        self,
+        trial_id: int,
+        seq: int,
+        time_s: Any,
+        quats: Mapping[str, Any],
+        gyro: Mapping[str, Any] | None = None,
+        acc: Mapping[str, Any] | None = None,
     ) -> SampleChunk:
         """Store one chunk of a recording trial: ``time_s`` (n,) seconds, strictly increasing
         and after the previous chunk; ``quats`` {sensor: (n, 4) scalar-first quaternions} with
         exactly the trial's sensors; ``seq`` greater than the previous chunk's. Values are
-        stored as float64, as received (no normalisation). Adds n to ``trial.n_samples``."""
+        stored as float64, as received (no normalisation). ``gyro`` (rad/s) / ``acc`` (m/s²):
+        optional {sensor: (n, 3)} raw signals in the sensor frame, stored as float32 (NaN
+        where a sensor has none). Adds n to ``trial.n_samples``."""
         trial = self.require(trial_id)
         if trial.state != "recording":
             raise InvalidState(f"trial {trial_id} is {trial.state}; samples can no longer be added")
-        chunk = self._chunks.append(trial_id, seq, time_s, quats, list(trial.sensors))
+        chunk = self._chunks.append(trial_id, seq, time_s, quats, list(trial.sensors), gyro, acc)
         self.session.execute(
             update(Trial)
             .where(Trial.id == trial_id)
@@ -884,7 +991,8 @@ class TrialRepo(_Repo):
 
     def load_samples(self, trial_id: int) -> Samples:
         """All samples of the trial, chunks concatenated in seq order: ``(time_s (N,),
-        {sensor: (N, 4)})``; empty arrays for a trial without samples."""
+        {sensor: (N, 4)})`` with ``.gyro`` / ``.acc`` (:class:`Samples`); empty arrays for a
+        trial without samples."""
         trial = self.require(trial_id)
         return self._chunks.load(trial_id, list(trial.sensors))
 
