@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.rotations import from_wxyz
 from ..core.segments import SENSORS
 from ..core.simulate import GaitStream
 from .decoders import (
@@ -264,6 +263,7 @@ class DeviceEmulator:
         noise_deg: float = 0.05,
         walking: bool = True,
         gyro: bool = True,
+        acc: bool = True,
         ids: dict[str, str] | None = None,
         drift_ppm: float | dict[str, float] = 0.0,
         tick_s: float = 0.01,
@@ -283,6 +283,7 @@ class DeviceEmulator:
                 raise ValueError(f"no port for {', '.join(missing)}")
         self.sample_rate_hz = float(sample_rate_hz)
         self.gyro = gyro
+        self.acc = acc
         self.ids = {s: (ids or {}).get(s, s) for s in self.sensors}
         self.tick_s = tick_s
         self._rng = np.random.default_rng(seed)
@@ -299,7 +300,6 @@ class DeviceEmulator:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._last_q: dict[str, np.ndarray] = {}
         self.start_monotonic: float | None = None
         self.samples_written = 0
         #: (stream time of the first and last sample written, host time after the writes)
@@ -387,10 +387,12 @@ class DeviceEmulator:
             if due <= 0:
                 continue
             with self._lock:
-                t, quats, _ = self._stream.next(due)
+                imu = self._stream.next_imu(due)
+                t, quats = imu.time_s, imu.quaternions
                 k += due
-                gyros = self._gyros(t, quats) if self.gyro else {}
-                chunks = self._encode(t, quats, gyros)
+                gyros = {s: imu.gyro[s] for s in self.sensors} if self.gyro else {}
+                accs = {s: imu.acc[s] for s in self.sensors} if self.acc else {}
+                chunks = self._encode(t, quats, gyros, accs)
                 ports = dict(self._ports)
                 garbage, self._garbage = self._garbage, {}
             for key in set(chunks) | set(garbage):
@@ -399,18 +401,6 @@ class DeviceEmulator:
                     p.write(garbage.get(key, b"") + chunks.get(key, b""))
             self.write_log.append((float(t[0]), float(t[-1]), time.monotonic()))
             self.samples_written += due
-
-    def _gyros(self, t: np.ndarray, quats: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Body-frame angular velocity from consecutive orientations (rad/s)."""
-        dt = 1.0 / self.sample_rate_hz
-        out = {}
-        for s in self.sensors:
-            q = quats[s]
-            prev = self._last_q.get(s, q[0])
-            r = from_wxyz(np.vstack([prev, q]))
-            out[s] = (r[:-1].inv() * r[1:]).as_rotvec() / dt
-            self._last_q[s] = q[-1]
-        return out
 
     def _encode(self, t, quats, gyros, accs=None) -> dict[str, bytes]:
         accs = accs or {}
@@ -489,7 +479,8 @@ def main(argv=None) -> int:
     ap.add_argument("--link-dir", default=None, help="make stable symlinks ttyGAIT<N> here")
     ap.add_argument("--standing", action="store_true", help="stand still instead of walking")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--no-gyro", action="store_true", help="quaternions only (no gyro frames)")
+    ap.add_argument("--no-gyro", action="store_true", help="no gyroscope frames")
+    ap.add_argument("--no-acc", action="store_true", help="no accelerometer frames")
     ap.add_argument(
         "--tick-s",
         type=float,
@@ -507,6 +498,7 @@ def main(argv=None) -> int:
         seed=args.seed,
         walking=not args.standing,
         gyro=not args.no_gyro,
+        acc=not args.no_acc,
         tick_s=args.tick_s,
     )
     print(

@@ -102,6 +102,7 @@ class _TimedSource(Device):
         now: float,
         due: np.ndarray,
         gyro: np.ndarray | None = None,
+        acc: np.ndarray | None = None,
     ) -> None:
         batch = SampleBatch(
             sensor,
@@ -109,6 +110,7 @@ class _TimedSource(Device):
             np.array(q, dtype=float),
             np.full(t.shape[0], now),
             None if gyro is None else np.array(gyro, float),
+            None if acc is None else np.array(acc, float),
         )
         self._tracker(sensor).record(batch, sample_host_s=due)
         self._emit_samples(batch)
@@ -122,7 +124,9 @@ class _TimedSource(Device):
 
 
 class SimulatorDevice(_TimedSource):
-    """Seven simulated sensors (pelvis, both legs) in real time, standing until told to walk."""
+    """Seven simulated sensors (pelvis, both legs) in real time, standing until told to walk:
+    orientation, gyroscope (rad/s) and accelerometer (m/s²) of every sensor
+    (:meth:`~gaitdash.core.simulate.GaitStream.next_imu`)."""
 
     NAME = "simulator"
     supports_walking = True
@@ -203,11 +207,15 @@ class SimulatorDevice(_TimedSource):
         if due <= 0:
             return True
         stream.walking = self._walking
-        t, quats, _ = stream.next(due)
+        imu = stream.next_imu(due)
         self._k += due
+        t = imu.time_s
         host = start + t
         for sensor in SENSORS:
-            self._deliver(sensor, t, quats[self._swap.get(sensor, sensor)], now, host)
+            src = self._swap.get(sensor, sensor)
+            self._deliver(
+                sensor, t, imu.quaternions[src], now, host, imu.gyro[src], imu.acc[src]
+            )
         return True
 
 
@@ -291,7 +299,7 @@ class ReplayDevice(_TimedSource):
                 t = self._t[sl] + offset
                 due = start + t / speed
                 for sensor in self.sensors:
-                    gyro = self._rec.gyro.get(sensor)
+                    gyro, acc = self._rec.gyro.get(sensor), self._rec.acc.get(sensor)
                     self._deliver(
                         sensor,
                         t,
@@ -299,6 +307,7 @@ class ReplayDevice(_TimedSource):
                         now,
                         due,
                         None if gyro is None else gyro[sl],
+                        None if acc is None else acc[sl],
                     )
                 self._i = j
             if self._i < n:

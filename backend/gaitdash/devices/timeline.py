@@ -33,7 +33,10 @@ Method
        ``max_gap_s`` apart; otherwise the sensor is missing at ``T``: a NaN row and
        ``present`` False. Samples that arrive after their grid times were emitted are used
        for later grid times only. Sensors on other clocks (one per port) are interpolated
-       and may be waited for up to one sample interval.
+       and may be waited for up to one sample interval. Gyroscope and accelerometer samples
+       (when the batches carry them) follow the same choice: taken as they are when
+       snapped, linearly interpolated otherwise, NaN where the quaternion is missing or the
+       sample had none.
 
 Reports (:meth:`Aligner.report`): per sensor the rate (from device time), drops (gaps of
 more than 1.5 intervals), latency (receipt minus mapped time: the delay above the fastest
@@ -55,11 +58,15 @@ from .tracking import GapCounter, sliding_min
 @dataclass(frozen=True)
 class AlignedFrames:
     """Samples of every sensor on one grid: ``time_s`` (m,) host-clock seconds,
-    ``quaternions`` sensor -> (m, 4) (NaN rows where missing), ``present`` sensor -> (m,)."""
+    ``quaternions`` sensor -> (m, 4) (NaN rows where missing), ``present`` sensor -> (m,);
+    ``gyro`` (rad/s) / ``acc`` (m/s²) sensor -> (m, 3) in the sensor frame (NaN rows where
+    missing), None while no batch has carried any."""
 
     time_s: np.ndarray
     quaternions: dict[str, np.ndarray]
     present: dict[str, np.ndarray]
+    gyro: dict[str, np.ndarray] | None = None
+    acc: dict[str, np.ndarray] | None = None
 
     def __len__(self) -> int:
         return int(self.time_s.shape[0])
@@ -82,6 +89,7 @@ class _Track:
     def __init__(self, interval_s: float):
         self.t = np.empty(0)
         self.q = np.empty((0, 4))
+        self.r = np.empty((0, 6))  # gyro (rad/s) then acc (m/s²), NaN where none
         self.floor: deque[tuple[float, float]] = deque()  # (receipt, min received - t)
         self.offset: float | None = None
         self.latency: deque[float] = deque(maxlen=200)
@@ -126,6 +134,7 @@ class Aligner:
         self.rephased = 0
         self._latest_receipt = -np.inf
         self.ignored = 0
+        self.has_raw = False  #: a batch carried gyroscope or accelerometer samples
 
     # -- input --
     def add(self, batch: SampleBatch) -> None:
@@ -143,13 +152,20 @@ class Aligner:
         t = np.asarray(batch.time_s, dtype=float)
         q = np.asarray(batch.quaternions, dtype=float)
         rec = np.asarray(batch.received_s, dtype=float)
+        g, a = batch.gyro_rad_s, batch.acc_m_s2
+        if g is not None or a is not None:
+            self.has_raw = True
+        nan3 = np.full((t.size, 3), np.nan)
+        r = np.hstack(
+            [nan3 if g is None else np.asarray(g, float), nan3 if a is None else np.asarray(a, float)]
+        )
         tl = t.tolist()
         dl = (rec - t).tolist()
         self._latest_receipt = max(self._latest_receipt, max(rec.tolist()))
         # 1. offset: sliding minimum of received - t; a jump means the device clock restarted
         d_min = min(dl)
         if tr.offset is not None and abs(d_min - tr.offset) > self.max_jump_s:
-            tr.t, tr.q = np.empty(0), np.empty((0, 4))
+            tr.t, tr.q, tr.r = np.empty(0), np.empty((0, 4)), np.empty((0, 6))
             tr.floor.clear()
             tr.gaps.last_t = None
             tr.resets += 1
@@ -164,7 +180,7 @@ class Aligner:
                     last = x
             if not keep:
                 return
-            t, q = t[keep], q[keep]
+            t, q, r = t[keep], q[keep], r[keep]
             tl, dl = [tl[i] for i in keep], [dl[i] for i in keep]
         tr.dropped += tr.gaps.feed(tl)
         off = tr.offset
@@ -172,9 +188,10 @@ class Aligner:
         tr.samples += len(tl)
         tr.t = np.concatenate((tr.t, t))
         tr.q = np.concatenate((tr.q, q))
+        tr.r = np.concatenate((tr.r, r))
         if tl[-1] - float(tr.t[0]) > self.offset_window_s:  # pull() not called: bound it
             cut = int(np.searchsorted(tr.t, tl[-1] - self.offset_window_s))
-            tr.t, tr.q = tr.t[cut:], tr.q[cut:]
+            tr.t, tr.q, tr.r = tr.t[cut:], tr.q[cut:], tr.r[cut:]
         if self._t0 is None:
             self._t0 = tl[0] + off
 
@@ -212,10 +229,14 @@ class Aligner:
             return None
         grid = self._t0 + np.arange(self._k_next, k_last + 1) * period
         self._k_next = k_last + 1
-        quats, present = self._resample(tracks, grid)
+        quats, present, raw = self._resample(tracks, grid)
         for tr, ok in zip(tracks, present.values(), strict=True):
             tr.missing += int(ok.size - np.count_nonzero(ok))
-        return AlignedFrames(grid, quats, present)
+        if raw is None:
+            return AlignedFrames(grid, quats, present)
+        gyro = {s: v[:, :3] for s, v in raw.items()}
+        acc = {s: v[:, 3:] for s, v in raw.items()}
+        return AlignedFrames(grid, quats, present, gyro, acc)
 
     def _follow_reference(self, tracks: list[_Track], period: float) -> None:
         """Step 2: move the grid's phase onto the reference sensor's newest sample when they
@@ -237,6 +258,7 @@ class Aligner:
         n_s, m = len(tracks), grid.size
         sizes = np.array([tr.t.size for tr in tracks])
         out = np.full((n_s * m, 4), np.nan)
+        raw = np.full((n_s * m, 6), np.nan) if self.has_raw else None
         ok = np.zeros(n_s * m, dtype=bool)
         if sizes.sum():
             base = grid[0]
@@ -261,6 +283,9 @@ class Aligner:
             gap = keys[c_c] - keys[lo]
             interp = has_c & (c - 1 >= starts) & ~snapped & (gap <= self.max_gap_s)
             out[snapped] = q_all[c_c[snapped]]
+            if raw is not None:
+                r_all = np.concatenate([tracks[i].r for i in filled])
+                raw[snapped] = r_all[c_c[snapped]]
             ok = snapped | interp
             if interp.any():
                 i0, i1 = lo[interp], c_c[interp]
@@ -269,14 +294,23 @@ class Aligner:
                     out[interp] = np.where((u < 0.5)[:, None], q_all[i0], q_all[i1])
                 else:
                     out[interp] = slerp(q_all[i0], q_all[i1], u)
+                if raw is not None:
+                    uu = u[:, None]
+                    raw[interp] = (1.0 - uu) * r_all[i0] + uu * r_all[i1]
             # forget samples no later grid time can need (keep one before the last grid time)
             cuts = np.searchsorted(keys, shift[filled] + grid[-1] - self.snap_s) - 1 - first[filled]
             for i, cut in zip(filled.tolist(), cuts.tolist(), strict=True):
                 if cut > 0:
-                    tracks[i].t, tracks[i].q = tracks[i].t[cut:], tracks[i].q[cut:]
+                    tr = tracks[i]
+                    tr.t, tr.q, tr.r = tr.t[cut:], tr.q[cut:], tr.r[cut:]
         quats = {s: out[i * m : (i + 1) * m] for i, s in enumerate(self.sensors)}
         present = {s: ok[i * m : (i + 1) * m] for i, s in enumerate(self.sensors)}
-        return quats, present
+        raws = (
+            None
+            if raw is None
+            else {s: raw[i * m : (i + 1) * m] for i, s in enumerate(self.sensors)}
+        )
+        return quats, present, raws
 
     # -- reports --
     def report(self) -> dict[str, AlignmentReport]:

@@ -67,23 +67,59 @@ SWAP_GIVE_UP_S = 40.0
 
 @dataclass
 class Frames:
-    """Aligned samples: (n,) times in seconds and {sensor: (n, 4)} quaternions."""
+    """Aligned samples: (n,) times in seconds and {sensor: (n, 4)} quaternions; ``gyro``
+    (rad/s) / ``acc`` (m/s²) {sensor: (n, 3)} sensor frame, NaN rows where missing, None
+    when the device delivers none."""
 
     time_s: np.ndarray
     quats: dict[str, np.ndarray]
+    gyro: dict[str, np.ndarray] | None = None
+    acc: dict[str, np.ndarray] | None = None
 
     @property
     def n(self) -> int:
         return int(self.time_s.size)
 
+    def select(self, keep: np.ndarray) -> Frames:
+        """The rows where ``keep`` is True (a boolean mask)."""
+
+        def sel(d):
+            return None if d is None else {s: v[keep] for s, v in d.items()}
+
+        return Frames(self.time_s[keep], sel(self.quats) or {}, sel(self.gyro), sel(self.acc))
+
     @staticmethod
     def concat(parts: list[Frames], sensors) -> Frames:
         if not parts:
             return Frames(np.empty(0), {s: np.empty((0, 4)) for s in sensors})
+
+        def cat(name: str, width: int):
+            got = [getattr(p, name) for p in parts]
+            if all(g is None for g in got):
+                return None
+            return {
+                s: np.concatenate(
+                    [np.full((p.n, width), np.nan) if g is None else g[s] for p, g in zip(parts, got, strict=True)]
+                )
+                for s in sensors
+            }
+
         return Frames(
             np.concatenate([p.time_s for p in parts]),
             {s: np.concatenate([p.quats[s] for p in parts]) for s in sensors},
+            cat("gyro", 3),
+            cat("acc", 3),
         )
+
+
+def _cat_raw(values: list, batches: list) -> np.ndarray | None:
+    """Concatenated raw signal rows of several batches (NaN for a batch without), None when
+    none of them has any."""
+    if all(v is None for v in values):
+        return None
+    return np.concatenate(
+        [np.full((len(b), 3), np.nan) if v is None else v for v, b in zip(values, batches, strict=True)]
+    )
 
 
 #: a sensor may miss at most this fraction of the calibration window (dropped packets)
@@ -107,7 +143,7 @@ def _complete_rows(frames: Frames, sensors) -> Frames:
                 "check that it is switched on and in range, then repeat"
             )
     keep = np.all(list(present.values()), axis=0)
-    return Frames(frames.time_s[keep], {s: q[keep] for s, q in frames.quats.items()})
+    return frames.select(keep)
 
 
 class SessionEngine:
@@ -226,14 +262,14 @@ class SessionEngine:
             if len(batches) == 1:
                 self._ingest(batches[0])
                 continue
-            gyros = [b.gyro_rad_s for b in batches]
             self._ingest(
                 SampleBatch(
                     sensor,
                     np.concatenate([b.time_s for b in batches]),
                     np.concatenate([b.quaternions for b in batches]),
                     np.concatenate([b.received_s for b in batches]),
-                    None if any(g is None for g in gyros) else np.concatenate(gyros),
+                    _cat_raw([b.gyro_rad_s for b in batches], batches),
+                    _cat_raw([b.acc_m_s2 for b in batches], batches),
                 )
             )
 
@@ -274,9 +310,9 @@ class SessionEngine:
         keep = (t >= self._record_from_s) & (t <= self._record_until_s)
         if not keep.any():
             return
+        frames = Frames(t, rec.quaternions, rec.gyro, rec.acc)
         if not keep.all():
-            t = t[keep]
-        frames = Frames(t, {s: rec.quaternions[s][keep] for s in self.sensors})
+            frames = frames.select(keep)
         if self.state == "calibrating":
             self._cal_parts.append(frames)
             if t[-1] - self._cal_parts[0].time_s[0] >= CALIBRATION_S:
@@ -473,7 +509,7 @@ class SessionEngine:
             return
         frames = Frames.concat(self._trial_parts, self.sensors)
         self._trial_parts = []
-        self.writer.add(frames.time_s, frames.quats)
+        self.writer.add(frames.time_s, frames.quats, frames.gyro, frames.acc)
 
     # --- swapped sensors over the first strides ---------------------------------------------
     def _swap_watch(self, frames: Frames) -> None:

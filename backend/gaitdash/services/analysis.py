@@ -26,7 +26,12 @@ def combined_recording(
     """Calibration + trial samples as one Recording, t = 0 at the calibration start.
 
     Rows where any sensor is missing (NaN: a sensor dropped out) are left out, which the
-    analysis sees as a pause. Returns the recording and the calibration window (s).
+    analysis sees as a pause. The samples' raw signals (``.gyro`` rad/s, ``.acc`` m/s², when
+    stored: :class:`~gaitdash.storage.repositories.Samples`) become the recording's gyroscope
+    and accelerometer columns: a sensor's signal that covers at least
+    :data:`RAW_MIN_COVERAGE` of the rows is kept, and its few missing rows are left out like
+    a dropout; one that covers less is left out. Returns the recording and the calibration
+    window (s).
     """
     (tc, qc), (tt, qt) = cal_samples, trial_samples
     if tc.size == 0:
@@ -36,11 +41,33 @@ def combined_recording(
     quats = {s: np.concatenate([qc[s], qt[s]]) for s in sensors}
     ok = np.all([np.isfinite(q).all(axis=1) for q in quats.values()], axis=0)
     ok &= np.concatenate([[True], np.diff(t) > 0])
+    raw: dict[str, dict[str, np.ndarray]] = {}
+    for kind in ("gyro", "acc"):
+        parts = (getattr(cal_samples, kind, {}), getattr(trial_samples, kind, {}))
+        raw[kind] = {}
+        for s in sensors:
+            if not any(s in p for p in parts):
+                continue
+            v = np.concatenate(
+                [p.get(s, np.full((n, 3), np.nan)) for p, n in zip(parts, (tc.size, tt.size))]
+            )
+            finite = np.isfinite(v).all(axis=1)
+            if ok.any() and finite[ok].mean() >= RAW_MIN_COVERAGE:
+                raw[kind][s] = v
+                ok &= finite
     order = [s for s in SENSORS if s in quats]
     rec = Recording(
-        t[ok], {s: quats[s][ok] for s in order}, metadata={"source": f"gaitdash {__version__}"}
+        t[ok],
+        {s: quats[s][ok] for s in order},
+        metadata={"source": f"gaitdash {__version__}"},
+        gyro={s: v[ok] for s, v in raw["gyro"].items()},
+        acc={s: v[ok] for s, v in raw["acc"].items()},
     )
     return rec, (0.0, float(tc[-1] - t0))
+
+
+#: a sensor's gyroscope or accelerometer is used when it has values on this share of the rows
+RAW_MIN_COVERAGE = 0.9
 
 
 def analyze_stored(

@@ -51,6 +51,15 @@ def retry_when_busy(fn):
     return wrapper
 
 
+def _rows(rec, rows) -> tuple[dict, dict, dict]:
+    """A recording's quaternions, gyroscope and accelerometer at ``rows`` (mask or indices)."""
+    return (
+        {k: v[rows] for k, v in rec.quaternions.items()},
+        {k: v[rows] for k, v in rec.gyro.items() if k in rec.quaternions},
+        {k: v[rows] for k, v in rec.acc.items() if k in rec.quaternions},
+    )
+
+
 class SessionStore:
     """What :class:`~gaitdash.services.acquisition.SessionEngine` needs from the database."""
 
@@ -91,7 +100,14 @@ class SessionStore:
                 pelvis_tilt_deg=None if cal is None else float(cal.pelvis_tilt_deg),
             )
             if t.size:
-                repo.append_chunk(row.id, 0, t, frames.quats)
+                repo.append_chunk(
+                    row.id,
+                    0,
+                    t,
+                    frames.quats,
+                    getattr(frames, "gyro", None),
+                    getattr(frames, "acc", None),
+                )
             AuditRepo(s).append(
                 "calibration." + ("rejected" if cal is None else "accepted"),
                 user_id=self.user_id,
@@ -140,7 +156,7 @@ class SessionStore:
                 pelvis_tilt_deg=cal.pelvis_tilt_deg,
             )
             cals.append_chunk(
-                c.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in rec.quaternions.items()}
+                c.id, 0, t[cal_mask], *_rows(rec, cal_mask)
             )
             # the importing clinician chose this recording, calibration included
             cals.decide(
@@ -160,9 +176,7 @@ class SessionStore:
             idx_all = np.flatnonzero(rest)
             for seq, start in enumerate(range(0, idx_all.size, IMPORT_CHUNK)):
                 idx = idx_all[start : start + IMPORT_CHUNK]
-                trials.append_chunk(
-                    trial.id, seq, t[idx], {k: v[idx] for k, v in rec.quaternions.items()}
-                )
+                trials.append_chunk(trial.id, seq, t[idx], *_rows(rec, idx))
             trials.stop(trial.id)
             AnalysisRepo(s).create(
                 trial.id,
@@ -197,14 +211,22 @@ class SessionStore:
             return row.id
 
     def append_trial_chunk(self, trial_id: int, seq: int, frames) -> int:
-        """Store one chunk (``frames.time_s``, ``frames.quats``); 0 when a chunk with this
-        ``seq`` is already stored (a retry after a commit that did succeed), else 1."""
+        """Store one chunk (``frames.time_s``, ``frames.quats``, optional ``frames.gyro`` /
+        ``frames.acc``); 0 when a chunk with this ``seq`` is already stored (a retry after a
+        commit that did succeed), else 1."""
         with unit_of_work(self.factory) as s:
             repo = TrialRepo(s)
             last = repo.last_chunk_seq(trial_id)
             if last is not None and seq <= last:
                 return 0
-            repo.append_chunk(trial_id, seq, frames.time_s, frames.quats)
+            repo.append_chunk(
+                trial_id,
+                seq,
+                frames.time_s,
+                frames.quats,
+                getattr(frames, "gyro", None),
+                getattr(frames, "acc", None),
+            )
             return 1
 
     def stop_trial(self, trial_id: int) -> None:

@@ -14,8 +14,10 @@ Retries are idempotent: a chunk whose sequence number is already stored is skipp
 commit that succeeded but reported an error is not stored twice.
 
 Spill file: a sequence of records ``b"GDCK" | uint32 header length | JSON header | float64
-time (n,) | float64 quaternions (sensors, n, 4)``, the header holding ``trial_id``, ``seq``,
-``n`` and ``sensors``. A record cut short (killed mid-write) ends the file.
+time (n,) | float64 quaternions (sensors, n, 4) | per raw signal named in the header's
+``raw`` list ("gyro", "acc"), float64 (sensors, n, 3)``, the header holding ``trial_id``,
+``seq``, ``n``, ``sensors`` and ``raw`` (absent in records written before the raw signals:
+read as none). A record cut short (killed mid-write) ends the file.
 """
 
 from __future__ import annotations
@@ -45,14 +47,21 @@ STALL_S = 2.0
 _ACTIVE: dict[asyncio.Task, TrialWriter] = {}
 
 
+#: the raw signals a chunk may carry, in the spill file's order
+RAW_NAMES = ("gyro", "acc")
+
+
 @dataclass
 class Chunk:
-    """One chunk of a trial: (n,) times in seconds and {sensor: (n, 4)} quaternions."""
+    """One chunk of a trial: (n,) times in seconds, {sensor: (n, 4)} quaternions and the
+    optional raw signals {sensor: (n, 3)}: ``gyro`` rad/s, ``acc`` m/s² (NaN where none)."""
 
     seq: int
     time_s: np.ndarray
     quats: dict[str, np.ndarray]
     spilled: bool = False
+    gyro: dict[str, np.ndarray] | None = None
+    acc: dict[str, np.ndarray] | None = None
 
     @property
     def duration_s(self) -> float:
@@ -84,12 +93,27 @@ def append_spill(path: Path, trial_id: int, sensors: list[str], chunk: Chunk) ->
     """Append one chunk as a record to the spill file (flushed and fsynced)."""
     t = np.ascontiguousarray(chunk.time_s, dtype="<f8")
     q = np.ascontiguousarray(np.stack([chunk.quats[s] for s in sensors]), dtype="<f8")
+    raw = {k: getattr(chunk, k) for k in RAW_NAMES if getattr(chunk, k) is not None}
+    blobs = b"".join(
+        np.ascontiguousarray(
+            np.stack([v.get(s, np.full((t.size, 3), np.nan)) for s in sensors]), dtype="<f8"
+        ).tobytes()
+        for v in raw.values()
+    )
     header = json.dumps(
-        {"trial_id": trial_id, "seq": chunk.seq, "n": int(t.size), "sensors": sensors}
+        {
+            "trial_id": trial_id,
+            "seq": chunk.seq,
+            "n": int(t.size),
+            "sensors": sensors,
+            "raw": list(raw),
+        }
     ).encode()
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "ab") as f:
-        f.write(MAGIC + struct.pack("<I", len(header)) + header + t.tobytes() + q.tobytes())
+        f.write(
+            MAGIC + struct.pack("<I", len(header)) + header + t.tobytes() + q.tobytes() + blobs
+        )
         f.flush()
         os.fsync(f.fileno())
 
@@ -104,19 +128,35 @@ def read_spill(path: Path) -> Iterator[tuple[int, list[str], Chunk]]:
         try:
             head = json.loads(data[pos + 8 : pos + 8 + hlen])
             n, sensors = int(head["n"]), list(head["sensors"])
-        except (ValueError, KeyError, TypeError):
+            raw_names = [str(k) for k in head.get("raw", [])]  # none before raw signals
+            if not set(raw_names) <= set(RAW_NAMES):
+                return
+        except (ValueError, KeyError, TypeError, AttributeError):
             return
         start = pos + 8 + hlen
-        end = start + 8 * n * (1 + 4 * len(sensors))
+        m = len(sensors)
+        end = start + 8 * n * (1 + 4 * m + 3 * m * len(raw_names))
         if end > len(data):
             return
         t = np.frombuffer(data, "<f8", n, start).copy()
-        q = np.frombuffer(data, "<f8", 4 * n * len(sensors), start + 8 * n)
-        q = q.reshape(len(sensors), n, 4).copy()
+        q = np.frombuffer(data, "<f8", 4 * n * m, start + 8 * n)
+        q = q.reshape(m, n, 4).copy()
+        at = start + 8 * n * (1 + 4 * m)
+        raw: dict[str, dict[str, np.ndarray]] = {}
+        for k in raw_names:
+            v = np.frombuffer(data, "<f8", 3 * n * m, at).reshape(m, n, 3).copy()
+            raw[k] = dict(zip(sensors, v, strict=True))
+            at += 8 * 3 * n * m
         yield (
             int(head["trial_id"]),
             sensors,
-            Chunk(int(head["seq"]), t, dict(zip(sensors, q, strict=True))),
+            Chunk(
+                int(head["seq"]),
+                t,
+                dict(zip(sensors, q, strict=True)),
+                gyro=raw.get("gyro"),
+                acc=raw.get("acc"),
+            ),
         )
         pos = end
 
@@ -186,11 +226,20 @@ class TrialWriter:
         self.analysis_error: str | None = None
 
     # -- input --
-    def add(self, time_s: np.ndarray, quats: dict[str, np.ndarray]) -> None:
-        """Queue one chunk (times strictly after the previous chunk's)."""
+    def add(
+        self,
+        time_s: np.ndarray,
+        quats: dict[str, np.ndarray],
+        gyro: dict[str, np.ndarray] | None = None,
+        acc: dict[str, np.ndarray] | None = None,
+    ) -> None:
+        """Queue one chunk (times strictly after the previous chunk's); ``gyro`` (rad/s) and
+        ``acc`` (m/s²) {sensor: (n, 3)} when the device delivers them."""
         if time_s.size == 0:
             return
-        chunk = Chunk(self._seq, time_s, {s: quats[s] for s in self.sensors})
+        chunk = Chunk(
+            self._seq, time_s, {s: quats[s] for s in self.sensors}, gyro=gyro, acc=acc
+        )
         self._seq += 1
         self._queue.append(chunk)
         if self.problem is not None:

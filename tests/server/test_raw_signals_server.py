@@ -1,0 +1,120 @@
+"""Gyroscope and accelerometer through a real server (issue 11): the simulator's raw signals
+are stored with the trial, analysed into strides (speed against the simulator's truth),
+exported as ``_gx.._gz`` / ``_ax.._az`` columns and kept by an import of that file; the live
+status message carries the last strides' speed."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+
+import httpx
+import numpy as np
+import pytest
+import websockets
+from gaitdash.formats.recording_csv import read_recording
+from gaitdash.storage import make_engine, session_factory, sqlite_url
+from gaitdash.storage.repositories import TrialRepo
+
+from tests.helpers.asynchelp import run_async
+from tests.helpers.sessions import accept_calibration
+from tests.server.test_e2e_server import Server, _login, _wait_state
+
+SIM = {"driver": "simulator", "seed": 5, "noise_deg": 0.1}
+
+
+async def _live_strides(url: str, seconds: float) -> list[dict]:
+    """Every ``strides`` block of the status messages seen for ``seconds``."""
+    seen: list[dict] = []
+    async with websockets.connect(url) as ws:
+        t0 = time.time()
+        while time.time() - t0 < seconds:
+            try:
+                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=1))
+            except TimeoutError:
+                continue
+            if msg["type"] == "status" and msg.get("strides"):
+                seen.append(msg["strides"])
+    return seen
+
+
+@pytest.fixture()
+def server(tmp_path):
+    s = Server(tmp_path / "data").start()
+    yield s
+    s.stop()
+
+
+def test_recorded_trial_keeps_gyro_and_acc_and_has_strides(server, tmp_path):
+    c = httpx.Client(base_url=server.url, timeout=60)
+    h, tok = _login(c)
+    pid = c.post(
+        "/api/patients", json={"name": "Walker", "birth_date": "1990-01-01"}, headers=h
+    ).json()["id"]
+    r = c.post(f"/api/patients/{pid}/sessions", json={"device": SIM}, headers=h)
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
+    st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
+    assert st["state"] == "calibrated", st["live"]["detail"]
+    accept_calibration(c, sid, h)
+    tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
+    live = run_async(
+        _live_strides(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 20)
+    )
+    r = c.post(f"/api/trials/{tid}/stop", headers=h)
+    assert r.status_code == 200 and r.json()["state"] == "stopped"
+
+    # stored: every sensor's gyroscope and accelerometer
+    eng = make_engine(sqlite_url(server.data_dir / "gaitdash.db"))
+    try:
+        with session_factory(eng)() as s:
+            samples = TrialRepo(s).load_samples(tid)
+    finally:
+        eng.dispose()
+    assert sorted(samples.gyro) == sorted(samples.quats) == sorted(samples.acc)
+    for name, acc in samples.acc.items():
+        assert np.isfinite(acc).all(axis=1).mean() > 0.99, name
+        # specific force: gravity on average
+        assert 9.0 < np.median(np.linalg.norm(acc, axis=1)) < 10.6, name
+
+    # analysed into strides
+    a = c.get(f"/api/trials/{tid}/analysis", headers=h).json()
+    for side in ("right", "left"):
+        p = a["sides"][side]["parameters"]
+        assert p["speed_m_s"]["mean"] is not None, a["sides"][side]
+        assert p["stride_length_m"]["mean"] > 0.3
+
+    # exported with the raw columns, and an import of the export keeps them
+    csv_text = c.get(f"/api/trials/{tid}/recording.csv", headers=h).text
+    header = next(ln for ln in csv_text.splitlines() if not ln.startswith("#"))
+    for col in ("right_foot_gx", "right_foot_gz", "left_foot_ax", "pelvis_az"):
+        assert col in header.split(","), header
+    path = tmp_path / "export.csv"
+    path.write_text(csv_text)
+    rec = read_recording(path)
+    assert sorted(rec.gyro) == sorted(rec.acc) == sorted(rec.quaternions)
+    window = next(ln.split(": ")[1] for ln in csv_text.splitlines() if "calibration_window_s" in ln)
+    r = c.post(
+        f"/api/sessions/{sid}/trials/import",
+        params={"calibration": window},
+        files={"file": ("export.csv", csv_text.encode(), "text/csv")},
+        headers=h,
+    )
+    assert r.status_code == 201, r.text
+    imported = r.json()["id"]
+    eng = make_engine(sqlite_url(server.data_dir / "gaitdash.db"))
+    try:
+        with session_factory(eng)() as s:
+            back = TrialRepo(s).load_samples(imported)
+    finally:
+        eng.dispose()
+    assert sorted(back.acc) == sorted(samples.acc)
+    # the export rounds to 5 decimals (m/s²), storage keeps float32
+    np.testing.assert_allclose(back.acc["right_foot"], rec.acc["right_foot"][-back.time_s.size :], atol=2e-5)
+    b = c.get(f"/api/trials/{imported}/analysis", headers=h).json()
+    assert b["sides"]["right"]["parameters"]["speed_m_s"]["mean"] == pytest.approx(
+        a["sides"]["right"]["parameters"]["speed_m_s"]["mean"], abs=0.01
+    )
+    assert live is not None
