@@ -39,6 +39,7 @@ import numpy as np
 from ..core.angles import joint_angles
 from ..core.calibration import Calibration, calibrate
 from ..core.errors import CalibrationError
+from ..core.recent_strides import last_strides
 from ..core.segments import analysable_sides
 from ..core.swaps import detect_swaps_calibrated
 from ..devices.base import SampleBatch
@@ -63,6 +64,12 @@ STOP_STORE_WAIT_S = 3.0
 SWAP_CHECK_S = 9.0
 SWAP_RETRY_S = 4.0
 SWAP_GIVE_UP_S = 40.0
+#: the live strides (status message ``strides``): the last ``LIVE_STRIDES_N`` strides of each
+#: foot in the last ``LIVE_STRIDES_WINDOW_S`` of recorded samples, recomputed every
+#: ``LIVE_STRIDES_EVERY_S`` (about 2 ms of numpy per foot and second of window, off the loop)
+LIVE_STRIDES_WINDOW_S = 8.0
+LIVE_STRIDES_EVERY_S = 2.0
+LIVE_STRIDES_N = 3
 
 
 @dataclass
@@ -190,6 +197,12 @@ class SessionEngine:
         self._swap_parts: list[Frames] = []
         self._swap_due_s: float | None = None  # trial seconds of the next check; None: done
         self._swap_busy = False
+        self._feet = [f"{side}_foot" for side in ("right", "left") if f"{side}_foot" in self.sensors]
+        #: the live strides of the current trial (status ``strides``); None when not recording
+        self.live_strides: dict | None = None
+        self._stride_parts: deque[Frames] = deque()
+        self._strides_due_s = 0.0
+        self._strides_busy = False
         self._cal_parts: list[Frames] = []
         self._trial_parts: list[Frames] = []
         self.writer: TrialWriter | None = None
@@ -322,6 +335,7 @@ class SessionEngine:
         else:
             self._trial_parts.append(frames)
             self._swap_watch(frames)
+            self._strides_watch(frames)
             if time.monotonic() - self._last_flush >= FLUSH_S:
                 self._flush()
 
@@ -442,6 +456,9 @@ class SessionEngine:
         )
         self._trial_parts = []
         self.sensor_swaps, self._swap_parts, self._swap_due_s = None, [], SWAP_CHECK_S
+        self._stride_parts.clear()
+        self._strides_due_s = 0.0
+        self.live_strides = self._strides_block({}) if self._feet else None
         self._last_flush = time.monotonic()
         self._record_from_s, self._record_until_s = self.recorder.clock_s, np.inf
         self.state = "recording"
@@ -510,6 +527,79 @@ class SessionEngine:
         frames = Frames.concat(self._trial_parts, self.sensors)
         self._trial_parts = []
         self.writer.add(frames.time_s, frames.quats, frames.gyro, frames.acc)
+
+    # --- the last strides, live ------------------------------------------------------------
+    def _strides_block(self, per_foot: dict) -> dict:
+        """The status message's ``strides``: per side the last strides' mean speed (m/s),
+        stride length (m) and count, or why there are none, in words."""
+        sides = {f.split("_")[0]: per_foot.get(f) for f in self._feet}
+        if self._feet and self._raw_missing:
+            message = "no foot gyroscope and accelerometer: walking speed is not measured"
+        elif not any(v and v["n"] for v in sides.values()):
+            message = "waiting for the first strides"
+        else:
+            message = (
+                f"live estimate over the last {LIVE_STRIDES_WINDOW_S:g} s; the trial's analysis "
+                "after Stop gives the values to report"
+            )
+        return {
+            "available": not self._raw_missing,
+            "window_s": LIVE_STRIDES_WINDOW_S,
+            "sides": sides,
+            "message": message,
+        }
+
+    @property
+    def _raw_missing(self) -> bool:
+        part = self._stride_parts[-1] if self._stride_parts else None
+        return part is not None and (part.gyro is None or part.acc is None)
+
+    def _strides_watch(self, frames: Frames) -> None:
+        """Keep the feet's last recorded samples; every ``LIVE_STRIDES_EVERY_S`` compute the
+        last strides on a worker thread."""
+        if not self._feet:
+            return
+        feet = Frames(
+            frames.time_s,
+            {},
+            None if frames.gyro is None else {f: frames.gyro[f] for f in self._feet},
+            None if frames.acc is None else {f: frames.acc[f] for f in self._feet},
+        )
+        self._stride_parts.append(feet)
+        t_end = float(frames.time_s[-1])
+        while self._stride_parts and self._stride_parts[0].time_s[-1] < t_end - LIVE_STRIDES_WINDOW_S:
+            self._stride_parts.popleft()
+        if self._raw_missing:
+            self.live_strides = self._strides_block({})
+            return
+        if t_end >= self._strides_due_s and not self._strides_busy:
+            self._strides_due_s = t_end + LIVE_STRIDES_EVERY_S
+            self._strides_busy = True
+            task = asyncio.ensure_future(self._compute_strides(self.trial_id))
+            self._background.add(task)
+            task.add_done_callback(self._background.discard)
+
+    async def _compute_strides(self, trial_id: int | None) -> None:
+        parts = list(self._stride_parts)
+        t = np.concatenate([p.time_s for p in parts])
+
+        def compute() -> dict:
+            out = {}
+            for f in self._feet:
+                g = np.concatenate([p.gyro[f] for p in parts if p.gyro is not None])
+                a = np.concatenate([p.acc[f] for p in parts if p.acc is not None])
+                out[f] = last_strides(t, g, a, LIVE_STRIDES_N).to_dict()
+            return out
+
+        try:
+            per_foot = await asyncio.to_thread(compute)
+        except Exception as exc:  # a failed estimate must never disturb the recording
+            log.warning("the live strides failed: %s", exc)
+            per_foot = {}
+        finally:
+            self._strides_busy = False
+        if self.trial_id == trial_id and self.state == "recording":
+            self.live_strides = self._strides_block(per_foot)
 
     # --- swapped sensors over the first strides ---------------------------------------------
     def _swap_watch(self, frames: Frames) -> None:
@@ -607,7 +697,11 @@ class SessionEngine:
             self.hub.publish(self._status_message())
 
     def _status_message(self) -> dict:
-        return live.status_message(self.sensor_status(), storage=self.storage_status())
+        return live.status_message(
+            self.sensor_status(),
+            storage=self.storage_status(),
+            strides=self.live_strides if self.state == "recording" else None,
+        )
 
     def storage_status(self) -> dict | None:
         """The current trial writer's storage problem in words, None when all is stored."""
@@ -649,4 +743,5 @@ class SessionEngine:
             "viewers": self.hub.n_viewers,
             "storage": self.storage_status(),
             "sensor_swaps": self.sensor_swaps,
+            "strides": self.live_strides if self.state == "recording" else None,
         }

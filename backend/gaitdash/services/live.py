@@ -6,7 +6,11 @@ Server -> viewer messages are JSON objects with a ``type``:
             rows since the previous message (about 50 messages per second)
 ``status``  ``{"type": "status", "sensors": [{sensor, connected, rate_hz, samples, dropped,
             last_sample_age_s, message}], "dropped_messages": n,
-            "storage": null | {problem, kept, buffered_s, since_s, message}}``
+            "storage": null | {problem, kept, buffered_s, since_s, message},
+            "strides": null | {available, window_s, message, sides: {right|left: null |
+            {n, speed_m_s, stride_length_m, stride_time_s}}}}`` (``strides``: while a trial
+            records, the last strides of each foot with gyroscope and accelerometer, a live
+            estimate; values null when there are none yet)
 ``state``   ``{"type": "state", "state": ..., "detail": ..., "trial_id": ...,
             "calibration": {id, accepted, ...} | null, "trial_started_at": iso | null,
             "server_time": iso,
@@ -46,14 +50,19 @@ def angles_message(t, angles: dict) -> dict:
 
 
 def status_message(
-    sensors: list[dict], dropped_messages: int = 0, storage: dict | None = None
+    sensors: list[dict],
+    dropped_messages: int = 0,
+    storage: dict | None = None,
+    strides: dict | None = None,
 ) -> dict:
-    """``storage`` is None while samples are stored normally, else the problem in words."""
+    """``storage`` is None while samples are stored normally, else the problem in words;
+    ``strides`` the last strides while a trial records (None otherwise)."""
     return {
         "type": "status",
         "sensors": sensors,
         "dropped_messages": dropped_messages,
         "storage": storage,
+        "strides": strides,
     }
 
 

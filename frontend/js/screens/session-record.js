@@ -25,6 +25,7 @@ export function renderRecord(ws) {
     ws.timerEl = h("span", { class: "trial-timer", id: "trial-timer", role: "timer", "aria-label": "Trial time" }, "00:00.0");
     ws.trialLabel = h("span", { class: "trial-label" });
     ws.recordNote = h("p", { class: "record-note", role: "status" });
+    ws.stridesEl = h("p", { class: "live-strides", id: "live-strides", "aria-live": "polite" });
     ws.chartBox = h("div", { class: "live-charts", id: "live-charts" }, loading("the live charts"));
     ws.trialsBox = h("div", { class: "session-trials" });
     const legend = h("p", { class: "legend" }, ["right", "left"].map((side) => legendSwatch(SIDE_COLORS[side], `${SIDE_LABELS[side]} leg`)),
@@ -32,7 +33,7 @@ export function renderRecord(ws) {
     ws.recordPanel = h("section", { class: "record", "aria-labelledby": "rec-h" },
       h("h2", { id: "rec-h", class: "visually-hidden" }, "Live angles and recording"),
       h("div", { class: "record-controls card" }, ws.startBtn, ws.stopBtn,
-        h("div", { class: "timer-box" }, ws.trialLabel, ws.timerEl), ws.recordNote, legend,
+        h("div", { class: "timer-box" }, ws.trialLabel, ws.timerEl), ws.recordNote, ws.stridesEl, legend,
         button("Recalibrate", () => { ws.step = 1; ws.render(); }, "btn", { id: "recalibrate" })),
       ws.chartBox, h("h2", {}, "Trials in this session"), ws.trialsBox,
       importZone(ws.id, () => ws.resync(false)));
@@ -61,8 +62,27 @@ export function renderRecord(ws) {
     text(ws.trialLabel, "No trial recording ");
     text(ws.timerEl, "00:00.0");
   }
+  showStrides(ws);
   text(ws.recordNote, recording ? "The patient walks. Stop at the end of the walk."
     : st === "stopped" && ws.engine.detail ? `Last trial: ${ws.engine.detail}.` : "Start when the patient is ready to walk.");
+}
+
+/** The last strides' speed and stride length per foot, from the live status message
+ * (`ws.liveStrides`, see services/live.py): "Last strides: L 1.32 m/s (1.45 m, 3 strides), …";
+ * "—" for a foot without strides yet or without gyroscope and accelerometer. */
+export function showStrides(ws) {
+  if (!ws.stridesEl) return;
+  const st = ws.engine.state === "recording" ? ws.liveStrides : null;
+  ws.stridesEl.hidden = !st;
+  if (!st) return;
+  const side = (name, letter) => {
+    const v = st.sides && st.sides[name];
+    if (!st.available || !v || !v.n || v.speed_m_s === null) return `${letter} —`;
+    return `${letter} ${v.speed_m_s.toFixed(2)} m/s (${v.stride_length_m.toFixed(2)} m, ${v.n} stride${v.n === 1 ? "" : "s"})`;
+  };
+  const sides = ["left", "right"].filter((s) => st.sides && s in st.sides);
+  const values = sides.length ? sides.map((s) => side(s, s === "left" ? "L" : "R")).join(", ") : "—";
+  replace(ws.stridesEl, h("strong", {}, "Last strides: "), values, h("span", { class: "muted" }, ` (${st.message})`));
 }
 
 /** The recording trial's start as the server stored it (when no state message said). */

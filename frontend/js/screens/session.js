@@ -17,7 +17,7 @@ import {
 import { calibrationWords, renderCalibration, showCountdown } from "./session-calibration.js";
 import { importZone } from "./session-import.js";
 import { renderPlacement } from "./session-placement.js";
-import { refreshTrials, renderRecord, showTrialTime } from "./session-record.js";
+import { refreshTrials, renderRecord, showStrides, showTrialTime } from "./session-record.js";
 
 /** This long without any live message and the page says so (and greys the pills): the
  * server sends a status every 0.5 s, so 1.5 s is three missed ones. */
@@ -97,6 +97,7 @@ class Workspace {
     // the server's trial writer: samples kept in memory / on disk while the database refuses
     this.storageBanner = h("div", { class: "dropout-banner", role: "alert", hidden: true, id: "storage-banner" });
     this.storage = sess.live.storage || null;
+    this.liveStrides = sess.live.strides || null;
     // the swap check over the trial's first strides (a warning; the trial keeps recording)
     this.swapBanner = h("div", { class: "dropout-banner swap-banner", role: "alert", hidden: true, id: "swap-banner" });
     this.swaps = sess.live.sensor_swaps || null;
@@ -263,8 +264,10 @@ class Workspace {
     } else if (m.type === "status") {
       this.sensors = m.sensors || [];
       this.storage = m.storage || null;
+      this.liveStrides = m.strides || null;
       this.statusAt = performance.now();
       this.renderStrip();
+      showStrides(this);
     } else if (m.type === "state") {
       const prev = this.engine;
       this.engine = { state: m.state, detail: m.detail, trial_id: m.trial_id, calibration: m.calibration };
