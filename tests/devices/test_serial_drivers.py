@@ -273,3 +273,41 @@ def test_encoders_round_trip_through_decoders():
         XbusMessage(0x99, bytes(300)),
         XbusMessage(0x99, b""),
     ]
+
+
+@pytest.mark.parametrize(
+    "protocol, acc_tol",
+    [("serial-text", 6e-5), ("xsens-mti", 1e-5), ("witmotion", 16 * 9.80665 / 32768)],
+)
+def test_every_protocol_delivers_the_accelerometer_it_was_sent(protocol, acc_tol, tmp_path, sink):
+    """The specific force written by the emulator (from GaitStream.next_imu) arrives in the
+    batches' ``acc_m_s2``, sample for sample, within the wire format's precision."""
+    ports, emu, opts = _setup(protocol, tmp_path, sensors=["left_foot"])
+    sent_q, sent_a = [], []
+    encode = emu._encode
+
+    def spy(t, quats, gyros, accs=None):
+        sent_q.append(np.asarray(quats["left_foot"]))
+        sent_a.append(np.asarray(accs["left_foot"]))
+        return encode(t, quats, gyros, accs)
+
+    emu._encode = spy
+    dev = create_device(protocol, **opts)
+    dev.open(sink.on_samples, sink.on_status)
+    try:
+        assert wait_for(lambda: sink.count("left_foot") > 50, 2.0)
+    finally:
+        dev.close()
+        emu.close()
+    batches = sink.of("left_foot")
+    got_a = np.concatenate([b.acc_m_s2 for b in batches])
+    got_g = np.concatenate([b.gyro_rad_s for b in batches])
+    got_q = np.concatenate([b.quaternions for b in batches])
+    q_all, a_all = np.concatenate(sent_q), np.concatenate(sent_a)
+    # the driver opened after the emulator started: find its first sample among those sent
+    k = int(np.argmin(np.abs(np.einsum("ij,j->i", q_all, got_q[0]) - 1.0)))
+    n = min(got_a.shape[0], a_all.shape[0] - k)
+    assert n > 40
+    assert np.isfinite(got_g[:n]).all()
+    np.testing.assert_allclose(got_a[:n], a_all[k : k + n], atol=acc_tol)
+    assert 9.0 < np.median(np.linalg.norm(got_a, axis=1)) < 10.6  # gravity, m/s²

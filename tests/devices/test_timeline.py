@@ -257,3 +257,31 @@ def test_grid_follows_a_drifting_reference_clock():
     picked = np.array([index.get(row.tobytes(), -1) for row in q_out])
     assert (picked >= 0).all()
     assert np.all(np.diff(picked) >= 1) and np.mean(np.diff(picked) == 1) > 0.99
+
+
+def test_gyro_and_acc_follow_the_grid_linearly_and_nan_where_missing():
+    """Raw signals linear in time come out exactly on the grid, for a sensor on the grid's
+    clock (snapped) and one on another clock (interpolated); a sensor without raw signals
+    gets NaN rows, and the quaternions are unchanged by carrying them."""
+
+    def raw(t):  # gyro rad/s then acc m/s², linear in (device = true) time
+        return np.column_stack([0.5 * t, -t, 2.0 + t]), np.column_stack([t, 9.81 + 0 * t, 3 * t])
+
+    al = Aligner(["pelvis", "right_foot", "left_foot"], rate_hz=100.0, delay_s=0.0)
+    t_ref = np.arange(0, 2, 0.01)
+    t_off = t_ref[:-1] + 0.004  # another clock, 4 ms later
+    for name, t in (("pelvis", t_ref), ("right_foot", t_off), ("left_foot", t_ref)):
+        g, a = raw(t)
+        q = np.tile([1.0, 0.0, 0.0, 0.0], (t.size, 1))
+        if name == "left_foot":
+            g = a = None
+        al.add(SampleBatch(name, t, q, t + 0.001, g, a))
+    out = al.pull(now_s=10.0)
+    assert out is not None and out.gyro is not None and out.acc is not None
+    inside = (out.time_s > 0.1) & (out.time_s < 1.9)
+    g_true, a_true = raw(out.time_s - 0.001)  # the grid is on the host clock (+1 ms)
+    for name in ("pelvis", "right_foot"):
+        np.testing.assert_allclose(out.gyro[name][inside], g_true[inside], atol=1e-9)
+        np.testing.assert_allclose(out.acc[name][inside], a_true[inside], atol=1e-9)
+    assert np.isnan(out.gyro["left_foot"]).all() and np.isnan(out.acc["left_foot"]).all()
+    assert np.isfinite(out.quaternions["left_foot"][inside]).all()
