@@ -43,11 +43,21 @@ def add_session(
     preset="normal",
     notes="Walks without aid.",
     started_at=None,
+    turns=(),
+    swap=(),
 ):
     """A session with one calibration (5 s standing) and ``n_trials`` walking trials cut from
-    one simulated walk, stored in 1 s chunks and analysed."""
-    walk = simulate_walk(duration_s=5.0 + n_trials * trial_s + 1, seed=seed, preset=preset)
+    one simulated walk, stored in 1 s chunks and analysed. ``turns`` as
+    ``SimulationSettings.turns``; ``swap`` pairs of sensors whose samples are exchanged
+    (sensors put on the wrong segments)."""
+    walk = simulate_walk(
+        duration_s=5.0 + n_trials * trial_s + 1, seed=seed, preset=preset, turns=tuple(turns)
+    )
     rec = walk.recording()
+    if swap:
+        from gaitdash.core.swaps import apply_swaps
+
+        rec = apply_swaps(rec, tuple(swap))
     t, q = rec.time_s, rec.quaternions
     sensors = list(rec.sensors)
     with unit_of_work(factory) as s:

@@ -192,6 +192,34 @@ def test_spill_file_round_trip_and_a_truncated_tail(tmp_path):
             np.testing.assert_array_equal(got.quats[s], want.quats[s])
 
 
+def test_spill_records_carry_gyro_and_acc_and_old_records_still_read(tmp_path):
+    """A chunk's raw signals survive the spill file (NaN for a sensor without); a record
+    written in the older layout (no "raw" in its header) still reads, without them."""
+    import json
+    import struct
+
+    rng = np.random.default_rng(1)
+    sensors = ["pelvis", "left_foot"]
+    path = tmp_path / "trial-3.chunks"
+    t = np.arange(10) / RATE
+    q = {s: rng.normal(size=(10, 4)) for s in sensors}
+    g = {"left_foot": rng.normal(size=(10, 3))}
+    a = {"left_foot": rng.normal(size=(10, 3)), "pelvis": rng.normal(size=(10, 3))}
+    append_spill(path, 3, sensors, Chunk(0, t, q, gyro=g, acc=a))
+    # the layout before raw signals, written by hand: header without "raw"
+    head = json.dumps({"trial_id": 3, "seq": 1, "n": 10, "sensors": sensors}).encode()
+    old_q = np.stack([q[s] for s in sensors]).astype("<f8")
+    with open(path, "ab") as f:
+        f.write(b"GDCK" + struct.pack("<I", len(head)) + head)
+        f.write((t + 1).astype("<f8").tobytes() + old_q.tobytes())
+    (_, _, new), (_, names, old) = read_spill(path)
+    np.testing.assert_array_equal(new.gyro["left_foot"], g["left_foot"])
+    assert np.isnan(new.gyro["pelvis"]).all()
+    np.testing.assert_array_equal(new.acc["pelvis"], a["pelvis"])
+    assert names == sensors and old.seq == 1 and old.gyro is None and old.acc is None
+    np.testing.assert_array_equal(old.quats["left_foot"], q["left_foot"])
+
+
 def test_spilled_chunks_are_merged_at_the_next_start(tmp_path):
     """A server killed while the database refused writes left a spill file: the next start
     stores the chunks that were not stored yet (and skips those that were)."""

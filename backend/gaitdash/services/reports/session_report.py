@@ -16,6 +16,7 @@ from ...core.summary import AnalysisSummary
 from .. import normative
 from .charts import LINE_STYLES, kinematics_grid
 from .data import SessionData
+from .findings import findings_story
 from .layout import P, document, flag, fmt, fmt_msd, side_text, styles, table, utc_text
 
 __all__ = ["SPREAD_LIMIT_DEG", "session_pdf"]
@@ -195,6 +196,8 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
             st["small"],
         )
     )
+
+    story += findings_story(summary, st)  # swapped sensors, turns (reports/findings.py)
 
     # normative reference statement
     story.append(P("Normal reference", st["h2"]))

@@ -1,0 +1,77 @@
+"""The report's findings block (PDF): the swapped-sensor check and the turns of the walk, in
+words. A separate module so that the session report calls it with one line."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+from ...core.summary import AnalysisSummary
+from .layout import P, fmt
+
+__all__ = ["findings_story", "swap_lines", "turn_lines"]
+
+
+def _sensor(name: str) -> str:
+    return name.replace("_", " ")
+
+
+def swap_lines(summary: AnalysisSummary) -> list[str]:
+    """The swapped-sensor check in sentences: each likely swap with its confidence and
+    evidence, the correction the analysis applied, or that none was seen (or checked)."""
+    sw = summary.sensor_swaps
+    if sw is None:
+        return ["Sensor check: not done (this analysis was stored before the check existed)."]
+    out: list[str] = []
+    for f in sw.findings:
+        out.append(
+            f"WARNING: sensors probably swapped: {f.label} ({100 * f.confidence:.0f} % "
+            f"confidence). {f.evidence} Check the sensors; if they were swapped, the results "
+            "page can swap them and recompute."
+        )
+    if sw.applied:
+        pairs = ", ".join(f"{_sensor(k)} from the {_sensor(v)} sensor" for k, v in sw.applied.items())
+        out.append(f"Swap correction applied by the clinician: {pairs}.")
+    if not sw.findings:
+        out.append(
+            "Sensor check: no sign of swapped sensors."
+            if sw.checked
+            else f"Sensor check: not possible ({sw.note or 'the walk was too short'})."
+        )
+    return out
+
+
+def turn_lines(summary: AnalysisSummary) -> list[str]:
+    """The turns: how many, each one's angle and start-end time, and the cycles rejected for
+    overlapping one (the clinician may take them back in)."""
+    turns = summary.turns
+    if not turns:
+        out = ["Turns: none detected."]
+    else:
+        each = "; ".join(
+            f"{i}: {fmt(abs(t.angle_deg) if t.angle_deg is not None else None, 0)}° "
+            f"{'left' if (t.angle_deg or 0) > 0 else 'right'}, "
+            f"{fmt(t.start_s, 1)}–{fmt(t.end_s, 1)} s"
+            for i, t in enumerate(turns, 1)
+        )
+        out = [f"Turns: {len(turns)} ({each}; times from the start of the calibration)."]
+    rejected = []
+    for side in ("right", "left"):
+        if side in summary.sides:
+            n = Counter(r.reason for r in summary.sides[side].rejections).get("turn", 0)
+            rejected.append(f"{side} {n}")
+    if rejected:
+        out.append(
+            "Cycles rejected for overlapping a turn: " + ", ".join(rejected) + " (a choice, "
+            "not a physiological rejection: the clinician may keep them on the results page)."
+        )
+    return out
+
+
+def findings_story(summary: AnalysisSummary, st: dict) -> list:
+    """The "Sensor check and turns" section: a heading and one paragraph per sentence."""
+    story: list = [P("Sensor check and turns", st["h2"])]
+    for line in swap_lines(summary):
+        story.append(P(line, st["base"] if line.startswith("WARNING") else st["small"]))
+    for line in turn_lines(summary):
+        story.append(P(line, st["small"]))
+    return story

@@ -1,0 +1,68 @@
+"""The PDF says, in words, which sensors were probably swapped and where the walk turned."""
+
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from gaitdash.core.summary import AnalysisSummary
+from gaitdash.services import reports
+from gaitdash.services.reports.findings import swap_lines, turn_lines
+
+from tests.helpers.reportdata import add_session, build
+from tests.reports.test_reports import pdftotext
+
+needs_poppler = pytest.mark.skipif(not shutil.which("pdftotext"), reason="poppler not installed")
+
+
+@pytest.fixture(scope="module")
+def turned_swapped(tmp_path_factory):
+    """A 40 s trial with a 180° turn at 20 s, recorded with the two thigh sensors swapped."""
+    built = build(tmp_path_factory.mktemp("findings"), sessions=0)
+    sid, (tid,) = add_session(
+        built.factory,
+        built.patient_id,
+        built.user_id,
+        trial_s=40.0,
+        seed=3,
+        turns=((20.0, 180.0, 2.5),),
+        swap=(("right_thigh", "left_thigh"),),
+    )
+    data = reports.load_session_report(built.read_factory, sid)
+    return data, reports.session_pdf(data)
+
+
+def _flat(text: str) -> str:
+    return " ".join(text.split())
+
+
+@needs_poppler
+def test_pdf_names_the_swap_and_the_turn(turned_swapped, tmp_path):
+    data, pdf = turned_swapped
+    summary = AnalysisSummary.from_dict(data.trial.summary)
+    # the analysis found them (core/swaps.py, core/turns.py): the report must say so
+    assert summary.sensor_swaps is not None and summary.sensor_swaps.findings
+    assert len(summary.turns) == 1
+    turn = summary.turns[0]
+    text = _flat(pdftotext(pdf, tmp_path))
+    assert "Sensor check and turns" in text
+    assert "WARNING: sensors probably swapped: right thigh and left thigh" in text
+    assert f"Turns: 1 (1: {abs(turn.angle_deg):.0f}°" in text
+    assert f"{turn.start_s:.1f}–{turn.end_s:.1f} s" in text
+    # the turn lies where it was simulated (20 s on the walk's clock, which starts with the
+    # calibration, as the report's times), about 180°
+    assert 19.0 < turn.start_s < 21.0 and 150 < abs(turn.angle_deg) < 210
+    n_turn = {
+        side: sum(r.reason == "turn" for r in summary.sides[side].rejections)
+        for side in ("right", "left")
+    }
+    assert sum(n_turn.values()) >= 1
+    assert f"Cycles rejected for overlapping a turn: right {n_turn['right']}, left {n_turn['left']}" in text
+
+
+def test_plain_walk_says_no_swap_and_no_turn(tmp_path):
+    built = build(tmp_path / "plain", sessions=1)
+    data = reports.load_session_report(built.read_factory, built.session_ids[0])
+    summary = AnalysisSummary.from_dict(data.trial.summary)
+    assert swap_lines(summary) == ["Sensor check: no sign of swapped sensors."]
+    assert turn_lines(summary)[0] == "Turns: none detected."
