@@ -56,6 +56,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
   add(root, swapWarning(analysis, trialId, ctx));
   const sides = ["right", "left"].filter((sd) => analysis.sides && analysis.sides[sd]);
   const curvesBox = h("div", { class: "cycle-charts", id: "cycle-charts" }, loading("the curves"));
+  const stNormals = h("div", { id: "st-normals" });
   const legend = h("p", { class: "legend" }, sides.map((side) => legendSwatch(SIDE_COLORS[side],
     `${SIDE_LABELS[side]}: mean ± SD of ${analysis.sides[side].cycles} cycles`)),
   h("span", { class: "legend-item" }, h("span", { class: "dash-swatch", "aria-hidden": "true" }), "toe off: stance | swing"));
@@ -70,7 +71,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
       h("section", { class: "card", "aria-labelledby": "t6-h" }, h("h2", { id: "t6-h" }, "Discrete parameters (Table 6)"),
         parameterTable(analysis, sides, cat)),
       h("section", { class: "card", "aria-labelledby": "st-h" }, h("h2", { id: "st-h" }, "Spatio-temporal parameters"),
-        spatioTable(analysis, sides, cat)),
+        spatioTable(analysis, sides, cat), stNormals),
       h("section", { class: "card", "aria-labelledby": "rej-h" }, h("h2", { id: "rej-h" }, "Rejected cycles"),
         rejectionsTable(analysis, sides)),
       h("section", { class: "card wide", "aria-labelledby": "cyc-h" }, h("h2", { id: "cyc-h" }, "Cycles that count"),
@@ -87,6 +88,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
       "compare shapes and ranges.";
     add(legend, legendSwatch("rgba(120,120,120,0.35)", "normal range"));
     curvesBox.before(h("p", { class: "muted", id: "normative-note" }, note));
+    replace(stNormals, spatioNormals(analysis, sides, cat, normative.spatiotemporal || {}));
   } catch (err) {
     normative = null;
   }
@@ -111,6 +113,30 @@ function parameterTable(a, sides, cat) {
     h("tbody", {}, cat.group("table6").map((p) => h("tr", {},
       h("th", { scope: "row" }, h("abbr", { title: p.label }, p.id), h("span", { class: "param-label" }, ` ${p.label}`)),
       sides.map((sd) => h("td", { class: "num" }, meanSd(value(a, sd, p), p.decimals)))))));
+}
+
+/** The normal range of each spatio-temporal parameter that has one, with whom it comes from
+ * (population, n, ages), and LOW / HIGH where a side's mean lies outside it. */
+function spatioNormals(a, sides, cat, ranges) {
+  const rows = cat.group("spatiotemporal").filter((p) => ranges[p.id]);
+  if (!rows.length) return h("p", { class: "muted" }, "No normal ranges for spatio-temporal parameters without the patient's age.");
+  const flag = (p, sd) => {
+    const v = value(a, sd, p);
+    const m = v && typeof v === "object" ? v.mean : v;
+    if (m === null || m === undefined) return "—";
+    return m < ranges[p.id].low ? "LOW" : m > ranges[p.id].high ? "HIGH" : "within";
+  };
+  return h("table", { class: "data spatio-normals", id: "spatio-normals" },
+    h("caption", {}, "Normal ranges (mean ± 1 SD of healthy people)"),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"), h("th", { scope: "col", class: "num" }, "Normal range"),
+      sides.map((sd) => h("th", { scope: "col" }, SIDE_LABELS[sd])), h("th", { scope: "col" }, "Compared with"))),
+    h("tbody", {}, rows.map((p) => {
+      const r = ranges[p.id];
+      return h("tr", {}, h("th", { scope: "row" }, p.heading),
+        h("td", { class: "num" }, `${num(r.low, p.decimals)}–${num(r.high, p.decimals)} ${p.unit}`),
+        sides.map((sd) => h("td", {}, flag(p, sd))),
+        h("td", { class: "muted" }, r.source));
+    })));
 }
 
 /** The spatio-temporal parameters of the catalogue (cadence too: mean (SD)) and, with both

@@ -231,7 +231,9 @@ def trial_normative_payload(
         on = (sess.started_at or dt.datetime.now(dt.UTC)).date()
         a = AnalysisRepo(s).latest_for_trial(trial_id)
         curves = a.curves if a is not None else {}
-    ref = norm.choose_reference(norm.age_years(birth, on), reference)
+        sex = patient.sex
+    age = norm.age_years(birth, on)
+    ref = norm.choose_reference(age, reference)
     bands = norm.bands_for(ref, alignment, curves)
     meta = ref.metadata()
     return {
@@ -257,6 +259,8 @@ def trial_normative_payload(
         "alignment": alignment,
         "choices": norm.choice_help(),
         "table6": norm.table6_ranges(ref, bands),
+        # cadence .. speed and stride length, by the patient's age (and sex): low, high, source
+        "spatiotemporal": norm.spatiotemporal_ranges(age, sex),
         "gps": norm.gait_profile(ref, curves),
         "gps_absolute": _gps_absolute(ref, curves),
         "bands": {
