@@ -15,13 +15,15 @@ import pytest
 import websockets
 from gaitdash.formats.recording_csv import read_recording
 from gaitdash.storage import make_engine, session_factory, sqlite_url
-from gaitdash.storage.repositories import TrialRepo
+from gaitdash.storage.repositories import CalibrationRepo, TrialRepo
 
 from tests.helpers.asynchelp import run_async
 from tests.helpers.sessions import accept_calibration
 from tests.server.test_e2e_server import Server, _login, _wait_state
 
-SIM = {"driver": "simulator", "seed": 5, "noise_deg": 0.1}
+#: the simulator's true walking speed (m/s): its forward-kinematic walk moves the pelvis at it
+TRUE_SPEED_M_S = 1.2
+SIM = {"driver": "simulator", "seed": 5, "noise_deg": 0.1, "walking_speed_m_s": TRUE_SPEED_M_S}
 
 
 async def _live_strides(url: str, seconds: float) -> list[dict]:
@@ -71,20 +73,22 @@ def test_recorded_trial_keeps_gyro_and_acc_and_has_strides(server, tmp_path):
     try:
         with session_factory(eng)() as s:
             samples = TrialRepo(s).load_samples(tid)
+            cal = CalibrationRepo(s).load_samples(TrialRepo(s).require(tid).calibration_id)
     finally:
         eng.dispose()
     assert sorted(samples.gyro) == sorted(samples.quats) == sorted(samples.acc)
     for name, acc in samples.acc.items():
         assert np.isfinite(acc).all(axis=1).mean() > 0.99, name
-        # specific force: gravity on average
-        assert 9.0 < np.median(np.linalg.norm(acc, axis=1)) < 10.6, name
+        # the calibration stood still: specific force is gravity, no rotation
+        assert np.linalg.norm(cal.acc[name], axis=1) == pytest.approx(9.81, abs=0.02), name
+        assert np.abs(cal.gyro[name]).max() < 0.01, name
 
     # analysed into strides
     a = c.get(f"/api/trials/{tid}/analysis", headers=h).json()
     for side in ("right", "left"):
-        p = a["sides"][side]["parameters"]
-        assert p["speed_m_s"]["mean"] is not None, a["sides"][side]
-        assert p["stride_length_m"]["mean"] > 0.3
+        p = a["sides"][side]["spatiotemporal"]
+        assert p["speed_m_s"]["mean"] == pytest.approx(TRUE_SPEED_M_S, abs=0.05), p
+        assert p["stride_length_m"]["mean"] > 1.0
 
     # exported with the raw columns, and an import of the export keeps them
     csv_text = c.get(f"/api/trials/{tid}/recording.csv", headers=h).text
@@ -114,7 +118,13 @@ def test_recorded_trial_keeps_gyro_and_acc_and_has_strides(server, tmp_path):
     # the export rounds to 5 decimals (m/s²), storage keeps float32
     np.testing.assert_allclose(back.acc["right_foot"], rec.acc["right_foot"][-back.time_s.size :], atol=2e-5)
     b = c.get(f"/api/trials/{imported}/analysis", headers=h).json()
-    assert b["sides"]["right"]["parameters"]["speed_m_s"]["mean"] == pytest.approx(
-        a["sides"]["right"]["parameters"]["speed_m_s"]["mean"], abs=0.01
+    assert b["sides"]["right"]["spatiotemporal"]["speed_m_s"]["mean"] == pytest.approx(
+        a["sides"]["right"]["spatiotemporal"]["speed_m_s"]["mean"], abs=0.01
     )
-    assert live is not None
+    # live: during the trial the status messages carried the last strides, near the truth
+    last = live[-1]
+    assert last["available"] and "live estimate" in last["message"], last
+    for side in ("right", "left"):
+        got = last["sides"][side]
+        assert got["n"] == 3 and got["speed_m_s"] == pytest.approx(TRUE_SPEED_M_S, abs=0.1), got
+    assert any(not blk["sides"]["right"] or not blk["sides"]["right"]["n"] for blk in live[:1])

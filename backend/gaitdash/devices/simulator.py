@@ -135,6 +135,13 @@ class SimulatorDevice(_TimedSource):
         "preset": Option(str, "normal", f"gait pattern: {', '.join(PRESETS)}"),
         "stride_time_s": Option(float, None, "stride time in seconds (default: the preset's)"),
         "noise_deg": Option(float, 0.2, "orientation noise per sample, degrees RMS"),
+        "walking_speed_m_s": Option(
+            float,
+            None,
+            "true walking speed, 0.1 to 3 m/s (sets the stride time; default: the preset's "
+            "stride time, about 1.2 m/s for 'normal')",
+        ),
+        "height_m": Option(float, 1.75, "the simulated walker's height, 1.0 to 2.3 m (leg lengths)"),
         "seed": Option(int, None, "random seed (same seed, same mountings and noise)"),
         "swap": Option(
             str,
@@ -168,6 +175,12 @@ class SimulatorDevice(_TimedSource):
             raise DeviceConfigError(
                 f"stride_time_s must be between 0.5 and 3 s, got {o['stride_time_s']:g}"
             )
+        if o["walking_speed_m_s"] is not None and not 0.1 <= o["walking_speed_m_s"] <= 3.0:
+            raise DeviceConfigError(
+                f"walking_speed_m_s must be between 0.1 and 3 m/s, got {o['walking_speed_m_s']:g}"
+            )
+        if not 1.0 <= o["height_m"] <= 2.3:
+            raise DeviceConfigError(f"height_m must be between 1.0 and 2.3 m, got {o['height_m']:g}")
         if not 0 <= o["noise_deg"] <= 10:
             raise DeviceConfigError(f"noise_deg must be between 0 and 10, got {o['noise_deg']:g}")
         self._walking = False
@@ -194,6 +207,8 @@ class SimulatorDevice(_TimedSource):
                 stride_time_s=o["stride_time_s"],
                 noise_deg=o["noise_deg"],
                 seed=o["seed"],
+                height_m=o["height_m"],
+                walking_speed_m_s=o["walking_speed_m_s"],
             )
         except CoreError as exc:
             raise DeviceConfigError(str(exc)) from None
