@@ -282,7 +282,7 @@ def test_encoders_round_trip_through_decoders():
 def test_every_protocol_delivers_the_accelerometer_it_was_sent(protocol, acc_tol, tmp_path, sink):
     """The specific force written by the emulator (from GaitStream.next_imu) arrives in the
     batches' ``acc_m_s2``, sample for sample, within the wire format's precision."""
-    ports, emu, opts = _setup(protocol, tmp_path, sensors=["left_foot"])
+    _, emu, opts = _setup(protocol, tmp_path, sensors=["left_foot"])
     sent_q, sent_a = [], []
     encode = emu._encode
 

@@ -33,7 +33,9 @@ def own_server(tmp_path):
 def test_last_strides_speed_on_the_record_page(page, own_server, artifacts):
     server = own_server
     c = _api_admin(server)
-    pid = c.post("/api/patients", json={"name": "Ada Walker", "birth_date": "1995-03-01"}).json()["id"]
+    pid = c.post("/api/patients", json={"name": "Ada Walker", "birth_date": "1995-03-01"}).json()[
+        "id"
+    ]
     device = {"driver": "simulator", "seed": 4, "walking_speed_m_s": TRUE_SPEED_M_S}
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": device}).json()["id"]
     c.post(f"/api/sessions/{sid}/calibration")
@@ -51,7 +53,9 @@ def test_last_strides_speed_on_the_record_page(page, own_server, artifacts):
     line = page.locator("#live-strides")
     expect(line).to_contain_text("Last strides:", timeout=10_000)
     # three strides of each foot, then the speed per foot (m/s)
-    expect(line).to_contain_text(re.compile(r"L \d\.\d\d m/s .*3 strides.*R \d\.\d\d m/s"), timeout=30_000)
+    expect(line).to_contain_text(
+        re.compile(r"L \d\.\d\d m/s .*3 strides.*R \d\.\d\d m/s"), timeout=30_000
+    )
     # the first strides come from the 1.5 s start of the walk (shorter, slower); once the
     # 8 s window holds only steady walking, the speed is the walk's
     page.wait_for_timeout(11_000)

@@ -27,9 +27,14 @@ def test_adult_speed_comes_from_fukuchi_by_age_group():
 
 
 @pytest.mark.skipif(not STP_TXT.exists(), reason="shared data not available")
-@pytest.mark.parametrize("age, sex, line_start", [(33, "male", "Male;30;39;Normal"), (71, "female", "Female;70;74;Normal")])
+@pytest.mark.parametrize(
+    "age, sex, line_start",
+    [(33, "male", "Male;30;39;Normal"), (71, "female", "Female;70;74;Normal")],
+)
 def test_stride_length_is_the_walkway_row_of_the_age_and_sex(age, sex, line_start):
-    line = next(ln for ln in STP_TXT.read_text(errors="replace").splitlines() if ln.startswith(line_start))
+    line = next(
+        ln for ln in STP_TXT.read_text(errors="replace").splitlines() if ln.startswith(line_start)
+    )
     f = line.split(";")
     want = (float(f[12]) / 100, float(f[13]) / 100)  # Stride Length (cm.) min, max
     got = normative.spatiotemporal_ranges(age, sex)["stride_length_m"]

@@ -19,7 +19,7 @@ needs_poppler = pytest.mark.skipif(not shutil.which("pdftotext"), reason="popple
 def turned_swapped(tmp_path_factory):
     """A 40 s trial with a 180° turn at 20 s, recorded with the two thigh sensors swapped."""
     built = build(tmp_path_factory.mktemp("findings"), sessions=0)
-    sid, (tid,) = add_session(
+    sid, _trials = add_session(
         built.factory,
         built.patient_id,
         built.user_id,
@@ -57,7 +57,10 @@ def test_pdf_names_the_swap_and_the_turn(turned_swapped, tmp_path):
         for side in ("right", "left")
     }
     assert sum(n_turn.values()) >= 1
-    assert f"Cycles rejected for overlapping a turn: right {n_turn['right']}, left {n_turn['left']}" in text
+    assert (
+        f"Cycles rejected for overlapping a turn: right {n_turn['right']}, left {n_turn['left']}"
+        in text
+    )
 
 
 def test_plain_walk_says_no_swap_and_no_turn(tmp_path):

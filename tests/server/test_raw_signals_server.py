@@ -116,7 +116,9 @@ def test_recorded_trial_keeps_gyro_and_acc_and_has_strides(server, tmp_path):
         eng.dispose()
     assert sorted(back.acc) == sorted(samples.acc)
     # the export rounds to 5 decimals (m/s²), storage keeps float32
-    np.testing.assert_allclose(back.acc["right_foot"], rec.acc["right_foot"][-back.time_s.size :], atol=2e-5)
+    np.testing.assert_allclose(
+        back.acc["right_foot"], rec.acc["right_foot"][-back.time_s.size :], atol=2e-5
+    )
     b = c.get(f"/api/trials/{imported}/analysis", headers=h).json()
     assert b["sides"]["right"]["spatiotemporal"]["speed_m_s"]["mean"] == pytest.approx(
         a["sides"]["right"]["spatiotemporal"]["speed_m_s"]["mean"], abs=0.01

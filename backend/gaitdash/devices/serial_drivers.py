@@ -518,8 +518,9 @@ class XsensMtiDevice(_SerialDevice):
 
     The driver only listens: configure the MTi (MT Manager) to output the quaternion
     (0x2010, float32, ENU), and preferably the packet counter, sample time fine, rate of
-    turn (0x8020) and acceleration (0x4020: specific force, for stride length and speed). Time comes from SampleTimeFine (10 kHz), else the packet counter at
-    ``sample_rate_hz``, else host receipt time.
+    turn (0x8020) and acceleration (0x4020: specific force, for stride length and speed).
+    Time comes from SampleTimeFine (10 kHz), else the packet counter at ``sample_rate_hz``,
+    else host receipt time.
     """
 
     NAME = "xsens-mti"

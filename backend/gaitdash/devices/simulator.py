@@ -141,7 +141,9 @@ class SimulatorDevice(_TimedSource):
             "true walking speed, 0.1 to 3 m/s (sets the stride time; default: the preset's "
             "stride time, about 1.2 m/s for 'normal')",
         ),
-        "height_m": Option(float, 1.75, "the simulated walker's height, 1.0 to 2.3 m (leg lengths)"),
+        "height_m": Option(
+            float, 1.75, "the simulated walker's height, 1.0 to 2.3 m (leg lengths)"
+        ),
         "seed": Option(int, None, "random seed (same seed, same mountings and noise)"),
         "swap": Option(
             str,
@@ -180,7 +182,9 @@ class SimulatorDevice(_TimedSource):
                 f"walking_speed_m_s must be between 0.1 and 3 m/s, got {o['walking_speed_m_s']:g}"
             )
         if not 1.0 <= o["height_m"] <= 2.3:
-            raise DeviceConfigError(f"height_m must be between 1.0 and 2.3 m, got {o['height_m']:g}")
+            raise DeviceConfigError(
+                f"height_m must be between 1.0 and 2.3 m, got {o['height_m']:g}"
+            )
         if not 0 <= o["noise_deg"] <= 10:
             raise DeviceConfigError(f"noise_deg must be between 0 and 10, got {o['noise_deg']:g}")
         self._walking = False
@@ -228,9 +232,7 @@ class SimulatorDevice(_TimedSource):
         host = start + t
         for sensor in SENSORS:
             src = self._swap.get(sensor, sensor)
-            self._deliver(
-                sensor, t, imu.quaternions[src], now, host, imu.gyro[src], imu.acc[src]
-            )
+            self._deliver(sensor, t, imu.quaternions[src], now, host, imu.gyro[src], imu.acc[src])
         return True
 
 

@@ -157,7 +157,10 @@ class Aligner:
             self.has_raw = True
         nan3 = np.full((t.size, 3), np.nan)
         r = np.hstack(
-            [nan3 if g is None else np.asarray(g, float), nan3 if a is None else np.asarray(a, float)]
+            [
+                nan3 if g is None else np.asarray(g, float),
+                nan3 if a is None else np.asarray(a, float),
+            ]
         )
         tl = t.tolist()
         dl = (rec - t).tolist()

@@ -106,7 +106,10 @@ class Frames:
                 return None
             return {
                 s: np.concatenate(
-                    [np.full((p.n, width), np.nan) if g is None else g[s] for p, g in zip(parts, got, strict=True)]
+                    [
+                        np.full((p.n, width), np.nan) if g is None else g[s]
+                        for p, g in zip(parts, got, strict=True)
+                    ]
                 )
                 for s in sensors
             }
@@ -125,7 +128,10 @@ def _cat_raw(values: list, batches: list) -> np.ndarray | None:
     if all(v is None for v in values):
         return None
     return np.concatenate(
-        [np.full((len(b), 3), np.nan) if v is None else v for v, b in zip(values, batches, strict=True)]
+        [
+            np.full((len(b), 3), np.nan) if v is None else v
+            for v, b in zip(values, batches, strict=True)
+        ]
     )
 
 
@@ -197,7 +203,9 @@ class SessionEngine:
         self._swap_parts: list[Frames] = []
         self._swap_due_s: float | None = None  # trial seconds of the next check; None: done
         self._swap_busy = False
-        self._feet = [f"{side}_foot" for side in ("right", "left") if f"{side}_foot" in self.sensors]
+        self._feet = [
+            f"{side}_foot" for side in ("right", "left") if f"{side}_foot" in self.sensors
+        ]
         #: the live strides of the current trial (status ``strides``); None when not recording
         self.live_strides: dict | None = None
         self._stride_parts: deque[Frames] = deque()
@@ -567,7 +575,9 @@ class SessionEngine:
         )
         self._stride_parts.append(feet)
         t_end = float(frames.time_s[-1])
-        while self._stride_parts and self._stride_parts[0].time_s[-1] < t_end - LIVE_STRIDES_WINDOW_S:
+        while (
+            self._stride_parts and self._stride_parts[0].time_s[-1] < t_end - LIVE_STRIDES_WINDOW_S
+        ):
             self._stride_parts.popleft()
         if self._raw_missing:
             self.live_strides = self._strides_block({})

@@ -49,7 +49,10 @@ def combined_recording(
             if not any(s in p for p in parts):
                 continue
             v = np.concatenate(
-                [p.get(s, np.full((n, 3), np.nan)) for p, n in zip(parts, (tc.size, tt.size))]
+                [
+                    p.get(s, np.full((n, 3), np.nan))
+                    for p, n in zip(parts, (tc.size, tt.size), strict=True)
+                ]
             )
             finite = np.isfinite(v).all(axis=1)
             if ok.any() and finite[ok].mean() >= RAW_MIN_COVERAGE:

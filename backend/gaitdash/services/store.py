@@ -155,9 +155,7 @@ class SessionStore:
                 verdict="accepted",
                 pelvis_tilt_deg=cal.pelvis_tilt_deg,
             )
-            cals.append_chunk(
-                c.id, 0, t[cal_mask], *_rows(rec, cal_mask)
-            )
+            cals.append_chunk(c.id, 0, t[cal_mask], *_rows(rec, cal_mask))
             # the importing clinician chose this recording, calibration included
             cals.decide(
                 c.id,

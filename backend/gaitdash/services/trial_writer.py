@@ -111,9 +111,7 @@ def append_spill(path: Path, trial_id: int, sensors: list[str], chunk: Chunk) ->
     ).encode()
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "ab") as f:
-        f.write(
-            MAGIC + struct.pack("<I", len(header)) + header + t.tobytes() + q.tobytes() + blobs
-        )
+        f.write(MAGIC + struct.pack("<I", len(header)) + header + t.tobytes() + q.tobytes() + blobs)
         f.flush()
         os.fsync(f.fileno())
 
@@ -237,9 +235,7 @@ class TrialWriter:
         ``acc`` (m/s²) {sensor: (n, 3)} when the device delivers them."""
         if time_s.size == 0:
             return
-        chunk = Chunk(
-            self._seq, time_s, {s: quats[s] for s in self.sensors}, gyro=gyro, acc=acc
-        )
+        chunk = Chunk(self._seq, time_s, {s: quats[s] for s in self.sensors}, gyro=gyro, acc=acc)
         self._seq += 1
         self._queue.append(chunk)
         if self.problem is not None:

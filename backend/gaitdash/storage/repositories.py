@@ -57,6 +57,7 @@ from .types import jsonable, utcnow
 
 M = TypeVar("M", bound=Base)
 
+
 class Samples(tuple[np.ndarray, dict[str, np.ndarray]]):
     """A stretch of stored samples: unpacks as ``(time_s (n,), {sensor: (n, 4) quaternions})``
     and carries the optional raw signals as ``gyro`` (rad/s) and ``acc`` (m/s²), {sensor:

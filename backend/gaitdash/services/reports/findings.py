@@ -29,7 +29,9 @@ def swap_lines(summary: AnalysisSummary) -> list[str]:
             "page can swap them and recompute."
         )
     if sw.applied:
-        pairs = ", ".join(f"{_sensor(k)} from the {_sensor(v)} sensor" for k, v in sw.applied.items())
+        pairs = ", ".join(
+            f"{_sensor(k)} from the {_sensor(v)} sensor" for k, v in sw.applied.items()
+        )
         out.append(f"Swap correction applied by the clinician: {pairs}.")
     if not sw.findings:
         out.append(
