@@ -21,6 +21,12 @@ from gaitdash.storage.repositories import (
 )
 
 
+def _rows(rec, mask):
+    """Quaternions, gyroscope and accelerometer of the rows ``mask``, as stored chunks take
+    them (the simulator's walk has all three for every sensor)."""
+    return tuple({k: v[mask] for k, v in d.items()} for d in (rec.quaternions, rec.gyro, rec.acc))
+
+
 @dataclass
 class Built:
     factory: object
@@ -79,9 +85,7 @@ def add_session(
             verdict="accepted",
             pelvis_tilt_deg=3.0,
         )
-        CalibrationRepo(s).append_chunk(
-            cal.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in q.items()}
-        )
+        CalibrationRepo(s).append_chunk(cal.id, 0, t[cal_mask], *_rows(rec, cal_mask))
         session_id, cal_id = sess.id, cal.id
     trial_ids = []
     for k in range(n_trials):
@@ -93,7 +97,7 @@ def add_session(
             for seq, c in enumerate(np.arange(a, b, 1.0)):
                 m = (t > c) & (t <= min(c + 1.0, b))
                 if m.any():
-                    TrialRepo(s).append_chunk(tr.id, seq, t[m], {n: v[m] for n, v in q.items()})
+                    TrialRepo(s).append_chunk(tr.id, seq, t[m], *_rows(rec, m))
             TrialRepo(s).stop(tr.id)
             trial_ids.append(tr.id)
         SessionStore(factory).analyse_trial(trial_ids[-1])

@@ -3,6 +3,7 @@ normals by age and sex), against the shipped sources."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
@@ -43,3 +44,25 @@ def test_stride_length_is_the_walkway_row_of_the_age_and_sex(age, sex, line_star
     # children keep the walkway speed (Fukuchi has adults only)
     child = normative.spatiotemporal_ranges(8, sex)
     assert child["speed_m_s"]["source"].startswith("walkway normals")
+
+
+@pytest.mark.skipif(not shutil.which("pdftotext"), reason="poppler not installed")
+def test_a_normal_simulated_walk_is_not_flagged(built, tmp_path):
+    """The simulator's normal walk (1.27 m/s, 1.40 m strides) lies inside the patient's
+    normal ranges: the PDF prints speed and stride length without LOW / HIGH."""
+    from gaitdash.core.summary import AnalysisSummary
+    from gaitdash.services import reports
+
+    from tests.reports.test_reports import pdftotext
+
+    data = reports.load_session_report(built.read_factory, built.session_ids[0])
+    summary = AnalysisSummary.from_dict(data.trial.summary)
+    ranges = normative.spatiotemporal_ranges(data.age_years, data.patient["sex"])
+    for pid in ("speed_m_s", "stride_length_m"):
+        for side in ("right", "left"):
+            v = summary.sides[side].value(pid).mean
+            assert ranges[pid]["low"] <= v <= ranges[pid]["high"], (pid, side, v, ranges[pid])
+    lines = pdftotext(reports.session_pdf(data), tmp_path, layout=True).splitlines()
+    for heading in ("Walking speed", "Stride length"):
+        (row,) = [ln for ln in lines if ln.strip().startswith(heading)]
+        assert "LOW" not in row and "HIGH" not in row and "–" in row, row
