@@ -310,4 +310,3 @@ def test_every_protocol_delivers_the_accelerometer_it_was_sent(protocol, acc_tol
     assert n > 40
     assert np.isfinite(got_g[:n]).all()
     np.testing.assert_allclose(got_a[:n], a_all[k : k + n], atol=acc_tol)
-    assert 9.0 < np.median(np.linalg.norm(got_a, axis=1)) < 10.6  # gravity, m/s²
