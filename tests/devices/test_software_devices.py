@@ -67,6 +67,10 @@ def test_replay_delivers_the_recording(recording_csv, sink):
         q = np.concatenate([b.quaternions for b in sink.of(s)])
         assert np.allclose(t, rec.time_s - rec.time_s[0])
         assert np.allclose(q, rec.quaternions[s])
+        # the recording's gyroscope and accelerometer columns come along
+        assert rec.gyro[s].shape == rec.acc[s].shape == (rec.n_samples, 3)
+        assert np.array_equal(np.concatenate([b.gyro_rad_s for b in sink.of(s)]), rec.gyro[s])
+        assert np.array_equal(np.concatenate([b.acc_m_s2 for b in sink.of(s)]), rec.acc[s])
     assert any(not st.connected and "end of the recording" in st.message for _, st in sink.statuses)
 
 
