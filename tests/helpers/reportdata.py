@@ -64,7 +64,7 @@ def add_session(
         from gaitdash.core.swaps import apply_swaps
 
         rec = apply_swaps(rec, tuple(swap))
-    t, q = rec.time_s, rec.quaternions
+    t = rec.time_s
     sensors = list(rec.sensors)
     with unit_of_work(factory) as s:
         sess = SessionRepo(s).create(
