@@ -66,7 +66,7 @@ SWAP_RETRY_S = 4.0
 SWAP_GIVE_UP_S = 40.0
 #: the live strides (status message ``strides``): the last ``LIVE_STRIDES_N`` strides of each
 #: foot in the last ``LIVE_STRIDES_WINDOW_S`` of recorded samples, recomputed every
-#: ``LIVE_STRIDES_EVERY_S`` (about 2 ms of numpy per foot and second of window, off the loop)
+#: ``LIVE_STRIDES_EVERY_S`` (about 5 ms per foot on a worker thread: bench/raw_signals.py)
 LIVE_STRIDES_WINDOW_S = 8.0
 LIVE_STRIDES_EVERY_S = 2.0
 LIVE_STRIDES_N = 3
@@ -592,13 +592,17 @@ class SessionEngine:
     async def _compute_strides(self, trial_id: int | None) -> None:
         parts = list(self._stride_parts)
         t = np.concatenate([p.time_s for p in parts])
+        pairs = ([(p, p.gyro) for p in parts], [(p, p.acc) for p in parts])
+
+        def nan3(p: Frames) -> np.ndarray:  # a part without raw signals: NaN rows, left out
+            return np.full((p.n, 3), np.nan)
 
         def compute() -> dict:
-            out = {}
+            out: dict[str, dict] = {}
             for f in self._feet:
-                g = np.concatenate([p.gyro[f] for p in parts if p.gyro is not None])
-                a = np.concatenate([p.acc[f] for p in parts if p.acc is not None])
-                out[f] = last_strides(t, g, a, LIVE_STRIDES_N).to_dict()
+                g, a = ([nan3(p) if d is None else d[f] for p, d in raw] for raw in pairs)
+                res = last_strides(t, np.concatenate(g), np.concatenate(a), LIVE_STRIDES_N)
+                out[f] = res.to_dict()
             return out
 
         try:
