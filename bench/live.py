@@ -61,6 +61,7 @@ def start_emulator(rate: float, link_dir: Path) -> tuple[subprocess.Popen, dict]
             str(link_dir),
             "--standing",
             "--no-gyro",
+            "--no-acc",  # quaternion lines only, as the figures in docs/server.md
             "--tick-s",
             str(1.0 / rate),
         ],
