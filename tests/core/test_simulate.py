@@ -159,8 +159,8 @@ from gaitdash.core.simulate import (  # noqa: E402
     GaitStream,
     body_dimensions,
     kinematic_stride_length_m,
+    simulated_strides,
 )
-from gaitdash.core.trajectory import foot_trajectory, stride_parameters  # noqa: E402
 
 _EXACT = {"noise_deg": 0.0, "sign_flips": False}
 
@@ -231,10 +231,10 @@ def test_stance_foot_is_still_and_on_the_floor(exact_walk):
         v = np.linalg.norm(np.gradient(p, t, axis=0), axis=1)
         hs = w.events[side]["heel_strike"]
         stride = np.diff(hs)
-        # mid-stance: 15-33 % of each stride (foot flat, the other foot swinging)
+        # mid-stance: 14-28 % of each stride (foot flat, the other foot swinging)
         mid = np.zeros(t.size, bool)
         for a, d in zip(hs[:-1], stride, strict=True):
-            mid |= (t >= a + 0.15 * d) & (t <= a + 0.33 * d)
+            mid |= (t >= a + 0.14 * d) & (t <= a + 0.28 * d)
         assert np.percentile(v[mid], 95) < 0.005  # m/s
         assert v[~mid].max() > 3.0  # swing
         contact = w.positions[f"{side}_contact"][mid, 2]
@@ -270,14 +270,9 @@ def test_turns_turn_the_path(exact_walk):
 
 def _stride_errors(walk):
     errs = []
-    t = walk.time_s
     for side in ("right", "left"):
-        s = f"{side}_foot"
-        tr = foot_trajectory(t, walk.gyro[s], walk.acc[s], walk.quaternions[s])
-        st = walk.strides[side]
-        to = np.searchsorted(t, walk.events[side]["toe_off"])
-        sp = stride_parameters(tr, st["start_idx"], st["end_idx"], to)
-        errs.append(sp.stride_length_m - st["stride_length_m"])
+        sp = simulated_strides(walk, side)[1]
+        errs.append(sp.stride_length_m - walk.strides[side]["stride_length_m"])
     return np.concatenate(errs)
 
 
@@ -306,7 +301,7 @@ def test_stream_chunks_give_the_one_shot_output_across_boundaries():
     whole = one.next_imu(900)
     cut = _stream()
     cut.walking = True
-    parts = [cut.next_imu(n) for n in (1, 137, 250, 61, 451)]
+    parts = [cut.next_imu(n) for n in (1, 0, 137, 250, 61, 451)]
     np.testing.assert_allclose(np.concatenate([c.time_s for c in parts]), whole.time_s)
     for s in whole.acc:
         for kind in ("quaternions", "gyro", "acc"):
