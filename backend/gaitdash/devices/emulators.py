@@ -53,7 +53,6 @@ from .decoders import (
     witmotion_checksum,
     xbus_checksum,
 )
-from .simulator import ImuAhead
 
 PROTOCOLS = ("serial-text", "xsens-mti", "witmotion")
 
@@ -290,7 +289,6 @@ class DeviceEmulator:
         self._rng = np.random.default_rng(seed)
         self._stream = GaitStream(self.sample_rate_hz, seed=seed, noise_deg=noise_deg)
         self._stream.walking = walking
-        self._ahead = ImuAhead(self._stream)  # computed 50 ms at a time, written when due
         self._drift = {
             k: (drift_ppm.get(k, 0.0) if isinstance(drift_ppm, dict) else drift_ppm)
             for k in self._ports
@@ -389,7 +387,7 @@ class DeviceEmulator:
             if due <= 0:
                 continue
             with self._lock:
-                imu = self._ahead.take(due)
+                imu = self._stream.next_imu(due)
                 t, quats = imu.time_s, imu.quaternions
                 k += due
                 gyros = {s: imu.gyro[s] for s in self.sensors} if self.gyro else {}

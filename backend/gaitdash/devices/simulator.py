@@ -18,7 +18,7 @@ import numpy as np
 
 from ..core.errors import CoreError
 from ..core.segments import SENSORS
-from ..core.simulate import PRESETS, GaitStream, ImuChunk
+from ..core.simulate import PRESETS, GaitStream
 from .base import Device, DeviceConfigError, Option, SampleBatch, SensorStatus, join, log
 from .tracking import SensorTracker
 
@@ -26,11 +26,6 @@ from .tracking import SensorTracker
 BATCH_INTERVAL_S = 0.01
 #: how often on_status is called while nothing changes
 STATUS_INTERVAL_S = 1.0
-#: the simulator computes its walk this far ahead of the samples it delivers (s): each
-#: forward-kinematic step has a fixed cost, so fewer, longer steps cost less CPU (about 78 %
-#: of a core at 100 Hz computing each 10 ms tick, 20 % computing 50 ms at a time, on the
-#: 2-core test machine); walking / standing takes effect up to this much later
-COMPUTE_AHEAD_S = 0.05
 
 
 class _TimedSource(Device):
@@ -222,11 +217,8 @@ class SimulatorDevice(_TimedSource):
         except CoreError as exc:
             raise DeviceConfigError(str(exc)) from None
         self._k = 0
-        self._ahead = ImuAhead(self._stream)
 
     def _produce(self, start: float, now: float) -> bool:
-        """Deliver the samples due by ``now`` (computed ahead by :class:`ImuAhead`; each
-        sample is still delivered only when it is due)."""
         stream = self._stream
         assert stream is not None, "_prepare() runs before the first _produce()"
         rate = stream.sample_rate_hz
@@ -234,7 +226,7 @@ class SimulatorDevice(_TimedSource):
         if due <= 0:
             return True
         stream.walking = self._walking
-        imu = self._ahead.take(due)
+        imu = stream.next_imu(due)
         self._k += due
         t = imu.time_s
         host = start + t
@@ -242,49 +234,6 @@ class SimulatorDevice(_TimedSource):
             src = self._swap.get(sensor, sensor)
             self._deliver(sensor, t, imu.quaternions[src], now, host, imu.gyro[src], imu.acc[src])
         return True
-
-
-class ImuAhead:
-    """A :class:`~gaitdash.core.simulate.GaitStream`'s samples, computed ``ahead_s`` at a time.
-
-    :meth:`take` returns the next ``n`` samples; the stream is stepped only when fewer are
-    buffered, by at least ``ahead_s`` of samples (a forward-kinematic step costs about the
-    same for 1 sample as for 10). A change of ``stream.walking`` reaches the samples at most
-    ``ahead_s`` later.
-    """
-
-    def __init__(self, stream: GaitStream, ahead_s: float = COMPUTE_AHEAD_S):
-        self.stream = stream
-        self.ahead_n = max(1, round(ahead_s * stream.sample_rate_hz))
-        self._buf: ImuChunk | None = None
-
-    def take(self, n: int) -> ImuChunk:
-        have = 0 if self._buf is None else self._buf.time_s.size
-        if have < n:
-            more = self.stream.next_imu(max(n - have, self.ahead_n))
-            self._buf = more if self._buf is None else _chunk(self._buf, more, slice(None))
-        buf = self._buf
-        assert buf is not None
-        self._buf = _chunk(buf, None, slice(n, None)) if buf.time_s.size > n else None
-        return _chunk(buf, None, slice(0, n))
-
-
-def _chunk(a: ImuChunk, b: ImuChunk | None, sl: slice) -> ImuChunk:
-    """``a`` followed by ``b`` (when given), rows ``sl``."""
-
-    def rows(x: np.ndarray, y: np.ndarray | None) -> np.ndarray:
-        return (x if y is None else np.concatenate([x, y]))[sl]
-
-    def each(x: dict, y: dict | None) -> dict:
-        return {k: rows(v, None if y is None else y[k]) for k, v in x.items()}
-
-    return ImuChunk(
-        rows(a.time_s, None if b is None else b.time_s),
-        each(a.quaternions, None if b is None else b.quaternions),
-        each(a.angles, None if b is None else b.angles),
-        each(a.gyro, None if b is None else b.gyro),
-        each(a.acc, None if b is None else b.acc),
-    )
 
 
 class ReplayDevice(_TimedSource):
