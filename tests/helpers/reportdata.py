@@ -21,6 +21,12 @@ from gaitdash.storage.repositories import (
 )
 
 
+def _rows(rec, mask):
+    """Quaternions, gyroscope and accelerometer of the rows ``mask``, as stored chunks take
+    them (the simulator's walk has all three for every sensor)."""
+    return tuple({k: v[mask] for k, v in d.items()} for d in (rec.quaternions, rec.gyro, rec.acc))
+
+
 @dataclass
 class Built:
     factory: object
@@ -32,19 +38,21 @@ class Built:
     trial_ids: list  #: per session, a list of trial ids
 
 
-def _calibration(s, session_id, t, q) -> int:
-    """The first 5 s of a simulated recording stored as the session's accepted calibration."""
+def _calibration(s, session_id, rec) -> int:
+    """The first 5 s of a simulated recording stored as the session's accepted calibration
+    (quaternions, gyroscope and accelerometer)."""
+    t = rec.time_s
     cal_mask = t <= 5.0
     cal = CalibrationRepo(s).create(
         session_id,
         window_start_s=float(t[0]),
         window_end_s=float(t[cal_mask][-1]),
         offsets={},
-        spread_deg={k: 0.2 for k in q},
+        spread_deg={k: 0.2 for k in rec.quaternions},
         verdict="accepted",
         pelvis_tilt_deg=3.0,
     )
-    CalibrationRepo(s).append_chunk(cal.id, 0, t[cal_mask], {k: v[cal_mask] for k, v in q.items()})
+    CalibrationRepo(s).append_chunk(cal.id, 0, t[cal_mask], *_rows(rec, cal_mask))
     return cal.id
 
 
@@ -81,12 +89,22 @@ def add_session(
     preset="normal",
     notes="Walks without aid.",
     started_at=None,
+    turns=(),
+    swap=(),
 ):
     """A session with one calibration (5 s standing) and ``n_trials`` walking trials cut from
-    one simulated walk, stored in 1 s chunks and analysed."""
-    walk = simulate_walk(duration_s=5.0 + n_trials * trial_s + 1, seed=seed, preset=preset)
+    one simulated walk, stored in 1 s chunks and analysed. ``turns`` as
+    ``SimulationSettings.turns``; ``swap`` pairs of sensors whose samples are exchanged
+    (sensors put on the wrong segments)."""
+    walk = simulate_walk(
+        duration_s=5.0 + n_trials * trial_s + 1, seed=seed, preset=preset, turns=tuple(turns)
+    )
     rec = walk.recording()
-    t, q = rec.time_s, rec.quaternions
+    if swap:
+        from gaitdash.core.swaps import apply_swaps
+
+        rec = apply_swaps(rec, tuple(swap))
+    t = rec.time_s
     sensors = list(rec.sensors)
     with unit_of_work(factory) as s:
         sess = SessionRepo(s).create(
@@ -97,7 +115,7 @@ def add_session(
             sensor_placement={"pelvis": "sacrum, belt", "right_thigh": "lateral thigh, strap"},
             started_at=started_at,
         )
-        session_id, cal_id = sess.id, _calibration(s, sess.id, t, q)
+        session_id, cal_id = sess.id, _calibration(s, sess.id, rec)
     trial_ids = []
     for k in range(n_trials):
         a, b = 5.0 + k * trial_s, 5.0 + (k + 1) * trial_s
@@ -108,7 +126,7 @@ def add_session(
             for seq, c in enumerate(np.arange(a, b, 1.0)):
                 m = (t > c) & (t <= min(c + 1.0, b))
                 if m.any():
-                    TrialRepo(s).append_chunk(tr.id, seq, t[m], {n: v[m] for n, v in q.items()})
+                    TrialRepo(s).append_chunk(tr.id, seq, t[m], *_rows(rec, m))
             TrialRepo(s).stop(tr.id)
             trial_ids.append(tr.id)
         SessionStore(factory).analyse_trial(trial_ids[-1])
@@ -170,17 +188,17 @@ def add_walk(
         duration_s=5.0 + seconds, seed=seed, preset=preset, stride_time_s=stride_time_s
     )
     rec = walk.recording()
-    t, q = rec.time_s, rec.quaternions
+    t = rec.time_s
     sensors = list(rec.sensors)
     with unit_of_work(factory) as s:
-        cal_id = _calibration(s, session_id, t, q)
+        cal_id = _calibration(s, session_id, rec)
         tr = TrialRepo(s).create(
             session_id, sensors=sensors, sample_rate_hz=100.0, calibration_id=cal_id
         )
         for seq, c in enumerate(np.arange(5.0, 5.0 + seconds, 1.0)):
             m = (t > c) & (t <= c + 1.0)
             if m.any():
-                TrialRepo(s).append_chunk(tr.id, seq, t[m], {n: v[m] for n, v in q.items()})
+                TrialRepo(s).append_chunk(tr.id, seq, t[m], *_rows(rec, m))
         TrialRepo(s).stop(tr.id)
         trial_id = tr.id
     if analyse:

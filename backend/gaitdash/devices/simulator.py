@@ -102,6 +102,7 @@ class _TimedSource(Device):
         now: float,
         due: np.ndarray,
         gyro: np.ndarray | None = None,
+        acc: np.ndarray | None = None,
     ) -> None:
         batch = SampleBatch(
             sensor,
@@ -109,6 +110,7 @@ class _TimedSource(Device):
             np.array(q, dtype=float),
             np.full(t.shape[0], now),
             None if gyro is None else np.array(gyro, float),
+            None if acc is None else np.array(acc, float),
         )
         self._tracker(sensor).record(batch, sample_host_s=due)
         self._emit_samples(batch)
@@ -122,7 +124,9 @@ class _TimedSource(Device):
 
 
 class SimulatorDevice(_TimedSource):
-    """Seven simulated sensors (pelvis, both legs) in real time, standing until told to walk."""
+    """Seven simulated sensors (pelvis, both legs) in real time, standing until told to walk:
+    orientation, gyroscope (rad/s) and accelerometer (m/s²) of every sensor
+    (:meth:`~gaitdash.core.simulate.GaitStream.next_imu`)."""
 
     NAME = "simulator"
     supports_walking = True
@@ -131,6 +135,15 @@ class SimulatorDevice(_TimedSource):
         "preset": Option(str, "normal", f"gait pattern: {', '.join(PRESETS)}"),
         "stride_time_s": Option(float, None, "stride time in seconds (default: the preset's)"),
         "noise_deg": Option(float, 0.2, "orientation noise per sample, degrees RMS"),
+        "walking_speed_m_s": Option(
+            float,
+            None,
+            "true walking speed, 0.1 to 3 m/s (sets the stride time; default: the preset's "
+            "stride time, about 1.2 m/s for 'normal')",
+        ),
+        "height_m": Option(
+            float, 1.75, "the simulated walker's height, 1.0 to 2.3 m (leg lengths)"
+        ),
         "seed": Option(int, None, "random seed (same seed, same mountings and noise)"),
         "swap": Option(
             str,
@@ -164,6 +177,14 @@ class SimulatorDevice(_TimedSource):
             raise DeviceConfigError(
                 f"stride_time_s must be between 0.5 and 3 s, got {o['stride_time_s']:g}"
             )
+        if o["walking_speed_m_s"] is not None and not 0.1 <= o["walking_speed_m_s"] <= 3.0:
+            raise DeviceConfigError(
+                f"walking_speed_m_s must be between 0.1 and 3 m/s, got {o['walking_speed_m_s']:g}"
+            )
+        if not 1.0 <= o["height_m"] <= 2.3:
+            raise DeviceConfigError(
+                f"height_m must be between 1.0 and 2.3 m, got {o['height_m']:g}"
+            )
         if not 0 <= o["noise_deg"] <= 10:
             raise DeviceConfigError(f"noise_deg must be between 0 and 10, got {o['noise_deg']:g}")
         self._walking = False
@@ -190,6 +211,8 @@ class SimulatorDevice(_TimedSource):
                 stride_time_s=o["stride_time_s"],
                 noise_deg=o["noise_deg"],
                 seed=o["seed"],
+                height_m=o["height_m"],
+                walking_speed_m_s=o["walking_speed_m_s"],
             )
         except CoreError as exc:
             raise DeviceConfigError(str(exc)) from None
@@ -203,11 +226,13 @@ class SimulatorDevice(_TimedSource):
         if due <= 0:
             return True
         stream.walking = self._walking
-        t, quats, _ = stream.next(due)
+        imu = stream.next_imu(due)
         self._k += due
+        t = imu.time_s
         host = start + t
         for sensor in SENSORS:
-            self._deliver(sensor, t, quats[self._swap.get(sensor, sensor)], now, host)
+            src = self._swap.get(sensor, sensor)
+            self._deliver(sensor, t, imu.quaternions[src], now, host, imu.gyro[src], imu.acc[src])
         return True
 
 
@@ -291,7 +316,7 @@ class ReplayDevice(_TimedSource):
                 t = self._t[sl] + offset
                 due = start + t / speed
                 for sensor in self.sensors:
-                    gyro = self._rec.gyro.get(sensor)
+                    gyro, acc = self._rec.gyro.get(sensor), self._rec.acc.get(sensor)
                     self._deliver(
                         sensor,
                         t,
@@ -299,6 +324,7 @@ class ReplayDevice(_TimedSource):
                         now,
                         due,
                         None if gyro is None else gyro[sl],
+                        None if acc is None else acc[sl],
                     )
                 self._i = j
             if self._i < n:

@@ -39,6 +39,7 @@ import numpy as np
 from ..core.angles import joint_angles
 from ..core.calibration import Calibration, calibrate
 from ..core.errors import CalibrationError
+from ..core.recent_strides import last_strides
 from ..core.segments import analysable_sides
 from ..core.swaps import detect_swaps_calibrated
 from ..devices.base import SampleBatch
@@ -63,27 +64,75 @@ STOP_STORE_WAIT_S = 3.0
 SWAP_CHECK_S = 9.0
 SWAP_RETRY_S = 4.0
 SWAP_GIVE_UP_S = 40.0
+#: the live strides (status message ``strides``): the last ``LIVE_STRIDES_N`` strides of each
+#: foot in the last ``LIVE_STRIDES_WINDOW_S`` of recorded samples, recomputed every
+#: ``LIVE_STRIDES_EVERY_S`` (about 5 ms per foot on a worker thread: bench/raw_signals.py)
+LIVE_STRIDES_WINDOW_S = 8.0
+LIVE_STRIDES_EVERY_S = 2.0
+LIVE_STRIDES_N = 3
 
 
 @dataclass
 class Frames:
-    """Aligned samples: (n,) times in seconds and {sensor: (n, 4)} quaternions."""
+    """Aligned samples: (n,) times in seconds and {sensor: (n, 4)} quaternions; ``gyro``
+    (rad/s) / ``acc`` (m/s²) {sensor: (n, 3)} sensor frame, NaN rows where missing, None
+    when the device delivers none."""
 
     time_s: np.ndarray
     quats: dict[str, np.ndarray]
+    gyro: dict[str, np.ndarray] | None = None
+    acc: dict[str, np.ndarray] | None = None
 
     @property
     def n(self) -> int:
         return int(self.time_s.size)
 
+    def select(self, keep: np.ndarray) -> Frames:
+        """The rows where ``keep`` is True (a boolean mask)."""
+
+        def sel(d):
+            return None if d is None else {s: v[keep] for s, v in d.items()}
+
+        return Frames(self.time_s[keep], sel(self.quats) or {}, sel(self.gyro), sel(self.acc))
+
     @staticmethod
     def concat(parts: list[Frames], sensors) -> Frames:
         if not parts:
             return Frames(np.empty(0), {s: np.empty((0, 4)) for s in sensors})
+
+        def cat(name: str, width: int):
+            got = [getattr(p, name) for p in parts]
+            if all(g is None for g in got):
+                return None
+            return {
+                s: np.concatenate(
+                    [
+                        np.full((p.n, width), np.nan) if g is None else g[s]
+                        for p, g in zip(parts, got, strict=True)
+                    ]
+                )
+                for s in sensors
+            }
+
         return Frames(
             np.concatenate([p.time_s for p in parts]),
             {s: np.concatenate([p.quats[s] for p in parts]) for s in sensors},
+            cat("gyro", 3),
+            cat("acc", 3),
         )
+
+
+def _cat_raw(values: list, batches: list) -> np.ndarray | None:
+    """Concatenated raw signal rows of several batches (NaN for a batch without), None when
+    none of them has any."""
+    if all(v is None for v in values):
+        return None
+    return np.concatenate(
+        [
+            np.full((len(b), 3), np.nan) if v is None else v
+            for v, b in zip(values, batches, strict=True)
+        ]
+    )
 
 
 #: a sensor may miss at most this fraction of the calibration window (dropped packets)
@@ -124,7 +173,7 @@ def _complete_rows(frames: Frames, sensors) -> Frames:
                 "check that it is switched on and in range, then repeat"
             )
     keep = np.all(list(present.values()), axis=0)
-    return Frames(frames.time_s[keep], {s: q[keep] for s, q in frames.quats.items()})
+    return frames.select(keep)
 
 
 class SessionEngine:
@@ -171,6 +220,14 @@ class SessionEngine:
         self._swap_parts: list[Frames] = []
         self._swap_due_s: float | None = None  # trial seconds of the next check; None: done
         self._swap_busy = False
+        self._feet = [
+            f"{side}_foot" for side in ("right", "left") if f"{side}_foot" in self.sensors
+        ]
+        #: the live strides of the current trial (status ``strides``); None when not recording
+        self.live_strides: dict | None = None
+        self._stride_parts: deque[Frames] = deque()
+        self._strides_due_s = 0.0
+        self._strides_busy = False
         self._cal_parts: list[Frames] = []
         self._trial_parts: list[Frames] = []
         self.writer: TrialWriter | None = None
@@ -243,14 +300,14 @@ class SessionEngine:
             if len(batches) == 1:
                 self._ingest(batches[0])
                 continue
-            gyros = [b.gyro_rad_s for b in batches]
             self._ingest(
                 SampleBatch(
                     sensor,
                     np.concatenate([b.time_s for b in batches]),
                     np.concatenate([b.quaternions for b in batches]),
                     np.concatenate([b.received_s for b in batches]),
-                    None if any(g is None for g in gyros) else np.concatenate(gyros),
+                    _cat_raw([b.gyro_rad_s for b in batches], batches),
+                    _cat_raw([b.acc_m_s2 for b in batches], batches),
                 )
             )
 
@@ -291,9 +348,9 @@ class SessionEngine:
         keep = (t >= self._record_from_s) & (t <= self._record_until_s)
         if not keep.any():
             return
+        frames = Frames(t, rec.quaternions, rec.gyro, rec.acc)
         if not keep.all():
-            t = t[keep]
-        frames = Frames(t, {s: rec.quaternions[s][keep] for s in self.sensors})
+            frames = frames.select(keep)
         if self.state == "calibrating":
             self._cal_parts.append(frames)
             if t[-1] - self._cal_parts[0].time_s[0] >= CALIBRATION_S:
@@ -303,6 +360,7 @@ class SessionEngine:
         else:
             self._trial_parts.append(frames)
             self._swap_watch(frames)
+            self._strides_watch(frames)
             if time.monotonic() - self._last_flush >= FLUSH_S:
                 self._flush()
 
@@ -423,6 +481,9 @@ class SessionEngine:
         )
         self._trial_parts = []
         self.sensor_swaps, self._swap_parts, self._swap_due_s = None, [], SWAP_CHECK_S
+        self._stride_parts.clear()
+        self._strides_due_s = 0.0
+        self.live_strides = self._strides_block({}) if self._feet else None
         self._last_flush = time.monotonic()
         self._record_from_s, self._record_until_s = self.recorder.clock_s, np.inf
         self.state = "recording"
@@ -490,7 +551,86 @@ class SessionEngine:
             return
         frames = Frames.concat(self._trial_parts, self.sensors)
         self._trial_parts = []
-        self.writer.add(frames.time_s, frames.quats)
+        self.writer.add(frames.time_s, frames.quats, frames.gyro, frames.acc)
+
+    # --- the last strides, live ------------------------------------------------------------
+    def _strides_block(self, per_foot: dict) -> dict:
+        """The status message's ``strides``: per side the last strides' mean speed (m/s),
+        stride length (m) and count, or why there are none, in words."""
+        sides = {f.split("_")[0]: per_foot.get(f) for f in self._feet}
+        if self._feet and self._raw_missing:
+            message = "no foot gyroscope and accelerometer: walking speed is not measured"
+        elif not any(v and v["n"] for v in sides.values()):
+            message = "waiting for the first strides"
+        else:
+            message = (
+                f"live estimate over the last {LIVE_STRIDES_WINDOW_S:g} s; the trial's analysis "
+                "after Stop gives the values to report"
+            )
+        return {
+            "available": not self._raw_missing,
+            "window_s": LIVE_STRIDES_WINDOW_S,
+            "sides": sides,
+            "message": message,
+        }
+
+    @property
+    def _raw_missing(self) -> bool:
+        part = self._stride_parts[-1] if self._stride_parts else None
+        return part is not None and (part.gyro is None or part.acc is None)
+
+    def _strides_watch(self, frames: Frames) -> None:
+        """Keep the feet's last recorded samples; every ``LIVE_STRIDES_EVERY_S`` compute the
+        last strides on a worker thread."""
+        if not self._feet:
+            return
+        feet = Frames(
+            frames.time_s,
+            {},
+            None if frames.gyro is None else {f: frames.gyro[f] for f in self._feet},
+            None if frames.acc is None else {f: frames.acc[f] for f in self._feet},
+        )
+        self._stride_parts.append(feet)
+        t_end = float(frames.time_s[-1])
+        while (
+            self._stride_parts and self._stride_parts[0].time_s[-1] < t_end - LIVE_STRIDES_WINDOW_S
+        ):
+            self._stride_parts.popleft()
+        if self._raw_missing:
+            self.live_strides = self._strides_block({})
+            return
+        if t_end >= self._strides_due_s and not self._strides_busy:
+            self._strides_due_s = t_end + LIVE_STRIDES_EVERY_S
+            self._strides_busy = True
+            task = asyncio.ensure_future(self._compute_strides(self.trial_id))
+            self._background.add(task)
+            task.add_done_callback(self._background.discard)
+
+    async def _compute_strides(self, trial_id: int | None) -> None:
+        parts = list(self._stride_parts)
+        t = np.concatenate([p.time_s for p in parts])
+        pairs = ([(p, p.gyro) for p in parts], [(p, p.acc) for p in parts])
+
+        def nan3(p: Frames) -> np.ndarray:  # a part without raw signals: NaN rows, left out
+            return np.full((p.n, 3), np.nan)
+
+        def compute() -> dict:
+            out: dict[str, dict] = {}
+            for f in self._feet:
+                g, a = ([nan3(p) if d is None else d[f] for p, d in raw] for raw in pairs)
+                res = last_strides(t, np.concatenate(g), np.concatenate(a), LIVE_STRIDES_N)
+                out[f] = res.to_dict()
+            return out
+
+        try:
+            per_foot = await asyncio.to_thread(compute)
+        except Exception as exc:  # a failed estimate must never disturb the recording
+            log.warning("the live strides failed: %s", exc)
+            per_foot = {}
+        finally:
+            self._strides_busy = False
+        if self.trial_id == trial_id and self.state == "recording":
+            self.live_strides = self._strides_block(per_foot)
 
     # --- swapped sensors over the first strides ---------------------------------------------
     def _swap_watch(self, frames: Frames) -> None:
@@ -588,7 +728,11 @@ class SessionEngine:
             self.hub.publish(self._status_message())
 
     def _status_message(self) -> dict:
-        return live.status_message(self.sensor_status(), storage=self.storage_status())
+        return live.status_message(
+            self.sensor_status(),
+            storage=self.storage_status(),
+            strides=self.live_strides if self.state == "recording" else None,
+        )
 
     def storage_status(self) -> dict | None:
         """The current trial writer's storage problem in words, None when all is stored."""
@@ -630,4 +774,5 @@ class SessionEngine:
             "viewers": self.hub.n_viewers,
             "storage": self.storage_status(),
             "sensor_swaps": self.sensor_swaps,
+            "strides": self.live_strides if self.state == "recording" else None,
         }

@@ -292,16 +292,19 @@ def pooled_visit(
 
 def visit_reference(read_factory, session_id: int, reference: str | None):
     """The normal reference of a session's patient: chosen by age on the session's date, or
-    ``reference`` (``ref[:condition]``): the choice the per-trial normative endpoint makes."""
+    ``reference`` (``ref[:condition]``): the choice the per-trial normative endpoint makes.
+    Returns (reference, age in years or None, sex or None)."""
     import datetime as dt
 
     from ..storage.repositories import PatientRepo
 
     with unit_of_work(read_factory) as s:
         sess = SessionRepo(s).require(session_id)
-        birth = PatientRepo(s).require(sess.patient_id).birth_date
+        patient = PatientRepo(s).require(sess.patient_id)
+        birth, sex = patient.birth_date, patient.sex
         on = (sess.started_at or dt.datetime.now(dt.UTC)).date()
-    return normative.choose_reference(normative.age_years(birth, on), reference)
+    age = normative.age_years(birth, on)
+    return normative.choose_reference(age, reference), age, sex
 
 
 def visit_payload(
@@ -316,8 +319,8 @@ def visit_payload(
     the normal reference (as ``GET /api/trials/{id}/normative`` gives it, plus the Table 6
     flags of the pooled means) and the Gait Profile Score of the pooled mean curves."""
     v = pooled_visit(read_factory, session_id, factory=factory)
-    ref = visit_reference(read_factory, session_id, reference)
-    norm = normative.normative_payload(ref, alignment, v.curves)
+    ref, age, sex = visit_reference(read_factory, session_id, reference)
+    norm = normative.normative_payload(ref, alignment, v.curves, age, sex)
     bands = normative.bands_for(ref, alignment, v.curves)
     norm["flags"] = normative.table6_flags(ref, v.summary, bands)
     summary = v.summary.to_dict()

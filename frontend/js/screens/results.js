@@ -63,6 +63,9 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
   const sides = ["right", "left"].filter((sd) => analysis.sides && analysis.sides[sd]);
   const curves = curvesSection(sides, normative, choice, ctx,
     (sd) => `${SIDE_LABELS[sd]}: mean ± SD of ${analysis.sides[sd].cycles} cycles`);
+  // speed and stride length against the population of the patient's age (when the feet had raw signals)
+  const stNormals = h("div", { id: "st-normals" },
+    normative ? spatioNormals(analysis, sides, cat, normative.spatiotemporal || {}) : null);
   add(root, curves.section,
     // --- time line (js/timeline.js): events, cycles, turns; click a cycle to toggle it ---
     h("section", { "aria-labelledby": "timeline-h" }, h("h2", { id: "timeline-h" }, "Time line"),
@@ -71,7 +74,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
       h("section", { class: "card", "aria-labelledby": "t6-h" }, h("h2", { id: "t6-h" }, "Discrete parameters (Table 6)"),
         parameterTable(analysis, sides, cat, normative)),
       h("section", { class: "card", "aria-labelledby": "st-h" }, h("h2", { id: "st-h" }, "Spatio-temporal parameters"),
-        spatioTable(analysis, sides, cat)),
+        spatioTable(analysis, sides, cat), stNormals),
       h("section", { class: "card", "aria-labelledby": "rej-h" }, h("h2", { id: "rej-h" }, "Rejected cycles"),
         rejectionsTable(analysis, sides)),
       h("section", { class: "card wide", "aria-labelledby": "cyc-h" }, h("h2", { id: "cyc-h" }, "Cycles that count"),
@@ -163,6 +166,30 @@ export function parameterTable(a, sides, cat, normative) {
           return h("td", { class: "num", dataset: { side: sd } }, meanSd(v, p.decimals), " ",
             flagBadge(v ? v.mean : null, range, caption, p.decimals));
         }));
+    })));
+}
+
+/** The normal range of each spatio-temporal parameter that has one, with whom it comes from
+ * (population, n, ages), and LOW / HIGH where a side's mean lies outside it. */
+function spatioNormals(a, sides, cat, ranges) {
+  const rows = cat.group("spatiotemporal").filter((p) => ranges[p.id]);
+  if (!rows.length) return h("p", { class: "muted" }, "No normal ranges for spatio-temporal parameters without the patient's age.");
+  const flag = (p, sd) => {
+    const v = value(a, sd, p);
+    const m = v && typeof v === "object" ? v.mean : v;
+    if (m === null || m === undefined) return "—";
+    return m < ranges[p.id].low ? "LOW" : m > ranges[p.id].high ? "HIGH" : "within";
+  };
+  return h("table", { class: "data spatio-normals", id: "spatio-normals" },
+    h("caption", {}, "Normal ranges (mean ± 1 SD of healthy people)"),
+    h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"), h("th", { scope: "col", class: "num" }, "Normal range"),
+      sides.map((sd) => h("th", { scope: "col" }, SIDE_LABELS[sd])), h("th", { scope: "col" }, "Compared with"))),
+    h("tbody", {}, rows.map((p) => {
+      const r = ranges[p.id];
+      return h("tr", {}, h("th", { scope: "row" }, p.heading),
+        h("td", { class: "num" }, `${num(r.low, p.decimals)}–${num(r.high, p.decimals)} ${p.unit}`),
+        sides.map((sd) => h("td", {}, flag(p, sd))),
+        h("td", { class: "muted" }, r.source));
     })));
 }
 

@@ -194,5 +194,7 @@ def trial_normative_payload(
         on = (sess.started_at or dt.datetime.now(dt.UTC)).date()
         a = AnalysisRepo(s).latest_for_trial(trial_id)
         curves = a.curves if a is not None else {}
-    ref = norm.choose_reference(norm.age_years(birth, on), reference)
-    return norm.normative_payload(ref, alignment, curves)
+        sex = patient.sex
+    age = norm.age_years(birth, on)
+    ref = norm.choose_reference(age, reference)
+    return norm.normative_payload(ref, alignment, curves, age, sex)
