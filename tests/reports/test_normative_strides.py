@@ -56,7 +56,7 @@ def test_a_normal_simulated_walk_is_not_flagged(built, tmp_path):
     from tests.reports.test_reports import pdftotext
 
     data = reports.load_session_report(built.read_factory, built.session_ids[0])
-    summary = AnalysisSummary.from_dict(data.trial.summary)
+    summary = AnalysisSummary.from_dict(data.summary)  # the pooled walks
     ranges = normative.spatiotemporal_ranges(data.age_years, data.patient["sex"])
     for pid in ("speed_m_s", "stride_length_m"):
         for side in ("right", "left"):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import shutil
 
 import pytest
-from gaitdash.core.summary import AnalysisSummary
 from gaitdash.services import reports
 from gaitdash.services.reports.findings import swap_lines, turn_lines
 
@@ -39,7 +38,7 @@ def _flat(text: str) -> str:
 @needs_poppler
 def test_pdf_names_the_swap_and_the_turn(turned_swapped, tmp_path):
     data, pdf = turned_swapped
-    summary = AnalysisSummary.from_dict(data.trial.summary)
+    (summary,) = data.walk_summaries.values()  # the one walk's own analysis
     # the analysis found them (core/swaps.py, core/turns.py): the report must say so
     assert summary.sensor_swaps is not None and summary.sensor_swaps.findings
     assert len(summary.turns) == 1
@@ -66,6 +65,20 @@ def test_pdf_names_the_swap_and_the_turn(turned_swapped, tmp_path):
 def test_plain_walk_says_no_swap_and_no_turn(tmp_path):
     built = build(tmp_path / "plain", sessions=1)
     data = reports.load_session_report(built.read_factory, built.session_ids[0])
-    summary = AnalysisSummary.from_dict(data.trial.summary)
+    (summary,) = data.walk_summaries.values()
     assert swap_lines(summary) == ["Sensor check: no sign of swapped sensors."]
     assert turn_lines(summary)[0] == "Turns: none detected."
+
+
+@needs_poppler
+def test_each_pooled_walk_has_its_own_check(tmp_path):
+    """A visit of two walks: the PDF names the check and the turns per walk, from each walk's
+    own stored analysis (a pooled summary has no swap check of its own)."""
+    built = build(tmp_path / "two", sessions=1, n_trials=2)
+    data = reports.load_session_report(built.read_factory, built.session_ids[0])
+    assert sorted(data.walk_summaries) == sorted(built.trial_ids[0])
+    text = _flat(pdftotext(reports.session_pdf(data), tmp_path))
+    for n in (1, 2):
+        assert f"Walk {n}: Sensor check: no sign of swapped sensors." in text
+        assert f"Walk {n}: Turns: none detected." in text
+    assert "not done (this analysis was stored before" not in text

@@ -26,7 +26,7 @@ def _old_visit(path):
     of today have columns 0003 does not)."""
     url = sqlite_url(path)
     migrate.upgrade(url, "0003")
-    rec = simulate_walk(duration_s=25, seed=7).recording()
+    rec = simulate_walk(duration_s=25, seed=7).recording(imu=False)  # 0003 stored quaternions only
     t, q, sensors = rec.time_s, rec.quaternions, list(rec.sensors)
     cal = t <= 5.0
     result = analyze(rec)

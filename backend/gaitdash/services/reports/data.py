@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
 
+from ...core.summary import AnalysisSummary
 from ...storage.db import unit_of_work
 from ...storage.repositories import (
     AnalysisRepo,
@@ -39,6 +40,8 @@ class SessionData:
     reference: normative.Reference
     alignment: str = "published"
     extra: dict = field(default_factory=dict)
+    #: trial id -> the stored summary of each pooled walk (its own sensor check and turns)
+    walk_summaries: dict[int, AnalysisSummary] = field(default_factory=dict)
 
     @property
     def trials(self) -> list[Walk]:
@@ -156,10 +159,17 @@ def load_session_report(
             "state": sess.state,
         }
         clinician = user.username if user else None
+        walk_summaries = {}
+        for w in pooled.included:
+            a = AnalysisRepo(s).get(w.analysis_id) if w.analysis_id is not None else None
+            if a is not None:
+                walk_summaries[w.trial_id] = AnalysisSummary.from_dict(a.summary)
     on = (session["started_at"] or datetime.now(UTC)).date()
     age = normative.age_years(patient["birth_date"], on)
     ref = normative.choose_reference(age, reference)
-    return SessionData(patient, session, clinician, cals, pooled, age, ref, alignment)
+    return SessionData(
+        patient, session, clinician, cals, pooled, age, ref, alignment, {}, walk_summaries
+    )
 
 
 def report_filename(data: SessionData, kind: str = "session") -> str:

@@ -69,11 +69,18 @@ def turn_lines(summary: AnalysisSummary) -> list[str]:
     return out
 
 
-def findings_story(summary: AnalysisSummary, st: dict) -> list:
-    """The "Sensor check and turns" section: a heading and one paragraph per sentence."""
+def findings_story(walks: list[tuple[str, AnalysisSummary]], st: dict) -> list:
+    """The "Sensor check and turns" section: a heading, then per walk (``(name, summary)``,
+    e.g. ``("Walk 2", ...)``; a name of "" for a single walk) one paragraph per sentence.
+    Each walk has its own check: sensors can be swapped between two walks of a visit."""
     story: list = [P("Sensor check and turns", st["h2"])]
-    for line in swap_lines(summary):
-        story.append(P(line, st["base"] if line.startswith("WARNING") else st["small"]))
-    for line in turn_lines(summary):
-        story.append(P(line, st["small"]))
+    for name, summary in walks:
+        lead = f"{name}: " if name else ""
+        for line in swap_lines(summary):
+            warn = line.startswith("WARNING")
+            story.append(P(lead + line, st["base"] if warn else st["small"]))
+        for line in turn_lines(summary):
+            story.append(P(lead + line, st["small"]))
+    if len(story) == 1:
+        story.append(P("No walk of this report has a stored analysis to check.", st["small"]))
     return story

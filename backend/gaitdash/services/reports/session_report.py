@@ -127,7 +127,18 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
         )
     )
 
-    story += findings_story(summary, st)  # swapped sensors, turns (reports/findings.py)
+    # each pooled walk's own sensor check and turns (reports/findings.py)
+    walks = [w for w in data.visit.included if w.trial_id in data.walk_summaries]
+    story += findings_story(
+        [
+            (
+                (w.name[0].upper() + w.name[1:]) if len(walks) > 1 else "",
+                data.walk_summaries[w.trial_id],
+            )
+            for w in walks
+        ],
+        st,
+    )
 
     # normative reference statement
     story.append(P("Normal reference", st["h2"]))
