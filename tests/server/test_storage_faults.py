@@ -276,11 +276,11 @@ def test_a_full_disk_keeps_the_trial_in_memory_and_recovers_when_space_is_freed(
 
     def fill():
         filler = small_disk / "filler"
-        with open(filler, "wb") as f:
+        # unbuffered: a buffered file would retry its last block at close and raise there
+        with open(filler, "wb", buffering=0) as f:
             try:
                 while True:
                     f.write(b"\0" * 65536)
-                    f.flush()
             except OSError:
                 pass
         return filler
