@@ -1612,14 +1612,16 @@ def simulated_strides(walk: SimulatedWalk, side: str, settings=None):
     return tr, stride_parameters(tr, truth["start_idx"], truth["end_idx"], to)
 
 
-def _chunk_slice(c: ImuChunk, a: int, b: int) -> ImuChunk:
+def slice_chunk(c: ImuChunk, a: int, b: int) -> ImuChunk:
+    """Samples ``a:b`` of an :class:`ImuChunk`."""
     return ImuChunk(
         c.time_s[a:b],
         *({k: v[a:b] for k, v in d.items()} for d in (c.quaternions, c.angles, c.gyro, c.acc)),
     )
 
 
-def _join_chunks(parts: list[ImuChunk]) -> ImuChunk:
+def join_chunks(parts: list[ImuChunk]) -> ImuChunk:
+    """Consecutive :class:`ImuChunk` parts as one."""
     if len(parts) == 1:
         return parts[0]
     first = parts[0]
@@ -1820,17 +1822,17 @@ class GaitStream:
         while taken < n:
             head = self._buffer[0]
             k = min(n - taken, head.time_s.size)
-            parts.append(_chunk_slice(head, 0, k))
+            parts.append(slice_chunk(head, 0, k))
             if k == head.time_s.size:
                 self._buffer.pop(0)
             else:
-                self._buffer[0] = _chunk_slice(head, k, head.time_s.size)
+                self._buffer[0] = slice_chunk(head, k, head.time_s.size)
             taken += k
         self._buffered -= n
         self._delivered += n
         if not parts:
-            return _chunk_slice(self._block_template(), 0, 0)
-        return _join_chunks(parts)
+            return slice_chunk(self._block_template(), 0, 0)
+        return join_chunks(parts)
 
     def _block_template(self) -> ImuChunk:
         sensors = [PELVIS] + [s for side in self.sides for s in leg_sensors(side)]

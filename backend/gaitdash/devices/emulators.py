@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.segments import SENSORS
-from ..core.simulate import GaitStream
+from ..core.simulate import GaitStream, join_chunks, slice_chunk
 from .decoders import (
     MID_MTDATA2,
     STANDARD_GRAVITY_M_S2,
@@ -241,6 +241,80 @@ class PtyPair:
 
 
 # --- the emulator ---------------------------------------------------------------------------
+#: the emulator computes its samples this far ahead (s), on a thread of its own
+AHEAD_S = 0.1
+
+
+class _Ahead:
+    """The simulated samples, computed ahead on a thread of their own.
+
+    ``GaitStream`` computes in blocks of a few milliseconds each; done on the writing thread
+    at the moment a sample is due, that delayed the sample (and, when a tick was missed, sent
+    two at once), which is not what a real IMU does and showed as live delay in
+    ``bench/live.py``. The writer only takes what is ready; a change of ``walking`` reaches
+    the bytes about :data:`AHEAD_S` later.
+    """
+
+    def __init__(self, stream: GaitStream, stop: threading.Event, ahead_n: int):
+        self._stream = stream
+        self._stop = stop
+        self._ahead_n = ahead_n
+        self._chunks: deque = deque()
+        self._ready = 0
+        self._cv = threading.Condition()
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self._thread is None or not self._thread.is_alive():
+            self._thread = threading.Thread(
+                target=self._run, daemon=True, name="gaitdash-emulator-ahead"
+            )
+            self._thread.start()
+
+    def join(self) -> None:
+        with self._cv:
+            self._cv.notify_all()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+
+    def _run(self) -> None:
+        block = max(1, self._ahead_n // 2)
+        while not self._stop.is_set():
+            with self._cv:
+                while self._ready >= self._ahead_n and not self._stop.is_set():
+                    self._cv.wait(0.05)
+            if self._stop.is_set():
+                return
+            chunk = self._stream.next_imu(block)  # the slow part: outside the lock
+            with self._cv:
+                self._chunks.append(chunk)
+                self._ready += block
+                self._cv.notify_all()
+
+    def take(self, n: int):
+        """The next ``n`` samples (an ``ImuChunk``), waiting while they are computed; None
+        when the emulator stops first."""
+        with self._cv:
+            while self._ready < n:
+                if self._stop.is_set():
+                    return None
+                self._cv.wait(0.05)
+            parts, taken = [], 0
+            while taken < n:
+                head = self._chunks[0]
+                k = min(n - taken, head.time_s.size)
+                parts.append(slice_chunk(head, 0, k))
+                if k == head.time_s.size:
+                    self._chunks.popleft()
+                else:
+                    self._chunks[0] = slice_chunk(head, k, head.time_s.size)
+                taken += k
+            self._ready -= n
+            self._cv.notify_all()
+        return join_chunks(parts)
+
+
 class DeviceEmulator:
     """A GaitStream written as protocol bytes to ptys in real time, on a thread.
 
@@ -300,6 +374,7 @@ class DeviceEmulator:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._ahead = _Ahead(self._stream, self._stop, max(1, round(AHEAD_S * sample_rate_hz)))
         self.start_monotonic: float | None = None
         self.samples_written = 0
         #: (stream time of the first and last sample written, host time after the writes)
@@ -312,6 +387,7 @@ class DeviceEmulator:
     def start(self) -> DeviceEmulator:
         self._stop.clear()
         self.start_monotonic = start = time.monotonic()
+        self._ahead.start()
         self._thread = threading.Thread(
             target=self._run, args=(start,), daemon=True, name="gaitdash-emulator"
         )
@@ -323,6 +399,7 @@ class DeviceEmulator:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
+        self._ahead.join()
 
     def close(self) -> None:
         """Stop and close every pty."""
@@ -386,8 +463,10 @@ class DeviceEmulator:
             due = int((now - start) * self.sample_rate_hz) + 1 - k
             if due <= 0:
                 continue
+            imu = self._ahead.take(due)
+            if imu is None:  # stopping
+                return
             with self._lock:
-                imu = self._stream.next_imu(due)
                 t, quats = imu.time_s, imu.quaternions
                 k += due
                 gyros = {s: imu.gyro[s] for s in self.sensors} if self.gyro else {}
