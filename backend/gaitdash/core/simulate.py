@@ -1620,6 +1620,22 @@ def slice_chunk(c: ImuChunk, a: int, b: int) -> ImuChunk:
     )
 
 
+def take_samples(buffer, n: int) -> ImuChunk:
+    """Remove the first ``n`` (> 0) samples from ``buffer`` (a list or deque of consecutive
+    :class:`ImuChunk`, holding at least ``n``) and return them as one chunk."""
+    parts, taken = [], 0
+    while taken < n:
+        head = buffer[0]
+        k = min(n - taken, head.time_s.size)
+        parts.append(slice_chunk(head, 0, k))
+        if k == head.time_s.size:
+            del buffer[0]
+        else:
+            buffer[0] = slice_chunk(head, k, head.time_s.size)
+        taken += k
+    return join_chunks(parts)
+
+
 def join_chunks(parts: list[ImuChunk]) -> ImuChunk:
     """Consecutive :class:`ImuChunk` parts as one."""
     if len(parts) == 1:
@@ -1818,21 +1834,11 @@ class GaitStream:
         while self._buffered < n:
             self._buffer.append(self._block())
             self._buffered += self._block_n
-        parts, taken = [], 0
-        while taken < n:
-            head = self._buffer[0]
-            k = min(n - taken, head.time_s.size)
-            parts.append(slice_chunk(head, 0, k))
-            if k == head.time_s.size:
-                self._buffer.pop(0)
-            else:
-                self._buffer[0] = slice_chunk(head, k, head.time_s.size)
-            taken += k
         self._buffered -= n
         self._delivered += n
-        if not parts:
+        if n == 0:
             return slice_chunk(self._block_template(), 0, 0)
-        return join_chunks(parts)
+        return take_samples(self._buffer, n)
 
     def _block_template(self) -> ImuChunk:
         sensors = [PELVIS] + [s for side in self.sides for s in leg_sensors(side)]

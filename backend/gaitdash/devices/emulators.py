@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.segments import SENSORS
-from ..core.simulate import GaitStream, join_chunks, slice_chunk
+from ..core.simulate import GaitStream, take_samples
 from .decoders import (
     MID_MTDATA2,
     STANDARD_GRAVITY_M_S2,
@@ -300,19 +300,10 @@ class _Ahead:
                 if self._stop.is_set():
                     return None
                 self._cv.wait(0.05)
-            parts, taken = [], 0
-            while taken < n:
-                head = self._chunks[0]
-                k = min(n - taken, head.time_s.size)
-                parts.append(slice_chunk(head, 0, k))
-                if k == head.time_s.size:
-                    self._chunks.popleft()
-                else:
-                    self._chunks[0] = slice_chunk(head, k, head.time_s.size)
-                taken += k
+            chunk = take_samples(self._chunks, n)
             self._ready -= n
             self._cv.notify_all()
-        return join_chunks(parts)
+        return chunk
 
 
 class DeviceEmulator:
