@@ -8,13 +8,11 @@ browser context can answer ``PLOTLY_PATH`` when the server does not serve it.
 from __future__ import annotations
 
 import os
-import socket
-import subprocess
-import sys
-import time
 import urllib.error
 import urllib.request
 from pathlib import Path
+
+from tests.helpers import procs
 
 CHROMIUM = Path(os.environ.get("GAITDASH_CHROMIUM", "/usr/bin/chromium"))
 CHROMIUM_ARGS = [
@@ -29,12 +27,6 @@ CHROMIUM_ARGS = [
 PLOTLY_PATH = "/vendor/plotly.min.js"
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _get(url: str, timeout: float = 2.0) -> int:
     try:
         with urllib.request.urlopen(url, timeout=timeout) as r:
@@ -43,73 +35,25 @@ def _get(url: str, timeout: float = 2.0) -> int:
         return exc.code
 
 
-class Server:
-    """``gaitdash serve`` in a subprocess; ``url`` once /api/health answers."""
+class Server(procs.Server):
+    """The browser tests' ``gaitdash serve``: output in ``<data dir>/server.log``, and
+    enough login attempts for a module of tests."""
 
-    def __init__(self, data_dir: Path, port: int | None = None):
-        self.data_dir = Path(data_dir)
-        self.port = port or _free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.log_path = self.data_dir / "server.log"
-        self.proc: subprocess.Popen | None = None
-
-    def start(self, timeout_s: float = 40.0) -> Server:
-        self.data_dir.mkdir(parents=True, exist_ok=True)
-        env = {**os.environ, "GAITDASH_LOGIN_ATTEMPTS_PER_MINUTE": "100"}
-        self._log = open(self.log_path, "w")  # closed in stop()
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "gaitdash.cli",
-                "serve",
-                "--port",
-                str(self.port),
-                "--data-dir",
-                str(self.data_dir),
-                "--log-level",
-                "warning",
-            ],
-            stdout=self._log,
-            stderr=subprocess.STDOUT,
-            env=env,
-        )
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if self.proc.poll() is not None:
-                raise RuntimeError(
-                    f"gaitdash serve exited with {self.proc.returncode}:\n{self.log()}"
-                )
-            try:
-                if _get(f"{self.url}/api/health", timeout=1.0) == 200:
-                    return self
-            except (OSError, urllib.error.URLError):
-                pass
-            time.sleep(0.2)
-        self.stop()
-        raise RuntimeError(
-            f"gaitdash serve did not answer /api/health within {timeout_s:g} s:\n{self.log()}"
+    def __init__(self, data_dir: Path):
+        data_dir = Path(data_dir)
+        data_dir.mkdir(parents=True, exist_ok=True)
+        super().__init__(
+            data_dir,
+            env={"GAITDASH_LOGIN_ATTEMPTS_PER_MINUTE": "100"},
+            log_path=data_dir / "server.log",
         )
 
-    def log(self) -> str:
-        try:
-            return self.log_path.read_text()[-4000:]
-        except OSError:
-            return ""
+    def start(self, timeout: float = 40.0) -> Server:
+        super().start(timeout)
+        return self
 
     def serves_plotly(self) -> bool:
         return _get(f"{self.url}{PLOTLY_PATH}") == 200
-
-    def stop(self) -> None:
-        if self.proc and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(timeout=5)
-        if getattr(self, "_log", None):
-            self._log.close()
 
 
 def plotly_js() -> Path | None:

@@ -30,14 +30,19 @@ def gaitdash(*args, env=None, stdin=None, timeout=60) -> subprocess.CompletedPro
 
 
 class Server:
-    """``gaitdash serve`` on a free port; ``start()`` waits for /api/health."""
+    """``gaitdash serve`` on a free port; ``start()`` waits for /api/health.
 
-    def __init__(self, data_dir, *extra, env=None):
+    Its output goes to pipes (read by :meth:`finish`), or with ``log_path`` to that file
+    (a server that runs for a whole test module must not fill a pipe nobody reads)."""
+
+    def __init__(self, data_dir, *extra, env=None, log_path=None):
         self.data_dir = data_dir
         self.extra = [str(x) for x in extra]
         self.env = {**os.environ, **(env or {})}
         self.port = free_port()
         self.proc = None
+        self.log_path = log_path
+        self._log = None
 
     @property
     def url(self) -> str:
@@ -46,14 +51,20 @@ class Server:
     def spawn(self) -> subprocess.Popen:
         cmd = [sys.executable, "-m", "gaitdash.cli", "serve", "--port", str(self.port)]
         cmd += ["--data-dir", str(self.data_dir), "--log-level", "warning", *self.extra]
-        self.proc = subprocess.Popen(
-            cmd,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            env=self.env,
-        )
+        if self.log_path is not None:
+            self._log = open(self.log_path, "w")  # closed in stop()
+            out, err = self._log, subprocess.STDOUT
+        else:
+            out = err = subprocess.PIPE
+        self.proc = subprocess.Popen(cmd, stdout=out, stderr=err, text=True, env=self.env)
         return self.proc
+
+    def log(self) -> str:
+        """The end of the server's log file ("" without one)."""
+        try:
+            return open(self.log_path).read()[-4000:] if self.log_path else ""
+        except OSError:
+            return ""
 
     def start(self, timeout=60) -> "Server":
         self.spawn()
@@ -68,6 +79,9 @@ class Server:
                 time.sleep(0.2)
         self.proc.kill()
         out, err = self.proc.communicate()
+        if self.log_path is not None:
+            self.stop()
+            raise RuntimeError(f"server did not start within {timeout:g} s:\n{self.log()}")
         raise RuntimeError(f"server did not start: {out[-1000:]} {err[-2000:]}")
 
     def finish(self, timeout=60) -> tuple[int, str, str]:
@@ -92,3 +106,6 @@ class Server:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.communicate()
+        if self._log is not None:
+            self._log.close()
+            self._log = None
