@@ -261,6 +261,7 @@ class _Ahead:
         self._ahead_n = ahead_n
         self._chunks: deque = deque()
         self._ready = 0
+        self._wanted = 0  # what a waiting take() needs (may exceed ahead_n after a stall)
         self._cv = threading.Condition()
         self._thread: threading.Thread | None = None
 
@@ -282,7 +283,7 @@ class _Ahead:
         block = max(1, self._ahead_n // 2)
         while not self._stop.is_set():
             with self._cv:
-                while self._ready >= self._ahead_n and not self._stop.is_set():
+                while self._ready >= max(self._ahead_n, self._wanted) and not self._stop.is_set():
                     self._cv.wait(0.05)
             if self._stop.is_set():
                 return
@@ -296,10 +297,13 @@ class _Ahead:
         """The next ``n`` samples (an ``ImuChunk``), waiting while they are computed; None
         when the emulator stops first."""
         with self._cv:
+            self._wanted = n
+            self._cv.notify_all()
             while self._ready < n:
                 if self._stop.is_set():
                     return None
                 self._cv.wait(0.05)
+            self._wanted = 0
             chunk = take_samples(self._chunks, n)
             self._ready -= n
             self._cv.notify_all()
