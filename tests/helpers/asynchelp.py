@@ -2,6 +2,7 @@
 
 import asyncio
 import threading
+import time
 
 
 def run_async(coro):
@@ -26,8 +27,6 @@ def run_async(coro):
 async def wait_until(predicate, timeout_s: float, poll_s: float = 0.05) -> bool:
     """Poll ``predicate()`` on the running loop until it is true (True) or ``timeout_s``
     passes (False)."""
-    import time
-
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():

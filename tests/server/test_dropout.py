@@ -16,17 +16,8 @@ from gaitdash.storage import migrate
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import PatientRepo, SessionRepo, TrialRepo, UserRepo
 
-from tests.helpers.asynchelp import run_async
+from tests.helpers.asynchelp import run_async, wait_until
 from tests.helpers.cpuload import busy_cpu
-
-
-async def _wait(pred, timeout):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        await asyncio.sleep(0.05)
-    return False
 
 
 @pytest.mark.parametrize("busy", [False, True], ids=["idle", "busy-machine"])
@@ -55,14 +46,14 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path, busy):
         await eng.start()
         try:
             eng.begin_calibration()
-            assert await _wait(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
+            assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
             assert eng.state == "calibrated", eng.detail
             emu._stream.walking = True
             trial = await eng.start_trial()
             await asyncio.sleep(4)
             emu.mute("left_shank")
             t_mute = time.monotonic()
-            shown = await _wait(
+            shown = await wait_until(
                 lambda: any(
                     s["sensor"] == "left_shank" and not s["connected"] for s in eng.sensor_status()
                 ),
@@ -71,7 +62,7 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path, busy):
             shown_after = time.monotonic() - t_mute
             await asyncio.sleep(3)
             emu.mute("left_shank", False)
-            back = await _wait(lambda: all(s["connected"] for s in eng.sensor_status()), 3)
+            back = await wait_until(lambda: all(s["connected"] for s in eng.sensor_status()), 3)
             await asyncio.sleep(3)
             await eng.stop_trial()
             return trial, shown, shown_after, back, eng.detail
@@ -127,7 +118,7 @@ def test_a_busy_machine_loses_no_sample_of_healthy_sensors(tmp_path, protocol):
         try:
             emu._stream.walking = False
             eng.begin_calibration()
-            assert await _wait(lambda: eng.state in ("calibrated", "calibration_failed"), 20)
+            assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 20)
             assert eng.state == "calibrated", eng.detail
             emu._stream.walking = True
             trial = await eng.start_trial()

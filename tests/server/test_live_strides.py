@@ -15,8 +15,7 @@ from gaitdash.storage import migrate
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import PatientRepo, SessionRepo, UserRepo
 
-from tests.helpers.asynchelp import run_async
-from tests.server.test_swap_live import _wait
+from tests.helpers.asynchelp import run_async, wait_until
 
 
 def _db(tmp_path):
@@ -49,7 +48,7 @@ def _record(factory, uid, sid, device, walk=None, seconds=14.0):
         await eng.start()
         try:
             eng.begin_calibration()
-            assert await _wait(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
+            assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
             assert eng.state == "calibrated", eng.detail
             await eng.start_trial()
             if walk is not None:

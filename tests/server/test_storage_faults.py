@@ -32,7 +32,7 @@ from gaitdash.storage import migrate
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import PatientRepo, SessionRepo, TrialRepo, UserRepo
 
-from tests.helpers.asynchelp import run_async
+from tests.helpers.asynchelp import run_async, wait_until
 
 RATE = 100.0
 
@@ -48,22 +48,13 @@ def _db(path):
     return factory, uid, sid
 
 
-async def _wait(pred, timeout):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        await asyncio.sleep(0.05)
-    return False
-
-
 async def _calibrated_engine(factory, uid, sid, spill_dir):
     device = create_device("simulator", sample_rate_hz=RATE, seed=3)
     store = SessionStore(factory, uid, "physio", spill_dir=spill_dir)
     eng = SessionEngine(sid, device, store, asyncio.get_running_loop())
     await eng.start()
     eng.begin_calibration()
-    assert await _wait(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
+    assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
     assert eng.state == "calibrated", eng.detail
     return eng
 
@@ -102,11 +93,11 @@ def test_a_locked_database_keeps_the_trial_on_disk_and_stores_it_afterwards(tmp_
             locker.execute("BEGIN EXCLUSIVE")
             t_lock = time.monotonic()
             try:
-                assert await _wait(lambda: eng.storage_status() is not None, 12)
+                assert await wait_until(lambda: eng.storage_status() is not None, 12)
                 seen["first"] = eng.storage_status()
-                assert await _wait(lambda: spill_path(spill_dir, trial).exists(), 5)
+                assert await wait_until(lambda: spill_path(spill_dir, trial).exists(), 5)
                 # past the 5 s busy timeout: writes now fail, not just wait
-                assert await _wait(lambda: eng.writer.error is not None, 10)
+                assert await wait_until(lambda: eng.writer.error is not None, 10)
                 await asyncio.sleep(max(0.0, 8.0 - (time.monotonic() - t_lock)))
                 seen["status"] = eng.storage_status()
                 seen["snapshot"] = eng.snapshot()["storage"]
@@ -158,7 +149,7 @@ def test_stop_answers_while_the_database_is_locked_and_the_trial_is_stored_later
                 locker.execute("ROLLBACK")
                 locker.close()
             writer = eng.writer
-            assert await _wait(writer.finished.is_set, 30)
+            assert await wait_until(writer.finished.is_set, 30)
             return trial, took, wall, detail, eng.detail
         finally:
             await eng.close()
@@ -292,12 +283,14 @@ def test_a_full_disk_keeps_the_trial_in_memory_and_recovers_when_space_is_freed(
             t_start = time.monotonic()
             await asyncio.sleep(1.5)
             filler = await asyncio.to_thread(fill)
-            assert await _wait(lambda: eng.storage_status() is not None, 15), "no problem shown"
+            assert await wait_until(lambda: eng.storage_status() is not None, 15), (
+                "no problem shown"
+            )
             seen["status"] = eng.storage_status()
             await asyncio.sleep(2.0)
             seen["later"] = eng.storage_status()
             filler.unlink()
-            assert await _wait(lambda: eng.storage_status() is None, 15), "did not recover"
+            assert await wait_until(lambda: eng.storage_status() is None, 15), "did not recover"
             await asyncio.sleep(1.0)
             await eng.stop_trial()
             seen["wall"] = time.monotonic() - t_start

@@ -2,7 +2,6 @@
 in the live state message naming the swap, while the trial keeps recording."""
 
 import asyncio
-import time
 
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
@@ -11,16 +10,7 @@ from gaitdash.storage import migrate
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import PatientRepo, SessionRepo, UserRepo
 
-from tests.helpers.asynchelp import run_async
-
-
-async def _wait(pred, timeout):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        await asyncio.sleep(0.05)
-    return False
+from tests.helpers.asynchelp import run_async, wait_until
 
 
 def test_live_warning_names_the_swap(tmp_path):
@@ -49,10 +39,10 @@ def test_live_warning_names_the_swap(tmp_path):
         await eng.start()
         try:
             eng.begin_calibration()
-            assert await _wait(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
+            assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
             assert eng.state == "calibrated", eng.detail
             await eng.start_trial()
-            found = await _wait(lambda: eng.sensor_swaps is not None, 30)
+            found = await wait_until(lambda: eng.sensor_swaps is not None, 30)
             state_during = eng.state
             snap = eng.snapshot()
             await eng.stop_trial()
