@@ -29,7 +29,19 @@ gyroscope's heading shows the turn going on (e.g. HA/001 41.7-45.4 s: +172 deg, 
 turn 42.78-44.52 s +112 deg; MS/001 124.2-129.8 s: -208 deg, optical 125.21-127.18 s -144
 deg, INDIP 124.06-129.84 s -181 deg): the optical reference has a part of the turn.
 
-    .venv/bin/python bench/validate_turns.py [--data DIR]
+Where the boundaries disagree, the listing gives the evidence from the sensor itself: the
+filtered heading rate at the reference's start and end (a turn still going on shows tens of
+deg/s there) and the heading change the gyroscope measures between the reference's
+boundaries, next to the reference's angle.
+
+Simulated truth (``--simulated``, also run by default): the forward-kinematic walk of
+:func:`gaitdash.core.simulate.simulate_walk` with six whole-body turns of 60-180 deg over
+1.0-3.0 s (smoothstep heading, the turn's start and end known exactly), realistic IMU
+noise, through the pelvis sensor's gyroscope and orientation as the server analyses a
+trial. The same figures: found, start / end errors, both within ``TOLERANCE_S``, false
+turns per 2 minutes of walking.
+
+    .venv/bin/python bench/validate_turns.py [--data DIR] [--seeds N]
 """
 
 from __future__ import annotations
@@ -213,10 +225,125 @@ def totals(scores: list[Score]) -> dict[str, float]:
     }
 
 
+#: whole-body turns of the simulated walk: (start_s, angle_deg, duration_s)
+SIMULATED_TURNS = (
+    (15.0, 90.0, 1.5),
+    (30.0, -180.0, 2.5),
+    (45.0, 135.0, 2.0),
+    (60.0, -60.0, 1.2),
+    (75.0, 180.0, 3.0),
+    (90.0, -90.0, 1.0),
+)
+SIMULATED_S = 105.0
+
+
+@dataclass(frozen=True)
+class SimulatedScore:
+    """Per true turn (in ``SIMULATED_TURNS`` order, seed after seed): start / end errors
+    (detection minus truth, s; NaN when not found), angle errors (deg); false turns and the
+    seconds of walking they were looked for in."""
+
+    start_err_s: np.ndarray
+    end_err_s: np.ndarray
+    angle_err_deg: np.ndarray
+    n_false: int
+    walking_s: float
+
+
+def simulated(seeds: int = 3, settings=None) -> SimulatedScore:
+    """Turns of simulated walks with realistic IMU noise against their exact truth."""
+    from gaitdash.core.simulate import REALISTIC_IMU_NOISE, SimulationSettings, simulate_walk
+    from gaitdash.core.turns import recording_turns
+
+    start, end, angle = [], [], []
+    n_false, walking = 0, 0.0
+    for seed in range(seeds):
+        sim = SimulationSettings(
+            duration_s=SIMULATED_S, turns=SIMULATED_TURNS, seed=seed, **REALISTIC_IMU_NOISE
+        )
+        walk = simulate_walk(sim)
+        found = recording_turns(walk.recording(), settings)
+        for t0, ang, dur in SIMULATED_TURNS:
+            same = [
+                d
+                for d in found
+                if d.start_s < t0 + dur and d.end_s > t0 and np.sign(d.angle_deg) == np.sign(ang)
+            ]
+            if not same:
+                start.append(np.nan), end.append(np.nan), angle.append(np.nan)
+                continue
+            d = same[0]
+            start.append(d.start_s - t0)
+            end.append(d.end_s - (t0 + dur))
+            angle.append(d.angle_deg - ang)
+        n_false += sum(
+            1
+            for d in found
+            if not any(d.start_s < t0 + dur and d.end_s > t0 for t0, _, dur in SIMULATED_TURNS)
+        )
+        walking += SIMULATED_S - sim.standing_s
+    return SimulatedScore(np.array(start), np.array(end), np.array(angle), n_false, walking)
+
+
+def simulated_totals(score: SimulatedScore) -> dict[str, float]:
+    """Share found, median / max |start| and |end| error, both within tolerance, false / 2 min."""
+    ok = np.isfinite(score.start_err_s)
+    s, e = np.abs(score.start_err_s[ok]), np.abs(score.end_err_s[ok])
+    n = score.start_err_s.size
+    return {
+        "turns": n,
+        "found": int(ok.sum()),
+        "found_percent": 100.0 * ok.sum() / n,
+        "median_abs_start_err_s": float(np.median(s)),
+        "median_abs_end_err_s": float(np.median(e)),
+        "max_abs_start_err_s": float(np.max(s, initial=0.0)),
+        "max_abs_end_err_s": float(np.max(e, initial=0.0)),
+        "within_tolerance": int(np.sum((s <= TOLERANCE_S) & (e <= TOLERANCE_S))),
+        "median_abs_angle_err_deg": float(np.median(np.abs(score.angle_err_deg[ok]))),
+        "false_turns": score.n_false,
+        "false_per_2_min": score.n_false / (score.walking_s / 120.0),
+    }
+
+
+def disagreements(trial: Trial, detected) -> list[str]:
+    """For each big reference turn whose boundaries are not both within ``TOLERANCE_S`` of a
+    detection: the filtered heading rate at the reference's start and end, and the heading
+    change the gyroscope measures between them."""
+    from gaitdash.core.events import lowpass
+    from gaitdash.core.turns import TurnSettings, vertical_rate_dps
+
+    t = trial.time_s
+    rate = vertical_rate_dps(t, np.radians(trial.gyro_dps), acc=trial.acc_g)
+    w = lowpass(rate, 1.0 / float(np.median(np.diff(t))), TurnSettings().lowpass_hz)
+    heading = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
+    lines = []
+    for r in trial.turns:
+        if abs(r.angle_deg) < BIG_DEG:
+            continue
+        same = [
+            d
+            for d in clipped(trial, detected)
+            if np.sign(d.angle_deg) == np.sign(r.angle_deg)
+            and abs(d.start_s - r.start_s) <= TOLERANCE_S
+            and abs(d.end_s - r.end_s) <= TOLERANCE_S
+        ]
+        if same:
+            continue
+        i0, i1 = np.searchsorted(t, [r.start_s, r.end_s]).clip(0, t.size - 1)
+        lines.append(
+            f"{r.start_s:.2f}-{r.end_s:.2f} s {r.angle_deg:+.0f} deg: heading rate "
+            f"{w[i0]:+.0f} deg/s at its start, {w[i1]:+.0f} deg/s at its end; the gyroscope "
+            f"turns {heading[i1] - heading[i0]:+.0f} deg between them"
+        )
+    return lines
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DATA)
+    ap.add_argument("--seeds", type=int, default=3, help="simulated walks (default 3)")
     args = ap.parse_args()
+    _print_simulated(args.seeds)
     if not args.data.is_dir():
         print(f"no data at {args.data}", file=sys.stderr)
         return 1
@@ -240,6 +367,9 @@ def main() -> int:
         )
         for d in s.false_turns:
             print(f"{'':8s} false: {d.start_s:.2f}-{d.end_s:.2f} s, {d.angle_deg:+.0f} deg")
+        trial = load_trial(args.data, s.name)
+        for line in disagreements(trial, detect(trial)):
+            print(f"{'':8s} outside {TOLERANCE_S:g} s: {line}")
     tot = totals(scores)
     print(
         f"all: {tot['found']}/{tot['reference_turns']} reference turns found "
@@ -254,6 +384,23 @@ def main() -> int:
         f"({tot['false_per_2_min']:.2f} per 2 min)"
     )
     return 0
+
+
+def _print_simulated(seeds: int) -> None:
+    tot = simulated_totals(simulated(seeds))
+    print(
+        f"simulated truth: {seeds} walks of {SIMULATED_S:g} s, {len(SIMULATED_TURNS)} turns "
+        "each (60-180 deg over 1.0-3.0 s), realistic IMU noise, pelvis gyroscope"
+    )
+    print(
+        f"  {tot['found']}/{tot['turns']} found; median |error| start "
+        f"{tot['median_abs_start_err_s']:.2f} s, end {tot['median_abs_end_err_s']:.2f} s "
+        f"(max {tot['max_abs_start_err_s']:.2f} s, {tot['max_abs_end_err_s']:.2f} s); both "
+        f"within {TOLERANCE_S:g} s: {tot['within_tolerance']}/{tot['turns']}; angle "
+        f"median |error| {tot['median_abs_angle_err_deg']:.1f} deg; false turns "
+        f"{tot['false_turns']} ({tot['false_per_2_min']:.2f} per 2 min)"
+    )
+    print()
 
 
 if __name__ == "__main__":

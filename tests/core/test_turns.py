@@ -127,3 +127,20 @@ def test_mobgap_false_turns_are_rare(mobgap):
     _, tot = mobgap
     assert tot["walking_s"] > 100
     assert tot["false_per_2_min"] <= 1.1
+
+
+def test_simulated_walk_turns_against_their_exact_truth():
+    """Whole chain: the forward-kinematic walk with six whole-body turns (60-180 deg over
+    1.0-3.0 s), realistic IMU noise, the pelvis gyroscope rotated by its orientation
+    (``recording_turns``, as a server trial). Truth: each turn's smoothstep start and end."""
+    bench = _bench()
+    tot = bench.simulated_totals(bench.simulated(seeds=1))
+    assert tot["found"] == tot["turns"] == len(bench.SIMULATED_TURNS)
+    # the 0.5 Hz low-pass widens every turn a little: a third of a second each side
+    assert tot["median_abs_start_err_s"] <= 0.45
+    assert tot["median_abs_end_err_s"] <= 0.45
+    assert tot["max_abs_start_err_s"] <= 0.6
+    assert tot["max_abs_end_err_s"] <= 0.6
+    assert tot["within_tolerance"] >= tot["turns"] - 1
+    assert tot["median_abs_angle_err_deg"] <= 5.0
+    assert tot["false_turns"] == 0
