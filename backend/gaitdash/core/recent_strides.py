@@ -5,6 +5,8 @@
 gyroscope and accelerometer samples, and takes each pair of consecutive stance (foot still)
 phases as one stride: stride length is the horizontal displacement between them, stride time
 the time between their starts (foot flat shortly after each heel strike), speed their ratio.
+A stride leaving a stance that the window cuts, or a standing one (gait initiation), is left
+out: its start-to-start time would count the time stood.
 The trial's analysis after Stop, which cuts strides at the detected heel strikes, remains the
 reference; this estimate needs no calibration, gait events or cycle checks, so it is for the
 screen only.
@@ -26,6 +28,13 @@ MAX_STRIDE_S = 2.5
 MIN_STRIDE_M = 0.1
 #: a foot whose angular rate never reaches this (rad/s) did not swing (a walking foot: 5-10)
 MIN_SWING_RAD_S = 1.0
+#: a stance this many times the window's median stance is standing: the stride that leaves
+#: it is gait initiation, whose start-to-start time includes the time stood
+STANDING_STANCE_FACTOR = 2.0
+#: stances closer than this (s), or than this fraction of the window's median swing, are
+#: one: the foot moved without swinging (a twitch while standing, a shuffle into the walk)
+MIN_SWING_S = 0.15
+MIN_SWING_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -80,6 +89,11 @@ def last_strides(
     st = tr.stance & tr.valid
     edges = np.diff(np.concatenate([[0], st.astype(np.int8), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    if starts.size > 1:
+        swing_s = t[starts[1:]] - t[ends[:-1]]
+        twitch = swing_s < max(MIN_SWING_S, MIN_SWING_FRACTION * float(np.median(swing_s)))
+        starts = starts[np.concatenate([[True], ~twitch])]
+        ends = ends[np.concatenate([~twitch, [True]])]
     if starts.size < 2:
         return NONE
     mid = (starts + ends) // 2  # the position is constant within a stance
@@ -88,7 +102,21 @@ def last_strides(
     dt = t[starts[1:]] - t[starts[:-1]]
     gap_at = np.flatnonzero(np.diff(t) > GAP_S)
     same_run = np.searchsorted(gap_at, starts[:-1]) == np.searchsorted(gap_at, starts[1:])
-    good = same_run & (dt <= MAX_STRIDE_S) & (length >= MIN_STRIDE_M) & np.isfinite(length)
+    # a stride that leaves a stance cut by the window's (or a run's) first sample, or a
+    # standing one, has no true start: its start-to-start time is not a stride time
+    run_first = np.concatenate([[0], gap_at + 1])
+    cut = np.isin(starts[:-1], run_first)
+    stance_s = t[ends] - t[starts]
+    typical = np.median(stance_s[1:-1]) if stance_s.size > 2 else np.inf
+    standing = stance_s[:-1] > STANDING_STANCE_FACTOR * typical
+    good = (
+        same_run
+        & ~cut
+        & ~standing
+        & (dt <= MAX_STRIDE_S)
+        & (length >= MIN_STRIDE_M)
+        & np.isfinite(length)
+    )
     idx = np.flatnonzero(good)[-n_last:]
     if idx.size == 0:
         return NONE
