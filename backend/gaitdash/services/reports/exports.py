@@ -8,6 +8,7 @@ from __future__ import annotations
 import io
 from dataclasses import dataclass
 from datetime import UTC, datetime
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,11 +20,16 @@ from ...storage.repositories import (
     AnalysisRepo,
     CalibrationRepo,
     PatientRepo,
+    Samples,
     SessionRepo,
     TrialRepo,
 )
 from ..errors import Conflict, NotFound
 from .layout import utc_text
+
+if TYPE_CHECKING:
+    from ...core.analysis import GaitAnalysis
+    from ...core.recording import Recording
 
 __all__ = [
     "CYCLE_COLUMNS",
@@ -54,45 +60,94 @@ class Export:
     files: list[str]
 
 
-def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -> Export:
-    """The trial's export zip: angles, events, cycles, curves, parameter summary (CSV),
-    ``angles.mot``, ``orientations.sto`` and a README. Recomputed from the stored samples."""
-    from ...formats.exports import csv_bytes, mot_bytes, safe_filename, zip_bytes
-    from ...formats.opensim import write_opensim_sto
-    from ..analysis import analyze_stored, combined_recording, curves_payload, stored_sensor_map
+@dataclass(frozen=True)
+class _StoredTrial:
+    """What a trial's exports read from the database (one unit of work): its samples with
+    the calibration's, the latest stored analysis's summary and swap correction, and the
+    ``trial.csv`` key/value fields."""
 
-    now = (now or datetime.now(UTC)).astimezone(UTC)
+    sensors: tuple[str, ...]
+    cal_samples: Samples
+    trial_samples: Samples
+    #: a clinician's swap correction ({label: recorded sensor}), empty for none
+    sensor_map: dict[str, str]
+    #: the latest stored analysis's summary (what the API and the PDF show), None if none
+    stored_summary: dict | None
+    #: the ``trial.csv`` fields: identifier, ids, session date (UTC), state, notes
+    info: dict[str, object]
+    identifier: str | None
+    patient_id: int
+    session_id: int
+    started_at: datetime | None
+
+    @property
+    def patient_label(self) -> str:
+        """The patient's part of a file name: the identifier, else ``patient-<id>``."""
+        return self.identifier or f"patient-{self.patient_id}"
+
+    def analysed(self) -> tuple[Recording, tuple[float, float], GaitAnalysis]:
+        """The recording (calibration then trial, t = 0 at the calibration start), the
+        calibration window (s) and the analysis recomputed with the swap correction."""
+        from ..analysis import analyze_stored, combined_recording
+
+        rec, window = combined_recording(self.cal_samples, self.trial_samples, self.sensors)
+        return rec, window, analyze_stored(rec, window, self.sensor_map)
+
+
+def _load_trial(read_factory, trial_id: int) -> _StoredTrial:
+    """A trial's stored data for its exports; NotFound for a missing trial or one without
+    a calibration."""
+    from ..analysis import stored_sensor_map
+
     with unit_of_work(read_factory) as s:
         trial = TrialRepo(s).require(trial_id)
         sess = SessionRepo(s).require(trial.session_id)
         pat = PatientRepo(s).require(sess.patient_id)
         if trial.calibration_id is None:
             raise NotFound("this trial has no calibration to export with it")
-        sensors = list(trial.sensors)
-        cal = CalibrationRepo(s).load_samples(trial.calibration_id)
-        samples = TrialRepo(s).load_samples(trial_id)
         stored = AnalysisRepo(s).latest_for_trial(trial_id)
-        stored_summary = dict(stored.summary) if stored else None
-        sensor_map = stored_sensor_map(stored)  # a clinician's swap correction, if any
-        info = {
-            "patient_identifier": pat.identifier or "",
-            "patient_id": pat.id,
-            "session_id": sess.id,
-            "session_date": utc_text(sess.started_at),
-            "trial_id": trial.id,
-            "calibration_id": trial.calibration_id,
-            "trial_state": trial.state,
-            "trial_notes": trial.notes or "",
-            "session_notes": sess.notes or "",
-        }
-        ident, pid, sid = pat.identifier, pat.id, sess.id
-    rec, window = combined_recording(cal, samples, sensors)
-    result = analyze_stored(rec, window, sensor_map)
-    summary = AnalysisSummary.from_dict(stored_summary) if stored_summary else result.summary()
+        return _StoredTrial(
+            sensors=tuple(trial.sensors),
+            cal_samples=CalibrationRepo(s).load_samples(trial.calibration_id),
+            trial_samples=TrialRepo(s).load_samples(trial_id),
+            sensor_map=stored_sensor_map(stored),
+            stored_summary=dict(stored.summary) if stored else None,
+            info={
+                "patient_identifier": pat.identifier or "",
+                "patient_id": pat.id,
+                "session_id": sess.id,
+                "session_date": utc_text(sess.started_at),
+                "trial_id": trial.id,
+                "calibration_id": trial.calibration_id,
+                "trial_state": trial.state,
+                "trial_notes": trial.notes or "",
+                "session_notes": sess.notes or "",
+            },
+            identifier=pat.identifier,
+            patient_id=pat.id,
+            session_id=sess.id,
+            started_at=sess.started_at,
+        )
+
+
+def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -> Export:
+    """The trial's export zip: angles, events, cycles, curves, parameter summary (CSV),
+    ``angles.mot``, ``orientations.sto`` and a README. Recomputed from the stored samples."""
+    from ...formats.exports import csv_bytes, mot_bytes, safe_filename, zip_bytes
+    from ...formats.opensim import write_opensim_sto
+    from ..analysis import curves_payload
+
+    now = (now or datetime.now(UTC)).astimezone(UTC)
+    st = _load_trial(read_factory, trial_id)
+    info = st.info
+    rec, window, result = st.analysed()
+    summary = (
+        AnalysisSummary.from_dict(st.stored_summary) if st.stored_summary else result.summary()
+    )
     meta = {
         "patient_identifier": info["patient_identifier"],
-        "patient_id": pid,
-        "session_id": sid,
+        "patient_id": st.patient_id,
+        "session_id": st.session_id,
         "trial_id": trial_id,
         "session_date": info["session_date"],
         "calibration_window_s": f"{window[0]:g}:{window[1]:.3f}",
@@ -224,7 +279,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     files["trial.c3d"] = trial_c3d(result.time_s, result.angles, result.sides)
     files["README.txt"] = _README.format(version=__version__, trial=trial_id).encode("utf-8")
     name = safe_filename(
-        ident or f"patient-{pid}", f"session-{sid}", f"trial-{trial_id}", ext="zip"
+        st.patient_label, f"session-{st.session_id}", f"trial-{trial_id}", ext="zip"
     )
     return Export(name, zip_bytes(files), sorted(files))
 
@@ -234,24 +289,11 @@ def trial_export_c3d(read_factory, trial_id: int) -> Export:
     recomputed analysis as ``trial.c3d`` in the zip."""
     from ...formats.c3dfile import trial_c3d
     from ...formats.exports import dated_filename
-    from ..analysis import analyze_stored, combined_recording, stored_sensor_map
 
-    with unit_of_work(read_factory) as s:
-        trial = TrialRepo(s).require(trial_id)
-        sess = SessionRepo(s).require(trial.session_id)
-        pat = PatientRepo(s).require(sess.patient_id)
-        if trial.calibration_id is None:
-            raise NotFound("this trial has no calibration to export with it")
-        sensors = list(trial.sensors)
-        cal = CalibrationRepo(s).load_samples(trial.calibration_id)
-        samples = TrialRepo(s).load_samples(trial_id)
-        # a clinician's swap correction, as in the zip
-        sensor_map = stored_sensor_map(AnalysisRepo(s).latest_for_trial(trial_id))
-        ident, pid, sid, started = pat.identifier, pat.id, sess.id, sess.started_at
-    rec, window = combined_recording(cal, samples, sensors)
-    result = analyze_stored(rec, window, sensor_map)
-    day = started.date() if started is not None else None
-    name = dated_filename(ident or f"patient-{pid}", f"session-{sid}-trial-{trial_id}", day, "c3d")
+    st = _load_trial(read_factory, trial_id)
+    _, _, result = st.analysed()
+    day = st.started_at.date() if st.started_at is not None else None
+    name = dated_filename(st.patient_label, f"session-{st.session_id}-trial-{trial_id}", day, "c3d")
     return Export(name, trial_c3d(result.time_s, result.angles, result.sides), ["trial.c3d"])
 
 
