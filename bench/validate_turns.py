@@ -250,8 +250,12 @@ class SimulatedScore:
     walking_s: float
 
 
-def simulated(seeds: int = 3, settings=None) -> SimulatedScore:
-    """Turns of simulated walks with realistic IMU noise against their exact truth."""
+def simulated(
+    seeds: int = 3, settings=None, feet_only: bool = False, preset: str = "normal"
+) -> SimulatedScore:
+    """Turns of simulated walks with realistic IMU noise against their exact truth: from the
+    pelvis sensor, or with ``feet_only`` from the feet's heading (no pelvis sensor worn)."""
+    from gaitdash.core.recording import Recording
     from gaitdash.core.simulate import REALISTIC_IMU_NOISE, SimulationSettings, simulate_walk
     from gaitdash.core.turns import recording_turns
 
@@ -259,10 +263,23 @@ def simulated(seeds: int = 3, settings=None) -> SimulatedScore:
     n_false, walking = 0, 0.0
     for seed in range(seeds):
         sim = SimulationSettings(
-            duration_s=SIMULATED_S, turns=SIMULATED_TURNS, seed=seed, **REALISTIC_IMU_NOISE
+            duration_s=SIMULATED_S,
+            turns=SIMULATED_TURNS,
+            seed=seed,
+            preset=preset,
+            **REALISTIC_IMU_NOISE,
         )
-        walk = simulate_walk(sim)
-        found = recording_turns(walk.recording(), settings)
+        rec = simulate_walk(sim).recording()
+        if feet_only:
+            feet = [k for k in rec.quaternions if k.endswith("_foot")]
+            rec = Recording(
+                rec.time_s,
+                {k: rec.quaternions[k] for k in feet},
+                metadata=rec.metadata,
+                gyro={k: rec.gyro[k] for k in feet},
+                acc={k: rec.acc[k] for k in feet},
+            )
+        found = recording_turns(rec, settings)
         for t0, ang, dur in SIMULATED_TURNS:
             same = [
                 d
@@ -387,20 +404,28 @@ def main() -> int:
 
 
 def _print_simulated(seeds: int) -> None:
-    tot = simulated_totals(simulated(seeds))
     print(
-        f"simulated truth: {seeds} walks of {SIMULATED_S:g} s, {len(SIMULATED_TURNS)} turns "
-        "each (60-180 deg over 1.0-3.0 s), realistic IMU noise, pelvis gyroscope"
+        f"simulated truth: {seeds} walks of {SIMULATED_S:g} s per row, {len(SIMULATED_TURNS)} "
+        "turns each (60-180 deg over 1.0-3.0 s), realistic IMU noise"
     )
+    rows = [("pelvis gyroscope, normal", False, "normal")] + [
+        (f"feet only, {p}", True, p) for p in ("normal", "stiff_knee", "crouch")
+    ]
+    for label, feet_only, preset in rows:
+        tot = simulated_totals(simulated(seeds, feet_only=feet_only, preset=preset))
+        _print_simulated_row(label, tot)
+    print()
+
+
+def _print_simulated_row(label: str, tot: dict) -> None:
     print(
-        f"  {tot['found']}/{tot['turns']} found; median |error| start "
+        f"  {label}: {tot['found']}/{tot['turns']} found; median |error| start "
         f"{tot['median_abs_start_err_s']:.2f} s, end {tot['median_abs_end_err_s']:.2f} s "
         f"(max {tot['max_abs_start_err_s']:.2f} s, {tot['max_abs_end_err_s']:.2f} s); both "
         f"within {TOLERANCE_S:g} s: {tot['within_tolerance']}/{tot['turns']}; angle "
         f"median |error| {tot['median_abs_angle_err_deg']:.1f} deg; false turns "
         f"{tot['false_turns']} ({tot['false_per_2_min']:.2f} per 2 min)"
     )
-    print()
 
 
 if __name__ == "__main__":

@@ -129,12 +129,14 @@ def test_mobgap_false_turns_are_rare(mobgap):
     assert tot["false_per_2_min"] <= 1.1
 
 
-def test_simulated_walk_turns_against_their_exact_truth():
+@pytest.mark.parametrize("feet_only", [False, True], ids=["pelvis", "feet-only"])
+def test_simulated_walk_turns_against_their_exact_truth(feet_only):
     """Whole chain: the forward-kinematic walk with six whole-body turns (60-180 deg over
-    1.0-3.0 s), realistic IMU noise, the pelvis gyroscope rotated by its orientation
-    (``recording_turns``, as a server trial). Truth: each turn's smoothstep start and end."""
+    1.0-3.0 s), realistic IMU noise, the pelvis gyroscope rotated by its orientation, or the
+    feet's heading without a pelvis sensor (``recording_turns``, as a server trial). Truth:
+    each turn's smoothstep start and end."""
     bench = _bench()
-    tot = bench.simulated_totals(bench.simulated(seeds=1))
+    tot = bench.simulated_totals(bench.simulated(seeds=1, feet_only=feet_only))
     assert tot["found"] == tot["turns"] == len(bench.SIMULATED_TURNS)
     # the 0.5 Hz low-pass widens every turn a little: a third of a second each side
     assert tot["median_abs_start_err_s"] <= 0.45
