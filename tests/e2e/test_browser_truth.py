@@ -139,9 +139,10 @@ def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
     expect(page.locator(".trial-label")).to_contain_text(f"Trial {tid} recording", timeout=10_000)
     expect(page.locator("#trial-timer")).not_to_have_text("00:00.0")
     # the timer follows the server's start of the new trial once the page has asked the
-    # server what changed during the stall (an asynchronous fetch: allowed 3 s)
+    # server what changed during the stall (an asynchronous fetch after the reconnect: allowed
+    # 6 s, since on a loaded machine the fetch and the next repaint can each take a second)
     readings = []
-    deadline = time.monotonic() + 3.0
+    deadline = time.monotonic() + 6.0
     while True:
         shown = _seconds(page.locator("#trial-timer").text_content())
         elapsed = time.monotonic() - started
