@@ -12,23 +12,17 @@ from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_port
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
 from gaitdash.services.store import SessionStore
-from gaitdash.storage import migrate
-from gaitdash.storage.db import make_engine, session_factory, unit_of_work
-from gaitdash.storage.repositories import PatientRepo, SessionRepo, TrialRepo, UserRepo
+from gaitdash.storage.db import unit_of_work
+from gaitdash.storage.repositories import TrialRepo
 
 from tests.helpers.asynchelp import run_async, wait_until
 from tests.helpers.cpuload import busy_cpu
+from tests.helpers.engine import calibrate, engine_db
 
 
 @pytest.mark.parametrize("busy", [False, True], ids=["idle", "busy-machine"])
 def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path, busy):
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    factory = session_factory(make_engine(url))
-    with unit_of_work(factory) as s:
-        uid = UserRepo(s).create("physio", "x" * 20).id
-        pid = PatientRepo(s).create("Dropout").id
-        sid = SessionRepo(s).create(pid, uid, "serial-text").id
+    factory, uid, sid = engine_db(tmp_path / "db.sqlite", "Dropout", "serial-text")
 
     (tmp_path / "links").mkdir()
     ports = make_ports("serial-text", link_dir=tmp_path / "links")
@@ -45,9 +39,7 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path, busy):
         )
         await eng.start()
         try:
-            eng.begin_calibration()
-            assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
-            assert eng.state == "calibrated", eng.detail
+            await calibrate(eng)
             emu._stream.walking = True
             trial = await eng.start_trial()
             await asyncio.sleep(4)
@@ -98,13 +90,7 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path, busy):
 def test_a_busy_machine_loses_no_sample_of_healthy_sensors(tmp_path, protocol):
     """Real bytes over ptys while twice as many CPU-bound processes as cores run: the stored
     trial has no NaN row and no gap on any (healthy) sensor."""
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    factory = session_factory(make_engine(url))
-    with unit_of_work(factory) as s:
-        uid = UserRepo(s).create("physio", "x" * 20).id
-        pid = PatientRepo(s).create("Busy").id
-        sid = SessionRepo(s).create(pid, uid, protocol).id
+    factory, uid, sid = engine_db(tmp_path / "db.sqlite", "Busy", protocol)
     (tmp_path / "links").mkdir()
     ports = make_ports(protocol, link_dir=tmp_path / "links")
     emu = DeviceEmulator(protocol, ports, sample_rate_hz=100, walking=True, gyro=False).start()
@@ -117,9 +103,7 @@ def test_a_busy_machine_loses_no_sample_of_healthy_sensors(tmp_path, protocol):
         await eng.start()
         try:
             emu._stream.walking = False
-            eng.begin_calibration()
-            assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 20)
-            assert eng.state == "calibrated", eng.detail
+            await calibrate(eng, 20)
             emu._stream.walking = True
             trial = await eng.start_trial()
             t0 = time.monotonic()

@@ -9,11 +9,9 @@ from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_port
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import MAX_LIVE_RATE_HZ, SessionEngine, live_message_rate_hz
 from gaitdash.services.store import SessionStore
-from gaitdash.storage import migrate
-from gaitdash.storage.db import make_engine, session_factory, unit_of_work
-from gaitdash.storage.repositories import PatientRepo, SessionRepo, UserRepo
 
-from tests.helpers.asynchelp import run_async, wait_until
+from tests.helpers.asynchelp import run_async
+from tests.helpers.engine import calibrate, engine_db, spy
 
 
 @pytest.mark.parametrize(
@@ -29,13 +27,7 @@ def _rows_per_message(tmp_path, rate_hz: float, seconds: float) -> tuple[float, 
     ptys (one line per sample, as the bench and a clinic's sensors), after a calibration
     (angles are shown only then). The simulator device is not used: it delivers 10 ms
     batches, which would set the pace."""
-    url = f"sqlite:///{tmp_path / f'db{rate_hz:g}.sqlite'}"
-    migrate.upgrade(url)
-    factory = session_factory(make_engine(url))
-    with unit_of_work(factory) as s:
-        uid = UserRepo(s).create("physio", "x" * 20).id
-        pid = PatientRepo(s).create("Rate").id
-        sid = SessionRepo(s).create(pid, uid, "simulator").id
+    factory, uid, sid = engine_db(tmp_path / f"db{rate_hz:g}.sqlite", "Rate")
 
     links = tmp_path / f"links{rate_hz:g}"
     links.mkdir()
@@ -50,22 +42,13 @@ def _rows_per_message(tmp_path, rate_hz: float, seconds: float) -> tuple[float, 
         )
         store = SessionStore(factory, uid, "physio")
         eng = SessionEngine(sid, device, store, asyncio.get_running_loop())
-        rows: list[int] = []
-        publish = eng.hub.publish
-
-        def spy(message):
-            if message.get("type") == "angles":
-                rows.append(len(message["t"]))
-            publish(message)
-
-        eng.hub.publish = spy  # type: ignore[method-assign]
+        angles = spy(eng, lambda m: m.get("type") == "angles")
         await eng.start()
         try:
-            eng.begin_calibration()
-            assert await wait_until(lambda: eng.state == "calibrated", 20), eng.detail
-            rows.clear()
+            await calibrate(eng, 20)
+            angles.clear()
             await asyncio.sleep(seconds)
-            return list(rows)
+            return [len(m["t"]) for m in angles]
         finally:
             await eng.close()
 

@@ -11,22 +11,13 @@ from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_port
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
 from gaitdash.services.store import SessionStore
-from gaitdash.storage import migrate
-from gaitdash.storage.db import make_engine, session_factory, unit_of_work
-from gaitdash.storage.repositories import PatientRepo, SessionRepo, UserRepo
 
-from tests.helpers.asynchelp import run_async, wait_until
+from tests.helpers.asynchelp import run_async
+from tests.helpers.engine import calibrate, engine_db, spy
 
 
 def _db(tmp_path):
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    factory = session_factory(make_engine(url))
-    with unit_of_work(factory) as s:
-        uid = UserRepo(s).create("physio", "x" * 20).id
-        pid = PatientRepo(s).create("Walker").id
-        sid = SessionRepo(s).create(pid, uid, "simulator").id
-    return factory, uid, sid
+    return engine_db(tmp_path / "db.sqlite")
 
 
 def _record(factory, uid, sid, device, walk=None, seconds=14.0):
@@ -36,27 +27,17 @@ def _record(factory, uid, sid, device, walk=None, seconds=14.0):
         eng = SessionEngine(
             sid, device, SessionStore(factory, uid, "physio"), asyncio.get_running_loop()
         )
-        seen: list = []
-        publish = eng.hub.publish
-
-        def spy(message):
-            if message.get("type") == "status" and eng.state == "recording":
-                seen.append(message["strides"])
-            publish(message)
-
-        eng.hub.publish = spy  # type: ignore[method-assign]
+        status = spy(eng, lambda m: m.get("type") == "status" and eng.state == "recording")
         await eng.start()
         try:
-            eng.begin_calibration()
-            assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
-            assert eng.state == "calibrated", eng.detail
+            await calibrate(eng)
             await eng.start_trial()
             if walk is not None:
                 walk(True)
             await asyncio.sleep(seconds)
             await eng.stop_trial()
             after = eng._status_message()["strides"]
-            return seen, after
+            return [m["strides"] for m in status], after
         finally:
             await eng.close()
 

@@ -28,24 +28,17 @@ from gaitdash.services.trial_writer import (
     recover_spilled,
     spill_path,
 )
-from gaitdash.storage import migrate
-from gaitdash.storage.db import make_engine, session_factory, unit_of_work
-from gaitdash.storage.repositories import PatientRepo, SessionRepo, TrialRepo, UserRepo
+from gaitdash.storage.db import unit_of_work
+from gaitdash.storage.repositories import TrialRepo
 
 from tests.helpers.asynchelp import run_async, wait_until
+from tests.helpers.engine import calibrate, engine_db
 
 RATE = 100.0
 
 
 def _db(path):
-    url = f"sqlite:///{path}"
-    migrate.upgrade(url)
-    factory = session_factory(make_engine(url))
-    with unit_of_work(factory) as s:
-        uid = UserRepo(s).create("physio", "x" * 20).id
-        pid = PatientRepo(s).create("Faults").id
-        sid = SessionRepo(s).create(pid, uid, "simulator").id
-    return factory, uid, sid
+    return engine_db(path, "Faults")
 
 
 async def _calibrated_engine(factory, uid, sid, spill_dir):
@@ -53,9 +46,7 @@ async def _calibrated_engine(factory, uid, sid, spill_dir):
     store = SessionStore(factory, uid, "physio", spill_dir=spill_dir)
     eng = SessionEngine(sid, device, store, asyncio.get_running_loop())
     await eng.start()
-    eng.begin_calibration()
-    assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
-    assert eng.state == "calibrated", eng.detail
+    await calibrate(eng)
     return eng
 
 

@@ -6,41 +6,23 @@ import asyncio
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
 from gaitdash.services.store import SessionStore
-from gaitdash.storage import migrate
-from gaitdash.storage.db import make_engine, session_factory, unit_of_work
-from gaitdash.storage.repositories import PatientRepo, SessionRepo, UserRepo
 
 from tests.helpers.asynchelp import run_async, wait_until
+from tests.helpers.engine import calibrate, engine_db, spy
 
 
 def test_live_warning_names_the_swap(tmp_path):
-    url = f"sqlite:///{tmp_path / 'db.sqlite'}"
-    migrate.upgrade(url)
-    factory = session_factory(make_engine(url))
-    with unit_of_work(factory) as s:
-        uid = UserRepo(s).create("physio", "x" * 20).id
-        pid = PatientRepo(s).create("Swapped").id
-        sid = SessionRepo(s).create(pid, uid, "simulator").id
+    factory, uid, sid = engine_db(tmp_path / "db.sqlite", "Swapped")
 
     async def scenario():
         device = create_device("simulator", seed=5, swap="right_thigh:left_thigh")
         eng = SessionEngine(
             sid, device, SessionStore(factory, uid, "physio"), asyncio.get_running_loop()
         )
-        states: list[dict] = []
-        publish = eng.hub.publish
-
-        def spy(message):
-            if message.get("type") == "state":
-                states.append(message)
-            publish(message)
-
-        eng.hub.publish = spy  # type: ignore[method-assign]
+        states = spy(eng, lambda m: m.get("type") == "state")
         await eng.start()
         try:
-            eng.begin_calibration()
-            assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), 15)
-            assert eng.state == "calibrated", eng.detail
+            await calibrate(eng)
             await eng.start_trial()
             found = await wait_until(lambda: eng.sensor_swaps is not None, 30)
             state_during = eng.state

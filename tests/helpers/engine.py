@@ -1,0 +1,56 @@
+"""Set-up shared by the tests that drive a :class:`SessionEngine` directly: a migrated
+SQLite database with one user, patient and session; a calibration; a spy on what the engine
+publishes to its viewers."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import NamedTuple
+
+from gaitdash.storage import migrate
+from gaitdash.storage.db import make_engine, session_factory, unit_of_work
+from gaitdash.storage.repositories import PatientRepo, SessionRepo, UserRepo
+
+from tests.helpers.asynchelp import wait_until
+
+
+class EngineDb(NamedTuple):
+    factory: Callable
+    user_id: int
+    session_id: int
+
+
+def engine_db(path: Path, patient: str = "Walker", device: str = "simulator") -> EngineDb:
+    """A database at ``path`` (a file), migrated, with the user "physio", one patient and one
+    open session on ``device``."""
+    url = f"sqlite:///{path}"
+    migrate.upgrade(url)
+    factory = session_factory(make_engine(url))
+    with unit_of_work(factory) as s:
+        uid = UserRepo(s).create("physio", "x" * 20).id
+        pid = PatientRepo(s).create(patient).id
+        sid = SessionRepo(s).create(pid, uid, device).id
+    return EngineDb(factory, uid, sid)
+
+
+async def calibrate(eng, timeout_s: float = 15.0) -> None:
+    """Run the standing calibration and insist that it passed."""
+    eng.begin_calibration()
+    assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), timeout_s)
+    assert eng.state == "calibrated", eng.detail
+
+
+def spy(eng, keep: Callable[[dict], bool]) -> list[dict]:
+    """Every message the engine publishes for which ``keep`` is true, in order (they are
+    still published)."""
+    seen: list[dict] = []
+    publish = eng.hub.publish
+
+    def tap(message: dict) -> None:
+        if keep(message):
+            seen.append(message)
+        publish(message)
+
+    eng.hub.publish = tap
+    return seen
