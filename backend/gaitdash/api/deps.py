@@ -1,10 +1,15 @@
-"""Shared dependencies: the app state, the current user, roles, CSRF and audit."""
+"""Shared dependencies: the app state, the current user, roles, CSRF and audit.
+
+Routes declare them in FastAPI's ``Annotated`` style with the aliases defined here
+(``user: LoggedInUser``, ``admin: AdminUser``, ``alignment: AlignmentQuery = "published"``)
+rather than ``= Depends(...)`` / ``= Query(...)`` defaults."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, Query, Request
 from fastapi.requests import HTTPConnection
 
 from ..services.errors import Forbidden, Unauthorized
@@ -75,6 +80,10 @@ def current_user(request: Request) -> CurrentUser:
     return authenticate(request, token, via_cookie, request.method)
 
 
+#: the logged-in user (401 when there is none), as a route parameter: ``user: LoggedInUser``
+LoggedInUser = Annotated[CurrentUser, Depends(current_user)]
+
+
 def websocket_origin_ok(ws: HTTPConnection, via_cookie: bool) -> bool:
     """Whether a WebSocket's ``Origin`` may use the session: a browser page must come from
     this server (same host:port as the ``Host`` it connected to) or a configured allowed
@@ -89,10 +98,17 @@ def websocket_origin_ok(ws: HTTPConnection, via_cookie: bool) -> bool:
     return origin.rstrip("/") in own | {o.rstrip("/") for o in allowed}
 
 
-def require_admin(user: CurrentUser = Depends(current_user)) -> CurrentUser:
+def require_admin(user: LoggedInUser) -> CurrentUser:
     if user.role != "admin":
         raise Forbidden("only an administrator may do that")
     return user
+
+
+#: the logged-in user, who must be an administrator (403 otherwise): ``admin: AdminUser``
+AdminUser = Annotated[CurrentUser, Depends(require_admin)]
+
+#: the ``alignment`` query parameter of the analysis and report routes (default "published")
+AlignmentQuery = Annotated[str, Query(description="published | offset")]
 
 
 def audit(

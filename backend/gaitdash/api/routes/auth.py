@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from fastapi import APIRouter, Depends, Request, Response
 from fastapi.security import OAuth2PasswordRequestForm
 
@@ -9,7 +11,7 @@ from ...services.errors import Conflict, Unauthorized
 from ...services.security import check_login_password, hash_password, login_key_name
 from ...storage.db import unit_of_work
 from ...storage.repositories import UserRepo
-from ..deps import COOKIE, CurrentUser, audit, current_user, state
+from ..deps import COOKIE, CurrentUser, LoggedInUser, audit, state
 from ..schemas import LoginIn, Token, UserIn, UserOut
 
 router = APIRouter(prefix="/api/auth", tags=["auth"])
@@ -46,7 +48,7 @@ def _login(request: Request, username: str, password: str) -> tuple[str, Current
 
 
 @router.post("/token", response_model=Token)
-def token(request: Request, form: OAuth2PasswordRequestForm = Depends()) -> Token:
+def token(request: Request, form: Annotated[OAuth2PasswordRequestForm, Depends()]) -> Token:
     """OAuth2 password flow: form fields ``username`` and ``password``."""
     tok, _ = _login(request, form.username, form.password)
     return Token(access_token=tok)
@@ -70,7 +72,7 @@ def login(request: Request, response: Response, body: LoginIn) -> Token:
 
 
 @router.post("/logout")
-def logout(request: Request, response: Response, user: CurrentUser = Depends(current_user)) -> dict:
+def logout(request: Request, response: Response, user: LoggedInUser) -> dict:
     """End the session: the account's token version moves on, so every token issued to it
     before (this browser's and any script's) is refused from now on."""
     with unit_of_work(state(request).factory) as s:
@@ -81,7 +83,7 @@ def logout(request: Request, response: Response, user: CurrentUser = Depends(cur
 
 
 @router.get("/me", response_model=UserOut)
-def me(user: CurrentUser = Depends(current_user)) -> UserOut:
+def me(user: LoggedInUser) -> UserOut:
     return UserOut(id=user.id, username=user.username, role=user.role)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Query, Request
+from fastapi import APIRouter, Query, Request
 
 from ...core.catalogue import Parameter, parameter
 from ...core.summary import AnalysisSummary, SideSummary
@@ -13,7 +13,7 @@ from ...services.errors import InvalidInput
 from ...storage import limits
 from ...storage.db import unit_of_work
 from ...storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
-from ..deps import CurrentUser, audit, current_user, state
+from ..deps import LoggedInUser, audit, state
 from ..schemas import PatientIn, PatientOut, PatientPatch
 
 router = APIRouter(prefix="/api/patients", tags=["patients"])
@@ -37,9 +37,7 @@ def patient_out(p) -> PatientOut:
 
 
 @router.post("", response_model=PatientOut, status_code=201)
-def create_patient(
-    request: Request, body: PatientIn, user: CurrentUser = Depends(current_user)
-) -> PatientOut:
+def create_patient(request: Request, body: PatientIn, user: LoggedInUser) -> PatientOut:
     with unit_of_work(state(request).factory) as s:
         out = patient_out(PatientRepo(s).create(**body.model_dump()))
     audit(request, user, "patient.create", "patient", out.id)
@@ -49,11 +47,11 @@ def create_patient(
 @router.get("", response_model=list[PatientOut])
 def list_patients(
     request: Request,
+    user: LoggedInUser,
     q: Annotated[str | None, Query(max_length=limits.SEARCH_TEXT)] = None,
     archived: bool = False,
     limit: Annotated[int, Query(ge=1, le=500)] = 100,
     offset: Annotated[int, Query(ge=0, le=limits.MAX_ID)] = 0,
-    user: CurrentUser = Depends(current_user),
 ) -> list[PatientOut]:
     if q is not None and len(q.split()) > limits.SEARCH_WORDS:
         raise InvalidInput(f"search with at most {limits.SEARCH_WORDS} words")
@@ -69,9 +67,7 @@ def list_patients(
 
 
 @router.get("/{patient_id}", response_model=PatientOut)
-def get_patient(
-    request: Request, patient_id: int, user: CurrentUser = Depends(current_user)
-) -> PatientOut:
+def get_patient(request: Request, patient_id: int, user: LoggedInUser) -> PatientOut:
     with unit_of_work(state(request).read_factory) as s:
         out = patient_out(PatientRepo(s).require(patient_id))
     audit(request, user, "patient.read", "patient", patient_id)
@@ -80,7 +76,7 @@ def get_patient(
 
 @router.patch("/{patient_id}", response_model=PatientOut)
 def update_patient(
-    request: Request, patient_id: int, body: PatientPatch, user: CurrentUser = Depends(current_user)
+    request: Request, patient_id: int, body: PatientPatch, user: LoggedInUser
 ) -> PatientOut:
     changes = body.model_dump(exclude_unset=True)
     archived = changes.pop("archived", None)
@@ -105,9 +101,7 @@ def update_patient(
 
 
 @router.get("/{patient_id}/sessions")
-def patient_sessions(
-    request: Request, patient_id: int, user: CurrentUser = Depends(current_user)
-) -> list[dict]:
+def patient_sessions(request: Request, patient_id: int, user: LoggedInUser) -> list[dict]:
     """The patient's sessions, newest first, with their trials (walk ``number``, ``label``,
     ``excluded_from_reports``) and the stored choice of walks (``report_trials``)."""
     with unit_of_work(state(request).read_factory) as s:
@@ -176,9 +170,7 @@ def _trend_values(summary: AnalysisSummary, curves: dict, ref, reference: str) -
 
 
 @router.get("/{patient_id}/trend")
-def patient_trend(
-    request: Request, patient_id: int, user: CurrentUser = Depends(current_user)
-) -> dict:
+def patient_trend(request: Request, patient_id: int, user: LoggedInUser) -> dict:
     """Key parameters across the patient's sessions: one point per session (``sessions``,
     newest first as ever; ``trials`` oldest first),
     its pooled analysis (the walks that count, :mod:`gaitdash.services.visit`), with the

@@ -7,8 +7,9 @@ its own short unit of work after the file is built.
 from __future__ import annotations
 
 import asyncio
+from typing import Annotated
 
-from fastapi import APIRouter, Depends, Query, Request
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
 from ...services import normative
@@ -21,7 +22,7 @@ from ...services.reports.data import (
 )
 from ...services.reports.exports import session_export_c3d, trial_export_c3d, trial_export_zip
 from ...services.reports.session_report import session_pdf
-from ..deps import CurrentUser, audit, current_user, state
+from ..deps import AlignmentQuery, LoggedInUser, audit, state
 
 router = APIRouter(prefix="/api", tags=["reports"])
 
@@ -54,17 +55,21 @@ def normative_choice(alignment: str, reference: str | None) -> None:
 @router.get("/sessions/{session_id}/report.pdf", summary="The session's clinical report (PDF)")
 async def session_report(
     request: Request,
+    user: LoggedInUser,
     session_id: int,
-    trials: str | None = Query(
-        None,
-        max_length=200,
-        description="walk numbers of the session to pool, e.g. 1,3,4 (default: the stored "
-        "selection, PUT /api/sessions/{id}/report-trials)",
-    ),
-    trial: int | None = Query(None, description="one walk only, by trial id (older clients)"),
+    trials: Annotated[
+        str | None,
+        Query(
+            max_length=200,
+            description="walk numbers of the session to pool, e.g. 1,3,4 (default: the stored "
+            "selection, PUT /api/sessions/{id}/report-trials)",
+        ),
+    ] = None,
+    trial: Annotated[
+        int | None, Query(description="one walk only, by trial id (older clients)")
+    ] = None,
     reference: str | None = None,
-    alignment: str = Query("published", description="published | offset"),
-    user: CurrentUser = Depends(current_user),
+    alignment: AlignmentQuery = "published",
 ) -> Response:
     """The session's clinical report (PDF) of its pooled analysis: the accepted cycles of
     the walks that count, which it names, with each walk's label, notes and cycles used and
@@ -110,11 +115,11 @@ async def session_report(
 @router.get("/patients/{patient_id}/compare.pdf")
 async def compare_report(
     request: Request,
+    user: LoggedInUser,
     patient_id: int,
     a: int,
     b: int,
     reference: str | None = None,
-    user: CurrentUser = Depends(current_user),
 ) -> Response:
     """Two sessions of one patient compared (PDF): overlaid curves, parameter changes, each
     session its pooled analysis (its stored selection of walks, named in the header)."""
@@ -158,9 +163,7 @@ async def compare_report(
 
 
 @router.get("/trials/{trial_id}/export.zip")
-async def trial_export(
-    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
-) -> Response:
+async def trial_export(request: Request, trial_id: int, user: LoggedInUser) -> Response:
     """The trial's data: angles, events, cycles, curves, parameters (CSV), OpenSim .mot/.sto."""
     st = state(request)
     exp = await asyncio.to_thread(trial_export_zip, st.read_factory, trial_id)
@@ -177,9 +180,7 @@ async def trial_export(
 
 
 @router.get("/trials/{trial_id}/export.c3d")
-async def trial_export_c3d_file(
-    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
-) -> Response:
+async def trial_export_c3d_file(request: Request, trial_id: int, user: LoggedInUser) -> Response:
     """The trial's joint angles (Plug-in Gait point names and signs, degrees) and gait
     events (Foot Strike / Foot Off, Left / Right) as a C3D file; see docs/reports.md."""
     st = state(request)
@@ -193,13 +194,15 @@ async def trial_export_c3d_file(
 @router.get("/sessions/{session_id}/export.c3d", summary="The session's pooled mean cycle (C3D)")
 async def session_export_c3d_file(
     request: Request,
+    user: LoggedInUser,
     session_id: int,
-    trials: str | None = Query(
-        None,
-        max_length=200,
-        description="walk numbers to pool, e.g. 1,3,4 (default: the walks that count)",
-    ),
-    user: CurrentUser = Depends(current_user),
+    trials: Annotated[
+        str | None,
+        Query(
+            max_length=200,
+            description="walk numbers to pool, e.g. 1,3,4 (default: the walks that count)",
+        ),
+    ] = None,
 ) -> Response:
     """The pooled mean gait cycle of the session's walks that count, per side, as a C3D
     file: Plug-in Gait point names and signs (degrees), 101 frames at 100 Hz (frame k = k %
@@ -224,10 +227,10 @@ async def session_export_c3d_file(
 @router.get("/trials/{trial_id}/normative")
 def trial_normative(
     request: Request,
+    user: LoggedInUser,
     trial_id: int,
     reference: str | None = None,
     alignment: str = "published",
-    user: CurrentUser = Depends(current_user),
 ) -> dict:
     """Normal bands (mean ± SD, 101 points) for a trial's patient: chosen by age, or
     ``reference`` (``ref[:condition]``, see ``normative.choice_help``); ``alignment=offset``

@@ -7,7 +7,7 @@ import datetime as dt
 import json
 from typing import Literal
 
-from fastapi import APIRouter, Depends, Request, UploadFile, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Request, UploadFile, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -35,7 +35,7 @@ from ...storage.repositories import (
     SessionRepo,
     TrialRepo,
 )
-from ..deps import CurrentUser, audit, authenticate, current_user, state, websocket_origin_ok
+from ..deps import LoggedInUser, audit, authenticate, state, websocket_origin_ok
 from ..device_options import server_device_options
 from ..schemas import SessionIn
 
@@ -53,14 +53,14 @@ def _engine(request_or_ws, session_id: int) -> SessionEngine:
 
 
 @router.get("/devices")
-def devices(user: CurrentUser = Depends(current_user)) -> dict:
+def devices(user: LoggedInUser) -> dict:
     """Available drivers and the serial ports this machine sees."""
     return {"drivers": available_drivers(), "serial_ports": list_serial_ports()}
 
 
 @router.post("/patients/{patient_id}/sessions", status_code=201)
 async def create_session(
-    request: Request, patient_id: int, body: SessionIn, user: CurrentUser = Depends(current_user)
+    request: Request, patient_id: int, body: SessionIn, user: LoggedInUser
 ) -> dict:
     st = state(request)
     options = body.device.model_dump()
@@ -176,9 +176,7 @@ def _with_decision(summary: dict | None, cals: list[dict]) -> dict | None:
 
 
 @router.get("/sessions/{session_id}")
-async def get_session(
-    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
-) -> dict:
+async def get_session(request: Request, session_id: int, user: LoggedInUser) -> dict:
     st = state(request)
 
     def read() -> dict:
@@ -201,9 +199,7 @@ async def get_session(
 
 
 @router.post("/sessions/{session_id}/calibration", status_code=202)
-async def calibrate(
-    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
-) -> dict:
+async def calibrate(request: Request, session_id: int, user: LoggedInUser) -> dict:
     eng = _engine(request, session_id)
     await eng.calibrate()
     return {"state": eng.state, "detail": eng.detail, "duration_s": 5.0}
@@ -223,7 +219,7 @@ async def decide_calibration(
     session_id: int,
     calibration_id: int,
     body: DecisionIn,
-    user: CurrentUser = Depends(current_user),
+    user: LoggedInUser,
 ) -> dict:
     """Accept or reject a calibration (once; audited). The core's rejection is final: only a
     calibration the check passed can be accepted. A trial starts only on an accepted one."""
@@ -289,9 +285,7 @@ def _accepted_calibration(st, session_id: int, summary: dict | None) -> int:
 
 
 @router.post("/sessions/{session_id}/trials", status_code=201)
-async def start_trial(
-    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
-) -> dict:
+async def start_trial(request: Request, session_id: int, user: LoggedInUser) -> dict:
     eng = _engine(request, session_id)
     if eng.state not in ("calibrated", "stopped"):
         raise Conflict(
@@ -308,9 +302,7 @@ async def start_trial(
 
 
 @router.post("/sessions/{session_id}/close")
-async def close_session(
-    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
-) -> dict:
+async def close_session(request: Request, session_id: int, user: LoggedInUser) -> dict:
     st = state(request)
     eng = _engine(request, session_id)
     await eng.close()
@@ -331,9 +323,7 @@ def _trial_session(request: Request, trial_id: int) -> int:
 
 
 @router.post("/trials/{trial_id}/stop")
-async def stop_trial(
-    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
-) -> dict:
+async def stop_trial(request: Request, trial_id: int, user: LoggedInUser) -> dict:
     session_id = await asyncio.to_thread(_trial_session, request, trial_id)
     eng = _engine(request, session_id)
     if eng.trial_id != trial_id or eng.state != "recording":
@@ -343,9 +333,7 @@ async def stop_trial(
 
 
 @router.get("/trials/{trial_id}/analysis")
-def trial_analysis(
-    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
-) -> dict:
+def trial_analysis(request: Request, trial_id: int, user: LoggedInUser) -> dict:
     """The trial's analysis: ``summary.json`` of ``gaitdash analyze`` plus the cycle curves."""
     st = state(request)
     with unit_of_work(st.read_factory) as s:
@@ -388,9 +376,7 @@ class CycleChoice(BaseModel):
 
 
 @router.post("/trials/{trial_id}/cycles")
-def choose_cycles(
-    request: Request, trial_id: int, body: CycleChoice, user: CurrentUser = Depends(current_user)
-) -> dict:
+def choose_cycles(request: Request, trial_id: int, body: CycleChoice, user: LoggedInUser) -> dict:
     """Re-analyse a stopped trial with the clinician's choice of cycles; stored as the latest
     analysis (earlier analyses are kept)."""
     st = state(request)
@@ -420,9 +406,7 @@ class SwapRequest(BaseModel):
 
 
 @router.post("/trials/{trial_id}/swap")
-def swap_sensors(
-    request: Request, trial_id: int, body: SwapRequest, user: CurrentUser = Depends(current_user)
-) -> dict:
+def swap_sensors(request: Request, trial_id: int, body: SwapRequest, user: LoggedInUser) -> dict:
     """ "Swap and recompute": re-analyse a stopped trial with pairs of sensors exchanged.
 
     The stored samples are untouched: the swap is kept as the analysis's ``sensor_map``
@@ -457,9 +441,7 @@ def swap_sensors(
 
 
 @router.get("/trials/{trial_id}/recording.csv")
-def trial_recording(
-    request: Request, trial_id: int, user: CurrentUser = Depends(current_user)
-) -> Response:
+def trial_recording(request: Request, trial_id: int, user: LoggedInUser) -> Response:
     """Calibration window then the trial's samples, t = 0 at the window's start (contract CSV)."""
     st = state(request)
     with unit_of_work(st.read_factory) as s:
@@ -491,10 +473,10 @@ def trial_recording(
 @router.post("/sessions/{session_id}/trials/import", status_code=201)
 async def import_trial(
     request: Request,
+    user: LoggedInUser,
     session_id: int,
     file: UploadFile,
     calibration: str = "0:5",
-    user: CurrentUser = Depends(current_user),
 ) -> dict:
     """Upload a recording CSV as a trial: its calibration window is stored as a calibration."""
     st = state(request)

@@ -8,12 +8,13 @@ change is audited in the same unit of work as the change (``services.visit``).
 from __future__ import annotations
 
 import asyncio
+from typing import Annotated
 
-from fastapi import APIRouter, Depends, Query, Request
+from fastapi import APIRouter, Query, Request
 
 from ...services import visit
 from ...services.errors import InvalidInput
-from ..deps import CurrentUser, audit, current_user, state
+from ..deps import AlignmentQuery, LoggedInUser, audit, state
 from ..schemas import (
     ReportTrialsIn,
     ReportTrialsOut,
@@ -39,12 +40,12 @@ def _client(request: Request) -> str | None:
 )
 async def session_analysis(
     request: Request,
+    user: LoggedInUser,
     session_id: int,
-    reference: str | None = Query(
-        None, description="ref[:condition], e.g. schreiber2019:fast (default: by age)"
-    ),
-    alignment: str = Query("published", description="published | offset"),
-    user: CurrentUser = Depends(current_user),
+    reference: Annotated[
+        str | None, Query(description="ref[:condition], e.g. schreiber2019:fast (default: by age)")
+    ] = None,
+    alignment: AlignmentQuery = "published",
 ) -> dict:
     """The accepted cycles of the walks that count, pooled per side: mean ± SD over the
     pooled cycles (curves and Table 6 / spatio-temporal parameters, with the cycles behind
@@ -102,7 +103,7 @@ async def put_report_trials(
     request: Request,
     session_id: int,
     body: ReportTrialsIn,
-    user: CurrentUser = Depends(current_user),
+    user: LoggedInUser,
 ) -> ReportTrialsOut:
     """Store the walks (trial ids) the session's pooled analysis and reports take; ``null``
     returns to the default. Refused (422, in words) for trials of another session, still
@@ -125,7 +126,7 @@ async def put_report_trials(
     summary="Back to the default walks",
 )
 async def delete_report_trials(
-    request: Request, session_id: int, user: CurrentUser = Depends(current_user)
+    request: Request, session_id: int, user: LoggedInUser
 ) -> ReportTrialsOut:
     """Forget the stored choice of walks: the default selection again (audited)."""
     st = state(request)
@@ -139,7 +140,7 @@ async def delete_report_trials(
 
 @router.patch("/trials/{trial_id}", response_model=TrialPatchOut, summary="Label, notes, leave out")
 async def patch_trial(
-    request: Request, trial_id: int, body: TrialPatch, user: CurrentUser = Depends(current_user)
+    request: Request, trial_id: int, body: TrialPatch, user: LoggedInUser
 ) -> dict:
     """A walk's ``label`` ("barefoot", "with orthosis"), ``notes``, and
     ``excluded_from_reports`` with ``excluded_reason``: soft (nothing is deleted; the walk
@@ -157,7 +158,7 @@ async def patch_session(
     request: Request,
     session_id: int,
     body: SessionPatch,
-    user: CurrentUser = Depends(current_user),
+    user: LoggedInUser,
 ) -> SessionPatchOut:
     """The visit notes (printed in the session report). Audited (``session.update``)."""
     st = state(request)
