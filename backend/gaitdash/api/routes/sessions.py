@@ -11,19 +11,16 @@ from fastapi import APIRouter, Request, UploadFile, WebSocket, WebSocketDisconne
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
-from ... import __version__
 from ...core.summary import AnalysisSummary
-from ...core.swaps import remap_recording
 from ...devices.registry import available_drivers, create_device, list_serial_ports
 from ...services import live
 from ...services.acquisition import SessionEngine
 from ...services.analysis import (
-    combined_recording,
     read_uploaded_recording,
-    recording_csv_bytes,
     stored_sensor_map,
 )
 from ...services.errors import Conflict, Forbidden, InvalidInput, NotFound
+from ...services.reports.exports import trial_export_recording_csv
 from ...services.session_process import open_session
 from ...services.store import SessionStore
 from ...storage.db import unit_of_work
@@ -441,32 +438,17 @@ def swap_sensors(request: Request, trial_id: int, body: SwapRequest, user: Logge
 
 
 @router.get("/trials/{trial_id}/recording.csv")
-def trial_recording(request: Request, trial_id: int, user: LoggedInUser) -> Response:
+async def trial_recording(request: Request, trial_id: int, user: LoggedInUser) -> Response:
     """Calibration window then the trial's samples, t = 0 at the window's start (contract CSV)."""
     st = state(request)
-    with unit_of_work(st.read_factory) as s:
-        trial = TrialRepo(s).require(trial_id)
-        if trial.calibration_id is None:
-            raise NotFound("this trial has no calibration to export with it")
-        sensors = list(trial.sensors)
-        cal = CalibrationRepo(s).load_samples(trial.calibration_id)
-        samples = TrialRepo(s).load_samples(trial_id)
-        sensor_map = stored_sensor_map(AnalysisRepo(s).latest_for_trial(trial_id))
-    rec, window = combined_recording(cal, samples, sensors)
-    comments = {
-        "trial_id": trial_id,
-        "calibration_window_s": f"{window[0]:g}:{window[1]:.3f}",
-        "exported_by": f"gaitdash {__version__}",
-    }
-    if sensor_map:  # the clinician's swap correction, applied as in the stored analysis
-        rec = remap_recording(rec, sensor_map)
-        comments["sensor_swap_applied"] = ",".join(f"{k}<-{v}" for k, v in sensor_map.items())
-    data = recording_csv_bytes(rec, comments)
-    audit(request, user, "trial.export", "trial", trial_id, {"format": "recording.csv"})
+    exp = await asyncio.to_thread(trial_export_recording_csv, st.read_factory, trial_id)
+    await asyncio.to_thread(
+        audit, request, user, "trial.export", "trial", trial_id, {"format": "recording.csv"}
+    )
     return Response(
-        data,
+        exp.data,
         media_type="text/csv",
-        headers={"Content-Disposition": f'attachment; filename="trial-{trial_id}.csv"'},
+        headers={"Content-Disposition": f'attachment; filename="{exp.filename}"'},
     )
 
 

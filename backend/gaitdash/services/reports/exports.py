@@ -37,6 +37,7 @@ __all__ = [
     "Export",
     "session_export_c3d",
     "trial_export_c3d",
+    "trial_export_recording_csv",
     "trial_export_zip",
 ]
 
@@ -295,6 +296,26 @@ def trial_export_c3d(read_factory, trial_id: int) -> Export:
     day = st.started_at.date() if st.started_at is not None else None
     name = dated_filename(st.patient_label, f"session-{st.session_id}-trial-{trial_id}", day, "c3d")
     return Export(name, trial_c3d(result.time_s, result.angles, result.sides), ["trial.c3d"])
+
+
+def trial_export_recording_csv(read_factory, trial_id: int) -> Export:
+    """The calibration window then the trial's samples, t = 0 at the window's start, as the
+    recording CSV contract (``formats.recording``), with a clinician's swap correction
+    applied as in the stored analysis (and said in a comment)."""
+    from ...core.swaps import remap_recording
+    from ..analysis import combined_recording, recording_csv_bytes
+
+    st = _load_trial(read_factory, trial_id)
+    rec, window = combined_recording(st.cal_samples, st.trial_samples, st.sensors)
+    comments = {
+        "trial_id": trial_id,
+        "calibration_window_s": f"{window[0]:g}:{window[1]:.3f}",
+        "exported_by": f"gaitdash {__version__}",
+    }
+    if st.sensor_map:
+        rec = remap_recording(rec, st.sensor_map)
+        comments["sensor_swap_applied"] = ",".join(f"{k}<-{v}" for k, v in st.sensor_map.items())
+    return Export(f"trial-{trial_id}.csv", recording_csv_bytes(rec, comments), ["recording.csv"])
 
 
 def session_export_c3d(
