@@ -17,7 +17,7 @@ them recomputed from the trial's stored samples the first time they are needed
 from __future__ import annotations
 
 import logging
-from collections import Counter
+from collections import Counter, OrderedDict
 from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
@@ -44,6 +44,13 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
+
+#: (trial id, samples stored) -> why that walk's analysis failed, in words. The analysis of the
+#: same samples fails the same way, so a failing walk is not analysed again on every request
+#: (the pooled page, the PDF, the comparison and the trend all ask); new samples, another
+#: analysis (a clinician's re-analysis) or a restart try again. Oldest forgotten first.
+_FAILED: OrderedDict[tuple[int, int], str] = OrderedDict()
+_FAILED_MAX = 256
 
 #: trial states whose samples are complete enough to analyse and report
 FINISHED = ("stopped", "interrupted")
@@ -73,6 +80,7 @@ class Walk:
     software_version: str | None = None
     analysis_id: int | None = None
     calibration_id: int | None = None
+    n_samples: int = 0  #: samples stored
 
     @property
     def accepted(self) -> int:
@@ -153,6 +161,7 @@ def _walks(s, session_id: int) -> tuple[list[Walk], list[int] | None]:
             software_version=a.software_version if a else None,
             analysis_id=a.id if a else None,
             calibration_id=t.calibration_id,
+            n_samples=int(t.n_samples or 0),
         )
         if a is not None and a.summary:
             summ = AnalysisSummary.from_dict(a.summary)
@@ -210,15 +219,22 @@ def parse_walk_numbers(walks: list[Walk], text: str) -> list[int]:
     return check_selection(walks, ids)
 
 
-def _prepare(factory, session_id: int) -> None:
-    """Analyse finished walks without an analysis and give old analyses their cycles."""
+def _prepare(factory, session_id: int) -> dict[int, str]:
+    """Analyse finished walks without an analysis and give old analyses their cycles.
+    Returns trial id -> why its walk could not be analysed (in words)."""
+    from ..errors import GaitdashError
     from .store import SessionStore
 
     with unit_of_work(factory) as s:
         walks, _ = _walks(s, session_id)
     store = SessionStore(factory)
+    failed: dict[int, str] = {}
     for w in walks:
         if w.state not in FINISHED:
+            continue
+        key = (w.trial_id, w.n_samples)
+        if w.analysis_id is None and key in _FAILED:
+            failed[w.trial_id] = _FAILED[key]
             continue
         try:
             if w.analysis_id is None:
@@ -226,8 +242,13 @@ def _prepare(factory, session_id: int) -> None:
                     store.analyse_trial(w.trial_id)
             else:
                 store.ensure_cycles(w.analysis_id)
-        except Exception:  # the walk is reported as not analysable, the others still pool
+        except Exception as exc:  # the walk is reported as not analysable, the others pool
             log.warning("trial %s could not be analysed for the visit", w.trial_id, exc_info=True)
+            why = str(exc) if isinstance(exc, GaitdashError) and exc.public else ""
+            failed[w.trial_id] = _FAILED[key] = why
+            while len(_FAILED) > _FAILED_MAX:
+                _FAILED.popitem(last=False)
+    return failed
 
 
 def pooled_visit(
@@ -237,8 +258,7 @@ def pooled_visit(
     (checked as ``PUT report-trials`` checks it). With ``factory`` (a write factory),
     finished walks without an analysis are analysed first and analyses stored without
     cycles get them (:func:`_prepare`)."""
-    if factory is not None:
-        _prepare(factory, session_id)
+    failed = _prepare(factory, session_id) if factory is not None else {}
     with unit_of_work(read_factory) as s:
         walks, stored = _walks(s, session_id)
         if trial_ids is not None:
@@ -249,7 +269,12 @@ def pooled_visit(
             chosen = [w.trial_id for w in walks if eligible(w) and w.accepted > 0]
         for w in walks:
             if w.state in FINISHED and w.analysis_id is None:
-                w.problem = "no samples" if w.duration_s == 0 else "could not be analysed"
+                why = failed.get(w.trial_id)
+                w.problem = (
+                    "no samples"
+                    if w.duration_s == 0
+                    else "could not be analysed" + (f": {why}" if why else "")
+                )
         accepted: dict[str, list[dict]] = {side: [] for side in SIDES}
         rejected: dict[str, list[dict]] = {side: [] for side in SIDES}
         repo = AnalysisRepo(s)
