@@ -98,7 +98,7 @@ function breakdownTable(trials) {
     if (t.excluded_from_reports) return `left out of reports${t.excluded_reason ? `: ${t.excluded_reason}` : ""}`;
     if (t.included) return "counts";
     if (t.state === "recording") return "still recording";
-    if (t.problem) return `not analysed: ${t.problem}`;
+    if (t.problem) return t.problem; // "no samples", "could not be analysed: <why>"
     return "not ticked";
   };
   return h("section", { class: "card", "aria-labelledby": "walks-h" }, h("h2", { id: "walks-h" }, "Walks of this session"),
