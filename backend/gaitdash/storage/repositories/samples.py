@@ -27,9 +27,9 @@ from sqlalchemy import and_, func, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session as OrmSession
 
-from . import limits
-from .arrays import from_blob, to_blob
-from .errors import (
+from .. import limits
+from ..arrays import from_blob, to_blob
+from ..errors import (
     DuplicateIdentifier,
     DuplicateUsername,
     InvalidSamples,
@@ -38,7 +38,7 @@ from .errors import (
     NotFound,
     StorageError,
 )
-from .models import (
+from ..models import (
     AFFECTED_SIDES,
     CALIBRATION_DECISIONS,
     CALIBRATION_VERDICTS,
@@ -54,7 +54,7 @@ from .models import (
     Trial,
     User,
 )
-from .types import jsonable, utcnow
+from ..types import jsonable, utcnow
 
 M = TypeVar("M", bound=Base)
 
