@@ -21,10 +21,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .errors import AnalysisError
-from .recording import Recording
-from .rotations import axis_angle, from_wxyz, quat_multiply, to_wxyz
-from .segments import PELVIS, SIDES, angle_columns, leg_sensors
+from ..errors import AnalysisError
+from ..recording import Recording
+from ..rotations import axis_angle, from_wxyz, quat_multiply, to_wxyz
+from ..segments import PELVIS, SIDES, angle_columns, leg_sensors
 
 # --- typical curves (degrees at 0, 2, ..., 98 % of the gait cycle, heel strike at 0 %) ---
 _SCHWARTZ_FREE = {
@@ -1603,7 +1603,7 @@ def simulated_strides(walk: SimulatedWalk, side: str, settings=None):
     strides of the truth (``walk.strides[side]``, true heel strikes and toe offs):
     :func:`~gaitdash.core.trajectory.foot_trajectory` on the foot's gyro and acc, then
     :func:`~gaitdash.core.trajectory.stride_parameters`. Compare with ``walk.strides``."""
-    from .trajectory import foot_trajectory, stride_parameters
+    from ..trajectory import foot_trajectory, stride_parameters
 
     s, t = f"{side}_foot", walk.time_s
     tr = foot_trajectory(t, walk.gyro[s], walk.acc[s], walk.quaternions[s], settings)
