@@ -22,6 +22,9 @@ from gaitdash.devices import (
 )
 from gaitdash.devices.emulators import DeviceEmulator, driver_options, make_ports
 
+#: emulator, reader and engine share this process: no long pause of the collector
+pytestmark = pytest.mark.usefixtures("steady_heap")
+
 STREAM_S = 1.2
 
 

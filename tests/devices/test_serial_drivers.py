@@ -29,6 +29,9 @@ from gaitdash.devices.serial_drivers import DeviceClock
 
 from tests.helpers.devtest import wait_for
 
+#: emulator, reader and engine share this process: no long pause of the collector
+pytestmark = pytest.mark.usefixtures("steady_heap")
+
 TWO = ["pelvis", "right_thigh"]
 
 

@@ -14,6 +14,8 @@ installed ``plotly`` package, so nothing is copied into the repository.
 from __future__ import annotations
 
 import os
+import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -77,3 +79,29 @@ def page(context):
     pg.watch = PageWatch(pg)
     yield pg
     pg.close()
+
+
+def _session_processes(pid: int) -> list[str]:
+    """The server's session processes (``multiprocessing`` children other than its resource
+    tracker), as ``ps`` lines."""
+    out = subprocess.run(
+        ["ps", "--ppid", str(pid), "-o", "pid=,args="], capture_output=True, text=True
+    ).stdout
+    return [line for line in out.splitlines() if "resource_tracker" not in line]
+
+
+@pytest.fixture(autouse=True)
+def _sessions_closed(request):
+    """Every test closes the sessions it opens: a session left open keeps its device streaming
+    in its own process for the rest of the run, and loads the machine under the timing-
+    sensitive tests that follow."""
+    yield
+    if "server" not in request.fixturenames:
+        return
+    srv = request.getfixturevalue("server")
+    if srv.proc is None or srv.proc.poll() is not None:
+        return
+    deadline = time.monotonic() + 10.0
+    while (left := _session_processes(srv.proc.pid)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not left, f"{request.node.name} left a session open (its process still runs): {left}"

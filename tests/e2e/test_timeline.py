@@ -86,3 +86,4 @@ def test_the_time_line_shows_a_turn_and_a_click_takes_a_turn_cycle_back_in(
     # the form agrees, and a physiological rejection stays out (none here: all others count)
     expect(page.locator("#cycle-choice input[data-side=right]").nth(index)).to_be_checked()
     assert page.watch.page_errors == [] and page.watch.console_errors == []
+    assert c.post(f"/api/sessions/{sid}/close").status_code == 200

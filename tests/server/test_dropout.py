@@ -19,6 +19,9 @@ from tests.helpers.asynchelp import run_async, wait_until
 from tests.helpers.cpuload import busy_cpu
 from tests.helpers.engine import calibrate, engine_db
 
+#: emulator, reader and engine share this process: no long pause of the collector
+pytestmark = pytest.mark.usefixtures("steady_heap")
+
 
 @pytest.mark.parametrize("busy", [False, True], ids=["idle", "busy-machine"])
 def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path, busy):

@@ -13,6 +13,9 @@ from gaitdash.services.store import SessionStore
 from tests.helpers.asynchelp import run_async
 from tests.helpers.engine import calibrate, engine_db, spy
 
+#: emulator, reader and engine share this process: no long pause of the collector
+pytestmark = pytest.mark.usefixtures("steady_heap")
+
 
 @pytest.mark.parametrize(
     ("configured", "rate", "expected"),

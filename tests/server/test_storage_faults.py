@@ -34,6 +34,9 @@ from gaitdash.storage.repositories import TrialRepo
 from tests.helpers.asynchelp import run_async, wait_until
 from tests.helpers.engine import calibrate, engine_db
 
+#: emulator, reader and engine share this process: no long pause of the collector
+pytestmark = pytest.mark.usefixtures("steady_heap")
+
 RATE = 100.0
 
 

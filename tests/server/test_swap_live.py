@@ -3,12 +3,16 @@ in the live state message naming the swap, while the trial keeps recording."""
 
 import asyncio
 
+import pytest
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
 from gaitdash.services.store import SessionStore
 
 from tests.helpers.asynchelp import run_async, wait_until
 from tests.helpers.engine import calibrate, engine_db, spy
+
+#: emulator, reader and engine share this process: no long pause of the collector
+pytestmark = pytest.mark.usefixtures("steady_heap")
 
 
 def test_live_warning_names_the_swap(tmp_path):
