@@ -34,7 +34,7 @@ filtered heading rate at the reference's start and end (a turn still going on sh
 deg/s there) and the heading change the gyroscope measures between the reference's
 boundaries, next to the reference's angle.
 
-Simulated truth (``--simulated``, also run by default): the forward-kinematic walk of
+Simulated truth (printed first): the forward-kinematic walk of
 :func:`gaitdash.core.simulate.simulate_walk` with six whole-body turns of 60-180 deg over
 1.0-3.0 s (smoothstep heading, the turn's start and end known exactly), realistic IMU
 noise, through the pelvis sensor's gyroscope and orientation as the server analyses a
@@ -192,12 +192,18 @@ def score(trial: Trial, detected) -> Score:
     )
 
 
-def validate(data: Path = DATA, settings=None) -> list[Score]:
+def validate_trials(data: Path = DATA, settings=None) -> list[tuple[Trial, list, Score]]:
+    """Each participant's trial, its detected turns and their score (each file read once)."""
     out = []
     for p in PARTICIPANTS:
         trial = load_trial(data, p)
-        out.append(score(trial, detect(trial, settings)))
+        detected = detect(trial, settings)
+        out.append((trial, detected, score(trial, detected)))
     return out
+
+
+def validate(data: Path = DATA, settings=None) -> list[Score]:
+    return [s for _, _, s in validate_trials(data, settings)]
 
 
 def totals(scores: list[Score]) -> dict[str, float]:
@@ -257,7 +263,9 @@ def simulated(
     pelvis sensor, or with ``feet_only`` from the feet's heading (no pelvis sensor worn)."""
     from gaitdash.core.recording import Recording
     from gaitdash.core.simulate import REALISTIC_IMU_NOISE, SimulationSettings, simulate_walk
-    from gaitdash.core.turns import recording_turns
+    from gaitdash.core.turns import Turn, recording_turns, turns_overlap
+
+    truth = [Turn(t0, t0 + dur, ang) for t0, ang, dur in SIMULATED_TURNS]
 
     start, end, angle = [], [], []
     n_false, walking = 0, 0.0
@@ -280,24 +288,22 @@ def simulated(
                 acc={k: rec.acc[k] for k in feet},
             )
         found = recording_turns(rec, settings)
-        for t0, ang, dur in SIMULATED_TURNS:
+        a = np.array([d.start_s for d in found])
+        b = np.array([d.end_s for d in found])
+        for r in truth:
             same = [
                 d
-                for d in found
-                if d.start_s < t0 + dur and d.end_s > t0 and np.sign(d.angle_deg) == np.sign(ang)
+                for d, hit in zip(found, turns_overlap([r], a, b), strict=True)
+                if hit and np.sign(d.angle_deg) == np.sign(r.angle_deg)
             ]
             if not same:
                 start.append(np.nan), end.append(np.nan), angle.append(np.nan)
                 continue
             d = same[0]
-            start.append(d.start_s - t0)
-            end.append(d.end_s - (t0 + dur))
-            angle.append(d.angle_deg - ang)
-        n_false += sum(
-            1
-            for d in found
-            if not any(d.start_s < t0 + dur and d.end_s > t0 for t0, _, dur in SIMULATED_TURNS)
-        )
+            start.append(d.start_s - r.start_s)
+            end.append(d.end_s - r.end_s)
+            angle.append(d.angle_deg - r.angle_deg)
+        n_false += int(np.sum(~turns_overlap(truth, a, b)))
         walking += SIMULATED_S - sim.standing_s
     return SimulatedScore(np.array(start), np.array(end), np.array(angle), n_false, walking)
 
@@ -364,7 +370,7 @@ def main() -> int:
     if not args.data.is_dir():
         print(f"no data at {args.data}", file=sys.stderr)
         return 1
-    scores = validate(args.data)
+    results = validate_trials(args.data)
     print(
         f"reference: {REFERENCE} turns >= {BIG_DEG:g} deg; found = overlapped by a detection "
         "of the same sign; errors = detection - reference (s)"
@@ -373,7 +379,7 @@ def main() -> int:
         f"{'trial':8s} {'ref':>4s} {'found':>5s} {'start err s (med, max|.|)':>26s} "
         f"{'end err s (med, max|.|)':>24s} {'det.':>4s} {'false':>5s} {'walking s':>9s}"
     )
-    for s in scores:
+    for trial, detected, s in results:
 
         def fmt(e):
             return f"{np.median(e):+.2f}, {np.max(np.abs(e)):.2f}" if e.size else "-"
@@ -384,10 +390,9 @@ def main() -> int:
         )
         for d in s.false_turns:
             print(f"{'':8s} false: {d.start_s:.2f}-{d.end_s:.2f} s, {d.angle_deg:+.0f} deg")
-        trial = load_trial(args.data, s.name)
-        for line in disagreements(trial, detect(trial)):
+        for line in disagreements(trial, detected):
             print(f"{'':8s} outside {TOLERANCE_S:g} s: {line}")
-    tot = totals(scores)
+    tot = totals([s for _, _, s in results])
     print(
         f"all: {tot['found']}/{tot['reference_turns']} reference turns found "
         f"({tot['found_percent']:.0f} %); median |error| start "
