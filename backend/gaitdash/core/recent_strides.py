@@ -20,7 +20,7 @@ import numpy as np
 
 from .errors import AnalysisError
 from .recording import GAP_S
-from .trajectory import TrajectorySettings, foot_trajectory
+from .trajectory import TrajectorySettings, foot_trajectory, true_runs
 
 #: a "stride" longer than this (s) is a pause, not a stride
 MAX_STRIDE_S = 2.5
@@ -87,8 +87,8 @@ def last_strides(
     except AnalysisError:
         return NONE
     st = tr.stance & tr.valid
-    edges = np.diff(np.concatenate([[0], st.astype(np.int8), [0]]))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    runs = true_runs(st)
+    starts, ends = runs[:, 0], runs[:, 1] - 1
     if starts.size > 1:
         swing_s = t[starts[1:]] - t[ends[:-1]]
         twitch = swing_s < max(MIN_SWING_S, MIN_SWING_FRACTION * float(np.median(swing_s)))

@@ -216,14 +216,14 @@ def detect_stance(
     return _drop_short_runs(stat < 1.0, max(1, round(cfg.min_stance_s * sampling_rate_hz)))
 
 
-def _runs(mask: np.ndarray) -> np.ndarray:
+def true_runs(mask: np.ndarray) -> np.ndarray:
     """(k, 2) [start, stop) of the runs of True in a boolean array."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
     return edges.reshape(-1, 2)
 
 
 def _drop_short_runs(mask: np.ndarray, min_len: int) -> np.ndarray:
-    runs = _runs(mask)
+    runs = true_runs(mask)
     short = runs[runs[:, 1] - runs[:, 0] < min_len]
     out = mask.copy()
     if short.size:
@@ -374,7 +374,7 @@ def foot_trajectory(
             continue
         rate = 1.0 / float(np.median(np.diff(ts)))
         st = detect_stance(ws, fs, rate, cfg)
-        runs = _runs(st)
+        runs = true_runs(st)
         if runs.shape[0] == 0:
             continue
         stance[seg] = st
@@ -574,4 +574,5 @@ __all__ = [
     "stance_statistic",
     "stride_parameters",
     "stride_parameters_of_cycles",
+    "true_runs",
 ]
