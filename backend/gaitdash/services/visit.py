@@ -244,10 +244,11 @@ def _prepare(factory, session_id: int) -> dict[int, str]:
                 store.ensure_cycles(w.analysis_id)
         except Exception as exc:  # the walk is reported as not analysable, the others pool
             log.warning("trial %s could not be analysed for the visit", w.trial_id, exc_info=True)
-            why = str(exc) if isinstance(exc, GaitdashError) and exc.public else ""
-            failed[w.trial_id] = _FAILED[key] = why
-            while len(_FAILED) > _FAILED_MAX:
-                _FAILED.popitem(last=False)
+            if w.analysis_id is None:  # only a missing analysis is remembered (read above)
+                why = str(exc) if isinstance(exc, GaitdashError) and exc.public else ""
+                failed[w.trial_id] = _FAILED[key] = why
+                while len(_FAILED) > _FAILED_MAX:
+                    _FAILED.popitem(last=False)
     return failed
 
 
