@@ -85,7 +85,7 @@ def _session_processes(pid: int) -> list[str]:
     """The server's session processes (``multiprocessing`` children other than its resource
     tracker), as ``ps`` lines."""
     out = subprocess.run(
-        ["ps", "--ppid", str(pid), "-o", "pid=,args="], capture_output=True, text=True
+        ["ps", "-ww", "--ppid", str(pid), "-o", "pid=,args="], capture_output=True, text=True
     ).stdout
     return [line for line in out.splitlines() if "resource_tracker" not in line]
 
