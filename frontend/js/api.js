@@ -188,6 +188,8 @@ export const api = {
   stopTrial: (trialId) => post(`/api/trials/${q(trialId)}/stop`),
   closeSession: (id) => post(`/api/sessions/${q(id)}/close`),
   analysis: (trialId) => get(`/api/trials/${q(trialId)}/analysis`),
+  /** "Analyse again": recompute the walk's analysis from its stored samples (audited) */
+  analyseAgain: (trialId) => post(`/api/trials/${q(trialId)}/analysis`),
   /** keep: {side: [bool per candidate cycle, in cycle_list order]} -> the new analysis */
   chooseCycles: (trialId, keep) => post(`/api/trials/${q(trialId)}/cycles`, { keep }),
   swapSensors: (trialId, pairs, reset = false) => post(`/api/trials/${q(trialId)}/swap`, { pairs, reset }),

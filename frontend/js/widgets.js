@@ -1,7 +1,7 @@
 // Pieces that several screens use: page heading and error box, buttons and links, form
 // fields with their messages, breadcrumbs, the step bar, the trial list, legend swatches.
 
-import { describeError } from "./api.js";
+import { api, describeError } from "./api.js";
 import { append, h, nextId, replace, text } from "./dom.js";
 import { fmtDateTime, trialDuration, TRIAL_STATES } from "./format.js";
 
@@ -144,6 +144,25 @@ export function sortNewestFirst(items, key = "started_at") {
   return [...items].sort((a, b) => String(b[key] || "").localeCompare(String(a[key] || "")) || (b.id - a.id));
 }
 
+/** A walk's state as a badge: "Not analysed" (with the reason as its tooltip) for a walk
+ * whose analysis failed, never the green "Recorded". */
+export function trialBadge(t) {
+  if (t.state !== "recording" && t.analysis_problem) {
+    return h("span", { class: "badge badge-failed", title: t.analysis_problem }, "Not analysed");
+  }
+  return h("span", { class: `badge badge-${t.state}` }, TRIAL_STATES[t.state] || t.state);
+}
+
+/** "Analyse again" for a walk whose analysis failed: POST, then `after()` (e.g. reload). */
+export function analyseAgainButton(trialId, ctx, after, label = "Analyse again") {
+  const b = h("button", { type: "button", class: "btn btn-small analyse-again", dataset: { trial: String(trialId) } }, label);
+  b.addEventListener("click", async () => {
+    const ok = await busy(b, "Analysing…", () => api.analyseAgain(trialId), ctx, "The walk could not be analysed");
+    if (ok !== undefined && after) await after();
+  });
+  return b;
+}
+
 /** The trials of a session, newest first, each with a link to its results. */
 export function trialList(sessionId, trials) {
   if (!trials.length) return h("p", { class: "muted" }, "No trials recorded in this session.");
@@ -155,10 +174,11 @@ export function trialList(sessionId, trials) {
       t.excluded_from_reports ? h("span", { class: "muted" }, " (left out of reports)") : null),
     h("span", {}, fmtDateTime(t.started_at)),
     h("span", {}, trialDuration(t)),
-    h("span", { class: `badge badge-${t.state}` }, TRIAL_STATES[t.state] || t.state),
+    trialBadge(t),
     t.state === "recording" ? null
       : linkButton("Results", `#/sessions/${sessionId}/trials/${t.id}`, "btn btn-small",
-        { "aria-label": `Results of trial ${t.id}` }))));
+        { "aria-label": `Results of trial ${t.id}` }),
+    t.analysis_problem ? h("span", { class: "trial-problem" }, `Not analysed: ${t.analysis_problem}`) : null)));
 }
 
 /** One entry of a chart legend: a colour swatch and its words. */

@@ -179,15 +179,36 @@ def build(
 
 
 def add_walk(
-    factory, session_id, *, preset="normal", seconds=30.0, stride_time_s=None, seed=0, analyse=True
+    factory,
+    session_id,
+    *,
+    preset="normal",
+    seconds=30.0,
+    stride_time_s=None,
+    seed=0,
+    analyse=True,
+    gap_s=0.0,
+    swap=(),
+    turns=(),
 ):
     """One walk of a visit recorded after its own 5 s standing calibration (as a clinician
     recalibrating between walks): a simulated walk of ``seconds`` after standing, stored in
-    1 s chunks, stopped and (``analyse``) analysed. Returns the trial id."""
+    1 s chunks, stopped and (``analyse``) analysed. The walk's samples are stored ``gap_s``
+    later than they were simulated (the walk started that long after the calibration);
+    ``swap`` exchanges pairs of sensors (calibration and walk), ``turns`` as
+    ``SimulationSettings.turns``. Returns the trial id."""
     walk = simulate_walk(
-        duration_s=5.0 + seconds, seed=seed, preset=preset, stride_time_s=stride_time_s
+        duration_s=5.0 + seconds,
+        seed=seed,
+        preset=preset,
+        stride_time_s=stride_time_s,
+        turns=tuple(turns),
     )
     rec = walk.recording()
+    if swap:
+        from gaitdash.core.swaps import apply_swaps
+
+        rec = apply_swaps(rec, tuple(swap))
     t = rec.time_s
     sensors = list(rec.sensors)
     with unit_of_work(factory) as s:
@@ -198,7 +219,7 @@ def add_walk(
         for seq, c in enumerate(np.arange(5.0, 5.0 + seconds, 1.0)):
             m = (t > c) & (t <= c + 1.0)
             if m.any():
-                TrialRepo(s).append_chunk(tr.id, seq, t[m], *_rows(rec, m))
+                TrialRepo(s).append_chunk(tr.id, seq, t[m] + gap_s, *_rows(rec, m))
         TrialRepo(s).stop(tr.id)
         trial_id = tr.id
     if analyse:

@@ -7,7 +7,7 @@ arrays out) and records the time each stage took in ``timings_s``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -15,7 +15,7 @@ from .angles import joint_angles
 from .calibration import Calibration, CalibrationSettings, calibrate
 from .catalogue import SPATIOTEMPORAL_PARAMETERS, SYMMETRY_PARAMETERS
 from .cycles import N_POINTS, Cycles, CycleSettings, mean_sd, normalise, segment_cycles
-from .errors import AnalysisError
+from .errors import AnalysisError, CoreError
 from .events import GaitEventDetector, GaitEvents, foot_sagittal_velocity_dps
 from .parameters import (
     TABLE6,
@@ -67,6 +67,11 @@ class AnalysisSettings:
     #: correction applied to the samples (calibration and walk) before anything else
     swaps: SwapSettings | None = field(default_factory=SwapSettings)
     sensor_map: dict[str, str] = field(default_factory=dict)
+    #: where the walk starts (s, on the recording's clock): the samples before it only
+    #: calibrate, however long before the walk the calibration was recorded. None: the
+    #: recording's own ``# walk_start_s:`` comment when it has one (a gaitdash export), else
+    #: the whole recording is the walk (its calibration window included)
+    walk_start_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -123,6 +128,8 @@ class GaitAnalysis:
     turns: tuple[Turn, ...] = ()  #: turns of the walk (times on the recording's clock)
     swaps: SwapCheck | None = None  #: the swapped-sensor check (core/swaps.py)
     sensor_map: dict[str, str] = field(default_factory=dict)  #: the correction applied
+    #: optional steps that could not be run, one sentence each (the rest stands)
+    step_warnings: tuple[str, ...] = ()
 
     def summary(self) -> AnalysisSummary:
         """The summary (``summary.json`` of the recording-format contract, with extras).
@@ -153,7 +160,7 @@ class GaitAnalysis:
             calibration,
             turns=turns,
             sensor_swaps=swaps,
-            warnings=swaps.warnings(),
+            warnings=(*swaps.warnings(), *self.step_warnings),
         )
 
 
@@ -250,12 +257,21 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
     a, b = cfg.calibration_window_s
     cal = calibrate(t, imus, (t[0] + a, t[0] + b), cfg.calibration)
     timings["calibration"] = time.perf_counter() - tic
+    walk_start = _walk_start_s(recording, cfg)
+    if walk_start is not None:  # the walk alone from here on; the calibration is done
+        recording = walk_part(recording, walk_start, float(cal.window_s[1]))
+        t = np.asarray(recording.time_s, float)
+        imus = {s: recording.quaternions[s] for s in recording.sensors}
+    notes: list[str] = []
 
     # 1b. swapped sensors (core/swaps.py): a finding in the summary, nothing is blocked
     swaps = None
     if cfg.swaps is not None:
         tic = time.perf_counter()
-        swaps = detect_swaps_calibrated(t, imus, cal, cfg.swaps)
+        try:
+            swaps = detect_swaps_calibrated(t, imus, cal, cfg.swaps)
+        except Exception as exc:  # an optional step: its failure must not take the rest
+            swaps = SwapCheck(False, note=f"the check could not be run ({_why(exc)})")
         timings["swaps"] = time.perf_counter() - tic
 
     # 2. joint angles
@@ -273,7 +289,11 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
         events[side] = cfg.detector.detect(omega, t)
     timings["events"] = time.perf_counter() - tic
     tic = time.perf_counter()
-    turns = tuple(recording_turns(recording, cfg.turns))
+    try:
+        turns = tuple(recording_turns(recording, cfg.turns))
+    except Exception as exc:
+        turns = ()
+        notes.append(f"Turns could not be detected ({_why(exc)}): no cycle was rejected as a turn.")
     timings["turns"] = time.perf_counter() - tic
 
     # 4. cycles (a cycle overlapping a turn is rejected as 'turn')
@@ -289,7 +309,14 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
 
     # 5. the feet's trajectories (feet with gyroscope and accelerometer)
     tic = time.perf_counter()
-    strides, why = recording_strides(recording, cycles, {s: events[s].toe_off_idx for s in sides})
+    try:
+        strides, why = recording_strides(
+            recording, cycles, {s: events[s].toe_off_idx for s in sides}
+        )
+    except Exception as exc:
+        reason = f"the foot trajectories could not be computed ({_why(exc)})"
+        strides, why = {}, dict.fromkeys(sides, reason)
+        notes.append(f"Stride length and speed are missing: {reason}.")
     timings["strides"] = time.perf_counter() - tic
 
     results = {
@@ -298,7 +325,56 @@ def analyze(recording: Recording, settings: AnalysisSettings | None = None) -> G
         )
         for side in sides
     }
-    return GaitAnalysis(t, cal, angles, results, timings, turns, swaps, dict(cfg.sensor_map))
+    return GaitAnalysis(
+        t, cal, angles, results, timings, turns, swaps, dict(cfg.sensor_map), tuple(notes)
+    )
+
+
+def _why(exc: Exception) -> str:
+    """An optional step's failure in words: a core error's own sentence, else its kind."""
+    if isinstance(exc, CoreError):
+        return str(exc)
+    return f"an internal error, {type(exc).__name__}"
+
+
+def _walk_start_s(recording: Recording, cfg: AnalysisSettings) -> float | None:
+    """The walk's start (s): the settings', else the recording's ``walk_start_s`` comment."""
+    if cfg.walk_start_s is not None:
+        return float(cfg.walk_start_s)
+    text = recording.metadata.get("walk_start_s")
+    if text is None:
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise AnalysisError(
+            f"the recording's walk_start_s comment must be a time in seconds, got '{text}'"
+        ) from None
+    if not np.isfinite(value):
+        raise AnalysisError(f"the recording's walk_start_s comment is not a time: '{text}'")
+    return value
+
+
+def walk_part(recording: Recording, walk_start_s: float, calibration_end_s: float) -> Recording:
+    """The samples of the walk: from ``walk_start_s`` on, and never the calibration window's
+    (a walk that starts inside it starts after it). AnalysisError when none is left."""
+    t = np.asarray(recording.time_s, float)
+    keep = t >= max(walk_start_s, np.nextafter(calibration_end_s, np.inf))
+    if int(keep.sum()) < 2:
+        raise AnalysisError(
+            "the recording has no walk after its calibration: every sample is before "
+            f"{walk_start_s:g} s or inside the calibration window"
+        )
+    if keep.all():
+        return recording
+    return replace(
+        recording,
+        time_s=t[keep],
+        quaternions={k: v[keep] for k, v in recording.quaternions.items()},
+        extra={k: v[keep] for k, v in recording.extra.items()},
+        gyro={k: v[keep] for k, v in recording.gyro.items()},
+        acc={k: v[keep] for k, v in recording.acc.items()},
+    )
 
 
 #: the measured foot gyro is used when its sagittal component correlates at least this well
@@ -358,13 +434,4 @@ def reanalyse_with_choice(analysis: GaitAnalysis, side: str, keep: np.ndarray) -
     sides[side] = _side_result(
         side, analysis.time_s, analysis.angles, r.events, cyc, events, r.strides, r.strides_note
     )
-    return GaitAnalysis(
-        analysis.time_s,
-        analysis.calibration,
-        analysis.angles,
-        sides,
-        analysis.timings_s,
-        analysis.turns,
-        analysis.swaps,
-        analysis.sensor_map,
-    )
+    return replace(analysis, sides=sides)

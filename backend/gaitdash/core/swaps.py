@@ -308,6 +308,8 @@ def _signals(
 ) -> _Signals | str:
     legs = [s for side in SIDES for s in leg_sensors(side) if s in quats and s in cal.offsets]
     rate = 1.0 / float(np.median(np.diff(t)))
+    if not np.isfinite(rate) or rate <= 0:
+        return "no regular samples to check"
     step = max(1, round(rate / cfg.max_rate_hz))
     t = t[::step]
     fs = rate / step
@@ -496,13 +498,17 @@ def detect_swaps_calibrated(
     sides = analysable_sides([s for s in quaternions if s in calibration.offsets])
     if PELVIS not in quaternions or not sides or t.size < 20:
         return SwapCheck(False, note="the check needs the pelvis and a complete leg")
-    # the walk after the calibration (the live check's samples start after it anyway)
+    # the walk after the calibration, from its first sample (a calibration recorded long
+    # before the walk, or apart from it, leaves a pause: the check starts after the pause)
     end_cal = calibration.window_s[1]
-    start = max(t[0], end_cal) if end_cal < t[-1] - 10.0 else t[0]
+    after = np.flatnonzero(t > end_cal)
+    start = t[after[0]] if after.size and end_cal < t[-1] - 10.0 else t[0]
     keep = np.flatnonzero((t >= start) & (t <= start + cfg.max_check_s))
     if keep.size < t.size:
         t = t[keep]
         quaternions = {s: np.asarray(q)[keep] for s, q in quaternions.items()}
+    if t.size < 20:
+        return SwapCheck(False, note="no walking found after the calibration")
     sig = _signals(t, quaternions, calibration, cfg)
     if isinstance(sig, str):
         return SwapCheck(False, note=sig)

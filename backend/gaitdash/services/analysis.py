@@ -1,9 +1,12 @@
 """Trial analysis and export: the stored samples -> a Recording -> the core's analysis.
 
 A trial is always analysed together with the calibration it was recorded under: the
-calibration window's samples come first, then the trial's, with times in seconds from the
-start of that window (the ``recording.csv`` export has exactly this shape, so
-``gaitdash analyze`` on it reproduces the stored analysis).
+calibration window's samples come first, then the trial's, with time 0 at the walk's first
+sample (the calibration's times are negative: it may have been recorded any time before).
+The samples before the walk only calibrate; the walk is analysed alone, so nothing depends
+on how long after its calibration it started. The ``recording.csv`` export has exactly this
+shape (with a ``# walk_start_s: 0`` comment), so ``gaitdash analyze`` on it reproduces the
+stored analysis; ``session_time_s`` keeps each sample's time on the session's clock.
 """
 
 from __future__ import annotations
@@ -23,21 +26,26 @@ from .errors import Conflict
 def combined_recording(
     cal_samples, trial_samples, sensors
 ) -> tuple[Recording, tuple[float, float]]:
-    """Calibration + trial samples as one Recording, t = 0 at the calibration start.
+    """Calibration + trial samples as one Recording, t = 0 at the walk's first sample.
 
-    Rows where any sensor is missing (NaN: a sensor dropped out) are left out, which the
-    analysis sees as a pause. The samples' raw signals (``.gyro`` rad/s, ``.acc`` m/s², when
-    stored: :class:`~gaitdash.storage.repositories.Samples`) become the recording's gyroscope
-    and accelerometer columns: a sensor's signal that covers at least
-    :data:`RAW_MIN_COVERAGE` of the rows is kept, and its few missing rows are left out like
-    a dropout; one that covers less is left out. Returns the recording and the calibration
-    window (s).
+    The recording says where its walk starts (``metadata["walk_start_s"]`` = 0, which the
+    analysis honours) and carries each sample's session time as the extra column
+    ``session_time_s``. Rows where any sensor is missing (NaN: a sensor dropped out) are
+    left out, which the analysis sees as a pause. The samples' raw signals (``.gyro``
+    rad/s, ``.acc`` m/s², when stored: :class:`~gaitdash.storage.repositories.Samples`)
+    become the recording's gyroscope and accelerometer columns: a sensor's signal that
+    covers at least :data:`RAW_MIN_COVERAGE` of the rows is kept, and its few missing rows
+    are left out like a dropout; one that covers less is left out. Returns the recording
+    and the calibration window (s from the recording's first sample).
     """
     (tc, qc), (tt, qt) = cal_samples, trial_samples
     if tc.size == 0:
         raise Conflict("the trial has no calibration samples to analyse it with")
-    t0 = float(tc[0])
-    t = np.concatenate([tc, tt]) - t0
+    if tt.size == 0:
+        raise Conflict("the walk has no samples: nothing was recorded after the calibration")
+    t0 = float(tt[0])
+    session_t = np.concatenate([tc, tt]).astype(float)
+    t = session_t - t0
     quats = {s: np.concatenate([qc[s], qt[s]]) for s in sensors}
     ok = np.all([np.isfinite(q).all(axis=1) for q in quats.values()], axis=0)
     ok &= np.concatenate([[True], np.diff(t) > 0])
@@ -62,11 +70,25 @@ def combined_recording(
     rec = Recording(
         t[ok],
         {s: quats[s][ok] for s in order},
-        metadata={"source": f"gaitdash {__version__}"},
+        extra={SESSION_TIME: session_t[ok]},
+        metadata={"source": f"gaitdash {__version__}", "walk_start_s": "0"},
         gyro={s: v[ok] for s, v in raw["gyro"].items()},
         acc={s: v[ok] for s, v in raw["acc"].items()},
     )
-    return rec, (0.0, float(tc[-1] - t0))
+    return rec, (0.0, float(tc[-1] - tc[0]))
+
+
+#: the extra column of a stored trial's recording: each sample's time on the session clock
+SESSION_TIME = "session_time_s"
+
+
+def walk_session_offset_s(rec: Recording) -> float:
+    """Session time (s) of the walk's time 0 in a :func:`combined_recording` (0 without
+    the session column, e.g. a file analysed on its own clock)."""
+    st = rec.extra.get(SESSION_TIME)
+    if st is None or not np.asarray(st).size:
+        return 0.0
+    return float(np.asarray(st)[0] - rec.time_s[0])
 
 
 #: a sensor's gyroscope or accelerometer is used when it has values on this share of the rows

@@ -59,3 +59,14 @@ class Unprocessable(ServiceError):
     """The request names things that cannot be used for it (e.g. walks of another session)."""
 
     status, kind = 422, "validation_error"
+
+
+class AnalysisFailed(ServiceError):
+    """The walk's samples are stored but its analysis failed; ``str(exc)`` says why in words
+    (the same words are stored on the trial, see ``TrialRepo.set_analysis_problem``)."""
+
+    status, kind = 422, "analysis_failed"
+
+    def __init__(self, words: str):
+        super().__init__(f"this walk could not be analysed: {words}")
+        self.words = words

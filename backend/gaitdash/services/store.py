@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import logging
 import time
 from pathlib import Path
 
@@ -12,18 +13,29 @@ from sqlalchemy.exc import OperationalError
 from .. import __version__
 from ..core.analysis import GaitAnalysis, reanalyse_with_choice
 from ..core.pooling import cycle_records
+from ..core.recording import Recording
 from ..core.rotations import to_wxyz
 from ..core.swaps import check_map, compose_map, normalise_pairs
+from ..errors import GaitdashError
 from ..storage.db import unit_of_work
 from ..storage.repositories import (
     AnalysisRepo,
     AuditRepo,
     CalibrationRepo,
+    Samples,
     SessionRepo,
     TrialRepo,
 )
-from .analysis import analyze_stored, combined_recording, curves_payload, stored_sensor_map
-from .errors import InvalidInput
+from .analysis import (
+    analyze_stored,
+    combined_recording,
+    curves_payload,
+    stored_sensor_map,
+    walk_session_offset_s,
+)
+from .errors import AnalysisFailed, InvalidInput
+
+log = logging.getLogger(__name__)
 
 #: samples per stored chunk of an imported recording
 IMPORT_CHUNK = 10_000
@@ -139,7 +151,12 @@ class SessionStore:
                 f"the file holds only the calibration window ({a:g} to {b:g} s) and no trial "
                 "samples after it: nothing was stored. Export the recording with its walk."
             )
-        result = analyze_stored(rec, window)  # checks first
+        # analysed exactly as it will be recomputed from the stored rows (checks first)
+        cal_rows, trial_rows = _rows(rec, cal_mask), _rows(rec, rest)
+        combined, stored_window = combined_recording(
+            Samples(t[cal_mask], *cal_rows), Samples(t[rest], *trial_rows), rec.sensors
+        )
+        result = analyze_stored(combined, stored_window)
         cal = result.calibration
         with unit_of_work(self.factory) as s:
             SessionRepo(s).require(session_id)
@@ -156,7 +173,7 @@ class SessionStore:
                 verdict="accepted",
                 pelvis_tilt_deg=cal.pelvis_tilt_deg,
             )
-            cals.append_chunk(c.id, 0, t[cal_mask], *_rows(rec, cal_mask))
+            cals.append_chunk(c.id, 0, t[cal_mask], *cal_rows)
             # the importing clinician chose this recording, calibration included
             cals.decide(
                 c.id,
@@ -177,7 +194,7 @@ class SessionStore:
                 idx = idx_all[start : start + IMPORT_CHUNK]
                 trials.append_chunk(trial.id, seq, t[idx], *_rows(rec, idx))
             trials.stop(trial.id)
-            _store_analysis(s, trial.id, {"calibration_window_s": [a, b]}, result)
+            _store_analysis(s, trial.id, _analysis_settings(stored_window, combined), result)
             return {
                 "id": trial.id,
                 "state": "stopped",
@@ -267,21 +284,33 @@ class SessionStore:
             sensor_map = check_map(sensor_map, sensors)
         except ValueError as exc:
             raise InvalidInput(str(exc)) from exc
-        result, window = self._compute(trial_id, sensor_map, keep)
-        settings: dict[str, object] = {"calibration_window_s": list(window)}
+        try:
+            result, window, rec = self._compute(trial_id, sensor_map, keep)
+        except InvalidInput:
+            raise  # the clinician's request, not the walk, is at fault: nothing to record
+        except Exception as exc:
+            words = analysis_problem_words(exc)
+            if not (isinstance(exc, GaitdashError) and exc.public):
+                log.error("analysis of trial %s failed", trial_id, exc_info=True)
+            with unit_of_work(self.factory) as s:
+                TrialRepo(s).set_analysis_problem(trial_id, words)
+            raise AnalysisFailed(words) from exc
+        settings = _analysis_settings(window, rec)
         if sensor_map:
             settings["sensor_map"] = dict(sensor_map)
         if keep:
             settings["clinician_choice"] = {k: [bool(x) for x in v] for k, v in keep.items()}
         with unit_of_work(self.factory) as s:
             row = _store_analysis(s, trial_id, settings, result)
+            TrialRepo(s).set_analysis_problem(trial_id, None)
             return dict(row.summary)
 
     def _compute(
         self, trial_id: int, sensor_map: dict[str, str], keep: dict[str, list[bool]] | None
-    ) -> tuple[GaitAnalysis, tuple[float, float]]:
+    ) -> tuple[GaitAnalysis, tuple[float, float], Recording]:
         """The trial's analysis from its stored samples, with a swap correction and the
-        clinician's choice of cycles (one flag per candidate cycle and side)."""
+        clinician's choice of cycles (one flag per candidate cycle and side); also the
+        calibration window and the recording it was computed from."""
         with unit_of_work(self.factory) as s:
             trial = TrialRepo(s).require(trial_id)
             sensors = list(trial.sensors)
@@ -301,7 +330,7 @@ class SessionStore:
                     f"{side}: expected {n} choices (one per cycle), got {len(flags)}"
                 )
             result = reanalyse_with_choice(result, side, np.asarray(flags, bool))
-        return result, window
+        return result, window, rec
 
     def ensure_cycles(self, analysis_id: int) -> bool:
         """Store the per-cycle records of an analysis stored without them (before the
@@ -315,12 +344,34 @@ class SessionStore:
             trial_id = row.trial_id
             sensor_map = stored_sensor_map(row)
             choice = (row.settings or {}).get("clinician_choice") or None
-        result, _ = self._compute(trial_id, sensor_map, choice)
+        result, _, _ = self._compute(trial_id, sensor_map, choice)
         with unit_of_work(self.factory) as s:
             if AnalysisRepo(s).has_cycles(analysis_id):  # another request was quicker
                 return False
             AnalysisRepo(s).add_cycles(analysis_id, cycle_records(result))
         return True
+
+
+def analysis_problem_words(exc: BaseException) -> str:
+    """Why an analysis failed, in words a clinician can act on: the error's own sentence
+    when it has one for users, else that it is a fault of the software (samples kept)."""
+    if isinstance(exc, GaitdashError) and exc.public:
+        return str(exc)
+    return (
+        f"an internal error of the analysis ({type(exc).__name__}); the samples are kept. "
+        "Try 'Analyse again'; if it fails again, report it with the walk's number"
+    )
+
+
+def _analysis_settings(window: tuple[float, float], rec: Recording) -> dict[str, object]:
+    """What a stored analysis records of how it was computed: the calibration window (s
+    from the first calibration sample), and that time 0 is the walk's first sample, at
+    ``walk_start_session_s`` on the session's clock."""
+    return {
+        "calibration_window_s": list(window),
+        "time_origin": "walk start",
+        "walk_start_session_s": round(walk_session_offset_s(rec), 6),
+    }
 
 
 def _store_analysis(s, trial_id: int, settings: dict, result: GaitAnalysis):

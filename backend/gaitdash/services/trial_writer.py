@@ -328,7 +328,7 @@ class TrialWriter:
                         await asyncio.to_thread(self.store.analyse_trial, self.trial_id)
                     except Exception as exc:  # the samples are safe; the analysis is not
                         log.exception("analysis of trial %s failed", self.trial_id)
-                        self.analysis_error = str(exc)
+                        self.analysis_error = getattr(exc, "words", None) or str(exc)
                     self.finished.set()
                     self.on_change()
                     return

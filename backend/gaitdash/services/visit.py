@@ -81,6 +81,8 @@ class Walk:
     analysis_id: int | None = None
     calibration_id: int | None = None
     n_samples: int = 0  #: samples stored
+    #: why its last analysis failed, as stored on the trial (None: analysed or not tried)
+    analysis_problem: str | None = None
 
     @property
     def accepted(self) -> int:
@@ -162,6 +164,7 @@ def _walks(s, session_id: int) -> tuple[list[Walk], list[int] | None]:
             analysis_id=a.id if a else None,
             calibration_id=t.calibration_id,
             n_samples=int(t.n_samples or 0),
+            analysis_problem=t.analysis_problem,
         )
         if a is not None and a.summary:
             summ = AnalysisSummary.from_dict(a.summary)
@@ -233,6 +236,9 @@ def _prepare(factory, session_id: int) -> dict[int, str]:
         if w.state not in FINISHED:
             continue
         key = (w.trial_id, w.n_samples)
+        if w.analysis_id is None and w.analysis_problem:  # "Analyse again" retries it
+            failed[w.trial_id] = w.analysis_problem
+            continue
         if w.analysis_id is None and key in _FAILED:
             failed[w.trial_id] = _FAILED[key]
             continue
@@ -245,7 +251,9 @@ def _prepare(factory, session_id: int) -> dict[int, str]:
         except Exception as exc:  # the walk is reported as not analysable, the others pool
             log.warning("trial %s could not be analysed for the visit", w.trial_id, exc_info=True)
             if w.analysis_id is None:  # only a missing analysis is remembered (read above)
-                why = str(exc) if isinstance(exc, GaitdashError) and exc.public else ""
+                why = getattr(exc, "words", None) or (
+                    str(exc) if isinstance(exc, GaitdashError) and exc.public else ""
+                )
                 failed[w.trial_id] = _FAILED[key] = why
                 while len(_FAILED) > _FAILED_MAX:
                     _FAILED.popitem(last=False)
@@ -270,7 +278,7 @@ def pooled_visit(
             chosen = [w.trial_id for w in walks if eligible(w) and w.accepted > 0]
         for w in walks:
             if w.state in FINISHED and w.analysis_id is None:
-                why = failed.get(w.trial_id)
+                why = failed.get(w.trial_id) or w.analysis_problem
                 w.problem = (
                     "no samples"
                     if w.duration_s == 0

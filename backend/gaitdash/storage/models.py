@@ -227,6 +227,8 @@ class Trial(Base):
         Boolean, default=False, server_default=false()
     )
     excluded_reason: Mapped[str | None] = mapped_column(Text)
+    #: why the walk's last analysis failed, in words (None: it analyses, or was not tried)
+    analysis_problem: Mapped[str | None] = mapped_column(Text)
 
     session: Mapped[ClinicSession] = relationship()
     calibration: Mapped[Calibration | None] = relationship()

@@ -10,7 +10,7 @@ import { timeline, TURN_REASON } from "../timeline.js";
 import { fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, trialDuration } from "../format.js";
 import { catalogue, value } from "../parameters.js";
 import {
-  add, breadcrumbs, busy, errorBox, failPage, heading, legendSwatch, linkButton, loading,
+  add, analyseAgainButton, breadcrumbs, busy, errorBox, failPage, heading, legendSwatch, linkButton, loading,
 } from "../widgets.js";
 
 export async function viewResults(root, ctx, { sessionId, trialId }) {
@@ -55,8 +55,9 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     heading(`Trial ${trialId}: ${patient.name}`, exports),
     h("p", { class: "lead" }, `Recorded ${fmtDateTime(trial.started_at)} · ${trialDuration(trial)} · ${trial.n_samples || 0} samples`));
   if (analysisError) {
-    add(root, errorBox(analysisError, "This trial could not be analysed"),
-      h("p", {}, "The recording is kept: you can still download it above."));
+    add(root, errorBox(analysisError, "This walk could not be analysed"),
+      h("p", {}, "The recording is kept: you can still download it above. ",
+        analyseAgainButton(trialId, ctx, () => ctx.navigate(location.hash))));
     return;
   }
   add(root, swapWarning(analysis, trialId, ctx));

@@ -9,8 +9,8 @@
 import { api, describeError } from "../api.js";
 import { SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
-import { fmtDateTime, TRIAL_STATES, trialDuration } from "../format.js";
-import { busy, errorBox, linkButton, loading, trialList } from "../widgets.js";
+import { fmtDateTime, trialDuration } from "../format.js";
+import { analyseAgainButton, busy, errorBox, linkButton, loading, trialBadge, trialList } from "../widgets.js";
 import { poolWords } from "./session-results.js";
 
 /** The visit panel of session `sess` (GET /api/sessions/{id}); `.refresh()` reloads it. */
@@ -98,11 +98,14 @@ function walkRow(sessionId, t, p, ctx, refresh) {
       h("label", { for: boxId }, `${name} counts in the report`),
       h("span", { class: "muted" }, `${fmtDateTime(t.started_at)} · `
         + `${p && typeof p.duration_s === "number" ? `${p.duration_s.toFixed(0)} s` : trialDuration(t)}`),
-      h("span", { class: `badge badge-${t.state}` }, TRIAL_STATES[t.state] || t.state),
+      trialBadge(t),
       t.state === "recording" ? null : linkButton("Results", `#/sessions/${sessionId}/trials/${t.id}`, "btn btn-small",
         { "aria-label": `Results of ${name.toLowerCase()}` })),
     cycles ? h("p", { class: "walk-cycles" }, cycles) : null,
-    p && !p.included && !excluded && analysable && !cycles ? h("p", { class: "muted" }, "No accepted cycle.") : null,
+    p && p.problem ? h("p", { class: "walk-problem", role: "status" }, h("strong", {}, "Not analysed. "),
+      `${p.problem.replace(/^could not be analysed: /, "")}. The samples are kept. `,
+      t.state === "recording" ? null : analyseAgainButton(t.id, ctx, async () => refresh((await api.session(sessionId)).trials))) : null,
+    p && !p.problem && !p.included && !excluded && analysable && !cycles ? h("p", { class: "muted" }, "No accepted cycle.") : null,
     p ? form : null,
     p ? leaveOut(name, t.id, p, ctx, refresh) : null);
 }

@@ -19,7 +19,7 @@ from ...services.analysis import (
     read_uploaded_recording,
     stored_sensor_map,
 )
-from ...services.errors import Conflict, Forbidden, InvalidInput, NotFound
+from ...services.errors import AnalysisFailed, Conflict, Forbidden, InvalidInput, NotFound
 from ...services.reports.exports import trial_export_recording_csv
 from ...services.session_process import open_session
 from ...services.store import SessionStore
@@ -154,6 +154,8 @@ def _session_dict(s, session_id: int) -> dict:
                 "stopped_at": t.stopped_at.isoformat() if t.stopped_at else None,
                 "calibration_id": t.calibration_id,
                 "calibration_number": numbers.get(t.calibration_id),
+                # why its analysis failed, in words (None: analysed, or not tried yet)
+                "analysis_problem": t.analysis_problem,
             }
             for i, t in enumerate(trials)
         ],
@@ -337,6 +339,7 @@ def trial_analysis(request: Request, trial_id: int, user: LoggedInUser) -> dict:
         trial = TrialRepo(s).require(trial_id)
         a = AnalysisRepo(s).latest_for_trial(trial_id)
         state_ = trial.state
+        problem = trial.analysis_problem
         cal_record = next(
             (
                 c
@@ -346,6 +349,8 @@ def trial_analysis(request: Request, trial_id: int, user: LoggedInUser) -> dict:
             None,
         )
     if a is None:
+        if problem is not None:  # it failed before: say why; "Analyse again" retries
+            raise AnalysisFailed(problem)
         if state_ in ("stopped", "interrupted"):
             SessionStore(st.factory, user.id, user.username).analyse_trial(trial_id)
             with unit_of_work(st.read_factory) as s:
@@ -363,6 +368,32 @@ def trial_analysis(request: Request, trial_id: int, user: LoggedInUser) -> dict:
     out["calibration_record"] = cal_record
     out["software_version"] = a.software_version
     return out
+
+
+@router.post("/trials/{trial_id}/analysis")
+def analyse_again(request: Request, trial_id: int, user: LoggedInUser) -> dict:
+    """Analyse a stopped walk again from its stored samples ("Analyse again"), keeping its
+    swap correction and, while it still fits, the clinician's choice of cycles; stored as
+    the latest analysis (earlier ones are kept). Audited; 422 in words if it fails again."""
+    st = state(request)
+    with unit_of_work(st.read_factory) as s:
+        if TrialRepo(s).require(trial_id).state == "recording":
+            raise Conflict("the walk is still recording; stop it to analyse it")
+        latest = AnalysisRepo(s).latest_for_trial(trial_id)
+        choice = ((latest.settings or {}).get("clinician_choice") or None) if latest else None
+    store = SessionStore(st.factory, user.id, user.username)
+    outcome = "analysed"
+    try:
+        try:
+            store.analyse_trial(trial_id, choice)
+        except InvalidInput:  # the choice no longer fits the cycles found: start afresh
+            store.analyse_trial(trial_id)
+    except AnalysisFailed:
+        outcome = "failed"
+        raise
+    finally:
+        audit(request, user, "trial.analysis.run", "trial", trial_id, {"outcome": outcome})
+    return trial_analysis(request, trial_id, user)
 
 
 class CycleChoice(BaseModel):

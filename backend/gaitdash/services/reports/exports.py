@@ -299,9 +299,11 @@ def trial_export_c3d(read_factory, trial_id: int) -> Export:
 
 
 def trial_export_recording_csv(read_factory, trial_id: int) -> Export:
-    """The calibration window then the trial's samples, t = 0 at the window's start, as the
-    recording CSV contract (``formats.recording``), with a clinician's swap correction
-    applied as in the stored analysis (and said in a comment)."""
+    """The calibration window then the trial's samples, t = 0 at the walk's first sample
+    (the calibration's times negative; ``# walk_start_s: 0``; each sample's session time in
+    the ``session_time_s`` column), as the recording CSV contract (``formats.recording``),
+    with a clinician's swap correction applied as in the stored analysis (and said in a
+    comment)."""
     from ...core.swaps import remap_recording
     from ..analysis import combined_recording, recording_csv_bytes
 

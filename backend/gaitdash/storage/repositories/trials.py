@@ -93,6 +93,13 @@ class TrialRepo(_Repo):
         self.session.flush()
         return trial
 
+    def set_analysis_problem(self, trial_id: int, problem: str | None) -> Trial:
+        """Record why the trial's analysis failed (None: it succeeded)."""
+        trial = self.require(trial_id)
+        trial.analysis_problem = None if problem is None else str(problem)[:2000]
+        self.session.flush()
+        return trial
+
     def set_notes(self, trial_id: int, notes: str | None) -> Trial:
         trial = self.require(trial_id)
         trial.notes = _text(notes, "notes", max_len=limits.NOTES)
