@@ -1,0 +1,84 @@
+"""Issue 18 §1, in real time against a real uvicorn (``gaitdash serve``): calibrate, accept,
+wait 65 s, record a 15 s walk, stop. The walk is analysed (it failed with a 500 when it
+started a minute or more after the calibration), its events are on the walk's own clock,
+and the recording CSV export reproduces the stored analysis with ``gaitdash analyze``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import httpx
+
+from tests.helpers.sessions import accept_calibration
+from tests.server.test_e2e_server import _login, _wait_state, server  # noqa: F401 - fixture
+
+PAUSE_S = 65.0
+WALK_S = 15.0
+
+
+def test_a_walk_65_s_after_the_calibration_is_analysed(server, tmp_path):  # noqa: F811
+    c = httpx.Client(base_url=server.url, timeout=60)
+    h, _ = _login(c)
+    pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
+    r = c.post(
+        f"/api/patients/{pid}/sessions",
+        json={"device": {"driver": "simulator", "seed": 7}},
+        headers=h,
+    )
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    try:
+        assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
+        st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
+        assert st["state"] == "calibrated", st["live"]["detail"]
+        accept_calibration(c, sid, h)
+        time.sleep(PAUSE_S)  # the clinician explains the walk; the sensors keep streaming
+        r = c.post(f"/api/sessions/{sid}/trials", headers=h)
+        assert r.status_code == 201, r.text
+        tid = r.json()["id"]
+        time.sleep(WALK_S)
+        assert c.post(f"/api/trials/{tid}/stop", headers=h).status_code == 200
+        r = c.get(f"/api/trials/{tid}/analysis", headers=h)
+        assert r.status_code == 200, r.text
+        a = r.json()
+        for side in ("right", "left"):
+            assert a["sides"][side]["cycles"] >= 5, a["sides"][side]
+            hs = a["sides"][side]["heel_strike_times_s"]
+            assert 0.0 <= hs[0] and hs[-1] <= WALK_S + 2.0, hs
+        # the calibration ended at least the pause before the walk's time 0
+        assert a["calibration"]["window"][1] <= -PAUSE_S + 1.0, a["calibration"]
+        trials = {t["id"]: t for t in c.get(f"/api/sessions/{sid}", headers=h).json()["trials"]}
+        assert trials[tid]["analysis_problem"] is None
+
+        csv_text = c.get(f"/api/trials/{tid}/recording.csv", headers=h).text
+    finally:
+        c.post(f"/api/sessions/{sid}/close", headers=h)
+    (tmp_path / "t.csv").write_text(csv_text)
+    window = next(ln.split(": ")[1] for ln in csv_text.splitlines() if "calibration_window_s" in ln)
+    assert "# walk_start_s: 0" in csv_text
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gaitdash.cli",
+            "analyze",
+            str(tmp_path / "t.csv"),
+            "--out",
+            str(tmp_path / "o"),
+            "--calibration",
+            window,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    for side in ("right", "left"):
+        assert summary["sides"][side]["cycles"] == a["sides"][side]["cycles"]
+        assert summary["sides"][side]["heel_strike_times_s"] == a["sides"][side][
+            "heel_strike_times_s"
+        ]
