@@ -79,6 +79,6 @@ def test_a_walk_65_s_after_the_calibration_is_analysed(server, tmp_path):  # noq
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
     for side in ("right", "left"):
         assert summary["sides"][side]["cycles"] == a["sides"][side]["cycles"]
-        assert summary["sides"][side]["heel_strike_times_s"] == a["sides"][side][
-            "heel_strike_times_s"
-        ]
+        assert (
+            summary["sides"][side]["heel_strike_times_s"] == a["sides"][side]["heel_strike_times_s"]
+        )
