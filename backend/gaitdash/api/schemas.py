@@ -25,7 +25,7 @@ class Token(BaseModel):
 
 class LoginIn(Strict):
     username: str = Field(min_length=1, max_length=limits.USERNAME)
-    password: str = Field(min_length=1, max_length=256)
+    password: str = Field(min_length=1, max_length=limits.PASSWORD)
 
 
 class UserOut(BaseModel):

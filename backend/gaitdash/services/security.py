@@ -11,7 +11,7 @@ import os
 import secrets
 import threading
 import time
-from collections import defaultdict, deque
+from collections import OrderedDict, deque
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
@@ -121,45 +121,84 @@ def login_key_name(username: str) -> str:
     return username.strip().casefold()
 
 
+#: the limiter's table holds at most this many keys (names and addresses): a flood of
+#: made-up names cannot grow the server's memory (issue 22 N1); about 0.5 kB a key
+LIMITER_MAX_KEYS = 4096
+#: a counted key is at most this long (a name longer than any account's is cut)
+LIMITER_KEY_CHARS = 96
+
+
 class LoginLimiter:
     """At most ``per_minute`` login attempts per username and per client address.
 
     An attempt is counted *before* its password is checked (:meth:`begin`, under a lock), so
     concurrent attempts cannot all pass a nearly full counter; a successful login takes only
-    its own attempt back (:meth:`succeeded`): the failures before it still count."""
+    its own attempt back (:meth:`succeeded`): the failures before it still count.
 
-    def __init__(self, per_minute: int):
+    Memory is bounded: keys are cut to :data:`LIMITER_KEY_CHARS`, a key whose attempts are
+    all older than a minute is removed (never recreated), and the table holds at most
+    ``max_keys``: when full, expired keys go first, then the least recently used."""
+
+    def __init__(self, per_minute: int, max_keys: int = LIMITER_MAX_KEYS):
         self.per_minute = per_minute
-        self._attempts: dict[str, deque] = defaultdict(deque)
+        self.max_keys = max_keys
+        self._attempts: OrderedDict[str, deque] = OrderedDict()
         self._lock = threading.Lock()
 
-    def _prune(self, key: str, now: float) -> deque:
-        q = self._attempts[key]
+    def __len__(self) -> int:
+        return len(self._attempts)
+
+    @staticmethod
+    def _key(key: str) -> str:
+        return key[:LIMITER_KEY_CHARS]
+
+    def _live(self, key: str, now: float) -> deque | None:
+        """The key's attempts of the last minute, or None (an expired key is removed)."""
+        q = self._attempts.get(key)
+        if q is None:
+            return None
         while q and now - q[0][0] > 60:
             q.popleft()
         if not q:
             del self._attempts[key]
-            q = self._attempts[key]
+            return None
         return q
+
+    def _room(self, now: float) -> None:
+        """Make room for one more key: expired keys first, then the least recently used."""
+        if len(self._attempts) < self.max_keys:
+            return
+        for key in list(self._attempts):
+            self._live(key, now)
+        while len(self._attempts) >= self.max_keys:
+            self._attempts.popitem(last=False)
 
     def begin(self, *keys: str) -> tuple[float, int]:
         """Count one attempt for every key, or raise :class:`TooManyRequests` (not counted)
         when any key has had ``per_minute`` attempts in the last minute."""
         now = time.monotonic()
         attempt = (now, secrets.randbits(64))
+        keys = tuple(self._key(k) for k in keys)
         with self._lock:
-            queues = [self._prune(key, now) for key in keys]
-            if any(len(q) >= self.per_minute for q in queues):
+            queues = [self._live(key, now) for key in keys]
+            if any(q is not None and len(q) >= self.per_minute for q in queues):
                 raise TooManyRequests("too many failed logins: wait a minute and try again")
-            for q in queues:
+            for key, q in zip(keys, queues, strict=True):
+                if q is None:
+                    self._room(now)
+                    q = self._attempts[key] = deque()
                 q.append(attempt)
+                self._attempts.move_to_end(key)
         return attempt
 
     def succeeded(self, attempt: tuple[float, int], *keys: str) -> None:
         """The attempt was a good login: it no longer counts (earlier failures still do)."""
         with self._lock:
             for key in keys:
+                key = self._key(key)
                 q = self._attempts.get(key)
                 if q is not None:
                     with contextlib.suppress(ValueError):
                         q.remove(attempt)
+                    if not q:
+                        del self._attempts[key]

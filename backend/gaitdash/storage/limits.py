@@ -2,6 +2,7 @@
 these same numbers (a 2 MB sensor placement once made a PDF take 46 s)."""
 
 USERNAME = 64
+PASSWORD = 256  #: a password typed at login (accounts' passwords are hashed)
 PATIENT_NAME = 200
 IDENTIFIER = 64
 SEX = 16

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, Request, Response
-from fastapi.security import OAuth2PasswordRequestForm
+from fastapi import APIRouter, Depends, Form, Request, Response
 
 from ...services.errors import Conflict, Unauthorized
 from ...services.security import check_login_password, hash_password, login_key_name
+from ...storage import limits
 from ...storage.db import unit_of_work
 from ...storage.repositories import UserRepo
 from ..deps import COOKIE, CurrentUser, LoggedInUser, audit, state
@@ -47,8 +47,21 @@ def _login(request: Request, username: str, password: str) -> tuple[str, Current
     return st.signer.issue(ok.id, ok.role, generation), ok
 
 
+class PasswordForm:
+    """The OAuth2 password form's two fields, capped as :class:`LoginIn` caps them (a
+    megabyte of user name is refused before anything counts it: issue 22 N1)."""
+
+    def __init__(
+        self,
+        username: Annotated[str, Form(min_length=1, max_length=limits.USERNAME)],
+        password: Annotated[str, Form(min_length=1, max_length=limits.PASSWORD)],
+    ):
+        self.username = username
+        self.password = password
+
+
 @router.post("/token", response_model=Token)
-def token(request: Request, form: Annotated[OAuth2PasswordRequestForm, Depends()]) -> Token:
+def token(request: Request, form: Annotated[PasswordForm, Depends()]) -> Token:
     """OAuth2 password flow: form fields ``username`` and ``password``."""
     tok, _ = _login(request, form.username, form.password)
     return Token(access_token=tok)
