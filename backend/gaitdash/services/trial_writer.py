@@ -13,11 +13,15 @@ memory only; :meth:`TrialWriter.status` says which, in words for the clinician.
 Retries are idempotent: a chunk whose sequence number is already stored is skipped, so a
 commit that succeeded but reported an error is not stored twice.
 
-Spill file: a sequence of records ``b"GDCK" | uint32 header length | JSON header | float64
-time (n,) | float64 quaternions (sensors, n, 4) | per raw signal named in the header's
-``raw`` list ("gyro", "acc"), float64 (sensors, n, 3)``, the header holding ``trial_id``,
-``seq``, ``n``, ``sensors`` and ``raw`` (absent in records written before the raw signals:
-read as none). A record cut short (killed mid-write) ends the file.
+Spill file: a sequence of records ``b"GDC2" | uint32 header length | uint32 payload length
+| uint32 CRC-32 of header and payload | JSON header | payload``, the payload ``float64 time
+(n,) | float64 quaternions (sensors, n, 4) | per raw signal named in the header's ``raw``
+list ("gyro", "acc"), float64 (sensors, n, 3)``, the header holding ``trial_id``, ``seq``,
+``n``, ``sensors`` and ``raw``. A record whose lengths or checksum do not hold (cut short by
+a full disk or a kill) is skipped, with a log line saying how many samples it held, and the
+reader looks for the next record's marker: the records after it still count. A write that
+fails part-way is cut back off the file. Files of the older layout (``b"GDCK"`` records
+without lengths or checksum, ``raw`` absent before the raw signals) still read.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import logging
 import os
 import struct
 import time
+import zlib
 from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -37,7 +42,10 @@ import numpy as np
 
 log = logging.getLogger(__name__)
 
-MAGIC = b"GDCK"
+MAGIC = b"GDC2"
+#: the records of files written before the lengths and checksum (read, never written)
+MAGIC_V1 = b"GDCK"
+_HEAD_V2 = struct.Struct("<4sIII")  # marker, header length, payload length, CRC-32
 RETRY_MIN_S = 0.25
 RETRY_MAX_S = 2.0
 #: a write still waiting after this long (seconds) counts as a storage problem
@@ -90,7 +98,9 @@ def spill_path(spill_dir: Path, trial_id: int) -> Path:
 
 
 def append_spill(path: Path, trial_id: int, sensors: list[str], chunk: Chunk) -> None:
-    """Append one chunk as a record to the spill file (flushed and fsynced)."""
+    """Append one chunk as a record to the spill file (flushed and fsynced). A write that
+    fails part-way (the disk filled) is cut back off the file before the error is raised,
+    so no torn record is left between complete ones."""
     t = np.ascontiguousarray(chunk.time_s, dtype="<f8")
     q = np.ascontiguousarray(np.stack([chunk.quats[s] for s in sensors]), dtype="<f8")
     raw = {k: getattr(chunk, k) for k in RAW_NAMES if getattr(chunk, k) is not None}
@@ -109,67 +119,169 @@ def append_spill(path: Path, trial_id: int, sensors: list[str], chunk: Chunk) ->
             "raw": list(raw),
         }
     ).encode()
+    payload = t.tobytes() + q.tobytes() + blobs
+    crc = zlib.crc32(payload, zlib.crc32(header))
+    record = _HEAD_V2.pack(MAGIC, len(header), len(payload), crc) + header + payload
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "ab") as f:
-        f.write(MAGIC + struct.pack("<I", len(header)) + header + t.tobytes() + q.tobytes() + blobs)
-        f.flush()
-        os.fsync(f.fileno())
+        size = f.seek(0, os.SEEK_END)
+        try:
+            f.write(record)
+            f.flush()
+            os.fsync(f.fileno())
+        except OSError:
+            try:  # a torn record would corrupt the records appended after it
+                f.truncate(size)
+            except OSError:
+                log.warning("spill file %s: a torn record could not be cut off", path)
+            raise
+
+
+@dataclass
+class SpillRead:
+    """What :func:`read_spill_file` found: the good records, and the damaged ones."""
+
+    records: list[tuple[int, list[str], Chunk]]
+    #: (byte offset, bytes, samples it said it held or None) of every record skipped
+    damaged: list[tuple[int, int, int | None]]
 
 
 def read_spill(path: Path) -> Iterator[tuple[int, list[str], Chunk]]:
-    """The complete records of a spill file: (trial_id, sensors, chunk); a truncated or
-    damaged tail is ignored (the server was killed while writing it)."""
+    """The complete, intact records of a spill file: (trial_id, sensors, chunk)."""
+    yield from read_spill_file(path).records
+
+
+def read_spill_file(path: Path) -> SpillRead:
+    """Every intact record of a spill file, and where the damaged ones were: a record cut
+    short or failing its checksum is skipped (logged with the samples it held) and reading
+    goes on at the next record marker."""
     data = Path(path).read_bytes()
+    out = SpillRead([], [])
     pos = 0
-    while pos + 8 <= len(data) and data[pos : pos + 4] == MAGIC:
-        (hlen,) = struct.unpack_from("<I", data, pos + 4)
-        try:
-            head = json.loads(data[pos + 8 : pos + 8 + hlen])
-            n, sensors = int(head["n"]), list(head["sensors"])
-            raw_names = [str(k) for k in head.get("raw", [])]  # none before raw signals
-            if not set(raw_names) <= set(RAW_NAMES):
-                return
-        except (ValueError, KeyError, TypeError, AttributeError):
-            return
-        start = pos + 8 + hlen
-        m = len(sensors)
-        end = start + 8 * n * (1 + 4 * m + 3 * m * len(raw_names))
-        if end > len(data):
-            return
-        t = np.frombuffer(data, "<f8", n, start).copy()
-        q = np.frombuffer(data, "<f8", 4 * n * m, start + 8 * n)
-        q = q.reshape(m, n, 4).copy()
-        at = start + 8 * n * (1 + 4 * m)
-        raw: dict[str, dict[str, np.ndarray]] = {}
-        for k in raw_names:
-            v = np.frombuffer(data, "<f8", 3 * n * m, at).reshape(m, n, 3).copy()
-            raw[k] = dict(zip(sensors, v, strict=True))
-            at += 8 * 3 * n * m
-        yield (
-            int(head["trial_id"]),
-            sensors,
-            Chunk(
-                int(head["seq"]),
-                t,
-                dict(zip(sensors, q, strict=True)),
-                gyro=raw.get("gyro"),
-                acc=raw.get("acc"),
-            ),
+    while pos < len(data):
+        got = _record_at(data, pos)
+        if got is not None:
+            record, end = got
+            out.records.append(record)
+            pos = end
+            continue
+        nxt = _next_marker(data, pos + 1)
+        n = _claimed_samples(data, pos)
+        out.damaged.append((pos, nxt - pos, n))
+        log.warning(
+            "spill file %s: skipped a damaged record at byte %d (%d bytes, %s)",
+            path,
+            pos,
+            nxt - pos,
+            "holding an unknown number of samples" if n is None else f"holding {n} samples",
         )
-        pos = end
+        pos = nxt
+    return out
+
+
+def _next_marker(data: bytes, start: int) -> int:
+    hits = [i for i in (data.find(MAGIC, start), data.find(MAGIC_V1, start)) if i >= 0]
+    return min(hits) if hits else len(data)
+
+
+def _claimed_samples(data: bytes, pos: int) -> int | None:
+    """The ``n`` a damaged record's header says, when its header still parses."""
+    try:
+        if data[pos : pos + 4] == MAGIC:
+            _, hlen, _, _ = _HEAD_V2.unpack_from(data, pos)
+            head = json.loads(data[pos + _HEAD_V2.size : pos + _HEAD_V2.size + hlen])
+        else:
+            (hlen,) = struct.unpack_from("<I", data, pos + 4)
+            head = json.loads(data[pos + 8 : pos + 8 + hlen])
+        return int(head["n"])
+    except (ValueError, KeyError, TypeError, struct.error):
+        return None
+
+
+def _record_at(data: bytes, pos: int) -> tuple[tuple[int, list[str], Chunk], int] | None:
+    """The record starting at ``pos`` and the offset after it; None when it is damaged."""
+    marker = data[pos : pos + 4]
+    end: int | None
+    try:
+        if marker == MAGIC:
+            _, hlen, plen, crc = _HEAD_V2.unpack_from(data, pos)
+            start = pos + _HEAD_V2.size + hlen
+            end = start + plen
+            if end > len(data):
+                return None
+            header = data[pos + _HEAD_V2.size : start]
+            if zlib.crc32(data[start:end], zlib.crc32(header)) != crc:
+                return None
+        elif marker == MAGIC_V1:
+            (hlen,) = struct.unpack_from("<I", data, pos + 4)
+            header = data[pos + 8 : pos + 8 + hlen]
+            start, end = pos + 8 + hlen, None
+        else:
+            return None
+        head = json.loads(header)
+        n, sensors = int(head["n"]), [str(x) for x in head["sensors"]]
+        raw_names = [str(k) for k in head.get("raw", [])]  # none before raw signals
+        if not set(raw_names) <= set(RAW_NAMES) or n < 0:
+            return None
+    except (ValueError, KeyError, TypeError, AttributeError, struct.error):
+        return None
+    m = len(sensors)
+    size = 8 * n * (1 + 4 * m + 3 * m * len(raw_names))
+    if end is None:
+        end = start + size
+    if end > len(data) or end - start != size:
+        return None
+    t = np.frombuffer(data, "<f8", n, start).copy()
+    q = np.frombuffer(data, "<f8", 4 * n * m, start + 8 * n).reshape(m, n, 4).copy()
+    at = start + 8 * n * (1 + 4 * m)
+    raw: dict[str, dict[str, np.ndarray]] = {}
+    for k in raw_names:
+        v = np.frombuffer(data, "<f8", 3 * n * m, at).reshape(m, n, 3).copy()
+        raw[k] = dict(zip(sensors, v, strict=True))
+        at += 8 * 3 * n * m
+    chunk = Chunk(
+        int(head["seq"]),
+        t,
+        dict(zip(sensors, q, strict=True)),
+        gyro=raw.get("gyro"),
+        acc=raw.get("acc"),
+    )
+    return (int(head["trial_id"]), sensors, chunk), end
 
 
 def recover_spilled(store, spill_dir: Path) -> dict[int, int]:
-    """Merge every spill file in ``spill_dir`` into the database (chunks not yet stored),
-    then remove the file. Returns {trial_id: chunks merged}. A file that cannot be merged
-    (database still unwritable) is left for the next start."""
+    """Merge every spill file in ``spill_dir`` into the database (chunks not yet stored).
+    Returns {trial_id: chunks merged}.
+
+    The file is removed only once every intact record is merged (each chunk is committed
+    on its own, and a retry skips what is stored). Damaged records are logged and their
+    bytes kept beside it (``<file>.damaged``); a file whose merge fails part-way (database
+    still unwritable) stays whole for the next start."""
     merged: dict[int, int] = {}
     for path in sorted(Path(spill_dir).glob("trial-*.chunks")):
         try:
+            found = read_spill_file(path)
             n = 0
-            for trial_id, _sensors, chunk in read_spill(path):
+            for trial_id, _sensors, chunk in found.records:
                 n += store.append_trial_chunk(trial_id, chunk.seq, chunk)
                 merged[trial_id] = n
+            if found.damaged:
+                data = path.read_bytes()
+                keep = path.with_name(path.name + ".damaged")
+                with open(keep, "ab") as f:
+                    for at, size, _ in found.damaged:
+                        f.write(data[at : at + size])
+                    f.flush()
+                    os.fsync(f.fileno())
+                lost = [x for _, _, x in found.damaged]
+                log.warning(
+                    "%s: %d damaged record(s) could not be merged (%s samples); their bytes "
+                    "are kept in %s",
+                    path,
+                    len(lost),
+                    "unknown" if None in lost else sum(x for x in lost if x is not None),
+                    keep,
+                )
             path.unlink()
         except Exception:
             log.exception("could not merge the spilled samples in %s; kept for later", path)
