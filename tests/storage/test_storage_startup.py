@@ -41,9 +41,26 @@ def test_a_database_outside_the_data_dir_is_locked_too(tmp_path):
         lock.release()
     with pytest.raises(DatabaseUnusable, match="does not exist"):
         lock_data_dir(tmp_path / "b", sqlite_url(tmp_path / "nowhere" / "clinic.db"))
-    same = lock_data_dir(tmp_path / "elsewhere", url)  # the db in its own data dir: one lock
-    assert len(same) == 1
-    same[0].release()
+    same = lock_data_dir(tmp_path / "elsewhere", url)  # the db in its own data dir: locked too
+    assert len(same) == 2
+    for lock in same:
+        lock.release()
+
+
+def test_a_data_dirs_own_database_cannot_be_taken_from_another_data_dir(tmp_path):
+    """Issue 22 N9: server A on data dir a (its database a/gaitdash.db); server B on data
+    dir b given A's database with --database-url got past the lock and marked A's live trial
+    interrupted."""
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+    url = sqlite_url(tmp_path / "a" / "gaitdash.db")
+    held = lock_data_dir(tmp_path / "a", url)
+    with pytest.raises(DataDirInUse, match=r"gaitdash\.db"):
+        lock_data_dir(tmp_path / "b", url)
+    for lock in held:
+        lock.release()
+    for lock in lock_data_dir(tmp_path / "b", url):  # once A has stopped, B may use it
+        lock.release()
 
 
 def test_a_missing_file_and_a_real_database_pass(tmp_path, db_url):

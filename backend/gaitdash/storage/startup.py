@@ -89,14 +89,16 @@ def sqlite_path(url: str) -> Path | None:
 def lock_data_dir(data_dir: str | os.PathLike[str], database_url: str | None = None) -> list:
     """Lock ``data_dir`` for this process (``DataDirInUse`` if another process holds it).
 
-    When ``database_url`` is a SQLite file outside ``data_dir``, ``<file>.lock`` next to it is
-    locked too, so two data directories cannot share one database. Returns the locks; keep
-    them for as long as the database is in use.
+    When ``database_url`` is a SQLite file, ``<file>.lock`` next to it is locked too,
+    wherever the file is (inside ``data_dir`` as well: a second server given this data
+    directory's database from another data directory must meet the same lock, issue 22 N9),
+    so two data directories cannot share one database. Returns the locks; keep them for as
+    long as the database is in use.
     """
     root = Path(data_dir).expanduser().resolve()
     locks = [_lock_file(root / LOCK_NAME, f"the data directory {root}")]
     db = sqlite_path(database_url) if database_url else None
-    if db is not None and db.parent != root:
+    if db is not None:
         if not db.parent.is_dir():
             locks[0].release()
             raise DatabaseUnusable(f"the folder of the database file {db} does not exist")
