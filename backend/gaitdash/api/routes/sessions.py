@@ -23,6 +23,7 @@ from ...services.errors import AnalysisFailed, Conflict, Forbidden, InvalidInput
 from ...services.reports.exports import trial_export_recording_csv
 from ...services.session_process import open_session
 from ...services.store import SessionStore
+from ...storage import limits
 from ...storage.db import unit_of_work
 from ...storage.repositories import (
     AnalysisRepo,
@@ -207,9 +208,10 @@ async def calibrate(request: Request, session_id: int, user: LoggedInUser) -> di
 class DecisionIn(BaseModel):
     """The clinician's decision on a calibration: accept it, or reject it with a reason."""
 
-    model_config = ConfigDict(extra="forbid", str_strip_whitespace=True)
+    # strict: "yes" or 1 is not a decision (issue 22 N11)
+    model_config = ConfigDict(extra="forbid", str_strip_whitespace=True, strict=True)
     accept: bool
-    reason: str | None = Field(default=None, max_length=2000)
+    reason: str | None = Field(default=None, max_length=limits.REASON)
 
 
 @router.post("/sessions/{session_id}/calibrations/{calibration_id}/decision")
@@ -428,7 +430,7 @@ class SwapRequest(BaseModel):
     """Pairs of sensor labels whose samples to exchange, on top of the trial's current
     correction; ``reset`` first returns to the samples as recorded."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", strict=True)  # "reset": "yes" is refused
     pairs: list[list[str]] = []
     reset: bool = False
 
