@@ -16,6 +16,7 @@ from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
 from ..config import Settings
+from ..services import logredact
 from ..services.security import LoginLimiter, TokenSigner
 from ..services.store import SessionStore
 from ..services.trial_writer import drain_writers, recover_spilled
@@ -77,9 +78,12 @@ def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
 def create_app(settings: Settings | None = None, *, prepared: bool = False) -> FastAPI:
     """The app; ``prepared=True`` when the caller already ran ``prepare_database``."""
     settings = settings or Settings()
+    # tokens never reach a log, however uvicorn was started (issue 18 §5)
+    logredact.install()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        logredact.install()  # after uvicorn configured its loggers and handlers
         interrupted = [] if prepared else prepare_database(settings)
         if interrupted:
             log.warning("trials interrupted by a previous shutdown: %s", interrupted)

@@ -44,6 +44,7 @@ def cmd_serve(args) -> int:
     import uvicorn
 
     from ..api.app import create_app, prepare_database
+    from ..services import logredact
     from ..storage.startup import damage_reported
 
     settings = _settings(args)
@@ -67,12 +68,14 @@ def cmd_serve(args) -> int:
         f"gaitdash on {scheme}://{settings.host}:{settings.port}/  (data in {settings.data_dir})",
         flush=True,
     )
-    # no access log: WebSocket URLs may carry a token, and the audit log records the rest
+    # no access log (the audit log records who did what); the WebSocket lines uvicorn still
+    # writes carry the URL with its ?token=: every handler and uvicorn logger redacts it
     uvicorn.run(
         app,
         host=settings.host,
         port=settings.port,
         log_level=args.log_level,
+        log_config=logredact.uvicorn_log_config(),
         ws="websockets",
         access_log=False,
         # live messages are small and sent 50 times a second to every viewer:

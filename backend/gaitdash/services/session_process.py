@@ -13,8 +13,11 @@ viewers as they are.
 Protocol (one ``multiprocessing`` pipe, pickled tuples):
 
 - child -> parent: ``("hello", snapshot)`` once the device is open, or ``("failed", kind,
-  message)``; ``("pub", type, json_text)`` for every live message; ``("ret", call_id, ok,
-  value_or_(kind, message), snapshot)`` for every command.
+  message)``; ``("pub", type, json_text, snapshot)`` for every live message (``snapshot``:
+  the engine's whole :meth:`~gaitdash.services.acquisition.SessionEngine.snapshot` with a
+  ``state`` or ``status`` message, None with the others, so ``GET /api/sessions/{id}``
+  shows every field the in-process engine shows: live strides included); ``("ret",
+  call_id, ok, value_or_(kind, message), snapshot)`` for every command.
 - parent -> child: ``("call", call_id, method, kwargs)`` with method one of :data:`COMMANDS`
   (``start_trial`` takes ``calibration_id``: the calibration whose accepted decision the API
   read from the database; the engine refuses it when its calibration is another).
@@ -85,16 +88,26 @@ def _error_kind(exc: BaseException) -> str:
 # ------------------------------------------------------------------------------ the child
 
 
-class _PipeHub:
-    """The child's stand-in for :class:`Hub`: every message goes to the parent as JSON."""
+#: the live messages that carry the engine's snapshot to the parent
+_SNAPSHOT_TYPES = ("state", "status")
 
-    def __init__(self, send):
+
+class _PipeHub:
+    """The child's stand-in for :class:`Hub`: every message goes to the parent as JSON; a
+    state or status message with the engine's snapshot (``snapshot``: the engine's method)."""
+
+    def __init__(self, send, snapshot=None):
         self._send = send
+        self._snapshot = snapshot
 
     n_viewers = 0
 
     def publish(self, message: dict) -> None:
-        self._send(("pub", message["type"], json.dumps(message, separators=(",", ":"))))
+        mtype = message["type"]
+        snap = None
+        if self._snapshot is not None and mtype in _SNAPSHOT_TYPES:
+            snap = self._snapshot()
+        self._send(("pub", mtype, json.dumps(message, separators=(",", ":")), snap))
 
 
 def _die_with_parent() -> None:
@@ -139,7 +152,7 @@ async def _child(conn, config: SessionConfig) -> None:
         engine = SessionEngine(
             config.session_id, device, store, loop, live_rate_hz=config.live_rate_hz
         )
-        engine.hub = _PipeHub(send)  # type: ignore[assignment]
+        engine.hub = _PipeHub(send, engine.snapshot)  # type: ignore[assignment]
         await engine.start()
     except Exception as exc:
         send(("failed", _error_kind(exc), str(exc)))
@@ -220,6 +233,7 @@ class SessionProcess:
             "sensors": [],
             "storage": None,
             "sensor_swaps": None,
+            "strides": None,
         }
         self._calls: dict[int, asyncio.Future] = {}
         self._next_call = 0
@@ -330,20 +344,9 @@ class SessionProcess:
     def _dispatch(self, msg) -> None:
         kind = msg[0]
         if kind == "pub":
-            _, mtype, text = msg
-            if mtype in ("state", "status"):
-                m = json.loads(text)
-                if mtype == "state":
-                    self._snap.update(
-                        state=m["state"],
-                        detail=m["detail"],
-                        trial_id=m["trial_id"],
-                        trial_started_at=m.get("trial_started_at"),
-                        calibration=m["calibration"],
-                        sensor_swaps=m.get("sensor_swaps"),
-                    )
-                else:
-                    self._snap.update(sensors=m["sensors"], storage=m.get("storage"))
+            _, _mtype, text, snap = msg
+            if snap is not None:  # the child engine's own snapshot: every field, as in-process
+                self._update(snap)
             self.hub.publish_text(text)
         elif kind == "ret":
             _, call_id, ok, value, snap = msg
