@@ -134,6 +134,46 @@ class SessionIn(Strict):
     notes: str | None = Field(default=None, max_length=limits.NOTES)
 
 
+#: the sensor swaps a simulated walk offers (devices/simulator.py WALK_SWAPS)
+WALK_SWAP_CHOICES = ("none", "thighs", "shanks", "feet")
+
+
+class SimulationIn(Strict):
+    """A simulated walk (the simulator's sessions only; issue 18 §5): the gait ``preset``
+    (default: the session's), the true walking speed (m/s; default: the preset's), ``turns``
+    (a 180° turn after every 5 s of walking) and ``swap`` (that pair of sensors, left for
+    right, on each other's segment)."""
+
+    preset: str | None = Field(default=None, max_length=40)
+    walking_speed_m_s: float | None = Field(default=None, ge=0.1, le=3.0)
+    turns: bool = False
+    swap: str = "none"
+
+    @field_validator("preset")
+    @classmethod
+    def _known_preset(cls, v: str | None) -> str | None:
+        from ..core.simulate import PRESETS
+
+        if v is not None and v not in PRESETS:
+            raise ValueError(f"unknown gait preset '{v}'; choose one of {', '.join(PRESETS)}")
+        return v
+
+    @field_validator("swap")
+    @classmethod
+    def _known_swap(cls, v: str) -> str:
+        if v not in WALK_SWAP_CHOICES:
+            raise ValueError(
+                f"unknown sensor swap '{v}'; choose one of {', '.join(WALK_SWAP_CHOICES)}"
+            )
+        return v
+
+
+class TrialStartIn(Strict):
+    """``POST /api/sessions/{id}/trials`` (the body may be left out)."""
+
+    simulation: SimulationIn | None = None
+
+
 class SessionOut(BaseModel):
     id: int
     patient_id: int

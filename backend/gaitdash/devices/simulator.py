@@ -12,7 +12,7 @@ import re
 import threading
 import time
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -26,6 +26,14 @@ from .tracking import SensorTracker
 BATCH_INTERVAL_S = 0.01
 #: how often on_status is called while nothing changes
 STATUS_INTERVAL_S = 1.0
+#: the sensor swaps a simulated walk offers (issue 18 §5): the pair of sensors put on each
+#: other's segment, left for right
+WALK_SWAPS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "thighs": ("right_thigh", "left_thigh"),
+    "shanks": ("right_shank", "left_shank"),
+    "feet": ("right_foot", "left_foot"),
+}
 
 
 class _TimedSource(Device):
@@ -190,6 +198,9 @@ class SimulatorDevice(_TimedSource):
         self._walking = False
         self._stream: GaitStream | None = None
         self._k = 0
+        self._lock = threading.Lock()  # the stream between the device thread and set_walk
+        #: the next walk's settings (kept for the stream, made when the device opens)
+        self._walk: dict[str, Any] | None = None
 
     @property
     def sensors(self) -> list[str]:
@@ -201,6 +212,64 @@ class SimulatorDevice(_TimedSource):
 
     def set_walking(self, walking: bool) -> None:
         self._walking = bool(walking)
+
+    def set_walk(
+        self,
+        preset: str | None = None,
+        walking_speed_m_s: float | None = None,
+        turns: bool = False,
+        swap: str = "none",
+    ) -> dict:
+        """The next walk's simulation (issue 18 §5): ``preset`` (default: the session's),
+        true ``walking_speed_m_s`` (default: the session's, else the preset's stride time),
+        ``turns`` (a 180° turn after every 5 s of walking, as at a walkway's ends) and
+        ``swap`` (one of :data:`WALK_SWAPS`: that pair of sensors on each other's segment,
+        each keeping its mounting, as if put on so before the calibration). It takes effect
+        once the walker stands still, for the whole walk. Returns the walk's settings with
+        its true speed (m/s); DeviceConfigError in words for a bad value."""
+        from ..core.simulate import kinematic_stride_length_m
+
+        o = self.options
+        preset = preset or o["preset"]
+        if preset not in PRESETS:
+            raise DeviceConfigError(
+                f"unknown gait preset '{preset}'; choose one of {', '.join(PRESETS)}"
+            )
+        if walking_speed_m_s is None and preset == o["preset"]:
+            walking_speed_m_s = o["walking_speed_m_s"]
+        if walking_speed_m_s is not None and not 0.1 <= walking_speed_m_s <= 3.0:
+            raise DeviceConfigError(
+                f"walking speed must be between 0.1 and 3 m/s, got {walking_speed_m_s:g}"
+            )
+        if swap not in WALK_SWAPS:
+            raise DeviceConfigError(
+                f"unknown sensor swap '{swap}'; choose one of {', '.join(WALK_SWAPS)}"
+            )
+        pair = WALK_SWAPS[swap]
+        placement = {pair[0]: pair[1], pair[1]: pair[0]} if pair else {}
+        stride_time = o["stride_time_s"] if preset == o["preset"] else None
+        walk: dict[str, Any] = {
+            "preset": preset,
+            "walking_speed_m_s": walking_speed_m_s,
+            "stride_time_s": None if walking_speed_m_s is not None else stride_time,
+            "turns": bool(turns),
+            "placement": placement,
+        }
+        with self._lock:
+            self._walk = walk
+            if self._stream is not None:
+                self._stream.set_walk(**walk)
+        length = kinematic_stride_length_m(preset, o["height_m"])
+        if walking_speed_m_s is None:
+            from ..core.simulate import gait_pattern
+
+            walking_speed_m_s = length / (stride_time or gait_pattern(preset).stride_time_s)
+        return {
+            "preset": preset,
+            "walking_speed_m_s": round(float(walking_speed_m_s), 3),
+            "turns": bool(turns),
+            "swap": swap,
+        }
 
     def _prepare(self) -> None:
         o = self.options
@@ -216,6 +285,8 @@ class SimulatorDevice(_TimedSource):
             )
         except CoreError as exc:
             raise DeviceConfigError(str(exc)) from None
+        if self._walk is not None:
+            self._stream.set_walk(**self._walk)
         self._k = 0
 
     def _produce(self, start: float, now: float) -> bool:
@@ -225,8 +296,9 @@ class SimulatorDevice(_TimedSource):
         due = int((now - start) * rate) + 1 - self._k  # sample i is due at start + i / rate
         if due <= 0:
             return True
-        stream.walking = self._walking
-        imu = stream.next_imu(due)
+        with self._lock:
+            stream.walking = self._walking
+            imu = stream.next_imu(due)
         self._k += due
         t = imu.time_s
         host = start + t

@@ -42,10 +42,10 @@ from ..core.errors import CalibrationError
 from ..core.recent_strides import last_strides
 from ..core.segments import analysable_sides
 from ..core.swaps import detect_swaps_calibrated
-from ..devices.base import SampleBatch
+from ..devices.base import DeviceError, SampleBatch
 from ..devices.timeline import Aligner
 from . import live
-from .errors import Conflict, StorageUnavailable
+from .errors import Conflict, InvalidInput, StorageUnavailable
 from .hub import Hub
 from .trial_writer import TrialWriter, describe_storage_error
 
@@ -195,6 +195,8 @@ class SessionEngine:
     ):
         self.session_id = session_id
         self.device = device
+        #: the device's driver name (the registry's)
+        self.driver: str = getattr(device, "NAME", "")
         self.store = store
         self.loop = loop
         self.hub = Hub()
@@ -215,6 +217,9 @@ class SessionEngine:
         self.trial_id: int | None = None
         #: when the current trial started (UTC), for every viewer's trial timer
         self.trial_started_at: datetime | None = None
+        #: the simulated walk of the current or last trial (simulator only): {preset,
+        #: walking_speed_m_s, turns, swap}; None for other devices
+        self.simulation: dict | None = None
         #: the live swap check of the current trial: None, or {trial_id, findings, message}
         self.sensor_swaps: dict | None = None
         self._swap_parts: list[Frames] = []
@@ -444,9 +449,15 @@ class SessionEngine:
         self._publish_state()
 
     # --- trials ----------------------------------------------------------------------------
-    async def start_trial(self, calibration_id: int | None = None) -> int:
+    async def start_trial(
+        self, calibration_id: int | None = None, simulation: dict | None = None
+    ) -> int:
         """Start recording. ``calibration_id``: the calibration the clinician accepted (the
-        API checks the stored decision); refused when this engine's calibration is another."""
+        API checks the stored decision); refused when this engine's calibration is another.
+        ``simulation``: the simulated walk (``preset``, ``walking_speed_m_s``, ``turns``,
+        ``swap``; the simulator only, see
+        :meth:`~gaitdash.devices.simulator.SimulatorDevice.set_walk`); a simulator walk
+        without it has the session's settings, no turns and no swap."""
         if self.state not in ("calibrated", "stopped"):
             raise Conflict(
                 "calibrate first: a trial needs an accepted calibration"
@@ -457,6 +468,7 @@ class SessionEngine:
             raise Conflict(
                 "the calibration changed since it was accepted: accept the new one first"
             )
+        self.simulation = self._set_walk(simulation)  # before the trial exists: refusals
         try:
             trial_id = await asyncio.to_thread(
                 self.store.create_trial,
@@ -683,6 +695,23 @@ class SessionEngine:
         self._publish_state()
 
     # --- live ------------------------------------------------------------------------------
+    def _set_walk(self, simulation: dict | None) -> dict | None:
+        """Give the simulator the walk's settings; the walk's settings (None for devices that
+        do not simulate). InvalidInput in words for another device, or a bad setting."""
+        setter = getattr(self.device, "set_walk", None)
+        if setter is None:
+            if simulation is not None:
+                raise InvalidInput(
+                    "simulation settings are for the simulator only: this session records "
+                    f"from the {getattr(self.device, 'NAME', 'connected')} device, whose "
+                    "walks are the patient's own; start the walk without them"
+                )
+            return None
+        try:
+            return setter(**(simulation or {}))
+        except DeviceError as exc:
+            raise InvalidInput(f"simulation: {exc}") from None
+
     def _set_walking(self, walking: bool) -> None:
         setter = getattr(self.device, "set_walking", None)
         if setter is not None:
@@ -775,4 +804,5 @@ class SessionEngine:
             "storage": self.storage_status(),
             "sensor_swaps": self.sensor_swaps,
             "strides": self.live_strides if self.state == "recording" else None,
+            "simulation": self.simulation,
         }

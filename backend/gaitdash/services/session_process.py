@@ -201,7 +201,9 @@ async def _run(engine, method: str, kwargs: dict):
         engine.begin_calibration()
         return None
     if method == "start_trial":
-        return await engine.start_trial(calibration_id=kwargs.get("calibration_id"))
+        return await engine.start_trial(
+            calibration_id=kwargs.get("calibration_id"), simulation=kwargs.get("simulation")
+        )
     if method == "stop_trial":
         return await engine.stop_trial()
     if method == "close":
@@ -221,6 +223,7 @@ class SessionProcess:
     def __init__(self, config: SessionConfig, loop: asyncio.AbstractEventLoop):
         self.config = config
         self.session_id = config.session_id
+        self.driver = config.driver
         self.loop = loop
         self.hub = Hub()
         self.sensors: list[str] = []
@@ -234,6 +237,7 @@ class SessionProcess:
             "storage": None,
             "sensor_swaps": None,
             "strides": None,
+            "simulation": None,
         }
         self._calls: dict[int, asyncio.Future] = {}
         self._next_call = 0
@@ -249,6 +253,7 @@ class SessionProcess:
     trial_started_at = property(lambda self: self._snap["trial_started_at"])
     calibration_summary = property(lambda self: self._snap["calibration"])
     sensor_swaps = property(lambda self: self._snap.get("sensor_swaps"))
+    simulation = property(lambda self: self._snap.get("simulation"))
 
     def snapshot(self) -> dict:
         return {**self._snap, "viewers": self.hub.n_viewers}
@@ -287,8 +292,10 @@ class SessionProcess:
     def begin_calibration(self) -> None:
         raise TypeError("use 'await calibrate()' on a session process")
 
-    async def start_trial(self, calibration_id: int | None = None) -> int:
-        return await self._call("start_trial", calibration_id=calibration_id)
+    async def start_trial(
+        self, calibration_id: int | None = None, simulation: dict | None = None
+    ) -> int:
+        return await self._call("start_trial", calibration_id=calibration_id, simulation=simulation)
 
     async def stop_trial(self) -> int:
         return await self._call("stop_trial")

@@ -12,7 +12,12 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from ...core.summary import AnalysisSummary
-from ...devices.registry import available_drivers, create_device, list_serial_ports
+from ...devices.registry import (
+    available_drivers,
+    create_device,
+    driver_class,
+    list_serial_ports,
+)
 from ...services import live
 from ...services.acquisition import SessionEngine
 from ...services.analysis import (
@@ -34,7 +39,7 @@ from ...storage.repositories import (
 )
 from ..deps import LoggedInUser, audit, authenticate, state, websocket_origin_ok
 from ..device_options import server_device_options
-from ..schemas import SessionIn
+from ..schemas import SessionIn, TrialStartIn
 
 router = APIRouter(prefix="/api", tags=["sessions"])
 
@@ -282,8 +287,22 @@ def _accepted_calibration(st, session_id: int, summary: dict | None) -> int:
 
 
 @router.post("/sessions/{session_id}/trials", status_code=201)
-async def start_trial(request: Request, session_id: int, user: LoggedInUser) -> dict:
+async def start_trial(
+    request: Request, session_id: int, user: LoggedInUser, body: TrialStartIn | None = None
+) -> dict:
+    """Start a walk. ``simulation`` (simulator sessions only): this walk's simulated gait,
+    speed, turns and sensor swap; the answer's ``simulation`` is the walk's (None for other
+    devices)."""
     eng = _engine(request, session_id)
+    simulation = None
+    if body is not None and body.simulation is not None:
+        if not hasattr(driver_class(eng.driver), "set_walk"):
+            raise InvalidInput(
+                "simulation settings are for the simulator only: this session records from "
+                f"the {eng.driver} device, whose walks are the patient's own; start the walk "
+                "without them"
+            )
+        simulation = body.simulation.model_dump()
     if eng.state not in ("calibrated", "stopped"):
         raise Conflict(
             f"cannot start a trial while {eng.state}"
@@ -293,9 +312,14 @@ async def start_trial(request: Request, session_id: int, user: LoggedInUser) -> 
     cal_id = await asyncio.to_thread(
         _accepted_calibration, state(request), session_id, eng.calibration_summary
     )
-    trial_id = await eng.start_trial(calibration_id=cal_id)
+    trial_id = await eng.start_trial(calibration_id=cal_id, simulation=simulation)
     snap = eng.snapshot()
-    return {"id": trial_id, "state": "recording", "started_at": snap.get("trial_started_at")}
+    return {
+        "id": trial_id,
+        "state": "recording",
+        "started_at": snap.get("trial_started_at"),
+        "simulation": snap.get("simulation"),
+    }
 
 
 @router.post("/sessions/{session_id}/close")

@@ -41,6 +41,7 @@ def _imu(
     dt: float,
     mountings: dict[str, Rotation],
     sides,
+    placement: dict[str, str] | None = None,
 ) -> _Imu:
     """Orientation, gyroscope, accelerometer and positions of the sensors of ``sides``.
 
@@ -51,21 +52,27 @@ def _imu(
     interval over ``dt``, gravity added and turned into the sensor frame at ``t_k``: so
     integrating the samples gives back the motion even where it changes within a sample
     (heel strike). The half-step before the first sample comes from the state.
+
+    ``placement``: sensor -> the segment it sits on, when not its own (a swapped pair: each
+    sensor keeps its mounting on the other segment, as when the sensors were put on the wrong
+    segments before the calibration; the calibration cannot tell, see ``core/swaps.py``).
     """
     m = _motion(pattern, coef, dims, drive)
     pelvis = _drive_pelvis(state, pattern, m, drive[0], 0.5 * dt)
     g = np.array([0.0, 0.0, GRAVITY_M_S2])
     sensors = [PELVIS] + [s for side in sides for s in leg_sensors(side)]
     orient, gyro, acc = {}, {}, {}
+    placement = placement or {}
     for s in sensors:  # in quaternion arrays: scipy's per-call cost dominates small chunks
-        mount = to_wxyz(BODY_FROM_ANATOMICAL[_segment(s)] * mountings[s], canonical=False)
-        q = quat_multiply(to_wxyz(m.frames[s], canonical=False), mount)
-        v = pelvis[1] + m.velocity[s]
+        on = placement.get(s, s)  # the segment the sensor sits on
+        mount = to_wxyz(BODY_FROM_ANATOMICAL[_segment(on)] * mountings[s], canonical=False)
+        q = quat_multiply(to_wxyz(m.frames[on], canonical=False), mount)
+        v = pelvis[1] + m.velocity[on]
         if s in state.half:
             v_prev, q_prev = state.half[s]
         else:  # the very first sample (standing still): continue its own motion backwards
             v_prev = v[0]
-            back = to_wxyz(Rotation.from_rotvec(-0.5 * dt * m.omega[s][0]), canonical=False)
+            back = to_wxyz(Rotation.from_rotvec(-0.5 * dt * m.omega[on][0]), canonical=False)
             q_prev = quat_multiply(back, q[0])
         q_half, q_now = q[1::2], q[::2]
         q_before = np.concatenate([q_prev[None, :], q_half[:-1]])

@@ -17,7 +17,7 @@ from ..errors import AnalysisError
 from ..rotations import axis_angle, to_wxyz
 from ..segments import PELVIS, SIDES, angle_columns, leg_sensors
 from .body import body_dimensions
-from .drive import _half_steps, _hermite_phase, _smoothstep
+from .drive import _half_steps, _heading, _hermite_phase, _smoothstep
 from .imu import _Imu, _imu
 from .motion import _Support
 from .patterns import gait_pattern
@@ -157,6 +157,82 @@ class GaitStream:
         self._slope0 = 1.0 / self._d
         self._amp_lin = 0.0  # linear ramp state, 0..1
         self._support = _Support()
+        self.height_m = height_m
+        #: sensor -> the segment it sits on, when not its own (see :meth:`set_walk`)
+        self.placement: dict[str, str] = {}
+        #: whole-body turns so far and the one coming: (start_s, angle_deg, duration_s)
+        self.turns: list[tuple[float, float, float]] = []
+        #: turn at the end of every ``TURN_STRAIGHT_S`` of walking (a walkway's ends)
+        self.turn_while_walking = False
+        self._walk_from_s: float | None = None  # when the current walk started
+        self._pending: dict | None = None  # the next walk's settings, see set_walk
+
+    #: a walkway: this long straight, then a 180° turn over TURN_DURATION_S (alternating
+    #: left and right, so the heading stays within half a circle)
+    TURN_STRAIGHT_S = 5.0
+    TURN_DURATION_S = 2.0
+
+    def set_walk(
+        self,
+        preset: str | None = None,
+        walking_speed_m_s: float | None = None,
+        stride_time_s: float | None = None,
+        turns: bool = False,
+        placement: dict[str, str] | None = None,
+    ) -> None:
+        """The next walk's gait: ``preset``, speed (or stride time; neither: the preset's),
+        ``turns`` (180° at the end of every :data:`TURN_STRAIGHT_S` of walking), and
+        ``placement`` (sensor -> the segment it sits on: a swapped pair).
+
+        Applied once the walker stands still (at once when standing; a walk still ramping
+        down first comes to rest, then the new one ramps up): a gait never changes in mid
+        stride, and a swap is in place for the whole walk."""
+        preset = preset or self.pattern.name
+        gait_pattern(preset)  # AnalysisError in words for an unknown preset
+        if walking_speed_m_s is not None and not 0.1 <= walking_speed_m_s <= 3.0:
+            raise AnalysisError("walking speed must be between 0.1 and 3 m/s")
+        self._pending = {
+            "preset": preset,
+            "walking_speed_m_s": walking_speed_m_s,
+            "stride_time_s": stride_time_s,
+            "turns": bool(turns),
+            "placement": dict(placement or {}),
+        }
+
+    def _apply_pending(self) -> None:
+        p, self._pending = self._pending, None
+        assert p is not None
+        if p["preset"] != self.pattern.name:
+            self.pattern = gait_pattern(p["preset"])
+            self._coef = self.pattern.coefficients()
+        if p["walking_speed_m_s"] is not None:
+            length = kinematic_stride_length_m(p["preset"], self.height_m)
+            self.stride_time_s = length / p["walking_speed_m_s"]
+        else:
+            self.stride_time_s = p["stride_time_s"] or self.pattern.stride_time_s
+        # the strides from the next heel strike on take the new timing
+        self._d_next = self._draw_stride()
+        self.turn_while_walking = p["turns"]
+        self.placement = p["placement"]
+
+    def _schedule_turns(self, t: np.ndarray) -> None:
+        """Add the turns that start within the samples ``t`` of a walk with turns."""
+        if not self.walking or self._pending is not None:
+            self._walk_from_s = None
+            return
+        if self._walk_from_s is None:
+            self._walk_from_s = float(t[0])
+        if not self.turn_while_walking:
+            return
+        while True:
+            last_end = max(
+                [self._walk_from_s] + [a + d for a, _, d in self.turns if a >= self._walk_from_s]
+            )
+            start = last_end + self.TURN_STRAIGHT_S
+            if start > t[-1]:
+                return
+            n = sum(1 for a, _, _ in self.turns if a >= self._walk_from_s)
+            self.turns.append((start, 180.0 if n % 2 == 0 else -180.0, self.TURN_DURATION_S))
 
     def _draw_stride(self) -> float:
         d = self.stride_time_s * (1 + self.stride_time_cv * self._rng.standard_normal())
@@ -190,7 +266,7 @@ class GaitStream:
         """(3, 2n) walking amplitude and its time derivatives at the samples and half a step
         after each: a linear ramp towards the target (smoothstep-shaped), continued from
         the last chunk."""
-        target = 1.0 if self.walking else 0.0
+        target = 1.0 if self.walking and self._pending is None else 0.0
         step = dt / self.ramp_s * (1 if target > self._amp_lin else -1)
         lin = np.clip(self._amp_lin + step * (1 + 0.5 * np.arange(2 * n)), 0, 1)
         lin = np.minimum(lin, target) if target > self._amp_lin else np.maximum(lin, target)
@@ -202,8 +278,13 @@ class GaitStream:
     def _step(self, n: int) -> tuple[np.ndarray, _Imu]:
         dt = 1.0 / self.sample_rate_hz
         t = (self._k + np.arange(n)) * dt
+        if self._pending is not None and self._amp_lin == 0.0:
+            self._apply_pending()
+        self._schedule_turns(t)
         env = self._envelope(n, dt)
-        drive = np.stack([self._phase(_half_steps(t, dt)), env, np.zeros((3, 2 * n))])
+        half = _half_steps(t, dt)
+        heading = _heading(half, 0.0, self.turns) if self.turns else np.zeros((3, 2 * n))
+        drive = np.stack([self._phase(half), env, heading])
         imu = _imu(
             self._support,
             self.pattern,
@@ -213,6 +294,7 @@ class GaitStream:
             dt,
             self.mountings,
             self.sides,
+            self.placement,
         )
         self._k += n
         return t, imu
