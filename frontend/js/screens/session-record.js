@@ -7,6 +7,7 @@ import { h, replace, text } from "../dom.js";
 import { fmtClock } from "../format.js";
 import { busy, button, errorBox, legendSwatch, loading, trialList } from "../widgets.js";
 import { importZone } from "./session-import.js";
+import { simulationControls } from "./session-simulation.js";
 import { visitPanel } from "./session-visit.js";
 
 /** Every 100 ms while a trial records: its running time, from its start on the server's
@@ -29,13 +30,17 @@ export function renderRecord(ws) {
     ws.stridesEl = h("p", { class: "live-strides", id: "live-strides", "aria-live": "polite" });
     ws.chartBox = h("div", { class: "live-charts", id: "live-charts" }, loading("the live charts"));
     ws.trialsBox = h("div", { class: "session-trials" });
+    // the simulator's walk, chosen per walk (sent with Start trial)
+    const device = (ws.sess && ws.sess.device) || {};
+    ws.sim = device.driver === "simulator" ? simulationControls(device) : null;
     const legend = h("p", { class: "legend" }, ["right", "left"].map((side) => legendSwatch(SIDE_COLORS[side], `${SIDE_LABELS[side]} leg`)),
       h("span", { class: "muted" }, "Last 10 seconds, degrees"));
     ws.recordPanel = h("section", { class: "record", "aria-labelledby": "rec-h" },
       h("h2", { id: "rec-h", class: "visually-hidden" }, "Live angles and recording"),
       h("div", { class: "record-controls card" }, ws.startBtn, ws.stopBtn,
         h("div", { class: "timer-box" }, ws.trialLabel, ws.timerEl), ws.recordNote, ws.stridesEl, legend,
-        button("Recalibrate", () => { ws.step = 1; ws.render(); }, "btn", { id: "recalibrate" })),
+        button("Recalibrate", () => { ws.step = 1; ws.render(); }, "btn", { id: "recalibrate" }),
+        ws.sim ? ws.sim.el : null),
       ws.chartBox, h("h2", {}, "Trials in this session"), ws.trialsBox,
       visitDetails(ws),
       importZone(ws.id, () => ws.resync(false)));
@@ -57,6 +62,7 @@ export function renderRecord(ws) {
   // a trial needs the clinician's acceptance of the calibration (the server checks it too)
   ws.startBtn.disabled = ws.busyTrial || !["calibrated", "stopped"].includes(st) || ws.decision() !== "accepted";
   ws.stopBtn.disabled = Boolean(ws.busyTrial);
+  if (ws.sim) ws.sim.setDisabled(recording || Boolean(ws.busyTrial));
   if (recording) {
     text(ws.trialLabel, `Trial ${ws.engine.trial_id} recording `);
     if (ws.trialStartedAt === null) trialStartFromServer(ws);
@@ -129,9 +135,14 @@ function visitDetails(ws) {
 }
 
 async function startTrial(ws, btn) {
+  const problem = ws.sim && ws.sim.error();
+  if (problem) {
+    ws.ctx.notify(`Could not start the trial: ${problem}.`);
+    return;
+  }
   ws.busyTrial = true;
   await busy(btn, "Starting…", async () => {
-    const out = await api.startTrial(ws.id);
+    const out = await api.startTrial(ws.id, ws.sim ? { simulation: ws.sim.value() } : undefined);
     if (ws.engine.state !== "recording" || ws.trialStartedAt === null) ws.setTrialStart(out.started_at || null);
     ws.engine = { ...ws.engine, state: "recording", trial_id: out.id };
   }, ws.ctx, "Could not start the trial");
