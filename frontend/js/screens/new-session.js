@@ -40,7 +40,7 @@ export async function viewNewSession(root, ctx, { patientId }) {
       h("label", { for: id }, h("strong", {}, d), h("span", { class: "muted" }, DRIVER_TEXT[d] || "")));
   });
   const portOptions = [["", "Choose a port"], ...ports.map((p) => [p.device, `${p.device} ${p.description && p.description !== "n/a" ? `(${p.description})` : ""}`.trim()])];
-  const presetField = field({ name: "preset", label: "Simulated gait", options: [["normal", "Normal"], ["stiff_knee", "Stiff right knee"], ["crouch", "Crouch gait"]] });
+  const presetField = field({ name: "preset", label: "Simulated gait", hint: "The first walk's; each walk can change it on the record step.", options: [["normal", "Normal"], ["stiff_knee", "Stiff right knee"], ["crouch", "Crouch gait"]] });
   const replayField = field({ name: "recording", label: "Recording on the server", hint: "File name of a recording CSV in the server's recordings folder (<data dir>/recordings)." });
   const portField = field({ name: "port", label: "Serial port of the bridge", options: portOptions });
   const perSensor = SENSORS.map((sensor) => [sensor, field({ name: `port-${sensor}`, label: sensorLabel(sensor), options: [["", "Not used"], ...portOptions.slice(1)] })]);
