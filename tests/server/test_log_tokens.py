@@ -108,3 +108,32 @@ def test_filter_rewrites_the_record_with_its_arguments():
     assert RedactSecrets().filter(record) is True  # redacted, never dropped
     assert record.getMessage() == f'127.0.0.1:9 - "WebSocket /live?token={REDACTED}" [accepted]'
     assert not hasattr(record, "color_message")
+
+
+def test_the_app_factory_installs_the_filter_however_uvicorn_was_started(tmp_path):
+    """``uvicorn --factory gaitdash...`` configures its own logging: the app puts the filter
+    on uvicorn's loggers itself, so their records are redacted before any handler."""
+    from gaitdash.api.app import create_app
+    from gaitdash.config import Settings
+
+    for name in ("uvicorn.error", "uvicorn.access", "uvicorn.asgi"):
+        for f in list(logging.getLogger(name).filters):
+            logging.getLogger(name).removeFilter(f)
+    create_app(Settings(data_dir=tmp_path, session_processes=False))
+    seen: list[str] = []
+
+    class Keep(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            seen.append(record.getMessage())
+
+    logger = logging.getLogger("uvicorn.error")
+    handler = Keep()
+    logger.addHandler(handler)
+    level = logger.level
+    logger.setLevel(logging.INFO)
+    try:
+        logger.info('%s - "WebSocket %s" [accepted]', "127.0.0.1:1", "/live?token=abc.def")
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(level)
+    assert seen == [f'127.0.0.1:1 - "WebSocket /live?token={REDACTED}" [accepted]']

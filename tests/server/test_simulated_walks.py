@@ -90,6 +90,16 @@ def test_each_walk_has_its_own_simulation(server):
     live = c.get(f"/api/sessions/{sid}", headers=h).json()["live"]
     assert live["simulation"] == swapped["simulation"]
 
+    print(
+        "KFE3 right/left (deg): normal",
+        [round(_kfe3(a_normal, s), 1) for s in ("right", "left")],
+        "stiff knee",
+        [round(_kfe3(a_stiff, s), 1) for s in ("right", "left")],
+        "truth",
+        [round(_peak(p, "right"), 1) for p in ("normal", "stiff_knee")],
+        "swap finding",
+        a_swapped["sensor_swaps"]["findings"],
+    )
     # the normal walk: as its truth; the stiff knee: the preset's peak, on the right only
     for side in ("right", "left"):
         assert _kfe3(a_normal, side) == pytest.approx(_peak("normal", side), abs=5), side
