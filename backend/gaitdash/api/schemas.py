@@ -207,14 +207,33 @@ class ReportTrialsOut(BaseModel):
     caption: str = Field(description='e.g. "walks 1, 3, 4; 23 left and 24 right cycles"')
 
 
+class ConditionIn(Strict):
+    """The condition of a walk (``core/conditions.py``): the visit pools per condition.
+    Every part optional; ``walking_aid`` "none" is the same as not given."""
+
+    footwear: Literal["barefoot", "shoes", "orthosis"] | None = None
+    walking_aid: Literal["none", "stick", "crutches", "frame", "other"] | None = None
+    speed: Literal["self-selected", "slow", "fast"] | None = None
+    note: str | None = Field(default=None, max_length=500)
+
+
+class TrialStartIn(Strict):
+    """Optional body of ``POST /api/sessions/{id}/trials``."""
+
+    condition: ConditionIn | None = Field(
+        default=None, description="the walk's condition (footwear, aid, speed, note)"
+    )
+
+
 class TrialPatch(Strict):
-    """A walk's label and notes, and "leave this walk out of reports" (soft: nothing is
-    deleted; a reason is kept). Fields left out are not changed; null clears a text."""
+    """A walk's label and notes, its condition, and "leave this walk out of reports" (soft:
+    nothing is deleted; a reason is kept). Fields left out are not changed; null clears."""
 
     label: str | None = Field(default=None, max_length=limits.TRIAL_LABEL)
     notes: str | None = Field(default=None, max_length=limits.NOTES)
     excluded_from_reports: bool | None = None
     excluded_reason: str | None = Field(default=None, max_length=limits.REASON)
+    condition: ConditionIn | None = None
 
 
 class TrialPatchOut(BaseModel):
@@ -224,6 +243,8 @@ class TrialPatchOut(BaseModel):
     notes: str | None
     excluded_from_reports: bool
     excluded_reason: str | None
+    condition: dict[str, str | None] | None
+    condition_label: str = Field(description='the canonical label, e.g. "barefoot · fast"')
     state: str
 
 
@@ -262,6 +283,28 @@ class VisitWalkOut(BaseModel):
         description="side -> reason -> how many cycles were rejected for it"
     )
     problem: str | None = Field(description="why the walk could not be analysed, in words")
+    condition: dict[str, str | None] | None = Field(
+        description="{footwear, walking_aid, speed, note}; null: not given"
+    )
+    condition_label: str = Field(
+        description='the canonical label the visit pools by, e.g. "barefoot · self-selected"'
+    )
+    swap_suspected: bool = Field(
+        description="its analysis found a probable sensor swap not resolved by the clinician"
+    )
+    swap_note: str | None = Field(
+        description='e.g. "not checked for swapped sensors (needs 4 strides)"; null: checked'
+    )
+    default_reason: str | None = Field(
+        description="why the default selection leaves it out, in words (tickable): "
+        '"sensors probably swapped — resolve or tick to include", "only 1 accepted cycle on '
+        'the left (needs 3)", "no accepted cycle"'
+    )
+    consistency: dict[str, Any] | None = Field(
+        description="its mean curves against the other walks of its condition's pool: "
+        "{ratio, side, angle, rms_deg, sd_deg, differs} (docs/visit.md); null: not compared"
+    )
+    differs: bool = Field(description='flagged "differs from the other walks"')
 
 
 class PooledCurveOut(BaseModel):
@@ -275,6 +318,23 @@ class PooledValueOut(BaseModel):
     mean: float | None
     sd: float | None
     n: int = Field(description="pooled cycles that have this value")
+
+
+class ConditionPoolOut(BaseModel):
+    """The pooled walks of one condition (the shapes of the pooled analysis's fields)."""
+
+    condition: str = Field(description='canonical label, e.g. "barefoot · self-selected"')
+    trial_ids: list[int]
+    walks: list[int] = Field(description="their walk numbers")
+    caption: str
+    n_cycles: dict[LegSide, int]
+    curves: dict[LegSide, dict[str, PooledCurveOut | float | None]]
+    parameters: dict[LegSide, dict[str, PooledValueOut]]
+    sides: dict[LegSide, dict[str, Any]]
+    symmetry_index_percent: dict[str, float | None] | None
+    normative: dict[str, Any]
+    gps: dict[str, Any]
+    differs: list[int] = Field(description='walk numbers flagged "differs from the other walks"')
 
 
 class VisitAnalysisOut(BaseModel):
@@ -305,4 +365,11 @@ class VisitAnalysisOut(BaseModel):
         "gps) for the pooled mean, plus flags: side -> Table 6 id -> {value, low, high, flag}"
     )
     gps: dict[str, Any] = Field(description="Gait Profile Score of the pooled mean curves")
+    condition: str = Field(
+        description="the main condition (the one most pooled walks have): n_cycles, curves, "
+        "parameters, sides, symmetry_index_percent, normative and gps above are its pool"
+    )
+    conditions: list[ConditionPoolOut] = Field(
+        description="one pool per condition, the main condition first"
+    )
     software_versions: list[str] = Field(description="gaitdash versions of the walks' analyses")

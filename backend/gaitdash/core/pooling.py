@@ -28,7 +28,14 @@ from .parameters import mean_sd as param_mean_sd
 from .segments import angle_columns
 from .summary import AnalysisSummary, MeanSD, Rejection, SideSummary
 
-__all__ = ["cycle_records", "pool_curves", "pool_side", "pooled_summary"]
+__all__ = [
+    "DIFFERS_RATIO",
+    "cycle_records",
+    "pool_curves",
+    "pool_side",
+    "pooled_summary",
+    "walk_differences",
+]
 
 _CADENCE = "cadence_steps_per_min"
 
@@ -163,3 +170,66 @@ def stance_percent(cycles: Sequence[Mapping[str, Any]]) -> float | None:
     v = _values(cycles, "stance_percent")
     v = v[np.isfinite(v)]
     return round(float(v.mean()), 3) if v.size else None
+
+
+#: a walk "differs from the other walks" of its condition when, for some angle, the RMS over
+#: the cycle of (its mean curve - the other walks' pooled mean) exceeds this many times the
+#: other walks' cycle-to-cycle SD (RMS over the cycle). Simulated evidence (docs/visit.md):
+#: normal walks of different seeds 0.26-0.47, a stiff-knee walk among them 22.6, crouch 38.6.
+DIFFERS_RATIO = 2.0
+#: the spread is taken as at least this (degrees): below it a difference of curves is not
+#: clinically meaningful, and the simulator's cycles (SD ~0.3°) would otherwise flag 1°
+DIFFERS_MIN_SD_DEG = 1.0
+
+
+def walk_differences(
+    walks: Mapping[Any, Sequence[Mapping[str, Any]]],
+) -> dict[Any, dict[str, Any]]:
+    """How far each walk's mean curves lie from the other walks of its pool.
+
+    ``walks``: walk key -> its accepted cycles (:func:`cycle_records` rows, with ``side``,
+    ``angles`` and ``curves``). For each walk, side and angle: ``D`` = RMS over the 101
+    points of (the walk's mean curve - the pooled mean of the *other* walks' cycles), ``S``
+    = RMS over the points of the other walks' pooled per-point SD (ddof 1), at least
+    :data:`DIFFERS_MIN_SD_DEG`; the ratio ``D / S``. The walk's figure is its largest ratio:
+    ``{ratio, side, angle, rms_deg, sd_deg, differs}`` with ``differs`` when the ratio
+    exceeds :data:`DIFFERS_RATIO`. Needs two walks (with two, both get the same ratio: they
+    differ from each other) and two cycles of the others; walks without give nothing.
+    """
+    keys = list(walks)
+    out: dict[Any, dict[str, Any]] = {}
+    if len(keys) < 2:
+        return out
+    # walk -> (side, angle) -> (n_cycles, 101)
+    rows: dict[Any, dict[tuple[str, str], list[np.ndarray]]] = {}
+    for k in keys:
+        d: dict[tuple[str, str], list[np.ndarray]] = {}
+        for c in walks[k]:
+            for name, row in zip(c["angles"], np.asarray(c["curves"], float), strict=True):
+                d.setdefault((str(c["side"]), str(name)), []).append(row)
+        rows[k] = d
+    for k in keys:
+        best: dict[str, Any] | None = None
+        for key, mine in rows[k].items():
+            others = [r for o in keys if o != k for r in rows[o].get(key, ())]
+            if len(others) < 2:
+                continue
+            other = np.vstack(others)
+            m = np.nanmean(np.vstack(mine), axis=0) - np.nanmean(other, axis=0)
+            rms = float(np.sqrt(np.nanmean(m**2)))
+            sd = float(np.sqrt(np.nanmean(np.nanvar(other, axis=0, ddof=1))))
+            if not (np.isfinite(rms) and np.isfinite(sd)):
+                continue
+            ratio = rms / max(sd, DIFFERS_MIN_SD_DEG)
+            if best is None or ratio > best["ratio"]:
+                best = {
+                    "ratio": round(ratio, 3),
+                    "side": key[0],
+                    "angle": key[1],
+                    "rms_deg": round(rms, 3),
+                    "sd_deg": round(sd, 3),
+                }
+        if best is not None:
+            best["differs"] = best["ratio"] > DIFFERS_RATIO
+            out[k] = best
+    return out

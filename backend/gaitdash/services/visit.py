@@ -1,10 +1,16 @@
 """The visit, pooled: one analysis of a session from the accepted cycles of the walks that count.
 
 A session (a visit) holds several walks (trials). The clinician ticks the walks that count;
-by default every finished walk (stopped, or interrupted with its samples kept) with accepted
-cycles that is not left out of reports. The session's analysis pools the accepted cycles of
-the ticked walks per side (:mod:`gaitdash.core.pooling`): mean ± SD over the pooled cycles,
-with a per-walk breakdown (cycles used and rejected per side, and why).
+by default every finished walk (stopped, or interrupted with its samples kept) not left out
+of reports, with at least :data:`MIN_CYCLES_PER_SIDE` accepted cycles on each side and no
+unresolved probable sensor swap (issue 18 §2: those are tickable, with the reason shown).
+The session's analysis pools the accepted cycles of the ticked walks **per condition** (the
+walk's footwear, aid and speed: :mod:`gaitdash.core.conditions`) and per side
+(:mod:`gaitdash.core.pooling`): mean ± SD over the pooled cycles, with a per-walk breakdown
+(cycles used and rejected per side, and why). The condition most walks have comes first
+and is the visit's main pool (the page's and the PDF's first, the trend's point); a walk
+whose mean curves differ from the others of its condition is flagged
+(:func:`gaitdash.core.pooling.walk_differences`).
 
 Walks are numbered by their place in the session, oldest first (walk 1, 2, ...: the rule of
 the session's calibration numbering); the trial id stays beside it.
@@ -22,8 +28,10 @@ from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
 
-from ..core.pooling import pool_curves, pooled_summary, stance_percent
+from ..core.conditions import NOT_GIVEN, condition_label, normalise_condition
+from ..core.pooling import pool_curves, pooled_summary, stance_percent, walk_differences
 from ..core.summary import AnalysisSummary
+from ..core.swaps import SwapSettings
 from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, AuditRepo, SessionRepo, TrialRepo
 from . import normative
@@ -32,6 +40,8 @@ from .errors import Unprocessable
 
 __all__ = [
     "FINISHED",
+    "MIN_CYCLES_PER_SIDE",
+    "ConditionPool",
     "PooledVisit",
     "Walk",
     "caption",
@@ -55,6 +65,10 @@ _FAILED_MAX = 256
 #: trial states whose samples are complete enough to analyse and report
 FINISHED = ("stopped", "interrupted")
 SIDES = ("right", "left")
+#: accepted cycles a walk needs on each side to count by default (a 2-3 s false start has 1)
+MIN_CYCLES_PER_SIDE = 3
+#: the words of a walk the default leaves out for a probable swap
+SWAP_WORDS = "sensors probably swapped — resolve or tick to include"
 
 
 @dataclass
@@ -81,10 +95,31 @@ class Walk:
     analysis_id: int | None = None
     calibration_id: int | None = None
     n_samples: int = 0  #: samples stored
+    #: ``{footwear, walking_aid, speed, note}`` or None (core/conditions.py)
+    condition: dict[str, Any] | None = None
+    #: the analysis found a probable sensor swap the clinician has not resolved
+    swap_suspected: bool = False
+    #: the swap check could not run: "not checked for swapped sensors (needs 4 strides)"
+    swap_note: str | None = None
+    #: why the default selection leaves the walk out, in words (None: it is taken, or it
+    #: cannot be: not finished, left out of reports, not analysed)
+    default_reason: str | None = None
+    #: :func:`gaitdash.core.pooling.walk_differences` of the walk within its condition's
+    #: pool (``{ratio, side, angle, rms_deg, sd_deg, differs}``); None when not compared
+    consistency: dict[str, Any] | None = None
 
     @property
     def accepted(self) -> int:
         return sum(c["used"] for c in self.cycles.values())
+
+    @property
+    def condition_label(self) -> str:
+        """The canonical label the visit groups by ("barefoot · self-selected")."""
+        return condition_label(self.condition)
+
+    @property
+    def differs(self) -> bool:
+        return bool(self.consistency and self.consistency.get("differs"))
 
     @property
     def name(self) -> str:
@@ -93,33 +128,64 @@ class Walk:
 
 
 @dataclass
-class PooledVisit:
-    """The pooled analysis of a session (see the module docstring)."""
+class ConditionPool:
+    """The pooled cycles of the included walks of one condition."""
 
-    session_id: int
-    walks: list[Walk]
-    selection_is_default: bool
+    label: str  #: the condition's canonical label ("barefoot · self-selected")
+    walks: list[Walk]  #: the included walks of this condition, in order
     summary: AnalysisSummary  #: typed summary over the pooled cycles
     #: side -> angle -> {"mean": [101], "sd": [101], "n", "cycles"}, plus side ->
     #: ``_toe_off_percent``: the shape of a trial's stored curves
     curves: dict[str, dict[str, Any]]
     parameter_n: dict[str, dict[str, int]]  #: side -> catalogue id -> cycles behind it
-    caption: str = ""  #: which walks it holds: "walks 1, 3, 4; 23 left and 24 right cycles"
-
-    @property
-    def included(self) -> list[Walk]:
-        return [w for w in self.walks if w.included]
+    caption: str = ""  #: "walks 1, 3, 4; 23 left and 24 right cycles"
 
     @property
     def n_cycles(self) -> dict[str, int]:
         return {
-            side: sum(w.cycles.get(side, {}).get("used", 0) for w in self.included)
-            for side in SIDES
+            side: sum(w.cycles.get(side, {}).get("used", 0) for w in self.walks) for side in SIDES
         }
+
+
+@dataclass
+class PooledVisit:
+    """The pooled analysis of a session (see the module docstring). ``summary``,
+    ``curves``, ``parameter_n``, ``caption`` and ``n_cycles`` are the main condition's pool
+    (``pools[0]``, the condition most included walks have); ``pools`` all of them."""
+
+    session_id: int
+    walks: list[Walk]
+    selection_is_default: bool
+    summary: AnalysisSummary  #: typed summary over the main pool's cycles
+    #: side -> angle -> {"mean": [101], "sd": [101], "n", "cycles"}, plus side ->
+    #: ``_toe_off_percent``: the shape of a trial's stored curves
+    curves: dict[str, dict[str, Any]]
+    parameter_n: dict[str, dict[str, int]]  #: side -> catalogue id -> cycles behind it
+    #: which walks the main pool holds: "walks 1, 3, 4; 23 left and 24 right cycles",
+    #: prefixed by its condition ("barefoot · self-selected: walks 1, 3; …") when the visit
+    #: has walks of more than one condition
+    caption: str = ""
+    pools: list[ConditionPool] = field(default_factory=list)
+
+    @property
+    def included(self) -> list[Walk]:
+        """Every walk pooled, whatever its condition."""
+        return [w for w in self.walks if w.included]
+
+    @property
+    def main(self) -> ConditionPool | None:
+        return self.pools[0] if self.pools else None
+
+    @property
+    def n_cycles(self) -> dict[str, int]:
+        """The main pool's cycles per side."""
+        if self.main is None:
+            return {side: 0 for side in SIDES}
+        return self.main.n_cycles
 
     @property
     def empty(self) -> bool:
-        return not any(self.n_cycles.values())
+        return not any(any(p.n_cycles.values()) for p in self.pools)
 
     @property
     def software_versions(self) -> list[str]:
@@ -162,15 +228,65 @@ def _walks(s, session_id: int) -> tuple[list[Walk], list[int] | None]:
             analysis_id=a.id if a else None,
             calibration_id=t.calibration_id,
             n_samples=int(t.n_samples or 0),
+            condition=_stored_condition(t.condition),
         )
         if a is not None and a.summary:
             summ = AnalysisSummary.from_dict(a.summary)
             for side, d in summ.sides.items():
                 w.cycles[side] = {"used": d.cycles, "rejected": d.rejected_cycles}
                 w.rejection_reasons[side] = dict(Counter(r.reason for r in d.rejections))
+            sw = summ.sensor_swaps
+            if sw is not None:
+                # a finding in the latest analysis is unresolved: "swap and recompute" stores
+                # an analysis whose check, on the corrected samples, finds nothing
+                w.swap_suspected = bool(sw.findings)
+                if not sw.checked:
+                    w.swap_note = _swap_not_checked(sw.note)
+        w.default_reason = _default_reason(w)
         walks.append(w)
     stored = sess.report_trials
     return walks, None if stored is None else [int(x) for x in stored]
+
+
+def _stored_condition(value) -> dict[str, Any] | None:
+    try:
+        return normalise_condition(value)
+    except Exception:  # a hand-edited row: shown as not given rather than failing the visit
+        log.warning("unreadable stored condition %r", value)
+        return None
+
+
+def _swap_not_checked(note: str) -> str:
+    """ "not checked for swapped sensors (needs 4 strides)" (or the check's own reason)."""
+    if not note or "stride" in note:
+        return f"not checked for swapped sensors (needs {SwapSettings().min_strides:g} strides)"
+    return f"not checked for swapped sensors ({note})"
+
+
+def _default_reason(w: Walk) -> str | None:
+    """Why the default selection leaves an analysed, eligible walk out, in words."""
+    if not eligible(w) or not w.analysed:
+        return None
+    if not w.accepted:
+        return "no accepted cycle"
+    if w.swap_suspected:
+        return SWAP_WORDS
+    short = [
+        (side, w.cycles[side]["used"])
+        for side in ("left", "right")
+        if side in w.cycles and w.cycles[side]["used"] < MIN_CYCLES_PER_SIDE
+    ]
+    if short:
+
+        def words(side: str, n: int) -> str:
+            return f"{n} accepted cycle{'' if n == 1 else 's'} on the {side}"
+
+        return (
+            "only "
+            + " and ".join(words(side, n) for side, n in short)
+            + f" (needs {MIN_CYCLES_PER_SIDE})"
+        )
+    return None
 
 
 def eligible(w: Walk) -> bool:
@@ -267,7 +383,9 @@ def pooled_visit(
         elif stored is not None:
             chosen = [t for t in stored if any(w.trial_id == t and eligible(w) for w in walks)]
         else:
-            chosen = [w.trial_id for w in walks if eligible(w) and w.accepted > 0]
+            chosen = [
+                w.trial_id for w in walks if eligible(w) and w.analysed and not w.default_reason
+            ]
         for w in walks:
             if w.state in FINISHED and w.analysis_id is None:
                 why = failed.get(w.trial_id)
@@ -276,8 +394,7 @@ def pooled_visit(
                     if w.duration_s == 0
                     else "could not be analysed" + (f": {why}" if why else "")
                 )
-        accepted: dict[str, list[dict]] = {side: [] for side in SIDES}
-        rejected: dict[str, list[dict]] = {side: [] for side in SIDES}
+        by_walk: dict[int, list[dict]] = {}
         repo = AnalysisRepo(s)
         for w in walks:
             if w.trial_id not in chosen or w.analysis_id is None:
@@ -287,8 +404,37 @@ def pooled_visit(
                 w.problem = "its cycles are not stored yet (open the session's analysis again)"
                 continue
             w.included = True
-            for c in cycles:
-                (accepted if c["accepted"] else rejected)[c["side"]].append(c)
+            by_walk[w.trial_id] = cycles
+    # per condition; the condition most included walks have first (ties: the earliest walk)
+    groups: dict[str, list[Walk]] = {}
+    for w in walks:
+        if w.included:
+            groups.setdefault(w.condition_label, []).append(w)
+    order = sorted(groups, key=lambda k: (-len(groups[k]), groups[k][0].number))
+    pools = [_pool(label, groups[label], by_walk) for label in order]
+    if not pools:
+        pools = [_pool(NOT_GIVEN, [], by_walk)]
+    main = pools[0]
+    out = PooledVisit(
+        session_id,
+        walks,
+        trial_ids is None and stored is None,
+        main.summary,
+        main.curves,
+        main.parameter_n,
+        pools=pools,
+    )
+    out.caption = main.caption if len(groups) < 2 else f"{main.label}: {main.caption}"
+    return out
+
+
+def _pool(label: str, walks: list[Walk], by_walk: dict[int, list[dict]]) -> ConditionPool:
+    """The pool of one condition's included walks; sets each walk's ``consistency``."""
+    accepted: dict[str, list[dict]] = {side: [] for side in SIDES}
+    rejected: dict[str, list[dict]] = {side: [] for side in SIDES}
+    for w in walks:
+        for c in by_walk.get(w.trial_id, ()):
+            (accepted if c["accepted"] else rejected)[c["side"]].append(c)
     summary, counts = pooled_summary(accepted, rejected)
     curves: dict[str, dict[str, Any]] = {}
     for side in summary.sides:
@@ -303,17 +449,15 @@ def pooled_visit(
             for angle, c in pooled.items()
         }
         curves[side]["_toe_off_percent"] = stance_percent(accepted[side])
-    out = PooledVisit(
-        session_id,
-        walks,
-        trial_ids is None and stored is None,
-        summary,
-        curves,
-        counts,
+    diffs = walk_differences(
+        {w.trial_id: [c for c in by_walk.get(w.trial_id, ()) if c["accepted"]] for w in walks}
     )
+    for w in walks:
+        w.consistency = diffs.get(w.trial_id)
+    pool = ConditionPool(label, walks, summary, curves, counts)
     sides_present = [s for s in SIDES if s in summary.sides] or list(SIDES)
-    out.caption = caption(out.included, {s: out.n_cycles[s] for s in sides_present})
-    return out
+    pool.caption = caption(walks, {s: pool.n_cycles[s] for s in sides_present})
+    return pool
 
 
 def visit_reference(read_factory, session_id: int, reference: str | None):
@@ -346,48 +490,85 @@ def visit_payload(
     flags of the pooled means) and the Gait Profile Score of the pooled mean curves."""
     v = pooled_visit(read_factory, session_id, factory=factory)
     ref, age, sex = visit_reference(read_factory, session_id, reference)
-    norm = normative.normative_payload(ref, alignment, v.curves, age, sex)
-    bands = normative.bands_for(ref, alignment, v.curves)
-    norm["flags"] = normative.table6_flags(ref, v.summary, bands)
-    summary = v.summary.to_dict()
+    pools = [_pool_payload(p, ref, alignment, age, sex) for p in v.pools]
+    main = pools[0]
     return {
         "session_id": session_id,
-        "trials": [
-            {
-                "trial_id": w.trial_id,
-                "number": w.number,
-                "label": w.label,
-                "notes": w.notes,
-                "state": w.state,
-                "started_at": w.started_at,
-                "duration_s": round(w.duration_s, 2),
-                "analysed": w.analysed,
-                "included": w.included,
-                "excluded_from_reports": w.excluded_from_reports,
-                "excluded_reason": w.excluded_reason,
-                "cycles": w.cycles,
-                "rejection_reasons": w.rejection_reasons,
-                "problem": w.problem,
-            }
-            for w in v.walks
-        ],
+        "trials": [walk_payload(w) for w in v.walks],
         "report_trials": [w.trial_id for w in v.included],
         "selection_is_default": v.selection_is_default,
+        **{k: main[k] for k in _POOL_KEYS},
         "caption": v.caption,
-        "n_cycles": v.n_cycles,
-        "curves": v.curves,
+        "condition": main["condition"],
+        "conditions": pools,
+        "software_versions": v.software_versions,
+    }
+
+
+#: the keys of a pool's payload repeated at the top level (the main condition's)
+_POOL_KEYS = (
+    "n_cycles",
+    "curves",
+    "parameters",
+    "sides",
+    "symmetry_index_percent",
+    "normative",
+    "gps",
+)
+
+
+def walk_payload(w: Walk) -> dict[str, Any]:
+    """One walk of ``GET /api/sessions/{id}/analysis``'s ``trials``."""
+    return {
+        "trial_id": w.trial_id,
+        "number": w.number,
+        "label": w.label,
+        "notes": w.notes,
+        "state": w.state,
+        "started_at": w.started_at,
+        "duration_s": round(w.duration_s, 2),
+        "analysed": w.analysed,
+        "included": w.included,
+        "excluded_from_reports": w.excluded_from_reports,
+        "excluded_reason": w.excluded_reason,
+        "cycles": w.cycles,
+        "rejection_reasons": w.rejection_reasons,
+        "problem": w.problem,
+        "condition": w.condition,
+        "condition_label": w.condition_label,
+        "swap_suspected": w.swap_suspected,
+        "swap_note": w.swap_note,
+        "default_reason": w.default_reason,
+        "consistency": w.consistency,
+        "differs": w.differs,
+    }
+
+
+def _pool_payload(p: ConditionPool, ref, alignment: str, age, sex) -> dict[str, Any]:
+    """One condition's pool: its walks, curves, parameters, normal reference and GPS."""
+    norm = normative.normative_payload(ref, alignment, p.curves, age, sex)
+    bands = normative.bands_for(ref, alignment, p.curves)
+    norm["flags"] = normative.table6_flags(ref, p.summary, bands)
+    summary = p.summary.to_dict()
+    return {
+        "condition": p.label,
+        "trial_ids": [w.trial_id for w in p.walks],
+        "walks": [w.number for w in p.walks],
+        "caption": p.caption,
+        "n_cycles": p.n_cycles,
+        "curves": p.curves,
         "parameters": {
             side: {
-                pid: {**msd.to_dict(), "n": v.parameter_n.get(side, {}).get(pid, 0)}
+                pid: {**msd.to_dict(), "n": p.parameter_n.get(side, {}).get(pid, 0)}
                 for pid, msd in (*d.table6.items(), *d.spatiotemporal.items())
             }
-            for side, d in v.summary.sides.items()
+            for side, d in p.summary.sides.items()
         },
         "sides": summary["sides"],
         "symmetry_index_percent": summary.get("symmetry_index_percent"),
         "normative": norm,
         "gps": norm["gps"],
-        "software_versions": v.software_versions,
+        "differs": [w.number for w in p.walks if w.differs],
     }
 
 
@@ -454,11 +635,14 @@ def update_trial(factory, trial_id: int, changes: dict, *, user=None, client=Non
         trials = TrialRepo(s)
         before = trials.require(trial_id)
         was_excluded = bool(before.excluded_from_reports)
+        old_condition = before.condition
         t = trials.update(trial_id, **changes)
         detail: dict[str, Any] = {"fields": sorted(changes)}
         if "excluded_from_reports" in changes:
             detail["excluded_from_reports"] = {"old": was_excluded, "new": t.excluded_from_reports}
             detail["excluded_reason"] = t.excluded_reason
+        if "condition" in changes:
+            detail["condition"] = {"old": old_condition, "new": t.condition}
         _audit(s, "trial.update", user, "trial", trial_id, detail, client)
         sess = SessionRepo(s).require(t.session_id)
         stored = sess.report_trials
@@ -481,5 +665,7 @@ def update_trial(factory, trial_id: int, changes: dict, *, user=None, client=Non
             "notes": t.notes,
             "excluded_from_reports": bool(t.excluded_from_reports),
             "excluded_reason": t.excluded_reason,
+            "condition": t.condition,
+            "condition_label": condition_label(t.condition),
             "state": t.state,
         }

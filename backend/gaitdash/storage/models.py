@@ -227,6 +227,9 @@ class Trial(Base):
         Boolean, default=False, server_default=false()
     )
     excluded_reason: Mapped[str | None] = mapped_column(Text)
+    #: the walk's condition ``{footwear, walking_aid, speed, note}`` (``core/conditions.py``);
+    #: NULL: not given. The visit pools per condition.
+    condition: Mapped[dict[str, Any] | None] = mapped_column(JSON)
 
     session: Mapped[ClinicSession] = relationship()
     calibration: Mapped[Calibration | None] = relationship()

@@ -11,6 +11,7 @@ from fastapi import APIRouter, Request, UploadFile, WebSocket, WebSocketDisconne
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
+from ...core.conditions import condition_label
 from ...core.summary import AnalysisSummary
 from ...devices.registry import available_drivers, create_device, list_serial_ports
 from ...services import live
@@ -23,6 +24,7 @@ from ...services.errors import Conflict, Forbidden, InvalidInput, NotFound
 from ...services.reports.exports import trial_export_recording_csv
 from ...services.session_process import open_session
 from ...services.store import SessionStore
+from ...services.visit import update_trial
 from ...storage.db import unit_of_work
 from ...storage.repositories import (
     AnalysisRepo,
@@ -34,7 +36,7 @@ from ...storage.repositories import (
 )
 from ..deps import LoggedInUser, audit, authenticate, state, websocket_origin_ok
 from ..device_options import server_device_options
-from ..schemas import SessionIn
+from ..schemas import SessionIn, TrialStartIn
 
 router = APIRouter(prefix="/api", tags=["sessions"])
 
@@ -148,6 +150,8 @@ def _session_dict(s, session_id: int) -> dict:
                 "notes": t.notes,
                 "excluded_from_reports": bool(t.excluded_from_reports),
                 "excluded_reason": t.excluded_reason,
+                "condition": t.condition,
+                "condition_label": condition_label(t.condition),
                 "state": t.state,
                 "n_samples": t.n_samples,
                 "started_at": t.started_at.isoformat() if t.started_at else None,
@@ -282,7 +286,11 @@ def _accepted_calibration(st, session_id: int, summary: dict | None) -> int:
 
 
 @router.post("/sessions/{session_id}/trials", status_code=201)
-async def start_trial(request: Request, session_id: int, user: LoggedInUser) -> dict:
+async def start_trial(
+    request: Request, session_id: int, user: LoggedInUser, body: TrialStartIn | None = None
+) -> dict:
+    """Start a walk under the session's accepted calibration; ``condition`` (optional: the
+    walk's footwear, aid, speed, note) is stored on it and audited (``trial.update``)."""
     eng = _engine(request, session_id)
     if eng.state not in ("calibrated", "stopped"):
         raise Conflict(
@@ -295,7 +303,15 @@ async def start_trial(request: Request, session_id: int, user: LoggedInUser) -> 
     )
     trial_id = await eng.start_trial(calibration_id=cal_id)
     snap = eng.snapshot()
-    return {"id": trial_id, "state": "recording", "started_at": snap.get("trial_started_at")}
+    out = {"id": trial_id, "state": "recording", "started_at": snap.get("trial_started_at")}
+    if body is not None and body.condition is not None:
+        changes = {"condition": body.condition.model_dump()}
+        client = request.client.host if request.client else None
+        stored = await asyncio.to_thread(
+            update_trial, state(request).factory, trial_id, changes, user=user, client=client
+        )
+        out["condition"], out["condition_label"] = stored["condition"], stored["condition_label"]
+    return out
 
 
 @router.post("/sessions/{session_id}/close")

@@ -10,6 +10,7 @@ import numpy as np
 from sqlalchemy import and_, select, update
 from sqlalchemy.orm import Session as OrmSession
 
+from ...core.conditions import ConditionError, normalise_condition
 from .. import limits
 from ..errors import InvalidState, InvalidValue
 from ..models import Calibration, ClinicSession, SampleChunk, Trial
@@ -100,10 +101,17 @@ class TrialRepo(_Repo):
         return trial
 
     def update(self, trial_id: int, **changes: Any) -> Trial:
-        """Change ``label``, ``notes``, ``excluded_from_reports`` (bool) or
-        ``excluded_reason`` (None clears a text). Taking a walk back into reports clears its
-        reason."""
-        unknown = set(changes) - {"label", "notes", "excluded_from_reports", "excluded_reason"}
+        """Change ``label``, ``notes``, ``excluded_from_reports`` (bool),
+        ``excluded_reason`` (None clears a text) or ``condition`` (checked by
+        :func:`~gaitdash.core.conditions.normalise_condition`; None clears it). Taking a walk
+        back into reports clears its reason."""
+        unknown = set(changes) - {
+            "label",
+            "notes",
+            "excluded_from_reports",
+            "excluded_reason",
+            "condition",
+        }
         if unknown:
             raise TypeError(f"unknown trial field(s): {', '.join(sorted(unknown))}")
         trial = self.require(trial_id)
@@ -114,6 +122,11 @@ class TrialRepo(_Repo):
                 value = _text(value, "notes", max_len=limits.NOTES)
             elif key == "excluded_reason":
                 value = _text(value, "the reason", max_len=limits.REASON)
+            elif key == "condition":
+                try:
+                    value = normalise_condition(value)
+                except ConditionError as exc:
+                    raise InvalidValue(str(exc)) from None
             elif not isinstance(value, bool):
                 raise InvalidValue(f"excluded_from_reports must be true or false, got {value!r}")
             setattr(trial, key, value)
