@@ -179,15 +179,30 @@ def build(
 
 
 def add_walk(
-    factory, session_id, *, preset="normal", seconds=30.0, stride_time_s=None, seed=0, analyse=True
+    factory,
+    session_id,
+    *,
+    preset="normal",
+    seconds=30.0,
+    stride_time_s=None,
+    seed=0,
+    analyse=True,
+    swap=(),
+    condition=None,
 ):
     """One walk of a visit recorded after its own 5 s standing calibration (as a clinician
     recalibrating between walks): a simulated walk of ``seconds`` after standing, stored in
-    1 s chunks, stopped and (``analyse``) analysed. Returns the trial id."""
+    1 s chunks, stopped and (``analyse``) analysed. ``swap``: pairs of sensors whose samples
+    are exchanged (calibration and walk: sensors put on the wrong segments); ``condition``:
+    the walk's condition (``{footwear, walking_aid, speed, note}``). Returns the trial id."""
     walk = simulate_walk(
         duration_s=5.0 + seconds, seed=seed, preset=preset, stride_time_s=stride_time_s
     )
     rec = walk.recording()
+    if swap:
+        from gaitdash.core.swaps import apply_swaps
+
+        rec = apply_swaps(rec, tuple(swap))
     t = rec.time_s
     sensors = list(rec.sensors)
     with unit_of_work(factory) as s:
@@ -200,6 +215,8 @@ def add_walk(
             if m.any():
                 TrialRepo(s).append_chunk(tr.id, seq, t[m], *_rows(rec, m))
         TrialRepo(s).stop(tr.id)
+        if condition is not None:
+            TrialRepo(s).update(tr.id, condition=condition)
         trial_id = tr.id
     if analyse:
         SessionStore(factory).analyse_trial(trial_id)

@@ -277,15 +277,10 @@ def _default_reason(w: Walk) -> str | None:
         if side in w.cycles and w.cycles[side]["used"] < MIN_CYCLES_PER_SIDE
     ]
     if short:
-
-        def words(side: str, n: int) -> str:
-            return f"{n} accepted cycle{'' if n == 1 else 's'} on the {side}"
-
-        return (
-            "only "
-            + " and ".join(words(side, n) for side, n in short)
-            + f" (needs {MIN_CYCLES_PER_SIDE})"
-        )
+        (s1, n1), *more = short
+        text = f"only {n1} accepted cycle{'' if n1 == 1 else 's'} on the {s1}"
+        text += "".join(f" and {n} on the {side}" for side, n in more)
+        return text + f" (needs {MIN_CYCLES_PER_SIDE})"
     return None
 
 
