@@ -175,7 +175,8 @@ export const api = {
   createSession: (patientId, body) => post(`/api/patients/${q(patientId)}/sessions`, body),
   session: (id) => get(`/api/sessions/${q(id)}`),
   calibrate: (id) => post(`/api/sessions/${q(id)}/calibration`),
-  startTrial: (id) => post(`/api/sessions/${q(id)}/trials`),
+  /** body: {condition?: {footwear, walking_aid, speed, note}} (the walk's condition) */
+  startTrial: (id, body) => post(`/api/sessions/${q(id)}/trials`, body),
   /** accept: true, or false with a reason; stored and audited on the server */
   decideCalibration: (id, calibrationId, accept, reason) => post(
     `/api/sessions/${q(id)}/calibrations/${q(calibrationId)}/decision`, reason ? { accept, reason } : { accept }),

@@ -6,6 +6,7 @@ import { LiveChart, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace, text } from "../dom.js";
 import { fmtClock } from "../format.js";
 import { busy, button, errorBox, legendSwatch, loading, trialList } from "../widgets.js";
+import { conditionFields } from "../conditions.js";
 import { importZone } from "./session-import.js";
 import { visitPanel } from "./session-visit.js";
 
@@ -22,6 +23,9 @@ export function renderRecord(ws) {
   const recording = st === "recording";
   if (!ws.recordPanel) {
     ws.startBtn = button("Start trial", (ev) => startTrial(ws, ev.currentTarget), "btn btn-primary btn-big", { id: "start-trial" });
+    // the next walk's condition (kept for the walks after it: a visit walks in blocks)
+    ws.conditionBox = conditionFields(null, { name: "the next walk" });
+    ws.conditionBox.id = "next-condition";
     ws.stopBtn = button("Stop trial", (ev) => stopTrial(ws, ev.currentTarget), "btn btn-danger btn-big", { id: "stop-trial" });
     ws.timerEl = h("span", { class: "trial-timer", id: "trial-timer", role: "timer", "aria-label": "Trial time" }, "00:00.0");
     ws.trialLabel = h("span", { class: "trial-label" });
@@ -33,7 +37,7 @@ export function renderRecord(ws) {
       h("span", { class: "muted" }, "Last 10 seconds, degrees"));
     ws.recordPanel = h("section", { class: "record", "aria-labelledby": "rec-h" },
       h("h2", { id: "rec-h", class: "visually-hidden" }, "Live angles and recording"),
-      h("div", { class: "record-controls card" }, ws.startBtn, ws.stopBtn,
+      h("div", { class: "record-controls card" }, ws.startBtn, ws.stopBtn, ws.conditionBox,
         h("div", { class: "timer-box" }, ws.trialLabel, ws.timerEl), ws.recordNote, ws.stridesEl, legend,
         button("Recalibrate", () => { ws.step = 1; ws.render(); }, "btn", { id: "recalibrate" })),
       ws.chartBox, h("h2", {}, "Trials in this session"), ws.trialsBox,
@@ -131,7 +135,8 @@ function visitDetails(ws) {
 async function startTrial(ws, btn) {
   ws.busyTrial = true;
   await busy(btn, "Starting…", async () => {
-    const out = await api.startTrial(ws.id);
+    const condition = ws.conditionBox ? ws.conditionBox.value() : null;
+    const out = await api.startTrial(ws.id, condition ? { condition } : undefined);
     if (ws.engine.state !== "recording" || ws.trialStartedAt === null) ws.setTrialStart(out.started_at || null);
     ws.engine = { ...ws.engine, state: "recording", trial_id: out.id };
   }, ws.ctx, "Could not start the trial");

@@ -67,16 +67,60 @@ export async function viewSessionResults(root, ctx, { sessionId }) {
       "No walk with accepted cycles counts in this session's report: tick at least one on the session page."));
     return;
   }
-  const curves = curvesSection(sides, normative, choice, ctx,
-    (sd) => `${SIDE_LABELS[sd]}: mean ± SD of ${(pooled.n_cycles || {})[sd] ?? "?"} pooled cycles`);
-  add(root, curves.section,
-    h("div", { class: "results-tables" },
-      h("section", { class: "card", "aria-labelledby": "t6-h" }, h("h2", { id: "t6-h" }, "Discrete parameters (Table 6)"),
-        parameterTable(summary, sides, cat, normative)),
-      h("section", { class: "card", "aria-labelledby": "st-h" }, h("h2", { id: "st-h" }, "Spatio-temporal parameters"),
-        spatioTable(summary, sides, cat))),
-    gpsSection(pooled.gps || (normative && normative.gps), ctx));
-  await curves.draw(pooled.curves || {});
+  // one block per condition (the main one, most walks, first): walks of different conditions
+  // are never averaged; the tables of every condition side by side
+  const pools = (pooled.conditions || []).filter((c) => c.trial_ids.length);
+  const multi = pools.length > 1;
+  if (multi) add(root, conditionsSideBySide(pools, cat));
+  const draws = [];
+  (multi ? pools : [pooled]).forEach((pool, k) => {
+    const norm = pool.normative && pool.normative.reference ? pool.normative : null;
+    const sum = { sides: pool.sides || {}, symmetry_index_percent: pool.symmetry_index_percent };
+    const sds = ["right", "left"].filter((sd) => sum.sides && sum.sides[sd]);
+    const curves = curvesSection(sds, norm, choice, ctx,
+      (sd) => `${SIDE_LABELS[sd]}: mean ± SD of ${(pool.n_cycles || {})[sd] ?? "?"} pooled cycles`);
+    const block = h("section", { class: multi ? "condition-pool" : "pool", dataset: { condition: pool.condition || "" } },
+      multi ? h("h2", { class: "condition-head" }, `Condition: ${pool.condition} — ${pool.caption}`) : null,
+      curves.section,
+      h("div", { class: "results-tables" },
+        h("section", { class: "card", "aria-labelledby": "t6-h" }, h("h2", { id: "t6-h" }, "Discrete parameters (Table 6)"),
+          parameterTable(sum, sds, cat, norm)),
+        h("section", { class: "card", "aria-labelledby": "st-h" }, h("h2", { id: "st-h" }, "Spatio-temporal parameters"),
+          spatioTable(sum, sds, cat))),
+      gpsSection(pool.gps || (norm && norm.gps), ctx));
+    if (k > 0) suffixIds(block, `-c${k + 1}`); // the first condition keeps the page's ids
+    add(root, block);
+    draws.push(() => curves.draw(pool.curves || {}));
+  });
+  for (const draw of draws) await draw();
+}
+
+/** Ids (and the labels that point at them) made unique in a repeated block. */
+function suffixIds(el, suffix) {
+  for (const x of el.querySelectorAll("[id]")) x.id += suffix;
+  for (const attr of ["aria-labelledby", "for"]) {
+    for (const x of el.querySelectorAll(`[${attr}]`)) x.setAttribute(attr, x.getAttribute(attr) + suffix);
+  }
+}
+
+/** The main parameters of every condition side by side (as Polygon shows conditions). */
+function conditionsSideBySide(pools, cat) {
+  const ids = ["KFE1", "KFE2", "KFE3", "HFE1", "HFE3", "AFE2", "AFE3"];
+  const label = (id) => { const p = cat && cat.byId && cat.byId[id]; return p ? `${id} ${p.label}` : id; };
+  const cell = (pool, sd, id) => {
+    const v = pool.parameters && pool.parameters[sd] && pool.parameters[sd][id];
+    return h("td", { class: "num" }, v && typeof v.mean === "number" ? `${v.mean.toFixed(1)} (${(v.sd ?? NaN).toFixed(1)})` : "—");
+  };
+  return h("section", { class: "card", id: "conditions", "aria-labelledby": "conditions-h" },
+    h("h2", { id: "conditions-h" }, "Conditions side by side"),
+    h("p", { class: "muted" }, "Each condition is pooled on its own (footwear, walking aid, speed): walks of different "
+      + "conditions are never averaged. Mean (SD) in degrees over each condition's pooled cycles."),
+    h("table", { class: "data", id: "conditions-table" },
+      h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
+        pools.flatMap((p) => ["right", "left"].map((sd) => h("th", { scope: "col", class: "num" },
+          `${p.condition} (${p.walks.length === 1 ? "walk" : "walks"} ${p.walks.join(", ")}): ${SIDE_LABELS[sd]}`))))),
+      h("tbody", {}, ids.map((id) => h("tr", {}, h("th", { scope: "row" }, label(id)),
+        pools.flatMap((p) => ["right", "left"].map((sd) => cell(p, sd, id))))))));
 }
 
 /** Session view (here) and the per-walk views, the band choice carried along. */
@@ -96,20 +140,22 @@ function breakdownTable(trials) {
   };
   const why = (t) => {
     if (t.excluded_from_reports) return `left out of reports${t.excluded_reason ? `: ${t.excluded_reason}` : ""}`;
-    if (t.included) return "counts";
+    if (t.included) return t.differs ? "counts — differs from the other walks" : "counts";
     if (t.state === "recording") return "still recording";
     if (t.problem) return t.problem; // "no samples", "could not be analysed: <why>"
+    if (t.default_reason) return `left out: ${t.default_reason}`;
     return "not ticked";
   };
   return h("section", { class: "card", "aria-labelledby": "walks-h" }, h("h2", { id: "walks-h" }, "Walks of this session"),
     h("table", { class: "data", id: "walk-breakdown" },
       h("caption", {}, "Cycles used and rejected per walk and side; only the walks that count are pooled"),
-      h("thead", {}, h("tr", {}, ["Walk", "Label", "In the report", "Right used", "Right rejected", "Left used",
+      h("thead", {}, h("tr", {}, ["Walk", "Label", "Condition", "In the report", "Right used", "Right rejected", "Left used",
         "Left rejected", "Rejection reasons"].map((c) => h("th", { scope: "col" }, c)))),
       h("tbody", {}, trials.map((t) => h("tr", { dataset: { trial: String(t.trial_id) }, class: t.included ? "included" : "left-out" },
         h("th", { scope: "row" }, `Walk ${t.number}`),
         h("td", {}, t.label || "—"),
-        h("td", {}, why(t)),
+        h("td", {}, t.condition_label || "—"),
+        h("td", {}, why(t) + (t.swap_note ? `; ${t.swap_note}` : "")),
         cell(t, "right", "used"), cell(t, "right", "rejected"), cell(t, "left", "used"), cell(t, "left", "rejected"),
         h("td", {}, reasonsText(t.rejection_reasons)))))));
 }

@@ -10,7 +10,8 @@ import { api, describeError } from "../api.js";
 import { SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { fmtDateTime, TRIAL_STATES, trialDuration } from "../format.js";
-import { busy, errorBox, linkButton, loading, trialList } from "../widgets.js";
+import { busy, confirmDialog, errorBox, linkButton, loading, trialList } from "../widgets.js";
+import { conditionFields } from "../conditions.js";
 import { poolWords } from "./session-results.js";
 
 /** The visit panel of session `sess` (GET /api/sessions/{id}); `.refresh()` reloads it. */
@@ -21,7 +22,9 @@ export function visitPanel(sess, ctx) {
   const panel = h("section", { class: "visit", id: "visit", "aria-labelledby": "walks-h" },
     h("h2", { id: "walks-h" }, "Walks of this visit"),
     h("p", { class: "muted" }, "Tick the walks that count in the report: the session's results, its PDF, the comparison "
-      + "and the trend pool their accepted cycles. A false start or an empty import can be left out of reports; nothing is deleted."),
+      + "and the trend pool their accepted cycles, per condition (footwear, walking aid, speed). By default a walk counts "
+      + "with at least 3 accepted cycles on each side and no unresolved sensor swap. A false start or an empty import can be "
+      + "left out of reports; nothing is deleted."),
     poolLine, walksBox,
     h("div", { class: "form-actions" },
       linkButton("Session results (walks pooled)", `#/sessions/${id}/results`, "btn btn-primary", { id: "session-results" })),
@@ -42,8 +45,11 @@ export function visitPanel(sess, ctx) {
       replace(walksBox, errorBox(err, "Could not show which walks count"), trialList(id, trials));
       return;
     }
-    text(poolLine, `The report pools ${poolWords(pooled)}`
-      + (pooled.selection_is_default ? " (the default choice)." : " (chosen here)."));
+    const pools = (pooled.conditions || []).filter((c) => c.trial_ids.length);
+    text(poolLine, pools.length > 1
+      ? `The report pools per condition: ${pools.map((c) => `${c.condition}: ${c.caption}`).join(" | ")}`
+        + (pooled.selection_is_default ? " (the default choice)." : " (chosen here).")
+      : `The report pools ${poolWords(pooled)}` + (pooled.selection_is_default ? " (the default choice)." : " (chosen here)."));
     const byId = new Map((pooled.trials || []).map((t) => [t.trial_id, t]));
     const rows = [...trials].sort((x, y) => x.id - y.id).map((t) => walkRow(id, t, byId.get(t.id), ctx, refresh));
     replace(walksBox, h("ul", { class: "walk-list" }, rows),
@@ -68,6 +74,19 @@ function walkRow(sessionId, t, p, ctx, refresh) {
   const box = h("input", { type: "checkbox", id: boxId, class: "walk-count", checked: Boolean(p && p.included),
     disabled: !analysable || excluded, dataset: { trial: String(t.id) } });
   box.addEventListener("change", async () => {
+    if (box.checked && p && p.swap_suspected) {
+      // a probable swap: its angles are not the patient's until resolved; ask once more
+      box.checked = false;
+      const sure = await confirmDialog({
+        title: `Include ${name.toLowerCase()} in the report?`,
+        message: `The analysis of ${name.toLowerCase()} found that sensors were probably swapped: until this is resolved `
+          + "(on its results page: Swap and recompute), its angles are not the patient's and would change the pooled values.",
+        confirmLabel: `Include ${name.toLowerCase()} anyway`,
+        cancelLabel: "Keep it out",
+      });
+      if (!sure) return;
+      box.checked = true;
+    }
     const list = [...document.querySelectorAll("#walks input.walk-count")];
     const ticked = list.filter((b) => b.checked).map((b) => Number(b.dataset.trial));
     list.forEach((b) => { b.disabled = true; });
@@ -103,8 +122,46 @@ function walkRow(sessionId, t, p, ctx, refresh) {
         { "aria-label": `Results of ${name.toLowerCase()}` })),
     cycles ? h("p", { class: "walk-cycles" }, cycles) : null,
     p && !p.included && !excluded && analysable && !cycles ? h("p", { class: "muted" }, "No accepted cycle.") : null,
+    p ? walkMarks(p) : null,
     p ? form : null,
+    p ? conditionEdit(name, t.id, p, ctx, refresh) : null,
     p ? leaveOut(name, t.id, p, ctx, refresh) : null);
+}
+
+/** What the clinician must know about a walk's place in the pool: its condition, why the
+ * default leaves it out, a swap check that could not run, a walk unlike the others. */
+function walkMarks(p) {
+  const marks = [h("li", { class: "walk-condition" }, `Condition: ${p.condition_label}`
+    + (p.condition && p.condition.note ? ` (${p.condition.note})` : ""))];
+  if (p.default_reason && !p.excluded_from_reports) {
+    marks.push(h("li", { class: p.included ? "walk-mark warn" : "walk-mark left-out" },
+      p.included ? `Counts by your choice, although: ${p.default_reason}` : `Left out: ${p.default_reason}`));
+  }
+  if (p.swap_note) marks.push(h("li", { class: "walk-mark" }, p.swap_note[0].toUpperCase() + p.swap_note.slice(1)));
+  if (p.differs && p.consistency) {
+    const c = p.consistency;
+    marks.push(h("li", { class: "walk-mark warn walk-differs" }, "Differs from the other walks of its condition: "
+      + `${SIDE_LABELS[c.side] || c.side} ${c.angle.replace(/_/g, " ")} mean curve ${c.rms_deg.toFixed(1)}° RMS from theirs, `
+      + `${c.ratio.toFixed(1)} × their cycle-to-cycle SD. Check the walk (condition, sensors) before pooling it.`));
+  }
+  return h("ul", { class: "walk-marks plain" }, marks);
+}
+
+/** The walk's condition, changed after the walk (PATCH /api/trials/{id}, audited). */
+function conditionEdit(name, trialId, p, ctx, refresh) {
+  const fields = conditionFields(p.condition, { name: name.toLowerCase() });
+  const saved = h("span", { class: "muted saved", role: "status" });
+  const save = h("button", { type: "submit", class: "btn btn-small", "aria-label": `Save the condition of ${name.toLowerCase()}` },
+    "Save condition");
+  const form = h("form", { class: "walk-condition-edit", novalidate: true }, fields, save, saved);
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const ok = await busy(save, "Saving…", () => api.updateTrial(trialId, { condition: fields.value() }), ctx,
+      `Could not save the condition of ${name.toLowerCase()}`);
+    if (ok !== undefined) await refresh();
+  });
+  const details = h("details", { class: "walk-condition-details" }, h("summary", {}, "Change the condition"), form);
+  return details;
 }
 
 /** "Leave this walk out of reports" (asks for a reason and a confirmation), or, for a walk
