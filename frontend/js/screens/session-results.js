@@ -18,6 +18,12 @@ export function poolWords(pooled) {
   return pooled.caption || "no walk";
 }
 
+/** Every condition's pool in one line: "barefoot · self-selected: walks 1, 2; … | orthosis …". */
+function poolList(pooled) {
+  const pools = (pooled.conditions || []).filter((c) => c.trial_ids.length);
+  return pools.length > 1 ? pools.map((c) => `${c.condition}: ${c.caption}`).join(" | ") : poolWords(pooled);
+}
+
 export async function viewSessionResults(root, ctx, { sessionId }) {
   ctx.setTitle(`Session ${sessionId} results`);
   add(root, loading("the session's walks (walks not analysed yet are analysed now)"));
@@ -57,8 +63,9 @@ export async function viewSessionResults(root, ctx, { sessionId }) {
   add(root, crumbs,
     heading(`Session ${sessionId}: ${patient.name}`, h("div", { class: "head-actions" }, pdf, c3d,
       linkButton("Choose the walks", `#/sessions/${sessionId}`, "btn", { id: "choose-walks" }))),
-    h("p", { class: "lead", id: "pool-summary" }, `Pooled: ${poolWords(pooled)}.`,
-      pooled.selection_is_default ? " (The default: every recorded walk with accepted cycles that was not left out.)"
+    h("p", { class: "lead", id: "pool-summary" }, `Pooled: ${poolList(pooled)}.`,
+      pooled.selection_is_default ? " (The default: every recorded walk not left out with at least 3 accepted cycles "
+        + "on each side and no unresolved sensor swap; per condition.)"
         : " (Chosen on the session page.)"),
     viewSwitch(sessionId, pooled.trials || [], choice),
     breakdownTable(pooled.trials || []));
@@ -116,10 +123,12 @@ function conditionsSideBySide(pools, cat) {
     h("p", { class: "muted" }, "Each condition is pooled on its own (footwear, walking aid, speed): walks of different "
       + "conditions are never averaged. Mean (SD) in degrees over each condition's pooled cycles."),
     h("table", { class: "data", id: "conditions-table" },
-      h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "Parameter"),
-        pools.flatMap((p) => ["right", "left"].map((sd) => h("th", { scope: "col", class: "num" },
-          `${p.condition} (${p.walks.length === 1 ? "walk" : "walks"} ${p.walks.join(", ")}): ${SIDE_LABELS[sd]}`))))),
-      h("tbody", {}, ids.map((id) => h("tr", {}, h("th", { scope: "row" }, label(id)),
+      h("thead", {},
+        h("tr", {}, h("td", {}), pools.map((p) => h("th", { scope: "colgroup", colspan: "2", class: "condition-col" },
+          `${p.condition} (${p.walks.length === 1 ? "walk" : "walks"} ${p.walks.join(", ")})`))),
+        h("tr", {}, h("th", { scope: "col" }, "Parameter"),
+          pools.flatMap(() => ["right", "left"].map((sd) => h("th", { scope: "col", class: "num" }, SIDE_LABELS[sd]))))),
+      h("tbody", {}, ids.map((id) => h("tr", {}, h("th", { scope: "row", title: label(id) }, id),
         pools.flatMap((p) => ["right", "left"].map((sd) => cell(p, sd, id))))))));
 }
 
