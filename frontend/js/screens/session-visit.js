@@ -150,10 +150,10 @@ function walkMarks(p) {
 /** The walk's condition, changed after the walk (PATCH /api/trials/{id}, audited). */
 function conditionEdit(name, trialId, p, ctx, refresh) {
   const fields = conditionFields(p.condition, { name: name.toLowerCase() });
-  const saved = h("span", { class: "muted saved", role: "status" });
   const save = h("button", { type: "submit", class: "btn btn-small", "aria-label": `Save the condition of ${name.toLowerCase()}` },
     "Save condition");
-  const form = h("form", { class: "walk-condition-edit", novalidate: true }, fields, save, saved);
+  // saved: the panel reloads and the walk's "Condition: …" line says what is stored now
+  const form = h("form", { class: "walk-condition-edit", novalidate: true }, fields, save);
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
     const ok = await busy(save, "Saving…", () => api.updateTrial(trialId, { condition: fields.value() }), ctx,
