@@ -6,6 +6,7 @@ import shutil
 
 import pytest
 from gaitdash.services import reports
+from gaitdash.services.errors import Conflict
 from gaitdash.services.reports.findings import swap_lines, turn_lines
 
 from tests.helpers.reportdata import add_session, build
@@ -27,7 +28,11 @@ def turned_swapped(tmp_path_factory):
         turns=((20.0, 180.0, 2.5),),
         swap=(("right_thigh", "left_thigh"),),
     )
-    data = reports.load_session_report(built.read_factory, sid)
+    # a walk with a probable swap is out of the default pool (issue 18 §2): the clinician
+    # ticks it to have it reported, and the PDF must then say what was found
+    with pytest.raises(Conflict, match="walk 1: sensors probably swapped — resolve"):
+        reports.load_session_report(built.read_factory, sid)
+    data = reports.load_session_report(built.read_factory, sid, walks="1")
     return data, reports.session_pdf(data)
 
 

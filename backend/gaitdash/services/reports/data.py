@@ -124,9 +124,16 @@ def load_session_report(
         trial_ids = [trial_id]
     pooled = pooled_visit(read_factory, session_id, factory=factory, trial_ids=trial_ids)
     if pooled.empty:
+        # say why the default took none: "walk 1: sensors probably swapped — resolve or tick…"
+        why = "; ".join(
+            f"walk {w.number}: {w.default_reason}"
+            for w in pooled.walks
+            if w.default_reason and not w.included
+        )
         raise Conflict(
             "this session has no walk with accepted cycles to report"
             + ("" if pooled.included else " (no walk is selected)")
+            + (f"; left out by default: {why}" if why and trial_ids is None else "")
         )
     with unit_of_work(read_factory) as s:
         sess = SessionRepo(s).require(session_id)
