@@ -208,6 +208,8 @@ def patient_trend(request: Request, patient_id: int, user: LoggedInUser) -> dict
                 tid: (dict(a.summary or {}), dict(a.curves or {})) for tid, a in analyses.items()
             }
         walks = []
+        # the point is the main condition's pool (services/visit.py): its walks are the dots
+        main_ids = {w.trial_id for w in v.main.walks} if v.main is not None else set()
         for w in v.walks:
             if w.trial_id not in rows or not rows[w.trial_id][0]:
                 continue
@@ -218,17 +220,19 @@ def patient_trend(request: Request, patient_id: int, user: LoggedInUser) -> dict
                 "number": w.number,
                 "label": w.label,
                 "included": w.included,
+                "condition": w.condition_label,
                 "date": w.started_at or started,
                 "accepted_cycles": w.accepted,
                 **_trend_values(AnalysisSummary.from_dict(summary), curves, ref, reference),
             }
             trials.append(row)
-            if w.included:
+            if w.trial_id in main_ids:
                 walks.append({k: row[k] for k in ("trial_id", "number", "label", "sides", "gps")})
         point = None
         if not v.empty:
             point = {
                 "caption": v.caption,
+                "condition": v.main.label if v.main is not None else None,
                 "n_cycles": v.n_cycles,
                 **_trend_values(v.summary, v.curves, ref, reference),
             }
