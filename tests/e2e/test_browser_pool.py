@@ -5,6 +5,8 @@ the thigh sensors exchanged, one a 2.5 s false start); checked against the serve
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from tests.helpers.browser import login, own_admin
@@ -121,3 +123,49 @@ def test_panel_marks_confirm_and_conditions(page, server, pool_visit, artifacts)
         "left out: sensors probably swapped — resolve or tick to include"
     )
     page.screenshot(path=str(artifacts / "pool-session-results.png"), full_page=True)
+
+
+def test_record_page_starts_a_walk_with_its_condition(page, server, pool_visit, artifacts):
+    from tests.helpers.sessions import accept_calibration
+
+    c = pool_visit[0]
+    pid = c.post("/api/patients", json={"name": "Rita Record"}).json()["id"]
+    sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}})
+    sid = sid.json()["id"]
+    try:
+        c.post(f"/api/sessions/{sid}/calibration")
+        for _ in range(150):
+            if c.get(f"/api/sessions/{sid}").json()["state"] in (
+                "calibrated",
+                "calibration_failed",
+            ):
+                break
+            page.wait_for_timeout(200)
+        assert c.get(f"/api/sessions/{sid}").json()["state"] == "calibrated"
+        accept_calibration(c, sid)
+        login(page, server, USER)
+        page.goto(f"{server.url}/#/sessions/{sid}")
+        box = page.locator("#next-condition")
+        expect(box).to_be_visible(timeout=30_000)
+        box.get_by_label("Footwear").select_option("orthosis")
+        box.get_by_label("Walking aid").select_option("stick")
+        box.get_by_label("Speed").select_option("fast")
+        box.get_by_label("Note").fill("left AFO")
+        page.locator(".record-controls").screenshot(
+            path=str(artifacts / "pool-record-condition.png")
+        )
+        page.locator("#start-trial").click()
+        expect(page.locator("#stop-trial")).to_be_visible()
+        page.wait_for_timeout(2000)
+        page.locator("#stop-trial").click()
+        expect(page).to_have_url(re.compile(r"#/sessions/\d+/trials/\d+"), timeout=60_000)
+        (trial,) = c.get(f"/api/sessions/{sid}").json()["trials"]
+        assert trial["condition"] == {
+            "footwear": "orthosis",
+            "walking_aid": "stick",
+            "speed": "fast",
+            "note": "left AFO",
+        }
+        assert trial["condition_label"] == "orthosis · stick · fast"
+    finally:
+        c.post(f"/api/sessions/{sid}/close")
