@@ -181,7 +181,12 @@ def test_the_pdf_shows_the_conditions_side_by_side_and_the_marks(clinic, tmp_pat
     flat = " ".join(text.split())
     assert "left out: sensors probably swapped — resolve or tick to include" in flat
     assert "not checked for swapped sensors (needs 4 strides)" in flat
-    assert "barefoot · self-selected" in flat and "orthosis · self-selected" in flat
+    main, other = data.visit.pools
+    assert (
+        f"pools the accepted cycles of {main.label}: {main.caption}, and {other.label}: "
+        f"{other.caption} (each condition on its own)" in flat
+    )
+    assert "Conditions: barefoot · self-selected: walks 1, 2, 6 (main); orthosis" in flat
     # both conditions' KFE3 in the parameter table
     kfe3 = [p.summary.sides["right"].table6["KFE3"] for p in data.visit.pools]
     line = next(x for x in text.splitlines() if x.strip().startswith("KFE3"))

@@ -297,6 +297,15 @@ def _by_condition(
     return out
 
 
+def _pooled_words(data: SessionData) -> str:
+    """The caption, or with several conditions each one's: "barefoot · …: walks 1, 2; 34 left
+    and 34 right cycles, and orthosis · …: walk 4; 14 left and 14 right cycles" (per condition)."""
+    pools = [p for p in data.visit.pools if p.walks]
+    if len(pools) < 2:
+        return data.caption
+    return ", and ".join(f"{p.label}: {p.caption}" for p in pools) + " (each condition on its own)"
+
+
 def _walk_list(pool) -> str:
     nums = [str(w.number) for w in pool.walks]
     return ("walk " if len(nums) == 1 else "walks ") + ", ".join(nums)
@@ -429,8 +438,8 @@ def walks_block(data: SessionData, st, W: float) -> list:
     )
     out.append(
         P(
-            f"This report pools the accepted cycles of {data.caption}: means and SDs are over "
-            "the pooled cycles (each cycle weighs the same, whichever walk it comes from). "
+            f"This report pools the accepted cycles of {_pooled_words(data)}: means and SDs are "
+            "over the pooled cycles (each cycle weighs the same, whichever walk it comes from). "
             "Walks are numbered by their place in the session (trial id after #)."
             + (
                 ""
