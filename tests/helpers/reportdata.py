@@ -190,13 +190,15 @@ def add_walk(
     gap_s=0.0,
     swap=(),
     turns=(),
+    condition=None,
 ):
     """One walk of a visit recorded after its own 5 s standing calibration (as a clinician
     recalibrating between walks): a simulated walk of ``seconds`` after standing, stored in
     1 s chunks, stopped and (``analyse``) analysed. The walk's samples are stored ``gap_s``
     later than they were simulated (the walk started that long after the calibration);
-    ``swap`` exchanges pairs of sensors (calibration and walk), ``turns`` as
-    ``SimulationSettings.turns``. Returns the trial id."""
+    ``swap``: pairs of sensors whose samples are exchanged (calibration and walk: sensors
+    put on the wrong segments); ``turns`` as ``SimulationSettings.turns``; ``condition``:
+    the walk's condition (``{footwear, walking_aid, speed, note}``). Returns the trial id."""
     walk = simulate_walk(
         duration_s=5.0 + seconds,
         seed=seed,
@@ -221,6 +223,8 @@ def add_walk(
             if m.any():
                 TrialRepo(s).append_chunk(tr.id, seq, t[m] + gap_s, *_rows(rec, m))
         TrialRepo(s).stop(tr.id)
+        if condition is not None:
+            TrialRepo(s).update(tr.id, condition=condition)
         trial_id = tr.id
     if analyse:
         SessionStore(factory).analyse_trial(trial_id)

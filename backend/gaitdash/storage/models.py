@@ -229,6 +229,9 @@ class Trial(Base):
     excluded_reason: Mapped[str | None] = mapped_column(Text)
     #: why the walk's last analysis failed, in words (None: it analyses, or was not tried)
     analysis_problem: Mapped[str | None] = mapped_column(Text)
+    #: the walk's condition ``{footwear, walking_aid, speed, note}`` (``core/conditions.py``);
+    #: NULL: not given. The visit pools per condition.
+    condition: Mapped[dict[str, Any] | None] = mapped_column(JSON)
 
     session: Mapped[ClinicSession] = relationship()
     calibration: Mapped[Calibration | None] = relationship()

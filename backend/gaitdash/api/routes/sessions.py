@@ -11,6 +11,7 @@ from fastapi import APIRouter, Request, UploadFile, WebSocket, WebSocketDisconne
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
+from ...core.conditions import condition_label
 from ...core.summary import AnalysisSummary
 from ...devices.registry import (
     available_drivers,
@@ -28,6 +29,7 @@ from ...services.errors import AnalysisFailed, Conflict, Forbidden, InvalidInput
 from ...services.reports.exports import trial_export_recording_csv
 from ...services.session_process import open_session
 from ...services.store import SessionStore
+from ...services.visit import update_trial
 from ...storage import limits
 from ...storage.db import unit_of_work
 from ...storage.repositories import (
@@ -154,6 +156,8 @@ def _session_dict(s, session_id: int) -> dict:
                 "notes": t.notes,
                 "excluded_from_reports": bool(t.excluded_from_reports),
                 "excluded_reason": t.excluded_reason,
+                "condition": t.condition,
+                "condition_label": condition_label(t.condition),
                 "state": t.state,
                 "n_samples": t.n_samples,
                 "started_at": t.started_at.isoformat() if t.started_at else None,
@@ -294,9 +298,10 @@ def _accepted_calibration(st, session_id: int, summary: dict | None) -> int:
 async def start_trial(
     request: Request, session_id: int, user: LoggedInUser, body: TrialStartIn | None = None
 ) -> dict:
-    """Start a walk. ``simulation`` (simulator sessions only): this walk's simulated gait,
-    speed, turns and sensor swap; the answer's ``simulation`` is the walk's (None for other
-    devices)."""
+    """Start a walk under the session's accepted calibration. ``simulation`` (simulator
+    sessions only): this walk's simulated gait, speed, turns and sensor swap; the answer's
+    ``simulation`` is the walk's (None for other devices). ``condition`` (optional: the
+    walk's footwear, aid, speed, note) is stored on it and audited (``trial.update``)."""
     eng = _engine(request, session_id)
     simulation = None
     if body is not None and body.simulation is not None:
@@ -318,12 +323,20 @@ async def start_trial(
     )
     trial_id = await eng.start_trial(calibration_id=cal_id, simulation=simulation)
     snap = eng.snapshot()
-    return {
+    out = {
         "id": trial_id,
         "state": "recording",
         "started_at": snap.get("trial_started_at"),
         "simulation": snap.get("simulation"),
     }
+    if body is not None and body.condition is not None:
+        changes = {"condition": body.condition.model_dump()}
+        client = request.client.host if request.client else None
+        stored = await asyncio.to_thread(
+            update_trial, state(request).factory, trial_id, changes, user=user, client=client
+        )
+        out["condition"], out["condition_label"] = stored["condition"], stored["condition_label"]
+    return out
 
 
 @router.post("/sessions/{session_id}/close")
