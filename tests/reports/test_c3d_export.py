@@ -134,22 +134,28 @@ def test_trial_c3d_agrees_with_the_zip_and_the_api(api):
     z = zipfile.ZipFile(io.BytesIO(api.get(f"/api/trials/{tid}/export.zip").content))
     _, t, cols = read_mot(z.read("angles.mot"))
     rate, points, events = read_c3d_angles(z.read("trial.c3d"))
-    # the same angles as the .mot (which has 8 decimals): sample for sample, Plug-in Gait signs
+    # the same angles as the .mot (which has 8 decimals): sample for sample from the walk's
+    # first sample (time 0 in both; the .mot's calibration rows before it), Plug-in Gait signs
     assert rate == pytest.approx(1.0 / np.median(np.diff(t)), rel=1e-6)
+    walk = t >= 0
+    frame = np.rint(t[walk] * rate).astype(int)
+    assert frame[0] == 0 and np.all(np.diff(frame) > 0)
     for side in ("right", "left"):
         for joint in ("hip", "knee", "ankle"):
             want = np.column_stack(
                 [cols[f"{side}_{a}"] * s for a, s in zip(PLANES[joint], PIG_SIGN, strict=True)]
-            )
+            )[walk]
             got = points[POINT_NAMES[(side, joint)]]
+            assert got.shape[0] == frame[-1] + 1
+            got = got[frame]
             ok = np.isfinite(want).all(axis=1)
             assert ok.mean() > 0.9
             np.testing.assert_allclose(got[ok], want[ok], atol=1e-4)
-    # the events as events.csv has them, re-based to the first sample
+    # the events as events.csv has them (both count from the walk's first sample)
     lines = [x for x in z.read("events.csv").decode().splitlines() if not x.startswith("#")]
     rows = [x.split(",") for x in lines[1:]]
     names = {"heel_strike": "Foot Strike", "toe_off": "Foot Off"}
-    want_ev = [(side.capitalize(), names[ev], float(ts) - t[0]) for side, ev, ts in rows]
+    want_ev = [(side.capitalize(), names[ev], float(ts)) for side, ev, ts, _ in rows]
     assert len(events) == len(want_ev) > 10
     assert {e.label for e in events} == {"Foot Strike", "Foot Off"}
     assert {e.context for e in events} == {"Left", "Right"}

@@ -23,7 +23,7 @@ from gaitdash.services import reports
 from gaitdash.services.reports import layout
 from gaitdash.services.reports.compare_report import COMPARED
 from gaitdash.storage.db import unit_of_work
-from gaitdash.storage.repositories import AuditRepo
+from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
 
 from tests.helpers.reportdata import build, stored_recording
 
@@ -321,6 +321,7 @@ def test_export_zip_contents_units_metadata_and_injection(api):
         "start_s",
         "end_s",
         "toe_off_s",
+        "session_start_s",
         "stride_time_s",
         "stance_percent",
         "swing_percent",
@@ -372,7 +373,14 @@ def test_opensim_files_round_trip(api, tmp_path):
     back = read_opensim_sto(tmp_path / "o.sto").recording
     rec, _ = stored_recording(b.read_factory, tid)
     assert back.n_samples == rec.n_samples
-    np.testing.assert_allclose(back.time_s, rec.time_s, atol=1e-6)
+    # both count from the walk's first sample (issue 18 §3); the calibration's rows before it
+    with unit_of_work(b.read_factory) as s:
+        trial = TrialRepo(s).require(tid)
+        walk0 = TrialRepo(s).load_samples(tid)[0][0]
+        walk0 -= CalibrationRepo(s).load_samples(trial.calibration_id)[0][0]
+    assert walk0 > 4.9
+    np.testing.assert_allclose(back.time_s, rec.time_s - walk0, atol=1e-6)
+    np.testing.assert_allclose(t, rec.time_s - walk0, atol=1e-6)
     for sensor in rec.sensors:
         q0, q1 = rec.normalised().quaternions[sensor], back.quaternions[sensor]
         dots = np.abs(np.sum(q0 * q1, axis=1))  # q and -q are the same orientation

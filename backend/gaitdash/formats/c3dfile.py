@@ -20,7 +20,13 @@ A pooled session (:func:`mean_cycle_c3d`) is its mean gait cycle per side: 101 f
 
 Events: ``EVENT:LABELS`` ``Foot Strike`` / ``Foot Off``, ``EVENT:CONTEXTS`` ``Left`` /
 ``Right``, ``EVENT:TIMES`` as (minutes, seconds) pairs with minutes 0: seconds from the
-first frame (frame 1 is time 0, the first sample of the angles).
+first frame (frame 1 is time 0, the first sample of the walk).
+
+A trial's samples are put on a uniform grid (:func:`trial_c3d`): frame k is (k - 1) / rate
+seconds after frame 1 whatever the samples' clock, and a frame without a sample (a sensor
+dropout, the pause between a calibration and its walk) is invalid, so that the events,
+which are the analysis's own heel strike and toe off times, fall on the frames of those
+samples in every reader.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ import numpy as np
 __all__ = [
     "POINT_NAMES",
     "C3DEvent",
+    "frame_grid",
     "mean_cycle_c3d",
     "read_c3d_angles",
     "trial_c3d",
@@ -189,26 +196,68 @@ def _read(r) -> tuple[float, dict[str, np.ndarray], list[C3DEvent]]:
     return float(r.point_rate), out, events
 
 
-def trial_c3d(time_s: np.ndarray, angles: Mapping[str, np.ndarray], sides: Mapping) -> bytes:
-    """The C3D of an analysed trial: ``time_s`` and ``angles`` as ``AnalysisResult`` has
-    them, ``sides``: ``{side: result}`` with ``.events.heel_strike_s`` / ``.toe_off_s``.
-    The rate is that of the samples; event times are re-based to the first sample."""
+def frame_grid(time_s: np.ndarray) -> tuple[float, np.ndarray, int]:
+    """A uniform frame grid for samples at ``time_s`` (seconds, any origin, increasing,
+    with gaps where rows were left out or the recording paused): the rate (Hz, from the
+    median sample interval), each sample's frame index (0 = the first sample) and the
+    number of frames (the last sample's frame + 1)."""
     t = np.asarray(time_s, float)
     if t.size < 2:
         raise ValueError("too few samples for a C3D file")
-    rate = float(1.0 / np.median(np.diff(t)))
-    events = []
+    dt = np.diff(t)
+    dt = dt[dt > 0]
+    if dt.size == 0:
+        raise ValueError("the samples have no time between them")
+    rate = round(float(1.0 / np.median(dt)), 6)
+    idx = np.rint((t - t[0]) * rate).astype(np.int64)
+    return rate, idx, int(idx[-1]) + 1
+
+
+def trial_c3d(
+    time_s: np.ndarray,
+    angles: Mapping[str, np.ndarray],
+    sides: Mapping,
+    start_s: float | None = None,
+) -> bytes:
+    """The C3D of an analysed trial: ``time_s`` and ``angles`` as ``AnalysisResult`` has
+    them, ``sides``: ``{side: result}`` with ``.events.heel_strike_s`` / ``.toe_off_s``.
+
+    The samples are put on a uniform frame grid at the samples' rate (:func:`frame_grid`):
+    frame 1 is the first sample at or after ``start_s`` (the walk's start on the
+    analysis's clock; None: the first sample), each sample goes to the frame nearest its
+    time, and frames without a sample (a dropout, a pause, the time between a calibration
+    and its walk) are invalid (residual -1), so that frame k is always (k - 1) / rate
+    seconds after frame 1. Event times are seconds from frame 1, the analysis's own heel
+    strike and toe off times; an event before ``start_s`` moves frame 1 back to it, so
+    that every event lies inside the frames."""
+    t = np.asarray(time_s, float)
+    ev: list[tuple[str, str, float]] = []
     for side, r in sides.items():
         for name, times in (
             ("heel_strike", r.events.heel_strike_s),
             ("toe_off", r.events.toe_off_s),
         ):
-            events += [
-                C3DEvent(side.capitalize(), EVENT_LABELS[name], float(x - t[0]))
-                for x in np.asarray(times, float)
-            ]
-    events.sort(key=lambda e: e.time_s)
-    return write_c3d_angles(angles, round(rate, 6), events)
+            ev += [(side.capitalize(), EVENT_LABELS[name], float(x)) for x in np.asarray(times)]
+    keep = np.ones(t.size, bool)
+    if start_s is not None and t.size:
+        first = min([float(start_s), *(x for _, _, x in ev)])
+        keep = t >= first - 1e-9
+    t = t[keep]
+    rate, idx, n = frame_grid(t)
+    # several samples on one frame (clock jitter): the first one is kept
+    frames, first_sample = np.unique(idx, return_index=True)
+    gridded: dict[str, np.ndarray] = {}
+    for name, v in angles.items():
+        col = np.full(n, np.nan)
+        col[frames] = np.asarray(v, float)[keep][first_sample]
+        gridded[name] = col
+    t_first = float(t[0])
+    events = sorted((C3DEvent(c, label, x - t_first) for c, label, x in ev), key=lambda e: e.time_s)
+    last = (n - 1) / rate
+    for e in events:
+        if not -0.5 / rate <= e.time_s <= last + 0.5 / rate:
+            raise ValueError(f"a {e.context} {e.label} at {e.time_s:.3f} s lies outside the frames")
+    return write_c3d_angles(gridded, rate, events)
 
 
 #: frames of a mean cycle (0..100 % of the gait cycle) and the rate that makes 1 frame 1 %

@@ -34,6 +34,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CYCLE_COLUMNS",
     "SUMMARY_ROWS",
+    "TIME_ORIGIN",
     "Export",
     "session_export_c3d",
     "trial_export_c3d",
@@ -52,6 +53,28 @@ CYCLE_COLUMNS: tuple[Parameter, ...] = (
 )
 #: the rows of ``parameters_summary.csv`` per side (named by id, catalogue order)
 SUMMARY_ROWS: tuple[Parameter, ...] = (*in_group("spatiotemporal"), *in_group("table6"))
+
+
+#: the exports' time origin, in words (the CSVs' ``time_origin`` and the README)
+TIME_ORIGIN = (
+    "time_s: seconds from the walk's first sample (time 0 = the walk's start); "
+    "session_time_s: the same instant on the session's clock, as stored"
+)
+
+
+def walk_time_columns(
+    time_s: np.ndarray, walk_start_s: float, origin_s: float = 0.0
+) -> dict[str, np.ndarray]:
+    """The two time columns of an export: ``time_s`` counted from the walk's start and
+    ``session_time_s`` on the session's clock (the stored sample times).
+
+    ``time_s`` are the analysis's times, ``walk_start_s`` the walk's first sample on the
+    same clock, ``origin_s`` the session-clock time of the analysis's time 0 (the
+    calibration's first sample while the analysis counts from it; once the analysis counts
+    from the walk's start, ``walk_start_s`` is 0 and ``origin_s`` the walk's start on the
+    session clock). Samples before the walk (the calibration) get negative times."""
+    t = np.asarray(time_s, float)
+    return {"time_s": t - walk_start_s, "session_time_s": t + origin_s}
 
 
 @dataclass
@@ -85,6 +108,26 @@ class _StoredTrial:
     def patient_label(self) -> str:
         """The patient's part of a file name: the identifier, else ``patient-<id>``."""
         return self.identifier or f"patient-{self.patient_id}"
+
+    @property
+    def walk_start_s(self) -> float:
+        """The walk's start on the stored clock (the session's): its first stored sample
+        (the calibration's end for a trial without samples)."""
+        tt, tc = self.trial_samples[0], self.cal_samples[0]
+        return float(tt[0]) if tt.size else float(tc[-1]) if tc.size else 0.0
+
+    @property
+    def analysis_origin_s(self) -> float:
+        """The stored clock's time of the analysis's time 0: the calibration's first sample,
+        as ``services.analysis.combined_recording`` counts (the one place to change when
+        the analysis counts from the walk's first sample: then :attr:`walk_start_s`)."""
+        tc = self.cal_samples[0]
+        return float(tc[0]) if tc.size else 0.0
+
+    @property
+    def walk_start_in_analysis_s(self) -> float:
+        """The walk's start on the analysis's clock (0 once the analysis counts from it)."""
+        return self.walk_start_s - self.analysis_origin_s
 
     def analysed(self) -> tuple[Recording, tuple[float, float], GaitAnalysis]:
         """The recording (calibration then trial, t = 0 at the calibration start), the
@@ -142,6 +185,11 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     st = _load_trial(read_factory, trial_id)
     info = st.info
     rec, window, result = st.analysed()
+    w0 = st.walk_start_in_analysis_s
+
+    def times(x) -> dict[str, np.ndarray]:
+        return walk_time_columns(x, w0, st.analysis_origin_s)
+
     summary = (
         AnalysisSummary.from_dict(st.stored_summary) if st.stored_summary else result.summary()
     )
@@ -151,8 +199,9 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         "session_id": st.session_id,
         "trial_id": trial_id,
         "session_date": info["session_date"],
-        "calibration_window_s": f"{window[0]:g}:{window[1]:.3f}",
-        "time_origin": "start of the calibration window",
+        "calibration_window_s": f"{window[0] - w0:.3f}:{window[1] - w0:.3f}",
+        "walk_start_session_s": f"{st.walk_start_s:.6f}",
+        "time_origin": TIME_ORIGIN,
         "angle_convention": "flexion, dorsiflexion, abduction, eversion, internal rotation "
         "positive; left frontal/transverse negated to match the right",
         "exported_at": now.strftime("%Y-%m-%dT%H:%M:%SZ"),
@@ -162,9 +211,9 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     files["trial.csv"] = csv_bytes(
         meta, {"field": list(info), "value": [str(v) for v in info.values()]}, user_text=("value",)
     )
-    ang = {"time_s": result.time_s, **{f"{k}_deg": v for k, v in result.angles.items()}}
+    ang = {**times(result.time_s), **{f"{k}_deg": v for k, v in result.angles.items()}}
     files["angles.csv"] = csv_bytes(
-        meta, ang, {"time_s": 6, **{k: 4 for k in ang if k != "time_s"}}
+        meta, ang, {"time_s": 6, "session_time_s": 6, **{k: 4 for k in ang if "time_s" not in k}}
     )
     ev_side, ev_name, ev_t = [], [], []
     for side, r in result.sides.items():
@@ -178,12 +227,22 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         {
             "side": [ev_side[i] for i in order],
             "event": [ev_name[i] for i in order],
-            "time_s": np.asarray(ev_t, float)[order],
+            **times(np.asarray(ev_t, float)[order]),
         },
-        {"time_s": 6},
+        {"time_s": 6, "session_time_s": 6},
     )
     cyc: dict[str, list] = {
-        k: [] for k in ("side", "cycle", "accepted", "reason", "start_s", "end_s", "toe_off_s")
+        k: []
+        for k in (
+            "side",
+            "cycle",
+            "accepted",
+            "reason",
+            "start_s",
+            "end_s",
+            "toe_off_s",
+            "session_start_s",
+        )
     }
     columns = {p.export_column: p for p in CYCLE_COLUMNS if p.export_column is not None}
     cyc.update({col: [] for col in columns})
@@ -197,9 +256,10 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
             cyc["cycle"].append(i + 1)
             cyc["accepted"].append("yes" if j is not None else "no")
             cyc["reason"].append("" if j is not None else str(c.reason[i]))
-            cyc["start_s"].append(float(c.start_s[i]))
-            cyc["end_s"].append(float(c.end_s[i]))
-            cyc["toe_off_s"].append(float(c.toe_off_s[i]) if c.toe_off_s.size > i else np.nan)
+            cyc["start_s"].append(float(c.start_s[i]) - w0)
+            cyc["end_s"].append(float(c.end_s[i]) - w0)
+            cyc["toe_off_s"].append(float(c.toe_off_s[i]) - w0 if c.toe_off_s.size > i else np.nan)
+            cyc["session_start_s"].append(float(c.start_s[i]) + st.analysis_origin_s)
             for col, arr in per_cycle.items():
                 cyc[col].append(float(arr[j]) if j is not None and arr.size > j else np.nan)
     dec = {
@@ -207,6 +267,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         "start_s": 6,
         "end_s": 6,
         "toe_off_s": 6,
+        "session_start_s": 6,
         **{col: p.csv_decimals for col, p in columns.items()},
     }
     files["cycles.csv"] = csv_bytes(
@@ -270,14 +331,18 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
         {"mean": 6, "sd": 6},
     )
     files["angles.mot"] = mot_bytes(
-        f"gaitdash trial {trial_id} joint angles", result.time_s, dict(result.angles)
+        f"gaitdash trial {trial_id} joint angles",
+        times(result.time_s)["time_s"],
+        dict(result.angles),
     )
     sto = io.BytesIO()
-    write_opensim_sto(sto, rec, ground="y-up")
+    from dataclasses import replace
+
+    write_opensim_sto(sto, replace(rec, time_s=times(rec.time_s)["time_s"]), ground="y-up")
     files["orientations.sto"] = sto.getvalue()
     from ...formats.c3dfile import trial_c3d
 
-    files["trial.c3d"] = trial_c3d(result.time_s, result.angles, result.sides)
+    files["trial.c3d"] = trial_c3d(result.time_s, result.angles, result.sides, start_s=w0)
     files["README.txt"] = _README.format(version=__version__, trial=trial_id).encode("utf-8")
     name = safe_filename(
         st.patient_label, f"session-{st.session_id}", f"trial-{trial_id}", ext="zip"
@@ -295,7 +360,10 @@ def trial_export_c3d(read_factory, trial_id: int) -> Export:
     _, _, result = st.analysed()
     day = st.started_at.date() if st.started_at is not None else None
     name = dated_filename(st.patient_label, f"session-{st.session_id}-trial-{trial_id}", day, "c3d")
-    return Export(name, trial_c3d(result.time_s, result.angles, result.sides), ["trial.c3d"])
+    data = trial_c3d(
+        result.time_s, result.angles, result.sides, start_s=st.walk_start_in_analysis_s
+    )
+    return Export(name, data, ["trial.c3d"])
 
 
 def trial_export_recording_csv(read_factory, trial_id: int) -> Export:
@@ -352,9 +420,12 @@ def session_export_c3d(
 _README = """gaitdash {version} export of trial {trial}
 
 Every CSV starts with '# key: value' metadata lines; column names carry their units
-(_s seconds, _deg degrees, _percent % of the gait cycle). Time 0 is the start of the
-calibration window (as recording.csv). User text cells starting with = + - @ are prefixed
-with ' so that spreadsheets do not evaluate them.
+(_s seconds, _deg degrees, _percent % of the gait cycle). Time 0 is the walk's first
+sample (time_s, start_s, end_s, toe_off_s; the calibration's samples before it have
+negative times); session_time_s (and session_start_s in cycles.csv) is the same instant on
+the session's clock, as stored; angles.mot and orientations.sto count from the walk's
+start too. User text cells starting with = + - @ are prefixed with ' so that spreadsheets
+do not evaluate them.
 
 trial.csv               patient identifier, ids, notes (key/value)
 angles.csv              joint angles per sample (recomputed from the stored samples)
@@ -369,5 +440,7 @@ orientations.sto        sensor orientations, OpenSim quaternion table, y-up grou
 trial.c3d               the angles as Plug-in Gait points (LHipAngles ... RAnkleAngles: X
                         sagittal, Y frontal, Z transverse, degrees, Plug-in Gait signs:
                         adduction/varus/inversion positive) and the events (Foot Strike /
-                        Foot Off, Left / Right); time 0 is the first sample
+                        Foot Off, Left / Right); frame 1 is the walk's first sample (time 0), one
+                        frame per sample interval, frames without a sample (a dropout)
+                        invalid (residual -1); the event times equal events.csv's time_s
 """
