@@ -64,8 +64,7 @@ def _check_events(events, rate, n_frames, want: dict[tuple[str, str], np.ndarray
     frame of one written event (and as many of each kind)."""
     last_s = (n_frames - 1) / rate
     assert events and all(0.0 <= x <= last_s for _, _, x in events), (
-        f"events outside 0..{last_s:.2f} s: "
-        f"{[x for _, _, x in events if not 0 <= x <= last_s][:5]}"
+        f"events outside 0..{last_s:.2f} s: {[x for _, _, x in events if not 0 <= x <= last_s][:5]}"
     )
     for (ctx, lab), times in want.items():
         got = np.sort([x for c, la, x in events if c == ctx and la == lab])
@@ -188,7 +187,7 @@ def test_stored_walk_exports_count_from_the_walk(tmp_path, gap_s):
     c3d_bytes = trial_export_c3d(b.read_factory, tid).data
     z = zipfile.ZipFile(io.BytesIO(trial_export_zip(b.read_factory, tid).data))
     assert z.read("trial.c3d") == c3d_bytes
-    rate, first, last, points, events = _ezc3d_read(c3d_bytes, tmp_path)
+    rate, first, last, _, events = _ezc3d_read(c3d_bytes, tmp_path)
     n_frames = last - first + 1
     # the walk's 20 s (less one sample interval), not the calibration and the gap
     assert (n_frames - 1) / rate == pytest.approx(WALK_S - 0.01, abs=0.02)
