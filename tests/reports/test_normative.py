@@ -104,7 +104,11 @@ def test_choice_by_age_and_manual():
     assert kids.warnings and "children" in kids.warnings[0]  # an adult against children: said
     child = normative.choose_reference(9.0)
     assert (child.id, child.condition) == ("schwartz2008", "free") and not child.warnings
-    assert normative.choose_reference(None).id == "schwartz2008"
+    # an unknown age never gets children's norms silently: the adult band, said (issue 18 §3)
+    unknown = normative.choose_reference(None)
+    assert (unknown.id, unknown.condition) == ("schreiber2019", "comfortable")
+    assert normative.AGE_UNKNOWN_NOTE in unknown.warnings
+    assert "age unknown" in unknown.reason
     fast = normative.choose_reference(40.0, "schwartz2008:fast")
     assert (fast.id, fast.condition, fast.toe_off_percent) == ("schwartz2008", "fast", 58.0)
     with pytest.raises(ValueError):

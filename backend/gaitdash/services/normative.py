@@ -482,17 +482,29 @@ def reference(
     )
 
 
-def age_years(birth: date | None, on: date) -> float | None:
-    if birth is None:
+def age_years(birth: date | None, on: date) -> int | None:
+    """The patient's age on ``on`` in completed years, as a clinic counts it: one less
+    while this year's birthday is still to come (a 29 February birthday is reached on
+    1 March in a year without one). None without a birth date (or a birth date after
+    ``on``, which is a typing error, not an age)."""
+    if birth is None or birth > on:
         return None
-    return (on - birth).days / 365.25
+    return on.year - birth.year - int((on.month, on.day) < (birth.month, birth.day))
+
+
+#: the note, on the page and in the PDF, when the age is unknown and the adult band is shown
+AGE_UNKNOWN_NOTE = (
+    "Age unknown (no birth date): adult norms shown. Enter the birth date for a child's norms."
+)
 
 
 def choose_reference(age: float | None, manual: str | None = None) -> Reference:
-    """The reference for a patient: ``manual`` (``ref[:condition]``, see :func:`choice_help`)
-    wins; otherwise adults (>= 18 years) get Schreiber 2019 at comfortable speed, referenced
-    to standing as IMU angles are (:data:`ADULT_DEFAULT`), and children, or an unknown age,
-    Schwartz 2008 at free speed (:data:`CHILD_DEFAULT`).
+    """The reference for a patient aged ``age`` (completed years, :func:`age_years`):
+    ``manual`` (``ref[:condition]``, see :func:`choice_help`) wins; otherwise adults
+    (>= 18 years) get Schreiber 2019 at comfortable speed, referenced to standing as IMU
+    angles are (:data:`ADULT_DEFAULT`), children Schwartz 2008 at free speed
+    (:data:`CHILD_DEFAULT`). An unknown age never gets children's norms silently: the adult
+    band, with :data:`AGE_UNKNOWN_NOTE` among the warnings.
 
     Warnings say when the band's population or zero does not fit the patient or the sensors.
     """
@@ -500,7 +512,11 @@ def choose_reference(age: float | None, manual: str | None = None) -> Reference:
     if manual:
         ref_id, cond = parse_choice(manual)
         reason = "chosen by the user"
-    elif age is not None and age >= ADULT_AGE:
+    elif age is None:
+        ref_id, cond = ADULT_DEFAULT
+        reason = "age unknown (no birth date): adult band referenced to standing"
+        warn.append(AGE_UNKNOWN_NOTE)
+    elif age >= ADULT_AGE:
         ref_id, cond = ADULT_DEFAULT
         reason = (
             f"patient aged {age:.0f} (>= 18 years): adult band referenced to standing, "
@@ -508,11 +524,7 @@ def choose_reference(age: float | None, manual: str | None = None) -> Reference:
         )
     else:
         ref_id, cond = CHILD_DEFAULT
-        reason = (
-            f"patient aged {age:.0f} (< 18 years)"
-            if age is not None
-            else "age unknown (no birth date)"
-        )
+        reason = f"patient aged {age:.0f} (< 18 years)"
     ref = reference(ref_id, cond, reason=reason)
     adult_band = ref_id in ("schreiber2019", "fukuchi2018")
     if age is not None and age >= ADULT_AGE and not adult_band:

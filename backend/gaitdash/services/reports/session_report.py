@@ -61,7 +61,7 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     story: list = [P("Gait analysis report", st["h1"])]
 
     # patient and session
-    age = f"{data.age_years:.0f} years" if data.age_years is not None else "–"
+    age = f"{data.age_years:.0f} years" if data.age_years is not None else "unknown"
     born = p["birth_date"].isoformat() if p["birth_date"] else "not recorded"
     patient_rows = [
         ["Patient", p["name"], "Identifier", p["identifier"] or "–"],
