@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import os
 import secrets
+from datetime import datetime, tzinfo
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -14,6 +15,42 @@ def default_data_dir() -> Path:
     """``$XDG_DATA_HOME/gaitdash`` (or ``~/.local/share/gaitdash``)."""
     base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
     return Path(base) / "gaitdash"
+
+
+def local_zone_name() -> str:
+    """The server's local zone as an IANA name when the system says (``TZ``,
+    ``/etc/timezone``, the ``/etc/localtime`` link), else ``UTC`` when the local offset is
+    0; else the zone's abbreviation."""
+    tz = os.environ.get("TZ", "").lstrip(":")
+    if (tz and "/" in tz) or tz == "UTC":
+        return tz
+    try:
+        name = Path("/etc/timezone").read_text().strip()
+        if name:
+            return name
+    except OSError:
+        pass
+    try:
+        target = os.readlink("/etc/localtime")
+        if "zoneinfo/" in target:
+            return target.split("zoneinfo/", 1)[1]
+    except OSError:
+        pass
+    local = datetime.now().astimezone()
+    return "UTC" if not local.utcoffset() else (local.tzname() or "UTC")
+
+
+def clinic_zone(name: str | None) -> tzinfo:
+    """``name`` (IANA) as a tzinfo; None: the server's local zone (by its IANA name when the
+    system gives one, so that summer and winter time follow the date; else its offset now)."""
+    from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+    try:
+        return ZoneInfo(name or local_zone_name())
+    except (ZoneInfoNotFoundError, ValueError):
+        local = datetime.now().astimezone().tzinfo
+        assert local is not None
+        return local
 
 
 class Settings(BaseSettings):
@@ -49,6 +86,33 @@ class Settings(BaseSettings):
     #: request that arrived over HTTPS (TLS here, or X-Forwarded-Proto from a trusted proxy)
     cookie_secure: bool = False
     secret_key: str | None = None  #: default: generated once into the data dir
+    #: the clinic's time zone (IANA name, e.g. ``Europe/Berlin``; GAITDASH_TIME_ZONE): the
+    #: times in the PDFs and on the pages, named next to them ("14:05 CET"); default the
+    #: server's local zone
+    time_zone: str | None = None
+
+    @field_validator("time_zone")
+    @classmethod
+    def _known_zone(cls, v: str | None) -> str | None:
+        if v is None or not v.strip():
+            return None
+        from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+        try:
+            ZoneInfo(v.strip())
+        except (ZoneInfoNotFoundError, ValueError):
+            raise ValueError(
+                f"GAITDASH_TIME_ZONE {v!r} is not a time zone name (e.g. Europe/Berlin, UTC)"
+            ) from None
+        return v.strip()
+
+    def clinic_zone(self) -> tzinfo:
+        """The clinic's time zone: :attr:`time_zone`, else the server's local zone."""
+        return clinic_zone(self.time_zone)
+
+    def clinic_zone_name(self) -> str:
+        """Its name for the page (an IANA name the browser knows)."""
+        return self.time_zone or local_zone_name()
 
     @property
     def resolved_database_url(self) -> str:

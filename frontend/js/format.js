@@ -2,12 +2,26 @@
 // values the server sends (sex, affected side, trial state). Parameter labels, units and
 // decimals are the catalogue's (parameters.js), not declared here.
 
+/** The clinic's time zone (IANA name from GET /api/health; null: the browser's own). */
+let clinicZone = null;
+
+/** Set once at start; a name the browser does not know is ignored (its own zone is used). */
+export function setClinicZone(zone) {
+  try {
+    new Intl.DateTimeFormat(undefined, { timeZone: zone });
+    clinicZone = zone;
+  } catch {
+    clinicZone = null;
+  }
+}
+
+/** "10 Jan 2026, 10:30 CET": a time on the clinic's clock, the zone named (as the PDFs). */
 export function fmtDateTime(iso) {
   if (!iso) return "—";
   const d = new Date(iso);
   if (Number.isNaN(d.getTime())) return String(iso);
   return d.toLocaleString(undefined, { year: "numeric", month: "short", day: "numeric",
-    hour: "2-digit", minute: "2-digit" });
+    hour: "2-digit", minute: "2-digit", timeZoneName: "short", ...(clinicZone ? { timeZone: clinicZone } : {}) });
 }
 
 export function fmtShortDate(iso) {
@@ -53,6 +67,24 @@ export function trialDuration(t, rateHz = 100) {
     if (Number.isFinite(s) && s >= 1) return `${s.toFixed(0)} s`; // imports: both stamps are the upload
   }
   return t.n_samples ? `${(t.n_samples / rateHz).toFixed(0)} s` : "—";
+}
+
+/** When a walk was recorded, in words: an imported recording's time is not known (its
+ * stamp is the upload's): "recorded: unknown, imported on 10 Jan 2026, 10:30 CET". */
+export function recordedText(t) {
+  return t && t.imported ? `recorded: unknown, imported on ${fmtDateTime(t.started_at)}` : fmtDateTime(t && t.started_at);
+}
+
+/** The one name of a walk for the clinician: "Walk 3" (its place in the session, as the
+ * session page, the visit panel and the PDF number it), "Trial 12" only while the number is
+ * not known. The trial id goes in small print beside it (walkId). */
+export function walkName(t) {
+  return t && t.number ? `Walk ${t.number}` : `Trial ${t && t.id !== undefined ? t.id : "?"}`;
+}
+
+/** "trial id 12": the small print next to a walk's name. */
+export function walkId(id) {
+  return `trial id ${id}`;
 }
 
 export const SEX = { female: "Female", male: "Male", other: "Other", unknown: "Unknown" };

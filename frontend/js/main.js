@@ -15,6 +15,7 @@
 //   #/sessions/:id/trials/:trialId[?reference=R&alignment=A]  results of a trial (band chosen)
 
 import { api, maybeLoggedIn, onUnauthorized } from "./api.js";
+import { setClinicZone } from "./format.js";
 import { h, text } from "./dom.js";
 import { viewCompare } from "./screens/compare.js";
 import { viewLogin, viewSetup } from "./screens/login.js";
@@ -246,6 +247,9 @@ async function boot() {
     render();
   });
   try {
+    // the clinic's time zone (GAITDASH_TIME_ZONE): every time on the pages is shown in it
+    const health = await api.health().catch(() => null);
+    if (health && health.time_zone) setClinicZone(health.time_zone);
     app.needsSetup = (await api.setupNeeded()).needs_setup;
     if (!app.needsSetup && maybeLoggedIn()) {
       try {

@@ -3,7 +3,7 @@
 
 import { describeError } from "./api.js";
 import { append, h, nextId, replace, text } from "./dom.js";
-import { fmtDateTime, trialDuration, TRIAL_STATES } from "./format.js";
+import { recordedText, trialDuration, TRIAL_STATES } from "./format.js";
 
 /** add(el, child, ...): append children (strings, nodes, arrays, null skipped). */
 export const add = (el, ...children) => append(el, children);
@@ -153,7 +153,7 @@ export function trialList(sessionId, trials) {
   return h("ul", { class: "trial-list" }, sortNewestFirst(trials).map((t) => h("li", { class: "trial-item" },
     h("span", { class: "trial-name" }, name(t),
       t.excluded_from_reports ? h("span", { class: "muted" }, " (left out of reports)") : null),
-    h("span", {}, fmtDateTime(t.started_at)),
+    h("span", {}, recordedText(t)),
     h("span", {}, trialDuration(t)),
     h("span", { class: `badge badge-${t.state}` }, TRIAL_STATES[t.state] || t.state),
     t.state === "recording" ? null

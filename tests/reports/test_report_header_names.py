@@ -129,7 +129,7 @@ def test_dated_filename_sanitises():
 def test_report_filename_has_identifier_session_and_date(long_pdf):
     _, data, _ = long_pdf
     sid = data.session["id"]
-    assert reports.report_filename(data) == f"gaitdash_MRN-123_session-{sid}_2026-01-10.pdf"
+    assert reports.report_filename(data) == f"gaitdash_MRN-123_session-{sid}-visit_2026-01-10.pdf"
 
 
 @needs_poppler
@@ -140,7 +140,7 @@ def test_cli_default_out_is_the_dated_name(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     sid = b.session_ids[0]
     assert main(["report", str(sid), "--data-dir", str(tmp_path / "d")]) == 0
-    expected = tmp_path / f"gaitdash_MRN-7-x_session-{sid}_2026-01-10.pdf"
+    expected = tmp_path / f"gaitdash_MRN-7-x_session-{sid}-visit_2026-01-10.pdf"
     assert expected.read_bytes().startswith(b"%PDF")
     # a folder as --out: the same name inside it
     (tmp_path / "out").mkdir()

@@ -220,7 +220,8 @@ def test_session_report_file_name_and_audit(api):
     assert r.status_code == 200
     cd = r.headers["content-disposition"]
     name = cd.split('filename="')[1].rstrip('"')
-    assert name == f"gaitdash_HYPERLINK-http-x_session-{b.session_ids[0]}_2026-01-10.pdf"
+    sid = b.session_ids[0]
+    assert name == f"gaitdash_HYPERLINK-http-x_session-{sid}-visit_2026-01-10.pdf"
     assert "/" not in name and ".." not in name and '"' not in name and name.endswith(".pdf")
     entries = _audit(api, "session.report")
     assert any(

@@ -41,7 +41,8 @@ def _error(r, status, *words):
 
 
 def test_health_needs_no_login(client):
-    assert client.get("/api/health").json() == {"status": "ok"}
+    health = client.get("/api/health").json()
+    assert health["status"] == "ok" and health["time_zone"]  # the clinic's zone, for the page
 
 
 def test_everything_else_needs_login(client):

@@ -41,6 +41,7 @@ def cmd_report(args) -> int:
                 reference=args.reference,
                 alignment=args.alignment,
                 factory=factory,
+                zone=settings.clinic_zone(),
             )
         except (NotFound, ServiceError, ValueError) as exc:
             raise UsageError(str(exc)) from None

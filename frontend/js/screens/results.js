@@ -7,14 +7,16 @@ import { bandChoice, bandChooser, bandQuery, flagBadge, rangeText } from "../ban
 import { drawCycleCurves, drawMap, GVS_LABELS, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { timeline, TURN_REASON } from "../timeline.js";
-import { fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, trialDuration } from "../format.js";
+import {
+  fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, trialDuration, walkId, walkName,
+} from "../format.js";
 import { catalogue, value } from "../parameters.js";
 import {
   add, breadcrumbs, busy, errorBox, failPage, heading, legendSwatch, linkButton, loading,
 } from "../widgets.js";
 
 export async function viewResults(root, ctx, { sessionId, trialId }) {
-  ctx.setTitle(`Trial ${trialId} results`);
+  ctx.setTitle("Walk results");
   add(root, loading("the results (the first time, the trial is analysed now)"));
   let sess;
   let patient;
@@ -37,8 +39,9 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
   } catch (err) {
     analysisError = err;
   }
-  const trial = sess.trials.find((t) => String(t.id) === String(trialId)) || {};
-  ctx.setTitle(`Trial ${trialId}: ${patient.name}`);
+  const trial = sess.trials.find((t) => String(t.id) === String(trialId)) || { id: trialId };
+  const walk = walkName(trial);
+  ctx.setTitle(`${walk}: ${patient.name}`);
   const csv = linkButton("Download recording (CSV)", api.recordingCsvUrl(trialId), "btn",
     { download: `trial-${trialId}.csv`, id: "export-csv" });
   const zip = linkButton("Trial data (ZIP)", api.exportZipUrl(trialId), "btn", { download: `trial-${trialId}.zip`, id: "export-zip",
@@ -51,9 +54,10 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     linkButton("Session view (walks pooled)", `#/sessions/${sessionId}/results${bandQuery(choice)}`, "btn", { id: "to-session-view" }),
     sess.live ? linkButton("Back to the live session", `#/sessions/${sessionId}`, "btn btn-primary", { id: "back-to-session" }) : null);
   replace(root,
-    breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${sessionId}`, `#/sessions/${sessionId}`], [`Trial ${trialId}`, null]]),
-    heading(`Trial ${trialId}: ${patient.name}`, exports),
-    h("p", { class: "lead" }, `Recorded ${fmtDateTime(trial.started_at)} · ${trialDuration(trial)} · ${trial.n_samples || 0} samples`));
+    breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${sessionId}`, `#/sessions/${sessionId}`], [walk, null]]),
+    heading(`${walk}: ${patient.name}`, exports),
+    h("p", { class: "lead" }, `${trial.imported ? "Recorded: unknown, imported on " : "Recorded "}${fmtDateTime(trial.started_at)} · ${trialDuration(trial)} · ${trial.n_samples || 0} samples `,
+      h("span", { class: "small muted", id: "trial-id" }, `(${walkId(trialId)})`)));
   if (analysisError) {
     add(root, errorBox(analysisError, "This trial could not be analysed"),
       h("p", {}, "The recording is kept: you can still download it above."));
@@ -317,7 +321,7 @@ function calibrationSummary(cal, record) {
   // record: the stored calibration, numbered as on the session page and in the PDF
   return h("ul", { class: "plain" },
     record ? h("li", { id: "calibration-record" }, `Calibration ${record.number} of this session, `
-      + (record.decision ? `${record.decision}${record.decided_by ? ` by ${record.decided_by}` : ""}`
+      + (record.imported ? "from the imported file, not reviewed" : record.decision ? `${record.decision}${record.decided_by ? ` by ${record.decided_by}` : ""}`
         + `${record.decided_at ? ` (${fmtDateTime(record.decided_at)})` : ""}` : "no decision recorded")) : null,
     cal.window ? h("li", {}, `Window: ${num(cal.window[0], 1)} to ${num(cal.window[1], 1)} s of the export`) : null,
     largest !== undefined ? h("li", {}, `Largest sensor movement: ${largest.toFixed(2)}° RMS (limit ${STILLNESS_LIMIT_DEG.toFixed(1)}°)`) : null,

@@ -16,8 +16,10 @@ const REJECT_REASONS = ["The patient moved", "A sensor was loose or slipped", "T
 
 /** "Calibration 2: accepted by ann (17/12/2026, 12:40)", from a stored calibration. */
 export function calibrationWords(c) {
-  const name = `Calibration ${c.number || c.id}`;
+  // the session's numbering only (never the database id, which would skip numbers)
+  const name = c.number ? `Calibration ${c.number}` : "The new calibration";
   if (c.verdict === "rejected") return `${name}: refused by the check (${c.reason || "no reason given"})`;
+  if (c.imported) return `${name}: from the imported file, not reviewed`;
   if (!c.decision) return `${name}: passed the check, no decision recorded`;
   const who = c.decided_by ? ` by ${c.decided_by}` : "";
   const when = c.decided_at ? ` (${fmtDateTime(c.decided_at)})` : "";

@@ -60,7 +60,7 @@ export function visitPanel(sess, ctx) {
 
 /** One walk: counts or not, what it holds, its label and notes, leaving it out. */
 function walkRow(sessionId, t, p, ctx, refresh) {
-  const number = p ? p.number : t.id;
+  const number = p ? p.number : t.number; // never the trial id: "Walk 12" would be a wrong number
   const name = `Walk ${number}`;
   const boxId = nextId("walk-count");
   const excluded = Boolean(p && p.excluded_from_reports);

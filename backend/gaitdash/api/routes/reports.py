@@ -90,6 +90,7 @@ async def session_report(
             reference=reference,
             alignment=alignment,
             factory=st.factory,
+            zone=st.settings.clinic_zone(),
         )
         return data, session_pdf(data)
 
@@ -127,8 +128,13 @@ async def compare_report(
     normative_choice("published", reference)
 
     def build():
-        da = load_session_report(st.read_factory, a, reference=reference, factory=st.factory)
-        db = load_session_report(st.read_factory, b, reference=reference, factory=st.factory)
+        zone = st.settings.clinic_zone()
+        da = load_session_report(
+            st.read_factory, a, reference=reference, factory=st.factory, zone=zone
+        )
+        db = load_session_report(
+            st.read_factory, b, reference=reference, factory=st.factory, zone=zone
+        )
         for d in (da, db):
             if d.patient["id"] != patient_id:
                 raise Conflict(f"session {d.session['id']} does not belong to patient {patient_id}")

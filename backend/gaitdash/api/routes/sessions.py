@@ -103,6 +103,8 @@ def calibration_dict(c, number: int) -> dict:
     """A stored calibration: the core's verdict and the clinician's decision. ``number``:
     its place in the session, oldest first ("calibration 2 of this session"), the one
     numbering of the session page, the results page and the PDF."""
+    from ...services.reports.data import imported_calibration
+
     return {
         "id": c.id,
         "number": number,
@@ -115,6 +117,8 @@ def calibration_dict(c, number: int) -> dict:
         "decision_reason": c.decision_reason,
         "decided_by": c.decided_by,
         "decided_at": _iso(c.decided_at),
+        # came with an imported recording: nobody reviewed it ("from the imported file")
+        "imported": imported_calibration(c.decision_reason),
     }
 
 
@@ -130,6 +134,7 @@ def _session_dict(s, session_id: int) -> dict:
     trials = TrialRepo(s).list_for_session(session_id)
     cals = session_calibrations(s, session_id)
     numbers = {c["id"]: c["number"] for c in cals}
+    imported = {c["id"] for c in cals if c["imported"]}
     return {
         "id": sess.id,
         "patient_id": sess.patient_id,
@@ -154,6 +159,8 @@ def _session_dict(s, session_id: int) -> dict:
                 "stopped_at": t.stopped_at.isoformat() if t.stopped_at else None,
                 "calibration_id": t.calibration_id,
                 "calibration_number": numbers.get(t.calibration_id),
+                # an imported recording: started_at is the upload, not when it was recorded
+                "imported": t.calibration_id in imported,
             }
             for i, t in enumerate(trials)
         ],

@@ -12,7 +12,7 @@ from ...core import catalogue
 from ..errors import Conflict
 from .charts import kinematics_grid
 from .data import SessionData
-from .layout import P, document, fmt_msd, side_text, styles, table, utc_text
+from .layout import P, clock_text, document, fmt_msd, local_zone, side_text, styles, table
 
 __all__ = ["COMPARED", "compare_pdf"]
 
@@ -28,7 +28,8 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
 
     if a.patient["id"] != b.patient["id"]:
         raise Conflict("the two sessions belong to different patients")
-    generated = (generated or datetime.now(UTC)).astimezone(UTC)
+    zone = a.zone or local_zone()
+    generated = (generated or datetime.now(UTC)).astimezone(zone)
     st = styles()
     p = a.patient
     buf = io.BytesIO()
@@ -54,9 +55,11 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
                 ],
                 [
                     "A (solid)",
-                    f"session #{a.session['id']}, {utc_text(a.session['started_at'])}: {a.caption}",
+                    f"session #{a.session['id']}, "
+                    f"{clock_text(a.session['started_at'], zone)}: {a.caption}",
                     "B (dashed)",
-                    f"session #{b.session['id']}, {utc_text(b.session['started_at'])}: {b.caption}",
+                    f"session #{b.session['id']}, "
+                    f"{clock_text(b.session['started_at'], zone)}: {b.caption}",
                 ],
             ],
             [24 * mm, 66 * mm, 22 * mm, W - 112 * mm],

@@ -8,7 +8,7 @@ returns: degrees, seconds, %) and the patient, session, clinician and calibratio
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
+from datetime import UTC, datetime, tzinfo
 from typing import Any
 
 from ...core.summary import AnalysisSummary
@@ -28,6 +28,16 @@ from ..visit import PooledVisit, Walk, parse_walk_numbers, pooled_visit, session
 __all__ = ["SessionData", "load_session_report", "report_filename"]
 
 
+#: the decision reason ``services.store`` records for the calibration of an imported
+#: recording (accepted with the file, never reviewed by a clinician)
+IMPORTED_CALIBRATION_REASON = "imported with the recording"
+
+
+def imported_calibration(decision_reason: str | None) -> bool:
+    """Whether a calibration came with an imported recording (nobody reviewed it)."""
+    return decision_reason == IMPORTED_CALIBRATION_REASON
+
+
 @dataclass
 class SessionData:
     patient: dict
@@ -42,6 +52,11 @@ class SessionData:
     extra: dict = field(default_factory=dict)
     #: trial id -> the stored summary of each pooled walk (its own sensor check and turns)
     walk_summaries: dict[int, AnalysisSummary] = field(default_factory=dict)
+    #: the walks were chosen for this report (``walks`` / ``trial_id``), not the visit's
+    #: own selection: the file is named after them (:func:`report_filename`)
+    chosen_walks: bool = False
+    #: the clinic's time zone for the times printed (None: the server's local zone)
+    zone: tzinfo | None = None
 
     @property
     def trials(self) -> list[Walk]:
@@ -104,6 +119,7 @@ def load_session_report(
     reference: str | None = None,
     alignment: str = "published",
     factory=None,
+    zone: tzinfo | None = None,
 ) -> SessionData:
     """Everything the session report shows: the session's pooled analysis
     (:func:`gaitdash.services.visit.pooled_visit`) and its patient, clinician, calibrations.
@@ -146,6 +162,7 @@ def load_session_report(
                 "decision_reason": c.decision_reason,
                 "decided_by": c.decided_by,
                 "decided_at": c.decided_at,
+                "imported": imported_calibration(c.decision_reason),
             }
             for i, c in enumerate(CalibrationRepo(s).list_for_session(session_id))
         }
@@ -168,18 +185,40 @@ def load_session_report(
     age = normative.age_years(patient["birth_date"], on)
     ref = normative.choose_reference(age, reference)
     return SessionData(
-        patient, session, clinician, cals, pooled, age, ref, alignment, {}, walk_summaries
+        patient,
+        session,
+        clinician,
+        cals,
+        pooled,
+        age,
+        ref,
+        alignment,
+        {},
+        walk_summaries,
+        chosen_walks=walks is not None or trial_id is not None or trial_ids is not None,
+        zone=zone,
     )
 
 
 def report_filename(data: SessionData, kind: str = "session") -> str:
-    """The PDF's download name: ``gaitdash_<identifier>_session-<id>_<YYYY-MM-DD>.pdf``
-    (the session's date, UTC; ``formats.exports.dated_filename`` sanitises the identifier).
-    *kind* other than ``session`` is put in front of the session word."""
+    """The PDF's download name, one per kind of report so that a walk's PDF and the
+    visit's never share a name: ``gaitdash_<identifier>_session-<id>-visit_<YYYY-MM-DD>.pdf``
+    for the visit (its own selection of walks), ``..._session-<id>-walk-3_<date>.pdf`` for
+    one walk chosen for it (by number or trial id), ``..._session-<id>-walks-1-3-4_<date>.pdf``
+    for several (the session's date, UTC; ``formats.exports.dated_filename`` sanitises the
+    identifier). *kind* other than ``session`` is put in front of the session word."""
     from ...formats.exports import dated_filename
 
     p, s = data.patient, data.session
-    what = f"session-{s['id']}" if kind == "session" else f"{kind}-session-{s['id']}"
+    numbers = [w.number for w in data.visit.included]
+    if not data.chosen_walks or not numbers:
+        scope = "visit"
+    elif len(numbers) == 1:
+        scope = f"walk-{numbers[0]}"
+    else:
+        scope = "walks-" + "-".join(str(n) for n in numbers)
+    what = f"session-{s['id']}-{scope}"
+    what = what if kind == "session" else f"{kind}-{what}"
     started = s["started_at"]
     if started is not None and started.tzinfo is None:
         started = started.replace(tzinfo=UTC)  # stored as UTC

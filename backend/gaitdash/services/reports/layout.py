@@ -8,7 +8,7 @@ reportlab's bundled Bitstream Vera); nothing is fetched from the network.
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
+from datetime import UTC, datetime, tzinfo
 from pathlib import Path
 from xml.sax.saxutils import escape
 
@@ -19,12 +19,14 @@ from ...core.summary import MeanSD
 
 __all__ = [
     "P",
+    "clock_text",
     "document",
     "fit_text",
     "flag",
     "fmt",
     "fmt_msd",
     "fonts",
+    "local_zone",
     "side_text",
     "styles",
     "table",
@@ -47,6 +49,26 @@ def fmt(value, nd: int = 1) -> str:
 def fmt_msd(v: MeanSD | None, nd: int) -> str:
     """``mean (sd)`` with the parameter's decimals (``mean`` without SD, '–' without mean)."""
     return "–" if v is None else v.format(nd)
+
+
+def local_zone() -> tzinfo:
+    """The server's local zone (what a report uses when no clinic zone is given)."""
+    z = datetime.now().astimezone().tzinfo
+    assert z is not None
+    return z
+
+
+def clock_text(
+    value: datetime | None, zone: tzinfo | None = None, fmt: str = "%Y-%m-%d %H:%M"
+) -> str:
+    """``value`` on the clinic's clock with the zone named: "2026-01-10 10:30 CET" (a
+    stored time without a zone is UTC; ``zone`` None: the server's local zone)."""
+    if value is None:
+        return "–"
+    if value.tzinfo is None:
+        value = value.replace(tzinfo=UTC)
+    v = value.astimezone(zone or local_zone())
+    return f"{v.strftime(fmt)} {v.tzname() or v.strftime('%z')}"
 
 
 def utc_text(value: datetime | None) -> str:
@@ -202,7 +224,7 @@ def document(buf, title: str, header_text: str, generated: datetime):
     # body's patient table has it whole)
     room = A4[0] - 30 * mm - stringWidth(title, reg, 7) - HEADER_GAP
     header_text = fit_text(header_text, reg, 7, room)
-    footer_left = f"gaitdash {__version__} · generated {generated.strftime('%Y-%m-%d %H:%M UTC')}"
+    footer_left = f"gaitdash {__version__} · generated {clock_text(generated, generated.tzinfo)}"
 
     class NumberedCanvas(rl_canvas.Canvas):
         """Two passes: 'page N of M' needs the page count."""

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import io
 from collections import Counter
-from datetime import UTC, datetime
+from datetime import UTC, datetime, tzinfo
 from typing import cast
 
 from ... import __version__
@@ -18,7 +18,18 @@ from ..visit import FINISHED, Walk
 from .charts import LINE_STYLES, kinematics_grid
 from .data import SessionData
 from .findings import findings_story
-from .layout import P, document, flag, fmt, fmt_msd, side_text, styles, table, utc_text
+from .layout import (
+    P,
+    clock_text,
+    document,
+    flag,
+    fmt,
+    fmt_msd,
+    local_zone,
+    side_text,
+    styles,
+    table,
+)
 
 __all__ = ["SPREAD_LIMIT_DEG", "session_pdf"]
 
@@ -48,7 +59,8 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     from reportlab.lib.units import mm
     from reportlab.platypus import KeepTogether, PageBreak, Spacer
 
-    generated = (generated or datetime.now(UTC)).astimezone(UTC)
+    zone = data.zone or local_zone()
+    generated = (generated or datetime.now(UTC)).astimezone(zone)
     st = styles()
     p, s = data.patient, data.session
     summary, curves = data.visit.summary, data.curves
@@ -73,7 +85,7 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
             f"{fmt(p['mass_kg'], 1)} kg" if p["mass_kg"] else "–",
         ],
         ["Affected side", side_text(p["affected_side"]), "Diagnosis", p["diagnosis"] or "–"],
-        ["Session date", utc_text(s["started_at"]), "Clinician", data.clinician or "–"],
+        ["Session date", clock_text(s["started_at"], zone), "Clinician", data.clinician or "–"],
         ["Device", s["device_driver"], "Session", f"#{s['id']}"],
     ]
     story.append(table(patient_rows, [28 * mm, 62 * mm, 24 * mm, W - 114 * mm], st, header=False))
@@ -93,7 +105,7 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     if not used:
         story.append(P("No calibration recorded for the walks reported.", st["base"]))
     for cal in used:
-        story += _calibration_block(cal, st, W)
+        story += _calibration_block(cal, st, W, zone)
 
     # walks
     story += walks_block(data, st, W)
@@ -250,7 +262,7 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
         P(
             f"Analysis by gaitdash {', '.join(data.visit.software_versions) or '?'}; report by "
             "gaitdash "
-            f"{__version__}, generated {generated.strftime('%Y-%m-%d %H:%M:%S UTC')}.",
+            f"{__version__}, generated {clock_text(generated, zone, '%Y-%m-%d %H:%M:%S')}.",
             st["small"],
         )
     )
@@ -258,11 +270,11 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     return buf.getvalue()
 
 
-def _calibration_block(cal: dict, st, W: float) -> list:
+def _calibration_block(cal: dict, st, W: float, zone: tzinfo | None = None) -> list:
     """One calibration: the clinician's decision, the check and each sensor's spread."""
     out: list = []
     verdict = cal["verdict"] + (f": {cal['reason']}" if cal.get("reason") else "")
-    out.append(P(calibration_line(cal), st["base"]))
+    out.append(P(calibration_line(cal, zone), st["base"]))
     out.append(
         P(
             f"Check: {verdict}; pelvis tilt "
@@ -308,17 +320,29 @@ def _in_report(w: Walk) -> str:
     return "no accepted cycle" if not w.accepted else "not ticked"
 
 
+def _started(w: Walk, data: SessionData, zone: tzinfo) -> str:
+    """When the walk was recorded, on the clinic's clock; an imported recording's time is
+    not known (its stamp is the upload's)."""
+    if w.started_at is None:
+        return "–"
+    cal = data.calibrations.get(w.calibration_id) if w.calibration_id is not None else None
+    if cal is not None and cal.get("imported"):
+        return f"recorded: unknown, imported on {clock_text(w.started_at, zone, '%Y-%m-%d')}"
+    return clock_text(w.started_at, zone, "%H:%M")
+
+
 def walks_block(data: SessionData, st, W: float) -> list:
     """The walks of the visit: number, label, duration, cycles used / rejected per side,
     whether the report holds it (and why not), their notes, the rejection reasons."""
     from reportlab.lib.units import mm
 
     out: list = [P("Walks", st["h2"])]
+    zone = data.zone or local_zone()
     rows = [
         [
             "Walk",
             "Label",
-            "Started (UTC)",
+            "Started",
             "Duration",
             "Right cycles used / rejected",
             "Left cycles used / rejected",
@@ -330,7 +354,7 @@ def walks_block(data: SessionData, st, W: float) -> list:
             [
                 f"{w.number} (#{w.trial_id})",
                 w.label or "–",
-                f"{w.started_at:%H:%M}" if w.started_at else "–",
+                _started(w, data, zone),
                 f"{w.duration_s:.1f} s",
                 _counts(w, "right"),
                 _counts(w, "left"),
@@ -371,15 +395,19 @@ def walks_block(data: SessionData, st, W: float) -> list:
     return out
 
 
-def calibration_line(cal: dict) -> str:
-    """The line "Calibration 2 of this session, accepted by ann at 2026-12-17 12:40 UTC": the
-    numbering of the session and results pages, and the clinician's decision."""
+def calibration_line(cal: dict, zone: tzinfo | None = None) -> str:
+    """The line "Calibration 2 of this session, accepted by ann at 2026-12-17 12:40 CET": the
+    numbering of the session and results pages, and the clinician's decision (the clinic's
+    ``zone``, named). The calibration of an imported recording was nobody's decision: "from
+    the imported file, not reviewed"."""
     head = f"Calibration {cal.get('number') or '?'} of this session"
+    if cal.get("imported"):
+        return f"{head}: from the imported file, not reviewed."
     decision = cal.get("decision")
     if decision is None:
         return f"{head}: no decision by a clinician recorded."
     who = f" by {cal['decided_by']}" if cal.get("decided_by") else ""
     at = cal.get("decided_at")
-    when = f" at {at:%Y-%m-%d %H:%M} UTC" if at else ""
+    when = f" at {clock_text(at, zone)}" if at else ""
     why = f" ({cal['decision_reason']})" if cal.get("decision_reason") else ""
     return f"{head}, {decision}{who}{when}{why}."

@@ -1,0 +1,31 @@
+"""Issue 18 §3: one name per thing for the clinician. The walk's PDF and the visit's PDF
+have different file names (before, both were ``..._session-<id>_<date>.pdf``)."""
+
+from __future__ import annotations
+
+import pytest
+from gaitdash.services import reports
+
+from tests.helpers.reportdata import build
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    return build(tmp_path_factory.mktemp("names"), n_trials=2, trial_s=15.0, identifier="MRN-5")
+
+
+@pytest.mark.parametrize(
+    ("choice", "scope"),
+    [
+        ({}, "visit"),
+        ({"walks": "2"}, "walk-2"),
+        ({"walks": "1,2"}, "walks-1-2"),
+        ({"trial_id": 1}, "walk-1"),  # by trial id, as the walk's results page asks
+    ],
+)
+def test_each_report_has_its_own_file_name(built, choice, scope):
+    sid = built.session_ids[0]
+    if "trial_id" in choice:
+        choice = {"trial_id": built.trial_ids[0][choice["trial_id"] - 1]}
+    data = reports.load_session_report(built.read_factory, sid, **choice)
+    assert reports.report_filename(data) == f"gaitdash_MRN-5_session-{sid}-{scope}_2026-01-10.pdf"
