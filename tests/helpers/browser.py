@@ -37,14 +37,15 @@ def _get(url: str, timeout: float = 2.0) -> int:
 
 class Server(procs.Server):
     """The browser tests' ``gaitdash serve``: output in ``<data dir>/server.log``, and
-    enough login attempts for a module of tests."""
+    enough login attempts for a module of tests; ``env``: more settings (e.g. the clinic's
+    time zone)."""
 
-    def __init__(self, data_dir: Path):
+    def __init__(self, data_dir: Path, env: dict[str, str] | None = None):
         data_dir = Path(data_dir)
         data_dir.mkdir(parents=True, exist_ok=True)
         super().__init__(
             data_dir,
-            env={"GAITDASH_LOGIN_ATTEMPTS_PER_MINUTE": "100"},
+            env={"GAITDASH_LOGIN_ATTEMPTS_PER_MINUTE": "100", **(env or {})},
             log_path=data_dir / "server.log",
         )
 
