@@ -53,7 +53,7 @@ def visit(server, tmp_path_factory):
 
 
 def test_walk_page_names_clock_import_and_age(page, server, visit, artifacts):
-    c, sid, (t1, t2) = visit["client"], visit["sid"], visit["tids"]
+    c, sid, (_, t2) = visit["client"], visit["sid"], visit["tids"]
     assert c.get("/api/health").json()["time_zone"] == "Europe/Berlin"
     login(page, server, USER)
     page.goto(f"{server.url}/#/sessions/{sid}/trials/{t2}")
