@@ -69,10 +69,14 @@ export function trialDuration(t, rateHz = 100) {
   return t.n_samples ? `${(t.n_samples / rateHz).toFixed(0)} s` : "—";
 }
 
-/** When a walk was recorded, in words: an imported recording's time is not known (its
- * stamp is the upload's): "recorded: unknown, imported on 10 Jan 2026, 10:30 CET". */
+/** When a walk was recorded, in words. A live walk: its start. An imported recording (its
+ * started_at is the upload): the file's own time when it has one ("recorded 10 Mar 2026,
+ * 14:05 CET (the file's time), imported on ..."), else "recorded: unknown, imported on ...". */
 export function recordedText(t) {
-  return t && t.imported ? `recorded: unknown, imported on ${fmtDateTime(t.started_at)}` : fmtDateTime(t && t.started_at);
+  if (!t || !t.imported) return fmtDateTime(t && t.started_at);
+  const imported = `imported on ${fmtDateTime(t.started_at)}`;
+  return t.recorded_at ? `recorded ${fmtDateTime(t.recorded_at)} (the file's time), ${imported}`
+    : `recorded: unknown, ${imported}`;
 }
 
 /** The one name of a walk for the clinician: "Walk 3" (its place in the session, as the

@@ -92,6 +92,26 @@ def test_an_imported_recording_is_said_to_be_one(tmp_path):
         text = _text(pdf.content)
         assert "Calibration 1 of this session: from the imported file, not reviewed." in text
         assert "accepted by admin" not in text
-        assert "recorded: unknown, imported on" in text
+        assert "recorded:unknown,importedon" in text.replace(" ", "")
+        # a file that says when it was recorded: that time, the upload's only as "imported"
+        g = tmp_path / "dated.csv"
+        write_recording(
+            g,
+            simulate_walk(duration_s=25, seed=5).recording(),
+            {"recorded_at": "2026-03-10T14:05:00+01:00"},
+        )
+        with open(g, "rb") as fh:
+            r = c.post(f"/api/sessions/{sid}/trials/import", files={"file": (g.name, fh)})
+        assert r.status_code == 201, r.text
+        assert r.json()["recorded_at"] == "2026-03-10T13:05:00+00:00"
+        trials = c.get(f"/api/sessions/{sid}").json()["trials"]
+        assert [(t["number"], t["recorded_at"]) for t in trials] == [
+            (1, None),
+            (2, "2026-03-10T13:05:00+00:00"),
+        ]
+        text = _text(c.get(f"/api/sessions/{sid}/report.pdf").content)
+        packed = text.replace(" ", "")  # the walks table wraps inside its cells
+        assert "2026-03-1013:05UTC(thefile'stime),importedon" in packed
+        assert "Calibration 2 of this session: from the imported file, not reviewed." in text
     finally:
         c.__exit__(None, None, None)

@@ -596,6 +596,11 @@ def convert_xsens(
             f"{s} {a} at start, {b} inside, {c} at end" for s, (a, b, c) in dropped.items()
         ),
     }
+    # when it was recorded, as the export's header says ("// Start Time: ..."; often
+    # "Unknown"): read back by formats.recorded_time when the converted file is imported
+    starts = {f.header.get("Start Time", "").strip() for f in files.values()} - {""}
+    if len(starts) == 1 and (header_start := starts.pop()).lower() != "unknown":
+        comments["start_time"] = header_start
     gaps = int(np.count_nonzero(np.diff(common) > 1))
     total = {s: sum(d) for s, d in dropped.items()}
     every = f"all {len(files)} files" if len(files) > 1 else "the file"

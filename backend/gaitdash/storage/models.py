@@ -227,6 +227,9 @@ class Trial(Base):
         Boolean, default=False, server_default=false()
     )
     excluded_reason: Mapped[str | None] = mapped_column(Text)
+    #: when an imported recording was recorded, as its file says (``started_at`` is then
+    #: the upload); None for a live trial or a file that does not say
+    recorded_at: Mapped[datetime | None]
 
     session: Mapped[ClinicSession] = relationship()
     calibration: Mapped[Calibration | None] = relationship()

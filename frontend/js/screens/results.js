@@ -8,7 +8,7 @@ import { drawCycleCurves, drawMap, GVS_LABELS, SIDE_COLORS, SIDE_LABELS } from "
 import { h, nextId, replace, text } from "../dom.js";
 import { timeline, TURN_REASON } from "../timeline.js";
 import {
-  fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, trialDuration, walkId, walkName,
+  fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, recordedText, trialDuration, walkId, walkName,
 } from "../format.js";
 import { catalogue, value } from "../parameters.js";
 import {
@@ -56,7 +56,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
   replace(root,
     breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${sessionId}`, `#/sessions/${sessionId}`], [walk, null]]),
     heading(`${walk}: ${patient.name}`, exports),
-    h("p", { class: "lead" }, `${trial.imported ? "Recorded: unknown, imported on " : "Recorded "}${fmtDateTime(trial.started_at)} · ${trialDuration(trial)} · ${trial.n_samples || 0} samples `,
+    h("p", { class: "lead" }, `${trial.imported ? `R${recordedText(trial).slice(1)}` : `Recorded ${fmtDateTime(trial.started_at)}`} · ${trialDuration(trial)} · ${trial.n_samples || 0} samples `,
       h("span", { class: "small muted", id: "trial-id" }, `(${walkId(trialId)})`)));
   if (analysisError) {
     add(root, errorBox(analysisError, "This trial could not be analysed"),

@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ...core.summary import AnalysisSummary
 from ...devices.registry import available_drivers, create_device, list_serial_ports
+from ...formats.recorded_time import recorded_at
 from ...services import live
 from ...services.acquisition import SessionEngine
 from ...services.analysis import (
@@ -161,6 +162,8 @@ def _session_dict(s, session_id: int) -> dict:
                 "calibration_number": numbers.get(t.calibration_id),
                 # an imported recording: started_at is the upload, not when it was recorded
                 "imported": t.calibration_id in imported,
+                # an imported recording's own time, as its file says (None: unknown)
+                "recorded_at": _iso(t.recorded_at),
             }
             for i, t in enumerate(trials)
         ],
@@ -479,6 +482,16 @@ async def import_trial(
     out = await asyncio.to_thread(
         SessionStore(st.factory, user.id, user.username).import_recording, session_id, rec, (a, b)
     )
+    # when the file says it was recorded (its started_at is the upload): issue 18 §3
+    when = recorded_at(rec.metadata, st.settings.clinic_zone())
+    if when is not None:
+
+        def note_recorded_at() -> None:
+            with unit_of_work(st.factory) as s:
+                TrialRepo(s).require(out["id"]).recorded_at = when
+
+        await asyncio.to_thread(note_recorded_at)
+    out["recorded_at"] = when.isoformat() if when is not None else None
     await asyncio.to_thread(
         audit,
         request,

@@ -57,6 +57,8 @@ class SessionData:
     chosen_walks: bool = False
     #: the clinic's time zone for the times printed (None: the server's local zone)
     zone: tzinfo | None = None
+    #: trial id -> when an imported recording was recorded, as its file says
+    recorded_at: dict[int, datetime] = field(default_factory=dict)
 
     @property
     def trials(self) -> list[Walk]:
@@ -148,6 +150,11 @@ def load_session_report(
         sess = SessionRepo(s).require(session_id)
         patient = _patient_dict(PatientRepo(s).require(sess.patient_id))
         user = UserRepo(s).get(sess.clinician_id)
+        recorded = {
+            t.id: t.recorded_at
+            for t in TrialRepo(s).list_for_session(session_id)
+            if t.recorded_at is not None
+        }
         cals = {
             c.id: {
                 "id": c.id,
@@ -197,6 +204,7 @@ def load_session_report(
         walk_summaries,
         chosen_walks=walks is not None or trial_id is not None or trial_ids is not None,
         zone=zone,
+        recorded_at=recorded,
     )
 
 

@@ -327,7 +327,11 @@ def _started(w: Walk, data: SessionData, zone: tzinfo) -> str:
         return "–"
     cal = data.calibrations.get(w.calibration_id) if w.calibration_id is not None else None
     if cal is not None and cal.get("imported"):
-        return f"recorded: unknown, imported on {clock_text(w.started_at, zone, '%Y-%m-%d')}"
+        imported = f"imported on {clock_text(w.started_at, zone, '%Y-%m-%d')}"
+        when = data.recorded_at.get(w.trial_id)
+        if when is None:
+            return f"recorded: unknown, {imported}"
+        return f"{clock_text(when, zone)} (the file's time), {imported}"
     return clock_text(w.started_at, zone, "%H:%M")
 
 
@@ -364,7 +368,7 @@ def walks_block(data: SessionData, st, W: float) -> list:
     out.append(
         table(
             rows,
-            [16 * mm, 34 * mm, 18 * mm, 17 * mm, 26 * mm, 26 * mm, W - 137 * mm],
+            [16 * mm, 26 * mm, 30 * mm, 15 * mm, 24 * mm, 24 * mm, W - 135 * mm],
             st,
         )
     )
