@@ -288,13 +288,16 @@ def test_import_a_recording_in_the_browser(page, server, tmp_path):
     assert c.get(f"/api/sessions/{sid}").json()["trials"] == []
     # the whole recording, chosen with the file input: stored as a trial, listed
     zone.locator("input[type=file]").set_input_files(str(walk))
-    expect(result).to_contain_text("walk.csv was stored as trial", timeout=60_000)
+    expect(result).to_contain_text("walk.csv was stored as walk 1", timeout=60_000)
+    expect(result).to_contain_text("recorded: unknown")  # the file does not say (issue 18 §3)
+    expect(result).to_contain_text("its calibration is from the imported file, not reviewed")
     expect(page.locator("#walks .walk-item")).to_have_count(1)
     trials = c.get(f"/api/sessions/{sid}").json()["trials"]
     assert len(trials) == 1 and trials[0]["n_samples"] > 0
-    result.get_by_role("link", name=re.compile("Results of trial")).click()
+    result.get_by_role("link", name=re.compile("Results of walk 1")).click()
     expect(page.locator("#param-table tbody tr")).to_have_count(9, timeout=30_000)
+    # imported: nobody reviewed its calibration (it was "accepted by <user>", issue 18 §3)
     expect(page.locator("#calibration-record")).to_contain_text(
-        f"Calibration 1 of this session, accepted by {USER[0]}"
+        "Calibration 1 of this session, from the imported file, not reviewed"
     )
     assert page.watch.dialogs == [] and page.watch.page_errors == [], page.watch.page_errors

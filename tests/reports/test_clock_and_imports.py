@@ -104,6 +104,7 @@ def test_an_imported_recording_is_said_to_be_one(tmp_path):
             r = c.post(f"/api/sessions/{sid}/trials/import", files={"file": (g.name, fh)})
         assert r.status_code == 201, r.text
         assert r.json()["recorded_at"] == "2026-03-10T13:05:00+00:00"
+        assert r.json()["number"] == 2  # "stored as walk 2"
         trials = c.get(f"/api/sessions/{sid}").json()["trials"]
         assert [(t["number"], t["recorded_at"]) for t in trials] == [
             (1, None),

@@ -492,6 +492,14 @@ async def import_trial(
 
         await asyncio.to_thread(note_recorded_at)
     out["recorded_at"] = when.isoformat() if when is not None else None
+
+    def walk_number() -> int:
+        with unit_of_work(st.read_factory) as s:
+            ids = [t.id for t in TrialRepo(s).list_for_session(session_id)]
+        return ids.index(out["id"]) + 1
+
+    # its place in the session: "stored as walk 3" (the one name of a walk, issue 18 §3)
+    out["number"] = await asyncio.to_thread(walk_number)
     await asyncio.to_thread(
         audit,
         request,
