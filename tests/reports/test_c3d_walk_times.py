@@ -235,3 +235,28 @@ def test_walk_time_columns_whatever_the_analysis_counts_from():
     for cols in (today, later):
         np.testing.assert_allclose(cols["time_s"], [0.0, 0.01, 15.5], atol=1e-12)
         np.testing.assert_allclose(cols["session_time_s"], session, atol=1e-12)
+
+
+def test_the_exports_find_the_analysis_clock_either_way(tmp_path):
+    """The analysis counts from the calibration's first sample today and will count from the
+    walk's first one (issue 18 §1): the exports tell which from the analysis's own times, so
+    the walk starts at 0 in both and the session clock is the stored one."""
+    from gaitdash.services.reports.exports import _load_trial
+
+    b, tid, _ = _stored_walk(tmp_path, 30.0)
+    st = _load_trial(b.read_factory, tid)
+    result = st.analysed()[2]
+    tc0, tt0 = float(st.cal_samples[0][0]), float(st.trial_samples[0][0])
+    assert tt0 == pytest.approx(35.01)
+    today = np.asarray(result.time_s)
+    assert st.analysis_origin_s(today) == tc0
+    assert st.walk_start_in_analysis_s(today) == pytest.approx(tt0 - tc0)
+    # the same samples counted from the walk's first one (the calibration's rows left out)
+    walk_only = today[today >= tt0 - tc0 - 1e-9] - (tt0 - tc0)
+    assert st.analysis_origin_s(walk_only) == tt0
+    assert st.walk_start_in_analysis_s(walk_only) == 0.0
+    for t in (today, walk_only):
+        cols = walk_time_columns(t, st.walk_start_in_analysis_s(t), st.analysis_origin_s(t))
+        walk = cols["time_s"] >= -1e-9
+        assert cols["time_s"][walk][0] == pytest.approx(0.0, abs=1e-9)
+        assert cols["session_time_s"][walk][0] == pytest.approx(tt0)

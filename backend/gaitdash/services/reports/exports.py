@@ -116,18 +116,25 @@ class _StoredTrial:
         tt, tc = self.trial_samples[0], self.cal_samples[0]
         return float(tt[0]) if tt.size else float(tc[-1]) if tc.size else 0.0
 
-    @property
-    def analysis_origin_s(self) -> float:
-        """The stored clock's time of the analysis's time 0: the calibration's first sample,
-        as ``services.analysis.combined_recording`` counts (the one place to change when
-        the analysis counts from the walk's first sample: then :attr:`walk_start_s`)."""
-        tc = self.cal_samples[0]
-        return float(tc[0]) if tc.size else 0.0
+    def analysis_origin_s(self, time_s: np.ndarray) -> float:
+        """The stored clock's time of the analysis's time 0, for an analysis whose times are
+        ``time_s``: the calibration's first sample while the analysis counts from it (as
+        ``services.analysis.combined_recording`` does today), the walk's first sample once it
+        counts from the walk's start. Told apart by the last sample, which is the walk's
+        last stored one on either clock (the nearer of the two origins; the calibration's
+        5 s at least separate them)."""
+        tc, tt = self.cal_samples[0], self.trial_samples[0]
+        t = np.asarray(time_s, float)
+        candidates = [float(x[0]) for x in (tc, tt) if x.size]
+        if not candidates:
+            return 0.0
+        if not t.size or not tt.size:
+            return candidates[0]
+        return min(candidates, key=lambda c: abs(float(t[-1]) + c - float(tt[-1])))
 
-    @property
-    def walk_start_in_analysis_s(self) -> float:
+    def walk_start_in_analysis_s(self, time_s: np.ndarray) -> float:
         """The walk's start on the analysis's clock (0 once the analysis counts from it)."""
-        return self.walk_start_s - self.analysis_origin_s
+        return self.walk_start_s - self.analysis_origin_s(time_s)
 
     def analysed(self) -> tuple[Recording, tuple[float, float], GaitAnalysis]:
         """The recording (calibration then trial, t = 0 at the calibration start), the
@@ -185,10 +192,11 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     st = _load_trial(read_factory, trial_id)
     info = st.info
     rec, window, result = st.analysed()
-    w0 = st.walk_start_in_analysis_s
+    origin = st.analysis_origin_s(result.time_s)
+    w0 = st.walk_start_s - origin
 
     def times(x) -> dict[str, np.ndarray]:
-        return walk_time_columns(x, w0, st.analysis_origin_s)
+        return walk_time_columns(x, w0, origin)
 
     summary = (
         AnalysisSummary.from_dict(st.stored_summary) if st.stored_summary else result.summary()
@@ -259,7 +267,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
             cyc["start_s"].append(float(c.start_s[i]) - w0)
             cyc["end_s"].append(float(c.end_s[i]) - w0)
             cyc["toe_off_s"].append(float(c.toe_off_s[i]) - w0 if c.toe_off_s.size > i else np.nan)
-            cyc["session_start_s"].append(float(c.start_s[i]) + st.analysis_origin_s)
+            cyc["session_start_s"].append(float(c.start_s[i]) + origin)
             for col, arr in per_cycle.items():
                 cyc[col].append(float(arr[j]) if j is not None and arr.size > j else np.nan)
     dec = {
@@ -360,9 +368,8 @@ def trial_export_c3d(read_factory, trial_id: int) -> Export:
     _, _, result = st.analysed()
     day = st.started_at.date() if st.started_at is not None else None
     name = dated_filename(st.patient_label, f"session-{st.session_id}-trial-{trial_id}", day, "c3d")
-    data = trial_c3d(
-        result.time_s, result.angles, result.sides, start_s=st.walk_start_in_analysis_s
-    )
+    start = st.walk_start_in_analysis_s(result.time_s)
+    data = trial_c3d(result.time_s, result.angles, result.sides, start_s=start)
     return Export(name, data, ["trial.c3d"])
 
 
