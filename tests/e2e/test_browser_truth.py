@@ -136,7 +136,13 @@ def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
     tap.stalled = False
     expect(link).to_have_text("Live data: connected", timeout=15_000)
     expect(page.locator(".sensor-pill.stale")).to_have_count(0)
-    expect(page.locator(".trial-label")).to_contain_text(f"Trial {tid} recording", timeout=10_000)
+    walk = next(
+        t["number"] for t in c.get(f"/api/sessions/{sid}").json()["trials"] if t["id"] == tid
+    )
+    # the walk's one name, its trial id in small print (issue 18 §3)
+    expect(page.locator(".trial-label")).to_contain_text(
+        f"Walk {walk} recording (trial id {tid})", timeout=10_000
+    )
     expect(page.locator("#trial-timer")).not_to_have_text("00:00.0")
     # the timer follows the server's start of the new trial once the page has asked the
     # server what changed during the stall (an asynchronous fetch after the reconnect: allowed
@@ -197,6 +203,8 @@ def test_decision_guards_and_a_second_tab(page, context, server):
     page.get_by_role("button", name="Start trial").click()
     expect(page.get_by_role("button", name="Stop trial")).to_be_visible()
     tid = c.get(f"/api/sessions/{sid}").json()["live"]["trial_id"]
+    trials = c.get(f"/api/sessions/{sid}").json()["trials"]
+    walk = f"Walk {next(t['number'] for t in trials if t['id'] == tid)}"
     # the second tab: the trial in its list, and recording there too
     expect(tab2.locator(".session-trials .trial-item")).to_have_count(1, timeout=10_000)
     expect(tab2.locator(".session-trials")).to_contain_text(f"Trial {tid}")
@@ -207,7 +215,7 @@ def test_decision_guards_and_a_second_tab(page, context, server):
     # log out: asked, and kept
     page.get_by_role("button", name="Log out").click()
     expect(dialog).to_be_visible()
-    expect(dialog).to_contain_text(f"Trial {tid} is recording. Stop it and log out?")
+    expect(dialog).to_contain_text(f"{walk} is recording (trial id {tid}). Stop it and log out?")
     dialog.get_by_role("button", name="Keep recording").click()
     expect(dialog).to_have_count(0)
     expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
@@ -215,7 +223,9 @@ def test_decision_guards_and_a_second_tab(page, context, server):
     # Back: asked, and kept
     page.go_back()
     expect(dialog).to_be_visible()
-    expect(dialog).to_contain_text(f"Trial {tid} is recording. Stop it and leave this page?")
+    expect(dialog).to_contain_text(
+        f"{walk} is recording (trial id {tid}). Stop it and leave this page?"
+    )
     dialog.get_by_role("button", name="Keep recording").click()
     expect(dialog).to_have_count(0)
     assert page.url.endswith(f"#/sessions/{sid}"), page.url
@@ -230,8 +240,10 @@ def test_decision_guards_and_a_second_tab(page, context, server):
     page.watch.dialogs.clear()
     # End session: asked, then the trial is stopped and the session ended
     page.get_by_role("button", name="End session").click()
-    expect(dialog).to_contain_text(f"Trial {tid} is recording. Stop it and end the session?")
-    dialog.get_by_role("button", name=f"Stop trial {tid} and end the session").click()
+    expect(dialog).to_contain_text(
+        f"{walk} is recording (trial id {tid}). Stop it and end the session?"
+    )
+    dialog.get_by_role("button", name=f"Stop {walk.lower()} and end the session").click()
     expect(page.get_by_role("heading", name="Guard Test", exact=True)).to_be_visible(timeout=60_000)
     trial = next(t for t in c.get(f"/api/sessions/{sid}").json()["trials"] if t["id"] == tid)
     assert trial["state"] == "stopped" and trial["n_samples"] > 0, trial

@@ -4,7 +4,7 @@
 import { api } from "../api.js";
 import { LiveChart, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace, text } from "../dom.js";
-import { fmtClock } from "../format.js";
+import { fmtClock, walkId } from "../format.js";
 import { busy, button, errorBox, legendSwatch, loading, trialList } from "../widgets.js";
 import { importZone } from "./session-import.js";
 import { visitPanel } from "./session-visit.js";
@@ -58,7 +58,15 @@ export function renderRecord(ws) {
   ws.startBtn.disabled = ws.busyTrial || !["calibrated", "stopped"].includes(st) || ws.decision() !== "accepted";
   ws.stopBtn.disabled = Boolean(ws.busyTrial);
   if (recording) {
-    text(ws.trialLabel, `Trial ${ws.engine.trial_id} recording `);
+    const id = ws.engine.trial_id;
+    text(ws.trialLabel, `${ws.walkName(id)} recording (${walkId(id)}) `);
+    if (ws.walkName(id).startsWith("Trial")) {
+      ws.learnTrial(id).then(() => {
+        if (ws.engine.state === "recording" && ws.engine.trial_id === id) {
+          text(ws.trialLabel, `${ws.walkName(id)} recording (${walkId(id)}) `);
+        }
+      });
+    }
     if (ws.trialStartedAt === null) trialStartFromServer(ws);
   } else {
     text(ws.trialLabel, "No trial recording ");

@@ -8,7 +8,7 @@
 
 import { api, ApiError } from "../api.js";
 import { h, replace, text } from "../dom.js";
-import { fmtDateTime, largestSpread, num } from "../format.js";
+import { fmtDateTime, largestSpread, num, walkId, walkName } from "../format.js";
 import { LiveSocket, sensorLabel, sensorProblem } from "../live.js";
 import {
   add, breadcrumbs, busy, button, confirmDialog, failPage, heading, linkButton, loading, SESSION_STEPS, stepper,
@@ -201,10 +201,12 @@ class Workspace {
   async confirmStop(action) {
     if (this.engine.state !== "recording") return true;
     const id = this.engine.trial_id;
+    await this.learnTrial(id);
+    const name = this.walkName(id);
     return confirmDialog({
-      title: `Trial ${id} is recording`,
-      message: `Trial ${id} is recording. Stop it and ${action}?`,
-      confirmLabel: `Stop trial ${id} and ${action}`,
+      title: `${name} is recording`,
+      message: `${name} is recording (${walkId(id)}). Stop it and ${action}?`,
+      confirmLabel: `Stop ${name.toLowerCase()} and ${action}`,
       cancelLabel: "Keep recording",
       busyLabel: "Stopping the trial…",
       onConfirm: async () => {
@@ -217,6 +219,22 @@ class Workspace {
         this.trialStartedAt = null;
       },
     });
+  }
+
+  /** The one name of trial `id` for the clinician: "Walk 3" (its place in the session, as
+   * the server numbers it), "Trial 12" only until the session's list has it. */
+  walkName(id) {
+    return walkName((this.trials || []).find((t) => t.id === id) || { id });
+  }
+
+  /** Ask the server for the session's trials once when trial `id` is not among them (a
+   * trial just started, here or in another tab): its walk number. */
+  async learnTrial(id) {
+    if (id === null || id === undefined || (this.trials || []).some((t) => t.id === id)) return;
+    try {
+      const sess = await api.session(this.id);
+      this.trials = sess.trials || this.trials;
+    } catch { /* named by its trial id until the next try */ }
   }
 
   destroy() {
