@@ -368,7 +368,7 @@ def walks_block(data: SessionData, st, W: float) -> list:
     out.append(
         table(
             rows,
-            [16 * mm, 26 * mm, 30 * mm, 15 * mm, 24 * mm, 24 * mm, W - 135 * mm],
+            [16 * mm, 26 * mm, 28 * mm, 17 * mm, 24 * mm, 24 * mm, W - 135 * mm],
             st,
         )
     )
