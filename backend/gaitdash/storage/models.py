@@ -232,6 +232,9 @@ class Trial(Base):
     #: the walk's condition ``{footwear, walking_aid, speed, note}`` (``core/conditions.py``);
     #: NULL: not given. The visit pools per condition.
     condition: Mapped[dict[str, Any] | None] = mapped_column(JSON)
+    #: when an imported recording was recorded, as its file says (``started_at`` is then
+    #: the upload); None for a live trial or a file that does not say
+    recorded_at: Mapped[datetime | None]
 
     session: Mapped[ClinicSession] = relationship()
     calibration: Mapped[Calibration | None] = relationship()

@@ -4,7 +4,7 @@
 import { api } from "../api.js";
 import { LiveChart, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace, text } from "../dom.js";
-import { fmtClock } from "../format.js";
+import { fmtClock, walkId } from "../format.js";
 import { busy, button, errorBox, legendSwatch, loading, trialList } from "../widgets.js";
 import { conditionFields } from "../conditions.js";
 import { importZone } from "./session-import.js";
@@ -68,7 +68,15 @@ export function renderRecord(ws) {
   ws.stopBtn.disabled = Boolean(ws.busyTrial);
   if (ws.sim) ws.sim.setDisabled(recording || Boolean(ws.busyTrial));
   if (recording) {
-    text(ws.trialLabel, `Trial ${ws.engine.trial_id} recording `);
+    const id = ws.engine.trial_id;
+    text(ws.trialLabel, `${ws.walkName(id)} recording (${walkId(id)}) `);
+    if (ws.walkName(id).startsWith("Trial")) {
+      ws.learnTrial(id).then(() => {
+        if (ws.engine.state === "recording" && ws.engine.trial_id === id) {
+          text(ws.trialLabel, `${ws.walkName(id)} recording (${walkId(id)}) `);
+        }
+      });
+    }
     if (ws.trialStartedAt === null) trialStartFromServer(ws);
   } else {
     text(ws.trialLabel, "No trial recording ");

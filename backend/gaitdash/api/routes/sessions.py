@@ -19,6 +19,7 @@ from ...devices.registry import (
     driver_class,
     list_serial_ports,
 )
+from ...formats.recorded_time import recorded_at
 from ...services import live
 from ...services.acquisition import SessionEngine
 from ...services.analysis import (
@@ -111,6 +112,8 @@ def calibration_dict(c, number: int) -> dict:
     """A stored calibration: the core's verdict and the clinician's decision. ``number``:
     its place in the session, oldest first ("calibration 2 of this session"), the one
     numbering of the session page, the results page and the PDF."""
+    from ...services.reports.data import imported_calibration
+
     return {
         "id": c.id,
         "number": number,
@@ -123,6 +126,8 @@ def calibration_dict(c, number: int) -> dict:
         "decision_reason": c.decision_reason,
         "decided_by": c.decided_by,
         "decided_at": _iso(c.decided_at),
+        # came with an imported recording: nobody reviewed it ("from the imported file")
+        "imported": imported_calibration(c.decision_reason),
     }
 
 
@@ -138,6 +143,7 @@ def _session_dict(s, session_id: int) -> dict:
     trials = TrialRepo(s).list_for_session(session_id)
     cals = session_calibrations(s, session_id)
     numbers = {c["id"]: c["number"] for c in cals}
+    imported = {c["id"] for c in cals if c["imported"]}
     return {
         "id": sess.id,
         "patient_id": sess.patient_id,
@@ -166,6 +172,10 @@ def _session_dict(s, session_id: int) -> dict:
                 "calibration_number": numbers.get(t.calibration_id),
                 # why its analysis failed, in words (None: analysed, or not tried yet)
                 "analysis_problem": t.analysis_problem,
+                # an imported recording: started_at is the upload, not when it was recorded
+                "imported": t.calibration_id in imported,
+                # an imported recording's own time, as its file says (None: unknown)
+                "recorded_at": _iso(t.recorded_at),
             }
             for i, t in enumerate(trials)
         ],
@@ -542,6 +552,24 @@ async def import_trial(
     out = await asyncio.to_thread(
         SessionStore(st.factory, user.id, user.username).import_recording, session_id, rec, (a, b)
     )
+    # when the file says it was recorded (its started_at is the upload): issue 18 §3
+    when = recorded_at(rec.metadata, st.settings.clinic_zone())
+    if when is not None:
+
+        def note_recorded_at() -> None:
+            with unit_of_work(st.factory) as s:
+                TrialRepo(s).require(out["id"]).recorded_at = when
+
+        await asyncio.to_thread(note_recorded_at)
+    out["recorded_at"] = when.isoformat() if when is not None else None
+
+    def walk_number() -> int:
+        with unit_of_work(st.read_factory) as s:
+            ids = [t.id for t in TrialRepo(s).list_for_session(session_id)]
+        return ids.index(out["id"]) + 1
+
+    # its place in the session: "stored as walk 3" (the one name of a walk, issue 18 §3)
+    out["number"] = await asyncio.to_thread(walk_number)
     await asyncio.to_thread(
         audit,
         request,
