@@ -53,9 +53,10 @@ def test_pdf_names_the_swap_and_the_turn(turned_swapped, tmp_path):
     assert "WARNING: sensors probably swapped: right thigh and left thigh" in text
     assert f"Turns: 1 (1: {abs(turn.angle_deg):.0f}°" in text
     assert f"{turn.start_s:.1f}–{turn.end_s:.1f} s" in text
-    # the turn lies where it was simulated (20 s on the walk's clock, which starts with the
-    # calibration, as the report's times), about 180°
-    assert 19.0 < turn.start_s < 21.0 and 150 < abs(turn.angle_deg) < 210
+    # the turn lies where it was simulated: 20 s on the simulator's clock, whose first 5 s
+    # are the calibration, so 15 s on the walk's clock (time 0 = the walk's first sample, as
+    # the report's times), about 180°
+    assert 14.0 < turn.start_s < 16.0 and 150 < abs(turn.angle_deg) < 210
     n_turn = {
         side: sum(r.reason == "turn" for r in summary.sides[side].rejections)
         for side in ("right", "left")
