@@ -380,8 +380,11 @@ def test_opensim_files_round_trip(api, tmp_path):
         walk0 = TrialRepo(s).load_samples(tid)[0][0]
         walk0 -= CalibrationRepo(s).load_samples(trial.calibration_id)[0][0]
     assert walk0 > 4.9
-    np.testing.assert_allclose(back.time_s, rec.time_s - walk0, atol=1e-6)
-    np.testing.assert_allclose(t, rec.time_s - walk0, atol=1e-6)
+    # the stored recording as the analysis reads it counts from the walk's first sample too
+    assert rec.time_s[0] == pytest.approx(-walk0, abs=1e-6)
+    np.testing.assert_allclose(back.time_s, rec.time_s, atol=1e-6)
+    # the angles are the walk's (the analysis is of the walk alone: its rows from time 0)
+    np.testing.assert_allclose(t, rec.time_s[rec.time_s >= 0], atol=1e-6)
     for sensor in rec.sensors:
         q0, q1 = rec.normalised().quaternions[sensor], back.quaternions[sensor]
         dots = np.abs(np.sum(q0 * q1, axis=1))  # q and -q are the same orientation
