@@ -156,15 +156,20 @@ function baseLayout(extra = {}) {
  * Live joint angles: LiveChart(container, {sides: ["right", "left"], windowS: 10}).
  * await chart.init(); chart.push(anglesMessage) for every message; chart.destroy().
  *
- * Each of the 9 plots has its own queue. On every animation frame the plots that waited
+ * Each of the 9 plots has its own queue. On an animation frame the plots that waited
  * longest get one Plotly.extendTraces call each (all their queued points, maxPoints = the
- * window), until the frame's time budget is spent (at least one plot per frame). A fast
- * machine redraws all nine every frame or two; a slow one redraws fewer per frame and the
- * page stays responsive. chart.stats holds the numbers bench/browser_live.py reads.
+ * window), until the frame's time budget is spent (at least one plot per frame). After a
+ * frame that drew for D ms, the next D x restFactor ms draw nothing: drawing never takes
+ * more than 1 / (1 + restFactor) of the page's thread, however slow the computer, so the
+ * WebSocket's messages, the timers and the clinician's clicks always get their turn
+ * (issue 18 §4). Nothing falls behind: a queue holds one window at most (the newest
+ * points; older ones are dropped before they are drawn) and each redraw takes all of it,
+ * so a slow computer redraws each plot less often, never later. A fast machine redraws
+ * all nine every few frames. chart.stats holds the numbers bench/browser_live.py reads.
  */
 export class LiveChart {
   constructor(container, { sides = ["right", "left"], windowS = 10, rateHz = 100, displayHz = 50,
-    budgetMs = 12 } = {}) {
+    budgetMs = 12, restFactor = 1.5 } = {}) {
     this.container = container;
     this.sides = DRAW_ORDER.filter((side) => sides.includes(side));
     this.windowS = windowS;
@@ -179,6 +184,8 @@ export class LiveChart {
     this.gapPending = false;
     this.maxPoints = Math.round(windowS * rateHz / this.keepEvery);
     this.budgetMs = budgetMs;
+    this.restFactor = restFactor;
+    this.restUntil = 0;
     this.plots = {};
     this.queues = {};
     this.lastDrawn = {};
@@ -190,6 +197,7 @@ export class LiveChart {
       redraws: 0, // extendTraces calls (one plot each)
       gaps: 0, // breaks put into the lines (missed rows, a stalled link)
       frames: 0, // animation frames seen while running
+      rested: 0, // frames that drew nothing to leave the thread to the rest of the page
       messages: 0,
       costMs: [], // cost of each plot redraw (last 900)
       // [newest sample time on the server clock (s), epoch ms right after that plot's redraw,
@@ -310,12 +318,18 @@ export class LiveChart {
 
   _frame() {
     const start = performance.now();
+    if (start < this.restUntil) {
+      this.stats.rested += 1;
+      return;
+    }
     const due = Object.keys(this.queues).filter((a) => this.queues[a].x.length)
       .sort((a, b) => this.lastDrawn[a] - this.lastDrawn[b]);
     for (const angle of due) {
       this.drawPlot(angle);
       if (performance.now() - start >= this.budgetMs) break;
     }
+    const end = performance.now();
+    this.restUntil = end + (end - start) * this.restFactor;
   }
 
   /** Draw one plot's queue with one extendTraces call. */

@@ -9,13 +9,72 @@
 //   {type: "error", detail} and {type: "pong"}
 
 const PING_MS = 10_000;
-/** The server sends a status every 0.5 s: this long without any message means a dead link.
- * The socket is then abandoned, not closed politely: on a hung server or a lost network the
- * close handshake never completes, and waiting for it would never reconnect. */
+/** The server sends a status every 0.5 s and angles about 50 times a second: this long
+ * without any message (judged by SilenceClock, below) means a dead link. The socket is then
+ * abandoned, not closed politely: on a hung server or a lost network the close handshake
+ * never completes, and waiting for it would never reconnect. */
 const SILENCE_MS = 3_000;
 /** A socket that has not opened after this long is abandoned the same way. */
 const OPEN_TIMEOUT_MS = 5_000;
 const MAX_DELAY_MS = 5_000;
+/** The watchdog's timer. */
+const TICK_MS = 100;
+
+/**
+ * How long the server has been silent, judged from message arrival (issue 18 §4).
+ *
+ * `heard()` is called in the socket's onmessage handler. The page's one thread also draws
+ * the charts: while it is busy (a slow or loaded computer), messages wait in the browser's
+ * queue and so does the watchdog's timer. A timer that fires late is therefore no evidence
+ * of silence: the messages that came during the stall are queued behind it. So after a
+ * stall (a tick more than `stallMs` late) nothing is judged until the thread has run on
+ * time for `graceMs` (the queued messages have been handled by then); only then does the
+ * time since the last message count as silence. When the server is really silent there is
+ * nothing to draw, the thread is free, and the silence is seen at once.
+ */
+export class SilenceClock {
+  constructor({ tickMs = TICK_MS, stallMs = 200, graceMs = 300, now = performance.now() } = {}) {
+    this.tickMs = tickMs;
+    this.stallMs = stallMs;
+    this.graceMs = graceMs;
+    this.heardAt = now; // the last message (or the start)
+    this.lastTickAt = null;
+    this.resumedAt = -Infinity; // the end of the last stall of the page's thread
+    this.stalls = 0;
+    this.longestStallMs = 0;
+  }
+
+  /** A message arrived (call from onmessage). */
+  heard(now = performance.now()) {
+    this.heardAt = now;
+  }
+
+  /** The watchdog's timer fired: note whether it fired late (the page was stalled). */
+  tick(now = performance.now()) {
+    if (this.lastTickAt !== null) {
+      const lateMs = now - this.lastTickAt - this.tickMs;
+      if (lateMs > this.stallMs) {
+        this.stalls += 1;
+        this.longestStallMs = Math.max(this.longestStallMs, lateMs);
+        this.resumedAt = now;
+      }
+    }
+    this.lastTickAt = now;
+  }
+
+  /** Milliseconds of silence the page can vouch for; 0 while it cannot tell (its own timer
+   * is overdue, or a stall ended less than graceMs ago). */
+  silentMs(now = performance.now()) {
+    if (this.lastTickAt !== null && now - this.lastTickAt - this.tickMs > this.stallMs) return 0;
+    if (now - this.resumedAt < this.graceMs) return 0;
+    return Math.max(0, now - this.heardAt);
+  }
+
+  /** Milliseconds since the last message, stalls or not (for "No live data for N s"). */
+  sinceMessageMs(now = performance.now()) {
+    return Math.max(0, now - this.heardAt);
+  }
+}
 
 export class LiveSocket {
   /**
@@ -32,7 +91,8 @@ export class LiveSocket {
     this.ws = null;
     this.attempt = 0;
     this.stopped = false;
-    this.lastMessageAt = 0;
+    this.silence = new SilenceClock();
+    this.openedAt = 0;
     this.timers = { ping: null, retry: null, watchdog: null };
     this.messages = 0;
     this.abandoned = 0;
@@ -55,21 +115,30 @@ export class LiveSocket {
     }
     this.ws = ws;
     const openedBy = performance.now();
+    // A socket is only ever dropped for silence the SilenceClock vouches for: a busy page
+    // (its timer late) never closes a healthy socket.
+    let stalledFor = 0; // the time the page itself was stalled while this socket opened
     this.timers.watchdog = setInterval(() => {
+      const now = performance.now();
+      const before = this.silence.stalls;
+      const lastTick = this.silence.lastTickAt;
+      this.silence.tick(now);
+      if (this.silence.stalls !== before && lastTick !== null) stalledFor += now - lastTick - TICK_MS;
+      const quiet = this.silence.silentMs(now);
       if (ws.readyState !== WebSocket.OPEN) {
-        if (performance.now() - openedBy > OPEN_TIMEOUT_MS) this._abandon(ws, "the server did not answer");
-      } else if (performance.now() - this.lastMessageAt > SILENCE_MS) {
+        if (now - openedBy - stalledFor > OPEN_TIMEOUT_MS && quiet > 0) this._abandon(ws, "the server did not answer");
+      } else if (quiet > 0 && now - Math.max(this.silence.heardAt, this.openedAt) > SILENCE_MS) {
         this._abandon(ws, `no message from the server for ${SILENCE_MS / 1000} s`);
       }
-    }, 250);
+    }, TICK_MS);
     ws.onopen = () => {
       this.attempt = 0;
-      this.lastMessageAt = performance.now();
+      this.openedAt = performance.now();
       this._status({ state: "open" });
       this.timers.ping = setInterval(() => this.send({ type: "ping" }), PING_MS);
     };
     ws.onmessage = (ev) => {
-      this.lastMessageAt = performance.now();
+      this.silence.heard(performance.now()); // arrival, before any work on the message
       this.messages += 1;
       let msg;
       try {
@@ -169,4 +238,28 @@ export function sensorProblem(s) {
     return `${sensorLabel(s.sensor)} has sent no data for ${age.toFixed(1)} s`;
   }
   return null;
+}
+
+/**
+ * The drop-out banner's words for the sensors' statuses, or null when all is well:
+ * {title, detail}. One sensor or a few: each named, with what to check on a sensor. All of
+ * them at once (more than one sensor): one line about the receiver, since seven batteries
+ * do not run out in the same second; the sensors are not listed one by one.
+ */
+export function dropoutWords(sensors, { recording = false } = {}) {
+  const problems = sensors.map(sensorProblem).filter(Boolean);
+  if (!problems.length) return null;
+  const kept = recording ? " The trial keeps recording; the missing samples are marked as gaps." : "";
+  if (sensors.length > 1 && problems.length === sensors.length) {
+    return {
+      title: "No data from any sensor: check the receiver and its USB cable.",
+      detail: ` All ${sensors.length} sensors went silent at once, which points to the receiver or`
+        + ` the computer it is plugged into, not to the sensors.${kept}`,
+    };
+  }
+  return {
+    title: problems.length === 1 ? "A sensor dropped out. " : `${problems.length} sensors dropped out. `,
+    detail: `${problems.join("; ")}. Check that it is switched on, charged and within range`
+      + `${recording ? "; the trial keeps recording, the missing samples are marked as gaps" : ""}.`,
+  };
 }

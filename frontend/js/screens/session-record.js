@@ -143,6 +143,8 @@ async function startTrial(ws, btn) {
 async function stopTrial(ws, btn) {
   const trialId = ws.engine.trial_id;
   ws.busyTrial = true;
+  ws.stoppingTrial = true; // no drop-out banner while the server stores and analyses it
+  ws.renderStrip();
   text(ws.recordNote, "Stopping and analysing the trial…");
   const ok = await busy(btn, "Analysing…", async () => {
     await api.stopTrial(trialId);
@@ -150,6 +152,9 @@ async function stopTrial(ws, btn) {
     return true;
   }, ws.ctx, "Could not stop the trial");
   ws.busyTrial = false;
-  if (ok) ws.ctx.navigate(`#/sessions/${ws.id}/trials/${trialId}`);
-  else ws.render();
+  if (ok) ws.ctx.navigate(`#/sessions/${ws.id}/trials/${trialId}`); // stopping until we leave
+  else {
+    ws.stoppingTrial = false;
+    ws.render();
+  }
 }

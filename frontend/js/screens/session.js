@@ -9,7 +9,7 @@
 import { api, ApiError } from "../api.js";
 import { h, replace, text } from "../dom.js";
 import { fmtDateTime, largestSpread, num } from "../format.js";
-import { LiveSocket, sensorLabel, sensorProblem } from "../live.js";
+import { dropoutWords, LiveSocket, sensorLabel, sensorProblem } from "../live.js";
 import {
   add, breadcrumbs, busy, button, confirmDialog, failPage, heading, linkButton, loading, SESSION_STEPS, stepper,
 } from "../widgets.js";
@@ -20,7 +20,9 @@ import { renderPlacement } from "./session-placement.js";
 import { refreshTrials, renderRecord, showStrides, showTrialTime } from "./session-record.js";
 
 /** This long without any live message and the page says so (and greys the pills): the
- * server sends a status every 0.5 s, so 1.5 s is three missed ones. */
+ * server sends a status every 0.5 s, so 1.5 s is three missed ones. The silence is the
+ * socket's SilenceClock (live.js): judged from message arrival, never from a timer that a
+ * busy page fired late. */
 const STALE_MS = 1500;
 
 export async function viewSession(root, ctx, { id }) {
@@ -87,7 +89,7 @@ class Workspace {
     this.countdown = null;
     this.chart = null;
     this.timers = [];
-    this.lastDataAt = performance.now();
+    this.stoppingTrial = false; // see stopping()
     this.stale = false;
     this.link = { state: "connecting" };
     // always visible: link state, sensor strip, drop-out banner
@@ -123,7 +125,6 @@ class Workspace {
       checkAlive: async () => Boolean((await api.session(this.id)).live),
     });
     this.socket.connect();
-    this.lastDataAt = performance.now();
     this.timers.push(setInterval(() => this.tick(), 100));
     this.ctx.guardLeave((action) => this.confirmStop(action));
     // closing the tab or reloading cannot wait for our dialog: the browser asks instead (the
@@ -208,10 +209,13 @@ class Workspace {
       cancelLabel: "Keep recording",
       busyLabel: "Stopping the trial…",
       onConfirm: async () => {
+        this.stoppingTrial = true;
         try {
           await api.stopTrial(id);
         } catch (err) {
           if (!(err instanceof ApiError && err.status === 409)) throw err; // 409: stopped already
+        } finally {
+          this.stoppingTrial = false;
         }
         this.engine = { ...this.engine, state: "stopped" };
         this.trialStartedAt = null;
@@ -248,7 +252,7 @@ class Workspace {
         : "Live data lost: reconnecting…";
     } else if (c.state === "closed") words = this.engine.state === "closed" && !c.reason ? "Session ended" : `Live data ended: ${c.reason}`;
     if (this.stale && c.state !== "closed") {
-      const n = Math.floor((performance.now() - this.lastDataAt) / 1000);
+      const n = Math.floor(this.socket.silence.sinceMessageMs() / 1000);
       words = `No live data for ${n} s, the recording may be affected`
         + (c.state === "open" ? "" : `. ${words}`);
     }
@@ -258,7 +262,6 @@ class Workspace {
   }
 
   onMessage(m) {
-    this.lastDataAt = performance.now();
     if (this.stale) { // data again after a stall: what changed meanwhile is asked for
       this.stale = false;
       this.renderLink();
@@ -309,7 +312,7 @@ class Workspace {
   tick() {
     showCountdown(this);
     showTrialTime(this);
-    const silentMs = performance.now() - this.lastDataAt;
+    const silentMs = this.socket.silence.silentMs();
     if (silentMs > STALE_MS && !this.stale && this.engine.state !== "closed" && !this.socket.stopped) {
       this.stale = true;
       if (this.chart) this.chart.markGap(); // nothing is drawn across the silence
@@ -319,12 +322,22 @@ class Workspace {
   }
 
   // --- always-visible parts ----------------------------------------------------------------
+  /** A trial is being stopped: by this page (`stoppingTrial`, from the click until the
+   * results open) or, as the server says, stored and analysed now ("stopped" with the
+   * detail "analysing the trial" or "storing and analysing the trial", services/acquisition.py). */
+  stopping() {
+    if (this.stoppingTrial) return true;
+    return this.engine.state === "stopped" && /^(analysing|storing and analysing) the trial/.test(this.engine.detail || "");
+  }
+
   renderStrip() {
     const stale = this.stale;
-    const problems = [];
+    // while a trial stops the server is busy storing and analysing it: late samples then say
+    // nothing about the sensors, and no drop-out is shown (the next trial's data decides)
+    const quiet = this.stopping();
+    const sensors = quiet ? [] : this.sensors;
     replace(this.strip, this.sensors.map((st) => {
-      const problem = sensorProblem(st);
-      if (problem) problems.push(problem);
+      const problem = quiet ? null : sensorProblem(st);
       const rate = st.rate_hz ? `${Math.round(st.rate_hz)} Hz` : "waiting";
       // stale: the last news is too old to say anything about the sensor now (grey)
       const cls = stale ? "stale" : problem ? "bad" : "ok";
@@ -333,10 +346,9 @@ class Workspace {
         h("span", { class: "sensor-rate" }, stale ? "no news" : problem ? "no data" : rate),
         h("span", { class: "visually-hidden" }, stale ? ": no live data" : problem ? `: ${problem}` : ": receiving"));
     }));
-    if (problems.length) {
-      replace(this.banner, h("strong", {}, problems.length === 1 ? "A sensor dropped out. " : `${problems.length} sensors dropped out. `),
-        `${problems.join("; ")}. Check that it is switched on, charged and within range`
-        + `${this.engine.state === "recording" ? "; the trial keeps recording, the missing samples are marked as gaps" : ""}.`);
+    const words = dropoutWords(sensors, { recording: this.engine.state === "recording" });
+    if (words) {
+      replace(this.banner, h("strong", {}, words.title), words.detail);
       this.banner.hidden = false;
     } else {
       this.banner.hidden = true;

@@ -1,0 +1,290 @@
+"""The live page must not cry wolf (issue 18 §4).
+
+A slow computer is not a lost link: with Chromium's CPU throttled 5x (as a busy clinic PC
+drawing nine charts) the record page streams a minute of healthy simulated data from a real
+server without ever saying "No live data" and without reconnecting, and its charts keep
+moving. A frozen server (SIGSTOP) is still reported within 2 s, and the page recovers when it
+runs again (SIGCONT). All sensors silent at once is one line about the receiver, not one
+drop-out per sensor; stopping a trial shows no drop-out and breaks no curve.
+
+The server of this module is its own (it is frozen on purpose), with its own account.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import time
+
+import httpx
+import pytest
+
+pytest.importorskip("playwright.sync_api")
+from playwright.sync_api import expect
+
+from tests.helpers.browser import PLOTLY_PATH, PageWatch, Server, login, own_admin, plotly_js
+from tests.helpers.sessions import accept_calibration
+
+pytestmark = pytest.mark.e2e
+
+USER = ("live-admin", "correct horse 18")
+LIVE = re.compile(r".*/api/sessions/\d+/live$")
+THROTTLE = float(os.environ.get("LIVE_THROTTLE", "5"))
+STREAM_S = float(os.environ.get("LIVE_STREAM_S", "60"))
+VIEWPORT = tuple(int(v) for v in os.environ.get("LIVE_VIEWPORT", "1280x800").split("x"))
+
+# Every text the page ever shows that speaks of lost data, with the time it appeared
+# (performance.now(), ms), gathered by a MutationObserver from the first script on: a
+# message shown for a moment between two polls of the test is caught too. The page is a
+# single-page app (hash routes), so the record survives the move to the results.
+WATCH = r"""
+(() => {
+  const PATTERN = /No live data|Live data lost|dropped out|has sent no data|is not connected|No data from any sensor/;
+  window.__alarms = [];
+  window.__maxGaps = 0;
+  const seen = new Set();
+  const look = () => {
+    for (const el of document.querySelectorAll(".link-state, #dropout-banner")) {
+      const t = el.hidden ? "" : el.textContent;
+      if (t && PATTERN.test(t) && !seen.has(t)) {
+        seen.add(t);
+        window.__alarms.push([performance.now(), t]);
+      }
+    }
+    const live = window.gaitdashLive;
+    if (live && live.stats) window.__maxGaps = Math.max(window.__maxGaps, live.stats.gaps);
+  };
+  // message arrival, as the page's own handler sees it: the longest gaps between two
+  // messages of the live socket, and how late a 100 ms timer fires (the main thread's stalls)
+  window.__msgGaps = [];
+  window.__timerLate = [];
+  const Native = window.WebSocket;
+  function Watched(...args) {
+    const ws = new Native(...args);
+    let last = null;
+    ws.addEventListener("message", () => {
+      const now = performance.now();
+      if (last !== null && now - last > 300) window.__msgGaps.push([now, now - last]);
+      last = now;
+    });
+    return ws;
+  }
+  Watched.prototype = Native.prototype;
+  for (const k of ["CONNECTING", "OPEN", "CLOSING", "CLOSED"]) Watched[k] = Native[k];
+  window.WebSocket = Watched;
+  let due = performance.now() + 100;
+  setInterval(() => {
+    const now = performance.now();
+    if (now - due > 300) window.__timerLate.push([now, now - due]);
+    due = now + 100;
+  }, 100);
+  new MutationObserver(look).observe(document, { subtree: true, childList: true, characterData: true, attributes: true });
+  setInterval(look, 20);
+})();
+"""
+
+
+@pytest.fixture(scope="module")
+def live_server(tmp_path_factory):
+    srv = Server(tmp_path_factory.mktemp("gaitdash-live")).start()
+    yield srv
+    if srv.proc is not None and srv.proc.poll() is None:
+        os.kill(srv.proc.pid, signal.SIGCONT)  # never leave it frozen
+    srv.stop()
+
+
+@pytest.fixture
+def live_page(browser, live_server):
+    ctx = browser.new_context(viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]}, locale="en-GB")
+    if not live_server.serves_plotly():
+        path = str(plotly_js())
+        ctx.route(
+            f"**{PLOTLY_PATH}",
+            lambda route: route.fulfill(path=path, content_type="text/javascript; charset=utf-8"),
+        )
+    ctx.add_init_script(WATCH)
+    pg = ctx.new_page()
+    pg.set_default_timeout(30_000)
+    pg.watch = PageWatch(pg)
+    pg.live_opens = []
+    pg.on("websocket", lambda ws: pg.live_opens.append(ws.url) if LIVE.match(ws.url) else None)
+    yield pg
+    ctx.close()
+
+
+def _client(srv) -> httpx.Client:
+    return own_admin(srv, USER)
+
+
+def _recording_session(c: httpx.Client, name: str) -> tuple[int, int]:
+    """A simulator session, calibrated and accepted, with a trial recording (the patient
+    walks): (session id, trial id)."""
+    pid = c.post("/api/patients", json={"name": name}).json()["id"]
+    r = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}})
+    assert r.status_code == 201, r.text
+    sid = r.json()["id"]
+    assert c.post(f"/api/sessions/{sid}/calibration").status_code == 202
+    for _ in range(300):
+        st = c.get(f"/api/sessions/{sid}").json()
+        if st["state"] in ("calibrated", "calibration_failed"):
+            assert st["state"] == "calibrated", st["live"]["detail"]
+            break
+        time.sleep(0.2)
+    else:
+        raise AssertionError("the calibration did not finish")
+    accept_calibration(c, sid)
+    r = c.post(f"/api/sessions/{sid}/trials")
+    assert r.status_code == 201, r.text
+    return sid, r.json()["id"]
+
+
+def _close(c: httpx.Client, sid: int, tid: int) -> None:
+    c.post(f"/api/trials/{tid}/stop")  # 409 when stopped already
+    c.post(f"/api/sessions/{sid}/close")
+
+
+def _open_record_page(page, srv, sid: int) -> None:
+    login(page, srv, USER)
+    page.goto(f"{srv.url}/#/sessions/{sid}")
+    expect(page.get_by_role("button", name="Stop trial")).to_be_visible()
+    page.wait_for_function("() => window.gaitdashLive && window.gaitdashLive.pointCount() > 50")
+    expect(page.locator(".link-state")).to_have_text("Live data: connected")
+
+
+# the right hip flexion curve as drawn: its newest x (s) and how many redraws so far
+DRAWN = """() => {
+  const live = window.gaitdashLive;
+  const x = live.plots.hip_flexion.data[0].x;
+  return { newest: x.length ? x[x.length - 1] : null, redraws: live.stats.redraws,
+           frames: live.stats.frames, costs: live.stats.costMs.slice(-200) };
+}"""
+
+
+def _alarms(page) -> list:
+    return page.evaluate("() => window.__alarms")
+
+
+def test_throttled_page_streams_a_minute_without_alarm_and_reports_a_frozen_server(
+    live_page, live_server, artifacts
+):
+    page, srv = live_page, live_server
+    c = _client(srv)
+    sid, tid = _recording_session(c, "Throttle Test")
+    try:
+        _open_record_page(page, srv, sid)
+        cdp = page.context.new_cdp_session(page)
+        cdp.send("Emulation.setCPUThrottlingRate", {"rate": THROTTLE})
+        link = page.locator(".link-state")
+
+        samples = []
+        start = time.monotonic()
+        while time.monotonic() - start < STREAM_S:
+            page.wait_for_timeout(5_000)
+            samples.append((round(time.monotonic() - start, 1), page.evaluate(DRAWN)))
+        alarms = _alarms(page)
+        gaps = page.evaluate("() => window.__msgGaps")
+        late = page.evaluate("() => window.__timerLate")
+        print(f"\nmessage gaps > 0.3 s: {len(gaps)}, longest {max((g for _, g in gaps), default=0):.0f} ms; "
+              f"100 ms timer late > 0.3 s: {len(late)}, latest {max((g for _, g in late), default=0):.0f} ms")
+        assert alarms == [], f"the page cried wolf while data flowed: {alarms}"
+        assert len(page.live_opens) == 1, f"the page reconnected: {page.live_opens}"
+        # the charts kept up: each 5 s the newest point drawn moved on by at least 3 s (the
+        # simulator's clock runs with the wall clock), and the curve is never far behind
+        for (t0, a), (t1, b) in zip(samples, samples[1:], strict=False):
+            assert b["newest"] - a["newest"] >= 3.0, (t0, t1, a["newest"], b["newest"])
+            assert b["redraws"] > a["redraws"], (t0, t1)
+        costs = sorted(samples[-1][1]["costs"])
+        print(
+            f"\nthrottled {THROTTLE}x: redraws {samples[-1][1]['redraws']} in "
+            f"{samples[-1][0]:.0f} s, frames {samples[-1][1]['frames']}, "
+            f"median redraw {costs[len(costs) // 2]:.1f} ms, slowest {costs[-1]:.1f} ms"
+        )
+
+        # (a screenshot stalls a throttled page for seconds: taken after the measurement)
+        page.screenshot(path=str(artifacts / "live-throttled.png"))
+        page.wait_for_timeout(3_000)
+
+        # a frozen server: said within 2 s, still under throttling
+        os.kill(srv.proc.pid, signal.SIGSTOP)
+        frozen = time.monotonic()
+        try:
+            expect(link).to_have_text(re.compile(r"^No live data for \d+ s"), timeout=2_000)
+            said = time.monotonic() - frozen
+            assert said <= 2.0, said
+            expect(page.locator(".sensor-pill.stale")).to_have_count(7, timeout=1_000)
+            page.wait_for_timeout(2_000)
+        finally:
+            os.kill(srv.proc.pid, signal.SIGCONT)
+        print(f"frozen server reported after {said:.2f} s")
+        expect(link).to_have_text("Live data: connected", timeout=20_000)
+        expect(page.locator(".sensor-pill.ok")).to_have_count(7, timeout=10_000)
+        before = page.evaluate(DRAWN)
+        page.wait_for_timeout(4_000)
+        after = page.evaluate(DRAWN)
+        assert after["newest"] - before["newest"] >= 2.0, (before, after)
+        assert page.watch.page_errors == [], page.watch.page_errors
+    finally:
+        _close(c, sid, tid)
+
+
+class StatusTap:
+    """The session's WebSocket through Playwright, with every status message rewritten
+    while ``silent`` as the server writes it when nothing comes from any sensor (the
+    receiver unplugged): each sensor connected but with its last sample ``age`` s old."""
+
+    def __init__(self, page):
+        self.silent = False
+        self.age = 2.4
+        page.route_web_socket(LIVE, self._handle)
+
+    def _rewrite(self, message):
+        if not self.silent or not isinstance(message, str) or '"status"' not in message:
+            return message
+        m = json.loads(message)
+        if m.get("type") != "status":
+            return message
+        for s in m["sensors"]:
+            s.update(rate_hz=0.0, last_sample_age_s=self.age, message="no data")
+        return json.dumps(m)
+
+    def _handle(self, ws):
+        server = ws.connect_to_server()
+        server.on_message(lambda message: ws.send(self._rewrite(message)))
+
+
+def test_all_sensors_silent_is_one_line_and_stop_cries_no_dropout(live_page, live_server):
+    page, srv = live_page, live_server
+    c = _client(srv)
+    tap = StatusTap(page)
+    sid, tid = _recording_session(c, "Silent Test")
+    try:
+        _open_record_page(page, srv, sid)
+        banner = page.locator("#dropout-banner")
+        expect(banner).to_be_hidden()
+
+        tap.silent = True
+        expect(banner).to_be_visible(timeout=3_000)
+        expect(banner).to_contain_text("No data from any sensor: check the receiver and its USB cable")
+        words = banner.text_content()
+        assert "dropped out" not in words, words
+        for name in ("Pelvis", "Right thigh", "Left foot"):
+            assert name not in words, words  # one line, not one per sensor
+        expect(page.locator(".sensor-pill.bad")).to_have_count(7)
+        tap.silent = False
+        expect(banner).to_be_hidden(timeout=3_000)
+        expect(page.locator(".sensor-pill.ok")).to_have_count(7, timeout=3_000)
+
+        # Stop: the trial is analysed and its results open; no drop-out on the way, and no
+        # break put into the curves because of the stop
+        page.wait_for_timeout(1_500)
+        page.evaluate("() => { window.__alarms = []; window.__maxGaps = window.gaitdashLive.stats.gaps; }")
+        gaps_before = page.evaluate("() => window.__maxGaps")
+        page.get_by_role("button", name="Stop trial").click()
+        expect(page).to_have_url(re.compile(rf"#/sessions/{sid}/trials/{tid}"), timeout=60_000)
+        assert _alarms(page) == [], _alarms(page)
+        assert page.evaluate("() => window.__maxGaps") == gaps_before
+        assert page.watch.page_errors == [], page.watch.page_errors
+    finally:
+        _close(c, sid, tid)
