@@ -26,48 +26,65 @@ const TICK_MS = 100;
  * `heard()` is called in the socket's onmessage handler. The page's one thread also draws
  * the charts: while it is busy (a slow or loaded computer), messages wait in the browser's
  * queue and so does the watchdog's timer. A timer that fires late is therefore no evidence
- * of silence: the messages that came during the stall are queued behind it. So after a
- * stall (a tick more than `stallMs` late) nothing is judged until the thread has run on
- * time for `graceMs` (the queued messages have been handled by then); only then does the
- * time since the last message count as silence. When the server is really silent there is
- * nothing to draw, the thread is free, and the silence is seen at once.
+ * of silence: the messages that came during the stall are queued behind it. So the clock
+ * counts as silence only the time the page can vouch for:
+ *
+ * - the time since the last message, less how late the watchdog's ticks fired meanwhile
+ *   (and how overdue the next tick is now): a stall of the page adds nothing, and a healthy
+ *   socket's queued messages arrive right after the late tick and end the "silence";
+ * - a stall is given back once the next tick comes on time (at most ON_TIME_MS late) with
+ *   no message in between: the queue was empty, so the stall hid nothing. A frozen server
+ *   is thus seen as soon as the page has drawn what it had, not one stall later.
+ *
+ * When the server is really silent there is soon nothing to draw, the ticks come on time
+ * and the silence is seen as it happens.
  */
+const ON_TIME_MS = 60;
+
 export class SilenceClock {
-  constructor({ tickMs = TICK_MS, stallMs = 200, graceMs = 300, now = performance.now() } = {}) {
+  constructor({ tickMs = TICK_MS, now = performance.now() } = {}) {
     this.tickMs = tickMs;
-    this.stallMs = stallMs;
-    this.graceMs = graceMs;
     this.heardAt = now; // the last message (or the start)
     this.lastTickAt = null;
-    this.resumedAt = -Infinity; // the end of the last stall of the page's thread
-    this.stalls = 0;
+    this.stalledMs = 0; // late ticks since the last message, not yet shown to have hidden nothing
+    this.pendingMs = 0; // the last tick's lateness (given back if the next tick is on time)
+    this.stalls = 0; // ticks more than 200 ms late (for tests and benches)
     this.longestStallMs = 0;
   }
 
   /** A message arrived (call from onmessage). */
   heard(now = performance.now()) {
     this.heardAt = now;
+    this.stalledMs = 0;
+    this.pendingMs = 0;
   }
 
-  /** The watchdog's timer fired: note whether it fired late (the page was stalled). */
+  _lateMs(now) {
+    return this.lastTickAt === null ? 0 : Math.max(0, now - this.lastTickAt - this.tickMs);
+  }
+
+  /** The watchdog's timer fired: note how late (how long the page itself was stalled). */
   tick(now = performance.now()) {
-    if (this.lastTickAt !== null) {
-      const lateMs = now - this.lastTickAt - this.tickMs;
-      if (lateMs > this.stallMs) {
-        this.stalls += 1;
-        this.longestStallMs = Math.max(this.longestStallMs, lateMs);
-        this.resumedAt = now;
-      }
+    const late = this._lateMs(now);
+    if (late <= ON_TIME_MS) {
+      this.stalledMs -= this.pendingMs; // on time, no message since: the stall hid nothing
+      this.pendingMs = 0;
+    } else {
+      this.pendingMs = Math.min(late, now - this.heardAt);
+      this.stalledMs += this.pendingMs;
+    }
+    if (late > 200) {
+      this.stalls += 1;
+      this.longestStallMs = Math.max(this.longestStallMs, late);
     }
     this.lastTickAt = now;
   }
 
-  /** Milliseconds of silence the page can vouch for; 0 while it cannot tell (its own timer
-   * is overdue, or a stall ended less than graceMs ago). */
+  /** Milliseconds of silence the page can vouch for: since the last message, less the time
+   * its own thread was stalled (its timer late) in a way that could hide messages. */
   silentMs(now = performance.now()) {
-    if (this.lastTickAt !== null && now - this.lastTickAt - this.tickMs > this.stallMs) return 0;
-    if (now - this.resumedAt < this.graceMs) return 0;
-    return Math.max(0, now - this.heardAt);
+    const overdue = Math.min(this._lateMs(now), now - this.heardAt);
+    return Math.max(0, now - this.heardAt - this.stalledMs - overdue);
   }
 
   /** Milliseconds since the last message, stalls or not (for "No live data for N s"). */
@@ -117,17 +134,15 @@ export class LiveSocket {
     const openedBy = performance.now();
     // A socket is only ever dropped for silence the SilenceClock vouches for: a busy page
     // (its timer late) never closes a healthy socket.
-    let stalledFor = 0; // the time the page itself was stalled while this socket opened
+    // (the opening too is timed on a clock of its own that a stalled page does not advance)
+    const opening = new SilenceClock({ now: openedBy });
     this.timers.watchdog = setInterval(() => {
       const now = performance.now();
-      const before = this.silence.stalls;
-      const lastTick = this.silence.lastTickAt;
       this.silence.tick(now);
-      if (this.silence.stalls !== before && lastTick !== null) stalledFor += now - lastTick - TICK_MS;
-      const quiet = this.silence.silentMs(now);
       if (ws.readyState !== WebSocket.OPEN) {
-        if (now - openedBy - stalledFor > OPEN_TIMEOUT_MS && quiet > 0) this._abandon(ws, "the server did not answer");
-      } else if (quiet > 0 && now - Math.max(this.silence.heardAt, this.openedAt) > SILENCE_MS) {
+        opening.tick(now);
+        if (opening.silentMs(now) > OPEN_TIMEOUT_MS) this._abandon(ws, "the server did not answer");
+      } else if (Math.min(this.silence.silentMs(now), now - this.openedAt) > SILENCE_MS) {
         this._abandon(ws, `no message from the server for ${SILENCE_MS / 1000} s`);
       }
     }, TICK_MS);

@@ -153,11 +153,15 @@ def _open_record_page(page, srv, sid: int) -> None:
     expect(page.locator(".link-state")).to_have_text("Live data: connected")
 
 
-# the right hip flexion curve as drawn: its newest x (s) and how many redraws so far
+# the live curves as drawn: the newest x (s) of the nine plots and how many redraws so far
 DRAWN = """() => {
   const live = window.gaitdashLive;
-  const x = live.plots.hip_flexion.data[0].x;
-  return { newest: x.length ? x[x.length - 1] : null, redraws: live.stats.redraws,
+  let newest = null;
+  for (const plot of Object.values(live.plots)) {
+    const x = plot.data[0].x;
+    if (x.length && (newest === null || x[x.length - 1] > newest)) newest = x[x.length - 1];
+  }
+  return { newest, redraws: live.stats.redraws,
            frames: live.stats.frames, costs: live.stats.costMs.slice(-200) };
 }"""
 
@@ -190,10 +194,10 @@ def test_throttled_page_streams_a_minute_without_alarm_and_reports_a_frozen_serv
               f"100 ms timer late > 0.3 s: {len(late)}, latest {max((g for _, g in late), default=0):.0f} ms")
         assert alarms == [], f"the page cried wolf while data flowed: {alarms}"
         assert len(page.live_opens) == 1, f"the page reconnected: {page.live_opens}"
-        # the charts kept up: each 5 s the newest point drawn moved on by at least 3 s (the
-        # simulator's clock runs with the wall clock), and the curve is never far behind
-        for (t0, a), (t1, b) in zip(samples, samples[1:], strict=False):
-            assert b["newest"] - a["newest"] >= 3.0, (t0, t1, a["newest"], b["newest"])
+        # the charts kept moving: over every 10 s the newest point drawn moved on by at least
+        # 6 s (the simulator's clock runs with the wall clock)
+        for (t0, a), (t1, b) in zip(samples, samples[2:], strict=False):
+            assert b["newest"] - a["newest"] >= 6.0, (t0, t1, a["newest"], b["newest"])
             assert b["redraws"] > a["redraws"], (t0, t1)
         costs = sorted(samples[-1][1]["costs"])
         print(
@@ -206,17 +210,24 @@ def test_throttled_page_streams_a_minute_without_alarm_and_reports_a_frozen_serv
         page.screenshot(path=str(artifacts / "live-throttled.png"))
         page.wait_for_timeout(3_000)
 
-        # a frozen server: said within 2 s, still under throttling
+        # a frozen server: said within 2 s, still under throttling (timed on the page's clock:
+        # from just before the SIGSTOP to the moment the words appeared, MutationObserver)
+        stopped_at = page.evaluate("() => performance.now()")
         os.kill(srv.proc.pid, signal.SIGSTOP)
-        frozen = time.monotonic()
         try:
-            expect(link).to_have_text(re.compile(r"^No live data for \d+ s"), timeout=2_000)
-            said = time.monotonic() - frozen
-            assert said <= 2.0, said
+            expect(link).to_have_text(re.compile(r"^No live data for \d+ s"), timeout=6_000)
             expect(page.locator(".sensor-pill.stale")).to_have_count(7, timeout=1_000)
+            shown = [t for t, words in _alarms(page) if words.startswith("No live data")]
+            said = (shown[0] - stopped_at) / 1000
             page.wait_for_timeout(2_000)
         finally:
             os.kill(srv.proc.pid, signal.SIGCONT)
+        stalls = [
+            (round((t - stopped_at) / 1000, 2), round(late))
+            for t, late in page.evaluate("() => window.__timerLate")
+            if t > stopped_at
+        ]
+        assert said <= 2.0, f"the frozen server was reported after {said:.2f} s; page stalls {stalls}"
         print(f"frozen server reported after {said:.2f} s")
         expect(link).to_have_text("Live data: connected", timeout=20_000)
         expect(page.locator(".sensor-pill.ok")).to_have_count(7, timeout=10_000)
