@@ -41,7 +41,8 @@ VIEWPORT = tuple(int(v) for v in os.environ.get("LIVE_VIEWPORT", "1280x800").spl
 # single-page app (hash routes), so the record survives the move to the results.
 WATCH = r"""
 (() => {
-  const PATTERN = /No live data|Live data lost|dropped out|has sent no data|is not connected|No data from any sensor/;
+  const PATTERN = new RegExp("No live data|Live data lost|dropped out|has sent no data"
+    + "|is not connected|No data from any sensor");
   window.__alarms = [];
   window.__maxGaps = 0;
   const seen = new Set();
@@ -80,7 +81,8 @@ WATCH = r"""
     if (now - due > 300) window.__timerLate.push([now, now - due]);
     due = now + 100;
   }, 100);
-  new MutationObserver(look).observe(document, { subtree: true, childList: true, characterData: true, attributes: true });
+  new MutationObserver(look).observe(document,
+    { subtree: true, childList: true, characterData: true, attributes: true });
   setInterval(look, 20);
 })();
 """
@@ -97,7 +99,9 @@ def live_server(tmp_path_factory):
 
 @pytest.fixture
 def live_page(browser, live_server):
-    ctx = browser.new_context(viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]}, locale="en-GB")
+    ctx = browser.new_context(
+        viewport={"width": VIEWPORT[0], "height": VIEWPORT[1]}, locale="en-GB"
+    )
     if not live_server.serves_plotly():
         path = str(plotly_js())
         ctx.route(
@@ -190,8 +194,12 @@ def test_throttled_page_streams_a_minute_without_alarm_and_reports_a_frozen_serv
         alarms = _alarms(page)
         gaps = page.evaluate("() => window.__msgGaps")
         late = page.evaluate("() => window.__timerLate")
-        print(f"\nmessage gaps > 0.3 s: {len(gaps)}, longest {max((g for _, g in gaps), default=0):.0f} ms; "
-              f"100 ms timer late > 0.3 s: {len(late)}, latest {max((g for _, g in late), default=0):.0f} ms")
+        longest_gap = max((g for _, g in gaps), default=0)
+        latest_tick = max((g for _, g in late), default=0)
+        print(
+            f"\nmessage gaps > 0.3 s: {len(gaps)}, longest {longest_gap:.0f} ms; "
+            f"100 ms timer late > 0.3 s: {len(late)}, latest {latest_tick:.0f} ms"
+        )
         assert alarms == [], f"the page cried wolf while data flowed: {alarms}"
         assert len(page.live_opens) == 1, f"the page reconnected: {page.live_opens}"
         # the charts kept moving: over every 10 s the newest point drawn moved on by at least
@@ -227,7 +235,9 @@ def test_throttled_page_streams_a_minute_without_alarm_and_reports_a_frozen_serv
             for t, late in page.evaluate("() => window.__timerLate")
             if t > stopped_at
         ]
-        assert said <= 2.0, f"the frozen server was reported after {said:.2f} s; page stalls {stalls}"
+        assert said <= 2.0, (
+            f"the frozen server was reported after {said:.2f} s; page stalls {stalls}"
+        )
         print(f"frozen server reported after {said:.2f} s")
         expect(link).to_have_text("Live data: connected", timeout=20_000)
         expect(page.locator(".sensor-pill.ok")).to_have_count(7, timeout=10_000)
@@ -277,7 +287,9 @@ def test_all_sensors_silent_is_one_line_and_stop_cries_no_dropout(live_page, liv
 
         tap.silent = True
         expect(banner).to_be_visible(timeout=3_000)
-        expect(banner).to_contain_text("No data from any sensor: check the receiver and its USB cable")
+        expect(banner).to_contain_text(
+            "No data from any sensor: check the receiver and its USB cable"
+        )
         words = banner.text_content()
         assert "dropped out" not in words, words
         for name in ("Pelvis", "Right thigh", "Left foot"):
@@ -290,7 +302,9 @@ def test_all_sensors_silent_is_one_line_and_stop_cries_no_dropout(live_page, liv
         # Stop: the trial is analysed and its results open; no drop-out on the way, and no
         # break put into the curves because of the stop
         page.wait_for_timeout(1_500)
-        page.evaluate("() => { window.__alarms = []; window.__maxGaps = window.gaitdashLive.stats.gaps; }")
+        page.evaluate(
+            "() => { window.__alarms = []; window.__maxGaps = window.gaitdashLive.stats.gaps; }"
+        )
         gaps_before = page.evaluate("() => window.__maxGaps")
         page.get_by_role("button", name="Stop trial").click()
         expect(page).to_have_url(re.compile(rf"#/sessions/{sid}/trials/{tid}"), timeout=60_000)
@@ -299,3 +313,61 @@ def test_all_sensors_silent_is_one_line_and_stop_cries_no_dropout(live_page, liv
         assert page.watch.page_errors == [], page.watch.page_errors
     finally:
         _close(c, sid, tid)
+
+
+# The page's own rules, run in Chromium from the served module (no server state needed).
+CLOCK = """async () => {
+  const { SilenceClock, dropoutWords } = await import("/static/js/live.js");
+  const out = {};
+  // a silent server, the page free: the silence counts as it goes
+  let c = new SilenceClock({ now: 0 });
+  for (let t = 100; t <= 1600; t += 100) c.tick(t);
+  out.free = c.silentMs(1600);
+  // the page stalled 2.8 s (its timer late), messages queued behind the late tick
+  c = new SilenceClock({ now: 0 });
+  c.tick(100);
+  c.tick(3000);
+  out.stalled = c.silentMs(3000);
+  c.heard(3001);
+  out.afterQueued = c.silentMs(3001);
+  // the timer itself overdue: no verdict from a timer that has not run
+  c = new SilenceClock({ now: 0 });
+  c.tick(100);
+  out.overdue = c.silentMs(2500);
+  // a stall, then a tick on time and still no message: the stall hid nothing
+  c = new SilenceClock({ now: 0 });
+  c.tick(100);
+  c.tick(1200);
+  out.beforeOnTime = c.silentMs(1200);
+  c.tick(1300);
+  out.givenBack = c.silentMs(1300);
+  const sensor = (name, age) => ({ sensor: name, connected: true, rate_hz: age > 0.5 ? 0 : 100,
+    last_sample_age_s: age, message: "" });
+  const seven = ["pelvis", "right_thigh", "right_shank", "right_foot",
+    "left_thigh", "left_shank", "left_foot"];
+  out.allSilent = dropoutWords(seven.map((s) => sensor(s, 2.0)), { recording: true });
+  out.twoSilent = dropoutWords(seven.map((s, i) => sensor(s, i < 2 ? 2.0 : 0.01)));
+  out.none = dropoutWords(seven.map((s) => sensor(s, 0.01)));
+  out.oneOfOne = dropoutWords([sensor("pelvis", 2.0)]);
+  return out;
+}"""
+
+
+def test_silence_clock_and_dropout_words(live_page, live_server):
+    page = live_page
+    page.goto(live_server.url + "/")
+    r = page.evaluate(CLOCK)
+    assert r["free"] == 1600
+    assert r["stalled"] < 1500, r  # a late timer is not silence
+    assert r["afterQueued"] == 0
+    assert r["overdue"] < 1500, r
+    assert r["beforeOnTime"] < 1500 and r["givenBack"] == 1300, r
+    words = r["allSilent"]["title"] + r["allSilent"]["detail"]
+    assert words.startswith("No data from any sensor: check the receiver and its USB cable.")
+    assert "All 7 sensors" in words and "keeps recording" in words
+    assert "Pelvis" not in words and "dropped out" not in words
+    two = r["twoSilent"]["title"] + r["twoSilent"]["detail"]
+    assert two.startswith("2 sensors dropped out.") and "Pelvis" in two and "Right thigh" in two
+    assert "Left foot" not in two
+    assert r["none"] is None
+    assert r["oneOfOne"]["title"] == "A sensor dropped out. "
