@@ -113,7 +113,25 @@ def live_page(browser, live_server):
     pg.set_default_timeout(30_000)
     pg.watch = PageWatch(pg)
     pg.live_opens = []
-    pg.on("websocket", lambda ws: pg.live_opens.append(ws.url) if LIVE.match(ws.url) else None)
+    pg.row_gaps = []  # holes in the rows the browser received (s), as the network saw them
+
+    def opened(ws):
+        if not LIVE.match(ws.url):
+            return
+        pg.live_opens.append(ws.url)
+        last = [None]
+
+        def frame(payload):
+            if not isinstance(payload, str) or not payload.startswith('{"type":"angles"'):
+                return
+            t = json.loads(payload)["t"]
+            if t and last[0] is not None and t[0] - last[0] > 0.03:
+                pg.row_gaps.append(round(t[0] - last[0], 3))
+            last[0] = t[-1] if t else last[0]
+
+        ws.on("framereceived", frame)
+
+    pg.on("websocket", opened)
     yield pg
     ctx.close()
 
@@ -200,6 +218,8 @@ def test_throttled_page_streams_a_minute_without_alarm_and_reports_a_frozen_serv
             f"\nmessage gaps > 0.3 s: {len(gaps)}, longest {longest_gap:.0f} ms; "
             f"100 ms timer late > 0.3 s: {len(late)}, latest {latest_tick:.0f} ms"
         )
+        drawn_gaps = page.evaluate("() => window.gaitdashLive.stats.gaps")
+        print(f"holes in the rows received: {page.row_gaps}; breaks drawn: {drawn_gaps}")
         assert alarms == [], f"the page cried wolf while data flowed: {alarms}"
         assert len(page.live_opens) == 1, f"the page reconnected: {page.live_opens}"
         # the charts kept moving: over every 10 s the newest point drawn moved on by at least

@@ -20,10 +20,12 @@ import { renderPlacement } from "./session-placement.js";
 import { refreshTrials, renderRecord, showStrides, showTrialTime } from "./session-record.js";
 
 /** This long without any live message and the page says so (and greys the pills): the
- * server sends a status every 0.5 s, so 1.5 s is three missed ones. The silence is the
- * socket's SilenceClock (live.js): judged from message arrival, never from a timer that a
- * busy page fired late. */
-const STALE_MS = 1500;
+ * server sends a status every 0.5 s (and angles about 50 times a second while calibrated),
+ * so 1.2 s is more than two missed statuses. The silence is the socket's SilenceClock
+ * (live.js): judged from message arrival, never from a timer that a busy page fired late,
+ * so the page's own stalls cannot trigger it; what is left of the 2 s within which a frozen
+ * server must be shown is for messages that a busy page handles late (issue 18 §4). */
+const STALE_MS = 1200;
 
 export async function viewSession(root, ctx, { id }) {
   ctx.setTitle(`Session ${id}`);
