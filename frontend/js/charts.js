@@ -164,12 +164,15 @@ function baseLayout(extra = {}) {
  * WebSocket's messages, the timers and the clinician's clicks always get their turn
  * (issue 18 §4). Nothing falls behind: a queue holds one window at most (the newest
  * points; older ones are dropped before they are drawn) and each redraw takes all of it,
- * so a slow computer redraws each plot less often, never later. A fast machine redraws
+ * so a slow computer redraws each plot less often, never later. While `hold()` says so
+ * (the live link has gone quiet, not yet judged silent) nothing is drawn: a frozen server
+ * must be told within 2 s, and drawing would take the thread from the watchdog that tells
+ * it. A fast machine redraws
  * all nine every few frames. chart.stats holds the numbers bench/browser_live.py reads.
  */
 export class LiveChart {
   constructor(container, { sides = ["right", "left"], windowS = 10, rateHz = 100, displayHz = 50,
-    budgetMs = 12, restFactor = 1.5 } = {}) {
+    budgetMs = 12, restFactor = 1.5, hold = null } = {}) {
     this.container = container;
     this.sides = DRAW_ORDER.filter((side) => sides.includes(side));
     this.windowS = windowS;
@@ -185,6 +188,9 @@ export class LiveChart {
     this.maxPoints = Math.round(windowS * rateHz / this.keepEvery);
     this.budgetMs = budgetMs;
     this.restFactor = restFactor;
+    // hold(): true while drawing should wait (the link has gone quiet: the thread is left
+    // to the watchdog, so a frozen server is told at once; the queue is drawn after)
+    this.hold = hold;
     this.restUntil = 0;
     this.plots = {};
     this.queues = {};
@@ -318,7 +324,7 @@ export class LiveChart {
 
   _frame() {
     const start = performance.now();
-    if (start < this.restUntil) {
+    if (start < this.restUntil || (this.hold && this.hold())) {
       this.stats.rested += 1;
       return;
     }

@@ -40,7 +40,7 @@ export function renderRecord(ws) {
       visitDetails(ws),
       importZone(ws.id, () => ws.resync(false)));
     replace(ws.panel, ws.recordPanel);
-    ws.chart = new LiveChart(ws.chartBox, { sides: ["right", "left"], windowS: 10 });
+    ws.chart = new LiveChart(ws.chartBox, { sides: ["right", "left"], windowS: 10, hold: () => ws.holdDrawing() });
     window.gaitdashLive = ws.chart; // read-only numbers for tests and bench/browser_live.py
     const panel = ws.recordPanel;
     ws.chart.init().then(() => {

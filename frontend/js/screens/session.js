@@ -26,6 +26,9 @@ import { refreshTrials, renderRecord, showStrides, showTrialTime } from "./sessi
  * so the page's own stalls cannot trigger it; what is left of the 2 s within which a frozen
  * server must be shown is for messages that a busy page handles late (issue 18 §4). */
 const STALE_MS = 1200;
+/** Messages come about every 20 ms while calibrated: this long without one and the charts
+ * wait (holdDrawing). */
+const QUIET_MS = 250;
 
 export async function viewSession(root, ctx, { id }) {
   ctx.setTitle(`Session ${id}`);
@@ -321,6 +324,14 @@ class Workspace {
       this.renderStrip();
     }
     if (this.stale) this.renderLink(); // the seconds count up
+  }
+
+  /** The live charts wait while the link has gone quiet (no message for QUIET_MS, not yet
+   * judged silent): the page's thread is left to the watchdog, so a frozen server is told
+   * within 2 s even on a slow computer; what was queued is drawn when data comes again or
+   * once the silence is shown. */
+  holdDrawing() {
+    return !this.stale && Boolean(this.socket) && this.socket.silence.sinceMessageMs() > QUIET_MS;
   }
 
   // --- always-visible parts ----------------------------------------------------------------
