@@ -8,6 +8,9 @@ runs again (SIGCONT). All sensors silent at once is one line about the receiver,
 drop-out per sensor; stopping a trial shows no drop-out and breaks no curve.
 
 The server of this module is its own (it is frozen on purpose), with its own account.
+With ``-s`` the streaming test prints its figures (page stalls, redraw costs, how long the
+frozen server took to be shown); ``LIVE_THROTTLE``, ``LIVE_STREAM_S`` and ``LIVE_VIEWPORT``
+(e.g. ``1920x1080``) change its throttling rate, length and window for a measurement.
 """
 
 from __future__ import annotations
