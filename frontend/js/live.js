@@ -110,7 +110,7 @@ export class LiveSocket {
     this.stopped = false;
     this.silence = new SilenceClock();
     this.openedAt = 0;
-    this.timers = { ping: null, retry: null, watchdog: null };
+    this.timers = { ping: null, retry: null, watchdog: null, clock: null };
     this.messages = 0;
     this.abandoned = 0;
   }
@@ -132,13 +132,14 @@ export class LiveSocket {
     }
     this.ws = ws;
     const openedBy = performance.now();
+    // the silence clock ticks for the socket's whole life, between reconnections too
+    if (!this.timers.clock) this.timers.clock = setInterval(() => this.silence.tick(), TICK_MS);
     // A socket is only ever dropped for silence the SilenceClock vouches for: a busy page
     // (its timer late) never closes a healthy socket.
     // (the opening too is timed on a clock of its own that a stalled page does not advance)
     const opening = new SilenceClock({ now: openedBy });
     this.timers.watchdog = setInterval(() => {
       const now = performance.now();
-      this.silence.tick(now);
       if (ws.readyState !== WebSocket.OPEN) {
         opening.tick(now);
         if (opening.silentMs(now) > OPEN_TIMEOUT_MS) this._abandon(ws, "the server did not answer");
@@ -202,6 +203,7 @@ export class LiveSocket {
       if (this.stopped) return;
       if (!alive) {
         this.stopped = true;
+        clearInterval(this.timers.clock);
         this._status({ state: "closed", reason: "this session is no longer live on the server" });
         return;
       }
@@ -219,6 +221,7 @@ export class LiveSocket {
     this.stopped = true;
     this._clearTimers();
     clearTimeout(this.timers.retry);
+    clearInterval(this.timers.clock);
     if (this.ws) {
       try {
         this.ws.close(1000, "page left");
