@@ -9,13 +9,89 @@
 //   {type: "error", detail} and {type: "pong"}
 
 const PING_MS = 10_000;
-/** The server sends a status every 0.5 s: this long without any message means a dead link.
- * The socket is then abandoned, not closed politely: on a hung server or a lost network the
- * close handshake never completes, and waiting for it would never reconnect. */
+/** The server sends a status every 0.5 s and angles about 50 times a second: this long
+ * without any message (judged by SilenceClock, below) means a dead link. The socket is then
+ * abandoned, not closed politely: on a hung server or a lost network the close handshake
+ * never completes, and waiting for it would never reconnect. */
 const SILENCE_MS = 3_000;
 /** A socket that has not opened after this long is abandoned the same way. */
 const OPEN_TIMEOUT_MS = 5_000;
 const MAX_DELAY_MS = 5_000;
+/** The watchdog's timer. */
+const TICK_MS = 100;
+
+/**
+ * How long the server has been silent, judged from message arrival (issue 18 §4).
+ *
+ * `heard()` is called in the socket's onmessage handler. The page's one thread also draws
+ * the charts: while it is busy (a slow or loaded computer), messages wait in the browser's
+ * queue and so does the watchdog's timer. A timer that fires late is therefore no evidence
+ * of silence: the messages that came during the stall are queued behind it. So the clock
+ * counts as silence only the time the page can vouch for:
+ *
+ * - the time since the last message, less how late the watchdog's ticks fired meanwhile
+ *   (and how overdue the next tick is now): a stall of the page adds nothing, and a healthy
+ *   socket's queued messages arrive right after the late tick and end the "silence";
+ * - a stall is given back once the next tick comes on time (at most ON_TIME_MS late) with
+ *   no message in between: the queue was empty, so the stall hid nothing. A frozen server
+ *   is thus seen as soon as the page has drawn what it had, not one stall later.
+ *
+ * When the server is really silent there is soon nothing to draw, the ticks come on time
+ * and the silence is seen as it happens.
+ */
+const ON_TIME_MS = 60;
+
+export class SilenceClock {
+  constructor({ tickMs = TICK_MS, now = performance.now() } = {}) {
+    this.tickMs = tickMs;
+    this.heardAt = now; // the last message (or the start)
+    this.lastTickAt = null;
+    this.stalledMs = 0; // late ticks since the last message, not yet shown to have hidden nothing
+    this.pendingMs = 0; // the last tick's lateness (given back if the next tick is on time)
+    this.stalls = 0; // ticks more than 200 ms late (for tests and benches)
+    this.longestStallMs = 0;
+  }
+
+  /** A message arrived (call from onmessage). */
+  heard(now = performance.now()) {
+    this.heardAt = now;
+    this.stalledMs = 0;
+    this.pendingMs = 0;
+  }
+
+  _lateMs(now) {
+    return this.lastTickAt === null ? 0 : Math.max(0, now - this.lastTickAt - this.tickMs);
+  }
+
+  /** The watchdog's timer fired: note how late (how long the page itself was stalled). */
+  tick(now = performance.now()) {
+    const late = this._lateMs(now);
+    if (late <= ON_TIME_MS) {
+      this.stalledMs -= this.pendingMs; // on time, no message since: the stall hid nothing
+      this.pendingMs = 0;
+    } else {
+      this.pendingMs = Math.min(late, now - this.heardAt);
+      this.stalledMs += this.pendingMs;
+    }
+    if (late > 200) {
+      this.stalls += 1;
+      this.longestStallMs = Math.max(this.longestStallMs, late);
+    }
+    this.lastTickAt = now;
+  }
+
+  /** Milliseconds of silence the page can vouch for: since the last message, less the time
+   * its own thread was stalled (its timer late) in a way that could hide messages. */
+  silentMs(now = performance.now()) {
+    const overdue = Math.min(this._lateMs(now), now - this.heardAt);
+    return Math.max(0, now - this.heardAt - this.stalledMs - overdue);
+  }
+
+  /** Milliseconds since the last message, stalls or not (for "No live data for N s"). */
+  sinceMessageMs(now = performance.now()) {
+    return Math.max(0, now - this.heardAt);
+  }
+}
 
 export class LiveSocket {
   /**
@@ -32,8 +108,9 @@ export class LiveSocket {
     this.ws = null;
     this.attempt = 0;
     this.stopped = false;
-    this.lastMessageAt = 0;
-    this.timers = { ping: null, retry: null, watchdog: null };
+    this.silence = new SilenceClock();
+    this.openedAt = 0;
+    this.timers = { ping: null, retry: null, watchdog: null, clock: null };
     this.messages = 0;
     this.abandoned = 0;
   }
@@ -55,21 +132,29 @@ export class LiveSocket {
     }
     this.ws = ws;
     const openedBy = performance.now();
+    // the silence clock ticks for the socket's whole life, between reconnections too
+    if (!this.timers.clock) this.timers.clock = setInterval(() => this.silence.tick(), TICK_MS);
+    // A socket is only ever dropped for silence the SilenceClock vouches for: a busy page
+    // (its timer late) never closes a healthy socket.
+    // (the opening too is timed on a clock of its own that a stalled page does not advance)
+    const opening = new SilenceClock({ now: openedBy });
     this.timers.watchdog = setInterval(() => {
+      const now = performance.now();
       if (ws.readyState !== WebSocket.OPEN) {
-        if (performance.now() - openedBy > OPEN_TIMEOUT_MS) this._abandon(ws, "the server did not answer");
-      } else if (performance.now() - this.lastMessageAt > SILENCE_MS) {
+        opening.tick(now);
+        if (opening.silentMs(now) > OPEN_TIMEOUT_MS) this._abandon(ws, "the server did not answer");
+      } else if (Math.min(this.silence.silentMs(now), now - this.openedAt) > SILENCE_MS) {
         this._abandon(ws, `no message from the server for ${SILENCE_MS / 1000} s`);
       }
-    }, 250);
+    }, TICK_MS);
     ws.onopen = () => {
       this.attempt = 0;
-      this.lastMessageAt = performance.now();
+      this.openedAt = performance.now();
       this._status({ state: "open" });
       this.timers.ping = setInterval(() => this.send({ type: "ping" }), PING_MS);
     };
     ws.onmessage = (ev) => {
-      this.lastMessageAt = performance.now();
+      this.silence.heard(performance.now()); // arrival, before any work on the message
       this.messages += 1;
       let msg;
       try {
@@ -118,6 +203,7 @@ export class LiveSocket {
       if (this.stopped) return;
       if (!alive) {
         this.stopped = true;
+        clearInterval(this.timers.clock);
         this._status({ state: "closed", reason: "this session is no longer live on the server" });
         return;
       }
@@ -135,6 +221,7 @@ export class LiveSocket {
     this.stopped = true;
     this._clearTimers();
     clearTimeout(this.timers.retry);
+    clearInterval(this.timers.clock);
     if (this.ws) {
       try {
         this.ws.close(1000, "page left");
@@ -169,4 +256,28 @@ export function sensorProblem(s) {
     return `${sensorLabel(s.sensor)} has sent no data for ${age.toFixed(1)} s`;
   }
   return null;
+}
+
+/**
+ * The drop-out banner's words for the sensors' statuses, or null when all is well:
+ * {title, detail}. One sensor or a few: each named, with what to check on a sensor. All of
+ * them at once (more than one sensor): one line about the receiver, since seven batteries
+ * do not run out in the same second; the sensors are not listed one by one.
+ */
+export function dropoutWords(sensors, { recording = false } = {}) {
+  const problems = sensors.map(sensorProblem).filter(Boolean);
+  if (!problems.length) return null;
+  const kept = recording ? " The trial keeps recording; the missing samples are marked as gaps." : "";
+  if (sensors.length > 1 && problems.length === sensors.length) {
+    return {
+      title: "No data from any sensor: check the receiver and its USB cable.",
+      detail: ` All ${sensors.length} sensors went silent at once, which points to the receiver or`
+        + ` the computer it is plugged into, not to the sensors.${kept}`,
+    };
+  }
+  return {
+    title: problems.length === 1 ? "A sensor dropped out. " : `${problems.length} sensors dropped out. `,
+    detail: `${problems.join("; ")}. Check that it is switched on, charged and within range`
+      + `${recording ? "; the trial keeps recording, the missing samples are marked as gaps" : ""}.`,
+  };
 }

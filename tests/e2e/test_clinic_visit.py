@@ -72,14 +72,14 @@ def _walk(page, server, sid, seconds: float) -> None:
 
 
 def _calibrate(page) -> None:
-    page.get_by_role("button", name=re.compile("Start calibration")).click()
+    page.locator("#start-calibration").click()  # "Start calibration" or "Calibrate again"
     expect(page.locator("#accept-calibration")).to_be_visible(timeout=30_000)
     page.get_by_role("button", name="Accept calibration").click()
     expect(page.locator("#start-trial")).to_be_visible(timeout=30_000)
 
 
 def _c3d_events_in_frames(content: bytes, analysis: dict) -> None:
-    ezc3d = pytest.importorskip("ezc3d")
+    import ezc3d
     import tempfile
 
     with tempfile.NamedTemporaryFile(suffix=".c3d") as f:

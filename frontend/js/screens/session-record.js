@@ -49,7 +49,7 @@ export function renderRecord(ws) {
       visitDetails(ws),
       importZone(ws.id, () => ws.resync(false)));
     replace(ws.panel, ws.recordPanel);
-    ws.chart = new LiveChart(ws.chartBox, { sides: ["right", "left"], windowS: 10 });
+    ws.chart = new LiveChart(ws.chartBox, { sides: ["right", "left"], windowS: 10, hold: () => ws.holdDrawing() });
     window.gaitdashLive = ws.chart; // read-only numbers for tests and bench/browser_live.py
     const panel = ws.recordPanel;
     ws.chart.init().then(() => {
@@ -168,6 +168,8 @@ async function startTrial(ws, btn) {
 async function stopTrial(ws, btn) {
   const trialId = ws.engine.trial_id;
   ws.busyTrial = true;
+  ws.stoppingTrial = true; // no drop-out banner while the server stores and analyses it
+  ws.renderStrip();
   text(ws.recordNote, "Stopping and analysing the trial…");
   const ok = await busy(btn, "Analysing…", async () => {
     await api.stopTrial(trialId);
@@ -175,6 +177,9 @@ async function stopTrial(ws, btn) {
     return true;
   }, ws.ctx, "Could not stop the trial");
   ws.busyTrial = false;
-  if (ok) ws.ctx.navigate(`#/sessions/${ws.id}/trials/${trialId}`);
-  else ws.render();
+  if (ok) ws.ctx.navigate(`#/sessions/${ws.id}/trials/${trialId}`); // stopping until we leave
+  else {
+    ws.stoppingTrial = false;
+    ws.render();
+  }
 }
