@@ -222,6 +222,7 @@ def test_a_clinic_visit(page, server, artifacts, tmp_path):
         assert barefoot["parameters"]["left"]["KFE3"]["mean"] == pytest.approx(peak_normal, abs=3.0)
 
         # --- the visit in the browser: marks, conditions side by side ------------------------
+        page.goto(f"{server.url}/#/patients/{pid}")  # away first: the session page again
         page.goto(f"{server.url}/#/sessions/{sid}")
         expect(page.locator("#walks .walk-item")).to_have_count(6, timeout=60_000)
         expect(page.locator(".badge-failed")).to_have_count(0)

@@ -55,7 +55,7 @@ def test_session_pdf_names_the_pooled_walks(two_visits, tmp_path):
     flat = " ".join(text.split())
     assert f"pools the accepted cycles of {data.caption}" in flat
     lines = text.splitlines()
-    row = {k: next(x for x in lines if x.strip().startswith(f"{k} (#")) for k in (1, 2, 3, 4)}
+    row = {k: next(x for x in lines if x.strip().startswith(f"Walk {k} ")) for k in (1, 2, 3, 4)}
     w1 = data.trials[0]
     assert "barefoot" in row[1] and "yes" in row[1]
     assert f"{w1.cycles['right']['used']} / {w1.cycles['right']['rejected']}" in row[1]

@@ -448,7 +448,7 @@ def walks_block(data: SessionData, st, W: float) -> list:
     for w in data.trials:
         rows.append(
             [
-                f"{w.number} (#{w.trial_id})",
+                f"Walk {w.number} (trial id {w.trial_id})",
                 w.label or "–",
                 _started(w, data, zone),
                 f"{w.duration_s:.1f} s",
@@ -460,7 +460,7 @@ def walks_block(data: SessionData, st, W: float) -> list:
     out.append(
         table(
             rows,
-            [16 * mm, 26 * mm, 28 * mm, 17 * mm, 24 * mm, 24 * mm, W - 135 * mm],
+            [22 * mm, 22 * mm, 26 * mm, 17 * mm, 24 * mm, 24 * mm, W - 135 * mm],
             st,
         )
     )
