@@ -374,7 +374,7 @@ def test_trend_one_point_per_session(page, server, visits):
     # the sessions list names the walks by their place in the session and their label
     card = page.locator(".session-card", has_text=f"Session {visits['normal_sid']}")
     expect(card.locator(".trial-item")).to_have_count(3)
-    expect(card).to_contain_text(f"Walk 2 (Trial {t2}) · with orthosis")
+    expect(card).to_contain_text(f"Walk 2 · with orthosis (trial id {t2})")
     n_charts = len(trend["parameters"]) + (1 if trend.get("gps_parameter") else 0)
     expect(page.locator("#trend-charts .js-plotly-plot")).to_have_count(n_charts, timeout=60_000)
     sessions = sorted(

@@ -9,7 +9,7 @@
 import { api, describeError } from "../api.js";
 import { SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
-import { fmtDateTime, trialDuration } from "../format.js";
+import { recordedText, trialDuration } from "../format.js";
 import { analyseAgainButton, busy, confirmDialog, errorBox, linkButton, loading, trialBadge, trialList } from "../widgets.js";
 import { conditionFields } from "../conditions.js";
 import { poolWords } from "./session-results.js";
@@ -115,7 +115,7 @@ function walkRow(sessionId, t, p, ctx, refresh) {
   return h("li", { class: `walk-item${excluded ? " excluded" : ""}`, dataset: { trial: String(t.id) } },
     h("div", { class: "walk-head" }, box,
       h("label", { for: boxId }, `${name} counts in the report`),
-      h("span", { class: "muted" }, `${fmtDateTime(t.started_at)} · `
+      h("span", { class: "muted" }, `${recordedText(t)} · `
         + `${p && typeof p.duration_s === "number" ? `${p.duration_s.toFixed(0)} s` : trialDuration(t)}`),
       trialBadge(t),
       t.state === "recording" ? null : linkButton("Results", `#/sessions/${sessionId}/trials/${t.id}`, "btn btn-small",
