@@ -45,6 +45,13 @@ class Settings(BaseSettings):
     #: run each live session (device, alignment, angles, storage) in a process of its own,
     #: so that several rooms recording at once never starve the API (issue 12 §3)
     session_processes: bool = True
+    #: the most live sessions open at once (``GAITDASH_MAX_LIVE_SESSIONS``); one more is 503.
+    #: Default (None): from this machine's cores and memory,
+    #: :func:`gaitdash.services.capacity.default_max_live_sessions` (issue 22 N8)
+    max_live_sessions: int | None = Field(default=None, ge=1)
+    #: a live session's process that sends nothing at all for this long (seconds; it sends
+    #: its status twice a second) is frozen: it is killed and its walk kept as interrupted
+    session_silence_s: float = Field(default=20.0, gt=0)
     #: the session cookie is always Secure (``serve --https``); it is also Secure on any
     #: request that arrived over HTTPS (TLS here, or X-Forwarded-Proto from a trusted proxy)
     cookie_secure: bool = False
@@ -53,6 +60,15 @@ class Settings(BaseSettings):
     @property
     def resolved_database_url(self) -> str:
         return self.database_url or f"sqlite:///{self.data_dir / 'gaitdash.db'}"
+
+    @property
+    def live_session_cap(self) -> int:
+        """``max_live_sessions``, or the default computed for this machine."""
+        if self.max_live_sessions is not None:
+            return self.max_live_sessions
+        from .services.capacity import default_max_live_sessions
+
+        return default_max_live_sessions()
 
     @property
     def spill_dir(self) -> Path:

@@ -109,3 +109,44 @@ class Server:
         if self._log is not None:
             self._log.close()
             self._log = None
+
+
+def session_processes(server_pid: int) -> set[int]:
+    """The PIDs of a server's live session processes: its ``multiprocessing`` children
+    (spawned with ``spawn_main``), not its resource tracker. Zombies are left out."""
+    out = subprocess.run(
+        ["ps", "-ww", "--ppid", str(server_pid), "-o", "pid=,stat=,args="],
+        capture_output=True,
+        text=True,
+    ).stdout
+    pids = set()
+    for line in out.splitlines():
+        pid, stat, args = line.split(None, 2)
+        if "spawn_main" in args and "resource_tracker" not in args and not stat.startswith("Z"):
+            pids.add(int(pid))
+    return pids
+
+
+def new_session_process(server_pid: int, before: set[int], timeout: float = 10.0) -> int:
+    """The one session process of ``server_pid`` that is not in ``before`` (a session was
+    just opened)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        new = session_processes(server_pid) - before
+        if len(new) == 1:
+            return new.pop()
+        time.sleep(0.1)
+    raise AssertionError(f"no single new session process: {session_processes(server_pid)}")
+
+
+def wait_no_session_processes(server_pid: int, timeout: float = 15.0) -> None:
+    """Fail unless every session process of ``server_pid`` is gone within ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while (left := session_processes(server_pid)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not left, f"session processes still running: {left}"
+
+
+def oom_score_adj(pid: int) -> int:
+    with open(f"/proc/{pid}/oom_score_adj") as f:
+        return int(f.read())

@@ -52,6 +52,7 @@ class AppState:
     signer: TokenSigner
     limiter: LoginLimiter
     sessions: dict = field(default_factory=dict)  #: session id -> SessionEngine
+    opening: int = 0  #: sessions being opened (counted against ``max_live_sessions``)
 
 
 def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
@@ -90,6 +91,7 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
         from ..services.security import dummy_password_hash
 
         dummy_password_hash()  # computed once now, so that no login pays for it
+        log.info("at most %d live sessions (max_live_sessions)", settings.live_session_cap)
         engine = make_engine(settings.resolved_database_url)
         app.state.gaitdash = AppState(
             settings=settings,

@@ -70,3 +70,16 @@ class AnalysisFailed(ServiceError):
     def __init__(self, words: str):
         super().__init__(f"this walk could not be analysed: {words}")
         self.words = words
+
+
+class SessionNotAnswering(ServiceError):
+    """A live session's own process did not answer a command within its bound (frozen or
+    overloaded); the samples it stored so far are kept (issue 22 N7)."""
+
+    status, kind = 503, "session_not_answering"
+
+
+class TooManySessions(ServiceError):
+    """As many live sessions are open as this server takes (``max_live_sessions``)."""
+
+    status, kind = 503, "too_many_sessions"

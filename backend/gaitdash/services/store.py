@@ -253,6 +253,42 @@ class SessionStore:
                     entity_id=trial_id,
                 )
 
+    def interrupt_trial(self, trial_id: int, session_id: int, reason: str) -> dict | None:
+        """The session's process ended while ``trial_id`` recorded (killed, crashed, or
+        frozen and killed: issue 22 N6/N7): merge its spill file (chunks the database had
+        refused), mark it interrupted, audit ``trial.interrupted`` with ``reason`` and what
+        is kept, and mark the session closed. None when the trial was no longer recording
+        (the process had stored it). Raises while the database refuses (nothing changed)."""
+        from .trial_writer import recover_spilled_trial
+
+        merged = 0
+        if self.spill_dir is not None:
+            merged = recover_spilled_trial(self, self.spill_dir, trial_id)
+        with unit_of_work(self.factory) as s:
+            repo = TrialRepo(s)
+            trial = repo.require(trial_id)
+            if not repo.interrupt(trial_id):
+                return None
+            s.expire(trial)
+            kept_s = trial.n_samples / float(trial.sample_rate_hz or 100.0)
+            out = {
+                "reason": reason,
+                "n_samples": int(trial.n_samples),
+                "kept_s": round(kept_s, 2),
+                "spilled_chunks_merged": merged,
+                "session_id": session_id,
+            }
+            AuditRepo(s).append(
+                "trial.interrupted",
+                user_id=self.user_id,
+                username=self.username,
+                entity="trial",
+                entity_id=trial_id,
+                detail=out,
+            )
+            SessionRepo(s).update(session_id, state="closed")
+            return out
+
     def finish_trial(self, trial_id: int) -> None:
         """Stop the trial, then analyse it and store the analysis."""
         self.stop_trial(trial_id)

@@ -260,31 +260,46 @@ def recover_spilled(store, spill_dir: Path) -> dict[int, int]:
     merged: dict[int, int] = {}
     for path in sorted(Path(spill_dir).glob("trial-*.chunks")):
         try:
-            found = read_spill_file(path)
-            n = 0
-            for trial_id, _sensors, chunk in found.records:
-                n += store.append_trial_chunk(trial_id, chunk.seq, chunk)
-                merged[trial_id] = n
-            if found.damaged:
-                data = path.read_bytes()
-                keep = path.with_name(path.name + ".damaged")
-                with open(keep, "ab") as f:
-                    for at, size, _ in found.damaged:
-                        f.write(data[at : at + size])
-                    f.flush()
-                    os.fsync(f.fileno())
-                lost = [x for _, _, x in found.damaged]
-                log.warning(
-                    "%s: %d damaged record(s) could not be merged (%s samples); their bytes "
-                    "are kept in %s",
-                    path,
-                    len(lost),
-                    "unknown" if None in lost else sum(x for x in lost if x is not None),
-                    keep,
-                )
-            path.unlink()
+            merged.update(_merge_spill_file(store, path))
         except Exception:
             log.exception("could not merge the spilled samples in %s; kept for later", path)
+    return merged
+
+
+def recover_spilled_trial(store, spill_dir: Path, trial_id: int) -> int:
+    """Merge one trial's spill file (its session's process ended while the database refused
+    its samples: issue 22 N6), as :func:`recover_spilled` does at start-up; the chunks
+    merged (0 without a file). Raises when the database still refuses: the file is kept."""
+    path = spill_path(spill_dir, trial_id)
+    if not path.exists():
+        return 0
+    return _merge_spill_file(store, path).get(trial_id, 0)
+
+
+def _merge_spill_file(store, path: Path) -> dict[int, int]:
+    merged: dict[int, int] = {}
+    found = read_spill_file(path)
+    n = 0
+    for trial_id, _sensors, chunk in found.records:
+        n += store.append_trial_chunk(trial_id, chunk.seq, chunk)
+        merged[trial_id] = n
+    if found.damaged:
+        data = path.read_bytes()
+        keep = path.with_name(path.name + ".damaged")
+        with open(keep, "ab") as f:
+            for at, size, _ in found.damaged:
+                f.write(data[at : at + size])
+            f.flush()
+            os.fsync(f.fileno())
+        lost = [x for _, _, x in found.damaged]
+        log.warning(
+            "%s: %d damaged record(s) could not be merged (%s samples); their bytes are kept in %s",
+            path,
+            len(lost),
+            "unknown" if None in lost else sum(x for x in lost if x is not None),
+            keep,
+        )
+    path.unlink()
     return merged
 
 

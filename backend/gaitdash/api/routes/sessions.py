@@ -24,7 +24,14 @@ from ...services.analysis import (
     read_uploaded_recording,
     stored_sensor_map,
 )
-from ...services.errors import AnalysisFailed, Conflict, Forbidden, InvalidInput, NotFound
+from ...services.errors import (
+    AnalysisFailed,
+    Conflict,
+    Forbidden,
+    InvalidInput,
+    NotFound,
+    TooManySessions,
+)
 from ...services.reports.exports import trial_export_recording_csv
 from ...services.session_process import open_session
 from ...services.store import SessionStore
@@ -55,6 +62,12 @@ def _engine(request_or_ws, session_id: int) -> SessionEngine:
     return eng
 
 
+def live_sessions(st) -> int:
+    """Sessions that count against ``max_live_sessions``: open, their process running (one
+    that died or was closed does not count), and the ones being opened."""
+    return st.opening + sum(1 for eng in st.sessions.values() if getattr(eng, "alive", True))
+
+
 @router.get("/devices")
 def devices(user: LoggedInUser) -> dict:
     """Available drivers and the serial ports this machine sees."""
@@ -66,6 +79,20 @@ async def create_session(
     request: Request, patient_id: int, body: SessionIn, user: LoggedInUser
 ) -> dict:
     st = state(request)
+    # the cap first: a refused session leaves no row and no process (issue 22 N8)
+    n_live, cap = live_sessions(st), st.settings.live_session_cap
+    if n_live >= cap:
+        raise TooManySessions(
+            f"{n_live} live sessions are open, the most this server takes: close one first"
+        )
+    st.opening += 1
+    try:
+        return await _create_session(request, st, patient_id, body, user)
+    finally:
+        st.opening -= 1
+
+
+async def _create_session(request: Request, st, patient_id: int, body: SessionIn, user) -> dict:
     options = body.device.model_dump()
     driver = options.pop("driver")
     options = server_device_options(st.settings, driver, options)  # replay: by name only
@@ -351,6 +378,9 @@ def _trial_session(request: Request, trial_id: int) -> int:
 async def stop_trial(request: Request, trial_id: int, user: LoggedInUser) -> dict:
     session_id = await asyncio.to_thread(_trial_session, request, trial_id)
     eng = _engine(request, session_id)
+    if eng.trial_id == trial_id and not getattr(eng, "alive", True):
+        # its process ended (killed, crashed, frozen): the walk is kept, say how (N6)
+        raise Conflict(f"trial {trial_id} is no longer recording: {eng.detail}")
     if eng.trial_id != trial_id or eng.state != "recording":
         raise Conflict(f"trial {trial_id} is not recording")
     await eng.stop_trial()

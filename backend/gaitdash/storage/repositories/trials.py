@@ -176,6 +176,18 @@ class TrialRepo(_Repo):
     def chunk_count(self, trial_id: int) -> int:
         return self._chunks.count(trial_id)
 
+    def interrupt(self, trial_id: int) -> bool:
+        """Mark one trial still 'recording' as 'interrupted' (its session's process ended
+        while it recorded); its committed samples stay. False when it was not recording.
+        ``stopped_at`` stays empty, as at start-up."""
+        result = self.session.execute(
+            update(Trial)
+            .where(and_(Trial.id == trial_id, Trial.state == "recording"))
+            .values(state="interrupted")
+            .execution_options(synchronize_session=False)
+        )
+        return bool(getattr(result, "rowcount", 0))  # a CursorResult: rows changed
+
     def mark_interrupted_on_startup(self) -> list[int]:
         """Trials still 'recording' (the server stopped while recording) become 'interrupted';
         their committed samples stay. Call once at start-up, before any recording begins.

@@ -1,0 +1,90 @@
+"""How many live sessions this machine takes (issue 22 N8).
+
+Each live session runs in a process of its own (:mod:`.session_process`), with its own
+Python, numpy, scipy, device, aligners and trial writer. Without a cap, 22 idle sessions in
+a 2 GiB cgroup brought the OOM killer, which took the API process and every room with it.
+The cap is ``Settings.max_live_sessions`` (``GAITDASH_MAX_LIVE_SESSIONS``); by default
+:func:`default_max_live_sessions`.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+#: resident memory of one session process: an idle simulator session measured 2026-12-22 on
+#: the 2-core development machine (VmRSS of the child, ``/proc/<pid>/status``) while it
+#: streamed calibrated, and the same child after 60 s of recording
+SESSION_RSS_BYTES = 140 * 1024 * 1024
+
+
+def cores() -> int:
+    """CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def memory_bytes() -> int:
+    """The memory this server may use: the machine's (``MemTotal``), or its cgroup's limit
+    (``memory.max``, v2; ``memory.limit_in_bytes``, v1) when that is lower."""
+    total = _meminfo_total()
+    for limit in _cgroup_limits():
+        total = min(total, limit)
+    return total
+
+
+def _meminfo_total() -> int:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemTotal:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 4 * 1024**3  # unknown: assume a small machine
+
+
+def _cgroup_limits() -> list[int]:
+    out: list[int] = []
+    try:
+        lines = Path("/proc/self/cgroup").read_text().splitlines()
+    except OSError:
+        return out
+    for line in lines:
+        parts = line.split(":", 2)
+        if len(parts) != 3:
+            continue
+        rel = parts[2].lstrip("/")
+        # the path as listed, and the mount's root (a container sees its own cgroup there)
+        if parts[0] == "0":  # cgroup v2
+            base, name = Path("/sys/fs/cgroup"), "memory.max"
+        elif "memory" in parts[1].split(","):
+            base, name = Path("/sys/fs/cgroup/memory"), "memory.limit_in_bytes"
+        else:
+            continue
+        candidates = [base / rel / name, base / name]
+        for path in candidates:
+            try:
+                text = path.read_text().strip()
+            except OSError:
+                continue
+            if text.isdigit() and int(text) < 2**60:  # "max", or v1's "unlimited" figure
+                out.append(int(text))
+    return out
+
+
+def default_max_live_sessions(n_cores: int | None = None, memory: int | None = None) -> int:
+    """``min(2 x cores + 2, memory / (2 x SESSION_RSS_BYTES))``, at least 1.
+
+    - **Cores.** A room recording at 7 x 100 Hz takes about a third of a core in its process
+      (``bench/clinic.py``: 5 rooms on 2 cores kept every sample with the machine otherwise
+      idle); 2 per core plus 2 leaves room for rooms that are open but idle.
+    - **Memory.** Sessions may take at most half the memory at their measured size: the rest
+      is for the API, the database's cache, and analyses and reports, which peak at a few
+      hundred MB each. A 2 GiB cgroup: min(6, 7) = 6 on 2 cores, where 22 sessions brought the
+      OOM killer; a 1 GiB one: 3.
+    """
+    n_cores = cores() if n_cores is None else n_cores
+    memory = memory_bytes() if memory is None else memory
+    return max(1, min(2 * n_cores + 2, memory // (2 * SESSION_RSS_BYTES)))
