@@ -164,6 +164,44 @@ def test_kill_9_of_a_recording_session_process(server):
         wait_no_session_processes(server.proc.pid)
 
 
+def test_kill_9_while_the_database_is_locked_merges_the_spill_file(server):
+    """N6 with a storage problem: the database is locked by another program, the session's
+    process spills its chunks beside it and is killed; once the lock goes, the API merges
+    that trial's spill file and keeps the whole walk as interrupted, without a restart."""
+    c = httpx.Client(base_url=server.url, timeout=60)
+    h, _ = _login(c)
+    pid = c.post("/api/patients", json={"name": "Spilled"}, headers=h).json()["id"]
+    sid, child = _open(c, h, pid, server.proc.pid)
+    try:
+        tid = _record(c, h, sid)
+        t_start = time.monotonic()
+        time.sleep(2)
+        locker = sqlite3.connect(server.data_dir / "gaitdash.db", timeout=30, isolation_level=None)
+        locker.execute("BEGIN EXCLUSIVE")
+        try:
+            time.sleep(9)  # past the 5 s busy timeout: the chunks go to the spill file
+            spill = server.data_dir / "spill" / f"trial-{tid}.chunks"
+            assert spill.exists()
+            os.kill(child, signal.SIGKILL)
+            recorded_s = time.monotonic() - t_start
+            time.sleep(1)
+        finally:
+            locker.execute("ROLLBACK")
+            locker.close()
+        t_free = time.monotonic()
+        st, trial, seen = _wait_interrupted(c, h, sid, tid, t_free + 8.0)
+        print(f"N6 spill: the walk kept {seen - t_free:.2f} s after the lock went")
+        assert not spill.exists()  # merged, then removed
+        assert (recorded_s - 2.5) * RATE_HZ <= trial["n_samples"] <= (recorded_s + 0.5) * RATE_HZ
+        [entry] = _audit(server.data_dir, "trial.interrupted")
+        assert entry["spilled_chunks_merged"] >= 5, entry
+        assert "the walk is kept up to" in st["live"]["detail"]
+        assert st["live"]["storage"] is None  # no "do not close the server" left behind
+    finally:
+        _close_all(c, h, [sid])
+        wait_no_session_processes(server.proc.pid)
+
+
 def test_frozen_session_process(server):
     """N7: Stop answers within its bound whatever the child does; a child silent for 20 s is
     killed and its walk kept as interrupted."""

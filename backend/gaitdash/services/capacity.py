@@ -12,9 +12,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-#: resident memory of one session process: an idle simulator session measured 2026-12-22 on
-#: the 2-core development machine (VmRSS of the child, ``/proc/<pid>/status``) while it
-#: streamed calibrated, and the same child after 60 s of recording
+#: resident memory of one session process, rounded up from ``bench/session_memory.py``
+#: (2026-12-22, the 2-core development machine; VmRSS of the child, ``/proc/<pid>/status``):
+#: idle simulator session 109 MB, calibrated 113 MB, after 60 s of recording 119 MB, after
+#: its Stop and analysis 135 MB (the API process: 138 MB). RSS counts the shared libraries
+#: (numpy, scipy) in every process, so this overstates what each one adds
 SESSION_RSS_BYTES = 140 * 1024 * 1024
 
 

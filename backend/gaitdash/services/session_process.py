@@ -532,7 +532,13 @@ class SessionProcess:
             detail = f"{reason}; start a new session to go on"
         if not closing or kept is not None:
             log.warning("session %s: %s", self.session_id, detail)
-        self._snap.update(state="closed", detail=detail)
+        # nothing of the process goes on: no storage problem to wait for, no live strides
+        sensors = [
+            {**x, "connected": False, "message": "the acquisition process stopped"}
+            for x in self._snap.get("sensors") or []
+        ]
+        self._snap.update(state="closed", detail=detail, storage=None, strides=None)
+        self._snap["sensors"] = sensors
         self.hub.publish(live.state_message("closed", detail, self._snap["trial_id"], None))
 
     def _end_words(self) -> str:

@@ -260,7 +260,7 @@ def recover_spilled(store, spill_dir: Path) -> dict[int, int]:
     merged: dict[int, int] = {}
     for path in sorted(Path(spill_dir).glob("trial-*.chunks")):
         try:
-            merged.update(_merge_spill_file(store, path))
+            _merge_spill_file(store, path, merged)
         except Exception:
             log.exception("could not merge the spilled samples in %s; kept for later", path)
     return merged
@@ -273,11 +273,12 @@ def recover_spilled_trial(store, spill_dir: Path, trial_id: int) -> int:
     path = spill_path(spill_dir, trial_id)
     if not path.exists():
         return 0
-    return _merge_spill_file(store, path).get(trial_id, 0)
+    return _merge_spill_file(store, path, {}).get(trial_id, 0)
 
 
-def _merge_spill_file(store, path: Path) -> dict[int, int]:
-    merged: dict[int, int] = {}
+def _merge_spill_file(store, path: Path, merged: dict[int, int]) -> dict[int, int]:
+    """Merge one spill file; ``merged`` ({trial_id: chunks}) is filled as chunks commit, so
+    it tells what went in also when the merge fails part-way."""
     found = read_spill_file(path)
     n = 0
     for trial_id, _sensors, chunk in found.records:
