@@ -294,7 +294,8 @@ class Workspace {
       if (m.state === "recording" && prev.state !== "recording") this.step = 2;
       this.setTrialStart(m.state === "recording" ? m.trial_started_at : null, m.server_time);
       if (m.state === "closed") {
-        this.link = { state: "closed" };
+        // a session process that stopped says why and what was kept (issue 22 N6)
+        this.link = m.detail && m.detail !== "closed" ? { state: "closed", reason: m.detail } : { state: "closed" };
         this.renderLink();
       }
       this.render();
