@@ -246,6 +246,47 @@ def test_frozen_session_process(server):
         wait_no_session_processes(server.proc.pid)
 
 
+def test_every_command_to_a_frozen_process_answers_in_time(server):
+    """N7: calibrate answers 503 within its 10 s bound, close within 15 s (then the frozen
+    process is killed, and a walk it had not stored is kept as interrupted)."""
+    c = httpx.Client(base_url=server.url, timeout=60)
+    h, _ = _login(c)
+    pid = c.post("/api/patients", json={"name": "Frozen twice"}, headers=h).json()["id"]
+    sid1, child1 = _open(c, h, pid, server.proc.pid)
+    sid2, child2 = _open(c, h, pid, server.proc.pid)
+    try:
+        tid = _record(c, h, sid1)
+        time.sleep(4)
+        os.kill(child1, signal.SIGSTOP)
+        os.kill(child2, signal.SIGSTOP)
+
+        t0 = time.monotonic()
+        r = c.post(f"/api/sessions/{sid2}/calibration", headers=h)
+        waited = time.monotonic() - t0
+        print(f"N7: calibrate answered {r.status_code} in {waited:.1f} s (bound 10 s)")
+        assert r.status_code == 503 and r.json()["error"] == "session_not_answering", r.text
+        assert "the calibration got no reply within 10 s" in r.json()["detail"]
+        assert 9.0 <= waited <= 13.0
+
+        t0 = time.monotonic()
+        r = c.post(f"/api/sessions/{sid1}/close", headers=h)
+        waited = time.monotonic() - t0
+        print(f"N7: close of a frozen recording session answered in {waited:.1f} s (bound 15 s)")
+        assert r.status_code == 200, r.text
+        assert 14.0 <= waited <= 19.0
+        assert _gone(child1)
+        _, trial = _trial(c, h, sid1, tid)
+        assert trial["state"] == "interrupted" and trial["n_samples"] >= 2 * RATE_HZ
+        [entry] = _audit(server.data_dir, "trial.interrupted")
+        assert "closed before" in entry["reason"], entry
+    finally:
+        for child in (child1, child2):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(child, signal.SIGCONT)
+        _close_all(c, h, [sid1, sid2])
+        wait_no_session_processes(server.proc.pid)
+
+
 def test_live_session_cap_and_oom_score(tmp_path):
     """N8: at most GAITDASH_MAX_LIVE_SESSIONS live sessions, the next one 503 in words;
     every session process volunteers to the OOM killer first."""
