@@ -79,8 +79,9 @@ def _calibrate(page) -> None:
 
 
 def _c3d_events_in_frames(content: bytes, analysis: dict) -> None:
-    import ezc3d
     import tempfile
+
+    import ezc3d
 
     with tempfile.NamedTemporaryFile(suffix=".c3d") as f:
         f.write(content)
