@@ -14,13 +14,15 @@ from .base import _aware, _choice, _Repo, _text
 
 
 class UserRepo(_Repo):
-    """Clinic users. Usernames are stored stripped and lower-case (lookups normalise too)."""
+    """Clinic users. Usernames are stored stripped and casefolded (lookups normalise too), so
+    "Straße" and "STRASSE" are one account that can log in (issue 22 N19: lower() at
+    creation and casefold() at login made "Straße" an account nobody could log in to)."""
 
     @staticmethod
     def normalise_username(username: str) -> str:
         name = _text(username, "username", max_len=limits.USERNAME, required=True)
         assert name is not None
-        return name.lower()
+        return name.casefold()
 
     def create(
         self,
