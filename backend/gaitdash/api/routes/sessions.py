@@ -612,6 +612,12 @@ async def import_trial(
     return out
 
 
+#: how often (s) an open live view checks that its login still holds
+LIVE_RECHECK_S = 3.0
+#: the longest message a viewer may send on the live socket (characters)
+LIVE_MESSAGE_CHARS = 4096
+
+
 @router.websocket("/sessions/{session_id}/live")
 async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
     """Live angles, sensor status and state changes; token as ``?token=`` or the cookie."""
@@ -654,17 +660,40 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
         while True:
             await ws.send_text(await viewer.queue.get())  # JSON text, serialised once
 
+    async def still_logged_in():
+        """Every few seconds: the token still holds (a logout or a disabled account ends
+        the live view too, issue 22 N12)."""
+        while True:
+            await asyncio.sleep(LIVE_RECHECK_S)
+            try:
+                await asyncio.to_thread(authenticate, ws, tok, False, "GET")
+            except Exception:
+                await ws.close(code=4401, reason="logged out: log in again to watch")
+                return
+
     sender = asyncio.create_task(pump())
+    checker = asyncio.create_task(still_logged_in())
     try:
         while True:
-            text = await ws.receive_text()
+            msg = await ws.receive()
+            if msg["type"] == "websocket.disconnect":
+                break
+            text = msg.get("text")
+            if text is None:  # a binary frame: said in words, never a traceback (N15)
+                await ws.send_json(live.error_message("send JSON text, not binary messages"))
+                continue
+            if len(text) > LIVE_MESSAGE_CHARS:
+                await ws.send_json(live.error_message("message too long"))
+                continue
             try:
                 live.parse_client_message(json.loads(text))
                 await ws.send_json({"type": "pong"})
-            except (ValueError, json.JSONDecodeError) as exc:
-                await ws.send_json(live.error_message(str(exc)))
-    except WebSocketDisconnect:
+            except (ValueError, RecursionError) as exc:  # JSONDecodeError is a ValueError
+                why = "nested too deeply" if isinstance(exc, RecursionError) else str(exc)
+                await ws.send_json(live.error_message(why))
+    except (WebSocketDisconnect, RuntimeError):  # RuntimeError: closed by the check above
         pass
     finally:
         sender.cancel()
+        checker.cancel()
         eng.hub.unsubscribe(viewer)
