@@ -207,7 +207,7 @@ def test_decision_guards_and_a_second_tab(page, context, server):
     walk = f"Walk {next(t['number'] for t in trials if t['id'] == tid)}"
     # the second tab: the trial in its list, and recording there too
     expect(tab2.locator(".session-trials .trial-item")).to_have_count(1, timeout=10_000)
-    expect(tab2.locator(".session-trials")).to_contain_text(f"Trial {tid}")
+    expect(tab2.locator(".session-trials")).to_contain_text(f"Walk 1 (trial id {tid})")
     expect(tab2.locator(".session-trials")).to_contain_text("Recording")
     expect(tab2.get_by_role("button", name="Stop trial")).to_be_visible()
 

@@ -192,13 +192,14 @@ def test_stored_walk_exports_count_from_the_walk(tmp_path, gap_s):
     hs = np.array(want[("Right", "Foot Strike")])
     true = walk.events["right"]["heel_strike"] - 5.0
     assert np.median(np.min(np.abs(hs[:, None] - true[None, :]), axis=1)) < 0.04
-    # angles.csv: time 0 at the walk's first sample, the calibration before it negative
+    # angles.csv: the walk's angles (the analysis is of the walk alone), time 0 at its first
+    # sample, the session clock beside it
     _, head, rows = _csv(z, "angles.csv")
     assert head[:2] == ["time_s", "session_time_s"]
     t = np.array([float(r[0]) for r in rows])
     ts = np.array([float(r[1]) for r in rows])
-    assert t[t >= 0][0] == pytest.approx(0.0, abs=1e-9)
-    assert t[0] == pytest.approx(-(5.01 + gap_s) + 0.0, abs=0.02)
+    assert t[0] == pytest.approx(0.0, abs=1e-9)
+    assert t[-1] == pytest.approx(WALK_S - 0.01, abs=0.02)
     np.testing.assert_allclose(ts - t, 5.01 + gap_s, atol=2e-6)
     # cycles.csv: the same clock as events.csv
     _, head, rows = _csv(z, "cycles.csv")
@@ -224,9 +225,10 @@ def test_walk_time_columns_whatever_the_analysis_counts_from():
 
 
 def test_the_exports_find_the_analysis_clock_either_way(tmp_path):
-    """The analysis counts from the calibration's first sample today and will count from the
-    walk's first one (issue 18 §1): the exports tell which from the analysis's own times, so
-    the walk starts at 0 in both and the session clock is the stored one."""
+    """The analysis counts from the walk's first sample (issue 18 §1); the exports find that
+    clock from the analysis's own times, and an analysis that counted from the calibration's
+    first sample (as before) would be told apart: the walk starts at 0 and the session clock
+    is the stored one in both."""
     from gaitdash.services.reports.exports import _load_trial
 
     b, tid, _ = _stored_walk(tmp_path, 30.0)
@@ -234,15 +236,14 @@ def test_the_exports_find_the_analysis_clock_either_way(tmp_path):
     result = st.analysed()[2]
     tc0, tt0 = float(st.cal_samples[0][0]), float(st.trial_samples[0][0])
     assert tt0 == pytest.approx(35.01)
-    today = np.asarray(result.time_s)
-    assert st.analysis_origin_s(today) == tc0
-    assert st.walk_start_in_analysis_s(today) == pytest.approx(tt0 - tc0)
-    # the same samples counted from the walk's first one (the calibration's rows left out)
-    walk_only = today[today >= tt0 - tc0 - 1e-9] - (tt0 - tc0)
-    assert st.analysis_origin_s(walk_only) == tt0
-    assert st.walk_start_in_analysis_s(walk_only) == 0.0
-    for t in (today, walk_only):
+    now = np.asarray(result.time_s)
+    assert now[0] == pytest.approx(0.0, abs=1e-9)
+    assert st.analysis_origin_s(now) == tt0
+    assert st.walk_start_in_analysis_s(now) == 0.0
+    before = now + (tt0 - tc0)  # the same samples on the calibration's clock
+    assert st.analysis_origin_s(before) == tc0
+    assert st.walk_start_in_analysis_s(before) == pytest.approx(tt0 - tc0)
+    for t in (now, before):
         cols = walk_time_columns(t, st.walk_start_in_analysis_s(t), st.analysis_origin_s(t))
-        walk = cols["time_s"] >= -1e-9
-        assert cols["time_s"][walk][0] == pytest.approx(0.0, abs=1e-9)
-        assert cols["session_time_s"][walk][0] == pytest.approx(tt0)
+        assert cols["time_s"][0] == pytest.approx(0.0, abs=1e-9)
+        assert cols["session_time_s"][0] == pytest.approx(tt0)

@@ -28,7 +28,9 @@ def test_turn_cycles_are_a_choice(tmp_path):
             ).json()["id"]
         before = c.get(f"/api/trials/{tid}/analysis", headers=h).json()
         (turn,) = before["turns"]
-        assert turn["angle_deg"] < -100 and 15.0 < turn["start_s"] < 16.6
+        # at 16 s on the file's clock, whose first 5 s are the calibration: 11 s on the
+        # walk's (time 0 = the walk's first sample)
+        assert turn["angle_deg"] < -100 and 10.0 < turn["start_s"] < 11.6
         right = before["sides"]["right"]
         assert len(right["heel_strike_times_s"]) == right["heel_strikes"]
         cycles = right["cycle_list"]

@@ -49,6 +49,10 @@ def _walk(c, h, sid, simulation: dict | None) -> tuple[dict, dict]:
     assert r.status_code == 200, r.text
     a = c.get(f"/api/trials/{started['id']}/analysis", headers=h)
     assert a.status_code == 200, a.text
+    # the walker comes to rest (1.5 s) before the next walk's settings apply: a walk started
+    # sooner begins with the end of this one (a fast machine answered the analysis sooner,
+    # and the walk after the swapped one began with swapped strides)
+    time.sleep(2.0)
     return started, a.json()
 
 

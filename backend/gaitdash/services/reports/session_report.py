@@ -437,6 +437,7 @@ def walks_block(data: SessionData, st, W: float) -> list:
     rows = [
         [
             "Walk",
+            "Trial id",
             "Label",
             "Started",
             "Duration",
@@ -448,7 +449,8 @@ def walks_block(data: SessionData, st, W: float) -> list:
     for w in data.trials:
         rows.append(
             [
-                f"Walk {w.number} (trial id {w.trial_id})",
+                f"Walk {w.number}",
+                str(w.trial_id),
                 w.label or "–",
                 _started(w, data, zone),
                 f"{w.duration_s:.1f} s",
@@ -460,7 +462,7 @@ def walks_block(data: SessionData, st, W: float) -> list:
     out.append(
         table(
             rows,
-            [22 * mm, 22 * mm, 26 * mm, 17 * mm, 24 * mm, 24 * mm, W - 135 * mm],
+            [14 * mm, 11 * mm, 22 * mm, 26 * mm, 16 * mm, 23 * mm, 23 * mm, W - 135 * mm],
             st,
         )
     )
