@@ -27,6 +27,8 @@ log = logging.getLogger("alembic.runtime.migration")
 
 
 def upgrade() -> None:
+    if op.get_context().as_sql:  # offline SQL script: no rows to read; casefold is Python's
+        return
     conn = op.get_bind()
     users = sa.table("users", sa.column("id", sa.Integer), sa.column("username", sa.String))
     rows = conn.execute(sa.select(users.c.id, users.c.username)).all()
