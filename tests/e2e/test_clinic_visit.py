@@ -72,8 +72,19 @@ def _walk(page, server, sid, seconds: float) -> None:
 
 
 def _calibrate(page) -> None:
+    """Calibrate and accept; a calibration the check refuses (the simulated walker was
+    still coming to rest after the last walk: "moved 4.1° RMS") is repeated, as a
+    clinician repeats it when the patient moved, up to three times."""
     page.locator("#start-calibration").click()  # "Start calibration" or "Calibrate again"
-    expect(page.locator("#accept-calibration")).to_be_visible(timeout=30_000)
+    accept = page.locator("#accept-calibration")
+    again = page.get_by_role("button", name="Try again")
+    for _ in range(3):
+        expect(accept.or_(again)).to_be_visible(timeout=30_000)
+        if accept.is_visible():
+            break
+        page.wait_for_timeout(2000)  # let the walker stand still
+        again.click()
+    expect(accept).to_be_visible(timeout=30_000)
     page.get_by_role("button", name="Accept calibration").click()
     expect(page.locator("#start-trial")).to_be_visible(timeout=30_000)
 
