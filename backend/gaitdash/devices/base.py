@@ -249,6 +249,16 @@ class Device(ABC):
     def status(self) -> list[SensorStatus]:
         """The status of every sensor, in :attr:`sensors` order."""
 
+    @property
+    def sampling_rate_hz(self) -> float:
+        """Samples per second per sensor, as the device or its file states it: the grid the
+        session aligns and stores on. Drivers without a ``sample_rate_hz`` option override
+        this; there is no assumed rate."""
+        rate = self.options.get("sample_rate_hz")
+        if not rate:
+            raise DeviceConfigError(f"the {self.NAME} driver does not state its sampling rate")
+        return float(rate)
+
     def describe(self) -> dict:
         """Driver name, options and ports, for the UI and the session record."""
         return {

@@ -363,6 +363,17 @@ class ReplayDevice(_TimedSource):
     def duration_s(self) -> float:
         return self._period
 
+    @property
+    def sampling_rate_hz(self) -> float:
+        """The recording's own rate (Hz): the one its header states, else its median
+        sample interval's."""
+        stated = self._rec.metadata.get("sample_rate_hz")
+        try:
+            rate = float(stated) if stated else float("nan")
+        except ValueError:
+            rate = float("nan")
+        return rate if np.isfinite(rate) and rate > 0 else float(self._rec.sample_rate_hz)
+
     def describe(self) -> dict:
         d = super().describe()
         d["recording"] = {

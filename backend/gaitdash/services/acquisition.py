@@ -140,9 +140,8 @@ MAX_MISSING_FRACTION = 0.05
 
 
 def nominal_rate_hz(device) -> float:
-    """The device's configured sample rate (Hz), 100 when it does not say."""
-    options = getattr(device, "options", None) or {}
-    return float(options.get("sample_rate_hz") or options.get("rate_hz") or 100.0)
+    """The rate (Hz) the device states (its option, or a replayed file's own rate)."""
+    return float(device.sampling_rate_hz)
 
 
 #: the live message rate never exceeds this (messages per second per viewer)
