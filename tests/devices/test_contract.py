@@ -102,9 +102,7 @@ class StreamingContract:
 
     def test_states_the_rate_it_streams_at(self, options):
         """The session aligns and stores on the device's own rate: it must state it."""
-        assert create_device(self.driver, **options).sampling_rate_hz == pytest.approx(
-            self.rate_hz
-        )
+        assert create_device(self.driver, **options).sampling_rate_hz == pytest.approx(self.rate_hz)
 
     def test_describe_open_twice_and_close_unopened(self, options, sink):
         dev = create_device(self.driver, **options)
