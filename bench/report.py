@@ -26,7 +26,11 @@ import time
 import tracemalloc
 from pathlib import Path
 
-from gaitdash.services import reports, visit
+from gaitdash.services import visit
+from gaitdash.services.reports.compare_report import compare_pdf
+from gaitdash.services.reports.data import load_session_report
+from gaitdash.services.reports.exports import trial_export_zip
+from gaitdash.services.reports.session_report import session_pdf
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.models import AnalysisCycle
 from sqlalchemy import delete
@@ -69,8 +73,8 @@ def main() -> int:
         sid = b.session_ids[0]
 
         def report():
-            data = reports.load_session_report(b.read_factory, sid, factory=b.factory)
-            return data, reports.session_pdf(data)
+            data = load_session_report(b.read_factory, sid, factory=b.factory)
+            return data, session_pdf(data)
 
         report()  # warm (imports, fonts)
         (data, pdf), _, _ = measure(report)
@@ -108,15 +112,13 @@ def main() -> int:
             f"from the stored samples): {time.perf_counter() - tic:.3f} s"
         )
 
-        exp, dt, peak = measure(lambda: reports.trial_export_zip(b.read_factory, ids[0]))
+        exp, dt, peak = measure(lambda: trial_export_zip(b.read_factory, ids[0]))
         print(
             f"trial export zip ({args.walk_s:g} s walk, recomputed): {dt:.3f} s, "
             f"peak {peak:.1f} MiB, {len(exp.data) / 2**20:.1f} MiB zip"
         )
-        one = reports.load_session_report(b.read_factory, sid, walks="1")
-        _, dt, peak = measure(
-            lambda: reports.compare_pdf(reports.load_session_report(b.read_factory, sid), one)
-        )
+        one = load_session_report(b.read_factory, sid, walks="1")
+        _, dt, peak = measure(lambda: compare_pdf(load_session_report(b.read_factory, sid), one))
         print(f"comparison report (pooled visit against walk 1): {dt:.3f} s, peak {peak:.1f} MiB")
     return 0
 

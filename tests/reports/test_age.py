@@ -10,8 +10,9 @@ import io
 
 import pypdf
 import pytest
-from gaitdash.services import normative, reports
-from gaitdash.services.reports.data import trial_normative_payload
+from gaitdash.services import normative
+from gaitdash.services.reports.data import load_session_report, trial_normative_payload
+from gaitdash.services.reports.session_report import session_pdf
 
 from tests.helpers.reportdata import build
 
@@ -47,8 +48,8 @@ def _pdf_text(pdf: bytes) -> str:
 
 
 def _report(b):
-    data = reports.load_session_report(b.read_factory, b.session_ids[0])
-    return data, _pdf_text(reports.session_pdf(data))
+    data = load_session_report(b.read_factory, b.session_ids[0])
+    return data, _pdf_text(session_pdf(data))
 
 
 def test_the_pdf_prints_completed_years_and_picks_the_norms_by_them(tmp_path):

@@ -7,9 +7,12 @@ import pytest
 from gaitdash.core.analysis import analyze
 from gaitdash.core.gps import GPS_VARIABLES
 from gaitdash.core.simulate import simulate_walk
-from gaitdash.services import normative, reports
+from gaitdash.services import normative
 from gaitdash.services.analysis import curves_payload
+from gaitdash.services.reports.compare_report import compare_pdf
+from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.gps_blocks import gps_change
+from gaitdash.services.reports.session_report import session_pdf
 
 
 def _profile(preset, ref):
@@ -86,14 +89,14 @@ def test_session_and_comparison_pdfs_show_the_gps(built):
 
     PdfReader = pytest.importorskip("pypdf").PdfReader
 
-    a = reports.load_session_report(built.read_factory, built.session_ids[0])
-    b = reports.load_session_report(built.read_factory, built.session_ids[1])
-    text = "".join(p.extract_text() for p in PdfReader(io.BytesIO(reports.session_pdf(a))).pages)
+    a = load_session_report(built.read_factory, built.session_ids[0])
+    b = load_session_report(built.read_factory, built.session_ids[1])
+    text = "".join(p.extract_text() for p in PdfReader(io.BytesIO(session_pdf(a))).pages)
     assert "Gait Profile Score and Movement Analysis Profile" in text
     ch = gps_change(a, b)
     assert ch["gps"]["overall"]["change"] == pytest.approx(
         ch["gps"]["overall"]["b"] - ch["gps"]["overall"]["a"], abs=0.011
     )
-    pdf = reports.compare_pdf(a, b)
+    pdf = compare_pdf(a, b)
     text = "".join(p.extract_text() for p in PdfReader(io.BytesIO(pdf)).pages)
     assert "Gait Profile Score (B" in text

@@ -5,6 +5,7 @@ import json
 
 import numpy as np
 import pytest
+from gaitdash.core.parameters import TABLE6_DEFINITION
 from gaitdash.services import normative
 
 
@@ -129,7 +130,7 @@ def test_offset_alignment_is_labelled_and_shifts_by_the_mean_difference():
 def test_table6_and_spatiotemporal_ranges():
     ref = normative.reference("schwartz2008")
     r = normative.table6_ranges(ref)
-    assert set(r) == set(normative.TABLE6_DEF)
+    assert set(r) == set(TABLE6_DEFINITION)
     assert 50 < r["KFE3"]["mean"] < 70 and r["KFE3"]["at_percent"] > 59
     assert r["AFE3"]["mean"] < -10 and r["AFE3"]["low"] < r["AFE3"]["high"]
     st = normative.spatiotemporal_ranges(45.0, "female")

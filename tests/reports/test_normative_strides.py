@@ -51,18 +51,19 @@ def test_a_normal_simulated_walk_is_not_flagged(built, tmp_path):
     """The simulator's normal walk (1.27 m/s, 1.40 m strides) lies inside the patient's
     normal ranges: the PDF prints speed and stride length without LOW / HIGH."""
     from gaitdash.core.summary import AnalysisSummary
-    from gaitdash.services import reports
+    from gaitdash.services.reports.data import load_session_report
+    from gaitdash.services.reports.session_report import session_pdf
 
     from tests.reports.test_reports import pdftotext
 
-    data = reports.load_session_report(built.read_factory, built.session_ids[0])
+    data = load_session_report(built.read_factory, built.session_ids[0])
     summary = AnalysisSummary.from_dict(data.summary)  # the pooled walks
     ranges = normative.spatiotemporal_ranges(data.age_years, data.patient["sex"])
     for pid in ("speed_m_s", "stride_length_m"):
         for side in ("right", "left"):
             v = summary.sides[side].value(pid).mean
             assert ranges[pid]["low"] <= v <= ranges[pid]["high"], (pid, side, v, ranges[pid])
-    lines = pdftotext(reports.session_pdf(data), tmp_path, layout=True).splitlines()
+    lines = pdftotext(session_pdf(data), tmp_path, layout=True).splitlines()
     for heading in ("Walking speed", "Stride length"):
         (row,) = [ln for ln in lines if ln.strip().startswith(heading)]
         assert "LOW" not in row and "HIGH" not in row and "–" in row, row

@@ -5,9 +5,10 @@ from __future__ import annotations
 import shutil
 
 import pytest
-from gaitdash.services import reports
 from gaitdash.services.errors import Conflict
+from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.findings import swap_lines, turn_lines
+from gaitdash.services.reports.session_report import session_pdf
 
 from tests.helpers.reportdata import add_session, build
 from tests.reports.test_reports import pdftotext
@@ -31,9 +32,9 @@ def turned_swapped(tmp_path_factory):
     # a walk with a probable swap is out of the default pool (issue 18 §2): the clinician
     # ticks it to have it reported, and the PDF must then say what was found
     with pytest.raises(Conflict, match="walk 1: sensors probably swapped — resolve"):
-        reports.load_session_report(built.read_factory, sid)
-    data = reports.load_session_report(built.read_factory, sid, walks="1")
-    return data, reports.session_pdf(data)
+        load_session_report(built.read_factory, sid)
+    data = load_session_report(built.read_factory, sid, walks="1")
+    return data, session_pdf(data)
 
 
 def _flat(text: str) -> str:
@@ -70,7 +71,7 @@ def test_pdf_names_the_swap_and_the_turn(turned_swapped, tmp_path):
 
 def test_plain_walk_says_no_swap_and_no_turn(tmp_path):
     built = build(tmp_path / "plain", sessions=1)
-    data = reports.load_session_report(built.read_factory, built.session_ids[0])
+    data = load_session_report(built.read_factory, built.session_ids[0])
     (summary,) = data.walk_summaries.values()
     assert swap_lines(summary) == ["Sensor check: no sign of swapped sensors."]
     assert turn_lines(summary)[0] == "Turns: none detected."
@@ -81,9 +82,9 @@ def test_each_pooled_walk_has_its_own_check(tmp_path):
     """A visit of two walks: the PDF names the check and the turns per walk, from each walk's
     own stored analysis (a pooled summary has no swap check of its own)."""
     built = build(tmp_path / "two", sessions=1, n_trials=2)
-    data = reports.load_session_report(built.read_factory, built.session_ids[0])
+    data = load_session_report(built.read_factory, built.session_ids[0])
     assert sorted(data.walk_summaries) == sorted(built.trial_ids[0])
-    text = _flat(pdftotext(reports.session_pdf(data), tmp_path))
+    text = _flat(pdftotext(session_pdf(data), tmp_path))
     for n in (1, 2):
         assert f"Walk {n}: Sensor check: no sign of swapped sensors." in text
         assert f"Walk {n}: Turns: none detected." in text

@@ -10,8 +10,9 @@ import subprocess
 
 import pytest
 from gaitdash.formats.exports import dated_filename
-from gaitdash.services import reports
 from gaitdash.services.reports import layout
+from gaitdash.services.reports.data import load_session_report, report_filename
+from gaitdash.services.reports.session_report import session_pdf
 
 from tests.helpers.reportdata import build
 
@@ -24,8 +25,8 @@ LONG = ("Maximiliana Konstantina Wilhelmina " * 4)[:118] + "XZ"  # 120 character
 def long_pdf(tmp_path_factory):
     d = tmp_path_factory.mktemp("longname")
     b = build(d, sessions=1, name=LONG, identifier="MRN-123")
-    data = reports.load_session_report(b.read_factory, b.session_ids[0])
-    return b, data, reports.session_pdf(data)
+    data = load_session_report(b.read_factory, b.session_ids[0])
+    return b, data, session_pdf(data)
 
 
 def test_fit_text_cuts_with_an_ellipsis_and_fits():
@@ -129,7 +130,7 @@ def test_dated_filename_sanitises():
 def test_report_filename_has_identifier_session_and_date(long_pdf):
     _, data, _ = long_pdf
     sid = data.session["id"]
-    assert reports.report_filename(data) == f"gaitdash_MRN-123_session-{sid}-visit_2026-01-10.pdf"
+    assert report_filename(data) == f"gaitdash_MRN-123_session-{sid}-visit_2026-01-10.pdf"
 
 
 @needs_poppler

@@ -19,9 +19,9 @@ from gaitdash.config import Settings
 from gaitdash.core import catalogue
 from gaitdash.formats.exports import neutralise, read_mot, safe_filename
 from gaitdash.formats.opensim import read_opensim_sto
-from gaitdash.services import reports
-from gaitdash.services.reports import layout
-from gaitdash.services.reports.compare_report import COMPARED
+from gaitdash.services.reports import layout, session_report
+from gaitdash.services.reports.compare_report import COMPARED, compare_pdf
+from gaitdash.services.reports.data import load_session_report
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
 
@@ -60,8 +60,8 @@ def read_csv(data: bytes) -> tuple[dict, list[dict]]:
 
 @pytest.fixture(scope="module")
 def session_pdf(built):
-    data = reports.load_session_report(built.read_factory, built.session_ids[0])
-    return data, reports.session_pdf(data)
+    data = load_session_report(built.read_factory, built.session_ids[0])
+    return data, session_report.session_pdf(data)
 
 
 # --------------------------------------------------------------------------- PDF
@@ -119,8 +119,8 @@ def test_pdf_labels_are_the_catalogues(session_pdf, built, tmp_path):
         assert any(x.startswith(f"{p.id} ") and p.label in x for x in lines), p.label
     for p in catalogue.in_group("spatiotemporal"):
         assert any(x.startswith(p.heading) for x in lines), p.heading
-    a, b = (reports.load_session_report(built.read_factory, sid) for sid in built.session_ids)
-    lines = [x.strip() for x in pdftotext(reports.compare_pdf(a, b), tmp_path, True).splitlines()]
+    a, b = (load_session_report(built.read_factory, sid) for sid in built.session_ids)
+    lines = [x.strip() for x in pdftotext(compare_pdf(a, b), tmp_path, True).splitlines()]
     shown = [catalogue.parameter(pid).heading for pid in COMPARED]
     shown += [f"{p.id} {p.heading}" for p in catalogue.in_group("table6")]
     for label in shown:
@@ -145,8 +145,8 @@ def test_markup_in_user_text_is_escaped():
 
 @needs_poppler
 def test_offset_aligned_variant_is_labelled(built, tmp_path):
-    data = reports.load_session_report(built.read_factory, built.session_ids[0], alignment="offset")
-    text = pdftotext(reports.session_pdf(data), tmp_path)
+    data = load_session_report(built.read_factory, built.session_ids[0], alignment="offset")
+    text = pdftotext(session_report.session_pdf(data), tmp_path)
     assert "OFFSET-ALIGNED" in text and "offset-aligned (" in text
 
 

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 from gaitdash.core.pooling import DIFFERS_RATIO
 from gaitdash.core.simulate import simulate_walk
-from gaitdash.services import reports, visit
+from gaitdash.services import visit
+from gaitdash.services.reports.data import load_session_report
+from gaitdash.services.reports.session_report import session_pdf
 from gaitdash.services.store import SessionStore
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo
@@ -176,8 +178,8 @@ def test_the_condition_is_checked_stored_and_audited(clinic):
 @needs_poppler
 def test_the_pdf_shows_the_conditions_side_by_side_and_the_marks(clinic, tmp_path):
     b, _ = clinic
-    data = reports.load_session_report(b.read_factory, b.session_ids[0], factory=b.factory)
-    text = pdftotext(reports.session_pdf(data), tmp_path, layout=True)
+    data = load_session_report(b.read_factory, b.session_ids[0], factory=b.factory)
+    text = pdftotext(session_pdf(data), tmp_path, layout=True)
     flat = " ".join(text.split())
     assert "left out: sensors probably swapped — resolve or tick to include" in flat
     assert "not checked for swapped sensors (needs 4 strides)" in flat

@@ -7,7 +7,10 @@ import datetime as dt
 
 import numpy as np
 import pytest
-from gaitdash.services import reports, visit
+from gaitdash.services import visit
+from gaitdash.services.reports.compare_report import compare_pdf
+from gaitdash.services.reports.data import load_session_report
+from gaitdash.services.reports.session_report import session_pdf
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo
 
@@ -48,8 +51,8 @@ def two_visits(tmp_path_factory):
 @needs_poppler
 def test_session_pdf_names_the_pooled_walks(two_visits, tmp_path):
     b = two_visits
-    data = reports.load_session_report(b.read_factory, b.session_ids[0], factory=b.factory)
-    text = pdftotext(reports.session_pdf(data), tmp_path, layout=True)
+    data = load_session_report(b.read_factory, b.session_ids[0], factory=b.factory)
+    text = pdftotext(session_pdf(data), tmp_path, layout=True)
     n = data.visit.n_cycles
     assert data.caption == f"walks 1, 2; {n['left']} left and {n['right']} right cycles"
     flat = " ".join(text.split())
@@ -76,15 +79,15 @@ def test_walks_by_number_override_the_selection_in_the_pdf_and_the_cli(two_visit
 
     b = two_visits
     sid = b.session_ids[0]
-    one = reports.load_session_report(b.read_factory, sid, walks="1", factory=b.factory)
-    both = reports.load_session_report(b.read_factory, sid, factory=b.factory)
+    one = load_session_report(b.read_factory, sid, walks="1", factory=b.factory)
+    both = load_session_report(b.read_factory, sid, factory=b.factory)
     assert one.caption.startswith("walk 1; ")
     r1, r12 = (d.visit.summary.sides["right"].table6["KFE3"].mean for d in (one, both))
     assert r1 > r12 + 5  # the stiff knee of walk 2 lowers the pooled swing knee flexion
     with pytest.raises(visit.Unprocessable, match="left out"):
-        reports.load_session_report(b.read_factory, sid, walks="1,4")
+        load_session_report(b.read_factory, sid, walks="1,4")
     with pytest.raises(visit.Unprocessable, match="this session has walks 1, 2, 3, 4"):
-        reports.load_session_report(b.read_factory, sid, walks="7")
+        load_session_report(b.read_factory, sid, walks="7")
     out = tmp_path / "r.pdf"
     data_dir = b.url.removeprefix("sqlite:///").rsplit("/", 1)[0]
     args = ["report", str(sid), "--trials", "1", "--out", str(out), "--data-dir", data_dir]
@@ -100,9 +103,9 @@ def test_walks_by_number_override_the_selection_in_the_pdf_and_the_cli(two_visit
 @needs_poppler
 def test_the_comparison_is_of_the_pooled_visits(two_visits, tmp_path):
     b = two_visits
-    a = reports.load_session_report(b.read_factory, b.session_ids[0], factory=b.factory)
-    c = reports.load_session_report(b.read_factory, b.session_ids[1], factory=b.factory)
-    text = pdftotext(reports.compare_pdf(a, c), tmp_path, layout=True)
+    a = load_session_report(b.read_factory, b.session_ids[0], factory=b.factory)
+    c = load_session_report(b.read_factory, b.session_ids[1], factory=b.factory)
+    text = pdftotext(compare_pdf(a, c), tmp_path, layout=True)
     flat = " ".join(text.split())
     assert f"A pools {a.caption}; B pools {c.caption}" in flat
     assert c.caption.startswith("walks 1, 2")

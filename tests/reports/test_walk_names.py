@@ -4,7 +4,7 @@ have different file names (before, both were ``..._session-<id>_<date>.pdf``).""
 from __future__ import annotations
 
 import pytest
-from gaitdash.services import reports
+from gaitdash.services.reports.data import load_session_report, report_filename
 
 from tests.helpers.reportdata import build
 
@@ -27,5 +27,5 @@ def test_each_report_has_its_own_file_name(built, choice, scope):
     sid = built.session_ids[0]
     if "trial_id" in choice:
         choice = {"trial_id": built.trial_ids[0][choice["trial_id"] - 1]}
-    data = reports.load_session_report(built.read_factory, sid, **choice)
-    assert reports.report_filename(data) == f"gaitdash_MRN-5_session-{sid}-{scope}_2026-01-10.pdf"
+    data = load_session_report(built.read_factory, sid, **choice)
+    assert report_filename(data) == f"gaitdash_MRN-5_session-{sid}-{scope}_2026-01-10.pdf"

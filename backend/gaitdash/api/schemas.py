@@ -168,27 +168,6 @@ class SimulationIn(Strict):
         return v
 
 
-class SessionOut(BaseModel):
-    id: int
-    patient_id: int
-    state: str
-    started_at: dt.datetime | None = None
-    device: dict[str, Any] = {}
-    notes: str | None = None
-    live: dict[str, Any] | None = None
-    trials: list[dict[str, Any]] = []
-    calibrations: list[dict[str, Any]] = []
-
-
-class TrialOut(BaseModel):
-    id: int
-    session_id: int
-    state: str
-    started_at: dt.datetime | None = None
-    stopped_at: dt.datetime | None = None
-    n_samples: int = 0
-
-
 class ParameterOut(BaseModel):
     """One parameter of the analysis summary (``core/catalogue.py``)."""
 

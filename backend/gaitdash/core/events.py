@@ -256,16 +256,6 @@ def _lobe_peaks(w: np.ndarray, min_height: float, min_distance: int) -> np.ndarr
     return peaks
 
 
-def _prev(crossings: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Last crossing strictly before each index (-1 where none)."""
-    j = np.searchsorted(crossings, idx, side="left") - 1
-    return (
-        np.where(j >= 0, crossings[np.maximum(j, 0)], -1)
-        if crossings.size
-        else np.full(idx.shape, -1)
-    )
-
-
 def _windows(w: np.ndarray, start: np.ndarray, stop: np.ndarray):
     """``w`` over the windows ``[start_i, stop_i)`` padded to one length (+inf outside).
 

@@ -88,11 +88,6 @@ def axes(r) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return tuple(np.stack(v, axis=-1) for v in frame_axes(r))  # type: ignore[return-value]
 
 
-def angular_distance_deg(a: Rotation, b: Rotation) -> np.ndarray:
-    """Angle of the rotation between ``a`` and ``b``, degrees (sign-safe)."""
-    return np.degrees((a.inv() * b).magnitude())
-
-
 def body_angular_velocity(r, time_s: np.ndarray) -> np.ndarray:
     """Angular velocity in the body frame, rad/s, shape (n, 3) (Eq. 9, robust discrete form).
 

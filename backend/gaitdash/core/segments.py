@@ -18,9 +18,6 @@ JOINT_ANGLES = (
     ("ankle", "internal_rotation"),
 )
 
-#: the sagittal angle of each joint, used by events and Table 6 parameters.
-SAGITTAL = {"hip": "hip_flexion", "knee": "knee_flexion", "ankle": "ankle_dorsiflexion"}
-
 
 def leg_sensors(side: str) -> tuple[str, str, str]:
     """The thigh, shank and foot sensor names of one side."""

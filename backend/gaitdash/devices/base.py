@@ -110,9 +110,6 @@ class SensorStatus:
     latency_ms: float | None  #: estimated delay from sampling to delivery (None: unknown)
     message: str
 
-    def as_dict(self) -> dict:
-        return dict(self.__dict__)
-
 
 SamplesCallback = Callable[[SampleBatch], None]
 StatusCallback = Callable[[SensorStatus], None]

@@ -180,7 +180,6 @@ class PtyPair:
             os.symlink(self.slave_name, tmp)
             os.replace(tmp, self.link)
         self.closed = False
-        self.bytes_written = 0
         self.bytes_dropped = 0
 
     @property
@@ -198,7 +197,6 @@ class PtyPair:
             n = 0
         except OSError:
             n = 0
-        self.bytes_written += n
         self.bytes_dropped += len(data) - n
         return n
 
@@ -371,7 +369,6 @@ class DeviceEmulator:
         self._thread: threading.Thread | None = None
         self._ahead = _Ahead(self._stream, self._stop, max(1, round(AHEAD_S * sample_rate_hz)))
         self.start_monotonic: float | None = None
-        self.samples_written = 0
         #: (stream time of the first and last sample written, host time after the writes)
         self.write_log: deque[tuple[float, float, float]] = deque(maxlen=1_000_000)
 
@@ -474,7 +471,6 @@ class DeviceEmulator:
                 if p is not None:
                     p.write(garbage.get(key, b"") + chunks.get(key, b""))
             self.write_log.append((float(t[0]), float(t[-1]), time.monotonic()))
-            self.samples_written += due
 
     def _encode(self, t, quats, gyros, accs=None) -> dict[str, bytes]:
         accs = accs or {}

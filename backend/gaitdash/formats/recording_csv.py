@@ -9,7 +9,7 @@ Reading
 
 Writing
     :func:`write_recording` writes the contract format with the fast table writer of
-    :mod:`gaitdash.formats.table` (``write_table`` is re-exported here for older importers).
+    :mod:`gaitdash.formats.table`.
 
 Every error on bad input is a :class:`~gaitdash.core.errors.RecordingError` with a
 one-line message for the clinician.
@@ -33,7 +33,7 @@ from ..core.errors import RecordingError
 from ..core.recording import Recording
 from ..core.segments import PELVIS, SENSORS
 from .files import Source, Target, read_bytes, source_name
-from .table import write_rows, write_table
+from .table import write_rows
 
 __all__ = [
     "acc_columns",
@@ -41,7 +41,6 @@ __all__ = [
     "quaternion_columns",
     "read_recording",
     "write_recording",
-    "write_table",
 ]
 
 #: decimals the contract writes: time in seconds, quaternion components, gyro (rad/s), acc (m/s²).

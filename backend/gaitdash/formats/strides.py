@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from .recording_csv import write_table
+from .table import write_table
 
 #: the columns of strides.csv, in order
 STRIDE_COLUMNS = (

@@ -241,9 +241,7 @@ class SessionEngine:
         self._last_flush = time.monotonic()
         self._tasks: list[asyncio.Task] = []
         self._background: set[asyncio.Future] = set()
-        self.frames_seen = 0
         self._inbox: deque = deque(maxlen=50_000)
-        self.inbox_dropped = 0
         self._min_interval_s = 0.9 / self.live_rate_hz
         self._last_wake = 0.0
         self._last_process = 0.0
@@ -270,10 +268,8 @@ class SessionEngine:
     def _samples_from_thread(self, batch) -> None:
         # No event-loop callback per batch (hundreds per second): the device thread only
         # appends to a bounded deque (thread-safe), which the display tick drains. If the
-        # loop ever falls behind, the oldest batches are dropped and counted instead of
-        # piling up without limit.
-        if len(self._inbox) == self._inbox.maxlen:
-            self.inbox_dropped += 1
+        # loop ever falls behind, the oldest batches are dropped instead of piling up without
+        # limit.
         self._inbox.append(batch)
         now = time.monotonic()
         # paced by arrivals, not by when the last message went out: the loop's own delay
@@ -321,7 +317,6 @@ class SessionEngine:
         the trial."""
         out = self.aligner.pull()
         if out is not None and len(out) and self.calibration is not None:
-            self.frames_seen += len(out)
             names = [s for s in self.sensors if s in self.calibration.offsets]
             stack = np.stack([out.quaternions[s] for s in names])  # (sensors, n, 4)
             ok = np.isfinite(stack).all(axis=(0, 2))
@@ -334,8 +329,6 @@ class SessionEngine:
                     v[~ok] = np.nan
             self._pending_t.append(out.time_s)
             self._pending_angles.append(angles)
-        elif out is not None:
-            self.frames_seen += len(out)
         self._take_recorded()
 
     def _take_recorded(self, until_s: float | None = None) -> None:

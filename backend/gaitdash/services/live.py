@@ -31,7 +31,6 @@ from datetime import UTC, datetime
 
 import numpy as np
 
-MESSAGE_TYPES = ("angles", "status", "state", "decision", "error", "pong")
 CLIENT_TYPES = ("ping",)
 
 

@@ -33,7 +33,7 @@ published and offers a mean-offset-aligned variant, always labelled (:func:`alig
 
 Every band carries what must be printed next to it (:meth:`Reference.metadata`,
 :func:`band_caption`): population, n, ages, speed, alignment (standing-referenced or
-absolute) and the citation. Rebuild every file: ``python -m gaitdash.services.normative
+absolute) and the citation. Rebuild every file: ``python -m gaitdash.services.normative_build
 build`` (:mod:`gaitdash.services.normative_build`; the JSON files are committed).
 """
 
@@ -80,7 +80,6 @@ SCHREIBER_CONDITIONS = (
     "comfortable_imu",
     "fast_imu",
 )
-FUKUCHI_GROUPS = ("young", "older")
 #: how a band is displayed: as in its file, or shifted by the patient-minus-normal mean
 ALIGNMENTS = ("published", "offset")
 ADULT_AGE = 18.0
@@ -601,9 +600,6 @@ def bands_for(ref: Reference, alignment: str, curves: dict) -> dict[str, Band]:
 
 # --------------------------------------------------------------------------- discrete ranges
 
-#: Table 6 parameter -> (angle, phase, 'max'|'min'): the core's one definition
-TABLE6_DEF = TABLE6_DEFINITION
-
 
 def table6_ranges(ref: Reference, bands: dict[str, Band] | None = None) -> dict[str, dict]:
     """Normal ranges (mean ± 1 SD) of the Table 6 parameters for a reference.
@@ -620,7 +616,7 @@ def table6_ranges(ref: Reference, bands: dict[str, Band] | None = None) -> dict[
     bands = bands or ref.bands
     to = round(ref.toe_off_percent)
     out = {}
-    for name, (angle, phase, kind) in TABLE6_DEF.items():
+    for name, (angle, phase, kind) in TABLE6_DEFINITION.items():
         band = bands.get(angle)
         if band is None:
             continue
@@ -641,22 +637,6 @@ def table6_ranges(ref: Reference, bands: dict[str, Band] | None = None) -> dict[
             "source": source,
         }
     return out
-
-
-def table6_note(ref: Reference) -> str:
-    """How the Table 6 ranges of ``ref`` were derived, for the report's footnote."""
-    if ref.table6:
-        return (
-            f"Normal ranges: mean ± 1 SD of the per-subject values of the {ref.n} subjects "
-            f"({band_caption(ref)})."
-        )
-    return (
-        "Normal ranges derived from the normative curves: the extreme of the normative mean "
-        "curve in the same phase (stance 0 % to toe off, loading = first half of stance, swing "
-        f"toe off to 100 %; toe off at {ref.toe_off_percent:g} %), ± the normative SD at that "
-        "point. The source publishes no per-subject peaks, so this approximates their "
-        "distribution."
-    )
 
 
 def flag(value, low, high) -> str:
@@ -894,11 +874,3 @@ def spatiotemporal_ranges(age: float | None, sex: str | None) -> dict[str, dict]
     if speed is not None:
         out["speed_m_s"] = speed
     return out
-
-
-if __name__ == "__main__":  # python -m gaitdash.services.normative build
-    import sys
-
-    from .normative_build import main
-
-    sys.exit(main())

@@ -289,11 +289,6 @@ class SessionStore:
             SessionRepo(s).update(session_id, state="closed")
             return out
 
-    def finish_trial(self, trial_id: int) -> None:
-        """Stop the trial, then analyse it and store the analysis."""
-        self.stop_trial(trial_id)
-        self.analyse_trial(trial_id)
-
     def analyse_trial(
         self,
         trial_id: int,

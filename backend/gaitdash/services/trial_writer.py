@@ -320,8 +320,9 @@ async def drain_writers(timeout_s: float) -> bool:
 class TrialWriter:
     """Stores one trial's chunks in order, retrying forever, never dropping one.
 
-    ``store`` needs ``append_trial_chunk(trial_id, seq, frames)`` (idempotent per seq) and
-    ``finish_trial(trial_id)``. Call every method from the event loop.
+    ``store`` needs ``append_trial_chunk(trial_id, seq, frames)`` (idempotent per seq),
+    ``stop_trial(trial_id)`` and ``analyse_trial(trial_id)``. Call every method from the event
+    loop.
     """
 
     def __init__(
@@ -346,8 +347,6 @@ class TrialWriter:
         self.error: str | None = None  #: the last write's failure, in words; None when fine
         self._write_started: float | None = None  #: monotonic start of the write in progress
         self.since: float | None = None  #: monotonic time the current problem began
-        self.spill_error: str | None = None
-        self.chunks_written = 0
         self.retries = 0
         self.analysis_error: str | None = None
 
@@ -446,7 +445,6 @@ class TrialWriter:
                     )
                     self._write_started = None
                     self._queue.popleft()
-                    self.chunks_written += 1
                 else:
                     await asyncio.to_thread(self.store.stop_trial, self.trial_id)
                     self._write_started = None
@@ -502,7 +500,5 @@ class TrialWriter:
             try:
                 append_spill(self.spill_file, self.trial_id, self.sensors, chunk)
                 chunk.spilled = True
-                self.spill_error = None
-            except OSError as exc:  # the disk itself is full: memory it is
-                self.spill_error = str(exc)
+            except OSError:  # the disk itself is full: memory it is
                 return

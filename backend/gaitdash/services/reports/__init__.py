@@ -18,21 +18,7 @@ Numbers in the session and comparison PDFs are the session's pooled analysis'
 and rounded as the parameter catalogue says (:mod:`gaitdash.core.catalogue`: ``label``,
 ``heading``, ``decimals``); a trial export's ``parameters_summary.csv`` holds its stored
 values unrounded.
+
+Import from the submodules (``from gaitdash.services.reports.session_report import
+session_pdf``); the package itself exports nothing.
 """
-
-from .compare_report import compare_pdf
-from .data import SessionData, load_session_report, report_filename
-from .exports import Export, trial_export_zip
-from .layout import fmt
-from .session_report import session_pdf
-
-__all__ = [
-    "Export",
-    "SessionData",
-    "compare_pdf",
-    "fmt",
-    "load_session_report",
-    "report_filename",
-    "session_pdf",
-    "trial_export_zip",
-]

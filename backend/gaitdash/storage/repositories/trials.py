@@ -80,11 +80,6 @@ class TrialRepo(_Repo):
             )
         )
 
-    def list_recording(self) -> list[Trial]:
-        return list(
-            self.session.scalars(select(Trial).where(Trial.state == "recording").order_by(Trial.id))
-        )
-
     def stop(self, trial_id: int, at: datetime | None = None) -> Trial:
         trial = self.require(trial_id)
         if trial.state != "recording":
