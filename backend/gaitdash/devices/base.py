@@ -133,55 +133,102 @@ def _coerce(driver: str, name: str, opt: Option, value: Any) -> Any:
             raise DeviceConfigError(f"the {driver} driver needs the option '{name}' ({opt.help})")
         return None
     kind = opt.kind
-    bad = DeviceConfigError(
-        f"option '{name}' of the {driver} driver must be {_KIND_WORDS[kind]}, got {value!r}"
-    )
-    if kind is bool:
-        if isinstance(value, bool):
-            return value
-        if isinstance(value, str) and value.strip().lower() in ("true", "1", "yes", "on"):
-            return True
-        if isinstance(value, str) and value.strip().lower() in ("false", "0", "no", "off"):
-            return False
-        if isinstance(value, (int, np.integer)) and value in (0, 1):
-            return bool(value)
-        raise bad
-    if kind in (int, float):
-        if isinstance(value, bool):
-            raise bad
+    words = _KIND_WORDS[kind]
+    coerce = _COERCE.get(kind)
+    if coerce is None:
+        return value
+    try:
+        return coerce(value)
+    except _Unfit:
+        raise DeviceConfigError(
+            f"option '{name}' of the {driver} driver must be {words}, got {value!r}"
+        ) from None
+
+
+class _Unfit(Exception):
+    """The value is not of the option's kind (turned into a DeviceConfigError by _coerce)."""
+
+
+_TRUE_WORDS = ("true", "1", "yes", "on")
+_FALSE_WORDS = ("false", "0", "no", "off")
+
+
+def _as_bool(value: Any) -> bool:
+    """A bool, its words (true/false, 1/0, yes/no, on/off) or the integers 0 and 1."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.strip().lower() in _TRUE_WORDS:
+        return True
+    if isinstance(value, str) and value.strip().lower() in _FALSE_WORDS:
+        return False
+    if isinstance(value, (int, np.integer)) and value in (0, 1):
+        return bool(value)
+    raise _Unfit
+
+
+def _finite_number(value: Any) -> int | float:
+    """A finite number from a number or its text (a bool is not a number)."""
+    if isinstance(value, bool):
+        raise _Unfit
+    try:
+        number = float(value) if not isinstance(value, (int, np.integer)) else int(value)
+    except (TypeError, ValueError):
+        raise _Unfit from None
+    if not np.isfinite(number):
+        raise _Unfit
+    return number
+
+
+def _as_int(value: Any) -> int:
+    """A whole number (``3``, ``3.0``, ``"3"``)."""
+    number = _finite_number(value)
+    if float(number) != int(number):
+        raise _Unfit
+    return int(number)
+
+
+def _as_float(value: Any) -> float:
+    return float(_finite_number(value))
+
+
+def _as_str(value: Any) -> str:
+    """Text, or a path as text."""
+    if isinstance(value, str):
+        return value
+    if hasattr(value, "__fspath__"):
+        return str(value)
+    raise _Unfit
+
+
+def _as_dict(value: Any) -> dict:
+    """A mapping, or its JSON text (from an environment variable or a command line)."""
+    if isinstance(value, str) and value.strip().startswith("{"):
         try:
-            number = float(value) if not isinstance(value, (int, np.integer)) else int(value)
-        except (TypeError, ValueError):
-            raise bad from None
-        if not np.isfinite(number):
-            raise bad
-        if kind is int:
-            if float(number) != int(number):
-                raise bad
-            return int(number)
-        return float(number)
-    if kind is str:
-        if isinstance(value, str):
-            return value
-        if hasattr(value, "__fspath__"):
-            return str(value)
-        raise bad
-    if kind is dict:
-        if isinstance(value, str) and value.strip().startswith("{"):
-            try:  # from an environment variable or a command line
-                value = json.loads(value)
-            except ValueError:
-                raise bad from None
-        if isinstance(value, Mapping):
-            return dict(value)
-        raise bad
-    if kind is list:
-        if isinstance(value, (list, tuple)):
-            return list(value)
-        if isinstance(value, str):
-            return [v.strip() for v in value.split(",") if v.strip()]
-        raise bad
-    return value
+            value = json.loads(value)
+        except ValueError:
+            raise _Unfit from None
+    if isinstance(value, Mapping):
+        return dict(value)
+    raise _Unfit
+
+
+def _as_list(value: Any) -> list:
+    """A list or tuple, or comma-separated text."""
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    if isinstance(value, str):
+        return [v.strip() for v in value.split(",") if v.strip()]
+    raise _Unfit
+
+
+_COERCE: dict[type, Callable[[Any], Any]] = {
+    bool: _as_bool,
+    int: _as_int,
+    float: _as_float,
+    str: _as_str,
+    dict: _as_dict,
+    list: _as_list,
+}
 
 
 _KIND_WORDS = {

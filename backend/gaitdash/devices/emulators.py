@@ -473,47 +473,59 @@ class DeviceEmulator:
             self.write_log.append((float(t[0]), float(t[-1]), time.monotonic()))
 
     def _encode(self, t, quats, gyros, accs=None) -> dict[str, bytes]:
+        """The bytes each port receives for the samples at stream times ``t`` (s)."""
         accs = accs or {}
         chunks: dict[str, bytearray] = {k: bytearray() for k in self._ports}
-        n = t.shape[0]
         if self.protocol == "serial-text":
-            (key,) = self._ports
-            dev_ms = self.device_time_s(key, t) * 1000.0
-            for j in range(n):
-                ms = float(np.floor(dev_ms[j]))
-                for s in self.sensors:
-                    if s in self._muted:
-                        continue
-                    if s in gyros:
-                        chunks[key] += encode_text_gyro(self.ids[s], ms, gyros[s][j])
-                    if s in accs:
-                        chunks[key] += encode_text_acc(self.ids[s], ms, accs[s][j])
-                    chunks[key] += encode_text_quaternion(self.ids[s], ms, quats[s][j])
+            self._encode_text(chunks, t, quats, gyros, accs)
         elif self.protocol == "xsens-mti":
-            for s in self.sensors:
-                if s in self._muted:
-                    continue
-                ticks = np.floor(self.device_time_s(s, t) * 10000.0).astype(np.int64)
-                for j in range(n):
-                    self._counter[s] = (self._counter[s] + 1) & 0xFFFF
-                    chunks[s] += encode_mti_sample(
-                        quats[s][j],
-                        self._counter[s],
-                        int(ticks[j]),
-                        gyros[s][j] if s in gyros else None,
-                        accs[s][j] if s in accs else None,
-                    )
+            self._encode_mti(chunks, t, quats, gyros, accs)
         else:
+            self._encode_wit(chunks, t, quats, gyros, accs)
+        return {k: bytes(v) for k, v in chunks.items() if v}
+
+    def _encode_text(self, chunks, t, quats, gyros, accs) -> None:
+        """Serial-text lines of every sensor on the one port, device time in ms."""
+        (key,) = self._ports
+        dev_ms = self.device_time_s(key, t) * 1000.0
+        for j in range(t.shape[0]):
+            ms = float(np.floor(dev_ms[j]))
             for s in self.sensors:
                 if s in self._muted:
                     continue
-                for j in range(n):
-                    if s in accs:
-                        chunks[s] += encode_wit_acc(accs[s][j])
-                    if s in gyros:
-                        chunks[s] += encode_wit_gyro(gyros[s][j])
-                    chunks[s] += encode_wit_quaternion(quats[s][j])
-        return {k: bytes(v) for k, v in chunks.items() if v}
+                if s in gyros:
+                    chunks[key] += encode_text_gyro(self.ids[s], ms, gyros[s][j])
+                if s in accs:
+                    chunks[key] += encode_text_acc(self.ids[s], ms, accs[s][j])
+                chunks[key] += encode_text_quaternion(self.ids[s], ms, quats[s][j])
+
+    def _encode_mti(self, chunks, t, quats, gyros, accs) -> None:
+        """Xsens MTi messages, one port per sensor: packet counter and 0.1 ms device ticks."""
+        for s in self.sensors:
+            if s in self._muted:
+                continue
+            ticks = np.floor(self.device_time_s(s, t) * 10000.0).astype(np.int64)
+            for j in range(t.shape[0]):
+                self._counter[s] = (self._counter[s] + 1) & 0xFFFF
+                chunks[s] += encode_mti_sample(
+                    quats[s][j],
+                    self._counter[s],
+                    int(ticks[j]),
+                    gyros[s][j] if s in gyros else None,
+                    accs[s][j] if s in accs else None,
+                )
+
+    def _encode_wit(self, chunks, t, quats, gyros, accs) -> None:
+        """WitMotion frames, one port per sensor: acceleration, gyroscope, quaternion."""
+        for s in self.sensors:
+            if s in self._muted:
+                continue
+            for j in range(t.shape[0]):
+                if s in accs:
+                    chunks[s] += encode_wit_acc(accs[s][j])
+                if s in gyros:
+                    chunks[s] += encode_wit_gyro(gyros[s][j])
+                chunks[s] += encode_wit_quaternion(quats[s][j])
 
 
 def driver_options(protocol: str, ports: dict[str, PtyPair]) -> dict:

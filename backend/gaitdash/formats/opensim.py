@@ -104,6 +104,49 @@ def read_opensim_sto(
     """
     ground = _ground(ground)
     name = source_name(path, name)
+    data = _table_text(path, name)
+    header, pos, lines_seen = _read_header(data, name)
+    columns, header_line, pos = _read_column_names(data, pos, lines_seen, name)
+    used = _used_columns(columns, sensor_map, name)
+    taken: dict[str, str] = {}
+    for c, s in used.items():
+        if s in taken:
+            raise RecordingError(f"{name}: columns {taken[s]} and {c} both give {s}")
+        taken[s] = c
+    ignored = [c for c in columns if c not in used]
+
+    # data rows: time and 4 numbers per column
+    end = len(data.rstrip(b" \t\r\n"))
+    if pos >= end:
+        raise RecordingError(f"{name} has column names (line {header_line}) but no data rows")
+    body = data[pos:end]
+    first_line = header_line + 1
+    _check_rows(body, len(columns), name, first_line, columns)
+    arr = _read_values(body, columns, used, name, first_line)
+    time_s = arr[0].copy()
+    quaternions = {}
+    for c, s in used.items():
+        j = 1 + 4 * columns.index(c)
+        q = np.column_stack([arr[j + k] for k in range(4)])
+        if ground == "y-up":
+            q = quat_multiply(Y_UP_TO_Z_UP, q)
+        quaternions[s] = q
+    quaternions = {s: quaternions[s] for s in SENSORS if s in quaternions}
+    rec = Recording(time_s, quaternions, metadata={})
+    # quaternion errors name the sensor; say the column too
+    try:
+        rec.validate(row_offset=first_line, row_label=f"{name} line", require_pelvis=False)
+    except RecordingError as exc:
+        msg = str(exc)
+        for s, c in taken.items():
+            msg = msg.replace(f"the {s} quaternion", f"the {c} quaternion ({s})")
+        raise RecordingError(msg) from None
+    return StoConversion(rec.normalised(), used, ignored, header)
+
+
+def _table_text(path: Source, name: str) -> bytes:
+    """The table's bytes without a UTF-8 byte-order mark, old Mac line ends made ``\\n``;
+    refuses binary files."""
     data = read_bytes(path, "an OpenSim table")
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
@@ -111,8 +154,12 @@ def read_opensim_sto(
         raise RecordingError(f"{name} is not a text file; expected an OpenSim .sto table")
     if b"\n" not in data and b"\r" in data:
         data = data.replace(b"\r", b"\n")
+    return data
 
-    # header up to 'endheader'
+
+def _read_header(data: bytes, name: str) -> tuple[dict[str, str], int, int]:
+    """The ``key=value`` lines up to ``endheader``, the byte offset after it and the lines
+    read; refuses a DataType other than Quaternion."""
     lines_seen, pos, header = 0, 0, {}
     while True:
         if pos >= len(data):
@@ -132,8 +179,14 @@ def read_opensim_sto(
         raise RecordingError(
             f"{name} holds DataType={data_type}, not an orientation table (DataType=Quaternion)"
         )
+    return header, pos, lines_seen
 
-    # column names
+
+def _read_column_names(
+    data: bytes, pos: int, lines_seen: int, name: str
+) -> tuple[list[str], int, int]:
+    """The column names after ``time`` (first non-blank line after the header), that line's
+    number (1-based) and the byte offset of the first data row."""
     while True:
         if pos >= len(data):
             raise RecordingError(
@@ -163,10 +216,16 @@ def read_opensim_sto(
         if c in seen:
             raise RecordingError(f"{name} line {header_line}: column '{c}' appears twice")
         seen.add(c)
+    return columns, header_line, pos
 
-    # which columns become which sensors
+
+def _used_columns(
+    columns: list[str], sensor_map: Mapping[str, str] | None, name: str
+) -> dict[str, str]:
+    """Which columns become which sensors: the map given, else the OpenSense and gaitdash
+    names."""
     if sensor_map:
-        unknown = [k for k in sensor_map if k not in seen]
+        unknown = [k for k in sensor_map if k not in columns]
         if unknown:
             raise RecordingError(
                 f"--map names {', '.join(unknown)} but {name} has no such column "
@@ -177,30 +236,25 @@ def read_opensim_sto(
             raise RecordingError(
                 f"'{unknown_sensors[0]}' is not a sensor name; expected one of {', '.join(SENSORS)}"
             )
-        used = {c: sensor_map[c] for c in columns if c in sensor_map}
-    else:
-        default = {**OPENSENSE_NAMES, **{s: s for s in SENSORS}}
-        used = {c: default[c] for c in columns if c in default}
-        if not used:
-            raise RecordingError(
-                f"{name} has no OpenSense IMU column ({', '.join(OPENSENSE_NAMES)}); found "
-                f"{', '.join(columns) or 'none'}: map them with --map NAME=SEGMENT"
-            )
-    taken: dict[str, str] = {}
-    for c, s in used.items():
-        if s in taken:
-            raise RecordingError(f"{name}: columns {taken[s]} and {c} both give {s}")
-        taken[s] = c
-    ignored = [c for c in columns if c not in used]
+        return {c: sensor_map[c] for c in columns if c in sensor_map}
+    default = {**OPENSENSE_NAMES, **{s: s for s in SENSORS}}
+    used = {c: default[c] for c in columns if c in default}
+    if not used:
+        raise RecordingError(
+            f"{name} has no OpenSense IMU column ({', '.join(OPENSENSE_NAMES)}); found "
+            f"{', '.join(columns) or 'none'}: map them with --map NAME=SEGMENT"
+        )
+    return used
 
-    # data rows: time and 4 numbers per column; tabs become commas for one fast parse
-    end = len(data.rstrip(b" \t\r\n"))
-    if pos >= end:
-        raise RecordingError(f"{name} has column names (line {header_line}) but no data rows")
-    body = data[pos:end]
-    first_line = header_line + 1
+
+def _read_values(
+    body: bytes, columns: list[str], used: dict[str, str], name: str, first_line: int
+) -> dict[int, np.ndarray]:
+    """Field index -> float values of the time and the used columns' quaternion fields.
+
+    Tabs become commas for one fast parse; raises at the first missing or non-numeric value.
+    """
     n_fields = 1 + 4 * len(columns)
-    _check_rows(body, len(columns), name, first_line, columns)
     want = [0] + [1 + 4 * columns.index(c) + k for c in used for k in range(4)]
     try:
         with warnings.catch_warnings():
@@ -231,25 +285,7 @@ def read_opensim_sto(
             raise RecordingError(
                 f"{name} line {first_line + k}: the {what} value is missing or not a number"
             )
-    time_s = arr[0].copy()
-    quaternions = {}
-    for c, s in used.items():
-        j = 1 + 4 * columns.index(c)
-        q = np.column_stack([arr[j + k] for k in range(4)])
-        if ground == "y-up":
-            q = quat_multiply(Y_UP_TO_Z_UP, q)
-        quaternions[s] = q
-    quaternions = {s: quaternions[s] for s in SENSORS if s in quaternions}
-    rec = Recording(time_s, quaternions, metadata={})
-    # quaternion errors name the sensor; say the column too
-    try:
-        rec.validate(row_offset=first_line, row_label=f"{name} line", require_pelvis=False)
-    except RecordingError as exc:
-        msg = str(exc)
-        for s, c in taken.items():
-            msg = msg.replace(f"the {s} quaternion", f"the {c} quaternion ({s})")
-        raise RecordingError(msg) from None
-    return StoConversion(rec.normalised(), used, ignored, header)
+    return arr
 
 
 def _check_rows(body: bytes, n_columns: int, name: str, first_line: int, columns) -> None:

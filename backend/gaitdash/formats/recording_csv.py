@@ -285,81 +285,12 @@ def _check_text(data: bytes, name: str) -> None:
 
 def _parse_head(data: bytes, require_pelvis: bool = True) -> _Head:
     """Comment lines, then the header row: names, sensors, extras (steps 1-2)."""
-    pos = 3 if data.startswith(b"\xef\xbb\xbf") else 0
-    line_no = 0
-    metadata: dict[str, str] = {}
-    while True:
-        if pos >= len(data):
-            raise RecordingError(
-                "the file has no header row: it holds only comment lines"
-                if line_no
-                else "the file is empty"
-            )
-        end = _line_end(data, pos)
-        line_no += 1
-        text = data[pos:end].decode("utf-8", "replace").strip()
-        nxt = end + 1
-        if not text:
-            pos = nxt
-            continue
-        if text.startswith("#"):
-            key, sep, value = text[1:].partition(":")
-            if sep and key.strip():
-                metadata[key.strip()] = value.strip()
-            pos = nxt
-            continue
-        break
-
-    header = text
+    metadata, line_no, header, nxt = _read_comments(data)
     raw = next(csv.reader([header])) if '"' in header else header.split(",")
     fields = [f.strip() for f in raw]
     where = f"the header (line {line_no})"
-    named = [f for f in fields if f]
-    if named and all(_is_number(f) for f in named):
-        raise RecordingError(
-            f"line {line_no} should be the header naming the columns "
-            f"(time, {', '.join(quaternion_columns(PELVIS))}, ...) but it holds numbers"
-        )
-    seen: set[str] = set()
-    for f in fields:
-        if f and f in seen:
-            raise RecordingError(f"column '{f}' appears twice in {where}")
-        seen.add(f)
-    if "time" not in seen:
-        if len(fields) == 1 and (";" in header or "\t" in header):
-            sep_name = "semicolons" if ";" in header else "tabs"
-            raise RecordingError(
-                f"{where} separates columns with {sep_name}; save the file as comma-separated CSV"
-            )
-        hint = next((f for f in fields if f.lower() == "time"), None)
-        found = ", ".join(f if len(f) <= 24 else f[:21] + "..." for f in fields[:8] if f)
-        found += ", ..." if len(fields) > 8 else ""
-        detail = f"; found: {found}"
-        if hint:
-            detail = f" (found '{hint}'; column names are case-sensitive)"
-        raise RecordingError(f"{where} has no 'time' column{detail}")
-    groups: dict[str, list[str]] = {}
-    for kind, columns in (
-        ("", quaternion_columns),
-        (" gyroscope", gyro_columns),
-        (" accelerometer", acc_columns),
-    ):
-        sensors_found: list[str] = []
-        for sensor in SENSORS:
-            cols = columns(sensor)
-            present = [c for c in cols if c in seen]
-            if present and len(present) < len(cols):
-                missing = [c for c in cols if c not in seen]
-                what = f"the {sensor} sensor is" if not kind else f"the {sensor}{kind} columns are"
-                raise RecordingError(
-                    f"{what} incomplete in {where}: "
-                    f"{'column' if len(missing) == 1 else 'columns'} {', '.join(missing)} "
-                    f"{'is' if len(missing) == 1 else 'are'} missing"
-                )
-            if present:
-                sensors_found.append(sensor)
-        groups[kind] = sensors_found
-    sensors, gyro_sensors, acc_sensors = groups[""], groups[" gyroscope"], groups[" accelerometer"]
+    seen = _check_header_names(fields, header, line_no, where)
+    sensors, gyro_sensors, acc_sensors = _sensor_columns(seen, where)
     if require_pelvis and PELVIS not in sensors:
         raise RecordingError(
             f"the pelvis sensor is missing: {where} needs the columns "
@@ -382,6 +313,92 @@ def _parse_head(data: bytes, require_pelvis: bool = True) -> _Head:
     return _Head(
         line_no, min(nxt, len(data)), names, metadata, sensors, extra, gyro_sensors, acc_sensors
     )
+
+
+def _read_comments(data: bytes) -> tuple[dict[str, str], int, str, int]:
+    """The ``# key: value`` comment lines (blank lines skipped) before the header row.
+
+    Returns them, the header row's line number (1-based), its text and the byte offset just
+    after it.
+    """
+    pos = 3 if data.startswith(b"\xef\xbb\xbf") else 0
+    line_no = 0
+    metadata: dict[str, str] = {}
+    while True:
+        if pos >= len(data):
+            raise RecordingError(
+                "the file has no header row: it holds only comment lines"
+                if line_no
+                else "the file is empty"
+            )
+        end = _line_end(data, pos)
+        line_no += 1
+        text = data[pos:end].decode("utf-8", "replace").strip()
+        pos = end + 1
+        if not text:
+            continue
+        if not text.startswith("#"):
+            return metadata, line_no, text, pos
+        key, sep, value = text[1:].partition(":")
+        if sep and key.strip():
+            metadata[key.strip()] = value.strip()
+
+
+def _check_header_names(fields: list[str], header: str, line_no: int, where: str) -> set[str]:
+    """The header's column names as a set; raises when it holds numbers, names a column
+    twice or has no ``time`` column (with a hint for other separators and case)."""
+    named = [f for f in fields if f]
+    if named and all(_is_number(f) for f in named):
+        raise RecordingError(
+            f"line {line_no} should be the header naming the columns "
+            f"(time, {', '.join(quaternion_columns(PELVIS))}, ...) but it holds numbers"
+        )
+    seen: set[str] = set()
+    for f in fields:
+        if f and f in seen:
+            raise RecordingError(f"column '{f}' appears twice in {where}")
+        seen.add(f)
+    if "time" in seen:
+        return seen
+    if len(fields) == 1 and (";" in header or "\t" in header):
+        sep_name = "semicolons" if ";" in header else "tabs"
+        raise RecordingError(
+            f"{where} separates columns with {sep_name}; save the file as comma-separated CSV"
+        )
+    hint = next((f for f in fields if f.lower() == "time"), None)
+    found = ", ".join(f if len(f) <= 24 else f[:21] + "..." for f in fields[:8] if f)
+    found += ", ..." if len(fields) > 8 else ""
+    detail = f"; found: {found}"
+    if hint:
+        detail = f" (found '{hint}'; column names are case-sensitive)"
+    raise RecordingError(f"{where} has no 'time' column{detail}")
+
+
+def _sensor_columns(seen: set[str], where: str) -> tuple[list[str], list[str], list[str]]:
+    """The sensors with quaternion, gyroscope and accelerometer columns, in canonical order;
+    raises when a sensor has only some of a group's columns."""
+    groups: dict[str, list[str]] = {}
+    for kind, columns in (
+        ("", quaternion_columns),
+        (" gyroscope", gyro_columns),
+        (" accelerometer", acc_columns),
+    ):
+        sensors_found: list[str] = []
+        for sensor in SENSORS:
+            cols = columns(sensor)
+            present = [c for c in cols if c in seen]
+            if present and len(present) < len(cols):
+                missing = [c for c in cols if c not in seen]
+                what = f"the {sensor} sensor is" if not kind else f"the {sensor}{kind} columns are"
+                raise RecordingError(
+                    f"{what} incomplete in {where}: "
+                    f"{'column' if len(missing) == 1 else 'columns'} {', '.join(missing)} "
+                    f"{'is' if len(missing) == 1 else 'are'} missing"
+                )
+            if present:
+                sensors_found.append(sensor)
+        groups[kind] = sensors_found
+    return groups[""], groups[" gyroscope"], groups[" accelerometer"]
 
 
 def _line_end(data: bytes, start: int) -> int:

@@ -196,7 +196,7 @@ class _NumberPlan:
     ):
         self.d = decimals
         # |x * 10**d - nearest integer| above this may be a tie that the product's rounding
-        # (<= half an ulp of the largest scaled value) decided: see words()
+        # (<= half an ulp of the largest scaled value) decided: see _magnitudes()
         self.tie = 0.5 - max(top * 10.0**decimals, 1.0) * 2.0**-51
         self.values = values
         self.ints = ints
@@ -225,76 +225,94 @@ class _NumberPlan:
         )
 
     def words(self, lo: int, hi: int):
+        """The packed text words of rows ``lo:hi``: one uint64 array per word of the cell."""
         x = self.values[lo:hi]
-        if self.ints:
-            neg = x < 0
-            a = np.abs(x).astype(np.intp)
-            finite = None
-        else:
-            finite = np.isfinite(x)
-            all_finite = bool(finite.all())
-            s = x * (10.0**self.d)
-            if not all_finite:
-                s[~finite] = 0.0
-            r = np.rint(s)
-            # x * 10**d is itself rounded: where it lands within an ulp of a tie (..5), the
-            # direction is unsure; take those few from Python's correctly rounded '%.{d}f'.
-            unsure = np.abs(s - r, out=s) > self.tie
-            if unsure.any():
-                for i in np.flatnonzero(unsure).tolist():
-                    text = f"{x[i]:.{self.d}f}"
-                    r[i] = float(text.replace(".", "")) if text.strip("-0.") else 0.0
-            neg = r < 0
-            a = np.abs(r, out=r)
-            if all_finite:
-                finite = None
+        neg, a, finite = self._magnitudes(x)
         offset = neg.astype(np.intp) * 10000
-        out = []
-        if self.d:
-            p = 10.0**self.d
-            ip = np.floor(a / p)
-            fp = a - ip * p
-            low = fp < 0  # a division rounded up to the next integer
-            if low.any():
-                ip[low] -= 1
-                fp[low] += p
-            ipi = ip.astype(np.intp)
-        else:
-            ipi = a if self.ints else a.astype(np.intp)
-            fp = None
-        if self.int_groups == 1:
-            out.append(self.signed[ipi + offset])
-        else:
-            high = ipi // 10000
-            low4 = ipi - high * 10000
-            has_high = high > 0
-            out.append(np.where(has_high, self.signed[high + offset], np.uint64(0)))
-            out.append(np.where(has_high, self.zero4[low4], self.signed_last[low4 + offset]))
+        ipi, fp = self._split(a)
+        out = self._int_words(ipi, offset)
         if fp is not None:
-            rest = self.d
-            for g, lut in zip(self.frac_groups, self.frac, strict=True):
-                rest -= g
-                if rest:
-                    scale = 10.0**rest
-                    q = np.floor(fp / scale)
-                    fp = fp - q * scale
-                    out.append(lut[q.astype(np.intp)])
-                else:
-                    out.append(lut[fp.astype(np.intp)])
-        if finite is not None:  # empty cells for NaN, 'inf' / '-inf' for infinities
-            bad = ~finite
-            xb = x[bad]
-            for w in out:
-                w[bad] = 0
-            out[-1][bad] = self.sep_word
-            infs = np.isinf(xb)
-            if infs.any():
-                first = out[0][bad]
-                first[infs] = np.where(xb[infs] > 0, self.inf_words[0], self.inf_words[1])
-                if len(out) == 1:
-                    first[~infs] = self.sep_word
-                out[0][bad] = first
+            out += self._frac_words(fp)
+        if finite is not None:
+            self._mark_non_finite(out, x, finite)
         return out
+
+    def _magnitudes(self, x: np.ndarray):
+        """Sign, magnitude (integers: the value; floats: the value × 10**d, rounded) and
+        where the value is finite (None when every value is)."""
+        if self.ints:
+            return x < 0, np.abs(x).astype(np.intp), None
+        finite = np.isfinite(x)
+        all_finite = bool(finite.all())
+        s = x * (10.0**self.d)
+        if not all_finite:
+            s[~finite] = 0.0
+        r = np.rint(s)
+        # x * 10**d is itself rounded: where it lands within an ulp of a tie (..5), the
+        # direction is unsure; take those few from Python's correctly rounded '%.{d}f'.
+        unsure = np.abs(s - r, out=s) > self.tie
+        if unsure.any():
+            for i in np.flatnonzero(unsure).tolist():
+                text = f"{x[i]:.{self.d}f}"
+                r[i] = float(text.replace(".", "")) if text.strip("-0.") else 0.0
+        neg = r < 0
+        return neg, np.abs(r, out=r), None if all_finite else finite
+
+    def _split(self, a: np.ndarray):
+        """The magnitude's integer part (intp) and its fraction × 10**d (None without
+        decimals)."""
+        if not self.d:
+            return (a if self.ints else a.astype(np.intp)), None
+        p = 10.0**self.d
+        ip = np.floor(a / p)
+        fp = a - ip * p
+        low = fp < 0  # a division rounded up to the next integer
+        if low.any():
+            ip[low] -= 1
+            fp[low] += p
+        return ip.astype(np.intp), fp
+
+    def _int_words(self, ipi: np.ndarray, offset: np.ndarray) -> list:
+        """The signed integer part: one word, or two when it has more than four digits."""
+        if self.int_groups == 1:
+            return [self.signed[ipi + offset]]
+        high = ipi // 10000
+        low4 = ipi - high * 10000
+        has_high = high > 0
+        return [
+            np.where(has_high, self.signed[high + offset], np.uint64(0)),
+            np.where(has_high, self.zero4[low4], self.signed_last[low4 + offset]),
+        ]
+
+    def _frac_words(self, fp: np.ndarray) -> list:
+        """The decimals, in groups of up to four digits."""
+        out = []
+        rest = self.d
+        for g, lut in zip(self.frac_groups, self.frac, strict=True):
+            rest -= g
+            if rest:
+                scale = 10.0**rest
+                q = np.floor(fp / scale)
+                fp = fp - q * scale
+                out.append(lut[q.astype(np.intp)])
+            else:
+                out.append(lut[fp.astype(np.intp)])
+        return out
+
+    def _mark_non_finite(self, out: list, x: np.ndarray, finite: np.ndarray) -> None:
+        """Empty cells for NaN, 'inf' / '-inf' for infinities (in place)."""
+        bad = ~finite
+        xb = x[bad]
+        for w in out:
+            w[bad] = 0
+        out[-1][bad] = self.sep_word
+        infs = np.isinf(xb)
+        if infs.any():
+            first = out[0][bad]
+            first[infs] = np.where(xb[infs] > 0, self.inf_words[0], self.inf_words[1])
+            if len(out) == 1:
+                first[~infs] = self.sep_word
+            out[0][bad] = first
 
 
 def _plan(a: np.ndarray, decimals: int | None, sep: bytes):

@@ -180,89 +180,15 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
     """
     path = Path(path)
     name = path.name
-    data = read_bytes(path, "an Xsens export file")
-    if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]
-    if data[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in data[:65536]:
-        raise RecordingError(f"{name} is not a text export; export as text (.txt) from MT Manager")
-
-    # header: '//' lines (and blank lines), then the column names
-    pos, line_no, header = 0, 0, {}
-    rate_from_header = None
-    while True:
-        if pos >= len(data):
-            raise RecordingError(f"{name} has no column header row (expected PacketCounter, ...)")
-        end = data.find(b"\n", pos)
-        end = len(data) if end < 0 else end
-        line_no += 1
-        raw = data[pos:end].strip()
-        pos = end + 1
-        if not raw:
-            continue
-        if raw.startswith(b"//"):
-            text = raw[2:].decode("utf-8", "replace").strip()
-            key, colon, value = text.partition(":")
-            if colon and key.strip():
-                header[key.strip()] = value.strip()
-            rate_match = _RATE.search(raw)
-            if rate_match:
-                rate_from_header = float(rate_match.group(1))
-            continue
-        break
-    header_line, column_row, data_start = line_no, raw.decode("utf-8", "replace"), pos
+    data = _export_text(path)
+    header, rate_from_header, header_line, column_row, data_start = _read_header(data, name)
     sep = "\t" if "\t" in column_row else ","
     names = [f.strip() for f in column_row.split(sep)]
     while names and not names[-1]:
         names.pop()
     index = {n: i for i, n in enumerate(names) if n}
-    where = f"{name} line {header_line}"
-
-    counter_name = next((c for c in _COUNTER_NAMES if c in index), None)
-    if counter_name is None:
-        shown = ", ".join(n for n in names[:6] if n) + (", ..." if len(names) > 6 else "")
-        raise RecordingError(
-            f"{name} is not an Xsens MT Manager export this reader knows: the column header "
-            f"(line {header_line}) has no PacketCounter column (found: {shown or 'nothing'})"
-        )
-    groups: dict[str, tuple[str, ...]] = {}
-    quat = next((q for q in _QUAT_NAMES if any(c in index for c in q)), None)
-    if quat is not None:
-        groups["quaternion"] = quat
-    elif any(c in index for c in _MAT_NAMES):
-        groups["matrix"] = _MAT_NAMES
-    for kind, cols in (("gyro", _GYRO_NAMES), ("acc", _ACC_NAMES)):
-        if any(c in index for c in cols):
-            groups[kind] = cols
-    for kind, group in groups.items():
-        missing = [c for c in group if c not in index]
-        if missing:
-            raise RecordingError(
-                f"{where}: incomplete {_KIND_TEXT[kind]} columns: {', '.join(missing)} missing"
-            )
-    if not groups:
-        euler = all(c in index for c in _EULER_NAMES)
-        raise RecordingError(
-            f"{name} has no orientation, gyroscope or accelerometer columns"
-            + (
-                " (Euler angles Roll/Pitch/Yaw are not supported; export the orientation as "
-                "Quaternion or Rotation Matrix)"
-                if euler
-                else " (expected Quat_q0..Quat_q3 or Mat[1][1]..Mat[3][3], Gyr_X..Z, Acc_X..Z)"
-            )
-        )
-
-    # rate: the header's, or the one given
-    if (
-        rate_from_header is not None
-        and rate_hz is not None
-        and not _same_rate(rate_from_header, rate_hz)
-    ):
-        raise RecordingError(
-            f"{name} says Update Rate {rate_from_header:g} Hz but --rate-hz is {rate_hz:g}"
-        )
-    rate = rate_from_header if rate_from_header is not None else rate_hz
-    if rate is not None and not (np.isfinite(rate) and rate > 0):
-        raise RecordingError(f"{name}: the update rate {rate:g} Hz is not a positive number")
+    counter_name, groups = _column_groups(names, index, name, header_line)
+    rate = _update_rate(rate_from_header, rate_hz, name)
 
     # data rows
     end = len(data.rstrip(b" \t\r\n"))
@@ -272,74 +198,14 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
     first_line = header_line + 1
     _check_field_counts(body, sep, len(names), name, first_line, header_line)
     wanted = [counter_name] + [c for cols in groups.values() for c in cols]
-    usecols = [index[c] for c in wanted]
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            frame = pd.read_csv(
-                io.BytesIO(body),
-                sep=sep,
-                header=None,
-                usecols=usecols,
-                dtype={i: np.float64 for i in usecols},
-                engine="c",
-                index_col=False,
-                skip_blank_lines=False,
-                skipinitialspace=True,
-                encoding="utf-8",
-                encoding_errors="replace",
-            )
-    except (ValueError, UnicodeError, OverflowError):
-        raise RecordingError(
-            _scan(body, sep, wanted, index, name, first_line)
-            or f"{name}: the data rows (from line {first_line}) could not be read"
-        ) from None
-    values = {c: frame[index[c]].to_numpy(dtype=np.float64) for c in wanted}
-
-    # an optional group that is empty throughout is absent
-    for kind in ("gyro", "acc"):
-        if kind in groups and all(np.isnan(values[c]).all() for c in groups[kind]):
-            del groups[kind]
-    for kind in ("quaternion", "matrix"):
-        if (
-            kind in groups
-            and all(np.isnan(values[c]).all() for c in groups[kind])
-            and len(groups) > 1
-        ):
-            del groups[kind]
-    used = [counter_name] + [c for g in groups.values() for c in g]
-    for c in used:
-        bad = np.flatnonzero(np.isnan(values[c]))
-        if bad.size:
-            k = int(bad[0])
-            raise RecordingError(
-                f"{name} line {first_line + k}: the {c} value is missing"
-                + (" (the line is empty)" if _line(body, k).strip() == b"" else "")
-            )
+    values = _read_values(body, sep, wanted, index, name, first_line)
+    _drop_empty_groups(groups, values)
+    _check_no_missing(
+        body, [counter_name] + [c for g in groups.values() for c in g], values, name, first_line
+    )
 
     counter = _unwrap(values[counter_name], name, counter_name, first_line)
-    quaternions = None
-    orientation = "none"
-    if "quaternion" in groups:
-        quaternions = np.column_stack([values[c] for c in groups["quaternion"]])
-        bad = bad_quaternion_rows(quaternions)
-        if bad.size:
-            k = int(bad[0])
-            norm = float(np.linalg.norm(quaternions[k]))
-            raise RecordingError(
-                f"{name} line {first_line + k}: the quaternion ({', '.join(groups['quaternion'])}) "
-                f"has norm {norm:.3f}, not 1"
-            )
-        quaternions = quaternions / np.linalg.norm(quaternions, axis=1, keepdims=True)
-        orientation = "quaternion"
-    elif "matrix" in groups:
-        m = np.empty((counter.size, 3, 3))
-        for i in range(3):
-            for j in range(3):
-                m[:, i, j] = values[f"Mat[{i + 1}][{j + 1}]"]
-        _check_rotations(m, name, first_line)
-        quaternions = to_wxyz(Rotation.from_matrix(m), canonical=False)
-        orientation = "matrix"
+    quaternions, orientation = _orientation(groups, values, counter.size, name, first_line)
     gyro = np.column_stack([values[c] for c in _GYRO_NAMES]) if "gyro" in groups else None
     acc = np.column_stack([values[c] for c in _ACC_NAMES]) if "acc" in groups else None
     for arr, cols in ((gyro, _GYRO_NAMES), (acc, _ACC_NAMES)):
@@ -362,6 +228,196 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
         header,
         first_line,
     )
+
+
+def _export_text(path: Path) -> bytes:
+    """The export's bytes without a UTF-8 byte-order mark; refuses UTF-16 and binary files."""
+    data = read_bytes(path, "an Xsens export file")
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in data[:65536]:
+        raise RecordingError(
+            f"{path.name} is not a text export; export as text (.txt) from MT Manager"
+        )
+    return data
+
+
+def _read_header(data: bytes, name: str) -> tuple[dict[str, str], float | None, int, str, int]:
+    """The ``//`` lines (and blank lines) before the column names.
+
+    Returns the ``key: value`` pairs, the update rate they give (Hz, None when none), the
+    column header's line number (1-based), its text and the byte offset of the first data row.
+    """
+    pos, line_no = 0, 0
+    header: dict[str, str] = {}
+    rate_from_header = None
+    while True:
+        if pos >= len(data):
+            raise RecordingError(f"{name} has no column header row (expected PacketCounter, ...)")
+        end = data.find(b"\n", pos)
+        end = len(data) if end < 0 else end
+        line_no += 1
+        raw = data[pos:end].strip()
+        pos = end + 1
+        if not raw:
+            continue
+        if not raw.startswith(b"//"):
+            return header, rate_from_header, line_no, raw.decode("utf-8", "replace"), pos
+        text = raw[2:].decode("utf-8", "replace").strip()
+        key, colon, value = text.partition(":")
+        if colon and key.strip():
+            header[key.strip()] = value.strip()
+        rate_match = _RATE.search(raw)
+        if rate_match:
+            rate_from_header = float(rate_match.group(1))
+
+
+def _column_groups(
+    names: list[str], index: dict[str, int], name: str, header_line: int
+) -> tuple[str, dict[str, tuple[str, ...]]]:
+    """The packet-counter column and the signal groups (kind -> its columns) the header has.
+
+    Raises when there is no counter, a group is incomplete or no signal is there at all.
+    """
+    counter_name = next((c for c in _COUNTER_NAMES if c in index), None)
+    if counter_name is None:
+        shown = ", ".join(n for n in names[:6] if n) + (", ..." if len(names) > 6 else "")
+        raise RecordingError(
+            f"{name} is not an Xsens MT Manager export this reader knows: the column header "
+            f"(line {header_line}) has no PacketCounter column (found: {shown or 'nothing'})"
+        )
+    groups: dict[str, tuple[str, ...]] = {}
+    quat = next((q for q in _QUAT_NAMES if any(c in index for c in q)), None)
+    if quat is not None:
+        groups["quaternion"] = quat
+    elif any(c in index for c in _MAT_NAMES):
+        groups["matrix"] = _MAT_NAMES
+    for kind, cols in (("gyro", _GYRO_NAMES), ("acc", _ACC_NAMES)):
+        if any(c in index for c in cols):
+            groups[kind] = cols
+    for kind, group in groups.items():
+        missing = [c for c in group if c not in index]
+        if missing:
+            raise RecordingError(
+                f"{name} line {header_line}: incomplete {_KIND_TEXT[kind]} columns: "
+                f"{', '.join(missing)} missing"
+            )
+    if not groups:
+        euler = all(c in index for c in _EULER_NAMES)
+        raise RecordingError(
+            f"{name} has no orientation, gyroscope or accelerometer columns"
+            + (
+                " (Euler angles Roll/Pitch/Yaw are not supported; export the orientation as "
+                "Quaternion or Rotation Matrix)"
+                if euler
+                else " (expected Quat_q0..Quat_q3 or Mat[1][1]..Mat[3][3], Gyr_X..Z, Acc_X..Z)"
+            )
+        )
+    return counter_name, groups
+
+
+def _update_rate(rate_from_header: float | None, rate_hz: float | None, name: str) -> float | None:
+    """The header's update rate (Hz), else the one given; the two must agree when both are."""
+    if (
+        rate_from_header is not None
+        and rate_hz is not None
+        and not _same_rate(rate_from_header, rate_hz)
+    ):
+        raise RecordingError(
+            f"{name} says Update Rate {rate_from_header:g} Hz but --rate-hz is {rate_hz:g}"
+        )
+    rate = rate_from_header if rate_from_header is not None else rate_hz
+    if rate is not None and not (np.isfinite(rate) and rate > 0):
+        raise RecordingError(f"{name}: the update rate {rate:g} Hz is not a positive number")
+    return rate
+
+
+def _read_values(
+    body: bytes, sep: str, wanted: list[str], index: dict[str, int], name: str, first_line: int
+) -> dict[str, np.ndarray]:
+    """The ``wanted`` columns of the data rows as float arrays (NaN where a cell is empty)."""
+    usecols = [index[c] for c in wanted]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            frame = pd.read_csv(
+                io.BytesIO(body),
+                sep=sep,
+                header=None,
+                usecols=usecols,
+                dtype={i: np.float64 for i in usecols},
+                engine="c",
+                index_col=False,
+                skip_blank_lines=False,
+                skipinitialspace=True,
+                encoding="utf-8",
+                encoding_errors="replace",
+            )
+    except (ValueError, UnicodeError, OverflowError):
+        raise RecordingError(
+            _scan(body, sep, wanted, index, name, first_line)
+            or f"{name}: the data rows (from line {first_line}) could not be read"
+        ) from None
+    return {c: frame[index[c]].to_numpy(dtype=np.float64) for c in wanted}
+
+
+def _drop_empty_groups(groups: dict[str, tuple[str, ...]], values: dict[str, np.ndarray]) -> None:
+    """An optional group that is empty throughout is absent (an orientation only when another
+    group remains)."""
+    for kind in ("gyro", "acc"):
+        if kind in groups and all(np.isnan(values[c]).all() for c in groups[kind]):
+            del groups[kind]
+    for kind in ("quaternion", "matrix"):
+        if (
+            kind in groups
+            and all(np.isnan(values[c]).all() for c in groups[kind])
+            and len(groups) > 1
+        ):
+            del groups[kind]
+
+
+def _check_no_missing(
+    body: bytes, used: list[str], values: dict[str, np.ndarray], name: str, first_line: int
+) -> None:
+    """Raise at the first row where a used column has no value."""
+    for c in used:
+        bad = np.flatnonzero(np.isnan(values[c]))
+        if bad.size:
+            k = int(bad[0])
+            raise RecordingError(
+                f"{name} line {first_line + k}: the {c} value is missing"
+                + (" (the line is empty)" if _line(body, k).strip() == b"" else "")
+            )
+
+
+def _orientation(
+    groups: dict[str, tuple[str, ...]],
+    values: dict[str, np.ndarray],
+    n: int,
+    name: str,
+    first_line: int,
+) -> tuple[np.ndarray | None, str]:
+    """Unit scalar-first quaternions (n, 4) from the quaternion or matrix columns, and which
+    of the two it was ("none" and None without an orientation)."""
+    if "quaternion" in groups:
+        quaternions = np.column_stack([values[c] for c in groups["quaternion"]])
+        bad = bad_quaternion_rows(quaternions)
+        if bad.size:
+            k = int(bad[0])
+            norm = float(np.linalg.norm(quaternions[k]))
+            raise RecordingError(
+                f"{name} line {first_line + k}: the quaternion ({', '.join(groups['quaternion'])}) "
+                f"has norm {norm:.3f}, not 1"
+            )
+        return quaternions / np.linalg.norm(quaternions, axis=1, keepdims=True), "quaternion"
+    if "matrix" in groups:
+        m = np.empty((n, 3, 3))
+        for i in range(3):
+            for j in range(3):
+                m[:, i, j] = values[f"Mat[{i + 1}][{j + 1}]"]
+        _check_rotations(m, name, first_line)
+        return to_wxyz(Rotation.from_matrix(m), canonical=False), "matrix"
+    return None, "none"
 
 
 _KIND_TEXT = {
@@ -506,66 +562,15 @@ def convert_xsens(
     if not paths:
         raise RecordingError("no Xsens files given")
     wanted = {_key(k): (k, seg) for k, seg in sensor_map.items()}
-    by_key: dict[str, Path] = {}
-    for p in map(Path, paths):
-        dev = device_id(p)
-        key = _key(dev)
-        if key not in wanted:
-            hint = f"{dev}=SEGMENT" if _ID.search(p.stem) else f"{dev}=SEGMENT (the file name)"
-            raise RecordingError(
-                f"{p.name} (device {dev}) is not in --map: add {hint} or leave the file out"
-            )
-        if key in by_key:
-            raise RecordingError(f"{by_key[key].name} and {p.name} are both device {dev}")
-        by_key[key] = p
-    missing = [orig for key, (orig, _seg) in wanted.items() if key not in by_key]
-    if missing:
-        raise RecordingError(
-            f"--map names {'device' if len(missing) == 1 else 'devices'} {', '.join(missing)} "
-            f"but no file given has {'that ID' if len(missing) == 1 else 'those IDs'}"
-        )
+    by_key = _files_by_device(paths, wanted)
 
     files: dict[str, XsensFile] = {}
     for key, p in by_key.items():
         files[wanted[key][1]] = read_xsens_file(p, rate_hz)
     order = [s for s in SENSORS if s in files]
     files = {s: files[s] for s in order}
-
-    rates = {s: f.rate_hz for s, f in files.items() if f.rate_hz is not None}
-    no_rate = [f.path.name for s, f in files.items() if s not in rates]
-    if no_rate:
-        raise RecordingError(
-            f"{no_rate[0]} gives no update rate in its header ('// Update Rate: 100.0Hz'); "
-            "give it with --rate-hz"
-        )
-    first = order[0]
-    for s in order[1:]:
-        if not _same_rate(rates[s], rates[first]):
-            raise RecordingError(
-                f"the files have different update rates: {files[first].path.name} "
-                f"{rates[first]:g} Hz, {files[s].path.name} {rates[s]:g} Hz"
-            )
-    rate = float(rates[first])
-
-    # align the counters: each file's start moves by whole wraps to the nearest of the first's
-    ref = files[first].counter[0]
-    counters = {}
-    for s, f in files.items():
-        wraps = np.round((ref - f.counter[0]) / COUNTER_MODULUS)
-        counters[s] = f.counter + int(wraps) * COUNTER_MODULUS
-    common = counters[first]
-    for s in order[1:]:
-        common = np.intersect1d(common, counters[s], assume_unique=True)
-    if common.size < 2:
-        spans = ", ".join(
-            f"{files[s].path.name} {files[s].counter[0] % COUNTER_MODULUS}-"
-            f"{files[s].counter[-1] % COUNTER_MODULUS}"
-            for s in order
-        )
-        raise RecordingError(
-            f"the files share {'no' if common.size == 0 else 'only one'} packet counter value "
-            f"(were they recorded together?): {spans}"
-        )
+    rate = _shared_rate(files, order)
+    counters, common = _common_counters(files, order)
 
     quaternions, gyro, acc = {}, {}, {}
     dropped = {}
@@ -585,6 +590,94 @@ def convert_xsens(
     rec = Recording(time_s, quaternions, gyro=gyro, acc=acc)
     rec.validate(require_pelvis=False)
 
+    comments = _conversion_comments(files, rate, common, dropped)
+    raw_only = [s for s in order if s not in quaternions]
+    notes = _conversion_notes(len(files), rate, common, time_s, dropped, raw_only)
+    return XsensConversion(rec, comments, notes, files)
+
+
+def _files_by_device(
+    paths: Sequence[str | os.PathLike], wanted: dict[str, tuple[str, str]]
+) -> dict[str, Path]:
+    """Normalised device ID -> its file; every file mapped once, every mapped ID has a file."""
+    by_key: dict[str, Path] = {}
+    for p in map(Path, paths):
+        dev = device_id(p)
+        key = _key(dev)
+        if key not in wanted:
+            hint = f"{dev}=SEGMENT" if _ID.search(p.stem) else f"{dev}=SEGMENT (the file name)"
+            raise RecordingError(
+                f"{p.name} (device {dev}) is not in --map: add {hint} or leave the file out"
+            )
+        if key in by_key:
+            raise RecordingError(f"{by_key[key].name} and {p.name} are both device {dev}")
+        by_key[key] = p
+    missing = [orig for key, (orig, _seg) in wanted.items() if key not in by_key]
+    if missing:
+        raise RecordingError(
+            f"--map names {'device' if len(missing) == 1 else 'devices'} {', '.join(missing)} "
+            f"but no file given has {'that ID' if len(missing) == 1 else 'those IDs'}"
+        )
+    return by_key
+
+
+def _shared_rate(files: dict[str, XsensFile], order: list[str]) -> float:
+    """The one update rate (Hz) of all files; raises when a file has none or they differ."""
+    rates = {s: f.rate_hz for s, f in files.items() if f.rate_hz is not None}
+    no_rate = [f.path.name for s, f in files.items() if s not in rates]
+    if no_rate:
+        raise RecordingError(
+            f"{no_rate[0]} gives no update rate in its header ('// Update Rate: 100.0Hz'); "
+            "give it with --rate-hz"
+        )
+    first = order[0]
+    for s in order[1:]:
+        if not _same_rate(rates[s], rates[first]):
+            raise RecordingError(
+                f"the files have different update rates: {files[first].path.name} "
+                f"{rates[first]:g} Hz, {files[s].path.name} {rates[s]:g} Hz"
+            )
+    return float(rates[first])
+
+
+def _common_counters(
+    files: dict[str, XsensFile], order: list[str]
+) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """Each file's counters aligned to the first file's, and the values every file has.
+
+    Each file's start moves by whole wraps to the nearest of the first's; raises when fewer
+    than two counter values are shared.
+    """
+    first = order[0]
+    ref = files[first].counter[0]
+    counters = {}
+    for s, f in files.items():
+        wraps = np.round((ref - f.counter[0]) / COUNTER_MODULUS)
+        counters[s] = f.counter + int(wraps) * COUNTER_MODULUS
+    common = counters[first]
+    for s in order[1:]:
+        common = np.intersect1d(common, counters[s], assume_unique=True)
+    if common.size < 2:
+        spans = ", ".join(
+            f"{files[s].path.name} {files[s].counter[0] % COUNTER_MODULUS}-"
+            f"{files[s].counter[-1] % COUNTER_MODULUS}"
+            for s in order
+        )
+        raise RecordingError(
+            f"the files share {'no' if common.size == 0 else 'only one'} packet counter value "
+            f"(were they recorded together?): {spans}"
+        )
+    return counters, common
+
+
+def _conversion_comments(
+    files: dict[str, XsensFile],
+    rate: float,
+    common: np.ndarray,
+    dropped: dict[str, tuple[int, int, int]],
+) -> dict[str, str]:
+    """The converted recording's comment lines: source, devices, rate (Hz), samples kept and
+    dropped, and the start time when the headers agree on one."""
     comments = {
         "source": f"Xsens MT Manager export, {len(files)} file{'s' if len(files) > 1 else ''}",
         "xsens_devices": ", ".join(f"{s}={f.device_id}" for s, f in files.items()),
@@ -601,9 +694,22 @@ def convert_xsens(
     starts = {f.header.get("Start Time", "").strip() for f in files.values()} - {""}
     if len(starts) == 1 and (header_start := starts.pop()).lower() != "unknown":
         comments["start_time"] = header_start
+    return comments
+
+
+def _conversion_notes(
+    n_files: int,
+    rate: float,
+    common: np.ndarray,
+    time_s: np.ndarray,
+    dropped: dict[str, tuple[int, int, int]],
+    raw_only: list[str],
+) -> list[str]:
+    """Plain-word notes for the user: samples kept (s, Hz), gaps, drops, sensors without an
+    orientation."""
     gaps = int(np.count_nonzero(np.diff(common) > 1))
     total = {s: sum(d) for s, d in dropped.items()}
-    every = f"all {len(files)} files" if len(files) > 1 else "the file"
+    every = f"all {n_files} files" if n_files > 1 else "the file"
     notes = [
         f"kept {common.size} samples present in {every} "
         f"({time_s[-1]:.2f} s at {rate:g} Hz)"
@@ -618,11 +724,10 @@ def convert_xsens(
                 if a or b or c
             )
         )
-    raw_only = [s for s in order if s not in quaternions]
     if raw_only:
         notes.append(
             f"no orientation in the file{'s' if len(raw_only) > 1 else ''} of "
             f"{', '.join(raw_only)}: gyroscope/accelerometer only (enough for "
             "gaitdash events, not for gaitdash analyze)"
         )
-    return XsensConversion(rec, comments, notes, files)
+    return notes

@@ -57,22 +57,76 @@ def _band_for(
 
 def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     """The session report as PDF bytes."""
-    from reportlab.lib.units import mm
     from reportlab.platypus import PageBreak
 
     zone = data.zone or local_zone()
     generated = (generated or datetime.now(UTC)).astimezone(zone)
     st = styles()
     p, s = data.patient, data.session
-    summary, curves = data.visit.summary, data.curves
-    ref = data.reference
+    curves, ref = data.curves, data.reference
     buf = io.BytesIO()
     header_text = f"{p['name']}  ·  {p['identifier'] or 'no identifier'}  ·  session {s['id']}"
     doc, canvas_cls = document(buf, "Gait analysis report", header_text, generated)
     W = doc.width
     story: list = [P("Gait analysis report", st["h1"])]
 
-    # patient and session
+    story += _patient_block(data, st, W, zone)
+
+    # calibration(s) of the walks reported
+    story.append(P("Calibration", st["h2"]))
+    used = data.used_calibrations or ([data.calibration] if data.calibration else [])
+    if not used:
+        story.append(P("No calibration recorded for the walks reported.", st["base"]))
+    for cal in used:
+        story += _calibration_block(cal, st, W, zone)
+
+    # walks
+    story += walks_block(data, st, W)
+
+    pools = data.visit.pools
+    multi = len(pools) > 1
+    story += _spatiotemporal_block(data, st, W, multi)
+
+    # each pooled walk's own sensor check and turns (reports/findings.py)
+    walks = [w for w in data.visit.included if w.trial_id in data.walk_summaries]
+    story += findings_story(
+        [
+            (
+                (w.name[0].upper() + w.name[1:]) if len(walks) > 1 else "",
+                data.walk_summaries[w.trial_id],
+            )
+            for w in walks
+        ],
+        st,
+    )
+
+    story += _reference_block(data, st)
+
+    # kinematics, one page per condition (the main condition first)
+    for pool in pools:
+        story.append(PageBreak())
+        story += _kinematics(data, pool, st, W, ref, multi)
+
+    story += _table6_block(data, st, W, multi)
+
+    from .gps_blocks import gps_block
+
+    story += gps_block(st, W, ref, curves)
+    if multi:
+        story.append(
+            P(f"Gait Profile Score of the main condition ({pools[0].label}).", st["small"])
+        )
+    story += _closing(data, generated, st)
+    doc.build(story, canvasmaker=canvas_cls)
+    return buf.getvalue()
+
+
+def _patient_block(data: SessionData, st, W: float, zone) -> list:
+    """The patient and session table, and the sensor placement when recorded (mm widths)."""
+    from reportlab.lib.units import mm
+
+    p, s = data.patient, data.session
+    story: list = []
     age = f"{data.age_years:.0f} years" if data.age_years is not None else "unknown"
     born = p["birth_date"].isoformat() if p["birth_date"] else "not recorded"
     patient_rows = [
@@ -98,23 +152,18 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
                 st,
             )
         )
+    return story
 
-    # calibration(s) of the walks reported
-    story.append(P("Calibration", st["h2"]))
-    used = data.used_calibrations or ([data.calibration] if data.calibration else [])
-    if not used:
-        story.append(P("No calibration recorded for the walks reported.", st["base"]))
-    for cal in used:
-        story += _calibration_block(cal, st, W, zone)
 
-    # walks
-    story += walks_block(data, st, W)
+def _spatiotemporal_block(data: SessionData, st, W: float, multi: bool) -> list:
+    """The spatio-temporal parameters per side with their normal ranges and symmetry indices."""
+    from reportlab.lib.units import mm
 
-    # spatio-temporal
+    p, summary = data.patient, data.visit.summary
+    story: list = []
     stp = normative.spatiotemporal_ranges(data.age_years, p["sex"])
     story.append(P("Spatio-temporal parameters", st["h2"]))
     pools = data.visit.pools
-    multi = len(pools) > 1
     if multi:
         story += _by_condition(
             pools, "spatiotemporal", lambda par: stp.get(par.id), st, W, lead_mm=46
@@ -150,21 +199,13 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
             st["small"],
         )
     )
+    return story
 
-    # each pooled walk's own sensor check and turns (reports/findings.py)
-    walks = [w for w in data.visit.included if w.trial_id in data.walk_summaries]
-    story += findings_story(
-        [
-            (
-                (w.name[0].upper() + w.name[1:]) if len(walks) > 1 else "",
-                data.walk_summaries[w.trial_id],
-            )
-            for w in walks
-        ],
-        st,
-    )
 
-    # normative reference statement
+def _reference_block(data: SessionData, st) -> list:
+    """What the normal bands are: source, population, alignment, citation and warnings."""
+    ref = data.reference
+    story: list = []
     story.append(P("Normal reference", st["h2"]))
     shown = (
         "as published"
@@ -184,14 +225,17 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
     ref_lines += list(ref.warnings)
     for line in ref_lines:
         story.append(P(line, st["small"]))
+    return story
 
-    # kinematics, one page per condition (the main condition first)
-    for pool in pools:
-        story.append(PageBreak())
-        story += _kinematics(data, pool, st, W, ref, multi)
-    curves = data.curves
 
-    # Table 6
+def _table6_block(data: SessionData, st, W: float, multi: bool) -> list:
+    """The discrete kinematic parameters (paper Table 6, degrees) per side with normal ranges."""
+    from reportlab.lib.units import mm
+    from reportlab.platypus import PageBreak
+
+    ref, summary, curves = data.reference, data.visit.summary, data.curves
+    pools = data.visit.pools
+    story: list = []
     story.append(PageBreak())
     story.append(P("Discrete kinematic parameters (paper Table 6), degrees", st["h2"]))
     bands = ref.bands
@@ -220,17 +264,7 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
             table(rows, [12 * mm, 66 * mm, 29 * mm, 29 * mm, 24 * mm, W - 160 * mm], st, zebra=True)
         )
     story += _table6_note(ref, data.alignment, st)
-
-    from .gps_blocks import gps_block
-
-    story += gps_block(st, W, ref, curves)
-    if multi:
-        story.append(
-            P(f"Gait Profile Score of the main condition ({pools[0].label}).", st["small"])
-        )
-    story += _closing(data, generated, st)
-    doc.build(story, canvasmaker=canvas_cls)
-    return buf.getvalue()
+    return story
 
 
 def _kinematics(data: SessionData, pool, st, W: float, ref, multi: bool) -> list:
