@@ -36,7 +36,7 @@ lint: $(STAMP)
 	done; \
 	exit $$status
 
-## bench: print the speed figures the issues ask for
+## bench: print the speed and validation figures
 bench: $(STAMP)
 	$(PY) bench/analyze.py
 	$(PY) bench/validate_events.py

@@ -1,7 +1,7 @@
 """Speed of ``gaitdash analyze`` on a 30-minute recording of 7 sensors at 100 Hz.
 
 Prints wall time and peak memory of the whole command (a fresh process, as a user runs
-it), split into parse, calibration, angles, events, cycles and write. Targets (issue 2):
+it), split into parse, calibration, angles, events, cycles and write. Targets:
 whole command < 2 s and < 500 MB; everything but parsing and writing < 0.3 s.
 
     .venv/bin/python bench/analyze.py [--minutes 30] [--repeat 3]

@@ -1,5 +1,6 @@
-"""A clinic with several rooms on one server (issue 12 §3): N simulator sessions at 7 x R Hz,
-V viewers each, all recording at once, while a client polls ``/api/health``. Prints:
+"""A clinic with several rooms on one server (none may starve the API): N simulator
+sessions at 7 x R Hz, V viewers each, all recording at once, while a client polls
+``/api/health``. Prints:
 
 - ``/api/health`` latency p50/p99 (target p99 < 200 ms);
 - live latency p50/p99 over every viewer (target p99 < 50 ms at 5 x 7 x 100 Hz, 3 viewers);

@@ -1,6 +1,6 @@
 """Live latency through the whole server: serial-text IMUs on a pty -> gaitdash serve ->
 WebSocket viewers. Prints p50/p99 latency, server CPU % and dropped samples for 7 sensors at
-100 and 400 Hz, with 1 and 10 viewers (issue 4 targets: p99 < 25 ms and < 15 % of one core
+100 and 400 Hz, with 1 and 10 viewers (targets: p99 < 25 ms and < 15 % of one core
 at 7 x 100 Hz; no drops at 7 x 400 Hz).
 
 Three processes, as in a clinic: the device emulator (writes real bytes to a pty at each

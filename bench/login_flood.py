@@ -1,4 +1,4 @@
-"""Login flood (issue 22 N1): ``gaitdash serve`` on a free port gets N ``POST
+"""Login flood (memory must stay bounded): ``gaitdash serve`` on a free port gets N ``POST
 /api/auth/token`` with unique user names of ~1 MB and no account. Prints the server's
 resident memory (VmRSS) before, just after, and 5 s after the flood, and the answers' status
 codes. Target: the memory comes back (no name is kept), every answer 422 or 401/429.

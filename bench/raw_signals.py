@@ -1,4 +1,4 @@
-"""Raw signals' cost and the live strides' accuracy (issue 11).
+"""Raw signals' cost and the live strides' accuracy (gyroscope and accelerometer data).
 
     .venv/bin/python bench/raw_signals.py [--seeds 5] [--speeds 0.8,1.2,1.5]
 

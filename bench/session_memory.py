@@ -1,7 +1,8 @@
-"""Memory of live sessions (issue 22 N8): a real ``gaitdash serve``, N idle simulator
-sessions, then one of them calibrated and recording. Prints the VmRSS of each session's
-process (``/proc/<pid>/status``) idle, calibrated and after S seconds of recording, and the
-API process's, with the default ``max_live_sessions`` this machine gets.
+"""Memory of live sessions (what the live-session cap is sized from): a real ``gaitdash
+serve``, N idle simulator sessions, then one of them calibrated and recording. Prints the
+VmRSS of each session's process (``/proc/<pid>/status``) idle, calibrated and after S
+seconds of recording, and the API process's, with the default ``max_live_sessions`` this
+machine gets.
 
     .venv/bin/python bench/session_memory.py [--sessions 3] [--seconds 60]
 

@@ -1,4 +1,4 @@
-"""Swapped-sensor detection (issue 12 §5): detection rates and false alarms.
+"""Swapped-sensor detection: detection rates and false alarms.
 
     .venv/bin/python bench/swaps.py [--seeds 50] [--duration 20] [--presets normal,crouch]
 

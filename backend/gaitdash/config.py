@@ -80,11 +80,11 @@ class Settings(BaseSettings):
     #: 250 Hz get one message per 5 samples, up to 100/s (``acquisition.live_message_rate_hz``)
     live_rate_hz: float = 50.0
     #: run each live session (device, alignment, angles, storage) in a process of its own,
-    #: so that several rooms recording at once never starve the API (issue 12 §3)
+    #: so that several rooms recording at once never starve the API (health checks, Stop)
     session_processes: bool = True
     #: the most live sessions open at once (``GAITDASH_MAX_LIVE_SESSIONS``); one more is 503.
     #: Default (None): from this machine's cores and memory,
-    #: :func:`gaitdash.services.capacity.default_max_live_sessions` (issue 22 N8)
+    #: :func:`gaitdash.services.capacity.default_max_live_sessions`; one more is refused
     max_live_sessions: int | None = Field(default=None, ge=1)
     #: a live session's process that sends nothing at all for this long (seconds; it sends
     #: its status twice a second) is frozen: it is killed and its walk kept as interrupted

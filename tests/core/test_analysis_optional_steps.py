@@ -1,4 +1,4 @@
-"""Issue 18 §1: an optional step of the analysis that fails (swap check, turns, strides)
+"""An optional step of the analysis that fails (swap check, turns, strides)
 degrades that step with a warning in words; the joint angles, events and cycles stand.
 
 The faults are injected by replacing the step's function with one that raises (the kind of

@@ -1,4 +1,4 @@
-"""The condition vocabulary and its label (issue 18 §2), and the "differs from the other
+"""The condition vocabulary and its label, and the "differs from the other
 walks" figure on curves whose answer is known."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The live simulator's walks one by one (issue 18 §5): :meth:`GaitStream.set_walk` changes
+"""The live simulator's walks one by one: :meth:`GaitStream.set_walk` changes
 the gait, speed, turns and sensor placement of the next walk, once the walker stands still,
 without a jump; each against the simulator's own truth."""
 

@@ -1,4 +1,4 @@
-"""Swapped sensors (issue 12 §5): every swap found and named, no false alarm, the fix."""
+"""Swapped sensors: every swap found and named, no false alarm, the fix."""
 
 from __future__ import annotations
 
@@ -64,7 +64,7 @@ def test_no_false_alarm_on_simulated_walks(preset):
 
 
 def test_thigh_swap_reads_hyperextension_and_says_so():
-    """Issue 12's case: thighs swapped, the knee reads hyperextension; the finding says so."""
+    """Thighs swapped: the knee reads hyperextension; the finding says so."""
     f = detect_swaps(swapped(_walk("normal", 3), "left_right_thigh")).findings[0]
     assert "hyperextended" in f.evidence
 

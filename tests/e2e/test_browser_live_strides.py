@@ -1,4 +1,4 @@
-"""The record page shows the last strides' speed while a trial records (issue 11), near the
+"""The record page shows the last strides' speed while a trial records, near the
 simulator's true walking speed; the results page shows speed against its normal range."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue 18 §2 in the browser: the visit panel's marks and the confirm before a walk with a
+"""The default pool in the browser: the visit panel's marks and the confirm before a walk with a
 probable sensor swap is ticked, the condition edited in the panel, the pooled page showing
 the conditions side by side. Walks imported through the API (simulator recordings, one with
 the thigh sensors exchanged, one a 2.5 s false start); checked against the server's answers."""

@@ -1,4 +1,4 @@
-"""The simulator's walk chosen on the record page (issue 18 §5): the controls are there for
+"""The simulator's walk chosen on the record page: the controls are there for
 a simulator session, start from the session's gait, and what is chosen reaches the server
 with Start trial (the session's live ``simulation``); they are locked while the walk
 records, and the walk's analysis follows them (a stiff right knee, the feet swapped)."""

@@ -1,5 +1,5 @@
 """The page tells the clinician about a storage problem during a recording, in words, and
-stops saying so once the database can be written again (issue 12 §1)."""
+stops saying so once the database can be written again."""
 
 from __future__ import annotations
 

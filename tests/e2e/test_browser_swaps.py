@@ -1,4 +1,4 @@
-"""Swapped sensors in the browser (issue 12 §5): the session page warns during the trial,
+"""Swapped sensors in the browser: the session page warns during the trial,
 the results page names the swap, and one click swaps and recomputes."""
 
 from __future__ import annotations

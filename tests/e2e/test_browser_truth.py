@@ -1,4 +1,4 @@
-"""The page must not lie (issue 12 §4): a stalled link is shown as such with grey pills and
+"""The page must not lie: a stalled link is shown as such with grey pills and
 gaps in the curves; the calibration decision is the clinician's, stored on the server;
 leaving a recording asks first, in a dialog of the page's own; a second tab follows; a
 recording CSV can be imported in the browser and a calibration-only file is refused."""
@@ -139,7 +139,7 @@ def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
     walk = next(
         t["number"] for t in c.get(f"/api/sessions/{sid}").json()["trials"] if t["id"] == tid
     )
-    # the walk's one name, its trial id in small print (issue 18 §3)
+    # the walk's one name, its trial id in small print
     expect(page.locator(".trial-label")).to_contain_text(
         f"Walk {walk} recording (trial id {tid})", timeout=10_000
     )
@@ -301,14 +301,14 @@ def test_import_a_recording_in_the_browser(page, server, tmp_path):
     # the whole recording, chosen with the file input: stored as a trial, listed
     zone.locator("input[type=file]").set_input_files(str(walk))
     expect(result).to_contain_text("walk.csv was stored as walk 1", timeout=60_000)
-    expect(result).to_contain_text("recorded: unknown")  # the file does not say (issue 18 §3)
+    expect(result).to_contain_text("recorded: unknown")  # the file does not say
     expect(result).to_contain_text("its calibration is from the imported file, not reviewed")
     expect(page.locator("#walks .walk-item")).to_have_count(1)
     trials = c.get(f"/api/sessions/{sid}").json()["trials"]
     assert len(trials) == 1 and trials[0]["n_samples"] > 0
     result.get_by_role("link", name=re.compile("Results of walk 1")).click()
     expect(page.locator("#param-table tbody tr")).to_have_count(9, timeout=30_000)
-    # imported: nobody reviewed its calibration (it was "accepted by <user>", issue 18 §3)
+    # imported: nobody reviewed its calibration (it used to say "accepted by <user>")
     expect(page.locator("#calibration-record")).to_contain_text(
         "Calibration 1 of this session, from the imported file, not reviewed"
     )

@@ -1,4 +1,4 @@
-"""Issue 10 in the browser: the normal band chooser, the LOW / HIGH flags, and the visit pooled.
+"""The visit in the browser: the normal band chooser, the LOW / HIGH flags, and the visit pooled.
 
 One adult patient (born 1958) seen twice: a visit of normal walks (simulator, normal preset)
 and a visit with a stiff right knee. Checked against the server's own answers and the

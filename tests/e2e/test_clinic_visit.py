@@ -1,4 +1,4 @@
-"""A whole visit as a clinic runs it (issue 18), in Chromium against a real server and the
+"""A whole visit as a clinic runs it, in Chromium against a real server and the
 built-in simulator: calibrate and accept, explain the walk for over a minute, walk 1; a 2 s
 false start; walk 3 with a stiff knee in an orthosis; recalibrate; walk 4 with turns; walk 5
 with the thigh sensors swapped; one imported recording.

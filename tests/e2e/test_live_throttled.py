@@ -1,4 +1,4 @@
-"""The live page must not cry wolf (issue 18 §4).
+"""The live page must not cry wolf (a slow computer is not a silent link).
 
 A slow computer is not a lost link: with Chromium's CPU throttled 5x (as a busy clinic PC
 drawing nine charts) the record page streams a minute of healthy simulated data from a real

@@ -1,4 +1,4 @@
-"""Issue 10 §4: printing a trial's results (Ctrl+P). With print media the navigation and
+"""Printing a trial's results (Ctrl+P). With print media the navigation and
 buttons are gone, the nine gait-cycle charts are redrawn at the print size (charts.js
 PRINT_PLOT_MM) inside the page width, the tables start on a page of their own, and in the
 PDF Chromium prints every chart's x axis reaches its "100%" tick (it used to be cut at

@@ -1,4 +1,4 @@
-"""The results page's time line (issue 11 §2): an imported recording with a turn shows the
+"""The results page's time line: an imported recording with a turn shows the
 turn as a shaded span, and clicking a cycle rejected for the turn takes it back in."""
 
 from __future__ import annotations

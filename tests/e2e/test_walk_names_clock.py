@@ -1,4 +1,4 @@
-"""Issue 18 §3 in Chromium: a walk is "Walk N" on its results page (the trial id in small
+"""Names and times in Chromium: a walk is "Walk N" on its results page (the trial id in small
 print), times are on the clinic's clock with the zone named (a server of its own with
 GAITDASH_TIME_ZONE=Europe/Berlin), an imported walk says its recording time is unknown and
 its calibration was not reviewed, and a patient without a birth date sees the adult band

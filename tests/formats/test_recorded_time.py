@@ -1,4 +1,4 @@
-"""Issue 18 §3: an imported recording's own time, as its file says (formats.recorded_time)."""
+"""An imported recording's own time, as its file says (formats.recorded_time)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Swapped-sensor recordings: the swaps issue 12 §5 names, applied to simulated walks."""
+"""Swapped-sensor recordings: every left/right and shank/foot swap, applied to simulated walks."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 18 §3: the age is completed years at the visit's date, everywhere it is printed or
+"""The age is completed years at the visit's date, everywhere it is printed or
 picks the norms; an unknown birth date gets the adult band with a note, never the
 children's silently. (Before: days / 365.25, so a 58-year-old printed 59 and an 18-year-old
 on the birthday got the children's band.)"""

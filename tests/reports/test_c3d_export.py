@@ -1,4 +1,4 @@
-"""Issue 10 §4: a trial as C3D (formats/c3dfile.py): the angles as Plug-in Gait points, the
+"""A trial as C3D (formats/c3dfile.py): the angles as Plug-in Gait points, the
 events as C3D events, round-tripped through the ``c3d`` reader; in the zip, from the API."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue 18 §3: the C3D's frames and events on one clock, and the CSV exports counted from
+"""The C3D's frames and events on one clock, and the CSV exports counted from
 the walk's start. Read back with ezc3d (an independent C++ reader) and checked against the
 analysis's own heel strikes and toe offs and against the simulator's true ones.
 
@@ -94,7 +94,7 @@ def test_c3d_of_a_walk_long_after_its_calibration(tmp_path):
         gyro={k: v[keep] for k, v in rec.gyro.items()},
         acc={k: v[keep] for k, v in rec.acc.items()},
     )
-    # the swap check looks for walking in the 60 s after the calibration (issue 18 §1, not
+    # the swap check looks for walking in the 60 s after the calibration (a step of its own, not
     # this test's concern): the rest of the analysis as the server runs it
     result = analyze(moved, AnalysisSettings(swaps=None))
     walk_start = float(moved.time_s[moved.time_s > 5.0 + gap][0])
@@ -225,10 +225,10 @@ def test_walk_time_columns_whatever_the_analysis_counts_from():
 
 
 def test_the_exports_find_the_analysis_clock_either_way(tmp_path):
-    """The analysis counts from the walk's first sample (issue 18 §1); the exports find that
-    clock from the analysis's own times, and an analysis that counted from the calibration's
-    first sample (as before) would be told apart: the walk starts at 0 and the session clock
-    is the stored one in both."""
+    """The analysis counts from the walk's first sample (not the calibration's); the exports
+    find that clock from the analysis's own times, and an analysis that counted from the
+    calibration's first sample (as before) would be told apart: the walk starts at 0 and the
+    session clock is the stored one in both."""
     from gaitdash.services.reports.exports import _load_trial
 
     b, tid, _ = _stored_walk(tmp_path, 30.0)

@@ -1,4 +1,4 @@
-"""Issue 18 §3: times on the clinic's clock with the zone named (GAITDASH_TIME_ZONE, served
+"""Times on the clinic's clock with the zone named (GAITDASH_TIME_ZONE, served
 to the page by /api/health), and an imported recording said as such: its calibration "from
 the imported file, not reviewed" (never "accepted by <user>"), its time "recorded: unknown,
 imported on <date>"."""

@@ -105,7 +105,7 @@ def test_choice_by_age_and_manual():
     assert kids.warnings and "children" in kids.warnings[0]  # an adult against children: said
     child = normative.choose_reference(9.0)
     assert (child.id, child.condition) == ("schwartz2008", "free") and not child.warnings
-    # an unknown age never gets children's norms silently: the adult band, said (issue 18 §3)
+    # an unknown age never gets children's norms silently: the adult band, said
     unknown = normative.choose_reference(None)
     assert (unknown.id, unknown.condition) == ("schreiber2019", "comfortable")
     assert normative.AGE_UNKNOWN_NOTE in unknown.warnings

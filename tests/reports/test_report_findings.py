@@ -29,7 +29,7 @@ def turned_swapped(tmp_path_factory):
         turns=((20.0, 180.0, 2.5),),
         swap=(("right_thigh", "left_thigh"),),
     )
-    # a walk with a probable swap is out of the default pool (issue 18 §2): the clinician
+    # a walk with a probable swap is out of the default pool: the clinician
     # ticks it to have it reported, and the PDF must then say what was found
     with pytest.raises(Conflict, match="walk 1: sensors probably swapped — resolve"):
         load_session_report(built.read_factory, sid)

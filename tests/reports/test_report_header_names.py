@@ -1,4 +1,4 @@
-"""Issue 10 §4: a long patient name stays inside the PDF page header (cut with an ellipsis;
+"""A long patient name stays inside the PDF page header (cut with an ellipsis;
 whole in the body), and the report's file name carries identifier, session and date, in the
 API's Content-Disposition and as the CLI's default --out."""
 

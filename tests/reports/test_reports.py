@@ -374,7 +374,7 @@ def test_opensim_files_round_trip(api, tmp_path):
     back = read_opensim_sto(tmp_path / "o.sto").recording
     rec, _ = stored_recording(b.read_factory, tid)
     assert back.n_samples == rec.n_samples
-    # both count from the walk's first sample (issue 18 §3); the calibration's rows before it
+    # both count from the walk's first sample; the calibration's rows before it
     with unit_of_work(b.read_factory) as s:
         trial = TrialRepo(s).require(tid)
         walk0 = TrialRepo(s).load_samples(tid)[0][0]

@@ -1,4 +1,4 @@
-"""The default pool of a visit (issue 18 §2): a walk with an unresolved probable sensor swap
+"""The default pool of a visit: a walk with an unresolved probable sensor swap
 and a 2.5 s false start are left out by default (tickable, the reason in words), walks pool
 per condition with the condition most walks have first, and a walk whose mean curves differ
 from the rest of its condition's pool is flagged. Walks simulated and stored through the

@@ -1,4 +1,4 @@
-"""Issue 18 §3: one name per thing for the clinician. The walk's PDF and the visit's PDF
+"""One name per thing for the clinician. The walk's PDF and the visit's PDF
 have different file names (before, both were ``..._session-<id>_<date>.pdf``)."""
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
-"""Issue 18 §1 through the HTTP API (TestClient, real SQLite built by the migrations, walks
-simulated and stored through the real storage layer): a walk started long after its
-calibration is analysed on request; a walk that cannot be analysed answers in words (never
-500), says so in the trial list, the visit and the PDF, and "Analyse again" is audited."""
+"""A failing analysis step through the HTTP API (TestClient, real SQLite built by the
+migrations, walks simulated and stored through the real storage layer): a walk started long
+after its calibration is analysed on request; a walk that cannot be analysed answers in words
+(never 500), says so in the trial list, the visit and the PDF, and "Analyse again" is
+audited."""
 
 from __future__ import annotations
 

@@ -359,7 +359,7 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
         assert second["right"]["KFE3"] < first["right"]["KFE3"] - 15
         # and in the Gait Profile Score of the right side, against the default band by age
         assert second["right"]["gps"] > first["right"]["gps"] + 1
-        # no birth date: the adult band, never the children's silently (issue 18 §3)
+        # no birth date: the adult band, never the children's silently
         assert body["trials"][0]["gps"]["reference"] == "schreiber2019:comfortable"
         assert body["gps_parameter"]["key"] == "gps"
         # one point per session: the pooled walks (both walks of session 2), with walk dots

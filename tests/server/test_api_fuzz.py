@@ -1,4 +1,4 @@
-"""Schemathesis against the server's own OpenAPI schema (issue 12 §2, "find the next ones"):
+"""Schemathesis against the server's own OpenAPI schema (to find the next input bug first):
 requests generated from every operation's declared parameters and bodies, valid and
 invalid, sent as a logged-in administrator. No answer may be a 500, and every error answer
 has the one error shape ``{"error", "detail"}`` in words.

@@ -1,5 +1,5 @@
-"""The clinician's decision on a calibration lives on the server, not in a browser tab
-(issue 12 §4): stored with who and when, audited, shown after a reload, and a trial starts
+"""The clinician's decision on a calibration lives on the server, not in a browser tab:
+stored with who and when, audited, shown after a reload, and a trial starts
 only on an accepted one. The core's rejection stays a rejection. A recording that holds
 only the calibration window is refused in words."""
 

@@ -1,4 +1,4 @@
-"""A walk's condition through the HTTP API (issue 18 §2): set when the walk starts (the
+"""A walk's condition through the HTTP API: set when the walk starts (the
 start-trial request) and after (PATCH /api/trials/{id}, audited), checked in words, shown in
 the session and in the pooled analysis's per-condition pools. A live simulator session
 (TestClient, real SQLite built by the migrations)."""

@@ -1,4 +1,4 @@
-"""Issue 22 N12 and N15 on the live WebSocket (TestClient, a live simulator session in its
+"""Bad messages and a logout on the live WebSocket (TestClient, a live simulator session in its
 own process, real SQLite built by the migrations): a binary frame, deeply nested JSON or an
 overlong message is answered in words and the socket goes on; a logout ends an open live
 view within a few seconds."""

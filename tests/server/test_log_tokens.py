@@ -1,4 +1,4 @@
-"""Tokens never reach a log (issue 18 §5, issue 22 N5): a real ``gaitdash serve`` writing its
+"""Tokens never reach a log: a real ``gaitdash serve`` writing its
 log at the level a clinic runs it (info) and at uvicorn's most talkative (trace), a
 ``?token=`` WebSocket and an HTTP request with the token in its query and its header. The
 log has the lines (the WebSocket "[accepted]" line, the request's ASGI scope at trace) but

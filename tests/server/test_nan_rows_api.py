@@ -1,4 +1,4 @@
-"""Issue 22 N4: a walk with NaN rows (a sensor that dropped out, the host that dropped
+"""A walk with NaN rows (a sensor that dropped out, the host that dropped
 samples) is analysed and exported; its analysis, export.zip, export.c3d and cycle choice
 never answer 500 (TestClient, real SQLite built by the migrations, stored samples)."""
 

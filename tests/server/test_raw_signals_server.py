@@ -1,4 +1,4 @@
-"""Gyroscope and accelerometer through a real server (issue 11): the simulator's raw signals
+"""Gyroscope and accelerometer through a real server: the simulator's raw signals
 are stored with the trial, analysed into strides (speed against the simulator's truth),
 exported as ``_gx.._gz`` / ``_ax.._az`` columns and kept by an import of that file; the live
 status message carries the last strides' speed."""

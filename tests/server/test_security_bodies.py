@@ -1,4 +1,4 @@
-"""Issue 12 §2, memory exhaustion before login, against a real ``gaitdash serve``: chunked
+"""Memory exhaustion before login, against a real ``gaitdash serve``: chunked
 bodies over the limit get 413 as they arrive, unauthenticated requests get 401 before their
 body is read, and a gzip bomb is refused while it inflates. Memory: the server's VmRSS
 before, and its peak (VmHWM) after."""

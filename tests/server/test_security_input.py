@@ -1,4 +1,4 @@
-"""Issue 12 §2, input hygiene: strict JSON types, one length limit per text field (schema
+"""Input hygiene: strict JSON types, one length limit per text field (schema
 and repository alike), bounded ids, offsets and searches, non-ASCII tokens, and export
 header lines in which no spreadsheet cell can start a formula."""
 

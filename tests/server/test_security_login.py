@@ -1,4 +1,4 @@
-"""Issue 12 §2, getting in: proxy headers only from configured proxies, one counter per
+"""Getting in: proxy headers only from configured proxies, one counter per
 normalised user name and per address that survives a success and concurrency, logout that
 ends the token, the live WebSocket's Origin, the Secure cookie, and the replay device's
 files. In-process (TestClient) unless the bypass was in uvicorn itself."""

@@ -1,4 +1,4 @@
-"""Issue 22 N1: a flood of logins with made-up, huge user names cannot grow the server's
+"""A flood of logins with made-up, huge user names cannot grow the server's
 memory. The form's fields are capped as the JSON login's are (a 1 MB name is refused before
 it is counted), and the limiter's table is bounded: expired keys are removed and never
 recreated, and at most ``max_keys`` are held (the least recently used go first)."""

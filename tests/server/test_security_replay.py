@@ -1,4 +1,4 @@
-"""Issue 12 §2: the replay device on the server plays only recordings in
+"""The replay device on the server plays only recordings in
 ``<data dir>/recordings``, by name, and its errors never quote a file's contents (it used to
 leak the start of the signing key and /etc/shadow's root line)."""
 

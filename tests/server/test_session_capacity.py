@@ -1,4 +1,4 @@
-"""The default cap on live sessions (issue 22 N8): from cores and memory, and the setting."""
+"""The default cap on live sessions: from cores and memory, and the setting."""
 
 import pytest
 from gaitdash.config import Settings

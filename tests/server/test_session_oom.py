@@ -1,8 +1,8 @@
-"""The API outlives its session processes when memory runs out (issue 22 N8), with the real
+"""The API outlives its session processes when memory runs out, with the real
 kernel OOM killer: a real ``gaitdash serve`` moved into a memory cgroup (v1) of its own, with
 a limit a few sessions past what it holds, and the cap lifted. Sessions are opened until the
 kernel kills one: it must be a session process (``oom_score_adj`` 500), never the API, and
-the API reports that session as killed (N6) and goes on serving.
+the API reports that session as killed and goes on serving.
 
 Needs root and a writable cgroup-v1 memory hierarchy (``/sys/fs/cgroup/memory``); elsewhere
 the test is skipped with that reason.
@@ -91,11 +91,11 @@ def test_the_oom_killer_takes_a_session_never_the_api(tmp_path):
         dead = [s for s in states if s.get("live", {}).get("state") == "closed"]
         alive = len(session_processes(srv.proc.pid))
         print(
-            f"N8 OOM: {len(sids)} sessions opened, {_oom_kills(cg)} killed by the kernel, "
+            f"OOM: {len(sids)} sessions opened, {_oom_kills(cg)} killed by the kernel, "
             f"{alive} still running; the API lives"
         )
         print(f"  sessions the API reports killed: {len(dead)} of {len(sids)} started")
-        if dead:  # killed after it had started: said in words (N6)
+        if dead:  # killed after it had started: said in words
             assert "killed (SIGKILL" in dead[0]["live"]["detail"], dead[0]["live"]
     finally:
         for sid in sids:

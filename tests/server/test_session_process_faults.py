@@ -1,12 +1,12 @@
-"""A session's own process killed, frozen, or one too many (issue 22 N6, N7, N8), against a
-real ``gaitdash serve`` whose sessions run in real child processes, with real signals.
+"""A session's own process killed, frozen, or one too many (the API and the samples outlive it),
+against a real ``gaitdash serve`` whose sessions run in real child processes, with real signals.
 
-- N6: ``kill -9`` of a recording session's process: within 2 s the session says closed with
+- killed: ``kill -9`` of a recording session's process: within 2 s the session says closed with
   the reason, the trial is *interrupted* with its samples up to the kill, its analysis works,
   and the patient's next session records.
-- N7: ``SIGSTOP`` of a recording session's process: Stop answers within its bound (10 s) in
+- frozen: ``SIGSTOP`` of a recording session's process: Stop answers within its bound (10 s) in
   words, and after 20 s without a message the process is killed and the trial interrupted.
-- N8: ``GAITDASH_MAX_LIVE_SESSIONS=2``: the third session is 503 in words; closing one (or
+- one too many: ``GAITDASH_MAX_LIVE_SESSIONS=2``: the third session is 503 in words; closing one (or
   one dying) lets a new one start; every session process is the OOM killer's first choice.
 
 Timing-sensitive: the bounds checked are the server's (2 s, 10 s, 20 s) plus margins for a
@@ -112,7 +112,7 @@ def _close_all(c, h, sids) -> None:
 
 
 def test_kill_9_of_a_recording_session_process(server):
-    """N6: the API notices the dead child within 2 s, keeps its walk as interrupted, and the
+    """Killed: the API notices the dead child within 2 s, keeps its walk as interrupted, and the
     patient's next session records."""
     c = httpx.Client(base_url=server.url, timeout=60)
     h, _ = _login(c)
@@ -129,7 +129,7 @@ def test_kill_9_of_a_recording_session_process(server):
         recorded_s = t_kill - t_start
 
         st, trial, seen = _wait_interrupted(c, h, sid, tid, t_kill + 2.0)
-        print(f"N6: kill -9 noticed and the walk kept in {seen - t_kill:.2f} s (bound 2 s)")
+        print(f"killed: kill -9 noticed and the walk kept in {seen - t_kill:.2f} s (bound 2 s)")
         assert seen - t_kill <= 2.0
         detail = st["live"]["detail"]
         assert "the acquisition process stopped unexpectedly" in detail, detail
@@ -165,7 +165,7 @@ def test_kill_9_of_a_recording_session_process(server):
 
 
 def test_kill_9_while_the_database_is_locked_merges_the_spill_file(server):
-    """N6 with a storage problem: the database is locked by another program, the session's
+    """Killed with a storage problem: the database is locked by another program, the session's
     process spills its chunks beside it and is killed; once the lock goes, the API merges
     that trial's spill file and keeps the whole walk as interrupted, without a restart."""
     c = httpx.Client(base_url=server.url, timeout=60)
@@ -190,7 +190,7 @@ def test_kill_9_while_the_database_is_locked_merges_the_spill_file(server):
             locker.close()
         t_free = time.monotonic()
         st, trial, seen = _wait_interrupted(c, h, sid, tid, t_free + 8.0)
-        print(f"N6 spill: the walk kept {seen - t_free:.2f} s after the lock went")
+        print(f"killed, spilled: the walk kept {seen - t_free:.2f} s after the lock went")
         assert not spill.exists()  # merged, then removed
         assert (recorded_s - 2.5) * RATE_HZ <= trial["n_samples"] <= (recorded_s + 0.5) * RATE_HZ
         [entry] = _audit(server.data_dir, "trial.interrupted")
@@ -203,7 +203,7 @@ def test_kill_9_while_the_database_is_locked_merges_the_spill_file(server):
 
 
 def test_frozen_session_process(server):
-    """N7: Stop answers within its bound whatever the child does; a child silent for 20 s is
+    """Frozen: Stop answers within its bound whatever the child does; a child silent for 20 s is
     killed and its walk kept as interrupted."""
     c = httpx.Client(base_url=server.url, timeout=60)
     h, _ = _login(c)
@@ -223,7 +223,7 @@ def test_frozen_session_process(server):
         assert r.status_code == 503, r.text
         assert r.json()["error"] == "session_not_answering"
         assert "the session's acquisition process does not answer" in r.json()["detail"]
-        print(f"N7: Stop answered {r.status_code} in {waited:.1f} s (bound 10 s)")
+        print(f"frozen: Stop answered {r.status_code} in {waited:.1f} s (bound 10 s)")
         assert 9.0 <= waited <= 13.0, waited  # the stated bound, 10 s
         t0 = time.monotonic()
         assert c.get("/api/health").status_code == 200  # the API itself answers at once
@@ -231,7 +231,7 @@ def test_frozen_session_process(server):
 
         # 20 s without a message from the child: killed, the walk kept as interrupted
         st, trial, seen = _wait_interrupted(c, h, sid, tid, t_freeze + 20 + 1 + 6)
-        print(f"N7: the frozen process killed, its walk kept, {seen - t_freeze:.1f} s after")
+        print(f"frozen: the frozen process killed, its walk kept, {seen - t_freeze:.1f} s after")
         assert seen - t_freeze >= 19.0  # not before the grace
         assert _gone(child)
         detail = st["live"]["detail"]
@@ -247,7 +247,7 @@ def test_frozen_session_process(server):
 
 
 def test_every_command_to_a_frozen_process_answers_in_time(server):
-    """N7: calibrate answers 503 within its 10 s bound, close within 15 s (then the frozen
+    """Frozen: calibrate answers 503 within its 10 s bound, close within 15 s (then the frozen
     process is killed, and a walk it had not stored is kept as interrupted)."""
     c = httpx.Client(base_url=server.url, timeout=60)
     h, _ = _login(c)
@@ -263,7 +263,7 @@ def test_every_command_to_a_frozen_process_answers_in_time(server):
         t0 = time.monotonic()
         r = c.post(f"/api/sessions/{sid2}/calibration", headers=h)
         waited = time.monotonic() - t0
-        print(f"N7: calibrate answered {r.status_code} in {waited:.1f} s (bound 10 s)")
+        print(f"frozen: calibrate answered {r.status_code} in {waited:.1f} s (bound 10 s)")
         assert r.status_code == 503 and r.json()["error"] == "session_not_answering", r.text
         assert "the calibration got no reply within 10 s" in r.json()["detail"]
         assert 9.0 <= waited <= 13.0
@@ -271,7 +271,7 @@ def test_every_command_to_a_frozen_process_answers_in_time(server):
         t0 = time.monotonic()
         r = c.post(f"/api/sessions/{sid1}/close", headers=h)
         waited = time.monotonic() - t0
-        print(f"N7: close of a frozen recording session answered in {waited:.1f} s (bound 15 s)")
+        print(f"frozen: close of a recording session answered in {waited:.1f} s (bound 15 s)")
         assert r.status_code == 200, r.text
         assert 14.0 <= waited <= 19.0
         assert _gone(child1)
@@ -288,7 +288,7 @@ def test_every_command_to_a_frozen_process_answers_in_time(server):
 
 
 def test_live_session_cap_and_oom_score(tmp_path):
-    """N8: at most GAITDASH_MAX_LIVE_SESSIONS live sessions, the next one 503 in words;
+    """One too many: at most GAITDASH_MAX_LIVE_SESSIONS live sessions, the next one 503 in words;
     every session process volunteers to the OOM killer first."""
     srv = Server(
         tmp_path / "data", env={"GAITDASH_MAX_LIVE_SESSIONS": "2"}, start_timeout_s=60.0

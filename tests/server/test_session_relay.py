@@ -1,5 +1,5 @@
 """``GET /api/sessions/{id}`` of a session in its own process shows what the in-process
-engine shows (issue 18 §5): every field of
+engine shows: every field of
 :meth:`~gaitdash.services.acquisition.SessionEngine.snapshot`, the live strides included,
 with the values the WebSocket carries. A real ``gaitdash serve`` (sessions in their own
 processes, the default) and a simulated walk."""

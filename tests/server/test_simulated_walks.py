@@ -1,4 +1,4 @@
-"""The simulator per walk (issue 18 §5): ``POST /api/sessions/{id}/trials`` with a
+"""The simulator per walk: ``POST /api/sessions/{id}/trials`` with a
 ``simulation`` object sets that walk's gait preset, speed, turns and sensor swap, in one
 session with one calibration, against a real ``gaitdash serve`` (sessions in their own
 processes). Compared with the simulator's truth: a stiff-knee walk's right knee flexion

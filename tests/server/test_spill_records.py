@@ -1,4 +1,4 @@
-"""Issue 22 N2: a torn or damaged spill record never corrupts recovery.
+"""A torn or damaged spill record never corrupts recovery.
 
 Every record carries its lengths and a CRC-32: a record cut short (the disk filled, the
 server was killed) or damaged is skipped with a log line saying how many samples it held,

@@ -1,4 +1,4 @@
-"""Nothing recorded is lost when the database refuses writes (issue 12 §1).
+"""Nothing recorded is lost when the database refuses writes.
 
 Real parts throughout: a real SQLite file (migrated), the session engine with the simulated
 device running in real time, and real faults: another connection holding the database's

@@ -1,4 +1,4 @@
-"""Issue 22 N11: the calibration decision and the swap request are strict: a string or a
+"""The calibration decision and the swap request are strict: a string or a
 number where a yes/no belongs is refused with 422 in the one error shape (before anything
 is looked up), as every other body is."""
 

@@ -1,4 +1,4 @@
-"""Swap and recompute (issue 12 §5): the warning in the analysis, ``POST /trials/{id}/swap``
+"""Swap and recompute: the warning in the analysis, ``POST /trials/{id}/swap``
 re-analyses with the sensors exchanged, keeps the samples as recorded, audits it."""
 
 import io

@@ -1,4 +1,4 @@
-"""Issue 18 §1: a walk's analysis never depends on how long after its calibration it started.
+"""A walk's analysis never depends on how long after its calibration it started.
 
 The same simulated calibration and walk are stored with the walk 0 s, 75 s, 5 min and 30 min
 after the calibration (stored samples with later timestamps): every analysis must succeed and

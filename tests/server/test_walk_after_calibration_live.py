@@ -1,7 +1,7 @@
-"""Issue 18 §1, in real time against a real uvicorn (``gaitdash serve``): calibrate, accept,
-wait 65 s, record a 15 s walk, stop. The walk is analysed (it failed with a 500 when it
-started a minute or more after the calibration), its events are on the walk's own clock,
-and the recording CSV export reproduces the stored analysis with ``gaitdash analyze``."""
+"""A walk long after its calibration, in real time against a real uvicorn (``gaitdash serve``):
+calibrate, accept, wait 65 s, record a 15 s walk, stop. The walk is analysed (it failed with a
+500 when it started a minute or more after the calibration), its events are on the walk's own
+clock, and the recording CSV export reproduces the stored analysis with ``gaitdash analyze``."""
 
 from __future__ import annotations
 

@@ -48,7 +48,7 @@ def test_a_database_outside_the_data_dir_is_locked_too(tmp_path):
 
 
 def test_a_data_dirs_own_database_cannot_be_taken_from_another_data_dir(tmp_path):
-    """Issue 22 N9: server A on data dir a (its database a/gaitdash.db); server B on data
+    """Server A on data dir a (its database a/gaitdash.db); server B on data
     dir b given A's database with --database-url got past the lock and marked A's live trial
     interrupted."""
     for name in ("a", "b"):

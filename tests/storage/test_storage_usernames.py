@@ -1,4 +1,4 @@
-"""Issue 22 N19: user names are casefolded at creation as at login, so "Straße" can log in
+"""User names are casefolded at creation as at login, so "Straße" can log in
 (it was stored lower-cased, "straße", and looked up casefolded, "strasse"); migration 0009
 casefolds the names already stored, leaving a name whose casefold another account holds."""
 

@@ -79,7 +79,7 @@ def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
 def create_app(settings: Settings | None = None, *, prepared: bool = False) -> FastAPI:
     """The app; ``prepared=True`` when the caller already ran ``prepare_database``."""
     settings = settings or Settings()
-    # tokens never reach a log, however uvicorn was started (issue 18 §5)
+    # tokens never reach a log, however uvicorn was started
     logredact.install()
 
     @asynccontextmanager

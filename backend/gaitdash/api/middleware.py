@@ -1,4 +1,4 @@
-"""Pure ASGI middleware that runs before any route reads a request body (issue 12 §2).
+"""Pure ASGI middleware that runs before any route reads a request body (size limits first).
 
 - :class:`ProxyHeaders`: ``X-Forwarded-For`` / ``X-Forwarded-Proto`` are believed only from
   the addresses in ``Settings.trusted_proxies`` (default none); uvicorn's own handling is off.

@@ -139,7 +139,7 @@ WALK_SWAP_CHOICES = ("none", "thighs", "shanks", "feet")
 
 
 class SimulationIn(Strict):
-    """A simulated walk (the simulator's sessions only; issue 18 §5): the gait ``preset``
+    """A simulated walk (the simulator's sessions only): the gait ``preset``
     (default: the session's), the true walking speed (m/s; default: the preset's), ``turns``
     (a 180° turn after every 5 s of walking) and ``swap`` (that pair of sensors, left for
     right, on each other's segment)."""

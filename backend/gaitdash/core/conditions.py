@@ -1,4 +1,4 @@
-"""The condition of a walk (issue 18 §2): footwear, walking aid, speed instruction, a note.
+"""The condition of a walk: footwear, walking aid, speed instruction, a note.
 
 A visit often holds walks of different conditions (barefoot and with an orthosis, at the
 self-selected speed and fast); averaging them gives a gait that is neither. Each walk

@@ -4,7 +4,7 @@ The calibration cannot see a swap. At the standing pose the thigh and shank body
 the same frame on both legs (Table 1), so a swapped pair of thigh, shank or left/right
 sensors is "aligned" perfectly and each sensor then reports its *real* segment's motion
 under the wrong name: with the thighs swapped the left knee is the left shank against the
-right thigh (36° of "hyperextension" in issue 12), with whole legs swapped the stiff right
+right thigh (36° of "hyperextension" in one clinic's walk), with whole legs swapped the stiff right
 knee is reported on the left. A shank/foot swap is absorbed the same way (the offset takes
 up the foot frame's fixed rotation). Nothing here needs positions, which IMU orientations
 do not give.

@@ -1,4 +1,4 @@
-"""Turns from the rotation about the vertical (issue 11 §2).
+"""Turns from the rotation about the vertical (pelvis yaw).
 
 The approach of El-Gohary et al. 2014 (as in mobgap's and gaitmap's turn detection), our
 own code:

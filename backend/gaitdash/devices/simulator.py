@@ -26,7 +26,7 @@ from .tracking import SensorTracker
 BATCH_INTERVAL_S = 0.01
 #: how often on_status is called while nothing changes
 STATUS_INTERVAL_S = 1.0
-#: the sensor swaps a simulated walk offers (issue 18 §5): the pair of sensors put on each
+#: the sensor swaps a simulated walk offers: the pair of sensors put on each
 #: other's segment, left for right
 WALK_SWAPS: dict[str, tuple[str, ...]] = {
     "none": (),
@@ -220,7 +220,7 @@ class SimulatorDevice(_TimedSource):
         turns: bool = False,
         swap: str = "none",
     ) -> dict:
-        """The next walk's simulation (issue 18 §5): ``preset`` (default: the session's),
+        """The next walk's simulation: ``preset`` (default: the session's),
         true ``walking_speed_m_s`` (default: the session's, else the preset's stride time),
         ``turns`` (a 180° turn after every 5 s of walking, as at a walkway's ends) and
         ``swap`` (one of :data:`WALK_SWAPS`: that pair of sensors on each other's segment,

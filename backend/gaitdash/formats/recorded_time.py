@@ -1,4 +1,4 @@
-"""When a recording was made, as its file says (issue 18 §3).
+"""When a recording was made, as its file says (not when it was uploaded).
 
 A recording CSV's ``# recorded_at: 2026-03-10T14:05:00+01:00`` comment (also
 ``recording_start``, ``start_time``, ``date_time``), or an Xsens export's ``// Start Time:

@@ -155,7 +155,7 @@ def live_message_rate_hz(configured_hz: float, sample_rate_hz: float) -> float:
 
     A sample waits up to one message period for its slot, so the period bounds the live
     delay: 20 ms at 50/s. At 400 Hz the pipe and the fan-out to 10 viewers add a few ms on
-    top, which put the p99 just over 25 ms (issue 12 §3); 80/s (12.5 ms) keeps it under while
+    top, which put the p99 just over the 25 ms target; 80/s (12.5 ms) keeps it under while
     each message still carries 5 rows, so the per-message cost stays amortised.
     """
     fast = min(MAX_LIVE_RATE_HZ, sample_rate_hz / 5.0)

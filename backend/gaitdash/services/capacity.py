@@ -1,4 +1,5 @@
-"""How many live sessions this machine takes (issue 22 N8).
+"""How many live sessions this machine takes: one more is refused before it can exhaust the
+machine's memory or cores.
 
 Each live session runs in a process of its own (:mod:`.session_process`), with its own
 Python, numpy, scipy, device, aligners and trial writer. Without a cap, 22 idle sessions in

@@ -74,7 +74,7 @@ class AnalysisFailed(ServiceError):
 
 class SessionNotAnswering(ServiceError):
     """A live session's own process did not answer a command within its bound (frozen or
-    overloaded); the samples it stored so far are kept (issue 22 N7)."""
+    overloaded); the samples it stored so far are kept."""
 
     status, kind = 503, "session_not_answering"
 

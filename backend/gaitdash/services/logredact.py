@@ -1,4 +1,4 @@
-"""Tokens never reach a log (issue 18 §5, issue 22 N5): :class:`RedactSecrets`.
+"""Tokens never reach a log, whatever logged them: :class:`RedactSecrets`.
 
 A live page opens its WebSocket with ``?token=...`` (a browser cannot set a header on a
 WebSocket), and uvicorn writes the path with its query into its log: the "[accepted]" line

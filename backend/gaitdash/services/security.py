@@ -122,7 +122,7 @@ def login_key_name(username: str) -> str:
 
 
 #: the limiter's table holds at most this many keys (names and addresses): a flood of
-#: made-up names cannot grow the server's memory (issue 22 N1); about 0.5 kB a key
+#: made-up names cannot grow the server's memory; about 0.5 kB a key
 LIMITER_MAX_KEYS = 4096
 #: a counted key is at most this long (a name longer than any account's is cut)
 LIMITER_KEY_CHARS = 96

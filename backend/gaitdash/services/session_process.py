@@ -3,7 +3,7 @@
 A session's device (decoding, or the simulator), both aligners, the calibration, the live
 angles and the trial writer are all Python that holds the GIL. With five rooms recording
 on one server, running them in the API's process starved the event loop: health checks
-took seconds and Stop took minutes (issue 12 §3). Here every session's
+took seconds and Stop took minutes. Here every session's
 :class:`~gaitdash.services.acquisition.SessionEngine` runs unchanged in a child process
 with its own event loop and its own database connection (SQLite in WAL mode takes writers
 from several processes); the API's process keeps only a proxy with the same interface the
@@ -26,9 +26,9 @@ The child dies with the parent (Linux ``PR_SET_PDEATHSIG``, and end-of-pipe else
 server killed with ``kill -9`` takes its acquisition with it, exactly as when both ran in
 one process, and the next start marks the trial interrupted with its stored samples. The
 child makes itself the OOM killer's first choice (``oom_score_adj`` 500): when memory runs
-out, a room is lost, never the API and every room with it (issue 22 N8).
+out, a room is lost, never the API and every room with it.
 
-The parent outlives a child that dies or freezes (issue 22 N6, N7):
+The parent outlives a child that dies or freezes (the samples stored so far are kept):
 
 - every command has a bound (:data:`CALL_TIMEOUT_S`); on time-out it fails with
   :class:`~gaitdash.services.errors.SessionNotAnswering` (503) in words;

@@ -255,7 +255,7 @@ class SessionStore:
 
     def interrupt_trial(self, trial_id: int, session_id: int, reason: str) -> dict | None:
         """The session's process ended while ``trial_id`` recorded (killed, crashed, or
-        frozen and killed: issue 22 N6/N7): merge its spill file (chunks the database had
+        frozen and killed): merge its spill file (chunks the database had
         refused), mark it interrupted, audit ``trial.interrupted`` with ``reason`` and what
         is kept, and mark the session closed. None when the trial was no longer recording
         (the process had stored it). Raises while the database refuses (nothing changed)."""

@@ -268,7 +268,7 @@ def recover_spilled(store, spill_dir: Path) -> dict[int, int]:
 
 def recover_spilled_trial(store, spill_dir: Path, trial_id: int) -> int:
     """Merge one trial's spill file (its session's process ended while the database refused
-    its samples: issue 22 N6), as :func:`recover_spilled` does at start-up; the chunks
+    its samples), as :func:`recover_spilled` does at start-up; the chunks
     merged (0 without a file). Raises when the database still refuses: the file is kept."""
     path = spill_path(spill_dir, trial_id)
     if not path.exists():

@@ -3,7 +3,7 @@
 A session (a visit) holds several walks (trials). The clinician ticks the walks that count;
 by default every finished walk (stopped, or interrupted with its samples kept) not left out
 of reports, with at least :data:`MIN_CYCLES_PER_SIDE` accepted cycles on each side and no
-unresolved probable sensor swap (issue 18 §2: those are tickable, with the reason shown).
+unresolved probable sensor swap (those can be ticked by hand; the reason is shown).
 The session's analysis pools the accepted cycles of the ticked walks **per condition** (the
 walk's footwear, aid and speed: :mod:`gaitdash.core.conditions`) and per side
 (:mod:`gaitdash.core.pooling`): mean ± SD over the pooled cycles, with a per-walk breakdown

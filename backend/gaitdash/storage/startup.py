@@ -91,7 +91,7 @@ def lock_data_dir(data_dir: str | os.PathLike[str], database_url: str | None = N
 
     When ``database_url`` is a SQLite file, ``<file>.lock`` next to it is locked too,
     wherever the file is (inside ``data_dir`` as well: a second server given this data
-    directory's database from another data directory must meet the same lock, issue 22 N9),
+    directory's database from another data directory must meet the same lock),
     so two data directories cannot share one database. Returns the locks; keep them for as
     long as the database is in use.
     """

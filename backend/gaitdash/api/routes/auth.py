@@ -49,7 +49,7 @@ def _login(request: Request, username: str, password: str) -> tuple[str, Current
 
 class PasswordForm:
     """The OAuth2 password form's two fields, capped as :class:`LoginIn` caps them (a
-    megabyte of user name is refused before anything counts it: issue 22 N1)."""
+    megabyte of user name is refused before anything counts it)."""
 
     def __init__(
         self,

@@ -1,4 +1,4 @@
-"""Reports and exports (issue 6): session PDF, comparison PDF, trial zip (CSV + OpenSim).
+"""Reports and exports: session PDF, comparison PDF, trial zip (CSV + OpenSim), C3D.
 
 Long reads run in a read-only session (``st.read_factory``); the audit entry is written in
 its own short unit of work after the file is built.

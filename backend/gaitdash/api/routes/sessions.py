@@ -82,7 +82,7 @@ async def create_session(
     request: Request, patient_id: int, body: SessionIn, user: LoggedInUser
 ) -> dict:
     st = state(request)
-    # the cap first: a refused session leaves no row and no process (issue 22 N8)
+    # the cap first: a refused session leaves no row and no process
     n_live, cap = live_sessions(st), st.settings.live_session_cap
     if n_live >= cap:
         raise TooManySessions(
@@ -254,7 +254,7 @@ async def calibrate(request: Request, session_id: int, user: LoggedInUser) -> di
 class DecisionIn(BaseModel):
     """The clinician's decision on a calibration: accept it, or reject it with a reason."""
 
-    # strict: "yes" or 1 is not a decision (issue 22 N11)
+    # strict: "yes" or 1 is not a decision (only true or false is)
     model_config = ConfigDict(extra="forbid", str_strip_whitespace=True, strict=True)
     accept: bool
     reason: str | None = Field(default=None, max_length=limits.REASON)
@@ -402,7 +402,7 @@ async def stop_trial(request: Request, trial_id: int, user: LoggedInUser) -> dic
     session_id = await asyncio.to_thread(_trial_session, request, trial_id)
     eng = _engine(request, session_id)
     if eng.trial_id == trial_id and not getattr(eng, "alive", True):
-        # its process ended (killed, crashed, frozen): the walk is kept, say how (N6)
+        # its process ended (killed, crashed, frozen): the walk is kept, say how
         raise Conflict(f"trial {trial_id} is no longer recording: {eng.detail}")
     if eng.trial_id != trial_id or eng.state != "recording":
         raise Conflict(f"trial {trial_id} is not recording")
@@ -582,7 +582,7 @@ async def import_trial(
     out = await asyncio.to_thread(
         SessionStore(st.factory, user.id, user.username).import_recording, session_id, rec, (a, b)
     )
-    # when the file says it was recorded (its started_at is the upload): issue 18 §3
+    # when the file says it was recorded (its started_at is the upload), in the clinic's zone
     when = recorded_at(rec.metadata, st.settings.clinic_zone())
     if when is not None:
 
@@ -598,7 +598,7 @@ async def import_trial(
             ids = [t.id for t in TrialRepo(s).list_for_session(session_id)]
         return ids.index(out["id"]) + 1
 
-    # its place in the session: "stored as walk 3" (the one name of a walk, issue 18 §3)
+    # its place in the session: "stored as walk 3" (a walk's one name, "Walk N", everywhere)
     out["number"] = await asyncio.to_thread(walk_number)
     await asyncio.to_thread(
         audit,
@@ -662,7 +662,7 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
 
     async def still_logged_in():
         """Every few seconds: the token still holds (a logout or a disabled account ends
-        the live view too, issue 22 N12)."""
+        the live view too, with close code 4401)."""
         while True:
             await asyncio.sleep(LIVE_RECHECK_S)
             try:
@@ -679,7 +679,7 @@ async def live_ws(ws: WebSocket, session_id: int, token: str | None = None):
             if msg["type"] == "websocket.disconnect":
                 break
             text = msg.get("text")
-            if text is None:  # a binary frame: said in words, never a traceback (N15)
+            if text is None:  # a binary frame: said in words, never a traceback
                 await ws.send_json(live.error_message("send JSON text, not binary messages"))
                 continue
             if len(text) > LIVE_MESSAGE_CHARS:

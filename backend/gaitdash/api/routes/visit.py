@@ -1,5 +1,6 @@
-"""The visit, pooled (issue 10 §1): the session's pooled analysis, the walks that count,
-walk labels and notes, "leave this walk out of reports", the visit notes.
+"""The visit, pooled (the walks of one session analysed together): the session's pooled
+analysis, the walks that count, walk labels and notes, "leave this walk out of reports",
+the visit notes.
 
 Permissions as the other session routes: any logged-in user (clinician or admin). Every
 change is audited in the same unit of work as the change (``services.visit``).

@@ -15,7 +15,7 @@ from .base import _aware, _choice, _Repo, _text
 
 class UserRepo(_Repo):
     """Clinic users. Usernames are stored stripped and casefolded (lookups normalise too), so
-    "Straße" and "STRASSE" are one account that can log in (issue 22 N19: lower() at
+    "Straße" and "STRASSE" are one account that can log in (lower() at
     creation and casefold() at login made "Straße" an account nobody could log in to)."""
 
     @staticmethod
