@@ -2,4 +2,4 @@
 
 #: the version, in this one place: pyproject.toml reads it (``dynamic = ["version"]``), and
 #: so do the package metadata, ``gaitdash --version``, the API, reports and exports
-__version__ = "0.1.0"
+__version__ = "0.2.0"

@@ -162,7 +162,7 @@ function baseLayout(extra = {}) {
  * frame that drew for D ms, the next D x restFactor ms draw nothing: drawing never takes
  * more than 1 / (1 + restFactor) of the page's thread, however slow the computer, so the
  * WebSocket's messages, the timers and the clinician's clicks always get their turn
- * (issue 18 §4). Nothing falls behind: a queue holds one window at most (the newest
+ * (a slow computer is not a silent link). Nothing falls behind: a queue holds one window at most (the newest
  * points; older ones are dropped before they are drawn) and each redraw takes all of it,
  * so a slow computer redraws each plot less often, never later. While `hold()` says so
  * (the live link has gone quiet, not yet judged silent) nothing is drawn: a frozen server

@@ -1,4 +1,4 @@
-// The condition of a walk (issue 18 §2; backend core/conditions.py): footwear, walking aid,
+// The condition of a walk (backend core/conditions.py): footwear, walking aid,
 // speed instruction and a note. The visit pools walks per condition; the label ("barefoot ·
 // self-selected") is the server's (condition_label) and names the group.
 

@@ -21,7 +21,7 @@ const MAX_DELAY_MS = 5_000;
 const TICK_MS = 100;
 
 /**
- * How long the server has been silent, judged from message arrival (issue 18 §4).
+ * How long the server has been silent, judged from message arrival (a slow page is not a silent link).
  *
  * `heard()` is called in the socket's onmessage handler. The page's one thread also draws
  * the charts: while it is busy (a slow or loaded computer), messages wait in the browser's

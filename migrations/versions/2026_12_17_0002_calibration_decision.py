@@ -1,5 +1,5 @@
 """calibrations: the clinician's decision (accepted or rejected, reason, who, when), stored
-beside the core's verdict (issue 12 §4)
+beside the core's verdict
 
 Revision ID: 0002
 Revises: 0001

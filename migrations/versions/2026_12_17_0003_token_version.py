@@ -1,5 +1,5 @@
 """users.token_version: signed into every token; logout moves it on, so the tokens issued
-before are refused (issue 12 §2)
+before are refused
 
 Revision ID: 0003
 Revises: 0002

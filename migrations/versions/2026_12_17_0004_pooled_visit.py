@@ -1,4 +1,4 @@
-"""the visit, pooled (issue 10 §1): every cycle of every analysis (its curves and parameters),
+"""the visit, pooled: every cycle of every analysis (its curves and parameters),
 walk labels and "leave this walk out of reports", the session's choice of walks to report
 
 Revision ID: 0004

@@ -1,5 +1,5 @@
 """sample_chunks.gyro and sample_chunks.acc: the sensors' raw rate of turn and specific force
-(issue 11: stride length, speed and clearance of recorded trials)
+(for stride length, speed and clearance of recorded trials)
 
 Revision ID: 0005
 Revises: 0004

@@ -1,4 +1,4 @@
-"""trials.analysis_problem: why a walk could not be analysed, in words (issue 18 §1)
+"""trials.analysis_problem: why a walk could not be analysed, in words
 
 Revision ID: 0006
 Revises: 0005

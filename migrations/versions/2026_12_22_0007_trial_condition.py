@@ -1,4 +1,4 @@
-"""trials.condition: the condition of a walk (issue 18 §2: pool per condition)
+"""trials.condition: the condition of a walk (walks pool per condition)
 
 Revision ID: 0007
 Revises: 0006

@@ -1,5 +1,5 @@
 """trials.recorded_at: when an imported recording was recorded, as its file says
-(issue 18 §3: "recorded: unknown, imported on ..." when the file does not say)
+("recorded: unknown, imported on ..." when the file does not say)
 
 Revision ID: 0008
 Revises: 0007

@@ -1,4 +1,4 @@
-"""users.username casefolded, as logins look them up (issue 22 N19)
+"""users.username casefolded, as logins look them up ("Straße" could not log in)
 
 Revision ID: 0009
 Revises: 0008

@@ -278,7 +278,7 @@ function cycleChoice(a, sides, trialId, ctx) {
   return form;
 }
 
-/** Swapped sensors (issue 12 §5): the likely swap named, "Swap and recompute", and the
+/** Swapped sensors: the likely swap named, "Swap and recompute", and the
  * correction in force (with the way back to the samples as recorded). */
 function swapWarning(a, trialId, ctx) {
   const sw = a.sensor_swaps;

@@ -26,7 +26,7 @@ export function importZone(sessionId, onImported) {
     try {
       const out = await api.importTrial(sessionId, file);
       // the walk's one name, its time as the file says (or unknown), and a calibration
-      // that nobody reviewed: it came with the file (issue 18 §3)
+      // that nobody reviewed: it came with the file
       const walk = walkName(out);
       const when = out.recorded_at ? `recorded ${fmtDateTime(out.recorded_at)} (the file's time)`
         : "recorded: unknown (the file does not say), imported now";

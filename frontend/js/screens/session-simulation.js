@@ -1,4 +1,4 @@
-// The simulator's walk, chosen per walk on the record step (issue 18 §5): gait, walking
+// The simulator's walk, chosen per walk on the record step: gait, walking
 // speed, turns and a sensor swap, sent as `simulation` with Start trial
 // (POST /api/sessions/{id}/trials). Only for simulator sessions: a clinic trains, and a demo
 // shows every feature (a stiff knee, turns, the swapped-sensor warning), without the API.

@@ -24,7 +24,7 @@ import { refreshTrials, renderRecord, showStrides, showTrialTime } from "./sessi
  * so 1.2 s is more than two missed statuses. The silence is the socket's SilenceClock
  * (live.js): judged from message arrival, never from a timer that a busy page fired late,
  * so the page's own stalls cannot trigger it; what is left of the 2 s within which a frozen
- * server must be shown is for messages that a busy page handles late (issue 18 §4). */
+ * server must be shown is for messages that a busy page handles late. */
 const STALE_MS = 1200;
 /** Messages come about every 20 ms while calibrated: this long without one and the charts
  * wait (holdDrawing). */
@@ -320,7 +320,7 @@ class Workspace {
       if (m.state === "recording" && prev.state !== "recording") this.step = 2;
       this.setTrialStart(m.state === "recording" ? m.trial_started_at : null, m.server_time);
       if (m.state === "closed") {
-        // a session process that stopped says why and what was kept (issue 22 N6)
+        // a session process that stopped says why and what was kept
         this.link = m.detail && m.detail !== "closed" ? { state: "closed", reason: m.detail } : { state: "closed" };
         this.renderLink();
       }
