@@ -14,6 +14,7 @@ import zipfile
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from gaitdash import __version__
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.core import catalogue
@@ -87,7 +88,7 @@ def test_pdf_opens_with_the_patient_and_every_section(session_pdf, tmp_path):
         "less reliable with IMUs",
         "page 1 of 3",
         "page 3 of 3",
-        "gaitdash 0.1.0",
+        f"gaitdash {__version__}",
         "generated",
     ):
         assert title in text, title
