@@ -14,14 +14,15 @@ import zipfile
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from gaitdash import __version__
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.core import catalogue
 from gaitdash.formats.exports import neutralise, read_mot, safe_filename
 from gaitdash.formats.opensim import read_opensim_sto
-from gaitdash.services import reports
-from gaitdash.services.reports import layout
-from gaitdash.services.reports.compare_report import COMPARED
+from gaitdash.services.reports import layout, session_report
+from gaitdash.services.reports.compare_report import COMPARED, compare_pdf
+from gaitdash.services.reports.data import load_session_report
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
 
@@ -60,8 +61,8 @@ def read_csv(data: bytes) -> tuple[dict, list[dict]]:
 
 @pytest.fixture(scope="module")
 def session_pdf(built):
-    data = reports.load_session_report(built.read_factory, built.session_ids[0])
-    return data, reports.session_pdf(data)
+    data = load_session_report(built.read_factory, built.session_ids[0])
+    return data, session_report.session_pdf(data)
 
 
 # --------------------------------------------------------------------------- PDF
@@ -87,7 +88,7 @@ def test_pdf_opens_with_the_patient_and_every_section(session_pdf, tmp_path):
         "less reliable with IMUs",
         "page 1 of 3",
         "page 3 of 3",
-        "gaitdash 0.1.0",
+        f"gaitdash {__version__}",
         "generated",
     ):
         assert title in text, title
@@ -119,8 +120,8 @@ def test_pdf_labels_are_the_catalogues(session_pdf, built, tmp_path):
         assert any(x.startswith(f"{p.id} ") and p.label in x for x in lines), p.label
     for p in catalogue.in_group("spatiotemporal"):
         assert any(x.startswith(p.heading) for x in lines), p.heading
-    a, b = (reports.load_session_report(built.read_factory, sid) for sid in built.session_ids)
-    lines = [x.strip() for x in pdftotext(reports.compare_pdf(a, b), tmp_path, True).splitlines()]
+    a, b = (load_session_report(built.read_factory, sid) for sid in built.session_ids)
+    lines = [x.strip() for x in pdftotext(compare_pdf(a, b), tmp_path, True).splitlines()]
     shown = [catalogue.parameter(pid).heading for pid in COMPARED]
     shown += [f"{p.id} {p.heading}" for p in catalogue.in_group("table6")]
     for label in shown:
@@ -145,8 +146,8 @@ def test_markup_in_user_text_is_escaped():
 
 @needs_poppler
 def test_offset_aligned_variant_is_labelled(built, tmp_path):
-    data = reports.load_session_report(built.read_factory, built.session_ids[0], alignment="offset")
-    text = pdftotext(reports.session_pdf(data), tmp_path)
+    data = load_session_report(built.read_factory, built.session_ids[0], alignment="offset")
+    text = pdftotext(session_report.session_pdf(data), tmp_path)
     assert "OFFSET-ALIGNED" in text and "offset-aligned (" in text
 
 
@@ -374,7 +375,7 @@ def test_opensim_files_round_trip(api, tmp_path):
     back = read_opensim_sto(tmp_path / "o.sto").recording
     rec, _ = stored_recording(b.read_factory, tid)
     assert back.n_samples == rec.n_samples
-    # both count from the walk's first sample (issue 18 §3); the calibration's rows before it
+    # both count from the walk's first sample; the calibration's rows before it
     with unit_of_work(b.read_factory) as s:
         trial = TrialRepo(s).require(tid)
         walk0 = TrialRepo(s).load_samples(tid)[0][0]

@@ -139,7 +139,7 @@ WALK_SWAP_CHOICES = ("none", "thighs", "shanks", "feet")
 
 
 class SimulationIn(Strict):
-    """A simulated walk (the simulator's sessions only; issue 18 §5): the gait ``preset``
+    """A simulated walk (the simulator's sessions only): the gait ``preset``
     (default: the session's), the true walking speed (m/s; default: the preset's), ``turns``
     (a 180° turn after every 5 s of walking) and ``swap`` (that pair of sensors, left for
     right, on each other's segment)."""
@@ -166,27 +166,6 @@ class SimulationIn(Strict):
                 f"unknown sensor swap '{v}'; choose one of {', '.join(WALK_SWAP_CHOICES)}"
             )
         return v
-
-
-class SessionOut(BaseModel):
-    id: int
-    patient_id: int
-    state: str
-    started_at: dt.datetime | None = None
-    device: dict[str, Any] = {}
-    notes: str | None = None
-    live: dict[str, Any] | None = None
-    trials: list[dict[str, Any]] = []
-    calibrations: list[dict[str, Any]] = []
-
-
-class TrialOut(BaseModel):
-    id: int
-    session_id: int
-    state: str
-    started_at: dt.datetime | None = None
-    stopped_at: dt.datetime | None = None
-    n_samples: int = 0
 
 
 class ParameterOut(BaseModel):
