@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from ..core.calibration import CALIBRATION_WINDOW_S
 from ..core.errors import CoreError
 
 EXIT_BAD_INPUT = 2
@@ -194,7 +195,10 @@ def _add_simulation_options(p: argparse.ArgumentParser, duration: float) -> None
     p.add_argument("--duration-s", type=float, default=duration, help="length of the recording")
     p.add_argument("--sample-rate-hz", type=float, default=100.0)
     p.add_argument(
-        "--standing-s", type=float, default=5.0, help="standing calibration at the start"
+        "--standing-s",
+        type=float,
+        default=CALIBRATION_WINDOW_S,
+        help="standing calibration at the start",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--preset", choices=PRESETS, default="normal")
@@ -215,7 +219,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("analyze", help="calibrate and analyse a recording CSV")
     p.add_argument("recording")
     p.add_argument("--out", required=True, help="folder for the result files")
-    p.add_argument("--calibration", default="0:5", help="START:END s from the first sample")
+    p.add_argument(
+        "--calibration",
+        default=f"0:{CALIBRATION_WINDOW_S:g}",
+        help="START:END s from the first sample",
+    )
     p.add_argument(
         "--trim-cycles",
         type=int,

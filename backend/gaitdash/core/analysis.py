@@ -12,7 +12,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .angles import joint_angles
-from .calibration import Calibration, CalibrationSettings, calibrate
+from .calibration import CALIBRATION_WINDOW_S, Calibration, CalibrationSettings, calibrate
 from .catalogue import SPATIOTEMPORAL_PARAMETERS, SYMMETRY_PARAMETERS
 from .cycles import N_POINTS, Cycles, CycleSettings, mean_sd, normalise, segment_cycles
 from .errors import AnalysisError, CoreError
@@ -56,7 +56,7 @@ STRIDE_IDS = (
 class AnalysisSettings:
     """Choices of an analysis. ``calibration_window_s`` is counted from the first sample."""
 
-    calibration_window_s: tuple[float, float] = (0.0, 5.0)
+    calibration_window_s: tuple[float, float] = (0.0, CALIBRATION_WINDOW_S)
     calibration: CalibrationSettings = field(default_factory=CalibrationSettings)
     cycles: CycleSettings = field(default_factory=CycleSettings)
     detector: GaitEventDetector = field(default_factory=GaitEventDetector)

@@ -23,6 +23,9 @@ from .recording import GAP_S
 from .rotations import as_wxyz_array, axis_angle, from_wxyz, quat_multiply, to_wxyz
 from .segments import PELVIS, SENSORS
 
+#: length of the guided standing calibration, seconds: the live session records this long,
+#: and an analysis, the CLI and an imported recording default to the window 0 to this
+CALIBRATION_WINDOW_S = 5.0
 Z_GLOBAL = np.array([0.0, 0.0, 1.0])
 #: Table 1: thigh = pelvis ⊗ rot(90°, x); foot = shank ⊗ rot(180°, (√2/2, 0, √2/2)).
 ROT_THIGH = axis_angle([1.0, 0.0, 0.0], np.pi / 2)
@@ -157,7 +160,8 @@ def calibrate(
     if end - start < cfg.min_duration_s or sel.size < 2:
         raise CalibrationError(
             f"calibration window {start:g}-{end:g} s is too short: it needs at least "
-            f"{cfg.min_duration_s:g} s of samples (the guided calibration uses 5 s)"
+            f"{cfg.min_duration_s:g} s of samples (the guided calibration uses "
+            f"{CALIBRATION_WINDOW_S:g} s)"
         )
     tw = t[sel]
     covered = tw[-1] - tw[0]

@@ -37,7 +37,7 @@ from datetime import UTC, datetime
 import numpy as np
 
 from ..core.angles import joint_angles
-from ..core.calibration import Calibration, calibrate
+from ..core.calibration import CALIBRATION_WINDOW_S, Calibration, calibrate
 from ..core.errors import CalibrationError
 from ..core.recent_strides import last_strides
 from ..core.segments import analysable_sides
@@ -51,7 +51,6 @@ from .trial_writer import TrialWriter, describe_storage_error
 
 log = logging.getLogger(__name__)
 
-CALIBRATION_S = 5.0
 FLUSH_S = 1.0
 STATUS_S = 0.5
 #: how long (seconds of data) the recording path waits for a late sensor
@@ -358,7 +357,7 @@ class SessionEngine:
             frames = frames.select(keep)
         if self.state == "calibrating":
             self._cal_parts.append(frames)
-            if t[-1] - self._cal_parts[0].time_s[0] >= CALIBRATION_S:
+            if t[-1] - self._cal_parts[0].time_s[0] >= CALIBRATION_WINDOW_S:
                 task = asyncio.ensure_future(self._finish_calibration())
                 self._background.add(task)
                 task.add_done_callback(self._background.discard)
@@ -371,7 +370,8 @@ class SessionEngine:
 
     # --- calibration -----------------------------------------------------------------------
     async def calibrate(self) -> None:
-        """Begin the 5 s standing calibration (the same call as on a session process)."""
+        """Begin the standing calibration of ``CALIBRATION_WINDOW_S`` (the same call as on a
+        session process)."""
         self.begin_calibration()
 
     def begin_calibration(self) -> None:

@@ -35,7 +35,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..core.angles import leg_angles
-from ..core.calibration import calibrate
+from ..core.calibration import CALIBRATION_WINDOW_S, calibrate
 from ..core.cycles import N_POINTS, normalise, segment_cycles
 from ..core.gps import GPS_MISSING, GPS_VARIABLES, gps, gvs, summary_stats
 from ..core.markers import HJC_CITATION, ISB_LABELS, segment_frames
@@ -122,15 +122,16 @@ def _angles_of(frames: dict) -> dict[str, np.ndarray]:
 def imu_view_angles(standing: dict, walk: dict) -> dict[str, np.ndarray]:
     """The walk as gaitdash would report it from IMUs calibrated in the standing frame.
 
-    Each marker segment frame plays one rigidly mounted sensor (the lab's z is up); a 5 s
-    still window of the standing frame goes through :func:`gaitdash.core.calibration.
-    calibrate` (pelvis gravity correction, Table 1 frames, Eq. 7 offsets), then the walk's
-    frames through the same offsets and :func:`gaitdash.core.angles.leg_angles`. The exact
-    counterpart of an IMU session, against which 'walk minus standing' is checked.
+    Each marker segment frame plays one rigidly mounted sensor (the lab's z is up); a still
+    window of the standing frame as long as the guided calibration (``CALIBRATION_WINDOW_S``)
+    goes through :func:`gaitdash.core.calibration.calibrate` (pelvis gravity correction,
+    Table 1 frames, Eq. 7 offsets), then the walk's frames through the same offsets and
+    :func:`gaitdash.core.angles.leg_angles`. The exact counterpart of an IMU session,
+    against which 'walk minus standing' is checked.
     """
-    t = np.arange(501) / 100.0
+    t = np.arange(round(CALIBRATION_WINDOW_S * 100) + 1) / 100.0
     still = {k: Rotation.concatenate([r] * t.size) for k, r in standing.items()}
-    cal = calibrate(t, still, (0.0, 5.0))
+    cal = calibrate(t, still, (0.0, CALIBRATION_WINDOW_S))
     return _angles_of(cal.body_orientations(walk))
 
 

@@ -157,7 +157,8 @@ class ClinicSession(Base):
 
 
 class Calibration(Base):
-    """The 5 s standing calibration: its result, and (as sample chunks) its raw samples."""
+    """The standing calibration (``core.calibration.CALIBRATION_WINDOW_S``): its result,
+    and (as sample chunks) its raw samples."""
 
     __tablename__ = "calibrations"
     __table_args__ = (

@@ -11,6 +11,7 @@ from fastapi import APIRouter, Request, UploadFile, WebSocket, WebSocketDisconne
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
+from ...core.calibration import CALIBRATION_WINDOW_S
 from ...core.conditions import condition_label
 from ...core.summary import AnalysisSummary
 from ...devices.registry import (
@@ -248,7 +249,7 @@ async def get_session(request: Request, session_id: int, user: LoggedInUser) -> 
 async def calibrate(request: Request, session_id: int, user: LoggedInUser) -> dict:
     eng = _engine(request, session_id)
     await eng.calibrate()
-    return {"state": eng.state, "detail": eng.detail, "duration_s": 5.0}
+    return {"state": eng.state, "detail": eng.detail, "duration_s": CALIBRATION_WINDOW_S}
 
 
 class DecisionIn(BaseModel):
@@ -568,7 +569,7 @@ async def import_trial(
     user: LoggedInUser,
     session_id: int,
     file: UploadFile,
-    calibration: str = "0:5",
+    calibration: str = f"0:{CALIBRATION_WINDOW_S:g}",
 ) -> dict:
     """Upload a recording CSV as a trial: its calibration window is stored as a calibration."""
     st = state(request)
