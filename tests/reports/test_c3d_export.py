@@ -101,6 +101,78 @@ def test_parameters_as_plug_in_gait_files_have_them():
     assert r.frame_count == 50 and r.first_frame == 1
 
 
+def test_the_header_states_each_components_sign_as_the_catalogue_does():
+    """POINT:ANGLE_SIGNS (read with ezc3d) says, per point and component, what a positive
+    value means: the catalogue's Plug-in Gait words, and where gaitdash's sign is negated."""
+    ezc3d = pytest.importorskip("ezc3d")
+    from gaitdash.core.angle_catalogue import ANGLES
+
+    data = write_c3d_angles(_angles(20), 100.0)
+    c = _ezc3d(ezc3d, data)
+    labels = [s.strip() for s in c["parameters"]["POINT"]["LABELS"]["value"]]
+    signs = [s.strip() for s in c["parameters"]["POINT"]["ANGLE_SIGNS"]["value"]]
+    expected = [
+        f"{a.pig_point(side)} {a.pig_component}: {a.pig_positive} + "
+        f"(gaitdash {a.id} {'negated' if a.pig_sign < 0 else 'as is'})"
+        for side in ("left", "right")
+        for a in ANGLES
+    ]
+    assert signs == expected
+    assert labels == list(dict.fromkeys(s.split()[0] for s in signs))
+    assert "RKneeAngles Y: adduction (varus) + (gaitdash knee_abduction negated)" in signs
+    assert "RKneeAngles X: flexion + (gaitdash knee_flexion as is)" in signs
+
+
+def _ezc3d(ezc3d, data: bytes):
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        f = Path(d) / "a.c3d"
+        f.write_bytes(data)
+        return ezc3d.c3d(str(f))
+
+
+def test_a_walk_of_known_angles_reads_with_the_signs_the_header_states():
+    """A simulated right and left leg with known joint angles (knee valgus, hip abduction,
+    flexion, internal rotation, eversion, each with its own sign over time), through the
+    core's angle computation and the writer, read back with ezc3d: every component is the
+    known angle times the catalogue's Plug-in Gait sign, so a valgus knee reads negative in
+    RKneeAngles Y (adduction/varus positive), as the header says."""
+    ezc3d = pytest.importorskip("ezc3d")
+    from gaitdash.core.angle_catalogue import ANGLES
+    from gaitdash.core.angles import joint_angles
+    from gaitdash.core.simulate import body_orientations_from_angles
+    from scipy.spatial.transform import Rotation
+
+    n = 200
+    phase = np.linspace(0.0, 2.0 * np.pi, n)
+    truth = {}
+    for side in ("right", "left"):
+        for k, a in enumerate(ANGLES):
+            amp = {"sagittal": 30.0, "frontal": 8.0, "transverse": 10.0}[a.plane]
+            truth[f"{side}_{a.id}"] = 2.0 + amp * np.sin(phase + 0.4 * k)
+    body = body_orientations_from_angles(Rotation.identity(n), truth)
+    computed = joint_angles(body, ("right", "left"))
+    for name, v in truth.items():  # the core reports the known angles with their signs
+        np.testing.assert_allclose(computed[name], v, atol=1e-6)
+    c = _ezc3d(ezc3d, write_c3d_angles(computed, 100.0))
+    labels = [s.strip() for s in c["parameters"]["POINT"]["LABELS"]["value"]]
+    points = c["data"]["points"]  # (4, n points, n frames)
+    signs = [s.strip() for s in c["parameters"]["POINT"]["ANGLE_SIGNS"]["value"]]
+    for side in ("right", "left"):
+        for a in ANGLES:
+            label = a.pig_point(side)
+            j, comp = labels.index(label), "XYZ".index(a.pig_component)
+            np.testing.assert_allclose(
+                points[comp, j, :], a.pig_sign * truth[f"{side}_{a.id}"], atol=1e-3
+            )
+            stated = next(s for s in signs if s.startswith(f"{label} {a.pig_component}:"))
+            assert stated.endswith("negated)") == (a.pig_sign < 0)
+    # the frontal plane is the one Plug-in Gait signs the other way
+    assert {a.plane for a in ANGLES if a.pig_sign < 0} == {"frontal"}
+
+
 def test_incomplete_or_empty_input_is_refused():
     with pytest.raises(ValueError):
         write_c3d_angles({"right_knee_flexion": np.zeros(5)}, 100.0)

@@ -127,6 +127,18 @@ def test_pdf_labels_are_the_catalogues(session_pdf, built, tmp_path):
         assert sum(x.startswith(label) for x in lines) == 2, label  # right and left
 
 
+@needs_poppler
+def test_pdf_chart_titles_are_the_angle_catalogues(session_pdf, tmp_path):
+    """The nine kinematics charts are titled with the angle catalogue's words and signs."""
+    from gaitdash.core.angle_catalogue import ANGLES
+
+    _, pdf = session_pdf
+    lines = [x.strip() for x in pdftotext(pdf, tmp_path).splitlines()]
+    for a in ANGLES:
+        assert a.title in lines, a.title
+    assert "Knee abd. (valgus) (+) / add." in lines  # the catalogue's knee word, not "varus +"
+
+
 def test_pdf_with_a_pure_python_reader(session_pdf):
     pypdf = pytest.importorskip("pypdf")
     _, pdf = session_pdf

@@ -7,13 +7,17 @@ listed in ``POINT:ANGLES`` with ``POINT:ANGLE_UNITS = deg`` as Plug-in Gait file
 A sample whose three angles are not all finite is written as invalid (residual -1).
 
 **Signs: Plug-in Gait's**, so that tools which read Plug-in Gait C3D files plot the curves
-the way they expect. gaitdash reports abduction (knee: valgus) and ankle eversion positive;
-Plug-in Gait reports adduction (knee: varus) and ankle inversion positive, so the frontal
-(Y) component is negated for all three joints. X (flexion, knee flexion, dorsiflexion) and
-Z (internal rotation) keep their sign. Both sides read alike (the left's frontal and
-transverse angles are already mirrored by gaitdash, as in Plug-in Gait). Angles stay
-referenced to the standing calibration, as the sensors give them; marker-based Plug-in
-Gait angles are absolute, so a constant offset between the two is expected.
+the way they expect. Names, components and signs are the angle catalogue's
+(:mod:`gaitdash.core.angle_catalogue`): gaitdash reports abduction (knee: valgus) and ankle
+eversion positive; Plug-in Gait reports adduction (knee: varus) and ankle inversion
+positive, so the frontal (Y) component is negated for all three joints. X (flexion, knee
+flexion, dorsiflexion) and Z (internal rotation) keep their sign. The file says so itself:
+``POINT:ANGLE_SIGNS`` holds one sentence per written point and component, e.g.
+``RKneeAngles Y: adduction (varus) + (gaitdash knee_abduction negated)``. Both sides read
+alike (the left's frontal and transverse angles are already mirrored by gaitdash, as in
+Plug-in Gait). Angles stay referenced to the standing calibration, as the sensors give
+them; marker-based Plug-in Gait angles are absolute, so a constant offset between the
+two is expected.
 
 A pooled session (:func:`mean_cycle_c3d`) is its mean gait cycle per side: 101 frames at
 100 Hz, so frame k is k % of the cycle and an event's time in seconds is its % / 100.
@@ -37,6 +41,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.angle_catalogue import BY_PLANE, JOINTS, Angle
+from ..core.angle_catalogue import PLANES as _PLANE_NAMES
+
 __all__ = [
     "POINT_NAMES",
     "C3DEvent",
@@ -47,20 +54,25 @@ __all__ = [
     "write_c3d_angles",
 ]
 
+#: joint -> its angles for X (sagittal), Y (frontal), Z (transverse), from the catalogue
+JOINT_COMPONENTS: dict[str, tuple[Angle, Angle, Angle]] = {
+    joint: tuple(BY_PLANE[(joint, plane)] for plane in _PLANE_NAMES)  # type: ignore[misc]
+    for joint in JOINTS
+}
 #: (side, joint) -> Plug-in Gait point label
 POINT_NAMES = {
-    (side, joint): f"{side[0].upper()}{joint.capitalize()}Angles"
+    (side, joint): JOINT_COMPONENTS[joint][0].pig_point(side)
     for side in ("left", "right")
-    for joint in ("hip", "knee", "ankle")
+    for joint in JOINTS
 }
 #: joint -> gaitdash angle names for X (sagittal), Y (frontal), Z (transverse)
-PLANES = {
-    "hip": ("hip_flexion", "hip_abduction", "hip_internal_rotation"),
-    "knee": ("knee_flexion", "knee_abduction", "knee_internal_rotation"),
-    "ankle": ("ankle_dorsiflexion", "ankle_eversion", "ankle_internal_rotation"),
-}
-#: gaitdash sign -> Plug-in Gait sign, per component (X, Y, Z)
-PIG_SIGN = (1.0, -1.0, 1.0)
+PLANES = {joint: tuple(a.id for a in angles) for joint, angles in JOINT_COMPONENTS.items()}
+#: gaitdash sign -> Plug-in Gait sign, per component (X, Y, Z): the same for every joint
+PIG_SIGN = tuple(float(JOINT_COMPONENTS["hip"][k].pig_sign) for k in range(3))
+if any(tuple(a.pig_sign for a in c) != PIG_SIGN for c in JOINT_COMPONENTS.values()):
+    raise RuntimeError(
+        "angle catalogue: Plug-in Gait signs differ between joints"
+    )  # pragma: no cover
 EVENT_LABELS = {"heel_strike": "Foot Strike", "toe_off": "Foot Off"}
 
 
@@ -77,6 +89,12 @@ def _strings(values: Sequence[str]) -> tuple[bytes, list[int]]:
     return data, [width, len(values)]
 
 
+def _sign_sentence(label: str, a: Angle) -> str:
+    """``RKneeAngles Y: adduction (varus) + (gaitdash knee_abduction negated)``."""
+    how = "negated" if a.pig_sign < 0 else "as is"
+    return f"{label} {a.pig_component}: {a.pig_positive} + (gaitdash {a.id} {how})"
+
+
 def write_c3d_angles(
     angles: Mapping[str, np.ndarray],
     rate_hz: float,
@@ -88,14 +106,20 @@ def write_c3d_angles(
     import c3d
 
     points: list[tuple[str, np.ndarray]] = []
+    signs: list[str] = []  # POINT:ANGLE_SIGNS, one per written point and component
     for (side, joint), label in POINT_NAMES.items():
-        names = [f"{side}_{a}" for a in PLANES[joint]]
+        components = JOINT_COMPONENTS[joint]
+        names = [f"{side}_{a.id}" for a in components]
         if not all(n in angles for n in names):
             continue
         xyz = np.column_stack(
-            [np.asarray(angles[n], float) * s for n, s in zip(names, PIG_SIGN, strict=True)]
+            [
+                np.asarray(angles[n], float) * a.pig_sign
+                for n, a in zip(names, components, strict=True)
+            ]
         )
         points.append((label, xyz))
+        signs += [_sign_sentence(label, a) for a in components]
     if not points:
         raise ValueError("no complete joint (three angles of one side) to write")
     n = points[0][1].shape[0]
@@ -115,6 +139,14 @@ def write_c3d_angles(
         "ANGLES", desc="Angle point labels", bytes_per_element=-1, bytes=lab, dimensions=dims
     )
     pg.add_str("ANGLE_UNITS", "Units of the angle points", "deg", 3)
+    sgn, dims = _strings(signs)
+    pg.add_param(
+        "ANGLE_SIGNS",
+        desc="Positive direction of each angle component",
+        bytes_per_element=-1,
+        bytes=sgn,
+        dimensions=dims,
+    )
     if events:
         eg = w.get_create("EVENT")
         eg.add("USED", "Number of events", 2, "<h", len(events))

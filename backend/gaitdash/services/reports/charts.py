@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ...core.angle_catalogue import ANGLES, BY_PLANE, JOINTS, PLANES
 from .layout import P, fonts
 
 __all__ = [
@@ -23,30 +24,9 @@ __all__ = [
     "legend_drawing",
 ]
 
-JOINTS = ("hip", "knee", "ankle")
-PLANES = ("sagittal", "frontal", "transverse")
-PLANE_ANGLE = {
-    ("hip", "sagittal"): "hip_flexion",
-    ("hip", "frontal"): "hip_abduction",
-    ("hip", "transverse"): "hip_internal_rotation",
-    ("knee", "sagittal"): "knee_flexion",
-    ("knee", "frontal"): "knee_abduction",
-    ("knee", "transverse"): "knee_internal_rotation",
-    ("ankle", "sagittal"): "ankle_dorsiflexion",
-    ("ankle", "frontal"): "ankle_eversion",
-    ("ankle", "transverse"): "ankle_internal_rotation",
-}
-ANGLE_TITLE = {
-    "hip_flexion": "Hip flexion (+) / extension",
-    "hip_abduction": "Hip abduction (+) / adduction",
-    "hip_internal_rotation": "Hip internal (+) / external rot.",
-    "knee_flexion": "Knee flexion (+) / extension",
-    "knee_abduction": "Knee valgus (+) / varus",
-    "knee_internal_rotation": "Knee internal (+) / external rot.",
-    "ankle_dorsiflexion": "Ankle dorsi (+) / plantarflexion",
-    "ankle_eversion": "Ankle eversion (+) / inversion",
-    "ankle_internal_rotation": "Ankle internal (+) / external rot.",
-}
+#: (joint, plane) -> angle id, and angle id -> chart title: the angle catalogue's
+PLANE_ANGLE = {key: a.id for key, a in BY_PLANE.items()}
+ANGLE_TITLE = {a.id: a.title for a in ANGLES}
 IMU_PLANE_NOTE = (
     "Frontal and transverse planes are less reliable with IMUs than the sagittal "
     "plane (small ranges, sensitive to the calibration and to soft-tissue motion): "
