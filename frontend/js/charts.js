@@ -6,6 +6,7 @@
 // maxPoints = the 10 s window (see LiveChart for how redraws share the frames).
 
 import { h } from "./dom.js";
+import { catalogue } from "./parameters.js";
 
 export const PLOTLY_URL = "/vendor/plotly.min.js";
 
@@ -29,18 +30,16 @@ export const ANGLES = {
   ankle: ["ankle_dorsiflexion", "ankle_eversion", "ankle_internal_rotation"],
 };
 
-/** What positive means, per angle (shown under each chart). */
-export const ANGLE_SIGNS = {
-  hip_flexion: "flexion +, extension −",
-  hip_abduction: "abduction +, adduction −",
-  hip_internal_rotation: "internal +, external −",
-  knee_flexion: "flexion +, extension −",
-  knee_abduction: "abduction +, adduction −",
-  knee_internal_rotation: "internal +, external −",
-  ankle_dorsiflexion: "dorsiflexion +, plantarflexion −",
-  ankle_eversion: "eversion +, inversion −",
-  ankle_internal_rotation: "internal +, external −",
-};
+/** The angle catalogue by angle id (GET /api/parameters `angles`: what positive means,
+ * shown under each chart), or null when the server could not be asked: the captions then
+ * name the joint and plane only. */
+async function angleNames() {
+  try {
+    return (await catalogue()).angleById;
+  } catch {
+    return null;
+  }
+}
 
 /** Fixed y ranges of the live charts (degrees); widened when the data goes outside. */
 const LIVE_RANGES = {
@@ -118,17 +117,19 @@ function hookPrint(Plotly) {
 const FONT = { family: "system-ui, -apple-system, 'Segoe UI', Roboto, sans-serif", size: 13, color: "#1f2328" };
 
 /** The grid of 9 chart cells with row and column headers as real text (for screen readers). */
-function chartGrid(container, { caption, cellClass }) {
+function chartGrid(container, { caption, cellClass, names }) {
   const cells = {};
   const grid = h("div", { class: "chart-grid", role: "group", "aria-label": caption });
   grid.append(h("div", { class: "chart-corner", "aria-hidden": "true" }));
   for (const plane of PLANES) grid.append(h("div", { class: "chart-colhead" }, PLANE_LABELS[plane]));
   for (const joint of JOINTS) {
     grid.append(h("div", { class: "chart-rowhead" }, JOINT_LABELS[joint]));
-    ANGLES[joint].forEach((angle) => {
+    ANGLES[joint].forEach((angle, i) => {
       const plot = h("div", { class: "chart-plot" });
+      const named = names && names[angle];
       const cell = h("figure", { class: `chart-cell ${cellClass}` }, plot,
-        h("figcaption", { class: "chart-caption" }, `${JOINT_LABELS[joint]} ${ANGLE_SIGNS[angle]}`));
+        h("figcaption", { class: "chart-caption" },
+          `${JOINT_LABELS[joint]} ${named ? named.signs : PLANE_LABELS[PLANES[i]].toLowerCase()}`));
       cells[angle] = plot;
       grid.append(cell);
     });
@@ -221,7 +222,8 @@ export class LiveChart {
 
   async init() {
     this.Plotly = await loadPlotly();
-    const cells = chartGrid(this.container, { caption: "Live joint angles, last 10 seconds", cellClass: "live" });
+    const names = await angleNames();
+    const cells = chartGrid(this.container, { caption: "Live joint angles, last 10 seconds", cellClass: "live", names });
     const jobs = [];
     for (const angle of this.angles) {
       const range = LIVE_RANGES[angle] || DEFAULT_RANGE;
@@ -448,7 +450,8 @@ function cycleLayout(row, extra = {}) {
 export async function drawCycleCurves(container, curves, normative = null) {
   const Plotly = await loadPlotly();
   hookPrint(Plotly);
-  const cells = chartGrid(container, { caption: "Gait-cycle joint angles, mean ± SD", cellClass: "cycle" });
+  const names = await angleNames();
+  const cells = chartGrid(container, { caption: "Gait-cycle joint angles, mean ± SD", cellClass: "cycle", names });
   const sides = DRAW_ORDER.filter((s) => curves && curves[s]);
   const jobs = [];
   JOINTS.forEach((joint, row) => {
@@ -490,7 +493,8 @@ export async function drawCycleCurves(container, curves, normative = null) {
 export async function drawCompareCurves(container, runs, normative = null) {
   const Plotly = await loadPlotly();
   hookPrint(Plotly);
-  const cells = chartGrid(container, { caption: "Gait-cycle joint angles of two sessions", cellClass: "cycle" });
+  const names = await angleNames();
+  const cells = chartGrid(container, { caption: "Gait-cycle joint angles of two sessions", cellClass: "cycle", names });
   const jobs = [];
   const [a, b] = runs;
   JOINTS.forEach((joint, row) => {

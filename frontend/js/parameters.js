@@ -1,5 +1,6 @@
 /**
- * The parameter catalogue (GET /api/parameters, backend core/catalogue.py) and reading a
+ * The parameter catalogue (GET /api/parameters, backend core/catalogue.py; with it the
+ * joint angles' names and signs, core/angle_catalogue.py, and the calibration's length) and reading a
  * parameter's value out of an analysis summary by it, so that screens need neither their own
  * labels and decimals nor a check of the value's type.
  *
@@ -10,12 +11,14 @@ import { api } from "./api.js";
 
 let pending = null;
 
-/** The catalogue, fetched once: {groups, parameters, byId, group(name)}. */
+/** The catalogue, fetched once: {groups, parameters, angles, calibration_window_s, byId,
+ * angleById, group(name)}. */
 export function catalogue() {
   if (!pending) {
     pending = api.parameters().then((c) => ({
       ...c,
       byId: Object.fromEntries(c.parameters.map((p) => [p.id, p])),
+      angleById: Object.fromEntries((c.angles || []).map((a) => [a.id, a])),
       group: (name) => c.parameters.filter((p) => p.group === name),
     }));
     pending.catch(() => { pending = null; }); // try again next time

@@ -412,6 +412,27 @@ def test_parameter_catalogue_is_public_and_documented(client):
     assert "ParameterOut" in spec["components"]["schemas"]
 
 
+def test_the_catalogue_serves_the_angles_and_the_calibration_length(client):
+    """The browser's angle names and signs and its calibration countdown are the core's."""
+    from gaitdash.core.angle_catalogue import ANGLES
+    from gaitdash.core.calibration import CALIBRATION_WINDOW_S
+    from gaitdash.core.segments import JOINT_ANGLES
+
+    body = client.get("/api/parameters").json()
+    assert body["calibration_window_s"] == CALIBRATION_WINDOW_S
+    assert [a["id"] for a in body["angles"]] == [f"{j}_{n}" for j, n in JOINT_ANGLES]
+    for served, a in zip(body["angles"], ANGLES, strict=True):
+        assert served == {**a.to_dict(), "pig_sign": a.pig_sign}
+    knee = {a["id"]: a for a in body["angles"]}["knee_abduction"]
+    assert knee["signs"] == "abduction (valgus) +, adduction (varus) −"
+    assert (knee["pig_component"], knee["pig_sign"]) == ("Y", -1.0)
+    schemas = client.get("/openapi.json").json()["components"]["schemas"]
+    props = schemas["ParameterCatalogueOut"]["properties"]
+    assert props["angles"]["items"]["$ref"].endswith("AngleOut")
+    assert props["calibration_window_s"]["type"] == "number"
+    assert set(schemas["AngleOut"]["required"]) >= {"id", "positive", "negative", "pig_sign"}
+
+
 def test_an_analysis_stored_before_the_typed_summary_still_loads(tmp_path):
     """An analysis row written with the old summary (cadence a bare number, no
     spatiotemporal map) is served in today's shape, and the trend reads it."""

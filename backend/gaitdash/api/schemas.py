@@ -213,9 +213,32 @@ class ParameterOut(BaseModel):
     )
 
 
+class AngleOut(BaseModel):
+    """One joint angle (``core/angle_catalogue.py``): names and sign convention, degrees."""
+
+    id: str = Field(description="the angle column without the side, e.g. 'knee_abduction'")
+    joint: Literal["hip", "knee", "ankle"]
+    plane: Literal["sagittal", "frontal", "transverse"]
+    label: str = Field(description="clinical name, e.g. 'Knee abduction / adduction'")
+    unit: str = Field(description="'deg'")
+    positive: str = Field(description="what a positive value means, e.g. 'abduction (valgus)'")
+    negative: str = Field(description="what a negative value means")
+    signs: str = Field(description="the convention in words: 'flexion +, extension −'")
+    title: str = Field(description="the reports' chart title")
+    pig_component: Literal["X", "Y", "Z"] = Field(
+        description="its component of the Plug-in Gait point {L|R}{Joint}Angles in a C3D export"
+    )
+    pig_sign: float = Field(description="Plug-in Gait value = pig_sign x gaitdash value")
+    pig_positive: str = Field(description="what a positive Plug-in Gait value means")
+
+
 class ParameterCatalogueOut(BaseModel):
     groups: list[Literal["table6", "spatiotemporal", "symmetry"]]
     parameters: list[ParameterOut]
+    angles: list[AngleOut] = Field(description="every joint angle, in the columns' order")
+    calibration_window_s: float = Field(
+        description="length of the guided standing calibration, seconds"
+    )
 
 
 # --------------------------------------------------------------------------- the visit, pooled

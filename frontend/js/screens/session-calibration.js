@@ -1,5 +1,5 @@
 // The calibration step of the session workspace `ws` (see session.js): the sensor checklist,
-// the 5 s countdown, the stillness of each sensor, then the clinician's decision: accept, or
+// the countdown (the server's calibration window, GET /api/parameters), the stillness of each sensor, then the clinician's decision: accept, or
 // reject with a reason. The decision (who, when, why) is stored on the server
 // (POST /api/sessions/{id}/calibrations/{cid}/decision); a trial starts only on an accepted
 // one. A calibration the core's check refused stays refused: its reason and Try again.
@@ -8,9 +8,26 @@ import { api } from "../api.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { fmtDateTime, STILLNESS_LIMIT_DEG } from "../format.js";
 import { sensorLabel, sensorProblem } from "../live.js";
+import { catalogue } from "../parameters.js";
 import { add, busy, button } from "../widgets.js";
 
-const CALIBRATION_S = 5;
+/** The standing calibration's length in seconds, as the server records it
+ * (calibration_window_s of GET /api/parameters, core/calibration.py CALIBRATION_WINDOW_S);
+ * null until it has come, when the texts leave the number out. */
+let calibrationS = null;
+
+/** Fetch the calibration's length once; the step is drawn again with it when it comes. */
+function loadCalibrationS(ws) {
+  if (calibrationS !== null) return;
+  catalogue().then((c) => {
+    if (calibrationS !== null || typeof c.calibration_window_s !== "number") return;
+    calibrationS = c.calibration_window_s;
+    if (ws.panel && ws.panel.isConnected && ws.panel.querySelector("section.calibration")) renderCalibration(ws);
+  }).catch(() => {}); // the texts go on without the number
+}
+
+/** " (5 s)" once the length is known, "" before. */
+const lengthWords = () => (calibrationS === null ? "" : ` (${calibrationS} s)`);
 const REJECT_REASONS = ["The patient moved", "A sensor was loose or slipped", "The posture was not upright",
   "Wrong sensor on a segment"];
 
@@ -37,9 +54,10 @@ async function decide(ws, cal, accept, reason) {
 /** Every 100 ms while the countdown is on screen: the seconds left and the progress bar. */
 export function showCountdown(ws) {
   if (ws.countdownEl && ws.countdown !== null) {
-    const left = CALIBRATION_S - (performance.now() - ws.countdown) / 1000;
+    if (calibrationS === null) return; // "Hold still" until the length is known
+    const left = calibrationS - (performance.now() - ws.countdown) / 1000;
     text(ws.countdownEl, left > 0 ? String(Math.ceil(left)) : "…");
-    if (ws.countdownBar) ws.countdownBar.value = Math.min(CALIBRATION_S, CALIBRATION_S - Math.max(0, left));
+    if (ws.countdownBar) ws.countdownBar.value = Math.min(calibrationS, calibrationS - Math.max(0, left));
     if (ws.countdownText) text(ws.countdownText, left > 0 ? `Hold still: ${left.toFixed(1)} s left` : "Checking the calibration…");
   }
 }
@@ -47,6 +65,7 @@ export function showCountdown(ws) {
 export function renderCalibration(ws) {
   ws.disposeChart();
   ws.countdownEl = null;
+  loadCalibrationS(ws);
   const st = ws.engine.state;
   const cal = ws.engine.calibration;
   const box = h("section", { class: "card calibration", "aria-labelledby": "cal-h" }, h("h2", { id: "cal-h" }, "Standing calibration"));
@@ -55,8 +74,9 @@ export function renderCalibration(ws) {
     h("ul", { class: "plain" }, rejected.map((c) => h("li", {}, calibrationWords(c))))) : null;
   if (st === "calibrating" || st === "calibration_check") {
     if (ws.countdown === null) ws.countdown = performance.now();
-    ws.countdownEl = h("div", { class: "countdown", "aria-hidden": "true" }, "5");
-    ws.countdownBar = h("progress", { max: CALIBRATION_S, value: 0, class: "countdown-bar", "aria-label": "Calibration progress" });
+    ws.countdownEl = h("div", { class: "countdown", "aria-hidden": "true" },
+      calibrationS === null ? "…" : String(Math.ceil(calibrationS)));
+    ws.countdownBar = h("progress", { max: calibrationS ?? 1, value: 0, class: "countdown-bar", "aria-label": "Calibration progress" });
     ws.countdownText = h("p", { class: "countdown-text", role: "timer", "aria-live": "off" }, "Hold still");
     add(box, h("p", { class: "lead" }, "The patient stands upright and still, feet hip-width apart, arms by the sides, looking ahead."),
       h("div", { class: "countdown-wrap", id: "countdown" }, ws.countdownEl, h("div", {}, ws.countdownText, ws.countdownBar)),
@@ -110,11 +130,11 @@ export function renderCalibration(ws) {
       h("ol", { class: "steps-list" },
         h("li", {}, "Check that every sensor above says it is receiving."),
         h("li", {}, "Ask the patient to stand upright and still, feet hip-width apart, arms by the sides, looking ahead."),
-        h("li", {}, "Start the calibration and keep still for the 5 seconds of the countdown.")),
+        h("li", {}, `Start the calibration and keep still until the end of the countdown${lengthWords()}.`)),
       sensorChecklist(ws.sensors),
       stored && stored.decision ? h("p", { class: `verdict ${stored.decision === "accepted" ? "ok" : "bad"}`,
         id: "calibration-status", role: "status" }, `${calibrationWords(stored)}.`) : null,
-      h("div", { class: "actions" }, startBtn(cal && cal.accepted ? "Calibrate again (5 s)" : "Start calibration (5 s)"),
+      h("div", { class: "actions" }, startBtn(`${cal && cal.accepted ? "Calibrate again" : "Start calibration"}${lengthWords()}`),
         cal && cal.accepted && ws.decision() === "accepted" && ["calibrated", "stopped"].includes(st)
           ? button("Keep the current calibration", () => { ws.step = 2; ws.render(); }, "btn") : null),
       history);
@@ -134,7 +154,7 @@ function spreadTable(spread) {
   const rows = Object.entries(spread || {});
   const still = (v) => typeof v === "number" && v <= STILLNESS_LIMIT_DEG;
   return h("table", { class: "data spread", id: "spread-table" },
-    h("caption", {}, `Stillness per sensor: movement during the 5 s (RMS, limit ${STILLNESS_LIMIT_DEG.toFixed(1)}°)`),
+    h("caption", {}, `Stillness per sensor: movement during the calibration${lengthWords()} (RMS, limit ${STILLNESS_LIMIT_DEG.toFixed(1)}°)`),
     h("thead", {}, h("tr", {}, ["Sensor", "Movement", "", "Verdict"].map((c) => h("th", { scope: "col" }, c)))),
     h("tbody", {}, rows.map(([sensor, v]) => h("tr", { class: still(v) ? "ok" : "bad" },
       h("th", { scope: "row" }, sensorLabel(sensor)),

@@ -1,4 +1,5 @@
-"""The parameter catalogue: what each summary parameter is, its label, unit and decimals.
+"""The parameter catalogue: what each summary parameter is, its label, unit and decimals;
+the angle catalogue (names and signs of the joint angles) and the calibration's length.
 
 Public like ``/api/health``: it describes the method and holds no patient data.
 """
@@ -7,8 +8,10 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
+from ...core.angle_catalogue import ANGLES
+from ...core.calibration import CALIBRATION_WINDOW_S
 from ...core.catalogue import CATALOGUE, GROUPS
-from ..schemas import ParameterCatalogueOut, ParameterOut
+from ..schemas import AngleOut, ParameterCatalogueOut, ParameterOut
 
 router = APIRouter(prefix="/api", tags=["parameters"])
 
@@ -19,4 +22,6 @@ def parameters() -> ParameterCatalogueOut:
     return ParameterCatalogueOut(
         groups=list(GROUPS),
         parameters=[ParameterOut(**p.to_dict(), heading=p.heading) for p in CATALOGUE],
+        angles=[AngleOut(**a.to_dict()) for a in ANGLES],
+        calibration_window_s=CALIBRATION_WINDOW_S,
     )
