@@ -15,6 +15,7 @@ from fastapi.requests import HTTPConnection
 from ..services.errors import Forbidden, Unauthorized
 from ..storage.db import unit_of_work
 from ..storage.repositories import AuditRepo, UserRepo
+from ..storage.roles import ADMIN
 
 COOKIE = "gaitdash_session"
 CSRF_HEADER = "x-csrf-token"
@@ -99,7 +100,7 @@ def websocket_origin_ok(ws: HTTPConnection, via_cookie: bool) -> bool:
 
 
 def require_admin(user: LoggedInUser) -> CurrentUser:
-    if user.role != "admin":
+    if user.role != ADMIN:
         raise Forbidden("only an administrator may do that")
     return user
 

@@ -8,6 +8,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
 
 from ..storage import limits
+from ..storage.roles import CLINICIAN, Role
 
 
 class Strict(BaseModel):
@@ -37,8 +38,8 @@ class UserOut(BaseModel):
 
 class UserIn(Strict):
     username: str = Field(min_length=1, max_length=limits.USERNAME, pattern=r"^[A-Za-z0-9_.@-]+$")
-    password: str = Field(min_length=8, max_length=256)
-    role: Literal["admin", "clinician"] = "clinician"
+    password: str = Field(min_length=limits.PASSWORD_MIN, max_length=limits.PASSWORD)
+    role: Role = CLINICIAN
 
 
 def _iso_date(value: object) -> object:
@@ -115,10 +116,11 @@ class DeviceSpec(Strict):
         if len(extra) > limits.DEVICE_OPTIONS:
             raise ValueError(f"at most {limits.DEVICE_OPTIONS} device options")
         for k, v in extra.items():
-            if len(k) > 40 or (isinstance(v, str) and len(v) > limits.DEVICE_OPTION_TEXT):
-                raise ValueError(f"device option {k[:40]!r} is too long")
+            name = k[: limits.DEVICE_OPTION_KEY]
+            if len(k) > len(name) or (isinstance(v, str) and len(v) > limits.DEVICE_OPTION_TEXT):
+                raise ValueError(f"device option {name!r} is too long")
             if isinstance(v, dict | list):
-                raise ValueError(f"device option {k[:40]!r} must be a number, text or true/false")
+                raise ValueError(f"device option {name!r} must be a number, text or true/false")
         return self
 
 

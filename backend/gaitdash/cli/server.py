@@ -198,6 +198,8 @@ def cmd_backup(args) -> int:
 
 
 def register(sub) -> None:
+    from ..storage.roles import CLINICIAN, USER_ROLES
+
     p = sub.add_parser("serve", help="run the clinic server (localhost by default)")
     _add_db_options(p, init=True)
     p.add_argument("--host", default=None, help="default 127.0.0.1 (this machine only)")
@@ -225,7 +227,7 @@ def register(sub) -> None:
     )
     p = users.add_parser("add", help="add an account")
     p.add_argument("name")
-    p.add_argument("--role", choices=("admin", "clinician"), default="clinician")
+    p.add_argument("--role", choices=USER_ROLES, default=CLINICIAN)
     p.add_argument("--password-stdin", action="store_true", help="read the password from stdin")
     _add_db_options(p, init=True)
     p.set_defaults(func=cmd_users_add)

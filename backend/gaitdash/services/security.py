@@ -16,21 +16,21 @@ from collections import OrderedDict, deque
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
 
+from ..storage import limits
 from .errors import TooManyRequests, Unauthorized
 
 _hasher = PasswordHasher()
 #: argon2 runs at most this many at once (each takes ~64 MiB and a core for tens of ms): a
 #: storm of logins queues here instead of taking the memory and the CPU from acquisition
 _hash_slots = threading.BoundedSemaphore(max(1, os.cpu_count() or 1))
-ROLES = ("admin", "clinician")
 
 
 def hash_password(password: str) -> str:
     """Argon2id hash of a password."""
-    if len(password) < 8:
+    if len(password) < limits.PASSWORD_MIN:
         from .errors import InvalidInput
 
-        raise InvalidInput("a password needs at least 8 characters")
+        raise InvalidInput(f"a password needs at least {limits.PASSWORD_MIN} characters")
     with _hash_slots:
         return _hasher.hash(password)
 

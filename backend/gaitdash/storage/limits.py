@@ -3,6 +3,8 @@ these same numbers (a 2 MB sensor placement once made a PDF take 46 s)."""
 
 USERNAME = 64
 PASSWORD = 256  #: a password typed at login (accounts' passwords are hashed)
+PASSWORD_MIN = 8  #: the shortest password an account may be given
+PASSWORD_HASH = 255  #: a stored argon2 hash (about 100 characters)
 PATIENT_NAME = 200
 IDENTIFIER = 64
 SEX = 16
@@ -16,6 +18,7 @@ PLACEMENT_KEY = 40
 PLACEMENT_VALUE = 1000  #: the UI stores a sentence or three per segment
 #: device options from a client: at most this many, text values this long
 DEVICE_OPTIONS = 32
+DEVICE_OPTION_KEY = 40
 DEVICE_OPTION_TEXT = 500
 #: a patient search: characters and words
 SEARCH_TEXT = 200

@@ -39,9 +39,9 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship,
 from . import limits
 from .db import make_metadata
 from .errors import StorageError
+from .roles import CLINICIAN, USER_ROLES
 from .types import UTCDateTime, utcnow
 
-USER_ROLES = ("admin", "clinician")
 AFFECTED_SIDES = ("left", "right", "both", "none")
 CALIBRATION_VERDICTS = ("accepted", "rejected")
 #: the clinician's decision on a calibration (None: not decided yet)
@@ -68,9 +68,9 @@ class User(Base):
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     #: stored lower-case and stripped (``UserRepo`` normalises); unique.
-    username: Mapped[str] = mapped_column(String(64), unique=True)
-    password_hash: Mapped[str] = mapped_column(String(255))
-    role: Mapped[str] = mapped_column(String(16), default="clinician")
+    username: Mapped[str] = mapped_column(String(limits.USERNAME), unique=True)
+    password_hash: Mapped[str] = mapped_column(String(limits.PASSWORD_HASH))
+    role: Mapped[str] = mapped_column(String(16), default=CLINICIAN)
     active: Mapped[bool] = mapped_column(Boolean, default=True)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     last_login_at: Mapped[datetime | None]
@@ -92,14 +92,14 @@ class Patient(Base):
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
-    name: Mapped[str] = mapped_column(String(200))
+    name: Mapped[str] = mapped_column(String(limits.PATIENT_NAME))
     #: ``name.casefold()``, kept by the ``name`` validator: SQLite's lower()/LIKE only fold
     #: ASCII, so searching for "ødegaard" needs a folded copy to find "Ødegaard".
-    name_folded: Mapped[str] = mapped_column(String(200), index=True)
+    name_folded: Mapped[str] = mapped_column(String(limits.PATIENT_NAME), index=True)
     #: medical record number; unique when present (several patients may have none).
-    identifier: Mapped[str | None] = mapped_column(String(64), unique=True)
+    identifier: Mapped[str | None] = mapped_column(String(limits.IDENTIFIER), unique=True)
     birth_date: Mapped[date | None] = mapped_column(Date)
-    sex: Mapped[str | None] = mapped_column(String(16))
+    sex: Mapped[str | None] = mapped_column(String(limits.SEX))
     height_cm: Mapped[float | None] = mapped_column(Float)
     mass_kg: Mapped[float | None] = mapped_column(Float)
     affected_side: Mapped[str | None] = mapped_column(String(8))
@@ -187,7 +187,7 @@ class Calibration(Base):
     decision_reason: Mapped[str | None] = mapped_column(Text)
     decided_by_id: Mapped[int | None] = mapped_column(ForeignKey("users.id"))
     #: the user name at the time (kept when the account is renamed or deactivated)
-    decided_by: Mapped[str | None] = mapped_column(String(64))
+    decided_by: Mapped[str | None] = mapped_column(String(limits.USERNAME))
     decided_at: Mapped[datetime | None] = mapped_column()
 
     session: Mapped[ClinicSession] = relationship()

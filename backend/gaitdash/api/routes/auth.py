@@ -11,6 +11,7 @@ from ...services.security import check_login_password, hash_password, login_key_
 from ...storage import limits
 from ...storage.db import unit_of_work
 from ...storage.repositories import UserRepo
+from ...storage.roles import ADMIN
 from ..deps import COOKIE, CurrentUser, LoggedInUser, audit, state
 from ..schemas import LoginIn, Token, UserIn, UserOut
 
@@ -120,7 +121,7 @@ def first_admin(request: Request, body: UserIn) -> UserOut:
         repo = UserRepo(s)
         if repo.count() > 0:
             raise Conflict("gaitdash is already set up: ask an administrator for an account")
-        user = repo.create(body.username, password_hash, role="admin")
+        user = repo.create(body.username, password_hash, role=ADMIN)
         out = UserOut(id=user.id, username=user.username, role=user.role)
     audit(request, CurrentUser(out.id, out.username, out.role), "user.setup_admin")
     return out

@@ -8,7 +8,8 @@ from sqlalchemy import func, select
 
 from .. import limits
 from ..errors import DuplicateUsername, InvalidValue
-from ..models import USER_ROLES, User
+from ..models import User
+from ..roles import CLINICIAN, USER_ROLES
 from ..types import utcnow
 from .base import _aware, _choice, _Repo, _text
 
@@ -29,14 +30,16 @@ class UserRepo(_Repo):
         username: str,
         password_hash: str,
         *,
-        role: str = "clinician",
+        role: str = CLINICIAN,
         active: bool = True,
         created_at: datetime | None = None,
     ) -> User:
         name = self.normalise_username(username)
         user = User(
             username=name,
-            password_hash=_text(password_hash, "password_hash", max_len=255, required=True),
+            password_hash=_text(
+                password_hash, "password_hash", max_len=limits.PASSWORD_HASH, required=True
+            ),
             role=_choice(role, USER_ROLES, "role", nullable=False),
             active=bool(active),
             created_at=_aware(created_at, "created_at") or utcnow(),
@@ -90,7 +93,9 @@ class UserRepo(_Repo):
     def set_password_hash(self, user_id: int, password_hash: str) -> User:
         """A new password; tokens issued with the old one stop working."""
         user = self.require(user_id)
-        user.password_hash = _text(password_hash, "password_hash", max_len=255, required=True)
+        user.password_hash = _text(
+            password_hash, "password_hash", max_len=limits.PASSWORD_HASH, required=True
+        )
         user.token_version = (user.token_version or 0) + 1
         self.session.flush()
         return user
