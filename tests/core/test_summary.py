@@ -7,10 +7,17 @@ import pytest
 from gaitdash.core import catalogue
 from gaitdash.core.analysis import AnalysisSettings, analyze
 from gaitdash.core.cycles import CycleSettings
+from gaitdash.core.errors import AnalysisError
 from gaitdash.core.parameters import TABLE6
 from gaitdash.core.recording import Recording
 from gaitdash.core.simulate import simulate_walk
-from gaitdash.core.summary import AnalysisSummary, MeanSD, SideSummary
+from gaitdash.core.summary import (
+    SCHEMA_VERSION,
+    AnalysisSummary,
+    MeanSD,
+    SideSummary,
+    summary_schema_version,
+)
 
 #: a summary as stored before the typed summary (cadence a bare number, no spatiotemporal map)
 OLD_STORED = {
@@ -105,6 +112,25 @@ def test_old_stored_summary_with_a_bare_cadence_loads():
     for key, v in OLD_STORED["sides"]["right"].items():
         assert d["sides"]["right"][key] == v, key
     assert AnalysisSummary.from_dict(d) == s
+
+
+def test_the_summary_says_its_schema_version_and_an_old_one_reads_as_version_1(summary):
+    """Today's dict carries schema_version 2; a stored one without (version 1, the old shape)
+    still reads, and is written again as version 2; a newer version is refused in words."""
+    assert "schema_version" not in OLD_STORED
+    assert summary_schema_version(OLD_STORED) == 1
+    d = summary.to_dict()
+    assert d["schema_version"] == SCHEMA_VERSION == 2
+    assert summary_schema_version(d) == 2
+    old = AnalysisSummary.from_dict(OLD_STORED)
+    assert old.sides["right"].cadence == MeanSD(104.2, None)
+    assert old.to_dict()["schema_version"] == 2
+    assert AnalysisSummary.from_dict({**OLD_STORED, "schema_version": 1}) == old
+    with pytest.raises(AnalysisError, match="schema version 3, written by a newer gaitdash"):
+        AnalysisSummary.from_dict({**d, "schema_version": 3})
+    for bad in ("2", 0, True, None):
+        with pytest.raises(AnalysisError, match="schema_version must be 1 or more"):
+            AnalysisSummary.from_dict({**d, "schema_version": bad})
 
 
 def test_minimal_and_odd_values_load():

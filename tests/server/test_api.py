@@ -464,6 +464,7 @@ def test_an_analysis_stored_before_the_typed_summary_still_loads(tmp_path):
             )
         got = c.get(f"/api/trials/{tid}/analysis", headers=h).json()
         assert got["software_version"] == "0.0.1"
+        assert "schema_version" not in old and got["schema_version"] == 2  # version 1, read
         for side, d in got["sides"].items():
             cad = d["spatiotemporal"]["cadence_steps_per_min"]
             assert cad == {"mean": new["sides"][side]["cadence_steps_per_min"], "sd": None}

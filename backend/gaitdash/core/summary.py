@@ -4,7 +4,8 @@
 :class:`AnalysisSummary`. :meth:`AnalysisSummary.to_dict` is what ``summary.json`` holds and
 what the database stores (the analyses' JSON column); :meth:`AnalysisSummary.from_dict` reads
 it back, including summaries stored before this module (cadence a bare number, no
-``spatiotemporal`` map, no cycle list...).
+``spatiotemporal`` map, no cycle list...). The dict says its shape in ``schema_version``
+(:data:`SCHEMA_VERSION`); one without is version 1.
 
 Every parameter is a :class:`MeanSD` (cadence too). The dict keeps, next to the
 ``spatiotemporal`` map, the flat per-side keys of the recording-format contract and of older
@@ -22,7 +23,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .catalogue import SPATIOTEMPORAL_PARAMETERS, Parameter, lookup
+from .errors import AnalysisError
 from .swaps import SwapFinding
+
+#: the shape of :meth:`AnalysisSummary.to_dict`, written as its ``schema_version``. 1: a
+#: summary stored before the version was written (no ``schema_version`` key; cadence perhaps
+#: a bare number, perhaps no ``spatiotemporal`` map, no turns or swap check); 2: today's.
+#: :meth:`AnalysisSummary.from_dict` reads both; a summary from a newer gaitdash is refused.
+SCHEMA_VERSION = 2
 
 _ST_KEYS = tuple(p.key for p in SPATIOTEMPORAL_PARAMETERS)
 #: spatio-temporal keys also written flat in a side's dict, as {"mean", "sd"}
@@ -277,6 +285,14 @@ class SensorSwapsSummary:
         )
 
 
+def summary_schema_version(d: Mapping[str, Any]) -> int:
+    """The ``schema_version`` of a stored summary dict: 1 when it has none (older rows)."""
+    v = d.get("schema_version", 1)
+    if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        raise AnalysisError(f"an analysis summary's schema_version must be 1 or more, not {v!r}")
+    return v
+
+
 @dataclass(frozen=True)
 class AnalysisSummary:
     """The summary of an analysis (``summary.json``)."""
@@ -293,7 +309,10 @@ class AnalysisSummary:
     warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"sides": {s: v.to_dict() for s, v in self.sides.items()}}
+        out: dict[str, Any] = {
+            "schema_version": SCHEMA_VERSION,
+            "sides": {s: v.to_dict() for s, v in self.sides.items()},
+        }
         if self.symmetry_index_percent is not None:
             out["symmetry_index_percent"] = dict(self.symmetry_index_percent)
         if self.calibration is not None:
@@ -306,7 +325,15 @@ class AnalysisSummary:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> AnalysisSummary:
-        """A stored or written summary; old shapes too (see the module docstring)."""
+        """A stored or written summary; old shapes too (see the module docstring): no
+        ``schema_version`` is version 1. Raises :class:`AnalysisError` for a version this
+        gaitdash does not know (written by a newer one)."""
+        version = summary_schema_version(d)
+        if version > SCHEMA_VERSION:
+            raise AnalysisError(
+                f"this analysis summary has schema version {version}, written by a newer "
+                f"gaitdash; this one reads versions 1 to {SCHEMA_VERSION}: upgrade gaitdash"
+            )
         sym = d.get("symmetry_index_percent")
         cal = d.get("calibration")
         return cls(
