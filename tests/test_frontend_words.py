@@ -32,7 +32,9 @@ def test_the_angle_signs_are_the_servers():
     convention of its own ("abduction +", "valgus (+)")."""
     src = _sources()
     assert "angleById" in src["parameters.js"] and ".signs" in src["charts.js"]
+    assert ".short" in src["charts.js"] and "GVS_LABELS" not in src["charts.js"]
     for name, text in src.items():
         assert not re.search(
             r"(flexion|abduction|adduction|eversion|internal|valgus|varus)\s*\(?\+", text
         ), name
+        assert not re.search(r"(flex/ext|ab/add|dorsi/plantar|ev/inv)", text), name

@@ -6,7 +6,7 @@
 // maxPoints = the 10 s window (see LiveChart for how redraws share the frames).
 
 import { h } from "./dom.js";
-import { catalogue } from "./parameters.js";
+import { catalogue, catalogueNow } from "./parameters.js";
 
 export const PLOTLY_URL = "/vendor/plotly.min.js";
 
@@ -591,12 +591,12 @@ export async function drawTrend(container, parameters, points) {
   return () => plots.forEach((pl) => Plotly.purge(pl));
 }
 
-/** Short names of the Gait Variable Scores (the MAP's bars). */
-export const GVS_LABELS = {
-  hip_flexion: "Hip flex/ext", hip_abduction: "Hip ab/add", hip_internal_rotation: "Hip rotation",
-  knee_flexion: "Knee flex/ext", knee_abduction: "Knee ab/add", knee_internal_rotation: "Knee rotation",
-  ankle_dorsiflexion: "Ankle dorsi/plantar", ankle_eversion: "Ankle ev/inv", ankle_internal_rotation: "Ankle rotation",
-};
+/** The short name of a Gait Variable Score (an angle id; the MAP's bars and the GPS
+ * table's columns): the angle catalogue's `short`, the id itself before the catalogue came. */
+export function gvsLabel(angle, names = null) {
+  const cat = names || (catalogueNow() || {}).angleById;
+  return (cat && cat[angle] && cat[angle].short) || angle;
+}
 
 /**
  * The Movement Analysis Profile (Baker 2009): per variable, the Gait Variable Score of each
@@ -606,7 +606,8 @@ export const GVS_LABELS = {
 export async function drawMap(container, gps) {
   const Plotly = await loadPlotly();
   const vars = gps.variables || [];
-  const x = [...vars.map((v) => GVS_LABELS[v] || v), "GPS"];
+  const names = await angleNames();
+  const x = [...vars.map((v) => gvsLabel(v, names)), "GPS"];
   const sides = DRAW_ORDER.filter((sd) => gps.gvs && gps.gvs[sd]).reverse(); // right first
   const traces = sides.map((sd) => ({
     x, y: [...vars.map((v) => gps.gvs[sd][v] ?? null), gps.gps ? gps.gps[sd] ?? null : null],

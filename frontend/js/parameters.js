@@ -10,6 +10,7 @@
 import { api } from "./api.js";
 
 let pending = null;
+let loaded = null;
 
 /** The catalogue, fetched once: {groups, parameters, angles, calibration_window_s, byId,
  * angleById, group(name)}. */
@@ -21,9 +22,15 @@ export function catalogue() {
       angleById: Object.fromEntries((c.angles || []).map((a) => [a.id, a])),
       group: (name) => c.parameters.filter((p) => p.group === name),
     }));
+    pending.then((c) => { loaded = c; }, () => {});
     pending.catch(() => { pending = null; }); // try again next time
   }
   return pending;
+}
+
+/** The catalogue if it has come already, else null: for code that draws without waiting. */
+export function catalogueNow() {
+  return loaded;
 }
 
 /**

@@ -227,6 +227,7 @@ class AngleOut(BaseModel):
     negative: str = Field(description="what a negative value means")
     signs: str = Field(description="the convention in words: 'flexion +, extension −'")
     title: str = Field(description="the reports' chart title")
+    short: str = Field(description="a bar or column label (the gait profile's), e.g. 'Knee abd'")
     pig_component: Literal["X", "Y", "Z"] = Field(
         description="its component of the Plug-in Gait point {L|R}{Joint}Angles in a C3D export"
     )

@@ -37,6 +37,7 @@ class Angle:
     positive: str  #: what a positive value means: "abduction (valgus)"
     negative: str  #: what a negative value means: "adduction (varus)"
     title: str  #: the reports' chart title, short enough for a third of A4
+    short: str  #: a bar or column label (the Movement Analysis Profile): "Knee abd"
     pig_component: Literal["X", "Y", "Z"]  #: its component of the Plug-in Gait point
     pig_sign: float  #: Plug-in Gait value = pig_sign * gaitdash value (1.0 or -1.0)
     pig_positive: str  #: what a positive Plug-in Gait value means
@@ -62,6 +63,7 @@ def _angle(
     positive: str,
     negative: str,
     title: str,
+    short: str,
     pig_sign: float,
     pig_positive: str,
 ) -> Angle:
@@ -74,6 +76,7 @@ def _angle(
         positive=positive,
         negative=negative,
         title=title,
+        short=short,
         pig_component="XYZ"[PLANES.index(plane)],  # type: ignore[arg-type]
         pig_sign=pig_sign,
         pig_positive=pig_positive,
@@ -93,6 +96,7 @@ ANGLES: tuple[Angle, ...] = (
         "flexion",
         "extension",
         "Hip flexion (+) / extension",
+        "Hip flex",
         1.0,
         "flexion",
     ),
@@ -104,6 +108,7 @@ ANGLES: tuple[Angle, ...] = (
         "abduction",
         "adduction",
         "Hip abduction (+) / adduction",
+        "Hip abd",
         -1.0,
         "adduction",
     ),
@@ -115,6 +120,7 @@ ANGLES: tuple[Angle, ...] = (
         "internal rotation",
         "external rotation",
         "Hip internal (+) / external rot.",
+        "Hip rot",
         1.0,
         "internal rotation",
     ),
@@ -126,6 +132,7 @@ ANGLES: tuple[Angle, ...] = (
         "flexion",
         "extension",
         "Knee flexion (+) / extension",
+        "Knee flex",
         1.0,
         "flexion",
     ),
@@ -137,6 +144,7 @@ ANGLES: tuple[Angle, ...] = (
         "abduction (valgus)",
         "adduction (varus)",
         "Knee abd. (valgus) (+) / add.",
+        "Knee abd",
         -1.0,
         "adduction (varus)",
     ),
@@ -148,6 +156,7 @@ ANGLES: tuple[Angle, ...] = (
         "internal rotation",
         "external rotation",
         "Knee internal (+) / external rot.",
+        "Knee rot",
         1.0,
         "internal rotation",
     ),
@@ -159,6 +168,7 @@ ANGLES: tuple[Angle, ...] = (
         "dorsiflexion",
         "plantarflexion",
         "Ankle dorsi (+) / plantarflexion",
+        "Ankle dors",
         1.0,
         "dorsiflexion",
     ),
@@ -170,6 +180,7 @@ ANGLES: tuple[Angle, ...] = (
         "eversion",
         "inversion",
         "Ankle eversion (+) / inversion",
+        "Ankle ev",
         -1.0,
         "inversion",
     ),
@@ -181,6 +192,7 @@ ANGLES: tuple[Angle, ...] = (
         "internal rotation (toes in)",
         "external rotation (toes out)",
         "Ankle internal (+) / external rot.",
+        "Ankle rot",
         1.0,
         "internal rotation",
     ),

@@ -4,7 +4,7 @@
 
 import { api } from "../api.js";
 import { bandChoice, bandChooser, bandQuery, flagBadge, rangeText } from "../bands.js";
-import { drawCycleCurves, drawMap, GVS_LABELS, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
+import { drawCycleCurves, drawMap, gvsLabel, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { timeline, TURN_REASON } from "../timeline.js";
 import {
@@ -124,7 +124,7 @@ export function gpsSection(gps, ctx) {
   const table = h("table", { class: "data", id: "gps-table" },
     h("caption", {}, `Degrees. Against ${gps.reference ? gps.reference.caption : "the band shown"}; lower is closer to normal.`),
     h("thead", {}, h("tr", {}, h("th", { scope: "col" }, ""),
-      gps.variables.map((v) => h("th", { scope: "col", class: "num" }, GVS_LABELS[v] || v)), h("th", { scope: "col", class: "num" }, "GPS"))),
+      gps.variables.map((v) => h("th", { scope: "col", class: "num" }, gvsLabel(v))), h("th", { scope: "col", class: "num" }, "GPS"))),
     h("tbody", {}, sides.map((sd) => h("tr", {}, h("th", { scope: "row" }, SIDE_LABELS[sd]),
       gps.variables.map((v) => h("td", { class: "num" }, num(gps.gvs[sd][v], 1))), h("td", { class: "num" }, num(gps.gps[sd], 1)))),
     loo ? h("tr", { class: "reference-row" }, h("th", { scope: "row" }, "Reference subjects (leave-one-out), mean ± SD"),

@@ -233,14 +233,8 @@ def kinematics_grid(
     ]
 
 
-#: short labels of the GPS variables for the MAP chart
-MAP_LABEL = {
-    "hip_flexion": "Hip flex",
-    "hip_abduction": "Hip abd",
-    "hip_internal_rotation": "Hip rot",
-    "knee_flexion": "Knee flex",
-    "ankle_dorsiflexion": "Ank dors",
-}
+#: short labels of the GPS variables for the MAP chart: the angle catalogue's
+MAP_LABEL = {a.id: a.short for a in ANGLES}
 
 
 def map_chart(width: float, height: float, profile: dict):
