@@ -8,6 +8,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
 
 from ..storage import limits
+from ..storage.roles import CLINICIAN, Role
 
 
 class Strict(BaseModel):
@@ -37,8 +38,8 @@ class UserOut(BaseModel):
 
 class UserIn(Strict):
     username: str = Field(min_length=1, max_length=limits.USERNAME, pattern=r"^[A-Za-z0-9_.@-]+$")
-    password: str = Field(min_length=8, max_length=256)
-    role: Literal["admin", "clinician"] = "clinician"
+    password: str = Field(min_length=limits.PASSWORD_MIN, max_length=limits.PASSWORD)
+    role: Role = CLINICIAN
 
 
 def _iso_date(value: object) -> object:
@@ -115,10 +116,11 @@ class DeviceSpec(Strict):
         if len(extra) > limits.DEVICE_OPTIONS:
             raise ValueError(f"at most {limits.DEVICE_OPTIONS} device options")
         for k, v in extra.items():
-            if len(k) > 40 or (isinstance(v, str) and len(v) > limits.DEVICE_OPTION_TEXT):
-                raise ValueError(f"device option {k[:40]!r} is too long")
+            name = k[: limits.DEVICE_OPTION_KEY]
+            if len(k) > len(name) or (isinstance(v, str) and len(v) > limits.DEVICE_OPTION_TEXT):
+                raise ValueError(f"device option {name!r} is too long")
             if isinstance(v, dict | list):
-                raise ValueError(f"device option {k[:40]!r} must be a number, text or true/false")
+                raise ValueError(f"device option {name!r} must be a number, text or true/false")
         return self
 
 
@@ -192,9 +194,33 @@ class ParameterOut(BaseModel):
     )
 
 
+class AngleOut(BaseModel):
+    """One joint angle (``core/angle_catalogue.py``): names and sign convention, degrees."""
+
+    id: str = Field(description="the angle column without the side, e.g. 'knee_abduction'")
+    joint: Literal["hip", "knee", "ankle"]
+    plane: Literal["sagittal", "frontal", "transverse"]
+    label: str = Field(description="clinical name, e.g. 'Knee abduction / adduction'")
+    unit: str = Field(description="'deg'")
+    positive: str = Field(description="what a positive value means, e.g. 'abduction (valgus)'")
+    negative: str = Field(description="what a negative value means")
+    signs: str = Field(description="the convention in words: 'flexion +, extension −'")
+    title: str = Field(description="the reports' chart title")
+    short: str = Field(description="a bar or column label (the gait profile's), e.g. 'Knee abd'")
+    pig_component: Literal["X", "Y", "Z"] = Field(
+        description="its component of the Plug-in Gait point {L|R}{Joint}Angles in a C3D export"
+    )
+    pig_sign: float = Field(description="Plug-in Gait value = pig_sign x gaitdash value")
+    pig_positive: str = Field(description="what a positive Plug-in Gait value means")
+
+
 class ParameterCatalogueOut(BaseModel):
     groups: list[Literal["table6", "spatiotemporal", "symmetry"]]
     parameters: list[ParameterOut]
+    angles: list[AngleOut] = Field(description="every joint angle, in the columns' order")
+    calibration_window_s: float = Field(
+        description="length of the guided standing calibration, seconds"
+    )
 
 
 # --------------------------------------------------------------------------- the visit, pooled
