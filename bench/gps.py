@@ -13,7 +13,7 @@ import argparse
 from gaitdash.core.analysis import analyze
 from gaitdash.core.simulate import simulate_walk
 from gaitdash.services import normative
-from gaitdash.services.analysis import curves_payload
+from gaitdash.services.stored_analysis import curves_payload
 
 PRESETS = ("normal", "stiff_knee", "crouch")
 

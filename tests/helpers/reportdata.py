@@ -58,7 +58,7 @@ def _calibration(s, session_id, rec) -> int:
 
 def stored_recording(read_factory, trial_id):
     """A stored trial as the analysis reads it: (Recording, calibration window)."""
-    from gaitdash.services.analysis import combined_recording
+    from gaitdash.services.stored_analysis import combined_recording
 
     with unit_of_work(read_factory) as s:
         trial = TrialRepo(s).require(trial_id)

@@ -18,7 +18,7 @@ from gaitdash.core.analysis import AnalysisSettings, analyze
 from gaitdash.core.recording import Recording
 from gaitdash.core.simulate import simulate_walk
 from gaitdash.formats.c3dfile import trial_c3d
-from gaitdash.services.reports.exports import (
+from gaitdash.services.reports.stored_exports import (
     trial_export_c3d,
     trial_export_zip,
     walk_time_columns,
@@ -229,7 +229,7 @@ def test_the_exports_find_the_analysis_clock_either_way(tmp_path):
     clock from the analysis's own times, and an analysis that counted from the calibration's
     first sample (as before) would be told apart: the walk starts at 0 and the session clock
     is the stored one in both."""
-    from gaitdash.services.reports.exports import _load_trial
+    from gaitdash.services.reports.stored_exports import _load_trial
 
     b, tid, _ = _stored_walk(tmp_path, 30.0)
     st = _load_trial(b.read_factory, tid)

@@ -8,8 +8,8 @@ from gaitdash.core.analysis import analyze
 from gaitdash.core.gps import GPS_VARIABLES
 from gaitdash.core.simulate import simulate_walk
 from gaitdash.services import normative, reports
-from gaitdash.services.analysis import curves_payload
 from gaitdash.services.reports.gps_blocks import gps_change
+from gaitdash.services.stored_analysis import curves_payload
 
 
 def _profile(preset, ref):

@@ -8,7 +8,7 @@ import socket
 
 import httpx
 
-from tests.server.test_e2e_server import Server as _Server
+from tests.server.test_server_process import Server as _Server
 
 
 class Server(_Server):

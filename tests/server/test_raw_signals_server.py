@@ -19,7 +19,7 @@ from gaitdash.storage.repositories import CalibrationRepo, TrialRepo
 
 from tests.helpers.asynchelp import run_async
 from tests.helpers.sessions import accept_calibration
-from tests.server.test_e2e_server import Server, _login, _wait_state
+from tests.server.test_server_process import Server, _login, _wait_state
 
 #: the simulator's true walking speed (m/s): its forward-kinematic walk moves the pelvis at it
 TRUE_SPEED_M_S = 1.2

@@ -20,7 +20,7 @@ import httpx
 import pytest
 
 from tests.helpers.procs import session_processes, wait_no_session_processes
-from tests.server.test_e2e_server import Server, _login
+from tests.server.test_server_process import Server, _login
 
 CGROUP_ROOT = Path("/sys/fs/cgroup/memory")
 MB = 1024 * 1024

@@ -33,7 +33,7 @@ from tests.helpers.procs import (
     wait_no_session_processes,
 )
 from tests.helpers.sessions import accept_calibration
-from tests.server.test_e2e_server import Server, _login, _wait_state
+from tests.server.test_server_process import Server, _login, _wait_state
 
 RATE_HZ = 100  # the simulator's rate
 

@@ -15,7 +15,7 @@ from gaitdash.core.simulate import gait_pattern, simulate_walk
 from gaitdash.formats.recording_csv import write_recording
 
 from tests.helpers.sessions import accept_calibration
-from tests.server.test_e2e_server import Server, _login, _wait_state
+from tests.server.test_server_process import Server, _login, _wait_state
 
 WALK_S = 16.0
 SIM = {"driver": "simulator", "seed": 7, "noise_deg": 0.1}

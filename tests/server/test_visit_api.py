@@ -9,7 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
-from gaitdash.services.analysis import analyze_stored
+from gaitdash.services.stored_analysis import analyze_stored
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, TrialRepo
 

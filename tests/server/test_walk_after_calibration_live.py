@@ -13,7 +13,7 @@ import time
 import httpx
 
 from tests.helpers.sessions import accept_calibration
-from tests.server.test_e2e_server import _login, _wait_state, server  # noqa: F401 - fixture
+from tests.server.test_server_process import _login, _wait_state, server  # noqa: F401 - fixture
 
 PAUSE_S = 65.0
 WALK_S = 15.0

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from gaitdash.core.analysis import analyze
 from gaitdash.core.simulate import simulate_walk
-from gaitdash.services.analysis import curves_payload
+from gaitdash.services.stored_analysis import curves_payload
 from gaitdash.services.visit import pooled_visit
 from gaitdash.storage import migrate, sqlite_url
 from gaitdash.storage.arrays import to_blob

@@ -76,7 +76,7 @@ def cmd_export_c3d(args) -> int:
     from pathlib import Path
 
     from ..services.errors import ServiceError
-    from ..services.reports.exports import trial_export_c3d
+    from ..services.reports.stored_exports import trial_export_c3d
     from ..storage.db import make_engine, session_factory, unit_of_work
     from ..storage.errors import NotFound
     from ..storage.repositories import AuditRepo

@@ -707,7 +707,7 @@ def gait_profile(ref: Reference, curves: dict) -> dict:
     """Gait Profile Score and Movement Analysis Profile of a trial against ``ref``.
 
     ``curves``: the stored per-side mean curves (``{side: {angle: {"mean": [101]}}}``,
-    :func:`gaitdash.services.analysis.curves_payload`). Scored against the reference's
+    :func:`gaitdash.services.stored_analysis.curves_payload`). Scored against the reference's
     published mean (never an offset-aligned band); the band's zero is the reference's
     (``referencing``: standing for the adult default, absolute for ``*_absolute``).
 

@@ -26,14 +26,14 @@ from ..storage.repositories import (
     SessionRepo,
     TrialRepo,
 )
-from .analysis import (
+from .errors import AnalysisFailed, InvalidInput
+from .stored_analysis import (
     analyze_stored,
     combined_recording,
     curves_payload,
     stored_sensor_map,
     walk_session_offset_s,
 )
-from .errors import AnalysisFailed, InvalidInput
 
 log = logging.getLogger(__name__)
 

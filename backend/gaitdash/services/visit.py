@@ -35,8 +35,8 @@ from ..core.swaps import SwapSettings
 from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, AuditRepo, SessionRepo, TrialRepo
 from . import normative
-from .analysis import curve_json
 from .errors import Unprocessable
+from .stored_analysis import curve_json
 
 __all__ = [
     "FINISHED",

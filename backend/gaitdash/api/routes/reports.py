@@ -20,8 +20,12 @@ from ...services.reports.data import (
     report_filename,
     trial_normative_payload,
 )
-from ...services.reports.exports import session_export_c3d, trial_export_c3d, trial_export_zip
 from ...services.reports.session_report import session_pdf
+from ...services.reports.stored_exports import (
+    session_export_c3d,
+    trial_export_c3d,
+    trial_export_zip,
+)
 from ..deps import AlignmentQuery, LoggedInUser, audit, state
 
 router = APIRouter(prefix="/api", tags=["reports"])

@@ -22,10 +22,6 @@ from ...devices.registry import (
 from ...formats.recorded_time import recorded_at
 from ...services import live
 from ...services.acquisition import SessionEngine
-from ...services.analysis import (
-    read_uploaded_recording,
-    stored_sensor_map,
-)
 from ...services.errors import (
     AnalysisFailed,
     Conflict,
@@ -34,9 +30,13 @@ from ...services.errors import (
     NotFound,
     TooManySessions,
 )
-from ...services.reports.exports import trial_export_recording_csv
+from ...services.reports.stored_exports import trial_export_recording_csv
 from ...services.session_process import open_session
 from ...services.store import SessionStore
+from ...services.stored_analysis import (
+    read_uploaded_recording,
+    stored_sensor_map,
+)
 from ...services.visit import update_trial
 from ...storage import limits
 from ...storage.db import unit_of_work

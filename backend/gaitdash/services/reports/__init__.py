@@ -10,7 +10,7 @@
   is escaped before it reaches reportlab's paragraph markup), fonts embedded (DejaVu Sans
   when the system has it, else reportlab's bundled Bitstream Vera), no network.
 - :mod:`.exports`: :func:`trial_export_zip` recomputes the trial's analysis from its stored
-  samples (``services.analysis``) and writes the CSV tables, an OpenSim ``.mot`` of the
+  samples (``services.stored_analysis``) and writes the CSV tables, an OpenSim ``.mot`` of the
   angles and an OpenSim quaternion ``.sto`` of the orientations.
 
 Numbers in the session and comparison PDFs are the session's pooled analysis'
@@ -22,9 +22,9 @@ values unrounded.
 
 from .compare_report import compare_pdf
 from .data import SessionData, load_session_report, report_filename
-from .exports import Export, trial_export_zip
 from .layout import fmt
 from .session_report import session_pdf
+from .stored_exports import Export, trial_export_zip
 
 __all__ = [
     "Export",

@@ -14,7 +14,7 @@ import numpy as np
 import websockets
 
 from tests.helpers.sessions import accept_calibration
-from tests.server.test_e2e_server import Server, _login, _wait_state
+from tests.server.test_server_process import Server, _login, _wait_state
 
 
 class StatusListener(threading.Thread):

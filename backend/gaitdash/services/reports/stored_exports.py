@@ -1,5 +1,5 @@
 """The trial export (zip): the analysis recomputed from the stored samples
-(``services.analysis``) as CSV tables (seconds, degrees, % of the cycle), an OpenSim
+(``services.stored_analysis``) as CSV tables (seconds, degrees, % of the cycle), an OpenSim
 ``.mot`` of the angles, an OpenSim quaternion ``.sto`` of the orientations and a README.
 """
 
@@ -119,7 +119,7 @@ class _StoredTrial:
     def analysis_origin_s(self, time_s: np.ndarray) -> float:
         """The stored clock's time of the analysis's time 0, for an analysis whose times are
         ``time_s``: the calibration's first sample while the analysis counts from it (as
-        ``services.analysis.combined_recording`` does today), the walk's first sample once it
+        ``services.stored_analysis.combined_recording`` does today), the walk's first sample once it
         counts from the walk's start. Told apart by the last sample, which is the walk's
         last stored one on either clock (the nearer of the two origins; the calibration's
         5 s at least separate them)."""
@@ -139,7 +139,7 @@ class _StoredTrial:
     def analysed(self) -> tuple[Recording, tuple[float, float], GaitAnalysis]:
         """The recording (calibration then trial, t = 0 at the calibration start), the
         calibration window (s) and the analysis recomputed with the swap correction."""
-        from ..analysis import analyze_stored, combined_recording
+        from ..stored_analysis import analyze_stored, combined_recording
 
         rec, window = combined_recording(self.cal_samples, self.trial_samples, self.sensors)
         return rec, window, analyze_stored(rec, window, self.sensor_map)
@@ -148,7 +148,7 @@ class _StoredTrial:
 def _load_trial(read_factory, trial_id: int) -> _StoredTrial:
     """A trial's stored data for its exports; NotFound for a missing trial or one without
     a calibration."""
-    from ..analysis import stored_sensor_map
+    from ..stored_analysis import stored_sensor_map
 
     with unit_of_work(read_factory) as s:
         trial = TrialRepo(s).require(trial_id)
@@ -186,7 +186,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     ``angles.mot``, ``orientations.sto`` and a README. Recomputed from the stored samples."""
     from ...formats.exports import csv_bytes, mot_bytes, safe_filename, zip_bytes
     from ...formats.opensim import write_opensim_sto
-    from ..analysis import curves_payload
+    from ..stored_analysis import curves_payload
 
     now = (now or datetime.now(UTC)).astimezone(UTC)
     st = _load_trial(read_factory, trial_id)
@@ -380,7 +380,7 @@ def trial_export_recording_csv(read_factory, trial_id: int) -> Export:
     with a clinician's swap correction applied as in the stored analysis (and said in a
     comment)."""
     from ...core.swaps import remap_recording
-    from ..analysis import combined_recording, recording_csv_bytes
+    from ..stored_analysis import combined_recording, recording_csv_bytes
 
     st = _load_trial(read_factory, trial_id)
     rec, window = combined_recording(st.cal_samples, st.trial_samples, st.sensors)
