@@ -257,6 +257,8 @@ def build_parser() -> argparse.ArgumentParser:
 _USER_ERRORS = (
     ("gaitdash.devices.base", "DeviceError"),
     ("gaitdash.services.errors", "ServiceError"),
+    ("gaitdash.errors", "NotFound"),
+    ("gaitdash.errors", "Conflict"),
     ("gaitdash.storage.errors", "StorageError"),
 )
 

@@ -11,11 +11,10 @@ def cmd_report(args) -> int:
     from pathlib import Path
 
     from ..services import normative
-    from ..services.errors import ServiceError
+    from ..services.errors import NotFound, ServiceError
     from ..services.reports.data import load_session_report, report_filename
     from ..services.reports.session_report import session_pdf
     from ..storage.db import make_engine, session_factory, unit_of_work
-    from ..storage.errors import NotFound
     from ..storage.repositories import AuditRepo
     from . import UsageError
     from .server import _settings, prepare_for_command
@@ -75,10 +74,9 @@ def cmd_report(args) -> int:
 def cmd_export_c3d(args) -> int:
     from pathlib import Path
 
-    from ..services.errors import ServiceError
+    from ..services.errors import NotFound, ServiceError
     from ..services.reports.stored_exports import trial_export_c3d
     from ..storage.db import make_engine, session_factory, unit_of_work
-    from ..storage.errors import NotFound
     from ..storage.repositories import AuditRepo
     from . import UsageError
     from .server import _settings, prepare_for_command

@@ -1,22 +1,29 @@
-"""Errors of the service layer, by kind; each says its HTTP status (see gaitdash.errors)."""
+"""Errors of the service layer, by kind; each says its HTTP status (see gaitdash.errors).
 
-from ..errors import GaitdashError
+The one family the API sees: ``NotFound`` and ``Conflict`` are the shared classes of
+:mod:`gaitdash.errors` (the storage layer raises the same ones), re-exported here."""
+
+from ..errors import Conflict, GaitdashError, NotFound
+
+__all__ = [
+    "AnalysisFailed",
+    "Conflict",
+    "Forbidden",
+    "InvalidInput",
+    "NotFound",
+    "PayloadTooLarge",
+    "ServiceError",
+    "SessionNotAnswering",
+    "StorageUnavailable",
+    "TooManyRequests",
+    "TooManySessions",
+    "Unauthorized",
+    "Unprocessable",
+]
 
 
 class ServiceError(GaitdashError):
     """Base of service errors; ``str(exc)`` is shown to the user."""
-
-
-class NotFound(ServiceError):
-    """The thing asked for does not exist (or is not visible to this user)."""
-
-    status, kind = 404, "not_found"
-
-
-class Conflict(ServiceError):
-    """The request does not fit the current state (e.g. recording before calibrating)."""
-
-    status, kind = 409, "conflict"
 
 
 class InvalidInput(ServiceError):

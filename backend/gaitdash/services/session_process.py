@@ -225,7 +225,9 @@ async def _child(conn, config: SessionConfig) -> None:
                 value = await _run(engine, method, kwargs)
                 reply = ("ret", call_id, True, value, engine.snapshot())
             except Exception as exc:
-                if not isinstance(exc, (se.ServiceError, CoreError, DeviceError)):
+                if not isinstance(
+                    exc, (se.ServiceError, se.NotFound, se.Conflict, CoreError, DeviceError)
+                ):
                     log.exception("session %s: %s failed", config.session_id, method)
                 reply = ("ret", call_id, False, (_error_kind(exc), str(exc)), engine.snapshot())
             with contextlib.suppress(OSError, EOFError):

@@ -1,9 +1,28 @@
-"""Errors of the storage layer. The API maps ``NotFound`` to 404, ``Conflict`` to 409,
-``InvalidValue`` to 400; any other is logged and answered 500 in general words."""
+"""Errors of the storage layer. ``NotFound`` (404) and ``Conflict`` (409) are the shared
+classes of :mod:`gaitdash.errors`, re-exported here; ``InvalidValue`` is answered 400; any
+other is logged and answered 500 in general words."""
 
 from __future__ import annotations
 
-from ..errors import GaitdashError
+from ..errors import Conflict, GaitdashError, NotFound
+
+__all__ = [
+    "Conflict",
+    "DataDirInUse",
+    "DatabaseDamaged",
+    "DatabaseEmpty",
+    "DatabaseUnusable",
+    "DuplicateIdentifier",
+    "DuplicateUsername",
+    "InvalidSamples",
+    "InvalidState",
+    "InvalidValue",
+    "MigrationError",
+    "NotFound",
+    "ReadOnlySession",
+    "SchemaDrift",
+    "StorageError",
+]
 
 
 class StorageError(GaitdashError):
@@ -12,32 +31,15 @@ class StorageError(GaitdashError):
     status, kind, public = 500, "storage_error", False
 
 
-class NotFound(StorageError, LookupError):
-    """The row asked for does not exist (``entity`` and ``entity_id`` say which)."""
-
-    status, kind, public = 404, "not_found", True
-
-    def __init__(self, entity: str, entity_id: object):
-        super().__init__(f"{entity} {entity_id} not found")
-        self.entity = entity
-        self.entity_id = entity_id
-
-
-class Conflict(StorageError):
-    """The change would break a rule of the stored data (uniqueness, state)."""
-
-    status, kind, public = 409, "conflict", True
-
-
-class DuplicateUsername(Conflict):
+class DuplicateUsername(Conflict, StorageError):
     """Another user already has this username."""
 
 
-class DuplicateIdentifier(Conflict):
+class DuplicateIdentifier(Conflict, StorageError):
     """Another patient (archived or not) already has this identifier (MRN)."""
 
 
-class InvalidState(Conflict):
+class InvalidState(Conflict, StorageError):
     """The row is not in a state that allows the change (e.g. samples for a stopped trial)."""
 
 
