@@ -18,12 +18,9 @@ from .. import __version__
 from ..config import Settings
 from ..services import logredact
 from ..services.security import LoginLimiter, TokenSigner
-from ..services.store import SessionStore
-from ..services.trial_writer import drain_writers, recover_spilled
-from ..storage import migrate
-from ..storage.db import make_engine, session_factory, unit_of_work
-from ..storage.repositories import TrialRepo
-from ..storage.startup import check_database_file
+from ..services.startup import prepare_database
+from ..services.trial_writer import drain_writers
+from ..storage.db import make_engine, session_factory
 from . import errors
 
 log = logging.getLogger(__name__)
@@ -53,27 +50,6 @@ class AppState:
     limiter: LoginLimiter
     sessions: dict = field(default_factory=dict)  #: session id -> SessionEngine
     opening: int = 0  #: sessions being opened (counted against ``max_live_sessions``)
-
-
-def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
-    """Check the database file (``storage.startup.check_database_file``), apply migrations
-    and mark trials left 'recording' by a crash as interrupted. Call it with the data
-    directory locked (``storage.startup.lock_data_dir``): never while a server runs."""
-    settings.ensure_data_dir()
-    settings.recordings_dir.mkdir(exist_ok=True)  # the replay device's only folder
-    url = settings.resolved_database_url
-    check_database_file(url, init=init)
-    migrate.upgrade(url)
-    engine = make_engine(url)
-    try:
-        factory = session_factory(engine)
-        merged = recover_spilled(SessionStore(factory), settings.spill_dir)
-        if merged:
-            log.warning("samples kept on disk during a storage problem merged: %s", merged)
-        with unit_of_work(factory) as s:
-            return TrialRepo(s).mark_interrupted_on_startup()
-    finally:
-        engine.dispose()
 
 
 def create_app(settings: Settings | None = None, *, prepared: bool = False) -> FastAPI:

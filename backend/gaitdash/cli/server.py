@@ -43,8 +43,9 @@ def _lock(settings) -> list:
 def cmd_serve(args) -> int:
     import uvicorn
 
-    from ..api.app import create_app, prepare_database
+    from ..api.app import create_app
     from ..services import logredact
+    from ..services.startup import prepare_database
     from ..storage.startup import damage_reported
 
     settings = _settings(args)
@@ -101,7 +102,7 @@ def prepare_for_command(settings, *, init: bool = False) -> None:
     it is used as the server left it: the server has prepared it, and its live trial must
     not be marked interrupted.
     """
-    from ..api.app import prepare_database
+    from ..services.startup import prepare_database
     from ..storage import migrate
     from ..storage.errors import DataDirInUse, MigrationError
     from ..storage.startup import damage_reported
@@ -157,7 +158,7 @@ def cmd_users_add(args) -> int:
 
 
 def cmd_db_upgrade(args) -> int:
-    from ..api.app import prepare_database
+    from ..services.startup import prepare_database
     from ..storage import migrate
     from ..storage.startup import damage_reported
 
