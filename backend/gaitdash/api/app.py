@@ -18,9 +18,8 @@ from .. import __version__
 from ..config import Settings
 from ..services import logredact
 from ..services.security import LoginLimiter, TokenSigner
-from ..services.startup import prepare_database
+from ..services.startup import open_database, prepare_database
 from ..services.trial_writer import drain_writers
-from ..storage.db import make_engine, session_factory
 from . import errors
 
 log = logging.getLogger(__name__)
@@ -68,12 +67,12 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
 
         dummy_password_hash()  # computed once now, so that no login pays for it
         log.info("at most %d live sessions (max_live_sessions)", settings.live_session_cap)
-        engine = make_engine(settings.resolved_database_url)
+        db = open_database(settings.resolved_database_url)
         app.state.gaitdash = AppState(
             settings=settings,
-            engine=engine,
-            factory=session_factory(engine),
-            read_factory=session_factory(engine, read_only=True),
+            engine=db.engine,
+            factory=db.factory,
+            read_factory=db.read_factory,
             signer=TokenSigner(settings.resolved_secret_key(), settings.token_ttl_s),
             limiter=LoginLimiter(settings.login_attempts_per_minute),
         )
@@ -93,7 +92,7 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
                     "in %s and are merged at the next start (if the disk allowed it)",
                     settings.spill_dir,
                 )
-            engine.dispose()
+            db.close()
 
     app = FastAPI(
         title="gaitdash",

@@ -1,4 +1,4 @@
-"""Shared dependencies: the app state, the current user, roles, CSRF and audit.
+"""Shared dependencies: the app state, the current user, roles, CSRF and the client address.
 
 Routes declare them in FastAPI's ``Annotated`` style with the aliases defined here
 (``user: LoggedInUser``, ``admin: AdminUser``, ``alignment: AlignmentQuery = "published"``)
@@ -6,26 +6,33 @@ rather than ``= Depends(...)`` / ``= Query(...)`` defaults."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Query, Request
 from fastapi.requests import HTTPConnection
 
+from ..services.auth import CurrentUser, account_for
 from ..services.errors import Forbidden, Unauthorized
-from ..storage.db import unit_of_work
-from ..storage.repositories import AuditRepo, UserRepo
+
+__all__ = [
+    "COOKIE",
+    "AdminUser",
+    "AlignmentQuery",
+    "CurrentUser",
+    "LoggedInUser",
+    "authenticate",
+    "client_of",
+    "current_user",
+    "state",
+    "token_from",
+    "websocket_origin_ok",
+]
 
 COOKIE = "gaitdash_session"
 CSRF_HEADER = "x-csrf-token"
 SAFE_METHODS = ("GET", "HEAD", "OPTIONS")
-
-
-@dataclass(frozen=True)
-class CurrentUser:
-    id: int
-    username: str
-    role: str
+#: where ``middleware.RequireLogin`` leaves the authenticated user for ``current_user``
+USER_SCOPE_KEY = "gaitdash.user"
 
 
 def state(request: Request):
@@ -54,25 +61,11 @@ def authenticate(
     if via_cookie and method not in SAFE_METHODS:
         if request.headers.get(CSRF_HEADER) != st.signer.csrf_for(token):
             raise Forbidden("missing or wrong CSRF token: reload the page and try again")
-    try:
-        uid = int(payload["uid"])
-        generation = int(payload.get("gen", 0))
-    except (KeyError, TypeError, ValueError):
-        raise Unauthorized("invalid credentials: please log in again") from None
-    with unit_of_work(st.read_factory) as s:
-        user = UserRepo(s).get(uid) if 0 < uid < 2**62 else None
-        if user is None or not user.active:
-            raise Unauthorized("this account no longer exists or is disabled")
-        if generation != (user.token_version or 0):
-            # logout (or a password change) moved the account's token version on
-            raise Unauthorized("this session has ended (logged out): please log in again")
-        return CurrentUser(user.id, user.username, user.role)
+    return account_for(st.read_factory, payload)
 
 
 def current_user(request: Request) -> CurrentUser:
     """The user ``RequireLogin`` already authenticated, else authenticate now."""
-    from .middleware import USER_SCOPE_KEY
-
     known = request.scope.get(USER_SCOPE_KEY)
     if isinstance(known, CurrentUser):
         return known
@@ -111,24 +104,6 @@ AdminUser = Annotated[CurrentUser, Depends(require_admin)]
 AlignmentQuery = Annotated[str, Query(description="published | offset")]
 
 
-def audit(
-    request: Request,
-    user: CurrentUser | None,
-    action: str,
-    entity: str | None = None,
-    entity_id=None,
-    detail: dict | None = None,
-) -> None:
-    """Append one audit entry in its own short unit of work."""
-    st = request.app.state.gaitdash
-    client = request.client.host if request.client else None
-    with unit_of_work(st.factory) as s:
-        AuditRepo(s).append(
-            action,
-            user_id=user.id if user else None,
-            username=user.username if user else None,
-            entity=entity,
-            entity_id=entity_id,
-            detail=detail or {},
-            client_addr=client,
-        )
+def client_of(request: HTTPConnection) -> str | None:
+    """The client's address as the server sees it (after ``ProxyHeaders``), for the audit."""
+    return request.client.host if request.client else None

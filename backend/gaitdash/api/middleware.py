@@ -27,6 +27,7 @@ from starlette.requests import HTTPConnection
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from ..services.errors import Forbidden, ServiceError, Unauthorized
+from .deps import USER_SCOPE_KEY, authenticate, token_from
 
 log = logging.getLogger(__name__)
 
@@ -35,8 +36,6 @@ PUBLIC_API = ("/api/health", "/api/parameters")
 PUBLIC_API_PREFIXES = ("/api/auth/",)
 #: routes that take file uploads (the large limit); every other body gets the small one
 UPLOAD_PATH = re.compile(r"^/api/sessions/[^/]+/trials/import$")
-#: where RequireLogin leaves the authenticated user for the ``current_user`` dependency
-USER_SCOPE_KEY = "gaitdash.user"
 
 
 async def send_error(
@@ -123,12 +122,6 @@ class BodyLimit:
             await send_error(send, 413, "too_large", detail)
 
 
-def _token(conn: HTTPConnection) -> tuple[str | None, bool]:
-    from .deps import token_from
-
-    return token_from(conn)
-
-
 class RequireLogin:
     """Authenticate ``/api/*`` HTTP requests (but the public routes) before the route runs."""
 
@@ -145,10 +138,8 @@ class RequireLogin:
         if scope["type"] != "http" or self.is_public(scope["path"]):
             await self.app(scope, receive, send)
             return
-        from .deps import authenticate
-
         conn = HTTPConnection(scope)
-        token, via_cookie = _token(conn)
+        token, via_cookie = token_from(conn)
         try:
             user = await anyio.to_thread.run_sync(
                 authenticate, conn, token, via_cookie, scope["method"]

@@ -409,3 +409,188 @@ class VisitAnalysisOut(BaseModel):
         description="one pool per condition, the main condition first"
     )
     software_versions: list[str] = Field(description="gaitdash versions of the walks' analyses")
+
+
+# ------------------------------------------------------------------ answers of the routes
+# Times in these answers are ISO 8601 text as the services give them; the open-ended parts
+# (analysis summaries, curves, live snapshots) are described in their routes' docstrings.
+
+
+class Open(BaseModel):
+    """An answer whose named fields are always there and which may carry more."""
+
+    model_config = ConfigDict(extra="allow")
+
+
+class HealthOut(BaseModel):
+    status: str
+    time_zone: str  #: the clinic's time zone (IANA name) the pages show times in
+
+
+class LogoutOut(BaseModel):
+    status: str
+
+
+class SetupNeededOut(BaseModel):
+    needs_setup: bool
+
+
+class PatientSessionTrialOut(BaseModel):
+    id: int
+    number: int  #: the walk's place in the session, oldest first
+    label: str | None = None
+    excluded_from_reports: bool
+    state: str
+    started_at: str | None = None
+    n_samples: int | None = None
+
+
+class PatientSessionOut(BaseModel):
+    id: int
+    started_at: str | None = None
+    state: str
+    device: str | None = None
+    clinician_id: int | None = None
+    notes: str | None = None
+    report_trials: list[int] | None = None
+    trials: list[PatientSessionTrialOut]
+
+
+class TrendParameterOut(BaseModel):
+    key: str
+    label: str
+    unit: str | None = None
+    decimals: int
+
+
+class TrendOut(BaseModel):
+    """One point per session and the analysed walks' own values (see the route)."""
+
+    parameters: list[TrendParameterOut]
+    trials: list[dict[str, Any]]
+    sessions: list[dict[str, Any]]
+    gps_parameter: TrendParameterOut
+
+
+class DevicesOut(BaseModel):
+    drivers: list[str]
+    serial_ports: list[dict[str, str]]
+
+
+class SessionCreatedOut(BaseModel):
+    id: int
+    state: str
+    sensors: list[str]
+
+
+class CalibrationOut(BaseModel):
+    """A stored calibration: the check's verdict and the clinician's decision."""
+
+    id: int
+    number: int  #: its place in the session, oldest first
+    verdict: str
+    reason: str | None = None
+    spread_deg: dict[str, Any] = {}  #: sensor -> RMS spread during the window, degrees
+    pelvis_tilt_deg: float | None = None
+    created_at: str | None = None
+    decision: str | None = None
+    decision_reason: str | None = None
+    decided_by: str | None = None
+    decided_at: str | None = None
+    imported: bool  #: came with an imported recording: nobody reviewed it
+
+
+class SessionTrialOut(Open):
+    id: int
+    number: int
+    state: str
+
+
+class SessionDetailOut(Open):
+    """A stored session with its walks and calibrations; ``live``, ``sensors``,
+    ``calibration`` and ``server_time`` while its device is connected."""
+
+    id: int
+    patient_id: int
+    state: str
+    started_at: str | None = None
+    device: dict[str, Any]
+    sensor_placement: dict[str, Any] | None = None
+    notes: str | None = None
+    report_trials: list[int] | None = None
+    trials: list[SessionTrialOut]
+    calibrations: list[CalibrationOut]
+
+
+class CalibrationStartedOut(BaseModel):
+    state: str
+    detail: str | None = None
+    duration_s: float  #: how long the patient stands still
+
+
+class TrialStartedOut(Open):
+    """The walk started; ``condition`` and ``condition_label`` when one was given."""
+
+    id: int
+    state: str
+    started_at: Any = None
+    simulation: dict[str, Any] | None = None
+
+
+class SessionClosedOut(BaseModel):
+    state: str
+
+
+class TrialStoppedOut(BaseModel):
+    id: int
+    state: str
+    detail: str | None = None
+
+
+class TrialAnalysisOut(Open):
+    """``summary.json`` of ``gaitdash analyze`` (its keys) plus the cycle curves."""
+
+    trial_id: int
+    curves: Any = None
+    calibration_record: CalibrationOut | None = None
+    software_version: str | None = None
+
+
+class TrialImportedOut(Open):
+    id: int
+    number: int  #: its place in the session ("stored as walk 3")
+    recorded_at: str | None = None
+
+
+class TrialNormativeOut(Open):
+    """Normal bands, Table 6 ranges and the Gait Profile Score (see the route)."""
+
+    reference: dict[str, Any]
+
+
+# ------------------------------------------------------ requests of the session routes
+
+
+class DecisionIn(BaseModel):
+    """The clinician's decision on a calibration: accept it, or reject it with a reason."""
+
+    # strict: "yes" or 1 is not a decision (issue 22 N11)
+    model_config = ConfigDict(extra="forbid", str_strip_whitespace=True, strict=True)
+    accept: bool
+    reason: str | None = Field(default=None, max_length=limits.REASON)
+
+
+class CycleChoice(BaseModel):
+    """One flag per candidate cycle and side (the order of ``cycle_list``); False excludes."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)  # "yes" or 1 is not a flag
+    keep: dict[Literal["right", "left"], list[bool]]
+
+
+class SwapRequest(BaseModel):
+    """Pairs of sensor labels whose samples to exchange, on top of the trial's current
+    correction; ``reset`` first returns to the samples as recorded."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)  # "reset": "yes" is refused
+    pairs: list[list[str]] = []
+    reset: bool = False

@@ -1,4 +1,5 @@
-"""Making the database ready before anything serves it: ``prepare_database``.
+"""Making the database ready before anything serves it (``prepare_database``) and opening
+it for the server (``open_database``).
 
 Used by the server's lifespan and by the one-shot commands (``gaitdash report``,
 ``gaitdash users add``, ``gaitdash db upgrade``), none of which needs the web app for it."""
@@ -6,7 +7,8 @@ Used by the server's lifespan and by the one-shot commands (``gaitdash report``,
 from __future__ import annotations
 
 import logging
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 from ..storage import migrate
 from ..storage.db import make_engine, session_factory, unit_of_work
@@ -41,3 +43,23 @@ def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
             return TrialRepo(s).mark_interrupted_on_startup()
     finally:
         engine.dispose()
+
+
+@dataclass(frozen=True)
+class Database:
+    """An open database: its engine, the write session factory (``BEGIN IMMEDIATE`` on
+    SQLite) and the read-only one (snapshots that never take the write lock)."""
+
+    engine: Any
+    factory: Any
+    read_factory: Any
+
+    def close(self) -> None:
+        """Close every pooled connection."""
+        self.engine.dispose()
+
+
+def open_database(url: str) -> Database:
+    """The engine and session factories of the (prepared) database at ``url``."""
+    engine = make_engine(url)
+    return Database(engine, session_factory(engine), session_factory(engine, read_only=True))

@@ -33,8 +33,9 @@ from ..core.pooling import pool_curves, pooled_summary, stance_percent, walk_dif
 from ..core.summary import AnalysisSummary
 from ..core.swaps import SwapSettings
 from ..storage.db import unit_of_work
-from ..storage.repositories import AnalysisRepo, AuditRepo, SessionRepo, TrialRepo
+from ..storage.repositories import AnalysisRepo, SessionRepo, TrialRepo
 from . import normative
+from .audit import record, record_alone
 from .errors import Unprocessable
 from .stored_analysis import curve_json
 
@@ -579,15 +580,48 @@ def _pool_payload(p: ConditionPool, ref, alignment: str, age, sex) -> dict[str, 
 
 
 def _audit(s, action: str, user, entity: str, entity_id: int, detail: dict, client) -> None:
-    AuditRepo(s).append(
-        action,
-        user_id=getattr(user, "id", None),
-        username=getattr(user, "username", None),
-        entity=entity,
-        entity_id=entity_id,
-        detail=detail,
-        client_addr=client,
+    record(s, action, user, client, entity, entity_id, detail)
+
+
+def read_visit_analysis(
+    read_factory,
+    factory,
+    session_id: int,
+    *,
+    reference: str | None,
+    alignment: str,
+    user,
+    client: str | None,
+) -> dict[str, Any]:
+    """:func:`visit_payload` as a user reads it: audited ``session.analysis.read`` (the
+    walks pooled and the reference) after the read."""
+    out = visit_payload(
+        read_factory, session_id, reference=reference, alignment=alignment, factory=factory
     )
+    ref = out["normative"]["reference"]
+    record_alone(
+        factory,
+        "session.analysis.read",
+        user,
+        client,
+        "session",
+        session_id,
+        {"trials": out["report_trials"], "reference": f"{ref['id']}:{ref['condition']}"},
+    )
+    return out
+
+
+def report_selection(read_factory, session_id: int, stored: list[int] | None) -> dict[str, Any]:
+    """The session's walks that count: the stored choice (``trials``, None: the default),
+    the trial ids ``included`` and the caption naming them."""
+    v = pooled_visit(read_factory, session_id)
+    return {
+        "session_id": session_id,
+        "trials": stored,
+        "selection_is_default": stored is None,
+        "included": [w.trial_id for w in v.included],
+        "caption": v.caption,
+    }
 
 
 def set_report_trials(

@@ -6,45 +6,21 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, Form, Request, Response
 
-from ...services.errors import Conflict, Unauthorized
-from ...services.security import check_login_password, hash_password, login_key_name
+from ...services import auth
 from ...storage import limits
-from ...storage.db import unit_of_work
-from ...storage.repositories import UserRepo
-from ..deps import COOKIE, CurrentUser, LoggedInUser, audit, state
-from ..schemas import LoginIn, Token, UserIn, UserOut
+from ..deps import COOKIE, LoggedInUser, client_of, state
+from ..schemas import LoginIn, LogoutOut, SetupNeededOut, Token, UserIn, UserOut
 
 router = APIRouter(prefix="/api/auth", tags=["auth"])
 
 
-def _login(request: Request, username: str, password: str) -> tuple[str, CurrentUser]:
-    """Check a password with no transaction open (argon2 takes tens of milliseconds; under a
-    write transaction it would hold SQLite's write lock and starve the trial chunk writer):
-    read the user in a read-only session, verify, then record the login in short writes.
-
-    The attempt is counted (per normalised user name and per client address) before the
-    password is checked; a good login takes back only its own attempt."""
+def _login(request: Request, username: str, password: str) -> str:
+    """A session token for this user name and password (see :func:`services.auth.login`)."""
     st = state(request)
-    client = request.client.host if request.client else "?"
-    name = login_key_name(username)
-    keys = (f"user:{name}", f"addr:{client}")
-    attempt = st.limiter.begin(*keys)
-    with unit_of_work(st.read_factory) as s:
-        user = UserRepo(s).get_by_username(name)
-        found = (user.id, user.username, user.role, user.active) if user else None
-        stored_hash = user.password_hash if user else None
-        generation = (user.token_version or 0) if user else 0
-    # unknown names are checked against a dummy hash: they take as long as known ones
-    good = check_login_password(stored_hash, password)
-    if found is None or not found[3] or not good:
-        audit(request, None, "auth.login_failed", detail={"username": name[:64]})
-        raise Unauthorized("wrong username or password")
-    ok = CurrentUser(found[0], found[1], found[2])
-    with unit_of_work(st.factory) as s:
-        UserRepo(s).record_login(ok.id)
-    st.limiter.succeeded(attempt, *keys)
-    audit(request, ok, "auth.login")
-    return st.signer.issue(ok.id, ok.role, generation), ok
+    token, _ = auth.login(
+        st.factory, st.read_factory, st.limiter, st.signer, username, password, client_of(request)
+    )
+    return token
 
 
 class PasswordForm:
@@ -63,15 +39,14 @@ class PasswordForm:
 @router.post("/token", response_model=Token)
 def token(request: Request, form: Annotated[PasswordForm, Depends()]) -> Token:
     """OAuth2 password flow: form fields ``username`` and ``password``."""
-    tok, _ = _login(request, form.username, form.password)
-    return Token(access_token=tok)
+    return Token(access_token=_login(request, form.username, form.password))
 
 
 @router.post("/login", response_model=Token)
 def login(request: Request, response: Response, body: LoginIn) -> Token:
     """Browser login: sets an HttpOnly session cookie; send ``csrf_token`` as X-CSRF-Token."""
     st = state(request)
-    tok, _ = _login(request, body.username, body.password)
+    tok = _login(request, body.username, body.password)
     response.set_cookie(
         COOKIE,
         tok,
@@ -84,15 +59,13 @@ def login(request: Request, response: Response, body: LoginIn) -> Token:
     return Token(access_token=tok, csrf_token=st.signer.csrf_for(tok))
 
 
-@router.post("/logout")
-def logout(request: Request, response: Response, user: LoggedInUser) -> dict:
+@router.post("/logout", response_model=LogoutOut)
+def logout(request: Request, response: Response, user: LoggedInUser) -> LogoutOut:
     """End the session: the account's token version moves on, so every token issued to it
     before (this browser's and any script's) is refused from now on."""
-    with unit_of_work(state(request).factory) as s:
-        UserRepo(s).revoke_tokens(user.id)
+    auth.logout(state(request).factory, user, client_of(request))
     response.delete_cookie(COOKIE)
-    audit(request, user, "auth.logout")
-    return {"status": "logged out"}
+    return LogoutOut(status="logged out")
 
 
 @router.get("/me", response_model=UserOut)
@@ -100,27 +73,18 @@ def me(user: LoggedInUser) -> UserOut:
     return UserOut(id=user.id, username=user.username, role=user.role)
 
 
-@router.get("/setup")
-def setup_needed(request: Request) -> dict:
+@router.get("/setup", response_model=SetupNeededOut)
+def setup_needed(request: Request) -> SetupNeededOut:
     """Whether the first administrator still has to be created (no user exists)."""
-    with unit_of_work(state(request).read_factory) as s:
-        return {"needs_setup": UserRepo(s).count() == 0}
+    return SetupNeededOut(needs_setup=auth.needs_setup(state(request).read_factory))
 
 
 @router.post("/setup", response_model=UserOut, status_code=201)
 def first_admin(request: Request, body: UserIn) -> UserOut:
     """Create the first administrator; refused once any user exists."""
     st = state(request)
-    with unit_of_work(st.read_factory) as s:
-        taken = UserRepo(s).count() > 0
-    if taken:
-        raise Conflict("gaitdash is already set up: ask an administrator for an account")
-    password_hash = hash_password(body.password)  # before the write transaction, not in it
-    with unit_of_work(st.factory) as s:
-        repo = UserRepo(s)
-        if repo.count() > 0:
-            raise Conflict("gaitdash is already set up: ask an administrator for an account")
-        user = repo.create(body.username, password_hash, role="admin")
-        out = UserOut(id=user.id, username=user.username, role=user.role)
-    audit(request, CurrentUser(out.id, out.username, out.role), "user.setup_admin")
-    return out
+    return UserOut(
+        **auth.create_first_admin(
+            st.factory, st.read_factory, body.username, body.password, client_of(request)
+        )
+    )

@@ -1,7 +1,8 @@
 """Reports and exports (issue 6): session PDF, comparison PDF, trial zip (CSV + OpenSim).
 
-Long reads run in a read-only session (``st.read_factory``); the audit entry is written in
-its own short unit of work after the file is built.
+Each route calls one function of :mod:`gaitdash.services.reports.audited`: long reads run
+in a read-only session (``st.read_factory``); the audit entry is written in its own short
+unit of work after the file is built.
 """
 
 from __future__ import annotations
@@ -13,20 +14,10 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
 from ...services import normative
-from ...services.errors import Conflict, InvalidInput
-from ...services.reports.compare_report import compare_pdf
-from ...services.reports.data import (
-    load_session_report,
-    report_filename,
-    trial_normative_payload,
-)
-from ...services.reports.session_report import session_pdf
-from ...services.reports.stored_exports import (
-    session_export_c3d,
-    trial_export_c3d,
-    trial_export_zip,
-)
-from ..deps import AlignmentQuery, LoggedInUser, audit, state
+from ...services.errors import InvalidInput
+from ...services.reports import audited
+from ..deps import AlignmentQuery, LoggedInUser, client_of, state
+from ..schemas import TrialNormativeOut
 
 router = APIRouter(prefix="/api", tags=["reports"])
 
@@ -56,7 +47,11 @@ def normative_choice(alignment: str, reference: str | None) -> None:
             raise InvalidInput(str(exc)) from None
 
 
-@router.get("/sessions/{session_id}/report.pdf", summary="The session's clinical report (PDF)")
+@router.get(
+    "/sessions/{session_id}/report.pdf",
+    response_model=None,
+    summary="The session's clinical report (PDF)",
+)
 async def session_report(
     request: Request,
     user: LoggedInUser,
@@ -85,39 +80,24 @@ async def session_report(
     st = state(request)
     normative_choice(alignment, reference)
 
-    def build():
-        data = load_session_report(
+    pdf, name = await asyncio.to_thread(
+        lambda: audited.session_report_pdf(
             st.read_factory,
+            st.factory,
             session_id,
             walks=trials,
             trial_id=trial,
             reference=reference,
             alignment=alignment,
-            factory=st.factory,
             zone=st.settings.clinic_zone(),
+            user=user,
+            client=client_of(request),
         )
-        return data, session_pdf(data)
-
-    data, pdf = await asyncio.to_thread(build)
-    await asyncio.to_thread(
-        audit,
-        request,
-        user,
-        "session.report",
-        "session",
-        session_id,
-        {
-            "format": "pdf",
-            "trials": [w.trial_id for w in data.visit.included],
-            "walks": [w.number for w in data.visit.included],
-            "reference": f"{data.reference.id}:{data.reference.condition}",
-            "alignment": alignment,
-        },
     )
-    return _attachment(pdf, "application/pdf", report_filename(data))
+    return _attachment(pdf, "application/pdf", name)
 
 
-@router.get("/patients/{patient_id}/compare.pdf")
+@router.get("/patients/{patient_id}/compare.pdf", response_model=None)
 async def compare_report(
     request: Request,
     user: LoggedInUser,
@@ -131,77 +111,52 @@ async def compare_report(
     st = state(request)
     normative_choice("published", reference)
 
-    def build():
-        zone = st.settings.clinic_zone()
-        da = load_session_report(
-            st.read_factory, a, reference=reference, factory=st.factory, zone=zone
+    pdf, name = await asyncio.to_thread(
+        lambda: audited.compare_report_pdf(
+            st.read_factory,
+            st.factory,
+            patient_id,
+            a,
+            b,
+            reference=reference,
+            zone=st.settings.clinic_zone(),
+            user=user,
+            client=client_of(request),
         )
-        db = load_session_report(
-            st.read_factory, b, reference=reference, factory=st.factory, zone=zone
-        )
-        for d in (da, db):
-            if d.patient["id"] != patient_id:
-                raise Conflict(f"session {d.session['id']} does not belong to patient {patient_id}")
-        return da, db, compare_pdf(da, db)
-
-    da, db, pdf = await asyncio.to_thread(build)
-    await asyncio.to_thread(
-        audit,
-        request,
-        user,
-        "patient.compare",
-        "patient",
-        patient_id,
-        {
-            "format": "pdf",
-            "sessions": [a, b],
-            "trials": {
-                str(d.session["id"]): [w.trial_id for w in d.visit.included] for d in (da, db)
-            },
-        },
-    )
-    from ...formats.exports import dated_filename
-
-    started = db.session["started_at"]  # the later visit's date, as the session report's
-    name = dated_filename(
-        da.patient["identifier"] or f"patient-{patient_id}",
-        f"compare-{a}-{b}",
-        started.date() if started is not None else None,
-        "pdf",
     )
     return _attachment(pdf, "application/pdf", name)
 
 
-@router.get("/trials/{trial_id}/export.zip")
+@router.get("/trials/{trial_id}/export.zip", response_model=None)
 async def trial_export(request: Request, trial_id: int, user: LoggedInUser) -> Response:
     """The trial's data: angles, events, cycles, curves, parameters (CSV), OpenSim .mot/.sto."""
     st = state(request)
-    exp = await asyncio.to_thread(trial_export_zip, st.read_factory, trial_id)
-    await asyncio.to_thread(
-        audit,
-        request,
-        user,
-        "trial.export",
-        "trial",
-        trial_id,
-        {"format": "zip", "files": exp.files},
+    exp = await asyncio.to_thread(
+        lambda: audited.trial_zip(
+            st.read_factory, st.factory, trial_id, user=user, client=client_of(request)
+        )
     )
     return _attachment(exp.data, "application/zip", exp.filename)
 
 
-@router.get("/trials/{trial_id}/export.c3d")
+@router.get("/trials/{trial_id}/export.c3d", response_model=None)
 async def trial_export_c3d_file(request: Request, trial_id: int, user: LoggedInUser) -> Response:
     """The trial's joint angles (Plug-in Gait point names and signs, degrees) and gait
     events (Foot Strike / Foot Off, Left / Right) as a C3D file; see docs/reports.md."""
     st = state(request)
-    exp = await asyncio.to_thread(trial_export_c3d, st.read_factory, trial_id)
-    await asyncio.to_thread(
-        audit, request, user, "trial.export", "trial", trial_id, {"format": "c3d"}
+    exp = await asyncio.to_thread(
+        lambda: audited.trial_c3d(
+            st.read_factory, st.factory, trial_id, user=user, client=client_of(request)
+        )
     )
     return _attachment(exp.data, "application/octet-stream", exp.filename)
 
 
-@router.get("/sessions/{session_id}/export.c3d", summary="The session's pooled mean cycle (C3D)")
+@router.get(
+    "/sessions/{session_id}/export.c3d",
+    response_model=None,
+    summary="The session's pooled mean cycle (C3D)",
+)
 async def session_export_c3d_file(
     request: Request,
     user: LoggedInUser,
@@ -220,21 +175,19 @@ async def session_export_c3d_file(
     docs/reports.md."""
     st = state(request)
     exp = await asyncio.to_thread(
-        lambda: session_export_c3d(st.read_factory, session_id, walks=trials, factory=st.factory)
-    )
-    await asyncio.to_thread(
-        audit,
-        request,
-        user,
-        "session.export",
-        "session",
-        session_id,
-        {"format": "c3d", "walks": trials},
+        lambda: audited.session_c3d(
+            st.read_factory,
+            st.factory,
+            session_id,
+            walks=trials,
+            user=user,
+            client=client_of(request),
+        )
     )
     return _attachment(exp.data, "application/octet-stream", exp.filename)
 
 
-@router.get("/trials/{trial_id}/normative")
+@router.get("/trials/{trial_id}/normative", response_model=TrialNormativeOut)
 def trial_normative(
     request: Request,
     user: LoggedInUser,
@@ -258,14 +211,13 @@ def trial_normative(
     ``gps_absolute`` the same against the absolute counterpart of a standing-referenced
     Schreiber band (else null)."""
     normative_choice(alignment, reference)
-    out = trial_normative_payload(state(request).read_factory, trial_id, reference, alignment)
-    ref = out["reference"]
-    audit(
-        request,
-        user,
-        "trial.normative.read",
-        "trial",
+    st = state(request)
+    return audited.trial_normative(
+        st.read_factory,
+        st.factory,
         trial_id,
-        {"reference": f"{ref['id']}:{ref['condition']}"},
+        reference=reference,
+        alignment=alignment,
+        user=user,
+        client=client_of(request),
     )
-    return out

@@ -14,7 +14,7 @@ from fastapi import APIRouter, Query, Request
 
 from ...services import visit
 from ...services.errors import InvalidInput
-from ..deps import AlignmentQuery, LoggedInUser, audit, state
+from ..deps import AlignmentQuery, LoggedInUser, client_of, state
 from ..schemas import (
     ReportTrialsIn,
     ReportTrialsOut,
@@ -27,10 +27,6 @@ from ..schemas import (
 from .reports import normative_choice
 
 router = APIRouter(prefix="/api", tags=["visit"])
-
-
-def _client(request: Request) -> str | None:
-    return request.client.host if request.client else None
 
 
 @router.get(
@@ -62,36 +58,21 @@ async def session_analysis(
     Table 6 parameter); ``gps`` the Gait Profile Score of the pooled mean curves."""
     st = state(request)
     normative_choice(alignment, reference)
-    out = await asyncio.to_thread(
-        visit.visit_payload,
-        st.read_factory,
-        session_id,
-        reference=reference,
-        alignment=alignment,
-        factory=st.factory,
+    return await asyncio.to_thread(
+        lambda: visit.read_visit_analysis(
+            st.read_factory,
+            st.factory,
+            session_id,
+            reference=reference,
+            alignment=alignment,
+            user=user,
+            client=client_of(request),
+        )
     )
-    ref = out["normative"]["reference"]
-    await asyncio.to_thread(
-        audit,
-        request,
-        user,
-        "session.analysis.read",
-        "session",
-        session_id,
-        {"trials": out["report_trials"], "reference": f"{ref['id']}:{ref['condition']}"},
-    )
-    return out
 
 
 def _selection(st, session_id: int, stored) -> ReportTrialsOut:
-    v = visit.pooled_visit(st.read_factory, session_id)
-    return ReportTrialsOut(
-        session_id=session_id,
-        trials=stored,
-        selection_is_default=stored is None,
-        included=[w.trial_id for w in v.included],
-        caption=v.caption,
-    )
+    return ReportTrialsOut(**visit.report_selection(st.read_factory, session_id, stored))
 
 
 @router.put(
@@ -113,7 +94,7 @@ async def put_report_trials(
 
     def run() -> ReportTrialsOut:
         stored = visit.set_report_trials(
-            st.factory, session_id, body.trials, user=user, client=_client(request)
+            st.factory, session_id, body.trials, user=user, client=client_of(request)
         )
         return _selection(st, session_id, stored)
 
@@ -132,7 +113,7 @@ async def delete_report_trials(
     st = state(request)
 
     def run() -> ReportTrialsOut:
-        visit.set_report_trials(st.factory, session_id, None, user=user, client=_client(request))
+        visit.set_report_trials(st.factory, session_id, None, user=user, client=client_of(request))
         return _selection(st, session_id, None)
 
     return await asyncio.to_thread(run)
@@ -149,7 +130,7 @@ async def patch_trial(
     st = state(request)
     changes = body.model_dump(exclude_unset=True)
     return await asyncio.to_thread(
-        visit.update_trial, st.factory, trial_id, changes, user=user, client=_client(request)
+        visit.update_trial, st.factory, trial_id, changes, user=user, client=client_of(request)
     )
 
 
@@ -171,6 +152,6 @@ async def patch_session(
         session_id,
         changes["notes"],
         user=user,
-        client=_client(request),
+        client=client_of(request),
     )
     return SessionPatchOut(id=session_id, notes=notes)
