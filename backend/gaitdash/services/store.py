@@ -20,12 +20,12 @@ from ..errors import GaitdashError
 from ..storage.db import unit_of_work
 from ..storage.repositories import (
     AnalysisRepo,
-    AuditRepo,
     CalibrationRepo,
     Samples,
     SessionRepo,
     TrialRepo,
 )
+from .audit import By, record
 from .errors import AnalysisFailed, InvalidInput
 from .stored_analysis import (
     analyze_stored,
@@ -86,6 +86,7 @@ class SessionStore:
         self.factory = factory
         self.user_id = user_id
         self.username = username
+        self.by = By(user_id, username)  #: who the audit entries name
         #: where a trial's chunks go while the database refuses them (beside the database)
         self.spill_dir = spill_dir
 
@@ -121,14 +122,8 @@ class SessionStore:
                     getattr(frames, "gyro", None),
                     getattr(frames, "acc", None),
                 )
-            AuditRepo(s).append(
-                "calibration." + ("rejected" if cal is None else "accepted"),
-                user_id=self.user_id,
-                username=self.username,
-                entity="session",
-                entity_id=session_id,
-                detail={"calibration_id": row.id},
-            )
+            action = "calibration." + ("rejected" if cal is None else "accepted")
+            record(s, action, self.by, None, "session", session_id, {"calibration_id": row.id})
             return row.id
 
     def import_recording(self, session_id: int, rec, window: tuple[float, float]) -> dict:
@@ -211,13 +206,7 @@ class SessionStore:
                 sample_rate_hz=rate_hz or 100.0,
                 calibration_id=calibration_id,
             )
-            AuditRepo(s).append(
-                "trial.start",
-                user_id=self.user_id,
-                username=self.username,
-                entity="trial",
-                entity_id=row.id,
-            )
+            record(s, "trial.start", self.by, None, "trial", row.id)
             return row.id
 
     def append_trial_chunk(self, trial_id: int, seq: int, frames) -> int:
@@ -245,13 +234,7 @@ class SessionStore:
             trial = TrialRepo(s).require(trial_id)
             if trial.state == "recording":
                 TrialRepo(s).stop(trial_id)
-                AuditRepo(s).append(
-                    "trial.stop",
-                    user_id=self.user_id,
-                    username=self.username,
-                    entity="trial",
-                    entity_id=trial_id,
-                )
+                record(s, "trial.stop", self.by, None, "trial", trial_id)
 
     def interrupt_trial(self, trial_id: int, session_id: int, reason: str) -> dict | None:
         """The session's process ended while ``trial_id`` recorded (killed, crashed, or
@@ -278,14 +261,7 @@ class SessionStore:
                 "spilled_chunks_merged": merged,
                 "session_id": session_id,
             }
-            AuditRepo(s).append(
-                "trial.interrupted",
-                user_id=self.user_id,
-                username=self.username,
-                entity="trial",
-                entity_id=trial_id,
-                detail=out,
-            )
+            record(s, "trial.interrupted", self.by, None, "trial", trial_id, out)
             SessionRepo(s).update(session_id, state="closed")
             return out
 
