@@ -54,3 +54,11 @@ def test_the_bases():
     assert issubclass(CoreError, GaitdashError) and issubclass(DeviceError, GaitdashError)
     assert issubclass(se.ServiceError, GaitdashError)
     assert issubclass(storage.StorageError, GaitdashError)
+
+
+def test_one_not_found_and_one_conflict_for_every_layer():
+    assert se.NotFound is storage.NotFound and se.Conflict is storage.Conflict
+    assert storage.NotFound("trial", 7).entity_id == 7 and str(se.NotFound("gone")) == "gone"
+    # a storage conflict stays a StorageError and is still answered in its own words
+    dup = storage.DuplicateUsername("username 'ann' is taken")
+    assert isinstance(dup, storage.StorageError) and isinstance(dup, se.Conflict) and dup.public

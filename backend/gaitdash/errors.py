@@ -30,7 +30,7 @@ class NotFound(GaitdashError, LookupError):
     ``NotFound("patient", 7)`` says "patient 7 not found" and keeps ``entity`` and
     ``entity_id``; ``NotFound("<a sentence>")`` says the sentence (``entity`` None)."""
 
-    status, kind = 404, "not_found"
+    status, kind, public = 404, "not_found", True  # public: also under StorageError
 
     def __init__(self, what: str, entity_id: object = _NO_ID):
         if entity_id is _NO_ID:
@@ -47,4 +47,4 @@ class Conflict(GaitdashError):
     """The request does not fit the current state or a rule of the stored data (uniqueness,
     state: e.g. recording before calibrating)."""
 
-    status, kind = 409, "conflict"
+    status, kind, public = 409, "conflict", True  # public: also under StorageError

@@ -490,7 +490,7 @@ class CalibrationOut(BaseModel):
     number: int  #: its place in the session, oldest first
     verdict: str
     reason: str | None = None
-    spread_deg: dict[str, Any] = {}  #: sensor -> RMS spread during the window, degrees
+    spread_deg: dict[str, Any] | None = None  #: sensor -> RMS spread in the window, degrees
     pelvis_tilt_deg: float | None = None
     created_at: str | None = None
     decision: str | None = None
@@ -533,7 +533,7 @@ class TrialStartedOut(Open):
 
     id: int
     state: str
-    started_at: Any = None
+    started_at: str | None = None  #: ISO time on the server's clock
     simulation: dict[str, Any] | None = None
 
 

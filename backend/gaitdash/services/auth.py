@@ -61,7 +61,7 @@ def login(
     attempt is counted (per normalised user name and per client address) before the
     password is checked; a good login takes back only its own attempt."""
     name = login_key_name(username)
-    keys = (f"user:{name}", f"addr:{client or '?'}")
+    keys = (f"user:{name}", f"addr:{'?' if client is None else client}")
     attempt = limiter.begin(*keys)
     with unit_of_work(read_factory) as s:
         user = UserRepo(s).get_by_username(name)

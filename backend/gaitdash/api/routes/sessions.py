@@ -221,7 +221,6 @@ async def close_session(request: Request, session_id: int, user: LoggedInUser) -
     eng = _engine(request, session_id)
     await eng.close()
     st.sessions.pop(session_id, None)
-
     await asyncio.to_thread(
         lambda: sessions.mark_closed(st.factory, session_id, user=user, client=client_of(request))
     )
