@@ -11,11 +11,11 @@ def cmd_report(args) -> int:
     from pathlib import Path
 
     from ..services import normative
+    from ..services.audit import record
     from ..services.errors import NotFound, ServiceError
     from ..services.reports.data import load_session_report, report_filename
     from ..services.reports.session_report import session_pdf
     from ..storage.db import make_engine, session_factory, unit_of_work
-    from ..storage.repositories import AuditRepo
     from . import UsageError
     from .server import _settings, prepare_for_command
 
@@ -52,8 +52,11 @@ def cmd_report(args) -> int:
         tmp.write_bytes(pdf)
         tmp.replace(out)
         with unit_of_work(factory) as s:
-            AuditRepo(s).append(
+            record(
+                s,
                 "session.report",
+                user=None,  # the command line: no account
+                client=None,
                 entity="session",
                 entity_id=args.session_id,
                 detail={
@@ -74,10 +77,10 @@ def cmd_report(args) -> int:
 def cmd_export_c3d(args) -> int:
     from pathlib import Path
 
+    from ..services.audit import record
     from ..services.errors import NotFound, ServiceError
     from ..services.reports.stored_exports import trial_export_c3d
     from ..storage.db import make_engine, session_factory, unit_of_work
-    from ..storage.repositories import AuditRepo
     from . import UsageError
     from .server import _settings, prepare_for_command
 
@@ -96,8 +99,11 @@ def cmd_export_c3d(args) -> int:
         tmp.write_bytes(exp.data)
         tmp.replace(out)
         with unit_of_work(session_factory(engine)) as s:
-            AuditRepo(s).append(
+            record(
+                s,
                 "trial.export",
+                user=None,  # the command line: no account
+                client=None,
                 entity="trial",
                 entity_id=args.trial_id,
                 detail={"format": "c3d", "via": "command line"},

@@ -128,9 +128,10 @@ def prepare_for_command(settings, *, init: bool = False) -> None:
 
 
 def cmd_users_add(args) -> int:
+    from ..services.audit import record
     from ..services.security import hash_password
     from ..storage.db import make_engine, session_factory, unit_of_work
-    from ..storage.repositories import AuditRepo, UserRepo
+    from ..storage.repositories import UserRepo
     from ..storage.startup import damage_reported
     from . import UsageError
 
@@ -145,8 +146,11 @@ def cmd_users_add(args) -> int:
     try:
         with damage_reported(url), unit_of_work(session_factory(engine)) as s:
             user = UserRepo(s).create(args.name, password_hash, role=args.role)
-            AuditRepo(s).append(
+            record(
+                s,
                 "user.create",
+                user=None,  # the command line: no account
+                client=None,
                 entity="user",
                 entity_id=user.id,
                 detail={"role": args.role, "via": "command line"},
