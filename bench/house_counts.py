@@ -53,16 +53,18 @@ def _identifier_count(name: str, files: list[Path]) -> int:
 
 
 def _imports(files: list[Path]) -> list[tuple[Path, str]]:
+    """(file, what) per import statement: ``module`` for ``import module``, and for ``from
+    module import a, b`` the names as ``module.a`` (relative imports resolved)."""
     out = []
     for p in files:
         tree = ast.parse(p.read_text(encoding="utf-8"))
         for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom) and node.module:
-                mod = node.module
+            if isinstance(node, ast.ImportFrom):
+                mod = node.module or ""
                 if node.level:
                     rel = p.relative_to(PKG.parent).with_suffix("").parts[: -node.level]
-                    mod = ".".join([*rel, mod])
-                out.append((p, mod))
+                    mod = ".".join([*rel, mod]).rstrip(".")
+                out.extend((p, f"{mod}.{a.name}") for a in node.names)
             elif isinstance(node, ast.Import):
                 out.extend((p, a.name) for a in node.names)
     return out
@@ -89,9 +91,10 @@ def main() -> None:
     api_storage = [
         (p, m)
         for p, m in _imports(api)
-        if m.startswith("gaitdash.storage") and not m.startswith("gaitdash.storage.limits")
+        if m.startswith("gaitdash.storage.")
+        and not m.startswith(("gaitdash.storage.limits", "gaitdash.storage.roles"))
     ]
-    print(f"api -> storage imports (limits excepted): {len(api_storage)}")
+    print(f"api -> storage imported names (limits, roles excepted): {len(api_storage)}")
     err_files = [p for p in backend if re.search(r"class NotFound\b", p.read_text("utf-8"))]
     print(f"modules defining NotFound: {len(err_files)}")
     untyped = 0

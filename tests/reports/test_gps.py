@@ -8,11 +8,11 @@ from gaitdash.core.analysis import analyze
 from gaitdash.core.gps import GPS_VARIABLES
 from gaitdash.core.simulate import simulate_walk
 from gaitdash.services import normative
-from gaitdash.services.analysis import curves_payload
 from gaitdash.services.reports.compare_report import compare_pdf
 from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.gps_blocks import gps_change
 from gaitdash.services.reports.session_report import session_pdf
+from gaitdash.services.stored_analysis import curves_payload
 
 
 def _profile(preset, ref):

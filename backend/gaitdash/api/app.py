@@ -18,12 +18,8 @@ from .. import __version__
 from ..config import Settings
 from ..services import logredact
 from ..services.security import LoginLimiter, TokenSigner
-from ..services.store import SessionStore
-from ..services.trial_writer import drain_writers, recover_spilled
-from ..storage import migrate
-from ..storage.db import make_engine, session_factory, unit_of_work
-from ..storage.repositories import TrialRepo
-from ..storage.startup import check_database_file
+from ..services.startup import open_database, prepare_database
+from ..services.trial_writer import drain_writers
 from . import errors
 
 log = logging.getLogger(__name__)
@@ -55,27 +51,6 @@ class AppState:
     opening: int = 0  #: sessions being opened (counted against ``max_live_sessions``)
 
 
-def prepare_database(settings: Settings, *, init: bool = False) -> list[int]:
-    """Check the database file (``storage.startup.check_database_file``), apply migrations
-    and mark trials left 'recording' by a crash as interrupted. Call it with the data
-    directory locked (``storage.startup.lock_data_dir``): never while a server runs."""
-    settings.ensure_data_dir()
-    settings.recordings_dir.mkdir(exist_ok=True)  # the replay device's only folder
-    url = settings.resolved_database_url
-    check_database_file(url, init=init)
-    migrate.upgrade(url)
-    engine = make_engine(url)
-    try:
-        factory = session_factory(engine)
-        merged = recover_spilled(SessionStore(factory), settings.spill_dir)
-        if merged:
-            log.warning("samples kept on disk during a storage problem merged: %s", merged)
-        with unit_of_work(factory) as s:
-            return TrialRepo(s).mark_interrupted_on_startup()
-    finally:
-        engine.dispose()
-
-
 def create_app(settings: Settings | None = None, *, prepared: bool = False) -> FastAPI:
     """The app; ``prepared=True`` when the caller already ran ``prepare_database``."""
     settings = settings or Settings()
@@ -92,12 +67,12 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
 
         dummy_password_hash()  # computed once now, so that no login pays for it
         log.info("at most %d live sessions (max_live_sessions)", settings.live_session_cap)
-        engine = make_engine(settings.resolved_database_url)
+        db = open_database(settings.resolved_database_url)
         app.state.gaitdash = AppState(
             settings=settings,
-            engine=engine,
-            factory=session_factory(engine),
-            read_factory=session_factory(engine, read_only=True),
+            engine=db.engine,
+            factory=db.factory,
+            read_factory=db.read_factory,
             signer=TokenSigner(settings.resolved_secret_key(), settings.token_ttl_s),
             limiter=LoginLimiter(settings.login_attempts_per_minute),
         )
@@ -117,7 +92,7 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
                     "in %s and are merged at the next start (if the disk allowed it)",
                     settings.spill_dir,
                 )
-            engine.dispose()
+            db.close()
 
     app = FastAPI(
         title="gaitdash",

@@ -43,8 +43,9 @@ def _lock(settings) -> list:
 def cmd_serve(args) -> int:
     import uvicorn
 
-    from ..api.app import create_app, prepare_database
+    from ..api.app import create_app
     from ..services import logredact
+    from ..services.startup import prepare_database
     from ..storage.startup import damage_reported
 
     settings = _settings(args)
@@ -101,7 +102,7 @@ def prepare_for_command(settings, *, init: bool = False) -> None:
     it is used as the server left it: the server has prepared it, and its live trial must
     not be marked interrupted.
     """
-    from ..api.app import prepare_database
+    from ..services.startup import prepare_database
     from ..storage import migrate
     from ..storage.errors import DataDirInUse, MigrationError
     from ..storage.startup import damage_reported
@@ -127,9 +128,10 @@ def prepare_for_command(settings, *, init: bool = False) -> None:
 
 
 def cmd_users_add(args) -> int:
+    from ..services.audit import record
     from ..services.security import hash_password
     from ..storage.db import make_engine, session_factory, unit_of_work
-    from ..storage.repositories import AuditRepo, UserRepo
+    from ..storage.repositories import UserRepo
     from ..storage.startup import damage_reported
     from . import UsageError
 
@@ -144,8 +146,11 @@ def cmd_users_add(args) -> int:
     try:
         with damage_reported(url), unit_of_work(session_factory(engine)) as s:
             user = UserRepo(s).create(args.name, password_hash, role=args.role)
-            AuditRepo(s).append(
+            record(
+                s,
                 "user.create",
+                user=None,  # the command line: no account
+                client=None,
                 entity="user",
                 entity_id=user.id,
                 detail={"role": args.role, "via": "command line"},
@@ -157,7 +162,7 @@ def cmd_users_add(args) -> int:
 
 
 def cmd_db_upgrade(args) -> int:
-    from ..api.app import prepare_database
+    from ..services.startup import prepare_database
     from ..storage import migrate
     from ..storage.startup import damage_reported
 

@@ -9,8 +9,8 @@
   draw the PDF with reportlab: vector charts, text drawn as text (every user-entered string
   is escaped before it reaches reportlab's paragraph markup), fonts embedded (DejaVu Sans
   when the system has it, else reportlab's bundled Bitstream Vera), no network.
-- :mod:`.exports`: :func:`trial_export_zip` recomputes the trial's analysis from its stored
-  samples (``services.analysis``) and writes the CSV tables, an OpenSim ``.mot`` of the
+- :mod:`.stored_exports`: :func:`trial_export_zip` recomputes the trial's analysis from its stored
+  samples (``services.stored_analysis``) and writes the CSV tables, an OpenSim ``.mot`` of the
   angles and an OpenSim quaternion ``.sto`` of the orientations.
 
 Numbers in the session and comparison PDFs are the session's pooled analysis'
