@@ -29,8 +29,8 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
 
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     with tempfile.TemporaryDirectory() as tmp:
         rec = Path(tmp) / "long.csv"

@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from gaitdash.core.validation import dfjimu_validation, validate_joint
+from gaitdash.lab.validation import dfjimu_validation, validate_joint
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "dfjimu_weygers_kok_2020"
 

@@ -19,11 +19,11 @@
    thresholds call nearly everything stance; it is run with OpenShoe-like strict ones
    (``OPENSHOE_SETTINGS``). Distance = sum of the horizontal displacements between
    consecutive stances; end-point error = horizontal distance first to last stance.
-3. **Synthetic foot** (:mod:`gaitdash.core.footpath`): 60 s, 100 Hz, stride length
+3. **Synthetic foot** (:mod:`gaitdash.lab.footpath`): 60 s, 100 Hz, stride length
    1.3 ± 0.1 m, a random mounting, heading 30°; noiseless and with gyro 0.5 °/s and acc
    0.02 m/s² white noise plus constant biases (0.3, -0.2, 0.4 °/s; 0.03, -0.02, 0.04
    m/s²).
-4. **Simulation** (:func:`gaitdash.core.simulate.simulate_walk`, the forward-kinematic
+4. **Simulation** (:func:`gaitdash.lab.simulate.simulate_walk`, the forward-kinematic
    walk: whole body, both feet, random mountings, a 90° turn; 60 s at 100 Hz, presets
    normal / stiff-knee / crouch, seeds 0-2): the true stride length of each stride is the
    horizontal displacement of the foot sensor between mid-stance of the two stances.
@@ -56,16 +56,16 @@ sys.path.insert(0, str(ROOT / "backend"))
 
 from gaitdash.core.cycles import segment_cycles  # noqa: E402
 from gaitdash.core.foot import detect_foot_events  # noqa: E402
-from gaitdash.core.footpath import synthetic_foot, synthetic_walk_events  # noqa: E402
-from gaitdash.core.simulate import (  # noqa: E402
-    REALISTIC_IMU_NOISE,
-    simulate_walk,
-    simulated_strides,
-)
 from gaitdash.core.trajectory import (  # noqa: E402
     TrajectorySettings,
     foot_trajectory,
     stride_parameters,
+)
+from gaitdash.lab.footpath import synthetic_foot, synthetic_walk_events  # noqa: E402
+from gaitdash.lab.simulate import (  # noqa: E402
+    REALISTIC_IMU_NOISE,
+    simulate_walk,
+    simulated_strides,
 )
 
 DATA = ROOT.parent / "shared" / "data"

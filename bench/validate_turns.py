@@ -35,7 +35,7 @@ deg/s there) and the heading change the gyroscope measures between the reference
 boundaries, next to the reference's angle.
 
 Simulated truth (printed first): the forward-kinematic walk of
-:func:`gaitdash.core.simulate.simulate_walk` with six whole-body turns of 60-180 deg over
+:func:`gaitdash.lab.simulate.simulate_walk` with six whole-body turns of 60-180 deg over
 1.0-3.0 s (smoothstep heading, the turn's start and end known exactly), realistic IMU
 noise, through the pelvis sensor's gyroscope and orientation as the server analyses a
 trial. The same figures: found, start / end errors, both within ``TOLERANCE_S``, false
@@ -262,8 +262,8 @@ def simulated(
     """Turns of simulated walks with realistic IMU noise against their exact truth: from the
     pelvis sensor, or with ``feet_only`` from the feet's heading (no pelvis sensor worn)."""
     from gaitdash.core.recording import Recording
-    from gaitdash.core.simulate import REALISTIC_IMU_NOISE, SimulationSettings, simulate_walk
     from gaitdash.core.turns import Turn, recording_turns, turns_overlap
+    from gaitdash.lab.simulate import REALISTIC_IMU_NOISE, SimulationSettings, simulate_walk
 
     truth = [Turn(t0, t0 + dur, ang) for t0, ang, dur in SIMULATED_TURNS]
 

@@ -15,7 +15,7 @@ import pytest
 import scipy.io
 from gaitdash.cli.validate import load_dfjimu_mat
 from gaitdash.core.errors import CoreError
-from gaitdash.core.validation import (
+from gaitdash.lab.validation import (
     DataFileError,
     dfjimu_validation,
     reference_glitches,

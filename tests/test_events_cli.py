@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from gaitdash.core.recording import Recording
 from gaitdash.core.rotations import body_angular_velocity, from_wxyz
-from gaitdash.core.simulate import simulate_walk
 from gaitdash.formats.recording_csv import write_recording
+from gaitdash.lab.simulate import simulate_walk
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,7 +1,7 @@
 """``strides.csv`` from ``gaitdash analyze`` and ``gaitdash events``, in a real subprocess.
 
 A simulated walk (orientations of all seven sensors) with foot gyroscope and accelerometer
-columns from the synthetic foot path (``core/footpath.py``) driven by the simulator's true
+columns from the synthetic foot path (``lab/footpath.py``) driven by the simulator's true
 events; the same walk without them (no file, one line saying why); and the gaitmap example's
 real foot IMUs written as a feet-only recording CSV, against motion capture.
 """
@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from gaitdash.core.footpath import synthetic_foot
 from gaitdash.core.recording import Recording
-from gaitdash.core.simulate import simulate_walk
 from gaitdash.formats.recording_csv import write_recording
 from gaitdash.formats.strides import STRIDE_COLUMNS
+from gaitdash.lab.footpath import synthetic_foot
+from gaitdash.lab.simulate import simulate_walk
 
 ROOT = Path(__file__).resolve().parents[1]
 LENGTH_M = 1.3

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from gaitdash.core import analysis as analysis_module
 from gaitdash.core.analysis import AnalysisSettings, analyze
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from gaitdash.core.calibration import calibrate
 from gaitdash.core.recording import Recording
 from gaitdash.core.rotations import axes, from_wxyz, to_wxyz
 from gaitdash.core.segments import SIDES, angle_columns, leg_sensors
-from gaitdash.core.simulate import body_orientations_from_angles, random_mountings
+from gaitdash.lab.simulate import body_orientations_from_angles, random_mountings
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -166,7 +166,7 @@ def test_random_mountings_and_poses_of_both_legs_give_the_true_angles(
 
 
 def test_analyze_reproduces_simulated_angles_exactly_without_noise():
-    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.lab.simulate import simulate_walk
 
     walk = simulate_walk(duration_s=20, noise_deg=0.0, seed=11)
     result = analyze(walk.recording())
@@ -175,7 +175,7 @@ def test_analyze_reproduces_simulated_angles_exactly_without_noise():
 
 
 def test_recording_with_one_leg_is_analysed_for_that_leg_only():
-    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.lab.simulate import simulate_walk
 
     walk = simulate_walk(duration_s=20, noise_deg=0.0, seed=2, sides=("left",))
     rec = walk.recording()

@@ -10,7 +10,7 @@ from gaitdash.core.calibration import (
 )
 from gaitdash.core.errors import CalibrationError
 from gaitdash.core.rotations import from_wxyz
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from scipy.spatial.transform import Rotation
 
 

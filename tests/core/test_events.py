@@ -9,7 +9,7 @@ from gaitdash.core.cycles import CycleSettings, mean_sd, normalise, segment_cycl
 from gaitdash.core.events import GaitEventDetector
 from gaitdash.core.parameters import symmetry_index_percent
 from gaitdash.core.recording import Recording
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 
 
 def _match(detected: np.ndarray, truth: np.ndarray, tol_s: float):

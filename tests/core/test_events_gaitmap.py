@@ -25,7 +25,7 @@ from gaitdash.core.foot import (
 )
 from gaitdash.core.recording import Recording
 from gaitdash.core.rotations import body_angular_velocity, from_wxyz
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from scipy.spatial.transform import Rotation
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -11,7 +11,7 @@ import pytest
 from gaitdash.core.analysis import AnalysisSettings, analyze
 from gaitdash.core.cycles import CycleSettings
 from gaitdash.core.events import GaitEventDetector
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 
 ROOT = Path(__file__).resolve().parents[2]
 TOL_S = 0.08

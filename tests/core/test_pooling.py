@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from gaitdash.core.analysis import analyze
 from gaitdash.core.pooling import cycle_records, pool_curves, pool_side, pooled_summary
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 
 
 def _cycles(rng, n, offset, stride_s):

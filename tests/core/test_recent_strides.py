@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gaitdash.core.footpath import synthetic_foot, synthetic_walk_events
 from gaitdash.core.recent_strides import last_strides
+from gaitdash.lab.footpath import synthetic_foot, synthetic_walk_events
 
 
 @pytest.mark.parametrize("length_m, stride_s", [(1.3, 1.1), (0.9, 1.3)])
@@ -37,7 +37,7 @@ def test_the_first_live_values_after_standing_are_the_strides_walked(speed_m_s):
     live value every 2 s from the start of walking agrees with the true speed of the strides
     it covers; the stride leaving the stance stood in is not one (its time holds the time
     stood), nor is a twitch of the standing foot."""
-    from gaitdash.core.simulate import SimulationSettings, simulate_walk
+    from gaitdash.lab.simulate import SimulationSettings, simulate_walk
 
     cfg = SimulationSettings(
         duration_s=20.0,

@@ -9,8 +9,8 @@ from gaitdash.core.analysis import AnalysisSettings, analyze
 from gaitdash.core.cycles import CycleSettings
 from gaitdash.core.parameters import TABLE6
 from gaitdash.core.recording import Recording
-from gaitdash.core.simulate import simulate_walk
 from gaitdash.core.summary import AnalysisSummary, MeanSD, SideSummary
+from gaitdash.lab.simulate import simulate_walk
 
 #: a summary as stored before the typed summary (cadence a bare number, no spatiotemporal map)
 OLD_STORED = {
@@ -142,7 +142,7 @@ def test_with_foot_imus_the_summary_has_the_whole_catalogue():
     events, 1.3 m strides): the stride parameters join the summary, with the right values."""
     from dataclasses import replace
 
-    from gaitdash.core.footpath import synthetic_foot
+    from gaitdash.lab.footpath import synthetic_foot
 
     walk = simulate_walk(duration_s=40, seed=3)
     gyro, acc = {}, {}

@@ -1,6 +1,6 @@
 """Foot trajectory and stride parameters (``core/trajectory.py``).
 
-Synthetic foot (``core/footpath.py``, analytic signals of a known path): noiseless stride
+Synthetic foot (``lab/footpath.py``, analytic signals of a known path): noiseless stride
 length within 1 cm, with gyro/acc noise and biases median |error| within 2 cm, any mounting
 and heading. Real data (skipped without ``../shared/data``): the gaitmap example against
 the motion-capture heel marker (median |error| <= 3 cm, |bias| <= 2 cm) and the OpenShoe
@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from gaitdash.core.errors import AnalysisError
-from gaitdash.core.footpath import synthetic_foot, synthetic_walk_events
 from gaitdash.core.rotations import quat_multiply
 from gaitdash.core.trajectory import (
     GRAVITY_M_S2,
@@ -25,6 +24,7 @@ from gaitdash.core.trajectory import (
     prefix_product,
     stride_parameters,
 )
+from gaitdash.lab.footpath import synthetic_foot, synthetic_walk_events
 from scipy.spatial.transform import Rotation
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -252,7 +252,7 @@ def test_stance_is_found_on_a_foot_flat_for_little_of_the_time():
     accelerates hard, so the median |acc| of all samples is ~1.2 m/s² above g; the first
     gravity guess comes from the slowest-turning samples and the stances are still found
     (the all-sample median found none). Truth: the simulator's positions."""
-    from gaitdash.core.simulate import simulate_walk, simulated_strides
+    from gaitdash.lab.simulate import simulate_walk, simulated_strides
 
     w = simulate_walk(duration_s=60, seed=0, preset="stiff_knee", noise_deg=0.0)
     assert np.median(np.linalg.norm(w.acc["left_foot"], axis=1)) > GRAVITY_M_S2 + 0.6

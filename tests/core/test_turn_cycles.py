@@ -9,9 +9,9 @@ from gaitdash.core.analysis import analyze, reanalyse_with_choice
 from gaitdash.core.cycles import CLINICIAN_REASON, TURN_REASON
 from gaitdash.core.recording import Recording
 from gaitdash.core.rotations import body_angular_velocity
-from gaitdash.core.simulate import heading_profile_deg, simulate_walk
 from gaitdash.core.summary import AnalysisSummary
 from gaitdash.formats.results import write_analysis
+from gaitdash.lab.simulate import heading_profile_deg, simulate_walk
 
 TURN = (20.0, 180.0, 2.5)
 

@@ -1,8 +1,8 @@
 """Fixtures for device tests (helpers in tests/helpers/devtest.py)."""
 
 import pytest
-from gaitdash.core.simulate import simulate_walk
 from gaitdash.formats.recording_csv import write_recording
+from gaitdash.lab.simulate import simulate_walk
 
 from tests.helpers.devtest import Sink
 

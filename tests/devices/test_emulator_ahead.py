@@ -5,8 +5,8 @@ writer that fell behind on a busy machine asks for many samples at once)."""
 import threading
 
 import numpy as np
-from gaitdash.core.simulate import GaitStream
 from gaitdash.devices.emulators import _Ahead
+from gaitdash.lab.simulate import GaitStream
 
 
 def test_samples_ahead_equal_the_stream_and_a_large_request_is_served():

@@ -397,8 +397,8 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     the trend; two sessions overlaid show the knee's loss of swing flexion as a negative
     change; on a trial's results the clinician leaves out two cycles and the curves and
     counts are recomputed from the rest."""
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     c = _api_admin(server)
     pid = c.post("/api/patients", json={"name": "Grace Hopper"}).json()["id"]

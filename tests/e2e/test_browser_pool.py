@@ -23,8 +23,8 @@ USER = ("pool-admin", "correct horse 18")
 
 @pytest.fixture(scope="module")
 def pool_visit(server, tmp_path_factory):
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.core.swaps import apply_swaps
+    from gaitdash.lab.simulate import simulate_walk
 
     from tests.e2e.test_browser import ADMIN
 

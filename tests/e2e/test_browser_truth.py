@@ -260,8 +260,8 @@ def test_decision_guards_and_a_second_tab(page, context, server):
 def test_import_a_recording_in_the_browser(page, server, tmp_path):
     """A recording CSV chosen or dropped on the session is stored as a trial; a file with only
     the calibration window is refused in words and nothing is stored."""
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     c = _client(server)
     _, sid = _session(c, "Import Test")

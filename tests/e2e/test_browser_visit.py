@@ -53,7 +53,7 @@ def _import(c, sid: int, path, recording) -> int:
 @pytest.fixture(scope="module")
 def visits(server, tmp_path_factory):
     """Patient, a normal visit of three walks (20 s, 30 s, 25 s) and a stiff-knee visit."""
-    from gaitdash.core.simulate import simulate_walk
+    from gaitdash.lab.simulate import simulate_walk
 
     tmp = tmp_path_factory.mktemp("visit")
     c = _client(server)

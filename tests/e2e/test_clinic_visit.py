@@ -168,8 +168,8 @@ def test_a_clinic_visit(page, server, artifacts, tmp_path):
         _walk(page, server, sid, WALK_S)
         _simulation(page)
         # --- one imported recording (its own calibration; barefoot, set after) -------------
-        from gaitdash.core.simulate import simulate_walk
         from gaitdash.formats.recording_csv import write_recording
+        from gaitdash.lab.simulate import simulate_walk
 
         csv = tmp_path / "imported-walk.csv"
         write_recording(csv, simulate_walk(duration_s=25.0, seed=41).recording())

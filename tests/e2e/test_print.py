@@ -32,8 +32,8 @@ def own_server(tmp_path):
 
 def _seed(server, tmp_path):
     import httpx
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     c = httpx.Client(base_url=server.url, timeout=60)
     c.post("/api/auth/setup", json={"username": ADMIN[0], "password": ADMIN[1]}).raise_for_status()

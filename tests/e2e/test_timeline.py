@@ -29,8 +29,8 @@ def _client(server) -> httpx.Client:
 def test_the_time_line_shows_a_turn_and_a_click_takes_a_turn_cycle_back_in(
     page, server, tmp_path, artifacts
 ):
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     c = _client(server)
     pid = c.post("/api/patients", json={"name": "Timeline Test"}).json()["id"]

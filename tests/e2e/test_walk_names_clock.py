@@ -31,8 +31,8 @@ def server(tmp_path_factory):
 @pytest.fixture(scope="module")
 def visit(server, tmp_path_factory):
     """A patient without a birth date, a closed session of two imported walks."""
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     tmp = tmp_path_factory.mktemp("names")
     c = own_admin(server, USER)

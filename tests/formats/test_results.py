@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from gaitdash.core import catalogue
 from gaitdash.core.analysis import analyze
-from gaitdash.core.simulate import simulate_walk
 from gaitdash.core.summary import AnalysisSummary
 from gaitdash.formats import results
 from gaitdash.formats.results import write_analysis
+from gaitdash.lab.simulate import simulate_walk
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import datetime as dt
 from dataclasses import dataclass
 
 import numpy as np
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services.store import SessionStore
 from gaitdash.storage import migrate
 from gaitdash.storage.db import make_engine, session_factory, sqlite_url, unit_of_work

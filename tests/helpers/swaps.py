@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from gaitdash.core.segments import leg_sensors
-from gaitdash.core.simulate import simulate_walk
 from gaitdash.core.swaps import apply_swaps
+from gaitdash.lab.simulate import simulate_walk
 
 #: name -> pairs of sensors whose samples are exchanged
 SWAPS: dict[str, tuple[tuple[str, str], ...]] = {}

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from gaitdash.core.analysis import AnalysisSettings, analyze
 from gaitdash.core.recording import Recording
-from gaitdash.core.simulate import simulate_walk
 from gaitdash.formats.c3dfile import trial_c3d
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services.reports.exports import (
     trial_export_c3d,
     trial_export_zip,

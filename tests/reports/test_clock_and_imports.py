@@ -67,8 +67,8 @@ def test_the_pdf_and_the_page_use_the_clinics_zone(tmp_path):
 
 
 def test_an_imported_recording_is_said_to_be_one(tmp_path):
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     c = _client(Settings(data_dir=tmp_path / "imp", time_zone="UTC"))
     try:

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 from gaitdash.core.analysis import analyze
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services import normative
 
 

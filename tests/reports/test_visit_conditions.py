@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gaitdash.core.pooling import DIFFERS_RATIO
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services import reports, visit
 from gaitdash.services.store import SessionStore
 from gaitdash.storage.db import unit_of_work

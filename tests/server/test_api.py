@@ -200,8 +200,8 @@ def test_no_secret_in_the_repo_and_a_private_key_file(client):
 def test_normative_bands_for_a_trial(tmp_path):
     """Bands chosen by the patient's age, 101 points, lower < upper; offset variant labelled."""
     import numpy as np
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as client:
         _normative_checks(client, tmp_path, np, simulate_walk, write_recording)
@@ -268,8 +268,8 @@ def test_patch_checks_like_create(client):
 
 
 def test_clinician_chooses_the_cycles(tmp_path):
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
         h = _admin(c)
@@ -314,8 +314,8 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
     """Two sessions: a normal walk, then a stiff-knee walk (two trials, one short). The trend
     lists every analysed trial oldest first with the analysis's own values; each session
     is one point, its pooled analysis, with its walks as dots."""
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
         h = _admin(c)
@@ -415,8 +415,8 @@ def test_parameter_catalogue_is_public_and_documented(client):
 def test_an_analysis_stored_before_the_typed_summary_still_loads(tmp_path):
     """An analysis row written with the old summary (cadence a bare number, no
     spatiotemporal map) is served in today's shape, and the trend reads it."""
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
     from gaitdash.storage.repositories import AnalysisRepo
 
     with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:

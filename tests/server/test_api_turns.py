@@ -7,8 +7,8 @@ from gaitdash.config import Settings
 
 
 def test_turn_cycles_are_a_choice(tmp_path):
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
         assert c.post("/api/auth/setup", json={"username": "a", "password": "correct horse"})

@@ -204,8 +204,8 @@ def test_the_cores_rejection_cannot_be_accepted(client):
 
 
 def test_a_file_with_only_the_calibration_window_is_refused(client, tmp_path):
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     c = client
     h = _admin(c)

@@ -9,7 +9,7 @@ import pytest
 from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import TrialRepo
 

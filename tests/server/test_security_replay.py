@@ -8,8 +8,8 @@ import pytest
 from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
-from gaitdash.core.simulate import simulate_walk
 from gaitdash.formats.recording_csv import write_recording
+from gaitdash.lab.simulate import simulate_walk
 
 SECRET = "TOPSECRET-signing-key-do-not-show"
 

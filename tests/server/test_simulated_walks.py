@@ -11,8 +11,8 @@ import time
 
 import httpx
 import pytest
-from gaitdash.core.simulate import gait_pattern, simulate_walk
 from gaitdash.formats.recording_csv import write_recording
+from gaitdash.lab.simulate import gait_pattern, simulate_walk
 
 from tests.helpers.sessions import accept_calibration
 from tests.server.test_e2e_server import Server, _login, _wait_state

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services.store import SessionStore
 from gaitdash.services.visit import pooled_visit
 from gaitdash.storage.db import unit_of_work

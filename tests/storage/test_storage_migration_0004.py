@@ -10,7 +10,7 @@ import sqlite3
 import numpy as np
 import pytest
 from gaitdash.core.analysis import analyze
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services.analysis import curves_payload
 from gaitdash.services.visit import pooled_visit
 from gaitdash.storage import migrate, sqlite_url

@@ -152,7 +152,7 @@ class SimulationIn(Strict):
     @field_validator("preset")
     @classmethod
     def _known_preset(cls, v: str | None) -> str | None:
-        from ..core.simulate import PRESETS
+        from ..lab.simulate import PRESETS
 
         if v is not None and v not in PRESETS:
             raise ValueError(f"unknown gait preset '{v}'; choose one of {', '.join(PRESETS)}")

@@ -118,7 +118,7 @@ def cmd_analyze(args) -> int:
 
 # --- simulate -------------------------------------------------------------------------------
 def _simulation_settings(args):
-    from ..core.simulate import SimulationSettings
+    from ..lab.simulate import SimulationSettings
 
     sides = {"both": ("right", "left"), "right": ("right",), "left": ("left",)}[args.sides]
     if args.duration_s <= args.standing_s:
@@ -140,8 +140,8 @@ def _simulation_settings(args):
 
 
 def cmd_simulate(args) -> int:
-    from ..core.simulate import simulate_walk
     from ..formats.recording_csv import write_recording
+    from ..lab.simulate import simulate_walk
 
     cfg = _simulation_settings(args)
     walk = simulate_walk(cfg)
@@ -189,7 +189,7 @@ def cmd_demo(args) -> int:
 
 # --- parser ---------------------------------------------------------------------------------
 def _add_simulation_options(p: argparse.ArgumentParser, duration: float) -> None:
-    from ..core.simulate import PRESETS
+    from ..lab.simulate import PRESETS
 
     p.add_argument("--duration-s", type=float, default=duration, help="length of the recording")
     p.add_argument("--sample-rate-hz", type=float, default=100.0)

@@ -1,12 +1,12 @@
 """``gaitdash validate-joint``: the paper's rigid two-segment joint experiment in simulation.
 
 Prints Tables 8 (RMSE), 9 (CCC) and 7 (test-retest ICC(A,1)) of the paper's Section 5.2 for
-the simulated rig with realistic sensor errors (``gaitdash.core.validation``), and with
+the simulated rig with realistic sensor errors (``gaitdash.lab.validation``), and with
 ``--out DIR`` writes ``rmse.csv``, ``ccc.csv``, ``icc.csv`` and ``tables.txt`` there.
 Undefined statistics are ``nan`` in the CSV files and ``-`` in the text.
 
 Also the reader of the dfjimu two-IMU recordings (:func:`load_dfjimu_mat`), the file side of
-``gaitdash.core.validation.two_imu_recording``.
+``gaitdash.lab.validation.two_imu_recording``.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ def load_dfjimu_mat(path):
     """
     import scipy.io
 
-    from ..core.validation import DataFileError, two_imu_recording
+    from ..lab.validation import DataFileError, two_imu_recording
 
     path = Path(path)
     with open(path, "rb") as fh:  # OSError (missing, unreadable) propagates as is
@@ -110,7 +110,7 @@ def _text_table(title: str, header: list[str], rows: list[list[str]], notes=()) 
 
 def _angle_rows(reps, values, extra, digits: int = 2) -> list[list[str]]:
     """Rows J x angle: per-posture values then extra columns (each a (4, 3) array)."""
-    from ..core.validation import ANGLES
+    from ..lab.validation import ANGLES
 
     rows = []
     for j, rep in enumerate(reps):
@@ -158,7 +158,7 @@ def render(v) -> str:
     if i is None:
         parts.append("Table 7 - test-retest ICC(A,1): needs --sessions 2 or more.")
     else:
-        from ..core.validation import ANGLES
+        from ..lab.validation import ANGLES
 
         rows = []
         for j, rep in enumerate(i.representations):
@@ -199,7 +199,7 @@ def _write_csv(path: Path, header: list[str], rows: list[list]) -> None:
 
 def write_tables(v, out: Path) -> dict[str, Path]:
     """Write rmse.csv, ccc.csv, icc.csv (when there are 2+ sessions) and tables.txt."""
-    from ..core.validation import ANGLES
+    from ..lab.validation import ANGLES
 
     out.mkdir(parents=True, exist_ok=True)
     files = {}
@@ -246,7 +246,7 @@ def write_tables(v, out: Path) -> dict[str, Path]:
 
 # --- command -------------------------------------------------------------------------------
 def cmd_validate_joint(args) -> int:
-    from ..core.validation import SensorErrorModel, validate_joint
+    from ..lab.validation import SensorErrorModel, validate_joint
 
     sessions = _whole(args.sessions, "--sessions", 1, MAX_SESSIONS)
     trials = _whole(args.trials, "--trials", 2, MAX_TRIALS)

@@ -56,7 +56,7 @@ Why this and not an RTS Kalman smoother with ZUPT (gaitmap ``RtsKalman``), in nu
   stances): 3.61 cm, -1.57 cm.
 - OpenShoe closed loop (not walking: a 0.3 m square traced twice, |acc| < 12 m/s²): end
   point 0.40 % of the 2.43 m travelled (linear in time 1.22 %, forward Kalman 1.77 %).
-- Synthetic foot (``core/footpath.py``), with 0.5 °/s gyroscope and 0.02 m/s²
+- Synthetic foot (``lab/footpath.py``), with 0.5 °/s gyroscope and 0.02 m/s²
   accelerometer noise and constant biases: median |error| 0.33 cm (noiseless: 0.19 cm).
 - ``a_ref``: gaitmap is insensitive to it up to 10 m/s² (1.11-1.13 cm) and worsens
   slowly above (1.38 cm at 20); the OpenShoe loop closes at 0.4-1.0 % for 0.5-4 m/s²

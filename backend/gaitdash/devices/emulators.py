@@ -8,7 +8,7 @@
   (the slave, or a stable symlink to it), the emulator writes to the master. Closing it is
   an unplug: the driver's next read fails as with a real USB receiver, and the link goes.
   A new PtyPair with the same ``link`` is a replug.
-* :class:`DeviceEmulator`: a thread that runs a :class:`~gaitdash.core.simulate.GaitStream`
+* :class:`DeviceEmulator`: a thread that runs a :class:`~gaitdash.lab.simulate.GaitStream`
   in real time and writes each sample's frames, per protocol (``serial-text``,
   ``xsens-mti``, ``witmotion``), with per-port device clocks (random offset, optional
   drift), and faults on demand: mute a sensor, unplug/replug a port, inject garbage.
@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.segments import SENSORS
-from ..core.simulate import GaitStream, take_samples
+from ..lab.simulate import GaitStream, take_samples
 from .decoders import (
     MID_MTDATA2,
     STANDARD_GRAVITY_M_S2,

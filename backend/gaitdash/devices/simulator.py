@@ -18,7 +18,7 @@ import numpy as np
 
 from ..core.errors import CoreError
 from ..core.segments import SENSORS
-from ..core.simulate import PRESETS, GaitStream
+from ..lab.simulate import PRESETS, GaitStream
 from .base import Device, DeviceConfigError, Option, SampleBatch, SensorStatus, join, log
 from .tracking import SensorTracker
 
@@ -134,7 +134,7 @@ class _TimedSource(Device):
 class SimulatorDevice(_TimedSource):
     """Seven simulated sensors (pelvis, both legs) in real time, standing until told to walk:
     orientation, gyroscope (rad/s) and accelerometer (m/s²) of every sensor
-    (:meth:`~gaitdash.core.simulate.GaitStream.next_imu`)."""
+    (:meth:`~gaitdash.lab.simulate.GaitStream.next_imu`)."""
 
     NAME = "simulator"
     supports_walking = True
@@ -227,7 +227,7 @@ class SimulatorDevice(_TimedSource):
         each keeping its mounting, as if put on so before the calibration). It takes effect
         once the walker stands still, for the whole walk. Returns the walk's settings with
         its true speed (m/s); DeviceConfigError in words for a bad value."""
-        from ..core.simulate import kinematic_stride_length_m
+        from ..lab.simulate import kinematic_stride_length_m
 
         o = self.options
         preset = preset or o["preset"]
@@ -261,7 +261,7 @@ class SimulatorDevice(_TimedSource):
                 self._stream.set_walk(**walk)
         length = kinematic_stride_length_m(preset, o["height_m"])
         if walking_speed_m_s is None:
-            from ..core.simulate import gait_pattern
+            from ..lab.simulate import gait_pattern
 
             walking_speed_m_s = length / (stride_time or gait_pattern(preset).stride_time_s)
         return {

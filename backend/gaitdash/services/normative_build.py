@@ -3,7 +3,7 @@
 ``python -m gaitdash.services.normative build [--data ../shared/data] [--out DIR] [--docs F]``
 
 - ``normative_schreiber2019.json``: 18 injury-free adults of Schreiber & Moissenet (2019),
-  ISB anatomical markers (c3d). Segment frames from the markers (:mod:`gaitdash.core.markers`,
+  ISB anatomical markers (c3d). Segment frames from the markers (:mod:`gaitdash.lab.markers`,
   hip joint centre by Harrington 2007), hip, knee and ankle angles in three planes with
   gaitdash's own joint-coordinate code (:func:`gaitdash.core.angles.leg_angles`), the standing
   frame and one cycle per side of a comfortable and a fast walk (force-plate events of the
@@ -38,9 +38,9 @@ from ..core.angles import leg_angles
 from ..core.calibration import calibrate
 from ..core.cycles import N_POINTS, normalise, segment_cycles
 from ..core.gps import GPS_MISSING, GPS_VARIABLES, gps, gvs, summary_stats
-from ..core.markers import HJC_CITATION, ISB_LABELS, segment_frames
 from ..core.parameters import table6
 from ..core.segments import JOINT_ANGLES, SIDES, leg_sensors
+from ..lab.markers import HJC_CITATION, ISB_LABELS, segment_frames
 
 ANGLES = tuple(f"{j}_{a}" for j, a in JOINT_ANGLES)
 SCHREIBER_SPEEDS = {"comfortable": "C4", "fast": "C5"}

@@ -119,8 +119,10 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .angles import knee_angles
-from .errors import CoreError
+from ..core.angles import knee_angles
+from ..core.errors import CoreError
+from ..core.rotations import from_wxyz, to_wxyz
+from ..core.stats import icc_a1, lins_ccc, lins_ccc_ci, rmse
 from .rig import (
     DEVICES,
     POSTURES_DEG,
@@ -132,8 +134,6 @@ from .rig import (
     rig_angles,
     rig_orientations,
 )
-from .rotations import from_wxyz, to_wxyz
-from .stats import icc_a1, lins_ccc, lins_ccc_ci, rmse
 
 __all__ = [
     "ANGLES",

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AnalysisError
+from ...core.errors import AnalysisError
 
 # --- typical curves (degrees at 0, 2, ..., 98 % of the gait cycle, heel strike at 0 %) ---
 _SCHWARTZ_FREE = {

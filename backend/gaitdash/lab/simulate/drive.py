@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import AnalysisError
+from ...core.errors import AnalysisError
 
 
 def _smoothstep(x: np.ndarray, order: int = 3) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from gaitdash.core.errors import AnalysisError
 from gaitdash.core.segments import SENSORS
-from gaitdash.core.simulate import PRESETS, gait_pattern, paper_mountings, simulate_walk
+from gaitdash.lab.simulate import PRESETS, gait_pattern, paper_mountings, simulate_walk
 from scipy.spatial.transform import Rotation
 
 
@@ -56,7 +56,7 @@ def test_paper_mountings_match_section_4_1():
     m = paper_mountings()
     E, N, U = np.eye(3)
     # sensor axes in the world at the calibration pose = body frame (Table 1) x mounting
-    from gaitdash.core.simulate import BODY_FROM_ANATOMICAL
+    from gaitdash.lab.simulate import BODY_FROM_ANATOMICAL
 
     def sensor_axes(sensor, segment):
         return (BODY_FROM_ANATOMICAL[segment] * m[sensor]).as_matrix()
@@ -131,7 +131,7 @@ def test_bad_settings_are_refused():
 def test_live_stream_is_continuous_and_true_to_its_angles():
     from gaitdash.core.angles import joint_angles
     from gaitdash.core.calibration import calibrate
-    from gaitdash.core.simulate import GaitStream
+    from gaitdash.lab.simulate import GaitStream
 
     g = GaitStream(sample_rate_hz=100, noise_deg=0.0, seed=4)
     chunks = []
@@ -154,7 +154,7 @@ def test_live_stream_is_continuous_and_true_to_its_angles():
 
 
 # --- forward-kinematic walk: gyroscope, accelerometer, positions, stride truth ----------------
-from gaitdash.core.simulate import (  # noqa: E402
+from gaitdash.lab.simulate import (  # noqa: E402
     REALISTIC_IMU_NOISE,
     GaitStream,
     body_dimensions,

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from gaitdash.core.rig import (
+from gaitdash.lab.rig import (
     POSTURES_DEG,
     REPRESENTATIONS,
     random_setup,
@@ -46,7 +46,7 @@ def test_sensor_errors_show_up_as_secondary_plane_errors():
 
 
 def test_holders_swap_from_trial_to_trial():
-    from gaitdash.core.rig import holder_arrangement, measured_representations
+    from gaitdash.lab.rig import holder_arrangement, measured_representations
 
     assert holder_arrangement(0) == {"imu3": "pos1", "imu4": "pos2"}
     assert holder_arrangement(1) == {"imu3": "pos2", "imu4": "pos1"}

@@ -12,7 +12,7 @@ POS-1, J4 = IMU 4 in POS-2, each against IMU 2.
 In the experiment (Section 3.3) IMUs 3 and 4 swap holders from trial to trial, so a trial
 measures two of the four representations: :func:`holder_arrangement` gives which, and
 :func:`rig_angles` can be limited to them. The simulated experiment with sensor errors and
-its statistics (Tables 7-9) are in :mod:`gaitdash.core.validation`.
+its statistics (Tables 7-9) are in :mod:`gaitdash.lab.validation`.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .angles import knee_angles
-from .calibration import ROT_THIGH, pelvis_gravity_correction
-from .rotations import axis_angle
+from ..core.angles import knee_angles
+from ..core.calibration import ROT_THIGH, pelvis_gravity_correction
+from ..core.rotations import axis_angle
 
 POSTURES_DEG = np.array([80, 60, 40, 20, 0, -20, -40, -60, -80], dtype=float)
 REPRESENTATIONS = {

@@ -11,10 +11,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import AnalysisError
-from ..recording import Recording
-from ..rotations import axis_angle, to_wxyz
-from ..segments import SIDES
+from ...core.errors import AnalysisError
+from ...core.recording import Recording
+from ...core.rotations import axis_angle, to_wxyz
+from ...core.segments import SIDES
 from .body import BodyDimensions, body_dimensions
 from .drive import _envelope, _half_steps, _heading, _stride_phase
 from .imu import _imu
@@ -208,7 +208,7 @@ def simulated_strides(walk: SimulatedWalk, side: str, settings=None):
     strides of the truth (``walk.strides[side]``, true heel strikes and toe offs):
     :func:`~gaitdash.core.trajectory.foot_trajectory` on the foot's gyro and acc, then
     :func:`~gaitdash.core.trajectory.stride_parameters`. Compare with ``walk.strides``."""
-    from ..trajectory import foot_trajectory, stride_parameters
+    from ...core.trajectory import foot_trajectory, stride_parameters
 
     s, t = f"{side}_foot", walk.time_s
     tr = foot_trajectory(t, walk.gyro[s], walk.acc[s], walk.quaternions[s], settings)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .rotations import to_wxyz
+from ..core.rotations import to_wxyz
 
 GRAVITY_M_S2 = 9.81
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from gaitdash.core.calibration import calibrate
 from gaitdash.core.errors import AnalysisError
-from gaitdash.core.simulate import GaitStream, gait_pattern, join_chunks, kinematic_stride_length_m
+from gaitdash.lab.simulate import GaitStream, gait_pattern, join_chunks, kinematic_stride_length_m
 from scipy.spatial.transform import Rotation
 
 RATE = 100.0

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..rotations import from_wxyz, quat_multiply, to_wxyz
-from ..segments import PELVIS, angle_columns, leg_sensors
+from ...core.rotations import from_wxyz, quat_multiply, to_wxyz
+from ...core.segments import PELVIS, angle_columns, leg_sensors
 from .body import BODY_FROM_ANATOMICAL, BodyDimensions, _segment
 from .motion import _drive_pelvis, _motion, _Support
 from .patterns import GaitPattern

@@ -3,11 +3,11 @@ joint angles through the project's own joint-coordinate code."""
 
 import numpy as np
 import pytest
-from gaitdash.core import markers as mk
 from gaitdash.core.angles import leg_angles
 from gaitdash.core.errors import AnalysisError
 from gaitdash.core.segments import SIDES, angle_columns, leg_sensors
-from gaitdash.core.simulate import body_orientations_from_angles
+from gaitdash.lab import markers as mk
+from gaitdash.lab.simulate import body_orientations_from_angles
 from scipy.spatial.transform import Rotation
 
 RNG = np.random.default_rng(7)

@@ -1,7 +1,7 @@
 """The simulator in real time: :class:`GaitStream`, chunk by chunk, and its chunks.
 
 The engine of the live ``simulator`` device: the same forward kinematics as
-:func:`~gaitdash.core.simulate.simulate_walk`, its state carried from chunk to chunk.
+:func:`~gaitdash.lab.simulate.simulate_walk`, its state carried from chunk to chunk.
 :class:`ImuChunk` holds one chunk; :func:`slice_chunk`, :func:`take_samples` and
 :func:`join_chunks` cut and join them.
 """
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import AnalysisError
-from ..rotations import axis_angle, to_wxyz
-from ..segments import PELVIS, SIDES, angle_columns, leg_sensors
+from ...core.errors import AnalysisError
+from ...core.rotations import axis_angle, to_wxyz
+from ...core.segments import PELVIS, SIDES, angle_columns, leg_sensors
 from .body import body_dimensions
 from .drive import _half_steps, _heading, _hermite_phase, _smoothstep
 from .imu import _Imu, _imu

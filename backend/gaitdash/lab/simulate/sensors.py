@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import AnalysisError
-from ..rotations import axis_angle
-from ..segments import PELVIS, SIDES, leg_sensors
+from ...core.errors import AnalysisError
+from ...core.rotations import axis_angle
+from ...core.segments import PELVIS, SIDES, leg_sensors
 
 
 # --- mountings ------------------------------------------------------------------------------

@@ -10,9 +10,9 @@ import sys
 
 import numpy as np
 import pytest
-from gaitdash.core import validation as V
-from gaitdash.core.rig import POSTURES_DEG, REPRESENTATIONS, random_setup
 from gaitdash.core.stats import icc_a1, lins_ccc, lins_ccc_ci, rmse
+from gaitdash.lab import validation as V
+from gaitdash.lab.rig import POSTURES_DEG, REPRESENTATIONS, random_setup
 from scipy.spatial.transform import Rotation
 
 REPS = tuple(REPRESENTATIONS)

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..rotations import axis_angle
-from ..segments import SIDES, angle_columns
+from ...core.rotations import axis_angle
+from ...core.segments import SIDES, angle_columns
 from .body import BodyDimensions, anatomical_frames_from_angles, chain_points
 from .drive import _smoothstep
 from .patterns import _N_HARMONICS, GaitPattern

@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .errors import AnalysisError
+from ..core.errors import AnalysisError
 
 #: Harrington et al. 2007 (J Biomech 40:595-602), PW/PD form: coefficients and intercepts, mm
 HARRINGTON_2007 = {"x": (-0.24, -9.9), "y": (-0.30, -10.9), "z": (0.33, 7.3)}

@@ -18,58 +18,35 @@ The modules, each importing only those above it:
 - :mod:`.walk`: :func:`simulate_walk`, :class:`SimulationSettings`, :class:`SimulatedWalk`;
 - :mod:`.stream`: :class:`GaitStream` (the live simulator), :class:`ImuChunk` and helpers.
 
-Import from here (``from gaitdash.core.simulate import simulate_walk``): every public name
-of the modules is re-exported.
+Import from here (``from gaitdash.lab.simulate import simulate_walk``): the package root
+lists what the package's users import (the server's simulator device, the commands, the
+tests and benches); everything else is imported from its module
+(``from gaitdash.lab.simulate.stream import ImuChunk``).
 """
 
-from .body import (
-    BODY_FROM_ANATOMICAL,
-    WINTER_LENGTH_FRACTIONS,
-    BodyDimensions,
-    anatomical_frames_from_angles,
-    body_dimensions,
-    body_orientations_from_angles,
-    chain_points,
-    joint_rotation,
-)
+from .body import BODY_FROM_ANATOMICAL, body_dimensions, body_orientations_from_angles
 from .drive import heading_profile_deg
-from .imu import GRAVITY_M_S2
-from .motion import FLAT_FOOT_AMPLITUDE, FOOT_FLAT_PHASES
-from .patterns import NORMAL_TOE_OFF, PRESETS, GaitPattern, gait_pattern
+from .patterns import PRESETS, gait_pattern
 from .sensors import REALISTIC_IMU_NOISE, paper_mountings, random_mountings
-from .stream import GaitStream, ImuChunk, join_chunks, slice_chunk, take_samples
-from .truth import kinematic_stride_length_m, stride_truth
-from .walk import SimulatedWalk, SimulationSettings, simulate_walk, simulated_strides
+from .stream import GaitStream, join_chunks, take_samples
+from .truth import kinematic_stride_length_m
+from .walk import SimulationSettings, simulate_walk, simulated_strides
 
 __all__ = [
     "BODY_FROM_ANATOMICAL",
-    "FLAT_FOOT_AMPLITUDE",
-    "FOOT_FLAT_PHASES",
-    "GRAVITY_M_S2",
-    "NORMAL_TOE_OFF",
     "PRESETS",
     "REALISTIC_IMU_NOISE",
-    "WINTER_LENGTH_FRACTIONS",
-    "BodyDimensions",
-    "GaitPattern",
     "GaitStream",
-    "ImuChunk",
-    "SimulatedWalk",
     "SimulationSettings",
-    "anatomical_frames_from_angles",
     "body_dimensions",
     "body_orientations_from_angles",
-    "chain_points",
     "gait_pattern",
     "heading_profile_deg",
     "join_chunks",
-    "joint_rotation",
     "kinematic_stride_length_m",
     "paper_mountings",
     "random_mountings",
     "simulate_walk",
     "simulated_strides",
-    "slice_chunk",
-    "stride_truth",
     "take_samples",
 ]

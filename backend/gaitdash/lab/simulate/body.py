@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..errors import AnalysisError
-from ..segments import PELVIS, SIDES, angle_columns, leg_sensors
+from ...core.errors import AnalysisError
+from ...core.segments import PELVIS, SIDES, angle_columns, leg_sensors
 
 # --- anatomical <-> body frames -------------------------------------------------------------
 # Columns: the anatomical axes (E right, N anterior, U up, at the calibration pose) in each
