@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from gaitdash.core.recent_strides import last_strides
 from gaitdash.core.segments import SENSORS
 from gaitdash.devices.base import SampleBatch
-from gaitdash.devices.timeline import Aligner
+from gaitdash.devices.clock_align import Aligner
 from gaitdash.lab.simulate import GaitStream
 from gaitdash.storage.arrays import to_blob
 

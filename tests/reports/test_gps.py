@@ -5,8 +5,8 @@ import math
 
 import pytest
 from gaitdash.core.analysis import analyze
-from gaitdash.core.gps import GPS_VARIABLES
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.core.gait_profile import GPS_VARIABLES
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services import normative, reports
 from gaitdash.services.analysis import curves_payload
 from gaitdash.services.reports.gps_blocks import gps_change

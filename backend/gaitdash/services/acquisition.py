@@ -43,7 +43,7 @@ from ..core.recent_strides import last_strides
 from ..core.segments import analysable_sides
 from ..core.swaps import detect_swaps_calibrated
 from ..devices.base import DeviceError, SampleBatch
-from ..devices.timeline import Aligner
+from ..devices.clock_align import Aligner
 from . import live
 from .errors import Conflict, InvalidInput, StorageUnavailable
 from .hub import Hub

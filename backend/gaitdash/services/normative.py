@@ -742,8 +742,8 @@ def gait_profile(ref: Reference, curves: dict) -> dict:
 
 
 def gait_profile_scores(patient: dict, reference_means: dict) -> dict:
-    """:func:`gaitdash.core.gps.profile`, rounded and NaN-free (JSON-ready)."""
-    from ..core.gps import GPS_MISSING, profile
+    """:func:`gaitdash.core.gait_profile.profile`, rounded and NaN-free (JSON-ready)."""
+    from ..core.gait_profile import GPS_MISSING, profile
 
     res = profile(patient, reference_means)
 

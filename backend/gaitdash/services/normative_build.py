@@ -37,7 +37,7 @@ from scipy.spatial.transform import Rotation
 from ..core.angles import leg_angles
 from ..core.calibration import calibrate
 from ..core.cycles import N_POINTS, normalise, segment_cycles
-from ..core.gps import GPS_MISSING, GPS_VARIABLES, gps, gvs, summary_stats
+from ..core.gait_profile import GPS_MISSING, GPS_VARIABLES, gps, gvs, summary_stats
 from ..core.parameters import table6
 from ..core.segments import JOINT_ANGLES, SIDES, leg_sensors
 from ..lab.markers import HJC_CITATION, ISB_LABELS, segment_frames

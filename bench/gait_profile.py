@@ -1,6 +1,6 @@
 """Gait Profile Score of the simulator's presets against the default adult band.
 
-``.venv/bin/python bench/gps.py [--seed 0] [--duration 60]``: for the presets normal,
+``.venv/bin/python bench/gait_profile.py [--seed 0] [--duration 60]``: for the presets normal,
 stiff_knee and crouch, the GVS per variable and side, GPS per side and overall, against
 Schreiber 2019 comfortable (referenced to standing, the adult default) and its absolute
 counterpart; then the reference subjects' own leave-one-out GVS and GPS.
@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 
 from gaitdash.core.analysis import analyze
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services import normative
 from gaitdash.services.analysis import curves_payload
 

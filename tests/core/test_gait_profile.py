@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from gaitdash.core import gps
+from gaitdash.core import gait_profile as gps
 
 
 def test_gvs_is_the_rms_of_the_difference_over_the_points():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from gaitdash.devices.base import SampleBatch
-from gaitdash.devices.timeline import Aligner, slerp
+from gaitdash.devices.clock_align import Aligner, slerp
 from scipy.spatial.transform import Rotation
 
 RATE = 100.0
