@@ -35,8 +35,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repo root, for tests.helpers
-from tests.helpers.browser import CHROMIUM, CHROMIUM_ARGS, PLOTLY_PATH, Server, plotly_js
+from gaitdash.testing.browser import CHROMIUM, CHROMIUM_ARGS, PLOTLY_PATH, Server, plotly_js
 
 
 def cpu_seconds(pid: int) -> float:

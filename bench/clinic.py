@@ -29,9 +29,9 @@ import numpy as np
 import websockets
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from live import cpu_seconds, free_port, start_server
-
-from tests.helpers.sessions import accept_calibration
+from gaitdash.testing.procs import free_port
+from gaitdash.testing.sessions import accept_calibration
+from live import cpu_seconds, start_server
 
 
 async def viewer(url: str, stop: asyncio.Event, out: list) -> None:

@@ -19,7 +19,6 @@ import argparse
 import asyncio
 import json
 import os
-import socket
 import subprocess
 import sys
 import tempfile
@@ -29,18 +28,10 @@ from pathlib import Path
 import httpx
 import numpy as np
 import websockets
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # the repo root, for tests.helpers
-from tests.helpers.sessions import accept_calibration  # noqa: E402
+from gaitdash.testing.procs import free_port
+from gaitdash.testing.sessions import accept_calibration
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def cpu_seconds(pid: int) -> float:

@@ -10,15 +10,12 @@ from __future__ import annotations
 
 import argparse
 import collections
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import httpx
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from tests.server.sechelp import Server
+from gaitdash.testing.procs import Server
 
 
 def rss_mb(pid: int) -> float:
@@ -34,7 +31,7 @@ def main() -> int:
     ap.add_argument("--name-bytes", type=int, default=1_000_000)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
-        srv = Server(Path(d) / "data").start()
+        srv = Server(Path(d) / "data").start(timeout=60)
         try:
             pid = srv.proc.pid
             c = httpx.Client(base_url=srv.url, timeout=30)

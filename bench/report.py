@@ -20,7 +20,6 @@ report (analysis + PDF) < 2 s.
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 import tracemalloc
@@ -29,10 +28,8 @@ from pathlib import Path
 from gaitdash.services import reports, visit
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.models import AnalysisCycle
+from gaitdash.testing.reportdata import visit as build_visit
 from sqlalchemy import delete
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repo root, for tests.helpers
-from tests.helpers.reportdata import visit as build_visit
 
 PRESETS = ("normal", "normal", "stiff_knee", "normal", "crouch", "normal")
 

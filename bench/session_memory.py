@@ -20,10 +20,9 @@ import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from gaitdash.services.capacity import cores, default_max_live_sessions, memory_bytes
-from live import free_port, start_server
-
-from tests.helpers.procs import new_session_process, session_processes
-from tests.helpers.sessions import accept_calibration
+from gaitdash.testing.procs import free_port, new_session_process, session_processes
+from gaitdash.testing.sessions import accept_calibration
+from live import start_server
 
 MB = 1024 * 1024
 

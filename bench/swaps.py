@@ -3,7 +3,7 @@
     .venv/bin/python bench/swaps.py [--seeds 50] [--duration 20] [--presets normal,crouch]
 
 For every simulator preset and seed: the walk as recorded (a finding is a false alarm) and
-every swap of ``tests/helpers/swaps.py`` (detected = the finding names exactly that swap).
+every swap of ``gaitdash.lab.swaps`` (detected = the finding names exactly that swap).
 Half of the seeds add a slow heading drift (3°/min per sensor) and a different stride time.
 Prints counts per preset and swap, the worst false-alarm margin, and the time per check.
 """
@@ -11,15 +11,10 @@ Prints counts per preset and swap, the worst false-alarm margin, and the time pe
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gaitdash.core.swaps import detect_swaps
-
-from tests.helpers.swaps import PRESETS, SWAPS, same_pairs, swapped, walk
+from gaitdash.lab.swaps import PRESETS, SWAPS, same_pairs, swapped, walk
 
 
 def main() -> None:

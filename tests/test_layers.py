@@ -1,9 +1,13 @@
 """The package's layers, from the imports of its modules (parsed, not run): the method
-(``gaitdash.core``) never imports the lab (``gaitdash.lab``) or any layer above it, and the
-lab imports only the method and itself. Both may import ``gaitdash.errors``, the base of every
-error class, which imports nothing of ours."""
+(``gaitdash.core``) never imports the lab (``gaitdash.lab``) or any layer above it, the lab
+imports only the method and itself, and nothing of the package imports the test harness
+(``gaitdash.testing``), which imports no test runner or browser when it is imported. Core
+and lab may import ``gaitdash.errors``, the base of every error class, which imports nothing
+of ours."""
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import gaitdash
@@ -62,3 +66,28 @@ def test_lab_imports_only_core_and_lab(path):
         assert mod == BASE or mod.startswith(("gaitdash.core", "gaitdash.lab")), (
             f"{path.relative_to(PKG)} imports {mod}"
         )
+
+
+@pytest.mark.parametrize(
+    "path",
+    [p for p in sorted(PKG.rglob("*.py")) if p.relative_to(PKG).parts[0] != "testing"],
+    ids=lambda p: str(p.relative_to(PKG)),
+)
+def test_nothing_of_the_package_imports_the_test_harness(path):
+    for mod in _gaitdash_imports(path):
+        assert not mod.startswith("gaitdash.testing"), f"{path.relative_to(PKG)} imports {mod}"
+
+
+def test_the_harness_imports_no_test_runner_and_the_package_none_of_it():
+    """In a fresh interpreter: ``import gaitdash`` loads neither the lab nor the harness, and
+    importing every harness module loads neither pytest nor Playwright."""
+    harness = [f"gaitdash.testing.{p.stem}" for p in sorted((PKG / "testing").glob("[!_]*.py"))]
+    code = (
+        "import sys, importlib, gaitdash\n"
+        "up = ('gaitdash.lab', 'gaitdash.testing')\n"
+        "assert not [m for m in sys.modules if m.startswith(up)]\n"
+        f"for m in {harness!r}: importlib.import_module(m)\n"
+        "print(sorted(m for m in ('pytest', 'playwright', '_pytest') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert len(harness) >= 4 and out.stdout.strip() == "[]"

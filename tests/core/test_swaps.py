@@ -17,8 +17,7 @@ from gaitdash.core.swaps import (
     normalise_pairs,
     swap_mapping,
 )
-
-from tests.helpers.swaps import PRESETS, SWAPS, same_pairs, swapped, walk
+from gaitdash.lab.swaps import PRESETS, SWAPS, same_pairs, swapped, walk
 
 #: seeds per preset of the false-alarm test; GAITDASH_SWAP_SEEDS=50 (or bench/swaps.py) for all
 N_SEEDS = int(os.environ.get("GAITDASH_SWAP_SEEDS", "6"))

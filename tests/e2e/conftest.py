@@ -19,8 +19,9 @@ import time
 from pathlib import Path
 
 import pytest
+from gaitdash.testing.browser import CHROMIUM, CHROMIUM_ARGS, PLOTLY_PATH, Server, plotly_js
 
-from tests.helpers.browser import CHROMIUM, CHROMIUM_ARGS, PLOTLY_PATH, PageWatch, Server, plotly_js
+from tests.helpers.browser import PageWatch
 
 
 def pytest_configure(config):

@@ -14,8 +14,7 @@ import re
 import time
 
 import pytest
-
-from tests.helpers.browser import Server
+from gaitdash.testing.browser import Server
 
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect

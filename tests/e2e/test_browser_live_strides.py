@@ -6,15 +6,14 @@ from __future__ import annotations
 import re
 
 import pytest
+from gaitdash.testing.browser import Server
 
 from tests.e2e.test_browser import _api_admin, shot
 from tests.e2e.test_browser_swaps import _login
-from tests.helpers.browser import Server
 
 pytest.importorskip("playwright.sync_api")
+from gaitdash.testing.sessions import accept_calibration
 from playwright.sync_api import expect
-
-from tests.helpers.sessions import accept_calibration
 
 pytestmark = pytest.mark.e2e
 

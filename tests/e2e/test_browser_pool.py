@@ -8,8 +8,9 @@ from __future__ import annotations
 import re
 
 import pytest
+from gaitdash.testing.sessions import own_admin
 
-from tests.helpers.browser import login, own_admin
+from tests.helpers.browser import login
 
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
@@ -126,7 +127,7 @@ def test_panel_marks_confirm_and_conditions(page, server, pool_visit, artifacts)
 
 
 def test_record_page_starts_a_walk_with_its_condition(page, server, pool_visit, artifacts):
-    from tests.helpers.sessions import accept_calibration
+    from gaitdash.testing.sessions import accept_calibration
 
     c = pool_visit[0]
     pid = c.post("/api/patients", json={"name": "Rita Record"}).json()["id"]

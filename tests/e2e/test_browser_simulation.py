@@ -11,9 +11,8 @@ from tests.e2e.test_browser import _api_admin, shot
 from tests.e2e.test_browser_swaps import _login
 
 pytest.importorskip("playwright.sync_api")
+from gaitdash.testing.sessions import accept_calibration
 from playwright.sync_api import expect
-
-from tests.helpers.sessions import accept_calibration
 
 pytestmark = pytest.mark.e2e
 

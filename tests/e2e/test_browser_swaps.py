@@ -4,14 +4,13 @@ the results page names the swap, and one click swaps and recomputes."""
 from __future__ import annotations
 
 import pytest
+from gaitdash.testing.browser import Server
 
 from tests.e2e.test_browser import ADMIN, _api_admin, shot
-from tests.helpers.browser import Server
 
 pytest.importorskip("playwright.sync_api")
+from gaitdash.testing.sessions import accept_calibration
 from playwright.sync_api import expect
-
-from tests.helpers.sessions import accept_calibration
 
 pytestmark = pytest.mark.e2e
 

@@ -12,10 +12,10 @@ import httpx
 import pytest
 
 pytest.importorskip("playwright.sync_api")
+from gaitdash.testing.sessions import accept_calibration, own_admin
 from playwright.sync_api import expect
 
-from tests.helpers.browser import login, own_admin
-from tests.helpers.sessions import accept_calibration
+from tests.helpers.browser import login
 
 pytestmark = pytest.mark.e2e
 

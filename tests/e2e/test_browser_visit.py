@@ -21,8 +21,9 @@ import re
 import httpx
 import numpy as np
 import pytest
+from gaitdash.testing.sessions import own_admin
 
-from tests.helpers.browser import login, own_admin
+from tests.helpers.browser import login
 
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect

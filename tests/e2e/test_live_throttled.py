@@ -25,10 +25,11 @@ import httpx
 import pytest
 
 pytest.importorskip("playwright.sync_api")
+from gaitdash.testing.browser import PLOTLY_PATH, Server, plotly_js
+from gaitdash.testing.sessions import accept_calibration, own_admin
 from playwright.sync_api import expect
 
-from tests.helpers.browser import PLOTLY_PATH, PageWatch, Server, login, own_admin, plotly_js
-from tests.helpers.sessions import accept_calibration
+from tests.helpers.browser import PageWatch, login
 
 pytestmark = pytest.mark.e2e
 

@@ -10,8 +10,7 @@ import shutil
 import subprocess
 
 import pytest
-
-from tests.helpers.browser import Server
+from gaitdash.testing.browser import Server
 
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect

@@ -10,9 +10,10 @@ import httpx
 import pytest
 
 pytest.importorskip("playwright.sync_api")
+from gaitdash.testing.sessions import own_admin
 from playwright.sync_api import expect
 
-from tests.helpers.browser import login, own_admin
+from tests.helpers.browser import login
 
 pytestmark = pytest.mark.e2e
 

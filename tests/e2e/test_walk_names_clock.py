@@ -7,8 +7,10 @@ with the "age unknown" note."""
 from __future__ import annotations
 
 import pytest
+from gaitdash.testing.browser import Server
+from gaitdash.testing.sessions import own_admin
 
-from tests.helpers.browser import Server, login, own_admin
+from tests.helpers.browser import login
 
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect

@@ -1,13 +1,16 @@
-"""Helpers shared by the tests and the benches, imported as ``tests.helpers.<module>``.
+"""Helpers shared by the tests, imported as ``tests.helpers.<module>``; the benches never
+import them. What tests and benches share is in the package: the real-server harness in
+:mod:`gaitdash.testing` (server process, logging in, accepting a calibration, Chromium, the
+report tests' database) and the science-side helpers in :mod:`gaitdash.lab` (the simulator,
+named sensor swaps).
 
 ``tests`` is a package (every test folder has an ``__init__.py``), so pytest's default
-``prepend`` import mode puts the repository root on ``sys.path``; the benches insert it
-themselves.
+``prepend`` import mode puts the repository root on ``sys.path``.
 
 * ``asynchelp``: run a coroutine on a thread of its own;
-* ``browser``: a ``gaitdash serve`` subprocess and the Chromium set-up of the browser tests;
+* ``browser``: a Playwright page's errors, logging in through the page's form;
+* ``cpuload``: busy processes for the tests under CPU load;
 * ``devtest``: a thread-safe sink for device callbacks, waiting with a deadline;
-* ``reportdata``: a migrated database with a patient, sessions and analysed trials;
-* ``sessions``: accept a live session's calibration as the clinician does;
+* ``engine``: a session engine's database, calibration and spy;
 * ``storage_samples``: deterministic sample chunks for the storage tests.
 """

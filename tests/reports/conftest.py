@@ -1,8 +1,7 @@
 """Fixtures for the report tests."""
 
 import pytest
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 
 @pytest.fixture(scope="module")

@@ -12,8 +12,7 @@ import pypdf
 import pytest
 from gaitdash.services import normative, reports
 from gaitdash.services.reports.data import trial_normative_payload
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 #: the session date of ``build`` (reportdata): 2026-01-10
 VISIT = dt.date(2026, 1, 10)

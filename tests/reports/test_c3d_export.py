@@ -23,8 +23,7 @@ from gaitdash.formats.c3dfile import (
 from gaitdash.formats.exports import read_mot
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 pytest.importorskip("c3d")
 

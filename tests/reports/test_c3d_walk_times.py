@@ -25,8 +25,7 @@ from gaitdash.services.reports.exports import (
 )
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import TrialRepo
-
-from tests.helpers.reportdata import _calibration, _rows, build, new_session
+from gaitdash.testing.reportdata import build, new_session, sample_rows, store_calibration
 
 ezc3d = pytest.importorskip("ezc3d")
 
@@ -144,14 +143,14 @@ def _stored_walk(tmp_path, gap_s: float):
     rec = walk.recording()
     t = rec.time_s
     with unit_of_work(b.factory) as s:
-        cal = _calibration(s, sid, rec)
+        cal = store_calibration(s, sid, rec)
         tr = TrialRepo(s).create(
             sid, sensors=list(rec.sensors), sample_rate_hz=100.0, calibration_id=cal
         )
         for seq, c in enumerate(np.arange(5.0, 5.0 + WALK_S, 1.0)):
             m = (t > c) & (t <= c + 1.0)
             m &= ~((t > 5.0 + DROPOUT[0]) & (t < 5.0 + DROPOUT[1]))
-            TrialRepo(s).append_chunk(tr.id, seq, t[m] + gap_s, *_rows(rec, m))
+            TrialRepo(s).append_chunk(tr.id, seq, t[m] + gap_s, *sample_rows(rec, m))
         TrialRepo(s).stop(tr.id)
         tid = tr.id
     return b, tid, walk

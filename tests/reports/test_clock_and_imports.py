@@ -13,8 +13,7 @@ from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.services.reports.layout import clock_text
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 USER = {"username": "admin", "password": "long password"}
 

@@ -59,8 +59,7 @@ def test_api_normative_has_the_gps_standing_and_absolute(tmp_path):
     from fastapi.testclient import TestClient
     from gaitdash.api.app import create_app
     from gaitdash.config import Settings
-
-    from tests.helpers.reportdata import build
+    from gaitdash.testing.reportdata import build
 
     d = tmp_path / "d"
     with TestClient(create_app(Settings(data_dir=d))) as c:

@@ -187,8 +187,7 @@ def test_api_reports_the_adult_band_and_its_metadata(tmp_path):
     from fastapi.testclient import TestClient
     from gaitdash.api.app import create_app
     from gaitdash.config import Settings
-
-    from tests.helpers.reportdata import build
+    from gaitdash.testing.reportdata import build
 
     d = tmp_path / "d"
     with TestClient(create_app(Settings(data_dir=d))) as c:
@@ -216,8 +215,7 @@ def test_api_reports_the_adult_band_and_its_metadata(tmp_path):
 
 def test_cli_report_takes_a_reference(tmp_path, capsys):
     from gaitdash.cli import main
-
-    from tests.helpers.reportdata import build
+    from gaitdash.testing.reportdata import build
 
     b = build(tmp_path / "d", sessions=1, trial_s=20.0)
     out = tmp_path / "r.pdf"

@@ -8,8 +8,8 @@ import pytest
 from gaitdash.services import reports
 from gaitdash.services.errors import Conflict
 from gaitdash.services.reports.findings import swap_lines, turn_lines
+from gaitdash.testing.reportdata import add_session, build
 
-from tests.helpers.reportdata import add_session, build
 from tests.reports.test_reports import pdftotext
 
 needs_poppler = pytest.mark.skipif(not shutil.which("pdftotext"), reason="poppler not installed")

@@ -12,8 +12,7 @@ import pytest
 from gaitdash.formats.exports import dated_filename
 from gaitdash.services import reports
 from gaitdash.services.reports import layout
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 POPPLER = all(shutil.which(t) for t in ("pdftotext", "pdftoppm"))
 needs_poppler = pytest.mark.skipif(not POPPLER, reason="poppler-utils not installed")

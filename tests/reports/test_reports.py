@@ -24,8 +24,7 @@ from gaitdash.services.reports import layout
 from gaitdash.services.reports.compare_report import COMPARED
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
-
-from tests.helpers.reportdata import build, stored_recording
+from gaitdash.testing.reportdata import build, stored_recording
 
 POPPLER = all(shutil.which(t) for t in ("pdftotext", "pdfinfo", "pdftoppm"))
 needs_poppler = pytest.mark.skipif(not POPPLER, reason="poppler-utils not installed")

@@ -14,9 +14,9 @@ from gaitdash.services import reports, visit
 from gaitdash.services.store import SessionStore
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo
+from gaitdash.testing import reportdata
 
 from tests.core.test_events import _table6_reference
-from tests.helpers import reportdata
 
 from .test_reports import needs_poppler, pdftotext
 

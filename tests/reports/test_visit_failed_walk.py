@@ -9,8 +9,7 @@ import numpy as np
 from gaitdash.services.visit import pooled_visit
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import TrialRepo
-
-from tests.helpers.reportdata import visit
+from gaitdash.testing.reportdata import visit
 
 
 def test_a_walk_that_cannot_be_analysed_says_why_once(tmp_path, caplog):

@@ -10,8 +10,7 @@ import pytest
 from gaitdash.services import reports, visit
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo
-
-from tests.helpers import reportdata
+from gaitdash.testing import reportdata
 
 from .test_reports import needs_poppler, pdftotext
 

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import pytest
 from gaitdash.services import reports
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 
 @pytest.fixture(scope="module")

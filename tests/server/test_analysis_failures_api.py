@@ -12,8 +12,7 @@ from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, TrialRepo
-
-from tests.helpers.reportdata import add_walk, visit
+from gaitdash.testing.reportdata import add_walk, visit
 
 PASSWORD = "correct horse battery"
 

@@ -12,8 +12,8 @@ import time
 import httpx
 import numpy as np
 import websockets
+from gaitdash.testing.sessions import accept_calibration
 
-from tests.helpers.sessions import accept_calibration
 from tests.server.test_e2e_server import Server, _login, _wait_state
 
 

@@ -14,9 +14,9 @@ import time
 import httpx
 import pytest
 import websockets
+from gaitdash.testing.sessions import accept_calibration
 
 from tests.helpers.asynchelp import run_async
-from tests.helpers.sessions import accept_calibration
 
 
 def _free_port() -> int:

@@ -14,9 +14,9 @@ import httpx
 import pytest
 import websockets
 from gaitdash.services.logredact import REDACTED, RedactSecrets, redact
+from gaitdash.testing.procs import Server
 
 from tests.helpers.asynchelp import run_async
-from tests.helpers.procs import Server
 
 
 def _login(c: httpx.Client) -> tuple[str, str]:

@@ -11,8 +11,7 @@ import httpx
 import pytest
 from gaitdash.storage import make_engine, session_factory, sqlite_url, unit_of_work
 from gaitdash.storage.repositories import AuditRepo
-
-from tests.helpers.procs import Server
+from gaitdash.testing.procs import Server
 
 PASSWORD = "long password"
 MAX_WRITER_WAIT_S = 1.0

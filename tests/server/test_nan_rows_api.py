@@ -12,8 +12,7 @@ from gaitdash.config import Settings
 from gaitdash.lab.simulate import simulate_walk
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import TrialRepo
-
-from tests.helpers.reportdata import _calibration, _rows, visit
+from gaitdash.testing.reportdata import sample_rows, store_calibration, visit
 
 PASSWORD = "correct horse battery"
 
@@ -21,10 +20,10 @@ PASSWORD = "correct horse battery"
 def _store_walk(b, sid, mutate, seed=0):
     rec = simulate_walk(duration_s=25.0, seed=seed).recording()
     t = rec.time_s
-    q, g, a = _rows(rec, np.ones(t.size, bool))
+    q, g, a = sample_rows(rec, np.ones(t.size, bool))
     mutate(t, q, g, a)
     with unit_of_work(b.factory) as s:
-        cal_id = _calibration(s, sid, rec)
+        cal_id = store_calibration(s, sid, rec)
         tr = TrialRepo(s).create(
             sid, sensors=list(rec.sensors), sample_rate_hz=100.0, calibration_id=cal_id
         )

@@ -16,9 +16,9 @@ import websockets
 from gaitdash.formats.recording_csv import read_recording
 from gaitdash.storage import make_engine, session_factory, sqlite_url
 from gaitdash.storage.repositories import CalibrationRepo, TrialRepo
+from gaitdash.testing.sessions import accept_calibration
 
 from tests.helpers.asynchelp import run_async
-from tests.helpers.sessions import accept_calibration
 from tests.server.test_e2e_server import Server, _login, _wait_state
 
 #: the simulator's true walking speed (m/s): its forward-kinematic walk moves the pelvis at it

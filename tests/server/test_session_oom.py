@@ -18,8 +18,8 @@ from pathlib import Path
 
 import httpx
 import pytest
+from gaitdash.testing.procs import session_processes, wait_no_session_processes
 
-from tests.helpers.procs import session_processes, wait_no_session_processes
 from tests.server.test_e2e_server import Server, _login
 
 CGROUP_ROOT = Path("/sys/fs/cgroup/memory")

@@ -25,14 +25,14 @@ import time
 
 import httpx
 import pytest
-
-from tests.helpers.procs import (
+from gaitdash.testing.procs import (
     new_session_process,
     oom_score_adj,
     session_processes,
     wait_no_session_processes,
 )
-from tests.helpers.sessions import accept_calibration
+from gaitdash.testing.sessions import accept_calibration
+
 from tests.server.test_e2e_server import Server, _login, _wait_state
 
 RATE_HZ = 100  # the simulator's rate

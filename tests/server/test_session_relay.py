@@ -15,9 +15,9 @@ import pytest
 import websockets
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
+from gaitdash.testing.sessions import accept_calibration
 
 from tests.helpers.asynchelp import run_async
-from tests.helpers.sessions import accept_calibration
 from tests.server.test_e2e_server import Server, _login, _wait_state
 
 SIM = {"driver": "simulator", "seed": 4, "noise_deg": 0.1, "walking_speed_m_s": 1.2}

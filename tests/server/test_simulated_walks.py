@@ -13,8 +13,8 @@ import httpx
 import pytest
 from gaitdash.formats.recording_csv import write_recording
 from gaitdash.lab.simulate import gait_pattern, simulate_walk
+from gaitdash.testing.sessions import accept_calibration
 
-from tests.helpers.sessions import accept_calibration
 from tests.server.test_e2e_server import Server, _login, _wait_state
 
 WALK_S = 16.0

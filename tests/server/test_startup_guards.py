@@ -9,8 +9,7 @@ import httpx
 import pytest
 from gaitdash.storage import make_engine, session_factory, sqlite_url, unit_of_work
 from gaitdash.storage.repositories import PatientRepo, SessionRepo, TrialRepo, UserRepo
-
-from tests.helpers.procs import Server, gaitdash
+from gaitdash.testing.procs import Server, gaitdash
 
 
 def _one_error_line(err: str, *words: str) -> str:

@@ -8,8 +8,7 @@ import pytest
 from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
-
-from tests.helpers.reportdata import visit
+from gaitdash.testing.reportdata import visit
 
 PASSWORD = "correct horse battery"
 

@@ -8,10 +8,10 @@ from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.formats.recording_csv import read_recording, write_recording
+from gaitdash.lab.swaps import swapped, walk
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import AnalysisRepo, AuditRepo
 
-from tests.helpers.swaps import swapped, walk
 from tests.server.test_api import _admin, _error
 
 

@@ -12,8 +12,7 @@ from gaitdash.config import Settings
 from gaitdash.services.analysis import analyze_stored
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, TrialRepo
-
-from tests.helpers.reportdata import stored_recording, visit
+from gaitdash.testing.reportdata import stored_recording, visit
 
 from .test_api import _error
 

@@ -16,8 +16,7 @@ from gaitdash.services.store import SessionStore
 from gaitdash.services.visit import pooled_visit
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AnalysisRepo
-
-from tests.helpers.reportdata import add_walk, visit
+from gaitdash.testing.reportdata import add_walk, visit
 
 GAPS_S = (0.0, 75.0, 300.0, 1800.0)
 

@@ -11,8 +11,8 @@ import sys
 import time
 
 import httpx
+from gaitdash.testing.sessions import accept_calibration
 
-from tests.helpers.sessions import accept_calibration
 from tests.server.test_e2e_server import _login, _wait_state, server  # noqa: F401 - fixture
 
 PAUSE_S = 65.0

@@ -1,5 +1,7 @@
-"""Real ``gaitdash`` processes for tests: a server on a free localhost port, and one-shot
-commands, with the environment and options a test asks for."""
+"""Real ``gaitdash`` processes for tests and benches: a server on a free localhost port, and
+one-shot commands, with the environment and options a test asks for."""
+
+from __future__ import annotations
 
 import os
 import signal
@@ -7,18 +9,20 @@ import socket
 import subprocess
 import sys
 import time
-
-import httpx
+from typing import IO, Any
 
 
 def free_port() -> int:
+    """A TCP port on 127.0.0.1 that is free now."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-def gaitdash(*args, env=None, stdin=None, timeout=60) -> subprocess.CompletedProcess:
-    """Run ``python -m gaitdash.cli ARGS`` to completion."""
+def gaitdash(
+    *args: Any, env: dict[str, str] | None = None, stdin: str | None = None, timeout: float = 60
+) -> subprocess.CompletedProcess[str]:
+    """Run ``python -m gaitdash.cli ARGS`` to completion (``timeout`` in seconds)."""
     return subprocess.run(
         [sys.executable, "-m", "gaitdash.cli", *map(str, args)],
         input=stdin,
@@ -35,22 +39,31 @@ class Server:
     Its output goes to pipes (read by :meth:`finish`), or with ``log_path`` to that file
     (a server that runs for a whole test module must not fill a pipe nobody reads)."""
 
-    def __init__(self, data_dir, *extra, env=None, log_path=None):
+    def __init__(
+        self,
+        data_dir: os.PathLike[str] | str,
+        *extra: Any,
+        env: dict[str, str] | None = None,
+        log_path: os.PathLike[str] | str | None = None,
+    ):
         self.data_dir = data_dir
         self.extra = [str(x) for x in extra]
         self.env = {**os.environ, **(env or {})}
         self.port = free_port()
-        self.proc = None
+        self.proc: subprocess.Popen[str] | None = None
         self.log_path = log_path
-        self._log = None
+        self._log: IO[str] | None = None
 
     @property
     def url(self) -> str:
         return f"http://127.0.0.1:{self.port}"
 
-    def spawn(self) -> subprocess.Popen:
+    def spawn(self) -> subprocess.Popen[str]:
+        """Start the server process (without waiting for it to answer)."""
         cmd = [sys.executable, "-m", "gaitdash.cli", "serve", "--port", str(self.port)]
         cmd += ["--data-dir", str(self.data_dir), "--log-level", "warning", *self.extra]
+        out: IO[str] | int
+        err: int
         if self.log_path is not None:
             self._log = open(self.log_path, "w")  # closed in stop()
             out, err = self._log, subprocess.STDOUT
@@ -61,44 +74,59 @@ class Server:
 
     def log(self) -> str:
         """The end of the server's log file ("" without one)."""
+        if not self.log_path:
+            return ""
         try:
-            return open(self.log_path).read()[-4000:] if self.log_path else ""
+            with open(self.log_path) as f:
+                return f.read()[-4000:]
         except OSError:
             return ""
 
-    def start(self, timeout=60) -> "Server":
-        self.spawn()
+    def start(self, timeout: float = 60) -> Server:
+        """Spawn the server and wait up to ``timeout`` seconds for /api/health to answer."""
+        import httpx
+
+        proc = self.spawn()
         deadline = time.time() + timeout
         while time.time() < deadline:
-            if self.proc.poll() is not None:
+            if proc.poll() is not None:
                 break
             try:
                 if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
                     return self
             except httpx.HTTPError:
                 time.sleep(0.2)
-        self.proc.kill()
-        out, err = self.proc.communicate()
+        proc.kill()
+        out, err = proc.communicate()
         if self.log_path is not None:
             self.stop()
             raise RuntimeError(f"server did not start within {timeout:g} s:\n{self.log()}")
         raise RuntimeError(f"server did not start: {out[-1000:]} {err[-2000:]}")
 
-    def finish(self, timeout=60) -> tuple[int, str, str]:
+    def _running(self) -> subprocess.Popen[str]:
+        if self.proc is None:
+            raise RuntimeError("the server was not started")
+        return self.proc
+
+    def finish(self, timeout: float = 60) -> tuple[int, str, str]:
         """Wait for a server expected to exit by itself: (status, stdout, stderr)."""
+        proc = self._running()
         try:
-            out, err = self.proc.communicate(timeout=timeout)
+            out, err = proc.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
-            self.proc.kill()
-            out, err = self.proc.communicate()
+            proc.kill()
+            out, err = proc.communicate()
             raise AssertionError(f"the server did not exit: {out} {err}") from None
-        return self.proc.returncode, out, err
+        return proc.returncode, out, err
 
     def kill9(self) -> None:
-        os.kill(self.proc.pid, signal.SIGKILL)
-        self.proc.communicate(timeout=10)
+        """SIGKILL the server and reap it (up to 10 s)."""
+        proc = self._running()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=10)
 
     def stop(self) -> None:
+        """SIGINT the server and wait up to 15 s for it (then kill it); close its log."""
         if self.proc and self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
@@ -148,5 +176,6 @@ def wait_no_session_processes(server_pid: int, timeout: float = 15.0) -> None:
 
 
 def oom_score_adj(pid: int) -> int:
+    """The process's ``/proc/PID/oom_score_adj``."""
     with open(f"/proc/{pid}/oom_score_adj") as f:
         return int(f.read())

@@ -1,6 +1,6 @@
-"""Test data for the report tests (and bench/report.py): a database built by the migrations,
-with a patient, a session, a calibration and trials made from the simulator, analysed by
-SessionStore."""
+"""Demo data for the report tests and bench/report.py: a database built by the migrations,
+with a patient, a session, a calibration and trials made from the simulator
+(:mod:`gaitdash.lab.simulate`), analysed by SessionStore. Times in seconds, 100 Hz."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import datetime as dt
 from dataclasses import dataclass
 
 import numpy as np
+
 from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services.store import SessionStore
 from gaitdash.storage import migrate
@@ -21,7 +22,7 @@ from gaitdash.storage.repositories import (
 )
 
 
-def _rows(rec, mask):
+def sample_rows(rec, mask):
     """Quaternions, gyroscope and accelerometer of the rows ``mask``, as stored chunks take
     them (the simulator's walk has all three for every sensor)."""
     return tuple({k: v[mask] for k, v in d.items()} for d in (rec.quaternions, rec.gyro, rec.acc))
@@ -29,6 +30,9 @@ def _rows(rec, mask):
 
 @dataclass
 class Built:
+    """What :func:`build` made: session factories (read-write, read-only), the database URL
+    and the ids of the patient, the user, the sessions and their trials."""
+
     factory: object
     read_factory: object
     url: str
@@ -38,7 +42,7 @@ class Built:
     trial_ids: list  #: per session, a list of trial ids
 
 
-def _calibration(s, session_id, rec) -> int:
+def store_calibration(s, session_id, rec) -> int:
     """The first 5 s of a simulated recording stored as the session's accepted calibration
     (quaternions, gyroscope and accelerometer)."""
     t = rec.time_s
@@ -52,7 +56,7 @@ def _calibration(s, session_id, rec) -> int:
         verdict="accepted",
         pelvis_tilt_deg=3.0,
     )
-    CalibrationRepo(s).append_chunk(cal.id, 0, t[cal_mask], *_rows(rec, cal_mask))
+    CalibrationRepo(s).append_chunk(cal.id, 0, t[cal_mask], *sample_rows(rec, cal_mask))
     return cal.id
 
 
@@ -62,6 +66,8 @@ def stored_recording(read_factory, trial_id):
 
     with unit_of_work(read_factory) as s:
         trial = TrialRepo(s).require(trial_id)
+        if trial.calibration_id is None:
+            raise ValueError(f"trial {trial_id} has no calibration")
         return combined_recording(
             CalibrationRepo(s).load_samples(trial.calibration_id),
             TrialRepo(s).load_samples(trial_id),
@@ -101,7 +107,7 @@ def add_session(
     )
     rec = walk.recording()
     if swap:
-        from gaitdash.core.swaps import apply_swaps
+        from ..core.swaps import apply_swaps
 
         rec = apply_swaps(rec, tuple(swap))
     t = rec.time_s
@@ -115,7 +121,7 @@ def add_session(
             sensor_placement={"pelvis": "sacrum, belt", "right_thigh": "lateral thigh, strap"},
             started_at=started_at,
         )
-        session_id, cal_id = sess.id, _calibration(s, sess.id, rec)
+        session_id, cal_id = sess.id, store_calibration(s, sess.id, rec)
     trial_ids = []
     for k in range(n_trials):
         a, b = 5.0 + k * trial_s, 5.0 + (k + 1) * trial_s
@@ -126,7 +132,7 @@ def add_session(
             for seq, c in enumerate(np.arange(a, b, 1.0)):
                 m = (t > c) & (t <= min(c + 1.0, b))
                 if m.any():
-                    TrialRepo(s).append_chunk(tr.id, seq, t[m], *_rows(rec, m))
+                    TrialRepo(s).append_chunk(tr.id, seq, t[m], *sample_rows(rec, m))
             TrialRepo(s).stop(tr.id)
             trial_ids.append(tr.id)
         SessionStore(factory).analyse_trial(trial_ids[-1])
@@ -143,6 +149,9 @@ def build(
     trial_s=30.0,
     birth=dt.date(1980, 5, 1),
 ):
+    """A migrated SQLite database in ``tmp_path`` with one user (``dr_who``), one patient and
+    ``sessions`` sessions (:func:`add_session`: the first ``normal``, the others
+    ``stiff_knee``)."""
     tmp_path.mkdir(parents=True, exist_ok=True)
     url = sqlite_url(tmp_path / "gaitdash.db")
     migrate.upgrade(url)
@@ -208,20 +217,20 @@ def add_walk(
     )
     rec = walk.recording()
     if swap:
-        from gaitdash.core.swaps import apply_swaps
+        from ..core.swaps import apply_swaps
 
         rec = apply_swaps(rec, tuple(swap))
     t = rec.time_s
     sensors = list(rec.sensors)
     with unit_of_work(factory) as s:
-        cal_id = _calibration(s, session_id, rec)
+        cal_id = store_calibration(s, session_id, rec)
         tr = TrialRepo(s).create(
             session_id, sensors=sensors, sample_rate_hz=100.0, calibration_id=cal_id
         )
         for seq, c in enumerate(np.arange(5.0, 5.0 + seconds, 1.0)):
             m = (t > c) & (t <= c + 1.0)
             if m.any():
-                TrialRepo(s).append_chunk(tr.id, seq, t[m] + gap_s, *_rows(rec, m))
+                TrialRepo(s).append_chunk(tr.id, seq, t[m] + gap_s, *sample_rows(rec, m))
         TrialRepo(s).stop(tr.id)
         if condition is not None:
             TrialRepo(s).update(tr.id, condition=condition)
@@ -236,7 +245,7 @@ def visit(tmp_path, walks, *, birth=dt.date(1980, 5, 1), password=None):
     with ``password`` the user can log in (name ``dr_who``). Returns (Built, trial ids)."""
     b = build(tmp_path, sessions=0, birth=birth)
     if password is not None:
-        from gaitdash.services.security import hash_password
+        from ..services.security import hash_password
 
         with unit_of_work(b.factory) as s:
             UserRepo(s).set_password_hash(b.user_id, hash_password(password))
