@@ -159,9 +159,15 @@ def test_importing_devices_does_not_import_serial_or_drivers():
     assert out.stdout.split() == ["False", "False"]
 
 
-def test_devices_layer_imports_only_core_and_formats():
+def test_devices_layer_imports_only_core_lab_and_formats():
     # gaitdash.errors: the one error hierarchy, which imports nothing
-    allowed_ours = ("gaitdash.core", "gaitdash.formats", "gaitdash.devices", "gaitdash.errors")
+    allowed_ours = (
+        "gaitdash.core",
+        "gaitdash.lab",
+        "gaitdash.formats",
+        "gaitdash.devices",
+        "gaitdash.errors",
+    )
     forbidden = {"fastapi", "starlette", "sqlalchemy", "asyncio", "pydantic", "uvicorn"}
     for path in PACKAGE.glob("*.py"):
         tree = ast.parse(path.read_text())
