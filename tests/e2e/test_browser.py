@@ -14,8 +14,7 @@ import re
 import time
 
 import pytest
-
-from tests.helpers.browser import Server
+from gaitdash.testing.browser import Server
 
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
@@ -397,8 +396,8 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     the trend; two sessions overlaid show the knee's loss of swing flexion as a negative
     change; on a trial's results the clinician leaves out two cycles and the curves and
     counts are recomputed from the rest."""
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     c = _api_admin(server)
     pid = c.post("/api/patients", json={"name": "Grace Hopper"}).json()["id"]

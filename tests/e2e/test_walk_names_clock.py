@@ -7,8 +7,10 @@ with the "age unknown" note."""
 from __future__ import annotations
 
 import pytest
+from gaitdash.testing.browser import Server
+from gaitdash.testing.sessions import own_admin
 
-from tests.helpers.browser import Server, login, own_admin
+from tests.helpers.browser import login
 
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
@@ -31,8 +33,8 @@ def server(tmp_path_factory):
 @pytest.fixture(scope="module")
 def visit(server, tmp_path_factory):
     """A patient without a birth date, a closed session of two imported walks."""
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     tmp = tmp_path_factory.mktemp("names")
     c = own_admin(server, USER)

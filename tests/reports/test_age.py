@@ -13,8 +13,7 @@ import pytest
 from gaitdash.services import normative
 from gaitdash.services.reports.data import load_session_report, trial_normative_payload
 from gaitdash.services.reports.session_report import session_pdf
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 #: the session date of ``build`` (reportdata): 2026-01-10
 VISIT = dt.date(2026, 1, 10)

@@ -23,8 +23,7 @@ from gaitdash.formats.c3dfile import (
 from gaitdash.formats.exports import read_mot
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 pytest.importorskip("c3d")
 
@@ -142,7 +141,7 @@ def test_a_walk_of_known_angles_reads_with_the_signs_the_header_states():
     ezc3d = pytest.importorskip("ezc3d")
     from gaitdash.core.angle_catalogue import ANGLES
     from gaitdash.core.angles import joint_angles
-    from gaitdash.core.simulate import body_orientations_from_angles
+    from gaitdash.lab.simulate import body_orientations_from_angles
     from scipy.spatial.transform import Rotation
 
     n = 200

@@ -13,8 +13,7 @@ from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.services.reports.layout import clock_text
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 USER = {"username": "admin", "password": "long password"}
 
@@ -67,8 +66,8 @@ def test_the_pdf_and_the_page_use_the_clinics_zone(tmp_path):
 
 
 def test_an_imported_recording_is_said_to_be_one(tmp_path):
-    from gaitdash.core.simulate import simulate_walk
     from gaitdash.formats.recording_csv import write_recording
+    from gaitdash.lab.simulate import simulate_walk
 
     c = _client(Settings(data_dir=tmp_path / "imp", time_zone="UTC"))
     try:

@@ -5,8 +5,8 @@ import math
 
 import pytest
 from gaitdash.core.analysis import analyze
-from gaitdash.core.gps import GPS_VARIABLES
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.core.gait_profile import GPS_VARIABLES
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services import normative
 from gaitdash.services.reports.compare_report import compare_pdf
 from gaitdash.services.reports.data import load_session_report
@@ -62,8 +62,7 @@ def test_api_normative_has_the_gps_standing_and_absolute(tmp_path):
     from fastapi.testclient import TestClient
     from gaitdash.api.app import create_app
     from gaitdash.config import Settings
-
-    from tests.helpers.reportdata import build
+    from gaitdash.testing.reportdata import build
 
     d = tmp_path / "d"
     with TestClient(create_app(Settings(data_dir=d))) as c:

@@ -9,8 +9,8 @@ from gaitdash.services.errors import Conflict
 from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.findings import swap_lines, turn_lines
 from gaitdash.services.reports.session_report import session_pdf
+from gaitdash.testing.reportdata import add_session, build
 
-from tests.helpers.reportdata import add_session, build
 from tests.reports.test_reports import pdftotext
 
 needs_poppler = pytest.mark.skipif(not shutil.which("pdftotext"), reason="poppler not installed")

@@ -13,8 +13,7 @@ from gaitdash.formats.exports import dated_filename
 from gaitdash.services.reports import layout
 from gaitdash.services.reports.data import load_session_report, report_filename
 from gaitdash.services.reports.session_report import session_pdf
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 POPPLER = all(shutil.which(t) for t in ("pdftotext", "pdftoppm"))
 needs_poppler = pytest.mark.skipif(not POPPLER, reason="poppler-utils not installed")

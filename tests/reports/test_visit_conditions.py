@@ -9,16 +9,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gaitdash.core.pooling import DIFFERS_RATIO
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services import visit
 from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.session_report import session_pdf
 from gaitdash.services.store import SessionStore
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo
+from gaitdash.testing import reportdata
 
 from tests.core.test_events import _table6_reference
-from tests.helpers import reportdata
 
 from .test_reports import needs_poppler, pdftotext
 

@@ -13,8 +13,7 @@ from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.session_report import session_pdf
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo
-
-from tests.helpers import reportdata
+from gaitdash.testing import reportdata
 
 from .test_reports import needs_poppler, pdftotext
 

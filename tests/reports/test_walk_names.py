@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import pytest
 from gaitdash.services.reports.data import load_session_report, report_filename
-
-from tests.helpers.reportdata import build
+from gaitdash.testing.reportdata import build
 
 
 @pytest.fixture(scope="module")

@@ -9,9 +9,9 @@ import asyncio
 
 import numpy as np
 import pytest
-from gaitdash.core.simulate import simulate_walk
 from gaitdash.devices.registry import create_device
 from gaitdash.formats.recording_csv import write_recording
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services.acquisition import SessionEngine
 from gaitdash.services.store import SessionStore
 from gaitdash.storage.db import unit_of_work

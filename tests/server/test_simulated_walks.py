@@ -11,10 +11,10 @@ import time
 
 import httpx
 import pytest
-from gaitdash.core.simulate import gait_pattern, simulate_walk
 from gaitdash.formats.recording_csv import write_recording
+from gaitdash.lab.simulate import gait_pattern, simulate_walk
+from gaitdash.testing.sessions import accept_calibration
 
-from tests.helpers.sessions import accept_calibration
 from tests.server.test_server_process import Server, _login, _wait_state
 
 WALK_S = 16.0

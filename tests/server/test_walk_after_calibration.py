@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from gaitdash.core.simulate import simulate_walk
+from gaitdash.lab.simulate import simulate_walk
 from gaitdash.services.store import SessionStore
 from gaitdash.services.visit import pooled_visit
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AnalysisRepo
-
-from tests.helpers.reportdata import add_walk, visit
+from gaitdash.testing.reportdata import add_walk, visit
 
 GAPS_S = (0.0, 75.0, 300.0, 1800.0)
 
