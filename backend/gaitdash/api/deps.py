@@ -24,6 +24,8 @@ __all__ = [
     "authenticate",
     "client_of",
     "current_user",
+    "origin_ok",
+    "same_origin",
     "state",
     "token_from",
     "websocket_origin_ok",
@@ -78,18 +80,38 @@ def current_user(request: Request) -> CurrentUser:
 LoggedInUser = Annotated[CurrentUser, Depends(current_user)]
 
 
-def websocket_origin_ok(ws: HTTPConnection, via_cookie: bool) -> bool:
-    """Whether a WebSocket's ``Origin`` may use the session: a browser page must come from
-    this server (same host:port as the ``Host`` it connected to) or a configured allowed
-    origin. With the cookie an Origin is required (a browser always sends one); a script
-    with ``?token=`` may leave it out."""
-    origin = ws.headers.get("origin")
+def origin_ok(conn: HTTPConnection, *, required: bool) -> bool:
+    """Whether a request's ``Origin`` is this server's (same host:port as the ``Host`` it
+    came to) or a configured allowed origin. Without an ``Origin`` it passes unless
+    ``required``, or unless the browser's ``Sec-Fetch-Site`` says another site or another
+    port of this one sent it."""
+    origin = conn.headers.get("origin")
     if origin is None:
-        return not via_cookie
-    allowed = set(ws.app.state.gaitdash.settings.allowed_origins)
-    host = ws.headers.get("host", "")
+        if conn.headers.get("sec-fetch-site") in ("cross-site", "same-site"):
+            return False
+        return not required
+    allowed = set(conn.app.state.gaitdash.settings.allowed_origins)
+    host = conn.headers.get("host", "")
     own = {f"http://{host}", f"https://{host}"}
     return origin.rstrip("/") in own | {o.rstrip("/") for o in allowed}
+
+
+def websocket_origin_ok(ws: HTTPConnection, via_cookie: bool) -> bool:
+    """Whether a WebSocket's ``Origin`` may use the session: a browser page must come from
+    this server or a configured allowed origin. With the cookie an Origin is required (a
+    browser always sends one); a script with ``?token=`` may leave it out."""
+    return origin_ok(ws, required=via_cookie)
+
+
+def same_origin(request: Request) -> None:
+    """Refuse a login or set-up posted by a page of another origin (403), before the login
+    limiter counts it: such a page could otherwise spend every attempt of a user's name and
+    lock the clinic's own users out. Scripts that send no ``Origin`` still log in."""
+    if not origin_ok(request, required=False):
+        raise Forbidden(
+            "a page of another site or program may not log in here: "
+            "open gaitdash's own page and log in there"
+        )
 
 
 def require_admin(user: LoggedInUser) -> CurrentUser:

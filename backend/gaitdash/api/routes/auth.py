@@ -8,7 +8,7 @@ from fastapi import APIRouter, Depends, Form, Request, Response
 
 from ...services import auth
 from ...storage import limits
-from ..deps import COOKIE, LoggedInUser, client_of, state
+from ..deps import COOKIE, LoggedInUser, client_of, same_origin, state
 from ..schemas import LoginIn, LogoutOut, SetupNeededOut, Token, UserIn, UserOut
 
 router = APIRouter(prefix="/api/auth", tags=["auth"])
@@ -36,13 +36,13 @@ class PasswordForm:
         self.password = password
 
 
-@router.post("/token", response_model=Token)
+@router.post("/token", response_model=Token, dependencies=[Depends(same_origin)])
 def token(request: Request, form: Annotated[PasswordForm, Depends()]) -> Token:
     """OAuth2 password flow: form fields ``username`` and ``password``."""
     return Token(access_token=_login(request, form.username, form.password))
 
 
-@router.post("/login", response_model=Token)
+@router.post("/login", response_model=Token, dependencies=[Depends(same_origin)])
 def login(request: Request, response: Response, body: LoginIn) -> Token:
     """Browser login: sets an HttpOnly session cookie; send ``csrf_token`` as X-CSRF-Token."""
     st = state(request)
@@ -79,7 +79,7 @@ def setup_needed(request: Request) -> SetupNeededOut:
     return SetupNeededOut(needs_setup=auth.needs_setup(state(request).read_factory))
 
 
-@router.post("/setup", response_model=UserOut, status_code=201)
+@router.post("/setup", response_model=UserOut, status_code=201, dependencies=[Depends(same_origin)])
 def first_admin(request: Request, body: UserIn) -> UserOut:
     """Create the first administrator; refused once any user exists."""
     st = state(request)
