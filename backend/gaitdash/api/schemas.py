@@ -117,11 +117,34 @@ class DeviceSpec(Strict):
             raise ValueError(f"at most {limits.DEVICE_OPTIONS} device options")
         for k, v in extra.items():
             name = k[: limits.DEVICE_OPTION_KEY]
-            if len(k) > len(name) or (isinstance(v, str) and len(v) > limits.DEVICE_OPTION_TEXT):
-                raise ValueError(f"device option {name!r} is too long")
-            if isinstance(v, dict | list):
-                raise ValueError(f"device option {name!r} must be a number, text or true/false")
+            if len(k) > len(name) or not _flat_option(v):
+                raise ValueError(
+                    f"device option {name!r} must be a number, text, true/false, or a short "
+                    f"list or object of those (at most {limits.DEVICE_OPTION_ENTRIES} entries, "
+                    f"texts up to {limits.DEVICE_OPTION_TEXT} characters)"
+                )
         return self
+
+
+def _scalar_option(v: object) -> bool:
+    return (
+        v is None
+        or isinstance(v, bool | int | float)
+        or (isinstance(v, str) and len(v) <= limits.DEVICE_OPTION_TEXT)
+    )
+
+
+def _flat_option(v: object) -> bool:
+    """A device option value: a scalar, or one level of list or object of scalars (the
+    drivers' ``ports``, ``map`` and ``sensors``); nothing nested, everything bounded."""
+    if isinstance(v, dict):
+        return len(v) <= limits.DEVICE_OPTION_ENTRIES and all(
+            isinstance(k, str) and len(k) <= limits.DEVICE_OPTION_KEY and _scalar_option(x)
+            for k, x in v.items()
+        )
+    if isinstance(v, list):
+        return len(v) <= limits.DEVICE_OPTION_ENTRIES and all(_scalar_option(x) for x in v)
+    return _scalar_option(v)
 
 
 class SessionIn(Strict):

@@ -20,6 +20,8 @@ PLACEMENT_VALUE = 1000  #: the UI stores a sentence or three per segment
 DEVICE_OPTIONS = 32
 DEVICE_OPTION_KEY = 40
 DEVICE_OPTION_TEXT = 500
+#: entries of a device option that is an object or a list (a port per sensor, a sensor map)
+DEVICE_OPTION_ENTRIES = 16
 #: a patient search: characters and words
 SEARCH_TEXT = 200
 SEARCH_WORDS = 10
