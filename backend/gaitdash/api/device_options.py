@@ -28,7 +28,12 @@ def server_device_options(settings: Settings, driver: str, options: dict) -> dic
             'by name: give "recording": "<file name>" instead of "path"'
         )
     name = options.pop("recording", None)
-    return {**options, "path": str(resolve_recording(settings.recordings_dir, name))}
+    return {
+        **options,
+        "path": str(resolve_recording(settings.recordings_dir, name)),
+        # the server's limit, whatever a client sent: a gzip bomb never inflates whole
+        "max_bytes": settings.max_inflated_bytes,
+    }
 
 
 def _client_ports(options: dict) -> list[str]:

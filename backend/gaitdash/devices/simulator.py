@@ -321,11 +321,14 @@ class ReplayDevice(_TimedSource):
         "path": Option(str, None, "recording CSV (or .csv.gz) to play", required=True),
         "speed": Option(float, 1.0, "playback speed factor (2 = twice as fast), 0.1 to 50"),
         "loop": Option(bool, False, "start again at the end instead of stopping"),
+        "max_bytes": Option(
+            int, None, "refuse a recording larger than this, inflated (bytes); the server sets it"
+        ),
     }
 
     def __init__(self, **options):
         super().__init__(**options)
-        from ..formats.recording_csv import read_recording
+        from ..formats.recording_csv import RecordingTooLarge, read_recording
 
         o = self.options
         if not 0.1 <= o["speed"] <= 50:
@@ -334,8 +337,16 @@ class ReplayDevice(_TimedSource):
         shown = path.name  # messages never quote the file's contents, nor its folder
         if not path.is_file():
             raise DeviceConfigError(f"recording {shown} not found: check the file name")
+        limit = o["max_bytes"]
+        too_large = DeviceConfigError(
+            f"cannot replay {shown}: it is larger than the {limit or 0:,} bytes this server replays"
+        )
+        if limit is not None and path.stat().st_size > limit:
+            raise too_large
         try:
-            rec = read_recording(path)
+            rec = read_recording(path, max_inflated_bytes=limit)
+        except RecordingTooLarge:
+            raise too_large from None
         except CoreError:
             raise DeviceConfigError(
                 f"cannot replay {shown}: it is not a valid recording CSV "

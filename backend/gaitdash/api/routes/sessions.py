@@ -89,7 +89,8 @@ async def _create_session(request: Request, st, patient_id: int, body: SessionIn
     options = body.device.model_dump()
     driver = options.pop("driver")
     options = server_device_options(st.settings, driver, options)  # replay: by name only
-    device = create_device(driver, **options)  # bad options -> DeviceConfigError (400)
+    # off the event loop: a replay parses its whole file (bad options -> DeviceConfigError)
+    device = await asyncio.to_thread(lambda: create_device(driver, **options))
 
     session_id = await asyncio.to_thread(
         lambda: sessions.create_session(
