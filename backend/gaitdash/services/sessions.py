@@ -26,6 +26,7 @@ from ..storage.repositories import (
 from .audit import Actor, record, record_alone
 from .auth import CurrentUser
 from .errors import AnalysisFailed, Conflict, InvalidInput, NotFound
+from .memory import heavy_job
 from .reports.data import imported_calibration
 from .store import SessionStore
 from .stored_analysis import read_uploaded_recording, stored_sensor_map
@@ -369,15 +370,18 @@ def import_trial(
     window (``window``, "START:END" in s from its start) as an accepted calibration. The
     answer gains ``recorded_at`` (the file's own time, in ``zone`` when it gives none; None:
     unknown) and ``number`` (its place in the session). Audited ``trial.import``."""
-    rec = read_uploaded_recording(data, max_inflated_bytes)
     try:
         a, b = (float(x) for x in window.split(":"))
     except ValueError:
         raise InvalidInput("calibration must look like START:END in seconds") from None
     store = SessionStore(factory, user.id, user.username)
-    out = store.import_recording(session_id, rec, (a, b))
+    with heavy_job():  # one import parses at a time; its memory is handed back after
+        rec = read_uploaded_recording(data, max_inflated_bytes)
+        out = store.import_recording(session_id, rec, (a, b))
+        metadata = dict(rec.metadata)
+        del rec
     # when the file says it was recorded (its started_at is the upload): issue 18 §3
-    when = recorded_at(rec.metadata, zone)
+    when = recorded_at(metadata, zone)
     with unit_of_work(factory) as s:
         if when is not None:
             TrialRepo(s).require(out["id"]).recorded_at = when
