@@ -80,8 +80,10 @@ def test_kill_9_while_the_database_is_locked_keeps_the_spilled_samples(tmp_path)
         locker.execute("BEGIN EXCLUSIVE")
         try:
             time.sleep(9)
-            # a request that must write (the audit of a read) is refused in words, not a 500
-            busy = c.get(f"/api/sessions/{sid}", headers=h, timeout=30)
+            # a read is still answered (its audit entry waits in memory); a change is
+            # refused in words, not a 500
+            read = c.get(f"/api/sessions/{sid}", headers=h, timeout=30)
+            busy = c.post("/api/patients", json={"name": "Bob Example"}, headers=h, timeout=30)
             recorded_s = time.monotonic() - t_start
         finally:
             srv.kill9()
@@ -91,6 +93,8 @@ def test_kill_9_while_the_database_is_locked_keeps_the_spilled_samples(tmp_path)
     finally:
         if srv.proc.poll() is None:
             srv.kill9()
+    assert read.status_code == 200, read.text
+    assert read.json()["id"] == sid
     assert busy.status_code == 503, busy.text
     assert "busy" in busy.json()["detail"]
     storage = [m["storage"] for m in listener.messages if m["storage"] is not None]

@@ -16,7 +16,7 @@ from fastapi.staticfiles import StaticFiles
 
 from .. import __version__
 from ..config import Settings
-from ..services import logredact
+from ..services import audit, logredact
 from ..services.security import LoginLimiter, TokenSigner
 from ..services.startup import open_database, prepare_database
 from ..services.trial_writer import drain_writers
@@ -91,6 +91,13 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
                     "some trials could not be stored before shutdown; their samples are "
                     "in %s and are merged at the next start (if the disk allowed it)",
                     settings.spill_dir,
+                )
+            unwritten = await asyncio.to_thread(audit.flush_pending, db.factory)
+            if unwritten:
+                log.error(
+                    "%d audit entries of reads could not be written before shutdown (the "
+                    "database could not be written): they are lost",
+                    unwritten,
                 )
             db.close()
 

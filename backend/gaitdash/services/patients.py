@@ -10,10 +10,10 @@ from typing import Any
 
 from ..core.catalogue import Parameter, parameter
 from ..core.summary import AnalysisSummary, SideSummary
-from ..storage.db import unit_of_work
+from ..storage.db import read_only_twin, unit_of_work
 from ..storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
 from . import normative, visit
-from .audit import Actor, record, record_alone
+from .audit import Actor, record, record_read
 
 
 def _patient(p) -> dict[str, Any]:
@@ -54,23 +54,24 @@ def list_patients(
 ) -> list[dict]:
     """Patients matching the search ``q``, at most ``limit`` from ``offset`` (audited
     ``patient.list`` with the search and the number found)."""
-    with unit_of_work(factory) as s:
+    with unit_of_work(read_only_twin(factory)) as s:
         rows = [
             _patient(p)
             for p in PatientRepo(s).list(
                 q, include_archived=archived, limit=limit, offset=max(0, offset)
             )
         ]
-        record(s, "patient.list", user, client, "patient", None, {"q": q, "count": len(rows)})
-        return rows
+    detail = {"q": q, "count": len(rows)}
+    record_read(factory, "patient.list", user, client, "patient", None, detail)
+    return rows
 
 
 def get_patient(factory, patient_id: int, *, user: Actor, client: str | None) -> dict:
     """One patient (audited ``patient.read``); NotFound when there is none."""
-    with unit_of_work(factory) as s:
+    with unit_of_work(read_only_twin(factory)) as s:
         out = _patient(PatientRepo(s).require(patient_id))
-        record(s, "patient.read", user, client, "patient", patient_id)
-        return out
+    record_read(factory, "patient.read", user, client, "patient", patient_id)
+    return out
 
 
 def update_patient(
@@ -102,7 +103,7 @@ def patient_sessions(factory, patient_id: int, *, user: Actor, client: str | Non
     """The patient's sessions, newest first, with their trials (walk ``number``, ``label``,
     ``excluded_from_reports``) and the stored choice of walks (``report_trials``); times
     as ISO 8601 text. Audited ``patient.sessions.read``."""
-    with unit_of_work(factory) as s:
+    with unit_of_work(read_only_twin(factory)) as s:
         PatientRepo(s).require(patient_id)
         out = []
         for sess in SessionRepo(s).list_for_patient(patient_id):
@@ -130,8 +131,8 @@ def patient_sessions(factory, patient_id: int, *, user: Actor, client: str | Non
                     ],
                 }
             )
-        record(s, "patient.sessions.read", user, client, "patient", patient_id)
-        return out
+    record_read(factory, "patient.sessions.read", user, client, "patient", patient_id)
+    return out
 
 
 #: the trend's parameters (catalogue ids); labels and units are the catalogue's
@@ -248,7 +249,7 @@ def patient_trend(
     trials.sort(key=lambda r: (str(r["date"] or ""), r["trial_id"]))
     for r in trials:
         r["date"] = _iso(r["date"])
-    record_alone(factory, "patient.trend.read", user, client, "patient", patient_id)
+    record_read(factory, "patient.trend.read", user, client, "patient", patient_id)
     return {
         "parameters": [
             {"key": p.id, "label": _trend_label(p), "unit": p.unit, "decimals": p.decimals}

@@ -15,7 +15,7 @@ from typing import Any
 from ..core.conditions import condition_label
 from ..core.summary import AnalysisSummary
 from ..formats.recorded_time import recorded_at
-from ..storage.db import unit_of_work
+from ..storage.db import read_only_twin, unit_of_work
 from ..storage.repositories import (
     AnalysisRepo,
     CalibrationRepo,
@@ -23,7 +23,7 @@ from ..storage.repositories import (
     SessionRepo,
     TrialRepo,
 )
-from .audit import Actor, record, record_alone
+from .audit import Actor, record, record_alone, record_read
 from .auth import CurrentUser
 from .errors import AnalysisFailed, Conflict, InvalidInput, NotFound
 from .memory import heavy_job
@@ -159,10 +159,10 @@ def _session_dict(s, session_id: int) -> dict[str, Any]:
 
 def read_session(factory, session_id: int, *, user: Actor, client: str | None) -> dict:
     """The stored session with its walks and calibrations (audited ``session.read``)."""
-    with unit_of_work(factory) as s:
+    with unit_of_work(read_only_twin(factory)) as s:
         out = _session_dict(s, session_id)
-        record(s, "session.read", user, client, "session", session_id)
-        return out
+    record_read(factory, "session.read", user, client, "session", session_id)
+    return out
 
 
 def decide_calibration(
@@ -261,7 +261,7 @@ def trial_analysis(read_factory, factory, trial_id: int, *, user: Actor, client:
             raise Conflict("the trial is still recording; stop it to analyse it")
     if a is None:  # analyse_trial stores one or raises; a concurrent delete could remove it
         raise NotFound(f"trial {trial_id} has no analysis")
-    record_alone(factory, "trial.analysis.read", user, client, "trial", trial_id)
+    record_read(factory, "trial.analysis.read", user, client, "trial", trial_id)
     # the stored summary in today's shape (an old one gains the spatiotemporal map)
     out = {**a.summary, **AnalysisSummary.from_dict(a.summary).to_dict()}
     out["curves"] = a.curves

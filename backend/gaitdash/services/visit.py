@@ -35,7 +35,7 @@ from ..core.swaps import SwapSettings
 from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, SessionRepo, TrialRepo
 from . import normative
-from .audit import record, record_alone
+from .audit import record, record_read
 from .errors import Unprocessable
 from .stored_analysis import curve_json
 
@@ -599,7 +599,7 @@ def read_visit_analysis(
         read_factory, session_id, reference=reference, alignment=alignment, factory=factory
     )
     ref = out["normative"]["reference"]
-    record_alone(
+    record_read(
         factory,
         "session.analysis.read",
         user,

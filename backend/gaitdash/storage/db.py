@@ -119,10 +119,53 @@ def session_factory(engine: Engine, *, read_only: bool = False) -> sessionmaker[
     bind = engine
     if engine.dialect.name == "sqlite" and not read_only:
         bind = engine.execution_options(**{_BEGIN_OPTION: "IMMEDIATE"})
-    factory = sessionmaker(bind=bind, expire_on_commit=False, info={"read_only": read_only})
+    factory = sessionmaker(
+        bind=bind, expire_on_commit=False, info={"read_only": read_only, "engine": engine}
+    )
     if read_only:
         event.listen(factory, "before_flush", _refuse_flush)
     return factory
+
+
+def read_only_twin(factory: sessionmaker[Session]) -> sessionmaker[Session]:
+    """The read-only factory on the same engine as ``factory`` (made once, then kept): a
+    service given the write factory reads in it without taking the write lock."""
+    info = factory.kw.get("info") or {}
+    if info.get("read_only"):
+        return factory
+    twin = info.get("read_twin")
+    if twin is None:
+        twin = info["read_twin"] = session_factory(info["engine"], read_only=True)
+    return twin
+
+
+@contextmanager
+def quick_write(factory: sessionmaker[Session], wait_s: float) -> Iterator[Session]:
+    """A write unit of work on ``factory``'s engine that waits at most ``wait_s`` for the
+    write lock (SQLite; elsewhere the engine's own wait): for writes a reader must not queue
+    behind, such as the audit entry of a read."""
+    engine: Engine = (factory.kw.get("info") or {})["engine"]
+    if engine.dialect.name != "sqlite":
+        with unit_of_work(factory) as s:
+            yield s
+        return
+    with engine.connect() as conn:
+        raw = conn.connection.dbapi_connection
+        assert raw is not None
+        normal_ms = int(raw.execute("PRAGMA busy_timeout").fetchone()[0])
+        raw.execute(f"PRAGMA busy_timeout = {int(wait_s * 1000)}")
+        # a deferred BEGIN: the first insert takes the write lock, waiting wait_s at most
+        session = Session(bind=conn, expire_on_commit=False)
+        try:
+            yield session
+            session.flush()
+            conn.commit()
+        except BaseException:
+            conn.rollback()
+            raise
+        finally:
+            session.close()
+            raw.execute(f"PRAGMA busy_timeout = {normal_ms}")  # back to the pool as it was
 
 
 def _refuse_flush(session: Session, _flush_context, _instances) -> None:

@@ -1,12 +1,13 @@
 """The reports and exports as a user asks for them: each is built from read-only snapshots
 (``read_factory``; a long read must not hold the write lock), then its audit entry is
-written in one short unit of work of ``factory`` (``services.audit.record_alone``).
+written in one short unit of work of ``factory`` (``services.audit.record_read``: kept
+pending when the database cannot be written).
 ``user`` is who asked, ``client`` their address."""
 
 from __future__ import annotations
 
 from ...formats.exports import dated_filename
-from ..audit import Actor, record_alone
+from ..audit import Actor, record_read
 from ..errors import Conflict
 from .compare_report import compare_pdf
 from .data import load_session_report, report_filename, trial_normative_payload
@@ -46,7 +47,7 @@ def session_report_pdf(
         zone=zone,
     )
     pdf = session_pdf(data)
-    record_alone(
+    record_read(
         factory,
         "session.report",
         user,
@@ -84,7 +85,7 @@ def compare_report_pdf(
         if d.patient["id"] != patient_id:
             raise Conflict(f"session {d.session['id']} does not belong to patient {patient_id}")
     pdf = compare_pdf(da, db)
-    record_alone(
+    record_read(
         factory,
         "patient.compare",
         user,
@@ -113,14 +114,14 @@ def trial_zip(read_factory, factory, trial_id: int, *, user: Actor, client: str 
     """The trial's tables and OpenSim files as one zip; audited ``trial.export``."""
     exp = trial_export_zip(read_factory, trial_id)
     detail = {"format": "zip", "files": exp.files}
-    record_alone(factory, "trial.export", user, client, "trial", trial_id, detail)
+    record_read(factory, "trial.export", user, client, "trial", trial_id, detail)
     return exp
 
 
 def trial_c3d(read_factory, factory, trial_id: int, *, user: Actor, client: str | None) -> Export:
     """The trial's angles and events as a C3D file; audited ``trial.export``."""
     exp = trial_export_c3d(read_factory, trial_id)
-    record_alone(factory, "trial.export", user, client, "trial", trial_id, {"format": "c3d"})
+    record_read(factory, "trial.export", user, client, "trial", trial_id, {"format": "c3d"})
     return exp
 
 
@@ -130,7 +131,7 @@ def trial_recording_csv(
     """The calibration window then the walk's samples (contract CSV); audited."""
     exp = trial_export_recording_csv(read_factory, trial_id)
     detail = {"format": "recording.csv"}
-    record_alone(factory, "trial.export", user, client, "trial", trial_id, detail)
+    record_read(factory, "trial.export", user, client, "trial", trial_id, detail)
     return exp
 
 
@@ -140,7 +141,7 @@ def session_c3d(
     """The session's pooled mean cycle as a C3D file; audited ``session.export``."""
     exp = session_export_c3d(read_factory, session_id, walks=walks, factory=factory)
     detail = {"format": "c3d", "walks": walks}
-    record_alone(factory, "session.export", user, client, "session", session_id, detail)
+    record_read(factory, "session.export", user, client, "session", session_id, detail)
     return exp
 
 
@@ -159,5 +160,5 @@ def trial_normative(
     out = trial_normative_payload(read_factory, trial_id, reference, alignment)
     ref = out["reference"]
     detail = {"reference": f"{ref['id']}:{ref['condition']}"}
-    record_alone(factory, "trial.normative.read", user, client, "trial", trial_id, detail)
+    record_read(factory, "trial.normative.read", user, client, "trial", trial_id, detail)
     return out
