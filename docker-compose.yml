@@ -2,6 +2,8 @@
 # The published port is bound to the host's localhost only (patient data: safe by default).
 # First account:  docker compose run --rm gaitdash sh -c \
 #   'echo "a long password" | /opt/venv/bin/gaitdash users add admin --role admin --password-stdin'
+# or open http://localhost:8000/ and give the set-up code from `docker compose logs gaitdash`
+# (the browser is another computer to the container).
 services:
   gaitdash:
     image: python:3.11-slim

@@ -1,8 +1,13 @@
 """Shared fixtures: where the shared data lives, and a quick simulated walk."""
 
+import os
 from pathlib import Path
 
 import pytest
+
+# the in-process test client calls the server "testserver": a name it must be told it has,
+# as a deployment behind a proxy is (real servers in the tests are reached by address)
+os.environ.setdefault("GAITDASH_ALLOWED_HOSTS", '["testserver"]')
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_DATA = ROOT.parent / "shared" / "data"

@@ -74,6 +74,10 @@ class Settings(BaseSettings):
     trusted_proxies: list[str] = Field(default_factory=list)
     #: browser origins besides the server's own allowed to open the live WebSocket
     allowed_origins: list[str] = Field(default_factory=list)
+    #: host names the server answers to besides ``localhost``, the one it listens on and (when
+    #: it listens on every address) this machine's name; an address is always answered.
+    #: JSON list in GAITDASH_ALLOWED_HOSTS, e.g. the name a reverse proxy passes on
+    allowed_hosts: list[str] = Field(default_factory=list)
     login_attempts_per_minute: int = 10
     #: WebSocket messages per second per viewer, at least: 50 keeps the batching wait (uniform
     #: up to one period) under 20 ms, so the p99 delay stays under 25 ms; devices faster than

@@ -24,7 +24,11 @@ def _client(tmp_path, peer="testclient", **kw):
 
 
 def _setup(c, name="admin"):
-    r = c.post("/api/auth/setup", json={"username": name, "password": PASSWORD})
+    # the one-time code the server printed: some of these clients are other computers
+    code = c.app.state.gaitdash.setup_code
+    r = c.post(
+        "/api/auth/setup", json={"username": name, "password": PASSWORD, "setup_code": code}
+    )
     assert r.status_code == 201, r.text
 
 

@@ -17,6 +17,7 @@ from fastapi.staticfiles import StaticFiles
 from .. import __version__
 from ..config import Settings
 from ..services import audit, logredact
+from ..services import auth as auth_service
 from ..services.security import LoginLimiter, TokenSigner
 from ..services.startup import open_database, prepare_database
 from ..services.trial_writer import drain_writers
@@ -49,6 +50,45 @@ class AppState:
     limiter: LoginLimiter
     sessions: dict = field(default_factory=dict)  #: session id -> SessionEngine
     opening: int = 0  #: sessions being opened (counted against ``max_live_sessions``)
+    #: the first-run set-up's one-time code (None once an account exists)
+    setup_code: str | None = None
+
+
+def _announce_setup(st: AppState) -> None:
+    """With no account yet, make the first-run set-up's one-time code and print it."""
+    if auth_service.needs_setup(st.read_factory):
+        st.setup_code = auth_service.new_setup_code()
+        log.warning(
+            "no account yet: create the first administrator on this computer, or from "
+            "another one with the set-up code %s",
+            st.setup_code,
+        )
+
+
+async def _shut_down(st: AppState, db) -> None:
+    """Close every live session (each stores its trial), wait for the trial writers, write
+    the audit entries of reads still pending, close the database."""
+    live_sessions = list(st.sessions.values())
+    closed = await asyncio.gather(
+        *(eng.close() for eng in live_sessions), return_exceptions=True
+    )  # all at once: each stores its trial in its own process
+    for eng, result in zip(live_sessions, closed, strict=True):
+        if isinstance(result, BaseException):
+            log.error("closing session %s: %s", eng.session_id, result)
+    if not await drain_writers(timeout_s=10.0):
+        log.error(
+            "some trials could not be stored before shutdown; their samples are "
+            "in %s and are merged at the next start (if the disk allowed it)",
+            st.settings.spill_dir,
+        )
+    unwritten = await asyncio.to_thread(audit.flush_pending, db.factory)
+    if unwritten:
+        log.error(
+            "%d audit entries of reads could not be written before shutdown (the "
+            "database could not be written): they are lost",
+            unwritten,
+        )
+    db.close()
 
 
 def create_app(settings: Settings | None = None, *, prepared: bool = False) -> FastAPI:
@@ -76,30 +116,11 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
             signer=TokenSigner(settings.resolved_secret_key(), settings.token_ttl_s),
             limiter=LoginLimiter(settings.login_attempts_per_minute),
         )
+        _announce_setup(app.state.gaitdash)
         try:
             yield
         finally:
-            live_sessions = list(app.state.gaitdash.sessions.values())
-            closed = await asyncio.gather(
-                *(eng.close() for eng in live_sessions), return_exceptions=True
-            )  # all at once: each stores its trial in its own process
-            for eng, result in zip(live_sessions, closed, strict=True):
-                if isinstance(result, BaseException):
-                    log.error("closing session %s: %s", eng.session_id, result)
-            if not await drain_writers(timeout_s=10.0):
-                log.error(
-                    "some trials could not be stored before shutdown; their samples are "
-                    "in %s and are merged at the next start (if the disk allowed it)",
-                    settings.spill_dir,
-                )
-            unwritten = await asyncio.to_thread(audit.flush_pending, db.factory)
-            if unwritten:
-                log.error(
-                    "%d audit entries of reads could not be written before shutdown (the "
-                    "database could not be written): they are lost",
-                    unwritten,
-                )
-            db.close()
+            await _shut_down(app.state.gaitdash, db)
 
     app = FastAPI(
         title="gaitdash",
@@ -111,7 +132,15 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
 
     # pure ASGI, outermost first: proxy headers, security headers, login, body size. Both
     # checks run before any route reads (or spools) a body.
-    from .middleware import UPLOAD_PATH, BodyLimit, ProxyHeaders, RequireLogin, SecurityHeaders
+    from .middleware import (
+        UPLOAD_PATH,
+        BodyLimit,
+        KnownHost,
+        ProxyHeaders,
+        RequireLogin,
+        SecurityHeaders,
+        known_host_names,
+    )
 
     def body_limit(path: str) -> int:
         if UPLOAD_PATH.match(path):
@@ -122,6 +151,8 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
     app.add_middleware(RequireLogin)
     app.add_middleware(SecurityHeaders)
     app.add_middleware(ProxyHeaders, trusted=settings.trusted_proxies)
+    # outermost: an unknown host name is refused before anything else looks at the request
+    app.add_middleware(KnownHost, names=known_host_names(settings.host, settings.allowed_hosts))
 
     from .routes import auth, health, parameters, patients, reports, sessions, users, visit
 

@@ -8,6 +8,8 @@
 - :class:`BodyLimit`: counts the body's bytes as they arrive (chunked bodies included) and
   answers 413 as soon as the limit is passed; the rest of the body is never read.
 - :class:`SecurityHeaders`: ``nosniff``, ``no-referrer``, ``no-store`` on every response.
+- :class:`KnownHost`: a request whose ``Host`` names a host the server does not know is
+  refused (a DNS-rebinding page reaches a local server under its own name).
 
 Every refusal is the one error shape ``{"error", "detail"}``.
 """
@@ -241,3 +243,64 @@ class SecurityHeaders:
             await send(message)
 
         await self.app(scope, receive, with_headers)
+
+
+#: bind addresses that mean "every address of this machine"
+WILDCARD_HOSTS = ("", "0.0.0.0", "::", "[::]")
+
+
+def known_host_names(host: str, allowed: Iterable[str]) -> set[str]:
+    """The host names a server listening on ``host`` answers to: ``localhost``, ``host``
+    itself, ``allowed``, and this machine's names when it listens on every address."""
+    import socket
+
+    names = {"localhost", *(a.strip().lower().rstrip(".") for a in allowed)}
+    if host in WILDCARD_HOSTS:
+        names |= {socket.gethostname().lower(), socket.getfqdn().lower()}
+    else:
+        names.add(host.strip("[]").lower().rstrip("."))
+    return names
+
+
+def host_ok(header: str, names: set[str]) -> bool:
+    """Whether a ``Host`` header (``name``, ``name:port``, ``[v6]:port``, an address) is an
+    address (it cannot be a rebinding name) or one of ``names``."""
+    h = header.strip().lower()
+    if h.startswith("["):
+        h = h[1 : h.find("]")] if "]" in h else h[1:]
+    elif h.count(":") == 1:
+        h = h.rsplit(":", 1)[0]
+    h = h.rstrip(".")
+    try:
+        ipaddress.ip_address(h)
+        return True
+    except ValueError:
+        return h in names
+
+
+class KnownHost:
+    """Refuse (400, or close a WebSocket with 1008) a request whose ``Host`` is a name the
+    server does not know: a page of another site whose name was made to point at this
+    machine (DNS rebinding) would otherwise reach the local server as its own origin."""
+
+    def __init__(self, app: ASGIApp, names: set[str]):
+        self.app = app
+        self.names = names
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] in ("http", "websocket"):
+            host = _header(scope, b"host")
+            if host is not None and not host_ok(host, self.names):
+                log.warning("refused a request for the unknown host name %r", host[:80])
+                if scope["type"] == "websocket":
+                    await send({"type": "websocket.close", "code": 1008})
+                    return
+                await send_error(
+                    send,
+                    400,
+                    "unknown_host",
+                    "this server does not answer to that host name: open it by its own "
+                    "address, or add the name to GAITDASH_ALLOWED_HOSTS",
+                )
+                return
+        await self.app(scope, receive, send)

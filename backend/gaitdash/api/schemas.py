@@ -42,6 +42,15 @@ class UserIn(Strict):
     role: Role = CLINICIAN
 
 
+class SetupIn(Strict):
+    """The first administrator; ``setup_code``: the one-time code the server printed on its
+    console at start, needed when setting up from another computer."""
+
+    username: str = Field(min_length=1, max_length=limits.USERNAME, pattern=r"^[A-Za-z0-9_.@-]+$")
+    password: str = Field(min_length=limits.PASSWORD_MIN, max_length=limits.PASSWORD)
+    setup_code: str | None = Field(default=None, max_length=32)
+
+
 def _iso_date(value: object) -> object:
     """Dates only as ISO text (``"2001-02-03"``): a number (``0``) is not a date."""
     if value is None or isinstance(value, dt.date):

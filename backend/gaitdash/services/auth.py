@@ -5,13 +5,15 @@ unit of work as the change it records (``services.audit.record``)."""
 
 from __future__ import annotations
 
+import ipaddress
+import secrets
 from dataclasses import dataclass
 
 from ..storage.db import unit_of_work
 from ..storage.repositories import UserRepo
 from ..storage.roles import ADMIN
 from .audit import record
-from .errors import Conflict, Unauthorized
+from .errors import Conflict, Forbidden, Unauthorized
 from .security import LoginLimiter, TokenSigner, check_login_password, hash_password, login_key_name
 
 SETUP_DONE = "gaitdash is already set up: ask an administrator for an account"
@@ -96,13 +98,51 @@ def needs_setup(read_factory) -> bool:
         return UserRepo(s).count() == 0
 
 
+def new_setup_code() -> str:
+    """A one-time code for the first-run set-up from another computer: 8 characters, as
+    ``XXXX-XXXX`` (letters and digits that cannot be misread)."""
+    alphabet = "ABCDEFGHJKMNPQRSTUVWXYZ23456789"
+    raw = "".join(secrets.choice(alphabet) for _ in range(8))
+    return f"{raw[:4]}-{raw[4:]}"
+
+
+def is_local_client(client: str | None) -> bool:
+    """Whether a request comes from this machine: a loopback address, or no network peer at
+    all (a Unix socket, an in-process client)."""
+    if client is None:
+        return True
+    try:
+        return ipaddress.ip_address(client).is_loopback
+    except ValueError:
+        return True
+
+
 def create_first_admin(
-    factory, read_factory, username: str, password: str, client: str | None
+    factory,
+    read_factory,
+    username: str,
+    password: str,
+    client: str | None,
+    *,
+    setup_code: str | None = None,
+    expected_code: str | None = None,
 ) -> dict:
     """Create the first administrator (audited ``user.setup_admin``); Conflict once any
-    user exists. Returns the account (``id``, ``username``, ``role``)."""
+    user exists. From another computer the one-time ``expected_code`` (printed on the
+    server's console at start) must be given as ``setup_code`` (Forbidden otherwise).
+    Returns the account (``id``, ``username``, ``role``)."""
     if not needs_setup(read_factory):
         raise Conflict(SETUP_DONE)
+    if not is_local_client(client) and not (
+        expected_code
+        and setup_code
+        and secrets.compare_digest(setup_code.strip().upper(), expected_code)
+    ):
+        raise Forbidden(
+            "creating the first administrator from another computer needs the set-up code "
+            "printed on the server's console when it started (or set it up on the server "
+            "itself)"
+        )
     password_hash = hash_password(password)  # before the write transaction, not in it
     with unit_of_work(factory) as s:
         repo = UserRepo(s)

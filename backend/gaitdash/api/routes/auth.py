@@ -9,7 +9,7 @@ from fastapi import APIRouter, Depends, Form, Request, Response
 from ...services import auth
 from ...storage import limits
 from ..deps import COOKIE, LoggedInUser, client_of, same_origin, state
-from ..schemas import LoginIn, LogoutOut, SetupNeededOut, Token, UserIn, UserOut
+from ..schemas import LoginIn, LogoutOut, SetupIn, SetupNeededOut, Token, UserOut
 
 router = APIRouter(prefix="/api/auth", tags=["auth"])
 
@@ -80,11 +80,18 @@ def setup_needed(request: Request) -> SetupNeededOut:
 
 
 @router.post("/setup", response_model=UserOut, status_code=201, dependencies=[Depends(same_origin)])
-def first_admin(request: Request, body: UserIn) -> UserOut:
-    """Create the first administrator; refused once any user exists."""
+def first_admin(request: Request, body: SetupIn) -> UserOut:
+    """Create the first administrator; refused once any user exists. From another computer
+    it needs ``setup_code``, the one-time code printed on the server's console."""
     st = state(request)
-    return UserOut(
-        **auth.create_first_admin(
-            st.factory, st.read_factory, body.username, body.password, client_of(request)
-        )
+    out = auth.create_first_admin(
+        st.factory,
+        st.read_factory,
+        body.username,
+        body.password,
+        client_of(request),
+        setup_code=body.setup_code,
+        expected_code=st.setup_code,
     )
+    st.setup_code = None  # one time
+    return UserOut(**out)
