@@ -25,7 +25,7 @@ import time
 import tracemalloc
 from pathlib import Path
 
-from gaitdash.services import visit
+from gaitdash.services import session_pool
 from gaitdash.services.reports.compare_report import compare_pdf
 from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.session_report import session_pdf
@@ -79,7 +79,9 @@ def main() -> int:
         for what, fn in (
             (
                 "pooled analysis (JSON)",
-                lambda: visit.visit_payload(b.read_factory, sid, factory=b.factory),
+                lambda: session_pool.session_analysis_payload(
+                    b.read_factory, sid, factory=b.factory
+                ),
             ),
             ("pooled report (analysis + PDF)", report),
         ):
@@ -114,7 +116,7 @@ def main() -> int:
             f"trial export zip ({args.walk_s:g} s walk, recomputed): {dt:.3f} s, "
             f"peak {peak:.1f} MiB, {len(exp.data) / 2**20:.1f} MiB zip"
         )
-        one = load_session_report(b.read_factory, sid, walks="1")
+        one = load_session_report(b.read_factory, sid, trial_numbers="1")
         _, dt, peak = measure(lambda: compare_pdf(load_session_report(b.read_factory, sid), one))
         print(f"comparison report (pooled visit against walk 1): {dt:.3f} s, peak {peak:.1f} MiB")
     return 0

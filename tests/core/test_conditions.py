@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gaitdash.core.conditions import ConditionError, condition_label, normalise_condition
-from gaitdash.core.pooling import DIFFERS_MIN_SD_DEG, walk_differences
+from gaitdash.core.pooling import DIFFERS_MIN_SD_DEG, trial_differences
 
 
 def test_labels_group_by_the_fixed_parts_only():
@@ -60,7 +60,7 @@ def test_walk_differences_is_rms_distance_over_the_others_spread():
     rng = np.random.default_rng(1)
     walks = {k: _walk(0.0, 40, 3.0, rng) for k in "abc"}
     walks["d"] = _walk(12.0, 40, 3.0, rng)  # 12° off: 4 cycle-to-cycle SDs
-    got = walk_differences(walks)
+    got = trial_differences(walks)
     assert got["d"]["differs"] and got["d"]["rms_deg"] == pytest.approx(12.0, abs=0.6)
     # the others' SD includes walk d's offset for a, b, c; for d it is the spread of a, b, c
     assert got["d"]["sd_deg"] == pytest.approx(3.0, abs=0.2)
@@ -69,7 +69,7 @@ def test_walk_differences_is_rms_distance_over_the_others_spread():
         assert not got[k]["differs"] and got[k]["ratio"] < 1.0
     # a spread below 1° counts as 1°: a 1.5° offset of very regular walks is not flagged
     tight = {k: _walk(0.0, 20, 0.1, rng) for k in "xy"} | {"z": _walk(1.5, 20, 0.1, rng)}
-    z = walk_differences(tight)["z"]
+    z = trial_differences(tight)["z"]
     assert z["sd_deg"] < DIFFERS_MIN_SD_DEG and z["ratio"] == pytest.approx(1.5, abs=0.1)
     assert not z["differs"]
-    assert walk_differences({"only": walks["a"]}) == {}
+    assert trial_differences({"only": walks["a"]}) == {}

@@ -33,7 +33,7 @@ def turned_swapped(tmp_path_factory):
     # ticks it to have it reported, and the PDF must then say what was found
     with pytest.raises(Conflict, match="walk 1: sensors probably swapped — resolve"):
         load_session_report(built.read_factory, sid)
-    data = load_session_report(built.read_factory, sid, walks="1")
+    data = load_session_report(built.read_factory, sid, trial_numbers="1")
     return data, session_pdf(data)
 
 
@@ -44,7 +44,7 @@ def _flat(text: str) -> str:
 @needs_poppler
 def test_pdf_names_the_swap_and_the_turn(turned_swapped, tmp_path):
     data, pdf = turned_swapped
-    (summary,) = data.walk_summaries.values()  # the one walk's own analysis
+    (summary,) = data.trial_summaries.values()  # the one walk's own analysis
     # the analysis found them (core/swaps.py, core/turns.py): the report must say so
     assert summary.sensor_swaps is not None and summary.sensor_swaps.findings
     assert len(summary.turns) == 1
@@ -72,7 +72,7 @@ def test_pdf_names_the_swap_and_the_turn(turned_swapped, tmp_path):
 def test_plain_walk_says_no_swap_and_no_turn(tmp_path):
     built = build(tmp_path / "plain", sessions=1)
     data = load_session_report(built.read_factory, built.session_ids[0])
-    (summary,) = data.walk_summaries.values()
+    (summary,) = data.trial_summaries.values()
     assert swap_lines(summary) == ["Sensor check: no sign of swapped sensors."]
     assert turn_lines(summary)[0] == "Turns: none detected."
 
@@ -83,7 +83,7 @@ def test_each_pooled_walk_has_its_own_check(tmp_path):
     own stored analysis (a pooled summary has no swap check of its own)."""
     built = build(tmp_path / "two", sessions=1, n_trials=2)
     data = load_session_report(built.read_factory, built.session_ids[0])
-    assert sorted(data.walk_summaries) == sorted(built.trial_ids[0])
+    assert sorted(data.trial_summaries) == sorted(built.trial_ids[0])
     text = _flat(pdftotext(session_pdf(data), tmp_path))
     for n in (1, 2):
         assert f"Walk {n}: Sensor check: no sign of swapped sensors." in text

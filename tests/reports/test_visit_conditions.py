@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from gaitdash.core.pooling import DIFFERS_RATIO
 from gaitdash.lab.simulate import simulate_walk
-from gaitdash.services import visit
+from gaitdash.services import session_pool
 from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.session_report import session_pdf
 from gaitdash.services.store import SessionStore
@@ -42,15 +42,15 @@ def clinic(tmp_path_factory):
     return b, ids
 
 
-def _walks(v):
-    return {w.number: w for w in v.walks}
+def _session_trials(v):
+    return {w.number: w for w in v.trials}
 
 
 def test_default_pool_leaves_out_the_swap_and_the_false_start_and_pools_per_condition(clinic):
     b, _ids = clinic
     sid = b.session_ids[0]
-    v = visit.pooled_visit(b.read_factory, sid, factory=b.factory)
-    w = _walks(v)
+    v = session_pool.pooled_session(b.read_factory, sid, factory=b.factory)
+    w = _session_trials(v)
     assert v.selection_is_default
     assert [n for n in w if w[n].included] == [1, 2, 4, 6]
     # the swapped walk: found by its analysis, out of the default, tickable, in words
@@ -70,8 +70,8 @@ def test_default_pool_leaves_out_the_swap_and_the_false_start_and_pools_per_cond
     assert all(w[k].swap_note is None for k in (1, 2, 4, 5, 6))
     # per condition: barefoot (3 walks) first, orthosis beside it
     assert [p.label for p in v.pools] == ["barefoot · self-selected", "orthosis · self-selected"]
-    assert [x.number for x in v.pools[0].walks] == [1, 2, 6]
-    assert [x.number for x in v.pools[1].walks] == [4]
+    assert [x.number for x in v.pools[0].trials] == [1, 2, 6]
+    assert [x.number for x in v.pools[1].trials] == [4]
     assert v.summary is v.pools[0].summary and v.curves is v.pools[0].curves
     assert v.caption.startswith("barefoot · self-selected: walks 1, 2, 6; ")
     # the stiff knee is not averaged into the normal walks
@@ -86,7 +86,7 @@ def test_default_pool_leaves_out_the_swap_and_the_false_start_and_pools_per_cond
 
 def test_pooled_kfe_of_the_normal_condition_is_the_simulator_truth(clinic):
     b, _ = clinic
-    v = visit.pooled_visit(b.read_factory, b.session_ids[0], factory=b.factory)
+    v = session_pool.pooled_session(b.read_factory, b.session_ids[0], factory=b.factory)
     for side in ("right", "left"):
         truth: dict[str, list[float]] = {}
         for number in (1, 2, 6):
@@ -109,25 +109,27 @@ def test_ticking_the_swapped_walk_includes_it_and_resolving_it_brings_it_back(cl
     sid = b.session_ids[0]
     swapped = ids[4]
     try:
-        visit.set_report_trials(b.factory, sid, [ids[0], ids[1], ids[5], swapped])
-        v = visit.pooled_visit(b.read_factory, sid)
-        w = _walks(v)
+        session_pool.set_report_trials(b.factory, sid, [ids[0], ids[1], ids[5], swapped])
+        v = session_pool.pooled_session(b.read_factory, sid)
+        w = _session_trials(v)
         assert w[5].included and not v.selection_is_default
         # still marked: it is in the pool by the clinician's choice
         assert w[5].default_reason.startswith("sensors probably swapped")
-        assert [x.number for x in v.pools[0].walks] == [1, 2, 5, 6]
+        assert [x.number for x in v.pools[0].trials] == [1, 2, 5, 6]
     finally:
-        visit.set_report_trials(b.factory, sid, None)
+        session_pool.set_report_trials(b.factory, sid, None)
     # "swap and recompute" resolves it: the default takes it again
-    finding = _walks(visit.pooled_visit(b.read_factory, sid))[5]
+    finding = _session_trials(session_pool.pooled_session(b.read_factory, sid))[5]
     assert finding.swap_suspected
     SessionStore(b.factory).analyse_trial(swapped, swap=[list(p) for p in THIGHS])
     try:
-        w = _walks(visit.pooled_visit(b.read_factory, sid, factory=b.factory))
+        w = _session_trials(session_pool.pooled_session(b.read_factory, sid, factory=b.factory))
         assert not w[5].swap_suspected and w[5].default_reason is None and w[5].included
     finally:
         SessionStore(b.factory).analyse_trial(swapped, reset_swaps=True)
-    assert _walks(visit.pooled_visit(b.read_factory, sid, factory=b.factory))[5].swap_suspected
+    assert _session_trials(session_pool.pooled_session(b.read_factory, sid, factory=b.factory))[
+        5
+    ].swap_suspected
 
 
 def test_a_stiff_knee_walk_among_normal_walks_of_one_condition_differs(tmp_path):
@@ -135,8 +137,8 @@ def test_a_stiff_knee_walk_among_normal_walks_of_one_condition_differs(tmp_path)
         tmp_path,
         [dict(preset="normal", seconds=20)] * 3 + [dict(preset="stiff_knee", seconds=20)],
     )
-    v = visit.pooled_visit(b.read_factory, b.session_ids[0], factory=b.factory)
-    w = _walks(v)
+    v = session_pool.pooled_session(b.read_factory, b.session_ids[0], factory=b.factory)
+    w = _session_trials(v)
     assert len(v.pools) == 1 and v.pools[0].label == "condition not given"
     assert [n for n in w if w[n].included] == [1, 2, 3, 4]  # flagged, not taken out
     stiff = w[4].consistency
@@ -144,14 +146,14 @@ def test_a_stiff_knee_walk_among_normal_walks_of_one_condition_differs(tmp_path)
     assert (stiff["side"], stiff["angle"]) == ("right", "knee_flexion")
     for k in (1, 2, 3):
         assert not w[k].differs and w[k].consistency["ratio"] < DIFFERS_RATIO
-    payload = visit.visit_payload(b.read_factory, b.session_ids[0])
+    payload = session_pool.session_analysis_payload(b.read_factory, b.session_ids[0])
     assert payload["conditions"][0]["differs"] == [4]
     assert [t["differs"] for t in payload["trials"]] == [False, False, False, True]
 
 
 def test_the_condition_is_checked_stored_and_audited(clinic):
     b, ids = clinic
-    out = visit.update_trial(
+    out = session_pool.update_trial(
         b.factory, ids[1], {"condition": {"footwear": "shoes", "walking_aid": "stick"}}
     )
     try:
@@ -160,7 +162,7 @@ def test_the_condition_is_checked_stored_and_audited(clinic):
             entry = AuditRepo(s).list(action="trial.update")[0]
         assert entry.detail["condition"]["old"] == BAREFOOT | {"walking_aid": None, "note": None}
         assert entry.detail["condition"]["new"]["walking_aid"] == "stick"
-        v = visit.pooled_visit(b.read_factory, b.session_ids[0])
+        v = session_pool.pooled_session(b.read_factory, b.session_ids[0])
         # one walk each: the tie goes to the earlier walk (walk 2 before walk 4)
         assert [p.label for p in v.pools] == [
             "barefoot · self-selected",
@@ -170,9 +172,9 @@ def test_the_condition_is_checked_stored_and_audited(clinic):
         from gaitdash.storage.errors import InvalidValue
 
         with pytest.raises(InvalidValue, match="footwear must be one of barefoot, shoes, orthosis"):
-            visit.update_trial(b.factory, ids[1], {"condition": {"footwear": "slippers"}})
+            session_pool.update_trial(b.factory, ids[1], {"condition": {"footwear": "slippers"}})
     finally:
-        visit.update_trial(b.factory, ids[1], {"condition": BAREFOOT})
+        session_pool.update_trial(b.factory, ids[1], {"condition": BAREFOOT})
 
 
 @needs_poppler
@@ -183,14 +185,14 @@ def test_the_pdf_shows_the_conditions_side_by_side_and_the_marks(clinic, tmp_pat
     flat = " ".join(text.split())
     assert "left out: sensors probably swapped — resolve or tick to include" in flat
     assert "not checked for swapped sensors (needs 4 strides)" in flat
-    main, other = data.visit.pools
+    main, other = data.pooled.pools
     assert (
         f"pools the accepted cycles of {main.label}: {main.caption}, and {other.label}: "
         f"{other.caption} (each condition on its own)" in flat
     )
     assert "Conditions: barefoot · self-selected: walks 1, 2, 6 (main); orthosis" in flat
     # both conditions' KFE3 in the parameter table
-    kfe3 = [p.summary.sides["right"].table6["KFE3"] for p in data.visit.pools]
+    kfe3 = [p.summary.sides["right"].table6["KFE3"] for p in data.pooled.pools]
     line = next(x for x in text.splitlines() if x.strip().startswith("KFE3"))
     for m in kfe3:
         assert f"{m.mean:.1f} ({m.sd:.1f})" in line

@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 
 import numpy as np
-from gaitdash.services.visit import pooled_visit
+from gaitdash.services.session_pool import pooled_session
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import TrialRepo
 from gaitdash.testing.reportdata import visit
@@ -22,13 +22,13 @@ def test_a_walk_that_cannot_be_analysed_says_why_once(tmp_path, caplog):
         TrialRepo(s).stop(tr.id)
         bad = tr.id
 
-    with caplog.at_level(logging.WARNING, logger="gaitdash.services.visit"):
-        first = pooled_visit(b.read_factory, sid, factory=b.factory)
-        second = pooled_visit(b.read_factory, sid, factory=b.factory)
+    with caplog.at_level(logging.WARNING, logger="gaitdash.services.session_pool"):
+        first = pooled_session(b.read_factory, sid, factory=b.factory)
+        second = pooled_session(b.read_factory, sid, factory=b.factory)
     tried = [r for r in caplog.records if "could not be analysed" in r.getMessage()]
     assert len(tried) == 1  # analysed (and failed) once, not on every request
     for v in (first, second):
-        by_id = {w.trial_id: w for w in v.walks}
+        by_id = {w.trial_id: w for w in v.trials}
         assert by_id[good].included and by_id[good].problem is None
         assert not by_id[bad].included
         assert by_id[bad].problem == (

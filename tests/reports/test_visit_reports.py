@@ -7,7 +7,7 @@ import datetime as dt
 
 import numpy as np
 import pytest
-from gaitdash.services import visit
+from gaitdash.services import session_pool
 from gaitdash.services.reports.compare_report import compare_pdf
 from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.session_report import session_pdf
@@ -32,9 +32,9 @@ def two_visits(tmp_path_factory):
             dict(preset="normal", seconds=10),
         ],
     )
-    visit.update_trial(b.factory, ids[0], {"label": "barefoot", "notes": "No aid, steady."})
-    visit.update_trial(b.factory, ids[1], {"label": "with orthosis"})
-    visit.update_trial(
+    session_pool.update_trial(b.factory, ids[0], {"label": "barefoot", "notes": "No aid, steady."})
+    session_pool.update_trial(b.factory, ids[1], {"label": "with orthosis"})
+    session_pool.update_trial(
         b.factory, ids[3], {"excluded_from_reports": True, "excluded_reason": "phone call"}
     )
     sid2 = reportdata.new_session(b, started_at=dt.datetime(2026, 4, 10, 9, 30, tzinfo=dt.UTC))
@@ -52,7 +52,7 @@ def test_session_pdf_names_the_pooled_walks(two_visits, tmp_path):
     b = two_visits
     data = load_session_report(b.read_factory, b.session_ids[0], factory=b.factory)
     text = pdftotext(session_pdf(data), tmp_path, layout=True)
-    n = data.visit.n_cycles
+    n = data.pooled.n_cycles
     assert data.caption == f"walks 1, 2; {n['left']} left and {n['right']} right cycles"
     flat = " ".join(text.split())
     assert f"pools the accepted cycles of {data.caption}" in flat
@@ -67,7 +67,7 @@ def test_session_pdf_names_the_pooled_walks(two_visits, tmp_path):
     assert "Walk 1 (barefoot): No aid, steady." in flat
     assert "Visit notes" in text and "walks with a stick outdoors" in flat
     # the Table 6 value printed is the pooled one
-    kfe3 = data.visit.summary.sides["right"].table6["KFE3"]
+    kfe3 = data.pooled.summary.sides["right"].table6["KFE3"]
     line = next(x for x in lines if x.strip().startswith("KFE3"))
     assert f"{kfe3.mean:.1f} ({kfe3.sd:.1f})" in line
 
@@ -78,15 +78,15 @@ def test_walks_by_number_override_the_selection_in_the_pdf_and_the_cli(two_visit
 
     b = two_visits
     sid = b.session_ids[0]
-    one = load_session_report(b.read_factory, sid, walks="1", factory=b.factory)
+    one = load_session_report(b.read_factory, sid, trial_numbers="1", factory=b.factory)
     both = load_session_report(b.read_factory, sid, factory=b.factory)
     assert one.caption.startswith("walk 1; ")
-    r1, r12 = (d.visit.summary.sides["right"].table6["KFE3"].mean for d in (one, both))
+    r1, r12 = (d.pooled.summary.sides["right"].table6["KFE3"].mean for d in (one, both))
     assert r1 > r12 + 5  # the stiff knee of walk 2 lowers the pooled swing knee flexion
-    with pytest.raises(visit.Unprocessable, match="left out"):
-        load_session_report(b.read_factory, sid, walks="1,4")
-    with pytest.raises(visit.Unprocessable, match="this session has walks 1, 2, 3, 4"):
-        load_session_report(b.read_factory, sid, walks="7")
+    with pytest.raises(session_pool.Unprocessable, match="left out"):
+        load_session_report(b.read_factory, sid, trial_numbers="1,4")
+    with pytest.raises(session_pool.Unprocessable, match="this session has walks 1, 2, 3, 4"):
+        load_session_report(b.read_factory, sid, trial_numbers="7")
     out = tmp_path / "r.pdf"
     data_dir = b.url.removeprefix("sqlite:///").rsplit("/", 1)[0]
     args = ["report", str(sid), "--trials", "1", "--out", str(out), "--data-dir", data_dir]
@@ -108,8 +108,8 @@ def test_the_comparison_is_of_the_pooled_visits(two_visits, tmp_path):
     flat = " ".join(text.split())
     assert f"A pools {a.caption}; B pools {c.caption}" in flat
     assert c.caption.startswith("walks 1, 2")
-    ka = a.visit.summary.sides["right"].table6["KFE3"].mean
-    kc = c.visit.summary.sides["right"].table6["KFE3"].mean
+    ka = a.pooled.summary.sides["right"].table6["KFE3"].mean
+    kc = c.pooled.summary.sides["right"].table6["KFE3"].mean
     line = next(
         x for x in text.splitlines() if x.strip().startswith("KFE3") and " right " in f" {x} "
     )

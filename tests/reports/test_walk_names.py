@@ -17,8 +17,8 @@ def built(tmp_path_factory):
     ("choice", "scope"),
     [
         ({}, "visit"),
-        ({"walks": "2"}, "walk-2"),
-        ({"walks": "1,2"}, "walks-1-2"),
+        ({"trial_numbers": "2"}, "walk-2"),
+        ({"trial_numbers": "1,2"}, "walks-1-2"),
         ({"trial_id": 1}, "walk-1"),  # by trial id, as the walk's results page asks
     ],
 )

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from gaitdash.lab.simulate import simulate_walk
+from gaitdash.services.session_pool import pooled_session
 from gaitdash.services.store import SessionStore
-from gaitdash.services.visit import pooled_visit
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AnalysisRepo
 from gaitdash.testing.reportdata import add_walk, visit
@@ -101,8 +101,8 @@ def test_a_walk_too_short_to_check_is_analysed_with_a_note(tmp_path):
     s, _ = _stored(b, tid)
     assert s["sensor_swaps"]["checked"] is False
     assert "strides" in s["sensor_swaps"]["note"] or "walking" in s["sensor_swaps"]["note"]
-    v = pooled_visit(b.read_factory, sid, factory=b.factory)
-    (walk,) = v.walks
+    v = pooled_session(b.read_factory, sid, factory=b.factory)
+    (walk,) = v.trials
     assert walk.problem is None
 
 

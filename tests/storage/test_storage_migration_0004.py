@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from gaitdash.core.analysis import analyze
 from gaitdash.lab.simulate import simulate_walk
+from gaitdash.services.session_pool import pooled_session
 from gaitdash.services.stored_analysis import curves_payload
-from gaitdash.services.visit import pooled_visit
 from gaitdash.storage import migrate, sqlite_url
 from gaitdash.storage.arrays import to_blob
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
@@ -103,11 +103,11 @@ def test_upgrade_keeps_the_visit_and_recomputes_its_cycles_on_first_use(tmp_path
         assert c.execute("SELECT count(*) FROM analysis_cycles").fetchone() == (0,)
     engine = make_engine(url)
     factory, read = session_factory(engine), session_factory(engine, read_only=True)
-    v = pooled_visit(read, 1, factory=factory)  # first use: cycles recomputed and stored
+    v = pooled_session(read, 1, factory=factory)  # first use: cycles recomputed and stored
     with unit_of_work(read) as s:
         assert AnalysisRepo(s).has_cycles(1)
         assert [a.id for a in AnalysisRepo(s).list_for_trial(1)] == [1]  # no new analysis
-    assert [w.included for w in v.walks] == [True]
+    assert [w.included for w in v.trials] == [True]
     for side, r in result.sides.items():
         assert v.n_cycles[side] == r.cycles.n_accepted > 10
         knee = r.curves[f"{side}_knee_flexion"]

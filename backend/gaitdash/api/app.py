@@ -116,9 +116,9 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
     app.add_middleware(SecurityHeaders)
     app.add_middleware(ProxyHeaders, trusted=settings.trusted_proxies)
 
-    from .routes import auth, health, parameters, patients, reports, sessions, users, visit
+    from .routes import auth, health, parameters, patients, reports, session_pool, sessions, users
 
-    for module in (health, parameters, auth, users, patients, sessions, visit, reports):
+    for module in (health, parameters, auth, users, patients, sessions, session_pool, reports):
         app.include_router(module.router)
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)

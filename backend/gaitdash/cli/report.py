@@ -35,7 +35,7 @@ def cmd_report(args) -> int:
             data = load_session_report(
                 session_factory(engine, read_only=True),
                 args.session_id,
-                walks=args.trials,
+                trial_numbers=args.trials,
                 trial_id=args.trial,
                 reference=args.reference,
                 alignment=args.alignment,
@@ -62,8 +62,8 @@ def cmd_report(args) -> int:
                 detail={
                     "format": "pdf",
                     "via": "command line",
-                    "trials": [w.trial_id for w in data.visit.included],
-                    "walks": [w.number for w in data.visit.included],
+                    "trials": [w.trial_id for w in data.pooled.included],
+                    "walks": [w.number for w in data.pooled.included],
                     "reference": f"{data.reference.id}:{data.reference.condition}",
                 },
             )

@@ -3,7 +3,7 @@
 A visit often holds walks of different conditions (barefoot and with an orthosis, at the
 self-selected speed and fast); averaging them gives a gait that is neither. Each walk
 carries a condition from a small fixed vocabulary plus free text, and the visit pools per
-condition (``services/visit.py``). The **canonical label** ("barefoot · self-selected",
+condition (``services/session_pool.py``). The **canonical label** ("barefoot · self-selected",
 "orthosis · stick · fast") names the group: walks with the same label pool together. It is
 made of the fixed fields only (the note is free text and never splits a group); a walking
 aid of "none" is the same as an aid not given and is not printed.

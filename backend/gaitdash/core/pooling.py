@@ -34,7 +34,7 @@ __all__ = [
     "pool_curves",
     "pool_side",
     "pooled_summary",
-    "walk_differences",
+    "trial_differences",
 ]
 
 _CADENCE = "cadence_steps_per_min"
@@ -182,8 +182,8 @@ DIFFERS_RATIO = 2.0
 DIFFERS_MIN_SD_DEG = 1.0
 
 
-def walk_differences(
-    walks: Mapping[Any, Sequence[Mapping[str, Any]]],
+def trial_differences(
+    trials: Mapping[Any, Sequence[Mapping[str, Any]]],
 ) -> dict[Any, dict[str, Any]]:
     """How far each walk's mean curves lie from the other walks of its pool.
 
@@ -196,7 +196,7 @@ def walk_differences(
     exceeds :data:`DIFFERS_RATIO`. Needs two walks (with two, both get the same ratio: they
     differ from each other) and two cycles of the others; walks without give nothing.
     """
-    keys = list(walks)
+    keys = list(trials)
     out: dict[Any, dict[str, Any]] = {}
     if len(keys) < 2:
         return out
@@ -204,7 +204,7 @@ def walk_differences(
     rows: dict[Any, dict[tuple[str, str], list[np.ndarray]]] = {}
     for k in keys:
         d: dict[tuple[str, str], list[np.ndarray]] = {}
-        for c in walks[k]:
+        for c in trials[k]:
             for name, row in zip(c["angles"], np.asarray(c["curves"], float), strict=True):
                 d.setdefault((str(c["side"]), str(name)), []).append(row)
         rows[k] = d

@@ -148,10 +148,10 @@ def schreiber_subject(folder: Path) -> dict:
     standing = {k: float(np.mean(v)) for k, v in _angles_of(stand_frames).items()}
     out: dict = {"id": folder.name, "standing": standing, "speeds": {}, "excluded": []}
     for speed, code in SCHREIBER_SPEEDS.items():
-        walks = sorted((folder / "dynamic").glob(f"*_{code}_*.c3d"))
-        if len(walks) != 1:
-            raise ValueError(f"{folder}: expected one {code} walk, found {len(walks)}")
-        t, m, events = read_c3d(walks[0])
+        c3d_files = sorted((folder / "dynamic").glob(f"*_{code}_*.c3d"))
+        if len(c3d_files) != 1:
+            raise ValueError(f"{folder}: expected one {code} walk, found {len(c3d_files)}")
+        t, m, events = read_c3d(c3d_files[0])
         missing = [
             lbl.format(s=s)
             for lbl in ISB_LABELS.values()
@@ -159,13 +159,13 @@ def schreiber_subject(folder: Path) -> dict:
             if lbl.format(s=s) not in m
         ]
         if missing:
-            out["excluded"].append(f"{walks[0].name} lacks {', '.join(sorted(missing))}")
+            out["excluded"].append(f"{c3d_files[0].name} lacks {', '.join(sorted(missing))}")
             continue
         frames = segment_frames(m)
         ang = _angles_of(frames)
         ref = {k: v - standing[k] for k, v in ang.items()}
         imu = imu_view_angles(stand_frames, frames)
-        res: dict = {"file": walks[0].name, "sides": {}}
+        res: dict = {"file": c3d_files[0].name, "sides": {}}
         origin = 0.5 * (m["R_IAS"] + m["L_IAS"])
         for side in SIDES:
             ctx = side.capitalize()
@@ -173,11 +173,13 @@ def schreiber_subject(folder: Path) -> dict:
             to = sorted(e[2] for e in events if e[0] == ctx and e[1] == "Foot Off")
             cyc = segment_cycles(side, t, _nearest(t, hs), _nearest(t, to))
             if cyc.n_accepted != 1:
-                raise ValueError(f"{walks[0].name} {side}: {list(cyc.reason)}")
+                raise ValueError(f"{c3d_files[0].name} {side}: {list(cyc.reason)}")
             c = cyc.only_accepted()
             span = slice(int(c.start_idx[0]), int(c.end_idx[0]) + 1)
             if any(np.isnan(m[k][span]).any() for k in m if k[2:] in _USED):
-                raise ValueError(f"{walks[0].name} {side}: a marker is missing inside the cycle")
+                raise ValueError(
+                    f"{c3d_files[0].name} {side}: a marker is missing inside the cycle"
+                )
             dur = float(c.end_s[0] - c.start_s[0])
             disp = origin[c.end_idx[0], :2] - origin[c.start_idx[0], :2]  # lab z is up
             res["sides"][side] = {
@@ -326,11 +328,11 @@ def build_schreiber(folder: Path) -> dict:
     )
     conditions = {}
     for speed in SCHREIBER_SPEEDS:
-        walkers = [s for s in subjects if speed in s["speeds"]]
-        w_ages = [float(anthro[s["id"]]["age"]) for s in walkers]
-        w_sex = [anthro[s["id"]]["gender"] for s in walkers]
-        speeds = [_subject_mean(s, speed, "speed_m_per_s") for s in walkers]
-        toe = [_subject_mean(s, speed, "toe_off_percent") for s in walkers]
+        subjects_at_speed = [s for s in subjects if speed in s["speeds"]]
+        w_ages = [float(anthro[s["id"]]["age"]) for s in subjects_at_speed]
+        w_sex = [anthro[s["id"]]["gender"] for s in subjects_at_speed]
+        speeds = [_subject_mean(s, speed, "speed_m_per_s") for s in subjects_at_speed]
+        toe = [_subject_mean(s, speed, "toe_off_percent") for s in subjects_at_speed]
         sp = _msd(speeds)
         for kind in ("referenced", "absolute", "imu"):
             name = {"referenced": speed, "absolute": f"{speed}_absolute", "imu": f"{speed}_imu"}
@@ -341,15 +343,15 @@ def build_schreiber(folder: Path) -> dict:
                 "imu": f"{speed} speed, as standing-calibrated IMUs would report it (emulated)",
             }
             conditions[name[kind]] = _band_condition(
-                [_subject_mean(s, speed, kind) for s in walkers],
-                [_subject_mean(s, speed, f"table6_{kind}") for s in walkers],
+                [_subject_mean(s, speed, kind) for s in subjects_at_speed],
+                [_subject_mean(s, speed, f"table6_{kind}") for s in subjects_at_speed],
                 label[kind],
                 referencing=zero,
                 population=(
                     f"injury-free adults, {min(w_ages):.0f}-{max(w_ages):.0f} years (n = "
-                    f"{len(walkers)}; {w_sex.count('W')} women, {w_sex.count('M')} men)"
+                    f"{len(subjects_at_speed)}; {w_sex.count('W')} women, {w_sex.count('M')} men)"
                 ),
-                n=len(walkers),
+                n=len(subjects_at_speed),
                 age_years=[min(w_ages), max(w_ages)],
                 speed=f"self-selected {speed} ({sp['mean']:.2f} ± {sp['sd']:.2f} m/s)",
                 speed_m_per_s=sp,
@@ -358,7 +360,9 @@ def build_schreiber(folder: Path) -> dict:
             conditions[name[kind]]["gps_reference"] = reference_gps(
                 {
                     side: {
-                        v: np.array([w["speeds"][speed]["sides"][side][kind][v] for w in walkers])
+                        v: np.array(
+                            [w["speeds"][speed]["sides"][side][kind][v] for w in subjects_at_speed]
+                        )
                         for v in GPS_VARIABLES
                     }
                     for side in SIDES

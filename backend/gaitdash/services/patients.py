@@ -12,7 +12,7 @@ from ..core.catalogue import Parameter, parameter
 from ..core.summary import AnalysisSummary, SideSummary
 from ..storage.db import unit_of_work
 from ..storage.repositories import AnalysisRepo, PatientRepo, SessionRepo, TrialRepo
-from . import normative, visit
+from . import normative, session_pool
 from .audit import Actor, record, record_alone
 
 
@@ -172,7 +172,7 @@ def patient_trend(
 ) -> dict:
     """Key parameters across the patient's sessions: one point per session (``sessions``,
     newest first as ever; ``trials`` oldest first),
-    its pooled analysis (the walks that count, :mod:`gaitdash.services.visit`), with the
+    its pooled analysis (the walks that count, :mod:`gaitdash.services.session_pool`), with the
     walks it pools as faint dots.
 
     ``sessions[]``: ``point`` the pooled values (``sides.<side>.<parameter>``, ``cycles``,
@@ -188,26 +188,28 @@ def patient_trend(
     Times are ISO 8601 text. Audited ``patient.trend.read`` after the read."""
     with unit_of_work(read_factory) as s:
         birth = PatientRepo(s).require(patient_id).birth_date
-        visits = [(v.id, v.started_at) for v in SessionRepo(s).list_for_patient(patient_id)]
+        patient_sessions = [
+            (v.id, v.started_at) for v in SessionRepo(s).list_for_patient(patient_id)
+        ]
     trials, sessions = [], []
-    for sid, started in visits:
+    for sid, started in patient_sessions:
         on = (started or dt.datetime.now(dt.UTC)).date()
         ref = normative.choose_reference(normative.age_years(birth, on))
         reference = f"{ref.id}:{ref.condition}"
-        v = visit.pooled_visit(read_factory, sid, factory=factory)
+        v = session_pool.pooled_session(read_factory, sid, factory=factory)
         with unit_of_work(read_factory) as s:
             analyses = {
                 w.trial_id: AnalysisRepo(s).require(w.analysis_id)
-                for w in v.walks
+                for w in v.trials
                 if w.analysis_id is not None
             }
             rows = {
                 tid: (dict(a.summary or {}), dict(a.curves or {})) for tid, a in analyses.items()
             }
-        walks = []
-        # the point is the main condition's pool (services/visit.py): its walks are the dots
-        main_ids = {w.trial_id for w in v.main.walks} if v.main is not None else set()
-        for w in v.walks:
+        pooled_rows = []
+        # the point is the main condition's pool (services/session_pool.py): its walks are the dots
+        main_ids = {w.trial_id for w in v.main.trials} if v.main is not None else set()
+        for w in v.trials:
             if w.trial_id not in rows or not rows[w.trial_id][0]:
                 continue
             summary, curves = rows[w.trial_id]
@@ -224,7 +226,9 @@ def patient_trend(
             }
             trials.append(row)
             if w.trial_id in main_ids:
-                walks.append({k: row[k] for k in ("trial_id", "number", "label", "sides", "gps")})
+                pooled_rows.append(
+                    {k: row[k] for k in ("trial_id", "number", "label", "sides", "gps")}
+                )
         point = None
         if not v.empty:
             point = {
@@ -242,7 +246,7 @@ def patient_trend(
                 "report_trial_id": best.trial_id if best is not None and point else None,
                 "selection_is_default": v.selection_is_default,
                 "point": point,
-                "walks": walks if point else [],
+                "walks": pooled_rows if point else [],
             }
         )
     trials.sort(key=lambda r: (str(r["date"] or ""), r["trial_id"]))

@@ -85,7 +85,7 @@ async def session_report(
             st.read_factory,
             st.factory,
             session_id,
-            walks=trials,
+            trial_numbers=trials,
             trial_id=trial,
             reference=reference,
             alignment=alignment,
@@ -179,7 +179,7 @@ async def session_export_c3d_file(
             st.read_factory,
             st.factory,
             session_id,
-            walks=trials,
+            trial_numbers=trials,
             user=user,
             client=client_of(request),
         )

@@ -20,8 +20,8 @@ from ...services import live, sessions
 from ...services.acquisition import SessionEngine
 from ...services.errors import Conflict, Forbidden, InvalidInput, TooManySessions
 from ...services.reports.audited import trial_recording_csv
+from ...services.session_pool import update_trial
 from ...services.session_process import open_session
-from ...services.visit import update_trial
 from ..deps import LoggedInUser, authenticate, client_of, state, websocket_origin_ok
 from ..device_options import server_device_options
 from ..schemas import (

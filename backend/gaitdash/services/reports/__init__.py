@@ -14,7 +14,7 @@
   angles and an OpenSim quaternion ``.sto`` of the orientations.
 
 Numbers in the session and comparison PDFs are the session's pooled analysis'
-(:mod:`gaitdash.services.visit`, what ``GET /api/sessions/{id}/analysis`` returns), named
+(:mod:`gaitdash.services.session_pool`, what ``GET /api/sessions/{id}/analysis`` returns), named
 and rounded as the parameter catalogue says (:mod:`gaitdash.core.catalogue`: ``label``,
 ``heading``, ``decimals``); a trial export's ``parameters_summary.csv`` holds its stored
 values unrounded.

@@ -25,7 +25,7 @@ def session_report_pdf(
     factory,
     session_id: int,
     *,
-    walks: str | None,
+    trial_numbers: str | None,
     trial_id: int | None,
     reference: str | None,
     alignment: str,
@@ -38,7 +38,7 @@ def session_report_pdf(
     data = load_session_report(
         read_factory,
         session_id,
-        walks=walks,
+        trial_numbers=trial_numbers,
         trial_id=trial_id,
         reference=reference,
         alignment=alignment,
@@ -55,8 +55,8 @@ def session_report_pdf(
         session_id,
         {
             "format": "pdf",
-            "trials": [w.trial_id for w in data.visit.included],
-            "walks": [w.number for w in data.visit.included],
+            "trials": [w.trial_id for w in data.pooled.included],
+            "walks": [w.number for w in data.pooled.included],
             "reference": f"{data.reference.id}:{data.reference.condition}",
             "alignment": alignment,
         },
@@ -95,7 +95,7 @@ def compare_report_pdf(
             "format": "pdf",
             "sessions": [a, b],
             "trials": {
-                str(d.session["id"]): [w.trial_id for w in d.visit.included] for d in (da, db)
+                str(d.session["id"]): [w.trial_id for w in d.pooled.included] for d in (da, db)
             },
         },
     )
@@ -135,11 +135,17 @@ def trial_recording_csv(
 
 
 def session_c3d(
-    read_factory, factory, session_id: int, *, walks: str | None, user: Actor, client: str | None
+    read_factory,
+    factory,
+    session_id: int,
+    *,
+    trial_numbers: str | None,
+    user: Actor,
+    client: str | None,
 ) -> Export:
     """The session's pooled mean cycle as a C3D file; audited ``session.export``."""
-    exp = session_export_c3d(read_factory, session_id, walks=walks, factory=factory)
-    detail = {"format": "c3d", "walks": walks}
+    exp = session_export_c3d(read_factory, session_id, trial_numbers=trial_numbers, factory=factory)
+    detail = {"format": "c3d", "walks": trial_numbers}
     record_alone(factory, "session.export", user, client, "session", session_id, detail)
     return exp
 

@@ -41,7 +41,7 @@ def compare_pdf(a: SessionData, b: SessionData, generated: datetime | None = Non
     )
     W = doc.width
     ref = a.reference
-    sa, sb = a.visit.summary, b.visit.summary
+    sa, sb = a.pooled.summary, b.pooled.summary
     story: list = [P("Gait comparison report", st["h1"])]
     story.append(
         table(

@@ -1,7 +1,7 @@
 """What a session report shows, read from the database: :class:`SessionData`.
 
 :func:`load_session_report` reads the session's pooled analysis (the accepted cycles of the
-walks that count, :mod:`gaitdash.services.visit`; what ``GET /api/sessions/{id}/analysis``
+walks that count, :mod:`gaitdash.services.session_pool`; what ``GET /api/sessions/{id}/analysis``
 returns: degrees, seconds, %) and the patient, session, clinician and calibrations.
 """
 
@@ -23,7 +23,13 @@ from ...storage.repositories import (
 )
 from .. import normative
 from ..errors import Conflict
-from ..visit import PooledVisit, Walk, parse_walk_numbers, pooled_visit, session_walks
+from ..session_pool import (
+    PooledSession,
+    SessionTrial,
+    parse_trial_numbers,
+    pooled_session,
+    session_trials,
+)
 
 __all__ = ["SessionData", "load_session_report", "report_filename"]
 
@@ -45,45 +51,45 @@ class SessionData:
     clinician: str | None
     calibrations: dict[int, dict]
     #: the session's pooled analysis: its walks, the pooled summary and curves
-    visit: PooledVisit
+    pooled: PooledSession
     age_years: float | None
     reference: normative.Reference
     alignment: str = "published"
     extra: dict = field(default_factory=dict)
     #: trial id -> the stored summary of each pooled walk (its own sensor check and turns)
-    walk_summaries: dict[int, AnalysisSummary] = field(default_factory=dict)
-    #: the walks were chosen for this report (``walks`` / ``trial_id``), not the visit's
+    trial_summaries: dict[int, AnalysisSummary] = field(default_factory=dict)
+    #: the walks were chosen for this report (``trial_numbers`` / ``trial_id``), not the visit's
     #: own selection: the file is named after them (:func:`report_filename`)
-    chosen_walks: bool = False
+    chosen_trials: bool = False
     #: the clinic's time zone for the times printed (None: the server's local zone)
     zone: tzinfo | None = None
     #: trial id -> when an imported recording was recorded, as its file says
     recorded_at: dict[int, datetime] = field(default_factory=dict)
 
     @property
-    def trials(self) -> list[Walk]:
+    def trials(self) -> list[SessionTrial]:
         """Every walk of the session, in order (walk 1, 2, ...)."""
-        return self.visit.walks
+        return self.pooled.trials
 
     @property
     def summary(self) -> dict:
         """The pooled summary (the typed summary's dict: ``sides``, symmetry)."""
-        return self.visit.summary.to_dict()
+        return self.pooled.summary.to_dict()
 
     @property
     def curves(self) -> dict:
         """The pooled curves: side -> angle -> {mean, sd, n}, side -> _toe_off_percent."""
-        return self.visit.curves
+        return self.pooled.curves
 
     @property
     def caption(self) -> str:
         """Which walks the report holds: "walks 1, 3, 4; 23 left and 24 right cycles"."""
-        return self.visit.caption
+        return self.pooled.caption
 
     @property
     def used_calibrations(self) -> list[dict]:
         """The calibrations the pooled walks were recorded under, in session order."""
-        ids = {w.calibration_id for w in self.visit.included}
+        ids = {w.calibration_id for w in self.pooled.included}
         return [c for cid, c in self.calibrations.items() if cid in ids]
 
     @property
@@ -116,7 +122,7 @@ def load_session_report(
     session_id: int,
     *,
     trial_ids: list[int] | None = None,
-    walks: str | None = None,
+    trial_numbers: str | None = None,
     trial_id: int | None = None,
     reference: str | None = None,
     alignment: str = "published",
@@ -124,10 +130,11 @@ def load_session_report(
     zone: tzinfo | None = None,
 ) -> SessionData:
     """Everything the session report shows: the session's pooled analysis
-    (:func:`gaitdash.services.visit.pooled_visit`) and its patient, clinician, calibrations.
+    (:func:`gaitdash.services.session_pool.pooled_session`) and its patient, clinician and
+    calibrations.
 
     The walks pooled are the session's stored selection (default: every finished walk with
-    accepted cycles not left out of reports), or ``walks`` ("1,3,4": walk numbers of the
+    accepted cycles not left out of reports), or ``trial_numbers`` ("1,3,4": walk numbers of the
     session), ``trial_ids``, or the one walk ``trial_id``, overriding it. With ``factory``
     (a write factory) walks not analysed yet are analysed first. ``reference``: a manual
     normative choice (see :func:`normative.choose_reference`). Conflict when no walk gives
@@ -135,17 +142,17 @@ def load_session_report(
     """
     if alignment not in normative.ALIGNMENTS:
         raise ValueError(f"alignment must be one of {', '.join(normative.ALIGNMENTS)}")
-    if walks is not None:
+    if trial_numbers is not None:
         with unit_of_work(read_factory) as s:
-            trial_ids = parse_walk_numbers(session_walks(s, session_id), walks)
+            trial_ids = parse_trial_numbers(session_trials(s, session_id), trial_numbers)
     elif trial_id is not None:
         trial_ids = [trial_id]
-    pooled = pooled_visit(read_factory, session_id, factory=factory, trial_ids=trial_ids)
+    pooled = pooled_session(read_factory, session_id, factory=factory, trial_ids=trial_ids)
     if pooled.empty:
         # say why the default took none: "walk 1: sensors probably swapped — resolve or tick…"
         why = "; ".join(
             f"walk {w.number}: {w.default_reason}"
-            for w in pooled.walks
+            for w in pooled.trials
             if w.default_reason and not w.included
         )
         raise Conflict(
@@ -190,11 +197,11 @@ def load_session_report(
             "state": sess.state,
         }
         clinician = user.username if user else None
-        walk_summaries = {}
+        trial_summaries = {}
         for w in pooled.included:
             a = AnalysisRepo(s).get(w.analysis_id) if w.analysis_id is not None else None
             if a is not None:
-                walk_summaries[w.trial_id] = AnalysisSummary.from_dict(a.summary)
+                trial_summaries[w.trial_id] = AnalysisSummary.from_dict(a.summary)
     on = (session["started_at"] or datetime.now(UTC)).date()
     age = normative.age_years(patient["birth_date"], on)
     ref = normative.choose_reference(age, reference)
@@ -208,8 +215,8 @@ def load_session_report(
         ref,
         alignment,
         {},
-        walk_summaries,
-        chosen_walks=walks is not None or trial_id is not None or trial_ids is not None,
+        trial_summaries,
+        chosen_trials=trial_numbers is not None or trial_id is not None or trial_ids is not None,
         zone=zone,
         recorded_at=recorded,
     )
@@ -225,8 +232,8 @@ def report_filename(data: SessionData, kind: str = "session") -> str:
     from ...formats.exports import dated_filename
 
     p, s = data.patient, data.session
-    numbers = [w.number for w in data.visit.included]
-    if not data.chosen_walks or not numbers:
+    numbers = [w.number for w in data.pooled.included]
+    if not data.chosen_trials or not numbers:
         scope = "visit"
     elif len(numbers) == 1:
         scope = f"walk-{numbers[0]}"

@@ -69,12 +69,12 @@ def turn_lines(summary: AnalysisSummary) -> list[str]:
     return out
 
 
-def findings_story(walks: list[tuple[str, AnalysisSummary]], st: dict) -> list:
+def findings_story(trials: list[tuple[str, AnalysisSummary]], st: dict) -> list:
     """The "Sensor check and turns" section: a heading, then per walk (``(name, summary)``,
     e.g. ``("Walk 2", ...)``; a name of "" for a single walk) one paragraph per sentence.
     Each walk has its own check: sensors can be swapped between two walks of a visit."""
     story: list = [P("Sensor check and turns", st["h2"])]
-    for name, summary in walks:
+    for name, summary in trials:
         lead = f"{name}: " if name else ""
         for line in swap_lines(summary):
             warn = line.startswith("WARNING")

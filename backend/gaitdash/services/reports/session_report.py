@@ -15,7 +15,7 @@ from ...core import catalogue
 from ...core.pooling import DIFFERS_RATIO
 from ...core.summary import AnalysisSummary
 from .. import normative
-from ..visit import FINISHED, Walk
+from ..session_pool import FINISHED, SessionTrial
 from .charts import LINE_STYLES, kinematics_grid
 from .data import SessionData
 from .findings import findings_story
@@ -81,21 +81,21 @@ def session_pdf(data: SessionData, generated: datetime | None = None) -> bytes:
         story += _calibration_block(cal, st, W, zone)
 
     # walks
-    story += walks_block(data, st, W)
+    story += trials_block(data, st, W)
 
-    pools = data.visit.pools
+    pools = data.pooled.pools
     multi = len(pools) > 1
     story += _spatiotemporal_block(data, st, W, multi)
 
     # each pooled walk's own sensor check and turns (reports/findings.py)
-    walks = [w for w in data.visit.included if w.trial_id in data.walk_summaries]
+    trials = [w for w in data.pooled.included if w.trial_id in data.trial_summaries]
     story += findings_story(
         [
             (
-                (w.name[0].upper() + w.name[1:]) if len(walks) > 1 else "",
-                data.walk_summaries[w.trial_id],
+                (w.name[0].upper() + w.name[1:]) if len(trials) > 1 else "",
+                data.trial_summaries[w.trial_id],
             )
-            for w in walks
+            for w in trials
         ],
         st,
     )
@@ -159,11 +159,11 @@ def _spatiotemporal_block(data: SessionData, st, W: float, multi: bool) -> list:
     """The spatio-temporal parameters per side with their normal ranges and symmetry indices."""
     from reportlab.lib.units import mm
 
-    p, summary = data.patient, data.visit.summary
+    p, summary = data.patient, data.pooled.summary
     story: list = []
     stp = normative.spatiotemporal_ranges(data.age_years, p["sex"])
     story.append(P("Spatio-temporal parameters", st["h2"]))
-    pools = data.visit.pools
+    pools = data.pooled.pools
     if multi:
         story += _by_condition(
             pools, "spatiotemporal", lambda par: stp.get(par.id), st, W, lead_mm=46
@@ -233,8 +233,8 @@ def _table6_block(data: SessionData, st, W: float, multi: bool) -> list:
     from reportlab.lib.units import mm
     from reportlab.platypus import PageBreak
 
-    ref, summary, curves = data.reference, data.visit.summary, data.curves
-    pools = data.visit.pools
+    ref, summary, curves = data.reference, data.pooled.summary, data.curves
+    pools = data.pooled.pools
     story: list = []
     story.append(PageBreak())
     story.append(P("Discrete kinematic parameters (paper Table 6), degrees", st["h2"]))
@@ -318,7 +318,7 @@ def _by_condition(
         chunk = pools[k : k + 2]
         head = ["Code", "Parameter"] if group == "table6" else ["Parameter"]
         for p in chunk:
-            head += [f"Right: {p.label} ({_walk_list(p)})", f"Left: {p.label}"]
+            head += [f"Right: {p.label} ({_trial_list(p)})", f"Left: {p.label}"]
         rows = [[*head, "Normal range"]]
         for par in catalogue.in_group(group):
             nd = par.decimals
@@ -346,14 +346,14 @@ def _by_condition(
 def _pooled_words(data: SessionData) -> str:
     """The caption, or with several conditions each one's: "barefoot · …: walks 1, 2; 34 left
     and 34 right cycles, and orthosis · …: walk 4; 14 left and 14 right cycles" (per condition)."""
-    pools = [p for p in data.visit.pools if p.walks]
+    pools = [p for p in data.pooled.pools if p.trials]
     if len(pools) < 2:
         return data.caption
     return ", and ".join(f"{p.label}: {p.caption}" for p in pools) + " (each condition on its own)"
 
 
-def _walk_list(pool) -> str:
-    nums = [str(w.number) for w in pool.walks]
+def _trial_list(pool) -> str:
+    nums = [str(w.number) for w in pool.trials]
     return ("walk " if len(nums) == 1 else "walks ") + ", ".join(nums)
 
 
@@ -386,7 +386,7 @@ def _closing(data: SessionData, generated: datetime, st) -> list:
     when = clock_text(generated, generated.tzinfo, "%Y-%m-%d %H:%M:%S")
     story.append(
         P(
-            f"Analysis by gaitdash {', '.join(data.visit.software_versions) or '?'}; report by "
+            f"Analysis by gaitdash {', '.join(data.pooled.software_versions) or '?'}; report by "
             f"gaitdash {__version__}, generated {when}.",
             st["small"],
         )
@@ -426,12 +426,12 @@ def _calibration_block(cal: dict, st, W: float, zone: tzinfo | None = None) -> l
     return out
 
 
-def _counts(w: Walk, side: str) -> str:
+def _counts(w: SessionTrial, side: str) -> str:
     c = w.cycles.get(side)
     return f"{c['used']} / {c['rejected']}" if c else "–"
 
 
-def _in_report(w: Walk, default: bool = True) -> str:
+def _in_report(w: SessionTrial, default: bool = True) -> str:
     """Whether the report holds the walk, and why not."""
     if w.included:
         return "yes" + (" — differs from the other walks" if w.differs else "")
@@ -446,7 +446,7 @@ def _in_report(w: Walk, default: bool = True) -> str:
     return "no accepted cycle" if not w.accepted else "not ticked"
 
 
-def _started(w: Walk, data: SessionData, zone: tzinfo) -> str:
+def _started(w: SessionTrial, data: SessionData, zone: tzinfo) -> str:
     """When the walk was recorded, on the clinic's clock; an imported recording's time is
     not known (its stamp is the upload's)."""
     if w.started_at is None:
@@ -461,7 +461,7 @@ def _started(w: Walk, data: SessionData, zone: tzinfo) -> str:
     return clock_text(w.started_at, zone, "%H:%M")
 
 
-def walks_block(data: SessionData, st, W: float) -> list:
+def trials_block(data: SessionData, st, W: float) -> list:
     """The walks of the visit: number, label, duration, cycles used / rejected per side,
     whether the report holds it (and why not), their notes, the rejection reasons."""
     from reportlab.lib.units import mm
@@ -490,7 +490,7 @@ def walks_block(data: SessionData, st, W: float) -> list:
                 f"{w.duration_s:.1f} s",
                 _counts(w, "right"),
                 _counts(w, "left"),
-                _in_report(w, data.visit.selection_is_default),
+                _in_report(w, data.pooled.selection_is_default),
             ]
         )
     out.append(
@@ -507,19 +507,20 @@ def walks_block(data: SessionData, st, W: float) -> list:
             "Walks are numbered by their place in the session (trial id after #)."
             + (
                 ""
-                if data.visit.selection_is_default
+                if data.pooled.selection_is_default
                 else " The walks were chosen by the clinician."
             ),
             st["small"],
         )
     )
-    pools = [p for p in data.visit.pools if p.walks]
+    pools = [p for p in data.pooled.pools if p.trials]
     if pools:
         out.append(
             P(
                 "Conditions: "
                 + "; ".join(
-                    f"{p.label}: {_walk_list(p)}" + (" (main)" if k == 0 and len(pools) > 1 else "")
+                    f"{p.label}: {_trial_list(p)}"
+                    + (" (main)" if k == 0 and len(pools) > 1 else "")
                     for k, p in enumerate(pools)
                 )
                 + ". Walks are pooled per condition (footwear, walking aid, speed instruction); "

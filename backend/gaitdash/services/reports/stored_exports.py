@@ -396,23 +396,23 @@ def trial_export_recording_csv(read_factory, trial_id: int) -> Export:
 
 
 def session_export_c3d(
-    read_factory, session_id: int, *, walks: str | None = None, factory=None
+    read_factory, session_id: int, *, trial_numbers: str | None = None, factory=None
 ) -> Export:
-    """The session's pooled mean cycle (the walks that count, or ``walks`` "1,3,4" by walk
+    """The session's pooled mean cycle (the walks that count, or ``trial_numbers`` "1,3,4" by walk
     number) as one C3D file (``formats.c3dfile.mean_cycle_c3d``); Conflict without an
     accepted cycle."""
     from ...formats.c3dfile import mean_cycle_c3d
     from ...formats.exports import dated_filename
-    from ..visit import parse_walk_numbers, pooled_visit, session_walks
+    from ..session_pool import parse_trial_numbers, pooled_session, session_trials
 
     trial_ids = None
     with unit_of_work(read_factory) as s:
         sess = SessionRepo(s).require(session_id)
         pat = PatientRepo(s).require(sess.patient_id)
         ident, pid, started = pat.identifier, pat.id, sess.started_at
-        if walks is not None:
-            trial_ids = parse_walk_numbers(session_walks(s, session_id), walks)
-    pooled = pooled_visit(read_factory, session_id, factory=factory, trial_ids=trial_ids)
+        if trial_numbers is not None:
+            trial_ids = parse_trial_numbers(session_trials(s, session_id), trial_numbers)
+    pooled = pooled_session(read_factory, session_id, factory=factory, trial_ids=trial_ids)
     if pooled.empty:
         raise Conflict("no walk of this session has an accepted gait cycle to export")
     means = {

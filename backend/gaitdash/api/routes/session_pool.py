@@ -3,7 +3,7 @@ analysis, the walks that count, walk labels and notes, "leave this walk out of r
 the visit notes.
 
 Permissions as the other session routes: any logged-in user (clinician or admin). Every
-change is audited in the same unit of work as the change (``services.visit``).
+change is audited in the same unit of work as the change (``services.session_pool``).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Request
 
-from ...services import visit
+from ...services import session_pool
 from ...services.errors import InvalidInput
 from ..deps import AlignmentQuery, LoggedInUser, client_of, state
 from ..schemas import (
@@ -60,7 +60,7 @@ async def session_analysis(
     st = state(request)
     normative_choice(alignment, reference)
     return await asyncio.to_thread(
-        lambda: visit.read_visit_analysis(
+        lambda: session_pool.read_session_analysis(
             st.read_factory,
             st.factory,
             session_id,
@@ -73,7 +73,7 @@ async def session_analysis(
 
 
 def _selection(st, session_id: int, stored) -> ReportTrialsOut:
-    return ReportTrialsOut(**visit.report_selection(st.read_factory, session_id, stored))
+    return ReportTrialsOut(**session_pool.report_selection(st.read_factory, session_id, stored))
 
 
 @router.put(
@@ -94,7 +94,7 @@ async def put_report_trials(
     st = state(request)
 
     def run() -> ReportTrialsOut:
-        stored = visit.set_report_trials(
+        stored = session_pool.set_report_trials(
             st.factory, session_id, body.trials, user=user, client=client_of(request)
         )
         return _selection(st, session_id, stored)
@@ -114,7 +114,9 @@ async def delete_report_trials(
     st = state(request)
 
     def run() -> ReportTrialsOut:
-        visit.set_report_trials(st.factory, session_id, None, user=user, client=client_of(request))
+        session_pool.set_report_trials(
+            st.factory, session_id, None, user=user, client=client_of(request)
+        )
         return _selection(st, session_id, None)
 
     return await asyncio.to_thread(run)
@@ -131,7 +133,12 @@ async def patch_trial(
     st = state(request)
     changes = body.model_dump(exclude_unset=True)
     return await asyncio.to_thread(
-        visit.update_trial, st.factory, trial_id, changes, user=user, client=client_of(request)
+        session_pool.update_trial,
+        st.factory,
+        trial_id,
+        changes,
+        user=user,
+        client=client_of(request),
     )
 
 
@@ -148,7 +155,7 @@ async def patch_session(
     if "notes" not in changes:
         raise InvalidInput("nothing to change: give notes (or null to clear them)")
     notes = await asyncio.to_thread(
-        visit.update_session_notes,
+        session_pool.update_session_notes,
         st.factory,
         session_id,
         changes["notes"],

@@ -10,7 +10,7 @@ walk's footwear, aid and speed: :mod:`gaitdash.core.conditions`) and per side
 (cycles used and rejected per side, and why). The condition most walks have comes first
 and is the visit's main pool (the page's and the PDF's first, the trend's point); a walk
 whose mean curves differ from the others of its condition is flagged
-(:func:`gaitdash.core.pooling.walk_differences`).
+(:func:`gaitdash.core.pooling.trial_differences`).
 
 Walks are numbered by their place in the session, oldest first (walk 1, 2, ...: the rule of
 the session's calibration numbering); the trial id stays beside it.
@@ -29,7 +29,7 @@ from datetime import datetime
 from typing import Any
 
 from ..core.conditions import NOT_GIVEN, condition_label, normalise_condition
-from ..core.pooling import pool_curves, pooled_summary, stance_percent, walk_differences
+from ..core.pooling import pool_curves, pooled_summary, stance_percent, trial_differences
 from ..core.summary import AnalysisSummary
 from ..core.swaps import SwapSettings
 from ..storage.db import unit_of_work
@@ -43,12 +43,12 @@ __all__ = [
     "FINISHED",
     "MIN_CYCLES_PER_SIDE",
     "ConditionPool",
-    "PooledVisit",
-    "Walk",
+    "PooledSession",
+    "SessionTrial",
     "caption",
-    "parse_walk_numbers",
-    "pooled_visit",
-    "session_walks",
+    "parse_trial_numbers",
+    "pooled_session",
+    "session_trials",
     "set_report_trials",
     "update_session_notes",
     "update_trial",
@@ -73,7 +73,7 @@ SWAP_WORDS = "sensors probably swapped — resolve or tick to include"
 
 
 @dataclass
-class Walk:
+class SessionTrial:
     """One walk of the visit and what it gives the pooled analysis."""
 
     trial_id: int
@@ -107,7 +107,7 @@ class Walk:
     #: why the default selection leaves the walk out, in words (None: it is taken, or it
     #: cannot be: not finished, left out of reports, not analysed)
     default_reason: str | None = None
-    #: :func:`gaitdash.core.pooling.walk_differences` of the walk within its condition's
+    #: :func:`gaitdash.core.pooling.trial_differences` of the walk within its condition's
     #: pool (``{ratio, side, angle, rms_deg, sd_deg, differs}``); None when not compared
     consistency: dict[str, Any] | None = None
 
@@ -135,7 +135,7 @@ class ConditionPool:
     """The pooled cycles of the included walks of one condition."""
 
     label: str  #: the condition's canonical label ("barefoot · self-selected")
-    walks: list[Walk]  #: the included walks of this condition, in order
+    trials: list[SessionTrial]  #: the included walks of this condition, in order
     summary: AnalysisSummary  #: typed summary over the pooled cycles
     #: side -> angle -> {"mean": [101], "sd": [101], "n", "cycles"}, plus side ->
     #: ``_toe_off_percent``: the shape of a trial's stored curves
@@ -146,18 +146,18 @@ class ConditionPool:
     @property
     def n_cycles(self) -> dict[str, int]:
         return {
-            side: sum(w.cycles.get(side, {}).get("used", 0) for w in self.walks) for side in SIDES
+            side: sum(w.cycles.get(side, {}).get("used", 0) for w in self.trials) for side in SIDES
         }
 
 
 @dataclass
-class PooledVisit:
+class PooledSession:
     """The pooled analysis of a session (see the module docstring). ``summary``,
     ``curves``, ``parameter_n``, ``caption`` and ``n_cycles`` are the main condition's pool
     (``pools[0]``, the condition most included walks have); ``pools`` all of them."""
 
     session_id: int
-    walks: list[Walk]
+    trials: list[SessionTrial]
     selection_is_default: bool
     summary: AnalysisSummary  #: typed summary over the main pool's cycles
     #: side -> angle -> {"mean": [101], "sd": [101], "n", "cycles"}, plus side ->
@@ -171,9 +171,9 @@ class PooledVisit:
     pools: list[ConditionPool] = field(default_factory=list)
 
     @property
-    def included(self) -> list[Walk]:
+    def included(self) -> list[SessionTrial]:
         """Every walk pooled, whatever its condition."""
-        return [w for w in self.walks if w.included]
+        return [w for w in self.trials if w.included]
 
     @property
     def main(self) -> ConditionPool | None:
@@ -195,28 +195,28 @@ class PooledVisit:
         return sorted({w.software_version for w in self.included if w.software_version})
 
 
-def caption(walks: list[Walk], n_cycles: dict[str, int]) -> str:
+def caption(trials: list[SessionTrial], n_cycles: dict[str, int]) -> str:
     """ "walks 1, 3, 4; 23 left and 24 right cycles" (the walks pooled and their cycles)."""
-    if not walks:
+    if not trials:
         return "no walk selected"
-    nums = [str(w.number) for w in walks]
+    nums = [str(w.number) for w in trials]
     head = ("walk " if len(nums) == 1 else "walks ") + ", ".join(nums)
     counts = " and ".join(f"{n_cycles[s]} {s}" for s in ("left", "right") if s in n_cycles)
     return f"{head}; {counts} cycles"
 
 
-def session_walks(s, session_id: int) -> list[Walk]:
+def session_trials(s, session_id: int) -> list[SessionTrial]:
     """The session's walks in order, as stored (unit of work ``s``)."""
-    return _walks(s, session_id)[0]
+    return _session_trials(s, session_id)[0]
 
 
-def _walks(s, session_id: int) -> tuple[list[Walk], list[int] | None]:
+def _session_trials(s, session_id: int) -> tuple[list[SessionTrial], list[int] | None]:
     sess = SessionRepo(s).require(session_id)
     analyses = AnalysisRepo(s)
-    walks = []
+    trials = []
     for i, t in enumerate(TrialRepo(s).list_for_session(session_id)):
         a = analyses.latest_for_trial(t.id)
-        w = Walk(
+        w = SessionTrial(
             t.id,
             i + 1,
             t.label,
@@ -247,9 +247,9 @@ def _walks(s, session_id: int) -> tuple[list[Walk], list[int] | None]:
                 if not sw.checked:
                     w.swap_note = _swap_not_checked(sw.note)
         w.default_reason = _default_reason(w)
-        walks.append(w)
+        trials.append(w)
     stored = sess.report_trials
-    return walks, None if stored is None else [int(x) for x in stored]
+    return trials, None if stored is None else [int(x) for x in stored]
 
 
 def _stored_condition(value) -> dict[str, Any] | None:
@@ -267,7 +267,7 @@ def _swap_not_checked(note: str) -> str:
     return f"not checked for swapped sensors ({note})"
 
 
-def _default_reason(w: Walk) -> str | None:
+def _default_reason(w: SessionTrial) -> str | None:
     """Why the default selection leaves an analysed, eligible walk out, in words."""
     if not eligible(w) or not w.analysed:
         return None
@@ -288,15 +288,15 @@ def _default_reason(w: Walk) -> str | None:
     return None
 
 
-def eligible(w: Walk) -> bool:
+def eligible(w: SessionTrial) -> bool:
     """Whether a walk may be reported: finished, not left out of reports."""
     return w.state in FINISHED and not w.excluded_from_reports
 
 
-def check_selection(walks: list[Walk], trial_ids: list[int]) -> list[int]:
+def check_selection(trials: list[SessionTrial], trial_ids: list[int]) -> list[int]:
     """The trial ids of a selection, checked: every id one of the session's finished walks,
     not left out of reports (:class:`Unprocessable` in words otherwise)."""
-    by_id = {w.trial_id: w for w in walks}
+    by_id = {w.trial_id: w for w in trials}
     problems = []
     for tid in trial_ids:
         w = by_id.get(tid)
@@ -314,9 +314,9 @@ def check_selection(walks: list[Walk], trial_ids: list[int]) -> list[int]:
     return list(dict.fromkeys(trial_ids))
 
 
-def parse_walk_numbers(walks: list[Walk], text: str) -> list[int]:
+def parse_trial_numbers(trials: list[SessionTrial], text: str) -> list[int]:
     """``"1,3,4"`` (walk numbers of the session) -> their trial ids, checked as a selection."""
-    by_number = {w.number: w.trial_id for w in walks}
+    by_number = {w.number: w.trial_id for w in trials}
     ids, bad = [], []
     for part in (p.strip() for p in text.split(",")):
         if not part:
@@ -331,7 +331,7 @@ def parse_walk_numbers(walks: list[Walk], text: str) -> list[int]:
             f"walks are given by their numbers in the session, e.g. 1,3,4 (this session has "
             f"walks {have})" + (f"; not walks here: {', '.join(bad)}" if bad else "")
         )
-    return check_selection(walks, ids)
+    return check_selection(trials, ids)
 
 
 def _prepare(factory, session_id: int) -> dict[int, str]:
@@ -341,10 +341,10 @@ def _prepare(factory, session_id: int) -> dict[int, str]:
     from .store import SessionStore
 
     with unit_of_work(factory) as s:
-        walks, _ = _walks(s, session_id)
+        trials, _ = _session_trials(s, session_id)
     store = SessionStore(factory)
     failed: dict[int, str] = {}
-    for w in walks:
+    for w in trials:
         if w.state not in FINISHED:
             continue
         key = (w.trial_id, w.n_samples)
@@ -372,25 +372,25 @@ def _prepare(factory, session_id: int) -> dict[int, str]:
     return failed
 
 
-def pooled_visit(
+def pooled_session(
     read_factory, session_id: int, *, factory=None, trial_ids: list[int] | None = None
-) -> PooledVisit:
+) -> PooledSession:
     """The session's pooled analysis. ``trial_ids``: a selection overriding the stored one
     (checked as ``PUT report-trials`` checks it). With ``factory`` (a write factory),
     finished walks without an analysis are analysed first and analyses stored without
     cycles get them (:func:`_prepare`)."""
     failed = _prepare(factory, session_id) if factory is not None else {}
     with unit_of_work(read_factory) as s:
-        walks, stored = _walks(s, session_id)
+        trials, stored = _session_trials(s, session_id)
         if trial_ids is not None:
-            chosen = check_selection(walks, trial_ids)
+            chosen = check_selection(trials, trial_ids)
         elif stored is not None:
-            chosen = [t for t in stored if any(w.trial_id == t and eligible(w) for w in walks)]
+            chosen = [t for t in stored if any(w.trial_id == t and eligible(w) for w in trials)]
         else:
             chosen = [
-                w.trial_id for w in walks if eligible(w) and w.analysed and not w.default_reason
+                w.trial_id for w in trials if eligible(w) and w.analysed and not w.default_reason
             ]
-        for w in walks:
+        for w in trials:
             if w.state in FINISHED and w.analysis_id is None:
                 why = failed.get(w.trial_id) or w.analysis_problem
                 w.problem = (
@@ -398,9 +398,9 @@ def pooled_visit(
                     if w.duration_s == 0
                     else "could not be analysed" + (f": {why}" if why else "")
                 )
-        by_walk: dict[int, list[dict]] = {}
+        cycles_by_trial: dict[int, list[dict]] = {}
         repo = AnalysisRepo(s)
-        for w in walks:
+        for w in trials:
             if w.trial_id not in chosen or w.analysis_id is None:
                 continue
             cycles = repo.cycles(w.analysis_id)
@@ -408,20 +408,20 @@ def pooled_visit(
                 w.problem = "its cycles are not stored yet (open the session's analysis again)"
                 continue
             w.included = True
-            by_walk[w.trial_id] = cycles
+            cycles_by_trial[w.trial_id] = cycles
     # per condition; the condition most included walks have first (ties: the earliest walk)
-    groups: dict[str, list[Walk]] = {}
-    for w in walks:
+    groups: dict[str, list[SessionTrial]] = {}
+    for w in trials:
         if w.included:
             groups.setdefault(w.condition_label, []).append(w)
     order = sorted(groups, key=lambda k: (-len(groups[k]), groups[k][0].number))
-    pools = [_pool(label, groups[label], by_walk) for label in order]
+    pools = [_pool(label, groups[label], cycles_by_trial) for label in order]
     if not pools:
-        pools = [_pool(NOT_GIVEN, [], by_walk)]
+        pools = [_pool(NOT_GIVEN, [], cycles_by_trial)]
     main = pools[0]
-    out = PooledVisit(
+    out = PooledSession(
         session_id,
-        walks,
+        trials,
         trial_ids is None and stored is None,
         main.summary,
         main.curves,
@@ -432,12 +432,14 @@ def pooled_visit(
     return out
 
 
-def _pool(label: str, walks: list[Walk], by_walk: dict[int, list[dict]]) -> ConditionPool:
+def _pool(
+    label: str, trials: list[SessionTrial], cycles_by_trial: dict[int, list[dict]]
+) -> ConditionPool:
     """The pool of one condition's included walks; sets each walk's ``consistency``."""
     accepted: dict[str, list[dict]] = {side: [] for side in SIDES}
     rejected: dict[str, list[dict]] = {side: [] for side in SIDES}
-    for w in walks:
-        for c in by_walk.get(w.trial_id, ()):
+    for w in trials:
+        for c in cycles_by_trial.get(w.trial_id, ()):
             (accepted if c["accepted"] else rejected)[c["side"]].append(c)
     summary, counts = pooled_summary(accepted, rejected)
     curves: dict[str, dict[str, Any]] = {}
@@ -453,18 +455,21 @@ def _pool(label: str, walks: list[Walk], by_walk: dict[int, list[dict]]) -> Cond
             for angle, c in pooled.items()
         }
         curves[side]["_toe_off_percent"] = stance_percent(accepted[side])
-    diffs = walk_differences(
-        {w.trial_id: [c for c in by_walk.get(w.trial_id, ()) if c["accepted"]] for w in walks}
+    diffs = trial_differences(
+        {
+            w.trial_id: [c for c in cycles_by_trial.get(w.trial_id, ()) if c["accepted"]]
+            for w in trials
+        }
     )
-    for w in walks:
+    for w in trials:
         w.consistency = diffs.get(w.trial_id)
-    pool = ConditionPool(label, walks, summary, curves, counts)
+    pool = ConditionPool(label, trials, summary, curves, counts)
     sides_present = [s for s in SIDES if s in summary.sides] or list(SIDES)
-    pool.caption = caption(walks, {s: pool.n_cycles[s] for s in sides_present})
+    pool.caption = caption(trials, {s: pool.n_cycles[s] for s in sides_present})
     return pool
 
 
-def visit_reference(read_factory, session_id: int, reference: str | None):
+def session_reference(read_factory, session_id: int, reference: str | None):
     """The normal reference of a session's patient: chosen by age on the session's date, or
     ``reference`` (``ref[:condition]``): the choice the per-trial normative endpoint makes.
     Returns (reference, age in years or None, sex or None)."""
@@ -481,7 +486,7 @@ def visit_reference(read_factory, session_id: int, reference: str | None):
     return normative.choose_reference(age, reference), age, sex
 
 
-def visit_payload(
+def session_analysis_payload(
     read_factory,
     session_id: int,
     *,
@@ -492,13 +497,13 @@ def visit_payload(
     """The body of ``GET /api/sessions/{id}/analysis``: the pooled analysis with its walks,
     the normal reference (as ``GET /api/trials/{id}/normative`` gives it, plus the Table 6
     flags of the pooled means) and the Gait Profile Score of the pooled mean curves."""
-    v = pooled_visit(read_factory, session_id, factory=factory)
-    ref, age, sex = visit_reference(read_factory, session_id, reference)
+    v = pooled_session(read_factory, session_id, factory=factory)
+    ref, age, sex = session_reference(read_factory, session_id, reference)
     pools = [_pool_payload(p, ref, alignment, age, sex) for p in v.pools]
     main = pools[0]
     return {
         "session_id": session_id,
-        "trials": [walk_payload(w) for w in v.walks],
+        "trials": [trial_payload(w) for w in v.trials],
         "report_trials": [w.trial_id for w in v.included],
         "selection_is_default": v.selection_is_default,
         **{k: main[k] for k in _POOL_KEYS},
@@ -521,7 +526,7 @@ _POOL_KEYS = (
 )
 
 
-def walk_payload(w: Walk) -> dict[str, Any]:
+def trial_payload(w: SessionTrial) -> dict[str, Any]:
     """One walk of ``GET /api/sessions/{id}/analysis``'s ``trials``."""
     return {
         "trial_id": w.trial_id,
@@ -556,8 +561,8 @@ def _pool_payload(p: ConditionPool, ref, alignment: str, age, sex) -> dict[str, 
     summary = p.summary.to_dict()
     return {
         "condition": p.label,
-        "trial_ids": [w.trial_id for w in p.walks],
-        "walks": [w.number for w in p.walks],
+        "trial_ids": [w.trial_id for w in p.trials],
+        "walks": [w.number for w in p.trials],
         "caption": p.caption,
         "n_cycles": p.n_cycles,
         "curves": p.curves,
@@ -572,7 +577,7 @@ def _pool_payload(p: ConditionPool, ref, alignment: str, age, sex) -> dict[str, 
         "symmetry_index_percent": summary.get("symmetry_index_percent"),
         "normative": norm,
         "gps": norm["gps"],
-        "differs": [w.number for w in p.walks if w.differs],
+        "differs": [w.number for w in p.trials if w.differs],
     }
 
 
@@ -583,7 +588,7 @@ def _audit(s, action: str, user, entity: str, entity_id: int, detail: dict, clie
     record(s, action, user, client, entity, entity_id, detail)
 
 
-def read_visit_analysis(
+def read_session_analysis(
     read_factory,
     factory,
     session_id: int,
@@ -593,9 +598,9 @@ def read_visit_analysis(
     user,
     client: str | None,
 ) -> dict[str, Any]:
-    """:func:`visit_payload` as a user reads it: audited ``session.analysis.read`` (the
+    """:func:`session_analysis_payload` as a user reads it: audited ``session.analysis.read`` (the
     walks pooled and the reference) after the read."""
-    out = visit_payload(
+    out = session_analysis_payload(
         read_factory, session_id, reference=reference, alignment=alignment, factory=factory
     )
     ref = out["normative"]["reference"]
@@ -614,7 +619,7 @@ def read_visit_analysis(
 def report_selection(read_factory, session_id: int, stored: list[int] | None) -> dict[str, Any]:
     """The session's walks that count: the stored choice (``trials``, None: the default),
     the trial ids ``included`` and the caption naming them."""
-    v = pooled_visit(read_factory, session_id)
+    v = pooled_session(read_factory, session_id)
     return {
         "session_id": session_id,
         "trials": stored,
@@ -631,8 +636,8 @@ def set_report_trials(
     checked (:func:`check_selection`) and audited (``session.report_trials``, the old and
     new lists). Returns the stored list."""
     with unit_of_work(factory) as s:
-        walks, old = _walks(s, session_id)
-        new = None if trial_ids is None else check_selection(walks, trial_ids)
+        trials, old = _session_trials(s, session_id)
+        new = None if trial_ids is None else check_selection(trials, trial_ids)
         SessionRepo(s).update(session_id, report_trials=new)
         _audit(
             s,
