@@ -1,5 +1,6 @@
-"""One word per thing in the browser: the calibration's length and the angles' names and signs
-come from the server (GET /api/parameters), so frontend/js holds no copy of them."""
+"""One word per thing in the browser: the calibration's length, the angles' names and signs and
+the text field limits come from the server (GET /api/parameters), so frontend/js holds no copy
+of them."""
 
 from __future__ import annotations
 
@@ -38,3 +39,20 @@ def test_the_angle_signs_are_the_servers():
             r"(flexion|abduction|adduction|eversion|internal|valgus|varus)\s*\(?\+", text
         ), name
         assert not re.search(r"(flex/ext|ab/add|dorsi/plantar|ev/inv)", text), name
+
+
+def test_the_field_limits_are_the_servers():
+    """No maxlength or minlength written as a number, and no password length of the page's
+    own ("at least 8 characters", ``length < 8``): every field reads ``limitsNow()``, the
+    ``limits`` the server serves (storage.limits)."""
+    from gaitdash.storage import limits
+
+    src = _sources()
+    assert "limits" in src["parameters.js"] and "limitsNow" in src["screens/login.js"]
+    html = "\n".join(p.read_text(encoding="utf-8") for p in JS.parent.glob("*.html"))
+    for name, text in {**src, "html": html}.items():
+        assert not re.search(r"(maxlength|minlength)[\"']?\s*[:=]\s*[\"']?\d", text, re.I), name
+        assert not re.search(rf"\b{limits.PASSWORD_MIN}\s+characters", text), name
+        for line in text.splitlines():
+            if "password" in line.lower():
+                assert not re.search(r"\.length\s*<=?\s*\d", line), (name, line)

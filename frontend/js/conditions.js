@@ -3,6 +3,7 @@
 // self-selected") is the server's (condition_label) and names the group.
 
 import { h, nextId } from "./dom.js";
+import { limitsNow } from "./parameters.js";
 
 export const FOOTWEAR = [["barefoot", "Barefoot"], ["shoes", "Shoes"], ["orthosis", "Orthosis"]];
 export const AIDS = [["none", "No aid"], ["stick", "Stick"], ["crutches", "Crutches"], ["frame", "Frame"], ["other", "Other aid"]];
@@ -24,7 +25,7 @@ export function conditionFields(cond, { name = "this walk" } = {}) {
   const [aid, aidId] = choice("aid", AIDS, c.walking_aid, "cond-aid");
   const [speed, speedId] = choice("speed", SPEEDS, c.speed, "cond-speed");
   const noteId = nextId("cond-note");
-  const note = h("input", { type: "text", id: noteId, class: "condition-note", maxlength: "500", value: c.note || "",
+  const note = h("input", { type: "text", id: noteId, class: "condition-note", maxlength: limitsNow().condition_note, value: c.note || "",
     placeholder: "e.g. right AFO" });
   const box = h("fieldset", { class: "condition-fields" },
     h("legend", {}, `Condition of ${name}`),

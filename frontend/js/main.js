@@ -17,6 +17,7 @@
 import { api, maybeLoggedIn, onUnauthorized } from "./api.js";
 import { setClinicZone } from "./format.js";
 import { h, text } from "./dom.js";
+import { catalogue } from "./parameters.js";
 import { viewCompare } from "./screens/compare.js";
 import { viewLogin, viewSetup } from "./screens/login.js";
 import { viewNewSession } from "./screens/new-session.js";
@@ -250,6 +251,8 @@ async function boot() {
     // the clinic's time zone (GAITDASH_TIME_ZONE): every time on the pages is shown in it
     const health = await api.health().catch(() => null);
     if (health && health.time_zone) setClinicZone(health.time_zone);
+    // the catalogue before the first page: its limits are the forms' maxlength (parameters.js)
+    await catalogue().catch(() => null);
     app.needsSetup = (await api.setupNeeded()).needs_setup;
     if (!app.needsSetup && maybeLoggedIn()) {
       try {

@@ -12,8 +12,8 @@ import { api } from "./api.js";
 let pending = null;
 let loaded = null;
 
-/** The catalogue, fetched once: {groups, parameters, angles, calibration_window_s, byId,
- * angleById, group(name)}. */
+/** The catalogue, fetched once: {groups, parameters, angles, calibration_window_s, limits,
+ * byId, angleById, group(name)}. */
 export function catalogue() {
   if (!pending) {
     pending = api.parameters().then((c) => ({
@@ -31,6 +31,13 @@ export function catalogue() {
 /** The catalogue if it has come already, else null: for code that draws without waiting. */
 export function catalogueNow() {
   return loaded;
+}
+
+/** The server's text field limits (`limits` of GET /api/parameters: the longest text of each
+ * field in characters, `password_min` the shortest password); {} before the catalogue came
+ * (boot loads it first), and a field then simply has no maxlength: the server still checks. */
+export function limitsNow() {
+  return (loaded && loaded.limits) || {};
 }
 
 /**

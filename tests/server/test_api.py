@@ -430,6 +430,56 @@ def test_the_catalogue_serves_the_angles_and_the_calibration_length(client):
     props = schemas["ParameterCatalogueOut"]["properties"]
     assert props["angles"]["items"]["$ref"].endswith("AngleOut")
     assert props["calibration_window_s"]["type"] == "number"
+
+
+def _max_length(prop: dict) -> int:
+    """A schema property's maxLength, through ``anyOf`` (optional fields)."""
+    return next(x["maxLength"] for x in [prop, *prop.get("anyOf", [])] if "maxLength" in x)
+
+
+def test_the_catalogue_serves_the_limits_the_api_checks(client):
+    """The pages' maxlength values and the shortest password are storage.limits', served
+    (the pages hold no copy), and the same numbers the request schemas check."""
+    from gaitdash.core.conditions import NOTE_MAX
+    from gaitdash.storage import limits
+
+    served = client.get("/api/parameters").json()["limits"]
+    assert served == {
+        "username": limits.USERNAME,
+        "password": limits.PASSWORD,
+        "password_min": limits.PASSWORD_MIN,
+        "patient_name": limits.PATIENT_NAME,
+        "identifier": limits.IDENTIFIER,
+        "diagnosis": limits.DIAGNOSIS,
+        "notes": limits.NOTES,
+        "reason": limits.REASON,
+        "trial_label": limits.TRIAL_LABEL,
+        "condition_note": NOTE_MAX,
+    }
+    schemas = client.get("/openapi.json").json()["components"]["schemas"]
+    checked = {
+        "username": ("UserIn", "username"),
+        "password": ("UserIn", "password"),
+        "patient_name": ("PatientIn", "name"),
+        "identifier": ("PatientIn", "identifier"),
+        "diagnosis": ("PatientIn", "diagnosis"),
+        "notes": ("TrialPatch", "notes"),
+        "reason": ("DecisionIn", "reason"),
+        "trial_label": ("TrialPatch", "label"),
+        "condition_note": ("ConditionIn", "note"),
+    }
+    for key, (model, prop) in checked.items():
+        assert _max_length(schemas[model]["properties"][prop]) == served[key], key
+    assert schemas["UserIn"]["properties"]["password"]["minLength"] == served["password_min"]
+    for model, prop in (
+        ("PatientIn", "notes"),
+        ("SessionIn", "notes"),
+        ("TrialPatch", "excluded_reason"),
+    ):
+        assert _max_length(schemas[model]["properties"][prop]) in (
+            served["notes"],
+            served["reason"],
+        )
     assert set(schemas["AngleOut"]["required"]) >= {"id", "positive", "negative", "pig_sign"}
 
 

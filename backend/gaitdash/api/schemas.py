@@ -214,6 +214,25 @@ class AngleOut(BaseModel):
     pig_positive: str = Field(description="what a positive Plug-in Gait value means")
 
 
+class LimitsOut(BaseModel):
+    """The longest text (characters) each field the pages offer may hold, and the shortest
+    password: the numbers the API checks (``storage.limits``), served so the pages hold no
+    copy of them."""
+
+    username: int = Field(description="a user name, characters")
+    password: int = Field(description="a password, characters")
+    password_min: int = Field(description="the shortest password an account may be given")
+    patient_name: int = Field(description="a patient's name, characters")
+    identifier: int = Field(description="a patient's identifier, characters")
+    diagnosis: int = Field(description="a patient's diagnosis, characters")
+    notes: int = Field(description="patient, session and trial notes, characters")
+    reason: int = Field(
+        description="why a calibration is rejected or a trial left out of reports, characters"
+    )
+    trial_label: int = Field(description="a trial's short label, characters")
+    condition_note: int = Field(description="the note of a trial's condition, characters")
+
+
 class ParameterCatalogueOut(BaseModel):
     groups: list[Literal["table6", "spatiotemporal", "symmetry"]]
     parameters: list[ParameterOut]
@@ -221,6 +240,7 @@ class ParameterCatalogueOut(BaseModel):
     calibration_window_s: float = Field(
         description="length of the guided standing calibration, seconds"
     )
+    limits: LimitsOut = Field(description="text field lengths and the shortest password")
 
 
 # --------------------------------------------------------------------------- the visit, pooled

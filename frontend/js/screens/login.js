@@ -2,6 +2,7 @@
 
 import { api } from "../api.js";
 import { h, text } from "../dom.js";
+import { limitsNow } from "../parameters.js";
 import { add, busy, field, formSummary, heading, showFormErrors, showFormFailure } from "../widgets.js";
 
 function accountForm(summary, fields, submit) {
@@ -12,13 +13,15 @@ function accountForm(summary, fields, submit) {
 export async function viewSetup(root, ctx) {
   ctx.setTitle("First start: create the administrator");
   const summary = formSummary();
+  const lim = limitsNow(); // the server's; without them the server's own check speaks
   const fields = {
     username: field({ name: "username", label: "User name", required: true,
-      hint: "Letters, digits and . _ @ - only.", attrs: { autocomplete: "username", maxlength: 64 } }),
+      hint: "Letters, digits and . _ @ - only.", attrs: { autocomplete: "username", maxlength: lim.username } }),
     password: field({ name: "password", label: "Password", type: "password", required: true,
-      hint: "At least 8 characters.", attrs: { autocomplete: "new-password", maxlength: 256 } }),
+      hint: lim.password_min ? `At least ${lim.password_min} characters.` : null,
+      attrs: { autocomplete: "new-password", maxlength: lim.password } }),
     confirm: field({ name: "confirm", label: "Password again", type: "password", required: true,
-      attrs: { autocomplete: "new-password", maxlength: 256 } }),
+      attrs: { autocomplete: "new-password", maxlength: lim.password } }),
   };
   const submit = h("button", { type: "submit", class: "btn btn-primary" }, "Create administrator and log in");
   const form = accountForm(summary, fields, submit);
@@ -29,7 +32,7 @@ export async function viewSetup(root, ctx) {
     const errors = {};
     if (!username) errors.username = "enter a user name";
     else if (!/^[A-Za-z0-9_.@-]+$/.test(username)) errors.username = "use only letters, digits and . _ @ -";
-    if (password.length < 8) errors.password = "use at least 8 characters";
+    if (password.length < (lim.password_min || 0)) errors.password = `use at least ${lim.password_min} characters`;
     if (fields.confirm.input.value !== password) errors.confirm = "the two passwords differ";
     if (showFormErrors(summary, fields, errors)) return;
     await busy(submit, "Creating…", async () => {

@@ -4,6 +4,7 @@
 import { api } from "../api.js";
 import { h, nextId } from "../dom.js";
 import { sensorLabel } from "../live.js";
+import { limitsNow } from "../parameters.js";
 import {
   add, breadcrumbs, busy, failPage, field, formSummary, heading, linkButton, loading, SESSION_STEPS, showFormErrors,
   stepper,
@@ -50,7 +51,7 @@ export async function viewNewSession(root, ctx, { patientId }) {
     "serial-text": h("div", { class: "options" }, portField.wrap),
     ports: h("div", { class: "options form-grid" }, perSensor.map(([, f]) => f.wrap)),
   };
-  const notes = field({ name: "notes", label: "Session notes", type: "textarea", attrs: { maxlength: 5000 } });
+  const notes = field({ name: "notes", label: "Session notes", type: "textarea", attrs: { maxlength: limitsNow().notes } });
   const portList = ports.length
     ? h("ul", { class: "port-list" }, ports.map((p) => h("li", {}, h("code", {}, p.device), ` ${p.description && p.description !== "n/a" ? p.description : ""}`)))
     : h("p", { class: "muted" }, "No serial ports found on this computer.");

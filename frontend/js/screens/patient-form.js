@@ -3,20 +3,22 @@
 
 import { api, fieldErrors } from "../api.js";
 import { h } from "../dom.js";
+import { limitsNow } from "../parameters.js";
 import {
   add, breadcrumbs, failPage, field, formSummary, heading, linkButton, loading, showFormErrors, showFormFailure,
 } from "../widgets.js";
 
-const PATIENT_FIELDS = [
-  { name: "name", label: "Name", required: true, attrs: { maxlength: 200, autocomplete: "off" } },
-  { name: "identifier", label: "Identifier", hint: "Hospital or study number.", attrs: { maxlength: 64, autocomplete: "off" } },
+/** The patient's fields; the longest texts are the server's (limitsNow). */
+const patientFields = (lim) => [
+  { name: "name", label: "Name", required: true, attrs: { maxlength: lim.patient_name, autocomplete: "off" } },
+  { name: "identifier", label: "Identifier", hint: "Hospital or study number.", attrs: { maxlength: lim.identifier, autocomplete: "off" } },
   { name: "birth_date", label: "Birth date", type: "date" },
   { name: "sex", label: "Sex", options: [["", "Not given"], ["female", "Female"], ["male", "Male"], ["other", "Other"], ["unknown", "Unknown"]] },
   { name: "height_cm", label: "Height (cm)", type: "number", attrs: { min: 31, max: 259, step: "0.1", inputmode: "decimal" } },
   { name: "mass_kg", label: "Mass (kg)", type: "number", attrs: { min: 1.1, max: 399, step: "0.1", inputmode: "decimal" } },
   { name: "affected_side", label: "Affected side", options: [["", "Not given"], ["left", "Left"], ["right", "Right"], ["both", "Both"], ["none", "None"]] },
-  { name: "diagnosis", label: "Diagnosis", attrs: { maxlength: 500 } },
-  { name: "notes", label: "Notes", type: "textarea", attrs: { maxlength: 5000 } },
+  { name: "diagnosis", label: "Diagnosis", attrs: { maxlength: lim.diagnosis } },
+  { name: "notes", label: "Notes", type: "textarea", attrs: { maxlength: lim.notes } },
 ];
 
 /** Client-side checks mirroring the server's (so the usual mistakes never leave the page). */
@@ -53,7 +55,7 @@ export async function viewPatientForm(root, ctx, { id } = {}) {
   }
   const summary = formSummary();
   const fields = {};
-  for (const def of PATIENT_FIELDS) fields[def.name] = field(def);
+  for (const def of patientFields(limitsNow())) fields[def.name] = field(def);
   if (patient) {
     for (const [k, f] of Object.entries(fields)) {
       const v = patient[k];

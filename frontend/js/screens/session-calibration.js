@@ -8,7 +8,7 @@ import { api } from "../api.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { fmtDateTime, STILLNESS_LIMIT_DEG } from "../format.js";
 import { sensorLabel, sensorProblem } from "../live.js";
-import { catalogue } from "../parameters.js";
+import { catalogue, limitsNow } from "../parameters.js";
 import { add, busy, button } from "../widgets.js";
 
 /** The standing calibration's length in seconds, as the server records it
@@ -90,7 +90,7 @@ export function renderCalibration(ws) {
   const stored = ws.currentCal();
   if (st === "calibrated" && cal && cal.accepted && cal.id !== undefined && !(stored && stored.decision)) {
     const reasonName = nextId("reason");
-    const other = h("input", { type: "text", id: `${reasonName}-other`, maxlength: 200, "aria-label": "Other reason" });
+    const other = h("input", { type: "text", id: `${reasonName}-other`, maxlength: limitsNow().reason, "aria-label": "Other reason" });
     const reasons = h("fieldset", { class: "reasons" }, h("legend", {}, "Reject: why?"),
       [...REJECT_REASONS, "Other"].map((r, i) => {
         const rid = `${reasonName}-${i}`;

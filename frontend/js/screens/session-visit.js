@@ -10,6 +10,7 @@ import { api, describeError } from "../api.js";
 import { SIDE_LABELS } from "../charts.js";
 import { h, nextId, replace, text } from "../dom.js";
 import { recordedText, trialDuration } from "../format.js";
+import { limitsNow } from "../parameters.js";
 import { analyseAgainButton, busy, confirmDialog, errorBox, linkButton, loading, trialBadge, trialList } from "../widgets.js";
 import { conditionFields } from "../conditions.js";
 import { poolWords } from "./session-results.js";
@@ -99,9 +100,9 @@ function walkRow(sessionId, t, p, ctx, refresh) {
   });
   const cycles = p && p.cycles ? ["right", "left"].filter((sd) => p.cycles[sd])
     .map((sd) => `${SIDE_LABELS[sd]} ${p.cycles[sd].used ?? 0} cycles used, ${p.cycles[sd].rejected ?? 0} rejected`).join(" · ") : "";
-  const label = h("input", { type: "text", value: (p && p.label) || "", maxlength: "80", "aria-label": `Label of ${name.toLowerCase()}`,
+  const label = h("input", { type: "text", value: (p && p.label) || "", maxlength: limitsNow().trial_label, "aria-label": `Label of ${name.toLowerCase()}`,
     placeholder: "e.g. barefoot, with orthosis", class: "walk-label" });
-  const notes = h("input", { type: "text", value: (p && p.notes) || "", maxlength: "5000", "aria-label": `Notes on ${name.toLowerCase()}`,
+  const notes = h("input", { type: "text", value: (p && p.notes) || "", maxlength: limitsNow().notes, "aria-label": `Notes on ${name.toLowerCase()}`,
     class: "walk-notes" });
   const saved = h("span", { class: "muted saved", role: "status" });
   const save = h("button", { type: "submit", class: "btn btn-small", "aria-label": `Save the label and notes of ${name.toLowerCase()}` }, "Save");
@@ -181,7 +182,7 @@ function leaveOut(name, trialId, p, ctx, refresh) {
       p.excluded_reason ? `: ${p.excluded_reason}. ` : ". ", back);
   }
   const reasonId = nextId("leave-reason");
-  const reason = h("input", { type: "text", id: reasonId, maxlength: "2000", placeholder: "e.g. false start, patient stopped" });
+  const reason = h("input", { type: "text", id: reasonId, maxlength: limitsNow().reason, placeholder: "e.g. false start, patient stopped" });
   const err = h("span", { class: "field-error", role: "alert", hidden: true });
   const confirm = h("button", { type: "submit", class: "btn btn-small btn-danger" }, `Leave ${lower} out`);
   const cancel = h("button", { type: "button", class: "btn btn-small" }, "Cancel");
@@ -214,7 +215,7 @@ function leaveOut(name, trialId, p, ctx, refresh) {
 /** The visit's notes (the session's), saved on the server. */
 function visitNotes(sess, ctx) {
   const areaId = nextId("visit-notes");
-  const area = h("textarea", { id: areaId, rows: "3", maxlength: "5000" });
+  const area = h("textarea", { id: areaId, rows: "3", maxlength: limitsNow().notes });
   area.value = sess.notes || "";
   const saved = h("span", { class: "muted saved", role: "status" });
   const save = h("button", { type: "submit", class: "btn" }, "Save visit notes");

@@ -1,5 +1,6 @@
 """The parameter catalogue: what each summary parameter is, its label, unit and decimals;
-the angle catalogue (names and signs of the joint angles) and the calibration's length.
+the angle catalogue (names and signs of the joint angles), the calibration's length and the
+text field limits the API checks (so the pages hold no copy of them).
 
 Public like ``/api/health``: it describes the method and holds no patient data.
 """
@@ -11,7 +12,9 @@ from fastapi import APIRouter
 from ...core.angle_catalogue import ANGLES
 from ...core.calibration import CALIBRATION_WINDOW_S
 from ...core.catalogue import CATALOGUE, GROUPS
-from ..schemas import AngleOut, ParameterCatalogueOut, ParameterOut
+from ...core.conditions import NOTE_MAX
+from ...storage import limits
+from ..schemas import AngleOut, LimitsOut, ParameterCatalogueOut, ParameterOut
 
 router = APIRouter(prefix="/api", tags=["parameters"])
 
@@ -24,4 +27,20 @@ def parameters() -> ParameterCatalogueOut:
         parameters=[ParameterOut(**p.to_dict(), heading=p.heading) for p in CATALOGUE],
         angles=[AngleOut(**a.to_dict()) for a in ANGLES],
         calibration_window_s=CALIBRATION_WINDOW_S,
+        limits=LIMITS,
     )
+
+
+#: the limits served (characters; ``password_min`` the shortest password)
+LIMITS = LimitsOut(
+    username=limits.USERNAME,
+    password=limits.PASSWORD,
+    password_min=limits.PASSWORD_MIN,
+    patient_name=limits.PATIENT_NAME,
+    identifier=limits.IDENTIFIER,
+    diagnosis=limits.DIAGNOSIS,
+    notes=limits.NOTES,
+    reason=limits.REASON,
+    trial_label=limits.TRIAL_LABEL,
+    condition_note=NOTE_MAX,
+)
