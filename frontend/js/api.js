@@ -210,15 +210,15 @@ export const api = {
   reportPdfUrl: (sessionId, trialId, choice) => `/api/sessions/${q(sessionId)}/report.pdf?trial=${q(trialId)}${bandQuery(choice).replace("?", "&")}`,
   /** the pooled report of the walks given (walk numbers, 1 = the session's first; empty =
    * the session's stored choice) */
-  sessionReportPdfUrl: (sessionId, walkNumbers, choice) => {
+  sessionReportPdfUrl: (sessionId, trialNumbers, choice) => {
     const params = new URLSearchParams(bandQuery(choice).slice(1));
-    if (walkNumbers && walkNumbers.length) params.set("trials", walkNumbers.join(","));
+    if (trialNumbers && trialNumbers.length) params.set("trials", trialNumbers.join(","));
     const qs = params.toString();
     return `/api/sessions/${q(sessionId)}/report.pdf${qs ? `?${qs}` : ""}`;
   },
   /** the pooled mean cycle of the walks given (walk numbers) as C3D */
-  sessionC3dUrl: (sessionId, walkNumbers) => {
-    const qs = walkNumbers && walkNumbers.length ? `?trials=${walkNumbers.join(",")}` : "";
+  sessionC3dUrl: (sessionId, trialNumbers) => {
+    const qs = trialNumbers && trialNumbers.length ? `?trials=${trialNumbers.join(",")}` : "";
     return `/api/sessions/${q(sessionId)}/export.c3d${qs}`;
   },
 };

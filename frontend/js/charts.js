@@ -551,7 +551,7 @@ export async function drawTrend(container, parameters, points) {
     grid.append(h("figure", { class: "trend-cell" }, h("figcaption", { class: "chart-caption" }, `${p.label} (${p.unit})`), plot));
     plots.push(plot);
     const sides = DRAW_ORDER.filter((side) => points.some((pt) => pt.sides && pt.sides[side]));
-    const walkDots = sides.map((side) => {
+    const trialDots = sides.map((side) => {
       const dots = points.flatMap((pt) => (pt.walks || []).map((w) => [pt.label, at(w.sides, side, p.key), w.number]))
         .filter((d) => d[1] !== null);
       return {
@@ -567,7 +567,7 @@ export async function drawTrend(container, parameters, points) {
       line: { color: SIDE_COLORS[side], width: SIDE_WIDTHS[side] }, marker: { size: side === "left" ? 11 : 7 },
       hovertemplate: `${SIDE_LABELS[side]} %{x} (session): %{y:.${p.decimals}f} ${p.unit}<extra></extra>`,
     }));
-    const traces = [...walkDots, ...lines];
+    const traces = [...trialDots, ...lines];
     const layout = baseLayout();
     layout.xaxis.type = "category";
     layout.xaxis.tickfont = { size: 11 };

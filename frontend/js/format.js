@@ -81,13 +81,13 @@ export function recordedText(t) {
 
 /** The one name of a walk for the clinician: "Walk 3" (its place in the session, as the
  * session page, the visit panel and the PDF number it), "Trial 12" only while the number is
- * not known. The trial id goes in small print beside it (walkId). */
-export function walkName(t) {
+ * not known. The trial id goes in small print beside it (trialIdText). */
+export function trialName(t) {
   return t && t.number ? `Walk ${t.number}` : `Trial ${t && t.id !== undefined ? t.id : "?"}`;
 }
 
 /** "trial id 12": the small print next to a walk's name. */
-export function walkId(id) {
+export function trialIdText(id) {
   return `trial id ${id}`;
 }
 

@@ -3,7 +3,7 @@
 
 import { api, describeError } from "./api.js";
 import { append, h, nextId, replace, text } from "./dom.js";
-import { recordedText, trialDuration, TRIAL_STATES, walkId, walkName } from "./format.js";
+import { recordedText, trialDuration, TRIAL_STATES, trialIdText, trialName } from "./format.js";
 
 /** add(el, child, ...): append children (strings, nodes, arrays, null skipped). */
 export const add = (el, ...children) => append(el, children);
@@ -168,9 +168,9 @@ export function trialList(sessionId, trials) {
   if (!trials.length) return h("p", { class: "muted" }, "No trials recorded in this session.");
   // with its place in the session where the server gives it: "Walk 2 (Trial 7) · barefoot"
   // (the results page is titled by the trial)
-  const name = (t) => `${walkName(t)}${t.label ? ` · ${t.label}` : ""}`;
+  const name = (t) => `${trialName(t)}${t.label ? ` · ${t.label}` : ""}`;
   return h("ul", { class: "trial-list" }, sortNewestFirst(trials).map((t) => h("li", { class: "trial-item" },
-    h("span", { class: "trial-name" }, name(t), " ", h("span", { class: "small muted" }, `(${walkId(t.id)})`),
+    h("span", { class: "trial-name" }, name(t), " ", h("span", { class: "small muted" }, `(${trialIdText(t.id)})`),
       t.excluded_from_reports ? h("span", { class: "muted" }, " (left out of reports)") : null),
     h("span", {}, recordedText(t)),
     h("span", {}, trialDuration(t)),

@@ -8,7 +8,7 @@ import { drawCycleCurves, drawMap, gvsLabel, SIDE_COLORS, SIDE_LABELS } from "..
 import { h, nextId, replace, text } from "../dom.js";
 import { timeline, TURN_REASON } from "../timeline.js";
 import {
-  fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, recordedText, trialDuration, walkId, walkName,
+  fmtDateTime, largestSpread, meanSd, num, STILLNESS_LIMIT_DEG, recordedText, trialDuration, trialIdText, trialName,
 } from "../format.js";
 import { catalogue, value } from "../parameters.js";
 import {
@@ -40,8 +40,8 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     analysisError = err;
   }
   const trial = sess.trials.find((t) => String(t.id) === String(trialId)) || { id: trialId };
-  const walk = walkName(trial);
-  ctx.setTitle(`${walk}: ${patient.name}`);
+  const title = trialName(trial);
+  ctx.setTitle(`${title}: ${patient.name}`);
   const csv = linkButton("Download recording (CSV)", api.recordingCsvUrl(trialId), "btn",
     { download: `trial-${trialId}.csv`, id: "export-csv" });
   const zip = linkButton("Trial data (ZIP)", api.exportZipUrl(trialId), "btn", { download: `trial-${trialId}.zip`, id: "export-zip",
@@ -54,10 +54,10 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
     linkButton("Session view (walks pooled)", `#/sessions/${sessionId}/results${bandQuery(choice)}`, "btn", { id: "to-session-view" }),
     sess.live ? linkButton("Back to the live session", `#/sessions/${sessionId}`, "btn btn-primary", { id: "back-to-session" }) : null);
   replace(root,
-    breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${sessionId}`, `#/sessions/${sessionId}`], [walk, null]]),
-    heading(`${walk}: ${patient.name}`, exports),
+    breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${sessionId}`, `#/sessions/${sessionId}`], [title, null]]),
+    heading(`${title}: ${patient.name}`, exports),
     h("p", { class: "lead" }, `${trial.imported ? `R${recordedText(trial).slice(1)}` : `Recorded ${fmtDateTime(trial.started_at)}`} · ${trialDuration(trial)} · ${trial.n_samples || 0} samples `,
-      h("span", { class: "small muted", id: "trial-id" }, `(${walkId(trialId)})`)));
+      h("span", { class: "small muted", id: "trial-id" }, `(${trialIdText(trialId)})`)));
   if (analysisError) {
     add(root, errorBox(analysisError, "This walk could not be analysed"),
       h("p", {}, "The recording is kept: you can still download it above. ",

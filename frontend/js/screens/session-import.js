@@ -5,7 +5,7 @@
 
 import { api, describeError } from "../api.js";
 import { h, nextId, replace } from "../dom.js";
-import { fmtDateTime, walkId, walkName } from "../format.js";
+import { fmtDateTime, trialIdText, trialName } from "../format.js";
 import { linkButton } from "../widgets.js";
 
 /** The import zone of session `sessionId`; `onImported(out)` after a trial was stored. */
@@ -27,14 +27,14 @@ export function importZone(sessionId, onImported) {
       const out = await api.importTrial(sessionId, file);
       // the walk's one name, its time as the file says (or unknown), and a calibration
       // that nobody reviewed: it came with the file
-      const walk = walkName(out);
+      const title = trialName(out);
       const when = out.recorded_at ? `recorded ${fmtDateTime(out.recorded_at)} (the file's time)`
         : "recorded: unknown (the file does not say), imported now";
       replace(result, h("p", { class: "verdict ok", role: "status" },
-        `${file.name} was stored as ${walk.toLowerCase()} `, h("span", { class: "small muted" }, `(${walkId(out.id)})`),
+        `${file.name} was stored as ${title.toLowerCase()} `, h("span", { class: "small muted" }, `(${trialIdText(out.id)})`),
         `: ${out.n_samples} samples, ${when}; its calibration is from the imported file, not reviewed. `,
         linkButton("Results", `#/sessions/${sessionId}/trials/${out.id}`, "btn btn-small",
-          { "aria-label": `Results of ${walk.toLowerCase()}` })));
+          { "aria-label": `Results of ${title.toLowerCase()}` })));
       if (onImported) await onImported(out);
     } catch (err) {
       replace(result, h("p", { class: "verdict bad", role: "alert" },

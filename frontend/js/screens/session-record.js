@@ -4,12 +4,12 @@
 import { api } from "../api.js";
 import { LiveChart, SIDE_COLORS, SIDE_LABELS } from "../charts.js";
 import { h, replace, text } from "../dom.js";
-import { fmtClock, walkId } from "../format.js";
+import { fmtClock, trialIdText } from "../format.js";
 import { busy, button, errorBox, legendSwatch, loading, trialList } from "../widgets.js";
 import { conditionFields } from "../conditions.js";
 import { importZone } from "./session-import.js";
 import { simulationControls } from "./session-simulation.js";
-import { visitPanel } from "./session-visit.js";
+import { poolPanel } from "./session-pool.js";
 
 /** Every 100 ms while a trial records: its running time, from its start on the server's
  * clock (not from when this tab happened to see it recording). */
@@ -46,7 +46,7 @@ export function renderRecord(ws) {
         button("Recalibrate", () => { ws.step = 1; ws.render(); }, "btn", { id: "recalibrate" }),
         ws.sim ? ws.sim.el : null),
       ws.chartBox, h("h2", {}, "Trials in this session"), ws.trialsBox,
-      visitDetails(ws),
+      poolDetails(ws),
       importZone(ws.id, () => ws.resync(false)));
     replace(ws.panel, ws.recordPanel);
     ws.chart = new LiveChart(ws.chartBox, { sides: ["right", "left"], windowS: 10, hold: () => ws.holdDrawing() });
@@ -69,11 +69,11 @@ export function renderRecord(ws) {
   if (ws.sim) ws.sim.setDisabled(recording || Boolean(ws.busyTrial));
   if (recording) {
     const id = ws.engine.trial_id;
-    text(ws.trialLabel, `${ws.walkName(id)} recording (${walkId(id)}) `);
-    if (ws.walkName(id).startsWith("Trial")) {
+    text(ws.trialLabel, `${ws.trialName(id)} recording (${trialIdText(id)}) `);
+    if (ws.trialName(id).startsWith("Trial")) {
       ws.learnTrial(id).then(() => {
         if (ws.engine.state === "recording" && ws.engine.trial_id === id) {
-          text(ws.trialLabel, `${ws.walkName(id)} recording (${walkId(id)}) `);
+          text(ws.trialLabel, `${ws.trialName(id)} recording (${trialIdText(id)}) `);
         }
       });
     }
@@ -125,25 +125,25 @@ export async function refreshTrials(ws, trials = null) {
   try {
     const list = trials || (await api.session(ws.id)).trials;
     if (ws.trialsBox) replace(ws.trialsBox, trialList(ws.id, list));
-    if (ws.visit && ws.visitBox && ws.visitBox.open) ws.visit.refresh(list);
+    if (ws.pool && ws.poolBox && ws.poolBox.open) ws.pool.refresh(list);
   } catch (err) {
     if (ws.trialsBox) replace(ws.trialsBox, errorBox(err, "Could not list the trials"));
   }
 }
 
-/** The visit (walks that count, labels, notes; session-visit.js), folded away while the
+/** The visit (walks that count, labels, notes; session-pool.js), folded away while the
  * patient walks: opened, it is loaded (and kept up to date as trials stop). */
-function visitDetails(ws) {
-  ws.visitBox = h("details", { class: "visit-details", id: "visit-details" },
+function poolDetails(ws) {
+  ws.poolBox = h("details", { class: "visit-details", id: "visit-details" },
     h("summary", {}, "Walks that count in the report, labels and notes"));
-  ws.visitBox.addEventListener("toggle", () => {
-    if (!ws.visitBox.open) return;
-    if (!ws.visit) {
-      ws.visit = visitPanel({ ...ws.sess, trials: ws.trials }, ws.ctx);
-      ws.visitBox.append(ws.visit);
-    } else ws.visit.refresh(ws.trials);
+  ws.poolBox.addEventListener("toggle", () => {
+    if (!ws.poolBox.open) return;
+    if (!ws.pool) {
+      ws.pool = poolPanel({ ...ws.sess, trials: ws.trials }, ws.ctx);
+      ws.poolBox.append(ws.pool);
+    } else ws.pool.refresh(ws.trials);
   });
-  return ws.visitBox;
+  return ws.poolBox;
 }
 
 async function startTrial(ws, btn) {

@@ -8,14 +8,14 @@
 
 import { api, ApiError } from "../api.js";
 import { h, replace, text } from "../dom.js";
-import { fmtDateTime, largestSpread, num, walkId, walkName } from "../format.js";
+import { fmtDateTime, largestSpread, num, trialIdText, trialName } from "../format.js";
 import { dropoutWords, LiveSocket, sensorLabel, sensorProblem } from "../live.js";
 import {
   add, breadcrumbs, busy, button, confirmDialog, failPage, heading, linkButton, loading, SESSION_STEPS, stepper,
 } from "../widgets.js";
 import { calibrationWords, renderCalibration, showCountdown } from "./session-calibration.js";
 import { importZone } from "./session-import.js";
-import { visitPanel } from "./session-visit.js";
+import { poolPanel } from "./session-pool.js";
 import { renderPlacement } from "./session-placement.js";
 import { refreshTrials, renderRecord, showStrides, showTrialTime } from "./session-record.js";
 
@@ -46,16 +46,16 @@ export async function viewSession(root, ctx, { id }) {
   root.replaceChildren();
   const crumbs = breadcrumbs([["Patients", "#/patients"], [patient.name, `#/patients/${patient.id}`], [`Session ${id}`, null]]);
   if (!sess.live) {
-    const visit = visitPanel(sess, ctx);
+    const pool = poolPanel(sess, ctx);
     add(root, crumbs, heading(`Session ${id}: ${patient.name}`),
       h("p", { class: "lead" }, `Started ${fmtDateTime(sess.started_at)} with the ${sess.device.driver} device. `
         + "This session is not live any more (it was ended, or the server restarted): its recorded trials are below."),
       h("div", { class: "head-actions" },
         linkButton("Start a new session", `#/patients/${patient.id}/sessions/new`, "btn btn-primary")),
-      visit,
+      pool,
       importZone(id, async () => {
         const again = await api.session(id);
-        await visit.refresh(again.trials);
+        await pool.refresh(again.trials);
       }),
       h("h2", {}, "Calibrations"), calibrationHistory(sess.calibrations));
     return;
@@ -208,10 +208,10 @@ class Workspace {
     if (this.engine.state !== "recording") return true;
     const id = this.engine.trial_id;
     await this.learnTrial(id);
-    const name = this.walkName(id);
+    const name = this.trialName(id);
     return confirmDialog({
       title: `${name} is recording`,
-      message: `${name} is recording (${walkId(id)}). Stop it and ${action}?`,
+      message: `${name} is recording (${trialIdText(id)}). Stop it and ${action}?`,
       confirmLabel: `Stop ${name.toLowerCase()} and ${action}`,
       cancelLabel: "Keep recording",
       busyLabel: "Stopping the trial…",
@@ -232,8 +232,8 @@ class Workspace {
 
   /** The one name of trial `id` for the clinician: "Walk 3" (its place in the session, as
    * the server numbers it), "Trial 12" only until the session's list has it. */
-  walkName(id) {
-    return walkName((this.trials || []).find((t) => t.id === id) || { id });
+  trialName(id) {
+    return trialName((this.trials || []).find((t) => t.id === id) || { id });
   }
 
   /** Ask the server for the session's trials once when trial `id` is not among them (a

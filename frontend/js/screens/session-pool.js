@@ -16,26 +16,26 @@ import { conditionFields } from "../conditions.js";
 import { poolWords } from "./session-results.js";
 
 /** The visit panel of session `sess` (GET /api/sessions/{id}); `.refresh()` reloads it. */
-export function visitPanel(sess, ctx) {
+export function poolPanel(sess, ctx) {
   const id = sess.id;
   const poolLine = h("p", { class: "pool-line", id: "pool-line", role: "status" });
-  const walksBox = h("div", { class: "walks", id: "walks" }, loading("the walks"));
+  const trialsBox = h("div", { class: "walks", id: "walks" }, loading("the walks"));
   const panel = h("section", { class: "visit", id: "visit", "aria-labelledby": "walks-h" },
     h("h2", { id: "walks-h" }, "Walks of this visit"),
     h("p", { class: "muted" }, "Tick the walks that count in the report: the session's results, its PDF, the comparison "
       + "and the trend pool their accepted cycles, per condition (footwear, walking aid, speed). By default a walk counts "
       + "with at least 3 accepted cycles on each side and no unresolved sensor swap. A false start or an empty import can be "
       + "left out of reports; nothing is deleted."),
-    poolLine, walksBox,
+    poolLine, trialsBox,
     h("div", { class: "form-actions" },
       linkButton("Session results (walks pooled)", `#/sessions/${id}/results`, "btn btn-primary", { id: "session-results" })),
-    visitNotes(sess, ctx));
+    sessionNotes(sess, ctx));
   let trials = sess.trials || [];
   const refresh = async (fresh = null) => {
     if (fresh) trials = fresh;
     if (!trials.length) {
       text(poolLine, "");
-      replace(walksBox, trialList(id, trials));
+      replace(trialsBox, trialList(id, trials));
       return;
     }
     let pooled;
@@ -43,7 +43,7 @@ export function visitPanel(sess, ctx) {
       pooled = await api.sessionAnalysis(id);
     } catch (err) {
       text(poolLine, "");
-      replace(walksBox, errorBox(err, "Could not show which walks count"), trialList(id, trials));
+      replace(trialsBox, errorBox(err, "Could not show which walks count"), trialList(id, trials));
       return;
     }
     const pools = (pooled.conditions || []).filter((c) => c.trial_ids.length);
@@ -52,8 +52,8 @@ export function visitPanel(sess, ctx) {
         + (pooled.selection_is_default ? " (the default choice)." : " (chosen here).")
       : `The report pools ${poolWords(pooled)}` + (pooled.selection_is_default ? " (the default choice)." : " (chosen here)."));
     const byId = new Map((pooled.trials || []).map((t) => [t.trial_id, t]));
-    const rows = [...trials].sort((x, y) => x.id - y.id).map((t) => walkRow(id, t, byId.get(t.id), ctx, refresh));
-    replace(walksBox, h("ul", { class: "walk-list" }, rows),
+    const rows = [...trials].sort((x, y) => x.id - y.id).map((t) => trialRow(id, t, byId.get(t.id), ctx, refresh));
+    replace(trialsBox, h("ul", { class: "walk-list" }, rows),
       pooled.selection_is_default ? null : h("p", {}, h("button", { type: "button", class: "btn btn-small", id: "walks-default",
         onclick: async (ev) => {
           const ok = await busy(ev.currentTarget, "Saving…", () => api.setReportTrials(id, null), ctx, "Could not go back to the default walks");
@@ -66,7 +66,7 @@ export function visitPanel(sess, ctx) {
 }
 
 /** One walk: counts or not, what it holds, its label and notes, leaving it out. */
-function walkRow(sessionId, t, p, ctx, refresh) {
+function trialRow(sessionId, t, p, ctx, refresh) {
   const number = p ? p.number : t.number; // never the trial id: "Walk 12" would be a wrong number
   const name = `Walk ${number}`;
   const boxId = nextId("walk-count");
@@ -126,7 +126,7 @@ function walkRow(sessionId, t, p, ctx, refresh) {
       `${p.problem.replace(/^could not be analysed: /, "")}. The samples are kept. `,
       t.state === "recording" ? null : analyseAgainButton(t.id, ctx, async () => refresh((await api.session(sessionId)).trials))) : null,
     p && !p.problem && !p.included && !excluded && analysable && !cycles ? h("p", { class: "muted" }, "No accepted cycle.") : null,
-    p ? walkMarks(p) : null,
+    p ? trialMarks(p) : null,
     p ? form : null,
     p ? conditionEdit(name, t.id, p, ctx, refresh) : null,
     p ? leaveOut(name, t.id, p, ctx, refresh) : null);
@@ -134,7 +134,7 @@ function walkRow(sessionId, t, p, ctx, refresh) {
 
 /** What the clinician must know about a walk's place in the pool: its condition, why the
  * default leaves it out, a swap check that could not run, a walk unlike the others. */
-function walkMarks(p) {
+function trialMarks(p) {
   const marks = [h("li", { class: "walk-condition" }, `Condition: ${p.condition_label}`
     + (p.condition && p.condition.note ? ` (${p.condition.note})` : ""))];
   if (p.default_reason && !p.excluded_from_reports) {
@@ -213,7 +213,7 @@ function leaveOut(name, trialId, p, ctx, refresh) {
 }
 
 /** The visit's notes (the session's), saved on the server. */
-function visitNotes(sess, ctx) {
+function sessionNotes(sess, ctx) {
   const areaId = nextId("visit-notes");
   const area = h("textarea", { id: areaId, rows: "3", maxlength: limitsNow().notes });
   area.value = sess.notes || "";
