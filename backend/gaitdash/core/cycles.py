@@ -157,12 +157,12 @@ def segment_cycles(
 
     if cfg.trim_cycles > 0 and n:
         acc = reason == ""
-        # walks: runs of accepted, back-to-back cycles
-        new_walk = np.ones(n, bool)
-        new_walk[1:] = ~(acc[1:] & acc[:-1])
-        walk_id = np.cumsum(new_walk)
-        for w in np.unique(walk_id[acc]):
-            idx = np.flatnonzero((walk_id == w) & acc)
+        # walking bouts: runs of accepted, back-to-back cycles
+        new_bout = np.ones(n, bool)
+        new_bout[1:] = ~(acc[1:] & acc[:-1])
+        bout_id = np.cumsum(new_bout)
+        for w in np.unique(bout_id[acc]):
+            idx = np.flatnonzero((bout_id == w) & acc)
             k = cfg.trim_cycles
             edge = np.concatenate([idx[:k], idx[-k:]])
             reason[edge] = f"first or last {k} cycle(s) of a walk (acceleration/deceleration)"

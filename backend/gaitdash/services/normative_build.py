@@ -121,7 +121,7 @@ def _angles_of(frames: dict) -> dict[str, np.ndarray]:
     return out
 
 
-def imu_view_angles(standing: dict, walk: dict) -> dict[str, np.ndarray]:
+def imu_view_angles(standing: dict, walking: dict) -> dict[str, np.ndarray]:
     """The walk as gaitdash would report it from IMUs calibrated in the standing frame.
 
     Each marker segment frame plays one rigidly mounted sensor (the lab's z is up); a still
@@ -134,7 +134,7 @@ def imu_view_angles(standing: dict, walk: dict) -> dict[str, np.ndarray]:
     t = np.arange(round(CALIBRATION_WINDOW_S * 100) + 1) / 100.0
     still = {k: Rotation.concatenate([r] * t.size) for k, r in standing.items()}
     cal = calibrate(t, still, (0.0, CALIBRATION_WINDOW_S))
-    return _angles_of(cal.body_orientations(walk))
+    return _angles_of(cal.body_orientations(walking))
 
 
 def schreiber_subject(folder: Path) -> dict:
