@@ -14,6 +14,7 @@ import re
 import time
 
 import pytest
+from gaitdash.storage import limits
 from gaitdash.testing.browser import Server
 
 pytest.importorskip("playwright.sync_api")
@@ -87,6 +88,11 @@ def test_clinician_flow(page, server, artifacts):
     page.goto(server.url + "/")
     expect(page.get_by_role("heading", name="Welcome to gaitdash")).to_be_visible()
     shot(page, artifacts, "01-setup")
+    # the field limits and the shortest password are the server's (GET /api/parameters)
+    expect(page.get_by_label("User name")).to_have_attribute("maxlength", str(limits.USERNAME))
+    pw = page.get_by_label("Password (required)", exact=True)
+    expect(pw).to_have_attribute("maxlength", str(limits.PASSWORD))
+    expect(page.get_by_text(f"At least {limits.PASSWORD_MIN} characters.")).to_be_visible()
     page.get_by_label("User name").fill(ADMIN[0])
     page.get_by_label("Password (required)", exact=True).fill(ADMIN[1])
     page.get_by_label("Password again").fill("something else")
@@ -121,6 +127,7 @@ def test_clinician_flow(page, server, artifacts):
     page.get_by_label("Height (cm)").fill("168")
     page.get_by_label("Affected side").select_option("right")
     page.get_by_label("Diagnosis").fill("ACL reconstruction")
+    expect(page.get_by_label("Diagnosis")).to_have_attribute("maxlength", str(limits.DIAGNOSIS))
     page.get_by_role("button", name="Create patient").click()
     expect(page.get_by_role("heading", name="Ada Lovelace")).to_be_visible()
 
