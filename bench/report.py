@@ -32,7 +32,7 @@ from gaitdash.services.reports.session_report import session_pdf
 from gaitdash.services.reports.stored_exports import trial_export_zip
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.models import AnalysisCycle
-from gaitdash.testing.reportdata import visit as build_visit
+from gaitdash.testing.reportdata import session_with_trials
 from sqlalchemy import delete
 
 PRESETS = ("normal", "normal", "stiff_knee", "normal", "crouch", "normal")
@@ -62,7 +62,7 @@ def main() -> int:
     ]
     with tempfile.TemporaryDirectory() as d:
         tic = time.perf_counter()
-        b, ids = build_visit(Path(d), walks)
+        b, ids = session_with_trials(Path(d), walks)
         print(
             f"setup: {args.walks} walks of {args.walk_s:g} s stored and analysed in "
             f"{time.perf_counter() - tic:.1f} s"

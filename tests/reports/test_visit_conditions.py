@@ -25,7 +25,7 @@ from .test_reports import needs_poppler, pdftotext
 BAREFOOT = {"footwear": "barefoot", "speed": "self-selected"}
 ORTHOSIS = {"footwear": "orthosis", "speed": "self-selected", "note": "right AFO"}
 THIGHS = (("right_thigh", "left_thigh"),)
-#: walk number -> what it is (seed = its place - 1, as reportdata.visit gives them)
+#: walk number -> what it is (seed = its place - 1, as reportdata.session_with_trials gives them)
 WALKS = [
     dict(preset="normal", seconds=20, condition=BAREFOOT),  # 1
     dict(preset="normal", seconds=20, condition=BAREFOOT),  # 2
@@ -38,7 +38,7 @@ WALKS = [
 
 @pytest.fixture(scope="module")
 def clinic(tmp_path_factory):
-    b, ids = reportdata.visit(tmp_path_factory.mktemp("clinic"), WALKS)
+    b, ids = reportdata.session_with_trials(tmp_path_factory.mktemp("clinic"), WALKS)
     return b, ids
 
 
@@ -133,7 +133,7 @@ def test_ticking_the_swapped_walk_includes_it_and_resolving_it_brings_it_back(cl
 
 
 def test_a_stiff_knee_walk_among_normal_walks_of_one_condition_differs(tmp_path):
-    b, _ids = reportdata.visit(
+    b, _ids = reportdata.session_with_trials(
         tmp_path,
         [dict(preset="normal", seconds=20)] * 3 + [dict(preset="stiff_knee", seconds=20)],
     )

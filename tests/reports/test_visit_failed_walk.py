@@ -9,11 +9,11 @@ import numpy as np
 from gaitdash.services.session_pool import pooled_session
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import TrialRepo
-from gaitdash.testing.reportdata import visit
+from gaitdash.testing.reportdata import session_with_trials
 
 
 def test_a_walk_that_cannot_be_analysed_says_why_once(tmp_path, caplog):
-    b, (good,) = visit(tmp_path, [dict(preset="normal", seconds=12)])
+    b, (good,) = session_with_trials(tmp_path, [dict(preset="normal", seconds=12)])
     sid = b.session_ids[0]
     with unit_of_work(b.factory) as s:  # a walk stored without its calibration
         tr = TrialRepo(s).create(sid, sensors=["pelvis"], sample_rate_hz=100.0)

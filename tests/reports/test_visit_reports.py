@@ -23,7 +23,7 @@ def two_visits(tmp_path_factory):
     """Visit 1: walk 1 normal (barefoot), walk 2 stiff right knee, walk 3 a false start,
     walk 4 left out. Visit 2 (a month later): two stiff-knee walks."""
     d = tmp_path_factory.mktemp("visits")
-    b, ids = reportdata.visit(
+    b, ids = reportdata.session_with_trials(
         d,
         [
             dict(preset="normal", seconds=20),
@@ -39,7 +39,7 @@ def two_visits(tmp_path_factory):
     )
     sid2 = reportdata.new_session(b, started_at=dt.datetime(2026, 4, 10, 9, 30, tzinfo=dt.UTC))
     ids2 = [
-        reportdata.add_walk(b.factory, sid2, preset="stiff_knee", seconds=20, seed=10 + k)
+        reportdata.add_trial(b.factory, sid2, preset="stiff_knee", seconds=20, seed=10 + k)
         for k in range(2)
     ]
     b.session_ids.append(sid2)

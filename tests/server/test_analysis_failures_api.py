@@ -13,7 +13,7 @@ from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, TrialRepo
-from gaitdash.testing.reportdata import add_walk, visit
+from gaitdash.testing.reportdata import add_trial, session_with_trials
 
 PASSWORD = "correct horse battery"
 
@@ -23,9 +23,9 @@ def app_walks(tmp_path_factory):
     """Walk 1 normal; walk 2 started 75 s after its calibration and not analysed yet; walk
     3 a pelvis-only trial with no calibration (cannot be analysed)."""
     d = tmp_path_factory.mktemp("failures")
-    b, (w1,) = visit(d, [dict(preset="normal", seconds=15)], password=PASSWORD)
+    b, (w1,) = session_with_trials(d, [dict(preset="normal", seconds=15)], password=PASSWORD)
     sid = b.session_ids[0]
-    w2 = add_walk(b.factory, sid, seconds=15.0, seed=4, gap_s=75.0, analyse=False)
+    w2 = add_trial(b.factory, sid, seconds=15.0, seed=4, gap_s=75.0, analyse=False)
     with unit_of_work(b.factory) as s:
         tr = TrialRepo(s).create(sid, sensors=["pelvis"], sample_rate_hz=100.0)
         t = 20 + np.arange(0, 10, 0.01)

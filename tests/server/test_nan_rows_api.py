@@ -12,7 +12,7 @@ from gaitdash.config import Settings
 from gaitdash.lab.simulate import simulate_walk
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import TrialRepo
-from gaitdash.testing.reportdata import sample_rows, store_calibration, visit
+from gaitdash.testing.reportdata import sample_rows, session_with_trials, store_calibration
 
 PASSWORD = "correct horse battery"
 
@@ -63,7 +63,7 @@ def _all_after(t, q, g, a):
 @pytest.fixture(scope="module")
 def app_nan(tmp_path_factory):
     d = tmp_path_factory.mktemp("nan")
-    b, _ = visit(d, [], password=PASSWORD)
+    b, _ = session_with_trials(d, [], password=PASSWORD)
     sid = b.session_ids[0]
     ids = {
         "foot dropout": _store_walk(b, sid, _dropout("right_foot", 12.0, 14.0)),

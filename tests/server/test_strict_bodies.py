@@ -8,7 +8,7 @@ import pytest
 from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
-from gaitdash.testing.reportdata import visit
+from gaitdash.testing.reportdata import session_with_trials
 
 PASSWORD = "correct horse battery"
 
@@ -16,7 +16,7 @@ PASSWORD = "correct horse battery"
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
     d = tmp_path_factory.mktemp("strict")
-    b, (tid,) = visit(d, [dict(preset="normal", seconds=8)], password=PASSWORD)
+    b, (tid,) = session_with_trials(d, [dict(preset="normal", seconds=8)], password=PASSWORD)
     with TestClient(create_app(Settings(data_dir=d))) as c:
         tok = c.post("/api/auth/token", data={"username": "dr_who", "password": PASSWORD})
         c.headers["Authorization"] = f"Bearer {tok.json()['access_token']}"

@@ -12,7 +12,7 @@ from gaitdash.config import Settings
 from gaitdash.services.stored_analysis import analyze_stored
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, TrialRepo
-from gaitdash.testing.reportdata import stored_recording, visit
+from gaitdash.testing.reportdata import session_with_trials, stored_recording
 
 from .test_api import _error
 
@@ -24,7 +24,7 @@ def app_visit(tmp_path_factory):
     """Walk 1 normal, walk 2 stiff right knee and slower, walk 3 a 1.5 s false start, walk 4
     normal (to be left out of reports)."""
     d = tmp_path_factory.mktemp("visit")
-    b, ids = visit(
+    b, ids = session_with_trials(
         d,
         [
             dict(preset="normal", seconds=24),

@@ -16,7 +16,7 @@ from gaitdash.services.session_pool import pooled_session
 from gaitdash.services.store import SessionStore
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AnalysisRepo
-from gaitdash.testing.reportdata import add_walk, visit
+from gaitdash.testing.reportdata import add_trial, session_with_trials
 
 GAPS_S = (0.0, 75.0, 300.0, 1800.0)
 
@@ -30,9 +30,9 @@ def _stored(b, trial_id):
 @pytest.fixture(scope="module")
 def gapped(tmp_path_factory):
     """One visit: the same 20 s walk (seed 3) stored after each pause of GAPS_S."""
-    b, _ = visit(tmp_path_factory.mktemp("gaps"), [])
+    b, _ = session_with_trials(tmp_path_factory.mktemp("gaps"), [])
     sid = b.session_ids[0]
-    ids = [add_walk(b.factory, sid, seconds=20.0, seed=3, gap_s=g) for g in GAPS_S]
+    ids = [add_trial(b.factory, sid, seconds=20.0, seed=3, gap_s=g) for g in GAPS_S]
     return b, ids
 
 
@@ -84,10 +84,10 @@ def test_the_analysis_matches_the_simulators_truth(gapped):
 
 
 def test_a_swapped_walk_long_after_its_calibration_is_found_swapped(tmp_path):
-    b, _ = visit(tmp_path, [])
+    b, _ = session_with_trials(tmp_path, [])
     sid = b.session_ids[0]
     pair = ("right_thigh", "left_thigh")
-    tid = add_walk(b.factory, sid, seconds=30.0, seed=1, gap_s=300.0, swap=(pair,))
+    tid = add_trial(b.factory, sid, seconds=30.0, seed=1, gap_s=300.0, swap=(pair,))
     s, _ = _stored(b, tid)
     found = [set(p) for f in s["sensor_swaps"]["findings"] for p in f["pairs"]]
     assert set(pair) in found, s["sensor_swaps"]
@@ -95,9 +95,9 @@ def test_a_swapped_walk_long_after_its_calibration_is_found_swapped(tmp_path):
 
 def test_a_walk_too_short_to_check_is_analysed_with_a_note(tmp_path):
     """A 3 s false start 2 min after its calibration: analysed, not checked for swaps."""
-    b, _ = visit(tmp_path, [])
+    b, _ = session_with_trials(tmp_path, [])
     sid = b.session_ids[0]
-    tid = add_walk(b.factory, sid, seconds=3.0, seed=2, gap_s=120.0)
+    tid = add_trial(b.factory, sid, seconds=3.0, seed=2, gap_s=120.0)
     s, _ = _stored(b, tid)
     assert s["sensor_swaps"]["checked"] is False
     assert "strides" in s["sensor_swaps"]["note"] or "walking" in s["sensor_swaps"]["note"]

@@ -187,7 +187,7 @@ def trial_differences(
 ) -> dict[Any, dict[str, Any]]:
     """How far each walk's mean curves lie from the other walks of its pool.
 
-    ``walks``: walk key -> its accepted cycles (:func:`cycle_records` rows, with ``side``,
+    ``trials``: trial key -> its accepted cycles (:func:`cycle_records` rows, with ``side``,
     ``angles`` and ``curves``). For each walk, side and angle: ``D`` = RMS over the 101
     points of (the walk's mean curve - the pooled mean of the *other* walks' cycles), ``S``
     = RMS over the points of the other walks' pooled per-point SD (ddof 1), at least

@@ -187,7 +187,7 @@ def build(
     return Built(factory, session_factory(engine, read_only=True), url, pid, uid, sids, tids)
 
 
-def add_walk(
+def add_trial(
     factory,
     session_id,
     *,
@@ -240,8 +240,8 @@ def add_walk(
     return trial_id
 
 
-def visit(tmp_path, walks, *, birth=dt.date(1980, 5, 1), password=None):
-    """A database with one patient and one session of ``walks`` (``add_walk`` keyword dicts);
+def session_with_trials(tmp_path, trials, *, birth=dt.date(1980, 5, 1), password=None):
+    """A database with one patient and one session of ``trials`` (:func:`add_trial` keyword dicts);
     with ``password`` the user can log in (name ``dr_who``). Returns (Built, trial ids)."""
     b = build(tmp_path, sessions=0, birth=birth)
     if password is not None:
@@ -254,7 +254,7 @@ def visit(tmp_path, walks, *, birth=dt.date(1980, 5, 1), password=None):
         notes="Visit notes: walks with a stick outdoors.",
         started_at=dt.datetime(2026, 3, 10, 9, 30, tzinfo=dt.UTC),
     )
-    ids = [add_walk(b.factory, sid, seed=k, **w) for k, w in enumerate(walks)]
+    ids = [add_trial(b.factory, sid, seed=k, **w) for k, w in enumerate(trials)]
     b.session_ids.append(sid)
     b.trial_ids.append(ids)
     return b, ids
