@@ -188,11 +188,9 @@ def patient_trend(
     Times are ISO 8601 text. Audited ``patient.trend.read`` after the read."""
     with unit_of_work(read_factory) as s:
         birth = PatientRepo(s).require(patient_id).birth_date
-        patient_sessions = [
-            (v.id, v.started_at) for v in SessionRepo(s).list_for_patient(patient_id)
-        ]
+        dated_sessions = [(v.id, v.started_at) for v in SessionRepo(s).list_for_patient(patient_id)]
     trials, sessions = [], []
-    for sid, started in patient_sessions:
+    for sid, started in dated_sessions:
         on = (started or dt.datetime.now(dt.UTC)).date()
         ref = normative.choose_reference(normative.age_years(birth, on))
         reference = f"{ref.id}:{ref.condition}"
