@@ -1,8 +1,9 @@
-"""One word per concept in identifiers (CONTRIBUTING.md, "Words"): in the code a stored
-trial is a ``trial`` and a stored session a ``session``; "walk" and "visit" are the
-clinician's words and stay in the text (labels, PDF, error sentences), the URL paths and
-the JSON keys of the public API. What walking itself means (the motion, the simulator's
-walk, the walk part of a recording) keeps its word: the allow-list below."""
+"""One word per concept in identifiers (CONTRIBUTING.md, "Words"): in the code (services/,
+api/ and frontend/js) a stored trial is a ``trial`` and a stored session a ``session``;
+"walk" and "visit" are the clinician's words and stay in the text (labels, PDF, error
+sentences), the URL paths and the JSON keys of the public API. What walking itself means
+(the motion, the simulator's walk, the walk part of a recording) keeps its word: the
+allow-lists below."""
 
 from __future__ import annotations
 
@@ -104,3 +105,50 @@ def test_the_allow_list_is_in_use():
     new use of the same word)."""
     used = {name for path in _python_files() for _, name in _names(path)}
     assert ALLOWED <= used, sorted(ALLOWED - used)
+
+
+JS = PACKAGE.parents[1] / "frontend" / "js"
+#: strings, comments and template literals of JavaScript, or a name
+_JS_TOKEN = re.compile(
+    r"//[^\n]*|/\*.*?\*/|\"(?:\\.|[^\"\\\n])*\"|'(?:\\.|[^'\\\n])*'|`(?:\\.|[^`\\])*`"
+    r"|[A-Za-z_$][\w$]*",
+    re.DOTALL,
+)
+#: the JSON keys of the API the page reads, which keep the clinician's words
+JS_ALLOWED = {"walks", "walking_aid", "walking_speed_m_s"}
+
+
+def _js_names(text: str) -> list[str]:
+    """The names of a JavaScript source: outside strings and comments, and inside a template
+    literal's ``${...}`` (strings in there left out too)."""
+    out = []
+    for m in _JS_TOKEN.finditer(text):
+        tok = m.group(0)
+        if tok[0] == "`":
+            for expr in re.findall(r"\$\{([^}]*)\}", tok):
+                out += _js_names(re.sub(r"\"[^\"]*\"|'[^']*'", "", expr))
+        elif tok[0] not in "/\"'":
+            out.append(tok)
+    return out
+
+
+def test_the_page_says_trial_and_session():
+    """frontend/js names (and module file names) say trial and session, not walk or visit;
+    the page's text keeps the clinician's words."""
+    bad = []
+    for path in sorted(JS.rglob("*.js")):
+        where = str(path.relative_to(JS))
+        if WORDS.search(path.stem):
+            bad.append(where)
+        names = set(_js_names(path.read_text(encoding="utf-8")))
+        bad += [f"{where}: {n}" for n in sorted(names - JS_ALLOWED) if WORDS.search(n)]
+    assert not bad, "say trial / session in identifiers (CONTRIBUTING.md, Words):\n" + "\n".join(
+        bad
+    )
+
+
+def test_the_javascript_scan_sees_names_not_text():
+    """The JavaScript scan finds names, in code and in a template's ``${...}``, and skips
+    strings and comments (a test that can fail)."""
+    src = 'const walkName = (t) => `Walk ${t.number} of ${visit ? "a visit" : x}`; // walks'
+    assert {n for n in _js_names(src) if WORDS.search(n)} == {"walkName", "visit"}
