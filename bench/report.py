@@ -25,14 +25,14 @@ import time
 import tracemalloc
 from pathlib import Path
 
-from gaitdash.services import visit
+from gaitdash.services import session_pool
 from gaitdash.services.reports.compare_report import compare_pdf
 from gaitdash.services.reports.data import load_session_report
 from gaitdash.services.reports.session_report import session_pdf
 from gaitdash.services.reports.stored_exports import trial_export_zip
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.models import AnalysisCycle
-from gaitdash.testing.reportdata import visit as build_visit
+from gaitdash.testing.reportdata import session_with_trials
 from sqlalchemy import delete
 
 PRESETS = ("normal", "normal", "stiff_knee", "normal", "crouch", "normal")
@@ -62,7 +62,7 @@ def main() -> int:
     ]
     with tempfile.TemporaryDirectory() as d:
         tic = time.perf_counter()
-        b, ids = build_visit(Path(d), walks)
+        b, ids = session_with_trials(Path(d), walks)
         print(
             f"setup: {args.walks} walks of {args.walk_s:g} s stored and analysed in "
             f"{time.perf_counter() - tic:.1f} s"
@@ -79,7 +79,9 @@ def main() -> int:
         for what, fn in (
             (
                 "pooled analysis (JSON)",
-                lambda: visit.visit_payload(b.read_factory, sid, factory=b.factory),
+                lambda: session_pool.session_analysis_payload(
+                    b.read_factory, sid, factory=b.factory
+                ),
             ),
             ("pooled report (analysis + PDF)", report),
         ):
@@ -114,7 +116,7 @@ def main() -> int:
             f"trial export zip ({args.walk_s:g} s walk, recomputed): {dt:.3f} s, "
             f"peak {peak:.1f} MiB, {len(exp.data) / 2**20:.1f} MiB zip"
         )
-        one = load_session_report(b.read_factory, sid, walks="1")
+        one = load_session_report(b.read_factory, sid, trial_numbers="1")
         _, dt, peak = measure(lambda: compare_pdf(load_session_report(b.read_factory, sid), one))
         print(f"comparison report (pooled visit against walk 1): {dt:.3f} s, peak {peak:.1f} MiB")
     return 0

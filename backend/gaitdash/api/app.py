@@ -154,9 +154,9 @@ def create_app(settings: Settings | None = None, *, prepared: bool = False) -> F
     # outermost: an unknown host name is refused before anything else looks at the request
     app.add_middleware(KnownHost, names=known_host_names(settings.host, settings.allowed_hosts))
 
-    from .routes import auth, health, parameters, patients, reports, sessions, users, visit
+    from .routes import auth, health, parameters, patients, reports, session_pool, sessions, users
 
-    for module in (health, parameters, auth, users, patients, sessions, visit, reports):
+    for module in (health, parameters, auth, users, patients, sessions, session_pool, reports):
         app.include_router(module.router)
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)

@@ -81,7 +81,7 @@ def patient_sessions(request: Request, patient_id: int, user: LoggedInUser) -> l
 def patient_trend(request: Request, patient_id: int, user: LoggedInUser) -> dict:
     """Key parameters across the patient's sessions: one point per session (``sessions``,
     newest first as ever; ``trials`` oldest first),
-    its pooled analysis (the walks that count, :mod:`gaitdash.services.visit`), with the
+    its pooled analysis (the walks that count, :mod:`gaitdash.services.session_pool`), with the
     walks it pools as faint dots.
 
     ``sessions[]``: ``point`` the pooled values (``sides.<side>.<parameter>``, ``cycles``,
