@@ -145,7 +145,8 @@ export const api = {
   /** the parameter catalogue (labels, units, decimals); public, see parameters.js */
   parameters: () => get("/api/parameters"),
   setupNeeded: () => get("/api/auth/setup"),
-  setup: (username, password) => post("/api/auth/setup", { username, password }),
+  setup: (username, password, setupCode) => post("/api/auth/setup",
+    setupCode ? { username, password, setup_code: setupCode } : { username, password }),
   async login(username, password) {
     const out = await post("/api/auth/login", { username, password });
     setCsrf(out.csrf_token);

@@ -490,6 +490,8 @@ class LogoutOut(BaseModel):
 
 class SetupNeededOut(BaseModel):
     needs_setup: bool
+    #: whether this client (another computer) must give the set-up code the server printed
+    code_needed: bool = False
 
 
 class PatientSessionTrialOut(BaseModel):

@@ -23,6 +23,13 @@ export async function viewSetup(root, ctx) {
     confirm: field({ name: "confirm", label: "Password again", type: "password", required: true,
       attrs: { autocomplete: "new-password", maxlength: lim.password } }),
   };
+  // from another computer the server asks for the one-time code it printed in its log
+  const { code_needed: codeNeeded } = await api.setupNeeded();
+  if (codeNeeded) {
+    fields.code = field({ name: "setup_code", label: "Set-up code", required: true,
+      hint: "Printed in the server's log when it started (XXXX-XXXX): needed when setting up "
+        + "from another computer than the server.", attrs: { autocomplete: "off" } });
+  }
   const submit = h("button", { type: "submit", class: "btn btn-primary" }, "Create administrator and log in");
   const form = accountForm(summary, fields, submit);
   form.addEventListener("submit", async (ev) => {
@@ -34,9 +41,11 @@ export async function viewSetup(root, ctx) {
     else if (!/^[A-Za-z0-9_.@-]+$/.test(username)) errors.username = "use only letters, digits and . _ @ -";
     if (password.length < (lim.password_min || 0)) errors.password = `use at least ${lim.password_min} characters`;
     if (fields.confirm.input.value !== password) errors.confirm = "the two passwords differ";
+    const code = fields.code ? fields.code.input.value.trim() : "";
+    if (fields.code && !code) errors.code = "enter the set-up code from the server's log";
     if (showFormErrors(summary, fields, errors)) return;
     await busy(submit, "Creating…", async () => {
-      await api.setup(username, password);
+      await api.setup(username, password, code);
       await api.login(username, password);
       ctx.loggedIn(await api.me());
       ctx.navigate("#/patients");

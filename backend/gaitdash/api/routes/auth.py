@@ -75,8 +75,11 @@ def me(user: LoggedInUser) -> UserOut:
 
 @router.get("/setup", response_model=SetupNeededOut)
 def setup_needed(request: Request) -> SetupNeededOut:
-    """Whether the first administrator still has to be created (no user exists)."""
-    return SetupNeededOut(needs_setup=auth.needs_setup(state(request).read_factory))
+    """Whether the first administrator still has to be created (no user exists), and
+    whether this client must give the set-up code (it is another computer)."""
+    needed = auth.needs_setup(state(request).read_factory)
+    remote = not auth.is_local_client(client_of(request))
+    return SetupNeededOut(needs_setup=needed, code_needed=needed and remote)
 
 
 @router.post("/setup", response_model=UserOut, status_code=201, dependencies=[Depends(same_origin)])
