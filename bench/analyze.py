@@ -25,7 +25,9 @@ sys.path.insert(0, str(ROOT / "backend"))
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=30.0)
-    ap.add_argument("--rate-hz", type=float, default=100.0)
+    ap.add_argument(
+        "--sampling-rate-hz", "--rate-hz", dest="sampling_rate_hz", type=float, default=100.0
+    )
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
 
@@ -37,7 +39,7 @@ def main() -> int:
         tic = time.perf_counter()
         walk = simulate_walk(
             duration_s=60 * args.minutes,
-            sample_rate_hz=args.rate_hz,
+            sampling_rate_hz=args.sampling_rate_hz,
             seed=1,
             heading_drift_deg_per_min=0.5,
         )

@@ -110,7 +110,7 @@ def main() -> int:
             patient = req.post(f"{base}/api/patients", data={"name": "Bench"}, headers=hdr).json()
             sess = req.post(
                 f"{base}/api/patients/{patient['id']}/sessions",
-                data={"device": {"driver": "simulator", "sample_rate_hz": 100}},
+                data={"device": {"driver": "simulator", "sampling_rate_hz": 100}},
                 headers=hdr,
             ).json()
             sid = sess["id"]

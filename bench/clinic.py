@@ -83,7 +83,7 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
                 pid = c.post("/api/patients", json={"name": f"Room {i}"}, headers=h).json()["id"]
                 r = c.post(
                     f"/api/patients/{pid}/sessions",
-                    json={"device": {"driver": "simulator", "sample_rate_hz": rate, "seed": i}},
+                    json={"device": {"driver": "simulator", "sampling_rate_hz": rate, "seed": i}},
                     headers=h,
                 )
                 r.raise_for_status()

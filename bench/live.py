@@ -129,7 +129,7 @@ def run_case(rate: float, n_viewers: int, seconds: float) -> dict:
             pid = c.post("/api/patients", json={"name": "Bench"}, headers=h).json()["id"]
             r = c.post(
                 f"/api/patients/{pid}/sessions",
-                json={"device": {"driver": "serial-text", "sample_rate_hz": rate, **options}},
+                json={"device": {"driver": "serial-text", "sampling_rate_hz": rate, **options}},
                 headers=h,
             )
             r.raise_for_status()

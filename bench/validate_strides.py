@@ -246,7 +246,7 @@ def simulation(noisy: bool, preset: str = "normal", seed: int = 0):
     )
     t = walk.time_s
     out: dict[str, list] = {"stride_length": [], "speed": [], "clearance": [], "detected": []}
-    tol = round(MATCH_S * walk.settings.sample_rate_hz)
+    tol = round(MATCH_S * walk.settings.sampling_rate_hz)
     for side in ("right", "left"):
         s = f"{side}_foot"
         truth = walk.strides[side]

@@ -109,7 +109,7 @@ def test_simulate_presets_and_one_leg(tmp_path):
         "stiff_knee",
         "--sides",
         "left",
-        "--sample-rate-hz",
+        "--sampling-rate-hz",
         200,
     )
     text = (tmp_path / "a.csv").read_text()

@@ -76,7 +76,7 @@ def test_events_of_a_simulated_recording_match_the_truth(walk_dir):
 
 def test_feet_only_gyro_recording(walk_dir, tmp_path):
     """Feet-only file with gyroscope columns and no orientation: the same events."""
-    walk = simulate_walk(duration_s=30, sample_rate_hz=100, seed=7, noise_deg=0.1)
+    walk = simulate_walk(duration_s=30, sampling_rate_hz=100, seed=7, noise_deg=0.1)
     rec = Recording(
         walk.time_s, {}, gyro={f"{s}_foot": foot_gyro(walk, s) for s in ("right", "left")}
     )

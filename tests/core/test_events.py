@@ -34,7 +34,7 @@ def _match(detected: np.ndarray, truth: np.ndarray, tol_s: float):
 def test_events_match_truth_at_every_rate_and_preset(rate, preset):
     walk = simulate_walk(
         duration_s=45,
-        sample_rate_hz=rate,
+        sampling_rate_hz=rate,
         preset=preset,
         seed=rate,
         noise_deg=0.3,

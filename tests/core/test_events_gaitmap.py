@@ -123,7 +123,7 @@ def _foot_gyro(walk, side):
 @pytest.mark.parametrize("preset", ["normal", "stiff_knee", "crouch"])
 def test_uncalibrated_foot_events_equal_the_calibrated_ones(preset):
     """Random mountings, no calibration: the estimated axis finds the calibrated events."""
-    walk = simulate_walk(duration_s=40, sample_rate_hz=100, preset=preset, seed=5, noise_deg=0.3)
+    walk = simulate_walk(duration_s=40, sampling_rate_hz=100, preset=preset, seed=5, noise_deg=0.3)
     calibrated = analyze(walk.recording(imu=False))
     feet = recording_foot_events(walk.recording(imu=False))
     assert set(feet) == {"right", "left"}
@@ -139,7 +139,7 @@ def test_uncalibrated_foot_events_equal_the_calibrated_ones(preset):
 
 
 def test_axis_estimate_is_invariant_to_the_mounting():
-    walk = simulate_walk(duration_s=30, sample_rate_hz=100, seed=2, noise_deg=0.2)
+    walk = simulate_walk(duration_s=30, sampling_rate_hz=100, seed=2, noise_deg=0.2)
     t = walk.time_s
     g = _foot_gyro(walk, "right")
     omega, axis = sagittal_angular_velocity_dps(g, t)
@@ -157,7 +157,7 @@ def test_axis_estimate_is_invariant_to_the_mounting():
 
 
 def test_gyro_and_orientation_paths_agree():
-    walk = simulate_walk(duration_s=30, sample_rate_hz=200, seed=4, noise_deg=0.0)
+    walk = simulate_walk(duration_s=30, sampling_rate_hz=200, seed=4, noise_deg=0.0)
     t = walk.time_s
     q = walk.quaternions["left_foot"]
     from_q = detect_foot_events(t, orientation=q)
@@ -170,7 +170,7 @@ def test_gyro_and_orientation_paths_agree():
 
 
 def test_feet_only_recording_and_bad_input():
-    walk = simulate_walk(duration_s=20, sample_rate_hz=100, seed=1, noise_deg=0.1)
+    walk = simulate_walk(duration_s=20, sampling_rate_hz=100, seed=1, noise_deg=0.1)
     t = walk.time_s
     rec = Recording(
         t,

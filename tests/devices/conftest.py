@@ -15,7 +15,7 @@ def sink():
 @pytest.fixture(scope="session")
 def recording_csv(tmp_path_factory):
     """A 3 s, 100 Hz, seven-sensor recording CSV."""
-    walk = simulate_walk(duration_s=3.0, sample_rate_hz=100.0, seed=3)
+    walk = simulate_walk(duration_s=3.0, sampling_rate_hz=100.0, seed=3)
     path = tmp_path_factory.mktemp("replay") / "walk.csv"
     write_recording(path, walk.recording())
     return path

@@ -58,16 +58,33 @@ def test_unknown_driver_lists_the_available_ones():
 
 
 def test_option_coercion_from_form_text():
-    dev = create_device("simulator", sample_rate_hz="200", seed="7", noise_deg=0)
-    assert dev.options["sample_rate_hz"] == 200.0 and dev.options["seed"] == 7
+    dev = create_device("simulator", sampling_rate_hz="200", seed="7", noise_deg=0)
+    assert dev.options["sampling_rate_hz"] == 200.0 and dev.options["seed"] == 7
     dev = create_device("serial-text", port="/dev/ttyX", sensors="pelvis, left_foot")
     assert dev.sensors == ["pelvis", "left_foot"]
-    with pytest.raises(DeviceConfigError, match=r"sample_rate_hz.*a number.*'fast'"):
-        create_device("simulator", sample_rate_hz="fast")
+    with pytest.raises(DeviceConfigError, match=r"sampling_rate_hz.*a number.*'fast'"):
+        create_device("simulator", sampling_rate_hz="fast")
     dev = create_device("xsens-mti", ports='{"pelvis": "/dev/ttyUSB0"}')  # JSON text
     assert dev.ports() == {"pelvis": "/dev/ttyUSB0"}
     with pytest.raises(DeviceConfigError, match="true or false"):
         create_device("replay", path="x.csv", loop="perhaps")
+
+
+@pytest.mark.parametrize("driver", ["simulator", "serial-text", "xsens-mti", "witmotion"])
+def test_the_old_rate_option_name_is_still_accepted(driver):
+    # sessions stored and scripts written before 0.2.0 say sample_rate_hz
+    ports = {"port": "/dev/ttyX"} if driver == "serial-text" else {"ports": {"pelvis": "/dev/x"}}
+    extra = {} if driver == "simulator" else ports
+    dev = create_device(driver, sample_rate_hz="120", **extra)
+    assert dev.options["sampling_rate_hz"] == 120.0 and dev.sampling_rate_hz == 120.0
+    assert "sample_rate_hz" not in dev.options and "sample_rate_hz" not in dev.describe()["options"]
+    with pytest.raises(DeviceConfigError, match=r"both 'sampling_rate_hz' and its old name"):
+        create_device(driver, sample_rate_hz=120, sampling_rate_hz=100, **extra)
+
+
+def test_the_old_rate_option_name_is_unknown_to_a_driver_without_a_rate():
+    with pytest.raises(DeviceConfigError, match=r"unknown option 'sample_rate_hz' for the replay"):
+        create_device("replay", path="x.csv", sample_rate_hz=100)
 
 
 def test_required_option_missing():

@@ -153,10 +153,10 @@ class DeviceContract(StreamingContract):
 class TestSimulator(DeviceContract):
     driver = "simulator"
     bad_values: ClassVar[list[dict]] = [
-        {"sample_rate_hz": 5},
+        {"sampling_rate_hz": 5},
         {"preset": "hopping"},
         {"noise_deg": -1},
-        {"sample_rate_hz": "fast"},
+        {"sampling_rate_hz": "fast"},
         {"seed": 1.5},
     ]
 
@@ -173,11 +173,11 @@ class TestSimulator250Hz(StreamingContract):
 
     @pytest.fixture
     def options(self):
-        return {"seed": 1, "sample_rate_hz": 250}
+        return {"seed": 1, "sampling_rate_hz": 250}
 
     def test_describe_reports_the_rate(self, options):
         dev = create_device(self.driver, **options)
-        assert dev.describe()["options"]["sample_rate_hz"] == 250
+        assert dev.describe()["options"]["sampling_rate_hz"] == 250
 
 
 class TestReplay(DeviceContract):
@@ -201,7 +201,7 @@ class _SerialContract(DeviceContract):
     def options(self, tmp_path):
         ports = make_ports(self.protocol, self.sensors, link_dir=tmp_path)
         emu = DeviceEmulator(
-            self.protocol, ports, sensors=self.sensors, seed=2, sample_rate_hz=self.rate_hz
+            self.protocol, ports, sensors=self.sensors, seed=2, sampling_rate_hz=self.rate_hz
         )
         emu.start()
         yield driver_options(self.protocol, ports)
@@ -225,7 +225,7 @@ class TestXsensMti(_SerialContract):
         {"ports": {}},
         {"ports": {"knee": "/dev/ttyUSB0"}},
         {"ports": {"pelvis": "/dev/ttyUSB0", "right_thigh": "/dev/ttyUSB0"}},
-        {"sample_rate_hz": 0},
+        {"sampling_rate_hz": 0},
         {"ports": "/dev/ttyUSB0"},
     ]
 

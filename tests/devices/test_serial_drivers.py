@@ -37,7 +37,9 @@ TWO = ["pelvis", "right_thigh"]
 
 def _setup(protocol, tmp_path, sensors=TWO, **emu_kw):
     ports = make_ports(protocol, sensors, link_dir=tmp_path)
-    emu = DeviceEmulator(protocol, ports, sensors=sensors, seed=4, **emu_kw).start()
+    emu = DeviceEmulator(
+        protocol, ports, sampling_rate_hz=100, sensors=sensors, seed=4, **emu_kw
+    ).start()
     opts = driver_options(protocol, ports)
     if protocol == "serial-text":
         opts["sensors"] = sensors
@@ -134,6 +136,7 @@ def test_serial_text_integer_ids_and_map(tmp_path, sink):
     emu = DeviceEmulator(
         "serial-text",
         ports,
+        sampling_rate_hz=100,
         sensors=["pelvis", "left_foot"],
         ids={"pelvis": "7", "left_foot": "12"},
     ).start()
@@ -154,7 +157,11 @@ def test_serial_text_integer_ids_and_map(tmp_path, sink):
 def test_serial_text_unknown_id_is_reported(tmp_path, sink):
     ports = make_ports("serial-text", link_dir=tmp_path)
     emu = DeviceEmulator(
-        "serial-text", ports, sensors=["pelvis", "left_foot"], ids={"pelvis": "0", "left_foot": "9"}
+        "serial-text",
+        ports,
+        sampling_rate_hz=100,
+        sensors=["pelvis", "left_foot"],
+        ids={"pelvis": "0", "left_foot": "9"},
     ).start()
     dev = create_device("serial-text", port=ports["bridge"].path, sensors=["pelvis"])
     dev.open(sink.on_samples, sink.on_status)

@@ -35,7 +35,7 @@ def test_simulator_stands_until_told_to_walk(sink):
 
 
 def test_simulator_follows_the_wall_clock_without_drift(sink):
-    dev = create_device("simulator", seed=0, sample_rate_hz=200)
+    dev = create_device("simulator", seed=0, sampling_rate_hz=200)
     t_open = time.monotonic()
     dev.open(sink.on_samples)
     time.sleep(1.5)

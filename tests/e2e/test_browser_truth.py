@@ -267,7 +267,7 @@ def test_import_a_recording_in_the_browser(page, server, tmp_path):
     _, sid = _session(c, "Import Test")
     c.post(f"/api/sessions/{sid}/close")
     walk = tmp_path / "walk.csv"
-    write_recording(walk, simulate_walk(duration_s=20, seed=5, sample_rate_hz=50).recording())
+    write_recording(walk, simulate_walk(duration_s=20, seed=5, sampling_rate_hz=50).recording())
     lines = walk.read_text().splitlines()
     rows = [ln for ln in lines if not ln.startswith("#")]
     standing = "\n".join(

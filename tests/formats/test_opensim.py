@@ -289,7 +289,7 @@ def test_real_opensense_tables_are_in_the_xsens_z_up_frame(shared_data, tmp_path
     conv = read_opensim_sto(p, ground="z-up")
     rec = conv.recording
     assert rec.sensors == list(SENSORS) and conv.ignored == ["torso_imu"]
-    assert rec.n_samples == 2001 and rec.sample_rate_hz == pytest.approx(100.0)
+    assert rec.n_samples == 2001 and rec.sampling_rate_hz == pytest.approx(100.0)
     assert rec.time_s[0] == pytest.approx(180.0)
     cal = calibrate(rec.time_s, rec.quaternions, (180.0, 184.0))
     assert cal.pelvis_tilt_deg < 45 and max(cal.spread_deg.values()) < 2.0

@@ -21,7 +21,7 @@ NOW = dt.datetime(2026, 12, 22, tzinfo=dt.UTC)
         ({"Recorded At": "2026-03-10 14:05:00"}, dt.datetime(2026, 3, 10, 13, 5)),
         # an Xsens export's header, as gaitdash convert writes it
         ({"start_time": "2026-07-01 09:00:00.250"}, dt.datetime(2026, 7, 1, 7, 0, 0, 250000)),
-        ({"sample_rate_hz": "100", "source": "x"}, None),
+        ({"sampling_rate_hz": "100", "source": "x"}, None),
         ({"start_time": "Unknown"}, None),
         ({"recorded_at": "last Tuesday"}, None),
         ({"recorded_at": "2031-01-01T00:00:00Z"}, None),  # after now: not a recording time

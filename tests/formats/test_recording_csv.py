@@ -57,20 +57,39 @@ def random_recording(n=50, sensors=SENSORS, seed=0, extra=None, metadata=None) -
 
 def test_minimal_file_with_comments_as_metadata(tmp_path):
     text = (
-        "# sample_rate_hz: 100\n"
+        "# sampling_rate_hz: 100\n"
         "# subject: S01 : left-handed\n"
         "# a comment without a key\n"
         "#\n"
         f"{PELVIS_HEADER}\n{GOOD_ROWS}"
     )
     rec = read_recording(write(tmp_path, text))
-    assert rec.metadata == {"sample_rate_hz": "100", "subject": "S01 : left-handed"}
+    assert rec.metadata == {"sampling_rate_hz": "100", "subject": "S01 : left-handed"}
     assert rec.sensors == ["pelvis"]
     np.testing.assert_array_equal(rec.time_s, [0.0, 0.01, 0.02])
     np.testing.assert_array_equal(rec.quaternions["pelvis"], [[1, 0, 0, 0]] * 3)
     assert rec.quaternions["pelvis"].dtype == np.float64
     assert rec.extra == {}
-    assert rec.sample_rate_hz == pytest.approx(100.0)
+    assert rec.sampling_rate_hz == pytest.approx(100.0)
+
+
+def test_a_file_with_the_old_rate_comment_still_reads(tmp_path):
+    # files written before 0.2.0 say '# sample_rate_hz:'; it reads as the new key
+    rec = read_recording(write(tmp_path, f"# sample_rate_hz: 100\n{PELVIS_HEADER}\n{GOOD_ROWS}"))
+    assert rec.metadata == {"sampling_rate_hz": "100"}
+    assert rec.sampling_rate_hz == pytest.approx(100.0)
+    both = "# sampling_rate_hz: 100\n# sample_rate_hz: 50\n"
+    rec = read_recording(write(tmp_path, f"{both}{PELVIS_HEADER}\n{GOOD_ROWS}"))
+    assert rec.metadata == {"sampling_rate_hz": "100"}  # the new key wins
+
+
+def test_the_old_rate_key_in_metadata_is_written_under_its_new_name_once(tmp_path):
+    rec = random_recording(n=3, sensors=("pelvis",), metadata={"sample_rate_hz": "50"})
+    p = tmp_path / "out.csv"
+    write_recording(p, rec)
+    lines = p.read_text().splitlines()
+    assert lines[0] == "# sampling_rate_hz: 100"  # from the times
+    assert not any(line.startswith("# sample_rate_hz") for line in lines)
 
 
 def test_column_order_is_free(tmp_path):
@@ -142,7 +161,7 @@ def test_tolerated_layout_variants(tmp_path):
     # BOM, CRLF, blank lines before the header and at the end, spaces around values,
     # no final newline, quoted numbers, leading '+', exponent notation
     text = (
-        "\ufeff# sample_rate_hz: 100\r\n\r\n"
+        "\ufeff# sampling_rate_hz: 100\r\n\r\n"
         f" {PELVIS_HEADER.replace(',', ' , ')} \r\n"
         " 0.0 , 1 , 0 , 0 , 0 \r\n"
         '1e-2,"1",+0,0.0,-0\r\n'
@@ -150,7 +169,7 @@ def test_tolerated_layout_variants(tmp_path):
     )
     rec = read_recording(write(tmp_path, text))
     np.testing.assert_array_equal(rec.time_s, [0.0, 0.01, 0.02])
-    assert rec.metadata == {"sample_rate_hz": "100"}
+    assert rec.metadata == {"sampling_rate_hz": "100"}
     text_no_newline = f"{PELVIS_HEADER}\n0,1,0,0,0\n0.01,1,0,0,0"
     assert read_recording(write(tmp_path, text_no_newline)).n_samples == 2
     old_mac = f"{PELVIS_HEADER}\r0,1,0,0,0\r0.01,1,0,0,0\r"
@@ -258,7 +277,7 @@ def test_empty_file(tmp_path, content):
 
 
 def test_only_comments_no_header(tmp_path):
-    message = read_error(tmp_path, "# sample_rate_hz: 100\n# subject: S01\n")
+    message = read_error(tmp_path, "# sampling_rate_hz: 100\n# subject: S01\n")
     assert message == "the file has no header row: it holds only comment lines"
 
 
@@ -311,7 +330,7 @@ def test_duplicate_column(tmp_path):
 
 # Line numbers count every line of the file from 1: 2 comments, the header on line 3, so
 # line 4 is the first data row.
-PRE = f"# sample_rate_hz: 100\n# subject: S01\n{PELVIS_HEADER}\n"
+PRE = f"# sampling_rate_hz: 100\n# subject: S01\n{PELVIS_HEADER}\n"
 
 
 @pytest.mark.parametrize(
@@ -384,7 +403,7 @@ def test_write_recording_layout(tmp_path):
     p = tmp_path / "out.csv"
     write_recording(p, rec, comments={"operator": "AB", "subject": "S02"})
     lines = p.read_text().splitlines()
-    assert lines[0] == "# sample_rate_hz: 100"
+    assert lines[0] == "# sampling_rate_hz: 100"
     assert lines[1:3] == ["# subject: S02", "# operator: AB"]
     columns = quaternion_columns("pelvis") + quaternion_columns("left_foot")
     assert lines[3] == "time," + ",".join(columns)
@@ -409,7 +428,7 @@ def test_round_trip(tmp_path):
     write_recording(p, rec)
     back = read_recording(p)
     assert back.sensors == list(SENSORS)
-    assert back.metadata == {"sample_rate_hz": "100", "subject": "S07", "side": "both"}
+    assert back.metadata == {"sampling_rate_hz": "100", "subject": "S07", "side": "both"}
     np.testing.assert_allclose(back.time_s, rec.time_s, rtol=0, atol=5e-7)
     for s in SENSORS:
         np.testing.assert_allclose(back.quaternions[s], rec.quaternions[s], rtol=0, atol=2e-7)
@@ -719,6 +738,6 @@ def test_write_recording_replaces_an_existing_file_whole(tmp_path):
     p = tmp_path / "r.csv"
     p.write_text("x" * 100_000)
     write_recording(p, random_recording(n=3, sensors=("pelvis",)))
-    assert p.read_text().startswith("# sample_rate_hz: 100\ntime,pelvis_qw")
+    assert p.read_text().startswith("# sampling_rate_hz: 100\ntime,pelvis_qw")
     assert len(p.read_text().splitlines()) == 5
     assert sorted(q.name for q in tmp_path.iterdir()) == ["r.csv"]

@@ -189,7 +189,7 @@ def test_older_layout_counter_quat_wxyz_trailing_tabs_and_sample_rate(tmp_path):
     p = tmp_path / "data_xsens.txt"
     p.write_text(text)
     f = read_xsens_file(p)
-    assert f.rate_hz == 50.0 and f.orientation == "quaternion"
+    assert f.sampling_rate_hz == 50.0 and f.orientation == "quaternion"
     np.testing.assert_array_equal(f.counter, [2552, 2553])
     np.testing.assert_allclose(f.quaternions, [[1, 0, 0, 0], [0, 1, 0, 0]])
     rec = convert_xsens([p], "data_xsens=pelvis").recording
@@ -238,15 +238,15 @@ def test_raw_signal_file_without_orientation(tmp_path):
     assert any("no orientation" in n for n in conv.notes)
 
 
-def test_rate_hz_fills_a_missing_header_rate_and_must_agree(tmp_path):
+def test_sampling_rate_hz_fills_a_missing_header_rate_and_must_agree(tmp_path):
     r = rotations(3)
     p = quat_file(tmp_path / "a_00000001.txt", [1, 2, 3], r, header="// Start Time: 0\n")
-    assert "give it with --rate-hz" in error_of(convert_xsens, [p], "00000001=pelvis")
-    rec = convert_xsens([p], "00000001=pelvis", rate_hz=60.0).recording
+    assert "give it with --sampling-rate-hz" in error_of(convert_xsens, [p], "00000001=pelvis")
+    rec = convert_xsens([p], "00000001=pelvis", sampling_rate_hz=60.0).recording
     np.testing.assert_allclose(rec.time_s, [0, 1 / 60, 2 / 60])
     q = quat_file(tmp_path / "b_00000002.txt", [1, 2, 3], r)
-    assert "says Update Rate 100 Hz but --rate-hz is 60" in error_of(
-        convert_xsens, [q], "00000002=pelvis", rate_hz=60.0
+    assert "says Update Rate 100 Hz but --sampling-rate-hz is 60" in error_of(
+        convert_xsens, [q], "00000002=pelvis", sampling_rate_hz=60.0
     )
 
 
@@ -430,7 +430,8 @@ def test_cli_error_is_one_line_and_nothing_is_written(tmp_path):
     for args in (
         ["--map", "00B42279=pelvis"],
         ["--map", "00B42279=pelvis,00B42268=torso"],
-        ["--map", "00B42279=pelvis,00B42268=left_foot", "--rate-hz", "50"],
+        ["--map", "00B42279=pelvis,00B42268=left_foot", "--sampling-rate-hz", "50"],
+        ["--map", "00B42279=pelvis,00B42268=left_foot", "--rate-hz", "50"],  # its old name
     ):
         proc = run("convert", "xsens", a, b, *args, "--out", out)
         assert proc.returncode == 2, proc.stderr
@@ -496,7 +497,7 @@ def test_real_opensense_recording(opensense, shared_data):
     _, out, _ = opensense
     rec = read_recording(out)
     assert rec.sensors == list(OPENSENSE.values())
-    assert rec.sample_rate_hz == pytest.approx(100.0)
+    assert rec.sampling_rate_hz == pytest.approx(100.0)
     assert rec.n_samples == 2432 and rec.duration_s == pytest.approx(24.31)
     assert set(rec.acc) == set(OPENSENSE.values()) and rec.gyro == {}
     # standing 0-4 s: every sensor still, pelvis sensor x axis near vertical
@@ -592,7 +593,7 @@ def test_real_skinematics_gyro_only_thigh_and_shank(shared_data, tmp_path):
         read_recording(out)
     rec = read_recording(out, require_pelvis=False)
     assert rec.quaternions == {} and set(rec.gyro) == {"right_thigh", "right_shank"}
-    assert rec.n_samples == 3511 and rec.sample_rate_hz == pytest.approx(120.0, rel=1e-4)
+    assert rec.n_samples == 3511 and rec.sampling_rate_hz == pytest.approx(120.0, rel=1e-4)
     # README: shank Gyr_Z is sagittal, swing peaks every ~1.25 s
     gz = rec.gyro["right_shank"][:, 2]
     assert np.abs(gz).max() > 3.0
@@ -600,6 +601,6 @@ def test_real_skinematics_gyro_only_thigh_and_shank(shared_data, tmp_path):
 
 def test_real_skinematics_quaternions_map_to_z_up(shared_data):
     f = read_xsens_file(shared_data / "skinematics_xsens_walking_thigh_shank" / "data_xsens.txt")
-    assert f.rate_hz == 50.0 and f.orientation == "quaternion" and f.n_samples == 953
+    assert f.sampling_rate_hz == 50.0 and f.orientation == "quaternion" and f.n_samples == 953
     g = Rotation.from_quat(f.quaternions[:50], scalar_first=True).apply(f.acc[:50]).mean(axis=0)
     assert g[2] > 9.5 and np.hypot(g[0], g[1]) < 0.6

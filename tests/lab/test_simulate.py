@@ -10,7 +10,7 @@ from scipy.spatial.transform import Rotation
 
 @pytest.mark.parametrize("rate", [50, 100, 400])
 def test_rate_duration_and_sensors(rate):
-    w = simulate_walk(duration_s=12, sample_rate_hz=rate, seed=1)
+    w = simulate_walk(duration_s=12, sampling_rate_hz=rate, seed=1)
     assert w.time_s.size == 12 * rate
     assert np.allclose(np.diff(w.time_s), 1 / rate)
     assert set(w.quaternions) == set(SENSORS)
@@ -123,7 +123,7 @@ def test_heading_drift_turns_sensors_about_vertical_only():
 
 def test_bad_settings_are_refused():
     with pytest.raises(AnalysisError, match="sample rate"):
-        simulate_walk(sample_rate_hz=5)
+        simulate_walk(sampling_rate_hz=5)
     with pytest.raises(AnalysisError, match="mountings"):
         simulate_walk(duration_s=6, mountings="glued")
 
@@ -133,7 +133,7 @@ def test_live_stream_is_continuous_and_true_to_its_angles():
     from gaitdash.core.calibration import calibrate
     from gaitdash.lab.simulate import GaitStream
 
-    g = GaitStream(sample_rate_hz=100, noise_deg=0.0, seed=4)
+    g = GaitStream(sampling_rate_hz=100, noise_deg=0.0, seed=4)
     chunks = []
     for i in range(120):
         g.walking = 40 <= i < 100  # stand 4 s, walk 6 s, stand 2 s
@@ -191,7 +191,7 @@ def test_segment_lengths_follow_winter_ratios():
 
 def test_gyro_is_the_angular_velocity_of_the_orientations(exact_walk):
     w = exact_walk
-    dt = 1 / w.settings.sample_rate_hz
+    dt = 1 / w.settings.sampling_rate_hz
     for s, g in w.gyro.items():
         r = _rot(w.quaternions[s])
         # world frame, the rotation from sample k-1 to k+1: centred on sample k
@@ -212,7 +212,7 @@ def test_acc_at_rest_is_gravity_in_the_sensor_frame():
 
 def test_acc_integrated_twice_gives_the_true_positions(exact_walk):
     w = exact_walk
-    t, dt = w.time_s, 1 / w.settings.sample_rate_hz
+    t, dt = w.time_s, 1 / w.settings.sampling_rate_hz
     i0, i1 = 500, 2500  # from standing through 15 s of walking
     for s in ("pelvis", "right_thigh", "left_shank", "right_foot"):
         a = _rot(w.quaternions[s]).apply(w.acc[s]) - [0, 0, 9.81]
@@ -320,8 +320,8 @@ def test_stream_walks_forward_and_next_matches_next_imu():
     # the pelvis accelerometer integrated: the forward position keeps accumulating
     r = _rot(ca.quaternions["pelvis"])
     acc = r.apply(ca.acc["pelvis"]) - [0, 0, 9.81]
-    v = np.cumsum(acc, axis=0) / a.sample_rate_hz
-    forward = np.linalg.norm(np.sum(v[-500:], axis=0)) / a.sample_rate_hz  # last 5 s
+    v = np.cumsum(acc, axis=0) / a.sampling_rate_hz
+    forward = np.linalg.norm(np.sum(v[-500:], axis=0)) / a.sampling_rate_hz  # last 5 s
     assert 4.0 < forward < 8.0  # m: ~1.2 m/s
 
 
@@ -332,4 +332,4 @@ def test_stream_starts_walking_within_one_block():
     c = g.next_imu(200)
     moving = np.flatnonzero(np.abs(c.angles["right_knee_flexion"]) > 0)
     assert moving.size and c.time_s[moving[0]] - c.time_s[0] <= g.block_s + 1e-9
-    assert g.time_s == pytest.approx(207 / g.sample_rate_hz)
+    assert g.time_s == pytest.approx(207 / g.sampling_rate_hz)

@@ -145,7 +145,7 @@ def _stored_walk(tmp_path, gap_s: float):
     with unit_of_work(b.factory) as s:
         cal = store_calibration(s, sid, rec)
         tr = TrialRepo(s).create(
-            sid, sensors=list(rec.sensors), sample_rate_hz=100.0, calibration_id=cal
+            sid, sensors=list(rec.sensors), sampling_rate_hz=100.0, calibration_id=cal
         )
         for seq, c in enumerate(np.arange(5.0, 5.0 + WALK_S, 1.0)):
             m = (t > c) & (t <= c + 1.0)

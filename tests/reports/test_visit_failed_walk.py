@@ -16,7 +16,7 @@ def test_a_walk_that_cannot_be_analysed_says_why_once(tmp_path, caplog):
     b, (good,) = visit(tmp_path, [dict(preset="normal", seconds=12)])
     sid = b.session_ids[0]
     with unit_of_work(b.factory) as s:  # a walk stored without its calibration
-        tr = TrialRepo(s).create(sid, sensors=["pelvis"], sample_rate_hz=100.0)
+        tr = TrialRepo(s).create(sid, sensors=["pelvis"], sampling_rate_hz=100.0)
         t = 20 + np.arange(0, 10, 0.01)
         TrialRepo(s).append_chunk(tr.id, 0, t, {"pelvis": np.tile([1.0, 0, 0, 0], (t.size, 1))})
         TrialRepo(s).stop(tr.id)

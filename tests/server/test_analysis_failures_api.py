@@ -27,7 +27,7 @@ def app_walks(tmp_path_factory):
     sid = b.session_ids[0]
     w2 = add_walk(b.factory, sid, seconds=15.0, seed=4, gap_s=75.0, analyse=False)
     with unit_of_work(b.factory) as s:
-        tr = TrialRepo(s).create(sid, sensors=["pelvis"], sample_rate_hz=100.0)
+        tr = TrialRepo(s).create(sid, sensors=["pelvis"], sampling_rate_hz=100.0)
         t = 20 + np.arange(0, 10, 0.01)
         TrialRepo(s).append_chunk(tr.id, 0, t, {"pelvis": np.tile([1.0, 0, 0, 0], (t.size, 1))})
         TrialRepo(s).stop(tr.id)

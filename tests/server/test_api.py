@@ -215,7 +215,7 @@ def _normative_checks(client, tmp_path, np, simulate_walk, write_recording):
     sid = client.post(
         f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
     ).json()["id"]
-    walk = simulate_walk(duration_s=30, seed=2, sides=("right",), sample_rate_hz=50)
+    walk = simulate_walk(duration_s=30, seed=2, sides=("right",), sampling_rate_hz=50)
     write_recording(tmp_path / "w.csv", walk.recording())  # small: the test client caps bodies
     with open(tmp_path / "w.csv", "rb") as f:
         r = client.post(

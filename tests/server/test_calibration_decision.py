@@ -211,7 +211,7 @@ def test_a_file_with_only_the_calibration_window_is_refused(client, tmp_path):
     h = _admin(c)
     sid = _session(c, h)
     path = tmp_path / "walk.csv"
-    write_recording(path, simulate_walk(duration_s=12, seed=4, sample_rate_hz=50).recording())
+    write_recording(path, simulate_walk(duration_s=12, seed=4, sampling_rate_hz=50).recording())
     lines = path.read_text().splitlines()
     head = [ln for ln in lines if ln.startswith("#")]
     rows = [ln for ln in lines if not ln.startswith("#")]

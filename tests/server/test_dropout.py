@@ -30,12 +30,12 @@ def test_sensor_dropout_is_shown_and_samples_are_kept(tmp_path, busy):
     (tmp_path / "links").mkdir()
     ports = make_ports("serial-text", link_dir=tmp_path / "links")
     emu = DeviceEmulator(
-        "serial-text", ports, sample_rate_hz=100, walking=False, gyro=False
+        "serial-text", ports, sampling_rate_hz=100, walking=False, gyro=False
     ).start()
 
     async def scenario():
         device = create_device(
-            "serial-text", sample_rate_hz=100, **driver_options("serial-text", ports)
+            "serial-text", sampling_rate_hz=100, **driver_options("serial-text", ports)
         )
         eng = SessionEngine(
             sid, device, SessionStore(factory, uid, "physio"), asyncio.get_running_loop()
@@ -96,10 +96,10 @@ def test_a_busy_machine_loses_no_sample_of_healthy_sensors(tmp_path, protocol):
     factory, uid, sid = engine_db(tmp_path / "db.sqlite", "Busy", protocol)
     (tmp_path / "links").mkdir()
     ports = make_ports(protocol, link_dir=tmp_path / "links")
-    emu = DeviceEmulator(protocol, ports, sample_rate_hz=100, walking=True, gyro=False).start()
+    emu = DeviceEmulator(protocol, ports, sampling_rate_hz=100, walking=True, gyro=False).start()
 
     async def scenario():
-        device = create_device(protocol, sample_rate_hz=100, **driver_options(protocol, ports))
+        device = create_device(protocol, sampling_rate_hz=100, **driver_options(protocol, ports))
         eng = SessionEngine(
             sid, device, SessionStore(factory, uid, "physio"), asyncio.get_running_loop()
         )

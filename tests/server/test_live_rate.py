@@ -36,12 +36,12 @@ def _rows_per_message(tmp_path, rate_hz: float, seconds: float) -> tuple[float, 
     links.mkdir()
     ports = make_ports("serial-text", link_dir=links)
     emu = DeviceEmulator(
-        "serial-text", ports, sample_rate_hz=rate_hz, walking=False, tick_s=1.0 / rate_hz
+        "serial-text", ports, sampling_rate_hz=rate_hz, walking=False, tick_s=1.0 / rate_hz
     ).start()
 
     async def scenario():
         device = create_device(
-            "serial-text", sample_rate_hz=rate_hz, **driver_options("serial-text", ports)
+            "serial-text", sampling_rate_hz=rate_hz, **driver_options("serial-text", ports)
         )
         store = SessionStore(factory, uid, "physio")
         eng = SessionEngine(sid, device, store, asyncio.get_running_loop())

@@ -64,7 +64,9 @@ def test_simulator_last_strides_near_its_true_speed(tmp_path):
 def test_a_device_without_gyro_and_acc_shows_no_speed(tmp_path):
     factory, uid, sid = _db(tmp_path)
     ports = make_ports("serial-text", link_dir=tmp_path)
-    emu = DeviceEmulator("serial-text", ports, seed=1, walking=False, gyro=False, acc=False)
+    emu = DeviceEmulator(
+        "serial-text", ports, sampling_rate_hz=100, seed=1, walking=False, gyro=False, acc=False
+    )
     emu.start()
     try:
         device = create_device("serial-text", **driver_options("serial-text", ports))

@@ -25,7 +25,7 @@ def _store_walk(b, sid, mutate, seed=0):
     with unit_of_work(b.factory) as s:
         cal_id = store_calibration(s, sid, rec)
         tr = TrialRepo(s).create(
-            sid, sensors=list(rec.sensors), sample_rate_hz=100.0, calibration_id=cal_id
+            sid, sensors=list(rec.sensors), sampling_rate_hz=100.0, calibration_id=cal_id
         )
         for seq, c in enumerate(np.arange(5.0, 25.0, 1.0)):
             m = (t > c) & (t <= c + 1.0)

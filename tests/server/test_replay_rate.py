@@ -26,7 +26,7 @@ pytestmark = pytest.mark.usefixtures("steady_heap")
 @pytest.mark.parametrize("rate_hz", [200.0, 50.0])
 def test_a_replayed_recording_keeps_its_own_rate(tmp_path, rate_hz):
     path = tmp_path / "walk.csv"
-    walk = simulate_walk(duration_s=14.0, seed=3, sample_rate_hz=rate_hz, noise_deg=0.1)
+    walk = simulate_walk(duration_s=14.0, seed=3, sampling_rate_hz=rate_hz, noise_deg=0.1)
     write_recording(path, walk.recording())
     device = create_device("replay", path=str(path), speed=1.0)
     assert device.sampling_rate_hz == rate_hz
@@ -50,7 +50,7 @@ def test_a_replayed_recording_keeps_its_own_rate(tmp_path, rate_hz):
     with unit_of_work(factory) as s:
         repo = TrialRepo(s)
         trial = repo.require(trial_id)
-        assert trial.sample_rate_hz == rate_hz
+        assert trial.sampling_rate_hz == rate_hz
         samples = repo.load_samples(trial_id)
     t = np.asarray(samples[0])
     steps = np.diff(t)

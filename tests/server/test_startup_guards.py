@@ -30,7 +30,7 @@ def _recording_trial(db) -> int:
             user = UserRepo(s).create("clin", "not-a-real-hash", role="clinician")
             patient = PatientRepo(s).create("Ada Example")
             visit = SessionRepo(s).create(patient.id, user.id, "simulator")
-            return TrialRepo(s).create(visit.id, sensors=["pelvis"], sample_rate_hz=100).id
+            return TrialRepo(s).create(visit.id, sensors=["pelvis"], sampling_rate_hz=100).id
     finally:
         engine.dispose()
 

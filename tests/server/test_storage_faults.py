@@ -45,7 +45,7 @@ def _db(path):
 
 
 async def _calibrated_engine(factory, uid, sid, spill_dir):
-    device = create_device("simulator", sample_rate_hz=RATE, seed=3)
+    device = create_device("simulator", sampling_rate_hz=RATE, seed=3)
     store = SessionStore(factory, uid, "physio", spill_dir=spill_dir)
     eng = SessionEngine(sid, device, store, asyncio.get_running_loop())
     await eng.start()

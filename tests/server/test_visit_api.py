@@ -11,6 +11,7 @@ from gaitdash.api.app import create_app
 from gaitdash.config import Settings
 from gaitdash.services.stored_analysis import analyze_stored
 from gaitdash.storage.db import unit_of_work
+from gaitdash.storage.models import ClinicSession
 from gaitdash.storage.repositories import AuditRepo, TrialRepo
 from gaitdash.testing.reportdata import stored_recording, visit
 
@@ -111,7 +112,7 @@ def test_selection_checks_in_words(app_visit):
         "trial 99999 is not a walk of this session",
     )
     with unit_of_work(b.factory) as s:  # a walk still recording
-        rec = TrialRepo(s).create(sid, sensors=["pelvis"], sample_rate_hz=100.0).id
+        rec = TrialRepo(s).create(sid, sensors=["pelvis"], sampling_rate_hz=100.0).id
     try:
         _error(
             c.put(f"/api/sessions/{sid}/report-trials", json={"trials": [rec]}),
@@ -202,3 +203,20 @@ def test_session_pdf_takes_walk_numbers(app_visit):
     assert entries[0].detail["walks"] == [1, 2] and entries[0].detail["trials"] == [w1, w2]
     _error(c.get(f"/api/sessions/{sid}/report.pdf?trials=9"), 422, "walks 1, 2, 3, 4")
     _error(c.get(f"/api/sessions/{sid}/report.pdf?trials=1,x"), 422, "not walks here: x")
+
+
+def test_a_session_stored_with_the_old_rate_option_shows_the_new_name(app_visit):
+    # sessions stored before 0.2.0 hold their device options as sent: {"sample_rate_hz": ...}
+    c, b, _ = app_visit
+    sid = b.session_ids[0]
+    with unit_of_work(b.factory) as s:
+        row = s.get(ClinicSession, sid)
+        kept = row.device_options
+        row.device_options = {"sample_rate_hz": 50, "seed": 1}
+    try:
+        device = c.get(f"/api/sessions/{sid}").json()["device"]
+        assert device["sampling_rate_hz"] == 50 and device["seed"] == 1
+        assert "sample_rate_hz" not in device
+    finally:
+        with unit_of_work(b.factory) as s:
+            s.get(ClinicSession, sid).device_options = kept

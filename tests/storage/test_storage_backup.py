@@ -53,7 +53,9 @@ def _check_backup(path: Path, trial_id: int) -> int:
 
 def test_backup_while_another_thread_writes(tmp_path, db_path, db_url, uow, seeded):
     with uow() as s:
-        trial_id = TrialRepo(s).create(seeded["session_id"], sensors=SENSORS, sample_rate_hz=100).id
+        trial_id = (
+            TrialRepo(s).create(seeded["session_id"], sensors=SENSORS, sampling_rate_hz=100).id
+        )
     total = 150
     errors: list[BaseException] = []
     progress = {"seq": -1}

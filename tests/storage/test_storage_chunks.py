@@ -22,7 +22,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]  # the child imports tests.helpe
 @pytest.fixture
 def trial_id(uow, seeded) -> int:
     with uow() as s:
-        return TrialRepo(s).create(seeded["session_id"], sensors=SENSORS, sample_rate_hz=100).id
+        return TrialRepo(s).create(seeded["session_id"], sensors=SENSORS, sampling_rate_hz=100).id
 
 
 def test_seven_sensors_ten_chunks_round_trip_exactly(uow, factory, trial_id):
@@ -252,7 +252,7 @@ def test_committed_chunks_survive_a_killed_process_and_the_trial_becomes_interru
 def test_mark_interrupted_leaves_stopped_trials_alone(uow, seeded, trial_id):
     with uow() as s:
         repo = TrialRepo(s)
-        done = repo.create(seeded["session_id"], sensors=["pelvis"], sample_rate_hz=100)
+        done = repo.create(seeded["session_id"], sensors=["pelvis"], sampling_rate_hz=100)
         repo.stop(done.id)
     with uow() as s:
         assert TrialRepo(s).mark_interrupted_on_startup() == [trial_id]

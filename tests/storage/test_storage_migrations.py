@@ -187,7 +187,7 @@ def test_upgrade_to_raw_signals_keeps_old_chunks_loadable(tmp_path):
         user = UserRepo(s).create("old", "argon2-hash", role="clinician")
         pat = PatientRepo(s).create("Old Example", identifier="P-old")
         sess = SessionRepo(s).create(pat.id, user.id, "simulator")
-        trial = TrialRepo(s).create(sess.id, sensors=SENSORS, sample_rate_hz=100)
+        trial = TrialRepo(s).create(sess.id, sensors=SENSORS, sampling_rate_hz=100)
         TrialRepo(s).append_chunk(trial.id, 0, *make_chunk(0))
         trial_id = trial.id
     eng.dispose()

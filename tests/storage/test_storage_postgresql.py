@@ -57,7 +57,7 @@ def test_postgresql_migrations_repositories_and_chunks(pg_url):
                 PatientRepo(s).create("Other", identifier="MRN-1")
             PatientRepo(s).archive(pid, at=at)
             sid = SessionRepo(s).create(pid, uid, "simulator").id
-            tid = TrialRepo(s).create(sid, sensors=SENSORS, sample_rate_hz=100).id
+            tid = TrialRepo(s).create(sid, sensors=SENSORS, sampling_rate_hz=100).id
         for seq in range(3):
             with unit_of_work(factory) as s:
                 TrialRepo(s).append_chunk(tid, seq, *make_chunk(seq))

@@ -325,7 +325,7 @@ def test_trials_create_stop_and_states(uow, factory, seeded):
         t = repo.create(
             sid,
             sensors=["pelvis", "right_thigh"],
-            sample_rate_hz=100,
+            sampling_rate_hz=100,
             calibration_id=cal.id,
             started_at=T0,
         )
@@ -334,14 +334,14 @@ def test_trials_create_stop_and_states(uow, factory, seeded):
         with pytest.raises(InvalidState):
             repo.stop(t.id)
         repo.set_notes(t.id, "walked with a cane")
-        for bad in ({"sensors": []}, {"sensors": ["pelvis", "pelvis"]}, {"sample_rate_hz": 0}):
-            kwargs = {"sensors": ["pelvis"], "sample_rate_hz": 100, **bad}
+        for bad in ({"sensors": []}, {"sensors": ["pelvis", "pelvis"]}, {"sampling_rate_hz": 0}):
+            kwargs = {"sensors": ["pelvis"], "sampling_rate_hz": 100, **bad}
             with pytest.raises(InvalidValue):
                 repo.create(sid, **kwargs)
         other_session = SessionRepo(s).create(seeded["patient_id"], seeded["user_id"], "sim")
         with pytest.raises(InvalidValue, match="another session"):
             repo.create(
-                other_session.id, sensors=["pelvis"], sample_rate_hz=100, calibration_id=cal.id
+                other_session.id, sensors=["pelvis"], sampling_rate_hz=100, calibration_id=cal.id
             )
     with factory() as s:
         t = TrialRepo(s).require(t.id)
@@ -366,7 +366,7 @@ def test_analyses_latest_for_a_trial(uow, factory, seeded):
         "calibration": {"window": [0, 5], "spread_deg": {"pelvis": 0.2}},
     }
     with uow() as s:
-        trial = TrialRepo(s).create(seeded["session_id"], sensors=["pelvis"], sample_rate_hz=100)
+        trial = TrialRepo(s).create(seeded["session_id"], sensors=["pelvis"], sampling_rate_hz=100)
         repo = AnalysisRepo(s)
         first = repo.create(
             trial.id,
@@ -473,7 +473,7 @@ def test_analysis_cycles_round_trip_and_go_with_their_analysis(uow, factory, see
     rng = np.random.default_rng(0)
     curves = rng.normal(0, 10, (2, 101))
     with uow() as s:
-        trial = TrialRepo(s).create(seeded["session_id"], sensors=["pelvis"], sample_rate_hz=100)
+        trial = TrialRepo(s).create(seeded["session_id"], sensors=["pelvis"], sampling_rate_hz=100)
         a = AnalysisRepo(s).create(
             trial.id, settings={}, summary={}, curves={}, software_version="0.1.0"
         )
@@ -553,7 +553,7 @@ def test_analysis_cycles_round_trip_and_go_with_their_analysis(uow, factory, see
 
 def test_trial_label_exclusion_and_session_selection(uow, seeded):
     with uow() as s:
-        t = TrialRepo(s).create(seeded["session_id"], sensors=["pelvis"], sample_rate_hz=100)
+        t = TrialRepo(s).create(seeded["session_id"], sensors=["pelvis"], sampling_rate_hz=100)
         assert (t.label, t.excluded_from_reports, t.excluded_reason) == (None, False, None)
         TrialRepo(s).update(
             t.id, label="  barefoot ", excluded_from_reports=True, excluded_reason="shoe off"

@@ -69,7 +69,7 @@ def cmd_analyze(args) -> int:
     t_parse = time.perf_counter() - tic
     progress(
         f"read {rec.n_samples} samples of {len(rec.sensors)} sensors "
-        f"({rec.duration_s:.1f} s at {rec.sample_rate_hz:.0f} Hz)"
+        f"({rec.duration_s:.1f} s at {rec.sampling_rate_hz:.0f} Hz)"
     )
     settings = AnalysisSettings(
         calibration_window_s=window,
@@ -126,7 +126,7 @@ def _simulation_settings(args):
         raise UsageError("--duration-s must be longer than the standing calibration (--standing-s)")
     return SimulationSettings(
         duration_s=args.duration_s,
-        sample_rate_hz=args.sample_rate_hz,
+        sampling_rate_hz=args.sampling_rate_hz,
         standing_s=args.standing_s,
         preset=args.preset,
         stride_time_s=args.stride_time_s,
@@ -159,7 +159,7 @@ def cmd_simulate(args) -> int:
         write_truth(walk, Path(args.truth))
     print(
         f"wrote {walk.time_s.size} samples of {len(walk.quaternions)} sensors "
-        f"({cfg.duration_s:g} s at {cfg.sample_rate_hz:g} Hz, preset {cfg.preset}) to {args.out}"
+        f"({cfg.duration_s:g} s at {cfg.sampling_rate_hz:g} Hz, preset {cfg.preset}) to {args.out}"
     )
     return 0
 
@@ -193,7 +193,14 @@ def _add_simulation_options(p: argparse.ArgumentParser, duration: float) -> None
     from ..lab.simulate import PRESETS
 
     p.add_argument("--duration-s", type=float, default=duration, help="length of the recording")
-    p.add_argument("--sample-rate-hz", type=float, default=100.0)
+    p.add_argument(
+        "--sampling-rate-hz",
+        "--sample-rate-hz",  # its name before 0.2.0
+        dest="sampling_rate_hz",
+        type=float,
+        default=100.0,
+        help="samples per second per sensor (default 100)",
+    )
     p.add_argument(
         "--standing-s",
         type=float,

@@ -1,6 +1,6 @@
 """``gaitdash convert``: device and OpenSim files to the recording CSV contract.
 
-    gaitdash convert xsens FILE... --map ID=SEGMENT[,ID=SEGMENT...] --out REC.csv [--rate-hz HZ]
+    gaitdash convert xsens FILE... --map ID=SEGMENT[,...] --out REC.csv [--sampling-rate-hz HZ]
     gaitdash convert opensim-sto FILE --out REC.csv [--map NAME=SEGMENT,...] [--ground y-up|z-up]
 
 Nothing is written unless the whole conversion succeeds (the recording is written under a
@@ -155,7 +155,7 @@ def _summary(rec, out: Path) -> str:
     n = len(rec.all_sensors)
     return (
         f"wrote {rec.n_samples} samples of {n} sensor{'s' if n != 1 else ''}{only}{extra} "
-        f"({rec.duration_s:.2f} s at {rec.sample_rate_hz:.4g} Hz) to {out}"
+        f"({rec.duration_s:.2f} s at {rec.sampling_rate_hz:.4g} Hz) to {out}"
     )
 
 
@@ -165,7 +165,7 @@ def cmd_convert_xsens(args) -> int:
 
     out = _check_out(args.out, args.files)
     mapping = parse_sensor_map(args.map)
-    result = convert_xsens(args.files, mapping, rate_hz=args.rate_hz)
+    result = convert_xsens(args.files, mapping, sampling_rate_hz=args.sampling_rate_hz)
     rec = turn_pelvis_frame(result.recording, args.pelvis_forward)
     comments = dict(result.comments)
     if args.pelvis_forward != "-z":
@@ -276,7 +276,12 @@ def register(sub) -> None:
     )
     x.add_argument("--out", required=True, help="recording CSV to write")
     x.add_argument(
-        "--rate-hz", type=float, default=None, help="update rate for files whose header gives none"
+        "--sampling-rate-hz",
+        "--rate-hz",  # its name before 0.2.0
+        dest="sampling_rate_hz",
+        type=float,
+        default=None,
+        help="samples per second, for files whose header gives no update rate",
     )
     _add_pelvis_forward(x)
     x.set_defaults(func=cmd_convert_xsens)

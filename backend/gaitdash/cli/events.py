@@ -34,7 +34,7 @@ def cmd_events(args) -> int:
     rec = read_recording(args.recording, require_pelvis=False)
     progress(
         f"read {rec.n_samples} samples of {len(rec.all_sensors)} sensors "
-        f"({rec.duration_s:.1f} s at {rec.sample_rate_hz:.0f} Hz)"
+        f"({rec.duration_s:.1f} s at {rec.sampling_rate_hz:.0f} Hz)"
     )
     feet = recording_foot_events(rec, source=args.source)
     progress("events detected")

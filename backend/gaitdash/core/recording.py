@@ -50,7 +50,7 @@ class Recording:
         return [s for s in SENSORS if s in self.quaternions or s in self.gyro or s in self.acc]
 
     @property
-    def sample_rate_hz(self) -> float:
+    def sampling_rate_hz(self) -> float:
         """Nominal rate from the median sample interval (gaps do not bias it)."""
         if self.n_samples < 2:
             return float("nan")

@@ -251,6 +251,36 @@ def check_sensor_names(names, where: str) -> list[str]:
     return [s for s in SENSORS if s in set(names)]
 
 
+#: old option name -> its name now; the old spelling is still accepted (stored sessions,
+#: scripts) for a driver that has the new option
+OPTION_ALIASES: dict[str, str] = {"sample_rate_hz": "sampling_rate_hz"}
+
+
+def _renamed_options(driver: str, known: Mapping[str, Option], options: dict) -> dict:
+    """``options`` with old option names (:data:`OPTION_ALIASES`) under their new names;
+    DeviceConfigError when both spellings are given."""
+    out = dict(options)
+    for old, new in OPTION_ALIASES.items():
+        if old in out and new in known:
+            if new in out:
+                raise DeviceConfigError(
+                    f"the {driver} driver got both '{new}' and its old name '{old}'; give one"
+                )
+            out[new] = out.pop(old)
+    return out
+
+
+def current_option_names(options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Stored or shown driver options with old names (:data:`OPTION_ALIASES`) under their new
+    ones (a session stored before 0.2.0 says ``sample_rate_hz``); the new name wins."""
+    out = dict(options or {})
+    for old, new in OPTION_ALIASES.items():
+        if old in out:
+            value = out.pop(old)
+            out.setdefault(new, value)
+    return out
+
+
 # --- the interface --------------------------------------------------------------------------
 class Device(ABC):
     """A source of orientation samples: a driver instance with its options.
@@ -266,6 +296,7 @@ class Device(ABC):
     supports_walking: ClassVar[bool] = False
 
     def __init__(self, **options):
+        options = _renamed_options(self.NAME, self.OPTIONS, options)
         unknown = [k for k in options if k not in self.OPTIONS]
         if unknown:
             valid = ", ".join(self.OPTIONS) or "none"
@@ -296,12 +327,12 @@ class Device(ABC):
     @property
     def sampling_rate_hz(self) -> float:
         """Samples per second per sensor, as the device or its file states it: the grid the
-        session aligns and stores on. Drivers without a ``sample_rate_hz`` option override
+        session aligns and stores on. Drivers without a ``sampling_rate_hz`` option override
         this; there is no assumed rate."""
-        rate = self.options.get("sample_rate_hz")
-        if not rate:
+        stated = self.options.get("sampling_rate_hz")
+        if not stated:
             raise DeviceConfigError(f"the {self.NAME} driver does not state its sampling rate")
-        return float(rate)
+        return float(stated)
 
     def describe(self) -> dict:
         """Driver name, options and ports, for the UI and the session record."""

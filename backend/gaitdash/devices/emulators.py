@@ -314,7 +314,9 @@ class DeviceEmulator:
     ``ports``: for ``serial-text`` one entry (any key) carrying every sensor's lines; for
     ``xsens-mti`` and ``witmotion`` one entry per sensor, keyed by the sensor name.
     ``sensors`` defaults to the ports' keys (per-sensor protocols) or all seven.
-    Sample ``k`` (stream time ``t_k = k / rate``) is written at host time
+    ``sampling_rate_hz`` (samples per second per sensor) is the emulated sensors' output rate:
+    the driver reading them must be configured with the same.
+    Sample ``k`` (stream time ``t_k = k / sampling_rate_hz``) is written at host time
     ``start_monotonic + t_k``; its device time on port ``p`` is
     ``clock_offset_s[p] + t_k * (1 + drift_ppm[p] * 1e-6)``.
     """
@@ -324,8 +326,8 @@ class DeviceEmulator:
         protocol: str,
         ports: dict[str, PtyPair],
         *,
+        sampling_rate_hz: float,
         sensors=None,
-        sample_rate_hz: float = 100.0,
         seed: int | None = 0,
         noise_deg: float = 0.05,
         walking: bool = True,
@@ -348,13 +350,13 @@ class DeviceEmulator:
             missing = [s for s in self.sensors if s not in self._ports]
             if missing:
                 raise ValueError(f"no port for {', '.join(missing)}")
-        self.sample_rate_hz = float(sample_rate_hz)
+        self.sampling_rate_hz = float(sampling_rate_hz)
         self.gyro = gyro
         self.acc = acc
         self.ids = {s: (ids or {}).get(s, s) for s in self.sensors}
         self.tick_s = tick_s
         self._rng = np.random.default_rng(seed)
-        self._stream = GaitStream(self.sample_rate_hz, seed=seed, noise_deg=noise_deg)
+        self._stream = GaitStream(self.sampling_rate_hz, seed=seed, noise_deg=noise_deg)
         self._stream.walking = walking
         self._drift = {
             k: (drift_ppm.get(k, 0.0) if isinstance(drift_ppm, dict) else drift_ppm)
@@ -367,7 +369,7 @@ class DeviceEmulator:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._ahead = _Ahead(self._stream, self._stop, max(1, round(AHEAD_S * sample_rate_hz)))
+        self._ahead = _Ahead(self._stream, self._stop, max(1, round(AHEAD_S * sampling_rate_hz)))
         self.start_monotonic: float | None = None
         #: (stream time of the first and last sample written, host time after the writes)
         self.write_log: deque[tuple[float, float, float]] = deque(maxlen=1_000_000)
@@ -452,7 +454,7 @@ class DeviceEmulator:
                 return
             now = time.monotonic()
             tick = max(tick, int((now - start) / self.tick_s))
-            due = int((now - start) * self.sample_rate_hz) + 1 - k
+            due = int((now - start) * self.sampling_rate_hz) + 1 - k
             if due <= 0:
                 continue
             imu = self._ahead.take(due)
@@ -557,7 +559,14 @@ def main(argv=None) -> int:
         prog="python -m gaitdash.devices.emulators", description="Emulate IMUs on pseudo-terminals."
     )
     ap.add_argument("protocol", choices=PROTOCOLS)
-    ap.add_argument("--rate", type=float, default=100.0, help="samples per second")
+    ap.add_argument(
+        "--sampling-rate-hz",
+        "--rate",
+        dest="sampling_rate_hz",
+        type=float,
+        default=100.0,
+        help="samples per second per sensor (default 100, the serial drivers' default option)",
+    )
     ap.add_argument("--link-dir", default=None, help="make stable symlinks ttyGAIT<N> here")
     ap.add_argument("--standing", action="store_true", help="stand still instead of walking")
     ap.add_argument("--seed", type=int, default=0)
@@ -576,7 +585,7 @@ def main(argv=None) -> int:
     emu = DeviceEmulator(
         args.protocol,
         ports,
-        sample_rate_hz=args.rate,
+        sampling_rate_hz=args.sampling_rate_hz,
         seed=args.seed,
         walking=not args.standing,
         gyro=not args.no_gyro,

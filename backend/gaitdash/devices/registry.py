@@ -1,6 +1,6 @@
 """Driver name -> class, imported on first use (python-can's interface registry, in small).
 
->>> dev = create_device("simulator", sample_rate_hz=100)        # doctest: +SKIP
+>>> dev = create_device("simulator", sampling_rate_hz=100)        # doctest: +SKIP
 >>> dev.open(on_samples=print)                                   # doctest: +SKIP
 
 A new driver is one module with a :class:`~gaitdash.devices.base.Device` subclass and one

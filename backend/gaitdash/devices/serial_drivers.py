@@ -165,17 +165,21 @@ class _SerialDevice(Device):
         baud = self.options.get("baudrate")
         if baud is not None and not 50 <= baud <= 4_000_000:
             raise DeviceConfigError(f"baudrate must be between 50 and 4000000, got {baud}")
-        rate = self.options.get("sample_rate_hz")
-        if rate is not None and not 1 <= rate <= 2000:
-            raise DeviceConfigError(f"sample_rate_hz must be between 1 and 2000, got {rate:g}")
+        sampling_rate_hz = self.options.get("sampling_rate_hz")
+        if sampling_rate_hz is not None and not 1 <= sampling_rate_hz <= 2000:
+            raise DeviceConfigError(
+                f"sampling_rate_hz must be between 1 and 2000, got {sampling_rate_hz:g}"
+            )
         self._stop_event = threading.Event()
         self._ports: dict[str, _Port] = {}
         self._port_of: dict[str, str] = {}
         self._configure()
-        rate = self.options.get("sample_rate_hz")
         self._trackers = {
             s: SensorTracker(
-                s, port=self._port_of[s], nominal_rate_hz=rate, device_clock=self.DEVICE_CLOCK
+                s,
+                port=self._port_of[s],
+                nominal_rate_hz=sampling_rate_hz,
+                device_clock=self.DEVICE_CLOCK,
             )
             for s in self.sensors
         }
@@ -338,7 +342,7 @@ class _SerialDevice(Device):
             return
         rates = gyro if gyro is not None and any(g is not None for g in gyro) else None
         forces = acc if acc is not None and any(a is not None for a in acc) else None
-        ts, qs, gs, fs = [], [], [], []
+        ts, qs, gs, accs = [], [], [], []
         bad = 0
         for i, (w, x, y, z) in enumerate(quats):
             norm = math.sqrt(w * w + x * x + y * y + z * z)
@@ -350,7 +354,7 @@ class _SerialDevice(Device):
             if rates is not None:
                 gs.append(rates[i] if rates[i] is not None else _NAN3)
             if forces is not None:
-                fs.append(forces[i] if forces[i] is not None else _NAN3)
+                accs.append(forces[i] if forces[i] is not None else _NAN3)
         if bad:
             self._trackers[sensor].record_bad(bad, now)
         if not ts:
@@ -361,7 +365,7 @@ class _SerialDevice(Device):
             np.array(qs, dtype=float),
             np.full(len(ts), now),
             np.array(gs, dtype=float) if rates is not None else None,
-            np.array(fs, dtype=float) if forces is not None else None,
+            np.array(accs, dtype=float) if forces is not None else None,
         )
         self._trackers[sensor].record(batch, dropped=dropped)
         self._emit_samples(batch)
@@ -425,7 +429,7 @@ class SerialTextDevice(_SerialDevice):
             "sensor id -> segment name, e.g. {'0': 'pelvis'}; default 0..6 = " + ", ".join(SENSORS),
         ),
         "sensors": Option(list, None, "segments to expect (default: the map's, else all seven)"),
-        "sample_rate_hz": Option(float, 100.0, "nominal rate per sensor (drop counting)"),
+        "sampling_rate_hz": Option(float, 100.0, "nominal rate per sensor (drop counting)"),
     }
 
     def _configure(self) -> None:
@@ -458,7 +462,7 @@ class SerialTextDevice(_SerialDevice):
         clocks = p.state.setdefault("clocks", {})
         for s in p.sensors:
             if s not in clocks:
-                clocks[s] = DeviceClock(0.001, 2**32, 1.0 / self.options["sample_rate_hz"])
+                clocks[s] = DeviceClock(0.001, 2**32, 1.0 / self.options["sampling_rate_hz"])
             elif gap_s is not None:
                 clocks[s].resume(gap_s)
         p.state["gyro"] = {}
@@ -490,13 +494,13 @@ class SerialTextDevice(_SerialDevice):
                 continue
             g = pending.pop(sensor, None)
             a = pending_acc.pop(sensor, None)
-            ts, qs, gs, fs = out.setdefault(sensor, ([], [], [], []))
+            ts, qs, gs, accs = out.setdefault(sensor, ([], [], [], []))
             ts.append(t)
             qs.append(f.values)
             gs.append(g[1] if g is not None and g[0] == f.t_ms else None)
-            fs.append(a[1] if a is not None and a[0] == f.t_ms else None)
-        for sensor, (ts, qs, gs, fs) in out.items():
-            self._deliver(sensor, ts, qs, now, gs, acc=fs)
+            accs.append(a[1] if a is not None and a[0] == f.t_ms else None)
+        for sensor, (ts, qs, gs, accs) in out.items():
+            self._deliver(sensor, ts, qs, now, gs, acc=accs)
 
     def _unknown(self, p: _Port, raw: str, sensor: str | None) -> None:
         seen = p.state["unknown"]
@@ -519,7 +523,7 @@ class XsensMtiDevice(_SerialDevice):
     The driver only listens: configure the MTi (MT Manager) to output the quaternion
     (0x2010, float32, ENU), and preferably the packet counter, sample time fine, rate of
     turn (0x8020) and acceleration (0x4020: specific force, for stride length and speed).
-    Time comes from SampleTimeFine (10 kHz), else the packet counter at ``sample_rate_hz``,
+    Time comes from SampleTimeFine (10 kHz), else the packet counter at ``sampling_rate_hz``,
     else host receipt time.
     """
 
@@ -529,7 +533,7 @@ class XsensMtiDevice(_SerialDevice):
             dict, None, "sensor -> serial port, e.g. {'pelvis': '/dev/ttyUSB0'}", required=True
         ),
         "baudrate": Option(int, 115200, "baud rate set in the MTi (115200 by default)"),
-        "sample_rate_hz": Option(
+        "sampling_rate_hz": Option(
             float, 100.0, "output rate set in the MTi (time base when SampleTimeFine is not sent)"
         ),
     }
@@ -541,7 +545,7 @@ class XsensMtiDevice(_SerialDevice):
         return MtiDecoder()
 
     def _port_opened(self, p: _Port, gap_s: float | None) -> None:
-        dt = 1.0 / self.options["sample_rate_hz"]
+        dt = 1.0 / self.options["sampling_rate_hz"]
         st = p.state
         if "stf" not in st:
             st["stf"] = DeviceClock(1e-4, 2**32, dt)
@@ -556,7 +560,7 @@ class XsensMtiDevice(_SerialDevice):
         sensor = p.sensors[0]
         st = p.state
         tr = self._trackers[sensor]
-        ts, qs, gs, fs = [], [], [], []
+        ts, qs, gs, accs = [], [], [], []
         dropped = 0
         for m in frames:
             if m.quaternion is None:
@@ -583,7 +587,7 @@ class XsensMtiDevice(_SerialDevice):
             ts.append(t)
             qs.append(m.quaternion)
             gs.append(m.rate_of_turn)
-            fs.append(m.acceleration)
+            accs.append(m.acceleration)
         self._deliver(
             sensor,
             ts,
@@ -591,7 +595,7 @@ class XsensMtiDevice(_SerialDevice):
             now,
             gs,
             dropped=dropped if st["counter"] is not None else None,
-            acc=fs,
+            acc=accs,
         )
 
 
@@ -613,7 +617,7 @@ class WitmotionDevice(_SerialDevice):
     spread back by the nominal interval when several arrive in one read (so a burst after
     a USB delay keeps its spacing). Latency cannot be estimated (status shows None) and
     drops are estimated from arrival gaps only. Set the sensor (WitMotion's tool) to output
-    quaternion (and angular velocity and acceleration) at ``sample_rate_hz``; 100 Hz needs
+    quaternion (and angular velocity and acceleration) at ``sampling_rate_hz``; 100 Hz needs
     115200 baud.
     """
 
@@ -624,7 +628,7 @@ class WitmotionDevice(_SerialDevice):
             dict, None, "sensor -> serial port, e.g. {'pelvis': '/dev/ttyUSB0'}", required=True
         ),
         "baudrate": Option(int, 115200, "baud rate set in the sensor (factory default 9600)"),
-        "sample_rate_hz": Option(float, 100.0, "output rate set in the sensor"),
+        "sampling_rate_hz": Option(float, 100.0, "output rate set in the sensor"),
     }
 
     def _configure(self) -> None:
@@ -641,7 +645,7 @@ class WitmotionDevice(_SerialDevice):
     def _handle(self, p: _Port, frames: list, now: float) -> None:
         sensor = p.sensors[0]
         st: WitmotionDecoderState = p.state["wit"]
-        qs, gs, fs = [], [], []
+        qs, gs, accs = [], [], []
         for f in frames:
             if f.kind == "gyro":
                 st.gyro = f.values
@@ -650,11 +654,11 @@ class WitmotionDevice(_SerialDevice):
             else:
                 qs.append(f.values)
                 gs.append(st.gyro)
-                fs.append(st.acc)
+                accs.append(st.acc)
                 st.gyro = st.acc = None
         if not qs:
             return
-        dt = 1.0 / self.options["sample_rate_hz"]
+        dt = 1.0 / self.options["sampling_rate_hz"]
         host = now - self._t0
         k = len(qs)
         ts = [host - (k - 1 - i) * dt for i in range(k)]
@@ -664,4 +668,4 @@ class WitmotionDevice(_SerialDevice):
                 ts[i] = max(last + 0.25 * dt, ts[i])
                 last = ts[i]
         p.state["last_t"] = ts[-1]
-        self._deliver(sensor, ts, qs, now, gs, acc=fs)
+        self._deliver(sensor, ts, qs, now, gs, acc=accs)

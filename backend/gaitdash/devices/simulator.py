@@ -139,7 +139,7 @@ class SimulatorDevice(_TimedSource):
     NAME = "simulator"
     supports_walking = True
     OPTIONS: ClassVar[dict[str, Option]] = {
-        "sample_rate_hz": Option(float, 100.0, "samples per second per sensor, 10 to 2000"),
+        "sampling_rate_hz": Option(float, 100.0, "samples per second per sensor, 10 to 2000"),
         "preset": Option(str, "normal", f"gait pattern: {', '.join(PRESETS)}"),
         "stride_time_s": Option(float, None, "stride time in seconds (default: the preset's)"),
         "noise_deg": Option(float, 0.2, "orientation noise per sample, degrees RMS"),
@@ -173,9 +173,9 @@ class SimulatorDevice(_TimedSource):
                 self._swap = swap_mapping(normalise_pairs(pairs, SENSORS))
             except ValueError as exc:
                 raise DeviceConfigError(f"swap: {exc}") from None
-        if not 10 <= o["sample_rate_hz"] <= 2000:
+        if not 10 <= o["sampling_rate_hz"] <= 2000:
             raise DeviceConfigError(
-                f"sample_rate_hz must be between 10 and 2000, got {o['sample_rate_hz']:g}"
+                f"sampling_rate_hz must be between 10 and 2000, got {o['sampling_rate_hz']:g}"
             )
         if o["preset"] not in PRESETS:
             raise DeviceConfigError(
@@ -275,7 +275,7 @@ class SimulatorDevice(_TimedSource):
         o = self.options
         try:
             self._stream = GaitStream(
-                o["sample_rate_hz"],
+                o["sampling_rate_hz"],
                 preset=o["preset"],
                 stride_time_s=o["stride_time_s"],
                 noise_deg=o["noise_deg"],
@@ -292,8 +292,9 @@ class SimulatorDevice(_TimedSource):
     def _produce(self, start: float, now: float) -> bool:
         stream = self._stream
         assert stream is not None, "_prepare() runs before the first _produce()"
-        rate = stream.sample_rate_hz
-        due = int((now - start) * rate) + 1 - self._k  # sample i is due at start + i / rate
+        sampling_rate_hz = stream.sampling_rate_hz
+        # sample i is due at start + i / sampling_rate_hz
+        due = int((now - start) * sampling_rate_hz) + 1 - self._k
         if due <= 0:
             return True
         with self._lock:
@@ -367,19 +368,21 @@ class ReplayDevice(_TimedSource):
     def sampling_rate_hz(self) -> float:
         """The recording's own rate (Hz): the one its header states, else its median
         sample interval's."""
-        stated = self._rec.metadata.get("sample_rate_hz")
+        stated = self._rec.metadata.get("sampling_rate_hz")
         try:
-            rate = float(stated) if stated else float("nan")
+            stated_hz = float(stated) if stated else float("nan")
         except ValueError:
-            rate = float("nan")
-        return rate if np.isfinite(rate) and rate > 0 else float(self._rec.sample_rate_hz)
+            stated_hz = float("nan")
+        if np.isfinite(stated_hz) and stated_hz > 0:
+            return stated_hz
+        return float(self._rec.sampling_rate_hz)
 
     def describe(self) -> dict:
         d = super().describe()
         d["recording"] = {
             "samples": self._rec.n_samples,
             "duration_s": self._rec.duration_s,
-            "sample_rate_hz": self._rec.sample_rate_hz,
+            "sampling_rate_hz": self._rec.sampling_rate_hz,
         }
         return d
 

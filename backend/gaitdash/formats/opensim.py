@@ -384,7 +384,7 @@ def write_opensim_sto(
             columns[key] = q[:, k]
             decimals[key] = QUATERNION_DECIMALS
             separators[key] = b"," if comp != "z" else b"\t"
-    rate = rec.sample_rate_hz
+    rate = rec.sampling_rate_hz
     preamble = "".join(
         [
             f"DataRate={rate:.6f}\n" if np.isfinite(rate) else "",

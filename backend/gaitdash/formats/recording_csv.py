@@ -49,6 +49,11 @@ QUATERNION_DECIMALS = 7
 GYRO_DECIMALS = 6
 ACC_DECIMALS = 5
 
+#: the comment key of the sampling rate (samples per second) the writer states
+RATE_KEY = "sampling_rate_hz"
+#: old comment key -> its name now; files with the old key still read
+OLD_COMMENT_KEYS = {"sample_rate_hz": RATE_KEY}
+
 _COMPONENTS = ("qw", "qx", "qy", "qz")
 _GYRO = ("gx", "gy", "gz")
 _ACC = ("ax", "ay", "az")
@@ -338,10 +343,20 @@ def _read_comments(data: bytes) -> tuple[dict[str, str], int, str, int]:
         if not text:
             continue
         if not text.startswith("#"):
-            return metadata, line_no, text, pos
+            return _renamed_keys(metadata), line_no, text, pos
         key, sep, value = text[1:].partition(":")
         if sep and key.strip():
             metadata[key.strip()] = value.strip()
+
+
+def _renamed_keys(metadata: dict[str, str]) -> dict[str, str]:
+    """``metadata`` with an old comment key under its new name (``# sample_rate_hz:`` of
+    files written before 0.2.0 reads as ``sampling_rate_hz``); the new one wins when both."""
+    for old, new in OLD_COMMENT_KEYS.items():
+        if old in metadata:
+            value = metadata.pop(old)
+            metadata.setdefault(new, value)
+    return metadata
 
 
 def _check_header_names(fields: list[str], header: str, line_no: int, where: str) -> set[str]:
@@ -502,7 +517,8 @@ def write_recording(
     """Write ``rec`` in the recording CSV contract (gzip-compressed when ``path`` ends in .gz;
     a file object, binary or text, gets the plain CSV).
 
-    Comment lines: ``# sample_rate_hz: ...`` (from the times), then ``rec.metadata``, then
+    Comment lines: ``# sampling_rate_hz: ...`` (samples per second, from the times), then
+    ``rec.metadata`` (an old ``sample_rate_hz`` key is left out), then
     ``comments`` (which win over metadata of the same key). Columns: ``time`` (6 decimals),
     then per sensor in :data:`SENSORS` order its quaternion (7 decimals), gyroscope
     ``_gx.._gz`` (rad/s, 6 decimals) and accelerometer ``_ax.._az`` (m/s², 5 decimals)
@@ -511,13 +527,15 @@ def write_recording(
     and renamed when complete, so a failure never leaves a partial recording.
     """
     meta: dict[str, str] = {}
-    rate = rec.sample_rate_hz
-    if np.isfinite(rate):
-        meta["sample_rate_hz"] = f"{rate:.10g}"
+    sampling_rate_hz = rec.sampling_rate_hz
+    if np.isfinite(sampling_rate_hz):
+        meta[RATE_KEY] = f"{sampling_rate_hz:.10g}"
     for source in (rec.metadata, comments or {}):
         for key, value in source.items():
             key = str(key).strip()
-            if key == "sample_rate_hz" and "sample_rate_hz" in meta and source is rec.metadata:
+            if source is rec.metadata and key in OLD_COMMENT_KEYS:
+                continue  # its new name is written (from the times)
+            if key == RATE_KEY and RATE_KEY in meta and source is rec.metadata:
                 continue  # the times decide; an explicit comment may still override
             if not key or ":" in key or "\n" in key or "\r" in key:
                 raise ValueError(f"comment key {key!r} must be non-empty, without ':' or newline")

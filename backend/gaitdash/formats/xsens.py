@@ -86,7 +86,7 @@ class XsensFile:
 
     path: Path
     device_id: str
-    rate_hz: float | None  #: from the header, None when it names none
+    sampling_rate_hz: float | None  #: from the header, None when it names none
     counter: np.ndarray  #: (n,) int64, unwrapped (strictly increasing)
     quaternions: np.ndarray | None  #: (n, 4) scalar-first, sensor to global; None: no orientation
     gyro: np.ndarray | None  #: (n, 3) rad/s
@@ -172,10 +172,10 @@ def parse_sensor_map(specs: str | Iterable[str], what: str = "device ID") -> dic
 # ---------------------------------------------------------------------------------------------
 
 
-def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> XsensFile:
+def read_xsens_file(path: str | os.PathLike, sampling_rate_hz: float | None = None) -> XsensFile:
     """Parse one MT Manager export (see the module docstring).
 
-    ``rate_hz`` is used when the header gives no update rate; it must agree with a header
+    ``sampling_rate_hz`` is used when the header gives no update rate; it must agree with a header
     that does. Raises :class:`RecordingError` naming the file, line and column.
     """
     path = Path(path)
@@ -188,7 +188,7 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
         names.pop()
     index = {n: i for i, n in enumerate(names) if n}
     counter_name, groups = _column_groups(names, index, name, header_line)
-    rate = _update_rate(rate_from_header, rate_hz, name)
+    stated_hz = _update_rate(rate_from_header, sampling_rate_hz, name)
 
     # data rows
     end = len(data.rstrip(b" \t\r\n"))
@@ -219,7 +219,7 @@ def read_xsens_file(path: str | os.PathLike, rate_hz: float | None = None) -> Xs
     return XsensFile(
         path,
         device_id(path),
-        rate,
+        stated_hz,
         counter,
         quaternions,
         gyro,
@@ -316,20 +316,23 @@ def _column_groups(
     return counter_name, groups
 
 
-def _update_rate(rate_from_header: float | None, rate_hz: float | None, name: str) -> float | None:
-    """The header's update rate (Hz), else the one given; the two must agree when both are."""
-    if (
-        rate_from_header is not None
-        and rate_hz is not None
-        and not _same_rate(rate_from_header, rate_hz)
+def _update_rate(rate_from_header: float | None, given_hz: float | None, name: str) -> float | None:
+    """The sampling rate (Hz): the header's update rate, else the one given; the two must agree
+    when both are."""
+    if rate_from_header is not None and given_hz is not None:
+        if not _same_rate(rate_from_header, given_hz):
+            raise RecordingError(
+                f"{name} says Update Rate {rate_from_header:g} Hz "
+                f"but --sampling-rate-hz is {given_hz:g}"
+            )
+    sampling_rate_hz = rate_from_header if rate_from_header is not None else given_hz
+    if sampling_rate_hz is not None and not (
+        np.isfinite(sampling_rate_hz) and sampling_rate_hz > 0
     ):
         raise RecordingError(
-            f"{name} says Update Rate {rate_from_header:g} Hz but --rate-hz is {rate_hz:g}"
+            f"{name}: the update rate {sampling_rate_hz:g} Hz is not a positive number"
         )
-    rate = rate_from_header if rate_from_header is not None else rate_hz
-    if rate is not None and not (np.isfinite(rate) and rate > 0):
-        raise RecordingError(f"{name}: the update rate {rate:g} Hz is not a positive number")
-    return rate
+    return sampling_rate_hz
 
 
 def _read_values(
@@ -547,7 +550,7 @@ def _check_rotations(m: np.ndarray, name: str, first_line: int) -> None:
 def convert_xsens(
     paths: Sequence[str | os.PathLike],
     sensor_map: Mapping[str, str] | str | Iterable[str],
-    rate_hz: float | None = None,
+    sampling_rate_hz: float | None = None,
 ) -> XsensConversion:
     """Exports of several sensors -> one :class:`Recording` (validated, pelvis not required).
 
@@ -566,10 +569,10 @@ def convert_xsens(
 
     files: dict[str, XsensFile] = {}
     for key, p in by_key.items():
-        files[wanted[key][1]] = read_xsens_file(p, rate_hz)
+        files[wanted[key][1]] = read_xsens_file(p, sampling_rate_hz)
     order = [s for s in SENSORS if s in files]
     files = {s: files[s] for s in order}
-    rate = _shared_rate(files, order)
+    sampling_rate_hz = _shared_rate(files, order)
     counters, common = _common_counters(files, order)
 
     quaternions, gyro, acc = {}, {}, {}
@@ -586,13 +589,13 @@ def convert_xsens(
             gyro[s] = f.gyro[idx]
         if f.acc is not None:
             acc[s] = f.acc[idx]
-    time_s = (common - common[0]) / rate
+    time_s = (common - common[0]) / sampling_rate_hz
     rec = Recording(time_s, quaternions, gyro=gyro, acc=acc)
     rec.validate(require_pelvis=False)
 
-    comments = _conversion_comments(files, rate, common, dropped)
+    comments = _conversion_comments(files, sampling_rate_hz, common, dropped)
     raw_only = [s for s in order if s not in quaternions]
-    notes = _conversion_notes(len(files), rate, common, time_s, dropped, raw_only)
+    notes = _conversion_notes(len(files), sampling_rate_hz, common, time_s, dropped, raw_only)
     return XsensConversion(rec, comments, notes, files)
 
 
@@ -623,12 +626,12 @@ def _files_by_device(
 
 def _shared_rate(files: dict[str, XsensFile], order: list[str]) -> float:
     """The one update rate (Hz) of all files; raises when a file has none or they differ."""
-    rates = {s: f.rate_hz for s, f in files.items() if f.rate_hz is not None}
+    rates = {s: f.sampling_rate_hz for s, f in files.items() if f.sampling_rate_hz is not None}
     no_rate = [f.path.name for s, f in files.items() if s not in rates]
     if no_rate:
         raise RecordingError(
             f"{no_rate[0]} gives no update rate in its header ('// Update Rate: 100.0Hz'); "
-            "give it with --rate-hz"
+            "give it with --sampling-rate-hz"
         )
     first = order[0]
     for s in order[1:]:
@@ -672,7 +675,7 @@ def _common_counters(
 
 def _conversion_comments(
     files: dict[str, XsensFile],
-    rate: float,
+    sampling_rate_hz: float,
     common: np.ndarray,
     dropped: dict[str, tuple[int, int, int]],
 ) -> dict[str, str]:
@@ -682,7 +685,7 @@ def _conversion_comments(
         "source": f"Xsens MT Manager export, {len(files)} file{'s' if len(files) > 1 else ''}",
         "xsens_devices": ", ".join(f"{s}={f.device_id}" for s, f in files.items()),
         "xsens_files": ", ".join(f"{s}={f.path.name}" for s, f in files.items()),
-        "xsens_update_rate_hz": f"{rate:g}",
+        "xsens_update_rate_hz": f"{sampling_rate_hz:g}",
         "xsens_first_packet_counter": str(int(common[0] % COUNTER_MODULUS)),
         "xsens_common_samples": str(int(common.size)),
         "xsens_dropped_samples": "; ".join(
@@ -699,7 +702,7 @@ def _conversion_comments(
 
 def _conversion_notes(
     n_files: int,
-    rate: float,
+    sampling_rate_hz: float,
     common: np.ndarray,
     time_s: np.ndarray,
     dropped: dict[str, tuple[int, int, int]],
@@ -712,7 +715,7 @@ def _conversion_notes(
     every = f"all {n_files} files" if n_files > 1 else "the file"
     notes = [
         f"kept {common.size} samples present in {every} "
-        f"({time_s[-1]:.2f} s at {rate:g} Hz)"
+        f"({time_s[-1]:.2f} s at {sampling_rate_hz:g} Hz)"
         + (f", with {gaps} gap{'s' if gaps != 1 else ''} where a packet is missing" if gaps else "")
     ]
     if any(total.values()):

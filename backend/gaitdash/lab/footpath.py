@@ -190,7 +190,7 @@ def synthetic_foot(
 
 def synthetic_walk_events(
     duration_s: float,
-    sample_rate_hz: float = 100.0,
+    sampling_rate_hz: float = 100.0,
     stride_time_s: float = 1.1,
     stance_fraction: float = 0.6,
     standing_s: float = 2.0,
@@ -201,7 +201,7 @@ def synthetic_walk_events(
     ``phase`` (fraction of a stride) delays this foot (0.5 for the other foot). The walk
     ends with a heel strike followed by standing.
     """
-    t = np.arange(round(duration_s * sample_rate_hz)) / sample_rate_hz
+    t = np.arange(round(duration_s * sampling_rate_hz)) / sampling_rate_hz
     start = standing_s + phase * stride_time_s
     n = int((duration_s - start - 1.0) // stride_time_s)
     hs = start + stride_time_s * np.arange(n + 1)

@@ -50,7 +50,7 @@ with, per physical device (imu1..imu4, drawn once: the same devices on both days
   random walk from window to window (step SD ``heading_walk_deg``: a filter whose heading
   has not quite settled).
 * ``n_a``, ``n_m``: white noise per sample (``acc_noise_g``, ``mag_noise``) at
-  ``sample_rate_hz``, averaged over ``window_s`` (postures) and ``calibration_s`` (rest).
+  ``sampling_rate_hz``, averaged over ``window_s`` (postures) and ``calibration_s`` (rest).
 
 The defaults are plausible for consumer MEMS MARG sensors after factory calibration
 (10 mg-class accelerometer bias, 1 % scale, 0.5° misalignment, a few % of residual
@@ -203,11 +203,11 @@ class SensorErrorModel:
     acc_noise_g: float = 0.004  #: white noise per sample
     mag_noise: float = 0.01  #: white noise per sample (fraction of |B|)
     mag_inclination_deg: float = 35.0  #: dip of Earth's field (not an error)
-    sample_rate_hz: float = 50.0  #: the paper's 50 Hz
+    sampling_rate_hz: float = 50.0  #: the paper's 50 Hz
     window_s: float = 10.0  #: posture windows: "the last 10 s" of each
     calibration_s: float = 5.0  #: rest window of the calibration at the start of a trial
 
-    _SAMPLING = ("mag_inclination_deg", "sample_rate_hz", "window_s", "calibration_s")
+    _SAMPLING = ("mag_inclination_deg", "sampling_rate_hz", "window_s", "calibration_s")
 
     def __post_init__(self):
         for f in fields(self):
@@ -232,7 +232,7 @@ class SensorErrorModel:
         return all(getattr(self, f.name) == 0 for f in fields(self) if f.name not in self._SAMPLING)
 
     def samples(self, seconds: float) -> int:
-        return round(seconds * self.sample_rate_hz)
+        return round(seconds * self.sampling_rate_hz)
 
     def scaled(self, factor: float) -> SensorErrorModel:
         """Every error SD multiplied by ``factor`` (sampling unchanged)."""

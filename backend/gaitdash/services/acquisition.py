@@ -147,7 +147,7 @@ def nominal_rate_hz(device) -> float:
 MAX_LIVE_RATE_HZ = 100.0
 
 
-def live_message_rate_hz(configured_hz: float, sample_rate_hz: float) -> float:
+def live_message_rate_hz(configured_hz: float, sampling_rate_hz: float) -> float:
     """Live messages per second: at least ``configured_hz``, and one per 5 samples up to
     :data:`MAX_LIVE_RATE_HZ` for fast devices.
 
@@ -156,7 +156,7 @@ def live_message_rate_hz(configured_hz: float, sample_rate_hz: float) -> float:
     top, which put the p99 just over the 25 ms target; 80/s (12.5 ms) keeps it under while
     each message still carries 5 rows, so the per-message cost stays amortised.
     """
-    fast = min(MAX_LIVE_RATE_HZ, sample_rate_hz / 5.0)
+    fast = min(MAX_LIVE_RATE_HZ, sampling_rate_hz / 5.0)
     return float(max(configured_hz, fast))
 
 

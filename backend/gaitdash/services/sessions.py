@@ -14,6 +14,7 @@ from typing import Any
 
 from ..core.conditions import condition_label
 from ..core.summary import AnalysisSummary
+from ..devices.base import current_option_names
 from ..formats.recorded_time import recorded_at
 from ..storage.db import unit_of_work
 from ..storage.repositories import (
@@ -101,7 +102,7 @@ def create_session(
             patient_id,
             user.id,
             driver,
-            device_options=options,
+            device_options=current_option_names(options),
             sensor_placement=sensor_placement or {},
             notes=notes,
             state="connected",
@@ -122,7 +123,7 @@ def _session_dict(s, session_id: int) -> dict[str, Any]:
         "patient_id": sess.patient_id,
         "state": sess.state,
         "started_at": sess.started_at.isoformat() if sess.started_at else None,
-        "device": {"driver": sess.device_driver, **(sess.device_options or {})},
+        "device": {"driver": sess.device_driver, **current_option_names(sess.device_options)},
         "sensor_placement": sess.sensor_placement,
         "notes": sess.notes,
         "report_trials": sess.report_trials,

@@ -181,7 +181,7 @@ class SessionStore:
             trial = trials.create(
                 session_id,
                 sensors=rec.sensors,
-                sample_rate_hz=rec.sample_rate_hz,
+                sampling_rate_hz=rec.sampling_rate_hz,
                 calibration_id=c.id,
             )
             idx_all = np.flatnonzero(rest)
@@ -203,7 +203,7 @@ class SessionStore:
             row = TrialRepo(s).create(
                 session_id,
                 sensors=sensors,
-                sample_rate_hz=rate_hz or 100.0,
+                sampling_rate_hz=rate_hz or 100.0,
                 calibration_id=calibration_id,
             )
             record(s, "trial.start", self.by, None, "trial", row.id)
@@ -253,7 +253,7 @@ class SessionStore:
             if not repo.interrupt(trial_id):
                 return None
             s.expire(trial)
-            kept_s = trial.n_samples / float(trial.sample_rate_hz or 100.0)
+            kept_s = trial.n_samples / float(trial.sampling_rate_hz or 100.0)
             out = {
                 "reason": reason,
                 "n_samples": int(trial.n_samples),

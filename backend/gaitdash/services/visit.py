@@ -223,7 +223,7 @@ def _walks(s, session_id: int) -> tuple[list[Walk], list[int] | None]:
             t.notes,
             t.state,
             t.started_at,
-            t.n_samples / t.sample_rate_hz if t.sample_rate_hz else 0.0,
+            t.n_samples / t.sampling_rate_hz if t.sampling_rate_hz else 0.0,
             bool(t.excluded_from_reports),
             t.excluded_reason,
             a is not None and bool(a.summary),

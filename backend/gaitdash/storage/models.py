@@ -204,7 +204,7 @@ class Trial(Base):
     __tablename__ = "trials"
     __table_args__ = (
         CheckConstraint(_one_of("state", TRIAL_STATES), name="state"),
-        CheckConstraint("sample_rate_hz > 0", name="sample_rate_positive"),
+        CheckConstraint("sampling_rate_hz > 0", name="sampling_rate_positive"),
         CheckConstraint("n_samples >= 0", name="n_samples_not_negative"),
     )
 
@@ -215,7 +215,7 @@ class Trial(Base):
     started_at: Mapped[datetime] = mapped_column(default=utcnow)
     stopped_at: Mapped[datetime | None]
     state: Mapped[str] = mapped_column(String(16), default="recording")
-    sample_rate_hz: Mapped[float] = mapped_column(Float)
+    sampling_rate_hz: Mapped[float] = mapped_column(Float)
     #: sensor names, in the order of axis 1 of every chunk's quaternion array.
     sensors: Mapped[list[Any]] = mapped_column()
     #: total samples over the trial's chunks, updated in the same transaction as each chunk.

@@ -99,7 +99,7 @@ class GaitStream:
 
     def __init__(
         self,
-        sample_rate_hz: float = 100.0,
+        sampling_rate_hz: float = 100.0,
         preset: str = "normal",
         stride_time_s: float | None = None,
         stride_time_cv: float = 0.02,
@@ -116,9 +116,9 @@ class GaitStream:
         acc_noise_m_s2: float = 0.0,
         acc_bias_m_s2: float = 0.0,
     ):
-        if not 10 <= sample_rate_hz <= 2000:
+        if not 10 <= sampling_rate_hz <= 2000:
             raise AnalysisError("sample rate must be between 10 and 2000 Hz")
-        self.sample_rate_hz = float(sample_rate_hz)
+        self.sampling_rate_hz = float(sampling_rate_hz)
         self.pattern = gait_pattern(preset)
         self._coef = self.pattern.coefficients()
         self.dimensions = body_dimensions(height_m)
@@ -146,7 +146,7 @@ class GaitStream:
         self._delivered = 0  # samples handed out
         #: computed ahead in blocks of this length, s
         self.block_s = 0.05
-        self._block_n = max(1, round(self.block_s * self.sample_rate_hz))
+        self._block_n = max(1, round(self.block_s * self.sampling_rate_hz))
         self._buffer: list[ImuChunk] = []
         self._buffered = 0
         # stride timing: the current stride starts at _t0 (phase _index), lasts _d; _d_next
@@ -241,7 +241,7 @@ class GaitStream:
     @property
     def time_s(self) -> float:
         """Time of the next sample."""
-        return self._delivered / self.sample_rate_hz
+        return self._delivered / self.sampling_rate_hz
 
     def _phase(self, t: np.ndarray) -> np.ndarray:
         """(3, n) right phase and its derivatives at times ``t``; strides drawn as they come."""
@@ -276,7 +276,7 @@ class GaitStream:
         return np.stack([s, ds * rate, dds * rate * rate])
 
     def _step(self, n: int) -> tuple[np.ndarray, _Imu]:
-        dt = 1.0 / self.sample_rate_hz
+        dt = 1.0 / self.sampling_rate_hz
         t = (self._k + np.arange(n)) * dt
         if self._pending is not None and self._amp_lin == 0.0:
             self._apply_pending()

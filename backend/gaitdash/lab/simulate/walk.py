@@ -29,7 +29,7 @@ class SimulationSettings:
     """What to simulate. Times in seconds, rates in Hz, angles in degrees."""
 
     duration_s: float = 60.0
-    sample_rate_hz: float = 100.0
+    sampling_rate_hz: float = 100.0
     standing_s: float = 5.0  #: still calibration posture at the start
     preset: str = "normal"
     stride_time_s: float | None = None  #: None: the preset's (or from walking_speed_m_s)
@@ -89,7 +89,7 @@ class SimulatedWalk:
         """The samples as a :class:`Recording` (what the CSV contract holds): orientations,
         and with ``imu`` every sensor's gyroscope and accelerometer."""
         meta = {
-            "sample_rate_hz": f"{self.settings.sample_rate_hz:g}",
+            "sampling_rate_hz": f"{self.settings.sampling_rate_hz:g}",
             "source": (
                 f"gaitdash simulator, preset {self.settings.preset}, seed {self.settings.seed}"
             ),
@@ -112,7 +112,7 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
     cfg = settings or SimulationSettings()
     if overrides:
         cfg = SimulationSettings(**{**cfg.__dict__, **overrides})
-    if not 10 <= cfg.sample_rate_hz <= 2000:
+    if not 10 <= cfg.sampling_rate_hz <= 2000:
         raise AnalysisError("sample rate must be between 10 and 2000 Hz")
     if cfg.duration_s <= 0:
         raise AnalysisError("duration must be positive")
@@ -127,8 +127,8 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
         if not 0.1 <= cfg.walking_speed_m_s <= 3.0:
             raise AnalysisError("walking speed must be between 0.1 and 3 m/s")
         stride = kinematic_stride_length_m(cfg.preset, cfg.height_m) / cfg.walking_speed_m_s
-    n = round(cfg.duration_s * cfg.sample_rate_hz)
-    t = np.arange(n) / cfg.sample_rate_hz
+    n = round(cfg.duration_s * cfg.sampling_rate_hz)
+    t = np.arange(n) / cfg.sampling_rate_hz
     bouts = cfg.walking_bouts_s or ((cfg.standing_s, cfg.duration_s + 10 * cfg.ramp_s),)
     env = _envelope(t, bouts, cfg.ramp_s)
 
@@ -138,7 +138,7 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
     durations = stride * (1 + cfg.stride_time_cv * rng.standard_normal(n_strides))
     durations = np.clip(durations, 0.5 * stride, 1.5 * stride)
     hs = t0 + np.concatenate([[0.0], np.cumsum(durations)])
-    dt = 1.0 / cfg.sample_rate_hz
+    dt = 1.0 / cfg.sampling_rate_hz
     fine = _half_steps(t, dt)
     phase = _stride_phase(fine, hs, durations, stride)
     phases = {"right": phase[0, ::2], "left": phase[0, ::2] + 0.5}
@@ -151,7 +151,7 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
     imu = _imu(_Support(), pattern, coef, dims, drive, dt, mountings, cfg.sides)
     quats = {}
     for sensor, r in imu.orientation.items():
-        noise = _coloured_noise(rng, n, np.radians(cfg.noise_deg), cfg.sample_rate_hz)
+        noise = _coloured_noise(rng, n, np.radians(cfg.noise_deg), cfg.sampling_rate_hz)
         if cfg.noise_deg > 0:
             r = r * Rotation.from_rotvec(noise)
         if cfg.heading_drift_deg_per_min:

@@ -12,6 +12,7 @@ from datetime import UTC, datetime, tzinfo
 from typing import Any
 
 from ...core.summary import AnalysisSummary
+from ...devices.base import current_option_names
 from ...storage.db import unit_of_work
 from ...storage.repositories import (
     AnalysisRepo,
@@ -184,7 +185,7 @@ def load_session_report(
             "id": sess.id,
             "started_at": sess.started_at,
             "device_driver": sess.device_driver,
-            "device_options": dict(sess.device_options or {}),
+            "device_options": current_option_names(sess.device_options),
             "sensor_placement": dict(sess.sensor_placement or {}),
             "notes": sess.notes,
             "state": sess.state,
