@@ -89,7 +89,7 @@ CLOCKS = {
 
 def test_three_clocks_align_onto_one_grid():
     streams = {s: make_stream(i, **c) for i, (s, c) in enumerate(CLOCKS.items())}
-    al = Aligner(list(CLOCKS), rate_hz=RATE, delay_s=0.05)
+    al = Aligner(list(CLOCKS), sampling_rate_hz=RATE, delay_s=0.05)
     times, quats, present = run(al, streams)
     # grid: 10 ms steps on the host clock, in phase with the reference sensor (pelvis, the
     # first listed): its samples' fastest-path times, true time + 3 ms
@@ -108,7 +108,7 @@ def test_three_clocks_align_onto_one_grid():
         assert err.max() < 0.5, (s, err.max())
     rep = al.report()
     for s in CLOCKS:
-        assert rep[s].rate_hz == pytest.approx(RATE, rel=1e-3)
+        assert rep[s].measured_rate_hz == pytest.approx(RATE, rel=1e-3)
         assert rep[s].dropped == 0
         assert 5 < rep[s].latency_ms < 20  # batching of up to 4 samples + jitter
     # the offset is host minus device time
@@ -120,7 +120,7 @@ def test_drops_are_counted_and_short_gaps_interpolated():
         "pelvis": make_stream(1, drop=(100, 101, 102)),
         "right_thigh": make_stream(2, phase_s=0.004),
     }
-    al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, max_gap_s=0.1)
+    al = Aligner(["pelvis", "right_thigh"], sampling_rate_hz=RATE, max_gap_s=0.1)
     times, quats, present = run(al, streams)
     assert al.report()["pelvis"].dropped == 3
     assert al.report()["right_thigh"].dropped == 0
@@ -132,7 +132,7 @@ def test_drops_are_counted_and_short_gaps_interpolated():
 
 def test_long_gap_is_missing():
     streams = {"pelvis": make_stream(1, drop=range(100, 130)), "right_thigh": make_stream(2)}
-    al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, max_gap_s=0.1)
+    al = Aligner(["pelvis", "right_thigh"], sampling_rate_hz=RATE, max_gap_s=0.1)
     times, quats, present = run(al, streams)
     hole = (times > 1.02) & (times < 1.27)
     assert not present["pelvis"][hole].any()
@@ -144,7 +144,7 @@ def test_long_gap_is_missing():
 def test_late_sensor_is_waited_for_up_to_the_delay():
     streams = {"pelvis": make_stream(1), "right_thigh": make_stream(2)}
     # right_thigh's batches between 1.0 and 1.3 s arrive only at 1.3 s
-    al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, delay_s=0.05)
+    al = Aligner(["pelvis", "right_thigh"], sampling_rate_hz=RATE, delay_s=0.05)
     times, _quats, present = run(al, streams, hold={"right_thigh": (1.0, 1.3)})
     late = (times > 1.02) & (times < 1.22)
     assert not present["right_thigh"][late].any()  # gave up waiting after 50 ms
@@ -154,7 +154,7 @@ def test_late_sensor_is_waited_for_up_to_the_delay():
 
 
 def test_output_waits_no_longer_than_needed():
-    al = Aligner(["pelvis", "right_thigh"], rate_hz=RATE, delay_s=0.5)
+    al = Aligner(["pelvis", "right_thigh"], sampling_rate_hz=RATE, delay_s=0.5)
     q = quat(np.zeros(3))
     t = np.array([0.0, 0.01, 0.02])
     al.add(SampleBatch("pelvis", t, q, t + 0.001))
@@ -166,7 +166,7 @@ def test_output_waits_no_longer_than_needed():
 
 
 def test_dead_sensor_does_not_block_the_others():
-    al = Aligner(["pelvis", "left_foot"], rate_hz=RATE, delay_s=0.05)
+    al = Aligner(["pelvis", "left_foot"], sampling_rate_hz=RATE, delay_s=0.05)
     times, _quats, present = run(al, {"pelvis": make_stream(1, duration_s=1.0)})
     assert times.size > 80
     assert present["pelvis"][5:-5].all()
@@ -180,7 +180,7 @@ def test_device_clock_restart_resets_the_offset():
         (w + 1.0, t - 500.0 + 3.0, q, r + 1.0)  # replugged: clock starts again near 3 s
         for w, t, q, r in make_stream(1, duration_s=1.0, offset_s=500.0)
     ]
-    al = Aligner(["pelvis"], rate_hz=RATE)
+    al = Aligner(["pelvis"], sampling_rate_hz=RATE)
     times, _quats, present = run(al, {"pelvis": a + b})
     assert al._tracks["pelvis"].resets == 1
     assert present["pelvis"][(times > 1.1) & (times < 1.9)].all()
@@ -188,7 +188,7 @@ def test_device_clock_restart_resets_the_offset():
 
 
 def test_nearest_method_and_unknown_sensor():
-    al = Aligner(["pelvis"], rate_hz=RATE, method="nearest")
+    al = Aligner(["pelvis"], sampling_rate_hz=RATE, method="nearest")
     q = quat(np.array([0.0, 0.1]))
     al.add(SampleBatch("pelvis", np.array([0.0, 0.01]), q, np.array([0.0, 0.01])))
     al.add(SampleBatch("left_foot", np.array([0.0]), q[:1], np.array([0.0])))
@@ -196,7 +196,7 @@ def test_nearest_method_and_unknown_sensor():
     assert np.allclose(f.quaternions["pelvis"], q)
     assert al.ignored == 1
     with pytest.raises(ValueError):
-        Aligner(["pelvis"], method="cubic")
+        Aligner(["pelvis"], RATE, method="cubic")
 
 
 def test_slerp_midpoint_and_sign():
@@ -213,7 +213,7 @@ def test_sensors_on_one_clock_are_taken_as_they_are_and_not_waited_for():
     """One bridge, one port: every sensor stamped by the same clock and read together. Each
     grid time is emitted the moment its samples arrive, and the samples are not resampled."""
     names = ["pelvis", "right_thigh", "left_foot"]
-    al = Aligner(names, rate_hz=RATE, delay_s=0.05)
+    al = Aligner(names, sampling_rate_hz=RATE, delay_s=0.05)
     rng = np.random.default_rng(3)
     t_dev = 40.0 + np.arange(300) / RATE
     arrive = t_dev - 40.0 + 0.002 + rng.exponential(0.001, t_dev.size)
@@ -237,7 +237,7 @@ def test_sensors_on_one_clock_are_taken_as_they_are_and_not_waited_for():
 def test_grid_follows_a_drifting_reference_clock():
     """A reference clock 300 ppm fast: the grid is moved onto it in small steps, so it stays
     within the snap tolerance and its samples are never interpolated."""
-    al = Aligner(["pelvis"], rate_hz=RATE, delay_s=0.05)
+    al = Aligner(["pelvis"], sampling_rate_hz=RATE, delay_s=0.05)
     t_dev = np.arange(6000) / RATE  # 60 s
     host = t_dev * (1 + 300e-6) + 0.002
     q = quat(truth_angle(t_dev) + 1e-3 * t_dev)  # never the same orientation twice
@@ -267,7 +267,7 @@ def test_gyro_and_acc_follow_the_grid_linearly_and_nan_where_missing():
     def raw(t):  # gyro rad/s then acc m/s², linear in (device = true) time
         return np.column_stack([0.5 * t, -t, 2.0 + t]), np.column_stack([t, 9.81 + 0 * t, 3 * t])
 
-    al = Aligner(["pelvis", "right_foot", "left_foot"], rate_hz=100.0, delay_s=0.0)
+    al = Aligner(["pelvis", "right_foot", "left_foot"], sampling_rate_hz=100.0, delay_s=0.0)
     t_ref = np.arange(0, 2, 0.01)
     t_off = t_ref[:-1] + 0.004  # another clock, 4 ms later
     for name, t in (("pelvis", t_ref), ("right_foot", t_off), ("left_foot", t_ref)):

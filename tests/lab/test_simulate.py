@@ -122,7 +122,7 @@ def test_heading_drift_turns_sensors_about_vertical_only():
 
 
 def test_bad_settings_are_refused():
-    with pytest.raises(AnalysisError, match="sample rate"):
+    with pytest.raises(AnalysisError, match="sampling rate"):
         simulate_walk(sampling_rate_hz=5)
     with pytest.raises(AnalysisError, match="mountings"):
         simulate_walk(duration_s=6, mountings="glued")
@@ -292,7 +292,7 @@ def test_stride_length_method_with_realistic_imu_noise_median_within_2_cm():
 
 
 def _stream(seed=4):
-    return GaitStream(seed=seed, noise_deg=0.0, stride_time_cv=0.03)
+    return GaitStream(100.0, seed=seed, noise_deg=0.0, stride_time_cv=0.03)
 
 
 def test_stream_chunks_give_the_one_shot_output_across_boundaries():

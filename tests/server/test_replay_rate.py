@@ -38,7 +38,7 @@ def test_a_replayed_recording_keeps_its_own_rate(tmp_path, rate_hz):
         )
         await eng.start()
         try:
-            assert eng.rate_hz == rate_hz
+            assert eng.sampling_rate_hz == rate_hz
             await calibrate(eng)
             await eng.start_trial()
             await asyncio.sleep(3.0)

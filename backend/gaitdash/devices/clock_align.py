@@ -16,7 +16,7 @@ Method
        Mapped times are therefore "when this sample would have arrived on the fastest
        path"; sensors are aligned to within the difference of their ports' minimum
        transport delays (about 1 ms between USB serial ports), not better.
-    2. **Output grid.** Times ``t0 + k / rate_hz`` on the host clock, ``t0`` the first
+    2. **Output grid.** Times ``t0 + k / sampling_rate_hz`` on the host clock, ``t0`` the first
        sample seen. The grid's phase follows the *reference sensor* (the first of
        ``sensors`` with data): when its newest sample lies more than ``snap_s / 2`` off the
        grid (the offset estimate settling at start-up, clock drift of tens of ppm), the grid
@@ -38,7 +38,7 @@ Method
        snapped, linearly interpolated otherwise, NaN where the quaternion is missing or the
        sample had none.
 
-Reports (:meth:`Aligner.report`): per sensor the rate (from device time), drops (gaps of
+Reports (:meth:`Aligner.report`): per sensor the measured rate (from device time), drops (gaps of
 more than 1.5 intervals), latency (receipt minus mapped time: the delay above the fastest
 path), the offset, and how many grid points it was missing from.
 """
@@ -75,7 +75,7 @@ class AlignedFrames:
 @dataclass(frozen=True)
 class AlignmentReport:
     sensor: str
-    rate_hz: float  #: from device time over the buffered samples (nan before 2 samples)
+    measured_rate_hz: float  #: from device time over the buffered samples (nan before 2 samples)
     dropped: int
     latency_ms: float | None  #: mean delay above the fastest path, recent samples
     offset_s: float | None  #: host time minus device time
@@ -101,12 +101,13 @@ class _Track:
 
 
 class Aligner:
-    """Align per-sensor batches onto one grid at ``rate_hz`` (see the module docstring)."""
+    """Align per-sensor batches onto one grid at ``sampling_rate_hz`` (samples per second,
+    the rate the device states: there is no assumed one; see the module docstring)."""
 
     def __init__(
         self,
         sensors,
-        rate_hz: float = 100.0,
+        sampling_rate_hz: float,
         delay_s: float = 0.05,
         max_gap_s: float = 0.1,
         method: str = "slerp",
@@ -116,21 +117,23 @@ class Aligner:
     ):
         if method not in ("slerp", "nearest"):
             raise ValueError("method must be 'slerp' or 'nearest'")
-        if rate_hz <= 0 or delay_s < 0 or max_gap_s <= 0:
-            raise ValueError("rate_hz and max_gap_s must be positive, delay_s not negative")
+        if sampling_rate_hz <= 0 or delay_s < 0 or max_gap_s <= 0:
+            raise ValueError(
+                "sampling_rate_hz and max_gap_s must be positive, delay_s not negative"
+            )
         self.sensors = list(sensors)
-        self.rate_hz = float(rate_hz)
+        self.sampling_rate_hz = float(sampling_rate_hz)
         self.delay_s = float(delay_s)
         self.max_gap_s = float(max_gap_s)
         self.method = method
         self.offset_window_s = float(offset_window_s)
         self.max_jump_s = float(max_jump_s)
-        self._tracks = {s: _Track(1.0 / self.rate_hz) for s in self.sensors}
+        self._tracks = {s: _Track(1.0 / self.sampling_rate_hz) for s in self.sensors}
         #: a sample this close to a grid time is taken as is (default 0.5 ms, at most 5 %
         #: of the interval): sensors sharing one clock are never interpolated or waited for
-        self.snap_s = min(5e-4, 0.05 / self.rate_hz) if snap_s is None else float(snap_s)
+        self.snap_s = min(5e-4, 0.05 / self.sampling_rate_hz) if snap_s is None else float(snap_s)
         self._t0: float | None = None  # host time of grid point 0
-        self._k_next = 0  # index of the next grid time, t0 + k / rate_hz
+        self._k_next = 0  # index of the next grid time, t0 + k / sampling_rate_hz
         self.rephased = 0
         self._latest_receipt = -np.inf
         self.ignored = 0
@@ -213,7 +216,7 @@ class Aligner:
     @property
     def next_time_s(self) -> float | None:
         """The next grid time :meth:`pull` will emit (None before the first sample)."""
-        return None if self._t0 is None else self._t0 + self._k_next / self.rate_hz
+        return None if self._t0 is None else self._t0 + self._k_next / self.sampling_rate_hz
 
     # -- output --
     def pull(self, now_s: float | None = None) -> AlignedFrames | None:
@@ -221,13 +224,13 @@ class Aligner:
         if self._t0 is None:
             return None
         now = self._latest_receipt if now_s is None else float(now_s)
-        period = 1.0 / self.rate_hz
+        period = 1.0 / self.sampling_rate_hz
         tracks = [self._tracks[s] for s in self.sensors]
         self._follow_reference(tracks, period)
         # every sensor has data up to here: no need to wait for anyone
         heads = [tr.t[-1] + tr.offset if tr.t.size else -np.inf for tr in tracks]
         limit = max(now - self.delay_s, min(heads) + self.snap_s)
-        k_last = int(np.floor((limit - self._t0) * self.rate_hz + 1e-9))
+        k_last = int(np.floor((limit - self._t0) * self.sampling_rate_hz + 1e-9))
         if k_last < self._k_next:
             return None
         grid = self._t0 + np.arange(self._k_next, k_last + 1) * period
@@ -320,9 +323,11 @@ class Aligner:
         out = {}
         for s, tr in self._tracks.items():
             ivs = tr.gaps.intervals
-            rate = 1.0 / float(np.median(ivs)) if ivs else float("nan")
+            measured = 1.0 / float(np.median(ivs)) if ivs else float("nan")
             lat = 1000.0 * float(np.mean(tr.latency)) if tr.latency else None
-            out[s] = AlignmentReport(s, rate, tr.dropped, lat, tr.offset, tr.missing, tr.samples)
+            out[s] = AlignmentReport(
+                s, measured, tr.dropped, lat, tr.offset, tr.missing, tr.samples
+            )
         return out
 
 

@@ -190,13 +190,14 @@ def synthetic_foot(
 
 def synthetic_walk_events(
     duration_s: float,
-    sampling_rate_hz: float = 100.0,
+    sampling_rate_hz: float,
     stride_time_s: float = 1.1,
     stance_fraction: float = 0.6,
     standing_s: float = 2.0,
     phase: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Time, heel strikes and toe offs of a regular walk after ``standing_s`` of standing.
+    """Time (s, at ``sampling_rate_hz`` samples per second), heel strikes and toe offs (s)
+    of a regular walk after ``standing_s`` of standing.
 
     ``phase`` (fraction of a stride) delays this foot (0.5 for the other foot). The walk
     ends with a heel strike followed by standing.

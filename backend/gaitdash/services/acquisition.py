@@ -138,11 +138,6 @@ def _cat_raw(values: list, batches: list) -> np.ndarray | None:
 MAX_MISSING_FRACTION = 0.05
 
 
-def nominal_rate_hz(device) -> float:
-    """The rate (Hz) the device states (its option, or a replayed file's own rate)."""
-    return float(device.sampling_rate_hz)
-
-
 #: the live message rate never exceeds this (messages per second per viewer)
 MAX_LIVE_RATE_HZ = 100.0
 
@@ -201,10 +196,12 @@ class SessionEngine:
         self.on_event = on_event or (lambda e: None)
         self.sensors: list[str] = list(device.sensors)
         self.sides = analysable_sides(self.sensors)
-        self.rate_hz = nominal_rate_hz(device)
-        self.live_rate_hz = live_message_rate_hz(live_rate_hz, self.rate_hz)
-        self.aligner = Aligner(self.sensors, self.rate_hz)  # live display
-        self.recorder = Aligner(self.sensors, self.rate_hz, delay_s=RECORD_WAIT_S)
+        #: samples per second per sensor, as the device states it (its option, or a
+        #: replayed file's own rate): the grid the session aligns and stores on
+        self.sampling_rate_hz = float(device.sampling_rate_hz)
+        self.live_rate_hz = live_message_rate_hz(live_rate_hz, self.sampling_rate_hz)
+        self.aligner = Aligner(self.sensors, self.sampling_rate_hz)  # live display
+        self.recorder = Aligner(self.sensors, self.sampling_rate_hz, delay_s=RECORD_WAIT_S)
         self._record_from_s = np.inf  # host-clock start of the calibration or trial
         self._record_until_s = np.inf  # host-clock end of the trial being stopped
         self.state = "connected"
@@ -467,7 +464,7 @@ class SessionEngine:
                 self.session_id,
                 self.calibration_id,
                 self.sensors,
-                self.rate_hz,
+                self.sampling_rate_hz,
             )
         except Exception as exc:
             raise StorageUnavailable(

@@ -198,12 +198,16 @@ class SessionStore:
             }
 
     @retry_when_busy
-    def create_trial(self, session_id: int, calibration_id: int | None, sensors, rate_hz) -> int:
+    def create_trial(
+        self, session_id: int, calibration_id: int | None, sensors, sampling_rate_hz: float
+    ) -> int:
+        """A new trial (state 'recording') at the device's ``sampling_rate_hz`` (samples per
+        second, > 0: there is no assumed rate), audited ``trial.start``; returns its id."""
         with unit_of_work(self.factory) as s:
             row = TrialRepo(s).create(
                 session_id,
                 sensors=sensors,
-                sampling_rate_hz=rate_hz or 100.0,
+                sampling_rate_hz=sampling_rate_hz,
                 calibration_id=calibration_id,
             )
             record(s, "trial.start", self.by, None, "trial", row.id)
@@ -253,7 +257,7 @@ class SessionStore:
             if not repo.interrupt(trial_id):
                 return None
             s.expire(trial)
-            kept_s = trial.n_samples / float(trial.sampling_rate_hz or 100.0)
+            kept_s = trial.n_samples / float(trial.sampling_rate_hz)  # > 0: a column check
             out = {
                 "reason": reason,
                 "n_samples": int(trial.n_samples),

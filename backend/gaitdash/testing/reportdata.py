@@ -127,7 +127,10 @@ def add_session(
         a, b = 5.0 + k * trial_s, 5.0 + (k + 1) * trial_s
         with unit_of_work(factory) as s:
             tr = TrialRepo(s).create(
-                session_id, sensors=sensors, sampling_rate_hz=100.0, calibration_id=cal_id
+                session_id,
+                sensors=sensors,
+                sampling_rate_hz=walk.settings.sampling_rate_hz,
+                calibration_id=cal_id,
             )
             for seq, c in enumerate(np.arange(a, b, 1.0)):
                 m = (t > c) & (t <= min(c + 1.0, b))
@@ -225,7 +228,10 @@ def add_walk(
     with unit_of_work(factory) as s:
         cal_id = store_calibration(s, session_id, rec)
         tr = TrialRepo(s).create(
-            session_id, sensors=sensors, sampling_rate_hz=100.0, calibration_id=cal_id
+            session_id,
+            sensors=sensors,
+            sampling_rate_hz=walk.settings.sampling_rate_hz,
+            calibration_id=cal_id,
         )
         for seq, c in enumerate(np.arange(5.0, 5.0 + seconds, 1.0)):
             m = (t > c) & (t <= c + 1.0)

@@ -89,17 +89,18 @@ class ImuChunk:
 class GaitStream:
     """The simulator in real time: standing or walking, produced chunk by chunk.
 
-    The engine of the live ``simulator`` device. Set :attr:`walking` to start or stop
-    walking (the amplitude ramps over ``ramp_s``); :meth:`next_imu` returns the following
-    ``n`` samples with gyroscope and accelerometer, :meth:`next` without. Times in seconds
-    from the stream's start; angles in degrees. The same forward kinematics as
+    The engine of the live ``simulator`` device, at ``sampling_rate_hz`` samples per second
+    (10 to 2000; the caller states it, e.g. the device's option). Set :attr:`walking` to
+    start or stop walking (the amplitude ramps over ``ramp_s``); :meth:`next_imu` returns
+    the following ``n`` samples with gyroscope and accelerometer, :meth:`next` without.
+    Times in seconds from the stream's start; angles in degrees. The same forward kinematics as
     :func:`simulate_walk`; its state (stride timing, where the feet are planted) carries
     over from chunk to chunk, so the output does not depend on how it is cut into chunks.
     """
 
     def __init__(
         self,
-        sampling_rate_hz: float = 100.0,
+        sampling_rate_hz: float,
         preset: str = "normal",
         stride_time_s: float | None = None,
         stride_time_cv: float = 0.02,
@@ -117,7 +118,7 @@ class GaitStream:
         acc_bias_m_s2: float = 0.0,
     ):
         if not 10 <= sampling_rate_hz <= 2000:
-            raise AnalysisError("sample rate must be between 10 and 2000 Hz")
+            raise AnalysisError("sampling rate must be between 10 and 2000 Hz")
         self.sampling_rate_hz = float(sampling_rate_hz)
         self.pattern = gait_pattern(preset)
         self._coef = self.pattern.coefficients()

@@ -29,7 +29,7 @@ class SimulationSettings:
     """What to simulate. Times in seconds, rates in Hz, angles in degrees."""
 
     duration_s: float = 60.0
-    sampling_rate_hz: float = 100.0
+    sampling_rate_hz: float = 100.0  #: samples per second per sensor (an option's default)
     standing_s: float = 5.0  #: still calibration posture at the start
     preset: str = "normal"
     stride_time_s: float | None = None  #: None: the preset's (or from walking_speed_m_s)
@@ -113,7 +113,7 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
     if overrides:
         cfg = SimulationSettings(**{**cfg.__dict__, **overrides})
     if not 10 <= cfg.sampling_rate_hz <= 2000:
-        raise AnalysisError("sample rate must be between 10 and 2000 Hz")
+        raise AnalysisError("sampling rate must be between 10 and 2000 Hz")
     if cfg.duration_s <= 0:
         raise AnalysisError("duration must be positive")
     if not 0 <= cfg.stride_time_cv < 0.25:
