@@ -169,7 +169,7 @@ def run_case(rate: float, n_viewers: int, seconds: float) -> dict:
     rows = [r[1] for r in results]
     expected = rate * seconds
     return {
-        "rate_hz": rate,
+        "sampling_rate_hz": rate,
         "viewers": n_viewers,
         "p50_ms": float(np.percentile(lat, 50)),
         "p99_ms": float(np.percentile(lat, 99)),
@@ -196,7 +196,8 @@ def main() -> int:
         for n in (int(x) for x in args.viewers.split(",")):
             r = run_case(rate, n, args.seconds)
             print(
-                f"{r['rate_hz']:4.0f}  {r['viewers']:7d}  {r['p50_ms']:7.1f}  {r['p99_ms']:7.1f}"
+                f"{r['sampling_rate_hz']:4.0f}  {r['viewers']:7d}"
+                f"  {r['p50_ms']:7.1f}  {r['p99_ms']:7.1f}"
                 f"  {r['cpu_percent']:13.1f}"
                 f"  {r['rows_per_viewer_min']:10d} ({r['rows_expected']:.0f})"
                 f"  {r['device_dropped']:12d}  {r['bad_frames']:10d}  {r['stored_samples']:14d}",

@@ -380,11 +380,11 @@ def kalman_comparison(data: Path) -> None:
         )
 
 
-def speed(duration_s: float = 1800.0, rate_hz: float = 100.0) -> tuple[float, float]:
+def speed(duration_s: float = 1800.0, sampling_rate_hz: float = 100.0) -> tuple[float, float]:
     """Wall-clock and CPU seconds (best of three) for trajectory + stride parameters of two feet."""
     feet = []
     for phase in (0.0, 0.5):
-        t, hs, to = synthetic_walk_events(duration_s, rate_hz, phase=phase)
+        t, hs, to = synthetic_walk_events(duration_s, sampling_rate_hz, phase=phase)
         feet.append(synthetic_foot(t, hs, to, gyro_noise_rad_s=0.01, acc_noise_m_s2=0.02))
     wall = cpu = np.inf
     for _ in range(3):  # best of three: the machine is shared

@@ -54,7 +54,7 @@ each_file = pytest.mark.parametrize("name", FILES)
 @each_file
 def test_files_load_as_two_imus_at_50_hz(results, name):
     rec, _ = results(name)
-    assert rec.rate_hz == 50.0
+    assert rec.sampling_rate_hz == 50.0
     assert rec.acc.shape == rec.gyr.shape == (2, rec.n_samples, 3)
     assert 50 * 55 < rec.n_samples < 50 * 70  # ~60 s
     # still at the start: gravity only, the reference and the accelerometer agree on "up"
@@ -149,7 +149,7 @@ def _save(path, data):
 def test_synthetic_recording_round_trip_and_exact_pipeline(tmp_path):
     pytest.importorskip("ahrs")
     rec = load_dfjimu_mat(_save(tmp_path / "s.mat", _synthetic()))
-    assert rec.n_samples == 1500 and rec.rate_hz == 50.0
+    assert rec.n_samples == 1500 and rec.sampling_rate_hz == 50.0
     # exact sensors and a filter that (almost) only integrates the gyroscope: exact angles,
     # which checks every convention (quaternion order, frames, gyro timing, bias removal)
     v = dfjimu_validation(rec, gain=1e-4)

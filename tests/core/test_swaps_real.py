@@ -14,19 +14,19 @@ import pytest
 from gaitdash.core.swaps import SwapSettings, _lowpass_cols
 
 
-def _sagittal_range(x: np.ndarray, fs: float) -> float:
+def _sagittal_range(x: np.ndarray, sampling_rate_hz: float) -> float:
     w = np.degrees(x[:, 4:7])
-    w = _lowpass_cols(w - w.mean(axis=0), fs, SwapSettings().lowpass_hz)
+    w = _lowpass_cols(w - w.mean(axis=0), sampling_rate_hz, SwapSettings().lowpass_hz)
     axis = np.linalg.svd(w, full_matrices=False)[2][0]  # the principal (sagittal) axis
     sag = w @ axis  # the whole file: ~20 strides after a short stand
     return float(np.percentile(sag, 98) - np.percentile(sag, 2))
 
 
-def _still_ratio(gyro_dps: np.ndarray, fs: float) -> float:
+def _still_ratio(gyro_dps: np.ndarray, sampling_rate_hz: float) -> float:
     """10th/95th percentile of the angular speed while the segment moves (as the detector)."""
-    w = _lowpass_cols(gyro_dps, fs, SwapSettings().lowpass_hz)
+    w = _lowpass_cols(gyro_dps, sampling_rate_hz, SwapSettings().lowpass_hz)
     speed = np.linalg.norm(w, axis=1)
-    level = _lowpass_cols(speed[:, None], fs, 0.5)[:, 0]
+    level = _lowpass_cols(speed[:, None], sampling_rate_hz, 0.5)[:, 0]
     walking = speed[level > SwapSettings().walking_dps]
     return float(np.percentile(walking, 10) / np.percentile(walking, 95))
 

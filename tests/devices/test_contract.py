@@ -33,7 +33,7 @@ class StreamingContract:
     open twice, reopen. Run for every configuration worth streaming (e.g. each rate)."""
 
     driver: str
-    rate_hz = 100.0
+    sampling_rate_hz = 100.0
     sensors: ClassVar[list[str]] = list(SENSORS)
     has_latency = True
 
@@ -79,16 +79,16 @@ class StreamingContract:
             for b in bs:
                 assert b.gyro_rad_s is None or b.gyro_rad_s.shape == (len(b), 3)
             # about the configured rate, by count and by device time
-            assert t.size / elapsed == pytest.approx(self.rate_hz, rel=0.2), s
-            assert 1.0 / np.median(np.diff(t)) == pytest.approx(self.rate_hz, rel=0.1), s
+            assert t.size / elapsed == pytest.approx(self.sampling_rate_hz, rel=0.2), s
+            assert 1.0 / np.median(np.diff(t)) == pytest.approx(self.sampling_rate_hz, rel=0.1), s
 
         # status: connected, rates measured, numbers that make sense
         assert [st.sensor for st in statuses] == self.sensors
         for st in statuses:
             assert isinstance(st, SensorStatus)
             assert st.connected, st
-            assert st.rate_hz == pytest.approx(self.rate_hz, rel=0.2), st
-            assert st.samples > 0.7 * self.rate_hz * STREAM_S
+            assert st.measured_rate_hz == pytest.approx(self.sampling_rate_hz, rel=0.2), st
+            assert st.samples > 0.7 * self.sampling_rate_hz * STREAM_S
             assert st.bad_frames == 0, st
             assert st.last_sample_age_s is not None and st.last_sample_age_s < 0.2
             assert "receiving" in st.message
@@ -102,7 +102,9 @@ class StreamingContract:
 
     def test_states_the_rate_it_streams_at(self, options):
         """The session aligns and stores on the device's own rate: it must state it."""
-        assert create_device(self.driver, **options).sampling_rate_hz == pytest.approx(self.rate_hz)
+        assert create_device(self.driver, **options).sampling_rate_hz == pytest.approx(
+            self.sampling_rate_hz
+        )
 
     def test_describe_open_twice_and_close_unopened(self, options, sink):
         dev = create_device(self.driver, **options)
@@ -169,7 +171,7 @@ class TestSimulator250Hz(StreamingContract):
     """The simulator streamed at 250 Hz; its options are checked once, by TestSimulator."""
 
     driver = "simulator"
-    rate_hz = 250.0
+    sampling_rate_hz = 250.0
 
     @pytest.fixture
     def options(self):
@@ -201,7 +203,11 @@ class _SerialContract(DeviceContract):
     def options(self, tmp_path):
         ports = make_ports(self.protocol, self.sensors, link_dir=tmp_path)
         emu = DeviceEmulator(
-            self.protocol, ports, sensors=self.sensors, seed=2, sampling_rate_hz=self.rate_hz
+            self.protocol,
+            ports,
+            sensors=self.sensors,
+            seed=2,
+            sampling_rate_hz=self.sampling_rate_hz,
         )
         emu.start()
         yield driver_options(self.protocol, ports)

@@ -15,11 +15,11 @@ SENSORS = [
 ]
 
 
-def make_chunk(seq: int, sensors=SENSORS, n: int = 100, rate_hz: float = 100.0):
-    """Chunk ``seq`` of a recording: one second of samples at ``rate_hz``, random unit
+def make_chunk(seq: int, sensors=SENSORS, n: int = 100, sampling_rate_hz: float = 100.0):
+    """Chunk ``seq`` of a recording: one second of samples at ``sampling_rate_hz``, random unit
     quaternions (full float64 mantissas, so an exact round trip means exact storage)."""
     rng = np.random.default_rng(seq)
-    t = (seq * n + np.arange(n)) / rate_hz
+    t = (seq * n + np.arange(n)) / sampling_rate_hz
     quats = {}
     for s in sensors:
         q = rng.standard_normal((n, 4))

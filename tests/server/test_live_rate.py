@@ -25,23 +25,27 @@ def test_message_rate(configured, rate, expected):
     assert live_message_rate_hz(configured, rate) == pytest.approx(expected)
 
 
-def _rows_per_message(tmp_path, rate_hz: float, seconds: float) -> tuple[float, float]:
+def _rows_per_message(tmp_path, sampling_rate_hz: float, seconds: float) -> tuple[float, float]:
     """Median rows per live angles message and messages per second: serial-text sensors on
     ptys (one line per sample, as the bench and a clinic's sensors), after a calibration
     (angles are shown only then). The simulator device is not used: it delivers 10 ms
     batches, which would set the pace."""
-    factory, uid, sid = engine_db(tmp_path / f"db{rate_hz:g}.sqlite", "Rate")
+    factory, uid, sid = engine_db(tmp_path / f"db{sampling_rate_hz:g}.sqlite", "Rate")
 
-    links = tmp_path / f"links{rate_hz:g}"
+    links = tmp_path / f"links{sampling_rate_hz:g}"
     links.mkdir()
     ports = make_ports("serial-text", link_dir=links)
     emu = DeviceEmulator(
-        "serial-text", ports, sampling_rate_hz=rate_hz, walking=False, tick_s=1.0 / rate_hz
+        "serial-text",
+        ports,
+        sampling_rate_hz=sampling_rate_hz,
+        walking=False,
+        tick_s=1.0 / sampling_rate_hz,
     ).start()
 
     async def scenario():
         device = create_device(
-            "serial-text", sampling_rate_hz=rate_hz, **driver_options("serial-text", ports)
+            "serial-text", sampling_rate_hz=sampling_rate_hz, **driver_options("serial-text", ports)
         )
         store = SessionStore(factory, uid, "physio")
         eng = SessionEngine(sid, device, store, asyncio.get_running_loop())

@@ -23,13 +23,13 @@ from tests.helpers.engine import calibrate, engine_db
 pytestmark = pytest.mark.usefixtures("steady_heap")
 
 
-@pytest.mark.parametrize("rate_hz", [200.0, 50.0])
-def test_a_replayed_recording_keeps_its_own_rate(tmp_path, rate_hz):
+@pytest.mark.parametrize("sampling_rate_hz", [200.0, 50.0])
+def test_a_replayed_recording_keeps_its_own_rate(tmp_path, sampling_rate_hz):
     path = tmp_path / "walk.csv"
-    walk = simulate_walk(duration_s=14.0, seed=3, sampling_rate_hz=rate_hz, noise_deg=0.1)
+    walk = simulate_walk(duration_s=14.0, seed=3, sampling_rate_hz=sampling_rate_hz, noise_deg=0.1)
     write_recording(path, walk.recording())
     device = create_device("replay", path=str(path), speed=1.0)
-    assert device.sampling_rate_hz == rate_hz
+    assert device.sampling_rate_hz == sampling_rate_hz
     factory, uid, sid = engine_db(tmp_path / "db.sqlite", device="replay")
 
     async def scenario() -> int:
@@ -38,10 +38,14 @@ def test_a_replayed_recording_keeps_its_own_rate(tmp_path, rate_hz):
         )
         await eng.start()
         try:
-            assert eng.sampling_rate_hz == rate_hz
+            assert eng.sampling_rate_hz == sampling_rate_hz
             await calibrate(eng)
             await eng.start_trial()
             await asyncio.sleep(3.0)
+            # the browser's status message keeps its key for the measured rate: rate_hz
+            status = eng.sensor_status()
+            assert all("measured_rate_hz" not in st for st in status)
+            assert status[0]["rate_hz"] == pytest.approx(sampling_rate_hz, rel=0.3)
             return await eng.stop_trial()
         finally:
             await eng.close()
@@ -50,10 +54,10 @@ def test_a_replayed_recording_keeps_its_own_rate(tmp_path, rate_hz):
     with unit_of_work(factory) as s:
         repo = TrialRepo(s)
         trial = repo.require(trial_id)
-        assert trial.sampling_rate_hz == rate_hz
+        assert trial.sampling_rate_hz == sampling_rate_hz
         samples = repo.load_samples(trial_id)
     t = np.asarray(samples[0])
     steps = np.diff(t)
     # the stored grid is the file's: its median step is one sample of the recording
-    assert np.median(steps) == pytest.approx(1.0 / rate_hz, rel=1e-6)
-    assert trial.n_samples == t.size >= 0.8 * 3.0 * rate_hz
+    assert np.median(steps) == pytest.approx(1.0 / sampling_rate_hz, rel=1e-6)
+    assert trial.n_samples == t.size >= 0.8 * 3.0 * sampling_rate_hz

@@ -151,18 +151,18 @@ class GaitEventDetector:
             ts = t[seg]
             if ts.size < 10:
                 continue
-            rate = 1.0 / np.median(np.diff(ts))
+            sampling_rate_hz = 1.0 / np.median(np.diff(ts))
             # 2. low-pass
-            w = self.filtered(w_all[seg], rate)
+            w = self.filtered(w_all[seg], sampling_rate_hz)
             # 3. mid-swing peaks
-            min_dist = max(1, int(self.min_stride_s * rate))
+            min_dist = max(1, int(self.min_stride_s * sampling_rate_hz))
             peaks = _lobe_peaks(w, self.min_peak_dps, min_dist)
             if peaks.size == 0:
                 continue
             peaks = self._edge_peaks(w, peaks, min_dist)
             # local stride time: spacing of neighbouring peaks (median where unknown)
             spacing = np.diff(peaks)
-            typical = np.median(spacing) if spacing.size else rate * 1.1
+            typical = np.median(spacing) if spacing.size else sampling_rate_hz * 1.1
             stride = np.minimum(np.concatenate([spacing, [typical]]), 1.5 * typical)
             stride_before = np.minimum(np.concatenate([[typical], spacing]), 1.5 * typical)
             n = ts.size

@@ -257,7 +257,7 @@ _YAW_PHASE_DEG = 0.0  #: pelvis yaw rate relative to the right shank's sagittal 
 @dataclass
 class _Signals:
     streams: list[str]  # leg sensor streams (data columns), index into the arrays
-    fs: float
+    sampling_rate_hz: float  #: of the decimated signals (Hz)
     period_s: float
     walk_s: float
     amp: np.ndarray  # (k,) sagittal range
@@ -276,29 +276,31 @@ def _anatomical(omega: np.ndarray, label: str) -> np.ndarray:
     return np.column_stack([omega[:, 2], -omega[:, 1], omega[:, 0]])  # x up, y post., z right
 
 
-def _lowpass_cols(x: np.ndarray, fs: float, fc: float) -> np.ndarray:
-    f = np.fft.rfftfreq(x.shape[0], 1.0 / fs)
+def _lowpass_cols(x: np.ndarray, sampling_rate_hz: float, fc: float) -> np.ndarray:
+    f = np.fft.rfftfreq(x.shape[0], 1.0 / sampling_rate_hz)
     gain = 1.0 / np.sqrt(1.0 + (f / fc) ** 4)
     return np.fft.irfft(np.fft.rfft(x, axis=0) * gain[:, None], x.shape[0], axis=0)
 
 
-def _stride_period(sag: np.ndarray, fs: float, walk: np.ndarray) -> float:
+def _stride_period(sag: np.ndarray, sampling_rate_hz: float, walk: np.ndarray) -> float:
     """Stride period (s): the highest peak of the summed autocorrelations in 0.6-2.5 s."""
     n = sag.shape[0]
     x = (sag - sag[walk].mean(axis=0)) * walk[:, None]
     spec = np.fft.rfft(x, 2 * n, axis=0)
     ac = np.fft.irfft(np.abs(spec) ** 2, axis=0)[:n]
     ac = (ac / np.maximum(ac[:1], 1e-12)).sum(axis=1)
-    lo, hi = int(0.6 * fs), min(int(2.5 * fs), n - 1)
+    lo, hi = int(0.6 * sampling_rate_hz), min(int(2.5 * sampling_rate_hz), n - 1)
     if hi <= lo:
         return float("nan")
-    return float((lo + int(np.argmax(ac[lo:hi]))) / fs)
+    return float((lo + int(np.argmax(ac[lo:hi]))) / sampling_rate_hz)
 
 
-def _band(x: np.ndarray, fs: float, f0: float, band: tuple[float, float]) -> np.ndarray:
+def _band(
+    x: np.ndarray, sampling_rate_hz: float, f0: float, band: tuple[float, float]
+) -> np.ndarray:
     """Analytic signal of the columns of ``x`` keeping only ``band`` x ``f0`` (positive)."""
     n = x.shape[0]
-    f = np.fft.fftfreq(n, 1.0 / fs)
+    f = np.fft.fftfreq(n, 1.0 / sampling_rate_hz)
     keep = ((f > band[0] * f0) & (f < band[1] * f0)) * 2.0
     return np.fft.ifft(np.fft.fft(x, axis=0) * keep[:, None], axis=0)
 
@@ -307,12 +309,12 @@ def _signals(
     t: np.ndarray, quats: Mapping[str, np.ndarray], cal: Calibration, cfg: SwapSettings
 ) -> _Signals | str:
     legs = [s for side in SIDES for s in leg_sensors(side) if s in quats and s in cal.offsets]
-    rate = 1.0 / float(np.median(np.diff(t)))
-    if not np.isfinite(rate) or rate <= 0:
+    sampling_rate_hz = 1.0 / float(np.median(np.diff(t)))
+    if not np.isfinite(sampling_rate_hz) or sampling_rate_hz <= 0:
         return "no regular samples to check"
-    step = max(1, round(rate / cfg.max_rate_hz))
+    step = max(1, round(sampling_rate_hz / cfg.max_rate_hz))
     t = t[::step]
-    fs = rate / step
+    sampling_rate_hz /= step  # of the decimated signals from here on
     names = [PELVIS, *legs]
     omega = {}
     for s in names:
@@ -327,17 +329,17 @@ def _signals(
         + [omega[PELVIS][:, 2]]
     )
     raw = np.where(np.isfinite(raw), raw, 0.0)
-    lp = _lowpass_cols(raw, fs, cfg.lowpass_hz)
+    lp = _lowpass_cols(raw, sampling_rate_hz, cfg.lowpass_hz)
     sag = lp[:, :k]
-    level = _lowpass_cols(np.abs(sag).mean(axis=1, keepdims=True), fs, 0.5)[:, 0]
+    level = _lowpass_cols(np.abs(sag).mean(axis=1, keepdims=True), sampling_rate_hz, 0.5)[:, 0]
     walk = level > cfg.walking_dps
-    walk_s = float(walk.sum() / fs)
+    walk_s = float(walk.sum() / sampling_rate_hz)
     if walk.sum() < 10:
         return "no walking found"
-    period = _stride_period(sag, fs, walk)
+    period = _stride_period(sag, sampling_rate_hz, walk)
     if not np.isfinite(period) or walk_s < cfg.min_strides * period:
         return f"only {walk_s:.0f} s of walking; the check needs {cfg.min_strides:g} strides"
-    z = _band(raw, fs, 1.0 / period, cfg.band) * walk[:, None]
+    z = _band(raw, sampling_rate_hz, 1.0 / period, cfg.band) * walk[:, None]
     cross = z.T @ z.conj()
     d = np.sqrt(np.maximum(np.real(np.diag(cross)), 1e-12))
     coh = cross / np.outer(d, d)
@@ -359,7 +361,7 @@ def _signals(
             c: quat_multiply(q, (mean.inv() * f).as_quat(scalar_first=True)) for c, f in cls.items()
         }
     pelvis_body = cal.body_orientation(PELVIS, np.asarray(quats[PELVIS])[::step][sel])
-    return _Signals(legs, fs, period, walk_s, amp, still, coh, body, pelvis_body)
+    return _Signals(legs, sampling_rate_hz, period, walk_s, amp, still, coh, body, pelvis_body)
 
 
 # --- hypotheses ---------------------------------------------------------------------------

@@ -369,11 +369,11 @@ def foot_trajectory(
     valid = np.zeros(n, bool)
     g_all = []
     for seg in continuous_runs(t, cfg.max_gap_s):
-        ts, ws, fs = t[seg], gyr[seg], acc[seg]
+        ts, ws, acc_seg = t[seg], gyr[seg], acc[seg]
         if ts.size < 10:
             continue
-        rate = 1.0 / float(np.median(np.diff(ts)))
-        st = detect_stance(ws, fs, rate, cfg)
+        sampling_rate_hz = 1.0 / float(np.median(np.diff(ts)))
+        st = detect_stance(ws, acc_seg, sampling_rate_hz, cfg)
         runs = true_runs(st)
         if runs.shape[0] == 0:
             continue
@@ -383,13 +383,13 @@ def foot_trajectory(
             q_rel = np.asarray(orientation, float)[seg]
         else:
             q_rel = integrate_gyro(ws, ts)
-        q_seg = _tilt_reset(q_rel, fs, ts, runs)
+        q_seg = _tilt_reset(q_rel, acc_seg, ts, runs)
         quat[seg] = q_seg
         rot = from_wxyz(q_seg)
         # 3. acceleration in the global frame, gravity removed
-        g = float(np.median(np.linalg.norm(fs[st], axis=1)))
+        g = float(np.median(np.linalg.norm(acc_seg[st], axis=1)))
         g_all.append(g)
-        a_g = rot.apply(fs)
+        a_g = rot.apply(acc_seg)
         a_g[:, 2] -= g
         v_raw = _cumtrapz(a_g, ts)
         # 4. velocity de-drifting between stances, linear in the drift clock
@@ -427,8 +427,8 @@ def _drift_clock(a_g: np.ndarray, t: np.ndarray, acc_ref_m_s2: float | None) -> 
     if acc_ref_m_s2 is None:
         return t.copy()
     a2 = np.einsum("ij,ij->i", a_g, a_g) / acc_ref_m_s2**2
-    rate = 1.0 + a2 * a2
-    return t[0] + _cumtrapz(rate[:, None], t)[:, 0]
+    variance_rate = 1.0 + a2 * a2
+    return t[0] + _cumtrapz(variance_rate[:, None], t)[:, 0]
 
 
 def _cumtrapz(x: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -489,8 +489,8 @@ def stride_parameters(
     if a.shape != b.shape:
         raise AnalysisError("stride starts and ends must have the same length")
     to = np.sort(np.asarray(toe_off_idx, int))
-    rate = 1.0 / float(np.median(np.diff(t)))
-    max_stance = round(max_stance_s * rate)
+    sampling_rate_hz = 1.0 / float(np.median(np.diff(t)))
+    max_stance = round(max_stance_s * sampling_rate_hz)
     sa = _stance_after(tr, a, to, max_stance)
     sb = _stance_after(tr, b, to, max_stance)
     ok = (sa >= 0) & (sb > sa)

@@ -99,9 +99,9 @@ def vertical_rate_dps(
             raise AnalysisError(f"expected {t.size} x 3 accelerations, got {a.shape}")
         up = np.empty_like(a)
         for seg in continuous_runs(t):
-            rate = 1.0 / np.median(np.diff(t[seg])) if t[seg].size > 1 else 1.0
+            sampling_rate_hz = 1.0 / np.median(np.diff(t[seg])) if t[seg].size > 1 else 1.0
             up[seg] = np.column_stack(
-                [lowpass(a[seg, k], rate, GRAVITY_LOWPASS_HZ) for k in range(3)]
+                [lowpass(a[seg, k], sampling_rate_hz, GRAVITY_LOWPASS_HZ) for k in range(3)]
             )
         up /= np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-12)
         return np.degrees(np.einsum("ij,ij->i", g, up))
@@ -124,8 +124,8 @@ def detect_turns(
         ts = t[seg]
         if ts.size < 10:
             continue
-        rate = 1.0 / np.median(np.diff(ts))
-        w = lowpass(w_all[seg], rate, cfg.lowpass_hz)
+        sampling_rate_hz = 1.0 / np.median(np.diff(ts))
+        w = lowpass(w_all[seg], sampling_rate_hz, cfg.lowpass_hz)
         turns.extend(_turns_in(w, ts, cfg))
     return turns
 
@@ -193,10 +193,10 @@ def recording_turns(recording: Recording, settings: TurnSettings | None = None) 
     """
     t = np.asarray(recording.time_s, dtype=float)
     if PELVIS in recording.quaternions:
-        rate = vertical_rate_dps(
+        heading_rate = vertical_rate_dps(
             t, recording.gyro.get(PELVIS), orientation=recording.quaternions[PELVIS]
         )
-        return detect_turns(rate, t, settings)
+        return detect_turns(heading_rate, t, settings)
     feet = [
         vertical_rate_dps(t, recording.gyro.get(f"{s}_foot"), recording.quaternions[f"{s}_foot"])
         for s in SIDES

@@ -102,7 +102,9 @@ class SensorStatus:
 
     sensor: str
     connected: bool
-    rate_hz: float  #: measured from host receipt times over the last ~2 s (0 when silent)
+    #: samples received per second, from host receipt times over the last ~2 s (0 when
+    #: silent); not the sampling rate the device states. Sent to the browser as ``rate_hz``
+    measured_rate_hz: float
     samples: int  #: delivered since open
     dropped: int  #: lost samples, from packet counters or timestamp gaps (0 when unknowable)
     bad_frames: int  #: frames that failed their checksum or could not be parsed

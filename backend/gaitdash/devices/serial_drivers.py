@@ -178,7 +178,7 @@ class _SerialDevice(Device):
             s: SensorTracker(
                 s,
                 port=self._port_of[s],
-                nominal_rate_hz=sampling_rate_hz,
+                sampling_rate_hz=sampling_rate_hz,
                 device_clock=self.DEVICE_CLOCK,
             )
             for s in self.sensors

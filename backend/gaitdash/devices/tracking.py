@@ -46,12 +46,13 @@ class SensorTracker:
         sensor: str,
         *,
         port: str | None = None,
-        nominal_rate_hz: float | None = None,
+        sampling_rate_hz: float | None = None,
         device_clock: bool = True,
     ):
         self.sensor = sensor
         self.port = port
-        self.nominal_rate_hz = nominal_rate_hz
+        #: the configured samples per second (the nominal interval until 16 are known)
+        self.sampling_rate_hz = sampling_rate_hz
         self.device_clock = device_clock
         self._lock = threading.Lock()
         self.samples = 0
@@ -60,7 +61,7 @@ class SensorTracker:
         self._rate: deque[tuple[float, int]] = deque()
         self._window_start: float | None = None  # first receipt since the port (re)opened
         self._last_receipt: float | None = None
-        self._gaps = GapCounter(1.0 / nominal_rate_hz if nominal_rate_hz else None)
+        self._gaps = GapCounter(1.0 / sampling_rate_hz if sampling_rate_hz else None)
         self._floor: deque[tuple[float, float]] = deque()
         self._latency: deque[tuple[float, float]] = deque()
         self._bad: deque[float] = deque()
@@ -169,24 +170,24 @@ class SensorTracker:
                 self._latency.popleft()
             while self._bad and self._bad[0] <= now - w:
                 self._bad.popleft()
-            rate = 0.0
+            measured_hz = 0.0  # samples received per second
             if connected and self._rate:
                 if self._window_start is not None and now - self._window_start < w:
                     span = now - self._window_start
                     first_n = self._rate[0][1] if self._rate[0][0] <= self._window_start else 0
                     count = sum(n for _, n in self._rate) - first_n
-                    rate = count / span if span > 0.2 else 0.0
+                    measured_hz = count / span if span > 0.2 else 0.0
                 else:
-                    rate = sum(n for _, n in self._rate) / w
+                    measured_hz = sum(n for _, n in self._rate) / w
             latency = None
             if self._latency:
                 latency = 1000.0 * float(np.mean([v for _, v in self._latency]))
             age = None if self._last_receipt is None else max(0.0, now - self._last_receipt)
-            message = self._message(connected, rate, age, len(self._bad))
+            message = self._message(connected, measured_hz, age, len(self._bad))
             return SensorStatus(
                 self.sensor,
                 connected,
-                rate,
+                measured_hz,
                 self.samples,
                 self.dropped,
                 self.bad_frames,
@@ -195,14 +196,16 @@ class SensorTracker:
                 message,
             )
 
-    def _message(self, connected: bool, rate: float, age: float | None, recent_bad: int) -> str:
+    def _message(
+        self, connected: bool, measured_hz: float, age: float | None, recent_bad: int
+    ) -> str:
         where = f" on {self.port}" if self.port else ""
         if self._finished is not None:
             return self._finished
         if not self._port_ok:
             return self._problem or "not connected"
         if connected:
-            text = f"receiving {rate:.0f} Hz" if rate else "receiving"
+            text = f"receiving {measured_hz:.0f} Hz" if measured_hz else "receiving"
             if self.dropped:
                 text += f"; {self.dropped} samples lost so far"
         elif self._last_receipt is None or self._last_receipt < self._opened_at:

@@ -97,12 +97,13 @@ def _sign_sentence(label: str, a: Angle) -> str:
 
 def write_c3d_angles(
     angles: Mapping[str, np.ndarray],
-    rate_hz: float,
+    sampling_rate_hz: float,
     events: Sequence[C3DEvent] = (),
     description: str = "gaitdash joint angles",
 ) -> bytes:
     """A C3D file (bytes) of ``angles`` (gaitdash names, e.g. ``right_knee_flexion``, one
-    value per frame at ``rate_hz``, degrees) and ``events`` (times from the first frame)."""
+    value per frame at ``sampling_rate_hz`` frames per second, degrees) and ``events``
+    (times from the first frame)."""
     import c3d
 
     points: list[tuple[str, np.ndarray]] = []
@@ -125,7 +126,7 @@ def write_c3d_angles(
     n = points[0][1].shape[0]
     if n == 0 or any(p.shape[0] != n for _, p in points):
         raise ValueError("the angles must have one and the same number of frames")
-    w = c3d.Writer(point_rate=float(rate_hz), point_units="mm  ")
+    w = c3d.Writer(point_rate=float(sampling_rate_hz), point_units="mm  ")
     w.set_point_labels([label for label, _ in points])
     pg = w.point_group
     desc, dims = _strings(
@@ -240,9 +241,9 @@ def frame_grid(time_s: np.ndarray) -> tuple[float, np.ndarray, int]:
     dt = dt[dt > 0]
     if dt.size == 0:
         raise ValueError("the samples have no time between them")
-    rate = round(float(1.0 / np.median(dt)), 6)
-    idx = np.rint((t - t[0]) * rate).astype(np.int64)
-    return rate, idx, int(idx[-1]) + 1
+    sampling_rate_hz = round(float(1.0 / np.median(dt)), 6)
+    idx = np.rint((t - t[0]) * sampling_rate_hz).astype(np.int64)
+    return sampling_rate_hz, idx, int(idx[-1]) + 1
 
 
 def trial_c3d(
@@ -275,7 +276,7 @@ def trial_c3d(
         first = min([float(start_s), *(x for _, _, x in ev)])
         keep = t >= first - 1e-9
     t = t[keep]
-    rate, idx, n = frame_grid(t)
+    sampling_rate_hz, idx, n = frame_grid(t)
     # several samples on one frame (clock jitter): the first one is kept
     frames, first_sample = np.unique(idx, return_index=True)
     gridded: dict[str, np.ndarray] = {}
@@ -285,16 +286,16 @@ def trial_c3d(
         gridded[name] = col
     t_first = float(t[0])
     events = sorted((C3DEvent(c, label, x - t_first) for c, label, x in ev), key=lambda e: e.time_s)
-    last = (n - 1) / rate
+    last = (n - 1) / sampling_rate_hz
     for e in events:
-        if not -0.5 / rate <= e.time_s <= last + 0.5 / rate:
+        if not -0.5 / sampling_rate_hz <= e.time_s <= last + 0.5 / sampling_rate_hz:
             raise ValueError(f"a {e.context} {e.label} at {e.time_s:.3f} s lies outside the frames")
-    return write_c3d_angles(gridded, rate, events)
+    return write_c3d_angles(gridded, sampling_rate_hz, events)
 
 
 #: frames of a mean cycle (0..100 % of the gait cycle) and the rate that makes 1 frame 1 %
 CYCLE_FRAMES = 101
-CYCLE_RATE_HZ = 100.0
+CYCLE_SAMPLING_RATE_HZ = 100.0
 
 
 def mean_cycle_c3d(
@@ -322,4 +323,4 @@ def mean_cycle_c3d(
         if stance is not None and np.isfinite(stance):
             events.append(C3DEvent(ctx, "Foot Off", float(stance) / 100.0))
     events.sort(key=lambda e: (e.time_s, e.context))
-    return write_c3d_angles(angles, CYCLE_RATE_HZ, events, description)
+    return write_c3d_angles(angles, CYCLE_SAMPLING_RATE_HZ, events, description)

@@ -384,10 +384,10 @@ def write_opensim_sto(
             columns[key] = q[:, k]
             decimals[key] = QUATERNION_DECIMALS
             separators[key] = b"," if comp != "z" else b"\t"
-    rate = rec.sampling_rate_hz
+    sampling_rate_hz = rec.sampling_rate_hz
     preamble = "".join(
         [
-            f"DataRate={rate:.6f}\n" if np.isfinite(rate) else "",
+            f"DataRate={sampling_rate_hz:.6f}\n" if np.isfinite(sampling_rate_hz) else "",
             "DataType=Quaternion\n",
             "version=3\n",
             "OpenSimVersion=4.1\n",

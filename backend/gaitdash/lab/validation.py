@@ -601,7 +601,7 @@ class TwoImuRecording:
     two Rotations of n samples each (sensor -> optical global frame, z up).
     """
 
-    rate_hz: float
+    sampling_rate_hz: float
     acc: np.ndarray
     gyr: np.ndarray
     reference: tuple[Rotation, Rotation]
@@ -654,19 +654,21 @@ def two_imu_recording(mat: Mapping, source: str = "") -> TwoImuRecording:
             )
         return v
 
-    rate = _field_of(data, "rate", where)
+    sampling_rate_hz = _field_of(data, "rate", where)
     try:
-        rate = float(np.asarray(rate, dtype=float).reshape(-1)[0])
+        sampling_rate_hz = float(np.asarray(sampling_rate_hz, dtype=float).reshape(-1)[0])
     except (TypeError, ValueError, IndexError):
         raise DataFileError(f"{where}: 'rate' must be a number (Hz)") from None
-    if not (np.isfinite(rate) and rate > 0):
-        raise DataFileError(f"{where}: 'rate' must be a positive number of Hz, got {rate}")
+    if not (np.isfinite(sampling_rate_hz) and sampling_rate_hz > 0):
+        raise DataFileError(
+            f"{where}: 'rate' must be a positive number of Hz, got {sampling_rate_hz}"
+        )
     sensors = numeric("sensorData", 12, 12)
     ref = numeric("ref", 8)
     n = sensors.shape[0]
     if ref.shape[0] != n:
         raise DataFileError(f"{where}: 'sensorData' has {n} rows but 'ref' has {ref.shape[0]}")
-    if n < 2 * rate:
+    if n < 2 * sampling_rate_hz:
         raise DataFileError(f"{where}: only {n} samples; at least 2 s are needed")
     for name, v in (("sensorData", sensors), ("ref", ref[:, :8])):
         bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
@@ -687,7 +689,9 @@ def two_imu_recording(mat: Mapping, source: str = "") -> TwoImuRecording:
         quats.append(from_wxyz(q))
     acc = np.stack([sensors[:, 0:3], sensors[:, 6:9]])
     gyr = np.stack([sensors[:, 3:6], sensors[:, 9:12]])
-    return TwoImuRecording(rate, _frozen(acc), _frozen(gyr), (quats[0], quats[1]), source)
+    return TwoImuRecording(
+        sampling_rate_hz, _frozen(acc), _frozen(gyr), (quats[0], quats[1]), source
+    )
 
 
 def reference_glitches(rec: TwoImuRecording, threshold_deg: float = GLITCH_DEG) -> np.ndarray:
@@ -702,12 +706,12 @@ def reference_glitches(rec: TwoImuRecording, threshold_deg: float = GLITCH_DEG) 
     for i in range(2):
         r = rec.reference[i]
         step = r[:-1].inv() * r[1:]
-        gyro = Rotation.from_rotvec(rec.gyr[i, 1:] / rec.rate_hz)
+        gyro = Rotation.from_rotvec(rec.gyr[i, 1:] / rec.sampling_rate_hz)
         bad_step |= np.degrees((step.inv() * gyro).magnitude()) > threshold_deg
     mask = np.zeros(n, dtype=bool)
     idx = np.flatnonzero(bad_step)
     if idx.size:
-        gap = max(1, round(0.5 * rec.rate_hz))
+        gap = max(1, round(0.5 * rec.sampling_rate_hz))
         bursts = np.split(idx, np.flatnonzero(np.diff(idx) > gap) + 1)
         for b in bursts:
             mask[b[0] + 1 : b[-1] + 1] = True
@@ -715,7 +719,7 @@ def reference_glitches(rec: TwoImuRecording, threshold_deg: float = GLITCH_DEG) 
 
 
 def still_start(
-    gyr: np.ndarray, rate_hz: float, threshold_rad_s: float = 0.1, margin_s: float = 0.2
+    gyr: np.ndarray, sampling_rate_hz: float, threshold_rad_s: float = 0.1, margin_s: float = 0.2
 ) -> int:
     """Number of leading samples during which the gyroscope(s) read below ``threshold``.
 
@@ -726,13 +730,13 @@ def still_start(
         g = g.max(axis=0)
     moving = np.flatnonzero(g >= threshold_rad_s)
     first = int(moving[0]) if moving.size else g.size
-    return max(0, first - round(margin_s * rate_hz))
+    return max(0, first - round(margin_s * sampling_rate_hz))
 
 
 def fuse_imu(
     acc: np.ndarray,
     gyr: np.ndarray,
-    rate_hz: float,
+    sampling_rate_hz: float,
     q0: Rotation,
     gain: float = 0.033,
     gyro_bias: np.ndarray | None = None,
@@ -750,7 +754,7 @@ def fuse_imu(
     filt = Madgwick(
         gyr=g,
         acc=np.asarray(acc, float),
-        frequency=float(rate_hz),
+        frequency=float(sampling_rate_hz),
         gain=gain,
         q0=to_wxyz(q0, canonical=False),
     )
@@ -846,12 +850,12 @@ def dfjimu_validation(
 ) -> DfjimuValidation:
     """Fuse both IMUs (:func:`fuse_imu`), compute :func:`two_segment_angles` from IMUs and
     from optics, leave out optical glitches, and compare (:func:`agreement`)."""
-    still = still_start(rec.gyr, rec.rate_hz)
+    still = still_start(rec.gyr, rec.sampling_rate_hz)
     bias = np.zeros((2, 3))
-    if remove_gyro_bias and still >= max(2, int(0.25 * rec.rate_hz)):
+    if remove_gyro_bias and still >= max(2, int(0.25 * rec.sampling_rate_hz)):
         bias = rec.gyr[:, :still].mean(axis=1)
     fused = [
-        fuse_imu(rec.acc[i], rec.gyr[i], rec.rate_hz, rec.reference[i][0], gain, bias[i])
+        fuse_imu(rec.acc[i], rec.gyr[i], rec.sampling_rate_hz, rec.reference[i][0], gain, bias[i])
         for i in range(2)
     ]
     imu = two_segment_angles(*fused)

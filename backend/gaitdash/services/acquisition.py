@@ -138,6 +138,9 @@ def _cat_raw(values: list, batches: list) -> np.ndarray | None:
 MAX_MISSING_FRACTION = 0.05
 
 
+#: SensorStatus field -> its key in the live ``status`` message (the browser's contract)
+STATUS_WIRE_NAMES = {"measured_rate_hz": "rate_hz"}
+
 #: the live message rate never exceeds this (messages per second per viewer)
 MAX_LIVE_RATE_HZ = 100.0
 
@@ -757,9 +760,12 @@ class SessionEngine:
         return None if self.writer is None else self.writer.status()
 
     def sensor_status(self) -> list[dict]:
+        """Each sensor's status as the live ``status`` message sends it (floats to 3
+        decimals; the measured rate under its wire name ``rate_hz``)."""
         out = []
         for s in self.device.status():
             d = s.__dict__.copy() if hasattr(s, "__dict__") else dict(s)
+            d = {STATUS_WIRE_NAMES.get(k, k): v for k, v in d.items()}
             out.append({k: (round(v, 3) if isinstance(v, float) else v) for k, v in d.items()})
         return out
 

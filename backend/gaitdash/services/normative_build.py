@@ -90,7 +90,7 @@ def read_c3d(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], list[tuple[
         r = c3d.Reader(f)
         labels = [s.strip() for s in r.point_labels]
         frames = np.array([p[:, :4] for _, p, _ in r.read_frames()], dtype=float)
-        rate, first = float(r.point_rate), int(r.first_frame)
+        sampling_rate_hz, first = float(r.point_rate), int(r.first_frame)
         events = []
         ev = r.get("EVENT")
         if ev is not None and ev.get("TIMES") is not None:
@@ -102,7 +102,7 @@ def read_c3d(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray], list[tuple[
             ]
     xyz = frames[:, :, :3].copy()
     xyz[frames[:, :, 3] < 0] = np.nan  # c3d: a negative residual marks an invalid sample
-    t = (first - 1 + np.arange(frames.shape[0])) / rate
+    t = (first - 1 + np.arange(frames.shape[0])) / sampling_rate_hz
     return t, {lbl: xyz[:, i] for i, lbl in enumerate(labels)}, events
 
 

@@ -58,11 +58,11 @@ def _envelope(t: np.ndarray, bouts, ramp_s: float) -> np.ndarray:
         up = (t - start) / ramp_s
         down = (end - t) / ramp_s
         x = np.clip(np.minimum(up, down), 0, 1)
-        rate = np.where(up < down, 1.0, -1.0) / ramp_s
-        rate = np.where((x > 0) & (x < 1), rate, 0.0)
+        dx_dt = np.where(up < down, 1.0, -1.0) / ramp_s  # 1/s, of the ramp variable
+        dx_dt = np.where((x > 0) & (x < 1), dx_dt, 0.0)
         s, ds, dds = _smoothstep(x)
         better = s > out[0]
-        out[:, better] = np.stack([s, ds * rate, dds * rate * rate])[:, better]
+        out[:, better] = np.stack([s, ds * dx_dt, dds * dx_dt * dx_dt])[:, better]
     return out
 
 

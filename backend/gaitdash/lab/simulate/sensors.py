@@ -71,14 +71,15 @@ REALISTIC_IMU_NOISE = {
 
 
 def _coloured_noise(
-    rng, n: int, sigma: float, rate_hz: float, cutoff_hz: float = 20.0
+    rng, n: int, sigma: float, sampling_rate_hz: float, cutoff_hz: float = 20.0
 ) -> np.ndarray:
-    """(n, 3) Gaussian noise, RMS ``sigma`` per axis, first-order low-passed at ``cutoff_hz``."""
+    """(n, 3) Gaussian noise, RMS ``sigma`` per axis, of ``n`` samples at ``sampling_rate_hz``,
+    first-order low-passed at ``cutoff_hz``."""
     if sigma <= 0:
         return np.zeros((n, 3))
     white = rng.normal(size=(n, 3))
-    f = np.fft.rfftfreq(n, d=1.0 / rate_hz)
-    gain = 1.0 / np.sqrt(1.0 + (f / min(cutoff_hz, 0.45 * rate_hz)) ** 2)
+    f = np.fft.rfftfreq(n, d=1.0 / sampling_rate_hz)
+    gain = 1.0 / np.sqrt(1.0 + (f / min(cutoff_hz, 0.45 * sampling_rate_hz)) ** 2)
     x = np.fft.irfft(np.fft.rfft(white, axis=0) * gain[:, None], n, axis=0)
     return sigma * x / x.std(axis=0, keepdims=True)
 

@@ -272,9 +272,9 @@ class GaitStream:
         lin = np.clip(self._amp_lin + step * (1 + 0.5 * np.arange(2 * n)), 0, 1)
         lin = np.minimum(lin, target) if target > self._amp_lin else np.maximum(lin, target)
         self._amp_lin = float(lin[-2]) if n else self._amp_lin
-        rate = np.where((lin > 0) & (lin < 1), step / dt, 0.0)
+        dlin_dt = np.where((lin > 0) & (lin < 1), step / dt, 0.0)  # 1/s, of the linear ramp
         s, ds, dds = _smoothstep(lin)
-        return np.stack([s, ds * rate, dds * rate * rate])
+        return np.stack([s, ds * dlin_dt, dds * dlin_dt * dlin_dt])
 
     def _step(self, n: int) -> tuple[np.ndarray, _Imu]:
         dt = 1.0 / self.sampling_rate_hz

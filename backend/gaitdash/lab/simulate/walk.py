@@ -155,8 +155,8 @@ def simulate_walk(settings: SimulationSettings | None = None, **overrides) -> Si
         if cfg.noise_deg > 0:
             r = r * Rotation.from_rotvec(noise)
         if cfg.heading_drift_deg_per_min:
-            rate = rng.uniform(-1, 1) * np.radians(cfg.heading_drift_deg_per_min) / 60.0
-            r = axis_angle([0, 0, 1], rate * t) * r
+            drift_rad_s = rng.uniform(-1, 1) * np.radians(cfg.heading_drift_deg_per_min) / 60.0
+            r = axis_angle([0, 0, 1], drift_rad_s * t) * r
         q = to_wxyz(r)
         flip = rng.random(n) < 0.2  # drawn either way: the same seed gives the same walk
         if cfg.sign_flips:
