@@ -60,13 +60,14 @@ export function fmtClock(seconds) {
   return `${String(m).padStart(2, "0")}:${(s - m * 60).toFixed(1).padStart(4, "0")}`;
 }
 
-/** A trial's length in words: from its time stamps, else from its sample count. */
-export function trialDuration(t, rateHz = 100) {
+/** A trial's length in words: from its time stamps, else from its sample count at its
+ * sampling rate (``sampling_rate_hz``, as the session's trials give it; no assumed rate). */
+export function trialDuration(t) {
   if (t.started_at && t.stopped_at) {
     const s = (Date.parse(t.stopped_at) - Date.parse(t.started_at)) / 1000;
     if (Number.isFinite(s) && s >= 1) return `${s.toFixed(0)} s`; // imports: both stamps are the upload
   }
-  return t.n_samples ? `${(t.n_samples / rateHz).toFixed(0)} s` : "—";
+  return t.n_samples && t.sampling_rate_hz > 0 ? `${(t.n_samples / t.sampling_rate_hz).toFixed(0)} s` : "—";
 }
 
 /** When a walk was recorded, in words. A live walk: its start. An imported recording (its

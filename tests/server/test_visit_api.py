@@ -214,9 +214,12 @@ def test_a_session_stored_with_the_old_rate_option_shows_the_new_name(app_visit)
         kept = row.device_options
         row.device_options = {"sample_rate_hz": 50, "seed": 1}
     try:
-        device = c.get(f"/api/sessions/{sid}").json()["device"]
+        body = c.get(f"/api/sessions/{sid}").json()
+        device = body["device"]
         assert device["sampling_rate_hz"] == 50 and device["seed"] == 1
         assert "sample_rate_hz" not in device
+        # each walk says the rate it was stored at (the page's duration from n_samples)
+        assert {w["sampling_rate_hz"] for w in body["trials"]} == {100.0}
     finally:
         with unit_of_work(b.factory) as s:
             s.get(ClinicSession, sid).device_options = kept

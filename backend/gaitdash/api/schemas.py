@@ -509,6 +509,7 @@ class SessionTrialOut(Open):
     id: int
     number: int
     state: str
+    sampling_rate_hz: float = Field(description="samples per second per sensor, as stated")
 
 
 class SessionDetailOut(Open):

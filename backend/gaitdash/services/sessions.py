@@ -140,6 +140,8 @@ def _session_dict(s, session_id: int) -> dict[str, Any]:
                 "condition_label": condition_label(t.condition),
                 "state": t.state,
                 "n_samples": t.n_samples,
+                # samples per second per sensor, as the device or file stated it
+                "sampling_rate_hz": t.sampling_rate_hz,
                 "started_at": t.started_at.isoformat() if t.started_at else None,
                 "stopped_at": t.stopped_at.isoformat() if t.stopped_at else None,
                 "calibration_id": t.calibration_id,
