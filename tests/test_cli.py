@@ -120,6 +120,16 @@ def test_simulate_presets_and_one_leg(tmp_path):
     assert list(s["sides"]) == ["left"]
 
 
+@pytest.mark.parametrize("flag", ["--sampling-rate-hz", "--sample-rate-hz"])
+def test_the_rate_flag_and_its_old_name(flag):
+    from gaitdash.cli import build_parser
+
+    for command in ("simulate", "demo"):
+        args = build_parser().parse_args([command, "--out", "x", flag, "50"])
+        assert args.sampling_rate_hz == 50.0
+    assert build_parser().parse_args(["simulate", "--out", "x"]).sampling_rate_hz == 100.0
+
+
 def test_demo_says_where_the_results_are(tmp_path):
     proc = run("demo", "--out", tmp_path / "demo", "--duration-s", 20)
     assert str(tmp_path / "demo") in proc.stdout
