@@ -246,7 +246,7 @@ def simulation(noisy: bool, preset: str = "normal", seed: int = 0):
     )
     t = walk.time_s
     out: dict[str, list] = {"stride_length": [], "speed": [], "clearance": [], "detected": []}
-    tol = round(MATCH_S * walk.settings.sample_rate_hz)
+    tol = round(MATCH_S * walk.settings.sampling_rate_hz)
     for side in ("right", "left"):
         s = f"{side}_foot"
         truth = walk.strides[side]
@@ -380,11 +380,11 @@ def kalman_comparison(data: Path) -> None:
         )
 
 
-def speed(duration_s: float = 1800.0, rate_hz: float = 100.0) -> tuple[float, float]:
+def speed(duration_s: float = 1800.0, sampling_rate_hz: float = 100.0) -> tuple[float, float]:
     """Wall-clock and CPU seconds (best of three) for trajectory + stride parameters of two feet."""
     feet = []
     for phase in (0.0, 0.5):
-        t, hs, to = synthetic_walk_events(duration_s, rate_hz, phase=phase)
+        t, hs, to = synthetic_walk_events(duration_s, sampling_rate_hz, phase=phase)
         feet.append(synthetic_foot(t, hs, to, gyro_noise_rad_s=0.01, acc_noise_m_s2=0.02))
     wall = cpu = np.inf
     for _ in range(3):  # best of three: the machine is shared

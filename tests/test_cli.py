@@ -109,7 +109,7 @@ def test_simulate_presets_and_one_leg(tmp_path):
         "stiff_knee",
         "--sides",
         "left",
-        "--sample-rate-hz",
+        "--sampling-rate-hz",
         200,
     )
     text = (tmp_path / "a.csv").read_text()
@@ -118,6 +118,16 @@ def test_simulate_presets_and_one_leg(tmp_path):
     run("analyze", tmp_path / "a.csv", "--out", tmp_path / "o")
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert list(s["sides"]) == ["left"]
+
+
+@pytest.mark.parametrize("flag", ["--sampling-rate-hz", "--sample-rate-hz"])
+def test_the_rate_flag_and_its_old_name(flag):
+    from gaitdash.cli import build_parser
+
+    for command in ("simulate", "demo"):
+        args = build_parser().parse_args([command, "--out", "x", flag, "50"])
+        assert args.sampling_rate_hz == 50.0
+    assert build_parser().parse_args(["simulate", "--out", "x"]).sampling_rate_hz == 100.0
 
 
 def test_demo_says_where_the_results_are(tmp_path):

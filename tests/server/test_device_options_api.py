@@ -44,7 +44,9 @@ def _close(c, r) -> None:
 def test_ports_as_the_object_the_driver_asks_for(c, tmp_path, protocol):
     sensors = ["pelvis", "right_thigh", "right_shank"]
     ports = make_ports(protocol, sensors, link_dir=tmp_path)
-    emu = DeviceEmulator(protocol, ports, sensors=sensors, seed=1, walking=False)
+    emu = DeviceEmulator(
+        protocol, ports, sensors=sensors, seed=1, walking=False, sampling_rate_hz=100.0
+    )
     emu.start()
     try:
         r = c.new_session({"driver": protocol, **driver_options(protocol, ports)})
@@ -57,7 +59,7 @@ def test_ports_as_the_object_the_driver_asks_for(c, tmp_path, protocol):
 
 def test_serial_text_map_and_sensors(c, tmp_path):
     ports = make_ports("serial-text", link_dir=tmp_path)
-    emu = DeviceEmulator("serial-text", ports, seed=1, walking=False)
+    emu = DeviceEmulator("serial-text", ports, seed=1, walking=False, sampling_rate_hz=100.0)
     emu.start()
     try:
         device = {

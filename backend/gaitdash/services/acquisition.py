@@ -138,16 +138,14 @@ def _cat_raw(values: list, batches: list) -> np.ndarray | None:
 MAX_MISSING_FRACTION = 0.05
 
 
-def nominal_rate_hz(device) -> float:
-    """The rate (Hz) the device states (its option, or a replayed file's own rate)."""
-    return float(device.sampling_rate_hz)
-
+#: SensorStatus field -> its key in the live ``status`` message (the browser's contract)
+STATUS_WIRE_NAMES = {"measured_rate_hz": "rate_hz"}
 
 #: the live message rate never exceeds this (messages per second per viewer)
 MAX_LIVE_RATE_HZ = 100.0
 
 
-def live_message_rate_hz(configured_hz: float, sample_rate_hz: float) -> float:
+def live_message_rate_hz(configured_hz: float, sampling_rate_hz: float) -> float:
     """Live messages per second: at least ``configured_hz``, and one per 5 samples up to
     :data:`MAX_LIVE_RATE_HZ` for fast devices.
 
@@ -156,7 +154,7 @@ def live_message_rate_hz(configured_hz: float, sample_rate_hz: float) -> float:
     top, which put the p99 just over the 25 ms target; 80/s (12.5 ms) keeps it under while
     each message still carries 5 rows, so the per-message cost stays amortised.
     """
-    fast = min(MAX_LIVE_RATE_HZ, sample_rate_hz / 5.0)
+    fast = min(MAX_LIVE_RATE_HZ, sampling_rate_hz / 5.0)
     return float(max(configured_hz, fast))
 
 
@@ -201,10 +199,12 @@ class SessionEngine:
         self.on_event = on_event or (lambda e: None)
         self.sensors: list[str] = list(device.sensors)
         self.sides = analysable_sides(self.sensors)
-        self.rate_hz = nominal_rate_hz(device)
-        self.live_rate_hz = live_message_rate_hz(live_rate_hz, self.rate_hz)
-        self.aligner = Aligner(self.sensors, self.rate_hz)  # live display
-        self.recorder = Aligner(self.sensors, self.rate_hz, delay_s=RECORD_WAIT_S)
+        #: samples per second per sensor, as the device states it (its option, or a
+        #: replayed file's own rate): the grid the session aligns and stores on
+        self.sampling_rate_hz = float(device.sampling_rate_hz)
+        self.live_rate_hz = live_message_rate_hz(live_rate_hz, self.sampling_rate_hz)
+        self.aligner = Aligner(self.sensors, self.sampling_rate_hz)  # live display
+        self.recorder = Aligner(self.sensors, self.sampling_rate_hz, delay_s=RECORD_WAIT_S)
         self._record_from_s = np.inf  # host-clock start of the calibration or trial
         self._record_until_s = np.inf  # host-clock end of the trial being stopped
         self.state = "connected"
@@ -467,7 +467,7 @@ class SessionEngine:
                 self.session_id,
                 self.calibration_id,
                 self.sensors,
-                self.rate_hz,
+                self.sampling_rate_hz,
             )
         except Exception as exc:
             raise StorageUnavailable(
@@ -760,9 +760,12 @@ class SessionEngine:
         return None if self.writer is None else self.writer.status()
 
     def sensor_status(self) -> list[dict]:
+        """Each sensor's status as the live ``status`` message sends it (floats to 3
+        decimals; the measured rate under its wire name ``rate_hz``)."""
         out = []
         for s in self.device.status():
             d = s.__dict__.copy() if hasattr(s, "__dict__") else dict(s)
+            d = {STATUS_WIRE_NAMES.get(k, k): v for k, v in d.items()}
             out.append({k: (round(v, 3) if isinstance(v, float) else v) for k, v in d.items()})
         return out
 

@@ -14,6 +14,7 @@ from typing import Any
 
 from ..core.conditions import condition_label
 from ..core.summary import AnalysisSummary
+from ..devices.base import current_option_names
 from ..formats.recorded_time import recorded_at
 from ..storage.db import read_only_twin, unit_of_work
 from ..storage.repositories import (
@@ -102,7 +103,7 @@ def create_session(
             patient_id,
             user.id,
             driver,
-            device_options=options,
+            device_options=current_option_names(options),
             sensor_placement=sensor_placement or {},
             notes=notes,
             state="connected",
@@ -123,7 +124,7 @@ def _session_dict(s, session_id: int) -> dict[str, Any]:
         "patient_id": sess.patient_id,
         "state": sess.state,
         "started_at": sess.started_at.isoformat() if sess.started_at else None,
-        "device": {"driver": sess.device_driver, **(sess.device_options or {})},
+        "device": {"driver": sess.device_driver, **current_option_names(sess.device_options)},
         "sensor_placement": sess.sensor_placement,
         "notes": sess.notes,
         "report_trials": sess.report_trials,
@@ -140,6 +141,8 @@ def _session_dict(s, session_id: int) -> dict[str, Any]:
                 "condition_label": condition_label(t.condition),
                 "state": t.state,
                 "n_samples": t.n_samples,
+                # samples per second per sensor, as the device or file stated it
+                "sampling_rate_hz": t.sampling_rate_hz,
                 "started_at": t.started_at.isoformat() if t.started_at else None,
                 "stopped_at": t.stopped_at.isoformat() if t.stopped_at else None,
                 "calibration_id": t.calibration_id,

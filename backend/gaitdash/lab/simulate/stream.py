@@ -89,17 +89,18 @@ class ImuChunk:
 class GaitStream:
     """The simulator in real time: standing or walking, produced chunk by chunk.
 
-    The engine of the live ``simulator`` device. Set :attr:`walking` to start or stop
-    walking (the amplitude ramps over ``ramp_s``); :meth:`next_imu` returns the following
-    ``n`` samples with gyroscope and accelerometer, :meth:`next` without. Times in seconds
-    from the stream's start; angles in degrees. The same forward kinematics as
+    The engine of the live ``simulator`` device, at ``sampling_rate_hz`` samples per second
+    (10 to 2000; the caller states it, e.g. the device's option). Set :attr:`walking` to
+    start or stop walking (the amplitude ramps over ``ramp_s``); :meth:`next_imu` returns
+    the following ``n`` samples with gyroscope and accelerometer, :meth:`next` without.
+    Times in seconds from the stream's start; angles in degrees. The same forward kinematics as
     :func:`simulate_walk`; its state (stride timing, where the feet are planted) carries
     over from chunk to chunk, so the output does not depend on how it is cut into chunks.
     """
 
     def __init__(
         self,
-        sample_rate_hz: float = 100.0,
+        sampling_rate_hz: float,
         preset: str = "normal",
         stride_time_s: float | None = None,
         stride_time_cv: float = 0.02,
@@ -116,9 +117,9 @@ class GaitStream:
         acc_noise_m_s2: float = 0.0,
         acc_bias_m_s2: float = 0.0,
     ):
-        if not 10 <= sample_rate_hz <= 2000:
-            raise AnalysisError("sample rate must be between 10 and 2000 Hz")
-        self.sample_rate_hz = float(sample_rate_hz)
+        if not 10 <= sampling_rate_hz <= 2000:
+            raise AnalysisError("sampling rate must be between 10 and 2000 Hz")
+        self.sampling_rate_hz = float(sampling_rate_hz)
         self.pattern = gait_pattern(preset)
         self._coef = self.pattern.coefficients()
         self.dimensions = body_dimensions(height_m)
@@ -146,7 +147,7 @@ class GaitStream:
         self._delivered = 0  # samples handed out
         #: computed ahead in blocks of this length, s
         self.block_s = 0.05
-        self._block_n = max(1, round(self.block_s * self.sample_rate_hz))
+        self._block_n = max(1, round(self.block_s * self.sampling_rate_hz))
         self._buffer: list[ImuChunk] = []
         self._buffered = 0
         # stride timing: the current stride starts at _t0 (phase _index), lasts _d; _d_next
@@ -241,7 +242,7 @@ class GaitStream:
     @property
     def time_s(self) -> float:
         """Time of the next sample."""
-        return self._delivered / self.sample_rate_hz
+        return self._delivered / self.sampling_rate_hz
 
     def _phase(self, t: np.ndarray) -> np.ndarray:
         """(3, n) right phase and its derivatives at times ``t``; strides drawn as they come."""
@@ -271,12 +272,12 @@ class GaitStream:
         lin = np.clip(self._amp_lin + step * (1 + 0.5 * np.arange(2 * n)), 0, 1)
         lin = np.minimum(lin, target) if target > self._amp_lin else np.maximum(lin, target)
         self._amp_lin = float(lin[-2]) if n else self._amp_lin
-        rate = np.where((lin > 0) & (lin < 1), step / dt, 0.0)
+        dlin_dt = np.where((lin > 0) & (lin < 1), step / dt, 0.0)  # 1/s, of the linear ramp
         s, ds, dds = _smoothstep(lin)
-        return np.stack([s, ds * rate, dds * rate * rate])
+        return np.stack([s, ds * dlin_dt, dds * dlin_dt * dlin_dt])
 
     def _step(self, n: int) -> tuple[np.ndarray, _Imu]:
-        dt = 1.0 / self.sample_rate_hz
+        dt = 1.0 / self.sampling_rate_hz
         t = (self._k + np.arange(n)) * dt
         if self._pending is not None and self._amp_lin == 0.0:
             self._apply_pending()
