@@ -1,4 +1,4 @@
-"""Server memory while clinicians import recordings at once (audit N17).
+"""Server memory while clinicians import recordings at once.
 
 ``python bench/import_memory.py [n_imports] [minutes]`` starts ``gaitdash serve``, writes a
 simulated recording CSV of ``minutes`` (default 10, 7 sensors with gyroscope and

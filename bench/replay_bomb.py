@@ -1,4 +1,4 @@
-"""Peak memory of opening a replay of a gzip bomb on the server (audit N16).
+"""Peak memory of opening a replay of a gzip bomb on the server.
 
 ``python bench/replay_bomb.py [inflated MB]`` writes a recording whose ``.csv.gz`` inflates
 to that many MB (default 1000), then asks for a replay device of it as the server does

@@ -1,4 +1,4 @@
-"""A fresh clinic cannot be claimed from afar (audit N18). A request whose ``Host`` names a
+"""A fresh clinic cannot be claimed from afar. A request whose ``Host`` names a
 host the server does not know (a DNS-rebinding page) is refused before anything runs, and
 the first administrator can be made from another computer only with the one-time code the
 server printed on its console. Before, any page that could reach the server, under any

@@ -1,4 +1,4 @@
-"""Imports at once do not pile up memory (audit N17): one import parses and stores at a
+"""Imports at once do not pile up memory: one import parses and stores at a
 time (the others wait their turn), each is stored whole, and the memory a finished import
 freed is handed back to the operating system (three 40 MB imports at once kept ~640 MB of a
 server's memory afterwards; ``bench/import_memory.py`` gives the figures)."""

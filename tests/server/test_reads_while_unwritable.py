@@ -1,4 +1,4 @@
-"""Reads still work while the database cannot be written (audit N13): with another process
+"""Reads still work while the database cannot be written: with another process
 holding SQLite's write lock (a long write, a backup), the patient list, a patient, their
 sessions and a session are answered at once, not 503 after the lock wait; their audit
 entries wait in memory, with their own times, and are written, in order and once each, by

@@ -634,7 +634,7 @@ class TrialNormativeOut(Open):
 class DecisionIn(BaseModel):
     """The clinician's decision on a calibration: accept it, or reject it with a reason."""
 
-    # strict: "yes" or 1 is not a decision (issue 22 N11)
+    # strict: "yes" or 1 is not a decision (only true or false is)
     model_config = ConfigDict(extra="forbid", str_strip_whitespace=True, strict=True)
     accept: bool
     reason: str | None = Field(default=None, max_length=limits.REASON)

@@ -383,7 +383,7 @@ def import_trial(
         out = store.import_recording(session_id, rec, (a, b))
         metadata = dict(rec.metadata)
         del rec
-    # when the file says it was recorded (its started_at is the upload): issue 18 §3
+    # when the file says it was recorded (its started_at is the upload, not the recording)
     when = recorded_at(metadata, zone)
     with unit_of_work(factory) as s:
         if when is not None:
@@ -392,6 +392,6 @@ def import_trial(
         detail = {"session_id": session_id, "filename": filename[:100]}
         record(s, "trial.import", user, client, "trial", out["id"], detail)
     out["recorded_at"] = when.isoformat() if when is not None else None
-    # its place in the session: "stored as walk 3" (the one name of a walk, issue 18 §3)
+    # its place in the session: "stored as walk 3" (a walk has one name, "Walk N", everywhere)
     out["number"] = ids.index(out["id"]) + 1
     return out
