@@ -30,9 +30,8 @@ import numpy as np
 import websockets
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from gaitdash.testing.procs import free_port
-from gaitdash.testing.sessions import accept_calibration
-from live import cpu_seconds, start_server
+from gaitdash.testing.sessions import accept_calibration, login, wait_state
+from live import BENCH_USER, cpu_seconds, start_server
 
 
 async def viewer(url: str, stop: asyncio.Event, out: list) -> None:
@@ -68,16 +67,12 @@ def stored(c: httpx.Client, h: dict, tid: int) -> tuple[np.ndarray, np.ndarray]:
 
 def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        port = free_port()
-        server = start_server(Path(tmp) / "data", port)
-        base = f"http://127.0.0.1:{port}"
+        server = start_server(Path(tmp) / "data")
+        base = server.url
         try:
             c = httpx.Client(base_url=base, timeout=60)
-            c.post("/api/auth/setup", json={"username": "bench", "password": "bench password"})
-            tok = c.post(
-                "/api/auth/token", data={"username": "bench", "password": "bench password"}
-            ).json()["access_token"]
-            h = {"Authorization": f"Bearer {tok}"}
+            h, tok = login(c, user=BENCH_USER)
+            ws_base = base.replace("http", "ws")
             sids = []
             for i in range(n_sessions):
                 pid = c.post("/api/patients", json={"name": f"Room {i}"}, headers=h).json()["id"]
@@ -90,12 +85,8 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
                 sids.append(r.json()["id"])
             for sid in sids:
                 c.post(f"/api/sessions/{sid}/calibration", headers=h)
-            for sid in sids:
-                for _ in range(300):
-                    st = c.get(f"/api/sessions/{sid}", headers=h).json()
-                    if st["state"] in ("calibrated", "calibration_failed"):
-                        break
-                    time.sleep(0.2)
+            for sid in sids:  # the sessions calibrate together, as in a clinic
+                st = wait_state(c, sid, ("calibrated", "calibration_failed"), h, timeout=60)
                 if st["state"] != "calibrated":
                     raise RuntimeError(f"session {sid}: {st['live']['detail']}")
             for sid in sids:
@@ -106,16 +97,14 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
             stop_health = threading.Event()
             poller = threading.Thread(target=poll_health, args=(base, stop_health, health))
             poller.start()
-            cpu0, wall0 = cpu_seconds(server.pid), time.monotonic()
+            cpu0, wall0 = cpu_seconds(server.proc.pid), time.monotonic()
             lat: list = []
 
             async def viewers():
                 stop = asyncio.Event()
                 tasks = [
                     asyncio.create_task(
-                        viewer(
-                            f"ws://127.0.0.1:{port}/api/sessions/{sid}/live?token={tok}", stop, lat
-                        )
+                        viewer(f"{ws_base}/api/sessions/{sid}/live?token={tok}", stop, lat)
                     )
                     for sid in sids
                     for _ in range(n_viewers)
@@ -125,7 +114,7 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
                 await asyncio.gather(*tasks)
 
             asyncio.run(viewers())
-            cpu = 100 * (cpu_seconds(server.pid) - cpu0) / (time.monotonic() - wall0)
+            cpu = 100 * (cpu_seconds(server.proc.pid) - cpu0) / (time.monotonic() - wall0)
             stop_s, walls = [], []
             for tid in tids:
                 t0 = time.monotonic()
@@ -143,8 +132,7 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
                 bad += int((~ok).sum())
                 short.append(wall - float(trial_t[-1] - trial_t[0]))
         finally:
-            server.terminate()
-            server.wait(60)
+            server.stop(timeout=60)
     live = np.concatenate(lat) * 1000
     hl = np.asarray(health) * 1000
     return {

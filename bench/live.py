@@ -28,10 +28,12 @@ from pathlib import Path
 import httpx
 import numpy as np
 import websockets
-from gaitdash.testing.procs import free_port
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.procs import Server
+from gaitdash.testing.sessions import calibrate, login
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
+#: the benches' administrator (user name, password)
+BENCH_USER = ("bench", "bench password")
 
 
 def cpu_seconds(pid: int) -> float:
@@ -69,30 +71,10 @@ def start_emulator(rate: float, link_dir: Path) -> tuple[subprocess.Popen, dict]
     return proc, options
 
 
-def start_server(data_dir: Path, port: int) -> subprocess.Popen:
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "gaitdash.cli",
-            "serve",
-            "--port",
-            str(port),
-            "--data-dir",
-            str(data_dir),
-            "--log-level",
-            "warning",
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    for _ in range(150):
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=1).status_code == 200:
-                return proc
-        except httpx.HTTPError:
-            time.sleep(0.2)
-    raise RuntimeError("server did not start")
+def start_server(data_dir: Path) -> Server:
+    """``gaitdash serve`` on a free port (the harness's), its output in a file beside
+    ``data_dir``: a pipe nobody reads would stall a server that logs for long."""
+    return Server(data_dir, log_path=Path(data_dir).parent / "server.log").start(timeout=30)
 
 
 async def viewer(url: str, seconds: float, out: list) -> None:
@@ -117,15 +99,11 @@ def run_case(rate: float, n_viewers: int, seconds: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         emu, options = start_emulator(rate, tmp / "links")
-        port = free_port()
-        server = start_server(tmp / "data", port)
+        server = start_server(tmp / "data")
+        port = server.port
         try:
-            c = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30)
-            c.post("/api/auth/setup", json={"username": "bench", "password": "bench password"})
-            tok = c.post(
-                "/api/auth/token", data={"username": "bench", "password": "bench password"}
-            ).json()["access_token"]
-            h = {"Authorization": f"Bearer {tok}"}
+            c = httpx.Client(base_url=server.url, timeout=30)
+            h, tok = login(c, user=BENCH_USER)
             pid = c.post("/api/patients", json={"name": "Bench"}, headers=h).json()["id"]
             r = c.post(
                 f"/api/patients/{pid}/sessions",
@@ -134,25 +112,17 @@ def run_case(rate: float, n_viewers: int, seconds: float) -> dict:
             )
             r.raise_for_status()
             sid = r.json()["id"]
-            c.post(f"/api/sessions/{sid}/calibration", headers=h)
-            for _ in range(100):
-                st = c.get(f"/api/sessions/{sid}", headers=h).json()
-                if st["state"] in ("calibrated", "calibration_failed"):
-                    break
-                time.sleep(0.2)
-            if st["state"] != "calibrated":
-                raise RuntimeError(f"calibration failed: {st['live']['detail']}")
-            accept_calibration(c, sid, h)
+            calibrate(c, sid, h, timeout=20)
             tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
             url = f"ws://127.0.0.1:{port}/api/sessions/{sid}/live?token={tok}"
-            cpu0, wall0 = cpu_seconds(server.pid), time.monotonic()
+            cpu0, wall0 = cpu_seconds(server.proc.pid), time.monotonic()
             results: list = []
 
             async def all_viewers():
                 await asyncio.gather(*(viewer(url, seconds, results) for _ in range(n_viewers)))
 
             asyncio.run(all_viewers())
-            cpu = 100 * (cpu_seconds(server.pid) - cpu0) / (time.monotonic() - wall0)
+            cpu = 100 * (cpu_seconds(server.proc.pid) - cpu0) / (time.monotonic() - wall0)
             status = c.get(f"/api/sessions/{sid}", headers=h).json()["live"]["sensors"]
             c.post(f"/api/trials/{tid}/stop", headers=h)
             trial = next(
@@ -161,9 +131,8 @@ def run_case(rate: float, n_viewers: int, seconds: float) -> dict:
                 if t["id"] == tid
             )
         finally:
-            server.terminate()
+            server.stop()
             emu.terminate()
-            server.wait(10)
             emu.wait(10)
     lat = np.concatenate([r[0] for r in results]) * 1000
     rows = [r[1] for r in results]

@@ -21,8 +21,8 @@ import httpx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from gaitdash.services.capacity import cores, default_max_live_sessions, memory_bytes
-from gaitdash.testing.procs import free_port, new_session_process, session_processes
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.procs import new_session_process, session_processes
+from gaitdash.testing.sessions import calibrate, login
 from live import start_server
 
 MB = 1024 * 1024
@@ -42,15 +42,11 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        port = free_port()
-        proc = start_server(Path(tmp) / "data", port)
-        c = httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=60)
+        server = start_server(Path(tmp) / "data")
+        proc = server.proc
+        c = httpx.Client(base_url=server.url, timeout=60)
         try:
-            c.post("/api/auth/setup", json={"username": "admin", "password": "long password"})
-            tok = c.post(
-                "/api/auth/token", data={"username": "admin", "password": "long password"}
-            ).json()["access_token"]
-            h = {"Authorization": f"Bearer {tok}"}
+            h, _ = login(c)
             pid = c.post("/api/patients", json={"name": "Memory"}, headers=h).json()["id"]
             api_before = rss(proc.pid)
             sessions = []
@@ -68,10 +64,7 @@ def main() -> None:
             print(f"idle session processes: {[round(x / MB) for x in idle]} MB")
             print(f"API process: {api_before / MB:.0f} MB before, {rss(proc.pid) / MB:.0f} MB now")
             sid, child = sessions[0]
-            c.post(f"/api/sessions/{sid}/calibration", headers=h).raise_for_status()
-            while c.get(f"/api/sessions/{sid}", headers=h).json()["state"] == "calibrating":
-                time.sleep(0.2)
-            accept_calibration(c, sid, h)
+            calibrate(c, sid, h, timeout=60)
             print(f"calibrated: {rss(child) / MB:.0f} MB")
             tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
             time.sleep(args.seconds)
@@ -81,8 +74,7 @@ def main() -> None:
             for sid, _ in sessions:
                 c.post(f"/api/sessions/{sid}/close", headers=h)
         finally:
-            proc.terminate()
-            proc.wait(30)
+            server.stop(timeout=30)
     print(
         f"this machine: {cores()} cores, {memory_bytes() / 2**30:.1f} GiB: default "
         f"max_live_sessions = {default_max_live_sessions()}"

@@ -12,5 +12,6 @@ named sensor swaps).
 * ``cpuload``: busy processes for the tests under CPU load;
 * ``devtest``: a thread-safe sink for device callbacks, waiting with a deadline;
 * ``engine``: a session engine's database, calibration and spy;
+* ``reanalysis``: a server's recording CSV export run through ``gaitdash analyze``;
 * ``storage_samples``: deterministic sample chunks for the storage tests.
 """

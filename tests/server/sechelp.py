@@ -7,15 +7,12 @@ import select
 import socket
 
 import httpx
-
-from tests.server.test_server_process import Server as _Server
+from gaitdash.testing.procs import Server as _Server
 
 
 class Server(_Server):
-    """The end-to-end tests' server (``env``, ``args``; 60 s to start) and its memory."""
-
-    def __init__(self, data_dir, env: dict | None = None, args: tuple = ()):
-        super().__init__(data_dir, env, args, start_timeout_s=60.0)
+    """The real-server harness's ``gaitdash serve`` with its memory and an administrator's
+    token."""
 
     def reset_peak(self) -> None:
         """Start VmHWM afresh at the current RSS (``clear_refs`` 5, Linux 4.0+)."""

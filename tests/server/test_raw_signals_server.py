@@ -16,10 +16,9 @@ import websockets
 from gaitdash.formats.recording_csv import read_recording
 from gaitdash.storage import make_engine, session_factory, sqlite_url
 from gaitdash.storage.repositories import CalibrationRepo, TrialRepo
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.sessions import calibrate, login
 
 from tests.helpers.asynchelp import run_async
-from tests.server.test_server_process import Server, _login, _wait_state
 
 #: the simulator's true walking speed (m/s): its forward-kinematic walk moves the pelvis at it
 TRUE_SPEED_M_S = 1.2
@@ -41,26 +40,16 @@ async def _live_strides(url: str, seconds: float) -> list[dict]:
     return seen
 
 
-@pytest.fixture()
-def server(tmp_path):
-    s = Server(tmp_path / "data").start()
-    yield s
-    s.stop()
-
-
 def test_recorded_trial_keeps_gyro_and_acc_and_has_strides(server, tmp_path):
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, tok = _login(c)
+    h, tok = login(c)
     pid = c.post(
         "/api/patients", json={"name": "Walker", "birth_date": "1990-01-01"}, headers=h
     ).json()["id"]
     r = c.post(f"/api/patients/{pid}/sessions", json={"device": SIM}, headers=h)
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
-    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
-    st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
-    assert st["state"] == "calibrated", st["live"]["detail"]
-    accept_calibration(c, sid, h)
+    calibrate(c, sid, h)
     tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
     live = run_async(
         _live_strides(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 20)

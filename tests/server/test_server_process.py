@@ -4,112 +4,16 @@ find the samples."""
 
 import asyncio
 import json
-import os
-import signal
-import socket
-import subprocess
-import sys
 import time
 
 import httpx
 import pytest
 import websockets
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.procs import Server
+from gaitdash.testing.sessions import accept_calibration, calibrate, login, wait_state
 
 from tests.helpers.asynchelp import run_async
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Server:
-    """``gaitdash serve`` on a free localhost port; ``env`` added to its environment and
-    ``args`` to its command line; ``start`` waits ``start_timeout_s`` for /api/health."""
-
-    def __init__(self, data_dir, env: dict | None = None, args: tuple = (), start_timeout_s=30.0):
-        self.data_dir = data_dir
-        self.port = _free_port()
-        self.proc = None
-        self.env = env or {}
-        self.args = tuple(args)
-        self.start_timeout_s = start_timeout_s
-
-    @property
-    def url(self):
-        return f"http://127.0.0.1:{self.port}"
-
-    def start(self):
-        self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "gaitdash.cli",
-                "serve",
-                "--port",
-                str(self.port),
-                "--data-dir",
-                str(self.data_dir),
-                "--log-level",
-                "warning",
-                *self.args,
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            env={**os.environ, **self.env},
-        )
-        deadline = time.time() + self.start_timeout_s
-        while time.time() < deadline:
-            try:
-                if httpx.get(self.url + "/api/health", timeout=1).status_code == 200:
-                    return self
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        self.proc.kill()
-        raise RuntimeError("server did not start: " + self.proc.stdout.read().decode()[-2000:])
-
-    def kill9(self):
-        os.kill(self.proc.pid, signal.SIGKILL)
-        self.proc.wait(10)
-
-    def stop(self):
-        if self.proc and self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-
-
-@pytest.fixture()
-def server(tmp_path):
-    s = Server(tmp_path / "data").start()
-    yield s
-    s.stop()
-
-
-def _login(c: httpx.Client, first=True) -> dict:
-    if first:
-        assert (
-            c.post(
-                "/api/auth/setup", json={"username": "admin", "password": "long password"}
-            ).status_code
-            == 201
-        )
-    tok = c.post("/api/auth/token", data={"username": "admin", "password": "long password"}).json()
-    return {"Authorization": f"Bearer {tok['access_token']}"}, tok["access_token"]
-
-
-def _wait_state(c, h, sid, states, timeout=15):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        st = c.get(f"/api/sessions/{sid}", headers=h).json()
-        if st["state"] in states:
-            return st
-        time.sleep(0.2)
-    raise AssertionError(f"session never reached {states}: {st}")
+from tests.helpers.reanalysis import analyze_export
 
 
 async def _collect(url: str, seconds: float) -> dict:
@@ -129,7 +33,7 @@ async def _collect(url: str, seconds: float) -> dict:
 
 def test_full_simulated_session(server):
     c = httpx.Client(base_url=server.url, timeout=30)
-    h, tok = _login(c)
+    h, tok = login(c)
     pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
     r = c.post(
         f"/api/patients/{pid}/sessions",
@@ -143,7 +47,7 @@ def test_full_simulated_session(server):
     assert c.post(f"/api/sessions/{sid}/trials", headers=h).status_code == 409
 
     assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
-    st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
+    st = wait_state(c, sid, ("calibrated", "calibration_failed"), h)
     assert st["state"] == "calibrated", st["live"]["detail"]
     spread = st["calibration"]["spread_deg"]
     assert set(spread) == set(r.json()["sensors"]) and max(spread.values()) < 2.0
@@ -174,28 +78,9 @@ def test_full_simulated_session(server):
         assert len(a["curves"][side]["knee_flexion"]["mean"]) == 101
 
     # the export reproduces the stored analysis with `gaitdash analyze`
-    csv_text = c.get(f"/api/trials/{tid}/recording.csv", headers=h).text
-    return_dir = server.data_dir.parent
-    (return_dir / "t.csv").write_text(csv_text)
-    window = next(ln.split(": ")[1] for ln in csv_text.splitlines() if "calibration_window_s" in ln)
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "gaitdash.cli",
-            "analyze",
-            str(return_dir / "t.csv"),
-            "--out",
-            str(return_dir / "o"),
-            "--calibration",
-            window,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
+    summary = analyze_export(
+        c.get(f"/api/trials/{tid}/recording.csv", headers=h).text, server.data_dir.parent
     )
-    assert proc.returncode == 0, proc.stderr
-    summary = json.loads((return_dir / "o" / "summary.json").read_text())
     for side in ("right", "left"):
         assert summary["sides"][side]["cycles"] == a["sides"][side]["cycles"]
         # the export rounds quaternions to 7 decimals: angles agree to ~1e-5 deg
@@ -211,15 +96,12 @@ def test_kill_9_during_a_trial_keeps_the_samples(tmp_path):
     srv = Server(tmp_path / "data").start()
     try:
         c = httpx.Client(base_url=srv.url, timeout=30)
-        h, _ = _login(c)
+        h, _ = login(c)
         pid = c.post("/api/patients", json={"name": "Crash"}, headers=h).json()["id"]
         sid = c.post(
             f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
         ).json()["id"]
-        c.post(f"/api/sessions/{sid}/calibration", headers=h)
-        st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
-        assert st["state"] == "calibrated", st["live"]["detail"]
-        accept_calibration(c, sid, h)
+        calibrate(c, sid, h)
         tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
         time.sleep(12)
         recorded_s = 12
@@ -228,7 +110,7 @@ def test_kill_9_during_a_trial_keeps_the_samples(tmp_path):
     srv2 = Server(srv.data_dir).start()
     try:
         c = httpx.Client(base_url=srv2.url, timeout=60)
-        h, _ = _login(c, first=False)
+        h, _ = login(c, first=False)
         st = c.get(f"/api/sessions/{sid}", headers=h).json()
         trial = next(t for t in st["trials"] if t["id"] == tid)
         assert trial["state"] == "interrupted"

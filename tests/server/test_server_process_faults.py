@@ -12,9 +12,8 @@ import time
 import httpx
 import numpy as np
 import websockets
-from gaitdash.testing.sessions import accept_calibration
-
-from tests.server.test_server_process import Server, _login, _wait_state
+from gaitdash.testing.procs import Server
+from gaitdash.testing.sessions import calibrate, login
 
 
 class StatusListener(threading.Thread):
@@ -45,10 +44,7 @@ def _recording_session(c, h):
     sid = c.post(
         f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
     ).json()["id"]
-    c.post(f"/api/sessions/{sid}/calibration", headers=h)
-    st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
-    assert st["state"] == "calibrated", st["live"]["detail"]
-    accept_calibration(c, sid, h)
+    calibrate(c, sid, h)
     tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
     return sid, tid
 
@@ -68,7 +64,7 @@ def test_kill_9_while_the_database_is_locked_keeps_the_spilled_samples(tmp_path)
     srv = Server(tmp_path / "data").start()
     try:
         c = httpx.Client(base_url=srv.url, timeout=30)
-        h, tok = _login(c)
+        h, tok = login(c)
         sid, tid = _recording_session(c, h)
         t_start = time.monotonic()
         listener = StatusListener(
@@ -102,7 +98,7 @@ def test_kill_9_while_the_database_is_locked_keeps_the_spilled_samples(tmp_path)
     srv2 = Server(srv.data_dir).start()
     try:
         c = httpx.Client(base_url=srv2.url, timeout=60)
-        h, _ = _login(c, first=False)
+        h, _ = login(c, first=False)
         trial = next(
             t for t in c.get(f"/api/sessions/{sid}", headers=h).json()["trials"] if t["id"] == tid
         )
@@ -123,7 +119,7 @@ def test_a_login_storm_during_a_trial_costs_no_sample_and_no_storage_problem(tmp
     srv = Server(tmp_path / "data").start()
     try:
         c = httpx.Client(base_url=srv.url, timeout=60)
-        h, _ = _login(c)
+        h, _ = login(c)
         sid, tid = _recording_session(c, h)
         time.sleep(1.5)
         problems = []

@@ -18,9 +18,8 @@ from pathlib import Path
 
 import httpx
 import pytest
-from gaitdash.testing.procs import session_processes, wait_no_session_processes
-
-from tests.server.test_server_process import Server, _login
+from gaitdash.testing.procs import Server, session_processes, wait_no_session_processes
+from gaitdash.testing.sessions import login
 
 CGROUP_ROOT = Path("/sys/fs/cgroup/memory")
 MB = 1024 * 1024
@@ -53,14 +52,12 @@ def _oom_kills(cg: Path) -> int:
 def test_the_oom_killer_takes_a_session_never_the_api(tmp_path):
     cg = CGROUP_ROOT / f"gaitdash-test-{uuid.uuid4().hex[:8]}"
     cg.mkdir()
-    srv = Server(
-        tmp_path / "data", env={"GAITDASH_MAX_LIVE_SESSIONS": "50"}, start_timeout_s=60.0
-    ).start()
+    srv = Server(tmp_path / "data", env={"GAITDASH_MAX_LIVE_SESSIONS": "50"}).start()
     c = httpx.Client(base_url=srv.url, timeout=60)
     sids: list[int] = []
     h: dict = {}
     try:
-        h, _ = _login(c)
+        h, _ = login(c)
         pid = c.post("/api/patients", json={"name": "Memory"}, headers=h).json()["id"]
         with contextlib.suppress(OSError):  # not every kernel moves the charges
             (cg / "memory.move_charge_at_immigrate").write_text("3")

@@ -24,25 +24,16 @@ import sqlite3
 import time
 
 import httpx
-import pytest
 from gaitdash.testing.procs import (
+    Server,
     new_session_process,
     oom_score_adj,
     session_processes,
     wait_no_session_processes,
 )
-from gaitdash.testing.sessions import accept_calibration
-
-from tests.server.test_server_process import Server, _login, _wait_state
+from gaitdash.testing.sessions import calibrate, login, wait_state
 
 RATE_HZ = 100  # the simulator's rate
-
-
-@pytest.fixture()
-def server(tmp_path):
-    srv = Server(tmp_path / "data", start_timeout_s=60.0).start()
-    yield srv
-    srv.stop()
 
 
 def _open(c, h, patient_id: int, server_pid: int) -> tuple[int, int]:
@@ -59,10 +50,7 @@ def _open(c, h, patient_id: int, server_pid: int) -> tuple[int, int]:
 
 def _record(c, h, sid: int) -> int:
     """Calibrate, accept and start a trial; its id."""
-    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
-    st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"), timeout=30)
-    assert st["state"] == "calibrated", st["live"]["detail"]
-    accept_calibration(c, sid, h)
+    calibrate(c, sid, h, timeout=30)
     r = c.post(f"/api/sessions/{sid}/trials", headers=h)
     assert r.status_code == 201, r.text
     return r.json()["id"]
@@ -115,7 +103,7 @@ def test_kill_9_of_a_recording_session_process(server):
     """Killed: the API notices the dead child within 2 s, keeps its walk as interrupted, and the
     patient's next session records."""
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, _ = _login(c)
+    h, _ = login(c)
     pid = c.post("/api/patients", json={"name": "Killed"}, headers=h).json()["id"]
     sids = []
     try:
@@ -169,7 +157,7 @@ def test_kill_9_while_the_database_is_locked_merges_the_spill_file(server):
     process spills its chunks beside it and is killed; once the lock goes, the API merges
     that trial's spill file and keeps the whole walk as interrupted, without a restart."""
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, _ = _login(c)
+    h, _ = login(c)
     pid = c.post("/api/patients", json={"name": "Spilled"}, headers=h).json()["id"]
     sid, child = _open(c, h, pid, server.proc.pid)
     try:
@@ -206,7 +194,7 @@ def test_frozen_session_process(server):
     """Frozen: Stop answers within its bound whatever the child does; a child silent for 20 s is
     killed and its walk kept as interrupted."""
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, _ = _login(c)
+    h, _ = login(c)
     pid = c.post("/api/patients", json={"name": "Frozen"}, headers=h).json()["id"]
     sid, child = _open(c, h, pid, server.proc.pid)
     try:
@@ -250,7 +238,7 @@ def test_every_command_to_a_frozen_process_answers_in_time(server):
     """Frozen: calibrate answers 503 within its 10 s bound, close within 15 s (then the frozen
     process is killed, and a walk it had not stored is kept as interrupted)."""
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, _ = _login(c)
+    h, _ = login(c)
     pid = c.post("/api/patients", json={"name": "Frozen twice"}, headers=h).json()["id"]
     sid1, child1 = _open(c, h, pid, server.proc.pid)
     sid2, child2 = _open(c, h, pid, server.proc.pid)
@@ -290,12 +278,10 @@ def test_every_command_to_a_frozen_process_answers_in_time(server):
 def test_live_session_cap_and_oom_score(tmp_path):
     """One too many: at most GAITDASH_MAX_LIVE_SESSIONS live sessions, the next one 503 in words;
     every session process volunteers to the OOM killer first."""
-    srv = Server(
-        tmp_path / "data", env={"GAITDASH_MAX_LIVE_SESSIONS": "2"}, start_timeout_s=60.0
-    ).start()
+    srv = Server(tmp_path / "data", env={"GAITDASH_MAX_LIVE_SESSIONS": "2"}).start()
     c = httpx.Client(base_url=srv.url, timeout=60)
     sids: list[int] = []
-    h, _ = _login(c)
+    h, _ = login(c)
     try:
         pid = c.post("/api/patients", json={"name": "Many"}, headers=h).json()["id"]
         sid1, child1 = _open(c, h, pid, srv.proc.pid)
@@ -325,7 +311,7 @@ def test_live_session_cap_and_oom_score(tmp_path):
 
         # a session whose process died does not count either
         os.kill(child2, signal.SIGKILL)
-        _wait_state(c, h, sid2, ("closed",), timeout=5)
+        wait_state(c, sid2, ("closed",), h, timeout=5)
         sid4, _ = _open(c, h, pid, srv.proc.pid)
         sids.append(sid4)
     finally:

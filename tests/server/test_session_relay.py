@@ -15,19 +15,11 @@ import pytest
 import websockets
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.sessions import calibrate, login
 
 from tests.helpers.asynchelp import run_async
-from tests.server.test_server_process import Server, _login, _wait_state
 
 SIM = {"driver": "simulator", "seed": 4, "noise_deg": 0.1, "walking_speed_m_s": 1.2}
-
-
-@pytest.fixture()
-def server(tmp_path):
-    s = Server(tmp_path / "data").start()
-    yield s
-    s.stop()
 
 
 def _in_process_fields() -> set[str]:
@@ -57,17 +49,14 @@ def _live(c, h, sid) -> dict:
 
 def test_relayed_status_has_every_field_and_the_live_strides(server):
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, tok = _login(c)
+    h, tok = login(c)
     pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": SIM}, headers=h).json()["id"]
     fields = _in_process_fields()
     assert "strides" in fields  # the field this test is about
     assert set(_live(c, h, sid)) == fields
 
-    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
-    st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
-    assert st["state"] == "calibrated", st["live"]["detail"]
-    accept_calibration(c, sid, h)
+    calibrate(c, sid, h)
     tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
     ws = run_async(
         _last_status(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 12)

@@ -13,9 +13,8 @@ import httpx
 import pytest
 from gaitdash.formats.recording_csv import write_recording
 from gaitdash.lab.simulate import gait_pattern, simulate_walk
-from gaitdash.testing.sessions import accept_calibration
-
-from tests.server.test_server_process import Server, _login, _wait_state
+from gaitdash.testing.procs import Server
+from gaitdash.testing.sessions import calibrate, login
 
 WALK_S = 16.0
 SIM = {"driver": "simulator", "seed": 7, "noise_deg": 0.1}
@@ -62,13 +61,10 @@ def _kfe3(a: dict, side: str) -> float:
 
 def test_each_walk_has_its_own_simulation(server):
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, _ = _login(c)
+    h, _ = login(c)
     pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": SIM}, headers=h).json()["id"]
-    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
-    st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
-    assert st["state"] == "calibrated", st["live"]["detail"]
-    accept_calibration(c, sid, h)
+    calibrate(c, sid, h)
 
     # bad settings are refused in words before any trial exists
     for bad, words in (
@@ -128,12 +124,10 @@ def test_each_walk_has_its_own_simulation(server):
 
 def test_a_walk_with_turns_has_them(server):
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, _ = _login(c)
+    h, _ = login(c)
     pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": SIM}, headers=h).json()["id"]
-    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
-    assert _wait_state(c, h, sid, ("calibrated", "calibration_failed"))["state"] == "calibrated"
-    accept_calibration(c, sid, h)
+    calibrate(c, sid, h)
     started, a = _walk(c, h, sid, {"turns": True})
     assert started["simulation"]["turns"] is True
     turns = a["turns"]
@@ -144,7 +138,7 @@ def test_a_walk_with_turns_has_them(server):
 
 def test_other_devices_refuse_a_simulation(server):
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, _ = _login(c)
+    h, _ = login(c)
     pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
     r = c.post(
         f"/api/patients/{pid}/sessions",

@@ -5,23 +5,20 @@ clock, and the recording CSV export reproduces the stored analysis with ``gaitda
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 import time
 
 import httpx
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.sessions import calibrate, login
 
-from tests.server.test_server_process import _login, _wait_state, server  # noqa: F401 - fixture
+from tests.helpers.reanalysis import analyze_export
 
 PAUSE_S = 65.0
 WALK_S = 15.0
 
 
-def test_a_walk_65_s_after_the_calibration_is_analysed(server, tmp_path):  # noqa: F811
+def test_a_walk_65_s_after_the_calibration_is_analysed(server, tmp_path):
     c = httpx.Client(base_url=server.url, timeout=60)
-    h, _ = _login(c)
+    h, _ = login(c)
     pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
     r = c.post(
         f"/api/patients/{pid}/sessions",
@@ -31,10 +28,7 @@ def test_a_walk_65_s_after_the_calibration_is_analysed(server, tmp_path):  # noq
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
     try:
-        assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
-        st = _wait_state(c, h, sid, ("calibrated", "calibration_failed"))
-        assert st["state"] == "calibrated", st["live"]["detail"]
-        accept_calibration(c, sid, h)
+        calibrate(c, sid, h)
         time.sleep(PAUSE_S)  # the clinician explains the walk; the sensors keep streaming
         r = c.post(f"/api/sessions/{sid}/trials", headers=h)
         assert r.status_code == 201, r.text
@@ -56,27 +50,8 @@ def test_a_walk_65_s_after_the_calibration_is_analysed(server, tmp_path):  # noq
         csv_text = c.get(f"/api/trials/{tid}/recording.csv", headers=h).text
     finally:
         c.post(f"/api/sessions/{sid}/close", headers=h)
-    (tmp_path / "t.csv").write_text(csv_text)
-    window = next(ln.split(": ")[1] for ln in csv_text.splitlines() if "calibration_window_s" in ln)
     assert "# walk_start_s: 0" in csv_text
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "gaitdash.cli",
-            "analyze",
-            str(tmp_path / "t.csv"),
-            "--out",
-            str(tmp_path / "o"),
-            "--calibration",
-            window,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 0, proc.stderr
-    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    summary = analyze_export(csv_text, tmp_path)
     for side in ("right", "left"):
         assert summary["sides"][side]["cycles"] == a["sides"][side]["cycles"]
         assert (

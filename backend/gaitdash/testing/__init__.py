@@ -6,7 +6,8 @@ modules need the ``test`` extra (httpx) when their functions run.
 
 - :mod:`.procs`: ``gaitdash serve`` on a free port (:class:`~.procs.Server`), one-shot
   commands, a server's live session processes;
-- :mod:`.sessions`: log in as an administrator, accept a live session's calibration;
+- :mod:`.sessions`: log in as an administrator, wait for a live session's state, calibrate
+  it and accept its calibration;
 - :mod:`.browser`: the browser tests' server and Debian's Chromium (path, flags, plotly.js);
 - :mod:`.reportdata`: a migrated database with a patient, sessions and simulated walks,
   analysed (the report tests and ``bench/report.py``).

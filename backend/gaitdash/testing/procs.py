@@ -125,12 +125,13 @@ class Server:
         os.kill(proc.pid, signal.SIGKILL)
         proc.communicate(timeout=10)
 
-    def stop(self) -> None:
-        """SIGINT the server and wait up to 15 s for it (then kill it); close its log."""
+    def stop(self, timeout: float = 15) -> None:
+        """SIGINT the server and wait up to ``timeout`` seconds for it (then kill it); close
+        its log."""
         if self.proc and self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
             try:
-                self.proc.communicate(timeout=15)
+                self.proc.communicate(timeout=timeout)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.communicate()

@@ -1,9 +1,43 @@
 """A real server's API driven as the clinician drives it: log in as an administrator,
-accept a live session's calibration."""
+wait for a live session's state, calibrate and accept a live session's calibration."""
 
 from __future__ import annotations
 
+import time
 from typing import Any
+
+#: the first administrator :func:`login` sets up on a new server (user name, password)
+ADMIN = ("admin", "long password")
+
+
+def login(c: Any, first: bool = True, user: tuple[str, str] = ADMIN) -> tuple[dict, str]:
+    """Log ``user`` in through ``POST /api/auth/token`` (``c``: an httpx or TestClient
+    client); with ``first``, set the account up first through the first-run set-up (which
+    must answer 201: the server has no account yet). Returns (the ``Authorization`` header
+    to send, the bearer token itself)."""
+    if first:
+        r = c.post("/api/auth/setup", json={"username": user[0], "password": user[1]})
+        if r.status_code != 201:
+            raise AssertionError(f"first-run set-up refused: {r.status_code} {r.text}")
+    r = c.post("/api/auth/token", data={"username": user[0], "password": user[1]})
+    r.raise_for_status()
+    token = r.json()["access_token"]
+    return {"Authorization": f"Bearer {token}"}, token
+
+
+def wait_state(
+    c: Any, sid: int, states: tuple[str, ...], headers: dict | None = None, timeout: float = 15
+) -> dict:
+    """Poll ``GET /api/sessions/{sid}`` every 0.2 s until its ``state`` is one of ``states``
+    (``timeout`` in seconds; AssertionError after it). Returns the session."""
+    deadline = time.time() + timeout
+    while True:
+        st = c.get(f"/api/sessions/{sid}", headers=headers).json()
+        if st["state"] in states:
+            return st
+        if time.time() >= deadline:
+            raise AssertionError(f"session never reached {states}: {st}")
+        time.sleep(0.2)
 
 
 def accept_calibration(c: Any, sid: int, headers: dict | None = None) -> dict:
@@ -19,6 +53,20 @@ def accept_calibration(c: Any, sid: int, headers: dict | None = None) -> dict:
     )
     r.raise_for_status()
     return r.json()
+
+
+def calibrate(c: Any, sid: int, headers: dict | None = None, timeout: float = 15) -> dict:
+    """Calibrate live session ``sid`` as the clinician does: start the calibration, wait
+    up to ``timeout`` seconds for its check (AssertionError with the session's words unless
+    it passed), and accept it (:func:`accept_calibration`); a trial may then start.
+    Returns the stored calibration."""
+    r = c.post(f"/api/sessions/{sid}/calibration", headers=headers)
+    if r.status_code != 202:
+        raise AssertionError(f"calibration not started: {r.status_code} {r.text}")
+    st = wait_state(c, sid, ("calibrated", "calibration_failed"), headers, timeout)
+    if st["state"] != "calibrated":
+        raise AssertionError(f"calibration failed: {st['live']['detail']}")
+    return accept_calibration(c, sid, headers)
 
 
 #: administrators own_admin made in this process (any of them can make the next one)
