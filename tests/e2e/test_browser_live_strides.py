@@ -12,7 +12,7 @@ from tests.e2e.test_browser import _api_admin, shot
 from tests.e2e.test_browser_swaps import _login
 
 pytest.importorskip("playwright.sync_api")
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.sessions import accept_calibration, wait_state
 from playwright.sync_api import expect
 
 pytestmark = pytest.mark.e2e
@@ -38,11 +38,8 @@ def test_last_strides_speed_on_the_record_page(page, own_server, artifacts):
     device = {"driver": "simulator", "seed": 4, "walking_speed_m_s": TRUE_SPEED_M_S}
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": device}).json()["id"]
     c.post(f"/api/sessions/{sid}/calibration")
-    for _ in range(150):
-        if c.get(f"/api/sessions/{sid}").json()["state"] in ("calibrated", "calibration_failed"):
-            break
-        page.wait_for_timeout(200)
-    assert c.get(f"/api/sessions/{sid}").json()["state"] == "calibrated"
+    st = wait_state(c, sid, ("calibrated", "calibration_failed"), timeout=30)
+    assert st["state"] == "calibrated", st["live"]["detail"]
     _login(page, server)
     page.goto(f"{server.url}/#/sessions/{sid}")
     expect(page.locator("#status-bar")).to_be_visible()

@@ -8,7 +8,7 @@ from __future__ import annotations
 import re
 
 import pytest
-from gaitdash.testing.sessions import own_admin
+from gaitdash.testing.sessions import calibrate, own_admin
 
 from tests.helpers.browser import login
 
@@ -127,23 +127,12 @@ def test_panel_marks_confirm_and_conditions(page, server, pool_visit, artifacts)
 
 
 def test_record_page_starts_a_walk_with_its_condition(page, server, pool_visit, artifacts):
-    from gaitdash.testing.sessions import accept_calibration
-
     c = pool_visit[0]
     pid = c.post("/api/patients", json={"name": "Rita Record"}).json()["id"]
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}})
     sid = sid.json()["id"]
     try:
-        c.post(f"/api/sessions/{sid}/calibration")
-        for _ in range(150):
-            if c.get(f"/api/sessions/{sid}").json()["state"] in (
-                "calibrated",
-                "calibration_failed",
-            ):
-                break
-            page.wait_for_timeout(200)
-        assert c.get(f"/api/sessions/{sid}").json()["state"] == "calibrated"
-        accept_calibration(c, sid)
+        calibrate(c, sid, timeout=30)
         login(page, server, USER)
         page.goto(f"{server.url}/#/sessions/{sid}")
         box = page.locator("#next-condition")

@@ -11,7 +11,7 @@ from tests.e2e.test_browser import _api_admin, shot
 from tests.e2e.test_browser_swaps import _login
 
 pytest.importorskip("playwright.sync_api")
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.sessions import calibrate
 from playwright.sync_api import expect
 
 pytestmark = pytest.mark.e2e
@@ -23,16 +23,7 @@ def test_simulation_controls_reach_the_server(page, server, artifacts):
     device = {"driver": "simulator", "seed": 6, "preset": "crouch"}
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": device}).json()["id"]
     try:
-        c.post(f"/api/sessions/{sid}/calibration")
-        for _ in range(150):
-            if c.get(f"/api/sessions/{sid}").json()["state"] in (
-                "calibrated",
-                "calibration_failed",
-            ):
-                break
-            page.wait_for_timeout(200)
-        assert c.get(f"/api/sessions/{sid}").json()["state"] == "calibrated"
-        accept_calibration(c, sid)
+        calibrate(c, sid, timeout=30)
         _login(page, server)
         page.goto(f"{server.url}/#/sessions/{sid}")
         box = page.locator("#simulation")

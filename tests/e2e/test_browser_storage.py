@@ -9,7 +9,7 @@ import httpx
 import pytest
 
 pytest.importorskip("playwright.sync_api")
-from gaitdash.testing.sessions import accept_calibration, own_admin
+from gaitdash.testing.sessions import calibrate, own_admin
 from playwright.sync_api import expect
 
 from tests.helpers.browser import login
@@ -32,12 +32,7 @@ def test_a_locked_database_during_a_trial_shows_a_storage_banner(page, server):
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}).json()[
         "id"
     ]
-    c.post(f"/api/sessions/{sid}/calibration")
-    for _ in range(150):
-        if c.get(f"/api/sessions/{sid}").json()["state"] in ("calibrated", "calibration_failed"):
-            break
-        page.wait_for_timeout(200)
-    accept_calibration(c, sid)
+    calibrate(c, sid, timeout=30)
     tid = c.post(f"/api/sessions/{sid}/trials").json()["id"]
 
     login(page, server, USER)

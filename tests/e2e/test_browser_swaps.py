@@ -9,7 +9,7 @@ from gaitdash.testing.browser import Server
 from tests.e2e.test_browser import ADMIN, _api_admin, shot
 
 pytest.importorskip("playwright.sync_api")
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.sessions import accept_calibration, wait_state
 from playwright.sync_api import expect
 
 pytestmark = pytest.mark.e2e
@@ -42,11 +42,8 @@ def test_swap_warning_and_swap_and_recompute(page, own_server, artifacts):
         json={"device": {"driver": "simulator", "seed": 3, "swap": "right_thigh:left_thigh"}},
     ).json()["id"]
     c.post(f"/api/sessions/{sid}/calibration")
-    for _ in range(150):
-        if c.get(f"/api/sessions/{sid}").json()["state"] in ("calibrated", "calibration_failed"):
-            break
-        page.wait_for_timeout(200)
-    assert c.get(f"/api/sessions/{sid}").json()["state"] == "calibrated"
+    st = wait_state(c, sid, ("calibrated", "calibration_failed"), timeout=30)
+    assert st["state"] == "calibrated", st["live"]["detail"]
     _login(page, server)
     page.goto(f"{server.url}/#/sessions/{sid}")
     expect(page.locator("#status-bar")).to_be_visible()

@@ -12,7 +12,7 @@ import httpx
 import pytest
 
 pytest.importorskip("playwright.sync_api")
-from gaitdash.testing.sessions import accept_calibration, own_admin
+from gaitdash.testing.sessions import calibrate, own_admin
 from playwright.sync_api import expect
 
 from tests.helpers.browser import login
@@ -39,17 +39,6 @@ def _session(c, name: str) -> tuple[int, int]:
     r = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}})
     assert r.status_code == 201, r.text
     return pid, r.json()["id"]
-
-
-def _calibrated(c, page, sid: int) -> None:
-    assert c.post(f"/api/sessions/{sid}/calibration").status_code == 202
-    for _ in range(300):
-        st = c.get(f"/api/sessions/{sid}").json()
-        if st["state"] in ("calibrated", "calibration_failed"):
-            assert st["state"] == "calibrated", st["live"]["detail"]
-            return
-        page.wait_for_timeout(200)
-    raise AssertionError("the calibration did not finish")
 
 
 # The hip flexion curve as plotted (right leg): the longest line segment drawn between two
@@ -100,8 +89,7 @@ def test_a_stalled_link_is_shown_and_the_curves_keep_the_gap(page, server):
     timer counting from the server's start."""
     c = _client(server)
     _, sid = _session(c, "Stall Test")
-    _calibrated(c, page, sid)
-    accept_calibration(c, sid)
+    calibrate(c, sid, timeout=60)
     first = c.post(f"/api/sessions/{sid}/trials").json()["id"]
     tap = StallTap(page)
     _login(page, server)

@@ -26,7 +26,7 @@ import pytest
 
 pytest.importorskip("playwright.sync_api")
 from gaitdash.testing.browser import PLOTLY_PATH, Server, plotly_js
-from gaitdash.testing.sessions import accept_calibration, own_admin
+from gaitdash.testing.sessions import calibrate, own_admin
 from playwright.sync_api import expect
 
 from tests.helpers.browser import PageWatch, login
@@ -151,16 +151,7 @@ def _recording_session(c: httpx.Client, name: str) -> tuple[int, int]:
     r = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}})
     assert r.status_code == 201, r.text
     sid = r.json()["id"]
-    assert c.post(f"/api/sessions/{sid}/calibration").status_code == 202
-    for _ in range(300):
-        st = c.get(f"/api/sessions/{sid}").json()
-        if st["state"] in ("calibrated", "calibration_failed"):
-            assert st["state"] == "calibrated", st["live"]["detail"]
-            break
-        time.sleep(0.2)
-    else:
-        raise AssertionError("the calibration did not finish")
-    accept_calibration(c, sid)
+    calibrate(c, sid, timeout=60)
     r = c.post(f"/api/sessions/{sid}/trials")
     assert r.status_code == 201, r.text
     return sid, r.json()["id"]
