@@ -223,26 +223,48 @@ def test_walk_time_columns_whatever_the_analysis_counts_from():
         np.testing.assert_allclose(cols["session_time_s"], session, atol=1e-12)
 
 
-def test_the_exports_find_the_analysis_clock_either_way(tmp_path):
-    """The analysis counts from the walk's first sample (not the calibration's); the exports
-    find that clock from the analysis's own times, and an analysis that counted from the
-    calibration's first sample (as before) would be told apart: the walk starts at 0 and the
-    session clock is the stored one in both."""
+def test_the_exports_and_the_stored_analyses_say_their_clock(tmp_path):
+    """The analysis of stored samples counts from the walk's first sample (not the
+    calibration's): the exports take that clock from the recording
+    (``walk_session_offset_s``, exact), and a stored analysis's settings say it
+    (``stored_time_origin_s``); one stored by an older version, without ``time_origin``,
+    counted from the calibration's first sample. The walk starts at 0 and the session
+    clock is the stored one either way."""
     from gaitdash.services.reports.stored_exports import _load_trial
+    from gaitdash.services.store import SessionStore
+    from gaitdash.services.stored_analysis import (
+        WALK_START,
+        stored_time_origin_s,
+        walk_session_offset_s,
+    )
 
     b, tid, _ = _stored_walk(tmp_path, 30.0)
     st = _load_trial(b.read_factory, tid)
-    result = st.analysed()[2]
+    rec, window, result = st.analysed()
     tc0, tt0 = float(st.cal_samples[0][0]), float(st.trial_samples[0][0])
     assert tt0 == pytest.approx(35.01)
     now = np.asarray(result.time_s)
     assert now[0] == pytest.approx(0.0, abs=1e-9)
-    assert st.analysis_origin_s(now) == tt0
-    assert st.walk_start_in_analysis_s(now) == 0.0
+    assert walk_session_offset_s(rec) == tt0
+    assert st.clock(rec) == (0.0, tt0)
+
+    SessionStore(b.factory).analyse_trial(tid)  # stored as the server stores it
+    settings = _settings(b, tid)
+    assert settings["time_origin"] == WALK_START
+    assert stored_time_origin_s(settings, tc0) == pytest.approx(tt0, abs=1e-6)
+    older = {"calibration_window_s": list(window)}  # stored before the walk had its clock
+    assert stored_time_origin_s(older, tc0) == tc0
     before = now + (tt0 - tc0)  # the same samples on the calibration's clock
-    assert st.analysis_origin_s(before) == tc0
-    assert st.walk_start_in_analysis_s(before) == pytest.approx(tt0 - tc0)
-    for t in (now, before):
-        cols = walk_time_columns(t, st.walk_start_in_analysis_s(t), st.analysis_origin_s(t))
-        assert cols["time_s"][0] == pytest.approx(0.0, abs=1e-9)
+    for t, kept in ((now, settings), (before, older)):
+        origin = stored_time_origin_s(kept, tc0)
+        cols = walk_time_columns(t, tt0 - origin, origin)
+        assert cols["time_s"][0] == pytest.approx(0.0, abs=1e-6)
         assert cols["session_time_s"][0] == pytest.approx(tt0)
+
+
+def _settings(b, tid: int) -> dict:
+    """The settings of the trial's latest stored analysis."""
+    from gaitdash.storage.repositories import AnalysisRepo
+
+    with unit_of_work(b.read_factory) as s:
+        return dict(AnalysisRepo(s).latest_for_trial(tid).settings)

@@ -28,6 +28,7 @@ from ..storage.repositories import (
 from .audit import By, record
 from .errors import AnalysisFailed, InvalidInput
 from .stored_analysis import (
+    WALK_START,
     analyze_stored,
     combined_recording,
     curves_payload,
@@ -376,7 +377,7 @@ def _analysis_settings(window: tuple[float, float], rec: Recording) -> dict[str,
     ``walk_start_session_s`` on the session's clock."""
     return {
         "calibration_window_s": list(window),
-        "time_origin": "walk start",
+        "time_origin": WALK_START,
         "walk_start_session_s": round(walk_session_offset_s(rec), 6),
     }
 

@@ -84,11 +84,32 @@ SESSION_TIME = "session_time_s"
 
 def walk_session_offset_s(rec: Recording) -> float:
     """Session time (s) of the walk's time 0 in a :func:`combined_recording` (0 without
-    the session column, e.g. a file analysed on its own clock)."""
+    the session column, e.g. a file analysed on its own clock): the one answer to where an
+    analysis of stored samples counts from. Read at the walk's first kept sample (time 0
+    when it was kept), where the difference is exact: the walk's start on the analysis's
+    clock comes out exactly 0."""
     st = rec.extra.get(SESSION_TIME)
     if st is None or not np.asarray(st).size:
         return 0.0
-    return float(np.asarray(st)[0] - rec.time_s[0])
+    t = np.asarray(rec.time_s, float)
+    i = min(int(np.searchsorted(t, 0.0)), t.size - 1)
+    return float(np.asarray(st, float)[i] - t[i])
+
+
+#: ``settings["time_origin"]`` of a stored analysis whose time 0 is the walk's first sample
+WALK_START = "walk start"
+
+
+def stored_time_origin_s(settings: dict | None, calibration_start_s: float) -> float:
+    """Session time (s) of a stored analysis's time 0, as its settings say: the walk's
+    first sample (``walk_start_session_s``) when ``time_origin`` is :data:`WALK_START`
+    (every analysis stored since the walk has its own clock); else the calibration's first
+    sample, ``calibration_start_s`` (session s): an analysis stored by an older version has
+    no ``time_origin`` and counted from there."""
+    s = settings if isinstance(settings, dict) else {}
+    if s.get("time_origin") == WALK_START:
+        return float(s["walk_start_session_s"])
+    return float(calibration_start_s)
 
 
 #: a sensor's gyroscope or accelerometer is used when it has values on this share of the rows

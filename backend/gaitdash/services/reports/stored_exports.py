@@ -69,10 +69,11 @@ def walk_time_columns(
     ``session_time_s`` on the session's clock (the stored sample times).
 
     ``time_s`` are the analysis's times, ``walk_start_s`` the walk's first sample on the
-    same clock, ``origin_s`` the session-clock time of the analysis's time 0 (the
-    calibration's first sample while the analysis counts from it; once the analysis counts
-    from the walk's start, ``walk_start_s`` is 0 and ``origin_s`` the walk's start on the
-    session clock). Samples before the walk (the calibration) get negative times."""
+    same clock, ``origin_s`` the session-clock time of the analysis's time 0 (for an
+    analysis of stored samples, which counts from the walk's start, ``walk_start_s`` is 0
+    and ``origin_s`` the walk's start on the session clock:
+    :meth:`_StoredTrial.clock`). Samples before the walk (the calibration) get negative
+    times."""
     t = np.asarray(time_s, float)
     return {"time_s": t - walk_start_s, "session_time_s": t + origin_s}
 
@@ -116,29 +117,19 @@ class _StoredTrial:
         tt, tc = self.trial_samples[0], self.cal_samples[0]
         return float(tt[0]) if tt.size else float(tc[-1]) if tc.size else 0.0
 
-    def analysis_origin_s(self, time_s: np.ndarray) -> float:
-        """The stored clock's time of the analysis's time 0, for an analysis whose times are
-        ``time_s``: the calibration's first sample while the analysis counts from it (as
-        ``services.stored_analysis.combined_recording`` does today), the walk's first sample once it
-        counts from the walk's start. Told apart by the last sample, which is the walk's
-        last stored one on either clock (the nearer of the two origins; the calibration's
-        5 s at least separate them)."""
-        tc, tt = self.cal_samples[0], self.trial_samples[0]
-        t = np.asarray(time_s, float)
-        candidates = [float(x[0]) for x in (tc, tt) if x.size]
-        if not candidates:
-            return 0.0
-        if not t.size or not tt.size:
-            return candidates[0]
-        return min(candidates, key=lambda c: abs(float(t[-1]) + c - float(tt[-1])))
+    def clock(self, rec: Recording) -> tuple[float, float]:
+        """The clock of an analysis of ``rec`` (from :meth:`analysed`), in s: (the walk's
+        start on the analysis's clock, the session time of the analysis's time 0), told by
+        ``services.stored_analysis.walk_session_offset_s``."""
+        from ..stored_analysis import walk_session_offset_s
 
-    def walk_start_in_analysis_s(self, time_s: np.ndarray) -> float:
-        """The walk's start on the analysis's clock (0 once the analysis counts from it)."""
-        return self.walk_start_s - self.analysis_origin_s(time_s)
+        origin = walk_session_offset_s(rec)
+        return self.walk_start_s - origin, origin
 
     def analysed(self) -> tuple[Recording, tuple[float, float], GaitAnalysis]:
-        """The recording (calibration then trial, t = 0 at the calibration start), the
-        calibration window (s) and the analysis recomputed with the swap correction."""
+        """The recording (calibration then trial, t = 0 at the walk's first sample), the
+        calibration window (s from the recording's first sample) and the analysis
+        recomputed with the swap correction."""
         from ..stored_analysis import analyze_stored, combined_recording
 
         rec, window = combined_recording(self.cal_samples, self.trial_samples, self.sensors)
@@ -192,8 +183,7 @@ def trial_export_zip(read_factory, trial_id: int, now: datetime | None = None) -
     st = _load_trial(read_factory, trial_id)
     info = st.info
     rec, window, result = st.analysed()
-    origin = st.analysis_origin_s(result.time_s)
-    w0 = st.walk_start_s - origin
+    w0, origin = st.clock(rec)
 
     def times(x) -> dict[str, np.ndarray]:
         return walk_time_columns(x, w0, origin)
@@ -365,10 +355,10 @@ def trial_export_c3d(read_factory, trial_id: int) -> Export:
     from ...formats.exports import dated_filename
 
     st = _load_trial(read_factory, trial_id)
-    _, _, result = st.analysed()
+    rec, _, result = st.analysed()
     day = st.started_at.date() if st.started_at is not None else None
     name = dated_filename(st.patient_label, f"session-{st.session_id}-trial-{trial_id}", day, "c3d")
-    start = st.walk_start_in_analysis_s(result.time_s)
+    start, _ = st.clock(rec)
     data = trial_c3d(result.time_s, result.angles, result.sides, start_s=start)
     return Export(name, data, ["trial.c3d"])
 
