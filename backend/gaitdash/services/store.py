@@ -361,8 +361,12 @@ class SessionStore:
 
 
 def analysis_problem_words(exc: BaseException) -> str:
-    """Why an analysis failed, in words a clinician can act on: the error's own sentence
-    when it has one for users, else that it is a fault of the software (samples kept)."""
+    """Why an analysis failed, in words a clinician can act on (the one wording: stored as
+    ``trials.analysis_problem`` and shown by the visit): the words of an
+    :class:`AnalysisFailed`, the error's own sentence when it has one for users, else that
+    it is a fault of the software (samples kept)."""
+    if isinstance(exc, AnalysisFailed):
+        return exc.words
     if isinstance(exc, GaitdashError) and exc.public:
         return str(exc)
     return (

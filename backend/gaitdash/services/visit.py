@@ -23,7 +23,7 @@ them recomputed from the trial's stored samples the first time they are needed
 from __future__ import annotations
 
 import logging
-from collections import Counter, OrderedDict
+from collections import Counter
 from dataclasses import dataclass, field
 from datetime import datetime
 from typing import Any
@@ -55,13 +55,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-
-#: (trial id, samples stored) -> why that walk's analysis failed, in words. The analysis of the
-#: same samples fails the same way, so a failing walk is not analysed again on every request
-#: (the pooled page, the PDF, the comparison and the trend all ask); new samples, another
-#: analysis (a clinician's re-analysis) or a restart try again. Oldest forgotten first.
-_FAILED: OrderedDict[tuple[int, int], str] = OrderedDict()
-_FAILED_MAX = 256
 
 #: trial states whose samples are complete enough to analyse and report
 FINISHED = ("stopped", "interrupted")
@@ -336,9 +329,12 @@ def parse_walk_numbers(walks: list[Walk], text: str) -> list[int]:
 
 def _prepare(factory, session_id: int) -> dict[int, str]:
     """Analyse finished walks without an analysis and give old analyses their cycles.
-    Returns trial id -> why its walk could not be analysed (in words)."""
-    from ..errors import GaitdashError
-    from .store import SessionStore
+    Returns trial id -> why its walk could not be analysed (in words).
+
+    A walk whose analysis failed keeps why (``trials.analysis_problem``, stored by
+    ``SessionStore.analyse_trial``), so it is not analysed again on every request (the
+    pooled page, the PDF, the comparison and the trend all ask); "Analyse again" retries."""
+    from .store import SessionStore, analysis_problem_words
 
     with unit_of_work(factory) as s:
         walks, _ = _walks(s, session_id)
@@ -347,12 +343,8 @@ def _prepare(factory, session_id: int) -> dict[int, str]:
     for w in walks:
         if w.state not in FINISHED:
             continue
-        key = (w.trial_id, w.n_samples)
         if w.analysis_id is None and w.analysis_problem:  # "Analyse again" retries it
             failed[w.trial_id] = w.analysis_problem
-            continue
-        if w.analysis_id is None and key in _FAILED:
-            failed[w.trial_id] = _FAILED[key]
             continue
         try:
             if w.analysis_id is None:
@@ -362,13 +354,8 @@ def _prepare(factory, session_id: int) -> dict[int, str]:
                 store.ensure_cycles(w.analysis_id)
         except Exception as exc:  # the walk is reported as not analysable, the others pool
             log.warning("trial %s could not be analysed for the visit", w.trial_id, exc_info=True)
-            if w.analysis_id is None:  # only a missing analysis is remembered (read above)
-                why = getattr(exc, "words", None) or (
-                    str(exc) if isinstance(exc, GaitdashError) and exc.public else ""
-                )
-                failed[w.trial_id] = _FAILED[key] = why
-                while len(_FAILED) > _FAILED_MAX:
-                    _FAILED.popitem(last=False)
+            if w.analysis_id is None:  # only a missing analysis is reported
+                failed[w.trial_id] = analysis_problem_words(exc)
     return failed
 
 
