@@ -1,6 +1,7 @@
-"""Run a coroutine safely from a test."""
+"""Run a coroutine safely from a test; a live WebSocket's messages."""
 
 import asyncio
+import json
 import threading
 import time
 
@@ -33,3 +34,21 @@ async def wait_until(predicate, timeout_s: float, poll_s: float = 0.05) -> bool:
             return True
         await asyncio.sleep(poll_s)
     return False
+
+
+async def live_messages(url: str, seconds: float, send: tuple[dict, ...] = ()) -> list[dict]:
+    """Every message (decoded JSON) a live WebSocket ``url`` sends for ``seconds`` after
+    it connected and sent ``send``."""
+    import websockets
+
+    out: list[dict] = []
+    async with websockets.connect(url) as ws:
+        for msg in send:
+            await ws.send(json.dumps(msg))
+        t0 = time.time()
+        while time.time() - t0 < seconds:
+            try:
+                out.append(json.loads(await asyncio.wait_for(ws.recv(), timeout=1)))
+            except TimeoutError:
+                continue
+    return out

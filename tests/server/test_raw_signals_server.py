@@ -5,39 +5,19 @@ status message carries the last strides' speed."""
 
 from __future__ import annotations
 
-import asyncio
-import json
-import time
-
 import httpx
 import numpy as np
 import pytest
-import websockets
 from gaitdash.formats.recording_csv import read_recording
 from gaitdash.storage import make_engine, session_factory, sqlite_url
 from gaitdash.storage.repositories import CalibrationRepo, TrialRepo
 from gaitdash.testing.sessions import calibrate, login
 
-from tests.helpers.asynchelp import run_async
+from tests.helpers.asynchelp import live_messages, run_async
 
 #: the simulator's true walking speed (m/s): its forward-kinematic walk moves the pelvis at it
 TRUE_SPEED_M_S = 1.2
 SIM = {"driver": "simulator", "seed": 5, "noise_deg": 0.1, "walking_speed_m_s": TRUE_SPEED_M_S}
-
-
-async def _live_strides(url: str, seconds: float) -> list[dict]:
-    """Every ``strides`` block of the status messages seen for ``seconds``."""
-    seen: list[dict] = []
-    async with websockets.connect(url) as ws:
-        t0 = time.time()
-        while time.time() - t0 < seconds:
-            try:
-                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=1))
-            except TimeoutError:
-                continue
-            if msg["type"] == "status" and msg.get("strides"):
-                seen.append(msg["strides"])
-    return seen
 
 
 def test_recorded_trial_keeps_gyro_and_acc_and_has_strides(server, tmp_path):
@@ -51,9 +31,12 @@ def test_recorded_trial_keeps_gyro_and_acc_and_has_strides(server, tmp_path):
     sid = r.json()["id"]
     calibrate(c, sid, h)
     tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
-    live = run_async(
-        _live_strides(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 20)
-    )
+    url = f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}"
+    live = [  # every strides block of the status messages
+        m["strides"]
+        for m in run_async(live_messages(url, 20))
+        if m["type"] == "status" and m.get("strides")
+    ]
     r = c.post(f"/api/trials/{tid}/stop", headers=h)
     assert r.status_code == 200 and r.json()["state"] == "stopped"
 

@@ -2,33 +2,22 @@
 session through the API and the live WebSocket; kill -9 the server during a trial, restart,
 find the samples."""
 
-import asyncio
-import json
+import collections
 import time
 
 import httpx
 import pytest
-import websockets
 from gaitdash.testing.procs import Server
-from gaitdash.testing.sessions import accept_calibration, calibrate, login, wait_state
+from gaitdash.testing.sessions import (
+    accept_calibration,
+    calibrate,
+    login,
+    open_session,
+    wait_state,
+)
 
-from tests.helpers.asynchelp import run_async
+from tests.helpers.asynchelp import live_messages, run_async
 from tests.helpers.reanalysis import analyze_export
-
-
-async def _collect(url: str, seconds: float) -> dict:
-    out = {"angles": [], "status": [], "state": []}
-    async with websockets.connect(url) as ws:
-        await ws.send(json.dumps({"type": "ping"}))
-        await ws.send(json.dumps({"type": "teleport"}))
-        t0 = time.time()
-        while time.time() - t0 < seconds:
-            try:
-                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=1))
-            except TimeoutError:
-                continue
-            out.setdefault(msg["type"], []).append(msg)
-    return out
 
 
 def test_full_simulated_session(server):
@@ -58,9 +47,10 @@ def test_full_simulated_session(server):
     r = c.post(f"/api/sessions/{sid}/trials", headers=h)
     assert r.status_code == 201
     tid = r.json()["id"]
-    live = run_async(
-        _collect(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 14)
-    )
+    url = f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}"
+    live: dict[str, list[dict]] = collections.defaultdict(list)
+    for msg in run_async(live_messages(url, 14, send=({"type": "ping"}, {"type": "teleport"}))):
+        live[msg["type"]].append(msg)
     assert live["pong"] and live["error"]  # ping answered, unknown type refused
     rows = sum(len(m["t"]) for m in live["angles"])
     assert rows > 0.8 * 100 * 14, rows  # ~100 Hz of angle rows
@@ -97,10 +87,7 @@ def test_kill_9_during_a_trial_keeps_the_samples(tmp_path):
     try:
         c = httpx.Client(base_url=srv.url, timeout=30)
         h, _ = login(c)
-        pid = c.post("/api/patients", json={"name": "Crash"}, headers=h).json()["id"]
-        sid = c.post(
-            f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
-        ).json()["id"]
+        sid = open_session(c, {"driver": "simulator"}, h, patient="Crash")["id"]
         calibrate(c, sid, h)
         tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
         time.sleep(12)

@@ -13,7 +13,7 @@ import httpx
 import numpy as np
 import websockets
 from gaitdash.testing.procs import Server
-from gaitdash.testing.sessions import calibrate, login
+from gaitdash.testing.sessions import calibrate, login, open_session
 
 
 class StatusListener(threading.Thread):
@@ -40,10 +40,7 @@ class StatusListener(threading.Thread):
 
 
 def _recording_session(c, h):
-    pid = c.post("/api/patients", json={"name": "Faults"}, headers=h).json()["id"]
-    sid = c.post(
-        f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
-    ).json()["id"]
+    sid = open_session(c, {"driver": "simulator"}, h, patient="Faults")["id"]
     calibrate(c, sid, h)
     tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
     return sid, tid

@@ -6,18 +6,13 @@ processes, the default) and a simulated walk."""
 
 from __future__ import annotations
 
-import asyncio
-import json
-import time
-
 import httpx
 import pytest
-import websockets
 from gaitdash.devices.registry import create_device
 from gaitdash.services.acquisition import SessionEngine
-from gaitdash.testing.sessions import calibrate, login
+from gaitdash.testing.sessions import calibrate, login, open_session
 
-from tests.helpers.asynchelp import run_async
+from tests.helpers.asynchelp import live_messages, run_async
 
 SIM = {"driver": "simulator", "seed": 4, "noise_deg": 0.1, "walking_speed_m_s": 1.2}
 
@@ -28,21 +23,6 @@ def _in_process_fields() -> set[str]:
     return set(eng.snapshot())
 
 
-async def _last_status(url: str, seconds: float) -> dict:
-    """The last status message with strides seen over ``seconds``."""
-    last: dict = {}
-    async with websockets.connect(url) as ws:
-        t0 = time.time()
-        while time.time() - t0 < seconds:
-            try:
-                msg = json.loads(await asyncio.wait_for(ws.recv(), timeout=1))
-            except TimeoutError:
-                continue
-            if msg["type"] == "status" and msg.get("strides"):
-                last = msg
-    return last
-
-
 def _live(c, h, sid) -> dict:
     return c.get(f"/api/sessions/{sid}", headers=h).json()["live"]
 
@@ -50,16 +30,21 @@ def _live(c, h, sid) -> dict:
 def test_relayed_status_has_every_field_and_the_live_strides(server):
     c = httpx.Client(base_url=server.url, timeout=60)
     h, tok = login(c)
-    pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
-    sid = c.post(f"/api/patients/{pid}/sessions", json={"device": SIM}, headers=h).json()["id"]
+    sid = open_session(c, SIM, h)["id"]
     fields = _in_process_fields()
     assert "strides" in fields  # the field this test is about
     assert set(_live(c, h, sid)) == fields
 
     calibrate(c, sid, h)
     tid = c.post(f"/api/sessions/{sid}/trials", headers=h).json()["id"]
-    ws = run_async(
-        _last_status(f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}", 12)
+    url = f"ws://127.0.0.1:{server.port}/api/sessions/{sid}/live?token={tok}"
+    ws = next(  # the last status message with strides
+        (
+            m
+            for m in reversed(run_async(live_messages(url, 12)))
+            if m["type"] == "status" and m.get("strides")
+        ),
+        {},
     )
     live = _live(c, h, sid)
     assert set(live) == fields

@@ -14,7 +14,7 @@ import pytest
 from gaitdash.formats.recording_csv import write_recording
 from gaitdash.lab.simulate import gait_pattern, simulate_walk
 from gaitdash.testing.procs import Server
-from gaitdash.testing.sessions import calibrate, login
+from gaitdash.testing.sessions import calibrate, login, open_session
 
 WALK_S = 16.0
 SIM = {"driver": "simulator", "seed": 7, "noise_deg": 0.1}
@@ -62,8 +62,7 @@ def _kfe3(a: dict, side: str) -> float:
 def test_each_walk_has_its_own_simulation(server):
     c = httpx.Client(base_url=server.url, timeout=60)
     h, _ = login(c)
-    pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
-    sid = c.post(f"/api/patients/{pid}/sessions", json={"device": SIM}, headers=h).json()["id"]
+    sid = open_session(c, SIM, h)["id"]
     calibrate(c, sid, h)
 
     # bad settings are refused in words before any trial exists
@@ -125,8 +124,7 @@ def test_each_walk_has_its_own_simulation(server):
 def test_a_walk_with_turns_has_them(server):
     c = httpx.Client(base_url=server.url, timeout=60)
     h, _ = login(c)
-    pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
-    sid = c.post(f"/api/patients/{pid}/sessions", json={"device": SIM}, headers=h).json()["id"]
+    sid = open_session(c, SIM, h)["id"]
     calibrate(c, sid, h)
     started, a = _walk(c, h, sid, {"turns": True})
     assert started["simulation"]["turns"] is True
@@ -139,14 +137,7 @@ def test_a_walk_with_turns_has_them(server):
 def test_other_devices_refuse_a_simulation(server):
     c = httpx.Client(base_url=server.url, timeout=60)
     h, _ = login(c)
-    pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
-    r = c.post(
-        f"/api/patients/{pid}/sessions",
-        json={"device": {"driver": "replay", "recording": "walk.csv", "loop": True}},
-        headers=h,
-    )
-    assert r.status_code == 201, r.text
-    sid = r.json()["id"]
+    sid = open_session(c, {"driver": "replay", "recording": "walk.csv", "loop": True}, h)["id"]
     r = c.post(f"/api/sessions/{sid}/trials", json={"simulation": {"turns": True}}, headers=h)
     assert r.status_code == 400, r.text
     assert "for the simulator only" in r.json()["detail"]

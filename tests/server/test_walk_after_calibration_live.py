@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 
 import httpx
-from gaitdash.testing.sessions import calibrate, login
+from gaitdash.testing.sessions import calibrate, login, open_session
 
 from tests.helpers.reanalysis import analyze_export
 
@@ -19,14 +19,7 @@ WALK_S = 15.0
 def test_a_walk_65_s_after_the_calibration_is_analysed(server, tmp_path):
     c = httpx.Client(base_url=server.url, timeout=60)
     h, _ = login(c)
-    pid = c.post("/api/patients", json={"name": "Walker"}, headers=h).json()["id"]
-    r = c.post(
-        f"/api/patients/{pid}/sessions",
-        json={"device": {"driver": "simulator", "seed": 7}},
-        headers=h,
-    )
-    assert r.status_code == 201, r.text
-    sid = r.json()["id"]
+    sid = open_session(c, {"driver": "simulator", "seed": 7}, h)["id"]
     try:
         calibrate(c, sid, h)
         time.sleep(PAUSE_S)  # the clinician explains the walk; the sensors keep streaming

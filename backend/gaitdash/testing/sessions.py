@@ -1,5 +1,5 @@
-"""A real server's API driven as the clinician drives it: log in as an administrator,
-wait for a live session's state, calibrate and accept a live session's calibration."""
+"""A real server's API driven as the clinician drives it: log in as an administrator, open
+a live session, wait for its state, calibrate it and accept its calibration."""
 
 from __future__ import annotations
 
@@ -23,6 +23,21 @@ def login(c: Any, first: bool = True, user: tuple[str, str] = ADMIN) -> tuple[di
     r.raise_for_status()
     token = r.json()["access_token"]
     return {"Authorization": f"Bearer {token}"}, token
+
+
+def open_session(
+    c: Any, device: dict, headers: dict | None = None, patient: str = "Walker"
+) -> dict:
+    """A new patient named ``patient`` and a live session of ``device`` (the request's
+    ``device`` object) for it (AssertionError unless both are created). Returns the
+    session as ``POST /api/patients/{id}/sessions`` answers it."""
+    r = c.post("/api/patients", json={"name": patient}, headers=headers)
+    if r.status_code != 201:
+        raise AssertionError(f"patient not created: {r.status_code} {r.text}")
+    r = c.post(f"/api/patients/{r.json()['id']}/sessions", json={"device": device}, headers=headers)
+    if r.status_code != 201:
+        raise AssertionError(f"session not opened: {r.status_code} {r.text}")
+    return r.json()
 
 
 def wait_state(
