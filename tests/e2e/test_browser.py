@@ -19,6 +19,8 @@ from gaitdash.testing.browser import Server
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
+from tests.helpers.browser import ADMIN, api_admin, shot
+
 pytestmark = pytest.mark.e2e
 
 XSS_NAME = "<img src=x onerror=alert(1)>"
@@ -31,14 +33,7 @@ SENSORS = (
     "left_shank",
     "left_foot",
 )
-ADMIN = ("admin", "correct horse 1")
 TRIAL_S = 20
-
-
-def shot(page, artifacts, name, full_page=False):
-    path = artifacts / f"{name}.png"
-    page.screenshot(path=str(path), full_page=full_page)
-    return path
 
 
 def points(page) -> int:
@@ -341,7 +336,7 @@ def server_with_admin(tmp_path):
     first run to the flow test."""
     srv = Server(tmp_path / "data").start()
     try:
-        _api_admin(srv).close()
+        api_admin(srv).close()
         yield srv
     finally:
         srv.stop()
@@ -376,21 +371,6 @@ def test_keyboard_only_login_and_navigation(page, server_with_admin):
     assert all("401" in e for e in watch.console_errors), watch.console_errors
 
 
-def _api_admin(server):
-    """A bearer header for the administrator (created through the API when this test runs
-    first)."""
-    import httpx
-
-    c = httpx.Client(base_url=server.url, timeout=60)
-    if c.get("/api/auth/setup").json()["needs_setup"]:
-        c.post(
-            "/api/auth/setup", json={"username": ADMIN[0], "password": ADMIN[1]}
-        ).raise_for_status()
-    tok = c.post("/api/auth/token", data={"username": ADMIN[0], "password": ADMIN[1]}).json()
-    c.headers["Authorization"] = f"Bearer {tok['access_token']}"
-    return c
-
-
 def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     """A patient seen twice (a normal walk, then a stiff right knee): the patient page shows
     the trend; two sessions overlaid show the knee's loss of swing flexion as a negative
@@ -399,7 +379,7 @@ def test_trend_compare_and_cycle_choice(page, server, artifacts, tmp_path):
     from gaitdash.formats.recording_csv import write_recording
     from gaitdash.lab.simulate import simulate_walk
 
-    c = _api_admin(server)
+    c = api_admin(server)
     pid = c.post("/api/patients", json={"name": "Grace Hopper"}).json()["id"]
     sessions, trials = [], []
     for i, preset in enumerate(("normal", "stiff_knee")):

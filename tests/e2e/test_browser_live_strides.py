@@ -8,8 +8,7 @@ import re
 import pytest
 from gaitdash.testing.browser import Server
 
-from tests.e2e.test_browser import _api_admin, shot
-from tests.e2e.test_browser_swaps import _login
+from tests.helpers.browser import ADMIN, api_admin, login, shot
 
 pytest.importorskip("playwright.sync_api")
 from gaitdash.testing.sessions import accept_calibration, wait_state
@@ -31,7 +30,7 @@ def own_server(tmp_path):
 
 def test_last_strides_speed_on_the_record_page(page, own_server, artifacts):
     server = own_server
-    c = _api_admin(server)
+    c = api_admin(server)
     pid = c.post("/api/patients", json={"name": "Ada Walker", "birth_date": "1995-03-01"}).json()[
         "id"
     ]
@@ -40,7 +39,7 @@ def test_last_strides_speed_on_the_record_page(page, own_server, artifacts):
     c.post(f"/api/sessions/{sid}/calibration")
     st = wait_state(c, sid, ("calibrated", "calibration_failed"), timeout=30)
     assert st["state"] == "calibrated", st["live"]["detail"]
-    _login(page, server)
+    login(page, server, ADMIN)
     page.goto(f"{server.url}/#/sessions/{sid}")
     expect(page.locator("#status-bar")).to_be_visible()
     accept_calibration(c, sid)

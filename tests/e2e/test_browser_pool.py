@@ -27,7 +27,7 @@ def pool_visit(server, tmp_path_factory):
     from gaitdash.core.swaps import apply_swaps
     from gaitdash.lab.simulate import simulate_walk
 
-    from tests.e2e.test_browser import ADMIN
+    from tests.helpers.browser import ADMIN
 
     tmp = tmp_path_factory.mktemp("pool")
     c = own_admin(server, USER, (ADMIN,))

@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.e2e.test_browser import _api_admin, shot
-from tests.e2e.test_browser_swaps import _login
+from tests.helpers.browser import ADMIN, api_admin, login, shot
 
 pytest.importorskip("playwright.sync_api")
 from gaitdash.testing.sessions import calibrate
@@ -18,13 +17,13 @@ pytestmark = pytest.mark.e2e
 
 
 def test_simulation_controls_reach_the_server(page, server, artifacts):
-    c = _api_admin(server)
+    c = api_admin(server)
     pid = c.post("/api/patients", json={"name": "Ada Demo"}).json()["id"]
     device = {"driver": "simulator", "seed": 6, "preset": "crouch"}
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": device}).json()["id"]
     try:
         calibrate(c, sid, timeout=30)
-        _login(page, server)
+        login(page, server, ADMIN)
         page.goto(f"{server.url}/#/sessions/{sid}")
         box = page.locator("#simulation")
         expect(box).to_be_visible(timeout=20_000)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import pytest
 from gaitdash.testing.browser import Server
 
-from tests.e2e.test_browser import ADMIN, _api_admin, shot
+from tests.helpers.browser import ADMIN, api_admin, login, shot
 
 pytest.importorskip("playwright.sync_api")
 from gaitdash.testing.sessions import accept_calibration, wait_state
@@ -24,17 +24,9 @@ def own_server(tmp_path):
         srv.stop()
 
 
-def _login(page, server):
-    page.goto(server.url + "/#/login")
-    page.get_by_label("User name").fill(ADMIN[0])
-    page.get_by_label("Password").fill(ADMIN[1])
-    page.get_by_label("Password").press("Enter")
-    expect(page.locator("#whoami-text")).to_contain_text("Logged in as")
-
-
 def test_swap_warning_and_swap_and_recompute(page, own_server, artifacts):
     server = own_server
-    c = _api_admin(server)
+    c = api_admin(server)
     pid = c.post("/api/patients", json={"name": "Ada Swap"}).json()["id"]
     # the thigh sensors put on the wrong legs, recorded live with the simulator
     sid = c.post(
@@ -44,7 +36,7 @@ def test_swap_warning_and_swap_and_recompute(page, own_server, artifacts):
     c.post(f"/api/sessions/{sid}/calibration")
     st = wait_state(c, sid, ("calibrated", "calibration_failed"), timeout=30)
     assert st["state"] == "calibrated", st["live"]["detail"]
-    _login(page, server)
+    login(page, server, ADMIN)
     page.goto(f"{server.url}/#/sessions/{sid}")
     expect(page.locator("#status-bar")).to_be_visible()
     accept_calibration(c, sid)  # the clinician's decision comes before any trial

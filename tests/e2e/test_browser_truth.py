@@ -25,7 +25,7 @@ LIVE = re.compile(r".*/api/sessions/\d+/live$")
 
 def _client(server) -> httpx.Client:
     """An administrator of our own (the first-run set-up may belong to test_browser.py)."""
-    from tests.e2e.test_browser import ADMIN
+    from tests.helpers.browser import ADMIN
 
     return own_admin(server, USER, (ADMIN,))
 

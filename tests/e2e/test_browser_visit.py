@@ -36,7 +36,7 @@ BIRTH = "1958-03-14"
 
 def _client(server) -> httpx.Client:
     """An administrator of our own (the first-run set-up may belong to test_browser.py)."""
-    from tests.e2e.test_browser import ADMIN
+    from tests.helpers.browser import ADMIN
 
     return own_admin(server, USER, (ADMIN,))
 

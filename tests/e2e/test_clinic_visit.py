@@ -20,8 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.e2e.test_browser import _api_admin
-from tests.e2e.test_browser_swaps import _login
+from tests.helpers.browser import ADMIN, api_admin, login
 
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
@@ -126,7 +125,7 @@ def _c3d_events_in_frames(content: bytes, analysis: dict) -> None:
 
 
 def test_a_clinic_visit(page, server, artifacts, tmp_path):
-    c = _api_admin(server)
+    c = api_admin(server)
     pid = c.post(
         "/api/patients", json={"name": "Clara Clinic", "birth_date": BIRTH, "height_cm": 170}
     ).json()["id"]
@@ -134,7 +133,7 @@ def test_a_clinic_visit(page, server, artifacts, tmp_path):
     sid = None
     try:
         # --- the session, in the browser: simulator, placement, calibration, accept ----------
-        _login(page, server)
+        login(page, server, ADMIN)
         page.goto(f"{server.url}/#/patients/{pid}")
         page.get_by_role("link", name="New session").click()
         page.get_by_role("button", name="Connect and continue").click()

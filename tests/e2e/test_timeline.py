@@ -22,7 +22,7 @@ USER = ("timeline-admin", "correct horse 3")
 
 def _client(server) -> httpx.Client:
     """An administrator of our own (the first-run set-up may belong to another test file)."""
-    from tests.e2e.test_browser import ADMIN
+    from tests.helpers.browser import ADMIN
 
     return own_admin(server, USER, (ADMIN,))
 

@@ -1,10 +1,31 @@
-"""The browser tests' page helpers (Playwright pages): errors a page reports, logging in
-through the form. The server, Chromium's path and flags are :mod:`gaitdash.testing.browser`;
-an administrator's API client is :func:`gaitdash.testing.sessions.own_admin`."""
+"""The browser tests' helpers: their first administrator and its API client, errors a
+Playwright page reports, logging in through the form, screenshots. The server, Chromium's
+path and flags are :mod:`gaitdash.testing.browser`; an administrator of a test file's own
+is :func:`gaitdash.testing.sessions.own_admin`."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from gaitdash.testing.browser import Server
+from gaitdash.testing.sessions import own_admin
+
+#: the browser tests' first administrator (user name, password): the flow test in
+#: ``tests/e2e/test_browser.py`` sets it up through the first-run page
+ADMIN = ("admin", "correct horse 1")
+
+
+def api_admin(server: Server):
+    """An ``httpx.Client`` logged in as :data:`ADMIN` (set up through the API when no
+    account exists yet, or created by an administrator another test file made)."""
+    return own_admin(server, ADMIN)
+
+
+def shot(page, artifacts: Path, name: str, full_page: bool = False) -> Path:
+    """A screenshot of ``page`` as ``artifacts/<name>.png``; its path."""
+    path = artifacts / f"{name}.png"
+    page.screenshot(path=str(path), full_page=full_page)
+    return path
 
 
 class PageWatch:
