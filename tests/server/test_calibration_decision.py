@@ -10,51 +10,10 @@ import subprocess
 import time
 
 import pytest
-from fastapi.testclient import TestClient
-from gaitdash.api.app import create_app
-from gaitdash.config import Settings
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import AuditRepo, CalibrationRepo
 
-
-@pytest.fixture()
-def client(tmp_path):
-    settings = Settings(data_dir=tmp_path, max_body_bytes=2_000_000)
-    with TestClient(create_app(settings)) as c:
-        c.settings = settings
-        yield c
-
-
-def _admin(c) -> dict:
-    c.post("/api/auth/setup", json={"username": "ann", "password": "correct horse"})
-    tok = c.post("/api/auth/token", data={"username": "ann", "password": "correct horse"})
-    return {"Authorization": f"Bearer {tok.json()['access_token']}"}
-
-
-def _session(c, h) -> int:
-    pid = c.post("/api/patients", json={"name": "Decided"}, headers=h).json()["id"]
-    r = c.post(f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h)
-    assert r.status_code == 201, r.text
-    return r.json()["id"]
-
-
-def _calibrate(c, h, sid: int) -> dict:
-    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        st = c.get(f"/api/sessions/{sid}", headers=h).json()
-        if st["state"] in ("calibrated", "calibration_failed"):
-            assert st["state"] == "calibrated", st["live"]["detail"]
-            return st
-        time.sleep(0.2)
-    raise AssertionError("the calibration did not finish")
-
-
-def _refused(r, status: int, *words: str) -> None:
-    assert r.status_code == status, r.text
-    assert set(r.json()) == {"error", "detail"}
-    for w in words:
-        assert w in r.json()["detail"], r.json()
+from tests.helpers.api import admin_header, calibrated, refused, simulator_session
 
 
 def _audit(c, action: str) -> list:
@@ -72,9 +31,9 @@ def _audit(c, action: str) -> list:
 
 def test_decision_is_stored_audited_and_gates_trials(client):
     c = client
-    h = _admin(c)
-    sid = _session(c, h)
-    st = _calibrate(c, h, sid)
+    h = admin_header(c)
+    sid = simulator_session(c, h)
+    st = calibrated(c, h, sid)
     cal = st["live"]["calibration"]
     cid = cal["id"]
     assert cal["accepted"] is True  # the core's check passed ...
@@ -82,9 +41,9 @@ def test_decision_is_stored_audited_and_gates_trials(client):
     assert st["calibrations"][0]["decision"] is None
 
     # checked but not decided: no trial
-    _refused(c.post(f"/api/sessions/{sid}/trials", headers=h), 409, "awaiting your decision")
+    refused(c.post(f"/api/sessions/{sid}/trials", headers=h), 409, "awaiting your decision")
     # a rejection needs its reason
-    _refused(
+    refused(
         c.post(
             f"/api/sessions/{sid}/calibrations/{cid}/decision", json={"accept": False}, headers=h
         ),
@@ -92,8 +51,8 @@ def test_decision_is_stored_audited_and_gates_trials(client):
         "why",
     )
     # another session's calibration is not this one's
-    other = _session(c, h)
-    _refused(
+    other = simulator_session(c, h)
+    refused(
         c.post(
             f"/api/sessions/{other}/calibrations/{cid}/decision", json={"accept": True}, headers=h
         ),
@@ -119,8 +78,8 @@ def test_decision_is_stored_audited_and_gates_trials(client):
     )
     assert again["live"]["calibration"]["decision"] == "rejected"
     # rejected: no trial; decided once: no second decision
-    _refused(c.post(f"/api/sessions/{sid}/trials", headers=h), 409, "rejected by ann")
-    _refused(
+    refused(c.post(f"/api/sessions/{sid}/trials", headers=h), 409, "rejected by ann")
+    refused(
         c.post(
             f"/api/sessions/{sid}/calibrations/{cid}/decision", json={"accept": True}, headers=h
         ),
@@ -137,7 +96,7 @@ def test_decision_is_stored_audited_and_gates_trials(client):
     ]
 
     # calibration 2, accepted: the trial records it, the results and the PDF name it
-    st = _calibrate(c, h, sid)
+    st = calibrated(c, h, sid)
     cid2 = st["live"]["calibration"]["id"]
     assert cid2 != cid and st["live"]["calibration"]["number"] == 2
     r = c.post(
@@ -175,8 +134,8 @@ def test_decision_is_stored_audited_and_gates_trials(client):
 
 def test_the_cores_rejection_cannot_be_accepted(client):
     c = client
-    h = _admin(c)
-    sid = _session(c, h)
+    h = admin_header(c)
+    sid = simulator_session(c, h)
     with unit_of_work(c.app.state.gaitdash.factory) as s:
         cid = (
             CalibrationRepo(s)
@@ -191,7 +150,7 @@ def test_the_cores_rejection_cannot_be_accepted(client):
             )
             .id
         )
-    _refused(
+    refused(
         c.post(
             f"/api/sessions/{sid}/calibrations/{cid}/decision", json={"accept": True}, headers=h
         ),
@@ -208,8 +167,8 @@ def test_a_file_with_only_the_calibration_window_is_refused(client, tmp_path):
     from gaitdash.lab.simulate import simulate_walk
 
     c = client
-    h = _admin(c)
-    sid = _session(c, h)
+    h = admin_header(c)
+    sid = simulator_session(c, h)
     path = tmp_path / "walk.csv"
     write_recording(path, simulate_walk(duration_s=12, seed=4, sample_rate_hz=50).recording())
     lines = path.read_text().splitlines()
@@ -222,7 +181,7 @@ def test_a_file_with_only_the_calibration_window_is_refused(client, tmp_path):
         files={"file": ("standing.csv", content.encode())},
         headers=h,
     )
-    _refused(r, 400, "only the calibration window", "no trial samples")
+    refused(r, 400, "only the calibration window", "no trial samples")
     assert c.get(f"/api/sessions/{sid}", headers=h).json()["trials"] == []
     # the whole file is a trial, its calibration accepted by the one who imported it
     with open(path, "rb") as f:

@@ -7,9 +7,7 @@ from __future__ import annotations
 
 import time
 
-from tests.server.test_calibration_decision import _admin, _calibrate, _refused, _session, client
-
-__all__ = ["client"]
+from tests.helpers.api import admin_header, calibrated, refused, simulator_session
 
 
 def _trial_audit(c, trial_id: int) -> list[dict]:
@@ -30,14 +28,14 @@ def _trial_audit(c, trial_id: int) -> list[dict]:
 
 def test_condition_set_at_start_and_after_checked_and_audited(client):
     c = client
-    h = _admin(c)
-    sid = _session(c, h)
-    st = _calibrate(c, h, sid)
+    h = admin_header(c)
+    sid = simulator_session(c, h)
+    st = calibrated(c, h, sid)
     cid = st["live"]["calibration"]["id"]
     r = c.post(f"/api/sessions/{sid}/calibrations/{cid}/decision", json={"accept": True}, headers=h)
     assert r.status_code == 200, r.text
     # a condition outside the vocabulary is refused before anything starts
-    _refused(
+    refused(
         c.post(
             f"/api/sessions/{sid}/trials", json={"condition": {"footwear": "slippers"}}, headers=h
         ),
@@ -66,7 +64,7 @@ def test_condition_set_at_start_and_after_checked_and_audited(client):
     assert entries[0]["condition"] == {"old": None, "new": trial["condition"]}
     assert entries[1]["condition"]["old"] == trial["condition"]
     assert entries[1]["condition"]["new"]["walking_aid"] == "crutches"
-    _refused(
+    refused(
         c.patch(f"/api/trials/{tid}", json={"condition": {"speed": "very fast"}}, headers=h), 422
     )
     # the pooled analysis names the condition of every walk and pools per condition

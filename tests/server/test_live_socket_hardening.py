@@ -11,9 +11,7 @@ import time
 import pytest
 from starlette.websockets import WebSocketDisconnect
 
-from tests.server.test_calibration_decision import _admin, _session, client
-
-__all__ = ["client"]
+from tests.helpers.api import admin_header, simulator_session
 
 
 def _until(ws, kind: str, limit: int = 2000) -> dict:
@@ -27,8 +25,8 @@ def _until(ws, kind: str, limit: int = 2000) -> dict:
 
 def test_bad_messages_are_answered_in_words_and_the_socket_goes_on(client):
     c = client
-    h = _admin(c)
-    sid = _session(c, h)
+    h = admin_header(c)
+    sid = simulator_session(c, h)
     tok = h["Authorization"].split()[1]
     try:
         with c.websocket_connect(f"/api/sessions/{sid}/live?token={tok}") as ws:
@@ -46,8 +44,8 @@ def test_bad_messages_are_answered_in_words_and_the_socket_goes_on(client):
 
 def test_a_logout_ends_an_open_live_view(client):
     c = client
-    h = _admin(c)
-    sid = _session(c, h)
+    h = admin_header(c)
+    sid = simulator_session(c, h)
     tok = h["Authorization"].split()[1]
     try:
         with c.websocket_connect(f"/api/sessions/{sid}/live?token={tok}") as ws:
@@ -60,5 +58,5 @@ def test_a_logout_ends_an_open_live_view(client):
             assert info.value.code == 4401
             assert time.monotonic() - t0 < 8.0
     finally:
-        h2 = _admin(c)
+        h2 = admin_header(c)
         c.post(f"/api/sessions/{sid}/close", headers=h2)

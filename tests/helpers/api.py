@@ -1,0 +1,35 @@
+"""The in-process API tests' helpers (the ``client`` fixture of ``tests/server/conftest.py``,
+FastAPI's TestClient on a database of the test's own): an administrator's header, a
+simulator session, its calibration checked, a refusal's shape and words."""
+
+from __future__ import annotations
+
+from gaitdash.testing.sessions import open_session, wait_state
+
+
+def admin_header(c) -> dict:
+    """Set up the administrator ann and log in: the bearer header."""
+    c.post("/api/auth/setup", json={"username": "ann", "password": "correct horse"})
+    tok = c.post("/api/auth/token", data={"username": "ann", "password": "correct horse"})
+    return {"Authorization": f"Bearer {tok.json()['access_token']}"}
+
+
+def simulator_session(c, h) -> int:
+    """A new patient's simulator session: its id."""
+    return open_session(c, {"driver": "simulator"}, h, patient="Decided")["id"]
+
+
+def calibrated(c, h, sid: int) -> dict:
+    """Calibrate session ``sid`` and wait (up to 60 s) for a passed check: the session."""
+    assert c.post(f"/api/sessions/{sid}/calibration", headers=h).status_code == 202
+    st = wait_state(c, sid, ("calibrated", "calibration_failed"), h, timeout=60)
+    assert st["state"] == "calibrated", st["live"]["detail"]
+    return st
+
+
+def refused(r, status: int, *words: str) -> None:
+    """``r`` is the one error shape with ``status``, its detail saying each of ``words``."""
+    assert r.status_code == status, r.text
+    assert set(r.json()) == {"error", "detail"}
+    for w in words:
+        assert w in r.json()["detail"], r.json()
