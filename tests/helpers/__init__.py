@@ -7,13 +7,14 @@ named sensor swaps).
 ``tests`` is a package (every test folder has an ``__init__.py``), so pytest's default
 ``prepend`` import mode puts the repository root on ``sys.path``.
 
-* ``api``: the in-process API tests' administrator, simulator session, calibration, refusals;
+* ``api``: the in-process API tests' administrators, simulator session, calibration, refusals;
 * ``asynchelp``: run a coroutine on a thread of its own, a live WebSocket's messages;
 * ``browser``: the browser tests' administrator, a page's errors, logging in through the
   page's form, screenshots;
 * ``cpuload``: busy processes for the tests under CPU load;
 * ``devtest``: a thread-safe sink for device callbacks, waiting with a deadline;
 * ``engine``: a session engine's database, calibration and spy;
+* ``pdf``: a PDF's text and pages (poppler);
 * ``reanalysis``: a server's recording CSV export run through ``gaitdash analyze``;
 * ``storage_samples``: deterministic sample chunks for the storage tests.
 """

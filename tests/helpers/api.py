@@ -1,6 +1,7 @@
 """The in-process API tests' helpers (the ``client`` fixture of ``tests/server/conftest.py``,
 FastAPI's TestClient on a database of the test's own): an administrator's header, a
-simulator session, its calibration checked, a refusal's shape and words."""
+simulator session, its calibration checked, a refusal's shape and words (exact, or any case
+with ``error_answer``)."""
 
 from __future__ import annotations
 
@@ -33,3 +34,24 @@ def refused(r, status: int, *words: str) -> None:
     assert set(r.json()) == {"error", "detail"}
     for w in words:
         assert w in r.json()["detail"], r.json()
+
+
+def first_admin(c, name="admin", password="correct horse") -> dict:
+    """Set up the first administrator (must be the first: 201) and log in: the bearer
+    header."""
+    assert (
+        c.post("/api/auth/setup", json={"username": name, "password": password}).status_code == 201
+    )
+    tok = c.post("/api/auth/token", data={"username": name, "password": password}).json()
+    return {"Authorization": f"Bearer {tok['access_token']}"}
+
+
+def error_answer(r, status, *words) -> None:
+    """``r`` is the one error shape with ``status``, its detail saying each of ``words``
+    (lower case; any case in the detail), and no traceback."""
+    assert r.status_code == status, r.text
+    body = r.json()
+    assert set(body) == {"error", "detail"}
+    for w in words:
+        assert w in body["detail"].lower(), body
+    assert "traceback" not in r.text.lower()

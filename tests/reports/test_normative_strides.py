@@ -64,7 +64,7 @@ def test_a_normal_simulated_walk_is_not_flagged(built, tmp_path):
     from gaitdash.services.reports.data import load_session_report
     from gaitdash.services.reports.session_report import session_pdf
 
-    from tests.reports.test_reports import pdftotext
+    from tests.helpers.pdf import pdftotext
 
     data = load_session_report(built.read_factory, built.session_ids[0])
     summary = AnalysisSummary.from_dict(data.summary)  # the pooled walks

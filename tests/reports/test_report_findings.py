@@ -11,7 +11,7 @@ from gaitdash.services.reports.findings import swap_lines, turn_lines
 from gaitdash.services.reports.session_report import session_pdf
 from gaitdash.testing.reportdata import add_session, build
 
-from tests.reports.test_reports import pdftotext
+from tests.helpers.pdf import pdftotext
 
 needs_poppler = pytest.mark.skipif(not shutil.which("pdftotext"), reason="poppler not installed")
 

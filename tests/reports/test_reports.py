@@ -27,23 +27,11 @@ from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo, CalibrationRepo, TrialRepo
 from gaitdash.testing.reportdata import build, stored_recording
 
+from tests.helpers.pdf import pdf_pages, pdftotext
+
 POPPLER = all(shutil.which(t) for t in ("pdftotext", "pdfinfo", "pdftoppm"))
 needs_poppler = pytest.mark.skipif(not POPPLER, reason="poppler-utils not installed")
 NAME = "Ada <b>Lovelace</b> & Co"
-
-
-def pdftotext(pdf: bytes, tmp_path, layout=False) -> str:
-    f = tmp_path / "x.pdf"
-    f.write_bytes(pdf)
-    args = ["pdftotext"] + (["-layout"] if layout else []) + [str(f), "-"]
-    return subprocess.run(args, check=True, capture_output=True, text=True).stdout
-
-
-def pdf_pages(pdf: bytes, tmp_path) -> int:
-    f = tmp_path / "x.pdf"
-    f.write_bytes(pdf)
-    out = subprocess.run(["pdfinfo", str(f)], check=True, capture_output=True, text=True).stdout
-    return int(next(line.split()[-1] for line in out.splitlines() if line.startswith("Pages:")))
 
 
 def read_csv(data: bytes) -> tuple[dict, list[dict]]:

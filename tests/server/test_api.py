@@ -9,6 +9,8 @@ from gaitdash.core import catalogue
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import AuditRepo
 
+from tests.helpers.api import error_answer, first_admin
+
 
 @pytest.fixture()
 def client(tmp_path):
@@ -23,50 +25,35 @@ def client(tmp_path):
         yield c
 
 
-def _admin(c, name="admin", password="correct horse"):
-    assert (
-        c.post("/api/auth/setup", json={"username": name, "password": password}).status_code == 201
-    )
-    tok = c.post("/api/auth/token", data={"username": name, "password": password}).json()
-    return {"Authorization": f"Bearer {tok['access_token']}"}
-
-
-def _error(r, status, *words):
-    assert r.status_code == status, r.text
-    body = r.json()
-    assert set(body) == {"error", "detail"}
-    for w in words:
-        assert w in body["detail"].lower(), body
-    assert "traceback" not in r.text.lower()
-
-
 def test_health_needs_no_login(client):
     health = client.get("/api/health").json()
     assert health["status"] == "ok" and health["time_zone"]  # the clinic's zone, for the page
 
 
 def test_everything_else_needs_login(client):
-    _error(client.get("/api/patients"), 401, "log in")
-    _error(client.get("/api/patients", headers={"Authorization": "Bearer nonsense"}), 401)
-    _error(client.post("/api/patients", json={"name": "x"}), 401)
+    error_answer(client.get("/api/patients"), 401, "log in")
+    error_answer(client.get("/api/patients", headers={"Authorization": "Bearer nonsense"}), 401)
+    error_answer(client.post("/api/patients", json={"name": "x"}), 401)
 
 
 def test_first_admin_then_setup_is_closed(client):
     assert client.get("/api/auth/setup").json() == {"needs_setup": True}
-    _admin(client)
+    first_admin(client)
     assert client.get("/api/auth/setup").json() == {"needs_setup": False}
-    _error(client.post("/api/auth/setup", json={"username": "eve", "password": "12345678"}), 409)
+    error_answer(
+        client.post("/api/auth/setup", json={"username": "eve", "password": "12345678"}), 409
+    )
 
 
 def test_wrong_password_and_rate_limit(client):
-    _admin(client)
+    first_admin(client)
     for _ in range(5):
-        _error(
+        error_answer(
             client.post("/api/auth/token", data={"username": "admin", "password": "nope"}),
             401,
             "wrong username or password",
         )
-    _error(
+    error_answer(
         client.post("/api/auth/token", data={"username": "admin", "password": "correct horse"}),
         429,
         "too many",
@@ -74,7 +61,7 @@ def test_wrong_password_and_rate_limit(client):
 
 
 def test_roles(client):
-    h = _admin(client)
+    h = first_admin(client)
     r = client.post(
         "/api/users",
         json={"username": "physio", "password": "physio-pass", "role": "clinician"},
@@ -85,13 +72,13 @@ def test_roles(client):
         "/api/auth/token", data={"username": "physio", "password": "physio-pass"}
     ).json()
     hc = {"Authorization": f"Bearer {tok['access_token']}"}
-    _error(client.get("/api/users", headers=hc), 403, "administrator")
+    error_answer(client.get("/api/users", headers=hc), 403, "administrator")
     assert client.get("/api/patients", headers=hc).status_code == 200
     assert client.get("/api/auth/me", headers=hc).json()["role"] == "clinician"
 
 
 def test_patients_crud_search_archive(client):
-    h = _admin(client)
+    h = first_admin(client)
     r = client.post(
         "/api/patients",
         json={
@@ -116,10 +103,10 @@ def test_patients_crud_search_archive(client):
     client.patch(f"/api/patients/{pid}", json={"archived": True}, headers=h)
     assert [p["name"] for p in client.get("/api/patients", headers=h).json()] == ["Bob"]
     assert client.get(f"/api/patients/{pid}", headers=h).json()["archived"] is True
-    _error(
+    error_answer(
         client.post("/api/patients", json={"name": "Eve", "identifier": "MRN-7"}, headers=h), 409
     )
-    _error(client.get("/api/patients/9999", headers=h), 404)
+    error_answer(client.get("/api/patients/9999", headers=h), 404)
 
 
 @pytest.mark.parametrize(
@@ -132,24 +119,24 @@ def test_patients_crud_search_archive(client):
     ],
 )
 def test_bad_patient_bodies(client, body, status, word):
-    h = _admin(client)
-    _error(client.post("/api/patients", json=body, headers=h), status, word)
+    h = first_admin(client)
+    error_answer(client.post("/api/patients", json=body, headers=h), status, word)
 
 
 def test_bad_json_and_huge_bodies(client):
-    h = {**_admin(client), "Content-Type": "application/json"}
-    _error(client.post("/api/patients", content=b"{not json", headers=h), 422, "json")
+    h = {**first_admin(client), "Content-Type": "application/json"}
+    error_answer(client.post("/api/patients", content=b"{not json", headers=h), 422, "json")
     big = b'{"name": "' + b"x" * 300_000 + b'"}'
-    _error(client.post("/api/patients", content=big, headers=h), 413, "larger")
+    error_answer(client.post("/api/patients", content=big, headers=h), 413, "larger")
 
 
 def test_cookie_login_requires_csrf_for_changes(client):
-    _admin(client)
+    first_admin(client)
     r = client.post("/api/auth/login", json={"username": "admin", "password": "correct horse"})
     csrf = r.json()["csrf_token"]
     assert client.cookies.get("gaitdash_session")
     assert client.get("/api/patients").status_code == 200  # reads with the cookie
-    _error(client.post("/api/patients", json={"name": "x"}), 403, "csrf")
+    error_answer(client.post("/api/patients", json={"name": "x"}), 403, "csrf")
     assert (
         client.post("/api/patients", json={"name": "x"}, headers={"X-CSRF-Token": csrf}).status_code
         == 201
@@ -157,15 +144,15 @@ def test_cookie_login_requires_csrf_for_changes(client):
 
 
 def test_unknown_device_and_option_are_refused(client):
-    h = _admin(client)
+    h = first_admin(client)
     pid = client.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
-    _error(
+    error_answer(
         client.post(
             f"/api/patients/{pid}/sessions", json={"device": {"driver": "teleporter"}}, headers=h
         ),
         400,
     )
-    _error(
+    error_answer(
         client.post(
             f"/api/patients/{pid}/sessions",
             json={"device": {"driver": "simulator", "warp": 9}},
@@ -177,7 +164,7 @@ def test_unknown_device_and_option_are_refused(client):
 
 
 def test_reads_and_changes_are_audited(client):
-    h = _admin(client)
+    h = first_admin(client)
     pid = client.post("/api/patients", json={"name": "Audited"}, headers=h).json()["id"]
     client.get(f"/api/patients/{pid}", headers=h)
     client.patch(f"/api/patients/{pid}", json={"notes": "n"}, headers=h)
@@ -208,7 +195,7 @@ def test_normative_bands_for_a_trial(tmp_path):
 
 
 def _normative_checks(client, tmp_path, np, simulate_walk, write_recording):
-    h = _admin(client)
+    h = first_admin(client)
     pid = client.post(
         "/api/patients", json={"name": "Child", "birth_date": "2018-05-01"}, headers=h
     ).json()["id"]
@@ -232,12 +219,12 @@ def _normative_checks(client, tmp_path, np, simulate_walk, write_recording):
     off = client.get(f"/api/trials/{tid}/normative?alignment=offset", headers=h).json()
     assert np.isfinite(off["bands"]["knee_flexion"]["offset"])
     assert off["alignment"] == "offset" and off["bands"]["knee_flexion"]["offset"] != 0
-    _error(client.get(f"/api/trials/{tid}/normative?reference=moon", headers=h), 400)
+    error_answer(client.get(f"/api/trials/{tid}/normative?reference=moon", headers=h), 400)
 
 
 def test_an_unreadable_upload_is_named_upload_csv(client):
     """The upload is parsed from memory; messages still call it upload.csv."""
-    h = _admin(client)
+    h = first_admin(client)
     pid = client.post("/api/patients", json={"name": "U"}, headers=h).json()["id"]
     sid = client.post(
         f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
@@ -249,18 +236,18 @@ def test_an_unreadable_upload_is_named_upload_csv(client):
         r = client.post(
             f"/api/sessions/{sid}/trials/import", files={"file": ("x.csv", content)}, headers=h
         )
-        _error(r, 422, *words)
+        error_answer(r, 422, *words)
 
 
 def test_patch_checks_like_create(client):
-    h = _admin(client)
+    h = first_admin(client)
     pid = client.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
-    _error(
+    error_answer(
         client.patch(f"/api/patients/{pid}", json={"birth_date": "2999-01-01"}, headers=h),
         422,
         "future",
     )
-    _error(
+    error_answer(
         client.patch(f"/api/patients/{pid}", json={"colour": "red"}, headers=h),
         422,
         "unknown field",
@@ -272,7 +259,7 @@ def test_clinician_chooses_the_cycles(tmp_path):
     from gaitdash.lab.simulate import simulate_walk
 
     with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
-        h = _admin(c)
+        h = first_admin(c)
         pid = c.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
         sid = c.post(
             f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
@@ -297,15 +284,15 @@ def test_clinician_chooses_the_cycles(tmp_path):
         assert c.get(f"/api/trials/{tid}/analysis", headers=h).json()["sides"]["right"][
             "cycles"
         ] == sum(keep)
-        _error(
+        error_answer(
             c.post(f"/api/trials/{tid}/cycles", json={"keep": {"right": [True]}}, headers=h),
             400,
             "expected",
         )
-        _error(
+        error_answer(
             c.post(f"/api/trials/{tid}/cycles", json={"keep": {"middle": [True]}}, headers=h), 422
         )
-        _error(  # strict flags: "yes" or 0 is not coerced
+        error_answer(  # strict flags: "yes" or 0 is not coerced
             c.post(f"/api/trials/{tid}/cycles", json={"keep": {"right": ["yes"]}}, headers=h), 422
         )
 
@@ -318,7 +305,7 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
     from gaitdash.lab.simulate import simulate_walk
 
     with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
-        h = _admin(c)
+        h = first_admin(c)
         pid = c.post("/api/patients", json={"name": "T"}, headers=h).json()["id"]
 
         def session_with(*walks):
@@ -386,7 +373,7 @@ def test_trend_across_sessions_and_the_trial_each_session_reports(tmp_path):
                 catalogue.parameter(p["key"]).unit,
                 catalogue.parameter(p["key"]).decimals,
             )
-        _error(c.get("/api/patients/999/trend", headers=h), 404)
+        error_answer(c.get("/api/patients/999/trend", headers=h), 404)
         assert c.get(f"/api/patients/{pid}/trend").status_code == 401
 
 
@@ -441,7 +428,7 @@ def test_an_analysis_stored_before_the_typed_summary_still_loads(tmp_path):
     from gaitdash.storage.repositories import AnalysisRepo
 
     with TestClient(create_app(Settings(data_dir=tmp_path / "d"))) as c:
-        h = _admin(c)
+        h = first_admin(c)
         pid = c.post("/api/patients", json={"name": "Old"}, headers=h).json()["id"]
         sid = c.post(
             f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h

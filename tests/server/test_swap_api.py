@@ -12,13 +12,13 @@ from gaitdash.lab.swaps import swapped, walk
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import AnalysisRepo, AuditRepo
 
-from tests.server.test_api import _admin, _error
+from tests.helpers.api import error_answer, first_admin
 
 
 def test_swap_and_recompute(tmp_path):
     settings = Settings(data_dir=tmp_path / "d")
     with TestClient(create_app(settings)) as c:
-        h = _admin(c)
+        h = first_admin(c)
         pid = c.post("/api/patients", json={"name": "P"}, headers=h).json()["id"]
         sid = c.post(
             f"/api/patients/{pid}/sessions", json={"device": {"driver": "simulator"}}, headers=h
@@ -67,13 +67,13 @@ def test_swap_and_recompute(tmp_path):
         assert back["sensor_swaps"]["applied"] == {} and back["sensor_swaps"]["findings"]
         assert back["sides"]["left"]["parameters"]["KFE3"]["mean"] == kfe3["left"]
 
-        _error(c.post(f"/api/trials/{tid}/swap", json={"pairs": []}, headers=h), 400, "pair")
-        _error(
+        error_answer(c.post(f"/api/trials/{tid}/swap", json={"pairs": []}, headers=h), 400, "pair")
+        error_answer(
             c.post(f"/api/trials/{tid}/swap", json={"pairs": [["right_thigh", "x"]]}, headers=h),
             400,
             "not in this recording",
         )
-        _error(
+        error_answer(
             c.post(
                 f"/api/trials/{tid}/swap",
                 json={"pairs": [["right_thigh", "left_thigh"], ["left_thigh", "left_shank"]]},
