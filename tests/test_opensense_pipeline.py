@@ -5,38 +5,17 @@ consistency."""
 
 import csv
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-MAP = (
-    "00B42279=pelvis,00B4227C=right_thigh,00B4227D=right_shank,00B421EF=right_foot,"
-    "00B421EE=left_thigh,00B421ED=left_shank,00B421E6=left_foot"
-)
-
-
-def run(*args):
-    proc = subprocess.run(
-        [sys.executable, "-m", "gaitdash.cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert proc.returncode == 0, proc.stderr
-    return proc
+from tests.helpers.opensense import opensense_walk, run
 
 
 @pytest.fixture(scope="module")
 def analysed(shared_data, tmp_path_factory):
     d = tmp_path_factory.mktemp("opensense")
-    files = sorted((shared_data / "opensense_example" / "IMUData").glob("*.txt"))
-    files = [
-        f for f in files if not f.stem.endswith("00B42268")
-    ]  # the torso: not a gaitdash segment
-    # this subject's pelvis sensor faces forward (OpenSense: base_heading_axis = z)
-    run("convert", "xsens", *files, "--map", MAP, "--out", d / "walk.csv", "--pelvis-forward", "z")
+    opensense_walk(shared_data, d / "walk.csv")
     # the subject turns round every few steps (turns.csv; every segment's heading agrees):
     # with the turn cycles rejected none would be left, so they are kept here
     run("analyze", d / "walk.csv", "--out", d / "out", "--calibration", "0:4.5", "--keep-turns")
@@ -90,19 +69,7 @@ def test_left_and_right_are_mirror_consistent(analysed):
 
 
 def test_the_turns_are_listed_and_their_cycles_rejected_by_default(shared_data, tmp_path):
-    files = sorted((shared_data / "opensense_example" / "IMUData").glob("*.txt"))
-    files = [f for f in files if not f.stem.endswith("00B42268")]
-    run(
-        "convert",
-        "xsens",
-        *files,
-        "--map",
-        MAP,
-        "--out",
-        tmp_path / "w.csv",
-        "--pelvis-forward",
-        "z",
-    )
+    opensense_walk(shared_data, tmp_path / "w.csv")
     run("analyze", tmp_path / "w.csv", "--out", tmp_path / "out", "--calibration", "0:4.5")
     with open(tmp_path / "out" / "turns.csv", newline="") as f:
         turns = list(csv.DictReader(f))

@@ -1,7 +1,5 @@
 """Events, cycles and parameters on simulated walks with noise, against the simulator's truth."""
 
-import itertools
-
 import numpy as np
 import pytest
 from gaitdash.core.analysis import AnalysisSettings, analyze, reanalyse_with_choice
@@ -10,6 +8,8 @@ from gaitdash.core.events import GaitEventDetector
 from gaitdash.core.parameters import symmetry_index_percent
 from gaitdash.core.recording import Recording
 from gaitdash.lab.simulate import simulate_walk
+
+from tests.helpers.table6 import table6_reference
 
 
 def _match(detected: np.ndarray, truth: np.ndarray, tol_s: float):
@@ -80,36 +80,13 @@ def test_stride_times_and_stance_follow_the_truth():
         assert np.median(steps) == pytest.approx(np.mean(true_stride) / 2, abs=0.02)
 
 
-def _table6_reference(t, angles, side, hs, to):
-    """Plain-loop Table 6 from true events: an independent implementation for the test."""
-    out = {k: [] for k in ("HFE1", "HFE2", "HFE3", "KFE1", "KFE2", "KFE3", "AFE1", "AFE2", "AFE3")}
-    for a, b in itertools.pairwise(hs):
-        c = to[(to > a) & (to < b)][0]
-        st = (t >= a) & (t <= c)
-        sw = (t >= c) & (t <= b)
-        early = (t >= a) & (t <= a + (c - a) / 2)
-        hip, knee, ank = (
-            angles[f"{side}_{j}"] for j in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion")
-        )
-        out["HFE1"].append(hip[st].max())
-        out["HFE2"].append(hip[st].min())
-        out["HFE3"].append(hip[sw].max())
-        out["KFE1"].append(knee[early].max())
-        out["KFE2"].append(knee[st].min())
-        out["KFE3"].append(knee[sw].max())
-        out["AFE1"].append(ank[early].min())
-        out["AFE2"].append(ank[st].max())
-        out["AFE3"].append(ank[sw].min())
-    return {k: np.array(v) for k, v in out.items()}
-
-
 @pytest.mark.parametrize("preset", ["normal", "stiff_knee"])
 def test_table6_parameters_agree_with_truth(preset):
     walk = simulate_walk(duration_s=60, seed=3, noise_deg=0.2, preset=preset)
     result = analyze(walk.recording())
     summary = result.summary().to_dict()
     for side in ("right", "left"):
-        ref = _table6_reference(
+        ref = table6_reference(
             walk.time_s,
             walk.angles,
             side,

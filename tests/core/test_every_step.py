@@ -112,21 +112,9 @@ def test_opensense_first_step_after_standing_and_alternating_swings(shared_data,
     foot's first step (toe off ~5.4 s), and from then on the feet alternate: one swing of
     the other foot between two swings of one foot, each swing with its toe off before and
     its heel strike after (the recording ends in the right's last swing)."""
-    from tests.test_opensense_pipeline import MAP, run
+    from tests.helpers.opensense import opensense_walk
 
-    files = sorted((shared_data / "opensense_example" / "IMUData").glob("*.txt"))
-    files = [f for f in files if not f.stem.endswith("00B42268")]
-    run(
-        "convert",
-        "xsens",
-        *files,
-        "--map",
-        MAP,
-        "--out",
-        tmp_path / "w.csv",
-        "--pelvis-forward",
-        "z",
-    )
+    opensense_walk(shared_data, tmp_path / "w.csv")
     from gaitdash.formats.recording_csv import read_recording
 
     rec = read_recording(tmp_path / "w.csv")

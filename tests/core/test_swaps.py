@@ -126,13 +126,9 @@ def test_summary_round_trip_and_old_summaries():
 def test_real_opensense_walk_no_false_alarm_and_swaps_found(shared_data, tmp_path):
     from gaitdash.formats.recording_csv import read_recording
 
-    from tests.test_opensense_pipeline import MAP, run
+    from tests.helpers.opensense import opensense_walk
 
-    files = sorted((shared_data / "opensense_example" / "IMUData").glob("*.txt"))
-    files = [f for f in files if not f.stem.endswith("00B42268")]
-    out = tmp_path / "walk.csv"
-    run("convert", "xsens", *files, "--map", MAP, "--out", out, "--pelvis-forward", "z")
-    rec = read_recording(out)
+    rec = read_recording(opensense_walk(shared_data, tmp_path / "walk.csv"))
     c = detect_swaps(rec, (0.0, 4.5))
     assert c.checked and not c.findings, c.scores
     for name, pairs in SWAPS.items():

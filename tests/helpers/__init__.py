@@ -14,7 +14,9 @@ named sensor swaps).
 * ``cpuload``: busy processes for the tests under CPU load;
 * ``devtest``: a thread-safe sink for device callbacks, waiting with a deadline;
 * ``engine``: a session engine's database, calibration and spy;
+* ``opensense``: OpenSense's example walk converted, ``gaitdash`` run to success;
 * ``pdf``: a PDF's text and pages (poppler);
 * ``reanalysis``: a server's recording CSV export run through ``gaitdash analyze``;
-* ``storage_samples``: deterministic sample chunks for the storage tests.
+* ``storage_samples``: deterministic sample chunks for the storage tests;
+* ``table6``: Table 6 from true events by plain loops (an independent implementation).
 """

@@ -18,7 +18,7 @@ from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import AuditRepo
 from gaitdash.testing import reportdata
 
-from tests.core.test_events import _table6_reference
+from tests.helpers.table6 import table6_reference
 
 from .test_reports import needs_poppler, pdftotext
 
@@ -93,9 +93,7 @@ def test_pooled_kfe_of_the_normal_condition_is_the_simulator_truth(clinic):
             walk = simulate_walk(duration_s=25.0, seed=number - 1, preset="normal")
             hs = walk.events[side]["heel_strike"]
             hs = hs[hs > 5.0]  # the walk is stored from 5 s (the calibration before)
-            ref = _table6_reference(
-                walk.time_s, walk.angles, side, hs, walk.events[side]["toe_off"]
-            )
+            ref = table6_reference(walk.time_s, walk.angles, side, hs, walk.events[side]["toe_off"])
             for k, vals in ref.items():
                 truth.setdefault(k, []).extend(vals)
         got = v.summary.sides[side].table6
