@@ -1,13 +1,17 @@
 """Set-up shared by the tests that drive a :class:`SessionEngine` directly: a migrated
-SQLite database with one user, patient and session; a calibration; a spy on what the engine
-publishes to its viewers."""
+SQLite database with one user, patient and session; a calibration; a simulator's engine,
+started and calibrated; a spy on what the engine publishes to its viewers."""
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
+from gaitdash.devices.registry import create_device
+from gaitdash.services.acquisition import SessionEngine
+from gaitdash.services.store import SessionStore
 from gaitdash.storage import migrate
 from gaitdash.storage.db import make_engine, session_factory, unit_of_work
 from gaitdash.storage.repositories import PatientRepo, SessionRepo, UserRepo
@@ -39,6 +43,18 @@ async def calibrate(eng, timeout_s: float = 15.0) -> None:
     eng.begin_calibration()
     assert await wait_until(lambda: eng.state in ("calibrated", "calibration_failed"), timeout_s)
     assert eng.state == "calibrated", eng.detail
+
+
+async def calibrated_engine(factory, uid: int, sid: int, spill_dir: Path, sample_rate_hz=100.0):
+    """A simulator's (seed 3, ``sample_rate_hz``) engine for session ``sid`` of user ``uid``
+    on the running loop, storing through ``factory`` (spilling to ``spill_dir``), started
+    and calibrated."""
+    device = create_device("simulator", sample_rate_hz=sample_rate_hz, seed=3)
+    store = SessionStore(factory, uid, "physio", spill_dir=spill_dir)
+    eng = SessionEngine(sid, device, store, asyncio.get_running_loop())
+    await eng.start()
+    await calibrate(eng)
+    return eng
 
 
 def spy(eng, keep: Callable[[dict], bool]) -> list[dict]:

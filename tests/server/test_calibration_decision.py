@@ -201,13 +201,13 @@ def test_the_engine_starts_only_on_the_calibration_the_api_checked(tmp_path):
     from gaitdash.services.errors import Conflict
 
     from tests.helpers.asynchelp import run_async
-    from tests.server.test_storage_faults import _calibrated_engine, _db
+    from tests.helpers.engine import calibrated_engine, engine_db
 
-    factory, uid, sid = _db(tmp_path / "db.sqlite")
+    factory, uid, sid = engine_db(tmp_path / "db.sqlite", "Faults")
     messages: list[dict] = []
 
     async def scenario():
-        eng = await _calibrated_engine(factory, uid, sid, tmp_path / "spill")
+        eng = await calibrated_engine(factory, uid, sid, tmp_path / "spill")
         eng.hub.publish = lambda m: messages.append(json.loads(json.dumps(m)))
         try:
             assert eng.calibration_summary["id"] == eng.calibration_id

@@ -18,8 +18,6 @@ import uuid
 
 import numpy as np
 import pytest
-from gaitdash.devices.registry import create_device
-from gaitdash.services.acquisition import SessionEngine
 from gaitdash.services.store import SessionStore
 from gaitdash.services.trial_writer import (
     Chunk,
@@ -32,25 +30,12 @@ from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import TrialRepo
 
 from tests.helpers.asynchelp import run_async, wait_until
-from tests.helpers.engine import calibrate, engine_db
+from tests.helpers.engine import calibrated_engine, engine_db
 
 #: emulator, reader and engine share this process: no long pause of the collector
 pytestmark = pytest.mark.usefixtures("steady_heap")
 
 RATE = 100.0
-
-
-def _db(path):
-    return engine_db(path, "Faults")
-
-
-async def _calibrated_engine(factory, uid, sid, spill_dir):
-    device = create_device("simulator", sample_rate_hz=RATE, seed=3)
-    store = SessionStore(factory, uid, "physio", spill_dir=spill_dir)
-    eng = SessionEngine(sid, device, store, asyncio.get_running_loop())
-    await eng.start()
-    await calibrate(eng)
-    return eng
 
 
 def _assert_complete(factory, trial_id, seconds):
@@ -73,12 +58,12 @@ def test_a_locked_database_keeps_the_trial_on_disk_and_stores_it_afterwards(tmp_
     chunks fail, the clinician is told, the chunks are spilled beside the database, and
     once the lock goes every sample is stored in order."""
     db = tmp_path / "db.sqlite"
-    factory, uid, sid = _db(db)
+    factory, uid, sid = engine_db(db, "Faults")
     spill_dir = tmp_path / "spill"
     seen = {}
 
     async def scenario():
-        eng = await _calibrated_engine(factory, uid, sid, spill_dir)
+        eng = await calibrated_engine(factory, uid, sid, spill_dir, RATE)
         try:
             trial = await eng.start_trial()
             t_start = time.monotonic()
@@ -122,10 +107,10 @@ def test_stop_answers_while_the_database_is_locked_and_the_trial_is_stored_later
     """Stop during the fault: it answers within a few seconds with the problem in words;
     the writer finishes the trial (stored and analysed) once the lock goes."""
     db = tmp_path / "db.sqlite"
-    factory, uid, sid = _db(db)
+    factory, uid, sid = engine_db(db, "Faults")
 
     async def scenario():
-        eng = await _calibrated_engine(factory, uid, sid, tmp_path / "spill")
+        eng = await calibrated_engine(factory, uid, sid, tmp_path / "spill", RATE)
         try:
             trial = await eng.start_trial()
             t_start = time.monotonic()
@@ -208,7 +193,7 @@ def test_spill_records_carry_gyro_and_acc_and_old_records_still_read(tmp_path):
 def test_spilled_chunks_are_merged_at_the_next_start(tmp_path):
     """A server killed while the database refused writes left a spill file: the next start
     stores the chunks that were not stored yet (and skips those that were)."""
-    factory, uid, sid = _db(tmp_path / "db.sqlite")
+    factory, uid, sid = engine_db(tmp_path / "db.sqlite", "Faults")
     store = SessionStore(factory, uid, "physio")
     sensors = ["pelvis", "right_thigh", "right_shank", "right_foot"]
     trial = store.create_trial(sid, None, sensors, RATE)
@@ -256,7 +241,7 @@ def small_disk(tmp_path):
 def test_a_full_disk_keeps_the_trial_in_memory_and_recovers_when_space_is_freed(small_disk):
     """The disk fills during a trial: the clinician sees 'the disk is full, kept in memory';
     after space is freed the writes resume and the trial is complete."""
-    factory, uid, sid = _db(small_disk / "db.sqlite")
+    factory, uid, sid = engine_db(small_disk / "db.sqlite", "Faults")
     seen = {}
 
     def fill():
@@ -271,7 +256,7 @@ def test_a_full_disk_keeps_the_trial_in_memory_and_recovers_when_space_is_freed(
         return filler
 
     async def scenario():
-        eng = await _calibrated_engine(factory, uid, sid, small_disk / "spill")
+        eng = await calibrated_engine(factory, uid, sid, small_disk / "spill", RATE)
         try:
             trial = await eng.start_trial()
             t_start = time.monotonic()
@@ -306,7 +291,7 @@ def test_writes_resume_while_other_writers_keep_the_database_busy(tmp_path):
     """Five writers hammer the database with short write transactions during a trial (as
     five rooms would): the trial still loses nothing."""
     db = tmp_path / "db.sqlite"
-    factory, uid, sid = _db(db)
+    factory, uid, sid = engine_db(db, "Faults")
     stop = threading.Event()
 
     def hammer(i):
@@ -320,7 +305,7 @@ def test_writes_resume_while_other_writers_keep_the_database_busy(tmp_path):
         con.close()
 
     async def scenario():
-        eng = await _calibrated_engine(factory, uid, sid, tmp_path / "spill")
+        eng = await calibrated_engine(factory, uid, sid, tmp_path / "spill", RATE)
         threads = [threading.Thread(target=hammer, args=(i,)) for i in range(5)]
         try:
             trial = await eng.start_trial()
