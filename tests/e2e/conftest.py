@@ -35,6 +35,16 @@ def server(tmp_path_factory):
     srv.stop()
 
 
+@pytest.fixture
+def own_server(tmp_path):
+    """A server of the test's own (a fresh database: no account yet), stopped after it."""
+    srv = Server(tmp_path / "data").start()
+    try:
+        yield srv
+    finally:
+        srv.stop()
+
+
 @pytest.fixture(scope="session")
 def artifacts(tmp_path_factory) -> Path:
     env = os.environ.get("GAITDASH_ARTIFACTS")

@@ -6,7 +6,6 @@ from __future__ import annotations
 import re
 
 import pytest
-from gaitdash.testing.browser import Server
 
 from tests.helpers.browser import ADMIN, api_admin, login, shot
 
@@ -17,15 +16,6 @@ from playwright.sync_api import expect
 pytestmark = pytest.mark.e2e
 
 TRUE_SPEED_M_S = 1.15
-
-
-@pytest.fixture
-def own_server(tmp_path):
-    srv = Server(tmp_path / "data").start()
-    try:
-        yield srv
-    finally:
-        srv.stop()
 
 
 def test_last_strides_speed_on_the_record_page(page, own_server, artifacts):

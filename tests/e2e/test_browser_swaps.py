@@ -4,7 +4,6 @@ the results page names the swap, and one click swaps and recomputes."""
 from __future__ import annotations
 
 import pytest
-from gaitdash.testing.browser import Server
 
 from tests.helpers.browser import ADMIN, api_admin, login, shot
 
@@ -13,15 +12,6 @@ from gaitdash.testing.sessions import accept_calibration, wait_state
 from playwright.sync_api import expect
 
 pytestmark = pytest.mark.e2e
-
-
-@pytest.fixture
-def own_server(tmp_path):
-    srv = Server(tmp_path / "data").start()
-    try:
-        yield srv
-    finally:
-        srv.stop()
 
 
 def test_swap_warning_and_swap_and_recompute(page, own_server, artifacts):

@@ -10,23 +10,14 @@ import shutil
 import subprocess
 
 import pytest
-from gaitdash.testing.browser import Server
 
 pytest.importorskip("playwright.sync_api")
 from playwright.sync_api import expect
 
+from tests.helpers.browser import ADMIN
+
 pytestmark = pytest.mark.e2e
-ADMIN = ("admin", "correct horse 1")
 A4_W_MM, MARGIN_MM = 210.0, 12.0
-
-
-@pytest.fixture
-def own_server(tmp_path):
-    srv = Server(tmp_path / "data").start()
-    try:
-        yield srv
-    finally:
-        srv.stop()
 
 
 def _seed(server, tmp_path):
