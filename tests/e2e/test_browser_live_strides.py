@@ -6,13 +6,11 @@ from __future__ import annotations
 import re
 
 import pytest
-from gaitdash.testing.browser import Server
 
-from tests.e2e.test_browser import _api_admin, shot
-from tests.e2e.test_browser_swaps import _login
+from tests.helpers.browser import ADMIN, api_admin, login, shot
 
 pytest.importorskip("playwright.sync_api")
-from gaitdash.testing.sessions import accept_calibration
+from gaitdash.testing.sessions import accept_calibration, wait_state
 from playwright.sync_api import expect
 
 pytestmark = pytest.mark.e2e
@@ -20,30 +18,18 @@ pytestmark = pytest.mark.e2e
 TRUE_SPEED_M_S = 1.15
 
 
-@pytest.fixture
-def own_server(tmp_path):
-    srv = Server(tmp_path / "data").start()
-    try:
-        yield srv
-    finally:
-        srv.stop()
-
-
 def test_last_strides_speed_on_the_record_page(page, own_server, artifacts):
     server = own_server
-    c = _api_admin(server)
+    c = api_admin(server)
     pid = c.post("/api/patients", json={"name": "Ada Walker", "birth_date": "1995-03-01"}).json()[
         "id"
     ]
     device = {"driver": "simulator", "seed": 4, "walking_speed_m_s": TRUE_SPEED_M_S}
     sid = c.post(f"/api/patients/{pid}/sessions", json={"device": device}).json()["id"]
     c.post(f"/api/sessions/{sid}/calibration")
-    for _ in range(150):
-        if c.get(f"/api/sessions/{sid}").json()["state"] in ("calibrated", "calibration_failed"):
-            break
-        page.wait_for_timeout(200)
-    assert c.get(f"/api/sessions/{sid}").json()["state"] == "calibrated"
-    _login(page, server)
+    st = wait_state(c, sid, ("calibrated", "calibration_failed"), timeout=30)
+    assert st["state"] == "calibrated", st["live"]["detail"]
+    login(page, server, ADMIN)
     page.goto(f"{server.url}/#/sessions/{sid}")
     expect(page.locator("#status-bar")).to_be_visible()
     accept_calibration(c, sid)

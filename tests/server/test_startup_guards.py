@@ -126,7 +126,8 @@ def test_an_empty_database_file_is_refused_unless_init(tmp_path):
 
     s = Server(data, "--init").start()
     try:
-        assert httpx.get(s.url + "/api/auth/setup").json() == {"needs_setup": True}
+        answer = httpx.get(s.url + "/api/auth/setup").json()
+        assert answer == {"needs_setup": True, "code_needed": False}
     finally:
         s.stop()
     s = Server(data).start()  # a built database needs no --init afterwards

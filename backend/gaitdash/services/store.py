@@ -28,6 +28,7 @@ from ..storage.repositories import (
 from .audit import By, record
 from .errors import AnalysisFailed, InvalidInput
 from .stored_analysis import (
+    WALK_START,
     analyze_stored,
     combined_recording,
     curves_payload,
@@ -364,8 +365,12 @@ class SessionStore:
 
 
 def analysis_problem_words(exc: BaseException) -> str:
-    """Why an analysis failed, in words a clinician can act on: the error's own sentence
-    when it has one for users, else that it is a fault of the software (samples kept)."""
+    """Why an analysis failed, in words a clinician can act on (the one wording: stored as
+    ``trials.analysis_problem`` and shown by the visit): the words of an
+    :class:`AnalysisFailed`, the error's own sentence when it has one for users, else that
+    it is a fault of the software (samples kept)."""
+    if isinstance(exc, AnalysisFailed):
+        return exc.words
     if isinstance(exc, GaitdashError) and exc.public:
         return str(exc)
     return (
@@ -380,7 +385,7 @@ def _analysis_settings(window: tuple[float, float], rec: Recording) -> dict[str,
     ``walk_start_session_s`` on the session's clock."""
     return {
         "calibration_window_s": list(window),
-        "time_origin": "walk start",
+        "time_origin": WALK_START,
         "walk_start_session_s": round(walk_session_offset_s(rec), 6),
     }
 
