@@ -25,7 +25,6 @@ ALLOWED = {
     "_set_walking",  # the simulator walks or stands
     "WALK_SWAP_CHOICES",  # the simulator's named sensor swaps of a walk
     "walk_start_s",  # where the walking part of a recording starts (a recording's metadata)
-    "walk_start_in_analysis_s",
     "WALK_START",  # an export's time origin: the walk part's first sample
     "walk_time_columns",
     "walk_session_offset_s",
