@@ -6,9 +6,13 @@ sessions at 7 x R Hz, V viewers each, all recording at once, while a client poll
 - live latency p50/p99 over every viewer (target p99 < 50 ms at 5 x 7 x 100 Hz, 3 viewers);
 - how long each Stop took to answer (target < 2 s) and whether samples were stored after it;
 - stored samples against the recorded time (target: none missing: no gap, no NaN row);
-- server CPU %.
+- server CPU %, and the load average while it ran.
 
     .venv/bin/python bench/clinic.py [--sessions 5] [--viewers 3] [--rate 100] [--seconds 20]
+                                     [--busy N]
+
+``--busy N`` runs N CPU-bound processes beside the server (2 x cores gives a load average
+of about 2 x cores from other processes, the issue's busy machine).
 
 Latency of a live row = the viewer's receipt time minus the row's time on the server's
 aligned timeline (host CLOCK_MONOTONIC, shared by the processes), as in ``bench/live.py``.
@@ -18,7 +22,9 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import json
+import os
 import sys
 import tempfile
 import threading
@@ -30,6 +36,7 @@ import numpy as np
 import websockets
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from gaitdash.testing.cpuload import busy_cpu
 from gaitdash.testing.sessions import accept_calibration, login, wait_state
 from live import BENCH_USER, cpu_seconds, start_server
 
@@ -58,15 +65,24 @@ def poll_health(base: str, stop: threading.Event, out: list) -> None:
             time.sleep(0.05)
 
 
-def stored(c: httpx.Client, h: dict, tid: int) -> tuple[np.ndarray, np.ndarray]:
+def stored(c: httpx.Client, h: dict, tid: int) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """A stored trial's times (s), which rows are complete, and which sensors miss samples
+    (named, with how many rows)."""
     text = c.get(f"/api/trials/{tid}/recording.csv", headers=h, timeout=120).text
     rows = [line for line in text.splitlines() if line and not line.startswith("#")]
+    header = rows[0].split(",")
     data = np.genfromtxt(rows[1:], delimiter=",")
-    return data[:, 0], np.isfinite(data[:, 1:]).all(axis=1)
+    bad = ~np.isfinite(data[:, 1:])
+    by_sensor: dict[str, int] = {}
+    for j in np.flatnonzero(bad.any(axis=0)):
+        name = header[j + 1].rsplit("_", 1)[0]
+        by_sensor[name] = max(by_sensor.get(name, 0), int(bad[:, j].sum()))
+    return data[:, 0], ~bad.any(axis=1), [f"{k} {v}" for k, v in by_sensor.items()]
 
 
-def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
-    with tempfile.TemporaryDirectory() as tmp:
+def run(n_sessions: int, n_viewers: int, rate: float, seconds: float, busy: int = 0) -> dict:
+    load = busy_cpu(total=busy) if busy else contextlib.nullcontext()
+    with tempfile.TemporaryDirectory() as tmp, load:
         server = start_server(Path(tmp) / "data")
         base = server.url
         try:
@@ -114,6 +130,7 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
                 await asyncio.gather(*tasks)
 
             asyncio.run(viewers())
+            load_avg = os.getloadavg()[0]
             cpu = 100 * (cpu_seconds(server.proc.pid) - cpu0) / (time.monotonic() - wall0)
             stop_s, walls = [], []
             for tid in tids:
@@ -124,13 +141,18 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
                 r.raise_for_status()
             stop_health.set()
             poller.join()
-            gaps, bad, short = [], 0, []
+            gaps, bad, short, per_trial = [], 0, [], []
             for tid, wall in zip(tids, walls, strict=True):
-                t, ok = stored(c, h, tid)
+                t, ok, sensors = stored(c, h, tid)
                 trial_t = t[t > t[0] + 5.5]  # after the calibration window
                 gaps.append(float(np.diff(trial_t).max()))
                 bad += int((~ok).sum())
                 short.append(wall - float(trial_t[-1] - trial_t[0]))
+                per_trial.append(
+                    f"trial {tid}: {t.size} rows, {int((~ok).sum())} NaN"
+                    + (f" ({', '.join(sensors)})" if sensors else "")
+                    + f", {short[-1]:.2f} s short"
+                )
         finally:
             server.stop(timeout=60)
     live = np.concatenate(lat) * 1000
@@ -145,6 +167,8 @@ def run(n_sessions: int, n_viewers: int, rate: float, seconds: float) -> dict:
         "largest_gap_ms": 1000 * max(gaps),
         "nan_rows": bad,
         "stored_short_of_wall_s": max(short),
+        "load_average": load_avg,
+        "per_trial": per_trial,
     }
 
 
@@ -154,11 +178,13 @@ def main() -> int:
     ap.add_argument("--viewers", type=int, default=3)
     ap.add_argument("--rate", type=float, default=100.0)
     ap.add_argument("--seconds", type=float, default=20.0)
+    ap.add_argument("--busy", type=int, default=0, help="CPU-bound processes beside it")
     args = ap.parse_args()
-    r = run(args.sessions, args.viewers, args.rate, args.seconds)
+    r = run(args.sessions, args.viewers, args.rate, args.seconds, args.busy)
     print(
         f"{args.sessions} sessions x 7 x {args.rate:g} Hz, {args.viewers} viewers each, "
-        f"{args.seconds:g} s"
+        f"{args.seconds:g} s, {args.busy} busy processes (load average "
+        f"{r['load_average']:.1f} on {os.cpu_count()} cores)"
     )
     print(f"  /api/health   p50 {r['health_p50_ms']:7.1f} ms   p99 {r['health_p99_ms']:7.1f} ms")
     print(f"  live          p50 {r['live_p50_ms']:7.1f} ms   p99 {r['live_p99_ms']:7.1f} ms")
@@ -168,6 +194,8 @@ def main() -> int:
         f"at most {r['stored_short_of_wall_s']:.2f} s shorter than start->stop"
     )
     print(f"  server CPU {r['cpu_percent']:.0f} % of one core")
+    for line in r["per_trial"]:
+        print(f"    {line}")
     return 0
 
 

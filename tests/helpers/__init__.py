@@ -11,7 +11,6 @@ named sensor swaps).
 * ``asynchelp``: run a coroutine on a thread of its own, a live WebSocket's messages;
 * ``browser``: the browser tests' administrator, a page's errors, logging in through the
   page's form, screenshots;
-* ``cpuload``: busy processes for the tests under CPU load;
 * ``devtest``: a thread-safe sink for device callbacks, waiting with a deadline;
 * ``engine``: a session engine's database, calibration and spy;
 * ``opensense``: OpenSense's example walk converted, ``gaitdash`` run to success;

@@ -14,9 +14,9 @@ from gaitdash.services.acquisition import SessionEngine
 from gaitdash.services.store import SessionStore
 from gaitdash.storage.db import unit_of_work
 from gaitdash.storage.repositories import TrialRepo
+from gaitdash.testing.cpuload import busy_cpu
 
 from tests.helpers.asynchelp import run_async, wait_until
-from tests.helpers.cpuload import busy_cpu
 from tests.helpers.engine import calibrate, engine_db
 
 #: emulator, reader and engine share this process: no long pause of the collector

@@ -15,7 +15,7 @@ from gaitdash.storage.models import ClinicSession
 from gaitdash.storage.repositories import AuditRepo, TrialRepo
 from gaitdash.testing.reportdata import session_with_trials, stored_recording
 
-from .test_api import _error
+from tests.helpers.api import error_answer
 
 PASSWORD = "correct horse battery"
 
@@ -105,8 +105,10 @@ def test_selection_checks_in_words(app_visit):
     c, b, (w1, _, _, w4) = app_visit
     sid = b.session_ids[0]
     c.patch(f"/api/trials/{w4}", json={"excluded_from_reports": True})
-    _error(c.put(f"/api/sessions/{sid}/report-trials", json={"trials": [w4]}), 422, "left out")
-    _error(
+    error_answer(
+        c.put(f"/api/sessions/{sid}/report-trials", json={"trials": [w4]}), 422, "left out"
+    )
+    error_answer(
         c.put(f"/api/sessions/{sid}/report-trials", json={"trials": [w1, 99999]}),
         422,
         "trial 99999 is not a walk of this session",
@@ -114,7 +116,7 @@ def test_selection_checks_in_words(app_visit):
     with unit_of_work(b.factory) as s:  # a walk still recording
         rec = TrialRepo(s).create(sid, sensors=["pelvis"], sampling_rate_hz=100.0).id
     try:
-        _error(
+        error_answer(
             c.put(f"/api/sessions/{sid}/report-trials", json={"trials": [rec]}),
             422,
             "still recording",
@@ -126,12 +128,12 @@ def test_selection_checks_in_words(app_visit):
         with unit_of_work(b.factory) as s:
             TrialRepo(s).stop(rec)
             c.patch(f"/api/trials/{rec}", json={"excluded_from_reports": True})
-    _error(c.put(f"/api/sessions/{sid}/report-trials", json={"trials": ["1"]}), 422)
-    _error(c.put(f"/api/sessions/{sid}/report-trials", json={}), 422)
-    _error(c.put("/api/sessions/999/report-trials", json={"trials": None}), 404)
-    _error(c.patch(f"/api/trials/{w1}", json={"label": "x" * 81}), 422)
-    _error(c.patch(f"/api/trials/{w1}", json={"excluded_from_reports": "yes"}), 422)
-    _error(c.patch(f"/api/sessions/{sid}", json={}), 400, "notes")
+    error_answer(c.put(f"/api/sessions/{sid}/report-trials", json={"trials": ["1"]}), 422)
+    error_answer(c.put(f"/api/sessions/{sid}/report-trials", json={}), 422)
+    error_answer(c.put("/api/sessions/999/report-trials", json={"trials": None}), 404)
+    error_answer(c.patch(f"/api/trials/{w1}", json={"label": "x" * 81}), 422)
+    error_answer(c.patch(f"/api/trials/{w1}", json={"excluded_from_reports": "yes"}), 422)
+    error_answer(c.patch(f"/api/sessions/{sid}", json={}), 400, "notes")
 
 
 def test_excluding_a_ticked_walk_takes_it_out_of_the_stored_selection_and_is_audited(app_visit):
@@ -201,8 +203,8 @@ def test_session_pdf_takes_walk_numbers(app_visit):
         entries = AuditRepo(s).list(action="session.report", limit=2)
     assert entries[1].detail["walks"] == [1] and entries[1].detail["trials"] == [w1]
     assert entries[0].detail["walks"] == [1, 2] and entries[0].detail["trials"] == [w1, w2]
-    _error(c.get(f"/api/sessions/{sid}/report.pdf?trials=9"), 422, "walks 1, 2, 3, 4")
-    _error(c.get(f"/api/sessions/{sid}/report.pdf?trials=1,x"), 422, "not walks here: x")
+    error_answer(c.get(f"/api/sessions/{sid}/report.pdf?trials=9"), 422, "walks 1, 2, 3, 4")
+    error_answer(c.get(f"/api/sessions/{sid}/report.pdf?trials=1,x"), 422, "not walks here: x")
 
 
 def test_a_session_stored_with_the_old_rate_option_shows_the_new_name(app_visit):

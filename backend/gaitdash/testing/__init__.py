@@ -10,5 +10,7 @@ modules need the ``test`` extra (httpx) when their functions run.
   it and accept its calibration;
 - :mod:`.browser`: the browser tests' server and Debian's Chromium (path, flags, plotly.js);
 - :mod:`.reportdata`: a migrated database with a patient, sessions and simulated walks,
-  analysed (the report tests and ``bench/report.py``).
+  analysed (the report tests and ``bench/report.py``);
+- :mod:`.cpuload`: a busy machine, more CPU-bound processes than cores (the busy-machine
+  tests and ``bench/clinic.py --busy``).
 """

@@ -7,9 +7,10 @@ import sys
 
 
 @contextlib.contextmanager
-def busy_cpu(per_core: int = 2):
-    """Run ``per_core`` x cores spinning Python processes (at normal priority) meanwhile."""
-    n = per_core * (os.cpu_count() or 1)
+def busy_cpu(per_core: int = 2, total: int | None = None):
+    """Run ``per_core`` x cores spinning Python processes (or ``total`` of them), at normal
+    priority, meanwhile; yields how many."""
+    n = per_core * (os.cpu_count() or 1) if total is None else total
     procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
     try:
         yield n
