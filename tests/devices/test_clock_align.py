@@ -285,3 +285,40 @@ def test_gyro_and_acc_follow_the_grid_linearly_and_nan_where_missing():
         np.testing.assert_allclose(out.acc[name][inside], a_true[inside], atol=1e-9)
     assert np.isnan(out.gyro["left_foot"]).all() and np.isnan(out.acc["left_foot"]).all()
     assert np.isfinite(out.quaternions["left_foot"][inside]).all()
+
+
+def test_a_late_catch_up_keeps_the_offset_and_every_sample():
+    """A busy machine holds the reader up 2.5 s, then delivers the samples it missed in
+    slices, all received at once: the device time went on, so this is lateness, not a clock
+    restart (no reset), and every grid time has its sample."""
+    period = 1.0 / RATE
+    t = np.arange(0, 6.0, period)
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (t.size, 1))
+    al = Aligner(["pelvis"], sampling_rate_hz=RATE)
+    stall_from, stall_s, offset = 2.0, 2.5, 100.0
+    k = 0
+    frames = []
+    while k < t.size:
+        if t[k] < stall_from:  # on time, one sample per batch
+            al.add(SampleBatch("pelvis", t[k : k + 1], q[k : k + 1], t[k : k + 1] + offset))
+            k += 1
+        else:  # the catch-up: everything due by the end of the stall, in 0.1 s slices
+            now = offset + stall_from + stall_s
+            end = int(np.searchsorted(t, stall_from + stall_s, side="right"))
+            while k < end:
+                sl = slice(k, min(end, k + int(0.1 * RATE)))
+                n = t[sl].size
+                al.add(SampleBatch("pelvis", t[sl], q[sl], np.full(n, now)))
+                k += n
+            for j in range(k, t.size):
+                al.add(SampleBatch("pelvis", t[j : j + 1], q[j : j + 1], t[j : j + 1] + offset))
+            k = t.size
+        out = al.pull()
+        if out is not None:
+            frames.append(out)
+    assert al._tracks["pelvis"].resets == 0
+    present = np.concatenate([f.present["pelvis"] for f in frames])
+    times = np.concatenate([f.time_s for f in frames])
+    assert present.all(), f"{(~present).sum()} grid times missing"
+    assert np.allclose(np.diff(times), period)
+    assert al.max_latency_s == pytest.approx(stall_s, abs=0.02)

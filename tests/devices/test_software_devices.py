@@ -108,3 +108,26 @@ def test_close_from_inside_a_callback(recording_csv, sink):
     dev.open(sink.on_samples, on_status)
     assert wait_for(lambda: bool(closed), 2.0)
     assert not dev.is_open
+
+
+def test_a_catch_up_after_a_stall_keeps_the_sensors_together():
+    """After the device thread was held up 2 s (a busy machine), the 200 samples per sensor
+    that are due go out in 0.1 s slices, every sensor in turn: at no moment is one sensor
+    more than 0.1 s of data ahead of another, and every sample arrives once, in order
+    (a consumer running between two deliveries must not take the others for late)."""
+    dev = create_device("simulator", seed=1, sampling_rate_hz=100)
+    order: list[tuple[str, np.ndarray]] = []
+    dev._on_samples = lambda b: order.append((b.sensor, np.asarray(b.time_s)))
+    dev._prepare()
+    start = 1000.0
+    assert dev._produce(start, start + 2.0)  # 2 s of samples due at once
+    # a sensor not delivered yet is one sample before the first
+    newest = dict.fromkeys(dev.sensors, float(order[0][1][0]) - 0.01)
+    worst = 0.0
+    for sensor, t in order:
+        newest[sensor] = float(t[-1])
+        worst = max(worst, max(newest.values()) - min(newest.values()))
+    assert worst <= 0.1 + 1e-9, f"one sensor ran {worst:.2f} s of data ahead of another"
+    for s in dev.sensors:
+        t = np.concatenate([t for name, t in order if name == s])
+        assert t.size == 201 and np.all(np.diff(t) > 0)

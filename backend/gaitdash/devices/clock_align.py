@@ -12,7 +12,9 @@ Method
        the last ``offset_window_s`` (10 s) of that sensor's samples: the sample that came
        through fastest fixes the mapping, slower ones are not allowed to drag it. The
        sliding window follows clock drift (tens of ppm: a few ms per minute); a jump of the
-       offset by more than ``max_jump_s`` (a device clock restart) resets the estimate.
+       offset by more than ``max_jump_s`` (a device clock restart) resets the estimate,
+       except a jump up while the device time simply went on (samples delivered late by a
+       busy machine, which keep the offset).
        Mapped times are therefore "when this sample would have arrived on the fastest
        path"; sensors are aligned to within the difference of their ports' minimum
        transport delays (about 1 ms between USB serial ports), not better.
@@ -138,6 +140,9 @@ class Aligner:
         self._latest_receipt = -np.inf
         self.ignored = 0
         self.has_raw = False  #: a batch carried gyroscope or accelerometer samples
+        #: the most any sample arrived after its mapped time (s): how far the host fell
+        #: behind the sensors (a busy machine); the caller may reset it
+        self.max_latency_s = 0.0
 
     # -- input --
     def add(self, batch: SampleBatch) -> None:
@@ -168,9 +173,17 @@ class Aligner:
         tl = t.tolist()
         dl = (rec - t).tolist()
         self._latest_receipt = max(self._latest_receipt, max(rec.tolist()))
-        # 1. offset: sliding minimum of received - t; a jump means the device clock restarted
+        # 1. offset: sliding minimum of received - t; a jump means the device clock restarted,
+        # unless its time simply went on and the samples came late (a busy machine's catch-up:
+        # received - t then jumps up, and the window's minimum keeps the old offset)
         d_min = min(dl)
-        if tr.offset is not None and abs(d_min - tr.offset) > self.max_jump_s:
+        last = tr.gaps.last_t
+        late = (
+            (last is not None and d_min > tr.offset and 0.0 < tl[0] - last <= self.max_jump_s)
+            if tr.offset is not None
+            else False
+        )
+        if tr.offset is not None and abs(d_min - tr.offset) > self.max_jump_s and not late:
             tr.t, tr.q, tr.r = np.empty(0), np.empty((0, 4)), np.empty((0, 6))
             tr.floor.clear()
             tr.gaps.last_t = None
@@ -191,6 +204,7 @@ class Aligner:
         tr.dropped += tr.gaps.feed(tl)
         off = tr.offset
         tr.latency.extend(x - off for x in dl)
+        self.max_latency_s = max(self.max_latency_s, max(dl) - off)
         tr.samples += len(tl)
         tr.t = np.concatenate((tr.t, t))
         tr.q = np.concatenate((tr.q, q))
@@ -212,6 +226,13 @@ class Aligner:
         a clock that advances with the data, not with when the process got to run."""
         heads = [tr.t[-1] + tr.offset for tr in self._tracks.values() if tr.t.size]
         return max(heads) if heads else -np.inf
+
+    def heads_s(self) -> dict[str, float]:
+        """Each sensor's newest buffered sample on the host clock (-inf while it has none)."""
+        return {
+            s: float(tr.t[-1] + tr.offset) if tr.t.size and tr.offset is not None else -np.inf
+            for s, tr in self._tracks.items()
+        }
 
     @property
     def next_time_s(self) -> float | None:

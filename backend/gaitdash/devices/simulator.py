@@ -24,6 +24,8 @@ from .tracking import SensorTracker
 
 #: how often the thread wakes and delivers the samples that have come due
 BATCH_INTERVAL_S = 0.01
+#: a catch-up delivery (after a stall) goes out in slices of this many seconds of data
+CATCH_UP_SLICE_S = 0.1
 #: how often on_status is called while nothing changes
 STATUS_INTERVAL_S = 1.0
 #: the sensor swaps a simulated walk offers: the pair of sensors put on each
@@ -301,11 +303,26 @@ class SimulatorDevice(_TimedSource):
             stream.walking = self._walking
             imu = stream.next_imu(due)
         self._k += due
-        t = imu.time_s
-        host = start + t
-        for sensor in SENSORS:
-            src = self._swap.get(sensor, sensor)
-            self._deliver(sensor, t, imu.quaternions[src], now, host, imu.gyro[src], imu.acc[src])
+        # After a stall (a busy machine) many samples are due at once. They go out in slices
+        # of CATCH_UP_SLICE_S, every sensor in turn, so that no sensor is ever seconds of
+        # data ahead of another (a consumer that runs between two deliveries would otherwise
+        # take the sensors not yet delivered for late ones).
+        step = max(1, int(CATCH_UP_SLICE_S * sampling_rate_hz))
+        for a in range(0, due, step):
+            sl = slice(a, a + step)
+            t = imu.time_s[sl]
+            host = start + t
+            for sensor in SENSORS:
+                src = self._swap.get(sensor, sensor)
+                self._deliver(
+                    sensor,
+                    t,
+                    imu.quaternions[src][sl],
+                    now,
+                    host,
+                    imu.gyro[src][sl],
+                    imu.acc[src][sl],
+                )
         return True
 
 

@@ -17,9 +17,9 @@ run in a worker thread so a slow disk never stalls the live stream.
 Two aligners see every sample. The *live* one emits after at most 50 ms, so the screen never
 waits for a late sensor. The *recording* one, which feeds the calibration and the stored
 trial, runs on the data's own clock (the newest sample of any sensor, not the wall clock)
-and waits up to ``RECORD_WAIT_S`` (1 s of data) for a late sensor: a loaded machine that
+and waits up to ``RECORD_WAIT_S`` (3 s of data) for a late sensor: a loaded machine that
 delays the device threads or the loop therefore never turns samples that did arrive into
-gaps, while a sensor that really dropped out becomes NaN rows after 1 s. Recorded chunks go
+gaps, while a sensor that really dropped out becomes NaN rows after 3 s. Recorded chunks go
 to a :class:`~gaitdash.services.trial_writer.TrialWriter` at least once per second, which
 stores them in order and keeps them (in memory, spilled to disk) while the database refuses.
 """
@@ -53,8 +53,15 @@ log = logging.getLogger(__name__)
 
 FLUSH_S = 1.0
 STATUS_S = 0.5
-#: how long (seconds of data) the recording path waits for a late sensor
-RECORD_WAIT_S = 1.0
+#: how long (seconds of data) the recording path waits for a late sensor: longer than a busy
+#: machine keeps one port's reader from running while another's catches up
+RECORD_WAIT_S = 3.0
+#: Stop gives up waiting for a sensor the device reports disconnected once it is this many
+#: seconds of data behind the others (a dropout, not a late delivery)
+STOP_DEAD_LAG_S = 1.0
+#: the session's inbox (device threads -> loop) holds this many batches (over a minute at
+#: 7 x 100 Hz); beyond, the oldest go and are counted as dropped by the host
+INBOX_BATCHES = 50_000
 #: how long Stop waits for the last chunks to be stored before answering anyway
 STOP_STORE_WAIT_S = 3.0
 #: the swapped-sensor check runs on the trial's first samples: first after this much (about
@@ -239,7 +246,10 @@ class SessionEngine:
         self._last_flush = time.monotonic()
         self._tasks: list[asyncio.Task] = []
         self._background: set[asyncio.Future] = set()
-        self._inbox: deque = deque(maxlen=50_000)
+        self._inbox: deque = deque()
+        #: samples the host dropped since the session started (the loop fell behind)
+        self.host_dropped_samples = 0
+        self._trial_dropped_from = 0
         self._min_interval_s = 0.9 / self.live_rate_hz
         self._last_wake = 0.0
         self._last_process = 0.0
@@ -265,9 +275,22 @@ class SessionEngine:
     # --- samples ---------------------------------------------------------------------------
     def _samples_from_thread(self, batch) -> None:
         # No event-loop callback per batch (hundreds per second): the device thread only
-        # appends to a bounded deque (thread-safe), which the display tick drains. If the
-        # loop ever falls behind, the oldest batches are dropped instead of piling up without
-        # limit.
+        # appends to a deque (thread-safe), which the display tick drains. If the loop ever
+        # falls INBOX_BATCHES behind, the oldest batches are dropped (and counted) instead of
+        # piling up without limit.
+        if len(self._inbox) >= INBOX_BATCHES:
+            try:
+                old = self._inbox.popleft()
+            except IndexError:  # the loop drained it meanwhile
+                old = None
+            if old is not None:
+                if self.host_dropped_samples == 0:
+                    log.warning(
+                        "session %s: the computer is too busy to keep up with the sensors; "
+                        "samples are being dropped",
+                        self.session_id,
+                    )
+                self.host_dropped_samples += len(old)
         self._inbox.append(batch)
         now = time.monotonic()
         # paced by arrivals, not by when the last message went out: the loop's own delay
@@ -490,6 +513,8 @@ class SessionEngine:
         self.live_strides = self._strides_block({}) if self._feet else None
         self._last_flush = time.monotonic()
         self._record_from_s, self._record_until_s = self.recorder.clock_s, np.inf
+        self._trial_dropped_from = self.host_dropped_samples
+        self.recorder.max_latency_s = 0.0
         self.state = "recording"
         self.detail = "recording"
         self._set_walking(True)
@@ -509,7 +534,7 @@ class SessionEngine:
         deadline = time.monotonic() + RECORD_WAIT_S
         while time.monotonic() < deadline:
             nxt = self.recorder.next_time_s
-            if nxt is None or nxt > until:
+            if nxt is None or nxt > until or self._only_dead_sensors_behind(until):
                 break
             await asyncio.sleep(0.02)  # arrivals keep being processed meanwhile
             self._drain()
@@ -522,12 +547,27 @@ class SessionEngine:
         self.state = "stopped"
         self.detail = "analysing the trial"
         self._record_from_s = self._record_until_s = np.inf
-        writer.finish()
+        writer.finish(
+            host_dropped_samples=self.host_dropped_samples - self._trial_dropped_from,
+            host_lag_max_s=round(float(self.recorder.max_latency_s), 3),
+        )
         self._publish_state()
         if await writer.wait_stored(STOP_STORE_WAIT_S):
             await writer.finished.wait()
         self._storage_changed()
         return trial_id
+
+    def _only_dead_sensors_behind(self, until: float) -> bool:
+        """Every sensor short of ``until`` (host clock) is reported disconnected and lies
+        more than :data:`STOP_DEAD_LAG_S` behind the newest sample: waiting longer would
+        only delay Stop (a late but live sensor is waited for)."""
+        heads = self.recorder.heads_s()
+        behind = {s for s, h in heads.items() if h < until}
+        if not behind:
+            return False
+        newest = max(heads.values())
+        connected = {st["sensor"] for st in self.sensor_status() if st.get("connected")}
+        return all(s not in connected and heads[s] < newest - STOP_DEAD_LAG_S for s in behind)
 
     def _storage_changed(self) -> None:
         """The writer's state changed: say so (called from the loop)."""
@@ -753,6 +793,8 @@ class SessionEngine:
             self.sensor_status(),
             storage=self.storage_status(),
             strides=self.live_strides if self.state == "recording" else None,
+            host_dropped_s=self.host_dropped_samples
+            / (max(1, len(self.sensors)) * self.sampling_rate_hz),
         )
 
     def storage_status(self) -> dict | None:

@@ -53,15 +53,19 @@ def status_message(
     dropped_messages: int = 0,
     storage: dict | None = None,
     strides: dict | None = None,
+    host_dropped_s: float = 0.0,
 ) -> dict:
     """``storage`` is None while samples are stored normally, else the problem in words;
-    ``strides`` the last strides while a trial records (None otherwise)."""
+    ``strides`` the last strides while a trial records (None otherwise);
+    ``host_dropped_s`` the seconds of samples (every sensor) the server dropped because the
+    computer was too busy, since the session started."""
     return {
         "type": "status",
         "sensors": sensors,
         "dropped_messages": dropped_messages,
         "storage": storage,
         "strides": strides,
+        "host_dropped_s": round(float(host_dropped_s), 2),
     }
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import logging
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,7 @@ from .stored_analysis import (
     analyze_stored,
     combined_recording,
     curves_payload,
+    recording_completeness,
     stored_sensor_map,
     walk_session_offset_s,
 )
@@ -233,12 +235,22 @@ class SessionStore:
             )
             return 1
 
-    def stop_trial(self, trial_id: int) -> None:
-        """Mark the trial stopped (idempotent) and audit it."""
+    def stop_trial(
+        self,
+        trial_id: int,
+        host_dropped_samples: int | None = None,
+        host_lag_max_s: float | None = None,
+    ) -> None:
+        """Mark the trial stopped (idempotent) and audit it, with what the session saw of
+        the computer: samples it dropped and how far (s) it fell behind the sensors."""
         with unit_of_work(self.factory) as s:
             trial = TrialRepo(s).require(trial_id)
             if trial.state == "recording":
-                TrialRepo(s).stop(trial_id)
+                TrialRepo(s).stop(
+                    trial_id,
+                    host_dropped_samples=host_dropped_samples,
+                    host_lag_max_s=host_lag_max_s,
+                )
                 record(s, "trial.stop", self.by, None, "trial", trial_id)
 
     def interrupt_trial(self, trial_id: int, session_id: int, reason: str) -> dict | None:
@@ -331,8 +343,16 @@ class SessionStore:
             cal_samples = (
                 CalibrationRepo(s).load_samples(cal_id) if cal_id is not None else (np.empty(0), {})
             )
+            completeness = recording_completeness(
+                trial_samples,
+                trial.sampling_rate_hz,
+                trial.host_dropped_samples,
+                trial.host_lag_max_s,
+            )
         rec, window = combined_recording(cal_samples, trial_samples, sensors)
         result = analyze_stored(rec, window, sensor_map)
+        if completeness:
+            result = replace(result, step_warnings=(*result.step_warnings, completeness))
         for side, flags in (keep or {}).items():
             if side not in result.sides:
                 raise InvalidInput(f"this trial has no {side} leg")

@@ -187,3 +187,60 @@ def read_uploaded_recording(data: bytes, max_inflated_bytes: int | None = None) 
         )
     except RecordingTooLarge as exc:
         raise PayloadTooLarge(str(exc)) from None
+
+
+#: the server fell this far (s) behind the sensors while recording: the computer was busy
+HOST_LAG_BUSY_S = 1.0
+
+
+def recording_completeness(
+    trial_samples,
+    sampling_rate_hz: float,
+    host_dropped_samples: int | None = None,
+    host_lag_max_s: float | None = None,
+) -> str | None:
+    """One sentence on the walk's missing samples for the analysis's warnings, None when
+    none is missing: how much of the walk (s, rows) had a sensor missing, which sensors,
+    and whether the computer is the likely cause (samples it dropped, all sensors missing
+    at the same moments, or the server more than :data:`HOST_LAG_BUSY_S` behind) or a
+    sensor (its battery, strap or radio)."""
+    t, q = trial_samples[0], trial_samples[1]
+    dropped = int(host_dropped_samples or 0)
+    if not q or np.size(t) == 0:
+        return None
+    missing = {s: ~np.isfinite(np.asarray(v, float)).all(axis=1) for s, v in q.items()}
+    any_missing = np.any(list(missing.values()), axis=0)
+    n = int(any_missing.sum())
+    if n == 0 and dropped == 0:
+        return None
+    per_s = 1.0 / float(sampling_rate_hz)
+    parts = []
+    if n:
+        who = ", ".join(f"{s} {m.sum() * per_s:.1f} s" for s, m in missing.items() if m.any())
+        parts.append(
+            f"{n * per_s:.1f} s of the walk ({n} of {np.size(t)} samples) had a sensor "
+            f"missing ({who}) and {'was' if n == 1 else 'were'} left out of the analysis"
+        )
+    all_at_once = bool(n) and bool(np.all(list(missing.values()), axis=0)[any_missing].all())
+    lag = float(host_lag_max_s or 0.0)
+    if dropped:
+        parts.append(
+            f"the computer was too busy to keep up with the sensors and dropped "
+            f"{dropped * per_s / max(1, len(q)):.1f} s of samples"
+        )
+    elif n and (all_at_once or lag >= HOST_LAG_BUSY_S):
+        parts.append(
+            "the gaps fall on every sensor at once"
+            if all_at_once
+            else f"the computer fell up to {lag:.1f} s behind the sensors"
+        )
+        parts.append("the computer was the likely cause, not a sensor")
+    elif n:
+        parts.append("check that sensor's battery, strap and distance to the receiver")
+    advice = (
+        "close other programs and record the walk again if it matters"
+        if dropped or (n and (all_at_once or lag >= HOST_LAG_BUSY_S))
+        else None
+    )
+    text = "; ".join(parts)
+    return text[0].upper() + text[1:] + (f": {advice}." if advice else ".")

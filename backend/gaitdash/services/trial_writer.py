@@ -349,6 +349,7 @@ class TrialWriter:
         self.since: float | None = None  #: monotonic time the current problem began
         self.retries = 0
         self.analysis_error: str | None = None
+        self._host: dict[str, float] = {}
 
     # -- input --
     def add(
@@ -369,8 +370,10 @@ class TrialWriter:
             self._spill_pending()
         self._kick()
 
-    def finish(self) -> None:
-        """No more chunks: once all are stored, stop the trial and analyse it."""
+    def finish(self, **host: float) -> None:
+        """No more chunks: once all are stored, stop the trial (with what ``host`` says of
+        the recording: ``host_dropped_samples``, ``host_lag_max_s``) and analyse it."""
+        self._host = dict(host)
         self._finish = True
         self._kick()
 
@@ -446,7 +449,7 @@ class TrialWriter:
                     self._write_started = None
                     self._queue.popleft()
                 else:
-                    await asyncio.to_thread(self.store.stop_trial, self.trial_id)
+                    await asyncio.to_thread(self.store.stop_trial, self.trial_id, **self._host)
                     self._write_started = None
                     self._recovered()
                     self.stored.set()

@@ -221,6 +221,11 @@ class Trial(Base):
     #: total samples over the trial's chunks, updated in the same transaction as each chunk.
     n_samples: Mapped[int] = mapped_column(Integer, default=0)
     notes: Mapped[str | None] = mapped_column(Text)
+    #: samples the server dropped while recording because the computer was too busy (None:
+    #: not recorded live, or before this was counted)
+    host_dropped_samples: Mapped[int | None] = mapped_column(Integer)
+    #: how far (s) the server fell behind the sensors while recording (None: as above)
+    host_lag_max_s: Mapped[float | None] = mapped_column(Float)
     #: a short label: "barefoot", "with orthosis"
     label: Mapped[str | None] = mapped_column(String(limits.TRIAL_LABEL))
     #: "leave this walk out of reports": soft, nothing is deleted

@@ -104,6 +104,8 @@ class Workspace {
     // the server's trial writer: samples kept in memory / on disk while the database refuses
     this.storageBanner = h("div", { class: "dropout-banner", role: "alert", hidden: true, id: "storage-banner" });
     this.storage = sess.live.storage || null;
+    this.hostBanner = h("div", { class: "dropout-banner", role: "alert", hidden: true, id: "host-banner" });
+    this.hostDroppedS = 0;
     this.liveStrides = sess.live.strides || null;
     // the swap check over the trial's first strides (a warning; the trial keeps recording)
     this.swapBanner = h("div", { class: "dropout-banner swap-banner", role: "alert", hidden: true, id: "swap-banner" });
@@ -115,7 +117,7 @@ class Workspace {
     add(root, crumbs, heading(`Session ${this.id}: ${patient.name}`, this.endBox),
       h("div", { class: "status-bar", id: "status-bar" },
         h("div", { class: "status-line" }, h("span", { class: "muted" }, "Device: "), this.stateEl, this.linkEl),
-        this.strip, this.banner, this.storageBanner, this.swapBanner),
+        this.strip, this.banner, this.storageBanner, this.hostBanner, this.swapBanner),
       this.stepperBox, this.panel);
     this.renderEnd();
     this.renderStrip();
@@ -299,6 +301,7 @@ class Workspace {
     } else if (m.type === "status") {
       this.sensors = m.sensors || [];
       this.storage = m.storage || null;
+      this.hostDroppedS = m.host_dropped_s || 0;
       this.liveStrides = m.strides || null;
       this.statusAt = performance.now();
       this.renderStrip();
@@ -385,6 +388,15 @@ class Workspace {
     } else {
       this.banner.hidden = true;
       this.banner.replaceChildren();
+    }
+    if (this.hostDroppedS > 0) {
+      replace(this.hostBanner, h("strong", {}, "The computer is too busy. "),
+        `The server could not keep up with the sensors and dropped ${this.hostDroppedS.toFixed(1)} s `
+        + "of samples (every sensor at once, not a sensor fault). Close other programs; "
+        + "repeat any walk recorded meanwhile if it matters.");
+      this.hostBanner.hidden = false;
+    } else {
+      this.hostBanner.hidden = true;
     }
     if (this.storage) {
       replace(this.storageBanner, h("strong", {}, "Storage problem. "),

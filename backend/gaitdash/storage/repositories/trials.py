@@ -80,12 +80,21 @@ class TrialRepo(_Repo):
             )
         )
 
-    def stop(self, trial_id: int, at: datetime | None = None) -> Trial:
+    def stop(
+        self,
+        trial_id: int,
+        at: datetime | None = None,
+        host_dropped_samples: int | None = None,
+        host_lag_max_s: float | None = None,
+    ) -> Trial:
+        """Mark a recording trial stopped, with what the session saw of the computer."""
         trial = self.require(trial_id)
         if trial.state != "recording":
             raise InvalidState(f"trial {trial_id} is {trial.state}, not recording")
         trial.state = "stopped"
         trial.stopped_at = _aware(at, "at") or utcnow()
+        trial.host_dropped_samples = host_dropped_samples
+        trial.host_lag_max_s = host_lag_max_s
         self.session.flush()
         return trial
 
