@@ -24,11 +24,13 @@ import sqlite3
 import time
 
 import httpx
+from gaitdash.services.capacity import REALTIME_NICE
 from gaitdash.testing.procs import (
     Server,
     new_session_process,
     oom_score_adj,
     session_processes,
+    thread_niceness,
     wait_no_session_processes,
 )
 from gaitdash.testing.sessions import calibrate, login, wait_state
@@ -290,6 +292,9 @@ def test_live_session_cap_and_oom_score(tmp_path):
         for child in (child1, child2):
             assert oom_score_adj(child) == 500
         assert oom_score_adj(srv.proc.pid) < 500  # the API is never the first choice
+        if os.geteuid() == 0:  # allowed to raise its priority: every thread runs raised
+            for proc in (child1, child2, srv.proc.pid):
+                assert thread_niceness(proc) == {REALTIME_NICE}, (proc, thread_niceness(proc))
         n_sessions = len(c.get(f"/api/patients/{pid}/sessions", headers=h).json())
 
         r = c.post(

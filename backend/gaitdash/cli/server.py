@@ -45,9 +45,16 @@ def cmd_serve(args) -> int:
 
     from ..api.app import create_app
     from ..services import logredact
+    from ..services.capacity import raise_priority
     from ..services.startup import prepare_database
     from ..storage.startup import damage_reported
 
+    if not raise_priority("the server"):  # first: the threads started later inherit it
+        print(
+            "note: the server runs at normal priority (raising it needs CAP_SYS_NICE); on a "
+            "busy computer the live display may lag",
+            file=sys.stderr,
+        )
     settings = _settings(args)
     if settings.host not in ("127.0.0.1", "localhost", "::1"):
         print(

@@ -10,8 +10,17 @@ The cap is ``Settings.max_live_sessions`` (``GAITDASH_MAX_LIVE_SESSIONS``); by d
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
+import threading
 from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+#: the niceness the server and its session processes ask for (lower runs first; ordinary
+#: programs run at 0): reading the sensors and the live display come before other work
+REALTIME_NICE = -5
 
 #: resident memory of one session process, rounded up from ``bench/session_memory.py``
 #: (2026-12-22, the 2-core development machine; VmRSS of the child, ``/proc/<pid>/status``):
@@ -91,3 +100,44 @@ def default_max_live_sessions(n_cores: int | None = None, memory: int | None = N
     n_cores = cores() if n_cores is None else n_cores
     memory = memory_bytes() if memory is None else memory
     return max(1, min(2 * n_cores + 2, memory // (2 * SESSION_RSS_BYTES)))
+
+
+def raise_priority(who: str, nice: int = REALTIME_NICE) -> bool:
+    """Ask the OS to run this process ahead of ordinary programs (niceness ``nice``), so a
+    busy computer delays reading the sensors and the live display less. Call it early:
+    Linux niceness is per thread, new threads inherit it and those already running are
+    moved too. Raising needs root
+    or ``CAP_SYS_NICE`` (systemd: ``Nice=-5``, or ``LimitNICE=-5`` for the server to do it
+    itself); when refused, says so in the log and carries on. True when it runs raised."""
+    if not hasattr(os, "setpriority"):
+        log.info("%s: this system offers no process priority; it runs as it is", who)
+        return False
+    try:
+        if os.getpriority(os.PRIO_PROCESS, 0) <= nice:
+            return True
+        os.setpriority(os.PRIO_PROCESS, 0, nice)
+        # threads already running (numpy's BLAS pool) keep their own niceness on Linux
+        for tid in _other_threads():
+            with contextlib.suppress(OSError):
+                os.setpriority(os.PRIO_PROCESS, tid, nice)
+    except OSError as exc:
+        log.warning(
+            "%s: could not raise its priority (%s); on a busy computer the live display "
+            "may lag and samples arrive late (they are still kept). Allow it with "
+            "CAP_SYS_NICE or the service's Nice=%d",
+            who,
+            exc.strerror or exc,
+            nice,
+        )
+        return False
+    log.info("%s runs at raised priority (nice %d)", who, nice)
+    return True
+
+
+def _other_threads() -> list[int]:
+    """The ids of this process's other threads (Linux ``/proc/self/task``; none elsewhere)."""
+    try:
+        tids = [int(p.name) for p in Path("/proc/self/task").iterdir()]
+    except OSError:
+        return []
+    return [t for t in tids if t != threading.get_native_id()]

@@ -62,6 +62,7 @@ from ..core.errors import CoreError
 from ..devices.base import DeviceError
 from . import errors as se
 from . import live
+from .capacity import raise_priority
 from .hub import Hub
 
 log = logging.getLogger(__name__)
@@ -164,6 +165,7 @@ def child_main(conn, config: SessionConfig, parent_pid: int) -> None:
     parent goes away."""
     _prefer_as_oom_victim()
     _die_with_parent()
+    raise_priority(f"session {config.session_id}")  # before the device's threads start
     if os.getppid() != parent_pid:  # the parent died before prctl took effect
         return
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl+C is for the server to handle

@@ -9,6 +9,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import IO, Any
 
 
@@ -180,3 +181,12 @@ def oom_score_adj(pid: int) -> int:
     """The process's ``/proc/PID/oom_score_adj``."""
     with open(f"/proc/{pid}/oom_score_adj") as f:
         return int(f.read())
+
+
+def thread_niceness(pid: int) -> set[int]:
+    """The niceness of every thread of the process (``/proc/PID/task/*/stat``, field 19)."""
+    out = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        stat = (task / "stat").read_text()
+        out.add(int(stat.rsplit(")", 1)[1].split()[16]))  # fields after the name: 3.. -> 19
+    return out
