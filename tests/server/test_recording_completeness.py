@@ -3,6 +3,9 @@ sensors, and whether the computer or a sensor is the likely cause (issue 22 N3, 
 a busy machine is not a broken sensor)."""
 
 import numpy as np
+import pytest
+from gaitdash.core.errors import CalibrationError
+from gaitdash.services.acquisition import Frames, _complete_rows
 from gaitdash.services.stored_analysis import recording_completeness
 
 RATE = 100.0
@@ -47,3 +50,21 @@ def test_samples_the_host_dropped_are_counted_in_seconds():
     dropped = int(0.9 * RATE * len(SENSORS))  # 0.9 s of every sensor
     words = recording_completeness(_walk(), RATE, dropped, 0.1)
     assert "too busy" in words and "dropped 0.9 s of samples" in words
+
+
+def _calibration(missing: dict[str, slice]):
+    t, q = _walk(500, missing)
+    return Frames(t, q)
+
+
+def test_a_calibration_missing_every_sensor_at_once_blames_the_computer():
+    with pytest.raises(CalibrationError) as err:
+        _complete_rows(_calibration(dict.fromkeys(SENSORS, slice(100, 200))), SENSORS)
+    words = str(err.value)
+    assert "every sensor missed the same 20%" in words and "too busy" in words
+    assert "switched on" not in words
+    with pytest.raises(CalibrationError) as err:  # one sensor: that sensor is named
+        _complete_rows(_calibration({"left_shank": slice(100, 200)}), SENSORS)
+    assert "sensor left_shank missed 20%" in str(err.value) and "busy" not in str(err.value)
+    ok = _complete_rows(_calibration(dict.fromkeys(SENSORS, slice(100, 110))), SENSORS)
+    assert ok.n == 490  # 2 % at once: below the limit, those rows left out

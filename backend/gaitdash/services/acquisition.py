@@ -168,6 +168,14 @@ def live_message_rate_hz(configured_hz: float, sampling_rate_hz: float) -> float
 def _complete_rows(frames: Frames, sensors) -> Frames:
     """Frames where every sensor is present; CalibrationError if one missed too many."""
     present = {s: np.isfinite(frames.quats[s]).all(axis=1) for s in sensors}
+    none = ~np.any(list(present.values()), axis=0)  # rows where every sensor is missing
+    if len(present) > 1 and none.size and none.mean() > MAX_MISSING_FRACTION:
+        # the same moments on every sensor: the computer did not read them, not a sensor
+        raise CalibrationError(
+            f"every sensor missed the same {100 * none.mean():.0f}% of the calibration's "
+            "samples: the computer was too busy to read the sensors. Close other programs, "
+            "then repeat"
+        )
     for s, ok in present.items():
         missing = 1.0 - ok.mean() if ok.size else 1.0
         if missing > MAX_MISSING_FRACTION:
