@@ -12,7 +12,10 @@ sessions at 7 x R Hz, V viewers each, all recording at once, while a client poll
                                      [--busy N]
 
 ``--busy N`` runs N CPU-bound processes beside the server (2 x cores gives a load average
-of about 2 x cores from other processes, the issue's busy machine).
+of about 2 x cores from other processes, the issue's busy machine). The bench's own viewers
+ask for the server's raised priority (nice -5, when allowed), so that the figure is the
+server's delay and not that of a measuring client starved by the busy processes; the line
+"viewers at nice" says which it was.
 
 Latency of a live row = the viewer's receipt time minus the row's time on the server's
 aligned timeline (host CLOCK_MONOTONIC, shared by the processes), as in ``bench/live.py``.
@@ -36,6 +39,7 @@ import numpy as np
 import websockets
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from gaitdash.services.capacity import raise_priority
 from gaitdash.testing.cpuload import busy_cpu
 from gaitdash.testing.sessions import accept_calibration, login, wait_state
 from live import BENCH_USER, cpu_seconds, start_server
@@ -81,6 +85,7 @@ def stored(c: httpx.Client, h: dict, tid: int) -> tuple[np.ndarray, np.ndarray, 
 
 
 def run(n_sessions: int, n_viewers: int, rate: float, seconds: float, busy: int = 0) -> dict:
+    raise_priority("the bench's viewers")
     load = busy_cpu(total=busy) if busy else contextlib.nullcontext()
     with tempfile.TemporaryDirectory() as tmp, load:
         server = start_server(Path(tmp) / "data")
@@ -194,6 +199,7 @@ def main() -> int:
         f"at most {r['stored_short_of_wall_s']:.2f} s shorter than start->stop"
     )
     print(f"  server CPU {r['cpu_percent']:.0f} % of one core")
+    print(f"  viewers at nice {os.getpriority(os.PRIO_PROCESS, 0)}")
     for line in r["per_trial"]:
         print(f"    {line}")
     return 0
