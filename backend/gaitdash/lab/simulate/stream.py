@@ -145,8 +145,11 @@ class GaitStream:
         self.walking = False
         self._k = 0  # next sample index to compute
         self._delivered = 0  # samples handed out
-        #: computed ahead in blocks of this length, s
-        self.block_s = 0.05
+        #: computed ahead in blocks of this length, s: a block costs about the same for 5
+        #: samples as for 20 (scipy's per-call overhead), so 0.2 s blocks take a live
+        #: simulator session from about 12 % to 4 % of a core; walking starts or stops
+        #: within one block
+        self.block_s = 0.2
         self._block_n = max(1, round(self.block_s * self.sampling_rate_hz))
         self._buffer: list[ImuChunk] = []
         self._buffered = 0
