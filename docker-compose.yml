@@ -17,7 +17,7 @@ services:
       PIP_DISABLE_PIP_VERSION_CHECK: "1"
     ports:
       - "127.0.0.1:8000:8000"
-    # the server and its session processes run at nice -5 (ahead of other programs) so a
+    # the server and its session processes run at nice -10 (ahead of other programs) so a
     # busy computer delays the sensors and the live display less; without this capability
     # they run at normal priority and say so in the log
     cap_add:

@@ -13,7 +13,7 @@ sessions at 7 x R Hz, V viewers each, all recording at once, while a client poll
 
 ``--busy N`` runs N CPU-bound processes beside the server (2 x cores gives a load average
 of about 2 x cores from other processes, the issue's busy machine). The bench's own viewers
-ask for the server's raised priority (nice -5, when allowed), so that the figure is the
+ask for the server's raised priority (nice -10, when allowed), so that the figure is the
 server's delay and not that of a measuring client starved by the busy processes; the line
 "viewers at nice" says which it was.
 

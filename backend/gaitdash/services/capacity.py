@@ -20,7 +20,7 @@ log = logging.getLogger(__name__)
 
 #: the niceness the server and its session processes ask for (lower runs first; ordinary
 #: programs run at 0): reading the sensors and the live display come before other work
-REALTIME_NICE = -5
+REALTIME_NICE = -10
 
 #: resident memory of one session process, rounded up from ``bench/session_memory.py``
 #: (2026-12-22, the 2-core development machine; VmRSS of the child, ``/proc/<pid>/status``):
@@ -107,7 +107,7 @@ def raise_priority(who: str, nice: int = REALTIME_NICE) -> bool:
     busy computer delays reading the sensors and the live display less. Call it early:
     Linux niceness is per thread, new threads inherit it and those already running are
     moved too. Raising needs root
-    or ``CAP_SYS_NICE`` (systemd: ``Nice=-5``, or ``LimitNICE=-5`` for the server to do it
+    or ``CAP_SYS_NICE`` (systemd: ``Nice=-10``, or ``LimitNICE=-10`` for the server to do it
     itself); when refused, says so in the log and carries on. True when it runs raised."""
     if not hasattr(os, "setpriority"):
         log.info("%s: this system offers no process priority; it runs as it is", who)
