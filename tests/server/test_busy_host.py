@@ -1,4 +1,4 @@
-"""A busy computer is not a broken sensor (issue 22 N3): the session engine with the real
+"""A busy computer is not a broken sensor: the session engine with the real
 simulator, its device thread held up (a stall injected) or its loop blocked, then the
 stored trial checked sample by sample.
 

@@ -1,6 +1,6 @@
 """The sentence a walk's analysis carries about its missing samples: how much, which
-sensors, and whether the computer or a sensor is the likely cause (issue 22 N3, issue 20 §3:
-a busy machine is not a broken sensor)."""
+sensors, and whether the computer or a sensor is the likely cause (a busy machine is not a
+broken sensor)."""
 
 import numpy as np
 import pytest
