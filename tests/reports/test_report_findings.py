@@ -89,3 +89,27 @@ def test_each_pooled_walk_has_its_own_check(tmp_path):
         assert f"Walk {n}: Sensor check: no sign of swapped sensors." in text
         assert f"Walk {n}: Turns: none detected." in text
     assert "not done (this analysis was stored before" not in text
+
+
+def test_the_recording_warnings_are_printed_and_the_swap_ones_once(turned_swapped):
+    """The analysis's own warnings (samples missing and why) are printed as warnings in the
+    findings; the swap warning of the same list is not printed a second time."""
+    from dataclasses import replace
+
+    from gaitdash.services.reports.findings import findings_story, recording_lines
+    from gaitdash.services.reports.layout import styles
+
+    data, _ = turned_swapped
+    (summary,) = data.trial_summaries.values()
+    missing = (
+        "2.3 s of the walk (230 of 4000 samples) had a sensor missing (pelvis 2.3 s); the "
+        "computer was the likely cause, not a sensor: close other programs"
+    )
+    with_gap = replace(summary, warnings=(*summary.warnings, missing))
+    assert any(w.startswith("Sensors probably swapped") for w in with_gap.warnings)
+    assert recording_lines(with_gap) == [f"WARNING: {missing}"]
+    assert recording_lines(summary) == []
+    story = findings_story([("Walk 1", with_gap)], styles())
+    text = [getattr(p, "text", "") for p in story]
+    assert sum(missing in t for t in text) == 1
+    assert sum("sensors probably swapped" in t for t in text) == 1

@@ -9,40 +9,9 @@ import pytest
 from fastapi.testclient import TestClient
 from gaitdash.api.app import create_app
 from gaitdash.config import Settings
-from gaitdash.lab.simulate import simulate_walk
-from gaitdash.storage.db import unit_of_work
-from gaitdash.storage.repositories import TrialRepo
-from gaitdash.testing.reportdata import sample_rows, session_with_trials, store_calibration
+from gaitdash.testing.reportdata import add_walk_with_gaps, dropout, session_with_trials
 
 PASSWORD = "correct horse battery"
-
-
-def _store_walk(b, sid, mutate, seed=0):
-    rec = simulate_walk(duration_s=25.0, seed=seed).recording()
-    t = rec.time_s
-    q, g, a = sample_rows(rec, np.ones(t.size, bool))
-    mutate(t, q, g, a)
-    with unit_of_work(b.factory) as s:
-        cal_id = store_calibration(s, sid, rec)
-        tr = TrialRepo(s).create(
-            sid, sensors=list(rec.sensors), sampling_rate_hz=100.0, calibration_id=cal_id
-        )
-        for seq, c in enumerate(np.arange(5.0, 25.0, 1.0)):
-            m = (t > c) & (t <= c + 1.0)
-            TrialRepo(s).append_chunk(
-                tr.id, seq, t[m], *({k: v[m] for k, v in d.items()} for d in (q, g, a))
-            )
-        TrialRepo(s).stop(tr.id)
-        return tr.id
-
-
-def _dropout(sensor, lo, hi):
-    def mutate(t, q, g, a):
-        m = (t > lo) & (t < hi)
-        for d in (q, g, a):
-            d[sensor][m] = np.nan
-
-    return mutate
 
 
 def _scattered(t, q, g, a):
@@ -66,9 +35,9 @@ def app_nan(tmp_path_factory):
     b, _ = session_with_trials(d, [], password=PASSWORD)
     sid = b.session_ids[0]
     ids = {
-        "foot dropout": _store_walk(b, sid, _dropout("right_foot", 12.0, 14.0)),
-        "scattered": _store_walk(b, sid, _scattered, seed=1),
-        "nothing after": _store_walk(b, sid, _all_after, seed=2),
+        "foot dropout": add_walk_with_gaps(b, sid, dropout("right_foot", 12.0, 14.0)),
+        "scattered": add_walk_with_gaps(b, sid, _scattered, seed=1),
+        "nothing after": add_walk_with_gaps(b, sid, _all_after, seed=2),
     }
     with TestClient(create_app(Settings(data_dir=d)), raise_server_exceptions=False) as c:
         tok = c.post("/api/auth/token", data={"username": "dr_who", "password": PASSWORD})
@@ -85,6 +54,13 @@ def test_a_walk_with_nan_rows_is_analysed_and_exported(app_nan, case):
     a = r.json()
     for side in ("right", "left"):
         assert a["sides"][side]["cycles"] >= 8, (case, side, a["sides"][side]["cycles"])
+    # the analysis says how much was missing and what is the likely cause
+    (words,) = [w for w in a["warnings"] if "had a sensor missing" in w]
+    if case == "foot dropout":
+        assert "(right_foot 2.0 s)" in words and "battery" in words, words
+    else:
+        assert "every sensor at once" in words and "computer" in words, words
+        assert "battery" not in words
     for path in ("export.zip", "export.c3d", "recording.csv"):
         r = c.get(f"/api/trials/{tid}/{path}")
         assert r.status_code == 200, (path, r.text[:300])

@@ -84,8 +84,8 @@ def test_a_locked_database_keeps_the_trial_on_disk_and_stores_it_afterwards(tmp_
                 locker.execute("ROLLBACK")
                 locker.close()
             await asyncio.sleep(2.0)
+            seen["wall"] = time.monotonic() - t_start  # when Stop is pressed
             await eng.stop_trial()
-            seen["wall"] = time.monotonic() - t_start
             seen["detail"] = eng.detail
             return trial
         finally:
@@ -134,7 +134,7 @@ def test_stop_answers_while_the_database_is_locked_and_the_trial_is_stored_later
             await eng.close()
 
     trial, took, wall, detail_during, detail_after = run_async(scenario())
-    assert took < 10.0  # 1 s late-sensor wait + 3 s storing wait + one busy timeout
+    assert took < 10.0  # up to 3 s late-sensor wait + 3 s storing wait + one busy timeout
     assert detail_during.startswith("storage problem:") and "kept" in detail_during
     assert detail_after == "trial analysed"
     _assert_complete(factory, trial, wall)
@@ -271,8 +271,8 @@ def test_a_full_disk_keeps_the_trial_in_memory_and_recovers_when_space_is_freed(
             filler.unlink()
             assert await wait_until(lambda: eng.storage_status() is None, 15), "did not recover"
             await asyncio.sleep(1.0)
+            seen["wall"] = time.monotonic() - t_start  # when Stop is pressed
             await eng.stop_trial()
-            seen["wall"] = time.monotonic() - t_start
             seen["detail"] = eng.detail
             return trial
         finally:
@@ -314,8 +314,9 @@ def test_writes_resume_while_other_writers_keep_the_database_busy(tmp_path):
                 th.start()
             await asyncio.sleep(5.0)
             stop.set()
+            wall = time.monotonic() - t_start  # when Stop is pressed
             await eng.stop_trial()
-            return trial, time.monotonic() - t_start
+            return trial, wall
         finally:
             stop.set()
             for th in threads:

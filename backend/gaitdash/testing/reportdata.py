@@ -264,3 +264,39 @@ def session_with_trials(tmp_path, trials, *, birth=dt.date(1980, 5, 1), password
     b.session_ids.append(sid)
     b.trial_ids.append(ids)
     return b, ids
+
+
+def add_walk_with_gaps(b, session_id: int, mutate=None, seed: int = 0) -> int:
+    """A 25 s simulated walk (seed ``seed``) stored in session ``session_id`` of ``b`` (a
+    :func:`build` result) as a live trial would be: its calibration, then 1 s chunks from 5 s.
+    ``mutate(t, q, gyro, acc)`` may first change the rows in place (e.g. :func:`dropout`).
+    Returns the trial id (stopped, not analysed)."""
+    rec = simulate_walk(duration_s=25.0, seed=seed).recording()
+    t = rec.time_s
+    q, g, a = sample_rows(rec, np.ones(t.size, bool))
+    if mutate is not None:
+        mutate(t, q, g, a)
+    with unit_of_work(b.factory) as s:
+        cal_id = store_calibration(s, session_id, rec)
+        tr = TrialRepo(s).create(
+            session_id, sensors=list(rec.sensors), sampling_rate_hz=100.0, calibration_id=cal_id
+        )
+        for seq, c in enumerate(np.arange(5.0, 25.0, 1.0)):
+            m = (t > c) & (t <= c + 1.0)
+            TrialRepo(s).append_chunk(
+                tr.id, seq, t[m], *({k: v[m] for k, v in d.items()} for d in (q, g, a))
+            )
+        TrialRepo(s).stop(tr.id)
+        return tr.id
+
+
+def dropout(sensor: str, from_s: float, to_s: float):
+    """A ``mutate`` for :func:`add_walk_with_gaps`: ``sensor`` missing (NaN) between the two
+    times (s)."""
+
+    def mutate(t, q, g, a):
+        m = (t > from_s) & (t < to_s)
+        for d in (q, g, a):
+            d[sensor][m] = np.nan
+
+    return mutate

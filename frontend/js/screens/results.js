@@ -64,7 +64,7 @@ export async function viewResults(root, ctx, { sessionId, trialId }) {
         analyseAgainButton(trialId, ctx, () => ctx.navigate(location.hash))));
     return;
   }
-  add(root, swapWarning(analysis, trialId, ctx));
+  add(root, recordingNotes(analysis), swapWarning(analysis, trialId, ctx));
   const sides = ["right", "left"].filter((sd) => analysis.sides && analysis.sides[sd]);
   const curves = curvesSection(sides, normative, choice, ctx,
     (sd) => `${SIDE_LABELS[sd]}: mean ± SD of ${analysis.sides[sd].cycles} cycles`);
@@ -280,6 +280,16 @@ function cycleChoice(a, sides, trialId, ctx) {
 
 /** Swapped sensors: the likely swap named, "Swap and recompute", and the
  * correction in force (with the way back to the samples as recorded). */
+// the analysis's own warnings (samples missing and their likely cause, a step that could
+// not run); the swapped-sensor ones have their card below
+function recordingNotes(a) {
+  const notes = (a.warnings || []).filter((w) => !w.startsWith("Sensors probably swapped"));
+  if (!notes.length) return null;
+  return h("section", { class: "card alert-card", id: "recording-notes", role: "alert", "aria-label": "About this recording" },
+    h("h2", {}, "About this recording"),
+    h("ul", { class: "plain" }, notes.map((w) => h("li", {}, w))));
+}
+
 function swapWarning(a, trialId, ctx) {
   const sw = a.sensor_swaps;
   if (!sw) return null;

@@ -8,7 +8,10 @@ from collections import Counter
 from ...core.summary import AnalysisSummary
 from .layout import P, fmt
 
-__all__ = ["findings_story", "swap_lines", "turn_lines"]
+__all__ = ["findings_story", "recording_lines", "swap_lines", "turn_lines"]
+
+#: how the swapped-sensor warnings of a summary begin (they have lines of their own)
+SWAP_WARNING = "Sensors probably swapped"
 
 
 def _sensor(name: str) -> str:
@@ -40,6 +43,12 @@ def swap_lines(summary: AnalysisSummary) -> list[str]:
             else f"Sensor check: not possible ({sw.note or 'the walk was too short'})."
         )
     return out
+
+
+def recording_lines(summary: AnalysisSummary) -> list[str]:
+    """The analysis's other warnings (missing samples and their likely cause, optional steps
+    that could not run), one sentence each, marked as warnings."""
+    return [f"WARNING: {w}" for w in summary.warnings if not str(w).startswith(SWAP_WARNING)]
 
 
 def turn_lines(summary: AnalysisSummary) -> list[str]:
@@ -76,7 +85,7 @@ def findings_story(trials: list[tuple[str, AnalysisSummary]], st: dict) -> list:
     story: list = [P("Sensor check and turns", st["h2"])]
     for name, summary in trials:
         lead = f"{name}: " if name else ""
-        for line in swap_lines(summary):
+        for line in [*recording_lines(summary), *swap_lines(summary)]:
             warn = line.startswith("WARNING")
             story.append(P(lead + line, st["base"] if warn else st["small"]))
         for line in turn_lines(summary):
