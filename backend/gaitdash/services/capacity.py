@@ -106,9 +106,9 @@ def raise_priority(who: str, nice: int = REALTIME_NICE) -> bool:
     """Ask the OS to run this process ahead of ordinary programs (niceness ``nice``), so a
     busy computer delays reading the sensors and the live display less. Call it early:
     Linux niceness is per thread, new threads inherit it and those already running are
-    moved too. Raising needs root
-    or ``CAP_SYS_NICE`` (systemd: ``Nice=-10``, or ``LimitNICE=-10`` for the server to do it
-    itself); when refused, says so in the log and carries on. True when it runs raised."""
+    moved too. Raising needs root or ``CAP_SYS_NICE`` (systemd: ``Nice=-10``, or
+    ``LimitNICE=-10`` for the server to do it itself); when refused, says so in the log and
+    carries on. True when it runs raised."""
     if not hasattr(os, "setpriority"):
         log.info("%s: this system offers no process priority; it runs as it is", who)
         return False
