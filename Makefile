@@ -21,10 +21,13 @@ start: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/gaitdash demo --out demo-output
 
-## test: run the whole test suite (installs chromium and poppler-utils when missing, as root)
+## test: run the whole test suite (installs chromium and poppler-utils when missing, as root);
+## the real-time tests (marker realtime: timed in the test process, which runs at normal
+## priority) in a step of their own, after the rest
 test: $(STAMP)
 	bash .ci/system-deps
-	$(PY) -m pytest
+	$(PY) -m pytest -m "not realtime"
+	$(PY) -m pytest -m realtime
 
 ## lint: ruff check, ruff format --check and mypy (versions pinned in pyproject's lint extra);
 ## runs all three and fails if any of them found something

@@ -66,6 +66,7 @@ def _rows_per_message(tmp_path, sampling_rate_hz: float, seconds: float) -> tupl
     return float(np.median(rows)), len(rows) / seconds
 
 
+@pytest.mark.realtime  # at load 2x cores from other programs: 8 rows, 48 messages/s
 def test_a_400_hz_device_gets_short_message_periods(tmp_path):
     """At 400 Hz each message holds about 5 rows (12.5 ms), not 8 (20 ms); at 100 Hz 2."""
     rows_400, per_s_400 = _rows_per_message(tmp_path, 400, 3.0)
