@@ -279,7 +279,10 @@ def add_walk_with_gaps(b, session_id: int, mutate=None, seed: int = 0) -> int:
     with unit_of_work(b.factory) as s:
         cal_id = store_calibration(s, session_id, rec)
         tr = TrialRepo(s).create(
-            session_id, sensors=list(rec.sensors), sampling_rate_hz=100.0, calibration_id=cal_id
+            session_id,
+            sensors=list(rec.sensors),
+            sampling_rate_hz=rec.sampling_rate_hz,
+            calibration_id=cal_id,
         )
         for seq, c in enumerate(np.arange(5.0, 25.0, 1.0)):
             m = (t > c) & (t <= c + 1.0)
