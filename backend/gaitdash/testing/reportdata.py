@@ -271,7 +271,8 @@ def add_walk_with_gaps(b, session_id: int, mutate=None, seed: int = 0) -> int:
     :func:`build` result) as a live trial would be: its calibration, then 1 s chunks from 5 s.
     ``mutate(t, q, gyro, acc)`` may first change the rows in place (e.g. :func:`dropout`).
     Returns the trial id (stopped, not analysed)."""
-    rec = simulate_walk(duration_s=25.0, seed=seed).recording()
+    walk = simulate_walk(duration_s=25.0, seed=seed)
+    rec = walk.recording()
     t = rec.time_s
     q, g, a = sample_rows(rec, np.ones(t.size, bool))
     if mutate is not None:
@@ -281,7 +282,7 @@ def add_walk_with_gaps(b, session_id: int, mutate=None, seed: int = 0) -> int:
         tr = TrialRepo(s).create(
             session_id,
             sensors=list(rec.sensors),
-            sampling_rate_hz=rec.sampling_rate_hz,
+            sampling_rate_hz=walk.settings.sampling_rate_hz,
             calibration_id=cal_id,
         )
         for seq, c in enumerate(np.arange(5.0, 25.0, 1.0)):
