@@ -223,12 +223,13 @@ def recording_completeness(
         )
     all_at_once = bool(n) and bool(np.all(list(missing.values()), axis=0)[any_missing].all())
     lag = float(host_lag_max_s or 0.0)
+    busy_gaps = bool(n) and (all_at_once or lag >= HOST_LAG_BUSY_S)
     if dropped:
         parts.append(
             f"the computer was too busy to keep up with the sensors and dropped "
             f"{dropped * per_s / max(1, len(q)):.1f} s of samples"
         )
-    elif n and (all_at_once or lag >= HOST_LAG_BUSY_S):
+    elif busy_gaps:
         parts.append(
             "the gaps fall on every sensor at once"
             if all_at_once
@@ -237,10 +238,10 @@ def recording_completeness(
         parts.append("the computer was the likely cause, not a sensor")
     elif n:
         parts.append("check that sensor's battery, strap and distance to the receiver")
-    advice = (
-        "close other programs and record the walk again if it matters"
-        if dropped or (n and (all_at_once or lag >= HOST_LAG_BUSY_S))
-        else None
-    )
     text = "; ".join(parts)
-    return text[0].upper() + text[1:] + (f": {advice}." if advice else ".")
+    advice = (
+        ": close other programs and record the walk again if it matters"
+        if dropped or busy_gaps
+        else ""
+    )
+    return text[0].upper() + text[1:] + advice + "."
